@@ -1,0 +1,3 @@
+from berthcli.cli import main
+
+main()

@@ -1,0 +1,325 @@
+"""Scenario and parameter TOML files: load, validate, resolve paths (DESIGN §2, §4, §6, §7, §13).
+
+One scenario file feeds every command. Relative paths inside a file resolve against that file's
+folder. Every error names the file and the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from berthcli.core.params import LPMParams
+from berthcli.errors import BerthError
+from berthcli.tomlcheck import Table, read_toml
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+SOLVER_NAMES = (
+    "ode23", "ode45", "ode78", "ode113", "ode15s", "ode23s", "ode23t", "ode23tb", "kernel",
+)  # fmt: skip
+NORMALISE = ("none", "variance", "group")
+CHANNELS = ("all", "positions")
+
+
+def bundled(relative: str) -> Path:
+    """A file shipped with the project (configs/, reference_data/), found from the checkout.
+
+    The package is installed in editable mode by the README, so the repository sits beside it;
+    otherwise the current folder is tried.
+    """
+    for root in (REPO_ROOT, Path.cwd()):
+        candidate = root / relative
+        if candidate.exists():
+            return candidate
+    return REPO_ROOT / relative
+
+
+DEFAULT_SCENARIO = "configs/paper_1mms.toml"
+
+
+@dataclass(frozen=True)
+class Arm:
+    """Arm spring-dampers between chaser and end-effector, eq. (1); Table 4 / Table 6."""
+
+    k: tuple[float, float, float]
+    c: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Clamp contact law, eq. (2)/(10)-(12); Table 5; and the penetration source (DESIGN §4)."""
+
+    k_sx: float
+    c_sx: float
+    k_dx: float
+    c_dx: float
+    alpha: float
+    penetration: str = "trace"  # "trace" | "hold"
+    hold_sx: float = 0.0  # m, delta_sx(t0) for the hold source
+    hold_dx: float = 0.0
+
+
+@dataclass(frozen=True)
+class Friction:
+    mu_s: float
+    mu_d: float
+    eps_v: float
+    slip_axes: str
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    name: str
+    rtol: float
+    atol: float
+    max_step: float
+
+
+@dataclass(frozen=True)
+class CalibrationSettings:
+    """PSO settings (DESIGN §6); defaults follow MATLAB's particleswarm as the paper used it."""
+
+    scale: float
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    particles: int
+    iterations: int
+    c1: float
+    c2: float
+    inertia: float
+    ftol: float
+    stall: int
+    seed: int
+    normalise: str
+    channels: str
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One berthing case: masses, window, initial state, parameters and run settings."""
+
+    path: Path
+    name: str
+    description: str
+    model: str
+    masses: tuple[float, float, float]  # chaser, target, ee (kg)
+    t0: float
+    t1: float
+    velocities: tuple[tuple[float, float, float], ...]  # chaser, target, ee at t0 (m/s)
+    positions: tuple[tuple[float, float, float], ...]  # absolute positions at t0 (m)
+    arm: Arm
+    contact: Contact
+    friction: Friction
+    solver: SolverSettings
+    calibration: CalibrationSettings
+    trace: Path | None = None  # reference trace, when the scenario has one
+    params: Path | None = None  # calibrated parameter file shipped for validate
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def lpm_params(self, arm: Arm | None = None, contact: Contact | None = None) -> LPMParams:
+        """The physical parameter set of the model, with optional arm/contact overrides."""
+        arm = arm or self.arm
+        contact = contact or self.contact
+        return LPMParams(
+            m_chaser=self.masses[0],
+            m_target=self.masses[1],
+            m_ee=self.masses[2],
+            k_arm=arm.k,
+            c_arm=arm.c,
+            k_sx=contact.k_sx,
+            c_sx=contact.c_sx,
+            k_dx=contact.k_dx,
+            c_dx=contact.c_dx,
+            mu_s=self.friction.mu_s,
+            mu_d=self.friction.mu_d,
+            eps_v=self.friction.eps_v,
+            slip_axes=self.friction.slip_axes,
+        )
+
+    def with_params(self, params: ParamFile) -> Scenario:
+        """This scenario with the arm and/or contact sections of a parameter file applied."""
+        contact = self.contact
+        if params.contact is not None:
+            contact = replace(
+                self.contact,
+                **{k: getattr(params.contact, k) for k in ("k_sx", "c_sx", "k_dx", "c_dx")},
+                alpha=params.contact.alpha,
+            )
+        return replace(self, arm=params.arm or self.arm, contact=contact)
+
+
+# --------------------------------------------------------------------------------------------
+# reading
+# --------------------------------------------------------------------------------------------
+def _read_arm(t: Table) -> Arm:
+    return Arm(k=t.vector("k", 3, ge=0.0), c=t.vector("c", 3, ge=0.0))
+
+
+def _read_contact_law(t: Table) -> dict[str, float]:
+    law = {key: t.float(key, ge=0.0) for key in ("k_sx", "c_sx", "k_dx", "c_dx")}
+    law["alpha"] = t.float("alpha", ge=0.0)
+    return law
+
+
+def load_scenario(path: Path | str | None = None) -> Scenario:
+    """Read and validate a scenario TOML (default: the bundled 1 mm/s case)."""
+    path = Path(path) if path is not None else bundled(DEFAULT_SCENARIO)
+    root = Table(read_toml(path), path)
+    name = root.str("name", path.stem)
+    description = root.str("description", "")
+    model = root.str("model", "paper", choices=("paper", "extended"))
+    trace = root.path("trace", None)
+    params = root.path("params", None)
+
+    m = root.table("masses")
+    masses = (m.float("chaser", gt=0.0), m.float("target", gt=0.0), m.float("ee", gt=0.0))
+    m.done()
+
+    w = root.table("window")
+    t0 = w.float("t0")
+    t1 = w.float("t1")
+    if not t0 < t1:
+        raise w.fail("t1", f"must be greater than t0 = {t0:g}, got {t1:g}")
+    w.done()
+
+    ini = root.table("initial")
+    velocities = tuple(ini.vector(f"{b}_v", 3) for b in ("chaser", "target", "ee"))
+    positions = tuple(ini.vector(f"{b}_p", 3, [0.0, 0.0, 0.0]) for b in ("chaser", "target", "ee"))
+    ini.done()
+
+    a = root.table("arm")
+    arm = _read_arm(a)
+    a.done()
+
+    c = root.table("contact")
+    law = _read_contact_law(c)
+    contact = Contact(
+        **law,
+        penetration=c.str("penetration", "trace", choices=("trace", "hold")),
+        hold_sx=c.float("hold_sx", 0.0, ge=0.0),
+        hold_dx=c.float("hold_dx", 0.0, ge=0.0),
+    )
+    c.done()
+
+    f = root.table("friction")
+    mu_s = f.float("mu_s", 0.5, ge=0.0)
+    mu_d = f.float("mu_d", 0.3, ge=0.0)
+    if mu_d > mu_s:
+        raise f.fail("mu_d", f"must be <= mu_s = {mu_s:g}, got {mu_d:g}")
+    friction = Friction(
+        mu_s=mu_s,
+        mu_d=mu_d,
+        eps_v=f.float("eps_v", 1e-5, gt=0.0),
+        slip_axes=f.str("slip_axes", "yz", choices=("yz", "xyz")),
+    )
+    f.done()
+
+    s = root.table("solver", required=False)
+    solver = SolverSettings(
+        name=s.str("name", "kernel", choices=SOLVER_NAMES),
+        rtol=s.float("rtol", 1e-8, gt=0.0, lt=1.0),
+        atol=s.float("atol", 1e-12, gt=0.0),
+        max_step=s.float("max_step", 1e-4, gt=0.0),
+    )
+    s.done()
+
+    cal = root.table("calibration", required=False)
+    lower = cal.vector("lower", 6, [0.0] * 6, ge=0.0)
+    upper = cal.vector("upper", 6, [2.0] * 6)
+    for i, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
+        if not lo < hi:
+            raise cal.fail(f"upper[{i}]", f"must be greater than lower[{i}] = {lo:g}, got {hi:g}")
+    calibration = CalibrationSettings(
+        scale=cal.float("scale", 1e5, gt=0.0),
+        lower=lower,
+        upper=upper,
+        particles=cal.int("particles", 60, ge=2),
+        iterations=cal.int("iterations", 1200, ge=1),
+        c1=cal.float("c1", 1.49, ge=0.0),
+        c2=cal.float("c2", 1.49, ge=0.0),
+        inertia=cal.float("inertia", 0.7298, ge=0.0, le=1.1),
+        ftol=cal.float("ftol", 1e-20, ge=0.0),
+        stall=cal.int("stall", 20, ge=1),
+        seed=cal.int("seed", 2025, ge=0),
+        normalise=cal.str("normalise", "group", choices=NORMALISE),
+        channels=cal.str("channels", "all", choices=CHANNELS),
+    )
+    cal.done()
+
+    extra = {key: root.raw(key) for key in ("geometry", "extended") if root.has(key)}
+    root.done()
+    return Scenario(
+        path=path,
+        name=name,
+        description=description,
+        model=model,
+        masses=masses,
+        t0=t0,
+        t1=t1,
+        velocities=velocities,
+        positions=positions,
+        arm=arm,
+        contact=contact,
+        friction=friction,
+        solver=solver,
+        calibration=calibration,
+        trace=trace,
+        params=params,
+        extra=extra,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# parameter files (DESIGN §13)
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ContactLaw:
+    k_sx: float
+    c_sx: float
+    k_dx: float
+    c_dx: float
+    alpha: float
+
+
+@dataclass(frozen=True)
+class ParamFile:
+    """A parameter TOML: ``[arm]`` and/or ``[contact]``; other sections are kept untouched."""
+
+    path: Path | None
+    arm: Arm | None
+    contact: ContactLaw | None
+    other: dict[str, Any] = field(default_factory=dict)
+
+
+def load_params(path: Path | str) -> ParamFile:
+    """Read a parameter file; each section present is validated like the scenario's."""
+    path = Path(path)
+    root = Table(read_toml(path), path)
+    arm = contact = None
+    if root.has("arm"):
+        t = root.table("arm")
+        arm = _read_arm(t)
+        t.done()
+    if root.has("contact"):
+        t = root.table("contact")
+        contact = ContactLaw(**_read_contact_law(t))
+        t.done()
+    if arm is None and contact is None:
+        raise BerthError(f"{path}: neither an [arm] nor a [contact] section")
+    other = {k: v for k, v in root.data.items() if k not in ("arm", "contact")}
+    return ParamFile(path=path, arm=arm, contact=contact, other=other)
+
+
+def write_params(path: Path, sections: dict[str, dict[str, Any]], merge: bool = True) -> None:
+    """Write parameter sections as TOML, atomically; with ``merge`` keep the file's other sections."""
+    import tomli_w
+
+    from berthcli.atomic import write_text
+
+    path = Path(path)
+    data: dict[str, Any] = {}
+    if merge and path.exists():
+        data = read_toml(path)
+    data.update(sections)
+    write_text(path, tomli_w.dumps(data))

@@ -1,0 +1,162 @@
+"""Typed, range-checked reading of TOML tables with one-line errors naming file and key.
+
+Every config the project reads (scenarios, parameter files, import maps, missions) goes through
+:class:`Table`, so a typo or an out-of-range value is reported the same way everywhere:
+``configs/x.toml: [contact] k_sx: must be >= 0, got -3``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from berthcli.errors import BerthError
+
+_MISSING = object()
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file, turning every failure into a :class:`BerthError` naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise BerthError(f"{path}: file not found")
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise BerthError(f"{path}: not valid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BerthError(f"{path}: cannot read: {exc}") from None
+
+
+class Table:
+    """One TOML table being read; remembers which keys were used so leftovers can be refused."""
+
+    def __init__(self, data: dict[str, Any], file: Path, section: str = "") -> None:
+        self.data = data
+        self.file = Path(file)
+        self.section = section
+        self._used: set[str] = set()
+
+    # -- errors ---------------------------------------------------------------------------
+    def where(self, key: str) -> str:
+        prefix = f"[{self.section}] " if self.section else ""
+        return f"{self.file}: {prefix}{key}"
+
+    def fail(self, key: str, message: str) -> BerthError:
+        return BerthError(f"{self.where(key)}: {message}")
+
+    # -- access ---------------------------------------------------------------------------
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def _get(self, key: str, default: Any) -> Any:
+        self._used.add(key)
+        if key in self.data:
+            return self.data[key]
+        if default is _MISSING:
+            raise self.fail(key, "required key is missing")
+        return default
+
+    def table(self, key: str, required: bool = True) -> Table:
+        section = f"{self.section}.{key}" if self.section else key
+        if required and key not in self.data:
+            raise BerthError(f"{self.file}: [{section}]: required table is missing")
+        value = self._get(key, {})
+        if not isinstance(value, dict):
+            raise self.fail(key, f"must be a table, got {type(value).__name__}")
+        return Table(value, self.file, section)
+
+    def float(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        gt: float | None = None,
+        ge: float | None = None,
+        le: float | None = None,
+        lt: float | None = None,
+    ) -> float:
+        value = self._get(key, default)
+        if value is None:
+            return value
+        return self._check_number(key, value, gt, ge, le, lt)
+
+    def int(self, key: str, default: Any = _MISSING, *, ge: int | None = None) -> int:
+        value = self._get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(key, f"must be an integer, got {value!r}")
+        if ge is not None and value < ge:
+            raise self.fail(key, f"must be >= {ge}, got {value}")
+        return value
+
+    def str(self, key: str, default: Any = _MISSING, *, choices: tuple[str, ...] = ()) -> str:
+        value = self._get(key, default)
+        if value is None:
+            return value
+        if not isinstance(value, str):
+            raise self.fail(key, f"must be a string, got {value!r}")
+        if choices and value not in choices:
+            raise self.fail(key, f"must be one of {', '.join(choices)}; got {value!r}")
+        return value
+
+    def bool(self, key: str, default: Any = _MISSING) -> bool:
+        value = self._get(key, default)
+        if not isinstance(value, bool):
+            raise self.fail(key, f"must be true or false, got {value!r}")
+        return value
+
+    def vector(
+        self,
+        key: str,
+        n: int,
+        default: Any = _MISSING,
+        *,
+        gt: float | None = None,
+        ge: float | None = None,
+        le: float | None = None,
+    ) -> tuple[float, ...]:
+        value = self._get(key, default)
+        if not isinstance(value, list) or len(value) != n:
+            raise self.fail(key, f"must be a list of {n} numbers, got {value!r}")
+        return tuple(
+            self._check_number(f"{key}[{i}]", v, gt, ge, le, None) for i, v in enumerate(value)
+        )
+
+    def path(self, key: str, default: Any = _MISSING) -> Path | None:
+        """A file path, resolved against the folder of the TOML file when relative."""
+        value = self._get(key, default)
+        if value is None:
+            return None
+        if not isinstance(value, str) or not value:
+            raise self.fail(key, f"must be a path string, got {value!r}")
+        p = Path(value).expanduser()
+        return p if p.is_absolute() else (self.file.parent / p).resolve()
+
+    def raw(self, key: str, default: Any = _MISSING) -> Any:
+        return self._get(key, default)
+
+    def done(self) -> None:
+        """Refuse keys nobody asked for (usually typos)."""
+        extra = sorted(set(self.data) - self._used)
+        if extra:
+            raise self.fail(extra[0], "unknown key")
+
+    # -- helpers --------------------------------------------------------------------------
+    def _check_number(self, key, value, gt, ge, le, lt) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.fail(key, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.fail(key, f"must be finite, got {value}")
+        if gt is not None and not value > gt:
+            raise self.fail(key, f"must be > {gt:g}, got {value:g}")
+        if ge is not None and not value >= ge:
+            raise self.fail(key, f"must be >= {ge:g}, got {value:g}")
+        if le is not None and not value <= le:
+            raise self.fail(key, f"must be <= {le:g}, got {value:g}")
+        if lt is not None and not value < lt:
+            raise self.fail(key, f"must be < {lt:g}, got {value:g}")
+        return value
