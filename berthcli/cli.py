@@ -98,6 +98,103 @@ def import_cmd(
 
 
 # --------------------------------------------------------------------------------------------
+# berth orbit
+# --------------------------------------------------------------------------------------------
+orbit_app = typer.Typer(
+    help="Relative orbital motion for the approach phase: HCW, Yamanaka-Ankersen, two-body.",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
+app.add_typer(orbit_app, name="orbit")
+
+
+def _parse_numbers(option: str, text: str, count: int | None = None) -> list[float]:
+    """``--opt 1,2,3`` -> finite floats; ``count`` numbers exactly when given."""
+    parts = [p.strip() for p in text.split(",")]
+    what = f"{count} comma-separated numbers" if count else "comma-separated numbers"
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise BerthError(f"{option}: expected {what}, got {text!r}") from None
+    if count is not None and len(values) != count:
+        raise BerthError(f"{option}: expected {what}, got {len(values)} in {text!r}")
+    if any(v != v or v in (float("inf"), float("-inf")) for v in values):
+        raise BerthError(f"{option}: every number must be finite, got {text!r}")
+    return values
+
+
+@orbit_app.command(
+    "propagate",
+    epilog="Example: berth orbit propagate --model ya --body earth --a 7500 --e 0.1 "
+    "--theta0 0.5 --state -100,0,0,0,0,0 --frame lvlh --t 0,600,1200 --json",
+)
+def orbit_propagate_cmd(
+    state: Annotated[
+        str,
+        typer.Option("--state", help="Relative state at t = 0: x,y,z,vx,vy,vz (m, m/s) in "
+                     "--frame."),
+    ],
+    times: Annotated[str, typer.Option("--t", help="Output times T1[,T2,...] in s.")],
+    a_km: Annotated[float, typer.Option("--a", help="Target orbit semi-major axis, km.")],
+    e: Annotated[float, typer.Option("--e", help="Target orbit eccentricity, 0 <= e < 1.")] = 0.0,
+    theta0: Annotated[
+        float, typer.Option("--theta0", help="Target true anomaly at t = 0, rad.")
+    ] = 0.0,
+    model: Annotated[
+        str, typer.Option("--model", help="hcw (circular), ya (Yamanaka-Ankersen, any e) or "
+                          "two-body (nonlinear reference).")
+    ] = "ya",
+    body: Annotated[str, typer.Option("--body", help="Central body: earth or moon.")] = "earth",
+    mu: Annotated[
+        float | None, typer.Option("--mu", help="Override the body's mu, m^3/s^2.")
+    ] = None,
+    frame: Annotated[
+        str, typer.Option("--frame", help="hill (R, along-track, H) or lvlh (V-bar, -H, R-bar).")
+    ] = "lvlh",
+    json_out: JsonOpt = False,
+) -> None:
+    """Propagate a chaser's state relative to the target; print the states at the given times."""
+    import math
+    import warnings
+
+    from berthcli import orbital
+
+    choices = {"--model": (model, orbital.MODELS), "--body": (body, tuple(orbital.BODIES)),
+               "--frame": (frame, orbital.FRAMES)}
+    for option, (value, allowed) in choices.items():
+        if value not in allowed:
+            raise BerthError(f"{option}: must be one of {', '.join(allowed)}; got {value!r}")
+    x0 = _parse_numbers("--state", state, 6)
+    ts = _parse_numbers("--t", times)
+    for option, value in (("--a", a_km), ("--e", e), ("--theta0", theta0), ("--mu", mu)):
+        if value is not None and not math.isfinite(value):
+            raise BerthError(f"{option}: must be finite, got {value}")
+    if not 0.0 <= e < 1.0:
+        raise BerthError(f"--e: must satisfy 0 <= e < 1 (a closed orbit), got {e:g}")
+    if mu is not None and not mu > 0:
+        raise BerthError(f"--mu: must be > 0 m^3/s^2, got {mu:g}")
+    central = orbital.get_body(body, mu=mu)
+    if not a_km * (1.0 - e) * 1e3 > central.radius:
+        raise BerthError(
+            f"--a: periapsis a(1-e) = {a_km * (1.0 - e):g} km is not above the {central.name}'s "
+            f"radius {central.radius / 1e3:g} km"
+        )
+    orbit = orbital.Orbit(a_km * 1e3, e, theta0, central)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", orbital.EccentricityWarning)
+        states = orbital.propagate(model, orbit, x0, ts, t0=0.0, frame=frame)
+    for w in caught:
+        print(f"berth: warning: {w.message}", file=sys.stderr)
+    if json_out:
+        emit_json({"t": ts, "states": states.tolist()})
+        return
+    print("  ".join(f"{h:>17}" for h in ("t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s",
+                                          "vz_m_s")))
+    for t, row in zip(ts, states, strict=True):
+        print("  ".join(f"{v:>17.10g}" for v in (t, *row)))
+
+
+# --------------------------------------------------------------------------------------------
 # entry point
 # --------------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> None:
