@@ -29,7 +29,8 @@ PEN_RATE_COLUMNS = tuple(f"pen_rate_{c}" for c in CLAMPS)
 CLAMP_COLUMNS = FORCE_COLUMNS + PEN_COLUMNS + PEN_RATE_COLUMNS
 COLUMNS = ("t",) + POSITION_COLUMNS + VELOCITY_COLUMNS + CLAMP_COLUMNS
 UNITS = {"t": "s"} | dict.fromkeys(POSITION_COLUMNS + PEN_COLUMNS, "m")
-UNITS |= dict.fromkeys(VELOCITY_COLUMNS + PEN_RATE_COLUMNS, "m/s") | dict.fromkeys(FORCE_COLUMNS, "N")
+UNITS |= dict.fromkeys(VELOCITY_COLUMNS + PEN_RATE_COLUMNS, "m/s")
+UNITS |= dict.fromkeys(FORCE_COLUMNS, "N")
 
 FLOAT_FORMAT = "%.17g"  # lossless round trip, and byte-identical output for identical input
 
@@ -102,7 +103,7 @@ class Trace:
 
     # -- windowing -------------------------------------------------------------------------
     def window(self, t0: float, t1: float, where: str = "--window") -> Trace:
-        """The samples with t0 <= t <= t1 (a tolerance of 1e-9 of the sample step is allowed)."""
+        """The samples with t0 <= t <= t1 (a tolerance of 1e-6 of the smallest step is allowed)."""
         t = self.t
         step = float(np.min(np.diff(t))) if t.size > 1 else 0.0
         tol = 1e-6 * step
@@ -114,7 +115,9 @@ class Trace:
             )
         keep = (t >= t0 - tol) & (t <= t1 + tol)
         if keep.sum() < 2:
-            raise BerthError(f"{self.path or 'trace'}: {where} {t0:g}:{t1:g} holds fewer than 2 samples")
+            raise BerthError(
+                f"{self.path or 'trace'}: {where} {t0:g}:{t1:g} holds fewer than 2 samples"
+            )
         meta = dict(self.meta)
         meta["window"] = [float(t[keep][0]), float(t[keep][-1])]
         return Trace({c: v[keep] for c, v in self.data.items()}, meta, self.path)

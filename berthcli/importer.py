@@ -1,0 +1,818 @@
+"""``berth import``: bring a multibody export onto the canonical SI trace (DESIGN §3).
+
+Sources
+    * text tables (CSV with any delimiter, decimal comma, a preamble before the header row,
+      Adams-style tab exports with a units row under the column names);
+    * MATLAB ``.mat`` files (v4 to v7; read with :func:`scipy.io.loadmat`): a struct of vectors
+      (nested structs are reached with dotted names, ``sim.chaser.x``), top-level vectors, or a
+      matrix whose columns are named by a names list (a cell array of strings).
+
+Mapping file (``--map``, TOML, ``configs/maps/*.toml``; every key optional)::
+
+    format = "auto"            # "csv" (any text table) | "mat" | "auto" (.mat extension / header)
+    exporter = "..."           # free text, copied into the meta sidecar
+    notes = "..."              # free text, copied into the meta sidecar
+    time_offset = 0.0          # s, added to t after unit conversion
+
+    [csv]
+    delimiter = ";"            # one character, "\\t", or "whitespace" (runs of spaces/tabs)
+    decimal = ","              # "." or ","
+    header_row = 3             # 1-BASED line number of the column-name row (as an editor shows
+                               # it, and as berth's error messages count rows)
+    units_row = 4              # 1-based line number of a units row
+    comment = "#"              # lines starting with this are skipped
+
+    [mat]
+    variable = "sim"           # struct (dotted path) the column names are relative to
+    matrix = "data"            # a samples x channels matrix ...
+    names = "names"            # ... and the cell array naming its columns
+
+    [units]                    # default unit per dimension for the columns below
+    time = "ms"
+    length = "mm"
+    velocity = "mm/s"
+    force = "kN"
+
+    [columns]                  # canonical column -> source column (and unit)
+    t = "Time"
+    chaser_x = { column = "Chaser X", unit = "mm" }
+
+    [auto_window]              # for --auto-window; give at most one of the two
+    force_floor = 5.0          # N, absolute
+    relative_floor = 0.01      # fraction of the larger peak normal force (the default)
+
+    [derive]                   # Savitzky-Golay differentiation of a missing pen_rate_*
+    window = 11                # samples, odd
+    polyorder = 3
+
+Rules
+    * A canonical column not listed in ``[columns]`` is looked up under its own canonical name.
+      ``pen_rate_sx`` / ``pen_rate_dx`` not listed and not in the source are derived from
+      ``pen_*`` by Savitzky-Golay differentiation (scipy ``savgol_filter``, ``deriv=1``,
+      ``delta`` = the time step), which needs a uniform time step: a step that differs from the
+      median step by more than 0.1 % is refused (we do not resample: the trace stays the
+      exporter's samples). The meta sidecar records which columns were derived, and how.
+    * Units: a column's own ``unit`` wins, then ``[units]``, then the source's units row, then SI.
+      A units row that contradicts the map is an error, as is a unit of the wrong dimension.
+      Without ``--map`` the source must use the canonical names in SI units.
+    * Text dialect: what the map does not say is detected. The header is the first line holding
+      every mapped column name (tab, semicolon, comma, then whitespace are tried); the line after
+      it is a units row when each mapped column's cell there is a known unit (``mm``, ``[mm]``,
+      ``(mm)``, ``newton``, ...); the decimal mark is a comma when the delimiter is not a comma and
+      a data cell holds a comma. Blank lines are skipped; extra source columns are ignored.
+    * Error messages name the file and ``row R, column C``: for text sources R is the 1-based
+      line number in the file, for ``.mat`` sources the 1-based sample number.
+    * ``--auto-window`` starts at the first sample where either normal force exceeds the floor
+      (default 1 % of the larger peak normal force) and keeps the rest of the trace. Windows are
+      applied to the converted, offset time, after derivation (so the derivative is computed
+      with the samples on both sides of the window edge).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from berthcli import __version__
+from berthcli import units as units_mod
+from berthcli.errors import BerthError
+from berthcli.tomlcheck import Table, read_toml
+from berthcli.traces import (
+    COLUMNS,
+    FORCE_COLUMNS,
+    PEN_RATE_COLUMNS,
+    UNITS,
+    Trace,
+    meta_path,
+    sha256_file,
+)
+from berthcli.units import Unit
+
+IMPORTER = "berth import"
+WHITESPACE = "whitespace"
+DELIMITER_GUESSES = ("\t", ";", ",", WHITESPACE)
+HEADER_SEARCH_LINES = 1000  # a header is looked for in this many lines when not given
+UNIFORM_STEP_TOL = 1e-3  # relative deviation from the median step still called uniform
+DEFAULT_SG_WINDOW = 11
+DEFAULT_SG_POLYORDER = 3
+DEFAULT_RELATIVE_FLOOR = 0.01
+_FORBIDDEN_DELIMITERS = set("0123456789.+-eE\"'\n\r")
+
+
+# --------------------------------------------------------------------------------------------
+# the mapping file
+# --------------------------------------------------------------------------------------------
+@dataclass
+class ColumnSpec:
+    """Where one canonical column comes from."""
+
+    canonical: str
+    source: str
+    unit: Unit | None  # the map's unit (own or [units] default); None: units row, else SI
+    unit_key: str | None  # the map key that gave the unit, for messages
+    optional: bool = False  # an unlisted pen_rate: used when present, derived otherwise
+    listed: bool = False  # named in the map's [columns]
+
+
+@dataclass
+class ImportMap:
+    """A parsed mapping file (or the implicit canonical one used without ``--map``)."""
+
+    path: Path | None
+    columns: dict[str, ColumnSpec]
+    format: str = "auto"
+    delimiter: str | None = None
+    decimal: str | None = None
+    header_row: int | None = None
+    units_row: int | None = None
+    comment: str | None = None
+    mat_variable: str | None = None
+    mat_matrix: str | None = None
+    mat_names: str | None = None
+    time_offset: float = 0.0
+    force_floor: float | None = None
+    relative_floor: float = DEFAULT_RELATIVE_FLOOR
+    sg_window: int = DEFAULT_SG_WINDOW
+    sg_polyorder: int = DEFAULT_SG_POLYORDER
+    exporter: str | None = None
+    notes: str | None = None
+
+    def mapped_by(self, canonical: str) -> str:
+        """A phrase saying why ``canonical`` was looked for under its source name."""
+        if self.path is None:
+            return "without --map the source must use the canonical column names"
+        if self.columns[canonical].listed:
+            return f"mapped by {self.path}: [columns] {canonical}"
+        return f"{canonical} is not in [columns] of {self.path}, so its own name is looked for"
+
+
+def canonical_map() -> ImportMap:
+    """The implicit map without ``--map``: canonical names, SI units (a canonical re-import)."""
+    cols = {}
+    for c in COLUMNS:
+        unit = units_mod.lookup(UNITS[c])
+        cols[c] = ColumnSpec(c, c, unit, None, optional=c in PEN_RATE_COLUMNS)
+    return ImportMap(None, cols)
+
+
+def _optional_int(table: Table, key: str, ge: int) -> int | None:
+    return table.int(key, ge=ge) if table.has(key) else None
+
+
+def load_map(path: Path | str) -> ImportMap:
+    """Read and check a mapping TOML; every error names the file and the key at fault."""
+    path = Path(path)
+    root = Table(read_toml(path), path)
+    spec = ImportMap(path, {})
+    spec.format = root.str("format", "auto", choices=("auto", "csv", "mat"))
+    spec.exporter = root.str("exporter", None)
+    spec.notes = root.str("notes", None)
+    spec.time_offset = root.float("time_offset", 0.0)
+
+    t = root.table("csv", required=False)
+    spec.delimiter = t.str("delimiter", None)
+    if spec.delimiter is not None and spec.delimiter != WHITESPACE:
+        if len(spec.delimiter) != 1 or spec.delimiter in _FORBIDDEN_DELIMITERS:
+            raise t.fail(
+                "delimiter",
+                f'must be one character (not a digit, sign, point, quote or "e"), "\\t" or '
+                f'"{WHITESPACE}"; got {spec.delimiter!r}',
+            )
+    spec.decimal = t.str("decimal", None, choices=(".", ","))
+    if spec.decimal is not None and spec.decimal == spec.delimiter:
+        raise t.fail("decimal", f"must differ from the delimiter {spec.delimiter!r}")
+    spec.header_row = _optional_int(t, "header_row", 1)
+    spec.units_row = _optional_int(t, "units_row", 1)
+    if spec.units_row is not None and spec.units_row == spec.header_row:
+        raise t.fail("units_row", "must differ from header_row")
+    spec.comment = t.str("comment", None)
+    if spec.comment is not None and not spec.comment.strip():
+        raise t.fail("comment", "must be a non-blank string")
+    t.done()
+
+    t = root.table("mat", required=False)
+    spec.mat_variable = t.str("variable", None)
+    spec.mat_matrix = t.str("matrix", None)
+    spec.mat_names = t.str("names", None)
+    if (spec.mat_matrix is None) != (spec.mat_names is None):
+        raise t.fail("matrix" if spec.mat_matrix is None else "names",
+                     "matrix and names go together: give both or neither")
+    t.done()
+
+    defaults: dict[str, tuple[Unit, str]] = {}
+    t = root.table("units", required=False)
+    for dimension in units_mod.SI:
+        text = t.str(dimension, None)
+        if text is None:
+            continue
+        unit = units_mod.lookup(text)
+        if unit is None:
+            raise t.fail(dimension, f"unknown unit {text!r} (known {dimension} units: "
+                                    f"{', '.join(units_mod.known(dimension))})")
+        if unit.dimension != dimension:
+            raise t.fail(dimension, f"{text!r} is a {unit.dimension} unit, not a {dimension} unit")
+        defaults[dimension] = (unit, f"[units] {dimension}")
+    t.done()
+
+    cols = root.table("columns", required=False)
+    for c in COLUMNS:
+        dimension = units_mod.dimension_of(c)
+        unit, unit_key = defaults.get(dimension, (None, None))
+        if not cols.has(c):
+            spec.columns[c] = ColumnSpec(c, c, unit, unit_key, optional=c in PEN_RATE_COLUMNS)
+            continue
+        value = cols.raw(c)
+        if isinstance(value, str):
+            source = value
+        elif isinstance(value, dict):
+            sub = cols.table(c)
+            source = sub.str("column")
+            text = sub.str("unit", None)
+            sub.done()
+            if text is not None:
+                try:
+                    unit = units_mod.check_dimension(text, c)
+                except ValueError as exc:
+                    raise sub.fail("unit", str(exc)) from None
+                unit_key = f"[columns.{c}] unit"
+        else:
+            raise cols.fail(c, f'must be a source column name or {{ column = "...", unit = "..." }}'
+                               f", got {value!r}")
+        if not source.strip():
+            raise cols.fail(c, "the source column name is empty")
+        spec.columns[c] = ColumnSpec(c, source.strip(), unit, unit_key, listed=True)
+    cols.done()
+
+    t = root.table("auto_window", required=False)
+    spec.force_floor = t.float("force_floor", None, ge=0.0)
+    relative = t.float("relative_floor", None, gt=0.0, lt=1.0)
+    if spec.force_floor is not None and relative is not None:
+        raise t.fail("relative_floor", "give force_floor or relative_floor, not both")
+    spec.relative_floor = DEFAULT_RELATIVE_FLOOR if relative is None else relative
+    t.done()
+
+    t = root.table("derive", required=False)
+    spec.sg_window = t.int("window", DEFAULT_SG_WINDOW, ge=3)
+    if spec.sg_window % 2 == 0:
+        raise t.fail("window", f"must be odd, got {spec.sg_window}")
+    spec.sg_polyorder = t.int("polyorder", DEFAULT_SG_POLYORDER, ge=1)
+    if spec.sg_polyorder >= spec.sg_window:
+        raise t.fail("polyorder", f"must be less than window ({spec.sg_window})")
+    t.done()
+
+    root.done()
+    return spec
+
+
+# --------------------------------------------------------------------------------------------
+# reading a source into raw columns (source units)
+# --------------------------------------------------------------------------------------------
+@dataclass
+class Raw:
+    """Columns read from a source, still in source units, with row numbers for messages."""
+
+    values: dict[str, np.ndarray]  # canonical -> values as written in the source
+    names: dict[str, str]  # canonical -> source column name
+    rows: np.ndarray  # row number of each sample, for messages
+    file_units: dict[str, tuple[str, int]] = field(default_factory=dict)  # canonical -> (text, row)
+    info: dict[str, Any] = field(default_factory=dict)  # format details, for the meta
+
+
+def _col(name: str, canonical: str) -> str:
+    return f"column {name!r}" + ("" if name == canonical else f" ({canonical})")
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
+
+
+def _split_plain(line: str, delimiter: str) -> list[str]:
+    return line.split() if delimiter == WHITESPACE else line.split(delimiter)
+
+
+def _split_header(line: str, delimiter: str) -> list[str]:
+    """Header fields: quoted names are unquoted, surrounding spaces dropped."""
+    if delimiter == WHITESPACE:
+        return [f.strip('"') for f in line.split()]
+    try:
+        fields = next(csv.reader([line], delimiter=delimiter), [])
+    except csv.Error:
+        fields = line.split(delimiter)
+    return [f.strip() for f in fields]
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text.strip().strip('"').replace(",", "."))
+    except ValueError:
+        return False
+    return True
+
+
+def _read_text(src: Path, raw_bytes: bytes, spec: ImportMap) -> Raw:
+    """Parse a delimited text table (CSV, semicolon/decimal comma, Adams tab export)."""
+    if b"\x00" in raw_bytes:
+        line = raw_bytes[: raw_bytes.index(b"\x00")].count(b"\n") + 1
+        raise BerthError(f"{src}: row {line}: holds a NUL byte (a binary file, not a text table)")
+    try:
+        text, encoding = raw_bytes.decode("utf-8-sig"), "utf-8"
+    except UnicodeDecodeError:
+        text, encoding = raw_bytes.decode("latin-1"), "latin-1"
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    comment = spec.comment
+
+    def skip(line: str) -> bool:
+        s = line.strip()
+        return not s or (comment is not None and s.startswith(comment))
+
+    if all(skip(line) for line in lines):
+        raise BerthError(f"{src}: file is empty")
+
+    wanted = [c for c, s in spec.columns.items() if not s.optional]
+    sources = [spec.columns[c].source for c in wanted]
+
+    # -- header row and delimiter ----------------------------------------------------------
+    if spec.header_row is not None:
+        if spec.header_row > len(lines):
+            raise BerthError(f"{src}: row {spec.header_row}: past the end of the file "
+                             f"({len(lines)} lines; header_row in {spec.path})")
+        candidates = [spec.header_row - 1]
+    else:
+        candidates = [i for i in range(min(len(lines), HEADER_SEARCH_LINES)) if not skip(lines[i])]
+    delimiters = (spec.delimiter,) if spec.delimiter else DELIMITER_GUESSES
+    best: tuple[int, int, str, list[str]] | None = None
+    for i in candidates:
+        for d in delimiters:
+            fields = _split_header(lines[i], d)
+            present = set(fields)
+            score = sum(s in present for s in sources)
+            if best is None or score > best[0]:
+                best = (score, i, d, fields)
+            if score == len(sources):
+                break
+        if best is not None and best[0] == len(sources):
+            break
+    assert best is not None
+    score, h, delimiter, header = best
+    if score < len(sources):
+        if score == 0 and spec.header_row is None:
+            shown = ", ".join(repr(s) for s in sources[:3])
+            raise BerthError(
+                f"{src}: no header line names the columns {shown}, ... in the first "
+                f"{min(len(lines), HEADER_SEARCH_LINES)} lines ({spec.mapped_by(wanted[0])})"
+            )
+        c = next(c for c, s in zip(wanted, sources, strict=True) if s not in set(header))
+        raise BerthError(f"{src}: row {h + 1}, {_col(spec.columns[c].source, c)}: "
+                         f"not in the header ({spec.mapped_by(c)})")
+    index = {}
+    for j, name in enumerate(header):
+        index.setdefault(name, j)
+    for c, s in zip(wanted, sources, strict=True):
+        if header.count(s) > 1:
+            raise BerthError(f"{src}: row {h + 1}, {_col(s, c)}: appears {header.count(s)} times "
+                             "in the header, so the mapping is ambiguous")
+    names = {c: s.source for c, s in spec.columns.items() if s.source in index}
+    ncols = len(header)
+
+    # -- units row ---------------------------------------------------------------------------
+    units_row: int | None = None
+    units_fields: list[str] = []
+    if spec.units_row is not None:
+        if spec.units_row > len(lines):
+            raise BerthError(f"{src}: row {spec.units_row}: past the end of the file "
+                             f"({len(lines)} lines; units_row in {spec.path})")
+        units_row = spec.units_row - 1
+        between = [j for j in range(h + 1, units_row) if not skip(lines[j])]
+        if between:
+            raise BerthError(f"{spec.path}: [csv] units_row: row {spec.units_row} of {src} is "
+                             f"not right under the header (row {h + 1}); row {between[0] + 1} "
+                             "would be skipped")
+        units_fields = _split_plain(lines[units_row], delimiter)
+    else:
+        nxt = next((j for j in range(h + 1, len(lines)) if not skip(lines[j])), None)
+        if nxt is not None:
+            fields = _split_plain(lines[nxt], delimiter)
+            cells = [fields[index[s]].strip().strip('"') if index[s] < len(fields) else ""
+                     for s in names.values()]
+            if (not any(_is_number(f) for f in fields if f.strip())
+                    and any(cells)
+                    and all(not x or units_mod.lookup(x) is not None for x in cells)):
+                units_row, units_fields = nxt, fields
+    file_units: dict[str, tuple[str, int]] = {}
+    if units_row is not None:
+        for c, s in names.items():
+            j = index[s]
+            cell = units_fields[j].strip().strip('"') if j < len(units_fields) else ""
+            if cell:
+                file_units[c] = (cell, units_row + 1)
+
+    # -- data rows ---------------------------------------------------------------------------
+    start = max(h, units_row if units_row is not None else h) + 1
+    data_idx = [j for j in range(start, len(lines)) if not skip(lines[j])]
+    if not data_idx:
+        raise BerthError(f"{src}: row {h + 1}: no data rows after the header")
+    rows = [_split_plain(lines[j], delimiter) for j in data_idx]
+    trailing_ok = not header or header[-1] != ""
+    for j, r in zip(data_idx, rows, strict=True):
+        n = len(r)
+        if n == ncols or (n == ncols + 1 and trailing_ok and not r[-1].strip()):
+            continue
+        if n < ncols:
+            raise BerthError(f"{src}: row {j + 1}, {_col(header[n], header[n])}: missing "
+                             f"(the row has {n} fields, the header on row {h + 1} has {ncols})")
+        raise BerthError(f"{src}: row {j + 1}, column {ncols + 1}: extra field "
+                         f"(the row has {n} fields, the header on row {h + 1} has {ncols})")
+    line_numbers = np.asarray(data_idx, dtype=np.int64) + 1
+
+    quoted = '"' in text
+    decimal = spec.decimal
+    if decimal is None:
+        decimal = "."
+        if delimiter != ",":
+            sample = rows[:100]
+            if any("," in r[index[s]] for r in sample for s in names.values()):
+                decimal = ","
+    values = {}
+    for c, s in names.items():
+        cells = [r[index[s]] for r in rows]
+        values[c] = _parse_cells(cells, decimal, quoted, src, line_numbers, s, c)
+
+    info = {
+        "format": "csv",
+        "encoding": encoding,
+        "delimiter": delimiter,
+        "decimal": decimal,
+        "header_row": h + 1,
+        "units_row": None if units_row is None else units_row + 1,
+        "first_data_row": int(line_numbers[0]),
+        "last_data_row": int(line_numbers[-1]),
+    }
+    return Raw(values, names, line_numbers, file_units, info)
+
+
+def _parse_cells(
+    cells: list[str],
+    decimal: str,
+    quoted: bool,
+    src: Path,
+    rows: np.ndarray,
+    name: str,
+    canonical: str,
+) -> np.ndarray:
+    """Text cells -> floats (correctly rounded, as Python's float); name the first bad cell."""
+    work = cells
+    if quoted:
+        work = [x.strip().strip('"') for x in work]
+    if decimal == ",":
+        joined = "\n".join(work)  # cells never hold a line break: one pass over the column
+        if "." in joined:
+            i = next(i for i, x in enumerate(work) if "." in x)
+            raise BerthError(f"{src}: row {rows[i]}, {_col(name, canonical)}: {cells[i]!r} "
+                             "has a decimal point, but the decimal mark is ','")
+        work = joined.replace(",", ".").split("\n")
+    try:
+        return np.array(work, dtype=np.float64)
+    except (ValueError, OverflowError):
+        pass
+    out = np.empty(len(work))
+    for i, x in enumerate(work):
+        try:
+            out[i] = float(x)
+        except (ValueError, OverflowError):
+            what = "an empty cell" if not cells[i].strip() else f"{cells[i]!r}"
+            hint = ""
+            if i == 0 and units_mod.lookup(cells[i].strip().strip('"')) is not None:
+                hint = " (if this row holds units, set [csv] units_row in the map)"
+            raise BerthError(
+                f"{src}: row {rows[i]}, {_col(name, canonical)}: {what} is not a number{hint}"
+            ) from None
+    return out
+
+
+def _is_name_list(value: Any) -> bool:
+    if isinstance(value, list | tuple):
+        return bool(value) and all(isinstance(v, str) for v in value)
+    if isinstance(value, np.ndarray) and value.ndim == 1 and value.size:
+        return value.dtype.kind == "U" or (
+            value.dtype == object and all(isinstance(v, str) for v in value)
+        )
+    return False
+
+
+def _is_numeric(value: Any) -> bool:
+    arr = np.asarray(value) if not isinstance(value, dict | list | str) else None
+    return arr is not None and arr.dtype.kind in "iuf" and arr.size > 0
+
+
+def _flatten(node: dict[str, Any], prefix: str, out: dict[str, Any]) -> None:
+    for key, value in node.items():
+        name = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, dict):
+            _flatten(value, name, out)
+        else:
+            out[name] = value
+
+
+def _read_mat(src: Path, spec: ImportMap) -> Raw:
+    """Read a MATLAB .mat file: struct of vectors, top-level vectors, or matrix + names."""
+    import scipy.io
+
+    try:
+        loaded = scipy.io.loadmat(str(src), simplify_cells=True)
+    except NotImplementedError as exc:  # v7.3 = HDF5
+        raise BerthError(f"{src}: not a readable MATLAB .mat file ({_one_line(exc)}); save it "
+                         "with save(..., '-v7')") from None
+    except Exception as exc:  # any failure of the third-party parser = an unreadable file
+        raise BerthError(f"{src}: not a readable MATLAB .mat file ({_one_line(exc)})") from None
+    root: Any = {k: v for k, v in loaded.items() if not k.startswith("__")}
+    if spec.mat_variable:
+        for part in spec.mat_variable.split("."):
+            if not isinstance(root, dict) or part not in root:
+                have = ", ".join(sorted(root)) if isinstance(root, dict) else "none"
+                raise BerthError(f"{spec.path}: [mat] variable: {spec.mat_variable!r} is not a "
+                                 f"struct in {src} (variables there: {have})")
+            root = root[part]
+        if not isinstance(root, dict):
+            raise BerthError(f"{spec.path}: [mat] variable: {spec.mat_variable!r} in {src} is "
+                             "not a struct")
+    flat: dict[str, Any] = {}
+    _flatten(root, "", flat)
+    if not spec.mat_variable and len(root) == 1:
+        (only,) = root.values()
+        if isinstance(only, dict):  # a lone struct: its fields may be named without the prefix
+            inner: dict[str, Any] = {}
+            _flatten(only, "", inner)
+            for k, v in inner.items():
+                flat.setdefault(k, v)
+
+    info: dict[str, Any] = {"format": "mat", "variable": spec.mat_variable}
+    if spec.mat_matrix is not None:
+        assert spec.mat_names is not None
+        for key, name in (("matrix", spec.mat_matrix), ("names", spec.mat_names)):
+            if name not in flat:
+                raise BerthError(f"{spec.path}: [mat] {key}: {name!r} is not in {src}")
+        pairs = [(spec.mat_matrix, spec.mat_names)]
+    else:
+        matrices = [k for k, v in flat.items() if _is_numeric(v) and np.ndim(v) == 2]
+        lists = [k for k, v in flat.items() if _is_name_list(v)]
+        pairs = [(m, n) for m in matrices for n in lists if len(flat[n]) in np.shape(flat[m])]
+        if len(pairs) != 1:
+            pairs = []
+    for mname, nname in pairs:
+        matrix, labels = flat[mname], flat[nname]
+        if not _is_numeric(matrix) or np.ndim(matrix) != 2:
+            raise BerthError(f"{src}: {mname!r} is not a numeric matrix ([mat] matrix)")
+        if not _is_name_list(labels):
+            raise BerthError(f"{src}: {nname!r} is not a list of names ([mat] names)")
+        labels = [str(x).strip() for x in labels]
+        matrix = np.asarray(matrix, dtype=np.float64)
+        if matrix.shape[1] != len(labels):
+            if matrix.shape[0] != len(labels):
+                raise BerthError(f"{src}: matrix {mname!r} is {matrix.shape[0]} x "
+                                 f"{matrix.shape[1]}, but {nname!r} has {len(labels)} names")
+            matrix = matrix.T
+        for j, label in enumerate(labels):
+            flat.setdefault(label, matrix[:, j])
+        info |= {"matrix": mname, "names": nname}
+
+    values: dict[str, np.ndarray] = {}
+    names: dict[str, str] = {}
+    for c, s in spec.columns.items():
+        if s.source not in flat:
+            if s.optional:
+                continue
+            have = sorted(k for k, v in flat.items() if _is_numeric(v))
+            shown = ", ".join(have[:8]) + (", ..." if len(have) > 8 else "")
+            raise BerthError(f"{src}: {_col(s.source, c)}: not in the file "
+                             f"({spec.mapped_by(c)}; numeric variables: {shown or 'none'})")
+        value = flat[s.source]
+        if not _is_numeric(value) or np.ndim(value) > 1:
+            kind = (f"a {'x'.join(map(str, np.shape(value)))} matrix" if _is_numeric(value)
+                    else f"not numeric ({type(value).__name__})")
+            raise BerthError(f"{src}: {_col(s.source, c)}: is {kind}, not a vector of samples")
+        values[c] = np.atleast_1d(np.asarray(value, dtype=np.float64))
+        names[c] = s.source
+    n = values["t"].size
+    for c, v in values.items():
+        if v.size != n:
+            raise BerthError(f"{src}: {_col(names[c], c)}: has {v.size} samples, but "
+                             f"{_col(names['t'], 't')} has {n}")
+    return Raw(values, names, np.arange(1, n + 1), {}, info)
+
+
+# --------------------------------------------------------------------------------------------
+# the import
+# --------------------------------------------------------------------------------------------
+def _resolve_unit(src: Path, spec: ImportMap, raw: Raw, c: str) -> tuple[Unit, str]:
+    """The unit of canonical column ``c`` and where it came from (map, units row, SI)."""
+    colspec = spec.columns[c]
+    unit, origin = colspec.unit, (
+        f"map {colspec.unit_key}" if colspec.unit_key else "canonical SI (no --map)"
+    )
+    if c in raw.file_units:
+        text, row = raw.file_units[c]
+        where = f"{src}: row {row}, {_col(raw.names[c], c)}"
+        found = units_mod.lookup(text)
+        if found is None:
+            if unit is None:
+                raise BerthError(f"{where}: unknown unit {text!r} in the units row (known "
+                                 f"units: {', '.join(units_mod.known(units_mod.dimension_of(c)))})")
+        elif found.dimension != units_mod.dimension_of(c):
+            raise BerthError(f"{where}: the units row says {text!r}, a {found.dimension} unit, "
+                             f"but {c} is a {units_mod.dimension_of(c)}")
+        elif unit is None:
+            unit, origin = found, f"units row {row}"
+        elif unit.factor != found.factor:
+            said = (f"{spec.path}: {colspec.unit_key} says {unit.symbol!r}" if spec.path
+                    else f"without --map the source must be in SI ({unit.symbol!r})")
+            raise BerthError(f"{where}: the units row says {text!r}, but {said}")
+    if unit is None:
+        unit, origin = units_mod.si_unit(units_mod.dimension_of(c)), "SI (not stated)"
+    return unit, origin
+
+
+def _derive_rates(
+    src: Path, spec: ImportMap, raw: Raw, data: dict[str, np.ndarray], missing: list[str]
+) -> dict[str, Any]:
+    """Savitzky-Golay derivative of pen_* for each missing pen_rate_* (needs a uniform step)."""
+    from scipy.signal import savgol_filter
+
+    t = data["t"]
+    n = t.size
+    steps = np.diff(t)
+    median = float(np.median(steps))
+    off = np.abs(steps - median) > UNIFORM_STEP_TOL * median
+    if off.any():
+        i = int(np.argmax(off)) + 1
+        raise BerthError(
+            f"{src}: row {raw.rows[i]}, {_col(raw.names['t'], 't')}: the time step "
+            f"{steps[i - 1]:.6g} s differs from the median step {median:.6g} s by more than "
+            f"{UNIFORM_STEP_TOL:.1%}; {missing[0]} is not in the source and its Savitzky-Golay "
+            "derivative needs a uniform step (map a penetration-rate column or export at a fixed "
+            "step)"
+        )
+    window = min(spec.sg_window, n if n % 2 else n - 1)
+    if window < 3:
+        raise BerthError(f"{src}: {missing[0]} cannot be derived from {n} samples (needs >= 3)")
+    polyorder = min(spec.sg_polyorder, window - 1)
+    delta = (float(t[-1]) - float(t[0])) / (n - 1)
+    derived = {}
+    for c in missing:
+        pen = c.replace("pen_rate_", "pen_")
+        data[c] = savgol_filter(data[pen], window, polyorder, deriv=1, delta=delta, mode="interp")
+        derived[c] = {
+            "method": "savitzky-golay",
+            "function": "scipy.signal.savgol_filter(deriv=1, mode='interp')",
+            "from": pen,
+            "window_samples": window,
+            "polyorder": polyorder,
+            "delta_s": delta,
+        }
+    return derived
+
+
+def _auto_window(src: Path, spec: ImportMap, data: dict[str, np.ndarray]) -> tuple[float, dict]:
+    """Start time of --auto-window: the first sample where either normal force exceeds the floor."""
+    forces = np.column_stack([data[c] for c in FORCE_COLUMNS])
+    peak = float(forces.max())
+    if spec.force_floor is not None:
+        floor, rule = spec.force_floor, f"force_floor = {spec.force_floor:g} N from {spec.path}"
+    else:
+        floor = spec.relative_floor * peak
+        rule = f"{100 * spec.relative_floor:g} % of the larger peak normal force, {peak:.6g} N"
+    above = (forces > floor).any(axis=1)
+    if not above.any():
+        raise BerthError(f"{src}: --auto-window: no sample where fn_sx or fn_dx exceeds the floor "
+                         f"{floor:.6g} N ({rule})")
+    i = int(np.argmax(above))
+    which = [c for c, a in zip(FORCE_COLUMNS, forces[i] > floor, strict=True) if a]
+    t0 = float(data["t"][i])
+    info = {"floor_N": floor, "rule": rule, "start_s": t0, "first_column": which[0]}
+    return t0, info
+
+
+def import_trace(
+    source: Path | str,
+    map_file: Path | str | None = None,
+    *,
+    window: tuple[float, float] | None = None,
+    auto_window: bool = False,
+) -> Trace:
+    """Read ``source`` through ``map_file`` (or as a canonical SI table) into a canonical Trace.
+
+    ``window`` crops to T0 <= t <= T1 (seconds, after the time offset); ``auto_window`` starts at
+    the first sample where a normal force exceeds the floor. Raises :class:`BerthError` with a
+    one-line message naming the file and the row/column or key for any bad input; nothing is
+    written here (the caller writes the trace, atomically).
+    """
+    src = Path(source)
+    if window is not None and auto_window:
+        raise BerthError("--window and --auto-window: give one or the other")
+    spec = load_map(map_file) if map_file is not None else canonical_map()
+    if not src.exists():
+        raise BerthError(f"{src}: file not found")
+    if not src.is_file():
+        raise BerthError(f"{src}: not a file")
+    try:
+        raw_bytes = src.read_bytes()
+    except OSError as exc:
+        raise BerthError(f"{src}: cannot read: {exc.strerror or _one_line(exc)}") from None
+    if not raw_bytes.strip():
+        raise BerthError(f"{src}: file is empty")
+
+    fmt = spec.format
+    if fmt == "auto":
+        is_mat = src.suffix.lower() == ".mat" or raw_bytes.startswith(b"MATLAB 5.0 MAT-file")
+        fmt = "mat" if is_mat else "csv"
+    raw = _read_mat(src, spec) if fmt == "mat" else _read_text(src, raw_bytes, spec)
+    n = raw.rows.size
+    if n < 2:
+        raise BerthError(f"{src}: needs at least 2 samples, got {n}")
+
+    # -- units, offset, checks ---------------------------------------------------------------
+    data: dict[str, np.ndarray] = {}
+    mapping: dict[str, Any] = {}
+    source_units: dict[str, str] = {}
+    for c in COLUMNS:
+        if c not in raw.names:
+            continue
+        unit, origin = _resolve_unit(src, spec, raw, c)
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported just below
+            values = unit.to_si(raw.values[c])
+            if c == "t" and spec.time_offset:
+                values = values + spec.time_offset
+        bad = ~np.isfinite(values)
+        if bad.any():
+            i = int(np.argmax(bad))
+            v = raw.values[c][i]
+            why = "is not finite" if not np.isfinite(v) else f"{unit.symbol} overflows in SI"
+            raise BerthError(f"{src}: row {raw.rows[i]}, {_col(raw.names[c], c)}: {v} {why}")
+        data[c] = values
+        mapping[c] = {"column": raw.names[c], "unit": unit.symbol, "unit_from": origin}
+        source_units[c] = unit.symbol
+    t = data["t"]
+    steps = np.diff(t)
+    if (steps <= 0).any():
+        i = int(np.argmax(steps <= 0)) + 1
+        traw, u = raw.values["t"], source_units["t"]
+        kind = "is duplicated" if steps[i - 1] == 0 else "is not increasing"
+        raise BerthError(f"{src}: row {raw.rows[i]}, {_col(raw.names['t'], 't')}: time "
+                         f"{traw[i]:.17g} {u} {kind} (row {raw.rows[i - 1]}: {traw[i - 1]:.17g} "
+                         f"{u})")
+
+    notes = [spec.notes] if spec.notes else []
+    missing = [c for c in PEN_RATE_COLUMNS if c not in data]
+    derived = _derive_rates(src, spec, raw, data, missing) if missing else {}
+    for c, d in derived.items():
+        mapping[c] = {"derived_from": d["from"], "method": d["method"]}
+        notes.append(f"{c} derived from {d['from']} by Savitzky-Golay differentiation "
+                     f"(window {d['window_samples']} samples, polyorder {d['polyorder']})")
+    if raw.file_units:
+        against = "the map" if spec.path is not None else "SI (no --map)"
+        notes.append(f"units row on row {raw.info['units_row']} of the source read and checked "
+                     f"against {against}")
+
+    meta: dict[str, Any] = {
+        "importer": IMPORTER,
+        "berth_version": __version__,
+        "source": str(src),
+        "source_sha256": sha256_file(src),
+        "source_format": raw.info,
+        "map": None if spec.path is None else str(spec.path),
+        "map_sha256": None if spec.path is None else sha256_file(spec.path),
+        "exporter": spec.exporter,
+        "mapping": mapping,
+        "units": dict(UNITS),
+        "source_units": source_units,
+        "time_offset_s": spec.time_offset,
+        "derived": derived,
+        "window": None,
+        "window_from": None,
+        "notes": notes,
+    }
+    if fmt == "csv":
+        upstream = meta_path(src)
+        if upstream.is_file() and upstream != src:
+            try:
+                meta["source_meta"] = json.loads(upstream.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+                notes.append(f"{upstream} beside the source is not valid JSON; not carried over")
+
+    trace = Trace(data, meta, src)
+    if window is not None:
+        meta["window_from"] = "--window"
+        trace = trace.window(window[0], window[1], where="--window")
+    elif auto_window:
+        t0, info = _auto_window(src, spec, data)
+        meta["window_from"] = "--auto-window"
+        meta["auto_window"] = info
+        notes.append(f"--auto-window: starts at t = {t0:.9g} s, the first sample where "
+                     f"{info['first_column']} exceeds {info['floor_N']:.6g} N ({info['rule']})")
+        trace = trace.window(t0, float(t[-1]), where="--auto-window")
+    return trace
