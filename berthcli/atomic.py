@@ -28,11 +28,19 @@ def atomic_paths(*targets: Path) -> Iterator[list[Path]]:
             os.close(fd)
             temps.append(Path(name))
         yield temps
+        mode = 0o666 & ~_umask()  # mkstemp makes 0600 files; give results the usual mode
         for temp, target in zip(temps, targets, strict=True):
+            os.chmod(temp, mode)
             os.replace(temp, target)
     finally:
         for temp in temps:
             temp.unlink(missing_ok=True)
+
+
+def _umask() -> int:
+    current = os.umask(0)
+    os.umask(current)
+    return current
 
 
 def write_text(path: Path, text: str) -> None:

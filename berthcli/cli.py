@@ -195,6 +195,52 @@ def orbit_propagate_cmd(
 
 
 # --------------------------------------------------------------------------------------------
+# berth reference
+# --------------------------------------------------------------------------------------------
+reference_app = typer.Typer(
+    help="Multibody reference traces from the MuJoCo model in berthcli/multibody "
+    '(optional extra: pip install -e ".[multibody]").',
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
+app.add_typer(reference_app, name="reference")
+
+
+@reference_app.command(
+    "generate",
+    epilog="Example: berth reference generate --scenario configs/paper_1mms.toml "
+    "--out reference_data",
+)
+def reference_generate_cmd(
+    out: Annotated[Path, typer.Option("--out", help="Folder to write the traces to.")],
+    scenario: ScenarioOpt = None,
+    duration: Annotated[
+        float | None,
+        typer.Option("--duration", help="Simulated seconds from t0, written as one file "
+                     "mb_<case>.csv. Default: the standard set, mb_<case>.csv over the "
+                     "scenario's window and mb_<case>_long.csv over 0.5 s."),
+    ] = None,
+    dt: Annotated[float, typer.Option("--dt", help="Integration step, s.")] = 1e-5,
+    sample: Annotated[
+        float, typer.Option("--sample", help="Output sample step, s (a multiple of --dt).")
+    ] = 1e-4,
+) -> None:
+    """Run the MuJoCo berthing model for a scenario; write checked canonical traces."""
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        raise BerthError(
+            'berth reference needs MuJoCo, the optional extra: pip install -e ".[multibody]"'
+        ) from None
+    from berthcli.config import load_scenario
+    from berthcli.multibody.generate import generate
+
+    if out.exists() and not out.is_dir():
+        raise BerthError(f"--out: {out} exists and is not a folder")
+    generate(load_scenario(scenario), out, duration=duration, dt=dt, sample=sample)
+
+
+# --------------------------------------------------------------------------------------------
 # entry point
 # --------------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> None:

@@ -1,0 +1,18 @@
+"""Multibody reference traces from MuJoCo (DESIGN §10; the optional extra ``multibody``).
+
+``berthing.xml`` is the static scene (chaser, compliant 6-joint arm, gripper with two
+constant-torque jaws, target with its grapple bar); :mod:`berthcli.multibody.model` loads it and
+applies a scenario's contact law and approach velocities; :mod:`berthcli.multibody.generate` runs
+it with :func:`mujoco.rollout.rollout`, checks the run and writes canonical traces.
+
+Importing this package does not import mujoco; the submodules do.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+MODEL_XML = Path(__file__).resolve().with_name("berthing.xml")
+INSTALL_HINT = 'pip install -e ".[multibody]"'
+
+__all__ = ["INSTALL_HINT", "MODEL_XML"]

@@ -1,0 +1,418 @@
+"""Multibody reference traces (DESIGN §3, §10) from MuJoCo, checked and with provenance.
+
+One run: build the scene for a scenario (:mod:`berthcli.multibody.model`), settle the preloaded
+grasp, impose the approach velocities at the first instant of contact, then integrate the whole
+trace in C with :func:`mujoco.rollout.rollout` (notes/mujoco.md: its sensor data match a Python
+step loop to 1e-17, at 1.2–1.5 s wall per simulated second instead of 2.9 s).
+
+Every column comes from MuJoCo's own sensors, evaluated inside ``mj_step`` at the start of each
+step, so all channels of a row belong to the same instant:
+
+- positions / velocities: ``framepos`` / ``framelinvel`` of the chaser's and target's centres of
+  mass, and ``subtreecom`` / ``subtreelinvel`` of the arm root, i.e. the centre of mass of the
+  whole 14 kg arm + gripper + jaws, so that total linear momentum is exactly
+  1500 u_chaser + 500 u_target + 14 u_ee;
+- per clamp, a ``contact`` sensor on the pad–bar pair: normal force = ``force[0]`` (what
+  ``mj_contactForce`` returns, from ``efc_force``), penetration Δ = −``dist`` (``contact.dist``),
+  penetration rate Δ̇ = −``linvel[0]`` (the normal relative velocity, equal to ``efc_vel`` of the
+  normal row; positive ``linvel`` separates). Nothing is recomputed.
+
+The trace clock is the paper's: t = scenario t0 + MuJoCo time since the velocities were imposed.
+The checks of DESIGN/the issue fail loudly with :class:`ComputationError`: both clamps in contact
+at every step of the window, total linear momentum drift below 1e-6 relative, and the least-squares
+fit of F on (Δ, Δ̇) per clamp returns the requested k within 1 %.
+
+The meta holds no wall time or date, so that regenerating gives byte-identical files.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+import berthcli
+from berthcli.config import Scenario
+from berthcli.errors import BerthError, ComputationError
+from berthcli.multibody import MODEL_XML
+from berthcli.multibody.model import (
+    ARM_ROOT,
+    CLAMPS,
+    DEFAULT_DT,
+    DEFAULT_PRELOAD,
+    DEFAULT_SETTLE,
+    PAIR,
+    BerthingModel,
+    ModelSettings,
+)
+from berthcli.traces import COLUMNS, Trace, sha256_file
+
+DEFAULT_SAMPLE = 1e-4  # s between written rows
+LONG_DURATION = 0.5  # s, the long trace of the standard set
+MOMENTUM_TOL = 1e-6  # relative drift of total linear momentum
+K_TOL = 0.01  # relative error of the fitted contact stiffness
+STICK_SPEED_DEFAULT = 1e-5  # m/s, the paper's eps_v, if the scenario gives none
+
+SENSORS = ("chaser_pos", "chaser_vel", "target_pos", "target_vel", "ee_pos", "ee_vel")
+CONTACT_FIELDS = {"found": slice(0, 1), "force": slice(1, 4), "dist": slice(4, 5),
+                  "linvel": slice(5, 8), "angvel": slice(8, 11)}  # as data= in berthing.xml
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """Integration step, output step and trace length (rows), validated."""
+
+    dt: float
+    sample: float
+    stride: int  # integration steps per written row
+
+    def rows(self, duration: float, option: str = "--duration") -> int:
+        n = duration / self.sample
+        rows = round(n)
+        if duration <= 0 or abs(n - rows) > 1e-6 * max(1.0, n):
+            raise BerthError(
+                f"{option}: {duration:g} s must be a positive multiple of the sample step "
+                f"{self.sample:g} s"
+            )
+        return rows + 1
+
+
+def sampling(dt: float = DEFAULT_DT, sample: float = DEFAULT_SAMPLE) -> Sampling:
+    """Check ``--dt`` and ``--sample`` (one-line errors naming the option)."""
+    if not (np.isfinite(dt) and 0.0 < dt <= 1e-4):
+        raise BerthError(f"--dt: must be > 0 and <= 1e-4 s (the jaw contact mode), got {dt:g}")
+    if not np.isfinite(sample) or sample < dt:
+        raise BerthError(f"--sample: must be >= --dt = {dt:g} s, got {sample:g}")
+    stride = round(sample / dt)
+    if abs(stride * dt - sample) > 1e-9 * sample:
+        raise BerthError(f"--sample: {sample:g} s must be a whole multiple of --dt = {dt:g} s")
+    return Sampling(dt=dt, sample=sample, stride=stride)
+
+
+@dataclass
+class Run:
+    """One integrated run: the sensor rows of every integration step, from t0 on."""
+
+    scenario: Scenario
+    bm: BerthingModel
+    sampling: Sampling
+    sensordata: np.ndarray  # (nstep, nsensordata), row i at MuJoCo time i dt
+    initial_residuals: dict[str, float]
+    wall_s: float
+
+    def sensor(self, name: str) -> np.ndarray:
+        """The rows of one named sensor of berthing.xml, shape (nstep, dim)."""
+        m = self.bm.model
+        i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)
+        if i < 0:
+            raise ComputationError(f"{MODEL_XML.name}: no sensor named {name!r}")
+        adr, dim = int(m.sensor_adr[i]), int(m.sensor_dim[i])
+        return self.sensordata[:, adr:adr + dim]
+
+    def contact(self, clamp: str, field: str) -> np.ndarray:
+        """One field (found, force, dist, linvel, angvel) of a clamp's contact sensor."""
+        return self.sensor(PAIR[clamp])[:, CONTACT_FIELDS[field]]
+
+
+def model_settings(scenario: Scenario, dt: float, preload: float, settle: float) -> ModelSettings:
+    """The model settings a scenario implies: Table 5 contact law per clamp and mu = mu_d."""
+    c = scenario.contact
+    return ModelSettings(k=(c.k_sx, c.k_dx), c=(c.c_sx, c.c_dx), mu=scenario.friction.mu_d,
+                         dt=dt, preload=preload, settle=settle)
+
+
+def run(
+    scenario: Scenario,
+    duration: float,
+    samp: Sampling,
+    preload: float = DEFAULT_PRELOAD,
+    settle: float = DEFAULT_SETTLE,
+) -> Run:
+    """Settle the grasp, impose the scenario's velocities and integrate ``duration`` seconds."""
+    bm = BerthingModel(model_settings(scenario, samp.dt, preload, settle))
+    bm.check_masses(scenario.masses, str(scenario.path))
+    bm.grasp()
+    residuals = bm.impose_velocities(*scenario.velocities)
+    m, d = bm.model, bm.data
+    _check_total_momentum(bm)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.zeros(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state0, spec)
+    nstep = (samp.rows(duration) - 1) * samp.stride + 1  # the last row's sensors need one step
+    start = time.perf_counter()
+    _, sensordata = rollout.rollout(
+        m, d, state0[None], d.ctrl.copy()[None, None], nstep=nstep,
+        initial_warmstart=d.qacc_warmstart.copy()[None],
+    )
+    wall = time.perf_counter() - start
+    return Run(scenario, bm, samp, sensordata[0], residuals, wall)
+
+
+def _check_total_momentum(bm: BerthingModel) -> None:
+    """The three lumped bodies carry all the momentum: Σ m u = MuJoCo's whole-model momentum."""
+    m, d = bm.model, bm.data
+    mujoco.mj_subtreeVel(m, d)
+    total = m.body_subtreemass[0] * d.subtree_linvel[0]
+    m_chaser, m_target, m_ee = bm.masses
+    lumped = (m_chaser * _com_velocity(bm, "chaser") + m_target * _com_velocity(bm, "target")
+              + m_ee * d.subtree_linvel[bm.body[ARM_ROOT]])
+    if np.max(np.abs(total - lumped)) > 1e-12 * max(1e-300, float(np.max(np.abs(total)))):
+        raise ComputationError(f"lumped momentum {lumped} differs from the model's {total}")
+
+
+def _com_velocity(bm: BerthingModel, body: str) -> np.ndarray:
+    res = np.zeros(6)
+    mujoco.mj_objectVelocity(bm.model, bm.data, mujoco.mjtObj.mjOBJ_BODY, bm.body[body], res, 0)
+    return res[3:]
+
+
+# --------------------------------------------------------------------------------------------
+# traces, checks, diagnostics
+# --------------------------------------------------------------------------------------------
+def trace_data(r: Run, rows: int) -> dict[str, np.ndarray]:
+    """Canonical columns of the first ``rows`` samples (every ``stride``-th step)."""
+    idx = np.arange(rows) * r.sampling.stride
+    data: dict[str, np.ndarray] = {"t": r.scenario.t0 + np.arange(rows) * r.sampling.sample}
+    for body in ("chaser", "target", "ee"):
+        pos, vel = r.sensor(f"{body}_pos")[idx], r.sensor(f"{body}_vel")[idx]
+        for a, axis in enumerate("xyz"):
+            data[f"{body}_{axis}"] = pos[:, a]
+            data[f"{body}_v{axis}"] = vel[:, a]
+    for clamp in CLAMPS:
+        data[f"fn_{clamp}"] = r.contact(clamp, "force")[idx, 0]
+        data[f"pen_{clamp}"] = -r.contact(clamp, "dist")[idx, 0]
+        data[f"pen_rate_{clamp}"] = -r.contact(clamp, "linvel")[idx, 0]
+    return {c: np.ascontiguousarray(data[c]) for c in COLUMNS}
+
+
+def momentum(r: Run, steps: slice) -> np.ndarray:
+    """Total linear momentum Σ m u of the three lumped bodies at every step, shape (n, 3)."""
+    return sum(mass * r.sensor(f"{b}_vel")[steps]
+               for mass, b in zip(r.bm.masses, ("chaser", "target", "ee"), strict=True))
+
+
+def contact_fit(fn: np.ndarray, pen: np.ndarray, rate: np.ndarray) -> dict[str, float]:
+    """Least squares F = k Δ + c Δ̇ (no intercept), with the force R²."""
+    design = np.column_stack([pen, rate])
+    (k, c), *_ = np.linalg.lstsq(design, fn, rcond=None)
+    resid = fn - design @ np.array([k, c])
+    tss = float(np.sum((fn - fn.mean()) ** 2))
+    r2 = 1.0 - float(np.sum(resid**2)) / tss if tss > 0 else float("nan")
+    return {"k": float(k), "c": float(c), "r2_force": r2}
+
+
+def check_window(r: Run, rows: int) -> dict[str, Any]:
+    """The generator's checks over the first ``rows`` samples; returns the figures for the meta.
+
+    Raises :class:`ComputationError` naming the failed check.
+    """
+    samp, t0 = r.sampling, r.scenario.t0
+    steps = slice(0, (rows - 1) * samp.stride + 1)
+    window = f"t = {t0:g} to {t0 + (rows - 1) * samp.sample:.6g} s"
+    if not np.all(np.isfinite(r.sensordata[steps])):
+        raise ComputationError(f"the simulation produced non-finite values ({window})")
+
+    # 1. both clamps in contact at every integration step of the window
+    for clamp in CLAMPS:
+        found = r.contact(clamp, "found")[steps, 0]
+        fn = r.contact(clamp, "force")[steps, 0]
+        lost = (found < 1) | (fn <= 0)
+        if lost.any():
+            i = int(np.argmax(lost))
+            raise ComputationError(
+                f"clamp {clamp} lost contact at t = {t0 + i * samp.dt:.8g} s ({window})"
+            )
+
+    # 2. total linear momentum drift
+    p = momentum(r, steps)
+    scale = float(np.linalg.norm(p[0]))
+    if scale == 0.0:
+        scale = float(sum(m * np.linalg.norm(r.sensor(f"{b}_vel")[0])
+                          for m, b in zip(r.bm.masses, ("chaser", "target", "ee"), strict=True)))
+    drift = float(np.max(np.linalg.norm(p - p[0], axis=1))) / scale if scale > 0 else 0.0
+    if not drift < MOMENTUM_TOL:
+        raise ComputationError(
+            f"total linear momentum drifted by {drift:.3g} (relative) over {window}; "
+            f"the bar is {MOMENTUM_TOL:g}"
+        )
+
+    # 3. the contact law returns the requested k
+    data = trace_data(r, rows)
+    fits, forces, pens, slip = {}, {}, {}, {}
+    eps_v = r.scenario.friction.eps_v or STICK_SPEED_DEFAULT
+    for i, clamp in enumerate(CLAMPS):
+        want = r.bm.settings.k[i]
+        fit = contact_fit(data[f"fn_{clamp}"], data[f"pen_{clamp}"], data[f"pen_rate_{clamp}"])
+        fit["k_requested"] = want
+        fit["c_requested"] = r.bm.settings.c[i]
+        fit["k_error"] = fit["k"] / want - 1.0
+        fits[clamp] = fit
+        if not abs(fit["k_error"]) < K_TOL:
+            raise ComputationError(
+                f"clamp {clamp}: fitted contact stiffness {fit['k']:.6g} N/m is "
+                f"{100 * fit['k_error']:+.3g} % off the requested {want:.6g} N/m ({window})"
+            )
+        fn = r.contact(clamp, "force")[steps]
+        forces[clamp] = [float(fn[:, 0].min()), float(fn[:, 0].max())]
+        pen = -r.contact(clamp, "dist")[steps, 0]
+        pens[clamp] = [float(pen.min()), float(pen.max())]
+        slip[clamp] = slip_summary(r.contact(clamp, "linvel")[steps, 1:3],
+                                   r.contact(clamp, "angvel")[steps, 0], fn, samp.dt,
+                                   r.bm.settings.mu, eps_v)
+    return {
+        "both_clamps_in_contact": True,
+        "momentum_drift_relative": drift,
+        "momentum_tolerance": MOMENTUM_TOL,
+        "contact_fit": fits,
+        "contact_fit_tolerance": K_TOL,
+        "fn_range": forces,
+        "pen_range": pens,
+        "friction": slip,
+    }
+
+
+def slip_summary(v_t: np.ndarray, spin: np.ndarray, force: np.ndarray, dt: float, mu: float,
+                 eps_v: float) -> dict[str, Any]:
+    """Stick/slip from the relative motion at the contact, at every integration step.
+
+    Slip means a tangential relative speed |v_t| > eps_v (the paper's threshold). Reports when the
+    initial slip ends, how much of the rest slips, the largest spin rate about the clamp normal
+    (torsional slip: the pad turning on the bar face) and the largest share of the friction cone
+    that the tangential force uses (in MuJoCo's elliptic cone the torsional moment takes the rest).
+    """
+    speed = np.hypot(v_t[:, 0], v_t[:, 1])
+    cone = np.hypot(force[:, 1], force[:, 2]) / (mu * force[:, 0])
+    below = np.nonzero(speed <= eps_v)[0]
+    if below.size == 0:
+        return {"regime": "slip throughout", "stick_speed": eps_v,
+                "max_slip_speed": float(speed.max()), "max_spin_rate": float(np.abs(spin).max())}
+    first = int(below[0])
+    slipping = speed[first:] > eps_v
+    if slipping.any():
+        regime = "initial slip, then stick with intermittent slip episodes"
+    else:
+        regime = "initial slip, then stick"
+    return {
+        "regime": regime,
+        "stick_speed": eps_v,
+        "initial_slip_duration": first * dt,
+        "initial_slip_speed": float(speed[0]),
+        "slip_fraction_after": float(slipping.mean()),
+        "max_speed_after": float(speed[first:].max()),
+        "max_spin_rate_after": float(np.abs(spin[first:]).max()),
+        "max_tangential_share_of_cone_after": float(cone[first:].max()),
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# files
+# --------------------------------------------------------------------------------------------
+def file_tag(scenario: Scenario) -> str:
+    """``paper_1mms`` -> ``1mms``: the bundled files are mb_1mms.csv and mb_1mms_long.csv."""
+    name = scenario.name
+    return name[len("paper_"):] if name.startswith("paper_") else name
+
+
+def trace_meta(r: Run, rows: int, checks: dict[str, Any]) -> dict[str, Any]:
+    """Provenance: engine, model hashes, every setting, the checks. No times or dates."""
+    bm, s, samp = r.bm, r.scenario, r.sampling
+    velocities = dict(zip(("chaser", "target", "ee"), (list(v) for v in s.velocities), strict=True))
+    return {
+        "generator": "berth reference generate",
+        "generator_version": berthcli.__version__,
+        "source": f"berthcli/multibody/{MODEL_XML.name}",
+        "source_sha256": bm.xml_sha256,
+        "engine": "MuJoCo",
+        "engine_version": mujoco.__version__,
+        "model_sha256": {"xml": bm.xml_sha256, "compiled": bm.compiled_sha256()},
+        "model_sha256_note": "compiled = sha256 of the binary model (mj_saveModel) after every "
+                             "setting below was applied, i.e. the model as run",
+        "scenario": {"name": s.name, "file": s.path.name, "sha256": sha256_file(s.path)},
+        "column_mapping": "native: the generator writes the canonical columns (DESIGN §3)",
+        "column_sources": {
+            "chaser_*, target_*": "framepos / framelinvel sensors of the body's centre of mass, "
+                                  "world frame",
+            "ee_*": f"subtreecom / subtreelinvel of body {ARM_ROOT}: centre of mass of the whole "
+                    "14 kg arm + gripper + jaws",
+            "fn_*": "contact sensor force[0] on the pad-bar pair (= mj_contactForce normal "
+                    "component, from efc_force)",
+            "pen_*": "-dist of that contact (mjContact.dist)",
+            "pen_rate_*": "-linvel[0] of that contact (the normal row's efc_vel; > 0 penetrating)",
+        },
+        "clock": "t = scenario t0 + MuJoCo time since the approach velocities were imposed; "
+                 "the preloaded grasp settled for 'settle' seconds at rest before t0",
+        "t0": s.t0,
+        "duration": (rows - 1) * samp.sample,
+        "sampling": {"timestep": samp.dt, "sample": samp.sample, "stride": samp.stride,
+                     "rows": rows},
+        "masses": dict(zip(("chaser", "target", "ee"), bm.masses, strict=True)),
+        "initial_velocities": velocities,
+        "initial_velocity_method": "chaser and target: free-joint linear velocity, no angular "
+                                   "velocity; ee: arm and jaw joint rates solved from "
+                                   "mj_jacSubtreeCom (ee COM velocity), mj_jacBody (no gripper "
+                                   "rotation) and zero pad normal velocity relative to the bar",
+        "initial_velocity_residuals": r.initial_residuals,
+        "settings": bm.applied_settings(),
+        "friction_model": f"MuJoCo Coulomb friction with ONE coefficient mu = {bm.settings.mu:g}: "
+                          "the scenario's mu_d (the paper's dynamic coefficient); there is no "
+                          "separate static coefficient, so stick holds up to mu_d, not mu_s. "
+                          "Elliptic cone, condim 4 (torsional friction about the clamp normal), "
+                          "noslip post-solve",
+        "checks": checks,
+        "notes": [
+            "Ferrauto et al., IAC 2025, Section 4: the paper's Simscape traces are not public; "
+            "this trace is MuJoCo's, from the model in the repository (DESIGN §10).",
+            "Positions are absolute in the model's world frame (chaser COM at the origin at "
+            "the start of the settle); the scenario's [initial] *_p are not used.",
+        ],
+    }
+
+
+def generate(
+    scenario: Scenario,
+    out_dir: Path,
+    duration: float | None = None,
+    dt: float = DEFAULT_DT,
+    sample: float = DEFAULT_SAMPLE,
+    log: bool = True,
+) -> list[Path]:
+    """Run the model and write its traces to ``out_dir``; returns the CSV paths written.
+
+    ``duration=None`` writes the standard set from one run of 0.5 s: ``mb_<tag>.csv`` over the
+    scenario's window (t1 - t0) and ``mb_<tag>_long.csv`` over 0.5 s (the first rows of both are
+    identical). With a duration, one file ``mb_<tag>.csv`` of that length. Every file is checked
+    before any is written.
+    """
+    samp = sampling(dt, sample)
+    tag = file_tag(scenario)
+    if duration is None:
+        window = scenario.t1 - scenario.t0
+        outputs = [(f"mb_{tag}.csv", samp.rows(window, "[window] t1 - t0")),
+                   (f"mb_{tag}_long.csv", samp.rows(LONG_DURATION))]
+    else:
+        outputs = [(f"mb_{tag}.csv", samp.rows(duration))]
+    total = max((rows - 1) * samp.sample for _, rows in outputs)
+    r = run(scenario, total, samp)
+    traces = []
+    for name, rows in outputs:
+        checks = check_window(r, rows)
+        trace = Trace(trace_data(r, rows), trace_meta(r, rows, checks))
+        traces.append((Path(out_dir) / name, trace))
+    paths = []
+    for path, trace in traces:
+        trace.write(path)
+        paths.append(path)
+    if log:
+        print(
+            f"berth reference: {scenario.name}: simulated {total:g} s at dt = {samp.dt:g} s in "
+            f"{r.wall_s:.3f} s wall ({r.wall_s / total:.3f} s per simulated second, rollout); "
+            f"wrote {', '.join(str(p) for p in paths)}",
+            file=sys.stderr,
+        )
+    return paths
