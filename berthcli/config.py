@@ -38,6 +38,16 @@ def bundled(relative: str) -> Path:
 DEFAULT_SCENARIO = "configs/paper_1mms.toml"
 
 
+def display_path(path: Path | str) -> str:
+    """A path as written into metadata: relative to the current folder when it lies below it,
+    so that files made in a checkout do not record the machine's absolute paths."""
+    path = Path(path)
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 @dataclass(frozen=True)
 class Arm:
     """Arm spring-dampers between chaser and end-effector, eq. (1); Table 4 / Table 6."""
@@ -218,9 +228,9 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
     s = root.table("solver", required=False)
     solver = SolverSettings(
         name=s.str("name", "kernel", choices=SOLVER_NAMES),
-        rtol=s.float("rtol", 1e-8, gt=0.0, lt=1.0),
-        atol=s.float("atol", 1e-12, gt=0.0),
-        max_step=s.float("max_step", 1e-4, gt=0.0),
+        rtol=s.float("rtol", 1e-6, gt=0.0, lt=1.0),
+        atol=s.float("atol", 1e-10, gt=0.0),
+        max_step=s.float("max_step", 1e-3, gt=0.0),
     )
     s.done()
 
@@ -312,7 +322,7 @@ def load_params(path: Path | str) -> ParamFile:
 
 
 def write_params(path: Path, sections: dict[str, dict[str, Any]], merge: bool = True) -> None:
-    """Write parameter sections as TOML, atomically; with ``merge`` keep the file's other sections."""
+    """Write parameter sections as TOML, atomically; ``merge`` keeps the file's other sections."""
     import tomli_w
 
     from berthcli.atomic import write_text

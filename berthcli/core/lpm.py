@@ -8,196 +8,403 @@ from their positions at first contact t0, then velocities u1, u2, u3; x y z each
 Everything here is a compiled (numba) pure function over arrays, so the scipy solvers, the
 project's implicit integrators and the batch kernel all share one definition of the model.
 
+The clamps' normal forces depend on time only (the penetrations come from the trace, or are held
+constant), so the model sees them through their sum N(t) = F_p,sx + F_p,dx, tabulated once per
+run by :func:`normal_force_table` (exactly piecewise linear between the table's breakpoints).
+
 Friction is piecewise smooth: each *mode* has a smooth right-hand side and the switches between
 modes are events (DESIGN §7):
 
 - ``STICK``: ee and target tangential velocities equal (relative velocity exactly zero); the
   clamps carry the force that keeps it so, F_req = -(m2/(m2+m3)) F_arm,t (Karnopp).
 - ``SLIP``: |v_t| > eps_v; kinetic friction -mu_d F_p v_t/|v_t| per clamp, eq. (4).
-- ``BREAKAWAY``: leaving stick, |v_t| <= eps_v and |F_req| > mu_s sum F_p; the clamps slip in the
+- ``BREAKAWAY``: leaving stick, |v_t| <= eps_v and |F_req| > mu_s N; the clamps slip in the
   direction of F_req with magnitude mu_d F_p each until |v_t| reaches eps_v.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
-from berthcli.core.params import (  # noqa: F401  (re-exported layout)
-    BODIES, AXES, BREAKAWAY, CDX, CSX, CX, CZ, EPSV, KDX, KSX, KX, M1, M2, M3, MODE_NAMES, MUD,
-    MUS, N_PARAMS, N_STATE, SLIP, STICK, XYZ, LPMParams, arm_batch,
+from berthcli.core.params import (
+    BREAKAWAY,
+    CDX,
+    CSX,
+    CX,
+    CY,
+    CZ,
+    EPSV,
+    KDX,
+    KSX,
+    KX,
+    KY,
+    KZ,
+    M1,
+    M2,
+    M3,
+    MUD,
+    MUS,
+    SLIP,
+    STICK,
+    XYZ,
 )
+
+JIT = {"cache": True, "error_model": "numpy"}
 
 
 # --------------------------------------------------------------------------------------------
 # Normal contact force, eq. (2)/(10): F_p,j = max(0, k_j delta_j + c_j delta_dot_j)
 # --------------------------------------------------------------------------------------------
-@njit(cache=True)
-def clamp_force_samples(p, pen, pen_rate):
-    """Unclipped k_j delta_j + c_j delta_dot_j at the penetration samples, shape (n, 2)."""
-    n = pen.shape[0]
-    out = np.empty((n, 2))
-    for i in range(n):
-        out[i, 0] = p[KSX] * pen[i, 0] + p[CSX] * pen_rate[i, 0]
-        out[i, 1] = p[KDX] * pen[i, 1] + p[CDX] * pen_rate[i, 1]
-    return out
+def clamp_forces(p: np.ndarray, pen: np.ndarray, pen_rate: np.ndarray) -> np.ndarray:
+    """Normal force per clamp (n, 2) at the penetration samples, eq. (2), clipped at zero."""
+    k = np.array([p[KSX], p[KDX]])
+    c = np.array([p[CSX], p[CDX]])
+    return np.maximum(0.0, k * pen + c * pen_rate)
 
 
-@njit(cache=True)
-def segment_index(t, pen_t):
-    """Index i with pen_t[i] <= t < pen_t[i+1], clamped to the table."""
-    n = pen_t.shape[0]
-    if t <= pen_t[0]:
-        return 0
-    if t >= pen_t[n - 1]:
-        return n - 2
-    return np.searchsorted(pen_t, t, side="right") - 1
+def clamp_forces_at(t, p, pen_t, pen, pen_rate) -> np.ndarray:
+    """Normal force per clamp (len(t), 2) at times t: delta, delta_dot interpolated, eq. (2)."""
+    d = np.column_stack([np.interp(t, pen_t, pen[:, j]) for j in range(2)])
+    r = np.column_stack([np.interp(t, pen_t, pen_rate[:, j]) for j in range(2)])
+    return clamp_forces(p, d, r)
 
 
-@njit(cache=True)
-def normal_forces(t, pen_t, fsamp):
-    """Normal force per clamp at time t: linear interpolation of the samples, then clipped at 0.
+@njit(**JIT)
+def normal_force_table(p, pen_t, pen, pen_rate):
+    """Breakpoints (times, N) of N(t) = sum_j max(0, k_j delta_j(t) + c_j delta_dot_j(t)).
 
-    Interpolating k delta + c delta_dot is the same as interpolating delta and delta_dot (the
-    combination is linear); clipping after interpolation is eq. (2) applied at t.
+    delta and delta_dot are linearly interpolated between samples, so each clamp's unclipped
+    force is linear in each interval; the clip adds a breakpoint where a clamp's force crosses
+    zero. Between consecutive breakpoints N(t) is then exactly linear.
     """
     n = pen_t.shape[0]
-    if n == 1:
-        return max(0.0, fsamp[0, 0]), max(0.0, fsamp[0, 1])
-    i = segment_index(t, pen_t)
-    w = (t - pen_t[i]) / (pen_t[i + 1] - pen_t[i])
-    w = min(1.0, max(0.0, w))
-    f0 = fsamp[i, 0] + w * (fsamp[i + 1, 0] - fsamp[i, 0])
-    f1 = fsamp[i, 1] + w * (fsamp[i + 1, 1] - fsamp[i, 1])
-    return max(0.0, f0), max(0.0, f1)
+    f = np.empty((n, 2))
+    for i in range(n):
+        f[i, 0] = p[KSX] * pen[i, 0] + p[CSX] * pen_rate[i, 0]
+        f[i, 1] = p[KDX] * pen[i, 1] + p[CDX] * pen_rate[i, 1]
+    times = np.empty(3 * n)
+    values = np.empty(3 * n)
+    m = 0
+    for i in range(n):
+        if i > 0:
+            # zero crossings of either clamp inside (t[i-1], t[i]), in time order
+            ta = pen_t[i - 1]
+            tb = pen_t[i]
+            c0 = 2.0
+            c1 = 2.0
+            for j in range(2):
+                fa = f[i - 1, j]
+                fb = f[i, j]
+                if (fa > 0.0 and fb < 0.0) or (fa < 0.0 and fb > 0.0):
+                    w = fa / (fa - fb)
+                    if j == 0:
+                        c0 = w
+                    else:
+                        c1 = w
+            for w in (min(c0, c1), max(c0, c1)):
+                if w < 1.0:
+                    tc = ta + w * (tb - ta)
+                    s = 0.0
+                    for j in range(2):
+                        s += max(0.0, f[i - 1, j] + w * (f[i, j] - f[i - 1, j]))
+                    times[m] = tc
+                    values[m] = s
+                    m += 1
+        times[m] = pen_t[i]
+        values[m] = max(0.0, f[i, 0]) + max(0.0, f[i, 1])
+        m += 1
+    return times[:m].copy(), values[:m].copy()
+
+
+@njit(**JIT)
+def bisect_right(a, x):
+    """Number of entries of the sorted array ``a`` that are <= x."""
+    lo = 0
+    hi = a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < a[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+@njit(**JIT)
+def interp(t, xt, xv):
+    """Linear interpolation in the table (xt, xv), held constant beyond its ends."""
+    n = xt.shape[0]
+    if t <= xt[0]:
+        return xv[0]
+    if t >= xt[n - 1]:
+        return xv[n - 1]
+    i = bisect_right(xt, t) - 1
+    w = (t - xt[i]) / (xt[i + 1] - xt[i])
+    return xv[i] + w * (xv[i + 1] - xv[i])
 
 
 # --------------------------------------------------------------------------------------------
-# Arm and friction
+# Friction and the right-hand side
 # --------------------------------------------------------------------------------------------
-@njit(cache=True)
-def arm_force_on_ee(y, p, axis):
-    """-F_R,i of eq. (1): the arm spring-damper force on the end-effector along ``axis``."""
-    return p[KX + axis] * (y[axis] - y[6 + axis]) + p[CX + axis] * (y[9 + axis] - y[15 + axis])
+@njit(**JIT)
+def friction(mode, vx, vy, vz, fay, faz, share, mu_d, n_total, xyz):
+    """Total clamp friction (y, z) on the end-effector in ``mode``, eq. (3)-(6).
 
-
-@njit(cache=True)
-def slip_speed(y, p):
-    """s = |v_rel| over the slip axes: (y, z), or (x, y, z) as eq. (6) is printed."""
-    vy = y[16] - y[13]
-    vz = y[17] - y[14]
-    s2 = vy * vy + vz * vz
-    if p[XYZ] > 0.5:
-        vx = y[15] - y[12]
-        s2 += vx * vx
-    return np.sqrt(s2)
-
-
-@njit(cache=True)
-def required_stick_force(y, p):
-    """Karnopp: the tangential clamp force (on the ee) that keeps ee and target together."""
-    share = p[M2] / (p[M2] + p[M3])
-    return -share * arm_force_on_ee(y, p, 1), -share * arm_force_on_ee(y, p, 2)
-
-
-@njit(cache=True)
-def friction_on_ee(y, p, mode, n_total):
-    """Total clamp friction (y, z) on the end-effector in ``mode``, eq. (3)-(6)."""
+    (vx, vy, vz): ee-target relative velocity; (fay, faz): arm force on the ee; share:
+    m2/(m2+m3). Scalars only, so the compiled callers stay free of array bookkeeping.
+    """
     if mode == STICK:
-        return required_stick_force(y, p)
+        return -share * fay, -share * faz
     if mode == BREAKAWAY:
-        fy, fz = required_stick_force(y, p)
-        mag = np.sqrt(fy * fy + fz * fz)
+        mag = math.sqrt(fay * fay + faz * faz)
         if mag == 0.0:
             return 0.0, 0.0
-        scale = p[MUD] * n_total / mag
-        return scale * fy, scale * fz
-    s = slip_speed(y, p)
-    if s == 0.0:
+        scale = -mu_d * n_total / mag  # along F_req = -share * F_arm
+        return scale * fay, scale * faz
+    s2 = vy * vy + vz * vz
+    if xyz:
+        s2 += vx * vx
+    if s2 == 0.0:
         return 0.0, 0.0
-    scale = -p[MUD] * n_total / s
-    return scale * (y[16] - y[13]), scale * (y[17] - y[14])
+    scale = -mu_d * n_total / math.sqrt(s2)
+    return scale * vy, scale * vz
 
 
-@njit(cache=True)
-def rhs(t, y, p, mode, pen_t, fsamp, dy):
-    """Eq. (7): dy/dt in ``mode`` at time t, written into ``dy``."""
-    fsx, fdx = normal_forces(t, pen_t, fsamp)
-    ffy, ffz = friction_on_ee(y, p, mode, fsx + fdx)
+@njit(**JIT)
+def rhs(y, p, mode, n_total, dy):
+    """Eq. (7): dy/dt in ``mode`` with total normal force ``n_total``, written into ``dy``."""
+    im1 = 1.0 / p[M1]
+    im2 = 1.0 / p[M2]
+    im3 = 1.0 / p[M3]
     for i in range(9):
         dy[i] = y[9 + i]
+    # arm force on the end-effector, -F_R of eq. (1)
+    fax = p[KX] * (y[0] - y[6]) + p[CX] * (y[9] - y[15])
+    fay = p[KY] * (y[1] - y[7]) + p[CY] * (y[10] - y[16])
+    faz = p[KZ] * (y[2] - y[8]) + p[CZ] * (y[11] - y[17])
+    ffy, ffz = friction(
+        mode, y[15] - y[12], y[16] - y[13], y[17] - y[14], fay, faz,
+        p[M2] / (p[M2] + p[M3]), p[MUD], n_total, p[XYZ] > 0.5,
+    )  # fmt: skip
+    dy[9] = -fax * im1
+    dy[10] = -fay * im1
+    dy[11] = -faz * im1
+    dy[12] = 0.0  # the target's x velocity stays constant
+    dy[13] = -ffy * im2
+    dy[14] = -ffz * im2
+    dy[15] = fax * im3
+    dy[16] = (fay + ffy) * im3
+    dy[17] = (faz + ffz) * im3
+
+
+@njit(**JIT)
+def rhs_at(t, y, p, mode, n_t, n_v, dy):
+    """:func:`rhs` with N(t) looked up in the normal-force table (for the Python drivers)."""
+    rhs(y, p, mode, interp(t, n_t, n_v), dy)
+
+
+@njit(**JIT)
+def jacobian(y, p, mode, n_total, jac):
+    """d(rhs)/dy in ``mode`` (18 x 18), for the implicit solvers."""
+    jac[:, :] = 0.0
+    im = (1.0 / p[M1], 1.0 / p[M2], 1.0 / p[M3])
+    for i in range(9):
+        jac[i, 9 + i] = 1.0
+    share = p[M2] / (p[M2] + p[M3])
     for a in range(3):
-        fa = arm_force_on_ee(y, p, a)
-        dy[9 + a] = -fa / p[M1]
-        dy[15 + a] = fa / p[M3]
-        dy[12 + a] = 0.0
-    dy[16] += ffy / p[M3]
-    dy[17] += ffz / p[M3]
-    dy[13] = -ffy / p[M2]
-    dy[14] = -ffz / p[M2]
+        k = p[KX + a]
+        c = p[CX + a]
+        # d(fa)/dy for fa = k (q1 - q3) + c (u1 - u3)
+        da = np.zeros(18)
+        da[a] = k
+        da[6 + a] = -k
+        da[9 + a] = c
+        da[15 + a] = -c
+        jac[9 + a, :] -= da * im[0]
+        jac[15 + a, :] += da * im[2]
+        if a == 0:
+            continue
+        if mode == STICK:
+            jac[15 + a, :] -= share * da * im[2]
+            jac[12 + a, :] += share * da * im[1]
+    if mode == SLIP:
+        v = np.array([y[15] - y[12], y[16] - y[13], y[17] - y[14]])
+        use = (p[XYZ] > 0.5, True, True)
+        s2 = 0.0
+        for a in range(3):
+            if use[a]:
+                s2 += v[a] * v[a]
+        if s2 > 0.0:
+            s = math.sqrt(s2)
+            g = p[MUD] * n_total / s
+            for a in (1, 2):
+                for b in range(3):
+                    if not use[b]:
+                        continue
+                    # d(-g v_a)/d v_b = -g (delta_ab - v_a v_b / s^2)
+                    d = -g * ((1.0 if a == b else 0.0) - v[a] * v[b] / s2)
+                    jac[15 + a, 15 + b] += d * im[2]
+                    jac[15 + a, 12 + b] -= d * im[2]
+                    jac[12 + a, 15 + b] -= d * im[1]
+                    jac[12 + a, 12 + b] += d * im[1]
+    elif mode == BREAKAWAY:
+        fay = p[KY] * (y[1] - y[7]) + p[CY] * (y[10] - y[16])
+        faz = p[KZ] * (y[2] - y[8]) + p[CZ] * (y[11] - y[17])
+        mag2 = fay * fay + faz * faz
+        if mag2 > 0.0:
+            mag = math.sqrt(mag2)
+            g = p[MUD] * n_total / mag
+            fa = (0.0, fay, faz)
+            for a in (1, 2):
+                for b in (1, 2):
+                    # friction_a = -g fa_a;  d/d fa_b = -g (delta_ab - fa_a fa_b / |fa|^2)
+                    d = -g * ((1.0 if a == b else 0.0) - fa[a] * fa[b] / mag2)
+                    db = np.zeros(18)
+                    db[b] = p[KX + b]
+                    db[6 + b] = -p[KX + b]
+                    db[9 + b] = p[CX + b]
+                    db[15 + b] = -p[CX + b]
+                    jac[15 + a, :] += d * db * im[2]
+                    jac[12 + a, :] -= d * db * im[1]
 
 
 # --------------------------------------------------------------------------------------------
-# Mode switches (DESIGN §7): event functions, the stick reset, and mode selection
+# Mode switches (DESIGN §7): switch functions, the stick reset, and the next mode.
+# The scalar forms take the ee-target relative velocity (vx, vy, vz) and the tangential arm
+# force on the ee (fay, faz), so the full 18-state model and the kernel's tangential subsystem
+# share them.
 # --------------------------------------------------------------------------------------------
-@njit(cache=True)
-def stick_margin(t, y, p, pen_t, fsamp):
-    """(mu_s sum F_p)^2 - |F_req|^2: positive while static friction can hold the stick."""
-    fsx, fdx = normal_forces(t, pen_t, fsamp)
-    cap = p[MUS] * (fsx + fdx)
-    fy, fz = required_stick_force(y, p)
-    return cap * cap - (fy * fy + fz * fz)
+@njit(**JIT)
+def arm_tangential(y, p):
+    """Arm force (y, z) on the end-effector, -F_R of eq. (1), from the 18-state."""
+    fay = p[KY] * (y[1] - y[7]) + p[CY] * (y[10] - y[16])
+    faz = p[KZ] * (y[2] - y[8]) + p[CZ] * (y[11] - y[17])
+    return fay, faz
 
 
-@njit(cache=True)
-def band_margin(y, p):
-    """s^2 - eps_v^2: positive outside the stick band."""
-    s = slip_speed(y, p)
-    return s * s - p[EPSV] * p[EPSV]
+@njit(**JIT)
+def switch_scalar(mode, vx, vy, vz, fay, faz, p, n_total, v0y, v0z):
+    """The two switch functions of ``mode``, dimensionless; a switch is due when one falls to 0.
 
-
-@njit(cache=True)
-def normal_band_margin(y, p):
-    """eps_v^2 - v_x^2 (only for slip_axes "xyz"): a stick ends when |v_rel,x| leaves the band."""
-    vx = y[15] - y[12]
-    return p[EPSV] * p[EPSV] - vx * vx
-
-
-@njit(cache=True)
-def stick_reset(y, p):
-    """Set the tangential ee-target relative velocity to zero by an internal impulse.
-
-    The impulse conserves m2 u2 + m3 u3 (DESIGN §4); its size is at most m2 m3/(m2+m3) eps_v.
+    STICK: static friction exhausted, |F_req| = mu_s N with F_req = -(m2/(m2+m3)) F_arm,t; and
+    (slip_axes "xyz") the normal relative velocity leaves the band. BREAKAWAY: the band is left;
+    static friction suffices again. SLIP: the band is entered; the tangential relative velocity
+    reverses against (v0y, v0z), its value at the step start.
     """
-    m2 = p[M2]
-    m3 = p[M3]
-    for a in (1, 2):
-        v = y[15 + a] - y[12 + a]
-        y[15 + a] -= m2 / (m2 + m3) * v
-        y[12 + a] += m3 / (m2 + m3) * v
+    eps2 = p[EPSV] * p[EPSV]
+    share = p[M2] / (p[M2] + p[M3])
+    cap = p[MUS] * n_total
+    margin = cap * cap - share * share * (fay * fay + faz * faz)  # (mu_s N)^2 - |F_req|^2
+    s2 = vy * vy + vz * vz
+    if p[XYZ] > 0.5:
+        s2 += vx * vx
+    if mode == STICK:
+        g2 = (eps2 - vx * vx) / eps2 if p[XYZ] > 0.5 else 1.0
+        return margin / (1.0 + abs(margin)), g2
+    if mode == BREAKAWAY:
+        return (eps2 - s2) / eps2, -margin / (1.0 + abs(margin))
+    return (s2 - eps2) / eps2, (vy * v0y + vz * v0z) / (v0y * v0y + v0z * v0z + eps2)
 
 
-@njit(cache=True)
-def enter_band(t, y, p, pen_t, fsamp):
-    """Mode after the relative velocity has come into the band: reset, then stick or break away.
-
-    ``y`` is modified in place (the stick reset). Returns STICK, BREAKAWAY or SLIP (the last only
-    with slip_axes "xyz" when the normal relative velocity alone keeps s above eps_v).
-    """
-    stick_reset(y, p)
-    if band_margin(y, p) > 0.0:
+@njit(**JIT)
+def band_mode(vx, fay, faz, p, n_total):
+    """Mode once the tangential relative velocity has been reset to zero in the band."""
+    eps = p[EPSV]
+    if p[XYZ] > 0.5 and vx * vx > eps * eps:
         return SLIP
-    if stick_margin(t, y, p, pen_t, fsamp) >= 0.0:
+    share = p[M2] / (p[M2] + p[M3])
+    cap = p[MUS] * n_total
+    if cap * cap - share * share * (fay * fay + faz * faz) > 0.0:
         return STICK
     return BREAKAWAY
 
 
-@njit(cache=True)
-def initial_mode(t, y, p, pen_t, fsamp):
+@njit(**JIT)
+def next_mode_scalar(mode, vx, vy, vz, fay, faz, p, n_total, v0y, v0z):
+    """(new mode, reset?) after a switch of ``mode``, decided by the function that fell to 0.
+
+    ``reset`` asks the caller for the stick reset (:func:`reset_impulse`), after which
+    :func:`band_mode` (with the arm force re-evaluated, as the reset moves u3) gives the mode.
+    """
+    g1, g2 = switch_scalar(mode, vx, vy, vz, fay, faz, p, n_total, v0y, v0z)
+    if mode == STICK:
+        return (BREAKAWAY if g1 <= g2 else SLIP), False
+    if mode == BREAKAWAY and g1 <= g2:
+        return SLIP, False
+    return -1, True  # enter the band: reset, then band_mode
+
+
+@njit(**JIT)
+def reset_impulse(vy, vz, p):
+    """Velocity changes (du2y, du2z, du3y, du3z) of the stick reset: relative velocity to zero.
+
+    An internal impulse between ee and target that conserves m2 u2 + m3 u3 (DESIGN §4); its
+    size is at most m2 m3/(m2+m3) eps_v.
+    """
+    m2 = p[M2]
+    m3 = p[M3]
+    f2 = m3 / (m2 + m3)
+    f3 = -m2 / (m2 + m3)
+    return f2 * vy, f2 * vz, f3 * vy, f3 * vz
+
+
+@njit(**JIT)
+def switch_values(mode, y, p, n_total, v0y, v0z):
+    """:func:`switch_scalar` on the 18-state."""
+    fay, faz = arm_tangential(y, p)
+    return switch_scalar(
+        mode, y[15] - y[12], y[16] - y[13], y[17] - y[14], fay, faz, p, n_total, v0y, v0z
+    )
+
+
+@njit(**JIT)
+def stick_reset(y, p):
+    """Apply the stick reset to the 18-state in place."""
+    d2y, d2z, d3y, d3z = reset_impulse(y[16] - y[13], y[17] - y[14], p)
+    y[13] += d2y
+    y[14] += d2z
+    y[16] += d3y
+    y[17] += d3z
+
+
+@njit(**JIT)
+def enter_band(y, p, n_total):
+    """Reset the 18-state into the band, then stick, break away or (``xyz``) slip."""
+    stick_reset(y, p)
+    fay, faz = arm_tangential(y, p)
+    return band_mode(y[15] - y[12], fay, faz, p, n_total)
+
+
+@njit(**JIT)
+def outside_band(vx, vy, vz, p):
+    """s > eps_v, with s over the slip axes."""
+    s2 = vy * vy + vz * vz
+    if p[XYZ] > 0.5:
+        s2 += vx * vx
+    return s2 > p[EPSV] * p[EPSV]
+
+
+@njit(**JIT)
+def initial_mode(y, p, n_total):
     """Mode at the start of a run; ``y`` is reset in place when it starts inside the band."""
-    if band_margin(y, p) > 0.0:
+    if outside_band(y[15] - y[12], y[16] - y[13], y[17] - y[14], p):
         return SLIP
-    return enter_band(t, y, p, pen_t, fsamp)
+    return enter_band(y, p, n_total)
+
+
+@njit(**JIT)
+def next_mode(mode, y, p, n_total, v0y, v0z):
+    """The mode after a switch of ``mode`` on the 18-state (reset in place where needed)."""
+    fay, faz = arm_tangential(y, p)
+    new, reset = next_mode_scalar(
+        mode, y[15] - y[12], y[16] - y[13], y[17] - y[14], fay, faz, p, n_total, v0y, v0z
+    )
+    if reset:
+        return enter_band(y, p, n_total)
+    return new
 
 
 def hold_penetration(t0: float, t1: float, pen: tuple[float, float]):

@@ -1,0 +1,156 @@
+"""From scenario and trace to an LPM run and back to a canonical trace (``berth simulate``).
+
+The numerical core sees displacements from t0 (DESIGN §2); this module adds the trace's (or the
+scenario's) absolute positions at t0 back, evaluates the model's normal forces, and copies the
+penetrations of the source, so a simulation is a canonical trace like any reference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from berthcli.config import Scenario, display_path
+from berthcli.core.params import LPMParams
+from berthcli.errors import BerthError
+from berthcli.solvers import Problem, Result, solve
+from berthcli.traces import (
+    COLUMNS,
+    PEN_COLUMNS,
+    PEN_RATE_COLUMNS,
+    POSITION_COLUMNS,
+    VELOCITY_COLUMNS,
+    Trace,
+    sha256_file,
+)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """A run ready for a solver, with what is needed to turn its result into a trace."""
+
+    problem: Problem
+    params: LPMParams
+    origin: np.ndarray  # absolute positions at t0, (9,)
+    penetration: str  # "trace" | "hold"
+    source: Path | None  # the trace the run follows, if any
+
+
+def setup(
+    scenario: Scenario,
+    trace: Trace | None = None,
+    params: LPMParams | None = None,
+    t_end: float | None = None,
+    output_dt: float = 1e-4,
+) -> Setup:
+    """Initial state, output grid and penetration table of a run (DESIGN §4, §13).
+
+    With a trace: its first sample is t0, its velocities there are the initial velocities, the
+    output grid is its own time grid, and the penetration follows the scenario's
+    ``contact.penetration`` ("trace": interpolated; "hold": held at its t0 value). Without a
+    trace: the scenario's window, initial velocities and hold penetrations, on a uniform grid of
+    ``output_dt``.
+    """
+    params = params or scenario.lpm_params()
+    if trace is not None:
+        if t_end is not None:
+            t0 = float(trace.t[0])
+            if not t_end > t0:
+                raise BerthError(f"--t-end: {t_end:g} s is not after the trace's start {t0:g} s")
+            if t_end > trace.t[-1] + 1e-12:
+                raise BerthError(
+                    f"--t-end: {t_end:g} s is after the trace's end {trace.t[-1]:g} s"
+                )
+            trace = trace.window(t0, t_end, where="--t-end")
+        t = trace.t.copy()
+        y0 = np.concatenate([np.zeros(9), trace.velocities()[0]])
+        origin = trace.positions()[0]
+        source = trace.path
+        mode = scenario.contact.penetration
+        pen_d, pen_r = trace.penetrations(), trace.penetration_rates()
+        if mode == "hold":
+            pen_t = t[[0, -1]]
+            pen_d = np.repeat(pen_d[:1], 2, axis=0)
+            pen_r = np.zeros_like(pen_d)
+        else:
+            pen_t = t
+    else:
+        t1 = scenario.t1 if t_end is None else t_end
+        if not t1 > scenario.t0:
+            raise BerthError(f"--t-end: {t1:g} s is not after the scenario's t0 {scenario.t0:g} s")
+        n = max(2, int(round((t1 - scenario.t0) / output_dt)) + 1)
+        t = np.linspace(scenario.t0, t1, n)
+        y0 = np.concatenate([np.zeros(9), np.ravel(scenario.velocities)])
+        origin = np.ravel(scenario.positions).astype(np.float64)
+        mode, source = "hold", None
+        hold = (scenario.contact.hold_sx, scenario.contact.hold_dx)
+        pen_t = t[[0, -1]]
+        pen_d = np.array([hold, hold], dtype=np.float64)
+        pen_r = np.zeros_like(pen_d)
+    problem = Problem(params.as_array(), y0, t, pen_t, pen_d, pen_r)
+    return Setup(problem, params, origin, mode, source)
+
+
+def to_trace(run: Setup, y: np.ndarray, meta: dict) -> Trace:
+    """The canonical trace of a run: absolute positions, model normal forces, penetrations."""
+    from berthcli.core.lpm import clamp_forces_at
+
+    prob = run.problem
+    t = prob.t
+    data = {"t": t}
+    positions = run.origin[None, :] + y[:, :9]
+    for i, c in enumerate(POSITION_COLUMNS):
+        data[c] = positions[:, i]
+    for i, c in enumerate(VELOCITY_COLUMNS):
+        data[c] = y[:, 9 + i]
+    pen = np.column_stack([np.interp(t, prob.pen_t, prob.pen_d[:, j]) for j in range(2)])
+    rate = np.column_stack([np.interp(t, prob.pen_t, prob.pen_r[:, j]) for j in range(2)])
+    force = clamp_forces_at(t, prob.p, prob.pen_t, prob.pen_d, prob.pen_r)
+    for j, c in enumerate(("fn_sx", "fn_dx")):
+        data[c] = force[:, j]
+    for j in range(2):
+        data[PEN_COLUMNS[j]] = pen[:, j]
+        data[PEN_RATE_COLUMNS[j]] = rate[:, j]
+    assert set(data) == set(COLUMNS)
+    return Trace(data, meta)
+
+
+def simulate(
+    scenario: Scenario,
+    trace: Trace | None = None,
+    params: LPMParams | None = None,
+    solver: str | None = None,
+    t_end: float | None = None,
+) -> tuple[Trace, Result]:
+    """Run the LPM with ``solver`` (default: the scenario's) and return the trace and result."""
+    from berthcli import __version__
+
+    run = setup(scenario, trace, params, t_end)
+    settings = scenario.solver
+    name = solver or settings.name
+    result = solve(run.problem, name, settings.rtol, settings.atol, settings.max_step)
+    meta = {
+        "generator": f"berth simulate {__version__}",
+        "model": "paper",
+        "solver": name,
+        "tolerances": {"rtol": settings.rtol, "atol": settings.atol, "max_step": settings.max_step},
+        "scenario": display_path(scenario.path),
+        "penetration": run.penetration,
+        "params": params_dict(run.params),
+        "stats": result.stats,
+    }
+    if run.source is not None:
+        meta["source"] = {"path": display_path(run.source), "sha256": sha256_file(run.source)}
+    return to_trace(run, result.y, meta), result
+
+
+def params_dict(p: LPMParams) -> dict:
+    """LPM parameters as plain JSON/TOML values."""
+    return {
+        "masses": [p.m_chaser, p.m_target, p.m_ee],
+        "arm": {"k": list(p.k_arm), "c": list(p.c_arm)},
+        "contact": {"k_sx": p.k_sx, "c_sx": p.c_sx, "k_dx": p.k_dx, "c_dx": p.c_dx},
+        "friction": {"mu_s": p.mu_s, "mu_d": p.mu_d, "eps_v": p.eps_v, "slip_axes": p.slip_axes},
+    }

@@ -1,0 +1,217 @@
+"""The paper's solver set by its MATLAB names (DESIGN §7, Table 7), all running the same LPM.
+
+| name    | method                                                                 |
+| ------- | ---------------------------------------------------------------------- |
+| ode23   | scipy RK23 (Bogacki-Shampine)                                          |
+| ode45   | scipy RK45 (Dormand-Prince)                                            |
+| ode78   | scipy DOP853                                                           |
+| ode113  | scipy LSODA (Adams / BDF switching; MATLAB's ode113 is Adams-only)     |
+| ode15s  | scipy BDF                                                              |
+| ode23s  | scipy Radau (scipy has no Rosenbrock method)                           |
+| ode23t  | trapezoidal rule, written in the project (:mod:`berthcli.core.implicit`) |
+| ode23tb | TR-BDF2, written in the project                                        |
+| kernel  | the project's compiled integrator (:mod:`berthcli.core.kernel`)       |
+
+``rk4`` (fixed-step RK4 at 0.25 us, :mod:`berthcli.core.reference`) is accepted too: it is the
+accuracy reference the others are checked against, and it makes the LPM traces with known
+parameters for the recovery tests.
+
+Every solver integrates the model mode by mode and restarts at each stick-slip switch. For the
+scipy methods a switch is a terminal ``solve_ivp`` event on the current mode's switch function.
+The reversal test of slip needs the relative velocity at the start of a step, which solve_ivp
+does not expose; it is anchored at the segment start instead, and an event where the velocity has
+merely turned by 90 degrees (not come near zero) re-anchors without switching.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+SOLVERS: dict[str, str] = {
+    "ode23": "scipy RK23 (Bogacki-Shampine 3(2))",
+    "ode45": "scipy RK45 (Dormand-Prince 5(4))",
+    "ode78": "scipy DOP853 (Dormand-Prince 8(5,3))",
+    "ode113": "scipy LSODA (Adams/BDF switching)",
+    "ode15s": "scipy BDF (variable order 1-5)",
+    "ode23s": "scipy Radau IIA order 5 (no Rosenbrock method in scipy)",
+    "ode23t": "trapezoidal rule with error control (berth)",
+    "ode23tb": "TR-BDF2 (Hosea & Shampine 1996) (berth)",
+    "kernel": "compiled Dormand-Prince 5(4) with events, x axis in closed form (berth, numba)",
+}
+REFERENCE = "rk4"  # fixed-step RK4 at 0.25 us: the accuracy reference, not one of the paper's
+RK4_STEP = 2.5e-7  # s
+SCIPY_METHODS = {
+    "ode23": "RK23", "ode45": "RK45", "ode78": "DOP853", "ode113": "LSODA", "ode15s": "BDF",
+    "ode23s": "Radau",
+}  # fmt: skip
+IMPLICIT_SCIPY = {"LSODA", "BDF", "Radau"}
+GENUINE_REVERSAL = 0.01  # |v| below this fraction of |v0| at a 90-degree turn: a real reversal
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One LPM run: parameter vector, initial 18-state, output times, penetration table."""
+
+    p: np.ndarray
+    y0: np.ndarray
+    t: np.ndarray
+    pen_t: np.ndarray
+    pen_d: np.ndarray
+    pen_r: np.ndarray
+
+
+@dataclass
+class Result:
+    solver: str
+    y: np.ndarray  # (n, 18) on problem.t
+    wall_s: float
+    stats: dict[str, int] = field(default_factory=dict)
+
+
+_WARM: set[str] = set()
+
+
+def warm_up(solver: str) -> None:
+    """Compile (or load from numba's cache) what ``solver`` needs, on a two-sample problem, so
+    that timings measure the integration and not the JIT."""
+    if solver in _WARM:
+        return
+    from berthcli.core.params import LPMParams
+
+    p = LPMParams(1500.0, 500.0, 14.0, (1e5,) * 3, (1e3,) * 3, 3e7, 2.0, 3e7, 2.0).as_array()
+    y0 = np.zeros(18)
+    y0[15:] = 1e-3
+    t = np.array([0.0, 1e-4])
+    pen = np.full((2, 2), 5e-6)
+    _WARM.add(solver)
+    solve(Problem(p, y0, t, t, pen, np.zeros((2, 2))), solver)
+
+
+def solve(
+    problem: Problem,
+    solver: str = "kernel",
+    rtol: float = 1e-6,
+    atol: float = 1e-10,
+    max_step: float = np.inf,
+) -> Result:
+    """Run ``solver`` on ``problem``; the wall time excludes JIT compilation (see warm_up)."""
+    from berthcli.errors import BerthError
+
+    if solver not in SOLVERS and solver != REFERENCE:
+        raise BerthError(
+            f"--solver: unknown solver {solver!r}; choose from {', '.join(SOLVERS)} "
+            f"(or {REFERENCE}, the fixed-step accuracy reference)"
+        )
+    warm_up(solver)
+    if solver == REFERENCE:
+        from berthcli.core.reference import rk4_reference
+
+        args = (problem.p, problem.y0, problem.t, problem.pen_t, problem.pen_d, problem.pen_r)
+        start = time.perf_counter()
+        y = rk4_reference(*args, h_max=RK4_STEP)
+        return Result(solver, y, time.perf_counter() - start, {"step_s": RK4_STEP})
+    if solver == "kernel":
+        from berthcli.core import kernel
+
+        args = (problem.p, problem.y0, problem.t, problem.pen_t, problem.pen_d, problem.pen_r)
+        start = time.perf_counter()
+        y, stats = kernel.run(*args, rtol=rtol, atol=atol, max_step=max_step)
+        return Result(solver, y, time.perf_counter() - start, stats)
+    if solver in ("ode23t", "ode23tb"):
+        from berthcli.core.implicit import integrate
+
+        start = time.perf_counter()
+        y, c = integrate(
+            solver, problem.p, problem.y0, problem.t, problem.pen_t, problem.pen_d,
+            problem.pen_r, rtol=rtol, atol=atol, max_step=max_step,
+        )  # fmt: skip
+        stats = {
+            "steps": c.steps, "rejected": c.rejected, "rhs_evaluations": c.rhs_evaluations,
+            "jacobians": c.jacobians, "switches": c.switches,
+        }  # fmt: skip
+        return Result(solver, y, time.perf_counter() - start, stats)
+    start = time.perf_counter()
+    y, stats = _solve_ivp(SCIPY_METHODS[solver], problem, rtol, atol, max_step)
+    return Result(solver, y, time.perf_counter() - start, stats)
+
+
+def _solve_ivp(method: str, problem: Problem, rtol: float, atol: float, max_step: float):
+    """solve_ivp segment by segment, one segment per friction mode."""
+    from scipy.integrate import solve_ivp
+
+    from berthcli.core.lpm import (
+        initial_mode,
+        interp,
+        jacobian,
+        next_mode,
+        normal_force_table,
+        rhs,
+        switch_values,
+    )
+    from berthcli.core.params import SLIP
+    from berthcli.errors import ComputationError
+
+    p = problem.p
+    n_t, n_v = normal_force_table(p, problem.pen_t, problem.pen_d, problem.pen_r)
+    t_out = problem.t
+    t_end = float(t_out[-1])
+    y = np.array(problem.y0, dtype=np.float64)
+    t = float(t_out[0])
+    mode = initial_mode(y, p, interp(t, n_t, n_v))
+    out = np.empty((t_out.size, y.size))
+    out[0] = y
+    i_out = 1
+    stats = {"rhs_evaluations": 0, "jacobians": 0, "switches": 0, "segments": 0}
+    while t < t_end:
+        v0y, v0z = y[16] - y[13], y[17] - y[14]
+
+        def fun(tt, yy, mode=mode):
+            dy = np.empty(18)
+            rhs(yy, p, mode, interp(tt, n_t, n_v), dy)
+            return dy
+
+        def jac(tt, yy, mode=mode):
+            j = np.empty((18, 18))
+            jacobian(yy, p, mode, interp(tt, n_t, n_v), j)
+            return j
+
+        def event(tt, yy, mode=mode, v0y=v0y, v0z=v0z):
+            return min(switch_values(mode, yy, p, interp(tt, n_t, n_v), v0y, v0z))
+
+        event.terminal = True
+        event.direction = -1
+        t_eval = t_out[i_out:]
+        options = {"rtol": rtol, "atol": atol, "max_step": max_step}
+        if method in IMPLICIT_SCIPY:
+            options["jac"] = jac
+        sol = solve_ivp(
+            fun, (t, t_end), y, method=method, t_eval=t_eval, events=event, **options
+        )
+        stats["segments"] += 1
+        stats["rhs_evaluations"] += int(sol.nfev)
+        stats["jacobians"] += int(sol.njev)
+        if sol.status == -1:
+            raise ComputationError(f"{method}: {sol.message} (t = {t:.9g} s)")
+        k = sol.t.size
+        out[i_out : i_out + k] = sol.y.T
+        i_out += k
+        if sol.status == 0:
+            break
+        t_hit = float(sol.t_events[0][0])
+        y = np.array(sol.y_events[0][0], dtype=np.float64)
+        if mode == SLIP:
+            g_band, g_rev = switch_values(mode, y, p, interp(t_hit, n_t, n_v), v0y, v0z)
+            speed = np.hypot(y[16] - y[13], y[17] - y[14])
+            if g_rev < g_band and speed > GENUINE_REVERSAL * np.hypot(v0y, v0z):
+                t = t_hit  # the velocity turned, it did not reverse: re-anchor and go on
+                continue
+        mode = next_mode(mode, y, p, interp(t_hit, n_t, n_v), v0y, v0z)
+        stats["switches"] += 1
+        t = t_hit
+        if stats["switches"] > 100_000:
+            raise ComputationError(f"{method}: more than 100000 stick-slip switches")
+    out[i_out:] = y
+    return out, stats
