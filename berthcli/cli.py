@@ -98,6 +98,142 @@ def import_cmd(
 
 
 # --------------------------------------------------------------------------------------------
+# berth fit-contact
+# --------------------------------------------------------------------------------------------
+@app.command(
+    "fit-contact",
+    epilog="Example: berth fit-contact reference_data/mb_1mms.csv --fit-alpha "
+    "--out params.toml --plot contact.png",
+)
+def fit_contact_cmd(
+    trace: Annotated[
+        Path, typer.Argument(help="Canonical trace CSV (uses fn_*, pen_*, pen_rate_* per clamp).")
+    ],
+    scenario: ScenarioOpt = None,
+    alpha: Annotated[
+        float | None,
+        typer.Option("--alpha", help="Damping ratio c/k of eq. (11), s (default: the "
+                     "scenario's contact.alpha, 6.17e-8 s for the paper's cases)."),
+    ] = None,
+    fit_alpha: Annotated[
+        bool,
+        typer.Option("--fit-alpha", help="Fit k and c jointly by least squares, eq. (10), with "
+                     "no fixed alpha, beside the ratio fit; its k and c are the result and the "
+                     "file's alpha is the mean of the two clamps' implied c/k."),
+    ] = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Parameter TOML to write the [contact] section to (other "
+                     "sections of an existing file are kept)."),
+    ] = None,
+    plot: Annotated[
+        Path | None,
+        typer.Option("--plot", help="Figure (.png, .pdf, .svg, ...): measured vs fitted force "
+                     "and the histogram of k_t, per clamp."),
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Contact stiffness and damping per clamp from a trace (paper Section 5, eq. 10-12)."""
+    import math
+
+    from berthcli.config import load_scenario, write_params
+    from berthcli.contact import fit_contact
+    from berthcli.report import contact_fit as report
+    from berthcli.tomlcheck import read_toml
+    from berthcli.traces import read_trace
+
+    if alpha is not None and fit_alpha:
+        raise BerthError("--alpha and --fit-alpha: give one or the other")
+    if alpha is not None and not (math.isfinite(alpha) and alpha >= 0.0):
+        raise BerthError(f"--alpha: must be a finite number >= 0 s, got {alpha:g}")
+    for option, path in (("--out", out), ("--plot", plot)):
+        if path is not None and path.is_dir():
+            raise BerthError(f"{option}: {path} is a folder")
+    if plot is not None:
+        report.plot_format(plot)
+    if out is not None and out.exists():
+        read_toml(out)  # an unreadable file to merge into fails now, before anything is written
+    if alpha is None:
+        sc = load_scenario(scenario)
+        alpha, source = sc.contact.alpha, f"contact.alpha of {sc.path.name}"
+    else:
+        if scenario is not None:
+            load_scenario(scenario)
+        source = "--alpha"
+
+    tr = read_trace(trace)
+    fit = fit_contact(tr.normal_forces(), tr.penetrations(), tr.penetration_rates(), alpha,
+                      fit_alpha=fit_alpha, where=str(trace))
+    params = fit.parameters()
+    if out is not None:
+        bad = [f"{key} = {value:.4g}" for key, value in params.items() if not value >= 0.0]
+        if bad:
+            raise ComputationError(
+                f"{trace}: the fit gives {', '.join(bad)} (must be >= 0); {out} not written"
+            )
+    if plot is not None:
+        report.plot(fit, tr.t, plot, title=str(trace))
+        print(f"wrote {plot}", file=sys.stderr)
+    if out is not None:
+        write_params(out, {"contact": params})
+        how = "least squares; alpha = mean implied c/k" if fit.fit_alpha else "ratio fit"
+        print(f"wrote {out} [contact] ({how})", file=sys.stderr)
+    if json_out:
+        emit_json(report.summary(fit, trace=str(trace)))
+    else:
+        sys.stdout.write(report.markdown_table(fit, trace=str(trace), alpha_source=source))
+
+
+# --------------------------------------------------------------------------------------------
+# berth simulate
+# --------------------------------------------------------------------------------------------
+@app.command(
+    "simulate",
+    epilog="Example: berth simulate --trace reference_data/mb_1mms.csv --solver ode23t "
+    "--out sim.csv --json",
+)
+def simulate_cmd(
+    out: Annotated[Path, typer.Option("--out", help="Canonical trace CSV to write.")],
+    scenario: ScenarioOpt = None,
+    params: ParamsOpt = None,
+    trace: Annotated[
+        Path | None,
+        typer.Option("--trace", help="Reference trace: initial state, time grid and "
+                     "penetrations. Without it: the scenario's initial velocities, hold "
+                     "penetration."),
+    ] = None,
+    solver: Annotated[
+        str | None,
+        typer.Option("--solver", help="ode23 ode45 ode78 ode113 ode15s ode23s ode23t ode23tb "
+                     "kernel (default: the scenario's)."),
+    ] = None,
+    t_end: Annotated[
+        float | None, typer.Option("--t-end", help="End time, s (default: trace or window end).")
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Run the LPM, eq. (7), with one of the paper's solvers; write a canonical trace."""
+    from berthcli.config import load_params, load_scenario
+    from berthcli.simulation import simulate
+    from berthcli.traces import read_trace
+
+    sc = load_scenario(scenario)
+    if params is not None:
+        sc = sc.with_params(load_params(params))
+    reference = read_trace(trace) if trace is not None else None
+    sim, result = simulate(sc, reference, solver=solver, t_end=t_end)
+    sim.write(out)
+    summary = {"solver": result.solver, "out": str(out), "samples": len(sim),
+               "sim_s": float(sim.t[-1] - sim.t[0]), "wall_s": result.wall_s, **result.stats}
+    if json_out:
+        emit_json(summary)
+    else:
+        print(f"wrote {out}: {summary['samples']} samples; {result.solver} took "
+              f"{result.wall_s * 1e3:.3f} ms for {summary['sim_s']:.6g} s simulated",
+              file=sys.stderr)
+
+
+# --------------------------------------------------------------------------------------------
 # berth orbit
 # --------------------------------------------------------------------------------------------
 orbit_app = typer.Typer(

@@ -1,0 +1,62 @@
+"""berth simulate: every solver on the bundled 1 mm/s scenario, and its bad-input errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import assert_user_error
+
+from berthcli.solvers import SOLVERS
+from berthcli.traces import read_trace
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = ROOT / "configs/paper_1mms.toml"
+MB = ROOT / "reference_data/mb_1mms.csv"
+
+
+@pytest.mark.parametrize("solver", list(SOLVERS))
+def test_simulate_runs_every_solver_on_the_paper_scenario(run_cli, tmp_path, solver):
+    out = tmp_path / "sim.csv"
+    r = run_cli("simulate", "--scenario", SCENARIO, "--solver", solver, "--out", out, "--json")
+    assert r.code == 0, r.err
+    report = json.loads(r.out)
+    assert report["solver"] == solver
+    assert report["rhs_evaluations"] > 0 and report["wall_s"] > 0
+    sim = read_trace(out)
+    assert sim.t[0] == pytest.approx(6.975) and sim.t[-1] == pytest.approx(7.0)
+    assert sim.meta["solver"] == solver and sim.meta["penetration"] == "hold"
+    # hold: F = k delta(t0) per clamp, 150 N preload of the scenario
+    np.testing.assert_allclose(sim.normal_forces(), 150.0, rtol=1e-4)
+
+
+def test_simulate_follows_a_trace_on_its_grid(run_cli, tmp_path):
+    out = tmp_path / "sim.csv"
+    r = run_cli("simulate", "--trace", MB, "--out", out, "--t-end", "6.985")
+    assert r.code == 0, r.err
+    ref, sim = read_trace(MB), read_trace(out)
+    n = len(sim)
+    np.testing.assert_array_equal(sim.t, ref.t[:n])
+    np.testing.assert_array_equal(sim.positions()[0], ref.positions()[0])  # absolute at t0
+    np.testing.assert_array_equal(sim.velocities()[0], ref.velocities()[0])
+    np.testing.assert_array_equal(sim.penetrations(), ref.penetrations()[:n])
+    assert sim.meta["source"]["sha256"]
+
+
+@pytest.mark.parametrize(
+    ("args", "fragments"),
+    [
+        (["--solver", "ode99"], ["--solver", "ode99"]),
+        (["--trace", "missing.csv"], ["missing.csv", "file not found"]),
+        (["--t-end", "6.0"], ["--t-end", "not after"]),
+        (["--trace", str(MB), "--t-end", "9.0"], ["--t-end", "after the trace's end"]),
+        (["--params", "nope.toml"], ["nope.toml", "file not found"]),
+    ],
+)
+def test_simulate_bad_input_is_one_line_and_no_output(run_cli, tmp_path, args, fragments):
+    out = tmp_path / "sim.csv"
+    r = run_cli("simulate", *args, "--out", out)
+    assert_user_error(r, *fragments)
+    assert not out.exists()
