@@ -185,6 +185,91 @@ def fit_contact_cmd(
 
 
 # --------------------------------------------------------------------------------------------
+# berth calibrate
+# --------------------------------------------------------------------------------------------
+def terminal_progress(label: str):
+    """A one-line progress display on stderr when it is a terminal; None (quiet) otherwise."""
+    if not sys.stderr.isatty():
+        return None
+
+    def show(i: int, n: int, best: float) -> None:
+        end = "\n" if i == n else ""
+        print(f"\r{label}: iteration {i}/{n}, best cost {best:.6g}   ", end=end, file=sys.stderr,
+              flush=True)
+
+    return show
+
+
+@app.command(
+    "calibrate",
+    epilog="Example: berth calibrate reference_data/mb_1mms.csv --out configs/calibrated.toml "
+    "--json. Several traces: one parameter set, the objective summed.",
+)
+def calibrate_cmd(
+    traces: Annotated[
+        list[Path] | None,
+        typer.Argument(help="Reference trace(s); default: the scenario's, over its window."),
+    ] = None,
+    scenario: ScenarioOpt = None,
+    params: ParamsOpt = None,
+    particles: Annotated[int | None, typer.Option("--particles", min=2)] = None,
+    iterations: Annotated[int | None, typer.Option("--iterations", min=1)] = None,
+    ftol: Annotated[float | None, typer.Option("--ftol", min=0.0)] = None,
+    stall: Annotated[int | None, typer.Option("--stall", min=1)] = None,
+    seed: Annotated[int | None, typer.Option("--seed", min=0)] = None,
+    normalise: Annotated[
+        str | None, typer.Option("--normalise", help="none | variance | group")
+    ] = None,
+    channels: Annotated[str | None, typer.Option("--channels", help="all | positions")] = None,
+    restarts: Annotated[
+        int, typer.Option("--restarts", min=1, help="Independently seeded swarms; the spread "
+                          "of each parameter across them is reported.")
+    ] = 1,
+    polish: Annotated[
+        bool | None,
+        typer.Option("--polish/--no-polish", help="Refine the best particle by least squares "
+                     "within the bounds (default: the scenario's, on)."),
+    ] = None,
+    window: Annotated[str | None, typer.Option("--window", help="T0:T1 in seconds.")] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Parameter TOML to write ([arm], [contact], [calibration]); "
+                     "the convergence history goes beside it (.history.csv, .convergence.png)."),
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """PSO on the six arm stiffness and damping parameters (paper Section 4, Tables 4 and 6)."""
+    from berthcli.calibrate import calibrate, fit_quality, with_contact
+    from berthcli.core.metrics import CHANNELS, NORMALISE
+    from berthcli.inputs import reference_traces, scenario_and_params
+    from berthcli.report import calibration as report
+
+    for option, value, allowed in (("--normalise", normalise, NORMALISE),
+                                   ("--channels", channels, CHANNELS)):
+        if value is not None and value not in allowed:
+            raise BerthError(f"{option}: must be one of {', '.join(allowed)}; got {value!r}")
+    sc, pf = scenario_and_params(scenario, params)
+    refs = reference_traces(sc, traces, parse_window(window))
+    sc, source = with_contact(sc, refs, pf.contact if pf is not None else None)
+    if source == "fitted":
+        print("contact parameters: fitted to the trace(s) as fit-contact does "
+              f"(alpha = {sc.contact.alpha:g} s)", file=sys.stderr)
+    cal = calibrate(
+        sc, refs, particles=particles, iterations=iterations, stall=stall, ftol=ftol, seed=seed,
+        normalise=normalise, channels=channels, restarts=restarts, polish=polish,
+        progress=terminal_progress("PSO"),
+    )  # fmt: skip
+    cal.contact_source = source
+    r2_all = [fit_quality(sc, tr, cal.arm) for tr in refs]
+    if out is not None:
+        report.write_outputs(out, cal, sc, refs)
+    if json_out:
+        emit_json(report.summary(cal, sc, refs, r2_all))
+    else:
+        print(report.markdown_table(cal, r2_all[0][:9], f"Calibrated arm parameters ({sc.name})"))
+
+
+# --------------------------------------------------------------------------------------------
 # berth simulate
 # --------------------------------------------------------------------------------------------
 @app.command(

@@ -103,6 +103,7 @@ class CalibrationSettings:
     seed: int
     normalise: str
     channels: str
+    polish: bool
 
 
 @dataclass(frozen=True)
@@ -252,8 +253,9 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
         ftol=cal.float("ftol", 1e-20, ge=0.0),
         stall=cal.int("stall", 20, ge=1),
         seed=cal.int("seed", 2025, ge=0),
-        normalise=cal.str("normalise", "group", choices=NORMALISE),
+        normalise=cal.str("normalise", "variance", choices=NORMALISE),
         channels=cal.str("channels", "all", choices=CHANNELS),
+        polish=cal.bool("polish", True),
     )
     cal.done()
 

@@ -1,0 +1,73 @@
+"""Benchmark calibration on the bundled multibody traces (DESIGN §9, issue 6).
+
+For each bundled case (1 and 3 mm/s, 25 ms windows): the default calibration (60 particles,
+stall window 20, least-squares polish) and, for the DESIGN §9 bar, a fixed budget of 60
+particles x 200 iterations (a stall window longer than the run, so it cannot stop early).
+Wall times exclude the JIT compile, which is measured separately in a fresh interpreter with an
+empty numba cache.
+
+    python benchmarks/bench_calibrate.py [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from bench_lpm import jit_compile_seconds  # noqa: E402
+
+from berthcli.calibrate import calibrate, fit_quality, with_contact  # noqa: E402
+from berthcli.inputs import reference_traces, scenario_and_params  # noqa: E402
+from berthcli.solvers import warm_up  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    warm_up("kernel")
+    cases = {}
+    for case in ("1mms", "3mms"):
+        sc, _ = scenario_and_params(ROOT / f"configs/paper_{case}.toml", None)
+        refs = reference_traces(sc, None, None)
+        sc, _ = with_contact(sc, refs, None)
+        default = calibrate(sc, refs)
+        fixed = calibrate(sc, refs, iterations=200, stall=10_000, polish=False)  # never stalls
+        r2 = fit_quality(sc, refs[0], default.arm)
+        cases[case] = {
+            "arm": {"k": list(default.arm.k), "c": list(default.arm.c)},
+            "at_bounds": default.at_bounds,
+            "cost": default.cost,
+            "iterations": default.iterations,
+            "evaluations": default.evaluations,
+            "stopped_by": default.stopped_by,
+            "wall_s": default.wall_s,
+            "mean_r2_position": float(np.nanmean(r2[:9])),
+            "r2_position": [None if np.isnan(v) else float(v) for v in r2[:9]],
+            "fixed_200_iterations_wall_s": fixed.wall_s,
+            "fixed_200_iterations_evaluations": fixed.evaluations,
+        }
+    summary = {"cases": cases, "jit_compile_s": jit_compile_seconds()}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        for name, c in cases.items():
+            print(f"{name}: {c['iterations']} iterations, {c['evaluations']} evaluations, "
+                  f"{c['wall_s']:.2f} s (stopped by {c['stopped_by']}); mean position R² "
+                  f"{c['mean_r2_position']:.4f}; 60 x 200 iterations: "
+                  f"{c['fixed_200_iterations_wall_s']:.2f} s")
+            print(f"   k = {np.round(c['arm']['k'], 1)} N/m, c = {np.round(c['arm']['c'], 1)} "
+                  f"N s/m, on bounds: {c['at_bounds']}")
+        print(f"JIT compile (excluded above): {summary['jit_compile_s']:.1f} s")
+    return summary
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,347 @@
+"""PSO calibration of the arm stiffness and damping (paper Section 4, Tables 4 and 6; DESIGN §6).
+
+pyswarms' GlobalBestPSO searches (k_RX, c_RX, k_RY, c_RY, k_RZ, c_RZ) in scaled units
+(parameter = scale * x, scale 1e5, bounds from the scenario). The defaults follow MATLAB's
+``particleswarm``, the paper's tool: swarm min(100, 10 nvars) = 60, at most 200 nvars = 1200
+iterations, c1 = c2 = 1.49, stop when the best cost has changed by less than a function
+tolerance of 1e-20 (relative) for 20 consecutive iterations (MaxStallIterations). MATLAB adapts
+the inertia within [0.1, 1.1]; pyswarms keeps it constant, and we use w = 0.7298, the
+constriction value of Clerc & Kennedy that goes with c1 = c2 ~ 1.49.
+
+pyswarms traps, each handled here (and tested):
+
+- ``ftol`` with the default ``ftol_iter=1`` stops at the first iteration whose best cost does not
+  improve (often the third): we pass ``ftol_iter = stall``;
+- the default ``bh_strategy="periodic"`` wraps a particle leaving one bound to the other; the
+  paper's optimum sits on bounds (Table 4), so we use ``"nearest"``;
+- seeding goes only through numpy's global RNG: we seed it and restore the caller's state after;
+- ``velocity_clamp`` is one pair for all dimensions: searching in scaled units makes it fair
+  (we leave it unset, as MATLAB does);
+- constructing an optimizer attaches a stderr handler and a ./report.log file handler to the
+  root logger; we construct it with a reporter that leaves logging alone.
+
+The whole swarm is evaluated per iteration as one batch through the compiled kernel.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from berthcli.config import Arm, CalibrationSettings, ContactLaw, Scenario
+from berthcli.core import kernel
+from berthcli.core.metrics import objective_weights, r2, weighted_cost
+from berthcli.core.params import CX, CY, CZ, KX, KY, KZ
+from berthcli.errors import ComputationError
+from berthcli.simulation import setup
+from berthcli.solvers import Problem, warm_up
+from berthcli.traces import Trace
+
+PARAM_NAMES = ("k_RX", "c_RX", "k_RY", "c_RY", "k_RZ", "c_RZ")
+PARAM_UNITS = ("N/m", "N s/m", "N/m", "N s/m", "N/m", "N s/m")
+FAILED_COST = 1e30  # a particle whose run was abandoned (never happens inside sane bounds)
+BOUND_TOL = 1e-6  # scaled distance to a bound that counts as "on the bound"
+
+
+@dataclass(frozen=True)
+class Case:
+    """One trace to fit: its LPM problem, reference states and objective weights."""
+
+    problem: Problem
+    reference: np.ndarray  # (n, 18) displacements from t0 and velocities
+    weights: np.ndarray  # (18,)
+
+
+@dataclass
+class Calibration:
+    """What a calibration found, and how (DESIGN §6, §13)."""
+
+    arm: Arm
+    x: np.ndarray  # best particle, scaled (paper order)
+    cost: float
+    iterations: int
+    evaluations: int
+    wall_s: float
+    stopped_by: str  # "stall" | "iterations"
+    at_bounds: list[str]
+    history: np.ndarray  # best cost per iteration
+    mean_history: np.ndarray  # mean personal-best cost per iteration
+    seed: int
+    settings: CalibrationSettings
+    normalise: str
+    channels: str
+    contact_source: str = "scenario"
+    restarts: list[dict] = field(default_factory=list)
+    polish: dict | None = None
+
+
+def arm_from_x(x: np.ndarray, scale: float) -> Arm:
+    """Scaled paper-order vector -> Arm (k and c per axis)."""
+    v = np.asarray(x, dtype=np.float64) * scale
+    return Arm(k=(v[0], v[2], v[4]), c=(v[1], v[3], v[5]))
+
+
+def x_to_arm_rows(x: np.ndarray, scale: float) -> np.ndarray:
+    """Scaled paper-order particles (n, 6) -> arm rows (kx, ky, kz, cx, cy, cz) for the kernel."""
+    x = np.atleast_2d(x) * scale
+    return x[:, [0, 2, 4, 1, 3, 5]]
+
+
+def make_case(scenario: Scenario, trace: Trace, normalise: str, channels: str) -> Case:
+    """The LPM problem following ``trace`` (its grid, t0 state, penetrations) and the weights."""
+    run = setup(scenario, trace)
+    reference = trace.state_matrix()
+    return Case(run.problem, reference, objective_weights(reference, normalise, channels))
+
+
+def batch_costs(cases: list[Case], base: np.ndarray, x: np.ndarray, scale: float, solver_tol):
+    """Objective of every particle, summed over the cases: one compiled batch per case."""
+    rows = x_to_arm_rows(x, scale)
+    params = np.repeat(base[None, :], rows.shape[0], axis=0)
+    params[:, [KX, KY, KZ, CX, CY, CZ]] = rows
+    total = np.zeros(rows.shape[0])
+    for case in cases:
+        prob = case.problem
+        out, _, status = kernel.run_batch(
+            params, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *solver_tol
+        )
+        cost = weighted_cost(out, case.reference, case.weights)
+        total += np.where((status == 0) & np.isfinite(cost), cost, FAILED_COST)
+    return total
+
+
+@contextmanager
+def _seeded(seed: int):
+    """pyswarms draws from numpy's global RNG: seed it, and give the caller's state back."""
+    state = np.random.get_state()  # noqa: NPY002 (pyswarms only knows the legacy RNG)
+    np.random.seed(seed)  # noqa: NPY002
+    try:
+        yield
+    finally:
+        np.random.set_state(state)  # noqa: NPY002
+
+
+LOGGING_CONFIG = Path(__file__).with_name("pyswarms_logging.yaml")
+
+
+def _optimizer(settings: CalibrationSettings, particles: int, stall: int, ftol: float):
+    """GlobalBestPSO with the project's settings, built without pyswarms' logging set-up.
+
+    Every pyswarms Reporter (created on import and in each optimizer) reads the logging
+    configuration named by LOG_CFG; ours is an incremental no-op, so the root logger keeps its
+    handlers and no ./report.log appears.
+    """
+    previous = os.environ.get("LOG_CFG")
+    os.environ["LOG_CFG"] = str(LOGGING_CONFIG)
+    try:
+        import pyswarms.single.global_best as gb
+
+        return gb.GlobalBestPSO(
+            n_particles=particles,
+            dimensions=6,
+            options={"c1": settings.c1, "c2": settings.c2, "w": settings.inertia},
+            bounds=(np.array(settings.lower, float), np.array(settings.upper, float)),
+            bh_strategy="nearest",
+            ftol=ftol,
+            ftol_iter=stall,
+        )
+    finally:
+        if previous is None:
+            del os.environ["LOG_CFG"]
+        else:
+            os.environ["LOG_CFG"] = previous
+
+
+def run_pso(
+    objective: Callable[[np.ndarray], np.ndarray],
+    settings: CalibrationSettings,
+    seed: int,
+    particles: int | None = None,
+    iterations: int | None = None,
+    stall: int | None = None,
+    ftol: float | None = None,
+    progress: Callable[[int, int, float], None] | None = None,
+) -> dict:
+    """One seeded swarm; returns best x, cost, history and why it stopped."""
+    particles = particles or settings.particles
+    iterations = iterations or settings.iterations
+    stall = stall or settings.stall
+    ftol = settings.ftol if ftol is None else ftol
+    count = {"iterations": 0, "evaluations": 0, "best": np.inf}
+
+    def counted(x: np.ndarray) -> np.ndarray:
+        cost = objective(x)
+        count["iterations"] += 1
+        count["evaluations"] += x.shape[0]
+        count["best"] = min(count["best"], float(cost.min()))
+        if progress is not None:
+            progress(count["iterations"], iterations, count["best"])
+        return cost
+
+    with _seeded(seed):
+        opt = _optimizer(settings, particles, stall, ftol)
+        cost, x = opt.optimize(counted, iters=iterations, verbose=False)
+    history = np.array(opt.cost_history, dtype=np.float64)
+    return {
+        "x": np.asarray(x, dtype=np.float64),
+        "cost": float(cost),
+        "iterations": count["iterations"],
+        "evaluations": count["evaluations"],
+        "stopped_by": "stall" if count["iterations"] < iterations else "iterations",
+        "history": history,
+        "mean_history": np.array(opt.mean_pbest_history, dtype=np.float64),
+    }
+
+
+def calibrate(
+    scenario: Scenario,
+    traces: list[Trace],
+    *,
+    particles: int | None = None,
+    iterations: int | None = None,
+    stall: int | None = None,
+    ftol: float | None = None,
+    seed: int | None = None,
+    normalise: str | None = None,
+    channels: str | None = None,
+    restarts: int = 1,
+    polish: bool | None = None,
+    progress: Callable[[int, int, float], None] | None = None,
+) -> Calibration:
+    """Fit the six arm parameters to one or several traces (objective summed over traces).
+
+    The scenario's contact law (already set from --params or a contact fit) is held fixed.
+    """
+    settings = scenario.calibration
+    seed = settings.seed if seed is None else seed
+    polish = settings.polish if polish is None else polish
+    normalise = normalise or settings.normalise
+    channels = channels or settings.channels
+    cases = [make_case(scenario, tr, normalise, channels) for tr in traces]
+    base = scenario.lpm_params().as_array()
+    tol = (scenario.solver.rtol, scenario.solver.atol, scenario.solver.max_step)
+    warm_up("kernel")
+
+    def objective(x: np.ndarray) -> np.ndarray:
+        return batch_costs(cases, base, x, settings.scale, tol)
+
+    start = time.perf_counter()
+    runs = []
+    for r in range(max(1, restarts)):
+        runs.append(run_pso(objective, settings, seed + r, particles, iterations, stall, ftol,
+                            progress))
+    wall = time.perf_counter() - start
+    best = min(runs, key=lambda run: run["cost"])
+    x = best["x"]
+    polished = None
+    if polish:
+        x, polished = polish_best(cases, base, x, settings, tol)
+    lower, upper = np.array(settings.lower), np.array(settings.upper)
+    at_bounds = [
+        name for name, v, lo, hi in zip(PARAM_NAMES, x, lower, upper, strict=True)
+        if min(v - lo, hi - v) <= BOUND_TOL * (hi - lo)
+    ]  # fmt: skip
+    spread = [
+        {"seed": seed + i, "cost": run["cost"], "x": run["x"].tolist(),
+         "iterations": run["iterations"], "stopped_by": run["stopped_by"]}
+        for i, run in enumerate(runs)
+    ]  # fmt: skip
+    return Calibration(
+        arm=arm_from_x(x, settings.scale),
+        x=x,
+        cost=float(objective(x[None, :])[0]),
+        iterations=sum(run["iterations"] for run in runs),
+        evaluations=sum(run["evaluations"] for run in runs),
+        wall_s=wall,
+        stopped_by=best["stopped_by"],
+        at_bounds=at_bounds,
+        history=best["history"],
+        mean_history=best["mean_history"],
+        seed=seed,
+        settings=settings,
+        normalise=normalise,
+        channels=channels,
+        restarts=spread if restarts > 1 else [],
+        polish=polished,
+    )
+
+
+def polish_best(cases, base, x0, settings: CalibrationSettings, tol):
+    """Refine the best particle with scipy's least_squares inside the bounds.
+
+    The residual vector is sqrt(w_c / n) (model - reference) over channels and samples, so its
+    squared norm is exactly the PSO objective.
+    """
+    from scipy.optimize import least_squares
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        rows = x_to_arm_rows(x, settings.scale)
+        params = np.repeat(base[None, :], 1, axis=0)
+        params[:, [KX, KY, KZ, CX, CY, CZ]] = rows
+        parts = []
+        for case in cases:
+            prob = case.problem
+            out, _, status = kernel.run_batch(
+                params, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *tol
+            )
+            if status[0] != 0:
+                raise ComputationError("polish: the kernel abandoned a run")
+            n = case.reference.shape[0]
+            parts.append(((out[0] - case.reference) * np.sqrt(case.weights / n)).ravel())
+        return np.concatenate(parts)
+
+    before = float(np.sum(residuals(x0) ** 2))
+    lower, upper = np.array(settings.lower, float), np.array(settings.upper, float)
+    start = np.clip(x0, lower, upper)
+    fit = least_squares(residuals, start, bounds=(lower, upper), x_scale="jac", method="trf")
+    after = float(np.sum(fit.fun**2))
+    x = fit.x if after <= before else x0
+    return x, {"cost_before": before, "cost_after": min(after, before), "nfev": int(fit.nfev),
+               "status": int(fit.status)}
+
+
+def fit_quality(scenario: Scenario, trace: Trace, arm: Arm) -> dict[str, np.ndarray]:
+    """R² per channel of the LPM with ``arm`` against ``trace`` (18 values)."""
+    from berthcli.solvers import solve
+
+    run = setup(scenario, trace, scenario.lpm_params(arm=arm))
+    y = solve(run.problem, "kernel", scenario.solver.rtol, scenario.solver.atol,
+              scenario.solver.max_step).y
+    return r2(trace.state_matrix(), y)
+
+
+def with_contact(
+    scenario: Scenario, traces: list[Trace], params: ContactLaw | None
+) -> tuple[Scenario, str]:
+    """The scenario with the contact law to hold fixed, and where it came from.
+
+    From the parameter file when it has a [contact] section; otherwise fitted to the traces as
+    ``berth fit-contact`` does, with the scenario's alpha (eq. 11-12), all traces pooled.
+    """
+    from dataclasses import replace
+
+    from berthcli.contact import fit_contact
+
+    if params is not None:
+        contact = replace(
+            scenario.contact, k_sx=params.k_sx, c_sx=params.c_sx, k_dx=params.k_dx,
+            c_dx=params.c_dx, alpha=params.alpha,
+        )  # fmt: skip
+        return replace(scenario, contact=contact), "params"
+    where = ", ".join(str(t.path) for t in traces)
+    fit = fit_contact(
+        np.vstack([t.normal_forces() for t in traces]),
+        np.vstack([t.penetrations() for t in traces]),
+        np.vstack([t.penetration_rates() for t in traces]),
+        scenario.contact.alpha,
+        where=where,
+    )
+    law = fit.parameters()
+    contact = replace(scenario.contact, **law)
+    return replace(scenario, contact=contact), "fitted"

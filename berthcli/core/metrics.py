@@ -1,0 +1,86 @@
+"""Goodness of fit: R² per channel (paper Section 4, "r") and the calibration objective (DESIGN §6).
+
+Channels are the columns of the LPM state along a trace: 9 displacements (chaser, target, ee;
+x y z) then 9 velocities. Pure functions over arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+N_CHANNELS = 18
+POSITIONS = slice(0, 9)
+VELOCITIES = slice(9, 18)
+NORMALISE = ("none", "variance", "group")
+CHANNELS = ("all", "positions")
+# A channel whose variance is below this fraction of its mean square is constant to rounding
+# (e.g. the target's x velocity, which eq. (7) keeps constant): R² is undefined there.
+ZERO_VARIANCE = 1e-24
+
+
+def r2(reference: np.ndarray, model: np.ndarray) -> np.ndarray:
+    """R² = 1 - RSS/TSS per column (paper Section 4); NaN where the reference has no variance.
+
+    NaN means undefined (reported as null / "—"), never a fake 1 or a division error.
+    """
+    reference = np.asarray(reference, dtype=np.float64)
+    model = np.asarray(model, dtype=np.float64)
+    if reference.ndim == 1:
+        return r2(reference[:, None], model[:, None])[0]
+    rss = ((reference - model) ** 2).sum(axis=0)
+    centred = reference - reference.mean(axis=0)
+    tss = (centred**2).sum(axis=0)
+    scale = (reference**2).sum(axis=0)
+    defined = tss > ZERO_VARIANCE * scale
+    out = np.full(reference.shape[1], np.nan)
+    out[defined] = 1.0 - rss[defined] / tss[defined]
+    return out
+
+
+def mean_defined(values: np.ndarray) -> float | None:
+    """Mean of the defined (non-NaN) values, or None when there are none."""
+    values = np.asarray(values, dtype=np.float64)
+    ok = ~np.isnan(values)
+    return float(values[ok].mean()) if ok.any() else None
+
+
+def objective_weights(reference: np.ndarray, normalise: str, channels: str) -> np.ndarray:
+    """Per-channel weights w so that cost = sum_c w_c * mean_t (model_c - reference_c)^2.
+
+    - ``none``: the paper's plain MSE over the channels (velocities ~1e-3 m/s then swamp
+      positions ~1e-5 m);
+    - ``variance``: MSE_c / var_c averaged over channels, the mean of 1 - R² (channels without
+      variance are left out);
+    - ``group``: positions over their mean variance, velocities over theirs, the two groups
+      weighing alike and channels within a group by absolute error.
+
+    ``channels = "positions"`` keeps the 9 displacement channels only.
+    """
+    if normalise not in NORMALISE:
+        raise ValueError(f"normalise must be one of {NORMALISE}")
+    if channels not in CHANNELS:
+        raise ValueError(f"channels must be one of {CHANNELS}")
+    reference = np.asarray(reference, dtype=np.float64)
+    var = reference.var(axis=0)
+    scale = (reference**2).mean(axis=0)
+    used = np.ones(N_CHANNELS, dtype=bool)
+    if channels == "positions":
+        used[VELOCITIES] = False
+    w = np.zeros(N_CHANNELS)
+    if normalise == "none":
+        w[used] = 1.0 / used.sum()
+    elif normalise == "variance":
+        ok = used & (var > ZERO_VARIANCE * scale)
+        w[ok] = 1.0 / (ok.sum() * var[ok])
+    else:
+        groups = [POSITIONS] if channels == "positions" else [POSITIONS, VELOCITIES]
+        for g in groups:
+            idx = np.arange(N_CHANNELS)[g]
+            w[idx] = 1.0 / (len(groups) * var[idx].sum())
+    return w
+
+
+def weighted_cost(model: np.ndarray, reference: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """sum_c w_c mean_t (model - reference)^2; ``model`` may carry leading batch axes."""
+    err = (np.asarray(model) - reference) ** 2
+    return err.mean(axis=-2) @ weights

@@ -1,0 +1,200 @@
+"""Calibration outputs: Table 4/6 style table, JSON summary, parameter file, convergence history.
+
+The parameter file is DESIGN §13's ``[arm]`` and ``[contact]`` plus a ``[calibration]`` section
+recording how it was made, which ``validate`` reads to plot the PSO convergence.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from berthcli.calibrate import PARAM_NAMES, PARAM_UNITS, Calibration
+from berthcli.config import Scenario, display_path
+from berthcli.traces import Trace, sha256_file
+
+BODY_NAMES = ("chaser", "target", "ee")
+
+
+def r2_by_body(r2: np.ndarray) -> dict[str, dict[str, float | None]]:
+    """18 (or 9) channel R² values -> {"chaser": {"x", "y", "z"}, "target": ..., "ee": ...}."""
+    out: dict[str, dict[str, float | None]] = {}
+    for b, body in enumerate(BODY_NAMES):
+        out[body] = {
+            axis: (None if np.isnan(r2[3 * b + a]) else float(r2[3 * b + a]))
+            for a, axis in enumerate("xyz")
+        }
+    return out
+
+
+def fmt_r2(value: float | None) -> str:
+    """R² for tables: four decimals, "—" where undefined."""
+    return "—" if value is None or not np.isfinite(value) else f"{value:.4f}"
+
+
+def markdown_table(cal: Calibration, r2_positions: np.ndarray, title: str) -> str:
+    """Table 4/6 of the paper: the six arm parameters, with bound flags, then R² per body."""
+    scale = cal.settings.scale
+    lower = np.array(cal.settings.lower) * scale
+    upper = np.array(cal.settings.upper) * scale
+    lines = [f"### {title}", "", "| parameter | value | unit | bounds | note |",
+             "| --- | ---: | --- | --- | --- |"]
+    for name, unit, v, lo, hi in zip(PARAM_NAMES, PARAM_UNITS, cal.x * scale, lower, upper,
+                                     strict=True):
+        note = "on a bound: not identified by the data" if name in cal.at_bounds else ""
+        lines.append(f"| {name} | {v:.5g} | {unit} | [{lo:.3g}, {hi:.3g}] | {note} |")
+    lines += ["", "| R² of positions | x | y | z |", "| --- | ---: | ---: | ---: |"]
+    for body, row in r2_by_body(r2_positions).items():
+        lines.append(f"| {body} | " + " | ".join(fmt_r2(row[a]) for a in "xyz") + " |")
+    lines += [
+        "",
+        f"cost {cal.cost:.6g} (normalise {cal.normalise}, channels {cal.channels}), "
+        f"{cal.iterations} iterations, {cal.evaluations} evaluations, {cal.wall_s:.2f} s, "
+        f"stopped by {cal.stopped_by}; contact {cal.contact_source}",
+    ]
+    if cal.polish is not None:
+        lines.append(
+            f"least-squares polish: cost {cal.polish['cost_before']:.6g} -> "
+            f"{cal.polish['cost_after']:.6g} ({cal.polish['nfev']} evaluations)"
+        )
+    if cal.restarts:
+        lines.append("")
+        lines.append(spread_table(cal))
+    return "\n".join(lines) + "\n"
+
+
+def spread_table(cal: Calibration) -> str:
+    """Each parameter across the independently seeded swarms: an identifiability signal."""
+    xs = np.array([r["x"] for r in cal.restarts]) * cal.settings.scale
+    lines = [f"Spread over {len(cal.restarts)} swarms (seeds {cal.restarts[0]['seed']}-"
+             f"{cal.restarts[-1]['seed']}):", "",
+             "| parameter | min | max | mean | spread (max-min)/mean |",
+             "| --- | ---: | ---: | ---: | ---: |"]
+    for i, name in enumerate(PARAM_NAMES):
+        col = xs[:, i]
+        mean = col.mean()
+        rel = (col.max() - col.min()) / abs(mean) if mean != 0 else float("inf")
+        lines.append(f"| {name} | {col.min():.5g} | {col.max():.5g} | {mean:.5g} | {rel:.3g} |")
+    return "\n".join(lines)
+
+
+def summary(
+    cal: Calibration, scenario: Scenario, traces: list[Trace], r2_all: list[np.ndarray]
+) -> dict[str, Any]:
+    """The ``--json`` object (DESIGN §13 keys first)."""
+    c = scenario.contact
+    out: dict[str, Any] = {
+        "arm": {"k": list(map(float, cal.arm.k)), "c": list(map(float, cal.arm.c))},
+        "contact": {"k_sx": c.k_sx, "c_sx": c.c_sx, "k_dx": c.k_dx, "c_dx": c.c_dx,
+                    "alpha": c.alpha, "source": cal.contact_source},
+        "cost": cal.cost,
+        "iterations": cal.iterations,
+        "evaluations": cal.evaluations,
+        "wall_s": cal.wall_s,
+        "stopped_by": cal.stopped_by,
+        "at_bounds": list(cal.at_bounds),
+        "r2": r2_by_body(r2_all[0][:9]),
+        "r2_velocity": r2_by_body(r2_all[0][9:]),
+        "mean_r2_position": _mean(r2_all[0][:9]),
+        "normalise": cal.normalise,
+        "channels": cal.channels,
+        "seed": cal.seed,
+        "traces": [
+            {"path": display_path(t.path), "r2": r2_by_body(r[:9]), "mean_r2_position":
+             _mean(r[:9])} for t, r in zip(traces, r2_all, strict=True)
+        ],
+    }  # fmt: skip
+    if cal.polish is not None:
+        out["polish"] = cal.polish
+    if cal.restarts:
+        out["restarts"] = cal.restarts
+    return out
+
+
+def _mean(values: np.ndarray) -> float | None:
+    ok = ~np.isnan(values)
+    return float(values[ok].mean()) if ok.any() else None
+
+
+def param_sections(
+    cal: Calibration, scenario: Scenario, traces: list[Trace], history_name: str
+) -> dict[str, dict[str, Any]]:
+    """``[arm]``, ``[contact]`` and ``[calibration]`` of the parameter file."""
+    c = scenario.contact
+    record: dict[str, Any] = {
+        "scenario": display_path(scenario.path),
+        "traces": [display_path(t.path) for t in traces],
+        "trace_sha256": [sha256_file(t.path) for t in traces],
+        "contact_source": cal.contact_source,
+        "normalise": cal.normalise,
+        "channels": cal.channels,
+        "seed": cal.seed,
+        "cost": cal.cost,
+        "iterations": cal.iterations,
+        "evaluations": cal.evaluations,
+        "stopped_by": cal.stopped_by,
+        "at_bounds": list(cal.at_bounds),
+        "history": history_name,
+    }
+    if cal.polish is not None:
+        record["polish_cost_before"] = cal.polish["cost_before"]
+        record["polish_cost_after"] = cal.polish["cost_after"]
+    return {
+        "arm": {"k": list(map(float, cal.arm.k)), "c": list(map(float, cal.arm.c))},
+        "contact": {"k_sx": c.k_sx, "c_sx": c.c_sx, "k_dx": c.k_dx, "c_dx": c.c_dx,
+                    "alpha": c.alpha},
+        "calibration": record,
+    }
+
+
+def history_csv(cal: Calibration) -> str:
+    """Convergence history: best and mean personal-best cost per iteration."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["iteration", "best_cost", "mean_pbest_cost"])
+    for i, (b, m) in enumerate(zip(cal.history, cal.mean_history, strict=True), start=1):
+        w.writerow([i, repr(float(b)), repr(float(m))])
+    return buf.getvalue()
+
+
+def read_history(path: Path) -> np.ndarray:
+    """(iterations, 3) array of a history CSV written by :func:`history_csv`."""
+    return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+def plot_convergence(history: np.ndarray, path: Path, title: str) -> None:
+    """Best and mean personal-best cost against iteration, log scale (Agg, atomic)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from berthcli.atomic import replace_with
+
+    fig = Figure(figsize=(6.4, 3.6), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    ax.semilogy(history[:, 0], history[:, 1], color="tab:blue", label="best")
+    ax.semilogy(history[:, 0], history[:, 2], color="tab:red", ls="--", label="mean personal best")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("cost")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    replace_with(Path(path), lambda tmp: fig.savefig(tmp, format=Path(path).suffix[1:] or "png",
+                                                     dpi=120))
+
+
+def write_outputs(out: Path, cal: Calibration, scenario: Scenario, traces: list[Trace]) -> None:
+    """Parameter file (merged into an existing one), history CSV and convergence plot."""
+    from berthcli.atomic import write_text
+    from berthcli.config import write_params
+
+    out = Path(out)
+    history = out.with_name(out.stem + ".history.csv")
+    write_text(history, history_csv(cal))
+    plot_convergence(read_history(history), out.with_name(out.stem + ".convergence.png"),
+                     f"PSO convergence, {scenario.name}")
+    write_params(out, param_sections(cal, scenario, traces, history.name))

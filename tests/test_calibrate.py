@@ -1,0 +1,153 @@
+"""berth calibrate: parameter recovery, reproducibility, the pyswarms traps, outputs and errors."""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import assert_user_error
+
+from berthcli.calibrate import calibrate, fit_quality, run_pso, with_contact
+from berthcli.config import load_params, load_scenario
+from berthcli.simulation import setup, to_trace
+from berthcli.solvers import solve
+from berthcli.traces import read_trace
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = load_scenario(ROOT / "configs/paper_1mms.toml")
+MB = read_trace(ROOT / "reference_data/mb_1mms.csv")
+TRUE_K = (1.5e5, 5.0e4, 9.0e4)  # N/m, inside the bounds [0, 2e5]
+TRUE_C = (6.0e3, 2.5e4, 4.0e3)  # N s/m
+
+
+@pytest.fixture(scope="module")
+def lpm_trace(tmp_path_factory):
+    """An LPM trace with known arm parameters: fixed-step RK4 (0.25 us) on the 1 mm/s case,
+    following the penetrations of the bundled MuJoCo trace."""
+    params = SCENARIO.lpm_params().with_arm(TRUE_K, TRUE_C)
+    run = setup(SCENARIO, MB, params)
+    y = solve(run.problem, "rk4").y
+    path = tmp_path_factory.mktemp("lpm") / "known.csv"
+    to_trace(run, y, {"generator": "tests: rk4 with known parameters"}).write(path)
+    return read_trace(path)
+
+
+def test_calibration_recovers_known_arm_parameters(lpm_trace):
+    cal = calibrate(SCENARIO, [lpm_trace])
+    np.testing.assert_allclose(cal.arm.c, TRUE_C, rtol=0.02)
+    np.testing.assert_allclose(cal.arm.k, TRUE_K, rtol=0.10)
+    r2 = fit_quality(SCENARIO, lpm_trace, cal.arm)
+    assert np.nanmean(r2[:9]) >= 0.999
+    assert cal.at_bounds == []
+
+
+def test_same_seed_gives_identical_results_and_the_callers_rng_is_restored(lpm_trace):
+    np.random.seed(123)  # noqa: NPY002 (the legacy global RNG is what pyswarms uses)
+    before = np.random.get_state()[1].copy()  # noqa: NPY002
+    a = calibrate(SCENARIO, [lpm_trace], iterations=40, polish=False)
+    after = np.random.get_state()[1]  # noqa: NPY002
+    np.testing.assert_array_equal(before, after)
+    b = calibrate(SCENARIO, [lpm_trace], iterations=40, polish=False)
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.history, b.history)
+    c = calibrate(SCENARIO, [lpm_trace], iterations=40, polish=False, seed=7)
+    assert not np.array_equal(a.history, c.history)
+
+
+def _plateau_objective(x: np.ndarray) -> np.ndarray:
+    """Improves only in big steps, then is flat: a best cost that stalls for stretches."""
+    return np.floor(10.0 * ((x - 0.7) ** 2).sum(axis=1)) / 10.0
+
+
+def test_the_stall_window_is_honoured():
+    """pyswarms' default ftol_iter=1 would stop at the first iteration without improvement;
+    the run must go on until the best cost has not changed for ``stall`` iterations."""
+    settings = SCENARIO.calibration
+    run = run_pso(_plateau_objective, settings, seed=3, particles=10, iterations=500, stall=20)
+    history = run["history"]
+    assert run["stopped_by"] == "stall"
+    assert len(history) == run["iterations"]
+    last_change = np.flatnonzero(np.diff(history) != 0)
+    stalled_for = len(history) - 1 - (last_change[-1] + 1 if last_change.size else 0)
+    assert stalled_for == 20
+    # and it did not stop at an earlier flat stretch shorter than the window
+    flat_runs = np.diff(np.flatnonzero(np.r_[True, np.diff(history) != 0, True]))
+    assert (flat_runs[:-1] < 20).all() and flat_runs.size > 2
+
+
+def test_an_optimum_on_a_bound_is_reached_exactly_and_flagged(lpm_trace):
+    """Table 4's optimum sits on bounds; the 'nearest' boundary handling lands particles on
+    the bound instead of wrapping them to the other side (pyswarms' default 'periodic')."""
+    params = SCENARIO.lpm_params().with_arm((1.5e5, 5e4, 9e4), (6e3, 0.0, 4e3))
+    run = setup(SCENARIO, MB, params)
+    ref = to_trace(run, solve(run.problem, "rk4").y, {})
+    pso = calibrate(SCENARIO, [ref], polish=False)
+    assert pso.arm.c[1] == 0.0
+    assert "c_RY" in pso.at_bounds
+    polished = calibrate(SCENARIO, [ref])  # least squares stays strictly inside the bounds
+    assert "c_RY" in polished.at_bounds
+
+
+def test_calibration_leaves_logging_and_the_working_folder_alone(lpm_trace, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    root = logging.getLogger()
+    handlers = list(root.handlers)
+    calibrate(SCENARIO, [lpm_trace], iterations=5, polish=False)
+    assert root.handlers == handlers
+    assert not (tmp_path / "report.log").exists()
+
+
+def test_restarts_report_the_spread_and_polish_never_raises_the_cost(lpm_trace):
+    cal = calibrate(SCENARIO, [lpm_trace], iterations=30, restarts=3)
+    assert [r["seed"] for r in cal.restarts] == [2025, 2026, 2027]
+    assert cal.polish["cost_after"] <= cal.polish["cost_before"]
+    assert cal.cost == pytest.approx(cal.polish["cost_after"], rel=1e-9)
+
+
+def test_contact_comes_from_params_or_is_fitted():
+    pf = load_params(ROOT / "configs/lpm_recovery_params.toml")
+    sc, source = with_contact(SCENARIO, [MB], pf.contact)
+    assert source == "params" and sc.contact.k_sx == pf.contact.k_sx
+    sc, source = with_contact(replace(SCENARIO), [MB], None)
+    assert source == "fitted"
+    assert sc.contact.k_sx == pytest.approx(3.3682e7, rel=0.01)  # Table 5, set in MuJoCo
+
+
+def test_cli_writes_parameters_history_and_json(run_cli, tmp_path, lpm_trace):
+    out = tmp_path / "cal.toml"
+    r = run_cli("calibrate", lpm_trace.path, "--out", out, "--json", "--iterations", "60",
+                "--seed", "5")
+    assert r.code == 0, r.err
+    report = json.loads(r.out)
+    for key in ("arm", "contact", "cost", "iterations", "evaluations", "wall_s", "stopped_by",
+                "at_bounds", "r2"):
+        assert key in report
+    assert set(report["r2"]) == {"chaser", "target", "ee"}
+    assert "fitted to the trace" in r.err  # no --params: contact fitted first, and said so
+    pf = load_params(out)
+    assert pf.arm.k == tuple(report["arm"]["k"])
+    assert pf.other["calibration"]["seed"] == 5
+    history = (tmp_path / "cal.history.csv").read_text().splitlines()
+    assert history[0] == "iteration,best_cost,mean_pbest_cost"
+    assert len(history) == report["iterations"] + 1
+    assert (tmp_path / "cal.convergence.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    ("args", "fragments"),
+    [
+        (["--normalise", "median"], ["--normalise", "median"]),
+        (["--channels", "forces"], ["--channels"]),
+        (["missing.csv"], ["missing.csv", "file not found"]),
+        (["--window", "1:2"], ["--window", "outside the data"]),
+    ],
+)
+def test_cli_bad_input(run_cli, tmp_path, args, fragments):
+    out = tmp_path / "cal.toml"
+    r = run_cli("calibrate", *args, "--out", out)
+    assert_user_error(r, *fragments)
+    assert not out.exists()
