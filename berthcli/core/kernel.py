@@ -36,18 +36,15 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from berthcli.core.lpm import (
+from berthcli.core import dp5, friction
+from berthcli.core.friction import (
     JIT,
     band_mode,
-    bisect_right,
-    friction,
-    interp,
-    next_mode_scalar,
-    normal_force_table,
+    friction_force,
     outside_band,
-    reset_impulse,
-    switch_scalar,
+    switch_functions,
 )
+from berthcli.core.lpm import bisect_right, interp, normal_force_table, reset_impulse
 from berthcli.core.params import (
     CX,
     CY,
@@ -67,33 +64,9 @@ from berthcli.core.params import (
     XYZ,
 )  # fmt: skip
 
-# Dormand-Prince 5(4) coefficients (Dormand & Prince 1980; Hairer, Norsett & Wanner, Table II.5.2)
-C2, C3, C4, C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
-A21 = 1 / 5
-A31, A32 = 3 / 40, 9 / 40
-A41, A42, A43 = 44 / 45, -56 / 15, 32 / 9
-A51, A52, A53, A54 = 19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729
-A61, A62, A63, A64, A65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656
-B1, B3, B4, B5, B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
-E1, E3, E4, E5, E6, E7 = (
-    71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40,
-)  # fmt: skip
-# Dense output (Hairer's dopri5 CONTD5)
-D1, D3, D4, D5, D6, D7 = (
-    -12715105075 / 11282082432,
-    87487479700 / 32700410799,
-    -10690763975 / 1880347072,
-    701980252875 / 199316789632,
-    -1453857185 / 822651844,
-    69997945 / 29380423,
-)
-
 STAT_STEPS, STAT_REJECTED, STAT_RHS, STAT_EVENTS = range(4)
 N_STATS = 4
 MAX_EVENTS = 100_000
-EVENT_TOL = 1e-13  # s, width of the bracket a switch is located to
-PI_BETA = 0.04
-STAGE_C = np.array([0.0, C2, C3, C4, C5, 1.0])
 
 
 # Tangential subsystem: indices of (q1y q1z q2y q2z q3y q3z u1y u1z u2y u2z u3y u3z) in the
@@ -103,13 +76,22 @@ NT = 12
 
 
 @njit(**JIT)
+def _arm_t(yt, p):
+    """Tangential arm force (y, z) on the end-effector, -F_R of eq. (1)."""
+    return (
+        p[KY] * (yt[0] - yt[4]) + p[CY] * (yt[6] - yt[10]),
+        p[KZ] * (yt[1] - yt[5]) + p[CZ] * (yt[7] - yt[11]),
+    )
+
+
+@njit(**JIT)
 def rhs_tangential(yt, p, mode, n_total, vx_rel, dy):
     """Eq. (7) for the y and z states (``TANGENTIAL`` layout); vx_rel enters only for "xyz"."""
-    fay = p[KY] * (yt[0] - yt[4]) + p[CY] * (yt[6] - yt[10])
-    faz = p[KZ] * (yt[1] - yt[5]) + p[CZ] * (yt[7] - yt[11])
-    ffy, ffz = friction(
-        mode, vx_rel, yt[10] - yt[8], yt[11] - yt[9], fay, faz,
-        p[M2] / (p[M2] + p[M3]), p[MUD], n_total, p[XYZ] > 0.5,
+    fay, faz = _arm_t(yt, p)
+    share = p[M2] / (p[M2] + p[M3])
+    ffy, ffz = friction_force(
+        mode, vx_rel, yt[10] - yt[8], yt[11] - yt[9], -share * fay, -share * faz, p[MUD],
+        n_total, p[XYZ] > 0.5,
     )  # fmt: skip
     for i in range(6):
         dy[i] = yt[6 + i]
@@ -124,20 +106,19 @@ def rhs_tangential(yt, p, mode, n_total, vx_rel, dy):
 
 
 @njit(**JIT)
-def _arm_t(yt, p):
-    return (
-        p[KY] * (yt[0] - yt[4]) + p[CY] * (yt[6] - yt[10]),
-        p[KZ] * (yt[1] - yt[5]) + p[CZ] * (yt[7] - yt[11]),
-    )
+def _switch_pair(mode, yt, p, n_total, vx_rel, v0y, v0z):
+    fay, faz = _arm_t(yt, p)
+    share = p[M2] / (p[M2] + p[M3])
+    return switch_functions(
+        mode, vx_rel, yt[10] - yt[8], yt[11] - yt[9], -share * fay, -share * faz, p[MUS],
+        p[EPSV], p[XYZ] > 0.5, n_total, v0y, v0z,
+    )  # fmt: skip
 
 
 @njit(**JIT)
 def _switch(mode, yt, p, n_total, vx_rel, v0y, v0z):
     """The smaller switch function of ``mode``: a switch is due where it falls to <= 0."""
-    fay, faz = _arm_t(yt, p)
-    g1, g2 = switch_scalar(
-        mode, vx_rel, yt[10] - yt[8], yt[11] - yt[9], fay, faz, p, n_total, v0y, v0z
-    )
+    g1, g2 = _switch_pair(mode, yt, p, n_total, vx_rel, v0y, v0z)
     return min(g1, g2)
 
 
@@ -149,15 +130,14 @@ def _enter_band(yt, p, n_total, vx_rel):
     yt[10] += d3y
     yt[11] += d3z
     fay, faz = _arm_t(yt, p)
-    return band_mode(vx_rel, fay, faz, p, n_total)
+    share = p[M2] / (p[M2] + p[M3])
+    return band_mode(vx_rel, -share * fay, -share * faz, p[MUS], p[EPSV], p[XYZ] > 0.5, n_total)
 
 
 @njit(**JIT)
 def _next_mode(mode, yt, p, n_total, vx_rel, v0y, v0z):
-    fay, faz = _arm_t(yt, p)
-    new, reset = next_mode_scalar(
-        mode, vx_rel, yt[10] - yt[8], yt[11] - yt[9], fay, faz, p, n_total, v0y, v0z
-    )
+    g1, g2 = _switch_pair(mode, yt, p, n_total, vx_rel, v0y, v0z)
+    new, reset = friction.next_mode(mode, g1, g2)
     if reset:
         return _enter_band(yt, p, n_total, vx_rel)
     return new
@@ -296,7 +276,7 @@ def _slip_step_limit(yt, f, p):
 @njit(**JIT)
 def _switch_at(mode, r, theta, t, h, t_start, p, y0, n_t, n_v, v0y, v0z, xyz, ya, xbuf):
     """The switch function at theta of the current step, on the dense output."""
-    _dense(r, theta, ya)
+    dp5.dense(r, theta, ya)
     tt = t + theta * h
     vx = _vx_rel(p, y0, tt - t_start, xbuf) if xyz else 0.0
     return _switch(mode, ya, p, interp(tt, n_t, n_v), vx, v0y, v0z)
@@ -319,14 +299,6 @@ def _stick_is_safe(y, ynew, p, n_t, n_v, j, t, t_new):
         if share * share * (fay * fay + faz * faz) > cap * cap:
             return False
     return True
-
-
-@njit(**JIT)
-def _dense(r, theta, out):
-    """State at theta in [0, 1] of the last step from the CONTD5 coefficients ``r`` (5, n)."""
-    t1 = 1.0 - theta
-    for i in range(out.shape[0]):
-        out[i] = r[0, i] + theta * (r[1, i] + t1 * (r[2, i] + theta * (r[3, i] + t1 * r[4, i])))
 
 
 @njit(**JIT)
@@ -381,6 +353,7 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
     xbuf = y0.copy()
     xyz = p[XYZ] > 0.5  # the x relative velocity enters the slip speed
     vxs = np.zeros(6)
+    bracket = np.zeros(5)
     for i in range(N_STATS):
         stats[i] = 0
     t_start = t_out[0]
@@ -389,7 +362,7 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
     # initial mode; a start inside the band is reset onto the stick
     n0 = interp(t, n_t, n_v)
     vx = _vx_rel(p, y0, 0.0, xbuf) if xyz else 0.0
-    if outside_band(vx, y[10] - y[8], y[11] - y[9], p):
+    if outside_band(vx, y[10] - y[8], y[11] - y[9], p[EPSV], xyz):
         mode = SLIP
     else:
         mode = _enter_band(y, p, n0, vx)
@@ -427,58 +400,22 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
         # --- one Dormand-Prince step -------------------------------------------------------
         if xyz:  # u3x - u2x at the stage times, from the closed-form x axis
             for st in range(6):
-                vxs[st] = _vx_rel(p, y0, tau + STAGE_C[st] * h, xbuf)
-        for i in range(n):
-            ytmp[i] = y[i] + h * A21 * k[0, i]
-        rhs_tangential(ytmp, p, mode, na + nb * C2 * h, vxs[1], k[1])
-        for i in range(n):
-            ytmp[i] = y[i] + h * (A31 * k[0, i] + A32 * k[1, i])
-        rhs_tangential(ytmp, p, mode, na + nb * C3 * h, vxs[2], k[2])
-        for i in range(n):
-            ytmp[i] = y[i] + h * (A41 * k[0, i] + A42 * k[1, i] + A43 * k[2, i])
-        rhs_tangential(ytmp, p, mode, na + nb * C4 * h, vxs[3], k[3])
-        for i in range(n):
-            ytmp[i] = y[i] + h * (A51 * k[0, i] + A52 * k[1, i] + A53 * k[2, i] + A54 * k[3, i])
-        rhs_tangential(ytmp, p, mode, na + nb * C5 * h, vxs[4], k[4])
-        for i in range(n):
-            ytmp[i] = y[i] + h * (
-                A61 * k[0, i] + A62 * k[1, i] + A63 * k[2, i] + A64 * k[3, i] + A65 * k[4, i]
-            )
+                vxs[st] = _vx_rel(p, y0, tau + dp5.C[st] * h, xbuf)
+        for st in range(1, 6):
+            dp5.stage_state(y, k, h, st, ytmp)
+            rhs_tangential(ytmp, p, mode, na + nb * dp5.C[st] * h, vxs[st], k[st])
+        dp5.solution(y, k, h, ynew)
         vx_end = vxs[5]
-        rhs_tangential(ytmp, p, mode, na + nb * h, vx_end, k[5])
-        for i in range(n):
-            ynew[i] = y[i] + h * (
-                B1 * k[0, i] + B3 * k[2, i] + B4 * k[3, i] + B5 * k[4, i] + B6 * k[5, i]
-            )
         rhs_tangential(ynew, p, mode, na + nb * h, vx_end, k[6])
         stats[STAT_RHS] += 6
-        err = 0.0
-        for i in range(n):
-            e = h * (
-                E1 * k[0, i] + E3 * k[2, i] + E4 * k[3, i] + E5 * k[4, i] + E6 * k[5, i]
-                + E7 * k[6, i]
-            )  # fmt: skip
-            sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
-            err += (e / sc) ** 2
-        err = math.sqrt(err / n)
+        err = dp5.error_norm(y, ynew, k, h, rtol, atol)
         if not err <= 1.0:  # also rejects NaN
             stats[STAT_REJECTED] += 1
-            h *= max(0.2, 0.9 * err**-0.2) if np.isfinite(err) else 0.2
+            h *= dp5.reject_factor(err)
             rejected = True
             continue
         stats[STAT_STEPS] += 1
-        # --- dense output coefficients -------------------------------------------------------
-        for i in range(n):
-            dy = ynew[i] - y[i]
-            bspl = h * k[0, i] - dy
-            r[0, i] = y[i]
-            r[1, i] = dy
-            r[2, i] = bspl
-            r[3, i] = dy - h * k[6, i] - bspl
-            r[4, i] = h * (
-                D1 * k[0, i] + D3 * k[2, i] + D4 * k[3, i] + D5 * k[4, i] + D6 * k[5, i]
-                + D7 * k[6, i]
-            )  # fmt: skip
+        dp5.dense_coefficients(y, ynew, k, h, r)
         # --- switch detection: step end, and N(t) breakpoints inside a stick step -----------
         t_new = t + h
         hit_lo = 0.0
@@ -504,36 +441,23 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
             hit_hi = 1.0
         if hit_hi > 0.0:
             # Illinois regula falsi on the dense output for the first crossing in the bracket
-            g_lo = _switch_at(mode, r, hit_lo, t, h, t_start, p, y0, n_t, n_v, v0y, v0z, xyz,
-                              ya, xbuf)
-            g_hi = _switch_at(mode, r, hit_hi, t, h, t_start, p, y0, n_t, n_v, v0y, v0z, xyz,
-                              ya, xbuf)
-            side = 0
+            bracket[0] = hit_lo
+            bracket[1] = hit_hi
+            bracket[2] = _switch_at(mode, r, hit_lo, t, h, t_start, p, y0, n_t, n_v, v0y, v0z,
+                                    xyz, ya, xbuf)
+            bracket[3] = _switch_at(mode, r, hit_hi, t, h, t_start, p, y0, n_t, n_v, v0y, v0z,
+                                    xyz, ya, xbuf)
+            bracket[4] = 0.0
             for _ in range(200):
-                if (hit_hi - hit_lo) * h <= EVENT_TOL:
+                if dp5.bracket_done(bracket, h):
                     break
-                width = hit_hi - hit_lo
-                if g_lo > 0.0 and g_hi < 0.0:
-                    theta = hit_lo + width * g_lo / (g_lo - g_hi)
-                    theta = min(max(theta, hit_lo + 0.01 * width), hit_hi - 0.01 * width)
-                else:
-                    theta = 0.5 * (hit_lo + hit_hi)
+                theta = dp5.bracket_propose(bracket)
                 g = _switch_at(mode, r, theta, t, h, t_start, p, y0, n_t, n_v, v0y, v0z, xyz,
                                ya, xbuf)
-                if g <= 0.0:
-                    hit_hi = theta
-                    g_hi = g
-                    if side == -1:
-                        g_lo *= 0.5
-                    side = -1
-                else:
-                    hit_lo = theta
-                    g_lo = g
-                    if side == 1:
-                        g_hi *= 0.5
-                    side = 1
+                dp5.bracket_update(bracket, theta, g)
+            hit_hi = bracket[1]
             t_new = t + hit_hi * h
-            _dense(r, hit_hi, ynew)
+            dp5.dense(r, hit_hi, ynew)
         # --- output on the grid inside (t, t_new] --------------------------------------------
         while i_out < t_out.shape[0] and t_out[i_out] <= t_new:
             if hit_hi < 0.0 and t_out[i_out] == t_new:
@@ -558,14 +482,8 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
         else:
             for i in range(n):
                 k[0, i] = k[6, i]
-            # PI step control (Gustafsson; Hairer's dopri5 with beta = 0.04): fewer rejections
-            err = max(err, 1e-10)
-            fac = 0.9 * err ** (-0.2 + 0.75 * PI_BETA) * err_old**PI_BETA
-            fac = min(5.0, max(0.1, fac))
-            if rejected:
-                fac = min(fac, 1.0)
-            h = min(h * fac, max_step)
-            err_old = err
+            h = min(h * dp5.pi_factor(err, err_old, rejected), max_step)
+            err_old = max(err, 1e-10)
             rejected = False
         v0y = y[10] - y[8]
         v0z = y[11] - y[9]

@@ -29,6 +29,14 @@ import math
 import numpy as np
 from numba import njit
 
+from berthcli.core import friction
+from berthcli.core.friction import (
+    JIT,
+    band_mode,
+    friction_force,
+    outside_band,
+    switch_functions,
+)
 from berthcli.core.params import (
     BREAKAWAY,
     CDX,
@@ -51,8 +59,6 @@ from berthcli.core.params import (
     STICK,
     XYZ,
 )
-
-JIT = {"cache": True, "error_model": "numpy"}
 
 
 # --------------------------------------------------------------------------------------------
@@ -150,30 +156,6 @@ def interp(t, xt, xv):
 # Friction and the right-hand side
 # --------------------------------------------------------------------------------------------
 @njit(**JIT)
-def friction(mode, vx, vy, vz, fay, faz, share, mu_d, n_total, xyz):
-    """Total clamp friction (y, z) on the end-effector in ``mode``, eq. (3)-(6).
-
-    (vx, vy, vz): ee-target relative velocity; (fay, faz): arm force on the ee; share:
-    m2/(m2+m3). Scalars only, so the compiled callers stay free of array bookkeeping.
-    """
-    if mode == STICK:
-        return -share * fay, -share * faz
-    if mode == BREAKAWAY:
-        mag = math.sqrt(fay * fay + faz * faz)
-        if mag == 0.0:
-            return 0.0, 0.0
-        scale = -mu_d * n_total / mag  # along F_req = -share * F_arm
-        return scale * fay, scale * faz
-    s2 = vy * vy + vz * vz
-    if xyz:
-        s2 += vx * vx
-    if s2 == 0.0:
-        return 0.0, 0.0
-    scale = -mu_d * n_total / math.sqrt(s2)
-    return scale * vy, scale * vz
-
-
-@njit(**JIT)
 def rhs(y, p, mode, n_total, dy):
     """Eq. (7): dy/dt in ``mode`` with total normal force ``n_total``, written into ``dy``."""
     im1 = 1.0 / p[M1]
@@ -185,9 +167,10 @@ def rhs(y, p, mode, n_total, dy):
     fax = p[KX] * (y[0] - y[6]) + p[CX] * (y[9] - y[15])
     fay = p[KY] * (y[1] - y[7]) + p[CY] * (y[10] - y[16])
     faz = p[KZ] * (y[2] - y[8]) + p[CZ] * (y[11] - y[17])
-    ffy, ffz = friction(
-        mode, y[15] - y[12], y[16] - y[13], y[17] - y[14], fay, faz,
-        p[M2] / (p[M2] + p[M3]), p[MUD], n_total, p[XYZ] > 0.5,
+    share = p[M2] / (p[M2] + p[M3])  # F_req = -share F_arm,t (Karnopp, DESIGN §4)
+    ffy, ffz = friction_force(
+        mode, y[15] - y[12], y[16] - y[13], y[17] - y[14], -share * fay, -share * faz,
+        p[MUD], n_total, p[XYZ] > 0.5,
     )  # fmt: skip
     dy[9] = -fax * im1
     dy[10] = -fay * im1
@@ -272,69 +255,26 @@ def jacobian(y, p, mode, n_total, jac):
 
 
 # --------------------------------------------------------------------------------------------
-# Mode switches (DESIGN §7): switch functions, the stick reset, and the next mode.
-# The scalar forms take the ee-target relative velocity (vx, vy, vz) and the tangential arm
-# force on the ee (fay, faz), so the full 18-state model and the kernel's tangential subsystem
-# share them.
+# Mode switches (DESIGN §7), through the shared friction law of core/friction.py
 # --------------------------------------------------------------------------------------------
 @njit(**JIT)
-def arm_tangential(y, p):
-    """Arm force (y, z) on the end-effector, -F_R of eq. (1), from the 18-state."""
+def required_stick_force(y, p):
+    """Karnopp: the tangential clamp force (y, z) on the ee that keeps ee and target together,
+    F_req = -(m2/(m2+m3)) F_arm,t (DESIGN §4)."""
+    share = p[M2] / (p[M2] + p[M3])
     fay = p[KY] * (y[1] - y[7]) + p[CY] * (y[10] - y[16])
     faz = p[KZ] * (y[2] - y[8]) + p[CZ] * (y[11] - y[17])
-    return fay, faz
+    return -share * fay, -share * faz
 
 
 @njit(**JIT)
-def switch_scalar(mode, vx, vy, vz, fay, faz, p, n_total, v0y, v0z):
-    """The two switch functions of ``mode``, dimensionless; a switch is due when one falls to 0.
-
-    STICK: static friction exhausted, |F_req| = mu_s N with F_req = -(m2/(m2+m3)) F_arm,t; and
-    (slip_axes "xyz") the normal relative velocity leaves the band. BREAKAWAY: the band is left;
-    static friction suffices again. SLIP: the band is entered; the tangential relative velocity
-    reverses against (v0y, v0z), its value at the step start.
-    """
-    eps2 = p[EPSV] * p[EPSV]
-    share = p[M2] / (p[M2] + p[M3])
-    cap = p[MUS] * n_total
-    margin = cap * cap - share * share * (fay * fay + faz * faz)  # (mu_s N)^2 - |F_req|^2
-    s2 = vy * vy + vz * vz
-    if p[XYZ] > 0.5:
-        s2 += vx * vx
-    if mode == STICK:
-        g2 = (eps2 - vx * vx) / eps2 if p[XYZ] > 0.5 else 1.0
-        return margin / (1.0 + abs(margin)), g2
-    if mode == BREAKAWAY:
-        return (eps2 - s2) / eps2, -margin / (1.0 + abs(margin))
-    return (s2 - eps2) / eps2, (vy * v0y + vz * v0z) / (v0y * v0y + v0z * v0z + eps2)
-
-
-@njit(**JIT)
-def band_mode(vx, fay, faz, p, n_total):
-    """Mode once the tangential relative velocity has been reset to zero in the band."""
-    eps = p[EPSV]
-    if p[XYZ] > 0.5 and vx * vx > eps * eps:
-        return SLIP
-    share = p[M2] / (p[M2] + p[M3])
-    cap = p[MUS] * n_total
-    if cap * cap - share * share * (fay * fay + faz * faz) > 0.0:
-        return STICK
-    return BREAKAWAY
-
-
-@njit(**JIT)
-def next_mode_scalar(mode, vx, vy, vz, fay, faz, p, n_total, v0y, v0z):
-    """(new mode, reset?) after a switch of ``mode``, decided by the function that fell to 0.
-
-    ``reset`` asks the caller for the stick reset (:func:`reset_impulse`), after which
-    :func:`band_mode` (with the arm force re-evaluated, as the reset moves u3) gives the mode.
-    """
-    g1, g2 = switch_scalar(mode, vx, vy, vz, fay, faz, p, n_total, v0y, v0z)
-    if mode == STICK:
-        return (BREAKAWAY if g1 <= g2 else SLIP), False
-    if mode == BREAKAWAY and g1 <= g2:
-        return SLIP, False
-    return -1, True  # enter the band: reset, then band_mode
+def switch_values(mode, y, p, n_total, v0y, v0z):
+    """The two switch functions of ``mode`` on the 18-state (:func:`friction.switch_functions`)."""
+    fry, frz = required_stick_force(y, p)
+    return switch_functions(
+        mode, y[15] - y[12], y[16] - y[13], y[17] - y[14], fry, frz, p[MUS], p[EPSV],
+        p[XYZ] > 0.5, n_total, v0y, v0z,
+    )  # fmt: skip
 
 
 @njit(**JIT)
@@ -352,15 +292,6 @@ def reset_impulse(vy, vz, p):
 
 
 @njit(**JIT)
-def switch_values(mode, y, p, n_total, v0y, v0z):
-    """:func:`switch_scalar` on the 18-state."""
-    fay, faz = arm_tangential(y, p)
-    return switch_scalar(
-        mode, y[15] - y[12], y[16] - y[13], y[17] - y[14], fay, faz, p, n_total, v0y, v0z
-    )
-
-
-@njit(**JIT)
 def stick_reset(y, p):
     """Apply the stick reset to the 18-state in place."""
     d2y, d2z, d3y, d3z = reset_impulse(y[16] - y[13], y[17] - y[14], p)
@@ -374,23 +305,14 @@ def stick_reset(y, p):
 def enter_band(y, p, n_total):
     """Reset the 18-state into the band, then stick, break away or (``xyz``) slip."""
     stick_reset(y, p)
-    fay, faz = arm_tangential(y, p)
-    return band_mode(y[15] - y[12], fay, faz, p, n_total)
-
-
-@njit(**JIT)
-def outside_band(vx, vy, vz, p):
-    """s > eps_v, with s over the slip axes."""
-    s2 = vy * vy + vz * vz
-    if p[XYZ] > 0.5:
-        s2 += vx * vx
-    return s2 > p[EPSV] * p[EPSV]
+    fry, frz = required_stick_force(y, p)
+    return band_mode(y[15] - y[12], fry, frz, p[MUS], p[EPSV], p[XYZ] > 0.5, n_total)
 
 
 @njit(**JIT)
 def initial_mode(y, p, n_total):
     """Mode at the start of a run; ``y`` is reset in place when it starts inside the band."""
-    if outside_band(y[15] - y[12], y[16] - y[13], y[17] - y[14], p):
+    if outside_band(y[15] - y[12], y[16] - y[13], y[17] - y[14], p[EPSV], p[XYZ] > 0.5):
         return SLIP
     return enter_band(y, p, n_total)
 
@@ -398,10 +320,8 @@ def initial_mode(y, p, n_total):
 @njit(**JIT)
 def next_mode(mode, y, p, n_total, v0y, v0z):
     """The mode after a switch of ``mode`` on the 18-state (reset in place where needed)."""
-    fay, faz = arm_tangential(y, p)
-    new, reset = next_mode_scalar(
-        mode, y[15] - y[12], y[16] - y[13], y[17] - y[14], fay, faz, p, n_total, v0y, v0z
-    )
+    g1, g2 = switch_values(mode, y, p, n_total, v0y, v0z)
+    new, reset = friction.next_mode(mode, g1, g2)
     if reset:
         return enter_band(y, p, n_total)
     return new
