@@ -462,6 +462,36 @@ def reference_generate_cmd(
 
 
 # --------------------------------------------------------------------------------------------
+# berth mission
+# --------------------------------------------------------------------------------------------
+@app.command(
+    "mission",
+    epilog="Example: berth mission --scenario configs/mission_leo.toml --out reports/mission_leo",
+)
+def mission_cmd(
+    scenario: Annotated[
+        Path | None,
+        typer.Option("--scenario", help="Mission TOML (default: configs/mission_leo.toml)."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Output folder (default: reports/mission_<name>/)."),
+    ] = None,
+) -> None:
+    """Run the hybrid mission timeline: approach, arm, contact (LPM), berthing, unberthing,
+    departure; write the timeline, event log and figures, print each phase's real-time factor."""
+    from berthcli.config import bundled
+    from berthcli.mission import realtime_table, run_and_write
+
+    log = (lambda msg: print(msg, file=sys.stderr)) if sys.stderr.isatty() else None
+    result, folder = run_and_write(scenario or bundled("configs/mission_leo.toml"), out, log=log)
+    for message in result.warnings:
+        print(f"berth: warning: {message}", file=sys.stderr)
+    print(realtime_table(result))
+    print(f"wrote {folder}", file=sys.stderr)
+
+
+# --------------------------------------------------------------------------------------------
 # entry point
 # --------------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> None:

@@ -1,0 +1,51 @@
+"""The mission timeline of the paper's hybrid framework (DESIGN §11, paper Section 1).
+
+:func:`load_mission` reads a mission TOML, :func:`run_mission` simulates approach, arm phase,
+contact (LPM), berthing, unberthing and departure as one continuous timeline, and
+:func:`write_outputs` writes the trace, event log, summary and figures. :func:`run_and_write`
+does all three for ``berth mission``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from berthcli.errors import BerthError
+from berthcli.mission.config import BODY_TO_LVLH, MissionConfig, load_mission
+from berthcli.mission.output import FILES, realtime_table, write_outputs
+from berthcli.mission.timeline import (
+    DISTANCE_DEFINITION,
+    PHASES,
+    MissionResult,
+    distances,
+    momentum,
+    run_mission,
+)
+
+__all__ = [
+    "BODY_TO_LVLH", "DISTANCE_DEFINITION", "FILES", "PHASES", "MissionConfig", "MissionResult",
+    "default_out", "distances", "load_mission", "momentum", "realtime_table", "run_and_write",
+    "run_mission", "write_outputs",
+]  # fmt: skip
+
+
+def default_out(cfg: MissionConfig) -> Path:
+    """``reports/mission_<name>/`` under the current folder."""
+    return Path("reports") / f"mission_{cfg.name}"
+
+
+def run_and_write(
+    path: Path | str, out: Path | str | None = None, log: Callable[[str], None] | None = None
+) -> tuple[MissionResult, Path]:
+    """Load, run and write a mission (``berth mission``); returns the result and the folder.
+
+    Nothing is written unless the whole run succeeds (the folder is swapped in atomically).
+    """
+    cfg = load_mission(path)
+    target = Path(out) if out is not None else default_out(cfg)
+    if target.exists() and not target.is_dir():
+        raise BerthError(f"--out: {target} exists and is not a folder")
+    result = run_mission(cfg, log=log)
+    write_outputs(result, target)
+    return result, target

@@ -1,0 +1,299 @@
+"""Mission TOML: load and validate the hybrid timeline's settings (DESIGN §11, paper Section 1).
+
+Every value is read through :class:`berthcli.tomlcheck.Table`, so a bad value is one line naming
+the file and the key (``configs/mission_leo.toml: [geometry] epsilon: must be > 0, got -1``).
+Relative paths (the LPM ``scenario``) resolve against the mission file's folder. SI units.
+
+Frames and axes
+---------------
+Orbital quantities (``[approach]`` positions, ``[departure] dv``) are in the target's LVLH frame
+(:mod:`berthcli.orbital`: x = V-bar, y = -H, z = R-bar towards the centre). Contact-side
+geometry (``[geometry]``, ``[arm] capture_velocity``, ``[berthing]``, ``[unberthing]``) is in the
+LPM's body axes (DESIGN §2: x the clamp normal, y, z tangential), with y the approach axis from
+the chaser towards the target. Both spacecraft are assumed to hold an LVLH-pointing attitude,
+so the two frames differ by the constant rotation :data:`BODY_TO_LVLH`: body y = LVLH x (the
+chaser approaches along +V-bar from behind), body x = LVLH y, body z = -LVLH z (radial, up).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from berthcli import orbital
+from berthcli.config import Scenario, load_scenario
+from berthcli.tomlcheck import Table, read_toml
+
+BODY_TO_LVLH = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+"""Rotation taking LPM body-axis components to LVLH components (a proper rotation, det = +1)."""
+
+EPSILON_PAPER = 3.603  # m, the paper's switch distance (Section 1, from the authors' [13-15])
+
+
+@dataclass(frozen=True)
+class OrbitSettings:
+    """Target orbit and relative-motion models of the orbital phases."""
+
+    body: orbital.Body
+    a: float  # m
+    e: float
+    theta0: float  # rad, true anomaly at t = 0
+    model: str  # guidance model: "hcw" | "ya"
+    truth: str  # dynamics the spacecraft follow between burns: "hcw" | "ya" | "two-body"
+    frame: str  # output frame: "lvlh" | "hill"
+
+    def orbit(self) -> orbital.Orbit:
+        return orbital.Orbit(self.a, self.e, self.theta0, self.body)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Where the ee tip and the grapple point sit (body axes) and the switch distance."""
+
+    grapple_point: tuple[float, float, float]  # m, from the target's centre of mass
+    ee_stowed: tuple[float, float, float]  # m, ee tip from the chaser's centre of mass, stowed
+    epsilon: float  # m, ee-grapple distance of the switch to the arm phase
+
+
+@dataclass(frozen=True)
+class ApproachSettings:
+    start: tuple[float, float, float]  # m, LVLH, chaser at t = 0 (a hold point)
+    waypoints: tuple[tuple[float, float, float], ...]  # m, LVLH hold points
+    leg_times: tuple[float, ...] | None  # s, one per waypoint (None: period / 8)
+    hold_times: tuple[float, ...]  # s
+    corrections: int
+    sample_dt: float  # s, output step of the orbital trajectory
+
+
+@dataclass(frozen=True)
+class ArmSettings:
+    max_speed: float  # m/s, ee speed relative to the chaser
+    max_accel: float  # m/s^2
+    capture_velocity: tuple[float, float, float]  # m/s, ee relative to the target at contact
+    output_dt: float
+
+
+@dataclass(frozen=True)
+class ContactSettings:
+    duration: float  # s, the LPM contact window
+    output_dt: float
+
+
+@dataclass(frozen=True)
+class MoveSettings:
+    """A set-point move of the loaded arm (berthing or unberthing)."""
+
+    grapple: tuple[float, float, float]  # m, body axes: grapple point from the chaser at the end
+    max_speed: float
+    max_accel: float
+    dwell: float  # s at the end position before the next phase
+    output_dt: float
+
+
+@dataclass(frozen=True)
+class DepartureSettings:
+    dv: tuple[float, float, float]  # m/s, LVLH, separation impulse on the chaser
+    burn_delay: float  # s after release
+    safe_distance: float  # m, ee-grapple distance that ends the mission
+    max_time: float  # s after release
+    output_dt: float
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    path: Path
+    name: str
+    description: str
+    scenario: Scenario
+    orbit: OrbitSettings
+    geometry: Geometry
+    approach: ApproachSettings
+    arm: ArmSettings
+    contact: ContactSettings
+    berthing: MoveSettings
+    unberthing: MoveSettings
+    departure: DepartureSettings
+
+    def stowed_distance(self, chaser_lvlh: Any) -> float:
+        """ee-grapple distance with the chaser centre at ``chaser_lvlh`` and the target at the
+        LVLH origin, arm stowed (the distance of the orbital phase, see :mod:`.timeline`)."""
+        r = np.asarray(chaser_lvlh, dtype=float)
+        g = np.asarray(self.geometry.grapple_point)
+        s = np.asarray(self.geometry.ee_stowed)
+        return float(np.linalg.norm(r + BODY_TO_LVLH @ (s - g)))
+
+
+# --------------------------------------------------------------------------------------------
+# reading
+# --------------------------------------------------------------------------------------------
+def _vectors(t: Table, key: str) -> tuple[tuple[float, float, float], ...]:
+    """A non-empty list of (x, y, z) lists, each number finite."""
+    value = t.raw(key)
+    if not isinstance(value, list) or not value:
+        raise t.fail(key, f"must be a non-empty list of [x, y, z] positions, got {value!r}")
+    out = []
+    for i, item in enumerate(value):
+        name = f"{key}[{i}]"
+        out.append(Table({name: item}, t.file, t.section).vector(name, 3))
+    return tuple(out)
+
+
+def _per_leg(t: Table, key: str, n: int, default: Any, positive: bool) -> tuple[float, ...] | None:
+    """A number (the same for every leg) or a list of ``n`` numbers, > 0 or >= 0."""
+    value = t.raw(key, default)
+    if value is None:
+        return None
+    if not isinstance(value, list):
+        one = Table({key: value}, t.file, t.section)
+        v = one.float(key, gt=0.0) if positive else one.float(key, ge=0.0)
+        return (v,) * n
+    if len(value) != n:
+        raise t.fail(key, f"must be a number or a list of {n} numbers (one per waypoint), "
+                          f"got {len(value)}")
+    out = []
+    for i, v in enumerate(value):
+        name = f"{key}[{i}]"
+        one = Table({name: v}, t.file, t.section)
+        out.append(one.float(name, gt=0.0) if positive else one.float(name, ge=0.0))
+    return tuple(out)
+
+
+def _move(t: Table, default_speed: float, default_accel: float) -> MoveSettings:
+    return MoveSettings(
+        grapple=t.vector("grapple", 3),
+        max_speed=t.float("max_speed", default_speed, gt=0.0),
+        max_accel=t.float("max_accel", default_accel, gt=0.0),
+        dwell=t.float("dwell", 0.0, ge=0.0),
+        output_dt=t.float("output_dt", 0.25, gt=0.0),
+    )
+
+
+def load_mission(path: Path | str) -> MissionConfig:
+    """Read and validate a mission TOML; the LPM scenario it names is loaded and checked too."""
+    path = Path(path)
+    root = Table(read_toml(path), path)
+    name = root.str("name", path.stem)
+    description = root.str("description", "")
+    scenario_path = root.path("scenario")
+    if not scenario_path.is_file():
+        raise root.fail("scenario", f"file not found: {scenario_path}")
+    scenario = load_scenario(scenario_path)
+    if scenario.model != "paper":
+        raise root.fail("scenario", f"{scenario_path}: the mission runs the paper's LPM "
+                                    f"(model = \"paper\"), got {scenario.model!r}")
+    if not (scenario.contact.hold_sx > 0 and scenario.contact.hold_dx > 0):
+        raise root.fail("scenario", f"{scenario_path}: [contact] hold_sx and hold_dx must be > 0 "
+                                    "(the grasp preload of the held penetration)")
+
+    # [orbit]
+    o = root.table("orbit")
+    body_name = o.str("body", choices=tuple(orbital.BODIES))
+    mu = o.float("mu", None, gt=0.0)
+    body = orbital.get_body(body_name, mu=mu)
+    if o.has("a") == o.has("altitude"):
+        raise o.fail("a", "give exactly one of a (semi-major axis, m) and altitude (m above the "
+                          f"{body.name}'s radius)")
+    a = o.float("a", gt=0.0) if o.has("a") else body.radius + o.float("altitude", gt=0.0)
+    e = o.float("e", 0.0, ge=0.0, lt=1.0)
+    if not a * (1.0 - e) > body.radius:
+        key = "a" if o.has("a") else "altitude"
+        raise o.fail(key, f"periapsis a(1-e) = {a * (1 - e) / 1e3:g} km is not above the "
+                          f"{body.name}'s radius {body.radius / 1e3:g} km")
+    model = o.str("model", choices=("hcw", "ya"))
+    orbit = OrbitSettings(
+        body=body, a=a, e=e, theta0=o.float("theta0", 0.0), model=model,
+        truth=o.str("truth", model, choices=orbital.MODELS),
+        frame=o.str("frame", "lvlh", choices=orbital.FRAMES),
+    )  # fmt: skip
+    o.done()
+
+    # [geometry]
+    g = root.table("geometry")
+    geometry = Geometry(
+        grapple_point=g.vector("grapple_point", 3),
+        ee_stowed=g.vector("ee_stowed", 3),
+        epsilon=g.float("epsilon", EPSILON_PAPER, gt=0.0),
+    )
+    g.done()
+
+    # [approach]
+    ap = root.table("approach")
+    start = ap.vector("start", 3)
+    waypoints = _vectors(ap, "waypoints")
+    approach = ApproachSettings(
+        start=start,
+        waypoints=waypoints,
+        leg_times=_per_leg(ap, "leg_times", len(waypoints), None, positive=True),
+        hold_times=_per_leg(ap, "hold_times", len(waypoints), 0.0, positive=False),
+        corrections=ap.int("corrections", 3, ge=0),
+        sample_dt=ap.float("sample_dt", 5.0, gt=0.0),
+    )
+    ap.done()
+
+    # [arm]
+    arm_t = root.table("arm")
+    arm = ArmSettings(
+        max_speed=arm_t.float("max_speed", gt=0.0),
+        max_accel=arm_t.float("max_accel", gt=0.0),
+        capture_velocity=arm_t.vector("capture_velocity", 3, [0.0, 0.0, 0.0]),
+        output_dt=arm_t.float("output_dt", 1.0, gt=0.0),
+    )
+    if math.hypot(*arm.capture_velocity) > arm.max_speed:
+        raise arm_t.fail("capture_velocity", f"its magnitude must not exceed max_speed = "
+                                             f"{arm.max_speed:g} m/s")
+    arm_t.done()
+
+    # [contact]
+    c = root.table("contact")
+    contact = ContactSettings(duration=c.float("duration", 0.025, gt=0.0),
+                              output_dt=c.float("output_dt", 1e-4, gt=0.0))
+    if contact.output_dt > contact.duration:
+        raise c.fail("output_dt", f"must not exceed duration = {contact.duration:g} s")
+    c.done()
+
+    # [berthing], [unberthing]
+    b = root.table("berthing")
+    berthing = _move(b, 0.5 * arm.max_speed, 0.5 * arm.max_accel)
+    b.done()
+    u = root.table("unberthing")
+    unberthing = _move(u, berthing.max_speed, berthing.max_accel)
+    u.done()
+
+    # [departure]
+    d = root.table("departure")
+    departure = DepartureSettings(
+        dv=d.vector("dv", 3),
+        burn_delay=d.float("burn_delay", 0.0, ge=0.0),
+        safe_distance=d.float("safe_distance", gt=0.0),
+        max_time=d.float("max_time", None, gt=0.0) or orbit.orbit().period,
+        output_dt=d.float("output_dt", 5.0, gt=0.0),
+    )
+    if not departure.burn_delay < departure.max_time:
+        raise d.fail("burn_delay", f"must be less than max_time = {departure.max_time:g} s, got "
+                                   f"{departure.burn_delay:g}")
+    if not departure.safe_distance > geometry.epsilon:
+        raise d.fail("safe_distance", f"must be greater than epsilon = {geometry.epsilon:g} m, "
+                                      f"got {departure.safe_distance:g}")
+    d.done()
+    root.done()
+
+    cfg = MissionConfig(
+        path=path, name=name, description=description, scenario=scenario, orbit=orbit,
+        geometry=geometry, approach=approach, arm=arm, contact=contact, berthing=berthing,
+        unberthing=unberthing, departure=departure,
+    )  # fmt: skip
+    # cross-checks: the approach must start outside eps and aim inside it
+    d0 = cfg.stowed_distance(start)
+    if not d0 > geometry.epsilon:
+        raise ap.fail("start", f"the stowed ee is {d0:.4g} m from the grapple point, not beyond "
+                               f"epsilon = {geometry.epsilon:g} m")
+    d_last = cfg.stowed_distance(waypoints[-1])
+    if not d_last < geometry.epsilon:
+        raise ap.fail("waypoints", f"the last waypoint must bring the stowed ee within epsilon = "
+                                   f"{geometry.epsilon:g} m of the grapple point (it leaves "
+                                   f"{d_last:.4g} m), or the arm phase never starts")
+    return cfg
