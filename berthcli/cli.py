@@ -492,6 +492,109 @@ def mission_cmd(
 
 
 # --------------------------------------------------------------------------------------------
+# berth validate
+# --------------------------------------------------------------------------------------------
+def line_progress():
+    """(show, done): a one-line status on stderr when it is a terminal; no-ops otherwise."""
+    if not sys.stderr.isatty():
+        return None, lambda: None
+
+    def show(message: str) -> None:
+        print(f"\r{message[:78]:<78}", end="", file=sys.stderr, flush=True)
+
+    return show, lambda: print("\r" + " " * 78 + "\r", end="", file=sys.stderr, flush=True)
+
+
+@app.command(
+    "validate",
+    epilog="Examples: berth validate --report (every bundled scenario, with the cross hold-out); "
+    "berth validate --scenario configs/paper_1mms.toml --holdout reference_data/mb_3mms.csv "
+    "--solvers ode23t,kernel --repeats 5 --report-dir reports/try --json",
+)
+def validate_cmd(
+    trace: Annotated[
+        Path | None,
+        typer.Argument(help="Reference trace (default: the scenario's, over its window)."),
+    ] = None,
+    scenario: ScenarioOpt = None,
+    params: Annotated[
+        Path | None,
+        typer.Option("--params", help="Parameter TOML to validate (default: the scenario's "
+                     "shipped calibrated file, its params key, else its own [arm]/[contact])."),
+    ] = None,
+    window: Annotated[
+        str | None, typer.Option("--window", help="T0:T1 in seconds, cuts the trace.")
+    ] = None,
+    solvers: Annotated[
+        str | None,
+        typer.Option("--solvers", help="Comma-separated solvers to time (default: all, "
+                     "ode23 ode45 ode78 ode113 ode15s ode23s ode23t ode23tb kernel)."),
+    ] = None,
+    repeats: Annotated[
+        int, typer.Option("--repeats", min=1, help="Timed runs per solver (Table 7: 5).")
+    ] = 5,
+    report: Annotated[
+        bool,
+        typer.Option("--report", help="Write the report folder: reports/<scenario>/ (or "
+                     "reports/<trace stem>/ for a TRACE), or --report-dir."),
+    ] = False,
+    report_dir: Annotated[
+        Path | None,
+        typer.Option("--report-dir", help="Report folder (implies --report); with every "
+                     "bundled scenario, the folder that gets one subfolder per scenario and a "
+                     "README.md. Its previous content is replaced, atomically."),
+    ] = None,
+    holdout: Annotated[
+        Path | None,
+        typer.Option("--holdout", help="Also score the same parameters on this trace (not "
+                     "calibrated on it)."),
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """R² of the LPM against the reference, solver timing (Table 7), figures and reports.
+
+    With no TRACE, --scenario, --params, --holdout or --window: every bundled scenario with its
+    shipped calibrated parameters, each also scored on the other's trace (cross hold-out).
+    """
+    from berthcli import validate as val
+    from berthcli.report import validation as rep
+
+    names = val.parse_solvers(solvers)
+    if trace is not None and trace.is_dir():
+        raise BerthError(f"{trace}: is a folder, not a trace (the report folder is given with "
+                         "--report-dir DIR)")
+    if report_dir is not None and report_dir.exists() and not report_dir.is_dir():
+        raise BerthError(f"--report-dir: {report_dir} exists and is not a folder")
+    every = all(x is None for x in (trace, scenario, params, holdout, window))
+    if every:
+        cases = val.bundled_cases()
+    else:
+        cases = [val.single_case(scenario, params, trace, parse_window(window), holdout)]
+    show, done = line_progress()
+    try:
+        results = [val.validate(c.scenario, c.reference, c.params, c.holdout, names, repeats,
+                                show) for c in cases]
+    finally:
+        done()
+    for message in (w for v in results for w in v.warnings):
+        print(f"berth: warning: {message}", file=sys.stderr)
+    if report or report_dir is not None:
+        folders, index = rep.report_folders(results, report_dir, every)
+        rep.write_reports(results, folders, index)
+        for folder in folders:
+            print(f"wrote {folder}/", file=sys.stderr)
+        if index is not None:
+            print(f"wrote {index}", file=sys.stderr)
+    if json_out:
+        if every:
+            emit_json({"scenarios": {v.scenario.name: rep.summary(v) for v in results}})
+        else:
+            emit_json(rep.summary(results[0]))
+    else:
+        print("\n".join(rep.console(v) for v in results), end="")
+
+
+# --------------------------------------------------------------------------------------------
 # entry point
 # --------------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> None:

@@ -1,0 +1,224 @@
+"""Validation figures in the paper's style (Ferrauto et al., Figs. 4-13).
+
+Reference (multibody) solid blue, LPM dashed red (a second model dotted green, ...), x/y/z
+panels, labelled axes with units. Each function returns a matplotlib :class:`Figure` on an Agg
+canvas (no pyplot global state); :func:`save` writes it.
+
+Readability choices, since the signals are micrometres on metre-sized offsets over 25 ms:
+
+- time is plotted as t - t0 in ms, with t0 (s) in the axis label;
+- a position is plotted as its change from t0, p - p(t0), in µm (nm or mm when that reads
+  better), with p(t0) in metres in the panel's title: the curves are exactly the absolute
+  positions of the paper's figures, without an offset like "1e-5 + 2.9" on the axis;
+- forces are in N with no axis offset.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from berthcli.traces import AXES, BODIES, Trace
+
+DPI = 100
+REFERENCE_STYLE = {"color": "tab:blue", "ls": "-", "lw": 1.8}
+MODEL_STYLES = (
+    {"color": "tab:red", "ls": "--", "lw": 1.6},
+    {"color": "tab:green", "ls": ":", "lw": 1.8},
+    {"color": "tab:purple", "ls": "-.", "lw": 1.4},
+)
+BODY_TITLES = {"chaser": "chaser", "target": "target", "ee": "end-effector"}
+CLAMP_TITLES = {"sx": "left clamp (sx)", "dx": "right clamp (dx)"}
+REFERENCE_LABEL = "multibody (reference)"
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One model's trajectory to plot against the reference, with its R² per channel."""
+
+    label: str
+    trace: Trace
+    r2_positions: np.ndarray | None = None  # (9,)
+    r2_forces: np.ndarray | None = None  # (2,)
+
+
+def _figure(width: float, height: float) -> Figure:
+    fig = Figure(figsize=(width, height), layout="constrained", dpi=DPI)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _style(i: int) -> dict:
+    return MODEL_STYLES[i % len(MODEL_STYLES)]
+
+
+def length_unit(values: np.ndarray) -> tuple[float, str]:
+    """(factor, unit) that puts a displacement's largest magnitude between ~0.5 and 500."""
+    peak = float(np.max(np.abs(values))) if np.size(values) else 0.0
+    if peak >= 0.5e-3:
+        return 1e3, "mm"
+    if peak >= 0.5e-6 or peak == 0.0:
+        return 1e6, "µm"
+    return 1e9, "nm"
+
+
+def _time_ms(trace: Trace, t0: float) -> np.ndarray:
+    return (trace.t - t0) * 1e3
+
+
+def _time_label(t0: float) -> str:
+    return f"t − t0 [ms]   (t0 = {t0:.6g} s)"
+
+
+def _r2_text(curves: Sequence[Curve], index: int, forces: bool = False) -> str:
+    """ "R² = 0.9931" (one model) or "R² 0.9931 / 0.9990" (several), "—" where undefined."""
+    from berthcli.report.tables import fixed
+
+    values = [c.r2_forces if forces else c.r2_positions for c in curves]
+    if any(v is None for v in values):
+        return ""
+    fmt = fixed(4)
+    text = " / ".join(fmt(float(v[index])) for v in values)  # type: ignore[index]
+    return f"R² = {text}" if len(values) == 1 else f"R² {text}"
+
+
+def _legend(fig: Figure, axes: Axes, ncols: int) -> None:
+    """One legend for the figure, below the panels (above them it collides with the title)."""
+    handles, labels = axes.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=ncols, frameon=False)
+
+
+def _position_panel(ax: Axes, reference: Trace, curves: Sequence[Curve], channel: int,
+                    t0: float, short: bool) -> None:
+    """One position channel as p - p(t0) against t - t0, reference and every model."""
+    column = reference.positions()[:, channel]
+    origin = float(column[0])
+    series = [column - origin] + [c.trace.positions()[:, channel] - origin for c in curves]
+    factor, unit = length_unit(np.concatenate(series))
+    ax.plot(_time_ms(reference, t0), series[0] * factor, label=REFERENCE_LABEL,
+            **REFERENCE_STYLE)
+    for i, (curve, values) in enumerate(zip(curves, series[1:], strict=True)):
+        ax.plot(_time_ms(curve.trace, t0), values * factor, label=f"LPM, {curve.label}",
+                **_style(i))
+    axis = AXES[channel % 3]
+    body = BODIES[channel // 3]
+    ax.set_ylabel(f"{axis} − {axis}(t0) [{unit}]")
+    r2 = _r2_text(curves, channel)
+    if short:
+        ax.set_title(f"{BODY_TITLES[body]}, {axis}", loc="left", fontsize="medium")
+        ax.set_title(r2, loc="right", fontsize="small")
+    else:
+        ax.set_title(f"{axis} axis", loc="left", fontsize="medium")
+        ax.set_title(f"{axis}(t0) = {_metres(origin)}" + (f"    {r2}" if r2 else ""),
+                     loc="right", fontsize="small")
+    ax.grid(True, alpha=0.3)
+    ax.ticklabel_format(axis="y", useOffset=False)
+
+
+def _metres(value: float) -> str:
+    """An absolute position to the micrometre the panels resolve: "2.900000 m", not
+    "1.59661e-11 m" for a body that starts at the origin (and no "-0.000000")."""
+    return f"{round(value, 6) + 0.0:.6f} m"
+
+
+def positions(reference: Trace, curves: Sequence[Curve], body: str, title: str) -> Figure:
+    """Absolute position of one body, x/y/z panels (paper Figs. 4-6, 9-11)."""
+    fig = _figure(7.5, 7.8)
+    axes = fig.subplots(3, 1, sharex=True)
+    t0 = float(reference.t[0])
+    b = BODIES.index(body)
+    for a, ax in enumerate(axes):
+        _position_panel(ax, reference, curves, 3 * b + a, t0, short=False)
+    axes[-1].set_xlabel(_time_label(t0))
+    fig.suptitle(title)
+    _legend(fig, axes[0], 1 + len(curves))
+    return fig
+
+
+def positions_grid(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
+    """All three bodies, 3 x 3 panels (rows: chaser, target, end-effector; columns: x y z); used
+    for the hold-out trace."""
+    fig = _figure(12.0, 8.4)
+    axes = fig.subplots(3, 3, sharex=True)
+    t0 = float(reference.t[0])
+    for b in range(3):
+        for a in range(3):
+            _position_panel(axes[b, a], reference, curves, 3 * b + a, t0, short=True)
+    for ax in axes[-1]:
+        ax.set_xlabel(_time_label(t0))
+    fig.suptitle(title)
+    _legend(fig, axes[0, 0], 1 + len(curves))
+    return fig
+
+
+def normal_forces(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
+    """Normal force of the left (sx) and right (dx) clamps (paper Figs. 7-8, 12-13)."""
+    from berthcli.traces import CLAMPS
+
+    fig = _figure(7.5, 5.8)
+    axes = fig.subplots(2, 1, sharex=True)
+    t0 = float(reference.t[0])
+    for j, (clamp, ax) in enumerate(zip(CLAMPS, axes, strict=True)):
+        ax.plot(_time_ms(reference, t0), reference.normal_forces()[:, j], label=REFERENCE_LABEL,
+                **REFERENCE_STYLE)
+        for i, curve in enumerate(curves):
+            ax.plot(_time_ms(curve.trace, t0), curve.trace.normal_forces()[:, j],
+                    label=f"LPM, {curve.label}", **_style(i))
+        ax.set_ylabel(rf"$F_{{n,{clamp}}}$ [N]")
+        ax.set_title(f"normal force, {CLAMP_TITLES[clamp]}", loc="left", fontsize="medium")
+        ax.set_title(_r2_text(curves, j, forces=True), loc="right", fontsize="small")
+        ax.grid(True, alpha=0.3)
+        ax.ticklabel_format(axis="y", useOffset=False)
+    axes[-1].set_xlabel(_time_label(t0))
+    fig.suptitle(title)
+    _legend(fig, axes[0], 1 + len(curves))
+    return fig
+
+
+def residuals(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
+    """LPM - reference position per body and axis, 3 x 3 panels: where and when each model
+    departs from the multibody run."""
+    fig = _figure(12.0, 8.4)
+    axes = fig.subplots(3, 3, sharex=True)
+    t0 = float(reference.t[0])
+    ref = reference.positions()
+    for b in range(3):
+        for a in range(3):
+            ax = axes[b, a]
+            k = 3 * b + a
+            errors = [c.trace.positions()[:, k] - ref[:, k] for c in curves]
+            factor, unit = length_unit(np.concatenate(errors))
+            ax.axhline(0.0, color="0.5", lw=0.8)
+            for i, (curve, err) in enumerate(zip(curves, errors, strict=True)):
+                ax.plot(_time_ms(curve.trace, t0), err * factor,
+                        label=f"LPM, {curve.label} − multibody", **_style(i))
+            ax.set_title(f"{BODY_TITLES[BODIES[b]]}, {AXES[a]}", loc="left", fontsize="medium")
+            ax.set_ylabel(f"Δ{AXES[a]} [{unit}]")
+            ax.grid(True, alpha=0.3)
+            ax.ticklabel_format(axis="y", useOffset=False)
+    for ax in axes[-1]:
+        ax.set_xlabel(_time_label(t0))
+    fig.suptitle(title)
+    _legend(fig, axes[0, 0], len(curves))
+    return fig
+
+
+def save(fig: Figure, path: Path) -> None:
+    """Write a PNG with a 256-colour palette: a third of the size of matplotlib's RGBA file for
+    these line plots, so the self-contained report.html stays small. No timestamp is written, so
+    identical figures give identical files."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    buf.seek(0)
+    with Image.open(buf) as image:
+        image.convert("RGB").quantize(colors=256).save(path, format="PNG", optimize=True)

@@ -1,0 +1,476 @@
+"""``berth validate``: how well the LPM reproduces the multibody reference, and how fast.
+
+The paper validates its LPM two ways (Ferrauto et al., Sections 4-5):
+
+- accuracy: R² = 1 - RSS/TSS (its "r") of the LPM's absolute positions against the multibody
+  trace, body by body and axis by axis (Figs. 4-6 and 9-11), and the two clamps' normal forces
+  (Figs. 7-8 and 12-13);
+- speed: Table 7, the mean wall time of each MATLAB solver over 5 runs of the 0.025 s window,
+  beside the mean r of displacements it reaches.
+
+This module computes both for a list of labelled *models*. A :class:`Model` is a label, its
+parameters and a function that runs it along a reference trace with a named solver, returning a
+canonical trace; everything downstream (scores, timing, tables, figures, JSON) loops over the
+list. Today the list holds one model, "paper (eq. 7)"; the extended LPM of DESIGN §14 is one more
+entry in :func:`models_for`.
+
+Beyond the paper, the same parameters are scored on a *hold-out* trace they were not calibrated
+on (e.g. the 1 mm/s parameters on the 3 mm/s trace), since the paper re-fits per velocity and
+never shows how the fit carries over.
+
+Everything here is numbers; :mod:`berthcli.report.validation` turns them into tables, figures and
+files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from berthcli.config import ParamFile, Scenario, bundled, load_params, load_scenario
+from berthcli.core.metrics import mean_defined, r2
+from berthcli.errors import BerthError
+from berthcli.traces import Trace
+
+# Scenarios that ``berth validate`` runs when it is given none (DESIGN §8): the paper's two cases,
+# each with its shipped calibrated parameter file and its bundled MuJoCo reference trace.
+BUNDLED_SCENARIOS = ("configs/paper_1mms.toml", "configs/paper_3mms.toml")
+DEFAULT_REPEATS = 5  # the paper averages Table 7 over 5 simulations (Section 5)
+
+# Table 7 of the paper: MATLAB solver, mean wall time over 5 runs [s], mean r of displacements.
+# Measured on the paper's laptop (Dell Inspiron, Intel Core i7, 16 GB) for the 1 mm/s case,
+# 0.025 s simulated. The paper prints ode23 twice with the same figures; it is listed once here.
+PAPER_TABLE7: dict[str, tuple[float, float]] = {
+    "ode23": (0.0405, 0.6434),
+    "ode23t": (0.0186, 0.6434),
+    "ode23tb": (0.0520, 0.6434),
+    "ode23s": (0.1990, 0.6434),
+    "ode45": (0.0795, 0.6434),
+    "ode15s": (0.0657, 0.6440),
+    "ode113": (0.0785, 0.6434),
+    "ode78": (0.1243, 0.6434),
+}
+PAPER_TABLE7_SIM_S = 0.025
+PAPER_TABLE7_LABEL = "the paper's MATLAB figures on its laptop (Intel i7, Table 7)"
+
+Progress = Callable[[str], None]
+
+
+# --------------------------------------------------------------------------------------------
+# models
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Param:
+    """One model parameter as the report lists it (Tables 4-6 style)."""
+
+    name: str
+    value: float | str
+    unit: str = ""
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class ModelRun:
+    """One simulation of a model along a reference trace: the canonical trace it produced (on the
+    reference's time grid, absolute positions, model normal forces) and the solver's wall time,
+    which excludes JIT compilation."""
+
+    trace: Trace
+    solver: str
+    wall_s: float
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Model:
+    """A labelled LPM variant to validate: what it is, its parameters, the solvers it runs with,
+    and ``simulate(reference, solver) -> ModelRun``, its trajectory along a reference trace."""
+
+    key: str  # short name for files and JSON: "paper"
+    label: str  # for tables and legends: "paper (eq. 7)"
+    description: str
+    parameters: tuple[Param, ...]
+    solvers: tuple[str, ...]
+    simulate: Callable[[Trace, str], ModelRun]
+
+
+def paper_model(scenario: Scenario) -> Model:
+    """The paper's 3-mass LPM, eq. (7), with the scenario's (already applied) parameters."""
+    from berthcli.simulation import params_dict, setup, to_trace
+    from berthcli.solvers import SOLVERS, solve
+
+    params = scenario.lpm_params()
+    tol = scenario.solver
+
+    def simulate(reference: Trace, solver: str) -> ModelRun:
+        run = setup(scenario, reference, params)
+        result = solve(run.problem, solver, tol.rtol, tol.atol, tol.max_step)
+        meta = {"generator": "berth validate", "model": "paper", "solver": solver,
+                "penetration": run.penetration, "params": params_dict(params)}
+        return ModelRun(to_trace(run, result.y, meta), solver, result.wall_s, dict(result.stats))
+
+    p = params
+    table = (
+        *(Param(f"k_R{a.upper()}", k, "N/m", "arm, eq. (1)") for a, k in zip("xyz", p.k_arm,
+                                                                             strict=True)),
+        *(Param(f"c_R{a.upper()}", c, "N s/m", "arm, eq. (1)") for a, c in zip("xyz", p.c_arm,
+                                                                              strict=True)),
+        Param("k_sx", p.k_sx, "N/m", "left clamp, eq. (2)"),
+        Param("c_sx", p.c_sx, "N s/m", "left clamp, eq. (2)"),
+        Param("k_dx", p.k_dx, "N/m", "right clamp, eq. (2)"),
+        Param("c_dx", p.c_dx, "N s/m", "right clamp, eq. (2)"),
+        Param("mu_s", p.mu_s, "", "static friction, eq. (3)"),
+        Param("mu_d", p.mu_d, "", "dynamic friction, eq. (4)"),
+        Param("eps_v", p.eps_v, "m/s", "stick band"),
+        Param("slip_axes", p.slip_axes, "", "velocities in the slip speed, eq. (6)"),
+        Param("m1 (chaser)", p.m_chaser, "kg"),
+        Param("m2 (target)", p.m_target, "kg"),
+        Param("m3 (ee)", p.m_ee, "kg"),
+    )  # fmt: skip
+    return Model(
+        key="paper",
+        label="paper (eq. 7)",
+        description="3-mass LPM of eq. (7): arm spring-dampers, clamp spring-dampers on the "
+        f"penetrations ({scenario.contact.penetration}), Karnopp stick-slip friction",
+        parameters=table,
+        solvers=tuple(SOLVERS),
+        simulate=simulate,
+    )
+
+
+def models_for(scenario: Scenario) -> list[Model]:
+    """The models validated side by side for a scenario, the paper's first.
+
+    The extended LPM of DESIGN §14 goes here (a second :class:`Model`); every table, figure and
+    JSON key already carries one column or entry per model.
+    """
+    return [paper_model(scenario)]
+
+
+# --------------------------------------------------------------------------------------------
+# scores
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Scores:
+    """R² of one model run against one reference trace (paper Section 4).
+
+    ``positions`` and ``velocities`` hold 9 values each (chaser, target, ee; x y z), ``forces``
+    2 (sx, dx); NaN where the reference channel has no variance (R² undefined).
+    """
+
+    trace: Path | None
+    t0: float
+    t1: float
+    samples: int
+    positions: np.ndarray
+    velocities: np.ndarray
+    forces: np.ndarray
+
+    @property
+    def mean_displacement(self) -> float | None:
+        """The paper's mean r of displacements (Table 7): mean over the defined positions."""
+        return mean_defined(self.positions)
+
+    @property
+    def mean_velocity(self) -> float | None:
+        return mean_defined(self.velocities)
+
+
+def score(reference: Trace, model: Trace) -> Scores:
+    """R² per body x axis (positions, velocities) and per clamp (normal force), on the
+    reference's time grid.
+
+    Positions are compared as displacements from t0. Both traces start from the reference's
+    absolute positions at t0, so this is the R² of the absolute positions the paper plots, without
+    the rounding of a 2.9 m offset on a micrometre signal.
+    """
+    if model.t.shape != reference.t.shape or not np.allclose(model.t, reference.t, rtol=0,
+                                                             atol=1e-12):
+        raise BerthError(f"{reference.path}: the model run is not on the reference's time grid")
+    ref, lpm = reference.state_matrix(), model.state_matrix()
+    states = r2(ref, lpm)
+    t0, t1 = reference.span
+    return Scores(
+        trace=reference.path,
+        t0=t0,
+        t1=t1,
+        samples=len(reference),
+        positions=states[:9],
+        velocities=states[9:],
+        forces=r2(reference.normal_forces(), model.normal_forces()),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# solver timing (Table 7)
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SolverTiming:
+    """One row of Table 7: wall times of ``repeats`` runs, simulated time and accuracy."""
+
+    model: str  # Model.key
+    name: str
+    method: str
+    walls: tuple[float, ...]
+    sim_s: float
+    mean_r2: float | None  # mean R² of displacements reached with this solver
+
+    @property
+    def wall_mean(self) -> float:
+        return float(np.mean(self.walls))
+
+    @property
+    def wall_min(self) -> float:
+        return float(np.min(self.walls))
+
+    @property
+    def wall_max(self) -> float:
+        return float(np.max(self.walls))
+
+    @property
+    def realtime_ratio(self) -> float:
+        """Wall time over simulated time (DESIGN §8): below 1 is faster than real time."""
+        return self.wall_mean / self.sim_s
+
+    @property
+    def faster_than_realtime(self) -> float:
+        """Simulated time over wall time: "N x faster than real time"."""
+        return self.sim_s / self.wall_mean
+
+    @property
+    def paper(self) -> tuple[float, float] | None:
+        """The paper's (wall s, mean r) for this solver, or None (e.g. the compiled kernel)."""
+        return PAPER_TABLE7.get(self.name)
+
+
+def time_solvers(
+    model: Model,
+    reference: Trace,
+    solvers: tuple[str, ...],
+    repeats: int,
+    progress: Progress | None = None,
+) -> list[SolverTiming]:
+    """Table 7: each solver runs the model along ``reference`` once untimed (JIT, caches, and the
+    trajectory its mean R² is computed from: the runs are deterministic), then ``repeats`` times
+    timed. Solvers the model does not support are left out."""
+    from berthcli.solvers import SOLVERS
+
+    sim_s = float(reference.t[-1] - reference.t[0])
+    rows = []
+    for name in solvers:
+        if name not in model.solvers:
+            continue
+        if progress is not None:
+            progress(f"{model.label}: {name} (warm-up)")
+        first = model.simulate(reference, name)
+        walls = []
+        for i in range(repeats):
+            if progress is not None:
+                progress(f"{model.label}: {name} {i + 1}/{repeats}")
+            walls.append(model.simulate(reference, name).wall_s)
+        rows.append(SolverTiming(model.key, name, SOLVERS.get(name, name), tuple(walls), sim_s,
+                                 score(reference, first.trace).mean_displacement))
+    return rows
+
+
+def parse_solvers(text: str | None) -> tuple[str, ...]:
+    """``--solvers a,b,...`` -> solver names (default: all of DESIGN §7, kernel included)."""
+    from berthcli.solvers import SOLVERS
+
+    if text is None:
+        return tuple(SOLVERS)
+    names = [part.strip() for part in text.split(",")]
+    if not all(names):
+        raise BerthError(f"--solvers: expected comma-separated solver names, got {text!r}")
+    for name in names:
+        if name not in SOLVERS:
+            raise BerthError(
+                f"--solvers: unknown solver {name!r}; choose from {', '.join(SOLVERS)}"
+            )
+    return tuple(dict.fromkeys(names))
+
+
+# --------------------------------------------------------------------------------------------
+# one scenario
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ModelResult:
+    """Everything measured for one model: in-sample and hold-out runs and scores, timings."""
+
+    model: Model
+    run: ModelRun  # along the reference, with the scenario's solver (the figures)
+    scores: Scores
+    holdout_run: ModelRun | None
+    holdout: Scores | None
+    timings: list[SolverTiming]
+
+
+@dataclass(frozen=True)
+class Validation:
+    """A validated scenario: inputs, settings, and one :class:`ModelResult` per model."""
+
+    scenario: Scenario  # with the validated parameters applied
+    params: ParamFile | None  # the parameter file used; None: the scenario's own [arm]/[contact]
+    reference: Trace
+    holdout: Trace | None
+    solver: str  # the solver of the in-sample / hold-out runs (the scenario's)
+    repeats: int
+    results: list[ModelResult]
+    history: np.ndarray | None = None  # PSO convergence of the parameter file's calibration
+    history_path: Path | None = None
+    warnings: tuple[str, ...] = ()  # said on stderr and in the report
+
+    @property
+    def calibration(self) -> dict[str, Any] | None:
+        """The ``[calibration]`` record of the parameter file, when ``berth calibrate`` made it."""
+        if self.params is None:
+            return None
+        record = self.params.other.get("calibration")
+        return record if isinstance(record, dict) else None
+
+    @property
+    def seed(self) -> int:
+        """The calibration's seed (the parameter file's record, else the scenario's setting)."""
+        record = self.calibration or {}
+        seed = record.get("seed")
+        return int(seed) if isinstance(seed, int) else self.scenario.calibration.seed
+
+
+def with_validated_params(
+    scenario: Scenario, params: Path | None
+) -> tuple[Scenario, ParamFile | None]:
+    """The parameters to validate: ``--params``, else the scenario's shipped calibrated file
+    (its ``params`` key), else the scenario's own ``[arm]`` and ``[contact]`` (the paper's
+    published Tables 4-6)."""
+    path = params if params is not None else scenario.params
+    if path is None:
+        return scenario, None
+    pf = load_params(path)
+    return scenario.with_params(pf), pf
+
+
+def convergence_history(
+    pf: ParamFile | None,
+) -> tuple[np.ndarray | None, Path | None, list[str]]:
+    """The PSO history CSV named by the parameter file's ``[calibration] history`` (written by
+    ``berth calibrate`` beside the file): (history, its path, warnings). (None, None, []) when
+    the file records none; a named history that is missing is a warning, not an error, since
+    it only feeds one figure."""
+    from berthcli.report.calibration import read_history
+
+    record = pf.other.get("calibration") if pf is not None else None
+    if not isinstance(record, dict) or not isinstance(record.get("history"), str):
+        return None, None, []
+    assert pf is not None and pf.path is not None
+    path = pf.path.parent / record["history"]
+    if not path.is_file():
+        return None, None, [f"{pf.path}: [calibration] history {path} not found; the report "
+                            "has no convergence figure"]
+    try:
+        history = read_history(path)
+    except ValueError as exc:
+        raise BerthError(f"{path}: not a convergence history: {exc}") from None
+    if history.ndim != 2 or history.shape[1] != 3 or history.shape[0] == 0:
+        raise BerthError(f"{path}: not a convergence history (iteration,best_cost,mean_pbest_cost)")
+    return history, path, []
+
+
+def validate(
+    scenario: Scenario,
+    reference: Trace,
+    params: ParamFile | None = None,
+    holdout: Trace | None = None,
+    solvers: tuple[str, ...] | None = None,
+    repeats: int = DEFAULT_REPEATS,
+    progress: Progress | None = None,
+) -> Validation:
+    """Score every model of the scenario on ``reference`` (and ``holdout``) and time its solvers.
+
+    ``scenario`` carries the parameters to validate (see :func:`with_validated_params`);
+    ``params`` is the file they came from, recorded for the report.
+    """
+    if repeats < 1:
+        raise BerthError(f"--repeats: must be at least 1, got {repeats}")
+    solvers = parse_solvers(None) if solvers is None else solvers
+    solver = scenario.solver.name
+    history, history_path, warnings = convergence_history(params)
+    if progress is not None:
+        report, name = progress, scenario.name
+
+        def progress(message: str) -> None:
+            report(f"{name}: {message}")
+
+    results = []
+    for model in models_for(scenario):
+        if progress is not None:
+            progress(f"{model.label}: {solver} on {_name(reference)}")
+        run = model.simulate(reference, solver)
+        hrun = model.simulate(holdout, solver) if holdout is not None else None
+        results.append(ModelResult(
+            model=model,
+            run=run,
+            scores=score(reference, run.trace),
+            holdout_run=hrun,
+            holdout=score(holdout, hrun.trace) if holdout is not None and hrun else None,
+            timings=time_solvers(model, reference, solvers, repeats, progress),
+        ))  # fmt: skip
+    return Validation(scenario, params, reference, holdout, solver, repeats, results, history,
+                      history_path, tuple(warnings))
+
+
+def _name(trace: Trace) -> str:
+    return trace.path.name if trace.path is not None else "trace"
+
+
+# --------------------------------------------------------------------------------------------
+# the bundled scenarios
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Case:
+    """One scenario ready to validate: parameters applied, reference and hold-out traces."""
+
+    scenario: Scenario
+    params: ParamFile | None
+    reference: Trace
+    holdout: Trace | None
+
+
+def single_case(
+    scenario: Path | None,
+    params: Path | None,
+    trace: Path | None,
+    window: tuple[float, float] | None,
+    holdout: Path | None,
+) -> Case:
+    """One scenario as the command line names it (DESIGN §13): ``--scenario`` (default the
+    bundled 1 mm/s case); the parameters of :func:`with_validated_params`; TRACE, or the
+    scenario's own trace cut to its window; ``--holdout`` over its own span."""
+    from berthcli.inputs import reference_traces, scenario_and_params
+    from berthcli.traces import read_trace
+
+    sc, pf = scenario_and_params(scenario, params)
+    if pf is None:
+        sc, pf = with_validated_params(sc, None)
+    reference = reference_traces(sc, [trace] if trace is not None else None, window)[0]
+    return Case(sc, pf, reference, read_trace(holdout) if holdout is not None else None)
+
+
+def bundled_cases() -> list[Case]:
+    """Every bundled scenario with its shipped parameters and trace, and the cross hold-out: each
+    scenario's parameters are also scored on the next scenario's trace (with two: the 1 mm/s
+    parameters on the 3 mm/s trace and the 3 mm/s parameters on the 1 mm/s trace)."""
+    from berthcli.inputs import reference_traces
+
+    loaded = []
+    for relative in BUNDLED_SCENARIOS:
+        sc, pf = with_validated_params(load_scenario(bundled(relative)), None)
+        loaded.append((sc, pf, reference_traces(sc, None, None)[0]))
+    cases = []
+    for i, (sc, pf, ref) in enumerate(loaded):
+        other = loaded[(i + 1) % len(loaded)][2] if len(loaded) > 1 else None
+        cases.append(Case(sc, pf, ref, other))
+    return cases

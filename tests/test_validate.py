@@ -1,0 +1,409 @@
+"""berth validate: R², Table 7, the report folder and its atomic replacement, JSON, the whole
+import -> fit-contact -> calibrate -> validate chain, and bad input (DESIGN §8, §13)."""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import assert_user_error
+
+from berthcli.cli import main
+from berthcli.config import load_scenario
+from berthcli.report import tables as tab
+from berthcli.report import validation as rep
+from berthcli.solvers import SOLVERS
+from berthcli.traces import COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS, Trace, sha256_file
+from berthcli.validate import (
+    PAPER_TABLE7,
+    PAPER_TABLE7_LABEL,
+    Model,
+    ModelResult,
+    ModelRun,
+    Validation,
+    score,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = ROOT / "configs/paper_1mms.toml"
+MB1 = ROOT / "reference_data/mb_1mms.csv"
+MB3 = ROOT / "reference_data/mb_3mms.csv"
+REPORT_FILES = {
+    "report.md", "report.html", "summary.json",
+    "positions_chaser.png", "positions_target.png", "positions_ee.png", "normal_forces.png",
+    "residuals.png", "holdout_positions.png", "convergence.png",
+    *(f"{name}.{ext}" for name in ("parameters", "r2_positions", "r2_velocities", "r2_forces",
+                                   "solvers") for ext in ("csv", "tex")),
+}  # fmt: skip
+
+
+def run_main(*args: object) -> tuple[int, str, str]:
+    """The CLI in-process for module-scoped fixtures (run_cli needs the function-scoped capsys)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            main([str(a) for a in args])
+            code = 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+    return code, out.getvalue(), err.getvalue()
+
+
+# --------------------------------------------------------------------------------------------
+# R², by hand
+# --------------------------------------------------------------------------------------------
+def tiny_trace(**columns: list[float]) -> Trace:
+    """A 4-sample canonical trace: the given columns, every other one constant zero."""
+    n = 4
+    data = {c: np.zeros(n) for c in COLUMNS}
+    data["t"] = np.array([0.0, 1e-4, 2e-4, 3e-4])
+    for name, values in columns.items():
+        data[name] = np.array(values, dtype=float)
+    return Trace(data)
+
+
+REFERENCE = tiny_trace(chaser_x=[0, 1, 2, 3], chaser_y=[0, 1, 2, 3], chaser_vx=[5, 5, 5, 5],
+                       fn_sx=[150, 151, 152, 153], fn_dx=[150, 150, 150, 150])
+MODEL = tiny_trace(chaser_x=[0, 1, 2, 4], chaser_y=[0, 1, 2, 3], chaser_vx=[5, 5, 5, 6],
+                   fn_sx=[150, 151, 152, 152], fn_dx=[150, 150, 151, 150])
+
+
+def test_r2_against_a_hand_computed_case():
+    # chaser_x: mean 1.5, TSS = 2.25 + 0.25 + 0.25 + 2.25 = 5, RSS = (4 - 3)^2 = 1 -> 0.8
+    # chaser_y: exact -> 1.0; fn_sx: TSS = 5 (same values + 150), RSS = 1 -> 0.8
+    s = score(REFERENCE, MODEL)
+    assert s.positions[0] == pytest.approx(0.8, abs=1e-15)
+    assert s.positions[1] == 1.0
+    assert s.forces[0] == pytest.approx(0.8, abs=1e-12)
+    # the mean r of displacements is over the defined channels only: (0.8 + 1.0) / 2
+    assert s.mean_displacement == pytest.approx(0.9, abs=1e-15)
+    assert s.samples == 4 and (s.t0, s.t1) == (0.0, 3e-4)
+
+
+def test_zero_variance_channels_are_null_in_json_and_a_dash_in_tables():
+    s = score(REFERENCE, MODEL)
+    # chaser_vx, fn_dx and every all-zero channel have no variance in the reference
+    assert math.isnan(s.velocities[0]) and math.isnan(s.forces[1])
+    assert np.isnan(s.positions[2:]).all()
+    j = rep.scores_json(s)
+    assert j["r2"]["chaser"] == {"x": pytest.approx(0.8), "y": 1.0, "z": None}
+    assert j["r2_velocity"]["chaser"]["x"] is None
+    assert j["r2_force"] == {"sx": pytest.approx(0.8), "dx": None}
+    assert j["mean_r2_velocity"] is None
+    json.dumps(j, allow_nan=False)  # valid JSON: no NaN anywhere
+
+    v = fake_validation(REFERENCE, MODEL)
+    table = rep.r2_table(v, "positions")
+    md = table.markdown()
+    assert "| chaser | x | 0.8000 |" in md and "| chaser | z | — |" in md
+    assert "| mean of the defined |  | 0.9000 |" in md
+    rows = table.csv().splitlines()
+    assert rows[3] == "chaser,z," and rows[1] == "chaser,x,0.8"  # undefined: empty CSV cell
+    assert "---" in table.latex("tab:x")  # "—" in LaTeX
+    assert "<td class=\"num\">—</td>" in table.html()
+    forces = rep.force_table(v).markdown()
+    assert "| dx (right) | — |" in forces
+
+
+def fake_validation(reference: Trace, model: Trace) -> Validation:
+    """A Validation of one hand-made model run, no timings."""
+    run = ModelRun(model, "kernel", 0.0)
+    m = Model("paper", "paper (eq. 7)", "test", (), ("kernel",), lambda tr, s: run)
+    result = ModelResult(m, run, score(reference, model), None, None, [])
+    return Validation(load_scenario(SCENARIO), None, reference, None, "kernel", 1, [result])
+
+
+def test_table_formats():
+    t = tab.Table("x", "R² of x_y & 50 % — µm", [tab.Column("a"), tab.Column("b", tab.fixed(2),
+                                                                           "r")],
+                  [["p_1", -1.5], ["q", None]], ["note with `code`"])
+    latex = t.latex("tab:x")
+    for fragment in ("\\toprule", "\\midrule", "\\bottomrule", "$R^2$ of x\\_y \\& 50 \\% --- "
+                     "$\\mu$m", "p\\_1 & $-$1.50", "q & ---"):
+        assert fragment in latex, fragment
+    assert t.csv().splitlines() == ["a,b", "p_1,-1.5", "q,"]
+    assert "<code>code</code>" in t.html()
+
+
+# --------------------------------------------------------------------------------------------
+# one scenario, every solver, with a hold-out: Table 7, the report folder, JSON
+# --------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def full_report(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("validate") / "report"
+    code, out, err = run_main("validate", "--scenario", SCENARIO, "--holdout", MB3,
+                              "--repeats", "1", "--report-dir", folder, "--json")
+    assert code == 0, err
+    return folder, json.loads(out)
+
+
+def test_table7_has_every_solver_and_the_papers_column(full_report):
+    folder, summary = full_report
+    assert [s["name"] for s in summary["solvers"]] == list(SOLVERS)  # kernel included
+    with (folder / "solvers.csv").open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    header = rows[0]
+    assert "paper (MATLAB, i7): wall [ms]" in header and "× faster than real time" in header
+    by_name = {r[0]: dict(zip(header, r, strict=True)) for r in rows[1:]}
+    assert set(by_name) == set(SOLVERS)
+    for name, (wall, r) in PAPER_TABLE7.items():
+        assert float(by_name[name]["paper (MATLAB, i7): wall [ms]"]) == pytest.approx(wall * 1e3)
+        assert float(by_name[name]["paper (MATLAB, i7): mean r"]) == r
+    assert by_name["kernel"]["paper (MATLAB, i7): wall [ms]"] == ""  # not in the paper
+    md = (folder / "report.md").read_text()
+    assert PAPER_TABLE7_LABEL in md
+    for name in SOLVERS:
+        assert f"| {name} |" in md
+    for s in summary["solvers"]:
+        assert s["repeats"] == 1 and s["wall_s_min"] <= s["wall_s_mean"] <= s["wall_s_max"]
+        assert s["realtime_ratio"] == pytest.approx(s["wall_s_mean"] / s["sim_s"])
+        assert s["sim_s"] == pytest.approx(0.025)
+        assert s["mean_r2"] == pytest.approx(summary["mean_r2_displacement"], abs=1e-3)
+
+
+def test_report_folder_has_every_file(full_report):
+    folder, _ = full_report
+    assert {p.name for p in folder.iterdir()} == REPORT_FILES
+    for png in folder.glob("*.png"):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    html = (folder / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == len(list(folder.glob("*.png")))
+    assert 'src="http' not in html and ".png\"" not in html  # self-contained
+    md = (folder / "report.md").read_text()
+    for png in folder.glob("*.png"):
+        assert f"]({png.name})" in md
+    for tex in folder.glob("*.tex"):
+        text = tex.read_text()
+        assert "\\toprule" in text and "\\midrule" in text and "\\bottomrule" in text
+
+
+def test_json_keys_and_summary_json(full_report):
+    folder, summary = full_report
+    for key in ("r2", "r2_velocity", "r2_force", "mean_r2_displacement", "solvers", "holdout",
+                "models", "versions", "seed", "tolerances", "inputs"):
+        assert key in summary, key
+    for key in ("name", "wall_s_mean", "sim_s", "realtime_ratio", "mean_r2"):
+        assert key in summary["solvers"][0]
+    assert set(summary["r2"]) == {"chaser", "target", "ee"}
+    assert set(summary["r2"]["ee"]) == {"x", "y", "z"}
+    assert set(summary["r2_force"]) == {"sx", "dx"}
+    holdout = summary["holdout"]
+    assert holdout["trace"].endswith("mb_3mms.csv")
+    assert {"r2", "r2_velocity", "mean_r2_displacement"} <= set(holdout)
+    assert holdout["mean_r2_displacement"] != summary["mean_r2_displacement"]
+    assert summary["models"][0]["label"] == "paper (eq. 7)"
+    assert summary["models"][0]["r2"] == summary["r2"]
+    assert set(summary["versions"]) >= {"berth", "numpy", "scipy", "numba", "pyswarms", "python"}
+    assert summary["seed"] == 2025  # the shipped calibration's
+    assert summary["tolerances"] == {"rtol": 1e-6, "atol": 1e-10, "max_step": 1e-3}
+    inputs = summary["inputs"]
+    assert inputs["trace"]["sha256"] == sha256_file(MB1)
+    assert inputs["holdout"]["sha256"] == sha256_file(MB3)
+    assert inputs["scenario"]["sha256"] == sha256_file(SCENARIO)
+    assert inputs["params"]["path"].endswith("calibrated_1mms.toml")
+    on_disk = json.loads((folder / "summary.json").read_text())
+    assert on_disk["r2"] == summary["r2"] and on_disk["inputs"] == inputs
+    # the R² tables carry the in-sample and the hold-out columns
+    header = (folder / "r2_positions.csv").read_text().splitlines()[0]
+    assert header == 'body,axis,"paper (eq. 7), in-sample","paper (eq. 7), hold-out"'
+
+
+# --------------------------------------------------------------------------------------------
+# atomic replacement
+# --------------------------------------------------------------------------------------------
+def snapshot(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+@pytest.mark.parametrize("failure", [RuntimeError, KeyboardInterrupt])
+def test_a_run_that_fails_midway_leaves_the_previous_report_intact(
+    run_cli, tmp_path, monkeypatch, failure
+):
+    folder = tmp_path / "rep"
+    folder.mkdir()
+    (folder / "report.md").write_text("the previous report")
+    (folder / "positions_chaser.png").write_bytes(b"previous figure")
+    before = snapshot(folder)
+
+    from berthcli.report import figures
+
+    def broken(*a, **k):
+        raise failure("figure failed")
+
+    monkeypatch.setattr(figures, "residuals", broken)  # after the position figures are written
+    args = ("validate", "--scenario", SCENARIO, "--solvers", "kernel", "--repeats", "1",
+            "--report-dir", folder)
+    if failure is KeyboardInterrupt:
+        assert run_cli(*args).code == 130
+    else:
+        with pytest.raises(RuntimeError, match="figure failed"):
+            run_cli(*args)
+    assert snapshot(folder) == before
+    assert [p.name for p in tmp_path.iterdir()] == ["rep"]  # no temporary left beside it
+
+
+# --------------------------------------------------------------------------------------------
+# every bundled scenario, cross hold-out
+# --------------------------------------------------------------------------------------------
+def test_no_scenario_runs_every_bundled_one_with_the_cross_holdout(run_cli, tmp_path):
+    root = tmp_path / "reports"
+    (root / "paper_1mms").mkdir(parents=True)
+    (root / "paper_1mms" / "mine.txt").write_text("a previous report's file")
+    r = run_cli("validate", "--solvers", "kernel", "--repeats", "1", "--report-dir", root,
+                "--json")
+    assert r.code == 0, r.err
+    scenarios = json.loads(r.out)["scenarios"]
+    assert set(scenarios) == {"paper_1mms", "paper_3mms"}
+    assert scenarios["paper_1mms"]["holdout"]["trace"].endswith("mb_3mms.csv")
+    assert scenarios["paper_3mms"]["holdout"]["trace"].endswith("mb_1mms.csv")
+    assert scenarios["paper_3mms"]["params"].endswith("calibrated_3mms.toml")
+    # the 1 mm/s parameters scored on the 3 mm/s trace are not the 3 mm/s in-sample scores
+    assert (scenarios["paper_1mms"]["holdout"]["mean_r2_displacement"]
+            != scenarios["paper_3mms"]["mean_r2_displacement"])
+    index = (root / "README.md").read_text()
+    for name in scenarios:
+        assert f"({name}/report.md)" in index
+        assert (root / name / "report.md").is_file()
+    assert "wrote" in r.err
+    assert not (root / "paper_1mms" / "mine.txt").exists()  # the folder is replaced whole
+    assert sorted(p.name for p in root.iterdir()) == ["README.md", "paper_1mms", "paper_3mms"]
+
+
+def test_default_report_folders():
+    own = fake_validation(REFERENCE, MODEL)  # no path: taken as the scenario's own trace
+    assert rep.report_folders([own], None, every=False) == ([Path("reports/paper_1mms")], None)
+    other = Trace(REFERENCE.data, {}, Path("elsewhere/my_run.csv"))
+    v = fake_validation(other, MODEL)  # a TRACE never overwrites the scenario's report
+    assert rep.report_folders([v], None, every=False) == ([Path("reports/my_run")], None)
+    assert rep.report_folders([v], Path("x"), every=False) == ([Path("x")], None)
+    folders, index = rep.report_folders([own], Path("out"), every=True)
+    assert folders == [Path("out/paper_1mms")] and index == Path("out/README.md")
+
+
+# --------------------------------------------------------------------------------------------
+# import -> fit-contact -> calibrate -> validate
+# --------------------------------------------------------------------------------------------
+TRUE_ARM = {"k": [6.0e4, 1.2e5, 4.0e4], "c": [3.0e3, 1.5e4, 8.0e3]}
+SOURCE_NAMES = {c: c.replace("_", ".").upper() for c in COLUMNS}
+SOURCE_NAMES["t"] = "Time"
+SCALE = {"t": 1e3, "fn_sx": 1e-3, "fn_dx": 1e-3, "pen_sx": 1e6, "pen_dx": 1e6}  # ms, kN, um
+SCALE |= dict.fromkeys(POSITION_COLUMNS, 1e3) | dict.fromkeys(VELOCITY_COLUMNS, 1e3)  # mm(/s)
+SCALE |= {"pen_rate_sx": 1e3, "pen_rate_dx": 1e3}  # mm/s
+
+
+def export_mm_kn(trace: Trace, path: Path) -> Path:
+    """The trace as a multibody tool might export it: ';' separated, decimal comma, a preamble,
+    ms / mm / mm/s / kN / um, its own column names; and the map that reads it back."""
+    lines = ["exported by a test", "units: ms, mm, mm/s, kN, um",
+             ";".join(SOURCE_NAMES[c] for c in COLUMNS)]
+    table = np.column_stack([trace.data[c] * SCALE.get(c, 1.0) for c in COLUMNS])
+    lines += [";".join(repr(float(v)).replace(".", ",") for v in row) for row in table]
+    path.write_text("\n".join(lines) + "\n")
+    columns = {c: SOURCE_NAMES[c] for c in COLUMNS}
+    columns |= {c: {"column": SOURCE_NAMES[c], "unit": "um"} for c in ("pen_sx", "pen_dx")}
+    mapping = ['format = "csv"', "[csv]", 'delimiter = ";"', 'decimal = ","', "header_row = 3",
+               "[units]", 'time = "ms"', 'length = "mm"', 'velocity = "mm/s"', 'force = "kN"',
+               "[columns]"]
+    for c, v in columns.items():
+        mapping.append(f'{c} = "{v}"' if isinstance(v, str)
+                       else f'{c} = {{ column = "{v["column"]}", unit = "{v["unit"]}" }}')
+    map_path = path.with_suffix(".map.toml")
+    map_path.write_text("\n".join(mapping) + "\n")
+    return map_path
+
+
+def test_import_fit_contact_calibrate_validate_end_to_end(run_cli, tmp_path):
+    from berthcli.traces import read_trace
+
+    truth = tmp_path / "truth.toml"
+    truth.write_text(
+        f"[arm]\nk = {TRUE_ARM['k']}\nc = {TRUE_ARM['c']}\n"
+        "[contact]\nk_sx = 3.3682e7\nc_sx = 2.0790\nk_dx = 3.126e7\nc_dx = 1.9297\n"
+        "alpha = 6.17e-8\n"
+    )
+    sim = tmp_path / "lpm.csv"
+    r = run_cli("simulate", "--solver", "rk4", "--trace", MB1, "--params", truth,
+                "--t-end", "6.985", "--out", sim)
+    assert r.code == 0, r.err
+    source = tmp_path / "export.csv"
+    mapping = export_mm_kn(read_trace(sim), source)
+
+    imported = tmp_path / "imported.csv"
+    r = run_cli("import", source, "--map", mapping, "--out", imported)
+    assert r.code == 0, r.err
+    np.testing.assert_allclose(read_trace(imported).positions(), read_trace(sim).positions(),
+                               rtol=1e-12, atol=1e-15)
+
+    contact = tmp_path / "params.toml"
+    r = run_cli("fit-contact", imported, "--out", contact)
+    assert r.code == 0, r.err
+    r = run_cli("calibrate", imported, "--params", contact, "--particles", "20",
+                "--iterations", "40", "--seed", "3", "--out", contact)
+    assert r.code == 0, r.err
+
+    folder = tmp_path / "report"
+    r = run_cli("validate", imported, "--params", contact, "--solvers", "kernel,ode45",
+                "--repeats", "1", "--report-dir", folder, "--json")
+    assert r.code == 0, r.err
+    summary = json.loads(r.out)
+    assert summary["mean_r2_displacement"] > 0.999  # an LPM trace, recovered parameters
+    assert [s["name"] for s in summary["solvers"]] == ["kernel", "ode45"]
+    # eq. (7) keeps the target's x velocity constant: zero variance, R² undefined
+    assert summary["r2_velocity"]["target"]["x"] is None
+    assert summary["holdout"] is None
+    assert summary["inputs"]["trace"]["sha256"] == sha256_file(imported)
+    assert summary["inputs"]["params"]["sha256"] == sha256_file(contact)
+    assert summary["calibration"]["seed"] == 3 and summary["seed"] == 3
+    files = {p.name for p in folder.iterdir()}
+    assert files == REPORT_FILES - {"holdout_positions.png"}  # convergence.png from calibrate
+    md = (folder / "report.md").read_text()
+    assert "| target | x | — |" in md.split("R² of the velocities")[1]
+    assert "target,x,\n" in (folder / "r2_velocities.csv").read_text()
+    assert "imported.csv" in md and "params.toml" in md
+
+
+# --------------------------------------------------------------------------------------------
+# bad input
+# --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("args", "fragments"),
+    [
+        (["missing.csv"], ["missing.csv", "file not found"]),
+        (["--solvers", "ode23t,ode99"], ["--solvers", "ode99"]),
+        (["--solvers", ""], ["--solvers"]),
+        (["--repeats", "0"], ["--repeats"]),
+        (["--repeats", "many"], ["--repeats"]),
+        (["--holdout", "nope.csv"], ["nope.csv", "file not found"]),
+        (["--params", "nope.toml"], ["nope.toml", "file not found"]),
+        (["--window", "1:2"], ["--window", "outside the data"]),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_no_report(run_cli, tmp_path, args, fragments):
+    folder = tmp_path / "rep"
+    r = run_cli("validate", *args, "--report-dir", folder)
+    assert_user_error(r, *fragments)
+    assert not folder.exists()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_folder_given_as_trace_points_at_report_dir(run_cli, tmp_path):
+    r = run_cli("validate", tmp_path, "--report")
+    assert_user_error(r, str(tmp_path), "--report-dir")
+
+
+def test_a_missing_convergence_history_is_a_warning_not_an_error(run_cli, tmp_path):
+    params = tmp_path / "cal.toml"  # names calibrated_1mms.history.csv, which is not beside it
+    params.write_text((ROOT / "configs/calibrated_1mms.toml").read_text())
+    r = run_cli("validate", "--params", params, "--solvers", "kernel", "--repeats", "1",
+                "--json")
+    assert r.code == 0, r.err
+    assert "warning" in r.err and "history" in r.err
+    summary = json.loads(r.out)
+    assert summary["inputs"]["history"] is None
+    assert summary["params"].endswith("cal.toml") and summary["calibration"]["seed"] == 2025
