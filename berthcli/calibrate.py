@@ -21,6 +21,11 @@ pyswarms traps, each handled here (and tested):
   root logger; we construct it with a reporter that leaves logging alone.
 
 The whole swarm is evaluated per iteration as one batch through the compiled kernel.
+
+The extended model (DESIGN §14) is calibrated the same way over its 12 arm parameters
+(K_t, C_t, K_r, C_r at the wrist, x y z each), with bounds per group from the scenario's
+``[extended.bounds]`` and, since those ranges span decades, the swarm searching log10 of the
+parameters. A :class:`Space` holds what differs between the two.
 """
 
 from __future__ import annotations
@@ -29,24 +34,93 @@ import os
 import time
 from collections.abc import Callable
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from berthcli.config import Arm, CalibrationSettings, ContactLaw, Scenario
+from berthcli.config import (
+    EXTENDED_GROUPS,
+    EXTENDED_UNITS,
+    Arm,
+    CalibrationSettings,
+    ContactLaw,
+    ExtendedSettings,
+    Scenario,
+)
 from berthcli.core import kernel
 from berthcli.core.metrics import objective_weights, r2, weighted_cost
-from berthcli.core.params import CX, CY, CZ, KX, KY, KZ
-from berthcli.errors import ComputationError
-from berthcli.simulation import setup
+from berthcli.core.params import CX, CY, CZ, KX, KY, KZ, ExtendedArm
+from berthcli.errors import BerthError, ComputationError
+from berthcli.simulation import setup, trace_states
 from berthcli.solvers import Problem, warm_up
 from berthcli.traces import Trace
 
 PARAM_NAMES = ("k_RX", "c_RX", "k_RY", "c_RY", "k_RZ", "c_RZ")
 PARAM_UNITS = ("N/m", "N s/m", "N/m", "N s/m", "N/m", "N s/m")
 FAILED_COST = 1e30  # a particle whose run was abandoned (never happens inside sane bounds)
-BOUND_TOL = 1e-6  # scaled distance to a bound that counts as "on the bound"
+BOUND_TOL = 1e-6  # distance to a bound, in search units relative to the range, "on the bound"
+
+
+@dataclass(frozen=True)
+class Space:
+    """A PSO search space: which entries of a model's parameter vector, in which coordinates.
+
+    Linear coordinates: value = scale * x (the paper's scaling 1e5). Log coordinates:
+    value = 10**x.
+    """
+
+    model: str  # "paper" | "extended"
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    lower: np.ndarray  # search coordinates
+    upper: np.ndarray
+    log: bool
+    scale: float
+    columns: np.ndarray  # indices into the model's parameter vector
+
+    def values(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=np.float64)
+        return 10.0**x if self.log else self.scale * x
+
+    def coordinates(self, values: np.ndarray) -> np.ndarray:
+        values = np.asarray(values, dtype=np.float64)
+        return np.log10(values) if self.log else values / self.scale
+
+    def value_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.values(self.lower), self.values(self.upper)
+
+
+def paper_space(settings: CalibrationSettings) -> Space:
+    """(k_RX, c_RX, k_RY, c_RY, k_RZ, c_RZ), the paper's order and scaling (Section 4)."""
+    return Space("paper", PARAM_NAMES, PARAM_UNITS, np.array(settings.lower, float),
+                 np.array(settings.upper, float), False, settings.scale,
+                 np.array([KX, CX, KY, CY, KZ, CZ]))
+
+
+def extended_space(ext: ExtendedSettings) -> Space:
+    """(K_t, C_t, K_r, C_r) x (x, y, z) at the wrist (DESIGN §14)."""
+    from berthcli.core import extended as xm
+
+    names, units, lo, hi, cols = [], [], [], [], []
+    for group, start in zip(EXTENDED_GROUPS, (xm.KT, xm.CT, xm.KR, xm.CR), strict=True):
+        for a, axis in enumerate("xyz"):
+            names.append(f"{group},{axis}")
+            units.append(EXTENDED_UNITS[group])
+            lo.append(ext.bounds[group][0])
+            hi.append(ext.bounds[group][1])
+            cols.append(start + a)
+    space = Space("extended", tuple(names), tuple(units), np.zeros(12), np.zeros(12), ext.log,
+                  1.0, np.array(cols))
+    return replace(space, lower=space.coordinates(lo), upper=space.coordinates(hi))
+
+
+def space_for(scenario: Scenario, model: str) -> Space:
+    if model == "extended":
+        if scenario.extended is None:
+            raise BerthError(f"{scenario.path}: --model extended needs an [extended] section")
+        return extended_space(scenario.extended)
+    return paper_space(scenario.calibration)
 
 
 @dataclass(frozen=True)
@@ -62,8 +136,8 @@ class Case:
 class Calibration:
     """What a calibration found, and how (DESIGN §6, §13)."""
 
-    arm: Arm
-    x: np.ndarray  # best particle, scaled (paper order)
+    space: Space
+    x: np.ndarray  # best particle, search coordinates
     cost: float
     iterations: int
     evaluations: int
@@ -80,38 +154,45 @@ class Calibration:
     restarts: list[dict] = field(default_factory=list)
     polish: dict | None = None
 
+    @property
+    def values(self) -> np.ndarray:
+        """The calibrated parameters in physical units, in the space's order."""
+        return self.space.values(self.x)
 
-def arm_from_x(x: np.ndarray, scale: float) -> Arm:
-    """Scaled paper-order vector -> Arm (k and c per axis)."""
-    v = np.asarray(x, dtype=np.float64) * scale
-    return Arm(k=(v[0], v[2], v[4]), c=(v[1], v[3], v[5]))
+    @property
+    def arm(self) -> Arm:
+        """The paper model's arm (eq. 1), for a paper-model calibration."""
+        v = self.values
+        return Arm(k=(v[0], v[2], v[4]), c=(v[1], v[3], v[5]))
+
+    @property
+    def extended(self) -> ExtendedArm:
+        """The extended model's arm (DESIGN §14), for an extended-model calibration."""
+        return ExtendedArm.from_array(self.values)
 
 
-def x_to_arm_rows(x: np.ndarray, scale: float) -> np.ndarray:
-    """Scaled paper-order particles (n, 6) -> arm rows (kx, ky, kz, cx, cy, cz) for the kernel."""
-    x = np.atleast_2d(x) * scale
-    return x[:, [0, 2, 4, 1, 3, 5]]
-
-
-def make_case(scenario: Scenario, trace: Trace, normalise: str, channels: str) -> Case:
+def make_case(
+    scenario: Scenario, trace: Trace, normalise: str, channels: str, model: str = "paper"
+) -> Case:
     """The LPM problem following ``trace`` (its grid, t0 state, penetrations) and the weights."""
-    run = setup(scenario, trace)
+    run = setup(scenario, trace, model=model)
     reference = trace.state_matrix()
     return Case(run.problem, reference, objective_weights(reference, normalise, channels))
 
 
-def batch_costs(cases: list[Case], base: np.ndarray, x: np.ndarray, scale: float, solver_tol):
+def batch_costs(cases: list[Case], base: np.ndarray, space: Space, x: np.ndarray, solver_tol):
     """Objective of every particle, summed over the cases: one compiled batch per case."""
-    rows = x_to_arm_rows(x, scale)
-    params = np.repeat(base[None, :], rows.shape[0], axis=0)
-    params[:, [KX, KY, KZ, CX, CY, CZ]] = rows
-    total = np.zeros(rows.shape[0])
+    x = np.atleast_2d(x)
+    params = np.repeat(base[None, :], x.shape[0], axis=0)
+    params[:, space.columns] = space.values(x)
+    total = np.zeros(x.shape[0])
     for case in cases:
         prob = case.problem
         out, _, status = kernel.run_batch(
-            params, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *solver_tol
-        )
-        cost = weighted_cost(out, case.reference, case.weights)
+            params, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *solver_tol,
+            model=space.model,
+        )  # fmt: skip
+        cost = weighted_cost(trace_states(prob, out), case.reference, case.weights)
         total += np.where((status == 0) & np.isfinite(cost), cost, FAILED_COST)
     return total
 
@@ -130,7 +211,8 @@ def _seeded(seed: int):
 LOGGING_CONFIG = Path(__file__).with_name("pyswarms_logging.yaml")
 
 
-def _optimizer(settings: CalibrationSettings, particles: int, stall: int, ftol: float):
+def _optimizer(settings: CalibrationSettings, space: Space, particles: int, stall: int,
+               ftol: float):
     """GlobalBestPSO with the project's settings, built without pyswarms' logging set-up.
 
     Every pyswarms Reporter (created on import and in each optimizer) reads the logging
@@ -144,9 +226,9 @@ def _optimizer(settings: CalibrationSettings, particles: int, stall: int, ftol: 
 
         return gb.GlobalBestPSO(
             n_particles=particles,
-            dimensions=6,
+            dimensions=len(space.names),
             options={"c1": settings.c1, "c2": settings.c2, "w": settings.inertia},
-            bounds=(np.array(settings.lower, float), np.array(settings.upper, float)),
+            bounds=(space.lower, space.upper),
             bh_strategy="nearest",
             ftol=ftol,
             ftol_iter=stall,
@@ -161,6 +243,7 @@ def _optimizer(settings: CalibrationSettings, particles: int, stall: int, ftol: 
 def run_pso(
     objective: Callable[[np.ndarray], np.ndarray],
     settings: CalibrationSettings,
+    space: Space,
     seed: int,
     particles: int | None = None,
     iterations: int | None = None,
@@ -185,7 +268,7 @@ def run_pso(
         return cost
 
     with _seeded(seed):
-        opt = _optimizer(settings, particles, stall, ftol)
+        opt = _optimizer(settings, space, particles, stall, ftol)
         cost, x = opt.optimize(counted, iters=iterations, verbose=False)
     history = np.array(opt.cost_history, dtype=np.float64)
     return {
@@ -203,6 +286,7 @@ def calibrate(
     scenario: Scenario,
     traces: list[Trace],
     *,
+    model: str | None = None,
     particles: int | None = None,
     iterations: int | None = None,
     stall: int | None = None,
@@ -214,46 +298,47 @@ def calibrate(
     polish: bool | None = None,
     progress: Callable[[int, int, float], None] | None = None,
 ) -> Calibration:
-    """Fit the six arm parameters to one or several traces (objective summed over traces).
-
-    The scenario's contact law (already set from --params or a contact fit) is held fixed.
+    """Fit the arm parameters of ``model`` (default: the scenario's) to one or several traces,
+    the objective summed over them. The scenario's contact law (already set from --params or
+    a contact fit) is held fixed.
     """
     settings = scenario.calibration
+    model = model or scenario.model
+    space = space_for(scenario, model)
     seed = settings.seed if seed is None else seed
     polish = settings.polish if polish is None else polish
     normalise = normalise or settings.normalise
     channels = channels or settings.channels
-    cases = [make_case(scenario, tr, normalise, channels) for tr in traces]
-    base = scenario.lpm_params().as_array()
+    cases = [make_case(scenario, tr, normalise, channels, model) for tr in traces]
+    base = cases[0].problem.p
     tol = (scenario.solver.rtol, scenario.solver.atol, scenario.solver.max_step)
-    warm_up("kernel")
+    warm_up("kernel", model)
 
     def objective(x: np.ndarray) -> np.ndarray:
-        return batch_costs(cases, base, x, settings.scale, tol)
+        return batch_costs(cases, base, space, x, tol)
 
     start = time.perf_counter()
     runs = []
     for r in range(max(1, restarts)):
-        runs.append(run_pso(objective, settings, seed + r, particles, iterations, stall, ftol,
-                            progress))
+        runs.append(run_pso(objective, settings, space, seed + r, particles, iterations, stall,
+                            ftol, progress))
     wall = time.perf_counter() - start
     best = min(runs, key=lambda run: run["cost"])
     x = best["x"]
     polished = None
     if polish:
-        x, polished = polish_best(cases, base, x, settings, tol)
-    lower, upper = np.array(settings.lower), np.array(settings.upper)
+        x, polished = polish_best(cases, base, space, x, tol)
     at_bounds = [
-        name for name, v, lo, hi in zip(PARAM_NAMES, x, lower, upper, strict=True)
+        name for name, v, lo, hi in zip(space.names, x, space.lower, space.upper, strict=True)
         if min(v - lo, hi - v) <= BOUND_TOL * (hi - lo)
     ]  # fmt: skip
     spread = [
-        {"seed": seed + i, "cost": run["cost"], "x": run["x"].tolist(),
+        {"seed": seed + i, "cost": run["cost"], "values": space.values(run["x"]).tolist(),
          "iterations": run["iterations"], "stopped_by": run["stopped_by"]}
         for i, run in enumerate(runs)
     ]  # fmt: skip
     return Calibration(
-        arm=arm_from_x(x, settings.scale),
+        space=space,
         x=x,
         cost=float(objective(x[None, :])[0]),
         iterations=sum(run["iterations"] for run in runs),
@@ -272,7 +357,7 @@ def calibrate(
     )
 
 
-def polish_best(cases, base, x0, settings: CalibrationSettings, tol):
+def polish_best(cases: list[Case], base: np.ndarray, space: Space, x0: np.ndarray, tol):
     """Refine the best particle with scipy's least_squares inside the bounds.
 
     The residual vector is sqrt(w_c / n) (model - reference) over channels and samples, so its
@@ -281,39 +366,45 @@ def polish_best(cases, base, x0, settings: CalibrationSettings, tol):
     from scipy.optimize import least_squares
 
     def residuals(x: np.ndarray) -> np.ndarray:
-        rows = x_to_arm_rows(x, settings.scale)
-        params = np.repeat(base[None, :], 1, axis=0)
-        params[:, [KX, KY, KZ, CX, CY, CZ]] = rows
+        params = base[None, :].copy()
+        params[0, space.columns] = space.values(x)
         parts = []
         for case in cases:
             prob = case.problem
             out, _, status = kernel.run_batch(
-                params, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *tol
-            )
+                params, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *tol,
+                model=space.model,
+            )  # fmt: skip
             if status[0] != 0:
                 raise ComputationError("polish: the kernel abandoned a run")
             n = case.reference.shape[0]
-            parts.append(((out[0] - case.reference) * np.sqrt(case.weights / n)).ravel())
+            err = trace_states(prob, out[0]) - case.reference
+            parts.append((err * np.sqrt(case.weights / n)).ravel())
         return np.concatenate(parts)
 
     before = float(np.sum(residuals(x0) ** 2))
-    lower, upper = np.array(settings.lower, float), np.array(settings.upper, float)
-    start = np.clip(x0, lower, upper)
-    fit = least_squares(residuals, start, bounds=(lower, upper), x_scale="jac", method="trf")
+    start = np.clip(x0, space.lower, space.upper)
+    fit = least_squares(residuals, start, bounds=(space.lower, space.upper), x_scale="jac",
+                        method="trf")
     after = float(np.sum(fit.fun**2))
     x = fit.x if after <= before else x0
     return x, {"cost_before": before, "cost_after": min(after, before), "nfev": int(fit.nfev),
                "status": int(fit.status)}
 
 
-def fit_quality(scenario: Scenario, trace: Trace, arm: Arm) -> dict[str, np.ndarray]:
-    """R² per channel of the LPM with ``arm`` against ``trace`` (18 values)."""
+def fit_quality(scenario: Scenario, trace: Trace, cal: Calibration | Arm) -> np.ndarray:
+    """R² per channel (18 values) against ``trace`` of the LPM with calibrated parameters."""
     from berthcli.solvers import solve
 
-    run = setup(scenario, trace, scenario.lpm_params(arm=arm))
+    if isinstance(cal, Arm):
+        run = setup(scenario, trace, scenario.lpm_params(arm=cal), model="paper")
+    elif cal.space.model == "extended":
+        run = setup(scenario, trace, model="extended", extended_arm=cal.extended)
+    else:
+        run = setup(scenario, trace, scenario.lpm_params(arm=cal.arm), model="paper")
     y = solve(run.problem, "kernel", scenario.solver.rtol, scenario.solver.atol,
               scenario.solver.max_step).y
-    return r2(trace.state_matrix(), y)
+    return r2(trace.state_matrix(), trace_states(run.problem, y))
 
 
 def with_contact(
@@ -324,8 +415,6 @@ def with_contact(
     From the parameter file when it has a [contact] section; otherwise fitted to the traces as
     ``berth fit-contact`` does, with the scenario's alpha (eq. 11-12), all traces pooled.
     """
-    from dataclasses import replace
-
     from berthcli.contact import fit_contact
 
     if params is not None:

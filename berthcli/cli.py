@@ -212,6 +212,11 @@ def calibrate_cmd(
     ] = None,
     scenario: ScenarioOpt = None,
     params: ParamsOpt = None,
+    model: Annotated[
+        str | None,
+        typer.Option("--model", help="paper (eq. 7, 6 arm parameters) or extended (DESIGN §14, "
+                     "12 parameters); default: the scenario's."),
+    ] = None,
     particles: Annotated[int | None, typer.Option("--particles", min=2)] = None,
     iterations: Annotated[int | None, typer.Option("--iterations", min=1)] = None,
     ftol: Annotated[float | None, typer.Option("--ftol", min=0.0)] = None,
@@ -245,7 +250,8 @@ def calibrate_cmd(
     from berthcli.report import calibration as report
 
     for option, value, allowed in (("--normalise", normalise, NORMALISE),
-                                   ("--channels", channels, CHANNELS)):
+                                   ("--channels", channels, CHANNELS),
+                                   ("--model", model, ("paper", "extended"))):
         if value is not None and value not in allowed:
             raise BerthError(f"{option}: must be one of {', '.join(allowed)}; got {value!r}")
     sc, pf = scenario_and_params(scenario, params)
@@ -255,18 +261,20 @@ def calibrate_cmd(
         print("contact parameters: fitted to the trace(s) as fit-contact does "
               f"(alpha = {sc.contact.alpha:g} s)", file=sys.stderr)
     cal = calibrate(
-        sc, refs, particles=particles, iterations=iterations, stall=stall, ftol=ftol, seed=seed,
-        normalise=normalise, channels=channels, restarts=restarts, polish=polish,
+        sc, refs, model=model, particles=particles, iterations=iterations, stall=stall,
+        ftol=ftol, seed=seed, normalise=normalise, channels=channels, restarts=restarts,
+        polish=polish,
         progress=terminal_progress("PSO"),
     )  # fmt: skip
     cal.contact_source = source
-    r2_all = [fit_quality(sc, tr, cal.arm) for tr in refs]
+    r2_all = [fit_quality(sc, tr, cal) for tr in refs]
     if out is not None:
         report.write_outputs(out, cal, sc, refs)
     if json_out:
         emit_json(report.summary(cal, sc, refs, r2_all))
     else:
-        print(report.markdown_table(cal, r2_all[0][:9], f"Calibrated arm parameters ({sc.name})"))
+        title = f"Calibrated arm parameters ({sc.name}, {cal.space.model} model)"
+        print(report.markdown_table(cal, r2_all[0][:9], title))
 
 
 # --------------------------------------------------------------------------------------------

@@ -10,7 +10,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from berthcli.core.params import LPMParams
+import numpy as np
+
+from berthcli.core.params import ExtendedArm, Geometry, LPMParams
 from berthcli.errors import BerthError
 from berthcli.tomlcheck import Table, read_toml
 
@@ -106,6 +108,20 @@ class CalibrationSettings:
     polish: bool
 
 
+EXTENDED_GROUPS = ("K_t", "C_t", "K_r", "C_r")
+EXTENDED_UNITS = {"K_t": "N/m", "C_t": "N s/m", "K_r": "N m/rad", "C_r": "N m s/rad"}
+
+
+@dataclass(frozen=True)
+class ExtendedSettings:
+    """The extended model's arm (DESIGN §14) and how to calibrate it."""
+
+    arm: ExtendedArm
+    net_normal: bool  # apply X_n = F_sx - F_dx (item 1 of DESIGN §14)
+    bounds: dict[str, tuple[float, float]]  # per group, physical units
+    log: bool  # search log10 of the parameters (the ranges span decades)
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One berthing case: masses, window, initial state, parameters and run settings."""
@@ -126,7 +142,8 @@ class Scenario:
     calibration: CalibrationSettings
     trace: Path | None = None  # reference trace, when the scenario has one
     params: Path | None = None  # calibrated parameter file shipped for validate
-    extra: dict[str, Any] = field(default_factory=dict)
+    geometry: Geometry | None = None  # inertias and offsets of the extended model
+    extended: ExtendedSettings | None = None
 
     def lpm_params(self, arm: Arm | None = None, contact: Contact | None = None) -> LPMParams:
         """The physical parameter set of the model, with optional arm/contact overrides."""
@@ -149,7 +166,7 @@ class Scenario:
         )
 
     def with_params(self, params: ParamFile) -> Scenario:
-        """This scenario with the arm and/or contact sections of a parameter file applied."""
+        """This scenario with the arm, contact and extended sections of a parameter file."""
         contact = self.contact
         if params.contact is not None:
             contact = replace(
@@ -157,7 +174,10 @@ class Scenario:
                 **{k: getattr(params.contact, k) for k in ("k_sx", "c_sx", "k_dx", "c_dx")},
                 alpha=params.contact.alpha,
             )
-        return replace(self, arm=params.arm or self.arm, contact=contact)
+        extended = self.extended
+        if params.extended is not None and extended is not None:
+            extended = replace(extended, arm=params.extended)
+        return replace(self, arm=params.arm or self.arm, contact=contact, extended=extended)
 
 
 # --------------------------------------------------------------------------------------------
@@ -259,7 +279,10 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
     )
     cal.done()
 
-    extra = {key: root.raw(key) for key in ("geometry", "extended") if root.has(key)}
+    geometry = _read_geometry(root.table("geometry"), masses) if root.has("geometry") else None
+    extended = _read_extended(root.table("extended")) if root.has("extended") else None
+    if model == "extended" and (geometry is None or extended is None):
+        raise BerthError(f"{path}: model = \"extended\" needs [geometry] and [extended] sections")
     root.done()
     return Scenario(
         path=path,
@@ -278,8 +301,56 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
         calibration=calibration,
         trace=trace,
         params=params,
-        extra=extra,
+        geometry=geometry,
+        extended=extended,
     )
+
+
+def _read_extended_arm(t: Table) -> ExtendedArm:
+    return ExtendedArm(*(t.vector(g, 3, gt=0.0) for g in EXTENDED_GROUPS))
+
+
+def _read_extended(t: Table) -> ExtendedSettings:
+    """[extended]: the model's arm, X_n switch and ``[extended.bounds]`` per group."""
+    arm = _read_extended_arm(t)
+    net_normal = t.bool("net_normal", True)
+    log = t.bool("log_search", True)
+    b = t.table("bounds")
+    bounds = {}
+    for g in EXTENDED_GROUPS:
+        lo, hi = b.vector(g, 2, gt=0.0)
+        if not lo < hi:
+            raise b.fail(g, f"lower bound {lo:g} must be below the upper bound {hi:g}")
+        bounds[g] = (lo, hi)
+    b.done()
+    t.done()
+    return ExtendedSettings(arm, net_normal, bounds, log)
+
+
+def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
+    """[geometry]: ``mjcf = path`` (read from the multibody model; "bundled" is the package's
+    berthing.xml, the model of the bundled reference traces) or explicit values."""
+    if t.has("mjcf"):
+        from berthcli.multibody import MODEL_XML
+        from berthcli.multibody.geometry import read_geometry
+
+        names = {k: t.str(k, d) for k, d in (
+            ("chaser_body", "chaser"), ("target_body", "target"), ("ee_root", "upper_arm"),
+            ("rigid_root", "gripper"), ("wrist_site", "wrist"), ("contact_site", "grapple_point"),
+        )}  # fmt: skip
+        mjcf = MODEL_XML if t.str("mjcf") == "bundled" else t.path("mjcf")
+        t.done()
+        geometry = read_geometry(
+            mjcf, names["chaser_body"], names["target_body"], names["ee_root"],
+            names["rigid_root"], names["wrist_site"], names["contact_site"],
+        )  # fmt: skip
+        if not np.allclose(geometry.masses, masses, rtol=1e-9):
+            raise t.fail("mjcf", f"the model's masses {geometry.masses} differ from [masses]")
+        return geometry
+    values = {k: t.vector(k, 3, gt=0.0) for k in ("inertia_chaser", "inertia_target", "inertia_ee")}
+    values |= {k: t.vector(k, 3) for k in ("b1", "a3", "r3", "r2")}
+    t.done()
+    return Geometry(masses=masses, source=str(t.file), **values)
 
 
 # --------------------------------------------------------------------------------------------
@@ -301,6 +372,7 @@ class ParamFile:
     path: Path | None
     arm: Arm | None
     contact: ContactLaw | None
+    extended: ExtendedArm | None = None
     other: dict[str, Any] = field(default_factory=dict)
 
 
@@ -317,10 +389,15 @@ def load_params(path: Path | str) -> ParamFile:
         t = root.table("contact")
         contact = ContactLaw(**_read_contact_law(t))
         t.done()
-    if arm is None and contact is None:
-        raise BerthError(f"{path}: neither an [arm] nor a [contact] section")
-    other = {k: v for k, v in root.data.items() if k not in ("arm", "contact")}
-    return ParamFile(path=path, arm=arm, contact=contact, other=other)
+    extended = None
+    if root.has("extended"):
+        t = root.table("extended")
+        extended = _read_extended_arm(t)
+        t.done()
+    if arm is None and contact is None and extended is None:
+        raise BerthError(f"{path}: none of the sections [arm], [contact], [extended]")
+    other = {k: v for k, v in root.data.items() if k not in ("arm", "contact", "extended")}
+    return ParamFile(path=path, arm=arm, contact=contact, extended=extended, other=other)
 
 
 def write_params(path: Path, sections: dict[str, dict[str, Any]], merge: bool = True) -> None:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from berthcli.config import Scenario, display_path
-from berthcli.core.params import LPMParams
+from berthcli.core.params import ExtendedArm, LPMParams, extended_vector
 from berthcli.errors import BerthError
 from berthcli.solvers import Problem, Result, solve
 from berthcli.traces import (
@@ -44,6 +44,8 @@ def setup(
     params: LPMParams | None = None,
     t_end: float | None = None,
     output_dt: float = 1e-4,
+    model: str | None = None,
+    extended_arm: ExtendedArm | None = None,
 ) -> Setup:
     """Initial state, output grid and penetration table of a run (DESIGN §4, §13).
 
@@ -52,8 +54,13 @@ def setup(
     ``contact.penetration`` ("trace": interpolated; "hold": held at its t0 value). Without a
     trace: the scenario's window, initial velocities and hold penetrations, on a uniform grid of
     ``output_dt``.
+
+    ``model``: "paper" (eq. 7) or "extended" (DESIGN §14; default: the scenario's); the extended
+    model starts with no rotation and uses the scenario's geometry and ``extended_arm`` (default:
+    the scenario's [extended] arm).
     """
     params = params or scenario.lpm_params()
+    model = model or scenario.model
     if trace is not None:
         if t_end is not None:
             t0 = float(trace.t[0])
@@ -89,8 +96,25 @@ def setup(
         pen_t = t[[0, -1]]
         pen_d = np.array([hold, hold], dtype=np.float64)
         pen_r = np.zeros_like(pen_d)
-    problem = Problem(params.as_array(), y0, t, pen_t, pen_d, pen_r)
+    if model == "extended":
+        if scenario.geometry is None or scenario.extended is None:
+            raise BerthError(f"{scenario.path}: the extended model needs [geometry] and [extended]")
+        p = extended_vector(params, scenario.geometry, extended_arm or scenario.extended.arm,
+                            scenario.extended.net_normal)
+        y0 = np.concatenate([np.zeros(18), y0[9:], np.zeros(9)])
+        problem = Problem(p, y0, t, pen_t, pen_d, pen_r, model="extended")
+    else:
+        problem = Problem(params.as_array(), y0, t, pen_t, pen_d, pen_r)
     return Setup(problem, params, origin, mode, source)
+
+
+def trace_states(problem: Problem, y: np.ndarray) -> np.ndarray:
+    """The 18 trace channels (displacements, velocities of chaser, target, ee) of a run."""
+    if problem.model == "extended":
+        from berthcli.core.extended import CHANNELS
+
+        return y[..., CHANNELS]
+    return y
 
 
 def to_trace(run: Setup, y: np.ndarray, meta: dict) -> Trace:
@@ -99,6 +123,7 @@ def to_trace(run: Setup, y: np.ndarray, meta: dict) -> Trace:
 
     prob = run.problem
     t = prob.t
+    y = trace_states(prob, y)
     data = {"t": t}
     positions = run.origin[None, :] + y[:, :9]
     for i, c in enumerate(POSITION_COLUMNS):
@@ -107,7 +132,9 @@ def to_trace(run: Setup, y: np.ndarray, meta: dict) -> Trace:
         data[c] = y[:, 9 + i]
     pen = np.column_stack([np.interp(t, prob.pen_t, prob.pen_d[:, j]) for j in range(2)])
     rate = np.column_stack([np.interp(t, prob.pen_t, prob.pen_r[:, j]) for j in range(2)])
-    force = clamp_forces_at(t, prob.p, prob.pen_t, prob.pen_d, prob.pen_r)
+    lp = run.params
+    force = clamp_forces_at(t, (lp.k_sx, lp.k_dx), (lp.c_sx, lp.c_dx), prob.pen_t, prob.pen_d,
+                            prob.pen_r)
     for j, c in enumerate(("fn_sx", "fn_dx")):
         data[c] = force[:, j]
     for j in range(2):
@@ -133,7 +160,7 @@ def simulate(
     result = solve(run.problem, name, settings.rtol, settings.atol, settings.max_step)
     meta = {
         "generator": f"berth simulate {__version__}",
-        "model": "paper",
+        "model": run.problem.model,
         "solver": name,
         "tolerances": {"rtol": settings.rtol, "atol": settings.atol, "max_step": settings.max_step},
         "scenario": display_path(scenario.path),

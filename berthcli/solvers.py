@@ -61,6 +61,7 @@ class Problem:
     pen_t: np.ndarray
     pen_d: np.ndarray
     pen_r: np.ndarray
+    model: str = "paper"  # "paper" (eq. 7, 18 states) | "extended" (DESIGN §14, 36 states)
 
 
 @dataclass
@@ -71,23 +72,33 @@ class Result:
     stats: dict[str, int] = field(default_factory=dict)
 
 
-_WARM: set[str] = set()
+_WARM: set[tuple[str, str]] = set()
+EXTENDED_SOLVERS = ("kernel", REFERENCE)  # the extended model (DESIGN §14) runs compiled only
 
 
-def warm_up(solver: str) -> None:
+def warm_up(solver: str, model: str = "paper") -> None:
     """Compile (or load from numba's cache) what ``solver`` needs, on a two-sample problem, so
     that timings measure the integration and not the JIT."""
-    if solver in _WARM:
+    if (solver, model) in _WARM:
         return
-    from berthcli.core.params import LPMParams
+    from berthcli.core.params import ExtendedArm, Geometry, LPMParams, extended_vector
 
-    p = LPMParams(1500.0, 500.0, 14.0, (1e5,) * 3, (1e3,) * 3, 3e7, 2.0, 3e7, 2.0).as_array()
+    lp = LPMParams(1500.0, 500.0, 14.0, (1e5,) * 3, (1e3,) * 3, 3e7, 2.0, 3e7, 2.0)
     y0 = np.zeros(18)
     y0[15:] = 1e-3
+    p = lp.as_array()
+    if model == "extended":
+        arm = ExtendedArm((1e5,) * 3, (1e3,) * 3, (1e3,) * 3, (1.0,) * 3)
+        p = extended_vector(lp, Geometry.zero(lp_masses(lp)), arm)
+        y0 = np.concatenate([np.zeros(18), y0[9:], np.zeros(9)])
     t = np.array([0.0, 1e-4])
     pen = np.full((2, 2), 5e-6)
-    _WARM.add(solver)
-    solve(Problem(p, y0, t, t, pen, np.zeros((2, 2))), solver)
+    _WARM.add((solver, model))
+    solve(Problem(p, y0, t, t, pen, np.zeros((2, 2)), model), solver)
+
+
+def lp_masses(lp) -> tuple[float, float, float]:
+    return (lp.m_chaser, lp.m_target, lp.m_ee)
 
 
 def solve(
@@ -105,20 +116,25 @@ def solve(
             f"--solver: unknown solver {solver!r}; choose from {', '.join(SOLVERS)} "
             f"(or {REFERENCE}, the fixed-step accuracy reference)"
         )
-    warm_up(solver)
+    if problem.model == "extended" and solver not in EXTENDED_SOLVERS:
+        raise BerthError(
+            f"--solver: the extended model runs with {' or '.join(EXTENDED_SOLVERS)}, "
+            f"not {solver}"
+        )
+    warm_up(solver, problem.model)
     if solver == REFERENCE:
         from berthcli.core.reference import rk4_reference
 
         args = (problem.p, problem.y0, problem.t, problem.pen_t, problem.pen_d, problem.pen_r)
         start = time.perf_counter()
-        y = rk4_reference(*args, h_max=RK4_STEP)
+        y = rk4_reference(*args, h_max=RK4_STEP, model=problem.model)
         return Result(solver, y, time.perf_counter() - start, {"step_s": RK4_STEP})
     if solver == "kernel":
         from berthcli.core import kernel
 
         args = (problem.p, problem.y0, problem.t, problem.pen_t, problem.pen_d, problem.pen_r)
         start = time.perf_counter()
-        y, stats = kernel.run(*args, rtol=rtol, atol=atol, max_step=max_step)
+        y, stats = kernel.run(*args, rtol=rtol, atol=atol, max_step=max_step, model=problem.model)
         return Result(solver, y, time.perf_counter() - start, stats)
     if solver in ("ode23t", "ode23tb"):
         from berthcli.core.implicit import integrate

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import assert_user_error
 
-from berthcli.calibrate import calibrate, fit_quality, run_pso, with_contact
+from berthcli.calibrate import calibrate, fit_quality, paper_space, run_pso, with_contact
 from berthcli.config import load_params, load_scenario
 from berthcli.simulation import setup, to_trace
 from berthcli.solvers import solve
@@ -40,7 +40,7 @@ def test_calibration_recovers_known_arm_parameters(lpm_trace):
     cal = calibrate(SCENARIO, [lpm_trace])
     np.testing.assert_allclose(cal.arm.c, TRUE_C, rtol=0.02)
     np.testing.assert_allclose(cal.arm.k, TRUE_K, rtol=0.10)
-    r2 = fit_quality(SCENARIO, lpm_trace, cal.arm)
+    r2 = fit_quality(SCENARIO, lpm_trace, cal)
     assert np.nanmean(r2[:9]) >= 0.999
     assert cal.at_bounds == []
 
@@ -67,7 +67,8 @@ def test_the_stall_window_is_honoured():
     """pyswarms' default ftol_iter=1 would stop at the first iteration without improvement;
     the run must go on until the best cost has not changed for ``stall`` iterations."""
     settings = SCENARIO.calibration
-    run = run_pso(_plateau_objective, settings, seed=3, particles=10, iterations=500, stall=20)
+    run = run_pso(_plateau_objective, settings, paper_space(settings), seed=3, particles=10,
+                  iterations=500, stall=20)
     history = run["history"]
     assert run["stopped_by"] == "stall"
     assert len(history) == run["iterations"]

@@ -102,6 +102,15 @@ def dense(r, theta, out):
 
 
 @njit(**JIT)
+def dense_row(r, theta, out, row):
+    """:func:`dense` written straight into row ``row`` of a 2-D ``out``."""
+    t1 = 1.0 - theta
+    for i in range(out.shape[1]):
+        out[row, i] = r[0, i] + theta * (r[1, i] + t1 * (r[2, i] + theta * (r[3, i]
+                                                                            + t1 * r[4, i])))
+
+
+@njit(**JIT)
 def pi_factor(err, err_old, rejected):
     """Step-size factor after an accepted step (Gustafsson's PI control, as in dopri5)."""
     err = max(err, 1e-10)

@@ -519,14 +519,17 @@ def simulate_batch(P, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out,
         )
 
 
-def run(p, y0, t_out, pen_t, pen_d, pen_r, rtol=1e-8, atol=1e-12, max_step=np.inf):
-    """One simulation: returns (states (n, 18), stats dict). Raises ComputationError on failure."""
+def run(p, y0, t_out, pen_t, pen_d, pen_r, rtol=1e-6, atol=1e-10, max_step=np.inf,
+        model: str = "paper"):
+    """One simulation: returns (states (n, n_state), stats dict). Raises ComputationError on
+    failure. ``model``: "paper" (this module) or "extended" (:mod:`kernel_extended`)."""
     from berthcli.errors import ComputationError
 
+    one, _, n_state = _kernels(model)
     t_out = np.ascontiguousarray(t_out, dtype=np.float64)
-    out = np.empty((t_out.size, N_STATE))
+    out = np.empty((t_out.size, n_state))
     stats = np.zeros(N_STATS, dtype=np.int64)
-    status = simulate_one(
+    status = one(
         np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(y0, dtype=np.float64),
         t_out, *_pen(pen_t, pen_d, pen_r), rtol, atol, max_step, out, stats,
     )  # fmt: skip
@@ -535,18 +538,28 @@ def run(p, y0, t_out, pen_t, pen_d, pen_r, rtol=1e-8, atol=1e-12, max_step=np.in
     return out, _stats_dict(stats)
 
 
-def run_batch(P, y0, t_out, pen_t, pen_d, pen_r, rtol=1e-8, atol=1e-12, max_step=np.inf):
-    """A batch of simulations: (states (b, n, 18), stats (b, 4), status (b,) 0 = ok)."""
+def run_batch(P, y0, t_out, pen_t, pen_d, pen_r, rtol=1e-6, atol=1e-10, max_step=np.inf,
+              model: str = "paper"):
+    """A batch of simulations: (states (b, n, n_state), stats (b, 4), status (b,) 0 = ok)."""
+    _, batch, n_state = _kernels(model)
     P = np.ascontiguousarray(np.atleast_2d(P), dtype=np.float64)
     t_out = np.ascontiguousarray(t_out, dtype=np.float64)
-    out = np.empty((P.shape[0], t_out.size, N_STATE))
+    out = np.empty((P.shape[0], t_out.size, n_state))
     stats = np.zeros((P.shape[0], N_STATS), dtype=np.int64)
     status = np.zeros(P.shape[0], dtype=np.int64)
-    simulate_batch(
+    batch(
         P, np.ascontiguousarray(y0, dtype=np.float64), t_out, *_pen(pen_t, pen_d, pen_r),
         rtol, atol, max_step, out, stats, status,
     )  # fmt: skip
     return out, stats, status
+
+
+def _kernels(model: str):
+    if model == "extended":
+        from berthcli.core import kernel_extended as ke
+
+        return ke.simulate_one, ke.simulate_batch, ke.N_STATE
+    return simulate_one, simulate_batch, N_STATE
 
 
 def _pen(pen_t, pen_d, pen_r):

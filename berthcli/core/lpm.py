@@ -64,35 +64,31 @@ from berthcli.core.params import (
 # --------------------------------------------------------------------------------------------
 # Normal contact force, eq. (2)/(10): F_p,j = max(0, k_j delta_j + c_j delta_dot_j)
 # --------------------------------------------------------------------------------------------
-def clamp_forces(p: np.ndarray, pen: np.ndarray, pen_rate: np.ndarray) -> np.ndarray:
-    """Normal force per clamp (n, 2) at the penetration samples, eq. (2), clipped at zero."""
-    k = np.array([p[KSX], p[KDX]])
-    c = np.array([p[CSX], p[CDX]])
-    return np.maximum(0.0, k * pen + c * pen_rate)
-
-
-def clamp_forces_at(t, p, pen_t, pen, pen_rate) -> np.ndarray:
-    """Normal force per clamp (len(t), 2) at times t: delta, delta_dot interpolated, eq. (2)."""
+def clamp_forces_at(t, k, c, pen_t, pen, pen_rate) -> np.ndarray:
+    """Normal force per clamp (len(t), 2) at times t, eq. (2): delta and delta_dot interpolated,
+    then F_j = max(0, k_j delta_j + c_j delta_dot_j); k, c = (sx, dx)."""
     d = np.column_stack([np.interp(t, pen_t, pen[:, j]) for j in range(2)])
     r = np.column_stack([np.interp(t, pen_t, pen_rate[:, j]) for j in range(2)])
-    return clamp_forces(p, d, r)
+    return np.maximum(0.0, np.asarray(k) * d + np.asarray(c) * r)
 
 
 @njit(**JIT)
-def normal_force_table(p, pen_t, pen, pen_rate):
-    """Breakpoints (times, N) of N(t) = sum_j max(0, k_j delta_j(t) + c_j delta_dot_j(t)).
+def clamp_force_table(k_sx, c_sx, k_dx, c_dx, pen_t, pen, pen_rate):
+    """Breakpoints (times, F_sx + F_dx, F_sx - F_dx) of the clamp forces of eq. (2).
 
-    delta and delta_dot are linearly interpolated between samples, so each clamp's unclipped
-    force is linear in each interval; the clip adds a breakpoint where a clamp's force crosses
-    zero. Between consecutive breakpoints N(t) is then exactly linear.
+    F_j(t) = max(0, k_j delta_j(t) + c_j delta_dot_j(t)) with delta and delta_dot linearly
+    interpolated between samples: each clamp's unclipped force is linear in each interval, and
+    the clip adds a breakpoint where a clamp's force crosses zero. Between consecutive
+    breakpoints the sum N(t) and the difference X_n(t) are then exactly linear.
     """
     n = pen_t.shape[0]
     f = np.empty((n, 2))
     for i in range(n):
-        f[i, 0] = p[KSX] * pen[i, 0] + p[CSX] * pen_rate[i, 0]
-        f[i, 1] = p[KDX] * pen[i, 1] + p[CDX] * pen_rate[i, 1]
+        f[i, 0] = k_sx * pen[i, 0] + c_sx * pen_rate[i, 0]
+        f[i, 1] = k_dx * pen[i, 1] + c_dx * pen_rate[i, 1]
     times = np.empty(3 * n)
-    values = np.empty(3 * n)
+    total = np.empty(3 * n)
+    diff = np.empty(3 * n)
     m = 0
     for i in range(n):
         if i > 0:
@@ -112,17 +108,26 @@ def normal_force_table(p, pen_t, pen, pen_rate):
                         c1 = w
             for w in (min(c0, c1), max(c0, c1)):
                 if w < 1.0:
-                    tc = ta + w * (tb - ta)
-                    s = 0.0
-                    for j in range(2):
-                        s += max(0.0, f[i - 1, j] + w * (f[i, j] - f[i - 1, j]))
-                    times[m] = tc
-                    values[m] = s
+                    fs = max(0.0, f[i - 1, 0] + w * (f[i, 0] - f[i - 1, 0]))
+                    fd = max(0.0, f[i - 1, 1] + w * (f[i, 1] - f[i - 1, 1]))
+                    times[m] = ta + w * (tb - ta)
+                    total[m] = fs + fd
+                    diff[m] = fs - fd
                     m += 1
+        fs = max(0.0, f[i, 0])
+        fd = max(0.0, f[i, 1])
         times[m] = pen_t[i]
-        values[m] = max(0.0, f[i, 0]) + max(0.0, f[i, 1])
+        total[m] = fs + fd
+        diff[m] = fs - fd
         m += 1
-    return times[:m].copy(), values[:m].copy()
+    return times[:m].copy(), total[:m].copy(), diff[:m].copy()
+
+
+@njit(**JIT)
+def normal_force_table(p, pen_t, pen, pen_rate):
+    """Breakpoints (times, N) of N(t) = F_p,sx + F_p,dx for the paper model's parameters."""
+    times, total, _ = clamp_force_table(p[KSX], p[CSX], p[KDX], p[CDX], pen_t, pen, pen_rate)
+    return times, total
 
 
 @njit(**JIT)

@@ -59,3 +59,66 @@ def arm_batch(base: LPMParams, arm: np.ndarray) -> np.ndarray:
     batch = np.repeat(base.as_array()[None, :], arm.shape[0], axis=0)
     batch[:, KX : CZ + 1] = arm
     return batch
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Inertias (kg m^2, diagonal) and offsets (m, world axes at t0) of DESIGN §14."""
+
+    masses: tuple[float, float, float]  # chaser, target, ee
+    inertia_chaser: tuple[float, float, float]
+    inertia_target: tuple[float, float, float]
+    inertia_ee: tuple[float, float, float]
+    b1: tuple[float, float, float]  # chaser COM -> wrist
+    a3: tuple[float, float, float]  # ee COM -> wrist
+    r3: tuple[float, float, float]  # ee COM -> contact point
+    r2: tuple[float, float, float]  # target COM -> contact point
+    source: str = ""
+
+    @staticmethod
+    def zero(masses: tuple[float, float, float]) -> Geometry:
+        """Point bodies with unit inertias and no offsets: the extended model reduces to eq. (7)."""
+        one = (1.0, 1.0, 1.0)
+        zero = (0.0, 0.0, 0.0)
+        return Geometry(masses, one, one, one, zero, zero, zero, zero, "zero offsets")
+
+
+@dataclass(frozen=True)
+class ExtendedArm:
+    """The extended model's 12 arm parameters at the wrist (DESIGN §14), x y z each."""
+
+    K_t: tuple[float, float, float]  # N/m, translational stiffness
+    C_t: tuple[float, float, float]  # N s/m
+    K_r: tuple[float, float, float]  # N m/rad, rotational stiffness
+    C_r: tuple[float, float, float]  # N m s/rad
+
+    def as_array(self) -> np.ndarray:
+        return np.array([*self.K_t, *self.C_t, *self.K_r, *self.C_r], dtype=np.float64)
+
+    @staticmethod
+    def from_array(v) -> ExtendedArm:
+        v = [float(x) for x in v]
+        return ExtendedArm(tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9]), tuple(v[9:12]))
+
+
+def extended_vector(
+    p: LPMParams, geometry: Geometry, arm: ExtendedArm, net_normal: bool = True
+) -> np.ndarray:
+    """The extended model's parameter vector (layout of :mod:`berthcli.core.extended`)."""
+    from berthcli.core import extended as ext
+
+    v = np.zeros(ext.N_PARAMS)
+    v[[ext.M1, ext.M2, ext.M3]] = (p.m_chaser, p.m_target, p.m_ee)
+    for start, values in (
+        (ext.I1, geometry.inertia_chaser), (ext.I2, geometry.inertia_target),
+        (ext.I3, geometry.inertia_ee), (ext.B1, geometry.b1), (ext.A3, geometry.a3),
+        (ext.R3, geometry.r3), (ext.R2, geometry.r2), (ext.KT, arm.K_t), (ext.CT, arm.C_t),
+        (ext.KR, arm.K_r), (ext.CR, arm.C_r),
+    ):  # fmt: skip
+        v[start : start + 3] = values
+    v[[ext.KSX, ext.CSX, ext.KDX, ext.CDX]] = (p.k_sx, p.c_sx, p.k_dx, p.c_dx)
+    v[[ext.MUS, ext.MUD, ext.EPSV]] = (p.mu_s, p.mu_d, p.eps_v)
+    v[ext.XYZ] = 1.0 if p.slip_axes == "xyz" else 0.0
+    v[ext.NETX] = 1.0 if net_normal else 0.0
+    ext.fill_derived(v)
+    return v

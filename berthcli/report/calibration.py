@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from berthcli.calibrate import PARAM_NAMES, PARAM_UNITS, Calibration
+from berthcli.calibrate import Calibration
 from berthcli.config import Scenario, display_path
 from berthcli.traces import Trace, sha256_file
 
@@ -38,12 +38,11 @@ def fmt_r2(value: float | None) -> str:
 
 def markdown_table(cal: Calibration, r2_positions: np.ndarray, title: str) -> str:
     """Table 4/6 of the paper: the six arm parameters, with bound flags, then R² per body."""
-    scale = cal.settings.scale
-    lower = np.array(cal.settings.lower) * scale
-    upper = np.array(cal.settings.upper) * scale
+    space = cal.space
+    lower, upper = space.value_bounds()
     lines = [f"### {title}", "", "| parameter | value | unit | bounds | note |",
              "| --- | ---: | --- | --- | --- |"]
-    for name, unit, v, lo, hi in zip(PARAM_NAMES, PARAM_UNITS, cal.x * scale, lower, upper,
+    for name, unit, v, lo, hi in zip(space.names, space.units, cal.values, lower, upper,
                                      strict=True):
         note = "on a bound: not identified by the data" if name in cal.at_bounds else ""
         lines.append(f"| {name} | {v:.5g} | {unit} | [{lo:.3g}, {hi:.3g}] | {note} |")
@@ -69,12 +68,12 @@ def markdown_table(cal: Calibration, r2_positions: np.ndarray, title: str) -> st
 
 def spread_table(cal: Calibration) -> str:
     """Each parameter across the independently seeded swarms: an identifiability signal."""
-    xs = np.array([r["x"] for r in cal.restarts]) * cal.settings.scale
+    xs = np.array([r["values"] for r in cal.restarts])
     lines = [f"Spread over {len(cal.restarts)} swarms (seeds {cal.restarts[0]['seed']}-"
              f"{cal.restarts[-1]['seed']}):", "",
              "| parameter | min | max | mean | spread (max-min)/mean |",
              "| --- | ---: | ---: | ---: | ---: |"]
-    for i, name in enumerate(PARAM_NAMES):
+    for i, name in enumerate(cal.space.names):
         col = xs[:, i]
         mean = col.mean()
         rel = (col.max() - col.min()) / abs(mean) if mean != 0 else float("inf")
@@ -88,7 +87,8 @@ def summary(
     """The ``--json`` object (DESIGN §13 keys first)."""
     c = scenario.contact
     out: dict[str, Any] = {
-        "arm": {"k": list(map(float, cal.arm.k)), "c": list(map(float, cal.arm.c))},
+        **arm_sections(cal),
+        "model": cal.space.model,
         "contact": {"k_sx": c.k_sx, "c_sx": c.c_sx, "k_dx": c.k_dx, "c_dx": c.c_dx,
                     "alpha": c.alpha, "source": cal.contact_source},
         "cost": cal.cost,
@@ -143,12 +143,22 @@ def param_sections(
     if cal.polish is not None:
         record["polish_cost_before"] = cal.polish["cost_before"]
         record["polish_cost_after"] = cal.polish["cost_after"]
+    record["model"] = cal.space.model
     return {
-        "arm": {"k": list(map(float, cal.arm.k)), "c": list(map(float, cal.arm.c))},
+        **arm_sections(cal),
         "contact": {"k_sx": c.k_sx, "c_sx": c.c_sx, "k_dx": c.k_dx, "c_dx": c.c_dx,
                     "alpha": c.alpha},
         "calibration": record,
     }
+
+
+def arm_sections(cal: Calibration) -> dict[str, dict[str, list[float]]]:
+    """``[arm]`` (paper model, DESIGN §13) or ``[extended]`` (K_t, C_t, K_r, C_r)."""
+    if cal.space.model == "extended":
+        e = cal.extended
+        return {"extended": {"K_t": list(e.K_t), "C_t": list(e.C_t), "K_r": list(e.K_r),
+                             "C_r": list(e.C_r)}}
+    return {"arm": {"k": list(map(float, cal.arm.k)), "c": list(map(float, cal.arm.c))}}
 
 
 def history_csv(cal: Calibration) -> str:

@@ -1,0 +1,325 @@
+"""Extended LPM (DESIGN §14): end-effector and target rotation and the net clamp force.
+
+The paper's eq. (7) treats the end-effector and the target as points and lets the two clamps'
+normal forces cancel. Three pieces of physics that it leaves out close most of the gap to a
+multibody model (DESIGN §14):
+
+1. **Net clamp force along x**: X_n = F_p,sx - F_p,dx acts on the target along +x at the grapple
+   point and on the end-effector along -x at the contact line (no new parameter).
+2. **End-effector rotation**: a rigid body of inertia I3 whose centre of mass sits behind the
+   contact line (offset r3 from the COM to the contact point, a3 from the COM to the wrist). The
+   arm acts at the wrist: a translational spring-damper K_t, C_t on the wrist displacement
+   relative to the chaser's attachment point, and a rotational one K_r, C_r on the relative
+   rotation.
+3. **Target rotation**: the grapple point sits r2 from the target's COM, so the target's inertia
+   I2 enters the tangential dynamics at the contact.
+
+Every force is an action-reaction pair at one point (the arm's at the wrist, which coincides with
+the chaser's attachment point b1 at t0; the clamps' at the contact point), and the chaser's small
+rotation (inertia I1) takes the arm's reaction moment, so total linear and angular momentum are
+conserved exactly by the linearised (small-angle) equations.
+
+Friction acts at the contact point: the tangential relative velocity is that of the contact
+points, (u3 + w3 x r3) - (u2 + w2 x r2); the force that keeps it stuck is F_req = -W^-1 a_free
+with W the effective compliance of the contact (tangential block of
+(1/m3 + 1/m2) E - [r3]x I3^-1 [r3]x - [r2]x I2^-1 [r2]x); the stick reset applies the impulse
+-W^-1 v_c to both bodies, translation and rotation. Modes and switches are those of
+:mod:`berthcli.core.friction`.
+
+State ``y`` (36): q1 q2 q3 (displacements of chaser, target, ee COMs), th1 th2 th3 (small
+rotations), u1 u2 u3, w1 w2 w3; x y z each. With zero offsets and X_n off it is the paper model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from berthcli.core import friction
+from berthcli.core.friction import (
+    JIT,
+    band_mode,
+    friction_force,
+    outside_band,
+    switch_functions,
+)
+from berthcli.core.params import SLIP, STICK
+
+# Parameter vector layout
+M1, M2, M3 = 0, 1, 2
+I1, I2, I3 = 3, 6, 9  # diagonal inertias, 3 each
+B1, A3, R3, R2 = 12, 15, 18, 21  # offsets, 3 each
+KT, CT, KR, CR = 24, 27, 30, 33  # arm at the wrist, 3 each (x y z)
+KSX, CSX, KDX, CDX = 36, 37, 38, 39
+MUS, MUD, EPSV, XYZ, NETX = 40, 41, 42, 43, 44
+WINV = 45  # derived: inverse of the contact compliance's tangential block (a, b, d)
+INV = 48  # derived: 1/m1 1/m2 1/m3, then 1/I1 (3), 1/I2 (3), 1/I3 (3)
+N_PARAMS = 60
+
+N_STATE = 36
+Q1, Q2, Q3, TH1, TH2, TH3, U1, U2, U3, W1, W2, W3 = (3 * i for i in range(12))
+# the 18 channels a trace holds (positions then velocities of chaser, target, ee)
+CHANNELS = np.array([*range(0, 9), *range(18, 27)])
+ARM_NAMES = ("K_t", "C_t", "K_r", "C_r")
+
+
+@njit(**JIT)
+def _cross(ax, ay, az, bx, by, bz):
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@njit(**JIT)
+def _cross_at(y, i, p, j):
+    """y[i:i+3] x p[j:j+3]."""
+    return _cross(y[i], y[i + 1], y[i + 2], p[j], p[j + 1], p[j + 2])
+
+
+@njit(**JIT)
+def fill_derived(p):
+    """Store the derived entries of a parameter vector (the contact compliance inverse)."""
+    p[WINV], p[WINV + 1], p[WINV + 2] = _compliance_inverse(p)
+    for i in range(3):
+        p[INV + i] = 1.0 / p[M1 + i]
+        p[INV + 3 + i] = 1.0 / p[I1 + i]
+        p[INV + 6 + i] = 1.0 / p[I2 + i]
+        p[INV + 9 + i] = 1.0 / p[I3 + i]
+
+
+@njit(**JIT)
+def contact_compliance(p):
+    """(a, b, d) of [[a, b], [b, d]], the inverse of the tangential block of W (precomputed)."""
+    return p[WINV], p[WINV + 1], p[WINV + 2]
+
+
+@njit(**JIT)
+def _compliance_inverse(p):
+    """Inverse of the tangential (y, z) block of the contact compliance W."""
+    w = np.zeros((3, 3))
+    inv_m = 1.0 / p[M3] + 1.0 / p[M2]
+    for i in range(3):
+        w[i, i] = inv_m
+    for r0, i0 in ((R3, I3), (R2, I2)):
+        # -[r]x I^-1 [r]x, I diagonal
+        r = (p[r0], p[r0 + 1], p[r0 + 2])
+        for col in range(3):
+            e = [0.0, 0.0, 0.0]
+            e[col] = 1.0
+            tx, ty, tz = _cross(r[0], r[1], r[2], e[0], e[1], e[2])  # r x e
+            tx /= p[i0]
+            ty /= p[i0 + 1]
+            tz /= p[i0 + 2]
+            cx, cy, cz = _cross(tx, ty, tz, r[0], r[1], r[2])  # (I^-1 (r x e)) x r
+            w[0, col] += cx
+            w[1, col] += cy
+            w[2, col] += cz
+    det = w[1, 1] * w[2, 2] - w[1, 2] * w[2, 1]
+    return w[2, 2] / det, -w[1, 2] / det, w[1, 1] / det
+
+
+@njit(**JIT)
+def accelerations(y, p, mode, n_total, n_diff, acc, o):
+    """Body accelerations in ``mode`` into acc[o:o+18] (a1 a2 a3 al1 al2 al3: the order of the
+    state's u1 u2 u3 w1 w2 w3, so o = 18 writes them straight into dy); returns F_req.
+
+    One flat function of scalars: this is the inner loop of the kernel.
+    """
+    b1x, b1y, b1z = p[B1], p[B1 + 1], p[B1 + 2]
+    a3x, a3y, a3z = p[A3], p[A3 + 1], p[A3 + 2]
+    r3x, r3y, r3z = p[R3], p[R3 + 1], p[R3 + 2]
+    r2x, r2y, r2z = p[R2], p[R2 + 1], p[R2 + 2]
+    # arm at the wrist: ee point q3 + th3 x a3 against chaser point q1 + th1 x b1
+    t3x, t3y, t3z = _cross(y[TH3], y[TH3 + 1], y[TH3 + 2], a3x, a3y, a3z)
+    t1x, t1y, t1z = _cross(y[TH1], y[TH1 + 1], y[TH1 + 2], b1x, b1y, b1z)
+    v3x, v3y, v3z = _cross(y[W3], y[W3 + 1], y[W3 + 2], a3x, a3y, a3z)
+    v1x, v1y, v1z = _cross(y[W1], y[W1 + 1], y[W1 + 2], b1x, b1y, b1z)
+    fwx = -p[KT] * (y[Q3] + t3x - y[Q1] - t1x) - p[CT] * (y[U3] + v3x - y[U1] - v1x)
+    fwy = (-p[KT + 1] * (y[Q3 + 1] + t3y - y[Q1 + 1] - t1y)
+           - p[CT + 1] * (y[U3 + 1] + v3y - y[U1 + 1] - v1y))
+    fwz = (-p[KT + 2] * (y[Q3 + 2] + t3z - y[Q1 + 2] - t1z)
+           - p[CT + 2] * (y[U3 + 2] + v3z - y[U1 + 2] - v1z))
+    trx = -p[KR] * (y[TH3] - y[TH1]) - p[CR] * (y[W3] - y[W1])
+    tr_y = -p[KR + 1] * (y[TH3 + 1] - y[TH1 + 1]) - p[CR + 1] * (y[W3 + 1] - y[W1 + 1])
+    trz = -p[KR + 2] * (y[TH3 + 2] - y[TH1 + 2]) - p[CR + 2] * (y[W3 + 2] - y[W1 + 2])
+    xn = n_diff if p[NETX] > 0.5 else 0.0  # on the target +x at r2, on the ee -x at r3
+    # free accelerations (no friction)
+    ax, ay, az = _cross(a3x, a3y, a3z, fwx, fwy, fwz)  # a3 x Fw
+    bx, by, bz = _cross(b1x, b1y, b1z, fwx, fwy, fwz)  # b1 x Fw
+    cx3, cy3, cz3 = _cross(r3x, r3y, r3z, -xn, 0.0, 0.0)
+    cx2, cy2, cz2 = _cross(r2x, r2y, r2z, xn, 0.0, 0.0)
+    im1, im2, im3 = p[INV], p[INV + 1], p[INV + 2]
+    al1x = (-bx - trx) * p[INV + 3]
+    al1y = (-by - tr_y) * p[INV + 4]
+    al1z = (-bz - trz) * p[INV + 5]
+    al3x = (ax + trx + cx3) * p[INV + 9]
+    al3y = (ay + tr_y + cy3) * p[INV + 10]
+    al3z = (az + trz + cz3) * p[INV + 11]
+    al2x = cx2 * p[INV + 6]
+    al2y = cy2 * p[INV + 7]
+    al2z = cz2 * p[INV + 8]
+    a3ax = (fwx - xn) * im3
+    a3ay = fwy * im3
+    a3az = fwz * im3
+    a2ax = xn * im2
+    # contact: relative velocity and friction-free relative acceleration of the contact points
+    e3x, e3y, e3z = _cross(y[W3], y[W3 + 1], y[W3 + 2], r3x, r3y, r3z)
+    e2x, e2y, e2z = _cross(y[W2], y[W2 + 1], y[W2 + 2], r2x, r2y, r2z)
+    vcx = y[U3] + e3x - y[U2] - e2x
+    vcy = y[U3 + 1] + e3y - y[U2 + 1] - e2y
+    vcz = y[U3 + 2] + e3z - y[U2 + 2] - e2z
+    _, g3y, g3z = _cross(al3x, al3y, al3z, r3x, r3y, r3z)
+    _, g2y, g2z = _cross(al2x, al2y, al2z, r2x, r2y, r2z)
+    acy = a3ay + g3y - g2y  # the target's free y, z accelerations are zero
+    acz = a3az + g3z - g2z
+    fry = -(p[WINV] * acy + p[WINV + 1] * acz)
+    frz = -(p[WINV + 1] * acy + p[WINV + 2] * acz)
+    ffy, ffz = friction_force(mode, vcx, vcy, vcz, fry, frz, p[MUD], n_total, p[XYZ] > 0.5)
+    # friction (0, ffy, ffz) on the ee at r3, the opposite on the target at r2
+    t3fx, t3fy, t3fz = _cross(r3x, r3y, r3z, 0.0, ffy, ffz)
+    t2fx, t2fy, t2fz = _cross(r2x, r2y, r2z, 0.0, -ffy, -ffz)
+    acc[o] = -fwx * im1
+    acc[o + 1] = -fwy * im1
+    acc[o + 2] = -fwz * im1
+    acc[o + 3] = a2ax
+    acc[o + 4] = -ffy * im2
+    acc[o + 5] = -ffz * im2
+    acc[o + 6] = a3ax
+    acc[o + 7] = a3ay + ffy * im3
+    acc[o + 8] = a3az + ffz * im3
+    acc[o + 9] = al1x
+    acc[o + 10] = al1y
+    acc[o + 11] = al1z
+    acc[o + 12] = al2x + t2fx * p[INV + 6]
+    acc[o + 13] = al2y + t2fy * p[INV + 7]
+    acc[o + 14] = al2z + t2fz * p[INV + 8]
+    acc[o + 15] = al3x + t3fx * p[INV + 9]
+    acc[o + 16] = al3y + t3fy * p[INV + 10]
+    acc[o + 17] = al3z + t3fz * p[INV + 11]
+    return fry, frz
+
+
+@njit(**JIT)
+def contact_velocity(y, p):
+    """Relative velocity of the contact points, (u3 + w3 x r3) - (u2 + w2 x r2)."""
+    e3x, e3y, e3z = _cross_at(y, W3, p, R3)
+    e2x, e2y, e2z = _cross_at(y, W2, p, R2)
+    return (y[U3] + e3x - y[U2] - e2x, y[U3 + 1] + e3y - y[U2 + 1] - e2y,
+            y[U3 + 2] + e3z - y[U2 + 2] - e2z)
+
+
+@njit(**JIT)
+def stick_force(y, p, n_diff):
+    """F_req (y, z): the clamp friction on the ee that keeps the contact points together."""
+    scratch = np.empty(18)
+    return accelerations(y, p, STICK, 0.0, n_diff, scratch, 0)
+
+
+@njit(**JIT)
+def rhs(y, p, mode, n_total, n_diff, dy):
+    """dy/dt of the extended LPM in ``mode``, with clamp force sum N and difference X_n.
+
+    Returns F_req at (y, t), which the kernel reuses for the switch test at the step end.
+    """
+    fry, frz = accelerations(y, p, mode, n_total, n_diff, dy, 18)
+    for i in range(18):
+        dy[i] = y[18 + i]
+    return fry, frz
+
+
+@njit(**JIT)
+def switch_values(mode, y, p, n_total, n_diff, v0y, v0z):
+    """The two switch functions of ``mode`` (:func:`friction.switch_functions`)."""
+    fry, frz = stick_force(y, p, n_diff)
+    return switch_values_with(mode, y, p, n_total, fry, frz, v0y, v0z)
+
+
+@njit(**JIT)
+def switch_values_with(mode, y, p, n_total, fry, frz, v0y, v0z):
+    """:func:`switch_values` with F_req already known (from the right-hand side at y)."""
+    vx, vy, vz = contact_velocity(y, p)
+    return switch_functions(
+        mode, vx, vy, vz, fry, frz, p[MUS], p[EPSV], p[XYZ] > 0.5, n_total, v0y, v0z
+    )
+
+
+@njit(**JIT)
+def tangential_velocity(y, p):
+    """(v_c,y, v_c,z): the reversal test's reference."""
+    _, vy, vz = contact_velocity(y, p)
+    return vy, vz
+
+
+@njit(**JIT)
+def _apply_contact_impulse(y, p, py, pz):
+    """Velocity changes of the impulse (0, py, pz) on the ee at r3 and its opposite on the
+    target at r2."""
+    y[U3 + 1] += py / p[M3]
+    y[U3 + 2] += pz / p[M3]
+    y[U2 + 1] -= py / p[M2]
+    y[U2 + 2] -= pz / p[M2]
+    tx, ty, tz = _cross(p[R3], p[R3 + 1], p[R3 + 2], 0.0, py, pz)
+    y[W3] += tx / p[I3]
+    y[W3 + 1] += ty / p[I3 + 1]
+    y[W3 + 2] += tz / p[I3 + 2]
+    tx, ty, tz = _cross(p[R2], p[R2 + 1], p[R2 + 2], 0.0, -py, -pz)
+    y[W2] += tx / p[I2]
+    y[W2 + 1] += ty / p[I2 + 1]
+    y[W2 + 2] += tz / p[I2 + 2]
+
+
+@njit(**JIT)
+def stick_reset(y, p):
+    """Impulse -W^-1 v_c on the ee at r3 (and its opposite on the target at r2), in place."""
+    _, vy, vz = contact_velocity(y, p)
+    wa, wb, wd = contact_compliance(p)
+    py = -(wa * vy + wb * vz)
+    pz = -(wb * vy + wd * vz)
+    _apply_contact_impulse(y, p, py, pz)
+
+
+@njit(**JIT)
+def enter_band(y, p, n_total, n_diff):
+    """Reset into the band, then stick, break away or (``xyz``) slip."""
+    stick_reset(y, p)
+    fry, frz = stick_force(y, p, n_diff)
+    vx, _, _ = contact_velocity(y, p)
+    return band_mode(vx, fry, frz, p[MUS], p[EPSV], p[XYZ] > 0.5, n_total)
+
+
+@njit(**JIT)
+def initial_mode(y, p, n_total, n_diff):
+    """Mode at the start of a run; ``y`` is reset in place when it starts inside the band."""
+    vx, vy, vz = contact_velocity(y, p)
+    if outside_band(vx, vy, vz, p[EPSV], p[XYZ] > 0.5):
+        return SLIP
+    return enter_band(y, p, n_total, n_diff)
+
+
+@njit(**JIT)
+def next_mode(mode, y, p, n_total, n_diff, v0y, v0z):
+    """The mode after a switch of ``mode`` (reset in place where needed)."""
+    g1, g2 = switch_values(mode, y, p, n_total, n_diff, v0y, v0z)
+    new, reset = friction.next_mode(mode, g1, g2)
+    if reset:
+        return enter_band(y, p, n_total, n_diff)
+    return new
+
+
+def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Total linear and (linearised) angular momentum along a run, rows of ``y``.
+
+    Angular momentum about the contact point, with the bodies at their t0 positions as the
+    small-displacement equations have them: L = sum_i m_i c_i x u_i + I_i w_i, where
+    c2 = -r2, c3 = -r3 and c1 = c3 + a3 - b1 (the arm's and the clamps' action-reaction points
+    coincide at t0). Both are conserved exactly by the model.
+    """
+    y = np.atleast_2d(y)
+    c3 = -p[R3 : R3 + 3]
+    centres = (c3 + p[A3 : A3 + 3] - p[B1 : B1 + 3], -p[R2 : R2 + 3], c3)
+    lin = np.zeros((y.shape[0], 3))
+    ang = np.zeros((y.shape[0], 3))
+    for b, (u, w, m, inertia) in enumerate(((U1, W1, M1, I1), (U2, W2, M2, I2),
+                                            (U3, W3, M3, I3))):
+        vel = y[:, u : u + 3]
+        lin += p[m] * vel
+        ang += p[m] * np.cross(centres[b], vel) + p[inertia : inertia + 3] * y[:, w : w + 3]
+    return lin, ang

@@ -1,0 +1,205 @@
+"""The compiled integrator of the extended LPM (DESIGN §14): one run or a swarm in one call.
+
+Same method and event handling as :mod:`berthcli.core.kernel` (Dormand-Prince 5(4) with dense
+output, PI step control, the stick-slip switches located on the dense output by Illinois regula
+falsi, the stick reset at band entry), on the full 36-state: here x is coupled to the rotations
+and to the net clamp force, so it has no closed form.
+
+Step control: the net clamp force X_n(t) enters every mode and, like N(t), is piecewise linear
+between the penetration samples. Every step therefore ends on the next breakpoint of the force
+table, so that the right-hand side is smooth within each step and the embedded error estimate
+measures the method's error, not a kink of the forcing; with samples every 1e-4 s this caps the
+step at 1e-4 s. Within that cap the error control (rtol, atol on all 36 states) sets the step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from berthcli.core import dp5
+from berthcli.core.extended import (
+    CDX,
+    CSX,
+    KDX,
+    KSX,
+    N_STATE,
+    fill_derived,
+    initial_mode,
+    next_mode,
+    rhs,
+    switch_values,
+    switch_values_with,
+    tangential_velocity,
+)
+from berthcli.core.friction import JIT
+from berthcli.core.kernel import (
+    MAX_EVENTS,
+    N_STATS,
+    STAT_EVENTS,
+    STAT_REJECTED,
+    STAT_RHS,
+    STAT_STEPS,
+)
+from berthcli.core.lpm import bisect_right, clamp_force_table, interp
+
+
+@njit(**JIT)
+def _switch_at(mode, r, theta, t, h, p, n_t, n_s, n_d, v0y, v0z, ya):
+    dp5.dense(r, theta, ya)
+    tt = t + theta * h
+    g1, g2 = switch_values(mode, ya, p, interp(tt, n_t, n_s), interp(tt, n_t, n_d), v0y, v0z)
+    return min(g1, g2)
+
+
+@njit(**JIT)
+def _initial_step(y, f, p, mode, ns, nd, rtol, atol, max_step, work, f1):
+    """Hairer's starting step size."""
+    n = y.shape[0]
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sc = atol + rtol * abs(y[i])
+        d0 += (y[i] / sc) ** 2
+        d1 += (f[i] / sc) ** 2
+    d0 = np.sqrt(d0 / n)
+    d1 = np.sqrt(d1 / n)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0 = min(h0, max_step)
+    for i in range(n):
+        work[i] = y[i] + h0 * f[i]
+    rhs(work, p, mode, ns, nd, f1)
+    d2 = 0.0
+    for i in range(n):
+        sc = atol + rtol * abs(y[i])
+        d2 += ((f1[i] - f[i]) / sc) ** 2
+    d2 = np.sqrt(d2 / n) / h0
+    h1 = max(1e-6, h0 * 1e-3) if max(d1, d2) <= 1e-15 else (0.01 / max(d1, d2)) ** 0.2
+    return min(100.0 * h0, h1, max_step)
+
+
+@njit(**JIT)
+def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, stats):
+    """Integrate the extended LPM; write the 36-state at every t_out into ``out`` (n, 36).
+
+    Returns 0, or -1 if the run was abandoned (step size underflow or too many switches).
+    """
+    n = N_STATE
+    p = p_in.copy()
+    fill_derived(p)
+    n_t, n_s, n_d = clamp_force_table(p[KSX], p[CSX], p[KDX], p[CDX], pen_t, pen_d, pen_r)
+    n_brk = n_t.shape[0]
+    k = np.empty((7, n))
+    r = np.empty((5, n))
+    y = y0.copy()
+    ynew = np.empty(n)
+    ytmp = np.empty(n)
+    ya = np.empty(n)
+    bracket = np.zeros(5)
+    for i in range(N_STATS):
+        stats[i] = 0
+    t = t_out[0]
+    t_end = t_out[t_out.shape[0] - 1]
+    mode = initial_mode(y, p, interp(t, n_t, n_s), interp(t, n_t, n_d))
+    out[0, :] = y
+    i_out = 1
+    rhs(y, p, mode, interp(t, n_t, n_s), interp(t, n_t, n_d), k[0])
+    h = _initial_step(y, k[0], p, mode, interp(t, n_t, n_s), interp(t, n_t, n_d), rtol, atol,
+                      max_step, ytmp, k[1])
+    stats[STAT_RHS] += 2
+    v0y, v0z = tangential_velocity(y, p)
+    min_h = 1e-14 * max(1.0, abs(t_end))
+    err_old = 1e-4
+    rejected = False
+    while t_end - t > 10.0 * min_h:
+        j = bisect_right(n_t, t)
+        while j < n_brk and n_t[j] - t <= 10.0 * min_h:
+            j += 1
+        if j < n_brk and n_t[j] < t + h:
+            h = n_t[j] - t  # N(t) and X_n(t) are linear up to the next breakpoint
+        if t + h > t_end:
+            h = t_end - t
+        if h < min_h:
+            return -1
+        ns0 = interp(t, n_t, n_s)
+        nd0 = interp(t, n_t, n_d)
+        ns1 = ns0
+        nd1 = nd0
+        if j < n_brk:
+            ns1 = ns0 + (n_s[j] - ns0) * h / (n_t[j] - t)
+            nd1 = nd0 + (n_d[j] - nd0) * h / (n_t[j] - t)
+        for st in range(1, 6):
+            c = dp5.C[st]
+            dp5.stage_state(y, k, h, st, ytmp)
+            rhs(ytmp, p, mode, ns0 + c * (ns1 - ns0), nd0 + c * (nd1 - nd0), k[st])
+        dp5.solution(y, k, h, ynew)
+        fry, frz = rhs(ynew, p, mode, ns1, nd1, k[6])
+        stats[STAT_RHS] += 6
+        err = dp5.error_norm(y, ynew, k, h, rtol, atol)
+        if not err <= 1.0:
+            stats[STAT_REJECTED] += 1
+            h *= dp5.reject_factor(err)
+            rejected = True
+            continue
+        stats[STAT_STEPS] += 1
+        dp5.dense_coefficients(y, ynew, k, h, r)
+        t_new = t + h
+        hit_hi = -1.0
+        g1, g2 = switch_values_with(mode, ynew, p, ns1, fry, frz, v0y, v0z)
+        if min(g1, g2) <= 0.0:  # in slip this includes a reversal within the step
+            hit_hi = 1.0
+        if hit_hi > 0.0:
+            bracket[0] = 0.0
+            bracket[1] = 1.0
+            bracket[2] = _switch_at(mode, r, 0.0, t, h, p, n_t, n_s, n_d, v0y, v0z, ya)
+            bracket[3] = _switch_at(mode, r, 1.0, t, h, p, n_t, n_s, n_d, v0y, v0z, ya)
+            bracket[4] = 0.0
+            for _ in range(200):
+                if dp5.bracket_done(bracket, h):
+                    break
+                theta = dp5.bracket_propose(bracket)
+                g = _switch_at(mode, r, theta, t, h, p, n_t, n_s, n_d, v0y, v0z, ya)
+                dp5.bracket_update(bracket, theta, g)
+            hit_hi = bracket[1]
+            t_new = t + hit_hi * h
+            dp5.dense(r, hit_hi, ynew)
+        while i_out < t_out.shape[0] and t_out[i_out] <= t_new:
+            if hit_hi < 0.0 and t_out[i_out] == t_new:
+                out[i_out, :] = ynew
+            else:
+                dp5.dense_row(r, min((t_out[i_out] - t) / h, 1.0), out, i_out)
+            i_out += 1
+        t = t_new
+        for i in range(n):
+            y[i] = ynew[i]
+        if hit_hi > 0.0:
+            stats[STAT_EVENTS] += 1
+            if stats[STAT_EVENTS] > MAX_EVENTS:
+                return -1
+            ns = interp(t, n_t, n_s)
+            nd = interp(t, n_t, n_d)
+            mode = next_mode(mode, y, p, ns, nd, v0y, v0z)
+            rhs(y, p, mode, ns, nd, k[0])
+            h = _initial_step(y, k[0], p, mode, ns, nd, rtol, atol, max_step, ytmp, k[1])
+            stats[STAT_RHS] += 2
+        else:
+            for i in range(n):
+                k[0, i] = k[6, i]
+            h = min(h * dp5.pi_factor(err, err_old, rejected), max_step)
+            err_old = max(err, 1e-10)
+            rejected = False
+        v0y, v0z = tangential_velocity(y, p)
+    while i_out < t_out.shape[0]:
+        out[i_out, :] = y
+        i_out += 1
+    return 0
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def simulate_batch(P, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, stats, status):
+    """Integrate every parameter set (rows of ``P``) in one call, in parallel across cores."""
+    for b in prange(P.shape[0]):
+        status[b] = simulate_one(
+            P[b], y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out[b], stats[b]
+        )
+
