@@ -118,6 +118,17 @@ def main(argv: list[str] | None = None) -> dict:
     batch_s = median_time(
         lambda: kernel.run_batch(batch, *kargs[1:], tol.rtol, tol.atol, tol.max_step), 50
     )
+    ext = setup(scenario, trace, model="extended").problem
+    eargs = (ext.p, ext.y0, ext.t, ext.pen_t, ext.pen_d, ext.pen_r)
+    warm_up("kernel", "extended")
+    extended_s = median_time(
+        lambda: kernel.run(*eargs, tol.rtol, tol.atol, tol.max_step, model="extended"), 200
+    )
+    ext_batch = np.repeat(ext.p[None, :], 60, axis=0)
+    ext_batch_s = median_time(
+        lambda: kernel.run_batch(ext_batch, *eargs[1:], tol.rtol, tol.atol, tol.max_step,
+                                 model="extended"), 10
+    )
     lsoda = next(r for r in rows if r["name"] == "ode113")
     mb = multibody_seconds_per_second(scenario)
     summary = {
@@ -130,6 +141,8 @@ def main(argv: list[str] | None = None) -> dict:
         "lsoda_us_per_sim": lsoda["wall_us"],
         "kernel_vs_lsoda": lsoda["wall_us"] / (kernel_s * 1e6),
         "batch60_us_per_particle": batch_s / 60 * 1e6,
+        "extended_kernel_us_per_sim": extended_s * 1e6,
+        "extended_batch60_us_per_particle": ext_batch_s / 60 * 1e6,
         "jit_compile_s": jit_compile_seconds(),
         "multibody_wall_s_per_sim_s": mb,
         "kernel_wall_s_per_sim_s": kernel_s / sim_s,
@@ -155,6 +168,9 @@ def print_table(s: dict) -> None:
     print(f"kernel batch of 60: {s['batch60_us_per_particle']:.1f} us per particle "
           f"({s['cpu_count']} cores)")
     print(f"kernel vs ode113 (LSODA): {s['kernel_vs_lsoda']:.0f}x faster")
+    print(f"extended model (DESIGN §14), kernel: {s['extended_kernel_us_per_sim']:.1f} us per "
+          f"simulation; {s['extended_batch60_us_per_particle']:.1f} us per particle in a batch "
+          f"of 60")
     print(f"JIT compile (empty cache, subprocess): {s['jit_compile_s']:.1f} s")
     if s["multibody_wall_s_per_sim_s"] is not None:
         print(f"multibody (MuJoCo rollout): {s['multibody_wall_s_per_sim_s']:.2f} s wall per "

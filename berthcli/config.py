@@ -142,6 +142,7 @@ class Scenario:
     calibration: CalibrationSettings
     trace: Path | None = None  # reference trace, when the scenario has one
     params: Path | None = None  # calibrated parameter file shipped for validate
+    params_extended: tuple[Path, ...] = ()  # calibrated extended-model files, validated beside
     geometry: Geometry | None = None  # inertias and offsets of the extended model
     extended: ExtendedSettings | None = None
 
@@ -202,6 +203,10 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
     model = root.str("model", "paper", choices=("paper", "extended"))
     trace = root.path("trace", None)
     params = root.path("params", None)
+    extended_files = root.raw("params_extended", [])
+    if not isinstance(extended_files, list) or not all(isinstance(f, str) for f in extended_files):
+        raise root.fail("params_extended", "must be a list of parameter file paths")
+    params_extended = tuple((path.parent / f).resolve() for f in extended_files)
 
     m = root.table("masses")
     masses = (m.float("chaser", gt=0.0), m.float("target", gt=0.0), m.float("ee", gt=0.0))
@@ -301,6 +306,7 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
         calibration=calibration,
         trace=trace,
         params=params,
+        params_extended=params_extended,
         geometry=geometry,
         extended=extended,
     )

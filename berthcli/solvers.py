@@ -48,6 +48,7 @@ SCIPY_METHODS = {
     "ode23s": "Radau",
 }  # fmt: skip
 IMPLICIT_SCIPY = {"LSODA", "BDF", "Radau"}
+EXTENDED_KERNEL = "compiled Dormand-Prince 5(4) with events, full 36-state (berth, numba)"
 GENUINE_REVERSAL = 0.01  # |v| below this fraction of |v0| at a 90-degree turn: a real reversal
 
 
@@ -99,6 +100,13 @@ def warm_up(solver: str, model: str = "paper") -> None:
 
 def lp_masses(lp) -> tuple[float, float, float]:
     return (lp.m_chaser, lp.m_target, lp.m_ee)
+
+
+def describe(solver: str, model: str = "paper") -> str:
+    """The method behind a solver name, for tables."""
+    if model == "extended" and solver == "kernel":
+        return EXTENDED_KERNEL
+    return SOLVERS.get(solver, "fixed-step RK4 at 0.25 us (berth reference)")
 
 
 def solve(

@@ -96,9 +96,16 @@ class Model:
     parameters: tuple[Param, ...]
     solvers: tuple[str, ...]
     simulate: Callable[[Trace, str], ModelRun]
+    source: Path | None = None  # the parameter file the parameters came from
+    at_bounds: tuple[str, ...] = ()  # parameters its calibration left on a bound
 
 
-def paper_model(scenario: Scenario) -> Model:
+def _calibration_record(pf: ParamFile | None) -> dict[str, Any]:
+    record = pf.other.get("calibration") if pf is not None else None
+    return record if isinstance(record, dict) else {}
+
+
+def paper_model(scenario: Scenario, pf: ParamFile | None = None) -> Model:
     """The paper's 3-mass LPM, eq. (7), with the scenario's (already applied) parameters."""
     from berthcli.simulation import params_dict, setup, to_trace
     from berthcli.solvers import SOLVERS, solve
@@ -139,16 +146,69 @@ def paper_model(scenario: Scenario) -> Model:
         parameters=table,
         solvers=tuple(SOLVERS),
         simulate=simulate,
+        source=pf.path if pf is not None else None,
+        at_bounds=tuple(_calibration_record(pf).get("at_bounds", [])),
     )
 
 
-def models_for(scenario: Scenario) -> list[Model]:
-    """The models validated side by side for a scenario, the paper's first.
+def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
+    """The extended LPM of DESIGN §14 with the [extended] arm of a parameter file."""
+    from berthcli.simulation import params_dict, setup, to_trace
+    from berthcli.solvers import EXTENDED_SOLVERS, solve
 
-    The extended LPM of DESIGN §14 goes here (a second :class:`Model`); every table, figure and
-    JSON key already carries one column or entry per model.
-    """
-    return [paper_model(scenario)]
+    assert pf.extended is not None
+    arm = pf.extended
+    tol = scenario.solver
+    params = scenario.lpm_params()
+    record = _calibration_record(pf)
+    traces = record.get("traces", [])
+    on = " + ".join(Path(t).stem for t in traces) if traces else pf.path.stem
+
+    def simulate(reference: Trace, solver: str) -> ModelRun:
+        run = setup(scenario, reference, params, model="extended", extended_arm=arm)
+        result = solve(run.problem, solver, tol.rtol, tol.atol, tol.max_step)
+        meta = {"generator": "berth validate", "model": "extended", "solver": solver,
+                "penetration": run.penetration, "params": params_dict(params),
+                "extended": {"K_t": arm.K_t, "C_t": arm.C_t, "K_r": arm.K_r, "C_r": arm.C_r}}
+        return ModelRun(to_trace(run, result.y, meta), solver, result.wall_s, dict(result.stats))
+
+    from berthcli.config import EXTENDED_UNITS
+
+    table = tuple(
+        Param(f"{group},{axis}", value, EXTENDED_UNITS[group], "arm at the wrist, DESIGN §14")
+        for group, values in zip(("K_t", "C_t", "K_r", "C_r"), (arm.K_t, arm.C_t, arm.K_r,
+                                                              arm.C_r), strict=True)
+        for axis, value in zip("xyz", values, strict=True)
+    )
+    key = "extended_" + "_".join(Path(t).stem for t in traces) if traces else "extended"
+    return Model(
+        key=key,
+        label=f"extended (§14), fit on {on}",
+        description="extended LPM of DESIGN §14: end-effector and target rotation, the arm at "
+        "the wrist (translational and rotational spring-dampers), the net clamp force X_n, "
+        f"friction at the contact point; arm parameters from {pf.path.name} (calibrated on {on})",
+        parameters=table,
+        solvers=tuple(s for s in EXTENDED_SOLVERS if s != "rk4"),
+        simulate=simulate,
+        source=pf.path,
+        at_bounds=tuple(record.get("at_bounds", [])),
+    )
+
+
+def models_for(scenario: Scenario, params: ParamFile | None = None) -> list[Model]:
+    """The models validated side by side for a scenario: the paper's eq. (7) first (when the
+    parameters hold an [arm], or none were given), then the extended model for the [extended]
+    section of ``params`` or, without one, for each of the scenario's ``params_extended``."""
+    from berthcli.config import load_params
+
+    extended = []
+    if params is not None and params.extended is not None:
+        extended = [params]
+    elif params is None or params.path == scenario.params:
+        extended = [load_params(path) for path in scenario.params_extended]
+    models = [] if params is not None and params.arm is None and extended else [
+        paper_model(scenario, params)]
+    return models + [extended_model(scenario, pf) for pf in extended]
 
 
 # --------------------------------------------------------------------------------------------
@@ -257,7 +317,7 @@ def time_solvers(
     """Table 7: each solver runs the model along ``reference`` once untimed (JIT, caches, and the
     trajectory its mean R² is computed from: the runs are deterministic), then ``repeats`` times
     timed. Solvers the model does not support are left out."""
-    from berthcli.solvers import SOLVERS
+    from berthcli.solvers import describe
 
     sim_s = float(reference.t[-1] - reference.t[0])
     rows = []
@@ -272,7 +332,8 @@ def time_solvers(
             if progress is not None:
                 progress(f"{model.label}: {name} {i + 1}/{repeats}")
             walls.append(model.simulate(reference, name).wall_s)
-        rows.append(SolverTiming(model.key, name, SOLVERS.get(name, name), tuple(walls), sim_s,
+        kind = "extended" if model.key.startswith("extended") else "paper"
+        rows.append(SolverTiming(model.key, name, describe(name, kind), tuple(walls), sim_s,
                                  score(reference, first.trace).mean_displacement))
     return rows
 
@@ -405,7 +466,7 @@ def validate(
             report(f"{name}: {message}")
 
     results = []
-    for model in models_for(scenario):
+    for model in models_for(scenario, params):
         if progress is not None:
             progress(f"{model.label}: {solver} on {_name(reference)}")
         run = model.simulate(reference, solver)

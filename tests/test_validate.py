@@ -34,12 +34,16 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "configs/paper_1mms.toml"
 MB1 = ROOT / "reference_data/mb_1mms.csv"
 MB3 = ROOT / "reference_data/mb_3mms.csv"
+# the bundled scenario validates the paper model and the two extended-model calibrations it
+# lists (params_extended), so the parameter tables come one per model
+MODEL_KEYS = ("paper", "extended_mb_1mms", "extended_mb_1mms_mb_3mms")
 REPORT_FILES = {
     "report.md", "report.html", "summary.json",
     "positions_chaser.png", "positions_target.png", "positions_ee.png", "normal_forces.png",
     "residuals.png", "holdout_positions.png", "convergence.png",
-    *(f"{name}.{ext}" for name in ("parameters", "r2_positions", "r2_velocities", "r2_forces",
-                                   "solvers") for ext in ("csv", "tex")),
+    *(f"{name}.{ext}" for name in ("r2_positions", "r2_velocities", "r2_forces", "solvers")
+      for ext in ("csv", "tex")),
+    *(f"parameters_{key}.{ext}" for key in MODEL_KEYS for ext in ("csv", "tex")),
 }  # fmt: skip
 
 
@@ -150,8 +154,11 @@ def test_table7_has_every_solver_and_the_papers_column(full_report):
         rows = list(csv.reader(fh))
     header = rows[0]
     assert "paper (MATLAB, i7): wall [ms]" in header and "× faster than real time" in header
-    by_name = {r[0]: dict(zip(header, r, strict=True)) for r in rows[1:]}
+    table = [dict(zip(header, r, strict=True)) for r in rows[1:]]
+    by_name = {r["solver"]: r for r in table if r["model"] == "paper (eq. 7)"}
     assert set(by_name) == set(SOLVERS)
+    extended = [r for r in table if r["model"].startswith("extended")]
+    assert extended and {r["solver"] for r in extended} == {"kernel"}
     for name, (wall, r) in PAPER_TABLE7.items():
         assert float(by_name[name]["paper (MATLAB, i7): wall [ms]"]) == pytest.approx(wall * 1e3)
         assert float(by_name[name]["paper (MATLAB, i7): mean r"]) == r
@@ -201,7 +208,7 @@ def test_json_keys_and_summary_json(full_report):
     assert summary["models"][0]["r2"] == summary["r2"]
     assert set(summary["versions"]) >= {"berth", "numpy", "scipy", "numba", "pyswarms", "python"}
     assert summary["seed"] == 2025  # the shipped calibration's
-    assert summary["tolerances"] == {"rtol": 1e-6, "atol": 1e-10, "max_step": 1e-3}
+    assert summary["tolerances"] == {"rtol": 1e-6, "atol": 1e-10, "max_step": 2.5e-3}
     inputs = summary["inputs"]
     assert inputs["trace"]["sha256"] == sha256_file(MB1)
     assert inputs["holdout"]["sha256"] == sha256_file(MB3)
@@ -209,9 +216,12 @@ def test_json_keys_and_summary_json(full_report):
     assert inputs["params"]["path"].endswith("calibrated_1mms.toml")
     on_disk = json.loads((folder / "summary.json").read_text())
     assert on_disk["r2"] == summary["r2"] and on_disk["inputs"] == inputs
-    # the R² tables carry the in-sample and the hold-out columns
+    # the R² tables carry the in-sample and the hold-out columns, model by model
     header = (folder / "r2_positions.csv").read_text().splitlines()[0]
-    assert header == 'body,axis,"paper (eq. 7), in-sample","paper (eq. 7), hold-out"'
+    assert header.startswith('body,axis,"paper (eq. 7), in-sample","paper (eq. 7), hold-out",')
+    assert '"extended (§14), fit on mb_1mms, hold-out"' in header
+    assert [m["label"] for m in summary["models"]][1:] == [
+        "extended (§14), fit on mb_1mms", "extended (§14), fit on mb_1mms + mb_3mms"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -361,7 +371,9 @@ def test_import_fit_contact_calibrate_validate_end_to_end(run_cli, tmp_path):
     assert summary["inputs"]["params"]["sha256"] == sha256_file(contact)
     assert summary["calibration"]["seed"] == 3 and summary["seed"] == 3
     files = {p.name for p in folder.iterdir()}
-    assert files == REPORT_FILES - {"holdout_positions.png"}  # convergence.png from calibrate
+    # one model (the --params file has no [extended]); convergence.png from calibrate
+    one_model = {f for f in REPORT_FILES if not f.startswith("parameters_")}
+    assert files == one_model - {"holdout_positions.png"} | {"parameters.csv", "parameters.tex"}
     md = (folder / "report.md").read_text()
     assert "| target | x | — |" in md.split("R² of the velocities")[1]
     assert "target,x,\n" in (folder / "r2_velocities.csv").read_text()

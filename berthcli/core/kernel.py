@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from berthcli.core import dp5, friction
+from berthcli.core import friction, rk
 from berthcli.core.friction import (
     JIT,
     band_mode,
@@ -276,7 +276,7 @@ def _slip_step_limit(yt, f, p):
 @njit(**JIT)
 def _switch_at(mode, r, theta, t, h, t_start, p, y0, n_t, n_v, v0y, v0z, xyz, ya, xbuf):
     """The switch function at theta of the current step, on the dense output."""
-    dp5.dense(r, theta, ya)
+    rk.dense(r, theta, ya)
     tt = t + theta * h
     vx = _vx_rel(p, y0, tt - t_start, xbuf) if xyz else 0.0
     return _switch(mode, ya, p, interp(tt, n_t, n_v), vx, v0y, v0z)
@@ -400,22 +400,22 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
         # --- one Dormand-Prince step -------------------------------------------------------
         if xyz:  # u3x - u2x at the stage times, from the closed-form x axis
             for st in range(6):
-                vxs[st] = _vx_rel(p, y0, tau + dp5.C[st] * h, xbuf)
+                vxs[st] = _vx_rel(p, y0, tau + rk.C[st] * h, xbuf)
         for st in range(1, 6):
-            dp5.stage_state(y, k, h, st, ytmp)
-            rhs_tangential(ytmp, p, mode, na + nb * dp5.C[st] * h, vxs[st], k[st])
-        dp5.solution(y, k, h, ynew)
+            rk.stage_state(y, k, h, st, ytmp)
+            rhs_tangential(ytmp, p, mode, na + nb * rk.C[st] * h, vxs[st], k[st])
+        rk.solution(y, k, h, ynew)
         vx_end = vxs[5]
         rhs_tangential(ynew, p, mode, na + nb * h, vx_end, k[6])
         stats[STAT_RHS] += 6
-        err = dp5.error_norm(y, ynew, k, h, rtol, atol)
+        err = rk.error_norm(y, ynew, k, h, rtol, atol)
         if not err <= 1.0:  # also rejects NaN
             stats[STAT_REJECTED] += 1
-            h *= dp5.reject_factor(err)
+            h *= rk.reject_factor(err)
             rejected = True
             continue
         stats[STAT_STEPS] += 1
-        dp5.dense_coefficients(y, ynew, k, h, r)
+        rk.dense_coefficients(y, ynew, k, h, r)
         # --- switch detection: step end, and N(t) breakpoints inside a stick step -----------
         t_new = t + h
         hit_lo = 0.0
@@ -449,15 +449,15 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
                                     xyz, ya, xbuf)
             bracket[4] = 0.0
             for _ in range(200):
-                if dp5.bracket_done(bracket, h):
+                if rk.bracket_done(bracket, h):
                     break
-                theta = dp5.bracket_propose(bracket)
+                theta = rk.bracket_propose(bracket)
                 g = _switch_at(mode, r, theta, t, h, t_start, p, y0, n_t, n_v, v0y, v0z, xyz,
                                ya, xbuf)
-                dp5.bracket_update(bracket, theta, g)
+                rk.bracket_update(bracket, theta, g)
             hit_hi = bracket[1]
             t_new = t + hit_hi * h
-            dp5.dense(r, hit_hi, ynew)
+            rk.dense(r, hit_hi, ynew)
         # --- output on the grid inside (t, t_new] --------------------------------------------
         while i_out < t_out.shape[0] and t_out[i_out] <= t_new:
             if hit_hi < 0.0 and t_out[i_out] == t_new:
@@ -482,7 +482,7 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
         else:
             for i in range(n):
                 k[0, i] = k[6, i]
-            h = min(h * dp5.pi_factor(err, err_old, rejected), max_step)
+            h = min(h * rk.pi_factor(err, err_old, rejected), max_step)
             err_old = max(err, 1e-10)
             rejected = False
         v0y = y[10] - y[8]

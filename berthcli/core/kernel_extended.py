@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from berthcli.core import dp5
+from berthcli.core import rk
 from berthcli.core.extended import (
     CDX,
     CSX,
@@ -46,7 +46,7 @@ from berthcli.core.lpm import bisect_right, clamp_force_table, interp
 
 @njit(**JIT)
 def _switch_at(mode, r, theta, t, h, p, n_t, n_s, n_d, v0y, v0z, ya):
-    dp5.dense(r, theta, ya)
+    rk.dense(r, theta, ya)
     tt = t + theta * h
     g1, g2 = switch_values(mode, ya, p, interp(tt, n_t, n_s), interp(tt, n_t, n_d), v0y, v0z)
     return min(g1, g2)
@@ -129,45 +129,51 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
             ns1 = ns0 + (n_s[j] - ns0) * h / (n_t[j] - t)
             nd1 = nd0 + (n_d[j] - nd0) * h / (n_t[j] - t)
         for st in range(1, 6):
-            c = dp5.C[st]
-            dp5.stage_state(y, k, h, st, ytmp)
+            c = rk.C[st]
+            rk.stage_state(y, k, h, st, ytmp)
             rhs(ytmp, p, mode, ns0 + c * (ns1 - ns0), nd0 + c * (nd1 - nd0), k[st])
-        dp5.solution(y, k, h, ynew)
+        rk.solution(y, k, h, ynew)
         fry, frz = rhs(ynew, p, mode, ns1, nd1, k[6])
         stats[STAT_RHS] += 6
-        err = dp5.error_norm(y, ynew, k, h, rtol, atol)
+        err = rk.error_norm(y, ynew, k, h, rtol, atol)
         if not err <= 1.0:
             stats[STAT_REJECTED] += 1
-            h *= dp5.reject_factor(err)
+            h *= rk.reject_factor(err)
             rejected = True
             continue
         stats[STAT_STEPS] += 1
-        dp5.dense_coefficients(y, ynew, k, h, r)
         t_new = t + h
+        # the dense output is needed only for an event or an output time inside the step
+        dense_ready = False
+        if i_out < t_out.shape[0] and t_out[i_out] < t_new:
+            rk.dense_coefficients(y, ynew, k, h, r)
+            dense_ready = True
         hit_hi = -1.0
         g1, g2 = switch_values_with(mode, ynew, p, ns1, fry, frz, v0y, v0z)
         if min(g1, g2) <= 0.0:  # in slip this includes a reversal within the step
             hit_hi = 1.0
         if hit_hi > 0.0:
+            if not dense_ready:
+                rk.dense_coefficients(y, ynew, k, h, r)
             bracket[0] = 0.0
             bracket[1] = 1.0
             bracket[2] = _switch_at(mode, r, 0.0, t, h, p, n_t, n_s, n_d, v0y, v0z, ya)
             bracket[3] = _switch_at(mode, r, 1.0, t, h, p, n_t, n_s, n_d, v0y, v0z, ya)
             bracket[4] = 0.0
             for _ in range(200):
-                if dp5.bracket_done(bracket, h):
+                if rk.bracket_done(bracket, h):
                     break
-                theta = dp5.bracket_propose(bracket)
+                theta = rk.bracket_propose(bracket)
                 g = _switch_at(mode, r, theta, t, h, p, n_t, n_s, n_d, v0y, v0z, ya)
-                dp5.bracket_update(bracket, theta, g)
+                rk.bracket_update(bracket, theta, g)
             hit_hi = bracket[1]
             t_new = t + hit_hi * h
-            dp5.dense(r, hit_hi, ynew)
+            rk.dense(r, hit_hi, ynew)
         while i_out < t_out.shape[0] and t_out[i_out] <= t_new:
             if hit_hi < 0.0 and t_out[i_out] == t_new:
                 out[i_out, :] = ynew
             else:
-                dp5.dense_row(r, min((t_out[i_out] - t) / h, 1.0), out, i_out)
+                rk.dense_row(r, min((t_out[i_out] - t) / h, 1.0), out, i_out)
             i_out += 1
         t = t_new
         for i in range(n):
@@ -185,7 +191,7 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
         else:
             for i in range(n):
                 k[0, i] = k[6, i]
-            h = min(h * dp5.pi_factor(err, err_old, rejected), max_step)
+            h = min(h * rk.pi_factor(err, err_old, rejected), max_step)
             err_old = max(err, 1e-10)
             rejected = False
         v0y, v0z = tangential_velocity(y, p)

@@ -124,14 +124,14 @@ CLAMP_NAME = {"sx": "sx (left)", "dx": "dx (right)"}
 
 def parameters_table(v: Validation, res: ModelResult) -> Table:
     """The validated parameters (Tables 4-6 style), bound flags from the calibration record."""
-    at_bounds = set((v.calibration or {}).get("at_bounds", []))
+    at_bounds = set(res.model.at_bounds)
     rows = []
     for p in res.model.parameters:
         note = p.note
         if p.name in at_bounds:
             note = (note + "; " if note else "") + "on a calibration bound: not identified"
         rows.append([p.name, p.value, p.unit, note])
-    source = (f"`{_path(v.params.path)}`" if v.params is not None and v.params.path
+    source = (f"`{_path(res.model.source)}`" if res.model.source is not None
               else f"the [arm] and [contact] of `{_path(v.scenario.path)}`")
     name = "parameters" if len(v.results) == 1 else f"parameters_{res.model.key}"
     return Table(name, f"Parameters of the LPM {res.model.label}",
@@ -764,26 +764,25 @@ def index_markdown(validations: Sequence[Validation], folders: Sequence[Path],
                    root: Path) -> str:
     """reports/README.md: one line per scenario, linking its report."""
     lines = ["# Validation reports", "",
-             "Made by `berth validate --report` on the bundled scenarios: each scenario's shipped "
-             "calibrated parameters against its own multibody trace (in-sample) and against the "
-             "other scenario's trace (hold-out).", "",
-             "| scenario | report | parameters | mean R² displacements, in-sample | hold-out "
-             "trace | mean R² displacements, hold-out | fastest solver |",
-             "| --- | --- | --- | ---: | --- | ---: | --- |"]
+             "Made by `berth validate --report` on the bundled scenarios: each model with its "
+             "shipped calibrated parameters against the scenario's own multibody trace "
+             "(in-sample) and against the other scenario's trace (hold-out).", "",
+             "| scenario | model | parameters | mean R² displacements, in-sample | hold-out "
+             "trace | mean R² displacements, hold-out | kernel |",
+             "| --- | --- | --- | ---: | --- | ---: | ---: |"]
     for v, folder in zip(validations, folders, strict=True):
         rel = os.path.relpath(folder, root)
-        res = v.results[0]
-        fastest = min(res.timings, key=lambda t: t.wall_mean) if res.timings else None
-        lines.append(" | ".join([
-            f"| {v.scenario.name}",
-            f"[report.md]({rel}/report.md), [report.html]({rel}/report.html)",
-            f"`{Path(v.params.path).name}`" if v.params and v.params.path else "scenario's own",
-            R2(res.scores.mean_displacement),
-            f"`{Path(v.holdout.path).name}`" if v.holdout and v.holdout.path else "—",
-            R2(res.holdout.mean_displacement) if res.holdout else "—",
-            (f"{fastest.name}, {times(fastest.faster_than_realtime)}× faster than real time"
-             if fastest else "—") + " |",
-        ]))  # fmt: skip
+        for i, res in enumerate(v.results):
+            kernel = next((t for t in res.timings if t.name == "kernel"), None)
+            lines.append(" | ".join([
+                f"| [{v.scenario.name}]({rel}/report.md)" if i == 0 else "|",
+                res.model.label,
+                f"`{res.model.source.name}`" if res.model.source else "scenario's own",
+                R2(res.scores.mean_displacement),
+                f"`{Path(v.holdout.path).name}`" if v.holdout and v.holdout.path else "—",
+                R2(res.holdout.mean_displacement) if res.holdout else "—",
+                (f"{times(kernel.faster_than_realtime)}× real time" if kernel else "—") + " |",
+            ]))  # fmt: skip
     lines += ["", f"The paper's mean r of displacements is {PAPER_TABLE7['ode23t'][1]:.4f} "
               "(Table 7, its Simscape trace of the 1 mm/s case).", ""]
     return "\n".join(lines)

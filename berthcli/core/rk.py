@@ -1,5 +1,8 @@
 """Dormand-Prince 5(4) building blocks for the compiled kernels (no model inside).
 
+(Bogacki-Shampine 3(2) was tried for the extended model, whose steps the force table caps at
+1e-4 s: at rtol 1e-6 it needed 2.6 times the steps of DP5 and ran 1.5 times slower.)
+
 The coefficients (Dormand & Prince 1980; Hairer, Norsett & Wanner, Table II.5.2), the error norm,
 Hairer's 4th-order continuous extension (dopri5 CONTD5), a PI step-size controller, and an
 Illinois regula-falsi root finder driven step by step by the caller (who evaluates the model's
