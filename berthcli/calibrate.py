@@ -180,6 +180,16 @@ def make_case(
     return Case(run.problem, reference, objective_weights(reference, normalise, channels))
 
 
+def case_states(case: Case, params: np.ndarray, space: Space, solver_tol):
+    """The trace channels (b, n, 18) of every parameter row along a case, and the run status."""
+    prob = case.problem
+    out, _, status = kernel.run_batch(
+        params, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *solver_tol,
+        model=space.model,
+    )  # fmt: skip
+    return trace_states(prob, out), status
+
+
 def batch_costs(cases: list[Case], base: np.ndarray, space: Space, x: np.ndarray, solver_tol):
     """Objective of every particle, summed over the cases: one compiled batch per case."""
     x = np.atleast_2d(x)
@@ -187,12 +197,8 @@ def batch_costs(cases: list[Case], base: np.ndarray, space: Space, x: np.ndarray
     params[:, space.columns] = space.values(x)
     total = np.zeros(x.shape[0])
     for case in cases:
-        prob = case.problem
-        out, _, status = kernel.run_batch(
-            params, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *solver_tol,
-            model=space.model,
-        )  # fmt: skip
-        cost = weighted_cost(trace_states(prob, out), case.reference, case.weights)
+        states, status = case_states(case, params, space, solver_tol)
+        cost = weighted_cost(states, case.reference, case.weights)
         total += np.where((status == 0) & np.isfinite(cost), cost, FAILED_COST)
     return total
 
@@ -370,16 +376,11 @@ def polish_best(cases: list[Case], base: np.ndarray, space: Space, x0: np.ndarra
         params[0, space.columns] = space.values(x)
         parts = []
         for case in cases:
-            prob = case.problem
-            out, _, status = kernel.run_batch(
-                params, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *tol,
-                model=space.model,
-            )  # fmt: skip
+            states, status = case_states(case, params, space, tol)
             if status[0] != 0:
                 raise ComputationError("polish: the kernel abandoned a run")
             n = case.reference.shape[0]
-            err = trace_states(prob, out[0]) - case.reference
-            parts.append((err * np.sqrt(case.weights / n)).ravel())
+            parts.append(((states[0] - case.reference) * np.sqrt(case.weights / n)).ravel())
         return np.concatenate(parts)
 
     before = float(np.sum(residuals(x0) ** 2))

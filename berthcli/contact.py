@@ -161,13 +161,14 @@ class ContactFit:
 # fits
 # --------------------------------------------------------------------------------------------
 def r_squared(measured: np.ndarray, predicted: np.ndarray) -> float | None:
-    """R² = 1 − RSS/TSS (TSS about the mean of ``measured``); None when TSS is zero."""
+    """R² = 1 − RSS/TSS (:func:`berthcli.core.metrics.r2`); None where it is undefined."""
+    from berthcli.core.metrics import r2
+
     measured = np.asarray(measured, dtype=np.float64)
-    tss = float(np.sum((measured - measured.mean()) ** 2))
-    if measured.size < 2 or tss == 0.0:
+    if measured.size < 2:
         return None
-    rss = float(np.sum((measured - np.asarray(predicted, dtype=np.float64)) ** 2))
-    return 1.0 - rss / tss
+    value = float(r2(measured, np.asarray(predicted, dtype=np.float64)))
+    return None if math.isnan(value) else value
 
 
 def _check_alpha(alpha: float) -> None:

@@ -90,16 +90,12 @@ def warm_up(solver: str, model: str = "paper") -> None:
     p = lp.as_array()
     if model == "extended":
         arm = ExtendedArm((1e5,) * 3, (1e3,) * 3, (1e3,) * 3, (1.0,) * 3)
-        p = extended_vector(lp, Geometry.zero(lp_masses(lp)), arm)
+        p = extended_vector(lp, Geometry.zero((lp.m_chaser, lp.m_target, lp.m_ee)), arm)
         y0 = np.concatenate([np.zeros(18), y0[9:], np.zeros(9)])
     t = np.array([0.0, 1e-4])
     pen = np.full((2, 2), 5e-6)
     _WARM.add((solver, model))
     solve(Problem(p, y0, t, t, pen, np.zeros((2, 2)), model), solver)
-
-
-def lp_masses(lp) -> tuple[float, float, float]:
-    return (lp.m_chaser, lp.m_target, lp.m_ee)
 
 
 def describe(solver: str, model: str = "paper") -> str:

@@ -303,31 +303,10 @@ def _stick_is_safe(y, ynew, p, n_t, n_v, j, t, t_new):
 
 @njit(**JIT)
 def _initial_step(y, f, p, mode, n_total, vx_rel, rtol, atol, max_step, work, f1):
-    """Hairer's starting step size: a small explicit Euler probe of the second derivative."""
-    n = y.shape[0]
-    d0 = 0.0
-    d1 = 0.0
-    for i in range(n):
-        sc = atol + rtol * abs(y[i])
-        d0 += (y[i] / sc) ** 2
-        d1 += (f[i] / sc) ** 2
-    d0 = math.sqrt(d0 / n)
-    d1 = math.sqrt(d1 / n)
-    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-    h0 = min(h0, max_step)
-    for i in range(n):
-        work[i] = y[i] + h0 * f[i]
+    """Hairer's starting step size: an explicit Euler probe of the second derivative."""
+    h0 = rk.initial_probe(y, f, rtol, atol, max_step, work)
     rhs_tangential(work, p, mode, n_total, vx_rel, f1)
-    d2 = 0.0
-    for i in range(n):
-        sc = atol + rtol * abs(y[i])
-        d2 += ((f1[i] - f[i]) / sc) ** 2
-    d2 = math.sqrt(d2 / n) / h0
-    if max(d1, d2) <= 1e-15:
-        h1 = max(1e-6, h0 * 1e-3)
-    else:
-        h1 = (0.01 / max(d1, d2)) ** 0.2
-    return min(100.0 * h0, h1, max_step)
+    return rk.initial_step(y, f, f1, h0, rtol, atol, max_step)
 
 
 @njit(**JIT)

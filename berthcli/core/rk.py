@@ -114,6 +114,45 @@ def dense_row(r, theta, out, row):
 
 
 @njit(**JIT)
+def initial_probe(y, f, rtol, atol, max_step, work):
+    """First half of Hairer's starting step: h0 from |y| and |f|, and the Euler probe
+    work = y + h0 f at which the caller evaluates f1 = f(t + h0, work)."""
+    n = y.shape[0]
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sc = atol + rtol * abs(y[i])
+        d0 += (y[i] / sc) ** 2
+        d1 += (f[i] / sc) ** 2
+    d0 = math.sqrt(d0 / n)
+    d1 = math.sqrt(d1 / n)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0 = min(h0, max_step)
+    for i in range(n):
+        work[i] = y[i] + h0 * f[i]
+    return h0
+
+
+@njit(**JIT)
+def initial_step(y, f, f1, h0, rtol, atol, max_step):
+    """Second half: the step from the probe's estimate of the second derivative (order 5)."""
+    n = y.shape[0]
+    d1 = 0.0
+    d2 = 0.0
+    for i in range(n):
+        sc = atol + rtol * abs(y[i])
+        d1 += (f[i] / sc) ** 2
+        d2 += ((f1[i] - f[i]) / sc) ** 2
+    d1 = math.sqrt(d1 / n)
+    d2 = math.sqrt(d2 / n) / h0
+    if max(d1, d2) <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** 0.2
+    return min(100.0 * h0, h1, max_step)
+
+
+@njit(**JIT)
 def pi_factor(err, err_old, rejected):
     """Step-size factor after an accepted step (Gustafsson's PI control, as in dopri5)."""
     err = max(err, 1e-10)
