@@ -189,12 +189,6 @@ def rhs(y, p, mode, n_total, dy):
 
 
 @njit(**JIT)
-def rhs_at(t, y, p, mode, n_t, n_v, dy):
-    """:func:`rhs` with N(t) looked up in the normal-force table (for the Python drivers)."""
-    rhs(y, p, mode, interp(t, n_t, n_v), dy)
-
-
-@njit(**JIT)
 def jacobian(y, p, mode, n_total, jac):
     """d(rhs)/dy in ``mode`` (18 x 18), for the implicit solvers."""
     jac[:, :] = 0.0
