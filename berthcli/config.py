@@ -342,13 +342,13 @@ def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
 
         names = {k: t.str(k, d) for k, d in (
             ("chaser_body", "chaser"), ("target_body", "target"), ("ee_root", "upper_arm"),
-            ("rigid_root", "gripper"), ("wrist_site", "wrist"), ("contact_site", "grapple_point"),
+            ("rigid_root", "gripper"), ("arm_site", "wrist"), ("contact_site", "grapple_point"),
         )}  # fmt: skip
         mjcf = MODEL_XML if t.str("mjcf") == "bundled" else t.path("mjcf")
         t.done()
         geometry = read_geometry(
             mjcf, names["chaser_body"], names["target_body"], names["ee_root"],
-            names["rigid_root"], names["wrist_site"], names["contact_site"],
+            names["rigid_root"], names["arm_site"], names["contact_site"],
         )  # fmt: skip
         if not np.allclose(geometry.masses, masses, rtol=1e-9):
             raise t.fail("mjcf", f"the model's masses {geometry.masses} differ from [masses]")

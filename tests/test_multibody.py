@@ -167,3 +167,25 @@ def test_cli_without_mujoco_says_how_to_install(run_cli, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)  # makes `import mujoco` fail
     res = run_cli("reference", "generate", "--out", tmp_path)
     assert_user_error(res, 'pip install -e ".[multibody]"')
+
+
+def test_arm_centre_site_is_the_arms_centre_of_compliance():
+    """berthing.xml's arm_centre is where multibody/compliance.py puts the centre of compliance
+    (to the 0.1 mm the XML is written to), and there the arm's translation-rotation stiffness
+    coupling is under a quarter of the wrist's (measured: 8.5e3 against 3.8e4)."""
+    from berthcli.multibody import compliance
+
+    centre = compliance.compliance_centre()
+    site = compliance.site_position("arm_centre")
+    assert np.abs(site - centre).max() <= 1e-4
+    m, d = compliance.posed(compliance.MODEL_XML)
+    at_centre = np.linalg.norm(compliance.coupling(m, d, centre))
+    at_wrist = np.linalg.norm(compliance.coupling(m, d, compliance.site_position("wrist")))
+    assert at_centre < 0.25 * at_wrist
+    for shift in np.vstack([np.eye(3), -np.eye(3)]) * 0.01:  # a minimum, not a saddle
+        assert np.linalg.norm(compliance.coupling(m, d, centre + shift)) > at_centre
+    # the stiffness is that of the joints mapped through the arm: symmetric, positive definite
+    k, c = compliance.arm_stiffness(m, d, centre)
+    for mat in (k, c):
+        np.testing.assert_allclose(mat, mat.T, rtol=0, atol=1e-9 * np.abs(mat).max())
+        assert np.linalg.eigvalsh(mat).min() > 0

@@ -69,8 +69,8 @@ class Geometry:
     inertia_chaser: tuple[float, float, float]
     inertia_target: tuple[float, float, float]
     inertia_ee: tuple[float, float, float]
-    b1: tuple[float, float, float]  # chaser COM -> wrist
-    a3: tuple[float, float, float]  # ee COM -> wrist
+    b1: tuple[float, float, float]  # chaser COM -> the arm's action point (the wrist, §14)
+    a3: tuple[float, float, float]  # ee COM -> the arm's action point
     r3: tuple[float, float, float]  # ee COM -> contact point
     r2: tuple[float, float, float]  # target COM -> contact point
     source: str = ""

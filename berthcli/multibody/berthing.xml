@@ -31,7 +31,10 @@
              grapple point (site grapple_point) at (0, -0.70, 0) from the target COM.
     gripper: body origin = centre of mass; mass 11.8, diaginertia below;
              jaw line (site jaw_line, through both pad contacts) at (0, +0.13, 0) from its COM;
-             wrist (site wrist, axis of joint wrist_roll) at (0, -0.12, 0) from its COM.
+             wrist (site wrist, axis of joint wrist_roll) at (0, -0.12, 0) from its COM;
+             the arm's centre of compliance (site arm_centre: the point, rigid with the gripper,
+             where the arm's Cartesian stiffness couples translation and rotation least;
+             berthcli/multibody/compliance.py computes it) at (0, -0.3908, 0.0900).
     arm + gripper + jaws (the LPM's 'ee') = 0.4 + 0.4 + 0.4 + 11.8 + 0.5 + 0.5 = 14.0 kg.
 
   Contact (the <contact> pairs): the solref, solreffriction and friction values written here are
@@ -95,6 +98,8 @@
               <inertial pos="0 0 0" mass="11.8" diaginertia="0.045 0.030 0.045"/>
               <geom name="gripper_housing" type="box" size="0.07 0.05 0.07" rgba="0.3 0.3 0.35 1"/>
               <site name="wrist" pos="0 -0.12 0"/>
+              <!-- the arm's centre of compliance at the grasp pose (multibody/compliance.py) -->
+              <site name="arm_centre" pos="0 -0.3908 0.0900"/>
               <site name="jaw_line" pos="0 0.13 0"/>
 
               <!-- left jaw = clamp sx: hinge at (-0.02, 0.05, 0), in the plane of the bar face, so that

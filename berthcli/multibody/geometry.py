@@ -1,8 +1,9 @@
 """The extended LPM's geometry read from an MJCF file (DESIGN §14), without MuJoCo.
 
 Masses, centres of mass and inertias of the three lumped bodies and the two action points (the
-wrist, where the arm acts; the contact point, where the clamps act) come from the multibody model
-itself, so the numbers are never typed twice. The reader handles the subset of MJCF that
+arm's, a site rigid with the gripper: the wrist of DESIGN §14 by default, the arm's centre of
+compliance in the bundled scenarios; the contact point, where the clamps act) come from the
+multibody model itself, so the numbers are never typed twice. The reader handles the subset of MJCF that
 berthing.xml uses: nested bodies placed by ``pos`` only (no rotations), ``inertial`` with
 ``pos``, ``mass`` and ``diaginertia``, and named sites. The end-effector's mass and centre of
 mass are those of the whole subtree of the arm's root body (arm links, gripper and jaws), as in
@@ -91,7 +92,7 @@ def read_geometry(
     target: str = "target",
     ee_root: str = "upper_arm",
     rigid_root: str = "gripper",
-    wrist_site: str = "wrist",
+    arm_site: str = "wrist",
     contact_site: str = "grapple_point",
 ) -> Geometry:
     """Geometry of DESIGN §14 from the MJCF's grasp pose (the pose its bodies are written in)."""
@@ -109,7 +110,7 @@ def read_geometry(
     sites = {name: pos for b in by_name.values() for name, pos in b.sites.items()}
     for kind, name, table in (("body", chaser, by_name), ("body", target, by_name),
                               ("body", ee_root, by_name), ("body", rigid_root, by_name),
-                              ("site", wrist_site, sites),
+                              ("site", arm_site, sites),
                               ("site", contact_site, sites)):
         if name not in table:
             raise BerthError(f"{mjcf}: no {kind} named {name!r}")
@@ -118,7 +119,7 @@ def read_geometry(
     mr, cr, tensor_r = _subtree(by_name[rigid_root])
     d = cr - c3
     tensor3 = tensor_r + mr * (d @ d * np.eye(3) - np.outer(d, d))
-    wrist, contact = sites[wrist_site], sites[contact_site]
+    arm, contact = sites[arm_site], sites[contact_site]
 
     def t(v: np.ndarray) -> tuple[float, float, float]:
         return tuple(float(x) for x in v)
@@ -128,8 +129,8 @@ def read_geometry(
         inertia_chaser=t(c1.inertia),
         inertia_target=t(t2.inertia),
         inertia_ee=t(np.diag(tensor3)),
-        b1=t(wrist - c1.com),
-        a3=t(wrist - c3),
+        b1=t(arm - c1.com),
+        a3=t(arm - c3),
         r3=t(contact - c3),
         r2=t(contact - t2.com),
         source=str(mjcf),

@@ -1,0 +1,74 @@
+"""The arm's Cartesian stiffness at the gripper and its centre of compliance (DESIGN §14).
+
+The extended LPM lumps the arm into diagonal translational and rotational spring-dampers acting
+at one point of the end-effector. A serial arm's Cartesian stiffness K = J^-T K_q J^-1 (joint
+stiffness K_q, Jacobian J of the gripper at that point, chaser held) is diagonal-free only in its
+translational block wherever it is computed, but its translation-rotation coupling block depends
+on the point: at the wrist of the bundled arm it is as large as the diagonal (x with yaw, z with
+roll: 2.2e4 against 8.6e4 N/m and 2e4 N m/rad), so diagonal springs at the wrist cannot represent
+it. At the centre of compliance, the point that minimises that coupling, it falls to a fifth.
+berthing.xml carries that point as the site ``arm_centre``; the bundled scenarios let the arm act
+there (``[geometry] arm_site``), and a test checks that the site is where this module puts it.
+
+Needs the optional ``mujoco`` extra.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from berthcli.multibody import MODEL_XML
+from berthcli.multibody.model import ARM_JOINTS, GRIPPER
+
+
+def posed(mjcf: Path = MODEL_XML) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The model at its written pose (every arm joint at springref 0: the grasp pose)."""
+    m = mujoco.MjModel.from_xml_path(str(mjcf))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    return m, d
+
+
+def arm_stiffness(
+    m: mujoco.MjModel, d: mujoco.MjData, point: np.ndarray, body: str = GRIPPER,
+    joints: tuple[str, ...] = ARM_JOINTS,
+) -> tuple[np.ndarray, np.ndarray]:
+    """6 x 6 stiffness and damping of the arm at a world ``point`` rigid with ``body``, chaser
+    held: K = J^-T K_q J^-1 on (translation, rotation), world axes."""
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints]
+    dofs = [int(m.jnt_dofadr[i]) for i in ids]
+    jp = np.zeros((3, m.nv))
+    jr = np.zeros((3, m.nv))
+    mujoco.mj_jac(m, d, jp, jr, np.asarray(point, dtype=np.float64),
+                  mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body))
+    j_inv = np.linalg.inv(np.vstack([jp[:, dofs], jr[:, dofs]]))
+    k_q = np.diag([m.jnt_stiffness[i] for i in ids])
+    c_q = np.diag([m.dof_damping[i] for i in dofs])
+    return j_inv.T @ k_q @ j_inv, j_inv.T @ c_q @ j_inv
+
+
+def coupling(m: mujoco.MjModel, d: mujoco.MjData, point: np.ndarray) -> np.ndarray:
+    """The translation-rotation block K[:3, 3:] of :func:`arm_stiffness` at ``point``."""
+    return arm_stiffness(m, d, point)[0][:3, 3:]
+
+
+def compliance_centre(mjcf: Path = MODEL_XML) -> np.ndarray:
+    """World point (rigid with the gripper, at the grasp pose) of least translation-rotation
+    coupling, in the Frobenius norm. The block is affine in the point, so three shifts give it
+    exactly and one linear least-squares solve finds the minimiser."""
+    m, d = posed(mjcf)
+    origin = d.xipos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, GRIPPER)].copy()
+    b0 = coupling(m, d, origin).ravel()
+    step = 0.1  # m; any size gives the same columns: the block is affine in the point
+    cols = [(coupling(m, d, origin + step * e).ravel() - b0) / step for e in np.eye(3)]
+    shift, *_ = np.linalg.lstsq(np.column_stack(cols), -b0, rcond=None)
+    return origin + shift
+
+
+def site_position(name: str, mjcf: Path = MODEL_XML) -> np.ndarray:
+    """World position of a site at the written pose."""
+    m, d = posed(mjcf)
+    return d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)].copy()
