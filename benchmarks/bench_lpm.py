@@ -8,7 +8,8 @@ evaluations, real-time factor (simulated / wall), and its error against fixed-st
 "ok", the tolerance of the tests). Then the kernel alone, single and per particle in a
 60-particle batch, the kernel / LSODA ratio, the JIT compile time (measured in a subprocess with
 an empty numba cache) and, when mujoco is installed, the multibody model's wall time per
-simulated second beside the kernel's.
+simulated second beside the kernel's. The extended model (DESIGN §14) runs with its shipped
+1 mm/s calibration (the scenario's first params_extended).
 
     python benchmarks/bench_lpm.py [--json] [--repeats N]
 """
@@ -29,7 +30,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from berthcli.config import load_scenario  # noqa: E402
+from berthcli.config import load_params, load_scenario  # noqa: E402
 from berthcli.core import kernel  # noqa: E402
 from berthcli.core.params import arm_batch  # noqa: E402
 from berthcli.simulation import setup  # noqa: E402
@@ -118,7 +119,8 @@ def main(argv: list[str] | None = None) -> dict:
     batch_s = median_time(
         lambda: kernel.run_batch(batch, *kargs[1:], tol.rtol, tol.atol, tol.max_step), 50
     )
-    ext = setup(scenario, trace, model="extended").problem
+    shipped = load_params(scenario.params_extended[0])  # the shipped 1 mm/s calibration
+    ext = setup(scenario, trace, model="extended", extended_arm=shipped.extended).problem
     eargs = (ext.p, ext.y0, ext.t, ext.pen_t, ext.pen_d, ext.pen_r)
     warm_up("kernel", "extended")
     extended_s = median_time(
