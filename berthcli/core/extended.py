@@ -86,6 +86,27 @@ def fill_derived(p):
 
 
 @njit(**JIT)
+def absolute_tolerances(p, atol):
+    """Absolute tolerance per state: ``atol`` (m, m/s) on translations, atol / L on a body's
+    rotations (rad, rad/s), L its largest offset to an action point (chaser |b1|, target |r2|,
+    ee max(|a3|, |r3|); 1 m without offsets), so that a rotation within its tolerance moves
+    every action point by at most atol, as a translation does."""
+    tol = np.full(N_STATE, atol)
+    lengths = (_norm(p, B1), _norm(p, R2), max(_norm(p, A3), _norm(p, R3)))
+    for b in range(3):
+        length = lengths[b] if lengths[b] > 0.0 else 1.0
+        for i in range(3):
+            tol[TH1 + 3 * b + i] = atol / length
+            tol[W1 + 3 * b + i] = atol / length
+    return tol
+
+
+@njit(**JIT)
+def _norm(p, i):
+    return np.sqrt(p[i] ** 2 + p[i + 1] ** 2 + p[i + 2] ** 2)
+
+
+@njit(**JIT)
 def contact_compliance(p):
     """(a, b, d) of [[a, b], [b, d]], the inverse of the tangential block of W (precomputed)."""
     return p[WINV], p[WINV + 1], p[WINV + 2]
@@ -140,7 +161,7 @@ def accelerations(y, p, mode, n_total, n_diff, acc, o):
     trx = -p[KR] * (y[TH3] - y[TH1]) - p[CR] * (y[W3] - y[W1])
     tr_y = -p[KR + 1] * (y[TH3 + 1] - y[TH1 + 1]) - p[CR + 1] * (y[W3 + 1] - y[W1 + 1])
     trz = -p[KR + 2] * (y[TH3 + 2] - y[TH1 + 2]) - p[CR + 2] * (y[W3 + 2] - y[W1 + 2])
-    xn = n_diff if p[NETX] > 0.5 else 0.0  # on the target +x at r2, on the ee -x at r3
+    xn = n_diff * p[NETX]  # NETX is 1 or 0; on the target +x at r2, on the ee -x at r3
     # free accelerations (no friction)
     ax, ay, az = _cross(a3x, a3y, a3z, fwx, fwy, fwz)  # a3 x Fw
     bx, by, bz = _cross(b1x, b1y, b1z, fwx, fwy, fwz)  # b1 x Fw

@@ -321,6 +321,7 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
     n = NT
     n_t, n_v = normal_force_table(p, pen_t, pen_d, pen_r)
     n_brk = n_t.shape[0]
+    atol_v = np.full(n, atol)
     k = np.empty((7, n))
     r = np.empty((5, n))
     y = np.empty(n)
@@ -351,7 +352,7 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
         _store(y, out, i_out)
         i_out += 1
     rhs_tangential(y, p, mode, n0, vx, k[0])
-    h = _initial_step(y, k[0], p, mode, n0, vx, rtol, atol, max_step, ytmp, k[1])
+    h = _initial_step(y, k[0], p, mode, n0, vx, rtol, atol_v, max_step, ytmp, k[1])
     stats[STAT_RHS] += 2
     v0y = y[10] - y[8]
     v0z = y[11] - y[9]
@@ -387,7 +388,7 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
         vx_end = vxs[5]
         rhs_tangential(ynew, p, mode, na + nb * h, vx_end, k[6])
         stats[STAT_RHS] += 6
-        err = rk.error_norm(y, ynew, k, h, rtol, atol)
+        err = rk.error_norm(y, ynew, k, h, rtol, atol_v)
         if not err <= 1.0:  # also rejects NaN
             stats[STAT_REJECTED] += 1
             h *= rk.reject_factor(err)
@@ -456,7 +457,7 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
             vx = _vx_rel(p, y0, t - t_start, xbuf) if xyz else 0.0
             mode = _next_mode(mode, y, p, n_now, vx, v0y, v0z)
             rhs_tangential(y, p, mode, n_now, vx, k[0])
-            h = _initial_step(y, k[0], p, mode, n_now, vx, rtol, atol, max_step, ytmp, k[1])
+            h = _initial_step(y, k[0], p, mode, n_now, vx, rtol, atol_v, max_step, ytmp, k[1])
             stats[STAT_RHS] += 2
         else:
             for i in range(n):

@@ -9,7 +9,12 @@ Step control: the net clamp force X_n(t) enters every mode and, like N(t), is pi
 between the penetration samples. Every step therefore ends on the next breakpoint of the force
 table, so that the right-hand side is smooth within each step and the embedded error estimate
 measures the method's error, not a kink of the forcing; with samples every 1e-4 s this caps the
-step at 1e-4 s. Within that cap the error control (rtol, atol on all 36 states) sets the step.
+step at 1e-4 s. Within that cap the error control sets the step, with two refinements measured
+on the bundled traces: a step that would end less than STRETCH (30 %) short of a breakpoint is
+stretched to it (otherwise the controller's preferred step, just under the sample spacing, costs
+two steps per sample: 391 steps became 309), and the absolute tolerance on a body's rotations is
+atol / L, L its lever to its action points (:func:`extended.absolute_tolerances`; 309 -> 285
+steps, nearly all the 264 the breakpoints impose).
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from berthcli.core.extended import (
     KDX,
     KSX,
     N_STATE,
+    absolute_tolerances,
     fill_derived,
     initial_mode,
     next_mode,
@@ -42,6 +48,8 @@ from berthcli.core.kernel import (
     STAT_STEPS,
 )
 from berthcli.core.lpm import bisect_right, clamp_force_table, interp
+
+STRETCH = 1.3  # stretch a step by up to 30 % to end on the next breakpoint
 
 
 @njit(**JIT)
@@ -71,6 +79,7 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
     fill_derived(p)
     n_t, n_s, n_d = clamp_force_table(p[KSX], p[CSX], p[KDX], p[CDX], pen_t, pen_d, pen_r)
     n_brk = n_t.shape[0]
+    atol_v = absolute_tolerances(p, atol)
     k = np.empty((7, n))
     r = np.empty((5, n))
     y = y0.copy()
@@ -86,30 +95,37 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
     out[0, :] = y
     i_out = 1
     rhs(y, p, mode, interp(t, n_t, n_s), interp(t, n_t, n_d), k[0])
-    h = _initial_step(y, k[0], p, mode, interp(t, n_t, n_s), interp(t, n_t, n_d), rtol, atol,
+    h = _initial_step(y, k[0], p, mode, interp(t, n_t, n_s), interp(t, n_t, n_d), rtol, atol_v,
                       max_step, ytmp, k[1])
     stats[STAT_RHS] += 2
     v0y, v0z = tangential_velocity(y, p)
     min_h = 1e-14 * max(1.0, abs(t_end))
     err_old = 1e-4
     rejected = False
+    j = bisect_right(n_t, t)  # the next breakpoint; t only increases
     while t_end - t > 10.0 * min_h:
-        j = bisect_right(n_t, t)
         while j < n_brk and n_t[j] - t <= 10.0 * min_h:
             j += 1
-        if j < n_brk and n_t[j] < t + h:
-            h = n_t[j] - t  # N(t) and X_n(t) are linear up to the next breakpoint
-        if t + h > t_end:
-            h = t_end - t
+        reach = h if rejected else STRETCH * h  # stretch to the breakpoint, unless retrying
+        t_step = t + h
+        if j < n_brk and n_t[j] < t + reach:
+            t_step = n_t[j]  # N(t) and X_n(t) are linear up to the next breakpoint
+        if t_step > t_end:
+            t_step = t_end
+        h = t_step - t  # the step ends exactly on a breakpoint (an output time) when it reaches one
         if h < min_h:
             return -1
-        ns0 = interp(t, n_t, n_s)
-        nd0 = interp(t, n_t, n_d)
-        ns1 = ns0
-        nd1 = nd0
-        if j < n_brk:
-            ns1 = ns0 + (n_s[j] - ns0) * h / (n_t[j] - t)
-            nd1 = nd0 + (n_d[j] - nd0) * h / (n_t[j] - t)
+        if j == 0 or j == n_brk:  # before or after the table: held
+            i = min(j, n_brk - 1)
+            ns0 = ns1 = n_s[i]
+            nd0 = nd1 = n_d[i]
+        else:  # linear from breakpoint j - 1 to j
+            w0 = (t - n_t[j - 1]) / (n_t[j] - n_t[j - 1])
+            w1 = (t + h - n_t[j - 1]) / (n_t[j] - n_t[j - 1])
+            ns0 = n_s[j - 1] + w0 * (n_s[j] - n_s[j - 1])
+            nd0 = n_d[j - 1] + w0 * (n_d[j] - n_d[j - 1])
+            ns1 = n_s[j - 1] + w1 * (n_s[j] - n_s[j - 1])
+            nd1 = n_d[j - 1] + w1 * (n_d[j] - n_d[j - 1])
         for st in range(1, 6):
             c = rk.C[st]
             rk.stage_state(y, k, h, st, ytmp)
@@ -117,14 +133,14 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
         rk.solution(y, k, h, ynew)
         fry, frz = rhs(ynew, p, mode, ns1, nd1, k[6])
         stats[STAT_RHS] += 6
-        err = rk.error_norm(y, ynew, k, h, rtol, atol)
+        err = rk.error_norm(y, ynew, k, h, rtol, atol_v)
         if not err <= 1.0:
             stats[STAT_REJECTED] += 1
             h *= rk.reject_factor(err)
             rejected = True
             continue
         stats[STAT_STEPS] += 1
-        t_new = t + h
+        t_new = t_step
         # the dense output is needed only for an event or an output time inside the step
         dense_ready = False
         if i_out < t_out.shape[0] and t_out[i_out] < t_new:
@@ -168,7 +184,7 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
             nd = interp(t, n_t, n_d)
             mode = next_mode(mode, y, p, ns, nd, v0y, v0z)
             rhs(y, p, mode, ns, nd, k[0])
-            h = _initial_step(y, k[0], p, mode, ns, nd, rtol, atol, max_step, ytmp, k[1])
+            h = _initial_step(y, k[0], p, mode, ns, nd, rtol, atol_v, max_step, ytmp, k[1])
             stats[STAT_RHS] += 2
         else:
             for i in range(n):

@@ -71,13 +71,14 @@ def solution(y, k, h, out):
 
 @njit(**JIT)
 def error_norm(y, ynew, k, h, rtol, atol):
-    """RMS of the embedded error estimate over atol + rtol max(|y|, |ynew|) (uses k[6], FSAL)."""
+    """RMS of the embedded error estimate over atol + rtol max(|y|, |ynew|) (uses k[6], FSAL);
+    ``atol`` holds one absolute tolerance per state."""
     n = y.shape[0]
     err = 0.0
     for i in range(n):
         e = h * (E[0] * k[0, i] + E[2] * k[2, i] + E[3] * k[3, i] + E[4] * k[4, i]
                  + E[5] * k[5, i] + E[6] * k[6, i])
-        sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
+        sc = atol[i] + rtol * max(abs(y[i]), abs(ynew[i]))
         err += (e / sc) ** 2
     return math.sqrt(err / n)
 
@@ -121,7 +122,7 @@ def initial_probe(y, f, rtol, atol, max_step, work):
     d0 = 0.0
     d1 = 0.0
     for i in range(n):
-        sc = atol + rtol * abs(y[i])
+        sc = atol[i] + rtol * abs(y[i])
         d0 += (y[i] / sc) ** 2
         d1 += (f[i] / sc) ** 2
     d0 = math.sqrt(d0 / n)
@@ -140,7 +141,7 @@ def initial_step(y, f, f1, h0, rtol, atol, max_step):
     d1 = 0.0
     d2 = 0.0
     for i in range(n):
-        sc = atol + rtol * abs(y[i])
+        sc = atol[i] + rtol * abs(y[i])
         d1 += (f[i] / sc) ** 2
         d2 += ((f1[i] - f[i]) / sc) ** 2
     d1 = math.sqrt(d1 / n)
@@ -154,9 +155,10 @@ def initial_step(y, f, f1, h0, rtol, atol, max_step):
 
 @njit(**JIT)
 def pi_factor(err, err_old, rejected):
-    """Step-size factor after an accepted step (Gustafsson's PI control, as in dopri5)."""
+    """Step-size factor after an accepted step (Gustafsson's PI control, as in dopri5):
+    0.9 err^(-0.2 + 0.75 beta) err_old^beta, as one exp of logs."""
     err = max(err, 1e-10)
-    fac = 0.9 * err ** (-0.2 + 0.75 * PI_BETA) * err_old**PI_BETA
+    fac = 0.9 * math.exp((-0.2 + 0.75 * PI_BETA) * math.log(err) + PI_BETA * math.log(err_old))
     fac = min(5.0, max(0.1, fac))
     return min(fac, 1.0) if rejected else fac
 

@@ -3,8 +3,8 @@
 Masses, centres of mass and inertias of the three lumped bodies and the two action points (the
 arm's, a site rigid with the gripper: the wrist of DESIGN §14 by default, the arm's centre of
 compliance in the bundled scenarios; the contact point, where the clamps act) come from the
-multibody model itself, so the numbers are never typed twice. The reader handles the subset of MJCF that
-berthing.xml uses: nested bodies placed by ``pos`` only (no rotations), ``inertial`` with
+multibody model itself, so the numbers are never typed twice. The reader handles the subset of
+MJCF that berthing.xml uses: nested bodies placed by ``pos`` only (no rotations), ``inertial`` with
 ``pos``, ``mass`` and ``diaginertia``, and named sites. The end-effector's mass and centre of
 mass are those of the whole subtree of the arm's root body (arm links, gripper and jaws), as in
 the traces. Its rotational inertia is that of the part that turns rigidly with the gripper (the
