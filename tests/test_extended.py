@@ -181,3 +181,24 @@ def standard_errors(run, ref: np.ndarray, truth: np.ndarray, noise: float = 1e-3
     jac = ((r[0::2] - r[1::2]) / (2 * d)).T
     sigma2 = noise**2 / w.size / n  # the noise in the residuals' units
     return np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)) * sigma2)
+
+
+def test_stick_map_steps_equal_the_general_steps(extended_reference):
+    """In stick the kernel steps whole sample intervals by the precomputed linear map of its
+    Dormand-Prince step. With an output time inside every interval the map cannot be used;
+    both runs take the same steps, so they agree to rounding at the common times."""
+    from berthcli.core import kernel
+
+    run, _ = extended_reference
+    prob = run.problem
+    tol = (SCENARIO.solver.rtol, SCENARIO.solver.atol, SCENARIO.solver.max_step)
+    y_map, s_map = kernel.run(prob.p, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *tol,
+                              model="extended")
+    t_fine = np.sort(np.concatenate([prob.t, 0.5 * (prob.t[1:] + prob.t[:-1])]))
+    y_gen, s_gen = kernel.run(prob.p, prob.y0, t_fine, prob.pen_t, prob.pen_d, prob.pen_r, *tol,
+                              model="extended")
+    assert s_map["steps"] == s_gen["steps"] and s_map["switches"] == s_gen["switches"]
+    assert s_map["rhs_evaluations"] < 0.6 * s_gen["rhs_evaluations"]  # the map was used
+    span = np.ptp(y_gen[::2], axis=0)
+    err = np.abs(y_map - y_gen[::2]).max(axis=0)
+    assert np.all(err <= 1e-10 * np.where(span > 0, span, 1.0))

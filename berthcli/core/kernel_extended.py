@@ -15,9 +15,21 @@ stretched to it (otherwise the controller's preferred step, just under the sampl
 two steps per sample: 391 steps became 309), and the absolute tolerance on a body's rotations is
 atol / L, L its lever to its action points (:func:`extended.absolute_tolerances`; 309 -> 285
 steps, nearly all the 264 the breakpoints impose).
+
+Stick map: with the steps pinned to the samples, the cost is per step. In stick the right-hand
+side is linear in the state and X_n, so one Dormand-Prince step over a whole sample interval is
+a fixed linear map of (y, X_n at both ends), error estimate and end-of-step F_req included.
+:func:`_stick_map` builds it once per run by stepping the 38 unit vectors; every later stick
+step over an interval of that length is then one small matrix product instead of six
+right-hand sides (the 1 mm/s run: 1906 -> 626 evaluations, ~200 -> ~175 us). It is the same
+step, accepted by the same error norm; a step whose error exceeds 1, whose end breaks the stick
+or whose interval has another length goes through the general path, which retries, locates the
+switch or steps it as before.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit, prange
@@ -48,8 +60,12 @@ from berthcli.core.kernel import (
     STAT_STEPS,
 )
 from berthcli.core.lpm import bisect_right, clamp_force_table, interp
+from berthcli.core.params import STICK
 
 STRETCH = 1.3  # stretch a step by up to 30 % to end on the next breakpoint
+# the stick map serves intervals of its own length to within this (relative): a uniform trace's
+# sample spacing varies by ~1e-11 in floating point, whose effect on a step is far below atol
+MAP_H_TOL = 1e-9
 
 
 @njit(**JIT)
@@ -66,6 +82,60 @@ def _initial_step(y, f, p, mode, ns, nd, rtol, atol, max_step, work, f1):
     h0 = rk.initial_probe(y, f, rtol, atol, max_step, work)
     rhs(work, p, mode, ns, nd, f1)
     return rk.initial_step(y, f, f1, h0, rtol, atol, max_step)
+
+
+@njit(**JIT)
+def _stick_map(p, h, k, ytmp, work, m):
+    """The Dormand-Prince step of length ``h`` in STICK as the linear map it is there, into
+    m (n + 2, 2 n + 2): row c is the step's response to the c-th entry of z = (y, X_n at the
+    step start, X_n at its end); columns 0..n-1 the 5th-order solution, n..2n-1 the embedded
+    error estimate, 2n and 2n + 1 F_req at the step's end (for the switch test). In stick the
+    right-hand side is linear in y and X_n (the stick force F_req is) and N does not enter it;
+    X_n is linear between breakpoints. Built by stepping each unit vector of z: n + 2 steps."""
+    n = N_STATE
+    for col in range(n + 2):
+        for i in range(n):
+            work[i] = 0.0
+        x0 = 1.0 if col == n else 0.0
+        x1 = 1.0 if col == n + 1 else 0.0
+        if col < n:
+            work[col] = 1.0
+        rhs(work, p, STICK, 0.0, x0, k[0])
+        for st in range(1, 6):
+            c = rk.C[st]
+            rk.stage_state(work, k, h, st, ytmp)
+            rhs(ytmp, p, STICK, 0.0, x0 + c * (x1 - x0), k[st])
+        rk.solution(work, k, h, ytmp)
+        for i in range(n):
+            m[col, i] = ytmp[i]
+        m[col, 2 * n], m[col, 2 * n + 1] = rhs(ytmp, p, STICK, 0.0, x1, k[6])
+        rk.error_estimate(k, h, ytmp)
+        for i in range(n):
+            m[col, n + i] = ytmp[i]
+
+
+@njit(fastmath=True, **JIT)
+def _apply_map(m, y, x0, x1, acc):
+    """acc = m^T (y, x0, x1), row by row so that the inner loop vectorises (fastmath: the
+    sums may be reassociated, which only reorders roundings)."""
+    n = y.shape[0]
+    for i in range(m.shape[1]):
+        acc[i] = m[n, i] * x0 + m[n + 1, i] * x1
+    for c in range(n):
+        yc = y[c]
+        for i in range(m.shape[1]):
+            acc[i] += m[c, i] * yc
+
+
+@njit(**JIT)
+def _take_map_step(y, acc, rtol, atol, ynew):
+    """ynew from :func:`_apply_map`'s result; returns the error norm of :func:`rk.error_norm`."""
+    n = y.shape[0]
+    err = 0.0
+    for i in range(n):
+        ynew[i] = acc[i]
+        err += (acc[n + i] / (atol[i] + rtol * max(abs(y[i]), abs(acc[i])))) ** 2
+    return math.sqrt(err / n)
 
 
 @njit(**JIT)
@@ -102,6 +172,10 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
     min_h = 1e-14 * max(1.0, abs(t_end))
     err_old = 1e-4
     rejected = False
+    k0_valid = True  # k[0] = f(t, y) (FSAL); a stick-map step leaves it stale
+    m = np.empty((n + 2, 2 * n + 2))  # the stick map (_stick_map), built at its first use
+    map_h = 0.0
+    acc = np.empty(2 * n + 2)
     j = bisect_right(n_t, t)  # the next breakpoint; t only increases
     while t_end - t > 10.0 * min_h:
         while j < n_brk and n_t[j] - t <= 10.0 * min_h:
@@ -126,6 +200,40 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
             nd0 = n_d[j - 1] + w0 * (n_d[j] - n_d[j - 1])
             ns1 = n_s[j - 1] + w1 * (n_s[j] - n_s[j - 1])
             nd1 = n_d[j - 1] + w1 * (n_d[j] - n_d[j - 1])
+        if (mode == STICK and 1 <= j < n_brk and t == n_t[j - 1] and t_step == n_t[j]
+                and (i_out == t_out.shape[0] or t_out[i_out] >= t_step)):
+            # a whole breakpoint interval in stick: the step is the precomputed linear map
+            if map_h == 0.0:
+                _stick_map(p, h, k, ytmp, ya, m)
+                map_h = h
+                k0_valid = False
+                stats[STAT_RHS] += 7 * (n + 2)
+            if abs(h - map_h) <= MAP_H_TOL * map_h:
+                _apply_map(m, y, nd0, nd1, acc)
+                err = _take_map_step(y, acc, rtol, atol_v, ynew)
+                k0_valid = False
+                if err <= 1.0:
+                    g1, g2 = switch_values_with(STICK, ynew, p, ns1, acc[2 * n], acc[2 * n + 1],
+                                                v0y, v0z)
+                    if min(g1, g2) > 0.0:  # no switch within the step: accept it
+                        stats[STAT_STEPS] += 1
+                        while i_out < t_out.shape[0] and t_out[i_out] <= t_step:
+                            out[i_out, :] = ynew
+                            i_out += 1
+                        t = t_step
+                        for i in range(n):
+                            y[i] = ynew[i]
+                        h = min(h * rk.pi_factor(err, err_old, rejected), max_step)
+                        err_old = max(err, 1e-10)
+                        rejected = False
+                        v0y, v0z = tangential_velocity(y, p)
+                        continue
+            # otherwise (error too large, a switch inside, another interval length) the
+            # step is taken, rejected or its switch located by the general path below
+        if not k0_valid:
+            rhs(y, p, mode, ns0, nd0, k[0])
+            stats[STAT_RHS] += 1
+            k0_valid = True
         for st in range(1, 6):
             c = rk.C[st]
             rk.stage_state(y, k, h, st, ytmp)

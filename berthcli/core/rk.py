@@ -70,6 +70,14 @@ def solution(y, k, h, out):
 
 
 @njit(**JIT)
+def error_estimate(k, h, out):
+    """The embedded error estimate of the step, per state (uses k[6], FSAL)."""
+    for i in range(out.shape[0]):
+        out[i] = h * (E[0] * k[0, i] + E[2] * k[2, i] + E[3] * k[3, i] + E[4] * k[4, i]
+                      + E[5] * k[5, i] + E[6] * k[6, i])
+
+
+@njit(**JIT)
 def error_norm(y, ynew, k, h, rtol, atol):
     """RMS of the embedded error estimate over atol + rtol max(|y|, |ynew|) (uses k[6], FSAL);
     ``atol`` holds one absolute tolerance per state."""
