@@ -2,13 +2,14 @@
 
 The extended LPM lumps the arm into diagonal translational and rotational spring-dampers acting
 at one point of the end-effector. A serial arm's Cartesian stiffness K = J^-T K_q J^-1 (joint
-stiffness K_q, Jacobian J of the gripper at that point, chaser held) is diagonal-free only in its
-translational block wherever it is computed, but its translation-rotation coupling block depends
-on the point: at the wrist of the bundled arm it is as large as the diagonal (x with yaw, z with
-roll: 2.2e4 against 8.6e4 N/m and 2e4 N m/rad), so diagonal springs at the wrist cannot represent
-it. At the centre of compliance, the point that minimises that coupling, it falls to a fifth.
-berthing.xml carries that point as the site ``arm_centre``; the bundled scenarios let the arm act
-there (``[geometry] arm_site``), and a test checks that the site is where this module puts it.
+stiffness K_q, Jacobian J of the gripper at that point, chaser held) has a translation-rotation
+coupling block that depends on the point: at the wrist of the bundled arm it is as large as the
+diagonal (x with the rotation about z, z with the rotation about x: 2.2e4 N/rad against
+8.6e4 N/m and 2e4 N m/rad), which diagonal springs cannot represent. At the centre of
+compliance, the point that minimises that coupling, it falls to 22 % (the translational block's
+own y-z term, -3.7e4 N/m against 3.3e5 and 8.6e4, does not depend on the point). berthing.xml
+carries that point as the site ``arm_centre``; the bundled scenarios let the arm act there
+(``[geometry] arm_site``), and a test checks that the site is where this module puts it.
 
 Needs the optional ``mujoco`` extra.
 """
