@@ -48,7 +48,8 @@ SCIPY_METHODS = {
     "ode23s": "Radau",
 }  # fmt: skip
 IMPLICIT_SCIPY = {"LSODA", "BDF", "Radau"}
-EXTENDED_KERNEL = "compiled Dormand-Prince 5(4) with events, full 36-state (berth, numba)"
+EXTENDED_KERNEL = ("compiled Dormand-Prince 5(4) with events, full 36-state, stick steps as "
+                   "a linear map (berth, numba)")
 GENUINE_REVERSAL = 0.01  # |v| below this fraction of |v0| at a 90-degree turn: a real reversal
 
 
