@@ -346,10 +346,13 @@ def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
         )}  # fmt: skip
         mjcf = MODEL_XML if t.str("mjcf") == "bundled" else t.path("mjcf")
         t.done()
-        geometry = read_geometry(
-            mjcf, names["chaser_body"], names["target_body"], names["ee_root"],
-            names["rigid_root"], names["arm_site"], names["contact_site"],
-        )  # fmt: skip
+        try:
+            geometry = read_geometry(
+                mjcf, names["chaser_body"], names["target_body"], names["ee_root"],
+                names["rigid_root"], names["arm_site"], names["contact_site"],
+            )  # fmt: skip
+        except BerthError as exc:  # name the scenario too: the MJCF may be fine, a name wrong
+            raise t.fail("mjcf", str(exc)) from None
         if not np.allclose(geometry.masses, masses, rtol=1e-9):
             raise t.fail("mjcf", f"the model's masses {geometry.masses} differ from [masses]")
         return geometry

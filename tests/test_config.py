@@ -61,6 +61,7 @@ def _scenario_text(**replace: str) -> str:
         ("eps_v = 1.0e-5", "eps_v = 1.0e-5\nepsv = 2", "[friction] epsv: unknown key"),
         ("[masses]", "[mass]", "[masses]: required table is missing"),
         ("stall = 20", "stall = 2.5", "[calibration] stall: must be an integer"),
+        ('arm_site = "arm_centre"', 'arm_site = "elbow"', "no site named 'elbow'"),
     ],
 )
 def test_bad_scenario_values_name_file_and_key(tmp_path, old, new, fragment):
