@@ -200,6 +200,7 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
             nd0 = n_d[j - 1] + w0 * (n_d[j] - n_d[j - 1])
             ns1 = n_s[j - 1] + w1 * (n_s[j] - n_s[j - 1])
             nd1 = n_d[j - 1] + w1 * (n_d[j] - n_d[j - 1])
+        mapped = False  # the step was taken by the stick map, with no switch inside
         if (mode == STICK and 1 <= j < n_brk and t == n_t[j - 1] and t_step == n_t[j]
                 and (i_out == t_out.shape[0] or t_out[i_out] >= t_step)):
             # a whole breakpoint interval in stick: the step is the precomputed linear map
@@ -215,38 +216,28 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
                 if err <= 1.0:
                     g1, g2 = switch_values_with(STICK, ynew, p, ns1, acc[2 * n], acc[2 * n + 1],
                                                 v0y, v0z)
-                    if min(g1, g2) > 0.0:  # no switch within the step: accept it
-                        stats[STAT_STEPS] += 1
-                        while i_out < t_out.shape[0] and t_out[i_out] <= t_step:
-                            out[i_out, :] = ynew
-                            i_out += 1
-                        t = t_step
-                        for i in range(n):
-                            y[i] = ynew[i]
-                        h = min(h * rk.pi_factor(err, err_old, rejected), max_step)
-                        err_old = max(err, 1e-10)
-                        rejected = False
-                        v0y, v0z = tangential_velocity(y, p)
-                        continue
+                    mapped = min(g1, g2) > 0.0
             # otherwise (error too large, a switch inside, another interval length) the
             # step is taken, rejected or its switch located by the general path below
-        if not k0_valid:
-            rhs(y, p, mode, ns0, nd0, k[0])
-            stats[STAT_RHS] += 1
-            k0_valid = True
-        for st in range(1, 6):
-            c = rk.C[st]
-            rk.stage_state(y, k, h, st, ytmp)
-            rhs(ytmp, p, mode, ns0 + c * (ns1 - ns0), nd0 + c * (nd1 - nd0), k[st])
-        rk.solution(y, k, h, ynew)
-        fry, frz = rhs(ynew, p, mode, ns1, nd1, k[6])
-        stats[STAT_RHS] += 6
-        err = rk.error_norm(y, ynew, k, h, rtol, atol_v)
-        if not err <= 1.0:
-            stats[STAT_REJECTED] += 1
-            h *= rk.reject_factor(err)
-            rejected = True
-            continue
+        if not mapped:
+            if not k0_valid:
+                rhs(y, p, mode, ns0, nd0, k[0])
+                stats[STAT_RHS] += 1
+                k0_valid = True
+            for st in range(1, 6):
+                c = rk.C[st]
+                rk.stage_state(y, k, h, st, ytmp)
+                rhs(ytmp, p, mode, ns0 + c * (ns1 - ns0), nd0 + c * (nd1 - nd0), k[st])
+            rk.solution(y, k, h, ynew)
+            fry, frz = rhs(ynew, p, mode, ns1, nd1, k[6])
+            stats[STAT_RHS] += 6
+            err = rk.error_norm(y, ynew, k, h, rtol, atol_v)
+            if not err <= 1.0:
+                stats[STAT_REJECTED] += 1
+                h *= rk.reject_factor(err)
+                rejected = True
+                continue
+            g1, g2 = switch_values_with(mode, ynew, p, ns1, fry, frz, v0y, v0z)
         stats[STAT_STEPS] += 1
         t_new = t_step
         # the dense output is needed only for an event or an output time inside the step
@@ -255,7 +246,6 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
             rk.dense_coefficients(y, ynew, k, h, r)
             dense_ready = True
         hit_hi = -1.0
-        g1, g2 = switch_values_with(mode, ynew, p, ns1, fry, frz, v0y, v0z)
         if min(g1, g2) <= 0.0:  # in slip this includes a reversal within the step
             hit_hi = 1.0
         if hit_hi > 0.0:
@@ -295,8 +285,9 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
             h = _initial_step(y, k[0], p, mode, ns, nd, rtol, atol_v, max_step, ytmp, k[1])
             stats[STAT_RHS] += 2
         else:
-            for i in range(n):
-                k[0, i] = k[6, i]
+            if not mapped:
+                for i in range(n):
+                    k[0, i] = k[6, i]
             h = min(h * rk.pi_factor(err, err_old, rejected), max_step)
             err_old = max(err, 1e-10)
             rejected = False
