@@ -21,7 +21,7 @@ side is linear in the state and X_n, so one Dormand-Prince step over a whole sam
 a fixed linear map of (y, X_n at both ends), error estimate and end-of-step F_req included.
 :func:`_stick_map` builds it once per run by stepping the 38 unit vectors; every later stick
 step over an interval of that length is then one small matrix product instead of six
-right-hand sides (the 1 mm/s run: ~1750 -> 626 evaluations, ~200 -> ~175 us). It is the same
+right-hand sides (the shipped 1 mm/s run: 1666 -> 450 evaluations). It is the same
 step, accepted by the same error norm; a step whose error exceeds 1, whose end breaks the stick
 or whose interval has another length goes through the general path, which retries, locates the
 switch or steps it as before.
