@@ -16,11 +16,11 @@
 accuracy reference the others are checked against, and it makes the LPM traces with known
 parameters for the recovery tests.
 
-Every solver integrates the model mode by mode and restarts at each stick-slip switch. For the
-scipy methods a switch is a terminal ``solve_ivp`` event on the current mode's switch function.
-The reversal test of slip needs the relative velocity at the start of a step, which solve_ivp
-does not expose; it is anchored at the segment start instead, and an event where the velocity has
-merely turned by 90 degrees (not come near zero) re-anchors without switching.
+Every solver integrates the model mode by mode and restarts at each stick-slip switch. Every
+solver but the kernel and rk4 runs through one mode-by-mode driver,
+:func:`berthcli.core.scipy_adapter.integrate_modes`, which steps the solver object, checks the
+switch functions after every step (the reversal test against the relative velocity at the
+step's start) and locates a switch on the step's dense output.
 """
 
 from __future__ import annotations
@@ -50,7 +50,6 @@ SCIPY_METHODS = {
 IMPLICIT_SCIPY = {"LSODA", "BDF", "Radau"}
 EXTENDED_KERNEL = ("compiled Dormand-Prince 5(4) with events, full 36-state, stick steps as "
                    "a linear map (berth, numba)")
-GENUINE_REVERSAL = 0.01  # |v| below this fraction of |v0| at a 90-degree turn: a real reversal
 
 
 @dataclass(frozen=True)
@@ -132,8 +131,9 @@ def solve(
 
         args = (problem.p, problem.y0, problem.t, problem.pen_t, problem.pen_d, problem.pen_r)
         start = time.perf_counter()
-        y = rk4_reference(*args, h_max=RK4_STEP, model=problem.model)
-        return Result(solver, y, time.perf_counter() - start, {"step_s": RK4_STEP})
+        y, switches = rk4_reference(*args, h_max=RK4_STEP, model=problem.model)
+        return Result(solver, y, time.perf_counter() - start,
+                      {"step_s": RK4_STEP, "switches": switches})
     if solver == "kernel":
         from berthcli.core import kernel
 
@@ -141,98 +141,25 @@ def solve(
         start = time.perf_counter()
         y, stats = kernel.run(*args, rtol=rtol, atol=atol, max_step=max_step, model=problem.model)
         return Result(solver, y, time.perf_counter() - start, stats)
-    if solver in ("ode23t", "ode23tb"):
-        from berthcli.core.implicit import integrate
-
-        start = time.perf_counter()
-        y, c = integrate(
-            solver, problem.p, problem.y0, problem.t, problem.pen_t, problem.pen_d,
-            problem.pen_r, rtol=rtol, atol=atol, max_step=max_step,
-        )  # fmt: skip
-        stats = {
-            "steps": c.steps, "rejected": c.rejected, "rhs_evaluations": c.rhs_evaluations,
-            "jacobians": c.jacobians, "switches": c.switches,
-        }  # fmt: skip
-        return Result(solver, y, time.perf_counter() - start, stats)
     start = time.perf_counter()
-    y, stats = _solve_ivp(SCIPY_METHODS[solver], problem, rtol, atol, max_step)
+    y, stats = _integrate_modes(solver, problem, rtol, atol, max_step)
     return Result(solver, y, time.perf_counter() - start, stats)
 
 
-def _solve_ivp(method: str, problem: Problem, rtol: float, atol: float, max_step: float):
-    """solve_ivp segment by segment, one segment per friction mode."""
-    from scipy.integrate import solve_ivp
+def _integrate_modes(solver: str, problem: Problem, rtol: float, atol: float, max_step: float):
+    """Eq. (7) mode by mode through the one scipy-style driver (:mod:`core.scipy_adapter`)."""
+    import scipy.integrate
 
-    from berthcli.core.lpm import (
-        initial_mode,
-        interp,
-        jacobian,
-        next_mode,
-        normal_force_table,
-        rhs,
-        switch_values,
-    )
-    from berthcli.core.params import SLIP
-    from berthcli.errors import ComputationError
+    from berthcli.core import implicit
+    from berthcli.core.lpm import PaperModes
+    from berthcli.core.scipy_adapter import integrate_modes
 
-    p = problem.p
-    n_t, n_v = normal_force_table(p, problem.pen_t, problem.pen_d, problem.pen_r)
-    t_out = problem.t
-    t_end = float(t_out[-1])
-    y = np.array(problem.y0, dtype=np.float64)
-    t = float(t_out[0])
-    mode = initial_mode(y, p, interp(t, n_t, n_v))
-    out = np.empty((t_out.size, y.size))
-    out[0] = y
-    i_out = 1
-    stats = {"rhs_evaluations": 0, "jacobians": 0, "switches": 0, "segments": 0}
-    while t < t_end:
-        v0y, v0z = y[16] - y[13], y[17] - y[14]
-
-        def fun(tt, yy, mode=mode):
-            dy = np.empty(18)
-            rhs(yy, p, mode, interp(tt, n_t, n_v), dy)
-            return dy
-
-        def jac(tt, yy, mode=mode):
-            j = np.empty((18, 18))
-            jacobian(yy, p, mode, interp(tt, n_t, n_v), j)
-            return j
-
-        def event(tt, yy, mode=mode, v0y=v0y, v0z=v0z):
-            return min(switch_values(mode, yy, p, interp(tt, n_t, n_v), v0y, v0z))
-
-        event.terminal = True
-        event.direction = -1
-        t_eval = t_out[i_out:]
-        options = {"rtol": rtol, "atol": atol, "max_step": max_step}
-        if method in IMPLICIT_SCIPY:
-            options["jac"] = jac
-        sol = solve_ivp(
-            fun, (t, t_end), y, method=method, t_eval=t_eval, events=event, **options
-        )
-        stats["segments"] += 1
-        stats["rhs_evaluations"] += int(sol.nfev)
-        stats["jacobians"] += int(sol.njev)
-        if sol.status == -1:
-            raise ComputationError(f"{method}: {sol.message} (t = {t:.9g} s)")
-        k = sol.t.size
-        out[i_out : i_out + k] = sol.y.T
-        i_out += k
-        if sol.status == 0:
-            break
-        t_hit = float(sol.t_events[0][0])
-        y = np.array(sol.y_events[0][0], dtype=np.float64)
-        if mode == SLIP:
-            g_band, g_rev = switch_values(mode, y, p, interp(t_hit, n_t, n_v), v0y, v0z)
-            speed = np.hypot(y[16] - y[13], y[17] - y[14])
-            if g_rev < g_band and speed > GENUINE_REVERSAL * np.hypot(v0y, v0z):
-                t = t_hit  # the velocity turned, it did not reverse: re-anchor and go on
-                continue
-        mode = next_mode(mode, y, p, interp(t_hit, n_t, n_v), v0y, v0z)
-        stats["switches"] += 1
-        t = t_hit
-        if stats["switches"] > 100_000:
-            raise ComputationError(f"{method}: more than 100000 stick-slip switches")
-    out[i_out:] = y
-    return out, stats
+    if solver in implicit.METHODS:
+        solver_class, jacobian = implicit.METHODS[solver], True
+    else:
+        method = SCIPY_METHODS[solver]
+        solver_class, jacobian = getattr(scipy.integrate, method), method in IMPLICIT_SCIPY
+    system = PaperModes(problem.p, problem.pen_t, problem.pen_d, problem.pen_r)
+    run = integrate_modes(solver_class, system, problem.y0, problem.t, rtol=rtol, atol=atol,
+                          max_step=max_step, jacobian=jacobian, name=solver)
+    return run.y, run.stats

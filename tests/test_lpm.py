@@ -11,11 +11,11 @@ import pytest
 from scipy.linalg import expm
 
 from berthcli.config import load_params, load_scenario
-from berthcli.core import kernel
-from berthcli.core.implicit import integrate
-from berthcli.core.lpm import hold_penetration
+from berthcli.core import implicit, kernel
+from berthcli.core.lpm import PaperModes, hold_penetration
 from berthcli.core.params import LPMParams, arm_batch
 from berthcli.core.reference import rk4_reference
+from berthcli.core.scipy_adapter import integrate_modes
 from berthcli.simulation import setup
 from berthcli.solvers import SOLVERS, Problem, solve
 from berthcli.traces import read_trace
@@ -50,7 +50,7 @@ def variance_cost(sim: np.ndarray, ref: np.ndarray) -> float:
 @pytest.fixture(scope="module")
 def reference_solution():
     prob = recovery_problem()
-    return prob, rk4_reference(prob.p, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r)
+    return prob, rk4_reference(prob.p, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r)[0]
 
 
 # --------------------------------------------------------------------------------------------
@@ -154,7 +154,9 @@ def test_project_implicit_methods_are_second_order(method):
     exact = np.array([expm_lpm(params, y0, ti) for ti in t])
     errors = []
     for h in (2e-4, 1e-4, 5e-5):
-        y, _ = integrate(method, params.as_array(), y0, t, *pen, fixed_step=h)
+        system = PaperModes(params.as_array(), *pen)
+        y = integrate_modes(implicit.METHODS[method], system, y0, t, rtol=1e-6, atol=1e-10,
+                            jacobian=True, fixed_step=h).y
         errors.append(np.abs(y - exact).max())
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all(np.abs(orders - 2.0) < 0.1), orders
@@ -214,3 +216,59 @@ def test_recovery_trace_reproduces_from_its_recorded_parameters():
     prob = setup(SCENARIO, RECOVERY, params).problem
     y = solve(prob, "rk4").y
     np.testing.assert_allclose(y, RECOVERY.state_matrix(), rtol=1e-12, atol=1e-15)
+
+
+# --------------------------------------------------------------------------------------------
+# stick-slip cycles and slip_axes "xyz" on every solver, against RK4
+# --------------------------------------------------------------------------------------------
+def cycles_problem() -> Problem:
+    """A case with several stick -> breakaway -> slip cycles: a stiff y arm (2e6 N/m) swings the
+    ee against weak clamps (5e-6 m held at k = 1.5e6 N/m: 7.5 N each)."""
+    p = replace(SCENARIO.lpm_params(), k_arm=(1e5, 2e6, 3e4), c_arm=(1e3, 5e2, 1e3),
+                k_sx=1.5e6, c_sx=0.0, k_dx=1.5e6, c_dx=0.0)
+    y0 = np.zeros(18)
+    y0[9:12] = (9.2e-4, 1.25e-3, 2e-4)
+    y0[12:15] = SCENARIO.velocities[1]
+    y0[15:18] = (-2.5e-3, 2.5e-4, 8.8e-4)
+    t = np.linspace(0.0, 0.025, 251)
+    return Problem(p.as_array(), y0, t, *hold_penetration(t[0], t[-1], (5e-6, 5e-6)))
+
+
+def xyz_problem() -> Problem:
+    """The shipped 1 mm/s calibration along its MuJoCo trace, with slip_axes = "xyz"."""
+    sc = SCENARIO.with_params(load_params(ROOT / "configs/calibrated_1mms.toml"))
+    sc = replace(sc, friction=replace(sc.friction, slip_axes="xyz"))
+    return setup(sc, read_trace(ROOT / "reference_data/mb_1mms.csv")).problem
+
+
+@pytest.fixture(scope="module")
+def rk4_cases():
+    return {name: (prob, solve(prob, "rk4"))
+            for name, prob in (("cycles", cycles_problem()), ("xyz", xyz_problem()))}
+
+
+def test_the_cycles_case_goes_through_breakaway_into_slip_and_sticks_again():
+    prob = cycles_problem()
+    system = PaperModes(prob.p, prob.pen_t, prob.pen_d, prob.pen_r)
+    run = integrate_modes(implicit.Trapezoid, system, prob.y0, prob.t, rtol=1e-6, atol=1e-10,
+                          jacobian=True)
+    modes = [(a, b) for _, a, b in run.switches]
+    assert modes.count((0, 2)) >= 2  # stick -> breakaway, twice or more
+    assert modes.count((2, 1)) >= 2  # breakaway -> slip
+    assert modes.count((1, 0)) >= 2  # slip -> stick (band entry)
+
+
+@pytest.mark.parametrize("case", ["cycles", "xyz"])
+@pytest.mark.parametrize("solver", list(SOLVERS))
+def test_every_solver_sees_rk4s_switches_and_agrees_with_it(solver, case, rk4_cases):
+    """The scipy solvers once lost the breakaway -> slip switch (2 switches of 6, 186 % of a
+    channel's range off) or crashed; with slip_axes "xyz" the reversal test cascaded (RK4:
+    39 249 resets in 100 000 steps, the kernel aborted)."""
+    prob, ref = rk4_cases[case]
+    res = solve(prob, solver, **TOL)
+    assert res.stats["switches"] == ref.stats["switches"] <= 10
+    span = np.ptp(ref.y, axis=0)
+    err = np.abs(res.y - ref.y).max(axis=0)
+    ok = span > 0
+    assert np.all(err[:9][ok[:9]] <= 2e-3 * span[:9][ok[:9]]), solver
+    assert np.all(err[9:][ok[9:]] <= 2e-2 * span[9:][ok[9:]]), solver

@@ -247,26 +247,20 @@ def rhs(y, p, mode, n_total, n_diff, dy):
 
 
 @njit(**JIT)
-def switch_values(mode, y, p, n_total, n_diff, v0y, v0z):
-    """The two switch functions of ``mode`` (:func:`friction.switch_functions`)."""
+def switch_values(mode, y, p, n_total, n_diff, v0x, v0y, v0z):
+    """The two switch functions of ``mode`` (:func:`friction.switch_functions`); (v0x, v0y, v0z)
+    is :func:`contact_velocity` at the start of the step."""
     fry, frz = stick_force(y, p, n_diff)
-    return switch_values_with(mode, y, p, n_total, fry, frz, v0y, v0z)
+    return switch_values_with(mode, y, p, n_total, fry, frz, v0x, v0y, v0z)
 
 
 @njit(**JIT)
-def switch_values_with(mode, y, p, n_total, fry, frz, v0y, v0z):
+def switch_values_with(mode, y, p, n_total, fry, frz, v0x, v0y, v0z):
     """:func:`switch_values` with F_req already known (from the right-hand side at y)."""
     vx, vy, vz = contact_velocity(y, p)
     return switch_functions(
-        mode, vx, vy, vz, fry, frz, p[MUS], p[EPSV], p[XYZ] > 0.5, n_total, v0y, v0z
+        mode, vx, vy, vz, fry, frz, p[MUS], p[EPSV], p[XYZ] > 0.5, n_total, v0x, v0y, v0z
     )
-
-
-@njit(**JIT)
-def tangential_velocity(y, p):
-    """(v_c,y, v_c,z): the reversal test's reference."""
-    _, vy, vz = contact_velocity(y, p)
-    return vy, vz
 
 
 @njit(**JIT)
@@ -316,9 +310,9 @@ def initial_mode(y, p, n_total, n_diff):
 
 
 @njit(**JIT)
-def next_mode(mode, y, p, n_total, n_diff, v0y, v0z):
+def next_mode(mode, y, p, n_total, n_diff, v0x, v0y, v0z):
     """The mode after a switch of ``mode`` (reset in place where needed)."""
-    g1, g2 = switch_values(mode, y, p, n_total, n_diff, v0y, v0z)
+    g1, g2 = switch_values(mode, y, p, n_total, n_diff, v0x, v0y, v0z)
     new, reset = friction.next_mode(mode, g1, g2)
     if reset:
         return enter_band(y, p, n_total, n_diff)

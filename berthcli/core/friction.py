@@ -17,7 +17,7 @@ Switches (a switch is due where one of a mode's two functions falls to zero):
 
 - STICK: |F_req| reaches mu_s N -> BREAKAWAY; (slip_axes "xyz") |v_x| leaves the band -> SLIP.
 - BREAKAWAY: s reaches eps_v -> SLIP; |F_req| falls back below mu_s N -> stick reset.
-- SLIP: s falls to eps_v, or the tangential velocity reverses within a step -> stick reset.
+- SLIP: s falls to eps_v, or the slip velocity reverses within a step -> stick reset.
 
 The stick reset (an internal impulse that sets the relative tangential velocity to zero,
 conserving momentum) is the model's; after it :func:`band_mode` picks the mode.
@@ -64,9 +64,15 @@ def outside_band(vx, vy, vz, eps_v, xyz):
 
 
 @njit(**JIT)
-def switch_functions(mode, vx, vy, vz, fry, frz, mu_s, eps_v, xyz, n_total, v0y, v0z):
-    """The two switch functions of ``mode``, dimensionless; (v0y, v0z) is the tangential
-    velocity at the start of the step (for the reversal test of slip)."""
+def switch_functions(mode, vx, vy, vz, fry, frz, mu_s, eps_v, xyz, n_total, v0x, v0y, v0z):
+    """The two switch functions of ``mode``, dimensionless; (v0x, v0y, v0z) is the relative
+    velocity at the start of the step, for the reversal test of slip.
+
+    The reversal test is taken over the slip axes, as the slip speed s is: with ``xyz`` and a
+    normal relative velocity outside the band, the tangential velocity passing through zero is
+    no discontinuity (the friction -mu_d N v_t / s is smooth there), so only a reversal of the
+    whole slip velocity, which passes s through the band, counts.
+    """
     eps2 = eps_v * eps_v
     cap = mu_s * n_total
     margin = cap * cap - (fry * fry + frz * frz)  # (mu_s N)^2 - |F_req|^2
@@ -78,7 +84,12 @@ def switch_functions(mode, vx, vy, vz, fry, frz, mu_s, eps_v, xyz, n_total, v0y,
         return margin / (1.0 + abs(margin)), g2
     if mode == BREAKAWAY:
         return (eps2 - s2) / eps2, -margin / (1.0 + abs(margin))
-    return (s2 - eps2) / eps2, (vy * v0y + vz * v0z) / (v0y * v0y + v0z * v0z + eps2)
+    dot = vy * v0y + vz * v0z
+    ref2 = v0y * v0y + v0z * v0z
+    if xyz:
+        dot += vx * v0x
+        ref2 += v0x * v0x
+    return (s2 - eps2) / eps2, dot / (ref2 + eps2)
 
 
 @njit(**JIT)

@@ -106,19 +106,19 @@ def rhs_tangential(yt, p, mode, n_total, vx_rel, dy):
 
 
 @njit(**JIT)
-def _switch_pair(mode, yt, p, n_total, vx_rel, v0y, v0z):
+def _switch_pair(mode, yt, p, n_total, vx_rel, v0x, v0y, v0z):
     fay, faz = _arm_t(yt, p)
     share = p[M2] / (p[M2] + p[M3])
     return switch_functions(
         mode, vx_rel, yt[10] - yt[8], yt[11] - yt[9], -share * fay, -share * faz, p[MUS],
-        p[EPSV], p[XYZ] > 0.5, n_total, v0y, v0z,
+        p[EPSV], p[XYZ] > 0.5, n_total, v0x, v0y, v0z,
     )  # fmt: skip
 
 
 @njit(**JIT)
-def _switch(mode, yt, p, n_total, vx_rel, v0y, v0z):
+def _switch(mode, yt, p, n_total, vx_rel, v0x, v0y, v0z):
     """The smaller switch function of ``mode``: a switch is due where it falls to <= 0."""
-    g1, g2 = _switch_pair(mode, yt, p, n_total, vx_rel, v0y, v0z)
+    g1, g2 = _switch_pair(mode, yt, p, n_total, vx_rel, v0x, v0y, v0z)
     return min(g1, g2)
 
 
@@ -135,8 +135,8 @@ def _enter_band(yt, p, n_total, vx_rel):
 
 
 @njit(**JIT)
-def _next_mode(mode, yt, p, n_total, vx_rel, v0y, v0z):
-    g1, g2 = _switch_pair(mode, yt, p, n_total, vx_rel, v0y, v0z)
+def _next_mode(mode, yt, p, n_total, vx_rel, v0x, v0y, v0z):
+    g1, g2 = _switch_pair(mode, yt, p, n_total, vx_rel, v0x, v0y, v0z)
     new, reset = friction.next_mode(mode, g1, g2)
     if reset:
         return _enter_band(yt, p, n_total, vx_rel)
@@ -274,12 +274,12 @@ def _slip_step_limit(yt, f, p):
 
 
 @njit(**JIT)
-def _switch_at(mode, r, theta, t, h, t_start, p, y0, n_t, n_v, v0y, v0z, xyz, ya, xbuf):
+def _switch_at(mode, r, theta, t, h, t_start, p, y0, n_t, n_v, v0x, v0y, v0z, xyz, ya, xbuf):
     """The switch function at theta of the current step, on the dense output."""
     rk.dense(r, theta, ya)
     tt = t + theta * h
     vx = _vx_rel(p, y0, tt - t_start, xbuf) if xyz else 0.0
-    return _switch(mode, ya, p, interp(tt, n_t, n_v), vx, v0y, v0z)
+    return _switch(mode, ya, p, interp(tt, n_t, n_v), vx, v0x, v0y, v0z)
 
 
 @njit(**JIT)
@@ -354,8 +354,7 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
     rhs_tangential(y, p, mode, n0, vx, k[0])
     h = _initial_step(y, k[0], p, mode, n0, vx, rtol, atol_v, max_step, ytmp, k[1])
     stats[STAT_RHS] += 2
-    v0y = y[10] - y[8]
-    v0z = y[11] - y[9]
+    v0x, v0y, v0z = vx, y[10] - y[8], y[11] - y[9]
     min_h = 1e-14 * max(1.0, abs(t_end))
     err_old = 1e-4
     rejected = False
@@ -406,7 +405,7 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
             prev = 0.0
             while j < n_brk and n_t[j] < t_new:
                 theta = (n_t[j] - t) / h
-                if _switch_at(mode, r, theta, t, h, t_start, p, y0, n_t, n_v, v0y, v0z, xyz,
+                if _switch_at(mode, r, theta, t, h, t_start, p, y0, n_t, n_v, v0x, v0y, v0z, xyz,
                               ya, xbuf) <= 0.0:
                     hit_lo = prev
                     hit_hi = theta
@@ -414,25 +413,25 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
                 prev = theta
                 j += 1
             if hit_hi < 0.0:
-                if _switch(mode, ynew, p, interp(t_new, n_t, n_v), vx_end, v0y, v0z) <= 0.0:
+                if _switch(mode, ynew, p, interp(t_new, n_t, n_v), vx_end, v0x, v0y, v0z) <= 0.0:
                     hit_lo = prev
                     hit_hi = 1.0
-        elif _switch(mode, ynew, p, na + nb * h, vx_end, v0y, v0z) <= 0.0:
+        elif _switch(mode, ynew, p, na + nb * h, vx_end, v0x, v0y, v0z) <= 0.0:
             hit_hi = 1.0
         if hit_hi > 0.0:
             # Illinois regula falsi on the dense output for the first crossing in the bracket
             bracket[0] = hit_lo
             bracket[1] = hit_hi
-            bracket[2] = _switch_at(mode, r, hit_lo, t, h, t_start, p, y0, n_t, n_v, v0y, v0z,
+            bracket[2] = _switch_at(mode, r, hit_lo, t, h, t_start, p, y0, n_t, n_v, v0x, v0y, v0z,
                                     xyz, ya, xbuf)
-            bracket[3] = _switch_at(mode, r, hit_hi, t, h, t_start, p, y0, n_t, n_v, v0y, v0z,
+            bracket[3] = _switch_at(mode, r, hit_hi, t, h, t_start, p, y0, n_t, n_v, v0x, v0y, v0z,
                                     xyz, ya, xbuf)
             bracket[4] = 0.0
             for _ in range(200):
                 if rk.bracket_done(bracket, h):
                     break
                 theta = rk.bracket_propose(bracket)
-                g = _switch_at(mode, r, theta, t, h, t_start, p, y0, n_t, n_v, v0y, v0z, xyz,
+                g = _switch_at(mode, r, theta, t, h, t_start, p, y0, n_t, n_v, v0x, v0y, v0z, xyz,
                                ya, xbuf)
                 rk.bracket_update(bracket, theta, g)
             hit_hi = bracket[1]
@@ -455,7 +454,7 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
                 return -1
             n_now = interp(t, n_t, n_v)
             vx = _vx_rel(p, y0, t - t_start, xbuf) if xyz else 0.0
-            mode = _next_mode(mode, y, p, n_now, vx, v0y, v0z)
+            mode = _next_mode(mode, y, p, n_now, vx, v0x, v0y, v0z)
             rhs_tangential(y, p, mode, n_now, vx, k[0])
             h = _initial_step(y, k[0], p, mode, n_now, vx, rtol, atol_v, max_step, ytmp, k[1])
             stats[STAT_RHS] += 2
@@ -465,6 +464,7 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
             h = min(h * rk.pi_factor(err, err_old, rejected), max_step)
             err_old = max(err, 1e-10)
             rejected = False
+        v0x = _vx_rel(p, y0, t - t_start, xbuf) if xyz else 0.0
         v0y = y[10] - y[8]
         v0z = y[11] - y[9]
     while i_out < t_out.shape[0]:

@@ -42,13 +42,13 @@ from berthcli.core.extended import (
     KSX,
     N_STATE,
     absolute_tolerances,
+    contact_velocity,
     fill_derived,
     initial_mode,
     next_mode,
     rhs,
     switch_values,
     switch_values_with,
-    tangential_velocity,
 )
 from berthcli.core.friction import JIT
 from berthcli.core.kernel import (
@@ -69,10 +69,10 @@ MAP_H_TOL = 1e-9
 
 
 @njit(**JIT)
-def _switch_at(mode, r, theta, t, h, p, n_t, n_s, n_d, v0y, v0z, ya):
+def _switch_at(mode, r, theta, t, h, p, n_t, n_s, n_d, v0x, v0y, v0z, ya):
     rk.dense(r, theta, ya)
     tt = t + theta * h
-    g1, g2 = switch_values(mode, ya, p, interp(tt, n_t, n_s), interp(tt, n_t, n_d), v0y, v0z)
+    g1, g2 = switch_values(mode, ya, p, interp(tt, n_t, n_s), interp(tt, n_t, n_d), v0x, v0y, v0z)
     return min(g1, g2)
 
 
@@ -168,7 +168,7 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
     h = _initial_step(y, k[0], p, mode, interp(t, n_t, n_s), interp(t, n_t, n_d), rtol, atol_v,
                       max_step, ytmp, k[1])
     stats[STAT_RHS] += 2
-    v0y, v0z = tangential_velocity(y, p)
+    v0x, v0y, v0z = contact_velocity(y, p)
     min_h = 1e-14 * max(1.0, abs(t_end))
     err_old = 1e-4
     rejected = False
@@ -215,7 +215,7 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
                 k0_valid = False
                 if err <= 1.0:
                     g1, g2 = switch_values_with(STICK, ynew, p, ns1, acc[2 * n], acc[2 * n + 1],
-                                                v0y, v0z)
+                                                v0x, v0y, v0z)
                     mapped = min(g1, g2) > 0.0
             # otherwise (error too large, a switch inside, another interval length) the
             # step is taken, rejected or its switch located by the general path below
@@ -237,7 +237,7 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
                 h *= rk.reject_factor(err)
                 rejected = True
                 continue
-            g1, g2 = switch_values_with(mode, ynew, p, ns1, fry, frz, v0y, v0z)
+            g1, g2 = switch_values_with(mode, ynew, p, ns1, fry, frz, v0x, v0y, v0z)
         stats[STAT_STEPS] += 1
         t_new = t_step
         # the dense output is needed only for an event or an output time inside the step
@@ -253,14 +253,14 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
                 rk.dense_coefficients(y, ynew, k, h, r)
             bracket[0] = 0.0
             bracket[1] = 1.0
-            bracket[2] = _switch_at(mode, r, 0.0, t, h, p, n_t, n_s, n_d, v0y, v0z, ya)
-            bracket[3] = _switch_at(mode, r, 1.0, t, h, p, n_t, n_s, n_d, v0y, v0z, ya)
+            bracket[2] = _switch_at(mode, r, 0.0, t, h, p, n_t, n_s, n_d, v0x, v0y, v0z, ya)
+            bracket[3] = _switch_at(mode, r, 1.0, t, h, p, n_t, n_s, n_d, v0x, v0y, v0z, ya)
             bracket[4] = 0.0
             for _ in range(200):
                 if rk.bracket_done(bracket, h):
                     break
                 theta = rk.bracket_propose(bracket)
-                g = _switch_at(mode, r, theta, t, h, p, n_t, n_s, n_d, v0y, v0z, ya)
+                g = _switch_at(mode, r, theta, t, h, p, n_t, n_s, n_d, v0x, v0y, v0z, ya)
                 rk.bracket_update(bracket, theta, g)
             hit_hi = bracket[1]
             t_new = t + hit_hi * h
@@ -280,7 +280,7 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
                 return -1
             ns = interp(t, n_t, n_s)
             nd = interp(t, n_t, n_d)
-            mode = next_mode(mode, y, p, ns, nd, v0y, v0z)
+            mode = next_mode(mode, y, p, ns, nd, v0x, v0y, v0z)
             rhs(y, p, mode, ns, nd, k[0])
             h = _initial_step(y, k[0], p, mode, ns, nd, rtol, atol_v, max_step, ytmp, k[1])
             stats[STAT_RHS] += 2
@@ -291,7 +291,7 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
             h = min(h * rk.pi_factor(err, err_old, rejected), max_step)
             err_old = max(err, 1e-10)
             rejected = False
-        v0y, v0z = tangential_velocity(y, p)
+        v0x, v0y, v0z = contact_velocity(y, p)
     while i_out < t_out.shape[0]:
         out[i_out, :] = y
         i_out += 1

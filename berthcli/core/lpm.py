@@ -267,12 +267,19 @@ def required_stick_force(y, p):
 
 
 @njit(**JIT)
-def switch_values(mode, y, p, n_total, v0y, v0z):
-    """The two switch functions of ``mode`` on the 18-state (:func:`friction.switch_functions`)."""
+def relative_velocity(y):
+    """u3 - u2 (x y z): the end-effector's velocity relative to the target at the clamps."""
+    return y[15] - y[12], y[16] - y[13], y[17] - y[14]
+
+
+@njit(**JIT)
+def switch_values(mode, y, p, n_total, v0x, v0y, v0z):
+    """The two switch functions of ``mode`` on the 18-state (:func:`friction.switch_functions`);
+    (v0x, v0y, v0z) is :func:`relative_velocity` at the start of the step."""
     fry, frz = required_stick_force(y, p)
     return switch_functions(
         mode, y[15] - y[12], y[16] - y[13], y[17] - y[14], fry, frz, p[MUS], p[EPSV],
-        p[XYZ] > 0.5, n_total, v0y, v0z,
+        p[XYZ] > 0.5, n_total, v0x, v0y, v0z,
     )  # fmt: skip
 
 
@@ -317,9 +324,9 @@ def initial_mode(y, p, n_total):
 
 
 @njit(**JIT)
-def next_mode(mode, y, p, n_total, v0y, v0z):
+def next_mode(mode, y, p, n_total, v0x, v0y, v0z):
     """The mode after a switch of ``mode`` on the 18-state (reset in place where needed)."""
-    g1, g2 = switch_values(mode, y, p, n_total, v0y, v0z)
+    g1, g2 = switch_values(mode, y, p, n_total, v0x, v0y, v0z)
     new, reset = friction.next_mode(mode, g1, g2)
     if reset:
         return enter_band(y, p, n_total)
@@ -331,3 +338,39 @@ def hold_penetration(t0: float, t1: float, pen: tuple[float, float]):
     pen_t = np.array([t0, t1], dtype=np.float64)
     d = np.array([pen, pen], dtype=np.float64)
     return pen_t, d, np.zeros_like(d)
+
+
+class PaperModes:
+    """Eq. (7) mode by mode, for :func:`berthcli.core.scipy_adapter.integrate_modes`: the
+    compiled right-hand side, Jacobian and switch logic of this module as Python callables."""
+
+    def __init__(self, p: np.ndarray, pen_t, pen_d, pen_r):
+        self.p = np.ascontiguousarray(p, dtype=np.float64)
+        self.n_t, self.n_v = normal_force_table(self.p, *(np.ascontiguousarray(a, np.float64)
+                                                          for a in (pen_t, pen_d, pen_r)))
+        self.breaks = self.n_t
+
+    def n_total(self, t: float) -> float:
+        return interp(t, self.n_t, self.n_v)
+
+    def initial_mode(self, t, y) -> int:
+        return int(initial_mode(y, self.p, self.n_total(t)))
+
+    def rhs(self, t, y, mode) -> np.ndarray:
+        dy = np.empty(18)
+        rhs(y, self.p, mode, self.n_total(t), dy)
+        return dy
+
+    def jac(self, t, y, mode) -> np.ndarray:
+        j = np.empty((18, 18))
+        jacobian(y, self.p, mode, self.n_total(t), j)
+        return j
+
+    def anchor(self, t, y):
+        return relative_velocity(y)
+
+    def switch(self, t, y, mode, v0):
+        return switch_values(mode, y, self.p, self.n_total(t), *v0)
+
+    def next_mode(self, t, y, mode, v0) -> int:
+        return int(next_mode(mode, y, self.p, self.n_total(t), *v0))

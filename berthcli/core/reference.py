@@ -20,6 +20,7 @@ from berthcli.core.lpm import (
     interp,
     next_mode,
     normal_force_table,
+    relative_velocity,
     rhs,
     switch_values,
 )
@@ -52,8 +53,7 @@ def rk4_fixed(p, y0, t_out, pen_t, pen_d, pen_r, h_max, out):
         h = (tb - ta) / m
         for s in range(m):
             t = ta + s * h
-            v0y = y[16] - y[13]
-            v0z = y[17] - y[14]
+            v0x, v0y, v0z = relative_velocity(y)
             n_mid = interp(t + 0.5 * h, n_t, n_v)
             rhs(y, p, mode, interp(t, n_t, n_v), k1)
             for i in range(n):
@@ -68,9 +68,9 @@ def rk4_fixed(p, y0, t_out, pen_t, pen_d, pen_r, h_max, out):
             rhs(tmp, p, mode, n_end, k4)
             for i in range(n):
                 y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-            g1, g2 = switch_values(mode, y, p, n_end, v0y, v0z)
+            g1, g2 = switch_values(mode, y, p, n_end, v0x, v0y, v0z)
             if min(g1, g2) <= 0.0:
-                mode = next_mode(mode, y, p, n_end, v0y, v0z)
+                mode = next_mode(mode, y, p, n_end, v0x, v0y, v0z)
                 switches += 1
         out[k + 1, :] = y
     return switches
@@ -78,18 +78,19 @@ def rk4_fixed(p, y0, t_out, pen_t, pen_d, pen_r, h_max, out):
 
 def rk4_reference(
     p, y0, t_out, pen_t, pen_d, pen_r, h_max: float = 2.5e-7, model: str = "paper"
-) -> np.ndarray:
-    """States on ``t_out`` by fixed-step RK4 at a step of at most ``h_max`` seconds."""
+) -> tuple[np.ndarray, int]:
+    """States on ``t_out`` by fixed-step RK4 at a step of at most ``h_max`` seconds, and the
+    number of stick-slip switches."""
     t_out = np.ascontiguousarray(t_out, dtype=np.float64)
     extended = model == "extended"
     out = np.empty((t_out.size, ext.N_STATE if extended else N_STATE))
-    (rk4_fixed_extended if extended else rk4_fixed)(
+    switches = (rk4_fixed_extended if extended else rk4_fixed)(
         np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(y0, dtype=np.float64),
         t_out, np.ascontiguousarray(pen_t, dtype=np.float64),
         np.ascontiguousarray(pen_d, dtype=np.float64),
         np.ascontiguousarray(pen_r, dtype=np.float64), float(h_max), out,
     )  # fmt: skip
-    return out
+    return out, int(switches)
 
 
 @njit(**JIT)
@@ -119,7 +120,7 @@ def rk4_fixed_extended(p, y0, t_out, pen_t, pen_d, pen_r, h_max, out):
         h = (tb - ta) / m
         for s in range(m):
             t = ta + s * h
-            v0y, v0z = ext.tangential_velocity(y, p)
+            v0x, v0y, v0z = ext.contact_velocity(y, p)
             ns_mid, nd_mid = interp(t + 0.5 * h, n_t, n_s), interp(t + 0.5 * h, n_t, n_d)
             ext.rhs(y, p, mode, interp(t, n_t, n_s), interp(t, n_t, n_d), k1)
             for i in range(n):
@@ -134,9 +135,9 @@ def rk4_fixed_extended(p, y0, t_out, pen_t, pen_d, pen_r, h_max, out):
             ext.rhs(tmp, p, mode, ns_end, nd_end, k4)
             for i in range(n):
                 y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-            g1, g2 = ext.switch_values(mode, y, p, ns_end, nd_end, v0y, v0z)
+            g1, g2 = ext.switch_values(mode, y, p, ns_end, nd_end, v0x, v0y, v0z)
             if min(g1, g2) <= 0.0:
-                mode = ext.next_mode(mode, y, p, ns_end, nd_end, v0y, v0z)
+                mode = ext.next_mode(mode, y, p, ns_end, nd_end, v0x, v0y, v0z)
                 switches += 1
         out[k + 1, :] = y
     return switches

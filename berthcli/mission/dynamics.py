@@ -262,99 +262,82 @@ def integrate_forced(
 
     Each friction mode is integrated smoothly by scipy (``LSODA`` by default: the arm's x
     damper on the 14 kg end-effector, c_RX/m3 = 7e3 1/s for Table 4, is stiff, the rest is not)
-    with a terminal event on the mode's switch function, restarting at each switch exactly as
-    :mod:`berthcli.solvers` does, and at every knot of the set-point (where S''' jumps).
+    through the same mode-by-mode driver as ``berth simulate``
+    (:func:`berthcli.core.scipy_adapter.integrate_modes`), restarting at each switch and at
+    every knot of the set-point (where S''' jumps).
     ``y0`` is stored unchanged as the first output (a stick reset at the start, if any, is
     applied just after it). Returns the states on ``t_out`` and the mode switches.
     """
-    from scipy.integrate import solve_ivp
+    import scipy.integrate
 
-    from berthcli.core.lpm import initial_mode, jacobian, next_mode, rhs, switch_values
-    from berthcli.core.params import MODE_NAMES, SLIP
-    from berthcli.solvers import GENUINE_REVERSAL
+    from berthcli.core.params import MODE_NAMES
+    from berthcli.core.scipy_adapter import integrate_modes
 
     t_out = np.asarray(t_out, dtype=float)
-    n = t_out.size
-    out = np.empty((n, 18))
+    out = np.empty((t_out.size, 18))
     out[0] = np.asarray(y0, dtype=float)
-    t = float(t_out[0])
-    s, v, _ = setpoint(t)
-    y = np.append(_shift(out[0], s, v, -1.0), v)
-    # the core's functions read and reset y[0:18] only; the extra states ride along
-    mode = int(initial_mode(y, p, n_total))
-    switches: list[tuple[float, str, str]] = []
-    stats = {"rhs_evaluations": 0, "jacobians": 0, "segments": 0, "switches": 0}
-    shifted = np.empty((n, 21))
-    shifted[0] = y
-    i_out = 1
-    t_end = float(t_out[-1])
-    bounds = [k for k in setpoint.knots() if t < k < t_end] + [t_end]
-    for b in bounds:
-        while t < b:
-            v0y, v0z = y[16] - y[13], y[17] - y[14]
-
-            def fun(tt, yy, mode=mode):
-                dy = np.empty(18)  # contiguous buffers: the signatures the core compiled
-                rhs(np.ascontiguousarray(yy[:18]), p, mode, n_total, dy)
-                acc = setpoint(tt)[2]
-                dy[12:15] -= acc
-                dy[15:18] -= acc
-                return np.concatenate([dy, acc])
-
-            def jac(tt, yy, mode=mode):
-                j18 = np.empty((18, 18))
-                jacobian(np.ascontiguousarray(yy[:18]), p, mode, n_total, j18)
-                j = np.zeros((21, 21))
-                j[:18, :18] = j18
-                return j
-
-            def event(tt, yy, mode=mode, v0y=v0y, v0z=v0z):
-                return min(switch_values(mode, yy, p, n_total, v0y, v0z))
-
-            event.terminal = True
-            event.direction = -1
-            j_out = i_out
-            while j_out < n and t_out[j_out] <= b:
-                j_out += 1
-            t_eval = t_out[i_out:j_out]
-            if t_eval.size == 0 or t_eval[-1] < b:
-                t_eval = np.append(t_eval, b)  # always end on b to continue from there
-            sol = solve_ivp(fun, (t, b), y, method=method, t_eval=t_eval, events=event,
-                            rtol=rtol, atol=atol, jac=jac)
-            stats["segments"] += 1
-            stats["rhs_evaluations"] += int(sol.nfev)
-            stats["jacobians"] += int(sol.njev)
-            if sol.status == -1:
-                raise ComputationError(f"berthing {method}: {sol.message} (t = {t:.9g} s)")
-            keep = sol.t <= t_out[j_out - 1] if j_out > i_out else np.zeros(sol.t.size, bool)
-            k = int(np.count_nonzero(keep))
-            shifted[i_out:i_out + k] = sol.y.T[:k]
-            i_out += k
-            if sol.status == 0:
-                y = np.array(sol.y[:, -1])
-                t = b
-                break
-            t_hit = float(sol.t_events[0][0])
-            y = np.array(sol.y_events[0][0], dtype=np.float64)
-            if mode == SLIP:
-                g_band, g_rev = switch_values(mode, y, p, n_total, v0y, v0z)
-                speed = math.hypot(y[16] - y[13], y[17] - y[14])
-                if g_rev < g_band and speed > GENUINE_REVERSAL * math.hypot(v0y, v0z):
-                    t = t_hit  # the velocity turned, it did not reverse: re-anchor
-                    continue
-            new = int(next_mode(mode, y, p, n_total, v0y, v0z))  # may reset y in place
-            switches.append((t_hit, MODE_NAMES[mode], MODE_NAMES[new]))
-            stats["switches"] += 1
-            mode = new
-            t = t_hit
-            if stats["switches"] > 10_000:
-                raise ComputationError("berthing: more than 10000 stick-slip switches")
-    if i_out != n:  # pragma: no cover - every output time lies in some segment
-        raise ComputationError("berthing: output grid not filled")
-    for i in range(1, n):
+    s, v, _ = setpoint(float(t_out[0]))
+    system = _ForcedModes(p, n_total, setpoint)
+    solver_class = getattr(scipy.integrate, method)
+    run = integrate_modes(solver_class, system, np.append(_shift(out[0], s, v, -1.0), v), t_out,
+                          rtol=rtol, atol=atol, jacobian=True, restarts=setpoint.knots(),
+                          name=f"berthing {method}")
+    for i in range(1, t_out.size):
         s = setpoint(float(t_out[i]))[0]
-        out[i] = _shift(shifted[i], s, shifted[i, 18:21], +1.0)
-    return ForcedRun(out, switches, stats)
+        out[i] = _shift(run.y[i], s, run.y[i, 18:21], +1.0)
+    switches = [(t, MODE_NAMES[a], MODE_NAMES[b]) for t, a, b in run.switches]
+    return ForcedRun(out, switches, run.stats)
+
+
+class _ForcedModes:
+    """The shifted, augmented system of :func:`integrate_forced` (21 states: the 18 of eq. (7)
+    in shifted coordinates, then w = S'), for the mode-by-mode driver."""
+
+    breaks = np.empty(0)  # N is held constant
+
+    def __init__(self, p: Array, n_total: float, setpoint: SetPoint):
+        self.p = p
+        self.n_total = n_total
+        self.setpoint = setpoint
+
+    def initial_mode(self, t, y) -> int:
+        from berthcli.core.lpm import initial_mode
+
+        return int(initial_mode(y, self.p, self.n_total))  # reads and resets y[0:18] only
+
+    def rhs(self, t, y, mode) -> Array:
+        from berthcli.core.lpm import rhs
+
+        dy = np.empty(18)  # contiguous buffers: the signatures the core compiled
+        rhs(np.ascontiguousarray(y[:18]), self.p, mode, self.n_total, dy)
+        acc = self.setpoint(t)[2]
+        dy[12:15] -= acc
+        dy[15:18] -= acc
+        return np.concatenate([dy, acc])
+
+    def jac(self, t, y, mode) -> Array:
+        from berthcli.core.lpm import jacobian
+
+        j18 = np.empty((18, 18))
+        jacobian(np.ascontiguousarray(y[:18]), self.p, mode, self.n_total, j18)
+        j = np.zeros((21, 21))
+        j[:18, :18] = j18
+        return j
+
+    def anchor(self, t, y):
+        from berthcli.core.lpm import relative_velocity
+
+        return relative_velocity(y)
+
+    def switch(self, t, y, mode, v0):
+        from berthcli.core.lpm import switch_values
+
+        return switch_values(mode, y, self.p, self.n_total, *v0)
+
+    def next_mode(self, t, y, mode, v0) -> int:
+        from berthcli.core.lpm import next_mode
+
+        return int(next_mode(mode, y, self.p, self.n_total, *v0))
 
 
 # --------------------------------------------------------------------------------------------

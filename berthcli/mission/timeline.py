@@ -486,9 +486,9 @@ def _warm_up(p: Array) -> float:
     jac = np.empty((18, 18))
     rhs(y, p, 1, 100.0, dy)
     jacobian(y, p, 1, 100.0, jac)
-    switch_values(1, y, p, 100.0, 1e-3, 0.0)
+    switch_values(1, y, p, 100.0, 0.0, 1e-3, 0.0)
     mode = initial_mode(y.copy(), p, 100.0)
-    next_mode(mode, y.copy(), p, 100.0, 1e-3, 0.0)
+    next_mode(mode, y.copy(), p, 100.0, 0.0, 1e-3, 0.0)
     return time.perf_counter() - start
 
 

@@ -1,0 +1,53 @@
+"""The compiled-kernel cache never runs stale machine code after an edit to the numerics."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# slip friction on a moving end-effector: ee y acceleration from lpm.rhs, which calls
+# friction.friction_force (another file) through numba
+PROBE = """
+import numpy as np
+from berthcli.core.lpm import rhs
+from berthcli.core.params import LPMParams, SLIP
+p = LPMParams(1500.0, 500.0, 14.0, (1e5,) * 3, (1e3,) * 3, 3e7, 2.0, 3e7, 2.0).as_array()
+y = np.zeros(18)
+y[16] = 1e-3
+dy = np.empty(18)
+rhs(y, p, SLIP, 300.0, dy)
+print(float(dy[16]))
+"""
+
+
+def run_probe(package_root: Path, cache: Path) -> float:
+    env = dict(os.environ, PYTHONPATH=str(package_root), BERTH_CACHE_DIR=str(cache))
+    done = subprocess.run([sys.executable, "-c", PROBE], env=env, cwd=package_root,
+                          capture_output=True, text=True, check=True)
+    return float(done.stdout)
+
+
+def test_an_edit_to_a_callee_in_another_file_changes_the_compiled_output(tmp_path):
+    """Doubling the slip friction in core/friction.py once left the kernel's output
+    bit-identical until the numba cache was deleted by hand."""
+    copy = tmp_path / "pkg"
+    shutil.copytree(ROOT / "berthcli", copy / "berthcli",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    cache = tmp_path / "cache"
+    before = run_probe(copy, cache)
+    assert run_probe(copy, cache) == before  # served from the cache, same numbers
+    assert (cache / "numba").is_dir() and any((cache / "numba").rglob("*.nbi"))
+    friction = copy / "berthcli/core/friction.py"
+    text = friction.read_text()
+    assert "scale = -mu_d * n_total / math.sqrt(s2)" in text
+    friction.write_text(text.replace("scale = -mu_d * n_total / math.sqrt(s2)",
+                                     "scale = -2.0 * mu_d * n_total / math.sqrt(s2)"))
+    after = run_probe(copy, cache)
+    # (arm damper -1 N + slip friction -mu_d N = -90 N) on the 14 kg ee, then with 2 mu_d N
+    assert abs(before - (-1.0 - 90.0) / 14.0) < 1e-12
+    assert abs(after - (-1.0 - 180.0) / 14.0) < 1e-12
