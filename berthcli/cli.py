@@ -303,25 +303,31 @@ def simulate_cmd(
     t_end: Annotated[
         float | None, typer.Option("--t-end", help="End time, s (default: trace or window end).")
     ] = None,
+    model: Annotated[
+        str | None,
+        typer.Option("--model", help="paper (eq. 7) or extended (12-parameter arm, rotations, "
+                     "net clamp force); default: the parameter file's arm section, else the "
+                     "scenario's model."),
+    ] = None,
     json_out: JsonOpt = False,
 ) -> None:
-    """Run the LPM, eq. (7), with one of the paper's solvers; write a canonical trace."""
-    from berthcli.config import load_params, load_scenario
+    """Run the LPM (paper eq. 7, or the extended model) with one solver; write a trace."""
+    from berthcli.config import model_for
+    from berthcli.inputs import scenario_and_params
     from berthcli.simulation import simulate
     from berthcli.traces import read_trace
 
-    sc = load_scenario(scenario)
-    if params is not None:
-        sc = sc.with_params(load_params(params))
+    sc, pf = scenario_and_params(scenario, params)
+    chosen = model_for(pf, model, sc)
     reference = read_trace(trace) if trace is not None else None
-    sim, result = simulate(sc, reference, solver=solver, t_end=t_end)
+    sim, result = simulate(sc, reference, solver=solver, t_end=t_end, model=chosen)
     sim.write(out)
-    summary = {"solver": result.solver, "out": str(out), "samples": len(sim),
+    summary = {"model": chosen, "solver": result.solver, "out": str(out), "samples": len(sim),
                "sim_s": float(sim.t[-1] - sim.t[0]), "wall_s": result.wall_s, **result.stats}
     if json_out:
         emit_json(summary)
     else:
-        print(f"wrote {out}: {summary['samples']} samples; {result.solver} took "
+        print(f"wrote {out}: {summary['samples']} samples; {chosen} model, {result.solver} took "
               f"{result.wall_s * 1e3:.3f} ms for {summary['sim_s']:.6g} s simulated",
               file=sys.stderr)
 

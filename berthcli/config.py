@@ -385,6 +385,41 @@ class ParamFile:
     other: dict[str, Any] = field(default_factory=dict)
 
 
+MODELS = ("paper", "extended")
+ARM_SECTION = {"paper": "[arm]", "extended": "[extended]"}
+
+
+def model_for(pf: ParamFile | None, requested: str | None, scenario: Scenario) -> str:
+    """The model a command runs with a parameter file, never ignoring an arm section silently.
+
+    ``--model`` wins, but a file whose only arm section belongs to the other model is refused;
+    without ``--model`` the file's own arm section decides (its ``[calibration] model`` when it
+    holds both); without a file, the scenario's ``model``.
+    """
+    if requested is not None and requested not in MODELS:
+        raise BerthError(f"--model: must be one of {', '.join(MODELS)}; got {requested!r}")
+    if pf is None:
+        return requested or scenario.model
+    present = [m for m, arm in (("paper", pf.arm), ("extended", pf.extended)) if arm is not None]
+    record = pf.other.get("calibration")
+    recorded = record.get("model") if isinstance(record, dict) else None
+    if requested is not None:
+        if present and requested not in present:
+            raise BerthError(
+                f"{pf.path}: holds {ARM_SECTION[present[0]]}, the {present[0]} model's arm, but "
+                f"--model {requested} needs {ARM_SECTION[requested]}"
+            )
+        return requested
+    if len(present) == 1:
+        return present[0]
+    if len(present) == 2:
+        if recorded in MODELS:
+            return recorded
+        raise BerthError(f"{pf.path}: holds both [arm] and [extended]; choose the model with "
+                         "--model paper|extended")
+    return scenario.model
+
+
 def load_params(path: Path | str) -> ParamFile:
     """Read a parameter file; each section present is validated like the scenario's."""
     path = Path(path)

@@ -150,11 +150,13 @@ def simulate(
     params: LPMParams | None = None,
     solver: str | None = None,
     t_end: float | None = None,
+    model: str | None = None,
 ) -> tuple[Trace, Result]:
-    """Run the LPM with ``solver`` (default: the scenario's) and return the trace and result."""
+    """Run ``model`` (default: the scenario's) with ``solver`` (default: the scenario's) and
+    return the trace and result."""
     from berthcli import __version__
 
-    run = setup(scenario, trace, params, t_end)
+    run = setup(scenario, trace, params, t_end, model=model)
     settings = scenario.solver
     name = solver or settings.name
     result = solve(run.problem, name, settings.rtol, settings.atol, settings.max_step)
@@ -168,6 +170,12 @@ def simulate(
         "params": params_dict(run.params),
         "stats": result.stats,
     }
+    if run.problem.model == "extended":
+        assert scenario.extended is not None
+        arm = scenario.extended.arm
+        meta["extended"] = {"K_t": arm.K_t, "C_t": arm.C_t, "K_r": arm.K_r, "C_r": arm.C_r,
+                            "net_normal": scenario.extended.net_normal}
+        del meta["params"]["arm"]  # the paper model's arm does not enter the extended model
     if run.source is not None:
         meta["source"] = {"path": display_path(run.source), "sha256": sha256_file(run.source)}
     return to_trace(run, result.y, meta), result

@@ -60,3 +60,36 @@ def test_simulate_bad_input_is_one_line_and_no_output(run_cli, tmp_path, args, f
     r = run_cli("simulate", *args, "--out", out)
     assert_user_error(r, *fragments)
     assert not out.exists()
+
+
+EXTENDED_1MMS = ROOT / "configs/calibrated_extended_1mms.toml"
+
+
+def test_simulate_runs_the_model_whose_arm_the_parameter_file_holds(run_cli, tmp_path):
+    """An [extended]-only file once ran eq. (7) with the scenario's Table 4 arm, exit 0."""
+    from berthcli.core.metrics import r2
+
+    out = tmp_path / "sim.csv"
+    r = run_cli("simulate", "--trace", MB, "--params", EXTENDED_1MMS, "--out", out, "--json")
+    assert r.code == 0, r.err
+    assert json.loads(r.out)["model"] == "extended"
+    sim, ref = read_trace(out), read_trace(MB)
+    assert sim.meta["model"] == "extended" and "arm" not in sim.meta["params"]
+    assert sim.meta["extended"]["K_t"][0] == pytest.approx(113354.12492318792)
+    # its calibration's figure (README): mean position R^2 0.997 on this trace
+    scores = r2(ref.state_matrix()[:, :9], sim.state_matrix()[:, :9])
+    assert np.nanmean(scores) > 0.99
+
+
+def test_a_parameter_section_the_chosen_model_does_not_use_is_refused(run_cli, tmp_path):
+    out = tmp_path / "sim.csv"
+    r = run_cli("simulate", "--trace", MB, "--params", EXTENDED_1MMS, "--model", "paper",
+                "--out", out)
+    assert_user_error(r, "calibrated_extended_1mms.toml", "holds [extended]",
+                      "--model paper needs [arm]")
+    both = tmp_path / "both.toml"
+    both.write_text(EXTENDED_1MMS.read_text().replace("[calibration]", "[drop]").split(
+        "[drop]")[0] + (ROOT / "configs/calibrated_1mms.toml").read_text().split("[contact]")[0])
+    r = run_cli("simulate", "--params", both, "--out", out)
+    assert_user_error(r, "both.toml", "holds both [arm] and [extended]", "--model")
+    assert not out.exists()
