@@ -556,7 +556,8 @@ def validate_cmd(
         Path | None,
         typer.Option("--report-dir", help="Report folder (implies --report); with every "
                      "bundled scenario, the folder that gets one subfolder per scenario and a "
-                     "README.md. Its previous content is replaced, atomically."),
+                     "README.md. A folder berth did not write is refused; files you added to "
+                     "one it did are kept."),
     ] = None,
     holdout: Annotated[
         Path | None,
@@ -577,13 +578,16 @@ def validate_cmd(
     if trace is not None and trace.is_dir():
         raise BerthError(f"{trace}: is a folder, not a trace (the report folder is given with "
                          "--report-dir DIR)")
-    if report_dir is not None and report_dir.exists() and not report_dir.is_dir():
-        raise BerthError(f"--report-dir: {report_dir} exists and is not a folder")
     every = all(x is None for x in (trace, scenario, params, holdout, window))
     if every:
         cases = val.bundled_cases()
     else:
         cases = [val.single_case(scenario, params, trace, parse_window(window), holdout)]
+    if report or report_dir is not None:
+        from berthcli.atomic import check_owned
+
+        target = rep.report_target(cases, report_dir, every)
+        check_owned("--report-dir", target)
     show, done = line_progress()
     try:
         results = [val.validate(c.scenario, c.reference, c.params, c.holdout, names, repeats,
@@ -593,12 +597,8 @@ def validate_cmd(
     for message in (w for v in results for w in v.warnings):
         print(f"berth: warning: {message}", file=sys.stderr)
     if report or report_dir is not None:
-        folders, index = rep.report_folders(results, report_dir, every)
-        rep.write_reports(results, folders, index)
-        for folder in folders:
+        for folder in rep.write_reports(results, target, every):
             print(f"wrote {folder}/", file=sys.stderr)
-        if index is not None:
-            print(f"wrote {index}", file=sys.stderr)
     if json_out:
         if every:
             emit_json({"scenarios": {v.scenario.name: rep.summary(v) for v in results}})

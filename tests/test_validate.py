@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from conftest import assert_user_error
 
+from berthcli.atomic import write_manifest
 from berthcli.cli import main
 from berthcli.config import load_scenario
 from berthcli.report import tables as tab
@@ -44,6 +45,7 @@ REPORT_FILES = {
     *(f"{name}.{ext}" for name in ("r2_positions", "r2_velocities", "r2_forces", "solvers")
       for ext in ("csv", "tex")),
     *(f"parameters_{key}.{ext}" for key in MODEL_KEYS for ext in ("csv", "tex")),
+    ".berth-manifest.json",
 }  # fmt: skip
 
 
@@ -239,6 +241,7 @@ def test_a_run_that_fails_midway_leaves_the_previous_report_intact(
     folder.mkdir()
     (folder / "report.md").write_text("the previous report")
     (folder / "positions_chaser.png").write_bytes(b"previous figure")
+    write_manifest(folder)  # a report berth wrote
     before = snapshot(folder)
 
     from berthcli.report import figures
@@ -264,7 +267,11 @@ def test_a_run_that_fails_midway_leaves_the_previous_report_intact(
 def test_no_scenario_runs_every_bundled_one_with_the_cross_holdout(run_cli, tmp_path):
     root = tmp_path / "reports"
     (root / "paper_1mms").mkdir(parents=True)
-    (root / "paper_1mms" / "mine.txt").write_text("a previous report's file")
+    (root / "paper_1mms" / "report.md").write_text("a previous report's file")
+    write_manifest(root / "paper_1mms")
+    write_manifest(root)
+    (root / "paper_1mms" / "mine.txt").write_text("a user's notes in a berth report folder")
+    (root / "notes.txt").write_text("a user's notes beside the reports")
     r = run_cli("validate", "--solvers", "kernel", "--repeats", "1", "--report-dir", root,
                 "--json")
     assert r.code == 0, r.err
@@ -281,19 +288,46 @@ def test_no_scenario_runs_every_bundled_one_with_the_cross_holdout(run_cli, tmp_
         assert f"({name}/report.md)" in index
         assert (root / name / "report.md").is_file()
     assert "wrote" in r.err
-    assert not (root / "paper_1mms" / "mine.txt").exists()  # the folder is replaced whole
-    assert sorted(p.name for p in root.iterdir()) == ["README.md", "paper_1mms", "paper_3mms"]
+    assert (root / "paper_1mms" / "report.md").read_text() != "a previous report's file"
+    # what berth did not write is kept, inside its folders and beside them
+    assert (root / "paper_1mms" / "mine.txt").read_text().startswith("a user's notes")
+    assert (root / "notes.txt").read_text().startswith("a user's notes")
+    assert sorted(p.name for p in root.iterdir()) == [
+        ".berth-manifest.json", "README.md", "notes.txt", "paper_1mms", "paper_3mms"]
 
 
 def test_default_report_folders():
     own = fake_validation(REFERENCE, MODEL)  # no path: taken as the scenario's own trace
-    assert rep.report_folders([own], None, every=False) == ([Path("reports/paper_1mms")], None)
+    assert rep.report_target([own], None, every=False) == Path("reports/paper_1mms")
     other = Trace(REFERENCE.data, {}, Path("elsewhere/my_run.csv"))
     v = fake_validation(other, MODEL)  # a TRACE never overwrites the scenario's report
-    assert rep.report_folders([v], None, every=False) == ([Path("reports/my_run")], None)
-    assert rep.report_folders([v], Path("x"), every=False) == ([Path("x")], None)
-    folders, index = rep.report_folders([own], Path("out"), every=True)
-    assert folders == [Path("out/paper_1mms")] and index == Path("out/README.md")
+    assert rep.report_target([v], None, every=False) == Path("reports/my_run")
+    assert rep.report_target([v], Path("x"), every=False) == Path("x")
+    assert rep.report_target([own], None, every=True) == Path("reports")
+    # a name is never a path: a trace named "..csv" once wiped reports/
+    dots = fake_validation(Trace(REFERENCE.data, {}, Path("elsewhere/..csv")), MODEL)
+    assert rep.report_target([dots], None, every=False) == Path("reports/report")
+
+
+@pytest.mark.parametrize("where", ["other", ".", ".."])
+def test_report_dir_refuses_a_folder_berth_did_not_write(run_cli, tmp_path, monkeypatch, where):
+    """--report-dir once deleted everything in the folder (a notes.txt and a sub/ folder were
+    gone), and crashed with a traceback on '.' and '..'."""
+    work = tmp_path / "work"
+    (work / "sub").mkdir(parents=True)
+    (work / "notes.txt").write_text("mine")
+    (work / "sub" / "data.csv").write_text("1,2")
+    monkeypatch.chdir(work if where != "other" else tmp_path)
+    target = "work" if where == "other" else where
+    r = run_cli("validate", "--scenario", SCENARIO, "--solvers", "kernel", "--repeats", "1",
+                "--report-dir", target)
+    if where == "other":
+        assert_user_error(r, "--report-dir", "not empty and was not written by berth")
+    else:
+        assert_user_error(r, "--report-dir", "is the current folder or holds it")
+    assert (work / "notes.txt").read_text() == "mine"
+    assert (work / "sub" / "data.csv").read_text() == "1,2"
+    assert sorted(p.name for p in work.iterdir()) == ["notes.txt", "sub"]
 
 
 # --------------------------------------------------------------------------------------------

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from berthcli.errors import BerthError
+from berthcli.atomic import check_owned
 from berthcli.mission.config import BODY_TO_LVLH, MissionConfig, load_mission
 from berthcli.mission.output import FILES, realtime_table, write_outputs
 from berthcli.mission.timeline import (
@@ -31,8 +31,10 @@ __all__ = [
 
 
 def default_out(cfg: MissionConfig) -> Path:
-    """``reports/mission_<name>/`` under the current folder."""
-    return Path("reports") / f"mission_{cfg.name}"
+    """``reports/mission_<name>/`` under the current folder (the name made a safe file name)."""
+    from berthcli.atomic import safe_name
+
+    return Path("reports") / f"mission_{safe_name(cfg.name)}"
 
 
 def run_and_write(
@@ -44,8 +46,7 @@ def run_and_write(
     """
     cfg = load_mission(path)
     target = Path(out) if out is not None else default_out(cfg)
-    if target.exists() and not target.is_dir():
-        raise BerthError(f"--out: {target} exists and is not a folder")
+    check_owned("--out", target)
     result = run_mission(cfg, log=log)
     write_outputs(result, target)
     return result, target

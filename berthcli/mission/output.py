@@ -1,7 +1,7 @@
 """Mission outputs: timeline CSV, event log JSON, summary JSON and two figures (DESIGN §11).
 
 Everything is built in a temporary folder and swapped in only when complete
-(:func:`berthcli.atomic.atomic_dir`), so a failed run leaves nothing behind. matplotlib is
+(:func:`berthcli.atomic.owned_dir`), so a failed run leaves nothing behind. matplotlib is
 imported here only, through its Agg canvas (no display, no pyplot state).
 """
 
@@ -197,10 +197,10 @@ def _plot_distance(result: MissionResult, path: Path) -> None:
 # --------------------------------------------------------------------------------------------
 def write_outputs(result: MissionResult, out: Path) -> list[Path]:
     """Write every output into ``out`` atomically; returns the files written."""
-    from berthcli.atomic import atomic_dir
+    from berthcli.atomic import owned_dir
 
     out = Path(out)
-    with atomic_dir(out) as tmp:
+    with owned_dir(out, "--out") as tmp:
         (tmp / "timeline.csv").write_text(timeline_csv(result), encoding="utf-8")
         (tmp / "events.json").write_text(
             json.dumps(events_json(result), indent=2, allow_nan=False) + "\n", encoding="utf-8")

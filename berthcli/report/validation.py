@@ -27,7 +27,6 @@ import json
 import os
 import platform
 from collections.abc import Sequence
-from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -719,50 +718,55 @@ def build(v: Validation, folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir())
 
 
-def write_reports(validations: Sequence[Validation], folders: Sequence[Path],
-                  index: Path | None = None) -> None:
-    """Write each report into its folder, all or nothing: every folder is built in a temporary
-    sibling, and only when all are complete are they swapped in (the previous reports stay intact
-    if anything fails). ``index``: also write a README.md there linking the reports."""
-    from berthcli.atomic import atomic_dir, write_text
+def write_reports(validations: Sequence[Validation], target: Path, every: bool) -> list[Path]:
+    """Write the report(s) into ``target``, all or nothing (built in a temporary sibling and
+    swapped in; a folder berth did not write is refused, files a user added are kept).
 
-    with ExitStack() as stack:
-        for v, folder in zip(validations, folders, strict=True):
-            tmp = stack.enter_context(atomic_dir(folder))
+    ``every``: one subfolder per scenario, named after it, and a README.md linking them;
+    otherwise the one report fills ``target``. Returns the report folders written.
+    """
+    from berthcli.atomic import owned_dir, safe_name, write_manifest
+
+    target = Path(target)
+    with owned_dir(target, "--report-dir") as tmp:
+        if not every:
+            (v,) = validations
             build(v, tmp)
-    if index is not None:
-        write_text(index, index_markdown(validations, folders, index.parent))
+            return [target]
+        names = [safe_name(v.scenario.name) for v in validations]
+        for v, name in zip(validations, names, strict=True):
+            (tmp / name).mkdir()
+            build(v, tmp / name)
+            write_manifest(tmp / name)
+        (tmp / "README.md").write_text(index_markdown(validations, names), encoding="utf-8")
+    return [target / name for name in names]
 
 
 DEFAULT_ROOT = Path("reports")
 
 
-def report_folders(
-    validations: Sequence[Validation], report_dir: Path | None, every: bool
-) -> tuple[list[Path], Path | None]:
-    """Where the reports go, and the index file (None for a single scenario).
-
-    Every bundled scenario: ``<report_dir or reports>/<scenario name>/`` each, and
-    ``README.md`` beside them. One scenario: ``report_dir`` itself, or by default
+def report_target(cases: Sequence[Any], report_dir: Path | None, every: bool) -> Path:
+    """Where the report goes: ``report_dir``, else ``reports/`` for every bundled scenario, else
     ``reports/<scenario name>/``, or ``reports/<trace stem>/`` when a TRACE replaced the
-    scenario's own (so a report on another trace never overwrites the scenario's).
-    """
-    if every:
-        root = report_dir if report_dir is not None else DEFAULT_ROOT
-        return [root / v.scenario.name for v in validations], root / "README.md"
-    (v,) = validations
+    scenario's own (so a report on another trace never overwrites the scenario's). Names are
+    made safe file names (a name is never a path). ``cases``: each with ``scenario`` and
+    ``reference`` (a :class:`Validation`, or the case about to be validated)."""
+    from berthcli.atomic import safe_name
+
     if report_dir is not None:
-        return [report_dir], None
+        return report_dir
+    if every:
+        return DEFAULT_ROOT
+    (v,) = cases
     sc = v.scenario
     own = (sc.trace is None or v.reference.path is None
            or Path(v.reference.path).resolve() == Path(sc.trace).resolve())
     name = sc.name if own else Path(v.reference.path).stem  # type: ignore[arg-type]
-    return [DEFAULT_ROOT / name], None
+    return DEFAULT_ROOT / safe_name(name)
 
 
-def index_markdown(validations: Sequence[Validation], folders: Sequence[Path],
-                   root: Path) -> str:
-    """reports/README.md: one line per scenario, linking its report."""
+def index_markdown(validations: Sequence[Validation], folders: Sequence[str]) -> str:
+    """reports/README.md: one line per scenario, linking its report (in subfolder ``folders``)."""
     lines = ["# Validation reports", "",
              "Made by `berth validate --report` on the bundled scenarios: each model with its "
              "shipped calibrated parameters against the scenario's own multibody trace "
@@ -770,8 +774,7 @@ def index_markdown(validations: Sequence[Validation], folders: Sequence[Path],
              "| scenario | model | parameters | mean R² displacements, in-sample | hold-out "
              "trace | mean R² displacements, hold-out | kernel |",
              "| --- | --- | --- | ---: | --- | ---: | ---: |"]
-    for v, folder in zip(validations, folders, strict=True):
-        rel = os.path.relpath(folder, root)
+    for v, rel in zip(validations, folders, strict=True):
         for i, res in enumerate(v.results):
             kernel = next((t for t in res.timings if t.name == "kernel"), None)
             lines.append(" | ".join([
