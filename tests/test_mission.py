@@ -13,6 +13,7 @@ import tomli_w
 from conftest import assert_user_error
 
 from berthcli import orbital
+from berthcli.atomic import write_manifest
 from berthcli.config import load_scenario
 from berthcli.core.lpm import hold_penetration
 from berthcli.errors import ComputationError
@@ -412,10 +413,16 @@ def test_cli_writes_nothing_when_the_mission_fails(tmp_path, run_cli):
     # an earlier result survives a failed run untouched
     out.mkdir()
     (out / "keep.txt").write_text("earlier run")
+    write_manifest(out)
     res = run_cli("mission", "--scenario", path, "--out", out)
     assert res.code == 1
+    assert sorted(p.name for p in out.iterdir()) == [".berth-manifest.json", "keep.txt"]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    # a folder berth did not write is refused before the run
+    (out / ".berth-manifest.json").unlink()
+    assert_user_error(run_cli("mission", "--scenario", path, "--out", out), "--out",
+                      "not written by berth")
     assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]
 
 
 def test_cli_refuses_an_output_path_that_is_a_file(tmp_path, run_cli):
