@@ -44,6 +44,12 @@ ParamsOpt = Annotated[
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 
 
+def say(message: str | None) -> None:
+    """A note for the user on stderr (stdout stays for results and --json)."""
+    if message:
+        print(f"berth: {message}", file=sys.stderr)
+
+
 def emit_json(obj: object) -> None:
     """The only thing a ``--json`` command prints on stdout."""
     sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False) + "\n")
@@ -246,7 +252,7 @@ def calibrate_cmd(
     """PSO on the six arm stiffness and damping parameters (paper Section 4, Tables 4 and 6)."""
     from berthcli.calibrate import calibrate, fit_quality, with_contact
     from berthcli.core.metrics import CHANNELS, NORMALISE
-    from berthcli.inputs import reference_traces, scenario_and_params
+    from berthcli.inputs import command_inputs
     from berthcli.report import calibration as report
 
     for option, value, allowed in (("--normalise", normalise, NORMALISE),
@@ -254,8 +260,8 @@ def calibrate_cmd(
                                    ("--model", model, ("paper", "extended"))):
         if value is not None and value not in allowed:
             raise BerthError(f"{option}: must be one of {', '.join(allowed)}; got {value!r}")
-    sc, pf = scenario_and_params(scenario, params)
-    refs = reference_traces(sc, traces, parse_window(window))
+    inputs = command_inputs(scenario, params, traces, parse_window(window))
+    sc, pf, refs = inputs.scenario, inputs.params, inputs.traces
     sc, source = with_contact(sc, refs, pf.contact if pf is not None else None)
     if source == "fitted":
         print("contact parameters: fitted to the trace(s) as fit-contact does "
@@ -270,6 +276,7 @@ def calibrate_cmd(
     r2_all = [fit_quality(sc, tr, cal) for tr in refs]
     if out is not None:
         report.write_outputs(out, cal, sc, refs)
+    say(inputs.note)
     if json_out:
         emit_json(report.summary(cal, sc, refs, r2_all))
     else:
@@ -313,15 +320,19 @@ def simulate_cmd(
 ) -> None:
     """Run the LPM (paper eq. 7, or the extended model) with one solver; write a trace."""
     from berthcli.config import model_for
-    from berthcli.inputs import scenario_and_params
+    from berthcli.inputs import command_inputs, scenario_and_params
     from berthcli.simulation import simulate
-    from berthcli.traces import read_trace
 
-    sc, pf = scenario_and_params(scenario, params)
+    reference, note = None, None
+    if trace is not None:
+        inputs = command_inputs(scenario, params, [trace], None)
+        sc, pf, (reference,), note = inputs.scenario, inputs.params, inputs.traces, inputs.note
+    else:
+        sc, pf = scenario_and_params(scenario, params)
     chosen = model_for(pf, model, sc)
-    reference = read_trace(trace) if trace is not None else None
     sim, result = simulate(sc, reference, solver=solver, t_end=t_end, model=chosen)
     sim.write(out)
+    say(note)  # only once the run succeeded: bad input gets its one line and nothing else
     summary = {"model": chosen, "solver": result.solver, "out": str(out), "samples": len(sim),
                "sim_s": float(sim.t[-1] - sim.t[0]), "wall_s": result.wall_s, **result.stats}
     if json_out:
@@ -594,6 +605,8 @@ def validate_cmd(
                                 show) for c in cases]
     finally:
         done()
+    for case in cases:
+        say(case.note)  # only once the run succeeded, as every note
     for message in (w for v in results for w in v.warnings):
         print(f"berth: warning: {message}", file=sys.stderr)
     if report or report_dir is not None:

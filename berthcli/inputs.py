@@ -1,17 +1,30 @@
 """What the commands read: a scenario with an optional parameter file, and reference traces.
 
-DESIGN §13: ``--scenario`` defaults to the bundled 1 mm/s case; a TRACE argument overrides the
+``--scenario`` defaults to the scenario the given trace names in its meta (the generator and
+``berth simulate`` record it), else to the bundled 1 mm/s case; a TRACE argument overrides the
 scenario's trace, and then the window is the trace's own span unless ``--window`` is given. The
 scenario's own trace is cut to the scenario's window.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
-from berthcli.config import ParamFile, Scenario, load_params, load_scenario
+from berthcli.config import ParamFile, Scenario, bundled, display_path, load_params, load_scenario
 from berthcli.errors import BerthError
 from berthcli.traces import Trace, read_trace
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """A command's scenario (parameter file applied), the file, its traces, and a note saying
+    where the scenario came from when the command line did not name it (None otherwise)."""
+
+    scenario: Scenario
+    params: ParamFile | None
+    traces: list[Trace]
+    note: str | None = None
 
 
 def scenario_and_params(
@@ -25,18 +38,52 @@ def scenario_and_params(
     return sc.with_params(pf), pf
 
 
-def reference_traces(
-    scenario: Scenario, paths: list[Path] | None, window: tuple[float, float] | None
-) -> list[Trace]:
-    """The traces a command works on (see the module docstring)."""
-    if not paths:
-        if scenario.trace is None:
-            raise BerthError(f"{scenario.path}: no trace given and the scenario names none")
-        trace = read_trace(scenario.trace)
-        t0, t1 = window or (scenario.t0, scenario.t1)
-        return [trace.window(t0, t1, where=f"{scenario.path}: [window]" if window is None
-                             else "--window")]
-    traces = [read_trace(p) for p in paths]
-    if window is not None:
-        traces = [t.window(*window) for t in traces]
-    return traces
+def named_scenario(trace: Trace) -> Path | None:
+    """The scenario file a trace's meta names, if it can be found: the path as recorded
+    (relative to the trace's folder or the current one), else a bundled ``configs/`` file of
+    that name. ``berth reference generate`` records ``{"file", "name", "sha256"}``, ``berth
+    simulate`` the path."""
+    entry = trace.meta.get("scenario")
+    recorded = entry.get("file") if isinstance(entry, dict) else entry
+    if not isinstance(recorded, str) or not recorded.endswith(".toml"):
+        return None
+    folder = trace.path.parent if trace.path is not None else Path.cwd()
+    for candidate in (folder / recorded, Path(recorded), folder.parent / "configs" / recorded,
+                      bundled(f"configs/{Path(recorded).name}")):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def command_inputs(
+    scenario: Path | None,
+    params: Path | None,
+    traces: list[Path] | None,
+    window: tuple[float, float] | None,
+) -> Inputs:
+    """Traces, scenario and parameter file of a command (see the module docstring)."""
+    read = [read_trace(p) for p in traces or []]
+    note = None
+    if scenario is None and read:
+        named = {named_scenario(t) for t in read}
+        if len(named) == 1 and None not in named:
+            scenario = named.pop()
+            note = (f"scenario {display_path(scenario)}: the one {read[0].path.name} names "
+                    "(give --scenario to choose another)")
+        else:
+            note = ("scenario: the default configs/paper_1mms.toml (the traces name "
+                    + ("different scenarios" if len(named) > 1 else "none that is found")
+                    + "; give --scenario to choose)")
+    sc, pf = scenario_and_params(scenario, params)
+    if read:
+        return Inputs(sc, pf, [t.window(*window) for t in read] if window else read, note)
+    return Inputs(sc, pf, [scenario_trace(sc, window)], note)
+
+
+def scenario_trace(scenario: Scenario, window: tuple[float, float] | None = None) -> Trace:
+    """The scenario's own trace, cut to ``window`` (default: the scenario's [window])."""
+    if scenario.trace is None:
+        raise BerthError(f"{scenario.path}: no trace given and the scenario names none")
+    t0, t1 = window or (scenario.t0, scenario.t1)
+    where = f"{scenario.path}: [window]" if window is None else "--window"
+    return read_trace(scenario.trace).window(t0, t1, where=where)

@@ -498,6 +498,7 @@ class Case:
     params: ParamFile | None
     reference: Trace
     holdout: Trace | None
+    note: str | None = None  # where the scenario came from, when the command line did not say
 
 
 def single_case(
@@ -507,29 +508,31 @@ def single_case(
     window: tuple[float, float] | None,
     holdout: Path | None,
 ) -> Case:
-    """One scenario as the command line names it (DESIGN §13): ``--scenario`` (default the
-    bundled 1 mm/s case); the parameters of :func:`with_validated_params`; TRACE, or the
-    scenario's own trace cut to its window; ``--holdout`` over its own span."""
-    from berthcli.inputs import reference_traces, scenario_and_params
+    """One scenario as the command line names it: ``--scenario`` (default the one the TRACE's
+    meta names, else the bundled 1 mm/s case, :func:`berthcli.inputs.command_inputs`); the
+    parameters of :func:`with_validated_params`; TRACE, or the scenario's own trace cut to its
+    window; ``--holdout`` over its own span."""
+    from berthcli.inputs import command_inputs
     from berthcli.traces import read_trace
 
-    sc, pf = scenario_and_params(scenario, params)
+    inputs = command_inputs(scenario, params, [trace] if trace is not None else None, window)
+    sc, pf = inputs.scenario, inputs.params
     if pf is None:
         sc, pf = with_validated_params(sc, None)
-    reference = reference_traces(sc, [trace] if trace is not None else None, window)[0]
-    return Case(sc, pf, reference, read_trace(holdout) if holdout is not None else None)
+    return Case(sc, pf, inputs.traces[0], read_trace(holdout) if holdout is not None else None,
+                inputs.note)
 
 
 def bundled_cases() -> list[Case]:
     """Every bundled scenario with its shipped parameters and trace, and the cross hold-out: each
     scenario's parameters are also scored on the next scenario's trace (with two: the 1 mm/s
     parameters on the 3 mm/s trace and the 3 mm/s parameters on the 1 mm/s trace)."""
-    from berthcli.inputs import reference_traces
+    from berthcli.inputs import scenario_trace
 
     loaded = []
     for relative in BUNDLED_SCENARIOS:
         sc, pf = with_validated_params(load_scenario(bundled(relative)), None)
-        loaded.append((sc, pf, reference_traces(sc, None, None)[0]))
+        loaded.append((sc, pf, scenario_trace(sc)))
     cases = []
     for i, (sc, pf, ref) in enumerate(loaded):
         other = loaded[(i + 1) % len(loaded)][2] if len(loaded) > 1 else None

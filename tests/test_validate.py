@@ -8,6 +8,7 @@ import csv
 import io
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -453,3 +454,22 @@ def test_a_missing_convergence_history_is_a_warning_not_an_error(run_cli, tmp_pa
     summary = json.loads(r.out)
     assert summary["inputs"]["history"] is None
     assert summary["params"].endswith("cal.toml") and summary["calibration"]["seed"] == 2025
+
+
+def test_a_trace_is_validated_with_the_scenario_its_meta_names(run_cli, tmp_path):
+    """`berth validate mb_3mms.csv` once used the 1 mm/s scenario's calibration silently and
+    reported R² -1.36 instead of its own 0.388."""
+    r = run_cli("validate", MB3, "--solvers", "kernel", "--repeats", "1", "--json")
+    assert r.code == 0, r.err
+    summary = json.loads(r.out)
+    assert summary["scenario"] == "paper_3mms"
+    assert summary["params"].endswith("calibrated_3mms.toml")
+    assert summary["mean_r2_displacement"] == pytest.approx(0.3876, abs=5e-5)  # README
+    assert "berth: scenario" in r.err and "configs/paper_3mms.toml" in r.err
+    # a trace naming no scenario: the default one, and the output says what it used
+    bare = tmp_path / "bare.csv"
+    shutil.copy(MB3, bare)
+    r = run_cli("validate", bare, "--solvers", "kernel", "--repeats", "1")
+    assert r.code == 0, r.err
+    assert "the default configs/paper_1mms.toml" in r.err
+    assert "parameters: `" in r.out and "calibrated_1mms.toml" in r.out

@@ -692,7 +692,8 @@ def html_document(blocks: Sequence[Block], folder: Path, title: str) -> str:
 # --------------------------------------------------------------------------------------------
 def console(v: Validation) -> str:
     """What the command prints on stdout without ``--json``: the R² tables and Table 7."""
-    parts = [f"## {v.scenario.name}", ""]
+    parts = [f"## {v.scenario.name}", "", f"scenario: `{_path(v.scenario.path)}`; parameters: "
+             f"{_parameter_source(v)}", ""]
     for t in tables(v):
         if t.name.startswith("parameters"):
             continue
