@@ -13,7 +13,10 @@ pyswarms traps, each handled here (and tested):
 - ``ftol`` with the default ``ftol_iter=1`` stops at the first iteration whose best cost does not
   improve (often the third): we pass ``ftol_iter = stall``;
 - the default ``bh_strategy="periodic"`` wraps a particle leaving one bound to the other; the
-  paper's optimum sits on bounds (Table 4), so we use ``"nearest"``;
+  paper's optimum sits on bounds (Table 4), so we use ``"nearest"``, and, as MATLAB does, set
+  to zero each velocity component that still points out of the bound its position was clipped
+  to (pyswarms' velocity handlers keep that outward velocity, so a clipped particle kept
+  pushing against the bound: :class:`MatlabBounds`);
 - seeding goes only through numpy's global RNG: we seed it and restore the caller's state after;
 - ``velocity_clamp`` is one pair for all dimensions: searching in scaled units makes it fair
   (we leave it unset, as MATLAB does);
@@ -217,6 +220,25 @@ def _seeded(seed: int):
 LOGGING_CONFIG = Path(__file__).with_name("pyswarms_logging.yaml")
 
 
+def _matlab_bounds():
+    """pyswarms' star topology with MATLAB particleswarm's bound handling: a component pushed
+    out of bounds is set on the bound and, if its velocity points outwards, that velocity
+    component is set to zero (MATLAB's algorithm description, step "Enforce the bounds")."""
+    from pyswarms.backend.topology import Star
+
+    class MatlabBounds(Star):
+        def compute_position(self, swarm, bounds, bh):
+            raw = swarm.position + swarm.velocity
+            position = super().compute_position(swarm, bounds, bh)
+            lower, upper = bounds
+            outward = (((raw < lower) & (swarm.velocity < 0.0))
+                       | ((raw > upper) & (swarm.velocity > 0.0)))
+            swarm.velocity[outward] = 0.0
+            return position
+
+    return MatlabBounds()
+
+
 def _optimizer(settings: CalibrationSettings, space: Space, particles: int, stall: int,
                ftol: float):
     """GlobalBestPSO with the project's settings, built without pyswarms' logging set-up.
@@ -230,7 +252,7 @@ def _optimizer(settings: CalibrationSettings, space: Space, particles: int, stal
     try:
         import pyswarms.single.global_best as gb
 
-        return gb.GlobalBestPSO(
+        opt = gb.GlobalBestPSO(
             n_particles=particles,
             dimensions=len(space.names),
             options={"c1": settings.c1, "c2": settings.c2, "w": settings.inertia},
@@ -239,6 +261,8 @@ def _optimizer(settings: CalibrationSettings, space: Space, particles: int, stal
             ftol=ftol,
             ftol_iter=stall,
         )
+        opt.top = _matlab_bounds()
+        return opt
     finally:
         if previous is None:
             del os.environ["LOG_CFG"]
@@ -328,12 +352,17 @@ def calibrate(
     for r in range(max(1, restarts)):
         runs.append(run_pso(objective, settings, space, seed + r, particles, iterations, stall,
                             ftol, progress))
-    wall = time.perf_counter() - start
     best = min(runs, key=lambda run: run["cost"])
     x = best["x"]
+    evaluations = sum(run["evaluations"] for run in runs)
     polished = None
     if polish:
-        x, polished = polish_best(cases, base, space, x, tol)
+        try:
+            x, polished = polish_best(cases, base, space, x, tol)
+        except (ComputationError, ValueError) as exc:  # a finished swarm is not thrown away
+            polished = {"failed": str(exc), "nfev": 0}
+        evaluations += polished["nfev"]
+    wall = time.perf_counter() - start
     at_bounds = [
         name for name, v, lo, hi in zip(space.names, x, space.lower, space.upper, strict=True)
         if min(v - lo, hi - v) <= BOUND_TOL * (hi - lo)
@@ -346,9 +375,9 @@ def calibrate(
     return Calibration(
         space=space,
         x=x,
-        cost=float(objective(x[None, :])[0]),
+        cost=best["cost"] if x is best["x"] else float(objective(x[None, :])[0]),
         iterations=sum(run["iterations"] for run in runs),
-        evaluations=sum(run["evaluations"] for run in runs),
+        evaluations=evaluations,
         wall_s=wall,
         stopped_by=best["stopped_by"],
         at_bounds=at_bounds,
@@ -367,11 +396,15 @@ def polish_best(cases: list[Case], base: np.ndarray, space: Space, x0: np.ndarra
     """Refine the best particle with scipy's least_squares inside the bounds.
 
     The residual vector is sqrt(w_c / n) (model - reference) over channels and samples, so its
-    squared norm is exactly the PSO objective.
+    squared norm is exactly the PSO objective. ``nfev`` counts every parameter set run (the
+    finite-difference Jacobian's included), as the PSO's evaluations do.
     """
     from scipy.optimize import least_squares
 
+    count = [0]
+
     def residuals(x: np.ndarray) -> np.ndarray:
+        count[0] += 1
         params = base[None, :].copy()
         params[0, space.columns] = space.values(x)
         parts = []
@@ -389,7 +422,7 @@ def polish_best(cases: list[Case], base: np.ndarray, space: Space, x0: np.ndarra
                         method="trf")
     after = float(np.sum(fit.fun**2))
     x = fit.x if after <= before else x0
-    return x, {"cost_before": before, "cost_after": min(after, before), "nfev": int(fit.nfev),
+    return x, {"cost_before": before, "cost_after": min(after, before), "nfev": count[0],
                "status": int(fit.status)}
 
 

@@ -273,6 +273,9 @@ def calibrate_cmd(
         progress=terminal_progress("PSO"),
     )  # fmt: skip
     cal.contact_source = source
+    if cal.polish is not None and "failed" in cal.polish:
+        print(f"berth: warning: the least-squares polish failed ({cal.polish['failed']}); the "
+              "PSO result is kept", file=sys.stderr)
     r2_all = [fit_quality(sc, tr, cal) for tr in refs]
     if out is not None:
         report.write_outputs(out, cal, sc, refs)

@@ -152,3 +152,46 @@ def test_cli_bad_input(run_cli, tmp_path, args, fragments):
     r = run_cli("calibrate", *args, "--out", out)
     assert_user_error(r, *fragments)
     assert not out.exists()
+
+
+def test_a_clipped_component_loses_its_outward_velocity_as_in_matlab():
+    """pyswarms kept the outward velocity of a particle clipped at a bound (MATLAB zeroes it)."""
+    from pyswarms.backend.generators import create_swarm
+    from pyswarms.backend.handlers import BoundaryHandler
+
+    from berthcli.calibrate import _matlab_bounds
+
+    lower, upper = np.zeros(3), np.ones(3)
+    swarm = create_swarm(n_particles=2, dimensions=3, bounds=(lower, upper))
+    swarm.position = np.array([[0.9, 0.5, 0.1], [0.5, 0.5, 0.5]])
+    swarm.velocity = np.array([[0.3, 0.2, -0.3], [0.1, -0.2, 0.3]])
+    position = _matlab_bounds().compute_position(swarm, (lower, upper),
+                                                 BoundaryHandler(strategy="nearest"))
+    np.testing.assert_allclose(position, [[1.0, 0.7, 0.0], [0.6, 0.3, 0.8]])
+    # components 0 and 2 of particle 0 were clipped with outward velocity: zeroed; the rest kept
+    np.testing.assert_array_equal(swarm.velocity, [[0.0, 0.2, 0.0], [0.1, -0.2, 0.3]])
+
+
+def test_polish_is_counted_and_a_failed_polish_keeps_the_swarm(lpm_trace, monkeypatch):
+    """The reported evaluations and wall time once left out the polish (cost 0.665 -> 0.384),
+    and a failure inside it threw away a finished PSO."""
+    from berthcli import calibrate as cal_mod
+
+    plain = calibrate(SCENARIO, [lpm_trace], iterations=30, polish=False)
+    assert plain.evaluations == 30 * 60 and plain.polish is None
+    polished = calibrate(SCENARIO, [lpm_trace], iterations=30)
+    assert polished.evaluations == 30 * 60 + polished.polish["nfev"] > 30 * 60
+    assert polished.cost <= plain.cost
+    real = cal_mod.case_states
+    calls = []
+
+    def failing(case, params, space, tol):
+        calls.append(1)
+        states, status = real(case, params, space, tol)
+        return states, np.ones_like(status) if params.shape[0] == 1 else status
+
+    monkeypatch.setattr(cal_mod, "case_states", failing)
+    kept = calibrate(SCENARIO, [lpm_trace], iterations=30)
+    assert "abandoned" in kept.polish["failed"]
+    np.testing.assert_array_equal(kept.x, plain.x)
+    assert kept.evaluations == plain.evaluations and kept.cost == plain.cost

@@ -55,10 +55,14 @@ def markdown_table(cal: Calibration, r2_positions: np.ndarray, title: str) -> st
         f"{cal.iterations} iterations, {cal.evaluations} evaluations, {cal.wall_s:.2f} s, "
         f"stopped by {cal.stopped_by}; contact {cal.contact_source}",
     ]
-    if cal.polish is not None:
+    if cal.polish is not None and "failed" in cal.polish:
+        lines.append(f"least-squares polish FAILED ({cal.polish['failed']}); the PSO result "
+                     "is kept")
+    elif cal.polish is not None:
         lines.append(
             f"least-squares polish: cost {cal.polish['cost_before']:.6g} -> "
-            f"{cal.polish['cost_after']:.6g} ({cal.polish['nfev']} evaluations)"
+            f"{cal.polish['cost_after']:.6g} ({cal.polish['nfev']} evaluations, counted in "
+            "the total)"
         )
     if cal.restarts:
         lines.append("")
@@ -140,7 +144,9 @@ def param_sections(
         "at_bounds": list(cal.at_bounds),
         "history": history_name,
     }
-    if cal.polish is not None:
+    if cal.polish is not None and "failed" in cal.polish:
+        record["polish_failed"] = cal.polish["failed"]
+    elif cal.polish is not None:
         record["polish_cost_before"] = cal.polish["cost_before"]
         record["polish_cost_after"] = cal.polish["cost_after"]
     record["model"] = cal.space.model
