@@ -494,7 +494,7 @@ def reference_generate_cmd(
 # --------------------------------------------------------------------------------------------
 @app.command(
     "mission",
-    epilog="Example: berth mission --scenario configs/mission_leo.toml --out reports/mission_leo",
+    epilog="Example: berth mission --scenario configs/mission_leo.toml --out results/mission_leo",
 )
 def mission_cmd(
     scenario: Annotated[
@@ -503,7 +503,7 @@ def mission_cmd(
     ] = None,
     out: Annotated[
         Path | None,
-        typer.Option("--out", help="Output folder (default: reports/mission_<name>/)."),
+        typer.Option("--out", help="Output folder (default: results/mission_<name>/)."),
     ] = None,
 ) -> None:
     """Run the hybrid mission timeline: approach, arm, contact (LPM), berthing, unberthing,
@@ -537,7 +537,7 @@ def line_progress():
     "validate",
     epilog="Examples: berth validate --report (every bundled scenario, with the cross hold-out); "
     "berth validate --scenario configs/paper_1mms.toml --holdout reference_data/mb_3mms.csv "
-    "--solvers ode23t,kernel --repeats 5 --report-dir reports/try --json",
+    "--solvers ode23t,kernel --repeats 5 --report-dir results/try --json",
 )
 def validate_cmd(
     trace: Annotated[
@@ -563,8 +563,9 @@ def validate_cmd(
     ] = 5,
     report: Annotated[
         bool,
-        typer.Option("--report", help="Write the report folder: reports/<scenario>/ (or "
-                     "reports/<trace stem>/ for a TRACE), or --report-dir."),
+        typer.Option("--report", help="Write the report folder: results/ (every bundled "
+                     "scenario), results/<scenario>/ (or results/<trace stem>/ for a TRACE), or "
+                     "--report-dir."),
     ] = False,
     report_dir: Annotated[
         Path | None,
@@ -574,9 +575,9 @@ def validate_cmd(
                      "one it did are kept."),
     ] = None,
     holdout: Annotated[
-        Path | None,
+        list[Path] | None,
         typer.Option("--holdout", help="Also score the same parameters on this trace (not "
-                     "calibrated on it)."),
+                     "calibrated on it); may be given several times."),
     ] = None,
     json_out: JsonOpt = False,
 ) -> None:
@@ -604,7 +605,7 @@ def validate_cmd(
         check_owned("--report-dir", target)
     show, done = line_progress()
     try:
-        results = [val.validate(c.scenario, c.reference, c.params, c.holdout, names, repeats,
+        results = [val.validate(c.scenario, c.reference, c.params, c.holdouts, names, repeats,
                                 show) for c in cases]
     finally:
         done()

@@ -39,6 +39,11 @@ from berthcli.traces import Trace
 # Scenarios that ``berth validate`` runs when it is given none (DESIGN §8): the paper's two cases,
 # each with its shipped calibrated parameter file and its bundled MuJoCo reference trace.
 BUNDLED_SCENARIOS = ("configs/paper_1mms.toml", "configs/paper_3mms.toml")
+# The blind hold-out: a third approach case generated once after every modelling and
+# calibration choice was made, and never used to make one (configs/blind_2mms.toml): the
+# headline hold-out figure. The cross hold-out between the two paper cases is not blind: the
+# arm site, the objective and the channels were chosen looking at it.
+BLIND_SCENARIO = "configs/blind_2mms.toml"
 DEFAULT_REPEATS = 5  # the paper averages Table 7 over 5 simulations (Section 5)
 
 # Table 7 of the paper: MATLAB solver, mean wall time over 5 runs [s], mean r of displacements.
@@ -365,9 +370,14 @@ class ModelResult:
     model: Model
     run: ModelRun  # along the reference, with the scenario's solver (the figures)
     scores: Scores
-    holdout_run: ModelRun | None
-    holdout: Scores | None
+    holdout_runs: tuple[ModelRun, ...]  # one per hold-out trace of the Validation
+    holdouts: tuple[Scores, ...]
     timings: list[SolverTiming]
+
+    @property
+    def holdout(self) -> Scores | None:
+        """The first hold-out (the cross hold-out of the bundled scenarios)."""
+        return self.holdouts[0] if self.holdouts else None
 
 
 @dataclass(frozen=True)
@@ -377,13 +387,17 @@ class Validation:
     scenario: Scenario  # with the validated parameters applied
     params: ParamFile | None  # the parameter file used; None: the scenario's own [arm]/[contact]
     reference: Trace
-    holdout: Trace | None
+    holdouts: tuple[Trace, ...]  # traces the parameters were not calibrated on
     solver: str  # the solver of the in-sample / hold-out runs (the scenario's)
     repeats: int
     results: list[ModelResult]
     history: np.ndarray | None = None  # PSO convergence of the parameter file's calibration
     history_path: Path | None = None
     warnings: tuple[str, ...] = ()  # said on stderr and in the report
+
+    @property
+    def holdout(self) -> Trace | None:
+        return self.holdouts[0] if self.holdouts else None
 
     @property
     def calibration(self) -> dict[str, Any] | None:
@@ -444,12 +458,13 @@ def validate(
     scenario: Scenario,
     reference: Trace,
     params: ParamFile | None = None,
-    holdout: Trace | None = None,
+    holdouts: tuple[Trace, ...] = (),
     solvers: tuple[str, ...] | None = None,
     repeats: int = DEFAULT_REPEATS,
     progress: Progress | None = None,
 ) -> Validation:
-    """Score every model of the scenario on ``reference`` (and ``holdout``) and time its solvers.
+    """Score every model of the scenario on ``reference`` (and each of ``holdouts``) and time its
+    solvers.
 
     ``scenario`` carries the parameters to validate (see :func:`with_validated_params`);
     ``params`` is the file they came from, recorded for the report.
@@ -470,17 +485,24 @@ def validate(
         if progress is not None:
             progress(f"{model.label}: {solver} on {_name(reference)}")
         run = model.simulate(reference, solver)
-        hrun = model.simulate(holdout, solver) if holdout is not None else None
+        hruns = tuple(model.simulate(h, solver) for h in holdouts)
         results.append(ModelResult(
             model=model,
             run=run,
             scores=score(reference, run.trace),
-            holdout_run=hrun,
-            holdout=score(holdout, hrun.trace) if holdout is not None and hrun else None,
+            holdout_runs=hruns,
+            holdouts=tuple(score(h, r.trace) for h, r in zip(holdouts, hruns, strict=True)),
             timings=time_solvers(model, reference, solvers, repeats, progress),
         ))  # fmt: skip
-    return Validation(scenario, params, reference, holdout, solver, repeats, results, history,
-                      history_path, tuple(warnings))
+    return Validation(scenario, params, reference, tuple(holdouts), solver, repeats, results,
+                      history, history_path, tuple(warnings))
+
+
+def is_blind(trace: Trace) -> bool:
+    """A trace of the blind case (its meta names the blind scenario)."""
+    entry = trace.meta.get("scenario")
+    name = entry.get("name") if isinstance(entry, dict) else None
+    return name == Path(BLIND_SCENARIO).stem
 
 
 def _name(trace: Trace) -> str:
@@ -497,7 +519,7 @@ class Case:
     scenario: Scenario
     params: ParamFile | None
     reference: Trace
-    holdout: Trace | None
+    holdouts: tuple[Trace, ...]
     note: str | None = None  # where the scenario came from, when the command line did not say
 
 
@@ -506,12 +528,12 @@ def single_case(
     params: Path | None,
     trace: Path | None,
     window: tuple[float, float] | None,
-    holdout: Path | None,
+    holdouts: list[Path] | None,
 ) -> Case:
     """One scenario as the command line names it: ``--scenario`` (default the one the TRACE's
     meta names, else the bundled 1 mm/s case, :func:`berthcli.inputs.command_inputs`); the
     parameters of :func:`with_validated_params`; TRACE, or the scenario's own trace cut to its
-    window; ``--holdout`` over its own span."""
+    window; each ``--holdout`` over its own span."""
     from berthcli.inputs import command_inputs
     from berthcli.traces import read_trace
 
@@ -519,22 +541,24 @@ def single_case(
     sc, pf = inputs.scenario, inputs.params
     if pf is None:
         sc, pf = with_validated_params(sc, None)
-    return Case(sc, pf, inputs.traces[0], read_trace(holdout) if holdout is not None else None,
+    return Case(sc, pf, inputs.traces[0], tuple(read_trace(h) for h in holdouts or []),
                 inputs.note)
 
 
 def bundled_cases() -> list[Case]:
-    """Every bundled scenario with its shipped parameters and trace, and the cross hold-out: each
-    scenario's parameters are also scored on the next scenario's trace (with two: the 1 mm/s
-    parameters on the 3 mm/s trace and the 3 mm/s parameters on the 1 mm/s trace)."""
+    """Every bundled scenario with its shipped parameters and trace, and two hold-outs: the
+    cross hold-out (each scenario's parameters on the next scenario's trace: the 1 mm/s
+    parameters on the 3 mm/s trace and back) and the blind case, which no choice has seen
+    (:data:`BLIND_SCENARIO`)."""
     from berthcli.inputs import scenario_trace
 
     loaded = []
     for relative in BUNDLED_SCENARIOS:
         sc, pf = with_validated_params(load_scenario(bundled(relative)), None)
         loaded.append((sc, pf, scenario_trace(sc)))
+    blind = scenario_trace(load_scenario(bundled(BLIND_SCENARIO)))
     cases = []
     for i, (sc, pf, ref) in enumerate(loaded):
-        other = loaded[(i + 1) % len(loaded)][2] if len(loaded) > 1 else None
-        cases.append(Case(sc, pf, ref, other))
+        other = (loaded[(i + 1) % len(loaded)][2],) if len(loaded) > 1 else ()
+        cases.append(Case(sc, pf, ref, (*other, blind)))
     return cases

@@ -195,3 +195,20 @@ def test_polish_is_counted_and_a_failed_polish_keeps_the_swarm(lpm_trace, monkey
     assert "abandoned" in kept.polish["failed"]
     np.testing.assert_array_equal(kept.x, plain.x)
     assert kept.evaluations == plain.evaluations and kept.cost == plain.cost
+
+
+@pytest.mark.parametrize(("name", "args"), [
+    ("calibrated_1mms", []),
+    ("calibrated_3mms", ["--scenario", str(ROOT / "configs/paper_3mms.toml")]),
+])
+def test_the_shipped_paper_calibrations_reproduce_byte_for_byte(run_cli, tmp_path, monkeypatch,
+                                                                name, args):
+    """The commands of configs/README.md remake the shipped files exactly."""
+    monkeypatch.chdir(ROOT)  # the files record paths relative to the repository root
+    out = tmp_path / f"{name}.toml"
+    r = run_cli("calibrate", *args, "--out", out)
+    assert r.code == 0, r.err
+    shipped = (ROOT / f"configs/{name}.toml").read_text()
+    assert out.read_text() == shipped
+    assert ((tmp_path / f"{name}.history.csv").read_bytes()
+            == (ROOT / f"configs/{name}.history.csv").read_bytes())

@@ -400,7 +400,7 @@ def test_cli_default_output_folder(tmp_path, run_cli, monkeypatch):
     monkeypatch.chdir(tmp_path)
     res = run_cli("mission", "--scenario", path)
     assert res.code == 0, res.err
-    assert (tmp_path / "reports" / "mission_short" / "timeline.csv").is_file()
+    assert (tmp_path / "results" / "mission_short" / "timeline.csv").is_file()
 
 
 def test_cli_writes_nothing_when_the_mission_fails(tmp_path, run_cli):

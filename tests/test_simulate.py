@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from conftest import assert_user_error
 
+from berthcli.config import load_params
 from berthcli.solvers import SOLVERS
 from berthcli.traces import read_trace
 
@@ -75,7 +76,7 @@ def test_simulate_runs_the_model_whose_arm_the_parameter_file_holds(run_cli, tmp
     assert json.loads(r.out)["model"] == "extended"
     sim, ref = read_trace(out), read_trace(MB)
     assert sim.meta["model"] == "extended" and "arm" not in sim.meta["params"]
-    assert sim.meta["extended"]["K_t"][0] == pytest.approx(113354.12492318792)
+    assert sim.meta["extended"]["K_t"] == list(load_params(EXTENDED_1MMS).extended.K_t)
     # its calibration's figure (README): mean position R^2 0.997 on this trace
     scores = r2(ref.state_matrix()[:, :9], sim.state_matrix()[:, :9])
     assert np.nanmean(scores) > 0.99

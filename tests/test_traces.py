@@ -114,7 +114,7 @@ def test_failed_write_keeps_the_previous_file(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(traces, "write_csv", broken)
-    with pytest.raises(OSError):
+    with pytest.raises(BerthError, match="disk full"):  # one line naming the path, exit 2
         Trace(numbered(9)).write(out)
     assert (out.read_bytes(), meta_path(out).read_bytes()) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.meta.json"]

@@ -122,8 +122,8 @@ def fake_validation(reference: Trace, model: Trace) -> Validation:
     """A Validation of one hand-made model run, no timings."""
     run = ModelRun(model, "kernel", 0.0)
     m = Model("paper", "paper (eq. 7)", "test", (), ("kernel",), lambda tr, s: run)
-    result = ModelResult(m, run, score(reference, model), None, None, [])
-    return Validation(load_scenario(SCENARIO), None, reference, None, "kernel", 1, [result])
+    result = ModelResult(m, run, score(reference, model), (), (), [])
+    return Validation(load_scenario(SCENARIO), None, reference, (), "kernel", 1, [result])
 
 
 def test_table_formats():
@@ -221,8 +221,9 @@ def test_json_keys_and_summary_json(full_report):
     assert on_disk["r2"] == summary["r2"] and on_disk["inputs"] == inputs
     # the R² tables carry the in-sample and the hold-out columns, model by model
     header = (folder / "r2_positions.csv").read_text().splitlines()[0]
-    assert header.startswith('body,axis,"paper (eq. 7), in-sample","paper (eq. 7), hold-out",')
-    assert '"extended (§14), fit on mb_1mms, hold-out"' in header
+    assert header.startswith(
+        'body,axis,"paper (eq. 7), in-sample","paper (eq. 7), hold-out mb_3mms",')
+    assert '"extended (§14), fit on mb_1mms, hold-out mb_3mms"' in header
     assert [m["label"] for m in summary["models"]][1:] == [
         "extended (§14), fit on mb_1mms", "extended (§14), fit on mb_1mms + mb_3mms"]
 
@@ -280,6 +281,11 @@ def test_no_scenario_runs_every_bundled_one_with_the_cross_holdout(run_cli, tmp_
     assert set(scenarios) == {"paper_1mms", "paper_3mms"}
     assert scenarios["paper_1mms"]["holdout"]["trace"].endswith("mb_3mms.csv")
     assert scenarios["paper_3mms"]["holdout"]["trace"].endswith("mb_1mms.csv")
+    for name in scenarios:  # and every model on the blind case, which no choice has seen
+        for model in scenarios[name]["models"]:
+            cross, blind = model["holdouts"]
+            assert not cross["blind"] and blind["blind"]
+            assert blind["trace"].endswith("mb_blind_2mms.csv")
     assert scenarios["paper_3mms"]["params"].endswith("calibrated_3mms.toml")
     # the 1 mm/s parameters scored on the 3 mm/s trace are not the 3 mm/s in-sample scores
     assert (scenarios["paper_1mms"]["holdout"]["mean_r2_displacement"]
@@ -299,15 +305,15 @@ def test_no_scenario_runs_every_bundled_one_with_the_cross_holdout(run_cli, tmp_
 
 def test_default_report_folders():
     own = fake_validation(REFERENCE, MODEL)  # no path: taken as the scenario's own trace
-    assert rep.report_target([own], None, every=False) == Path("reports/paper_1mms")
+    assert rep.report_target([own], None, every=False) == Path("results/paper_1mms")
     other = Trace(REFERENCE.data, {}, Path("elsewhere/my_run.csv"))
     v = fake_validation(other, MODEL)  # a TRACE never overwrites the scenario's report
-    assert rep.report_target([v], None, every=False) == Path("reports/my_run")
+    assert rep.report_target([v], None, every=False) == Path("results/my_run")
     assert rep.report_target([v], Path("x"), every=False) == Path("x")
-    assert rep.report_target([own], None, every=True) == Path("reports")
+    assert rep.report_target([own], None, every=True) == Path("results")
     # a name is never a path: a trace named "..csv" once wiped reports/
     dots = fake_validation(Trace(REFERENCE.data, {}, Path("elsewhere/..csv")), MODEL)
-    assert rep.report_target([dots], None, every=False) == Path("reports/report")
+    assert rep.report_target([dots], None, every=False) == Path("results/report")
 
 
 @pytest.mark.parametrize("where", ["other", ".", ".."])

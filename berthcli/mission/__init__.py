@@ -31,10 +31,10 @@ __all__ = [
 
 
 def default_out(cfg: MissionConfig) -> Path:
-    """``reports/mission_<name>/`` under the current folder (the name made a safe file name)."""
+    """``results/mission_<name>/`` under the current folder (the name made a safe file name)."""
     from berthcli.atomic import safe_name
 
-    return Path("reports") / f"mission_{safe_name(cfg.name)}"
+    return Path("results") / f"mission_{safe_name(cfg.name)}"
 
 
 def run_and_write(

@@ -1,7 +1,7 @@
 """The report of ``berth validate`` (DESIGN §8, §13): tables, figures, report.md, report.html,
 summary.json, one folder per scenario.
 
-Layout of ``reports/<scenario>/`` (built in a temporary sibling and swapped in whole, so an
+Layout of ``results/<scenario>/`` (built in a temporary sibling and swapped in whole, so an
 interrupted run leaves the previous report as it was):
 
 - ``report.md`` and ``report.html`` (the same content; the HTML embeds its figures as base64 PNG
@@ -64,16 +64,35 @@ def _score_columns(v: Validation) -> list[tuple[str, ModelResult, Scores]]:
     out = []
     for res in v.results:
         out.append((f"{res.model.label}, in-sample", res, res.scores))
-        if res.holdout is not None:
-            out.append((f"{res.model.label}, hold-out", res, res.holdout))
+        for trace, scores in zip(v.holdouts, res.holdouts, strict=True):
+            out.append((f"{res.model.label}, {holdout_label(trace)}", res, scores))
     return out
+
+
+def holdout_label(trace: Trace) -> str:
+    """"hold-out mb_3mms" or "blind hold-out mb_blind_2mms" (the case no choice has seen)."""
+    from berthcli.validate import is_blind
+
+    stem = Path(trace.path).stem if trace.path is not None else "trace"
+    return f"{'blind ' if is_blind(trace) else ''}hold-out {stem}"
 
 
 def _trace_note(v: Validation) -> str:
     note = f"in-sample: `{_path(v.reference.path)}`"
-    if v.holdout is not None:
-        note += f"; hold-out: `{_path(v.holdout.path)}` (same parameters, not fitted to it)"
+    for trace in v.holdouts:
+        note += (f"; {holdout_label(trace)}: `{_path(trace.path)}` (same parameters, not fitted "
+                 "to it)")
+    if any(is_blind_trace(t) for t in v.holdouts):
+        note += (". The blind case was generated after every modelling and calibration choice "
+                 "and never used to make one; the other hold-out is not blind (choices were "
+                 "made looking at it)")
     return note
+
+
+def is_blind_trace(trace: Trace) -> bool:
+    from berthcli.validate import is_blind
+
+    return is_blind(trace)
 
 
 def r2_table(v: Validation, quantity: str) -> Table:
@@ -238,7 +257,7 @@ def timing_json(t: SolverTiming) -> dict[str, Any]:
     }
 
 
-def model_json(res: ModelResult) -> dict[str, Any]:
+def model_json(res: ModelResult, holdouts: Sequence[Trace]) -> dict[str, Any]:
     """One model's results: in-sample scores, hold-out, solver timings, parameters."""
     ins = scores_json(res.scores)
     out: dict[str, Any] = {
@@ -248,6 +267,8 @@ def model_json(res: ModelResult) -> dict[str, Any]:
         **{k: ins[k] for k in ("r2", "r2_velocity", "r2_force", "mean_r2_displacement",
                                "mean_r2_velocity")},
         "holdout": _holdout_json(res.holdout),
+        "holdouts": [_holdout_json(h) | {"blind": is_blind_trace(t)}
+                     for t, h in zip(holdouts, res.holdouts, strict=True)],
         "solvers": [timing_json(t) for t in res.timings],
         "parameters": {p.name: p.value for p in res.model.parameters},
     }
@@ -304,6 +325,7 @@ def inputs(v: Validation) -> dict[str, dict[str, str] | None]:
         "history": entry(v.history_path),
         "trace": entry(v.reference.path),
         "holdout": entry(v.holdout.path if v.holdout is not None else None),
+        **{f"holdout_{i + 1}": entry(t.path) for i, t in enumerate(v.holdouts[1:], start=1)},
     }
 
 
@@ -314,13 +336,13 @@ def summary(v: Validation) -> dict[str, Any]:
     ``mean_r2_displacement``, ``holdout`` and ``solvers``; ``models`` repeats them for every
     model, side by side; then what the numbers depend on.
     """
-    first = model_json(v.results[0])
+    first = model_json(v.results[0], v.holdouts)
     sc = v.scenario
     out: dict[str, Any] = {
         "scenario": sc.name,
         **{k: first[k] for k in ("r2", "r2_velocity", "r2_force", "mean_r2_displacement",
                                  "mean_r2_velocity", "holdout", "solvers")},
-        "models": [model_json(r) for r in v.results],
+        "models": [model_json(r, v.holdouts) for r in v.results],
         "trace": _path(v.reference.path),
         "window": list(v.reference.span),
         "samples": len(v.reference),
@@ -357,13 +379,14 @@ class FigureFile:
     caption: str
 
 
-def _curves(v: Validation, holdout: bool = False):
+def _curves(v: Validation, holdout: int | None = None):
+    """One curve per model along the reference, or along hold-out number ``holdout``."""
     from berthcli.report.figures import Curve
 
     out = []
     for res in v.results:
-        run, s = (res.holdout_run, res.holdout) if holdout else (res.run, res.scores)
-        assert run is not None and s is not None
+        run, s = (res.run, res.scores) if holdout is None else (res.holdout_runs[holdout],
+                                                                 res.holdouts[holdout])
         out.append(Curve(res.model.label, run.trace, s.positions, s.forces))
     return out
 
@@ -415,13 +438,15 @@ def write_figures(v: Validation, folder: Path) -> list[FigureFile]:
     figures.save(fig, folder / "residuals.png")
     made.append(FigureFile("residuals.png", "Residuals, LPM − multibody",
                            "Position error of the LPM per body (rows) and axis (columns)."))
-    if v.holdout is not None:
-        hname = Path(v.holdout.path).name if v.holdout.path else "hold-out"
-        fig = figures.positions_grid(v.holdout, _curves(v, holdout=True),
-                                     f"Hold-out: {name} parameters on {hname}")
-        figures.save(fig, folder / "holdout_positions.png")
+    for i, trace in enumerate(v.holdouts):
+        hname = Path(trace.path).name if trace.path else "hold-out"
+        label = holdout_label(trace)
+        fig = figures.positions_grid(trace, _curves(v, holdout=i),
+                                     f"{label[0].upper() + label[1:]}: {name} parameters")
+        file = "holdout_positions.png" if i == 0 else f"holdout_{i + 1}_positions.png"
+        figures.save(fig, folder / file)
         made.append(FigureFile(
-            "holdout_positions.png", f"Hold-out: the same parameters on `{hname}`",
+            file, f"{label[0].upper() + label[1:]}: the same parameters on `{hname}`",
             "Positions (change from t0) of chaser, target and end-effector on a trace the "
             f"parameters were not calibrated on: {_styles(v)}.",
         ))  # fmt: skip
@@ -499,9 +524,8 @@ def _summary_items(v: Validation) -> list[str]:
         s = res.scores
         text = (f"{res.model.label}: mean R² of displacements (the paper's mean r) "
                 f"**{R2(s.mean_displacement)}** in-sample")
-        if res.holdout is not None:
-            text += (f", **{R2(res.holdout.mean_displacement)}** on the hold-out trace "
-                     f"`{Path(res.holdout.trace).name if res.holdout.trace else ''}`")
+        for trace, h in zip(v.holdouts, res.holdouts, strict=True):
+            text += f", **{R2(h.mean_displacement)}** {holdout_label(trace)}"
         items.append(text + f"; the paper reports {PAPER_TABLE7['ode23t'][1]:.4f} (Table 7).")
         worst = _worst(s)
         if worst:
@@ -540,8 +564,8 @@ def document(v: Validation, figures: Sequence[FigureFile]) -> list[Block]:
         f"reference trace: {_trace_source(v.reference)}",
         f"parameters: {_parameter_source(v)}",
     ]
-    if v.holdout is not None:
-        setting.append(f"hold-out trace: {_trace_source(v.holdout)}")
+    for trace in v.holdouts:
+        setting.append(f"{holdout_label(trace)} trace: {_trace_source(trace)}")
     setting += [f"model: {r.model.label}, {r.model.description}" for r in v.results]
     setting.append(
         f"R² and figures from the `{v.solver}` solver (rtol {sc.solver.rtol:g}, atol "
@@ -606,8 +630,9 @@ def reproduce_command(v: Validation) -> str:
     parts += ["--scenario", _path(sc.path)]
     if v.params is not None and v.params.path is not None:
         parts += ["--params", _path(v.params.path)]
-    if v.holdout is not None and v.holdout.path is not None:
-        parts += ["--holdout", _path(v.holdout.path)]
+    for trace in v.holdouts:
+        if trace.path is not None:
+            parts += ["--holdout", _path(trace.path)]
     solvers = [t.name for t in v.results[0].timings]
     if solvers != list(SOLVERS):
         parts += ["--solvers", ",".join(solvers)]
@@ -743,12 +768,12 @@ def write_reports(validations: Sequence[Validation], target: Path, every: bool) 
     return [target / name for name in names]
 
 
-DEFAULT_ROOT = Path("reports")
+DEFAULT_ROOT = Path("results")  # untracked: the committed reports/ is made with --report-dir
 
 
 def report_target(cases: Sequence[Any], report_dir: Path | None, every: bool) -> Path:
-    """Where the report goes: ``report_dir``, else ``reports/`` for every bundled scenario, else
-    ``reports/<scenario name>/``, or ``reports/<trace stem>/`` when a TRACE replaced the
+    """Where the report goes: ``report_dir``, else ``results/`` for every bundled scenario, else
+    ``results/<scenario name>/``, or ``results/<trace stem>/`` when a TRACE replaced the
     scenario's own (so a report on another trace never overwrites the scenario's). Names are
     made safe file names (a name is never a path). ``cases``: each with ``scenario`` and
     ``reference`` (a :class:`Validation`, or the case about to be validated)."""
@@ -767,29 +792,36 @@ def report_target(cases: Sequence[Any], report_dir: Path | None, every: bool) ->
 
 
 def index_markdown(validations: Sequence[Validation], folders: Sequence[str]) -> str:
-    """reports/README.md: one line per scenario, linking its report (in subfolder ``folders``)."""
+    """reports/README.md: one line per scenario and model, linking its report (in subfolder
+    ``folders``), with the mean R² of displacements in-sample and on each hold-out."""
+    labels = list(dict.fromkeys(_kind(t) for v in validations for t in v.holdouts))
     lines = ["# Validation reports", "",
              "Made by `berth validate --report` on the bundled scenarios: each model with its "
              "shipped calibrated parameters against the scenario's own multibody trace "
-             "(in-sample) and against the other scenario's trace (hold-out).", "",
-             "| scenario | model | parameters | mean R² displacements, in-sample | hold-out "
-             "trace | mean R² displacements, hold-out | kernel |",
-             "| --- | --- | --- | ---: | --- | ---: | ---: |"]
+             "(in-sample), against the other scenario's trace (hold-out, not blind: modelling "
+             "and calibration choices were made looking at it) and against the blind case "
+             "(generated after every choice, never used to make one).", "",
+             "Mean R² of displacements (the paper's mean r):", "",
+             "| scenario | model | parameters | in-sample | "
+             + " | ".join(labels) + " |",
+             "| --- | --- | --- | ---: | " + " | ".join("---:" for _ in labels) + " |"]
     for v, rel in zip(validations, folders, strict=True):
         for i, res in enumerate(v.results):
-            kernel = next((t for t in res.timings if t.name == "kernel"), None)
+            cells = dict.fromkeys(labels, "—")
+            for trace, h in zip(v.holdouts, res.holdouts, strict=True):
+                cells[_kind(trace)] = f"{R2(h.mean_displacement)} (`{Path(trace.path).name}`)"
             lines.append(" | ".join([
                 f"| [{v.scenario.name}]({rel}/report.md)" if i == 0 else "|",
                 res.model.label,
                 f"`{res.model.source.name}`" if res.model.source else "scenario's own",
-                R2(res.scores.mean_displacement),
-                f"`{Path(v.holdout.path).name}`" if v.holdout and v.holdout.path else "—",
-                R2(res.holdout.mean_displacement) if res.holdout else "—",
-                (f"{times(kernel.faster_than_realtime)}× real time" if kernel else "—") + " |",
-            ]))  # fmt: skip
+                R2(res.scores.mean_displacement), *cells.values()]) + " |")
     lines += ["", f"The paper's mean r of displacements is {PAPER_TABLE7['ode23t'][1]:.4f} "
               "(Table 7, its Simscape trace of the 1 mm/s case).", ""]
     return "\n".join(lines)
+
+
+def _kind(trace: Trace) -> str:
+    return "blind hold-out" if is_blind_trace(trace) else "hold-out"
 
 
 __all__ = ["build", "console", "plain", "summary", "tables", "write_reports"]
