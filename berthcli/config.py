@@ -444,15 +444,20 @@ def load_params(path: Path | str) -> ParamFile:
     return ParamFile(path=path, arm=arm, contact=contact, extended=extended, other=other)
 
 
-def write_params(path: Path, sections: dict[str, dict[str, Any]], merge: bool = True) -> None:
-    """Write parameter sections as TOML, atomically; ``merge`` keeps the file's other sections."""
+def params_text(path: Path, sections: dict[str, dict[str, Any]], merge: bool = True) -> str:
+    """The TOML of parameter sections; ``merge`` keeps the other sections of an existing file."""
     import tomli_w
-
-    from berthcli.atomic import write_text
 
     path = Path(path)
     data: dict[str, Any] = {}
     if merge and path.exists():
         data = read_toml(path)
     data.update(sections)
-    write_text(path, tomli_w.dumps(data))
+    return tomli_w.dumps(data)
+
+
+def write_params(path: Path, sections: dict[str, dict[str, Any]], merge: bool = True) -> None:
+    """Write parameter sections as TOML, atomically; ``merge`` keeps the file's other sections."""
+    from berthcli.atomic import write_text
+
+    write_text(path, params_text(path, sections, merge), what="--out")

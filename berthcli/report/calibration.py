@@ -177,17 +177,24 @@ def history_csv(cal: Calibration) -> str:
     return buf.getvalue()
 
 
-def read_history(path: Path) -> np.ndarray:
+def read_history(path: Path | io.StringIO) -> np.ndarray:
     """(iterations, 3) array of a history CSV written by :func:`history_csv`."""
     return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
 
 
 def plot_convergence(history: np.ndarray, path: Path, title: str) -> None:
-    """Best and mean personal-best cost against iteration, log scale (Agg, atomic)."""
+    """:func:`convergence_figure` written to ``path`` (atomic)."""
+    from berthcli.atomic import replace_with
+
+    fig = convergence_figure(history, title)
+    replace_with(Path(path), lambda tmp: fig.savefig(tmp, format=Path(path).suffix[1:] or "png",
+                                                     dpi=120))
+
+
+def convergence_figure(history: np.ndarray, title: str):
+    """Best and mean personal-best cost against iteration, log scale (Agg)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-
-    from berthcli.atomic import replace_with
 
     fig = Figure(figsize=(6.4, 3.6), layout="constrained")
     FigureCanvasAgg(fig)
@@ -199,18 +206,24 @@ def plot_convergence(history: np.ndarray, path: Path, title: str) -> None:
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
-    replace_with(Path(path), lambda tmp: fig.savefig(tmp, format=Path(path).suffix[1:] or "png",
-                                                     dpi=120))
+    return fig
 
 
 def write_outputs(out: Path, cal: Calibration, scenario: Scenario, traces: list[Trace]) -> None:
-    """Parameter file (merged into an existing one), history CSV and convergence plot."""
-    from berthcli.atomic import write_text
-    from berthcli.config import write_params
+    """Parameter file (merged into an existing one), history CSV and convergence plot, as one
+    unit: all three are written to temporaries first, then renamed, the parameter file last
+    (it names its history), so a failure leaves none of them changed."""
+    from berthcli.atomic import atomic_paths
+    from berthcli.config import params_text
 
     out = Path(out)
     history = out.with_name(out.stem + ".history.csv")
-    write_text(history, history_csv(cal))
-    plot_convergence(read_history(history), out.with_name(out.stem + ".convergence.png"),
-                     f"PSO convergence, {scenario.name}")
-    write_params(out, param_sections(cal, scenario, traces, history.name))
+    figure = out.with_name(out.stem + ".convergence.png")
+    text = params_text(out, param_sections(cal, scenario, traces, history.name))
+    table = history_csv(cal)
+    fig = convergence_figure(read_history(io.StringIO(table)),
+                             f"PSO convergence, {scenario.name}")
+    with atomic_paths(history, figure, out, what="--out") as (tmp_history, tmp_figure, tmp_out):
+        tmp_history.write_text(table, encoding="utf-8")
+        fig.savefig(tmp_figure, format="png", dpi=120)
+        tmp_out.write_text(text, encoding="utf-8")
