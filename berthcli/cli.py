@@ -93,6 +93,8 @@ def import_cmd(
         raise BerthError("--window and --auto-window: give one or the other")
     trace = import_trace(source, map_file, window=parse_window(window), auto_window=auto_window)
     trace.write(out)
+    for message in trace.meta["warnings"]:
+        print(f"berth: warning: {message}", file=sys.stderr)
     t0, t1 = trace.span
     print(f"wrote {out}: {len(trace)} samples, t = {t0:.6g} to {t1:.6g} s", file=sys.stderr)
 

@@ -85,8 +85,11 @@ from berthcli.tomlcheck import Table, read_toml
 from berthcli.traces import (
     COLUMNS,
     FORCE_COLUMNS,
+    PEN_COLUMNS,
     PEN_RATE_COLUMNS,
+    POSITION_COLUMNS,
     UNITS,
+    VELOCITY_COLUMNS,
     Trace,
     meta_path,
     sha256_file,
@@ -98,9 +101,12 @@ WHITESPACE = "whitespace"
 DELIMITER_GUESSES = ("\t", ";", ",", WHITESPACE)
 HEADER_SEARCH_LINES = 1000  # a header is looked for in this many lines when not given
 UNIFORM_STEP_TOL = 1e-3  # relative deviation from the median step still called uniform
-DEFAULT_SG_WINDOW = 11
-DEFAULT_SG_POLYORDER = 3
 DEFAULT_RELATIVE_FLOOR = 0.01
+REFUSE_FACTOR = 3.0  # a rate this many times off the slope of its position: a unit slip, refused
+WARN_FACTOR = 1.5  # off by this much (but less than REFUSE_FACTOR): warned
+MIN_CONTACT_S = 1e-3  # a contact window shorter than this is warned about
+RATE_PAIRS = tuple(zip(POSITION_COLUMNS + PEN_COLUMNS, VELOCITY_COLUMNS + PEN_RATE_COLUMNS,
+                       strict=True))
 _FORBIDDEN_DELIMITERS = set("0123456789.+-eE\"'\n\r")
 
 
@@ -137,8 +143,8 @@ class ImportMap:
     time_offset: float = 0.0
     force_floor: float | None = None
     relative_floor: float = DEFAULT_RELATIVE_FLOOR
-    sg_window: int = DEFAULT_SG_WINDOW
-    sg_polyorder: int = DEFAULT_SG_POLYORDER
+    sg_window: int | None = None  # [derive] window; None: chosen from the data
+    sg_polyorder: int | None = None  # [derive] polyorder; None: chosen from the data
     exporter: str | None = None
     notes: str | None = None
 
@@ -257,12 +263,13 @@ def load_map(path: Path | str) -> ImportMap:
     t.done()
 
     t = root.table("derive", required=False)
-    spec.sg_window = t.int("window", DEFAULT_SG_WINDOW, ge=3)
-    if spec.sg_window % 2 == 0:
+    spec.sg_window = _optional_int(t, "window", 3)
+    if spec.sg_window is not None and spec.sg_window % 2 == 0:
         raise t.fail("window", f"must be odd, got {spec.sg_window}")
-    spec.sg_polyorder = t.int("polyorder", DEFAULT_SG_POLYORDER, ge=1)
-    if spec.sg_polyorder >= spec.sg_window:
-        raise t.fail("polyorder", f"must be less than window ({spec.sg_window})")
+    spec.sg_polyorder = _optional_int(t, "polyorder", 1)
+    if spec.sg_window is not None and spec.sg_polyorder is not None:
+        if spec.sg_polyorder >= spec.sg_window:
+            raise t.fail("polyorder", f"must be less than window ({spec.sg_window})")
     t.done()
 
     root.done()
@@ -639,9 +646,11 @@ def _resolve_unit(src: Path, spec: ImportMap, raw: Raw, c: str) -> tuple[Unit, s
 
 def _derive_rates(
     src: Path, spec: ImportMap, raw: Raw, data: dict[str, np.ndarray], missing: list[str]
-) -> dict[str, Any]:
-    """Savitzky-Golay derivative of pen_* for each missing pen_rate_* (needs a uniform step)."""
-    from scipy.signal import savgol_filter
+) -> tuple[dict[str, Any], list[str]]:
+    """Savitzky-Golay derivative of pen_* for each missing pen_rate_* (needs a uniform step):
+    the window and order of least estimated error (berthcli/derivative.py) unless the map's
+    [derive] fixes them. Returns the meta record per column and the warnings."""
+    from berthcli import derivative
 
     t = data["t"]
     n = t.size
@@ -657,24 +666,152 @@ def _derive_rates(
             "derivative needs a uniform step (map a penetration-rate column or export at a fixed "
             "step)"
         )
-    window = min(spec.sg_window, n if n % 2 else n - 1)
-    if window < 3:
+    if n < 3:
         raise BerthError(f"{src}: {missing[0]} cannot be derived from {n} samples (needs >= 3)")
-    polyorder = min(spec.sg_polyorder, window - 1)
     delta = (float(t[-1]) - float(t[0])) / (n - 1)
-    derived = {}
+    fixed = [k for k, v in (("window", spec.sg_window), ("polyorder", spec.sg_polyorder))
+             if v is not None]
+    if len(fixed) == 2:
+        chosen_by = f"{spec.path}: [derive]"
+    else:
+        chosen_by = ("the data: least estimated mean-square error of the derivative"
+                     + (f" ({fixed[0]} from {spec.path}: [derive])" if fixed else ""))
+    derived: dict[str, Any] = {}
+    warnings: list[str] = []
     for c in missing:
         pen = c.replace("pen_rate_", "pen_")
-        data[c] = savgol_filter(data[pen], window, polyorder, deriv=1, delta=delta, mode="interp")
+        fit = derivative.estimate(data[pen], spec.sg_window, spec.sg_polyorder, dt=delta)
+        data[c] = derivative.derivative(data[pen], delta, fit.window, fit.polyorder)
         derived[c] = {
             "method": "savitzky-golay",
             "function": "scipy.signal.savgol_filter(deriv=1, mode='interp')",
             "from": pen,
-            "window_samples": window,
-            "polyorder": polyorder,
+            "window_samples": fit.window,
+            "polyorder": fit.polyorder,
             "delta_s": delta,
+            "chosen_by": chosen_by,
+            "candidates": fit.candidates,
+            "noise_m": fit.noise,
+            "rate_rms_m_s": fit.rate_rms,
+            "rms_error_m_s": fit.rms_error,
+            "r2_estimate": fit.r2,
         }
-    return derived
+        warning = _rate_warning(c, pen, fit, n)
+        if warning is not None:
+            if fixed:
+                free = derivative.estimate(data[pen], dt=delta)
+                if free.r2 is not None and (fit.r2 is None or free.r2 > fit.r2):
+                    warning += (f" (left to the data, window {free.window} and order "
+                                f"{free.polyorder} would give an estimated R² of {free.r2:.3f})")
+            warnings.append(warning)
+    return derived, warnings
+
+
+def _rate_warning(c: str, pen: str, fit: Any, n: int) -> str | None:
+    """The warning for a derived rate too rough to trust, with the measured figures."""
+    from berthcli.derivative import TRUSTED_R2
+
+    how = f"Savitzky-Golay, window {fit.window}, order {fit.polyorder}"
+    advice = "map a measured penetration-rate column if the source has one"
+    if fit.noise is None:
+        return (f"{c} is derived from {pen} over only {n} samples ({how}): too few to measure "
+                f"its noise, so its accuracy is unknown; {advice}")
+    if fit.r2 is None:
+        return (f"{c} is derived from {pen} ({how}), but {pen} varies no more than its sample "
+                f"noise ({fit.noise:.2g} m rms): the derived rate is its mean slope plus noise; "
+                f"{advice}")
+    if fit.r2 < TRUSTED_R2:
+        return (f"{c} is derived from {pen} ({how}) with an estimated R² of {fit.r2:.2f} against "
+                f"the true rate (below {TRUSTED_R2:g}): an rms error of "
+                f"{fit.rms_error:.2g} m/s on a rate of {fit.rate_rms:.2g} m/s rms, from a sample "
+                f"noise of {fit.noise:.2g} m in {pen}; {advice}")
+    return None
+
+
+def _read_as(mapping: dict[str, Any], c: str) -> str:
+    return f"{c} read as {mapping[c]['unit']}, {mapping[c]['unit_from']}"
+
+
+def _unit_scaled(mapping: dict[str, Any], c: str, by: float) -> str | None:
+    """The known unit by × the size of the one column c was read in (None: no unit fits)."""
+    unit = units_mod.lookup(mapping[c]["unit"])
+    assert unit is not None
+    return units_mod.fitting_unit(unit.dimension, float(unit.factor) * by)
+
+
+def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any]) -> list[str]:
+    """Refuse a rate that is a unit slip off the slope of its position; warn at a smaller factor.
+
+    Every pair (position, rate) the source holds is fitted (berthcli/consistency.py). When every
+    judged pair is off in the same direction the time unit is the likely cause and the message
+    says so with the pooled factor; otherwise the first pair off names its two columns.
+    """
+    from berthcli.consistency import pooled_factor, rate_check, times
+
+    t = data["t"]
+    checks = [rate_check(t, data[p], data[v], (p, v)) for p, v in RATE_PAIRS if v in data]
+    judged = [c for c in checks if c.judged]
+
+    def off(c: Any, by: float) -> bool:
+        return max(c.factor, 1.0 / c.factor) >= by
+
+    bad = [c for c in judged if off(c, REFUSE_FACTOR)]
+    if bad:
+        first = bad[0]
+        pooled = pooled_factor(checks)
+        common = len(judged) >= 2 and (all(c.factor >= REFUSE_FACTOR for c in judged)
+                                       or all(c.factor <= 1.0 / REFUSE_FACTOR for c in judged))
+        head = f"{src}: {first.rate} is {times(first.factor)} the slope of {first.position}"
+        if common:
+            fits = _unit_scaled(mapping, "t", 1.0 / pooled)
+            guess = f"is t in {fits}?" if fits else "is t in another unit?"
+            raise BerthError(f"{head}, and so is every rate ({len(judged)} pairs, pooled "
+                             f"{times(pooled)}): {guess} ({_read_as(mapping, 't')})")
+        fitting = ((first.rate, _unit_scaled(mapping, first.rate, 1.0 / first.factor)),
+                   (first.position, _unit_scaled(mapping, first.position, first.factor)))
+        guesses = [f"{col} in {fits}" for col, fits in fitting if fits]
+        wrong = "is a column mapped to the wrong signal?"
+        guess = f"is {' or '.join(guesses)}?" if guesses else wrong
+        raise BerthError(f"{head}: {guess} ({_read_as(mapping, first.rate)}; "
+                         f"{_read_as(mapping, first.position)})")
+    return [
+        f"{c.rate} is {times(c.factor)} the slope of {c.position} (the fit explains "
+        f"{c.r2:.1%} of {c.position}): too far off for noise, too close for a unit slip; is a "
+        "column mapped to the wrong signal?"
+        for c in judged if off(c, WARN_FACTOR)
+    ]
+
+
+def _duration(seconds: float) -> str:
+    for unit, size in (("s", 1.0), ("ms", 1e-3), ("µs", 1e-6)):
+        if seconds >= size:
+            return f"{seconds / size:.3g} {unit}"
+    return f"{seconds * 1e9:.3g} ns"
+
+
+def _check_contact(src: Path, spec: ImportMap, data: dict[str, np.ndarray],
+                   mapping: dict[str, Any]) -> list[str]:
+    """Warn when the contact (a normal force above the --auto-window floor) lasts less than
+    MIN_CONTACT_S: a time unit read 1000× too small shows so even where no rate can be judged."""
+    from berthcli.consistency import contact_span
+
+    forces = np.column_stack([data[c] for c in FORCE_COLUMNS])
+    peak = float(forces.max())
+    floor = spec.force_floor if spec.force_floor is not None else spec.relative_floor * peak
+    span = contact_span(data["t"], forces, floor) if peak > 0.0 else None
+    if span is None or span[1] < 3 or span[0] >= MIN_CONTACT_S:
+        return []
+    length, count = span
+    hint = ""
+    for factor in (1e3, 1e6):
+        fits = _unit_scaled(mapping, "t", factor)
+        if length * factor >= MIN_CONTACT_S and fits:
+            hint = (f"; is t in {fits}? ({_read_as(mapping, 't')}; {factor:g}× longer would be "
+                    f"{_duration(length * factor)})")
+            break
+    return [f"the normal forces are above the floor ({floor:.3g} N) for only {_duration(length)} "
+            f"({count} samples), but a berthing contact lasts milliseconds or more (the paper's "
+            f"window: 25 ms){hint}"]
 
 
 def _auto_window(src: Path, spec: ImportMap, data: dict[str, np.ndarray]) -> tuple[float, dict]:
@@ -767,12 +904,16 @@ def import_trace(
                          f"{u})")
 
     notes = [spec.notes] if spec.notes else []
+    warnings = _check_rates(src, data, mapping)
     missing = [c for c in PEN_RATE_COLUMNS if c not in data]
-    derived = _derive_rates(src, spec, raw, data, missing) if missing else {}
+    derived, derive_warnings = _derive_rates(src, spec, raw, data, missing) if missing else ({}, [])
+    warnings += derive_warnings + _check_contact(src, spec, data, mapping)
     for c, d in derived.items():
         mapping[c] = {"derived_from": d["from"], "method": d["method"]}
+        r2 = "not measurable" if d["r2_estimate"] is None else f"{d['r2_estimate']:.3f}"
         notes.append(f"{c} derived from {d['from']} by Savitzky-Golay differentiation "
-                     f"(window {d['window_samples']} samples, polyorder {d['polyorder']})")
+                     f"(window {d['window_samples']} samples, polyorder {d['polyorder']}, chosen "
+                     f"by {d['chosen_by']}; estimated R² against the true rate {r2})")
     if raw.file_units:
         against = "the map" if spec.path is not None else "SI (no --map)"
         notes.append(f"units row on row {raw.info['units_row']} of the source read and checked "
@@ -795,6 +936,7 @@ def import_trace(
         "window": None,
         "window_from": None,
         "notes": notes,
+        "warnings": warnings,
     }
     if fmt == "csv":
         upstream = meta_path(src)

@@ -136,3 +136,19 @@ def check_dimension(unit_text: str, column: str) -> Unit:
             f"(use one of {', '.join(known(dimension))})"
         )
     return unit
+
+
+def fitting_unit(dimension: str, si_factor: float, tolerance: float = 0.3) -> str | None:
+    """The known unit of ``dimension`` whose size is ``si_factor`` SI units within
+    ``tolerance`` (relative), for messages that name the unit a measured factor points to.
+
+    The default 30 % is unambiguous: the units of a dimension are at least 10x apart. km and
+    km/s are never named: no berthing position, penetration or rate is of that size.
+    """
+    for symbol in known(dimension):
+        if symbol.startswith("km"):
+            continue
+        unit = lookup(symbol)
+        if unit is not None and abs(float(unit.factor) / si_factor - 1.0) <= tolerance:
+            return symbol
+    return None

@@ -1014,3 +1014,221 @@ def test_property_random_bytes(tmp_path_factory, blob, suffix):
     path = tmp_path_factory.mktemp("fuzz") / f"blob{suffix}"
     path.write_bytes(blob)
     _imports_or_refuses(path, None)
+
+
+# --------------------------------------------------------------------------------------------
+# physics at import (issue 13, items 6 and 7): derived rates chosen from the data, unit slips
+# --------------------------------------------------------------------------------------------
+BUNDLED = ("mb_1mms", "mb_1mms_long", "mb_3mms", "mb_3mms_long")
+
+
+def r_squared(true: np.ndarray, estimate: np.ndarray) -> float:
+    return 1.0 - float(np.sum((true - estimate) ** 2) / np.sum((true - true.mean()) ** 2))
+
+
+def bundled_variant(tmp_path: Path, name: str, *, drop=(), scale=None, noise=None, fmt_=".17g",
+                    out: str = "src.csv") -> tuple[Path, Trace]:
+    """A CSV derived by code from the bundled trace ``name``: columns dropped, multiplied
+    (``scale``: column -> factor) or given seeded white noise (``noise``: column -> sigma),
+    written with format ``fmt_``. Returns it and the bundled trace (the truth)."""
+    truth = read_trace(REPO / "reference_data" / f"{name}.csv")
+    rng = np.random.default_rng(13)
+    cols = [c for c in COLUMNS if c not in drop]
+    values = {}
+    for c in cols:
+        v = truth.data[c] * (scale or {}).get(c, 1.0)
+        sigma = (noise or {}).get(c, 0.0)
+        values[c] = v + sigma * rng.standard_normal(v.size) if sigma else v
+    lines = [",".join(cols)] + [
+        ",".join(format(values[c][i], fmt_) for c in cols) for i in range(len(truth))
+    ]
+    return write_lines(tmp_path / out, lines), truth
+
+
+def warnings_of(result) -> list[str]:
+    return [line for line in result.err.splitlines() if line.startswith("berth: warning: ")]
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_derived_rates_of_the_bundled_traces_match_the_true_ones(run_cli, tmp_path, name):
+    """Item 6: with pen_rate_* removed, the data-chosen derivative gives R² >= 0.97 against
+    MuJoCo's own rates (the fixed 11-sample, order-3 window gave -0.17 to -0.23), silently."""
+    src, truth = bundled_variant(tmp_path, name, drop=PEN_RATE_COLUMNS)
+    out = tmp_path / "out.csv"
+    result = run_import(run_cli, src, "--out", out)
+    assert result.code == 0, result.err
+    assert warnings_of(result) == []
+    trace, meta = read_trace(out), json.loads(meta_path(out).read_text())
+    for c in PEN_RATE_COLUMNS:
+        assert r_squared(truth.data[c], trace.data[c]) >= 0.97, c
+        d = meta["derived"][c]
+        assert d["chosen_by"].startswith("the data: least estimated mean-square error")
+        assert (d["window_samples"], d["polyorder"]) in {(7, 5), (9, 7)}
+        assert d["r2_estimate"] >= 0.97 and 0.0 < d["noise_m"] < 1e-11
+        assert d["candidates"] > 100
+
+
+def test_map_derive_window_still_wins_and_is_warned_about(run_cli, tmp_path):
+    """The map's [derive] window/polyorder are used as given; on the bundled 3 mm/s trace the
+    old 11/3 gives R² < 0 and the import says so with the measured figure."""
+    src, truth = bundled_variant(tmp_path, "mb_3mms", drop=PEN_RATE_COLUMNS)
+    m = tmp_path / "m.toml"
+    m.write_text("[derive]\nwindow = 11\npolyorder = 3\n")
+    out = tmp_path / "out.csv"
+    result = run_import(run_cli, src, "--map", m, "--out", out)
+    assert result.code == 0, result.err
+    meta = json.loads(meta_path(out).read_text())
+    found = warnings_of(result)
+    assert len(found) == 2
+    for c, line in zip(PEN_RATE_COLUMNS, found, strict=True):
+        assert r_squared(truth.data[c], read_trace(out).data[c]) < 0.0
+        d = meta["derived"][c]
+        assert (d["window_samples"], d["polyorder"]) == (11, 3)
+        assert d["chosen_by"] == f"{m}: [derive]"
+        assert d["r2_estimate"] < 0.0
+        assert line.startswith(f"berth: warning: {c} is derived from {d['from']} (Savitzky-"
+                               "Golay, window 11, order 3) with an estimated R² of "
+                               f"{d['r2_estimate']:.2f}")
+        assert "left to the data, window 7 and order 5 would give an estimated R² of 0.9" in line
+    assert meta["warnings"] == [line.removeprefix("berth: warning: ") for line in found]
+
+
+def test_map_derive_window_alone_leaves_the_order_to_the_data(tmp_path):
+    src, _ = bundled_variant(tmp_path, "mb_1mms", drop=PEN_RATE_COLUMNS)
+    m = tmp_path / "m.toml"
+    m.write_text("[derive]\nwindow = 9\n")
+    d = import_trace(src, m).meta["derived"]["pen_rate_sx"]
+    assert d["window_samples"] == 9 and d["polyorder"] in (1, 3, 5, 7) and d["candidates"] == 4
+    assert d["chosen_by"] == f"the data: least estimated mean-square error of the derivative " \
+                             f"(window from {m}: [derive])"
+
+
+@pytest.mark.parametrize(("sigma", "warned"), [(1e-11, False), (3e-10, True)])
+def test_a_derived_rate_too_rough_to_trust_is_warned_about(run_cli, tmp_path, sigma, warned):
+    """Seeded white noise on pen_* of the bundled 1 mm/s trace: 1e-11 m (a 6-digit export in
+    um) still gives a rate to trust, with an estimated R² within 0.03 of the measured one;
+    3e-10 m, near the 2.5 kHz oscillation's amplitude, does not, and both figures say so."""
+    src, truth = bundled_variant(tmp_path, "mb_1mms", drop=PEN_RATE_COLUMNS,
+                                 noise={"pen_sx": sigma, "pen_dx": sigma})
+    out = tmp_path / "out.csv"
+    result = run_import(run_cli, src, "--out", out)
+    assert result.code == 0, result.err
+    meta, trace = json.loads(meta_path(out).read_text()), read_trace(out)
+    found = warnings_of(result)
+    assert len(found) == (2 if warned else 0), result.err
+    for c in PEN_RATE_COLUMNS:
+        d = meta["derived"][c]
+        measured = r_squared(truth.data[c], trace.data[c])
+        assert (measured < 0.9) == warned == (d["r2_estimate"] < 0.9), measured
+        if not warned:
+            assert abs(d["r2_estimate"] - measured) < 0.03, (c, d["r2_estimate"], measured)
+        assert d["noise_m"] == pytest.approx(sigma, rel=0.3)
+    for line in found:
+        assert "with an estimated R² of 0." in line and "from a sample noise of 3" in line
+
+
+def test_derivative_filters_are_savgol_interp():
+    """The error estimate's filters (centre and one-sided edges) are the ones savgol_filter
+    applies with mode="interp", also where scipy's savgol_coeffs(pos=...) loses precision."""
+    from scipy.signal import savgol_filter
+
+    from berthcli.derivative import _filters
+
+    y = np.random.default_rng(5).standard_normal(300)
+    for w, o in [(3, 1), (5, 3), (9, 7), (31, 5), (101, 7)]:
+        g, h = _filters(w, o), w // 2
+        want = savgol_filter(y, w, o, deriv=1, mode="interp")
+        got = np.concatenate([g[:h] @ y[:w], [g[h] @ y[100 - h:101 + h]]])
+        np.testing.assert_allclose(got, np.concatenate([want[:h], [want[100]]]), atol=1e-9)
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_bundled_traces_import_without_a_word(run_cli, tmp_path, name):
+    src = REPO / "reference_data" / f"{name}.csv"
+    out = tmp_path / "out.csv"
+    result = run_import(run_cli, src, "--out", out)
+    assert result.code == 0 and result.err.splitlines() == [
+        f"wrote {out}: {len(read_trace(src))} samples, t = {result.err.split('t = ')[1].strip()}"
+    ]
+    assert json.loads(meta_path(out).read_text())["warnings"] == []
+
+
+def test_honest_exports_with_small_noise_import_without_a_word(run_cli, tmp_path):
+    """6 significant digits in mm, mm/s, kN, ms through a map; and seeded noise of 1 % of each
+    channel's spread in SI: both physically consistent, both silent."""
+    m = tmp_path / "m.toml"
+    m.write_text('[units]\ntime = "ms"\nlength = "mm"\nvelocity = "mm/s"\nforce = "kN"\n')
+    scale = {c: 1e3 if UNITS[c] in ("s", "m", "m/s") else 1e-3 for c in COLUMNS}
+    src, _ = bundled_variant(tmp_path, "mb_3mms", scale=scale, fmt_=".6g")
+    result = run_import(run_cli, src, "--map", m, "--out", tmp_path / "a.csv")
+    assert result.code == 0 and warnings_of(result) == [], result.err
+    truth = read_trace(REPO / "reference_data" / "mb_1mms.csv")
+    noise = {c: 0.01 * float(np.std(truth.data[c])) for c in COLUMNS if c != "t"}
+    src, _ = bundled_variant(tmp_path, "mb_1mms", noise=noise, out="noisy.csv")
+    result = run_import(run_cli, src, "--out", tmp_path / "b.csv")
+    assert result.code == 0 and warnings_of(result) == [], result.err
+
+
+def test_time_in_ms_read_as_s_is_refused_with_the_factor(run_cli, tmp_path):
+    src, _ = bundled_variant(tmp_path, "mb_1mms", scale={"t": 1e3})
+    expect_user_error(
+        run_cli, tmp_path, src,
+        "chaser_vx is 1000× the slope of chaser_x, and so is every rate (11 pairs, pooled "
+        "1000×): is t in ms? (t read as s, canonical SI (no --map))",
+    )  # fmt: skip
+
+
+def test_time_in_s_read_as_ms_is_refused_with_the_factor(run_cli, tmp_path):
+    src, _ = bundled_variant(tmp_path, "mb_1mms")
+    m = tmp_path / "m.toml"
+    m.write_text('[units]\ntime = "ms"\n')
+    expect_user_error(
+        run_cli, tmp_path, src, "chaser_vx is 1/1000 of the slope of chaser_x, and so is every "
+        "rate (11 pairs, pooled 1/1000 of): is t in s? (t read as ms, map [units] time)",
+        map_file=m,
+    )  # fmt: skip
+
+
+def test_one_position_in_mm_read_as_m_is_refused_naming_it(run_cli, tmp_path):
+    src, _ = bundled_variant(tmp_path, "mb_1mms", scale={"target_z": 1e3})
+    expect_user_error(run_cli, tmp_path, src,
+                      "target_vz is 1/1000 of the slope of target_z: is target_z in mm? "
+                      "(target_vz read as m/s, canonical SI (no --map); target_z read as m, "
+                      "canonical SI (no --map))")
+
+
+def test_pen_rate_in_the_wrong_unit_is_refused(run_cli, tmp_path):
+    """pen_rate against the slope of pen when both are given (the 2.5 kHz oscillation puts the
+    trapezoid-rule factor 9 % off 1 on honest data; the unit is still named)."""
+    src, _ = bundled_variant(tmp_path, "mb_1mms")
+    m = tmp_path / "m.toml"
+    m.write_text('[columns]\npen_rate_dx = { column = "pen_rate_dx", unit = "mm/s" }\n')
+    expect_user_error(run_cli, tmp_path, src, "pen_rate_dx is 1/1",
+                      "of the slope of pen_dx: is pen_rate_dx in m/s or pen_dx in mm? "
+                      "(pen_rate_dx read as mm/s, map [columns.pen_rate_dx] unit", map_file=m)
+
+
+def test_a_rate_twice_its_slope_is_warned_about(run_cli, tmp_path):
+    src, _ = bundled_variant(tmp_path, "mb_1mms", scale={"ee_vx": 2.0})
+    result = run_import(run_cli, src, "--out", tmp_path / "out.csv")
+    assert result.code == 0
+    assert warnings_of(result) == [
+        "berth: warning: ee_vx is 2.001× the slope of ee_x (the fit explains 100.0% of ee_x): too "
+        "far off for noise, too close for a unit slip; is a column mapped to the wrong signal?"
+    ]
+
+
+def test_a_contact_of_25_us_is_warned_about_with_the_factor(run_cli, tmp_path):
+    """t in s read as ms with velocities read as mm/ms: rates and slopes agree (both 1000× too
+    large), but the 25 ms contact becomes 25 us."""
+    m = tmp_path / "m.toml"
+    m.write_text('[units]\ntime = "ms"\nlength = "mm"\nvelocity = "mm/ms"\n')
+    scale = {c: 1e3 for c in COLUMNS if UNITS[c] in ("m", "m/s")}
+    src, _ = bundled_variant(tmp_path, "mb_1mms", scale=scale)
+    result = run_import(run_cli, src, "--map", m, "--out", tmp_path / "out.csv")
+    assert result.code == 0, result.err
+    assert warnings_of(result) == [
+        "berth: warning: the normal forces are above the floor (1.5 N) for only 25 µs (251 "
+        "samples), but a berthing contact lasts milliseconds or more (the paper's window: 25 ms)"
+        "; is t in s? (t read as ms, map [units] time; 1000× longer would be 25 ms)"
+    ]
