@@ -140,6 +140,8 @@ def fit_contact_cmd(
 
     from berthcli.config import load_scenario, write_params
     from berthcli.contact import fit_contact
+    from berthcli.contact import refusal as contact_refusal
+    from berthcli.contact import warnings as contact_warnings
     from berthcli.report import contact_fit as report
     from berthcli.tomlcheck import read_toml
     from berthcli.traces import read_trace
@@ -155,24 +157,24 @@ def fit_contact_cmd(
         report.plot_format(plot)
     if out is not None and out.exists():
         read_toml(out)  # an unreadable file to merge into fails now, before anything is written
+    sc = load_scenario(scenario)  # its alpha (unless --alpha) and its Table 5 k, to compare
     if alpha is None:
-        sc = load_scenario(scenario)
         alpha, source = sc.contact.alpha, f"contact.alpha of {sc.path.name}"
     else:
-        if scenario is not None:
-            load_scenario(scenario)
         source = "--alpha"
 
     tr = read_trace(trace)
     fit = fit_contact(tr.normal_forces(), tr.penetrations(), tr.penetration_rates(), alpha,
                       fit_alpha=fit_alpha, where=str(trace))
+    derived = tr.meta.get("derived") or {}
+    why = contact_refusal(fit, derived, where=str(trace))
+    if why is not None:  # valid data, but no spring-damper fits it: a failed computation
+        raise ComputationError(why)
+    reference = {"k_sx": sc.contact.k_sx, "k_dx": sc.contact.k_dx}
+    for message in contact_warnings(fit, reference, f"[contact] of {sc.path}",
+                                    tr.meta.get("source_units") or {}, derived):
+        print(f"berth: warning: {message}", file=sys.stderr)
     params = fit.parameters()
-    if out is not None:
-        bad = [f"{key} = {value:.4g}" for key, value in params.items() if not value >= 0.0]
-        if bad:
-            raise ComputationError(
-                f"{trace}: the fit gives {', '.join(bad)} (must be >= 0); {out} not written"
-            )
     if plot is not None:
         report.plot(fit, tr.t, plot, title=str(trace))
         print(f"wrote {plot}", file=sys.stderr)

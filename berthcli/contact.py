@@ -40,7 +40,9 @@ least-squares fit uses every sample that passes the first two (it has no denomin
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -370,3 +372,99 @@ def _as_arrays(
         if not np.isfinite(a).all():
             raise BerthError(f"{where}: clamp {clamp}: {name} holds a value that is not finite")
     return out  # type: ignore[return-value]
+
+
+# --------------------------------------------------------------------------------------------
+# what physics allows of a fit
+# --------------------------------------------------------------------------------------------
+R2_FLOOR = -1.0  # a force fit with R² below this (RSS > 2 × the force's own variance) is refused
+K_FACTOR_WARN = 300.0  # k this many times off the scenario's (a 1000× unit slip within ±3×)
+
+
+def _fits(fit: ContactFit) -> list[tuple[str, str, float, float, float | None]]:
+    """(clamp, method, k, c, R²) of every fit the report shows: the result first."""
+    rows = []
+    for clamp in CLAMPS:
+        cf = fit.clamps[clamp]
+        q, r = cf.lsq, cf.ratio
+        if q is not None:
+            rows.append((clamp, "least-squares fit of eq. (10)", q.k, q.c, q.r2_force))
+        rows.append((clamp, "ratio fit of eq. (12)", r.k, r.c, r.r2_force))
+    return rows
+
+
+def _rate_origin(clamp: str, derived: Mapping[str, Any]) -> str:
+    """How the trace's pen_rate of ``clamp`` was made, from the importer's meta record."""
+    d = derived.get(f"pen_rate_{clamp}")
+    if not d:
+        return f"pen_rate_{clamp} is the trace's own"
+    r2 = d.get("r2_estimate")
+    r2_text = "" if r2 is None else f", estimated R² {r2:.2f}"
+    return (f"pen_rate_{clamp} was derived from {d.get('from', f'pen_{clamp}')} by Savitzky-Golay "
+            f"(window {d.get('window_samples')}, order {d.get('polyorder')}{r2_text}; trace meta)")
+
+
+def refusal(fit: ContactFit, derived: Mapping[str, Any], where: str = "trace") -> str | None:
+    """Why the fit is no contact law, in one line, or None when it is one.
+
+    Eq. (10) with k <= 0 or c < 0 makes the clamp push harder the further it opens (or the
+    faster it separates): not a spring-damper. A value that is not finite, or a force fit with
+    R² below -1, describes nothing. ``derived`` is the trace meta's ``derived`` record, used to
+    say whether the penetration rates are measured or were derived at import.
+    """
+    for clamp, method, k, c, r2 in _fits(fit):
+        origin = _rate_origin(clamp, derived)
+        if not (math.isfinite(k) and math.isfinite(c)):
+            return (f"{where}: the {method} of clamp {clamp} gives k = {k:.4g} N/m, c = {c:.4g} "
+                    f"N s/m: not finite")
+        if k <= 0.0:
+            return (f"{where}: k_{clamp} = {k:.4g} N/m <= 0 from the {method}: the normal force "
+                    f"does not rise with the penetration; is pen_{clamp} positive in contact?")
+        if c < 0.0:
+            fix = ("import with a measured rate, or use the ratio fit without --fit-alpha"
+                   if f"pen_rate_{clamp}" in derived
+                   else "use the ratio fit without --fit-alpha (c = alpha k, eq. 11)")
+            return (f"{where}: c_{clamp} = {c:.4g} N s/m < 0 from the {method}: the normal force "
+                    f"does not rise with the penetration rate; {origin} — {fix}")
+        if r2 is not None and r2 < R2_FLOOR:
+            return (f"{where}: clamp {clamp}: the {method} has a force R² of {r2:.3g} (< "
+                    f"{R2_FLOOR:g}): k Δ + c Δ̇ misses fn_{clamp} by more than its own spread, "
+                    f"so k and c describe nothing; {origin}")
+    return None
+
+
+def warnings(
+    fit: ContactFit, reference: Mapping[str, float], source: str,
+    source_units: Mapping[str, str], derived: Mapping[str, Any],
+) -> list[str]:
+    """Warnings on a fit that passed :func:`refusal`: a k :data:`K_FACTOR_WARN` or more times
+    off the scenario's (``reference``: ``k_sx``, ``k_dx``; ``source`` names them), with the
+    units the trace's meta says fn and pen were read in and the units that factor points to;
+    and a least-squares c resting on a derived rate whose estimated R² is below 0.9 (or
+    unknown)."""
+    from berthcli.consistency import times
+    from berthcli.derivative import TRUSTED_R2
+    from berthcli.units import fitting_unit, lookup
+
+    out = []
+    for clamp in CLAMPS:
+        cf = fit.clamps[clamp]
+        k_ref = reference[f"k_{clamp}"]
+        factor = cf.k / k_ref
+        if max(factor, 1.0 / factor) >= K_FACTOR_WARN:
+            guesses = []
+            for column, by in ((f"fn_{clamp}", 1.0 / factor), (f"pen_{clamp}", factor)):
+                unit = lookup(source_units.get(column, ""))
+                fits = fitting_unit(unit.dimension, float(unit.factor) * by) if unit else None
+                if fits:
+                    guesses.append(f"{column} in {fits} (read as {unit.symbol})")
+            hint = (f": is {' or '.join(guesses)}?" if guesses
+                    else ": a unit slip at import (fn or pen) would do this")
+            out.append(f"k_{clamp} = {cf.k:.4g} N/m is {times(factor)} the {k_ref:.4g} N/m of "
+                       f"{source} (paper Table 5){hint}")
+        d = derived.get(f"pen_rate_{clamp}")
+        r2 = d.get("r2_estimate") if d else None
+        if cf.lsq is not None and d and (r2 is None or r2 < TRUSTED_R2):
+            out.append(f"c_{clamp} = {cf.lsq.c:.4g} N s/m rests on {_rate_origin(clamp, derived)}:"
+                       " treat it as uncertain")
+    return out

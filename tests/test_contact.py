@@ -376,16 +376,132 @@ def test_error_unknown_plot_format(run_cli, tmp_path):
     assert_no_outputs(tmp_path)
 
 
-def test_negative_damping_is_not_written(run_cli, tmp_path):
-    """Data whose least-squares c is negative: shown, but never written as a parameter file."""
+NEGATIVE_C = (
+    "c_sx = -2.078 N s/m < 0 from the least-squares fit of eq. (10): the normal force does not "
+    "rise with the penetration rate; pen_rate_sx is the trace's own — use the ratio fit without "
+    "--fit-alpha (c = alpha k, eq. 11)"
+)
+
+
+@pytest.mark.parametrize("out", [False, True])
+def test_negative_damping_is_refused_with_or_without_out(run_cli, tmp_path, out):
+    """Data whose least-squares c is negative: one line saying why, exit 1 (valid data, but no
+    spring-damper fits it), nothing printed or written; the ratio fit (c = αk) still works."""
     t, f, d, r = preload(K_SX, -ALPHA_PAPER)
     trace = write_trace(tmp_path / "neg.csv", t, (f, f), (d, d), (r, r))
-    params, _ = outputs(tmp_path)
-    res = run_cli("fit-contact", trace, "--fit-alpha", "--out", params)
-    assert res.code == 1, res.err
-    assert "c_sx" in res.err and str(params) in res.err
+    params, fig = outputs(tmp_path)
+    extra = ("--out", params, "--plot", fig) if out else ()
+    res = run_cli("fit-contact", trace, "--fit-alpha", *extra)
+    assert res.code == 1 and res.out == ""
+    assert res.err == f"berth: computation failed: {trace}: {NEGATIVE_C}\n"
     assert_no_outputs(tmp_path)
-    assert run_cli("fit-contact", trace, "--fit-alpha").code == 0
+    assert run_cli("fit-contact", trace).code == 0
+
+
+def bundled_without_rates(tmp_path: Path, name: str, derive: str | None = None) -> Path:
+    """``berth import`` of the bundled trace with its pen_rate_* columns removed (the source
+    CSV is written by code from the bundled file), optionally with a map's [derive]."""
+    from berthcli.importer import import_trace
+
+    truth = read_trace(bundled(f"reference_data/{name}.csv"))
+    cols = [c for c in COLUMNS if not c.startswith("pen_rate_")]
+    src = tmp_path / f"{name}_norate.csv"
+    with src.open("w") as fh:
+        fh.write(",".join(cols) + "\n")
+        np.savetxt(fh, np.column_stack([truth.data[c] for c in cols]), delimiter=",",
+                   fmt="%.17g")
+    m = None
+    if derive is not None:
+        m = tmp_path / "derive.toml"
+        m.write_text(f"[derive]\n{derive}\n")
+    out = tmp_path / f"{name}.csv"
+    import_trace(src, m).write(out)
+    return out
+
+
+def test_negative_damping_from_derived_rates_names_the_derivation(run_cli, tmp_path):
+    """Issue 13 item 6: the 3 mm/s trace, rates derived with the old fixed 11/3 window, gave
+    c = -12.6 / -16 N s/m with exit 0. Now refused, naming the derivation from the meta."""
+    trace = bundled_without_rates(tmp_path, "mb_3mms", "window = 11\npolyorder = 3")
+    params, _ = outputs(tmp_path)
+    for extra in ((), ("--out", params)):
+        res = run_cli("fit-contact", trace, "--fit-alpha", *extra)
+        assert res.code == 1 and res.out == ""
+        assert res.err == (
+            f"berth: computation failed: {trace}: c_sx = -12.61 N s/m < 0 from the least-squares "
+            "fit of eq. (10): the normal force does not rise with the penetration rate; "
+            "pen_rate_sx was derived from pen_sx by Savitzky-Golay (window 11, order 3, "
+            "estimated R² -0.22; trace meta) — import with a measured rate, or use the ratio fit "
+            "without --fit-alpha\n"
+        )
+    assert_no_outputs(tmp_path)
+
+
+@pytest.mark.parametrize("name", ["mb_1mms", "mb_3mms"])
+def test_rates_derived_from_the_data_give_a_positive_damping(run_cli, tmp_path, name):
+    """With the window chosen from the data, --fit-alpha gives c within 20 % of the fit on
+    MuJoCo's own rates (meta checks), and no warning."""
+    trace = bundled_without_rates(tmp_path, name)
+    scenario = bundled(f"configs/paper_{name[3:]}.toml")
+    res = run_cli("fit-contact", trace, "--fit-alpha", "--json", "--scenario", scenario)
+    assert res.code == 0 and res.err == "", res.err
+    out = json.loads(res.out)
+    truth = read_trace(bundled(f"reference_data/{name}.csv")).meta["checks"]["contact_fit"]
+    for clamp in ("sx", "dx"):
+        assert 0.0 < out[clamp]["c"] and rel(out[clamp]["c"], truth[clamp]["c"]) < 0.2
+        assert rel(out[clamp]["k"], truth[clamp]["k"]) < 1e-4
+
+
+def test_negative_stiffness_and_a_meaningless_fit_are_refused():
+    """k <= 0 (force falling as the clamp closes) and a force R² below -1 (force unrelated to
+    the penetration) are no contact law either; the library says why."""
+    from berthcli.contact import refusal
+
+    n = 400
+    pen = np.linspace(1e-6, 5e-6, n)
+    rate = np.full(n, 1e-5) + 1e-6 * np.sin(np.arange(n))
+    falling = 300.0 - 3e7 * pen
+    fit = fit_contact(np.column_stack([falling, falling]), np.column_stack([pen, pen]),
+                      np.column_stack([rate, rate]), ALPHA_PAPER, fit_alpha=True)
+    why = refusal(fit, {}, where="t.csv")
+    assert why is not None and why.startswith("t.csv: k_sx = -")
+    assert why.endswith("N/m <= 0 from the least-squares fit of eq. (10): the normal force does "
+                        "not rise with the penetration; is pen_sx positive in contact?")
+    flat = 150.0 + 0.01 * np.sin(np.arange(n))
+    fit = fit_contact(np.column_stack([flat, flat]), np.column_stack([pen, pen]),
+                      np.column_stack([rate, rate]), ALPHA_PAPER)
+    why = refusal(fit, {}, where="t.csv")
+    assert why is not None and why.startswith("t.csv: clamp sx: the ratio fit of eq. (12) has a "
+                                              "force R² of -")
+    assert "misses fn_sx by more than its own spread" in why
+
+
+@pytest.mark.parametrize(("factor", "unit", "said", "read"), [
+    (1.0, "kN", "1000×", "fn_sx in N (read as kN)"),
+    (1e-3, "N", "1/999.9 of", "fn_sx in kN (read as N) or pen_sx in mm (read as m)"),
+])  # fmt: skip
+def test_force_unit_slip_warns_with_the_factor(run_cli, tmp_path, factor, unit, said, read):
+    """Forces in N read as kN (and kN read as N): the trace imports (no law is known there), and
+    fit-contact names the factor against the scenario's Table 5 k and the unit that fits."""
+    from berthcli.importer import import_trace
+
+    truth = read_trace(bundled("reference_data/mb_1mms.csv"))
+    src = tmp_path / "src.csv"
+    with src.open("w") as fh:
+        fh.write(",".join(COLUMNS) + "\n")
+        table = [truth.data[c] * (factor if c.startswith("fn_") else 1.0) for c in COLUMNS]
+        np.savetxt(fh, np.column_stack(table), delimiter=",", fmt="%.17g")
+    m = tmp_path / "m.toml"
+    m.write_text(f'[units]\nforce = "{unit}"\n')
+    trace = tmp_path / "t.csv"
+    import_trace(src, m).write(trace)
+    res = run_cli("fit-contact", trace)
+    assert res.code == 0
+    lines = res.err.splitlines()
+    assert len(lines) == 2 and lines[0].startswith("berth: warning: k_sx = ")
+    assert f"N/m is {said} the 3.368e+07 N/m of [contact] of " in lines[0]
+    assert lines[0].endswith(f"paper_1mms.toml (paper Table 5): is {read}?")
+    assert run_cli("fit-contact", bundled("reference_data/mb_1mms.csv")).err == ""
 
 
 # --------------------------------------------------------------------------------------------
