@@ -7,8 +7,8 @@ pen_rate_sx). Integration rather than differentiation: x(t) is fitted as a + ρ 
 integral by the trapezoid rule, a and ρ by least squares), which noise in x does not bias and
 noise in v barely moves. The factor F = 1/ρ says how many times the rate is the slope of the
 position (1 for consistent data). A pair is judged only when the fit explains at least 90 % of
-the position's variance: a position that does not resolve its motion (a body at rest, a column
-rounded to a few digits) says nothing about units.
+the position's variance over at least 10 samples: a position that does not resolve its motion
+(a body at rest, a column rounded to a few digits) says nothing about units.
 
 Pure numerics; the importer turns the figures into messages (berthcli/importer.py).
 """
@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 JUDGED_R2 = 0.9  # a pair's fit must explain this share of the position's variance
+JUDGED_SAMPLES = 10  # ... over at least this many samples (two parameters fit 2 or 3 exactly)
 
 
 @dataclass(frozen=True)
@@ -32,10 +33,12 @@ class RateCheck:
     r2: float  # share of the position's variance the scaled integral of the rate explains
     cov: float  # Σ (x − x̄)(V − V̄): the pooled ratio's numerator
     var: float  # Σ (V − V̄)²: its denominator
+    samples: int
 
     @property
     def judged(self) -> bool:
-        return bool(self.r2 >= JUDGED_R2 and np.isfinite(self.factor) and self.factor > 0.0)
+        return bool(self.samples >= JUDGED_SAMPLES and self.r2 >= JUDGED_R2
+                    and np.isfinite(self.factor) and self.factor > 0.0)
 
 
 def rate_check(t: np.ndarray, position: np.ndarray, rate: np.ndarray, names: tuple[str, str]
@@ -51,11 +54,11 @@ def rate_check(t: np.ndarray, position: np.ndarray, rate: np.ndarray, names: tup
     cov = float(xc @ vc)
     spread = float(xc @ xc)
     if not (var > 0.0 and spread > 0.0 and np.isfinite(var) and np.isfinite(spread)):
-        return RateCheck(names[1], names[0], float("nan"), 0.0, 0.0, 0.0)
+        return RateCheck(names[1], names[0], float("nan"), 0.0, 0.0, 0.0, x.size)
     rho = cov / var
     r2 = 1.0 - float(np.sum((xc - rho * vc) ** 2)) / spread
     factor = 1.0 / rho if rho != 0.0 else float("nan")
-    return RateCheck(names[1], names[0], factor, r2, cov, var)
+    return RateCheck(names[1], names[0], factor, r2, cov, var, x.size)
 
 
 def pooled_factor(checks: list[RateCheck]) -> float:

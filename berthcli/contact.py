@@ -35,6 +35,13 @@ Sample selection, per clamp ("in contact"):
 
 Each rejected sample is counted once, under the first of these tests it fails. The
 least-squares fit uses every sample that passes the first two (it has no denominator).
+
+What physics allows of the result (:func:`refusal`, :func:`warnings`): eq. (10) with k <= 0 or
+c < 0 is no spring-damper, and a force fit with R² below -1 (residuals more than twice the
+force's own variance) describes nothing; ``berth fit-contact`` refuses either in one line that
+says why, before printing or writing anything (exit 1: the trace is valid, the fit fails). A
+fitted k 300× or more off the scenario's Table 5 k is what a 1000× unit slip at import (fn in
+N read as kN, pen in mm read as um) gives, within a factor 3: a warning naming the factor.
 """
 
 from __future__ import annotations

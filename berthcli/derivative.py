@@ -22,10 +22,16 @@ mean-square error, made from the data's own spectrum:
 
 The estimated R² of the derived rate is 1 − MSE / V. Candidates: odd windows 3 to
 min(101, n/4) samples, orders 1, 3, 5, 7 (an even order has the same centre derivative as the
-odd order below it). Measured on the bundled traces, with the true rates removed: R² 0.979 to
-0.995 (the fixed 11/3: −0.17 to −0.23); with seeded white noise of 1e-10 m added to Δ (a
-quarter of its oscillation), the choice stays within 0.05 of the best candidate's R².
-Pure numerics: arrays in, a frozen dataclass out.
+odd order below it). The edge filters are built here from the fitted polynomial (scipy's
+``savgol_coeffs(pos=...)`` loses precision at 101 samples, order 7; ``savgol_filter`` does not).
+
+Measured on the bundled traces with the true rates removed: windows 7/5 (25 ms traces) and 9/7
+(0.5 s), R² 0.983 to 0.995 against MuJoCo's own rates (the fixed 11/3: −0.17 to −0.23). With
+seeded white noise of 1e-11 to 3e-10 m added to Δ (up to its oscillation's amplitude), 3 to 6
+seeds each: the median loss against the best candidate in hindsight is 0.004 in R²; wherever the
+measured R² is >= 0.9 the estimate is within 0.03 of it (121 cases); below, where noise
+dominates, it scatters and can be optimistic (measured 0.83 to 0.89 were estimated 0.90 to
+0.94 in 10 of 192 cases). Pure numerics: arrays in, a frozen dataclass out.
 """
 
 from __future__ import annotations
@@ -41,6 +47,7 @@ MIN_SAMPLES = 16  # below this the top quarter of the band is too few bins to me
 MEDIAN_CHI2_1 = 0.4549364231195724  # median of chi-squared with one degree of freedom
 NOISE_BAND = 0.75  # share of the Nyquist frequency above which the spectrum is taken as noise
 TRUSTED_R2 = 0.9  # a derivative with a lower estimated R² is not to be trusted (warned about)
+LINE_TO_ROUNDING = 1e3  # residual from a line within this many ulps of the data: a line
 
 
 @dataclass(frozen=True)
@@ -72,14 +79,20 @@ def candidates(n: int, window: int | None = None, polyorder: int | None = None
     return [(w, o) for w in windows for o in ORDERS if o < w]
 
 
-def _spectrum(y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """(signal spectrum S_k, frequencies ω_k in rad/sample, noise variance σ²) of y."""
+def _detrended(y: np.ndarray) -> np.ndarray:
+    """y minus its least-squares line."""
+    x = np.arange(y.size, dtype=np.float64)
+    design = np.column_stack([np.ones(y.size), x - x.mean()])
+    return y - design @ np.linalg.lstsq(design, y, rcond=None)[0]
+
+
+def _spectrum(resid: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(signal spectrum S_k, frequencies ω_k in rad/sample, noise variance σ²) of a detrended
+    signal."""
     from scipy.fft import dct
 
-    n = y.size
+    n = resid.size
     x = np.arange(n, dtype=np.float64)
-    design = np.column_stack([np.ones(n), x - x.mean()])
-    resid = y - design @ np.linalg.lstsq(design, y, rcond=None)[0]
     power = dct(resid, type=2, norm="ortho") ** 2
     omega = np.pi * x / n
     sigma2 = float(np.median(power[omega >= NOISE_BAND * np.pi])) / MEDIAN_CHI2_1
@@ -102,15 +115,20 @@ def estimate(y: np.ndarray, window: int | None = None, polyorder: int | None = N
              dt: float = 1.0) -> Smoothness:
     """The Savitzky-Golay (window, order) of least estimated derivative MSE for samples y at
     step dt; a given ``window`` / ``polyorder`` is kept. Needs >= 3 samples; below 16 the
-    noise cannot be measured and the (smallest) candidate is returned without figures."""
+    noise cannot be measured and the (smallest) candidate is returned without figures. Samples
+    on a straight line to rounding (a constant penetration) give R² 1: the slope is exact."""
     y = np.asarray(y, dtype=np.float64)
     n = y.size
     cands = candidates(n, window, polyorder)
     if n < MIN_SAMPLES:
         w, o = cands[0]
         return Smoothness(w, o, len(cands), None, None, None, None)
-    scale = float(np.max(np.abs(y - y.mean()))) or 1.0  # keeps the sums well inside float range
-    spec, omega, sigma2 = _spectrum(y / scale)
+    resid = _detrended(y)
+    scale = float(np.max(np.abs(resid)))
+    if scale <= LINE_TO_ROUNDING * np.finfo(np.float64).eps * float(np.max(np.abs(y))):
+        w, o = cands[0]  # a straight line to rounding: every candidate's derivative is exact
+        return Smoothness(w, o, len(cands), 0.0, 0.0, 0.0, 1.0)
+    spec, omega, sigma2 = _spectrum(resid / scale)  # scaled: sums well inside float range
     lags = np.arange(max(w for w, _ in cands))
     acov = np.cos(np.outer(lags, omega)) @ spec / n
     xcov = np.sin(np.outer(lags, omega)) @ (spec * omega) / n

@@ -42,16 +42,29 @@ Mapping file (``--map``, TOML, ``configs/maps/*.toml``; every key optional)::
     relative_floor = 0.01      # fraction of the larger peak normal force (the default)
 
     [derive]                   # Savitzky-Golay differentiation of a missing pen_rate_*
-    window = 11                # samples, odd
-    polyorder = 3
+    window = 11                # samples, odd; default: chosen from the data
+    polyorder = 3              # default: chosen from the data
 
 Rules
     * A canonical column not listed in ``[columns]`` is looked up under its own canonical name.
       ``pen_rate_sx`` / ``pen_rate_dx`` not listed and not in the source are derived from
       ``pen_*`` by Savitzky-Golay differentiation (scipy ``savgol_filter``, ``deriv=1``,
-      ``delta`` = the time step), which needs a uniform time step: a step that differs from the
-      median step by more than 0.1 % is refused (we do not resample: the trace stays the
-      exporter's samples). The meta sidecar records which columns were derived, and how.
+      ``mode="interp"``, ``delta`` = the time step), which needs a uniform time step: a step that
+      differs from the median step by more than 0.1 % is refused (we do not resample: the trace
+      stays the exporter's samples). The window and order are chosen from the data, per column:
+      the pair of least estimated mean-square error of the derivative, estimated from the
+      spectrum of ``pen_*`` and its white-noise floor (berthcli/derivative.py). A fixed window
+      is wrong for some data: the bundled MuJoCo traces carry a 2.5 kHz contact oscillation at
+      4 samples a period, which the former fixed 11 samples / order 3 averaged away (R² of the
+      derived rates against MuJoCo's own: -0.23 / -0.17 on mb_1mms, -0.22 / -0.17 on mb_3mms,
+      the same on the 0.5 s traces); the chosen 7/5 or 9/7 give 0.983 to 0.995. The map's
+      ``[derive]`` window and/or polyorder, when given, are used as given. The meta sidecar
+      records, per derived column, the window, the order, who chose them, the measured noise of
+      ``pen_*`` (m), the estimated rms error and rms of the rate (m/s) and its estimated R²
+      against the true rate; an estimated R² below 0.9 (an rms error of a third of the rate's
+      spread, which would bias a least-squares damping by about 10 %) is a warning naming these
+      figures, as are a trace too short to measure its noise (< 16 samples) and a penetration
+      that varies no more than its noise.
     * Units: a column's own ``unit`` wins, then ``[units]``, then the source's units row, then SI.
       A units row that contradicts the map is an error, as is a unit of the wrong dimension.
       Without ``--map`` the source must use the canonical names in SI units.
@@ -64,8 +77,36 @@ Rules
       line number in the file, for ``.mat`` sources the 1-based sample number.
     * ``--auto-window`` starts at the first sample where either normal force exceeds the floor
       (default 1 % of the larger peak normal force) and keeps the rest of the trace. Windows are
-      applied to the converted, offset time, after derivation (so the derivative is computed
-      with the samples on both sides of the window edge).
+      applied to the converted, offset time, after derivation and the checks below (so the
+      derivative is computed with the samples on both sides of the window edge).
+
+Physics checks (on the whole converted source; a unit slip leaves every number finite)
+    * Each rate against the slope of its position: the nine body velocities and, when the source
+      has them, ``pen_rate_*`` against ``pen_*``. Each position is fitted as a + ρ ∫rate dt by
+      least squares (berthcli/consistency.py); F = 1/ρ is how many times the rate is the slope.
+      A pair is judged when the fit explains at least 90 % of the position's variance over at
+      least 10 samples (a body at rest or a column rounded to a few digits does not resolve its
+      motion and says nothing).
+      F off by 3× or more (either way) is refused, exit 2, in one line naming the factor and the
+      unit that would fit; when every judged pair is off the same way the time unit is named
+      ("chaser_vx is 1000× the slope of chaser_x, and so is every rate (11 pairs, pooled 1000×):
+      is t in ms? (t read as s, ...)"), otherwise the pair's two columns. F off by 1.5× to 3×
+      is a warning (no unit slip is that small: the units berth knows are 10× or more apart;
+      a column mapped to the wrong signal could be). Measured on honest data, the four bundled
+      traces as they are, written with 6 significant digits in mm / mm/s / kN / ms, or with
+      seeded white noise of 1 % of each channel's spread: F within 0.12 % of 1 for the
+      positions, 0.83 to 1.02 for the penetrations (the trapezoid rule on the 2.5 kHz
+      oscillation); a 6-digit target_y or ee_y does not resolve its motion and is not judged.
+    * The contact window: the normal forces above the ``[auto_window]`` floor for less than
+      1 ms (and at least 3 samples) is a warning naming the time unit that would make it
+      milliseconds (t in s read as ms, with velocities read in mm/ms, passes the rate check
+      but turns the bundled 25 ms contact into 25 µs). A long contact is not judged: a 25 ms
+      contact read as 25 s is still a physical berthing hold.
+    * The force against k·δ needs a contact law, which the import does not know: ``berth
+      fit-contact`` compares the fitted k with the scenario's Table 5 k (berthcli/contact.py).
+
+Warnings are returned in the trace's ``meta["warnings"]`` (also written to the sidecar); the
+command prints them as ``berth: warning: ...``.
 """
 
 from __future__ import annotations
@@ -74,7 +115,7 @@ import csv
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -95,6 +136,10 @@ from berthcli.traces import (
     sha256_file,
 )
 from berthcli.units import Unit
+
+if TYPE_CHECKING:
+    from berthcli.consistency import RateCheck
+    from berthcli.derivative import Smoothness
 
 IMPORTER = "berth import"
 WHITESPACE = "whitespace"
@@ -707,7 +752,7 @@ def _derive_rates(
     return derived, warnings
 
 
-def _rate_warning(c: str, pen: str, fit: Any, n: int) -> str | None:
+def _rate_warning(c: str, pen: str, fit: Smoothness, n: int) -> str | None:
     """The warning for a derived rate too rough to trust, with the measured figures."""
     from berthcli.derivative import TRUSTED_R2
 
@@ -752,7 +797,7 @@ def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any]
     checks = [rate_check(t, data[p], data[v], (p, v)) for p, v in RATE_PAIRS if v in data]
     judged = [c for c in checks if c.judged]
 
-    def off(c: Any, by: float) -> bool:
+    def off(c: RateCheck, by: float) -> bool:
         return max(c.factor, 1.0 / c.factor) >= by
 
     bad = [c for c in judged if off(c, REFUSE_FACTOR)]
@@ -789,8 +834,8 @@ def _duration(seconds: float) -> str:
     return f"{seconds * 1e9:.3g} ns"
 
 
-def _check_contact(src: Path, spec: ImportMap, data: dict[str, np.ndarray],
-                   mapping: dict[str, Any]) -> list[str]:
+def _check_contact(spec: ImportMap, data: dict[str, np.ndarray], mapping: dict[str, Any]
+                   ) -> list[str]:
     """Warn when the contact (a normal force above the --auto-window floor) lasts less than
     MIN_CONTACT_S: a time unit read 1000× too small shows so even where no rate can be judged."""
     from berthcli.consistency import contact_span
@@ -907,7 +952,7 @@ def import_trace(
     warnings = _check_rates(src, data, mapping)
     missing = [c for c in PEN_RATE_COLUMNS if c not in data]
     derived, derive_warnings = _derive_rates(src, spec, raw, data, missing) if missing else ({}, [])
-    warnings += derive_warnings + _check_contact(src, spec, data, mapping)
+    warnings += derive_warnings + _check_contact(spec, data, mapping)
     for c, d in derived.items():
         mapping[c] = {"derived_from": d["from"], "method": d["method"]}
         r2 = "not measurable" if d["r2_estimate"] is None else f"{d['r2_estimate']:.3f}"

@@ -1232,3 +1232,19 @@ def test_a_contact_of_25_us_is_warned_about_with_the_factor(run_cli, tmp_path):
         "samples), but a berthing contact lasts milliseconds or more (the paper's window: 25 ms)"
         "; is t in s? (t read as ms, map [units] time; 1000× longer would be 25 ms)"
     ]
+
+
+def test_derivative_estimate_of_a_line_and_of_pure_noise():
+    """A constant or straight penetration (to rounding) has an exact slope: R² 1, no warning;
+    pure white noise has no rate signal above its noise: R² None (warned at import), and the
+    measured noise is the injected one."""
+    from berthcli.derivative import estimate
+
+    t = 1e-4 * np.arange(251)
+    for y in (np.zeros(251), np.full(251, 4.4534e-6), 4.4534e-6 + 2e-4 * t):
+        s = estimate(y, dt=1e-4)
+        assert (s.r2, s.noise, s.rms_error) == (1.0, 0.0, 0.0)
+    noise = 1e-10 * np.random.default_rng(3).standard_normal(5001)
+    s = estimate(4.4534e-6 + noise, dt=1e-4)
+    assert s.noise == pytest.approx(1e-10, rel=0.1)
+    assert s.r2 is None or s.r2 < 0.1
