@@ -18,7 +18,8 @@ mean-square error, made from the data's own spectrum:
    Σ S_k ω_k sin(ω_k m) / n and the derivative's variance V = Σ S_k ω_k² / n;
 4. for each candidate filter g (the interior one and the one-sided edge filters of scipy's
    ``mode="interp"``) the error variance of Σ g_j Δ_{i+j} against Δ̇_i is the quadratic form of
-   g with those covariances plus σ² Σ g_j²; the candidate's MSE is its average over the trace.
+   g with those covariances (clipped at 0) plus σ² Σ g_j²; the candidate's MSE is its average
+   over the trace, edges included.
 
 The estimated R² of the derived rate is 1 − MSE / V. Candidates: odd windows 3 to
 min(101, n/4) samples, orders 1, 3, 5, 7 (an even order has the same centre derivative as the
