@@ -144,13 +144,13 @@ def fit_contact_cmd(
     """Contact stiffness and damping per clamp from a trace (paper Section 5, eq. 10-12)."""
     import math
 
-    from berthcli.config import load_scenario, write_params
+    from berthcli.config import write_params
     from berthcli.contact import fit_contact
     from berthcli.contact import refusal as contact_refusal
     from berthcli.contact import warnings as contact_warnings
+    from berthcli.inputs import command_inputs
     from berthcli.report import contact_fit as report
     from berthcli.tomlcheck import read_toml
-    from berthcli.traces import read_trace
 
     if alpha is not None and fit_alpha:
         raise BerthError("--alpha and --fit-alpha: give one or the other")
@@ -163,13 +163,14 @@ def fit_contact_cmd(
         report.plot_format(plot)
     if out is not None and out.exists():
         read_toml(out)  # an unreadable file to merge into fails now, before anything is written
-    sc = load_scenario(scenario)  # its alpha (unless --alpha) and its Table 5 k, to compare
+    # the scenario (default: the one the trace names) gives alpha, unless --alpha, and the
+    # Table 5 k the fit is compared with
+    inputs = command_inputs(scenario, None, [trace], None)
+    sc, (tr,) = inputs.scenario, inputs.traces
     if alpha is None:
         alpha, source = sc.contact.alpha, f"contact.alpha of {sc.path.name}"
     else:
         source = "--alpha"
-
-    tr = read_trace(trace)
     fit = fit_contact(tr.normal_forces(), tr.penetrations(), tr.penetration_rates(), alpha,
                       fit_alpha=fit_alpha, where=str(trace))
     derived = tr.meta.get("derived") or {}
@@ -188,6 +189,7 @@ def fit_contact_cmd(
         write_params(out, {"contact": params})
         how = "least squares; alpha = mean implied c/k" if fit.fit_alpha else "ratio fit"
         print(f"wrote {out} [contact] ({how})", file=sys.stderr)
+    say(inputs.note)
     if json_out:
         emit_json(report.summary(fit, trace=str(trace)))
     else:

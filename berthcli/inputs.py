@@ -11,7 +11,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from berthcli.config import ParamFile, Scenario, bundled, display_path, load_params, load_scenario
+from berthcli.config import (
+    DEFAULT_SCENARIO,
+    ParamFile,
+    Scenario,
+    bundled,
+    display_path,
+    load_params,
+    load_scenario,
+)
 from berthcli.errors import BerthError
 from berthcli.traces import Trace, read_trace
 
@@ -65,15 +73,15 @@ def command_inputs(
     read = [read_trace(p) for p in traces or []]
     note = None
     if scenario is None and read:
-        named = {named_scenario(t) for t in read}
-        if len(named) == 1 and None not in named:
+        named = {named_scenario(t) for t in read} - {None}
+        if len(named) == 1 and all(named_scenario(t) is not None for t in read):
             scenario = named.pop()
-            note = (f"scenario {display_path(scenario)}: the one {read[0].path.name} names "
-                    "(give --scenario to choose another)")
-        else:
-            note = ("scenario: the default configs/paper_1mms.toml (the traces name "
-                    + ("different scenarios" if len(named) > 1 else "none that is found")
-                    + "; give --scenario to choose)")
+            if scenario.resolve() != bundled(DEFAULT_SCENARIO).resolve():
+                note = (f"scenario {display_path(scenario)}: the one {read[0].path.name} names "
+                        "(give --scenario to choose another)")
+        elif named:  # a trace without a scenario says nothing; the output names the default
+            note = ("scenario: the default configs/paper_1mms.toml (the traces name different "
+                    "scenarios; give --scenario to choose)")
     sc, pf = scenario_and_params(scenario, params)
     if read:
         return Inputs(sc, pf, [t.window(*window) for t in read] if window else read, note)

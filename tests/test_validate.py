@@ -477,5 +477,5 @@ def test_a_trace_is_validated_with_the_scenario_its_meta_names(run_cli, tmp_path
     shutil.copy(MB3, bare)
     r = run_cli("validate", bare, "--solvers", "kernel", "--repeats", "1")
     assert r.code == 0, r.err
-    assert "the default configs/paper_1mms.toml" in r.err
+    assert "berth: scenario" not in r.err  # the console output names what it used:
     assert "parameters: `" in r.out and "calibrated_1mms.toml" in r.out
