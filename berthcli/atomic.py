@@ -46,8 +46,23 @@ def safe_name(text: str, default: str = "report") -> str:
     return name or default
 
 
-def refuse_overwriting_inputs(what: str, out: Path, inputs: list[Path | None]) -> None:
-    """An output that is one of the command's inputs is refused (it would be destroyed)."""
+def check_output(what: str, out: Path, inputs: list[Path | None] = ()) -> None:
+    """Refuse now, before any work, an output file that cannot be written or would destroy an
+    input: a folder, a path below a file, one of the command's ``inputs``."""
+    out = Path(out)
+    try:
+        if out.is_dir():
+            raise BerthError(f"{what}: {out} is a folder")
+        parent = out.parent
+        while not parent.exists() and parent != parent.parent:
+            if parent.is_symlink():
+                raise BerthError(f"{what}: {parent} is a symbolic link that leads nowhere (a "
+                                 "loop, or a missing target)")
+            parent = parent.parent
+        if not parent.is_dir():
+            raise BerthError(f"{what}: {parent} is not a folder")
+    except (OSError, ValueError) as exc:
+        raise os_error(out, exc, what) from None
     for path in inputs:
         if path is not None and _same(out, path):
             raise BerthError(f"{what}: {out} is also an input of this command; give another "

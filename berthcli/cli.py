@@ -93,10 +93,12 @@ def import_cmd(
     ] = False,
 ) -> None:
     """Bring a multibody trace into the canonical SI format (DESIGN §3)."""
+    from berthcli.atomic import check_output
     from berthcli.importer import import_trace
 
     if window is not None and auto_window:
         raise BerthError("--window and --auto-window: give one or the other")
+    check_output("--out", out, [source, map_file])
     trace = import_trace(source, map_file, window=parse_window(window), auto_window=auto_window)
     trace.write(out)
     for message in trace.meta["warnings"]:
@@ -144,6 +146,7 @@ def fit_contact_cmd(
     """Contact stiffness and damping per clamp from a trace (paper Section 5, eq. 10-12)."""
     import math
 
+    from berthcli.atomic import check_output
     from berthcli.config import write_params
     from berthcli.contact import fit_contact
     from berthcli.contact import refusal as contact_refusal
@@ -157,8 +160,8 @@ def fit_contact_cmd(
     if alpha is not None and not (math.isfinite(alpha) and alpha >= 0.0):
         raise BerthError(f"--alpha: must be a finite number >= 0 s, got {alpha:g}")
     for option, path in (("--out", out), ("--plot", plot)):
-        if path is not None and path.is_dir():
-            raise BerthError(f"{option}: {path} is a folder")
+        if path is not None:  # --out may be a parameter file to merge into, not the trace
+            check_output(option, path, [trace, scenario] + ([out] if option == "--plot" else []))
     if plot is not None:
         report.plot_format(plot)
     if out is not None and out.exists():
@@ -256,6 +259,7 @@ def calibrate_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """PSO on the six arm stiffness and damping parameters (paper Section 4, Tables 4 and 6)."""
+    from berthcli.atomic import check_output
     from berthcli.calibrate import calibrate, fit_quality, with_contact
     from berthcli.core.metrics import CHANNELS, NORMALISE
     from berthcli.inputs import command_inputs
@@ -266,6 +270,10 @@ def calibrate_cmd(
                                    ("--model", model, ("paper", "extended"))):
         if value is not None and value not in allowed:
             raise BerthError(f"{option}: must be one of {', '.join(allowed)}; got {value!r}")
+    if out is not None:  # --out may be the --params file (updated), never a trace or scenario
+        for suffix in ("", ".history.csv", ".convergence.png"):
+            target = out if not suffix else out.with_name(out.stem + suffix)
+            check_output("--out", target, [*(traces or []), scenario])
     inputs = command_inputs(scenario, params, traces, parse_window(window))
     sc, pf, refs = inputs.scenario, inputs.params, inputs.traces
     sc, source = with_contact(sc, refs, pf.contact if pf is not None else None)
@@ -328,10 +336,12 @@ def simulate_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """Run the LPM (paper eq. 7, or the extended model) with one solver; write a trace."""
+    from berthcli.atomic import check_output
     from berthcli.config import model_for
     from berthcli.inputs import command_inputs, scenario_and_params
     from berthcli.simulation import simulate
 
+    check_output("--out", out, [trace, params, scenario])
     reference, note = None, None
     if trace is not None:
         inputs = command_inputs(scenario, params, [trace], None)
@@ -649,6 +659,10 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(130)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
+    except OSError as exc:  # a file system fault no check caught: one line naming the path
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"berth: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        sys.exit(2)
     except Exception as exc:
         # click/typer usage errors (bad or missing options) carry their own message and code
         if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):

@@ -200,12 +200,20 @@ def latex_escape(text: str) -> str:
     return out
 
 
+SAFE_LINK = r"(?:https?://[^\s()<>&\"']+|[A-Za-z0-9_.][A-Za-z0-9_./#-]*)"
+
+
 def inline_html(text: str) -> str:
-    """The report's inline Markdown (``code``, **bold**, [text](link)) -> escaped HTML."""
+    """The report's inline Markdown (``code``, **bold**, [text](link)) -> escaped HTML.
+
+    Everything is escaped first, quotes included, so user text (a scenario's description, a
+    file name) can neither open a tag nor an attribute; a link becomes an ``<a>`` only for an
+    http(s) address or a relative path (no ``javascript:`` or other scheme): else its text.
+    """
     import re
 
-    out = html.escape(text, quote=False)
+    out = html.escape(text, quote=True)
     out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
     out = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", out)
-    out = re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", r'<a href="\2">\1</a>', out)
+    out = re.sub(r"\[([^\]]+)\]\((" + SAFE_LINK + r")\)", r'<a href="\2">\1</a>', out)
     return out
