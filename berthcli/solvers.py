@@ -112,7 +112,23 @@ def solve(
     atol: float = 1e-10,
     max_step: float = np.inf,
 ) -> Result:
-    """Run ``solver`` on ``problem``; the wall time excludes JIT compilation (see warm_up)."""
+    """Run ``solver`` on ``problem``; the wall time excludes JIT compilation (see warm_up).
+
+    A solution that is not finite (a diverged run) is a ComputationError naming the solver and
+    the first sample where it happens, not a bad-input error about the trace it would make.
+    """
+    result = _solve(problem, solver, rtol, atol, max_step)
+    bad = ~np.isfinite(result.y).all(axis=1)
+    if bad.any():
+        from berthcli.errors import ComputationError
+
+        i = int(np.argmax(bad))
+        raise ComputationError(f"{solver}: the solution diverged: not finite from t = "
+                               f"{problem.t[i]:.9g} s (sample {i + 1} of {problem.t.size})")
+    return result
+
+
+def _solve(problem: Problem, solver: str, rtol: float, atol: float, max_step: float) -> Result:
     from berthcli.errors import BerthError
 
     if solver not in SOLVERS and solver != REFERENCE:

@@ -94,3 +94,61 @@ def test_a_parameter_section_the_chosen_model_does_not_use_is_refused(run_cli, t
     r = run_cli("simulate", "--params", both, "--out", out)
     assert_user_error(r, "both.toml", "holds both [arm] and [extended]", "--model")
     assert not out.exists()
+
+
+# --------------------------------------------------------------------------------------------
+# stiff and diverging runs: bounded work, the real cause named
+# --------------------------------------------------------------------------------------------
+def stiff_params(tmp_path, **arm) -> Path:
+    text = (ROOT / "configs/calibrated_1mms.toml").read_text().split("[calibration]")[0]
+    path = tmp_path / "stiff.toml"
+    path.write_text(text.replace(text[text.index("[arm]"):text.index("[contact]")],
+                                 f"[arm]\nk = {arm['k']}\nc = {arm['c']}\n\n"))
+    return path
+
+
+@pytest.mark.parametrize("solver", ["kernel", "ode23"])
+def test_a_too_stiff_run_stops_with_its_stiffest_mode_named(run_cli, tmp_path, solver):
+    """Arm damping 1e12 N s/m ran the kernel for 165 s, ode23/45/78 past 60 s."""
+    params = stiff_params(tmp_path, k=[1e5, 1e5, 1e5], c=[1e12, 1e12, 1e12])
+    out = tmp_path / "sim.csv"
+    r = run_cli("simulate", "--trace", MB, "--params", params, "--solver", solver, "--out", out)
+    assert r.code == 1, r.err
+    assert "too stiff" in r.err and "arm c_RX/m3 = 7.14e+10 1/s" in r.err
+    assert len(r.err.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_rk4_refuses_a_step_that_cannot_resolve_the_contact(run_cli, tmp_path):
+    """At contact k = 1e12 N/m RK4 at 0.25 us returned ee_vz = -3.0e-3 m/s, silently, where
+    the kernel, ode23t, ode15s and ode23s agree on 7.9e-4."""
+    text = (ROOT / "configs/calibrated_1mms.toml").read_text()
+    params = tmp_path / "hard.toml"
+    params.write_text(text.replace("k_sx = 33685386.67949465", "k_sx = 1e12")
+                      .replace("k_dx = 31263112.101696163", "k_dx = 1e12"))
+    assert params.read_text().count("= 1e12") == 2
+    ref = None
+    for solver in ("kernel", "ode23t", "ode15s"):
+        r = run_cli("simulate", "--trace", MB, "--params", params, "--solver", solver,
+                    "--out", tmp_path / f"{solver}.csv")
+        assert r.code == 0, r.err
+        vz = read_trace(tmp_path / f"{solver}.csv").velocities()[-1, 8]
+        ref = vz if ref is None else ref
+        assert vz == pytest.approx(ref, rel=1e-4)
+    r = run_cli("simulate", "--trace", MB, "--params", params, "--solver", "rk4",
+                "--out", tmp_path / "rk4.csv")
+    assert r.code == 1 and "rk4" in r.err and "no accuracy reference here" in r.err
+
+
+def test_a_diverged_run_is_a_failed_computation_naming_the_solver():
+    """A diverged run once exited 2 blaming "trace: row 2 ... nan is not finite"."""
+    from berthcli.core.lpm import hold_penetration
+    from berthcli.core.params import LPMParams
+    from berthcli.errors import ComputationError
+    from berthcli.solvers import Problem, solve
+
+    p = LPMParams(1500.0, 500.0, 14.0, (1e5,) * 3, (-1e6,) * 3, 3e7, 2.0, 3e7, 2.0)  # c < 0
+    y0 = np.zeros(18)
+    y0[15:] = 1e-3
+    t = np.linspace(0.0, 0.025, 26)
+    with pytest.raises(ComputationError, match=r"^rk4: the solution diverged: not finite from"):
+        solve(Problem(p.as_array(), y0, t, *hold_penetration(0.0, 0.025, (5e-6, 5e-6))), "rk4")

@@ -319,6 +319,28 @@ def next_mode(mode, y, p, n_total, n_diff, v0x, v0y, v0z):
     return new
 
 
+def stiffest_rate(p: np.ndarray) -> tuple[str, float]:
+    """The fastest rate (1/s) of the arm's modes on the end-effector alone: C_t/m3,
+    sqrt(K_t/m3), C_r/I3, sqrt(K_r/I3) per axis (what bounds an explicit method's step)."""
+    rates = []
+    for a, axis in enumerate("xyz"):
+        rates.append((f"C_t,{axis}/m3", p[CT + a] / p[M3]))
+        rates.append((f"sqrt(K_t,{axis}/m3)", np.sqrt(max(p[KT + a], 0.0) / p[M3])))
+        rates.append((f"C_r,{axis}/I3", p[CR + a] / p[I3 + a]))
+        rates.append((f"sqrt(K_r,{axis}/I3)", np.sqrt(max(p[KR + a], 0.0) / p[I3 + a])))
+    name, rate = max(rates, key=lambda r: r[1])
+    return name, float(rate)
+
+
+def friction_step_rate(p: np.ndarray, n_max: float) -> float:
+    """How fast slip friction changes the contact points' relative velocity, mu_d N W (m/s per
+    second) at the largest total normal force ``n_max``, W bounded by
+    1/m2 + 1/m3 + |r2|^2/min I2 + |r3|^2/min I3."""
+    w = (1.0 / p[M2] + 1.0 / p[M3] + _norm(p, R2) ** 2 / p[I2:I2 + 3].min()
+         + _norm(p, R3) ** 2 / p[I3:I3 + 3].min())
+    return float(p[MUD] * n_max * w)
+
+
 def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Total linear and (linearised) angular momentum along a run, rows of ``y``.
 

@@ -67,6 +67,20 @@ from berthcli.core.params import (
 STAT_STEPS, STAT_REJECTED, STAT_RHS, STAT_EVENTS = range(4)
 N_STATS = 4
 MAX_EVENTS = 100_000
+# Status of a run: finished, abandoned (step size underflow, too many switches), or too stiff
+# for the explicit method (the work budget below ran out).
+OK, FAILED, TOO_STIFF = 0, -1, -2
+# Work budget: after WORK_STEPS steps (accepted or rejected) the mean step since t0 must stay
+# above MIN_MEAN_STEP, or the run is abandoned as too stiff (arm damping 1e12 N s/m once ran for
+# minutes at steps of 4e-11 s). Real runs take a few hundred to a few thousand steps.
+WORK_STEPS = 1_000_000
+MIN_MEAN_STEP = 1e-8  # s
+
+
+@njit(**JIT)
+def over_budget(stats, elapsed):
+    """True when the run has used up its work budget (see WORK_STEPS)."""
+    return stats[STAT_STEPS] + stats[STAT_REJECTED] > WORK_STEPS + elapsed / MIN_MEAN_STEP
 
 
 # Tangential subsystem: indices of (q1y q1z q2y q2z q3y q3z u1y u1z u2y u2z u3y u3z) in the
@@ -315,8 +329,8 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
 
     ``p``: parameter vector (``params`` layout); ``y0``: 18-state at t_out[0]; ``pen_*``: the
     penetration table (times, delta (n, 2), delta_dot (n, 2)). ``stats`` receives steps, rejected
-    steps, right-hand-side evaluations and switches. Returns 0, or -1 if the run was abandoned
-    (step size underflow or too many switches).
+    steps, right-hand-side evaluations and switches. Returns OK (0), FAILED (step size
+    underflow or too many switches) or TOO_STIFF (the work budget ran out).
     """
     n = NT
     n_t, n_v = normal_force_table(p, pen_t, pen_d, pen_r)
@@ -370,7 +384,9 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
         if t + h > t_end:
             h = t_end - t
         if h < min_h:
-            return -1
+            return FAILED
+        if over_budget(stats, t - t_start):
+            return TOO_STIFF
         na = interp(t, n_t, n_v)
         nb = 0.0
         if mode != STICK and j < n_brk:
@@ -451,7 +467,7 @@ def simulate_one(p, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, s
         if hit_hi > 0.0:
             stats[STAT_EVENTS] += 1
             if stats[STAT_EVENTS] > MAX_EVENTS:
-                return -1
+                return FAILED
             n_now = interp(t, n_t, n_v)
             vx = _vx_rel(p, y0, t - t_start, xbuf) if xyz else 0.0
             mode = _next_mode(mode, y, p, n_now, vx, v0x, v0y, v0z)
@@ -513,7 +529,9 @@ def run(p, y0, t_out, pen_t, pen_d, pen_r, rtol=1e-6, atol=1e-10, max_step=np.in
         np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(y0, dtype=np.float64),
         t_out, *_pen(pen_t, pen_d, pen_r), rtol, atol, max_step, out, stats,
     )  # fmt: skip
-    if status != 0:
+    if status == TOO_STIFF:
+        raise ComputationError(f"kernel: {too_stiff(p, model)}")
+    if status != OK:
         raise ComputationError("kernel: step size underflow or too many stick-slip switches")
     return out, _stats_dict(stats)
 
@@ -532,6 +550,18 @@ def run_batch(P, y0, t_out, pen_t, pen_d, pen_r, rtol=1e-6, atol=1e-10, max_step
         rtol, atol, max_step, out, stats, status,
     )  # fmt: skip
     return out, stats, status
+
+
+def too_stiff(p, model: str = "paper") -> str:
+    """Why a run was abandoned for its work budget, naming the stiffest mode."""
+    if model == "extended":
+        from berthcli.core.extended import stiffest_rate
+    else:
+        from berthcli.core.lpm import stiffest_rate
+    name, rate = stiffest_rate(np.asarray(p, dtype=np.float64))
+    return (f"too stiff for the explicit method: the mean step fell below {MIN_MEAN_STEP:g} s "
+            f"after {WORK_STEPS} steps; the stiffest mode is {name} = {rate:.3g} 1/s (check the "
+            "parameters, or try an implicit solver: ode15s, ode23t)")
 
 
 def _kernels(model: str):

@@ -52,12 +52,15 @@ from berthcli.core.extended import (
 )
 from berthcli.core.friction import JIT
 from berthcli.core.kernel import (
+    FAILED,
     MAX_EVENTS,
     N_STATS,
     STAT_EVENTS,
     STAT_REJECTED,
     STAT_RHS,
     STAT_STEPS,
+    TOO_STIFF,
+    over_budget,
 )
 from berthcli.core.lpm import bisect_right, clamp_force_table, interp
 from berthcli.core.params import STICK
@@ -142,7 +145,8 @@ def _take_map_step(y, acc, rtol, atol, ynew):
 def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, stats):
     """Integrate the extended LPM; write the 36-state at every t_out into ``out`` (n, 36).
 
-    Returns 0, or -1 if the run was abandoned (step size underflow or too many switches).
+    Returns OK (0), FAILED (step size underflow or too many switches) or TOO_STIFF (the work
+    budget of :data:`berthcli.core.kernel.WORK_STEPS` ran out).
     """
     n = N_STATE
     p = p_in.copy()
@@ -188,7 +192,9 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
             t_step = t_end
         h = t_step - t  # the step ends exactly on a breakpoint (an output time) when it reaches one
         if h < min_h:
-            return -1
+            return FAILED
+        if over_budget(stats, t - t_out[0]):
+            return TOO_STIFF
         if j == 0 or j == n_brk:  # before or after the table: held
             i = min(j, n_brk - 1)
             ns0 = ns1 = n_s[i]
@@ -277,7 +283,7 @@ def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out
         if hit_hi > 0.0:
             stats[STAT_EVENTS] += 1
             if stats[STAT_EVENTS] > MAX_EVENTS:
-                return -1
+                return FAILED
             ns = interp(t, n_t, n_s)
             nd = interp(t, n_t, n_d)
             mode = next_mode(mode, y, p, ns, nd, v0x, v0y, v0z)

@@ -333,6 +333,22 @@ def next_mode(mode, y, p, n_total, v0x, v0y, v0z):
     return new
 
 
+def stiffest_rate(p: np.ndarray) -> tuple[str, float]:
+    """The fastest rate (1/s) of the arm's modes, eq. (1): c/m and sqrt(k/m) per axis with the
+    end-effector alone (slip) as the moving mass: what bounds an explicit method's step."""
+    rates = []
+    for a, axis in enumerate("XYZ"):
+        rates.append((f"arm c_R{axis}/m3", p[CX + a] / p[M3]))
+        rates.append((f"arm sqrt(k_R{axis}/m3)", math.sqrt(max(p[KX + a], 0.0) / p[M3])))
+    return max(rates, key=lambda r: r[1])
+
+
+def friction_step_rate(p: np.ndarray, n_max: float) -> float:
+    """How fast slip friction changes the ee-target relative velocity, mu_d N (1/m2 + 1/m3)
+    (m/s per second), at the largest total normal force ``n_max``."""
+    return p[MUD] * n_max * (1.0 / p[M2] + 1.0 / p[M3])
+
+
 def hold_penetration(t0: float, t1: float, pen: tuple[float, float]):
     """Penetration table for the ``hold`` source: delta_j(t) = delta_j(t0), delta_dot_j = 0."""
     pen_t = np.array([t0, t1], dtype=np.float64)
@@ -374,3 +390,7 @@ class PaperModes:
 
     def next_mode(self, t, y, mode, v0) -> int:
         return int(next_mode(mode, y, self.p, self.n_total(t), *v0))
+
+    def stiffest(self) -> str:
+        name, rate = stiffest_rate(self.p)
+        return f"{name} = {rate:.3g} 1/s"

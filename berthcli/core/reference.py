@@ -24,7 +24,7 @@ from berthcli.core.lpm import (
     rhs,
     switch_values,
 )
-from berthcli.core.params import N_STATE
+from berthcli.core.params import EPSV, N_STATE
 
 
 @njit(**JIT)
@@ -76,13 +76,56 @@ def rk4_fixed(p, y0, t_out, pen_t, pen_d, pen_r, h_max, out):
     return switches
 
 
+# The reference is only a reference where its fixed step resolves the physics (checked before
+# every run, :func:`check_resolution`): the arm's fastest mode h * rate <= ARM_LIMIT (RK4's
+# stability limit is 2.78 on the negative real axis; this keeps it accurate), and slip friction
+# changes the relative velocity by at most FRICTION_LIMIT stick bands per step, so a crossing of
+# zero inside one step (caught by the reversal test) stays small. Measured on the bundled cases
+# at 0.25 us: 1.7e-6 m/s per step (paper model) and 1.9e-5 (extended) against a limit of 1e-4;
+# contact k = 1e12 N/m gives 5e-2 m/s per step, and RK4 then returned ee_vz = -3.0e-3 m/s where
+# the kernel, ode23t, ode15s and ode23s agree on 7.9e-4.
+ARM_LIMIT = 0.5
+FRICTION_LIMIT = 10.0  # stick bands eps_v per step
+
+
+def check_resolution(p, n_max: float, h: float, model: str = "paper") -> None:
+    """Refuse (ComputationError) a run whose step ``h`` cannot resolve the model's physics."""
+    from berthcli.core import lpm
+    from berthcli.errors import ComputationError
+
+    m = ext if model == "extended" else lpm
+    name, rate = m.stiffest_rate(p)
+    dv = m.friction_step_rate(p, n_max) * h
+    band = FRICTION_LIMIT * p[ext.EPSV if model == "extended" else EPSV]
+    if h * rate > ARM_LIMIT:
+        raise ComputationError(
+            f"rk4: its fixed step {h:g} s is too long for {name} = {rate:.3g} 1/s (h * rate = "
+            f"{h * rate:.3g} > {ARM_LIMIT:g}): it is no accuracy reference here")
+    if dv > band:
+        raise ComputationError(
+            f"rk4: at its fixed step {h:g} s slip friction (total normal force up to "
+            f"{n_max:.3g} N) changes the relative velocity by {dv:.3g} m/s per step, more than "
+            f"{FRICTION_LIMIT:g} stick bands ({band:g} m/s): it is no accuracy reference here")
+
+
 def rk4_reference(
     p, y0, t_out, pen_t, pen_d, pen_r, h_max: float = 2.5e-7, model: str = "paper"
 ) -> tuple[np.ndarray, int]:
     """States on ``t_out`` by fixed-step RK4 at a step of at most ``h_max`` seconds, and the
-    number of stick-slip switches."""
+    number of stick-slip switches. Raises ComputationError where that step cannot resolve the
+    physics (:func:`check_resolution`)."""
     t_out = np.ascontiguousarray(t_out, dtype=np.float64)
     extended = model == "extended"
+    p = np.ascontiguousarray(p, dtype=np.float64)
+    if extended:
+        forces = clamp_force_table(p[ext.KSX], p[ext.CSX], p[ext.KDX], p[ext.CDX],
+                                   *(np.ascontiguousarray(a, np.float64)
+                                     for a in (pen_t, pen_d, pen_r)))[1]
+    else:
+        forces = normal_force_table(p, *(np.ascontiguousarray(a, np.float64)
+                                         for a in (pen_t, pen_d, pen_r)))[1]
+    dt = float(np.min(np.diff(t_out))) if t_out.size > 1 else h_max
+    check_resolution(p, float(forces.max()), min(h_max, dt), model)
     out = np.empty((t_out.size, ext.N_STATE if extended else N_STATE))
     switches = (rk4_fixed_extended if extended else rk4_fixed)(
         np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(y0, dtype=np.float64),

@@ -34,6 +34,10 @@ from berthcli.core.params import STICK
 
 MAX_SWITCHES = 100_000
 EVENT_TOL = rk.EVENT_TOL  # s
+# Work budget, as the compiled kernel's (core/kernel.py) but for steps taken in Python: after
+# WORK_STEPS steps the mean step since t0 must stay above MIN_MEAN_STEP.
+WORK_STEPS = 100_000
+MIN_MEAN_STEP = 1e-6  # s
 
 
 class ModalSystem(Protocol):
@@ -52,6 +56,8 @@ class ModalSystem(Protocol):
     def switch(self, t: float, y: np.ndarray, mode: int, v0) -> tuple[float, float]: ...
 
     def next_mode(self, t: float, y: np.ndarray, mode: int, v0) -> int: ...  # resets y in place
+
+    def stiffest(self) -> str: ...  # "name = rate 1/s" of the fastest mode, for messages
 
 
 @dataclass
@@ -116,6 +122,11 @@ def integrate_modes(
                     raise ComputationError(f"{name}: {message} (t = {solver.t:.9g} s)")
                 run.stats["steps"] += 1
                 t_old, t_new = solver.t_old, solver.t
+                if run.stats["steps"] > WORK_STEPS + (t_new - t_out[0]) / MIN_MEAN_STEP:
+                    raise ComputationError(
+                        f"{name}: too stiff: the mean step fell below {MIN_MEAN_STEP:g} s after "
+                        f"{WORK_STEPS} steps (at t = {t_new:.9g} s); the stiffest mode is "
+                        f"{system.stiffest()} (check the parameters)")
                 hit = _first_switch(system, solver, mode, v0, breaks, t_old, t_new)
                 t_stop = t_new if hit is None else hit
                 dense = None

@@ -339,6 +339,12 @@ class _ForcedModes:
 
         return int(next_mode(mode, y, self.p, self.n_total, *v0))
 
+    def stiffest(self) -> str:
+        from berthcli.core.lpm import stiffest_rate
+
+        name, rate = stiffest_rate(self.p)
+        return f"{name} = {rate:.3g} 1/s"
+
 
 # --------------------------------------------------------------------------------------------
 # Linearised orbital relative acceleration (what the contact-side phases neglect)
