@@ -31,10 +31,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from berthcli.config import load_params, load_scenario  # noqa: E402
-from berthcli.core import kernel  # noqa: E402
-from berthcli.core.params import arm_batch  # noqa: E402
+from berthcli.integrate import driver  # noqa: E402
+from berthcli.integrate.solvers import SOLVERS, solve, warm_up  # noqa: E402
+from berthcli.models.params import arm_batch  # noqa: E402
 from berthcli.simulation import setup  # noqa: E402
-from berthcli.solvers import SOLVERS, solve, warm_up  # noqa: E402
 from berthcli.traces import read_trace  # noqa: E402
 
 
@@ -52,7 +52,7 @@ def median_time(fn, repeats: int, min_total: float = 0.2) -> float:
 def jit_compile_seconds() -> float:
     """First kernel call in a fresh interpreter with an empty numba cache: the real compile."""
     code = (
-        "import time; t = time.perf_counter(); from berthcli.solvers import warm_up; "
+        "import time; t = time.perf_counter(); from berthcli.integrate.solvers import warm_up; "
         "warm_up('kernel'); print(time.perf_counter() - t)"
     )
     with tempfile.TemporaryDirectory() as cache:
@@ -109,26 +109,26 @@ def main(argv: list[str] | None = None) -> dict:
 
     kargs = (prob.p, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r)
     kernel_s = median_time(
-        lambda: kernel.run(*kargs, tol.rtol, tol.atol, tol.max_step), 2000, min_total=1.0
+        lambda: driver.run(*kargs, tol.rtol, tol.atol, tol.max_step), 2000, min_total=1.0
     )
     rng = np.random.default_rng(1)
     lo = np.array(scenario.calibration.lower) * scenario.calibration.scale
     hi = np.array(scenario.calibration.upper) * scenario.calibration.scale
     batch = arm_batch(scenario.lpm_params(), rng.uniform(lo, hi, size=(60, 6)))
-    kernel.run_batch(batch, *kargs[1:], tol.rtol, tol.atol, tol.max_step)
+    driver.run_batch(batch, *kargs[1:], tol.rtol, tol.atol, tol.max_step)
     batch_s = median_time(
-        lambda: kernel.run_batch(batch, *kargs[1:], tol.rtol, tol.atol, tol.max_step), 50
+        lambda: driver.run_batch(batch, *kargs[1:], tol.rtol, tol.atol, tol.max_step), 50
     )
     shipped = load_params(scenario.params_extended[0])  # the shipped 1 mm/s calibration
     ext = setup(scenario, trace, model="extended", extended_arm=shipped.extended).problem
     eargs = (ext.p, ext.y0, ext.t, ext.pen_t, ext.pen_d, ext.pen_r)
     warm_up("kernel", "extended")
     extended_s = median_time(
-        lambda: kernel.run(*eargs, tol.rtol, tol.atol, tol.max_step, model="extended"), 200
+        lambda: driver.run(*eargs, tol.rtol, tol.atol, tol.max_step, model="extended"), 200
     )
     ext_batch = np.repeat(ext.p[None, :], 60, axis=0)
     ext_batch_s = median_time(
-        lambda: kernel.run_batch(ext_batch, *eargs[1:], tol.rtol, tol.atol, tol.max_step,
+        lambda: driver.run_batch(ext_batch, *eargs[1:], tol.rtol, tol.atol, tol.max_step,
                                  model="extended"), 10
     )
     lsoda = next(r for r in rows if r["name"] == "ode113")

@@ -51,12 +51,12 @@ from berthcli.config import (
     ExtendedSettings,
     Scenario,
 )
-from berthcli.core import kernel
-from berthcli.core.metrics import objective_weights, r2, weighted_cost
-from berthcli.core.params import CX, CY, CZ, KX, KY, KZ, ExtendedArm
 from berthcli.errors import BerthError, ComputationError
+from berthcli.fit.metrics import objective_weights, r2, weighted_cost
+from berthcli.integrate import driver
+from berthcli.integrate.solvers import Problem, warm_up
+from berthcli.models.params import CX, CY, CZ, KX, KY, KZ, ExtendedArm
 from berthcli.simulation import setup, trace_states
-from berthcli.solvers import Problem, warm_up
 from berthcli.traces import Trace
 
 PARAM_NAMES = ("k_RX", "c_RX", "k_RY", "c_RY", "k_RZ", "c_RZ")
@@ -103,7 +103,7 @@ def paper_space(settings: CalibrationSettings) -> Space:
 
 def extended_space(ext: ExtendedSettings) -> Space:
     """(K_t, C_t, K_r, C_r) x (x, y, z) at the wrist (DESIGN §14)."""
-    from berthcli.core import extended as xm
+    from berthcli.models import extended as xm
 
     names, units, lo, hi, cols = [], [], [], [], []
     for group, start in zip(EXTENDED_GROUPS, (xm.KT, xm.CT, xm.KR, xm.CR), strict=True):
@@ -186,7 +186,7 @@ def make_case(
 def case_states(case: Case, params: np.ndarray, space: Space, solver_tol):
     """The trace channels (b, n, 18) of every parameter row along a case, and the run status."""
     prob = case.problem
-    out, _, status = kernel.run_batch(
+    out, _, status = driver.run_batch(
         params, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *solver_tol,
         model=space.model,
     )  # fmt: skip
@@ -428,7 +428,7 @@ def polish_best(cases: list[Case], base: np.ndarray, space: Space, x0: np.ndarra
 
 def fit_quality(scenario: Scenario, trace: Trace, cal: Calibration | Arm) -> np.ndarray:
     """R² per channel (18 values) against ``trace`` of the LPM with calibrated parameters."""
-    from berthcli.solvers import solve
+    from berthcli.integrate.solvers import solve
 
     if isinstance(cal, Arm):
         run = setup(scenario, trace, scenario.lpm_params(arm=cal), model="paper")

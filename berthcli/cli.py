@@ -261,7 +261,7 @@ def calibrate_cmd(
     """PSO on the six arm stiffness and damping parameters (paper Section 4, Tables 4 and 6)."""
     from berthcli.atomic import check_output
     from berthcli.calibrate import calibrate, fit_quality, with_contact
-    from berthcli.core.metrics import CHANNELS, NORMALISE
+    from berthcli.fit.metrics import CHANNELS, NORMALISE
     from berthcli.inputs import command_inputs
     from berthcli.report import calibration as report
 

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from berthcli.core.params import ExtendedArm, Geometry, LPMParams
 from berthcli.errors import BerthError
+from berthcli.models.params import ExtendedArm, Geometry, LPMParams
 from berthcli.tomlcheck import Table, read_toml
 
 REPO_ROOT = Path(__file__).resolve().parent.parent

@@ -170,8 +170,8 @@ class ContactFit:
 # fits
 # --------------------------------------------------------------------------------------------
 def r_squared(measured: np.ndarray, predicted: np.ndarray) -> float | None:
-    """R² = 1 − RSS/TSS (:func:`berthcli.core.metrics.r2`); None where it is undefined."""
-    from berthcli.core.metrics import r2
+    """R² = 1 − RSS/TSS (:func:`berthcli.fit.metrics.r2`); None where it is undefined."""
+    from berthcli.fit.metrics import r2
 
     measured = np.asarray(measured, dtype=np.float64)
     if measured.size < 2:

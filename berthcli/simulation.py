@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from berthcli.config import Scenario, display_path
-from berthcli.core.params import ExtendedArm, LPMParams, extended_vector
 from berthcli.errors import BerthError
-from berthcli.solvers import Problem, Result, solve
+from berthcli.integrate.solvers import Problem, Result, solve
+from berthcli.models.params import ExtendedArm, LPMParams, extended_vector
 from berthcli.traces import (
     COLUMNS,
     PEN_COLUMNS,
@@ -111,7 +111,7 @@ def setup(
 def trace_states(problem: Problem, y: np.ndarray) -> np.ndarray:
     """The 18 trace channels (displacements, velocities of chaser, target, ee) of a run."""
     if problem.model == "extended":
-        from berthcli.core.extended import CHANNELS
+        from berthcli.models.extended import CHANNELS
 
         return y[..., CHANNELS]
     return y
@@ -119,7 +119,7 @@ def trace_states(problem: Problem, y: np.ndarray) -> np.ndarray:
 
 def to_trace(run: Setup, y: np.ndarray, meta: dict) -> Trace:
     """The canonical trace of a run: absolute positions, model normal forces, penetrations."""
-    from berthcli.core.lpm import clamp_forces_at
+    from berthcli.models.contact import clamp_forces_at
 
     prob = run.problem
     t = prob.t

@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from berthcli.config import ParamFile, Scenario, bundled, load_params, load_scenario
-from berthcli.core.metrics import mean_defined, r2
 from berthcli.errors import BerthError
+from berthcli.fit.metrics import mean_defined, r2
 from berthcli.traces import Trace
 
 # Scenarios that ``berth validate`` runs when it is given none (DESIGN §8): the paper's two cases,
@@ -112,8 +112,8 @@ def _calibration_record(pf: ParamFile | None) -> dict[str, Any]:
 
 def paper_model(scenario: Scenario, pf: ParamFile | None = None) -> Model:
     """The paper's 3-mass LPM, eq. (7), with the scenario's (already applied) parameters."""
+    from berthcli.integrate.solvers import SOLVERS, solve
     from berthcli.simulation import params_dict, setup, to_trace
-    from berthcli.solvers import SOLVERS, solve
 
     params = scenario.lpm_params()
     tol = scenario.solver
@@ -158,8 +158,8 @@ def paper_model(scenario: Scenario, pf: ParamFile | None = None) -> Model:
 
 def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
     """The extended LPM of DESIGN §14 with the [extended] arm of a parameter file."""
+    from berthcli.integrate.solvers import EXTENDED_SOLVERS, solve
     from berthcli.simulation import params_dict, setup, to_trace
-    from berthcli.solvers import EXTENDED_SOLVERS, solve
 
     assert pf.extended is not None
     arm = pf.extended
@@ -322,7 +322,7 @@ def time_solvers(
     """Table 7: each solver runs the model along ``reference`` once untimed (JIT, caches, and the
     trajectory its mean R² is computed from: the runs are deterministic), then ``repeats`` times
     timed. Solvers the model does not support are left out."""
-    from berthcli.solvers import describe
+    from berthcli.integrate.solvers import describe
 
     sim_s = float(reference.t[-1] - reference.t[0])
     rows = []
@@ -345,7 +345,7 @@ def time_solvers(
 
 def parse_solvers(text: str | None) -> tuple[str, ...]:
     """``--solvers a,b,...`` -> solver names (default: all of DESIGN §7, kernel included)."""
-    from berthcli.solvers import SOLVERS
+    from berthcli.integrate.solvers import SOLVERS
 
     if text is None:
         return tuple(SOLVERS)

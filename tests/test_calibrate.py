@@ -13,8 +13,8 @@ from conftest import assert_user_error
 
 from berthcli.calibrate import calibrate, fit_quality, paper_space, run_pso, with_contact
 from berthcli.config import load_params, load_scenario
+from berthcli.integrate.solvers import solve
 from berthcli.simulation import setup, to_trace
-from berthcli.solvers import solve
 from berthcli.traces import read_trace
 
 ROOT = Path(__file__).resolve().parent.parent

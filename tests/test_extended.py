@@ -11,14 +11,14 @@ import pytest
 
 from berthcli.calibrate import calibrate, fit_quality
 from berthcli.config import load_scenario
-from berthcli.core import extended as ext
-from berthcli.core import lpm
-from berthcli.core.metrics import objective_weights, weighted_cost
-from berthcli.core.params import BREAKAWAY, SLIP, STICK, ExtendedArm, Geometry, extended_vector
+from berthcli.fit.metrics import objective_weights, weighted_cost
+from berthcli.integrate.solvers import solve
+from berthcli.models import extended as ext
+from berthcli.models import paper as lpm
+from berthcli.models.params import BREAKAWAY, SLIP, STICK, ExtendedArm, Geometry, extended_vector
 from berthcli.multibody import MODEL_XML
 from berthcli.multibody.geometry import read_geometry
 from berthcli.simulation import setup, to_trace, trace_states
-from berthcli.solvers import solve
 from berthcli.traces import read_trace
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -124,18 +124,18 @@ def test_kernel_cost_at_the_true_parameters_is_tiny(extended_reference):
 
 
 def test_kernel_batch_equals_single_runs(extended_reference):
-    from berthcli.core import kernel
+    from berthcli.integrate import driver
 
     run, _ = extended_reference
     prob = run.problem
     rng = np.random.default_rng(3)
     batch = np.repeat(prob.p[None, :], 4, axis=0)
     batch[:, ext.KT:ext.CR + 3] *= rng.uniform(0.5, 2.0, size=(4, 12))
-    out, _, status = kernel.run_batch(batch, prob.y0, prob.t, prob.pen_t, prob.pen_d,
+    out, _, status = driver.run_batch(batch, prob.y0, prob.t, prob.pen_t, prob.pen_d,
                                       prob.pen_r, model="extended")
     assert np.all(status == 0)
     for row, y in zip(batch, out, strict=True):
-        single, _ = kernel.run(row, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r,
+        single, _ = driver.run(row, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r,
                                model="extended")
         np.testing.assert_array_equal(y, single)
 
@@ -164,7 +164,7 @@ def standard_errors(run, ref: np.ndarray, truth: np.ndarray, noise: float = 1e-3
     """Standard error of log10 of each arm parameter if every channel carried white noise of
     ``noise`` times its standard deviation: sqrt(diag((J^T J)^-1)) sigma, J the Jacobian of the
     variance-normalised residuals by central differences."""
-    from berthcli.core import kernel
+    from berthcli.integrate import driver
 
     prob = run.problem
     n = ref.shape[0]
@@ -175,7 +175,7 @@ def standard_errors(run, ref: np.ndarray, truth: np.ndarray, noise: float = 1e-3
     for i in range(12):
         batch[2 * i, cols[i]] = truth[i] * 10**d
         batch[2 * i + 1, cols[i]] = truth[i] * 10**-d
-    out, _, _ = kernel.run_batch(batch, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r,
+    out, _, _ = driver.run_batch(batch, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r,
                                  1e-9, 1e-13, model="extended")
     r = ((trace_states(prob, out) - ref) * np.sqrt(w / n)).reshape(24, -1)
     jac = ((r[0::2] - r[1::2]) / (2 * d)).T
@@ -187,15 +187,15 @@ def test_stick_map_steps_equal_the_general_steps(extended_reference):
     """In stick the kernel steps whole sample intervals by the precomputed linear map of its
     Dormand-Prince step. With an output time inside every interval the map cannot be used;
     both runs take the same steps, so they agree to rounding at the common times."""
-    from berthcli.core import kernel
+    from berthcli.integrate import driver
 
     run, _ = extended_reference
     prob = run.problem
     tol = (SCENARIO.solver.rtol, SCENARIO.solver.atol, SCENARIO.solver.max_step)
-    y_map, s_map = kernel.run(prob.p, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *tol,
+    y_map, s_map = driver.run(prob.p, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *tol,
                               model="extended")
     t_fine = np.sort(np.concatenate([prob.t, 0.5 * (prob.t[1:] + prob.t[:-1])]))
-    y_gen, s_gen = kernel.run(prob.p, prob.y0, t_fine, prob.pen_t, prob.pen_d, prob.pen_r, *tol,
+    y_gen, s_gen = driver.run(prob.p, prob.y0, t_fine, prob.pen_t, prob.pen_d, prob.pen_r, *tol,
                               model="extended")
     assert s_map["steps"] == s_gen["steps"] and s_map["switches"] == s_gen["switches"]
     assert s_map["rhs_evaluations"] < 0.6 * s_gen["rhs_evaluations"]  # the map was used

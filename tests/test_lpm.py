@@ -11,13 +11,13 @@ import pytest
 from scipy.linalg import expm
 
 from berthcli.config import load_params, load_scenario
-from berthcli.core import implicit, kernel
-from berthcli.core.lpm import PaperModes, hold_penetration
-from berthcli.core.params import LPMParams, arm_batch
-from berthcli.core.reference import rk4_reference
-from berthcli.core.scipy_adapter import integrate_modes
+from berthcli.integrate import driver, implicit
+from berthcli.integrate.reference import rk4_reference
+from berthcli.integrate.scipy_adapter import PaperModes, integrate_modes
+from berthcli.integrate.solvers import SOLVERS, Problem, solve
+from berthcli.models.contact import hold_penetration
+from berthcli.models.params import LPMParams, arm_batch
 from berthcli.simulation import setup
-from berthcli.solvers import SOLVERS, Problem, solve
 from berthcli.traces import read_trace
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -201,10 +201,10 @@ def test_kernel_batch_equals_single_runs_for_every_parameter_set():
     rng = np.random.default_rng(7)
     arm = rng.uniform(0.0, 2e5, size=(12, 6))
     batch = arm_batch(SCENARIO.lpm_params(), arm)
-    out, _, status = kernel.run_batch(batch, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r)
+    out, _, status = driver.run_batch(batch, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r)
     assert np.all(status == 0)
     for row, y in zip(batch, out, strict=True):
-        single, _ = kernel.run(row, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r)
+        single, _ = driver.run(row, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r)
         np.testing.assert_array_equal(y, single)
 
 

@@ -15,8 +15,8 @@ from conftest import assert_user_error
 from berthcli import orbital
 from berthcli.atomic import write_manifest
 from berthcli.config import load_scenario
-from berthcli.core.lpm import hold_penetration
 from berthcli.errors import ComputationError
+from berthcli.integrate.solvers import Problem, solve
 from berthcli.mission import (
     BODY_TO_LVLH,
     PHASES,
@@ -33,7 +33,7 @@ from berthcli.mission.dynamics import (
     integrate_forced,
     relative_acceleration,
 )
-from berthcli.solvers import Problem, solve
+from berthcli.models.contact import hold_penetration
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = {name: REPO / "configs" / f"mission_{name}.toml" for name in ("leo", "llo")}

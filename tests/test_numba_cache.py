@@ -14,8 +14,8 @@ ROOT = Path(__file__).resolve().parent.parent
 # friction.friction_force (another file) through numba
 PROBE = """
 import numpy as np
-from berthcli.core.lpm import rhs
-from berthcli.core.params import LPMParams, SLIP
+from berthcli.models.paper import rhs
+from berthcli.models.params import LPMParams, SLIP
 p = LPMParams(1500.0, 500.0, 14.0, (1e5,) * 3, (1e3,) * 3, 3e7, 2.0, 3e7, 2.0).as_array()
 y = np.zeros(18)
 y[16] = 1e-3
@@ -33,7 +33,7 @@ def run_probe(package_root: Path, cache: Path) -> float:
 
 
 def test_an_edit_to_a_callee_in_another_file_changes_the_compiled_output(tmp_path):
-    """Doubling the slip friction in core/friction.py once left the kernel's output
+    """Doubling the slip friction in models/friction.py once left the kernel's output
     bit-identical until the numba cache was deleted by hand."""
     copy = tmp_path / "pkg"
     shutil.copytree(ROOT / "berthcli", copy / "berthcli",
@@ -42,7 +42,7 @@ def test_an_edit_to_a_callee_in_another_file_changes_the_compiled_output(tmp_pat
     before = run_probe(copy, cache)
     assert run_probe(copy, cache) == before  # served from the cache, same numbers
     assert (cache / "numba").is_dir() and any((cache / "numba").rglob("*.nbi"))
-    friction = copy / "berthcli/core/friction.py"
+    friction = copy / "berthcli/models/friction.py"
     text = friction.read_text()
     assert "scale = -mu_d * n_total / math.sqrt(s2)" in text
     friction.write_text(text.replace("scale = -mu_d * n_total / math.sqrt(s2)",

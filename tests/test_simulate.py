@@ -10,7 +10,7 @@ import pytest
 from conftest import assert_user_error
 
 from berthcli.config import load_params
-from berthcli.solvers import SOLVERS
+from berthcli.integrate.solvers import SOLVERS
 from berthcli.traces import read_trace
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -68,7 +68,7 @@ EXTENDED_1MMS = ROOT / "configs/calibrated_extended_1mms.toml"
 
 def test_simulate_runs_the_model_whose_arm_the_parameter_file_holds(run_cli, tmp_path):
     """An [extended]-only file once ran eq. (7) with the scenario's Table 4 arm, exit 0."""
-    from berthcli.core.metrics import r2
+    from berthcli.fit.metrics import r2
 
     out = tmp_path / "sim.csv"
     r = run_cli("simulate", "--trace", MB, "--params", EXTENDED_1MMS, "--out", out, "--json")
@@ -141,10 +141,10 @@ def test_rk4_refuses_a_step_that_cannot_resolve_the_contact(run_cli, tmp_path):
 
 def test_a_diverged_run_is_a_failed_computation_naming_the_solver():
     """A diverged run once exited 2 blaming "trace: row 2 ... nan is not finite"."""
-    from berthcli.core.lpm import hold_penetration
-    from berthcli.core.params import LPMParams
     from berthcli.errors import ComputationError
-    from berthcli.solvers import Problem, solve
+    from berthcli.integrate.solvers import Problem, solve
+    from berthcli.models.contact import hold_penetration
+    from berthcli.models.params import LPMParams
 
     p = LPMParams(1500.0, 500.0, 14.0, (1e5,) * 3, (-1e6,) * 3, 3e7, 2.0, 3e7, 2.0)  # c < 0
     y0 = np.zeros(18)

@@ -18,9 +18,9 @@ from conftest import assert_user_error
 from berthcli.atomic import write_manifest
 from berthcli.cli import main
 from berthcli.config import load_scenario
+from berthcli.integrate.solvers import SOLVERS
 from berthcli.report import tables as tab
 from berthcli.report import validation as rep
-from berthcli.solvers import SOLVERS
 from berthcli.traces import COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS, Trace, sha256_file
 from berthcli.validate import (
     PAPER_TABLE7,

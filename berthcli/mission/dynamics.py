@@ -251,7 +251,7 @@ def integrate_forced(
     q2' = q2 - S, q3' = q3 - S (and u' likewise), the arm force is the core's eq. (1) on the
     shifted state, the ee-target relative motion (which drives friction and the mode logic) is
     unchanged, and the only new term is -S'' added to the target's and ee's accelerations. So
-    :func:`berthcli.core.lpm.rhs`, ``jacobian``, ``switch_values`` and ``next_mode`` (including
+    :func:`berthcli.models.paper.rhs`, ``jacobian``, ``switch_values`` and ``next_mode`` (including
     the stick reset, which conserves m2 u2 + m3 u3) apply unchanged, and total momentum
     m1 u1 + m2 u2 + m3 u3 is conserved: the set-point is an internal actuator.
 
@@ -263,15 +263,15 @@ def integrate_forced(
     Each friction mode is integrated smoothly by scipy (``LSODA`` by default: the arm's x
     damper on the 14 kg end-effector, c_RX/m3 = 7e3 1/s for Table 4, is stiff, the rest is not)
     through the same mode-by-mode driver as ``berth simulate``
-    (:func:`berthcli.core.scipy_adapter.integrate_modes`), restarting at each switch and at
+    (:func:`berthcli.integrate.scipy_adapter.integrate_modes`), restarting at each switch and at
     every knot of the set-point (where S''' jumps).
     ``y0`` is stored unchanged as the first output (a stick reset at the start, if any, is
     applied just after it). Returns the states on ``t_out`` and the mode switches.
     """
     import scipy.integrate
 
-    from berthcli.core.params import MODE_NAMES
-    from berthcli.core.scipy_adapter import integrate_modes
+    from berthcli.integrate.scipy_adapter import integrate_modes
+    from berthcli.models.params import MODE_NAMES
 
     t_out = np.asarray(t_out, dtype=float)
     out = np.empty((t_out.size, 18))
@@ -301,12 +301,12 @@ class _ForcedModes:
         self.setpoint = setpoint
 
     def initial_mode(self, t, y) -> int:
-        from berthcli.core.lpm import initial_mode
+        from berthcli.models.paper import initial_mode
 
         return int(initial_mode(y, self.p, self.n_total))  # reads and resets y[0:18] only
 
     def rhs(self, t, y, mode) -> Array:
-        from berthcli.core.lpm import rhs
+        from berthcli.models.paper import rhs
 
         dy = np.empty(18)  # contiguous buffers: the signatures the core compiled
         rhs(np.ascontiguousarray(y[:18]), self.p, mode, self.n_total, dy)
@@ -316,7 +316,7 @@ class _ForcedModes:
         return np.concatenate([dy, acc])
 
     def jac(self, t, y, mode) -> Array:
-        from berthcli.core.lpm import jacobian
+        from berthcli.models.paper import jacobian
 
         j18 = np.empty((18, 18))
         jacobian(np.ascontiguousarray(y[:18]), self.p, mode, self.n_total, j18)
@@ -325,22 +325,22 @@ class _ForcedModes:
         return j
 
     def anchor(self, t, y):
-        from berthcli.core.lpm import relative_velocity
+        from berthcli.models.paper import relative_velocity
 
         return relative_velocity(y)
 
     def switch(self, t, y, mode, v0):
-        from berthcli.core.lpm import switch_values
+        from berthcli.models.paper import switch_values
 
         return switch_values(mode, y, self.p, self.n_total, *v0)
 
     def next_mode(self, t, y, mode, v0) -> int:
-        from berthcli.core.lpm import next_mode
+        from berthcli.models.paper import next_mode
 
         return int(next_mode(mode, y, self.p, self.n_total, *v0))
 
     def stiffest(self) -> str:
-        from berthcli.core.lpm import stiffest_rate
+        from berthcli.models.paper import stiffest_rate
 
         name, rate = stiffest_rate(self.p)
         return f"{name} = {rate:.3g} 1/s"

@@ -19,7 +19,8 @@ Sections 2-3) in contact, then berthing and unberthing. Phases, in order:
     approach velocity of the ee relative to the target, paper Tables 1-3 order of magnitude).
 ``contact``
     First contact: the paper's LPM (eq. 7) with the ``hold`` penetration source (the grasp
-    preload of the scenario), run by the compiled kernel (:func:`berthcli.solvers.solve`) over
+    preload of the scenario), run by the compiled kernel
+    (:func:`berthcli.integrate.solvers.solve`) over
     ``[contact] duration`` (the paper's 25 ms window). Initial velocities are the three bodies'
     velocities at the end of the arm phase; displacements start at zero (DESIGN §2). The phase
     must end with the clamps in stick (the grasp established).
@@ -228,8 +229,8 @@ def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
 
     from scipy.optimize import brentq
 
-    from berthcli.core.lpm import hold_penetration
-    from berthcli.solvers import Problem, solve
+    from berthcli.integrate.solvers import Problem, solve
+    from berthcli.models.contact import hold_penetration
 
     jit_s = _warm_up(p)
 
@@ -467,15 +468,9 @@ def _warm_up(p: Array) -> float:
 
     Excluded from the phases' wall times, reported separately (DESIGN §9).
     """
-    from berthcli.core.lpm import (
-        hold_penetration,
-        initial_mode,
-        jacobian,
-        next_mode,
-        rhs,
-        switch_values,
-    )
-    from berthcli.solvers import Problem, solve
+    from berthcli.integrate.solvers import Problem, solve
+    from berthcli.models.contact import hold_penetration
+    from berthcli.models.paper import initial_mode, jacobian, next_mode, rhs, switch_values
 
     start = time.perf_counter()
     y = np.zeros(18)
@@ -514,7 +509,7 @@ def _lpm_to_lvlh(y: Array, origin: Array) -> Array:
 
 def _arm_force(y: Array, p: Array, setpoint: SetPoint, t: Array) -> Array:
     """Arm force on the ee (n, 3), body axes: k (q1 - q3 + S) + c (u1 - u3 + S')."""
-    from berthcli.core.params import CX, KX
+    from berthcli.models.params import CX, KX
 
     k = p[KX:KX + 3]
     c = p[CX:CX + 3]

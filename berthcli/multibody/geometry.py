@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from berthcli.core.params import Geometry
 from berthcli.errors import BerthError
+from berthcli.models.params import Geometry
 
 
 def _vec(text: str | None, where: str, n: int = 3) -> np.ndarray:

@@ -616,7 +616,7 @@ def _provenance(v: Validation) -> list[str]:
 
 def reproduce_command(v: Validation) -> str:
     """A ``berth validate`` command that makes this report again."""
-    from berthcli.solvers import SOLVERS
+    from berthcli.integrate.solvers import SOLVERS
 
     sc, ref = v.scenario, v.reference
     parts = ["berth", "validate"]

@@ -10,7 +10,15 @@ project's implicit integrators and the batch kernel all share one definition of 
 
 The clamps' normal forces depend on time only (the penetrations come from the trace, or are held
 constant), so the model sees them through their sum N(t) = F_p,sx + F_p,dx, tabulated once per
-run by :func:`normal_force_table` (exactly piecewise linear between the table's breakpoints).
+run by :func:`berthcli.models.contact.normal_force_table` (exactly piecewise linear between the
+table's breakpoints).
+
+The tangential form (the end of this module) is what the compiled driver integrates: along x
+eq. (7) has no friction (the clamps' normal forces cancel), so the chaser-ee pair is a linear
+damped two-mass oscillator and the target drifts; x is solved in closed form (:func:`x_axis`),
+exactly, whatever the arm's x damping, and only the 12 tangential states (y, z), which carry the
+stick-slip switches, are integrated numerically. This removes the stiffest mode of the paper's
+Table 4 parameters (c_RX/m3 = 7e3 1/s, which bounds an explicit method's step at ~0.3 ms).
 
 Friction is piecewise smooth: each *mode* has a smooth right-hand side and the switches between
 modes are events (DESIGN §7):
@@ -29,24 +37,14 @@ import math
 import numpy as np
 from numba import njit
 
-from berthcli.core import friction
-from berthcli.core.friction import (
-    JIT,
-    band_mode,
-    friction_force,
-    outside_band,
-    switch_functions,
-)
-from berthcli.core.params import (
+from berthcli.models import JIT, friction
+from berthcli.models.friction import band_mode, friction_force, outside_band, switch_functions
+from berthcli.models.params import (
     BREAKAWAY,
-    CDX,
-    CSX,
     CX,
     CY,
     CZ,
     EPSV,
-    KDX,
-    KSX,
     KX,
     KY,
     KZ,
@@ -62,103 +60,7 @@ from berthcli.core.params import (
 
 
 # --------------------------------------------------------------------------------------------
-# Normal contact force, eq. (2)/(10): F_p,j = max(0, k_j delta_j + c_j delta_dot_j)
-# --------------------------------------------------------------------------------------------
-def clamp_forces_at(t, k, c, pen_t, pen, pen_rate) -> np.ndarray:
-    """Normal force per clamp (len(t), 2) at times t, eq. (2): delta and delta_dot interpolated,
-    then F_j = max(0, k_j delta_j + c_j delta_dot_j); k, c = (sx, dx)."""
-    d = np.column_stack([np.interp(t, pen_t, pen[:, j]) for j in range(2)])
-    r = np.column_stack([np.interp(t, pen_t, pen_rate[:, j]) for j in range(2)])
-    return np.maximum(0.0, np.asarray(k) * d + np.asarray(c) * r)
-
-
-@njit(**JIT)
-def clamp_force_table(k_sx, c_sx, k_dx, c_dx, pen_t, pen, pen_rate):
-    """Breakpoints (times, F_sx + F_dx, F_sx - F_dx) of the clamp forces of eq. (2).
-
-    F_j(t) = max(0, k_j delta_j(t) + c_j delta_dot_j(t)) with delta and delta_dot linearly
-    interpolated between samples: each clamp's unclipped force is linear in each interval, and
-    the clip adds a breakpoint where a clamp's force crosses zero. Between consecutive
-    breakpoints the sum N(t) and the difference X_n(t) are then exactly linear.
-    """
-    n = pen_t.shape[0]
-    f = np.empty((n, 2))
-    for i in range(n):
-        f[i, 0] = k_sx * pen[i, 0] + c_sx * pen_rate[i, 0]
-        f[i, 1] = k_dx * pen[i, 1] + c_dx * pen_rate[i, 1]
-    times = np.empty(3 * n)
-    total = np.empty(3 * n)
-    diff = np.empty(3 * n)
-    m = 0
-    for i in range(n):
-        if i > 0:
-            # zero crossings of either clamp inside (t[i-1], t[i]), in time order
-            ta = pen_t[i - 1]
-            tb = pen_t[i]
-            c0 = 2.0
-            c1 = 2.0
-            for j in range(2):
-                fa = f[i - 1, j]
-                fb = f[i, j]
-                if (fa > 0.0 and fb < 0.0) or (fa < 0.0 and fb > 0.0):
-                    w = fa / (fa - fb)
-                    if j == 0:
-                        c0 = w
-                    else:
-                        c1 = w
-            for w in (min(c0, c1), max(c0, c1)):
-                if w < 1.0:
-                    fs = max(0.0, f[i - 1, 0] + w * (f[i, 0] - f[i - 1, 0]))
-                    fd = max(0.0, f[i - 1, 1] + w * (f[i, 1] - f[i - 1, 1]))
-                    times[m] = ta + w * (tb - ta)
-                    total[m] = fs + fd
-                    diff[m] = fs - fd
-                    m += 1
-        fs = max(0.0, f[i, 0])
-        fd = max(0.0, f[i, 1])
-        times[m] = pen_t[i]
-        total[m] = fs + fd
-        diff[m] = fs - fd
-        m += 1
-    return times[:m].copy(), total[:m].copy(), diff[:m].copy()
-
-
-@njit(**JIT)
-def normal_force_table(p, pen_t, pen, pen_rate):
-    """Breakpoints (times, N) of N(t) = F_p,sx + F_p,dx for the paper model's parameters."""
-    times, total, _ = clamp_force_table(p[KSX], p[CSX], p[KDX], p[CDX], pen_t, pen, pen_rate)
-    return times, total
-
-
-@njit(**JIT)
-def bisect_right(a, x):
-    """Number of entries of the sorted array ``a`` that are <= x."""
-    lo = 0
-    hi = a.shape[0]
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if x < a[mid]:
-            hi = mid
-        else:
-            lo = mid + 1
-    return lo
-
-
-@njit(**JIT)
-def interp(t, xt, xv):
-    """Linear interpolation in the table (xt, xv), held constant beyond its ends."""
-    n = xt.shape[0]
-    if t <= xt[0]:
-        return xv[0]
-    if t >= xt[n - 1]:
-        return xv[n - 1]
-    i = bisect_right(xt, t) - 1
-    w = (t - xt[i]) / (xt[i + 1] - xt[i])
-    return xv[i] + w * (xv[i + 1] - xv[i])
-
-
-# --------------------------------------------------------------------------------------------
-# Friction and the right-hand side
+# Eq. (7) on the 18-state
 # --------------------------------------------------------------------------------------------
 @njit(**JIT)
 def rhs(y, p, mode, n_total, dy):
@@ -186,7 +88,6 @@ def rhs(y, p, mode, n_total, dy):
     dy[15] = fax * im3
     dy[16] = (fay + ffy) * im3
     dy[17] = (faz + ffz) * im3
-
 
 @njit(**JIT)
 def jacobian(y, p, mode, n_total, jac):
@@ -252,10 +153,6 @@ def jacobian(y, p, mode, n_total, jac):
                     jac[15 + a, :] += d * db * im[2]
                     jac[12 + a, :] -= d * db * im[1]
 
-
-# --------------------------------------------------------------------------------------------
-# Mode switches (DESIGN §7), through the shared friction law of core/friction.py
-# --------------------------------------------------------------------------------------------
 @njit(**JIT)
 def required_stick_force(y, p):
     """Karnopp: the tangential clamp force (y, z) on the ee that keeps ee and target together,
@@ -265,12 +162,10 @@ def required_stick_force(y, p):
     faz = p[KZ] * (y[2] - y[8]) + p[CZ] * (y[11] - y[17])
     return -share * fay, -share * faz
 
-
 @njit(**JIT)
 def relative_velocity(y):
     """u3 - u2 (x y z): the end-effector's velocity relative to the target at the clamps."""
     return y[15] - y[12], y[16] - y[13], y[17] - y[14]
-
 
 @njit(**JIT)
 def switch_values(mode, y, p, n_total, v0x, v0y, v0z):
@@ -281,7 +176,6 @@ def switch_values(mode, y, p, n_total, v0x, v0y, v0z):
         mode, y[15] - y[12], y[16] - y[13], y[17] - y[14], fry, frz, p[MUS], p[EPSV],
         p[XYZ] > 0.5, n_total, v0x, v0y, v0z,
     )  # fmt: skip
-
 
 @njit(**JIT)
 def reset_impulse(vy, vz, p):
@@ -296,7 +190,6 @@ def reset_impulse(vy, vz, p):
     f3 = -m2 / (m2 + m3)
     return f2 * vy, f2 * vz, f3 * vy, f3 * vz
 
-
 @njit(**JIT)
 def stick_reset(y, p):
     """Apply the stick reset to the 18-state in place."""
@@ -306,7 +199,6 @@ def stick_reset(y, p):
     y[16] += d3y
     y[17] += d3z
 
-
 @njit(**JIT)
 def enter_band(y, p, n_total):
     """Reset the 18-state into the band, then stick, break away or (``xyz``) slip."""
@@ -314,14 +206,12 @@ def enter_band(y, p, n_total):
     fry, frz = required_stick_force(y, p)
     return band_mode(y[15] - y[12], fry, frz, p[MUS], p[EPSV], p[XYZ] > 0.5, n_total)
 
-
 @njit(**JIT)
 def initial_mode(y, p, n_total):
     """Mode at the start of a run; ``y`` is reset in place when it starts inside the band."""
     if outside_band(y[15] - y[12], y[16] - y[13], y[17] - y[14], p[EPSV], p[XYZ] > 0.5):
         return SLIP
     return enter_band(y, p, n_total)
-
 
 @njit(**JIT)
 def next_mode(mode, y, p, n_total, v0x, v0y, v0z):
@@ -332,7 +222,6 @@ def next_mode(mode, y, p, n_total, v0x, v0y, v0z):
         return enter_band(y, p, n_total)
     return new
 
-
 def stiffest_rate(p: np.ndarray) -> tuple[str, float]:
     """The fastest rate (1/s) of the arm's modes, eq. (1): c/m and sqrt(k/m) per axis with the
     end-effector alone (slip) as the moving mass: what bounds an explicit method's step."""
@@ -342,55 +231,197 @@ def stiffest_rate(p: np.ndarray) -> tuple[str, float]:
         rates.append((f"arm sqrt(k_R{axis}/m3)", math.sqrt(max(p[KX + a], 0.0) / p[M3])))
     return max(rates, key=lambda r: r[1])
 
-
 def friction_step_rate(p: np.ndarray, n_max: float) -> float:
     """How fast slip friction changes the ee-target relative velocity, mu_d N (1/m2 + 1/m3)
     (m/s per second), at the largest total normal force ``n_max``."""
     return p[MUD] * n_max * (1.0 / p[M2] + 1.0 / p[M3])
 
 
-def hold_penetration(t0: float, t1: float, pen: tuple[float, float]):
-    """Penetration table for the ``hold`` source: delta_j(t) = delta_j(t0), delta_dot_j = 0."""
-    pen_t = np.array([t0, t1], dtype=np.float64)
-    d = np.array([pen, pen], dtype=np.float64)
-    return pen_t, d, np.zeros_like(d)
+# --------------------------------------------------------------------------------------------
+# The tangential form: y and z integrated, x in closed form
+# --------------------------------------------------------------------------------------------
+# Tangential subsystem: indices of (q1y q1z q2y q2z q3y q3z u1y u1z u2y u2z u3y u3z) in the
+# 18-state of lpm.py
+TANGENTIAL = np.array([1, 2, 4, 5, 7, 8, 10, 11, 13, 14, 16, 17])
+NT = 12
 
 
-class PaperModes:
-    """Eq. (7) mode by mode, for :func:`berthcli.core.scipy_adapter.integrate_modes`: the
-    compiled right-hand side, Jacobian and switch logic of this module as Python callables."""
+@njit(**JIT)
+def tangential_arm_force(yt, p):
+    """Tangential arm force (y, z) on the end-effector, -F_R of eq. (1)."""
+    return (
+        p[KY] * (yt[0] - yt[4]) + p[CY] * (yt[6] - yt[10]),
+        p[KZ] * (yt[1] - yt[5]) + p[CZ] * (yt[7] - yt[11]),
+    )
 
-    def __init__(self, p: np.ndarray, pen_t, pen_d, pen_r):
-        self.p = np.ascontiguousarray(p, dtype=np.float64)
-        self.n_t, self.n_v = normal_force_table(self.p, *(np.ascontiguousarray(a, np.float64)
-                                                          for a in (pen_t, pen_d, pen_r)))
-        self.breaks = self.n_t
+@njit(**JIT)
+def tangential_rhs(yt, p, mode, n_total, vx_rel, dy):
+    """Eq. (7) for the y and z states (``TANGENTIAL`` layout); vx_rel enters only for "xyz"."""
+    fay, faz = tangential_arm_force(yt, p)
+    share = p[M2] / (p[M2] + p[M3])
+    ffy, ffz = friction_force(
+        mode, vx_rel, yt[10] - yt[8], yt[11] - yt[9], -share * fay, -share * faz, p[MUD],
+        n_total, p[XYZ] > 0.5,
+    )  # fmt: skip
+    for i in range(6):
+        dy[i] = yt[6 + i]
+    im1 = 1.0 / p[M1]
+    im3 = 1.0 / p[M3]
+    dy[6] = -fay * im1
+    dy[7] = -faz * im1
+    dy[8] = -ffy / p[M2]
+    dy[9] = -ffz / p[M2]
+    dy[10] = (fay + ffy) * im3
+    dy[11] = (faz + ffz) * im3
 
-    def n_total(self, t: float) -> float:
-        return interp(t, self.n_t, self.n_v)
+@njit(**JIT)
+def tangential_switch_pair(mode, yt, p, n_total, vx_rel, v0x, v0y, v0z):
+    fay, faz = tangential_arm_force(yt, p)
+    share = p[M2] / (p[M2] + p[M3])
+    return switch_functions(
+        mode, vx_rel, yt[10] - yt[8], yt[11] - yt[9], -share * fay, -share * faz, p[MUS],
+        p[EPSV], p[XYZ] > 0.5, n_total, v0x, v0y, v0z,
+    )  # fmt: skip
 
-    def initial_mode(self, t, y) -> int:
-        return int(initial_mode(y, self.p, self.n_total(t)))
+@njit(**JIT)
+def tangential_switch(mode, yt, p, n_total, vx_rel, v0x, v0y, v0z):
+    """The smaller switch function of ``mode``: a switch is due where it falls to <= 0."""
+    g1, g2 = tangential_switch_pair(mode, yt, p, n_total, vx_rel, v0x, v0y, v0z)
+    return min(g1, g2)
 
-    def rhs(self, t, y, mode) -> np.ndarray:
-        dy = np.empty(18)
-        rhs(y, self.p, mode, self.n_total(t), dy)
-        return dy
+@njit(**JIT)
+def tangential_enter_band(yt, p, n_total, vx_rel):
+    d2y, d2z, d3y, d3z = reset_impulse(yt[10] - yt[8], yt[11] - yt[9], p)
+    yt[8] += d2y
+    yt[9] += d2z
+    yt[10] += d3y
+    yt[11] += d3z
+    fay, faz = tangential_arm_force(yt, p)
+    share = p[M2] / (p[M2] + p[M3])
+    return band_mode(vx_rel, -share * fay, -share * faz, p[MUS], p[EPSV], p[XYZ] > 0.5, n_total)
 
-    def jac(self, t, y, mode) -> np.ndarray:
-        j = np.empty((18, 18))
-        jacobian(y, self.p, mode, self.n_total(t), j)
-        return j
+@njit(**JIT)
+def tangential_next_mode(mode, yt, p, n_total, vx_rel, v0x, v0y, v0z):
+    g1, g2 = tangential_switch_pair(mode, yt, p, n_total, vx_rel, v0x, v0y, v0z)
+    new, reset = friction.next_mode(mode, g1, g2)
+    if reset:
+        return tangential_enter_band(yt, p, n_total, vx_rel)
+    return new
 
-    def anchor(self, t, y):
-        return relative_velocity(y)
+@njit(**JIT)
+def expm2(a, b, tau):
+    """exp(A tau) for A = [[0, 1], [-a, -b]], a, b >= 0: the oscillator r'' + b r' + a r = 0.
 
-    def switch(self, t, y, mode, v0):
-        return switch_values(mode, y, self.p, self.n_total(t), *v0)
+    Overdamped: the two exponentials, the slow root taken as a/l2 to avoid cancellation;
+    underdamped: cos/sin; near critical damping: cosh/sinh, which stay accurate there.
+    """
+    s = -0.5 * b
+    d2 = s * s - a
+    if d2 > 0.0:
+        d = math.sqrt(d2)
+        if d * tau > 1.0:
+            l2 = s - d
+            l1 = a / l2
+            e1 = math.exp(l1 * tau)
+            e2 = math.exp(l2 * tau)
+            inv = 1.0 / (l1 - l2)
+            return (
+                (-l2 * e1 + l1 * e2) * inv,
+                (e1 - e2) * inv,
+                -a * (e1 - e2) * inv,
+                ((-b - l2) * e1 - (-b - l1) * e2) * inv,
+            )
+        ch = math.cosh(d * tau)
+        sh = math.sinh(d * tau) / d
+    elif d2 < 0.0:
+        w = math.sqrt(-d2)
+        ch = math.cos(w * tau)
+        sh = math.sin(w * tau) / w
+    else:
+        ch = 1.0
+        sh = tau
+    es = math.exp(s * tau)
+    return es * (ch - s * sh), es * sh, -a * es * sh, es * (ch + (-b - s) * sh)
 
-    def next_mode(self, t, y, mode, v0) -> int:
-        return int(next_mode(mode, y, self.p, self.n_total(t), *v0))
+@njit(**JIT)
+def x_axis(p, y0, tau, y):
+    """Write the x states (q1x q2x q3x u1x u2x u3x) at t0 + tau into the 18-state ``y``.
 
-    def stiffest(self) -> str:
-        name, rate = stiffest_rate(self.p)
-        return f"{name} = {rate:.3g} 1/s"
+    m1 q1'' = -k (q1 - q3) - c (u1 - u3) = -m3 q3'', target x free (eq. 7): the centre of mass
+    of chaser and ee moves uniformly; r = q1 - q3 obeys r'' + (c/mu) r' + (k/mu) r = 0 with
+    mu = m1 m3/(m1 + m3).
+    """
+    m1 = p[M1]
+    m3 = p[M3]
+    m = m1 + m3
+    mu = m1 * m3 / m
+    r0 = y0[0] - y0[6]
+    w0 = y0[9] - y0[15]
+    x_com = (m1 * y0[0] + m3 * y0[6]) / m
+    v_com = (m1 * y0[9] + m3 * y0[15]) / m
+    e11, e12, e21, e22 = expm2(p[KX] / mu, p[CX] / mu, tau)
+    r = e11 * r0 + e12 * w0
+    w = e21 * r0 + e22 * w0
+    xc = x_com + v_com * tau
+    y[0] = xc + m3 / m * r
+    y[6] = xc - m1 / m * r
+    y[9] = v_com + m3 / m * w
+    y[15] = v_com - m1 / m * w
+    y[3] = y0[3] + y0[12] * tau
+    y[12] = y0[12]
+
+@njit(**JIT)
+def x_axis_grid(p, y0, t_out, out):
+    """The x states at every output time, by the exact one-interval propagator exp(A dt)
+    (computed once for a uniform grid)."""
+    m1 = p[M1]
+    m3 = p[M3]
+    m = m1 + m3
+    mu = m1 * m3 / m
+    a = p[KX] / mu
+    b = p[CX] / mu
+    r = y0[0] - y0[6]
+    w = y0[9] - y0[15]
+    x_com = (m1 * y0[0] + m3 * y0[6]) / m
+    v_com = (m1 * y0[9] + m3 * y0[15]) / m
+    f1 = m1 / m
+    f3 = m3 / m
+    dt_cached = -1.0
+    e11 = e12 = e21 = e22 = 0.0
+    for j in (0, 3, 6, 9, 12, 15):
+        out[0, j] = y0[j]  # the initial state exactly, not re-assembled from r and the COM
+    for i in range(1, t_out.shape[0]):
+        tau = t_out[i] - t_out[0]
+        dt = t_out[i] - t_out[i - 1]
+        if abs(dt - dt_cached) > 1e-12 * dt:
+            e11, e12, e21, e22 = expm2(a, b, dt)
+            dt_cached = dt
+        r, w = e11 * r + e12 * w, e21 * r + e22 * w
+        xc = x_com + v_com * tau
+        out[i, 0] = xc + f3 * r
+        out[i, 6] = xc - f1 * r
+        out[i, 9] = v_com + f3 * w
+        out[i, 15] = v_com - f1 * w
+        out[i, 3] = y0[3] + y0[12] * tau
+        out[i, 12] = y0[12]
+
+@njit(**JIT)
+def x_relative_velocity(p, y0, tau, xbuf):
+    """u3x - u2x at t0 + tau (needed only for slip_axes "xyz")."""
+    x_axis(p, y0, tau, xbuf)
+    return xbuf[15] - xbuf[12]
+
+@njit(**JIT)
+def store_tangential(yt, out, i_out):
+    """Put the tangential states into row i_out of ``out`` (its x states come from x_axis_grid)."""
+    for i in range(NT):
+        out[i_out, TANGENTIAL[i]] = yt[i]
+
+@njit(**JIT)
+def store_tangential_dense(r, theta, out, i_out):
+    """The dense output at theta, written straight into row i_out of ``out``."""
+    t1 = 1.0 - theta
+    for i in range(NT):
+        out[i_out, TANGENTIAL[i]] = r[0, i] + theta * (
+            r[1, i] + t1 * (r[2, i] + theta * (r[3, i] + t1 * r[4, i]))
+        )

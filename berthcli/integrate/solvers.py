@@ -8,17 +8,17 @@
 | ode113  | scipy LSODA (Adams / BDF switching; MATLAB's ode113 is Adams-only)     |
 | ode15s  | scipy BDF                                                              |
 | ode23s  | scipy Radau (scipy has no Rosenbrock method)                           |
-| ode23t  | trapezoidal rule, written in the project (:mod:`berthcli.core.implicit`) |
+| ode23t  | trapezoidal rule, written in the project (:mod:`berthcli.integrate.implicit`) |
 | ode23tb | TR-BDF2, written in the project                                        |
-| kernel  | the project's compiled integrator (:mod:`berthcli.core.kernel`)       |
+| kernel  | the project's compiled integrator (:mod:`berthcli.integrate.driver`)       |
 
-``rk4`` (fixed-step RK4 at 0.25 us, :mod:`berthcli.core.reference`) is accepted too: it is the
+``rk4`` (fixed-step RK4 at 0.25 us, :mod:`berthcli.integrate.reference`) is accepted too: it is the
 accuracy reference the others are checked against, and it makes the LPM traces with known
 parameters for the recovery tests.
 
 Every solver integrates the model mode by mode and restarts at each stick-slip switch. Every
 solver but the kernel and rk4 runs through one mode-by-mode driver,
-:func:`berthcli.core.scipy_adapter.integrate_modes`, which steps the solver object, checks the
+:func:`berthcli.integrate.scipy_adapter.integrate_modes`, which steps the solver object, checks the
 switch functions after every step (the reversal test against the relative velocity at the
 step's start) and locates a switch on the step's dense output.
 """
@@ -82,7 +82,7 @@ def warm_up(solver: str, model: str = "paper") -> None:
     that timings measure the integration and not the JIT."""
     if (solver, model) in _WARM:
         return
-    from berthcli.core.params import ExtendedArm, Geometry, LPMParams, extended_vector
+    from berthcli.models.params import ExtendedArm, Geometry, LPMParams, extended_vector
 
     lp = LPMParams(1500.0, 500.0, 14.0, (1e5,) * 3, (1e3,) * 3, 3e7, 2.0, 3e7, 2.0)
     y0 = np.zeros(18)
@@ -143,7 +143,7 @@ def _solve(problem: Problem, solver: str, rtol: float, atol: float, max_step: fl
         )
     warm_up(solver, problem.model)
     if solver == REFERENCE:
-        from berthcli.core.reference import rk4_reference
+        from berthcli.integrate.reference import rk4_reference
 
         args = (problem.p, problem.y0, problem.t, problem.pen_t, problem.pen_d, problem.pen_r)
         start = time.perf_counter()
@@ -151,11 +151,11 @@ def _solve(problem: Problem, solver: str, rtol: float, atol: float, max_step: fl
         return Result(solver, y, time.perf_counter() - start,
                       {"step_s": RK4_STEP, "switches": switches})
     if solver == "kernel":
-        from berthcli.core import kernel
+        from berthcli.integrate import driver
 
         args = (problem.p, problem.y0, problem.t, problem.pen_t, problem.pen_d, problem.pen_r)
         start = time.perf_counter()
-        y, stats = kernel.run(*args, rtol=rtol, atol=atol, max_step=max_step, model=problem.model)
+        y, stats = driver.run(*args, rtol=rtol, atol=atol, max_step=max_step, model=problem.model)
         return Result(solver, y, time.perf_counter() - start, stats)
     start = time.perf_counter()
     y, stats = _integrate_modes(solver, problem, rtol, atol, max_step)
@@ -166,9 +166,8 @@ def _integrate_modes(solver: str, problem: Problem, rtol: float, atol: float, ma
     """Eq. (7) mode by mode through the one scipy-style driver (:mod:`core.scipy_adapter`)."""
     import scipy.integrate
 
-    from berthcli.core import implicit
-    from berthcli.core.lpm import PaperModes
-    from berthcli.core.scipy_adapter import integrate_modes
+    from berthcli.integrate import implicit
+    from berthcli.integrate.scipy_adapter import PaperModes, integrate_modes
 
     if solver in implicit.METHODS:
         solver_class, jacobian = implicit.METHODS[solver], True

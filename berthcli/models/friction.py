@@ -29,9 +29,8 @@ import math
 
 from numba import njit
 
-from berthcli.core.params import BREAKAWAY, SLIP, STICK
-
-JIT = {"cache": True, "error_model": "numpy"}
+from berthcli.models import JIT
+from berthcli.models.params import BREAKAWAY, SLIP, STICK
 
 
 @njit(**JIT)

@@ -104,8 +104,8 @@ class ExtendedArm:
 def extended_vector(
     p: LPMParams, geometry: Geometry, arm: ExtendedArm, net_normal: bool = True
 ) -> np.ndarray:
-    """The extended model's parameter vector (layout of :mod:`berthcli.core.extended`)."""
-    from berthcli.core import extended as ext
+    """The extended model's parameter vector (layout of :mod:`berthcli.models.extended`)."""
+    from berthcli.models import extended as ext
 
     v = np.zeros(ext.N_PARAMS)
     v[[ext.M1, ext.M2, ext.M3]] = (p.m_chaser, p.m_target, p.m_ee)

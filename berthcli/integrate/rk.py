@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from berthcli.core.friction import JIT
+from berthcli.models import JIT
 
 C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
 A = np.array([

@@ -1,10 +1,10 @@
 """Mode-by-mode integration with located stick-slip switches, for step-by-step ODE solvers.
 
 One driver for every solver that is not compiled: scipy's RK23, RK45, DOP853, LSODA, BDF and
-Radau, and the project's ode23t and ode23tb (:mod:`berthcli.core.implicit`, written as scipy
+Radau, and the project's ode23t and ode23tb (:mod:`berthcli.integrate.implicit`, written as scipy
 ``OdeSolver`` classes). ``berth simulate``, ``berth validate`` and the mission's berthing phase
 all integrate through :func:`integrate_modes`, with the same event logic as the compiled kernel
-(:mod:`berthcli.core.kernel`):
+(:mod:`berthcli.integrate.driver`):
 
 - each friction mode has a smooth right-hand side; a solver object integrates one mode;
 - after every accepted step the mode's two switch functions are checked at the step end and, in
@@ -18,7 +18,7 @@ all integrate through :func:`integrate_modes`, with the same event logic as the 
   the kernel does.
 
 The model is a :class:`ModalSystem`: the right-hand side, Jacobian and switch logic of one LPM in
-a given mode (:class:`berthcli.core.lpm.PaperModes`, the mission's forced variant).
+a given mode (:class:`PaperModes`, the mission's forced variant).
 """
 
 from __future__ import annotations
@@ -29,12 +29,13 @@ from typing import Protocol
 
 import numpy as np
 
-from berthcli.core import rk
-from berthcli.core.params import STICK
+from berthcli.integrate import rk
+from berthcli.models import contact, paper
+from berthcli.models.params import STICK
 
 MAX_SWITCHES = 100_000
 EVENT_TOL = rk.EVENT_TOL  # s
-# Work budget, as the compiled kernel's (core/kernel.py) but for steps taken in Python: after
+# Work budget, as the compiled driver's (integrate/driver.py) but for steps taken in Python: after
 # WORK_STEPS steps the mean step since t0 must stay above MIN_MEAN_STEP.
 WORK_STEPS = 100_000
 MIN_MEAN_STEP = 1e-6  # s
@@ -184,7 +185,7 @@ def _first_switch(system, solver, mode, v0, breaks, t_old, t_new) -> float | Non
         hi = t_new
     dense = dense or solver.dense_output()
     h = t_new - t_old
-    # Illinois regula falsi in theta = (t - t_old) / h, as the kernel (core/rk.py)
+    # Illinois regula falsi in theta = (t - t_old) / h, as the driver (integrate/rk.py)
     bracket = np.array([(lo - t_old) / h, (hi - t_old) / h, g(lo), g(hi), 0.0])
     for _ in range(200):
         if rk.bracket_done(bracket, h):
@@ -192,3 +193,43 @@ def _first_switch(system, solver, mode, v0, breaks, t_old, t_new) -> float | Non
         theta = rk.bracket_propose(bracket)
         rk.bracket_update(bracket, theta, g(t_old + theta * h))
     return t_old + bracket[1] * h
+
+
+class PaperModes:
+    """Eq. (7) mode by mode, for :func:`berthcli.core.scipy_adapter.integrate_modes`: the
+    compiled right-hand side, Jacobian and switch logic of this module as Python callables."""
+
+    def __init__(self, p: np.ndarray, pen_t, pen_d, pen_r):
+        self.p = np.ascontiguousarray(p, dtype=np.float64)
+        self.n_t, self.n_v = contact.normal_force_table(
+            self.p, *(np.ascontiguousarray(a, np.float64) for a in (pen_t, pen_d, pen_r)))
+        self.breaks = self.n_t
+
+    def n_total(self, t: float) -> float:
+        return contact.interp(t, self.n_t, self.n_v)
+
+    def initial_mode(self, t, y) -> int:
+        return int(paper.initial_mode(y, self.p, self.n_total(t)))
+
+    def rhs(self, t, y, mode) -> np.ndarray:
+        dy = np.empty(18)
+        paper.rhs(y, self.p, mode, self.n_total(t), dy)
+        return dy
+
+    def jac(self, t, y, mode) -> np.ndarray:
+        j = np.empty((18, 18))
+        paper.jacobian(y, self.p, mode, self.n_total(t), j)
+        return j
+
+    def anchor(self, t, y):
+        return paper.relative_velocity(y)
+
+    def switch(self, t, y, mode, v0):
+        return paper.switch_values(mode, y, self.p, self.n_total(t), *v0)
+
+    def next_mode(self, t, y, mode, v0) -> int:
+        return int(paper.next_mode(mode, y, self.p, self.n_total(t), *v0))
+
+    def stiffest(self) -> str:
+        name, rate = paper.stiffest_rate(self.p)
+        return f"{name} = {rate:.3g} 1/s"

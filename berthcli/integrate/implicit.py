@@ -2,8 +2,8 @@
 
 scipy has neither, and the paper timed both (Table 7). Both are one-step, A-stable, second-order
 implicit methods with a simplified Newton iteration on the analytic Jacobian of the LPM
-(:func:`berthcli.core.lpm.jacobian`). They are written as scipy ``OdeSolver`` classes, so the
-one mode-by-mode driver :func:`berthcli.core.scipy_adapter.integrate_modes` runs them like
+(:func:`berthcli.models.paper.jacobian`). They are written as scipy ``OdeSolver`` classes, so the
+one mode-by-mode driver :func:`berthcli.integrate.scipy_adapter.integrate_modes` runs them like
 scipy's own solvers (switches located on the step's cubic Hermite interpolant); outside stick
 their steps end on the breakpoints of the normal-force table (``STEPS_ON_BREAKS``), where the
 right-hand side has a kink.

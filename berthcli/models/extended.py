@@ -24,7 +24,7 @@ points, (u3 + w3 x r3) - (u2 + w2 x r2); the force that keeps it stuck is F_req 
 with W the effective compliance of the contact (tangential block of
 (1/m3 + 1/m2) E - [r3]x I3^-1 [r3]x - [r2]x I2^-1 [r2]x); the stick reset applies the impulse
 -W^-1 v_c to both bodies, translation and rotation. Modes and switches are those of
-:mod:`berthcli.core.friction`.
+:mod:`berthcli.models.friction`.
 
 State ``y`` (36): q1 q2 q3 (displacements of chaser, target, ee COMs), th1 th2 th3 (small
 rotations), u1 u2 u3, w1 w2 w3; x y z each. With zero offsets and X_n off it is the paper model.
@@ -35,15 +35,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from berthcli.core import friction
-from berthcli.core.friction import (
-    JIT,
+from berthcli.models import JIT, friction
+from berthcli.models.friction import (
     band_mode,
     friction_force,
     outside_band,
     switch_functions,
 )
-from berthcli.core.params import SLIP, STICK
+from berthcli.models.params import SLIP, STICK
 
 # Parameter vector layout
 M1, M2, M3 = 0, 1, 2

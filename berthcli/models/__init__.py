@@ -1,0 +1,54 @@
+"""Physics only: the LPMs' right-hand sides, friction law, contact law and parameter layouts.
+
+Every compiled function of berth (here and in :mod:`berthcli.integrate`) uses :data:`JIT`:
+numba's on-disk cache and numpy's error model. Importing this package keys that cache on the
+numerical sources: numba keys a cached function on its own file only, so an edit to a callee in
+another file (the friction law, say) would leave the kernel running stale machine code; here the
+cache folder is ``$BERTH_CACHE_DIR/numba/<sha256 of every .py file of models/ and
+integrate/>`` (default ``~/.cache/berth``), so any edit to the numerics selects a new, empty
+folder. This is done through ``NUMBA_CACHE_DIR`` before numba is imported (or through
+``numba.config`` if it already is), so it overrides a ``NUMBA_CACHE_DIR`` of the environment.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+from pathlib import Path
+
+JIT = {"cache": True, "error_model": "numpy"}
+# The models, by the integer the compiled driver is given, and the state each returns per sample
+PAPER, EXTENDED = 0, 1
+MODEL_IDS = {"paper": PAPER, "extended": EXTENDED}
+N_STATE = {PAPER: 18, EXTENDED: 36}
+NUMERICS = ("models", "integrate")  # the packages whose sources the cache is keyed on
+
+
+def numerics_hash() -> str:
+    """sha256 over the names and contents of the numerical sources."""
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for package in NUMERICS:
+        for path in sorted((root / package).glob("*.py")):
+            h.update(f"{package}/{path.name}".encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def numba_cache_dir() -> Path:
+    base = os.environ.get("BERTH_CACHE_DIR") or Path(
+        os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "berth"
+    return Path(base) / "numba" / numerics_hash()[:16]
+
+
+def _key_numba_cache() -> None:
+    folder = str(numba_cache_dir())
+    if "numba" in sys.modules:  # already configured from the environment: set it directly
+        from numba.core import config
+
+        config.CACHE_DIR = folder
+    os.environ["NUMBA_CACHE_DIR"] = folder
+
+
+_key_numba_cache()
