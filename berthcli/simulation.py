@@ -34,8 +34,9 @@ class Setup:
     problem: Problem
     params: LPMParams
     origin: np.ndarray  # absolute positions at t0, (9,)
-    penetration: str  # "trace" | "hold"
+    penetration: str  # "trace" | "hold" | "model" (the free-running clamps)
     source: Path | None  # the trace the run follows, if any
+    model: str = "paper"  # the LPM: "paper" | "extended" (problem.model is "jaws" free-running)
 
 
 def setup(
@@ -46,6 +47,7 @@ def setup(
     output_dt: float = 1e-4,
     model: str | None = None,
     extended_arm: ExtendedArm | None = None,
+    penetration: str | None = None,
 ) -> Setup:
     """Initial state, output grid and penetration table of a run (DESIGN §4, §13).
 
@@ -58,9 +60,18 @@ def setup(
     ``model``: "paper" (eq. 7) or "extended" (DESIGN §14; default: the scenario's); the extended
     model starts with no rotation and uses the scenario's geometry and ``extended_arm`` (default:
     the scenario's [extended] arm).
+
+    ``penetration`` (default: the scenario's ``contact.penetration``; without a trace "hold"
+    unless "model"): "model" runs the free-running clamps (:mod:`berthcli.models.jaws`), for
+    either LPM: nothing but the trace's first sample is read (its velocities, and its normal
+    forces as the jaws' preloads), the jaws start in equilibrium under that preload.
     """
     params = params or scenario.lpm_params()
     model = model or scenario.model
+    penetration = penetration or scenario.contact.penetration
+    if penetration not in PENETRATIONS:
+        raise BerthError(f"--penetration: must be one of {', '.join(PENETRATIONS)}; got "
+                         f"{penetration!r}")
     if trace is not None:
         if t_end is not None:
             t0 = float(trace.t[0])
@@ -75,7 +86,7 @@ def setup(
         y0 = np.concatenate([np.zeros(9), trace.velocities()[0]])
         origin = trace.positions()[0]
         source = trace.path
-        mode = scenario.contact.penetration
+        mode = penetration
         pen_d, pen_r = trace.penetrations(), trace.penetration_rates()
         if mode == "hold":
             pen_t = t[[0, -1]]
@@ -91,12 +102,16 @@ def setup(
         t = np.linspace(scenario.t0, t1, n)
         y0 = np.concatenate([np.zeros(9), np.ravel(scenario.velocities)])
         origin = np.ravel(scenario.positions).astype(np.float64)
-        mode, source = "hold", None
+        mode, source = ("model" if penetration == "model" else "hold"), None
         hold = (scenario.contact.hold_sx, scenario.contact.hold_dx)
         pen_t = t[[0, -1]]
         pen_d = np.array([hold, hold], dtype=np.float64)
         pen_r = np.zeros_like(pen_d)
-    if model == "extended":
+    if mode == "model":
+        preload = (tuple(float(f) for f in trace.normal_forces()[0]) if trace is not None
+                   else (params.k_sx * hold[0], params.k_dx * hold[1]))
+        problem = free_running(scenario, params, model, extended_arm, y0, t, preload)
+    elif model == "extended":
         if scenario.geometry is None or scenario.extended is None:
             raise BerthError(f"{scenario.path}: the extended model needs [geometry] and [extended]")
         p = extended_vector(params, scenario.geometry, extended_arm or scenario.extended.arm,
@@ -105,24 +120,109 @@ def setup(
         problem = Problem(p, y0, t, pen_t, pen_d, pen_r, model="extended")
     else:
         problem = Problem(params.as_array(), y0, t, pen_t, pen_d, pen_r)
-    return Setup(problem, params, origin, mode, source)
+    return Setup(problem, params, origin, mode, source, model)
+
+
+PENETRATIONS = ("trace", "hold", "model")
+
+
+def free_running(scenario: Scenario, params: LPMParams, model: str,
+                 extended_arm: ExtendedArm | None, y0: np.ndarray, t: np.ndarray,
+                 preload: tuple[float, float], locked: bool = False) -> Problem:
+    """The free-running problem (:mod:`berthcli.models.jaws`) of either LPM from the bodies'
+    initial velocities ``y0[9:18]`` (the end-effector's: of its whole centre of mass).
+
+    The paper model runs as the extended one with zero offsets, its arm as K_t, C_t, and point
+    jaws (their centres of mass at the end-effector's, no spin coupling). The jaws start at rest
+    in equilibrium, their pads with zero normal velocity relative to the bar.
+    """
+    from dataclasses import replace as dc_replace
+
+    from berthcli.models import jaws as jm
+    from berthcli.models.params import Geometry, jaws_vector
+
+    geometry = scenario.geometry
+    if geometry is None or geometry.jaws is None:
+        raise BerthError(f"{scenario.path}: penetration = \"model\" (free-running clamps) needs "
+                         "[geometry] with the jaws (an MJCF with jaw bodies, or explicit values)")
+    if model == "extended":
+        if scenario.extended is None:
+            raise BerthError(f"{scenario.path}: the extended model needs [extended]")
+        arm, jaws = extended_arm or scenario.extended.arm, geometry.jaws
+    else:
+        arm = ExtendedArm(params.k_arm, params.c_arm, (0.0,) * 3, (0.0,) * 3)
+        jaws = tuple(dc_replace(j, com=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 0.0))
+                     for j in geometry.jaws)
+        geometry = Geometry.zero(geometry.masses)
+    p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, preload)
+    # the state's u3 is the end-effector point that is its centre of mass with the jaws at rest;
+    # pads at rest relative to the bar: s_j' = -e_j (u3 - u2)_x, which moves the whole
+    # centre of mass by -beta (u3 - u2)_x with beta = sum_j (m d / L)_j / m3
+    u = np.array(y0[9:18], dtype=np.float64)
+    beta = sum(jm.coupling(p, jj) * p[jm.JAW[jj] + jm.E] for jj in range(2)) / p[jm.ext.M3]
+    u[6] = (u[6] - beta * u[3]) / (1.0 - beta)
+    state = np.zeros(jm.N_STATE)
+    state[18:27] = u
+    for jj in range(2):
+        state[jm.SD + jj] = -p[jm.JAW[jj] + jm.E] * (u[6] - u[3])
+    pen_t = t[[0, -1]]  # nothing is read from a trace after t0
+    return Problem(p, state, t, pen_t, np.zeros((2, 2)), np.zeros((2, 2)), model="jaws")
 
 
 def trace_states(problem: Problem, y: np.ndarray) -> np.ndarray:
-    """The 18 trace channels (displacements, velocities of chaser, target, ee) of a run."""
-    if problem.model == "extended":
+    """The 18 trace channels (displacements, velocities of chaser, target, ee) of a run, or of
+    a batch of runs (leading axes); the free-running end-effector's is its whole centre of
+    mass (:func:`berthcli.models.jaws.ee_com_shift`)."""
+    if problem.model in ("extended", "jaws"):
         from berthcli.models.extended import CHANNELS
 
-        return y[..., CHANNELS]
+        out = y[..., CHANNELS]
+        if problem.model == "jaws":
+            from berthcli.models import jaws as jm
+
+            for jj in range(2):
+                g = jm.coupling(problem.p, jj) / problem.p[jm.ext.M3]
+                out[..., 6] += g * y[..., jm.S + jj]
+                out[..., 15] += g * y[..., jm.SD + jj]
+        return out
     return y
+
+
+def clamp_channels(problem: Problem, y: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                             np.ndarray]:
+    """Normal force, penetration and its rate per clamp (n, 2) each along a run: from the
+    model's own state free-running, else eq. (2) on the run's penetration table."""
+    t = problem.t
+    if problem.model == "jaws":
+        from berthcli.models import jaws as jm
+
+        p = np.ascontiguousarray(problem.p)
+        force = np.array([jm.clamp_forces(row, p) for row in y])
+        pen = np.array([jm.penetrations(row, p) for row in y])
+        return force, pen[:, :2], pen[:, 2:]
+    from berthcli.models.contact import clamp_forces_at
+    from berthcli.models.params import CDX, CSX, KDX, KSX
+
+    pen = np.column_stack([np.interp(t, problem.pen_t, problem.pen_d[:, j]) for j in range(2)])
+    rate = np.column_stack([np.interp(t, problem.pen_t, problem.pen_r[:, j]) for j in range(2)])
+    k, c = ((KSX, KDX), (CSX, CDX)) if problem.model == "paper" else (
+        (ext_index("KSX"), ext_index("KDX")), (ext_index("CSX"), ext_index("CDX")))
+    force = clamp_forces_at(t, problem.p[list(k)], problem.p[list(c)], problem.pen_t,
+                            problem.pen_d, problem.pen_r)
+    return force, pen, rate
+
+
+def ext_index(name: str) -> int:
+    from berthcli.models import extended
+
+    return getattr(extended, name)
 
 
 def to_trace(run: Setup, y: np.ndarray, meta: dict) -> Trace:
     """The canonical trace of a run: absolute positions, model normal forces, penetrations."""
-    from berthcli.models.contact import clamp_forces_at
-
     prob = run.problem
     t = prob.t
+    force, pen, rate = clamp_channels(prob, y)
     y = trace_states(prob, y)
     data = {"t": t}
     positions = run.origin[None, :] + y[:, :9]
@@ -130,11 +230,6 @@ def to_trace(run: Setup, y: np.ndarray, meta: dict) -> Trace:
         data[c] = positions[:, i]
     for i, c in enumerate(VELOCITY_COLUMNS):
         data[c] = y[:, 9 + i]
-    pen = np.column_stack([np.interp(t, prob.pen_t, prob.pen_d[:, j]) for j in range(2)])
-    rate = np.column_stack([np.interp(t, prob.pen_t, prob.pen_r[:, j]) for j in range(2)])
-    lp = run.params
-    force = clamp_forces_at(t, (lp.k_sx, lp.k_dx), (lp.c_sx, lp.c_dx), prob.pen_t, prob.pen_d,
-                            prob.pen_r)
     for j, c in enumerate(("fn_sx", "fn_dx")):
         data[c] = force[:, j]
     for j in range(2):
@@ -151,18 +246,19 @@ def simulate(
     solver: str | None = None,
     t_end: float | None = None,
     model: str | None = None,
+    penetration: str | None = None,
 ) -> tuple[Trace, Result]:
     """Run ``model`` (default: the scenario's) with ``solver`` (default: the scenario's) and
     return the trace and result."""
     from berthcli import __version__
 
-    run = setup(scenario, trace, params, t_end, model=model)
+    run = setup(scenario, trace, params, t_end, model=model, penetration=penetration)
     settings = scenario.solver
     name = solver or settings.name
     result = solve(run.problem, name, settings.rtol, settings.atol, settings.max_step)
     meta = {
         "generator": f"berth simulate {__version__}",
-        "model": run.problem.model,
+        "model": run.model,
         "solver": name,
         "tolerances": {"rtol": settings.rtol, "atol": settings.atol, "max_step": settings.max_step},
         "scenario": display_path(scenario.path),
@@ -170,7 +266,7 @@ def simulate(
         "params": params_dict(run.params),
         "stats": result.stats,
     }
-    if run.problem.model == "extended":
+    if run.model == "extended":
         assert scenario.extended is not None
         arm = scenario.extended.arm
         meta["extended"] = {"K_t": arm.K_t, "C_t": arm.C_t, "K_r": arm.K_r, "C_r": arm.C_r,

@@ -61,8 +61,9 @@ import numpy as np
 from numba import njit, prange
 
 from berthcli.integrate import rk
-from berthcli.models import JIT, MODEL_IDS, N_STATE, PAPER
+from berthcli.models import EXTENDED, JAWS, JIT, MODEL_IDS, N_STATE, PAPER
 from berthcli.models import extended as ext
+from berthcli.models import jaws as jm
 from berthcli.models import paper as pm
 from berthcli.models.contact import bisect_right, clamp_force_table, interp
 from berthcli.models.friction import outside_band
@@ -186,12 +187,16 @@ def _take_map_step(y, acc, rtol, atol, ynew):
 
 @njit(**JIT)
 def _rhs(model, y, p, mode, ns, nd, vx, dy):
-    """The model's right-hand side (integrated states) into ``dy``; returns F_req for the
-    extended model (its switch test reuses it), zeros for the paper model."""
+    """The model's right-hand side (integrated states) into ``dy``; returns F_req (the switch
+    test reuses it; zeros for the paper model) and the total normal force N: ``ns`` from the
+    force table, or the free-running model's own."""
     if model == PAPER:
         pm.tangential_rhs(y, p, mode, ns, vx, dy)
-        return 0.0, 0.0
-    return ext.rhs(y, p, mode, ns, nd, dy)
+        return 0.0, 0.0, ns
+    if model == JAWS:
+        return jm.rhs(y, p, mode, dy)
+    fry, frz = ext.rhs(y, p, mode, ns, nd, dy)
+    return fry, frz, ns
 
 
 @njit(**JIT)
@@ -220,8 +225,11 @@ def _switch_at(model, mode, r, theta, t, h, t_start, p, y0, n_t, n_s, n_d, v0x, 
     if model == PAPER:
         vx = pm.x_relative_velocity(p, y0, tt - t_start, xbuf) if xyz else 0.0
         return pm.tangential_switch(mode, ya, p, interp(tt, n_t, n_s), vx, v0x, v0y, v0z)
-    g1, g2 = ext.switch_values(mode, ya, p, interp(tt, n_t, n_s), interp(tt, n_t, n_d), v0x, v0y,
-                               v0z)
+    if model == JAWS:
+        g1, g2 = jm.switch_values(mode, ya, p, v0x, v0y, v0z)
+    else:
+        g1, g2 = ext.switch_values(mode, ya, p, interp(tt, n_t, n_s), interp(tt, n_t, n_d), v0x,
+                                   v0y, v0z)
     return min(g1, g2)
 
 
@@ -258,13 +266,21 @@ def simulate_one(model, p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_st
         n = pm.NT
         ksx, csx, kdx, cdx, epsv, xyz = p[KSX], p[CSX], p[KDX], p[CDX], p[EPSV], p[XYZ] > 0.5
     else:
-        ext.fill_derived(p)
-        n = ext.N_STATE
+        if model == JAWS:
+            jm.fill_derived(p)
+        else:
+            ext.fill_derived(p)
+        n = jm.N_STATE if model == JAWS else ext.N_STATE
         ksx, csx, kdx, cdx = p[ext.KSX], p[ext.CSX], p[ext.KDX], p[ext.CDX]
         epsv, xyz = p[ext.EPSV], False  # the extended model's slip speed is its own business
     n_t, n_s, n_d = clamp_force_table(ksx, csx, kdx, cdx, pen_t, pen_d, pen_r)
     n_brk = n_t.shape[0]
-    atol_v = np.full(n, atol) if paper else ext.absolute_tolerances(p, atol)
+    if paper:
+        atol_v = np.full(n, atol)
+    elif model == JAWS:
+        atol_v = jm.absolute_tolerances(p, atol)
+    else:
+        atol_v = ext.absolute_tolerances(p, atol)
     k = np.empty((7, n))
     r = np.empty((5, n))
     y = np.empty(n)
@@ -298,6 +314,8 @@ def simulate_one(model, p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_st
         else:
             mode = pm.tangential_enter_band(y, p, ns0, vx)
         pm.x_axis_grid(p, y0, t_out, out)
+    elif model == JAWS:
+        mode = jm.initial_mode(y, p)
     else:
         mode = ext.initial_mode(y, p, ns0, nd0)
     i_out = 0
@@ -361,7 +379,7 @@ def simulate_one(model, p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_st
                 nd1 = n_d[j - 1] + w1 * (n_d[j] - n_d[j - 1])
         g1 = g2 = 1.0
         mapped = False  # the step was the stick map, with no switch inside
-        if (not paper and mode == STICK and 1 <= j < n_brk and t == n_t[j - 1]
+        if (model == EXTENDED and mode == STICK and 1 <= j < n_brk and t == n_t[j - 1]
                 and t_step == n_t[j] and (i_out == t_out.shape[0] or t_out[i_out] >= t_step)):
             # a whole breakpoint interval in stick: the step is the precomputed linear map
             if map_h == 0.0:
@@ -398,9 +416,9 @@ def simulate_one(model, p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_st
             rk.solution(y, k, h, ynew)
             vx_end = vxs[5]
             if paper:
-                fry, frz = _rhs(model, ynew, p, mode, na + nb * h, 0.0, vx_end, k[6])
+                fry, frz, n_end = _rhs(model, ynew, p, mode, na + nb * h, 0.0, vx_end, k[6])
             else:
-                fry, frz = _rhs(model, ynew, p, mode, ns1, nd1, 0.0, k[6])
+                fry, frz, n_end = _rhs(model, ynew, p, mode, ns1, nd1, 0.0, k[6])
             stats[STAT_RHS] += 6
             err = rk.error_norm(y, ynew, k, h, rtol, atol_v)
             if not err <= 1.0:  # also rejects NaN
@@ -408,7 +426,9 @@ def simulate_one(model, p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_st
                 h *= rk.reject_factor(err)
                 rejected = True
                 continue
-            if not paper:
+            if model == JAWS:
+                g1, g2 = jm.switch_values_with(mode, ynew, p, fry, frz, n_end, v0x, v0y, v0z)
+            elif not paper:
                 g1, g2 = ext.switch_values_with(mode, ynew, p, ns1, fry, frz, v0x, v0y, v0z)
         stats[STAT_STEPS] += 1
         t_new = t_step  # the extended model's step ends exactly on its breakpoint
@@ -489,7 +509,10 @@ def simulate_one(model, p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_st
                 nd = 0.0
             else:
                 nd = interp(t, n_t, n_d)
-                mode = ext.next_mode(mode, y, p, ns, nd, v0x, v0y, v0z)
+                if model == JAWS:
+                    mode = jm.next_mode(mode, y, p, v0x, v0y, v0z)
+                else:
+                    mode = ext.next_mode(mode, y, p, ns, nd, v0x, v0y, v0z)
             _rhs(model, y, p, mode, ns, nd, vx, k[0])
             h = _initial_step(model, y, k[0], p, mode, ns, nd, vx, rtol, atol_v, max_step, ytmp,
                               k[1])

@@ -12,8 +12,9 @@ import math
 import numpy as np
 from numba import njit
 
-from berthcli.models import JIT, MODEL_IDS, N_STATE, PAPER
+from berthcli.models import JAWS, JIT, MODEL_IDS, N_STATE, PAPER
 from berthcli.models import extended as ext
+from berthcli.models import jaws as jm
 from berthcli.models import paper as pm
 from berthcli.models.contact import clamp_force_table, interp
 from berthcli.models.params import CDX, CSX, EPSV, KDX, KSX
@@ -23,6 +24,8 @@ from berthcli.models.params import CDX, CSX, EPSV, KDX, KSX
 def _rhs(model, y, p, mode, ns, nd, dy):
     if model == PAPER:
         pm.rhs(y, p, mode, ns, dy)
+    elif model == JAWS:
+        jm.rhs(y, p, mode, dy)
     else:
         ext.rhs(y, p, mode, ns, nd, dy)
 
@@ -55,6 +58,8 @@ def rk4_fixed(model, p, y0, t_out, pen_t, pen_d, pen_r, h_max, out):
     ns0 = interp(t_out[0], n_t, n_s)
     if model == PAPER:
         mode = pm.initial_mode(y, p, ns0)
+    elif model == JAWS:
+        mode = jm.initial_mode(y, p)
     else:
         mode = ext.initial_mode(y, p, ns0, interp(t_out[0], n_t, n_d))
     out[0, :] = y
@@ -86,6 +91,11 @@ def rk4_fixed(model, p, y0, t_out, pen_t, pen_d, pen_r, h_max, out):
                 if min(g1, g2) <= 0.0:
                     mode = pm.next_mode(mode, y, p, ns_end, v0x, v0y, v0z)
                     switches += 1
+            elif model == JAWS:
+                g1, g2 = jm.switch_values(mode, y, p, v0x, v0y, v0z)
+                if min(g1, g2) <= 0.0:
+                    mode = jm.next_mode(mode, y, p, v0x, v0y, v0z)
+                    switches += 1
             else:
                 g1, g2 = ext.switch_values(mode, y, p, ns_end, nd_end, v0x, v0y, v0z)
                 if min(g1, g2) <= 0.0:
@@ -110,12 +120,10 @@ FRICTION_LIMIT = 10.0  # stick bands eps_v per step
 def check_resolution(p, n_max: float, h: float, model: str = "paper") -> None:
     """Refuse (ComputationError) a run whose step ``h`` cannot resolve the model's physics."""
     from berthcli.errors import ComputationError
-    from berthcli.models import paper as lpm
 
-    m = ext if model == "extended" else lpm
-    name, rate = m.stiffest_rate(p)
-    dv = m.friction_step_rate(p, n_max) * h
-    band = FRICTION_LIMIT * p[ext.EPSV if model == "extended" else EPSV]
+    name, rate = {"paper": pm, "extended": ext, "jaws": jm}[model].stiffest_rate(p)
+    dv = (pm if model == "paper" else ext).friction_step_rate(p, n_max) * h
+    band = FRICTION_LIMIT * p[EPSV if model == "paper" else ext.EPSV]
     if h * rate > ARM_LIMIT:
         raise ComputationError(
             f"rk4: its fixed step {h:g} s is too long for {name} = {rate:.3g} 1/s (h * rate = "
@@ -136,7 +144,7 @@ def rk4_reference(
     t_out = np.ascontiguousarray(t_out, dtype=np.float64)
     p = np.ascontiguousarray(p, dtype=np.float64)
     pen = [np.ascontiguousarray(a, dtype=np.float64) for a in (pen_t, pen_d, pen_r)]
-    ks = (ext.KSX, ext.CSX, ext.KDX, ext.CDX) if model == "extended" else (KSX, CSX, KDX, CDX)
+    ks = (KSX, CSX, KDX, CDX) if model == "paper" else (ext.KSX, ext.CSX, ext.KDX, ext.CDX)
     clamps = tuple(p[i] for i in ks)
     n_max = float(clamp_force_table(*clamps, *pen)[1].max())
     dt = float(np.min(np.diff(t_out))) if t_out.size > 1 else h_max

@@ -19,9 +19,10 @@ from pathlib import Path
 
 JIT = {"cache": True, "error_model": "numpy"}
 # The models, by the integer the compiled driver is given, and the state each returns per sample
-PAPER, EXTENDED = 0, 1
-MODEL_IDS = {"paper": PAPER, "extended": EXTENDED}
-N_STATE = {PAPER: 18, EXTENDED: 36}
+# (JAWS: the free-running clamps, :mod:`berthcli.models.jaws`; both LPMs run through it then)
+PAPER, EXTENDED, JAWS = 0, 1, 2
+MODEL_IDS = {"paper": PAPER, "extended": EXTENDED, "jaws": JAWS}
+N_STATE = {PAPER: 18, EXTENDED: 36, JAWS: 40}
 NUMERICS = ("models", "integrate")  # the packages whose sources the cache is keyed on
 
 

@@ -137,17 +137,12 @@ def _compliance_inverse(p):
 
 
 @njit(**JIT)
-def accelerations(y, p, mode, n_total, n_diff, acc, o):
-    """Body accelerations in ``mode`` into acc[o:o+18] (a1 a2 a3 al1 al2 al3: the order of the
-    state's u1 u2 u3 w1 w2 w3, so o = 18 writes them straight into dy); returns F_req.
-
-    One flat function of scalars: this is the inner loop of the kernel.
-    """
+def arm_forces(y, p):
+    """The arm's force (x y z) and torque on the end-effector at its action point: translational
+    spring-damper K_t, C_t on the displacement of the ee point q3 + th3 x a3 relative to the
+    chaser point q1 + th1 x b1, rotational K_r, C_r on th3 - th1."""
     b1x, b1y, b1z = p[B1], p[B1 + 1], p[B1 + 2]
     a3x, a3y, a3z = p[A3], p[A3 + 1], p[A3 + 2]
-    r3x, r3y, r3z = p[R3], p[R3 + 1], p[R3 + 2]
-    r2x, r2y, r2z = p[R2], p[R2 + 1], p[R2 + 2]
-    # arm at the wrist: ee point q3 + th3 x a3 against chaser point q1 + th1 x b1
     t3x, t3y, t3z = _cross(y[TH3], y[TH3 + 1], y[TH3 + 2], a3x, a3y, a3z)
     t1x, t1y, t1z = _cross(y[TH1], y[TH1 + 1], y[TH1 + 2], b1x, b1y, b1z)
     v3x, v3y, v3z = _cross(y[W3], y[W3 + 1], y[W3 + 2], a3x, a3y, a3z)
@@ -160,6 +155,23 @@ def accelerations(y, p, mode, n_total, n_diff, acc, o):
     trx = -p[KR] * (y[TH3] - y[TH1]) - p[CR] * (y[W3] - y[W1])
     tr_y = -p[KR + 1] * (y[TH3 + 1] - y[TH1 + 1]) - p[CR + 1] * (y[W3 + 1] - y[W1 + 1])
     trz = -p[KR + 2] * (y[TH3 + 2] - y[TH1 + 2]) - p[CR + 2] * (y[W3 + 2] - y[W1 + 2])
+    return fwx, fwy, fwz, trx, tr_y, trz
+
+
+@njit(**JIT)
+def accelerations(y, p, mode, n_total, n_diff, acc, o):
+    """Body accelerations in ``mode`` into acc[o:o+18] (a1 a2 a3 al1 al2 al3: the order of the
+    state's u1 u2 u3 w1 w2 w3, so o = 18 writes them straight into dy); returns F_req.
+
+    One flat function of scalars: this is the inner loop of the kernel.
+    """
+    b1x, b1y, b1z = p[B1], p[B1 + 1], p[B1 + 2]
+    a3x, a3y, a3z = p[A3], p[A3 + 1], p[A3 + 2]
+    r3x, r3y, r3z = p[R3], p[R3 + 1], p[R3 + 2]
+    r2x, r2y, r2z = p[R2], p[R2 + 1], p[R2 + 2]
+    fwx, fwy, fwz, trx, tr_y, trz = arm_forces(y, p)
+    t1x, t1y, t1z = _cross(y[TH1], y[TH1 + 1], y[TH1 + 2], b1x, b1y, b1z)
+    v3x, v3y, v3z = _cross(y[W3], y[W3 + 1], y[W3 + 2], a3x, a3y, a3z)
     xn = n_diff * p[NETX]  # NETX is 1 or 0; on the target +x at r2, on the ee -x at r3
     # free accelerations (no friction)
     ax, ay, az = _cross(a3x, a3y, a3z, fwx, fwy, fwz)  # a3 x Fw

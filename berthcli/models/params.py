@@ -62,6 +62,26 @@ def arm_batch(base: LPMParams, arm: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class Jaw:
+    """One jaw of the free-running clamps (:mod:`berthcli.models.jaws`): a body hinged on the
+    end-effector, closing its pad along ``closing`` (+1: +x, -1: -x)."""
+
+    closing: float  # +1 or -1: the direction along x its pad closes
+    lever: float  # m, hinge axis to the pad's contact point
+    mass: float  # kg
+    com_distance: float  # m, its centre of mass from the hinge axis, along the lever
+    inertia: float  # kg m^2, about its centre of mass along the hinge axis
+    damping: float  # N m s/rad, hinge damping
+    com: tuple[float, float, float]  # m, its centre of mass from the end-effector's
+    axis: tuple[float, float, float]  # unit hinge axis
+
+    @property
+    def pad_mass(self) -> float:
+        """The jaw's inertia about its hinge seen at the pad, (I_c + m d^2) / L^2 (kg)."""
+        return (self.inertia + self.mass * self.com_distance**2) / self.lever**2
+
+
+@dataclass(frozen=True)
 class Geometry:
     """Inertias (kg m^2, diagonal) and offsets (m, world axes at t0) of DESIGN §14."""
 
@@ -74,6 +94,7 @@ class Geometry:
     r3: tuple[float, float, float]  # ee COM -> contact point
     r2: tuple[float, float, float]  # target COM -> contact point
     source: str = ""
+    jaws: tuple[Jaw, Jaw] | None = None  # sx, dx: for the free-running clamps
 
     @staticmethod
     def zero(masses: tuple[float, float, float]) -> Geometry:
@@ -99,6 +120,29 @@ class ExtendedArm:
     def from_array(v) -> ExtendedArm:
         v = [float(x) for x in v]
         return ExtendedArm(tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9]), tuple(v[9:12]))
+
+
+def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[float, float],
+                locked: bool = False) -> np.ndarray:
+    """The free-running model's parameter vector (:mod:`berthcli.models.jaws`): an extended-model
+    vector, then each jaw and its preload F_pre (N, the actuator torque over the lever)."""
+    from berthcli.models import jaws as jm
+
+    v = np.zeros(jm.N_PARAMS)
+    v[: extended.size] = extended
+    for start, jaw, force in zip(jm.JAW, jaws, preload, strict=True):
+        v[start + jm.E] = jaw.closing
+        v[start + jm.LEVER] = jaw.lever
+        v[start + jm.MASS] = jaw.mass
+        v[start + jm.DCOM] = jaw.com_distance
+        v[start + jm.IC] = jaw.inertia
+        v[start + jm.CH] = jaw.damping
+        v[start + jm.FPRE] = force
+        v[start + jm.CJ : start + jm.CJ + 3] = jaw.com
+        v[start + jm.AX : start + jm.AX + 3] = jaw.axis
+    v[jm.LOCK] = 1.0 if locked else 0.0
+    jm.fill_derived(v)
+    return v
 
 
 def extended_vector(

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from berthcli.errors import BerthError
-from berthcli.models.params import Geometry
+from berthcli.models.params import Geometry, Jaw
 
 
 def _vec(text: str | None, where: str, n: int = 3) -> np.ndarray:
@@ -47,6 +47,7 @@ class _Body:
     inertia: np.ndarray  # diagonal about its own COM
     children: list[_Body]
     sites: dict[str, np.ndarray]
+    element: ET.Element | None = None
 
 
 def _read_body(elem: ET.Element, parent_origin: np.ndarray, path: Path) -> _Body:
@@ -65,7 +66,7 @@ def _read_body(elem: ET.Element, parent_origin: np.ndarray, path: Path) -> _Body
     sites = {s.get("name", ""): origin + _vec(s.get("pos"), f"{where} site") for s in
              elem.findall("site")}
     children = [_read_body(child, origin, path) for child in elem.findall("body")]
-    return _Body(name, origin, mass, com, inertia, children, sites)
+    return _Body(name, origin, mass, com, inertia, children, sites, elem)
 
 
 def _walk(body: _Body):
@@ -86,6 +87,36 @@ def _subtree(body: _Body) -> tuple[float, np.ndarray, np.ndarray]:
     return mass, com, tensor
 
 
+def _read_jaw(body: _Body, pad: str, closing: float, ee_com: np.ndarray, mjcf: Path) -> Jaw:
+    """A jaw from its body: one hinge joint, a sphere pad whose contact point (its centre plus a
+    radius towards the bar) moves along the clamp normal x as the jaw turns, i.e. lies on the
+    hinge's x with the hinge axis along z, as berthing.xml is built."""
+    where = f"{mjcf}: jaw body {body.name}"
+    joints = [j for j in body.element.findall("joint") if j.get("type", "hinge") == "hinge"]
+    geoms = [g for g in body.element.findall("geom") if g.get("name") == pad]
+    if len(joints) != 1 or len(geoms) != 1 or geoms[0].get("type") != "sphere":
+        raise BerthError(f"{where}: needs one hinge joint and a sphere geom named {pad!r}")
+    joint, geom = joints[0], geoms[0]
+    hinge = body.origin + _vec(joint.get("pos"), where)
+    axis = _vec(joint.get("axis", "0 0 1"), where)
+    axis = axis / np.linalg.norm(axis)
+    radius = float(geom.get("size", "0").split()[0])
+    contact = body.origin + _vec(geom.get("pos"), where) + np.array([closing * radius, 0, 0])
+    lever = contact - hinge
+    com = body.com - hinge
+    if (abs(abs(axis[2]) - 1.0) > 1e-12 or abs(lever[0]) > 1e-12 or abs(lever[2]) > 1e-12
+            or abs(com[0]) > 1e-12 or abs(com[2]) > 1e-12
+            or np.cross(axis, lever)[0] * closing <= 0.0):
+        raise BerthError(f"{where}: the free-running clamps need a hinge along z, the pad's "
+                         "contact point and the jaw's centre of mass on the hinge's x, and a "
+                         "closing rotation towards the bar")
+    return Jaw(closing=closing, lever=float(abs(lever[1])), mass=float(body.mass),
+               com_distance=float(abs(com[1])), inertia=float(body.inertia[2]),
+               damping=float(joint.get("damping", "0")),
+               com=tuple(float(v) for v in body.com - ee_com),
+               axis=tuple(float(v) for v in axis))
+
+
 def read_geometry(
     mjcf: Path,
     chaser: str = "chaser",
@@ -94,8 +125,11 @@ def read_geometry(
     rigid_root: str = "gripper",
     arm_site: str = "wrist",
     contact_site: str = "grapple_point",
+    jaws: tuple[str, str] = ("jaw_sx", "jaw_dx"),
+    pads: tuple[str, str] = ("pad_sx", "pad_dx"),
 ) -> Geometry:
-    """Geometry of DESIGN §14 from the MJCF's grasp pose (the pose its bodies are written in)."""
+    """Geometry of DESIGN §14 from the MJCF's grasp pose (the pose its bodies are written in), and
+    the jaws (sx closes along +x, dx along -x) when the model has bodies named ``jaws``."""
     mjcf = Path(mjcf)
     if not mjcf.is_file():
         raise BerthError(f"{mjcf}: file not found")
@@ -124,6 +158,10 @@ def read_geometry(
     def t(v: np.ndarray) -> tuple[float, float, float]:
         return tuple(float(x) for x in v)
 
+    jaw_geometry = None
+    if all(name in by_name for name in jaws):
+        jaw_geometry = tuple(_read_jaw(by_name[name], pad, closing, c3, mjcf)
+                             for name, pad, closing in zip(jaws, pads, (1.0, -1.0), strict=True))
     return Geometry(
         masses=(c1.mass, t2.mass, float(m3)),
         inertia_chaser=t(c1.inertia),
@@ -134,4 +172,5 @@ def read_geometry(
         r3=t(contact - c3),
         r2=t(contact - t2.com),
         source=str(mjcf),
+        jaws=jaw_geometry,
     )
