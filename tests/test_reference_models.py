@@ -1,4 +1,5 @@
-"""The plain-numpy statements of the models (models/paper_reference.py, models/extended_reference.py)
+"""The plain-numpy statements of the models (models/paper_reference.py and
+models/extended_reference.py)
 against the compiled ones, and the extended reference against the paper's in its zero-offset,
 no-X_n limit: right-hand sides, stick forces, switch functions, stick resets and mode logic, for
 seeded random states, parameter sets and every mode."""
