@@ -94,11 +94,17 @@ class Space:
         return self.values(self.lower), self.values(self.upper)
 
 
-def paper_space(settings: CalibrationSettings) -> Space:
-    """(k_RX, c_RX, k_RY, c_RY, k_RZ, c_RZ), the paper's order and scaling (Section 4)."""
+def paper_space(settings: CalibrationSettings, free_running: bool = False) -> Space:
+    """(k_RX, c_RX, k_RY, c_RY, k_RZ, c_RZ), the paper's order and scaling (Section 4); free
+    running, the paper model runs as the extended one with zero offsets, its arm as K_t, C_t."""
+    if free_running:
+        from berthcli.models import extended as xm
+
+        columns = [xm.KT, xm.CT, xm.KT + 1, xm.CT + 1, xm.KT + 2, xm.CT + 2]
+    else:
+        columns = [KX, CX, KY, CY, KZ, CZ]
     return Space("paper", PARAM_NAMES, PARAM_UNITS, np.array(settings.lower, float),
-                 np.array(settings.upper, float), False, settings.scale,
-                 np.array([KX, CX, KY, CY, KZ, CZ]))
+                 np.array(settings.upper, float), False, settings.scale, np.array(columns))
 
 
 def extended_space(ext: ExtendedSettings) -> Space:
@@ -123,7 +129,7 @@ def space_for(scenario: Scenario, model: str) -> Space:
         if scenario.extended is None:
             raise BerthError(f"{scenario.path}: --model extended needs an [extended] section")
         return extended_space(scenario.extended)
-    return paper_space(scenario.calibration)
+    return paper_space(scenario.calibration, scenario.contact.penetration == "model")
 
 
 @dataclass(frozen=True)

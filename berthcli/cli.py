@@ -42,6 +42,12 @@ ParamsOpt = Annotated[
     Path | None, typer.Option("--params", help="Parameter TOML with [arm] and/or [contact].")
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+PenetrationOpt = Annotated[
+    str | None,
+    typer.Option("--penetration", help="Clamp forces from: trace (the reference's penetrations, "
+                 "as the paper), hold (held at t0) or model (free-running jaws: nothing read "
+                 "after the first sample); default: the scenario's [contact] penetration."),
+]
 
 
 def say(message: str | None) -> None:
@@ -251,6 +257,7 @@ def calibrate_cmd(
                      "within the bounds (default: the scenario's, on)."),
     ] = None,
     window: Annotated[str | None, typer.Option("--window", help="T0:T1 in seconds.")] = None,
+    penetration: PenetrationOpt = None,
     out: Annotated[
         Path | None,
         typer.Option("--out", help="Parameter TOML to write ([arm], [contact], [calibration]); "
@@ -262,7 +269,7 @@ def calibrate_cmd(
     from berthcli.atomic import check_output
     from berthcli.calibrate import calibrate, fit_quality, with_contact
     from berthcli.fit.metrics import CHANNELS, NORMALISE
-    from berthcli.inputs import command_inputs
+    from berthcli.inputs import command_inputs, with_penetration
     from berthcli.report import calibration as report
 
     for option, value, allowed in (("--normalise", normalise, NORMALISE),
@@ -275,7 +282,7 @@ def calibrate_cmd(
             target = out if not suffix else out.with_name(out.stem + suffix)
             check_output("--out", target, [*(traces or []), scenario])
     inputs = command_inputs(scenario, params, traces, parse_window(window))
-    sc, pf, refs = inputs.scenario, inputs.params, inputs.traces
+    sc, pf, refs = with_penetration(inputs.scenario, penetration), inputs.params, inputs.traces
     sc, source = with_contact(sc, refs, pf.contact if pf is not None else None)
     if source == "fitted":
         print("contact parameters: fitted to the trace(s) as fit-contact does "
@@ -333,12 +340,13 @@ def simulate_cmd(
                      "net clamp force); default: the parameter file's arm section, else the "
                      "scenario's model."),
     ] = None,
+    penetration: PenetrationOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Run the LPM (paper eq. 7, or the extended model) with one solver; write a trace."""
     from berthcli.atomic import check_output
-    from berthcli.config import model_for
-    from berthcli.inputs import command_inputs, scenario_and_params
+    from berthcli.config import model_for, penetration_for
+    from berthcli.inputs import command_inputs, scenario_and_params, with_penetration
     from berthcli.simulation import simulate
 
     check_output("--out", out, [trace, params, scenario])
@@ -348,12 +356,14 @@ def simulate_cmd(
         sc, pf, (reference,), note = inputs.scenario, inputs.params, inputs.traces, inputs.note
     else:
         sc, pf = scenario_and_params(scenario, params)
+    sc = with_penetration(sc, penetration_for(pf, penetration, sc))
     chosen = model_for(pf, model, sc)
     sim, result = simulate(sc, reference, solver=solver, t_end=t_end, model=chosen)
     sim.write(out)
     say(note)  # only once the run succeeded: bad input gets its one line and nothing else
-    summary = {"model": chosen, "solver": result.solver, "out": str(out), "samples": len(sim),
-               "sim_s": float(sim.t[-1] - sim.t[0]), "wall_s": result.wall_s, **result.stats}
+    summary = {"model": chosen, "penetration": sc.contact.penetration, "solver": result.solver,
+               "out": str(out), "samples": len(sim), "sim_s": float(sim.t[-1] - sim.t[0]),
+               "wall_s": result.wall_s, **result.stats}
     if json_out:
         emit_json(summary)
     else:
@@ -590,6 +600,7 @@ def validate_cmd(
                      "README.md. A folder berth did not write is refused; files you added to "
                      "one it did are kept."),
     ] = None,
+    penetration: PenetrationOpt = None,
     holdout: Annotated[
         list[Path] | None,
         typer.Option("--holdout", help="Also score the same parameters on this trace (not "
@@ -602,7 +613,10 @@ def validate_cmd(
     With no TRACE, --scenario, --params, --holdout or --window: every bundled scenario with its
     shipped calibrated parameters, each also scored on the other's trace (cross hold-out).
     """
+    from dataclasses import replace as dc_replace
+
     from berthcli import validate as val
+    from berthcli.inputs import with_penetration
     from berthcli.report import validation as rep
 
     names = val.parse_solvers(solvers)
@@ -614,6 +628,7 @@ def validate_cmd(
         cases = val.bundled_cases()
     else:
         cases = [val.single_case(scenario, params, trace, parse_window(window), holdout)]
+    cases = [dc_replace(c, scenario=with_penetration(c.scenario, penetration)) for c in cases]
     if report or report_dir is not None:
         from berthcli.atomic import check_owned
 

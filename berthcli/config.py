@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from berthcli.errors import BerthError
-from berthcli.models.params import ExtendedArm, Geometry, LPMParams
+from berthcli.models.params import ExtendedArm, Geometry, Jaw, LPMParams
 from berthcli.tomlcheck import Table, read_toml
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -67,7 +67,7 @@ class Contact:
     k_dx: float
     c_dx: float
     alpha: float
-    penetration: str = "trace"  # "trace" | "hold"
+    penetration: str = "trace"  # "trace" | "hold" | "model" (the free-running clamps)
     hold_sx: float = 0.0  # m, delta_sx(t0) for the hold source
     hold_dx: float = 0.0
 
@@ -232,7 +232,7 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
     law = _read_contact_law(c)
     contact = Contact(
         **law,
-        penetration=c.str("penetration", "trace", choices=("trace", "hold")),
+        penetration=c.str("penetration", "trace", choices=("trace", "hold", "model")),
         hold_sx=c.float("hold_sx", 0.0, ge=0.0),
         hold_dx=c.float("hold_dx", 0.0, ge=0.0),
     )
@@ -343,6 +343,8 @@ def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
         names = {k: t.str(k, d) for k, d in (
             ("chaser_body", "chaser"), ("target_body", "target"), ("ee_root", "upper_arm"),
             ("rigid_root", "gripper"), ("arm_site", "wrist"), ("contact_site", "grapple_point"),
+            ("jaw_sx", "jaw_sx"), ("jaw_dx", "jaw_dx"), ("pad_sx", "pad_sx"),
+            ("pad_dx", "pad_dx"),
         )}  # fmt: skip
         mjcf = MODEL_XML if t.str("mjcf") == "bundled" else t.path("mjcf")
         t.done()
@@ -350,6 +352,7 @@ def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
             geometry = read_geometry(
                 mjcf, names["chaser_body"], names["target_body"], names["ee_root"],
                 names["rigid_root"], names["arm_site"], names["contact_site"],
+                (names["jaw_sx"], names["jaw_dx"]), (names["pad_sx"], names["pad_dx"]),
             )  # fmt: skip
         except BerthError as exc:  # name the scenario too: the MJCF may be fine, a name wrong
             raise t.fail("mjcf", str(exc)) from None
@@ -358,8 +361,24 @@ def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
         return geometry
     values = {k: t.vector(k, 3, gt=0.0) for k in ("inertia_chaser", "inertia_target", "inertia_ee")}
     values |= {k: t.vector(k, 3) for k in ("b1", "a3", "r3", "r2")}
+    jaws = _read_jaws(t.table("jaws")) if t.has("jaws") else None
     t.done()
-    return Geometry(masses=masses, source=str(t.file), **values)
+    return Geometry(masses=masses, source=str(t.file), jaws=jaws, **values)
+
+
+def _read_jaws(t: Table) -> tuple[Jaw, Jaw]:
+    """[geometry.jaws]: both jaws alike, hinged about z, sx closing along +x and dx along -x
+    (the layout of the bundled MJCF): lever, mass, com_distance (m, from the hinge), inertia
+    (kg m^2, about their centre of mass), damping (N m s/rad), and their centres of mass from
+    the end-effector's, com_sx and com_dx (m, default at it)."""
+    shared = {"lever": t.float("lever", gt=0.0), "mass": t.float("mass", gt=0.0),
+              "com_distance": t.float("com_distance", ge=0.0),
+              "inertia": t.float("inertia", ge=0.0), "damping": t.float("damping", 0.0, ge=0.0)}
+    jaws = tuple(Jaw(closing=closing, com=t.vector(f"com_{clamp}", 3, [0.0, 0.0, 0.0]),
+                     axis=(0.0, 0.0, -closing), **shared)
+                 for clamp, closing in (("sx", 1.0), ("dx", -1.0)))
+    t.done()
+    return jaws  # type: ignore[return-value]
 
 
 # --------------------------------------------------------------------------------------------
@@ -418,6 +437,19 @@ def model_for(pf: ParamFile | None, requested: str | None, scenario: Scenario) -
         raise BerthError(f"{pf.path}: holds both [arm] and [extended]; choose the model with "
                          "--model paper|extended")
     return scenario.model
+
+
+def penetration_for(pf: ParamFile | None, requested: str | None, scenario: Scenario) -> str:
+    """The clamp force source a command runs a parameter file with: the one it was calibrated
+    with (its ``[calibration] penetration``), else ``--penetration``, else the scenario's; a
+    ``--penetration`` that contradicts the file's record is refused."""
+    record = pf.other.get("calibration") if pf is not None else None
+    recorded = record.get("penetration") if isinstance(record, dict) else None
+    if recorded is not None and requested is not None and requested != recorded:
+        raise BerthError(f"{pf.path}: calibrated with penetration = {recorded!r}, but "
+                         f"--penetration {requested} was given (drop it, or use a file "
+                         f"calibrated with {requested})")
+    return requested or recorded or scenario.contact.penetration
 
 
 def load_params(path: Path | str) -> ParamFile:

@@ -46,6 +46,19 @@ def scenario_and_params(
     return sc.with_params(pf), pf
 
 
+def with_penetration(scenario: Scenario, penetration: str | None) -> Scenario:
+    """The scenario with ``--penetration`` (trace | hold | model) as its clamp force source."""
+    from dataclasses import replace
+
+    if penetration is None:
+        return scenario
+    choices = ("trace", "hold", "model")
+    if penetration not in choices:
+        raise BerthError(f"--penetration: must be one of {', '.join(choices)}; got "
+                         f"{penetration!r}")
+    return replace(scenario, contact=replace(scenario.contact, penetration=penetration))
+
+
 def named_scenario(trace: Trace) -> Path | None:
     """The scenario file a trace's meta names, if it can be found: the path as recorded
     (relative to the trace's folder or the current one), else a bundled ``configs/`` file of

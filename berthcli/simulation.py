@@ -154,17 +154,20 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
         jaws = tuple(dc_replace(j, com=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 0.0))
                      for j in geometry.jaws)
         geometry = Geometry.zero(geometry.masses)
-    p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, preload)
+    p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, preload,
+                    locked)
     # the state's u3 is the end-effector point that is its centre of mass with the jaws at rest;
     # pads at rest relative to the bar: s_j' = -e_j (u3 - u2)_x, which moves the whole
-    # centre of mass by -beta (u3 - u2)_x with beta = sum_j (m d / L)_j / m3
+    # centre of mass by -beta (u3 - u2)_x with beta = sum_j (m d / L)_j / m3 (locked jaws are
+    # rigid parts of the end-effector: no correction, no rates)
     u = np.array(y0[9:18], dtype=np.float64)
-    beta = sum(jm.coupling(p, jj) * p[jm.JAW[jj] + jm.E] for jj in range(2)) / p[jm.ext.M3]
-    u[6] = (u[6] - beta * u[3]) / (1.0 - beta)
     state = np.zeros(jm.N_STATE)
+    if not locked:
+        beta = sum(jm.coupling(p, jj) * p[jm.JAW[jj] + jm.E] for jj in range(2)) / p[jm.ext.M3]
+        u[6] = (u[6] - beta * u[3]) / (1.0 - beta)
+        for jj in range(2):
+            state[jm.SD + jj] = -p[jm.JAW[jj] + jm.E] * (u[6] - u[3])
     state[18:27] = u
-    for jj in range(2):
-        state[jm.SD + jj] = -p[jm.JAW[jj] + jm.E] * (u[6] - u[3])
     pen_t = t[[0, -1]]  # nothing is read from a trace after t0
     return Problem(p, state, t, pen_t, np.zeros((2, 2)), np.zeros((2, 2)), model="jaws")
 

@@ -62,7 +62,8 @@ class Problem:
     pen_t: np.ndarray
     pen_d: np.ndarray
     pen_r: np.ndarray
-    model: str = "paper"  # "paper" (eq. 7, 18 states) | "extended" (DESIGN §14, 36 states)
+    # "paper" (eq. 7, 18 states) | "extended" (36 states) | "jaws" (either, free-running, 40)
+    model: str = "paper"
 
 
 @dataclass
@@ -80,6 +81,7 @@ EXTENDED_SOLVERS = ("kernel", REFERENCE)  # the extended model (DESIGN §14) run
 def warm_up(solver: str, model: str = "paper") -> None:
     """Compile (or load from numba's cache) what ``solver`` needs, on a two-sample problem, so
     that timings measure the integration and not the JIT."""
+    model = "paper" if model == "paper" else "extended"  # one compiled function serves all
     if (solver, model) in _WARM:
         return
     from berthcli.models.params import ExtendedArm, Geometry, LPMParams, extended_vector
@@ -136,11 +138,10 @@ def _solve(problem: Problem, solver: str, rtol: float, atol: float, max_step: fl
             f"--solver: unknown solver {solver!r}; choose from {', '.join(SOLVERS)} "
             f"(or {REFERENCE}, the fixed-step accuracy reference)"
         )
-    if problem.model == "extended" and solver not in EXTENDED_SOLVERS:
-        raise BerthError(
-            f"--solver: the extended model runs with {' or '.join(EXTENDED_SOLVERS)}, "
-            f"not {solver}"
-        )
+    if problem.model != "paper" and solver not in EXTENDED_SOLVERS:
+        what = ("the free-running clamps (penetration = \"model\")" if problem.model == "jaws"
+                else "the extended model")
+        raise BerthError(f"--solver: {what} run with {' or '.join(EXTENDED_SOLVERS)}, not {solver}")
     warm_up(solver, problem.model)
     if solver == REFERENCE:
         from berthcli.integrate.reference import rk4_reference

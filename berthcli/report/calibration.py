@@ -150,6 +150,7 @@ def param_sections(
         record["polish_cost_before"] = cal.polish["cost_before"]
         record["polish_cost_after"] = cal.polish["cost_after"]
     record["model"] = cal.space.model
+    record["penetration"] = scenario.contact.penetration
     return {
         **arm_sections(cal),
         "contact": {"k_sx": c.k_sx, "c_sx": c.c_sx, "k_dx": c.k_dx, "c_dx": c.c_dx,
