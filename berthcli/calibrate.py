@@ -43,8 +43,6 @@ from pathlib import Path
 import numpy as np
 
 from berthcli.config import (
-    EXTENDED_GROUPS,
-    EXTENDED_UNITS,
     Arm,
     CalibrationSettings,
     ContactLaw,
@@ -55,43 +53,66 @@ from berthcli.errors import BerthError, ComputationError
 from berthcli.fit.metrics import objective_weights, r2, weighted_cost
 from berthcli.integrate import driver
 from berthcli.integrate.solvers import Problem, warm_up
-from berthcli.models.params import CX, CY, CZ, KX, KY, KZ, ExtendedArm
+from berthcli.models.params import (
+    CX,
+    CY,
+    CZ,
+    EXTENDED_ARM,
+    KX,
+    KY,
+    KZ,
+    PAPER_ARM,
+    ExtendedArm,
+    Parameter,
+    ParameterSet,
+)
 from berthcli.simulation import setup, trace_states
 from berthcli.traces import Trace
 
-PARAM_NAMES = ("k_RX", "c_RX", "k_RY", "c_RY", "k_RZ", "c_RZ")
-PARAM_UNITS = ("N/m", "N s/m", "N/m", "N s/m", "N/m", "N s/m")
 FAILED_COST = 1e30  # a particle whose run was abandoned (never happens inside sane bounds)
 BOUND_TOL = 1e-6  # distance to a bound, in search units relative to the range, "on the bound"
 
 
 @dataclass(frozen=True)
 class Space:
-    """A PSO search space: which entries of a model's parameter vector, in which coordinates.
-
-    Linear coordinates: value = scale * x (the paper's scaling 1e5). Log coordinates:
-    value = 10**x.
-    """
+    """A PSO search space: the varying :class:`~berthcli.models.params.Parameter` objects, in
+    search order, and the entries of the model's compiled vector they fill."""
 
     model: str  # "paper" | "extended"
-    names: tuple[str, ...]
-    units: tuple[str, ...]
-    lower: np.ndarray  # search coordinates
-    upper: np.ndarray
-    log: bool
-    scale: float
+    parameters: tuple[Parameter, ...]
     columns: np.ndarray  # indices into the model's parameter vector
 
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+    @property
+    def units(self) -> tuple[str, ...]:
+        return tuple(p.unit for p in self.parameters)
+
+    @property
+    def lower(self) -> np.ndarray:
+        """The bounds in search coordinates."""
+        return np.array([p.to_search(p.lower) for p in self.parameters])
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.array([p.to_search(p.upper) for p in self.parameters])
+
     def values(self, x: np.ndarray) -> np.ndarray:
+        """Physical values of search coordinates ``x`` (one row per particle, or one vector)."""
         x = np.asarray(x, dtype=np.float64)
-        return 10.0**x if self.log else self.scale * x
+        return np.stack([p.from_search(x[..., i]) for i, p in enumerate(self.parameters)],
+                        axis=-1)
 
     def coordinates(self, values: np.ndarray) -> np.ndarray:
         values = np.asarray(values, dtype=np.float64)
-        return np.log10(values) if self.log else values / self.scale
+        return np.stack([p.to_search(values[..., i]) for i, p in enumerate(self.parameters)],
+                        axis=-1)
 
     def value_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.values(self.lower), self.values(self.upper)
+        return (np.array([p.lower for p in self.parameters]),
+                np.array([p.upper for p in self.parameters]))
 
 
 def paper_space(settings: CalibrationSettings, free_running: bool = False) -> Space:
@@ -103,25 +124,26 @@ def paper_space(settings: CalibrationSettings, free_running: bool = False) -> Sp
         columns = [xm.KT, xm.CT, xm.KT + 1, xm.CT + 1, xm.KT + 2, xm.CT + 2]
     else:
         columns = [KX, CX, KY, CY, KZ, CZ]
-    return Space("paper", PARAM_NAMES, PARAM_UNITS, np.array(settings.lower, float),
-                 np.array(settings.upper, float), False, settings.scale, np.array(columns))
+    parameters = tuple(
+        Parameter(name, settings.scale * lo, settings.scale * lo, settings.scale * hi, vary=True,
+                  scale=settings.scale)
+        for name, lo, hi in zip(PAPER_ARM, settings.lower, settings.upper, strict=True))
+    return Space("paper", parameters, np.array(columns))
 
 
 def extended_space(ext: ExtendedSettings) -> Space:
-    """(K_t, C_t, K_r, C_r) x (x, y, z) at the wrist (DESIGN §14)."""
+    """(K_t, C_t, K_r, C_r) x (x, y, z) at the arm's action point; log10 search when the
+    settings ask (the ranges span decades)."""
     from berthcli.models import extended as xm
 
-    names, units, lo, hi, cols = [], [], [], [], []
-    for group, start in zip(EXTENDED_GROUPS, (xm.KT, xm.CT, xm.KR, xm.CR), strict=True):
-        for a, axis in enumerate("xyz"):
-            names.append(f"{group},{axis}")
-            units.append(EXTENDED_UNITS[group])
-            lo.append(ext.bounds[group][0])
-            hi.append(ext.bounds[group][1])
-            cols.append(start + a)
-    space = Space("extended", tuple(names), tuple(units), np.zeros(12), np.zeros(12), ext.log,
-                  1.0, np.array(cols))
-    return replace(space, lower=space.coordinates(lo), upper=space.coordinates(hi))
+    starts = {"K_t": xm.KT, "C_t": xm.CT, "K_r": xm.KR, "C_r": xm.CR}
+    parameters, columns = [], []
+    for name in EXTENDED_ARM:
+        group, axis = name.split(",")
+        lo, hi = ext.bounds[group]
+        parameters.append(Parameter(name, lo, lo, hi, vary=True, log=ext.log))
+        columns.append(starts[group] + "xyz".index(axis))
+    return Space("extended", tuple(parameters), np.array(columns))
 
 
 def space_for(scenario: Scenario, model: str) -> Space:
@@ -169,10 +191,16 @@ class Calibration:
         return self.space.values(self.x)
 
     @property
+    def parameters(self) -> ParameterSet:
+        """The calibrated parameters, with their bounds and search."""
+        return ParameterSet(replace(p, value=float(v))
+                            for p, v in zip(self.space.parameters, self.values, strict=True))
+
+    @property
     def arm(self) -> Arm:
         """The paper model's arm (eq. 1), for a paper-model calibration."""
-        v = self.values
-        return Arm(k=(v[0], v[2], v[4]), c=(v[1], v[3], v[5]))
+        group = self.parameters.group("arm")
+        return Arm(k=tuple(group["k"]), c=tuple(group["c"]))
 
     @property
     def extended(self) -> ExtendedArm:

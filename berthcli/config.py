@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from berthcli.errors import BerthError
-from berthcli.models.params import ExtendedArm, Geometry, Jaw, LPMParams
+from berthcli.models.params import TOML_GROUPS, ExtendedArm, Geometry, Jaw, LPMParams
 from berthcli.tomlcheck import Table, read_toml
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -108,8 +108,7 @@ class CalibrationSettings:
     polish: bool
 
 
-EXTENDED_GROUPS = ("K_t", "C_t", "K_r", "C_r")
-EXTENDED_UNITS = {"K_t": "N/m", "C_t": "N s/m", "K_r": "N m/rad", "C_r": "N m s/rad"}
+EXTENDED_GROUPS = tuple(TOML_GROUPS["extended"])  # K_t, C_t, K_r, C_r: [extended] keys
 
 
 @dataclass(frozen=True)

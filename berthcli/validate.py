@@ -34,6 +34,7 @@ import numpy as np
 from berthcli.config import ParamFile, Scenario, bundled, load_params, load_scenario
 from berthcli.errors import BerthError
 from berthcli.fit.metrics import mean_defined, r2
+from berthcli.models.params import EXTENDED_ARM, Parameter, ParameterSet
 from berthcli.traces import Trace
 
 # Scenarios that ``berth validate`` runs when it is given none (DESIGN §8): the paper's two cases,
@@ -69,16 +70,6 @@ Progress = Callable[[str], None]
 # models
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Param:
-    """One model parameter as the report lists it (Tables 4-6 style)."""
-
-    name: str
-    value: float | str
-    unit: str = ""
-    note: str = ""
-
-
-@dataclass(frozen=True)
 class ModelRun:
     """One simulation of a model along a reference trace: the canonical trace it produced (on the
     reference's time grid, absolute positions, model normal forces) and the solver's wall time,
@@ -98,7 +89,7 @@ class Model:
     key: str  # short name for files and JSON: "paper"
     label: str  # for tables and legends: "paper (eq. 7)"
     description: str
-    parameters: tuple[Param, ...]
+    parameters: ParameterSet
     solvers: tuple[str, ...]
     simulate: Callable[[Trace, str], ModelRun]
     source: Path | None = None  # the parameter file the parameters came from
@@ -125,24 +116,7 @@ def paper_model(scenario: Scenario, pf: ParamFile | None = None) -> Model:
                 "penetration": run.penetration, "params": params_dict(params)}
         return ModelRun(to_trace(run, result.y, meta), solver, result.wall_s, dict(result.stats))
 
-    p = params
-    table = (
-        *(Param(f"k_R{a.upper()}", k, "N/m", "arm, eq. (1)") for a, k in zip("xyz", p.k_arm,
-                                                                             strict=True)),
-        *(Param(f"c_R{a.upper()}", c, "N s/m", "arm, eq. (1)") for a, c in zip("xyz", p.c_arm,
-                                                                              strict=True)),
-        Param("k_sx", p.k_sx, "N/m", "left clamp, eq. (2)"),
-        Param("c_sx", p.c_sx, "N s/m", "left clamp, eq. (2)"),
-        Param("k_dx", p.k_dx, "N/m", "right clamp, eq. (2)"),
-        Param("c_dx", p.c_dx, "N s/m", "right clamp, eq. (2)"),
-        Param("mu_s", p.mu_s, "", "static friction, eq. (3)"),
-        Param("mu_d", p.mu_d, "", "dynamic friction, eq. (4)"),
-        Param("eps_v", p.eps_v, "m/s", "stick band"),
-        Param("slip_axes", p.slip_axes, "", "velocities in the slip speed, eq. (6)"),
-        Param("m1 (chaser)", p.m_chaser, "kg"),
-        Param("m2 (target)", p.m_target, "kg"),
-        Param("m3 (ee)", p.m_ee, "kg"),
-    )  # fmt: skip
+    table = params.parameters()
     return Model(
         key="paper",
         label="paper (eq. 7)",
@@ -177,14 +151,8 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
                 "extended": {"K_t": arm.K_t, "C_t": arm.C_t, "K_r": arm.K_r, "C_r": arm.C_r}}
         return ModelRun(to_trace(run, result.y, meta), solver, result.wall_s, dict(result.stats))
 
-    from berthcli.config import EXTENDED_UNITS
-
-    table = tuple(
-        Param(f"{group},{axis}", value, EXTENDED_UNITS[group], "arm at the wrist, DESIGN §14")
-        for group, values in zip(("K_t", "C_t", "K_r", "C_r"), (arm.K_t, arm.C_t, arm.K_r,
-                                                              arm.C_r), strict=True)
-        for axis, value in zip("xyz", values, strict=True)
-    )
+    table = ParameterSet(Parameter(name, value) for name, value in
+                         zip(EXTENDED_ARM, arm.as_array(), strict=True))
     key = "extended_" + "_".join(Path(t).stem for t in traces) if traces else "extended"
     return Model(
         key=key,

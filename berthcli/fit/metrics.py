@@ -84,3 +84,40 @@ def weighted_cost(model: np.ndarray, reference: np.ndarray, weights: np.ndarray)
     """sum_c w_c mean_t (model - reference)^2; ``model`` may carry leading batch axes."""
     err = (np.asarray(model) - reference) ** 2
     return err.mean(axis=-2) @ weights
+
+
+# --------------------------------------------------------------------------------------------
+# Deformation coordinates: what the LPM exists to capture, not the rigid drift of the whole
+# --------------------------------------------------------------------------------------------
+DEFORMATION_NAMES = tuple(f"{part} {axis}" for part in ("arm deflection", "grasp motion")
+                          for axis in "xyz")
+MIN_RANGE = 1e-6  # m: a deformation channel whose reference range is smaller is shown, not scored
+
+
+def deformation(states: np.ndarray) -> np.ndarray:
+    """Arm deflection q3 - q1 (end-effector relative to chaser) and grasp motion q2 - q3
+    (target relative to end-effector), x y z each: (..., n, 6) from trace channels (..., n, 18)
+    (displacements of chaser, target, ee, then velocities)."""
+    q1, q2, q3 = states[..., 0:3], states[..., 3:6], states[..., 6:9]
+    return np.concatenate([q3 - q1, q2 - q3], axis=-1)
+
+
+def nrmse(reference: np.ndarray, model: np.ndarray) -> np.ndarray:
+    """RMS error over the reference's range (max - min), per column; NaN where the range is
+    zero."""
+    reference = np.asarray(reference, dtype=np.float64)
+    err = np.sqrt(((np.asarray(model, dtype=np.float64) - reference) ** 2).mean(axis=0))
+    span = np.ptp(reference, axis=0)
+    out = np.full(reference.shape[1], np.nan)
+    ok = span > 0
+    out[ok] = err[ok] / span[ok]
+    return out
+
+
+def deformation_scores(reference: np.ndarray, model: np.ndarray) -> dict[str, np.ndarray]:
+    """R², NRMSE and reference range (m) of the 6 deformation channels of two runs' trace
+    channels, and which are scored (range at least :data:`MIN_RANGE`)."""
+    ref, lpm = deformation(reference), deformation(model)
+    span = np.ptp(ref, axis=0)
+    return {"r2": r2(ref, lpm), "nrmse": nrmse(ref, lpm), "range": span,
+            "scored": span >= MIN_RANGE}

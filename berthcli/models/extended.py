@@ -42,18 +42,34 @@ from berthcli.models.friction import (
     outside_band,
     switch_functions,
 )
-from berthcli.models.params import SLIP, STICK
+from berthcli.models.params import SLIP, STICK, layout_offsets
 
-# Parameter vector layout
-M1, M2, M3 = 0, 1, 2
-I1, I2, I3 = 3, 6, 9  # diagonal inertias, 3 each
-B1, A3, R3, R2 = 12, 15, 18, 21  # offsets, 3 each
-KT, CT, KR, CR = 24, 27, 30, 33  # arm at the wrist, 3 each (x y z)
-KSX, CSX, KDX, CDX = 36, 37, 38, 39
-MUS, MUD, EPSV, XYZ, NETX = 40, 41, 42, 43, 44
-WINV = 45  # derived: inverse of the contact compliance's tangential block (a, b, d)
-INV = 48  # derived: 1/m1 1/m2 1/m3, then 1/I1 (3), 1/I2 (3), 1/I3 (3)
-N_PARAMS = 60
+# Parameter vector layout, generated from its declaration: masses, diagonal inertias, offsets
+# (b1 chaser COM -> arm point, a3 ee COM -> arm point, r3 ee COM -> contact, r2 target COM ->
+# contact), the arm at its action point (x y z each), contact, friction, the X_n switch; then
+# derived entries (the inverse tangential contact compliance (a, b, d); 1/m1 1/m2 1/m3, 1/I1,
+# 1/I2, 1/I3); then the arm as a full 6 x 6 spring-damper (arm6 = 1) instead of the diagonal
+# K_t C_t K_r C_r: a prior K0, C0 (translation then rotation, symmetric, row-major, e.g. the
+# multibody arm's J^-T K_q J^-1 at the action point) scaled per degree of freedom,
+# K = D_K K0 D_K with D_K = diag(sqrt(K_scale)), the same for C; the scaled matrices derived.
+LAYOUT = (
+    ("m1", 1), ("m2", 1), ("m3", 1), ("I1", 3), ("I2", 3), ("I3", 3), ("b1", 3), ("a3", 3),
+    ("r3", 3), ("r2", 3), ("K_t", 3), ("C_t", 3), ("K_r", 3), ("C_r", 3), ("k_sx", 1),
+    ("c_sx", 1), ("k_dx", 1), ("c_dx", 1), ("mu_s", 1), ("mu_d", 1), ("eps_v", 1),
+    ("slip_xyz", 1), ("net_normal", 1), ("winv", 3), ("inv", 12), ("arm6", 1), ("K0", 36),
+    ("C0", 36), ("K_scale", 6), ("C_scale", 6), ("KM", 36), ("CM", 36),
+)  # fmt: skip
+_O = layout_offsets(LAYOUT)
+M1, M2, M3 = _O["m1"], _O["m2"], _O["m3"]
+I1, I2, I3 = _O["I1"], _O["I2"], _O["I3"]
+B1, A3, R3, R2 = _O["b1"], _O["a3"], _O["r3"], _O["r2"]
+KT, CT, KR, CR = _O["K_t"], _O["C_t"], _O["K_r"], _O["C_r"]
+KSX, CSX, KDX, CDX = _O["k_sx"], _O["c_sx"], _O["k_dx"], _O["c_dx"]
+MUS, MUD, EPSV, XYZ, NETX = _O["mu_s"], _O["mu_d"], _O["eps_v"], _O["slip_xyz"], _O["net_normal"]
+WINV, INV = _O["winv"], _O["inv"]
+ARM6, K0, C0, KS, CS, KM, CM = (_O[n] for n in ("arm6", "K0", "C0", "K_scale", "C_scale", "KM",
+                                                "CM"))
+N_PARAMS = _O["size"]
 
 N_STATE = 36
 Q1, Q2, Q3, TH1, TH2, TH3, U1, U2, U3, W1, W2, W3 = (3 * i for i in range(12))
@@ -75,7 +91,15 @@ def _cross_at(y, i, p, j):
 
 @njit(**JIT)
 def fill_derived(p):
-    """Store the derived entries of a parameter vector (the contact compliance inverse)."""
+    """Store the derived entries of a parameter vector (the contact compliance inverse, the
+    scaled arm matrices)."""
+    if p[ARM6] > 0.5:
+        for r in range(6):
+            for c in range(6):
+                scale_k = np.sqrt(p[KS + r] * p[KS + c])
+                scale_c = np.sqrt(p[CS + r] * p[CS + c])
+                p[KM + 6 * r + c] = scale_k * p[K0 + 6 * r + c]
+                p[CM + 6 * r + c] = scale_c * p[C0 + 6 * r + c]
     p[WINV], p[WINV + 1], p[WINV + 2] = _compliance_inverse(p)
     for i in range(3):
         p[INV + i] = 1.0 / p[M1 + i]
@@ -147,6 +171,20 @@ def arm_forces(y, p):
     t1x, t1y, t1z = _cross(y[TH1], y[TH1 + 1], y[TH1 + 2], b1x, b1y, b1z)
     v3x, v3y, v3z = _cross(y[W3], y[W3 + 1], y[W3 + 2], a3x, a3y, a3z)
     v1x, v1y, v1z = _cross(y[W1], y[W1 + 1], y[W1 + 2], b1x, b1y, b1z)
+    if p[ARM6] > 0.5:  # the full 6 x 6 spring-damper
+        d = (y[Q3] + t3x - y[Q1] - t1x, y[Q3 + 1] + t3y - y[Q1 + 1] - t1y,
+             y[Q3 + 2] + t3z - y[Q1 + 2] - t1z, y[TH3] - y[TH1], y[TH3 + 1] - y[TH1 + 1],
+             y[TH3 + 2] - y[TH1 + 2])
+        v = (y[U3] + v3x - y[U1] - v1x, y[U3 + 1] + v3y - y[U1 + 1] - v1y,
+             y[U3 + 2] + v3z - y[U1 + 2] - v1z, y[W3] - y[W1], y[W3 + 1] - y[W1 + 1],
+             y[W3 + 2] - y[W1 + 2])
+        f = np.zeros(6)
+        for r in range(6):
+            acc = 0.0
+            for c in range(6):
+                acc -= p[KM + 6 * r + c] * d[c] + p[CM + 6 * r + c] * v[c]
+            f[r] = acc
+        return f[0], f[1], f[2], f[3], f[4], f[5]
     fwx = -p[KT] * (y[Q3] + t3x - y[Q1] - t1x) - p[CT] * (y[U3] + v3x - y[U1] - v1x)
     fwy = (-p[KT + 1] * (y[Q3 + 1] + t3y - y[Q1 + 1] - t1y)
            - p[CT + 1] * (y[U3 + 1] + v3y - y[U1 + 1] - v1y))

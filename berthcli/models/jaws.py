@@ -44,20 +44,23 @@ from numba import njit
 from berthcli.models import JIT, friction
 from berthcli.models import extended as ext
 from berthcli.models.friction import band_mode, friction_force, outside_band, switch_functions
-from berthcli.models.params import SLIP, STICK
+from berthcli.models.params import SLIP, STICK, layout_offsets
 
 CLAMPS = ("sx", "dx")
-# per-clamp block of the parameter vector, after the extended model's: closing direction along
-# x (+1 or -1), lever L from hinge to pad, jaw mass, distance d of its centre of mass from the
-# hinge axis, its inertia about its centre of mass along the hinge axis, hinge damping c_h,
-# preload F_pre = tau / L, its centre of mass from the end-effector's (3), the hinge axis (3)
-E, LEVER, MASS, DCOM, IC, CH, FPRE, CJ, AX = 0, 1, 2, 3, 4, 5, 6, 7, 10
-JAW_BLOCK = 13
-JAW = (ext.N_PARAMS, ext.N_PARAMS + JAW_BLOCK)  # sx, dx
-LOCK = ext.N_PARAMS + 2 * JAW_BLOCK
-MINV = LOCK + 1  # derived: the 8 x 8 inverse mass matrix of the end-effector and its jaws
-WJ = MINV + 64  # derived: (a, b, d) of the inverse tangential contact compliance
-N_PARAMS = WJ + 3
+# The parameter vector: the extended model's, then per clamp (sx, dx) the jaw's closing
+# direction along x (+1 or -1), lever L from hinge to pad, mass, distance d of its centre of
+# mass from the hinge axis, inertia about its centre of mass along the hinge axis, hinge damping
+# c_h, preload F_pre = tau / L, its centre of mass from the end-effector's (3), the hinge axis
+# (3); then the lock switch and the derived inverse mass matrix (8 x 8) and compliance (a, b, d)
+JAW_FIELDS = (("closing", 1), ("lever", 1), ("mass", 1), ("com_distance", 1), ("inertia", 1),
+              ("damping", 1), ("preload", 1), ("com", 3), ("axis", 3))
+_J = layout_offsets(JAW_FIELDS)
+E, LEVER, MASS, DCOM, IC, CH, FPRE, CJ, AX = (_J[n] for n, _ in JAW_FIELDS)
+JAW_BLOCK = _J["size"]
+_O = layout_offsets((("extended", ext.N_PARAMS), ("sx", JAW_BLOCK), ("dx", JAW_BLOCK),
+                     ("lock", 1), ("minv", 64), ("wj", 3)))
+JAW = (_O["sx"], _O["dx"])
+LOCK, MINV, WJ, N_PARAMS = _O["lock"], _O["minv"], _O["wj"], _O["size"]
 
 N_STATE = ext.N_STATE + 4
 S, SD = ext.N_STATE, ext.N_STATE + 2  # s_sx, s_dx, then their rates

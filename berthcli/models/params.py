@@ -1,14 +1,150 @@
-"""Parameters and layouts of the paper's LPM (DESIGN §4), importable without numba."""
+"""The models' parameters: one declaration of each (name, unit, what it is), the parameter
+object that tables, TOML files, reports and the calibration read (:class:`Parameter`,
+:class:`ParameterSet`), and the compiled vector layouts generated from the declarations.
+Importable without numba.
+"""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-# Parameter vector layout (one row per parameter set in a batch).
-M1, M2, M3, KX, KY, KZ, CX, CY, CZ, KSX, CSX, KDX, CDX, MUS, MUD, EPSV, XYZ = range(17)
-N_PARAMS = 17
+# --------------------------------------------------------------------------------------------
+# Declarations: every parameter a user can set or calibrate, once
+# --------------------------------------------------------------------------------------------
+_AXES = ("X", "Y", "Z")
+DECLARED: dict[str, tuple[str, str]] = {
+    "m1": ("kg", "chaser mass"),
+    "m2": ("kg", "target mass"),
+    "m3": ("kg", "end-effector (arm and gripper) mass"),
+    **{f"k_R{a}": ("N/m", f"arm stiffness {a.lower()}, eq. (1)") for a in _AXES},
+    **{f"c_R{a}": ("N s/m", f"arm damping {a.lower()}, eq. (1)") for a in _AXES},
+    "k_sx": ("N/m", "left clamp stiffness, eq. (2)"),
+    "c_sx": ("N s/m", "left clamp damping, eq. (2)"),
+    "k_dx": ("N/m", "right clamp stiffness, eq. (2)"),
+    "c_dx": ("N s/m", "right clamp damping, eq. (2)"),
+    "mu_s": ("", "static friction coefficient, eq. (3)"),
+    "mu_d": ("", "dynamic friction coefficient, eq. (4)"),
+    "eps_v": ("m/s", "stick band of the relative velocity"),
+    **{f"{g},{a}": (unit, f"extended arm {what} {a} at its action point")
+       for g, unit, what in (("K_t", "N/m", "translational stiffness"),
+                             ("C_t", "N s/m", "translational damping"),
+                             ("K_r", "N m/rad", "rotational stiffness"),
+                             ("C_r", "N m s/rad", "rotational damping"))
+       for a in "xyz"},
+}
+# The paper model's arm in the paper's order (Section 4: Tables 4 and 6)
+PAPER_ARM = ("k_RX", "c_RX", "k_RY", "c_RY", "k_RZ", "c_RZ")
+EXTENDED_ARM = tuple(f"{g},{a}" for g in ("K_t", "C_t", "K_r", "C_r") for a in "xyz")
+# How the parameter files group them ([section] key = [members]): the file format
+TOML_GROUPS: dict[str, dict[str, tuple[str, ...]]] = {
+    "arm": {"k": ("k_RX", "k_RY", "k_RZ"), "c": ("c_RX", "c_RY", "c_RZ")},
+    "extended": {g: tuple(f"{g},{a}" for a in "xyz") for g in ("K_t", "C_t", "K_r", "C_r")},
+}
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One model parameter, lmfit-like: its value, and for the calibration its bounds, whether
+    it varies, and the coordinate the swarm moves in (value = scale * x, or 10**x for ``log``:
+    ranges that span decades)."""
+
+    name: str
+    value: float
+    lower: float = -math.inf
+    upper: float = math.inf
+    vary: bool = False
+    log: bool = False
+    scale: float = 1.0
+
+    @property
+    def unit(self) -> str:
+        return DECLARED[self.name][0]
+
+    @property
+    def note(self) -> str:
+        return DECLARED[self.name][1]
+
+    def to_search(self, value: float | np.ndarray) -> float | np.ndarray:
+        value = np.asarray(value, dtype=np.float64)
+        return np.log10(value) if self.log else value / self.scale
+
+    def from_search(self, x: float | np.ndarray) -> float | np.ndarray:
+        x = np.asarray(x, dtype=np.float64)
+        return 10.0**x if self.log else self.scale * x
+
+
+class ParameterSet(Mapping[str, Parameter]):
+    """An ordered set of :class:`Parameter` by name: what a model runs with and what a
+    calibration varies (``varying``), in declaration order."""
+
+    def __init__(self, parameters: Iterable[Parameter]):
+        self._by_name = {p.name: p for p in parameters}
+        unknown = [n for n in self._by_name if n not in DECLARED]
+        if unknown:
+            raise KeyError(f"undeclared parameter {unknown[0]!r}")
+
+    def __getitem__(self, name: str) -> Parameter:
+        return self._by_name[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._by_name)
+
+    def __len__(self) -> int:
+        return len(self._by_name)
+
+    def numbers(self) -> dict[str, float]:
+        """The values by name."""
+        return {n: p.value for n, p in self._by_name.items()}
+
+    def varying(self) -> tuple[Parameter, ...]:
+        return tuple(p for p in self._by_name.values() if p.vary)
+
+    def with_values(self, values: Mapping[str, float]) -> ParameterSet:
+        """A copy with new values for some parameters (their bounds and search kept)."""
+        return ParameterSet(replace(p, value=float(values[n])) if n in values else p
+                            for n, p in self._by_name.items())
+
+    def group(self, section: str) -> dict[str, list[float]]:
+        """A parameter-file section of :data:`TOML_GROUPS` with this set's values."""
+        return {key: [self[m].value for m in members]
+                for key, members in TOML_GROUPS[section].items()}
+
+
+def parameter_set(values: Mapping[str, float],
+                  bounds: Mapping[str, tuple[float, float]] | None = None,
+                  vary: Iterable[str] = (), log: bool = False,
+                  scale: float = 1.0) -> ParameterSet:
+    """A :class:`ParameterSet` from values by name, with bounds and search for ``vary``."""
+    varying = set(vary)
+    bounds = bounds or {}
+    return ParameterSet(
+        Parameter(name, float(v), *bounds.get(name, (-math.inf, math.inf)), vary=name in varying,
+                  log=log and name in varying, scale=scale)
+        for name, v in values.items())
+
+
+def layout_offsets(layout: tuple[tuple[str, int], ...]) -> dict[str, int]:
+    """Start index of each (name, size) field of a compiled vector layout, and "size"."""
+    offsets, i = {}, 0
+    for name, size in layout:
+        offsets[name] = i
+        i += size
+    return offsets | {"size": i}
+
+
+# --------------------------------------------------------------------------------------------
+# The compiled vector of eq. (7), generated from its declaration (one row per parameter set in
+# a batch); slip_xyz is 1 for slip_axes = "xyz"
+# --------------------------------------------------------------------------------------------
+PAPER_LAYOUT = ("m1", "m2", "m3", "k_RX", "k_RY", "k_RZ", "c_RX", "c_RY", "c_RZ", "k_sx",
+                "c_sx", "k_dx", "c_dx", "mu_s", "mu_d", "eps_v", "slip_xyz")
+M1, M2, M3, KX, KY, KZ, CX, CY, CZ, KSX, CSX, KDX, CDX, MUS, MUD, EPSV, XYZ = (
+    PAPER_LAYOUT.index(n) for n in PAPER_LAYOUT)
+N_PARAMS = len(PAPER_LAYOUT)
 
 STICK, SLIP, BREAKAWAY = 0, 1, 2
 MODE_NAMES = ("stick", "slip", "breakaway")
@@ -36,18 +172,22 @@ class LPMParams:
     eps_v: float = 1e-5  # m/s, stick band
     slip_axes: str = "yz"  # "yz", or "xyz" as eq. (6) is printed
 
+    def parameters(self) -> ParameterSet:
+        """These values as a :class:`ParameterSet` (nothing varies)."""
+        return ParameterSet(Parameter(n, v) for n, v in self.named().items())
+
+    def named(self) -> dict[str, float]:
+        """The values by declared name (the paper's symbols)."""
+        return {"m1": self.m_chaser, "m2": self.m_target, "m3": self.m_ee,
+                **{f"k_R{a}": k for a, k in zip(_AXES, self.k_arm, strict=True)},
+                **{f"c_R{a}": c for a, c in zip(_AXES, self.c_arm, strict=True)},
+                "k_sx": self.k_sx, "c_sx": self.c_sx, "k_dx": self.k_dx, "c_dx": self.c_dx,
+                "mu_s": self.mu_s, "mu_d": self.mu_d, "eps_v": self.eps_v}
+
     def as_array(self) -> np.ndarray:
-        """The parameter vector read by the compiled functions (layout: M1 ... XYZ)."""
-        return np.array(
-            [
-                self.m_chaser, self.m_target, self.m_ee,
-                *self.k_arm, *self.c_arm,
-                self.k_sx, self.c_sx, self.k_dx, self.c_dx,
-                self.mu_s, self.mu_d, self.eps_v,
-                1.0 if self.slip_axes == "xyz" else 0.0,
-            ],
-            dtype=np.float64,
-        )  # fmt: skip
+        """The parameter vector read by the compiled functions (:data:`PAPER_LAYOUT`)."""
+        values = self.named() | {"slip_xyz": 1.0 if self.slip_axes == "xyz" else 0.0}
+        return np.array([values[n] for n in PAPER_LAYOUT], dtype=np.float64)
 
     def with_arm(self, k: tuple[float, ...], c: tuple[float, ...]) -> LPMParams:
         return replace(self, k_arm=tuple(map(float, k)), c_arm=tuple(map(float, c)))

@@ -174,3 +174,44 @@ def read_geometry(
         source=str(mjcf),
         jaws=jaw_geometry,
     )
+
+
+def arm_matrices(mjcf: Path, point: np.ndarray, root: str = "upper_arm",
+                 tip: str = "gripper") -> tuple[np.ndarray, np.ndarray]:
+    """The arm's 6 x 6 stiffness and damping at a world ``point`` rigid with body ``tip``, the
+    chaser held: K = J^-T K_q J^-1 and C = J^-T C_q J^-1 on (translation, rotation), world axes,
+    over the hinge joints from body ``root`` down to ``tip`` (the grasp pose: every joint at its
+    springref 0). The same as :func:`berthcli.multibody.compliance.arm_stiffness`, from the
+    XML alone (no MuJoCo)."""
+    mjcf = Path(mjcf)
+    world = ET.parse(mjcf).getroot().find("worldbody")
+    bodies = [_read_body(b, np.zeros(3), mjcf) for b in world.findall("body")]
+    by_name = {b.name: b for top in bodies for b in _walk(top)}
+    chain: list[_Body] = []
+
+    def find(body: _Body, path: list[_Body]) -> bool:
+        path = path + [body]
+        if body.name == tip:
+            chain.extend(path)
+            return True
+        return any(find(child, path) for child in body.children)
+
+    if root not in by_name or not find(by_name[root], []):
+        raise BerthError(f"{mjcf}: no chain of bodies from {root!r} to {tip!r}")
+    columns, k_q, c_q = [], [], []
+    for body in chain:
+        for joint in body.element.findall("joint"):
+            if joint.get("type", "hinge") != "hinge":
+                continue
+            where = f"{mjcf}: joint {joint.get('name', '?')}"
+            origin = body.origin + _vec(joint.get("pos"), where)
+            axis = _vec(joint.get("axis", "0 0 1"), where)
+            axis = axis / np.linalg.norm(axis)
+            columns.append(np.concatenate([np.cross(axis, np.asarray(point) - origin), axis]))
+            k_q.append(float(joint.get("stiffness", "0")))
+            c_q.append(float(joint.get("damping", "0")))
+    if len(columns) != 6:
+        raise BerthError(f"{mjcf}: the arm from {root!r} to {tip!r} has {len(columns)} hinge "
+                         "joints; a 6 x 6 Cartesian stiffness needs 6")
+    j_inv = np.linalg.inv(np.column_stack(columns))
+    return j_inv.T @ np.diag(k_q) @ j_inv, j_inv.T @ np.diag(c_q) @ j_inv

@@ -160,12 +160,10 @@ def param_sections(
 
 
 def arm_sections(cal: Calibration) -> dict[str, dict[str, list[float]]]:
-    """``[arm]`` (paper model, DESIGN §13) or ``[extended]`` (K_t, C_t, K_r, C_r)."""
-    if cal.space.model == "extended":
-        e = cal.extended
-        return {"extended": {"K_t": list(e.K_t), "C_t": list(e.C_t), "K_r": list(e.K_r),
-                             "C_r": list(e.C_r)}}
-    return {"arm": {"k": list(map(float, cal.arm.k)), "c": list(map(float, cal.arm.c))}}
+    """``[arm]`` (paper model: k, c) or ``[extended]`` (K_t, C_t, K_r, C_r), x y z each, as the
+    parameter files group them (:data:`berthcli.models.params.TOML_GROUPS`)."""
+    section = "extended" if cal.space.model == "extended" else "arm"
+    return {section: cal.parameters.group(section)}
 
 
 def history_csv(cal: Calibration) -> str:

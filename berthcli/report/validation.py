@@ -144,7 +144,7 @@ def parameters_table(v: Validation, res: ModelResult) -> Table:
     """The validated parameters (Tables 4-6 style), bound flags from the calibration record."""
     at_bounds = set(res.model.at_bounds)
     rows = []
-    for p in res.model.parameters:
+    for p in res.model.parameters.values():
         note = p.note
         if p.name in at_bounds:
             note = (note + "; " if note else "") + "on a calibration bound: not identified"
@@ -270,7 +270,7 @@ def model_json(res: ModelResult, holdouts: Sequence[Trace]) -> dict[str, Any]:
         "holdouts": [_holdout_json(h) | {"blind": is_blind_trace(t)}
                      for t, h in zip(holdouts, res.holdouts, strict=True)],
         "solvers": [timing_json(t) for t in res.timings],
-        "parameters": {p.name: p.value for p in res.model.parameters},
+        "parameters": res.model.parameters.numbers(),
     }
     return out
 
