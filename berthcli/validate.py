@@ -33,7 +33,7 @@ import numpy as np
 
 from berthcli.config import ParamFile, Scenario, bundled, load_params, load_scenario
 from berthcli.errors import BerthError
-from berthcli.fit.metrics import mean_defined, r2
+from berthcli.fit.metrics import DEFORMATION_NAMES, deformation_scores, mean_defined, r2
 from berthcli.models.params import EXTENDED_ARM, Parameter, ParameterSet
 from berthcli.traces import Trace
 
@@ -91,9 +91,10 @@ class Model:
     description: str
     parameters: ParameterSet
     solvers: tuple[str, ...]
-    simulate: Callable[[Trace, str], ModelRun]
+    simulate: Callable[[Trace, str, str], ModelRun]  # (reference, solver, penetration)
     source: Path | None = None  # the parameter file the parameters came from
     at_bounds: tuple[str, ...] = ()  # parameters its calibration left on a bound
+    penetration: str = "trace"  # the clamp force source it was calibrated with
 
 
 def _calibration_record(pf: ParamFile | None) -> dict[str, Any]:
@@ -108,9 +109,10 @@ def paper_model(scenario: Scenario, pf: ParamFile | None = None) -> Model:
 
     params = scenario.lpm_params()
     tol = scenario.solver
+    penetration = _calibration_record(pf).get("penetration", scenario.contact.penetration)
 
-    def simulate(reference: Trace, solver: str) -> ModelRun:
-        run = setup(scenario, reference, params)
+    def simulate(reference: Trace, solver: str, penetration: str) -> ModelRun:
+        run = setup(scenario, reference, params, penetration=penetration)
         result = solve(run.problem, solver, tol.rtol, tol.atol, tol.max_step)
         meta = {"generator": "berth validate", "model": "paper", "solver": solver,
                 "penetration": run.penetration, "params": params_dict(params)}
@@ -120,13 +122,14 @@ def paper_model(scenario: Scenario, pf: ParamFile | None = None) -> Model:
     return Model(
         key="paper",
         label="paper (eq. 7)",
-        description="3-mass LPM of eq. (7): arm spring-dampers, clamp spring-dampers on the "
-        f"penetrations ({scenario.contact.penetration}), Karnopp stick-slip friction",
+        description="3-mass LPM of eq. (7): arm spring-dampers, clamp spring-dampers, Karnopp "
+        "stick-slip friction",
         parameters=table,
-        solvers=tuple(SOLVERS),
+        solvers=tuple(SOLVERS) if penetration != "model" else ("kernel",),
         simulate=simulate,
         source=pf.path if pf is not None else None,
         at_bounds=tuple(_calibration_record(pf).get("at_bounds", [])),
+        penetration=penetration,
     )
 
 
@@ -143,8 +146,9 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
     traces = record.get("traces", [])
     on = " + ".join(Path(t).stem for t in traces) if traces else pf.path.stem
 
-    def simulate(reference: Trace, solver: str) -> ModelRun:
-        run = setup(scenario, reference, params, model="extended", extended_arm=arm)
+    def simulate(reference: Trace, solver: str, penetration: str) -> ModelRun:
+        run = setup(scenario, reference, params, model="extended", extended_arm=arm,
+                    penetration=penetration)
         result = solve(run.problem, solver, tol.rtol, tol.atol, tol.max_step)
         meta = {"generator": "berth validate", "model": "extended", "solver": solver,
                 "penetration": run.penetration, "params": params_dict(params),
@@ -156,16 +160,23 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
     key = "extended_" + "_".join(Path(t).stem for t in traces) if traces else "extended"
     return Model(
         key=key,
-        label=f"extended (§14), fit on {on}",
-        description="extended LPM of DESIGN §14: end-effector and target rotation, the arm at "
-        "the wrist (translational and rotational spring-dampers), the net clamp force X_n, "
-        f"friction at the contact point; arm parameters from {pf.path.name} (calibrated on {on})",
+        label=f"extended, fit on {on}",
+        description="extended LPM: end-effector and target rotation, the arm at "
+        f"{_arm_site(scenario)} (translational and rotational spring-dampers), the net clamp "
+        "force X_n, friction at "
+        f"the contact point; arm parameters from {pf.path.name} (calibrated on {on})",
         parameters=table,
         solvers=tuple(s for s in EXTENDED_SOLVERS if s != "rk4"),
         simulate=simulate,
         source=pf.path,
         at_bounds=tuple(record.get("at_bounds", [])),
+        penetration=record.get("penetration", scenario.contact.penetration),
     )
+
+
+def _arm_site(scenario: Scenario) -> str:
+    site = scenario.geometry.arm_site if scenario.geometry is not None else ""
+    return f"site {site!r} of the multibody model" if site else "the [geometry] offset a3"
 
 
 def models_for(scenario: Scenario, params: ParamFile | None = None) -> list[Model]:
@@ -202,6 +213,8 @@ class Scores:
     positions: np.ndarray
     velocities: np.ndarray
     forces: np.ndarray
+    x_n: float  # R² of the net clamp force X_n = F_sx - F_dx (meaningful free-running)
+    deformation: dict[str, np.ndarray]  # r2, nrmse, range (m), scored: 6 each (fit.metrics)
 
     @property
     def mean_displacement(self) -> float | None:
@@ -211,6 +224,15 @@ class Scores:
     @property
     def mean_velocity(self) -> float | None:
         return mean_defined(self.velocities)
+
+    @property
+    def worst_deformation(self) -> tuple[float | None, str]:
+        """The largest NRMSE of a scored deformation channel, and its name."""
+        nrmse = np.where(self.deformation["scored"], self.deformation["nrmse"], np.nan)
+        if np.all(np.isnan(nrmse)):
+            return None, ""
+        i = int(np.nanargmax(nrmse))
+        return float(nrmse[i]), DEFORMATION_NAMES[i]
 
 
 def score(reference: Trace, model: Trace) -> Scores:
@@ -227,6 +249,7 @@ def score(reference: Trace, model: Trace) -> Scores:
     ref, lpm = reference.state_matrix(), model.state_matrix()
     states = r2(ref, lpm)
     t0, t1 = reference.span
+    f_ref, f_lpm = reference.normal_forces(), model.normal_forces()
     return Scores(
         trace=reference.path,
         t0=t0,
@@ -234,8 +257,43 @@ def score(reference: Trace, model: Trace) -> Scores:
         samples=len(reference),
         positions=states[:9],
         velocities=states[9:],
-        forces=r2(reference.normal_forces(), model.normal_forces()),
+        forces=r2(f_ref, f_lpm),
+        x_n=float(r2(f_ref[:, 0] - f_ref[:, 1], f_lpm[:, 0] - f_lpm[:, 1])),
+        deformation=deformation_scores(ref, lpm),
     )
+
+
+HORIZONS = (0.025, 0.1, 0.5)  # s: the paper's window, an intermediate, the long traces
+
+
+def horizon_scores(reference: Trace, model: Trace,
+                   horizons: tuple[float, ...] = HORIZONS) -> dict[float, Scores]:
+    """:func:`score` over each horizon from t0 the reference covers (to half a sample)."""
+    t = reference.t
+    step = float(np.min(np.diff(t)))
+    out = {}
+    for h in horizons:
+        end = t[0] + h
+        if end > t[-1] + 0.5 * step:
+            continue
+        n = int(np.searchsorted(t, end + 0.5 * step))
+        out[h] = score(reference.window(t[0], t[n - 1]), model.window(t[0], t[n - 1]))
+    return out
+
+
+def long_trace(trace: Trace, horizons: tuple[float, ...] = HORIZONS) -> Trace | None:
+    """The trace itself when it covers the longest horizon, else its ``<stem>_long.csv``
+    sibling (the bundled traces' naming), else None."""
+    if trace.t[-1] - trace.t[0] >= max(horizons) - 1e-9:
+        return trace
+    if trace.path is None:
+        return None
+    sibling = Path(trace.path).with_name(Path(trace.path).stem + "_long.csv")
+    if not sibling.is_file():
+        return None
+    from berthcli.traces import read_trace
+
+    return read_trace(sibling)
 
 
 # --------------------------------------------------------------------------------------------
@@ -299,12 +357,12 @@ def time_solvers(
             continue
         if progress is not None:
             progress(f"{model.label}: {name} (warm-up)")
-        first = model.simulate(reference, name)
+        first = model.simulate(reference, name, model.penetration)
         walls = []
         for i in range(repeats):
             if progress is not None:
                 progress(f"{model.label}: {name} {i + 1}/{repeats}")
-            walls.append(model.simulate(reference, name).wall_s)
+            walls.append(model.simulate(reference, name, model.penetration).wall_s)
         kind = "extended" if model.key.startswith("extended") else "paper"
         rows.append(SolverTiming(model.key, name, describe(name, kind), tuple(walls), sim_s,
                                  score(reference, first.trace).mean_displacement))
@@ -331,16 +389,56 @@ def parse_solvers(text: str | None) -> tuple[str, ...]:
 # --------------------------------------------------------------------------------------------
 # one scenario
 # --------------------------------------------------------------------------------------------
+SOURCES = ("trace", "model")  # clamp forces: trace-driven (the paper's) and free-running
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One model with one clamp force source on one trace: the run along the trace (its figures
+    and the paper's scores) and the scores over each horizon on the trace's long version."""
+
+    index: int  # 0: the reference (in-sample), i: the Validation's hold-out i - 1
+    penetration: str  # "trace" | "model"
+    run: ModelRun
+    scores: Scores
+    horizons: dict[float, Scores]  # {} without a long trace
+    long_run: ModelRun | None = None
+
+
 @dataclass(frozen=True)
 class ModelResult:
-    """Everything measured for one model: in-sample and hold-out runs and scores, timings."""
+    """Everything measured for one model: its evaluations (every trace, both sources) and its
+    solver timings (with its own source)."""
 
     model: Model
-    run: ModelRun  # along the reference, with the scenario's solver (the figures)
-    scores: Scores
-    holdout_runs: tuple[ModelRun, ...]  # one per hold-out trace of the Validation
-    holdouts: tuple[Scores, ...]
+    evaluations: tuple[Evaluation, ...]
     timings: list[SolverTiming]
+
+    def evaluation(self, index: int, penetration: str | None = None) -> Evaluation | None:
+        penetration = penetration or self.model.penetration
+        return next((e for e in self.evaluations
+                     if e.index == index and e.penetration == penetration), None)
+
+    def own(self) -> list[Evaluation]:
+        """The evaluations with the model's own source, reference first."""
+        return sorted((e for e in self.evaluations if e.penetration == self.model.penetration),
+                      key=lambda e: e.index)
+
+    @property
+    def run(self) -> ModelRun:
+        return self.own()[0].run
+
+    @property
+    def scores(self) -> Scores:
+        return self.own()[0].scores
+
+    @property
+    def holdout_runs(self) -> tuple[ModelRun, ...]:
+        return tuple(e.run for e in self.own()[1:])
+
+    @property
+    def holdouts(self) -> tuple[Scores, ...]:
+        return tuple(e.scores for e in self.own()[1:])
 
     @property
     def holdout(self) -> Scores | None:
@@ -449,19 +547,23 @@ def validate(
             report(f"{name}: {message}")
 
     results = []
+    traces = (reference, *holdouts)
+    longs = [long_trace(t) for t in traces]
+    free = scenario.geometry is not None and scenario.geometry.jaws is not None
     for model in models_for(scenario, params):
-        if progress is not None:
-            progress(f"{model.label}: {solver} on {_name(reference)}")
-        run = model.simulate(reference, solver)
-        hruns = tuple(model.simulate(h, solver) for h in holdouts)
-        results.append(ModelResult(
-            model=model,
-            run=run,
-            scores=score(reference, run.trace),
-            holdout_runs=hruns,
-            holdouts=tuple(score(h, r.trace) for h, r in zip(holdouts, hruns, strict=True)),
-            timings=time_solvers(model, reference, solvers, repeats, progress),
-        ))  # fmt: skip
+        evaluations = []
+        for penetration in (s for s in SOURCES if s == "trace" or free):
+            for i, (trace, long) in enumerate(zip(traces, longs, strict=True)):
+                if progress is not None:
+                    progress(f"{model.label}: {solver}, {penetration}, on {_name(trace)}")
+                run = model.simulate(trace, solver, penetration)
+                long_run = (run if long is trace else
+                            model.simulate(long, solver, penetration) if long else None)
+                evaluations.append(Evaluation(
+                    i, penetration, run, score(trace, run.trace),
+                    horizon_scores(long, long_run.trace) if long_run else {}, long_run))
+        results.append(ModelResult(model, tuple(evaluations),
+                                   time_solvers(model, reference, solvers, repeats, progress)))
     return Validation(scenario, params, reference, tuple(holdouts), solver, repeats, results,
                       history, history_path, tuple(warnings))
 

@@ -19,12 +19,14 @@ from berthcli.atomic import write_manifest
 from berthcli.cli import main
 from berthcli.config import load_scenario
 from berthcli.integrate.solvers import SOLVERS
+from berthcli.models.params import ParameterSet
 from berthcli.report import tables as tab
 from berthcli.report import validation as rep
 from berthcli.traces import COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS, Trace, sha256_file
 from berthcli.validate import (
     PAPER_TABLE7,
     PAPER_TABLE7_LABEL,
+    Evaluation,
     Model,
     ModelResult,
     ModelRun,
@@ -41,9 +43,12 @@ MB3 = ROOT / "reference_data/mb_3mms.csv"
 MODEL_KEYS = ("paper", "extended_mb_1mms", "extended_mb_1mms_mb_3mms")
 REPORT_FILES = {
     "report.md", "report.html", "summary.json",
-    "positions_chaser.png", "positions_target.png", "positions_ee.png", "normal_forces.png",
+    *(f"{kind}_{body}.png" for kind in ("positions", "velocities")
+      for body in ("chaser", "target", "ee")),
+    "normal_forces.png", "deformation.png", "deformation_free.png",
     "residuals.png", "holdout_positions.png", "convergence.png",
-    *(f"{name}.{ext}" for name in ("r2_positions", "r2_velocities", "r2_forces", "solvers")
+    *(f"{name}.{ext}" for name in ("headline", "r2_positions", "r2_velocities", "r2_forces",
+                                   "horizons", "deformation", "solvers")
       for ext in ("csv", "tex")),
     *(f"parameters_{key}.{ext}" for key in MODEL_KEYS for ext in ("csv", "tex")),
     ".berth-manifest.json",
@@ -101,28 +106,29 @@ def test_zero_variance_channels_are_null_in_json_and_a_dash_in_tables():
     j = rep.scores_json(s)
     assert j["r2"]["chaser"] == {"x": pytest.approx(0.8), "y": 1.0, "z": None}
     assert j["r2_velocity"]["chaser"]["x"] is None
-    assert j["r2_force"] == {"sx": pytest.approx(0.8), "dx": None}
+    assert j["r2_force"]["sx"] == pytest.approx(0.8) and j["r2_force"]["dx"] is None
     assert j["mean_r2_velocity"] is None
     json.dumps(j, allow_nan=False)  # valid JSON: no NaN anywhere
 
     v = fake_validation(REFERENCE, MODEL)
     table = rep.r2_table(v, "positions")
     md = table.markdown()
-    assert "| chaser | x | 0.8000 |" in md and "| chaser | z | — |" in md
-    assert "| mean of the defined |  | 0.9000 |" in md
+    assert "| paper (eq. 7) | in-sample | 0.8000 | 1.0000 | — |" in md
+    assert md.splitlines()[4].endswith("| 0.9000 |")  # the mean over the defined channels
     rows = table.csv().splitlines()
-    assert rows[3] == "chaser,z," and rows[1] == "chaser,x,0.8"  # undefined: empty CSV cell
+    assert rows[1] == "paper (eq. 7),in-sample,0.8,1.0,,,,,,,,0.9"  # undefined: empty cell
     assert "---" in table.latex("tab:x")  # "—" in LaTeX
     assert "<td class=\"num\">—</td>" in table.html()
     forces = rep.force_table(v).markdown()
-    assert "| dx (right) | — |" in forces
+    assert "| paper (eq. 7) | trace-driven | in-sample | 0.8000 | — |" in forces
 
 
 def fake_validation(reference: Trace, model: Trace) -> Validation:
     """A Validation of one hand-made model run, no timings."""
     run = ModelRun(model, "kernel", 0.0)
-    m = Model("paper", "paper (eq. 7)", "test", (), ("kernel",), lambda tr, s: run)
-    result = ModelResult(m, run, score(reference, model), (), (), [])
+    m = Model("paper", "paper (eq. 7)", "test", ParameterSet(()), ("kernel",),
+              lambda tr, s, pen: run)
+    result = ModelResult(m, (Evaluation(0, "trace", run, score(reference, model), {}),), [])
     return Validation(load_scenario(SCENARIO), None, reference, (), "kernel", 1, [result])
 
 
@@ -202,7 +208,7 @@ def test_json_keys_and_summary_json(full_report):
         assert key in summary["solvers"][0]
     assert set(summary["r2"]) == {"chaser", "target", "ee"}
     assert set(summary["r2"]["ee"]) == {"x", "y", "z"}
-    assert set(summary["r2_force"]) == {"sx", "dx"}
+    assert set(summary["r2_force"]) == {"sx", "dx", "x_n"}
     holdout = summary["holdout"]
     assert holdout["trace"].endswith("mb_3mms.csv")
     assert {"r2", "r2_velocity", "mean_r2_displacement"} <= set(holdout)
@@ -219,13 +225,23 @@ def test_json_keys_and_summary_json(full_report):
     assert inputs["params"]["path"].endswith("calibrated_1mms.toml")
     on_disk = json.loads((folder / "summary.json").read_text())
     assert on_disk["r2"] == summary["r2"] and on_disk["inputs"] == inputs
-    # the R² tables carry the in-sample and the hold-out columns, model by model
-    header = (folder / "r2_positions.csv").read_text().splitlines()[0]
-    assert header.startswith(
-        'body,axis,"paper (eq. 7), in-sample","paper (eq. 7), hold-out mb_3mms",')
-    assert '"extended (§14), fit on mb_1mms, hold-out mb_3mms"' in header
+    # the R² tables carry a row per model and trace, a column per channel
+    rows = (folder / "r2_positions.csv").read_text().splitlines()
+    assert rows[0] == ("model,trace,ch x,ch y,ch z,tg x,tg y,tg z,ee x,ee y,ee z,mean")
+    assert [r.split(",")[:2] for r in rows[1:3]] == [["paper (eq. 7)", "in-sample"],
+                                                     ["paper (eq. 7)", "hold-out"]]
     assert [m["label"] for m in summary["models"]][1:] == [
-        "extended (§14), fit on mb_1mms", "extended (§14), fit on mb_1mms + mb_3mms"]
+        "extended, fit on mb_1mms", "extended, fit on mb_1mms + mb_3mms"]
+    # every model, both clamp force sources, every trace, with the long-trace horizons
+    evaluations = summary["models"][1]["evaluations"]
+    assert {(e["penetration"], e["kind"]) for e in evaluations} == {
+        (p, k) for p in ("trace", "model") for k in ("in-sample", "hold-out")}
+    ins = next(e for e in evaluations if e["kind"] == "in-sample" and e["penetration"] == "model")
+    assert set(ins["horizons"]) == {"0.025", "0.1", "0.5"}
+    assert ins["horizons"]["0.5"]["samples"] == 5001
+    assert set(ins["deformation"]) == {f"{p} {a}" for p in ("arm deflection", "grasp motion")
+                                       for a in "xyz"}
+    assert ins["worst_deformation"]["channel"] in ins["deformation"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -414,10 +430,14 @@ def test_import_fit_contact_calibrate_validate_end_to_end(run_cli, tmp_path):
     files = {p.name for p in folder.iterdir()}
     # one model (the --params file has no [extended]); convergence.png from calibrate
     one_model = {f for f in REPORT_FILES if not f.startswith("parameters_")}
-    assert files == one_model - {"holdout_positions.png"} | {"parameters.csv", "parameters.tex"}
+    # no long version of this trace: no horizons, no deformation over 0.5 s
+    no_long = {"deformation.png", "deformation_free.png", "horizons.csv", "horizons.tex",
+               "deformation.csv", "deformation.tex"}
+    assert files == (one_model - {"holdout_positions.png"} - no_long
+                     | {"parameters.csv", "parameters.tex"})
     md = (folder / "report.md").read_text()
-    assert "| target | x | — |" in md.split("R² of the velocities")[1]
-    assert "target,x,\n" in (folder / "r2_velocities.csv").read_text()
+    velocity_rows = (folder / "r2_velocities.csv").read_text().splitlines()
+    assert velocity_rows[0].split(",")[5] == "tg x" and velocity_rows[1].split(",")[5] == ""
     assert "imported.csv" in md and "params.toml" in md
 
 

@@ -235,6 +235,7 @@ class Geometry:
     r2: tuple[float, float, float]  # target COM -> contact point
     source: str = ""
     jaws: tuple[Jaw, Jaw] | None = None  # sx, dx: for the free-running clamps
+    arm_site: str = ""  # where the arm acts: the MJCF site (or "" for explicit offsets)
 
     @staticmethod
     def zero(masses: tuple[float, float, float]) -> Geometry:

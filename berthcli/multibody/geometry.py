@@ -173,6 +173,7 @@ def read_geometry(
         r2=t(contact - t2.com),
         source=str(mjcf),
         jaws=jaw_geometry,
+        arm_site=arm_site,
     )
 
 

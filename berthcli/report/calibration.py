@@ -181,17 +181,19 @@ def read_history(path: Path | io.StringIO) -> np.ndarray:
     return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
 
 
-def plot_convergence(history: np.ndarray, path: Path, title: str) -> None:
+def plot_convergence(history: np.ndarray, path: Path, title: str,
+                     polished: float | None = None) -> None:
     """:func:`convergence_figure` written to ``path`` (atomic)."""
     from berthcli.atomic import replace_with
 
-    fig = convergence_figure(history, title)
+    fig = convergence_figure(history, title, polished)
     replace_with(Path(path), lambda tmp: fig.savefig(tmp, format=Path(path).suffix[1:] or "png",
                                                      dpi=120))
 
 
-def convergence_figure(history: np.ndarray, title: str):
-    """Best and mean personal-best cost against iteration, log scale (Agg)."""
+def convergence_figure(history: np.ndarray, title: str, polished: float | None = None):
+    """Best and mean personal-best cost against iteration, log scale (Agg), and the cost after
+    the least-squares polish, which often does most of the work, one step after the swarm."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -200,6 +202,10 @@ def convergence_figure(history: np.ndarray, title: str):
     ax = fig.add_subplot()
     ax.semilogy(history[:, 0], history[:, 1], color="tab:blue", label="best")
     ax.semilogy(history[:, 0], history[:, 2], color="tab:red", ls="--", label="mean personal best")
+    if polished is not None and np.isfinite(polished) and polished > 0:
+        last = history[-1, 0]
+        ax.semilogy([last, last + 1], [history[-1, 1], polished], color="tab:green", ls="-",
+                    marker="o", ms=4, label=f"after the least-squares polish ({polished:.4g})")
     ax.set_xlabel("iteration")
     ax.set_ylabel("cost")
     ax.set_title(title)
@@ -220,8 +226,9 @@ def write_outputs(out: Path, cal: Calibration, scenario: Scenario, traces: list[
     figure = out.with_name(out.stem + ".convergence.png")
     text = params_text(out, param_sections(cal, scenario, traces, history.name))
     table = history_csv(cal)
+    polished = cal.polish.get("cost_after") if cal.polish else None
     fig = convergence_figure(read_history(io.StringIO(table)),
-                             f"PSO convergence, {scenario.name}")
+                             f"PSO convergence, {scenario.name}", polished)
     with atomic_paths(history, figure, out, what="--out") as (tmp_history, tmp_figure, tmp_out):
         tmp_history.write_text(table, encoding="utf-8")
         fig.savefig(tmp_figure, format="png", dpi=120)

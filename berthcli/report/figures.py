@@ -45,7 +45,9 @@ class Curve:
     label: str
     trace: Trace
     r2_positions: np.ndarray | None = None  # (9,)
-    r2_forces: np.ndarray | None = None  # (2,)
+    r2_forces: np.ndarray | None = None  # (2,), or (3,) with X_n
+    r2_velocities: np.ndarray | None = None  # (9,)
+    r2_deformation: np.ndarray | None = None  # (6,)
 
 
 def _figure(width: float, height: float) -> Figure:
@@ -76,21 +78,29 @@ def _time_label(t0: float) -> str:
     return f"t − t0 [ms]   (t0 = {t0:.6g} s)"
 
 
-def _r2_text(curves: Sequence[Curve], index: int, forces: bool = False) -> str:
-    """ "R² = 0.9931" (one model) or "R² 0.9931 / 0.9990" (several), "—" where undefined."""
+def _r2_marks(ax: Axes, curves: Sequence[Curve], index: int, field: str) -> None:
+    """Each model's R² of the panel's channel, in the model's own colour (so a number is never
+    ambiguous between models), in a row above the panel's right end."""
     from berthcli.report.tables import fixed
 
-    values = [c.r2_forces if forces else c.r2_positions for c in curves]
+    values = [getattr(c, field) for c in curves]
     if any(v is None for v in values):
-        return ""
-    fmt = fixed(4)
-    text = " / ".join(fmt(float(v[index])) for v in values)  # type: ignore[index]
-    return f"R² = {text}" if len(values) == 1 else f"R² {text}"
+        return
+    width = 0.62 / ax.get_position().width / ax.figure.get_figwidth()  # one mark, axes units
+    n = len(values)
+    for i, v in enumerate(values):  # above the panel's right end, left to right in model order
+        ax.text(1.0 - (n - 1 - i) * width, 1.01, f"R² {fixed(4)(float(v[index]))}",
+                transform=ax.transAxes, ha="right", va="bottom", fontsize="x-small",
+                color=_style(i)["color"])
 
 
-def _legend(fig: Figure, axes: Axes, ncols: int) -> None:
-    """One legend for the figure, below the panels (above them it collides with the title)."""
+def _legend(fig: Figure, axes: Axes, width_in: float) -> None:
+    """One legend for the figure, below the panels (above them it collides with the title),
+    in as many columns as its labels fit across the figure (so no entry is cut off)."""
     handles, labels = axes.get_legend_handles_labels()
+    per_char = 0.075  # inch per character of the legend's font, with the handle's share
+    widest = max(len(label) for label in labels) + 6
+    ncols = max(1, min(len(labels), int(width_in / (widest * per_char))))
     fig.legend(handles, labels, loc="outside lower center", ncols=ncols, frameon=False)
 
 
@@ -109,14 +119,12 @@ def _position_panel(ax: Axes, reference: Trace, curves: Sequence[Curve], channel
     axis = AXES[channel % 3]
     body = BODIES[channel // 3]
     ax.set_ylabel(f"{axis} − {axis}(t0) [{unit}]")
-    r2 = _r2_text(curves, channel)
+    _r2_marks(ax, curves, channel, "r2_positions")
     if short:
         ax.set_title(f"{BODY_TITLES[body]}, {axis}", loc="left", fontsize="medium")
-        ax.set_title(r2, loc="right", fontsize="small")
     else:
-        ax.set_title(f"{axis} axis", loc="left", fontsize="medium")
-        ax.set_title(f"{axis}(t0) = {_metres(origin)}" + (f"    {r2}" if r2 else ""),
-                     loc="right", fontsize="small")
+        ax.set_title(f"{axis} axis, {axis}(t0) = {_metres(origin)}", loc="left",
+                     fontsize="medium")
     ax.grid(True, alpha=0.3)
     ax.ticklabel_format(axis="y", useOffset=False)
 
@@ -137,7 +145,64 @@ def positions(reference: Trace, curves: Sequence[Curve], body: str, title: str) 
         _position_panel(ax, reference, curves, 3 * b + a, t0, short=False)
     axes[-1].set_xlabel(_time_label(t0))
     fig.suptitle(title)
-    _legend(fig, axes[0], 1 + len(curves))
+    _legend(fig, axes[0], 7.5)
+    return fig
+
+
+def velocities(reference: Trace, curves: Sequence[Curve], body: str, title: str) -> Figure:
+    """Velocity of one body, x/y/z panels, in mm/s (the paper plots positions only; velocity
+    R² is where an LPM often falls short)."""
+    fig = _figure(7.5, 7.8)
+    axes = fig.subplots(3, 1, sharex=True)
+    t0 = float(reference.t[0])
+    b = BODIES.index(body)
+    for a, ax in enumerate(axes):
+        k = 3 * b + a
+        ax.plot(_time_ms(reference, t0), reference.velocities()[:, k] * 1e3,
+                label=REFERENCE_LABEL, **REFERENCE_STYLE)
+        for i, curve in enumerate(curves):
+            ax.plot(_time_ms(curve.trace, t0), curve.trace.velocities()[:, k] * 1e3,
+                    label=f"LPM, {curve.label}", **_style(i))
+        ax.set_ylabel(f"v{AXES[a]} [mm/s]")
+        ax.set_title(f"{AXES[a]} axis", loc="left", fontsize="medium")
+        _r2_marks(ax, curves, k, "r2_velocities")
+        ax.grid(True, alpha=0.3)
+        ax.ticklabel_format(axis="y", useOffset=False)
+    axes[-1].set_xlabel(_time_label(t0))
+    fig.suptitle(title)
+    _legend(fig, axes[0], 7.5)
+    return fig
+
+
+def deformation(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
+    """The deformation coordinates, 2 x 3 panels: arm deflection q3 - q1 (end-effector relative
+    to chaser, top) and grasp motion q2 - q3 (target relative to end-effector, bottom), x y z,
+    in µm (nm or mm where that reads better)."""
+    from berthcli.fit.metrics import deformation as coordinates
+
+    fig = _figure(12.0, 6.4)
+    axes = fig.subplots(2, 3, sharex=True)
+    t0 = float(reference.t[0])
+    ref = coordinates(reference.state_matrix())
+    runs = [coordinates(c.trace.state_matrix()) for c in curves]
+    for k in range(6):
+        ax = axes[k // 3, k % 3]
+        factor, unit = length_unit(np.concatenate([ref[:, k]] + [r[:, k] for r in runs]))
+        ax.plot(_time_ms(reference, t0), ref[:, k] * factor, label=REFERENCE_LABEL,
+                **REFERENCE_STYLE)
+        for i, (curve, run) in enumerate(zip(curves, runs, strict=True)):
+            ax.plot(_time_ms(curve.trace, t0), run[:, k] * factor, label=f"LPM, {curve.label}",
+                    **_style(i))
+        what, symbol = ("arm deflection", "q3 − q1") if k < 3 else ("grasp motion", "q2 − q3")
+        ax.set_title(f"{what} {AXES[k % 3]}", loc="left", fontsize="medium")
+        ax.set_ylabel(f"{symbol} [{unit}]")
+        _r2_marks(ax, curves, k, "r2_deformation")
+        ax.grid(True, alpha=0.3)
+        ax.ticklabel_format(axis="y", useOffset=False)
+    for ax in axes[-1]:
+        ax.set_xlabel(_time_label(t0))
+    fig.suptitle(title)
+    _legend(fig, axes[0, 0], 12.0)
     return fig
 
 
@@ -153,31 +218,42 @@ def positions_grid(reference: Trace, curves: Sequence[Curve], title: str) -> Fig
     for ax in axes[-1]:
         ax.set_xlabel(_time_label(t0))
     fig.suptitle(title)
-    _legend(fig, axes[0, 0], 1 + len(curves))
+    _legend(fig, axes[0, 0], 12.0)
     return fig
 
 
 def normal_forces(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
-    """Normal force of the left (sx) and right (dx) clamps (paper Figs. 7-8, 12-13)."""
+    """Normal force of the left (sx) and right (dx) clamps (paper Figs. 7-8, 12-13) and the net
+    clamp force X_n = F_sx - F_dx."""
     from berthcli.traces import CLAMPS
 
-    fig = _figure(7.5, 5.8)
-    axes = fig.subplots(2, 1, sharex=True)
+    fig = _figure(7.5, 7.8)
+    axes = fig.subplots(3, 1, sharex=True)
     t0 = float(reference.t[0])
-    for j, (clamp, ax) in enumerate(zip(CLAMPS, axes, strict=True)):
-        ax.plot(_time_ms(reference, t0), reference.normal_forces()[:, j], label=REFERENCE_LABEL,
+
+    def series(trace: Trace, j: int) -> np.ndarray:
+        f = trace.normal_forces()
+        return f[:, j] if j < 2 else f[:, 0] - f[:, 1]
+
+    for j, ax in enumerate(axes):
+        ax.plot(_time_ms(reference, t0), series(reference, j), label=REFERENCE_LABEL,
                 **REFERENCE_STYLE)
         for i, curve in enumerate(curves):
-            ax.plot(_time_ms(curve.trace, t0), curve.trace.normal_forces()[:, j],
+            ax.plot(_time_ms(curve.trace, t0), series(curve.trace, j),
                     label=f"LPM, {curve.label}", **_style(i))
-        ax.set_ylabel(rf"$F_{{n,{clamp}}}$ [N]")
-        ax.set_title(f"normal force, {CLAMP_TITLES[clamp]}", loc="left", fontsize="medium")
-        ax.set_title(_r2_text(curves, j, forces=True), loc="right", fontsize="small")
+        if j < 2:
+            ax.set_ylabel(rf"$F_{{n,{CLAMPS[j]}}}$ [N]")
+            ax.set_title(f"normal force, {CLAMP_TITLES[CLAMPS[j]]}", loc="left",
+                         fontsize="medium")
+        else:
+            ax.set_ylabel(r"$X_n$ [N]")
+            ax.set_title("net clamp force X_n = F_sx − F_dx", loc="left", fontsize="medium")
+        _r2_marks(ax, curves, j, "r2_forces")
         ax.grid(True, alpha=0.3)
         ax.ticklabel_format(axis="y", useOffset=False)
     axes[-1].set_xlabel(_time_label(t0))
     fig.suptitle(title)
-    _legend(fig, axes[0], 1 + len(curves))
+    _legend(fig, axes[0], 7.5)
     return fig
 
 
@@ -205,7 +281,7 @@ def residuals(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
     for ax in axes[-1]:
         ax.set_xlabel(_time_label(t0))
     fig.suptitle(title)
-    _legend(fig, axes[0, 0], len(curves))
+    _legend(fig, axes[0, 0], 12.0)
     return fig
 
 

@@ -200,7 +200,7 @@ def latex_escape(text: str) -> str:
     return out
 
 
-SAFE_LINK = r"(?:https?://[^\s()<>&\"']+|[A-Za-z0-9_.][A-Za-z0-9_./#-]*)"
+SAFE_LINK = r"(?:https?://[^\s()<>&\"']+|#?[A-Za-z0-9_.][A-Za-z0-9_./#-]*)"
 
 
 def inline_html(text: str) -> str:
@@ -208,7 +208,8 @@ def inline_html(text: str) -> str:
 
     Everything is escaped first, quotes included, so user text (a scenario's description, a
     file name) can neither open a tag nor an attribute; a link becomes an ``<a>`` only for an
-    http(s) address or a relative path (no ``javascript:`` or other scheme): else its text.
+    http(s) address, a relative path or an anchor (no ``javascript:`` or other scheme): else
+    its text.
     """
     import re
 

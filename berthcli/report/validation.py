@@ -1,22 +1,22 @@
-"""The report of ``berth validate`` (DESIGN §8, §13): tables, figures, report.md, report.html,
-summary.json, one folder per scenario.
+"""The report of ``berth validate``: tables, figures, report.md, report.html, summary.json.
 
-Layout of ``results/<scenario>/`` (built in a temporary sibling and swapped in whole, so an
-interrupted run leaves the previous report as it was):
+Layout of a report folder (built in a temporary sibling and swapped in whole, so an interrupted
+run leaves the previous report as it was):
 
 - ``report.md`` and ``report.html`` (the same content; the HTML embeds its figures as base64 PNG
-  and needs no other file);
-- figures: ``positions_chaser.png``, ``positions_target.png``, ``positions_ee.png`` (paper
-  Figs. 4-6 / 9-11), ``normal_forces.png`` (Figs. 7-8 / 12-13), ``residuals.png``, and when
-  present ``holdout_positions.png`` and ``convergence.png`` (the PSO history of the parameter
-  file);
-- tables, each as ``.csv`` (full precision, empty cell where undefined) and ``.tex`` (booktabs):
-  ``parameters``, ``r2_positions``, ``r2_velocities``, ``r2_forces``, ``solvers`` (Table 7);
+  and needs no other file), opening with a contents list and the headline table;
+- figures: ``positions_<body>.png`` (paper Figs. 4-6 / 9-11), ``velocities_<body>.png``,
+  ``normal_forces.png`` (Figs. 7-8 / 12-13, free-running, with X_n), ``deformation.png`` and
+  ``deformation_free.png`` (arm deflection and grasp motion over the long trace),
+  ``residuals.png``, ``holdout_positions.png`` per hold-out and ``convergence.png`` (the PSO
+  history of the parameter file, with its polish);
+- tables, each as ``.csv`` (full precision, empty cell where undefined) and ``.tex`` (booktabs);
 - ``summary.json``: every number of the tables, the package versions, the seed, the solver
   tolerances and the sha256 of every input. It is also what ``--json`` prints.
 
-Apart from the wall times (the Table 7 columns and their JSON keys) the report is deterministic:
-no dates, paths relative to the working folder, PNGs without timestamps.
+What each table and figure shows: docs/validation.md. Apart from the wall times (Table 7 and its
+JSON keys) the report is deterministic: no dates, paths relative to the working folder, PNGs
+without timestamps.
 """
 
 from __future__ import annotations
@@ -34,12 +34,15 @@ from typing import Any
 import numpy as np
 
 from berthcli.config import display_path
+from berthcli.fit.metrics import DEFORMATION_NAMES
 from berthcli.report.tables import Column, Table, fixed, inline_html, plain, significant, times
 from berthcli.traces import AXES, BODIES, CLAMPS, Trace, sha256_file
 from berthcli.validate import (
     PAPER_TABLE7,
     PAPER_TABLE7_LABEL,
     PAPER_TABLE7_SIM_S,
+    SOURCES,
+    Evaluation,
     ModelResult,
     Scores,
     SolverTiming,
@@ -57,24 +60,47 @@ VERSION_PACKAGES = ("berth", "numpy", "scipy", "numba", "pyswarms", "matplotlib"
 
 
 # --------------------------------------------------------------------------------------------
-# tables
+# what is where: traces, kinds, sources
 # --------------------------------------------------------------------------------------------
-def _score_columns(v: Validation) -> list[tuple[str, ModelResult, Scores]]:
-    """(header, result, scores) per model and trace: in-sample, then hold-out when scored."""
-    out = []
-    for res in v.results:
-        out.append((f"{res.model.label}, in-sample", res, res.scores))
-        for trace, scores in zip(v.holdouts, res.holdouts, strict=True):
-            out.append((f"{res.model.label}, {holdout_label(trace)}", res, scores))
-    return out
+SOURCE_LABEL = {"trace": "trace-driven", "model": "free-running"}
+
+
+def trace_at(v: Validation, index: int) -> Trace:
+    """The reference (0) or hold-out ``index - 1``."""
+    return v.reference if index == 0 else v.holdouts[index - 1]
+
+
+def kind(v: Validation, index: int) -> str:
+    """"in-sample", "hold-out" or "blind hold-out" (the case no choice has seen)."""
+    if index == 0:
+        return "in-sample"
+    return "blind hold-out" if is_blind_trace(v.holdouts[index - 1]) else "hold-out"
 
 
 def holdout_label(trace: Trace) -> str:
     """"hold-out mb_3mms" or "blind hold-out mb_blind_2mms" (the case no choice has seen)."""
+    stem = Path(trace.path).stem if trace.path is not None else "trace"
+    return f"{'blind ' if is_blind_trace(trace) else ''}hold-out {stem}"
+
+
+def is_blind_trace(trace: Trace) -> bool:
     from berthcli.validate import is_blind
 
-    stem = Path(trace.path).stem if trace.path is not None else "trace"
-    return f"{'blind ' if is_blind(trace) else ''}hold-out {stem}"
+    return is_blind(trace)
+
+
+def _stem(trace: Trace) -> str:
+    return Path(trace.path).stem if trace.path is not None else "trace"
+
+
+def _rows(v: Validation, sources: bool = True):
+    """(result, evaluation) in report order: model, then source (its own first), then trace."""
+    for res in v.results:
+        order = [res.model.penetration] + [s for s in SOURCES if s != res.model.penetration]
+        for pen in order if sources else [res.model.penetration]:
+            for e in sorted((e for e in res.evaluations if e.penetration == pen),
+                            key=lambda e: e.index):
+                yield res, e
 
 
 def _trace_note(v: Validation) -> str:
@@ -89,55 +115,114 @@ def _trace_note(v: Validation) -> str:
     return note
 
 
-def is_blind_trace(trace: Trace) -> bool:
-    from berthcli.validate import is_blind
+SOURCE_NOTE = ("Sources of the clamp forces: trace-driven, eq. (2) on the reference's own "
+               "penetrations (the paper's arrangement); free-running, the jaws as hinged bodies, "
+               "nothing read from the trace after its first sample (docs/models.md).")
 
-    return is_blind(trace)
+
+# --------------------------------------------------------------------------------------------
+# tables
+# --------------------------------------------------------------------------------------------
+def headline_table(v: Validation) -> Table:
+    """The headline: every model, source and trace, the paper's mean r at 25 ms and over the
+    long trace, and the worst deformation channel over the long trace."""
+    rows = []
+    for res, e in _rows(v):
+        longest = e.horizons.get(max(e.horizons)) if e.horizons else None
+        worst, channel = longest.worst_deformation if longest else (None, "")
+        rows.append([res.model.label, SOURCE_LABEL[e.penetration], kind(v, e.index),
+                     e.scores.mean_displacement,
+                     longest.mean_displacement if longest else None, worst, channel])
+    horizon = max((max(e.horizons) for _, e in _rows(v) if e.horizons), default=None)
+    h = f" {horizon:g} s" if horizon else " (long)"
+    return Table(
+        "headline", "Headline: mean R² of the absolute positions (the paper's r) and the worst "
+        "deformation channel",
+        [Column("model"), Column("clamp forces"), Column("trace"),
+         Column("mean R² 25 ms", R2, "r"), Column(f"mean R²{h}", R2, "r"),
+         Column(f"worst deformation NRMSE{h}", fixed(3), "r"), Column("channel")], rows,
+        [_trace_note(v), SOURCE_NOTE,
+         "Deformation: arm deflection q3 − q1 and grasp motion q2 − q3 per axis; NRMSE = RMS "
+         "error / range of the reference, over the channels whose range is at least 1 µm."])
 
 
 def r2_table(v: Validation, quantity: str) -> Table:
-    """R² per body and axis of ``quantity`` ("positions": the paper's r, or "velocities"),
-    one column per model and trace, and the mean over the defined channels."""
-    cols = _score_columns(v)
-    rows: list[list[Any]] = []
-    for b, body in enumerate(BODIES):
-        for a, axis in enumerate(AXES):
-            rows.append([BODY_NAMES[body], axis] + [_nan(getattr(s, quantity)[3 * b + a])
-                                                    for _, _, s in cols])
-    means = [s.mean_displacement if quantity == "positions" else s.mean_velocity
-             for _, _, s in cols]
-    rows.append(["mean of the defined", ""] + means)
+    """R² per body and axis of ``quantity`` ("positions": the paper's r, or "velocities") at
+    the reference's window, one row per model and trace (each model with its own source)."""
+    rows = []
+    for res, e in _rows(v, sources=False):
+        values = getattr(e.scores, quantity)
+        mean = e.scores.mean_displacement if quantity == "positions" else e.scores.mean_velocity
+        rows.append([res.model.label, kind(v, e.index)] + [_nan(x) for x in values] + [mean])
     what = "positions (the paper's r)" if quantity == "positions" else "velocities"
+    channels = [Column(f"{BODY_SHORT[b]} {a}", R2, "r") for b in BODIES for a in AXES]
     return Table(
-        name=f"r2_{quantity}",
-        caption=f"R² of the {what}, LPM against the multibody reference",
-        columns=[Column("body"), Column("axis")] + [Column(h, R2, "r") for h, _, _ in cols],
-        rows=rows,
-        notes=[
-            _trace_note(v),
-            "R² = 1 − RSS/TSS on the reference's time grid; — where the reference channel has "
-            "no variance (R² undefined).",
-        ],
-    )
+        f"r2_{quantity}", f"R² of the {what}, LPM against the multibody reference",
+        [Column("model"), Column("trace")] + channels + [Column("mean", R2, "r")], rows,
+        [_trace_note(v), "Each model with the clamp forces it was calibrated with. R² = 1 − "
+         "RSS/TSS on the reference's time grid; — where the reference channel has no variance "
+         "(R² undefined). ch = chaser, tg = target, ee = end-effector."])
+
+
+BODY_SHORT = {"chaser": "ch", "target": "tg", "ee": "ee"}
 
 
 def force_table(v: Validation) -> Table:
-    """R² of each clamp's normal force (paper Figs. 7-8, 12-13)."""
-    cols = _score_columns(v)
-    rows = [[CLAMP_NAME[c]] + [_nan(s.forces[j]) for _, _, s in cols]
-            for j, c in enumerate(CLAMPS)]
-    notes = [_trace_note(v)]
-    if v.scenario.contact.penetration == "trace":
-        notes.append(
-            "The LPM's normal force is k·δ + c·δ̇ on the reference's own penetrations "
-            "(contact.penetration = \"trace\", as in the paper), so this R² measures the contact "
-            "law of Table 5, not the motion."
-        )
-    return Table("r2_forces", "R² of the normal forces, LPM against the multibody reference",
-                 [Column("clamp")] + [Column(h, R2, "r") for h, _, _ in cols], rows, notes)
+    """R² of each clamp's normal force (paper Figs. 7-8, 12-13) and of X_n, both sources."""
+    rows = [[res.model.label, SOURCE_LABEL[e.penetration], kind(v, e.index),
+             _nan(e.scores.forces[0]), _nan(e.scores.forces[1]), _nan(e.scores.x_n)]
+            for res, e in _rows(v)]
+    return Table(
+        "r2_forces", "R² of the normal forces and the net clamp force X_n = F_sx − F_dx",
+        [Column("model"), Column("clamp forces"), Column("trace"), Column("sx (left)", R2, "r"),
+         Column("dx (right)", R2, "r"), Column("X_n", R2, "r")], rows,
+        [_trace_note(v), "Trace-driven, the force is k·δ + c·δ̇ on the reference's own "
+         "penetrations, so its R² measures the contact law of Table 5, not the motion; "
+         "free-running, it is the model's prediction."])
 
 
-CLAMP_NAME = {"sx": "sx (left)", "dx": "dx (right)"}
+def horizons_table(v: Validation) -> Table:
+    """Mean R² of the absolute positions and the worst deformation NRMSE over each horizon."""
+    horizons = sorted({h for _, e in _rows(v) for h in e.horizons})
+    rows = []
+    for res, e in _rows(v):
+        rows.append([res.model.label, SOURCE_LABEL[e.penetration], kind(v, e.index)]
+                    + [e.horizons[h].mean_displacement if h in e.horizons else None
+                       for h in horizons]
+                    + [e.horizons[h].worst_deformation[0] if h in e.horizons else None
+                       for h in horizons])
+    cols = ([Column(f"R² {h:g} s", R2, "r") for h in horizons]
+            + [Column(f"worst NRMSE {h:g} s", fixed(3), "r") for h in horizons])
+    return Table(
+        "horizons", "Accuracy against the horizon: mean R² of the absolute positions and the "
+        "worst deformation NRMSE, on the long traces",
+        [Column("model"), Column("clamp forces"), Column("trace")] + cols, rows,
+        [_trace_note(v) + "; every horizon starts at t0 of the trace's 0.5 s version "
+         "(<name>_long.csv)", SOURCE_NOTE])
+
+
+def deformation_table(v: Validation) -> Table:
+    """NRMSE of each deformation channel over the longest horizon; a channel whose reference
+    range is below 1 µm is shown in parentheses and not scored."""
+    rows = []
+    horizon = None
+    for res, e in _rows(v):
+        if not e.horizons:
+            continue
+        horizon = max(e.horizons)
+        d = e.horizons[horizon].deformation
+        cells = [_nan(float(x)) if scored else f"({float(x):.3f})"
+                 for x, scored in zip(d["nrmse"], d["scored"], strict=True)]
+        rows.append([res.model.label, SOURCE_LABEL[e.penetration], kind(v, e.index)] + cells)
+    names = [Column(n.replace("arm deflection", "arm").replace("grasp motion", "grasp"),
+                    fixed(3), "r") for n in DEFORMATION_NAMES]
+    return Table(
+        "deformation", f"NRMSE of the deformation coordinates over {horizon or 0:g} s",
+        [Column("model"), Column("clamp forces"), Column("trace")] + names, rows,
+        ["arm = arm deflection q3 − q1 (end-effector relative to chaser); grasp = grasp motion "
+         "q2 − q3 (target relative to end-effector). NRMSE = RMS error / range of the "
+         "reference; in parentheses: a range below 1 µm, shown, not scored. R² of every "
+         "channel: summary.json."])
 
 
 def parameters_table(v: Validation, res: ModelResult) -> Table:
@@ -202,9 +287,11 @@ def solver_table(v: Validation) -> Table:
 
 def tables(v: Validation) -> list[Table]:
     """Every table of the report, in report order."""
-    return ([parameters_table(v, r) for r in v.results]
-            + [r2_table(v, "positions"), r2_table(v, "velocities"), force_table(v),
-               solver_table(v)])
+    out = [headline_table(v)] + [parameters_table(v, r) for r in v.results]
+    out += [r2_table(v, "positions"), r2_table(v, "velocities"), force_table(v)]
+    if any(e.horizons for _, e in _rows(v)):
+        out += [horizons_table(v), deformation_table(v)]
+    return out + [solver_table(v)]
 
 
 def _nan(x: float) -> float | None:
@@ -224,17 +311,30 @@ def _by_body(values: np.ndarray) -> dict[str, dict[str, float | None]]:
 
 
 def scores_json(s: Scores) -> dict[str, Any]:
-    """R² of one run: ``r2`` (positions), ``r2_velocity``, ``r2_force``, means, the trace."""
+    """R² of one run: ``r2`` (positions), ``r2_velocity``, ``r2_force`` (with X_n), means, the
+    deformation coordinates (R², NRMSE, range, scored) and the trace."""
+    d = s.deformation
+    worst, channel = s.worst_deformation
     return {
         "trace": _path(s.trace),
         "window": [s.t0, s.t1],
         "samples": s.samples,
         "r2": _by_body(s.positions),
         "r2_velocity": _by_body(s.velocities),
-        "r2_force": {c: _nan(s.forces[j]) for j, c in enumerate(CLAMPS)},
+        "r2_force": {c: _nan(s.forces[j]) for j, c in enumerate(CLAMPS)} | {"x_n": _nan(s.x_n)},
         "mean_r2_displacement": s.mean_displacement,
         "mean_r2_velocity": s.mean_velocity,
+        "deformation": {name: {"r2": _nan(d["r2"][i]), "nrmse": _nan(d["nrmse"][i]),
+                               "range_m": float(d["range"][i]), "scored": bool(d["scored"][i])}
+                        for i, name in enumerate(DEFORMATION_NAMES)},
+        "worst_deformation": {"nrmse": worst, "channel": channel},
     }
+
+
+def evaluation_json(v: Validation, e: Evaluation) -> dict[str, Any]:
+    """One model, source and trace: the scores at the trace's window and over each horizon."""
+    return {"kind": kind(v, e.index), "penetration": e.penetration, **scores_json(e.scores),
+            "horizons": {f"{h:g}": scores_json(sc) for h, sc in e.horizons.items()}}
 
 
 def timing_json(t: SolverTiming) -> dict[str, Any]:
@@ -257,22 +357,24 @@ def timing_json(t: SolverTiming) -> dict[str, Any]:
     }
 
 
-def model_json(res: ModelResult, holdouts: Sequence[Trace]) -> dict[str, Any]:
-    """One model's results: in-sample scores, hold-out, solver timings, parameters."""
+def model_json(res: ModelResult, v: Validation) -> dict[str, Any]:
+    """One model's results: in-sample scores (its own source), hold-outs, every evaluation
+    (both sources, every trace and horizon), solver timings, parameters."""
     ins = scores_json(res.scores)
-    out: dict[str, Any] = {
+    return {
         "key": res.model.key,
         "label": res.model.label,
         "description": res.model.description,
+        "penetration": res.model.penetration,
         **{k: ins[k] for k in ("r2", "r2_velocity", "r2_force", "mean_r2_displacement",
                                "mean_r2_velocity")},
         "holdout": _holdout_json(res.holdout),
         "holdouts": [_holdout_json(h) | {"blind": is_blind_trace(t)}
-                     for t, h in zip(holdouts, res.holdouts, strict=True)],
+                     for t, h in zip(v.holdouts, res.holdouts, strict=True)],
+        "evaluations": [evaluation_json(v, e) for r, e in _rows(v) if r is res],
         "solvers": [timing_json(t) for t in res.timings],
         "parameters": res.model.parameters.numbers(),
     }
-    return out
 
 
 def _holdout_json(s: Scores | None) -> dict[str, Any] | None:
@@ -336,13 +438,13 @@ def summary(v: Validation) -> dict[str, Any]:
     ``mean_r2_displacement``, ``holdout`` and ``solvers``; ``models`` repeats them for every
     model, side by side; then what the numbers depend on.
     """
-    first = model_json(v.results[0], v.holdouts)
+    first = model_json(v.results[0], v)
     sc = v.scenario
     out: dict[str, Any] = {
         "scenario": sc.name,
         **{k: first[k] for k in ("r2", "r2_velocity", "r2_force", "mean_r2_displacement",
                                  "mean_r2_velocity", "holdout", "solvers")},
-        "models": [model_json(r, v.holdouts) for r in v.results],
+        "models": [model_json(r, v) for r in v.results],
         "trace": _path(v.reference.path),
         "window": list(v.reference.span),
         "samples": len(v.reference),
@@ -379,15 +481,33 @@ class FigureFile:
     caption: str
 
 
-def _curves(v: Validation, holdout: int | None = None):
-    """One curve per model along the reference, or along hold-out number ``holdout``."""
+def _curve(res: ModelResult, e: Evaluation, long: bool = False, source: bool = False):
+    """A model's run along a trace (or the long trace) with its R² per channel, labelled by the
+    model (and its clamp forces' source)."""
     from berthcli.report.figures import Curve
 
+    label = res.model.label + (f", {SOURCE_LABEL[e.penetration]}" if source else "")
+    if long:
+        h = max(e.horizons)
+        sc, trace = e.horizons[h], e.long_run.trace.window(*_span(e.horizons[h]))
+    else:
+        sc, trace = e.scores, e.run.trace
+    return Curve(label, trace, sc.positions, np.append(sc.forces, sc.x_n), sc.velocities,
+                 sc.deformation["r2"])
+
+
+def _span(sc: Scores) -> tuple[float, float]:
+    return sc.t0, sc.t1
+
+
+def _curves(v: Validation, index: int = 0, penetration: str | None = None,
+            long: bool = False) -> list:
+    """One curve per model along trace ``index``, with its own source or ``penetration``."""
     out = []
     for res in v.results:
-        run, s = (res.run, res.scores) if holdout is None else (res.holdout_runs[holdout],
-                                                                 res.holdouts[holdout])
-        out.append(Curve(res.model.label, run.trace, s.positions, s.forces))
+        e = res.evaluation(index, penetration)
+        if e is not None and (not long or e.horizons):
+            out.append(_curve(res, e, long, source=penetration is not None))
     return out
 
 
@@ -414,53 +534,81 @@ def write_figures(v: Validation, folder: Path) -> list[FigureFile]:
     ref = v.reference
     curves = _curves(v)
     trace_name = Path(ref.path).name if ref.path else "reference"
+    marks = ("each panel shows the change from t0, its value at t0 in the panel's title, and "
+             "each model's R² in its own colour")
     made: list[FigureFile] = []
-    for body in BODIES:
-        title = f"Absolute position of the {BODY_NAMES[body]}: {name}, {trace_name}"
-        fig = figures.positions(ref, curves, body, title)
-        file = f"positions_{body}.png"
+
+    def add(fig, file: str, heading: str, caption: str) -> None:
         figures.save(fig, folder / file)
-        made.append(FigureFile(
-            file, f"Absolute position of the {BODY_NAMES[body]}{cf(body)}",
-            f"{_styles(v, capital=True)}, x/y/z; each panel shows the change from t0, its "
-            "value at t0 in the panel's title, and the R².",
-        ))  # fmt: skip
-    fig = figures.normal_forces(ref, curves, f"Normal forces of the clamps: {name}, {trace_name}")
-    figures.save(fig, folder / "normal_forces.png")
+        made.append(FigureFile(file, heading, caption))
+
+    for body in BODIES:
+        add(figures.positions(ref, curves, body, f"Absolute position of the {BODY_NAMES[body]}: "
+                              f"{name}, {trace_name}"),
+            f"positions_{body}.png", f"Absolute position of the {BODY_NAMES[body]}{cf(body)}",
+            f"{_styles(v, capital=True)}, x/y/z; {marks}.")
+    for body in BODIES:
+        add(figures.velocities(ref, curves, body, f"Velocity of the {BODY_NAMES[body]}: {name}, "
+                               f"{trace_name}"),
+            f"velocities_{body}.png", f"Velocity of the {BODY_NAMES[body]}",
+            f"{_styles(v, capital=True)}, x/y/z, with each model's R².")
+    free = _curves(v, 0, "model") or curves
     forces = "s" if "-" in str(paper.get("forces", "")) else ""
-    made.append(FigureFile(
+    add(figures.normal_forces(ref, free, f"Normal forces and X_n: {name}, {trace_name}"),
         "normal_forces.png",
-        "Normal forces of the left and right clamps"
+        "Normal forces of the left and right clamps, and X_n"
         + (f" (cf. paper Fig{forces}. {paper['forces']})" if paper else ""),
-        f"Left (sx) and right (dx) clamp normal force: {_styles(v)}.",
-    ))  # fmt: skip
-    fig = figures.residuals(ref, curves, f"Position residuals, LPM − multibody: {name}")
-    figures.save(fig, folder / "residuals.png")
-    made.append(FigureFile("residuals.png", "Residuals, LPM − multibody",
-                           "Position error of the LPM per body (rows) and axis (columns)."))
+        "Left (sx) and right (dx) clamp normal force and their difference X_n: the multibody "
+        "reference (solid blue) and each model free-running, its prediction (trace-driven "
+        "models replay the reference's penetrations).")
+    long_ref = _long_reference(v)
+    if long_ref is not None:
+        for file, pen, what in (("deformation.png", None, "each model with the clamp forces "
+                                 "it was calibrated with"),
+                                ("deformation_free.png", "model", "each model free-running")):
+            long_curves = _curves(v, 0, pen, long=True)
+            if not long_curves:
+                continue
+            span = long_curves[0].trace.span
+            add(figures.deformation(long_ref.window(*span), long_curves,
+                                    f"Deformation over {span[1] - span[0]:.3g} s: {name}, "
+                                    f"{what}"),
+                file, f"Deformation over the long trace, {what}",
+                "Arm deflection q3 − q1 and grasp motion q2 − q3, x/y/z, on the 0.5 s version "
+                f"of the trace: the multibody reference (solid blue) and {what}, with R².")
+    add(figures.residuals(ref, curves, f"Position residuals, LPM − multibody: {name}"),
+        "residuals.png", "Residuals, LPM − multibody",
+        "Position error of the LPM per body (rows) and axis (columns).")
     for i, trace in enumerate(v.holdouts):
         hname = Path(trace.path).name if trace.path else "hold-out"
         label = holdout_label(trace)
-        fig = figures.positions_grid(trace, _curves(v, holdout=i),
-                                     f"{label[0].upper() + label[1:]}: {name} parameters")
         file = "holdout_positions.png" if i == 0 else f"holdout_{i + 1}_positions.png"
-        figures.save(fig, folder / file)
-        made.append(FigureFile(
+        add(figures.positions_grid(trace, _curves(v, i + 1),
+                                   f"{label[0].upper() + label[1:]}: {name} parameters"),
             file, f"{label[0].upper() + label[1:]}: the same parameters on `{hname}`",
             "Positions (change from t0) of chaser, target and end-effector on a trace the "
-            f"parameters were not calibrated on: {_styles(v)}.",
-        ))  # fmt: skip
+            f"parameters were not calibrated on: {_styles(v)}.")
     if v.history is not None:
         from berthcli.report.calibration import plot_convergence
 
+        polished = (v.calibration or {}).get("polish_cost_after")
         plot_convergence(v.history, folder / "convergence.png",
                          f"PSO convergence of {Path(v.params.path).name}" if v.params and
-                         v.params.path else "PSO convergence")
+                         v.params.path else "PSO convergence",
+                         float(polished) if isinstance(polished, int | float) else None)
         made.append(FigureFile(
             "convergence.png", "PSO convergence of the calibration",
-            f"Best and mean personal-best cost per iteration, from `{_path(v.history_path)}`.",
+            f"Best and mean personal-best cost per iteration, from `{_path(v.history_path)}`, "
+            "and the cost after the least-squares polish.",
         ))  # fmt: skip
     return made
+
+
+def _long_reference(v: Validation) -> Trace | None:
+    """The in-sample trace's long version the horizons were scored on."""
+    from berthcli.validate import long_trace
+
+    return long_trace(v.reference)
 
 
 # --------------------------------------------------------------------------------------------
@@ -518,47 +666,21 @@ def _trace_source(trace: Trace) -> str:
             + (f" ({made})" if made else ""))
 
 
-def _summary_items(v: Validation) -> list[str]:
-    items = []
-    for res in v.results:
-        s = res.scores
-        text = (f"{res.model.label}: mean R² of displacements (the paper's mean r) "
-                f"**{R2(s.mean_displacement)}** in-sample")
-        for trace, h in zip(v.holdouts, res.holdouts, strict=True):
-            text += f", **{R2(h.mean_displacement)}** {holdout_label(trace)}"
-        items.append(text + f"; the paper reports {PAPER_TABLE7['ode23t'][1]:.4f} (Table 7).")
-        worst = _worst(s)
-        if worst:
-            items.append(f"{res.model.label}: lowest in-sample position R² {worst}.")
-        if res.timings:
-            fastest = min(res.timings, key=lambda t: t.wall_mean)
-            items.append(
-                f"{res.model.label}: fastest solver {fastest.name}, "
-                f"{fastest.wall_mean * 1e3:.4g} ms for {fastest.sim_s:.4g} s simulated, "
-                f"{times(fastest.faster_than_realtime)}× faster than real time."
-            )
-            slowest = max(res.timings, key=lambda t: t.realtime_ratio)
-            verdict = "all faster than real time" if slowest.realtime_ratio < 1 else (
-                f"{slowest.name} is the slowest at {slowest.realtime_ratio:.3g}× real time")
-            items.append(f"{res.model.label}: {len(res.timings)} solver(s) timed, {verdict}.")
-    return items
+def slug(text: str) -> str:
+    """The anchor GitHub gives a Markdown heading (lower case, punctuation dropped, spaces as
+    hyphens); report.html uses the same ids, so the contents links work in both."""
+    import re
 
-
-def _worst(s: Scores) -> str:
-    ok = [(float(v), i) for i, v in enumerate(s.positions) if np.isfinite(v)]
-    if not ok:
-        return ""
-    value, i = min(ok)
-    return f"{R2(value)} ({BODY_NAMES[BODIES[i // 3]]} {AXES[i % 3]})"
+    text = re.sub(r"[^\w\- ]", "", text.replace("`", "").lower())
+    return text.replace(" ", "-")
 
 
 def document(v: Validation, figures: Sequence[FigureFile]) -> list[Block]:
     """The report's content, in order."""
     sc = v.scenario
     all_tables = {t.name: t for t in tables(v)}
-    blocks: list[Block] = [Heading(1, f"Validation of the LPM: {sc.name}")]
-    if sc.description:
-        blocks.append(Para(sc.description + "."))
+    sections: list[tuple[str, list[Block]]] = []
+    sections.append(("Headline", [TableBlock(all_tables["headline"])]))
     setting = [
         f"scenario: `{_path(sc.path)}`",
         f"reference trace: {_trace_source(v.reference)}",
@@ -566,42 +688,42 @@ def document(v: Validation, figures: Sequence[FigureFile]) -> list[Block]:
     ]
     for trace in v.holdouts:
         setting.append(f"{holdout_label(trace)} trace: {_trace_source(trace)}")
-    setting += [f"model: {r.model.label}, {r.model.description}" for r in v.results]
+    setting += [f"model: {r.model.label}, {r.model.description}; calibrated "
+                f"{SOURCE_LABEL[r.model.penetration]}" for r in v.results]
     setting.append(
         f"R² and figures from the `{v.solver}` solver (rtol {sc.solver.rtol:g}, atol "
         f"{sc.solver.atol:g}, max step {sc.solver.max_step:g} s); friction slip_axes "
-        f"\"{sc.friction.slip_axes}\", penetration \"{sc.contact.penetration}\""
-    )
-    blocks += [Items(tuple(setting)), Heading(2, "Summary"), Items(tuple(_summary_items(v)))]
-
-    blocks.append(Heading(2, "Parameters"))
-    blocks += [TableBlock(t) for name, t in all_tables.items() if name.startswith("parameters")]
-
-    blocks += [
-        Heading(2, "Accuracy"),
-        Para("R² = 1 − RSS/TSS per channel (paper Section 4, its \"r\"), the LPM against the "
-             "multibody reference on the reference's time grid. Positions are compared as "
-             "displacements from t0, which for two runs that start from the same absolute "
-             "position is the R² of the absolute positions the paper plots. Hold-out columns "
-             "score the same parameters on a trace they were not calibrated on (beyond the "
-             "paper, which re-fits per case)."),
-        TableBlock(all_tables["r2_positions"]),
-        TableBlock(all_tables["r2_velocities"]),
-        TableBlock(all_tables["r2_forces"]),
-        Heading(2, "Figures"),
-    ]
+        f"\"{sc.friction.slip_axes}\"")
+    sections.append(("Setting", [Items(tuple(setting))]))
+    sections.append(("Parameters", [TableBlock(t) for name, t in all_tables.items()
+                                    if name.startswith("parameters")]))
+    accuracy: list[Block] = [Para(
+        "R² = 1 − RSS/TSS per channel (paper Section 4, its \"r\"), the LPM against the "
+        "multibody reference on the reference's time grid; positions compared as displacements "
+        "from t0, which for two runs starting from the same absolute position is the R² of the "
+        "absolute positions the paper plots. Beside it, the deformation the LPM exists to "
+        "capture, and the accuracy over the long traces (docs/validation.md).")]
+    accuracy += [TableBlock(all_tables[n]) for n in ("r2_positions", "r2_velocities",
+                                                     "r2_forces", "horizons", "deformation")
+                 if n in all_tables]
+    sections.append(("Accuracy", accuracy))
+    figs: list[Block] = []
     for fig in figures:
-        blocks += [Heading(3, fig.heading), FigureBlock(fig)]
-    blocks += [Para(f"Note: {w}.") for w in v.warnings]
-    blocks += [
-        Heading(2, "Solver timing (Table 7)"),
-        Para("Each solver of DESIGN §7 runs the whole window; the paper's Table 7 reports the "
-             "mean of 5 runs of its MATLAB solvers on 0.025 s of the 1 mm/s case."),
-        TableBlock(all_tables["solvers"]),
-        Heading(2, "Provenance"),
-        Items(tuple(_provenance(v))),
-        Para(f"Reproduce: `{reproduce_command(v)}`"),
-    ]
+        figs += [Heading(3, fig.heading), FigureBlock(fig)]
+    figs += [Para(f"Note: {w}.") for w in v.warnings]
+    sections.append(("Figures", figs))
+    sections.append(("Solver timing (Table 7)", [
+        Para("Each solver runs the whole window; the paper's Table 7 reports the mean of 5 "
+             "runs of its MATLAB solvers on 0.025 s of the 1 mm/s case."),
+        TableBlock(all_tables["solvers"])]))
+    sections.append(("Provenance", [Items(tuple(_provenance(v))),
+                                    Para(f"Reproduce: `{reproduce_command(v)}`")]))
+    blocks: list[Block] = [Heading(1, f"Validation of the LPM: {sc.name}")]
+    if sc.description:
+        blocks.append(Para(sc.description + "."))
+    blocks.append(Items(tuple(f"[{title}](#{slug(title)})" for title, _ in sections)))
+    for title, content in sections:
+        blocks += [Heading(2, title)] + content
     return blocks
 
 
@@ -672,7 +794,8 @@ body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; li
 h1 { border-bottom: 2px solid #1f4e79; padding-bottom: .2em; }
 h2 { border-bottom: 1px solid #ccc; padding-bottom: .15em; margin-top: 2em; }
 code { background: #f3f3f3; padding: 0 .25em; border-radius: 3px; font-size: 90%; }
-table { border-collapse: collapse; margin: 1em 0 .3em; font-size: 92%; }
+.scroll { overflow-x: auto; max-width: 100%; }
+table { border-collapse: collapse; margin: 1em 0 .3em; font-size: 88%; }
 caption { caption-side: top; text-align: left; font-weight: 600; padding-bottom: .4em; }
 th, td { padding: .25em .7em; border-bottom: 1px solid #ddd; }
 thead th { border-top: 2px solid #333; border-bottom: 1px solid #333; }
@@ -694,13 +817,13 @@ def html_document(blocks: Sequence[Block], folder: Path, title: str) -> str:
            f"<title>{html.escape(title)}</title>", f"<style>{CSS}</style>", "</head>", "<body>"]
     for b in blocks:
         if isinstance(b, Heading):
-            out.append(f"<h{b.level}>{inline_html(b.text)}</h{b.level}>")
+            out.append(f'<h{b.level} id="{slug(b.text)}">{inline_html(b.text)}</h{b.level}>')
         elif isinstance(b, Para):
             out.append(f"<p>{inline_html(b.text)}</p>")
         elif isinstance(b, Items):
             out.append("<ul>" + "".join(f"<li>{inline_html(i)}</li>" for i in b.items) + "</ul>")
         elif isinstance(b, TableBlock):
-            out.append(b.table.html())
+            out.append(f'<div class="scroll">{b.table.html()}</div>')
         else:
             data = base64.b64encode((folder / b.figure.name).read_bytes()).decode("ascii")
             out.append(
@@ -792,29 +915,43 @@ def report_target(cases: Sequence[Any], report_dir: Path | None, every: bool) ->
 
 
 def index_markdown(validations: Sequence[Validation], folders: Sequence[str]) -> str:
-    """reports/README.md: one line per scenario and model, linking its report (in subfolder
-    ``folders``), with the mean R² of displacements in-sample and on each hold-out."""
+    """reports/README.md: one line per scenario, model and clamp force source, linking its
+    report (in subfolder ``folders``): the paper's mean r at 25 ms in-sample and on each
+    hold-out, and over the long trace the mean r and the worst deformation channel."""
     labels = list(dict.fromkeys(_kind(t) for v in validations for t in v.holdouts))
     lines = ["# Validation reports", "",
              "Made by `berth validate --report` on the bundled scenarios: each model with its "
              "shipped calibrated parameters against the scenario's own multibody trace "
              "(in-sample), against the other scenario's trace (hold-out, not blind: modelling "
              "and calibration choices were made looking at it) and against the blind case "
-             "(generated after every choice, never used to make one).", "",
-             "Mean R² of displacements (the paper's mean r):", "",
-             "| scenario | model | parameters | in-sample | "
-             + " | ".join(labels) + " |",
-             "| --- | --- | --- | ---: | " + " | ".join("---:" for _ in labels) + " |"]
+             "(generated after every choice, never used to make one); each with the clamp forces "
+             "trace-driven (the paper's arrangement: the reference's own penetrations) and "
+             "free-running (the jaws as hinged bodies: nothing read from the trace after t0).",
+             "", "Mean R² of the absolute positions (the paper's mean r) over 25 ms, and over "
+             "the 0.5 s long trace with its worst deformation NRMSE (arm deflection, grasp "
+             "motion; RMS error / range):", "",
+             "| scenario | model | clamp forces | in-sample | " + " | ".join(labels)
+             + " | in-sample 0.5 s | worst NRMSE 0.5 s |",
+             "| --- | --- | --- | ---: | " + " | ".join("---:" for _ in labels) + " | ---: | --- |"]
     for v, rel in zip(validations, folders, strict=True):
-        for i, res in enumerate(v.results):
+        first = True
+        for res, e in _rows(v):
+            if e.index != 0:
+                continue
             cells = dict.fromkeys(labels, "—")
-            for trace, h in zip(v.holdouts, res.holdouts, strict=True):
-                cells[_kind(trace)] = f"{R2(h.mean_displacement)} (`{Path(trace.path).name}`)"
+            for i, trace in enumerate(v.holdouts, start=1):
+                other = res.evaluation(i, e.penetration)
+                if other is not None:
+                    cells[_kind(trace)] = f"{R2(other.scores.mean_displacement)} ({_stem(trace)})"
+            longest = e.horizons.get(max(e.horizons)) if e.horizons else None
+            worst, channel = longest.worst_deformation if longest else (None, "")
             lines.append(" | ".join([
-                f"| [{v.scenario.name}]({rel}/report.md)" if i == 0 else "|",
-                res.model.label,
-                f"`{res.model.source.name}`" if res.model.source else "scenario's own",
-                R2(res.scores.mean_displacement), *cells.values()]) + " |")
+                f"| [{v.scenario.name}]({rel}/report.md)" if first else "|",
+                res.model.label, SOURCE_LABEL[e.penetration],
+                R2(e.scores.mean_displacement), *cells.values(),
+                R2(longest.mean_displacement) if longest else "—",
+                f"{fixed(3)(worst)} ({channel})" if worst is not None else "—"]) + " |")
+            first = False
     lines += ["", f"The paper's mean r of displacements is {PAPER_TABLE7['ode23t'][1]:.4f} "
               "(Table 7, its Simscape trace of the 1 mm/s case).", ""]
     return "\n".join(lines)
