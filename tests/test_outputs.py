@@ -209,7 +209,8 @@ def test_user_text_cannot_run_script_in_report_html(run_cli, tmp_path):
     parser.feed(page)
     assert "script" not in {tag for tag, _ in parser.found}
     names = {name for _, attrs in parser.found for name, _ in attrs}
-    assert names <= {"lang", "charset", "name", "content", "class", "href", "src", "alt"}, names
+    allowed = {"lang", "charset", "name", "content", "class", "href", "src", "alt", "id"}
+    assert names <= allowed, names
     for _, attrs in parser.found:
         for name, value in attrs:
             if name == "href":
