@@ -9,6 +9,16 @@ import pytest
 from berthcli.cli import main
 
 
+def pytest_collection_modifyitems(config, items):
+    """The long fuzz (marker ``fuzz_long``) runs only when selected, e.g. ``-m fuzz_long``."""
+    if "fuzz_long" in (config.getoption("markexpr") or ""):
+        return
+    skip = pytest.mark.skip(reason="long fuzz: select it with -m fuzz_long")
+    for item in items:
+        if "fuzz_long" in item.keywords:
+            item.add_marker(skip)
+
+
 @dataclass
 class CliResult:
     code: int
