@@ -11,3 +11,23 @@ class BerthError(Exception):
 
 class ComputationError(Exception):
     """A computation that could not proceed (e.g. a solver that failed); exit code 1."""
+
+
+def require_file(path) -> None:  # path: pathlib.Path
+    """Refuse, in one line naming it, a path that is not an existing regular file (including a
+    name the file system cannot hold, which ``Path.is_file`` raises on instead of answering)."""
+    try:
+        if path.is_file():
+            return
+        missing = not path.exists()
+    except OSError as exc:
+        raise BerthError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    raise BerthError(f"{path}: file not found" if missing else f"{path}: not a file")
+
+
+def is_file(path) -> bool:  # path: pathlib.Path
+    """``path.is_file()``, False for a name the file system cannot hold."""
+    try:
+        return path.is_file()
+    except OSError:
+        return False

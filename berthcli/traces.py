@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from berthcli.errors import BerthError
+from berthcli.errors import BerthError, is_file, require_file
 
 BODIES = ("chaser", "target", "ee")
 AXES = ("x", "y", "z")
@@ -171,37 +171,279 @@ def check_columns(data: dict[str, np.ndarray], where: str, first_row: int = 1) -
         )
 
 
-def read_trace(path: Path | str) -> Trace:
-    """Read a canonical CSV (and its meta sidecar when present)."""
-    import pandas as pd
+# --------------------------------------------------------------------------------------------
+# reading: one validated path for every canonical trace and its sidecar
+# --------------------------------------------------------------------------------------------
+MAX_HEADER_BYTES = 1 << 20  # a header row longer than this is not a trace's
+META_MAX_BYTES = 16 << 20  # a sidecar holds provenance, not data
+META_MAX_DEPTH = 64  # nesting levels of a sidecar
+_CELL_BYTES = b"0123456789+-.eE, \t\r\n"  # every byte of a plain numeric body
+_CHUNK = 1 << 22  # bytes read at a time by the streaming passes
 
+
+def read_trace(path: Path | str) -> Trace:
+    """Read a canonical CSV (and its meta sidecar when present).
+
+    The format: UTF-8 text (a BOM allowed), lines ending in LF or CRLF; row 1 names the
+    columns, each once, every canonical column present (extra columns are allowed, and ignored
+    once read); every later row has as many comma-separated fields as the header, each a finite
+    number in the grammar of :mod:`berthcli.numtext` (spaces around it allowed), no blank rows
+    between them; t strictly increasing. The sidecar: see :func:`read_meta` and
+    :func:`check_meta`.
+
+    The body is parsed by numpy's typed reader when it holds only number characters (memory
+    about 0.4x the file); anything else, or a parse failure, is located by a streaming pass
+    that names the row and column of the first bad cell.
+    """
     path = Path(path)
-    if not path.is_file():
-        raise BerthError(f"{path}: file not found")
+    require_file(path)
     try:
-        frame = pd.read_csv(path, dtype=str, keep_default_na=False)
-    except pd.errors.EmptyDataError:
-        raise BerthError(f"{path}: file is empty") from None
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise BerthError(f"{path}: not a readable CSV: {exc}") from None
-    missing = [c for c in COLUMNS if c not in frame.columns]
-    if missing:
-        raise BerthError(f"{path}: column {missing[0]} is missing (not a canonical trace)")
-    data = {}
-    for c in COLUMNS:
-        values = pd.to_numeric(frame[c], errors="coerce").to_numpy(dtype=np.float64)
-        bad = np.isnan(values) & (frame[c].str.strip().str.lower() != "nan").to_numpy()
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise BerthError(
-                f"{path}: row {i + 2}, column {c}: {frame[c].iloc[i]!r} is not a number"
-            )
-        data[c] = values
+        names, offset = _read_header(path)
+        table = _read_body(path, offset, names)
+    except OSError as exc:
+        raise BerthError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    data = {c: table[:, names.index(c)] for c in COLUMNS}
     meta: dict[str, Any] = {}
     mp = meta_path(path)
-    if mp.is_file():
-        try:
-            meta = json.loads(mp.read_text())
-        except json.JSONDecodeError as exc:
-            raise BerthError(f"{mp}: not valid JSON: {exc}") from None
+    if is_file(mp):
+        meta = read_meta(mp)
+        check_meta(meta, mp, path, names, table.shape[0])
     return Trace(data, meta, path, first_row=2)
+
+
+def _decode_line(path: Path, row: int, raw: bytes) -> str:
+    """One line of a trace as text; refuses what is not UTF-8 text."""
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")) or (row == 1 and raw[1:2] == b"\x00"):
+        raise BerthError(f"{path}: row {row}: UTF-16 text; a canonical trace is UTF-8 (ASCII)")
+    if b"\x00" in raw:
+        raise BerthError(f"{path}: row {row}: holds a NUL byte (a binary file, not a trace)")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise BerthError(f"{path}: row {row}: not UTF-8 text") from None
+
+
+def _read_header(path: Path) -> tuple[list[str], int]:
+    """The column names of row 1 and the byte offset of row 2."""
+    with path.open("rb") as fh:
+        raw = fh.readline(MAX_HEADER_BYTES + 1)
+    if not raw.strip():
+        raise BerthError(f"{path}: file is empty" if not raw else f"{path}: row 1 is blank "
+                         "(the header names the columns)")
+    if len(raw) > MAX_HEADER_BYTES:
+        raise BerthError(f"{path}: row 1 is longer than {MAX_HEADER_BYTES >> 20} MiB: not a "
+                         "trace header")
+    offset = len(raw)
+    text = _decode_line(path, 1, raw).removeprefix("\ufeff").rstrip("\n").removesuffix("\r")
+    names = [n.strip(" \t") for n in text.split(",")]
+    missing = [c for c in COLUMNS if c not in names]
+    if missing:
+        raise BerthError(f"{path}: column {missing[0]} is missing (not a canonical trace)")
+    seen: dict[str, int] = {}
+    for j, name in enumerate(names, start=1):
+        if not name:
+            raise BerthError(f"{path}: row 1, field {j}: empty column name")
+        if name in seen:
+            raise BerthError(f"{path}: row 1: column {name} appears twice in the header (fields "
+                             f"{seen[name]} and {j}), so it is ambiguous")
+        seen[name] = j
+    return names, offset
+
+
+def _scan_body(path: Path, offset: int) -> tuple[bool, int]:
+    """(every byte is a number character with CR only before LF, number of rows to the last
+    non-blank one), in one streaming pass."""
+    plain = True
+    newlines = 0
+    after_content = 0  # newlines after the last non-blank byte
+    content = False
+    with path.open("rb") as fh:
+        fh.seek(offset)
+        while chunk := fh.read(_CHUNK):
+            if chunk.endswith(b"\r"):
+                chunk += fh.read(1)
+            if plain and (chunk.translate(None, _CELL_BYTES)
+                          or chunk.count(b"\r") != chunk.count(b"\r\n")):
+                plain = False
+            n = chunk.count(b"\n")
+            newlines += n
+            stripped = chunk.rstrip(b" \t\r\n")
+            if stripped:
+                content = True
+                after_content = chunk.count(b"\n", len(stripped))
+            else:
+                after_content += n
+    return plain, (newlines - after_content + 1) if content else 0
+
+
+def _read_body(path: Path, offset: int, names: list[str]) -> np.ndarray:
+    """Rows 2.. as a float table (rows, columns), or a BerthError naming the first bad cell."""
+    import io
+    import warnings
+
+    plain, rows = _scan_body(path, offset)
+    if rows == 0:
+        return np.empty((0, len(names)))
+    if plain:  # the fast typed parse; whatever it refuses or doubts is read row by row
+        try:
+            raw = path.open("rb")
+            raw.seek(offset)
+            with io.TextIOWrapper(raw, encoding="ascii", newline="") as text:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("error")
+                    table = np.loadtxt(text, delimiter=",", comments=None, dtype=np.float64,
+                                       ndmin=2)
+            if table.shape == (rows, len(names)):
+                return table
+        except (ValueError, UserWarning):
+            pass
+    return _read_rows(path, offset, names, rows)
+
+
+def _read_rows(path: Path, offset: int, names: list[str], rows: int) -> np.ndarray:
+    """The body parsed row by row (streaming); a BerthError names the first row and column
+    at fault."""
+    from berthcli.numtext import FLOAT, why_not_float
+
+    table = np.empty((rows, len(names)))
+    with path.open("rb") as fh:
+        fh.seek(offset)
+        for i, raw in enumerate(fh):
+            row = i + 2
+            if i == rows:
+                break  # only blank lines follow
+            line = _decode_line(path, row, raw).removesuffix("\n").removesuffix("\r")
+            if not line.strip(" \t\r"):
+                raise BerthError(f"{path}: row {row}: blank line between data rows")
+            cells = line.split(",")
+            if len(cells) != len(names):
+                hint = ("an extra field, or a decimal comma?" if len(cells) > len(names)
+                        else "a missing field?")
+                raise BerthError(f"{path}: row {row}: {len(cells)} fields, but the header (row "
+                                 f"1) names {len(names)} columns ({hint})")
+            for j, cell in enumerate(cells):
+                text = cell.strip(" \t")
+                if FLOAT.fullmatch(text):
+                    table[i, j] = float(text)
+                    continue
+                why = why_not_float(text) if text else "an empty cell is not a number"
+                raise BerthError(f"{path}: row {row}, column {names[j]}: {why}")
+    return table
+
+
+def read_meta(path: Path) -> dict[str, Any]:
+    """Read a ``.meta.json`` sidecar: a UTF-8 JSON object of at most 16 MiB, nested at most 64
+    deep, every number finite; the keys berth reads are typed (``generator``, ``engine``,
+    ``engine_version``: text; ``window``: two numbers or null)."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        if size > META_MAX_BYTES:
+            raise BerthError(f"{path}: {size / 2**20:.0f} MiB; a meta sidecar holds at most "
+                             f"{META_MAX_BYTES >> 20} MiB of provenance")
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise BerthError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")) or raw[1:2] == b"\x00":
+        raise BerthError(f"{path}: UTF-16 or UTF-32 text; a meta sidecar is UTF-8 JSON")
+    try:
+        text = raw.decode("utf-8").removeprefix("\ufeff")
+    except UnicodeDecodeError as exc:
+        raise BerthError(f"{path}: not UTF-8 text (byte {exc.start + 1}); a meta sidecar is "
+                         "UTF-8 JSON") from None
+    try:
+        meta = json.loads(text, parse_constant=_json_constant, parse_float=_json_float,
+                          parse_int=_json_int)
+    except _MetaValueError as exc:
+        raise BerthError(f"{path}: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise BerthError(f"{path}: not valid JSON: {exc}") from None
+    except RecursionError:
+        raise BerthError(f"{path}: nested more than {META_MAX_DEPTH} levels deep") from None
+    if not isinstance(meta, dict):
+        raise BerthError(f"{path}: a meta sidecar is a JSON object, got {_json_kind(meta)}")
+    depth = _depth(meta)
+    if depth > META_MAX_DEPTH:
+        raise BerthError(f"{path}: nested {depth} levels deep (at most {META_MAX_DEPTH})")
+    for key in ("generator", "engine", "engine_version"):
+        if key in meta and not isinstance(meta[key], str):
+            raise BerthError(f"{path}: {key}: must be text, got {_json_kind(meta[key])}")
+    window = meta.get("window")
+    if window is not None and not (
+        isinstance(window, list) and len(window) == 2
+        and all(isinstance(x, int | float) and not isinstance(x, bool) for x in window)
+    ):
+        raise BerthError(f"{path}: window: must be [t0, t1] in s or null, got "
+                         f"{_json_kind(window)}")
+    return meta
+
+
+def check_meta(meta: dict[str, Any], mp: Path, csv: Path, names: list[str], rows: int) -> None:
+    """Refuse a sidecar that contradicts its CSV: ``rows``, ``columns`` and ``units`` (SI for
+    the canonical columns) must say what the CSV holds (a sidecar left from another version of
+    the file, or a trace cut short)."""
+    if "rows" in meta:
+        r = meta["rows"]
+        if isinstance(r, bool) or not isinstance(r, int):
+            raise BerthError(f"{mp}: rows: must be an integer, got {_json_kind(r)}")
+        if r != rows:
+            raise BerthError(f"{mp}: rows: says {r}, but {csv} has {rows} data rows (cut short, "
+                             "or the sidecar of another version of the file?)")
+    if "columns" in meta:
+        c = meta["columns"]
+        if not isinstance(c, list) or not all(isinstance(x, str) for x in c):
+            raise BerthError(f"{mp}: columns: must be a list of column names")
+        if c != names:
+            raise BerthError(f"{mp}: columns: lists {len(c)} columns that are not the "
+                             f"{len(names)} of the header of {csv} in order (the sidecar of "
+                             "another version of the file?)")
+    if "units" in meta:
+        u = meta["units"]
+        if not isinstance(u, dict) or not all(isinstance(v, str) for v in u.values()):
+            raise BerthError(f"{mp}: units: must map column names to unit names")
+        for c, unit in u.items():
+            if c in UNITS and unit != UNITS[c]:
+                raise BerthError(f"{mp}: units: {c} is in {unit!r}, but a canonical trace is SI "
+                                 f"({UNITS[c]!r}); bring other units in with berth import")
+
+
+class _MetaValueError(ValueError):
+    pass
+
+
+def _json_constant(name: str) -> Any:
+    raise _MetaValueError(f"{name} is not a finite number (JSON has none)")
+
+
+def _json_float(text: str) -> float:
+    value = float(text)
+    if not np.isfinite(value):
+        raise _MetaValueError(f"{text[:40]} is beyond the float range")
+    return value
+
+
+def _json_int(text: str) -> int:
+    if len(text) > 310:  # beyond any float: no sidecar value needs it
+        raise _MetaValueError(f"an integer of {len(text.lstrip('-'))} digits")
+    return int(text)
+
+
+def _json_kind(value: Any) -> str:
+    if isinstance(value, bool) or value is None:
+        return json.dumps(value)
+    kinds = {dict: "an object", list: "an array", str: "text", int: "a number",
+             float: "a number"}  # fmt: skip
+    return kinds.get(type(value), type(value).__name__)
+
+
+def _depth(obj: Any) -> int:
+    """Nesting depth of a JSON value, without recursion."""
+    depth, stack = 0, [(obj, 1)]
+    while stack:
+        node, d = stack.pop()
+        depth = max(depth, d)
+        if isinstance(node, dict):
+            stack.extend((v, d + 1) for v in node.values())
+        elif isinstance(node, list):
+            stack.extend((v, d + 1) for v in node)
+    return depth
