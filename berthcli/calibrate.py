@@ -60,6 +60,7 @@ PARAM_NAMES = ("k_RX", "c_RX", "k_RY", "c_RY", "k_RZ", "c_RZ")
 PARAM_UNITS = ("N/m", "N s/m", "N/m", "N s/m", "N/m", "N s/m")
 FAILED_COST = 1e30  # a particle whose run was abandoned (never happens inside sane bounds)
 BOUND_TOL = 1e-6  # distance to a bound, in search units relative to the range, "on the bound"
+MAX_RESTARTS = 100  # independently seeded swarms (--restarts): more is a typo
 
 
 @dataclass(frozen=True)
@@ -416,7 +417,7 @@ def with_contact(
     From the parameter file when it has a [contact] section; otherwise fitted to the traces as
     ``berth fit-contact`` does, with the scenario's alpha (eq. 11-12), all traces pooled.
     """
-    from berthcli.contact import fit_contact
+    from berthcli.contact import fit_contact, not_a_fit
 
     if params is not None:
         contact = replace(
@@ -432,6 +433,10 @@ def with_contact(
         scenario.contact.alpha,
         where=where,
     )
+    problems = not_a_fit(fit)
+    if problems:
+        raise BerthError(f"{where}: {problems[0]}: not a fit of the contact law; give it in "
+                         "--params [contact]")
     law = fit.parameters()
     contact = replace(scenario.contact, **law)
     return replace(scenario, contact=contact), "fitted"

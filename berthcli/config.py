@@ -6,6 +6,7 @@ folder. Every error names the file and the key.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -14,13 +15,17 @@ import numpy as np
 
 from berthcli.core.params import ExtendedArm, Geometry, LPMParams
 from berthcli.errors import BerthError
-from berthcli.tomlcheck import Table, read_toml
+from berthcli.tomlcheck import Table, read_toml, show
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SOLVER_NAMES = (
     "ode23", "ode45", "ode78", "ode113", "ode15s", "ode23s", "ode23t", "ode23tb", "kernel",
 )  # fmt: skip
 NORMALISE = ("none", "variance", "group")
+# PSO limits: a swarm this big or this long is a typo, and numpy's seed is 32 bits
+MAX_PARTICLES = 10_000
+MAX_ITERATIONS = 1_000_000
+MAX_SEED = 2**32 - 1
 CHANNELS = ("all", "positions")
 
 
@@ -270,14 +275,14 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
         scale=cal.float("scale", 1e5, gt=0.0),
         lower=lower,
         upper=upper,
-        particles=cal.int("particles", 60, ge=2),
-        iterations=cal.int("iterations", 1200, ge=1),
+        particles=cal.int("particles", 60, ge=2, le=MAX_PARTICLES),
+        iterations=cal.int("iterations", 1200, ge=1, le=MAX_ITERATIONS),
         c1=cal.float("c1", 1.49, ge=0.0),
         c2=cal.float("c2", 1.49, ge=0.0),
         inertia=cal.float("inertia", 0.7298, ge=0.0, le=1.1),
         ftol=cal.float("ftol", 1e-20, ge=0.0),
-        stall=cal.int("stall", 20, ge=1),
-        seed=cal.int("seed", 2025, ge=0),
+        stall=cal.int("stall", 20, ge=1, le=MAX_ITERATIONS),
+        seed=cal.int("seed", 2025, ge=0, le=MAX_SEED),
         normalise=cal.str("normalise", "variance", choices=NORMALISE),
         channels=cal.str("channels", "all", choices=CHANNELS),
         polish=cal.bool("polish", True),
@@ -406,7 +411,57 @@ def load_params(path: Path | str) -> ParamFile:
     if arm is None and contact is None and extended is None:
         raise BerthError(f"{path}: none of the sections [arm], [contact], [extended]")
     other = {k: v for k, v in root.data.items() if k not in ("arm", "contact", "extended")}
+    _check_plain(other, path, "")
+    if root.has("calibration"):
+        other["calibration"] = _read_calibration_record(root.table("calibration"))
     return ParamFile(path=path, arm=arm, contact=contact, extended=extended, other=other)
+
+
+# the [calibration] record berth calibrate writes (report/calibration.py), as validate reads it
+CALIBRATION_RECORD = {
+    "scenario": str, "traces": list, "trace_sha256": list, "contact_source": str,
+    "normalise": str, "channels": str, "seed": int, "cost": float, "iterations": int,
+    "evaluations": int, "stopped_by": str, "at_bounds": list, "history": str,
+    "polish_cost_before": float, "polish_cost_after": float, "model": str,
+}  # fmt: skip
+
+
+def _read_calibration_record(t: Table) -> dict[str, Any]:
+    """A parameter file's ``[calibration]`` record: the keys validate reports typed (lists are
+    of text), any other key kept as it is."""
+    record = dict(t.data)
+    for key, kind in CALIBRATION_RECORD.items():
+        if not t.has(key):
+            continue
+        if kind is str:
+            record[key] = t.str(key)
+        elif kind is int:
+            record[key] = t.int(key, ge=0)
+        elif kind is float:
+            record[key] = t.float(key)
+        elif not isinstance(t.data[key], list) or not all(isinstance(x, str) for x in t.data[key]):
+            raise t.fail(key, f"must be a list of strings, got {show(t.data[key])}")
+    return record
+
+
+def _check_plain(value: Any, path: Path, where: str) -> None:
+    """Refuse what the report and ``--json`` cannot carry: TOML dates and times, non-finite
+    numbers, integers beyond the float range (the sections berth keeps but does not read)."""
+    import datetime
+
+    stack = [(value, where)]
+    while stack:
+        node, at = stack.pop()
+        if isinstance(node, dict):
+            stack.extend((v, f"{at}.{k}" if at else str(k)) for k, v in node.items())
+        elif isinstance(node, list):
+            stack.extend((v, f"{at}[{i}]") for i, v in enumerate(node))
+        elif isinstance(node, datetime.date | datetime.time):
+            raise BerthError(f"{path}: {at}: a TOML date or time; give it as a string")
+        elif isinstance(node, float) and not math.isfinite(node):
+            raise BerthError(f"{path}: {at}: must be finite, got {node}")
+        elif isinstance(node, int) and not isinstance(node, bool) and abs(node) > 2**63:
+            raise BerthError(f"{path}: {at}: {show(node)} is beyond 64 bits")
 
 
 def write_params(path: Path, sections: dict[str, dict[str, Any]], merge: bool = True) -> None:

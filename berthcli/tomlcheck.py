@@ -12,7 +12,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from berthcli.errors import BerthError
+from berthcli.errors import BerthError, require_file
 
 _MISSING = object()
 
@@ -20,15 +20,26 @@ _MISSING = object()
 def read_toml(path: Path) -> dict[str, Any]:
     """Parse a TOML file, turning every failure into a :class:`BerthError` naming the file."""
     path = Path(path)
-    if not path.is_file():
-        raise BerthError(f"{path}: file not found")
+    require_file(path)
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise BerthError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise BerthError(f"{path}: not valid TOML: arrays or tables nested too deeply") from None
+    except ValueError:  # tomllib lets int() refuse a literal beyond Python's 4300 digits
+        raise BerthError(f"{path}: not valid TOML: an integer of more than 4300 digits") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise BerthError(f"{path}: cannot read: {exc}") from None
+
+
+def show(value: Any, limit: int = 60) -> str:
+    """``repr`` of a TOML value for a message, shortened when long (a huge integer or list)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**limit:
+        return f"an integer of {len(str(abs(value)))} digits"
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + f"... ({len(text)} characters)"
 
 
 class Table:
@@ -66,7 +77,7 @@ class Table:
             raise BerthError(f"{self.file}: [{section}]: required table is missing")
         value = self._get(key, {})
         if not isinstance(value, dict):
-            raise self.fail(key, f"must be a table, got {type(value).__name__}")
+            raise self.fail(key, f"must be a table, got {show(value)}")
         return Table(value, self.file, section)
 
     def float(
@@ -84,12 +95,16 @@ class Table:
             return value
         return self._check_number(key, value, gt, ge, le, lt)
 
-    def int(self, key: str, default: Any = _MISSING, *, ge: int | None = None) -> int:
+    def int(
+        self, key: str, default: Any = _MISSING, *, ge: int | None = None, le: int | None = None
+    ) -> int:
         value = self._get(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(key, f"must be an integer, got {value!r}")
+            raise self.fail(key, f"must be an integer, got {show(value)}")
         if ge is not None and value < ge:
-            raise self.fail(key, f"must be >= {ge}, got {value}")
+            raise self.fail(key, f"must be >= {ge}, got {show(value)}")
+        if le is not None and value > le:
+            raise self.fail(key, f"must be <= {le}, got {show(value)}")
         return value
 
     def str(self, key: str, default: Any = _MISSING, *, choices: tuple[str, ...] = ()) -> str:
@@ -97,15 +112,15 @@ class Table:
         if value is None:
             return value
         if not isinstance(value, str):
-            raise self.fail(key, f"must be a string, got {value!r}")
+            raise self.fail(key, f"must be a string, got {show(value)}")
         if choices and value not in choices:
-            raise self.fail(key, f"must be one of {', '.join(choices)}; got {value!r}")
+            raise self.fail(key, f"must be one of {', '.join(choices)}; got {show(value)}")
         return value
 
     def bool(self, key: str, default: Any = _MISSING) -> bool:
         value = self._get(key, default)
         if not isinstance(value, bool):
-            raise self.fail(key, f"must be true or false, got {value!r}")
+            raise self.fail(key, f"must be true or false, got {show(value)}")
         return value
 
     def vector(
@@ -120,7 +135,7 @@ class Table:
     ) -> tuple[float, ...]:
         value = self._get(key, default)
         if not isinstance(value, list) or len(value) != n:
-            raise self.fail(key, f"must be a list of {n} numbers, got {value!r}")
+            raise self.fail(key, f"must be a list of {n} numbers, got {show(value)}")
         return tuple(
             self._check_number(f"{key}[{i}]", v, gt, ge, le, None) for i, v in enumerate(value)
         )
@@ -131,7 +146,7 @@ class Table:
         if value is None:
             return None
         if not isinstance(value, str) or not value:
-            raise self.fail(key, f"must be a path string, got {value!r}")
+            raise self.fail(key, f"must be a path string, got {show(value)}")
         p = Path(value).expanduser()
         return p if p.is_absolute() else (self.file.parent / p).resolve()
 
@@ -147,8 +162,12 @@ class Table:
     # -- helpers --------------------------------------------------------------------------
     def _check_number(self, key, value, gt, ge, le, lt) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.fail(key, f"must be a number, got {value!r}")
-        value = float(value)
+            raise self.fail(key, f"must be a number, got {show(value)}")
+        try:
+            value = float(value)
+        except OverflowError:
+            raise self.fail(key, f"must be within the float range (about 1.8e308), got "
+                                 f"{show(value, 20)}") from None
         if not math.isfinite(value):
             raise self.fail(key, f"must be finite, got {value}")
         if gt is not None and not value > gt:

@@ -33,13 +33,14 @@ import numpy as np
 
 from berthcli.config import ParamFile, Scenario, bundled, load_params, load_scenario
 from berthcli.core.metrics import mean_defined, r2
-from berthcli.errors import BerthError
+from berthcli.errors import BerthError, is_file
 from berthcli.traces import Trace
 
 # Scenarios that ``berth validate`` runs when it is given none (DESIGN §8): the paper's two cases,
 # each with its shipped calibrated parameter file and its bundled MuJoCo reference trace.
 BUNDLED_SCENARIOS = ("configs/paper_1mms.toml", "configs/paper_3mms.toml")
 DEFAULT_REPEATS = 5  # the paper averages Table 7 over 5 simulations (Section 5)
+MAX_REPEATS = 1000  # timed runs per solver: more is a typo
 
 # Table 7 of the paper: MATLAB solver, mean wall time over 5 runs [s], mean r of displacements.
 # Measured on the paper's laptop (Dell Inspiron, Intel Core i7, 16 GB) for the 1 mm/s case,
@@ -428,7 +429,7 @@ def convergence_history(
         return None, None, []
     assert pf is not None and pf.path is not None
     path = pf.path.parent / record["history"]
-    if not path.is_file():
+    if not is_file(path):
         return None, None, [f"{pf.path}: [calibration] history {path} not found; the report "
                             "has no convergence figure"]
     try:

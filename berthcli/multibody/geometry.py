@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from berthcli.core.params import Geometry
-from berthcli.errors import BerthError
+from berthcli.errors import BerthError, require_file
 
 
 def _vec(text: str | None, where: str, n: int = 3) -> np.ndarray:
@@ -97,8 +97,7 @@ def read_geometry(
 ) -> Geometry:
     """Geometry of DESIGN §14 from the MJCF's grasp pose (the pose its bodies are written in)."""
     mjcf = Path(mjcf)
-    if not mjcf.is_file():
-        raise BerthError(f"{mjcf}: file not found")
+    require_file(mjcf)
     try:
         world = ET.parse(mjcf).getroot().find("worldbody")
     except ET.ParseError as exc:
