@@ -71,7 +71,7 @@ Rules
 from __future__ import annotations
 
 import csv
-import json
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -80,7 +80,7 @@ import numpy as np
 
 from berthcli import __version__
 from berthcli import units as units_mod
-from berthcli.errors import BerthError
+from berthcli.errors import BerthError, is_file, require_file
 from berthcli.tomlcheck import Table, read_toml
 from berthcli.traces import (
     COLUMNS,
@@ -89,6 +89,7 @@ from berthcli.traces import (
     UNITS,
     Trace,
     meta_path,
+    read_meta,
     sha256_file,
 )
 from berthcli.units import Unit
@@ -315,23 +316,102 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _read_text(src: Path, raw_bytes: bytes, spec: ImportMap) -> Raw:
-    """Parse a delimited text table (CSV, semicolon/decimal comma, Adams tab export)."""
-    if b"\x00" in raw_bytes:
-        line = raw_bytes[: raw_bytes.index(b"\x00")].count(b"\n") + 1
-        raise BerthError(f"{src}: row {line}: holds a NUL byte (a binary file, not a text table)")
-    try:
-        text, encoding = raw_bytes.decode("utf-8-sig"), "utf-8"
-    except UnicodeDecodeError:
-        text, encoding = raw_bytes.decode("latin-1"), "latin-1"
+HEAD_LINES = HEADER_SEARCH_LINES + 102  # lines read to find the header, units row, decimal mark
+_CHUNK = 1 << 22  # bytes read at a time by the streaming passes
+_TERMINATOR = re.compile(rb"\r\n|\r|\n")
+
+
+@dataclass(frozen=True)
+class _Scan:
+    """What one streaming pass over a text source finds."""
+
+    nul_line: int | None  # 1-based line of the first NUL byte
+    utf8: bool
+    lines: int  # lines as an editor counts them (LF, CRLF or CR ends), + 1 after the last end
+    quoted: bool  # a '"' anywhere
+
+
+def _line_ends(chunk: bytes) -> int:
+    return chunk.count(b"\n") + chunk.count(b"\r") - chunk.count(b"\r\n")
+
+
+def _scan_text(src: Path) -> _Scan:
+    """NUL bytes, encoding, line count and quotes of a text source, without holding it."""
+    import codecs
+
+    decoder = codecs.getincrementaldecoder("utf-8")()
+    utf8, quoted, nul_line, ends, newlines = True, False, None, 0, 0
+    with src.open("rb") as fh:
+        while chunk := fh.read(_CHUNK):
+            if chunk.endswith(b"\r"):
+                chunk += fh.read(1)
+            if nul_line is None and b"\x00" in chunk:
+                nul_line = newlines + chunk[: chunk.index(b"\x00")].count(b"\n") + 1
+            newlines += chunk.count(b"\n")
+            ends += _line_ends(chunk)
+            quoted = quoted or b'"' in chunk
+            if utf8 and not chunk.isascii():
+                try:
+                    decoder.decode(chunk)
+                except UnicodeDecodeError:
+                    utf8 = False
+        if utf8:
+            try:
+                decoder.decode(b"", final=True)
+            except UnicodeDecodeError:
+                utf8 = False
+    return _Scan(nul_line, utf8, ends + 1, quoted)
+
+
+def _read_head(src: Path, n_lines: int) -> tuple[bytes, bool]:
+    """The bytes of the first ``n_lines`` lines (with their ends), and whether that is all."""
+    buf = bytearray()
+    ends = 0
+    with src.open("rb") as fh:
+        while ends < n_lines:
+            chunk = fh.read(1 << 20)
+            if not chunk:
+                return bytes(buf), True
+            if chunk.endswith(b"\r"):
+                chunk += fh.read(1)
+            buf += chunk
+            ends += _line_ends(chunk)
+        rest = fh.read(1)
+    cut = 0
+    for k, m in enumerate(_TERMINATOR.finditer(buf)):
+        cut = m.end()
+        if k + 1 == n_lines:
+            break
+    return bytes(buf[:cut]), cut == len(buf) and not rest
+
+
+def _read_text(src: Path, spec: ImportMap) -> Raw:
+    """Parse a delimited text table (CSV, semicolon/decimal comma, Adams tab export).
+
+    The header, units row and decimal mark are found in the first lines; the data rows are then
+    parsed by numpy's typed reader when they hold nothing but numbers (memory about the size
+    of the table of floats), else row by row in one streaming pass that names the first bad
+    cell. Both read the same values: the strict number grammar of :mod:`berthcli.numtext`.
+    """
+    scan = _scan_text(src)
+    if scan.nul_line is not None:
+        raise BerthError(f"{src}: row {scan.nul_line}: holds a NUL byte (a binary file, not a "
+                         "text table)")
+    encoding = "utf-8" if scan.utf8 else "latin-1"
+    n_head = max(HEAD_LINES, (spec.header_row or 0) + 102, (spec.units_row or 0) + 102)
+    head, whole = _read_head(src, n_head)
+    text = head.decode("utf-8-sig" if scan.utf8 else "latin-1")
     lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    if not whole:
+        lines.pop()  # the empty text after the last line end read
+    offsets = [0] + [m.end() for m in _TERMINATOR.finditer(head)]
     comment = spec.comment
 
     def skip(line: str) -> bool:
         s = line.strip()
         return not s or (comment is not None and s.startswith(comment))
 
-    if all(skip(line) for line in lines):
+    if whole and all(skip(line) for line in lines):
         raise BerthError(f"{src}: file is empty")
 
     wanted = [c for c, s in spec.columns.items() if not s.optional]
@@ -339,9 +419,9 @@ def _read_text(src: Path, raw_bytes: bytes, spec: ImportMap) -> Raw:
 
     # -- header row and delimiter ----------------------------------------------------------
     if spec.header_row is not None:
-        if spec.header_row > len(lines):
+        if spec.header_row > scan.lines:
             raise BerthError(f"{src}: row {spec.header_row}: past the end of the file "
-                             f"({len(lines)} lines; header_row in {spec.path})")
+                             f"({scan.lines} lines; header_row in {spec.path})")
         candidates = [spec.header_row - 1]
     else:
         candidates = [i for i in range(min(len(lines), HEADER_SEARCH_LINES)) if not skip(lines[i])]
@@ -358,15 +438,14 @@ def _read_text(src: Path, raw_bytes: bytes, spec: ImportMap) -> Raw:
                 break
         if best is not None and best[0] == len(sources):
             break
-    assert best is not None
+    if best is None or (best[0] == 0 and spec.header_row is None):
+        shown = ", ".join(repr(s) for s in sources[:3])
+        raise BerthError(
+            f"{src}: no header line names the columns {shown}, ... in the first "
+            f"{min(len(lines), HEADER_SEARCH_LINES)} lines ({spec.mapped_by(wanted[0])})"
+        )
     score, h, delimiter, header = best
     if score < len(sources):
-        if score == 0 and spec.header_row is None:
-            shown = ", ".join(repr(s) for s in sources[:3])
-            raise BerthError(
-                f"{src}: no header line names the columns {shown}, ... in the first "
-                f"{min(len(lines), HEADER_SEARCH_LINES)} lines ({spec.mapped_by(wanted[0])})"
-            )
         c = next(c for c, s in zip(wanted, sources, strict=True) if s not in set(header))
         raise BerthError(f"{src}: row {h + 1}, {_col(spec.columns[c].source, c)}: "
                          f"not in the header ({spec.mapped_by(c)})")
@@ -378,15 +457,14 @@ def _read_text(src: Path, raw_bytes: bytes, spec: ImportMap) -> Raw:
             raise BerthError(f"{src}: row {h + 1}, {_col(s, c)}: appears {header.count(s)} times "
                              "in the header, so the mapping is ambiguous")
     names = {c: s.source for c, s in spec.columns.items() if s.source in index}
-    ncols = len(header)
 
     # -- units row ---------------------------------------------------------------------------
     units_row: int | None = None
     units_fields: list[str] = []
     if spec.units_row is not None:
-        if spec.units_row > len(lines):
+        if spec.units_row > scan.lines:
             raise BerthError(f"{src}: row {spec.units_row}: past the end of the file "
-                             f"({len(lines)} lines; units_row in {spec.path})")
+                             f"({scan.lines} lines; units_row in {spec.path})")
         units_row = spec.units_row - 1
         between = [j for j in range(h + 1, units_row) if not skip(lines[j])]
         if between:
@@ -414,34 +492,22 @@ def _read_text(src: Path, raw_bytes: bytes, spec: ImportMap) -> Raw:
 
     # -- data rows ---------------------------------------------------------------------------
     start = max(h, units_row if units_row is not None else h) + 1
-    data_idx = [j for j in range(start, len(lines)) if not skip(lines[j])]
-    if not data_idx:
-        raise BerthError(f"{src}: row {h + 1}: no data rows after the header")
-    rows = [_split_plain(lines[j], delimiter) for j in data_idx]
-    trailing_ok = not header or header[-1] != ""
-    for j, r in zip(data_idx, rows, strict=True):
-        n = len(r)
-        if n == ncols or (n == ncols + 1 and trailing_ok and not r[-1].strip()):
-            continue
-        if n < ncols:
-            raise BerthError(f"{src}: row {j + 1}, {_col(header[n], header[n])}: missing "
-                             f"(the row has {n} fields, the header on row {h + 1} has {ncols})")
-        raise BerthError(f"{src}: row {j + 1}, column {ncols + 1}: extra field "
-                         f"(the row has {n} fields, the header on row {h + 1} has {ncols})")
-    line_numbers = np.asarray(data_idx, dtype=np.int64) + 1
-
-    quoted = '"' in text
     decimal = spec.decimal
     if decimal is None:
         decimal = "."
         if delimiter != ",":
-            sample = rows[:100]
-            if any("," in r[index[s]] for r in sample for s in names.values()):
+            sample = [_split_plain(x, delimiter) for x in lines[start:] if not skip(x)][:100]
+            if any(index[s] < len(r) and "," in r[index[s]] for r in sample
+                   for s in names.values()):
                 decimal = ","
-    values = {}
-    for c, s in names.items():
-        cells = [r[index[s]] for r in rows]
-        values[c] = _parse_cells(cells, decimal, quoted, src, line_numbers, s, c)
+    layout = _Layout(src, delimiter, decimal, scan.quoted, header, h, names, index,
+                     trailing_ok=not header or header[-1] != "", skip=skip)
+    if start >= len(lines) and whole:
+        raise BerthError(f"{src}: row {h + 1}: no data rows after the header")
+    offset = offsets[start] if start < len(offsets) else len(head)
+    fast = None if comment is not None or scan.quoted else _read_plain(layout, offset, start)
+    values, line_numbers = fast if fast is not None else _read_rows(
+        layout, offset, start, encoding, scan.lines - start)
 
     info = {
         "format": "csv",
@@ -456,43 +522,130 @@ def _read_text(src: Path, raw_bytes: bytes, spec: ImportMap) -> Raw:
     return Raw(values, names, line_numbers, file_units, info)
 
 
-def _parse_cells(
-    cells: list[str],
-    decimal: str,
-    quoted: bool,
-    src: Path,
-    rows: np.ndarray,
-    name: str,
-    canonical: str,
-) -> np.ndarray:
-    """Text cells -> floats (correctly rounded, as Python's float); name the first bad cell."""
-    work = cells
-    if quoted:
-        work = [x.strip().strip('"') for x in work]
-    if decimal == ",":
-        joined = "\n".join(work)  # cells never hold a line break: one pass over the column
-        if "." in joined:
-            i = next(i for i, x in enumerate(work) if "." in x)
-            raise BerthError(f"{src}: row {rows[i]}, {_col(name, canonical)}: {cells[i]!r} "
-                             "has a decimal point, but the decimal mark is ','")
-        work = joined.replace(",", ".").split("\n")
+@dataclass(frozen=True)
+class _Layout:
+    """Where the data of a text source are: dialect, header and the mapped columns."""
+
+    src: Path
+    delimiter: str
+    decimal: str
+    quoted: bool
+    header: list[str]
+    header_index: int  # 0-based line of the header
+    names: dict[str, str]  # canonical -> source column
+    index: dict[str, int]  # source column -> field
+    trailing_ok: bool  # a trailing empty field is a trailing delimiter
+    skip: Any  # line -> whether it is blank or a comment
+
+
+def _read_plain(lay: _Layout, offset: int, start: int) -> tuple[dict, np.ndarray] | None:
+    """The fast path: the data rows by numpy's typed reader, or None when they hold anything
+    but numbers, blank lines or comments, or a row of another width (the row-by-row reader
+    then says which)."""
+    import io
+    import warnings
+
+    d = lay.delimiter
+    allowed = b"0123456789+-eE \t\n" + (b"." if lay.decimal == "." else b",")
+    if d != WHITESPACE:
+        allowed += d.encode("latin-1")
+    ends = after = 0
+    content = False
+    with lay.src.open("rb") as fh:
+        fh.seek(offset)
+        while chunk := fh.read(_CHUNK):
+            if chunk.translate(None, allowed):
+                return None  # a CR, a letter, a quote...: the row-by-row reader decides
+            ends += chunk.count(b"\n")
+            stripped = chunk.rstrip(b" \t\n")
+            if stripped:
+                content = True
+                after = chunk.count(b"\n", len(stripped))
+            else:
+                after += chunk.count(b"\n")
+    rows = ends - after + 1 if content else 0
+    if rows == 0:
+        return None
     try:
-        return np.array(work, dtype=np.float64)
-    except (ValueError, OverflowError):
-        pass
-    out = np.empty(len(work))
-    for i, x in enumerate(work):
-        try:
-            out[i] = float(x)
-        except (ValueError, OverflowError):
-            what = "an empty cell" if not cells[i].strip() else f"{cells[i]!r}"
-            hint = ""
-            if i == 0 and units_mod.lookup(cells[i].strip().strip('"')) is not None:
-                hint = " (if this row holds units, set [csv] units_row in the map)"
-            raise BerthError(
-                f"{src}: row {rows[i]}, {_col(name, canonical)}: {what} is not a number{hint}"
-            ) from None
-    return out
+        raw = lay.src.open("rb")
+        raw.seek(offset)
+        with io.TextIOWrapper(raw, encoding="ascii", newline="") as fh:
+            text: Any = fh
+            if lay.decimal == ",":  # no point in the rows (checked above): commas become points
+                text = (line.replace(",", ".") for line in fh)
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")
+                table = np.loadtxt(text, delimiter=None if d == WHITESPACE else d,
+                                   comments=None, dtype=np.float64, ndmin=2)
+    except (ValueError, UserWarning):
+        return None
+    if table.shape != (rows, len(lay.header)):
+        return None
+    values = {c: table[:, lay.index[s]] for c, s in lay.names.items()}
+    return values, np.arange(start + 1, start + 1 + rows, dtype=np.int64)
+
+
+def _read_rows(
+    lay: _Layout, offset: int, start: int, encoding: str, max_rows: int
+) -> tuple[dict, np.ndarray]:
+    """The data rows one by one (streaming): every row as wide as the header, every mapped
+    cell a number; a BerthError names the first row and column at fault."""
+    import io
+
+    src, d, ncols, h = lay.src, lay.delimiter, len(lay.header), lay.header_index
+    cols = {c: lay.index[s] for c, s in lay.names.items()}
+    values = {c: np.empty(max(max_rows, 0)) for c in cols}
+    line_numbers = np.empty(max(max_rows, 0), dtype=np.int64)
+    n = 0
+    raw = src.open("rb")
+    raw.seek(offset)
+    with io.TextIOWrapper(raw, encoding=encoding, newline=None) as fh:
+        for j, line in enumerate(fh, start=start + 1):
+            line = line.removesuffix("\n")
+            if lay.skip(line):
+                continue
+            r = _split_plain(line, d)
+            k = len(r)
+            if not (k == ncols or (k == ncols + 1 and lay.trailing_ok and not r[-1].strip())):
+                if k < ncols:
+                    raise BerthError(f"{src}: row {j}, {_col(lay.header[k], lay.header[k])}: "
+                                     f"missing (the row has {k} fields, the header on row "
+                                     f"{h + 1} has {ncols})")
+                raise BerthError(f"{src}: row {j}, column {ncols + 1}: extra field (the row has "
+                                 f"{k} fields, the header on row {h + 1} has {ncols})")
+            for c, i in cols.items():
+                values[c][n] = _parse_cell(r[i], lay, j, c, first=n == 0)
+            line_numbers[n] = j
+            n += 1
+    if n == 0:
+        raise BerthError(f"{src}: row {h + 1}: no data rows after the header")
+    return {c: v[:n] for c, v in values.items()}, line_numbers[:n]
+
+
+def _parse_cell(cell: str, lay: _Layout, row: int, canonical: str, first: bool) -> float:
+    """One text cell -> float, correctly rounded; nan and inf are read (and refused later as
+    not finite); anything outside :mod:`berthcli.numtext`'s grammar is refused here."""
+    from berthcli.numtext import FLOAT, NON_FINITE
+
+    work = cell.strip()
+    if lay.quoted:
+        work = work.strip('"').strip()
+    name = lay.names[canonical]
+    if lay.decimal == ",":
+        if "." in work:
+            raise BerthError(f"{lay.src}: row {row}, {_col(name, canonical)}: {cell!r} has a "
+                             "decimal point, but the decimal mark is ','")
+        work = work.replace(",", ".")
+    if FLOAT.fullmatch(work) or NON_FINITE.fullmatch(work):
+        return float(work)
+    what = "an empty cell" if not cell.strip() else repr(cell)
+    hint = ""
+    if "_" in work and FLOAT.fullmatch(work.replace("_", "")):
+        hint = " (no '_' digit separators)"
+    elif first and units_mod.lookup(cell.strip().strip('"')) is not None:
+        hint = " (if this row holds units, set [csv] units_row in the map)"
+    raise BerthError(f"{lay.src}: row {row}, {_col(name, canonical)}: {what} is not a "
+                     f"number{hint}")
 
 
 def _is_name_list(value: Any) -> bool:
@@ -715,22 +868,22 @@ def import_trace(
     if window is not None and auto_window:
         raise BerthError("--window and --auto-window: give one or the other")
     spec = load_map(map_file) if map_file is not None else canonical_map()
-    if not src.exists():
-        raise BerthError(f"{src}: file not found")
-    if not src.is_file():
-        raise BerthError(f"{src}: not a file")
+    require_file(src)
     try:
-        raw_bytes = src.read_bytes()
+        with src.open("rb") as fh:
+            first = fh.read(64)
+            blank = not first.strip()
+            while blank and (chunk := fh.read(1 << 20)):
+                blank = not chunk.strip()
+        fmt = spec.format
+        if fmt == "auto":
+            is_mat = src.suffix.lower() == ".mat" or first.startswith(b"MATLAB 5.0 MAT-file")
+            fmt = "mat" if is_mat else "csv"
+        if blank:
+            raise BerthError(f"{src}: file is empty")
+        raw = _read_mat(src, spec) if fmt == "mat" else _read_text(src, spec)
     except OSError as exc:
         raise BerthError(f"{src}: cannot read: {exc.strerror or _one_line(exc)}") from None
-    if not raw_bytes.strip():
-        raise BerthError(f"{src}: file is empty")
-
-    fmt = spec.format
-    if fmt == "auto":
-        is_mat = src.suffix.lower() == ".mat" or raw_bytes.startswith(b"MATLAB 5.0 MAT-file")
-        fmt = "mat" if is_mat else "csv"
-    raw = _read_mat(src, spec) if fmt == "mat" else _read_text(src, raw_bytes, spec)
     n = raw.rows.size
     if n < 2:
         raise BerthError(f"{src}: needs at least 2 samples, got {n}")
@@ -798,11 +951,11 @@ def import_trace(
     }
     if fmt == "csv":
         upstream = meta_path(src)
-        if upstream.is_file() and upstream != src:
+        if is_file(upstream) and upstream != src:
             try:
-                meta["source_meta"] = json.loads(upstream.read_text(encoding="utf-8"))
-            except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-                notes.append(f"{upstream} beside the source is not valid JSON; not carried over")
+                meta["source_meta"] = read_meta(upstream)
+            except BerthError as exc:
+                notes.append(f"not carried over: {exc}")
 
     trace = Trace(data, meta, src)
     if window is not None:
