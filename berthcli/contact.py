@@ -234,15 +234,18 @@ def ratio_fit(
             f"{n_no_penetration} with pen_{clamp} <= 0",
             f"{n_below_denominator} with |pen + alpha pen_rate| <= {denominator_floor:g} x median",
         ])  # fmt: skip
-    k_t = force[used] / denom[used]
-    k = float(np.median(k_t))
-    c = alpha * k
-    q25, q75 = (float(v) for v in np.percentile(k_t, [25.0, 75.0]))
+    with np.errstate(over="ignore", invalid="ignore"):  # k_t may overflow: see not_a_fit
+        k_t = force[used] / denom[used]
+        k = float(np.median(k_t))
+        c = alpha * k
+        q25, q75 = (float(v) for v in np.percentile(k_t, [25.0, 75.0]))
+        k_mean = float(np.mean(k_t))
+        r2 = r_squared(force[used], k * pen[used] + c * pen_rate[used])
     return RatioFit(
         alpha=float(alpha),
         k=k,
         c=c,
-        k_mean=float(np.mean(k_t)),
+        k_mean=k_mean,
         k_q25=q25,
         k_q75=q75,
         k_min=float(np.min(k_t)),
@@ -251,7 +254,7 @@ def ratio_fit(
         n_below_force=n_below_force,
         n_no_penetration=n_no_penetration,
         n_below_denominator=n_below_denominator,
-        r2_force=r_squared(force[used], k * pen[used] + c * pen_rate[used]),
+        r2_force=r2,
         force_floor=f_floor,
         denominator_floor=d_floor,
         used=used,
@@ -355,6 +358,29 @@ def fit_contact(
             lsq = least_squares_fit(f, d, r, force_floor=force_floor, where=where, clamp=clamp)
         clamps[clamp] = ClampFit(clamp, ratio, lsq, f, d, r)
     return ContactFit(clamps, float(alpha), force_floor, denominator_floor)
+
+
+MIN_FIT_SAMPLES = 3  # contact samples per clamp below which a fit of k (and c) is not a fit
+
+
+def not_a_fit(fit: ContactFit) -> list[str]:
+    """Why each clamp's fit is not a fit (empty when both are): a non-finite k, c or alpha, fewer
+    than 3 contact samples, or a force-fit R² below 0 (eq. (10) with the fitted k and c explains
+    F_n worse than its mean does). ``berth fit-contact`` warns and refuses ``--out`` then."""
+    problems = []
+    for clamp, cf in fit.clamps.items():
+        q = cf.lsq if cf.lsq is not None else cf.ratio
+        if not (math.isfinite(cf.k) and math.isfinite(cf.c)):
+            problems.append(f"clamp {clamp}: k = {cf.k:.4g}, c = {cf.c:.4g} is not finite")
+        elif q.n_used < MIN_FIT_SAMPLES:
+            problems.append(f"clamp {clamp}: fitted from {q.n_used} contact sample(s), fewer "
+                            f"than {MIN_FIT_SAMPLES}")
+        elif q.r2_force is not None and q.r2_force < 0.0:
+            problems.append(f"clamp {clamp}: R² of the force fit is {q.r2_force:.3g}, below 0 "
+                            f"(eq. 10 explains fn_{clamp} worse than its mean)")
+    if not problems and not math.isfinite(fit.alpha):
+        problems.append(f"alpha = {fit.alpha} is not finite")
+    return problems
 
 
 def _as_arrays(
