@@ -16,6 +16,7 @@ from typing import Annotated
 import typer
 
 from berthcli.errors import BerthError, ComputationError
+from berthcli.numtext import parse_float, parse_int
 
 app = typer.Typer(
     name="berth",
@@ -34,19 +35,94 @@ def _root() -> None:
     """Calibrate and validate a real-time LPM of spacecraft berthing against multibody traces."""
 
 
+def number(option: str):
+    """Parser of a numeric option: a finite number in :mod:`berthcli.numtext`'s grammar (no
+    ``1_000``, ``inf`` or ``nan``); a bad value is one line naming the option."""
+
+    def parse(text: str | float) -> float:
+        if isinstance(text, int | float):  # a default
+            return float(text)
+        try:
+            return parse_float(text)
+        except ValueError as exc:
+            raise BerthError(f"{option}: {exc}") from None
+
+    return parse
+
+
+def integer(option: str, lo: int, hi: int | str):
+    """Parser of an integer option in [lo, hi]; ``hi`` may be ``"module:NAME"``, a limit
+    imported when the option is given (so that ``--help`` stays light)."""
+
+    def parse(text: str | int) -> int:
+        if isinstance(text, int):
+            return text
+        limit = hi
+        if isinstance(limit, str):
+            import importlib
+
+            module, name = limit.split(":")
+            limit = getattr(importlib.import_module(module), name)
+        try:
+            return parse_int(text, lo, limit)
+        except ValueError as exc:
+            raise BerthError(f"{option}: {exc}") from None
+
+    return parse
+
+
+def input_path(option: str):
+    """Parser of a file to read: refuses an empty name (Path("") would be the current folder)
+    and names that no file system holds, naming the option."""
+
+    def parse(text: str | Path) -> Path:
+        if isinstance(text, Path):
+            return text
+        if not text:
+            raise BerthError(f"{option}: an empty file name")
+        if any(len(part.encode("utf-8", "surrogateescape")) > 255 for part in text.split("/")):
+            raise BerthError(f"{option}: a file name longer than 255 bytes")
+        return Path(text)
+
+    return parse
+
+
 ScenarioOpt = Annotated[
     Path | None,
-    typer.Option("--scenario", help="Scenario TOML (default: configs/paper_1mms.toml)."),
+    typer.Option("--scenario", parser=input_path("--scenario"),
+                 help="Scenario TOML (default: configs/paper_1mms.toml)."),
 ]
 ParamsOpt = Annotated[
-    Path | None, typer.Option("--params", help="Parameter TOML with [arm] and/or [contact].")
+    Path | None, typer.Option("--params", parser=input_path("--params"),
+                              help="Parameter TOML with [arm] and/or [contact].")
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 
 
 def emit_json(obj: object) -> None:
-    """The only thing a ``--json`` command prints on stdout."""
-    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False) + "\n")
+    """The only thing a ``--json`` command prints on stdout (strict JSON: a NaN or infinity in
+    the result is a failed computation, named by its key, not invalid output)."""
+    try:
+        text = json.dumps(obj, indent=2, allow_nan=False)
+    except ValueError:
+        raise ComputationError(f"--json: {_non_finite(obj)} is not finite") from None
+    sys.stdout.write(text + "\n")
+
+
+def _non_finite(obj: object, where: str = "result") -> str:
+    """The key path of the first NaN or infinity in a JSON-able object."""
+    import math
+
+    stack = [(obj, where)]
+    while stack:
+        node, at = stack.pop(0)
+        if isinstance(node, float) and not math.isfinite(node):
+            return at
+        if isinstance(node, dict):
+            stack += [(v, f"{at}.{k}") for k, v in node.items()]
+        elif isinstance(node, list | tuple):
+            stack += [(v, f"{at}[{i}]") for i, v in enumerate(node)]
+    return where
 
 
 def parse_window(text: str | None) -> tuple[float, float] | None:
@@ -55,9 +131,10 @@ def parse_window(text: str | None) -> tuple[float, float] | None:
         return None
     parts = text.split(":")
     try:
-        t0, t1 = (float(p) for p in parts)
+        t0, t1 = (parse_float(p) for p in parts)
     except ValueError:
-        raise BerthError(f"--window: expected T0:T1 in seconds, got {text!r}") from None
+        raise BerthError(f"--window: expected T0:T1, two finite numbers of seconds, got "
+                         f"{text!r}") from None
     if not t0 < t1:
         raise BerthError(f"--window: T0 must be less than T1, got {text!r}")
     return t0, t1
@@ -72,10 +149,13 @@ def parse_window(text: str | None) -> tuple[float, float] | None:
     "--out reference_data/run.csv --auto-window",
 )
 def import_cmd(
-    source: Annotated[Path, typer.Argument(help="CSV, MATLAB .mat or tab-separated export.")],
+    source: Annotated[Path, typer.Argument(parser=input_path("SOURCE"),
+                                    help="CSV, MATLAB .mat or tab-separated export.")],
     out: Annotated[Path, typer.Option("--out", help="Canonical trace CSV to write.")],
     map_file: Annotated[
-        Path | None, typer.Option("--map", help="Mapping TOML: columns, units, CSV dialect.")
+        Path | None,
+        typer.Option("--map", parser=input_path("--map"),
+                     help="Mapping TOML: columns, units, CSV dialect."),
     ] = None,
     window: Annotated[
         str | None, typer.Option("--window", help="Keep T0 <= t <= T1 (seconds), e.g. 6.975:7.0.")
@@ -107,13 +187,16 @@ def import_cmd(
 )
 def fit_contact_cmd(
     trace: Annotated[
-        Path, typer.Argument(help="Canonical trace CSV (uses fn_*, pen_*, pen_rate_* per clamp).")
+        Path,
+        typer.Argument(parser=input_path("TRACE"),
+                       help="Canonical trace CSV (uses fn_*, pen_*, pen_rate_* per clamp)."),
     ],
     scenario: ScenarioOpt = None,
     alpha: Annotated[
         float | None,
-        typer.Option("--alpha", help="Damping ratio c/k of eq. (11), s (default: the "
-                     "scenario's contact.alpha, 6.17e-8 s for the paper's cases)."),
+        typer.Option("--alpha", parser=number("--alpha"),
+                     help="Damping ratio c/k of eq. (11), s (default: the scenario's "
+                     "contact.alpha, 6.17e-8 s for the paper's cases)."),
     ] = None,
     fit_alpha: Annotated[
         bool,
@@ -137,7 +220,7 @@ def fit_contact_cmd(
     import math
 
     from berthcli.config import load_scenario, write_params
-    from berthcli.contact import fit_contact
+    from berthcli.contact import fit_contact, not_a_fit
     from berthcli.report import contact_fit as report
     from berthcli.tomlcheck import read_toml
     from berthcli.traces import read_trace
@@ -165,12 +248,17 @@ def fit_contact_cmd(
     fit = fit_contact(tr.normal_forces(), tr.penetrations(), tr.penetration_rates(), alpha,
                       fit_alpha=fit_alpha, where=str(trace))
     params = fit.parameters()
+    problems = not_a_fit(fit)
     if out is not None:
+        if problems:
+            raise BerthError(f"{trace}: {problems[0]}: not a fit; {out} not written")
         bad = [f"{key} = {value:.4g}" for key, value in params.items() if not value >= 0.0]
         if bad:
             raise ComputationError(
                 f"{trace}: the fit gives {', '.join(bad)} (must be >= 0); {out} not written"
             )
+    for problem in problems:
+        print(f"berth: warning: {trace}: {problem}: not a fit", file=sys.stderr)
     if plot is not None:
         report.plot(fit, tr.t, plot, title=str(trace))
         print(f"wrote {plot}", file=sys.stderr)
@@ -208,7 +296,8 @@ def terminal_progress(label: str):
 def calibrate_cmd(
     traces: Annotated[
         list[Path] | None,
-        typer.Argument(help="Reference trace(s); default: the scenario's, over its window."),
+        typer.Argument(parser=input_path("TRACE"),
+                       help="Reference trace(s); default: the scenario's, over its window."),
     ] = None,
     scenario: ScenarioOpt = None,
     params: ParamsOpt = None,
@@ -217,18 +306,35 @@ def calibrate_cmd(
         typer.Option("--model", help="paper (eq. 7, 6 arm parameters) or extended (DESIGN §14, "
                      "12 parameters); default: the scenario's."),
     ] = None,
-    particles: Annotated[int | None, typer.Option("--particles", min=2)] = None,
-    iterations: Annotated[int | None, typer.Option("--iterations", min=1)] = None,
-    ftol: Annotated[float | None, typer.Option("--ftol", min=0.0)] = None,
-    stall: Annotated[int | None, typer.Option("--stall", min=1)] = None,
-    seed: Annotated[int | None, typer.Option("--seed", min=0)] = None,
+    particles: Annotated[
+        int | None,
+        typer.Option("--particles", parser=integer("--particles", 2,
+                                                   "berthcli.config:MAX_PARTICLES")),
+    ] = None,
+    iterations: Annotated[
+        int | None,
+        typer.Option("--iterations", parser=integer("--iterations", 1,
+                                                    "berthcli.config:MAX_ITERATIONS")),
+    ] = None,
+    ftol: Annotated[float | None, typer.Option("--ftol", parser=number("--ftol"))] = None,
+    stall: Annotated[
+        int | None,
+        typer.Option("--stall", parser=integer("--stall", 1, "berthcli.config:MAX_ITERATIONS")),
+    ] = None,
+    seed: Annotated[
+        int | None,
+        typer.Option("--seed", parser=integer("--seed", 0, "berthcli.config:MAX_SEED")),
+    ] = None,
     normalise: Annotated[
         str | None, typer.Option("--normalise", help="none | variance | group")
     ] = None,
     channels: Annotated[str | None, typer.Option("--channels", help="all | positions")] = None,
     restarts: Annotated[
-        int, typer.Option("--restarts", min=1, help="Independently seeded swarms; the spread "
-                          "of each parameter across them is reported.")
+        int,
+        typer.Option("--restarts", parser=integer("--restarts", 1,
+                                                  "berthcli.calibrate:MAX_RESTARTS"),
+                     help="Independently seeded swarms; the spread of each parameter across "
+                     "them is reported."),
     ] = 1,
     polish: Annotated[
         bool | None,
@@ -291,9 +397,9 @@ def simulate_cmd(
     params: ParamsOpt = None,
     trace: Annotated[
         Path | None,
-        typer.Option("--trace", help="Reference trace: initial state, time grid and "
-                     "penetrations. Without it: the scenario's initial velocities, hold "
-                     "penetration."),
+        typer.Option("--trace", parser=input_path("--trace"),
+                     help="Reference trace: initial state, time grid and penetrations. "
+                     "Without it: the scenario's initial velocities, hold penetration."),
     ] = None,
     solver: Annotated[
         str | None,
@@ -301,7 +407,9 @@ def simulate_cmd(
                      "kernel (default: the scenario's)."),
     ] = None,
     t_end: Annotated[
-        float | None, typer.Option("--t-end", help="End time, s (default: trace or window end).")
+        float | None,
+        typer.Option("--t-end", parser=number("--t-end"),
+                     help="End time, s (default: trace or window end)."),
     ] = None,
     json_out: JsonOpt = False,
 ) -> None:
@@ -339,16 +447,18 @@ app.add_typer(orbit_app, name="orbit")
 
 def _parse_numbers(option: str, text: str, count: int | None = None) -> list[float]:
     """``--opt 1,2,3`` -> finite floats; ``count`` numbers exactly when given."""
+    from berthcli.numtext import show
+
     parts = [p.strip() for p in text.split(",")]
     what = f"{count} comma-separated numbers" if count else "comma-separated numbers"
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        raise BerthError(f"{option}: expected {what}, got {text!r}") from None
-    if count is not None and len(values) != count:
-        raise BerthError(f"{option}: expected {what}, got {len(values)} in {text!r}")
-    if any(v != v or v in (float("inf"), float("-inf")) for v in values):
-        raise BerthError(f"{option}: every number must be finite, got {text!r}")
+    if count is not None and len(parts) != count:
+        raise BerthError(f"{option}: expected {what}, got {len(parts)} in {show(text)}")
+    values = []
+    for i, p in enumerate(parts, start=1):
+        try:
+            values.append(parse_float(p))
+        except ValueError as exc:
+            raise BerthError(f"{option}: expected {what}; number {i}: {exc}") from None
     return values
 
 
@@ -364,10 +474,16 @@ def orbit_propagate_cmd(
                      "--frame."),
     ],
     times: Annotated[str, typer.Option("--t", help="Output times T1[,T2,...] in s.")],
-    a_km: Annotated[float, typer.Option("--a", help="Target orbit semi-major axis, km.")],
-    e: Annotated[float, typer.Option("--e", help="Target orbit eccentricity, 0 <= e < 1.")] = 0.0,
+    a_km: Annotated[
+        float, typer.Option("--a", parser=number("--a"), help="Target orbit semi-major axis, km.")
+    ],
+    e: Annotated[
+        float, typer.Option("--e", parser=number("--e"),
+                            help="Target orbit eccentricity, 0 <= e < 1.")
+    ] = 0.0,
     theta0: Annotated[
-        float, typer.Option("--theta0", help="Target true anomaly at t = 0, rad.")
+        float, typer.Option("--theta0", parser=number("--theta0"),
+                            help="Target true anomaly at t = 0, rad.")
     ] = 0.0,
     model: Annotated[
         str, typer.Option("--model", help="hcw (circular), ya (Yamanaka-Ankersen, any e) or "
@@ -375,7 +491,8 @@ def orbit_propagate_cmd(
     ] = "ya",
     body: Annotated[str, typer.Option("--body", help="Central body: earth or moon.")] = "earth",
     mu: Annotated[
-        float | None, typer.Option("--mu", help="Override the body's mu, m^3/s^2.")
+        float | None,
+        typer.Option("--mu", parser=number("--mu"), help="Override the body's mu, m^3/s^2."),
     ] = None,
     frame: Annotated[
         str, typer.Option("--frame", help="hill (R, along-track, H) or lvlh (V-bar, -H, R-bar).")
@@ -385,6 +502,8 @@ def orbit_propagate_cmd(
     """Propagate a chaser's state relative to the target; print the states at the given times."""
     import math
     import warnings
+
+    import numpy as np
 
     from berthcli import orbital
 
@@ -402,6 +521,9 @@ def orbit_propagate_cmd(
         raise BerthError(f"--e: must satisfy 0 <= e < 1 (a closed orbit), got {e:g}")
     if mu is not None and not mu > 0:
         raise BerthError(f"--mu: must be > 0 m^3/s^2, got {mu:g}")
+    if not a_km * 1e3 <= orbital.MAX_SEMI_MAJOR_AXIS:
+        raise BerthError(f"--a: must be <= {orbital.MAX_SEMI_MAJOR_AXIS / 1e3:g} km, got "
+                         f"{a_km:g}")
     central = orbital.get_body(body, mu=mu)
     if not a_km * (1.0 - e) * 1e3 > central.radius:
         raise BerthError(
@@ -412,6 +534,10 @@ def orbit_propagate_cmd(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", orbital.EccentricityWarning)
         states = orbital.propagate(model, orbit, x0, ts, t0=0.0, frame=frame)
+    if not np.isfinite(states).all():
+        i = int(np.argmax(~np.isfinite(states).all(axis=1)))
+        raise ComputationError(f"orbit propagate: the state at t = {ts[i]:g} s is not finite "
+                               f"(overflow: --mu {central.mu:g} m^3/s^2, --a {a_km:g} km?)")
     for w in caught:
         print(f"berth: warning: {w.message}", file=sys.stderr)
     if json_out:
@@ -445,13 +571,17 @@ def reference_generate_cmd(
     scenario: ScenarioOpt = None,
     duration: Annotated[
         float | None,
-        typer.Option("--duration", help="Simulated seconds from t0, written as one file "
-                     "mb_<case>.csv. Default: the standard set, mb_<case>.csv over the "
+        typer.Option("--duration", parser=number("--duration"),
+                     help="Simulated seconds from t0, written as one file mb_<case>.csv. "
+                     "Default: the standard set, mb_<case>.csv over the "
                      "scenario's window and mb_<case>_long.csv over 0.5 s."),
     ] = None,
-    dt: Annotated[float, typer.Option("--dt", help="Integration step, s.")] = 1e-5,
+    dt: Annotated[
+        float, typer.Option("--dt", parser=number("--dt"), help="Integration step, s.")
+    ] = 1e-5,
     sample: Annotated[
-        float, typer.Option("--sample", help="Output sample step, s (a multiple of --dt).")
+        float, typer.Option("--sample", parser=number("--sample"),
+                            help="Output sample step, s (a multiple of --dt).")
     ] = 1e-4,
 ) -> None:
     """Run the MuJoCo berthing model for a scenario; write checked canonical traces."""
@@ -479,7 +609,8 @@ def reference_generate_cmd(
 def mission_cmd(
     scenario: Annotated[
         Path | None,
-        typer.Option("--scenario", help="Mission TOML (default: configs/mission_leo.toml)."),
+        typer.Option("--scenario", parser=input_path("--scenario"),
+                     help="Mission TOML (default: configs/mission_leo.toml)."),
     ] = None,
     out: Annotated[
         Path | None,
@@ -522,13 +653,15 @@ def line_progress():
 def validate_cmd(
     trace: Annotated[
         Path | None,
-        typer.Argument(help="Reference trace (default: the scenario's, over its window)."),
+        typer.Argument(parser=input_path("TRACE"),
+                       help="Reference trace (default: the scenario's, over its window)."),
     ] = None,
     scenario: ScenarioOpt = None,
     params: Annotated[
         Path | None,
-        typer.Option("--params", help="Parameter TOML to validate (default: the scenario's "
-                     "shipped calibrated file, its params key, else its own [arm]/[contact])."),
+        typer.Option("--params", parser=input_path("--params"),
+                     help="Parameter TOML to validate (default: the scenario's shipped "
+                     "calibrated file, its params key, else its own [arm]/[contact])."),
     ] = None,
     window: Annotated[
         str | None, typer.Option("--window", help="T0:T1 in seconds, cuts the trace.")
@@ -539,7 +672,9 @@ def validate_cmd(
                      "ode23 ode45 ode78 ode113 ode15s ode23s ode23t ode23tb kernel)."),
     ] = None,
     repeats: Annotated[
-        int, typer.Option("--repeats", min=1, help="Timed runs per solver (Table 7: 5).")
+        int,
+        typer.Option("--repeats", parser=integer("--repeats", 1, "berthcli.validate:MAX_REPEATS"),
+                     help="Timed runs per solver (Table 7: 5)."),
     ] = 5,
     report: Annotated[
         bool,
@@ -554,8 +689,8 @@ def validate_cmd(
     ] = None,
     holdout: Annotated[
         Path | None,
-        typer.Option("--holdout", help="Also score the same parameters on this trace (not "
-                     "calibrated on it)."),
+        typer.Option("--holdout", parser=input_path("--holdout"),
+                     help="Also score the same parameters on this trace (not calibrated on it)."),
     ] = None,
     json_out: JsonOpt = False,
 ) -> None:

@@ -117,6 +117,9 @@ def get_body(name: str, mu: float | None = None, radius: float | None = None) ->
 # --------------------------------------------------------------------------------------------
 # Target orbit and Kepler's equation
 # --------------------------------------------------------------------------------------------
+MAX_SEMI_MAJOR_AXIS = 1e9  # m: beyond the Earth's sphere of influence (9.2e8 m)
+
+
 @dataclass(frozen=True)
 class Orbit:
     """The target's Keplerian orbit: semi-major axis ``a`` (m), eccentricity ``e`` (0 <= e < 1),
@@ -137,8 +140,9 @@ class Orbit:
                 raise BerthError(f"orbit: {name} must be finite, got {getattr(self, name)!r}")
         if not 0.0 <= self.e < 1.0:
             raise BerthError(f"orbit: eccentricity must satisfy 0 <= e < 1, got {self.e:g}")
-        if not self.a > 0:
-            raise BerthError(f"orbit: semi-major axis must be > 0, got {self.a:g} m")
+        if not 0 < self.a <= MAX_SEMI_MAJOR_AXIS:
+            raise BerthError(f"orbit: semi-major axis must be > 0 and <= {MAX_SEMI_MAJOR_AXIS:g} m,"
+                             f" got {self.a:g} m")
         if self.a * (1.0 - self.e) <= self.body.radius:
             raise BerthError(
                 f"orbit: periapsis a(1-e) = {self.a * (1 - self.e) / 1e3:g} km is not above the "

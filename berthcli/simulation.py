@@ -7,6 +7,7 @@ penetrations of the source, so a simulation is a canonical trace like any refere
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +26,8 @@ from berthcli.traces import (
     Trace,
     sha256_file,
 )
+
+MAX_OUTPUT_SAMPLES = 1_000_000  # rows of a run without a trace (~550 MB of CSV, 200 MB held)
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,8 @@ def setup(
     """
     params = params or scenario.lpm_params()
     model = model or scenario.model
+    if t_end is not None and not math.isfinite(t_end):
+        raise BerthError(f"--t-end: must be a finite time in s, got {t_end}")
     if trace is not None:
         if t_end is not None:
             t0 = float(trace.t[0])
@@ -85,9 +90,16 @@ def setup(
             pen_t = t
     else:
         t1 = scenario.t1 if t_end is None else t_end
+        where = "--t-end" if t_end is not None else f"{scenario.path}: [window] t1"
         if not t1 > scenario.t0:
-            raise BerthError(f"--t-end: {t1:g} s is not after the scenario's t0 {scenario.t0:g} s")
+            raise BerthError(f"{where}: {t1:g} s is not after the scenario's t0 {scenario.t0:g} s")
         n = max(2, int(round((t1 - scenario.t0) / output_dt)) + 1)
+        if n > MAX_OUTPUT_SAMPLES:
+            raise BerthError(
+                f"{where}: {t1:g} s is {t1 - scenario.t0:g} s after t0, {n:.3g} output samples of "
+                f"{output_dt:g} s; at most {MAX_OUTPUT_SAMPLES:,} are written "
+                f"({(MAX_OUTPUT_SAMPLES - 1) * output_dt:g} s)"
+            )
         t = np.linspace(scenario.t0, t1, n)
         y0 = np.concatenate([np.zeros(9), np.ravel(scenario.velocities)])
         origin = np.ravel(scenario.positions).astype(np.float64)

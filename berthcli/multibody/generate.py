@@ -54,6 +54,9 @@ from berthcli.multibody.model import (
 from berthcli.traces import COLUMNS, Trace, sha256_file
 
 DEFAULT_SAMPLE = 1e-4  # s between written rows
+MIN_DT = 1e-7  # s: a finer MuJoCo step only multiplies the work (the default is 1e-5 s)
+MAX_ROWS = 1_000_000  # rows of one written trace (~550 MB of CSV)
+MAX_DURATION = 100.0  # s simulated (the standard set needs 0.5 s)
 LONG_DURATION = 0.5  # s, the long trace of the standard set
 MOMENTUM_TOL = 1e-6  # relative drift of total linear momentum
 K_TOL = 0.01  # relative error of the fitted contact stiffness
@@ -74,6 +77,9 @@ class Sampling:
 
     def rows(self, duration: float, option: str = "--duration") -> int:
         n = duration / self.sample
+        if not n <= MAX_ROWS:
+            raise BerthError(f"{option}: {duration:g} s at --sample {self.sample:g} s is {n:.3g} "
+                             f"rows; at most {MAX_ROWS:,} are written")
         rows = round(n)
         if duration <= 0 or abs(n - rows) > 1e-6 * max(1.0, n):
             raise BerthError(
@@ -85,8 +91,9 @@ class Sampling:
 
 def sampling(dt: float = DEFAULT_DT, sample: float = DEFAULT_SAMPLE) -> Sampling:
     """Check ``--dt`` and ``--sample`` (one-line errors naming the option)."""
-    if not (np.isfinite(dt) and 0.0 < dt <= 1e-4):
-        raise BerthError(f"--dt: must be > 0 and <= 1e-4 s (the jaw contact mode), got {dt:g}")
+    if not (np.isfinite(dt) and MIN_DT <= dt <= 1e-4):
+        raise BerthError(f"--dt: must be >= {MIN_DT:g} and <= 1e-4 s (the jaw contact mode), got "
+                         f"{dt:g}")
     if not np.isfinite(sample) or sample < dt:
         raise BerthError(f"--sample: must be >= --dt = {dt:g} s, got {sample:g}")
     stride = round(sample / dt)
@@ -398,6 +405,9 @@ def generate(
     else:
         outputs = [(f"mb_{tag}.csv", samp.rows(duration))]
     total = max((rows - 1) * samp.sample for _, rows in outputs)
+    if total > MAX_DURATION:
+        raise BerthError(f"--duration: {total:g} s of MuJoCo simulation; at most "
+                         f"{MAX_DURATION:g} s (about 1.6 s of wall time per simulated second)")
     r = run(scenario, total, samp)
     traces = []
     for name, rows in outputs:
