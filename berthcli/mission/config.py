@@ -26,12 +26,15 @@ import numpy as np
 
 from berthcli import orbital
 from berthcli.config import Scenario, load_scenario
+from berthcli.errors import is_file
 from berthcli.tomlcheck import Table, read_toml
 
 BODY_TO_LVLH = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 """Rotation taking LPM body-axis components to LVLH components (a proper rotation, det = +1)."""
 
 EPSILON_PAPER = 3.603  # m, the paper's switch distance (Section 1, from the authors' [13-15])
+MAX_CORRECTIONS = 100  # re-targeting burns per approach leg
+MAX_PHASE_SAMPLES = 1_000_000  # output samples of one phase (a too fine output_dt is a typo)
 
 
 @dataclass(frozen=True)
@@ -172,6 +175,13 @@ def _move(t: Table, default_speed: float, default_accel: float) -> MoveSettings:
     )
 
 
+def _check_samples(t: Table, span: float, dt: float, over: str, key: str = "output_dt") -> None:
+    """Refuse a sample step giving more than :data:`MAX_PHASE_SAMPLES` samples over ``over``."""
+    if not span / dt <= MAX_PHASE_SAMPLES:
+        raise t.fail(key, f"{dt:g} s over {over} = {span:g} s is {span / dt:.3g} output "
+                          f"samples; at most {MAX_PHASE_SAMPLES:,} per phase")
+
+
 def load_mission(path: Path | str) -> MissionConfig:
     """Read and validate a mission TOML; the LPM scenario it names is loaded and checked too."""
     path = Path(path)
@@ -179,7 +189,7 @@ def load_mission(path: Path | str) -> MissionConfig:
     name = root.str("name", path.stem)
     description = root.str("description", "")
     scenario_path = root.path("scenario")
-    if not scenario_path.is_file():
+    if not is_file(scenario_path):
         raise root.fail("scenario", f"file not found: {scenario_path}")
     scenario = load_scenario(scenario_path)
     if scenario.model != "paper":
@@ -197,7 +207,8 @@ def load_mission(path: Path | str) -> MissionConfig:
     if o.has("a") == o.has("altitude"):
         raise o.fail("a", "give exactly one of a (semi-major axis, m) and altitude (m above the "
                           f"{body.name}'s radius)")
-    a = o.float("a", gt=0.0) if o.has("a") else body.radius + o.float("altitude", gt=0.0)
+    a = (o.float("a", gt=0.0, le=orbital.MAX_SEMI_MAJOR_AXIS) if o.has("a")
+         else body.radius + o.float("altitude", gt=0.0, le=orbital.MAX_SEMI_MAJOR_AXIS))
     e = o.float("e", 0.0, ge=0.0, lt=1.0)
     if not a * (1.0 - e) > body.radius:
         key = "a" if o.has("a") else "altitude"
@@ -229,9 +240,12 @@ def load_mission(path: Path | str) -> MissionConfig:
         waypoints=waypoints,
         leg_times=_per_leg(ap, "leg_times", len(waypoints), None, positive=True),
         hold_times=_per_leg(ap, "hold_times", len(waypoints), 0.0, positive=False),
-        corrections=ap.int("corrections", 3, ge=0),
+        corrections=ap.int("corrections", 3, ge=0, le=MAX_CORRECTIONS),
         sample_dt=ap.float("sample_dt", 5.0, gt=0.0),
     )
+    legs = approach.leg_times or (orbit.orbit().period / 8,) * len(waypoints)
+    _check_samples(ap, sum(legs) + sum(approach.hold_times), approach.sample_dt,
+                   "the legs and holds", key="sample_dt")
     ap.done()
 
     # [arm]
@@ -253,6 +267,7 @@ def load_mission(path: Path | str) -> MissionConfig:
                               output_dt=c.float("output_dt", 1e-4, gt=0.0))
     if contact.output_dt > contact.duration:
         raise c.fail("output_dt", f"must not exceed duration = {contact.duration:g} s")
+    _check_samples(c, contact.duration, contact.output_dt, "duration")
     c.done()
 
     # [berthing], [unberthing]
@@ -272,6 +287,7 @@ def load_mission(path: Path | str) -> MissionConfig:
         max_time=d.float("max_time", None, gt=0.0) or orbit.orbit().period,
         output_dt=d.float("output_dt", 5.0, gt=0.0),
     )
+    _check_samples(d, departure.max_time, departure.output_dt, "max_time")
     if not departure.burn_delay < departure.max_time:
         raise d.fail("burn_delay", f"must be less than max_time = {departure.max_time:g} s, got "
                                    f"{departure.burn_delay:g}")

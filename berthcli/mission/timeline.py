@@ -60,8 +60,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from berthcli import orbital
-from berthcli.errors import ComputationError
-from berthcli.mission.config import BODY_TO_LVLH, MissionConfig
+from berthcli.errors import BerthError, ComputationError
+from berthcli.mission.config import BODY_TO_LVLH, MAX_PHASE_SAMPLES, MissionConfig
 from berthcli.mission.dynamics import (
     Hold,
     Quintic,
@@ -179,9 +179,23 @@ def momentum(x: Array, masses: tuple[float, float, float]) -> Array:
     return masses[0] * x[:, 3:6] + masses[1] * x[:, 9:12] + masses[2] * x[:, 15:18]
 
 
-def _grid(t0: float, t1: float, dt: float) -> Array:
-    """t0, t0 + dt, ..., and t1 (no sample closer than dt/1000 to t1)."""
-    n = int(math.floor((t1 - t0) / dt))
+MAX_MOVE_S = 1e7  # s: an arm move slower than ~4 months is a typo in max_speed or max_accel
+
+
+def _check_move(duration: float, cfg: MissionConfig, section: str) -> None:
+    if not duration <= MAX_MOVE_S:
+        raise BerthError(f"{cfg.path}: [{section}] max_speed, max_accel: the move would take "
+                         f"{duration:.3g} s, more than {MAX_MOVE_S:g} s")
+
+
+def _grid(t0: float, t1: float, dt: float, where: str) -> Array:
+    """t0, t0 + dt, ..., and t1 (no sample closer than dt/1000 to t1); ``where`` names the
+    setting at fault when that would be more than :data:`MAX_PHASE_SAMPLES` samples."""
+    span = (t1 - t0) / dt
+    if not span <= MAX_PHASE_SAMPLES:
+        raise BerthError(f"{where}: {dt:g} s over {t1 - t0:.6g} s is {span:.3g} output samples; "
+                         f"at most {MAX_PHASE_SAMPLES:,} per phase")
+    n = int(math.floor(span))
     g = t0 + dt * np.arange(n + 1)
     g = g[g < t1 - 1e-3 * dt]
     return np.append(g, t1)
@@ -238,11 +252,14 @@ def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
     ap = cfg.approach
     model, truth = cfg.orbit.model, cfg.orbit.truth
     x0 = np.concatenate([ap.start, orbital.hold_velocity(model, orbit, 0.0, ap.start)])
-    plan = orbital.plan_approach(
-        model, orbit, x0, ap.waypoints, t0=0.0, leg_times=ap.leg_times,
-        hold_times=ap.hold_times, corrections=ap.corrections, frame="lvlh", truth=truth,
-        sample_dt=ap.sample_dt,
-    )  # fmt: skip
+    try:
+        plan = orbital.plan_approach(
+            model, orbit, x0, ap.waypoints, t0=0.0, leg_times=ap.leg_times,
+            hold_times=ap.hold_times, corrections=ap.corrections, frame="lvlh", truth=truth,
+            sample_dt=ap.sample_dt,
+        )  # fmt: skip
+    except BerthError as exc:  # e.g. a leg too short for a transfer: name the file's section
+        raise BerthError(f"{cfg.path}: [approach]: {exc}") from None
     prop = orbital.make_propagator(truth, orbit, "lvlh")
     eps = geo.epsilon
     d_plan = np.linalg.norm(plan.states[:, :3] + s_l - g_l, axis=1)
@@ -294,8 +311,10 @@ def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
         r1, v1, a1 = (q[0] for q in hold(t1))
         return g_l - r1, -v1 + v_cap, -a1  # grapple point fixed at the LVLH origin's g_l
 
+    _check_move(move_duration(float(np.linalg.norm(arm_goal(t_s)[0] - s_l)), arm.max_speed,
+                              arm.max_accel), cfg, "arm")
     move = bounded_move(t_s, s_l, np.zeros(3), arm_goal, arm.max_speed, arm.max_accel)
-    t_arm = _grid(t_s, move.t1, arm.output_dt)
+    t_arm = _grid(t_s, move.t1, arm.output_dt, f"{cfg.path}: [arm] output_dt")
     r1, v1, _ = hold(t_arm)
     rho, rho_d, _ = move(t_arm)
     chaser = np.hstack([r1, v1])
@@ -320,7 +339,7 @@ def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
     for i in range(3):
         y0[9 + 3 * i:12 + 3 * i] = R.T @ x_cap[6 * i + 3:6 * i + 6]
     ct = cfg.contact
-    local = _grid(0.0, ct.duration, ct.output_dt)
+    local = _grid(0.0, ct.duration, ct.output_dt, f"{cfg.path}: [contact] output_dt")
     pen = hold_penetration(0.0, ct.duration, (sc.contact.hold_sx, sc.contact.hold_dx))
     settings = sc.solver
     res = solve(Problem(p, y0, local, *pen), "kernel", settings.rtol, settings.atol,
@@ -359,11 +378,12 @@ def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
         delta = np.asarray(mv.grapple) - grapple_rel
         s_now = setpoint(t_prev)[0]
         T = move_duration(float(np.linalg.norm(delta)), mv.max_speed, mv.max_accel)
+        _check_move(T, cfg, phase)
         q = Quintic.fit(t_prev, T, s_now, np.zeros(3), np.zeros(3), s_now + delta,
                         np.zeros(3), np.zeros(3))
         setpoint = setpoint.extended(q)
         t_end = t_prev + T + mv.dwell
-        grid = _grid(t_prev, t_end, mv.output_dt)
+        grid = _grid(t_prev, t_end, mv.output_dt, f"{cfg.path}: [{phase}] output_dt")
         run = integrate_forced(p, y_prev, grid, n_total, setpoint, *forced_settings)
         x_f = _lpm_to_lvlh(run.y, origin)
         f_arm = _arm_force(run.y, p, setpoint, grid)
@@ -399,7 +419,8 @@ def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
     retract = bounded_move(t_r, rho0, rhod0, lambda _t: (s_l, np.zeros(3), np.zeros(3)),
                            arm.max_speed, arm.max_accel)
     t_burn = t_r + dep.burn_delay
-    grid = _grid(t_r, t_r + dep.max_time, dep.output_dt)
+    grid = _grid(t_r, t_r + dep.max_time, dep.output_dt,
+                 f"{cfg.path}: [departure] output_dt (over max_time)")
     grid = np.unique(np.append(grid, t_burn))
 
     def depart_states(tt: Array, Gs: Array, targets: Array) -> Array:
