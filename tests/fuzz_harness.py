@@ -1527,12 +1527,13 @@ def mutate_mat(mat: dict[str, Any], ops: list[tuple]) -> tuple[bytes, str | None
             v = v.copy()
             v.flat[0] = np.inf
             must = must or "an inf sample"
-        elif kind == "short":
+        elif kind == "short":  # of a matrix: every column shorter, still a valid table
             v = v[: n // 2]
-            must = must or "a column shorter than the others"
+            must = must or ("a column shorter than the others" if v.ndim == 1 else None)
         elif kind == "long":
             v = np.concatenate([v, v[-1:]])
-            must = must or "a column longer than the others"
+            must = must or ("a column longer than the others" if v.ndim == 1 else None)
+            checkable = checkable and v.ndim == 1
         elif kind == "matrix" and v.ndim == 1:
             v = np.column_stack([v, v])
             must = must or "a matrix where a vector belongs"

@@ -326,12 +326,13 @@ def test_error_clamp_force_all_zero(run_cli, tmp_path):
     assert_no_outputs(tmp_path)
 
 
-@pytest.mark.parametrize("value", ["-1e-8", "nan", "inf"])
-def test_error_negative_alpha(run_cli, tmp_path, value):
+@pytest.mark.parametrize(("value", "why"), [("-1e-8", ">= 0"), ("nan", "'nan' is not finite"),
+                                            ("inf", "'inf' is not finite")])
+def test_error_negative_alpha(run_cli, tmp_path, value, why):
     trace = preload_trace(tmp_path / "p.csv")
     params, fig = outputs(tmp_path)
     res = run_cli("fit-contact", trace, "--alpha", value, "--out", params, "--plot", fig)
-    assert_user_error(res, "--alpha", ">= 0")
+    assert_user_error(res, "--alpha", why)
     assert_no_outputs(tmp_path)
 
 
