@@ -72,6 +72,7 @@ from __future__ import annotations
 
 import csv
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -535,7 +536,7 @@ class _Layout:
     names: dict[str, str]  # canonical -> source column
     index: dict[str, int]  # source column -> field
     trailing_ok: bool  # a trailing empty field is a trailing delimiter
-    skip: Any  # line -> whether it is blank or a comment
+    skip: Callable[[str], bool]  # whether a line is blank or a comment
 
 
 def _read_plain(lay: _Layout, offset: int, start: int) -> tuple[dict, np.ndarray] | None:
@@ -581,7 +582,9 @@ def _read_plain(lay: _Layout, offset: int, start: int) -> tuple[dict, np.ndarray
         return None
     if table.shape != (rows, len(lay.header)):
         return None
-    values = {c: table[:, lay.index[s]] for c, s in lay.names.items()}
+    columns = np.ascontiguousarray(table.T)
+    del table
+    values = {c: columns[lay.index[s]] for c, s in lay.names.items()}
     return values, np.arange(start + 1, start + 1 + rows, dtype=np.int64)
 
 

@@ -191,9 +191,9 @@ def read_trace(path: Path | str) -> Trace:
     between them; t strictly increasing. The sidecar: see :func:`read_meta` and
     :func:`check_meta`.
 
-    The body is parsed by numpy's typed reader when it holds only number characters (memory
-    about 0.4x the file); anything else, or a parse failure, is located by a streaming pass
-    that names the row and column of the first bad cell.
+    The body is parsed by numpy's typed reader when it holds only number characters (peak
+    memory about 0.7x the file: the float table and its transpose); anything else is read row
+    by row in a streaming pass that names the row and column of the first bad cell.
     """
     path = Path(path)
     require_file(path)
@@ -202,12 +202,15 @@ def read_trace(path: Path | str) -> Trace:
         table = _read_body(path, offset, names)
     except OSError as exc:
         raise BerthError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    data = {c: table[:, names.index(c)] for c in COLUMNS}
+    rows = table.shape[0]
+    columns = np.ascontiguousarray(table.T)  # each column contiguous, as the kernels expect
+    del table
+    data = {c: columns[names.index(c)] for c in COLUMNS}
     meta: dict[str, Any] = {}
     mp = meta_path(path)
     if is_file(mp):
         meta = read_meta(mp)
-        check_meta(meta, mp, path, names, table.shape[0])
+        check_meta(meta, mp, path, names, rows)
     return Trace(data, meta, path, first_row=2)
 
 

@@ -46,12 +46,12 @@ def peak_ratio(read, path: Path) -> float:
 
 
 def test_read_trace_holds_less_than_the_file(big_trace):
-    # the float table is 0.36x the file; measured 0.46x (2.71x before)
+    # the float table is 0.36x the file, transposed once; measured 0.73x (2.71x before)
     assert peak_ratio(read_trace, big_trace) < 1.0
 
 
 def test_import_holds_less_than_the_file(big_trace):
-    # the table and its SI copy are 0.73x the file; measured 0.83x (7.28x before)
+    # the table and its SI copy are 0.73x the file; measured 0.88x (7.3x before)
     assert peak_ratio(import_trace, big_trace) < 1.2
 
 
