@@ -35,17 +35,21 @@ def _root() -> None:
     """Calibrate and validate a real-time LPM of spacecraft berthing against multibody traces."""
 
 
-def number(option: str):
+def number(option: str, ge: float | None = None):
     """Parser of a numeric option: a finite number in :mod:`berthcli.numtext`'s grammar (no
-    ``1_000``, ``inf`` or ``nan``); a bad value is one line naming the option."""
+    ``1_000``, ``inf`` or ``nan``), ``>= ge`` when given; a bad value is one line naming the
+    option."""
 
     def parse(text: str | float) -> float:
         if isinstance(text, int | float):  # a default
             return float(text)
         try:
-            return parse_float(text)
+            value = parse_float(text)
         except ValueError as exc:
             raise BerthError(f"{option}: {exc}") from None
+        if ge is not None and not value >= ge:
+            raise BerthError(f"{option}: must be >= {ge:g}, got {value:g}")
+        return value
 
     return parse
 
@@ -309,21 +313,29 @@ def calibrate_cmd(
     particles: Annotated[
         int | None,
         typer.Option("--particles", parser=integer("--particles", 2,
-                                                   "berthcli.config:MAX_PARTICLES")),
+                                                   "berthcli.config:MAX_PARTICLES"),
+                     help="Swarm size, 2 to 10000 (default: the scenario's)."),
     ] = None,
     iterations: Annotated[
         int | None,
         typer.Option("--iterations", parser=integer("--iterations", 1,
-                                                    "berthcli.config:MAX_ITERATIONS")),
+                                                    "berthcli.config:MAX_ITERATIONS"),
+                     help="At most this many PSO iterations, 1 to 1e6."),
     ] = None,
-    ftol: Annotated[float | None, typer.Option("--ftol", parser=number("--ftol"))] = None,
+    ftol: Annotated[
+        float | None,
+        typer.Option("--ftol", parser=number("--ftol", ge=0.0),
+                     help="Relative change of the best cost that counts as a stall, >= 0."),
+    ] = None,
     stall: Annotated[
         int | None,
-        typer.Option("--stall", parser=integer("--stall", 1, "berthcli.config:MAX_ITERATIONS")),
+        typer.Option("--stall", parser=integer("--stall", 1, "berthcli.config:MAX_ITERATIONS"),
+                     help="Stop after this many stalled iterations, 1 to 1e6."),
     ] = None,
     seed: Annotated[
         int | None,
-        typer.Option("--seed", parser=integer("--seed", 0, "berthcli.config:MAX_SEED")),
+        typer.Option("--seed", parser=integer("--seed", 0, "berthcli.config:MAX_SEED"),
+                     help="Seed of the swarm, 0 to 2^32 - 1."),
     ] = None,
     normalise: Annotated[
         str | None, typer.Option("--normalise", help="none | variance | group")
@@ -333,8 +345,8 @@ def calibrate_cmd(
         int,
         typer.Option("--restarts", parser=integer("--restarts", 1,
                                                   "berthcli.calibrate:MAX_RESTARTS"),
-                     help="Independently seeded swarms; the spread of each parameter across "
-                     "them is reported."),
+                     help="Independently seeded swarms, 1 to 100; the spread of each parameter "
+                     "across them is reported."),
     ] = 1,
     polish: Annotated[
         bool | None,
@@ -674,7 +686,7 @@ def validate_cmd(
     repeats: Annotated[
         int,
         typer.Option("--repeats", parser=integer("--repeats", 1, "berthcli.validate:MAX_REPEATS"),
-                     help="Timed runs per solver (Table 7: 5)."),
+                     help="Timed runs per solver, 1 to 1000 (Table 7: 5)."),
     ] = 5,
     report: Annotated[
         bool,

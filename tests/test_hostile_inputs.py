@@ -271,6 +271,8 @@ def test_a_bad_calibration_record_is_refused(run_cli, tmp_path, new, why):
     (("import", "x" * 300, "--out", "o.csv"), "SOURCE: a file name longer than 255 bytes"),
     (("reference", "generate", "--out", "ref", "--dt", "5e-324"),
      "--dt: must be >= 1e-07 and <= 1e-4 s (the jaw contact mode), got 4.94066e-324"),
+    (("reference", "generate", "--out", "ref", "--duration", "0.001", "--sample", "1e9"),
+     "--duration: 0.001 s must be a positive multiple of --sample 1e+09 s"),
     (("reference", "generate", "--out", "ref", "--duration", "1e9", "--sample", "1e3"),
      "--duration: 1e+09 s of MuJoCo simulation; at most 100 s (about 1.6 s of wall time per "
      "simulated second)"),

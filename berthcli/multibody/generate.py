@@ -81,9 +81,9 @@ class Sampling:
             raise BerthError(f"{option}: {duration:g} s at --sample {self.sample:g} s is {n:.3g} "
                              f"rows; at most {MAX_ROWS:,} are written")
         rows = round(n)
-        if duration <= 0 or abs(n - rows) > 1e-6 * max(1.0, n):
+        if duration <= 0 or rows < 1 or abs(n - rows) > 1e-6 * max(1.0, n):
             raise BerthError(
-                f"{option}: {duration:g} s must be a positive multiple of the sample step "
+                f"{option}: {duration:g} s must be a positive multiple of --sample "
                 f"{self.sample:g} s"
             )
         return rows + 1
