@@ -20,7 +20,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from fuzz_harness import ACCEPTED, OUTCOMES, READERS, run_case, warm_up  # noqa: E402
+from fuzz_harness import (  # noqa: E402
+    ACCEPTED,
+    DEFAULT_TIMEOUT,
+    OUTCOMES,
+    READERS,
+    run_case,
+    warm_up,
+)
 from hypothesis import HealthCheck, Phase, given, seed, settings  # noqa: E402
 from test_fuzz import LONG_EXAMPLES  # noqa: E402
 
@@ -48,7 +55,8 @@ def main() -> None:
     ap.add_argument("--examples", type=int, help="cases per reader (default: the long run's)")
     ap.add_argument("--readers", default=",".join(READERS))
     ap.add_argument("--seed", type=int, default=14)
-    ap.add_argument("--timeout", type=float, default=30.0, help="s per case before 'hang'")
+    ap.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
+                    help="s per case before it counts as a hang")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     warm_up()

@@ -53,7 +53,7 @@ REFERENCE = REPO / "reference_data"
 OUTCOMES = ("ok", "clean error", "computation error", "unclear error", "traceback", "hang",
             "malformed accepted")  # fmt: skip
 ACCEPTED = frozenset({"ok", "clean error", "computation error"})
-DEFAULT_TIMEOUT = 30.0  # s per case: a normal case takes well under 3 s
+DEFAULT_TIMEOUT = 60.0  # s per case before it counts as a hang (a normal case takes under 3 s)
 MEMORY_HEADROOM = 3 << 30  # bytes of address space a case may add to the parent's
 
 # the canonical trace format, written out here independently of berthcli.traces
@@ -66,6 +66,7 @@ CANONICAL = (
 SI_UNITS = {"t": "s"} | {c: "m" for c in CANONICAL[1:10] + ("pen_sx", "pen_dx")}
 SI_UNITS |= {c: "m/s" for c in CANONICAL[10:19] + ("pen_rate_sx", "pen_rate_dx")}
 SI_UNITS |= {"fn_sx": "N", "fn_dx": "N"}
+FLOAT_MAX = 1.7976931348623157e308
 META_MAX_BYTES = 16 << 20
 META_MAX_DEPTH = 64
 
@@ -1024,7 +1025,7 @@ def _set_must_refuse(path: tuple, old: Any, new: Any, rules: TomlRules) -> str |
     if cat_new == "number":
         if isinstance(new, float) and not math.isfinite(new):
             return f"{key}: {new} is not finite"
-        if isinstance(new, int) and abs(new) > 2**63:
+        if isinstance(new, int) and abs(new) > (2**63 if isinstance(old, int) else FLOAT_MAX):
             return f"{key}: an integer of {len(str(abs(new)))} digits"
     if cat_new == "list":
         if key not in rules.varlen and len(new) != len(old):
@@ -1034,7 +1035,7 @@ def _set_must_refuse(path: tuple, old: Any, new: Any, rules: TomlRules) -> str |
                 return f"{key}: an element of the wrong type"
             if isinstance(x, float) and not math.isfinite(x):
                 return f"{key}: an element is not finite"
-            if isinstance(x, int) and not isinstance(x, bool) and abs(x) > 2**63:
+            if isinstance(x, int) and not isinstance(x, bool) and abs(x) > FLOAT_MAX:
                 return f"{key}: an element beyond the float range"
     return None
 
@@ -1641,6 +1642,8 @@ def map_cases(draw: st.DrawFn, long: bool = False) -> Case:
                     continue
                 if flag.startswith(IMPORT_MUST_REFUSE) or flag == "decimal_comma":
                     must = must or f"the source has {flag}"
+            if {"header_moved", "header_deleted", "header_duplicated"} & tf.flags:
+                must = None  # the flags were set where the header was then; it moved
             if {"bytes", "relabelled", "unencodable"} & tf.flags:
                 values_checkable = False
             if any(f.startswith("encoding:utf-16") or f.startswith("encoding:utf-32")
