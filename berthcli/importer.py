@@ -87,10 +87,12 @@ from berthcli.traces import (
     COLUMNS,
     FORCE_COLUMNS,
     PEN_RATE_COLUMNS,
+    READ_CHUNK,
     UNITS,
     Trace,
     meta_path,
     read_meta,
+    scan_rows,
     sha256_file,
 )
 from berthcli.units import Unit
@@ -318,7 +320,6 @@ def _is_number(text: str) -> bool:
 
 
 HEAD_LINES = HEADER_SEARCH_LINES + 102  # lines read to find the header, units row, decimal mark
-_CHUNK = 1 << 22  # bytes read at a time by the streaming passes
 _TERMINATOR = re.compile(rb"\r\n|\r|\n")
 
 
@@ -343,7 +344,7 @@ def _scan_text(src: Path) -> _Scan:
     decoder = codecs.getincrementaldecoder("utf-8")()
     utf8, quoted, nul_line, ends, newlines = True, False, None, 0, 0
     with src.open("rb") as fh:
-        while chunk := fh.read(_CHUNK):
+        while chunk := fh.read(READ_CHUNK):
             if chunk.endswith(b"\r"):
                 chunk += fh.read(1)
             if nul_line is None and b"\x00" in chunk:
@@ -550,23 +551,9 @@ def _read_plain(lay: _Layout, offset: int, start: int) -> tuple[dict, np.ndarray
     allowed = b"0123456789+-eE \t\n" + (b"." if lay.decimal == "." else b",")
     if d != WHITESPACE:
         allowed += d.encode("latin-1")
-    ends = after = 0
-    content = False
-    with lay.src.open("rb") as fh:
-        fh.seek(offset)
-        while chunk := fh.read(_CHUNK):
-            if chunk.translate(None, allowed):
-                return None  # a CR, a letter, a quote...: the row-by-row reader decides
-            ends += chunk.count(b"\n")
-            stripped = chunk.rstrip(b" \t\n")
-            if stripped:
-                content = True
-                after = chunk.count(b"\n", len(stripped))
-            else:
-                after += chunk.count(b"\n")
-    rows = ends - after + 1 if content else 0
-    if rows == 0:
-        return None
+    plain, rows = scan_rows(lay.src, offset, allowed)
+    if not plain or rows == 0:
+        return None  # a CR, a letter, a quote...: the row-by-row reader decides
     try:
         raw = lay.src.open("rb")
         raw.seek(offset)

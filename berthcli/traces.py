@@ -178,7 +178,7 @@ MAX_HEADER_BYTES = 1 << 20  # a header row longer than this is not a trace's
 META_MAX_BYTES = 16 << 20  # a sidecar holds provenance, not data
 META_MAX_DEPTH = 64  # nesting levels of a sidecar
 _CELL_BYTES = b"0123456789+-.eE, \t\r\n"  # every byte of a plain numeric body
-_CHUNK = 1 << 22  # bytes read at a time by the streaming passes
+READ_CHUNK = 1 << 22  # bytes read at a time by the streaming passes (here and in import)
 
 
 def read_trace(path: Path | str) -> Trace:
@@ -253,19 +253,19 @@ def _read_header(path: Path) -> tuple[list[str], int]:
     return names, offset
 
 
-def _scan_body(path: Path, offset: int) -> tuple[bool, int]:
-    """(every byte is a number character with CR only before LF, number of rows to the last
-    non-blank one), in one streaming pass."""
+def scan_rows(path: Path, offset: int, allowed: bytes) -> tuple[bool, int]:
+    """One streaming pass over ``path`` from byte ``offset``: (every byte is in ``allowed``,
+    with a CR only before an LF; the number of lines up to the last non-blank one)."""
     plain = True
     newlines = 0
     after_content = 0  # newlines after the last non-blank byte
     content = False
     with path.open("rb") as fh:
         fh.seek(offset)
-        while chunk := fh.read(_CHUNK):
+        while chunk := fh.read(READ_CHUNK):
             if chunk.endswith(b"\r"):
                 chunk += fh.read(1)
-            if plain and (chunk.translate(None, _CELL_BYTES)
+            if plain and (chunk.translate(None, allowed)
                           or chunk.count(b"\r") != chunk.count(b"\r\n")):
                 plain = False
             n = chunk.count(b"\n")
@@ -284,7 +284,7 @@ def _read_body(path: Path, offset: int, names: list[str]) -> np.ndarray:
     import io
     import warnings
 
-    plain, rows = _scan_body(path, offset)
+    plain, rows = scan_rows(path, offset, _CELL_BYTES)
     if rows == 0:
         return np.empty((0, len(names)))
     if plain:  # the fast typed parse; whatever it refuses or doubts is read row by row
