@@ -459,7 +459,7 @@ app.add_typer(orbit_app, name="orbit")
 
 def _parse_numbers(option: str, text: str, count: int | None = None) -> list[float]:
     """``--opt 1,2,3`` -> finite floats; ``count`` numbers exactly when given."""
-    from berthcli.numtext import show
+    from berthcli.errors import show
 
     parts = [p.strip() for p in text.split(",")]
     what = f"{count} comma-separated numbers" if count else "comma-separated numbers"

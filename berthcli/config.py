@@ -14,19 +14,19 @@ from typing import Any
 import numpy as np
 
 from berthcli.core.params import ExtendedArm, Geometry, LPMParams
-from berthcli.errors import BerthError
-from berthcli.tomlcheck import Table, read_toml, show
+from berthcli.errors import BerthError, show
+from berthcli.tomlcheck import Table, read_toml
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SOLVER_NAMES = (
     "ode23", "ode45", "ode78", "ode113", "ode15s", "ode23s", "ode23t", "ode23tb", "kernel",
 )  # fmt: skip
 NORMALISE = ("none", "variance", "group")
+CHANNELS = ("all", "positions")
 # PSO limits: a swarm this big or this long is a typo, and numpy's seed is 32 bits
 MAX_PARTICLES = 10_000
 MAX_ITERATIONS = 1_000_000
 MAX_SEED = 2**32 - 1
-CHANNELS = ("all", "positions")
 
 
 def bundled(relative: str) -> Path:
@@ -446,7 +446,7 @@ def _read_calibration_record(t: Table) -> dict[str, Any]:
 
 def _check_plain(value: Any, path: Path, where: str) -> None:
     """Refuse what the report and ``--json`` cannot carry: TOML dates and times, non-finite
-    numbers, integers beyond the float range (the sections berth keeps but does not read)."""
+    numbers, integers beyond 64 bits (in the sections berth keeps but does not read)."""
     import datetime
 
     stack = [(value, where)]

@@ -13,6 +13,15 @@ class ComputationError(Exception):
     """A computation that could not proceed (e.g. a solver that failed); exit code 1."""
 
 
+def show(value, limit: int = 60) -> str:
+    """``repr`` of a value for a one-line message, shortened when long (a 400-digit integer, a
+    10 000-character cell)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**limit:
+        return f"an integer of {len(str(abs(value)))} digits"
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + f"... ({len(text)} characters)"
+
+
 def require_file(path) -> None:  # path: pathlib.Path
     """Refuse, in one line naming it, a path that is not an existing regular file (including a
     name the file system cannot hold, which ``Path.is_file`` raises on instead of answering)."""

@@ -81,7 +81,7 @@ import numpy as np
 
 from berthcli import __version__
 from berthcli import units as units_mod
-from berthcli.errors import BerthError, is_file, require_file
+from berthcli.errors import BerthError, is_file, require_file, show
 from berthcli.tomlcheck import Table, read_toml
 from berthcli.traces import (
     COLUMNS,
@@ -246,7 +246,7 @@ def load_map(path: Path | str) -> ImportMap:
                 unit_key = f"[columns.{c}] unit"
         else:
             raise cols.fail(c, f'must be a source column name or {{ column = "...", unit = "..." }}'
-                               f", got {value!r}")
+                               f", got {show(value)}")
         if not source.strip():
             raise cols.fail(c, "the source column name is empty")
         spec.columns[c] = ColumnSpec(c, source.strip(), unit, unit_key, listed=True)

@@ -13,17 +13,12 @@ from __future__ import annotations
 import math
 import re
 
+from berthcli.errors import show
+
 FLOAT = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 INT = re.compile(r"[+-]?[0-9]+")
 NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
 MAX_INT_DIGITS = 18  # every integer option fits in 64 bits
-
-
-def show(text: str, limit: int = 40) -> str:
-    """``repr`` of a cell or option for a message, shortened when long."""
-    if len(text) <= limit:
-        return repr(text)
-    return repr(text[:limit]) + f"... ({len(text)} characters)"
 
 
 def why_not_float(text: str) -> str | None:

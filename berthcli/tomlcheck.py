@@ -12,7 +12,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from berthcli.errors import BerthError, require_file
+from berthcli.errors import BerthError, require_file, show
 
 _MISSING = object()
 
@@ -32,14 +32,6 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise BerthError(f"{path}: not valid TOML: an integer of more than 4300 digits") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise BerthError(f"{path}: cannot read: {exc}") from None
-
-
-def show(value: Any, limit: int = 60) -> str:
-    """``repr`` of a TOML value for a message, shortened when long (a huge integer or list)."""
-    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**limit:
-        return f"an integer of {len(str(abs(value)))} digits"
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit] + f"... ({len(text)} characters)"
 
 
 class Table:

@@ -26,7 +26,7 @@ import numpy as np
 
 from berthcli import orbital
 from berthcli.config import Scenario, load_scenario
-from berthcli.errors import is_file
+from berthcli.errors import is_file, show
 from berthcli.tomlcheck import Table, read_toml
 
 BODY_TO_LVLH = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -137,7 +137,7 @@ def _vectors(t: Table, key: str) -> tuple[tuple[float, float, float], ...]:
     """A non-empty list of (x, y, z) lists, each number finite."""
     value = t.raw(key)
     if not isinstance(value, list) or not value:
-        raise t.fail(key, f"must be a non-empty list of [x, y, z] positions, got {value!r}")
+        raise t.fail(key, f"must be a non-empty list of [x, y, z] positions, got {show(value)}")
     out = []
     for i, item in enumerate(value):
         name = f"{key}[{i}]"
