@@ -826,34 +826,46 @@ TOML_OTHERS = (
     '"/nonexistent/f.toml"', '"."', '"bundled"', '"kernel"', '"extended"', '"hold"',
     "[1e400, 0.0, 0.0]", "[" + "1" + "0" * 400 + ", 0.0, 0.0]", '["a.toml"]',
 )  # fmt: skip
-_toml_literal = st.one_of(
-    st.sampled_from(TOML_NUMBERS), st.sampled_from(TOML_OTHERS),
-    st.floats(allow_nan=False, allow_infinity=False).map(repr),
-    st.integers(-(2**70), 2**70).map(str),
-)
+# finite values of extreme size: valid to the readers, but stiff enough (arm c = 1e12, a mass of
+# 1e-9 kg) to hang the solvers, issue 14 item 4: only the long run draws them
+TOML_EXTREME = ("1e308", "1.7976931348623157e308", "1e30", "1e-30", "99999999999999999999",
+                "5e-324", "1e-320", "1e-9", "-1e-300")
+_SCALES = (0.0, -1.0, 1e-3, 0.5, 0.999999, 1.000001, 2.0, 1e3)
+_SCALES_EXTREME = (1e-300, 1e-9, 1e9, 1e300)
 
-_SCALES = (0.0, -1.0, 1e-300, 1e-9, 1e-3, 0.5, 0.999999, 1.000001, 2.0, 1e3, 1e9, 1e300)
-_toml_op = st.one_of(
-    st.tuples(st.just("set"), st.integers(0, 10**6), _toml_literal),
-    st.tuples(st.just("set"), st.integers(0, 10**6), _toml_literal),
-    st.tuples(st.just("scale"), st.integers(0, 10**6), st.sampled_from(_SCALES)),
-    st.tuples(st.just("scale"), st.integers(0, 10**6), st.sampled_from(_SCALES)),
-    st.tuples(st.just("scale"), st.integers(0, 10**6), st.sampled_from(_SCALES)),
-    st.tuples(st.just("delete"), st.integers(0, 10**6)),
-    st.tuples(st.just("add_key"), st.integers(0, 10**6),
-              st.sampled_from(("zz_unknown", "K_t", "mass", "k", "name")),
-              st.sampled_from(("1.0", '"x"', "[1, 2]"))),
-    st.tuples(st.just("deep"), st.sampled_from((50, 1000, 5000))),
-    st.tuples(st.just("text"), st.lists(st.one_of(
-        st.tuples(st.just("byte"), st.integers(0, 10**6), st.integers(0, 255)),
-        st.tuples(st.just("truncate"), st.integers(0, 10**6)),
-        st.tuples(st.just("delete_line"), st.integers(0, 10**4)),
-        st.tuples(st.just("duplicate_line"), st.integers(0, 10**4)),
-        st.tuples(st.just("insert_line"), st.integers(0, 10**4),
-                  st.sampled_from(("[x]", "x = ", "= 1", "[[masses]]", "k = 1", "\x00", "\ufeff"))),
-        st.tuples(st.just("encoding"), st.sampled_from(ENCODINGS)),
-    ), min_size=1, max_size=3)),
-)
+
+def toml_ops(extreme: bool) -> st.SearchStrategy[tuple]:
+    """One mutation of a TOML file: set a value to a literal, scale a number, delete a key, add
+    an unknown key, nest deeply, or damage the text."""
+    numbers = [x for x in TOML_NUMBERS if extreme or x not in TOML_EXTREME]
+    literal = st.one_of(
+        st.sampled_from(numbers), st.sampled_from(TOML_OTHERS),
+        st.floats(allow_nan=False, allow_infinity=False,
+                  **({} if extreme else {"min_value": -1e6, "max_value": 1e6})).map(repr),
+        st.integers(-(2**70), 2**70).map(str) if extreme else st.integers(-10**6, 10**6).map(str),
+    )
+    scale = st.tuples(st.just("scale"), st.integers(0, 10**6),
+                      st.sampled_from(_SCALES + (_SCALES_EXTREME if extreme else ())))
+    return st.one_of(
+        st.tuples(st.just("set"), st.integers(0, 10**6), literal),
+        st.tuples(st.just("set"), st.integers(0, 10**6), literal),
+        scale, scale, scale,
+        st.tuples(st.just("delete"), st.integers(0, 10**6)),
+        st.tuples(st.just("add_key"), st.integers(0, 10**6),
+                  st.sampled_from(("zz_unknown", "K_t", "mass", "k", "name")),
+                  st.sampled_from(("1.0", '"x"', "[1, 2]"))),
+        st.tuples(st.just("deep"), st.sampled_from((50, 1000, 5000))),
+        st.tuples(st.just("text"), st.lists(st.one_of(
+            st.tuples(st.just("byte"), st.integers(0, 10**6), st.integers(0, 255)),
+            st.tuples(st.just("truncate"), st.integers(0, 10**6)),
+            st.tuples(st.just("delete_line"), st.integers(0, 10**4)),
+            st.tuples(st.just("duplicate_line"), st.integers(0, 10**4)),
+            st.tuples(st.just("insert_line"), st.integers(0, 10**4),
+                      st.sampled_from(("[x]", "x = ", "= 1", "[[masses]]", "k = 1", "\x00",
+                                       "\ufeff"))),
+            st.tuples(st.just("encoding"), st.sampled_from(ENCODINGS)),
+        ), min_size=1, max_size=3)),
+    )
 
 
 def _category(v: Any) -> str:
@@ -909,14 +921,13 @@ class TomlRules:
     varlen: frozenset[str] = frozenset()
 
 
-def mutate_toml(text: str, ops: list[tuple], rules: TomlRules) -> tuple[bytes, str | None, str]:
-    """(new bytes, why it must be refused or None, the key touched for error messages)."""
+def mutate_toml(text: str, ops: list[tuple], rules: TomlRules) -> tuple[bytes, str | None]:
+    """(new bytes, why it must be refused or None)."""
     import tomli_w
 
     data = tomllib.loads(text)
     musts: dict[str, str] = {}  # sentinel -> why the value placed there is malformed
     originals: dict[Any, Any] = {}  # sentinel -> the bundled value it replaced
-    touched = ""
     literals: dict[str, str] = {}
     text_ops: list[tuple] = []
     valued = False
@@ -937,7 +948,6 @@ def mutate_toml(text: str, ops: list[tuple], rules: TomlRules) -> tuple[bytes, s
             originals[sentinel] = old
             literals[sentinel] = op[2]
             parent[path[-1]] = sentinel
-            touched = str(next((p for p in reversed(path) if isinstance(p, str)), ""))
             try:
                 new = tomllib.loads("x = " + op[2])["x"]
             except (tomllib.TOMLDecodeError, RecursionError, ValueError):
@@ -967,13 +977,11 @@ def mutate_toml(text: str, ops: list[tuple], rules: TomlRules) -> tuple[bytes, s
             if op[2] not in table:
                 literals[sentinel] = op[3]
                 table[op[2]] = sentinel
-                touched = op[2]
                 if rules.strict(path):
                     musts[sentinel] = f"unknown key {op[2]} in [{'.'.join(map(str, path))}]"
         elif kind == "deep":
             literals[sentinel] = "[" * op[1] + "]" * op[1]
             data["zz_deep"] = sentinel
-            touched = "zz_deep"
             if rules.strict(()):
                 musts[sentinel] = "unknown key zz_deep"
     must = None
@@ -1007,7 +1015,7 @@ def mutate_toml(text: str, ops: list[tuple], rules: TomlRules) -> tuple[bytes, s
                 blob = blob.decode("utf-8").encode(op[1])
             except (UnicodeDecodeError, UnicodeEncodeError):
                 pass
-    return blob, must, touched
+    return blob, must
 
 
 def _set_must_refuse(path: tuple, old: Any, new: Any, rules: TomlRules) -> str | None:
@@ -1384,19 +1392,19 @@ def meta_cases(draw: st.DrawFn, long: bool = False) -> Case:
                 label=f"{name} meta ops {[_short(str(o), 60) for o in ops]} huge={huge}")
 
 
-def _toml_case(reader: str, draw: st.DrawFn, texts: dict[str, str], rules: TomlRules,
-               file: str) -> tuple[str, bytes, str | None, str, list]:
+def _toml_case(draw: st.DrawFn, texts: dict[str, str], rules: TomlRules, long: bool
+               ) -> tuple[str, bytes, str | None, list]:
+    """A bundled TOML file (one of ``texts``) and the mutations drawn for it."""
     name = draw(st.sampled_from(sorted(texts)))
-    ops = draw(st.lists(_toml_op, min_size=1, max_size=3))
-    blob, must, touched = mutate_toml(texts[name], ops, rules)
-    return name, blob, must, touched, ops
+    ops = draw(st.lists(toml_ops(long), min_size=1, max_size=3))
+    blob, must = mutate_toml(texts[name], ops, rules)
+    return name, blob, must, ops
 
 
 @st.composite
 def scenario_cases(draw: st.DrawFn, long: bool = False) -> Case:
     """A bundled scenario, mutated, read by simulate, fit-contact or validate."""
-    name, blob, must, touched, ops = _toml_case("scenario", draw, scenario_texts(),
-                                                SCENARIO_RULES, "s.toml")
+    name, blob, must, ops = _toml_case(draw, scenario_texts(), SCENARIO_RULES, long)
     trace = str(REFERENCE / ("mb_1mms.csv" if "1mms" in name else "mb_3mms.csv"))
     commands = [
         (["simulate", "--scenario", "s.toml", "--out", "sim.csv", "--json"],
@@ -1415,8 +1423,7 @@ def scenario_cases(draw: st.DrawFn, long: bool = False) -> Case:
 @st.composite
 def params_cases(draw: st.DrawFn, long: bool = False) -> Case:
     """A shipped parameter file, mutated, read by simulate or validate."""
-    name, blob, must, touched, ops = _toml_case("params", draw, param_texts(), PARAM_RULES,
-                                                "p.toml")
+    name, blob, must, ops = _toml_case(draw, param_texts(), PARAM_RULES, long)
     scenario = str(CONFIGS / ("paper_3mms.toml" if "3mms" in name else "paper_1mms.toml"))
     commands = [
         (["simulate", "--scenario", scenario, "--params", "p.toml", "--out", "sim.csv",
@@ -1432,8 +1439,7 @@ def params_cases(draw: st.DrawFn, long: bool = False) -> Case:
 @st.composite
 def mission_cases(draw: st.DrawFn, long: bool = False) -> Case:
     """A bundled mission, mutated, run by ``berth mission``."""
-    name, blob, must, touched, ops = _toml_case("mission", draw, mission_texts(), MISSION_RULES,
-                                                "m.toml")
+    name, blob, must, ops = _toml_case(draw, mission_texts(), MISSION_RULES, long)
     argv = ["mission", "--scenario", "m.toml", "--out", "mission_out"]
     from_files = ("timeline.csv", "events.json", "summary.json")
     return Case("mission", argv, {"m.toml": blob}, names=_toml_names("m.toml", blob),
@@ -1600,8 +1606,8 @@ def map_cases(draw: st.DrawFn, long: bool = False) -> Case:
     if map_name != "(canonical)":
         map_text = (MAPS / map_name).read_text(encoding="utf-8")
         if target == "map":
-            ops = draw(st.lists(_toml_op, min_size=1, max_size=2))
-            blob, must, _ = mutate_toml(map_text, ops, MAP_RULES)
+            ops = draw(st.lists(toml_ops(long), min_size=1, max_size=2))
+            blob, must = mutate_toml(map_text, ops, MAP_RULES)
             files["map.toml"] = blob
             values_checkable = False
             label += f": map ops {_ops_label(ops)}"
