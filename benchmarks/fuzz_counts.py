@@ -50,6 +50,19 @@ def count(reader: str, examples: int, rng_seed: int, timeout: float, long: bool)
     return tally, samples
 
 
+def show(runs: list[dict], labels: list[str]) -> None:
+    """A markdown table: one row per reader and run."""
+    head = ["reader", "run", "cases", *OUTCOMES]
+    print("| " + " | ".join(head) + " |")
+    print("| " + " | ".join(["---", "---"] + ["---:"] * (len(head) - 2)) + " |")
+    for reader in runs[0]["counts"]:
+        for run, label in zip(runs, labels, strict=True):
+            row = run["counts"].get(reader)
+            if row is not None:
+                print("| " + " | ".join([reader, Path(label).stem, str(row["runs"])]
+                                        + [str(row[k]) for k in OUTCOMES]) + " |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--examples", type=int, help="cases per reader (default: the long run's)")
@@ -58,7 +71,12 @@ def main() -> None:
     ap.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
                     help="s per case before it counts as a hang")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--show", nargs="+", metavar="JSON",
+                    help="print the table of earlier --json runs (e.g. before and after) and exit")
     args = ap.parse_args()
+    if args.show:
+        show([json.loads(Path(f).read_text()) for f in args.show], args.show)
+        return
     warm_up()
     table, examples = {}, {}
     for reader in args.readers.split(","):
@@ -71,12 +89,7 @@ def main() -> None:
     if args.json:
         print(json.dumps({"seed": args.seed, "counts": table, "examples": examples}, indent=1))
         return
-    head = ["reader", "runs", *OUTCOMES]
-    print("| " + " | ".join(head) + " |")
-    print("| " + " | ".join(["---"] + ["---:"] * (len(head) - 1)) + " |")
-    for reader, row in table.items():
-        print("| " + " | ".join([reader, str(row["runs"])] + [str(row[k]) for k in OUTCOMES])
-              + " |")
+    show([{"seed": args.seed, "counts": table}], ["this run"])
     for reader, samples in examples.items():
         for kind, items in samples.items():
             print(f"\n{reader}, {kind}:")
