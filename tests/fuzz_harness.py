@@ -1650,6 +1650,9 @@ def map_cases(draw: st.DrawFn, long: bool = False) -> Case:
                     must = must or f"the source has {flag}"
             if {"header_moved", "header_deleted", "header_duplicated"} & tf.flags:
                 must = None  # the flags were set where the header was then; it moved
+            if "extra_field" in tf.flags and "shifted" in tf.flags:
+                must, values_checkable = None, False  # a cell less and one more: as wide as
+                # the header, the columns after the gap shifted, which no reader can see
             if {"bytes", "relabelled", "unencodable"} & tf.flags:
                 values_checkable = False
             if any(f.startswith("encoding:utf-16") or f.startswith("encoding:utf-32")

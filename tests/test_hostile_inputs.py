@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import tomllib
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -271,6 +272,12 @@ def test_a_bad_calibration_record_is_refused(run_cli, tmp_path, new, why):
     (("import", "x" * 300, "--out", "o.csv"), "SOURCE: a file name longer than 255 bytes"),
     (("reference", "generate", "--out", "ref", "--dt", "5e-324"),
      "--dt: must be >= 1e-07 and <= 1e-4 s (the jaw contact mode), got 4.94066e-324"),
+    (("calibrate", "--particles", "2", "--iterations", "1", "--no-polish", "--restarts", "101"),
+     "--restarts: must be <= 100, got 101"),
+    (("validate", "--solvers", "kernel", "--repeats", "1001"),
+     "--repeats: must be <= 1000, got 1001"),
+    (("reference", "generate", "--out", "ref", "--duration", "nan"),
+     "--duration: 'nan' is not finite"),
     (("reference", "generate", "--out", "ref", "--duration", "0.001", "--sample", "1e9"),
      "--duration: 0.001 s must be a positive multiple of --sample 1e+09 s"),
     (("reference", "generate", "--out", "ref", "--duration", "1e9", "--sample", "1e3"),
@@ -297,12 +304,18 @@ def test_an_option_value_out_of_range_is_refused_naming_it(run_cli, tmp_path, mo
     ("corrections = 3 ", "corrections = 101", "[approach] corrections: must be <= 100, got 101"),
     ("max_accel = 0.005 ", "max_accel = 1e-300", "[arm] max_speed, max_accel: the move would "
      "take 4.56e+150 s, more than 1e+07 s"),
+    ("ee_stowed = [0.0, 1.10, 0.0]", "ee_stowed = [0.0, 1.10, -7.9e302]",  # numpy warned
+     "[approach] waypoints: the last waypoint must bring the stowed ee within epsilon = 3.603 m "
+     "of the grapple point (it leaves inf m), or the arm phase never starts"),
     ("leg_times = [900.0, 700.0, 500.0, 300.0]", "leg_times = [900.0, 700.0, 500.0, 1e-300]",
      "[approach]: transfer time 0 s makes the two-impulse transfer singular"),
 ])  # fmt: skip
 def test_mission_settings_that_cannot_run_are_refused(run_cli, tmp_path, old, new, why):
     m = bundled_toml(MISSION, old, new, tmp_path / "m.toml")
-    res = run_cli("mission", "--scenario", m, "--out", tmp_path / "out")
+    with warnings.catch_warnings(record=True) as caught:  # on a terminal: lines on stderr
+        warnings.simplefilter("always")
+        res = run_cli("mission", "--scenario", m, "--out", tmp_path / "out")
+    assert [str(w.message) for w in caught] == []
     assert_user_error(res)
     assert res.err.strip() == f"berth: error: {m}: {why}"
     assert not (tmp_path / "out").exists()
@@ -355,7 +368,10 @@ def test_a_fit_with_an_infinite_stiffness_is_not_written(run_cli, tmp_path):
     t = contact_trace(tmp_path / "t.csv", np.full(251, 150.0), np.full(251, 1e-320),
                       np.zeros(251))
     out = tmp_path / "fit.toml"
-    res = run_cli("fit-contact", t, "--out", out)
+    with warnings.catch_warnings(record=True) as caught:  # numpy's overflow warnings, too
+        warnings.simplefilter("always")
+        res = run_cli("fit-contact", t, "--out", out)
+    assert [str(w.message) for w in caught] == []
     assert_user_error(res, f"{t}: clamp sx: k = inf, c = inf is not finite: not a fit; {out} "
                            "not written")
     assert not out.exists()

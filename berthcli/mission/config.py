@@ -127,7 +127,8 @@ class MissionConfig:
         r = np.asarray(chaser_lvlh, dtype=float)
         g = np.asarray(self.geometry.grapple_point)
         s = np.asarray(self.geometry.ee_stowed)
-        return float(np.linalg.norm(r + BODY_TO_LVLH @ (s - g)))
+        with np.errstate(over="ignore"):  # a geometry of 1e300 m: inf, refused by the caller
+            return float(np.linalg.norm(r + BODY_TO_LVLH @ (s - g)))
 
 
 # --------------------------------------------------------------------------------------------
