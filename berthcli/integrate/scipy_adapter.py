@@ -196,7 +196,7 @@ def _first_switch(system, solver, mode, v0, breaks, t_old, t_new) -> float | Non
 
 
 class PaperModes:
-    """Eq. (7) mode by mode, for :func:`berthcli.core.scipy_adapter.integrate_modes`: the
+    """Eq. (7) mode by mode, for :func:`integrate_modes`: the
     compiled right-hand side, Jacobian and switch logic of this module as Python callables."""
 
     def __init__(self, p: np.ndarray, pen_t, pen_d, pen_r):

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from berthcli.errors import BerthError
+from berthcli.errors import BerthError, require_file
 from berthcli.models.params import Geometry, Jaw
 
 
@@ -131,8 +131,7 @@ def read_geometry(
     """Geometry of DESIGN §14 from the MJCF's grasp pose (the pose its bodies are written in), and
     the jaws (sx closes along +x, dx along -x) when the model has bodies named ``jaws``."""
     mjcf = Path(mjcf)
-    if not mjcf.is_file():
-        raise BerthError(f"{mjcf}: file not found")
+    require_file(mjcf)
     try:
         world = ET.parse(mjcf).getroot().find("worldbody")
     except ET.ParseError as exc:
