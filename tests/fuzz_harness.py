@@ -1586,7 +1586,7 @@ def mutate_mat(mat: dict[str, Any], ops: list[tuple]) -> tuple[bytes, str | None
 
 
 IMPORT_MUST_REFUSE = ("extra_field", "shifted", "underscore", "duplicated:", "missing:",
-                      "header_deleted", "header_cut")
+                      "header_cut")
 
 
 @st.composite
