@@ -1,8 +1,14 @@
-"""The one exception type for user errors (bad files, configs, options).
+"""The one exception type for user errors (bad files, configs, options), and the checks that
+turn an unreadable path or an overlong value into one line of such an error.
 
 The CLI turns a :class:`BerthError` into one line on stderr and exit code 2; anything else is a
 bug or a failed computation (exit code 1).
 """
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
 
 
 class BerthError(Exception):
@@ -13,7 +19,7 @@ class ComputationError(Exception):
     """A computation that could not proceed (e.g. a solver that failed); exit code 1."""
 
 
-def show(value, limit: int = 60) -> str:
+def show(value: Any, limit: int = 60) -> str:
     """``repr`` of a value for a one-line message, shortened when long (a 400-digit integer, a
     10 000-character cell)."""
     if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**limit:
@@ -22,7 +28,7 @@ def show(value, limit: int = 60) -> str:
     return text if len(text) <= limit else text[:limit] + f"... ({len(text)} characters)"
 
 
-def require_file(path) -> None:  # path: pathlib.Path
+def require_file(path: Path) -> None:
     """Refuse, in one line naming it, a path that is not an existing regular file (including a
     name the file system cannot hold, which ``Path.is_file`` raises on instead of answering)."""
     try:
@@ -34,7 +40,7 @@ def require_file(path) -> None:  # path: pathlib.Path
     raise BerthError(f"{path}: file not found" if missing else f"{path}: not a file")
 
 
-def is_file(path) -> bool:  # path: pathlib.Path
+def is_file(path: Path) -> bool:
     """``path.is_file()``, False for a name the file system cannot hold."""
     try:
         return path.is_file()
