@@ -23,9 +23,9 @@ sys.path.insert(0, str(ROOT))
 
 from bench_lpm import jit_compile_seconds  # noqa: E402
 
-from berthcli.calibrate import calibrate, fit_quality, with_contact  # noqa: E402
-from berthcli.inputs import reference_traces, scenario_and_params  # noqa: E402
+from berthcli.fit.calibrate import calibrate, fit_quality, with_contact  # noqa: E402
 from berthcli.integrate.solvers import warm_up  # noqa: E402
+from berthcli.io.inputs import reference_traces, scenario_and_params  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -30,12 +30,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from berthcli.config import load_params, load_scenario  # noqa: E402
 from berthcli.integrate import driver  # noqa: E402
 from berthcli.integrate.solvers import SOLVERS, solve, warm_up  # noqa: E402
+from berthcli.io.config import load_params, load_scenario  # noqa: E402
+from berthcli.io.traces import read_trace  # noqa: E402
 from berthcli.models.params import arm_batch  # noqa: E402
 from berthcli.simulation import setup  # noqa: E402
-from berthcli.traces import read_trace  # noqa: E402
 
 
 def median_time(fn, repeats: int, min_total: float = 0.2) -> float:

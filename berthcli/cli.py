@@ -16,7 +16,7 @@ from typing import Annotated
 import typer
 
 from berthcli.errors import BerthError, ComputationError
-from berthcli.numtext import parse_float, parse_int
+from berthcli.io.numtext import parse_float, parse_int
 
 app = typer.Typer(
     name="berth",
@@ -36,7 +36,7 @@ def _root() -> None:
 
 
 def number(option: str, ge: float | None = None):
-    """Parser of a numeric option: a finite number in :mod:`berthcli.numtext`'s grammar (no
+    """Parser of a numeric option: a finite number in :mod:`berthcli.io.numtext`'s grammar (no
     ``1_000``, ``inf`` or ``nan``), ``>= ge`` when given; a bad value is one line naming the
     option."""
 
@@ -183,8 +183,8 @@ def import_cmd(
     ] = False,
 ) -> None:
     """Bring a multibody trace into the canonical SI format (DESIGN §3)."""
-    from berthcli.atomic import check_output
-    from berthcli.importer import import_trace
+    from berthcli.io.atomic import check_output
+    from berthcli.io.importer import import_trace
 
     if window is not None and auto_window:
         raise BerthError("--window and --auto-window: give one or the other")
@@ -239,14 +239,14 @@ def fit_contact_cmd(
     """Contact stiffness and damping per clamp from a trace (paper Section 5, eq. 10-12)."""
     import math
 
-    from berthcli.atomic import check_output
-    from berthcli.config import write_params
-    from berthcli.contact import fit_contact, not_a_fit
-    from berthcli.contact import refusal as contact_refusal
-    from berthcli.contact import warnings as contact_warnings
-    from berthcli.inputs import command_inputs
+    from berthcli.fit.contact import fit_contact, not_a_fit
+    from berthcli.fit.contact import refusal as contact_refusal
+    from berthcli.fit.contact import warnings as contact_warnings
+    from berthcli.io.atomic import check_output
+    from berthcli.io.config import write_params
+    from berthcli.io.inputs import command_inputs
+    from berthcli.io.tomlcheck import read_toml
     from berthcli.report import contact_fit as report
-    from berthcli.tomlcheck import read_toml
 
     if alpha is not None and fit_alpha:
         raise BerthError("--alpha and --fit-alpha: give one or the other")
@@ -334,13 +334,13 @@ def calibrate_cmd(
     particles: Annotated[
         int | None,
         typer.Option("--particles", parser=integer("--particles", 2,
-                                                   "berthcli.config:MAX_PARTICLES"),
+                                                   "berthcli.io.config:MAX_PARTICLES"),
                      help="Swarm size, 2 to 10000 (default: the scenario's)."),
     ] = None,
     iterations: Annotated[
         int | None,
         typer.Option("--iterations", parser=integer("--iterations", 1,
-                                                    "berthcli.config:MAX_ITERATIONS"),
+                                                    "berthcli.io.config:MAX_ITERATIONS"),
                      help="At most this many PSO iterations, 1 to 1e6."),
     ] = None,
     ftol: Annotated[
@@ -350,12 +350,12 @@ def calibrate_cmd(
     ] = None,
     stall: Annotated[
         int | None,
-        typer.Option("--stall", parser=integer("--stall", 1, "berthcli.config:MAX_ITERATIONS"),
+        typer.Option("--stall", parser=integer("--stall", 1, "berthcli.io.config:MAX_ITERATIONS"),
                      help="Stop after this many stalled iterations, 1 to 1e6."),
     ] = None,
     seed: Annotated[
         int | None,
-        typer.Option("--seed", parser=integer("--seed", 0, "berthcli.config:MAX_SEED"),
+        typer.Option("--seed", parser=integer("--seed", 0, "berthcli.io.config:MAX_SEED"),
                      help="Seed of the swarm, 0 to 2^32 - 1."),
     ] = None,
     normalise: Annotated[
@@ -365,7 +365,7 @@ def calibrate_cmd(
     restarts: Annotated[
         int,
         typer.Option("--restarts", parser=integer("--restarts", 1,
-                                                  "berthcli.calibrate:MAX_RESTARTS"),
+                                                  "berthcli.fit.calibrate:MAX_RESTARTS"),
                      help="Independently seeded swarms, 1 to 100; the spread of each parameter "
                      "across them is reported."),
     ] = 1,
@@ -384,10 +384,10 @@ def calibrate_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """PSO on the six arm stiffness and damping parameters (paper Section 4, Tables 4 and 6)."""
-    from berthcli.atomic import check_output
-    from berthcli.calibrate import calibrate, fit_quality, with_contact
+    from berthcli.fit.calibrate import calibrate, fit_quality, with_contact
     from berthcli.fit.metrics import CHANNELS, NORMALISE
-    from berthcli.inputs import command_inputs, with_penetration
+    from berthcli.io.atomic import check_output
+    from berthcli.io.inputs import command_inputs, with_penetration
     from berthcli.report import calibration as report
 
     for option, value, allowed in (("--normalise", normalise, NORMALISE),
@@ -464,9 +464,9 @@ def simulate_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """Run the LPM (paper eq. 7, or the extended model) with one solver; write a trace."""
-    from berthcli.atomic import check_output
-    from berthcli.config import model_for, penetration_for
-    from berthcli.inputs import command_inputs, scenario_and_params, with_penetration
+    from berthcli.io.atomic import check_output
+    from berthcli.io.config import model_for, penetration_for
+    from berthcli.io.inputs import command_inputs, scenario_and_params, with_penetration
     from berthcli.simulation import simulate
 
     check_output("--out", out, [trace, params, scenario])
@@ -649,7 +649,7 @@ def reference_generate_cmd(
         raise BerthError(
             'berth reference needs MuJoCo, the optional extra: pip install -e ".[multibody]"'
         ) from None
-    from berthcli.config import load_scenario
+    from berthcli.io.config import load_scenario
     from berthcli.multibody.generate import generate
 
     if out.exists() and not out.is_dir():
@@ -677,7 +677,7 @@ def mission_cmd(
 ) -> None:
     """Run the hybrid mission timeline: approach, arm, contact (LPM), berthing, unberthing,
     departure; write the timeline, event log and figures, print each phase's real-time factor."""
-    from berthcli.config import bundled
+    from berthcli.io.config import bundled
     from berthcli.mission import realtime_table, run_and_write
 
     log = (lambda msg: print(msg, file=sys.stderr)) if sys.stderr.isatty() else None
@@ -764,7 +764,7 @@ def validate_cmd(
     from dataclasses import replace as dc_replace
 
     from berthcli import validate as val
-    from berthcli.inputs import with_penetration
+    from berthcli.io.inputs import with_penetration
     from berthcli.report import validation as rep
 
     names = val.parse_solvers(solvers)
@@ -778,7 +778,7 @@ def validate_cmd(
         cases = [val.single_case(scenario, params, trace, parse_window(window), holdout)]
     cases = [dc_replace(c, scenario=with_penetration(c.scenario, penetration)) for c in cases]
     if report or report_dir is not None:
-        from berthcli.atomic import check_owned
+        from berthcli.io.atomic import check_owned
 
         target = rep.report_target(cases, report_dir, every)
         check_owned("--report-dir", target)

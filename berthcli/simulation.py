@@ -13,11 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from berthcli.config import Scenario, display_path
 from berthcli.errors import BerthError
 from berthcli.integrate.solvers import Problem, Result, solve
-from berthcli.models.params import ExtendedArm, LPMParams, extended_vector
-from berthcli.traces import (
+from berthcli.io.config import Scenario, display_path
+from berthcli.io.traces import (
     COLUMNS,
     PEN_COLUMNS,
     PEN_RATE_COLUMNS,
@@ -26,6 +25,8 @@ from berthcli.traces import (
     Trace,
     sha256_file,
 )
+from berthcli.models.extended import extended_vector
+from berthcli.models.params import ExtendedArm, LPMParams
 
 MAX_OUTPUT_SAMPLES = 1_000_000  # rows of a run without a trace (~550 MB of CSV, 200 MB held)
 
@@ -151,7 +152,8 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
     from dataclasses import replace as dc_replace
 
     from berthcli.models import jaws as jm
-    from berthcli.models.params import Geometry, jaws_vector
+    from berthcli.models.jaws import jaws_vector
+    from berthcli.models.params import Geometry
 
     geometry = scenario.geometry
     if geometry is None or geometry.jaws is None:

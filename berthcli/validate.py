@@ -31,11 +31,11 @@ from typing import Any
 
 import numpy as np
 
-from berthcli.config import ParamFile, Scenario, bundled, load_params, load_scenario
 from berthcli.errors import BerthError, is_file
 from berthcli.fit.metrics import DEFORMATION_NAMES, deformation_scores, mean_defined, r2
+from berthcli.io.config import ParamFile, Scenario, bundled, load_params, load_scenario
+from berthcli.io.traces import Trace
 from berthcli.models.params import EXTENDED_ARM, Parameter, ParameterSet
-from berthcli.traces import Trace
 
 # Scenarios that ``berth validate`` runs when it is given none (DESIGN §8): the paper's two cases,
 # each with its shipped calibrated parameter file and its bundled MuJoCo reference trace.
@@ -184,7 +184,7 @@ def models_for(scenario: Scenario, params: ParamFile | None = None) -> list[Mode
     """The models validated side by side for a scenario: the paper's eq. (7) first (when the
     parameters hold an [arm], or none were given), then the extended model for the [extended]
     section of ``params`` or, without one, for each of the scenario's ``params_extended``."""
-    from berthcli.config import load_params
+    from berthcli.io.config import load_params
 
     extended = []
     if params is not None and params.extended is not None:
@@ -292,7 +292,7 @@ def long_trace(trace: Trace, horizons: tuple[float, ...] = HORIZONS) -> Trace | 
     sibling = Path(trace.path).with_name(Path(trace.path).stem + "_long.csv")
     if not sibling.is_file():
         return None
-    from berthcli.traces import read_trace
+    from berthcli.io.traces import read_trace
 
     return read_trace(sibling)
 
@@ -602,11 +602,11 @@ def single_case(
     holdouts: list[Path] | None,
 ) -> Case:
     """One scenario as the command line names it: ``--scenario`` (default the one the TRACE's
-    meta names, else the bundled 1 mm/s case, :func:`berthcli.inputs.command_inputs`); the
+    meta names, else the bundled 1 mm/s case, :func:`berthcli.io.inputs.command_inputs`); the
     parameters of :func:`with_validated_params`; TRACE, or the scenario's own trace cut to its
     window; each ``--holdout`` over its own span."""
-    from berthcli.inputs import command_inputs
-    from berthcli.traces import read_trace
+    from berthcli.io.inputs import command_inputs
+    from berthcli.io.traces import read_trace
 
     inputs = command_inputs(scenario, params, [trace] if trace is not None else None, window)
     sc, pf = inputs.scenario, inputs.params
@@ -621,7 +621,7 @@ def bundled_cases() -> list[Case]:
     cross hold-out (each scenario's parameters on the next scenario's trace: the 1 mm/s
     parameters on the 3 mm/s trace and back) and the blind case, which no choice has seen
     (:data:`BLIND_SCENARIO`)."""
-    from berthcli.inputs import scenario_trace
+    from berthcli.io.inputs import scenario_trace
 
     loaded = []
     for relative in BUNDLED_SCENARIOS:

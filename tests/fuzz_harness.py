@@ -12,7 +12,7 @@ that starts ``berth: error:`` and names the file, key or option (exit 1 with one
 ``berth: computation failed:`` line is allowed too: a valid input whose computation fails).
 Success is checked against what the input says: a canonical trace is re-read by
 :func:`model_trace`, an independent strict reader of the format documented in
-:mod:`berthcli.traces`, and must give the same values bit for bit; a mutation known to make an
+:mod:`berthcli.io.traces`, and must give the same values bit for bit; a mutation known to make an
 input malformed (an extra field on every row, a duplicated column, a wrong type, ...) must be
 refused; imported samples whose source line was left alone must carry the source's values.
 
@@ -56,7 +56,7 @@ ACCEPTED = frozenset({"ok", "clean error", "computation error"})
 DEFAULT_TIMEOUT = 60.0  # s per case before it counts as a hang (a normal case takes under 3 s)
 MEMORY_HEADROOM = 3 << 30  # bytes of address space a case may add to the parent's
 
-# the canonical trace format, written out here independently of berthcli.traces
+# the canonical trace format, written out here independently of berthcli.io.traces
 CANONICAL = (
     "t", "chaser_x", "chaser_y", "chaser_z", "target_x", "target_y", "target_z", "ee_x", "ee_y",
     "ee_z", "chaser_vx", "chaser_vy", "chaser_vz", "target_vx", "target_vy", "target_vz",
@@ -391,7 +391,7 @@ def check_json_stdout(out: str) -> str | None:
 def check_trace_read(path: Path) -> str | None:
     """berth's reader must give what the model reader reads, bit for bit, or refuse."""
     from berthcli.errors import BerthError
-    from berthcli.traces import meta_path, read_trace
+    from berthcli.io.traces import meta_path, read_trace
 
     cols, header, why = model_trace(path.read_bytes())
     mp = meta_path(path)
@@ -1169,8 +1169,8 @@ def sources() -> dict[str, Source]:
 
 
 def _make_sources() -> dict[str, Source]:
-    from berthcli import units as units_mod
-    from berthcli.importer import load_map
+    from berthcli.io import units as units_mod
+    from berthcli.io.importer import load_map
 
     si = si_reference()
     out = {}
@@ -1281,8 +1281,8 @@ def output_oracle(out_json: bool = False, written: str | None = None,
 
 def check_params_file(path: Path) -> str | None:
     """A parameter file a command wrote must be one that berth reads back, all finite."""
-    from berthcli.config import load_params
     from berthcli.errors import BerthError
+    from berthcli.io.config import load_params
 
     if not path.is_file():
         return None  # not asked to write (e.g. --out was refused by a later check)

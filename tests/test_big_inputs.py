@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from berthcli.config import bundled
 from berthcli.errors import BerthError
-from berthcli.importer import import_trace
-from berthcli.traces import COLUMNS, Trace, read_trace
+from berthcli.io.config import bundled
+from berthcli.io.importer import import_trace
+from berthcli.io.traces import COLUMNS, Trace, read_trace
 
 ROWS = 50_000
 

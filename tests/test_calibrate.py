@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from conftest import assert_user_error
 
-from berthcli.calibrate import calibrate, fit_quality, paper_space, run_pso, with_contact
-from berthcli.config import load_params, load_scenario
+from berthcli.fit.calibrate import calibrate, fit_quality, paper_space, run_pso, with_contact
 from berthcli.integrate.solvers import solve
+from berthcli.io.config import load_params, load_scenario
+from berthcli.io.traces import read_trace
 from berthcli.simulation import setup, to_trace
-from berthcli.traces import read_trace
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = load_scenario(ROOT / "configs/paper_1mms.toml")
@@ -159,7 +159,7 @@ def test_a_clipped_component_loses_its_outward_velocity_as_in_matlab():
     from pyswarms.backend.generators import create_swarm
     from pyswarms.backend.handlers import BoundaryHandler
 
-    from berthcli.calibrate import _matlab_bounds
+    from berthcli.fit.calibrate import _matlab_bounds
 
     lower, upper = np.zeros(3), np.ones(3)
     swarm = create_swarm(n_particles=2, dimensions=3, bounds=(lower, upper))
@@ -175,7 +175,7 @@ def test_a_clipped_component_loses_its_outward_velocity_as_in_matlab():
 def test_polish_is_counted_and_a_failed_polish_keeps_the_swarm(lpm_trace, monkeypatch):
     """The reported evaluations and wall time once left out the polish (cost 0.665 -> 0.384),
     and a failure inside it threw away a finished PSO."""
-    from berthcli import calibrate as cal_mod
+    from berthcli.fit import calibrate as cal_mod
 
     plain = calibrate(SCENARIO, [lpm_trace], iterations=30, polish=False)
     assert plain.evaluations == 30 * 60 and plain.polish is None

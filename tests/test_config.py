@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from berthcli.config import bundled, load_params, load_scenario, write_params
 from berthcli.errors import BerthError
+from berthcli.io.config import bundled, load_params, load_scenario, write_params
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 

@@ -9,17 +9,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from berthcli.calibrate import calibrate, fit_quality
-from berthcli.config import load_scenario
+from berthcli.fit.calibrate import calibrate, fit_quality
 from berthcli.fit.metrics import objective_weights, weighted_cost
 from berthcli.integrate.solvers import solve
+from berthcli.io.config import load_scenario
+from berthcli.io.traces import read_trace
 from berthcli.models import extended as ext
 from berthcli.models import paper as lpm
-from berthcli.models.params import BREAKAWAY, SLIP, STICK, ExtendedArm, Geometry, extended_vector
+from berthcli.models.extended import extended_vector
+from berthcli.models.params import BREAKAWAY, SLIP, STICK, ExtendedArm, Geometry
 from berthcli.multibody import MODEL_XML
 from berthcli.multibody.geometry import read_geometry
 from berthcli.simulation import setup, to_trace, trace_states
-from berthcli.traces import read_trace
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = load_scenario(ROOT / "configs/paper_1mms.toml")

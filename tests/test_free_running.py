@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from berthcli.config import load_params, load_scenario
 from berthcli.integrate.solvers import solve
+from berthcli.io.config import load_params, load_scenario
+from berthcli.io.traces import CLAMP_COLUMNS, Trace, read_trace
 from berthcli.models import jaws as jm
 from berthcli.simulation import free_running, setup, to_trace, trace_states
-from berthcli.traces import CLAMP_COLUMNS, Trace, read_trace
 
 ROOT = Path(__file__).resolve().parent.parent
 BASE = load_scenario(ROOT / "configs/paper_1mms.toml")

@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from berthcli.config import load_params, load_scenario
 from berthcli.integrate import driver, implicit
 from berthcli.integrate.reference import rk4_reference
 from berthcli.integrate.scipy_adapter import PaperModes, integrate_modes
 from berthcli.integrate.solvers import SOLVERS, Problem, solve
+from berthcli.io.config import load_params, load_scenario
+from berthcli.io.traces import read_trace
 from berthcli.models.contact import hold_penetration
 from berthcli.models.params import LPMParams, arm_batch
 from berthcli.simulation import setup
-from berthcli.traces import read_trace
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = load_scenario(ROOT / "configs/paper_1mms.toml")

@@ -13,10 +13,10 @@ import tomli_w
 from conftest import assert_user_error
 
 from berthcli import orbital
-from berthcli.atomic import write_manifest
-from berthcli.config import load_scenario
 from berthcli.errors import ComputationError
 from berthcli.integrate.solvers import Problem, solve
+from berthcli.io.atomic import write_manifest
+from berthcli.io.config import load_scenario
 from berthcli.mission import (
     BODY_TO_LVLH,
     PHASES,

@@ -19,10 +19,10 @@ mujoco = pytest.importorskip(
 
 from conftest import assert_user_error  # noqa: E402
 
-from berthcli.config import load_scenario  # noqa: E402
+from berthcli.io.config import load_scenario  # noqa: E402
+from berthcli.io.traces import COLUMNS, read_trace  # noqa: E402
 from berthcli.multibody import generate as gen  # noqa: E402
 from berthcli.multibody.model import CLAMPS, PAD, BerthingModel  # noqa: E402
-from berthcli.traces import COLUMNS, read_trace  # noqa: E402
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 SHORT = 0.004  # s simulated after t0 (plus the 20 ms settle)

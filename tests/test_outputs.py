@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from conftest import assert_user_error
 
-from berthcli import traces
+from berthcli.io import traces
 
 ROOT = Path(__file__).resolve().parent.parent
 MB = ROOT / "reference_data/mb_1mms.csv"

@@ -11,12 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from berthcli.config import load_scenario
+from berthcli.io.config import load_scenario
 from berthcli.models import contact
 from berthcli.models import extended as ext
 from berthcli.models import extended_reference as xref
 from berthcli.models import paper as lpm
 from berthcli.models import paper_reference as pref
+from berthcli.models.extended import extended_vector
 from berthcli.models.params import (
     BREAKAWAY,
     SLIP,
@@ -24,7 +25,6 @@ from berthcli.models.params import (
     ExtendedArm,
     Geometry,
     LPMParams,
-    extended_vector,
 )
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from conftest import assert_user_error
 
-from berthcli.config import load_params
 from berthcli.integrate.solvers import SOLVERS
-from berthcli.traces import read_trace
+from berthcli.io.config import load_params
+from berthcli.io.traces import read_trace
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "configs/paper_1mms.toml"

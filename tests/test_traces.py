@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from berthcli import traces
 from berthcli.errors import BerthError
-from berthcli.traces import (
+from berthcli.io import traces
+from berthcli.io.traces import (
     COLUMNS,
     FORCE_COLUMNS,
     PEN_COLUMNS,

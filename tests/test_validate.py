@@ -15,14 +15,14 @@ import numpy as np
 import pytest
 from conftest import assert_user_error
 
-from berthcli.atomic import write_manifest
 from berthcli.cli import main
-from berthcli.config import load_scenario
 from berthcli.integrate.solvers import SOLVERS
+from berthcli.io.atomic import write_manifest
+from berthcli.io.config import load_scenario
+from berthcli.io.traces import COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS, Trace, sha256_file
 from berthcli.models.params import ParameterSet
 from berthcli.report import tables as tab
 from berthcli.report import validation as rep
-from berthcli.traces import COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS, Trace, sha256_file
 from berthcli.validate import (
     PAPER_TABLE7,
     PAPER_TABLE7_LABEL,
@@ -386,7 +386,7 @@ def export_mm_kn(trace: Trace, path: Path) -> Path:
 
 
 def test_import_fit_contact_calibrate_validate_end_to_end(run_cli, tmp_path):
-    from berthcli.traces import read_trace
+    from berthcli.io.traces import read_trace
 
     truth = tmp_path / "truth.toml"
     truth.write_text(

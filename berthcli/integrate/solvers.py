@@ -84,7 +84,8 @@ def warm_up(solver: str, model: str = "paper") -> None:
     model = "paper" if model == "paper" else "extended"  # one compiled function serves all
     if (solver, model) in _WARM:
         return
-    from berthcli.models.params import ExtendedArm, Geometry, LPMParams, extended_vector
+    from berthcli.models.extended import extended_vector
+    from berthcli.models.params import ExtendedArm, Geometry, LPMParams
 
     lp = LPMParams(1500.0, 500.0, 14.0, (1e5,) * 3, (1e3,) * 3, 3e7, 2.0, 3e7, 2.0)
     y0 = np.zeros(18)

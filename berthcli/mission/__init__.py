@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from berthcli.atomic import check_owned
+from berthcli.io.atomic import check_owned
 from berthcli.mission.config import BODY_TO_LVLH, MissionConfig, load_mission
 from berthcli.mission.output import FILES, realtime_table, write_outputs
 from berthcli.mission.timeline import (
@@ -32,7 +32,7 @@ __all__ = [
 
 def default_out(cfg: MissionConfig) -> Path:
     """``results/mission_<name>/`` under the current folder (the name made a safe file name)."""
-    from berthcli.atomic import safe_name
+    from berthcli.io.atomic import safe_name
 
     return Path("results") / f"mission_{safe_name(cfg.name)}"
 

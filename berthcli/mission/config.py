@@ -1,6 +1,6 @@
 """Mission TOML: load and validate the hybrid timeline's settings (DESIGN §11, paper Section 1).
 
-Every value is read through :class:`berthcli.tomlcheck.Table`, so a bad value is one line naming
+Every value is read through :class:`berthcli.io.tomlcheck.Table`, so a bad value is one line naming
 the file and the key (``configs/mission_leo.toml: [geometry] epsilon: must be > 0, got -1``).
 Relative paths (the LPM ``scenario``) resolve against the mission file's folder. SI units.
 
@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from berthcli import orbital
-from berthcli.config import Scenario, load_scenario
 from berthcli.errors import is_file, show
-from berthcli.tomlcheck import Table, read_toml
+from berthcli.io.config import Scenario, load_scenario
+from berthcli.io.tomlcheck import Table, read_toml
 
 BODY_TO_LVLH = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 """Rotation taking LPM body-axis components to LVLH components (a proper rotation, det = +1)."""

@@ -1,7 +1,7 @@
 """Mission outputs: timeline CSV, event log JSON, summary JSON and two figures (DESIGN §11).
 
 Everything is built in a temporary folder and swapped in only when complete
-(:func:`berthcli.atomic.owned_dir`), so a failed run leaves nothing behind. matplotlib is
+(:func:`berthcli.io.atomic.owned_dir`), so a failed run leaves nothing behind. matplotlib is
 imported here only, through its Agg canvas (no display, no pyplot state).
 """
 
@@ -197,7 +197,7 @@ def _plot_distance(result: MissionResult, path: Path) -> None:
 # --------------------------------------------------------------------------------------------
 def write_outputs(result: MissionResult, out: Path) -> list[Path]:
     """Write every output into ``out`` atomically; returns the files written."""
-    from berthcli.atomic import owned_dir
+    from berthcli.io.atomic import owned_dir
 
     out = Path(out)
     with owned_dir(out, "--out") as tmp:

@@ -42,7 +42,7 @@ from berthcli.models.friction import (
     outside_band,
     switch_functions,
 )
-from berthcli.models.params import SLIP, STICK, layout_offsets
+from berthcli.models.params import SLIP, STICK, ExtendedArm, Geometry, LPMParams, layout_offsets
 
 # Parameter vector layout, generated from its declaration: masses, diagonal inertias, offsets
 # (b1 chaser COM -> arm point, a3 ee COM -> arm point, r3 ee COM -> contact, r2 target COM ->
@@ -51,13 +51,14 @@ from berthcli.models.params import SLIP, STICK, layout_offsets
 # 1/I2, 1/I3); then the arm as a full 6 x 6 spring-damper (arm6 = 1) instead of the diagonal
 # K_t C_t K_r C_r: a prior K0, C0 (translation then rotation, symmetric, row-major, e.g. the
 # multibody arm's J^-T K_q J^-1 at the action point) scaled per degree of freedom,
-# K = D_K K0 D_K with D_K = diag(sqrt(K_scale)), the same for C; the scaled matrices derived.
+# K = D_K K0 D_K with D_K = diag(sqrt(K_scale)), the same for C; the scaled matrices derived;
+# last the grasp's rotational spring-damper K_g, C_g (x y z).
 LAYOUT = (
     ("m1", 1), ("m2", 1), ("m3", 1), ("I1", 3), ("I2", 3), ("I3", 3), ("b1", 3), ("a3", 3),
     ("r3", 3), ("r2", 3), ("K_t", 3), ("C_t", 3), ("K_r", 3), ("C_r", 3), ("k_sx", 1),
     ("c_sx", 1), ("k_dx", 1), ("c_dx", 1), ("mu_s", 1), ("mu_d", 1), ("eps_v", 1),
     ("slip_xyz", 1), ("net_normal", 1), ("winv", 3), ("inv", 12), ("arm6", 1), ("K0", 36),
-    ("C0", 36), ("K_scale", 6), ("C_scale", 6), ("KM", 36), ("CM", 36),
+    ("C0", 36), ("K_scale", 6), ("C_scale", 6), ("KM", 36), ("CM", 36), ("K_g", 3), ("C_g", 3),
 )  # fmt: skip
 _O = layout_offsets(LAYOUT)
 M1, M2, M3 = _O["m1"], _O["m2"], _O["m3"]
@@ -69,6 +70,7 @@ MUS, MUD, EPSV, XYZ, NETX = _O["mu_s"], _O["mu_d"], _O["eps_v"], _O["slip_xyz"],
 WINV, INV = _O["winv"], _O["inv"]
 ARM6, K0, C0, KS, CS, KM, CM = (_O[n] for n in ("arm6", "K0", "C0", "K_scale", "C_scale", "KM",
                                                 "CM"))
+KG, CG = _O["K_g"], _O["C_g"]  # the grasp's rotational stiffness and damping (see grasp_torque)
 N_PARAMS = _O["size"]
 
 N_STATE = 36
@@ -197,6 +199,19 @@ def arm_forces(y, p):
 
 
 @njit(**JIT)
+def grasp_torque(y, p):
+    """The clamp pair's resistance to relative rotation of end-effector and target, as a
+    rotational spring-damper on th3 - th2 (torque on the end-effector; its opposite on the
+    target): what the two pads' friction couple (about y and z) and their torsional friction
+    (about x, the clamp normal) give while they stick, which a single contact point lacks.
+    Zero with K_g = C_g = 0."""
+    gx = -p[KG] * (y[TH3] - y[TH2]) - p[CG] * (y[W3] - y[W2])
+    gy = -p[KG + 1] * (y[TH3 + 1] - y[TH2 + 1]) - p[CG + 1] * (y[W3 + 1] - y[W2 + 1])
+    gz = -p[KG + 2] * (y[TH3 + 2] - y[TH2 + 2]) - p[CG + 2] * (y[W3 + 2] - y[W2 + 2])
+    return gx, gy, gz
+
+
+@njit(**JIT)
 def accelerations(y, p, mode, n_total, n_diff, acc, o):
     """Body accelerations in ``mode`` into acc[o:o+18] (a1 a2 a3 al1 al2 al3: the order of the
     state's u1 u2 u3 w1 w2 w3, so o = 18 writes them straight into dy); returns F_req.
@@ -220,12 +235,13 @@ def accelerations(y, p, mode, n_total, n_diff, acc, o):
     al1x = (-bx - trx) * p[INV + 3]
     al1y = (-by - tr_y) * p[INV + 4]
     al1z = (-bz - trz) * p[INV + 5]
-    al3x = (ax + trx + cx3) * p[INV + 9]
-    al3y = (ay + tr_y + cy3) * p[INV + 10]
-    al3z = (az + trz + cz3) * p[INV + 11]
-    al2x = cx2 * p[INV + 6]
-    al2y = cy2 * p[INV + 7]
-    al2z = cz2 * p[INV + 8]
+    gx, gy, gz = grasp_torque(y, p)
+    al3x = (ax + trx + cx3 + gx) * p[INV + 9]
+    al3y = (ay + tr_y + cy3 + gy) * p[INV + 10]
+    al3z = (az + trz + cz3 + gz) * p[INV + 11]
+    al2x = (cx2 - gx) * p[INV + 6]
+    al2y = (cy2 - gy) * p[INV + 7]
+    al2z = (cz2 - gz) * p[INV + 8]
     a3ax = (fwx - xn) * im3
     a3ay = fwy * im3
     a3az = fwz * im3
@@ -409,3 +425,24 @@ def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         lin += p[m] * vel
         ang += p[m] * np.cross(centres[b], vel) + p[inertia : inertia + 3] * y[:, w : w + 3]
     return lin, ang
+
+
+def extended_vector(
+    p: LPMParams, geometry: Geometry, arm: ExtendedArm, net_normal: bool = True
+) -> np.ndarray:
+    """The extended model's parameter vector (layout of :mod:`berthcli.models.extended`)."""
+    v = np.zeros(N_PARAMS)
+    v[[M1, M2, M3]] = (p.m_chaser, p.m_target, p.m_ee)
+    for start, values in (
+        (I1, geometry.inertia_chaser), (I2, geometry.inertia_target),
+        (I3, geometry.inertia_ee), (B1, geometry.b1), (A3, geometry.a3),
+        (R3, geometry.r3), (R2, geometry.r2), (KT, arm.K_t), (CT, arm.C_t),
+        (KR, arm.K_r), (CR, arm.C_r),
+    ):  # fmt: skip
+        v[start : start + 3] = values
+    v[[KSX, CSX, KDX, CDX]] = (p.k_sx, p.c_sx, p.k_dx, p.c_dx)
+    v[[MUS, MUD, EPSV]] = (p.mu_s, p.mu_d, p.eps_v)
+    v[XYZ] = 1.0 if p.slip_axes == "xyz" else 0.0
+    v[NETX] = 1.0 if net_normal else 0.0
+    fill_derived(v)
+    return v

@@ -81,7 +81,7 @@ class ExtendedParams:
     @staticmethod
     def from_vector(p: np.ndarray) -> ExtendedParams:
         """Read the compiled model's parameter vector (the layout of
-        :mod:`berthcli.models.extended`, made by :func:`berthcli.models.params.extended_vector`)."""
+        :mod:`berthcli.models.extended`, made by its :func:`extended_vector`)."""
         from berthcli.models import extended as layout  # the layout is defined there, once
 
         p = np.asarray(p, dtype=np.float64)

@@ -44,7 +44,7 @@ from numba import njit
 from berthcli.models import JIT, friction
 from berthcli.models import extended as ext
 from berthcli.models.friction import band_mode, friction_force, outside_band, switch_functions
-from berthcli.models.params import SLIP, STICK, layout_offsets
+from berthcli.models.params import SLIP, STICK, Jaw, layout_offsets
 
 CLAMPS = ("sx", "dx")
 # The parameter vector: the extended model's, then per clamp (sx, dx) the jaw's closing
@@ -201,7 +201,8 @@ def accelerations(y, p, mode, dy):
     cx, cy, cz = ext._cross(r3[0], r3[1], r3[2], -xn, 0.0, 0.0)
     g = np.empty(8)
     g[0], g[1], g[2] = fwx - xn, fwy, fwz
-    g[3], g[4], g[5] = ax + trx + cx, ay + tr_y + cy, az + trz + cz
+    gx, gy, gz = ext.grasp_torque(y, p)
+    g[3], g[4], g[5] = ax + trx + cx + gx, ay + tr_y + cy + gy, az + trz + cz + gz
     for jj in range(2):
         j = JAW[jj]
         force = fs if jj == 0 else fd
@@ -218,7 +219,7 @@ def accelerations(y, p, mode, dy):
     dy[29] = (-bz - trz) / p[ext.I1 + 2]
     # target: X_n at r2, before friction
     t2x, t2y, t2z = ext._cross(r2[0], r2[1], r2[2], xn, 0.0, 0.0)
-    al2 = (t2x / p[ext.I2], t2y / p[ext.I2 + 1], t2z / p[ext.I2 + 2])
+    al2 = ((t2x - gx) / p[ext.I2], (t2y - gy) / p[ext.I2 + 1], (t2z - gz) / p[ext.I2 + 2])
     a2 = (xn / p[ext.M2], 0.0, 0.0)
     # friction at the contact point: the stick force from the free relative acceleration
     p3 = _contact_point_acc(acc, p)
@@ -379,3 +380,24 @@ def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         ang += np.cross(centre3 + p[j + CJ : j + CJ + 3], v)
         ang += np.outer(y[:, SD + jj] * p[j + IC] / p[j + LEVER], p[j + AX : j + AX + 3])
     return lin, ang
+
+
+def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[float, float],
+                locked: bool = False) -> np.ndarray:
+    """The free-running model's parameter vector (:mod:`berthcli.models.jaws`): an extended-model
+    vector, then each jaw and its preload F_pre (N, the actuator torque over the lever)."""
+    v = np.zeros(N_PARAMS)
+    v[: extended.size] = extended
+    for start, jaw, force in zip(JAW, jaws, preload, strict=True):
+        v[start + E] = jaw.closing
+        v[start + LEVER] = jaw.lever
+        v[start + MASS] = jaw.mass
+        v[start + DCOM] = jaw.com_distance
+        v[start + IC] = jaw.inertia
+        v[start + CH] = jaw.damping
+        v[start + FPRE] = force
+        v[start + CJ : start + CJ + 3] = jaw.com
+        v[start + AX : start + AX + 3] = jaw.axis
+    v[LOCK] = 1.0 if locked else 0.0
+    fill_derived(v)
+    return v

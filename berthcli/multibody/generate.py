@@ -38,8 +38,9 @@ import numpy as np
 from mujoco import rollout
 
 import berthcli
-from berthcli.config import Scenario
 from berthcli.errors import BerthError, ComputationError
+from berthcli.io.config import Scenario
+from berthcli.io.traces import COLUMNS, Trace, sha256_file
 from berthcli.multibody import MODEL_XML
 from berthcli.multibody.model import (
     ARM_ROOT,
@@ -51,7 +52,6 @@ from berthcli.multibody.model import (
     BerthingModel,
     ModelSettings,
 )
-from berthcli.traces import COLUMNS, Trace, sha256_file
 
 DEFAULT_SAMPLE = 1e-4  # s between written rows
 MIN_DT = 1e-7  # s: a finer MuJoCo step only multiplies the work (the default is 1e-5 s)

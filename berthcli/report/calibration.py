@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from berthcli.calibrate import Calibration
-from berthcli.config import Scenario, display_path
-from berthcli.traces import Trace, sha256_file
+from berthcli.fit.calibrate import Calibration
+from berthcli.io.config import Scenario, display_path
+from berthcli.io.traces import Trace, sha256_file
 
 BODY_NAMES = ("chaser", "target", "ee")
 
@@ -184,7 +184,7 @@ def read_history(path: Path | io.StringIO) -> np.ndarray:
 def plot_convergence(history: np.ndarray, path: Path, title: str,
                      polished: float | None = None) -> None:
     """:func:`convergence_figure` written to ``path`` (atomic)."""
-    from berthcli.atomic import replace_with
+    from berthcli.io.atomic import replace_with
 
     fig = convergence_figure(history, title, polished)
     replace_with(Path(path), lambda tmp: fig.savefig(tmp, format=Path(path).suffix[1:] or "png",
@@ -218,8 +218,8 @@ def write_outputs(out: Path, cal: Calibration, scenario: Scenario, traces: list[
     """Parameter file (merged into an existing one), history CSV and convergence plot, as one
     unit: all three are written to temporaries first, then renamed, the parameter file last
     (it names its history), so a failure leaves none of them changed."""
-    from berthcli.atomic import atomic_paths
-    from berthcli.config import params_text
+    from berthcli.io.atomic import atomic_paths
+    from berthcli.io.config import params_text
 
     out = Path(out)
     history = out.with_name(out.stem + ".history.csv")

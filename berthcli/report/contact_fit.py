@@ -1,6 +1,6 @@
 """Report of ``berth fit-contact`` (DESIGN §5, §13): Table 5 style Markdown, JSON, figure.
 
-Formats a :class:`berthcli.contact.ContactFit`; computes nothing beyond eq. (2)/(10) for the
+Formats a :class:`berthcli.fit.contact.ContactFit`; computes nothing beyond eq. (2)/(10) for the
 fitted force curve of the figure.
 """
 
@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from berthcli.contact import CLAMPS, ClampFit, ContactFit
 from berthcli.errors import BerthError
+from berthcli.fit.contact import CLAMPS, ClampFit, ContactFit
 
 DASH = "—"
 
@@ -211,7 +211,7 @@ def plot(fit: ContactFit, t: np.ndarray, path: Path, title: str = "") -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from berthcli.atomic import replace_with
+    from berthcli.io.atomic import replace_with
 
     fmt = plot_format(path)
     fig = Figure(figsize=(11, 7.5), layout="constrained")

@@ -33,10 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from berthcli.config import display_path
 from berthcli.fit.metrics import DEFORMATION_NAMES
+from berthcli.io.config import display_path
+from berthcli.io.traces import AXES, BODIES, CLAMPS, Trace, sha256_file
 from berthcli.report.tables import Column, Table, fixed, inline_html, plain, significant, times
-from berthcli.traces import AXES, BODIES, CLAMPS, Trace, sha256_file
 from berthcli.validate import (
     PAPER_TABLE7,
     PAPER_TABLE7_LABEL,
@@ -851,7 +851,7 @@ def console(v: Validation) -> str:
 
 def build(v: Validation, folder: Path) -> list[str]:
     """Write every file of the report into ``folder`` (an empty, temporary one)."""
-    from berthcli.atomic import write_text
+    from berthcli.io.atomic import write_text
 
     figs = write_figures(v, folder)
     for t in tables(v):
@@ -874,7 +874,7 @@ def write_reports(validations: Sequence[Validation], target: Path, every: bool) 
     ``every``: one subfolder per scenario, named after it, and a README.md linking them;
     otherwise the one report fills ``target``. Returns the report folders written.
     """
-    from berthcli.atomic import owned_dir, safe_name, write_manifest
+    from berthcli.io.atomic import owned_dir, safe_name, write_manifest
 
     target = Path(target)
     with owned_dir(target, "--report-dir") as tmp:
@@ -900,7 +900,7 @@ def report_target(cases: Sequence[Any], report_dir: Path | None, every: bool) ->
     scenario's own (so a report on another trace never overwrites the scenario's). Names are
     made safe file names (a name is never a path). ``cases``: each with ``scenario`` and
     ``reference`` (a :class:`Validation`, or the case about to be validated)."""
-    from berthcli.atomic import safe_name
+    from berthcli.io.atomic import safe_name
 
     if report_dir is not None:
         return report_dir

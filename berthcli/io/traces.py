@@ -125,7 +125,7 @@ class Trace:
     # -- files -----------------------------------------------------------------------------
     def write(self, path: Path) -> None:
         """Write the CSV and its meta sidecar together, atomically."""
-        from berthcli.atomic import atomic_paths
+        from berthcli.io.atomic import atomic_paths
 
         path = Path(path)
         with atomic_paths(path, meta_path(path)) as (tmp_csv, tmp_meta):
@@ -187,7 +187,7 @@ def read_trace(path: Path | str) -> Trace:
     The format: UTF-8 text (a BOM allowed), lines ending in LF or CRLF; row 1 names the
     columns, each once, every canonical column present (extra columns are allowed, and ignored
     once read); every later row has as many comma-separated fields as the header, each a finite
-    number in the grammar of :mod:`berthcli.numtext` (spaces around it allowed), no blank rows
+    number in the grammar of :mod:`berthcli.io.numtext` (spaces around it allowed), no blank rows
     between them; t strictly increasing. The sidecar: see :func:`read_meta` and
     :func:`check_meta`.
 
@@ -306,7 +306,7 @@ def _read_body(path: Path, offset: int, names: list[str]) -> np.ndarray:
 def _read_rows(path: Path, offset: int, names: list[str], rows: int) -> np.ndarray:
     """The body parsed row by row (streaming); a BerthError names the first row and column
     at fault."""
-    from berthcli.numtext import FLOAT, why_not_float
+    from berthcli.io.numtext import FLOAT, why_not_float
 
     table = np.empty((rows, len(names)))
     with path.open("rb") as fh:

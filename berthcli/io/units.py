@@ -114,7 +114,7 @@ def si_unit(dimension: str) -> Unit:
 
 def dimension_of(column: str) -> str:
     """Dimension of a canonical trace column (DESIGN §3 table)."""
-    from berthcli.traces import UNITS
+    from berthcli.io.traces import UNITS
 
     for dimension, symbol in SI.items():
         if UNITS[column] == symbol:

@@ -11,7 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from berthcli.config import (
+from berthcli.errors import BerthError
+from berthcli.io.config import (
     DEFAULT_SCENARIO,
     ParamFile,
     Scenario,
@@ -20,8 +21,7 @@ from berthcli.config import (
     load_params,
     load_scenario,
 )
-from berthcli.errors import BerthError
-from berthcli.traces import Trace, read_trace
+from berthcli.io.traces import Trace, read_trace
 
 
 @dataclass(frozen=True)

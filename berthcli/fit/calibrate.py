@@ -42,17 +42,18 @@ from pathlib import Path
 
 import numpy as np
 
-from berthcli.config import (
+from berthcli.errors import BerthError, ComputationError
+from berthcli.fit.metrics import objective_weights, r2, weighted_cost
+from berthcli.integrate import driver
+from berthcli.integrate.solvers import Problem, warm_up
+from berthcli.io.config import (
     Arm,
     CalibrationSettings,
     ContactLaw,
     ExtendedSettings,
     Scenario,
 )
-from berthcli.errors import BerthError, ComputationError
-from berthcli.fit.metrics import objective_weights, r2, weighted_cost
-from berthcli.integrate import driver
-from berthcli.integrate.solvers import Problem, warm_up
+from berthcli.io.traces import Trace
 from berthcli.models.params import (
     CX,
     CY,
@@ -67,7 +68,6 @@ from berthcli.models.params import (
     ParameterSet,
 )
 from berthcli.simulation import setup, trace_states
-from berthcli.traces import Trace
 
 FAILED_COST = 1e30  # a particle whose run was abandoned (never happens inside sane bounds)
 BOUND_TOL = 1e-6  # distance to a bound, in search units relative to the range, "on the bound"
@@ -252,7 +252,7 @@ def _seeded(seed: int):
         np.random.set_state(state)  # noqa: NPY002
 
 
-LOGGING_CONFIG = Path(__file__).with_name("pyswarms_logging.yaml")
+LOGGING_CONFIG = Path(__file__).parent.parent / "pyswarms_logging.yaml"
 
 
 def _matlab_bounds():
@@ -484,7 +484,7 @@ def with_contact(
     From the parameter file when it has a [contact] section; otherwise fitted to the traces as
     ``berth fit-contact`` does, with the scenario's alpha (eq. 11-12), all traces pooled.
     """
-    from berthcli.contact import fit_contact, not_a_fit
+    from berthcli.fit.contact import fit_contact, not_a_fit
 
     if params is not None:
         contact = replace(

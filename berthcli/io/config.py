@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 
 from berthcli.errors import BerthError, show
+from berthcli.io.tomlcheck import Table, read_toml
 from berthcli.models.params import TOML_GROUPS, ExtendedArm, Geometry, Jaw, LPMParams
-from berthcli.tomlcheck import Table, read_toml
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 SOLVER_NAMES = (
     "ode23", "ode45", "ode78", "ode113", "ode15s", "ode23s", "ode23t", "ode23tb", "kernel",
 )  # fmt: skip
@@ -545,6 +545,6 @@ def params_text(path: Path, sections: dict[str, dict[str, Any]], merge: bool = T
 
 def write_params(path: Path, sections: dict[str, dict[str, Any]], merge: bool = True) -> None:
     """Write parameter sections as TOML, atomically; ``merge`` keeps the file's other sections."""
-    from berthcli.atomic import write_text
+    from berthcli.io.atomic import write_text
 
     write_text(path, params_text(path, sections, merge), what="--out")

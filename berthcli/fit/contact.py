@@ -341,7 +341,7 @@ def fit_contact(
     where: str = "trace",
 ) -> ContactFit:
     """Fit both clamps (eq. 10-12). Arrays of shape (n, 2), columns sx, dx (as
-    :meth:`berthcli.traces.Trace.normal_forces` and friends return them).
+    :meth:`berthcli.io.traces.Trace.normal_forces` and friends return them).
 
     The ratio fit with the fixed ``alpha`` is always done; with ``fit_alpha`` the least-squares
     fit of eq. (10) is done beside it and becomes the result's k and c.
@@ -474,9 +474,9 @@ def warnings(
     units the trace's meta says fn and pen were read in and the units that factor points to;
     and a least-squares c resting on a derived rate whose estimated R² is below 0.9 (or
     unknown)."""
-    from berthcli.consistency import times
-    from berthcli.derivative import TRUSTED_R2
-    from berthcli.units import fitting_unit, lookup
+    from berthcli.fit.consistency import times
+    from berthcli.fit.derivative import TRUSTED_R2
+    from berthcli.io.units import fitting_unit, lookup
 
     out = []
     for clamp in CLAMPS:

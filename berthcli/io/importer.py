@@ -53,7 +53,7 @@ Rules
       differs from the median step by more than 0.1 % is refused (we do not resample: the trace
       stays the exporter's samples). The window and order are chosen from the data, per column:
       the pair of least estimated mean-square error of the derivative, estimated from the
-      spectrum of ``pen_*`` and its white-noise floor (berthcli/derivative.py). A fixed window
+      spectrum of ``pen_*`` and its white-noise floor (berthcli/fit/derivative.py). A fixed window
       is wrong for some data: the bundled MuJoCo traces carry a 2.5 kHz contact oscillation at
       4 samples a period, which the former fixed 11 samples / order 3 averaged away (R² of the
       derived rates against MuJoCo's own: -0.23 / -0.17 on mb_1mms, -0.22 / -0.17 on mb_3mms,
@@ -83,7 +83,7 @@ Rules
 Physics checks (on the whole converted source; a unit slip leaves every number finite)
     * Each rate against the slope of its position: the nine body velocities and, when the source
       has them, ``pen_rate_*`` against ``pen_*``. Each position is fitted as a + ρ ∫rate dt by
-      least squares (berthcli/consistency.py); F = 1/ρ is how many times the rate is the slope.
+      least squares (berthcli/fit/consistency.py); F = 1/ρ is how many times the rate is the slope.
       A pair is judged when the fit explains at least 90 % of the position's variance over at
       least 10 samples (a body at rest or a column rounded to a few digits does not resolve its
       motion and says nothing).
@@ -103,7 +103,7 @@ Physics checks (on the whole converted source; a unit slip leaves every number f
       but turns the bundled 25 ms contact into 25 µs). A long contact is not judged: a 25 ms
       contact read as 25 s is still a physical berthing hold.
     * The force against k·δ needs a contact law, which the import does not know: ``berth
-      fit-contact`` compares the fitted k with the scenario's Table 5 k (berthcli/contact.py).
+      fit-contact`` compares the fitted k with the scenario's Table 5 k (berthcli/fit/contact.py).
 
 Warnings are returned in the trace's ``meta["warnings"]`` (also written to the sidecar); the
 command prints them as ``berth: warning: ...``.
@@ -121,10 +121,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from berthcli import __version__
-from berthcli import units as units_mod
 from berthcli.errors import BerthError, is_file, require_file, show
-from berthcli.tomlcheck import Table, read_toml
-from berthcli.traces import (
+from berthcli.io import units as units_mod
+from berthcli.io.tomlcheck import Table, read_toml
+from berthcli.io.traces import (
     COLUMNS,
     FORCE_COLUMNS,
     PEN_COLUMNS,
@@ -139,11 +139,11 @@ from berthcli.traces import (
     scan_rows,
     sha256_file,
 )
-from berthcli.units import Unit
+from berthcli.io.units import Unit
 
 if TYPE_CHECKING:
-    from berthcli.consistency import RateCheck
-    from berthcli.derivative import Smoothness
+    from berthcli.fit.consistency import RateCheck
+    from berthcli.fit.derivative import Smoothness
 
 IMPORTER = "berth import"
 WHITESPACE = "whitespace"
@@ -445,7 +445,7 @@ def _read_text(src: Path, spec: ImportMap) -> Raw:
     The header, units row and decimal mark are found in the first lines; the data rows are then
     parsed by numpy's typed reader when they hold nothing but numbers (memory about the size
     of the table of floats), else row by row in one streaming pass that names the first bad
-    cell. Both read the same values: the strict number grammar of :mod:`berthcli.numtext`.
+    cell. Both read the same values: the strict number grammar of :mod:`berthcli.io.numtext`.
     """
     scan = _scan_text(src)
     if scan.nul_line is not None:
@@ -666,8 +666,8 @@ def _read_rows(
 
 def _parse_cell(cell: str, lay: _Layout, row: int, canonical: str, first: bool) -> float:
     """One text cell -> float, correctly rounded; nan and inf are read (and refused later as
-    not finite); anything outside :mod:`berthcli.numtext`'s grammar is refused here."""
-    from berthcli.numtext import FLOAT, NON_FINITE
+    not finite); anything outside :mod:`berthcli.io.numtext`'s grammar is refused here."""
+    from berthcli.io.numtext import FLOAT, NON_FINITE
 
     work = cell.strip()
     if lay.quoted:
@@ -836,9 +836,9 @@ def _derive_rates(
     src: Path, spec: ImportMap, raw: Raw, data: dict[str, np.ndarray], missing: list[str]
 ) -> tuple[dict[str, Any], list[str]]:
     """Savitzky-Golay derivative of pen_* for each missing pen_rate_* (needs a uniform step):
-    the window and order of least estimated error (berthcli/derivative.py) unless the map's
+    the window and order of least estimated error (berthcli/fit/derivative.py) unless the map's
     [derive] fixes them. Returns the meta record per column and the warnings."""
-    from berthcli import derivative
+    from berthcli.fit import derivative
 
     t = data["t"]
     n = t.size
@@ -897,7 +897,7 @@ def _derive_rates(
 
 def _rate_warning(c: str, pen: str, fit: Smoothness, n: int) -> str | None:
     """The warning for a derived rate too rough to trust, with the measured figures."""
-    from berthcli.derivative import TRUSTED_R2
+    from berthcli.fit.derivative import TRUSTED_R2
 
     how = f"Savitzky-Golay, window {fit.window}, order {fit.polyorder}"
     advice = "map a measured penetration-rate column if the source has one"
@@ -930,11 +930,11 @@ def _unit_scaled(mapping: dict[str, Any], c: str, by: float) -> str | None:
 def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any]) -> list[str]:
     """Refuse a rate that is a unit slip off the slope of its position; warn at a smaller factor.
 
-    Every pair (position, rate) the source holds is fitted (berthcli/consistency.py). When every
+    Every pair (position, rate) the source holds is fitted (berthcli/fit/consistency.py). When every
     judged pair is off in the same direction the time unit is the likely cause and the message
     says so with the pooled factor; otherwise the first pair off names its two columns.
     """
-    from berthcli.consistency import pooled_factor, rate_check, times
+    from berthcli.fit.consistency import pooled_factor, rate_check, times
 
     t = data["t"]
     checks = [rate_check(t, data[p], data[v], (p, v)) for p, v in RATE_PAIRS if v in data]
@@ -981,7 +981,7 @@ def _check_contact(spec: ImportMap, data: dict[str, np.ndarray], mapping: dict[s
                    ) -> list[str]:
     """Warn when the contact (a normal force above the --auto-window floor) lasts less than
     MIN_CONTACT_S: a time unit read 1000× too small shows so even where no rate can be judged."""
-    from berthcli.consistency import contact_span
+    from berthcli.fit.consistency import contact_span
 
     forces = np.column_stack([data[c] for c in FORCE_COLUMNS])
     peak = float(forces.max())

@@ -10,7 +10,7 @@ position (1 for consistent data). A pair is judged only when the fit explains at
 the position's variance over at least 10 samples: a position that does not resolve its motion
 (a body at rest, a column rounded to a few digits) says nothing about units.
 
-Pure numerics; the importer turns the figures into messages (berthcli/importer.py).
+Pure numerics; the importer turns the figures into messages (berthcli/io/importer.py).
 """
 
 from __future__ import annotations
