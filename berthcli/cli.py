@@ -1,4 +1,4 @@
-"""The ``berth`` command line: options in, library calls out, exit codes (DESIGN §13).
+"""The ``berth`` command line: options in, :mod:`berthcli.api` calls out, exit codes (docs/cli.md).
 
 Nothing here computes anything. Heavy modules (numpy, scipy, numba, matplotlib) are imported
 inside the commands so that ``berth --help`` stays instant.
@@ -115,6 +115,12 @@ def say(message: str | None) -> None:
         print(f"berth: {message}", file=sys.stderr)
 
 
+def warn(messages) -> None:
+    """Each warning on its own line on stderr."""
+    for message in messages:
+        print(f"berth: warning: {message}", file=sys.stderr)
+
+
 def emit_json(obj: object) -> None:
     """The only thing a ``--json`` command prints on stdout (strict JSON: a NaN or infinity in
     the result is a failed computation, named by its key, not invalid output)."""
@@ -182,17 +188,15 @@ def import_cmd(
                      "exceeds the floor."),
     ] = False,
 ) -> None:
-    """Bring a multibody trace into the canonical SI format (DESIGN §3)."""
+    """Bring a multibody trace into the canonical SI format (docs/formats.md)."""
+    from berthcli import api
     from berthcli.io.atomic import check_output
-    from berthcli.io.importer import import_trace
 
-    if window is not None and auto_window:
-        raise BerthError("--window and --auto-window: give one or the other")
     check_output("--out", out, [source, map_file])
-    trace = import_trace(source, map_file, window=parse_window(window), auto_window=auto_window)
+    trace = api.import_trace(source, map_file, window=parse_window(window),
+                             auto_window=auto_window)
     trace.write(out)
-    for message in trace.meta["warnings"]:
-        print(f"berth: warning: {message}", file=sys.stderr)
+    warn(trace.meta["warnings"])
     t0, t1 = trace.span
     print(f"wrote {out}: {len(trace)} samples, t = {t0:.6g} to {t1:.6g} s", file=sys.stderr)
 
@@ -237,64 +241,33 @@ def fit_contact_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """Contact stiffness and damping per clamp from a trace (paper Section 5, eq. 10-12)."""
-    import math
-
-    from berthcli.fit.contact import fit_contact, not_a_fit
-    from berthcli.fit.contact import refusal as contact_refusal
-    from berthcli.fit.contact import warnings as contact_warnings
+    from berthcli import api
     from berthcli.io.atomic import check_output
-    from berthcli.io.config import write_params
-    from berthcli.io.inputs import command_inputs
     from berthcli.io.tomlcheck import read_toml
-    from berthcli.report import contact_fit as report
+    from berthcli.report.contact_fit import plot_format
 
-    if alpha is not None and fit_alpha:
-        raise BerthError("--alpha and --fit-alpha: give one or the other")
-    if alpha is not None and not (math.isfinite(alpha) and alpha >= 0.0):
-        raise BerthError(f"--alpha: must be a finite number >= 0 s, got {alpha:g}")
     for option, path in (("--out", out), ("--plot", plot)):
         if path is not None:  # --out may be a parameter file to merge into, not the trace
             check_output(option, path, [trace, scenario] + ([out] if option == "--plot" else []))
     if plot is not None:
-        report.plot_format(plot)
+        plot_format(plot)
     if out is not None and out.exists():
         read_toml(out)  # an unreadable file to merge into fails now, before anything is written
-    # the scenario (default: the one the trace names) gives alpha, unless --alpha, and the
-    # Table 5 k the fit is compared with
-    inputs = command_inputs(scenario, None, [trace], None)
-    sc, (tr,) = inputs.scenario, inputs.traces
-    if alpha is None:
-        alpha, source = sc.contact.alpha, f"contact.alpha of {sc.path.name}"
-    else:
-        source = "--alpha"
-    fit = fit_contact(tr.normal_forces(), tr.penetrations(), tr.penetration_rates(), alpha,
-                      fit_alpha=fit_alpha, where=str(trace))
-    derived = tr.meta.get("derived") or {}
-    why = contact_refusal(fit, derived, where=str(trace))
-    if why is not None:  # valid data, but no spring-damper fits it: a failed computation
-        raise ComputationError(why)
-    reference = {"k_sx": sc.contact.k_sx, "k_dx": sc.contact.k_dx}
-    for message in contact_warnings(fit, reference, f"[contact] of {sc.path}",
-                                    tr.meta.get("source_units") or {}, derived):
-        print(f"berth: warning: {message}", file=sys.stderr)
-    params = fit.parameters()
-    problems = not_a_fit(fit)
-    if out is not None and problems:
-        raise BerthError(f"{trace}: {problems[0]}: not a fit; {out} not written")
-    for problem in problems:
-        print(f"berth: warning: {trace}: {problem}: not a fit", file=sys.stderr)
-    if plot is not None:
-        report.plot(fit, tr.t, plot, title=str(trace))
-        print(f"wrote {plot}", file=sys.stderr)
+    fit = api.fit_contact(trace, scenario=scenario, alpha=alpha, fit_alpha=fit_alpha)
+    warn(fit.warnings)
     if out is not None:
-        write_params(out, {"contact": params})
-        how = "least squares; alpha = mean implied c/k" if fit.fit_alpha else "ratio fit"
+        fit.write(out)  # refuses a fit that is not one, before anything is written
+        how = "least squares; alpha = mean implied c/k" if fit_alpha else "ratio fit"
         print(f"wrote {out} [contact] ({how})", file=sys.stderr)
-    say(inputs.note)
+    warn(f"{trace}: {problem}: not a fit" for problem in fit.problems)
+    if plot is not None:
+        fit.plot(plot)
+        print(f"wrote {plot}", file=sys.stderr)
+    say(fit.note)
     if json_out:
-        emit_json(report.summary(fit, trace=str(trace)))
+        emit_json(fit.summary())
     else:
-        sys.stdout.write(report.markdown_table(fit, trace=str(trace), alpha_source=source))
+        sys.stdout.write(fit.table())
 
 
 # --------------------------------------------------------------------------------------------
@@ -384,46 +357,28 @@ def calibrate_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """PSO on the six arm stiffness and damping parameters (paper Section 4, Tables 4 and 6)."""
-    from berthcli.fit.calibrate import calibrate, fit_quality, with_contact
-    from berthcli.fit.metrics import CHANNELS, NORMALISE
+    from berthcli import api
     from berthcli.io.atomic import check_output
-    from berthcli.io.inputs import command_inputs, with_penetration
-    from berthcli.report import calibration as report
 
-    for option, value, allowed in (("--normalise", normalise, NORMALISE),
-                                   ("--channels", channels, CHANNELS),
-                                   ("--model", model, ("paper", "extended"))):
-        if value is not None and value not in allowed:
-            raise BerthError(f"{option}: must be one of {', '.join(allowed)}; got {value!r}")
     if out is not None:  # --out may be the --params file (updated), never a trace or scenario
-        for suffix in ("", ".history.csv", ".convergence.png"):
-            target = out if not suffix else out.with_name(out.stem + suffix)
+        for target in api.output_files(out):
             check_output("--out", target, [*(traces or []), scenario])
-    inputs = command_inputs(scenario, params, traces, parse_window(window))
-    sc, pf, refs = with_penetration(inputs.scenario, penetration), inputs.params, inputs.traces
-    sc, source = with_contact(sc, refs, pf.contact if pf is not None else None)
-    if source == "fitted":
-        print("contact parameters: fitted to the trace(s) as fit-contact does "
-              f"(alpha = {sc.contact.alpha:g} s)", file=sys.stderr)
-    cal = calibrate(
-        sc, refs, model=model, particles=particles, iterations=iterations, stall=stall,
-        ftol=ftol, seed=seed, normalise=normalise, channels=channels, restarts=restarts,
-        polish=polish,
-        progress=terminal_progress("PSO"),
+    result = api.calibrate(
+        traces, scenario=scenario, params=params, window=parse_window(window),
+        penetration=penetration, model=model, particles=particles, iterations=iterations,
+        stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
+        restarts=restarts, polish=polish, progress=terminal_progress("PSO"),
     )  # fmt: skip
-    cal.contact_source = source
-    if cal.polish is not None and "failed" in cal.polish:
-        print(f"berth: warning: the least-squares polish failed ({cal.polish['failed']}); the "
-              "PSO result is kept", file=sys.stderr)
-    r2_all = [fit_quality(sc, tr, cal) for tr in refs]
+    if result.contact_note:
+        print(result.contact_note, file=sys.stderr)
+    warn(result.warnings)
     if out is not None:
-        report.write_outputs(out, cal, sc, refs)
-    say(inputs.note)
+        result.write(out)
+    say(result.note)
     if json_out:
-        emit_json(report.summary(cal, sc, refs, r2_all))
+        emit_json(result.summary())
     else:
-        title = f"Calibrated arm parameters ({sc.name}, {cal.space.model} model)"
-        print(report.markdown_table(cal, r2_all[0][:9], title))
+        print(result.table())
 
 
 # --------------------------------------------------------------------------------------------
@@ -464,32 +419,21 @@ def simulate_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """Run the LPM (paper eq. 7, or the extended model) with one solver; write a trace."""
+    from berthcli import api
     from berthcli.io.atomic import check_output
-    from berthcli.io.config import model_for, penetration_for
-    from berthcli.io.inputs import command_inputs, scenario_and_params, with_penetration
-    from berthcli.simulation import simulate
 
     check_output("--out", out, [trace, params, scenario])
-    reference, note = None, None
-    if trace is not None:
-        inputs = command_inputs(scenario, params, [trace], None)
-        sc, pf, (reference,), note = inputs.scenario, inputs.params, inputs.traces, inputs.note
-    else:
-        sc, pf = scenario_and_params(scenario, params)
-    sc = with_penetration(sc, penetration_for(pf, penetration, sc))
-    chosen = model_for(pf, model, sc)
-    sim, result = simulate(sc, reference, solver=solver, t_end=t_end, model=chosen)
-    sim.write(out)
-    say(note)  # only once the run succeeded: bad input gets its one line and nothing else
-    summary = {"model": chosen, "penetration": sc.contact.penetration, "solver": result.solver,
-               "out": str(out), "samples": len(sim), "sim_s": float(sim.t[-1] - sim.t[0]),
-               "wall_s": result.wall_s, **result.stats}
+    run = api.simulate(trace=trace, scenario=scenario, params=params, solver=solver,
+                       t_end=t_end, model=model, penetration=penetration)
+    run.write(out)
+    say(run.note)  # only once the run succeeded: bad input gets its one line and nothing else
+    summary = {**run.summary(), "out": str(out)}
     if json_out:
         emit_json(summary)
     else:
-        print(f"wrote {out}: {summary['samples']} samples; {chosen} model, {result.solver} took "
-              f"{result.wall_s * 1e3:.3f} ms for {summary['sim_s']:.6g} s simulated",
-              file=sys.stderr)
+        print(f"wrote {out}: {summary['samples']} samples; {run.model} model, "
+              f"{summary['solver']} took {summary['wall_s'] * 1e3:.3f} ms for "
+              f"{summary['sim_s']:.6g} s simulated", file=sys.stderr)
 
 
 # --------------------------------------------------------------------------------------------
@@ -558,46 +502,13 @@ def orbit_propagate_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """Propagate a chaser's state relative to the target; print the states at the given times."""
-    import math
-    import warnings
+    from berthcli import api
 
-    import numpy as np
-
-    from berthcli import orbital
-
-    choices = {"--model": (model, orbital.MODELS), "--body": (body, tuple(orbital.BODIES)),
-               "--frame": (frame, orbital.FRAMES)}
-    for option, (value, allowed) in choices.items():
-        if value not in allowed:
-            raise BerthError(f"{option}: must be one of {', '.join(allowed)}; got {value!r}")
-    x0 = _parse_numbers("--state", state, 6)
     ts = _parse_numbers("--t", times)
-    for option, value in (("--a", a_km), ("--e", e), ("--theta0", theta0), ("--mu", mu)):
-        if value is not None and not math.isfinite(value):
-            raise BerthError(f"{option}: must be finite, got {value}")
-    if not 0.0 <= e < 1.0:
-        raise BerthError(f"--e: must satisfy 0 <= e < 1 (a closed orbit), got {e:g}")
-    if mu is not None and not mu > 0:
-        raise BerthError(f"--mu: must be > 0 m^3/s^2, got {mu:g}")
-    if not a_km * 1e3 <= orbital.MAX_SEMI_MAJOR_AXIS:
-        raise BerthError(f"--a: must be <= {orbital.MAX_SEMI_MAJOR_AXIS / 1e3:g} km, got "
-                         f"{a_km:g}")
-    central = orbital.get_body(body, mu=mu)
-    if not a_km * (1.0 - e) * 1e3 > central.radius:
-        raise BerthError(
-            f"--a: periapsis a(1-e) = {a_km * (1.0 - e):g} km is not above the {central.name}'s "
-            f"radius {central.radius / 1e3:g} km"
-        )
-    orbit = orbital.Orbit(a_km * 1e3, e, theta0, central)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", orbital.EccentricityWarning)
-        states = orbital.propagate(model, orbit, x0, ts, t0=0.0, frame=frame)
-    if not np.isfinite(states).all():
-        i = int(np.argmax(~np.isfinite(states).all(axis=1)))
-        raise ComputationError(f"orbit propagate: the state at t = {ts[i]:g} s is not finite "
-                               f"(overflow: --mu {central.mu:g} m^3/s^2, --a {a_km:g} km?)")
-    for w in caught:
-        print(f"berth: warning: {w.message}", file=sys.stderr)
+    states, warnings = api.propagate_orbit(
+        _parse_numbers("--state", state, 6), ts, a=a_km * 1e3, e=e, theta0=theta0, model=model,
+        body=body, mu=mu, frame=frame)
+    warn(warnings)
     if json_out:
         emit_json({"t": ts, "states": states.tolist()})
         return
@@ -643,18 +554,9 @@ def reference_generate_cmd(
     ] = 1e-4,
 ) -> None:
     """Run the MuJoCo berthing model for a scenario; write checked canonical traces."""
-    try:
-        import mujoco  # noqa: F401
-    except ImportError:
-        raise BerthError(
-            'berth reference needs MuJoCo, the optional extra: pip install -e ".[multibody]"'
-        ) from None
-    from berthcli.io.config import load_scenario
-    from berthcli.multibody.generate import generate
+    from berthcli import api
 
-    if out.exists() and not out.is_dir():
-        raise BerthError(f"--out: {out} exists and is not a folder")
-    generate(load_scenario(scenario), out, duration=duration, dt=dt, sample=sample)
+    api.generate_reference(out, scenario=scenario, duration=duration, dt=dt, sample=sample)
 
 
 # --------------------------------------------------------------------------------------------
@@ -677,13 +579,12 @@ def mission_cmd(
 ) -> None:
     """Run the hybrid mission timeline: approach, arm, contact (LPM), berthing, unberthing,
     departure; write the timeline, event log and figures, print each phase's real-time factor."""
-    from berthcli.io.config import bundled
-    from berthcli.mission import realtime_table, run_and_write
+    from berthcli import api
+    from berthcli.mission import realtime_table
 
     log = (lambda msg: print(msg, file=sys.stderr)) if sys.stderr.isatty() else None
-    result, folder = run_and_write(scenario or bundled("configs/mission_leo.toml"), out, log=log)
-    for message in result.warnings:
-        print(f"berth: warning: {message}", file=sys.stderr)
+    result, folder = api.mission(scenario, out, log=log)
+    warn(result.warnings)
     print(realtime_table(result))
     print(f"wrote {folder}", file=sys.stderr)
 
@@ -761,47 +662,33 @@ def validate_cmd(
     With no TRACE, --scenario, --params, --holdout or --window: every bundled scenario with its
     shipped calibrated parameters, each also scored on the other's trace (cross hold-out).
     """
-    from dataclasses import replace as dc_replace
+    from berthcli import api
+    from berthcli.validate import parse_solvers
 
-    from berthcli import validate as val
-    from berthcli.io.inputs import with_penetration
-    from berthcli.report import validation as rep
-
-    names = val.parse_solvers(solvers)
-    if trace is not None and trace.is_dir():
-        raise BerthError(f"{trace}: is a folder, not a trace (the report folder is given with "
-                         "--report-dir DIR)")
-    every = all(x is None for x in (trace, scenario, params, holdout, window))
-    if every:
-        cases = val.bundled_cases()
-    else:
-        cases = [val.single_case(scenario, params, trace, parse_window(window), holdout)]
-    cases = [dc_replace(c, scenario=with_penetration(c.scenario, penetration)) for c in cases]
+    parse_solvers(solvers)  # a bad name is refused before any trace is read
+    cases = api.validation_cases(trace, scenario=scenario, params=params,
+                                 window=parse_window(window), holdout=holdout,
+                                 penetration=penetration)
+    partial = api.ValidationRun([], *cases)
     if report or report_dir is not None:
         from berthcli.io.atomic import check_owned
 
-        target = rep.report_target(cases, report_dir, every)
-        check_owned("--report-dir", target)
+        check_owned("--report-dir", partial.report_folder(report_dir))
     show, done = line_progress()
     try:
-        results = [val.validate(c.scenario, c.reference, c.params, c.holdouts, names, repeats,
-                                show) for c in cases]
+        run = api.validate(solvers=solvers, repeats=repeats, progress=show, cases=cases)
     finally:
         done()
-    for case in cases:
-        say(case.note)  # only once the run succeeded, as every note
-    for message in (w for v in results for w in v.warnings):
-        print(f"berth: warning: {message}", file=sys.stderr)
+    for note in run.notes:
+        say(note)  # only once the run succeeded, as every note
+    warn(run.warnings)
     if report or report_dir is not None:
-        for folder in rep.write_reports(results, target, every):
+        for folder in run.write_report(report_dir):
             print(f"wrote {folder}/", file=sys.stderr)
     if json_out:
-        if every:
-            emit_json({"scenarios": {v.scenario.name: rep.summary(v) for v in results}})
-        else:
-            emit_json(rep.summary(results[0]))
+        emit_json(run.summary())
     else:
-        print("\n".join(rep.console(v) for v in results), end="")
+        print(run.console(), end="")
 
 
 # --------------------------------------------------------------------------------------------

@@ -392,6 +392,16 @@ def test_a_fit_with_an_infinite_stiffness_is_not_written(run_cli, tmp_path):
     assert not out.exists()
 
 
+def test_calibrate_refuses_a_fitted_contact_law_that_is_not_finite(run_cli, tmp_path):
+    t = contact_trace(tmp_path / "t.csv", np.full(251, 150.0), np.full(251, 1e-320),
+                      np.zeros(251))
+    res = run_cli("calibrate", t, "--particles", "2", "--iterations", "1", "--no-polish")
+    assert_user_error(res)
+    assert res.err.strip() == (f"berth: error: {t}: the ratio fit of eq. (12) of clamp sx gives "
+                               "k = inf N/m, c = inf N s/m: not finite: not a fit of the contact "
+                               "law; give it in --params [contact]")
+
+
 def test_a_good_fit_is_written_without_a_word(run_cli, tmp_path):
     out = tmp_path / "fit.toml"
     res = run_cli("fit-contact", MB_1MMS, "--out", out)

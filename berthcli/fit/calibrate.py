@@ -484,7 +484,7 @@ def with_contact(
     From the parameter file when it has a [contact] section; otherwise fitted to the traces as
     ``berth fit-contact`` does, with the scenario's alpha (eq. 11-12), all traces pooled.
     """
-    from berthcli.fit.contact import fit_contact, not_a_fit
+    from berthcli.fit.contact import fit_contact, not_a_fit, refusal
 
     if params is not None:
         contact = replace(
@@ -500,6 +500,9 @@ def with_contact(
         scenario.contact.alpha,
         where=where,
     )
+    why = refusal(fit, traces[0].meta.get("derived") or {}, where=where)
+    if why is not None:
+        raise BerthError(f"{why}: not a fit of the contact law; give it in --params [contact]")
     problems = not_a_fit(fit)
     if problems:
         raise BerthError(f"{where}: {problems[0]}: not a fit of the contact law; give it in "

@@ -1,0 +1,496 @@
+"""berth as a library: one function per command, each returning a result object.
+
+    from berthcli import api
+
+    fit = api.fit_contact("reference_data/mb_1mms.csv")
+    cal = api.calibrate(["reference_data/mb_1mms.csv"], particles=20, iterations=30)
+    cal.write("params.toml")
+    sim = api.simulate(trace="reference_data/mb_1mms.csv", params="params.toml")
+    run = api.validate()                      # every bundled scenario, cross and blind hold-outs
+    run.write_report("results")
+
+Arguments are what the command line takes (paths, names, numbers); the defaults are the
+scenario's (docs/formats.md), and a scenario not given is the one the trace names, else
+``configs/paper_1mms.toml`` (:func:`berthcli.io.inputs.command_inputs`). Bad input raises
+:class:`~berthcli.errors.BerthError`, a computation that fails
+:class:`~berthcli.errors.ComputationError`; the CLI turns them into exit codes 2 and 1. Nothing
+is printed: warnings and notes come back on the result (``warnings``, ``note``), and nothing is
+written until a ``write`` method is called. Heavy modules are imported inside the functions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from berthcli.errors import BerthError, ComputationError
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from berthcli.fit.calibrate import Calibration
+    from berthcli.fit.contact import ContactFit
+    from berthcli.integrate.solvers import Result
+    from berthcli.io.config import ParamFile, Scenario
+    from berthcli.io.traces import Trace
+    from berthcli.mission.timeline import MissionResult
+    from berthcli.validate import Case, Validation
+
+PathLike = str | Path
+Window = tuple[float, float]
+PENETRATIONS = ("trace", "hold", "model")
+MODELS = ("paper", "extended")
+
+
+def _path(p: PathLike | None) -> Path | None:
+    return None if p is None else Path(p)
+
+
+def _choice(option: str, value: str | None, allowed: Sequence[str]) -> None:
+    if value is not None and value not in allowed:
+        raise BerthError(f"{option}: must be one of {', '.join(allowed)}; got {value!r}")
+
+
+def load_scenario(path: PathLike | None = None) -> Scenario:
+    """A validated scenario (default: the bundled ``configs/paper_1mms.toml``)."""
+    from berthcli.io.config import load_scenario as load
+
+    return load(_path(path))
+
+
+def load_params(path: PathLike) -> ParamFile:
+    """A validated parameter file ([arm], [extended], [contact], [calibration])."""
+    from berthcli.io.config import load_params as load
+
+    return load(Path(path))
+
+
+def read_trace(path: PathLike) -> Trace:
+    """A canonical trace and its meta (docs/formats.md)."""
+    from berthcli.io.traces import read_trace as read
+
+    return read(Path(path))
+
+
+# ---------------------------------------------------------------------------------------------
+# berth import
+# ---------------------------------------------------------------------------------------------
+def import_trace(
+    source: PathLike, map_file: PathLike | None = None, *, window: Window | None = None,
+    auto_window: bool = False,
+) -> Trace:
+    """A multibody export (CSV, MATLAB .mat, tab-separated) as a canonical SI trace; its
+    ``meta["warnings"]`` says what the import noticed. ``trace.write(path)`` writes it."""
+    from berthcli.io.importer import import_trace as run
+
+    if window is not None and auto_window:
+        raise BerthError("--window and --auto-window: give one or the other")
+    return run(Path(source), _path(map_file), window=window, auto_window=auto_window)
+
+
+# ---------------------------------------------------------------------------------------------
+# berth fit-contact
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class ContactFitResult:
+    """The clamp contact fit of one trace (eqs. 10–12) and what was said about it.
+
+    ``problems``: why a clamp's fit is still not a fit (too few samples, R² below 0); such a
+    fit is reported but :meth:`write` refuses it.
+    """
+
+    fit: ContactFit
+    trace: Trace
+    scenario: Scenario
+    alpha_source: str
+    warnings: list[str]
+    problems: list[str]
+    note: str | None
+
+    @property
+    def where(self) -> str:
+        return str(self.trace.path)
+
+    @property
+    def parameters(self) -> dict[str, float]:
+        """The [contact] section: k and c per clamp and alpha."""
+        return self.fit.parameters()
+
+    def write(self, out: PathLike) -> None:
+        """Merge the [contact] section into the parameter file ``out`` (other sections kept)."""
+        from berthcli.io.config import write_params
+
+        if self.problems:
+            raise BerthError(f"{self.where}: {self.problems[0]}: not a fit; {out} not written")
+        write_params(Path(out), {"contact": self.parameters})
+
+    def plot(self, path: PathLike) -> None:
+        """Measured vs fitted force and the histogram of k_t, per clamp."""
+        from berthcli.report import contact_fit as report
+
+        report.plot(self.fit, self.trace.t, Path(path), title=self.where)
+
+    def summary(self) -> dict[str, Any]:
+        from berthcli.report import contact_fit as report
+
+        return report.summary(self.fit, trace=self.where)
+
+    def table(self) -> str:
+        from berthcli.report import contact_fit as report
+
+        return report.markdown_table(self.fit, trace=self.where, alpha_source=self.alpha_source)
+
+
+def fit_contact(
+    trace: PathLike, *, scenario: PathLike | None = None, alpha: float | None = None,
+    fit_alpha: bool = False,
+) -> ContactFitResult:
+    """Contact stiffness and damping per clamp (paper Section 5, eqs. 10–12).
+
+    ``alpha`` (s) fixes c = alpha k (default: the scenario's ``contact.alpha``); ``fit_alpha``
+    fits k and c jointly by least squares instead. A fit that describes no spring–damper (not
+    finite, k <= 0, c < 0, R² below -1) raises :class:`ComputationError`.
+    """
+    import math
+
+    from berthcli.fit.contact import fit_contact as fit_law
+    from berthcli.fit.contact import not_a_fit, refusal
+    from berthcli.fit.contact import warnings as fit_warnings
+    from berthcli.io.inputs import command_inputs
+
+    if alpha is not None and fit_alpha:
+        raise BerthError("--alpha and --fit-alpha: give one or the other")
+    if alpha is not None and not (math.isfinite(alpha) and alpha >= 0.0):
+        raise BerthError(f"--alpha: must be a finite number >= 0 s, got {alpha:g}")
+    inputs = command_inputs(_path(scenario), None, [Path(trace)], None)
+    sc, (tr,) = inputs.scenario, inputs.traces
+    if alpha is None:
+        alpha, source = sc.contact.alpha, f"contact.alpha of {sc.path.name}"
+    else:
+        source = "--alpha"
+    fit = fit_law(tr.normal_forces(), tr.penetrations(), tr.penetration_rates(), alpha,
+                  fit_alpha=fit_alpha, where=str(trace))
+    derived = tr.meta.get("derived") or {}
+    why = refusal(fit, derived, where=str(trace))
+    if why is not None:  # valid data, but no spring-damper fits it: a failed computation
+        raise ComputationError(why)
+    reference = {"k_sx": sc.contact.k_sx, "k_dx": sc.contact.k_dx}
+    warned = fit_warnings(fit, reference, f"[contact] of {sc.path}",
+                          tr.meta.get("source_units") or {}, derived)
+    return ContactFitResult(fit, tr, sc, source, warned, not_a_fit(fit), inputs.note)
+
+
+# ---------------------------------------------------------------------------------------------
+# berth calibrate
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class CalibrationResult:
+    """A PSO calibration (Section 4) with the scenario it used, its traces and the R² per
+    channel (18 values) of the calibrated model on each trace."""
+
+    calibration: Calibration
+    scenario: Scenario
+    traces: list[Trace]
+    r2: list[np.ndarray]
+    warnings: list[str]
+    note: str | None
+
+    @property
+    def contact_note(self) -> str | None:
+        """Where the contact law held fixed came from, when it was fitted here."""
+        if self.calibration.contact_source != "fitted":
+            return None
+        return ("contact parameters: fitted to the trace(s) as fit-contact does "
+                f"(alpha = {self.scenario.contact.alpha:g} s)")
+
+    def write(self, out: PathLike) -> None:
+        """Parameter file ``out`` (merged into an existing one), its ``.history.csv`` and
+        ``.convergence.png``, as one unit."""
+        from berthcli.report import calibration as report
+
+        report.write_outputs(Path(out), self.calibration, self.scenario, self.traces)
+
+    def summary(self) -> dict[str, Any]:
+        from berthcli.report import calibration as report
+
+        return report.summary(self.calibration, self.scenario, self.traces, self.r2)
+
+    def table(self) -> str:
+        from berthcli.report import calibration as report
+
+        cal = self.calibration
+        title = f"Calibrated arm parameters ({self.scenario.name}, {cal.space.model} model)"
+        return report.markdown_table(cal, self.r2[0][:9], title)
+
+
+def output_files(out: PathLike) -> list[Path]:
+    """What :meth:`CalibrationResult.write` writes for ``out``."""
+    out = Path(out)
+    return [out, *(out.with_name(out.stem + s) for s in (".history.csv", ".convergence.png"))]
+
+
+def calibrate(
+    traces: Sequence[PathLike] | None = None, *, scenario: PathLike | None = None,
+    params: PathLike | None = None, window: Window | None = None, penetration: str | None = None,
+    model: str | None = None, particles: int | None = None, iterations: int | None = None,
+    stall: int | None = None, ftol: float | None = None, seed: int | None = None,
+    normalise: str | None = None, channels: str | None = None, restarts: int = 1,
+    polish: bool | None = None, progress: Callable[[int, int, float], None] | None = None,
+) -> CalibrationResult:
+    """PSO on the arm's stiffness and damping (Tables 4 and 6), one parameter set for all
+    ``traces`` (default: the scenario's own, over its window), the objective summed.
+
+    The contact law is held fixed: the parameter file's [contact], else fitted to the traces as
+    :func:`fit_contact` does. Settings left None are the scenario's [calibration].
+    """
+    from berthcli.fit.calibrate import calibrate as run
+    from berthcli.fit.calibrate import fit_quality, with_contact
+    from berthcli.fit.metrics import CHANNELS, NORMALISE
+    from berthcli.io.inputs import command_inputs, with_penetration
+
+    for option, value, allowed in (("--normalise", normalise, NORMALISE),
+                                   ("--channels", channels, CHANNELS), ("--model", model, MODELS)):
+        _choice(option, value, allowed)
+    inputs = command_inputs(_path(scenario), _path(params),
+                            [Path(t) for t in traces] if traces else None, window)
+    sc, pf, refs = with_penetration(inputs.scenario, penetration), inputs.params, inputs.traces
+    sc, source = with_contact(sc, refs, pf.contact if pf is not None else None)
+    warned = []
+    cal = run(sc, refs, model=model, particles=particles, iterations=iterations, stall=stall,
+              ftol=ftol, seed=seed, normalise=normalise, channels=channels, restarts=restarts,
+              polish=polish, progress=progress)
+    cal.contact_source = source
+    if cal.polish is not None and "failed" in cal.polish:
+        warned.append(f"the least-squares polish failed ({cal.polish['failed']}); the "
+                      "PSO result is kept")
+    return CalibrationResult(cal, sc, refs, [fit_quality(sc, tr, cal) for tr in refs], warned,
+                             inputs.note)
+
+
+# ---------------------------------------------------------------------------------------------
+# berth simulate
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class SimulationResult:
+    """One run of the LPM: the simulated trace, the solver's result and the choices made."""
+
+    trace: Trace
+    result: Result
+    model: str
+    penetration: str
+    note: str | None
+
+    def write(self, out: PathLike) -> None:
+        """The simulated trace as a canonical CSV with its meta."""
+        self.trace.write(Path(out))
+
+    def summary(self) -> dict[str, Any]:
+        t = self.trace.t
+        return {"model": self.model, "penetration": self.penetration,
+                "solver": self.result.solver, "samples": len(self.trace),
+                "sim_s": float(t[-1] - t[0]), "wall_s": self.result.wall_s, **self.result.stats}
+
+
+def simulate(
+    *, trace: PathLike | None = None, scenario: PathLike | None = None,
+    params: PathLike | None = None, solver: str | None = None, t_end: float | None = None,
+    model: str | None = None, penetration: str | None = None,
+) -> SimulationResult:
+    """Run the LPM (eq. 7, or the extended model) with one solver.
+
+    With ``trace``: its initial state, time grid and (for ``penetration="trace"``) clamp
+    penetrations; without: the scenario's initial velocities with the penetration held. The
+    model is ``model``, else the parameter file's only model section, else the scenario's.
+    """
+    from berthcli.io.config import model_for, penetration_for
+    from berthcli.io.inputs import command_inputs, scenario_and_params, with_penetration
+    from berthcli.simulation import simulate as run
+
+    _choice("--model", model, MODELS)
+    reference, note = None, None
+    if trace is not None:
+        inputs = command_inputs(_path(scenario), _path(params), [Path(trace)], None)
+        sc, pf, (reference,), note = inputs.scenario, inputs.params, inputs.traces, inputs.note
+    else:
+        sc, pf = scenario_and_params(_path(scenario), _path(params))
+    sc = with_penetration(sc, penetration_for(pf, penetration, sc))
+    chosen = model_for(pf, model, sc)
+    sim, result = run(sc, reference, solver=solver, t_end=t_end, model=chosen)
+    return SimulationResult(sim, result, chosen, sc.contact.penetration, note)
+
+
+# ---------------------------------------------------------------------------------------------
+# berth validate
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class ValidationRun:
+    """Validations of one or every bundled scenario (``every``), with their notes."""
+
+    validations: list[Validation]
+    cases: list[Case]
+    every: bool
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def notes(self) -> list[str]:
+        return [c.note for c in self.cases if c.note]
+
+    def report_folder(self, report_dir: PathLike | None = None) -> Path:
+        """Where :meth:`write_report` writes: ``report_dir``, else ``results/`` (every bundled
+        scenario) or ``results/<scenario or trace stem>/``."""
+        from berthcli.report import validation as rep
+
+        return rep.report_target(self.cases, _path(report_dir), self.every)
+
+    def write_report(self, report_dir: PathLike | None = None) -> list[Path]:
+        """README.md, report.html, figures and summary.json per scenario (and an index for
+        every bundled scenario); returns the folders written."""
+        from berthcli.io.atomic import check_owned
+        from berthcli.report import validation as rep
+
+        target = self.report_folder(report_dir)
+        check_owned("--report-dir", target)
+        return rep.write_reports(self.validations, target, self.every)
+
+    def summary(self) -> dict[str, Any]:
+        from berthcli.report import validation as rep
+
+        if self.every:
+            return {"scenarios": {v.scenario.name: rep.summary(v) for v in self.validations}}
+        return rep.summary(self.validations[0])
+
+    def console(self) -> str:
+        from berthcli.report import validation as rep
+
+        return "\n".join(rep.console(v) for v in self.validations)
+
+
+def validation_cases(
+    trace: PathLike | None = None, *, scenario: PathLike | None = None,
+    params: PathLike | None = None, window: Window | None = None,
+    holdout: Sequence[PathLike] | None = None, penetration: str | None = None,
+) -> tuple[list[Case], bool]:
+    """What :func:`validate` will score, and whether it is every bundled scenario (nothing
+    named: each with its shipped parameters, the cross and blind hold-outs)."""
+    from berthcli import validate as val
+    from berthcli.io.inputs import with_penetration
+
+    if trace is not None and Path(trace).is_dir():
+        raise BerthError(f"{trace}: is a folder, not a trace (the report folder is given with "
+                         "--report-dir DIR)")
+    every = all(x is None for x in (trace, scenario, params, holdout, window))
+    if every:
+        cases = val.bundled_cases()
+    else:
+        cases = [val.single_case(_path(scenario), _path(params), _path(trace), window,
+                                 [Path(h) for h in holdout or []])]
+    return [replace(c, scenario=with_penetration(c.scenario, penetration)) for c in cases], every
+
+
+def validate(
+    trace: PathLike | None = None, *, scenario: PathLike | None = None,
+    params: PathLike | None = None, window: Window | None = None,
+    holdout: Sequence[PathLike] | None = None, solvers: str | Sequence[str] | None = None,
+    repeats: int = 5, penetration: str | None = None,
+    progress: Callable[[str], None] | None = None,
+    cases: tuple[list[Case], bool] | None = None,
+) -> ValidationRun:
+    """R² of every model against the reference and its hold-outs, at 25 ms, 0.1 s and 0.5 s,
+    with deformation scores, and the solver timing of Table 7 (docs/validation.md).
+
+    ``solvers``: names or a comma-separated string (default: all). ``cases``: what
+    :func:`validation_cases` returned, to check the report folder before the work.
+    """
+    from berthcli import validate as val
+
+    names = val.parse_solvers(solvers if solvers is None or isinstance(solvers, str)
+                              else ",".join(solvers))
+    chosen, every = cases or validation_cases(trace, scenario=scenario, params=params,
+                                              window=window, holdout=holdout,
+                                              penetration=penetration)
+    results = [val.validate(c.scenario, c.reference, c.params, c.holdouts, names, repeats,
+                            progress) for c in chosen]
+    return ValidationRun(results, chosen, every, [w for v in results for w in v.warnings])
+
+
+# ---------------------------------------------------------------------------------------------
+# berth mission, orbit, reference
+# ---------------------------------------------------------------------------------------------
+def mission(
+    scenario: PathLike | None = None, out: PathLike | None = None,
+    log: Callable[[str], None] | None = None,
+) -> tuple[MissionResult, Path]:
+    """Run the hybrid mission (approach, arm, contact, berthing, unberthing, departure) and
+    write its folder (default ``results/mission_<name>/``); returns the result and folder."""
+    from berthcli.io.config import bundled
+    from berthcli.mission import run_and_write
+
+    return run_and_write(_path(scenario) or bundled("configs/mission_leo.toml"), _path(out),
+                         log=log)
+
+
+def propagate_orbit(
+    state: Sequence[float], times: Sequence[float], *, a: float, e: float = 0.0,
+    theta0: float = 0.0, model: str = "ya", body: str = "earth", mu: float | None = None,
+    frame: str = "lvlh",
+) -> tuple[np.ndarray, list[str]]:
+    """The chaser's state relative to the target at ``times`` (s) from ``state`` at t = 0
+    (x, y, z, vx, vy, vz in m, m/s, ``frame``); ``a`` in m. Returns the states and warnings."""
+    import math
+    import warnings
+
+    import numpy as np
+
+    from berthcli import orbital
+
+    choices = {"--model": (model, orbital.MODELS), "--body": (body, tuple(orbital.BODIES)),
+               "--frame": (frame, orbital.FRAMES)}
+    for option, (value, allowed) in choices.items():
+        _choice(option, value, allowed)
+    for option, value in (("--a", a), ("--e", e), ("--theta0", theta0), ("--mu", mu)):
+        if value is not None and not math.isfinite(value):
+            raise BerthError(f"{option}: must be finite, got {value}")
+    if not 0.0 <= e < 1.0:
+        raise BerthError(f"--e: must satisfy 0 <= e < 1 (a closed orbit), got {e:g}")
+    if mu is not None and not mu > 0:
+        raise BerthError(f"--mu: must be > 0 m^3/s^2, got {mu:g}")
+    if not a <= orbital.MAX_SEMI_MAJOR_AXIS:
+        raise BerthError(f"--a: must be <= {orbital.MAX_SEMI_MAJOR_AXIS / 1e3:g} km, got "
+                         f"{a / 1e3:g}")
+    central = orbital.get_body(body, mu=mu)
+    if not a * (1.0 - e) > central.radius:
+        raise BerthError(
+            f"--a: periapsis a(1-e) = {a * (1.0 - e) / 1e3:g} km is not above the "
+            f"{central.name}'s radius {central.radius / 1e3:g} km"
+        )
+    orbit = orbital.Orbit(a, e, theta0, central)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", orbital.EccentricityWarning)
+        states = orbital.propagate(model, orbit, list(state), list(times), t0=0.0, frame=frame)
+    if not np.isfinite(states).all():
+        i = int(np.argmax(~np.isfinite(states).all(axis=1)))
+        raise ComputationError(f"orbit propagate: the state at t = {times[i]:g} s is not finite "
+                               f"(overflow: --mu {central.mu:g} m^3/s^2, --a {a / 1e3:g} km?)")
+    return states, [str(w.message) for w in caught]
+
+
+def generate_reference(
+    out: PathLike, *, scenario: PathLike | None = None, duration: float | None = None,
+    dt: float = 1e-5, sample: float = 1e-4,
+) -> list[Path]:
+    """Multibody reference traces from the bundled MuJoCo model (the ``multibody`` extra);
+    returns the CSV paths written."""
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        raise BerthError(
+            'berth reference needs MuJoCo, the optional extra: pip install -e ".[multibody]"'
+        ) from None
+    from berthcli.multibody.generate import generate
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise BerthError(f"--out: {out} exists and is not a folder")
+    return generate(load_scenario(scenario), out, duration=duration, dt=dt, sample=sample)
