@@ -1,7 +1,7 @@
-"""Benchmark calibration on the bundled multibody traces (DESIGN §9, issue 6).
+"""Benchmark calibration on the bundled multibody traces (benchmarks/README.md, issue 6).
 
 For each bundled case (1 and 3 mm/s, 25 ms windows): the default calibration (60 particles,
-stall window 20, least-squares polish) and, for the DESIGN §9 bar, a fixed budget of 60
+stall window 20, least-squares polish) and, for the benchmarks/README.md bar, a fixed budget of 60
 particles x 200 iterations (a stall window longer than the run, so it cannot stop early).
 Wall times exclude the JIT compile, which is measured separately in a fresh interpreter with an
 empty numba cache.

@@ -1,4 +1,4 @@
-"""Benchmark the LPM solvers side by side in one run (DESIGN §9, issue 3 item 5).
+"""Benchmark the LPM solvers side by side in one run (benchmarks/README.md, issue 3 item 5).
 
 Case: the paper's 1 mm/s scenario (Table 4 arm, Table 5 contact) following the penetrations of
 the bundled MuJoCo trace reference_data/mb_1mms.csv, 0.025 s simulated, the scenario's solver
@@ -8,7 +8,7 @@ evaluations, real-time factor (simulated / wall), and its error against fixed-st
 "ok", the tolerance of the tests). Then the kernel alone, single and per particle in a
 60-particle batch, the kernel / LSODA ratio, the JIT compile time (measured in a subprocess with
 an empty numba cache) and, when mujoco is installed, the multibody model's wall time per
-simulated second beside the kernel's. The extended model (DESIGN §14) runs with its shipped
+simulated second beside the kernel's. The extended model (docs/models.md) runs with its shipped
 1 mm/s calibration (the scenario's first params_extended).
 
     python benchmarks/bench_lpm.py [--json] [--repeats N]
@@ -170,7 +170,7 @@ def print_table(s: dict) -> None:
     print(f"kernel batch of 60: {s['batch60_us_per_particle']:.1f} us per particle "
           f"({s['cpu_count']} cores)")
     print(f"kernel vs ode113 (LSODA): {s['kernel_vs_lsoda']:.0f}x faster")
-    print(f"extended model (DESIGN §14), kernel: {s['extended_kernel_us_per_sim']:.1f} us per "
+    print(f"extended model (docs/models.md), kernel: {s['extended_kernel_us_per_sim']:.1f} us per "
           f"simulation; {s['extended_batch60_us_per_particle']:.1f} us per particle in a batch "
           f"of 60")
     print(f"JIT compile (empty cache, subprocess): {s['jit_compile_s']:.1f} s")

@@ -301,7 +301,7 @@ def calibrate_cmd(
     params: ParamsOpt = None,
     model: Annotated[
         str | None,
-        typer.Option("--model", help="paper (eq. 7, 6 arm parameters) or extended (DESIGN §14, "
+        typer.Option("--model", help="paper (eq. 7, 6 arm parameters) or extended (docs/models.md, "
                      "12 parameters); default: the scenario's."),
     ] = None,
     particles: Annotated[

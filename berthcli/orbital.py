@@ -1,4 +1,4 @@
-"""Relative orbital motion for the approach phase of the mission timeline (DESIGN §11).
+"""Relative orbital motion for the approach phase of the mission timeline (paper Section 1).
 
 Pure numerics, no I/O. SI units throughout (m, s, m/s, rad, m^3/s^2).
 

@@ -1,6 +1,6 @@
 """From scenario and trace to an LPM run and back to a canonical trace (``berth simulate``).
 
-The numerical core sees displacements from t0 (DESIGN §2); this module adds the trace's (or the
+The numerical core sees displacements from t0 (docs/models.md); this module adds the trace's (or the
 scenario's) absolute positions at t0 back, evaluates the model's normal forces, and copies the
 penetrations of the source, so a simulation is a canonical trace like any reference.
 """
@@ -53,7 +53,7 @@ def setup(
     extended_arm: ExtendedArm | None = None,
     penetration: str | None = None,
 ) -> Setup:
-    """Initial state, output grid and penetration table of a run (DESIGN §4, §13).
+    """Initial state, output grid and penetration table of a run (docs/models.md; docs/cli.md).
 
     With a trace: its first sample is t0, its velocities there are the initial velocities, the
     output grid is its own time grid, and the penetration follows the scenario's
@@ -61,7 +61,7 @@ def setup(
     trace: the scenario's window, initial velocities and hold penetrations, on a uniform grid of
     ``output_dt``.
 
-    ``model``: "paper" (eq. 7) or "extended" (DESIGN §14; default: the scenario's); the extended
+    ``model``: "paper" (eq. 7) or "extended" (docs/models.md; default: the scenario's); the extended
     model starts with no rotation and uses the scenario's geometry and ``extended_arm`` (default:
     the scenario's [extended] arm).
 

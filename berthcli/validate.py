@@ -11,8 +11,7 @@ The paper validates its LPM two ways (Ferrauto et al., Sections 4-5):
 This module computes both for a list of labelled *models*. A :class:`Model` is a label, its
 parameters and a function that runs it along a reference trace with a named solver, returning a
 canonical trace; everything downstream (scores, timing, tables, figures, JSON) loops over the
-list. Today the list holds one model, "paper (eq. 7)"; the extended LPM of DESIGN §14 is one more
-entry in :func:`models_for`.
+list: the paper's eq. (7) and the extended LPM (docs/models.md), see :func:`models_for`.
 
 Beyond the paper, the same parameters are scored on a *hold-out* trace they were not calibrated
 on (e.g. the 1 mm/s parameters on the 3 mm/s trace), since the paper re-fits per velocity and
@@ -37,7 +36,7 @@ from berthcli.io.config import ParamFile, Scenario, bundled, load_params, load_s
 from berthcli.io.traces import Trace
 from berthcli.models.params import EXTENDED_ARM, Parameter, ParameterSet
 
-# Scenarios that ``berth validate`` runs when it is given none (DESIGN §8): the paper's two cases,
+# Scenarios ``berth validate`` runs when given none (docs/validation.md): the paper's two cases,
 # each with its shipped calibrated parameter file and its bundled MuJoCo reference trace.
 BUNDLED_SCENARIOS = ("configs/paper_1mms.toml", "configs/paper_3mms.toml")
 # The blind hold-out: a third approach case generated once after every modelling and
@@ -135,7 +134,7 @@ def paper_model(scenario: Scenario, pf: ParamFile | None = None) -> Model:
 
 
 def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
-    """The extended LPM of DESIGN §14 with the [extended] arm of a parameter file."""
+    """The extended LPM of docs/models.md with the [extended] arm of a parameter file."""
     from berthcli.integrate.solvers import EXTENDED_SOLVERS, solve
     from berthcli.simulation import params_dict, setup, to_trace
 
@@ -325,7 +324,7 @@ class SolverTiming:
 
     @property
     def realtime_ratio(self) -> float:
-        """Wall time over simulated time (DESIGN §8): below 1 is faster than real time."""
+        """Wall time over simulated time (docs/validation.md): below 1 is faster than real time."""
         return self.wall_mean / self.sim_s
 
     @property
@@ -371,7 +370,7 @@ def time_solvers(
 
 
 def parse_solvers(text: str | None) -> tuple[str, ...]:
-    """``--solvers a,b,...`` -> solver names (default: all of DESIGN §7, kernel included)."""
+    """``--solvers a,b,...`` -> solver names (default: all of docs/models.md, kernel included)."""
     from berthcli.integrate.solvers import SOLVERS
 
     if text is None:

@@ -1,4 +1,4 @@
-"""The extended LPM of DESIGN §14: reduction to eq. (7), conservation, the contact compliance,
+"""The extended LPM of docs/models.md: reduction to eq. (7), conservation, the contact compliance,
 the kernel's accuracy, and parameter recovery."""
 
 from __future__ import annotations
@@ -93,7 +93,7 @@ def test_contact_compliance_matches_a_finite_impulse():
         ext._apply_contact_impulse(y, p, py, pz)
         dv = np.array(ext.contact_velocity(y, p)) - v0
         np.testing.assert_allclose(dv[1:], w @ [py, pz], rtol=1e-12)
-    # the effective target mass at the grapple point in z is far below 500 kg (DESIGN §14)
+    # the effective target mass at the grapple point in z is far below 500 kg (docs/models.md)
     g = read_geometry(MODEL_XML)
     m_eff_z = 1.0 / (1.0 / 500.0 + g.r2[1] ** 2 / g.inertia_target[0])
     assert 120.0 < m_eff_z < 135.0
@@ -144,7 +144,7 @@ def test_kernel_batch_equals_single_runs(extended_reference):
 def test_calibration_recovers_the_identifiable_parameters(tmp_path):
     """Recover the 12 arm parameters from an extended-model trace; the identifiable ones (a
     standard error of log10 p below 0.01 for 0.1 % noise per channel, from the Fisher
-    information at the truth) within 5 %. With the arm at the wrist (DESIGN §14); at the
+    information at the truth) within 5 %. With the arm at the wrist (docs/models.md); at the
     bundled scenarios' arm_centre the long lever couples K_t and K_r, and this seed's swarm
     and polish end in a local minimum (cost 4e-9, K_r,y 6 % off)."""
     scenario = replace(SCENARIO, geometry=read_geometry(MODEL_XML))  # arm_site "wrist"

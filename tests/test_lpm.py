@@ -189,7 +189,7 @@ def test_every_solver_agrees_with_fine_rk4_on_the_paper_case(solver, reference_s
 
 
 def test_kernel_cost_at_the_true_parameters_of_an_lpm_trace_is_tiny():
-    """DESIGN §7: the bar is the cost at the true parameters, against fixed-step RK4 (the trace
+    """docs/models.md: the bar is the cost at the true parameters, against fixed-step RK4 (the trace
     reference_data/lpm_recovery.csv was made by RK4 at 0.25 us)."""
     prob = recovery_problem()
     y = solve(prob, "kernel", **TOL).y

@@ -1,4 +1,4 @@
-"""The mission timeline (DESIGN §11): phases, switches, continuity, config errors, CLI outputs."""
+"""The mission timeline (paper Section 1): phases, switches, continuity, config errors, outputs."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""MuJoCo reference generator (DESIGN §10, berthcli/multibody): short runs of a few ms each.
+"""MuJoCo reference generator (berthcli/multibody): short runs of a few ms each.
 
 Checks the contact law (fitted k within 1 % per clamp), momentum conservation, both clamps
 loaded, the canonical columns and clock, determinism, that the trace channels are MuJoCo's own

@@ -1,4 +1,4 @@
-"""Relative orbital motion (DESIGN §11): HCW, Yamanaka-Ankersen, frames, the nonlinear
+"""Relative orbital motion (paper Section 1): HCW, Yamanaka-Ankersen, frames, the nonlinear
 two-body reference, the approach guidance and ``berth orbit propagate``.
 
 Linearisation bound used against the two-body reference (stated once, used everywhere): over one

@@ -1,4 +1,4 @@
-"""The canonical trace format (DESIGN §3): exact round trip, sidecar, array views, windows."""
+"""The canonical trace format (docs/formats.md): exact round trip, sidecar, array views, windows."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """berth validate: R², Table 7, the report folder and its atomic replacement, JSON, the whole
-import -> fit-contact -> calibrate -> validate chain, and bad input (DESIGN §8, §13)."""
+import -> fit-contact -> calibrate -> validate chain, and bad input (docs/validation.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""PSO calibration of the arm stiffness and damping (paper Section 4, Tables 4 and 6; DESIGN §6).
+"""PSO calibration of the arm stiffness and damping (paper Section 4, Tables 4 and 6).
 
 pyswarms' GlobalBestPSO searches (k_RX, c_RX, k_RY, c_RY, k_RZ, c_RZ) in scaled units
 (parameter = scale * x, scale 1e5, bounds from the scenario). The defaults follow MATLAB's
@@ -25,7 +25,7 @@ pyswarms traps, each handled here (and tested):
 
 The whole swarm is evaluated per iteration as one batch through the compiled kernel.
 
-The extended model (DESIGN §14) is calibrated the same way over its 12 arm parameters
+The extended model (docs/models.md) is calibrated the same way over its 12 arm parameters
 (K_t, C_t, K_r, C_r at the wrist, x y z each), with bounds per group from the scenario's
 ``[extended.bounds]`` and, since those ranges span decades, the swarm searching log10 of the
 parameters. A :class:`Space` holds what differs between the two.
@@ -166,7 +166,7 @@ class Case:
 
 @dataclass
 class Calibration:
-    """What a calibration found, and how (DESIGN §6, §13)."""
+    """What a calibration found, and how (docs/validation.md; docs/cli.md)."""
 
     space: Space
     x: np.ndarray  # best particle, search coordinates
@@ -205,7 +205,7 @@ class Calibration:
 
     @property
     def extended(self) -> ExtendedArm:
-        """The extended model's arm (DESIGN §14), for an extended-model calibration."""
+        """The extended model's arm (docs/models.md), for an extended-model calibration."""
         return ExtendedArm.from_array(self.values)
 
 

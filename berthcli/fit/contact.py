@@ -1,4 +1,4 @@
-"""Clamp contact stiffness and damping from a trace (paper Section 5, eq. 10-12; DESIGN §5).
+"""Clamp contact stiffness and damping from a trace (paper Section 5, eqs. 10–12).
 
 The multibody run gives, per clamp j in {sx, dx}, the normal force F_n, the penetration Δ and
 its rate Δ̇. The paper relates them by a Kelvin-Voigt law, eq. (10),
@@ -26,7 +26,7 @@ Sample selection, per clamp ("in contact"):
 - **force floor**: F_n > ``force_floor`` × the clamp's peak F_n (default 1 %). Below it the
   clamp is open or only grazing, and F_n is mostly noise.
 - **penetration**: Δ > 0. A sample with a force but no overlap contradicts the contact law
-  (the canonical trace has Δ ≥ 0 in contact, DESIGN §3); a zero ``pen`` column would otherwise
+  (the canonical trace has Δ ≥ 0 in contact, docs/formats.md); a zero ``pen`` column would otherwise
   give k_t = F/(αΔ̇), orders of magnitude off.
 - **denominator floor** (ratio fit only): |Δ + αΔ̇| > ``denominator_floor`` × the median of
   |Δ + αΔ̇| over the samples that passed the first two tests (default 1e-3). It drops the
@@ -134,7 +134,7 @@ class ClampFit:
 
 @dataclass(frozen=True)
 class ContactFit:
-    """The contact fit of both clamps (DESIGN §5)."""
+    """The contact fit of both clamps (docs/validation.md)."""
 
     clamps: dict[str, ClampFit]
     alpha_fixed: float  # s, the α of the ratio fit
@@ -147,7 +147,7 @@ class ContactFit:
 
     @property
     def alpha(self) -> float:
-        """The one α of the parameter file (DESIGN §13).
+        """The one α of the parameter file (docs/cli.md).
 
         The fixed α for the ratio fit; with the least-squares fit, the mean of the clamps'
         implied α (each clamp's own c/k is in its ``c``; ``alpha`` is then informative only).

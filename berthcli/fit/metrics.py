@@ -1,4 +1,6 @@
-"""Goodness of fit: R² per channel (paper Section 4, "r") and the calibration objective (DESIGN §6).
+"""Goodness of fit: R² per channel (paper Section 4, "r") and the calibration objective.
+
+The metrics and the objective are described in docs/validation.md.
 
 Channels are the columns of the LPM state along a trace: 9 displacements (chaser, target, ee;
 x y z) then 9 velocities. Pure functions over arrays.

@@ -1,4 +1,4 @@
-"""ode23t (trapezoidal rule) and ode23tb (TR-BDF2), written in the project (DESIGN §7).
+"""ode23t (trapezoidal rule) and ode23tb (TR-BDF2), written in the project (docs/models.md).
 
 scipy has neither, and the paper timed both (Table 7). Both are one-step, A-stable, second-order
 implicit methods with a simplified Newton iteration on the analytic Jacobian of the LPM

@@ -1,4 +1,4 @@
-"""Fixed-step RK4 at a step far below the physics: the accuracy reference (DESIGN §7, §9).
+"""Fixed-step RK4 at a step far below the physics: the accuracy reference (docs/models.md).
 
 It shares the model (right-hand side, modes, stick reset) with every solver but none of their
 machinery: no error control, no dense output, no event location. Modes switch at step ends, so

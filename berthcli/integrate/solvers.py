@@ -1,4 +1,4 @@
-"""The paper's solver set by its MATLAB names (DESIGN §7, Table 7), all running the same LPM.
+"""The paper's solver set by its MATLAB names (docs/models.md, Table 7), all running the same LPM.
 
 | name    | method                                                                 |
 | ------- | ---------------------------------------------------------------------- |
@@ -75,7 +75,7 @@ class Result:
 
 
 _WARM: set[tuple[str, str]] = set()
-EXTENDED_SOLVERS = ("kernel", REFERENCE)  # the extended model (DESIGN §14) runs compiled only
+EXTENDED_SOLVERS = ("kernel", REFERENCE)  # the extended model (docs/models.md) runs compiled only
 
 
 def warm_up(solver: str, model: str = "paper") -> None:

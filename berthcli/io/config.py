@@ -1,4 +1,4 @@
-"""Scenario and parameter TOML files: load, validate, resolve paths (DESIGN §2, §4, §6, §7, §13).
+"""Scenario and parameter TOML files: load, validate, resolve paths (docs/formats.md).
 
 One scenario file feeds every command. Relative paths inside a file resolve against that file's
 folder. Every error names the file and the key.
@@ -65,7 +65,7 @@ class Arm:
 
 @dataclass(frozen=True)
 class Contact:
-    """Clamp contact law, eq. (2)/(10)-(12); Table 5; and the penetration source (DESIGN §4)."""
+    """Clamp contact law, eqs. (2), (10)–(12), Table 5; and the penetration source."""
 
     k_sx: float
     c_sx: float
@@ -95,7 +95,7 @@ class SolverSettings:
 
 @dataclass(frozen=True)
 class CalibrationSettings:
-    """PSO settings (DESIGN §6); defaults follow MATLAB's particleswarm as the paper used it."""
+    """PSO settings; defaults follow MATLAB's particleswarm as the paper used it (Section 4)."""
 
     scale: float
     lower: tuple[float, ...]
@@ -118,10 +118,10 @@ EXTENDED_GROUPS = tuple(TOML_GROUPS["extended"])  # K_t, C_t, K_r, C_r: [extende
 
 @dataclass(frozen=True)
 class ExtendedSettings:
-    """The extended model's arm (DESIGN §14) and how to calibrate it."""
+    """The extended model's arm (docs/models.md) and how to calibrate it."""
 
     arm: ExtendedArm
-    net_normal: bool  # apply X_n = F_sx - F_dx (item 1 of DESIGN §14)
+    net_normal: bool  # apply X_n = F_sx - F_dx (item 1 of docs/models.md)
     bounds: dict[str, tuple[float, float]]  # per group, physical units
     log: bool  # search log10 of the parameters (the ranges span decades)
 
@@ -386,7 +386,7 @@ def _read_jaws(t: Table) -> tuple[Jaw, Jaw]:
 
 
 # --------------------------------------------------------------------------------------------
-# parameter files (DESIGN §13)
+# parameter files (docs/cli.md)
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ContactLaw:

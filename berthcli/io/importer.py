@@ -1,4 +1,4 @@
-"""``berth import``: bring a multibody export onto the canonical SI trace (DESIGN §3).
+"""``berth import``: bring a multibody export onto the canonical SI trace (docs/formats.md).
 
 Sources
     * text tables (CSV with any delimiter, decimal comma, a preamble before the header row,

@@ -1,4 +1,4 @@
-"""Canonical traces (DESIGN §3): one CSV per run in SI units plus a ``<name>.meta.json`` sidecar.
+"""Canonical traces (docs/formats.md): one CSV per run in SI units, a ``<name>.meta.json`` sidecar.
 
 A :class:`Trace` holds the table and its metadata and hands the numerical core plain numpy
 arrays: positions and velocities in the LPM's body order (chaser, target, ee; x y z each), and

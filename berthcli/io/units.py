@@ -1,4 +1,4 @@
-"""Units accepted by ``berth import`` and their exact conversion to SI (DESIGN §2, §3).
+"""Units accepted by ``berth import`` and their exact conversion to SI (docs/formats.md).
 
 Everything inside berth is SI; conversion happens once, at import. Each unit is stored as an exact
 :class:`~fractions.Fraction` of its SI unit so that ``mm`` -> ``m`` is a division by 1000 (one
@@ -113,7 +113,7 @@ def si_unit(dimension: str) -> Unit:
 
 
 def dimension_of(column: str) -> str:
-    """Dimension of a canonical trace column (DESIGN §3 table)."""
+    """Dimension of a canonical trace column (docs/formats.md table)."""
     from berthcli.io.traces import UNITS
 
     for dimension, symbol in SI.items():

@@ -1,4 +1,4 @@
-"""The mission timeline of the paper's hybrid framework (DESIGN §11, paper Section 1).
+"""The mission timeline of the paper's hybrid framework (paper Section 1; docs/formats.md).
 
 :func:`load_mission` reads a mission TOML, :func:`run_mission` simulates approach, arm phase,
 contact (LPM), berthing, unberthing and departure as one continuous timeline, and

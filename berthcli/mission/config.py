@@ -1,4 +1,4 @@
-"""Mission TOML: load and validate the hybrid timeline's settings (DESIGN §11, paper Section 1).
+"""Mission TOML: load and validate the hybrid timeline's settings (paper Section 1).
 
 Every value is read through :class:`berthcli.io.tomlcheck.Table`, so a bad value is one line naming
 the file and the key (``configs/mission_leo.toml: [geometry] epsilon: must be > 0, got -1``).
@@ -9,7 +9,7 @@ Frames and axes
 Orbital quantities (``[approach]`` positions, ``[departure] dv``) are in the target's LVLH frame
 (:mod:`berthcli.orbital`: x = V-bar, y = -H, z = R-bar towards the centre). Contact-side
 geometry (``[geometry]``, ``[arm] capture_velocity``, ``[berthing]``, ``[unberthing]``) is in the
-LPM's body axes (DESIGN §2: x the clamp normal, y, z tangential), with y the approach axis from
+LPM's body axes (docs/models.md: x the clamp normal, y, z tangential), with y the approach axis from
 the chaser towards the target. Both spacecraft are assumed to hold an LVLH-pointing attitude,
 so the two frames differ by the constant rotation :data:`BODY_TO_LVLH`: body y = LVLH x (the
 chaser approaches along +V-bar from behind), body x = LVLH y, body z = -LVLH z (radial, up).

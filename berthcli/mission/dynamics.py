@@ -9,7 +9,7 @@ Pure functions and small value classes over arrays; no I/O. SI units.
   velocity), and a set-point starts and ends with zero velocity and acceleration (no jerk
   impulse on the grasp).
 - :class:`Hold`: the chaser's station keeping during the arm phase.
-- :class:`SetPoint` and :func:`integrate_forced`: the paper's LPM (eq. 7, DESIGN §4) driven by a
+- :class:`SetPoint` and :func:`integrate_forced`: the paper's LPM (eq. 7) driven by a
   commanded arm set-point, for berthing and unberthing (the paper's model has no actuator).
 - :func:`relative_acceleration`: the linearised orbital relative acceleration (HCW /
   Tschauner-Hempel), used to bound what the contact-side phases neglect.
@@ -246,7 +246,7 @@ def integrate_forced(
     """The paper's LPM with the held normal force ``n_total`` and the arm set-point S(t).
 
     Model: eq. (7) of the paper with the arm force F_R = -k (q1 - q3 + S) - c (u1 - u3 + S') and
-    the Karnopp stick-slip friction of DESIGN §4. It is integrated exactly by a change of
+    the Karnopp stick-slip friction of docs/models.md. It is integrated exactly by a change of
     variables that lets the core's own compiled functions do all the work: with
     q2' = q2 - S, q3' = q3 - S (and u' likewise), the arm force is the core's eq. (1) on the
     shifted state, the ee-target relative motion (which drives friction and the mode logic) is

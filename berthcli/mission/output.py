@@ -1,4 +1,4 @@
-"""Mission outputs: timeline CSV, event log JSON, summary JSON and two figures (DESIGN §11).
+"""Mission outputs: timeline CSV, event log JSON, summary JSON and two figures (paper Section 1).
 
 Everything is built in a temporary folder and swapped in only when complete
 (:func:`berthcli.io.atomic.owned_dir`), so a failed run leaves nothing behind. matplotlib is

@@ -1,4 +1,4 @@
-"""The hybrid mission timeline: one continuous simulation across all phases (DESIGN §11).
+"""The hybrid mission timeline: one continuous simulation across all phases (paper Section 1).
 
 The paper's framework (Section 1): orbital dynamics while the spacecraft are apart, a robotic
 model once the relative distance falls below eps = 3.603 m, the lumped parameter model (LPM,
@@ -22,7 +22,7 @@ Sections 2-3) in contact, then berthing and unberthing. Phases, in order:
     preload of the scenario), run by the compiled kernel
     (:func:`berthcli.integrate.solvers.solve`) over
     ``[contact] duration`` (the paper's 25 ms window). Initial velocities are the three bodies'
-    velocities at the end of the arm phase; displacements start at zero (DESIGN §2). The phase
+    velocities at the end of the arm phase; displacements start at zero (docs/models.md). The phase
     must end with the clamps in stick (the grasp established).
 ``berthing``
     The arm draws the target to its berthed position: the LPM with a commanded arm set-point
@@ -487,7 +487,7 @@ def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
 def _warm_up(p: Array) -> float:
     """Compile (or load from numba's cache) the kernel and the LPM functions; seconds taken.
 
-    Excluded from the phases' wall times, reported separately (DESIGN §9).
+    Excluded from the phases' wall times, reported separately (benchmarks/README.md).
     """
     from berthcli.integrate.solvers import Problem, solve
     from berthcli.models.contact import hold_penetration

@@ -1,8 +1,8 @@
-"""Extended LPM (DESIGN §14): end-effector and target rotation and the net clamp force.
+"""Extended LPM (docs/models.md): end-effector and target rotation and the net clamp force.
 
 The paper's eq. (7) treats the end-effector and the target as points and lets the two clamps'
 normal forces cancel. Three pieces of physics that it leaves out close most of the gap to a
-multibody model (DESIGN §14):
+multibody model (docs/models.md):
 
 1. **Net clamp force along x**: X_n = F_p,sx - F_p,dx acts on the target along +x at the grapple
    point and on the end-effector along -x at the contact line (no new parameter).

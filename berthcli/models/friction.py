@@ -1,4 +1,4 @@
-"""Karnopp stick-slip friction at the clamps, eq. (3)-(6), as modes and switches (DESIGN §4, §7).
+"""Karnopp stick-slip friction at the clamps, eq. (3)-(6), as modes and switches (docs/models.md).
 
 Shared by the paper's LPM and the extended LPM: a model supplies the ee-target relative velocity
 at the contact (vx, vy, vz; y and z tangential, x the clamp normal) and F_req = (fry, frz), the

@@ -1,6 +1,6 @@
 """The paper's 3-mass lumped parameter model, eq. (1)-(7), with Karnopp stick-slip friction.
 
-State ``y`` (18 numbers, DESIGN §4): displacements q1 (chaser), q2 (target), q3 (end-effector)
+State ``y`` (18 numbers, docs/models.md): displacements q1 (chaser), q2 (target), q3 (end-effector)
 from their positions at first contact t0, then velocities u1, u2, u3; x y z each::
 
     y[0:3] q1   y[3:6] q2   y[6:9] q3   y[9:12] u1   y[12:15] u2   y[15:18] u3
@@ -21,7 +21,7 @@ stick-slip switches, are integrated numerically. This removes the stiffest mode 
 Table 4 parameters (c_RX/m3 = 7e3 1/s, which bounds an explicit method's step at ~0.3 ms).
 
 Friction is piecewise smooth: each *mode* has a smooth right-hand side and the switches between
-modes are events (DESIGN §7):
+modes are events (docs/models.md):
 
 - ``STICK``: ee and target tangential velocities equal (relative velocity exactly zero); the
   clamps carry the force that keeps it so, F_req = -(m2/(m2+m3)) F_arm,t (Karnopp).
@@ -74,7 +74,7 @@ def rhs(y, p, mode, n_total, dy):
     fax = p[KX] * (y[0] - y[6]) + p[CX] * (y[9] - y[15])
     fay = p[KY] * (y[1] - y[7]) + p[CY] * (y[10] - y[16])
     faz = p[KZ] * (y[2] - y[8]) + p[CZ] * (y[11] - y[17])
-    share = p[M2] / (p[M2] + p[M3])  # F_req = -share F_arm,t (Karnopp, DESIGN §4)
+    share = p[M2] / (p[M2] + p[M3])  # F_req = -share F_arm,t (Karnopp, docs/models.md)
     ffy, ffz = friction_force(
         mode, y[15] - y[12], y[16] - y[13], y[17] - y[14], -share * fay, -share * faz,
         p[MUD], n_total, p[XYZ] > 0.5,
@@ -156,7 +156,7 @@ def jacobian(y, p, mode, n_total, jac):
 @njit(**JIT)
 def required_stick_force(y, p):
     """Karnopp: the tangential clamp force (y, z) on the ee that keeps ee and target together,
-    F_req = -(m2/(m2+m3)) F_arm,t (DESIGN §4)."""
+    F_req = -(m2/(m2+m3)) F_arm,t (docs/models.md)."""
     share = p[M2] / (p[M2] + p[M3])
     fay = p[KY] * (y[1] - y[7]) + p[CY] * (y[10] - y[16])
     faz = p[KZ] * (y[2] - y[8]) + p[CZ] * (y[11] - y[17])
@@ -181,7 +181,7 @@ def switch_values(mode, y, p, n_total, v0x, v0y, v0z):
 def reset_impulse(vy, vz, p):
     """Velocity changes (du2y, du2z, du3y, du3z) of the stick reset: relative velocity to zero.
 
-    An internal impulse between ee and target that conserves m2 u2 + m3 u3 (DESIGN §4); its
+    An internal impulse between ee and target that conserves m2 u2 + m3 u3 (docs/models.md); its
     size is at most m2 m3/(m2+m3) eps_v.
     """
     m2 = p[M2]

@@ -156,7 +156,7 @@ AXES = ("x", "y", "z")
 
 @dataclass(frozen=True)
 class LPMParams:
-    """All physical parameters of eq. (7): masses, arm, contact and friction (DESIGN §4)."""
+    """All physical parameters of eq. (7): masses, arm, contact and friction (docs/models.md)."""
 
     m_chaser: float
     m_target: float
@@ -223,7 +223,7 @@ class Jaw:
 
 @dataclass(frozen=True)
 class Geometry:
-    """Inertias (kg m^2, diagonal) and offsets (m, world axes at t0) of DESIGN §14."""
+    """Inertias (kg m^2, diagonal) and offsets (m, world axes at t0) of docs/models.md."""
 
     masses: tuple[float, float, float]  # chaser, target, ee
     inertia_chaser: tuple[float, float, float]
@@ -247,7 +247,7 @@ class Geometry:
 
 @dataclass(frozen=True)
 class ExtendedArm:
-    """The extended model's 12 arm parameters at the wrist (DESIGN §14), x y z each."""
+    """The extended model's 12 arm parameters at the wrist (docs/models.md), x y z each."""
 
     K_t: tuple[float, float, float]  # N/m, translational stiffness
     C_t: tuple[float, float, float]  # N s/m

@@ -1,4 +1,4 @@
-"""Multibody reference traces from MuJoCo (DESIGN §10; the optional extra ``multibody``).
+"""Multibody reference traces from MuJoCo (reference_data/README.md; optional extra ``multibody``).
 
 ``berthing.xml`` is the static scene (chaser, compliant 6-joint arm, gripper with two
 constant-torque jaws, target with its grapple bar); :mod:`berthcli.multibody.model` loads it and

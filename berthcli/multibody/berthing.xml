@@ -1,12 +1,12 @@
 <!--
-  berth multibody reference model (DESIGN §10, §14; notes/mujoco.md).
+  berth multibody reference model (reference_data/README.md; docs/models.md; notes/mujoco.md).
 
   A free-floating chaser (1500 kg) carries a compliant 6-joint arm whose gripper holds the grapple
   bar of a free-floating target (500 kg) between two hinged jaws, in zero gravity. The jaws are
   closed by constant-torque (motor) actuators, so they rotate freely and the two clamps' normal
   forces balance (paper Section 2).
 
-  Conventions (DESIGN §2): SI units; x is the clamp normal (the jaws squeeze along x), y and z are
+  Conventions (docs/models.md): SI units; x is the clamp normal (the jaws squeeze along x), y and z are
   tangential; the gripper approaches the bar along +y. Left jaw = clamp sx (on the -x side of the
   bar), right jaw = clamp dx (+x side).
 
@@ -25,7 +25,7 @@
   about (4.6e4, 3.2e5, 4.6e4) N/m in x, y, z and the two lowest arm modes are 8.0 and 9.3 Hz with
   damping ratios 0.10 and 0.12. Jaw hinges: no stiffness, damping 0.05 N m s/rad.
 
-  Numbers that an extended LPM reads from this file (DESIGN §14), all plain values below:
+  Numbers that an extended LPM reads from this file (docs/models.md), all plain values below:
     chaser:  body origin = centre of mass; mass 1500, diaginertia 1000 (2 m cube).
     target:  body origin = centre of mass; mass 500, diaginertia 83.333 (1 m cube);
              grapple point (site grapple_point) at (0, -0.70, 0) from the target COM.

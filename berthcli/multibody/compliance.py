@@ -1,4 +1,4 @@
-"""The arm's Cartesian stiffness at the gripper and its centre of compliance (DESIGN §14).
+"""The arm's Cartesian stiffness at the gripper and its centre of compliance (docs/models.md).
 
 The extended LPM lumps the arm into diagonal translational and rotational spring-dampers acting
 at one point of the end-effector. A serial arm's Cartesian stiffness K = J^-T K_q J^-1 (joint

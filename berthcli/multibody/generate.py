@@ -1,4 +1,4 @@
-"""Multibody reference traces (DESIGN §3, §10) from MuJoCo, checked and with provenance.
+"""Multibody reference traces from MuJoCo, checked and with provenance (reference_data/README.md).
 
 One run: build the scene for a scenario (:mod:`berthcli.multibody.model`), settle the preloaded
 grasp, impose the approach velocities at the first instant of contact, then integrate the whole
@@ -18,7 +18,7 @@ step, so all channels of a row belong to the same instant:
   normal row; positive ``linvel`` separates). Nothing is recomputed.
 
 The trace clock is the paper's: t = scenario t0 + MuJoCo time since the velocities were imposed.
-The checks of DESIGN/the issue fail loudly with :class:`ComputationError`: both clamps in contact
+The checks fail loudly with :class:`ComputationError`: both clamps in contact
 at every step of the window, total linear momentum drift below 1e-6 relative, and the least-squares
 fit of F on (Δ, Δ̇) per clamp returns the requested k within 1 %.
 
@@ -341,7 +341,7 @@ def trace_meta(r: Run, rows: int, checks: dict[str, Any]) -> dict[str, Any]:
         "model_sha256_note": "compiled = sha256 of the binary model (mj_saveModel) after every "
                              "setting below was applied, i.e. the model as run",
         "scenario": {"name": s.name, "file": s.path.name, "sha256": sha256_file(s.path)},
-        "column_mapping": "native: the generator writes the canonical columns (DESIGN §3)",
+        "column_mapping": "native: the generator writes the canonical columns (docs/formats.md)",
         "column_sources": {
             "chaser_*, target_*": "framepos / framelinvel sensors of the body's centre of mass, "
                                   "world frame",
@@ -374,7 +374,7 @@ def trace_meta(r: Run, rows: int, checks: dict[str, Any]) -> dict[str, Any]:
         "checks": checks,
         "notes": [
             "Ferrauto et al., IAC 2025, Section 4: the paper's Simscape traces are not public; "
-            "this trace is MuJoCo's, from the model in the repository (DESIGN §10).",
+            "this trace is MuJoCo's, from the model in the repository (reference_data/README.md).",
             "Positions are absolute in the model's world frame (chaser COM at the origin at "
             "the start of the settle); the scenario's [initial] *_p are not used.",
         ],

@@ -1,7 +1,7 @@
-"""The extended LPM's geometry read from an MJCF file (DESIGN §14), without MuJoCo.
+"""The extended LPM's geometry read from an MJCF file (docs/models.md), without MuJoCo.
 
 Masses, centres of mass and inertias of the three lumped bodies and the two action points (the
-arm's, a site rigid with the gripper: the wrist of DESIGN §14 by default, the arm's centre of
+arm's, a site rigid with the gripper: the wrist of docs/models.md by default, the arm's centre of
 compliance in the bundled scenarios; the contact point, where the clamps act) come from the
 multibody model itself, so the numbers are never typed twice. The reader handles the subset of
 MJCF that berthing.xml uses: nested bodies placed by ``pos`` only (no rotations), ``inertial`` with
@@ -128,8 +128,8 @@ def read_geometry(
     jaws: tuple[str, str] = ("jaw_sx", "jaw_dx"),
     pads: tuple[str, str] = ("pad_sx", "pad_dx"),
 ) -> Geometry:
-    """Geometry of DESIGN §14 from the MJCF's grasp pose (the pose its bodies are written in), and
-    the jaws (sx closes along +x, dx along -x) when the model has bodies named ``jaws``."""
+    """The extended model's geometry from the MJCF's grasp pose (the pose its bodies are written
+    in), and the jaws (sx closes along +x, dx along -x) when the model has bodies named ``jaws``."""
     mjcf = Path(mjcf)
     require_file(mjcf)
     try:

@@ -1,6 +1,6 @@
 """The MuJoCo berthing scene: load ``berthing.xml``, apply a scenario, prepare the preloaded grasp.
 
-The XML is static (DESIGN §10: the model lives in the repo); everything that depends on the
+The XML is static (the model lives in the repository); everything that depends on the
 scenario is set here on the compiled model, following the measured recipe of notes/mujoco.md:
 
 - Each clamp contact is the spring-damper F = k Δ + c Δ̇ of the scenario's ``[contact]`` (paper

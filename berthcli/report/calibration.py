@@ -1,6 +1,6 @@
 """Calibration outputs: Table 4/6 style table, JSON summary, parameter file, convergence history.
 
-The parameter file is DESIGN §13's ``[arm]`` and ``[contact]`` plus a ``[calibration]`` section
+The parameter file is docs/cli.md's ``[arm]`` and ``[contact]`` plus a ``[calibration]`` section
 recording how it was made, which ``validate`` reads to plot the PSO convergence.
 """
 
@@ -88,7 +88,7 @@ def spread_table(cal: Calibration) -> str:
 def summary(
     cal: Calibration, scenario: Scenario, traces: list[Trace], r2_all: list[np.ndarray]
 ) -> dict[str, Any]:
-    """The ``--json`` object (DESIGN §13 keys first)."""
+    """The ``--json`` object (docs/cli.md keys first)."""
     c = scenario.contact
     out: dict[str, Any] = {
         **arm_sections(cal),

@@ -1,4 +1,4 @@
-"""Report of ``berth fit-contact`` (DESIGN §5, §13): Table 5 style Markdown, JSON, figure.
+"""Report of ``berth fit-contact`` (docs/validation.md): Table 5 style Markdown, JSON, figure.
 
 Formats a :class:`berthcli.fit.contact.ContactFit`; computes nothing beyond eq. (2)/(10) for the
 fitted force curve of the figure.
@@ -120,7 +120,7 @@ def markdown_table(fit: ContactFit, trace: str | None = None, alpha_source: str 
 
 
 # --------------------------------------------------------------------------------------------
-# JSON (DESIGN §13)
+# JSON (docs/cli.md)
 # --------------------------------------------------------------------------------------------
 def _ratio_dict(cf: ClampFit) -> dict[str, Any]:
     r = cf.ratio

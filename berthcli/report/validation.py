@@ -278,7 +278,8 @@ def solver_table(v: Validation) -> Table:
         f"Columns \"paper (MATLAB, i7)\": {PAPER_TABLE7_LABEL}, the 1 mm/s case, "
         f"{PAPER_TABLE7_SIM_S:g} s simulated, mean of 5 runs; MATLAB's solvers, not these (the "
         "paper has no kernel).",
-        "Methods: MATLAB names mapped to their nearest scipy or project equivalents (DESIGN §7); "
+        "Methods: MATLAB names mapped to their nearest scipy or project equivalents "
+        "(docs/models.md); "
         "ode23s runs scipy's Radau (scipy has no Rosenbrock method).",
     ]
     return Table("solvers", "Simulation times for the different solvers (paper Table 7 style)",
@@ -303,7 +304,7 @@ def _path(path: Path | str | None) -> str:
 
 
 # --------------------------------------------------------------------------------------------
-# JSON (DESIGN §13)
+# JSON (docs/cli.md)
 # --------------------------------------------------------------------------------------------
 def _by_body(values: np.ndarray) -> dict[str, dict[str, float | None]]:
     return {body: {axis: _nan(values[3 * b + a]) for a, axis in enumerate(AXES)}
@@ -338,7 +339,7 @@ def evaluation_json(v: Validation, e: Evaluation) -> dict[str, Any]:
 
 
 def timing_json(t: SolverTiming) -> dict[str, Any]:
-    """One Table 7 row: DESIGN §13 keys first, then min/max, every run and the paper's row."""
+    """One Table 7 row: docs/cli.md keys first, then min/max, every run and the paper's row."""
     paper = t.paper
     return {
         "name": t.name,
@@ -432,7 +433,7 @@ def inputs(v: Validation) -> dict[str, dict[str, str] | None]:
 
 
 def summary(v: Validation) -> dict[str, Any]:
-    """The validate ``--json`` object and ``summary.json`` (DESIGN §13).
+    """The validate ``--json`` object and ``summary.json`` (docs/cli.md).
 
     Top level: the first model's (the paper's) ``r2``, ``r2_velocity``, ``r2_force``,
     ``mean_r2_displacement``, ``holdout`` and ``solvers``; ``models`` repeats them for every
