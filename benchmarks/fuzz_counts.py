@@ -3,7 +3,7 @@
     python benchmarks/fuzz_counts.py                  # the long run's numbers of cases
     python benchmarks/fuzz_counts.py --examples 100 --readers traces,metas --seed 1 --json
 
-Runs the cases of tests/fuzz_harness.py (the same strategies as tests/test_fuzz.py, generated
+Runs the cases of tests/e2e/fuzz_harness.py (the strategies of tests/e2e/test_fuzz.py, generated
 from ``--seed``, not shrunk) and prints, per reader, how many ended ok, as a clean error, a
 computation error, an unclear error, a traceback, a hang or with a malformed input accepted,
 with a few examples of each failure.
@@ -18,7 +18,7 @@ import time
 from collections import Counter, defaultdict
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "e2e"))
 
 from fuzz_harness import (  # noqa: E402
     ACCEPTED,

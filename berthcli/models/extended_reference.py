@@ -6,8 +6,9 @@ cancel. The extended model adds what the multibody traces show and the paper lea
 Section 3.6 neglects rotations): the net clamp force X_n, the end-effector's and the target's
 small rotations, the arm acting at one point of the end-effector with translational and
 rotational spring-dampers, and friction at the contact point. With zero offsets and X_n off
-it is eq. (7) (:mod:`berthcli.models.paper_reference`); ``tests/test_reference_models.py`` holds
-the compiled model equal to this one, and this one to the paper's in that limit.
+it is eq. (7) (:mod:`berthcli.models.paper_reference`);
+``tests/unit/test_reference_models.py`` holds the compiled model equal to this one, and this
+one to the paper's in that limit.
 
 Symbols, SI units, world axes at t0 (x the clamp normal, y and z tangential); small rotations,
 so every offset keeps its t0 direction (the equations are linearised about the t0 pose):

@@ -3,7 +3,7 @@ beside Ferrauto et al., IAC 2025, Section 3, of what the compiled model computes
 
 Nothing here is fast and no solver uses it. The compiled model (:mod:`berthcli.models.paper` and
 the friction law of :mod:`berthcli.models.friction`) is held equal to these functions by
-``tests/test_reference_models.py``; the equations, symbols and switch logic are explained in
+``tests/unit/test_reference_models.py``; the equations, symbols and switch logic are explained in
 ``docs/models.md``.
 
 Symbols, SI units. Bodies as in eq. (7) and Section 4.1: 1 the chaser (m1), 2 the target (m2),

@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 # slip friction on a moving end-effector: ee y acceleration from lpm.rhs, which calls
 # friction.friction_force (another file) through numba

@@ -33,7 +33,7 @@ from berthcli.io.traces import (
     sha256_file,
 )
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 MAPS = REPO / "configs" / "maps"
 SIMSCAPE = MAPS / "simscape_mm_kN_ms.toml"
 ADAMS = MAPS / "adams_tab.toml"

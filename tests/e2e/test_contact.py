@@ -76,7 +76,7 @@ def write_trace(path: Path, t, forces, pens, rates) -> Path:
         data[f"fn_{clamp}"] = forces[j]
         data[f"pen_{clamp}"] = pens[j]
         data[f"pen_rate_{clamp}"] = rates[j]
-    Trace(data, {"generator": "tests/test_contact.py"}).write(path)
+    Trace(data, {"generator": "tests/e2e/test_contact.py"}).write(path)
     return path
 
 

@@ -14,7 +14,7 @@ from berthcli.cli import app
 from berthcli.errors import BerthError, ComputationError
 from berthcli.io.traces import read_trace
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 MB_1MMS = ROOT / "reference_data/mb_1mms.csv"
 
 # the API function behind each command (group commands by their full name)

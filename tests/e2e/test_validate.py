@@ -34,7 +34,7 @@ from berthcli.validate import (
     score,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "configs/paper_1mms.toml"
 MB1 = ROOT / "reference_data/mb_1mms.csv"
 MB3 = ROOT / "reference_data/mb_3mms.csv"

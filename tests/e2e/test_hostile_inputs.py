@@ -1,5 +1,5 @@
 """Hostile input to every reader (issue 14 item 1): the causes the fuzz found, one test each,
-with the exact message (tests/test_fuzz.py finds them; these pin them down).
+with the exact message (tests/e2e/test_fuzz.py finds them; these pin them down).
 
 Each input is a bundled file with one thing wrong. A reader either reads what the file says or
 refuses it in one line naming the file and the row, column, key or option.

@@ -27,7 +27,7 @@ from berthcli.models.params import (
     LPMParams,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 BUNDLED = load_scenario(ROOT / "configs/paper_1mms.toml").geometry
 MODES = (STICK, SLIP, BREAKAWAY)
 CASES = 60  # random (parameters, state) pairs per test and configuration

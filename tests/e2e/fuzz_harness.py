@@ -16,7 +16,7 @@ Success is checked against what the input says: a canonical trace is re-read by
 input malformed (an extra field on every row, a duplicated column, a wrong type, ...) must be
 refused; imported samples whose source line was left alone must carry the source's values.
 
-Outcomes: see :data:`OUTCOMES`. The tests (tests/test_fuzz.py) require every case to end in
+Outcomes: see :data:`OUTCOMES`. The tests (tests/e2e/test_fuzz.py) require every case to end in
 :data:`ACCEPTED`; ``benchmarks/fuzz_counts.py`` counts the outcomes per reader.
 """
 
@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 from hypothesis import strategies as st
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 CONFIGS = REPO / "configs"
 MAPS = CONFIGS / "maps"
 REFERENCE = REPO / "reference_data"

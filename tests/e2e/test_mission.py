@@ -35,7 +35,7 @@ from berthcli.mission.dynamics import (
 )
 from berthcli.models.contact import hold_penetration
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 CONFIGS = {name: REPO / "configs" / f"mission_{name}.toml" for name in ("leo", "llo")}
 SCENARIO = REPO / "configs" / "paper_1mms.toml"
 

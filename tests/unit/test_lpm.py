@@ -20,7 +20,7 @@ from berthcli.models.contact import hold_penetration
 from berthcli.models.params import LPMParams, arm_batch
 from berthcli.simulation import setup
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = load_scenario(ROOT / "configs/paper_1mms.toml")
 RECOVERY = read_trace(ROOT / "reference_data/lpm_recovery.csv")
 MASSES = np.array([1500.0, 500.0, 14.0])

@@ -24,7 +24,7 @@ from berthcli.io.traces import COLUMNS, read_trace  # noqa: E402
 from berthcli.multibody import generate as gen  # noqa: E402
 from berthcli.multibody.model import CLAMPS, PAD, BerthingModel  # noqa: E402
 
-CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 SHORT = 0.004  # s simulated after t0 (plus the 20 ms settle)
 
 

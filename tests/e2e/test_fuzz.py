@@ -3,8 +3,8 @@ import maps and sources, missions and command-line option values.
 
 Each case mutates a bundled file (or an option value) and runs one ``berth`` command in a forked
 child with a timeout; it must succeed with valid output (what was read is what the file says)
-or fail with one clean line naming the culprit (tests/fuzz_harness.py). A few hundred cases run
-by default; ``pytest -m fuzz_long tests/test_fuzz.py`` runs thousands, and only it draws finite
+or fail with one clean line naming the culprit (tests/e2e/fuzz_harness.py). A few hundred cases run
+by default; ``pytest -m fuzz_long tests/e2e/test_fuzz.py`` runs thousands, and only it draws finite
 values of extreme size (arm damping 1e12, a mass of 1e-9 kg), which are valid input but can
 hang the solvers until they get a work budget (issue 14 item 4).
 """

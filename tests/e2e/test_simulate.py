@@ -13,7 +13,7 @@ from berthcli.integrate.solvers import SOLVERS
 from berthcli.io.config import load_params
 from berthcli.io.traces import read_trace
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "configs/paper_1mms.toml"
 MB = ROOT / "reference_data/mb_1mms.csv"
 

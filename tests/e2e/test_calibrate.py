@@ -17,7 +17,7 @@ from berthcli.io.config import load_params, load_scenario
 from berthcli.io.traces import read_trace
 from berthcli.simulation import setup, to_trace
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = load_scenario(ROOT / "configs/paper_1mms.toml")
 MB = read_trace(ROOT / "reference_data/mb_1mms.csv")
 TRUE_K = (1.5e5, 5.0e4, 9.0e4)  # N/m, inside the bounds [0, 2e5]

@@ -15,7 +15,7 @@ from berthcli.io.traces import CLAMP_COLUMNS, Trace, read_trace
 from berthcli.models import jaws as jm
 from berthcli.simulation import free_running, setup, to_trace, trace_states
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 BASE = load_scenario(ROOT / "configs/paper_1mms.toml")
 FREE = replace(BASE, contact=replace(BASE.contact, penetration="model"))
 JOINT = FREE.with_params(load_params(ROOT / "configs/calibrated_extended_joint.toml"))

@@ -19,7 +19,7 @@ from conftest import assert_user_error
 
 from berthcli.io import traces
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 MB = ROOT / "reference_data/mb_1mms.csv"
 
 

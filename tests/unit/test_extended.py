@@ -22,7 +22,7 @@ from berthcli.multibody import MODEL_XML
 from berthcli.multibody.geometry import read_geometry
 from berthcli.simulation import setup, to_trace, trace_states
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = load_scenario(ROOT / "configs/paper_1mms.toml")
 MB = read_trace(ROOT / "reference_data/mb_1mms.csv")
 ARM = ExtendedArm((8e4, 2.5e5, 6e4), (300.0, 2.0e3, 900.0), (1.2e4, 3.0e3, 6.0e3),

@@ -9,7 +9,7 @@ import pytest
 from berthcli.errors import BerthError
 from berthcli.io.config import bundled, load_params, load_scenario, write_params
 
-CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 
 @pytest.mark.parametrize("name", ["paper_1mms", "paper_3mms"])
