@@ -15,7 +15,7 @@ from berthcli.fit.calibrate import calibrate, fit_quality, paper_space, run_pso,
 from berthcli.integrate.solvers import solve
 from berthcli.io.config import load_params, load_scenario
 from berthcli.io.traces import read_trace
-from berthcli.simulation import setup, to_trace
+from berthcli.simulation import setup, to_trace, trace_states
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = load_scenario(ROOT / "configs/paper_1mms.toml")
@@ -106,7 +106,16 @@ def test_restarts_report_the_spread_and_polish_never_raises_the_cost(lpm_trace):
     cal = calibrate(SCENARIO, [lpm_trace], iterations=30, restarts=3)
     assert [r["seed"] for r in cal.restarts] == [2025, 2026, 2027]
     assert cal.polish["cost_after"] <= cal.polish["cost_before"]
-    assert cal.cost == pytest.approx(cal.polish["cost_after"], rel=1e-9)
+    # the cost the batch reported is the variance-normalised MSE (the mean of 1 - R² over the 18
+    # channels) of one plain run at the calibrated arm, recomputed here
+    assert (cal.normalise, cal.channels) == ("variance", "all")
+    run = setup(SCENARIO, lpm_trace, SCENARIO.lpm_params(arm=cal.arm), model="paper")
+    model = trace_states(run.problem, solve(run.problem, "kernel", SCENARIO.solver.rtol,
+                                            SCENARIO.solver.atol, SCENARIO.solver.max_step).y)
+    reference = lpm_trace.state_matrix()
+    assert np.var(reference, axis=0).min() > 0
+    one_minus_r2 = ((model - reference) ** 2).mean(axis=0) / np.var(reference, axis=0)
+    assert cal.cost == pytest.approx(one_minus_r2.mean(), rel=1e-9)
 
 
 def test_contact_comes_from_params_or_is_fitted():

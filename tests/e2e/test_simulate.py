@@ -10,7 +10,7 @@ import pytest
 from conftest import assert_user_error
 
 from berthcli.integrate.solvers import SOLVERS
-from berthcli.io.config import load_params
+from berthcli.io.config import load_params, load_scenario
 from berthcli.io.traces import read_trace
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -29,8 +29,13 @@ def test_simulate_runs_every_solver_on_the_paper_scenario(run_cli, tmp_path, sol
     sim = read_trace(out)
     assert sim.t[0] == pytest.approx(6.975) and sim.t[-1] == pytest.approx(7.0)
     assert sim.meta["solver"] == solver and sim.meta["penetration"] == "hold"
-    # hold: F = k delta(t0) per clamp, 150 N preload of the scenario
-    np.testing.assert_allclose(sim.normal_forces(), 150.0, rtol=1e-4)
+    # arm, clamps and friction are internal forces: the three bodies' total linear momentum is
+    # conserved (every method here keeps a linear invariant up to rounding and Newton's residual)
+    p = load_scenario(SCENARIO).lpm_params()
+    momentum = sum(m * sim.columns(tuple(f"{body}_v{a}" for a in "xyz")) for m, body in
+                   ((p.m_chaser, "chaser"), (p.m_target, "target"), (p.m_ee, "ee")))
+    target = p.m_target * np.abs(sim.columns(("target_vx", "target_vy", "target_vz"))).max()
+    assert np.abs(momentum - momentum[0]).max() < 1e-12 * target
 
 
 def test_simulate_follows_a_trace_on_its_grid(run_cli, tmp_path):

@@ -19,12 +19,18 @@ from berthcli.cli import main
 from berthcli.integrate.solvers import SOLVERS
 from berthcli.io.atomic import write_manifest
 from berthcli.io.config import load_scenario
-from berthcli.io.traces import COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS, Trace, sha256_file
+from berthcli.io.traces import (
+    COLUMNS,
+    POSITION_COLUMNS,
+    VELOCITY_COLUMNS,
+    Trace,
+    read_trace,
+    sha256_file,
+)
 from berthcli.models.params import ParameterSet
 from berthcli.report import tables as tab
 from berthcli.report import validation as rep
 from berthcli.validate import (
-    PAPER_TABLE7,
     PAPER_TABLE7_LABEL,
     Evaluation,
     Model,
@@ -147,6 +153,18 @@ def test_table_formats():
 # --------------------------------------------------------------------------------------------
 # one scenario, every solver, with a hold-out: Table 7, the report folder, JSON
 # --------------------------------------------------------------------------------------------
+def mean_position_r2(trace: Path, params: Path, folder: Path) -> float:
+    """Mean R² = 1 - RSS/TSS over the nine position channels of ``berth simulate`` with
+    ``params`` along ``trace``, computed here from the two CSV files."""
+    out = folder / f"{trace.stem}.csv"
+    code, _, err = run_main("simulate", "--trace", trace, "--params", params, "--out", out)
+    assert code == 0, err
+    reference, model = read_trace(trace), read_trace(out)
+    r2 = [1.0 - ((reference.data[c] - model.data[c]) ** 2).sum()
+          / ((reference.data[c] - reference.data[c].mean()) ** 2).sum() for c in POSITION_COLUMNS]
+    return float(np.mean(r2))
+
+
 @pytest.fixture(scope="module")
 def full_report(tmp_path_factory):
     folder = tmp_path_factory.mktemp("validate") / "report"
@@ -168,7 +186,11 @@ def test_table7_has_every_solver_and_the_papers_column(full_report):
     assert set(by_name) == set(SOLVERS)
     extended = [r for r in table if r["model"].startswith("extended")]
     assert extended and {r["solver"] for r in extended} == {"kernel"}
-    for name, (wall, r) in PAPER_TABLE7.items():
+    # the paper's Table 7 as printed (simulation time, mean r), not the module's copy of it
+    table7 = {"ode23": (0.0405, 0.6434), "ode23t": (0.0186, 0.6434), "ode23tb": (0.0520, 0.6434),
+              "ode23s": (0.1990, 0.6434), "ode45": (0.0795, 0.6434), "ode15s": (0.0657, 0.6440),
+              "ode113": (0.0785, 0.6434), "ode78": (0.1243, 0.6434)}
+    for name, (wall, r) in table7.items():
         assert float(by_name[name]["paper (MATLAB, i7): wall [ms]"]) == pytest.approx(wall * 1e3)
         assert float(by_name[name]["paper (MATLAB, i7): mean r"]) == r
     assert by_name["kernel"]["paper (MATLAB, i7): wall [ms]"] == ""  # not in the paper
@@ -199,7 +221,7 @@ def test_report_folder_has_every_file(full_report):
         assert "\\toprule" in text and "\\midrule" in text and "\\bottomrule" in text
 
 
-def test_json_keys_and_summary_json(full_report):
+def test_json_keys_and_summary_json(full_report, tmp_path_factory):
     folder, summary = full_report
     for key in ("r2", "r2_velocity", "r2_force", "mean_r2_displacement", "solvers", "holdout",
                 "models", "versions", "seed", "tolerances", "inputs"):
@@ -212,9 +234,12 @@ def test_json_keys_and_summary_json(full_report):
     holdout = summary["holdout"]
     assert holdout["trace"].endswith("mb_3mms.csv")
     assert {"r2", "r2_velocity", "mean_r2_displacement"} <= set(holdout)
-    assert holdout["mean_r2_displacement"] != summary["mean_r2_displacement"]
     assert summary["models"][0]["label"] == "paper (eq. 7)"
-    assert summary["models"][0]["r2"] == summary["r2"]
+    # the scores are those of the validated parameters, recomputed here from a simulated trace
+    params = ROOT / summary["params"]
+    for trace, scores in ((MB1, summary), (MB3, holdout)):
+        assert scores["mean_r2_displacement"] == pytest.approx(
+            mean_position_r2(trace, params, tmp_path_factory.mktemp("sim")), abs=1e-9)
     assert set(summary["versions"]) >= {"berth", "numpy", "scipy", "numba", "pyswarms", "python"}
     assert summary["seed"] == 2025  # the shipped calibration's
     assert summary["tolerances"] == {"rtol": 1e-6, "atol": 1e-10, "max_step": 2.5e-3}
@@ -303,9 +328,10 @@ def test_no_scenario_runs_every_bundled_one_with_the_cross_holdout(run_cli, tmp_
             assert not cross["blind"] and blind["blind"]
             assert blind["trace"].endswith("mb_blind_2mms.csv")
     assert scenarios["paper_3mms"]["params"].endswith("calibrated_3mms.toml")
-    # the 1 mm/s parameters scored on the 3 mm/s trace are not the 3 mm/s in-sample scores
-    assert (scenarios["paper_1mms"]["holdout"]["mean_r2_displacement"]
-            != scenarios["paper_3mms"]["mean_r2_displacement"])
+    # the cross hold-out scores the 1 mm/s parameters on the 3 mm/s trace and back
+    for name, other in (("paper_1mms", MB3), ("paper_3mms", MB1)):
+        assert scenarios[name]["holdout"]["mean_r2_displacement"] == pytest.approx(
+            mean_position_r2(other, ROOT / scenarios[name]["params"], tmp_path), abs=1e-9)
     index = (root / "README.md").read_text()
     for name in scenarios:
         assert f"({name}/report.md)" in index

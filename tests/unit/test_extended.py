@@ -56,7 +56,8 @@ def test_zero_offsets_and_no_net_force_give_the_paper_right_hand_side(mode):
         d36 = np.empty(36)
         ext.rhs(to_extended(y18), pe, mode, 300.0, 7.0, d36)
         np.testing.assert_allclose(d36[ext.CHANNELS], d18, rtol=1e-12, atol=1e-20)
-        np.testing.assert_array_equal(d36[ext.TH1:ext.TH1 + 9], 0.0)
+        # zero offsets: no force has a lever arm, and no rotation stretches K_r: no spin-up
+        np.testing.assert_array_equal(d36[ext.W1:ext.W1 + 9], 0.0)
 
 
 def test_zero_offsets_and_no_net_force_give_the_paper_trajectories():

@@ -16,8 +16,9 @@ from berthcli.integrate.scipy_adapter import PaperModes, integrate_modes
 from berthcli.integrate.solvers import SOLVERS, Problem, solve
 from berthcli.io.config import load_params, load_scenario
 from berthcli.io.traces import read_trace
+from berthcli.models import paper
 from berthcli.models.contact import hold_penetration
-from berthcli.models.params import LPMParams, arm_batch
+from berthcli.models.params import SLIP, LPMParams, arm_batch
 from berthcli.simulation import setup
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -130,11 +131,25 @@ def test_xyz_slip_axes_differ_from_yz_exactly_where_the_normal_velocity_is_nonze
     yb = solve(setup(sc, None, replace(free_x, slip_axes="xyz")).problem, "kernel", **TOL).y
     assert np.abs(ya[:, 15] - ya[:, 12]).max() < 1e-17  # zero up to rounding
     np.testing.assert_allclose(ya, yb, rtol=1e-12, atol=1e-18)
-    # (b) the paper's case: the normal relative velocity is not zero and the runs differ
-    y1 = solve(setup(SCENARIO, None, base).problem, "kernel", **TOL).y
-    y2 = solve(setup(SCENARIO, None, replace(base, slip_axes="xyz")).problem, "kernel", **TOL).y
-    assert np.abs(y1[:, 15] - y1[:, 12]).min() > 1e-5
-    assert np.abs(y1 - y2).max() > 1e-7
+    # (b) a normal relative velocity: in slip, friction stays tangential, -mu_d N v_t / s, with
+    # s = |v_t| for "yz" and s = |v_rel| (eq. (6) as printed) for "xyz" (docs/models.md, Slip
+    # axes): the "xyz" force is |v_t| / |v_rel| of the "yz" one; the arm is off to isolate it
+    free = base.with_arm((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    y = np.zeros(18)
+    y[12:15] = (0.0, 1e-3, 0.0)  # target
+    y[15:18] = (3e-3, 5e-3, -2e-3)  # end-effector: v_rel = (3, 4, -2) mm/s
+    v = y[15:18] - y[12:15]
+    n_total = 300.0
+    acc = {}
+    for axes in ("yz", "xyz"):
+        dy = np.empty(18)
+        paper.rhs(y, replace(free, slip_axes=axes).as_array(), SLIP, n_total, dy)
+        acc[axes] = dy[12:15] * free.m_target  # the friction force on the target
+    friction = free.mu_d * n_total
+    np.testing.assert_allclose(acc["yz"], [0.0, *(friction * v[1:] / np.hypot(*v[1:]))],
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(acc["xyz"], [0.0, *(friction * v[1:] / np.linalg.norm(v))],
+                               rtol=1e-12, atol=1e-12)
 
 
 # --------------------------------------------------------------------------------------------
@@ -208,14 +223,19 @@ def test_kernel_batch_equals_single_runs_for_every_parameter_set():
         np.testing.assert_array_equal(y, single)
 
 
-def test_recovery_trace_reproduces_from_its_recorded_parameters():
+def test_recovery_trace_is_reproduced_by_another_integrator_from_its_recorded_parameters():
+    # the trace was written by fixed-step RK4 at 0.25 us; the event-located Dormand-Prince
+    # kernel at tight tolerances, a different method, reproduces it to its truncation error
+    assert RECOVERY.meta["solver"] == "rk4"
     meta = RECOVERY.meta["params"]
     params = replace(
         SCENARIO.lpm_params(), k_arm=tuple(meta["arm"]["k"]), c_arm=tuple(meta["arm"]["c"])
     )
     prob = setup(SCENARIO, RECOVERY, params).problem
-    y = solve(prob, "rk4").y
-    np.testing.assert_allclose(y, RECOVERY.state_matrix(), rtol=1e-12, atol=1e-15)
+    y = solve(prob, "kernel", rtol=1e-9, atol=1e-13).y
+    error = np.abs(y - RECOVERY.state_matrix())
+    assert error[:, :9].max() < 1e-11  # m, against displacements of 2.4e-5 m
+    assert error[:, 9:].max() < 1e-9  # m/s
 
 
 # --------------------------------------------------------------------------------------------

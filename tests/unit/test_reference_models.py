@@ -325,5 +325,4 @@ def test_extended_reference_reduces_to_the_paper_reference(slip_axes):
             assert_close(xref.stick_reset(y36, pe)[ext.CHANNELS], pref.stick_reset(y18, pp),
                          "stick reset")
         d36 = xref.rhs(embed(y18), pe, SLIP, n_total, n_diff)
-        np.testing.assert_array_equal(d36[ext.TH1 : ext.TH1 + 9], 0.0)
         np.testing.assert_array_equal(d36[ext.W1 : ext.W1 + 9], 0.0)
