@@ -123,21 +123,24 @@ def dense_row(r, theta, out, row):
 
 
 @njit(**JIT)
+def _rms(v, y, rtol, atol):
+    """RMS of v in units of the error scale atol + rtol |y| (Hairer's norm)."""
+    n = y.shape[0]
+    total = 0.0
+    for i in range(n):
+        total += (v[i] / (atol[i] + rtol * abs(y[i]))) ** 2
+    return math.sqrt(total / n)
+
+
+@njit(**JIT)
 def initial_probe(y, f, rtol, atol, max_step, work):
     """First half of Hairer's starting step: h0 from |y| and |f|, and the Euler probe
     work = y + h0 f at which the caller evaluates f1 = f(t + h0, work)."""
-    n = y.shape[0]
-    d0 = 0.0
-    d1 = 0.0
-    for i in range(n):
-        sc = atol[i] + rtol * abs(y[i])
-        d0 += (y[i] / sc) ** 2
-        d1 += (f[i] / sc) ** 2
-    d0 = math.sqrt(d0 / n)
-    d1 = math.sqrt(d1 / n)
+    d0 = _rms(y, y, rtol, atol)
+    d1 = _rms(f, y, rtol, atol)
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h0 = min(h0, max_step)
-    for i in range(n):
+    for i in range(y.shape[0]):
         work[i] = y[i] + h0 * f[i]
     return h0
 
@@ -145,15 +148,8 @@ def initial_probe(y, f, rtol, atol, max_step, work):
 @njit(**JIT)
 def initial_step(y, f, f1, h0, rtol, atol, max_step):
     """Second half: the step from the probe's estimate of the second derivative (order 5)."""
-    n = y.shape[0]
-    d1 = 0.0
-    d2 = 0.0
-    for i in range(n):
-        sc = atol[i] + rtol * abs(y[i])
-        d1 += (f[i] / sc) ** 2
-        d2 += ((f1[i] - f[i]) / sc) ** 2
-    d1 = math.sqrt(d1 / n)
-    d2 = math.sqrt(d2 / n) / h0
+    d1 = _rms(f, y, rtol, atol)
+    d2 = _rms(f1 - f, y, rtol, atol) / h0
     if max(d1, d2) <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
     else:

@@ -104,6 +104,26 @@ def _legend(fig: Figure, axes: Axes, width_in: float) -> None:
     fig.legend(handles, labels, loc="outside lower center", ncols=ncols, frameon=False)
 
 
+def _finish_panel(ax: Axes, curves: Sequence[Curve], index: int | None = None,
+                  field: str = "") -> None:
+    """Each model's R² mark (when ``field`` names one), a light grid, plain y tick labels."""
+    if field:
+        _r2_marks(ax, curves, index, field)
+    ax.grid(True, alpha=0.3)
+    ax.ticklabel_format(axis="y", useOffset=False)
+
+
+def _finish(fig: Figure, axes: np.ndarray, t0: float, title: str) -> Figure:
+    """Time label under the bottom row, the title, one legend below the panels."""
+    bottom = axes[-1] if axes.ndim == 2 else axes[-1:]
+    for ax in bottom:
+        ax.set_xlabel(_time_label(t0))
+    fig.suptitle(title)
+    first = axes.flat[0]
+    _legend(fig, first, fig.get_figwidth())
+    return fig
+
+
 def _position_panel(ax: Axes, reference: Trace, curves: Sequence[Curve], channel: int,
                     t0: float, short: bool) -> None:
     """One position channel as p - p(t0) against t - t0, reference and every model."""
@@ -119,14 +139,12 @@ def _position_panel(ax: Axes, reference: Trace, curves: Sequence[Curve], channel
     axis = AXES[channel % 3]
     body = BODIES[channel // 3]
     ax.set_ylabel(f"{axis} − {axis}(t0) [{unit}]")
-    _r2_marks(ax, curves, channel, "r2_positions")
     if short:
         ax.set_title(f"{BODY_TITLES[body]}, {axis}", loc="left", fontsize="medium")
     else:
         ax.set_title(f"{axis} axis, {axis}(t0) = {_metres(origin)}", loc="left",
                      fontsize="medium")
-    ax.grid(True, alpha=0.3)
-    ax.ticklabel_format(axis="y", useOffset=False)
+    _finish_panel(ax, curves, channel, "r2_positions")
 
 
 def _metres(value: float) -> str:
@@ -143,10 +161,7 @@ def positions(reference: Trace, curves: Sequence[Curve], body: str, title: str) 
     b = BODIES.index(body)
     for a, ax in enumerate(axes):
         _position_panel(ax, reference, curves, 3 * b + a, t0, short=False)
-    axes[-1].set_xlabel(_time_label(t0))
-    fig.suptitle(title)
-    _legend(fig, axes[0], 7.5)
-    return fig
+    return _finish(fig, axes, t0, title)
 
 
 def velocities(reference: Trace, curves: Sequence[Curve], body: str, title: str) -> Figure:
@@ -165,13 +180,8 @@ def velocities(reference: Trace, curves: Sequence[Curve], body: str, title: str)
                     label=f"LPM, {curve.label}", **_style(i))
         ax.set_ylabel(f"v{AXES[a]} [mm/s]")
         ax.set_title(f"{AXES[a]} axis", loc="left", fontsize="medium")
-        _r2_marks(ax, curves, k, "r2_velocities")
-        ax.grid(True, alpha=0.3)
-        ax.ticklabel_format(axis="y", useOffset=False)
-    axes[-1].set_xlabel(_time_label(t0))
-    fig.suptitle(title)
-    _legend(fig, axes[0], 7.5)
-    return fig
+        _finish_panel(ax, curves, k, "r2_velocities")
+    return _finish(fig, axes, t0, title)
 
 
 def deformation(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
@@ -196,14 +206,8 @@ def deformation(reference: Trace, curves: Sequence[Curve], title: str) -> Figure
         what, symbol = ("arm deflection", "q3 − q1") if k < 3 else ("grasp motion", "q2 − q3")
         ax.set_title(f"{what} {AXES[k % 3]}", loc="left", fontsize="medium")
         ax.set_ylabel(f"{symbol} [{unit}]")
-        _r2_marks(ax, curves, k, "r2_deformation")
-        ax.grid(True, alpha=0.3)
-        ax.ticklabel_format(axis="y", useOffset=False)
-    for ax in axes[-1]:
-        ax.set_xlabel(_time_label(t0))
-    fig.suptitle(title)
-    _legend(fig, axes[0, 0], 12.0)
-    return fig
+        _finish_panel(ax, curves, k, "r2_deformation")
+    return _finish(fig, axes, t0, title)
 
 
 def positions_grid(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
@@ -215,11 +219,7 @@ def positions_grid(reference: Trace, curves: Sequence[Curve], title: str) -> Fig
     for b in range(3):
         for a in range(3):
             _position_panel(axes[b, a], reference, curves, 3 * b + a, t0, short=True)
-    for ax in axes[-1]:
-        ax.set_xlabel(_time_label(t0))
-    fig.suptitle(title)
-    _legend(fig, axes[0, 0], 12.0)
-    return fig
+    return _finish(fig, axes, t0, title)
 
 
 def normal_forces(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
@@ -248,13 +248,8 @@ def normal_forces(reference: Trace, curves: Sequence[Curve], title: str) -> Figu
         else:
             ax.set_ylabel(r"$X_n$ [N]")
             ax.set_title("net clamp force X_n = F_sx − F_dx", loc="left", fontsize="medium")
-        _r2_marks(ax, curves, j, "r2_forces")
-        ax.grid(True, alpha=0.3)
-        ax.ticklabel_format(axis="y", useOffset=False)
-    axes[-1].set_xlabel(_time_label(t0))
-    fig.suptitle(title)
-    _legend(fig, axes[0], 7.5)
-    return fig
+        _finish_panel(ax, curves, j, "r2_forces")
+    return _finish(fig, axes, t0, title)
 
 
 def residuals(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
@@ -276,13 +271,8 @@ def residuals(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
                         label=f"LPM, {curve.label} − multibody", **_style(i))
             ax.set_title(f"{BODY_TITLES[BODIES[b]]}, {AXES[a]}", loc="left", fontsize="medium")
             ax.set_ylabel(f"Δ{AXES[a]} [{unit}]")
-            ax.grid(True, alpha=0.3)
-            ax.ticklabel_format(axis="y", useOffset=False)
-    for ax in axes[-1]:
-        ax.set_xlabel(_time_label(t0))
-    fig.suptitle(title)
-    _legend(fig, axes[0, 0], 12.0)
-    return fig
+            _finish_panel(ax, curves)
+    return _finish(fig, axes, t0, title)
 
 
 def save(fig: Figure, path: Path) -> None:
