@@ -18,8 +18,9 @@ Sections 2-3) in contact, then berthing and unberthing. Phases, in order:
     the grapple point's velocity relative to the chaser plus ``capture_velocity`` (the residual
     approach velocity of the ee relative to the target, paper Tables 1-3 order of magnitude).
 ``contact``
-    First contact: the paper's LPM (eq. 7) with the ``hold`` penetration source (the grasp
-    preload of the scenario), run by the compiled kernel
+    First contact: the paper's LPM (eq. 7) with the free-running clamps (the jaws as hinged
+    bodies closed on the bar under the scenario's grasp preload, k hold: nothing is read from a
+    trace; docs/models.md), run by the compiled kernel
     (:func:`berthcli.integrate.solvers.solve`) over
     ``[contact] duration`` (the paper's 25 ms window). Initial velocities are the three bodies'
     velocities at the end of the arm phase; displacements start at zero (docs/models.md). The phase
@@ -243,8 +244,8 @@ def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
 
     from scipy.optimize import brentq
 
-    from berthcli.integrate.solvers import Problem, solve
-    from berthcli.models.contact import hold_penetration
+    from berthcli.integrate.solvers import solve
+    from berthcli.simulation import clamp_channels, free_running, trace_states
 
     jit_s = _warm_up(p)
 
@@ -341,18 +342,18 @@ def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
         y0[9 + 3 * i:12 + 3 * i] = R.T @ x_cap[6 * i + 3:6 * i + 6]
     ct = cfg.contact
     local = _grid(0.0, ct.duration, ct.output_dt, f"{cfg.path}: [contact] output_dt")
-    pen = hold_penetration(0.0, ct.duration, (sc.contact.hold_sx, sc.contact.hold_dx))
+    preload = (sc.contact.k_sx * sc.contact.hold_sx, sc.contact.k_dx * sc.contact.hold_dx)
+    contact_problem = free_running(sc, params, "paper", None, y0, local, preload)
     settings = sc.solver
-    res = solve(Problem(p, y0, local, *pen), "kernel", settings.rtol, settings.atol,
-                settings.max_step)
-    y_c = res.y
+    res = solve(contact_problem, "kernel", settings.rtol, settings.atol, settings.max_step)
+    y_c = trace_states(contact_problem, res.y)
     x_con = _lpm_to_lvlh(y_c, origin)
     t_con = t0 + local
     t_con[-1] = t0 + ct.duration
-    n_total = sc.contact.k_sx * sc.contact.hold_sx + sc.contact.k_dx * sc.contact.hold_dx
+    n_total = float(clamp_channels(contact_problem, res.y)[0][-1].sum())  # at the phase's end
     slip = math.hypot(y_c[-1, 16] - y_c[-1, 13], y_c[-1, 17] - y_c[-1, 14])
     segments.append(Segment("contact", t_con, x_con, time.perf_counter() - start, {
-        "solver": "kernel", "kernel_wall_s": res.wall_s,
+        "solver": "kernel", "penetration": "model", "kernel_wall_s": res.wall_s,
         "kernel_realtime_factor": ct.duration / res.wall_s if res.wall_s > 0 else math.inf,
         "stats": res.stats,
         "normal_force_N": n_total, "tangential_slip_end": slip,

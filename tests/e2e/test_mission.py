@@ -115,6 +115,12 @@ def test_mission_runs_through_every_phase_in_order(missions, name):
     # the contact phase ran the compiled kernel, ended in stick, and the grasp held throughout
     contact = r.segment("contact")
     assert contact.info["solver"] == "kernel"
+    # free-running clamps (the jaws as hinged bodies): nothing held, momentum conserved
+    assert contact.info["penetration"] == "model"
+    masses = cfg.scenario.masses
+    mom = momentum(contact.x, masses)
+    np.testing.assert_allclose(mom, np.repeat(mom[:1], len(mom), 0), rtol=0,
+                               atol=1e-12 * np.abs(mom).max())
     assert contact.sim_s == pytest.approx(cfg.contact.duration)
     assert contact.info["tangential_slip_end"] <= cfg.scenario.friction.eps_v
     for phase in ("berthing", "unberthing"):
