@@ -20,6 +20,7 @@ written until a ``write`` method is called. Heavy modules are imported inside th
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -238,29 +239,46 @@ def calibrate(
     stall: int | None = None, ftol: float | None = None, seed: int | None = None,
     normalise: str | None = None, channels: str | None = None, restarts: int = 1,
     polish: bool | None = None, progress: Callable[[int, int, float], None] | None = None,
+    stages: tuple[float, float] | None = None,
 ) -> CalibrationResult:
     """PSO on the arm's stiffness and damping (Tables 4 and 6), one parameter set for all
     ``traces`` (default: the scenario's own, over its window), the objective summed.
 
     The contact law is held fixed: the parameter file's [contact], else fitted to the traces as
     :func:`fit_contact` does. Settings left None are the scenario's [calibration].
+    ``stages`` (swarm_s, polish_s): the swarm runs over the first swarm_s seconds of each
+    trace, then the polish over its first polish_s on the long objective (docs/validation.md).
     """
     from berthcli.fit.calibrate import calibrate as run
     from berthcli.fit.calibrate import fit_quality, with_contact
     from berthcli.fit.metrics import CHANNELS, NORMALISE
     from berthcli.io.inputs import command_inputs, with_penetration
+    from berthcli.io.traces import read_trace
 
     for option, value, allowed in (("--normalise", normalise, NORMALISE),
                                    ("--channels", channels, CHANNELS), ("--model", model, MODELS)):
         _choice(option, value, allowed)
-    inputs = command_inputs(_path(scenario), _path(params),
-                            [Path(t) for t in traces] if traces else None, window)
+    paths = [Path(t) for t in traces] if traces else None
+    inputs = command_inputs(_path(scenario), _path(params), paths, window)
     sc, pf, refs = with_penetration(inputs.scenario, penetration), inputs.params, inputs.traces
+    long_traces = None
+    if stages is not None:
+        swarm_s, polish_s = stages
+        if not (math.isfinite(polish_s) and 0.0 < swarm_s <= polish_s):
+            raise BerthError(f"--stages: need 0 < SWARM_S <= POLISH_S, got "
+                             f"{swarm_s:g},{polish_s:g}")
+        for option, given in (("--window", window is not None), ("--no-polish", polish is False)):
+            if given:
+                raise BerthError(f"--stages: the stages set the windows and the polish; drop "
+                                 f"{option}")
+        full = [read_trace(p) for p in paths] if paths else [read_trace(sc.trace)]
+        refs, long_traces = ([t.window(t.t[0], t.t[0] + span, where="--stages") for t in full]
+                             for span in stages)
     sc, source = with_contact(sc, refs, pf.contact if pf is not None else None)
     warned = []
     cal = run(sc, refs, model=model, particles=particles, iterations=iterations, stall=stall,
               ftol=ftol, seed=seed, normalise=normalise, channels=channels, restarts=restarts,
-              polish=polish, progress=progress)
+              polish=polish, progress=progress, long_traces=long_traces)
     cal.contact_source = source
     if cal.polish is not None and "failed" in cal.polish:
         warned.append(f"the least-squares polish failed ({cal.polish['failed']}); the "

@@ -162,6 +162,20 @@ def parse_window(text: str | None) -> tuple[float, float] | None:
     return t0, t1
 
 
+def parse_stages(text: str | None) -> tuple[float, float] | None:
+    """``--stages SWARM_S,POLISH_S`` -> (SWARM_S, POLISH_S), 0 < SWARM_S <= POLISH_S."""
+    if text is None:
+        return None
+    try:
+        swarm, polish = (parse_float(p) for p in text.split(","))
+    except ValueError:
+        raise BerthError(f"--stages: expected SWARM_S,POLISH_S, two finite numbers of seconds, "
+                         f"got {text!r}") from None
+    if not 0.0 < swarm <= polish:
+        raise BerthError(f"--stages: need 0 < SWARM_S <= POLISH_S, got {text!r}")
+    return swarm, polish
+
+
 # --------------------------------------------------------------------------------------------
 # berth import
 # --------------------------------------------------------------------------------------------
@@ -302,7 +316,8 @@ def calibrate_cmd(
     model: Annotated[
         str | None,
         typer.Option("--model", help="paper (eq. 7, 6 arm parameters) or extended (docs/models.md, "
-                     "12 parameters); default: the scenario's."),
+                     "12 diagonal arm parameters, or 12 scales of the matrix arm; 6 more with "
+                     "the grasp); default: the scenario's."),
     ] = None,
     particles: Annotated[
         int | None,
@@ -348,6 +363,12 @@ def calibrate_cmd(
                      "within the bounds (default: the scenario's, on)."),
     ] = None,
     window: Annotated[str | None, typer.Option("--window", help="T0:T1 in seconds.")] = None,
+    stages: Annotated[
+        str | None,
+        typer.Option("--stages", help="SWARM_S,POLISH_S: the swarm over the first SWARM_S "
+                     "seconds of each trace, then the polish over its first POLISH_S on "
+                     "positions and deformation (docs/validation.md), e.g. 0.025,0.5."),
+    ] = None,
     penetration: PenetrationOpt = None,
     out: Annotated[
         Path | None,
@@ -356,7 +377,8 @@ def calibrate_cmd(
     ] = None,
     json_out: JsonOpt = False,
 ) -> None:
-    """PSO on the six arm stiffness and damping parameters (paper Section 4, Tables 4 and 6)."""
+    """PSO on the arm's stiffness and damping (paper Section 4, Tables 4 and 6; six parameters
+    for eq. (7), 12 or more for the extended model)."""
     from berthcli import api
     from berthcli.io.atomic import check_output
 
@@ -368,6 +390,7 @@ def calibrate_cmd(
         penetration=penetration, model=model, particles=particles, iterations=iterations,
         stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
         restarts=restarts, polish=polish, progress=terminal_progress("PSO"),
+        stages=parse_stages(stages),
     )  # fmt: skip
     if result.contact_note:
         print(result.contact_note, file=sys.stderr)

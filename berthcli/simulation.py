@@ -285,8 +285,7 @@ def simulate(
     }
     if run.model == "extended":
         assert scenario.extended is not None
-        arm = scenario.extended.arm
-        meta["extended"] = {"K_t": arm.K_t, "C_t": arm.C_t, "K_r": arm.K_r, "C_r": arm.C_r,
+        meta["extended"] = {**scenario.extended.arm.sections(),
                             "net_normal": scenario.extended.net_normal}
         del meta["params"]["arm"]  # the paper model's arm does not enter the extended model
     if run.source is not None:

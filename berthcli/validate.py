@@ -34,7 +34,7 @@ from berthcli.errors import BerthError, is_file
 from berthcli.fit.metrics import DEFORMATION_NAMES, deformation_scores, mean_defined, r2
 from berthcli.io.config import ParamFile, Scenario, bundled, load_params, load_scenario
 from berthcli.io.traces import Trace
-from berthcli.models.params import EXTENDED_ARM, Parameter, ParameterSet
+from berthcli.models.params import Parameter, ParameterSet
 
 # Scenarios ``berth validate`` runs when given none (docs/validation.md): the paper's two cases,
 # each with its shipped calibrated parameter file and its bundled MuJoCo reference trace.
@@ -152,18 +152,21 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
         result = solve(run.problem, solver, tol.rtol, tol.atol, tol.max_step)
         meta = {"generator": "berth validate", "model": "extended", "solver": solver,
                 "penetration": run.penetration, "params": params_dict(params),
-                "extended": {"K_t": arm.K_t, "C_t": arm.C_t, "K_r": arm.K_r, "C_r": arm.C_r}}
+                "extended": arm.sections()}
         return ModelRun(to_trace(run, result.y, meta), solver, result.wall_s, dict(result.stats))
 
-    table = ParameterSet(Parameter(name, value) for name, value in
-                         zip(EXTENDED_ARM, arm.as_array(), strict=True))
+    table = ParameterSet(Parameter(name, value) for name, value in arm.named().items()
+                         if arm.grasp or not name.startswith(("K_g", "C_g")))
     key = "extended_" + "_".join(Path(t).stem for t in traces) if traces else "extended"
     return Model(
         key=key,
         label=f"extended, fit on {on}",
         description="extended LPM: end-effector and target rotation, the arm at "
-        f"{_arm_site(scenario)} (translational and rotational spring-dampers), the net clamp "
-        "force X_n, friction at "
+        f"{_arm_site(scenario)} ("
+        + ("the multibody arm's 6 x 6 stiffness and damping scaled per degree of freedom"
+           if arm.matrix else "translational and rotational spring-dampers")
+        + ("; a rotational spring-damper at the grasp" if arm.grasp else "")
+        + "), the net clamp force X_n, friction at "
         f"the contact point; arm parameters from {pf.path.name} (calibrated on {on})",
         parameters=table,
         solvers=tuple(s for s in EXTENDED_SOLVERS if s != "rk4"),
@@ -552,7 +555,10 @@ def validate(
     free = scenario.geometry is not None and scenario.geometry.jaws is not None
     for model in models_for(scenario, params):
         evaluations = []
-        for penetration in (s for s in SOURCES if s == "trace" or free):
+        sources = [s for s in SOURCES if s == "trace" or free]
+        if model.penetration not in sources:  # e.g. --penetration hold: scored too
+            sources.append(model.penetration)
+        for penetration in sources:
             for i, (trace, long) in enumerate(zip(traces, longs, strict=True)):
                 if progress is not None:
                     progress(f"{model.label}: {solver}, {penetration}, on {_name(trace)}")

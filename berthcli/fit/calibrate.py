@@ -59,13 +59,16 @@ from berthcli.models.params import (
     CY,
     CZ,
     EXTENDED_ARM,
+    GRASP,
     KX,
     KY,
     KZ,
+    MATRIX_ARM,
     PAPER_ARM,
     ExtendedArm,
     Parameter,
     ParameterSet,
+    member_index,
 )
 from berthcli.simulation import setup, trace_states
 
@@ -82,6 +85,7 @@ class Space:
     model: str  # "paper" | "extended"
     parameters: tuple[Parameter, ...]
     columns: np.ndarray  # indices into the model's parameter vector
+    arm: ExtendedArm | None = None  # the extended arm the varying parameters replace parts of
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -133,18 +137,22 @@ def paper_space(settings: CalibrationSettings, free_running: bool = False) -> Sp
 
 
 def extended_space(ext: ExtendedSettings) -> Space:
-    """(K_t, C_t, K_r, C_r) x (x, y, z) at the arm's action point; log10 search when the
+    """(K_t, C_t, K_r, C_r) x (x, y, z) at the arm's action point, or for the matrix arm the
+    scales (K_scale, C_scale) x (tx ... rz) of the multibody arm's 6 x 6 matrices; then the
+    grasp's (K_g, C_g) x (x, y, z) when the settings calibrate it. log10 search when the
     settings ask (the ranges span decades)."""
     from berthcli.models import extended as xm
 
-    starts = {"K_t": xm.KT, "C_t": xm.CT, "K_r": xm.KR, "C_r": xm.CR}
+    starts = {"K_t": xm.KT, "C_t": xm.CT, "K_r": xm.KR, "C_r": xm.CR, "K_scale": xm.KS,
+              "C_scale": xm.CS, "K_g": xm.KG, "C_g": xm.CG}
+    names = (MATRIX_ARM if ext.arm.matrix else EXTENDED_ARM) + (GRASP if ext.grasp else ())
     parameters, columns = [], []
-    for name in EXTENDED_ARM:
-        group, axis = name.split(",")
+    for name in names:
+        group = name.split(",")[0]
         lo, hi = ext.bounds[group]
         parameters.append(Parameter(name, lo, lo, hi, vary=True, log=ext.log))
-        columns.append(starts[group] + "xyz".index(axis))
-    return Space("extended", tuple(parameters), np.array(columns))
+        columns.append(starts[group] + member_index(name))
+    return Space("extended", tuple(parameters), np.array(columns), ext.arm)
 
 
 def space_for(scenario: Scenario, model: str) -> Space:
@@ -206,7 +214,8 @@ class Calibration:
     @property
     def extended(self) -> ExtendedArm:
         """The extended model's arm (docs/models.md), for an extended-model calibration."""
-        return ExtendedArm.from_array(self.values)
+        assert self.space.arm is not None
+        return self.space.arm.with_named(dict(zip(self.space.names, self.values, strict=True)))
 
 
 def make_case(
@@ -223,7 +232,7 @@ def case_states(case: Case, params: np.ndarray, space: Space, solver_tol):
     prob = case.problem
     out, _, status = driver.run_batch(
         params, prob.y0, prob.t, prob.pen_t, prob.pen_d, prob.pen_r, *solver_tol,
-        model=space.model,
+        model=prob.model,
     )  # fmt: skip
     return trace_states(prob, out), status
 
@@ -362,10 +371,14 @@ def calibrate(
     restarts: int = 1,
     polish: bool | None = None,
     progress: Callable[[int, int, float], None] | None = None,
+    long_traces: list[Trace] | None = None,
 ) -> Calibration:
     """Fit the arm parameters of ``model`` (default: the scenario's) to one or several traces,
     the objective summed over them. The scenario's contact law (already set from --params or
     a contact fit) is held fixed.
+
+    With ``long_traces`` (the same runs over a longer window) the polish refines the swarm's
+    best on the long objective (:func:`polish_long`) instead of the swarm's own.
     """
     settings = scenario.calibration
     model = model or scenario.model
@@ -393,7 +406,20 @@ def calibrate(
     polished = None
     if polish:
         try:
-            x, polished = polish_best(cases, base, space, x, tol)
+            if long_traces:
+                long_cases = [make_long_case(scenario, tr, model) for tr in long_traces]
+                # the swarm's best over its short window may extrapolate worse than the
+                # scenario's own values (for the matrix arm: the multibody arm itself)
+                starts = np.vstack([x, scenario_start(scenario, space)])
+                costs = (long_residuals(cases, long_cases, base, space, starts, tol) ** 2).sum(1)
+                x, polished = polish_long(cases, long_cases, base, space,
+                                          starts[int(np.argmin(costs))], tol)
+                polished["start"] = ("swarm", "scenario")[int(np.argmin(costs))]
+                polished["stages_s"] = [round(float(min(tr.t[-1] - tr.t[0] for tr in group)), 9)
+                                        for group in (traces, long_traces)]
+                evaluations += 2
+            else:
+                x, polished = polish_best(cases, base, space, x, tol)
         except (ComputationError, ValueError) as exc:  # a finished swarm is not thrown away
             polished = {"failed": str(exc), "nfev": 0}
         evaluations += polished["nfev"]
@@ -425,6 +451,112 @@ def calibrate(
         restarts=spread if restarts > 1 else [],
         polish=polished,
     )
+
+
+# The long-window objective (docs/validation.md): a free-running stand-in is judged on absolute
+# positions at the swarm's window and over the long window, and on the deformation over the
+# long window; weights on the squared residuals, a position channel over the long window = 1
+SHORT_WEIGHT = 4.0  # the swarm's own objective over its window: the short horizon kept
+DEFORMATION_WEIGHT = 9.0  # a deformation channel, RMS error over its range (NRMSE)
+FD_STEP = 1e-3  # forward-difference step of the long polish's Jacobian, search coordinates
+LONG_EVALUATIONS = 25  # least-squares iterations of the long polish (each one Jacobian batch)
+
+
+def scenario_start(scenario: Scenario, space: Space) -> np.ndarray:
+    """The scenario's own values of the varying parameters, search coordinates, in bounds."""
+    named = (space.arm.named() if space.arm is not None
+             else scenario.lpm_params().named())
+    with np.errstate(divide="ignore"):  # log10(0) = -inf: clipped to the lower bound
+        x = space.coordinates(np.array([named[n] for n in space.names]))
+    return np.clip(x, space.lower, space.upper)
+
+
+@dataclass(frozen=True)
+class LongCase:
+    """One trace over the long window: its problem, reference channels and the scales that
+    turn model - reference into the long objective's residuals."""
+
+    problem: Problem
+    reference: np.ndarray  # (n, 18)
+    position_scale: np.ndarray  # (9,): sqrt(n 9 variance); inf for a channel that does not move
+    deformation_scale: np.ndarray  # (6,): range sqrt(n 6 / weight); inf below MIN_RANGE
+
+
+def make_long_case(scenario: Scenario, trace: Trace, model: str) -> LongCase:
+    """The long-window case of ``trace`` (:data:`DEFORMATION_WEIGHT`, docs/validation.md)."""
+    from berthcli.fit.metrics import MIN_RANGE, deformation
+
+    reference = trace.state_matrix()
+    n = reference.shape[0]
+    var = reference[:, :9].var(axis=0)
+    span = np.ptp(deformation(reference), axis=0)
+    return LongCase(
+        setup(scenario, trace, model=model).problem, reference,
+        np.where(var > 1e-24, np.sqrt(n * 9 * var), np.inf),
+        np.where(span >= MIN_RANGE, span * np.sqrt(n * 6 / DEFORMATION_WEIGHT), np.inf),
+    )  # fmt: skip
+
+
+def long_residuals(cases: list[Case], long_cases: list[LongCase], base: np.ndarray,
+                   space: Space, x: np.ndarray, tol) -> np.ndarray:
+    """Residuals (rows of ``x``, one compiled batch per case) whose squared norm is the long
+    objective: the swarm's objective (x :data:`SHORT_WEIGHT`), the absolute positions over the
+    long window (variance-normalised) and the deformation channels over it (NRMSE)."""
+    from berthcli.fit.metrics import deformation
+
+    x = np.atleast_2d(x)
+    params = np.repeat(base[None, :], x.shape[0], axis=0)
+    params[:, space.columns] = space.values(x)
+    parts = []
+    for case in cases:
+        states, status = case_states(case, params, space, tol)
+        _check(status)
+        n = case.reference.shape[0]
+        w = np.sqrt(SHORT_WEIGHT * case.weights / n)
+        parts.append(((states - case.reference) * w).reshape(x.shape[0], -1))
+    for case in long_cases:
+        states, status = case_states(case, params, space, tol)
+        _check(status)
+        pos = (states[..., :9] - case.reference[:, :9]) / case.position_scale
+        dfm = ((deformation(states) - deformation(case.reference)) / case.deformation_scale)
+        parts += [pos.reshape(x.shape[0], -1), dfm.reshape(x.shape[0], -1)]
+    return np.concatenate(parts, axis=1)
+
+
+def _check(status: np.ndarray) -> None:
+    if np.any(status != 0):
+        raise ComputationError("polish: the kernel abandoned a run")
+
+
+def polish_long(cases: list[Case], long_cases: list[LongCase], base: np.ndarray, space: Space,
+                x0: np.ndarray, tol) -> tuple[np.ndarray, dict]:
+    """Refine the best particle on the long objective (:func:`long_residuals`) with scipy's
+    least_squares inside the bounds; the Jacobian by forward differences, all its columns one
+    compiled batch. ``nfev`` counts every parameter set run."""
+    from scipy.optimize import least_squares
+
+    count = [0]
+    lower, upper = space.lower, space.upper
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        count[0] += 1
+        return long_residuals(cases, long_cases, base, space, x, tol)[0]
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        step = np.where(x + FD_STEP <= upper, FD_STEP, -FD_STEP)  # stay inside the bounds
+        rows = np.vstack([x, x + np.diag(step)])
+        count[0] += rows.shape[0]
+        r = long_residuals(cases, long_cases, base, space, rows, tol)
+        return ((r[1:] - r[0]) / step[:, None]).T
+
+    start = np.clip(x0, lower, upper)
+    before = float(np.sum(fun(start) ** 2))
+    fit = least_squares(fun, start, jac=jac, bounds=(lower, upper), x_scale="jac", method="trf",
+                        max_nfev=LONG_EVALUATIONS)
+    after = float(np.sum(fit.fun**2))
+    x = fit.x if after <= before else start
+    return x, {"cost_before": before, "cost_after": min(after, before), "nfev": count[0],
+               "status": int(fit.status)}
 
 
 def polish_best(cases: list[Case], base: np.ndarray, space: Space, x0: np.ndarray, tol):

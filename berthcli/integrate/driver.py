@@ -583,7 +583,8 @@ def run_batch(P, y0, t_out, pen_t, pen_d, pen_r, rtol=1e-6, atol=1e-10, max_step
 
 def too_stiff(p, model: str = "paper") -> str:
     """Why a run was abandoned for its work budget, naming the stiffest mode."""
-    name, rate = (ext if model == "extended" else pm).stiffest_rate(np.asarray(p, dtype=np.float64))
+    module = {"extended": ext, "jaws": jm}.get(model, pm)
+    name, rate = module.stiffest_rate(np.asarray(p, dtype=np.float64))
     return (f"too stiff for the explicit method: the mean step fell below {MIN_MEAN_STEP:g} s "
             f"after {WORK_STEPS} steps; the stiffest mode is {name} = {rate:.3g} 1/s (check the "
             "parameters, or try an implicit solver: ode15s, ode23t)")

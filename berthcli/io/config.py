@@ -114,6 +114,9 @@ class CalibrationSettings:
 
 
 EXTENDED_GROUPS = tuple(TOML_GROUPS["extended"])  # K_t, C_t, K_r, C_r: [extended] keys
+MATRIX_GROUPS = tuple(TOML_GROUPS["matrix"])  # K_scale, C_scale: arm = "matrix"
+GRASP_GROUPS = tuple(TOML_GROUPS["grasp"])  # K_g, C_g
+ARM_KINDS = ("diagonal", "matrix")
 
 
 @dataclass(frozen=True)
@@ -124,6 +127,7 @@ class ExtendedSettings:
     net_normal: bool  # apply X_n = F_sx - F_dx (item 1 of docs/models.md)
     bounds: dict[str, tuple[float, float]]  # per group, physical units
     log: bool  # search log10 of the parameters (the ranges span decades)
+    grasp: bool = False  # calibrate the grasp's rotational spring-damper K_g, C_g too
 
 
 @dataclass(frozen=True)
@@ -181,6 +185,11 @@ class Scenario:
             )
         extended = self.extended
         if params.extended is not None and extended is not None:
+            if params.extended.matrix and (self.geometry is None
+                                           or self.geometry.arm_stiffness is None):
+                raise BerthError(f"{params.path}: [extended] arm = \"matrix\" needs the "
+                                 f"multibody arm's 6 x 6 stiffness, which {self.path} has not "
+                                 "([geometry] mjcf with a six-hinge arm)")
             extended = replace(extended, arm=params.extended)
         return replace(self, arm=params.arm or self.arm, contact=contact, extended=extended)
 
@@ -289,7 +298,8 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
     cal.done()
 
     geometry = _read_geometry(root.table("geometry"), masses) if root.has("geometry") else None
-    extended = _read_extended(root.table("extended")) if root.has("extended") else None
+    extended = (_read_extended(root.table("extended"), geometry) if root.has("extended")
+                else None)
     if model == "extended" and (geometry is None or extended is None):
         raise BerthError(f"{path}: model = \"extended\" needs [geometry] and [extended] sections")
     root.done()
@@ -317,24 +327,43 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
 
 
 def _read_extended_arm(t: Table) -> ExtendedArm:
-    return ExtendedArm(*(t.vector(g, 3, gt=0.0) for g in EXTENDED_GROUPS))
+    """The arm of an [extended] section: ``arm = "diagonal"`` (default: K_t, C_t, K_r, C_r, x y
+    z) or ``"matrix"`` (K_scale, C_scale on tx ty tz rx ry rz, default 1: the multibody arm's
+    own 6 x 6 matrices; K_t ... may stay as the diagonal's start), and the grasp K_g, C_g
+    (default 0: none)."""
+    matrix = t.str("arm", "diagonal", choices=ARM_KINDS) == "matrix"
+    diagonal = (t.vector(g, 3, [1.0] * 3, gt=0.0) if matrix else t.vector(g, 3, gt=0.0)
+                for g in EXTENDED_GROUPS)
+    scales = ((t.vector(g, 6, [1.0] * 6, gt=0.0) for g in MATRIX_GROUPS) if matrix
+              else (None, None))
+    grasp = (t.vector(g, 3, [0.0] * 3, ge=0.0) for g in GRASP_GROUPS)
+    return ExtendedArm(*diagonal, *scales, *grasp)
 
 
-def _read_extended(t: Table) -> ExtendedSettings:
-    """[extended]: the model's arm, X_n switch and ``[extended.bounds]`` per group."""
+def _read_extended(t: Table, geometry: Geometry | None) -> ExtendedSettings:
+    """[extended]: the model's arm, X_n switch, whether the grasp is calibrated, and
+    ``[extended.bounds]`` per group the calibration varies."""
     arm = _read_extended_arm(t)
+    if arm.matrix and (geometry is None or geometry.arm_stiffness is None):
+        raise t.fail("arm", '"matrix" needs the multibody arm\'s 6 x 6 stiffness: [geometry] '
+                     "mjcf with a six-hinge arm")
     net_normal = t.bool("net_normal", True)
     log = t.bool("log_search", True)
+    grasp = t.bool("grasp", False)
     b = t.table("bounds")
     bounds = {}
-    for g in EXTENDED_GROUPS:
+    for g in ((MATRIX_GROUPS if arm.matrix else EXTENDED_GROUPS)
+              + (GRASP_GROUPS if grasp else ())):
         lo, hi = b.vector(g, 2, gt=0.0)
         if not lo < hi:
             raise b.fail(g, f"lower bound {lo:g} must be below the upper bound {hi:g}")
         bounds[g] = (lo, hi)
+    for g in EXTENDED_GROUPS:  # a diagonal arm's bounds may stay beside a matrix arm's
+        if b.has(g) and g not in bounds:
+            b.vector(g, 2, gt=0.0)
     b.done()
     t.done()
-    return ExtendedSettings(arm, net_normal, bounds, log)
+    return ExtendedSettings(arm, net_normal, bounds, log, grasp)
 
 
 def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:

@@ -444,5 +444,13 @@ def extended_vector(
     v[[MUS, MUD, EPSV]] = (p.mu_s, p.mu_d, p.eps_v)
     v[XYZ] = 1.0 if p.slip_axes == "xyz" else 0.0
     v[NETX] = 1.0 if net_normal else 0.0
+    if arm.matrix:
+        if geometry.arm_stiffness is None or geometry.arm_damping is None:
+            raise ValueError("the matrix arm needs the multibody arm's 6 x 6 stiffness and "
+                             "damping ([geometry] mjcf with a six-hinge arm)")
+        v[ARM6] = 1.0
+        v[K0 : K0 + 36], v[C0 : C0 + 36] = geometry.arm_stiffness, geometry.arm_damping
+        v[KS : KS + 6], v[CS : CS + 6] = arm.K_scale, arm.C_scale
+    v[KG : KG + 3], v[CG : CG + 3] = arm.K_g, arm.C_g
     fill_derived(v)
     return v

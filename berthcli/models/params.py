@@ -35,14 +35,29 @@ DECLARED: dict[str, tuple[str, str]] = {
                              ("K_r", "N m/rad", "rotational stiffness"),
                              ("C_r", "N m s/rad", "rotational damping"))
        for a in "xyz"},
+    **{f"{g},{d}": ("", f"scale of the multibody arm's 6 x 6 {what} on {d}")
+       for g, what in (("K_scale", "stiffness"), ("C_scale", "damping"))
+       for d in ("tx", "ty", "tz", "rx", "ry", "rz")},
+    **{f"{g},{a}": (unit, f"grasp {what} {a} (end-effector relative to target)")
+       for g, unit, what in (("K_g", "N m/rad", "rotational stiffness"),
+                             ("C_g", "N m s/rad", "rotational damping"))
+       for a in "xyz"},
 }
 # The paper model's arm in the paper's order (Section 4: Tables 4 and 6)
 PAPER_ARM = ("k_RX", "c_RX", "k_RY", "c_RY", "k_RZ", "c_RZ")
 EXTENDED_ARM = tuple(f"{g},{a}" for g in ("K_t", "C_t", "K_r", "C_r") for a in "xyz")
-# How the parameter files group them ([section] key = [members]): the file format
+# The extended arm as the multibody arm's 6 x 6 matrices scaled per degree of freedom
+# (translation then rotation), and the grasp's rotational spring-damper
+ARM_DOFS = ("tx", "ty", "tz", "rx", "ry", "rz")
+MATRIX_ARM = tuple(f"{g},{d}" for g in ("K_scale", "C_scale") for d in ARM_DOFS)
+GRASP = tuple(f"{g},{a}" for g in ("K_g", "C_g") for a in "xyz")
+# How the parameter files group them ([section] key = [members]): the file format; the
+# [extended] section holds the diagonal arm or the matrix arm, and optionally the grasp
 TOML_GROUPS: dict[str, dict[str, tuple[str, ...]]] = {
     "arm": {"k": ("k_RX", "k_RY", "k_RZ"), "c": ("c_RX", "c_RY", "c_RZ")},
     "extended": {g: tuple(f"{g},{a}" for a in "xyz") for g in ("K_t", "C_t", "K_r", "C_r")},
+    "matrix": {g: tuple(f"{g},{d}" for d in ARM_DOFS) for g in ("K_scale", "C_scale")},
+    "grasp": {g: tuple(f"{g},{a}" for a in "xyz") for g in ("K_g", "C_g")},
 }
 
 
@@ -236,6 +251,10 @@ class Geometry:
     source: str = ""
     jaws: tuple[Jaw, Jaw] | None = None  # sx, dx: for the free-running clamps
     arm_site: str = ""  # where the arm acts: the MJCF site (or "" for explicit offsets)
+    # the multibody arm's 6 x 6 stiffness and damping at the arm site (translation, rotation;
+    # row-major), the prior of the matrix arm; from the MJCF's arm joints
+    arm_stiffness: tuple[float, ...] | None = None
+    arm_damping: tuple[float, ...] | None = None
 
     @staticmethod
     def zero(masses: tuple[float, float, float]) -> Geometry:
@@ -247,17 +266,56 @@ class Geometry:
 
 @dataclass(frozen=True)
 class ExtendedArm:
-    """The extended model's 12 arm parameters at the wrist (docs/models.md), x y z each."""
+    """The extended model's arm at its action point (docs/models.md): the diagonal
+    spring-dampers K_t, C_t, K_r, C_r (x y z each), or, with ``K_scale``/``C_scale`` (6 each),
+    the multibody arm's 6 x 6 matrices scaled per degree of freedom; and the grasp's rotational
+    spring-damper K_g, C_g (zero: none)."""
 
     K_t: tuple[float, float, float]  # N/m, translational stiffness
     C_t: tuple[float, float, float]  # N s/m
     K_r: tuple[float, float, float]  # N m/rad, rotational stiffness
     C_r: tuple[float, float, float]  # N m s/rad
+    K_scale: tuple[float, ...] | None = None  # the matrix arm (arm = "matrix"), tx ty tz rx ry rz
+    C_scale: tuple[float, ...] | None = None
+    K_g: tuple[float, float, float] = (0.0, 0.0, 0.0)  # N m/rad, grasp
+    C_g: tuple[float, float, float] = (0.0, 0.0, 0.0)  # N m s/rad
 
-    def as_array(self) -> np.ndarray:
-        return np.array([*self.K_t, *self.C_t, *self.K_r, *self.C_r], dtype=np.float64)
+    @property
+    def matrix(self) -> bool:
+        return self.K_scale is not None
 
-    @staticmethod
-    def from_array(v) -> ExtendedArm:
-        v = [float(x) for x in v]
-        return ExtendedArm(tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9]), tuple(v[9:12]))
+    @property
+    def grasp(self) -> bool:
+        return any(self.K_g) or any(self.C_g)
+
+    def sections(self) -> dict[str, list[float] | str]:
+        """The [extended] keys of a parameter file: the arm it uses, the grasp if any."""
+        groups = dict(TOML_GROUPS["matrix" if self.matrix else "extended"])
+        if self.grasp:
+            groups |= TOML_GROUPS["grasp"]
+        values = self.named()
+        return ({"arm": "matrix"} if self.matrix else {}) | {
+            key: [values[m] for m in members] for key, members in groups.items()}
+
+    def named(self) -> dict[str, float]:
+        """The values by declared name, of the arm in use (and the grasp)."""
+        groups = MATRIX_ARM if self.matrix else EXTENDED_ARM
+        return {name: float(getattr(self, name.split(",")[0])[member_index(name)])
+                for name in groups + GRASP}
+
+    def with_named(self, values: Mapping[str, float]) -> ExtendedArm:
+        """A copy with some parameters replaced by declared name (e.g. a calibration's)."""
+        fields: dict[str, list[float]] = {}
+        for name, value in values.items():
+            group = name.split(",")[0]
+            current = getattr(self, group)
+            if current is None:  # a matrix parameter on a diagonal arm: start the matrix arm
+                current = (1.0,) * len(ARM_DOFS)
+            fields.setdefault(group, list(current))[member_index(name)] = float(value)
+        return replace(self, **{g: tuple(v) for g, v in fields.items()})
+
+
+def member_index(name: str) -> int:
+    """Position of a parameter in its group ("K_t,y" -> 1, "K_scale,rx" -> 3)."""
+    _, member = name.split(",")
+    return ARM_DOFS.index(member) if member in ARM_DOFS else "xyz".index(member)

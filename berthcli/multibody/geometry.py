@@ -161,6 +161,11 @@ def read_geometry(
     if all(name in by_name for name in jaws):
         jaw_geometry = tuple(_read_jaw(by_name[name], pad, closing, c3, mjcf)
                              for name, pad, closing in zip(jaws, pads, (1.0, -1.0), strict=True))
+    try:  # the matrix arm's prior, when the arm is a chain of six hinges
+        stiffness, damping = (tuple(float(v) for v in m.ravel())
+                              for m in arm_matrices(mjcf, arm, ee_root, rigid_root))
+    except BerthError:
+        stiffness = damping = None
     return Geometry(
         masses=(c1.mass, t2.mass, float(m3)),
         inertia_chaser=t(c1.inertia),
@@ -173,6 +178,8 @@ def read_geometry(
         source=str(mjcf),
         jaws=jaw_geometry,
         arm_site=arm_site,
+        arm_stiffness=stiffness,
+        arm_damping=damping,
     )
 
 

@@ -149,6 +149,8 @@ def param_sections(
     elif cal.polish is not None:
         record["polish_cost_before"] = cal.polish["cost_before"]
         record["polish_cost_after"] = cal.polish["cost_after"]
+        if "stages_s" in cal.polish:
+            record["stages"] = cal.polish["stages_s"]
     record["model"] = cal.space.model
     record["penetration"] = scenario.contact.penetration
     return {
@@ -159,11 +161,12 @@ def param_sections(
     }
 
 
-def arm_sections(cal: Calibration) -> dict[str, dict[str, list[float]]]:
-    """``[arm]`` (paper model: k, c) or ``[extended]`` (K_t, C_t, K_r, C_r), x y z each, as the
-    parameter files group them (:data:`berthcli.models.params.TOML_GROUPS`)."""
-    section = "extended" if cal.space.model == "extended" else "arm"
-    return {section: cal.parameters.group(section)}
+def arm_sections(cal: Calibration) -> dict[str, dict]:
+    """``[arm]`` (paper model: k, c) or ``[extended]`` (its arm, and the grasp when it has one),
+    as the parameter files group them (:data:`berthcli.models.params.TOML_GROUPS`)."""
+    if cal.space.model == "extended":
+        return {"extended": cal.extended.sections()}
+    return {"arm": cal.parameters.group("arm")}
 
 
 def history_csv(cal: Calibration) -> str:

@@ -154,6 +154,12 @@ def test_cli_writes_parameters_history_and_json(run_cli, tmp_path, lpm_trace):
         (["--channels", "forces"], ["--channels"]),
         (["missing.csv"], ["missing.csv", "file not found"]),
         (["--window", "1:2"], ["--window", "outside the data"]),
+        (["--stages", "0.5,0.025"], ["--stages", "0 < SWARM_S <= POLISH_S"]),
+        (["--stages", "0.025"], ["--stages", "SWARM_S,POLISH_S"]),
+        (["--stages", "0.025,0.5", "--window", "6.975:7.0"], ["--stages", "drop --window"]),
+        (["--stages", "0.025,0.5", "--no-polish"], ["--stages", "drop --no-polish"]),
+        (["--stages", "0.01,0.5", str(ROOT / "reference_data/mb_1mms.csv")],
+         ["mb_1mms.csv", "--stages", "outside the data"]),
     ],
 )
 def test_cli_bad_input(run_cli, tmp_path, args, fragments):
@@ -221,3 +227,15 @@ def test_the_shipped_paper_calibrations_reproduce_byte_for_byte(run_cli, tmp_pat
     assert out.read_text() == shipped
     assert ((tmp_path / f"{name}.history.csv").read_bytes()
             == (ROOT / f"configs/{name}.history.csv").read_bytes())
+
+
+def test_the_shipped_free_running_calibration_reproduces_byte_for_byte(run_cli, tmp_path,
+                                                                      monkeypatch):
+    """The README's command remakes configs/calibrated_free_joint.toml exactly: the swarm over
+    25 ms of both long traces, then the polish over 0.5 s."""
+    monkeypatch.chdir(ROOT)
+    out = tmp_path / "calibrated_free_joint.toml"
+    r = run_cli("calibrate", "reference_data/mb_1mms_long.csv", "reference_data/mb_3mms_long.csv",
+                "--scenario", "configs/free_running.toml", "--stages", "0.025,0.5", "--out", out)
+    assert r.code == 0, r.err
+    assert out.read_text() == (ROOT / "configs/calibrated_free_joint.toml").read_text()

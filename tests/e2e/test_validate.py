@@ -153,11 +153,12 @@ def test_table_formats():
 # --------------------------------------------------------------------------------------------
 # one scenario, every solver, with a hold-out: Table 7, the report folder, JSON
 # --------------------------------------------------------------------------------------------
-def mean_position_r2(trace: Path, params: Path, folder: Path) -> float:
+def mean_position_r2(trace: Path, params: Path, folder: Path, *options: str) -> float:
     """Mean R² = 1 - RSS/TSS over the nine position channels of ``berth simulate`` with
     ``params`` along ``trace``, computed here from the two CSV files."""
     out = folder / f"{trace.stem}.csv"
-    code, _, err = run_main("simulate", "--trace", trace, "--params", params, "--out", out)
+    code, _, err = run_main("simulate", "--trace", trace, "--params", params, "--out", out,
+                            *options)
     assert code == 0, err
     reference, model = read_trace(trace), read_trace(out)
     r2 = [1.0 - ((reference.data[c] - model.data[c]) ** 2).sum()
@@ -525,3 +526,17 @@ def test_a_trace_is_validated_with_the_scenario_its_meta_names(run_cli, tmp_path
     assert r.code == 0, r.err
     assert "berth: scenario" not in r.err  # the console output names what it used:
     assert "parameters: `" in r.out and "calibrated_1mms.toml" in r.out
+
+
+def test_validate_with_the_hold_source_scores_the_hold_run(run_cli, tmp_path):
+    """`--penetration hold --json` once ended in an IndexError: only the trace and model
+    sources were scored, and the model's own (hold) had no evaluation."""
+    params = tmp_path / "arm.toml"  # an [arm] only: it records no clamp force source
+    params.write_text('[arm]\nk = [1.0e5, 2.0e5, 0.0]\nc = [1.0e5, 0.0, 1.33e3]\n')
+    r = run_cli("validate", "--params", params, "--penetration", "hold", "--solvers", "kernel",
+                "--repeats", "1", "--json")
+    assert r.code == 0, r.err
+    paper = json.loads(r.out)["models"][0]
+    assert paper["penetration"] == "hold"
+    assert paper["mean_r2_displacement"] == pytest.approx(
+        mean_position_r2(MB1, params, tmp_path, "--penetration", "hold"), abs=1e-9)

@@ -156,7 +156,7 @@ def test_calibration_recovers_the_identifiable_parameters(tmp_path):
     trace = read_trace(path)
     cal = calibrate(scenario, [trace], model="extended", seed=3)
     assert np.nanmean(fit_quality(scenario, trace, cal)[:9]) >= 0.9999
-    truth = ARM.as_array()
+    truth = np.array([ARM.named()[n] for n in cal.space.names])  # K_t, C_t, K_r, C_r x y z
     identifiable = standard_errors(run, trace.state_matrix(), truth) < 0.01
     assert identifiable.sum() >= 6
     np.testing.assert_allclose(cal.values[identifiable], truth[identifiable], rtol=0.05)
