@@ -296,9 +296,13 @@ class SimulationResult:
 def simulate(
     *, trace: PathLike | None = None, scenario: PathLike | None = None,
     params: PathLike | None = None, solver: str | None = None, t_end: float | None = None,
-    model: str | None = None, penetration: str | None = None,
+    model: str | None = None, penetration: str | None = None, step: float | None = None,
+    substeps: int | None = None,
 ) -> SimulationResult:
     """Run the LPM (eq. 7, or the extended model) with one solver.
+
+    ``step`` (s) and ``substeps``: the communication step and RK4 substeps of the ``fixed``
+    solver (free-running only; default 1 ms and 10, :mod:`berthcli.integrate.fixed`).
 
     With ``trace``: its initial state, time grid and (for ``penetration="trace"``) clamp
     penetrations; without: the scenario's initial velocities with the penetration held. The
@@ -317,8 +321,105 @@ def simulate(
         sc, pf = scenario_and_params(_path(scenario), _path(params))
     sc = with_penetration(sc, penetration_for(pf, penetration, sc))
     chosen = model_for(pf, model, sc)
-    sim, result = run(sc, reference, solver=solver, t_end=t_end, model=chosen)
+    sim, result = run(sc, reference, solver=solver, t_end=t_end, model=chosen, step=step,
+                      substeps=substeps)
     return SimulationResult(sim, result, chosen, sc.contact.penetration, note)
+
+
+# ---------------------------------------------------------------------------------------------
+# berth realtime, berth export fmu: the free-running model in fixed steps
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class FreeRunning:
+    """The free-running model (penetration = "model") a rig runs: its run setup (initial state
+    from the trace's first sample, or the scenario), scenario, model and parameter file."""
+
+    setup: Any  # berthcli.simulation.Setup
+    scenario: Scenario
+    model: str
+    params: Path | None
+    trace: Path | None
+    note: str | None
+
+
+def free_running(
+    *, trace: PathLike | None = None, scenario: PathLike | None = None,
+    params: PathLike | None = None, model: str | None = None,
+) -> FreeRunning:
+    """The free-running problem of ``berth realtime`` and ``berth export fmu``: as
+    :func:`simulate` chooses scenario, parameters and model, with the clamp forces always the
+    model's own (a parameter file calibrated with another source is refused)."""
+    from berthcli.io.config import model_for, penetration_for
+    from berthcli.io.inputs import command_inputs, scenario_and_params, with_penetration
+    from berthcli.simulation import setup
+
+    _choice("--model", model, MODELS)
+    reference, note = None, None
+    if trace is not None:
+        inputs = command_inputs(_path(scenario), _path(params), [Path(trace)], None)
+        sc, pf, (reference,), note = inputs.scenario, inputs.params, inputs.traces, inputs.note
+    else:
+        sc, pf = scenario_and_params(_path(scenario), _path(params))
+    sc = with_penetration(sc, penetration_for(pf, "model", sc))
+    chosen = model_for(pf, model, sc)
+    run = setup(sc, reference, model=chosen, penetration="model")
+    return FreeRunning(run, sc, chosen, _path(params), _path(trace), note)
+
+
+@dataclass
+class RealtimeResult:
+    """``berth realtime``: wall time per communication step and the scheme's accuracy."""
+
+    model: str
+    times: Any  # berthcli.realtime.StepTimes
+    accuracy: Any  # berthcli.realtime.Accuracy
+    note: str | None
+
+    def summary(self) -> dict[str, Any]:
+        t = self.times
+        return {"model": self.model, "step_s": t.step_s, "substeps": t.substeps,
+                "steps": int(t.ns.size), "simulated_s": t.step_s * t.ns.size,
+                "p50_us": t.percentile_us(50), "p99_us": t.percentile_us(99),
+                "max_us": t.max_us, "deadline_us": t.step_s * 1e6, "overruns": t.overruns,
+                "max_error_m": self.accuracy.max_m,
+                "max_position_error_m": self.accuracy.position_m,
+                "max_deformation_error_m": self.accuracy.deformation_m,
+                "error_window_s": self.accuracy.window_s}
+
+    def table(self) -> str:
+        s = self.summary()
+        return (f"{s['model']} model, free-running, {s['steps']} steps of {s['step_s']:g} s "
+                f"({s['substeps']} RK4 substeps each)\n"
+                f"wall per step: p50 {s['p50_us']:.2f} us, p99 {s['p99_us']:.2f} us, max "
+                f"{s['max_us']:.1f} us; deadline {s['deadline_us']:g} us, overruns "
+                f"{s['overruns']}\n"
+                f"max error vs the adaptive kernel over the first {s['error_window_s']:g} s: "
+                f"{s['max_error_m']:.3g} m (positions {s['max_position_error_m']:.3g}, "
+                f"deformation {s['max_deformation_error_m']:.3g})\n")
+
+
+def realtime(
+    *, trace: PathLike | None = None, scenario: PathLike | None = None,
+    params: PathLike | None = None, model: str | None = None, step: float | None = None,
+    substeps: int | None = None, steps: int | None = None,
+) -> RealtimeResult:
+    """Advance the free-running model ``steps`` communication steps (default 1e5) of ``step``
+    (default 1 ms) with ``substeps`` RK4 substeps (default 10), as a rig would; the wall time of
+    each step and the max error against the adaptive kernel (:mod:`berthcli.realtime`)."""
+    from berthcli import realtime as rt
+    from berthcli.integrate import fixed
+
+    step = fixed.DEFAULT_STEP if step is None else step
+    substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
+    steps = rt.DEFAULT_STEPS if steps is None else steps
+    fixed.check_settings(step, substeps)
+    if not 1 <= steps <= rt.MAX_STEPS:
+        raise BerthError(f"--steps: must be 1 to {rt.MAX_STEPS}, got {steps}")
+    free = free_running(trace=trace, scenario=scenario, params=params, model=model)
+    problem = free.setup.problem
+    acc = rt.accuracy(problem, step, substeps)
+    times = rt.time_steps(problem, step, substeps, steps)
+    return RealtimeResult(free.model, times, acc, free.note)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -108,6 +108,18 @@ PenetrationOpt = Annotated[
                  "after the first sample); default: the scenario's [contact] penetration."),
 ]
 
+StepOpt = Annotated[
+    float | None,
+    typer.Option("--step", parser=number("--step"),
+                 help="Communication step of the fixed-step scheme, s (default 1e-3: 1 kHz)."),
+]
+SubstepsOpt = Annotated[
+    int | None,
+    typer.Option("--substeps", parser=integer("--substeps", 1,
+                                              "berthcli.integrate.fixed:MAX_SUBSTEPS"),
+                 help="RK4 substeps per communication step, 1 to 10000 (default 10)."),
+]
+
 
 def say(message: str | None) -> None:
     """A note for the user on stderr (stdout stays for results and --json)."""
@@ -402,8 +414,11 @@ def simulate_cmd(
     solver: Annotated[
         str | None,
         typer.Option("--solver", help="ode23 ode45 ode78 ode113 ode15s ode23s ode23t ode23tb "
-                     "kernel (default: the scenario's)."),
+                     "kernel, or fixed (free-running: RK4 substeps in fixed communication "
+                     "steps, as a rig runs it) (default: the scenario's)."),
     ] = None,
+    step: StepOpt = None,
+    substeps: SubstepsOpt = None,
     t_end: Annotated[
         float | None,
         typer.Option("--t-end", parser=number("--t-end"),
@@ -424,7 +439,8 @@ def simulate_cmd(
 
     check_output("--out", out, [trace, params, scenario])
     run = api.simulate(trace=trace, scenario=scenario, params=params, solver=solver,
-                       t_end=t_end, model=model, penetration=penetration)
+                       t_end=t_end, model=model, penetration=penetration, step=step,
+                       substeps=substeps)
     run.write(out)
     say(run.note)  # only once the run succeeded: bad input gets its one line and nothing else
     summary = {**run.summary(), "out": str(out)}
@@ -434,6 +450,54 @@ def simulate_cmd(
         print(f"wrote {out}: {summary['samples']} samples; {run.model} model, "
               f"{summary['solver']} took {summary['wall_s'] * 1e3:.3f} ms for "
               f"{summary['sim_s']:.6g} s simulated", file=sys.stderr)
+
+
+# --------------------------------------------------------------------------------------------
+# berth realtime
+# --------------------------------------------------------------------------------------------
+ModelOpt = Annotated[
+    str | None,
+    typer.Option("--model", help="paper (eq. 7) or extended; default: the parameter file's arm "
+                 "section, else the scenario's model."),
+]
+FreeTraceOpt = Annotated[
+    Path | None,
+    typer.Option("--trace", parser=input_path("--trace"),
+                 help="Trace whose first sample is the initial state (nothing else is read); "
+                 "without it: the scenario's initial velocities and hold preloads."),
+]
+
+
+@app.command(
+    "realtime",
+    epilog="Example: berth realtime --params configs/calibrated_free_joint.toml "
+    "--trace reference_data/mb_1mms_long.csv --json",
+)
+def realtime_cmd(
+    scenario: ScenarioOpt = None,
+    params: ParamsOpt = None,
+    trace: FreeTraceOpt = None,
+    model: ModelOpt = None,
+    step: StepOpt = None,
+    substeps: SubstepsOpt = None,
+    steps: Annotated[
+        int | None,
+        typer.Option("--steps", parser=integer("--steps", 1, "berthcli.realtime:MAX_STEPS"),
+                     help="Communication steps to time, 1 to 1e8 (default 1e5)."),
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Step the free-running LPM one communication step at a time, as a HIL rig does: wall time
+    per step (p50, p99, max), overruns of the step deadline, max error vs the adaptive kernel."""
+    from berthcli import api
+
+    run = api.realtime(trace=trace, scenario=scenario, params=params, model=model, step=step,
+                       substeps=substeps, steps=steps)
+    say(run.note)
+    if json_out:
+        emit_json(run.summary())
+    else:
+        print(run.table(), end="")
 
 
 # --------------------------------------------------------------------------------------------

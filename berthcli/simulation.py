@@ -264,15 +264,18 @@ def simulate(
     t_end: float | None = None,
     model: str | None = None,
     penetration: str | None = None,
+    step: float | None = None,
+    substeps: int | None = None,
 ) -> tuple[Trace, Result]:
     """Run ``model`` (default: the scenario's) with ``solver`` (default: the scenario's) and
-    return the trace and result."""
+    return the trace and result; ``step``, ``substeps``: the ``fixed`` solver's."""
     from berthcli import __version__
 
     run = setup(scenario, trace, params, t_end, model=model, penetration=penetration)
     settings = scenario.solver
     name = solver or settings.name
-    result = solve(run.problem, name, settings.rtol, settings.atol, settings.max_step)
+    result = solve(run.problem, name, settings.rtol, settings.atol, settings.max_step,
+                   step=step, substeps=substeps)
     meta = {
         "generator": f"berth simulate {__version__}",
         "model": run.model,

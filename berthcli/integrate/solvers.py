@@ -12,6 +12,9 @@
 | ode23tb | TR-BDF2, written in the project                                        |
 | kernel  | the project's compiled integrator (:mod:`berthcli.integrate.driver`)       |
 
+``fixed`` (:mod:`berthcli.integrate.fixed`) is the free-running model's fixed-step scheme: RK4
+substeps inside fixed communication steps, what a HIL rig runs (``--step``, ``--substeps``).
+
 ``rk4`` (fixed-step RK4 at 0.25 us, :mod:`berthcli.integrate.reference`) is accepted too: it is the
 accuracy reference the others are checked against, and it makes the LPM traces with known
 parameters for the recovery tests.
@@ -41,6 +44,7 @@ SOLVERS: dict[str, str] = {
     "ode23tb": "TR-BDF2 (Hosea & Shampine 1996) (berth)",
     "kernel": "compiled Dormand-Prince 5(4) with events, x axis in closed form (berth, numba)",
 }
+FIXED = "fixed"  # RK4 substeps in fixed communication steps: free-running only, what a rig runs
 REFERENCE = "rk4"  # fixed-step RK4 at 0.25 us: the accuracy reference, not one of the paper's
 RK4_STEP = 2.5e-7  # s
 SCIPY_METHODS = {
@@ -103,6 +107,8 @@ def warm_up(solver: str, model: str = "paper") -> None:
 
 def describe(solver: str, model: str = "paper") -> str:
     """The method behind a solver name, for tables."""
+    if solver == FIXED:
+        return "RK4 substeps in fixed communication steps, switches at substep ends (berth)"
     if model == "extended" and solver == "kernel":
         return EXTENDED_KERNEL
     return SOLVERS.get(solver, "fixed-step RK4 at 0.25 us (berth reference)")
@@ -114,13 +120,17 @@ def solve(
     rtol: float = 1e-6,
     atol: float = 1e-10,
     max_step: float = np.inf,
+    step: float | None = None,
+    substeps: int | None = None,
 ) -> Result:
     """Run ``solver`` on ``problem``; the wall time excludes JIT compilation (see warm_up).
+    ``step`` and ``substeps`` are the ``fixed`` solver's (default 1 ms and 10); another solver
+    refuses them.
 
     A solution that is not finite (a diverged run) is a ComputationError naming the solver and
     the first sample where it happens, not a bad-input error about the trace it would make.
     """
-    result = _solve(problem, solver, rtol, atol, max_step)
+    result = _solve(problem, solver, rtol, atol, max_step, step, substeps)
     bad = ~np.isfinite(result.y).all(axis=1)
     if bad.any():
         from berthcli.errors import ComputationError
@@ -131,14 +141,31 @@ def solve(
     return result
 
 
-def _solve(problem: Problem, solver: str, rtol: float, atol: float, max_step: float) -> Result:
+def _solve(problem: Problem, solver: str, rtol: float, atol: float, max_step: float,
+           step: float | None, substeps: int | None) -> Result:
     from berthcli.errors import BerthError
 
-    if solver not in SOLVERS and solver != REFERENCE:
+    if solver not in SOLVERS and solver not in (FIXED, REFERENCE):
         raise BerthError(
-            f"--solver: unknown solver {solver!r}; choose from {', '.join(SOLVERS)} "
-            f"(or {REFERENCE}, the fixed-step accuracy reference)"
+            f"--solver: unknown solver {solver!r}; choose from {', '.join(SOLVERS)}, {FIXED} "
+            f"(free-running, fixed steps) or {REFERENCE} (the fixed-step accuracy reference)"
         )
+    if solver != FIXED and (step is not None or substeps is not None):
+        raise BerthError(f"--{'step' if step is not None else 'substeps'}: only for --solver "
+                         f"{FIXED}, not {solver}")
+    if solver == FIXED:
+        if problem.model != "jaws":
+            raise BerthError(f"--solver {FIXED}: runs the free-running clamps only (penetration "
+                             "= \"model\", --penetration model)")
+        from berthcli.integrate import fixed
+
+        step = fixed.DEFAULT_STEP if step is None else step
+        substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
+        fixed.check_settings(step, substeps)
+        fixed.run(problem.p, problem.y0, problem.t[:2], step, substeps)  # compile (or load)
+        start = time.perf_counter()
+        y, stats = fixed.run(problem.p, problem.y0, problem.t, step, substeps)
+        return Result(solver, y, time.perf_counter() - start, stats)
     if problem.model != "paper" and solver not in EXTENDED_SOLVERS:
         what = ("the free-running clamps (penetration = \"model\")" if problem.model == "jaws"
                 else "the extended model")

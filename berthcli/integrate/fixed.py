@@ -1,0 +1,215 @@
+"""Fixed-step integration of the free-running LPM (docs/models.md): what a HIL rig runs.
+
+A rig advances the model in communication steps of a fixed length (1 ms at 1 kHz) and needs a
+bounded cost per step. Each communication step is ``substeps`` classical RK4 substeps on the
+free-running model (:mod:`berthcli.models.jaws`, both LPMs), in the friction mode that holds at
+the substep's start. The stiff mode is the jaws' pad mode, sqrt(k L^2 / I_h) = 1.4e4 1/s with the
+bundled jaws: explicit RK4 is stable while h * rate < 2.8 on the imaginary axis, so one substep
+must stay below ~2e-4 s; the default (10 substeps of 0.1 ms at 1 ms) keeps h * rate = 1.4 and
+measures within 1e-6 m of the adaptive kernel over 0.5 s (benchmarks/README.md).
+
+Stick-slip switches: detected at the end of each substep from the switch functions of
+:mod:`berthcli.models.friction` (band entry, a reversal of the slip velocity within the
+substep, static friction exhausted), and the mode change (with its stick reset) applied there,
+so a switch time is resolved to one substep. No bisection: it would make the cost depend on
+the switches, and the detection at the substep end errs by less than the friction's velocity
+change over one substep times that substep (~3e-8 m here). The cost is fixed: 4 right-hand
+sides per substep (the last stage's is the next substep's first, FSAL-like, and gives F_req
+and N for the switch test), plus at most 2 at a substep that switches (the stick reset and the
+new mode's first stage).
+
+The same scheme, statement for statement, is the C model of the FMU (berthcli/fmu/src).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from berthcli.models import JIT, friction
+from berthcli.models import extended as ext
+from berthcli.models import jaws as jm
+from berthcli.models.params import SLIP
+
+DEFAULT_STEP = 1e-3  # s, the communication step (1 kHz)
+DEFAULT_SUBSTEPS = 10  # RK4 substeps per communication step (benchmarks/README.md)
+MAX_SUBSTEPS = 10_000
+# an output time within this fraction of a substep of a substep's end takes that state itself
+ALIGN = 1e-6
+
+
+@njit(**JIT)
+def _reverses(tmp, p, v0x, v0y, v0z):
+    """True when the contact velocity at the stage state ``tmp`` points against v0 (y, z)."""
+    _, vy, vz = ext.contact_velocity(tmp, p)
+    return vy * v0y + vz * v0z <= 0.0
+
+
+@njit(**JIT)
+def rk4_update(y, p, mode, h, k1, work, v0x, v0y, v0z):
+    """The RK4 update of one substep of ``h`` in ``mode`` (``y`` in place; ``k1`` = f(y) on
+    entry, f(y_end) in ``mode`` on exit; ``work`` (4, n) scratch; v0 the contact velocity at
+    the start). Returns F_req (y, z) and N at the end, from that last evaluation, for the
+    switch test, and whether a stage state of a slip substep already had the slip velocity
+    reversed: then the substep crossed the band, and its end is a band entry even if the
+    stages' flipped friction left the end velocity on the starting side (without this test
+    the substep steps over the band and chatters in slip instead of sticking)."""
+    n = y.shape[0]
+    k2, k3, k4, tmp = work[0], work[1], work[2], work[3]
+    slip = mode == SLIP
+    crossed = False
+    for i in range(n):
+        tmp[i] = y[i] + 0.5 * h * k1[i]
+    crossed |= slip and _reverses(tmp, p, v0x, v0y, v0z)
+    jm.rhs(tmp, p, mode, k2)
+    for i in range(n):
+        tmp[i] = y[i] + 0.5 * h * k2[i]
+    crossed |= slip and _reverses(tmp, p, v0x, v0y, v0z)
+    jm.rhs(tmp, p, mode, k3)
+    for i in range(n):
+        tmp[i] = y[i] + h * k3[i]
+    crossed |= slip and _reverses(tmp, p, v0x, v0y, v0z)
+    jm.rhs(tmp, p, mode, k4)
+    for i in range(n):
+        y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    fry, frz, n_total = jm.rhs(y, p, mode, k1)
+    return fry, frz, n_total, crossed
+
+
+@njit(**JIT)
+def switch(y, p, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1):
+    """The switch test at a substep's end (v0: the contact velocity at its start; ``crossed``
+    from :func:`rk4_update`); on a switch the new mode (``y`` reset in place where the band is
+    entered, ``k1`` recomputed)."""
+    g1, g2 = jm.switch_values_with(mode, y, p, fry, frz, n_total, v0x, v0y, v0z)
+    if crossed:
+        g2 = -1.0  # a reversal within the substep: the slip's band entry
+    if min(g1, g2) > 0.0:
+        return mode
+    new, reset = friction.next_mode(mode, g1, g2)
+    if reset:
+        new = jm.enter_band(y, p)
+    jm.rhs(y, p, new, k1)
+    return new
+
+
+@njit(**JIT)
+def substep(y, p, mode, h, k1, work):
+    """One substep: the RK4 update, then the switch test at its end; returns the mode."""
+    v0x, v0y, v0z = ext.contact_velocity(y, p)
+    fry, frz, n_total, crossed = rk4_update(y, p, mode, h, k1, work, v0x, v0y, v0z)
+    return switch(y, p, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1)
+
+
+@njit(**JIT)
+def advance(y, k1, p, mode, step, substeps, work):
+    """One communication step of ``step`` seconds: ``substeps`` RK4 substeps (``y`` and
+    ``k1`` = f(y) in place; ``work`` is (4, n) scratch). Returns the mode at the step's end."""
+    h = step / substeps
+    for _ in range(substeps):
+        mode = substep(y, p, mode, h, k1, work)
+    return mode
+
+
+@njit(**JIT)
+def start(y, p, k1):
+    """The mode at t0 (``y`` reset in place if it starts inside the stick band) and k1 = f(y)."""
+    mode = jm.initial_mode(y, p)
+    jm.rhs(y, p, mode, k1)
+    return mode
+
+
+@njit(**JIT)
+def _hermite(ya, fa, yb, fb, h, theta, out, i_out):
+    """Cubic Hermite interpolation at theta of the substep from (ya, fa) to (yb, fb)."""
+    t2 = theta * theta
+    t3 = t2 * theta
+    h00 = 2.0 * t3 - 3.0 * t2 + 1.0
+    h10 = t3 - 2.0 * t2 + theta
+    h01 = -2.0 * t3 + 3.0 * t2
+    h11 = t3 - t2
+    for i in range(ya.shape[0]):
+        out[i_out, i] = h00 * ya[i] + h10 * h * fa[i] + h01 * yb[i] + h11 * h * fb[i]
+
+
+@njit(**JIT)
+def run_fixed(p, y0, t_out, step, substeps, out):
+    """States at every t_out (rows of ``out``) from communication steps of ``step`` from
+    t_out[0] (the last one shortened to end on t_out[-1]), ``substeps`` each; returns the
+    number of switches.
+
+    An output time on a substep's end (to ALIGN of a substep) gets that state, after any
+    switch applied there (what a rig reads at a communication point); one inside a substep the
+    cubic Hermite interpolant of the substep's ends and their derivatives in its mode.
+    """
+    n = y0.shape[0]
+    y = y0.copy()
+    k1 = np.empty(n)
+    work = np.empty((4, n))
+    ya = np.empty(n)
+    fa = np.empty(n)
+    yb = np.empty(n)
+    fb = np.empty(n)
+    mode = start(y, p, k1)
+    t0 = t_out[0]
+    t_end = t_out[t_out.shape[0] - 1]
+    out[0, :] = y
+    i_out = 1
+    n_steps = max(1, int(math.ceil((t_end - t0) / step - 1e-9)))
+    switches = 0
+    for k in range(n_steps):
+        ta = t0 + k * step
+        tb = t_end if k == n_steps - 1 else t0 + (k + 1) * step
+        h = (tb - ta) / substeps
+        for j in range(substeps):
+            t_lo = ta + j * h
+            t_hi = tb if j == substeps - 1 else ta + (j + 1) * h
+            for i in range(n):
+                ya[i] = y[i]
+                fa[i] = k1[i]
+            v0x, v0y, v0z = ext.contact_velocity(y, p)
+            fry, frz, n_total, crossed = rk4_update(y, p, mode, h, k1, work, v0x, v0y, v0z)
+            for i in range(n):
+                yb[i] = y[i]
+                fb[i] = k1[i]
+            new = switch(y, p, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1)
+            while i_out < t_out.shape[0] and t_out[i_out] <= t_hi + ALIGN * h:
+                theta = (t_out[i_out] - t_lo) / h
+                if theta >= 1.0 - ALIGN:
+                    out[i_out, :] = y
+                else:
+                    _hermite(ya, fa, yb, fb, h, theta, out, i_out)
+                i_out += 1
+            if new != mode:
+                switches += 1
+            mode = new
+    while i_out < t_out.shape[0]:
+        out[i_out, :] = y
+        i_out += 1
+    return switches
+
+
+def check_settings(step: float, substeps: int) -> None:
+    """Refuse a communication step or substep count that is no fixed-step scheme."""
+    from berthcli.errors import BerthError
+
+    if not (math.isfinite(step) and step > 0.0):
+        raise BerthError(f"--step: must be a finite time > 0 s, got {step:g}")
+    if not 1 <= substeps <= MAX_SUBSTEPS:
+        raise BerthError(f"--substeps: must be 1 to {MAX_SUBSTEPS}, got {substeps}")
+
+
+def run(p, y0, t_out, step: float = DEFAULT_STEP, substeps: int = DEFAULT_SUBSTEPS
+        ) -> tuple[np.ndarray, dict[str, float | int]]:
+    """The free-running model on ``t_out`` by :func:`run_fixed`: (states (n, 40), stats)."""
+    check_settings(step, substeps)
+    t_out = np.ascontiguousarray(t_out, dtype=np.float64)
+    out = np.empty((t_out.size, jm.N_STATE))
+    switches = run_fixed(np.ascontiguousarray(p, dtype=np.float64),
+                         np.ascontiguousarray(y0, dtype=np.float64), t_out, float(step),
+                         int(substeps), out)
+    n_steps = max(1, math.ceil((t_out[-1] - t_out[0]) / step - 1e-9))
+    return out, {"step_s": float(step), "substeps": int(substeps), "steps": int(n_steps),
+                 "switches": int(switches)}
