@@ -422,6 +422,35 @@ def realtime(
     return RealtimeResult(free.model, times, acc, free.note)
 
 
+def export_fmu(
+    out: PathLike, *, params: PathLike, trace: PathLike | None = None,
+    scenario: PathLike | None = None, model: str | None = None, step: float | None = None,
+    substeps: int | None = None,
+) -> Any:
+    """Write the free-running model as an FMI 2.0 co-simulation FMU built from the project's C
+    sources (:mod:`berthcli.fmu.export`): the calibrated parameters and geometry of ``params``,
+    the initial state from the trace's first sample (or the scenario), the same default step
+    and substeps as ``--solver fixed``. Returns :class:`berthcli.fmu.export.ExportedFMU`."""
+    from berthcli.fmu import export as fmu
+    from berthcli.integrate import fixed
+
+    step = fixed.DEFAULT_STEP if step is None else step
+    substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
+    fixed.check_settings(step, substeps)
+    if Path(out).suffix != ".fmu":
+        raise BerthError(f"--out: {out}: an FMU's name ends in .fmu")
+    fmu.compiler()  # no compiler: one line now, before any work
+    free = free_running(trace=trace, scenario=scenario, params=params, model=model)
+    run = free.setup
+    t = run.problem.t
+    t_end = t[0] + 0.5 if free.trace is None or t[-1] - t[0] < 0.5 else t[-1]
+    source = f"the first sample of {free.trace.name}" if free.trace else "the scenario"
+    what = (f"berth free-running {free.model} LPM ({free.scenario.name}), parameters "
+            f"{Path(params).name}, initial state from {source}")
+    return fmu.export(run.problem.p, run.problem.y0, run.origin, free.model, float(t[0]),
+                      float(t_end), step, substeps, Path(out), what)
+
+
 # ---------------------------------------------------------------------------------------------
 # berth validate
 # ---------------------------------------------------------------------------------------------

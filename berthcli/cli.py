@@ -501,6 +501,45 @@ def realtime_cmd(
 
 
 # --------------------------------------------------------------------------------------------
+# berth export fmu
+# --------------------------------------------------------------------------------------------
+export_app = typer.Typer(
+    help="Hand the model to other tools: an FMI 2.0 co-simulation FMU built from C.",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
+app.add_typer(export_app, name="export")
+
+
+@export_app.command(
+    "fmu",
+    epilog="Example: berth export fmu --params configs/calibrated_free_joint.toml "
+    "--trace reference_data/mb_1mms_long.csv --out berth_lpm.fmu",
+)
+def export_fmu_cmd(
+    params: Annotated[
+        Path, typer.Option("--params", parser=input_path("--params"),
+                           help="Parameter TOML (the free-running calibration).")
+    ],
+    out: Annotated[Path, typer.Option("--out", help="FMU to write (.fmu).")],
+    scenario: ScenarioOpt = None,
+    trace: FreeTraceOpt = None,
+    model: ModelOpt = None,
+    step: StepOpt = None,
+    substeps: SubstepsOpt = None,
+) -> None:
+    """Export the free-running LPM as an FMI 2.0 co-simulation FMU: C sources (model, fixed-step
+    RK4, stick-slip logic) built now with the system C compiler for Linux x86-64."""
+    from berthcli import api
+    from berthcli.io.atomic import check_output
+
+    check_output("--out", out, [trace, params, scenario])
+    fmu = api.export_fmu(out, params=params, trace=trace, scenario=scenario, model=model,
+                         step=step, substeps=substeps)
+    print(f"wrote {out}: {fmu.identifier}, {len(fmu.variables)} variables", file=sys.stderr)
+
+
+# --------------------------------------------------------------------------------------------
 # berth orbit
 # --------------------------------------------------------------------------------------------
 orbit_app = typer.Typer(

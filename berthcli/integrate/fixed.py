@@ -122,6 +122,17 @@ def start(y, p, k1):
 
 
 @njit(**JIT)
+def steps_of(span, step):
+    """(number of communication steps, length of the last one) that cover ``span``: whole
+    steps, and a shorter last one for a remainder above 1e-9 of a step."""
+    whole = int(math.floor(span / step + 1e-9))
+    rest = span - whole * step
+    if whole == 0 or rest > 1e-9 * step:
+        return whole + 1, rest if whole > 0 else span
+    return whole, step
+
+
+@njit(**JIT)
 def _hermite(ya, fa, yb, fb, h, theta, out, i_out):
     """Cubic Hermite interpolation at theta of the substep from (ya, fa) to (yb, fb)."""
     t2 = theta * theta
@@ -137,8 +148,8 @@ def _hermite(ya, fa, yb, fb, h, theta, out, i_out):
 @njit(**JIT)
 def run_fixed(p, y0, t_out, step, substeps, out):
     """States at every t_out (rows of ``out``) from communication steps of ``step`` from
-    t_out[0] (the last one shortened to end on t_out[-1]), ``substeps`` each; returns the
-    number of switches.
+    t_out[0] (:func:`steps_of`: the last one shortened to end on t_out[-1]), ``substeps``
+    each, every whole step exactly :func:`advance`'s; returns the number of mode changes.
 
     An output time on a substep's end (to ALIGN of a substep) gets that state, after any
     switch applied there (what a rig reads at a communication point); one inside a substep the
@@ -157,12 +168,12 @@ def run_fixed(p, y0, t_out, step, substeps, out):
     t_end = t_out[t_out.shape[0] - 1]
     out[0, :] = y
     i_out = 1
-    n_steps = max(1, int(math.ceil((t_end - t0) / step - 1e-9)))
+    n_steps, last = steps_of(t_end - t0, step)
     switches = 0
     for k in range(n_steps):
         ta = t0 + k * step
         tb = t_end if k == n_steps - 1 else t0 + (k + 1) * step
-        h = (tb - ta) / substeps
+        h = (last if k == n_steps - 1 else step) / substeps  # advance()'s substep, exactly
         for j in range(substeps):
             t_lo = ta + j * h
             t_hi = tb if j == substeps - 1 else ta + (j + 1) * h
@@ -210,6 +221,6 @@ def run(p, y0, t_out, step: float = DEFAULT_STEP, substeps: int = DEFAULT_SUBSTE
     switches = run_fixed(np.ascontiguousarray(p, dtype=np.float64),
                          np.ascontiguousarray(y0, dtype=np.float64), t_out, float(step),
                          int(substeps), out)
-    n_steps = max(1, math.ceil((t_out[-1] - t_out[0]) / step - 1e-9))
+    n_steps = steps_of(float(t_out[-1] - t_out[0]), float(step))[0]
     return out, {"step_s": float(step), "substeps": int(substeps), "steps": int(n_steps),
                  "switches": int(switches)}

@@ -1,0 +1,350 @@
+"""``berth export fmu``: the free-running LPM as an FMI 2.0 co-simulation FMU built from C.
+
+What the FMU holds (README, "Hand the FMU to a rig"):
+
+- ``modelDescription.xml``: every non-derived entry of the model's parameter vector as a
+  parameter with its value as start value (value reference = its index in berth's layout;
+  the 6 x 6 arm prior only when the model uses it), the initial state (``start.*``, from the
+  trace's first sample or the scenario, jaws in equilibrium) and the absolute positions at t0
+  (``origin.*``) as parameters, ``step`` and ``substeps``; inputs ``F_chaser_x`` ...
+  ``F_target_z`` (N, at the centres of mass, world axes); outputs named as the canonical trace
+  columns (``chaser_x`` ... ``ee_vz``, ``fn_sx``, ``fn_dx``, docs/formats.md) and
+  ``friction_mode`` (0 stick, 1 slip, 2 breakaway).
+- ``binaries/linux64/<modelIdentifier>.so`` built now with the system C compiler.
+- ``sources/``: the C model, integrator and FMI interface (berthcli/fmu/src), the generated
+  ``berth_layout.h`` (the compiled layouts of :mod:`berthcli.models.extended` and
+  :mod:`berthcli.models.jaws`, the only place their indices are written in C) and
+  ``berth_config.h`` (this FMU's start values and GUID), the FMI 2.0 headers and
+  ``buildDescription.xml``; the same file list is in modelDescription.xml's ``SourceFiles``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from berthcli.errors import BerthError, ComputationError
+
+HERE = Path(__file__).resolve().parent
+C_SOURCES = ("berth_model.c", "berth_fmu.c")
+C_HEADERS = ("berth_model.h",)
+FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+GENERATED = ("berth_layout.h", "berth_config.h")
+# -ffp-contract=off: no fused multiply-adds, so the C model rounds as the compiled kernel does
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off")
+PLATFORM = "linux64"
+# value references beside the parameter vector's indices (Real), and the Integer ones
+VR_X0, VR_ORIGIN, VR_STEP, VR_OUT, VR_IN = 10_000, 10_100, 10_200, 20_000, 30_000
+VR_SUBSTEPS, VR_MODE = 0, 1
+DERIVED = {"winv", "inv", "KM", "CM"}  # computed by the FMU itself (berth_fill_derived)
+ARM6_ONLY = {"K0", "C0", "K_scale", "C_scale"}
+FORCE_INPUTS = tuple(f"F_{b}_{a}" for b in ("chaser", "target") for a in "xyz")
+# units and descriptions of the extended layout's fields (docs/models.md)
+FIELDS = {
+    "m1": ("kg", "chaser mass"), "m2": ("kg", "target mass"),
+    "m3": ("kg", "end-effector mass (arm, gripper and jaws)"),
+    "I1": ("kg.m2", "chaser inertia (diagonal)"), "I2": ("kg.m2", "target inertia (diagonal)"),
+    "I3": ("kg.m2", "end-effector inertia (diagonal)"),
+    "b1": ("m", "chaser centre of mass to the arm's action point"),
+    "a3": ("m", "end-effector centre of mass to the arm's action point"),
+    "r3": ("m", "end-effector centre of mass to the contact point"),
+    "r2": ("m", "target centre of mass to the contact point"),
+    "K_t": ("N/m", "arm translational stiffness"), "C_t": ("N.s/m", "arm translational damping"),
+    "K_r": ("N.m/rad", "arm rotational stiffness"),
+    "C_r": ("N.m.s/rad", "arm rotational damping"),
+    "k_sx": ("N/m", "left clamp stiffness, eq. (2)"), "c_sx": ("N.s/m", "left clamp damping"),
+    "k_dx": ("N/m", "right clamp stiffness, eq. (2)"), "c_dx": ("N.s/m", "right clamp damping"),
+    "mu_s": ("1", "static friction coefficient, eq. (3)"),
+    "mu_d": ("1", "dynamic friction coefficient, eq. (4)"),
+    "eps_v": ("m/s", "stick band of the relative velocity"),
+    "slip_xyz": ("1", "1: the slip speed includes the normal velocity (eq. 6 as printed)"),
+    "net_normal": ("1", "1: the net clamp force X_n acts (extended model)"),
+    "arm6": ("1", "1: the arm is the full 6 x 6 spring-damper K0, C0 scaled"),
+    "K0": ("1", "6 x 6 arm stiffness prior (translation then rotation)"),
+    "C0": ("1", "6 x 6 arm damping prior"), "K_scale": ("1", "arm stiffness scale per axis"),
+    "C_scale": ("1", "arm damping scale per axis"),
+    "K_g": ("N.m/rad", "grasp rotational stiffness"),
+    "C_g": ("N.m.s/rad", "grasp rotational damping"),
+}
+JAW_TEXT = {
+    "closing": ("1", "direction along x its pad closes (+1 or -1)"),
+    "lever": ("m", "hinge axis to the pad's contact point"), "mass": ("kg", "jaw mass"),
+    "com_distance": ("m", "its centre of mass from the hinge axis"),
+    "inertia": ("kg.m2", "inertia about its centre of mass along the hinge axis"),
+    "damping": ("N.m.s/rad", "hinge damping"),
+    "preload": ("N", "actuator torque over the lever (preload at the pad)"),
+    "com": ("m", "its centre of mass from the end-effector's"), "axis": ("1", "hinge axis"),
+}
+STATE_NAMES = tuple(f"{v}{b}_{a}" for v in ("q", "th", "u", "w") for b in (1, 2, 3)
+                    for a in "xyz") + ("s_sx", "s_dx", "sd_sx", "sd_dx")
+
+
+@dataclass(frozen=True)
+class Variable:
+    name: str
+    vr: int
+    causality: str  # parameter | input | output
+    description: str
+    unit: str = ""
+    start: float | int | None = None
+    kind: str = "Real"
+
+
+def layout_header() -> str:
+    """berth_layout.h: the indices of the parameter vector and the state, from the Python
+    layouts (:data:`berthcli.models.extended.LAYOUT`, :data:`berthcli.models.jaws.JAW_FIELDS`)."""
+    from berthcli.models import extended as ext
+    from berthcli.models import jaws as jm
+    from berthcli.models.params import layout_offsets
+
+    lines = ["/* Generated by berth export fmu from berth's compiled layouts: do not edit. */",
+             "#ifndef BERTH_LAYOUT_H", "#define BERTH_LAYOUT_H"]
+    for name, start in layout_offsets(ext.LAYOUT).items():
+        if name != "size":
+            lines.append(f"#define BERTH_P_{name.upper()} {start}")
+    for name, start in layout_offsets(jm.JAW_FIELDS).items():
+        if name != "size":
+            lines.append(f"#define BERTH_J_{name.upper()} {start}")
+    lines += [f"#define BERTH_P_JAW_SX {jm.JAW[0]}", f"#define BERTH_P_JAW_DX {jm.JAW[1]}",
+              f"#define BERTH_P_LOCK {jm.LOCK}", f"#define BERTH_P_MINV {jm.MINV}",
+              f"#define BERTH_P_WJ {jm.WJ}", f"#define BERTH_N_PARAMS {jm.N_PARAMS}"]
+    for name in ("Q1", "Q2", "Q3", "TH1", "TH2", "TH3", "U1", "U2", "U3", "W1", "W2", "W3"):
+        lines.append(f"#define BERTH_Y_{name} {getattr(ext, name)}")
+    lines += [f"#define BERTH_Y_S {jm.S}", f"#define BERTH_Y_SD {jm.SD}",
+              f"#define BERTH_N_STATE {jm.N_STATE}", "#endif", ""]
+    return "\n".join(lines)
+
+
+def parameter_variables(p: np.ndarray) -> list[Variable]:
+    """The exported entries of the parameter vector ``p`` (value reference = index)."""
+    from berthcli.models import extended as ext
+    from berthcli.models import jaws as jm
+    from berthcli.models.params import layout_offsets
+
+    out = []
+    offsets = layout_offsets(ext.LAYOUT)
+    arm6 = p[ext.ARM6] > 0.5
+    for name, size in ext.LAYOUT:
+        if name in DERIVED or (name in ARM6_ONLY and not arm6):
+            continue
+        unit, text = FIELDS[name]
+        for i in range(size):
+            label = (name if size == 1 else f"{name}_{'xyz'[i]}" if size == 3
+                     else f"{name}[{i + 1}]" if size == 6 else f"{name}[{i // 6 + 1},{i % 6 + 1}]")
+            out.append(Variable(label, offsets[name] + i, "parameter", text, unit))
+    jaw = layout_offsets(jm.JAW_FIELDS)
+    for clamp, base in zip(jm.CLAMPS, jm.JAW, strict=True):
+        for name, size in jm.JAW_FIELDS:
+            unit, text = JAW_TEXT[name]
+            for i in range(size):
+                label = f"jaw_{clamp}.{name}" + (f"_{'xyz'[i]}" if size == 3 else "")
+                out.append(Variable(label, base + jaw[name] + i, "parameter",
+                                    f"{clamp} jaw: {text}", unit))
+    return [Variable(v.name, v.vr, v.causality, v.description, v.unit, float(p[v.vr]))
+            for v in out]
+
+
+def variables(p: np.ndarray, x0: np.ndarray, origin: np.ndarray, step: float,
+              substeps: int) -> list[Variable]:
+    """Every variable of the FMU, in modelDescription order."""
+    from berthcli.io.traces import FORCE_COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS
+
+    out = parameter_variables(p)
+    out += [Variable(f"start.{n}", VR_X0 + i, "parameter", "initial state (berth's layout: "
+                     "displacements from t0, small rotations, rates; jaw pads)",
+                     start=float(x0[i])) for i, n in enumerate(STATE_NAMES)]
+    out += [Variable(f"origin.{n}", VR_ORIGIN + i, "parameter", "absolute position at t0",
+                     "m", float(origin[i])) for i, n in enumerate(POSITION_COLUMNS)]
+    out.append(Variable("step", VR_STEP, "parameter", "communication step of the fixed-step "
+                        "scheme (fmi2DoStep takes whole multiples of it)", "s", float(step)))
+    out.append(Variable("substeps", VR_SUBSTEPS, "parameter", "RK4 substeps per step",
+                        start=int(substeps), kind="Integer"))
+    out += [Variable(n, VR_IN + i, "input", "external force at the centre of mass, world axes",
+                     "N", 0.0) for i, n in enumerate(FORCE_INPUTS)]
+    units = ["m"] * 9 + ["m/s"] * 9 + ["N", "N"]
+    names = POSITION_COLUMNS + VELOCITY_COLUMNS + FORCE_COLUMNS
+    out += [Variable(n, VR_OUT + i, "output", "as the canonical trace column (docs/formats.md)",
+                     units[i]) for i, n in enumerate(names)]
+    out.append(Variable("friction_mode", VR_MODE, "output", "clamp friction: 0 stick, 1 slip, "
+                        "2 breakaway", kind="Integer"))
+    return out
+
+
+def _number(x: float | int) -> str:
+    return str(x) if isinstance(x, int) else repr(float(x))
+
+
+def model_description(identifier: str, guid: str, description: str, vars_: list[Variable],
+                      t0: float, t_end: float, step: float) -> str:
+    """modelDescription.xml (FMI 2.0, co-simulation)."""
+    units = sorted({v.unit for v in vars_ if v.unit})
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(identifier)} '
+             f'guid={quoteattr(guid)} description={quoteattr(description)} '
+             'generationTool="berth export fmu" variableNamingConvention="flat" '
+             f'numberOfEventIndicators="0">',
+             f'  <CoSimulation modelIdentifier={quoteattr(identifier)} needsExecutionTool="false" '
+             'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" '
+             'canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions='
+             '"true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" '
+             'providesDirectionalDerivative="false">',
+             '    <SourceFiles>',
+             *(f'      <File name="{s}"/>' for s in C_SOURCES),
+             '    </SourceFiles>',
+             '  </CoSimulation>',
+             '  <UnitDefinitions>',
+             *(f'    <Unit name={quoteattr(u)}/>' for u in units),
+             '  </UnitDefinitions>',
+             f'  <DefaultExperiment startTime="{_number(t0)}" stopTime="{_number(t_end)}" '
+             f'stepSize="{_number(step)}"/>',
+             '  <ModelVariables>']
+    outputs = []
+    for index, v in enumerate(vars_, start=1):
+        if v.causality == "output":
+            outputs.append(index)
+        variability = ("fixed" if v.causality == "parameter" else
+                       "discrete" if v.kind == "Integer" else "continuous")
+        initial = ' initial="exact"' if v.causality == "parameter" else ""
+        lines.append(f'    <ScalarVariable name={quoteattr(v.name)} valueReference="{v.vr}" '
+                     f'description={quoteattr(v.description)} causality="{v.causality}" '
+                     f'variability="{variability}"{initial}>')
+        attrs = "" if v.start is None else f' start="{_number(v.start)}"'
+        if v.unit:
+            attrs += f" unit={quoteattr(v.unit)}"
+        lines.append(f"      <{v.kind}{attrs}/>")
+        lines.append("    </ScalarVariable>")
+    lines += ['  </ModelVariables>', '  <ModelStructure>', '    <Outputs>',
+              *(f'      <Unknown index="{i}"/>' for i in outputs), '    </Outputs>',
+              '    <InitialUnknowns>', *(f'      <Unknown index="{i}"/>' for i in outputs),
+              '    </InitialUnknowns>', '  </ModelStructure>', '</fmiModelDescription>', '']
+    return "\n".join(lines)
+
+
+def build_description(identifier: str) -> str:
+    """sources/buildDescription.xml: how a rig's toolchain rebuilds the binary."""
+    files = "\n".join(f'      <SourceFile name="{s}"/>' for s in C_SOURCES)
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+            f'  <BuildConfiguration modelIdentifier={quoteattr(identifier)}>\n'
+            '    <SourceFileSet language="C99">\n'
+            f'{files}\n    </SourceFileSet>\n  </BuildConfiguration>\n'
+            '</fmiBuildDescription>\n')
+
+
+def _c_array(name: str, ctype: str, values) -> str:
+    body = ",\n    ".join(", ".join(_number(v) for v in values[i:i + 4])
+                          for i in range(0, len(values), 4))
+    return f"static const {ctype} {name}[] = {{\n    {body}\n}};"
+
+
+def config_header(identifier: str, guid: str, p: np.ndarray, x0: np.ndarray,
+                  origin: np.ndarray, step: float, substeps: int, exported: list[int]) -> str:
+    """berth_config.h: this FMU's identifier, GUID, value references and start values."""
+    return "\n".join([
+        "/* Generated by berth export fmu: this FMU's start values. */",
+        "#ifndef BERTH_CONFIG_H", "#define BERTH_CONFIG_H", '#include "berth_layout.h"',
+        f'#define BERTH_MODEL_IDENTIFIER "{identifier}"', f'#define BERTH_GUID "{guid}"',
+        f"#define BERTH_VR_X0 {VR_X0}", f"#define BERTH_VR_ORIGIN {VR_ORIGIN}",
+        f"#define BERTH_VR_STEP {VR_STEP}", f"#define BERTH_VR_OUT {VR_OUT}",
+        f"#define BERTH_VR_IN {VR_IN}", f"#define BERTH_VR_SUBSTEPS {VR_SUBSTEPS}",
+        f"#define BERTH_VR_MODE {VR_MODE}", f"#define BERTH_STEP_START {_number(step)}",
+        f"#define BERTH_SUBSTEPS_START {int(substeps)}",
+        _c_array("BERTH_P_START", "double", [float(v) for v in p]),
+        _c_array("BERTH_X0_START", "double", [float(v) for v in x0]),
+        _c_array("BERTH_ORIGIN_START", "double", [float(v) for v in origin]),
+        _c_array("BERTH_EXPORTED", "int", [int(i) for i in exported]),
+        "#endif", ""])
+
+
+def compiler() -> str:
+    """The system C compiler (cc, else gcc), or a one-line BerthError."""
+    for name in ("cc", "gcc"):
+        found = shutil.which(name)
+        if found:
+            return found
+    raise BerthError("berth export fmu: no C compiler (cc or gcc) on PATH: install one (e.g. "
+                     "apt-get install gcc)")
+
+
+def compile_shared(sources: list[Path], include: list[Path], out: Path) -> None:
+    """Build the shared library ``out`` from C ``sources``; a failed build is a
+    ComputationError naming the compiler's first error line."""
+    cmd = [compiler(), *CFLAGS, *(f"-I{d}" for d in include), *map(str, sources), "-o",
+           str(out), "-lm"]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        first = next((line for line in done.stderr.splitlines() if "error" in line),
+                     done.stderr.strip().splitlines()[0] if done.stderr.strip() else "")
+        raise ComputationError(f"export fmu: the C build failed: {first}")
+
+
+def write_sources(folder: Path, config: str | None = None) -> list[Path]:
+    """The C sources, the generated headers and the FMI headers into ``folder``; returns the
+    .c files."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in C_SOURCES + C_HEADERS:
+        shutil.copyfile(HERE / "src" / name, folder / name)
+    for name in FMI_HEADERS:
+        shutil.copyfile(HERE / "fmi2" / name, folder / name)
+    (folder / "berth_layout.h").write_text(layout_header())
+    if config is not None:
+        (folder / "berth_config.h").write_text(config)
+    return [folder / name for name in C_SOURCES]
+
+
+@dataclass(frozen=True)
+class ExportedFMU:
+    """What :func:`export` wrote: the FMU and its model identifier, GUID and variables."""
+
+    path: Path
+    identifier: str
+    guid: str
+    variables: list[Variable]
+
+
+def export(p: np.ndarray, x0: np.ndarray, origin: np.ndarray, model: str, t0: float,
+           t_end: float, step: float, substeps: int, out: Path, description: str) -> ExportedFMU:
+    """Build the FMU of the free-running model with parameter vector ``p`` (the layout of
+    :mod:`berthcli.models.jaws`), initial state ``x0``, absolute positions ``origin`` at t0,
+    into ``out`` (written atomically)."""
+    from berthcli.io.atomic import atomic_paths
+    from berthcli.models import jaws as jm
+
+    if p[jm.LOCK] > 0.5:
+        raise BerthError("export fmu: the jaws are locked (a test switch); nothing to export")
+    for what, values in (("parameter", p), ("initial state", x0), ("origin", origin)):
+        if not np.isfinite(values).all():
+            raise BerthError(f"export fmu: a {what} value is not finite")
+    identifier = f"berth_{model}"
+    vars_ = variables(p, x0, origin, step, substeps)
+    exported = [v.vr for v in vars_ if v.causality == "parameter" and v.vr < jm.N_PARAMS
+                and v.kind == "Real"]
+    digest = hashlib.sha256(model_description(identifier, "", description, vars_, t0, t_end,
+                                              step).encode())
+    for name in C_SOURCES + C_HEADERS:
+        digest.update((HERE / "src" / name).read_bytes())
+    guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
+    xml = model_description(identifier, guid, description, vars_, t0, t_end, step)
+    config = config_header(identifier, guid, p, x0, origin, step, substeps, exported)
+    with tempfile.TemporaryDirectory(prefix="berth-fmu-") as tmp:
+        root = Path(tmp)
+        sources = write_sources(root / "sources", config)
+        (root / "sources" / "buildDescription.xml").write_text(build_description(identifier))
+        (root / "modelDescription.xml").write_text(xml)
+        binary = root / "binaries" / PLATFORM / f"{identifier}.so"
+        binary.parent.mkdir(parents=True)
+        compile_shared(sources, [root / "sources"], binary)
+        with atomic_paths(Path(out), what="--out") as (target,):
+            with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zf:
+                for path in sorted(root.rglob("*")):
+                    if path.is_file():
+                        zf.write(path, path.relative_to(root).as_posix())
+    return ExportedFMU(Path(out), identifier, guid, vars_)

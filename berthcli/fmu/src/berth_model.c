@@ -1,0 +1,515 @@
+/* The free-running LPM and its fixed-step integrator (berth_model.h). Each function names the
+ * Python function it mirrors; keep the order of the floating-point operations the same, so
+ * that the two implementations agree to rounding. */
+#include "berth_model.h"
+
+#include <math.h>
+#include <stddef.h>
+
+#define M1 BERTH_P_M1
+#define M2 BERTH_P_M2
+#define M3 BERTH_P_M3
+#define I1 BERTH_P_I1
+#define I2 BERTH_P_I2
+#define I3 BERTH_P_I3
+#define B1 BERTH_P_B1
+#define A3 BERTH_P_A3
+#define R3 BERTH_P_R3
+#define R2 BERTH_P_R2
+#define KT BERTH_P_K_T
+#define CT BERTH_P_C_T
+#define KR BERTH_P_K_R
+#define CR BERTH_P_C_R
+#define KSX BERTH_P_K_SX
+#define CSX BERTH_P_C_SX
+#define KDX BERTH_P_K_DX
+#define CDX BERTH_P_C_DX
+#define MUS BERTH_P_MU_S
+#define MUD BERTH_P_MU_D
+#define EPSV BERTH_P_EPS_V
+#define XYZ BERTH_P_SLIP_XYZ
+#define ARM6 BERTH_P_ARM6
+#define K0 BERTH_P_K0
+#define C0 BERTH_P_C0
+#define KS BERTH_P_K_SCALE
+#define CS BERTH_P_C_SCALE
+#define KM BERTH_P_KM
+#define CM BERTH_P_CM
+#define KG BERTH_P_K_G
+#define CG BERTH_P_C_G
+#define MINV BERTH_P_MINV
+#define WJ BERTH_P_WJ
+
+#define Q1 BERTH_Y_Q1
+#define Q2 BERTH_Y_Q2
+#define Q3 BERTH_Y_Q3
+#define TH1 BERTH_Y_TH1
+#define TH2 BERTH_Y_TH2
+#define TH3 BERTH_Y_TH3
+#define U1 BERTH_Y_U1
+#define U2 BERTH_Y_U2
+#define U3 BERTH_Y_U3
+#define W1 BERTH_Y_W1
+#define W2 BERTH_Y_W2
+#define W3 BERTH_Y_W3
+#define S BERTH_Y_S
+#define SD BERTH_Y_SD
+#define N BERTH_N_STATE
+
+static const int JAW[2] = {BERTH_P_JAW_SX, BERTH_P_JAW_DX};
+
+/* extended._cross: c = a x b */
+static void cross(double ax, double ay, double az, double bx, double by, double bz, double *c) {
+    c[0] = ay * bz - az * by;
+    c[1] = az * bx - ax * bz;
+    c[2] = ax * by - ay * bx;
+}
+
+static double clip0(double x) { return x > 0.0 ? x : 0.0; }
+
+/* ---------------------------------------------------------------------------------------- */
+/* friction.py                                                                               */
+/* ---------------------------------------------------------------------------------------- */
+static void friction_force(int mode, double vx, double vy, double vz, double fry, double frz,
+                           double mu_d, double n_total, int xyz, double *ff) {
+    if (mode == BERTH_STICK) {
+        ff[0] = fry;
+        ff[1] = frz;
+        return;
+    }
+    if (mode == BERTH_BREAKAWAY) {
+        double mag = sqrt(fry * fry + frz * frz);
+        if (mag == 0.0) {
+            ff[0] = ff[1] = 0.0;
+            return;
+        }
+        double scale = mu_d * n_total / mag;
+        ff[0] = scale * fry;
+        ff[1] = scale * frz;
+        return;
+    }
+    double s2 = vy * vy + vz * vz;
+    if (xyz) s2 += vx * vx;
+    if (s2 == 0.0) {
+        ff[0] = ff[1] = 0.0;
+        return;
+    }
+    double scale = -mu_d * n_total / sqrt(s2);
+    ff[0] = scale * vy;
+    ff[1] = scale * vz;
+}
+
+static int outside_band(double vx, double vy, double vz, double eps_v, int xyz) {
+    double s2 = vy * vy + vz * vz;
+    if (xyz) s2 += vx * vx;
+    return s2 > eps_v * eps_v;
+}
+
+static void switch_functions(int mode, double vx, double vy, double vz, double fry, double frz,
+                             double mu_s, double eps_v, int xyz, double n_total, double v0x,
+                             double v0y, double v0z, double *g) {
+    double eps2 = eps_v * eps_v;
+    double cap = mu_s * n_total;
+    double margin = cap * cap - (fry * fry + frz * frz);
+    double s2 = vy * vy + vz * vz;
+    if (xyz) s2 += vx * vx;
+    if (mode == BERTH_STICK) {
+        g[0] = margin / (1.0 + fabs(margin));
+        g[1] = xyz ? (eps2 - vx * vx) / eps2 : 1.0;
+        return;
+    }
+    if (mode == BERTH_BREAKAWAY) {
+        g[0] = (eps2 - s2) / eps2;
+        g[1] = -margin / (1.0 + fabs(margin));
+        return;
+    }
+    double dot = vy * v0y + vz * v0z;
+    double ref2 = v0y * v0y + v0z * v0z;
+    if (xyz) {
+        dot += vx * v0x;
+        ref2 += v0x * v0x;
+    }
+    g[0] = (s2 - eps2) / eps2;
+    g[1] = dot / (ref2 + eps2);
+}
+
+/* friction.next_mode: the new mode, or -1 for the stick reset then band_mode */
+static int next_mode(int mode, double g1, double g2) {
+    if (mode == BERTH_STICK) return g1 <= g2 ? BERTH_BREAKAWAY : BERTH_SLIP;
+    if (mode == BERTH_BREAKAWAY && g1 <= g2) return BERTH_SLIP;
+    return -1;
+}
+
+static int band_mode(double vx, double fry, double frz, double mu_s, double eps_v, int xyz,
+                     double n_total) {
+    if (xyz && vx * vx > eps_v * eps_v) return BERTH_SLIP;
+    double cap = mu_s * n_total;
+    if (cap * cap - (fry * fry + frz * frz) > 0.0) return BERTH_STICK;
+    return BERTH_BREAKAWAY;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* extended.py                                                                               */
+/* ---------------------------------------------------------------------------------------- */
+static void arm_forces(const double *y, const double *p, double *f) {
+    double t3[3], t1[3], v3[3], v1[3];
+    cross(y[TH3], y[TH3 + 1], y[TH3 + 2], p[A3], p[A3 + 1], p[A3 + 2], t3);
+    cross(y[TH1], y[TH1 + 1], y[TH1 + 2], p[B1], p[B1 + 1], p[B1 + 2], t1);
+    cross(y[W3], y[W3 + 1], y[W3 + 2], p[A3], p[A3 + 1], p[A3 + 2], v3);
+    cross(y[W1], y[W1 + 1], y[W1 + 2], p[B1], p[B1 + 1], p[B1 + 2], v1);
+    if (p[ARM6] > 0.5) {
+        double d[6], v[6];
+        for (int i = 0; i < 3; i++) {
+            d[i] = y[Q3 + i] + t3[i] - y[Q1 + i] - t1[i];
+            v[i] = y[U3 + i] + v3[i] - y[U1 + i] - v1[i];
+            d[3 + i] = y[TH3 + i] - y[TH1 + i];
+            v[3 + i] = y[W3 + i] - y[W1 + i];
+        }
+        for (int r = 0; r < 6; r++) {
+            double acc = 0.0;
+            for (int c = 0; c < 6; c++) acc -= p[KM + 6 * r + c] * d[c] + p[CM + 6 * r + c] * v[c];
+            f[r] = acc;
+        }
+        return;
+    }
+    for (int i = 0; i < 3; i++) {
+        f[i] = -p[KT + i] * (y[Q3 + i] + t3[i] - y[Q1 + i] - t1[i])
+               - p[CT + i] * (y[U3 + i] + v3[i] - y[U1 + i] - v1[i]);
+        f[3 + i] = -p[KR + i] * (y[TH3 + i] - y[TH1 + i]) - p[CR + i] * (y[W3 + i] - y[W1 + i]);
+    }
+}
+
+static void grasp_torque(const double *y, const double *p, double *g) {
+    for (int i = 0; i < 3; i++)
+        g[i] = -p[KG + i] * (y[TH3 + i] - y[TH2 + i]) - p[CG + i] * (y[W3 + i] - y[W2 + i]);
+}
+
+static void contact_velocity(const double *y, const double *p, double *v) {
+    double e3[3], e2[3];
+    cross(y[W3], y[W3 + 1], y[W3 + 2], p[R3], p[R3 + 1], p[R3 + 2], e3);
+    cross(y[W2], y[W2 + 1], y[W2 + 2], p[R2], p[R2 + 1], p[R2 + 2], e2);
+    for (int i = 0; i < 3; i++) v[i] = y[U3 + i] + e3[i] - y[U2 + i] - e2[i];
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* jaws.py                                                                                   */
+/* ---------------------------------------------------------------------------------------- */
+static double coupling(const double *p, int jj) {
+    int j = JAW[jj];
+    return p[j + BERTH_J_MASS] * p[j + BERTH_J_COM_DISTANCE] / p[j + BERTH_J_LEVER]
+           * p[j + BERTH_J_CLOSING];
+}
+
+static void minv_times(const double *p, const double *g, double *out) {
+    for (int r = 0; r < 8; r++) {
+        double acc = 0.0;
+        for (int c = 0; c < 8; c++) acc += p[MINV + 8 * r + c] * g[c];
+        out[r] = acc;
+    }
+}
+
+static void ee_response(const double *p, double fx, double fy, double fz, double *acc) {
+    double t[3], g[8];
+    cross(p[R3], p[R3 + 1], p[R3 + 2], fx, fy, fz, t);
+    g[0] = fx, g[1] = fy, g[2] = fz, g[3] = t[0], g[4] = t[1], g[5] = t[2], g[6] = g[7] = 0.0;
+    minv_times(p, g, acc);
+}
+
+static void contact_point_acc(const double *acc, const double *p, double *out) {
+    double e[3];
+    cross(acc[3], acc[4], acc[5], p[R3], p[R3 + 1], p[R3 + 2], e);
+    for (int i = 0; i < 3; i++) out[i] = acc[i] + e[i];
+}
+
+static void target_contact_acc(const double *p, double fx, double fy, double fz, double *out) {
+    double t[3], e[3];
+    cross(p[R2], p[R2 + 1], p[R2 + 2], fx, fy, fz, t);
+    double ax = t[0] / p[I2], ay = t[1] / p[I2 + 1], az = t[2] / p[I2 + 2];
+    cross(ax, ay, az, p[R2], p[R2 + 1], p[R2 + 2], e);
+    out[0] = fx / p[M2] + e[0];
+    out[1] = fy / p[M2] + e[1];
+    out[2] = fz / p[M2] + e[2];
+}
+
+/* Gauss-Jordan inverse with partial pivoting of the 8 x 8 matrix m (destroyed). */
+static int invert8(double m[8][8], double inv[8][8]) {
+    for (int r = 0; r < 8; r++)
+        for (int c = 0; c < 8; c++) inv[r][c] = r == c ? 1.0 : 0.0;
+    for (int col = 0; col < 8; col++) {
+        int piv = col;
+        for (int r = col + 1; r < 8; r++)
+            if (fabs(m[r][col]) > fabs(m[piv][col])) piv = r;
+        if (m[piv][col] == 0.0) return -1;
+        for (int c = 0; c < 8; c++) {
+            double t = m[col][c];
+            m[col][c] = m[piv][c];
+            m[piv][c] = t;
+            t = inv[col][c];
+            inv[col][c] = inv[piv][c];
+            inv[piv][c] = t;
+        }
+        double d = m[col][col];
+        for (int c = 0; c < 8; c++) {
+            m[col][c] /= d;
+            inv[col][c] /= d;
+        }
+        for (int r = 0; r < 8; r++) {
+            if (r == col) continue;
+            double f = m[r][col];
+            if (f == 0.0) continue;
+            for (int c = 0; c < 8; c++) {
+                m[r][c] -= f * m[col][c];
+                inv[r][c] -= f * inv[col][c];
+            }
+        }
+    }
+    return 0;
+}
+
+int berth_fill_derived(double *p) {
+    /* extended.fill_derived: the scaled 6 x 6 arm */
+    if (p[ARM6] > 0.5) {
+        for (int r = 0; r < 6; r++)
+            for (int c = 0; c < 6; c++) {
+                p[KM + 6 * r + c] = sqrt(p[KS + r] * p[KS + c]) * p[K0 + 6 * r + c];
+                p[CM + 6 * r + c] = sqrt(p[CS + r] * p[CS + c]) * p[C0 + 6 * r + c];
+            }
+    }
+    /* jaws.fill_derived: the 8 x 8 mass matrix of (a3, al3, s_sx'', s_dx'') */
+    double m[8][8] = {{0.0}}, minv[8][8];
+    for (int i = 0; i < 3; i++) {
+        m[i][i] = p[M3];
+        m[3 + i][3 + i] = p[I3 + i];
+    }
+    for (int jj = 0; jj < 2; jj++) {
+        int j = JAW[jj];
+        double lever = p[j + BERTH_J_LEVER];
+        double g = coupling(p, jj);
+        double cy = p[j + BERTH_J_COM + 1], cz = p[j + BERTH_J_COM + 2];
+        double spin = p[j + BERTH_J_INERTIA] / lever;
+        double b[6] = {g, 0.0, 0.0, spin * p[j + BERTH_J_AXIS], g * cz + spin * p[j + BERTH_J_AXIS + 1],
+                       -g * cy + spin * p[j + BERTH_J_AXIS + 2]};
+        for (int i = 0; i < 6; i++) m[i][6 + jj] = m[6 + jj][i] = b[i];
+        double dcom = p[j + BERTH_J_COM_DISTANCE];
+        double hinge = p[j + BERTH_J_INERTIA] + p[j + BERTH_J_MASS] * (dcom * dcom);
+        m[6 + jj][6 + jj] = hinge / (lever * lever);
+    }
+    if (invert8(m, minv) != 0) return -1;
+    for (int r = 0; r < 8; r++)
+        for (int c = 0; c < 8; c++) p[MINV + 8 * r + c] = minv[r][c];
+    /* the tangential compliance of the contact, and its inverse */
+    double w[2][2];
+    for (int col = 0; col < 2; col++) {
+        double f[3] = {0.0, 0.0, 0.0}, acc[8], a3[3], a2[3];
+        f[1 + col] = 1.0;
+        ee_response(p, f[0], f[1], f[2], acc);
+        contact_point_acc(acc, p, a3);
+        target_contact_acc(p, -f[0], -f[1], -f[2], a2);
+        for (int row = 0; row < 2; row++) w[row][col] = a3[1 + row] - a2[1 + row];
+    }
+    double det = w[0][0] * w[1][1] - w[0][1] * w[1][0];
+    if (det == 0.0) return -1;
+    p[WJ] = w[1][1] / det;
+    p[WJ + 1] = -w[0][1] / det;
+    p[WJ + 2] = w[0][0] / det;
+    return 0;
+}
+
+static void penetrations(const double *y, const double *p, double *out) {
+    double e3[3], e2[3], w3[3], w2[3];
+    cross(y[TH3], y[TH3 + 1], y[TH3 + 2], p[R3], p[R3 + 1], p[R3 + 2], e3);
+    cross(y[TH2], y[TH2 + 1], y[TH2 + 2], p[R2], p[R2 + 1], p[R2 + 2], e2);
+    cross(y[W3], y[W3 + 1], y[W3 + 2], p[R3], p[R3 + 1], p[R3 + 2], w3);
+    cross(y[W2], y[W2 + 1], y[W2 + 2], p[R2], p[R2 + 1], p[R2 + 2], w2);
+    double rel = y[Q3] + e3[0] - y[Q2] - e2[0];
+    double rel_v = y[U3] + w3[0] - y[U2] - w2[0];
+    for (int jj = 0; jj < 2; jj++) {
+        int j = JAW[jj];
+        double k = jj == 0 ? p[KSX] : p[KDX];
+        out[jj] = p[j + BERTH_J_PRELOAD] / k + y[S + jj] + p[j + BERTH_J_CLOSING] * rel;
+        out[2 + jj] = y[SD + jj] + p[j + BERTH_J_CLOSING] * rel_v;
+    }
+}
+
+void berth_clamp_forces(const double *y, const double *p, double *fs, double *fd) {
+    double d[4];
+    penetrations(y, p, d);
+    *fs = clip0(p[KSX] * d[0] + p[CSX] * d[2]);
+    *fd = clip0(p[KDX] * d[1] + p[CDX] * d[3]);
+}
+
+/* jaws.accelerations (not locked), with optional external forces at the chaser's and the
+ * target's centres of mass: dy[18:36] and dy[38:40]; F_req y, z and N into fr. */
+static void accelerations(const double *y, const double *p, int mode, const double *fext,
+                          double *dy, double *fr) {
+    double fs, fd;
+    berth_clamp_forces(y, p, &fs, &fd);
+    double n_total = fs + fd;
+    double xn = fs - fd;
+    double fw[6], a[3], c[3], gt[3], g[8], acc[8], b[3], t2[3], al2[3], a2[3], p3[3], e2[3];
+    arm_forces(y, p, fw);
+    cross(p[A3], p[A3 + 1], p[A3 + 2], fw[0], fw[1], fw[2], a);
+    cross(p[R3], p[R3 + 1], p[R3 + 2], -xn, 0.0, 0.0, c);
+    g[0] = fw[0] - xn, g[1] = fw[1], g[2] = fw[2];
+    grasp_torque(y, p, gt);
+    for (int i = 0; i < 3; i++) g[3 + i] = a[i] + fw[3 + i] + c[i] + gt[i];
+    for (int jj = 0; jj < 2; jj++) {
+        int j = JAW[jj];
+        double force = jj == 0 ? fs : fd;
+        double lever = p[j + BERTH_J_LEVER];
+        g[6 + jj] = p[j + BERTH_J_PRELOAD] - force - p[j + BERTH_J_DAMPING] / (lever * lever) * y[SD + jj];
+    }
+    minv_times(p, g, acc);
+    /* chaser: the arm's reaction at b1 */
+    cross(p[B1], p[B1 + 1], p[B1 + 2], fw[0], fw[1], fw[2], b);
+    for (int i = 0; i < 3; i++) {
+        dy[18 + i] = -fw[i] / p[M1];
+        dy[27 + i] = (-b[i] - fw[3 + i]) / p[I1 + i];
+    }
+    if (fext != NULL)
+        for (int i = 0; i < 3; i++) dy[18 + i] += fext[i] / p[M1];
+    /* target: X_n at r2 (and its external force), before friction */
+    cross(p[R2], p[R2 + 1], p[R2 + 2], xn, 0.0, 0.0, t2);
+    for (int i = 0; i < 3; i++) al2[i] = (t2[i] - gt[i]) / p[I2 + i];
+    a2[0] = xn / p[M2], a2[1] = 0.0, a2[2] = 0.0;
+    if (fext != NULL)
+        for (int i = 0; i < 3; i++) a2[i] += fext[3 + i] / p[M2];
+    /* friction at the contact point: the stick force from the free relative acceleration */
+    contact_point_acc(acc, p, p3);
+    cross(al2[0], al2[1], al2[2], p[R2], p[R2 + 1], p[R2 + 2], e2);
+    double acy = p3[1] - (a2[1] + e2[1]);
+    double acz = p3[2] - (a2[2] + e2[2]);
+    double fry = -(p[WJ] * acy + p[WJ + 1] * acz);
+    double frz = -(p[WJ + 1] * acy + p[WJ + 2] * acz);
+    double vc[3], ff[2], fric[8], tf[3];
+    contact_velocity(y, p, vc);
+    friction_force(mode, vc[0], vc[1], vc[2], fry, frz, p[MUD], n_total, p[XYZ] > 0.5, ff);
+    ee_response(p, 0.0, ff[0], ff[1], fric);
+    for (int i = 0; i < 8; i++) acc[i] += fric[i];
+    cross(p[R2], p[R2 + 1], p[R2 + 2], 0.0, -ff[0], -ff[1], tf);
+    dy[21] = a2[0];
+    dy[22] = a2[1] + -ff[0] / p[M2];
+    dy[23] = a2[2] + -ff[1] / p[M2];
+    for (int i = 0; i < 3; i++) {
+        dy[30 + i] = al2[i] + tf[i] / p[I2 + i];
+        dy[24 + i] = acc[i];
+        dy[33 + i] = acc[3 + i];
+    }
+    dy[SD] = acc[6];
+    dy[SD + 1] = acc[7];
+    fr[0] = fry;
+    fr[1] = frz;
+    fr[2] = n_total;
+}
+
+void berth_rhs(const double *y, const double *p, int mode, const double *fext, double *dy,
+               double *fr) {
+    for (int i = 0; i < 18; i++) dy[i] = y[18 + i];
+    dy[S] = y[SD];
+    dy[S + 1] = y[SD + 1];
+    accelerations(y, p, mode, fext, dy, fr);
+}
+
+static void switch_values_with(int mode, const double *y, const double *p, const double *fr,
+                               const double *v0, double *g) {
+    double v[3];
+    contact_velocity(y, p, v);
+    switch_functions(mode, v[0], v[1], v[2], fr[0], fr[1], p[MUS], p[EPSV], p[XYZ] > 0.5,
+                     fr[2], v0[0], v0[1], v0[2], g);
+}
+
+static void stick_reset(double *y, const double *p) {
+    double v[3], d[8], t[3];
+    contact_velocity(y, p, v);
+    double py = -(p[WJ] * v[1] + p[WJ + 1] * v[2]);
+    double pz = -(p[WJ + 1] * v[1] + p[WJ + 2] * v[2]);
+    ee_response(p, 0.0, py, pz, d);
+    for (int i = 0; i < 3; i++) {
+        y[U3 + i] += d[i];
+        y[W3 + i] += d[3 + i];
+    }
+    y[SD] += d[6];
+    y[SD + 1] += d[7];
+    y[U2 + 1] -= py / p[M2];
+    y[U2 + 2] -= pz / p[M2];
+    cross(p[R2], p[R2 + 1], p[R2 + 2], 0.0, -py, -pz, t);
+    for (int i = 0; i < 3; i++) y[W2 + i] += t[i] / p[I2 + i];
+}
+
+static int enter_band(double *y, const double *p, const double *fext) {
+    double scratch[N], fr[3], v[3];
+    stick_reset(y, p);
+    accelerations(y, p, BERTH_STICK, fext, scratch, fr);
+    contact_velocity(y, p, v);
+    return band_mode(v[0], fr[0], fr[1], p[MUS], p[EPSV], p[XYZ] > 0.5, fr[2]);
+}
+
+static int initial_mode(double *y, const double *p, const double *fext) {
+    double v[3];
+    contact_velocity(y, p, v);
+    if (outside_band(v[0], v[1], v[2], p[EPSV], p[XYZ] > 0.5)) return BERTH_SLIP;
+    return enter_band(y, p, fext);
+}
+
+void berth_trace_states(const double *y, const double *p, double *out) {
+    for (int i = 0; i < 9; i++) {
+        out[i] = y[i];
+        out[9 + i] = y[18 + i];
+    }
+    for (int jj = 0; jj < 2; jj++) {
+        double g = coupling(p, jj) / p[M3];
+        out[6] += g * y[S + jj];
+        out[15] += g * y[SD + jj];
+    }
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* integrate/fixed.py                                                                        */
+/* ---------------------------------------------------------------------------------------- */
+static int reverses(const double *tmp, const double *p, const double *v0) {
+    double v[3];
+    contact_velocity(tmp, p, v);
+    return v[1] * v0[1] + v[2] * v0[2] <= 0.0;
+}
+
+int berth_start(double *y, const double *p, const double *fext, double *k1) {
+    double fr[3];
+    int mode = initial_mode(y, p, fext);
+    berth_rhs(y, p, mode, fext, k1, fr);
+    return mode;
+}
+
+int berth_substep(double *y, const double *p, int mode, double h, const double *fext,
+                  double *k1, double work[4][BERTH_N_STATE]) {
+    double *k2 = work[0], *k3 = work[1], *k4 = work[2], *tmp = work[3];
+    double v0[3], fr[3], g[2];
+    int slip = mode == BERTH_SLIP, crossed = 0;
+    contact_velocity(y, p, v0);
+    /* fixed.rk4_update */
+    for (int i = 0; i < N; i++) tmp[i] = y[i] + 0.5 * h * k1[i];
+    crossed |= slip && reverses(tmp, p, v0);
+    berth_rhs(tmp, p, mode, fext, k2, fr);
+    for (int i = 0; i < N; i++) tmp[i] = y[i] + 0.5 * h * k2[i];
+    crossed |= slip && reverses(tmp, p, v0);
+    berth_rhs(tmp, p, mode, fext, k3, fr);
+    for (int i = 0; i < N; i++) tmp[i] = y[i] + h * k3[i];
+    crossed |= slip && reverses(tmp, p, v0);
+    berth_rhs(tmp, p, mode, fext, k4, fr);
+    for (int i = 0; i < N; i++) y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    berth_rhs(y, p, mode, fext, k1, fr);
+    /* fixed.switch */
+    switch_values_with(mode, y, p, fr, v0, g);
+    if (crossed) g[1] = -1.0;
+    if ((g[0] < g[1] ? g[0] : g[1]) > 0.0) return mode;
+    int next = next_mode(mode, g[0], g[1]);
+    if (next < 0) next = enter_band(y, p, fext);
+    berth_rhs(y, p, next, fext, k1, fr);
+    return next;
+}
+
+int berth_advance(double *y, double *k1, const double *p, int mode, double step, int substeps,
+                  const double *fext, double work[4][BERTH_N_STATE]) {
+    double h = step / substeps;
+    for (int i = 0; i < substeps; i++) mode = berth_substep(y, p, mode, h, fext, k1, work);
+    return mode;
+}

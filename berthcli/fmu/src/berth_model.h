@@ -1,0 +1,49 @@
+/* The free-running lumped parameter model of berth (docs/models.md) and its fixed-step
+ * integrator, in C: the same model, statement for statement, as berthcli/models/jaws.py (with
+ * extended.py and friction.py) and berthcli/integrate/fixed.py; a test holds the two equal.
+ *
+ * Parameter vector p and state y use berth's compiled layouts, generated into berth_layout.h
+ * when the FMU is exported (never declared twice). Both LPMs run here: the paper's eq. (7) is
+ * the extended model with zero offsets and point jaws.
+ *
+ * Modes: BERTH_STICK, BERTH_SLIP, BERTH_BREAKAWAY (Karnopp stick-slip, eq. 3-6).
+ */
+#ifndef BERTH_MODEL_H
+#define BERTH_MODEL_H
+
+#include "berth_layout.h"
+
+#define BERTH_STICK 0
+#define BERTH_SLIP 1
+#define BERTH_BREAKAWAY 2
+
+/* External forces at the centres of mass, world axes (N): chaser x y z, then target x y z. */
+#define BERTH_N_FORCES 6
+
+/* Store the derived entries of p: the scaled 6 x 6 arm (when arm6), the jaws' inverse
+ * mass matrix and the contact compliance. Returns 0, or -1 for a singular mass matrix. */
+int berth_fill_derived(double *p);
+
+/* dy/dt in mode (fext: BERTH_N_FORCES forces or NULL); F_req (y, z) and N into fr[3]. */
+void berth_rhs(const double *y, const double *p, int mode, const double *fext, double *dy,
+               double *fr);
+
+/* The clamps' normal forces F_sx, F_dx of eq. (2) on the model's own penetrations. */
+void berth_clamp_forces(const double *y, const double *p, double *fs, double *fd);
+
+/* The mode at t0 (y reset in place when it starts inside the stick band) and k1 = f(y). */
+int berth_start(double *y, const double *p, const double *fext, double *k1);
+
+/* One RK4 substep of h with the switch test at its end (y, k1 in place); returns the mode. */
+int berth_substep(double *y, const double *p, int mode, double h, const double *fext,
+                  double *k1, double work[4][BERTH_N_STATE]);
+
+/* One communication step of `step` seconds: `substeps` substeps; returns the mode. */
+int berth_advance(double *y, double *k1, const double *p, int mode, double step, int substeps,
+                  const double *fext, double work[4][BERTH_N_STATE]);
+
+/* The 18 trace channels (displacements and velocities of chaser, target, ee; the ee's of its
+ * whole centre of mass, jaws included) from the state. */
+void berth_trace_states(const double *y, const double *p, double *out);
+
+#endif
