@@ -51,3 +51,29 @@ def assert_user_error(result: CliResult, *fragments: str) -> None:
     assert "Traceback" not in result.err
     for fragment in fragments:
         assert fragment in lines[0], (fragment, lines[0])
+
+
+STAND_INS = {"paper": "calibrated_1mms.toml", "extended": "calibrated_extended_joint.toml"}
+
+
+@pytest.fixture(scope="session")
+def free_params(tmp_path_factory):
+    """One free-running parameter file per model ({model: path}): a shipped calibration whose
+    [calibration] records penetration = "model", else the model's trace-calibrated file with
+    its record dropped (a file without a record runs with any source)."""
+    import tomllib
+    from pathlib import Path
+
+    configs = Path(__file__).resolve().parents[1] / "configs"
+    found = {}
+    for path in sorted(configs.glob("calibrated*.toml")):
+        record = tomllib.loads(path.read_text()).get("calibration", {})
+        if record.get("penetration") == "model" and record.get("model") in STAND_INS:
+            found.setdefault(record["model"], path)
+    folder = tmp_path_factory.mktemp("free_params")
+    for model, name in STAND_INS.items():
+        if model not in found:
+            stand_in = folder / f"standin_{model}.toml"
+            stand_in.write_text((configs / name).read_text().split("[calibration]")[0])
+            found[model] = stand_in
+    return found

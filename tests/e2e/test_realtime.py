@@ -1,0 +1,64 @@
+"""berth realtime and simulate --solver fixed on the command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from tests.conftest import assert_user_error
+
+ROOT = Path(__file__).resolve().parents[2]
+TRACE = ROOT / "reference_data/mb_1mms_long.csv"
+KEYS = {"step_s", "substeps", "steps", "p50_us", "p99_us", "max_us", "overruns", "max_error_m"}
+
+
+def test_realtime_reports_every_key_and_the_accuracy(run_cli, free_params):
+    result = run_cli("realtime", "--params", free_params["extended"], "--trace", TRACE,
+                     "--steps", "2000", "--json")
+    assert result.code == 0, result.err
+    s = json.loads(result.out)
+    assert KEYS <= set(s)
+    assert s["steps"] == 2000 and s["step_s"] == 1e-3 and s["substeps"] == 10
+    assert s["p50_us"] <= s["p99_us"] <= s["max_us"] and 0 <= s["overruns"] <= 2000
+    assert s["max_error_m"] <= 1e-6 and s["error_window_s"] == 0.5
+    assert s["model"] == "extended"
+
+
+def test_realtime_without_a_trace_starts_from_the_scenario(run_cli, free_params):
+    result = run_cli("realtime", "--params", free_params["paper"], "--steps", "100",
+                     "--step", "5e-4", "--substeps", "5")
+    assert result.code == 0, result.err
+    assert "paper model, free-running, 100 steps of 0.0005 s (5 RK4 substeps" in result.out
+
+
+def test_bad_realtime_and_fixed_options_are_one_line(run_cli, free_params, tmp_path):
+    p = free_params["extended"]
+    out = tmp_path / "sim.csv"
+    cases = [
+        (("realtime", "--params", p, "--steps", "0"), ("--steps",)),
+        (("realtime", "--params", p, "--step", "-1e-3"), ("--step", "> 0")),
+        (("realtime", "--params", p, "--substeps", "100001"), ("--substeps",)),
+        (("realtime", "--params", ROOT / "configs/calibrated_1mms.toml"),
+         ("penetration = 'trace'",)),
+        (("simulate", "--params", p, "--trace", TRACE, "--penetration", "trace", "--solver",
+          "fixed", "--out", out), ("--solver fixed", "free-running")),
+        (("simulate", "--params", p, "--trace", TRACE, "--penetration", "model", "--step",
+          "1e-3", "--out", out), ("--step", "only for --solver fixed")),
+    ]
+    for args, fragments in cases:
+        assert_user_error(run_cli(*args), *fragments)
+    assert not out.exists()
+
+
+def test_simulate_fixed_writes_the_trace_on_the_reference_grid(run_cli, free_params, tmp_path):
+    from berthcli.io.traces import read_trace
+
+    out = tmp_path / "sim.csv"
+    result = run_cli("simulate", "--params", free_params["paper"], "--trace", TRACE,
+                     "--penetration", "model", "--solver", "fixed", "--substeps", "20",
+                     "--out", out, "--json")
+    assert result.code == 0, result.err
+    s = json.loads(result.out)
+    assert (s["solver"], s["substeps"], s["steps"]) == ("fixed", 20, 500)
+    sim, ref = read_trace(out), read_trace(TRACE)
+    assert (sim.t == ref.t).all()

@@ -1,0 +1,122 @@
+"""The FMU's C model (berthcli/fmu/src) and the compiled kernel are two implementations of one
+model: their right-hand sides, derived parameters and fixed steps agree on random states, for
+both LPMs, so neither can drift from the other."""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from berthcli import api
+from berthcli.fmu import export
+from berthcli.integrate import fixed
+from berthcli.models import extended as ext
+from berthcli.models import jaws as jm
+from berthcli.models.params import BREAKAWAY, SLIP, STICK
+
+ROOT = Path(__file__).resolve().parents[2]
+TRACE = ROOT / "reference_data/mb_3mms_long.csv"
+DOUBLES = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+
+
+@pytest.fixture(scope="session")
+def cmodel(tmp_path_factory):
+    """berth_model.c alone (no FMI layer) as a shared library, built once per session."""
+    folder = tmp_path_factory.mktemp("cmodel")
+    export.write_sources(folder)
+    lib_path = folder / "berth_model.so"
+    export.compile_shared([folder / "berth_model.c"], [folder], lib_path)
+    lib = ctypes.CDLL(str(lib_path))
+    lib.berth_rhs.argtypes = [DOUBLES, DOUBLES, ctypes.c_int, ctypes.c_void_p, DOUBLES, DOUBLES]
+    lib.berth_fill_derived.argtypes = [DOUBLES]
+    lib.berth_advance.argtypes = [DOUBLES, DOUBLES, DOUBLES, ctypes.c_int, ctypes.c_double,
+                                  ctypes.c_int, ctypes.c_void_p, DOUBLES]
+    lib.berth_advance.restype = ctypes.c_int
+    lib.berth_start.argtypes = [DOUBLES, DOUBLES, ctypes.c_void_p, DOUBLES]
+    lib.berth_start.restype = ctypes.c_int
+    return lib
+
+
+def vector(free_params, model):
+    run = api.free_running(trace=TRACE, params=free_params[model], model=model).setup
+    return run.problem.p.copy(), run.problem.y0.copy()
+
+
+def random_state(rng, y0):
+    """A state near the grasp: displacements ~10 um, rotations ~1e-4 rad, rates ~1 mm/s."""
+    y = y0.copy()
+    scale = np.r_[np.full(9, 1e-5), np.full(9, 1e-4), np.full(9, 1e-3), np.full(9, 1e-3),
+                  np.full(2, 1e-6), np.full(2, 1e-4)]
+    return y + rng.normal(size=y.size) * scale
+
+
+@pytest.mark.parametrize("model", ["paper", "extended"])
+def test_the_right_hand_sides_agree_on_random_states(cmodel, free_params, model):
+    p, y0 = vector(free_params, model)
+    rng = np.random.default_rng(17)
+    for _ in range(200):
+        y = random_state(rng, y0)
+        for mode in (STICK, SLIP, BREAKAWAY):
+            want = np.empty(jm.N_STATE)
+            fry, frz, n_total = jm.rhs(y, p, mode, want)
+            got, fr = np.empty(jm.N_STATE), np.empty(3)
+            cmodel.berth_rhs(y, p, mode, None, got, fr)
+            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
+            np.testing.assert_allclose(fr, (fry, frz, n_total), rtol=1e-13, atol=1e-9)
+
+
+@pytest.mark.parametrize("model", ["paper", "extended"])
+def test_the_derived_parameters_agree(cmodel, free_params, model):
+    """The FMU recomputes the jaws' inverse mass matrix and the contact compliance itself."""
+    p, _ = vector(free_params, model)
+    q = p.copy()
+    q[jm.MINV:jm.MINV + 64] = 0.0
+    q[jm.WJ:jm.WJ + 3] = 0.0
+    assert cmodel.berth_fill_derived(q) == 0
+    np.testing.assert_allclose(q[jm.MINV:jm.MINV + 64], p[jm.MINV:jm.MINV + 64], rtol=1e-12,
+                               atol=1e-12 * np.abs(p[jm.MINV:jm.MINV + 64]).max())
+    np.testing.assert_allclose(q[jm.WJ:jm.WJ + 3], p[jm.WJ:jm.WJ + 3], rtol=1e-12)
+
+
+def test_the_full_six_by_six_arm_agrees(cmodel, free_params):
+    """The arm as a full symmetric 6 x 6 spring-damper (arm6): scaled in C as in Python."""
+    p, y0 = vector(free_params, "extended")
+    rng = np.random.default_rng(6)
+    a = rng.normal(size=(6, 6))
+    p[ext.ARM6] = 1.0
+    p[ext.K0:ext.K0 + 36] = (a @ a.T * 1e4).ravel()
+    p[ext.C0:ext.C0 + 36] = (a @ a.T * 10.0).ravel()
+    p[ext.KS:ext.KS + 6] = rng.uniform(0.5, 2.0, 6)
+    p[ext.CS:ext.CS + 6] = rng.uniform(0.5, 2.0, 6)
+    jm.fill_derived(p)
+    q = p.copy()
+    q[ext.KM:ext.KM + 72] = 0.0
+    cmodel.berth_fill_derived(q)
+    y = random_state(rng, y0)
+    want, got, fr = np.empty(jm.N_STATE), np.empty(jm.N_STATE), np.empty(3)
+    jm.rhs(y, p, SLIP, want)
+    cmodel.berth_rhs(y, q, SLIP, None, got, fr)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("model", ["paper", "extended"])
+def test_the_fixed_steps_agree_through_the_stick_slip_switch(cmodel, free_params, model):
+    """50 communication steps from the trace's first sample: slip, the band entry and its
+    stick reset in the first 0.5 ms, then stick; C and numba step for step."""
+    p, y0 = vector(free_params, model)
+    yc, yp = y0.copy(), y0.copy()
+    kc, kp = np.empty(y0.size), np.empty(y0.size)
+    wc, wp = np.empty((4, y0.size)), np.empty((4, y0.size))
+    mc = cmodel.berth_start(yc, p, None, kc)
+    mp = fixed.start(yp, p, kp)
+    modes = set()
+    for _ in range(50):
+        mc = cmodel.berth_advance(yc, kc, p, mc, 1e-3, 10, None, wc)
+        mp = fixed.advance(yp, kp, p, mp, 1e-3, 10, wp)
+        assert mc == mp
+        modes.add(mp)
+        np.testing.assert_allclose(yc, yp, rtol=1e-12, atol=1e-15)
+    assert modes == {STICK}  # started in slip (the trace's first sample), entered the band
