@@ -1,0 +1,98 @@
+"""Wall time per 1 ms communication step: the FMU's C model in a tiny C host, the FMU through
+fmpy, and `berth realtime`'s numba path, side by side (benchmarks/README.md).
+
+The extended model free-running from the first sample of reference_data/mb_1mms_long.csv,
+1 ms steps of 10 RK4 substeps, 1e5 steps each:
+
+- C host (benchmarks/fmu_host.c): berth_advance timed with clock_gettime in C, nothing else;
+- fmpy: fmi2DoStep through fmpy's ctypes wrapper (instantiate_fmu), perf_counter_ns around
+  each call (ctypes' call overhead included);
+- numba: berth realtime's figure (perf_counter_ns around the compiled one-step function).
+
+    python benchmarks/bench_fmu.py [--steps N] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from free_cases import free_params  # noqa: E402
+
+from berthcli import api  # noqa: E402
+from berthcli.fmu.export import compiler  # noqa: E402
+
+TRACE = ROOT / "reference_data/mb_1mms_long.csv"
+
+
+def stats(ns: np.ndarray, step: float = 1e-3) -> dict:
+    return {"p50_us": float(np.percentile(ns, 50)) / 1e3,
+            "p99_us": float(np.percentile(ns, 99)) / 1e3, "max_us": float(ns.max()) / 1e3,
+            "overruns": int(np.count_nonzero(ns > step * 1e9)), "steps": int(ns.size)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=100_000)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    params = free_params()["extended"]
+    rows = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        fmu = tmp / "berth.fmu"
+        api.export_fmu(fmu, params=params, trace=TRACE, model="extended")
+        with zipfile.ZipFile(fmu) as zf:
+            zf.extractall(tmp / "x")
+        host = tmp / "host"
+        subprocess.run([compiler(), "-O2", "-ffp-contract=off", f"-I{tmp / 'x/sources'}",
+                        str(ROOT / "benchmarks/fmu_host.c"), str(tmp / "x/sources/berth_model.c"),
+                        "-o", str(host), "-lm"], check=True)
+        out = subprocess.run([str(host), str(args.steps)], capture_output=True, text=True,
+                             check=True)
+        rows["FMU C model, C host"] = stats(np.array(out.stdout.split(), dtype=np.int64))
+        from fmpy import instantiate_fmu, read_model_description
+
+        md = read_model_description(str(fmu))
+        inst = instantiate_fmu(str(tmp / "x"), md)
+        t0 = float(md.defaultExperiment.startTime)
+        inst.setupExperiment(startTime=t0)
+        inst.enterInitializationMode()
+        inst.exitInitializationMode()
+        ns = np.empty(args.steps, dtype=np.int64)
+        clock = time.perf_counter_ns
+        for i in range(args.steps):
+            a = clock()
+            inst.doStep(currentCommunicationPoint=t0 + i * 1e-3, communicationStepSize=1e-3)
+            ns[i] = clock() - a
+        inst.terminate()
+        inst.freeInstance()
+        rows["FMU through fmpy (doStep)"] = stats(ns)
+    rt = api.realtime(trace=TRACE, params=params, model="extended", steps=args.steps)
+    s = rt.summary()
+    rows["berth realtime (numba)"] = {k: s[k] for k in ("p50_us", "p99_us", "max_us",
+                                                        "overruns", "steps")}
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return
+    print("| path | steps | p50 (us) | p99 (us) | max (us) | overruns of 1 ms |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for name, r in rows.items():
+        print(f"| {name} | {r['steps']} | {r['p50_us']:.2f} | {r['p99_us']:.2f} | "
+              f"{r['max_us']:.1f} | {r['overruns']} |")
+
+
+if __name__ == "__main__":
+    main()
