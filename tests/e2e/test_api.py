@@ -22,6 +22,7 @@ BEHIND = {
     "import": api.import_trace, "fit-contact": api.fit_contact, "calibrate": api.calibrate,
     "simulate": api.simulate, "validate": api.validate, "mission": api.mission,
     "orbit propagate": api.propagate_orbit, "reference generate": api.generate_reference,
+    "realtime": api.realtime, "export fmu": api.export_fmu,
 }  # fmt: skip
 
 
