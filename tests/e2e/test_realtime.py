@@ -34,13 +34,15 @@ def test_realtime_without_a_trace_starts_from_the_scenario(run_cli, free_params)
 def test_bad_realtime_and_fixed_options_are_one_line(run_cli, free_params, tmp_path):
     p = free_params["extended"]
     out = tmp_path / "sim.csv"
+    bare = tmp_path / "bare.toml"  # no [calibration] record: any source may be asked for
+    bare.write_text(Path(p).read_text().split("[calibration]")[0])
     cases = [
         (("realtime", "--params", p, "--steps", "0"), ("--steps",)),
         (("realtime", "--params", p, "--step", "-1e-3"), ("--step", "> 0")),
         (("realtime", "--params", p, "--substeps", "100001"), ("--substeps",)),
         (("realtime", "--params", ROOT / "configs/calibrated_1mms.toml"),
          ("penetration = 'trace'",)),
-        (("simulate", "--params", p, "--trace", TRACE, "--penetration", "trace", "--solver",
+        (("simulate", "--params", bare, "--trace", TRACE, "--penetration", "trace", "--solver",
           "fixed", "--out", out), ("--solver fixed", "free-running")),
         (("simulate", "--params", p, "--trace", TRACE, "--penetration", "model", "--step",
           "1e-3", "--out", out), ("--step", "only for --solver fixed")),

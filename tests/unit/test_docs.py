@@ -86,10 +86,11 @@ def test_the_check_names_what_a_doc_lacks():
 
 
 def test_every_group_has_its_commands_documented():
-    """A command group (orbit, reference) is documented through its subcommands' sections."""
+    """A command group (export, orbit, reference) is documented through its subcommands'
+    sections."""
     group = typer.main.get_command(app)
     groups = [name for name, cmd in group.commands.items() if hasattr(cmd, "commands")]
-    assert sorted(groups) == ["orbit", "reference"]
+    assert sorted(groups) == ["export", "orbit", "reference"]
     found = sections(CLI_MD.read_text(encoding="utf-8"))
     for name in groups:
         assert any(h.startswith(f"berth {name} ") for h in found), name
