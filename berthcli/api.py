@@ -494,3 +494,18 @@ def generate_reference(
     if out.exists() and not out.is_dir():
         raise BerthError(f"--out: {out} exists and is not a folder")
     return generate(load_scenario(scenario), out, duration=duration, dt=dt, sample=sample)
+
+
+# ---------------------------------------------------------------------------------------------
+# berth campaign
+# ---------------------------------------------------------------------------------------------
+def campaign_generate(
+    campaign: PathLike, out: PathLike, *, workers: int | None = None,
+    scheduler: str | None = None, log: Callable[[str], None] | None = None,
+):
+    """The multibody reference of every unfinished case of a campaign TOML, on Dask (a local
+    cluster of ``workers`` processes, or the cluster at ``scheduler``); returns a
+    :class:`berthcli.campaign.generate.GenerateRun`. Failed cases are recorded, not raised."""
+    from berthcli.campaign.generate import generate
+
+    return generate(Path(campaign), Path(out), workers=workers, scheduler=scheduler, log=log)

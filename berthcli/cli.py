@@ -560,6 +560,65 @@ def reference_generate_cmd(
 
 
 # --------------------------------------------------------------------------------------------
+# berth campaign
+# --------------------------------------------------------------------------------------------
+campaign_app = typer.Typer(
+    help="Campaigns over the operating envelope: multibody references of a seeded design on "
+    "Dask, and the envelope report of a parameter file.",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
+app.add_typer(campaign_app, name="campaign")
+
+WorkersOpt = Annotated[
+    int | None,
+    typer.Option("--workers", parser=integer("--workers", 1, "berthcli.campaign.engine:"
+                                             "MAX_WORKERS"),
+                 help="Size of the local Dask cluster: single-threaded worker processes "
+                 "(default: one per core)."),
+]
+SchedulerOpt = Annotated[
+    str | None,
+    typer.Option("--scheduler", help="Address of an existing Dask scheduler, e.g. "
+                 "tcp://127.0.0.1:8786 (default: $DASK_SCHEDULER_ADDRESS, else a local "
+                 "cluster)."),
+]
+
+
+@campaign_app.command(
+    "generate",
+    epilog="Example: berth campaign generate configs/campaign_envelope.toml --out "
+    "results/envelope --workers 2 --json",
+)
+def campaign_generate_cmd(
+    campaign: Annotated[Path, typer.Argument(parser=input_path("CAMPAIGN"),
+                                             help="Campaign TOML (design and factors).")],
+    out: Annotated[Path, typer.Option("--out", help="Campaign folder: one trace per case, "
+                                      "manifest.csv, campaign.json.")],
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Run the MuJoCo reference of every case of a campaign; re-runs skip finished cases."""
+    from berthcli import api
+
+    log = (lambda msg: print(f"berth campaign: {msg}", file=sys.stderr)) if sys.stderr.isatty() \
+        else None
+    run = api.campaign_generate(campaign, out, workers=workers, scheduler=scheduler, log=log)
+    summary = run.summary()
+    if json_out:
+        emit_json(summary)
+    else:
+        print(f"{len(run.ran)} ran, {len(run.skipped)} skipped, {len(run.failed)} failed of "
+              f"{summary['cases']} cases; wrote {out}/manifest.csv", file=sys.stderr)
+    if run.failed:
+        first = run.failed[0]
+        raise ComputationError(f"{len(run.failed)} of {summary['cases']} cases failed "
+                               f"({first}: {run.rows[first]['error']}); {out}/manifest.csv "
+                               "records each")
+
+
+# --------------------------------------------------------------------------------------------
 # berth mission
 # --------------------------------------------------------------------------------------------
 @app.command(

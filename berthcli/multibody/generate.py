@@ -127,11 +127,12 @@ class Run:
         return self.sensor(PAIR[clamp])[:, CONTACT_FIELDS[field]]
 
 
-def model_settings(scenario: Scenario, dt: float, preload: float, settle: float) -> ModelSettings:
+def model_settings(scenario: Scenario, dt: float, preload: float, settle: float,
+                   grasp_offset: float = 0.0) -> ModelSettings:
     """The model settings a scenario implies: Table 5 contact law per clamp and mu = mu_d."""
     c = scenario.contact
     return ModelSettings(k=(c.k_sx, c.k_dx), c=(c.c_sx, c.c_dx), mu=scenario.friction.mu_d,
-                         dt=dt, preload=preload, settle=settle)
+                         dt=dt, preload=preload, settle=settle, grasp_offset=grasp_offset)
 
 
 def run(
@@ -140,9 +141,10 @@ def run(
     samp: Sampling,
     preload: float = DEFAULT_PRELOAD,
     settle: float = DEFAULT_SETTLE,
+    grasp_offset: float = 0.0,
 ) -> Run:
     """Settle the grasp, impose the scenario's velocities and integrate ``duration`` seconds."""
-    bm = BerthingModel(model_settings(scenario, samp.dt, preload, settle))
+    bm = BerthingModel(model_settings(scenario, samp.dt, preload, settle, grasp_offset))
     bm.check_masses(scenario.masses, str(scenario.path))
     bm.grasp()
     residuals = bm.impose_velocities(*scenario.velocities)
@@ -326,8 +328,12 @@ def file_tag(scenario: Scenario) -> str:
     return name[len("paper_"):] if name.startswith("paper_") else name
 
 
-def trace_meta(r: Run, rows: int, checks: dict[str, Any]) -> dict[str, Any]:
-    """Provenance: engine, model hashes, every setting, the checks. No times or dates."""
+def trace_meta(r: Run, rows: int, checks: dict[str, Any],
+               scenario_sha256: str | None = None) -> dict[str, Any]:
+    """Provenance: engine, model hashes, every setting, the checks. No times or dates.
+
+    ``scenario_sha256``: the scenario file's hash when the caller has it (a Dask worker may not
+    see the file)."""
     bm, s, samp = r.bm, r.scenario, r.sampling
     velocities = dict(zip(("chaser", "target", "ee"), (list(v) for v in s.velocities), strict=True))
     return {
@@ -340,7 +346,8 @@ def trace_meta(r: Run, rows: int, checks: dict[str, Any]) -> dict[str, Any]:
         "model_sha256": {"xml": bm.xml_sha256, "compiled": bm.compiled_sha256()},
         "model_sha256_note": "compiled = sha256 of the binary model (mj_saveModel) after every "
                              "setting below was applied, i.e. the model as run",
-        "scenario": {"name": s.name, "file": s.path.name, "sha256": sha256_file(s.path)},
+        "scenario": {"name": s.name, "file": s.path.name,
+                     "sha256": scenario_sha256 or sha256_file(s.path)},
         "column_mapping": "native: the generator writes the canonical columns (docs/formats.md)",
         "column_sources": {
             "chaser_*, target_*": "framepos / framelinvel sensors of the body's centre of mass, "

@@ -48,6 +48,7 @@ JAW = {"sx": "jaw_sx", "dx": "jaw_dx"}  # jaw body, hinge joint and (with "_moto
 PAD = {"sx": "pad_sx", "dx": "pad_dx"}
 PAIR = {"sx": "clamp_sx", "dx": "clamp_dx"}  # <contact><pair> and <sensor><contact> names
 BAR = "grapple_bar"
+GRAPPLE = "grapple_point"  # site on the target: where the jaws close at zero grasp offset
 
 SOLIMP = (1e-4, 1e-4, 0.001, 0.5, 2.0)  # smallest impedance: the force is the spring-damper
 NOSLIP_ITERATIONS = 20  # notes: 5, which leaves a stick creep of ~1e-6 m/s; 20 leave ~8e-8
@@ -69,6 +70,7 @@ class ModelSettings:
     dt: float = DEFAULT_DT
     preload: float = DEFAULT_PRELOAD
     settle: float = DEFAULT_SETTLE
+    grasp_offset: float = 0.0  # m along the bar from the grapple point towards the target face
     noslip_iterations: int = NOSLIP_ITERATIONS
     noslip_tolerance: float = NOSLIP_TOLERANCE
 
@@ -207,6 +209,7 @@ class BerthingModel:
             "gravity": [float(v) for v in opt.gravity],
             "preload": self.settings.preload,
             "settle": self.settings.settle,
+            **({"grasp_offset": self.settings.grasp_offset} if self.settings.grasp_offset else {}),
             "clamps": clamps,
         }
 
@@ -224,6 +227,13 @@ class BerthingModel:
         """Preloaded grasp at rest, settled for ``settings.settle`` seconds (notes/mujoco.md)."""
         m, d, s = self.model, self.data, self.settings
         mujoco.mj_resetData(m, d)
+        if s.grasp_offset:
+            lo, hi = self.offset_range()
+            if not lo <= s.grasp_offset <= hi:
+                raise BerthError(f"grasp offset {s.grasp_offset:g} m: the pads would leave the "
+                                 f"grapple bar; it must lie in [{lo:.4g}, {hi:.4g}] m")
+            # the jaws close further along the bar: the target sits the other way along y
+            d.qpos[m.jnt_qposadr[m.body_jntadr[self.body[TARGET]]] + 1] -= s.grasp_offset
         for i, clamp in enumerate(CLAMPS):
             ratio = s.preload / (s.k[i] * self.lever[clamp])
             if not 0.0 < ratio < 0.5:
@@ -245,6 +255,17 @@ class BerthingModel:
                     f"grasp did not settle: clamp {clamp} carries {force:.6g} N "
                     f"after {s.settle:g} s, preload {s.preload:g} N"
                 )
+
+    def offset_range(self) -> tuple[float, float]:
+        """Grasp offsets (m, + towards the target face) that keep both pads on the bar: the
+        bar's extent along y, less a pad radius, about the grapple point."""
+        m = self.model
+        bar, pad = self.geom[BAR], self.geom[PAD["sx"]]
+        site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, GRAPPLE)
+        y0 = float(m.site_pos[site][1])
+        half, centre, radius = (float(m.geom_size[bar][1]), float(m.geom_pos[bar][1]),
+                                float(m.geom_size[pad][0]))
+        return centre - half + radius - y0, centre + half - radius - y0
 
     def clamp_contacts(self) -> dict[str, tuple[int, float, float]]:
         """Per clamp: (contact index, normal force, dist) in the current ``data``; error if none."""

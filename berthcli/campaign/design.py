@@ -1,0 +1,226 @@
+"""Campaign TOML: the envelope's factors and the seeded design that draws its cases.
+
+A campaign file names a scenario (relative to the file, or absolute), a design and the factors::
+
+    scenario = "../configs/paper_3mms.toml"
+    design = "grid"          # grid | lhs | sobol (seeded)
+    samples = 16             # lhs / sobol
+    seed = 7
+    duration = 0.5           # s of contact per case
+    [factors]                # grid: lists of values; lhs / sobol: [low, high]
+    speed = [0.001, 0.003]   # m/s, chaser approach speed
+    preload = [120.0, 180.0] # N per clamp
+
+Factors (SI units), each applied to the scenario's initial state or to the multibody model:
+
+``speed``
+    m/s: the chaser's approach speed. The scenario's whole initial velocity state (chaser,
+    target, end-effector) is scaled by ``speed / |chaser_v|``, so a case is the scenario's
+    approach at another speed (the relative motions scale with it).
+``direction``
+    unit vectors (any length given; normalised): the approach direction. The scaled velocity
+    state is turned by the smallest rotation taking the scenario's chaser direction onto it.
+    Categorical in every design: a list of vectors; lhs / sobol pick one per case from the
+    sample's bin (``floor(u n)``).
+``ee_rate``, ``target_rate``
+    m/s: a velocity added to the end-effector's (the target's) initial velocity along the
+    approach direction, i.e. a closing-rate error at first contact. (Angular rates are not a
+    factor: the canonical trace holds no angular state, so an LPM started from it could not
+    know them.)
+``preload``
+    N per clamp: the jaws' grasp preload (the multibody model's constant jaw torque).
+``grasp_offset``
+    m: where along the grapple bar the jaws close, from the grapple point towards the target's
+    face (+ y of the multibody model). The LPM's geometry keeps the nominal grapple point, so
+    a case with an offset measures what the offset costs a model that does not know it.
+``friction``
+    the multibody model's Coulomb coefficient (MuJoCo has one); the LPM's mu_d of the case
+    (mu_s raised to it when below).
+
+Pure data and numbers: nothing here runs a simulation.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import itertools
+import json
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from berthcli.errors import BerthError, show
+from berthcli.io.tomlcheck import Table, read_toml
+
+DESIGNS = ("grid", "lhs", "sobol")
+# factor -> (unit, lower limit, upper limit): values outside are typos or outside the model
+FACTORS: dict[str, tuple[str, float, float]] = {
+    "speed": ("m/s", 0.0, 0.05),
+    "direction": ("", -math.inf, math.inf),
+    "ee_rate": ("m/s", -0.05, 0.05),
+    "target_rate": ("m/s", -0.05, 0.05),
+    "preload": ("N", 0.0, 1000.0),
+    "grasp_offset": ("m", -1.0, 1.0),  # the multibody model refuses what leaves its bar
+    "friction": ("", 0.0, 2.0),
+}
+MAX_CASES = 10_000
+MAX_DURATION = 10.0  # s of contact per case (about 15 s of wall each)
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A validated campaign file and its cases (one dict of factor values per case)."""
+
+    path: Path
+    scenario: Path
+    design: str
+    samples: int | None
+    seed: int
+    duration: float
+    factors: dict[str, Any]  # as given: lists of values (grid) or [low, high] (lhs, sobol)
+    cases: tuple[dict[str, Any], ...]
+
+    @property
+    def names(self) -> list[str]:
+        """``case_000``, ``case_001``, ... in design order (as wide as the count needs)."""
+        width = max(3, len(str(len(self.cases) - 1)))
+        return [f"case_{i:0{width}d}" for i in range(len(self.cases))]
+
+    @property
+    def factor_names(self) -> list[str]:
+        return [f for f in FACTORS if f in self.factors]
+
+    def fingerprint(self, scenario_sha256: str) -> str:
+        """sha256 of what decides the traces: scenario contents, duration and every case."""
+        text = json.dumps({"scenario": scenario_sha256, "duration": self.duration,
+                           "cases": list(self.cases)}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def factor_text(name: str, value: Any) -> str:
+    """A factor's value as written in manifest.csv (a direction as ``x y z``)."""
+    if name == "direction":
+        return " ".join(repr(float(v)) for v in value)
+    return repr(float(value))
+
+
+def parse_factor(name: str, text: str) -> Any:
+    """The inverse of :func:`factor_text`."""
+    if name == "direction":
+        return tuple(float(v) for v in text.split())
+    return float(text)
+
+
+def _unit(vector: Any, t: Table, key: str) -> tuple[float, float, float]:
+    if (not isinstance(vector, list) or len(vector) != 3
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in vector)):
+        raise t.fail(key, f"each direction must be a list of 3 numbers, got {show(vector)}")
+    v = np.array(vector, dtype=np.float64)
+    norm = float(np.linalg.norm(v))
+    if not (math.isfinite(norm) and norm > 0):
+        raise t.fail(key, f"a direction must be a finite, non-zero vector, got {show(vector)}")
+    return tuple(float(x) for x in v / norm)
+
+
+def _number(value: Any, t: Table, key: str, name: str) -> float:
+    unit, lo, hi = FACTORS[name]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise t.fail(key, f"must be a number, got {show(value)}")
+    value = float(value)
+    lower_open = name in ("speed", "preload")
+    if not (math.isfinite(value) and (value > lo if lower_open else value >= lo) and value <= hi):
+        bound = ">" if lower_open else ">="
+        raise t.fail(key, f"must be {bound} {lo:g} and <= {hi:g} {unit}".rstrip()
+                     + f", got {show(value)}")
+    return value
+
+
+def _read_factors(t: Table, design: str) -> dict[str, Any]:
+    factors: dict[str, Any] = {}
+    for key in t.data:
+        if key not in FACTORS:
+            raise t.fail(key, f"unknown factor; known: {', '.join(FACTORS)}")
+    for name in FACTORS:
+        if not t.has(name):
+            continue
+        value = t.raw(name)
+        if not isinstance(value, list) or not value:
+            raise t.fail(name, f"must be a non-empty list, got {show(value)}")
+        if name == "direction":
+            factors[name] = [_unit(v, t, name) for v in value]
+        elif design == "grid":
+            values = [_number(v, t, f"{name}[{i}]", name) for i, v in enumerate(value)]
+            if len(set(values)) != len(values):
+                raise t.fail(name, "repeats a value")
+            factors[name] = values
+        else:
+            if len(value) != 2:
+                raise t.fail(name, f"design = \"{design}\" takes [low, high], got {show(value)}")
+            lo, hi = (_number(v, t, f"{name}[{i}]", name) for i, v in enumerate(value))
+            if not lo < hi:
+                raise t.fail(name, f"low {lo:g} must be below high {hi:g}")
+            factors[name] = [lo, hi]
+    if not factors:
+        raise BerthError(f"{t.file}: [factors]: give at least one factor")
+    return factors
+
+
+def _unit_samples(design: str, d: int, n: int, seed: int) -> np.ndarray:
+    """n points in [0, 1)^d from scipy.stats.qmc, seeded (scrambled Sobol, Latin hypercube)."""
+    from scipy.stats import qmc
+
+    engine = qmc.LatinHypercube if design == "lhs" else qmc.Sobol
+    key = "rng" if "rng" in inspect.signature(engine.__init__).parameters else "seed"
+    sampler = engine(d, **{key: np.random.default_rng(seed)})
+    with warnings.catch_warnings():  # Sobol's balance warning for n not a power of 2
+        warnings.simplefilter("ignore", UserWarning)
+        return sampler.random(n)
+
+
+def draw_cases(design: str, factors: dict[str, Any], samples: int | None,
+               seed: int) -> list[dict[str, Any]]:
+    """The cases of a design, in a fixed order: the grid as nested loops over the factors in
+    :data:`FACTORS` order (the last varying fastest); lhs / sobol one case per sample."""
+    names = [f for f in FACTORS if f in factors]
+    if design == "grid":
+        return [dict(zip(names, combo, strict=True))
+                for combo in itertools.product(*(factors[n] for n in names))]
+    u = _unit_samples(design, len(names), samples, seed)
+    cases = []
+    for row in u:
+        case = {}
+        for name, x in zip(names, row, strict=True):
+            if name == "direction":
+                options = factors[name]
+                case[name] = options[min(int(x * len(options)), len(options) - 1)]
+            else:
+                lo, hi = factors[name]
+                case[name] = float(lo + x * (hi - lo))
+        cases.append(case)
+    return cases
+
+
+def load_campaign(path: Path | str) -> Campaign:
+    """Read and validate a campaign TOML; every error is one line naming the file and key."""
+    path = Path(path)
+    root = Table(read_toml(path), path)
+    scenario = root.path("scenario")
+    if not scenario.is_file():
+        raise root.fail("scenario", f"no such file: {scenario}")
+    design = root.str("design", choices=DESIGNS)
+    samples = None
+    if root.has("samples") or design != "grid":
+        samples = root.int("samples", ge=1, le=MAX_CASES)
+    seed = root.int("seed", 0, ge=0, le=2**32 - 1)
+    duration = root.float("duration", gt=0.0, le=MAX_DURATION)
+    factors = _read_factors(root.table("factors"), design)
+    root.done()
+    cases = draw_cases(design, factors, samples, seed)
+    if len(cases) > MAX_CASES:
+        raise root.fail("factors", f"the grid has {len(cases):,} cases; at most {MAX_CASES:,}")
+    return Campaign(path, scenario, design, samples, seed, duration, factors, tuple(cases))
