@@ -509,3 +509,14 @@ def campaign_generate(
     from berthcli.campaign.generate import generate
 
     return generate(Path(campaign), Path(out), workers=workers, scheduler=scheduler, log=log)
+
+
+def campaign_validate(
+    folder: PathLike, *, params: PathLike | None = None, scenario: PathLike | None = None,
+):
+    """Score a parameter file (default: the scenario's shipped ones) on every finished case of
+    a campaign folder, both clamp force sources; returns a
+    :class:`berthcli.campaign.envelope.Envelope` (``berthcli.report.envelope`` writes it)."""
+    from berthcli.campaign.envelope import evaluate
+
+    return evaluate(Path(folder), params=_path(params), scenario=_path(scenario))

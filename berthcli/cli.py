@@ -618,6 +618,53 @@ def campaign_generate_cmd(
                                "records each")
 
 
+@campaign_app.command(
+    "validate",
+    epilog="Example: berth campaign validate results/envelope --params "
+    "configs/calibrated_extended_joint.toml --out reports/envelope --json",
+)
+def campaign_validate_cmd(
+    folder: Annotated[Path, typer.Argument(parser=input_path("DIR"),
+                                           help="Campaign folder (berth campaign generate).")],
+    params: Annotated[
+        Path | None,
+        typer.Option("--params", parser=input_path("--params"),
+                     help="Parameter TOML to score (default: the scenario's shipped files)."),
+    ] = None,
+    scenario: Annotated[
+        Path | None,
+        typer.Option("--scenario", parser=input_path("--scenario"),
+                     help="LPM scenario (geometry, solver, contact law); default: the "
+                     "campaign's. Each case's factors are applied to it."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Report folder: README.md, report.html, heat maps, "
+                     "envelope CSV, summary.json."),
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Score one parameter set on every case of a campaign: absolute and deformation figures
+    per case, both clamp force sources, and the envelope report."""
+    from berthcli import api
+
+    if out is not None:
+        from berthcli.io.atomic import check_owned
+
+        check_owned("--out", out)
+    env = api.campaign_validate(folder, params=params, scenario=scenario)
+    from berthcli.campaign.envelope import summary
+    from berthcli.report import envelope as report
+
+    if out is not None:
+        report.write_report(env, out)
+        print(f"wrote {out}/", file=sys.stderr)
+    if json_out:
+        emit_json(summary(env))
+    else:
+        print(report.console(env), end="")
+
+
 # --------------------------------------------------------------------------------------------
 # berth mission
 # --------------------------------------------------------------------------------------------

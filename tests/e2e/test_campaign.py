@@ -216,3 +216,66 @@ def test_shipped_envelope_campaign_is_the_16_case_design():
     assert sorted({x["speed"] for x in c.cases}) == [0.0005, 0.001, 0.003, 0.005]
     assert len({x["direction"] for x in c.cases}) == 2
     assert sorted({x["preload"] for x in c.cases}) == [120.0, 180.0]
+
+
+# -------------------------------------------------------------------------------------------
+# campaign validate
+# -------------------------------------------------------------------------------------------
+JOINT = CONFIGS / "calibrated_extended_joint.toml"
+
+
+def test_validate_scores_every_case_as_berth_validate_does(two_runs, run_cli, tmp_path):
+    """Per case and source, the figures are those of ``berth validate`` on that trace."""
+    from berthcli.report.validation import scores_json
+    from berthcli.validate import extended_model, score
+
+    _, root, _ = two_runs
+    res = run_cli("campaign", "validate", root / "w1", "--params", JOINT, "--json",
+                  "--out", tmp_path / "report")
+    assert res.code == 0, res.err
+    out = json.loads(res.out)
+    assert [c["case"] for c in out["cases"]] == ["case_000", "case_001"]
+    case = out["cases"][1]
+    assert case["factors"]["speed"] == 0.004
+    key = next(iter(out["models"]))
+    got = case["models"][key]
+    assert set(got) == {"trace", "model"}
+    # recompute one: the free-running extended model on case_001's trace
+    from berthcli.io.config import load_params
+
+    pf = load_params(JOINT)
+    sc = case_scenario(load_scenario(CONFIGS / "paper_3mms.toml"), {"speed": 0.004,
+                                                                     "preload": 130.0})
+    tr = read_trace(root / "w1" / "case_001.csv")
+    run = extended_model(sc.with_params(pf), pf).simulate(tr, "kernel", "model")
+    want = scores_json(score(tr, run.trace))
+    assert got["model"]["window"]["mean_r2_displacement"] == pytest.approx(
+        want["mean_r2_displacement"], rel=1e-12)
+    worst = got["model"]["window"]["worst_deformation"]
+    assert worst["channel"] == want["worst_deformation"]["channel"]
+    assert worst["nrmse"] == pytest.approx(want["worst_deformation"]["nrmse"], rel=1e-12)
+    files = sorted(p.name for p in (tmp_path / "report").iterdir())
+    assert {"README.md", "report.html", "summary.json"} <= set(files)
+    assert sum(f.startswith("heatmap_") for f in files) == 2
+    readme = (tmp_path / "report" / "README.md").read_text()
+    assert "case_001" in readme and "lowest absolute R²" in readme
+
+
+def test_validate_report_is_deterministic(two_runs, tmp_path):
+    from berthcli import api
+    from berthcli.report.envelope import write_report
+
+    _, root, _ = two_runs
+    env = api.campaign_validate(root / "w1", params=JOINT)
+    write_report(env, tmp_path / "a")
+    write_report(api.campaign_validate(root / "w2", params=JOINT), tmp_path / "b")
+    for name in ("README.md", "summary.json"):
+        a = (tmp_path / "a" / name).read_text().replace("w1", "w?")
+        assert a == (tmp_path / "b" / name).read_text().replace("w2", "w?")
+    for png in (tmp_path / "a").glob("*.png"):
+        assert png.read_bytes() == (tmp_path / "b" / png.name).read_bytes()
+
+
+def test_validate_bad_folder_is_one_line(tmp_path, run_cli):
+    assert_user_error(run_cli("campaign", "validate", tmp_path), "no campaign.json")
+    assert_user_error(run_cli("campaign", "validate", tmp_path / "nope"), "is not a folder")

@@ -1,0 +1,199 @@
+"""``berth campaign validate``: one parameter set scored on every case of a campaign.
+
+Each finished case's trace is run by every model of the parameter file (the paper's eq. (7)
+and/or the extended LPM, docs/models.md) with both clamp force sources: ``trace`` (the
+multibody penetrations, as the paper) and ``model`` (free-running jaws: nothing read after the
+first sample), and scored as ``berth validate`` scores a trace (docs/validation.md): the paper's
+mean R² of absolute positions and the deformation coordinates (arm deflection, grasp motion;
+R² and NRMSE = RMS error / range) over the case's window and over each horizon it covers
+(25 ms, 0.1 s, 0.5 s).
+
+The LPM scenario of a case is the campaign's scenario (or ``--scenario``) with the case's
+factors applied (:func:`berthcli.campaign.generate.case_scenario`: its friction coefficient and
+hold preload; its initial state comes from the trace). The LPM keeps the scenario's geometry, so
+a grasp offset is a condition the model is not told about.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from berthcli.campaign.design import FACTORS, parse_factor
+from berthcli.campaign.generate import CAMPAIGN_FILE, case_scenario, read_manifest
+from berthcli.errors import BerthError
+from berthcli.io.config import ParamFile, Scenario, load_params, load_scenario
+from berthcli.validate import HORIZONS, Model, Scores, horizon_scores, models_for, score
+
+SOURCE_LABELS = {"trace": "trace-driven", "model": "free-running"}
+
+
+@dataclass(frozen=True)
+class CaseScores:
+    """One model with one clamp force source on one case: the whole trace and each horizon."""
+
+    window: Scores
+    horizons: dict[float, Scores]
+
+    @property
+    def longest(self) -> Scores:
+        """The scores over the longest horizon the case covers (else its whole window)."""
+        return self.horizons[max(self.horizons)] if self.horizons else self.window
+
+
+@dataclass
+class CaseResult:
+    name: str
+    factors: dict[str, Any]
+    status: str  # ok | failed (the multibody run failed: nothing to score)
+    error: str = ""
+    scores: dict[tuple[str, str], CaseScores] = field(default_factory=dict)  # (model, source)
+
+
+@dataclass
+class Envelope:
+    """A parameter file over a campaign: per case scores, for every model and source."""
+
+    folder: Path
+    record: dict[str, Any]
+    scenario: Scenario
+    params: ParamFile | None
+    models: list[tuple[str, str]]  # (key, label)
+    sources: tuple[str, ...]
+    factor_names: list[str]
+    cases: list[CaseResult]
+
+    @property
+    def scored(self) -> list[CaseResult]:
+        return [c for c in self.cases if c.status == "ok"]
+
+    def worst(self, model: str, source: str) -> dict[str, CaseResult | None]:
+        """The case of lowest absolute R² and the case of largest deformation NRMSE (longest
+        horizon)."""
+        def r2(c: CaseResult) -> float:
+            v = c.scores[(model, source)].longest.mean_displacement
+            return math.inf if v is None else v
+
+        def nrmse(c: CaseResult) -> float:
+            v = c.scores[(model, source)].longest.worst_deformation[0]
+            return -math.inf if v is None else v
+
+        scored = self.scored
+        return {"r2": min(scored, key=r2) if scored else None,
+                "nrmse": max(scored, key=nrmse) if scored else None}
+
+
+def read_record(folder: Path) -> dict[str, Any]:
+    path = Path(folder) / CAMPAIGN_FILE
+    if not Path(folder).is_dir():
+        raise BerthError(f"DIR: {folder} is not a folder")
+    if not path.is_file():
+        raise BerthError(f"{folder}: no {CAMPAIGN_FILE}: not a campaign folder (berth campaign "
+                         "generate writes one)")
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+        cases = record["cases"]
+        assert isinstance(cases, list) and all("case" in c and "factors" in c for c in cases)
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AssertionError):
+        raise BerthError(f"{path}: not a campaign record (berth campaign generate)") from None
+    return record
+
+
+def _factors(row: dict[str, str], names: list[str]) -> dict[str, Any]:
+    return {n: parse_factor(n, row[n]) for n in names if row.get(n)}
+
+
+def models_of(sc: Scenario, pf: ParamFile | None) -> list[Model]:
+    """The models a parameter file validates (as ``berth validate``): the scenario's shipped
+    files when none is given."""
+    if pf is None:
+        from berthcli.validate import with_validated_params
+
+        sc, pf = with_validated_params(sc, None)
+        return models_for(sc, pf)
+    return models_for(sc.with_params(pf), pf)
+
+
+def evaluate(folder: Path | str, params: Path | str | None = None,
+             scenario: Path | str | None = None, cases: list[str] | None = None,
+             param_file: ParamFile | None = None) -> Envelope:
+    """Score a parameter file on the finished cases of a campaign folder (``cases``: only
+    these); a failed case is listed, not scored."""
+    from berthcli.io.traces import read_trace
+
+    folder = Path(folder)
+    record = read_record(folder)
+    sc_path = Path(scenario) if scenario is not None else Path(record["scenario"])
+    if not sc_path.is_file():
+        where = "--scenario" if scenario is not None else f"{folder / CAMPAIGN_FILE}: scenario"
+        raise BerthError(f"{where}: no such file: {sc_path}")
+    base = load_scenario(sc_path)
+    pf = param_file if param_file is not None else (
+        load_params(params) if params is not None else None)
+    rows = {r["case"]: r for r in read_manifest(folder)}
+    if not rows:
+        raise BerthError(f"{folder}: no manifest.csv rows: generate the campaign first")
+    names = [f for f in FACTORS if any(f in c["factors"] for c in record["cases"])]
+    wanted = cases if cases is not None else [c["case"] for c in record["cases"]]
+    free = base.geometry is not None and base.geometry.jaws is not None
+    sources = ("trace", "model") if free else ("trace",)
+    results, labels = [], {}
+    for name in wanted:
+        row = rows.get(name)
+        if row is None:
+            results.append(CaseResult(name, {}, "failed", "not generated yet"))
+            continue
+        factors = _factors(row, names)
+        if row["status"] != "ok":
+            results.append(CaseResult(name, factors, "failed", row["error"]))
+            continue
+        trace = read_trace(folder / row["trace"])
+        sc = case_scenario(base, factors)
+        result = CaseResult(name, factors, "ok")
+        for model in models_of(sc, pf):
+            labels[model.key] = model.label
+            for source in sources:
+                run = model.simulate(trace, sc.solver.name, source)
+                result.scores[(model.key, source)] = CaseScores(
+                    score(trace, run.trace), horizon_scores(trace, run.trace, HORIZONS))
+        results.append(result)
+    return Envelope(folder, record, base, pf, list(labels.items()), sources, names, results)
+
+
+def summary(env: Envelope) -> dict[str, Any]:
+    """The ``--json`` object (no wall times: the committed report is deterministic)."""
+    from berthcli.report.validation import scores_json
+
+    def case_json(c: CaseResult) -> dict[str, Any]:
+        out: dict[str, Any] = {"case": c.name, "factors": c.factors, "status": c.status}
+        if c.error:
+            out["error"] = c.error
+        models: dict[str, Any] = {}
+        for (model, source), s in c.scores.items():
+            models.setdefault(model, {})[source] = {
+                "window": scores_json(s.window),
+                "horizons": {f"{h:g}": scores_json(x) for h, x in s.horizons.items()}}
+        if models:
+            out["models"] = models
+        return out
+
+    worst = {}
+    for key, _ in env.models:
+        for source in env.sources:
+            w = env.worst(key, source)
+            worst.setdefault(key, {})[source] = {
+                "lowest_r2": w["r2"].name if w["r2"] else None,
+                "largest_nrmse": w["nrmse"].name if w["nrmse"] else None}
+    return {
+        "campaign": str(env.folder),
+        "scenario": env.scenario.name,
+        "params": str(env.params.path) if env.params is not None and env.params.path else None,
+        "models": {k: label for k, label in env.models},
+        "sources": list(env.sources),
+        "factors": env.factor_names,
+        "cases": [case_json(c) for c in env.cases],
+        "worst": worst,
+    }

@@ -1,0 +1,229 @@
+"""The envelope report of ``berth campaign validate --out``: tables, heat maps, worst cases.
+
+Files: ``README.md`` (Markdown), ``report.html`` (the same, figures embedded), one heat map PNG
+per model and clamp force source (absolute-position R² and worst deformation NRMSE over the
+factors, at the longest horizon the cases cover), ``envelope.csv`` and ``summary.json``. Nothing
+records a wall time or a date, so the same campaign and parameters give the same files.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from berthcli.campaign.envelope import SOURCE_LABELS, CaseResult, Envelope, summary
+from berthcli.report.tables import Column, Table, fixed, significant
+
+FACTOR_LABELS = {"speed": "speed [mm/s]", "direction": "direction", "ee_rate": "ee rate [mm/s]",
+                 "target_rate": "target rate [mm/s]", "preload": "preload [N]",
+                 "grasp_offset": "grasp offset [mm]", "friction": "μ"}
+
+
+def factor_cell(name: str, value: Any) -> str:
+    """A factor as a table cell or a tick label (mm, mm/s; a direction to 2 decimals)."""
+    if name == "direction":
+        return "(" + ", ".join(f"{v:.2f}" for v in value) + ")"
+    if name in ("speed", "ee_rate", "target_rate", "grasp_offset"):
+        return f"{value * 1e3:.4g}"
+    return f"{value:.4g}"
+
+
+def _horizon(env: Envelope) -> str:
+    hs = sorted({h for c in env.scored for s in c.scores.values() for h in s.horizons})
+    return f"{hs[-1] * 1e3:g} ms" if hs else "the case's window"
+
+
+def envelope_table(env: Envelope, model: str, label: str) -> Table:
+    """One row per case: its factors, then per source the absolute R² at 25 ms and at the
+    longest horizon and the worst deformation NRMSE (channel) there."""
+    columns = [Column("case"), *(Column(FACTOR_LABELS[f], align="r") for f in env.factor_names)]
+    two = _horizon(env) != "25 ms"  # the 25 ms window and a longer horizon
+    for source in env.sources:
+        s = SOURCE_LABELS[source]
+        columns += [Column(f"{s}: R² 25 ms", fixed(3), "r"),
+                    *([Column(f"{s}: R² {_horizon(env)}", fixed(3), "r")] if two else []),
+                    Column(f"{s}: worst NRMSE", significant(3), "r"), Column("channel")]
+    rows = []
+    for c in env.cases:
+        row: list[Any] = [c.name, *(factor_cell(f, c.factors[f]) if f in c.factors else "—"
+                                    for f in env.factor_names)]
+        for source in env.sources:
+            s = c.scores.get((model, source))
+            if s is None:
+                row += [None] * (3 if two else 2) + [c.error[:60] if c.error else "—"]
+                continue
+            short = s.horizons.get(0.025, s.window)
+            worst, channel = s.longest.worst_deformation
+            row += [short.mean_displacement, *([s.longest.mean_displacement] if two else []),
+                    worst, channel or "—"]
+        rows.append(row)
+    notes = [f"R²: the paper's mean R² of absolute positions (9 channels); NRMSE: RMS error / "
+             f"range of the scored deformation channels (range >= 1 µm), at {_horizon(env)}.",
+             "trace-driven: clamp penetrations from the multibody trace (as the paper); "
+             "free-running: the jaws' own state, nothing read after the first sample."]
+    return Table(f"envelope_{model}", f"Envelope: {label}", columns, rows, notes)
+
+
+def worst_lines(env: Envelope, model: str) -> list[str]:
+    """Markdown bullets naming the worst cases of a model, per source."""
+    lines = []
+    for source in env.sources:
+        w = env.worst(model, source)
+        for what, c in (("lowest absolute R²", w["r2"]), ("largest deformation NRMSE",
+                                                           w["nrmse"])):
+            if c is None:
+                continue
+            s = c.scores[(model, source)].longest
+            worst, channel = s.worst_deformation
+            factors = ", ".join(f"{FACTOR_LABELS[f]} {factor_cell(f, v)}"
+                                for f, v in c.factors.items())
+            lines.append(f"- {SOURCE_LABELS[source]}, {what}: **{c.name}** ({factors}): "
+                         f"R² {s.mean_displacement:.3f}, worst NRMSE {worst:.3g} ({channel})")
+    failed = [c for c in env.cases if c.status != "ok"]
+    lines += [f"- not scored: {c.name} (the multibody run failed: {c.error})" for c in failed]
+    return lines
+
+
+def _grid_axes(env: Envelope) -> tuple[str, list[Any], list[tuple], list[str]]:
+    """x: the factor with most levels; y: every combination of the others (in design order)."""
+    levels = {f: [] for f in env.factor_names}
+    for c in env.cases:
+        for f in env.factor_names:
+            if f in c.factors and c.factors[f] not in levels[f]:
+                levels[f].append(c.factors[f])
+    x = max(env.factor_names, key=lambda f: len(levels[f]))
+    others = [f for f in env.factor_names if f != x]
+    combos: list[tuple] = []
+    for c in env.cases:
+        key = tuple(c.factors.get(f) for f in others)
+        if key not in combos:
+            combos.append(key)
+    labels = [", ".join(f"{FACTOR_LABELS[f]} {factor_cell(f, v)}" for f, v in
+                        zip(others, k, strict=True)) or "all" for k in combos]
+    return x, sorted(levels[x]) if x != "direction" else levels[x], combos, labels
+
+
+def heatmap(env: Envelope, model: str, source: str, label: str):
+    """Two panels over the factors: absolute R² and worst deformation NRMSE (longest horizon).
+    A grid design is drawn as cells (x: the factor of most levels, y: the other factors'
+    combinations); lhs / sobol as points over their first two factors."""
+    from matplotlib.colors import LogNorm
+
+    from berthcli.report.figures import _figure
+
+    fig = _figure(11.0, 4.2)
+    axes = fig.subplots(1, 2)
+
+    def values(c: CaseResult) -> tuple[float, float]:
+        s = c.scores.get((model, source))
+        if s is None:
+            return np.nan, np.nan
+        worst = s.longest.worst_deformation[0]
+        r2 = s.longest.mean_displacement
+        return (np.nan if r2 is None else r2), (np.nan if worst is None else worst)
+
+    grid = env.record.get("design") == "grid"
+    for k, (ax, title, cmap) in enumerate(zip(
+            axes, ("mean R² of absolute positions", "worst deformation NRMSE"),
+            ("viridis", "magma_r"), strict=True)):
+        if grid:
+            x, xs, combos, ylabels = _grid_axes(env)
+            others = [f for f in env.factor_names if f != x]
+            z = np.full((len(combos), len(xs)), np.nan)
+            for c in env.cases:
+                key = tuple(c.factors.get(f) for f in others)
+                z[combos.index(key), xs.index(c.factors[x])] = values(c)[k]
+            finite = z[np.isfinite(z)]
+            if k == 0:
+                low = min(0.0, float(finite.min())) if finite.size else 0.0
+                im = ax.imshow(z, cmap=cmap, aspect="auto", vmin=low, vmax=1.0)
+            else:
+                top = float(finite.max()) if finite.size else 1.0
+                bottom = min(float(finite.min()) if finite.size else 0.1, top / 1.01)
+                im = ax.imshow(z, cmap=cmap, aspect="auto",
+                               norm=LogNorm(vmin=max(bottom, 1e-6), vmax=max(top, 2e-6)))
+            for (i, j), v in np.ndenumerate(z):
+                ax.text(j, i, "failed" if np.isnan(v) else f"{v:.3g}", ha="center",
+                        va="center", fontsize="small", color="white" if k == 0 else "black")
+            ax.set_xticks(range(len(xs)), [factor_cell(x, v) for v in xs])
+            ax.set_yticks(range(len(combos)), ylabels, fontsize="small")
+            ax.set_xlabel(FACTOR_LABELS[x])
+        else:
+            fx = env.factor_names[0]
+            fy = env.factor_names[1] if len(env.factor_names) > 1 else fx
+            pts = [(c.factors[fx], c.factors[fy], values(c)[k]) for c in env.scored]
+            enc = {f: (lambda v, f=f: v if f != "direction" else
+                       [list(o) for o in env.record["factors"][f]].index(list(v)))
+                   for f in (fx, fy)}
+            xs = [enc[fx](p[0]) for p in pts]
+            ys = [enc[fy](p[1]) for p in pts]
+            im = ax.scatter(xs, ys, c=[p[2] for p in pts], cmap=cmap, s=80)
+            ax.set_xlabel(FACTOR_LABELS[fx])
+            ax.set_ylabel(FACTOR_LABELS[fy])
+        fig.colorbar(im, ax=ax)
+        ax.set_title(title, loc="left", fontsize="medium")
+    fig.suptitle(f"{label}, {SOURCE_LABELS[source]}, at {_horizon(env)}")
+    return fig
+
+
+def document(env: Envelope, figures: list[tuple[str, str]]) -> str:
+    """README.md of the report."""
+    out = [f"# Envelope report: {env.record.get('campaign', env.folder)}", "",
+           f"Scenario {env.scenario.name}; design {env.record.get('design')} of "
+           f"{len(env.cases)} cases, {env.record.get('duration'):g} s of contact each; "
+           f"parameters {env.params.path if env.params is not None else 'the scenario shipped'}."
+           f" Written by `berth campaign validate`.", ""]
+    for key, label in env.models:
+        out += [envelope_table(env, key, label).markdown(), "", "Worst cases:", "",
+                *worst_lines(env, key), ""]
+    for file, caption in figures:
+        out += [f"![{caption}]({file})", "", f"*{caption}*", ""]
+    return "\n".join(out)
+
+
+def write_report(env: Envelope, target: Path) -> Path:
+    """Write the report folder (swapped in whole; a folder berth did not write is refused)."""
+    from berthcli.io.atomic import owned_dir
+    from berthcli.report.figures import save
+
+    with owned_dir(Path(target), "--out") as tmp:
+        figures = []
+        for key, label in env.models:
+            for source in env.sources:
+                name = f"heatmap_{key}_{source}.png"
+                save(heatmap(env, key, source, label), tmp / name)
+                figures.append((name, f"{label}, {SOURCE_LABELS[source]}: absolute R² and "
+                                      "worst deformation NRMSE over the factors"))
+        text = document(env, figures)
+        (tmp / "README.md").write_text(text, encoding="utf-8")
+        body = []
+        for key, label in env.models:
+            table = envelope_table(env, key, label)
+            body.append(table.html())
+            body.append("<ul>" + "".join(f"<li>{html.escape(x[2:])}</li>"
+                                         for x in worst_lines(env, key)) + "</ul>")
+        for file, caption in figures:
+            data = base64.b64encode((tmp / file).read_bytes()).decode()
+            body.append(f'<figure><img src="data:image/png;base64,{data}" alt="{caption}">'
+                        f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+        (tmp / "report.html").write_text(
+            "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>Envelope report</title>"
+            "<style>body{font-family:sans-serif;max-width:80em;margin:auto}td.num{text-align:"
+            "right}table{border-collapse:collapse}td,th{padding:2px 6px;border-bottom:1px solid"
+            " #ddd}img{max-width:100%}</style></head><body>\n<h1>Envelope report</h1>\n"
+            + "\n".join(body) + "\n</body></html>\n", encoding="utf-8")
+        for key, label in env.models:
+            (tmp / f"envelope_{key}.csv").write_text(envelope_table(env, key, label).csv())
+        (tmp / "summary.json").write_text(json.dumps(summary(env), indent=2, allow_nan=False)
+                                          + "\n")
+    return Path(target)
+
+
+def console(env: Envelope) -> str:
+    """The envelope tables as Markdown, for the terminal."""
+    return "\n".join(envelope_table(env, k, label).markdown() for k, label in env.models)
