@@ -196,6 +196,7 @@ class CalibrationResult:
     r2: list[np.ndarray]
     warnings: list[str]
     note: str | None
+    campaign: dict[str, Any] | None = None  # --campaign: the split and the held-out scores
 
     @property
     def contact_note(self) -> str | None:
@@ -215,14 +216,20 @@ class CalibrationResult:
     def summary(self) -> dict[str, Any]:
         from berthcli.report import calibration as report
 
-        return report.summary(self.calibration, self.scenario, self.traces, self.r2)
+        out = report.summary(self.calibration, self.scenario, self.traces, self.r2)
+        if self.campaign is not None:
+            out["campaign"] = self.campaign
+        return out
 
     def table(self) -> str:
         from berthcli.report import calibration as report
 
         cal = self.calibration
         title = f"Calibrated arm parameters ({self.scenario.name}, {cal.space.model} model)"
-        return report.markdown_table(cal, self.r2[0][:9], title)
+        text = report.markdown_table(cal, self.r2[0][:9], title)
+        if self.campaign is not None:
+            text += "\n" + self.campaign["table"]
+        return text
 
 
 def output_files(out: PathLike) -> list[Path]:
@@ -238,13 +245,27 @@ def calibrate(
     stall: int | None = None, ftol: float | None = None, seed: int | None = None,
     normalise: str | None = None, channels: str | None = None, restarts: int = 1,
     polish: bool | None = None, progress: Callable[[int, int, float], None] | None = None,
+    campaign: PathLike | None = None, train: str | None = None,
 ) -> CalibrationResult:
     """PSO on the arm's stiffness and damping (Tables 4 and 6), one parameter set for all
     ``traces`` (default: the scenario's own, over its window), the objective summed.
 
     The contact law is held fixed: the parameter file's [contact], else fitted to the traces as
     :func:`fit_contact` does. Settings left None are the scenario's [calibration].
+
+    ``campaign`` (a campaign folder) with ``train`` (a fraction or a list of cases,
+    :func:`berthcli.campaign.envelope.training_split`): a joint fit on the training cases'
+    traces (the scenario defaulting to the campaign's), scored on the held-out cases with both
+    clamp force sources as ``berth campaign validate`` scores them.
     """
+    if campaign is not None:
+        return _calibrate_campaign(
+            traces, campaign, train, scenario=scenario, params=params, window=window,
+            penetration=penetration, model=model, particles=particles, iterations=iterations,
+            stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
+            restarts=restarts, polish=polish, progress=progress)
+    if train is not None:
+        raise BerthError("--train: only with --campaign DIR")
     from berthcli.fit.calibrate import calibrate as run
     from berthcli.fit.calibrate import fit_quality, with_contact
     from berthcli.fit.metrics import CHANNELS, NORMALISE
@@ -267,6 +288,49 @@ def calibrate(
                       "PSO result is kept")
     return CalibrationResult(cal, sc, refs, [fit_quality(sc, tr, cal) for tr in refs], warned,
                              inputs.note)
+
+
+def _calibrate_campaign(traces, campaign: PathLike, train: str | None, *, scenario, params,
+                        **settings) -> CalibrationResult:
+    """:func:`calibrate` on a campaign's training cases, then scored on the held-out ones."""
+    from dataclasses import replace as dc_replace
+
+    from berthcli.campaign import envelope as env
+    from berthcli.io.config import ContactLaw, ParamFile, load_scenario
+    from berthcli.report.envelope import envelope_table, worst_lines
+
+    if traces:
+        raise BerthError("TRACE and --campaign: give one or the other")
+    if train is None:
+        raise BerthError("--campaign: needs --train FRACTION|LIST (the cases to fit on)")
+    folder = Path(campaign)
+    record = env.read_record(folder)
+    if any("friction" in c["factors"] for c in record["cases"]):
+        raise BerthError(f"--campaign: {folder} varies friction; a joint fit runs one scenario, "
+                         "so its cases must share the friction coefficient")
+    sc_path = _path(scenario) or Path(record["scenario"])
+    seed = settings["seed"]
+    split_seed = load_scenario(sc_path).calibration.seed if seed is None else seed
+    training, holdout = env.training_split(folder, train, split_seed)
+    result = calibrate([folder / f"{n}.csv" for n in training], scenario=sc_path, params=params,
+                       **settings)
+    cal, sc = result.calibration, result.scenario
+    c = sc.contact
+    record_cal = {"model": cal.space.model, "penetration": c.penetration,
+                  "traces": [f"{n}.csv" for n in training]}
+    fitted = ParamFile(
+        path=Path("calibration.toml"),
+        arm=cal.arm if cal.space.model == "paper" else None,
+        contact=ContactLaw(c.k_sx, c.c_sx, c.k_dx, c.c_dx, c.alpha),
+        extended=cal.extended if cal.space.model == "extended" else None,
+        other={"calibration": record_cal})
+    scored = env.evaluate(folder, scenario=sc_path, cases=holdout, param_file=fitted)
+    key, label = scored.models[-1] if scored.models else ("", "")
+    table = (envelope_table(scored, key, f"held-out cases, {label}").markdown() + "\n"
+             + "\n".join(worst_lines(scored, key)) + "\n") if holdout else ""
+    return dc_replace(result, campaign={
+        "folder": str(folder), "train": training, "holdout": holdout,
+        "holdout_scores": env.summary(scored)["cases"], "table": table})
 
 
 # ---------------------------------------------------------------------------------------------

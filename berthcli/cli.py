@@ -349,6 +349,17 @@ def calibrate_cmd(
     ] = None,
     window: Annotated[str | None, typer.Option("--window", help="T0:T1 in seconds.")] = None,
     penetration: PenetrationOpt = None,
+    campaign: Annotated[
+        Path | None,
+        typer.Option("--campaign", parser=input_path("--campaign"),
+                     help="Campaign folder (berth campaign generate): fit jointly on its "
+                     "--train cases, score the rest."),
+    ] = None,
+    train: Annotated[
+        str | None,
+        typer.Option("--train", help="With --campaign: a FRACTION in (0, 1) of the finished "
+                     "cases (seeded draw) or a comma-separated LIST of case names."),
+    ] = None,
     out: Annotated[
         Path | None,
         typer.Option("--out", help="Parameter TOML to write ([arm], [contact], [calibration]); "
@@ -368,6 +379,7 @@ def calibrate_cmd(
         penetration=penetration, model=model, particles=particles, iterations=iterations,
         stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
         restarts=restarts, polish=polish, progress=terminal_progress("PSO"),
+        campaign=campaign, train=train,
     )  # fmt: skip
     if result.contact_note:
         print(result.contact_note, file=sys.stderr)

@@ -197,3 +197,38 @@ def summary(env: Envelope) -> dict[str, Any]:
         "cases": [case_json(c) for c in env.cases],
         "worst": worst,
     }
+
+
+def training_split(folder: Path | str, train: str, seed: int) -> tuple[list[str], list[str]]:
+    """``--train``: a FRACTION in (0, 1) of the finished cases, drawn by a permutation seeded
+    with the calibration seed (at least one case each side), or a comma-separated LIST of case
+    names. Returns (training, held-out) case names in design order."""
+    import numpy as np
+
+    folder = Path(folder)
+    read_record(folder)
+    ok = [r["case"] for r in read_manifest(folder) if r["status"] == "ok"]
+    if not ok:
+        raise BerthError(f"--campaign: {folder} has no finished case")
+    text = train.strip()
+    try:
+        fraction = float(text)
+    except ValueError:
+        fraction = None
+    if fraction is not None:
+        if not (math.isfinite(fraction) and 0.0 < fraction < 1.0):
+            raise BerthError(f"--train: a fraction must lie strictly between 0 and 1, got {text}")
+        if len(ok) < 2:
+            raise BerthError(f"--train: {folder} has {len(ok)} finished case; a fraction needs "
+                             "two (one to train on, one to validate)")
+        n = min(max(1, round(fraction * len(ok))), len(ok) - 1)
+        order = np.random.default_rng(seed).permutation(len(ok))
+        chosen = {ok[i] for i in order[:n]}
+    else:
+        chosen = set()
+        for name in (p.strip() for p in text.split(",")):
+            if name not in ok:
+                why = "not a finished case" if name else "an empty case name"
+                raise BerthError(f"--train: {name!r}: {why} of {folder} (manifest.csv)")
+            chosen.add(name)
+    return [n for n in ok if n in chosen], [n for n in ok if n not in chosen]

@@ -279,3 +279,50 @@ def test_validate_report_is_deterministic(two_runs, tmp_path):
 def test_validate_bad_folder_is_one_line(tmp_path, run_cli):
     assert_user_error(run_cli("campaign", "validate", tmp_path), "no campaign.json")
     assert_user_error(run_cli("campaign", "validate", tmp_path / "nope"), "is not a folder")
+
+
+# -------------------------------------------------------------------------------------------
+# calibrate --campaign
+# -------------------------------------------------------------------------------------------
+def test_calibrate_on_training_cases_scores_the_held_out_ones(two_runs, run_cli, tmp_path):
+    """The held-out scores are those of ``campaign validate`` with the written parameters."""
+    _, root, _ = two_runs
+    out = tmp_path / "fit.toml"
+    res = run_cli("calibrate", "--campaign", root / "w1", "--train", "case_000", "--model",
+                  "extended", "--params", JOINT, "--particles", "4", "--iterations", "2",
+                  "--no-polish", "--out", out, "--json")
+    assert res.code == 0, res.err
+    camp = json.loads(res.out)["campaign"]
+    assert camp["train"] == ["case_000"] and camp["holdout"] == ["case_001"]
+    held = camp["holdout_scores"][0]
+    assert held["case"] == "case_001"
+    check = json.loads(run_cli("campaign", "validate", root / "w1", "--params", out,
+                               "--json").out)
+    again = check["cases"][1]["models"]
+    (key, got), = held["models"].items()
+    for source in ("trace", "model"):
+        assert got[source]["window"]["mean_r2_displacement"] == pytest.approx(
+            again[key][source]["window"]["mean_r2_displacement"], rel=1e-9)
+
+
+def test_training_fraction_is_seeded_and_leaves_a_case_out(two_runs):
+    from berthcli.campaign.envelope import training_split
+
+    _, root, _ = two_runs
+    train, held = training_split(root / "w1", "0.9", 5)
+    assert len(train) == 1 and len(held) == 1 and set(train + held) == {"case_000", "case_001"}
+    assert training_split(root / "w1", "0.9", 5) == (train, held)
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (["--train", "case_009"], "--train: 'case_009': not a finished case"),
+    (["--train", "1.5"], "--train: a fraction must lie strictly between 0 and 1"),
+    ([], "--campaign: needs --train FRACTION|LIST"),
+])
+def test_calibrate_campaign_bad_options(two_runs, run_cli, args, fragment):
+    _, root, _ = two_runs
+    assert_user_error(run_cli("calibrate", "--campaign", root / "w1", *args), fragment)
+
+
+def test_train_needs_a_campaign(run_cli):
+    assert_user_error(run_cli("calibrate", "--train", "0.5"), "--train: only with --campaign")
