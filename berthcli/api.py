@@ -495,6 +495,24 @@ def mission(
                          log=log)
 
 
+def mission_monte_carlo(
+    runs: int, *, scenario: PathLike | None = None, out: PathLike | None = None,
+    seed: int = 0, workers: int | None = None, scheduler: str | None = None,
+):
+    """``runs`` dispersed missions on Dask (:mod:`berthcli.mission.montecarlo`), written to
+    ``out`` (default ``results/mission_<name>_mc/``); returns the result and the folder."""
+    from berthcli.io.atomic import check_owned, safe_name
+    from berthcli.io.config import bundled
+    from berthcli.mission import load_mission
+    from berthcli.mission.montecarlo import run_monte_carlo, write_outputs
+
+    cfg = load_mission(_path(scenario) or bundled("configs/mission_leo.toml"))
+    target = Path(out) if out is not None else Path("results") / f"mission_{safe_name(cfg.name)}_mc"
+    check_owned("--out", target)
+    result = run_monte_carlo(cfg, runs, seed, workers=workers, scheduler=scheduler)
+    return result, write_outputs(result, target)
+
+
 def propagate_orbit(
     state: Sequence[float], times: Sequence[float], *, a: float, e: float = 0.0,
     theta0: float = 0.0, model: str = "ya", body: str = "earth", mu: float | None = None,

@@ -107,6 +107,23 @@ class DepartureSettings:
 
 
 @dataclass(frozen=True)
+class MonteCarloSettings:
+    """Approach dispersions of ``berth mission --monte-carlo`` (1-sigma, independent, Gaussian).
+
+    Defaults, chosen as a GNC engineer's first budget for a V-bar approach from a 100 m hold
+    point with relative navigation: hold-point knowledge 1 m per axis and 1 mm/s per axis (LVLH),
+    thruster execution 2 % in magnitude and 1 deg in pointing per burn, and the arm's capture
+    tracking 0.5 mm/s per axis in the end-effector's velocity relative to the target (body axes).
+    """
+
+    position_sigma: float = 1.0  # m, per LVLH axis, of the chaser at t = 0
+    velocity_sigma: float = 1.0e-3  # m/s, per LVLH axis, at t = 0
+    burn_magnitude_sigma: float = 0.02  # relative, per burn
+    burn_pointing_sigma: float = math.radians(1.0)  # rad, per burn
+    capture_velocity_sigma: float = 5.0e-4  # m/s, per body axis, ee relative to the target
+
+
+@dataclass(frozen=True)
 class MissionConfig:
     path: Path
     name: str
@@ -120,6 +137,7 @@ class MissionConfig:
     berthing: MoveSettings
     unberthing: MoveSettings
     departure: DepartureSettings
+    monte_carlo: MonteCarloSettings = MonteCarloSettings()
 
     def stowed_distance(self, chaser_lvlh: Any) -> float:
         """ee-grapple distance with the chaser centre at ``chaser_lvlh`` and the target at the
@@ -296,12 +314,25 @@ def load_mission(path: Path | str) -> MissionConfig:
         raise d.fail("safe_distance", f"must be greater than epsilon = {geometry.epsilon:g} m, "
                                       f"got {departure.safe_distance:g}")
     d.done()
+
+    # [monte_carlo] (optional): the dispersions of berth mission --monte-carlo
+    mc = MonteCarloSettings()
+    if root.has("monte_carlo"):
+        m = root.table("monte_carlo")
+        mc = MonteCarloSettings(**{
+            key: m.float(key, getattr(mc, key), ge=0.0)
+            for key in ("position_sigma", "velocity_sigma", "burn_magnitude_sigma",
+                        "capture_velocity_sigma")},
+            burn_pointing_sigma=math.radians(m.float(
+                "burn_pointing_sigma_deg", math.degrees(mc.burn_pointing_sigma), ge=0.0,
+                le=90.0)))
+        m.done()
     root.done()
 
     cfg = MissionConfig(
         path=path, name=name, description=description, scenario=scenario, orbit=orbit,
         geometry=geometry, approach=approach, arm=arm, contact=contact, berthing=berthing,
-        unberthing=unberthing, departure=departure,
+        unberthing=unberthing, departure=departure, monte_carlo=mc,
     )  # fmt: skip
     # cross-checks: the approach must start outside eps and aim inside it
     d0 = cfg.stowed_distance(start)

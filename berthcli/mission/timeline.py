@@ -205,7 +205,18 @@ def _grid(t0: float, t1: float, dt: float, where: str) -> Array:
 # --------------------------------------------------------------------------------------------
 # The run
 # --------------------------------------------------------------------------------------------
-def run_mission(cfg: MissionConfig, log: Callable[[str], None] | None = None) -> MissionResult:
+@dataclass(frozen=True)
+class Dispersion:
+    """Errors a Monte Carlo run injects (:mod:`berthcli.mission.montecarlo`): the chaser's
+    initial velocity error (LVLH, m/s) and the burns' execution (``actuator(dv) -> executed``,
+    :func:`berthcli.orbital.plan_approach`)."""
+
+    start_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    actuator: Callable[[Array], Array] | None = None
+
+
+def run_mission(cfg: MissionConfig, log: Callable[[str], None] | None = None,
+                dispersion: Dispersion | None = None) -> MissionResult:
     """Simulate the whole timeline of ``cfg``; see the module docstring for the phases.
 
     Raises :class:`ComputationError` when a phase cannot complete (no crossing of eps, the
@@ -214,7 +225,7 @@ def run_mission(cfg: MissionConfig, log: Callable[[str], None] | None = None) ->
     say = log or (lambda _msg: None)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", orbital.EccentricityWarning)
-        result = _run(cfg, say)
+        result = _run(cfg, say, dispersion or Dispersion())
     seen: list[str] = []
     for w in caught:
         if issubclass(w.category, orbital.EccentricityWarning) and str(w.message) not in seen:
@@ -223,7 +234,7 @@ def run_mission(cfg: MissionConfig, log: Callable[[str], None] | None = None) ->
     return result
 
 
-def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
+def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion) -> MissionResult:
     sc = cfg.scenario
     params = sc.lpm_params()
     p = params.as_array()
@@ -252,12 +263,13 @@ def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
     start = time.perf_counter()
     ap = cfg.approach
     model, truth = cfg.orbit.model, cfg.orbit.truth
-    x0 = np.concatenate([ap.start, orbital.hold_velocity(model, orbit, 0.0, ap.start)])
+    x0 = np.concatenate([ap.start, orbital.hold_velocity(model, orbit, 0.0, ap.start)
+                         + np.asarray(dispersion.start_velocity)])
     try:
         plan = orbital.plan_approach(
             model, orbit, x0, ap.waypoints, t0=0.0, leg_times=ap.leg_times,
             hold_times=ap.hold_times, corrections=ap.corrections, frame="lvlh", truth=truth,
-            sample_dt=ap.sample_dt,
+            sample_dt=ap.sample_dt, actuator=dispersion.actuator,
         )  # fmt: skip
     except BerthError as exc:  # e.g. a leg too short for a transfer: name the file's section
         raise BerthError(f"{cfg.path}: [approach]: {exc}") from None
