@@ -197,6 +197,7 @@ class CalibrationResult:
     warnings: list[str]
     note: str | None
     campaign: dict[str, Any] | None = None  # --campaign: the split and the held-out scores
+    identifiability: dict[str, Any] | None = None  # --identifiability, at the optimum
 
     @property
     def contact_note(self) -> str | None:
@@ -219,7 +220,16 @@ class CalibrationResult:
         out = report.summary(self.calibration, self.scenario, self.traces, self.r2)
         if self.campaign is not None:
             out["campaign"] = self.campaign
+        if self.identifiability is not None:
+            out["identifiability"] = self.identifiability
         return out
+
+    def calibrated_scenario(self) -> Scenario:
+        """The scenario with the calibrated arm in place of its own."""
+        cal, sc = self.calibration, self.scenario
+        if cal.space.model == "extended":
+            return replace(sc, extended=replace(sc.extended, arm=cal.extended))
+        return replace(sc, arm=cal.arm)
 
     def table(self) -> str:
         from berthcli.report import calibration as report
@@ -229,6 +239,10 @@ class CalibrationResult:
         text = report.markdown_table(cal, self.r2[0][:9], title)
         if self.campaign is not None:
             text += "\n" + self.campaign["table"]
+        if self.identifiability is not None:
+            from berthcli.fit.identifiability import markdown
+
+            text += "\n" + markdown(self.identifiability, "Identifiability at the optimum")
         return text
 
 
@@ -246,6 +260,7 @@ def calibrate(
     normalise: str | None = None, channels: str | None = None, restarts: int = 1,
     polish: bool | None = None, progress: Callable[[int, int, float], None] | None = None,
     campaign: PathLike | None = None, train: str | None = None,
+    identifiability: bool = False, starts: int = 6,
 ) -> CalibrationResult:
     """PSO on the arm's stiffness and damping (Tables 4 and 6), one parameter set for all
     ``traces`` (default: the scenario's own, over its window), the objective summed.
@@ -253,19 +268,45 @@ def calibrate(
     The contact law is held fixed: the parameter file's [contact], else fitted to the traces as
     :func:`fit_contact` does. Settings left None are the scenario's [calibration].
 
+    ``identifiability``: then analyse the optimum on the traces (:func:`identifiability_of`,
+    ``starts`` least-squares starts).
+
     ``campaign`` (a campaign folder) with ``train`` (a fraction or a list of cases,
     :func:`berthcli.campaign.envelope.training_split`): a joint fit on the training cases'
     traces (the scenario defaulting to the campaign's), scored on the held-out cases with both
     clamp force sources as ``berth campaign validate`` scores them.
     """
+    if not 1 <= starts <= MAX_STARTS:
+        raise BerthError(f"--starts: must be 1 to {MAX_STARTS}, got {starts}")
     if campaign is not None:
-        return _calibrate_campaign(
+        result = _calibrate_campaign(
             traces, campaign, train, scenario=scenario, params=params, window=window,
             penetration=penetration, model=model, particles=particles, iterations=iterations,
             stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
             restarts=restarts, polish=polish, progress=progress)
-    if train is not None:
+    elif train is not None:
         raise BerthError("--train: only with --campaign DIR")
+    else:
+        result = _calibrate(traces, scenario=scenario, params=params, window=window,
+                            penetration=penetration, model=model, particles=particles,
+                            iterations=iterations, stall=stall, ftol=ftol, seed=seed,
+                            normalise=normalise, channels=channels, restarts=restarts,
+                            polish=polish, progress=progress)
+    if identifiability:
+        result.identifiability = identifiability_of(
+            result.calibrated_scenario(), result.traces, result.calibration.space.model,
+            starts, result.calibration.seed)
+    return result
+
+
+def _calibrate(
+    traces: Sequence[PathLike] | None, *, scenario: PathLike | None,
+    params: PathLike | None, window: Window | None, penetration: str | None,
+    model: str | None, particles: int | None, iterations: int | None, stall: int | None,
+    ftol: float | None, seed: int | None, normalise: str | None, channels: str | None,
+    restarts: int, polish: bool | None, progress: Callable[[int, int, float], None] | None,
+) -> CalibrationResult:
+    """:func:`calibrate` on traces (no campaign, no identifiability)."""
     from berthcli.fit.calibrate import calibrate as run
     from berthcli.fit.calibrate import fit_quality, with_contact
     from berthcli.fit.metrics import CHANNELS, NORMALISE
@@ -291,7 +332,7 @@ def calibrate(
 
 
 def _calibrate_campaign(traces, campaign: PathLike, train: str | None, *, scenario, params,
-                        **settings) -> CalibrationResult:
+                        window, **settings) -> CalibrationResult:
     """:func:`calibrate` on a campaign's training cases, then scored on the held-out ones."""
     from dataclasses import replace as dc_replace
 
@@ -312,8 +353,8 @@ def _calibrate_campaign(traces, campaign: PathLike, train: str | None, *, scenar
     seed = settings["seed"]
     split_seed = load_scenario(sc_path).calibration.seed if seed is None else seed
     training, holdout = env.training_split(folder, train, split_seed)
-    result = calibrate([folder / f"{n}.csv" for n in training], scenario=sc_path, params=params,
-                       **settings)
+    result = _calibrate([folder / f"{n}.csv" for n in training], scenario=sc_path,
+                        params=params, **settings)
     cal, sc = result.calibration, result.scenario
     c = sc.contact
     record_cal = {"model": cal.space.model, "penetration": c.penetration,
@@ -331,6 +372,54 @@ def _calibrate_campaign(traces, campaign: PathLike, train: str | None, *, scenar
     return dc_replace(result, campaign={
         "folder": str(folder), "train": training, "holdout": holdout,
         "holdout_scores": env.summary(scored)["cases"], "table": table})
+
+
+# ---------------------------------------------------------------------------------------------
+# berth identify
+# ---------------------------------------------------------------------------------------------
+MAX_STARTS = 100
+
+
+def identifiability_of(scenario: Scenario, traces: Sequence[Trace], model: str,
+                       starts: int = 6, seed: int | None = None) -> dict[str, Any]:
+    """Identifiability of the arm parameters the scenario carries (its parameter file applied)
+    at their optimum on ``traces`` (:mod:`berthcli.fit.identifiability`)."""
+    from berthcli.fit.calibrate import make_case, space_for
+    from berthcli.fit.identifiability import analyse
+    from berthcli.integrate.solvers import warm_up
+
+    if not 1 <= starts <= MAX_STARTS:
+        raise BerthError(f"--starts: must be 1 to {MAX_STARTS}, got {starts}")
+    space = space_for(scenario, model)
+    cases = [make_case(scenario, tr, "variance", "all", model) for tr in traces]
+    base = cases[0].problem.p
+    warm_up("kernel", model)
+    tol = (scenario.solver.rtol, scenario.solver.atol, scenario.solver.max_step)
+    out = analyse(cases, base, space, base[space.columns], tol, starts=starts,
+                  seed=scenario.calibration.seed if seed is None else seed)
+    return {"model": model, "penetration": scenario.contact.penetration,
+            "traces": [str(t.path) for t in traces], **out}
+
+
+def identify(
+    traces: Sequence[PathLike] | None = None, *, scenario: PathLike | None = None,
+    params: PathLike | None = None, model: str | None = None, penetration: str | None = None,
+    window: Window | None = None, starts: int = 6, seed: int | None = None,
+) -> dict[str, Any]:
+    """Which arm parameters of a parameter file (default: the scenario's own) the traces pin
+    down: Fisher information under a stated noise model, profiles, multi-start spread."""
+    from berthcli.io.config import model_for, penetration_for
+    from berthcli.io.inputs import command_inputs, with_penetration
+
+    _choice("--model", model, MODELS)
+    inputs = command_inputs(_path(scenario), _path(params),
+                            [Path(t) for t in traces] if traces else None, window)
+    sc, pf = inputs.scenario, inputs.params
+    sc = with_penetration(sc, penetration_for(pf, penetration, sc))
+    chosen = model_for(pf, model, sc)
+    result = identifiability_of(sc, inputs.traces, chosen, starts, seed)
+    result["params"] = str(pf.path) if pf is not None else None
+    return result
 
 
 # ---------------------------------------------------------------------------------------------

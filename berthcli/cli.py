@@ -109,6 +109,14 @@ PenetrationOpt = Annotated[
 ]
 
 
+StartsOpt = Annotated[
+    int,
+    typer.Option("--starts", parser=integer("--starts", 1, "berthcli.api:MAX_STARTS"),
+                 help="Least-squares starts of the multi-start spread (the optimum and Sobol "
+                 "points of the bounds), 1 to 100."),
+]
+
+
 def say(message: str | None) -> None:
     """A note for the user on stderr (stdout stays for results and --json)."""
     if message:
@@ -360,6 +368,13 @@ def calibrate_cmd(
         typer.Option("--train", help="With --campaign: a FRACTION in (0, 1) of the finished "
                      "cases (seeded draw) or a comma-separated LIST of case names."),
     ] = None,
+    identifiability: Annotated[
+        bool,
+        typer.Option("--identifiability", help="Then analyse the optimum: Fisher information "
+                     "under a stated noise model, a profile per parameter, the multi-start "
+                     "spread (as berth identify)."),
+    ] = False,
+    starts: StartsOpt = 6,
     out: Annotated[
         Path | None,
         typer.Option("--out", help="Parameter TOML to write ([arm], [contact], [calibration]); "
@@ -379,7 +394,7 @@ def calibrate_cmd(
         penetration=penetration, model=model, particles=particles, iterations=iterations,
         stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
         restarts=restarts, polish=polish, progress=terminal_progress("PSO"),
-        campaign=campaign, train=train,
+        campaign=campaign, train=train, identifiability=identifiability, starts=starts,
     )  # fmt: skip
     if result.contact_note:
         print(result.contact_note, file=sys.stderr)
@@ -391,6 +406,49 @@ def calibrate_cmd(
         emit_json(result.summary())
     else:
         print(result.table())
+
+
+# --------------------------------------------------------------------------------------------
+# berth identify
+# --------------------------------------------------------------------------------------------
+@app.command(
+    "identify",
+    epilog="Example: berth identify reference_data/mb_1mms.csv --params "
+    "configs/calibrated_extended_joint.toml --json",
+)
+def identify_cmd(
+    traces: Annotated[
+        list[Path] | None,
+        typer.Argument(parser=input_path("TRACE"),
+                       help="Reference trace(s); default: the scenario's, over its window."),
+    ] = None,
+    scenario: ScenarioOpt = None,
+    params: ParamsOpt = None,
+    model: Annotated[str | None, typer.Option("--model", help="paper or extended (default: "
+                                              "the parameter file's).")] = None,
+    penetration: PenetrationOpt = None,
+    window: Annotated[str | None, typer.Option("--window", help="T0:T1 in seconds.")] = None,
+    starts: StartsOpt = 6,
+    seed: Annotated[
+        int | None,
+        typer.Option("--seed", parser=integer("--seed", 0, "berthcli.io.config:MAX_SEED"),
+                     help="Seed of the Sobol starts (default: the scenario's calibration seed)."),
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Which calibrated arm parameters the traces pin down: Fisher information at the optimum
+    under a stated noise model, a profile per parameter, the multi-start spread."""
+    from berthcli import api
+    from berthcli.fit.identifiability import markdown
+
+    result = api.identify(traces, scenario=scenario, params=params, model=model,
+                          penetration=penetration, window=parse_window(window), starts=starts,
+                          seed=seed)
+    if json_out:
+        emit_json({"identifiability": result})
+    else:
+        print(markdown(result, f"Identifiability: {result['model']} model on "
+                               + ", ".join(Path(t).name for t in result["traces"])), end="")
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,0 +1,288 @@
+"""Which calibrated arm parameters the traces actually pin down (docs/validation.md).
+
+At the optimum of the calibration objective on the given traces (the parameter file's values,
+re-polished by least squares on exactly these traces, so the analysis sits at *their* optimum),
+three kinds of evidence, all in log-parameters θ = ln p (a parameter at 0, on the paper model's
+lower bound, is analysed at a floor of 1e-6 of its upper bound and flagged):
+
+1. **Local sensitivity (Fisher information).** Noise model, stated: the misfit e = LPM −
+   reference of channel c (9 positions, 9 velocities, per trace) is Gaussian with the variance
+   it has at the optimum, σ_c² = mean_t e², and serially correlated as an AR(1) process with the
+   lag-1 autocorrelation ρ_c of those residuals, i.e. worth n_eff = n (1 − ρ)/(1 + ρ)
+   independent samples. Weighted residuals r = e / (σ_c √(n / n_eff)) then give χ² = Σ r²,
+   the Jacobian J = ∂r/∂θ (central differences, Δθ = 1e-3, the batch kernel), the Fisher
+   information F = JᵀJ, the covariance F⁻¹, the standard error of ln p (≈ the relative standard
+   error of p), the correlation matrix and the condition number of F; the eigenvector of the
+   smallest eigenvalue is the flattest direction.
+2. **Profiles.** Each parameter fixed at ½ and 2 × its optimum (clipped to its bounds), the
+   others re-fitted by least squares: Δχ² above the optimum. A side with Δχ² < 3.84 (the 95 %
+   point of χ²₁) is flat: the data cannot tell a factor of two on that side.
+3. **Multi-start spread.** Least squares from the optimum and from scrambled Sobol points of the
+   log-bounds box; among the optima within Δχ² < 3.84 of the best, each parameter's spread
+   max/min.
+
+A parameter is **identified** when it is not on a bound, its standard error of ln p is below
+0.1 (±10 % at one sigma), neither profile side is flat, and the equivalent optima agree within a
+factor 1.25. Each verdict carries its evidence.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from berthcli.fit.calibrate import BOUND_TOL, Case, Space, case_states
+
+CHI2_95 = 3.841458820694124  # 95 % point of chi-squared with one degree of freedom
+SE_LIMIT = 0.1  # standard error of ln p: +-10 % at one sigma
+SPREAD_LIMIT = 1.25  # max / min of a parameter over equivalent optima
+STEP = 1e-3  # finite-difference step in ln p
+UNBOUNDED_SE = 5.0  # a standard error of ln p beyond this is reported as no interval at all
+ZERO_FLOOR = 1e-6  # of the upper bound: where a parameter at 0 is analysed in log coordinates
+PROFILE_FACTORS = (0.5, 2.0)
+NOISE_MODEL = ("misfit per channel Gaussian with its variance at the optimum, AR(1)-correlated "
+               "in time with its lag-1 autocorrelation (n_eff = n (1 - rho)/(1 + rho))")
+
+
+@dataclass
+class Objective:
+    """Weighted residuals of log-parameters over the cases, evaluated in batches."""
+
+    cases: list[Case]
+    base: np.ndarray
+    space: Space
+    tol: tuple[float, float, float]
+    scale: list[np.ndarray] | None = None  # per case (18,): 1 / (sigma sqrt(n / n_eff))
+
+    def errors(self, theta: np.ndarray) -> list[np.ndarray]:
+        """Model − reference, (b, n, 18) per case, for log-parameter rows ``theta`` (b, P)."""
+        theta = np.atleast_2d(theta)
+        params = np.repeat(self.base[None, :], theta.shape[0], axis=0)
+        params[:, self.space.columns] = np.exp(theta)
+        out = []
+        for case in self.cases:
+            states, status = case_states(case, params, self.space, self.tol)
+            err = states - case.reference
+            err[status != 0] = 1e3  # an abandoned run: far from any optimum
+            out.append(err)
+        return out
+
+    def residuals(self, theta: np.ndarray) -> np.ndarray:
+        """(b, m) weighted residuals (the noise model's scale; set by :meth:`calibrate_noise`)."""
+        assert self.scale is not None
+        parts = [(e * s).reshape(e.shape[0], -1) for e, s in
+                 zip(self.errors(theta), self.scale, strict=True)]
+        return np.concatenate(parts, axis=1)
+
+    def calibrate_noise(self, theta: np.ndarray) -> dict[str, Any]:
+        """σ_c and n_eff per channel from the residuals at ``theta`` (the optimum)."""
+        self.scale, neff = [], []
+        for e in self.errors(theta):
+            e = e[0]
+            n = e.shape[0]
+            sigma = np.sqrt((e**2).mean(axis=0))
+            c = e - e.mean(axis=0)
+            denom = (c**2).sum(axis=0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                rho = np.where(denom > 0, (c[1:] * c[:-1]).sum(axis=0) / denom, 0.0)
+            rho = np.clip(rho, 0.0, 0.999)
+            n_eff = np.maximum(1.0, n * (1.0 - rho) / (1.0 + rho))
+            with np.errstate(divide="ignore"):
+                s = np.where(sigma > 0, 1.0 / (sigma * np.sqrt(n / n_eff)), 0.0)
+            self.scale.append(s)
+            neff.append(n_eff)
+        return {"n_eff_min": float(min(x.min() for x in neff)),
+                "n_eff_median": float(np.median(np.concatenate(neff)))}
+
+    def chi2(self, theta: np.ndarray) -> np.ndarray:
+        return (self.residuals(theta) ** 2).sum(axis=1)
+
+    def jacobian(self, theta: np.ndarray, free: np.ndarray | None = None) -> np.ndarray:
+        """Central differences of the residuals, one batch of 2 × (free parameters) runs."""
+        idx = np.arange(theta.size) if free is None else np.nonzero(free)[0]
+        rows = np.repeat(theta[None, :], 2 * idx.size, axis=0)
+        for k, j in enumerate(idx):
+            rows[2 * k, j] += STEP
+            rows[2 * k + 1, j] -= STEP
+        r = self.residuals(rows)
+        return ((r[0::2] - r[1::2]) / (2 * STEP)).T
+
+    def fit(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+            free: np.ndarray | None = None, max_nfev: int = 60) -> np.ndarray:
+        """Least squares of χ² over the ``free`` log-parameters (the others held)."""
+        from scipy.optimize import least_squares
+
+        free = np.ones(theta0.size, dtype=bool) if free is None else free
+        if not free.any():
+            return theta0.copy()
+        fixed = theta0.copy()
+
+        def full(z: np.ndarray) -> np.ndarray:
+            t = fixed.copy()
+            t[free] = z
+            return t
+
+        z0 = np.clip(theta0[free], lower[free], upper[free])
+        res = least_squares(lambda z: self.residuals(full(z)[None])[0], z0,
+                            jac=lambda z: self.jacobian(full(z), free),
+                            bounds=(lower[free], upper[free]), method="trf", x_scale="jac",
+                            max_nfev=max_nfev)
+        return full(res.x)
+
+
+def _sobol(d: int, n: int, seed: int) -> np.ndarray:
+    """n scrambled Sobol points in [0, 1)^d, seeded."""
+    import inspect
+    import warnings
+
+    from scipy.stats import qmc
+
+    key = "rng" if "rng" in inspect.signature(qmc.Sobol.__init__).parameters else "seed"
+    with warnings.catch_warnings():  # the balance warning for n not a power of 2
+        warnings.simplefilter("ignore", UserWarning)
+        return qmc.Sobol(d, **{key: np.random.default_rng(seed)}).random(n) if n else \
+            np.empty((0, d))
+
+
+def _fisher(obj: Objective, theta: np.ndarray) -> np.ndarray:
+    """F = JᵀJ of the weighted residuals at ``theta``."""
+    jac = obj.jacobian(theta)
+    return jac.T @ jac
+
+
+def _bounds(space: Space) -> tuple[np.ndarray, np.ndarray]:
+    lo, hi = space.value_bounds()
+    floor = ZERO_FLOOR * hi
+    return np.log(np.maximum(lo, floor)), np.log(hi)
+
+
+def analyse(cases: list[Case], base: np.ndarray, space: Space, values: np.ndarray,
+            tol: tuple[float, float, float], starts: int = 6, seed: int = 0) -> dict[str, Any]:
+    """The three kinds of evidence and a verdict per parameter (see the module docstring).
+
+    ``values``: the parameters (physical units, the space's order) to start from."""
+    lower, upper = _bounds(space)
+    obj = Objective(cases, base, space, tol)
+    floor = ZERO_FLOOR * space.value_bounds()[1]
+    theta0 = np.clip(np.log(np.maximum(np.asarray(values, dtype=np.float64), floor)),
+                     lower, upper)
+    # noise model at the start, the optimum of these traces, then the noise model there
+    obj.calibrate_noise(theta0[None])
+    theta = obj.fit(theta0, lower, upper, max_nfev=300)
+    noise = obj.calibrate_noise(theta[None])
+    chi2_min = float(obj.chi2(theta[None])[0])
+
+    # 2. profiles (about the polished optimum)
+    names = space.names
+    profiles = []
+    found: list[tuple[float, np.ndarray]] = [(chi2_min, theta)]
+    for i in range(theta.size):
+        sides = {}
+        for f in PROFILE_FACTORS:
+            t = theta.copy()
+            t[i] = np.clip(theta[i] + math.log(f), lower[i], upper[i])
+            clipped = not math.isclose(t[i], theta[i] + math.log(f), abs_tol=1e-12)
+            if t[i] == theta[i]:
+                sides[f"x{f:g}"] = {"chi2": chi2_min, "at_bound": True}
+                continue
+            free = np.ones(theta.size, dtype=bool)
+            free[i] = False
+            refit = obj.fit(t, lower, upper, free, max_nfev=15)
+            sides[f"x{f:g}"] = {"chi2": float(obj.chi2(refit[None])[0]), "at_bound": clipped}
+            found.append((sides[f"x{f:g}"]["chi2"], refit))
+        profiles.append(sides)
+
+    # 3. multi-start (the polished optimum and Sobol points of the log-bounds box)
+    points = [theta] + [lower + u * (upper - lower)
+                        for u in _sobol(theta.size, max(0, starts - 1), seed)]
+    optima = [obj.fit(p, lower, upper, max_nfev=40) for p in points]
+    chi = obj.chi2(np.array(optima))
+    found += list(zip(chi.tolist(), optima, strict=True))
+    # a profile or a start that found a lower chi2 than the polish: that is the optimum
+    moved = min(c for c, _ in found) < chi2_min - 1e-9 * max(1.0, chi2_min)
+    chi2_min, theta = min(found, key=lambda item: item[0])
+    for sides in profiles:
+        for side in sides.values():
+            side["delta_chi2"] = side.pop("chi2") - chi2_min
+    equivalent = np.array([o for c, o in found[:1] + list(zip(chi.tolist(), optima,
+                                                               strict=True))
+                           if c - chi2_min < CHI2_95] or [theta])
+
+    # 1. Fisher information, at the optimum finally found
+    fim = _fisher(obj, theta)
+    eig, vec = np.linalg.eigh(fim)
+    cond = float(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
+    cov = np.linalg.pinv(fim, hermitian=True)
+    cov = 0.5 * (cov + cov.T)  # symmetric to round-off (F is ill-conditioned)
+    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(se, se)
+    corr = np.where(np.isfinite(corr), corr, 0.0)
+
+    parameters = []
+    value = np.exp(theta)
+    for i, name in enumerate(names):
+        reasons = []
+        on_bound = min(theta[i] - lower[i], upper[i] - theta[i]) <= BOUND_TOL * (upper[i]
+                                                                                 - lower[i])
+        if on_bound:
+            reasons.append("on a bound")
+        if not se[i] < SE_LIMIT:
+            reasons.append(f"standard error of ln p {se[i]:.3g} >= {SE_LIMIT:g}")
+        flat = [k for k, s in profiles[i].items() if s["delta_chi2"] < CHI2_95]
+        if flat:
+            reasons.append(f"flat profile ({', '.join(flat)}: delta chi2 < {CHI2_95:.2f})")
+        col = equivalent[:, i]
+        spread = float(math.exp(col.max() - col.min()))
+        if not spread < SPREAD_LIMIT:
+            reasons.append(f"equivalent optima spread x{spread:.3g}")
+        parameters.append({
+            "name": name, "unit": space.units[i], "value": float(value[i]),
+            "identified": not reasons, "reasons": reasons, "on_bound": bool(on_bound),
+            "se_log": float(se[i]),
+            "ci95": ([float(value[i] * math.exp(-1.96 * se[i])),
+                      float(value[i] * math.exp(1.96 * se[i]))] if se[i] < UNBOUNDED_SE
+                     else None),
+            "profile": profiles[i],
+            "multistart": {"min": float(math.exp(col.min())), "max": float(math.exp(col.max())),
+                           "spread": spread},
+        })
+    weakest = vec[:, 0]
+    return {
+        "noise_model": NOISE_MODEL,
+        "coordinates": "ln p; a parameter at 0 is analysed at 1e-6 x its upper bound",
+        "chi2_min": chi2_min,
+        "optimum_moved_by_profile_or_start": bool(moved),
+        "residuals": int(sum(np.prod(c.reference.shape) for c in cases)),
+        **noise,
+        "condition_number": cond,
+        "flattest_direction": {n: float(w) for n, w in zip(names, weakest, strict=True)
+                               if abs(w) >= 0.1},
+        "starts": len(points),
+        "equivalent_optima": int(equivalent.shape[0]),
+        "parameters": parameters,
+        "correlation": [[float(x) for x in row] for row in corr],
+        "names": list(names),
+    }
+
+
+def markdown(result: dict[str, Any], title: str) -> str:
+    """The verdict table: value, 95 % interval, profile Δχ², spread, identified."""
+    lines = [f"**{title}**", "",
+             "| parameter | value | 95 % interval | Δχ² at ×½ | Δχ² at ×2 | multi-start spread "
+             "| identified |", "| --- | ---: | ---: | ---: | ---: | ---: | --- |"]
+    for p in result["parameters"]:
+        prof = p["profile"]
+        interval = (f"{p['ci95'][0]:.3g} – {p['ci95'][1]:.3g}" if p["ci95"] else "unbounded")
+        verdict = "yes" if p["identified"] else "no: " + "; ".join(p["reasons"])
+        lines.append(f"| {p['name']} | {p['value']:.4g} {p['unit']} | {interval} | "
+                     f"{prof['x0.5']['delta_chi2']:.3g} | {prof['x2']['delta_chi2']:.3g} | "
+                     f"×{p['multistart']['spread']:.3g} | {verdict} |")
+    lines += ["", f"- noise model: {result['noise_model']}; χ² at the optimum "
+              f"{result['chi2_min']:.4g}; condition number of the Fisher information "
+              f"{result['condition_number']:.3g}; flattest direction "
+              + ", ".join(f"{k} {v:+.2f}" for k, v in result["flattest_direction"].items())]
+    return "\n".join(lines) + "\n"
