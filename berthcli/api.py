@@ -354,7 +354,7 @@ def _calibrate_campaign(traces, campaign: PathLike, train: str | None, *, scenar
     split_seed = load_scenario(sc_path).calibration.seed if seed is None else seed
     training, holdout = env.training_split(folder, train, split_seed)
     result = _calibrate([folder / f"{n}.csv" for n in training], scenario=sc_path,
-                        params=params, **settings)
+                        params=params, window=window, **settings)
     cal, sc = result.calibration, result.scenario
     c = sc.contact
     record_cal = {"model": cal.space.model, "penetration": c.penetration,

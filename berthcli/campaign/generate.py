@@ -20,6 +20,7 @@ byte-identical whatever the number of workers or the cluster.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -243,38 +244,38 @@ def generate(campaign_path: Path, out: Path, workers: int | None = None,
             skipped.append(spec["name"])
         else:
             todo.append(spec)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise BerthError(f"--out: cannot create {out}: {exc.strerror or exc}") from None
-    write_text(out / CAMPAIGN_FILE, json.dumps(record, indent=2) + "\n", "--out")
     result = GenerateRun(campaign, out, rows, skipped=skipped,
                          cluster=engine.describe(workers, scheduler))
     start = time.perf_counter()
-    if todo:
+    # connect first: a cluster that cannot be reached leaves nothing behind
+    with engine.client(workers, scheduler) if todo else contextlib.nullcontext() as c:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BerthError(f"--out: cannot create {out}: {exc.strerror or exc}") from None
+        write_text(out / CAMPAIGN_FILE, json.dumps(record, indent=2) + "\n", "--out")
+        if not todo and not (out / MANIFEST_FILE).is_file():  # pragma: no cover
+            write_text(out / MANIFEST_FILE, manifest_text(campaign, rows), "--out")
         token = secrets.token_hex(4)
-        with engine.client(workers, scheduler) as c:
-            keys = [f"berth-{s['name']}-{token}" for s in todo]
-            for i, res, exc in engine.run_all(c, run_case, todo, keys):
-                name = todo[i]["name"]
-                if exc is not None:
-                    res = {"status": "failed", "trace": None, "wall_s": math.nan,
-                           "error": f"the cluster could not run the case: {exc}"}
-                row = {"case": name, "status": res["status"], "trace": "", "sha256": "",
-                       "wall_s": f"{res['wall_s']:.3f}", "error": res["error"]}
-                row |= {f: factor_text(f, v) for f, v in todo[i]["factors"].items()}
-                if res["trace"] is not None:
-                    path = out / f"{name}.csv"
-                    res["trace"].write(path)
-                    row |= {"trace": path.name, "sha256": sha256_file(path)}
-                rows[name] = row
-                write_text(out / MANIFEST_FILE, manifest_text(campaign, rows), "--out")
-                result.ran.append(name)
-                if log is not None:
-                    log(f"{name}: {res['status']} ({len(result.ran)}/{len(todo)})"
-                        + (f": {res['error']}" if res["error"] else ""))
-    elif not (out / MANIFEST_FILE).is_file():  # pragma: no cover - a design has >= 1 case
-        write_text(out / MANIFEST_FILE, manifest_text(campaign, rows), "--out")
+        keys = [f"berth-{s['name']}-{token}" for s in todo]
+        for i, res, exc in engine.run_all(c, run_case, todo, keys) if todo else ():
+            name = todo[i]["name"]
+            if exc is not None:
+                res = {"status": "failed", "trace": None, "wall_s": math.nan,
+                       "error": f"the cluster could not run the case: {exc}"}
+            row = {"case": name, "status": res["status"], "trace": "", "sha256": "",
+                   "wall_s": f"{res['wall_s']:.3f}", "error": res["error"]}
+            row |= {f: factor_text(f, v) for f, v in todo[i]["factors"].items()}
+            if res["trace"] is not None:
+                path = out / f"{name}.csv"
+                res["trace"].write(path)
+                row |= {"trace": path.name, "sha256": sha256_file(path)}
+            rows[name] = row
+            write_text(out / MANIFEST_FILE, manifest_text(campaign, rows), "--out")
+            result.ran.append(name)
+            if log is not None:
+                log(f"{name}: {res['status']} ({len(result.ran)}/{len(todo)})"
+                    + (f": {res['error']}" if res["error"] else ""))
     result.wall_s = time.perf_counter() - start
     result.ran.sort()
     return result

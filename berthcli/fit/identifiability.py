@@ -214,7 +214,8 @@ def analyse(cases: list[Case], base: np.ndarray, space: Space, values: np.ndarra
     # 1. Fisher information, at the optimum finally found
     fim = _fisher(obj, theta)
     eig, vec = np.linalg.eigh(fim)
-    cond = float(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
+    # None: F is singular (a direction the traces do not see at all)
+    cond = float(eig[-1] / eig[0]) if eig[0] > 0 else None
     cov = np.linalg.pinv(fim, hermitian=True)
     cov = 0.5 * (cov + cov.T)  # symmetric to round-off (F is ill-conditioned)
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
@@ -283,6 +284,7 @@ def markdown(result: dict[str, Any], title: str) -> str:
                      f"×{p['multistart']['spread']:.3g} | {verdict} |")
     lines += ["", f"- noise model: {result['noise_model']}; χ² at the optimum "
               f"{result['chi2_min']:.4g}; condition number of the Fisher information "
-              f"{result['condition_number']:.3g}; flattest direction "
+              + (f"{result['condition_number']:.3g}" if result["condition_number"] is not None
+                 else "infinite (singular)") + "; flattest direction "
               + ", ".join(f"{k} {v:+.2f}" for k, v in result["flattest_direction"].items())]
     return "\n".join(lines) + "\n"

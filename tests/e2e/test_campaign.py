@@ -326,3 +326,31 @@ def test_calibrate_campaign_bad_options(two_runs, run_cli, args, fragment):
 
 def test_train_needs_a_campaign(run_cli):
     assert_user_error(run_cli("calibrate", "--train", "0.5"), "--train: only with --campaign")
+
+
+def test_an_existing_scheduler_gives_the_same_traces(two_runs, tmp_path, run_cli, monkeypatch):
+    """--scheduler ADDRESS and DASK_SCHEDULER_ADDRESS run on a cluster berth did not start."""
+    from distributed import LocalCluster
+
+    toml, root, _ = two_runs
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        res = run_cli("campaign", "generate", toml, "--out", tmp_path / "s", "--scheduler",
+                      cluster.scheduler_address, "--json")
+        assert res.code == 0, res.err
+        assert json.loads(res.out)["cluster"] == {"cluster": "scheduler",
+                                                  "address": cluster.scheduler_address}
+        monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", cluster.scheduler_address)
+        res = run_cli("campaign", "generate", toml, "--out", tmp_path / "e", "--json")
+        assert json.loads(res.out)["cluster"]["cluster"] == "scheduler"
+    want = [r["sha256"] for r in manifest(root / "w1")]
+    assert [r["sha256"] for r in manifest(tmp_path / "s")] == want
+    assert [r["sha256"] for r in manifest(tmp_path / "e")] == want
+
+
+def test_an_unreachable_scheduler_is_one_line(tmp_path, run_cli):
+    toml = write_campaign(tmp_path, "speed = [0.001]")
+    res = run_cli("campaign", "generate", toml, "--out", tmp_path / "o", "--scheduler",
+                  "tcp://127.0.0.1:9")
+    assert_user_error(res, "--scheduler: cannot connect to tcp://127.0.0.1:9")
+    assert not (tmp_path / "o").exists()
