@@ -397,8 +397,10 @@ def identifiability_of(scenario: Scenario, traces: Sequence[Trace], model: str,
     tol = (scenario.solver.rtol, scenario.solver.atol, scenario.solver.max_step)
     out = analyse(cases, base, space, base[space.columns], tol, starts=starts,
                   seed=scenario.calibration.seed if seed is None else seed)
+    from berthcli.io.config import display_path
+
     return {"model": model, "penetration": scenario.contact.penetration,
-            "traces": [str(t.path) for t in traces], **out}
+            "traces": [display_path(t.path) for t in traces], **out}
 
 
 def identify(
@@ -408,7 +410,7 @@ def identify(
 ) -> dict[str, Any]:
     """Which arm parameters of a parameter file (default: the scenario's own) the traces pin
     down: Fisher information under a stated noise model, profiles, multi-start spread."""
-    from berthcli.io.config import model_for, penetration_for
+    from berthcli.io.config import display_path, model_for, penetration_for
     from berthcli.io.inputs import command_inputs, with_penetration
 
     _choice("--model", model, MODELS)
@@ -418,7 +420,7 @@ def identify(
     sc = with_penetration(sc, penetration_for(pf, penetration, sc))
     chosen = model_for(pf, model, sc)
     result = identifiability_of(sc, inputs.traces, chosen, starts, seed)
-    result["params"] = str(pf.path) if pf is not None else None
+    result["params"] = display_path(pf.path) if pf is not None else None
     return result
 
 

@@ -40,6 +40,7 @@ CHI2_95 = 3.841458820694124  # 95 % point of chi-squared with one degree of free
 SE_LIMIT = 0.1  # standard error of ln p: +-10 % at one sigma
 SPREAD_LIMIT = 1.25  # max / min of a parameter over equivalent optima
 STEP = 1e-3  # finite-difference step in ln p
+EIGEN_FLOOR = 1e-15  # of the largest eigenvalue of F: below it a direction is unseen
 UNBOUNDED_SE = 5.0  # a standard error of ln p beyond this is reported as no interval at all
 ZERO_FLOOR = 1e-6  # of the upper bound: where a parameter at 0 is analysed in log coordinates
 PROFILE_FACTORS = (0.5, 2.0)
@@ -153,6 +154,17 @@ def _fisher(obj: Objective, theta: np.ndarray) -> np.ndarray:
     return jac.T @ jac
 
 
+def covariance(fim: np.ndarray) -> np.ndarray:
+    """F⁻¹ through its eigen-decomposition, eigenvalues floored at 1e-15 of the largest: a
+    direction the data do not see gets a huge variance, never the zero a pseudo-inverse gives
+    it; symmetric by construction."""
+    eig, vec = np.linalg.eigh(0.5 * (fim + fim.T))
+    top = float(eig[-1]) if eig[-1] > 0 else 1.0
+    lam = np.maximum(eig, EIGEN_FLOOR * top)
+    cov = (vec / lam) @ vec.T
+    return 0.5 * (cov + cov.T)
+
+
 def _bounds(space: Space) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = space.value_bounds()
     floor = ZERO_FLOOR * hi
@@ -216,8 +228,7 @@ def analyse(cases: list[Case], base: np.ndarray, space: Space, values: np.ndarra
     eig, vec = np.linalg.eigh(fim)
     # None: F is singular (a direction the traces do not see at all)
     cond = float(eig[-1] / eig[0]) if eig[0] > 0 else None
-    cov = np.linalg.pinv(fim, hermitian=True)
-    cov = 0.5 * (cov + cov.T)  # symmetric to round-off (F is ill-conditioned)
+    cov = covariance(fim)
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
