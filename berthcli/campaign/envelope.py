@@ -173,9 +173,10 @@ def summary(env: Envelope) -> dict[str, Any]:
             out["error"] = c.error
         models: dict[str, Any] = {}
         for (model, source), s in c.scores.items():
-            models.setdefault(model, {})[source] = {
-                "window": scores_json(s.window),
-                "horizons": {f"{h:g}": scores_json(x) for h, x in s.horizons.items()}}
+            entry = {"horizons": {f"{h:g}": scores_json(x) for h, x in s.horizons.items()}}
+            if not s.horizons or s.window.t1 - s.window.t0 > max(s.horizons) + 1e-9:
+                entry["window"] = scores_json(s.window)  # the whole trace, when longer
+            models.setdefault(model, {})[source] = entry
         if models:
             out["models"] = models
         return out

@@ -148,8 +148,10 @@ def heatmap(env: Envelope, model: str, source: str, label: str):
                 im = ax.imshow(z, cmap=cmap, aspect="auto",
                                norm=LogNorm(vmin=max(bottom, 1e-6), vmax=max(top, 2e-6)))
             for (i, j), v in np.ndenumerate(z):
+                r, g, b, _ = im.cmap(im.norm(v)) if np.isfinite(v) else (1, 1, 1, 1)
+                dark = 0.299 * r + 0.587 * g + 0.114 * b < 0.5  # white text on dark cells
                 ax.text(j, i, "failed" if np.isnan(v) else f"{v:.3g}", ha="center",
-                        va="center", fontsize="small", color="white" if k == 0 else "black")
+                        va="center", fontsize="small", color="white" if dark else "black")
             ax.set_xticks(range(len(xs)), [factor_cell(x, v) for v in xs])
             ax.set_yticks(range(len(combos)), ylabels, fontsize="small")
             ax.set_xlabel(FACTOR_LABELS[x])
@@ -219,7 +221,7 @@ def write_report(env: Envelope, target: Path) -> Path:
             + "\n".join(body) + "\n</body></html>\n", encoding="utf-8")
         for key, label in env.models:
             (tmp / f"envelope_{key}.csv").write_text(envelope_table(env, key, label).csv())
-        (tmp / "summary.json").write_text(json.dumps(summary(env), indent=2, allow_nan=False)
+        (tmp / "summary.json").write_text(json.dumps(summary(env), indent=1, allow_nan=False)
                                           + "\n")
     return Path(target)
 
