@@ -694,8 +694,8 @@ def campaign_generate_cmd(
     "configs/calibrated_extended_joint.toml --out reports/envelope --json",
 )
 def campaign_validate_cmd(
-    folder: Annotated[Path, typer.Argument(parser=input_path("DIR"),
-                                           help="Campaign folder (berth campaign generate).")],
+    dir: Annotated[Path, typer.Argument(parser=input_path("DIR"),  # named DIR in docs/cli.md
+                                        help="Campaign folder (berth campaign generate).")],
     params: Annotated[
         Path | None,
         typer.Option("--params", parser=input_path("--params"),
@@ -722,7 +722,7 @@ def campaign_validate_cmd(
         from berthcli.io.atomic import check_owned
 
         check_owned("--out", out)
-    env = api.campaign_validate(folder, params=params, scenario=scenario)
+    env = api.campaign_validate(dir, params=params, scenario=scenario)
     from berthcli.campaign.envelope import summary
     from berthcli.report import envelope as report
 
