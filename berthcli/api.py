@@ -30,11 +30,14 @@ from berthcli.errors import BerthError, ComputationError
 if TYPE_CHECKING:
     import numpy as np
 
+    from berthcli.campaign.envelope import Envelope
+    from berthcli.campaign.generate import GenerateRun
     from berthcli.fit.calibrate import Calibration
     from berthcli.fit.contact import ContactFit
     from berthcli.integrate.solvers import Result
     from berthcli.io.config import ParamFile, Scenario
     from berthcli.io.traces import Trace
+    from berthcli.mission.montecarlo import MonteCarloResult
     from berthcli.mission.timeline import MissionResult
     from berthcli.validate import Case, Validation
 
@@ -387,6 +390,7 @@ def identifiability_of(scenario: Scenario, traces: Sequence[Trace], model: str,
     from berthcli.fit.calibrate import make_case, space_for
     from berthcli.fit.identifiability import analyse
     from berthcli.integrate.solvers import warm_up
+    from berthcli.io.config import display_path
 
     if not 1 <= starts <= MAX_STARTS:
         raise BerthError(f"--starts: must be 1 to {MAX_STARTS}, got {starts}")
@@ -397,8 +401,6 @@ def identifiability_of(scenario: Scenario, traces: Sequence[Trace], model: str,
     tol = (scenario.solver.rtol, scenario.solver.atol, scenario.solver.max_step)
     out = analyse(cases, base, space, base[space.columns], tol, starts=starts,
                   seed=scenario.calibration.seed if seed is None else seed)
-    from berthcli.io.config import display_path
-
     return {"model": model, "penetration": scenario.contact.penetration,
             "traces": [display_path(t.path) for t in traces], **out}
 
@@ -589,7 +591,7 @@ def mission(
 def mission_monte_carlo(
     runs: int, *, scenario: PathLike | None = None, out: PathLike | None = None,
     seed: int = 0, workers: int | None = None, scheduler: str | None = None,
-):
+) -> tuple[MonteCarloResult, Path]:
     """``runs`` dispersed missions on Dask (:mod:`berthcli.mission.montecarlo`), written to
     ``out`` (default ``results/mission_<name>_mc/``); returns the result and the folder."""
     from berthcli.io.atomic import check_owned, safe_name
@@ -675,7 +677,7 @@ def generate_reference(
 def campaign_generate(
     campaign: PathLike, out: PathLike, *, workers: int | None = None,
     scheduler: str | None = None, log: Callable[[str], None] | None = None,
-):
+) -> GenerateRun:
     """The multibody reference of every unfinished case of a campaign TOML, on Dask (a local
     cluster of ``workers`` processes, or the cluster at ``scheduler``); returns a
     :class:`berthcli.campaign.generate.GenerateRun`. Failed cases are recorded, not raised."""
@@ -686,7 +688,7 @@ def campaign_generate(
 
 def campaign_validate(
     folder: PathLike, *, params: PathLike | None = None, scenario: PathLike | None = None,
-):
+) -> Envelope:
     """Score a parameter file (default: the scenario's shipped ones) on every finished case of
     a campaign folder, both clamp force sources; returns a
     :class:`berthcli.campaign.envelope.Envelope` (``berthcli.report.envelope`` writes it)."""

@@ -354,3 +354,16 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path, run_cli):
                   "tcp://127.0.0.1:9")
     assert_user_error(res, "--scheduler: cannot connect to tcp://127.0.0.1:9")
     assert not (tmp_path / "o").exists()
+
+
+def test_help_imports_neither_dask_nor_numpy():
+    """berth --help stays instant: dask (and the numerics) are imported by the commands."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom berthcli.cli import main\ntry:\n    main(['campaign', '--help'])\n"
+            "except SystemExit:\n    pass\n"
+            "print(sorted(m for m in ('dask', 'distributed', 'numpy', 'mujoco') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "[]"
