@@ -37,7 +37,7 @@ import numpy as np
 from berthcli.campaign.design import Campaign, factor_text, load_campaign
 from berthcli.errors import BerthError, ComputationError
 from berthcli.io.config import Scenario, load_scenario
-from berthcli.io.traces import sha256_file
+from berthcli.io.traces import meta_path, sha256_file
 
 CAMPAIGN_FILE = "campaign.json"
 MANIFEST_FILE = "manifest.csv"
@@ -218,7 +218,6 @@ def generate(campaign_path: Path, out: Path, workers: int | None = None,
     """Run every unfinished case of a campaign on Dask and keep the folder ``out``."""
     from berthcli.campaign import engine
     from berthcli.io.atomic import write_text
-    from berthcli.io.traces import Trace  # noqa: F401 - unpickling the workers' traces
 
     engine.check_workers(workers, scheduler)
     try:
@@ -254,8 +253,6 @@ def generate(campaign_path: Path, out: Path, workers: int | None = None,
         except OSError as exc:
             raise BerthError(f"--out: cannot create {out}: {exc.strerror or exc}") from None
         write_text(out / CAMPAIGN_FILE, json.dumps(record, indent=2) + "\n", "--out")
-        if not todo and not (out / MANIFEST_FILE).is_file():  # pragma: no cover
-            write_text(out / MANIFEST_FILE, manifest_text(campaign, rows), "--out")
         token = secrets.token_hex(4)
         keys = [f"berth-{s['name']}-{token}" for s in todo]
         for i, res, exc in engine.run_all(c, run_case, todo, keys) if todo else ():
@@ -266,10 +263,13 @@ def generate(campaign_path: Path, out: Path, workers: int | None = None,
             row = {"case": name, "status": res["status"], "trace": "", "sha256": "",
                    "wall_s": f"{res['wall_s']:.3f}", "error": res["error"]}
             row |= {f: factor_text(f, v) for f, v in todo[i]["factors"].items()}
+            path = out / f"{name}.csv"
             if res["trace"] is not None:
-                path = out / f"{name}.csv"
                 res["trace"].write(path)
                 row |= {"trace": path.name, "sha256": sha256_file(path)}
+            else:  # no stale trace of an earlier run beside a failed row
+                for stale in (path, meta_path(path)):
+                    stale.unlink(missing_ok=True)
             rows[name] = row
             write_text(out / MANIFEST_FILE, manifest_text(campaign, rows), "--out")
             result.ran.append(name)

@@ -1,4 +1,4 @@
-"""Which calibrated arm parameters the traces actually pin down (docs/validation.md).
+"""Which calibrated arm parameters the traces actually pin down (docs/cli.md, berth identify).
 
 At the optimum of the calibration objective on the given traces (the parameter file's values,
 re-polished by least squares on exactly these traces, so the analysis sits at *their* optimum),
