@@ -22,6 +22,8 @@ BEHIND = {
     "import": api.import_trace, "fit-contact": api.fit_contact, "calibrate": api.calibrate,
     "simulate": api.simulate, "validate": api.validate, "mission": api.mission,
     "orbit propagate": api.propagate_orbit, "reference generate": api.generate_reference,
+    "identify": api.identify, "campaign generate": api.campaign_generate,
+    "campaign validate": api.campaign_validate,
 }  # fmt: skip
 
 
