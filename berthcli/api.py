@@ -31,11 +31,14 @@ from berthcli.errors import BerthError, ComputationError
 if TYPE_CHECKING:
     import numpy as np
 
+    from berthcli.campaign.envelope import Envelope
+    from berthcli.campaign.generate import GenerateRun
     from berthcli.fit.calibrate import Calibration
     from berthcli.fit.contact import ContactFit
     from berthcli.integrate.solvers import Result
     from berthcli.io.config import ParamFile, Scenario
     from berthcli.io.traces import Trace
+    from berthcli.mission.montecarlo import MonteCarloResult
     from berthcli.mission.timeline import MissionResult
     from berthcli.validate import Case, Validation
 
@@ -197,6 +200,8 @@ class CalibrationResult:
     r2: list[np.ndarray]
     warnings: list[str]
     note: str | None
+    campaign: dict[str, Any] | None = None  # --campaign: the split and the held-out scores
+    identifiability: dict[str, Any] | None = None  # --identifiability, at the optimum
 
     @property
     def contact_note(self) -> str | None:
@@ -216,14 +221,33 @@ class CalibrationResult:
     def summary(self) -> dict[str, Any]:
         from berthcli.report import calibration as report
 
-        return report.summary(self.calibration, self.scenario, self.traces, self.r2)
+        out = report.summary(self.calibration, self.scenario, self.traces, self.r2)
+        if self.campaign is not None:
+            out["campaign"] = self.campaign
+        if self.identifiability is not None:
+            out["identifiability"] = self.identifiability
+        return out
+
+    def calibrated_scenario(self) -> Scenario:
+        """The scenario with the calibrated arm in place of its own."""
+        cal, sc = self.calibration, self.scenario
+        if cal.space.model == "extended":
+            return replace(sc, extended=replace(sc.extended, arm=cal.extended))
+        return replace(sc, arm=cal.arm)
 
     def table(self) -> str:
         from berthcli.report import calibration as report
 
         cal = self.calibration
         title = f"Calibrated arm parameters ({self.scenario.name}, {cal.space.model} model)"
-        return report.markdown_table(cal, self.r2[0][:9], title)
+        text = report.markdown_table(cal, self.r2[0][:9], title)
+        if self.campaign is not None:
+            text += "\n" + self.campaign["table"]
+        if self.identifiability is not None:
+            from berthcli.fit.identifiability import markdown
+
+            text += "\n" + markdown(self.identifiability, "Identifiability at the optimum")
+        return text
 
 
 def output_files(out: PathLike) -> list[Path]:
@@ -240,6 +264,8 @@ def calibrate(
     normalise: str | None = None, channels: str | None = None, restarts: int = 1,
     polish: bool | None = None, progress: Callable[[int, int, float], None] | None = None,
     stages: tuple[float, float] | None = None,
+    campaign: PathLike | None = None, train: str | None = None,
+    identifiability: bool = False, starts: int = 6,
 ) -> CalibrationResult:
     """PSO on the arm's stiffness and damping (Tables 4 and 6), one parameter set for all
     ``traces`` (default: the scenario's own, over its window), the objective summed.
@@ -248,7 +274,47 @@ def calibrate(
     :func:`fit_contact` does. Settings left None are the scenario's [calibration].
     ``stages`` (swarm_s, polish_s): the swarm runs over the first swarm_s seconds of each
     trace, then the polish over its first polish_s on the long objective (docs/validation.md).
+
+    ``identifiability``: then analyse the optimum on the traces (:func:`identifiability_of`,
+    ``starts`` least-squares starts).
+
+    ``campaign`` (a campaign folder) with ``train`` (a fraction or a list of cases,
+    :func:`berthcli.campaign.envelope.training_split`): a joint fit on the training cases'
+    traces (the scenario defaulting to the campaign's), scored on the held-out cases with both
+    clamp force sources as ``berth campaign validate`` scores them.
     """
+    if not 1 <= starts <= MAX_STARTS:
+        raise BerthError(f"--starts: must be 1 to {MAX_STARTS}, got {starts}")
+    if campaign is not None:
+        result = _calibrate_campaign(
+            traces, campaign, train, scenario=scenario, params=params, window=window,
+            penetration=penetration, model=model, particles=particles, iterations=iterations,
+            stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
+            restarts=restarts, polish=polish, progress=progress, stages=stages)
+    elif train is not None:
+        raise BerthError("--train: only with --campaign DIR")
+    else:
+        result = _calibrate(traces, scenario=scenario, params=params, window=window,
+                            penetration=penetration, model=model, particles=particles,
+                            iterations=iterations, stall=stall, ftol=ftol, seed=seed,
+                            normalise=normalise, channels=channels, restarts=restarts,
+                            polish=polish, progress=progress, stages=stages)
+    if identifiability:
+        result.identifiability = identifiability_of(
+            result.calibrated_scenario(), result.traces, result.calibration.space.model,
+            starts, result.calibration.seed)
+    return result
+
+
+def _calibrate(
+    traces: Sequence[PathLike] | None, *, scenario: PathLike | None,
+    params: PathLike | None, window: Window | None, penetration: str | None,
+    model: str | None, particles: int | None, iterations: int | None, stall: int | None,
+    ftol: float | None, seed: int | None, normalise: str | None, channels: str | None,
+    restarts: int, polish: bool | None, progress: Callable[[int, int, float], None] | None,
+    stages: tuple[float, float] | None = None,
+) -> CalibrationResult:
+    """:func:`calibrate` on traces (no campaign, no identifiability)."""
     from berthcli.fit.calibrate import calibrate as run
     from berthcli.fit.calibrate import fit_quality, with_contact
     from berthcli.fit.metrics import CHANNELS, NORMALISE
@@ -285,6 +351,98 @@ def calibrate(
                       "PSO result is kept")
     return CalibrationResult(cal, sc, refs, [fit_quality(sc, tr, cal) for tr in refs], warned,
                              inputs.note)
+
+
+def _calibrate_campaign(traces, campaign: PathLike, train: str | None, *, scenario, params,
+                        window, **settings) -> CalibrationResult:
+    """:func:`calibrate` on a campaign's training cases, then scored on the held-out ones."""
+    from dataclasses import replace as dc_replace
+
+    from berthcli.campaign import envelope as env
+    from berthcli.io.config import ContactLaw, ParamFile, load_scenario
+    from berthcli.report.envelope import envelope_table, worst_lines
+
+    if traces:
+        raise BerthError("TRACE and --campaign: give one or the other")
+    if train is None:
+        raise BerthError("--campaign: needs --train FRACTION|LIST (the cases to fit on)")
+    folder = Path(campaign)
+    record = env.read_record(folder)
+    if any("friction" in c["factors"] for c in record["cases"]):
+        raise BerthError(f"--campaign: {folder} varies friction; a joint fit runs one scenario, "
+                         "so its cases must share the friction coefficient")
+    sc_path = _path(scenario) or Path(record["scenario"])
+    seed = settings["seed"]
+    split_seed = load_scenario(sc_path).calibration.seed if seed is None else seed
+    training, holdout = env.training_split(folder, train, split_seed)
+    result = _calibrate([folder / f"{n}.csv" for n in training], scenario=sc_path,
+                        params=params, window=window, **settings)
+    cal, sc = result.calibration, result.scenario
+    c = sc.contact
+    record_cal = {"model": cal.space.model, "penetration": c.penetration,
+                  "traces": [f"{n}.csv" for n in training]}
+    fitted = ParamFile(
+        path=Path("calibration.toml"),
+        arm=cal.arm if cal.space.model == "paper" else None,
+        contact=ContactLaw(c.k_sx, c.c_sx, c.k_dx, c.c_dx, c.alpha),
+        extended=cal.extended if cal.space.model == "extended" else None,
+        other={"calibration": record_cal})
+    scored = env.evaluate(folder, scenario=sc_path, cases=holdout, param_file=fitted)
+    key, label = scored.models[-1] if scored.models else ("", "")
+    table = (envelope_table(scored, key, f"held-out cases, {label}").markdown() + "\n"
+             + "\n".join(worst_lines(scored, key)) + "\n") if holdout else ""
+    return dc_replace(result, campaign={
+        "folder": str(folder), "train": training, "holdout": holdout,
+        "holdout_scores": env.summary(scored)["cases"], "table": table})
+
+
+# ---------------------------------------------------------------------------------------------
+# berth identify
+# ---------------------------------------------------------------------------------------------
+MAX_STARTS = 100
+
+
+def identifiability_of(scenario: Scenario, traces: Sequence[Trace], model: str,
+                       starts: int = 6, seed: int | None = None) -> dict[str, Any]:
+    """Identifiability of the arm parameters the scenario carries (its parameter file applied)
+    at their optimum on ``traces`` (:mod:`berthcli.fit.identifiability`)."""
+    from berthcli.fit.calibrate import make_case, space_for
+    from berthcli.fit.identifiability import analyse
+    from berthcli.integrate.solvers import warm_up
+    from berthcli.io.config import display_path
+
+    if not 1 <= starts <= MAX_STARTS:
+        raise BerthError(f"--starts: must be 1 to {MAX_STARTS}, got {starts}")
+    space = space_for(scenario, model)
+    cases = [make_case(scenario, tr, "variance", "all", model) for tr in traces]
+    base = cases[0].problem.p
+    warm_up("kernel", model)
+    tol = (scenario.solver.rtol, scenario.solver.atol, scenario.solver.max_step)
+    out = analyse(cases, base, space, base[space.columns], tol, starts=starts,
+                  seed=scenario.calibration.seed if seed is None else seed)
+    return {"model": model, "penetration": scenario.contact.penetration,
+            "traces": [display_path(t.path) for t in traces], **out}
+
+
+def identify(
+    traces: Sequence[PathLike] | None = None, *, scenario: PathLike | None = None,
+    params: PathLike | None = None, model: str | None = None, penetration: str | None = None,
+    window: Window | None = None, starts: int = 6, seed: int | None = None,
+) -> dict[str, Any]:
+    """Which arm parameters of a parameter file (default: the scenario's own) the traces pin
+    down: Fisher information under a stated noise model, profiles, multi-start spread."""
+    from berthcli.io.config import display_path, model_for, penetration_for
+    from berthcli.io.inputs import command_inputs, with_penetration
+
+    _choice("--model", model, MODELS)
+    inputs = command_inputs(_path(scenario), _path(params),
+                            [Path(t) for t in traces] if traces else None, window)
+    sc, pf = inputs.scenario, inputs.params
+    sc = with_penetration(sc, penetration_for(pf, penetration, sc))
+    chosen = model_for(pf, model, sc)
+    result = identifiability_of(sc, inputs.traces, chosen, starts, seed)
+    result["params"] = display_path(pf.path) if pf is not None else None
+    return result
 
 
 # ---------------------------------------------------------------------------------------------
@@ -579,6 +737,24 @@ def mission(
                          log=log)
 
 
+def mission_monte_carlo(
+    runs: int, *, scenario: PathLike | None = None, out: PathLike | None = None,
+    seed: int = 0, workers: int | None = None, scheduler: str | None = None,
+) -> tuple[MonteCarloResult, Path]:
+    """``runs`` dispersed missions on Dask (:mod:`berthcli.mission.montecarlo`), written to
+    ``out`` (default ``results/mission_<name>_mc/``); returns the result and the folder."""
+    from berthcli.io.atomic import check_owned, safe_name
+    from berthcli.io.config import bundled
+    from berthcli.mission import load_mission
+    from berthcli.mission.montecarlo import run_monte_carlo, write_outputs
+
+    cfg = load_mission(_path(scenario) or bundled("configs/mission_leo.toml"))
+    target = Path(out) if out is not None else Path("results") / f"mission_{safe_name(cfg.name)}_mc"
+    check_owned("--out", target)
+    result = run_monte_carlo(cfg, runs, seed, workers=workers, scheduler=scheduler)
+    return result, write_outputs(result, target)
+
+
 def propagate_orbit(
     state: Sequence[float], times: Sequence[float], *, a: float, e: float = 0.0,
     theta0: float = 0.0, model: str = "ya", body: str = "earth", mu: float | None = None,
@@ -642,3 +818,29 @@ def generate_reference(
     if out.exists() and not out.is_dir():
         raise BerthError(f"--out: {out} exists and is not a folder")
     return generate(load_scenario(scenario), out, duration=duration, dt=dt, sample=sample)
+
+
+# ---------------------------------------------------------------------------------------------
+# berth campaign
+# ---------------------------------------------------------------------------------------------
+def campaign_generate(
+    campaign: PathLike, out: PathLike, *, workers: int | None = None,
+    scheduler: str | None = None, log: Callable[[str], None] | None = None,
+) -> GenerateRun:
+    """The multibody reference of every unfinished case of a campaign TOML, on Dask (a local
+    cluster of ``workers`` processes, or the cluster at ``scheduler``); returns a
+    :class:`berthcli.campaign.generate.GenerateRun`. Failed cases are recorded, not raised."""
+    from berthcli.campaign.generate import generate
+
+    return generate(Path(campaign), Path(out), workers=workers, scheduler=scheduler, log=log)
+
+
+def campaign_validate(
+    folder: PathLike, *, params: PathLike | None = None, scenario: PathLike | None = None,
+) -> Envelope:
+    """Score a parameter file (default: the scenario's shipped ones) on every finished case of
+    a campaign folder, both clamp force sources; returns a
+    :class:`berthcli.campaign.envelope.Envelope` (``berthcli.report.envelope`` writes it)."""
+    from berthcli.campaign.envelope import evaluate
+
+    return evaluate(Path(folder), params=_path(params), scenario=_path(scenario))

@@ -121,6 +121,14 @@ SubstepsOpt = Annotated[
 ]
 
 
+StartsOpt = Annotated[
+    int,
+    typer.Option("--starts", parser=integer("--starts", 1, "berthcli.api:MAX_STARTS"),
+                 help="Least-squares starts of the multi-start spread (the optimum and Sobol "
+                 "points of the bounds), 1 to 100."),
+]
+
+
 def say(message: str | None) -> None:
     """A note for the user on stderr (stdout stays for results and --json)."""
     if message:
@@ -382,6 +390,24 @@ def calibrate_cmd(
                      "positions and deformation (docs/validation.md), e.g. 0.025,0.5."),
     ] = None,
     penetration: PenetrationOpt = None,
+    campaign: Annotated[
+        Path | None,
+        typer.Option("--campaign", parser=input_path("--campaign"),
+                     help="Campaign folder (berth campaign generate): fit jointly on its "
+                     "--train cases, score the rest."),
+    ] = None,
+    train: Annotated[
+        str | None,
+        typer.Option("--train", help="With --campaign: a FRACTION in (0, 1) of the finished "
+                     "cases (seeded draw) or a comma-separated LIST of case names."),
+    ] = None,
+    identifiability: Annotated[
+        bool,
+        typer.Option("--identifiability", help="Then analyse the optimum: Fisher information "
+                     "under a stated noise model, a profile per parameter, the multi-start "
+                     "spread (as berth identify)."),
+    ] = False,
+    starts: StartsOpt = 6,
     out: Annotated[
         Path | None,
         typer.Option("--out", help="Parameter TOML to write ([arm], [contact], [calibration]); "
@@ -402,7 +428,8 @@ def calibrate_cmd(
         penetration=penetration, model=model, particles=particles, iterations=iterations,
         stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
         restarts=restarts, polish=polish, progress=terminal_progress("PSO"),
-        stages=parse_stages(stages),
+        stages=parse_stages(stages), campaign=campaign, train=train,
+        identifiability=identifiability, starts=starts,
     )  # fmt: skip
     if result.contact_note:
         print(result.contact_note, file=sys.stderr)
@@ -414,6 +441,49 @@ def calibrate_cmd(
         emit_json(result.summary())
     else:
         print(result.table())
+
+
+# --------------------------------------------------------------------------------------------
+# berth identify
+# --------------------------------------------------------------------------------------------
+@app.command(
+    "identify",
+    epilog="Example: berth identify reference_data/mb_1mms.csv --params "
+    "configs/calibrated_extended_joint.toml --json",
+)
+def identify_cmd(
+    traces: Annotated[
+        list[Path] | None,
+        typer.Argument(parser=input_path("TRACE"),
+                       help="Reference trace(s); default: the scenario's, over its window."),
+    ] = None,
+    scenario: ScenarioOpt = None,
+    params: ParamsOpt = None,
+    model: Annotated[str | None, typer.Option("--model", help="paper or extended (default: "
+                                              "the parameter file's).")] = None,
+    penetration: PenetrationOpt = None,
+    window: Annotated[str | None, typer.Option("--window", help="T0:T1 in seconds.")] = None,
+    starts: StartsOpt = 6,
+    seed: Annotated[
+        int | None,
+        typer.Option("--seed", parser=integer("--seed", 0, "berthcli.io.config:MAX_SEED"),
+                     help="Seed of the Sobol starts (default: the scenario's calibration seed)."),
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Which calibrated arm parameters the traces pin down: Fisher information at the optimum
+    under a stated noise model, a profile per parameter, the multi-start spread."""
+    from berthcli import api
+    from berthcli.fit.identifiability import markdown
+
+    result = api.identify(traces, scenario=scenario, params=params, model=model,
+                          penetration=penetration, window=parse_window(window), starts=starts,
+                          seed=seed)
+    if json_out:
+        emit_json({"identifiability": result})
+    else:
+        print(markdown(result, f"Identifiability: {result['model']} model on "
+                               + ", ".join(Path(t).name for t in result["traces"])), end="")
 
 
 # --------------------------------------------------------------------------------------------
@@ -686,6 +756,112 @@ def reference_generate_cmd(
 
 
 # --------------------------------------------------------------------------------------------
+# berth campaign
+# --------------------------------------------------------------------------------------------
+campaign_app = typer.Typer(
+    help="Campaigns over the operating envelope: multibody references of a seeded design on "
+    "Dask, and the envelope report of a parameter file.",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
+app.add_typer(campaign_app, name="campaign")
+
+WorkersOpt = Annotated[
+    int | None,
+    typer.Option("--workers", parser=integer("--workers", 1, "berthcli.campaign.engine:"
+                                             "MAX_WORKERS"),
+                 help="Size of the local Dask cluster: single-threaded worker processes "
+                 "(default: one per core)."),
+]
+SchedulerOpt = Annotated[
+    str | None,
+    typer.Option("--scheduler", help="Address of an existing Dask scheduler, e.g. "
+                 "tcp://127.0.0.1:8786 (default: $DASK_SCHEDULER_ADDRESS, else a local "
+                 "cluster)."),
+]
+
+
+@campaign_app.command(
+    "generate",
+    epilog="Example: berth campaign generate configs/campaign_envelope.toml --out "
+    "results/envelope --workers 2 --json",
+)
+def campaign_generate_cmd(
+    campaign: Annotated[Path, typer.Argument(parser=input_path("CAMPAIGN"),
+                                             help="Campaign TOML (design and factors).")],
+    out: Annotated[Path, typer.Option("--out", help="Campaign folder: one trace per case, "
+                                      "manifest.csv, campaign.json.")],
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Run the MuJoCo reference of every case of a campaign; re-runs skip finished cases."""
+    from berthcli import api
+
+    log = (lambda msg: print(f"berth campaign: {msg}", file=sys.stderr)) if sys.stderr.isatty() \
+        else None
+    run = api.campaign_generate(campaign, out, workers=workers, scheduler=scheduler, log=log)
+    summary = run.summary()
+    if json_out:
+        emit_json(summary)
+    else:
+        print(f"{len(run.ran)} ran, {len(run.skipped)} skipped, {len(run.failed)} failed of "
+              f"{summary['cases']} cases; wrote {out}/manifest.csv", file=sys.stderr)
+    if run.failed:
+        first = run.failed[0]
+        raise ComputationError(f"{len(run.failed)} of {summary['cases']} cases failed "
+                               f"({first}: {run.rows[first]['error']}); {out}/manifest.csv "
+                               "records each")
+
+
+@campaign_app.command(
+    "validate",
+    epilog="Example: berth campaign validate results/envelope --params "
+    "configs/calibrated_extended_joint.toml --out reports/envelope --json",
+)
+def campaign_validate_cmd(
+    dir: Annotated[Path, typer.Argument(parser=input_path("DIR"),  # named DIR in docs/cli.md
+                                        help="Campaign folder (berth campaign generate).")],
+    params: Annotated[
+        Path | None,
+        typer.Option("--params", parser=input_path("--params"),
+                     help="Parameter TOML to score (default: the scenario's shipped files)."),
+    ] = None,
+    scenario: Annotated[
+        Path | None,
+        typer.Option("--scenario", parser=input_path("--scenario"),
+                     help="LPM scenario (geometry, solver, contact law); default: the "
+                     "campaign's. Each case's factors are applied to it."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Report folder: README.md, report.html, heat maps, "
+                     "envelope CSV, summary.json."),
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Score one parameter set on every case of a campaign: absolute and deformation figures
+    per case, both clamp force sources, and the envelope report."""
+    from berthcli import api
+
+    if out is not None:
+        from berthcli.io.atomic import check_owned
+
+        check_owned("--out", out)
+    env = api.campaign_validate(dir, params=params, scenario=scenario)
+    from berthcli.campaign.envelope import summary
+    from berthcli.report import envelope as report
+
+    if out is not None:
+        report.write_report(env, out)
+        print(f"wrote {out}/", file=sys.stderr)
+    if json_out:
+        emit_json(summary(env))
+    else:
+        print(report.console(env), end="")
+
+
+# --------------------------------------------------------------------------------------------
 # berth mission
 # --------------------------------------------------------------------------------------------
 @app.command(
@@ -700,13 +876,50 @@ def mission_cmd(
     ] = None,
     out: Annotated[
         Path | None,
-        typer.Option("--out", help="Output folder (default: results/mission_<name>/)."),
+        typer.Option("--out", help="Output folder (default: results/mission_<name>/, with "
+                     "--monte-carlo results/mission_<name>_mc/)."),
     ] = None,
+    monte_carlo: Annotated[
+        int | None,
+        typer.Option("--monte-carlo", parser=integer("--monte-carlo", 1,
+                                                     "berthcli.mission.montecarlo:MAX_RUNS"),
+                     help="Run N missions under approach dispersions ([monte_carlo] of the "
+                     "mission TOML) on Dask; write runs.csv, summary.json, montecarlo.png."),
+    ] = None,
+    seed: Annotated[
+        int, typer.Option("--seed", parser=integer("--seed", 0, "berthcli.io.config:MAX_SEED"),
+                          help="Seed of the Monte Carlo draws (run i draws from [seed, i]).")
+    ] = 0,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    json_out: JsonOpt = False,
 ) -> None:
     """Run the hybrid mission timeline: approach, arm, contact (LPM), berthing, unberthing,
     departure; write the timeline, event log and figures, print each phase's real-time factor."""
     from berthcli import api
     from berthcli.mission import realtime_table
+
+    if monte_carlo is None:
+        for option, given in (("--seed", seed != 0), ("--workers", workers is not None),
+                              ("--scheduler", scheduler is not None), ("--json", json_out)):
+            if given:
+                raise BerthError(f"{option}: only with --monte-carlo N")
+    else:
+        from berthcli.campaign.engine import check_workers
+
+        check_workers(workers, scheduler)
+        mc, folder = api.mission_monte_carlo(monte_carlo, scenario=scenario, out=out, seed=seed,
+                                             workers=workers, scheduler=scheduler)
+        stats = mc.statistics()
+        if json_out:
+            emit_json(mc.summary())
+        else:
+            print(f"capture success {stats['successes']}/{stats['runs']}; peak clamp force "
+                  + (f"p50 {stats['peak_clamp_force_N']['p50']:.4g} N, max "
+                     f"{stats['peak_clamp_force_N']['max']:.4g} N"
+                     if stats["peak_clamp_force_N"] else "-"))
+        print(f"wrote {folder}", file=sys.stderr)
+        return
 
     log = (lambda msg: print(msg, file=sys.stderr)) if sys.stderr.isatty() else None
     result, folder = api.mission(scenario, out, log=log)

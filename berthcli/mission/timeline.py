@@ -206,7 +206,18 @@ def _grid(t0: float, t1: float, dt: float, where: str) -> Array:
 # --------------------------------------------------------------------------------------------
 # The run
 # --------------------------------------------------------------------------------------------
-def run_mission(cfg: MissionConfig, log: Callable[[str], None] | None = None) -> MissionResult:
+@dataclass(frozen=True)
+class Dispersion:
+    """Errors a Monte Carlo run injects (:mod:`berthcli.mission.montecarlo`): the chaser's
+    initial velocity error (LVLH, m/s) and the burns' execution (``actuator(dv) -> executed``,
+    :func:`berthcli.orbital.plan_approach`)."""
+
+    start_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    actuator: Callable[[Array], Array] | None = None
+
+
+def run_mission(cfg: MissionConfig, log: Callable[[str], None] | None = None,
+                dispersion: Dispersion | None = None) -> MissionResult:
     """Simulate the whole timeline of ``cfg``; see the module docstring for the phases.
 
     Raises :class:`ComputationError` when a phase cannot complete (no crossing of eps, the
@@ -215,7 +226,7 @@ def run_mission(cfg: MissionConfig, log: Callable[[str], None] | None = None) ->
     say = log or (lambda _msg: None)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", orbital.EccentricityWarning)
-        result = _run(cfg, say)
+        result = _run(cfg, say, dispersion or Dispersion())
     seen: list[str] = []
     for w in caught:
         if issubclass(w.category, orbital.EccentricityWarning) and str(w.message) not in seen:
@@ -224,7 +235,7 @@ def run_mission(cfg: MissionConfig, log: Callable[[str], None] | None = None) ->
     return result
 
 
-def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
+def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion) -> MissionResult:
     sc = cfg.scenario
     params = sc.lpm_params()
     p = params.as_array()
@@ -253,12 +264,13 @@ def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
     start = time.perf_counter()
     ap = cfg.approach
     model, truth = cfg.orbit.model, cfg.orbit.truth
-    x0 = np.concatenate([ap.start, orbital.hold_velocity(model, orbit, 0.0, ap.start)])
+    x0 = np.concatenate([ap.start, orbital.hold_velocity(model, orbit, 0.0, ap.start)
+                         + np.asarray(dispersion.start_velocity)])
     try:
         plan = orbital.plan_approach(
             model, orbit, x0, ap.waypoints, t0=0.0, leg_times=ap.leg_times,
             hold_times=ap.hold_times, corrections=ap.corrections, frame="lvlh", truth=truth,
-            sample_dt=ap.sample_dt,
+            sample_dt=ap.sample_dt, actuator=dispersion.actuator,
         )  # fmt: skip
     except BerthError as exc:  # e.g. a leg too short for a transfer: name the file's section
         raise BerthError(f"{cfg.path}: [approach]: {exc}") from None
@@ -350,13 +362,15 @@ def _run(cfg: MissionConfig, say: Callable[[str], None]) -> MissionResult:
     x_con = _lpm_to_lvlh(y_c, origin)
     t_con = t0 + local
     t_con[-1] = t0 + ct.duration
-    n_total = float(clamp_channels(contact_problem, res.y)[0][-1].sum())  # at the phase's end
+    force = clamp_channels(contact_problem, res.y)[0]
+    n_total = float(force[-1].sum())  # at the phase's end
     slip = math.hypot(y_c[-1, 16] - y_c[-1, 13], y_c[-1, 17] - y_c[-1, 14])
     segments.append(Segment("contact", t_con, x_con, time.perf_counter() - start, {
         "solver": "kernel", "penetration": "model", "kernel_wall_s": res.wall_s,
         "kernel_realtime_factor": ct.duration / res.wall_s if res.wall_s > 0 else math.inf,
         "stats": res.stats,
-        "normal_force_N": n_total, "tangential_slip_end": slip,
+        "normal_force_N": n_total, "peak_clamp_force_N": float(force.max()),
+        "tangential_slip_end": slip,
     }))  # fmt: skip
     if slip > params.eps_v:
         raise ComputationError(

@@ -23,6 +23,8 @@ BEHIND = {
     "simulate": api.simulate, "validate": api.validate, "mission": api.mission,
     "orbit propagate": api.propagate_orbit, "reference generate": api.generate_reference,
     "realtime": api.realtime, "export fmu": api.export_fmu,
+    "identify": api.identify, "campaign generate": api.campaign_generate,
+    "campaign validate": api.campaign_validate,
 }  # fmt: skip
 
 
