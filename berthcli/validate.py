@@ -160,7 +160,9 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
     key = "extended_" + "_".join(Path(t).stem for t in traces) if traces else "extended"
     return Model(
         key=key,
-        label=f"extended, fit on {on}",
+        label=("extended" + (", 6×6 arm + grasp" if arm.matrix else "")
+               + (", fit free-running on " if record.get("penetration") == "model"
+                  else ", fit on ") + on),
         description="extended LPM: end-effector and target rotation, the arm at "
         f"{_arm_site(scenario)} ("
         + ("the multibody arm's 6 x 6 stiffness and damping scaled per degree of freedom"

@@ -46,7 +46,8 @@ MB1 = ROOT / "reference_data/mb_1mms.csv"
 MB3 = ROOT / "reference_data/mb_3mms.csv"
 # the bundled scenario validates the paper model and the two extended-model calibrations it
 # lists (params_extended), so the parameter tables come one per model
-MODEL_KEYS = ("paper", "extended_mb_1mms", "extended_mb_1mms_mb_3mms")
+MODEL_KEYS = ("paper", "extended_mb_1mms", "extended_mb_1mms_mb_3mms",
+              "extended_mb_1mms_long_mb_3mms_long")
 REPORT_FILES = {
     "report.md", "report.html", "summary.json",
     *(f"{kind}_{body}.png" for kind in ("positions", "velocities")
@@ -257,7 +258,8 @@ def test_json_keys_and_summary_json(full_report, tmp_path_factory):
     assert [r.split(",")[:2] for r in rows[1:3]] == [["paper (eq. 7)", "in-sample"],
                                                      ["paper (eq. 7)", "hold-out"]]
     assert [m["label"] for m in summary["models"]][1:] == [
-        "extended, fit on mb_1mms", "extended, fit on mb_1mms + mb_3mms"]
+        "extended, fit on mb_1mms", "extended, fit on mb_1mms + mb_3mms",
+        "extended, 6×6 arm + grasp, fit free-running on mb_1mms_long + mb_3mms_long"]
     # every model, both clamp force sources, every trace, with the long-trace horizons
     evaluations = summary["models"][1]["evaluations"]
     assert {(e["penetration"], e["kind"]) for e in evaluations} == {
