@@ -469,6 +469,24 @@ class SimulationResult:
                 "sim_s": float(t[-1] - t[0]), "wall_s": self.result.wall_s, **self.result.stats}
 
 
+def _run_inputs(trace: PathLike | None, scenario: PathLike | None, params: PathLike | None,
+                model: str | None, penetration: str | None):
+    """Scenario (with the parameter file and the clamp force source), reference trace, model
+    and note of one run: the choices of docs/cli.md, "berth simulate"."""
+    from berthcli.io.config import model_for, penetration_for
+    from berthcli.io.inputs import command_inputs, scenario_and_params, with_penetration
+
+    _choice("--model", model, MODELS)
+    reference, note = None, None
+    if trace is not None:
+        inputs = command_inputs(_path(scenario), _path(params), [Path(trace)], None)
+        sc, pf, (reference,), note = inputs.scenario, inputs.params, inputs.traces, inputs.note
+    else:
+        sc, pf = scenario_and_params(_path(scenario), _path(params))
+    sc = with_penetration(sc, penetration_for(pf, penetration, sc))
+    return sc, reference, model_for(pf, model, sc), note
+
+
 def simulate(
     *, trace: PathLike | None = None, scenario: PathLike | None = None,
     params: PathLike | None = None, solver: str | None = None, t_end: float | None = None,
@@ -484,19 +502,9 @@ def simulate(
     penetrations; without: the scenario's initial velocities with the penetration held. The
     model is ``model``, else the parameter file's only model section, else the scenario's.
     """
-    from berthcli.io.config import model_for, penetration_for
-    from berthcli.io.inputs import command_inputs, scenario_and_params, with_penetration
     from berthcli.simulation import simulate as run
 
-    _choice("--model", model, MODELS)
-    reference, note = None, None
-    if trace is not None:
-        inputs = command_inputs(_path(scenario), _path(params), [Path(trace)], None)
-        sc, pf, (reference,), note = inputs.scenario, inputs.params, inputs.traces, inputs.note
-    else:
-        sc, pf = scenario_and_params(_path(scenario), _path(params))
-    sc = with_penetration(sc, penetration_for(pf, penetration, sc))
-    chosen = model_for(pf, model, sc)
+    sc, reference, chosen, note = _run_inputs(trace, scenario, params, model, penetration)
     sim, result = run(sc, reference, solver=solver, t_end=t_end, model=chosen, step=step,
                       substeps=substeps)
     return SimulationResult(sim, result, chosen, sc.contact.penetration, note)
@@ -525,19 +533,9 @@ def free_running(
     """The free-running problem of ``berth realtime`` and ``berth export fmu``: as
     :func:`simulate` chooses scenario, parameters and model, with the clamp forces always the
     model's own (a parameter file calibrated with another source is refused)."""
-    from berthcli.io.config import model_for, penetration_for
-    from berthcli.io.inputs import command_inputs, scenario_and_params, with_penetration
     from berthcli.simulation import setup
 
-    _choice("--model", model, MODELS)
-    reference, note = None, None
-    if trace is not None:
-        inputs = command_inputs(_path(scenario), _path(params), [Path(trace)], None)
-        sc, pf, (reference,), note = inputs.scenario, inputs.params, inputs.traces, inputs.note
-    else:
-        sc, pf = scenario_and_params(_path(scenario), _path(params))
-    sc = with_penetration(sc, penetration_for(pf, "model", sc))
-    chosen = model_for(pf, model, sc)
+    sc, reference, chosen, note = _run_inputs(trace, scenario, params, model, "model")
     run = setup(sc, reference, model=chosen, penetration="model")
     return FreeRunning(run, sc, chosen, _path(params), _path(trace), note)
 
