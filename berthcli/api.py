@@ -802,10 +802,12 @@ def propagate_orbit(
 
 def generate_reference(
     out: PathLike, *, scenario: PathLike | None = None, duration: float | None = None,
-    dt: float = 1e-5, sample: float = 1e-4,
+    dt: float = 1e-5, sample: float = 1e-4, log: bool = True,
+    progress: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Multibody reference traces from the bundled MuJoCo model (the ``multibody`` extra);
-    returns the CSV paths written."""
+    returns the CSV paths written. ``log``: the wall time on stderr; ``progress(message)``:
+    told before the MuJoCo run."""
     try:
         import mujoco  # noqa: F401
     except ImportError:
@@ -817,7 +819,8 @@ def generate_reference(
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise BerthError(f"--out: {out} exists and is not a folder")
-    return generate(load_scenario(scenario), out, duration=duration, dt=dt, sample=sample)
+    return generate(load_scenario(scenario), out, duration=duration, dt=dt, sample=sample,
+                    log=log, progress=progress)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -23,16 +23,45 @@ app = typer.Typer(
     help="Calibrate and validate a real-time lumped parameter model (LPM) of spacecraft berthing "
     "against multibody traces (Ferrauto et al., IAC 2025).",
     no_args_is_help=True,
-    add_completion=False,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
 )
 
+#: How much goes to stderr besides results, errors and warnings: 0 (``--quiet``) nothing else,
+#: 1 notes, ``wrote`` lines and progress on a terminal, 2 (``-v``) also the step-by-step log
+#: (phases, cases, solver runs) as plain lines whether or not stderr is a terminal.
+VERBOSITY = 1
+
+
+def _version(value: bool) -> None:
+    """``--version``: print ``berth <version>`` and stop."""
+    if value:
+        from berthcli import __version__
+
+        print(f"berth {__version__}")
+        raise typer.Exit(0)
 
 
 @app.callback()
-def _root() -> None:
+def _root(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True,
+                           help="Print the version and exit.")
+    ] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="Only results, errors and warnings: no notes, "
+                           "no 'wrote' lines, no progress.")
+    ] = False,
+    verbose: Annotated[
+        bool, typer.Option("--verbose", "-v", help="Also the step-by-step log on stderr "
+                           "(phases, cases, solver runs), terminal or not.")
+    ] = False,
+) -> None:
     """Calibrate and validate a real-time LPM of spacecraft berthing against multibody traces."""
+    global VERBOSITY
+    if quiet and verbose:
+        raise BerthError("--quiet and --verbose: give one of them")
+    VERBOSITY = 0 if quiet else 2 if verbose else 1
 
 
 def number(option: str, ge: float | None = None):
@@ -130,9 +159,24 @@ StartsOpt = Annotated[
 
 
 def say(message: str | None) -> None:
-    """A note for the user on stderr (stdout stays for results and --json)."""
-    if message:
+    """A note for the user on stderr (stdout stays for results and --json); none with
+    ``--quiet``."""
+    if message and VERBOSITY:
         print(f"berth: {message}", file=sys.stderr)
+
+
+def wrote(message: str) -> None:
+    """A ``wrote <file>`` line on stderr; none with ``--quiet``."""
+    if VERBOSITY:
+        print(message, file=sys.stderr)
+
+
+def log_lines():
+    """The step-by-step log: plain lines on stderr with ``-v``, else None (the terminal
+    progress display shows the same steps in place)."""
+    if VERBOSITY < 2:
+        return None
+    return lambda message: print(f"berth: {message}", file=sys.stderr, flush=True)
 
 
 def warn(messages) -> None:
@@ -221,6 +265,7 @@ def import_cmd(
         typer.Option("--auto-window", help="Start at the first sample where a normal force "
                      "exceeds the floor."),
     ] = False,
+    json_out: JsonOpt = False,
 ) -> None:
     """Bring a multibody trace into the canonical SI format (docs/formats.md)."""
     from berthcli import api
@@ -232,7 +277,10 @@ def import_cmd(
     trace.write(out)
     warn(trace.meta["warnings"])
     t0, t1 = trace.span
-    print(f"wrote {out}: {len(trace)} samples, t = {t0:.6g} to {t1:.6g} s", file=sys.stderr)
+    wrote(f"wrote {out}: {len(trace)} samples, t = {t0:.6g} to {t1:.6g} s")
+    if json_out:
+        emit_json({"out": str(out), "samples": len(trace), "t0": t0, "t1": t1,
+                   "columns": list(trace.data), "warnings": list(trace.meta["warnings"])})
 
 
 # --------------------------------------------------------------------------------------------
@@ -292,11 +340,11 @@ def fit_contact_cmd(
     if out is not None:
         fit.write(out)  # refuses a fit that is not one, before anything is written
         how = "least squares; alpha = mean implied c/k" if fit_alpha else "ratio fit"
-        print(f"wrote {out} [contact] ({how})", file=sys.stderr)
+        wrote(f"wrote {out} [contact] ({how})")
     warn(f"{trace}: {problem}: not a fit" for problem in fit.problems)
     if plot is not None:
         fit.plot(plot)
-        print(f"wrote {plot}", file=sys.stderr)
+        wrote(f"wrote {plot}")
     say(fit.note)
     if json_out:
         emit_json(fit.summary())
@@ -307,17 +355,11 @@ def fit_contact_cmd(
 # --------------------------------------------------------------------------------------------
 # berth calibrate
 # --------------------------------------------------------------------------------------------
-def terminal_progress(label: str):
-    """A one-line progress display on stderr when it is a terminal; None (quiet) otherwise."""
-    if not sys.stderr.isatty():
-        return None
+def display() -> bool:
+    """A progress display in place: stderr is a terminal, neither --quiet nor -v."""
+    from berthcli.progress import on_terminal
 
-    def show(i: int, n: int, best: float) -> None:
-        end = "\n" if i == n else ""
-        print(f"\r{label}: iteration {i}/{n}, best cost {best:.6g}   ", end=end, file=sys.stderr,
-              flush=True)
-
-    return show
+    return VERBOSITY == 1 and on_terminal()
 
 
 @app.command(
@@ -423,16 +465,17 @@ def calibrate_cmd(
     if out is not None:  # --out may be the --params file (updated), never a trace or scenario
         for target in api.output_files(out):
             check_output("--out", target, [*(traces or []), scenario])
-    result = api.calibrate(
-        traces, scenario=scenario, params=params, window=parse_window(window),
-        penetration=penetration, model=model, particles=particles, iterations=iterations,
-        stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
-        restarts=restarts, polish=polish, progress=terminal_progress("PSO"),
-        stages=parse_stages(stages), campaign=campaign, train=train,
-        identifiability=identifiability, starts=starts,
-    )  # fmt: skip
-    if result.contact_note:
-        print(result.contact_note, file=sys.stderr)
+    from berthcli.progress import iteration_bar
+
+    with iteration_bar("PSO", display(), log_lines()) as show:
+        result = api.calibrate(
+            traces, scenario=scenario, params=params, window=parse_window(window),
+            penetration=penetration, model=model, particles=particles, iterations=iterations,
+            stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
+            restarts=restarts, polish=polish, progress=show, stages=parse_stages(stages),
+            campaign=campaign, train=train, identifiability=identifiability, starts=starts,
+        )  # fmt: skip
+    say(result.contact_note)
     warn(result.warnings)
     if out is not None:
         result.write(out)
@@ -540,9 +583,9 @@ def simulate_cmd(
     if json_out:
         emit_json(summary)
     else:
-        print(f"wrote {out}: {summary['samples']} samples; {run.model} model, "
+        wrote(f"wrote {out}: {summary['samples']} samples; {run.model} model, "
               f"{summary['solver']} took {summary['wall_s'] * 1e3:.3f} ms for "
-              f"{summary['sim_s']:.6g} s simulated", file=sys.stderr)
+              f"{summary['sim_s']:.6g} s simulated")
 
 
 # --------------------------------------------------------------------------------------------
@@ -620,6 +663,7 @@ def export_fmu_cmd(
     model: ModelOpt = None,
     step: StepOpt = None,
     substeps: SubstepsOpt = None,
+    json_out: JsonOpt = False,
 ) -> None:
     """Export the free-running LPM as an FMI 2.0 co-simulation FMU: C sources (model, fixed-step
     RK4, stick-slip logic) built now with the system C compiler for Linux x86-64."""
@@ -629,7 +673,11 @@ def export_fmu_cmd(
     check_output("--out", out, [trace, params, scenario])
     fmu = api.export_fmu(out, params=params, trace=trace, scenario=scenario, model=model,
                          step=step, substeps=substeps)
-    print(f"wrote {out}: {fmu.identifier}, {len(fmu.variables)} variables", file=sys.stderr)
+    wrote(f"wrote {out}: {fmu.identifier}, {len(fmu.variables)} variables")
+    if json_out:
+        emit_json({"out": str(out), "identifier": fmu.identifier, "guid": fmu.guid,
+                   "variables": [{"name": v.name, "causality": v.causality, "unit": v.unit}
+                                 for v in fmu.variables]})
 
 
 # --------------------------------------------------------------------------------------------
@@ -748,11 +796,18 @@ def reference_generate_cmd(
         float, typer.Option("--sample", parser=number("--sample"),
                             help="Output sample step, s (a multiple of --dt).")
     ] = 1e-4,
+    json_out: JsonOpt = False,
 ) -> None:
     """Run the MuJoCo berthing model for a scenario; write checked canonical traces."""
     from berthcli import api
+    from berthcli.io.traces import sha256_file
+    from berthcli.progress import step_status
 
-    api.generate_reference(out, scenario=scenario, duration=duration, dt=dt, sample=sample)
+    with step_status(display(), log_lines()) as show:
+        paths = api.generate_reference(out, scenario=scenario, duration=duration, dt=dt,
+                                       sample=sample, log=VERBOSITY > 0, progress=show)
+    if json_out:
+        emit_json({"traces": [{"path": str(p), "sha256": sha256_file(p)} for p in paths]})
 
 
 # --------------------------------------------------------------------------------------------
@@ -797,10 +852,11 @@ def campaign_generate_cmd(
 ) -> None:
     """Run the MuJoCo reference of every case of a campaign; re-runs skip finished cases."""
     from berthcli import api
+    from berthcli.progress import step_status
 
-    log = (lambda msg: print(f"berth campaign: {msg}", file=sys.stderr)) if sys.stderr.isatty() \
-        else None
-    run = api.campaign_generate(campaign, out, workers=workers, scheduler=scheduler, log=log)
+    with step_status(display(), log_lines()) as show:
+        run = api.campaign_generate(campaign, out, workers=workers, scheduler=scheduler,
+                                    log=show)
     summary = run.summary()
     if json_out:
         emit_json(summary)
@@ -854,7 +910,7 @@ def campaign_validate_cmd(
 
     if out is not None:
         report.write_report(env, out)
-        print(f"wrote {out}/", file=sys.stderr)
+        wrote(f"wrote {out}/")
     if json_out:
         emit_json(summary(env))
     else:
@@ -901,7 +957,7 @@ def mission_cmd(
 
     if monte_carlo is None:
         for option, given in (("--seed", seed != 0), ("--workers", workers is not None),
-                              ("--scheduler", scheduler is not None), ("--json", json_out)):
+                              ("--scheduler", scheduler is not None)):
             if given:
                 raise BerthError(f"{option}: only with --monte-carlo N")
     else:
@@ -918,30 +974,26 @@ def mission_cmd(
                   + (f"p50 {stats['peak_clamp_force_N']['p50']:.4g} N, max "
                      f"{stats['peak_clamp_force_N']['max']:.4g} N"
                      if stats["peak_clamp_force_N"] else "-"))
-        print(f"wrote {folder}", file=sys.stderr)
+        wrote(f"wrote {folder}")
         return
 
-    log = (lambda msg: print(msg, file=sys.stderr)) if sys.stderr.isatty() else None
-    result, folder = api.mission(scenario, out, log=log)
+    from berthcli.progress import step_status
+
+    with step_status(display(), log_lines()) as show:
+        result, folder = api.mission(scenario, out, log=show)
     warn(result.warnings)
-    print(realtime_table(result))
-    print(f"wrote {folder}", file=sys.stderr)
+    if json_out:
+        from berthcli.mission.output import summary
+
+        emit_json({**summary(result), "out": str(folder)})
+    else:
+        print(realtime_table(result))
+    wrote(f"wrote {folder}")
 
 
 # --------------------------------------------------------------------------------------------
 # berth validate
 # --------------------------------------------------------------------------------------------
-def line_progress():
-    """(show, done): a one-line status on stderr when it is a terminal; no-ops otherwise."""
-    if not sys.stderr.isatty():
-        return None, lambda: None
-
-    def show(message: str) -> None:
-        print(f"\r{message[:78]:<78}", end="", file=sys.stderr, flush=True)
-
-    return show, lambda: print("\r" + " " * 78 + "\r", end="", file=sys.stderr, flush=True)
-
-
 @app.command(
     "validate",
     epilog="Examples: berth validate --report (every bundled scenario, with the cross hold-out); "
@@ -1013,17 +1065,16 @@ def validate_cmd(
         from berthcli.io.atomic import check_owned
 
         check_owned("--report-dir", partial.report_folder(report_dir))
-    show, done = line_progress()
-    try:
+    from berthcli.progress import step_status
+
+    with step_status(display(), log_lines()) as show:
         run = api.validate(solvers=solvers, repeats=repeats, progress=show, cases=cases)
-    finally:
-        done()
     for note in run.notes:
         say(note)  # only once the run succeeded, as every note
     warn(run.warnings)
     if report or report_dir is not None:
         for folder in run.write_report(report_dir):
-            print(f"wrote {folder}/", file=sys.stderr)
+            wrote(f"wrote {folder}/")
     if json_out:
         emit_json(run.summary())
     else:

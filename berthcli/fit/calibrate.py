@@ -405,6 +405,8 @@ def calibrate(
     evaluations = sum(run["evaluations"] for run in runs)
     polished = None
     if polish:
+        if progress is not None:  # n = 0: the polish, no iteration count (berthcli.progress)
+            progress(0, 0, best["cost"])
         try:
             if long_traces:
                 long_cases = [make_long_case(scenario, tr, model) for tr in long_traces]

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -395,8 +396,10 @@ def generate(
     dt: float = DEFAULT_DT,
     sample: float = DEFAULT_SAMPLE,
     log: bool = True,
+    progress: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Run the model and write its traces to ``out_dir``; returns the CSV paths written.
+    ``log``: the wall time on stderr; ``progress(message)``: told before the (long) rollout.
 
     ``duration=None`` writes the standard set from one run of 0.5 s: ``mb_<tag>.csv`` over the
     scenario's window (t1 - t0) and ``mb_<tag>_long.csv`` over 0.5 s (the first rows of both are
@@ -415,6 +418,9 @@ def generate(
     if total > MAX_DURATION:
         raise BerthError(f"--duration: {total:g} s of MuJoCo simulation; at most "
                          f"{MAX_DURATION:g} s (about 1.6 s of wall time per simulated second)")
+    if progress is not None:
+        progress(f"{scenario.name}: MuJoCo, {total:g} s simulated at dt = {samp.dt:g} s "
+                 "(about 1.6 s wall per simulated second)")
     r = run(scenario, total, samp)
     traces = []
     for name, rows in outputs:

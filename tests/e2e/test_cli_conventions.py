@@ -1,0 +1,119 @@
+"""Conventions every command shares (docs/cli.md, "Conventions"): --version, shell completion,
+--json on every command, --quiet / -v, progress only on a terminal."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer.main
+from test_mission import SHORT, _config
+
+from berthcli import __version__
+from berthcli.cli import app
+
+ROOT = Path(__file__).resolve().parents[2]
+TRACE = ROOT / "reference_data" / "mb_1mms.csv"
+
+
+def leaf_commands(group=None, prefix: str = "berth") -> dict:
+    group = group or typer.main.get_command(app)
+    out = {}
+    for name, cmd in group.commands.items():
+        if hasattr(cmd, "commands"):
+            out |= leaf_commands(cmd, f"{prefix} {name}")
+        else:
+            out[f"{prefix} {name}"] = cmd
+    return out
+
+
+def test_version(run_cli):
+    res = run_cli("--version")
+    assert (res.code, res.out, res.err) == (0, f"berth {__version__}\n", "")
+
+
+def test_show_completion_bash_prints_the_script(run_cli):
+    res = run_cli("--show-completion", "bash")
+    assert res.code == 0, res.err
+    assert "_berth_completion()" in res.out
+    assert "_BERTH_COMPLETE=complete_bash" in res.out
+    assert "complete -o default -F _berth_completion berth" in res.out
+
+
+def test_every_command_has_json():
+    lacking = [path for path, cmd in leaf_commands().items()
+               if not any("--json" in p.opts for p in cmd.params)]
+    assert lacking == []
+
+
+def test_import_json(run_cli, tmp_path):
+    res = run_cli("import", TRACE, "--out", tmp_path / "t.csv", "--json")
+    assert res.code == 0, res.err
+    got = json.loads(res.out)
+    assert (got["samples"], got["t0"], got["t1"]) == (251, 6.975, 7.0)
+    assert got["out"] == str(tmp_path / "t.csv") and got["columns"][0] == "t"
+
+
+def test_reference_generate_json(run_cli, tmp_path):
+    from berthcli.io.traces import sha256_file
+
+    res = run_cli("reference", "generate", "--duration", "0.002", "--out", tmp_path, "--json")
+    assert res.code == 0, res.err
+    path = tmp_path / "mb_1mms.csv"
+    assert json.loads(res.out) == {"traces": [{"path": str(path), "sha256": sha256_file(path)}]}
+
+
+def test_export_fmu_json(run_cli, free_params, tmp_path):
+    res = run_cli("export", "fmu", "--params", free_params["paper"], "--out", tmp_path / "x.fmu",
+                  "--json")
+    assert res.code == 0, res.err
+    got = json.loads(res.out)
+    assert got["identifier"] == "berth_paper" and got["out"] == str(tmp_path / "x.fmu")
+    assert {"name": "m1", "causality": "parameter", "unit": "kg"} in got["variables"]
+
+
+def test_mission_json_without_monte_carlo(run_cli, tmp_path):
+    out = tmp_path / "out"
+    res = run_cli("mission", "--scenario", _config(tmp_path, **SHORT), "--out", out, "--json")
+    assert res.code == 0, res.err
+    got = json.loads(res.out)
+    assert got == {**json.loads((out / "summary.json").read_text()), "out": str(out)}
+
+
+def test_quiet_leaves_results_and_warnings_only(run_cli, tmp_path):
+    out = tmp_path / "t.csv"
+    loud = run_cli("import", TRACE, "--out", out)
+    assert loud.err.startswith(f"wrote {out}: 251 samples")
+    quiet = run_cli("--quiet", "import", TRACE, "--out", tmp_path / "q.csv")
+    assert (quiet.code, quiet.err) == (0, "")
+    both = run_cli("-q", "-v", "import", TRACE, "--out", tmp_path / "b.csv")
+    assert both.code == 2 and both.err == "berth: error: --quiet and --verbose: give one of them\n"
+
+
+def test_calibrate_shows_nothing_extra_when_not_a_terminal(run_cli):
+    """capsys' stderr is no terminal: no progress, only the notes a run always has; -v logs the
+    iterations as lines."""
+    args = ("calibrate", TRACE, "--iterations", "3", "--particles", "4", "--no-polish")
+    res = run_cli(*args)
+    assert res.code == 0, res.err
+    assert "iteration" not in res.err and "\r" not in res.err
+    assert res.err.splitlines() == [
+        "berth: contact parameters: fitted to the trace(s) as fit-contact does "
+        "(alpha = 6.17e-08 s)"]
+    loud = run_cli("-v", *args)
+    assert [x for x in loud.err.splitlines() if "iteration" in x][0].startswith(
+        "berth: PSO: iteration 1/3, best cost ")
+
+
+def test_calibrate_shows_the_bar_on_a_terminal(run_cli, monkeypatch):
+    """On a terminal the swarm's bar (iterations, best cost) and then the polish are shown on
+    stderr; stdout keeps the table only."""
+    import berthcli.progress
+
+    monkeypatch.setattr(berthcli.progress, "on_terminal", lambda: True)
+    res = run_cli("calibrate", TRACE, "--iterations", "3", "--particles", "4")
+    assert res.code == 0, res.err
+    bar = [x for x in res.err.splitlines() if x.startswith("PSO")]
+    assert bar and " 3/3 best cost " in bar[-1]
+    assert any(x.startswith("least-squares polish") for x in res.err.splitlines())
+    assert "PSO" not in res.out and res.out.startswith("### Calibrated arm parameters")
