@@ -322,7 +322,8 @@ def fit_contact_cmd(
     ] = None,
     json_out: JsonOpt = False,
 ) -> None:
-    """Contact stiffness and damping per clamp from a trace (paper Section 5, eq. 10-12)."""
+    """Contact stiffness and damping per clamp from a trace, as in the paper's Section 5
+    (equations 10 to 12)."""
     from berthcli import api
     from berthcli.io.atomic import check_output
     from berthcli.io.tomlcheck import read_toml
@@ -457,8 +458,8 @@ def calibrate_cmd(
     ] = None,
     json_out: JsonOpt = False,
 ) -> None:
-    """PSO on the arm's stiffness and damping (paper Section 4, Tables 4 and 6; six parameters
-    for eq. (7), 12 or more for the extended model)."""
+    """PSO on the arm's stiffness and damping: 6 parameters for the paper's model, 12 for the
+    extended model (18 with the grasp), as in the paper's Section 4 (Tables 4 and 6)."""
     from berthcli import api
     from berthcli.io.atomic import check_output
 
@@ -569,7 +570,8 @@ def simulate_cmd(
     penetration: PenetrationOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
-    """Run the LPM (paper eq. 7, or the extended model) with one solver; write a trace."""
+    """Run the LPM (the paper's equation 7, or the extended model) with one solver and write
+    a trace."""
     from berthcli import api
     from berthcli.io.atomic import check_output
 

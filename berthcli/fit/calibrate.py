@@ -26,7 +26,7 @@ pyswarms traps, each handled here (and tested):
 The whole swarm is evaluated per iteration as one batch through the compiled kernel.
 
 The extended model (docs/models.md) is calibrated the same way over its 12 arm parameters
-(K_t, C_t, K_r, C_r at the wrist, x y z each), with bounds per group from the scenario's
+(K_t, C_t, K_r, C_r at the scenario's arm site, x y z each), with bounds per group from its
 ``[extended.bounds]`` and, since those ranges span decades, the swarm searching log10 of the
 parameters. A :class:`Space` holds what differs between the two.
 """

@@ -228,9 +228,12 @@ def deformation_table(v: Validation) -> Table:
 def parameters_table(v: Validation, res: ModelResult) -> Table:
     """The validated parameters (Tables 4-6 style), bound flags from the calibration record."""
     at_bounds = set(res.model.at_bounds)
+    geometry = v.scenario.geometry
+    site = (f"at the arm site '{geometry.arm_site}' of the multibody model"
+            if geometry is not None and geometry.arm_site else "at its action point")
     rows = []
     for p in res.model.parameters.values():
-        note = p.note
+        note = p.note.replace("at its action point", site)  # the site this scenario uses
         if p.name in at_bounds:
             note = (note + "; " if note else "") + "on a calibration bound: not identified"
         rows.append([p.name, p.value, p.unit, note])
@@ -799,6 +802,8 @@ code { background: #f3f3f3; padding: 0 .25em; border-radius: 3px; font-size: 90%
 table { border-collapse: collapse; margin: 1em 0 .3em; font-size: 88%; }
 caption { caption-side: top; text-align: left; font-weight: 600; padding-bottom: .4em; }
 th, td { padding: .25em .7em; border-bottom: 1px solid #ddd; }
+th.num { white-space: normal; }  /* a long header wraps; its numbers do not */
+td.txt { min-width: 7em; }
 thead th { border-top: 2px solid #333; border-bottom: 1px solid #333; }
 tbody tr:last-child td { border-bottom: 2px solid #333; }
 tbody tr:nth-child(even) { background: #f7f9fb; }

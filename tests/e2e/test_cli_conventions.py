@@ -117,3 +117,24 @@ def test_calibrate_shows_the_bar_on_a_terminal(run_cli, monkeypatch):
     assert bar and " 3/3 best cost " in bar[-1]
     assert any(x.startswith("least-squares polish") for x in res.err.splitlines())
     assert "PSO" not in res.out and res.out.startswith("### Calibrated arm parameters")
+
+
+def test_no_command_summary_is_cut_inside_its_first_sentence():
+    """click ends a command's one-line summary at the first word ending in '.': "Run the LPM
+    (paper eq." was all `berth --help` said of simulate. Each summary is the whole first
+    paragraph of its help."""
+    for path, cmd in leaf_commands().items():
+        first = " ".join(cmd.help.split("\n\n")[0].split())
+        assert cmd.get_short_help_str(limit=1000) == first, path
+
+
+def test_shipped_traces_record_the_checksum_of_the_shipped_scenario():
+    """Each MuJoCo trace's meta names its scenario file and its sha256 as generated: a scenario
+    edited since (without regenerating) would make that record false."""
+    from berthcli.io.traces import sha256_file
+
+    metas = sorted((ROOT / "reference_data").glob("mb_*.meta.json"))
+    assert len(metas) == 6
+    for meta in metas:
+        scenario = json.loads(meta.read_text())["scenario"]
+        assert sha256_file(ROOT / "configs" / scenario["file"]) == scenario["sha256"], meta.name

@@ -222,6 +222,17 @@ def test_report_folder_has_every_file(full_report):
         assert "\\toprule" in text and "\\midrule" in text and "\\bottomrule" in text
 
 
+def test_extended_parameters_name_the_arm_site_the_scenario_uses(full_report):
+    """The bundled scenarios put the arm at `arm_centre` ([geometry] arm_site): the extended
+    parameters say so, not a generic (or another) site."""
+    folder, _ = full_report
+    with (folder / "parameters_extended_mb_1mms.csv").open(newline="") as fh:
+        notes = {r["parameter"]: r["note"] for r in csv.DictReader(fh)}
+    assert notes["K_t,x"] == ("extended arm translational stiffness x at the arm site "
+                              "'arm_centre' of the multibody model")
+    assert not any("wrist" in n or "action point" in n for n in notes.values())
+
+
 def test_json_keys_and_summary_json(full_report, tmp_path_factory):
     folder, summary = full_report
     for key in ("r2", "r2_velocity", "r2_force", "mean_r2_displacement", "solvers", "holdout",
