@@ -657,7 +657,7 @@ class ValidationRun:
         from berthcli.report import validation as rep
 
         target = self.report_folder(report_dir)
-        check_owned("--report-dir", target)
+        check_owned("--out", target)
         return rep.write_reports(self.validations, target, self.every)
 
     def summary(self) -> dict[str, Any]:
@@ -685,7 +685,7 @@ def validation_cases(
 
     if trace is not None and Path(trace).is_dir():
         raise BerthError(f"{trace}: is a folder, not a trace (the report folder is given with "
-                         "--report-dir DIR)")
+                         "--out DIR)")
     every = all(x is None for x in (trace, scenario, params, holdout, window))
     if every:
         cases = val.bundled_cases()

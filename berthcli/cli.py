@@ -551,8 +551,9 @@ def simulate_cmd(
     solver: Annotated[
         str | None,
         typer.Option("--solver", help="ode23 ode45 ode78 ode113 ode15s ode23s ode23t ode23tb "
-                     "kernel, or fixed (free-running: RK4 substeps in fixed communication "
-                     "steps, as a rig runs it) (default: the scenario's)."),
+                     "kernel, rk4 (the accuracy reference: fixed-step RK4 at 0.25 us, not "
+                     "timed by validate), or fixed (free-running: RK4 substeps in fixed "
+                     "communication steps, as a rig runs it) (default: the scenario's)."),
     ] = None,
     step: StepOpt = None,
     substeps: SubstepsOpt = None,
@@ -713,7 +714,7 @@ def _parse_numbers(option: str, text: str, count: int | None = None) -> list[flo
 @orbit_app.command(
     "propagate",
     epilog="Example: berth orbit propagate --model ya --body earth --a 7500 --e 0.1 "
-    "--theta0 0.5 --state -100,0,0,0,0,0 --frame lvlh --t 0,600,1200 --json",
+    "--theta0 0.5 --state -100,0,0,0,0,0 --frame lvlh --times 0,600,1200 --json",
 )
 def orbit_propagate_cmd(
     state: Annotated[
@@ -721,10 +722,15 @@ def orbit_propagate_cmd(
         typer.Option("--state", help="Relative state at t = 0: x,y,z,vx,vy,vz (m, m/s) in "
                      "--frame."),
     ],
-    times: Annotated[str, typer.Option("--t", help="Output times T1[,T2,...] in s.")],
     a_km: Annotated[
         float, typer.Option("--a", parser=number("--a"), help="Target orbit semi-major axis, km.")
     ],
+    times: Annotated[
+        str | None, typer.Option("--times", help="Output times T1[,T2,...] in s from t = 0.")
+    ] = None,
+    times_old: Annotated[
+        str | None, typer.Option("--t", hidden=True, help="Old spelling of --times.")
+    ] = None,
     e: Annotated[
         float, typer.Option("--e", parser=number("--e"),
                             help="Target orbit eccentricity, 0 <= e < 1.")
@@ -750,7 +756,12 @@ def orbit_propagate_cmd(
     """Propagate a chaser's state relative to the target; print the states at the given times."""
     from berthcli import api
 
-    ts = _parse_numbers("--t", times)
+    if times is None and times_old is None:
+        raise BerthError("--times: required, e.g. --times 0,600")
+    if times is not None and times_old is not None:
+        raise BerthError("--t: the old spelling of --times; give one of them")
+    option = "--times" if times is not None else "--t"
+    ts = _parse_numbers(option, times if times is not None else times_old)
     states, warnings = api.propagate_orbit(
         _parse_numbers("--state", state, 6), ts, a=a_km * 1e3, e=e, theta0=theta0, model=model,
         body=body, mu=mu, frame=frame)
@@ -1000,7 +1011,7 @@ def mission_cmd(
     "validate",
     epilog="Examples: berth validate --report (every bundled scenario, with the cross hold-out); "
     "berth validate --scenario configs/paper_1mms.toml --holdout reference_data/mb_3mms.csv "
-    "--solvers ode23t,kernel --repeats 5 --report-dir results/try --json",
+    "--solvers ode23t,kernel --repeats 5 --out results/try --json",
 )
 def validate_cmd(
     trace: Annotated[
@@ -1032,14 +1043,17 @@ def validate_cmd(
         bool,
         typer.Option("--report", help="Write the report folder: results/ (every bundled "
                      "scenario), results/<scenario>/ (or results/<trace stem>/ for a TRACE), or "
-                     "--report-dir."),
+                     "--out."),
     ] = False,
-    report_dir: Annotated[
+    out: Annotated[
         Path | None,
-        typer.Option("--report-dir", help="Report folder (implies --report); with every "
+        typer.Option("--out", help="Report folder (implies --report); with every "
                      "bundled scenario, the folder that gets one subfolder per scenario and a "
                      "README.md. A folder berth did not write is refused; files you added to "
                      "one it did are kept."),
+    ] = None,
+    report_dir: Annotated[
+        Path | None, typer.Option("--report-dir", hidden=True, help="Old spelling of --out.")
     ] = None,
     penetration: PenetrationOpt = None,
     holdout: Annotated[
@@ -1059,6 +1073,10 @@ def validate_cmd(
     from berthcli.validate import parse_solvers
 
     parse_solvers(solvers)  # a bad name is refused before any trace is read
+    option = "--report-dir" if report_dir is not None else "--out"
+    if out is not None and report_dir is not None:
+        raise BerthError("--report-dir: the old spelling of --out; give one of them")
+    report_dir = out if out is not None else report_dir
     cases = api.validation_cases(trace, scenario=scenario, params=params,
                                  window=parse_window(window), holdout=holdout,
                                  penetration=penetration)
@@ -1066,7 +1084,7 @@ def validate_cmd(
     if report or report_dir is not None:
         from berthcli.io.atomic import check_owned
 
-        check_owned("--report-dir", partial.report_folder(report_dir))
+        check_owned(option, partial.report_folder(report_dir))
     from berthcli.progress import step_status
 
     with step_status(display(), log_lines()) as show:
@@ -1086,9 +1104,39 @@ def validate_cmd(
 # --------------------------------------------------------------------------------------------
 # entry point
 # --------------------------------------------------------------------------------------------
+def refuse_repeats(argv: list[str]) -> None:
+    """A single-valued option given twice is refused (click would keep the last silently: a
+    second --params overriding the first); options that take a list (--holdout) may repeat."""
+    import typer.main
+
+    command = typer.main.get_command(app)
+    seen: dict[str, str] = {}
+    words = iter(argv)
+    for word in words:
+        if word == "--":
+            return
+        if hasattr(command, "commands") and word in command.commands:
+            command, seen = command.commands[word], {}
+            continue
+        flag = word.split("=", 1)[0]
+        param = next((p for p in command.params if flag in (*p.opts, *p.secondary_opts)),
+                     None) if flag.startswith("-") else None
+        if param is None or getattr(param, "is_eager", False):
+            continue
+        if not param.multiple:
+            if param.name in seen:
+                before = "" if seen[param.name] == flag else f" (as {seen[param.name]} before)"
+                raise BerthError(f"{flag}: given twice{before}; give it once (a second value "
+                                 "would silently replace the first)")
+            seen[param.name] = flag
+        if "=" not in word and not param.is_flag and param.nargs == 1:
+            next(words, None)  # its value, which may look like a command or an option
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run the app; turn user errors into one line on stderr and exit code 2."""
     try:
+        refuse_repeats(sys.argv[1:] if argv is None else argv)
         code = app(args=argv, prog_name="berth", standalone_mode=False)
     except BerthError as exc:
         print(f"berth: error: {exc}", file=sys.stderr)

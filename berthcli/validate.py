@@ -374,7 +374,7 @@ def time_solvers(
 
 def parse_solvers(text: str | None) -> tuple[str, ...]:
     """``--solvers a,b,...`` -> solver names (default: all of docs/models.md, kernel included)."""
-    from berthcli.integrate.solvers import SOLVERS
+    from berthcli.integrate.solvers import REFERENCE, SOLVERS
 
     if text is None:
         return tuple(SOLVERS)
@@ -382,6 +382,11 @@ def parse_solvers(text: str | None) -> tuple[str, ...]:
     if not all(names):
         raise BerthError(f"--solvers: expected comma-separated solver names, got {text!r}")
     for name in names:
+        if name == REFERENCE:
+            raise BerthError(
+                f"--solvers: {REFERENCE} is the accuracy reference (fixed-step RK4 at 0.25 µs), "
+                f"not a solver of Table 7; run it with berth simulate --solver {REFERENCE}"
+            )
         if name not in SOLVERS:
             raise BerthError(
                 f"--solvers: unknown solver {name!r}; choose from {', '.join(SOLVERS)}"

@@ -207,9 +207,21 @@ def _read_contact_law(t: Table) -> dict[str, float]:
     return law
 
 
+def find_config(path: Path | str) -> Path:
+    """A configuration file as given; a relative path that does not exist from the current
+    folder but does from the project's folder is the project's (``--scenario
+    configs/paper_3mms.toml`` works from anywhere, as the default scenario does)."""
+    path = Path(path)
+    if path.is_absolute() or path.exists():
+        return path
+    shipped = REPO_ROOT / path
+    return shipped if shipped.is_file() else path
+
+
 def load_scenario(path: Path | str | None = None) -> Scenario:
-    """Read and validate a scenario TOML (default: the bundled 1 mm/s case)."""
-    path = Path(path) if path is not None else bundled(DEFAULT_SCENARIO)
+    """Read and validate a scenario TOML (default: the bundled 1 mm/s case); a relative path
+    is looked for as :func:`find_config` says."""
+    path = find_config(path) if path is not None else bundled(DEFAULT_SCENARIO)
     root = Table(read_toml(path), path)
     name = root.str("name", path.stem)
     description = root.str("description", "")

@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 
 from berthcli import orbital
-from berthcli.errors import is_file, show
-from berthcli.io.config import Scenario, load_scenario
+from berthcli.errors import BerthError, is_file, show
+from berthcli.io.config import Scenario, find_config, load_scenario
 from berthcli.io.tomlcheck import Table, read_toml
 
 BODY_TO_LVLH = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -202,9 +202,16 @@ def _check_samples(t: Table, span: float, dt: float, over: str, key: str = "outp
 
 
 def load_mission(path: Path | str) -> MissionConfig:
-    """Read and validate a mission TOML; the LPM scenario it names is loaded and checked too."""
-    path = Path(path)
-    root = Table(read_toml(path), path)
+    """Read and validate a mission TOML (a relative path found as
+    :func:`berthcli.io.config.find_config` says); the LPM scenario it names is loaded and
+    checked too."""
+    path = find_config(path)
+    data = read_toml(path)
+    if "scenario" not in data and {"masses", "window"} <= set(data):
+        raise BerthError(f"{path}: this is a scenario file (the LPM case: [masses], [window]); "
+                         "mission wants a mission file, e.g. configs/mission_leo.toml, whose "
+                         "scenario key names the scenario")
+    root = Table(data, path)
     name = root.str("name", path.stem)
     description = root.str("description", "")
     scenario_path = root.path("scenario")

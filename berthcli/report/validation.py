@@ -883,7 +883,7 @@ def write_reports(validations: Sequence[Validation], target: Path, every: bool) 
     from berthcli.io.atomic import owned_dir, safe_name, write_manifest
 
     target = Path(target)
-    with owned_dir(target, "--report-dir") as tmp:
+    with owned_dir(target, "--out") as tmp:
         if not every:
             (v,) = validations
             build(v, tmp)

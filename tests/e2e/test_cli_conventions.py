@@ -138,3 +138,57 @@ def test_shipped_traces_record_the_checksum_of_the_shipped_scenario():
     for meta in metas:
         scenario = json.loads(meta.read_text())["scenario"]
         assert sha256_file(ROOT / "configs" / scenario["file"]) == scenario["sha256"], meta.name
+
+
+def test_a_single_valued_option_given_twice_is_refused(run_cli, tmp_path):
+    params = ROOT / "configs" / "calibrated_1mms.toml"
+    res = run_cli("simulate", "--params", params, "--params=other.toml", "--out", tmp_path / "s")
+    assert res.code == 2 and res.err == (
+        "berth: error: --params: given twice; give it once (a second value would silently "
+        "replace the first)\n")
+    res = run_cli("calibrate", "--polish", "--no-polish")
+    assert res.err.startswith("berth: error: --no-polish: given twice (as --polish before)")
+    assert not list(tmp_path.iterdir())
+
+
+def test_old_spellings_are_hidden_aliases(run_cli, tmp_path):
+    """validate's --report-dir is now --out and orbit's --t is --times, as elsewhere; the old
+    spellings still work (scripts use them) but are not in --help."""
+    args = ("orbit", "propagate", "--a", "7000", "--state", "-100,0,0,0,0,0", "--json")
+    assert run_cli(*args, "--t", "0,600").out == run_cli(*args, "--times", "0,600").out
+    both = run_cli(*args, "--t", "0", "--times", "1")
+    assert both.err == "berth: error: --t: the old spelling of --times; give one of them\n"
+    assert "--t " not in run_cli("orbit", "propagate", "--help").out
+    help_text = run_cli("validate", "--help").out
+    assert "--out" in help_text and "--report-dir" not in help_text
+    res = run_cli("validate", "--out", tmp_path / "a", "--report-dir", tmp_path / "b")
+    assert res.err == "berth: error: --report-dir: the old spelling of --out; give one of them\n"
+
+
+def test_validate_refuses_rk4_saying_why_and_simulate_lists_it(run_cli):
+    res = run_cli("validate", "--solvers", "kernel,rk4")
+    assert res.code == 2 and res.err == (
+        "berth: error: --solvers: rk4 is the accuracy reference (fixed-step RK4 at 0.25 µs), "
+        "not a solver of Table 7; run it with berth simulate --solver rk4\n")
+    assert "rk4 (the accuracy reference" in " ".join(run_cli("simulate", "--help").out.split())
+
+
+def test_mission_given_a_scenario_file_says_so(run_cli, tmp_path):
+    res = run_cli("mission", "--scenario", ROOT / "configs" / "paper_1mms.toml", "--out",
+                  tmp_path / "m")
+    assert res.code == 2 and res.err == (
+        f"berth: error: {ROOT / 'configs' / 'paper_1mms.toml'}: this is a scenario file (the LPM "
+        "case: [masses], [window]); mission wants a mission file, e.g. "
+        "configs/mission_leo.toml, whose scenario key names the scenario\n")
+
+
+def test_a_shipped_scenario_is_found_from_outside_the_repository(run_cli, tmp_path,
+                                                                 monkeypatch):
+    """`--scenario configs/paper_3mms.toml` from another folder is the project's file, as the
+    default scenario is; a file of that name in the current folder wins."""
+    monkeypatch.chdir(tmp_path)
+    res = run_cli("simulate", "--scenario", "configs/paper_3mms.toml", "--out", "s.csv",
+                  "--json")
+    assert res.code == 0, res.err
+    meta = json.loads((tmp_path / "s.meta.json").read_text())
+    assert meta["scenario"] == str(ROOT / "configs" / "paper_3mms.toml")

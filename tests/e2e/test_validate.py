@@ -503,9 +503,9 @@ def test_bad_input_is_one_line_exit_2_and_no_report(run_cli, tmp_path, args, fra
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_folder_given_as_trace_points_at_report_dir(run_cli, tmp_path):
+def test_a_folder_given_as_trace_points_at_out(run_cli, tmp_path):
     r = run_cli("validate", tmp_path, "--report")
-    assert_user_error(r, str(tmp_path), "--report-dir")
+    assert_user_error(r, str(tmp_path), "--out DIR")
 
 
 def test_a_missing_convergence_history_is_a_warning_not_an_error(run_cli, tmp_path):
