@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import pytest
 
 from berthcli.cli import main
+from berthcli.fit.calibrate import LOGGING_CONFIG
+
+# A test that imports pyswarms itself (outside berth's optimizer set-up) would otherwise let
+# pyswarms attach a ./report.log file handler to the root logger: every later log line (Dask's)
+# then lands in the checkout's report.log, and `pytest` leaves `git status` dirty.
+os.environ.setdefault("LOG_CFG", str(LOGGING_CONFIG))
 
 
 def pytest_collection_modifyitems(config, items):
