@@ -655,7 +655,7 @@ class ValidationRun:
         from berthcli.report import validation as rep
 
         target = self.report_folder(report_dir)
-        check_owned("--report-dir", target)
+        check_owned("--out", target)
         return rep.write_reports(self.validations, target, self.every)
 
     def summary(self) -> dict[str, Any]:
@@ -683,7 +683,7 @@ def validation_cases(
 
     if trace is not None and Path(trace).is_dir():
         raise BerthError(f"{trace}: is a folder, not a trace (the report folder is given with "
-                         "--report-dir DIR)")
+                         "--out DIR)")
     every = all(x is None for x in (trace, scenario, params, holdout, window))
     if every:
         cases = val.bundled_cases()
@@ -800,10 +800,12 @@ def propagate_orbit(
 
 def generate_reference(
     out: PathLike, *, scenario: PathLike | None = None, duration: float | None = None,
-    dt: float = 1e-5, sample: float = 1e-4,
+    dt: float = 1e-5, sample: float = 1e-4, log: bool = True,
+    progress: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Multibody reference traces from the bundled MuJoCo model (the ``multibody`` extra);
-    returns the CSV paths written."""
+    returns the CSV paths written. ``log``: the wall time on stderr; ``progress(message)``:
+    told before the MuJoCo run."""
     try:
         import mujoco  # noqa: F401
     except ImportError:
@@ -815,7 +817,8 @@ def generate_reference(
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise BerthError(f"--out: {out} exists and is not a folder")
-    return generate(load_scenario(scenario), out, duration=duration, dt=dt, sample=sample)
+    return generate(load_scenario(scenario), out, duration=duration, dt=dt, sample=sample,
+                    log=log, progress=progress)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -6,6 +6,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -190,7 +191,7 @@ def test_user_text_cannot_run_script_in_report_html(run_cli, tmp_path):
                         f"trace = {json.dumps(str(trace))}")
     text = text.replace('params = "calibrated_1mms.toml"',
                         f'params = {json.dumps(str(ROOT / "configs/calibrated_1mms.toml"))}')
-    text = text.replace('params_extended = ["', '# params_extended = ["')
+    text = re.sub(r"params_extended = \[.*?\]", "", text, count=1, flags=re.S)
     scenario = tmp_path / "evil.toml"
     scenario.write_text(text)
     r = run_cli("validate", "--scenario", scenario, "--solvers", "kernel", "--repeats", "1",
