@@ -23,9 +23,10 @@ sys.path.insert(0, str(ROOT))
 
 from bench_lpm import jit_compile_seconds  # noqa: E402
 
+from berthcli import api  # noqa: E402
 from berthcli.fit.calibrate import calibrate, fit_quality, with_contact  # noqa: E402
 from berthcli.integrate.solvers import warm_up  # noqa: E402
-from berthcli.io.inputs import reference_traces, scenario_and_params  # noqa: E402
+from berthcli.io.inputs import scenario_and_params, scenario_trace  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -36,7 +37,7 @@ def main(argv: list[str] | None = None) -> dict:
     cases = {}
     for case in ("1mms", "3mms"):
         sc, _ = scenario_and_params(ROOT / f"configs/paper_{case}.toml", None)
-        refs = reference_traces(sc, None, None)
+        refs = [scenario_trace(sc)]
         sc, _ = with_contact(sc, refs, None)
         default = calibrate(sc, refs)
         fixed = calibrate(sc, refs, iterations=200, stall=10_000, polish=False)  # never stalls
@@ -54,7 +55,13 @@ def main(argv: list[str] | None = None) -> dict:
             "fixed_200_iterations_wall_s": fixed.wall_s,
             "fixed_200_iterations_evaluations": fixed.evaluations,
         }
-    summary = {"cases": cases, "jit_compile_s": jit_compile_seconds()}
+    # the free-running stand-in: the README's command (swarm over 25 ms, polish over 0.5 s)
+    free = api.calibrate([ROOT / f"reference_data/mb_{c}_long.csv" for c in ("1mms", "3mms")],
+                         scenario=ROOT / "configs/free_running.toml", stages=(0.025, 0.5))
+    summary = {"cases": cases, "free_joint": {
+        "wall_s": free.calibration.wall_s, "iterations": free.calibration.iterations,
+        "evaluations": free.calibration.evaluations, "cost": free.calibration.cost},
+        "jit_compile_s": jit_compile_seconds()}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -65,6 +72,9 @@ def main(argv: list[str] | None = None) -> dict:
                   f"{c['fixed_200_iterations_wall_s']:.2f} s")
             print(f"   k = {np.round(c['arm']['k'], 1)} N/m, c = {np.round(c['arm']['c'], 1)} "
                   f"N s/m, on bounds: {c['at_bounds']}")
+        f = summary["free_joint"]
+        print(f"free-running stand-in (--stages 0.025,0.5, both long traces): {f['wall_s']:.1f} s, "
+              f"{f['iterations']} iterations, {f['evaluations']} evaluations")
         print(f"JIT compile (excluded above): {summary['jit_compile_s']:.1f} s")
     return summary
 

@@ -27,6 +27,14 @@ app = typer.Typer(
     rich_markup_mode=None,
 )
 
+
+def command_group(name: str, help: str) -> typer.Typer:
+    """A group of subcommands (``berth NAME ...``) registered on the app."""
+    group = typer.Typer(help=help, no_args_is_help=True, rich_markup_mode=None)
+    app.add_typer(group, name=name)
+    return group
+
+
 #: How much goes to stderr besides results, errors and warnings: 0 (``--quiet``) nothing else,
 #: 1 notes, ``wrote`` lines and progress on a terminal, 2 (``-v``) also the step-by-step log
 #: (phases, cases, solver runs) as plain lines whether or not stderr is a terminal.
@@ -137,6 +145,11 @@ PenetrationOpt = Annotated[
                  "after the first sample); default: the scenario's [contact] penetration."),
 ]
 
+TracesArg = Annotated[
+    list[Path] | None,
+    typer.Argument(parser=input_path("TRACE"),
+                   help="Reference trace(s); default: the scenario's, over its window."),
+]
 StepOpt = Annotated[
     float | None,
     typer.Option("--step", parser=number("--step"),
@@ -369,11 +382,7 @@ def display() -> bool:
     "--json. Several traces: one parameter set, the objective summed.",
 )
 def calibrate_cmd(
-    traces: Annotated[
-        list[Path] | None,
-        typer.Argument(parser=input_path("TRACE"),
-                       help="Reference trace(s); default: the scenario's, over its window."),
-    ] = None,
+    traces: TracesArg = None,
     scenario: ScenarioOpt = None,
     params: ParamsOpt = None,
     model: Annotated[
@@ -496,11 +505,7 @@ def calibrate_cmd(
     "configs/calibrated_extended_joint.toml --json",
 )
 def identify_cmd(
-    traces: Annotated[
-        list[Path] | None,
-        typer.Argument(parser=input_path("TRACE"),
-                       help="Reference trace(s); default: the scenario's, over its window."),
-    ] = None,
+    traces: TracesArg = None,
     scenario: ScenarioOpt = None,
     params: ParamsOpt = None,
     model: Annotated[str | None, typer.Option("--model", help="paper or extended (default: "
@@ -642,12 +647,8 @@ def realtime_cmd(
 # --------------------------------------------------------------------------------------------
 # berth export fmu
 # --------------------------------------------------------------------------------------------
-export_app = typer.Typer(
-    help="Hand the model to other tools: an FMI 2.0 co-simulation FMU built from C.",
-    no_args_is_help=True,
-    rich_markup_mode=None,
-)
-app.add_typer(export_app, name="export")
+export_app = command_group(
+    "export", "Hand the model to other tools: an FMI 2.0 co-simulation FMU built from C.")
 
 
 @export_app.command(
@@ -686,12 +687,8 @@ def export_fmu_cmd(
 # --------------------------------------------------------------------------------------------
 # berth orbit
 # --------------------------------------------------------------------------------------------
-orbit_app = typer.Typer(
-    help="Relative orbital motion for the approach phase: HCW, Yamanaka-Ankersen, two-body.",
-    no_args_is_help=True,
-    rich_markup_mode=None,
-)
-app.add_typer(orbit_app, name="orbit")
+orbit_app = command_group(
+    "orbit", "Relative orbital motion for the approach phase: HCW, Yamanaka-Ankersen, two-body.")
 
 
 def _parse_numbers(option: str, text: str, count: int | None = None) -> list[float]:
@@ -778,13 +775,9 @@ def orbit_propagate_cmd(
 # --------------------------------------------------------------------------------------------
 # berth reference
 # --------------------------------------------------------------------------------------------
-reference_app = typer.Typer(
-    help="Multibody reference traces from the MuJoCo model in berthcli/multibody "
-    '(optional extra: pip install -e ".[multibody]").',
-    no_args_is_help=True,
-    rich_markup_mode=None,
-)
-app.add_typer(reference_app, name="reference")
+reference_app = command_group(
+    "reference", "Multibody reference traces from the MuJoCo model in berthcli/multibody "
+    '(optional extra: pip install -e ".[multibody]").')
 
 
 @reference_app.command(
@@ -826,13 +819,9 @@ def reference_generate_cmd(
 # --------------------------------------------------------------------------------------------
 # berth campaign
 # --------------------------------------------------------------------------------------------
-campaign_app = typer.Typer(
-    help="Campaigns over the operating envelope: multibody references of a seeded design on "
-    "Dask, and the envelope report of a parameter file.",
-    no_args_is_help=True,
-    rich_markup_mode=None,
-)
-app.add_typer(campaign_app, name="campaign")
+campaign_app = command_group(
+    "campaign", "Campaigns over the operating envelope: multibody references of a seeded design on "
+    "Dask, and the envelope report of a parameter file.")
 
 WorkersOpt = Annotated[
     int | None,
