@@ -32,7 +32,9 @@ MODEL_STYLES = (
     {"color": "tab:red", "ls": "--", "lw": 1.6},
     {"color": "tab:green", "ls": ":", "lw": 1.8},
     {"color": "tab:purple", "ls": "-.", "lw": 1.4},
-)
+    {"color": "tab:orange", "ls": "-", "lw": 1.2},
+    {"color": "tab:brown", "ls": "--", "lw": 1.2},
+)  # one per model of a report (five at most today: no two alike)
 BODY_TITLES = {"chaser": "chaser", "target": "target", "ee": "end-effector"}
 CLAMP_TITLES = {"sx": "left clamp (sx)", "dx": "right clamp (dx)"}
 REFERENCE_LABEL = "multibody (reference)"
@@ -56,7 +58,8 @@ def _figure(width: float, height: float) -> Figure:
     return fig
 
 
-def _style(i: int) -> dict:
+def model_style(i: int) -> dict:
+    """The line style of the i-th model of a figure."""
     return MODEL_STYLES[i % len(MODEL_STYLES)]
 
 
@@ -91,7 +94,7 @@ def _r2_marks(ax: Axes, curves: Sequence[Curve], index: int, field: str) -> None
     for i, v in enumerate(values):  # above the panel's right end, left to right in model order
         ax.text(1.0 - (n - 1 - i) * width, 1.01, f"R² {fixed(4)(float(v[index]))}",
                 transform=ax.transAxes, ha="right", va="bottom", fontsize="x-small",
-                color=_style(i)["color"])
+                color=model_style(i)["color"])
 
 
 def _legend(fig: Figure, axes: Axes, width_in: float) -> None:
@@ -135,7 +138,7 @@ def _position_panel(ax: Axes, reference: Trace, curves: Sequence[Curve], channel
             **REFERENCE_STYLE)
     for i, (curve, values) in enumerate(zip(curves, series[1:], strict=True)):
         ax.plot(_time_ms(curve.trace, t0), values * factor, label=f"LPM, {curve.label}",
-                **_style(i))
+                **model_style(i))
     axis = AXES[channel % 3]
     body = BODIES[channel // 3]
     ax.set_ylabel(f"{axis} − {axis}(t0) [{unit}]")
@@ -177,7 +180,7 @@ def velocities(reference: Trace, curves: Sequence[Curve], body: str, title: str)
                 label=REFERENCE_LABEL, **REFERENCE_STYLE)
         for i, curve in enumerate(curves):
             ax.plot(_time_ms(curve.trace, t0), curve.trace.velocities()[:, k] * 1e3,
-                    label=f"LPM, {curve.label}", **_style(i))
+                    label=f"LPM, {curve.label}", **model_style(i))
         ax.set_ylabel(f"v{AXES[a]} [mm/s]")
         ax.set_title(f"{AXES[a]} axis", loc="left", fontsize="medium")
         _finish_panel(ax, curves, k, "r2_velocities")
@@ -202,7 +205,7 @@ def deformation(reference: Trace, curves: Sequence[Curve], title: str) -> Figure
                 **REFERENCE_STYLE)
         for i, (curve, run) in enumerate(zip(curves, runs, strict=True)):
             ax.plot(_time_ms(curve.trace, t0), run[:, k] * factor, label=f"LPM, {curve.label}",
-                    **_style(i))
+                    **model_style(i))
         what, symbol = ("arm deflection", "q3 − q1") if k < 3 else ("grasp motion", "q2 − q3")
         ax.set_title(f"{what} {AXES[k % 3]}", loc="left", fontsize="medium")
         ax.set_ylabel(f"{symbol} [{unit}]")
@@ -240,7 +243,7 @@ def normal_forces(reference: Trace, curves: Sequence[Curve], title: str) -> Figu
                 **REFERENCE_STYLE)
         for i, curve in enumerate(curves):
             ax.plot(_time_ms(curve.trace, t0), series(curve.trace, j),
-                    label=f"LPM, {curve.label}", **_style(i))
+                    label=f"LPM, {curve.label}", **model_style(i))
         if j < 2:
             ax.set_ylabel(rf"$F_{{n,{CLAMPS[j]}}}$ [N]")
             ax.set_title(f"normal force, {CLAMP_TITLES[CLAMPS[j]]}", loc="left",
@@ -268,7 +271,7 @@ def residuals(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
             ax.axhline(0.0, color="0.5", lw=0.8)
             for i, (curve, err) in enumerate(zip(curves, errors, strict=True)):
                 ax.plot(_time_ms(curve.trace, t0), err * factor,
-                        label=f"LPM, {curve.label} − multibody", **_style(i))
+                        label=f"LPM, {curve.label} − multibody", **model_style(i))
             ax.set_title(f"{BODY_TITLES[BODIES[b]]}, {AXES[a]}", loc="left", fontsize="medium")
             ax.set_ylabel(f"Δ{AXES[a]} [{unit}]")
             _finish_panel(ax, curves)

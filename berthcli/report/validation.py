@@ -517,12 +517,12 @@ def _curves(v: Validation, index: int = 0, penetration: str | None = None,
 
 def _styles(v: Validation, capital: bool = False) -> str:
     """ "multibody (solid blue) and LPM (dashed red)", naming every model's line style."""
-    from berthcli.report.figures import MODEL_STYLES
+    from berthcli.report.figures import model_style
 
     names = {"--": "dashed", ":": "dotted", "-.": "dash-dotted", "-": "solid"}
     lpm = ", ".join(
-        f"{r.model.label} ({names[MODEL_STYLES[i % len(MODEL_STYLES)]['ls']]} "
-        f"{MODEL_STYLES[i % len(MODEL_STYLES)]['color'].removeprefix('tab:')})"
+        f"{r.model.label} ({names[model_style(i)['ls']]} "
+        f"{model_style(i)['color'].removeprefix('tab:')})"
         for i, r in enumerate(v.results))
     text = f"multibody reference (solid blue) and LPM, {lpm}"
     return text[0].upper() + text[1:] if capital else text
