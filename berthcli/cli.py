@@ -240,7 +240,7 @@ def parse_window(text: str | None) -> tuple[float, float] | None:
 
 
 def parse_stages(text: str | None) -> tuple[float, float] | None:
-    """``--stages SWARM_S,POLISH_S`` -> (SWARM_S, POLISH_S), 0 < SWARM_S <= POLISH_S."""
+    """``--stages SWARM_S,POLISH_S`` -> (SWARM_S, POLISH_S)."""
     if text is None:
         return None
     try:
@@ -248,9 +248,7 @@ def parse_stages(text: str | None) -> tuple[float, float] | None:
     except ValueError:
         raise BerthError(f"--stages: expected SWARM_S,POLISH_S, two finite numbers of seconds, "
                          f"got {text!r}") from None
-    if not 0.0 < swarm <= polish:
-        raise BerthError(f"--stages: need 0 < SWARM_S <= POLISH_S, got {text!r}")
-    return swarm, polish
+    return swarm, polish  # their order and sign: berthcli.api.calibrate checks them
 
 
 # --------------------------------------------------------------------------------------------

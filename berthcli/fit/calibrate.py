@@ -237,11 +237,24 @@ def case_states(case: Case, params: np.ndarray, space: Space, solver_tol):
     return trace_states(prob, out), status
 
 
+def batch_parameters(base: np.ndarray, space: Space, x: np.ndarray) -> np.ndarray:
+    """The model's parameter vector ``base`` with the search coordinates ``x`` (one row each)."""
+    params = np.repeat(base[None, :], x.shape[0], axis=0)
+    params[:, space.columns] = space.values(x)
+    return params
+
+
+def misfit(case: Case, states: np.ndarray, weight: float = 1.0) -> np.ndarray:
+    """sqrt(weight w_c / n) (model - reference): its squared sum over channels and samples is
+    ``weight`` times the swarm's objective on ``case`` (one row per run of ``states``)."""
+    n = case.reference.shape[0]
+    return (states - case.reference) * np.sqrt(weight * case.weights / n)
+
+
 def batch_costs(cases: list[Case], base: np.ndarray, space: Space, x: np.ndarray, solver_tol):
     """Objective of every particle, summed over the cases: one compiled batch per case."""
     x = np.atleast_2d(x)
-    params = np.repeat(base[None, :], x.shape[0], axis=0)
-    params[:, space.columns] = space.values(x)
+    params = batch_parameters(base, space, x)
     total = np.zeros(x.shape[0])
     for case in cases:
         states, status = case_states(case, params, space, solver_tol)
@@ -507,15 +520,12 @@ def long_residuals(cases: list[Case], long_cases: list[LongCase], base: np.ndarr
     from berthcli.fit.metrics import deformation
 
     x = np.atleast_2d(x)
-    params = np.repeat(base[None, :], x.shape[0], axis=0)
-    params[:, space.columns] = space.values(x)
+    params = batch_parameters(base, space, x)
     parts = []
     for case in cases:
         states, status = case_states(case, params, space, tol)
         _check(status)
-        n = case.reference.shape[0]
-        w = np.sqrt(SHORT_WEIGHT * case.weights / n)
-        parts.append(((states - case.reference) * w).reshape(x.shape[0], -1))
+        parts.append(misfit(case, states, SHORT_WEIGHT).reshape(x.shape[0], -1))
     for case in long_cases:
         states, status = case_states(case, params, space, tol)
         _check(status)
@@ -574,15 +584,12 @@ def polish_best(cases: list[Case], base: np.ndarray, space: Space, x0: np.ndarra
 
     def residuals(x: np.ndarray) -> np.ndarray:
         count[0] += 1
-        params = base[None, :].copy()
-        params[0, space.columns] = space.values(x)
+        params = batch_parameters(base, space, x[None, :])
         parts = []
         for case in cases:
             states, status = case_states(case, params, space, tol)
-            if status[0] != 0:
-                raise ComputationError("polish: the kernel abandoned a run")
-            n = case.reference.shape[0]
-            parts.append(((states[0] - case.reference) * np.sqrt(case.weights / n)).ravel())
+            _check(status)
+            parts.append(misfit(case, states[0]).ravel())
         return np.concatenate(parts)
 
     before = float(np.sum(residuals(x0) ** 2))
