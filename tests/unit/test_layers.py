@@ -1,0 +1,86 @@
+"""The package's layers: no import cycle (lazy imports inside functions included), physics and
+numerics import nothing above them (docs/models.md, the layout in the README)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import berthcli
+
+PACKAGE = Path(berthcli.__file__).parent
+
+
+def module_name(path: Path) -> str:
+    parts = ["berthcli", *path.relative_to(PACKAGE).with_suffix("").parts]
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {module_name(f): f for f in PACKAGE.rglob("*.py")}
+
+
+def owner(name: str) -> str | None:
+    """The module (or package) of berthcli that an imported dotted name lives in."""
+    while name and name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def imports(module: str) -> set[str]:
+    """Every berthcli module ``module`` imports anywhere in its source, at the top or lazily."""
+    path = MODULES[module]
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*parts, base] if base else parts)
+            names = [base, *(f"{base}.{a.name}" for a in node.names)]
+        else:
+            continue
+        found |= {o for n in names if n.startswith("berthcli") and (o := owner(n)) != module}
+    found.discard(None)
+    return found
+
+
+GRAPH = {m: imports(m) for m in MODULES}
+
+
+def test_the_graph_sees_lazy_imports():
+    # berthcli.cli imports the API inside its commands only, so that --help stays instant
+    assert "berthcli.api" in GRAPH["berthcli.cli"]
+    top = [n for n in ast.parse(MODULES["berthcli.cli"].read_text()).body
+           if isinstance(n, ast.ImportFrom)]
+    assert all(n.module != "berthcli" or "api" not in {a.name for a in n.names} for n in top)
+
+
+def test_no_import_cycle():
+    seen: dict[str, int] = {}  # 1 on the current path, 2 done
+
+    def visit(m: str, path: list[str]) -> None:
+        seen[m] = 1
+        for d in sorted(GRAPH[m]):
+            assert seen.get(d) != 1, "import cycle: " + " -> ".join([*path, m, d])
+            if d not in seen:
+                visit(d, [*path, m])
+        seen[m] = 2
+
+    for m in sorted(GRAPH):
+        if m not in seen:
+            visit(m, [])
+
+
+def layer(module: str) -> str:
+    return module.split(".")[1] if "." in module else module
+
+
+def test_physics_and_numerics_import_nothing_above_them():
+    allowed = {"models": {"models"}, "integrate": {"models", "integrate", "errors"}}
+    for m, deps in GRAPH.items():
+        if layer(m) in allowed:
+            above = {d for d in deps if layer(d) not in allowed[layer(m)]}
+            assert not above, f"{m} imports {sorted(above)}"
