@@ -14,8 +14,9 @@ What the FMU holds (README, "Hand the FMU to a rig"):
 - ``sources/``: the C model, integrator and FMI interface (berthcli/fmu/src), the generated
   ``berth_layout.h`` (the compiled layouts of :mod:`berthcli.models.extended` and
   :mod:`berthcli.models.jaws`, the only place their indices are written in C) and
-  ``berth_config.h`` (this FMU's start values and GUID), the FMI 2.0 headers and
-  ``buildDescription.xml``; the same file list is in modelDescription.xml's ``SourceFiles``.
+  ``berth_config.h`` (this FMU's start values and GUID), ``berth_fmi2.h`` (the project's own
+  declaration of the FMI 2.0 functions it implements: no standard header is shipped) and
+  ``buildDescription.xml``; the same .c files are in modelDescription.xml's ``SourceFiles``.
 """
 
 from __future__ import annotations
@@ -36,8 +37,8 @@ from berthcli.errors import BerthError, ComputationError
 
 HERE = Path(__file__).resolve().parent
 C_SOURCES = ("berth_model.c", "berth_fmu.c")
-C_HEADERS = ("berth_model.h",)
-FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+# berth_fmi2.h: the project's own declaration of the FMI 2.0 interface berth_fmu.c implements
+C_HEADERS = ("berth_model.h", "berth_fmi2.h")
 GENERATED = ("berth_layout.h", "berth_config.h")
 # -ffp-contract=off: no fused multiply-adds, so the C model rounds as the compiled kernel does
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off")
@@ -287,13 +288,11 @@ def compile_shared(sources: list[Path], include: list[Path], out: Path) -> None:
 
 
 def write_sources(folder: Path, config: str | None = None) -> list[Path]:
-    """The C sources, the generated headers and the FMI headers into ``folder``; returns the
-    .c files."""
+    """The C sources and headers (berth_fmi2.h among them) and the generated headers into
+    ``folder``; returns the .c files."""
     folder.mkdir(parents=True, exist_ok=True)
     for name in C_SOURCES + C_HEADERS:
         shutil.copyfile(HERE / "src" / name, folder / name)
-    for name in FMI_HEADERS:
-        shutil.copyfile(HERE / "fmi2" / name, folder / name)
     (folder / "berth_layout.h").write_text(layout_header())
     if config is not None:
         (folder / "berth_config.h").write_text(config)

@@ -10,8 +10,9 @@
  * each; with H equal to the `step` parameter that is exactly berth's `--solver fixed` step.
  * Outputs: the canonical trace channels (docs/formats.md) at the current communication point.
  *
- * Build (berth export fmu does this): cc -O2 -fPIC -shared -ffp-contract=off -I. *.c -lm
- * The FMI function names carry no prefix (FMI2_FUNCTION_PREFIX undefined: a shared library).
+ * Build (berth export fmu does this): cc -std=c99 -O2 -fPIC -shared -ffp-contract=off -I. *.c -lm
+ * The FMI functions are declared in berth_fmi2.h (the project's own, from the standard); their
+ * names carry no prefix, as a shared library's do.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -21,7 +22,7 @@
 
 #include "berth_config.h"
 #include "berth_model.h"
-#include "fmi2Functions.h"
+#include "berth_fmi2.h"
 
 typedef enum { INSTANTIATED, INITIALISING, STEPPING, TERMINATED, FAILED } Phase;
 
