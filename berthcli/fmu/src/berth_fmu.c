@@ -78,7 +78,8 @@ static int exported(fmi2ValueReference vr) {
     return 0;
 }
 
-static int get_real(Instance *c, fmi2ValueReference vr, double *value) {
+/* One variable of the FMU per call: NULL when done, else why not (the tail of the message) */
+static const char *get_real(Instance *c, fmi2ValueReference vr, fmi2Real *value) {
     if (vr < BERTH_N_PARAMS && exported(vr)) {
         *value = c->p[vr];
     } else if (vr >= BERTH_VR_X0 && vr < BERTH_VR_X0 + BERTH_N_STATE) {
@@ -99,18 +100,19 @@ static int get_real(Instance *c, fmi2ValueReference vr, double *value) {
     } else if (vr >= BERTH_VR_IN && vr < BERTH_VR_IN + BERTH_N_FORCES) {
         *value = c->fext[vr - BERTH_VR_IN];
     } else {
-        return -1;
+        return "is not a Real variable";
     }
-    return 0;
+    return NULL;
 }
 
-static int set_real(Instance *c, fmi2ValueReference vr, double value) {
+static const char *set_real(Instance *c, fmi2ValueReference vr, const fmi2Real *to) {
     int before_start = c->phase == INSTANTIATED || c->phase == INITIALISING;
+    double value = *to;
     if (vr >= BERTH_VR_IN && vr < BERTH_VR_IN + BERTH_N_FORCES) {
         c->fext[vr - BERTH_VR_IN] = value;
-        return 0;
+        return NULL;
     }
-    if (!before_start) return -2; /* parameters are fixed once initialised */
+    if (!before_start) return "is a parameter, fixed after initialisation";
     if (vr < BERTH_N_PARAMS && exported(vr)) {
         c->p[vr] = value;
     } else if (vr >= BERTH_VR_X0 && vr < BERTH_VR_X0 + BERTH_N_STATE) {
@@ -119,13 +121,53 @@ static int set_real(Instance *c, fmi2ValueReference vr, double value) {
     } else if (vr >= BERTH_VR_ORIGIN && vr < BERTH_VR_ORIGIN + 9) {
         c->origin[vr - BERTH_VR_ORIGIN] = value;
     } else if (vr == BERTH_VR_STEP) {
-        if (!(value > 0.0) || !isfinite(value)) return -3;
+        if (!(value > 0.0) || !isfinite(value)) return "(step) must be a finite time > 0";
         c->step = value;
     } else {
-        return -1;
+        return "is not a settable Real";
     }
-    return 0;
+    return NULL;
 }
+
+static const char *get_integer(Instance *c, fmi2ValueReference vr, fmi2Integer *value) {
+    if (vr == BERTH_VR_SUBSTEPS) *value = c->substeps;
+    else if (vr == BERTH_VR_MODE) *value = c->mode;
+    else return "is not an Integer variable";
+    return NULL;
+}
+
+static const char *set_integer(Instance *c, fmi2ValueReference vr, const fmi2Integer *to) {
+    if (vr != BERTH_VR_SUBSTEPS || c->phase == STEPPING || *to < 1)
+        return "is not settable (substeps: >= 1, before initialisation ends)";
+    c->substeps = *to;
+    return NULL;
+}
+
+/* The FMU has no Boolean or String variables: only an empty request of them succeeds */
+static const char *no_such_variable(Instance *c, fmi2ValueReference vr, const void *value) {
+    (void)c;
+    (void)vr;
+    (void)value;
+    return "is not a variable of this FMU (it has no Boolean or String variables)";
+}
+
+/* fmi2Get/Set Real, Integer, Boolean, String: `access` on each variable in turn, the first
+ * refusal logged and returned as fmi2Error */
+#define BERTH_VALUES(function, type, access)                                                   \
+    fmi2Status function(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,            \
+                        type value[]) {                                                        \
+        Instance *inst = c;                                                                    \
+        if (inst == NULL) return fmi2Error;                                                    \
+        for (size_t i = 0; i < nvr; i++) {                                                     \
+            const char *why = access(inst, vr[i], &value[i]);                                  \
+            if (why != NULL) {                                                                 \
+                say(inst, fmi2Error, "logStatusError", #function ": variable %u %s", vr[i],    \
+                    why);                                                                      \
+                return fmi2Error;                                                              \
+            }                                                                                  \
+        }                                                                                      \
+        return fmi2OK;                                                                         \
+    }
 
 /* ---------------------------------------------------------------------------------------- */
 /* FMI 2.0                                                                                   */
@@ -219,159 +261,14 @@ fmi2Status fmi2Reset(fmi2Component c) {
     return fmi2OK;
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       fmi2Real value[]) {
-    Instance *inst = c;
-    if (inst == NULL) return fmi2Error;
-    for (size_t i = 0; i < nvr; i++)
-        if (get_real(inst, vr[i], &value[i]) != 0) {
-            say(inst, fmi2Error, "logStatusError", "fmi2GetReal: no Real variable %u", vr[i]);
-            return fmi2Error;
-        }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       const fmi2Real value[]) {
-    Instance *inst = c;
-    if (inst == NULL) return fmi2Error;
-    for (size_t i = 0; i < nvr; i++) {
-        int why = set_real(inst, vr[i], value[i]);
-        if (why != 0) {
-            say(inst, fmi2Error, "logStatusError", "fmi2SetReal: variable %u %s", vr[i],
-                why == -2 ? "is a parameter, fixed after initialisation"
-                          : why == -3 ? "(step) must be a finite time > 0"
-                                      : "is not a settable Real");
-            return fmi2Error;
-        }
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Integer value[]) {
-    Instance *inst = c;
-    if (inst == NULL) return fmi2Error;
-    for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] == BERTH_VR_SUBSTEPS) value[i] = inst->substeps;
-        else if (vr[i] == BERTH_VR_MODE) value[i] = inst->mode;
-        else return fmi2Error;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Integer value[]) {
-    Instance *inst = c;
-    if (inst == NULL) return fmi2Error;
-    for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] != BERTH_VR_SUBSTEPS || inst->phase == STEPPING || value[i] < 1) {
-            say(inst, fmi2Error, "logStatusError", "fmi2SetInteger: variable %u is not settable "
-                "(substeps: >= 1, before initialisation ends)", vr[i]);
-            return fmi2Error;
-        }
-        inst->substeps = value[i];
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Boolean value[]) {
-    (void)vr;
-    (void)value;
-    return c != NULL && nvr == 0 ? fmi2OK : fmi2Error;
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Boolean value[]) {
-    (void)vr;
-    (void)value;
-    return c != NULL && nvr == 0 ? fmi2OK : fmi2Error;
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         fmi2String value[]) {
-    (void)vr;
-    (void)value;
-    return c != NULL && nvr == 0 ? fmi2OK : fmi2Error;
-}
-
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[]) {
-    (void)vr;
-    (void)value;
-    return c != NULL && nvr == 0 ? fmi2OK : fmi2Error;
-}
-
-/* not supported (canGetAndSetFMUstate, providesDirectionalDerivative false) */
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) {
-    (void)c;
-    (void)s;
-    return fmi2Error;
-}
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
-    (void)c;
-    (void)s;
-    return fmi2Error;
-}
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) {
-    (void)c;
-    (void)s;
-    return fmi2Error;
-}
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) {
-    (void)c;
-    (void)s;
-    (void)n;
-    return fmi2Error;
-}
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) {
-    (void)c;
-    (void)s;
-    (void)b;
-    (void)n;
-    return fmi2Error;
-}
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n,
-                                   fmi2FMUstate *s) {
-    (void)c;
-    (void)b;
-    (void)n;
-    (void)s;
-    return fmi2Error;
-}
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[],
-                                        size_t nu, const fmi2ValueReference z[], size_t nz,
-                                        const fmi2Real dv[], fmi2Real dz[]) {
-    (void)c;
-    (void)u;
-    (void)nu;
-    (void)z;
-    (void)nz;
-    (void)dv;
-    (void)dz;
-    return fmi2Error;
-}
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
-                                       size_t nvr, const fmi2Integer order[],
-                                       const fmi2Real value[]) {
-    (void)c;
-    (void)vr;
-    (void)nvr;
-    (void)order;
-    (void)value;
-    return fmi2Error;
-}
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
-                                        size_t nvr, const fmi2Integer order[],
-                                        fmi2Real value[]) {
-    (void)c;
-    (void)vr;
-    (void)nvr;
-    (void)order;
-    (void)value;
-    return fmi2Error;
-}
+BERTH_VALUES(fmi2GetReal, fmi2Real, get_real)
+BERTH_VALUES(fmi2SetReal, const fmi2Real, set_real)
+BERTH_VALUES(fmi2GetInteger, fmi2Integer, get_integer)
+BERTH_VALUES(fmi2SetInteger, const fmi2Integer, set_integer)
+BERTH_VALUES(fmi2GetBoolean, fmi2Boolean, no_such_variable)
+BERTH_VALUES(fmi2SetBoolean, const fmi2Boolean, no_such_variable)
+BERTH_VALUES(fmi2GetString, fmi2String, no_such_variable)
+BERTH_VALUES(fmi2SetString, const fmi2String, no_such_variable)
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize,
@@ -401,38 +298,71 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     return fmi2OK;
 }
 
-fmi2Status fmi2CancelStep(fmi2Component c) {
-    (void)c;
-    return fmi2Error;
-}
-
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    (void)c;
-    (void)s;
-    (void)value;
-    return fmi2Discard;
-}
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     Instance *inst = c;
     if (inst == NULL || s != fmi2LastSuccessfulTime) return fmi2Discard;
     *value = inst->time;
     return fmi2OK;
 }
+
+/* ---------------------------------------------------------------------------------------- */
+/* What this FMU does not have                                                               */
+/* ---------------------------------------------------------------------------------------- */
+/* FMU states and directional derivatives (canGetAndSetFMUstate and providesDirectionalDerivative
+ * are false), input and output derivatives, asynchronous steps, any status but the last
+ * successful time: each such function returns its answer through refuse, its arguments handed
+ * on unread. */
+static fmi2Status refuse(fmi2Status answer, ...) { return answer; }
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { return refuse(fmi2Error, c, s); }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { return refuse(fmi2Error, c, s); }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { return refuse(fmi2Error, c, s); }
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) {
+    return refuse(fmi2Error, c, s, n);
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) {
+    return refuse(fmi2Error, c, s, b, n);
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n,
+                                   fmi2FMUstate *s) {
+    return refuse(fmi2Error, c, b, n, s);
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[],
+                                        size_t nu, const fmi2ValueReference z[], size_t nz,
+                                        const fmi2Real dv[], fmi2Real dz[]) {
+    return refuse(fmi2Error, c, u, nu, z, nz, dv, dz);
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                       size_t nvr, const fmi2Integer order[],
+                                       const fmi2Real value[]) {
+    return refuse(fmi2Error, c, vr, nvr, order, value);
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[],
+                                        fmi2Real value[]) {
+    return refuse(fmi2Error, c, vr, nvr, order, value);
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) { return refuse(fmi2Error, c); }
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    return refuse(fmi2Discard, c, s, value);
+}
+
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)c;
-    (void)s;
-    (void)value;
-    return fmi2Discard;
+    return refuse(fmi2Discard, c, s, value);
 }
+
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    (void)c;
-    (void)s;
-    (void)value;
-    return fmi2Discard;
+    return refuse(fmi2Discard, c, s, value);
 }
+
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    (void)c;
-    (void)s;
-    (void)value;
-    return fmi2Discard;
+    return refuse(fmi2Discard, c, s, value);
 }
