@@ -65,6 +65,14 @@ static void cross(double ax, double ay, double az, double bx, double by, double 
     c[2] = ax * by - ay * bx;
 }
 
+/* The point r (p[r], p[r + 1], p[r + 2]) of a body turned by y[th..th + 2] at rate
+ * y[w..w + 2]: its displacement th x r and its velocity w x r from the body's rotation */
+static void turned_point(const double *y, int th, int w, const double *p, int r, double *d,
+                         double *v) {
+    cross(y[th], y[th + 1], y[th + 2], p[r], p[r + 1], p[r + 2], d);
+    cross(y[w], y[w + 1], y[w + 2], p[r], p[r + 1], p[r + 2], v);
+}
+
 static double clip0(double x) { return x > 0.0 ? x : 0.0; }
 
 /* ---------------------------------------------------------------------------------------- */
@@ -153,10 +161,8 @@ static int band_mode(double vx, double fry, double frz, double mu_s, double eps_
 /* ---------------------------------------------------------------------------------------- */
 static void arm_forces(const double *y, const double *p, double *f) {
     double t3[3], t1[3], v3[3], v1[3];
-    cross(y[TH3], y[TH3 + 1], y[TH3 + 2], p[A3], p[A3 + 1], p[A3 + 2], t3);
-    cross(y[TH1], y[TH1 + 1], y[TH1 + 2], p[B1], p[B1 + 1], p[B1 + 2], t1);
-    cross(y[W3], y[W3 + 1], y[W3 + 2], p[A3], p[A3 + 1], p[A3 + 2], v3);
-    cross(y[W1], y[W1 + 1], y[W1 + 2], p[B1], p[B1 + 1], p[B1 + 2], v1);
+    turned_point(y, TH3, W3, p, A3, t3, v3);
+    turned_point(y, TH1, W1, p, B1, t1, v1);
     if (p[ARM6] > 0.5) {
         double d[6], v[6];
         for (int i = 0; i < 3; i++) {
@@ -317,10 +323,8 @@ int berth_fill_derived(double *p) {
 
 static void penetrations(const double *y, const double *p, double *out) {
     double e3[3], e2[3], w3[3], w2[3];
-    cross(y[TH3], y[TH3 + 1], y[TH3 + 2], p[R3], p[R3 + 1], p[R3 + 2], e3);
-    cross(y[TH2], y[TH2 + 1], y[TH2 + 2], p[R2], p[R2 + 1], p[R2 + 2], e2);
-    cross(y[W3], y[W3 + 1], y[W3 + 2], p[R3], p[R3 + 1], p[R3 + 2], w3);
-    cross(y[W2], y[W2 + 1], y[W2 + 2], p[R2], p[R2 + 1], p[R2 + 2], w2);
+    turned_point(y, TH3, W3, p, R3, e3, w3);
+    turned_point(y, TH2, W2, p, R2, e2, w2);
     double rel = y[Q3] + e3[0] - y[Q2] - e2[0];
     double rel_v = y[U3] + w3[0] - y[U2] - w2[0];
     for (int jj = 0; jj < 2; jj++) {
