@@ -49,32 +49,23 @@ VR_SUBSTEPS, VR_MODE = 0, 1
 DERIVED = {"winv", "inv", "KM", "CM"}  # computed by the FMU itself (berth_fill_derived)
 ARM6_ONLY = {"K0", "C0", "K_scale", "C_scale"}
 FORCE_INPUTS = tuple(f"F_{b}_{a}" for b in ("chaser", "target") for a in "xyz")
-# units and descriptions of the extended layout's fields (docs/models.md)
-FIELDS = {
-    "m1": ("kg", "chaser mass"), "m2": ("kg", "target mass"),
-    "m3": ("kg", "end-effector mass (arm, gripper and jaws)"),
-    "I1": ("kg.m2", "chaser inertia (diagonal)"), "I2": ("kg.m2", "target inertia (diagonal)"),
-    "I3": ("kg.m2", "end-effector inertia (diagonal)"),
-    "b1": ("m", "chaser centre of mass to the arm's action point"),
-    "a3": ("m", "end-effector centre of mass to the arm's action point"),
-    "r3": ("m", "end-effector centre of mass to the contact point"),
-    "r2": ("m", "target centre of mass to the contact point"),
-    "K_t": ("N/m", "arm translational stiffness"), "C_t": ("N.s/m", "arm translational damping"),
-    "K_r": ("N.m/rad", "arm rotational stiffness"),
-    "C_r": ("N.m.s/rad", "arm rotational damping"),
-    "k_sx": ("N/m", "left clamp stiffness, eq. (2)"), "c_sx": ("N.s/m", "left clamp damping"),
-    "k_dx": ("N/m", "right clamp stiffness, eq. (2)"), "c_dx": ("N.s/m", "right clamp damping"),
-    "mu_s": ("1", "static friction coefficient, eq. (3)"),
-    "mu_d": ("1", "dynamic friction coefficient, eq. (4)"),
-    "eps_v": ("m/s", "stick band of the relative velocity"),
-    "slip_xyz": ("1", "1: the slip speed includes the normal velocity (eq. 6 as printed)"),
-    "net_normal": ("1", "1: the net clamp force X_n acts (extended model)"),
-    "arm6": ("1", "1: the arm is the full 6 x 6 spring-damper K0, C0 scaled"),
-    "K0": ("1", "6 x 6 arm stiffness prior (translation then rotation)"),
-    "C0": ("1", "6 x 6 arm damping prior"), "K_scale": ("1", "arm stiffness scale per axis"),
-    "C_scale": ("1", "arm damping scale per axis"),
-    "K_g": ("N.m/rad", "grasp rotational stiffness"),
-    "C_g": ("N.m.s/rad", "grasp rotational damping"),
+# Units and descriptions of the extended layout's fields that are no declared parameter
+# (docs/models.md): inertias, offsets, switches, the 6 x 6 arm prior. The masses, arm, grasp,
+# contact and friction take theirs from berthcli.models.params.DECLARED (field_texts).
+BODY_NAMES = ("chaser", "target", "end-effector")
+UNDECLARED = {
+    **{f"I{i}": ("kg.m2", f"{body} inertia (diagonal)") for i, body in enumerate(BODY_NAMES, 1)},
+    **{name: ("m", text) for name, text in {
+        "b1": "chaser centre of mass to the arm's action point",
+        "a3": "end-effector centre of mass to the arm's action point",
+        "r3": "end-effector centre of mass to the contact point",
+        "r2": "target centre of mass to the contact point"}.items()},
+    **{name: ("1", text) for name, text in {
+        "slip_xyz": "1: the slip speed includes the normal velocity (eq. 6 as printed)",
+        "net_normal": "1: the net clamp force X_n acts (extended model)",
+        "arm6": "1: the arm is the full 6 x 6 spring-damper K0, C0 scaled",
+        "K0": "6 x 6 arm stiffness prior (translation then rotation)",
+        "C0": "6 x 6 arm damping prior"}.items()},
 }
 JAW_TEXT = {
     "closing": ("1", "direction along x its pad closes (+1 or -1)"),
@@ -125,6 +116,22 @@ def layout_header() -> str:
     return "\n".join(lines)
 
 
+def field_texts(name: str, size: int) -> list[tuple[str, str]]:
+    """(unit, description) of each of the ``size`` entries of the extended layout's field
+    ``name``: a declared parameter's, or its group members' in layout order ("K_t" from
+    "K_t,x" ...), from :data:`berthcli.models.params.DECLARED`; else :data:`UNDECLARED`'s.
+    Units in the FMU's notation: "N s/m" is written "N.s/m", dimensionless "1"."""
+    from berthcli.models.params import DECLARED, member_index
+
+    members = [name] if name in DECLARED else sorted(
+        (m for m in DECLARED if m.split(",")[0] == name), key=member_index)
+    if not members:
+        return [UNDECLARED[name]] * size
+    if len(members) != size:
+        raise ValueError(f"layout field {name!r} has {size} entries, DECLARED {len(members)}")
+    return [(DECLARED[m][0].replace(" ", ".") or "1", DECLARED[m][1]) for m in members]
+
+
 def parameter_variables(p: np.ndarray) -> list[Variable]:
     """The exported entries of the parameter vector ``p`` (value reference = index)."""
     from berthcli.models import extended as ext
@@ -137,8 +144,7 @@ def parameter_variables(p: np.ndarray) -> list[Variable]:
     for name, size in ext.LAYOUT:
         if name in DERIVED or (name in ARM6_ONLY and not arm6):
             continue
-        unit, text = FIELDS[name]
-        for i in range(size):
+        for i, (unit, text) in enumerate(field_texts(name, size)):
             label = (name if size == 1 else f"{name}_{'xyz'[i]}" if size == 3
                      else f"{name}[{i + 1}]" if size == 6 else f"{name}[{i // 6 + 1},{i % 6 + 1}]")
             out.append(Variable(label, offsets[name] + i, "parameter", text, unit))
