@@ -75,6 +75,7 @@ JAW_TEXT = {
     "damping": ("N.m.s/rad", "hinge damping"),
     "preload": ("N", "actuator torque over the lever (preload at the pad)"),
     "com": ("m", "its centre of mass from the end-effector's"), "axis": ("1", "hinge axis"),
+    "pad_radius": ("m", "radius of the sphere pad (rolling on the bar face)"),
 }
 STATE_NAMES = tuple(f"{v}{b}_{a}" for v in ("q", "th", "u", "w") for b in (1, 2, 3)
                     for a in "xyz") + ("s_sx", "s_dx", "sd_sx", "sd_dx")

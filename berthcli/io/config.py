@@ -414,11 +414,13 @@ def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
 def _read_jaws(t: Table) -> tuple[Jaw, Jaw]:
     """[geometry.jaws]: both jaws alike, hinged about z, sx closing along +x and dx along -x
     (the layout of the bundled MJCF): lever, mass, com_distance (m, from the hinge), inertia
-    (kg m^2, about their centre of mass), damping (N m s/rad), and their centres of mass from
-    the end-effector's, com_sx and com_dx (m, default at it)."""
+    (kg m^2, about their centre of mass), damping (N m s/rad), pad_radius (m, default 0: a point
+    pad), and their centres of mass from the end-effector's, com_sx and com_dx (m, default at
+    it)."""
     shared = {"lever": t.float("lever", gt=0.0), "mass": t.float("mass", gt=0.0),
               "com_distance": t.float("com_distance", ge=0.0),
-              "inertia": t.float("inertia", ge=0.0), "damping": t.float("damping", 0.0, ge=0.0)}
+              "inertia": t.float("inertia", ge=0.0), "damping": t.float("damping", 0.0, ge=0.0),
+              "pad_radius": t.float("pad_radius", 0.0, ge=0.0)}
     jaws = tuple(Jaw(closing=closing, com=t.vector(f"com_{clamp}", 3, [0.0, 0.0, 0.0]),
                      axis=(0.0, 0.0, -closing), **shared)
                  for clamp, closing in (("sx", 1.0), ("dx", -1.0)))

@@ -9,14 +9,19 @@ too, as the extended model with zero offsets.
 Jaw j (small rotation phi_j; its pad moves s_j = L phi_j along the closing direction e_j, +x for
 sx and -x for dx, relative to the gripper, from its equilibrium under the preload):
 
-- penetration, eq. (2): delta_j = delta0_j + s_j + e_j (p3 - p2)_x, with p3 = q3 + th3 x r3 and
-  p2 = q2 + th2 x r2 the contact points of the end-effector and the target; delta0_j = F_pre,j /
-  k_j; F_j = max(0, k_j delta_j + c_j delta_dot_j);
+- penetration, eq. (2): delta_j = delta0_j + h_j(s_j) + e_j (p3 - p2)_x, with p3 = q3 + th3 x r3
+  and p2 = q2 + th2 x r2 the contact points of the end-effector and the target; delta0_j =
+  F_pre,j / k_j; F_j = max(0, k_j delta_j + c_j delta_dot_j), delta_dot_j = h_j'(s_j) s_j' + ...;
+- the pad's closing h_j(s) = s + rho s^2 / (2 L^2) (to second order in the turn): a sphere pad of
+  radius rho rolls on the bar face, so the normal force's lever about the hinge is
+  L h_j'(s) = L + rho s / L. At constant torque a turn changes the pad's force by -F rho s / L^2:
+  with the end-effector slid by dx along the bar the two pads differ by 2 F rho dx / L^2 (234 N/m
+  in the bundled model), the net clamp force the multibody run shows and a point pad lacks;
 - jaw equation: I_h / L^2 s_j'' + (m d / L) e_j . (a3 + al3 x c_j) + (I_c / L) a_j . al3
-  = F_pre,j - F_j - (c_h / L^2) s_j', with tau_j = L F_pre,j the actuator torque, m the jaw's
-  mass, d the distance of its centre of mass from the hinge axis a_j, I_c its inertia about its
-  centre of mass along a_j, I_h = I_c + m d^2, c_h the hinge damping and c_j its centre of mass
-  from the end-effector's;
+  = F_pre,j - F_j h_j'(s_j) - (c_h / L^2) s_j', with tau_j = L F_pre,j the actuator torque, m
+  the jaw's mass, d the distance of its centre of mass from the hinge axis a_j, I_c its inertia
+  about its centre of mass along a_j, I_h = I_c + m d^2, c_h the hinge damping and c_j its
+  centre of mass from the end-effector's;
 - the target receives X_n = F_sx - F_dx along +x at its grapple point, the end-effector -X_n at
   the contact line (the pads' reactions), and the jaws' inertial coupling terms (m d / L) e_j
   s_j'' along x and their moments.
@@ -51,11 +56,12 @@ CLAMPS = ("sx", "dx")
 # direction along x (+1 or -1), lever L from hinge to pad, mass, distance d of its centre of
 # mass from the hinge axis, inertia about its centre of mass along the hinge axis, hinge damping
 # c_h, preload F_pre = tau / L, its centre of mass from the end-effector's (3), the hinge axis
-# (3); then the lock switch and the derived inverse mass matrix (8 x 8) and compliance (a, b, d)
+# (3), the pad's radius; then the lock switch and the derived inverse mass matrix (8 x 8) and
+# compliance (a, b, d)
 JAW_FIELDS = (("closing", 1), ("lever", 1), ("mass", 1), ("com_distance", 1), ("inertia", 1),
-              ("damping", 1), ("preload", 1), ("com", 3), ("axis", 3))
+              ("damping", 1), ("preload", 1), ("com", 3), ("axis", 3), ("pad_radius", 1))
 _J = layout_offsets(JAW_FIELDS)
-E, LEVER, MASS, DCOM, IC, CH, FPRE, CJ, AX = (_J[n] for n, _ in JAW_FIELDS)
+E, LEVER, MASS, DCOM, IC, CH, FPRE, CJ, AX, RPAD = (_J[n] for n, _ in JAW_FIELDS)
 JAW_BLOCK = _J["size"]
 _O = layout_offsets((("extended", ext.N_PARAMS), ("sx", JAW_BLOCK), ("dx", JAW_BLOCK),
                      ("lock", 1), ("minv", 64), ("wj", 3)))
@@ -153,6 +159,16 @@ def _target_contact_acc(p, fx, fy, fz):
 
 
 @njit(**JIT)
+def pad_closing(p, jj, s):
+    """The pad's contact point along e_j, s + rho s^2 / (2 L^2), and its rate per unit s', the
+    lever ratio 1 + rho s / L^2: a sphere pad of radius rho rolls on the bar face as the jaw
+    turns by s / L, so the normal force's lever about the hinge is L + rho s / L."""
+    j = JAW[jj]
+    curl = p[j + RPAD] / (p[j + LEVER] * p[j + LEVER])
+    return s + 0.5 * curl * s * s, 1.0 + curl * s
+
+
+@njit(**JIT)
 def penetrations(y, p):
     """(delta_sx, delta_dx, delta_dot_sx, delta_dot_dx) from the state (eq. 2's arguments)."""
     e3x, _, _ = ext._cross_at(y, ext.TH3, p, ext.R3)
@@ -165,8 +181,9 @@ def penetrations(y, p):
     for jj in range(2):
         j = JAW[jj]
         k = p[ext.KSX] if jj == 0 else p[ext.KDX]
-        out[jj] = p[j + FPRE] / k + y[S + jj] + p[j + E] * rel
-        out[2 + jj] = y[SD + jj] + p[j + E] * rel_v
+        closing, ratio = pad_closing(p, jj, y[S + jj])
+        out[jj] = p[j + FPRE] / k + closing + p[j + E] * rel
+        out[2 + jj] = ratio * y[SD + jj] + p[j + E] * rel_v
     return out
 
 
@@ -206,7 +223,8 @@ def accelerations(y, p, mode, dy):
     for jj in range(2):
         j = JAW[jj]
         force = fs if jj == 0 else fd
-        g[6 + jj] = (p[j + FPRE] - force
+        ratio = pad_closing(p, jj, y[S + jj])[1]
+        g[6 + jj] = (p[j + FPRE] - force * ratio
                      - p[j + CH] / (p[j + LEVER] * p[j + LEVER]) * y[SD + jj])
     acc = _minv_times(p, g)
     # chaser: the arm's reaction at b1
@@ -398,6 +416,7 @@ def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[floa
         v[start + FPRE] = force
         v[start + CJ : start + CJ + 3] = jaw.com
         v[start + AX : start + AX + 3] = jaw.axis
+        v[start + RPAD] = jaw.pad_radius
     v[LOCK] = 1.0 if locked else 0.0
     fill_derived(v)
     return v

@@ -19,7 +19,7 @@ _AXES = ("X", "Y", "Z")
 DECLARED: dict[str, tuple[str, str]] = {
     "m1": ("kg", "chaser mass"),
     "m2": ("kg", "target mass"),
-    "m3": ("kg", "end-effector (arm and gripper) mass"),
+    "m3": ("kg", "end-effector mass (arm, gripper and jaws)"),
     **{f"k_R{a}": ("N/m", f"arm stiffness {a.lower()}, eq. (1)") for a in _AXES},
     **{f"c_R{a}": ("N s/m", f"arm damping {a.lower()}, eq. (1)") for a in _AXES},
     "k_sx": ("N/m", "left clamp stiffness, eq. (2)"),
@@ -229,6 +229,9 @@ class Jaw:
     damping: float  # N m s/rad, hinge damping
     com: tuple[float, float, float]  # m, its centre of mass from the end-effector's
     axis: tuple[float, float, float]  # unit hinge axis
+    # m, radius of the sphere pad: the pad rolls on the bar face as the jaw turns, so the normal
+    # force's lever about the hinge grows by pad_radius times the turn (0: a point pad)
+    pad_radius: float = 0.0
 
     @property
     def pad_mass(self) -> float:

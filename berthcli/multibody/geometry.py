@@ -114,7 +114,7 @@ def _read_jaw(body: _Body, pad: str, closing: float, ee_com: np.ndarray, mjcf: P
                com_distance=float(abs(com[1])), inertia=float(body.inertia[2]),
                damping=float(joint.get("damping", "0")),
                com=tuple(float(v) for v in body.com - ee_com),
-               axis=tuple(float(v) for v in axis))
+               axis=tuple(float(v) for v in axis), pad_radius=radius)
 
 
 def read_geometry(

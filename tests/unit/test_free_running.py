@@ -86,3 +86,38 @@ def test_the_kernel_agrees_with_fine_rk4(scenario, model):
                                   h_max=2.5e-8, model="jaws")
     assert res.stats["switches"] == switches
     assert variance_cost(trace_states(prob, res.y), trace_states(prob, ref)) < 1e-8
+
+
+@pytest.mark.parametrize(("jj", "clamp"), list(enumerate(jm.CLAMPS)))
+def test_the_pads_closing_is_mujocos_rolling_sphere_to_second_order(jj, clamp):
+    """h(s) = s + rho s^2 / (2 L^2): the sphere pad's contact point along its closing direction
+    as its jaw turns by s / L, against MuJoCo's kinematics of berthing.xml (a point pad, h = s,
+    misses by rho phi^2 / 2 = 1 um at 0.02 rad)."""
+    mujoco = pytest.importorskip("mujoco")
+    from berthcli.multibody import MODEL_XML
+
+    model = mujoco.MjModel.from_xml_path(str(MODEL_XML))
+    data = mujoco.MjData(model)
+    joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"jaw_{clamp}")
+    pad = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"pad_{clamp}")
+    jaw = FREE.geometry.jaws[jj]
+    radius = float(model.geom_size[pad, 0])
+    assert jaw.pad_radius == radius == 0.005 and jaw.lever == pytest.approx(0.08)
+
+    def contact_x(phi: float) -> float:
+        data.qpos[:] = model.qpos0
+        data.qpos[model.jnt_qposadr[joint]] = phi
+        mujoco.mj_kinematics(model, data)
+        frame = data.xmat[model.body_parentid[model.jnt_bodyid[joint]]].reshape(3, 3)
+        assert np.allclose(frame, np.eye(3))  # the gripper's axes are the clamp's
+        return float(data.geom_xpos[pad, 0] + jaw.closing * radius)
+
+    p = np.zeros(jm.N_PARAMS)
+    p[jm.JAW[jj] + jm.LEVER], p[jm.JAW[jj] + jm.RPAD] = jaw.lever, jaw.pad_radius
+    for phi in (-0.02, -0.01, 0.01, 0.02):
+        moved = jaw.closing * (contact_x(phi) - contact_x(0.0))
+        s = jaw.lever * phi
+        closing, ratio = jm.pad_closing(p, jj, s)
+        assert abs(closing - moved) < 0.17 * jaw.lever * abs(phi) ** 3  # third order: L phi^3/6
+        assert abs(s - moved) > 0.8 * radius * phi**2 / 2  # what a point pad misses
+        assert ratio == pytest.approx(1.0 + radius * phi / jaw.lever)

@@ -321,6 +321,14 @@ int berth_fill_derived(double *p) {
     return 0;
 }
 
+/* jaws.pad_closing: the rolling sphere pad's contact point along e_j, and the lever ratio */
+static void pad_closing(const double *p, int jj, double s, double *closing, double *ratio) {
+    int j = JAW[jj];
+    double curl = p[j + BERTH_J_PAD_RADIUS] / (p[j + BERTH_J_LEVER] * p[j + BERTH_J_LEVER]);
+    *closing = s + 0.5 * curl * s * s;
+    *ratio = 1.0 + curl * s;
+}
+
 static void penetrations(const double *y, const double *p, double *out) {
     double e3[3], e2[3], w3[3], w2[3];
     turned_point(y, TH3, W3, p, R3, e3, w3);
@@ -330,8 +338,10 @@ static void penetrations(const double *y, const double *p, double *out) {
     for (int jj = 0; jj < 2; jj++) {
         int j = JAW[jj];
         double k = jj == 0 ? p[KSX] : p[KDX];
-        out[jj] = p[j + BERTH_J_PRELOAD] / k + y[S + jj] + p[j + BERTH_J_CLOSING] * rel;
-        out[2 + jj] = y[SD + jj] + p[j + BERTH_J_CLOSING] * rel_v;
+        double closing, ratio;
+        pad_closing(p, jj, y[S + jj], &closing, &ratio);
+        out[jj] = p[j + BERTH_J_PRELOAD] / k + closing + p[j + BERTH_J_CLOSING] * rel;
+        out[2 + jj] = ratio * y[SD + jj] + p[j + BERTH_J_CLOSING] * rel_v;
     }
 }
 
@@ -360,8 +370,10 @@ static void accelerations(const double *y, const double *p, int mode, const doub
     for (int jj = 0; jj < 2; jj++) {
         int j = JAW[jj];
         double force = jj == 0 ? fs : fd;
-        double lever = p[j + BERTH_J_LEVER];
-        g[6 + jj] = p[j + BERTH_J_PRELOAD] - force - p[j + BERTH_J_DAMPING] / (lever * lever) * y[SD + jj];
+        double lever = p[j + BERTH_J_LEVER], closing, ratio;
+        pad_closing(p, jj, y[S + jj], &closing, &ratio);
+        g[6 + jj] = p[j + BERTH_J_PRELOAD] - force * ratio
+                    - p[j + BERTH_J_DAMPING] / (lever * lever) * y[SD + jj];
     }
     minv_times(p, g, acc);
     /* chaser: the arm's reaction at b1 */
