@@ -68,7 +68,8 @@ def setup(
     ``penetration`` (default: the scenario's ``contact.penetration``; without a trace "hold"
     unless "model"): "model" runs the free-running clamps (:mod:`berthcli.models.jaws`), for
     either LPM: nothing but the trace's first sample is read (its velocities, and its normal
-    forces as the jaws' preloads), the jaws start in equilibrium under that preload.
+    forces: their mean is the jaws' common preload, and each jaw starts displaced so that its pad
+    has the trace's force).
     """
     params = params or scenario.lpm_params()
     model = model or scenario.model
@@ -121,9 +122,9 @@ def setup(
         pen_d = np.array([hold, hold], dtype=np.float64)
         pen_r = np.zeros_like(pen_d)
     if mode == "model":
-        preload = (tuple(float(f) for f in trace.normal_forces()[0]) if trace is not None
-                   else (params.k_sx * hold[0], params.k_dx * hold[1]))
-        problem = free_running(scenario, params, model, extended_arm, y0, t, preload)
+        start = (tuple(float(f) for f in trace.normal_forces()[0]) if trace is not None
+                 else (params.k_sx * hold[0], params.k_dx * hold[1]))
+        problem = free_running(scenario, params, model, extended_arm, y0, t, start)
     elif model == "extended":
         if scenario.geometry is None or scenario.extended is None:
             raise BerthError(f"{scenario.path}: the extended model needs [geometry] and [extended]")
@@ -146,8 +147,10 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
     initial velocities ``y0[9:18]`` (the end-effector's: of its whole centre of mass).
 
     The paper model runs as the extended one with zero offsets, its arm as K_t, C_t, and point
-    jaws (their centres of mass at the end-effector's, no spin coupling). The jaws start at rest
-    in equilibrium, their pads with zero normal velocity relative to the bar.
+    jaws (their centres of mass at the end-effector's, no spin coupling). ``preload``: the two
+    pads' normal forces at t0; the jaws' actuators are alike (as in the MJCF) and hold their
+    mean, each jaw starts displaced from that equilibrium so that its pad has its own force, its
+    pad with zero normal velocity relative to the bar.
     """
     from dataclasses import replace as dc_replace
 
@@ -168,7 +171,8 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
         jaws = tuple(dc_replace(j, com=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 0.0))
                      for j in geometry.jaws)
         geometry = Geometry.zero(geometry.masses)
-    p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, preload,
+    force = (0.5 * (preload[0] + preload[1]),) * 2  # alike actuators
+    p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, force,
                     locked)
     # the state's u3 is the end-effector point that is its centre of mass with the jaws at rest;
     # pads at rest relative to the bar: s_j' = -e_j (u3 - u2)_x, which moves the whole
@@ -181,6 +185,10 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
         u[6] = (u[6] - beta * u[3]) / (1.0 - beta)
         for jj in range(2):
             state[jm.SD + jj] = -p[jm.JAW[jj] + jm.E] * (u[6] - u[3])
+    for jj, k in enumerate((params.k_sx, params.k_dx)):
+        state[jm.S + jj] = (preload[jj] - force[jj]) / k
+    if not locked:  # the whole centre of mass starts where the trace's does
+        state[jm.ext.Q3] = -jm.ee_com_shift(state, p)[0][0]
     state[18:27] = u
     pen_t = t[[0, -1]]  # nothing is read from a trace after t0
     return Problem(p, state, t, pen_t, np.zeros((2, 2)), np.zeros((2, 2)), model="jaws")

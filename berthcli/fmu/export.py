@@ -5,7 +5,7 @@ What the FMU holds (README, "Hand the FMU to a rig"):
 - ``modelDescription.xml``: every non-derived entry of the model's parameter vector as a
   parameter with its value as start value (value reference = its index in berth's layout;
   the 6 x 6 arm prior only when the model uses it), the initial state (``start.*``, from the
-  trace's first sample or the scenario, jaws in equilibrium) and the absolute positions at t0
+  trace's first sample or the scenario, each pad at its t0 force) and the absolute positions at t0
   (``origin.*``) as parameters, ``step`` and ``substeps``; inputs ``F_chaser_x`` ...
   ``F_target_z`` (N, at the centres of mass, world axes); outputs named as the canonical trace
   columns (``chaser_x`` ... ``ee_vz``, ``fn_sx``, ``fn_dx``, docs/formats.md) and

@@ -7,7 +7,8 @@ the extended model (:mod:`berthcli.models.extended`, 36 states); the paper's eq.
 too, as the extended model with zero offsets.
 
 Jaw j (small rotation phi_j; its pad moves s_j = L phi_j along the closing direction e_j, +x for
-sx and -x for dx, relative to the gripper, from its equilibrium under the preload):
+sx and -x for dx, relative to the gripper, from its equilibrium under the preload; both jaws
+have the same actuator, F_pre the same):
 
 - penetration, eq. (2): delta_j = delta0_j + h_j(s_j) + e_j (p3 - p2)_x, with p3 = q3 + th3 x r3
   and p2 = q2 + th2 x r2 the contact points of the end-effector and the target; delta0_j =
@@ -189,9 +190,10 @@ def penetrations(y, p):
 
 @njit(**JIT)
 def clamp_forces(y, p):
-    """(F_sx, F_dx): eq. (2) on the model's own penetrations; F_pre while ``LOCK``."""
+    """(F_sx, F_dx): eq. (2) on the model's own penetrations; while ``LOCK``, the forces of the
+    pads held where they start, F_pre + k s_j."""
     if p[LOCK] > 0.5:
-        return p[JAW[0] + FPRE], p[JAW[1] + FPRE]
+        return (p[JAW[0] + FPRE] + p[ext.KSX] * y[S], p[JAW[1] + FPRE] + p[ext.KDX] * y[S + 1])
     d = penetrations(y, p)
     fs = max(0.0, p[ext.KSX] * d[0] + p[ext.CSX] * d[2])
     fd = max(0.0, p[ext.KDX] * d[1] + p[ext.CDX] * d[3])
