@@ -81,9 +81,13 @@ def _time_label(t0: float) -> str:
     return f"t − t0 [ms]   (t0 = {t0:.6g} s)"
 
 
+MARKS_PAD = 14.0  # points between a panel and its title when a row of R² marks sits between
+
+
 def _r2_marks(ax: Axes, curves: Sequence[Curve], index: int, field: str) -> None:
     """Each model's R² of the panel's channel, in the model's own colour (so a number is never
-    ambiguous between models), in a row above the panel's right end."""
+    ambiguous between models), in a row above the panel's right end; the panel's title moves
+    up a line so that a long row cannot run into it."""
     from berthcli.report.tables import fixed
 
     values = [getattr(c, field) for c in curves]
@@ -95,6 +99,7 @@ def _r2_marks(ax: Axes, curves: Sequence[Curve], index: int, field: str) -> None
         ax.text(1.0 - (n - 1 - i) * width, 1.01, f"R² {fixed(4)(float(v[index]))}",
                 transform=ax.transAxes, ha="right", va="bottom", fontsize="x-small",
                 color=model_style(i)["color"])
+    ax.set_title(ax.get_title(loc="left"), loc="left", fontsize="medium", pad=MARKS_PAD)
 
 
 def _legend(fig: Figure, axes: Axes, width_in: float) -> None:
