@@ -128,8 +128,11 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
     record = read_record(folder)
     sc_path = Path(scenario) if scenario is not None else Path(record["scenario"])
     if not sc_path.is_file():
-        where = "--scenario" if scenario is not None else f"{folder / CAMPAIGN_FILE}: scenario"
-        raise BerthError(f"{where}: no such file: {sc_path}")
+        if scenario is not None:
+            raise BerthError(f"--scenario: no such file: {sc_path}")
+        raise BerthError(f"{folder / CAMPAIGN_FILE}: scenario: no such file: {sc_path} (the folder "
+                         "was generated elsewhere? give --scenario with the scenario it was "
+                         f"generated from, sha256 {str(record.get('scenario_sha256'))[:12]}…)")
     base = load_scenario(sc_path)
     pf = param_file if param_file is not None else (
         load_params(params) if params is not None else None)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -279,6 +280,23 @@ def test_validate_report_is_deterministic(two_runs, tmp_path):
 def test_validate_bad_folder_is_one_line(tmp_path, run_cli):
     assert_user_error(run_cli("campaign", "validate", tmp_path), "no campaign.json")
     assert_user_error(run_cli("campaign", "validate", tmp_path / "nope"), "is not a folder")
+
+
+def test_a_moved_campaign_names_its_scenario_and_takes_another(two_runs, run_cli, tmp_path):
+    """A folder generated in another checkout records a scenario path that is gone here."""
+    _, root, _ = two_runs
+    moved = tmp_path / "moved"
+    shutil.copytree(root / "w1", moved)
+    record = json.loads((moved / "campaign.json").read_text())
+    scenario, record["scenario"] = record["scenario"], "/elsewhere/configs/paper_3mms.toml"
+    (moved / "campaign.json").write_text(json.dumps(record))
+    assert_user_error(run_cli("campaign", "validate", moved, "--params", JOINT),
+                      "campaign.json: scenario: no such file: /elsewhere/configs/paper_3mms.toml "
+                      "(the folder was generated elsewhere? give --scenario with the scenario it "
+                      f"was generated from, sha256 {record['scenario_sha256'][:12]}")
+    res = run_cli("campaign", "validate", moved, "--params", JOINT, "--scenario", scenario,
+                  "--json")
+    assert res.code == 0, res.err
 
 
 # -------------------------------------------------------------------------------------------

@@ -95,5 +95,10 @@ def test_free_running_calibration_recovers_the_arm(tmp_path):
     to_trace(run, solve(run.problem, "rk4").y, {"generator": "tests: free-running rk4"}).write(
         path)
     cal = calibrate(scenario, [read_trace(path)], model="paper", iterations=200, seed=4)
-    k = cal.parameters.group("arm")["k"]
-    np.testing.assert_allclose(k[:2], (1.2e5, 1.6e5), rtol=0.02)
+    arm = cal.parameters.group("arm")
+    np.testing.assert_allclose(arm["k"][1:], (1.6e5, 4.0e4), rtol=0.02)
+    np.testing.assert_allclose(arm["c"], (9.0e4, 3.0e4, 5.0e4), rtol=0.02)
+    # k_RX is not pinned by these 25 ms: the end-effector starts carried with the chaser and
+    # both jaws hold one preload, so little excites the arm along x (the cost at k_RX +-5 %
+    # differs from the truth's 2.9e-13 by 3e-14); the fit need only be as good as the truth's
+    assert cal.cost < 1e-12
