@@ -1191,7 +1191,7 @@ def _make_sources() -> dict[str, Source]:
                 mat = {"data": np.column_stack(list(values.values())),
                        "names": np.array(names, dtype=object)}
             else:
-                mat = {"sim": _nest({columns[c]: v for c, v in values.items()})}
+                mat = {"sim": nest({columns[c]: v for c, v in values.items()})}
             out[map_name] = Source(map_name, "mat", "run.mat", columns=columns,
                                    units={c: u.symbol for c, u in unit_of.items()},
                                    derived=derived, mat=mat)
@@ -1221,7 +1221,8 @@ def _make_sources() -> dict[str, Source]:
     return out
 
 
-def _nest(flat: dict[str, np.ndarray]) -> dict:
+def nest(flat: dict[str, np.ndarray]) -> dict:
+    """{"a.b": x} -> {"a": {"b": x}} for scipy.io.savemat structs."""
     root: dict = {}
     for name, value in flat.items():
         node = root

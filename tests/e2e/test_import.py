@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import assert_user_error
+from fuzz_harness import nest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -144,18 +145,6 @@ def adams_lines(si: dict[str, np.ndarray] | None = None) -> list[str]:
 def canonical_lines(si: dict[str, np.ndarray] | None = None) -> list[str]:
     si = si if si is not None else si_motion()
     return table_lines({c: (si[c], UNITS[c]) for c in COLUMNS})
-
-
-def nest(flat: dict[str, np.ndarray]) -> dict:
-    """{"a.b": x} -> {"a": {"b": x}} for scipy.io.savemat structs."""
-    root: dict = {}
-    for name, value in flat.items():
-        node = root
-        *parents, leaf = name.split(".")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[leaf] = value
-    return root
 
 
 def mat_struct_file(path: Path, si: dict[str, np.ndarray] | None = None) -> Path:
