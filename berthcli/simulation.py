@@ -122,9 +122,9 @@ def setup(
         pen_d = np.array([hold, hold], dtype=np.float64)
         pen_r = np.zeros_like(pen_d)
     if mode == "model":
-        start = (tuple(float(f) for f in trace.normal_forces()[0]) if trace is not None
-                 else (params.k_sx * hold[0], params.k_dx * hold[1]))
-        problem = free_running(scenario, params, model, extended_arm, y0, t, start)
+        start_forces = (tuple(float(f) for f in trace.normal_forces()[0]) if trace is not None
+                        else (params.k_sx * hold[0], params.k_dx * hold[1]))
+        problem = free_running(scenario, params, model, extended_arm, y0, t, start_forces)
     elif model == "extended":
         if scenario.geometry is None or scenario.extended is None:
             raise BerthError(f"{scenario.path}: the extended model needs [geometry] and [extended]")
@@ -142,13 +142,13 @@ PENETRATIONS = ("trace", "hold", "model")
 
 def free_running(scenario: Scenario, params: LPMParams, model: str,
                  extended_arm: ExtendedArm | None, y0: np.ndarray, t: np.ndarray,
-                 preload: tuple[float, float], locked: bool = False) -> Problem:
+                 start_forces: tuple[float, float], locked: bool = False) -> Problem:
     """The free-running problem (:mod:`berthcli.models.jaws`) of either LPM from the bodies'
     initial velocities ``y0[9:18]`` (the end-effector's: of its whole centre of mass).
 
     The paper model runs as the extended one with zero offsets, its arm as K_t, C_t, and point
-    jaws (their centres of mass at the end-effector's, no spin coupling). ``preload``: the two
-    pads' normal forces at t0; the jaws' actuators are alike (as in the MJCF) and hold their
+    jaws (their centres of mass at the end-effector's, no spin coupling). ``start_forces``: the
+    two pads' normal forces at t0; the jaws' actuators are alike (as in the MJCF) and hold their
     mean, each jaw starts displaced from that equilibrium so that its pad has its own force, its
     pad with zero normal velocity relative to the bar.
     """
@@ -171,8 +171,8 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
         jaws = tuple(dc_replace(j, com=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 0.0))
                      for j in geometry.jaws)
         geometry = Geometry.zero(geometry.masses)
-    force = (0.5 * (preload[0] + preload[1]),) * 2  # alike actuators
-    p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, force,
+    preload = (0.5 * (start_forces[0] + start_forces[1]),) * 2  # alike actuators
+    p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, preload,
                     locked)
     # the state's u3 is the end-effector point that is its centre of mass with the jaws at rest;
     # pads at rest relative to the bar: s_j' = -e_j (u3 - u2)_x, which moves the whole
@@ -186,7 +186,7 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
         for jj in range(2):
             state[jm.SD + jj] = -p[jm.JAW[jj] + jm.E] * (u[6] - u[3])
     for jj, k in enumerate((params.k_sx, params.k_dx)):
-        state[jm.S + jj] = (preload[jj] - force[jj]) / k
+        state[jm.S + jj] = (start_forces[jj] - preload[jj]) / k
     if not locked:  # the whole centre of mass starts where the trace's does
         state[jm.ext.Q3] = -jm.ee_com_shift(state, p)[0][0]
     state[18:27] = u
