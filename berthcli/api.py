@@ -199,7 +199,7 @@ class CalibrationResult:
     traces: list[Trace]
     r2: list[np.ndarray]
     warnings: list[str]
-    note: str | None
+    notes: list[str]  # the choices made for the user (scenario, stages)
     campaign: dict[str, Any] | None = None  # --campaign: the split and the held-out scores
     identifiability: dict[str, Any] | None = None  # --identifiability, at the optimum
 
@@ -328,6 +328,7 @@ def _calibrate(
     inputs = command_inputs(_path(scenario), _path(params), paths, window)
     sc, pf, refs = with_penetration(inputs.scenario, penetration), inputs.params, inputs.traces
     long_traces = None
+    stages, staged, warned = _default_stages(refs, stages, window, polish)
     if stages is not None:
         swarm_s, polish_s = stages
         if not (math.isfinite(polish_s) and 0.0 < swarm_s <= polish_s):
@@ -341,7 +342,6 @@ def _calibrate(
         refs, long_traces = ([t.window(t.t[0], t.t[0] + span, where="--stages") for t in full]
                              for span in stages)
     sc, source = with_contact(sc, refs, pf.contact if pf is not None else None)
-    warned = []
     cal = run(sc, refs, model=model, particles=particles, iterations=iterations, stall=stall,
               ftol=ftol, seed=seed, normalise=normalise, channels=channels, restarts=restarts,
               polish=polish, progress=progress, long_traces=long_traces)
@@ -350,7 +350,34 @@ def _calibrate(
         warned.append(f"the least-squares polish failed ({cal.polish['failed']}); the "
                       "PSO result is kept")
     return CalibrationResult(cal, sc, refs, [fit_quality(sc, tr, cal) for tr in refs], warned,
-                             inputs.note)
+                             [n for n in (inputs.note, staged) if n])
+
+
+def _default_stages(traces: Sequence[Trace], stages: tuple[float, float] | None,
+                    window: Window | None, polish: bool | None
+                    ) -> tuple[tuple[float, float] | None, str | None, list[str]]:
+    """(stages, note, warnings): ``--stages`` for traces longer than :data:`LONG_S` when none
+    was given, the swarm over the paper's window and the polish over the whole traces
+    (docs/validation.md). With ``--window`` the user chose the span; with ``--no-polish`` there
+    is no second stage, so the swarm runs over the whole traces and a warning says how to make
+    it fast."""
+    from berthcli.fit.calibrate import SWARM_WINDOW_S
+
+    span = min(float(t.t[-1] - t.t[0]) for t in traces)
+    if stages is not None or window is not None or span <= LONG_S:
+        return stages, None, []
+    fast = f"--stages {SWARM_WINDOW_S:g},{span:g}"
+    if polish is False:
+        return None, None, [
+            f"the traces are {span:g} s long: the swarm runs over all of them, which is slow; "
+            f"{fast} runs it over {SWARM_WINDOW_S * 1e3:g} ms and polishes over the whole traces"]
+    return (SWARM_WINDOW_S, span), (
+        f"the traces are {span:g} s long: the swarm runs over their first "
+        f"{SWARM_WINDOW_S * 1e3:g} ms, the polish over all {span:g} s (as {fast}; give --stages "
+        f"{span:g},{span:g} for the swarm over the whole traces)"), []
+
+
+LONG_S = 0.1  # s: a trace longer than this is calibrated in two stages unless told otherwise
 
 
 def _calibrate_campaign(traces, campaign: PathLike, train: str | None, *, scenario, params,
@@ -438,10 +465,12 @@ def identify(
     inputs = command_inputs(_path(scenario), _path(params),
                             [Path(t) for t in traces] if traces else None, window)
     sc, pf = inputs.scenario, inputs.params
-    sc = with_penetration(sc, penetration_for(pf, penetration, sc))
+    source, warning = penetration_for(pf, penetration, sc)
+    sc = with_penetration(sc, source)
     chosen = model_for(pf, model, sc)
     result = identifiability_of(sc, inputs.traces, chosen, starts, seed)
     result["params"] = display_path(pf.path) if pf is not None else None
+    result["warnings"] = [warning] if warning else []
     return result
 
 
@@ -457,6 +486,7 @@ class SimulationResult:
     model: str
     penetration: str
     note: str | None
+    warnings: list[str] = field(default_factory=list)
 
     def write(self, out: PathLike) -> None:
         """The simulated trace as a canonical CSV with its meta."""
@@ -469,10 +499,22 @@ class SimulationResult:
                 "sim_s": float(t[-1] - t[0]), "wall_s": self.result.wall_s, **self.result.stats}
 
 
+@dataclass
+class _RunInputs:
+    """What one run of :func:`simulate` (or a rig's) reads: the scenario with the parameter file
+    and the clamp force source applied, the file, the reference trace, the model, and what to
+    say about the choices (docs/cli.md, "berth simulate")."""
+
+    scenario: Scenario
+    params: ParamFile | None
+    reference: Trace | None
+    model: str
+    note: str | None
+    warnings: list[str]
+
+
 def _run_inputs(trace: PathLike | None, scenario: PathLike | None, params: PathLike | None,
-                model: str | None, penetration: str | None):
-    """Scenario (with the parameter file and the clamp force source), reference trace, model
-    and note of one run: the choices of docs/cli.md, "berth simulate"."""
+                model: str | None, penetration: str | None) -> _RunInputs:
     from berthcli.io.config import model_for, penetration_for
     from berthcli.io.inputs import command_inputs, scenario_and_params, with_penetration
 
@@ -483,8 +525,10 @@ def _run_inputs(trace: PathLike | None, scenario: PathLike | None, params: PathL
         sc, pf, (reference,), note = inputs.scenario, inputs.params, inputs.traces, inputs.note
     else:
         sc, pf = scenario_and_params(_path(scenario), _path(params))
-    sc = with_penetration(sc, penetration_for(pf, penetration, sc))
-    return sc, reference, model_for(pf, model, sc), note
+    source, warning = penetration_for(pf, penetration, sc)
+    sc = with_penetration(sc, source)
+    return _RunInputs(sc, pf, reference, model_for(pf, model, sc), note,
+                      [warning] if warning else [])
 
 
 def simulate(
@@ -504,10 +548,11 @@ def simulate(
     """
     from berthcli.simulation import simulate as run
 
-    sc, reference, chosen, note = _run_inputs(trace, scenario, params, model, penetration)
-    sim, result = run(sc, reference, solver=solver, t_end=t_end, model=chosen, step=step,
-                      substeps=substeps)
-    return SimulationResult(sim, result, chosen, sc.contact.penetration, note)
+    inp = _run_inputs(trace, scenario, params, model, penetration)
+    sim, result = run(inp.scenario, inp.reference, solver=solver, t_end=t_end, model=inp.model,
+                      step=step, substeps=substeps)
+    return SimulationResult(sim, result, inp.model, inp.scenario.contact.penetration, inp.note,
+                            inp.warnings)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -516,7 +561,8 @@ def simulate(
 @dataclass
 class FreeRunning:
     """The free-running model (penetration = "model") a rig runs: its run setup (initial state
-    from the trace's first sample, or the scenario), scenario, model and parameter file."""
+    from the trace's first sample, or the scenario), scenario, model, parameter file, and
+    where each parameter group came from."""
 
     setup: Any  # berthcli.simulation.Setup
     scenario: Scenario
@@ -524,20 +570,35 @@ class FreeRunning:
     params: Path | None
     trace: Path | None
     note: str | None
+    sources: dict[str, str] = field(default_factory=dict)  # parameter group -> where from
 
 
 def free_running(
     *, trace: PathLike | None = None, scenario: PathLike | None = None,
-    params: PathLike | None = None, model: str | None = None,
+    params: PathLike | None = None, model: str | None = None, command: str = "berth realtime",
 ) -> FreeRunning:
-    """The free-running problem of ``berth realtime`` and ``berth export fmu``: as
+    """The free-running problem of ``berth realtime`` and ``berth export fmu`` (``command``): as
     :func:`simulate` chooses scenario, parameters and model, with the clamp forces always the
-    model's own (a parameter file calibrated with another source is refused)."""
+    model's own; a parameter file calibrated with another source is refused."""
+    from berthcli.io.config import calibrated_penetration, parameter_sources
     from berthcli.simulation import setup
 
-    sc, reference, chosen, note = _run_inputs(trace, scenario, params, model, "model")
-    run = setup(sc, reference, model=chosen, penetration="model")
-    return FreeRunning(run, sc, chosen, _path(params), _path(trace), note)
+    if params is not None:
+        recorded = calibrated_penetration(load_params(params))
+        if recorded is not None and recorded != "model":
+            raise BerthError(
+                f"{params}: calibrated with the clamp forces {SOURCE_WORDS.get(recorded, recorded)}"
+                f" (penetration = {recorded!r}); {command} runs the free-running model, which "
+                "needs a free-running calibration: make one with berth calibrate TRACE "
+                "--scenario S.toml --penetration model --out FILE, S with the jaws in "
+                "[geometry] (shipped: configs/calibrated_free_joint.toml)")
+    inp = _run_inputs(trace, scenario, params, model, "model")
+    run = setup(inp.scenario, inp.reference, model=inp.model, penetration="model")
+    return FreeRunning(run, inp.scenario, inp.model, _path(params), _path(trace), inp.note,
+                       parameter_sources(inp.scenario, inp.params, inp.model))
+
+
+SOURCE_WORDS = {"trace": "trace-driven", "hold": "held", "model": "free-running"}
 
 
 @dataclass
@@ -548,6 +609,7 @@ class RealtimeResult:
     times: Any  # berthcli.realtime.StepTimes
     accuracy: Any  # berthcli.realtime.Accuracy
     note: str | None
+    sources: dict[str, str] = field(default_factory=dict)  # parameter group -> where from
 
     def summary(self) -> dict[str, Any]:
         t = self.times
@@ -558,12 +620,14 @@ class RealtimeResult:
                 "max_error_m": self.accuracy.max_m,
                 "max_position_error_m": self.accuracy.position_m,
                 "max_deformation_error_m": self.accuracy.deformation_m,
-                "error_window_s": self.accuracy.window_s}
+                "error_window_s": self.accuracy.window_s, "parameters": self.sources}
 
     def table(self) -> str:
         s = self.summary()
+        from berthcli.io.config import sources_line
+
         return (f"{s['model']} model, free-running, {s['steps']} steps of {s['step_s']:g} s "
-                f"({s['substeps']} RK4 substeps each)\n"
+                f"({s['substeps']} RK4 substeps each)\n{sources_line(self.sources)}\n"
                 f"wall per step: p50 {s['p50_us']:.2f} us, p99 {s['p99_us']:.2f} us, max "
                 f"{s['max_us']:.1f} us; deadline {s['deadline_us']:g} us, overruns "
                 f"{s['overruns']}\n"
@@ -593,7 +657,7 @@ def realtime(
     problem = free.setup.problem
     acc = rt.accuracy(problem, step, substeps)
     times = rt.time_steps(problem, step, substeps, steps)
-    return RealtimeResult(free.model, times, acc, free.note)
+    return RealtimeResult(free.model, times, acc, free.note, free.sources)
 
 
 def export_fmu(
@@ -607,6 +671,7 @@ def export_fmu(
     and substeps as ``--solver fixed``. Returns :class:`berthcli.fmu.export.ExportedFMU`."""
     from berthcli.fmu import export as fmu
     from berthcli.integrate import fixed
+    from berthcli.io.config import sources_line
 
     step = fixed.DEFAULT_STEP if step is None else step
     substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
@@ -614,15 +679,17 @@ def export_fmu(
     if Path(out).suffix != ".fmu":
         raise BerthError(f"--out: {out}: an FMU's name ends in .fmu")
     fmu.compiler()  # no compiler: one line now, before any work
-    free = free_running(trace=trace, scenario=scenario, params=params, model=model)
+    free = free_running(trace=trace, scenario=scenario, params=params, model=model,
+                        command="berth export fmu")
     run = free.setup
     t = run.problem.t
     t_end = t[0] + 0.5 if free.trace is None or t[-1] - t[0] < 0.5 else t[-1]
     source = f"the first sample of {free.trace.name}" if free.trace else "the scenario"
-    what = (f"berth free-running {free.model} LPM ({free.scenario.name}), parameters "
-            f"{Path(params).name}, initial state from {source}")
-    return fmu.export(run.problem.p, run.problem.y0, run.origin, free.model, float(t[0]),
-                      float(t_end), step, substeps, Path(out), what)
+    what = (f"berth free-running {free.model} LPM ({free.scenario.name}), "
+            f"{sources_line(free.sources)}; initial state from {source}")
+    exported = fmu.export(run.problem.p, run.problem.y0, run.origin, free.model, float(t[0]),
+                          float(t_end), step, substeps, Path(out), what)
+    return replace(exported, sources=free.sources)
 
 
 # ---------------------------------------------------------------------------------------------

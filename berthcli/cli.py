@@ -487,7 +487,8 @@ def calibrate_cmd(
     warn(result.warnings)
     if out is not None:
         result.write(out)
-    say(result.note)
+    for note in result.notes:
+        say(note)
     if json_out:
         emit_json(result.summary())
     else:
@@ -526,6 +527,7 @@ def identify_cmd(
     result = api.identify(traces, scenario=scenario, params=params, model=model,
                           penetration=penetration, window=parse_window(window), starts=starts,
                           seed=seed)
+    warn(result["warnings"])
     if json_out:
         emit_json({"identifiability": result})
     else:
@@ -585,6 +587,7 @@ def simulate_cmd(
                        substeps=substeps)
     run.write(out)
     say(run.note)  # only once the run succeeded: bad input gets its one line and nothing else
+    warn(run.warnings)
     summary = {**run.summary(), "out": str(out)}
     if json_out:
         emit_json(summary)
@@ -671,13 +674,16 @@ def export_fmu_cmd(
     RK4, stick-slip logic) built now with the system C compiler for Linux x86-64."""
     from berthcli import api
     from berthcli.io.atomic import check_output
+    from berthcli.io.config import sources_line
 
     check_output("--out", out, [trace, params, scenario])
     fmu = api.export_fmu(out, params=params, trace=trace, scenario=scenario, model=model,
                          step=step, substeps=substeps)
     wrote(f"wrote {out}: {fmu.identifier}, {len(fmu.variables)} variables")
+    say(sources_line(fmu.sources))
     if json_out:
         emit_json({"out": str(out), "identifier": fmu.identifier, "guid": fmu.guid,
+                   "parameters": fmu.sources,
                    "variables": [{"name": v.name, "causality": v.causality, "unit": v.unit}
                                  for v in fmu.variables]})
 

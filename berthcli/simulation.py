@@ -274,9 +274,11 @@ def simulate(
     penetration: str | None = None,
     step: float | None = None,
     substeps: int | None = None,
+    generator: str = "berth simulate",
 ) -> tuple[Trace, Result]:
     """Run ``model`` (default: the scenario's) with ``solver`` (default: the scenario's) and
-    return the trace and result; ``step``, ``substeps``: the ``fixed`` solver's."""
+    return the trace and result; ``step``, ``substeps``: the ``fixed`` solver's. The one run of
+    both ``berth simulate`` and ``berth validate`` (``generator`` names which, in the meta)."""
     from berthcli import __version__
 
     run = setup(scenario, trace, params, t_end, model=model, penetration=penetration)
@@ -285,7 +287,7 @@ def simulate(
     result = solve(run.problem, name, settings.rtol, settings.atol, settings.max_step,
                    step=step, substeps=substeps)
     meta = {
-        "generator": f"berth simulate {__version__}",
+        "generator": f"{generator} {__version__}",
         "model": run.model,
         "solver": name,
         "tolerances": {"rtol": settings.rtol, "atol": settings.atol, "max_step": settings.max_step},

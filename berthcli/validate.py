@@ -33,7 +33,7 @@ import numpy as np
 from berthcli.errors import BerthError, is_file
 from berthcli.fit.metrics import DEFORMATION_NAMES, deformation_scores, mean_defined, r2
 from berthcli.io.config import ParamFile, Scenario, bundled, load_params, load_scenario
-from berthcli.io.traces import Trace
+from berthcli.io.traces import Trace, sha256_file
 from berthcli.models.params import Parameter, ParameterSet
 
 # Scenarios ``berth validate`` runs when given none (docs/validation.md): the paper's two cases,
@@ -95,6 +95,12 @@ class Model:
     source: Path | None = None  # the parameter file the parameters came from
     at_bounds: tuple[str, ...] = ()  # parameters its calibration left on a bound
     penetration: str = "trace"  # the clamp force source it was calibrated with
+    fitted_on: frozenset[str] | None = None  # sha256 of the traces it was calibrated on
+
+    @property
+    def name(self) -> str:
+        """The LPM it runs, as ``--model`` names it: "paper" or "extended"."""
+        return "paper" if self.key == "paper" else "extended"
 
 
 def _calibration_record(pf: ParamFile | None) -> dict[str, Any]:
@@ -102,59 +108,73 @@ def _calibration_record(pf: ParamFile | None) -> dict[str, Any]:
     return record if isinstance(record, dict) else {}
 
 
-def paper_model(scenario: Scenario, pf: ParamFile | None = None) -> Model:
-    """The paper's 3-mass LPM, eq. (7), with the scenario's (already applied) parameters."""
-    from berthcli.integrate.solvers import SOLVERS, solve
-    from berthcli.simulation import params_dict, setup, to_trace
+def _fitted_on(pf: ParamFile | None) -> frozenset[str] | None:
+    """The sha256 of the traces a parameter file's calibration record lists; None: no record
+    (the scenario's own parameters, or a file written by hand)."""
+    shas = _calibration_record(pf).get("trace_sha256")
+    return frozenset(shas) if isinstance(shas, list) else None
 
-    params = scenario.lpm_params()
-    tol = scenario.solver
-    penetration = _calibration_record(pf).get("penetration", scenario.contact.penetration)
+
+def trace_kind(model: Model, shas: tuple[str | None, ...], blind: bool) -> str:
+    """"in-sample" when the parameters were calibrated on the trace (its sha256, or that of its
+    long version, the same run, is in their record), else "blind hold-out" for the case no
+    choice has seen, "hold-out" for any other trace, or "no calibration record"."""
+    if model.fitted_on is not None and any(s in model.fitted_on for s in shas if s):
+        return "in-sample"
+    if blind:
+        return "blind hold-out"
+    return "hold-out" if model.fitted_on is not None else "no calibration record"
+
+
+def _runner(scenario: Scenario, model: str) -> Callable[[Trace, str, str], ModelRun]:
+    """``simulate(reference, solver, penetration)`` of one model: the run ``berth simulate
+    --scenario S --params P --model M --penetration SOURCE --trace REFERENCE`` makes
+    (:func:`berthcli.simulation.simulate`, the one code path of both commands)."""
+    from berthcli.simulation import simulate as run
 
     def simulate(reference: Trace, solver: str, penetration: str) -> ModelRun:
-        run = setup(scenario, reference, params, penetration=penetration)
-        result = solve(run.problem, solver, tol.rtol, tol.atol, tol.max_step)
-        meta = {"generator": "berth validate", "model": "paper", "solver": solver,
-                "penetration": run.penetration, "params": params_dict(params)}
-        return ModelRun(to_trace(run, result.y, meta), solver, result.wall_s, dict(result.stats))
+        trace, result = run(scenario, reference, solver=solver, model=model,
+                            penetration=penetration, generator="berth validate")
+        return ModelRun(trace, solver, result.wall_s, dict(result.stats))
 
-    table = params.parameters()
+    return simulate
+
+
+def paper_model(scenario: Scenario, pf: ParamFile | None = None) -> Model:
+    """The paper's 3-mass LPM, eq. (7), with the parameters of ``pf`` (default: the scenario's
+    own [arm] and [contact]) applied to ``scenario``."""
+    from berthcli.integrate.solvers import SOLVERS
+    from berthcli.io.config import penetration_for
+
+    sc = scenario.with_params(pf) if pf is not None else scenario
+    penetration, _ = penetration_for(pf, None, sc)
     return Model(
         key="paper",
         label="paper (eq. 7)",
         description="3-mass LPM of eq. (7): arm spring-dampers, clamp spring-dampers, Karnopp "
         "stick-slip friction",
-        parameters=table,
+        parameters=sc.lpm_params().parameters(),
         solvers=tuple(SOLVERS) if penetration != "model" else ("kernel",),
-        simulate=simulate,
+        simulate=_runner(sc, "paper"),
         source=pf.path if pf is not None else None,
         at_bounds=tuple(_calibration_record(pf).get("at_bounds", [])),
         penetration=penetration,
+        fitted_on=_fitted_on(pf),
     )
 
 
 def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
-    """The extended LPM of docs/models.md with the [extended] arm of a parameter file."""
-    from berthcli.integrate.solvers import EXTENDED_SOLVERS, solve
-    from berthcli.simulation import params_dict, setup, to_trace
+    """The extended LPM of docs/models.md with the [extended] arm (and the other sections) of a
+    parameter file applied to ``scenario``."""
+    from berthcli.integrate.solvers import EXTENDED_SOLVERS
+    from berthcli.io.config import penetration_for
 
     assert pf.extended is not None
     arm = pf.extended
-    tol = scenario.solver
-    params = scenario.lpm_params()
+    sc = scenario.with_params(pf)
     record = _calibration_record(pf)
     traces = record.get("traces", [])
     on = " + ".join(Path(t).stem for t in traces) if traces else pf.path.stem
-
-    def simulate(reference: Trace, solver: str, penetration: str) -> ModelRun:
-        run = setup(scenario, reference, params, model="extended", extended_arm=arm,
-                    penetration=penetration)
-        result = solve(run.problem, solver, tol.rtol, tol.atol, tol.max_step)
-        meta = {"generator": "berth validate", "model": "extended", "solver": solver,
-                "penetration": run.penetration, "params": params_dict(params),
-                "extended": arm.sections()}
-        return ModelRun(to_trace(run, result.y, meta), solver, result.wall_s, dict(result.stats))
-
     table = ParameterSet(Parameter(name, value) for name, value in arm.named().items()
                          if arm.grasp or not name.startswith(("K_g", "C_g")))
     key = "extended_" + "_".join(Path(t).stem for t in traces) if traces else "extended"
@@ -164,7 +184,7 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
                + (", fit free-running on " if record.get("penetration") == "model"
                   else ", fit on ") + on),
         description="extended LPM: end-effector and target rotation, the arm at "
-        f"{_arm_site(scenario)} ("
+        f"{_arm_site(sc)} ("
         + ("the multibody arm's 6 x 6 stiffness and damping scaled per degree of freedom"
            if arm.matrix else "translational and rotational spring-dampers")
         + ("; a rotational spring-damper at the grasp" if arm.grasp else "")
@@ -172,10 +192,11 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
         f"the contact point; arm parameters from {pf.path.name} (calibrated on {on})",
         parameters=table,
         solvers=tuple(s for s in EXTENDED_SOLVERS if s != "rk4"),
-        simulate=simulate,
+        simulate=_runner(sc, "extended"),
         source=pf.path,
         at_bounds=tuple(record.get("at_bounds", [])),
-        penetration=record.get("penetration", scenario.contact.penetration),
+        penetration=penetration_for(pf, None, sc)[0],
+        fitted_on=_fitted_on(pf),
     )
 
 
@@ -187,7 +208,10 @@ def _arm_site(scenario: Scenario) -> str:
 def models_for(scenario: Scenario, params: ParamFile | None = None) -> list[Model]:
     """The models validated side by side for a scenario: the paper's eq. (7) first (when the
     parameters hold an [arm], or none were given), then the extended model for the [extended]
-    section of ``params`` or, without one, for each of the scenario's ``params_extended``."""
+    section of ``params`` or, without one, for each of the scenario's ``params_extended``.
+
+    ``scenario`` as loaded, no parameter file applied: each model applies its own file, so that
+    each runs what ``berth simulate --scenario S --params FILE`` runs."""
     from berthcli.io.config import load_params
 
     extended = []
@@ -268,7 +292,8 @@ def score(reference: Trace, model: Trace) -> Scores:
     )
 
 
-HORIZONS = (0.025, 0.1, 0.5)  # s: the paper's window, an intermediate, the long traces
+SHORT = 0.025  # s: the paper's window (Section 4.1)
+HORIZONS = (SHORT, 0.1, 0.5)  # s: the paper's window, an intermediate, the long traces
 
 
 def horizon_scores(reference: Trace, model: Trace,
@@ -368,8 +393,7 @@ def time_solvers(
             if progress is not None:
                 progress(f"{model.label}: {name} {i + 1}/{repeats}")
             walls.append(model.simulate(reference, name, model.penetration).wall_s)
-        kind = "extended" if model.key.startswith("extended") else "paper"
-        rows.append(SolverTiming(model.key, name, describe(name, kind), tuple(walls), sim_s,
+        rows.append(SolverTiming(model.key, name, describe(name, model.name), tuple(walls), sim_s,
                                  score(reference, first.trace).mean_displacement))
     return rows
 
@@ -405,14 +429,27 @@ SOURCES = ("trace", "model")  # clamp forces: trace-driven (the paper's) and fre
 @dataclass(frozen=True)
 class Evaluation:
     """One model with one clamp force source on one trace: the run along the trace (its figures
-    and the paper's scores) and the scores over each horizon on the trace's long version."""
+    and its scores over the trace's whole span) and the scores over each horizon of
+    :data:`HORIZONS` from t0, each over exactly its own span, on the trace's long version (the
+    trace itself when it has none)."""
 
-    index: int  # 0: the reference (in-sample), i: the Validation's hold-out i - 1
+    index: int  # 0: the reference, i: the Validation's hold-out i - 1
     penetration: str  # "trace" | "model"
     run: ModelRun
     scores: Scores
-    horizons: dict[float, Scores]  # {} without a long trace
-    long_run: ModelRun | None = None
+    horizons: dict[float, Scores]  # the horizons the (long) trace covers
+    long_run: ModelRun
+    kind: str = "in-sample"  # of the trace for this model's parameters: trace_kind()
+
+    @property
+    def short(self) -> Scores | None:
+        """The scores over the paper's 25 ms window (:data:`SHORT`), None on a shorter trace."""
+        return self.horizons.get(SHORT)
+
+    @property
+    def longest(self) -> Scores | None:
+        """The scores over the longest horizon the trace covers."""
+        return self.horizons[max(self.horizons)] if self.horizons else None
 
 
 @dataclass(frozen=True)
@@ -467,6 +504,7 @@ class Validation:
     solver: str  # the solver of the in-sample / hold-out runs (the scenario's)
     repeats: int
     results: list[ModelResult]
+    longs: tuple[Trace, ...] = ()  # the traces the horizons were scored on, reference first
     history: np.ndarray | None = None  # PSO convergence of the parameter file's calibration
     history_path: Path | None = None
     warnings: tuple[str, ...] = ()  # said on stderr and in the report
@@ -491,17 +529,12 @@ class Validation:
         return int(seed) if isinstance(seed, int) else self.scenario.calibration.seed
 
 
-def with_validated_params(
-    scenario: Scenario, params: Path | None
-) -> tuple[Scenario, ParamFile | None]:
+def validated_params(scenario: Scenario, params: Path | None) -> ParamFile | None:
     """The parameters to validate: ``--params``, else the scenario's shipped calibrated file
-    (its ``params`` key), else the scenario's own ``[arm]`` and ``[contact]`` (the paper's
+    (its ``params`` key), else None: the scenario's own ``[arm]`` and ``[contact]`` (the paper's
     published Tables 4-6)."""
     path = params if params is not None else scenario.params
-    if path is None:
-        return scenario, None
-    pf = load_params(path)
-    return scenario.with_params(pf), pf
+    return load_params(path) if path is not None else None
 
 
 def convergence_history(
@@ -542,8 +575,8 @@ def validate(
     """Score every model of the scenario on ``reference`` (and each of ``holdouts``) and time its
     solvers.
 
-    ``scenario`` carries the parameters to validate (see :func:`with_validated_params`);
-    ``params`` is the file they came from, recorded for the report.
+    ``scenario`` as loaded; ``params`` the file to validate (:func:`validated_params`), applied to
+    it here and recorded for the report.
     """
     if repeats < 1:
         raise BerthError(f"--repeats: must be at least 1, got {repeats}")
@@ -558,7 +591,10 @@ def validate(
 
     results = []
     traces = (reference, *holdouts)
-    longs = [long_trace(t) for t in traces]
+    longs = [long_trace(t) or t for t in traces]
+    shas = [tuple(sha256_file(x.path) if x.path is not None else None for x in (t, long))
+            for t, long in zip(traces, longs, strict=True)]
+    blind = [is_blind(t) for t in traces]
     free = scenario.geometry is not None and scenario.geometry.jaws is not None
     for model in models_for(scenario, params):
         evaluations = []
@@ -570,15 +606,22 @@ def validate(
                 if progress is not None:
                     progress(f"{model.label}: {solver}, {penetration}, on {_name(trace)}")
                 run = model.simulate(trace, solver, penetration)
-                long_run = (run if long is trace else
-                            model.simulate(long, solver, penetration) if long else None)
+                long_run = run if long is trace else model.simulate(long, solver, penetration)
                 evaluations.append(Evaluation(
                     i, penetration, run, score(trace, run.trace),
-                    horizon_scores(long, long_run.trace) if long_run else {}, long_run))
+                    horizon_scores(long, long_run.trace), long_run,
+                    trace_kind(model, shas[i], blind[i])))
         results.append(ModelResult(model, tuple(evaluations),
                                    time_solvers(model, reference, solvers, repeats, progress)))
-    return Validation(scenario, params, reference, tuple(holdouts), solver, repeats, results,
-                      history, history_path, tuple(warnings))
+    applied = scenario.with_params(params) if params is not None else scenario
+    return Validation(applied, params, reference, tuple(holdouts), solver, repeats, results,
+                      tuple(longs), history, history_path, tuple(warnings))
+
+
+def is_own_trace(scenario: Scenario, trace: Trace) -> bool:
+    """The scenario's own reference trace (or a run of no file), not one the user gave."""
+    return (scenario.trace is None or trace.path is None
+            or Path(trace.path).resolve() == Path(scenario.trace).resolve())
 
 
 def is_blind(trace: Trace) -> bool:
@@ -597,7 +640,8 @@ def _name(trace: Trace) -> str:
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Case:
-    """One scenario ready to validate: parameters applied, reference and hold-out traces."""
+    """One scenario ready to validate: the scenario as loaded, the parameter file to validate
+    (:func:`validated_params`), reference and hold-out traces."""
 
     scenario: Scenario
     params: ParamFile | None
@@ -615,16 +659,15 @@ def single_case(
 ) -> Case:
     """One scenario as the command line names it: ``--scenario`` (default the one the TRACE's
     meta names, else the bundled 1 mm/s case, :func:`berthcli.io.inputs.command_inputs`); the
-    parameters of :func:`with_validated_params`; TRACE, or the scenario's own trace cut to its
+    parameters of :func:`validated_params`; TRACE, or the scenario's own trace cut to its
     window; each ``--holdout`` over its own span."""
     from berthcli.io.inputs import command_inputs
     from berthcli.io.traces import read_trace
 
     inputs = command_inputs(scenario, params, [trace] if trace is not None else None, window)
-    sc, pf = inputs.scenario, inputs.params
-    if pf is None:
-        sc, pf = with_validated_params(sc, None)
-    return Case(sc, pf, inputs.traces[0], tuple(read_trace(h) for h in holdouts or []),
+    assert inputs.base is not None
+    pf = inputs.params or validated_params(inputs.base, None)
+    return Case(inputs.base, pf, inputs.traces[0], tuple(read_trace(h) for h in holdouts or []),
                 inputs.note)
 
 
@@ -637,8 +680,8 @@ def bundled_cases() -> list[Case]:
 
     loaded = []
     for relative in BUNDLED_SCENARIOS:
-        sc, pf = with_validated_params(load_scenario(bundled(relative)), None)
-        loaded.append((sc, pf, scenario_trace(sc)))
+        sc = load_scenario(bundled(relative))
+        loaded.append((sc, validated_params(sc, None), scenario_trace(sc)))
     blind = scenario_trace(load_scenario(bundled(BLIND_SCENARIO)))
     cases = []
     for i, (sc, pf, ref) in enumerate(loaded):

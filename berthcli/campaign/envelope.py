@@ -109,12 +109,9 @@ def _factors(row: dict[str, str], names: list[str]) -> dict[str, Any]:
 def models_of(sc: Scenario, pf: ParamFile | None) -> list[Model]:
     """The models a parameter file validates (as ``berth validate``): the scenario's shipped
     files when none is given."""
-    if pf is None:
-        from berthcli.validate import with_validated_params
+    from berthcli.validate import validated_params
 
-        sc, pf = with_validated_params(sc, None)
-        return models_for(sc, pf)
-    return models_for(sc.with_params(pf), pf)
+    return models_for(sc, pf or validated_params(sc, None))
 
 
 def evaluate(folder: Path | str, params: Path | str | None = None,

@@ -3,15 +3,17 @@
 pyswarms' GlobalBestPSO searches (k_RX, c_RX, k_RY, c_RY, k_RZ, c_RZ) in scaled units
 (parameter = scale * x, scale 1e5, bounds from the scenario). The defaults follow MATLAB's
 ``particleswarm``, the paper's tool: swarm min(100, 10 nvars) = 60, at most 200 nvars = 1200
-iterations, c1 = c2 = 1.49, stop when the best cost has changed by less than a function
-tolerance of 1e-20 (relative) for 20 consecutive iterations (MaxStallIterations). MATLAB adapts
+iterations, c1 = c2 = 1.49, stop when the best cost has changed by at most MATLAB's
+FunctionTolerance, 1e-6 relative, over 20 iterations (MaxStallIterations; :func:`stalled`,
+MATLAB's test, in place of pyswarms' per-iteration ``ftol``). MATLAB adapts
 the inertia within [0.1, 1.1]; pyswarms keeps it constant, and we use w = 0.7298, the
 constriction value of Clerc & Kennedy that goes with c1 = c2 ~ 1.49.
 
 pyswarms traps, each handled here (and tested):
 
 - ``ftol`` with the default ``ftol_iter=1`` stops at the first iteration whose best cost does not
-  improve (often the third): we pass ``ftol_iter = stall``;
+  improve (often the third), and even with ``ftol_iter`` it tests each iteration's change, not
+  the window's: we leave it off and apply MATLAB's test ourselves;
 - the default ``bh_strategy="periodic"`` wraps a particle leaving one bound to the other; the
   paper's optimum sits on bounds (Table 4), so we use ``"nearest"``, and, as MATLAB does, set
   to zero each velocity component that still points out of the bound its position was clipped
@@ -75,6 +77,7 @@ from berthcli.simulation import setup, trace_states
 FAILED_COST = 1e30  # a particle whose run was abandoned (never happens inside sane bounds)
 BOUND_TOL = 1e-6  # distance to a bound, in search units relative to the range, "on the bound"
 MAX_RESTARTS = 100  # independently seeded swarms (--restarts): more is a typo
+SWARM_WINDOW_S = 0.025  # s: the swarm's window on long traces, the paper's (Section 4.1)
 
 
 @dataclass(frozen=True)
@@ -296,9 +299,9 @@ def _matlab_bounds():
     return MatlabBounds()
 
 
-def _optimizer(settings: CalibrationSettings, space: Space, particles: int, stall: int,
-               ftol: float):
-    """GlobalBestPSO with the project's settings, built without pyswarms' logging set-up.
+def _optimizer(settings: CalibrationSettings, space: Space, particles: int):
+    """GlobalBestPSO with the project's settings, built without pyswarms' logging set-up; its
+    own tolerance test is off (:func:`stalled` is MATLAB's, applied in the objective).
 
     Every pyswarms Reporter (created on import and in each optimizer) reads the logging
     configuration named by LOG_CFG; ours is an incremental no-op, so the root logger keeps its
@@ -315,8 +318,6 @@ def _optimizer(settings: CalibrationSettings, space: Space, particles: int, stal
             options={"c1": settings.c1, "c2": settings.c2, "w": settings.inertia},
             bounds=(space.lower, space.upper),
             bh_strategy="nearest",
-            ftol=ftol,
-            ftol_iter=stall,
         )
         opt.top = _matlab_bounds()
         return opt
@@ -343,30 +344,67 @@ def run_pso(
     iterations = iterations or settings.iterations
     stall = stall or settings.stall
     ftol = settings.ftol if ftol is None else ftol
-    count = {"iterations": 0, "evaluations": 0, "best": np.inf}
+    track = _Track(particles, len(space.names))
 
     def counted(x: np.ndarray) -> np.ndarray:
         cost = objective(x)
-        count["iterations"] += 1
-        count["evaluations"] += x.shape[0]
-        count["best"] = min(count["best"], float(cost.min()))
+        track.add(x, cost)
         if progress is not None:
-            progress(count["iterations"], iterations, count["best"])
+            progress(len(track.history), iterations, track.best)
+        if stalled(track.history, stall, ftol):
+            raise _Stalled
         return cost
 
     with _seeded(seed):
-        opt = _optimizer(settings, space, particles, stall, ftol)
-        cost, x = opt.optimize(counted, iters=iterations, verbose=False)
-    history = np.array(opt.cost_history, dtype=np.float64)
+        opt = _optimizer(settings, space, particles)
+        try:
+            opt.optimize(counted, iters=iterations, verbose=False)
+        except _Stalled:
+            pass
     return {
-        "x": np.asarray(x, dtype=np.float64),
-        "cost": float(cost),
-        "iterations": count["iterations"],
-        "evaluations": count["evaluations"],
-        "stopped_by": "stall" if count["iterations"] < iterations else "iterations",
-        "history": history,
-        "mean_history": np.array(opt.mean_pbest_history, dtype=np.float64),
+        "x": track.best_x,
+        "cost": track.best,
+        "iterations": len(track.history),
+        "evaluations": len(track.history) * particles,
+        "stopped_by": "stall" if len(track.history) < iterations else "iterations",
+        "history": np.array(track.history, dtype=np.float64),
+        "mean_history": np.array(track.mean_pbest, dtype=np.float64),
     }
+
+
+def stalled(history: list[float], stall: int, ftol: float) -> bool:
+    """MATLAB particleswarm's stopping test: the relative change of the best cost over the last
+    ``stall`` iterations (MaxStallIterations), (best then − best now) / max(1, |best now|), is
+    at most ``ftol`` (FunctionTolerance; MATLAB's default 1e-6)."""
+    if len(history) <= stall:
+        return False
+    best = history[-1]
+    return (history[-1 - stall] - best) / max(1.0, abs(best)) <= ftol
+
+
+class _Stalled(Exception):
+    """Raised inside the objective to end pyswarms' loop at the iteration that stalled."""
+
+
+class _Track:
+    """The swarm's global best, personal bests and history, kept as pyswarms keeps them (a
+    strictly lower cost replaces a best), so that the loop can end inside an iteration."""
+
+    def __init__(self, particles: int, dimensions: int) -> None:
+        self.best = np.inf
+        self.best_x = np.full(dimensions, np.nan)
+        self.pbest = np.full(particles, np.inf)
+        self.history: list[float] = []
+        self.mean_pbest: list[float] = []
+
+    def add(self, x: np.ndarray, cost: np.ndarray) -> None:
+        self.pbest = np.where(cost < self.pbest, cost, self.pbest)
+        i = int(np.argmin(self.pbest))
+        if self.pbest[i] < self.best:  # a new best can only be one of this iteration's
+            self.best = float(self.pbest[i])
+            self.best_x = np.array(x[i], dtype=np.float64)
+        self.history.append(self.best)
+        self.mean_pbest.append(float(np.mean(self.pbest)))
 
 
 def calibrate(

@@ -300,7 +300,7 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
         c1=cal.float("c1", 1.49, ge=0.0),
         c2=cal.float("c2", 1.49, ge=0.0),
         inertia=cal.float("inertia", 0.7298, ge=0.0, le=1.1),
-        ftol=cal.float("ftol", 1e-20, ge=0.0),
+        ftol=cal.float("ftol", 1e-6, ge=0.0),
         stall=cal.int("stall", 20, ge=1, le=MAX_ITERATIONS),
         seed=cal.int("seed", 2025, ge=0, le=MAX_SEED),
         normalise=cal.str("normalise", "variance", choices=NORMALISE),
@@ -486,17 +486,50 @@ def model_for(pf: ParamFile | None, requested: str | None, scenario: Scenario) -
     return scenario.model
 
 
-def penetration_for(pf: ParamFile | None, requested: str | None, scenario: Scenario) -> str:
-    """The clamp force source a command runs a parameter file with: the one it was calibrated
-    with (its ``[calibration] penetration``), else ``--penetration``, else the scenario's; a
-    ``--penetration`` that contradicts the file's record is refused."""
+def parameter_sources(scenario: Scenario, pf: ParamFile | None, model: str) -> dict[str, str]:
+    """Where each parameter group of a run of ``model`` comes from: the parameter file's
+    section, else the scenario's own (said, so that a file without an arm never passes the
+    scenario's for a calibrated one)."""
+    own = display_path(scenario.path)
+    arm = ARM_SECTION[model]
+    has = {"[arm]": pf is not None and pf.arm is not None,
+           "[extended]": pf is not None and pf.extended is not None,
+           "[contact]": pf is not None and pf.contact is not None}
+    name = display_path(pf.path) if pf is not None and pf.path is not None else ""
+    where = {section: (f"{name} {section}" if present
+                       else f"{own} {section}" + (f" (not in {name})" if name else ""))
+             for section, present in has.items()}
+    out = {"arm": where[arm], "contact": where["[contact]"], "friction": f"{own} [friction]"}
+    if model == "extended" or scenario.geometry is not None:
+        out["geometry"] = f"{own} [geometry]"
+    return out
+
+
+def sources_line(sources: dict[str, str]) -> str:
+    """``parameters: arm from cal.toml [arm], contact from ...``: :func:`parameter_sources` in
+    one line, for the output and the FMU's description."""
+    return "parameters: " + ", ".join(f"{group} from {where}" for group, where in sources.items())
+
+
+def penetration_for(pf: ParamFile | None, requested: str | None,
+                    scenario: Scenario) -> tuple[str, str | None]:
+    """The clamp force source a command runs a parameter file with, and a warning: the one
+    it was calibrated with (its ``[calibration] penetration``), else ``--penetration``, else
+    the scenario's. ``--penetration`` wins over the record (``berth validate`` scores both
+    sources, and ``berth simulate`` must be able to remake either), with a warning that the
+    file was calibrated with the other."""
+    recorded = calibrated_penetration(pf)
+    if recorded is not None and requested is not None and requested != recorded:
+        return requested, (f"{pf.path}: calibrated with penetration = {recorded!r}; running "
+                           f"{requested!r} as --penetration asks")
+    return requested or recorded or scenario.contact.penetration, None
+
+
+def calibrated_penetration(pf: ParamFile | None) -> str | None:
+    """The clamp force source a parameter file was calibrated with (its record), if it says."""
     record = pf.other.get("calibration") if pf is not None else None
     recorded = record.get("penetration") if isinstance(record, dict) else None
-    if recorded is not None and requested is not None and requested != recorded:
-        raise BerthError(f"{pf.path}: calibrated with penetration = {recorded!r}, but "
-                         f"--penetration {requested} was given (drop it, or use a file "
-                         f"calibrated with {requested})")
-    return requested or recorded or scenario.contact.penetration
+    return recorded if isinstance(recorded, str) else None
 
 
 def load_params(path: Path | str) -> ParamFile:
@@ -532,7 +565,7 @@ CALIBRATION_RECORD = {
     "normalise": str, "channels": str, "seed": int, "cost": float, "iterations": int,
     "evaluations": int, "stopped_by": str, "at_bounds": list, "history": str,
     "polish_cost_before": float, "polish_cost_after": float, "model": str, "penetration": str,
-    "polish_failed": str,
+    "polish_failed": str, "versions": dict,
 }  # fmt: skip
 
 
@@ -549,6 +582,10 @@ def _read_calibration_record(t: Table) -> dict[str, Any]:
             record[key] = t.int(key, ge=0)
         elif kind is float:
             record[key] = t.float(key)
+        elif kind is dict:
+            value = t.data[key]
+            if not isinstance(value, dict) or not all(isinstance(v, str) for v in value.values()):
+                raise t.fail(key, f"must be a table of version strings, got {show(value)}")
         elif not isinstance(t.data[key], list) or not all(isinstance(x, str) for x in t.data[key]):
             raise t.fail(key, f"must be a list of strings, got {show(t.data[key])}")
     return record

@@ -33,6 +33,7 @@ class Inputs:
     params: ParamFile | None
     traces: list[Trace]
     note: str | None = None
+    base: Scenario | None = None  # the scenario as loaded, the parameter file not applied
 
 
 def scenario_and_params(
@@ -92,13 +93,18 @@ def command_inputs(
             if scenario.resolve() != bundled(DEFAULT_SCENARIO).resolve():
                 note = (f"scenario {display_path(scenario)}: the one {read[0].path.name} names "
                         "(give --scenario to choose another)")
-        elif named:  # a trace without a scenario says nothing; the output names the default
-            note = ("scenario: the default configs/paper_1mms.toml (the traces name different "
-                    "scenarios; give --scenario to choose)")
-    sc, pf = scenario_and_params(scenario, params)
+        else:
+            why = ("the traces name different scenarios" if named else
+                   f"{read[0].path.name} names none" if len(read) == 1 else
+                   "the traces name none")
+            note = (f"scenario: the default {DEFAULT_SCENARIO}, the bundled 1 mm/s case (masses, "
+                    f"friction, settings), since {why}; give --scenario S.toml for your model")
+    base = load_scenario(scenario)
+    pf = load_params(params) if params is not None else None
+    sc = base.with_params(pf) if pf is not None else base
     if read:
-        return Inputs(sc, pf, [t.window(*window) for t in read] if window else read, note)
-    return Inputs(sc, pf, [scenario_trace(sc, window)], note)
+        return Inputs(sc, pf, [t.window(*window) for t in read] if window else read, note, base)
+    return Inputs(sc, pf, [scenario_trace(sc, window)], note, base)
 
 
 def scenario_trace(scenario: Scenario, window: tuple[float, float] | None = None) -> Trace:

@@ -16,6 +16,7 @@ import numpy as np
 from berthcli.fit.calibrate import Calibration
 from berthcli.io.config import Scenario, display_path
 from berthcli.io.traces import Trace, sha256_file
+from berthcli.versions import versions
 
 BODY_NAMES = ("chaser", "target", "ee")
 
@@ -153,6 +154,7 @@ def param_sections(
             record["stages"] = cal.polish["stages_s"]
     record["model"] = cal.space.model
     record["penetration"] = scenario.contact.penetration
+    record["versions"] = versions()  # byte-for-byte reproducible with these only
     return {
         **arm_sections(cal),
         "contact": {"k_sx": c.k_sx, "c_sx": c.c_sx, "k_dx": c.k_dx, "c_dx": c.c_dx,

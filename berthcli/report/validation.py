@@ -41,12 +41,14 @@ from berthcli.validate import (
     PAPER_TABLE7,
     PAPER_TABLE7_LABEL,
     PAPER_TABLE7_SIM_S,
+    SHORT,
     SOURCES,
     Evaluation,
     ModelResult,
     Scores,
     SolverTiming,
     Validation,
+    is_own_trace,
 )
 
 # The paper's figures for its two cases, for captions ("cf. paper Fig. 4").
@@ -70,11 +72,6 @@ def trace_at(v: Validation, index: int) -> Trace:
     return v.reference if index == 0 else v.holdouts[index - 1]
 
 
-def kind(v: Validation, index: int) -> str:
-    """"in-sample", "hold-out" or "blind hold-out" (the case no choice has seen)."""
-    if index == 0:
-        return "in-sample"
-    return "blind hold-out" if is_blind_trace(v.holdouts[index - 1]) else "hold-out"
 
 
 def holdout_label(trace: Trace) -> str:
@@ -104,10 +101,11 @@ def _rows(v: Validation, sources: bool = True):
 
 
 def _trace_note(v: Validation) -> str:
-    note = f"in-sample: `{_path(v.reference.path)}`"
+    note = f"reference: `{_path(v.reference.path)}`"
     for trace in v.holdouts:
-        note += (f"; {holdout_label(trace)}: `{_path(trace.path)}` (same parameters, not fitted "
-                 "to it)")
+        note += f"; {holdout_label(trace)}: `{_path(trace.path)}`"
+    note += (". A trace is in-sample for a model when its parameter file's calibration record "
+             "lists it (or its long version, the same run) by sha256, a hold-out otherwise")
     if any(is_blind_trace(t) for t in v.holdouts):
         note += (". The blind case was generated after every modelling and calibration choice "
                  "and never used to make one; the other hold-out is not blind (choices were "
@@ -126,14 +124,14 @@ SOURCE_NOTE = ("Sources of the clamp forces: trace-driven, eq. (2) on the refere
 def headline_table(v: Validation) -> Table:
     """The headline: every model, source and trace, the paper's mean r at 25 ms and over the
     long trace, and the worst deformation channel over the long trace."""
+    horizon = max((max(e.horizons) for _, e in _rows(v) if e.horizons), default=None)
     rows = []
     for res, e in _rows(v):
-        longest = e.horizons.get(max(e.horizons)) if e.horizons else None
+        longest = e.horizons.get(horizon) if horizon is not None else None
         worst, channel = longest.worst_deformation if longest else (None, "")
-        rows.append([res.model.label, SOURCE_LABEL[e.penetration], kind(v, e.index),
-                     e.scores.mean_displacement,
+        short = e.short.mean_displacement if e.short else None
+        rows.append([res.model.label, SOURCE_LABEL[e.penetration], e.kind, short,
                      longest.mean_displacement if longest else None, worst, channel])
-    horizon = max((max(e.horizons) for _, e in _rows(v) if e.horizons), default=None)
     h = f" {horizon:g} s" if horizon else " (long)"
     return Table(
         "headline", "Headline: mean R² of the absolute positions (the paper's r) and the worst "
@@ -153,7 +151,7 @@ def r2_table(v: Validation, quantity: str) -> Table:
     for res, e in _rows(v, sources=False):
         values = getattr(e.scores, quantity)
         mean = e.scores.mean_displacement if quantity == "positions" else e.scores.mean_velocity
-        rows.append([res.model.label, kind(v, e.index)] + [_nan(x) for x in values] + [mean])
+        rows.append([res.model.label, e.kind] + [_nan(x) for x in values] + [mean])
     what = "positions (the paper's r)" if quantity == "positions" else "velocities"
     channels = [Column(f"{BODY_SHORT[b]} {a}", R2, "r") for b in BODIES for a in AXES]
     return Table(
@@ -169,7 +167,7 @@ BODY_SHORT = {"chaser": "ch", "target": "tg", "ee": "ee"}
 
 def force_table(v: Validation) -> Table:
     """R² of each clamp's normal force (paper Figs. 7-8, 12-13) and of X_n, both sources."""
-    rows = [[res.model.label, SOURCE_LABEL[e.penetration], kind(v, e.index),
+    rows = [[res.model.label, SOURCE_LABEL[e.penetration], e.kind,
              _nan(e.scores.forces[0]), _nan(e.scores.forces[1]), _nan(e.scores.x_n)]
             for res, e in _rows(v)]
     return Table(
@@ -186,7 +184,7 @@ def horizons_table(v: Validation) -> Table:
     horizons = sorted({h for _, e in _rows(v) for h in e.horizons})
     rows = []
     for res, e in _rows(v):
-        rows.append([res.model.label, SOURCE_LABEL[e.penetration], kind(v, e.index)]
+        rows.append([res.model.label, SOURCE_LABEL[e.penetration], e.kind]
                     + [e.horizons[h].mean_displacement if h in e.horizons else None
                        for h in horizons]
                     + [e.horizons[h].worst_deformation[0] if h in e.horizons else None
@@ -197,8 +195,18 @@ def horizons_table(v: Validation) -> Table:
         "horizons", "Accuracy against the horizon: mean R² of the absolute positions and the "
         "worst deformation NRMSE, on the long traces",
         [Column("model"), Column("clamp forces"), Column("trace")] + cols, rows,
-        [_trace_note(v) + "; every horizon starts at t0 of the trace's 0.5 s version "
-         "(<name>_long.csv)", SOURCE_NOTE])
+        [_trace_note(v) + "; " + _long_note(v), SOURCE_NOTE])
+
+
+def _long_note(v: Validation) -> str:
+    """Which trace each horizon was scored on: the trace itself, or its long version."""
+    names = [f"`{_path(trace.path)}` on `{_path(long.path)}`"
+             for trace, long in zip((v.reference, *v.holdouts), v.longs, strict=True)
+             if long is not trace]
+    said = ("every horizon is scored over exactly its own span from t0 of the trace, "
+            "a horizon the trace does not cover is left out")
+    return said + ("; scored on the long version of a trace: " + ", ".join(names)
+                   if names else "")
 
 
 def deformation_table(v: Validation) -> Table:
@@ -213,7 +221,7 @@ def deformation_table(v: Validation) -> Table:
         d = e.horizons[horizon].deformation
         cells = [_nan(float(x)) if scored else f"({float(x):.3f})"
                  for x, scored in zip(d["nrmse"], d["scored"], strict=True)]
-        rows.append([res.model.label, SOURCE_LABEL[e.penetration], kind(v, e.index)] + cells)
+        rows.append([res.model.label, SOURCE_LABEL[e.penetration], e.kind] + cells)
     names = [Column(n.replace("arm deflection", "arm").replace("grasp motion", "grasp"),
                     fixed(3), "r") for n in DEFORMATION_NAMES]
     return Table(
@@ -337,7 +345,7 @@ def scores_json(s: Scores) -> dict[str, Any]:
 
 def evaluation_json(v: Validation, e: Evaluation) -> dict[str, Any]:
     """One model, source and trace: the scores at the trace's window and over each horizon."""
-    return {"kind": kind(v, e.index), "penetration": e.penetration, **scores_json(e.scores),
+    return {"kind": e.kind, "penetration": e.penetration, **scores_json(e.scores),
             "horizons": {f"{h:g}": scores_json(sc) for h, sc in e.horizons.items()}}
 
 
@@ -369,6 +377,8 @@ def model_json(res: ModelResult, v: Validation) -> dict[str, Any]:
         "key": res.model.key,
         "label": res.model.label,
         "description": res.model.description,
+        "model": res.model.name,
+        "params": _path(res.model.source) if res.model.source is not None else None,
         "penetration": res.model.penetration,
         **{k: ins[k] for k in ("r2", "r2_velocity", "r2_force", "mean_r2_displacement",
                                "mean_r2_velocity")},
@@ -392,16 +402,9 @@ def _holdout_json(s: Scores | None) -> dict[str, Any] | None:
 
 def versions() -> dict[str, str]:
     """Versions of the packages that produced the numbers, and of Python."""
-    from importlib.metadata import PackageNotFoundError, version
+    from berthcli.versions import versions as of
 
-    out = {}
-    for name in VERSION_PACKAGES:
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = "not installed"
-    out["python"] = platform.python_version()
-    return out
+    return of(VERSION_PACKAGES)
 
 
 def machine() -> dict[str, Any]:
@@ -566,7 +569,7 @@ def write_figures(v: Validation, folder: Path) -> list[FigureFile]:
         "reference (solid blue) and each model free-running, its prediction (trace-driven "
         "models replay the reference's penetrations).")
     long_ref = _long_reference(v)
-    if long_ref is not None:
+    if long_ref.t[-1] - long_ref.t[0] > SHORT + 1e-9:  # a longer span than the paper's window
         for file, pen, what in (("deformation.png", None, "each model with the clamp forces "
                                  "it was calibrated with"),
                                 ("deformation_free.png", "model", "each model free-running")):
@@ -578,8 +581,9 @@ def write_figures(v: Validation, folder: Path) -> list[FigureFile]:
                                     f"Deformation over {span[1] - span[0]:.3g} s: {name}, "
                                     f"{what}"),
                 file, f"Deformation over the long trace, {what}",
-                "Arm deflection q3 − q1 and grasp motion q2 − q3, x/y/z, on the 0.5 s version "
-                f"of the trace: the multibody reference (solid blue) and {what}, with R².")
+                "Arm deflection q3 − q1 and grasp motion q2 − q3, x/y/z, on "
+                f"`{_path(long_ref.path)}`: the multibody reference (solid blue) and {what}, "
+                "with R².")
     add(figures.residuals(ref, curves, f"Position residuals, LPM − multibody: {name}"),
         "residuals.png", "Residuals, LPM − multibody",
         "Position error of the LPM per body (rows) and axis (columns).")
@@ -608,11 +612,10 @@ def write_figures(v: Validation, folder: Path) -> list[FigureFile]:
     return made
 
 
-def _long_reference(v: Validation) -> Trace | None:
-    """The in-sample trace's long version the horizons were scored on."""
-    from berthcli.validate import long_trace
-
-    return long_trace(v.reference)
+def _long_reference(v: Validation) -> Trace:
+    """The in-sample trace's long version the horizons were scored on (the trace itself when
+    it has none)."""
+    return v.longs[0]
 
 
 # --------------------------------------------------------------------------------------------
@@ -722,13 +725,25 @@ def document(v: Validation, figures: Sequence[FigureFile]) -> list[Block]:
         TableBlock(all_tables["solvers"])]))
     sections.append(("Provenance", [Items(tuple(_provenance(v))),
                                     Para(f"Reproduce: `{reproduce_command(v)}`")]))
-    blocks: list[Block] = [Heading(1, f"Validation of the LPM: {sc.name}")]
-    if sc.description:
-        blocks.append(Para(sc.description + "."))
+    title, description = _title(v)
+    blocks: list[Block] = [Heading(1, f"Validation of the LPM: {title}")]
+    if description:
+        blocks.append(Para(description + "."))
     blocks.append(Items(tuple(f"[{title}](#{slug(title)})" for title, _ in sections)))
     for title, content in sections:
         blocks += [Heading(2, title)] + content
     return blocks
+
+
+def _title(v: Validation) -> tuple[str, str]:
+    """The report's title and first line: the scenario's name and description when it ran on its
+    own trace; else the trace's, its span, and the scenario that gave masses and settings."""
+    sc, ref = v.scenario, v.reference
+    if is_own_trace(sc, ref):
+        return sc.name, sc.description
+    t0, t1 = ref.span
+    return _stem(ref), (f"`{_path(ref.path)}`, {t0:g}–{t1:g} s; masses, friction, geometry and "
+                        f"settings from the scenario `{_path(sc.path)}` ({sc.name})")
 
 
 def _provenance(v: Validation) -> list[str]:
@@ -846,7 +861,7 @@ def html_document(blocks: Sequence[Block], folder: Path, title: str) -> str:
 # --------------------------------------------------------------------------------------------
 def console(v: Validation) -> str:
     """What the command prints on stdout without ``--json``: the R² tables and Table 7."""
-    parts = [f"## {v.scenario.name}", "", f"scenario: `{_path(v.scenario.path)}`; parameters: "
+    parts = [f"## {_title(v)[0]}", "", f"scenario: `{_path(v.scenario.path)}`; parameters: "
              f"{_parameter_source(v)}", ""]
     for t in tables(v):
         if t.name.startswith("parameters"):
@@ -867,7 +882,7 @@ def build(v: Validation, folder: Path) -> list[str]:
     blocks = document(v, figs)
     write_text(folder / "report.md", markdown(blocks))
     write_text(folder / "report.html",
-               html_document(blocks, folder, f"berth validate: {v.scenario.name}"))
+               html_document(blocks, folder, f"berth validate: {_title(v)[0]}"))
     write_text(folder / "summary.json",
                json.dumps(summary(v), indent=2, allow_nan=False) + "\n")
     return sorted(p.name for p in folder.iterdir())
@@ -913,10 +928,8 @@ def report_target(cases: Sequence[Any], report_dir: Path | None, every: bool) ->
     if every:
         return DEFAULT_ROOT
     (v,) = cases
-    sc = v.scenario
-    own = (sc.trace is None or v.reference.path is None
-           or Path(v.reference.path).resolve() == Path(sc.trace).resolve())
-    name = sc.name if own else Path(v.reference.path).stem  # type: ignore[arg-type]
+    own = is_own_trace(v.scenario, v.reference)
+    name = v.scenario.name if own else Path(v.reference.path).stem  # type: ignore[arg-type]
     return DEFAULT_ROOT / safe_name(name)
 
 
@@ -927,17 +940,19 @@ def index_markdown(validations: Sequence[Validation], folders: Sequence[str]) ->
     labels = list(dict.fromkeys(_kind(t) for v in validations for t in v.holdouts))
     lines = ["# Validation reports", "",
              "Made by `berth validate --report` on the bundled scenarios: each model with its "
-             "shipped calibrated parameters against the scenario's own multibody trace "
-             "(in-sample), against the other scenario's trace (hold-out, not blind: modelling "
+             "shipped calibrated parameters against the scenario's own multibody trace, "
+             "against the other scenario's trace (hold-out, not blind: modelling "
              "and calibration choices were made looking at it) and against the blind case "
              "(generated after every choice, never used to make one); each with the clamp forces "
              "trace-driven (the paper's arrangement: the reference's own penetrations) and "
-             "free-running (the jaws as hinged bodies: nothing read from the trace after t0).",
+             "free-running (the jaws as hinged bodies: nothing read from the trace after t0). "
+             "A cell says in-sample where the parameters were calibrated on that trace (their "
+             "record lists it by sha256).",
              "", "Mean R² of the absolute positions (the paper's mean r) over 25 ms, and over "
              "the 0.5 s long trace with its worst deformation NRMSE (arm deflection, grasp "
              "motion; RMS error / range):", "",
-             "| scenario | model | clamp forces | in-sample | " + " | ".join(labels)
-             + " | in-sample 0.5 s | worst NRMSE 0.5 s |",
+             "| scenario | model | clamp forces | own trace | " + " | ".join(labels)
+             + " | own trace 0.5 s | worst NRMSE 0.5 s |",
              "| --- | --- | --- | ---: | " + " | ".join("---:" for _ in labels) + " | ---: | --- |"]
     for v, rel in zip(validations, folders, strict=True):
         first = True
@@ -947,20 +962,26 @@ def index_markdown(validations: Sequence[Validation], folders: Sequence[str]) ->
             cells = dict.fromkeys(labels, "—")
             for i, trace in enumerate(v.holdouts, start=1):
                 other = res.evaluation(i, e.penetration)
-                if other is not None:
-                    cells[_kind(trace)] = f"{R2(other.scores.mean_displacement)} ({_stem(trace)})"
-            longest = e.horizons.get(max(e.horizons)) if e.horizons else None
+                if other is not None and other.short is not None:
+                    cells[_kind(trace)] = (f"{R2(other.short.mean_displacement)} "
+                                           f"({_stem(trace)}{_in_sample(other)})")
+            longest = e.longest
             worst, channel = longest.worst_deformation if longest else (None, "")
             lines.append(" | ".join([
                 f"| [{v.scenario.name}]({rel}/report.md)" if first else "|",
                 res.model.label, SOURCE_LABEL[e.penetration],
-                R2(e.scores.mean_displacement), *cells.values(),
+                (f"{R2(e.short.mean_displacement)}{_in_sample(e, ' (', ')')}" if e.short
+                 else "—"), *cells.values(),
                 R2(longest.mean_displacement) if longest else "—",
                 f"{fixed(3)(worst)} ({channel})" if worst is not None else "—"]) + " |")
             first = False
     lines += ["", f"The paper's mean r of displacements is {PAPER_TABLE7['ode23t'][1]:.4f} "
               "(Table 7, its Simscape trace of the 1 mm/s case).", ""]
     return "\n".join(lines)
+
+
+def _in_sample(e: Evaluation, before: str = ", ", after: str = "") -> str:
+    return f"{before}in-sample{after}" if e.kind == "in-sample" else ""
 
 
 def _kind(trace: Trace) -> str:

@@ -212,30 +212,98 @@ def test_polish_is_counted_and_a_failed_polish_keeps_the_swarm(lpm_trace, monkey
     assert kept.evaluations == plain.evaluations and kept.cost == plain.cost
 
 
-@pytest.mark.parametrize(("name", "args"), [
-    ("calibrated_1mms", []),
-    ("calibrated_3mms", ["--scenario", str(ROOT / "configs/paper_3mms.toml")]),
-])
-def test_the_shipped_paper_calibrations_reproduce_byte_for_byte(run_cli, tmp_path, monkeypatch,
-                                                                name, args):
-    """The commands of configs/README.md remake the shipped files exactly."""
+def remake_commands() -> dict[str, list[str]]:
+    """{shipped file: its berth calibrate arguments}, from the bash block of configs/README.md
+    (the commands the repository documents are the ones tested)."""
+    text = (ROOT / "configs/README.md").read_text()
+    block = text.split("```bash\n")[1].split("```")[0].replace("\\\n", " ")
+    out = {}
+    for line in block.splitlines():
+        args = line.split()
+        assert args[:2] == ["berth", "calibrate"], line
+        at = args.index("--out")
+        out[Path(args[at + 1]).name] = args[2:at] + args[at + 2:]
+    return out
+
+
+# Across library versions a PSO's path moves with the floating point (numpy, scipy, numba):
+# then the remade file must agree, not match. Stated tolerances (docs/validation.md):
+COST_RTOL = 1e-3  # the final cost (the polish's, or the swarm's), relative
+R2_ATOL = 1e-3  # the mean R² of the displacements on each calibration trace
+PARAM_RTOL = 1e-4  # each arm parameter of the paper model (relative to max(|p|, 1e-6 range))
+
+
+def mean_r2(file: Path, record: dict) -> list[float]:
+    from berthcli import api
+    from berthcli.validate import score
+
+    out = []
+    for trace in record["traces"]:
+        run = api.simulate(trace=trace, scenario=record["scenario"], params=file)
+        out.append(score(read_trace(trace), run.trace).mean_displacement)
+    return out
+
+
+@pytest.mark.parametrize(("name", "args"), sorted(remake_commands().items()))
+def test_the_shipped_calibrations_are_remade_by_their_commands(run_cli, tmp_path, monkeypatch,
+                                                              name, args):
+    """Each command of configs/README.md remakes its shipped file: byte for byte with the
+    library versions the file records, within the stated tolerances with others (a fresh
+    install with newer numpy/scipy/numba once failed here on the 8th digit of k_RX)."""
+    from berthcli.versions import versions
+
     monkeypatch.chdir(ROOT)  # the files record paths relative to the repository root
-    out = tmp_path / f"{name}.toml"
+    out = tmp_path / name
     r = run_cli("calibrate", *args, "--out", out)
     assert r.code == 0, r.err
-    shipped = (ROOT / f"configs/{name}.toml").read_text()
-    assert out.read_text() == shipped
-    assert ((tmp_path / f"{name}.history.csv").read_bytes()
-            == (ROOT / f"configs/{name}.history.csv").read_bytes())
+    shipped_path = ROOT / "configs" / name
+    shipped, made = load_params(shipped_path), load_params(out)
+    record = shipped.other["calibration"]
+    assert made.other["calibration"]["versions"] == versions()
+    if record.get("versions") == versions():
+        assert out.read_text() == shipped_path.read_text()
+        history = record["history"]
+        assert (tmp_path / history).read_bytes() == (ROOT / "configs" / history).read_bytes()
+        return
+    new = made.other["calibration"]
+    key = "polish_cost_after" if "polish_cost_after" in record else "cost"
+    assert new[key] == pytest.approx(record[key], rel=COST_RTOL)
+    np.testing.assert_allclose(mean_r2(out, new), mean_r2(shipped_path, record), atol=R2_ATOL)
+    if shipped.arm is not None:  # the paper model's optimum is one point; the extended
+        # models' unidentified directions (docs/validation.md) move with the floating point
+        scale = 1e-6 * 2e5
+        for a, b in ((made.arm.k, shipped.arm.k), (made.arm.c, shipped.arm.c)):
+            np.testing.assert_allclose(a, b, rtol=PARAM_RTOL, atol=scale)
 
 
-def test_the_shipped_free_running_calibration_reproduces_byte_for_byte(run_cli, tmp_path,
-                                                                      monkeypatch):
-    """The README's command remakes configs/calibrated_free_joint.toml exactly: the swarm over
-    25 ms of both long traces, then the polish over 0.5 s."""
+def test_the_swarm_stops_as_matlab_does():
+    """MATLAB's particleswarm stops when the best cost changed by at most FunctionTolerance
+    (default 1e-6) relative to max(1, |cost|) over the last MaxStallIterations iterations; the
+    default was 1e-20, said to be MATLAB's, and a 0.5 s calibration ran 1115 iterations."""
+    from berthcli.fit.calibrate import stalled
+
+    assert SCENARIO.calibration.ftol == 1e-6
+    flat = [1.0, 0.8] + [0.8 - 4e-8 * i for i in range(1, 21)]  # 8e-7 over the last 20
+    assert stalled(flat, 20, 1e-6) and not stalled(flat[:-1], 20, 1e-6)
+    assert not stalled(flat, 20, 5e-7)
+    # below 1 the change counts as absolute: 2e-8 on a cost of 2e-3 stalls, 2e-6 does not
+    assert stalled([3e-3] + [2e-3 - 1e-9 * i for i in range(21)], 20, 1e-6)
+    assert not stalled([3e-3] + [2e-3 - 1e-7 * i for i in range(21)], 20, 1e-6)
+
+
+def test_a_long_trace_is_calibrated_in_two_stages_unless_told(run_cli, tmp_path, monkeypatch):
+    """A 0.5 s trace without --stages once ran the swarm over the whole 0.5 s (638 s for the
+    extended model): the swarm now runs over 25 ms and the polish over 0.5 s, as said."""
     monkeypatch.chdir(ROOT)
-    out = tmp_path / "calibrated_free_joint.toml"
-    r = run_cli("calibrate", "reference_data/mb_1mms_long.csv", "reference_data/mb_3mms_long.csv",
-                "--scenario", "configs/free_running.toml", "--stages", "0.025,0.5", "--out", out)
+    long = ROOT / "reference_data/mb_1mms_long.csv"
+    out = tmp_path / "p.toml"
+    r = run_cli("calibrate", long, "--iterations", "25", "--out", out)
     assert r.code == 0, r.err
-    assert out.read_text() == (ROOT / "configs/calibrated_free_joint.toml").read_text()
+    assert ("berth: the traces are 0.5 s long: the swarm runs over their first 25 ms, the "
+            "polish over all 0.5 s (as --stages 0.025,0.5; give --stages 0.5,0.5 for the swarm "
+            "over the whole traces)") in r.err
+    assert load_params(out).other["calibration"]["stages"] == [0.025, 0.5]
+    r = run_cli("calibrate", long, "--iterations", "2", "--no-polish", "--out", out)
+    assert r.code == 0, r.err
+    assert ("berth: warning: the traces are 0.5 s long: the swarm runs over all of them, which "
+            "is slow; --stages 0.025,0.5 runs it over 25 ms") in r.err

@@ -498,7 +498,7 @@ def test_force_unit_slip_warns_with_the_factor(run_cli, tmp_path, factor, unit, 
     import_trace(src, m).write(trace)
     res = run_cli("fit-contact", trace)
     assert res.code == 0
-    lines = res.err.splitlines()
+    lines = [x for x in res.err.splitlines() if not x.startswith("berth: scenario: the default")]
     assert len(lines) == 2 and lines[0].startswith("berth: warning: k_sx = ")
     assert f"N/m is {said} the 3.368e+07 N/m of [contact] of " in lines[0]
     assert lines[0].endswith(f"paper_1mms.toml (paper Table 5): is {read}?")

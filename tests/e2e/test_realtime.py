@@ -64,3 +64,42 @@ def test_simulate_fixed_writes_the_trace_on_the_reference_grid(run_cli, free_par
     assert (s["solver"], s["substeps"], s["steps"]) == ("fixed", 20, 500)
     sim, ref = read_trace(out), read_trace(TRACE)
     assert (sim.t == ref.t).all()
+
+
+def test_a_trace_calibrated_file_is_refused_saying_what_the_rig_needs(run_cli, tmp_path):
+    """realtime and export fmu once blamed a --penetration option neither command has."""
+    trace_fit = ROOT / "configs/calibrated_1mms.toml"  # calibrated trace-driven
+    for command in (("realtime",), ("export", "fmu", "--out", tmp_path / "x.fmu")):
+        result = run_cli(*command, "--params", trace_fit, "--trace", TRACE)
+        name = "berth " + " ".join(command[:2] if command[0] == "export" else command)
+        assert_user_error(result, f"{trace_fit}: calibrated with the clamp forces trace-driven "
+                          f"(penetration = 'trace'); {name} runs the free-running model, which "
+                          "needs a free-running calibration: make one with berth calibrate "
+                          "TRACE --scenario S.toml --penetration model")
+        assert "--penetration model was given" not in result.err
+    assert not (tmp_path / "x.fmu").exists()
+
+
+def test_the_fmu_and_realtime_say_where_each_parameter_group_came_from(run_cli, tmp_path):
+    """A parameter file with only [contact] once gave an FMU with the paper's Table 4 arm
+    without a word."""
+    contact = tmp_path / "contact.toml"
+    contact.write_text("[contact]\nk_sx = 3.3682e7\nc_sx = 2.079\nk_dx = 3.126e7\n"
+                       "c_dx = 1.9297\nalpha = 6.17e-8\n")
+    scenario = ROOT / "configs/free_running.toml"
+    said = (f"arm from {scenario} [extended] (not in {contact}), contact from {contact} "
+            f"[contact], friction from {scenario} [friction], geometry from {scenario} "
+            "[geometry]").replace(str(ROOT) + "/", "")
+    result = run_cli("realtime", "--params", contact, "--scenario", scenario, "--trace", TRACE,
+                     "--steps", "10")
+    assert result.code == 0, result.err
+    assert f"parameters: {said}" in result.out.replace(str(ROOT) + "/", "")
+    fmu = tmp_path / "c.fmu"
+    result = run_cli("export", "fmu", "--params", contact, "--scenario", scenario, "--trace",
+                     TRACE, "--out", fmu)
+    assert result.code == 0, result.err
+    assert f"berth: parameters: {said}" in result.err.replace(str(ROOT) + "/", "")
+    import zipfile
+
+    description = zipfile.ZipFile(fmu).read("modelDescription.xml").decode()
+    assert said.replace(str(ROOT) + "/", "") in description.replace(str(ROOT) + "/", "")

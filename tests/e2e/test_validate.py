@@ -135,8 +135,9 @@ def fake_validation(reference: Trace, model: Trace) -> Validation:
     run = ModelRun(model, "kernel", 0.0)
     m = Model("paper", "paper (eq. 7)", "test", ParameterSet(()), ("kernel",),
               lambda tr, s, pen: run)
-    result = ModelResult(m, (Evaluation(0, "trace", run, score(reference, model), {}),), [])
-    return Validation(load_scenario(SCENARIO), None, reference, (), "kernel", 1, [result])
+    result = ModelResult(m, (Evaluation(0, "trace", run, score(reference, model), {}, run),), [])
+    return Validation(load_scenario(SCENARIO), None, reference, (), "kernel", 1, [result],
+                      (reference,))
 
 
 def test_table_formats():
@@ -537,7 +538,9 @@ def test_a_trace_is_validated_with_the_scenario_its_meta_names(run_cli, tmp_path
     shutil.copy(MB3, bare)
     r = run_cli("validate", bare, "--solvers", "kernel", "--repeats", "1")
     assert r.code == 0, r.err
-    assert "berth: scenario" not in r.err  # the console output names what it used:
+    # stderr says which scenario and why; the console output names the parameters
+    assert "berth: scenario: the default configs/paper_1mms.toml" in r.err
+    assert "since bare.csv names none" in r.err
     assert "parameters: `" in r.out and "calibrated_1mms.toml" in r.out
 
 
