@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 
 from berthcli.errors import BerthError, show
+from berthcli.io.paths import REPO_ROOT, find_input
 from berthcli.io.tomlcheck import Table, read_toml
 from berthcli.models.params import TOML_GROUPS, ExtendedArm, Geometry, Jaw, LPMParams
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 SOLVER_NAMES = (
     "ode23", "ode45", "ode78", "ode113", "ode15s", "ode23s", "ode23t", "ode23tb", "kernel",
 )  # fmt: skip
@@ -208,14 +208,9 @@ def _read_contact_law(t: Table) -> dict[str, float]:
 
 
 def find_config(path: Path | str) -> Path:
-    """A configuration file as given; a relative path that does not exist from the current
-    folder but does from the project's folder is the project's (``--scenario
-    configs/paper_3mms.toml`` works from anywhere, as the default scenario does)."""
-    path = Path(path)
-    if path.is_absolute() or path.exists():
-        return path
-    shipped = REPO_ROOT / path
-    return shipped if shipped.is_file() else path
+    """A configuration file as given, or the project's of that relative name
+    (:func:`berthcli.io.paths.find_input`, the resolver of every bundled input)."""
+    return find_input(path)
 
 
 def load_scenario(path: Path | str | None = None) -> Scenario:
@@ -500,8 +495,9 @@ def penetration_for(pf: ParamFile | None, requested: str | None, scenario: Scena
 
 
 def load_params(path: Path | str) -> ParamFile:
-    """Read a parameter file; each section present is validated like the scenario's."""
-    path = Path(path)
+    """Read a parameter file; each section present is validated like the scenario's (a
+    relative path is looked for as :func:`find_config` says)."""
+    path = find_config(path)
     root = Table(read_toml(path), path)
     arm = contact = None
     if root.has("arm"):

@@ -1036,10 +1036,12 @@ def import_trace(
     one-line message naming the file and the row/column or key for any bad input; nothing is
     written here (the caller writes the trace, atomically).
     """
-    src = Path(source)
+    from berthcli.io.paths import find_input
+
+    src = find_input(source)
     if window is not None and auto_window:
         raise BerthError("--window and --auto-window: give one or the other")
-    spec = load_map(map_file) if map_file is not None else canonical_map()
+    spec = load_map(find_input(map_file)) if map_file is not None else canonical_map()
     require_file(src)
     try:
         with src.open("rb") as fh:

@@ -193,9 +193,13 @@ def read_trace(path: Path | str) -> Trace:
 
     The body is parsed by numpy's typed reader when it holds only number characters (peak
     memory about 0.7x the file: the float table and its transpose); anything else is read row
-    by row in a streaming pass that names the row and column of the first bad cell.
+    by row in a streaming pass that names the row and column of the first bad cell. A relative
+    path not found from the current folder is looked for in the project's
+    (:func:`berthcli.io.paths.find_input`), as scenarios and parameter files are.
     """
-    path = Path(path)
+    from berthcli.io.paths import find_input
+
+    path = find_input(path)
     require_file(path)
     try:
         names, offset = _read_header(path)
