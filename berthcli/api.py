@@ -83,15 +83,26 @@ def read_trace(path: PathLike) -> Trace:
 # ---------------------------------------------------------------------------------------------
 def import_trace(
     source: PathLike, map_file: PathLike | None = None, *, window: Window | None = None,
-    auto_window: bool = False,
+    auto_window: bool = False, scenario: PathLike | None = None, params: PathLike | None = None,
 ) -> Trace:
     """A multibody export (CSV, MATLAB .mat, tab-separated) as a canonical SI trace; its
-    ``meta["warnings"]`` says what the import noticed. ``trace.write(path)`` writes it."""
+    ``meta["warnings"]`` says what the import noticed, ``meta["import_checks"]`` what it
+    checked. ``scenario``: also hold the trace to its masses (total momentum, the target's
+    force balance); ``params``: to its [contact] law. ``trace.write(path)`` writes it."""
+    from berthcli.io.config import load_params, load_scenario
     from berthcli.io.importer import import_trace as run
+    from berthcli.io.inputs import expected
 
     if window is not None and auto_window:
         raise BerthError("--window and --auto-window: give one or the other")
-    return run(Path(source), _path(map_file), window=window, auto_window=auto_window)
+    sc = load_scenario(Path(scenario)) if scenario is not None else None
+    pf = load_params(Path(params)) if params is not None else None
+    if pf is not None and pf.contact is None:
+        raise BerthError(f"--params: {pf.path} has no [contact] section (the law import checks "
+                         "the forces against)")
+    wanted = expected(sc, pf) if sc is not None or pf is not None else None
+    return run(Path(source), _path(map_file), window=window, auto_window=auto_window,
+               expected=wanted)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -142,9 +153,20 @@ class ContactFitResult:
         return report.summary(self.fit, trace=self.where)
 
     def table(self) -> str:
+        from berthcli.fit.consistency import times
+        from berthcli.fit.contact import against_reference
+        from berthcli.io.config import display_path
         from berthcli.report import contact_fit as report
 
-        return report.markdown_table(self.fit, trace=self.where, alpha_source=self.alpha_source)
+        c = self.scenario.contact
+        ratio = against_reference(self.fit, {"k_sx": c.k_sx, "k_dx": c.k_dx})
+        reference = (f"Against the [contact] of {display_path(self.scenario.path)} (the paper's "
+                     "Table 5 in the bundled scenarios): "
+                     + ", ".join(f"k_{clamp} {times(r)}" for clamp, r in ratio.items())
+                     + " (information only: the trace's units are checked against the "
+                     "scenario's masses)")
+        return report.markdown_table(self.fit, trace=self.where, alpha_source=self.alpha_source,
+                                     reference=reference)
 
 
 def fit_contact(
@@ -180,9 +202,7 @@ def fit_contact(
     why = refusal(fit, derived, where=str(trace))
     if why is not None:  # valid data, but no spring-damper fits it: a failed computation
         raise ComputationError(why)
-    reference = {"k_sx": sc.contact.k_sx, "k_dx": sc.contact.k_dx}
-    warned = fit_warnings(fit, reference, f"[contact] of {sc.path}",
-                          tr.meta.get("source_units") or {}, derived)
+    warned = inputs.warnings + fit_warnings(fit, derived)
     return ContactFitResult(fit, tr, sc, source, warned, not_a_fit(fit), inputs.note)
 
 
@@ -318,7 +338,7 @@ def _calibrate(
     from berthcli.fit.calibrate import calibrate as run
     from berthcli.fit.calibrate import fit_quality, with_contact
     from berthcli.fit.metrics import CHANNELS, NORMALISE
-    from berthcli.io.inputs import command_inputs, with_penetration
+    from berthcli.io.inputs import checked, command_inputs, with_penetration
     from berthcli.io.traces import read_trace
 
     for option, value, allowed in (("--normalise", normalise, NORMALISE),
@@ -337,11 +357,13 @@ def _calibrate(
             if given:
                 raise BerthError(f"--stages: the stages set the windows and the polish; drop "
                                  f"{option}")
-        full = [read_trace(p) for p in paths] if paths else [read_trace(sc.trace)]
-        refs, long_traces = ([t.window(t.t[0], t.t[0] + span, where="--stages") for t in full]
-                             for span in stages)
+        full = refs  # TRACE arguments as read (no --window): the whole traces
+        if not paths:
+            full = [read_trace(sc.trace)]
+            inputs.warnings.extend(checked(full[0], sc, pf))
+        refs, long_traces = ([t.first(span, where="--stages") for t in full] for span in stages)
     sc, source = with_contact(sc, refs, pf.contact if pf is not None else None)
-    warned = []
+    warned = list(inputs.warnings)
     cal = run(sc, refs, model=model, particles=particles, iterations=iterations, stall=stall,
               ftol=ftol, seed=seed, normalise=normalise, channels=channels, restarts=restarts,
               polish=polish, progress=progress, long_traces=long_traces)
@@ -442,6 +464,7 @@ def identify(
     chosen = model_for(pf, model, sc)
     result = identifiability_of(sc, inputs.traces, chosen, starts, seed)
     result["params"] = display_path(pf.path) if pf is not None else None
+    result["warnings"] = inputs.warnings
     return result
 
 
@@ -457,6 +480,7 @@ class SimulationResult:
     model: str
     penetration: str
     note: str | None
+    warnings: list[str] = field(default_factory=list)  # the reference trace's physics checks
 
     def write(self, out: PathLike) -> None:
         """The simulated trace as a canonical CSV with its meta."""
@@ -471,20 +495,21 @@ class SimulationResult:
 
 def _run_inputs(trace: PathLike | None, scenario: PathLike | None, params: PathLike | None,
                 model: str | None, penetration: str | None):
-    """Scenario (with the parameter file and the clamp force source), reference trace, model
-    and note of one run: the choices of docs/cli.md, "berth simulate"."""
+    """Scenario (with the parameter file and the clamp force source), reference trace, model,
+    note and the trace's warnings of one run: the choices of docs/cli.md, "berth simulate"."""
     from berthcli.io.config import model_for, penetration_for
     from berthcli.io.inputs import command_inputs, scenario_and_params, with_penetration
 
     _choice("--model", model, MODELS)
-    reference, note = None, None
+    reference, note, warned = None, None, []
     if trace is not None:
         inputs = command_inputs(_path(scenario), _path(params), [Path(trace)], None)
         sc, pf, (reference,), note = inputs.scenario, inputs.params, inputs.traces, inputs.note
+        warned = inputs.warnings
     else:
         sc, pf = scenario_and_params(_path(scenario), _path(params))
     sc = with_penetration(sc, penetration_for(pf, penetration, sc))
-    return sc, reference, model_for(pf, model, sc), note
+    return sc, reference, model_for(pf, model, sc), note, warned
 
 
 def simulate(
@@ -504,10 +529,11 @@ def simulate(
     """
     from berthcli.simulation import simulate as run
 
-    sc, reference, chosen, note = _run_inputs(trace, scenario, params, model, penetration)
+    sc, reference, chosen, note, warned = _run_inputs(trace, scenario, params, model,
+                                                      penetration)
     sim, result = run(sc, reference, solver=solver, t_end=t_end, model=chosen, step=step,
                       substeps=substeps)
-    return SimulationResult(sim, result, chosen, sc.contact.penetration, note)
+    return SimulationResult(sim, result, chosen, sc.contact.penetration, note, warned)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -524,6 +550,7 @@ class FreeRunning:
     params: Path | None
     trace: Path | None
     note: str | None
+    warnings: list[str] = field(default_factory=list)  # the trace's physics checks
 
 
 def free_running(
@@ -535,9 +562,9 @@ def free_running(
     model's own (a parameter file calibrated with another source is refused)."""
     from berthcli.simulation import setup
 
-    sc, reference, chosen, note = _run_inputs(trace, scenario, params, model, "model")
+    sc, reference, chosen, note, warned = _run_inputs(trace, scenario, params, model, "model")
     run = setup(sc, reference, model=chosen, penetration="model")
-    return FreeRunning(run, sc, chosen, _path(params), _path(trace), note)
+    return FreeRunning(run, sc, chosen, _path(params), _path(trace), note, warned)
 
 
 @dataclass
@@ -548,6 +575,7 @@ class RealtimeResult:
     times: Any  # berthcli.realtime.StepTimes
     accuracy: Any  # berthcli.realtime.Accuracy
     note: str | None
+    warnings: list[str] = field(default_factory=list)  # the trace's physics checks
 
     def summary(self) -> dict[str, Any]:
         t = self.times
@@ -593,7 +621,7 @@ def realtime(
     problem = free.setup.problem
     acc = rt.accuracy(problem, step, substeps)
     times = rt.time_steps(problem, step, substeps, steps)
-    return RealtimeResult(free.model, times, acc, free.note)
+    return RealtimeResult(free.model, times, acc, free.note, free.warnings)
 
 
 def export_fmu(
@@ -621,8 +649,9 @@ def export_fmu(
     source = f"the first sample of {free.trace.name}" if free.trace else "the scenario"
     what = (f"berth free-running {free.model} LPM ({free.scenario.name}), parameters "
             f"{Path(params).name}, initial state from {source}")
-    return fmu.export(run.problem.p, run.problem.y0, run.origin, free.model, float(t[0]),
-                      float(t_end), step, substeps, Path(out), what)
+    exported = fmu.export(run.problem.p, run.problem.y0, run.origin, free.model, float(t[0]),
+                          float(t_end), step, substeps, Path(out), what)
+    return replace(exported, warnings=free.warnings)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -716,7 +745,8 @@ def validate(
                                               penetration=penetration)
     results = [val.validate(c.scenario, c.reference, c.params, c.holdouts, names, repeats,
                             progress) for c in chosen]
-    return ValidationRun(results, chosen, every, [w for v in results for w in v.warnings])
+    return ValidationRun(results, chosen, every, [w for c in chosen for w in c.warnings]
+                         + [w for v in results for w in v.warnings])
 
 
 # ---------------------------------------------------------------------------------------------

@@ -276,22 +276,38 @@ def import_cmd(
         typer.Option("--auto-window", help="Start at the first sample where a normal force "
                      "exceeds the floor."),
     ] = False,
+    scenario: Annotated[
+        Path | None,
+        typer.Option("--scenario", parser=input_path("--scenario"),
+                     help="Scenario TOML whose masses the trace must keep: its total momentum "
+                     "and the target's force balance are checked."),
+    ] = None,
+    params: Annotated[
+        Path | None,
+        typer.Option("--params", parser=input_path("--params"),
+                     help="Parameter TOML whose [contact] k, c the trace's forces must follow "
+                     "on its own penetrations."),
+    ] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Bring a multibody trace into the canonical SI format (docs/formats.md)."""
     from berthcli import api
     from berthcli.io.atomic import check_output
 
-    check_output("--out", out, [source, map_file])
+    check_output("--out", out, [source, map_file, scenario, params])
     trace = api.import_trace(source, map_file, window=parse_window(window),
-                             auto_window=auto_window)
+                             auto_window=auto_window, scenario=scenario, params=params)
     trace.write(out)
     warn(trace.meta["warnings"])
     t0, t1 = trace.span
-    wrote(f"wrote {out}: {len(trace)} samples, t = {t0:.6g} to {t1:.6g} s")
+    checks = trace.meta["import_checks"]
+    unchecked = "" if scenario is not None else "; not momentum or force balance (no --scenario)"
+    wrote(f"wrote {out}: {len(trace)} samples, t = {t0:.6g} to {t1:.6g} s; checked "
+          f"{', '.join(checks)}{unchecked}")
     if json_out:
         emit_json({"out": str(out), "samples": len(trace), "t0": t0, "t1": t1,
-                   "columns": list(trace.data), "warnings": list(trace.meta["warnings"])})
+                   "columns": list(trace.data), "warnings": list(trace.meta["warnings"]),
+                   "checks": list(checks)})
 
 
 # --------------------------------------------------------------------------------------------
@@ -526,6 +542,7 @@ def identify_cmd(
     result = api.identify(traces, scenario=scenario, params=params, model=model,
                           penetration=penetration, window=parse_window(window), starts=starts,
                           seed=seed)
+    warn(result["warnings"])
     if json_out:
         emit_json({"identifiability": result})
     else:
@@ -584,6 +601,7 @@ def simulate_cmd(
                        t_end=t_end, model=model, penetration=penetration, step=step,
                        substeps=substeps)
     run.write(out)
+    warn(run.warnings)
     say(run.note)  # only once the run succeeded: bad input gets its one line and nothing else
     summary = {**run.summary(), "out": str(out)}
     if json_out:
@@ -635,6 +653,7 @@ def realtime_cmd(
 
     run = api.realtime(trace=trace, scenario=scenario, params=params, model=model, step=step,
                        substeps=substeps, steps=steps)
+    warn(run.warnings)
     say(run.note)
     if json_out:
         emit_json(run.summary())
@@ -675,6 +694,7 @@ def export_fmu_cmd(
     check_output("--out", out, [trace, params, scenario])
     fmu = api.export_fmu(out, params=params, trace=trace, scenario=scenario, model=model,
                          step=step, substeps=substeps)
+    warn(fmu.warnings)
     wrote(f"wrote {out}: {fmu.identifier}, {len(fmu.variables)} variables")
     if json_out:
         emit_json({"out": str(out), "identifier": fmu.identifier, "guid": fmu.guid,
@@ -905,6 +925,7 @@ def campaign_validate_cmd(
 
         check_owned("--out", out)
     env = api.campaign_validate(dir, params=params, scenario=scenario)
+    warn(env.warnings)
     from berthcli.campaign.envelope import summary
     from berthcli.report import envelope as report
 

@@ -556,9 +556,14 @@ def validate(
         def progress(message: str) -> None:
             report(f"{name}: {message}")
 
+    from berthcli.io.inputs import checked
+
     results = []
     traces = (reference, *holdouts)
     longs = [long_trace(t) for t in traces]
+    for t, long in zip(traces, longs, strict=True):  # a sibling read here: held to the same
+        if long is not None and long is not t:
+            warnings = [*warnings, *checked(long, scenario, params)]
     free = scenario.geometry is not None and scenario.geometry.jaws is not None
     for model in models_for(scenario, params):
         evaluations = []
@@ -604,6 +609,7 @@ class Case:
     reference: Trace
     holdouts: tuple[Trace, ...]
     note: str | None = None  # where the scenario came from, when the command line did not say
+    warnings: tuple[str, ...] = ()  # the traces' physics checks (berthcli/io/physics.py)
 
 
 def single_case(
@@ -616,16 +622,21 @@ def single_case(
     """One scenario as the command line names it: ``--scenario`` (default the one the TRACE's
     meta names, else the bundled 1 mm/s case, :func:`berthcli.io.inputs.command_inputs`); the
     parameters of :func:`with_validated_params`; TRACE, or the scenario's own trace cut to its
-    window; each ``--holdout`` over its own span."""
-    from berthcli.io.inputs import command_inputs
+    window; each ``--holdout`` over its own span. Every trace is held to the scenario's masses
+    and the parameter file's contact law (:func:`berthcli.io.inputs.checked`)."""
+    from berthcli.io.inputs import checked, command_inputs
     from berthcli.io.traces import read_trace
 
     inputs = command_inputs(scenario, params, [trace] if trace is not None else None, window)
     sc, pf = inputs.scenario, inputs.params
+    warned = list(inputs.warnings)
     if pf is None:
         sc, pf = with_validated_params(sc, None)
-    return Case(sc, pf, inputs.traces[0], tuple(read_trace(h) for h in holdouts or []),
-                inputs.note)
+        if pf is not None:  # the scenario's shipped file: its contact law too
+            warned += checked(inputs.traces[0], None, pf)
+    read = tuple(read_trace(h) for h in holdouts or [])
+    warned += [w for h in read for w in checked(h, sc, pf)]
+    return Case(sc, pf, inputs.traces[0], read, inputs.note, tuple(warned))
 
 
 def bundled_cases() -> list[Case]:
@@ -633,15 +644,18 @@ def bundled_cases() -> list[Case]:
     cross hold-out (each scenario's parameters on the next scenario's trace: the 1 mm/s
     parameters on the 3 mm/s trace and back) and the blind case, which no choice has seen
     (:data:`BLIND_SCENARIO`)."""
-    from berthcli.io.inputs import scenario_trace
+    from berthcli.io.inputs import checked, scenario_trace
 
     loaded = []
     for relative in BUNDLED_SCENARIOS:
         sc, pf = with_validated_params(load_scenario(bundled(relative)), None)
-        loaded.append((sc, pf, scenario_trace(sc)))
-    blind = scenario_trace(load_scenario(bundled(BLIND_SCENARIO)))
+        ref = scenario_trace(sc)
+        loaded.append((sc, pf, ref, checked(ref, sc, pf)))
+    blind_sc = load_scenario(bundled(BLIND_SCENARIO))
+    blind = scenario_trace(blind_sc)
+    warned = checked(blind, blind_sc)
     cases = []
-    for i, (sc, pf, ref) in enumerate(loaded):
+    for i, (sc, pf, ref, ref_warned) in enumerate(loaded):
         other = (loaded[(i + 1) % len(loaded)][2],) if len(loaded) > 1 else ()
-        cases.append(Case(sc, pf, ref, (*other, blind)))
+        cases.append(Case(sc, pf, ref, (*other, blind), warnings=tuple(ref_warned + warned)))
     return cases

@@ -65,6 +65,7 @@ class Envelope:
     sources: tuple[str, ...]
     factor_names: list[str]
     cases: list[CaseResult]
+    warnings: list[str] = field(default_factory=list)  # the traces' physics checks
 
     @property
     def scored(self) -> list[CaseResult]:
@@ -122,6 +123,7 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
              param_file: ParamFile | None = None) -> Envelope:
     """Score a parameter file on the finished cases of a campaign folder (``cases``: only
     these); a failed case is listed, not scored."""
+    from berthcli.io.inputs import checked
     from berthcli.io.traces import read_trace
 
     folder = Path(folder)
@@ -143,7 +145,7 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
     wanted = cases if cases is not None else [c["case"] for c in record["cases"]]
     free = base.geometry is not None and base.geometry.jaws is not None
     sources = ("trace", "model") if free else ("trace",)
-    results, labels = [], {}
+    results, labels, warned = [], {}, []
     for name in wanted:
         row = rows.get(name)
         if row is None:
@@ -155,6 +157,7 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
             continue
         trace = read_trace(folder / row["trace"])
         sc = case_scenario(base, factors)
+        warned += checked(trace, sc, pf)
         result = CaseResult(name, factors, "ok")
         for model in models_of(sc, pf):
             labels[model.key] = model.label
@@ -163,7 +166,8 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
                 result.scores[(model.key, source)] = CaseScores(
                     score(trace, run.trace), horizon_scores(trace, run.trace, HORIZONS))
         results.append(result)
-    return Envelope(folder, record, base, pf, list(labels.items()), sources, names, results)
+    return Envelope(folder, record, base, pf, list(labels.items()), sources, names, results,
+                    warned)
 
 
 def summary(env: Envelope) -> dict[str, Any]:

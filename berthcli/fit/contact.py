@@ -39,9 +39,11 @@ least-squares fit uses every sample that passes the first two (it has no denomin
 What physics allows of the result (:func:`refusal`, :func:`warnings`): eq. (10) with k <= 0 or
 c < 0 is no spring-damper, and a force fit with R² below -1 (residuals more than twice the
 force's own variance) describes nothing; ``berth fit-contact`` refuses either in one line that
-says why, before printing or writing anything (exit 1: the trace is valid, the fit fails). A
-fitted k 300× or more off the scenario's Table 5 k is what a 1000× unit slip at import (fn in
-N read as kN, pen in mm read as um) gives, within a factor 3: a warning naming the factor.
+says why, before printing or writing anything (exit 1: the trace is valid, the fit fails).
+A unit slip of the forces is not judged here but where the trace meets the scenario
+(berthcli/io/physics.py: the target's force balance under the scenario's masses); the fitted k
+against the scenario's Table 5 k (:func:`against_reference`) is information only, since the
+trace's contact law need not be the paper's.
 """
 
 from __future__ import annotations
@@ -410,7 +412,6 @@ def _as_arrays(
 # what physics allows of a fit
 # --------------------------------------------------------------------------------------------
 R2_FLOOR = -1.0  # a force fit with R² below this (RSS > 2 × the force's own variance) is refused
-K_FACTOR_WARN = 300.0  # k this many times off the scenario's (a 1000× unit slip within ±3×)
 
 
 def _fits(fit: ContactFit) -> list[tuple[str, str, float, float, float | None]]:
@@ -465,38 +466,23 @@ def refusal(fit: ContactFit, derived: Mapping[str, Any], where: str = "trace") -
     return None
 
 
-def warnings(
-    fit: ContactFit, reference: Mapping[str, float], source: str,
-    source_units: Mapping[str, str], derived: Mapping[str, Any],
-) -> list[str]:
-    """Warnings on a fit that passed :func:`refusal`: a k :data:`K_FACTOR_WARN` or more times
-    off the scenario's (``reference``: ``k_sx``, ``k_dx``; ``source`` names them), with the
-    units the trace's meta says fn and pen were read in and the units that factor points to;
-    and a least-squares c resting on a derived rate whose estimated R² is below 0.9 (or
-    unknown)."""
-    from berthcli.fit.consistency import times
+def warnings(fit: ContactFit, derived: Mapping[str, Any]) -> list[str]:
+    """Warnings on a fit that passed :func:`refusal`: a least-squares c resting on a derived
+    rate whose estimated R² is below 0.9 (or unknown)."""
     from berthcli.fit.derivative import TRUSTED_R2
-    from berthcli.io.units import fitting_unit, lookup
 
     out = []
     for clamp in CLAMPS:
         cf = fit.clamps[clamp]
-        k_ref = reference[f"k_{clamp}"]
-        factor = cf.k / k_ref
-        if max(factor, 1.0 / factor) >= K_FACTOR_WARN:
-            guesses = []
-            for column, by in ((f"fn_{clamp}", 1.0 / factor), (f"pen_{clamp}", factor)):
-                unit = lookup(source_units.get(column, ""))
-                fits = fitting_unit(unit.dimension, float(unit.factor) * by) if unit else None
-                if fits:
-                    guesses.append(f"{column} in {fits} (read as {unit.symbol})")
-            hint = (f": is {' or '.join(guesses)}?" if guesses
-                    else ": a unit slip at import (fn or pen) would do this")
-            out.append(f"k_{clamp} = {cf.k:.4g} N/m is {times(factor)} the {k_ref:.4g} N/m of "
-                       f"{source} (paper Table 5){hint}")
         d = derived.get(f"pen_rate_{clamp}")
         r2 = d.get("r2_estimate") if d else None
         if cf.lsq is not None and d and (r2 is None or r2 < TRUSTED_R2):
             out.append(f"c_{clamp} = {cf.lsq.c:.4g} N s/m rests on {_rate_origin(clamp, derived)}:"
                        " treat it as uncertain")
     return out
+
+
+def against_reference(fit: ContactFit, reference: Mapping[str, float]) -> dict[str, float]:
+    """k of each clamp over the reference's (the scenario's [contact], the paper's Table 5):
+    information for the report, not a check."""
+    return {clamp: fit.clamps[clamp].k / reference[f"k_{clamp}"] for clamp in CLAMPS}

@@ -27,7 +27,7 @@ import subprocess
 import tempfile
 import uuid
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -314,6 +314,7 @@ class ExportedFMU:
     identifier: str
     guid: str
     variables: list[Variable]
+    warnings: list[str] = field(default_factory=list)  # the trace's physics checks (api)
 
 
 def export(p: np.ndarray, x0: np.ndarray, origin: np.ndarray, model: str, t0: float,

@@ -102,8 +102,14 @@ Physics checks (on the whole converted source; a unit slip leaves every number f
       milliseconds (t in s read as ms, with velocities read in mm/ms, passes the rate check
       but turns the bundled 25 ms contact into 25 µs). A long contact is not judged: a 25 ms
       contact read as 25 s is still a physical berthing hold.
-    * The force against k·δ needs a contact law, which the import does not know: ``berth
-      fit-contact`` compares the fitted k with the scenario's Table 5 k (berthcli/fit/contact.py).
+    * With ``--scenario`` (masses) and ``--params`` (a [contact] law), the balances of
+      berthcli/io/physics.py, which every command runs where a trace meets a scenario: the total
+      momentum under the scenario's masses (a drift over 10 % refused, over 1 % warned), the
+      target's x momentum against the impulse of fn_sx − fn_dx (3× off refused naming the force
+      unit that would fit, 1.5× warned), each clamp's force against k·δ + c·δ̇ (refused off by
+      more than 3 standard errors and 1.5×, naming the penetration unit that would fit). A
+      force or penetration unit slip leaves every rate check above intact; without a scenario
+      the import says that it did not check them. ``meta["import_checks"]`` lists what ran.
 
 Warnings are returned in the trace's ``meta["warnings"]`` (also written to the sidecar); the
 command prints them as ``berth: warning: ...``.
@@ -123,6 +129,7 @@ import numpy as np
 from berthcli import __version__
 from berthcli.errors import BerthError, is_file, require_file, show
 from berthcli.io import units as units_mod
+from berthcli.io.physics import Expected, check_balances
 from berthcli.io.tomlcheck import Table, read_toml
 from berthcli.io.traces import (
     COLUMNS,
@@ -927,8 +934,10 @@ def _unit_scaled(mapping: dict[str, Any], c: str, by: float) -> str | None:
     return units_mod.fitting_unit(unit.dimension, float(unit.factor) * by)
 
 
-def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any]) -> list[str]:
+def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any]
+                 ) -> tuple[list[str], int]:
     """Refuse a rate that is a unit slip off the slope of its position; warn at a smaller factor.
+    Returns the warnings and how many pairs were judged.
 
     Every pair (position, rate) the source holds is fitted (berthcli/fit/consistency.py). When every
     judged pair is off in the same direction the time unit is the likely cause and the message
@@ -967,7 +976,7 @@ def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any]
         f"{c.r2:.1%} of {c.position}): too far off for noise, too close for a unit slip; is a "
         "column mapped to the wrong signal?"
         for c in judged if off(c, WARN_FACTOR)
-    ]
+    ], len(judged)
 
 
 def _duration(seconds: float) -> str:
@@ -1028,13 +1037,17 @@ def import_trace(
     *,
     window: tuple[float, float] | None = None,
     auto_window: bool = False,
+    expected: Expected | None = None,
 ) -> Trace:
     """Read ``source`` through ``map_file`` (or as a canonical SI table) into a canonical Trace.
 
     ``window`` crops to T0 <= t <= T1 (seconds, after the time offset); ``auto_window`` starts at
-    the first sample where a normal force exceeds the floor. Raises :class:`BerthError` with a
-    one-line message naming the file and the row/column or key for any bad input; nothing is
-    written here (the caller writes the trace, atomically).
+    the first sample where a normal force exceeds the floor. ``expected`` (the masses of
+    ``--scenario``, the contact law of ``--params``) adds the momentum, force-balance and
+    contact-law checks of berthcli/io/physics.py. Raises :class:`BerthError` with a one-line
+    message naming the file and the row/column or key for any bad input; nothing is written
+    here (the caller writes the trace, atomically). ``meta["import_checks"]`` says what was
+    checked.
     """
     from berthcli.io.paths import find_input
 
@@ -1094,10 +1107,17 @@ def import_trace(
                          f"{u})")
 
     notes = [spec.notes] if spec.notes else []
-    warnings = _check_rates(src, data, mapping)
+    warnings, judged = _check_rates(src, data, mapping)
     missing = [c for c in PEN_RATE_COLUMNS if c not in data]
     derived, derive_warnings = _derive_rates(src, spec, raw, data, missing) if missing else ({}, [])
     warnings += derive_warnings + _check_contact(spec, data, mapping)
+    checks = [f"rates against positions ({judged} pairs judged)", "contact duration"]
+    if expected is not None:
+        read_in = {c: (m["unit"], m["unit_from"]) for c, m in mapping.items() if "unit" in m}
+        read_in |= {c: ("m/s", "derived at import") for c in derived}
+        balance_warnings, balances = check_balances(str(src), data, expected, read_in)
+        warnings += balance_warnings
+        checks += balances
     for c, d in derived.items():
         mapping[c] = {"derived_from": d["from"], "method": d["method"]}
         r2 = "not measurable" if d["r2_estimate"] is None else f"{d['r2_estimate']:.3f}"
@@ -1123,6 +1143,7 @@ def import_trace(
         "source_units": source_units,
         "time_offset_s": spec.time_offset,
         "derived": derived,
+        "import_checks": checks,
         "window": None,
         "window_from": None,
         "notes": notes,

@@ -3,12 +3,14 @@
 ``--scenario`` defaults to the scenario the given trace names in its meta (the generator and
 ``berth simulate`` record it), else to the bundled 1 mm/s case; a TRACE argument overrides the
 scenario's trace, and then the window is the trace's own span unless ``--window`` is given. The
-scenario's own trace is cut to the scenario's window.
+scenario's own trace is cut to the scenario's window. Every trace is held to the scenario's
+masses and the parameter file's contact law before any work (:func:`checked`,
+berthcli/io/physics.py): a contradiction is refused, a smaller disagreement is a warning.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from berthcli.errors import BerthError
@@ -21,18 +23,21 @@ from berthcli.io.config import (
     load_params,
     load_scenario,
 )
+from berthcli.io.physics import Expected, check_balances, trace_units
 from berthcli.io.traces import Trace, read_trace
 
 
 @dataclass(frozen=True)
 class Inputs:
-    """A command's scenario (parameter file applied), the file, its traces, and a note saying
-    where the scenario came from when the command line did not name it (None otherwise)."""
+    """A command's scenario (parameter file applied), the file, its traces, a note saying
+    where the scenario came from when the command line did not name it (None otherwise), and
+    the warnings of the physics checks (:func:`checked`)."""
 
     scenario: Scenario
     params: ParamFile | None
     traces: list[Trace]
     note: str | None = None
+    warnings: list[str] = field(default_factory=list)
 
 
 def scenario_and_params(
@@ -96,9 +101,31 @@ def command_inputs(
             note = ("scenario: the default configs/paper_1mms.toml (the traces name different "
                     "scenarios; give --scenario to choose)")
     sc, pf = scenario_and_params(scenario, params)
-    if read:
-        return Inputs(sc, pf, [t.window(*window) for t in read] if window else read, note)
-    return Inputs(sc, pf, [scenario_trace(sc, window)], note)
+    if not read:
+        read, window = [scenario_trace(sc, window)], None
+    warnings = [w for t in read for w in checked(t, sc, pf)]
+    return Inputs(sc, pf, [t.window(*window) for t in read] if window else read, note, warnings)
+
+
+def expected(scenario: Scenario | None, params: ParamFile | None = None) -> Expected:
+    """What a trace is held to: the scenario's masses, the parameter file's [contact] law."""
+    law = None
+    if params is not None and params.contact is not None:
+        law = {k: getattr(params.contact, k) for k in ("k_sx", "c_sx", "k_dx", "c_dx")}
+    return Expected(
+        scenario.masses if scenario is not None else None,
+        display_path(scenario.path) if scenario is not None else "",
+        law, display_path(params.path) if params is not None and params.path else "")
+
+
+def checked(trace: Trace, scenario: Scenario | None, params: ParamFile | None = None
+            ) -> list[str]:
+    """The warnings of a trace held to the scenario's masses and the parameter file's contact
+    law (momentum, the target's force balance, k·δ + c·δ̇); a contradiction raises."""
+    where = str(trace.path) if trace.path is not None else "trace"
+    warnings, _ = check_balances(where, trace.data, expected(scenario, params),
+                                 trace_units(trace.meta))
+    return warnings
 
 
 def scenario_trace(scenario: Scenario, window: tuple[float, float] | None = None) -> Trace:

@@ -122,6 +122,16 @@ class Trace:
         meta["window"] = [float(t[keep][0]), float(t[keep][-1])]
         return Trace({c: v[keep] for c, v in self.data.items()}, meta, self.path)
 
+    def first(self, span: float, where: str) -> Trace:
+        """The samples of the first ``span`` seconds from t0. A span that ends within one
+        sample spacing (the median step) past the last sample is the whole trace: a 0.5 s
+        horizon on a trace sampled every 1e-4 s whose last sample is at 0.4999 s; beyond that,
+        refused as :meth:`window` refuses."""
+        t0, end = float(self.t[0]), float(self.t[0]) + span
+        if self.t.size > 1 and self.t[-1] < end <= self.t[-1] + float(np.median(np.diff(self.t))):
+            end = float(self.t[-1])
+        return self.window(t0, end, where=where)
+
     # -- files -----------------------------------------------------------------------------
     def write(self, path: Path) -> None:
         """Write the CSV and its meta sidecar together, atomically."""

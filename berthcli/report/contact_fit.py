@@ -44,12 +44,14 @@ def _r2(x: float | None) -> str:
 # --------------------------------------------------------------------------------------------
 # Markdown
 # --------------------------------------------------------------------------------------------
-def markdown_table(fit: ContactFit, trace: str | None = None, alpha_source: str = "") -> str:
+def markdown_table(fit: ContactFit, trace: str | None = None, alpha_source: str = "",
+                   reference: str | None = None) -> str:
     """Table 5 style Markdown: one row per clamp (two with ``--fit-alpha``: ratio, least squares).
 
     Columns: clamp, k, c, α, mean / IQR / min-max of the per-sample k_t of eq. (12), samples used
     / rejected, and the force-fit R² of kΔ + cΔ̇ against F_n. Notes below the table give the
-    rejection reasons and, with the least-squares fit, how the file's single α is chosen.
+    rejection reasons, with the least-squares fit how the file's single α is chosen, and
+    ``reference`` (a line comparing k with the scenario's) when given.
     """
     both = fit.fit_alpha
     head = ["clamp"] + (["fit"] if both else []) + [
@@ -114,6 +116,10 @@ def markdown_table(fit: ContactFit, trace: str | None = None, alpha_source: str 
             f"parameter file gets its k and c per clamp and alpha = {fit.alpha:.4g} s, the mean "
             "of the two implied α."
         )
+    if reference:
+        if lines[-1] != "":
+            lines.append("")
+        lines.append(reference + ".")
     while lines[-1] == "":
         lines.pop()
     return "\n".join(lines) + "\n"

@@ -477,34 +477,6 @@ def test_negative_stiffness_and_a_meaningless_fit_are_refused():
     assert "misses fn_sx by more than its own spread" in why
 
 
-@pytest.mark.parametrize(("factor", "unit", "said", "read"), [
-    (1.0, "kN", "1000×", "fn_sx in N (read as kN)"),
-    (1e-3, "N", "1/999.9 of", "fn_sx in kN (read as N) or pen_sx in mm (read as m)"),
-])  # fmt: skip
-def test_force_unit_slip_warns_with_the_factor(run_cli, tmp_path, factor, unit, said, read):
-    """Forces in N read as kN (and kN read as N): the trace imports (no law is known there), and
-    fit-contact names the factor against the scenario's Table 5 k and the unit that fits."""
-    from berthcli.io.importer import import_trace
-
-    truth = read_trace(bundled("reference_data/mb_1mms.csv"))
-    src = tmp_path / "src.csv"
-    with src.open("w") as fh:
-        fh.write(",".join(COLUMNS) + "\n")
-        table = [truth.data[c] * (factor if c.startswith("fn_") else 1.0) for c in COLUMNS]
-        np.savetxt(fh, np.column_stack(table), delimiter=",", fmt="%.17g")
-    m = tmp_path / "m.toml"
-    m.write_text(f'[units]\nforce = "{unit}"\n')
-    trace = tmp_path / "t.csv"
-    import_trace(src, m).write(trace)
-    res = run_cli("fit-contact", trace)
-    assert res.code == 0
-    lines = res.err.splitlines()
-    assert len(lines) == 2 and lines[0].startswith("berth: warning: k_sx = ")
-    assert f"N/m is {said} the 3.368e+07 N/m of [contact] of " in lines[0]
-    assert lines[0].endswith(f"paper_1mms.toml (paper Table 5): is {read}?")
-    assert run_cli("fit-contact", bundled("reference_data/mb_1mms.csv")).err == ""
-
-
 # --------------------------------------------------------------------------------------------
 # the bundled MuJoCo reference traces (contact set to Table 5)
 # --------------------------------------------------------------------------------------------

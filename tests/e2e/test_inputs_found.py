@@ -1,5 +1,6 @@
 """Inputs as the user names them: a relative TRACE or --params found from any folder as a
-relative --scenario is (issue 24 item 8 (5)). Traces are the bundled ones or copies."""
+relative --scenario is (issue 24 item 8 (5)), and a --stages horizon at the trace's last sample
+(item 8 (4)). Traces are the bundled ones or cut from them."""
 
 from __future__ import annotations
 
@@ -49,3 +50,30 @@ def test_a_file_in_the_current_folder_wins_over_the_projects(run_cli, in_tmp):
     copy_trace(DATA / "mb_1mms.csv", in_tmp / "reference_data/mb_3mms.csv")
     assert read_trace("reference_data/mb_3mms.csv").path == Path("reference_data/mb_3mms.csv")
     assert read_trace("reference_data/mb_1mms.csv").path == DATA / "mb_1mms.csv"
+
+
+def test_stages_accept_a_horizon_within_one_sample_of_the_end(monkeypatch, tmp_path):
+    """A 0.5 s trace sampled every 1e-4 s whose last sample is at 0.4999 s: --stages 0.025,0.5
+    was refused; the polish now runs over the whole trace, the swarm over its first 25 ms."""
+    from berthcli import api
+    from berthcli.fit import calibrate as cal_mod
+
+    full = read_trace(DATA / "mb_1mms_long.csv")
+    short = tmp_path / "short.csv"
+    Trace({c: v[:-1] for c, v in full.data.items()}).write(short)
+    seen = {}
+
+    def fake(scenario, refs, long_traces=None, **_):
+        seen["swarm"], seen["polish"] = refs, long_traces
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(cal_mod, "calibrate", fake)
+    with pytest.raises(RuntimeError, match="stop here"):
+        api.calibrate([short], scenario=CONFIGS / "paper_1mms.toml", stages=(0.025, 0.5))
+    (swarm,), (polish,) = seen["swarm"], seen["polish"]
+    assert len(swarm) == 251 and swarm.t[-1] == pytest.approx(full.t[250], abs=1e-12)
+    assert len(polish) == 5000 and polish.t[-1] == full.t[-2]
+    from berthcli.errors import BerthError
+
+    with pytest.raises(BerthError, match="--stages 6.975:7.4752 is outside the data"):
+        api.calibrate([short], scenario=CONFIGS / "paper_1mms.toml", stages=(0.025, 0.5002))

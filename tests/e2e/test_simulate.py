@@ -125,23 +125,30 @@ def test_a_too_stiff_run_stops_with_its_stiffest_mode_named(run_cli, tmp_path, s
 
 def test_rk4_refuses_a_step_that_cannot_resolve_the_contact(run_cli, tmp_path):
     """At contact k = 1e12 N/m RK4 at 0.25 us returned ee_vz = -3.0e-3 m/s, silently, where
-    the kernel, ode23t, ode15s and ode23s agree on 7.9e-4."""
+    the kernel, ode23t, ode15s and ode23s agree on 7.9e-4. Such a law is 3e4 times the
+    trace's own forces, which the command line now refuses (berthcli/io/physics.py): the
+    solvers are run on it below the command line, as a what-if."""
+    from berthcli.errors import ComputationError
+    from berthcli.io.inputs import scenario_and_params
+    from berthcli.simulation import simulate
+
     text = (ROOT / "configs/calibrated_1mms.toml").read_text()
     params = tmp_path / "hard.toml"
     params.write_text(text.replace("k_sx = 33685386.67949465", "k_sx = 1e12")
                       .replace("k_dx = 31263112.101696163", "k_dx = 1e12"))
     assert params.read_text().count("= 1e12") == 2
+    r = run_cli("simulate", "--trace", MB, "--params", params, "--out", tmp_path / "cli.csv")
+    assert_user_error(r, "fn_sx is 1/2.969e+04 of k_sx·pen_sx + c_sx·pen_rate_sx")
+    sc, _ = scenario_and_params(ROOT / "configs/paper_1mms.toml", params)
+    trace = read_trace(MB)
     ref = None
     for solver in ("kernel", "ode23t", "ode15s"):
-        r = run_cli("simulate", "--trace", MB, "--params", params, "--solver", solver,
-                    "--out", tmp_path / f"{solver}.csv")
-        assert r.code == 0, r.err
-        vz = read_trace(tmp_path / f"{solver}.csv").velocities()[-1, 8]
+        vz = simulate(sc, trace, solver=solver, model="paper")[0].velocities()[-1, 8]
         ref = vz if ref is None else ref
         assert vz == pytest.approx(ref, rel=1e-4)
-    r = run_cli("simulate", "--trace", MB, "--params", params, "--solver", "rk4",
-                "--out", tmp_path / "rk4.csv")
-    assert r.code == 1 and "rk4" in r.err and "no accuracy reference here" in r.err
+    with pytest.raises(ComputationError, match="no accuracy reference here") as caught:
+        simulate(sc, trace, solver="rk4", model="paper")
+    assert "rk4" in str(caught.value)
 
 
 def test_a_diverged_run_is_a_failed_computation_naming_the_solver():
