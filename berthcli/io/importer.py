@@ -88,9 +88,17 @@ Physics checks (on the whole converted source; a unit slip leaves every number f
       least 10 samples (a body at rest or a column rounded to a few digits does not resolve its
       motion and says nothing).
       F off by 3× or more (either way) is refused, exit 2, in one line naming the factor and the
-      unit that would fit; when every judged pair is off the same way the time unit is named
-      ("chaser_vx is 1000× the slope of chaser_x, and so is every rate (11 pairs, pooled 1000×):
-      is t in ms? (t read as s, ...)"), otherwise the pair's two columns. F off by 1.5× to 3×
+      unit that would fit. When the pairs off share one factor F (within 30 %), the three
+      explanations are the time unit, the positions' (and penetrations') unit or the rates'
+      unit, and the map's declared units choose: the time only when positions and rates
+      already share their length unit ("chaser_vx is 1000× the slope of chaser_x, and so is
+      every rate (11 pairs, pooled 1000×): is t in ms? (t read as s, ...)"), else the group
+      whose change by F brings the declared length units of positions, penetrations and rates
+      closest together ("... are the positions (chaser_x to ee_z) in mm? (read as m, map
+      [units] length; the rates as mm/s)"), both groups when the two do equally well. Body
+      pairs off while the penetration pairs fit (or the reverse) rule the time out and point
+      at the group that is off. Otherwise the first pair off names its two columns. F off by
+      1.5× to 3×
       is a warning (no unit slip is that small: the units berth knows are 10× or more apart;
       a column mapped to the wrong signal could be). Measured on honest data, the four bundled
       traces as they are, written with 6 significant digits in mm / mm/s / kN / ms, or with
@@ -934,16 +942,122 @@ def _unit_scaled(mapping: dict[str, Any], c: str, by: float) -> str | None:
     return units_mod.fitting_unit(unit.dimension, float(unit.factor) * by)
 
 
+def _length_size(symbol: str) -> float | None:
+    """The length unit of a position's unit, or of a rate's numerator (mm/s -> mm), in m."""
+    unit = units_mod.lookup(symbol.split("/")[0])
+    return float(unit.factor) if unit is not None and unit.dimension == "length" else None
+
+
+def _spread(units: dict[str, str]) -> float:
+    """How far apart the declared length units are: the largest over the smallest (1: they
+    agree), over positions, penetrations and the numerators of their rates."""
+    sizes = [s for s in map(_length_size, units.values()) if s]
+    return max(sizes) / min(sizes) if sizes else 1.0
+
+
+def column_span(columns: list[str]) -> str:
+    """Columns in canonical order, a run of three or more as 'first to last' (chaser_x to
+    ee_z)."""
+    index = sorted(COLUMNS.index(c) for c in columns)
+    runs: list[list[int]] = []
+    for i in index:
+        if runs and i == runs[-1][-1] + 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return ", ".join(f"{COLUMNS[r[0]]} to {COLUMNS[r[-1]]}" if len(r) >= 3
+                     else ", ".join(COLUMNS[i] for i in r) for r in runs)
+
+
+def _group_name(columns: list[str]) -> str:
+    body = any(c in POSITION_COLUMNS + VELOCITY_COLUMNS for c in columns)
+    pen = any(c in PEN_COLUMNS + PEN_RATE_COLUMNS for c in columns)
+    rates = columns[0] in VELOCITY_COLUMNS + PEN_RATE_COLUMNS
+    if rates:
+        return "rates and penetration rates" if body and pen else "rates" if body else \
+            "penetration rates"
+    return "positions and penetrations" if body and pen else "positions" if body else \
+        "penetrations"
+
+
+def _read_group(mapping: dict[str, Any], columns: list[str]) -> str:
+    """'read as m, map [units] length' for a group of columns (each distinct origin once)."""
+    seen = dict.fromkeys(f"{mapping[c]['unit']}, {mapping[c]['unit_from']}" for c in columns)
+    return "; ".join(seen)
+
+
+def _common_slip(src: Path, judged: list[RateCheck], bad: list[RateCheck],
+                 mapping: dict[str, Any]) -> str | None:
+    """The message for pairs that share one factor F, naming the group whose declared unit is
+    out of line with the others: the time when positions and rates already share their length
+    unit (m and m/s), else the positions' or the rates' unit whose change by F brings the
+    declared length units of positions, penetrations and rates closest together (both, when
+    the two changes do equally well). Body pairs off while the penetration pairs fit (or the
+    reverse) point at the group that is off. None when no single group explains the pairs."""
+    from berthcli.fit.consistency import pooled_factor, times
+
+    fine = [c for c in judged if c not in bad]
+    pooled = pooled_factor(bad)
+    if len(bad) < 2 or not np.isfinite(pooled):
+        return None
+    if any(max(c.factor / pooled, pooled / c.factor) > 1.0 + units_mod.FIT_TOLERANCE
+           for c in bad):
+        return None
+    bad_pen = [c for c in bad if c.position in PEN_COLUMNS]
+    fine_pen = [c for c in fine if c.position in PEN_COLUMNS]
+    first = bad[0]
+    head = f"{src}: {first.rate} is {times(first.factor)} the slope of {first.position}"
+    counted = f"{len(bad)} pairs, pooled {times(pooled)}"
+    if not fine:
+        scope = f", and so is every rate ({counted})"
+    elif not bad_pen and len(fine_pen) == len(fine):
+        scope = f", and so is every body's rate ({counted}), but not the penetrations' rates"
+    elif len(bad_pen) == len(bad) and not fine_pen:
+        scope = f", and so is the other penetration's ({counted}), but no body's rate"
+    else:
+        return None
+    positions, rates = [c.position for c in bad], [c.rate for c in bad]
+    agree = all(_length_size(mapping[c.position]["unit"]) == _length_size(mapping[c.rate]["unit"])
+                for c in judged)
+    time_fits = _unit_scaled(mapping, "t", 1.0 / pooled) if not fine else None
+    if time_fits and agree:
+        return f"{head}{scope}: is t in {time_fits}? ({_read_as(mapping, 't')})"
+    declared = {c: mapping[c]["unit"] for c in POSITION_COLUMNS + PEN_COLUMNS + VELOCITY_COLUMNS
+                + PEN_RATE_COLUMNS if c in mapping and "unit" in mapping[c]}
+    options = []
+    for group, other, by in ((positions, rates, pooled), (rates, positions, 1.0 / pooled)):
+        fits = {c: _unit_scaled(mapping, c, by) for c in group}
+        if all(fits.values()):
+            spread = _spread(declared | fits)
+            options.append((spread, group, other, "/".join(dict.fromkeys(fits.values()))))
+    if not options:
+        if time_fits:
+            return f"{head}{scope}: is t in {time_fits}? ({_read_as(mapping, 't')})"
+        return None
+    best = min(o[0] for o in options)
+    chosen = [o for o in options if o[0] <= best * (1.0 + 1e-9)]
+    if len(chosen) == 1:
+        _, group, other, unit = chosen[0]
+        others = "/".join(dict.fromkeys(mapping[c]["unit"] for c in other))
+        return (f"{head}{scope}: are the {_group_name(group)} ({column_span(group)}) in {unit}? "
+                f"(read as {_read_group(mapping, group)}; the {_group_name(other)} as "
+                f"{others})")
+    asks = " or ".join(f"the {_group_name(g)} ({column_span(g)}) in {u}" for _, g, _, u in chosen)
+    reads = "; ".join(f"{_group_name(g)} read as {_read_group(mapping, g)}"
+                      for _, g, _, _ in chosen)
+    return f"{head}{scope}: are {asks}? ({reads})"
+
+
 def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any]
                  ) -> tuple[list[str], int]:
     """Refuse a rate that is a unit slip off the slope of its position; warn at a smaller factor.
     Returns the warnings and how many pairs were judged.
 
-    Every pair (position, rate) the source holds is fitted (berthcli/fit/consistency.py). When every
-    judged pair is off in the same direction the time unit is the likely cause and the message
-    says so with the pooled factor; otherwise the first pair off names its two columns.
+    Every pair (position, rate) the source holds is fitted (berthcli/fit/consistency.py). When
+    the pairs off share one factor, the group whose declared unit is out of line is named
+    (:func:`_common_slip`); otherwise the first pair off names its two columns.
     """
-    from berthcli.fit.consistency import pooled_factor, rate_check, times
+    from berthcli.fit.consistency import rate_check, times
 
     t = data["t"]
     checks = [rate_check(t, data[p], data[v], (p, v)) for p, v in RATE_PAIRS if v in data]
@@ -954,16 +1068,11 @@ def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any]
 
     bad = [c for c in judged if off(c, REFUSE_FACTOR)]
     if bad:
+        common = _common_slip(src, judged, bad, mapping)
+        if common is not None:
+            raise BerthError(common)
         first = bad[0]
-        pooled = pooled_factor(checks)
-        common = len(judged) >= 2 and (all(c.factor >= REFUSE_FACTOR for c in judged)
-                                       or all(c.factor <= 1.0 / REFUSE_FACTOR for c in judged))
         head = f"{src}: {first.rate} is {times(first.factor)} the slope of {first.position}"
-        if common:
-            fits = _unit_scaled(mapping, "t", 1.0 / pooled)
-            guess = f"is t in {fits}?" if fits else "is t in another unit?"
-            raise BerthError(f"{head}, and so is every rate ({len(judged)} pairs, pooled "
-                             f"{times(pooled)}): {guess} ({_read_as(mapping, 't')})")
         fitting = ((first.rate, _unit_scaled(mapping, first.rate, 1.0 / first.factor)),
                    (first.position, _unit_scaled(mapping, first.position, first.factor)))
         guesses = [f"{col} in {fits}" for col, fits in fitting if fits]

@@ -138,7 +138,11 @@ def check_dimension(unit_text: str, column: str) -> Unit:
     return unit
 
 
-def fitting_unit(dimension: str, si_factor: float, tolerance: float = 0.3) -> str | None:
+FIT_TOLERANCE = 0.3  # relative: a measured factor within this of a unit's size names it
+
+
+def fitting_unit(dimension: str, si_factor: float, tolerance: float = FIT_TOLERANCE
+                 ) -> str | None:
     """The known unit of ``dimension`` whose size is ``si_factor`` SI units within
     ``tolerance`` (relative), for messages that name the unit a measured factor points to.
 

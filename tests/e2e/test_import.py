@@ -27,6 +27,7 @@ from berthcli.io.traces import (
     BODIES,
     COLUMNS,
     PEN_RATE_COLUMNS,
+    POSITION_COLUMNS,
     UNITS,
     Trace,
     meta_path,
@@ -1238,3 +1239,76 @@ def test_derivative_estimate_of_a_line_and_of_pure_noise():
     s = estimate(4.4534e-6 + noise, dt=1e-4)
     assert s.noise == pytest.approx(1e-10, rel=0.1)
     assert s.r2 is None or s.r2 < 0.1
+
+
+# --------------------------------------------------------------------------------------------
+# hints that point at the group whose declared unit is out of line (issue 24, item 8)
+# --------------------------------------------------------------------------------------------
+SIMSCAPE_UNITS = {c: 1e3 if UNITS[c] in ("s", "m", "m/s") else 1e-3 for c in COLUMNS}
+SIMSCAPE_UNITS |= {"pen_sx": 1e6, "pen_dx": 1e6}  # written in um, as the Simscape map says
+
+
+def simscape_like(tmp_path: Path, length: str, velocity: str) -> tuple[Path, Path]:
+    """mb_1mms.csv written as the Simscape example logs it (t in ms, positions in mm,
+    velocities in mm/s, forces in kN, penetrations in um, no penetration rates) and a map
+    that declares ``length`` and ``velocity`` (the rest as written)."""
+    src, _ = bundled_variant(tmp_path, "mb_1mms", drop=PEN_RATE_COLUMNS, scale=SIMSCAPE_UNITS)
+    m = tmp_path / "m.toml"
+    m.write_text(f'[units]\ntime = "ms"\nlength = "{length}"\nvelocity = "{velocity}"\n'
+                 'force = "kN"\n[columns]\npen_sx = { column = "pen_sx", unit = "um" }\n'
+                 'pen_dx = { column = "pen_dx", unit = "um" }\n')
+    return src, m
+
+
+def test_the_simscape_like_map_as_written_imports_silently(run_cli, tmp_path):
+    src, m = simscape_like(tmp_path, "mm", "mm/s")
+    result = run_import(run_cli, src, "--map", m, "--out", tmp_path / "out.csv")
+    assert result.code == 0 and warnings_of(result) == [], result.err
+
+
+def test_positions_in_mm_declared_m_name_the_positions_not_the_time(run_cli, tmp_path):
+    """Positions declared m for mm (rates rightly mm/s): every rate is 1/1000 of its slope.
+    Said before: 'is t in s? (t read as ms, map [units] time)', which corrupts a right time."""
+    src, m = simscape_like(tmp_path, "m", "mm/s")
+    expect_user_error(
+        run_cli, tmp_path, src,
+        "chaser_vx is 1/1000 of the slope of chaser_x, and so is every rate (9 pairs, pooled "
+        "1/1000 of): are the positions (chaser_x to ee_z) in mm? (read as m, map [units] "
+        "length; the rates as mm/s)", map_file=m)
+
+
+def test_rates_in_mm_s_declared_m_s_name_the_rates_not_the_time(run_cli, tmp_path):
+    """Velocities declared m/s for mm/s (positions rightly mm): said 'is t in us?'."""
+    src, m = simscape_like(tmp_path, "mm", "m/s")
+    expect_user_error(
+        run_cli, tmp_path, src,
+        "chaser_vx is 1000× the slope of chaser_x, and so is every rate (9 pairs, pooled "
+        "1000×): are the rates (chaser_vx to ee_vz) in mm/s? (read as m/s, map [units] "
+        "velocity; the positions as mm)", map_file=m)
+
+
+def test_body_pairs_off_and_penetration_pairs_fine_name_the_positions(run_cli, tmp_path):
+    """Body positions in mm in a canonical SI table, penetrations in m: the body pairs are off
+    by 1/1000, the penetration pairs fit; the positions are the group that is off."""
+    src, _ = bundled_variant(tmp_path, "mb_1mms", scale=dict.fromkeys(POSITION_COLUMNS, 1e3))
+    expect_user_error(
+        run_cli, tmp_path, src,
+        "chaser_vx is 1/1000 of the slope of chaser_x, and so is every body's rate (9 pairs, "
+        "pooled 1/1000 of), but not the penetrations' rates: are the positions (chaser_x to "
+        "ee_z) in mm? (read as m, canonical SI (no --map); the rates as m/s)")
+
+
+def test_a_slip_the_declared_units_cannot_place_names_both_groups(run_cli, tmp_path):
+    """[units] length m and velocity mm/s for data all in mm and mm/s, penetration rates
+    given: changing either declaration makes them agree, so both are named."""
+    scale = {c: 1e3 for c in COLUMNS if UNITS[c] in ("m", "m/s")}
+    src, _ = bundled_variant(tmp_path, "mb_1mms", scale=scale)
+    m = tmp_path / "m.toml"
+    m.write_text('[units]\nlength = "m"\nvelocity = "mm/s"\n')
+    expect_user_error(
+        run_cli, tmp_path, src,
+        "chaser_vx is 1/1000 of the slope of chaser_x, and so is every rate (11 pairs, pooled "
+        "1/1000 of): are the positions and penetrations (chaser_x to ee_z, pen_sx, pen_dx) in "
+        "mm or the rates and penetration rates (chaser_vx to ee_vz, pen_rate_sx, pen_rate_dx) "
+        "in m/s? (positions and penetrations read as m, map [units] length; rates and "
+        "penetration rates read as mm/s, map [units] velocity)", map_file=m)
