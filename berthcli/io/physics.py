@@ -119,7 +119,8 @@ def check_balances(where: str, data: Mapping[str, np.ndarray], expected: Expecte
                 fits = _fits(units, "fn_sx", 1.0 / factor)
                 forces = ("fn_sx", "fn_dx")
                 guess = (f"are fn_sx, fn_dx in {fits}? ({_read_as(units, forces)})" if fits
-                         else "a unit slip of the forces, or of the target's mass?")
+                         else f"is the target {m2 * factor:.4g} kg, or are the forces in "
+                         "another unit?")
                 raise BerthError(f"{head}: {guess}")
             if off >= WARN_FACTOR:
                 warnings.append(f"{head}: too far off for noise, too close for a unit slip; is "

@@ -385,3 +385,24 @@ def test_help_imports_neither_dask_nor_numpy():
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_validate_holds_every_case_to_the_scenarios_masses(two_runs, run_cli, tmp_path):
+    """The cases' traces met the scenario (each case's factors applied) unchecked: a scenario
+    whose target and ee are not the traces' is refused in one line naming the case's trace.
+    Over 5 ms the bodies' velocities barely change, so the total momentum hardly drifts; the
+    target's force balance is 1/10 and names the target's mass that fits."""
+    _, root, _ = two_runs
+    text = (CONFIGS / "paper_3mms.toml").read_text().split("[geometry]")[0]
+    wrong = tmp_path / "wrong_mass.toml"
+    wrong.write_text(text.replace("target = 500.0", "target = 5000.0")
+                     .replace("ee = 14.0", "ee = 50.0")
+                     .replace('trace = "../', f'trace = "{CONFIGS.parent}/')
+                     .replace('params = "', 'params = "../configs/'))
+    res = run_cli("campaign", "validate", root / "w1", "--params",
+                  CONFIGS / "calibrated_3mms.toml", "--scenario", wrong, "--out",
+                  tmp_path / "report")
+    assert_user_error(res, f"{root / 'w1' / 'case_000.csv'}: fn_sx − fn_dx is 1/10 of the "
+                      f"target's rate of change of momentum (5000 kg of {wrong} × d target_vx/dt; "
+                      "fit R² 1.0000): is the target 500 kg, or are the forces in another unit?")
+    assert not (tmp_path / "report").exists()
