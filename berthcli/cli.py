@@ -276,22 +276,38 @@ def import_cmd(
         typer.Option("--auto-window", help="Start at the first sample where a normal force "
                      "exceeds the floor."),
     ] = False,
+    scenario: Annotated[
+        Path | None,
+        typer.Option("--scenario", parser=input_path("--scenario"),
+                     help="Scenario TOML whose masses the trace must keep: its total momentum "
+                     "and the target's force balance are checked."),
+    ] = None,
+    params: Annotated[
+        Path | None,
+        typer.Option("--params", parser=input_path("--params"),
+                     help="Parameter TOML whose [contact] k, c the trace's forces must follow "
+                     "on its own penetrations."),
+    ] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Bring a multibody trace into the canonical SI format (docs/formats.md)."""
     from berthcli import api
     from berthcli.io.atomic import check_output
 
-    check_output("--out", out, [source, map_file])
+    check_output("--out", out, [source, map_file, scenario, params])
     trace = api.import_trace(source, map_file, window=parse_window(window),
-                             auto_window=auto_window)
+                             auto_window=auto_window, scenario=scenario, params=params)
     trace.write(out)
     warn(trace.meta["warnings"])
     t0, t1 = trace.span
-    wrote(f"wrote {out}: {len(trace)} samples, t = {t0:.6g} to {t1:.6g} s")
+    checks = trace.meta["import_checks"]
+    unchecked = "" if scenario is not None else "; not momentum or force balance (no --scenario)"
+    wrote(f"wrote {out}: {len(trace)} samples, t = {t0:.6g} to {t1:.6g} s; checked "
+          f"{', '.join(checks)}{unchecked}")
     if json_out:
         emit_json({"out": str(out), "samples": len(trace), "t0": t0, "t1": t1,
-                   "columns": list(trace.data), "warnings": list(trace.meta["warnings"])})
+                   "columns": list(trace.data), "warnings": list(trace.meta["warnings"]),
+                   "checks": list(checks)})
 
 
 # --------------------------------------------------------------------------------------------
@@ -638,6 +654,7 @@ def realtime_cmd(
 
     run = api.realtime(trace=trace, scenario=scenario, params=params, model=model, step=step,
                        substeps=substeps, steps=steps)
+    warn(run.warnings)
     say(run.note)
     if json_out:
         emit_json(run.summary())
@@ -679,6 +696,7 @@ def export_fmu_cmd(
     check_output("--out", out, [trace, params, scenario])
     fmu = api.export_fmu(out, params=params, trace=trace, scenario=scenario, model=model,
                          step=step, substeps=substeps)
+    warn(fmu.warnings)
     wrote(f"wrote {out}: {fmu.identifier}, {len(fmu.variables)} variables")
     say(sources_line(fmu.sources))
     if json_out:
@@ -911,6 +929,7 @@ def campaign_validate_cmd(
 
         check_owned("--out", out)
     env = api.campaign_validate(dir, params=params, scenario=scenario)
+    warn(env.warnings)
     from berthcli.campaign.envelope import summary
     from berthcli.report import envelope as report
 

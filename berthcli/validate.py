@@ -589,9 +589,14 @@ def validate(
         def progress(message: str) -> None:
             report(f"{name}: {message}")
 
+    from berthcli.io.inputs import checked
+
     results = []
     traces = (reference, *holdouts)
     longs = [long_trace(t) or t for t in traces]
+    for t, long in zip(traces, longs, strict=True):  # a sibling read here: held to the same
+        if long is not t:
+            warnings = [*warnings, *checked(long, scenario, params)]
     shas = [tuple(sha256_file(x.path) if x.path is not None else None for x in (t, long))
             for t, long in zip(traces, longs, strict=True)]
     blind = [is_blind(t) for t in traces]
@@ -648,6 +653,7 @@ class Case:
     reference: Trace
     holdouts: tuple[Trace, ...]
     note: str | None = None  # where the scenario came from, when the command line did not say
+    warnings: tuple[str, ...] = ()  # the traces' physics checks (berthcli/io/physics.py)
 
 
 def single_case(
@@ -660,15 +666,21 @@ def single_case(
     """One scenario as the command line names it: ``--scenario`` (default the one the TRACE's
     meta names, else the bundled 1 mm/s case, :func:`berthcli.io.inputs.command_inputs`); the
     parameters of :func:`validated_params`; TRACE, or the scenario's own trace cut to its
-    window; each ``--holdout`` over its own span."""
-    from berthcli.io.inputs import command_inputs
+    window; each ``--holdout`` over its own span. Every trace is held to the scenario's masses
+    and the parameter file's contact law (:func:`berthcli.io.inputs.checked`)."""
+    from berthcli.io.inputs import checked, command_inputs
     from berthcli.io.traces import read_trace
 
     inputs = command_inputs(scenario, params, [trace] if trace is not None else None, window)
     assert inputs.base is not None
-    pf = inputs.params or validated_params(inputs.base, None)
-    return Case(inputs.base, pf, inputs.traces[0], tuple(read_trace(h) for h in holdouts or []),
-                inputs.note)
+    pf, warned = inputs.params, list(inputs.warnings)
+    if pf is None:
+        pf = validated_params(inputs.base, None)
+        if pf is not None:  # the scenario's shipped file: its contact law too
+            warned += checked(inputs.traces[0], None, pf)
+    read = tuple(read_trace(h) for h in holdouts or [])
+    warned += [w for h in read for w in checked(h, inputs.base, pf)]
+    return Case(inputs.base, pf, inputs.traces[0], read, inputs.note, tuple(warned))
 
 
 def bundled_cases() -> list[Case]:
@@ -676,15 +688,19 @@ def bundled_cases() -> list[Case]:
     cross hold-out (each scenario's parameters on the next scenario's trace: the 1 mm/s
     parameters on the 3 mm/s trace and back) and the blind case, which no choice has seen
     (:data:`BLIND_SCENARIO`)."""
-    from berthcli.io.inputs import scenario_trace
+    from berthcli.io.inputs import checked, scenario_trace
 
     loaded = []
     for relative in BUNDLED_SCENARIOS:
         sc = load_scenario(bundled(relative))
-        loaded.append((sc, validated_params(sc, None), scenario_trace(sc)))
-    blind = scenario_trace(load_scenario(bundled(BLIND_SCENARIO)))
+        pf = validated_params(sc, None)
+        ref = scenario_trace(sc)
+        loaded.append((sc, pf, ref, checked(ref, sc, pf)))
+    blind_sc = load_scenario(bundled(BLIND_SCENARIO))
+    blind = scenario_trace(blind_sc)
+    warned = checked(blind, blind_sc)
     cases = []
-    for i, (sc, pf, ref) in enumerate(loaded):
+    for i, (sc, pf, ref, ref_warned) in enumerate(loaded):
         other = (loaded[(i + 1) % len(loaded)][2],) if len(loaded) > 1 else ()
-        cases.append(Case(sc, pf, ref, (*other, blind)))
+        cases.append(Case(sc, pf, ref, (*other, blind), warnings=tuple(ref_warned + warned)))
     return cases

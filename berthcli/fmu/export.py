@@ -315,6 +315,7 @@ class ExportedFMU:
     guid: str
     variables: list[Variable]
     sources: dict[str, str] = field(default_factory=dict)  # parameter group -> where from
+    warnings: list[str] = field(default_factory=list)  # the trace's physics checks (api)
 
 
 def export(p: np.ndarray, x0: np.ndarray, origin: np.ndarray, model: str, t0: float,

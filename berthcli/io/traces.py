@@ -122,6 +122,16 @@ class Trace:
         meta["window"] = [float(t[keep][0]), float(t[keep][-1])]
         return Trace({c: v[keep] for c, v in self.data.items()}, meta, self.path)
 
+    def first(self, span: float, where: str) -> Trace:
+        """The samples of the first ``span`` seconds from t0. A span that ends within one
+        sample spacing (the median step) past the last sample is the whole trace: a 0.5 s
+        horizon on a trace sampled every 1e-4 s whose last sample is at 0.4999 s; beyond that,
+        refused as :meth:`window` refuses."""
+        t0, end = float(self.t[0]), float(self.t[0]) + span
+        if self.t.size > 1 and self.t[-1] < end <= self.t[-1] + float(np.median(np.diff(self.t))):
+            end = float(self.t[-1])
+        return self.window(t0, end, where=where)
+
     # -- files -----------------------------------------------------------------------------
     def write(self, path: Path) -> None:
         """Write the CSV and its meta sidecar together, atomically."""
@@ -193,9 +203,13 @@ def read_trace(path: Path | str) -> Trace:
 
     The body is parsed by numpy's typed reader when it holds only number characters (peak
     memory about 0.7x the file: the float table and its transpose); anything else is read row
-    by row in a streaming pass that names the row and column of the first bad cell.
+    by row in a streaming pass that names the row and column of the first bad cell. A relative
+    path not found from the current folder is looked for in the project's
+    (:func:`berthcli.io.paths.find_input`), as scenarios and parameter files are.
     """
-    path = Path(path)
+    from berthcli.io.paths import find_input
+
+    path = find_input(path)
     require_file(path)
     try:
         names, offset = _read_header(path)
