@@ -128,11 +128,11 @@ def test_rk4_refuses_a_step_that_cannot_resolve_the_contact(run_cli, tmp_path):
     the kernel, ode23t, ode15s and ode23s agree on 7.9e-4. Such a law is 3e4 times the
     trace's own forces, which the command line now refuses (berthcli/io/physics.py): the
     solvers are run on it below the command line, as a what-if."""
+    import re
+
     from berthcli.errors import ComputationError
     from berthcli.io.inputs import scenario_and_params
     from berthcli.simulation import simulate
-
-    import re
 
     text = (ROOT / "configs/calibrated_1mms.toml").read_text()
     params = tmp_path / "hard.toml"
