@@ -33,7 +33,7 @@ def cmodel(tmp_path_factory):
     lib.berth_rhs.argtypes = [DOUBLES, DOUBLES, ctypes.c_int, ctypes.c_void_p, DOUBLES, DOUBLES]
     lib.berth_fill_derived.argtypes = [DOUBLES]
     lib.berth_advance.argtypes = [DOUBLES, DOUBLES, DOUBLES, ctypes.c_int, ctypes.c_double,
-                                  ctypes.c_int, ctypes.c_void_p, DOUBLES]
+                                  ctypes.c_int64, ctypes.c_void_p, DOUBLES]
     lib.berth_advance.restype = ctypes.c_int
     lib.berth_start.argtypes = [DOUBLES, DOUBLES, ctypes.c_void_p, DOUBLES]
     lib.berth_start.restype = ctypes.c_int

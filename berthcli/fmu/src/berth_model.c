@@ -523,9 +523,9 @@ int berth_substep(double *y, const double *p, int mode, double h, const double *
     return next;
 }
 
-int berth_advance(double *y, double *k1, const double *p, int mode, double step, int substeps,
-                  const double *fext, double work[4][BERTH_N_STATE]) {
-    double h = step / substeps;
-    for (int i = 0; i < substeps; i++) mode = berth_substep(y, p, mode, h, fext, k1, work);
+int berth_advance(double *y, double *k1, const double *p, int mode, double step,
+                  int64_t substeps, const double *fext, double work[4][BERTH_N_STATE]) {
+    double h = step / (double)substeps;
+    for (int64_t i = 0; i < substeps; i++) mode = berth_substep(y, p, mode, h, fext, k1, work);
     return mode;
 }

@@ -11,6 +11,8 @@
 #ifndef BERTH_MODEL_H
 #define BERTH_MODEL_H
 
+#include <stdint.h>
+
 #include "berth_layout.h"
 
 #define BERTH_STICK 0
@@ -38,9 +40,10 @@ int berth_start(double *y, const double *p, const double *fext, double *k1);
 int berth_substep(double *y, const double *p, int mode, double h, const double *fext,
                   double *k1, double work[4][BERTH_N_STATE]);
 
-/* One communication step of `step` seconds: `substeps` substeps; returns the mode. */
-int berth_advance(double *y, double *k1, const double *p, int mode, double step, int substeps,
-                  const double *fext, double work[4][BERTH_N_STATE]);
+/* One communication step of `step` seconds: `substeps` substeps (counted in 64 bits: the FMU
+ * bounds the count, berth_fmu.c's work_refusal); returns the mode. */
+int berth_advance(double *y, double *k1, const double *p, int mode, double step,
+                  int64_t substeps, const double *fext, double work[4][BERTH_N_STATE]);
 
 /* The 18 trace channels (displacements and velocities of chaser, target, ee; the ee's of its
  * whole centre of mass, jaws included) from the state. */
