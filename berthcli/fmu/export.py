@@ -17,6 +17,10 @@ What the FMU holds (README, "Hand the FMU to a rig"):
   ``berth_config.h`` (this FMU's start values and GUID), ``berth_fmi2.h`` (the project's own
   declaration of the FMI 2.0 functions it implements: no standard header is shipped) and
   ``buildDescription.xml``; the same .c files are in modelDescription.xml's ``SourceFiles``.
+
+What the FMU accepts is written here once (:data:`FIELD_BOUNDS`, :data:`JAW_BOUNDS`,
+:data:`STEP_BOUNDS`, :data:`MAX_WORK`): into modelDescription.xml as ``min``/``max`` and
+descriptions, and into ``berth_config.h`` as the table fmi2SetReal checks.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import shutil
 import subprocess
+import sys
 import tempfile
 import uuid
 import zipfile
@@ -68,7 +73,7 @@ UNDECLARED = {
         "C0": "6 x 6 arm damping prior"}.items()},
 }
 JAW_TEXT = {
-    "closing": ("1", "direction along x its pad closes (+1 or -1)"),
+    "closing": ("1", "direction along x its pad closes"),
     "lever": ("m", "hinge axis to the pad's contact point"), "mass": ("kg", "jaw mass"),
     "com_distance": ("m", "its centre of mass from the hinge axis"),
     "inertia": ("kg.m2", "inertia about its centre of mass along the hinge axis"),
@@ -80,6 +85,81 @@ JAW_TEXT = {
 STATE_NAMES = tuple(f"{v}{b}_{a}" for v in ("q", "th", "u", "w") for b in (1, 2, 3)
                     for a in "xyz") + ("s_sx", "s_dx", "sd_sx", "sd_dx")
 
+# The work bound: RK4 substeps one fmi2DoStep may take, ceil(H / step) * substeps (a step that
+# needs more is refused, never truncated). 1e6 substeps are about 0.6 s of one core
+# (benchmarks/README.md: 6 us per 1 ms step of 10), 100 s of model time at the defaults; the
+# campaign's 2.5e5 s step at 1 ms and 10 substeps (2.5e9) is refused at once.
+MAX_WORK = 1_000_000
+ANY_VALUE, SWITCH, SIGN = 0, 1, 2  # what else a value must be: anything, 0 or 1, -1 or +1
+FLOAT_MAX = sys.float_info.max
+FLOAT_MIN = sys.float_info.min  # the smallest normal double: "> 0" as an inclusive bound
+
+
+@dataclass(frozen=True)
+class Bound:
+    """What fmi2SetReal accepts for a variable: ``min <= value <= max`` (inclusive, as FMI's
+    ``min`` and ``max``; ``-FLOAT_MAX``/``FLOAT_MAX``: none), a finite number, and with
+    ``values`` SWITCH or SIGN only 0 or 1, -1 or +1; ``text`` says it in words."""
+
+    min: float = -FLOAT_MAX
+    max: float = FLOAT_MAX
+    values: int = ANY_VALUE
+    text: str = ""
+
+    def admits(self, value: float) -> bool:
+        allowed = {SWITCH: (0.0, 1.0), SIGN: (-1.0, 1.0)}.get(self.values)
+        return (bool(np.isfinite(value)) and self.min <= value <= self.max
+                and (allowed is None or value in allowed))
+
+
+FREE = Bound()
+POSITIVE = Bound(FLOAT_MIN, text="> 0")
+NON_NEGATIVE = Bound(0.0, text=">= 0")
+# The physical bounds of the extended layout's exported fields (docs/models.md; the scenario
+# reader's, berthcli/io/config.py, but a clamp stiffness > 0: the pad's t0 penetration is its
+# preload / k). arm6 and net_normal are fixed by the export (:func:`parameter_bound`); the
+# 6 x 6 priors K0, C0 have a diagonal >= 0. Every field must be here: a new one needs its bound.
+FIELD_BOUNDS: dict[str, Bound] = {
+    **dict.fromkeys(("m1", "m2", "m3", "I1", "I2", "I3", "eps_v"), POSITIVE),
+    **dict.fromkeys(("b1", "a3", "r3", "r2"), FREE),
+    **dict.fromkeys(("K_t", "C_t", "K_r", "C_r", "c_sx", "c_dx", "mu_s", "K_scale", "C_scale",
+                     "K_g", "C_g"), NON_NEGATIVE),
+    **dict.fromkeys(("k_sx", "k_dx"), Bound(FLOAT_MIN, text="> 0 (the pad's t0 penetration is "
+                                            "its preload / k)")),
+    "mu_d": Bound(0.0, text=">= 0 and <= mu_s"),
+    "slip_xyz": Bound(0.0, 1.0, SWITCH, "0 or 1"),
+}
+FIXED_FIELDS = {"arm6": "the arm the export chose (its 6 x 6 prior is exported only when 1)",
+                "net_normal": "the free-running model always applies X_n"}
+# A jaw's (the scenario reader's: a jaw's inertia about its centre of mass may be 0, a point
+# mass off the hinge; a singular mass matrix is refused by fmi2ExitInitializationMode)
+JAW_BOUNDS: dict[str, Bound] = {
+    "closing": Bound(-1.0, 1.0, SIGN, "-1 or +1"), "lever": POSITIVE, "mass": POSITIVE,
+    "com_distance": NON_NEGATIVE, "inertia": NON_NEGATIVE, "damping": NON_NEGATIVE,
+    "preload": NON_NEGATIVE, "com": FREE, "axis": Bound(-1.0, 1.0, text="-1 to 1 (unit axis)"),
+    "pad_radius": NON_NEGATIVE,
+}
+# The FMU's communication step (s): 1 us (1 MHz) to 1 s, the --step a rig may give
+STEP_BOUNDS = Bound(1e-6, 1.0, text="1e-06 to 1 s")
+
+
+def substeps_bound() -> Bound:
+    """The ``substeps`` the FMU accepts: those of ``--substeps`` (1 to
+    :data:`berthcli.integrate.fixed.MAX_SUBSTEPS`)."""
+    from berthcli.integrate.fixed import MAX_SUBSTEPS
+
+    return Bound(1, MAX_SUBSTEPS, text=f"1 to {MAX_SUBSTEPS}")
+
+
+def parameter_bound(field: str, i: int, value: float) -> Bound:
+    """What fmi2SetReal accepts for entry ``i`` of the extended layout's field ``field``
+    (``value``: its start value, which a fixed field keeps)."""
+    if field in FIXED_FIELDS:
+        return Bound(value, value, SWITCH, f"fixed by the export: {FIXED_FIELDS[field]}")
+    if field in ("K0", "C0"):
+        return NON_NEGATIVE if i // 6 == i % 6 else FREE
+    return FIELD_BOUNDS[field]
+
 
 @dataclass(frozen=True)
 class Variable:
@@ -90,6 +170,12 @@ class Variable:
     unit: str = ""
     start: float | int | None = None
     kind: str = "Real"
+    bound: Bound | None = None  # what fmi2SetReal accepts (None: not settable, an output)
+
+    def described(self) -> str:
+        """The description with the bound in words (modelDescription.xml)."""
+        return f"{self.description}; {self.bound.text}" if self.bound and self.bound.text \
+            else self.description
 
 
 def layout_header() -> str:
@@ -148,7 +234,9 @@ def parameter_variables(p: np.ndarray) -> list[Variable]:
         for i, (unit, text) in enumerate(field_texts(name, size)):
             label = (name if size == 1 else f"{name}_{'xyz'[i]}" if size == 3
                      else f"{name}[{i + 1}]" if size == 6 else f"{name}[{i // 6 + 1},{i % 6 + 1}]")
-            out.append(Variable(label, offsets[name] + i, "parameter", text, unit))
+            vr = offsets[name] + i
+            out.append(Variable(label, vr, "parameter", text, unit,
+                                bound=parameter_bound(name, i, float(p[vr]))))
     jaw = layout_offsets(jm.JAW_FIELDS)
     for clamp, base in zip(jm.CLAMPS, jm.JAW, strict=True):
         for name, size in jm.JAW_FIELDS:
@@ -156,9 +244,9 @@ def parameter_variables(p: np.ndarray) -> list[Variable]:
             for i in range(size):
                 label = f"jaw_{clamp}.{name}" + (f"_{'xyz'[i]}" if size == 3 else "")
                 out.append(Variable(label, base + jaw[name] + i, "parameter",
-                                    f"{clamp} jaw: {text}", unit))
-    return [Variable(v.name, v.vr, v.causality, v.description, v.unit, float(p[v.vr]))
-            for v in out]
+                                    f"{clamp} jaw: {text}", unit, bound=JAW_BOUNDS[name]))
+    return [Variable(v.name, v.vr, v.causality, v.description, v.unit, float(p[v.vr]),
+                     bound=v.bound) for v in out]
 
 
 def variables(p: np.ndarray, x0: np.ndarray, origin: np.ndarray, step: float,
@@ -169,15 +257,17 @@ def variables(p: np.ndarray, x0: np.ndarray, origin: np.ndarray, step: float,
     out = parameter_variables(p)
     out += [Variable(f"start.{n}", VR_X0 + i, "parameter", "initial state (berth's layout: "
                      "displacements from t0, small rotations, rates; jaw pads)",
-                     start=float(x0[i])) for i, n in enumerate(STATE_NAMES)]
+                     start=float(x0[i]), bound=FREE) for i, n in enumerate(STATE_NAMES)]
     out += [Variable(f"origin.{n}", VR_ORIGIN + i, "parameter", "absolute position at t0",
-                     "m", float(origin[i])) for i, n in enumerate(POSITION_COLUMNS)]
+                     "m", float(origin[i]), bound=FREE) for i, n in enumerate(POSITION_COLUMNS)]
     out.append(Variable("step", VR_STEP, "parameter", "communication step of the fixed-step "
-                        "scheme (fmi2DoStep takes whole multiples of it)", "s", float(step)))
-    out.append(Variable("substeps", VR_SUBSTEPS, "parameter", "RK4 substeps per step",
-                        start=int(substeps), kind="Integer"))
+                        "scheme (a fmi2DoStep of H runs n = ceil(H / step) equal steps of H / n)",
+                        "s", float(step), bound=STEP_BOUNDS))
+    out.append(Variable("substeps", VR_SUBSTEPS, "parameter", "RK4 substeps per step (a "
+                        f"fmi2DoStep runs at most {MAX_WORK} substeps in all)",
+                        start=int(substeps), kind="Integer", bound=substeps_bound()))
     out += [Variable(n, VR_IN + i, "input", "external force at the centre of mass, world axes",
-                     "N", 0.0) for i, n in enumerate(FORCE_INPUTS)]
+                     "N", 0.0, bound=FREE) for i, n in enumerate(FORCE_INPUTS)]
     units = ["m"] * 9 + ["m/s"] * 9 + ["N", "N"]
     names = POSITION_COLUMNS + VELOCITY_COLUMNS + FORCE_COLUMNS
     out += [Variable(n, VR_OUT + i, "output", "as the canonical trace column (docs/formats.md)",
@@ -189,6 +279,27 @@ def variables(p: np.ndarray, x0: np.ndarray, origin: np.ndarray, step: float,
 
 def _number(x: float | int) -> str:
     return str(x) if isinstance(x, int) else repr(float(x))
+
+
+def work_text() -> str:
+    """The work bound and the step settings' bounds in words (the model's description)."""
+    return (f"fmi2DoStep(t, H) runs n = ceil(H / step) equal steps of `substeps` RK4 substeps, "
+            f"at most {MAX_WORK} substeps per call (a longer H is refused with fmi2Error, "
+            f"never truncated); step {STEP_BOUNDS.text}, substeps {substeps_bound().text}; "
+            "fmi2SetReal refuses a value outside a variable's min and max, a non-finite one, "
+            "or mu_d > mu_s")
+
+
+def _bound_attributes(v: Variable) -> str:
+    """The ``min`` and ``max`` of a settable variable's type element (none when unbounded)."""
+    if v.bound is None:
+        return ""
+    attrs = ""
+    if v.bound.min != -FLOAT_MAX:
+        attrs += f' min="{_number(v.bound.min)}"'
+    if v.bound.max != FLOAT_MAX:
+        attrs += f' max="{_number(v.bound.max)}"'
+    return attrs
 
 
 def model_description(identifier: str, guid: str, description: str, vars_: list[Variable],
@@ -203,7 +314,7 @@ def model_description(identifier: str, guid: str, description: str, vars_: list[
              f'  <CoSimulation modelIdentifier={quoteattr(identifier)} needsExecutionTool="false" '
              'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" '
              'canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions='
-             '"true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" '
+             '"false" canGetAndSetFMUstate="false" canSerializeFMUstate="false" '
              'providesDirectionalDerivative="false">',
              '    <SourceFiles>',
              *(f'      <File name="{s}"/>' for s in C_SOURCES),
@@ -223,9 +334,10 @@ def model_description(identifier: str, guid: str, description: str, vars_: list[
                        "discrete" if v.kind == "Integer" else "continuous")
         initial = ' initial="exact"' if v.causality == "parameter" else ""
         lines.append(f'    <ScalarVariable name={quoteattr(v.name)} valueReference="{v.vr}" '
-                     f'description={quoteattr(v.description)} causality="{v.causality}" '
+                     f'description={quoteattr(v.described())} causality="{v.causality}" '
                      f'variability="{variability}"{initial}>')
         attrs = "" if v.start is None else f' start="{_number(v.start)}"'
+        attrs += _bound_attributes(v)
         if v.unit:
             attrs += f" unit={quoteattr(v.unit)}"
         lines.append(f"      <{v.kind}{attrs}/>")
@@ -253,22 +365,72 @@ def _c_array(name: str, ctype: str, values) -> str:
     return f"static const {ctype} {name}[] = {{\n    {body}\n}};"
 
 
-def config_header(identifier: str, guid: str, p: np.ndarray, x0: np.ndarray,
-                  origin: np.ndarray, step: float, substeps: int, exported: list[int]) -> str:
-    """berth_config.h: this FMU's identifier, GUID, value references and start values."""
+def _c_string(text: str) -> str:
+    if not text.isascii() or any(c in text for c in '"\\\n'):
+        raise ValueError(f"not a plain C string: {text!r}")
+    return f'"{text}"'
+
+
+def _c_bound(x: float) -> str:
+    return "DBL_MAX" if x == FLOAT_MAX else "-DBL_MAX" if x == -FLOAT_MAX else _number(x)
+
+
+def parameters_table(vars_: list[Variable], n_params: int) -> str:
+    """BERTH_PARAMETERS: per entry of the parameter vector its variable's name and bound
+    (a NULL name: no variable, a derived or unused entry)."""
+    rows = ["{NULL, 0.0, 0.0, BERTH_ANY_VALUE, NULL}"] * n_params
+    kinds = {ANY_VALUE: "BERTH_ANY_VALUE", SWITCH: "BERTH_SWITCH", SIGN: "BERTH_SIGN"}
+    for v in vars_:
+        if v.causality == "parameter" and v.kind == "Real" and v.vr < n_params:
+            b = v.bound
+            rows[v.vr] = (f"{{{_c_string(v.name)}, {_c_bound(b.min)}, {_c_bound(b.max)}, "
+                          f"{kinds[b.values]}, {_c_string(b.text or 'any finite value')}}}")
     return "\n".join([
-        "/* Generated by berth export fmu: this FMU's start values. */",
-        "#ifndef BERTH_CONFIG_H", "#define BERTH_CONFIG_H", '#include "berth_layout.h"',
+        "/* What fmi2SetReal accepts for each entry of the parameter vector (modelDescription",
+        " * .xml's min and max): min <= value <= max, a finite number, and for BERTH_SWITCH 0 or",
+        " * 1, for BERTH_SIGN -1 or +1. A NULL name: no variable (a derived or unused entry). */",
+        "#define BERTH_ANY_VALUE 0", "#define BERTH_SWITCH 1", "#define BERTH_SIGN 2",
+        "typedef struct {", "    const char *name;", "    double min, max;", "    int values;",
+        "    const char *text;", "} BerthParameter;",
+        "static const BerthParameter BERTH_PARAMETERS[BERTH_N_PARAMS] = {",
+        *(f"    {row}," for row in rows), "};"])
+
+
+def _c_names(name: str, names) -> str:
+    return (f"static const char *const {name}[] = {{"
+            + ", ".join(_c_string(n) for n in names) + "};")
+
+
+def config_header(identifier: str, guid: str, p: np.ndarray, x0: np.ndarray,
+                  origin: np.ndarray, step: float, substeps: int, vars_: list[Variable]) -> str:
+    """berth_config.h: this FMU's identifier, GUID, value references, start values, variable
+    names and what fmi2SetReal, fmi2SetInteger and fmi2DoStep accept."""
+    from berthcli.io.traces import FORCE_COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS
+
+    sub = substeps_bound()
+    return "\n".join([
+        "/* Generated by berth export fmu: this FMU's start values and bounds. */",
+        "#ifndef BERTH_CONFIG_H", "#define BERTH_CONFIG_H", "#include <float.h>", "",
+        '#include "berth_layout.h"',
         f'#define BERTH_MODEL_IDENTIFIER "{identifier}"', f'#define BERTH_GUID "{guid}"',
         f"#define BERTH_VR_X0 {VR_X0}", f"#define BERTH_VR_ORIGIN {VR_ORIGIN}",
         f"#define BERTH_VR_STEP {VR_STEP}", f"#define BERTH_VR_OUT {VR_OUT}",
         f"#define BERTH_VR_IN {VR_IN}", f"#define BERTH_VR_SUBSTEPS {VR_SUBSTEPS}",
         f"#define BERTH_VR_MODE {VR_MODE}", f"#define BERTH_STEP_START {_number(step)}",
         f"#define BERTH_SUBSTEPS_START {int(substeps)}",
+        f"#define BERTH_STEP_MIN {_number(STEP_BOUNDS.min)}",
+        f"#define BERTH_STEP_MAX {_number(STEP_BOUNDS.max)}",
+        f"#define BERTH_SUBSTEPS_MIN {sub.min}", f"#define BERTH_SUBSTEPS_MAX {sub.max}",
+        "/* the work bound: RK4 substeps per fmi2DoStep call */",
+        f"#define BERTH_MAX_WORK {MAX_WORK}",
         _c_array("BERTH_P_START", "double", [float(v) for v in p]),
         _c_array("BERTH_X0_START", "double", [float(v) for v in x0]),
         _c_array("BERTH_ORIGIN_START", "double", [float(v) for v in origin]),
-        _c_array("BERTH_EXPORTED", "int", [int(i) for i in exported]),
+        parameters_table(vars_, len(p)),
+        _c_names("BERTH_START_NAMES", [f"start.{n}" for n in STATE_NAMES]),
+        _c_names("BERTH_ORIGIN_NAMES", [f"origin.{n}" for n in POSITION_COLUMNS]),
+        _c_names("BERTH_INPUT_NAMES", FORCE_INPUTS),
+        _c_names("BERTH_OUTPUT_NAMES", POSITION_COLUMNS + VELOCITY_COLUMNS + FORCE_COLUMNS),
         "#endif", ""])
 
 
@@ -306,6 +468,19 @@ def write_sources(folder: Path, config: str | None = None) -> list[Path]:
     return [folder / name for name in C_SOURCES]
 
 
+def check_start_values(vars_: list[Variable]) -> None:
+    """Every start value within what the FMU accepts (its min and max; mu_d <= mu_s), else a
+    one-line BerthError naming the variable: the FMU never declares a start it would refuse."""
+    for v in vars_:
+        if v.bound is not None and v.start is not None and not v.bound.admits(v.start):
+            raise BerthError(f"export fmu: {v.name} = {v.start:g} is outside what the FMU "
+                             f"accepts ({v.bound.text})")
+    starts = {v.name: v.start for v in vars_}
+    if starts["mu_d"] > starts["mu_s"]:
+        raise BerthError(f"export fmu: mu_d = {starts['mu_d']:g} must be <= mu_s = "
+                         f"{starts['mu_s']:g}")
+
+
 @dataclass(frozen=True)
 class ExportedFMU:
     """What :func:`export` wrote: the FMU and its model identifier, GUID and variables."""
@@ -329,17 +504,19 @@ def export(p: np.ndarray, x0: np.ndarray, origin: np.ndarray, model: str, t0: fl
     for what, values in (("parameter", p), ("initial state", x0), ("origin", origin)):
         if not np.isfinite(values).all():
             raise BerthError(f"export fmu: a {what} value is not finite")
+    if not STEP_BOUNDS.admits(step):
+        raise BerthError(f"--step: the FMU takes a step of {STEP_BOUNDS.text}, got {step:g}")
     identifier = f"berth_{model}"
     vars_ = variables(p, x0, origin, step, substeps)
-    exported = [v.vr for v in vars_ if v.causality == "parameter" and v.vr < jm.N_PARAMS
-                and v.kind == "Real"]
+    check_start_values(vars_)
+    description = f"{description}. {work_text()}"
     digest = hashlib.sha256(model_description(identifier, "", description, vars_, t0, t_end,
                                               step).encode())
     for name in C_SOURCES + C_HEADERS:
         digest.update((HERE / "src" / name).read_bytes())
     guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
     xml = model_description(identifier, guid, description, vars_, t0, t_end, step)
-    config = config_header(identifier, guid, p, x0, origin, step, substeps, exported)
+    config = config_header(identifier, guid, p, x0, origin, step, substeps, vars_)
     with tempfile.TemporaryDirectory(prefix="berth-fmu-") as tmp:
         root = Path(tmp)
         sources = write_sources(root / "sources", config)

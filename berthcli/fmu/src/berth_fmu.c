@@ -4,11 +4,21 @@
  * parameters, value reference = index), the initial state and the absolute positions at t0
  * (parameters too), the step settings, the inputs (external forces), and the state. The
  * derived entries of the parameter vector are computed here at the end of initialisation, so
- * a master that changes a parameter gets a consistent model.
+ * a master that changes a parameter gets a consistent model. Nothing is static or global but
+ * the constant tables of berth_config.h: two instances never share a value.
  *
- * fmi2DoStep(t, H): H / step communication steps (at least one) of `substeps` RK4 substeps
- * each; with H equal to the `step` parameter that is exactly berth's `--solver fixed` step.
- * Outputs: the canonical trace channels (docs/formats.md) at the current communication point.
+ * fmi2DoStep(t, H): n = ceil(H / step) equal communication steps of H / n (at least one) of
+ * `substeps` RK4 substeps each; with H equal to the `step` parameter that is exactly berth's
+ * `--solver fixed` step. At most BERTH_MAX_WORK substeps per call: a longer step is refused,
+ * never truncated. Outputs: the canonical trace channels (docs/formats.md) at the current
+ * communication point.
+ *
+ * What a call may not do is refused with fmi2Error and a logged message, and changes nothing:
+ * a variable outside its declared bounds (modelDescription.xml's min and max, written from the
+ * same table as berth_config.h's BERTH_PARAMETERS) or not finite, a step the FMU cannot take, a
+ * call the state machine does not allow (FMI 2.0, section 4.2.4). fmi2Error lets the master
+ * only get values, reset or free the instance (FMI 2.0, section 2.1.3); this FMU keeps its
+ * state on such a refusal, so a master that corrects the call may carry on.
  *
  * Build (berth export fmu does this): cc -std=c99 -O2 -fPIC -shared -ffp-contract=off -I. *.c -lm
  * The FMI functions are declared in berth_fmi2.h (the project's own, from the standard); their
@@ -16,6 +26,7 @@
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -24,9 +35,26 @@
 #include "berth_model.h"
 #include "berth_fmi2.h"
 
-typedef enum { INSTANTIATED, INITIALISING, STEPPING, TERMINATED, FAILED } Phase;
+/* The co-simulation states of FMI 2.0, section 4.2.4 (FAILED: stepFailed; FREED: after
+ * fmi2FreeInstance, seen only by a master whose freeMemory kept the block) */
+typedef enum { INSTANTIATED, INITIALISING, STEPPING, FAILED, TERMINATED, FREED } Phase;
+static const char *const PHASE_NAMES[] = {"instantiated", "in initialization mode",
+                                          "stepping", "failed (a step could not be taken)",
+                                          "terminated", "freed"};
+#define IN(phase) (1u << (phase))
+#define ANY_PHASE (IN(INSTANTIATED) | IN(INITIALISING) | IN(STEPPING) | IN(FAILED) | IN(TERMINATED))
+#define BEFORE_STEPPING (IN(INSTANTIATED) | IN(INITIALISING))
+#define SETTABLE (BEFORE_STEPPING | IN(STEPPING)) /* inputs while stepping, parameters before */
+
+/* What a live instance holds in `tag`: fmi2FreeInstance writes BERTH_FREED before the block
+ * goes back to the master */
+#define BERTH_LIVE 0x6265727468u
+#define BERTH_FREED 0x6672656564u
+
+#define N_OUTPUTS 20 /* the 18 trace channels, fn_sx, fn_dx */
 
 typedef struct {
+    uint64_t tag;
     fmi2CallbackFunctions cb;
     char name[256];
     int logging;
@@ -44,7 +72,7 @@ typedef struct {
     int mode;
 } Instance;
 
-static void say(Instance *c, fmi2Status status, const char *category, const char *fmt, ...) {
+static void say(Instance *c, fmi2Status status, const char *fmt, ...) {
     char text[512];
     va_list args;
     if (c == NULL || c->cb.logger == NULL) return;
@@ -52,7 +80,8 @@ static void say(Instance *c, fmi2Status status, const char *category, const char
     va_start(args, fmt);
     vsnprintf(text, sizeof text, fmt, args);
     va_end(args);
-    c->cb.logger(c->cb.componentEnvironment, c->name, status, category, "%s", text);
+    c->cb.logger(c->cb.componentEnvironment, c->name, status,
+                 status == fmi2OK ? "logAll" : "logStatusError", "%s", text);
 }
 
 static void load_start_values(Instance *c) {
@@ -67,107 +96,257 @@ static void load_start_values(Instance *c) {
     c->time = 0.0;
 }
 
+/* The instance behind `c` if `function` may be called on it now (FMI 2.0, section 4.2.4: the
+ * states in which each function is allowed), else NULL with the reason logged. */
+static Instance *entered(fmi2Component c, const char *function, unsigned phases) {
+    Instance *inst = c;
+    if (inst == NULL) return NULL;
+    if (inst->tag == BERTH_FREED) {
+        say(inst, fmi2Error, "%s: the instance was freed (fmi2FreeInstance)", function);
+        return NULL;
+    }
+    if (inst->tag != BERTH_LIVE) return NULL; /* not an instance of this FMU: nothing to trust */
+    if (!(IN(inst->phase) & phases)) {
+        say(inst, fmi2Error, "%s: not allowed while the instance is %s (FMI 2.0, section 4.2.4)",
+            function, PHASE_NAMES[inst->phase]);
+        return NULL;
+    }
+    return inst;
+}
+
 /* ---------------------------------------------------------------------------------------- */
 /* value references (modelDescription.xml): Real parameters 0..N_PARAMS-1 (the layout index),  */
 /* x0 VR_X0 + i, origin VR_ORIGIN + i, step VR_STEP, outputs VR_OUT + i (18 trace channels,    */
 /* fn_sx, fn_dx), inputs VR_IN + i; Integer substeps VR_SUBSTEPS, friction_mode VR_MODE       */
 /* ---------------------------------------------------------------------------------------- */
-static int exported(fmi2ValueReference vr) {
-    for (size_t i = 0; i < sizeof BERTH_EXPORTED / sizeof BERTH_EXPORTED[0]; i++)
-        if (BERTH_EXPORTED[i] == (int)vr) return 1;
-    return 0;
+typedef enum { NOT_REAL, PARAMETER, START, ORIGIN, STEP, OUTPUT, INPUT } RealKind;
+
+/* What the Real value reference vr is, and its index within its kind */
+static RealKind real_kind(fmi2ValueReference vr, int *index) {
+    if (vr < BERTH_N_PARAMS && BERTH_PARAMETERS[vr].name != NULL) {
+        *index = (int)vr;
+        return PARAMETER;
+    }
+    if (vr >= BERTH_VR_X0 && vr < BERTH_VR_X0 + BERTH_N_STATE) {
+        *index = (int)(vr - BERTH_VR_X0);
+        return START;
+    }
+    if (vr >= BERTH_VR_ORIGIN && vr < BERTH_VR_ORIGIN + 9) {
+        *index = (int)(vr - BERTH_VR_ORIGIN);
+        return ORIGIN;
+    }
+    if (vr == BERTH_VR_STEP) {
+        *index = 0;
+        return STEP;
+    }
+    if (vr >= BERTH_VR_OUT && vr < BERTH_VR_OUT + N_OUTPUTS) {
+        *index = (int)(vr - BERTH_VR_OUT);
+        return OUTPUT;
+    }
+    if (vr >= BERTH_VR_IN && vr < BERTH_VR_IN + BERTH_N_FORCES) {
+        *index = (int)(vr - BERTH_VR_IN);
+        return INPUT;
+    }
+    return NOT_REAL;
 }
 
-/* One variable of the FMU per call: NULL when done, else why not (the tail of the message) */
-static const char *get_real(Instance *c, fmi2ValueReference vr, fmi2Real *value) {
-    if (vr < BERTH_N_PARAMS && exported(vr)) {
-        *value = c->p[vr];
-    } else if (vr >= BERTH_VR_X0 && vr < BERTH_VR_X0 + BERTH_N_STATE) {
-        *value = c->x0[vr - BERTH_VR_X0];
-    } else if (vr >= BERTH_VR_ORIGIN && vr < BERTH_VR_ORIGIN + 9) {
-        *value = c->origin[vr - BERTH_VR_ORIGIN];
-    } else if (vr == BERTH_VR_STEP) {
-        *value = c->step;
-    } else if (vr >= BERTH_VR_OUT && vr < BERTH_VR_OUT + 18) {
-        double s[18];
-        int i = (int)(vr - BERTH_VR_OUT);
-        berth_trace_states(c->y, c->p, s);
-        *value = i < 9 ? c->origin[i] + s[i] : s[i];
-    } else if (vr == BERTH_VR_OUT + 18 || vr == BERTH_VR_OUT + 19) {
-        double fs, fd;
-        berth_clamp_forces(c->y, c->p, &fs, &fd);
-        *value = vr == BERTH_VR_OUT + 18 ? fs : fd;
-    } else if (vr >= BERTH_VR_IN && vr < BERTH_VR_IN + BERTH_N_FORCES) {
-        *value = c->fext[vr - BERTH_VR_IN];
-    } else {
-        return "is not a Real variable";
+static const char *real_name(fmi2ValueReference vr) {
+    int i;
+    switch (real_kind(vr, &i)) {
+    case PARAMETER: return BERTH_PARAMETERS[i].name;
+    case START: return BERTH_START_NAMES[i];
+    case ORIGIN: return BERTH_ORIGIN_NAMES[i];
+    case STEP: return "step";
+    case OUTPUT: return BERTH_OUTPUT_NAMES[i];
+    case INPUT: return BERTH_INPUT_NAMES[i];
+    default: return "?";
     }
+}
+
+/* Output i (0..19) at the current state */
+static double output(const Instance *c, int i) {
+    if (i < 18) {
+        double s[18];
+        berth_trace_states(c->y, c->p, s);
+        return i < 9 ? c->origin[i] + s[i] : s[i];
+    }
+    double fs, fd;
+    berth_clamp_forces(c->y, c->p, &fs, &fd);
+    return i == 18 ? fs : fd;
+}
+
+/* 1 when every output is finite at the current state */
+static int outputs_finite(const Instance *c) {
+    double s[18], fs, fd;
+    berth_trace_states(c->y, c->p, s);
+    berth_clamp_forces(c->y, c->p, &fs, &fd);
+    for (int i = 0; i < 9; i++)
+        if (!isfinite(c->origin[i] + s[i]) || !isfinite(s[9 + i])) return 0;
+    return isfinite(fs) && isfinite(fd);
+}
+
+static int all_finite(const double *v, int n) {
+    for (int i = 0; i < n; i++)
+        if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+/* One Real variable per call: NULL when read, else why not (the tail of the message) */
+static const char *get_real(const Instance *c, fmi2ValueReference vr, fmi2Real *value) {
+    int i;
+    switch (real_kind(vr, &i)) {
+    case PARAMETER: *value = c->p[i]; return NULL;
+    case START: *value = c->x0[i]; return NULL;
+    case ORIGIN: *value = c->origin[i]; return NULL;
+    case STEP: *value = c->step; return NULL;
+    case INPUT: *value = c->fext[i]; return NULL;
+    case OUTPUT:
+        *value = output(c, i);
+        /* never an fmi2OK with a non-finite output: the parameters overflow the model here */
+        return isfinite(*value) ? NULL : "is not finite at this state (check the parameters)";
+    default: return "is not a Real variable";
+    }
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* What fmi2SetReal accepts: one helper per check, each NULL or why not                      */
+/* ---------------------------------------------------------------------------------------- */
+static char *refusal(char *why, size_t size, const char *fmt, ...) {
+    va_list args;
+    va_start(args, fmt);
+    vsnprintf(why, size, fmt, args);
+    va_end(args);
+    return why;
+}
+
+/* Every Real this FMU takes is a finite number: NaN or infinity is no value of a berth
+ * parameter, start value, step or force */
+static const char *not_finite(double value) {
+    if (isnan(value)) return "is not a number (NaN)";
+    if (isinf(value)) return "is infinite";
     return NULL;
 }
 
-static const char *set_real(Instance *c, fmi2ValueReference vr, const fmi2Real *to) {
-    int before_start = c->phase == INSTANTIATED || c->phase == INITIALISING;
-    double value = *to;
-    if (vr >= BERTH_VR_IN && vr < BERTH_VR_IN + BERTH_N_FORCES) {
-        c->fext[vr - BERTH_VR_IN] = value;
+/* The declared min and max of a parameter (modelDescription.xml), inclusive; +-DBL_MAX: none */
+static const char *outside_bounds(const BerthParameter *b, double value, char *why,
+                                  size_t size) {
+    char min[40] = "", max[40] = "";
+    if (value >= b->min && value <= b->max) return NULL;
+    if (b->min == b->max)
+        return refusal(why, size, "= %.17g: must stay %.17g (%s)", value, b->min, b->text);
+    if (b->min > -DBL_MAX) snprintf(min, sizeof min, " min %.17g", b->min);
+    if (b->max < DBL_MAX) snprintf(max, sizeof max, " max %.17g", b->max);
+    return refusal(why, size, "= %.17g is out of bounds: must be %s (declared%s%s)", value,
+                   b->text, min, max);
+}
+
+/* A switch is 0 or 1, a closing direction -1 or +1 (their bounds alone allow 0.5, 0) */
+static const char *not_one_of_its_values(const BerthParameter *b, double value, char *why,
+                                         size_t size) {
+    if (b->values == BERTH_SWITCH && value != 0.0 && value != 1.0)
+        return refusal(why, size, "= %.17g: must be 0 or 1", value);
+    if (b->values == BERTH_SIGN && value != -1.0 && value != 1.0)
+        return refusal(why, size, "= %.17g: must be -1 or +1", value);
+    return NULL;
+}
+
+/* The communication step of the scheme (modelDescription.xml's min and max of `step`) */
+static const char *step_outside_bounds(double value, char *why, size_t size) {
+    if (value >= BERTH_STEP_MIN && value <= BERTH_STEP_MAX) return NULL;
+    return refusal(why, size, "= %.17g s is out of bounds: %g to %g s", value, BERTH_STEP_MIN,
+                   BERTH_STEP_MAX);
+}
+
+/* Everything a value of vr must satisfy on its own (NULL: settable now to value) */
+static const char *real_refusal(const Instance *c, fmi2ValueReference vr, double value,
+                                char *why, size_t size) {
+    int i;
+    RealKind kind = real_kind(vr, &i);
+    const char *bad;
+    if (kind == NOT_REAL) return "is not a Real variable of this FMU";
+    if (kind == OUTPUT) return "is an output: not settable";
+    if (kind != INPUT && !(IN(c->phase) & BEFORE_STEPPING))
+        return "is a parameter (variability fixed): settable only before "
+               "fmi2ExitInitializationMode (FMI 2.0, section 4.2.4)";
+    if ((bad = not_finite(value)) != NULL) return bad;
+    if (kind == PARAMETER) {
+        if ((bad = outside_bounds(&BERTH_PARAMETERS[i], value, why, size)) != NULL) return bad;
+        return not_one_of_its_values(&BERTH_PARAMETERS[i], value, why, size);
+    }
+    if (kind == STEP) return step_outside_bounds(value, why, size);
+    return NULL;
+}
+
+/* The value vr will have after a call that sets vrs[0..n) to values (the last one wins) */
+static double value_after(const Instance *c, fmi2ValueReference vr,
+                          const fmi2ValueReference vrs[], size_t n, const fmi2Real values[]) {
+    double v = c->p[vr];
+    for (size_t i = 0; i < n; i++)
+        if (vrs[i] == vr) v = values[i];
+    return v;
+}
+
+/* Karnopp friction: the dynamic coefficient is at most the static one (docs/models.md; the
+ * scenario reader's rule), checked on the values the whole call leaves */
+static const char *friction_order(const Instance *c, const fmi2ValueReference vrs[], size_t n,
+                                  const fmi2Real values[], char *why, size_t size) {
+    double mu_s = value_after(c, BERTH_P_MU_S, vrs, n, values);
+    double mu_d = value_after(c, BERTH_P_MU_D, vrs, n, values);
+    if (mu_d <= mu_s) return NULL;
+    return refusal(why, size, "variable %u (mu_d) = %.17g must be <= variable %u (mu_s) = %.17g "
+                   "(to lower mu_s below mu_d, set both in one call)", BERTH_P_MU_D, mu_d,
+                   BERTH_P_MU_S, mu_s);
+}
+
+static void store_real(Instance *c, fmi2ValueReference vr, double value) {
+    int i;
+    switch (real_kind(vr, &i)) {
+    case PARAMETER: c->p[i] = value; break;
+    case START: c->x0[i] = c->y[i] = value; break;
+    case ORIGIN: c->origin[i] = value; break;
+    case STEP: c->step = value; break;
+    case INPUT: c->fext[i] = value; break;
+    default: break;
+    }
+}
+
+/* A call with values must give them (FMI 2.0, section 2.1.7) */
+static int arrays_missing(Instance *c, const char *function, const void *vr, size_t nvr,
+                          const void *value) {
+    if (nvr == 0 || (vr != NULL && value != NULL)) return 0;
+    say(c, fmi2Error, "%s: %zu values asked for with a NULL array", function, nvr);
+    return 1;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* What fmi2DoStep takes                                                                     */
+/* ---------------------------------------------------------------------------------------- */
+/* FMI 2.0, section 4.2.2 (fmi2DoStep): communicationStepSize "must be > 0.0", so a zero step is
+ * no no-op but a call outside the standard: refused like a negative or non-finite one. */
+static const char *step_size_refusal(double h) {
+    if (isnan(h)) return "is not a number (NaN)";
+    if (isinf(h)) return "is infinite";
+    if (h == 0.0) return "is zero: FMI 2.0 (section 4.2.2) requires communicationStepSize > 0";
+    if (h < 0.0) return "is negative: FMI 2.0 (section 4.2.2) requires communicationStepSize > 0";
+    return NULL;
+}
+
+/* The work bound: a step of h takes ceil(h / step) communication steps of `substeps` RK4
+ * substeps; more than BERTH_MAX_WORK in one call is refused, counted in double (exact far
+ * beyond the bound) and 64 bits, never in int. */
+static const char *work_refusal(const Instance *c, double h, int64_t *substeps, char *why,
+                                size_t size) {
+    double steps = ceil(h / c->step - 1e-9);
+    if (steps < 1.0) steps = 1.0;
+    double total = steps * (double)c->substeps;
+    if (total <= (double)BERTH_MAX_WORK) {
+        *substeps = (int64_t)total;
         return NULL;
     }
-    if (!before_start) return "is a parameter, fixed after initialisation";
-    if (vr < BERTH_N_PARAMS && exported(vr)) {
-        c->p[vr] = value;
-    } else if (vr >= BERTH_VR_X0 && vr < BERTH_VR_X0 + BERTH_N_STATE) {
-        c->x0[vr - BERTH_VR_X0] = value;
-        c->y[vr - BERTH_VR_X0] = value;
-    } else if (vr >= BERTH_VR_ORIGIN && vr < BERTH_VR_ORIGIN + 9) {
-        c->origin[vr - BERTH_VR_ORIGIN] = value;
-    } else if (vr == BERTH_VR_STEP) {
-        if (!(value > 0.0) || !isfinite(value)) return "(step) must be a finite time > 0";
-        c->step = value;
-    } else {
-        return "is not a settable Real";
-    }
-    return NULL;
+    return refusal(why, size, "needs %.6g RK4 substeps (%.6g steps of %g s, %d substeps each): "
+                   "this FMU takes at most %d per call; call fmi2DoStep with shorter steps",
+                   total, steps, c->step, c->substeps, BERTH_MAX_WORK);
 }
-
-static const char *get_integer(Instance *c, fmi2ValueReference vr, fmi2Integer *value) {
-    if (vr == BERTH_VR_SUBSTEPS) *value = c->substeps;
-    else if (vr == BERTH_VR_MODE) *value = c->mode;
-    else return "is not an Integer variable";
-    return NULL;
-}
-
-static const char *set_integer(Instance *c, fmi2ValueReference vr, const fmi2Integer *to) {
-    if (vr != BERTH_VR_SUBSTEPS || c->phase == STEPPING || *to < 1)
-        return "is not settable (substeps: >= 1, before initialisation ends)";
-    c->substeps = *to;
-    return NULL;
-}
-
-/* The FMU has no Boolean or String variables: only an empty request of them succeeds */
-static const char *no_such_variable(Instance *c, fmi2ValueReference vr, const void *value) {
-    (void)c;
-    (void)vr;
-    (void)value;
-    return "is not a variable of this FMU (it has no Boolean or String variables)";
-}
-
-/* fmi2Get/Set Real, Integer, Boolean, String: `access` on each variable in turn, the first
- * refusal logged and returned as fmi2Error */
-#define BERTH_VALUES(function, type, access)                                                   \
-    fmi2Status function(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,            \
-                        type value[]) {                                                        \
-        Instance *inst = c;                                                                    \
-        if (inst == NULL) return fmi2Error;                                                    \
-        for (size_t i = 0; i < nvr; i++) {                                                     \
-            const char *why = access(inst, vr[i], &value[i]);                                  \
-            if (why != NULL) {                                                                 \
-                say(inst, fmi2Error, "logStatusError", #function ": variable %u %s", vr[i],    \
-                    why);                                                                      \
-                return fmi2Error;                                                              \
-            }                                                                                  \
-        }                                                                                      \
-        return fmi2OK;                                                                         \
-    }
 
 /* ---------------------------------------------------------------------------------------- */
 /* FMI 2.0                                                                                   */
@@ -179,9 +358,25 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
                                const fmi2String categories[]) {
     (void)nCategories;
     (void)categories;
-    if (c == NULL) return fmi2Error;
-    ((Instance *)c)->logging = loggingOn;
+    Instance *inst = entered(c, "fmi2SetDebugLogging", ANY_PHASE);
+    if (inst == NULL) return fmi2Error;
+    inst->logging = loggingOn;
     return fmi2OK;
+}
+
+/* The instance's memory: the master's allocateMemory and freeMemory when it gives them (FMI
+ * 2.0, section 2.1.5; modelDescription.xml: canNotUseMemoryManagementFunctions="false",
+ * section 4.3.1), else calloc and free */
+static Instance *allocate(const fmi2CallbackFunctions *functions) {
+    if (functions != NULL && functions->allocateMemory != NULL && functions->freeMemory != NULL)
+        return functions->allocateMemory(1, sizeof(Instance));
+    return calloc(1, sizeof(Instance));
+}
+
+static void release(Instance *c) {
+    void (*give_back)(void *) = c->cb.allocateMemory != NULL ? c->cb.freeMemory : NULL;
+    if (give_back != NULL) give_back(c);
+    else free(c);
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
@@ -190,28 +385,39 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean loggingOn) {
     (void)fmuResourceLocation;
     (void)visible;
-    Instance *c = calloc(1, sizeof(Instance));
+    Instance *c = allocate(functions);
     if (c == NULL) return NULL;
+    memset(c, 0, sizeof *c);
     if (functions != NULL) c->cb = *functions;
+    if (c->cb.freeMemory == NULL) c->cb.allocateMemory = NULL; /* released with free() */
     snprintf(c->name, sizeof c->name, "%s", instanceName ? instanceName : "berth");
     c->logging = loggingOn;
     if (fmuType != fmi2CoSimulation) {
-        say(c, fmi2Error, "logStatusError", "%s supports co-simulation only", BERTH_MODEL_IDENTIFIER);
-        free(c);
+        say(c, fmi2Error, "%s supports co-simulation only", BERTH_MODEL_IDENTIFIER);
+        release(c);
         return NULL;
     }
     if (fmuGUID == NULL || strcmp(fmuGUID, BERTH_GUID) != 0) {
-        say(c, fmi2Error, "logStatusError", "GUID %s does not match this binary's %s",
-            fmuGUID ? fmuGUID : "(none)", BERTH_GUID);
-        free(c);
+        say(c, fmi2Error, "GUID %s does not match this binary's %s", fmuGUID ? fmuGUID : "(none)",
+            BERTH_GUID);
+        release(c);
         return NULL;
     }
     load_start_values(c);
+    c->tag = BERTH_LIVE;
     c->phase = INSTANTIATED;
     return c;
 }
 
-void fmi2FreeInstance(fmi2Component c) { free(c); }
+/* The tag says "freed" before the block goes back: a master whose freeMemory keeps it gets
+ * fmi2Error and a message from any later call, not a step on a dead instance. */
+void fmi2FreeInstance(fmi2Component c) {
+    Instance *inst = entered(c, "fmi2FreeInstance", ANY_PHASE);
+    if (inst == NULL) return;
+    inst->tag = BERTH_FREED;
+    inst->phase = FREED;
+    release(inst);
+}
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
                                fmi2Real tolerance, fmi2Real startTime,
@@ -220,87 +426,239 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
     (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
-    if (c == NULL) return fmi2Error;
-    ((Instance *)c)->time = startTime;
+    Instance *inst = entered(c, "fmi2SetupExperiment", IN(INSTANTIATED));
+    if (inst == NULL) return fmi2Error;
+    if (!isfinite(startTime)) {
+        say(inst, fmi2Error, "fmi2SetupExperiment: startTime %g is not finite", startTime);
+        return fmi2Error;
+    }
+    inst->time = startTime;
     return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
-    Instance *inst = c;
-    if (inst == NULL || inst->phase != INSTANTIATED) return fmi2Error;
+    Instance *inst = entered(c, "fmi2EnterInitializationMode", IN(INSTANTIATED));
+    if (inst == NULL) return fmi2Error;
     inst->phase = INITIALISING;
     return fmi2OK;
 }
 
+/* The derived parameters, the mode at t0 and its derivative: a parameter set that gives no
+ * finite model fails here, with the instance FAILED (fmi2Reset to start again). */
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    Instance *inst = c;
-    if (inst == NULL || inst->phase != INITIALISING) return fmi2Error;
-    if (berth_fill_derived(inst->p) != 0) {
-        say(inst, fmi2Error, "logStatusError", "the jaws' mass matrix is singular: check the jaw "
-            "parameters (lever, mass, inertia)");
+    Instance *inst = entered(c, "fmi2ExitInitializationMode", IN(INITIALISING));
+    if (inst == NULL) return fmi2Error;
+    if (berth_fill_derived(inst->p) != 0 || !all_finite(inst->p, BERTH_N_PARAMS)) {
+        say(inst, fmi2Error, "fmi2ExitInitializationMode: the jaws' mass matrix is singular or "
+            "its inverse not finite: check the jaw and end-effector parameters (lever, mass, "
+            "inertia, com_distance, I3)");
         inst->phase = FAILED;
         return fmi2Error;
     }
     memcpy(inst->y, inst->x0, sizeof inst->y);
     inst->mode = berth_start(inst->y, inst->p, inst->fext, inst->k1);
+    if (!all_finite(inst->y, BERTH_N_STATE) || !all_finite(inst->k1, BERTH_N_STATE) ||
+        !outputs_finite(inst)) {
+        say(inst, fmi2Error, "fmi2ExitInitializationMode: the initial state gives a non-finite "
+            "derivative or output: the parameters, start values or inputs overflow the model");
+        inst->phase = FAILED;
+        return fmi2Error;
+    }
     inst->phase = STEPPING;
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
-    if (c == NULL) return fmi2Error;
-    ((Instance *)c)->phase = TERMINATED;
+    Instance *inst = entered(c, "fmi2Terminate", IN(STEPPING) | IN(FAILED));
+    if (inst == NULL) return fmi2Error;
+    inst->phase = TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component c) {
-    Instance *inst = c;
+    Instance *inst = entered(c, "fmi2Reset", ANY_PHASE);
     if (inst == NULL) return fmi2Error;
     load_start_values(inst);
     inst->phase = INSTANTIATED;
     return fmi2OK;
 }
 
-BERTH_VALUES(fmi2GetReal, fmi2Real, get_real)
-BERTH_VALUES(fmi2SetReal, const fmi2Real, set_real)
-BERTH_VALUES(fmi2GetInteger, fmi2Integer, get_integer)
-BERTH_VALUES(fmi2SetInteger, const fmi2Integer, set_integer)
-BERTH_VALUES(fmi2GetBoolean, fmi2Boolean, no_such_variable)
-BERTH_VALUES(fmi2SetBoolean, const fmi2Boolean, no_such_variable)
-BERTH_VALUES(fmi2GetString, fmi2String, no_such_variable)
-BERTH_VALUES(fmi2SetString, const fmi2String, no_such_variable)
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[]) {
+    Instance *inst = entered(c, "fmi2GetReal", ANY_PHASE);
+    if (inst == NULL || arrays_missing(inst, "fmi2GetReal", vr, nvr, value)) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) {
+        const char *why = get_real(inst, vr[i], &value[i]);
+        if (why != NULL) {
+            say(inst, fmi2Error, "fmi2GetReal: variable %u (%s) %s", vr[i], real_name(vr[i]), why);
+            return fmi2Error;
+        }
+    }
+    return fmi2OK;
+}
 
+/* All or nothing: every value checked (on its own, then mu_d <= mu_s on what the call leaves)
+ * before any is stored, so a refused call keeps every previous value. */
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[]) {
+    char why[256];
+    const char *bad;
+    Instance *inst = entered(c, "fmi2SetReal", SETTABLE);
+    if (inst == NULL || arrays_missing(inst, "fmi2SetReal", vr, nvr, value)) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) {
+        if ((bad = real_refusal(inst, vr[i], value[i], why, sizeof why)) != NULL) {
+            say(inst, fmi2Error, "fmi2SetReal: variable %u (%s) %s; nothing set", vr[i],
+                real_name(vr[i]), bad);
+            return fmi2Error;
+        }
+    }
+    if ((bad = friction_order(inst, vr, nvr, value, why, sizeof why)) != NULL) {
+        say(inst, fmi2Error, "fmi2SetReal: %s; nothing set", bad);
+        return fmi2Error;
+    }
+    for (size_t i = 0; i < nvr; i++) store_real(inst, vr[i], value[i]);
+    return fmi2OK;
+}
+
+static const char *get_integer(const Instance *c, fmi2ValueReference vr, fmi2Integer *value) {
+    if (vr == BERTH_VR_SUBSTEPS) *value = c->substeps;
+    else if (vr == BERTH_VR_MODE) *value = c->mode;
+    else return "is not an Integer variable";
+    return NULL;
+}
+
+/* substeps: modelDescription.xml's min and max, before initialisation ends */
+static const char *integer_refusal(const Instance *c, fmi2ValueReference vr, fmi2Integer value,
+                                   char *why, size_t size) {
+    if (vr == BERTH_VR_MODE) return "(friction_mode) is an output: not settable";
+    if (vr != BERTH_VR_SUBSTEPS) return "is not an Integer variable of this FMU";
+    if (!(IN(c->phase) & BEFORE_STEPPING))
+        return "(substeps) is a parameter (variability fixed): settable only before "
+               "fmi2ExitInitializationMode (FMI 2.0, section 4.2.4)";
+    if (value >= BERTH_SUBSTEPS_MIN && value <= BERTH_SUBSTEPS_MAX) return NULL;
+    return refusal(why, size, "(substeps) = %d is out of bounds: %d to %d", value,
+                   BERTH_SUBSTEPS_MIN, BERTH_SUBSTEPS_MAX);
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[]) {
+    Instance *inst = entered(c, "fmi2GetInteger", ANY_PHASE);
+    if (inst == NULL || arrays_missing(inst, "fmi2GetInteger", vr, nvr, value)) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) {
+        const char *why = get_integer(inst, vr[i], &value[i]);
+        if (why != NULL) {
+            say(inst, fmi2Error, "fmi2GetInteger: variable %u %s", vr[i], why);
+            return fmi2Error;
+        }
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[]) {
+    char why[256];
+    Instance *inst = entered(c, "fmi2SetInteger", SETTABLE);
+    if (inst == NULL || arrays_missing(inst, "fmi2SetInteger", vr, nvr, value)) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) {
+        const char *bad = integer_refusal(inst, vr[i], value[i], why, sizeof why);
+        if (bad != NULL) {
+            say(inst, fmi2Error, "fmi2SetInteger: variable %u %s; nothing set", vr[i], bad);
+            return fmi2Error;
+        }
+    }
+    for (size_t i = 0; i < nvr; i++) inst->substeps = value[i];
+    return fmi2OK;
+}
+
+/* The FMU has no Boolean or String variables: only an empty request of them succeeds */
+static fmi2Status no_such_variables(fmi2Component c, const char *function, size_t nvr) {
+    Instance *inst = entered(c, function, ANY_PHASE);
+    if (inst == NULL) return fmi2Error;
+    if (nvr == 0) return fmi2OK;
+    say(inst, fmi2Error, "%s: this FMU has no Boolean or String variables", function);
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[]) {
+    (void)vr;
+    (void)value;
+    return no_such_variables(c, "fmi2GetBoolean", nvr);
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[]) {
+    (void)vr;
+    (void)value;
+    return no_such_variables(c, "fmi2SetBoolean", nvr);
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[]) {
+    (void)vr;
+    (void)value;
+    return no_such_variables(c, "fmi2GetString", nvr);
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[]) {
+    (void)vr;
+    (void)value;
+    return no_such_variables(c, "fmi2SetString", nvr);
+}
+
+/* A refused step changes nothing; a step whose state or outputs stop being finite is undone
+ * (the outputs stay those of the last communication point) and fails the instance: FMI 2.0,
+ * section 4.2.2, fmi2Error: "the communication step could not be carried out at all". */
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentCommunicationPoint) {
     (void)noSetFMUStatePriorToCurrentCommunicationPoint;
-    Instance *inst = c;
-    if (inst == NULL || inst->phase != STEPPING) return fmi2Error;
-    if (!(communicationStepSize > 0.0)) {
-        say(inst, fmi2Error, "logStatusError", "fmi2DoStep: step size %g is not > 0",
-            communicationStepSize);
+    char why[256];
+    const char *bad;
+    int64_t substeps = 0;
+    Instance *inst = entered(c, "fmi2DoStep", IN(STEPPING));
+    if (inst == NULL) return fmi2Error;
+    if ((bad = step_size_refusal(communicationStepSize)) != NULL) {
+        say(inst, fmi2Error, "fmi2DoStep: the step size %g %s; nothing done",
+            communicationStepSize, bad);
         return fmi2Error;
     }
-    double ratio = communicationStepSize / inst->step;
-    int steps = (int)ceil(ratio - 1e-9);
-    if (steps < 1) steps = 1;
+    if (!isfinite(currentCommunicationPoint)) {
+        say(inst, fmi2Error, "fmi2DoStep: the communication point %g is not finite; nothing done",
+            currentCommunicationPoint);
+        return fmi2Error;
+    }
+    if ((bad = work_refusal(inst, communicationStepSize, &substeps, why, sizeof why)) != NULL) {
+        say(inst, fmi2Error, "fmi2DoStep: a step of %g s %s; nothing done", communicationStepSize,
+            bad);
+        return fmi2Error;
+    }
+    double y[BERTH_N_STATE], k1[BERTH_N_STATE];
+    int mode = inst->mode;
+    memcpy(y, inst->y, sizeof y);
+    memcpy(k1, inst->k1, sizeof k1);
     inst->mode = berth_advance(inst->y, inst->k1, inst->p, inst->mode, communicationStepSize,
-                               inst->substeps * steps, inst->fext, inst->work);
-    for (int i = 0; i < BERTH_N_STATE; i++)
-        if (!isfinite(inst->y[i])) {
-            say(inst, fmi2Error, "logStatusError", "the state is not finite after t = %.9g s: "
-                "unstable at %d substeps per step of %g s (more substeps)",
-                currentCommunicationPoint, inst->substeps, inst->step);
-            inst->phase = FAILED;
-            return fmi2Error;
-        }
+                               substeps, inst->fext, inst->work);
+    if (!all_finite(inst->y, BERTH_N_STATE) || !outputs_finite(inst)) {
+        memcpy(inst->y, y, sizeof y);
+        memcpy(inst->k1, k1, sizeof k1);
+        inst->mode = mode;
+        say(inst, fmi2Error, "fmi2DoStep: the state is not finite after t = %.9g s: unstable at "
+            "%d substeps per step of %g s (more substeps), or the inputs overflow the model; "
+            "the outputs stay those at t = %.9g s", currentCommunicationPoint + communicationStepSize,
+            inst->substeps, inst->step, currentCommunicationPoint);
+        inst->phase = FAILED;
+        return fmi2Error;
+    }
     inst->time = currentCommunicationPoint + communicationStepSize;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    Instance *inst = c;
-    if (inst == NULL || s != fmi2LastSuccessfulTime) return fmi2Discard;
+    Instance *inst = entered(c, "fmi2GetRealStatus", ANY_PHASE);
+    if (inst == NULL) return fmi2Error;
+    if (s != fmi2LastSuccessfulTime || value == NULL) return fmi2Discard;
     *value = inst->time;
     return fmi2OK;
 }
