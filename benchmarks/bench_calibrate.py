@@ -25,7 +25,7 @@ from bench_lpm import jit_compile_seconds  # noqa: E402
 
 from berthcli import api  # noqa: E402
 from berthcli.fit.calibrate import calibrate, fit_quality, with_contact  # noqa: E402
-from berthcli.integrate.solvers import warm_up  # noqa: E402
+from berthcli.integrate.driver import compile_kernel  # noqa: E402
 from berthcli.io.inputs import scenario_and_params, scenario_trace  # noqa: E402
 
 
@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    warm_up("kernel")
+    compile_kernel("paper")
     cases = {}
     for case in ("1mms", "3mms"):
         sc, _ = scenario_and_params(ROOT / f"configs/paper_{case}.toml", None)

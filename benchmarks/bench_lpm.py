@@ -52,8 +52,8 @@ def median_time(fn, repeats: int, min_total: float = 0.2) -> float:
 def jit_compile_seconds() -> float:
     """First kernel call in a fresh interpreter with an empty numba cache: the real compile."""
     code = (
-        "import time; t = time.perf_counter(); from berthcli.integrate.solvers import warm_up; "
-        "warm_up('kernel'); print(time.perf_counter() - t)"
+        "import time; t = time.perf_counter(); from berthcli.integrate import driver; "
+        "driver.compile_kernel('paper'); print(time.perf_counter() - t)"
     )
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(ROOT))
@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     rows = []
     for name in SOLVERS:
-        warm_up(name)
+        warm_up(name, prob)
         result = solve(prob, name, tol.rtol, tol.atol, tol.max_step)
         wall = median_time(lambda n=name: solve(prob, n, tol.rtol, tol.atol, tol.max_step),
                            args.repeats)
@@ -122,7 +122,7 @@ def main(argv: list[str] | None = None) -> dict:
     shipped = load_params(scenario.params_extended[0])  # the shipped 1 mm/s calibration
     ext = setup(scenario, trace, model="extended", extended_arm=shipped.extended).problem
     eargs = (ext.p, ext.y0, ext.t, ext.pen_t, ext.pen_d, ext.pen_r)
-    warm_up("kernel", "extended")
+    warm_up("kernel", ext)
     extended_s = median_time(
         lambda: driver.run(*eargs, tol.rtol, tol.atol, tol.max_step, model="extended"), 200
     )

@@ -68,7 +68,7 @@ def accuracy(problem: Problem, step: float, substeps: int,
 
     prob = _windowed(problem, step, window)
     ref = trace_states(prob, solve(prob, "kernel", REFERENCE_RTOL, REFERENCE_ATOL).y)
-    y, _ = fixed.run(prob.p, prob.y0, prob.t, step, substeps)
+    y, _ = fixed.run(prob.p, prob.y0, prob.t, step, substeps, model=prob.model)
     got = trace_states(prob, y)
     if not np.isfinite(got).all():
         return Accuracy(float(prob.t[-1] - prob.t[0]), math.inf, math.inf)
@@ -105,18 +105,19 @@ def time_steps(problem: Problem, step: float, substeps: int, steps: int) -> Step
     """Advance ``problem``'s initial state ``steps`` communication steps, timing each call."""
     from berthcli.integrate import fixed
 
-    p = np.ascontiguousarray(problem.p, dtype=np.float64)
+    scheme = fixed.scheme(problem.model)
+    p, aux = scheme.prepared(problem.p, problem.y0)
     n = problem.y0.size
     y = np.array(problem.y0, dtype=np.float64)
     k1 = np.empty(n)
     work = np.empty((4, n))
     warm = y.copy()
     warm_k1 = np.empty(n)
-    mode = fixed.start(warm, p, warm_k1)
-    advance = fixed.advance
+    mode = scheme.start(warm, p, aux, warm_k1)
+    advance = scheme.advance
     for _ in range(WARM_STEPS):  # compile (or load) and warm up, on a copy
-        mode = advance(warm, warm_k1, p, mode, step, substeps, work)
-    mode = fixed.start(y, p, k1)
+        mode = advance(warm, warm_k1, p, aux, mode, step, substeps, work)
+    mode = scheme.start(y, p, aux, k1)
     ns = np.empty(steps, dtype=np.int64)
     clock = time.perf_counter_ns
     collecting = gc.isenabled()
@@ -124,7 +125,7 @@ def time_steps(problem: Problem, step: float, substeps: int, steps: int) -> Step
     try:
         for i in range(steps):
             t0 = clock()
-            mode = advance(y, k1, p, mode, step, substeps, work)
+            mode = advance(y, k1, p, aux, mode, step, substeps, work)
             ns[i] = clock() - t0
     finally:
         if collecting:

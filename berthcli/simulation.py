@@ -25,6 +25,7 @@ from berthcli.io.traces import (
     Trace,
     sha256_file,
 )
+from berthcli.models import compiled
 from berthcli.models.extended import extended_vector
 from berthcli.models.params import ExtendedArm, LPMParams
 
@@ -196,51 +197,17 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
 
 def trace_states(problem: Problem, y: np.ndarray) -> np.ndarray:
     """The 18 trace channels (displacements, velocities of chaser, target, ee) of a run, or of
-    a batch of runs (leading axes); the free-running end-effector's is its whole centre of
-    mass (:func:`berthcli.models.jaws.ee_com_shift`)."""
-    if problem.model in ("extended", "jaws"):
-        from berthcli.models.extended import CHANNELS
-
-        out = y[..., CHANNELS]
-        if problem.model == "jaws":
-            from berthcli.models import jaws as jm
-
-            for jj in range(2):
-                g = jm.coupling(problem.p, jj) / problem.p[jm.ext.M3]
-                out[..., 6] += g * y[..., jm.S + jj]
-                out[..., 15] += g * y[..., jm.SD + jj]
-        return out
-    return y
+    a batch of runs (leading axes): the model's ``channels`` (the free-running end-effector's is
+    its whole centre of mass)."""
+    return compiled(problem.model).channels(problem.p, y)
 
 
 def clamp_channels(problem: Problem, y: np.ndarray) -> tuple[np.ndarray, np.ndarray,
                                                              np.ndarray]:
     """Normal force, penetration and its rate per clamp (n, 2) each along a run: from the
     model's own state free-running, else eq. (2) on the run's penetration table."""
-    t = problem.t
-    if problem.model == "jaws":
-        from berthcli.models import jaws as jm
-
-        p = np.ascontiguousarray(problem.p)
-        force = np.array([jm.clamp_forces(row, p) for row in y])
-        pen = np.array([jm.penetrations(row, p) for row in y])
-        return force, pen[:, :2], pen[:, 2:]
-    from berthcli.models.contact import clamp_forces_at
-    from berthcli.models.params import CDX, CSX, KDX, KSX
-
-    pen = np.column_stack([np.interp(t, problem.pen_t, problem.pen_d[:, j]) for j in range(2)])
-    rate = np.column_stack([np.interp(t, problem.pen_t, problem.pen_r[:, j]) for j in range(2)])
-    k, c = ((KSX, KDX), (CSX, CDX)) if problem.model == "paper" else (
-        (ext_index("KSX"), ext_index("KDX")), (ext_index("CSX"), ext_index("CDX")))
-    force = clamp_forces_at(t, problem.p[list(k)], problem.p[list(c)], problem.pen_t,
-                            problem.pen_d, problem.pen_r)
-    return force, pen, rate
-
-
-def ext_index(name: str) -> int:
-    from berthcli.models import extended
-
-    return getattr(extended, name)
+    return compiled(problem.model).clamps(problem.p, y, problem.t, problem.pen_t, problem.pen_d,
+                                          problem.pen_r)
 
 
 def to_trace(run: Setup, y: np.ndarray, meta: dict) -> Trace:

@@ -166,7 +166,7 @@ def paper_model(scenario: Scenario, pf: ParamFile | None = None) -> Model:
 def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
     """The extended LPM of docs/models.md with the [extended] arm (and the other sections) of a
     parameter file applied to ``scenario``."""
-    from berthcli.integrate.solvers import EXTENDED_SOLVERS
+    from berthcli.integrate.solvers import COMPILED_SOLVERS
     from berthcli.io.config import penetration_for
 
     assert pf.extended is not None
@@ -191,7 +191,7 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
         + "), the net clamp force X_n, friction at "
         f"the contact point; arm parameters from {pf.path.name} (calibrated on {on})",
         parameters=table,
-        solvers=tuple(s for s in EXTENDED_SOLVERS if s != "rk4"),
+        solvers=tuple(s for s in COMPILED_SOLVERS if s != "rk4"),
         simulate=_runner(sc, "extended"),
         source=pf.path,
         at_bounds=tuple(record.get("at_bounds", [])),

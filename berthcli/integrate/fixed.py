@@ -2,7 +2,8 @@
 
 A rig advances the model in communication steps of a fixed length (1 ms at 1 kHz) and needs a
 bounded cost per step. Each communication step is ``substeps`` classical RK4 substeps on the
-free-running model (:mod:`berthcli.models.jaws`, both LPMs), in the friction mode that holds at
+free-running model (:mod:`berthcli.models.jaws`, both LPMs; :func:`scheme` compiles it for a
+model's compiled interface), in the friction mode that holds at
 the substep's start. The stiff mode is the jaws' pad mode, sqrt(k L^2 / I_h) = 1.4e4 1/s with the
 bundled jaws: explicit RK4 is stable while h * rate < 2.8 on the imaginary axis, so one substep
 must stay below ~2e-4 s; the default (10 substeps of 0.1 ms at 1 ms) keeps h * rate = 1.4 and
@@ -24,13 +25,14 @@ The same scheme, statement for statement, is the C model of the FMU (berthcli/fm
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import numpy as np
 from numba import njit
 
-from berthcli.models import JIT, friction
-from berthcli.models import extended as ext
-from berthcli.models import jaws as jm
+from berthcli.models import JIT, compiled
+from berthcli.models.friction import next_mode
+from berthcli.models.interface import Compiled
 from berthcli.models.params import SLIP
 
 DEFAULT_STEP = 1e-3  # s, the communication step (1 kHz)
@@ -38,87 +40,6 @@ DEFAULT_SUBSTEPS = 10  # RK4 substeps per communication step (benchmarks/README.
 MAX_SUBSTEPS = 10_000
 # an output time within this fraction of a substep of a substep's end takes that state itself
 ALIGN = 1e-6
-
-
-@njit(**JIT)
-def _reverses(tmp, p, v0x, v0y, v0z):
-    """True when the contact velocity at the stage state ``tmp`` points against v0 (y, z)."""
-    _, vy, vz = ext.contact_velocity(tmp, p)
-    return vy * v0y + vz * v0z <= 0.0
-
-
-@njit(**JIT)
-def rk4_update(y, p, mode, h, k1, work, v0x, v0y, v0z):
-    """The RK4 update of one substep of ``h`` in ``mode`` (``y`` in place; ``k1`` = f(y) on
-    entry, f(y_end) in ``mode`` on exit; ``work`` (4, n) scratch; v0 the contact velocity at
-    the start). Returns F_req (y, z) and N at the end, from that last evaluation, for the
-    switch test, and whether a stage state of a slip substep already had the slip velocity
-    reversed: then the substep crossed the band, and its end is a band entry even if the
-    stages' flipped friction left the end velocity on the starting side (without this test
-    the substep steps over the band and chatters in slip instead of sticking)."""
-    n = y.shape[0]
-    k2, k3, k4, tmp = work[0], work[1], work[2], work[3]
-    slip = mode == SLIP
-    crossed = False
-    for i in range(n):
-        tmp[i] = y[i] + 0.5 * h * k1[i]
-    crossed |= slip and _reverses(tmp, p, v0x, v0y, v0z)
-    jm.rhs(tmp, p, mode, k2)
-    for i in range(n):
-        tmp[i] = y[i] + 0.5 * h * k2[i]
-    crossed |= slip and _reverses(tmp, p, v0x, v0y, v0z)
-    jm.rhs(tmp, p, mode, k3)
-    for i in range(n):
-        tmp[i] = y[i] + h * k3[i]
-    crossed |= slip and _reverses(tmp, p, v0x, v0y, v0z)
-    jm.rhs(tmp, p, mode, k4)
-    for i in range(n):
-        y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    fry, frz, n_total = jm.rhs(y, p, mode, k1)
-    return fry, frz, n_total, crossed
-
-
-@njit(**JIT)
-def switch(y, p, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1):
-    """The switch test at a substep's end (v0: the contact velocity at its start; ``crossed``
-    from :func:`rk4_update`); on a switch the new mode (``y`` reset in place where the band is
-    entered, ``k1`` recomputed)."""
-    g1, g2 = jm.switch_values_with(mode, y, p, fry, frz, n_total, v0x, v0y, v0z)
-    if crossed:
-        g2 = -1.0  # a reversal within the substep: the slip's band entry
-    if min(g1, g2) > 0.0:
-        return mode
-    new, reset = friction.next_mode(mode, g1, g2)
-    if reset:
-        new = jm.enter_band(y, p)
-    jm.rhs(y, p, new, k1)
-    return new
-
-
-@njit(**JIT)
-def substep(y, p, mode, h, k1, work):
-    """One substep: the RK4 update, then the switch test at its end; returns the mode."""
-    v0x, v0y, v0z = ext.contact_velocity(y, p)
-    fry, frz, n_total, crossed = rk4_update(y, p, mode, h, k1, work, v0x, v0y, v0z)
-    return switch(y, p, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1)
-
-
-@njit(**JIT)
-def advance(y, k1, p, mode, step, substeps, work):
-    """One communication step of ``step`` seconds: ``substeps`` RK4 substeps (``y`` and
-    ``k1`` = f(y) in place; ``work`` is (4, n) scratch). Returns the mode at the step's end."""
-    h = step / substeps
-    for _ in range(substeps):
-        mode = substep(y, p, mode, h, k1, work)
-    return mode
-
-
-@njit(**JIT)
-def start(y, p, k1):
-    """The mode at t0 (``y`` reset in place if it starts inside the stick band) and k1 = f(y)."""
-    mode = jm.initial_mode(y, p)
-    jm.rhs(y, p, mode, k1)
-    return mode
 
 
 @njit(**JIT)
@@ -145,61 +66,165 @@ def _hermite(ya, fa, yb, fb, h, theta, out, i_out):
         out[i_out, i] = h00 * ya[i] + h10 * h * fa[i] + h01 * yb[i] + h11 * h * fb[i]
 
 
-@njit(**JIT)
-def run_fixed(p, y0, t_out, step, substeps, out):
-    """States at every t_out (rows of ``out``) from communication steps of ``step`` from
-    t_out[0] (:func:`steps_of`: the last one shortened to end on t_out[-1]), ``substeps``
-    each, every whole step exactly :func:`advance`'s; returns the number of mode changes.
+class Scheme:
+    """The fixed-step scheme compiled for one free-running model: :meth:`start`,
+    :meth:`advance` (one communication step, what a rig calls), :meth:`run_fixed`."""
 
-    An output time on a substep's end (to ALIGN of a substep) gets that state, after any
-    switch applied there (what a rig reads at a communication point); one inside a substep the
-    cubic Hermite interpolant of the substep's ends and their derivatives in its mode.
-    """
-    n = y0.shape[0]
-    y = y0.copy()
-    k1 = np.empty(n)
-    work = np.empty((4, n))
-    ya = np.empty(n)
-    fa = np.empty(n)
-    yb = np.empty(n)
-    fb = np.empty(n)
-    mode = start(y, p, k1)
-    t0 = t_out[0]
-    t_end = t_out[t_out.shape[0] - 1]
-    out[0, :] = y
-    i_out = 1
-    n_steps, last = steps_of(t_end - t0, step)
-    switches = 0
-    for k in range(n_steps):
-        ta = t0 + k * step
-        tb = t_end if k == n_steps - 1 else t0 + (k + 1) * step
-        h = (last if k == n_steps - 1 else step) / substeps  # advance()'s substep, exactly
-        for j in range(substeps):
-            t_lo = ta + j * h
-            t_hi = tb if j == substeps - 1 else ta + (j + 1) * h
-            for i in range(n):
-                ya[i] = y[i]
-                fa[i] = k1[i]
-            v0x, v0y, v0z = ext.contact_velocity(y, p)
-            fry, frz, n_total, crossed = rk4_update(y, p, mode, h, k1, work, v0x, v0y, v0z)
-            for i in range(n):
-                yb[i] = y[i]
-                fb[i] = k1[i]
-            new = switch(y, p, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1)
-            while i_out < t_out.shape[0] and t_out[i_out] <= t_hi + ALIGN * h:
-                theta = (t_out[i_out] - t_lo) / h
-                if theta >= 1.0 - ALIGN:
-                    out[i_out, :] = y
-                else:
-                    _hermite(ya, fa, yb, fb, h, theta, out, i_out)
-                i_out += 1
-            if new != mode:
-                switches += 1
-            mode = new
-    while i_out < t_out.shape[0]:
-        out[i_out, :] = y
-        i_out += 1
-    return switches
+    def __init__(self, model: Compiled):
+        self.model = model
+        (self.start, self.advance, self.run_fixed) = _compile(model)
+
+    def prepared(self, p, y0) -> tuple[np.ndarray, np.ndarray]:
+        """A copy of ``p`` with its derived entries, and the model's closed-form data."""
+        p = np.array(p, dtype=np.float64)
+        aux = np.zeros(self.model.n_aux)
+        self.model.prepare(p, np.ascontiguousarray(y0, dtype=np.float64), aux)
+        return p, aux
+
+
+@cache
+def scheme(model: str | Compiled = "jaws") -> Scheme:
+    """The fixed-step scheme of a free-running model (default: the jaws)."""
+    return Scheme(compiled(model))
+
+
+def _compile(model: Compiled):
+    n = model.n_state
+    rhs, velocity, switches_with = model.rhs, model.velocity, model.switches_with
+    initial_mode, enter_band = model.initial_mode, model.enter_band
+
+    @njit(**JIT)
+    def reverses(tmp, p, aux, v0x, v0y, v0z):
+        """True when the contact velocity at the stage state ``tmp`` points against v0 (y, z)."""
+        _, vy, vz = velocity(tmp, p, aux, 0.0)
+        return vy * v0y + vz * v0z <= 0.0
+
+    @njit(**JIT)
+    def rk4_update(y, p, aux, mode, h, k1, work, v0x, v0y, v0z):
+        """The RK4 update of one substep of ``h`` in ``mode`` (``y`` in place; ``k1`` = f(y) on
+        entry, f(y_end) in ``mode`` on exit; ``work`` (4, n) scratch; v0 the contact velocity
+        at the start). Returns F_req (y, z) and N at the end, from that last evaluation, for
+        the switch test, and whether a stage state of a slip substep already had the slip
+        velocity reversed: then the substep crossed the band, and its end is a band entry even
+        if the stages' flipped friction left the end velocity on the starting side (without
+        this test the substep steps over the band and chatters in slip instead of sticking)."""
+        k2, k3, k4, tmp = work[0], work[1], work[2], work[3]
+        slip = mode == SLIP
+        crossed = False
+        for i in range(n):
+            tmp[i] = y[i] + 0.5 * h * k1[i]
+        crossed |= slip and reverses(tmp, p, aux, v0x, v0y, v0z)
+        rhs(tmp, p, aux, mode, 0.0, 0.0, 0.0, k2)
+        for i in range(n):
+            tmp[i] = y[i] + 0.5 * h * k2[i]
+        crossed |= slip and reverses(tmp, p, aux, v0x, v0y, v0z)
+        rhs(tmp, p, aux, mode, 0.0, 0.0, 0.0, k3)
+        for i in range(n):
+            tmp[i] = y[i] + h * k3[i]
+        crossed |= slip and reverses(tmp, p, aux, v0x, v0y, v0z)
+        rhs(tmp, p, aux, mode, 0.0, 0.0, 0.0, k4)
+        for i in range(n):
+            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        fry, frz, n_total = rhs(y, p, aux, mode, 0.0, 0.0, 0.0, k1)
+        return fry, frz, n_total, crossed
+
+    @njit(**JIT)
+    def switch(y, p, aux, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1):
+        """The switch test at a substep's end (v0: the contact velocity at its start;
+        ``crossed`` from :func:`rk4_update`); on a switch the new mode (``y`` reset in place
+        where the band is entered, ``k1`` recomputed)."""
+        g1, g2 = switches_with(mode, y, p, aux, 0.0, 0.0, 0.0, fry, frz, n_total, v0x, v0y, v0z)
+        if crossed:
+            g2 = -1.0  # a reversal within the substep: the slip's band entry
+        if min(g1, g2) > 0.0:
+            return mode
+        new, reset = next_mode(mode, g1, g2)
+        if reset:
+            new = enter_band(y, p, aux, 0.0, 0.0, 0.0)
+        rhs(y, p, aux, new, 0.0, 0.0, 0.0, k1)
+        return new
+
+    @njit(**JIT)
+    def substep(y, p, aux, mode, h, k1, work):
+        """One substep: the RK4 update, then the switch test at its end; returns the mode."""
+        v0x, v0y, v0z = velocity(y, p, aux, 0.0)
+        fry, frz, n_total, crossed = rk4_update(y, p, aux, mode, h, k1, work, v0x, v0y, v0z)
+        return switch(y, p, aux, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1)
+
+    @njit(**JIT)
+    def advance(y, k1, p, aux, mode, step, substeps, work):
+        """One communication step of ``step`` seconds: ``substeps`` RK4 substeps (``y`` and
+        ``k1`` = f(y) in place; ``work`` is (4, n) scratch). Returns the mode at its end."""
+        h = step / substeps
+        for _ in range(substeps):
+            mode = substep(y, p, aux, mode, h, k1, work)
+        return mode
+
+    @njit(**JIT)
+    def start(y, p, aux, k1):
+        """The mode at t0 (``y`` reset in place if it starts inside the stick band) and
+        k1 = f(y)."""
+        mode = initial_mode(y, p, aux, 0.0, 0.0, 0.0)
+        rhs(y, p, aux, mode, 0.0, 0.0, 0.0, k1)
+        return mode
+
+    @njit(**JIT)
+    def run_fixed(p, aux, y0, t_out, step, substeps, out):
+        """States at every t_out (rows of ``out``) from communication steps of ``step`` from
+        t_out[0] (:func:`steps_of`: the last one shortened to end on t_out[-1]), ``substeps``
+        each, every whole step exactly :func:`advance`'s; returns the number of mode changes.
+
+        An output time on a substep's end (to ALIGN of a substep) gets that state, after any
+        switch applied there (what a rig reads at a communication point); one inside a substep
+        the cubic Hermite interpolant of the substep's ends and their derivatives in its mode.
+        """
+        y = y0.copy()
+        k1 = np.empty(n)
+        work = np.empty((4, n))
+        ya = np.empty(n)
+        fa = np.empty(n)
+        yb = np.empty(n)
+        fb = np.empty(n)
+        mode = start(y, p, aux, k1)
+        t0 = t_out[0]
+        t_end = t_out[t_out.shape[0] - 1]
+        out[0, :] = y
+        i_out = 1
+        n_steps, last = steps_of(t_end - t0, step)
+        switches = 0
+        for kk in range(n_steps):
+            ta = t0 + kk * step
+            tb = t_end if kk == n_steps - 1 else t0 + (kk + 1) * step
+            h = (last if kk == n_steps - 1 else step) / substeps  # advance()'s substep, exactly
+            for j in range(substeps):
+                t_lo = ta + j * h
+                t_hi = tb if j == substeps - 1 else ta + (j + 1) * h
+                for i in range(n):
+                    ya[i] = y[i]
+                    fa[i] = k1[i]
+                v0x, v0y, v0z = velocity(y, p, aux, 0.0)
+                fry, frz, n_total, crossed = rk4_update(y, p, aux, mode, h, k1, work, v0x, v0y,
+                                                        v0z)
+                for i in range(n):
+                    yb[i] = y[i]
+                    fb[i] = k1[i]
+                new = switch(y, p, aux, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1)
+                while i_out < t_out.shape[0] and t_out[i_out] <= t_hi + ALIGN * h:
+                    theta = (t_out[i_out] - t_lo) / h
+                    if theta >= 1.0 - ALIGN:
+                        out[i_out, :] = y
+                    else:
+                        _hermite(ya, fa, yb, fb, h, theta, out, i_out)
+                    i_out += 1
+                if new != mode:
+                    switches += 1
+                mode = new
+        while i_out < t_out.shape[0]:
+            out[i_out, :] = y
+            i_out += 1
+        return switches
+
+    return start, advance, run_fixed
 
 
 def check_settings(step: float, substeps: int) -> None:
@@ -212,15 +237,16 @@ def check_settings(step: float, substeps: int) -> None:
         raise BerthError(f"--substeps: must be 1 to {MAX_SUBSTEPS}, got {substeps}")
 
 
-def run(p, y0, t_out, step: float = DEFAULT_STEP, substeps: int = DEFAULT_SUBSTEPS
-        ) -> tuple[np.ndarray, dict[str, float | int]]:
-    """The free-running model on ``t_out`` by :func:`run_fixed`: (states (n, 40), stats)."""
+def run(p, y0, t_out, step: float = DEFAULT_STEP, substeps: int = DEFAULT_SUBSTEPS,
+        model: str | Compiled = "jaws") -> tuple[np.ndarray, dict[str, float | int]]:
+    """A free-running model on ``t_out`` by the fixed-step scheme: (states (n, n_out), stats)."""
     check_settings(step, substeps)
+    fs = scheme(model)
     t_out = np.ascontiguousarray(t_out, dtype=np.float64)
-    out = np.empty((t_out.size, jm.N_STATE))
-    switches = run_fixed(np.ascontiguousarray(p, dtype=np.float64),
-                         np.ascontiguousarray(y0, dtype=np.float64), t_out, float(step),
-                         int(substeps), out)
+    out = np.empty((t_out.size, fs.model.n_out))
+    p, aux = fs.prepared(p, y0)
+    switches = fs.run_fixed(p, aux, np.ascontiguousarray(y0, dtype=np.float64), t_out,
+                            float(step), int(substeps), out)
     n_steps = steps_of(float(t_out[-1] - t_out[0]), float(step))[0]
     return out, {"step_s": float(step), "substeps": int(substeps), "steps": int(n_steps),
                  "switches": int(switches)}

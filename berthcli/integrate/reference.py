@@ -8,101 +8,81 @@ switch times are resolved to one step (0.25 us by default).
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import numpy as np
 from numba import njit
 
-from berthcli.models import JAWS, JIT, MODEL_IDS, N_STATE, PAPER
-from berthcli.models import extended as ext
-from berthcli.models import jaws as jm
-from berthcli.models import paper as pm
+from berthcli.models import JIT, compiled
 from berthcli.models.contact import clamp_force_table, interp
-from berthcli.models.params import CDX, CSX, EPSV, KDX, KSX
+from berthcli.models.friction import next_mode
+from berthcli.models.interface import Compiled
 
 
-@njit(**JIT)
-def _rhs(model, y, p, mode, ns, nd, dy):
-    if model == PAPER:
-        pm.rhs(y, p, mode, ns, dy)
-    elif model == JAWS:
-        jm.rhs(y, p, mode, dy)
-    else:
-        ext.rhs(y, p, mode, ns, nd, dy)
+@cache
+def reference(model: Compiled):
+    """The compiled RK4 reference of ``model``'s every-state form (:attr:`Compiled.integrated`):
+    ``rk4_fixed(p, y0, t_out, pen_t, pen_d, pen_r, h_max, out) -> switches``."""
+    model = model.integrated
+    n, n_aux = model.n_state, model.n_aux
+    prepare, clamp_law, rhs, velocity = model.prepare, model.clamp_law, model.rhs, model.velocity
+    switches, initial_mode, enter_band = model.switches, model.initial_mode, model.enter_band
 
+    @njit(**JIT)
+    def rk4_fixed(p_in, y0, t_out, pen_t, pen_d, pen_r, h_max, out):
+        """Classical RK4 at a step <= h_max that divides every output interval; returns the
+        number of switches.
 
-@njit(**JIT)
-def _anchor(model, y, p):
-    return pm.relative_velocity(y) if model == PAPER else ext.contact_velocity(y, p)
-
-
-@njit(**JIT)
-def rk4_fixed(model, p, y0, t_out, pen_t, pen_d, pen_r, h_max, out):
-    """Classical RK4 at a step <= h_max that divides every output interval; returns switches.
-
-    Mode switches are checked at every step end (band entry, a reversal of the relative
-    velocity within the step, static friction exhausted), so the switch times are resolved to
-    one step: at h_max = 0.25 us that is far below anything the output grid can see.
-    """
-    n = y0.shape[0]
-    if model == PAPER:
-        n_t, n_s, n_d = clamp_force_table(p[KSX], p[CSX], p[KDX], p[CDX], pen_t, pen_d, pen_r)
-    else:
-        n_t, n_s, n_d = clamp_force_table(p[ext.KSX], p[ext.CSX], p[ext.KDX], p[ext.CDX], pen_t,
-                                          pen_d, pen_r)
-    y = y0.copy()
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    tmp = np.empty(n)
-    ns0 = interp(t_out[0], n_t, n_s)
-    if model == PAPER:
-        mode = pm.initial_mode(y, p, ns0)
-    elif model == JAWS:
-        mode = jm.initial_mode(y, p)
-    else:
-        mode = ext.initial_mode(y, p, ns0, interp(t_out[0], n_t, n_d))
-    out[0, :] = y
-    switches = 0
-    for k in range(t_out.shape[0] - 1):
-        ta = t_out[k]
-        tb = t_out[k + 1]
-        m = int(math.ceil((tb - ta) / h_max - 1e-9))
-        h = (tb - ta) / m
-        for s in range(m):
-            t = ta + s * h
-            v0x, v0y, v0z = _anchor(model, y, p)
-            ns_mid, nd_mid = interp(t + 0.5 * h, n_t, n_s), interp(t + 0.5 * h, n_t, n_d)
-            _rhs(model, y, p, mode, interp(t, n_t, n_s), interp(t, n_t, n_d), k1)
-            for i in range(n):
-                tmp[i] = y[i] + 0.5 * h * k1[i]
-            _rhs(model, tmp, p, mode, ns_mid, nd_mid, k2)
-            for i in range(n):
-                tmp[i] = y[i] + 0.5 * h * k2[i]
-            _rhs(model, tmp, p, mode, ns_mid, nd_mid, k3)
-            for i in range(n):
-                tmp[i] = y[i] + h * k3[i]
-            ns_end, nd_end = interp(t + h, n_t, n_s), interp(t + h, n_t, n_d)
-            _rhs(model, tmp, p, mode, ns_end, nd_end, k4)
-            for i in range(n):
-                y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-            if model == PAPER:
-                g1, g2 = pm.switch_values(mode, y, p, ns_end, v0x, v0y, v0z)
+        Mode switches are checked at every step end (band entry, a reversal of the relative
+        velocity within the step, static friction exhausted), so the switch times are resolved
+        to one step: at h_max = 0.25 us that is far below anything the output grid can see.
+        """
+        p = p_in.copy()
+        aux = np.zeros(n_aux)
+        prepare(p, y0, aux)
+        ksx, csx, kdx, cdx = clamp_law(p)
+        n_t, n_s, n_d = clamp_force_table(ksx, csx, kdx, cdx, pen_t, pen_d, pen_r)
+        t0 = t_out[0]
+        y = y0.copy()
+        k1 = np.empty(n)
+        k2 = np.empty(n)
+        k3 = np.empty(n)
+        k4 = np.empty(n)
+        tmp = np.empty(n)
+        mode = initial_mode(y, p, aux, 0.0, interp(t0, n_t, n_s), interp(t0, n_t, n_d))
+        out[0, :] = y
+        count = 0
+        for kk in range(t_out.shape[0] - 1):
+            ta = t_out[kk]
+            tb = t_out[kk + 1]
+            m = int(math.ceil((tb - ta) / h_max - 1e-9))
+            h = (tb - ta) / m
+            for s in range(m):
+                t = ta + s * h
+                v0x, v0y, v0z = velocity(y, p, aux, t - t0)
+                ns_mid, nd_mid = interp(t + 0.5 * h, n_t, n_s), interp(t + 0.5 * h, n_t, n_d)
+                rhs(y, p, aux, mode, t - t0, interp(t, n_t, n_s), interp(t, n_t, n_d), k1)
+                for i in range(n):
+                    tmp[i] = y[i] + 0.5 * h * k1[i]
+                rhs(tmp, p, aux, mode, t - t0 + 0.5 * h, ns_mid, nd_mid, k2)
+                for i in range(n):
+                    tmp[i] = y[i] + 0.5 * h * k2[i]
+                rhs(tmp, p, aux, mode, t - t0 + 0.5 * h, ns_mid, nd_mid, k3)
+                for i in range(n):
+                    tmp[i] = y[i] + h * k3[i]
+                ns_end, nd_end = interp(t + h, n_t, n_s), interp(t + h, n_t, n_d)
+                rhs(tmp, p, aux, mode, t - t0 + h, ns_end, nd_end, k4)
+                for i in range(n):
+                    y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                g1, g2 = switches(mode, y, p, aux, t - t0 + h, ns_end, nd_end, v0x, v0y, v0z)
                 if min(g1, g2) <= 0.0:
-                    mode = pm.next_mode(mode, y, p, ns_end, v0x, v0y, v0z)
-                    switches += 1
-            elif model == JAWS:
-                g1, g2 = jm.switch_values(mode, y, p, v0x, v0y, v0z)
-                if min(g1, g2) <= 0.0:
-                    mode = jm.next_mode(mode, y, p, v0x, v0y, v0z)
-                    switches += 1
-            else:
-                g1, g2 = ext.switch_values(mode, y, p, ns_end, nd_end, v0x, v0y, v0z)
-                if min(g1, g2) <= 0.0:
-                    mode = ext.next_mode(mode, y, p, ns_end, nd_end, v0x, v0y, v0z)
-                    switches += 1
-        out[k + 1, :] = y
-    return switches
+                    new, reset = next_mode(mode, g1, g2)
+                    mode = enter_band(y, p, aux, t - t0 + h, ns_end, nd_end) if reset else new
+                    count += 1
+            out[kk + 1, :] = y
+        return count
+
+    return rk4_fixed
 
 
 # The reference is only a reference where its fixed step resolves the physics (checked before
@@ -117,13 +97,15 @@ ARM_LIMIT = 0.5
 FRICTION_LIMIT = 10.0  # stick bands eps_v per step
 
 
-def check_resolution(p, n_max: float, h: float, model: str = "paper") -> None:
+def check_resolution(p, n_max: float, h: float, model: str | Compiled = "paper") -> None:
     """Refuse (ComputationError) a run whose step ``h`` cannot resolve the model's physics."""
     from berthcli.errors import ComputationError
 
-    name, rate = {"paper": pm, "extended": ext, "jaws": jm}[model].stiffest_rate(p)
-    dv = (pm if model == "paper" else ext).friction_step_rate(p, n_max) * h
-    band = FRICTION_LIMIT * p[EPSV if model == "paper" else ext.EPSV]
+    model = compiled(model)
+    name, rate = model.stiffest_rate(p)
+    slope, eps_v = model.friction_step_rate(p, n_max)
+    dv = slope * h
+    band = FRICTION_LIMIT * eps_v
     if h * rate > ARM_LIMIT:
         raise ComputationError(
             f"rk4: its fixed step {h:g} s is too long for {name} = {rate:.3g} 1/s (h * rate = "
@@ -136,20 +118,20 @@ def check_resolution(p, n_max: float, h: float, model: str = "paper") -> None:
 
 
 def rk4_reference(
-    p, y0, t_out, pen_t, pen_d, pen_r, h_max: float = 2.5e-7, model: str = "paper"
+    p, y0, t_out, pen_t, pen_d, pen_r, h_max: float = 2.5e-7, model: str | Compiled = "paper"
 ) -> tuple[np.ndarray, int]:
     """States on ``t_out`` by fixed-step RK4 at a step of at most ``h_max`` seconds, and the
     number of stick-slip switches. Raises ComputationError where that step cannot resolve the
     physics (:func:`check_resolution`)."""
+    model = compiled(model)
     t_out = np.ascontiguousarray(t_out, dtype=np.float64)
     p = np.ascontiguousarray(p, dtype=np.float64)
     pen = [np.ascontiguousarray(a, dtype=np.float64) for a in (pen_t, pen_d, pen_r)]
-    ks = (KSX, CSX, KDX, CDX) if model == "paper" else (ext.KSX, ext.CSX, ext.KDX, ext.CDX)
-    clamps = tuple(p[i] for i in ks)
-    n_max = float(clamp_force_table(*clamps, *pen)[1].max())
+    n_max = float(clamp_force_table(*model.clamp_law(p), *pen)[1].max())
     dt = float(np.min(np.diff(t_out))) if t_out.size > 1 else h_max
     check_resolution(p, n_max, min(h_max, dt), model)
-    out = np.empty((t_out.size, N_STATE[MODEL_IDS[model]]))
-    switches = rk4_fixed(MODEL_IDS[model], p, np.ascontiguousarray(y0, dtype=np.float64), t_out,
-                         *pen, float(h_max), out)
+    full = model.integrated
+    out = np.empty((t_out.size, full.n_out))
+    switches = reference(model)(p, np.ascontiguousarray(y0, dtype=np.float64), t_out, *pen,
+                                float(h_max), out)
     return out, int(switches)

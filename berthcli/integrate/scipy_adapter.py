@@ -18,7 +18,7 @@ all integrate through :func:`integrate_modes`, with the same event logic as the 
   the kernel does.
 
 The model is a :class:`ModalSystem`: the right-hand side, Jacobian and switch logic of one LPM in
-a given mode (:class:`PaperModes`, the mission's forced variant).
+a given mode (:class:`Modes`, a model's compiled interface; the mission's forced variant).
 """
 
 from __future__ import annotations
@@ -30,7 +30,8 @@ from typing import Protocol
 import numpy as np
 
 from berthcli.integrate import rk
-from berthcli.models import contact, paper
+from berthcli.models import contact, friction
+from berthcli.models.interface import Compiled
 from berthcli.models.params import STICK
 
 MAX_SWITCHES = 100_000
@@ -195,41 +196,58 @@ def _first_switch(system, solver, mode, v0, breaks, t_old, t_new) -> float | Non
     return t_old + bracket[1] * h
 
 
-class PaperModes:
-    """Eq. (7) mode by mode, for :func:`integrate_modes`: the
-    compiled right-hand side, Jacobian and switch logic of this module as Python callables."""
+class Modes:
+    """A model's every-state form (:attr:`Compiled.integrated`) mode by mode, for
+    :func:`integrate_modes`: its compiled right-hand side, Jacobian and switch logic as Python
+    callables."""
 
-    def __init__(self, p: np.ndarray, pen_t, pen_d, pen_r):
-        self.p = np.ascontiguousarray(p, dtype=np.float64)
-        self.n_t, self.n_v = contact.normal_force_table(
-            self.p, *(np.ascontiguousarray(a, np.float64) for a in (pen_t, pen_d, pen_r)))
+    def __init__(self, model: Compiled, p: np.ndarray, y0: np.ndarray, pen_t, pen_d, pen_r):
+        self.model = model.integrated
+        self.p = np.array(p, dtype=np.float64)
+        self.aux = np.zeros(self.model.n_aux)
+        self.model.prepare(self.p, np.ascontiguousarray(y0, dtype=np.float64), self.aux)
+        self.n_t, self.n_s, self.n_d = contact.clamp_force_table(
+            *self.model.clamp_law(self.p),
+            *(np.ascontiguousarray(a, np.float64) for a in (pen_t, pen_d, pen_r)))
         self.breaks = self.n_t
+        self.t0 = 0.0
 
-    def n_total(self, t: float) -> float:
-        return contact.interp(t, self.n_t, self.n_v)
+    def start(self, y0: np.ndarray) -> np.ndarray:
+        """The integrated state from the full initial state."""
+        y = np.empty(self.model.n_state)
+        self.model.start(np.ascontiguousarray(y0, dtype=np.float64), y)
+        return y
+
+    def forcing(self, t: float) -> tuple[float, float]:
+        return (contact.interp(t, self.n_t, self.n_s), contact.interp(t, self.n_t, self.n_d))
 
     def initial_mode(self, t, y) -> int:
-        return int(paper.initial_mode(y, self.p, self.n_total(t)))
+        self.t0 = t
+        return int(self.model.initial_mode(y, self.p, self.aux, 0.0, *self.forcing(t)))
 
     def rhs(self, t, y, mode) -> np.ndarray:
-        dy = np.empty(18)
-        paper.rhs(y, self.p, mode, self.n_total(t), dy)
+        dy = np.empty(self.model.n_state)
+        self.model.rhs(y, self.p, self.aux, mode, t - self.t0, *self.forcing(t), dy)
         return dy
 
     def jac(self, t, y, mode) -> np.ndarray:
-        j = np.empty((18, 18))
-        paper.jacobian(y, self.p, mode, self.n_total(t), j)
+        j = np.empty((self.model.n_state, self.model.n_state))
+        self.model.jacobian(y, self.p, mode, self.forcing(t)[0], j)
         return j
 
     def anchor(self, t, y):
-        return paper.relative_velocity(y)
+        return self.model.velocity(y, self.p, self.aux, t - self.t0)
 
     def switch(self, t, y, mode, v0):
-        return paper.switch_values(mode, y, self.p, self.n_total(t), *v0)
+        return self.model.switches(mode, y, self.p, self.aux, t - self.t0, *self.forcing(t), *v0)
 
     def next_mode(self, t, y, mode, v0) -> int:
-        return int(paper.next_mode(mode, y, self.p, self.n_total(t), *v0))
+        g1, g2 = self.switch(t, y, mode, v0)
+        new, reset = friction.next_mode(mode, g1, g2)
+        if reset:
+            new = self.model.enter_band(y, self.p, self.aux, t - self.t0, *self.forcing(t))
+        return int(new)
 
     def stiffest(self) -> str:
-        name, rate = paper.stiffest_rate(self.p)
+        name, rate = self.model.stiffest_rate(self.p)
         return f"{name} = {rate:.3g} 1/s"

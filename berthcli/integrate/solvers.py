@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from berthcli.models import compiled
+
 SOLVERS: dict[str, str] = {
     "ode23": "scipy RK23 (Bogacki-Shampine 3(2))",
     "ode45": "scipy RK45 (Dormand-Prince 5(4))",
@@ -42,7 +44,7 @@ SOLVERS: dict[str, str] = {
     "ode23s": "scipy Radau IIA order 5 (no Rosenbrock method in scipy)",
     "ode23t": "trapezoidal rule with error control (berth)",
     "ode23tb": "TR-BDF2 (Hosea & Shampine 1996) (berth)",
-    "kernel": "compiled Dormand-Prince 5(4) with events, x axis in closed form (berth, numba)",
+    "kernel": "compiled Dormand-Prince 5(4) with events (berth, numba)",
 }
 FIXED = "fixed"  # RK4 substeps in fixed communication steps: free-running only, what a rig runs
 REFERENCE = "rk4"  # fixed-step RK4 at 0.25 us: the accuracy reference, not one of the paper's
@@ -52,13 +54,13 @@ SCIPY_METHODS = {
     "ode23s": "Radau",
 }  # fmt: skip
 IMPLICIT_SCIPY = {"LSODA", "BDF", "Radau"}
-EXTENDED_KERNEL = ("compiled Dormand-Prince 5(4) with events, full 36-state, stick steps as "
-                   "a linear map (berth, numba)")
+COMPILED_SOLVERS = ("kernel", REFERENCE)  # every model runs with these
 
 
 @dataclass(frozen=True)
 class Problem:
-    """One LPM run: parameter vector, initial 18-state, output times, penetration table."""
+    """One LPM run: parameter vector, initial state, output times, penetration table, and the
+    model, by name (berthcli.models.MODELS) or as its compiled interface."""
 
     p: np.ndarray
     y0: np.ndarray
@@ -73,44 +75,43 @@ class Problem:
 @dataclass
 class Result:
     solver: str
-    y: np.ndarray  # (n, 18) on problem.t
+    y: np.ndarray  # (n, n_out) on problem.t
     wall_s: float
     stats: dict[str, int] = field(default_factory=dict)
+    method: str = ""  # what ran, for tables (:func:`describe`)
 
 
 _WARM: set[tuple[str, str]] = set()
-EXTENDED_SOLVERS = ("kernel", REFERENCE)  # the extended model (docs/models.md) runs compiled only
 
 
-def warm_up(solver: str, model: str = "paper") -> None:
-    """Compile (or load from numba's cache) what ``solver`` needs, on a two-sample problem, so
+def warm_up(solver: str, problem: Problem) -> None:
+    """Compile (or load from numba's cache) what ``solver`` needs for ``problem``'s model, so
     that timings measure the integration and not the JIT."""
-    model = "paper" if model == "paper" else "extended"  # one compiled function serves all
-    if (solver, model) in _WARM:
+    key = (solver, compiled(problem.model).name)
+    if key in _WARM:
         return
-    from berthcli.models.extended import extended_vector
-    from berthcli.models.params import ExtendedArm, Geometry, LPMParams
+    _WARM.add(key)
+    if solver == "kernel":
+        from berthcli.integrate import driver
 
-    lp = LPMParams(1500.0, 500.0, 14.0, (1e5,) * 3, (1e3,) * 3, 3e7, 2.0, 3e7, 2.0)
-    y0 = np.zeros(18)
-    y0[15:] = 1e-3
-    p = lp.as_array()
-    if model == "extended":
-        arm = ExtendedArm((1e5,) * 3, (1e3,) * 3, (1e3,) * 3, (1.0,) * 3)
-        p = extended_vector(lp, Geometry.zero((lp.m_chaser, lp.m_target, lp.m_ee)), arm)
-        y0 = np.concatenate([np.zeros(18), y0[9:], np.zeros(9)])
-    t = np.array([0.0, 1e-4])
-    pen = np.full((2, 2), 5e-6)
-    _WARM.add((solver, model))
-    solve(Problem(p, y0, t, t, pen, np.zeros((2, 2)), model), solver)
+        driver.compile_kernel(problem.model)
+    else:  # the first two samples compile every function of the run
+        _solve(_first_samples(problem), solver, 1e-6, 1e-10, np.inf, None, None)
+
+
+def _first_samples(problem: Problem) -> Problem:
+    from dataclasses import replace
+
+    return replace(problem, t=problem.t[:2])
 
 
 def describe(solver: str, model: str = "paper") -> str:
     """The method behind a solver name, for tables."""
     if solver == FIXED:
         return "RK4 substeps in fixed communication steps, switches at substep ends (berth)"
-    if model == "extended" and solver == "kernel":
-        return EXTENDED_KERNEL
+    if solver == "kernel":
+        return (f"compiled Dormand-Prince 5(4) with events, {compiled(model).summary} "
+                "(berth, numba)")
     return SOLVERS.get(solver, "fixed-step RK4 at 0.25 us (berth reference)")
 
 
@@ -154,7 +155,7 @@ def _solve(problem: Problem, solver: str, rtol: float, atol: float, max_step: fl
         raise BerthError(f"--{'step' if step is not None else 'substeps'}: only for --solver "
                          f"{FIXED}, not {solver}")
     if solver == FIXED:
-        if problem.model != "jaws":
+        if not compiled(problem.model).free_running:
             raise BerthError(f"--solver {FIXED}: runs the free-running clamps only (penetration "
                              "= \"model\", --penetration model)")
         from berthcli.integrate import fixed
@@ -162,48 +163,49 @@ def _solve(problem: Problem, solver: str, rtol: float, atol: float, max_step: fl
         step = fixed.DEFAULT_STEP if step is None else step
         substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
         fixed.check_settings(step, substeps)
-        fixed.run(problem.p, problem.y0, problem.t[:2], step, substeps)  # compile (or load)
+        fixed.run(problem.p, problem.y0, problem.t[:2], step, substeps, model=problem.model)
         start = time.perf_counter()
-        y, stats = fixed.run(problem.p, problem.y0, problem.t, step, substeps)
-        return Result(solver, y, time.perf_counter() - start, stats)
-    if problem.model != "paper" and solver not in EXTENDED_SOLVERS:
-        what = ("the free-running clamps (penetration = \"model\")" if problem.model == "jaws"
-                else "the extended model")
-        raise BerthError(f"--solver: {what} run with {' or '.join(EXTENDED_SOLVERS)}, not {solver}")
-    warm_up(solver, problem.model)
+        y, stats = fixed.run(problem.p, problem.y0, problem.t, step, substeps, model=problem.model)
+        return Result(solver, y, time.perf_counter() - start, stats, describe(solver))
+    model = compiled(problem.model)
+    if solver not in COMPILED_SOLVERS and model.integrated.jacobian is None:
+        raise BerthError(f"--solver: {model.title} run with {' or '.join(COMPILED_SOLVERS)}, "
+                         f"not {solver}")
+    warm_up(solver, problem)
+    args = (problem.p, problem.y0, problem.t, problem.pen_t, problem.pen_d, problem.pen_r)
     if solver == REFERENCE:
         from berthcli.integrate.reference import rk4_reference
 
-        args = (problem.p, problem.y0, problem.t, problem.pen_t, problem.pen_d, problem.pen_r)
         start = time.perf_counter()
-        y, switches = rk4_reference(*args, h_max=RK4_STEP, model=problem.model)
+        y, switches = rk4_reference(*args, h_max=RK4_STEP, model=model)
         return Result(solver, y, time.perf_counter() - start,
-                      {"step_s": RK4_STEP, "switches": switches})
+                      {"step_s": RK4_STEP, "switches": switches}, describe(solver))
     if solver == "kernel":
         from berthcli.integrate import driver
 
-        args = (problem.p, problem.y0, problem.t, problem.pen_t, problem.pen_d, problem.pen_r)
         start = time.perf_counter()
-        y, stats = driver.run(*args, rtol=rtol, atol=atol, max_step=max_step, model=problem.model)
-        return Result(solver, y, time.perf_counter() - start, stats)
+        y, stats = driver.run(*args, rtol=rtol, atol=atol, max_step=max_step, model=model)
+        return Result(solver, y, time.perf_counter() - start, stats, describe(solver, model))
     start = time.perf_counter()
     y, stats = _integrate_modes(solver, problem, rtol, atol, max_step)
-    return Result(solver, y, time.perf_counter() - start, stats)
+    return Result(solver, y, time.perf_counter() - start, stats, describe(solver))
 
 
 def _integrate_modes(solver: str, problem: Problem, rtol: float, atol: float, max_step: float):
-    """Eq. (7) mode by mode through the one scipy-style driver (:mod:`core.scipy_adapter`)."""
+    """The model's every-state form mode by mode through the one scipy-style driver
+    (:mod:`berthcli.integrate.scipy_adapter`)."""
     import scipy.integrate
 
     from berthcli.integrate import implicit
-    from berthcli.integrate.scipy_adapter import PaperModes, integrate_modes
+    from berthcli.integrate.scipy_adapter import Modes, integrate_modes
 
     if solver in implicit.METHODS:
         solver_class, jacobian = implicit.METHODS[solver], True
     else:
         method = SCIPY_METHODS[solver]
         solver_class, jacobian = getattr(scipy.integrate, method), method in IMPLICIT_SCIPY
-    system = PaperModes(problem.p, problem.pen_t, problem.pen_d, problem.pen_r)
-    run = integrate_modes(solver_class, system, problem.y0, problem.t, rtol=rtol, atol=atol,
-                          max_step=max_step, jacobian=jacobian, name=solver)
+    system = Modes(compiled(problem.model), problem.p, problem.y0, problem.pen_t,
+                   problem.pen_d, problem.pen_r)
+    run = integrate_modes(solver_class, system, system.start(problem.y0), problem.t, rtol=rtol,
+                          atol=atol, max_step=max_step, jacobian=jacobian, name=solver)
     return run.y, run.stats

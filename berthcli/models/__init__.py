@@ -18,12 +18,24 @@ import sys
 from pathlib import Path
 
 JIT = {"cache": True, "error_model": "numpy"}
-# The models, by the integer the compiled driver is given, and the state each returns per sample
-# (JAWS: the free-running clamps, :mod:`berthcli.models.jaws`; both LPMs run through it then)
-PAPER, EXTENDED, JAWS = 0, 1, 2
-MODEL_IDS = {"paper": PAPER, "extended": EXTENDED, "jaws": JAWS}
-N_STATE = {PAPER: 18, EXTENDED: 36, JAWS: 40}
+# The models by name, each a module ending with its compiled interface ``BUNDLE``
+# (berthcli/models/interface.py): a new model is a new module and its line here. "jaws" is
+# the free-running clamps (either LPM runs through it then, the paper's with zero offsets).
+MODELS = {
+    "paper": "berthcli.models.paper",
+    "extended": "berthcli.models.extended",
+    "jaws": "berthcli.models.jaws",
+}
 NUMERICS = ("models", "integrate")  # the packages whose sources the cache is keyed on
+
+
+def compiled(model):
+    """The compiled interface of a model given by name (or the interface itself)."""
+    if not isinstance(model, str):
+        return model
+    import importlib
+
+    return importlib.import_module(MODELS[model]).BUNDLE
 
 
 def numerics_hash() -> str:

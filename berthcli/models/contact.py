@@ -108,3 +108,70 @@ def hold_penetration(t0: float, t1: float, pen: tuple[float, float]):
     pen_t = np.array([t0, t1], dtype=np.float64)
     d = np.array([pen, pen], dtype=np.float64)
     return pen_t, d, np.zeros_like(d)
+
+
+# --------------------------------------------------------------------------------------------
+# The step policy of a model forced by the table: every step ends on a breakpoint
+# --------------------------------------------------------------------------------------------
+# X_n(t) and N(t) are piecewise linear between the table's breakpoints and enter every mode of
+# the extended model, so its kernel steps end on the breakpoints (the sample times of a trace).
+# A step that would end less than STRETCH (30 %) short of one is stretched to it: otherwise the
+# controller's preferred step, just under the sample spacing, costs two steps per sample.
+STRETCH = 1.3
+
+
+@njit(**JIT)
+def table_plan_step(mode, t, h, rejected, j, n_t, t_end, min_h, y, f0, p):
+    """Where the step from ``t`` ends (the compiled interface's ``plan_step``): on the next
+    breakpoint j of the table if it lies within the proposed step (stretched by STRETCH unless
+    the last try was rejected), never past ``t_end``; returns (t_step, h, j)."""
+    n_brk = n_t.shape[0]
+    while j < n_brk and n_t[j] - t <= 10.0 * min_h:
+        j += 1
+    reach = h if rejected else STRETCH * h
+    t_step = t + h
+    if j < n_brk and n_t[j] < t + reach:
+        t_step = n_t[j]
+    if t_step > t_end:
+        t_step = t_end
+    return t_step, t_step - t, j
+
+
+@njit(**JIT)
+def table_forcing(mode, t, h, j, n_t, n_s, n_d, f):
+    """N and X_n at both ends of a step inside the table interval before breakpoint ``j``
+    (held beyond the table's ends), into f = (N start, N end, X_n start, X_n end)."""
+    n_brk = n_t.shape[0]
+    if j == 0 or j == n_brk:
+        i = min(j, n_brk - 1)
+        f[0] = f[1] = n_s[i]
+        f[2] = f[3] = n_d[i]
+    else:  # linear from breakpoint j - 1 to j
+        w0 = (t - n_t[j - 1]) / (n_t[j] - n_t[j - 1])
+        w1 = (t + h - n_t[j - 1]) / (n_t[j] - n_t[j - 1])
+        f[0] = n_s[j - 1] + w0 * (n_s[j] - n_s[j - 1])
+        f[2] = n_d[j - 1] + w0 * (n_d[j] - n_d[j - 1])
+        f[1] = n_s[j - 1] + w1 * (n_s[j] - n_s[j - 1])
+        f[3] = n_d[j - 1] + w1 * (n_d[j] - n_d[j - 1])
+
+
+@njit(**JIT)
+def table_stage_forcing(f, c, h):
+    """(N, X_n) at the stage t + c h of a step planned by :func:`table_forcing`."""
+    return f[0] + c * (f[1] - f[0]), f[2] + c * (f[3] - f[2])
+
+
+@njit(**JIT)
+def table_end_forcing(mode, f, h, t_step, n_t, n_s, n_d):
+    """(N, X_n) at the step's end."""
+    return f[1], f[3]
+
+
+
+def table_clamps(law, t, pen_t, pen_d, pen_r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Normal force, penetration and its rate per clamp (n, 2) each at times ``t``: eq. (2)
+    with ``law`` = (k_sx, c_sx, k_dx, c_dx) on the penetration table."""
+    pen = np.column_stack([np.interp(t, pen_t, pen_d[:, j]) for j in range(2)])
+    rate = np.column_stack([np.interp(t, pen_t, pen_r[:, j]) for j in range(2)])
+    k_sx, c_sx, k_dx, c_dx = law
+    return clamp_forces_at(t, (k_sx, k_dx), (c_sx, c_dx), pen_t, pen_d, pen_r), pen, rate

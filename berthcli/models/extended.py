@@ -36,11 +36,26 @@ import numpy as np
 from numba import njit
 
 from berthcli.models import JIT, friction
+from berthcli.models.contact import (
+    table_clamps,
+    table_end_forcing,
+    table_forcing,
+    table_plan_step,
+    table_stage_forcing,
+)
 from berthcli.models.friction import (
     band_mode,
     friction_force,
     outside_band,
     switch_functions,
+)
+from berthcli.models.interface import (
+    Compiled,
+    copy_state,
+    never,
+    never_safe,
+    no_closed_form,
+    store_state,
 )
 from berthcli.models.params import SLIP, STICK, ExtendedArm, Geometry, LPMParams, layout_offsets
 
@@ -397,13 +412,13 @@ def stiffest_rate(p: np.ndarray) -> tuple[str, float]:
     return name, float(rate)
 
 
-def friction_step_rate(p: np.ndarray, n_max: float) -> float:
+def friction_step_rate(p: np.ndarray, n_max: float) -> tuple[float, float]:
     """How fast slip friction changes the contact points' relative velocity, mu_d N W (m/s per
     second) at the largest total normal force ``n_max``, W bounded by
-    1/m2 + 1/m3 + |r2|^2/min I2 + |r3|^2/min I3."""
+    1/m2 + 1/m3 + |r2|^2/min I2 + |r3|^2/min I3; and the stick band eps_v."""
     w = (1.0 / p[M2] + 1.0 / p[M3] + _norm(p, R2) ** 2 / p[I2:I2 + 3].min()
          + _norm(p, R3) ** 2 / p[I3:I3 + 3].min())
-    return float(p[MUD] * n_max * w)
+    return float(p[MUD] * n_max * w), float(p[EPSV])
 
 
 def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -454,3 +469,71 @@ def extended_vector(
     v[KG : KG + 3], v[CG : CG + 3] = arm.K_g, arm.C_g
     fill_derived(v)
     return v
+
+
+# --------------------------------------------------------------------------------------------
+# The compiled interface (berthcli/models/interface.py)
+# --------------------------------------------------------------------------------------------
+@njit(**JIT)
+def _prepare(p, y0, aux):
+    fill_derived(p)
+
+
+@njit(**JIT)
+def _clamp_law(p):
+    return p[KSX], p[CSX], p[KDX], p[CDX]
+
+
+@njit(**JIT)
+def _rhs(y, p, aux, mode, tau, ns, nd, dy):
+    fry, frz = rhs(y, p, mode, ns, nd, dy)
+    return fry, frz, ns
+
+
+@njit(**JIT)
+def _velocity(y, p, aux, tau):
+    return contact_velocity(y, p)
+
+
+@njit(**JIT)
+def _switches(mode, y, p, aux, tau, ns, nd, v0x, v0y, v0z):
+    return switch_values(mode, y, p, ns, nd, v0x, v0y, v0z)
+
+
+@njit(**JIT)
+def _switches_with(mode, y, p, aux, tau, ns, nd, fry, frz, n, v0x, v0y, v0z):
+    return switch_values_with(mode, y, p, ns, fry, frz, v0x, v0y, v0z)
+
+
+@njit(**JIT)
+def _initial_mode(y, p, aux, tau, ns, nd):
+    return initial_mode(y, p, ns, nd)
+
+
+@njit(**JIT)
+def _enter_band(y, p, aux, tau, ns, nd):
+    return enter_band(y, p, ns, nd)
+
+
+def channels(p, y):
+    """The 18 trace channels: the bodies' displacements and velocities, not their rotations."""
+    return y[..., CHANNELS]
+
+
+def _clamps(p, y, t, pen_t, pen_d, pen_r):
+    return table_clamps(_clamp_law(p), t, pen_t, pen_d, pen_r)
+
+
+BUNDLE = Compiled(
+    name="extended", title="the extended model",
+    summary="full 36-state, stick steps as a linear map",
+    n_state=N_STATE, n_out=N_STATE, n_aux=0, linear_stick=True, free_running=False,
+    prepare=_prepare, clamp_law=_clamp_law, start=copy_state, tolerances=absolute_tolerances,
+    rhs=_rhs, velocity=_velocity, switches=_switches, switches_with=_switches_with,
+    initial_mode=_initial_mode, enter_band=_enter_band,
+    plan_step=table_plan_step, forcing=table_forcing, stage_forcing=table_stage_forcing,
+    end_forcing=table_end_forcing, probes=never, stick_safe=never_safe,
+    store=store_state, finish=no_closed_form,
+    stiffest_rate=stiffest_rate, friction_step_rate=friction_step_rate, channels=channels,
+    clamps=_clamps,
+)

@@ -49,7 +49,21 @@ from numba import njit
 
 from berthcli.models import JIT, friction
 from berthcli.models import extended as ext
+from berthcli.models.contact import (
+    table_end_forcing,
+    table_forcing,
+    table_plan_step,
+    table_stage_forcing,
+)
 from berthcli.models.friction import band_mode, friction_force, outside_band, switch_functions
+from berthcli.models.interface import (
+    Compiled,
+    copy_state,
+    never,
+    never_safe,
+    no_closed_form,
+    store_state,
+)
 from berthcli.models.params import SLIP, STICK, Jaw, layout_offsets
 
 CLAMPS = ("sx", "dx")
@@ -422,3 +436,71 @@ def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[floa
     v[LOCK] = 1.0 if locked else 0.0
     fill_derived(v)
     return v
+
+
+# --------------------------------------------------------------------------------------------
+# The compiled interface (berthcli/models/interface.py): no forcing table, the clamps' own state
+# --------------------------------------------------------------------------------------------
+@njit(**JIT)
+def _prepare(p, y0, aux):
+    fill_derived(p)
+
+
+@njit(**JIT)
+def _rhs(y, p, aux, mode, tau, ns, nd, dy):
+    return rhs(y, p, mode, dy)
+
+
+@njit(**JIT)
+def _switches(mode, y, p, aux, tau, ns, nd, v0x, v0y, v0z):
+    return switch_values(mode, y, p, v0x, v0y, v0z)
+
+
+@njit(**JIT)
+def _switches_with(mode, y, p, aux, tau, ns, nd, fry, frz, n, v0x, v0y, v0z):
+    return switch_values_with(mode, y, p, fry, frz, n, v0x, v0y, v0z)
+
+
+@njit(**JIT)
+def _initial_mode(y, p, aux, tau, ns, nd):
+    return initial_mode(y, p)
+
+
+@njit(**JIT)
+def _enter_band(y, p, aux, tau, ns, nd):
+    return enter_band(y, p)
+
+
+def channels(p, y):
+    """The 18 trace channels; the end-effector's is the centre of mass of the whole of it, its
+    jaws included (:func:`ee_com_shift`)."""
+    out = ext.channels(p, y)
+    for jj in range(2):
+        g = coupling(p, jj) / p[ext.M3]
+        out[..., 6] += g * y[..., S + jj]
+        out[..., 15] += g * y[..., SD + jj]
+    return out
+
+
+def clamp_channels(p, y, t, pen_t, pen_d, pen_r):
+    """Each clamp's normal force, penetration and its rate from the jaws' own state."""
+    p = np.ascontiguousarray(p)
+    force = np.array([clamp_forces(row, p) for row in y])
+    pen = np.array([penetrations(row, p) for row in y])
+    return force, pen[:, :2], pen[:, 2:]
+
+
+BUNDLE = Compiled(
+    name="jaws", title="the free-running clamps (penetration = \"model\")",
+    summary="the extended model with the jaws as hinged bodies, 40 states",
+    n_state=N_STATE, n_out=N_STATE, n_aux=0, linear_stick=False, free_running=True,
+    prepare=_prepare, clamp_law=ext.BUNDLE.clamp_law, start=copy_state,
+    tolerances=absolute_tolerances, rhs=_rhs, velocity=ext.BUNDLE.velocity,
+    switches=_switches, switches_with=_switches_with,
+    initial_mode=_initial_mode, enter_band=_enter_band,
+    plan_step=table_plan_step, forcing=table_forcing, stage_forcing=table_stage_forcing,
+    end_forcing=table_end_forcing, probes=never, stick_safe=never_safe,
+    store=store_state, finish=no_closed_form,
+    stiffest_rate=stiffest_rate, friction_step_rate=ext.friction_step_rate, channels=channels,
+    clamps=clamp_channels,
+)

@@ -38,13 +38,35 @@ import numpy as np
 from numba import njit
 
 from berthcli.models import JIT, friction
+from berthcli.models.contact import (
+    bisect_right,
+    interp,
+    table_clamps,
+    table_end_forcing,
+    table_forcing,
+    table_plan_step,
+    table_stage_forcing,
+)
 from berthcli.models.friction import band_mode, friction_force, outside_band, switch_functions
+from berthcli.models.interface import (
+    Compiled,
+    copy_state,
+    never,
+    never_safe,
+    no_closed_form,
+    no_preparation,
+    store_state,
+)
 from berthcli.models.params import (
     BREAKAWAY,
+    CDX,
+    CSX,
     CX,
     CY,
     CZ,
     EPSV,
+    KDX,
+    KSX,
     KX,
     KY,
     KZ,
@@ -231,10 +253,10 @@ def stiffest_rate(p: np.ndarray) -> tuple[str, float]:
         rates.append((f"arm sqrt(k_R{axis}/m3)", math.sqrt(max(p[KX + a], 0.0) / p[M3])))
     return max(rates, key=lambda r: r[1])
 
-def friction_step_rate(p: np.ndarray, n_max: float) -> float:
+def friction_step_rate(p: np.ndarray, n_max: float) -> tuple[float, float]:
     """How fast slip friction changes the ee-target relative velocity, mu_d N (1/m2 + 1/m3)
-    (m/s per second), at the largest total normal force ``n_max``."""
-    return p[MUD] * n_max * (1.0 / p[M2] + 1.0 / p[M3])
+    (m/s per second), at the largest total normal force ``n_max``; and the stick band eps_v."""
+    return p[MUD] * n_max * (1.0 / p[M2] + 1.0 / p[M3]), float(p[EPSV])
 
 
 # --------------------------------------------------------------------------------------------
@@ -425,3 +447,236 @@ def store_tangential_dense(r, theta, out, i_out):
         out[i_out, TANGENTIAL[i]] = r[0, i] + theta * (
             r[1, i] + t1 * (r[2, i] + theta * (r[3, i] + t1 * r[4, i]))
         )
+
+
+# --------------------------------------------------------------------------------------------
+# The compiled interface (berthcli/models/interface.py): the kernel's tangential form, and the
+# full 18-state for the integrators that take every state (the RK4 reference, scipy's)
+# --------------------------------------------------------------------------------------------
+N_AUX = 36  # the initial 18-state (the closed-form x axis starts from it), then a scratch state
+
+
+@njit(**JIT)
+def _vx(p, aux, tau):
+    """u3x - u2x at t0 + tau from the closed-form x axis; 0 unless slip_axes is "xyz"."""
+    return x_relative_velocity(p, aux[:18], tau, aux[18:]) if p[XYZ] > 0.5 else 0.0
+
+
+@njit(**JIT)
+def _prepare(p, y0, aux):
+    for i in range(18):
+        aux[i] = y0[i]
+
+
+@njit(**JIT)
+def _clamp_law(p):
+    return p[KSX], p[CSX], p[KDX], p[CDX]
+
+
+@njit(**JIT)
+def _start(y0, y):
+    for i in range(NT):
+        y[i] = y0[TANGENTIAL[i]]
+
+
+@njit(**JIT)
+def _tolerances(p, atol):
+    return np.full(NT, atol)
+
+
+@njit(**JIT)
+def _rhs(y, p, aux, mode, tau, ns, nd, dy):
+    tangential_rhs(y, p, mode, ns, _vx(p, aux, tau), dy)
+    return 0.0, 0.0, ns
+
+
+@njit(**JIT)
+def _velocity(y, p, aux, tau):
+    return _vx(p, aux, tau), y[10] - y[8], y[11] - y[9]
+
+
+@njit(**JIT)
+def _switches(mode, y, p, aux, tau, ns, nd, v0x, v0y, v0z):
+    return tangential_switch_pair(mode, y, p, ns, _vx(p, aux, tau), v0x, v0y, v0z)
+
+
+@njit(**JIT)
+def _switches_with(mode, y, p, aux, tau, ns, nd, fry, frz, n, v0x, v0y, v0z):
+    return tangential_switch_pair(mode, y, p, ns, _vx(p, aux, tau), v0x, v0y, v0z)
+
+
+@njit(**JIT)
+def _initial_mode(y, p, aux, tau, ns, nd):
+    vx = _vx(p, aux, tau)
+    if outside_band(vx, y[10] - y[8], y[11] - y[9], p[EPSV], p[XYZ] > 0.5):
+        return SLIP
+    return tangential_enter_band(y, p, ns, vx)
+
+
+@njit(**JIT)
+def _enter_band(y, p, aux, tau, ns, nd):
+    return tangential_enter_band(y, p, ns, _vx(p, aux, tau))
+
+
+@njit(**JIT)
+def slip_step_limit(yt, f, p):
+    """Longest slip step that ends before the relative velocity could reach zero.
+
+    Slip friction flips direction where the tangential relative velocity passes through zero;
+    aiming the step end at s = eps_v/2 (inside the band, short of zero) keeps the right-hand side
+    smooth over a step that contains the band entry, so the switch is located on a smooth dense
+    output instead of being approached by a cascade of rejected steps.
+    """
+    vy = yt[10] - yt[8]
+    vz = yt[11] - yt[9]
+    s = math.sqrt(vy * vy + vz * vz)
+    ay = f[10] - f[8]
+    az = f[11] - f[9]
+    rate = (vy * ay + vz * az) / s if s > 0.0 else 0.0  # ds/dt
+    if rate >= 0.0 or s <= p[EPSV]:
+        return np.inf
+    return (s - 0.5 * p[EPSV]) / -rate
+
+
+@njit(**JIT)
+def _plan_step(mode, t, h, rejected, j, n_t, t_end, min_h, y, f0, p):
+    """N(t) enters only through slip friction: slip steps end on the breakpoints of N (the
+    right-hand side is smooth within each step) and aim short of a zero of the relative
+    velocity (:func:`slip_step_limit`); a stick step may span breakpoints, where the switch is
+    probed (``probes``)."""
+    n_brk = n_t.shape[0]
+    j = bisect_right(n_t, t)
+    while j < n_brk and n_t[j] - t <= 10.0 * min_h:
+        j += 1
+    if mode != STICK and j < n_brk and n_t[j] < t + h:
+        h = n_t[j] - t
+    if mode == SLIP:
+        h = min(h, slip_step_limit(y, f0, p))
+    if t + h > t_end:
+        h = t_end - t
+    return t + h, h, j
+
+
+@njit(**JIT)
+def _forcing(mode, t, h, j, n_t, n_s, n_d, f):
+    """N at the step's start and its slope to the next breakpoint; N is held over a stick step
+    (it enters stick only through the switch test, which reads the table itself)."""
+    f[0] = interp(t, n_t, n_s)
+    f[1] = 0.0
+    if mode != STICK and j < n_t.shape[0]:
+        f[1] = (n_s[j] - f[0]) / (n_t[j] - t)
+
+
+@njit(**JIT)
+def _stage_forcing(f, c, h):
+    return f[0] + f[1] * c * h, 0.0
+
+
+@njit(**JIT)
+def _end_forcing(mode, f, h, t_step, n_t, n_s, n_d):
+    if mode == STICK:
+        return interp(t_step, n_t, n_s), 0.0
+    return f[0] + f[1] * h, 0.0
+
+
+@njit(**JIT)
+def _probes(mode):
+    return mode == STICK
+
+
+@njit(**JIT)
+def stick_is_safe(y, ynew, p, n_t, n_v, j, t, t_new):
+    """True when the stick cannot break inside the step: |F_req| at both ends is below half of
+    mu_s times the smallest N(t) over the step (F_req is linear in the state, which the step's
+    error control keeps close to polynomial, so its excursion between the ends is far smaller
+    than that margin). Only without "xyz", where the normal velocity can end the stick too."""
+    if p[XYZ] > 0.5:
+        return False
+    n_min = min(interp(t, n_t, n_v), interp(t_new, n_t, n_v))
+    while j < n_t.shape[0] and n_t[j] < t_new:
+        n_min = min(n_min, n_v[j])
+        j += 1
+    cap = 0.5 * p[MUS] * n_min
+    share = p[M2] / (p[M2] + p[M3])
+    for yy in (y, ynew):
+        fay, faz = tangential_arm_force(yy, p)
+        if share * share * (fay * fay + faz * faz) > cap * cap:
+            return False
+    return True
+
+
+@njit(**JIT)
+def _finish(p, aux, t_out, out):
+    x_axis_grid(p, aux[:18], t_out, out)
+
+
+def _channels(p, y):
+    return y
+
+
+def _clamps(p, y, t, pen_t, pen_d, pen_r):
+    return table_clamps(_clamp_law(p), t, pen_t, pen_d, pen_r)
+
+
+# the full 18-state: every state integrated, the x axis too
+@njit(**JIT)
+def _full_tolerances(p, atol):
+    return np.full(18, atol)
+
+
+@njit(**JIT)
+def _full_rhs(y, p, aux, mode, tau, ns, nd, dy):
+    rhs(y, p, mode, ns, dy)
+    return 0.0, 0.0, ns
+
+
+@njit(**JIT)
+def _full_velocity(y, p, aux, tau):
+    return relative_velocity(y)
+
+
+@njit(**JIT)
+def _full_switches(mode, y, p, aux, tau, ns, nd, v0x, v0y, v0z):
+    return switch_values(mode, y, p, ns, v0x, v0y, v0z)
+
+
+@njit(**JIT)
+def _full_switches_with(mode, y, p, aux, tau, ns, nd, fry, frz, n, v0x, v0y, v0z):
+    return switch_values(mode, y, p, ns, v0x, v0y, v0z)
+
+
+@njit(**JIT)
+def _full_initial_mode(y, p, aux, tau, ns, nd):
+    return initial_mode(y, p, ns)
+
+
+@njit(**JIT)
+def _full_enter_band(y, p, aux, tau, ns, nd):
+    return enter_band(y, p, ns)
+
+
+FULL = Compiled(
+    name="paper", title="the paper model", summary="all 18 states integrated",
+    n_state=18, n_out=18, n_aux=0, linear_stick=False, free_running=False,
+    prepare=no_preparation, clamp_law=_clamp_law, start=copy_state,
+    tolerances=_full_tolerances, rhs=_full_rhs, velocity=_full_velocity,
+    switches=_full_switches, switches_with=_full_switches_with,
+    initial_mode=_full_initial_mode, enter_band=_full_enter_band,
+    plan_step=table_plan_step, forcing=table_forcing, stage_forcing=table_stage_forcing,
+    end_forcing=table_end_forcing, probes=never, stick_safe=never_safe,
+    store=store_state, finish=no_closed_form,
+    stiffest_rate=stiffest_rate, friction_step_rate=friction_step_rate, channels=_channels,
+    clamps=_clamps, jacobian=jacobian,
+)
+BUNDLE = Compiled(
+    name="paper", title="the paper model", summary="x axis in closed form",
+    n_state=NT, n_out=18, n_aux=N_AUX, linear_stick=False, free_running=False,
+    prepare=_prepare, clamp_law=_clamp_law, start=_start, tolerances=_tolerances, rhs=_rhs,
+    velocity=_velocity, switches=_switches, switches_with=_switches_with,
+    initial_mode=_initial_mode, enter_band=_enter_band,
+    plan_step=_plan_step, forcing=_forcing, stage_forcing=_stage_forcing,
+    end_forcing=_end_forcing, probes=_probes, stick_safe=stick_is_safe,
+    store=store_tangential, finish=_finish,
+    stiffest_rate=stiffest_rate, friction_step_rate=friction_step_rate, channels=_channels,
+    clamps=_clamps, full=FULL, jacobian=jacobian,
+)

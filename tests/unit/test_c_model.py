@@ -111,11 +111,13 @@ def test_the_fixed_steps_agree_through_the_stick_slip_switch(cmodel, free_params
     kc, kp = np.empty(y0.size), np.empty(y0.size)
     wc, wp = np.empty((4, y0.size)), np.empty((4, y0.size))
     mc = cmodel.berth_start(yc, p, None, kc)
-    mp = fixed.start(yp, p, kp)
+    scheme = fixed.scheme("jaws")
+    pp, aux = scheme.prepared(p, y0)
+    mp = scheme.start(yp, pp, aux, kp)
     modes = set()
     for _ in range(50):
         mc = cmodel.berth_advance(yc, kc, p, mc, 1e-3, 10, None, wc)
-        mp = fixed.advance(yp, kp, p, mp, 1e-3, 10, wp)
+        mp = scheme.advance(yp, kp, pp, aux, mp, 1e-3, 10, wp)
         assert mc == mp
         modes.add(mp)
         np.testing.assert_allclose(yc, yp, rtol=1e-12, atol=1e-15)

@@ -12,7 +12,7 @@ from scipy.linalg import expm
 
 from berthcli.integrate import driver, implicit
 from berthcli.integrate.reference import rk4_reference
-from berthcli.integrate.scipy_adapter import PaperModes, integrate_modes
+from berthcli.integrate.scipy_adapter import Modes, integrate_modes
 from berthcli.integrate.solvers import SOLVERS, Problem, solve
 from berthcli.io.config import load_params, load_scenario
 from berthcli.io.traces import read_trace
@@ -169,7 +169,7 @@ def test_project_implicit_methods_are_second_order(method):
     exact = np.array([expm_lpm(params, y0, ti) for ti in t])
     errors = []
     for h in (2e-4, 1e-4, 5e-5):
-        system = PaperModes(params.as_array(), *pen)
+        system = Modes(paper.BUNDLE, params.as_array(), y0, *pen)
         y = integrate_modes(implicit.METHODS[method], system, y0, t, rtol=1e-6, atol=1e-10,
                             jacobian=True, fixed_step=h).y
         errors.append(np.abs(y - exact).max())
@@ -269,7 +269,7 @@ def rk4_cases():
 
 def test_the_cycles_case_goes_through_breakaway_into_slip_and_sticks_again():
     prob = cycles_problem()
-    system = PaperModes(prob.p, prob.pen_t, prob.pen_d, prob.pen_r)
+    system = Modes(paper.BUNDLE, prob.p, prob.y0, prob.pen_t, prob.pen_d, prob.pen_r)
     run = integrate_modes(implicit.Trapezoid, system, prob.y0, prob.t, rtol=1e-6, atol=1e-10,
                           jacobian=True)
     modes = [(a, b) for _, a, b in run.switches]
