@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from berthcli.errors import BerthError, show
-from berthcli.io.paths import REPO_ROOT, find_input
+from berthcli.io.paths import bundled, bundled_name, find_input
 from berthcli.io.tomlcheck import Table, read_toml
 from berthcli.models.params import TOML_GROUPS, ExtendedArm, Geometry, Jaw, LPMParams
 
@@ -29,25 +29,17 @@ MAX_ITERATIONS = 1_000_000
 MAX_SEED = 2**32 - 1
 
 
-def bundled(relative: str) -> Path:
-    """A file shipped with the project (configs/, reference_data/), found from the checkout.
-
-    The package is installed in editable mode by the README, so the repository sits beside it;
-    otherwise the current folder is tried.
-    """
-    for root in (REPO_ROOT, Path.cwd()):
-        candidate = root / relative
-        if candidate.exists():
-            return candidate
-    return REPO_ROOT / relative
-
-
 DEFAULT_SCENARIO = "configs/paper_1mms.toml"
 
 
 def display_path(path: Path | str) -> str:
-    """A path as written into metadata: relative to the current folder when it lies below it,
-    so that files made in a checkout do not record the machine's absolute paths."""
+    """A path as written into metadata: a bundled file by its repository name
+    (``configs/paper_1mms.toml``, wherever berth is installed), another relative to the current
+    folder when it lies below it, so that files made in a checkout do not record the machine's
+    absolute paths."""
+    name = bundled_name(path)
+    if name is not None:
+        return name
     path = Path(path)
     try:
         return str(path.resolve().relative_to(Path.cwd().resolve()))

@@ -191,4 +191,5 @@ def test_a_shipped_scenario_is_found_from_outside_the_repository(run_cli, tmp_pa
                   "--json")
     assert res.code == 0, res.err
     meta = json.loads((tmp_path / "s.meta.json").read_text())
-    assert meta["scenario"] == str(ROOT / "configs" / "paper_3mms.toml")
+    # recorded by its repository name, wherever berth is installed (a wheel: not site-packages)
+    assert meta["scenario"] == "configs/paper_3mms.toml"

@@ -160,7 +160,7 @@ def test_forces_in_the_wrong_unit_are_refused_by_their_balance(run_cli, in_tmp, 
     res = run_cli("fit-contact", trace, "--scenario", CONFIGS / "paper_1mms.toml")
     assert_user_error(res)
     assert res.err == (f"berth: error: {trace}: fn_sx − fn_dx is {said} the target's rate of "
-                       f"change of momentum (500 kg of {CONFIGS / 'paper_1mms.toml'} × d "
+                       f"change of momentum (500 kg of configs/paper_1mms.toml × d "
                        f"target_vx/dt; fit R² 1.0000): are fn_sx, fn_dx in {fits}? (fn_sx, fn_dx "
                        f"read as {unit}, map [units] force of m.toml, at import)\n")
 
@@ -171,9 +171,9 @@ def test_forces_twice_their_balance_are_a_warning(run_cli, in_tmp):
     res = run_cli("fit-contact", trace, "--scenario", scenario, "--json")
     assert res.code == 0, res.err
     assert res.err == (f"berth: warning: {trace}: fn_sx − fn_dx is 1.999× the target's rate of "
-                       f"change of momentum (500 kg of {scenario} × d target_vx/dt; fit R² "
-                       "1.0000): too far off for noise, too close for a unit slip; is a force "
-                       "column mapped to the wrong signal?\n")
+                       "change of momentum (500 kg of configs/paper_1mms.toml × d target_vx/dt; "
+                       "fit R² 1.0000): too far off for noise, too close for a unit slip; is a "
+                       "force column mapped to the wrong signal?\n")
 
 
 def test_a_holdout_is_held_to_the_scenario_too(run_cli, tmp_path):
@@ -196,7 +196,7 @@ def test_fit_contact_shows_table_5_as_information_only(run_cli, in_tmp):
     res = run_cli("fit-contact", trace, "--scenario", CONFIGS / "paper_1mms.toml")
     assert res.code == 0 and res.err == "", res.err
     assert res.out.splitlines()[-1] == (
-        f"Against the [contact] of {CONFIGS / 'paper_1mms.toml'} (the paper's Table 5 in the "
+        "Against the [contact] of configs/paper_1mms.toml (the paper's Table 5 in the "
         "bundled scenarios): k_sx 1000×, k_dx 1000× (information only: the trace's units are "
         "checked against the scenario's masses).")
 
@@ -228,8 +228,8 @@ def test_penetrations_off_the_parameter_files_law_are_refused(run_cli, in_tmp):
     assert_user_error(res)
     line = res.err.strip()
     head = (f"berth: error: {trace}: fn_sx is 1000× k_sx·pen_sx + c_sx·pen_rate_sx with the "
-            f"[contact] of {params} (k_sx = 3.369e+07 N/m, c_sx = 2.078 N s/m; least-squares "
-            "scale 1000 ± ")
+            "[contact] of configs/calibrated_1mms.toml (k_sx = 3.369e+07 N/m, c_sx = 2.078 N "
+            "s/m; least-squares scale 1000 ± ")
     assert line.startswith(head), line
     assert line.endswith(" over 251 contact samples): is pen_sx in mm? (pen_sx read as um, map "
                          "[columns.pen_sx] unit of m.toml, at import)")
@@ -281,7 +281,7 @@ def test_import_says_which_checks_ran(run_cli, in_tmp):
     assert checks[:2] == ["rates against positions (11 pairs judged)", "contact duration"]
     assert re.fullmatch(r"momentum \(drift 1\.7e-09\)", checks[2])
     assert checks[3] == "force balance (0.9997)"
-    assert checks[4] == f"contact law of {CONFIGS / 'calibrated_1mms.toml'} (sx 1, dx 1)"
+    assert checks[4] == "contact law of configs/calibrated_1mms.toml (sx 1, dx 1)"
     assert res.err.splitlines() == [f"wrote {out}: 251 samples, t = 6.975 to 7 s; checked "
                                     + ", ".join(checks)]
 
@@ -300,7 +300,7 @@ def test_import_with_a_scenario_refuses_forces_in_kn_declared_n(run_cli, in_tmp)
                   CONFIGS / "paper_3mms.toml")
     assert_user_error(res)
     assert res.err == (f"berth: error: {src}: fn_sx − fn_dx is 1/1000 of the target's rate of "
-                       f"change of momentum (500 kg of {CONFIGS / 'paper_3mms.toml'} × d "
+                       f"change of momentum (500 kg of configs/paper_3mms.toml × d "
                        "target_vx/dt; fit R² 1.0000): are fn_sx, fn_dx in kN? (fn_sx, fn_dx read "
                        "as N, map [units] force)\n")
     assert not out.exists()
@@ -319,8 +319,9 @@ def test_import_with_params_refuses_penetrations_in_mm_declared_um(run_cli, in_t
     assert_user_error(res)
     line = res.err.strip()
     assert line.startswith(f"berth: error: {src}: fn_sx is 1000× k_sx·pen_sx + "
-                           f"c_sx·pen_rate_sx with the [contact] of {params} (k_sx = 3.369e+07 "
-                           "N/m, c_sx = 2.078 N s/m; least-squares scale 1000 ± "), line
+                           "c_sx·pen_rate_sx with the [contact] of configs/calibrated_1mms.toml "
+                           "(k_sx = 3.369e+07 N/m, c_sx = 2.078 N s/m; least-squares scale "
+                           "1000 ± "), line
     assert line.endswith("over 251 contact samples): is pen_sx in mm? (pen_sx read as um, map "
                          "[columns.pen_sx] unit)")
     assert not out.exists()
