@@ -1,6 +1,7 @@
 """The bundled data as package data (issue "Hostile input II" item 3): configs/ and
 reference_data/ are read through importlib.resources, the same names whether berth is installed
-from a wheel or editable, and pyproject.toml ships every file the commands read."""
+from a wheel or editable, and pyproject.toml ships every file the commands read. The tests
+marked "installed" run on the installed wheel in .ci/run too."""
 
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ def fresh_root():
     bundled_root.cache_clear()
 
 
+@pytest.mark.installed
 def test_bundled_resolves_through_importlib_resources():
     path = bundled("configs/paper_1mms.toml")
     via = importlib.resources.files("berthcli._bundled.configs") / "paper_1mms.toml"
@@ -42,6 +44,7 @@ def test_bundled_resolves_through_importlib_resources():
     assert bundled_root() in (package / "_bundled", package.parent)
 
 
+@pytest.mark.installed
 def test_the_scenarios_relative_references_resolve_from_any_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     sc = load_scenario()
@@ -55,6 +58,7 @@ def test_the_scenarios_relative_references_resolve_from_any_folder(tmp_path, mon
     assert find_input("configs/nope.toml") == Path("configs/nope.toml")  # the reader says missing
 
 
+@pytest.mark.installed
 def test_bundled_files_are_recorded_by_their_repository_names(tmp_path, monkeypatch):
     """Reports and metas say "configs/paper_1mms.toml" wherever berth is installed, as they do
     when run from the repository root (never a site-packages path)."""
