@@ -9,6 +9,9 @@ machine falls on every tree alike. Timed: the kernel's own wall time (``Result.w
 and the extended model, each on its tree's bundled 1 mm/s scenario with its own [arm] /
 [extended] values and the trace it ships (25 ms); reported: the median over rounds of each
 round's median, and the steps and right-hand-side evaluations (the same work in every tree).
+
+Each interpreter runs with its tree as the current folder, so that ``python -c`` imports that
+tree's berthcli (the current folder comes before PYTHONPATH and any installed copy).
 """
 
 from __future__ import annotations
@@ -36,30 +39,33 @@ config = first("berthcli.io.config", "berthcli.config")
 traces = first("berthcli.io.traces", "berthcli.traces")
 solvers = first("berthcli.integrate.solvers", "berthcli.solvers")
 simulation = first("berthcli.simulation")
-root = sys.argv[1]
-repeats = int(sys.argv[2])
+root, repeats, model = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 sc = config.load_scenario(root + "/configs/paper_1mms.toml")
 tr = traces.read_trace(root + "/reference_data/mb_1mms.csv")
-out = {}
-for model in ("paper", "extended"):
-    prob = simulation.setup(sc, tr, model=model, penetration="trace").problem
-    tol = sc.solver
-    r = solvers.solve(prob, "kernel", tol.rtol, tol.atol, tol.max_step)
-    walls = [solvers.solve(prob, "kernel", tol.rtol, tol.atol, tol.max_step).wall_s
-             for _ in range(repeats)]
-    walls.sort()
-    out[model] = {"us": walls[len(walls) // 2] * 1e6, "steps": r.stats.get("steps"),
-                  "rhs": r.stats.get("rhs_evaluations")}
-print(json.dumps(out))
+prob = simulation.setup(sc, tr, model=model).problem  # the trace's penetrations
+tol = sc.solver
+r = solvers.solve(prob, "kernel", tol.rtol, tol.atol, tol.max_step)
+walls = sorted(solvers.solve(prob, "kernel", tol.rtol, tol.atol, tol.max_step).wall_s
+               for _ in range(repeats))
+print(json.dumps({"us": walls[len(walls) // 2] * 1e6, "steps": r.stats.get("steps"),
+                  "rhs": r.stats.get("rhs_evaluations")}))
 """
+MODELS = ("paper", "extended")
 
 
-def measure(tree: Path, cache: Path, repeats: int) -> dict:
+def measure(tree: Path, cache: Path, repeats: int, model: str) -> dict | None:
+    """One interpreter's median kernel time on ``model``; None when the tree fails (three
+    tries: an old tree may crash now and then, 83b479c's extended kernel on today's numba)."""
     env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=str(cache),
                BERTH_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="1")
-    out = subprocess.run([sys.executable, "-c", PROBE, str(tree), str(repeats)], env=env,
-                         capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    for _ in range(3):
+        out = subprocess.run([sys.executable, "-c", PROBE, str(tree), str(repeats), model],
+                             env=env, cwd=tree, capture_output=True, text=True)
+        if out.returncode == 0:
+            return json.loads(out.stdout.strip().splitlines()[-1])
+        print(f"{tree} {model}: the probe failed ({out.returncode}): "
+              f"{out.stderr.strip()[-300:]}", file=sys.stderr)
+    return None
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -70,26 +76,34 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     trees = dict(t.split("=", 1) for t in args.tree)
-    rows: dict[str, list[dict]] = {label: [] for label in trees}
+    rows: dict[str, dict[str, list[dict]]] = {t: {m: [] for m in MODELS} for t in trees}
     with tempfile.TemporaryDirectory() as tmp:
         for label, path in trees.items():  # compile once, untimed
-            measure(Path(path).resolve(), Path(tmp) / label, 1)
+            for m in MODELS:
+                measure(Path(path).resolve(), Path(tmp) / label, 1, m)
         for _ in range(args.rounds):
             for label, path in trees.items():
-                rows[label].append(measure(Path(path).resolve(), Path(tmp) / label, args.repeats))
+                for m in MODELS:
+                    got = measure(Path(path).resolve(), Path(tmp) / label, args.repeats, m)
+                    if got is not None:
+                        rows[label][m].append(got)
     summary = {}
-    for label, runs in rows.items():
-        summary[label] = {m: {"us": statistics.median(r[m]["us"] for r in runs),
-                              "steps": runs[0][m]["steps"], "rhs": runs[0][m]["rhs"]}
-                          for m in ("paper", "extended")}
+    for label, by_model in rows.items():
+        summary[label] = {m: {"us": statistics.median(r["us"] for r in runs) if runs else None,
+                              "steps": runs[0]["steps"] if runs else None,
+                              "rhs": runs[0]["rhs"] if runs else None, "rounds": len(runs)}
+                          for m, runs in by_model.items()}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
         print("| tree | paper [µs / 25 ms] | steps, rhs | extended [µs / 25 ms] | steps, rhs |")
         print("| --- | ---: | --- | ---: | --- |")
+        def cell(r: dict) -> str:
+            return "failed" if r["us"] is None else f"{r['us']:.1f}"
+
         for label, s in summary.items():
             p, e = s["paper"], s["extended"]
-            print(f"| {label} | {p['us']:.1f} | {p['steps']}, {p['rhs']} | {e['us']:.1f} | "
+            print(f"| {label} | {cell(p)} | {p['steps']}, {p['rhs']} | {cell(e)} | "
                   f"{e['steps']}, {e['rhs']} |")
     return summary
 
