@@ -1,3 +1,3 @@
-from berthcli.cli import main
+from berthcli.entry import run
 
-main()
+run()

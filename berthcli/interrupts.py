@@ -1,0 +1,88 @@
+"""SIGINT and SIGTERM as exceptions, raised once, and held off while outputs are renamed.
+
+:func:`install` (called first thing by the ``berth`` entry point, :mod:`berthcli.entry`) makes
+SIGINT and SIGTERM raise :class:`Interrupted` (not KeyboardInterrupt, which click would turn into
+a blank line and an Abort; a BaseException all the same, so only clean-up code sees it). The
+first signal raises; later ones are only remembered, so the clean-up the first one started
+(removing temporaries, closing a Dask cluster) is not cut short. :func:`held` defers a signal
+that arrives inside it (the renames that put a set of outputs in place) to its end, so that a
+set is never left half renamed. Nothing here is imported by library code unless outputs are written.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+#: exit status and stderr line of each handled signal (128 + the signal number, as a shell)
+EXIT = {signal.SIGINT: (130, "berth: interrupted"), signal.SIGTERM: (143, "berth: terminated")}
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM (``signum``), raised like :class:`KeyboardInterrupt`: no ``except
+    Exception`` swallows it."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+_state = {"installed": False, "raised": None, "pending": None, "held": 0}
+
+
+def _exception(signum: int) -> BaseException:
+    return Interrupted(signum)
+
+
+def _handler(signum: int, frame) -> None:
+    if _state["raised"] is not None:
+        return  # a second signal while the first one's clean-up runs: let it finish
+    if _state["held"]:
+        _state["pending"] = _state["pending"] or signum
+        return
+    _state["raised"] = signum
+    raise _exception(signum)
+
+
+def install() -> None:
+    """Handle SIGINT and SIGTERM as described above (main thread only)."""
+    for signum in EXIT:
+        signal.signal(signum, _handler)
+    _state["installed"] = True
+
+
+def status(exc: BaseException) -> tuple[int, str]:
+    """The exit status and stderr line for an interrupt (KeyboardInterrupt: SIGINT)."""
+    return EXIT[exc.signum if isinstance(exc, Interrupted) else signal.SIGINT]
+
+
+@contextmanager
+def held() -> Iterator[None]:
+    """Defer SIGINT and SIGTERM to the end of the block (then raised as usual). Without
+    :func:`install` (berth used as a library, tests) the handlers are swapped in for the block
+    when called from the main thread; elsewhere the block runs as it is."""
+    swapped = {}
+    if not _state["installed"] and threading.current_thread() is threading.main_thread():
+        for signum in EXIT:
+            swapped[signum] = signal.signal(signum, _handler)
+    _state["held"] += 1
+    try:
+        yield
+    finally:
+        _state["held"] -= 1
+        pending = _state["pending"] if not _state["held"] else None
+        if pending is not None:
+            _state["pending"] = None
+        for signum, old in swapped.items():
+            signal.signal(signum, old)
+        if pending is not None:
+            if _state["installed"]:
+                _state["raised"] = pending
+            raise _exception(pending)
+
+
+def reset() -> None:
+    """Forget a signal already raised (for the next command in the same process: tests)."""
+    _state.update(raised=None, pending=None)
