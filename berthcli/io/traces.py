@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -134,16 +135,19 @@ class Trace:
 
     # -- files -----------------------------------------------------------------------------
     def write(self, path: Path) -> None:
-        """Write the CSV and its meta sidecar together, atomically."""
+        """Write the CSV and its meta sidecar together, atomically: the sidecar records the
+        CSV's sha256, so a reader never takes the CSV of one write with the sidecar of another
+        (docs/formats.md). A device or FIFO gets the CSV only."""
         from berthcli.io.atomic import atomic_paths
 
         path = Path(path)
-        with atomic_paths(path, meta_path(path)) as (tmp_csv, tmp_meta):
+        with atomic_paths(path, meta_path(path), what="--out") as (tmp_csv, tmp_meta):
             write_csv(tmp_csv, self.data)
             meta = dict(self.meta)
             meta.setdefault("units", UNITS)
             meta["columns"] = list(COLUMNS)
             meta["rows"] = len(self)
+            meta["csv_sha256"] = sha256_file(tmp_csv)
             tmp_meta.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
         self.path = path
 
@@ -191,7 +195,70 @@ _CELL_BYTES = b"0123456789+-.eE, \t\r\n"  # every byte of a plain numeric body
 READ_CHUNK = 1 << 22  # bytes read at a time by the streaming passes (here and in import)
 
 
+PAIR_ATTEMPTS = 40  # reads of a CSV and sidecar that changed or disagree, 0.05 s apart
+
+
+class TornPair(BerthError):
+    """A sidecar whose ``csv_sha256`` is not its CSV's: the two files of different writes."""
+
+
 def read_trace(path: Path | str) -> Trace:
+    """Read a canonical CSV and its sidecar as one pair (see :func:`read_trace_once`).
+
+    The pair is read again when either file changed while it was read (a writer renamed a new
+    version in) or when the sidecar's ``csv_sha256`` is not the CSV's (a writer between its two
+    renames), up to :data:`PAIR_ATTEMPTS` times; a pair that still disagrees is refused in one
+    line (a write interrupted between its renames, which the next berth write into that folder
+    completes, or files from different runs)."""
+    import time
+
+    from berthcli.io.paths import find_input
+
+    path = find_input(path)
+    for attempt in range(PAIR_ATTEMPTS):
+        before = _pair_state(path)
+        try:
+            trace = read_trace_once(path)
+        except TornPair:
+            if attempt + 1 == PAIR_ATTEMPTS:
+                raise
+        except BerthError:
+            if _pair_state(path) == before:
+                raise
+        else:
+            if _pair_state(path) == before:
+                return trace
+        time.sleep(0.05)
+    raise BerthError(f"{path}: changed every time it was read ({PAIR_ATTEMPTS} reads); read it "
+                     "once its writer is done")
+
+
+def _pair_state(path: Path) -> tuple:
+    """What identifies the versions of a CSV and its sidecar on disk now."""
+    state = []
+    for p in (path, meta_path(path)):
+        try:
+            st = os.stat(p)
+            state.append((st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns))
+        except OSError:
+            state.append(None)
+    return tuple(state)
+
+
+def check_pair(meta: dict[str, Any], mp: Path, csv: Path) -> None:
+    """Refuse a sidecar whose ``csv_sha256`` is not the sha256 of ``csv`` (:class:`TornPair`)."""
+    recorded = meta.get("csv_sha256")
+    if recorded is None:
+        return
+    if not isinstance(recorded, str):
+        raise BerthError(f"{mp}: csv_sha256: must be text, got {_json_kind(recorded)}")
+    if sha256_file(csv) != recorded:
+        raise TornPair(f"{mp}: csv_sha256 is not that of {csv}: the two files come from different "
+                       f"writes (one interrupted between its renames, completed by the next berth "
+                       f"write into {csv.parent}, or files from different runs); write them again")
+
+
+def read_trace_once(path: Path | str) -> Trace:
     """Read a canonical CSV (and its meta sidecar when present).
 
     The format: UTF-8 text (a BOM allowed), lines ending in LF or CRLF; row 1 names the
@@ -224,6 +291,7 @@ def read_trace(path: Path | str) -> Trace:
     mp = meta_path(path)
     if is_file(mp):
         meta = read_meta(mp)
+        check_pair(meta, mp, path)
         check_meta(meta, mp, path, names, rows)
     return Trace(data, meta, path, first_row=2)
 
