@@ -9,7 +9,9 @@ Exit codes: 0 success; 2 bad input or usage (one line on stderr); 1 a computatio
 from __future__ import annotations
 
 import json
+import os
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
 
@@ -178,10 +180,14 @@ def say(message: str | None) -> None:
         print(f"berth: {message}", file=sys.stderr)
 
 
+_WROTE: list[str] = []  # printed once the command's outputs are in place
+
+
 def wrote(message: str) -> None:
-    """A ``wrote <file>`` line on stderr; none with ``--quiet``."""
+    """A ``wrote <file>`` line on stderr, once the outputs are in place; none with
+    ``--quiet``."""
     if VERBOSITY:
-        print(message, file=sys.stderr)
+        _WROTE.append(message)
 
 
 def log_lines():
@@ -251,6 +257,18 @@ def parse_stages(text: str | None) -> tuple[float, float] | None:
     return swarm, polish  # their order and sign: berthcli.api.calibrate checks them
 
 
+def check_trace_output(out: Path, inputs: list[Path | None]) -> None:
+    """Refuse, before any work, a trace output (CSV and sidecar) that would overwrite an input
+    or its sidecar; a device or FIFO target gets the CSV only (docs/formats.md)."""
+    from berthcli.io.atomic import check_output, is_stream
+    from berthcli.io.traces import meta_path
+
+    stream = is_stream(out)
+    check_output("--out", out, inputs, companions=[] if stream else [meta_path(out)])
+    if stream:
+        say(f"--out {out} is not a regular file: the CSV is written to it, no sidecar")
+
+
 # --------------------------------------------------------------------------------------------
 # berth import
 # --------------------------------------------------------------------------------------------
@@ -292,9 +310,8 @@ def import_cmd(
 ) -> None:
     """Bring a multibody trace into the canonical SI format (docs/formats.md)."""
     from berthcli import api
-    from berthcli.io.atomic import check_output
 
-    check_output("--out", out, [source, map_file, scenario, params])
+    check_trace_output(out, [source, map_file, scenario, params])
     trace = api.import_trace(source, map_file, window=parse_window(window),
                              auto_window=auto_window, scenario=scenario, params=params)
     trace.write(out)
@@ -353,16 +370,17 @@ def fit_contact_cmd(
     (equations 10 to 12)."""
     from berthcli import api
     from berthcli.io.atomic import check_output
-    from berthcli.io.tomlcheck import read_toml
+    from berthcli.io.config import check_params_target
     from berthcli.report.contact_fit import plot_format
 
-    for option, path in (("--out", out), ("--plot", plot)):
-        if path is not None:  # --out may be a parameter file to merge into, not the trace
-            check_output(option, path, [trace, scenario] + ([out] if option == "--plot" else []))
+    if out is not None:  # a parameter file to merge into, never the trace or the scenario
+        check_output("--out", out, [trace, scenario])
+        check_params_target("--out", out)
     if plot is not None:
+        check_output("--plot", plot, [trace, scenario])
+        if out is not None and Path(os.path.abspath(plot)) == Path(os.path.abspath(out)):
+            raise BerthError(f"--plot: {plot} is also --out; give two files")
         plot_format(plot)
-    if out is not None and out.exists():
-        read_toml(out)  # an unreadable file to merge into fails now, before anything is written
     fit = api.fit_contact(trace, scenario=scenario, alpha=alpha, fit_alpha=fit_alpha)
     warn(fit.warnings)
     if out is not None:
@@ -487,8 +505,11 @@ def calibrate_cmd(
     from berthcli.io.atomic import check_output
 
     if out is not None:  # --out may be the --params file (updated), never a trace or scenario
-        for target in api.output_files(out):
-            check_output("--out", target, [*(traces or []), scenario])
+        from berthcli.io.config import check_params_target
+
+        out_file, *beside = api.output_files(out)
+        check_output("--out", out_file, [*(traces or []), scenario], companions=beside)
+        check_params_target("--out", out_file)
     from berthcli.progress import iteration_bar
 
     with iteration_bar("PSO", display(), log_lines()) as show:
@@ -595,9 +616,8 @@ def simulate_cmd(
     """Run the LPM (the paper's equation 7, or the extended model) with one solver and write
     a trace."""
     from berthcli import api
-    from berthcli.io.atomic import check_output
 
-    check_output("--out", out, [trace, params, scenario])
+    check_trace_output(out, [trace, params, scenario])
     run = api.simulate(trace=trace, scenario=scenario, params=params, solver=solver,
                        t_end=t_end, model=model, penetration=penetration, step=step,
                        substeps=substeps)
@@ -828,6 +848,7 @@ def reference_generate_cmd(
 ) -> None:
     """Run the MuJoCo berthing model for a scenario; write checked canonical traces."""
     from berthcli import api
+    from berthcli.io.atomic import current
     from berthcli.io.traces import sha256_file
     from berthcli.progress import step_status
 
@@ -835,7 +856,8 @@ def reference_generate_cmd(
         paths = api.generate_reference(out, scenario=scenario, duration=duration, dt=dt,
                                        sample=sample, log=VERBOSITY > 0, progress=show)
     if json_out:
-        emit_json({"traces": [{"path": str(p), "sha256": sha256_file(p)} for p in paths]})
+        emit_json({"traces": [{"path": str(p), "sha256": sha256_file(current(p))}
+                              for p in paths]})  # the files are renamed into place after stdout
 
 
 # --------------------------------------------------------------------------------------------
@@ -876,9 +898,11 @@ def campaign_generate_cmd(
 ) -> None:
     """Run the MuJoCo reference of every case of a campaign; re-runs skip finished cases."""
     from berthcli import api
+    from berthcli.io import atomic
     from berthcli.progress import step_status
 
-    with step_status(display(), log_lines()) as show:
+    atomic.own_folder(out)  # a re-run reads its own traces and manifest, then rewrites them
+    with step_status(display(), log_lines()) as show, atomic.immediate():  # each case kept
         run = api.campaign_generate(campaign, out, workers=workers, scheduler=scheduler,
                                     log=show)
     summary = run.summary()
@@ -1146,32 +1170,95 @@ def refuse_repeats(argv: list[str]) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Run the app; turn user errors into one line on stderr and exit code 2."""
+    """Run the app; turn user errors into one line on stderr and exit code 2.
+
+    The command's outputs are staged (:func:`berthcli.io.atomic.command`) and put in place only
+    after it finished and its stdout was flushed: a command that fails, is interrupted or
+    cannot write its result leaves the old outputs. Python warnings (numpy's overflow, ...) are
+    berth warning lines, shown once each when the command succeeds.
+    """
+    from berthcli import interrupts
+    from berthcli.cli_streams import StdoutError, guard
+    from berthcli.io import atomic
+
+    previous, _ = guard()
+    _WROTE.clear()
+    code: int | None = 0
+    failed = True
+    caught: list[str] = []
     try:
-        refuse_repeats(sys.argv[1:] if argv is None else argv)
-        code = app(args=argv, prog_name="berth", standalone_mode=False)
+        with atomic.command() as outputs, _python_warnings(caught):
+            refuse_repeats(sys.argv[1:] if argv is None else argv)
+            code = app(args=argv, prog_name="berth", standalone_mode=False)
+            sys.stdout.flush()  # a result that cannot be delivered leaves no file changed
+            outputs.commit()
+            failed = False
     except BerthError as exc:
-        print(f"berth: error: {exc}", file=sys.stderr)
-        sys.exit(2)
+        _error(f"berth: error: {exc}", 2)
     except ComputationError as exc:
-        print(f"berth: computation failed: {exc}", file=sys.stderr)
-        sys.exit(1)
-    except (typer.Abort, KeyboardInterrupt):
-        print("berth: interrupted", file=sys.stderr)
-        sys.exit(130)
+        _error(f"berth: computation failed: {exc}", 1)
+    except StdoutError as exc:
+        _error(f"berth: error: {exc}; no output file was written or changed", 1)
+    except (typer.Abort, KeyboardInterrupt, interrupts.Interrupted) as exc:
+        status, line = interrupts.status(exc)
+        _error(line, status)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except OSError as exc:  # a file system fault no check caught: one line naming the path
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"berth: error: {where}{exc.strerror or exc}", file=sys.stderr)
-        sys.exit(2)
+        _error(f"berth: error: {where}{exc.strerror or exc}", 2)
     except Exception as exc:
         # click/typer usage errors (bad or missing options) carry their own message and code
         if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
             if type(exc).__name__ == "NoArgsIsHelpError":
-                print(exc.format_message(), file=sys.stderr)
-                sys.exit(2)
-            print(f"berth: error: {exc.format_message()}", file=sys.stderr)
-            sys.exit(2 if exc.exit_code == 2 else exc.exit_code)
+                _error(exc.format_message(), 2)
+            _error(f"berth: error: {exc.format_message()}", 2 if exc.exit_code == 2
+                   else exc.exit_code)
         raise
+    finally:
+        sys.stdout = previous
+        if failed and VERBOSITY >= 2:  # the error line says what failed; -v also says these
+            warn(caught)
+    for line in _WROTE:
+        print(line, file=sys.stderr)
+    warn(caught)
     sys.exit(code if isinstance(code, int) else 0)
+
+
+def _error(line: str, code: int) -> None:
+    """The one line of a failed command, and its exit status."""
+    print(line, file=sys.stderr)
+    sys.exit(code)
+
+
+@contextmanager
+def _python_warnings(caught: list[str]):
+    """Collect into ``caught`` the warnings Python code issues during a command (each once),
+    instead of printing them raw with their source line."""
+    import warnings
+
+    with warnings.catch_warnings():
+        def show(message, category, filename, lineno, file=None, line=None):
+            where = _module_of(filename)
+            text = f"{where}: {message} ({category.__name__})"
+            if text not in caught:
+                caught.append(text)
+
+        warnings.showwarning = show
+        yield caught
+
+
+def _module_of(filename: str) -> str:
+    """``.../site-packages/numpy/linalg/_linalg.py`` -> ``numpy.linalg``."""
+    parts = Path(filename).parts
+    for anchor in ("site-packages", "dist-packages"):
+        if anchor in parts:
+            parts = parts[parts.index(anchor) + 1:]
+            break
+    else:
+        if "berthcli" in parts:
+            parts = parts[parts.index("berthcli"):]
+        else:
+            parts = parts[-1:]
+    names = list(parts[:-1]) or [Path(filename).stem]
+    return ".".join(names)

@@ -623,4 +623,44 @@ def write_params(path: Path, sections: dict[str, dict[str, Any]], merge: bool = 
     """Write parameter sections as TOML, atomically; ``merge`` keeps the file's other sections."""
     from berthcli.io.atomic import write_text
 
-    write_text(path, params_text(path, sections, merge), what="--out")
+    write_text(path, params_text(path, sections, merge), what="--out", updates=Path(path))
+
+
+#: the sections of a parameter file (berth calibrate, fit-contact --out; load_params)
+PARAM_SECTIONS = ("arm", "contact", "extended", "calibration")
+#: sections only a scenario, mission, campaign or import map has
+NOT_PARAM_SECTIONS = ("masses", "window", "initial", "friction", "solver", "geometry", "orbit",
+                      "approach", "berthing", "unberthing", "departure", "monte_carlo",
+                      "factors", "design", "columns", "csv", "mat", "derive", "auto_window")
+
+
+def check_params_target(what: str, path: Path) -> None:
+    """Refuse, before any work, a parameter file to write into that exists and is not one.
+
+    A berth parameter file parses as TOML, holds only tables at its top level (scenarios,
+    missions, campaigns and import maps all have top-level keys: name, scenario, format), at
+    least one of :data:`PARAM_SECTIONS`, none of :data:`NOT_PARAM_SECTIONS`; other tables (a
+    user's ``[notes]``) are kept by the merge. An empty file is one. Merging replaces whole
+    sections and drops comments, so nothing else may be taken for one; nor a device or FIFO
+    (the file is merged into, its history written beside it)."""
+    from berthcli.io.atomic import resolve
+
+    target = resolve(what, Path(path))
+    if target.stream:
+        raise BerthError(f"{what}: {path} is not a regular file (a device or FIFO); a parameter "
+                         "file is merged into a file, with its history beside it")
+    if not target.real.exists():
+        return
+    try:
+        data = read_toml(target.real)
+    except BerthError as exc:
+        raise BerthError(f"{what}: {path} exists and is not a berth parameter file ({exc}); "
+                         "give another path") from None
+    scalar = next((k for k, v in data.items() if not isinstance(v, dict)), None)
+    foreign = next((k for k in data if k in NOT_PARAM_SECTIONS), None)
+    if data and (scalar or foreign or not any(k in data for k in PARAM_SECTIONS)):
+        why = (f"a top-level key {scalar!r}" if scalar else f"a [{foreign}] section" if foreign
+               else "none of " + ", ".join(f"[{s}]" for s in PARAM_SECTIONS))
+        raise BerthError(f"{what}: {path} exists and is not a berth parameter file (it has "
+                         f"{why}: a scenario, mission or map?); writing would replace its "
+                         "sections and comments: give another path")

@@ -221,8 +221,8 @@ def convergence_figure(history: np.ndarray, title: str, polished: float | None =
 
 def write_outputs(out: Path, cal: Calibration, scenario: Scenario, traces: list[Trace]) -> None:
     """Parameter file (merged into an existing one), history CSV and convergence plot, as one
-    unit: all three are written to temporaries first, then renamed, the parameter file last
-    (it names its history), so a failure leaves none of them changed."""
+    unit: all three are written to temporaries first, then renamed under a journal, the
+    parameter file last (it names its history), so a failure leaves none of them changed."""
     from berthcli.io.atomic import atomic_paths
     from berthcli.io.config import params_text
 
@@ -234,7 +234,8 @@ def write_outputs(out: Path, cal: Calibration, scenario: Scenario, traces: list[
     polished = cal.polish.get("cost_after") if cal.polish else None
     fig = convergence_figure(read_history(io.StringIO(table)),
                              f"PSO convergence, {scenario.name}", polished)
-    with atomic_paths(history, figure, out, what="--out") as (tmp_history, tmp_figure, tmp_out):
+    with atomic_paths(out, history, figure, what="--out", updates=out) as (tmp_out, tmp_history,
+                                                                          tmp_figure):
         tmp_history.write_text(table, encoding="utf-8")
         fig.savefig(tmp_figure, format="png", dpi=120)
         tmp_out.write_text(text, encoding="utf-8")
