@@ -37,6 +37,9 @@ def command_group(name: str, help: str) -> typer.Typer:
     return group
 
 
+#: notes, warnings and ``wrote`` lines, printed once the command's outputs are in place
+_WROTE: list[str] = []
+
 #: How much goes to stderr besides results, errors and warnings: 0 (``--quiet``) nothing else,
 #: 1 notes, ``wrote`` lines and progress on a terminal, 2 (``-v``) also the step-by-step log
 #: (phases, cases, solver runs) as plain lines whether or not stderr is a terminal.
@@ -174,13 +177,10 @@ StartsOpt = Annotated[
 
 
 def say(message: str | None) -> None:
-    """A note for the user on stderr (stdout stays for results and --json); none with
-    ``--quiet``."""
+    """A note for the user on stderr (stdout stays for results and --json), once the command
+    succeeded; none with ``--quiet``."""
     if message and VERBOSITY:
-        print(f"berth: {message}", file=sys.stderr)
-
-
-_WROTE: list[str] = []  # printed once the command's outputs are in place
+        _WROTE.append(f"berth: {message}")
 
 
 def wrote(message: str) -> None:
@@ -199,9 +199,10 @@ def log_lines():
 
 
 def warn(messages) -> None:
-    """Each warning on its own line on stderr."""
+    """Each warning on its own line on stderr, once the command succeeded (a failed one says
+    one line: its error)."""
     for message in messages:
-        print(f"berth: warning: {message}", file=sys.stderr)
+        _WROTE.append(f"berth: warning: {message}")
 
 
 def emit_json(obj: object) -> None:
@@ -265,8 +266,9 @@ def check_trace_output(out: Path, inputs: list[Path | None]) -> None:
 
     stream = is_stream(out)
     check_output("--out", out, inputs, companions=[] if stream else [meta_path(out)])
-    if stream:
-        say(f"--out {out} is not a regular file: the CSV is written to it, no sidecar")
+    if stream and VERBOSITY:  # said once the run succeeded, as every note
+        _WROTE.append(f"berth: --out {out} is not a regular file: the CSV is written to it, "
+                      "no sidecar")
 
 
 # --------------------------------------------------------------------------------------------
@@ -909,8 +911,8 @@ def campaign_generate_cmd(
     if json_out:
         emit_json(summary)
     else:
-        print(f"{len(run.ran)} ran, {len(run.skipped)} skipped, {len(run.failed)} failed of "
-              f"{summary['cases']} cases; wrote {out}/manifest.csv", file=sys.stderr)
+        _WROTE.append(f"{len(run.ran)} ran, {len(run.skipped)} skipped, {len(run.failed)} "
+                      f"failed of {summary['cases']} cases; wrote {out}/manifest.csv")
     if run.failed:
         first = run.failed[0]
         raise ComputationError(f"{len(run.failed)} of {summary['cases']} cases failed "
@@ -1178,7 +1180,7 @@ def main(argv: list[str] | None = None) -> None:
     berth warning lines, shown once each when the command succeeds.
     """
     from berthcli import interrupts
-    from berthcli.cli_streams import StdoutError, guard
+    from berthcli.cli_streams import guard
     from berthcli.io import atomic
 
     previous, _ = guard()
@@ -1190,9 +1192,35 @@ def main(argv: list[str] | None = None) -> None:
         with atomic.command() as outputs, _python_warnings(caught):
             refuse_repeats(sys.argv[1:] if argv is None else argv)
             code = app(args=argv, prog_name="berth", standalone_mode=False)
+            if interrupts.signalled() is not None:  # swallowed by a library on its way
+                raise interrupts.Interrupted(interrupts.signalled())
             sys.stdout.flush()  # a result that cannot be delivered leaves no file changed
             outputs.commit()
             failed = False
+    except BaseException as exc:
+        if interrupts.signalled() is not None and not isinstance(exc, SystemExit):
+            # a signal's exception, or what an import it hit made of it (ImportError)
+            status, line = interrupts.EXIT[interrupts.signalled()]
+            _error(line, status)
+        _exit_for(exc)
+    finally:
+        sys.stdout = previous
+        if failed and VERBOSITY >= 2:  # the error line says what failed; -v also says these
+            for line in _WROTE + [f"berth: warning: {w}" for w in caught]:
+                print(line, file=sys.stderr)
+    warn(caught)
+    for line in _WROTE:
+        print(line, file=sys.stderr)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
+def _exit_for(exc: BaseException) -> None:
+    """One line on stderr and the exit status for what ended a command."""
+    from berthcli import interrupts
+    from berthcli.cli_streams import StdoutError
+
+    try:
+        raise exc
     except BerthError as exc:
         _error(f"berth: error: {exc}", 2)
     except ComputationError as exc:
@@ -1215,14 +1243,6 @@ def main(argv: list[str] | None = None) -> None:
             _error(f"berth: error: {exc.format_message()}", 2 if exc.exit_code == 2
                    else exc.exit_code)
         raise
-    finally:
-        sys.stdout = previous
-        if failed and VERBOSITY >= 2:  # the error line says what failed; -v also says these
-            warn(caught)
-    for line in _WROTE:
-        print(line, file=sys.stderr)
-    warn(caught)
-    sys.exit(code if isinstance(code, int) else 0)
 
 
 def _error(line: str, code: int) -> None:

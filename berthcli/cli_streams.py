@@ -7,7 +7,7 @@ import errno
 import sys
 from typing import Any
 
-_failed = {"stdout": False}
+_failed = {"stdout": False, "closed": False}
 
 
 class StdoutError(Exception):
@@ -65,6 +65,15 @@ def guard() -> tuple[Any, GuardedStdout]:
     proxy = GuardedStdout(previous)
     sys.stdout = proxy
     return previous, proxy
+
+
+def mark_closed() -> None:
+    """fd 1 was closed when berth started (now /dev/null): nothing may claim to reach it."""
+    _failed["closed"] = True
+
+
+def closed_at_start() -> bool:
+    return _failed["closed"]
 
 
 def stdout_failed() -> bool:

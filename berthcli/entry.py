@@ -5,7 +5,7 @@ the interpreter starting (before typer, numpy and the rest load): from then on C
 ``berth: interrupted`` and exit 130, SIGTERM ``berth: terminated`` and exit 143, never a
 traceback or a death by the raw signal. A signal in the interpreter's own start-up, before any
 berth code runs, ends the process as it ends any program. Once the exit status is known, both
-signals are blocked, so that the interpreter's teardown cannot be cut short either.
+signals are ignored, so that the interpreter's teardown cannot be cut short either.
 
 Closed standard streams (``1>&-``) are reopened on /dev/null first, so that no file berth opens
 later gets descriptor 1 and receives what was meant for stdout; the CLI then refuses to print a
@@ -32,6 +32,9 @@ def _reopen_closed_streams() -> None:
                 os.dup2(null, fd)
                 os.close(null)
             if fd == 1:
+                from berthcli import cli_streams
+
+                cli_streams.mark_closed()
                 sys.stdout = None  # the CLI's guard says "stdout: closed" when a result is due
             elif fd == 2:
                 sys.stderr = open(os.devnull, "w")  # noqa: SIM115 - nowhere to report to
@@ -48,6 +51,14 @@ def _silence_stdout() -> None:
         pass
 
 
+def _ignore_signals() -> None:
+    """From here on only the exit status is decided: ignore SIGINT and SIGTERM (an ignored
+    signal stays ignored through the interpreter's teardown, which resets handled ones to the
+    default, so that a signal reaching one of numpy's threads then would kill the process)."""
+    for signum in interrupts.EXIT:
+        signal.signal(signum, signal.SIG_IGN)
+
+
 def run() -> None:
     """Entry point of the ``berth`` script and ``python -m berthcli``."""
     interrupts.install()
@@ -59,11 +70,11 @@ def run() -> None:
 
             main()
         finally:
-            # from here on only the exit status is decided: no signal may cut it short
-            signal.pthread_sigmask(signal.SIG_BLOCK, set(interrupts.EXIT))
+            _ignore_signals()
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except (KeyboardInterrupt, interrupts.Interrupted) as exc:
+        _ignore_signals()
         code, line = interrupts.status(exc)
         try:
             print(line, file=sys.stderr)

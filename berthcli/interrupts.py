@@ -83,6 +83,11 @@ def held() -> Iterator[None]:
             raise _exception(pending)
 
 
+def signalled() -> int | None:
+    """The signal :func:`install`'s handler raised for, if it did."""
+    return _state["raised"]
+
+
 def reset() -> None:
     """Forget a signal already raised (for the next command in the same process: tests)."""
     _state.update(raised=None, pending=None)

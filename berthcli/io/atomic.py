@@ -26,7 +26,7 @@ The protocol (docs/formats.md, "How berth writes"):
   (``/dev/null``, ``/dev/stdout``, ``/dev/fd/N``) is opened and written, never renamed over;
   nothing is written beside it (no sidecar, history or figure). A FIFO must have a reader.
 - **Links.** A target that is a symbolic link (to a file or to a report folder) is written where
-  it points; the link stays. A link that leads nowhere is refused.
+  it points; the link stays. A link into a folder that does not exist (or a loop) is refused.
 - Every OS error (read-only or full destination, a parent that is a file, a symlink loop, a NUL
   byte) becomes one :class:`BerthError` naming the path.
 """
@@ -242,9 +242,10 @@ def resolve(what: str, path: Path | str, folder: bool = False) -> Target:
             raise BerthError(f"{what}: {shown} is a symbolic link loop")
         real = Path(os.path.realpath(current)) if current != os.path.abspath(text) else \
             Path(current)
-        if real != Path(os.path.abspath(text)) and not os.path.lexists(real):
-            raise BerthError(f"{what}: {shown} is a symbolic link to {real}, which does not "
-                             "exist; give the real path")
+        if real != Path(os.path.abspath(text)) and not os.path.lexists(real) \
+                and not os.path.isdir(real.parent):
+            raise BerthError(f"{what}: {shown} is a symbolic link to {real}, in a folder that "
+                             "does not exist; give the real path")
         try:
             st = os.stat(real)
         except FileNotFoundError:
@@ -549,6 +550,10 @@ def _write_through(what: str, target: Target, source_fd: int) -> None:
     except OSError:
         is_stdout = False
     if is_stdout:
+        from berthcli.cli_streams import closed_at_start
+
+        if closed_at_start():
+            raise StdoutError(f"stdout ({target.shown}): cannot write: it is closed")
         try:
             sys.stdout.flush()
             _copy(source_fd, 1)
