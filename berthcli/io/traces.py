@@ -215,6 +215,7 @@ def read_trace(path: Path | str) -> Trace:
     from berthcli.io.paths import find_input
 
     path = find_input(path)
+    require_file(path)
     for attempt in range(PAIR_ATTEMPTS):
         before = _pair_state(path)
         try:
