@@ -126,13 +126,15 @@ def _key(path) -> tuple[int, int] | None:
 
 
 def _sidecar(path) -> str | None:
-    from berthcli.io.traces import meta_path
-
+    """``run.csv`` -> ``run.meta.json`` (berthcli.io.traces.meta_path, which imports this
+    module)."""
     try:
         p = Path(os.fsdecode(path))
     except (TypeError, ValueError):
         return None
-    return str(meta_path(p)) if p.name and not p.name.endswith(".meta.json") else None
+    if not p.name or p.name.endswith(".meta.json"):
+        return None
+    return str(p.with_name(p.stem + ".meta.json"))
 
 
 def _inputs() -> dict[tuple[int, int], str]:
