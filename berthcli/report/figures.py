@@ -105,7 +105,10 @@ def _r2_marks(ax: Axes, curves: Sequence[Curve], index: int, field: str) -> None
 def _legend(fig: Figure, axes: Axes, width_in: float) -> None:
     """One legend for the figure, below the panels (above them it collides with the title),
     in as many columns as its labels fit across the figure (so no entry is cut off)."""
+    from berthcli.report.escape import mpl_text
+
     handles, labels = axes.get_legend_handles_labels()
+    labels = [mpl_text(label) for label in labels]  # model labels hold file names
     per_char = 0.075  # inch per character of the legend's font, with the handle's share
     widest = max(len(label) for label in labels) + 6
     ncols = max(1, min(len(labels), int(width_in / (widest * per_char))))
@@ -126,7 +129,9 @@ def _finish(fig: Figure, axes: np.ndarray, t0: float, title: str) -> Figure:
     bottom = axes[-1] if axes.ndim == 2 else axes[-1:]
     for ax in bottom:
         ax.set_xlabel(_time_label(t0))
-    fig.suptitle(title)
+    from berthcli.report.escape import mpl_text
+
+    fig.suptitle(mpl_text(title))  # titles hold scenario and file names
     first = axes.flat[0]
     _legend(fig, first, fig.get_figwidth())
     return fig

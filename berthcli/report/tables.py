@@ -3,17 +3,31 @@
 A table holds typed cells (numbers stay numbers until rendered) and one formatter per column, so
 the CSV carries the full values while the Markdown, LaTeX and HTML show them rounded, and an
 undefined value (None or NaN) is an empty CSV cell and "—" everywhere else.
+
+The caption, headers and cells are plain text (user text among them: file names, labels), escaped
+here for each format by :mod:`berthcli.report.escape`; the notes are the report's Markdown (user
+text in them escaped where it was put in).
 """
 
 from __future__ import annotations
 
 import csv
-import html
 import io
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
+
+from berthcli.report.escape import (
+    csv_cell,
+    csv_neutralised,
+    html_text,
+    latex_escape,
+    md_cell,
+    md_html,
+    md_latex,
+    md_text,
+)
 
 DASH = "—"
 Cell = float | int | str | None
@@ -90,7 +104,7 @@ class Table:
     # -- Markdown ------------------------------------------------------------------------------
     def markdown(self, caption: bool = True) -> str:
         """A GitHub-flavoured Markdown table, caption in bold above and notes below."""
-        lines = [f"**{self.caption}**", ""] if caption else []
+        lines = [f"**{md_text(self.caption)}**", ""] if caption else []
         lines.append("| " + " | ".join(_md(c.header) for c in self.columns) + " |")
         lines.append("| " + " | ".join("---:" if c.align == "r" else "---"
                                        for c in self.columns) + " |")
@@ -102,13 +116,17 @@ class Table:
 
     # -- CSV -----------------------------------------------------------------------------------
     def csv(self) -> str:
-        """Header row and full-precision values; an undefined value is an empty cell."""
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow([c.header for c in self.columns])
-        for row in self.rows:
-            w.writerow([_csv_value(v) for v in row])
-        return buf.getvalue()
+        """Header row and full-precision values; an undefined value is an empty cell; a text
+        cell that a spreadsheet would run as a formula is prefixed with ``'``
+        (:func:`berthcli.report.escape.csv_cell`)."""
+        lines = [_csv_line([csv_cell(c.header) for c in self.columns])]
+        lines += [_csv_line([_csv_value(csv_cell(v)) for v in row]) for row in self.rows]
+        return "".join(lines)
+
+    def csv_neutralised(self) -> bool:
+        """Whether :meth:`csv` prefixed a text cell with ``'``."""
+        return any(csv_neutralised(c.header) for c in self.columns) or any(
+            csv_neutralised(v) for row in self.rows for v in row)
 
     # -- LaTeX ---------------------------------------------------------------------------------
     def latex(self, label: str) -> str:
@@ -136,7 +154,7 @@ class Table:
         lines += ["    \\bottomrule", "  \\end{tabular}" + ("}" if wide else "")]
         if self.notes:
             lines.append("  \\par\\smallskip\\footnotesize")
-            lines += [f"  {latex_escape(note.removeprefix('- '))}\\par" for note in self.notes]
+            lines += [f"  {md_latex(note.removeprefix('- '))}\\par" for note in self.notes]
         lines.append("\\end{table}")
         return "\n".join(lines) + "\n"
 
@@ -144,17 +162,17 @@ class Table:
     def html(self) -> str:
         """A ``<table>`` with a caption; numeric columns right-aligned by class."""
         cls = ["num" if c.align == "r" else "txt" for c in self.columns]
-        out = [f"<table>\n<caption>{html.escape(self.caption)}</caption>", "<thead><tr>"]
-        out += [f'<th class="{k}">{html.escape(c.header)}</th>'
+        out = [f"<table>\n<caption>{html_text(self.caption)}</caption>", "<thead><tr>"]
+        out += [f'<th class="{k}">{html_text(c.header)}</th>'
                 for k, c in zip(cls, self.columns, strict=True)]
         out.append("</tr></thead>\n<tbody>")
         for row in self.cells():
-            out.append("<tr>" + "".join(f'<td class="{k}">{html.escape(v)}</td>'
+            out.append("<tr>" + "".join(f'<td class="{k}">{html_text(v)}</td>'
                                         for k, v in zip(cls, row, strict=True)) + "</tr>")
         out.append("</tbody>\n</table>")
         if self.notes:
             out.append('<ul class="notes">' + "".join(
-                f"<li>{inline_html(n.removeprefix('- '))}</li>" for n in self.notes) + "</ul>")
+                f"<li>{md_html(n.removeprefix('- '))}</li>" for n in self.notes) + "</ul>")
         return "\n".join(out) + "\n"
 
 
@@ -166,7 +184,16 @@ def _latex_number(text: str) -> str:
 
 
 def _md(text: str) -> str:
-    return text.replace("|", "\\|")
+    """A plain-text cell as Markdown in a table row."""
+    return md_cell(md_text(text))
+
+
+def _csv_line(cells: list[Any]) -> str:
+    """One CSV record ending in LF, a cell holding a CR or LF quoted (the csv module quotes only
+    the characters of its line terminator: with LF alone, a CR in a name split the record)."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\r\n").writerow(cells)
+    return buf.getvalue()[:-2] + "\n"
 
 
 def _csv_value(value: Cell) -> Any:
@@ -176,45 +203,3 @@ def _csv_value(value: Cell) -> Any:
         return repr(value)
     return value
 
-
-# --------------------------------------------------------------------------------------------
-# text conversions
-# --------------------------------------------------------------------------------------------
-_LATEX_SPECIAL = {
-    "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
-    "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
-}  # fmt: skip
-_LATEX_UNICODE = {
-    "R²": "$R^2$", "²": "$^2$", "—": "---", "–": "--", "−": "$-$", "×": "$\\times$",
-    "µ": "$\\mu$", "μ": "$\\mu$", "α": "$\\alpha$", "δ": "$\\delta$", "Δ": "$\\Delta$",
-    "ε": "$\\varepsilon$", "≤": "$\\leq$", "≥": "$\\geq$", "≈": "$\\approx$", "·": "$\\cdot$",
-    "’": "'", "“": "``", "”": "''", "`": "", "§": "\\S{}",
-}  # fmt: skip
-
-
-def latex_escape(text: str) -> str:
-    """Plain text -> LaTeX: specials escaped, the report's few Unicode symbols as math."""
-    out = "".join(_LATEX_SPECIAL.get(ch, ch) for ch in text)
-    for symbol, tex in _LATEX_UNICODE.items():
-        out = out.replace(symbol, tex)
-    return out
-
-
-SAFE_LINK = r"(?:https?://[^\s()<>&\"']+|#?[A-Za-z0-9_.][A-Za-z0-9_./#-]*)"
-
-
-def inline_html(text: str) -> str:
-    """The report's inline Markdown (``code``, **bold**, [text](link)) -> escaped HTML.
-
-    Everything is escaped first, quotes included, so user text (a scenario's description, a
-    file name) can neither open a tag nor an attribute; a link becomes an ``<a>`` only for an
-    http(s) address, a relative path or an anchor (no ``javascript:`` or other scheme): else
-    its text.
-    """
-    import re
-
-    out = html.escape(text, quote=True)
-    out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
-    out = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", out)
-    out = re.sub(r"\[([^\]]+)\]\((" + SAFE_LINK + r")\)", r'<a href="\2">\1</a>', out)
-    return out

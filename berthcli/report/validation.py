@@ -22,10 +22,10 @@ without timestamps.
 from __future__ import annotations
 
 import base64
-import html
 import json
 import os
 import platform
+import shlex
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +36,18 @@ import numpy as np
 from berthcli.fit.metrics import DEFORMATION_NAMES
 from berthcli.io.config import display_path
 from berthcli.io.traces import AXES, BODIES, CLAMPS, Trace, sha256_file
-from berthcli.report.tables import Column, Table, fixed, inline_html, plain, significant, times
+from berthcli.report.escape import (
+    CSV_NOTE,
+    html_text,
+    latex_label,
+    md_cell,
+    md_code,
+    md_html,
+    md_link,
+    md_plain,
+    md_text,
+)
+from berthcli.report.tables import Column, Table, fixed, plain, significant, times
 from berthcli.validate import (
     PAPER_TABLE7,
     PAPER_TABLE7_LABEL,
@@ -101,9 +112,9 @@ def _rows(v: Validation, sources: bool = True):
 
 
 def _trace_note(v: Validation) -> str:
-    note = f"reference: `{_path(v.reference.path)}`"
+    note = f"reference: {_code_path(v.reference.path)}"
     for trace in v.holdouts:
-        note += f"; {holdout_label(trace)}: `{_path(trace.path)}`"
+        note += f"; {md_text(holdout_label(trace))}: {_code_path(trace.path)}"
     note += (". A trace is in-sample for a model when its parameter file's calibration record "
              "lists it (or its long version, the same run) by sha256, a hold-out otherwise")
     if any(is_blind_trace(t) for t in v.holdouts):
@@ -200,7 +211,7 @@ def horizons_table(v: Validation) -> Table:
 
 def _long_note(v: Validation) -> str:
     """Which trace each horizon was scored on: the trace itself, or its long version."""
-    names = [f"`{_path(trace.path)}` on `{_path(long.path)}`"
+    names = [f"{_code_path(trace.path)} on {_code_path(long.path)}"
              for trace, long in zip((v.reference, *v.holdouts), v.longs, strict=True)
              if long is not trace]
     said = ("every horizon is scored over exactly its own span from t0 of the trace, "
@@ -245,9 +256,9 @@ def parameters_table(v: Validation, res: ModelResult) -> Table:
         if p.name in at_bounds:
             note = (note + "; " if note else "") + "on a calibration bound: not identified"
         rows.append([p.name, p.value, p.unit, note])
-    source = (f"`{_path(res.model.source)}`" if res.model.source is not None
-              else f"the [arm] and [contact] of `{_path(v.scenario.path)}`")
-    name = "parameters" if len(v.results) == 1 else f"parameters_{res.model.key}"
+    source = (_code_path(res.model.source) if res.model.source is not None
+              else f"the [arm] and [contact] of {_code_path(v.scenario.path)}")
+    name = "parameters" if len(v.results) == 1 else f"parameters_{_file_key(res.model.key)}"
     return Table(name, f"Parameters of the LPM {res.model.label}",
                  [Column("parameter"), Column("value", significant(6), "r"), Column("unit"),
                   Column("note")], rows, [f"from {source}"])
@@ -281,10 +292,10 @@ def solver_table(v: Validation) -> Table:
     cpu = machine()["cpu"]
     notes = [
         f"Wall times: {v.repeats} timed run(s) per solver after one untimed warm-up run "
-        f"(JIT compilation excluded), on this machine ({cpu}, {os.cpu_count()} logical CPUs); "
-        f"tolerances rtol {v.scenario.solver.rtol:g}, atol {v.scenario.solver.atol:g}, max step "
-        f"{v.scenario.solver.max_step:g} s; simulated: the reference window "
-        f"`{_path(v.reference.path)}`.",
+        f"(JIT compilation excluded), on this machine ({md_text(cpu)}, {os.cpu_count()} logical "
+        f"CPUs); tolerances rtol {v.scenario.solver.rtol:g}, atol {v.scenario.solver.atol:g}, "
+        f"max step {v.scenario.solver.max_step:g} s; simulated: the reference window "
+        f"{_code_path(v.reference.path)}.",
         "Real-time ratio = wall time / simulated time (below 1: faster than real time).",
         f"Columns \"paper (MATLAB, i7)\": {PAPER_TABLE7_LABEL}, the 1 mm/s case, "
         f"{PAPER_TABLE7_SIM_S:g} s simulated, mean of 5 runs; MATLAB's solvers, not these (the "
@@ -312,6 +323,18 @@ def _nan(x: float) -> float | None:
 
 def _path(path: Path | str | None) -> str:
     return display_path(path) if path is not None else "(in memory)"
+
+
+def _code_path(path: Path | str | None) -> str:
+    """A path in the report's Markdown: a code span (user text: any character)."""
+    return md_code(_path(path))
+
+
+def _file_key(key: str) -> str:
+    """A model's key in a file name (the key holds trace stems from a parameter file)."""
+    from berthcli.io.atomic import safe_name
+
+    return safe_name(key, "model")
 
 
 # --------------------------------------------------------------------------------------------
@@ -524,11 +547,10 @@ def _styles(v: Validation, capital: bool = False) -> str:
 
     names = {"--": "dashed", ":": "dotted", "-.": "dash-dotted", "-": "solid"}
     lpm = ", ".join(
-        f"{r.model.label} ({names[model_style(i)['ls']]} "
+        f"{md_text(r.model.label)} ({names[model_style(i)['ls']]} "
         f"{model_style(i)['color'].removeprefix('tab:')})"
         for i, r in enumerate(v.results))
-    text = f"multibody reference (solid blue) and LPM, {lpm}"
-    return text[0].upper() + text[1:] if capital else text
+    return ("Multibody" if capital else "multibody") + f" reference (solid blue) and LPM, {lpm}"
 
 
 def write_figures(v: Validation, folder: Path) -> list[FigureFile]:
@@ -582,7 +604,7 @@ def write_figures(v: Validation, folder: Path) -> list[FigureFile]:
                                     f"{what}"),
                 file, f"Deformation over the long trace, {what}",
                 "Arm deflection q3 − q1 and grasp motion q2 − q3, x/y/z, on "
-                f"`{_path(long_ref.path)}`: the multibody reference (solid blue) and {what}, "
+                f"{_code_path(long_ref.path)}: the multibody reference (solid blue) and {what}, "
                 "with R².")
     add(figures.residuals(ref, curves, f"Position residuals, LPM − multibody: {name}"),
         "residuals.png", "Residuals, LPM − multibody",
@@ -593,7 +615,8 @@ def write_figures(v: Validation, folder: Path) -> list[FigureFile]:
         file = "holdout_positions.png" if i == 0 else f"holdout_{i + 1}_positions.png"
         add(figures.positions_grid(trace, _curves(v, i + 1),
                                    f"{label[0].upper() + label[1:]}: {name} parameters"),
-            file, f"{label[0].upper() + label[1:]}: the same parameters on `{hname}`",
+            file, f"{md_text(label[0].upper() + label[1:])}: the same parameters on "
+            f"{md_code(hname)}",
             "Positions (change from t0) of chaser, target and end-effector on a trace the "
             f"parameters were not calibrated on: {_styles(v)}.")
     if v.history is not None:
@@ -606,7 +629,7 @@ def write_figures(v: Validation, folder: Path) -> list[FigureFile]:
                          float(polished) if isinstance(polished, int | float) else None)
         made.append(FigureFile(
             "convergence.png", "PSO convergence of the calibration",
-            f"Best and mean personal-best cost per iteration, from `{_path(v.history_path)}`, "
+            f"Best and mean personal-best cost per iteration, from {_code_path(v.history_path)}, "
             "and the cost after the least-squares polish.",
         ))  # fmt: skip
     return made
@@ -652,33 +675,37 @@ Block = Heading | Para | Items | TableBlock | FigureBlock
 
 def _parameter_source(v: Validation) -> str:
     if v.params is None or v.params.path is None:
-        return f"the scenario's own [arm] and [contact] (`{_path(v.scenario.path)}`)"
-    text = f"`{_path(v.params.path)}`"
+        return (f"the scenario's own [arm] and [contact] "
+                f"({_code_path(v.scenario.path)})")
+    text = _code_path(v.params.path)
     cal = v.calibration
     if cal:
-        text += (f", made by `berth calibrate` (PSO, seed {cal.get('seed')}, normalise "
-                 f"{cal.get('normalise')}, channels {cal.get('channels')}, {cal.get('iterations')}"
-                 f" iterations, stopped by {cal.get('stopped_by')}, cost "
-                 f"{float(cal.get('cost', float('nan'))):.6g})")
+        cost = cal.get("cost", float("nan"))
+        cost = f"{float(cost):.6g}" if isinstance(cost, int | float) else str(cost)
+        said = {k: md_text(cal.get(k)) for k in ("seed", "normalise", "channels", "iterations",
+                                                 "stopped_by")}
+        text += (f", made by `berth calibrate` (PSO, seed {said['seed']}, normalise "
+                 f"{said['normalise']}, channels {said['channels']}, {said['iterations']}"
+                 f" iterations, stopped by {said['stopped_by']}, cost {md_text(cost)})")
     return text
 
 
 def _trace_source(trace: Trace) -> str:
     meta = trace.meta
-    made = meta.get("generator", "")
+    made = str(meta.get("generator", ""))
     if meta.get("engine"):
         made += f", {meta['engine']} {meta.get('engine_version', '')}".rstrip()
     t0, t1 = trace.span
-    return (f"`{_path(trace.path)}`, t = {t0:.6g} to {t1:.6g} s, {len(trace)} samples"
-            + (f" ({made})" if made else ""))
+    return (f"{_code_path(trace.path)}, t = {t0:.6g} to {t1:.6g} s, {len(trace)} samples"
+            + (f" ({md_text(made)})" if made else ""))
 
 
-def slug(text: str) -> str:
-    """The anchor GitHub gives a Markdown heading (lower case, punctuation dropped, spaces as
-    hyphens); report.html uses the same ids, so the contents links work in both."""
+def slug(text_md: str) -> str:
+    """The anchor GitHub gives a Markdown heading (its text lower case, punctuation dropped,
+    spaces as hyphens); report.html uses the same ids, so the contents links work in both."""
     import re
 
-    text = re.sub(r"[^\w\- ]", "", text.replace("`", "").lower())
+    text = re.sub(r"[^\w\- ]", "", md_plain(text_md).lower())
     return text.replace(" ", "-")
 
 
@@ -689,18 +716,18 @@ def document(v: Validation, figures: Sequence[FigureFile]) -> list[Block]:
     sections: list[tuple[str, list[Block]]] = []
     sections.append(("Headline", [TableBlock(all_tables["headline"])]))
     setting = [
-        f"scenario: `{_path(sc.path)}`",
+        f"scenario: {_code_path(sc.path)}",
         f"reference trace: {_trace_source(v.reference)}",
         f"parameters: {_parameter_source(v)}",
     ]
     for trace in v.holdouts:
-        setting.append(f"{holdout_label(trace)} trace: {_trace_source(trace)}")
-    setting += [f"model: {r.model.label}, {r.model.description}; calibrated "
+        setting.append(f"{md_text(holdout_label(trace))} trace: {_trace_source(trace)}")
+    setting += [f"model: {md_text(r.model.label)}, {md_text(r.model.description)}; calibrated "
                 f"{SOURCE_LABEL[r.model.penetration]}" for r in v.results]
     setting.append(
-        f"R² and figures from the `{v.solver}` solver (rtol {sc.solver.rtol:g}, atol "
+        f"R² and figures from the {md_code(v.solver)} solver (rtol {sc.solver.rtol:g}, atol "
         f"{sc.solver.atol:g}, max step {sc.solver.max_step:g} s); friction slip_axes "
-        f"\"{sc.friction.slip_axes}\"")
+        f"\"{md_text(sc.friction.slip_axes)}\"")
     sections.append(("Setting", [Items(tuple(setting))]))
     sections.append(("Parameters", [TableBlock(t) for name, t in all_tables.items()
                                     if name.startswith("parameters")]))
@@ -717,14 +744,14 @@ def document(v: Validation, figures: Sequence[FigureFile]) -> list[Block]:
     figs: list[Block] = []
     for fig in figures:
         figs += [Heading(3, fig.heading), FigureBlock(fig)]
-    figs += [Para(f"Note: {w}.") for w in v.warnings]
+    figs += [Para(f"Note: {md_text(w)}.") for w in v.warnings]
     sections.append(("Figures", figs))
     sections.append(("Solver timing (Table 7)", [
         Para("Each solver runs the whole window; the paper's Table 7 reports the mean of 5 "
              "runs of its MATLAB solvers on 0.025 s of the 1 mm/s case."),
         TableBlock(all_tables["solvers"])]))
     sections.append(("Provenance", [Items(tuple(_provenance(v))),
-                                    Para(f"Reproduce: `{reproduce_command(v)}`")]))
+                                    Para(f"Reproduce: {md_code(reproduce_command(v))}")]))
     title, description = _title(v)
     blocks: list[Block] = [Heading(1, f"Validation of the LPM: {title}")]
     if description:
@@ -736,27 +763,30 @@ def document(v: Validation, figures: Sequence[FigureFile]) -> list[Block]:
 
 
 def _title(v: Validation) -> tuple[str, str]:
-    """The report's title and first line: the scenario's name and description when it ran on its
-    own trace; else the trace's, its span, and the scenario that gave masses and settings."""
+    """The report's title and first line, as Markdown: the scenario's name and description when
+    it ran on its own trace; else the trace's, its span, and the scenario that gave masses and
+    settings."""
     sc, ref = v.scenario, v.reference
     if is_own_trace(sc, ref):
-        return sc.name, sc.description
+        return md_text(sc.name), md_text(sc.description)
     t0, t1 = ref.span
-    return _stem(ref), (f"`{_path(ref.path)}`, {t0:g}–{t1:g} s; masses, friction, geometry and "
-                        f"settings from the scenario `{_path(sc.path)}` ({sc.name})")
+    return md_text(_stem(ref)), (
+        f"{_code_path(ref.path)}, {t0:g}–{t1:g} s; masses, friction, geometry and settings "
+        f"from the scenario {_code_path(sc.path)} ({md_text(sc.name)})")
 
 
 def _provenance(v: Validation) -> list[str]:
     items = [f"{name} {ver}" for name, ver in versions().items()]
-    out = ["versions: " + ", ".join(items), f"seed: {v.seed}"]
+    out = ["versions: " + md_text(", ".join(items)), f"seed: {md_text(v.seed)}"]
     for key, entry in inputs(v).items():
         if entry is not None:
-            out.append(f"{key}: `{entry['path']}`, sha256 `{entry['sha256']}`")
+            out.append(f"{key}: {md_code(entry['path'])}, sha256 {md_code(entry['sha256'])}")
     return out
 
 
 def reproduce_command(v: Validation) -> str:
-    """A ``berth validate`` command that makes this report again."""
+    """A ``berth validate`` command that makes this report again (each word quoted for a POSIX
+    shell where it needs it: a file name can hold any character)."""
     from berthcli.integrate.solvers import SOLVERS
 
     sc, ref = v.scenario, v.reference
@@ -778,7 +808,7 @@ def reproduce_command(v: Validation) -> str:
     if solvers != list(SOLVERS):
         parts += ["--solvers", ",".join(solvers)]
     parts += ["--repeats", str(v.repeats), "--report"]
-    return " ".join(parts)
+    return " ".join(shlex.quote(p) for p in parts)
 
 
 def _same_window(trace: Trace, t0: float, t1: float) -> bool:
@@ -799,12 +829,19 @@ def markdown(blocks: Sequence[Block]) -> str:
             out.append("\n".join(f"- {item}" for item in b.items))
         elif isinstance(b, TableBlock):
             out.append(b.table.markdown().rstrip("\n"))
-            out.append(f"Files: [{b.table.name}.csv]({b.table.name}.csv), "
-                       f"[{b.table.name}.tex]({b.table.name}.tex)")
+            out.append(_files_line(b.table))
         else:
-            alt = b.figure.heading.replace("`", "")
-            out.append(f"![{alt}]({b.figure.name})\n\n*{b.figure.caption}*")
+            out.append(f"!{md_link(b.figure.heading, b.figure.name)}\n\n*{b.figure.caption}*")
     return "\n\n".join(out) + "\n"
+
+
+def _files_line(table: Table) -> str:
+    """The links to a table's CSV and LaTeX files (report.md), and what a ``'`` before a CSV
+    cell means when the table has one."""
+    name = table.name
+    line = (f"Files: {md_link(md_text(name + '.csv'), name + '.csv')}, "
+            f"{md_link(md_text(name + '.tex'), name + '.tex')}")
+    return line + (f". {CSV_NOTE}" if table.csv_neutralised() else "")
 
 
 CSS = """
@@ -835,22 +872,25 @@ def html_document(blocks: Sequence[Block], folder: Path, title: str) -> str:
     """The report as one self-contained HTML page: figures embedded as base64 PNG."""
     out = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
            '<meta name="viewport" content="width=device-width, initial-scale=1">',
-           f"<title>{html.escape(title)}</title>", f"<style>{CSS}</style>", "</head>", "<body>"]
+           f"<title>{html_text(title)}</title>", f"<style>{CSS}</style>", "</head>", "<body>"]
     for b in blocks:
         if isinstance(b, Heading):
-            out.append(f'<h{b.level} id="{slug(b.text)}">{inline_html(b.text)}</h{b.level}>')
+            out.append(f'<h{b.level} id="{html_text(slug(b.text))}">{md_html(b.text)}'
+                       f"</h{b.level}>")
         elif isinstance(b, Para):
-            out.append(f"<p>{inline_html(b.text)}</p>")
+            out.append(f"<p>{md_html(b.text)}</p>")
         elif isinstance(b, Items):
-            out.append("<ul>" + "".join(f"<li>{inline_html(i)}</li>" for i in b.items) + "</ul>")
+            out.append("<ul>" + "".join(f"<li>{md_html(i)}</li>" for i in b.items) + "</ul>")
         elif isinstance(b, TableBlock):
-            out.append(f'<div class="scroll">{b.table.html()}</div>')
+            note = (f'<p class="notes">{html_text(CSV_NOTE)}</p>'
+                    if b.table.csv_neutralised() else "")
+            out.append(f'<div class="scroll">{b.table.html()}{note}</div>')
         else:
             data = base64.b64encode((folder / b.figure.name).read_bytes()).decode("ascii")
             out.append(
                 f'<figure><img src="data:image/png;base64,{data}" '
-                f'alt="{html.escape(b.figure.heading.replace("`", ""))}">'
-                f"<figcaption>{inline_html(b.figure.caption)}</figcaption></figure>"
+                f'alt="{html_text(md_plain(b.figure.heading))}">'
+                f"<figcaption>{md_html(b.figure.caption)}</figcaption></figure>"
             )
     out += ["</body>", "</html>"]
     return "\n".join(out) + "\n"
@@ -861,7 +901,7 @@ def html_document(blocks: Sequence[Block], folder: Path, title: str) -> str:
 # --------------------------------------------------------------------------------------------
 def console(v: Validation) -> str:
     """What the command prints on stdout without ``--json``: the R² tables and Table 7."""
-    parts = [f"## {_title(v)[0]}", "", f"scenario: `{_path(v.scenario.path)}`; parameters: "
+    parts = [f"## {_title(v)[0]}", "", f"scenario: {_code_path(v.scenario.path)}; parameters: "
              f"{_parameter_source(v)}", ""]
     for t in tables(v):
         if t.name.startswith("parameters"):
@@ -877,12 +917,12 @@ def build(v: Validation, folder: Path) -> list[str]:
     figs = write_figures(v, folder)
     for t in tables(v):
         write_text(folder / f"{t.name}.csv", t.csv())
-        label = f"tab:{v.scenario.name}:{t.name}".replace("_", "-")
+        label = latex_label(f"tab:{v.scenario.name}:{t.name}".replace("_", "-"))
         write_text(folder / f"{t.name}.tex", t.latex(label))
     blocks = document(v, figs)
     write_text(folder / "report.md", markdown(blocks))
     write_text(folder / "report.html",
-               html_document(blocks, folder, f"berth validate: {_title(v)[0]}"))
+               html_document(blocks, folder, f"berth validate: {md_plain(_title(v)[0])}"))
     write_text(folder / "summary.json",
                json.dumps(summary(v), indent=2, allow_nan=False) + "\n")
     return sorted(p.name for p in folder.iterdir())
@@ -964,12 +1004,13 @@ def index_markdown(validations: Sequence[Validation], folders: Sequence[str]) ->
                 other = res.evaluation(i, e.penetration)
                 if other is not None and other.short is not None:
                     cells[_kind(trace)] = (f"{R2(other.short.mean_displacement)} "
-                                           f"({_stem(trace)}{_in_sample(other)})")
+                                           f"({md_cell(md_text(_stem(trace)))}"
+                                           f"{_in_sample(other)})")
             longest = e.longest
             worst, channel = longest.worst_deformation if longest else (None, "")
             lines.append(" | ".join([
-                f"| [{v.scenario.name}]({rel}/report.md)" if first else "|",
-                res.model.label, SOURCE_LABEL[e.penetration],
+                f"| {md_cell(md_link(md_text(v.scenario.name), rel + '/report.md'))}" if first
+                else "|", md_cell(md_text(res.model.label)), SOURCE_LABEL[e.penetration],
                 (f"{R2(e.short.mean_displacement)}{_in_sample(e, ' (', ')')}" if e.short
                  else "—"), *cells.values(),
                 R2(longest.mean_displacement) if longest else "—",
