@@ -9,7 +9,6 @@ records a wall time or a date, so the same campaign and parameters give the same
 from __future__ import annotations
 
 import base64
-import html
 import json
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,15 @@ from typing import Any
 import numpy as np
 
 from berthcli.campaign.envelope import SOURCE_LABELS, CaseResult, Envelope, summary
+from berthcli.report.escape import (
+    CSV_NOTE,
+    html_text,
+    md_code,
+    md_html,
+    md_link,
+    md_text,
+    mpl_text,
+)
 from berthcli.report.tables import Column, Table, fixed, significant
 
 FACTOR_LABELS = {"speed": "speed [mm/s]", "direction": "direction", "ee_rate": "ee rate [mm/s]",
@@ -66,7 +74,15 @@ def envelope_table(env: Envelope, model: str, label: str) -> Table:
              f"range of the scored deformation channels (range >= 1 µm), at {_horizon(env)}.",
              "trace-driven: clamp penetrations from the multibody trace (as the paper); "
              "free-running: the jaws' own state, nothing read after the first sample."]
-    return Table(f"envelope_{model}", f"Envelope: {label}", columns, rows, notes)
+    return Table(f"envelope_{file_key(model)}", f"Envelope: {label}", columns, rows, notes)
+
+
+def file_key(model: str) -> str:
+    """A model's key in a file name (an extended model's key holds the stems of the traces its
+    parameter file records)."""
+    from berthcli.io.atomic import safe_name
+
+    return safe_name(model, "model")
 
 
 def worst_lines(env: Envelope, model: str) -> list[str]:
@@ -82,10 +98,12 @@ def worst_lines(env: Envelope, model: str) -> list[str]:
             worst, channel = s.worst_deformation
             factors = ", ".join(f"{FACTOR_LABELS[f]} {factor_cell(f, v)}"
                                 for f, v in c.factors.items())
-            lines.append(f"- {SOURCE_LABELS[source]}, {what}: **{c.name}** ({factors}): "
-                         f"R² {s.mean_displacement:.3f}, worst NRMSE {worst:.3g} ({channel})")
+            lines.append(f"- {SOURCE_LABELS[source]}, {what}: **{md_text(c.name)}** "
+                         f"({factors}): R² {s.mean_displacement:.3f}, worst NRMSE {worst:.3g} "
+                         f"({channel})")
     failed = [c for c in env.cases if c.status != "ok"]
-    lines += [f"- not scored: {c.name} (the multibody run failed: {c.error})" for c in failed]
+    lines += [f"- not scored: {md_text(c.name)} (the multibody run failed: {md_text(c.error)})"
+              for c in failed]
     return lines
 
 
@@ -169,22 +187,24 @@ def heatmap(env: Envelope, model: str, source: str, label: str):
             ax.set_ylabel(FACTOR_LABELS[fy])
         fig.colorbar(im, ax=ax)
         ax.set_title(title, loc="left", fontsize="medium")
-    fig.suptitle(f"{label}, {SOURCE_LABELS[source]}, at {_horizon(env)}")
+    fig.suptitle(f"{mpl_text(label)}, {SOURCE_LABELS[source]}, at {_horizon(env)}")
     return fig
 
 
 def document(env: Envelope, figures: list[tuple[str, str]]) -> str:
-    """README.md of the report."""
-    out = [f"# Envelope report: {env.record.get('campaign', env.folder)}", "",
-           f"Scenario {env.scenario.name}; design {env.record.get('design')} of "
-           f"{len(env.cases)} cases, {env.record.get('duration'):g} s of contact each; "
-           f"parameters {env.params.path if env.params is not None else 'the scenario shipped'}."
-           f" Written by `berth campaign validate`.", ""]
+    """README.md of the report (``figures``: file name and plain-text caption)."""
+    params = (md_code(env.params.path) if env.params is not None and env.params.path is not None
+              else "the scenario shipped")
+    out = [f"# Envelope report: {md_text(env.record.get('campaign', env.folder))}", "",
+           f"Scenario {md_text(env.scenario.name)}; design {md_text(env.record.get('design'))} "
+           f"of {len(env.cases)} cases, {env.record.get('duration'):g} s of contact each; "
+           f"parameters {params}. Written by `berth campaign validate`.", ""]
     for key, label in env.models:
-        out += [envelope_table(env, key, label).markdown(), "", "Worst cases:", "",
-                *worst_lines(env, key), ""]
+        table = envelope_table(env, key, label)
+        out += [table.markdown(), *([CSV_NOTE, ""] if table.csv_neutralised() else []),
+                "", "Worst cases:", "", *worst_lines(env, key), ""]
     for file, caption in figures:
-        out += [f"![{caption}]({file})", "", f"*{caption}*", ""]
+        out += [f"!{md_link(md_text(caption), file)}", "", f"*{md_text(caption)}*", ""]
     return "\n".join(out)
 
 
@@ -197,7 +217,7 @@ def write_report(env: Envelope, target: Path) -> Path:
         figures = []
         for key, label in env.models:
             for source in env.sources:
-                name = f"heatmap_{key}_{source}.png"
+                name = f"heatmap_{file_key(key)}_{source}.png"
                 save(heatmap(env, key, source, label), tmp / name)
                 figures.append((name, f"{label}, {SOURCE_LABELS[source]}: absolute R² and "
                                       "worst deformation NRMSE over the factors"))
@@ -207,12 +227,15 @@ def write_report(env: Envelope, target: Path) -> Path:
         for key, label in env.models:
             table = envelope_table(env, key, label)
             body.append(table.html())
-            body.append("<ul>" + "".join(f"<li>{html.escape(x[2:])}</li>"
+            if table.csv_neutralised():
+                body.append(f"<p>{html_text(CSV_NOTE)}</p>")
+            body.append("<ul>" + "".join(f"<li>{md_html(x[2:])}</li>"
                                          for x in worst_lines(env, key)) + "</ul>")
         for file, caption in figures:
             data = base64.b64encode((tmp / file).read_bytes()).decode()
-            body.append(f'<figure><img src="data:image/png;base64,{data}" alt="{caption}">'
-                        f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+            body.append(f'<figure><img src="data:image/png;base64,{data}" '
+                        f'alt="{html_text(caption)}">'
+                        f"<figcaption>{html_text(caption)}</figcaption></figure>")
         (tmp / "report.html").write_text(
             "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>Envelope report</title>"
             "<style>body{font-family:sans-serif;max-width:80em;margin:auto}td.num{text-align:"
@@ -220,7 +243,8 @@ def write_report(env: Envelope, target: Path) -> Path:
             " #ddd}img{max-width:100%}</style></head><body>\n<h1>Envelope report</h1>\n"
             + "\n".join(body) + "\n</body></html>\n", encoding="utf-8")
         for key, label in env.models:
-            (tmp / f"envelope_{key}.csv").write_text(envelope_table(env, key, label).csv())
+            table = envelope_table(env, key, label)
+            (tmp / f"{table.name}.csv").write_text(table.csv())
         (tmp / "summary.json").write_text(json.dumps(summary(env), indent=1, allow_nan=False)
                                           + "\n")
     return Path(target)
