@@ -157,11 +157,12 @@ class ContactFitResult:
         from berthcli.fit.contact import against_reference
         from berthcli.io.config import display_path
         from berthcli.report import contact_fit as report
+        from berthcli.report.escape import md_text
 
         c = self.scenario.contact
         ratio = against_reference(self.fit, {"k_sx": c.k_sx, "k_dx": c.k_dx})
-        reference = (f"Against the [contact] of {display_path(self.scenario.path)} (the paper's "
-                     "Table 5 in the bundled scenarios): "
+        reference = (f"Against the [contact] of {md_text(display_path(self.scenario.path))} "
+                     "(the paper's Table 5 in the bundled scenarios): "
                      + ", ".join(f"k_{clamp} {times(r)}" for clamp, r in ratio.items())
                      + " (information only: the trace's units are checked against the "
                      "scenario's masses)")
@@ -257,9 +258,11 @@ class CalibrationResult:
 
     def table(self) -> str:
         from berthcli.report import calibration as report
+        from berthcli.report.escape import md_text
 
         cal = self.calibration
-        title = f"Calibrated arm parameters ({self.scenario.name}, {cal.space.model} model)"
+        title = (f"Calibrated arm parameters ({md_text(self.scenario.name)}, {cal.space.model} "
+                 "model)")
         text = report.markdown_table(cal, self.r2[0][:9], title)
         if self.campaign is not None:
             text += "\n" + self.campaign["table"]

@@ -21,6 +21,7 @@ from berthcli.mission.timeline import (
     MissionResult,
     distances,
 )
+from berthcli.report.escape import mpl_text
 
 FILES = ("timeline.csv", "events.json", "summary.json", "approach.png", "distance.png")
 STATE_KEYS = ("x", "y", "z", "vx", "vy", "vz")
@@ -161,7 +162,8 @@ def _plot_approach(result: MissionResult, path: Path) -> None:
             ax.set_aspect("equal", adjustable="box")
             ax.set_title("close range (dashed: end-effector tip; x: phase switches)")
         else:
-            ax.set_title(f"{result.config.name}: trajectory in the {frame.upper()} frame")
+            ax.set_title(f"{mpl_text(result.config.name)}: trajectory in the {frame.upper()} "
+                         "frame")
             ax.legend(fontsize=7, loc="best")
         if invert:
             ax.invert_yaxis()
@@ -185,7 +187,7 @@ def _plot_distance(result: MissionResult, path: Path) -> None:
         ax.axvline(e.t, color="0.6", lw=0.6, ls=":")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("ee tip - grapple point distance (m)")
-    ax.set_title(f"{result.config.name}: distance against time (values below "
+    ax.set_title(f"{mpl_text(result.config.name)}: distance against time (values below "
                  f"{DISTANCE_FLOOR:g} m drawn at {DISTANCE_FLOOR:g} m)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="best")

@@ -38,7 +38,10 @@ def fmt_r2(value: float | None) -> str:
 
 
 def markdown_table(cal: Calibration, r2_positions: np.ndarray, title: str) -> str:
-    """Table 4/6 of the paper: the six arm parameters, with bound flags, then R² per body."""
+    """Table 4/6 of the paper: the six arm parameters, with bound flags, then R² per body.
+    ``title`` is Markdown (user text in it escaped by the caller)."""
+    from berthcli.report.escape import md_cell, md_text
+
     space = cal.space
     lower, upper = space.value_bounds()
     lines = [f"### {title}", "", "| parameter | value | unit | bounds | note |",
@@ -46,7 +49,8 @@ def markdown_table(cal: Calibration, r2_positions: np.ndarray, title: str) -> st
     for name, unit, v, lo, hi in zip(space.names, space.units, cal.values, lower, upper,
                                      strict=True):
         note = "on a bound: not identified by the data" if name in cal.at_bounds else ""
-        lines.append(f"| {name} | {v:.5g} | {unit} | [{lo:.3g}, {hi:.3g}] | {note} |")
+        lines.append(f"| {md_cell(md_text(name))} | {v:.5g} | {md_cell(md_text(unit))} | "
+                     f"[{lo:.3g}, {hi:.3g}] | {note} |")
     lines += ["", "| R² of positions | x | y | z |", "| --- | ---: | ---: | ---: |"]
     for body, row in r2_by_body(r2_positions).items():
         lines.append(f"| {body} | " + " | ".join(fmt_r2(row[a]) for a in "xyz") + " |")
@@ -73,6 +77,8 @@ def markdown_table(cal: Calibration, r2_positions: np.ndarray, title: str) -> st
 
 def spread_table(cal: Calibration) -> str:
     """Each parameter across the independently seeded swarms: an identifiability signal."""
+    from berthcli.report.escape import md_cell, md_text
+
     xs = np.array([r["values"] for r in cal.restarts])
     lines = [f"Spread over {len(cal.restarts)} swarms (seeds {cal.restarts[0]['seed']}-"
              f"{cal.restarts[-1]['seed']}):", "",
@@ -82,7 +88,8 @@ def spread_table(cal: Calibration) -> str:
         col = xs[:, i]
         mean = col.mean()
         rel = (col.max() - col.min()) / abs(mean) if mean != 0 else float("inf")
-        lines.append(f"| {name} | {col.min():.5g} | {col.max():.5g} | {mean:.5g} | {rel:.3g} |")
+        lines.append(f"| {md_cell(md_text(name))} | {col.min():.5g} | {col.max():.5g} | "
+                     f"{mean:.5g} | {rel:.3g} |")
     return "\n".join(lines)
 
 
@@ -202,6 +209,8 @@ def convergence_figure(history: np.ndarray, title: str, polished: float | None =
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from berthcli.report.escape import mpl_text
+
     fig = Figure(figsize=(6.4, 3.6), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
@@ -213,7 +222,7 @@ def convergence_figure(history: np.ndarray, title: str, polished: float | None =
                     marker="o", ms=4, label=f"after the least-squares polish ({polished:.4g})")
     ax.set_xlabel("iteration")
     ax.set_ylabel("cost")
-    ax.set_title(title)
+    ax.set_title(mpl_text(title))  # the title holds a scenario or file name
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     return fig

@@ -51,8 +51,11 @@ def markdown_table(fit: ContactFit, trace: str | None = None, alpha_source: str 
     Columns: clamp, k, c, α, mean / IQR / min-max of the per-sample k_t of eq. (12), samples used
     / rejected, and the force-fit R² of kΔ + cΔ̇ against F_n. Notes below the table give the
     rejection reasons, with the least-squares fit how the file's single α is chosen, and
-    ``reference`` (a line comparing k with the scenario's) when given.
+    ``reference`` (a line comparing k with the scenario's, Markdown) when given. ``trace`` and
+    ``alpha_source`` are plain text (they hold file names), escaped here.
     """
+    from berthcli.report.escape import md_text
+
     both = fit.fit_alpha
     head = ["clamp"] + (["fit"] if both else []) + [
         "k [N/m]", "c [N s/m]", "α [s]", "k mean [N/m]", "k IQR [N/m]", "k min / max [N/m]",
@@ -82,9 +85,9 @@ def markdown_table(fit: ContactFit, trace: str | None = None, alpha_source: str 
     lines = []
     title = "Contact stiffness and damping (paper Section 5, eq. 10-12)"
     if trace:
-        title += f": {trace}"
+        title += f": {md_text(trace)}"
     lines += [f"**{title}**", ""]
-    src = f" ({alpha_source})" if alpha_source else ""
+    src = f" ({md_text(alpha_source)})" if alpha_source else ""
     lines.append(
         f"Ratio fit: k = median of k_t = F_n / (Δ + αΔ̇), c = αk, α = {fit.alpha_fixed:.4g} s{src}."
     )
@@ -263,5 +266,7 @@ def plot(fit: ContactFit, t: np.ndarray, path: Path, title: str = "") -> None:
         ax.set_ylabel("samples")
         ax.legend(loc="best", fontsize="small")
     if title:
-        fig.suptitle(title)
+        from berthcli.report.escape import mpl_text
+
+        fig.suptitle(mpl_text(title))  # the trace's path
     replace_with(Path(path), lambda tmp: fig.savefig(tmp, format=fmt, dpi=120))
