@@ -155,6 +155,8 @@ def marker_problems(texts: list[str], pieces: tuple[str, ...]) -> list[str]:
     whole = {MARKER.search(p).group(0): p for p in pieces if MARKER.search(p)}
     problems = []
     for text in texts:
+        if NAME.fullmatch(text) and text.endswith((".csv", ".tex", ".png", ".md")):
+            continue  # a file name berth made safe from user text: the markup is gone, rightly
         text = text.replace(JOINER, "")
         for m in MARKER.finditer(text):
             piece = whole.get(m.group(0))
