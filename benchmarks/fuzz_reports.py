@@ -355,7 +355,7 @@ KINDS = {"malformed accepted": "injected", "computation error": "clean error"}
 
 
 def run(runs: int, seed: int, families: list[str], timeout: float, latex: bool,
-        work: Path) -> dict:
+        work: Path, save: Path | None = None) -> dict:
     weights = [WEIGHTS[FAMILIES.index(f)] for f in families]
     order = random.Random(seed).choices(families, weights, k=runs)
     tally: dict[str, Counter] = defaultdict(Counter)
@@ -369,9 +369,16 @@ def run(runs: int, seed: int, families: list[str], timeout: float, latex: bool,
         key = f"{family}: {kind}"
         if kind not in ("ok", "clean error") and len(examples[key]) < 5:
             examples[key].append(f"{case!r} -> {outcome.detail[:600]}")
+        if save is not None and ((i + 1) % 10 == 0 or i + 1 == runs):
+            save.write_text(json.dumps(_result(seed, i + 1, start, tally, examples, families),
+                                       indent=1))
         if (i + 1) % 25 == 0:
             done = {k: sum(c[k] for c in tally.values()) for k in OUTCOMES}
             print(f"{i + 1}/{runs} in {time.monotonic() - start:.0f} s: {done}", file=sys.stderr)
+    return _result(seed, runs, start, tally, examples, families)
+
+
+def _result(seed, runs, start, tally, examples, families) -> dict:
     counts = {f: {k: tally[f].get(k, 0) for k in OUTCOMES} | {"runs": sum(tally[f].values())}
               for f in families if tally[f]}
     return {"seed": seed, "runs": runs, "seconds": round(time.monotonic() - start),
@@ -406,6 +413,8 @@ def main() -> None:
     ap.add_argument("--work", type=Path, help="folder for the campaign generated once "
                     "(default: a temporary one)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--save", type=Path, metavar="JSON",
+                    help="also write the --json object to this file every 10 runs")
     ap.add_argument("--show", nargs="+", metavar="JSON",
                     help="print the table of earlier --json runs (e.g. before and after) and exit")
     args = ap.parse_args()
@@ -424,7 +433,8 @@ def main() -> None:
     if "campaign" in families:
         base_campaign(work)
     try:
-        result = run(args.runs, args.seed, families, args.timeout, not args.no_latex, work)
+        result = run(args.runs, args.seed, families, args.timeout, not args.no_latex, work,
+                     args.save)
     finally:
         if args.work is None:
             shutil.rmtree(work, ignore_errors=True)
