@@ -35,7 +35,6 @@ Work budget: after :data:`WORK_STEPS` steps the mean step since t0 must stay abo
 from __future__ import annotations
 
 import math
-from functools import cache
 
 import numpy as np
 from numba import njit, prange
@@ -92,11 +91,21 @@ def _take_map_step(y, acc, rtol, atol, ynew):
     return math.sqrt(err / n)
 
 
-@cache
-def kernel(model: Compiled):
-    """The compiled driver of ``model``: (one run, a batch run in parallel), see
-    :func:`simulate_one` below for the arguments. Compiled (or loaded from numba's cache) on
-    first use, once per model."""
+def kernel(model: str | Compiled):
+    """The compiled driver of ``model`` (its name or interface): (one run, a batch run in
+    parallel), see :func:`simulate_one` below for the arguments. Built once per model (looked
+    up by name: hashing the whole interface would cost more than a short run), compiled or
+    loaded from numba's cache on first use."""
+    name = model if isinstance(model, str) else model.name
+    if name not in _KERNELS:
+        _KERNELS[name] = _build(compiled(model))
+    return _KERNELS[name]
+
+
+_KERNELS: dict[str, tuple] = {}
+
+
+def _build(model: Compiled):
     n = model.n_state
     n_aux = model.n_aux
     linear_stick = model.linear_stick
@@ -359,7 +368,7 @@ def compile_kernel(model: str | Compiled) -> None:
     caller passes, so that a timed run measures the integration, not the JIT."""
     from numba import types
 
-    one, batch = kernel(compiled(model))
+    one, batch = kernel(model)
     v, m, f = types.float64[::1], types.float64[:, ::1], types.float64
     one.compile((v, v, v, v, m, m, f, f, f, m, types.int64[::1]))
     batch.compile((m, v, v, v, m, m, f, f, f, types.float64[:, :, ::1], types.int64[:, ::1],
