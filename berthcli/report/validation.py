@@ -85,6 +85,12 @@ def trace_at(v: Validation, index: int) -> Trace:
 
 
 
+def trace_label(v: Validation, e: Evaluation) -> str:
+    """"in-sample mb_1mms", "hold-out mb_3mms": the trace of a row and what it is for the
+    row's model (two traces can both be in-sample, for a joint calibration)."""
+    return f"{e.kind} {_stem(trace_at(v, e.index))}"
+
+
 def holdout_label(trace: Trace) -> str:
     """"hold-out mb_3mms" or "blind hold-out mb_blind_2mms" (the case no choice has seen)."""
     stem = Path(trace.path).stem if trace.path is not None else "trace"
@@ -141,7 +147,7 @@ def headline_table(v: Validation) -> Table:
         longest = e.horizons.get(horizon) if horizon is not None else None
         worst, channel = longest.worst_deformation if longest else (None, "")
         short = e.short.mean_displacement if e.short else None
-        rows.append([res.model.label, SOURCE_LABEL[e.penetration], e.kind, short,
+        rows.append([res.model.label, SOURCE_LABEL[e.penetration], trace_label(v, e), short,
                      longest.mean_displacement if longest else None, worst, channel])
     h = f" {horizon:g} s" if horizon else " (long)"
     return Table(
@@ -162,7 +168,7 @@ def r2_table(v: Validation, quantity: str) -> Table:
     for res, e in _rows(v, sources=False):
         values = getattr(e.scores, quantity)
         mean = e.scores.mean_displacement if quantity == "positions" else e.scores.mean_velocity
-        rows.append([res.model.label, e.kind] + [_nan(x) for x in values] + [mean])
+        rows.append([res.model.label, trace_label(v, e)] + [_nan(x) for x in values] + [mean])
     what = "positions (the paper's r)" if quantity == "positions" else "velocities"
     channels = [Column(f"{BODY_SHORT[b]} {a}", R2, "r") for b in BODIES for a in AXES]
     return Table(
@@ -178,7 +184,7 @@ BODY_SHORT = {"chaser": "ch", "target": "tg", "ee": "ee"}
 
 def force_table(v: Validation) -> Table:
     """R² of each clamp's normal force (paper Figs. 7-8, 12-13) and of X_n, both sources."""
-    rows = [[res.model.label, SOURCE_LABEL[e.penetration], e.kind,
+    rows = [[res.model.label, SOURCE_LABEL[e.penetration], trace_label(v, e),
              _nan(e.scores.forces[0]), _nan(e.scores.forces[1]), _nan(e.scores.x_n)]
             for res, e in _rows(v)]
     return Table(
@@ -195,7 +201,7 @@ def horizons_table(v: Validation) -> Table:
     horizons = sorted({h for _, e in _rows(v) for h in e.horizons})
     rows = []
     for res, e in _rows(v):
-        rows.append([res.model.label, SOURCE_LABEL[e.penetration], e.kind]
+        rows.append([res.model.label, SOURCE_LABEL[e.penetration], trace_label(v, e)]
                     + [e.horizons[h].mean_displacement if h in e.horizons else None
                        for h in horizons]
                     + [e.horizons[h].worst_deformation[0] if h in e.horizons else None
@@ -232,7 +238,7 @@ def deformation_table(v: Validation) -> Table:
         d = e.horizons[horizon].deformation
         cells = [_nan(float(x)) if scored else f"({float(x):.3f})"
                  for x, scored in zip(d["nrmse"], d["scored"], strict=True)]
-        rows.append([res.model.label, SOURCE_LABEL[e.penetration], e.kind] + cells)
+        rows.append([res.model.label, SOURCE_LABEL[e.penetration], trace_label(v, e)] + cells)
     names = [Column(n.replace("arm deflection", "arm").replace("grasp motion", "grasp"),
                     fixed(3), "r") for n in DEFORMATION_NAMES]
     return Table(

@@ -40,8 +40,8 @@ ALLOWED = {
     "html": {"lang"}, "head": set(), "meta": {"charset", "name", "content"}, "title": set(),
     "style": set(), "body": set(), "h1": {"id"}, "h2": {"id"}, "h3": {"id"}, "p": {"class"},
     "ul": {"class"}, "li": set(), "div": {"class"}, "table": set(), "caption": set(),
-    "thead": set(), "tbody": set(), "tr": set(), "th": {"class", "align"},
-    "td": {"class", "align"}, "code": set(), "strong": set(), "em": set(), "a": {"href"},
+    "thead": set(), "tbody": set(), "tr": set(), "th": {"class", "align", "style"},
+    "td": {"class", "align", "style"}, "code": set(), "strong": set(), "em": set(), "a": {"href"},
     "figure": set(), "img": {"src", "alt"}, "figcaption": set(),
 }  # fmt: skip
 CLASSES = {"num", "txt", "notes", "scroll"}
@@ -74,6 +74,8 @@ class _Parser(HTMLParser):
                                       or (SAFE_FILE.fullmatch(v) and v.endswith(".png"))),
                 "class": lambda v: v not in CLASSES,
                 "align": lambda v: v not in ("left", "right", "center"),
+                # markdown-it-py aligns table columns by style, cmark-gfm by align
+                "style": lambda v: not re.fullmatch(r"text-align:(left|right|center)", v),
                 "id": lambda v: not re.fullmatch(r"[\w-]*", v),
                 "lang": lambda v: v != "en",
                 "charset": lambda v: v.lower() != "utf-8",

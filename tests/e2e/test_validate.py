@@ -120,14 +120,14 @@ def test_zero_variance_channels_are_null_in_json_and_a_dash_in_tables():
     v = fake_validation(REFERENCE, MODEL)
     table = rep.r2_table(v, "positions")
     md = table.markdown()
-    assert "| paper (eq. 7) | in-sample | 0.8000 | 1.0000 | — |" in md
+    assert "| paper (eq. 7) | in-sample trace | 0.8000 | 1.0000 | — |" in md
     assert md.splitlines()[4].endswith("| 0.9000 |")  # the mean over the defined channels
     rows = table.csv().splitlines()
-    assert rows[1] == "paper (eq. 7),in-sample,0.8,1.0,,,,,,,,0.9"  # undefined: empty cell
+    assert rows[1] == "paper (eq. 7),in-sample trace,0.8,1.0,,,,,,,,0.9"  # undefined: empty cell
     assert "---" in table.latex("tab:x")  # "—" in LaTeX
     assert "<td class=\"num\">—</td>" in table.html()
     forces = rep.force_table(v).markdown()
-    assert "| paper (eq. 7) | trace-driven | in-sample | 0.8000 | — |" in forces
+    assert "| paper (eq. 7) | trace-driven | in-sample trace | 0.8000 | — |" in forces
 
 
 def fake_validation(reference: Trace, model: Trace) -> Validation:
@@ -267,8 +267,8 @@ def test_json_keys_and_summary_json(full_report, tmp_path_factory):
     # the R² tables carry a row per model and trace, a column per channel
     rows = (folder / "r2_positions.csv").read_text().splitlines()
     assert rows[0] == ("model,trace,ch x,ch y,ch z,tg x,tg y,tg z,ee x,ee y,ee z,mean")
-    assert [r.split(",")[:2] for r in rows[1:3]] == [["paper (eq. 7)", "in-sample"],
-                                                     ["paper (eq. 7)", "hold-out"]]
+    assert [r.split(",")[:2] for r in rows[1:3]] == [["paper (eq. 7)", "in-sample mb_1mms"],
+                                                     ["paper (eq. 7)", "hold-out mb_3mms"]]
     assert [m["label"] for m in summary["models"]][1:] == [
         "extended, fit on mb_1mms", "extended, fit on mb_1mms + mb_3mms",
         "extended, 6×6 arm + grasp, fit free-running on mb_1mms_long + mb_3mms_long"]

@@ -171,7 +171,7 @@ def test_a_users_trace_names_its_scenario_title_and_sample(run_cli, tmp_path, mo
     assert "6.975-7.0 s" not in report.split("\n## ")[0]
     with (tmp_path / "rep/headline.csv").open() as fh:
         kinds = {row["trace"] for row in csv.DictReader(fh)}
-    assert kinds == {"hold-out"}  # no shipped calibration was fitted on this trace
+    assert kinds == {"hold-out run"}  # no shipped calibration was fitted on this trace
     r = run_cli("validate", REF / "mb_1mms.csv", "--solvers", "kernel", "--repeats", "1",
                 "--json")
     assert r.code == 0, r.err
