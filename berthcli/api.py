@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from berthcli.errors import BerthError, ComputationError
+from berthcli.errors import BerthError, ComputationError, memory_guard, require_address_space
 
 if TYPE_CHECKING:
     import numpy as np
@@ -48,6 +48,39 @@ PENETRATIONS = ("trace", "hold", "model")
 MODELS = ("paper", "extended")
 
 
+def _bounded(kind: str, doing: str) -> Callable:
+    """Decorate a command's function: refused under an address-space limit below the floor of
+    ``kind`` (:data:`berthcli.errors.FLOORS`), a failed allocation inside it one
+    ComputationError naming ``doing`` and the limit (:func:`berthcli.errors.out_of_memory`)."""
+    import functools
+
+    def decorate(fn: Callable) -> Callable:
+        @functools.wraps(fn)
+        def bounded(*args: Any, **kwargs: Any) -> Any:
+            require_address_space(kind, doing)
+            with memory_guard(doing):
+                return fn(*args, **kwargs)
+
+        return bounded
+
+    return decorate
+
+
+def _guarded(doing: str) -> Callable:
+    """Decorate a result's method (a write, a plot): a failed allocation is one line."""
+    import functools
+
+    def decorate(fn: Callable) -> Callable:
+        @functools.wraps(fn)
+        def guarded(*args: Any, **kwargs: Any) -> Any:
+            with memory_guard(doing):
+                return fn(*args, **kwargs)
+
+        return guarded
+
+    return decorate
+
+
 def _path(p: PathLike | None) -> Path | None:
     return None if p is None else Path(p)
 
@@ -57,6 +90,7 @@ def _choice(option: str, value: str | None, allowed: Sequence[str]) -> None:
         raise BerthError(f"{option}: must be one of {', '.join(allowed)}; got {value!r}")
 
 
+@_bounded("light", "reading a scenario")
 def load_scenario(path: PathLike | None = None) -> Scenario:
     """A validated scenario (default: the bundled ``configs/paper_1mms.toml``)."""
     from berthcli.io.config import load_scenario as load
@@ -64,6 +98,7 @@ def load_scenario(path: PathLike | None = None) -> Scenario:
     return load(_path(path))
 
 
+@_bounded("light", "reading a parameter file")
 def load_params(path: PathLike) -> ParamFile:
     """A validated parameter file ([arm], [extended], [contact], [calibration])."""
     from berthcli.io.config import load_params as load
@@ -71,6 +106,7 @@ def load_params(path: PathLike) -> ParamFile:
     return load(Path(path))
 
 
+@_bounded("light", "reading a trace")
 def read_trace(path: PathLike) -> Trace:
     """A canonical trace and its meta (docs/formats.md)."""
     from berthcli.io.traces import read_trace as read
@@ -81,6 +117,7 @@ def read_trace(path: PathLike) -> Trace:
 # ---------------------------------------------------------------------------------------------
 # berth import
 # ---------------------------------------------------------------------------------------------
+@_bounded("light", "importing a trace")
 def import_trace(
     source: PathLike, map_file: PathLike | None = None, *, window: Window | None = None,
     auto_window: bool = False, scenario: PathLike | None = None, params: PathLike | None = None,
@@ -133,6 +170,7 @@ class ContactFitResult:
         """The [contact] section: k and c per clamp and alpha."""
         return self.fit.parameters()
 
+    @_guarded("writing the results")
     def write(self, out: PathLike) -> None:
         """Merge the [contact] section into the parameter file ``out`` (other sections kept)."""
         from berthcli.io.config import write_params
@@ -141,6 +179,7 @@ class ContactFitResult:
             raise BerthError(f"{self.where}: {self.problems[0]}: not a fit; {out} not written")
         write_params(Path(out), {"contact": self.parameters})
 
+    @_guarded("writing the figure")
     def plot(self, path: PathLike) -> None:
         """Measured vs fitted force and the histogram of k_t, per clamp."""
         from berthcli.report import contact_fit as report
@@ -169,6 +208,7 @@ class ContactFitResult:
                                      reference=reference)
 
 
+@_bounded("light", "fitting the contact law")
 def fit_contact(
     trace: PathLike, *, scenario: PathLike | None = None, alpha: float | None = None,
     fit_alpha: bool = False,
@@ -231,6 +271,7 @@ class CalibrationResult:
         return ("contact parameters: fitted to the trace(s) as fit-contact does "
                 f"(alpha = {self.scenario.contact.alpha:g} s)")
 
+    @_guarded("writing the results")
     def write(self, out: PathLike) -> None:
         """Parameter file ``out`` (merged into an existing one), its ``.history.csv`` and
         ``.convergence.png``, as one unit."""
@@ -276,6 +317,7 @@ def output_files(out: PathLike) -> list[Path]:
     return [out, *(out.with_name(out.stem + s) for s in (".history.csv", ".convergence.png"))]
 
 
+@_bounded("kernels", "calibrating")
 def calibrate(
     traces: Sequence[PathLike] | None = None, *, scenario: PathLike | None = None,
     params: PathLike | None = None, window: Window | None = None, penetration: str | None = None,
@@ -474,6 +516,7 @@ def identifiability_of(scenario: Scenario, traces: Sequence[Trace], model: str,
             "traces": [display_path(t.path) for t in traces], **out}
 
 
+@_bounded("kernels", "analysing identifiability")
 def identify(
     traces: Sequence[PathLike] | None = None, *, scenario: PathLike | None = None,
     params: PathLike | None = None, model: str | None = None, penetration: str | None = None,
@@ -511,6 +554,7 @@ class SimulationResult:
     note: str | None
     warnings: list[str] = field(default_factory=list)  # the trace's checks, the source's record
 
+    @_guarded("writing the results")
     def write(self, out: PathLike) -> None:
         """The simulated trace as a canonical CSV with its meta."""
         self.trace.write(Path(out))
@@ -555,6 +599,7 @@ def _run_inputs(trace: PathLike | None, scenario: PathLike | None, params: PathL
                       [*warned, *([warning] if warning else [])])
 
 
+@_bounded("kernels", "simulating")
 def simulate(
     *, trace: PathLike | None = None, scenario: PathLike | None = None,
     params: PathLike | None = None, solver: str | None = None, t_end: float | None = None,
@@ -598,6 +643,7 @@ class FreeRunning:
     warnings: list[str] = field(default_factory=list)  # the trace's physics checks
 
 
+@_bounded("kernels", "setting up the free-running model")
 def free_running(
     *, trace: PathLike | None = None, scenario: PathLike | None = None,
     params: PathLike | None = None, model: str | None = None, command: str = "berth realtime",
@@ -662,6 +708,7 @@ class RealtimeResult:
                 f"deformation {s['max_deformation_error_m']:.3g})\n")
 
 
+@_bounded("kernels", "running the real-time loop")
 def realtime(
     *, trace: PathLike | None = None, scenario: PathLike | None = None,
     params: PathLike | None = None, model: str | None = None, step: float | None = None,
@@ -686,6 +733,7 @@ def realtime(
     return RealtimeResult(free.model, times, acc, free.note, free.sources, free.warnings)
 
 
+@_bounded("kernels", "exporting the FMU")
 def export_fmu(
     out: PathLike, *, params: PathLike, trace: PathLike | None = None,
     scenario: PathLike | None = None, model: str | None = None, step: float | None = None,
@@ -741,6 +789,7 @@ class ValidationRun:
 
         return rep.report_target(self.cases, _path(report_dir), self.every)
 
+    @_guarded("writing the results")
     def write_report(self, report_dir: PathLike | None = None) -> list[Path]:
         """README.md, report.html, figures and summary.json per scenario (and an index for
         every bundled scenario); returns the folders written."""
@@ -764,6 +813,7 @@ class ValidationRun:
         return "\n".join(rep.console(v) for v in self.validations)
 
 
+@_bounded("light", "reading the validation cases")
 def validation_cases(
     trace: PathLike | None = None, *, scenario: PathLike | None = None,
     params: PathLike | None = None, window: Window | None = None,
@@ -786,6 +836,7 @@ def validation_cases(
     return [replace(c, scenario=with_penetration(c.scenario, penetration)) for c in cases], every
 
 
+@_bounded("reports", "validating")
 def validate(
     trace: PathLike | None = None, *, scenario: PathLike | None = None,
     params: PathLike | None = None, window: Window | None = None,
@@ -816,6 +867,7 @@ def validate(
 # ---------------------------------------------------------------------------------------------
 # berth mission, orbit, reference
 # ---------------------------------------------------------------------------------------------
+@_bounded("reports", "running the mission")
 def mission(
     scenario: PathLike | None = None, out: PathLike | None = None,
     log: Callable[[str], None] | None = None,
@@ -829,6 +881,7 @@ def mission(
                          log=log)
 
 
+@_bounded("reports", "running the Monte Carlo missions")
 def mission_monte_carlo(
     runs: int, *, scenario: PathLike | None = None, out: PathLike | None = None,
     seed: int = 0, workers: int | None = None, scheduler: str | None = None,
@@ -847,6 +900,7 @@ def mission_monte_carlo(
     return result, write_outputs(result, target)
 
 
+@_bounded("light", "propagating the orbit")
 def propagate_orbit(
     state: Sequence[float], times: Sequence[float], *, a: float, e: float = 0.0,
     theta0: float = 0.0, model: str = "ya", body: str = "earth", mu: float | None = None,
@@ -892,6 +946,7 @@ def propagate_orbit(
     return states, [str(w.message) for w in caught]
 
 
+@_bounded("kernels", "generating the multibody reference")
 def generate_reference(
     out: PathLike, *, scenario: PathLike | None = None, duration: float | None = None,
     dt: float = 1e-5, sample: float = 1e-4, log: bool = True,
@@ -918,6 +973,7 @@ def generate_reference(
 # ---------------------------------------------------------------------------------------------
 # berth campaign
 # ---------------------------------------------------------------------------------------------
+@_bounded("kernels", "generating the campaign")
 def campaign_generate(
     campaign: PathLike, out: PathLike, *, workers: int | None = None,
     scheduler: str | None = None, log: Callable[[str], None] | None = None,
@@ -930,6 +986,7 @@ def campaign_generate(
     return generate(Path(campaign), Path(out), workers=workers, scheduler=scheduler, log=log)
 
 
+@_bounded("reports", "validating the campaign")
 def campaign_validate(
     folder: PathLike, *, params: PathLike | None = None, scenario: PathLike | None = None,
 ) -> Envelope:

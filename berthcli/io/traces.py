@@ -301,6 +301,7 @@ def _read_body(path: Path, offset: int, names: list[str]) -> np.ndarray:
     plain, rows = scan_rows(path, offset, _CELL_BYTES)
     if rows == 0:
         return np.empty((0, len(names)))
+    check_room(path, rows, len(names))
     if plain:  # the fast typed parse; whatever it refuses or doubts is read row by row
         try:
             raw = path.open("rb")
@@ -315,6 +316,15 @@ def _read_body(path: Path, offset: int, names: list[str]) -> np.ndarray:
         except (ValueError, UserWarning):
             pass
     return _read_rows(path, offset, names, rows)
+
+
+def check_room(path: Path, rows: int, columns: int) -> None:
+    """Refuse, before parsing, a table the address-space limit cannot hold: the float table and
+    its contiguous columns (2 x rows x columns x 8 bytes), with room kept for the run."""
+    from berthcli.errors import READ_RESERVE, require_headroom
+
+    require_headroom(2.0 * rows * columns * 8, f"reading {path} ({rows:,} rows x {columns} "
+                     "columns: the table and its columns)", reserve=READ_RESERVE)
 
 
 def _read_rows(path: Path, offset: int, names: list[str], rows: int) -> np.ndarray:

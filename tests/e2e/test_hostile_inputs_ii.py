@@ -1,0 +1,106 @@
+"""Hostile input II (items 4 to 6): bounded work, no traceback, nothing wrong accepted.
+
+Each test is one finding of the independent campaign (or of benchmarks/fuzz_limits.py), with
+the exact outcome: a run that would hang is bounded and refused in one line, a resource limit
+that a native library would crash on is refused up front, an edited campaign folder is refused
+naming what no longer matches what ``berth campaign generate`` recorded.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import assert_user_error
+
+from berthcli.io.config import bundled
+
+REPO = Path(__file__).resolve().parents[2]
+MB_1MMS = bundled("reference_data/mb_1mms.csv")
+MB_1MMS_LONG = bundled("reference_data/mb_1mms_long.csv")
+FREE_PARAMS = bundled("configs/calibrated_free_joint.toml")
+FREE_SCENARIO = bundled("configs/free_running.toml")
+
+
+def berth_limited(args: list[object], cwd: Path, address_space: int | None = None,
+                  timeout: float = 300.0, env: dict[str, str] | None = None
+                  ) -> subprocess.CompletedProcess:
+    """``python -m berthcli ARGS`` in a child under an address-space limit (bytes)."""
+
+    def limit() -> None:
+        if address_space is not None:
+            resource.setrlimit(resource.RLIMIT_AS, (address_space, address_space))
+
+    return subprocess.run([sys.executable, "-m", "berthcli", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout, preexec_fn=limit,
+                          env=env)
+
+
+def assert_one_line(proc: subprocess.CompletedProcess, code: int, *fragments: str) -> None:
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == code, (proc.returncode, proc.stderr[-2000:])
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    for fragment in fragments:
+        assert fragment in lines[0], (fragment, lines[0])
+
+
+# --------------------------------------------------------------------------------------------
+# item 4: resource limits
+# --------------------------------------------------------------------------------------------
+def test_blas_runs_one_thread_unless_the_environment_says_otherwise():
+    # each OpenBLAS thread maps a 32 MiB buffer at load and retries a failed one for ever
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS",
+                                                            "MKL_NUM_THREADS")}
+    code = "import os, berthcli; print(os.environ['OPENBLAS_NUM_THREADS'])"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.strip() == "1", out.stderr
+    env["OPENBLAS_NUM_THREADS"] = "3"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.strip() == "3"
+
+
+@pytest.mark.parametrize("args", [
+    ("simulate", "--trace", MB_1MMS, "--out", "sim.csv", "--json"),
+    ("calibrate", MB_1MMS, "--iterations", "1", "--particles", "2", "--no-polish"),
+])  # fmt: skip
+def test_a_low_address_space_limit_is_one_line_not_a_hang(tmp_path, args):
+    # under ulimit -v 450000 OpenBLAS hung in blas_thread_init; elsewhere a MemoryError or
+    # ImportError traceback, LLVM aborting, a segfault
+    proc = berth_limited(list(args), tmp_path, address_space=450_000 * 1024)
+    assert_one_line(proc, 1, "berth: computation failed: out of memory while ",
+                    "the address-space limit is 439 MiB (ulimit -v)", "needs at least 1 GiB")
+    assert not (tmp_path / "sim.csv").exists()
+
+
+def test_a_trace_too_large_for_the_limit_is_refused_before_it_is_read(monkeypatch):
+    from berthcli import errors
+    from berthcli.errors import ComputationError
+    from berthcli.io.traces import read_trace
+
+    used = errors.address_space_used()
+    assert used is not None
+    # room for the interpreter and the reserve, not for the 251 x 25 table and its columns
+    monkeypatch.setattr(errors, "address_space_limit", lambda: used + errors.READ_RESERVE + 50_000)
+    with pytest.raises(ComputationError) as exc:
+        read_trace(MB_1MMS)
+    assert str(exc.value).startswith(
+        f"out of memory while reading {MB_1MMS} (251 rows x 25 columns: the table and its "
+        "columns): it needs 98 KiB, and the address-space limit ")
+
+
+def test_a_memory_error_is_one_line_naming_the_limit():
+    from berthcli.errors import memory_guard, out_of_memory
+
+    assert out_of_memory(ValueError("x"), "x") is None
+    assert out_of_memory(OSError(12, "Cannot allocate memory"), "x") is not None
+    assert out_of_memory(ImportError("libfoo.so: failed to map segment from shared object"),
+                         "x") is not None
+    with pytest.raises(Exception) as exc:
+        with memory_guard("simulating"):
+            raise MemoryError
+    assert type(exc.value).__name__ == "ComputationError"
+    assert str(exc.value).startswith("out of memory while simulating (")
