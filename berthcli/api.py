@@ -936,6 +936,11 @@ def propagate_orbit(
             f"{central.name}'s radius {central.radius / 1e3:g} km"
         )
     orbit = orbital.Orbit(a, e, theta0, central)
+    if model == "two-body" and len(times):
+        far = max(times, key=abs)
+        why = orbital.two_body_span_problem(orbit, far)
+        if why is not None:
+            raise BerthError(f"--times: {why}")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", orbital.EccentricityWarning)
         states = orbital.propagate(model, orbit, list(state), list(times), t0=0.0, frame=frame)

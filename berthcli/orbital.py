@@ -560,6 +560,23 @@ def _two_body_rhs(mu: float):
     return rhs
 
 
+#: The two-body reference integrates every orbit (DOP853 at rtol 1e-12: about 3 ms of wall per
+#: orbit, measured), so its span is bounded as the solvers' work is: at most this many of the
+#: target's periods from t0 (a LEO week is ~110; 1000 take a few seconds).
+MAX_TWO_BODY_ORBITS = 1000
+
+
+def two_body_span_problem(orbit: Orbit, span: float) -> str | None:
+    """Why the two-body reference refuses to propagate ``span`` seconds from t0 (None: it
+    does not)."""
+    orbits = abs(span) / orbit.period
+    if not orbits <= MAX_TWO_BODY_ORBITS:
+        return (f"t = {span:g} s is {orbits:.3g} orbits of the target from t0 (period "
+                f"{orbit.period:.6g} s); the two-body reference propagates at most "
+                f"{MAX_TWO_BODY_ORBITS} orbits ({MAX_TWO_BODY_ORBITS * orbit.period:.6g} s)")
+    return None
+
+
 def propagate_two_body(
     orbit: Orbit,
     state0: ArrayLike,
@@ -579,12 +596,16 @@ def propagate_two_body(
     ``rtol`` and an absolute tolerance of ``atol_m`` metres on the offset, so the integration
     error (measured <= 7e-8 m on ~100 m over one orbit) is far below the linearisation errors
     it measures.
-    Times may lie on either side of t0.
+    Times may lie on either side of t0, at most :data:`MAX_TWO_BODY_ORBITS` periods from it.
     """
     from scipy.integrate import solve_ivp
 
     x0 = _state6(state0)
     ts = np.atleast_1d(np.asarray(times, dtype=float))
+    span = float((ts - t0)[np.argmax(np.abs(ts - t0))]) if ts.size else 0.0
+    why = two_body_span_problem(orbit, span)
+    if why is not None:
+        raise BerthError(f"two-body: {why}")
     r_t, v_t = target_inertial(orbit, t0)
     r_c, v_c = relative_to_inertial(r_t, v_t, x0, frame)
     y0 = np.concatenate([r_t, v_t, r_c - r_t, v_c - v_t])

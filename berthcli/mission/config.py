@@ -34,6 +34,7 @@ BODY_TO_LVLH = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
 EPSILON_PAPER = 3.603  # m, the paper's switch distance (Section 1, from the authors' [13-15])
 MAX_CORRECTIONS = 100  # re-targeting burns per approach leg
+MAX_RANGE_FRACTION = 0.01  # of the periapsis radius: the farthest start or waypoint (HCW/YA)
 MAX_PHASE_SAMPLES = 1_000_000  # output samples of one phase (a too fine output_dt is a typo)
 
 
@@ -201,6 +202,15 @@ def _check_samples(t: Table, span: float, dt: float, over: str, key: str = "outp
                           f"samples; at most {MAX_PHASE_SAMPLES:,} per phase")
 
 
+def _check_two_body(t: Table, orbit: OrbitSettings, span: float, over: str, key: str) -> None:
+    """Refuse a phase the two-body truth could not propagate within its bound (the work grows
+    with the orbits flown, :data:`berthcli.orbital.MAX_TWO_BODY_ORBITS`)."""
+    if orbit.truth == "two-body":
+        why = orbital.two_body_span_problem(orbit.orbit(), span)
+        if why is not None:
+            raise t.fail(key, f"{over}: {why}")
+
+
 def load_mission(path: Path | str) -> MissionConfig:
     """Read and validate a mission TOML (a relative path found as
     :func:`berthcli.io.config.find_config` says); the LPM scenario it names is loaded and
@@ -272,6 +282,8 @@ def load_mission(path: Path | str) -> MissionConfig:
     legs = approach.leg_times or (orbit.orbit().period / 8,) * len(waypoints)
     _check_samples(ap, sum(legs) + sum(approach.hold_times), approach.sample_dt,
                    "the legs and holds", key="sample_dt")
+    _check_two_body(ap, orbit, sum(legs) + sum(approach.hold_times), "the legs and holds",
+                    "leg_times" if ap.has("leg_times") else "hold_times")
     ap.done()
 
     # [arm]
@@ -314,6 +326,7 @@ def load_mission(path: Path | str) -> MissionConfig:
         output_dt=d.float("output_dt", 5.0, gt=0.0),
     )
     _check_samples(d, departure.max_time, departure.output_dt, "max_time")
+    _check_two_body(d, orbit, departure.max_time, "max_time", "max_time")
     if not departure.burn_delay < departure.max_time:
         raise d.fail("burn_delay", f"must be less than max_time = {departure.max_time:g} s, got "
                                    f"{departure.burn_delay:g}")
@@ -341,7 +354,17 @@ def load_mission(path: Path | str) -> MissionConfig:
         geometry=geometry, approach=approach, arm=arm, contact=contact, berthing=berthing,
         unberthing=unberthing, departure=departure, monte_carlo=mc,
     )  # fmt: skip
-    # cross-checks: the approach must start outside eps and aim inside it
+    # cross-checks: the approach stays where the relative-motion models hold, starts outside
+    # eps and aims inside it
+    reach = MAX_RANGE_FRACTION * a * (1.0 - e)
+    for key, point in (("start", start), *((f"waypoints[{i}]", w) for i, w in
+                                            enumerate(waypoints))):
+        if not math.hypot(*point) <= reach:
+            raise ap.fail(key, f"{show(list(point))} is {math.hypot(*point):.4g} m from the "
+                               f"target; the approach stays within {reach:.4g} m "
+                               f"({MAX_RANGE_FRACTION:g} of the periapsis radius: the guidance's "
+                               "linearised relative motion holds for distances much smaller than "
+                               "the orbit's)")
     d0 = cfg.stowed_distance(start)
     if not d0 > geometry.epsilon:
         raise ap.fail("start", f"the stowed ee is {d0:.4g} m from the grapple point, not beyond "

@@ -253,8 +253,6 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
                             float(distances(x, cfg)[0]), momentum(x, masses)[0]))
         say(f"t = {t:12.4f} s  {a or 'start'} -> {b or 'end'}: {reason}")
 
-    from scipy.optimize import brentq
-
     from berthcli.integrate.solvers import solve
     from berthcli.simulation import clamp_channels, free_running, trace_states
 
@@ -292,8 +290,8 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
         r = prop(xa, ta, np.array([tt]))[0][:3]
         return float(np.linalg.norm(r + s_l - g_l)) - eps
 
-    t_s = ta if gap(ta) <= 0.0 else float(brentq(gap, ta, float(plan.t[k]), xtol=1e-9,
-                                                 rtol=1e-15, maxiter=200))
+    t_s = ta if gap(ta) <= 0.0 else _crossing(gap, ta, float(plan.t[k]), "approach",
+                                              f"eps = {eps:g} m")
     chaser_s = prop(xa, ta, np.array([t_s]))[0] if t_s > ta else xa.copy()
     t_app = np.append(plan.t[:k], t_s)
     c_app = np.vstack([plan.states[:k], chaser_s])
@@ -479,8 +477,8 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
         return depart_states(np.array([tt]), prop(Gb, tb, np.array([tt])),
                              prop(xb, tb, np.array([tt])))[0]
 
-    t_end = float(brentq(lambda tt: float(distances(dep_at(tt), cfg)[0]) - dep.safe_distance,
-                         tb, float(grid[j]), xtol=1e-9, rtol=1e-15, maxiter=200))
+    t_end = _crossing(lambda tt: float(distances(dep_at(tt), cfg)[0]) - dep.safe_distance,
+                      tb, float(grid[j]), "departure", f"the safe distance {dep.safe_distance:g} m")
     t_dep = np.append(grid[:j], t_end)
     x_dep = np.vstack([x_dep[:j], dep_at(t_end)])
     burns.append(BurnRecord(t_burn, "departure", "separation", np.asarray(dep.dv, dtype=float)))
@@ -499,6 +497,18 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
 # --------------------------------------------------------------------------------------------
 # helpers
 # --------------------------------------------------------------------------------------------
+def _crossing(f: Callable[[float], float], a: float, b: float, phase: str, what: str) -> float:
+    """The time in [a, b] where ``f`` crosses zero (brentq); a bracket without a sign change
+    or a value that is not finite (rounding at absurd distances) is a failed phase."""
+    from scipy.optimize import brentq
+
+    try:
+        return float(brentq(f, a, b, xtol=1e-9, rtol=1e-15, maxiter=200))
+    except (ValueError, RuntimeError) as exc:
+        raise ComputationError(f"{phase}: cannot locate the crossing of {what} between t = "
+                               f"{a:.6g} and {b:.6g} s ({exc})") from None
+
+
 def _warm_up(p: Array) -> float:
     """Compile (or load from numba's cache) the kernel and the LPM functions; seconds taken.
 

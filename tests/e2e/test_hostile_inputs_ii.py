@@ -104,3 +104,53 @@ def test_a_memory_error_is_one_line_naming_the_limit():
             raise MemoryError
     assert type(exc.value).__name__ == "ComputationError"
     assert str(exc.value).startswith("out of memory while simulating (")
+
+
+# --------------------------------------------------------------------------------------------
+# item 4: bounded work
+# --------------------------------------------------------------------------------------------
+def test_a_two_body_span_beyond_the_bound_is_refused(run_cli):
+    # ran until killed: DOP853 over 1.7e8 orbits
+    res = run_cli("orbit", "propagate", "--state", "-100,0,0,0,0,0", "--times", "0,1e12",
+                  "--a", "7000", "--model", "two-body", "--json")
+    assert_user_error(res, "--times: t = 1e+12 s is 1.72e+08 orbits of the target from t0 "
+                           "(period 5828.52 s); the two-body reference propagates at most 1000 "
+                           "orbits")
+    res = run_cli("orbit", "propagate", "--state", "-100,0,0,0,0,0", "--times", "0,-6e6",
+                  "--a", "7000", "--model", "two-body")
+    assert_user_error(res, "--times: t = -6e+06 s is 1.03e+03 orbits")
+
+
+def mission_with(tmp_path: Path, old: str, new: str) -> Path:
+    """configs/mission_leo.toml with one line replaced, its scenario path made absolute."""
+    source = bundled("configs/mission_leo.toml")
+    text = source.read_text()
+    assert old in text, old
+    text = text.replace(old, new).replace('"paper_1mms.toml"',
+                                          f'"{source.parent / "paper_1mms.toml"}"')
+    path = tmp_path / "mission.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(("start", "shown"), [
+    ("[3e20, 1e20, -1e20]", "[3e+20, 1e+20, -1e+20] is 3.317e+20 m"),  # scipy brentq ValueError
+    ("[1e9, 1e9, 1e9]", "is 1.732e+09 m"),  # accepted: a 'mission' from beyond the orbit
+])  # fmt: skip
+def test_an_approach_start_beyond_the_linear_models_reach_is_refused(run_cli, tmp_path, start,
+                                                                      shown):
+    m = mission_with(tmp_path, "start = [-100.0, 0.0, 0.0]", f"start = {start}")
+    res = run_cli("mission", "--scenario", m, "--out", tmp_path / "out")
+    assert_user_error(res, f"{m}: [approach] start: ", shown, "from the target; the approach "
+                           "stays within 6.778e+04 m (0.01 of the periapsis radius")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_two_body_mission_beyond_the_bound_is_refused(run_cli, tmp_path):
+    m = mission_with(tmp_path, 'truth = "hcw"', 'truth = "two-body"')
+    text = m.read_text().replace("leg_times = [900.0, 700.0, 500.0, 300.0]",
+                                 "leg_times = [9e9, 700.0, 500.0, 300.0]")
+    m.write_text(text.replace("sample_dt = 5.0", "sample_dt = 1e5"))
+    res = run_cli("mission", "--scenario", m, "--out", tmp_path / "out")
+    assert_user_error(res, f"{m}: [approach] leg_times: the legs and holds: t = 9e+09 s is "
+                           "1.62e+06 orbits of the target from t0")
