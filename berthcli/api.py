@@ -723,9 +723,10 @@ def realtime(
     step = fixed.DEFAULT_STEP if step is None else step
     substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
     steps = rt.DEFAULT_STEPS if steps is None else steps
-    fixed.check_settings(step, substeps)
     if not 1 <= steps <= rt.MAX_STEPS:
         raise BerthError(f"--steps: must be 1 to {rt.MAX_STEPS}, got {steps}")
+    fixed.check_settings(step, substeps, rt.ACCURACY_WINDOW, "the accuracy window")
+    fixed.check_settings(step, substeps, steps * step, f"the {steps} timed steps")
     free = free_running(trace=trace, scenario=scenario, params=params, model=model)
     problem = free.setup.problem
     acc = rt.accuracy(problem, step, substeps)

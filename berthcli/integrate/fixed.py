@@ -36,6 +36,13 @@ from berthcli.models.params import SLIP
 DEFAULT_STEP = 1e-3  # s, the communication step (1 kHz)
 DEFAULT_SUBSTEPS = 10  # RK4 substeps per communication step (benchmarks/README.md)
 MAX_SUBSTEPS = 10_000
+# Work budget, as the adaptive solvers' (driver.WORK_STEPS, scipy_adapter.WORK_STEPS): a
+# communication step below MIN_STEP is no rig's (1 MHz), and a run takes at most WORK_SUBSTEPS
+# RK4 substeps over its span (about 1 us each: ~100 s of wall; the default 1 ms / 10 over
+# 0.5 s is 5000). Without them --step 1e-300 overflowed the step count and integrated nothing,
+# and --step 1e-12 ran for days.
+MIN_STEP = 1e-6  # s
+WORK_SUBSTEPS = 100_000_000
 # an output time within this fraction of a substep of a substep's end takes that state itself
 ALIGN = 1e-6
 
@@ -202,20 +209,32 @@ def run_fixed(p, y0, t_out, step, substeps, out):
     return switches
 
 
-def check_settings(step: float, substeps: int) -> None:
-    """Refuse a communication step or substep count that is no fixed-step scheme."""
+def check_settings(step: float, substeps: int, span: float | None = None,
+                   what: str = "the run") -> None:
+    """Refuse a communication step or substep count that is no fixed-step scheme, or (with the
+    ``span`` in s that it is to cover) one beyond the work budget (:data:`WORK_SUBSTEPS`)."""
     from berthcli.errors import BerthError
 
     if not (math.isfinite(step) and step > 0.0):
         raise BerthError(f"--step: must be a finite time > 0 s, got {step:g}")
+    if not step >= MIN_STEP:
+        raise BerthError(f"--step: {step:g} s is below the floor of {MIN_STEP:g} s (a "
+                         "communication step of 1 MHz)")
     if not 1 <= substeps <= MAX_SUBSTEPS:
         raise BerthError(f"--substeps: must be 1 to {MAX_SUBSTEPS}, got {substeps}")
+    if span is not None:
+        work = math.ceil(span / step * (1.0 - 1e-9)) * substeps
+        if work > WORK_SUBSTEPS:
+            raise BerthError(
+                f"--step {step:g} with --substeps {substeps}: {work:.3g} RK4 substeps over "
+                f"{what} ({span:g} s); the work budget is {WORK_SUBSTEPS:.0e} substeps (a "
+                "longer step, fewer substeps or a shorter run)")
 
 
 def run(p, y0, t_out, step: float = DEFAULT_STEP, substeps: int = DEFAULT_SUBSTEPS
         ) -> tuple[np.ndarray, dict[str, float | int]]:
     """The free-running model on ``t_out`` by :func:`run_fixed`: (states (n, 40), stats)."""
-    check_settings(step, substeps)
+    check_settings(step, substeps, float(t_out[-1] - t_out[0]))
     t_out = np.ascontiguousarray(t_out, dtype=np.float64)
     out = np.empty((t_out.size, jm.N_STATE))
     switches = run_fixed(np.ascontiguousarray(p, dtype=np.float64),

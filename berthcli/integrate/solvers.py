@@ -161,7 +161,7 @@ def _solve(problem: Problem, solver: str, rtol: float, atol: float, max_step: fl
 
         step = fixed.DEFAULT_STEP if step is None else step
         substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
-        fixed.check_settings(step, substeps)
+        fixed.check_settings(step, substeps, float(problem.t[-1] - problem.t[0]))
         fixed.run(problem.p, problem.y0, problem.t[:2], step, substeps)  # compile (or load)
         start = time.perf_counter()
         y, stats = fixed.run(problem.p, problem.y0, problem.t, step, substeps)

@@ -121,6 +121,43 @@ def test_a_two_body_span_beyond_the_bound_is_refused(run_cli):
     assert_user_error(res, "--times: t = -6e+06 s is 1.03e+03 orbits")
 
 
+FIXED = ("simulate", "--solver", "fixed", "--params", FREE_PARAMS, "--scenario", FREE_SCENARIO,
+         "--trace", MB_1MMS_LONG)  # fmt: skip
+
+
+def test_a_fixed_step_below_the_floor_is_refused(run_cli, tmp_path):
+    # 1e-300 overflowed the step count: exit 0, "steps": -9223372036854775807, nothing run
+    for step in ("1e-300", "1e-12", "9e-7"):
+        res = run_cli(*FIXED, "--step", step, "--out", tmp_path / "f.csv", "--json")
+        assert_user_error(res, f"--step: {float(step):g} s is below the floor of 1e-06 s")
+    assert not (tmp_path / "f.csv").exists()
+
+
+def test_fixed_substeps_over_the_span_are_bounded_by_the_work_budget(run_cli, tmp_path):
+    res = run_cli(*FIXED, "--step", "1e-6", "--substeps", "10000", "--out", tmp_path / "f.csv")
+    assert_user_error(res, "--step 1e-06 with --substeps 10000: 5e+09 RK4 substeps over the run "
+                           "(0.5 s); the work budget is 1e+08 substeps")
+
+
+@pytest.mark.parametrize(("extra", "why"), [
+    (("--step", "1e-300"), "--step: 1e-300 s is below the floor of 1e-06 s"),  # a ValueError
+    (("--step", "1e-5", "--substeps", "10000"), "5e+08 RK4 substeps over the accuracy window"),
+    (("--step", "1e-5", "--steps", "100000000"),
+     "1e+09 RK4 substeps over the 100000000 timed steps (1000 s)"),
+])  # fmt: skip
+def test_realtime_steps_are_bounded_by_the_work_budget(run_cli, extra, why):
+    res = run_cli("realtime", "--params", FREE_PARAMS, "--scenario", FREE_SCENARIO, *extra)
+    assert_user_error(res, why)
+
+
+def test_the_budget_leaves_the_default_run_alone():
+    from berthcli.integrate import fixed
+
+    fixed.check_settings(fixed.DEFAULT_STEP, fixed.DEFAULT_SUBSTEPS, 3600.0)  # an hour at 1 kHz
+    with pytest.raises(Exception, match="work budget"):
+        fixed.check_settings(fixed.DEFAULT_STEP, fixed.DEFAULT_SUBSTEPS, 10_001.0)
+
+
 def mission_with(tmp_path: Path, old: str, new: str) -> Path:
     """configs/mission_leo.toml with one line replaced, its scenario path made absolute."""
     source = bundled("configs/mission_leo.toml")
