@@ -717,7 +717,7 @@ def _parse_numbers(option: str, text: str, count: int | None = None) -> list[flo
     """``--opt 1,2,3`` -> finite floats; ``count`` numbers exactly when given."""
     from berthcli.errors import show
 
-    parts = [p.strip() for p in text.split(",")]
+    parts = text.split(",")  # spaces and tabs around each number: parse_float allows them
     what = f"{count} comma-separated numbers" if count else "comma-separated numbers"
     if count is not None and len(parts) != count:
         raise BerthError(f"{option}: expected {what}, got {len(parts)} in {show(text)}")

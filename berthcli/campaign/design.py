@@ -110,10 +110,17 @@ def factor_text(name: str, value: Any) -> str:
 
 
 def parse_factor(name: str, text: str) -> Any:
-    """The inverse of :func:`factor_text`."""
+    """The inverse of :func:`factor_text`, in :mod:`berthcli.io.numtext`'s grammar (a
+    direction: 3 numbers separated by spaces); ValueError naming what is wrong."""
+    from berthcli.io.numtext import parse_float, strip_cell
+
     if name == "direction":
-        return tuple(float(v) for v in text.split())
-    return float(text)
+        parts = strip_cell(text).replace("\t", " ").split(" ")
+        values = tuple(parse_float(v) for v in parts if v)
+        if len(values) != 3:
+            raise ValueError(f"{show(text)} is not a direction (3 numbers)")
+        return values
+    return parse_float(text)
 
 
 def _unit(vector: Any, t: Table, key: str) -> tuple[float, float, float]:

@@ -215,11 +215,10 @@ def training_split(folder: Path | str, train: str, seed: int) -> tuple[list[str]
     ok = [r["case"] for r in read_manifest(folder) if r["status"] == "ok"]
     if not ok:
         raise BerthError(f"--campaign: {folder} has no finished case")
-    text = train.strip()
-    try:
-        fraction = float(text)
-    except ValueError:
-        fraction = None
+    from berthcli.io.numtext import FLOAT, NON_FINITE, strip_cell
+
+    text = strip_cell(train)  # a number in berthcli.io.numtext's grammar is a fraction
+    fraction = float(text) if FLOAT.fullmatch(text) or NON_FINITE.fullmatch(text) else None
     if fraction is not None:
         if not (math.isfinite(fraction) and 0.0 < fraction < 1.0):
             raise BerthError(f"--train: a fraction must lie strictly between 0 and 1, got {text}")

@@ -363,8 +363,17 @@ def _one_line(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
+_SPACE_RUN = re.compile(r"[ \t]+")
+
+
 def _split_plain(line: str, delimiter: str) -> list[str]:
-    return line.split() if delimiter == WHITESPACE else line.split(delimiter)
+    """A data line's fields; ``whitespace`` splits on runs of spaces and tabs only (the space a
+    number may have around it, :mod:`berthcli.io.numtext`), so that another space character
+    stays in its cell and is refused there instead of moving the fields after it."""
+    if delimiter == WHITESPACE:
+        bare = line.strip(" \t")
+        return _SPACE_RUN.split(bare) if bare else []
+    return line.split(delimiter)
 
 
 def _split_header(line: str, delimiter: str) -> list[str]:
@@ -379,11 +388,11 @@ def _split_header(line: str, delimiter: str) -> list[str]:
 
 
 def _is_number(text: str) -> bool:
-    try:
-        float(text.strip().strip('"').replace(",", "."))
-    except ValueError:
-        return False
-    return True
+    """A cell that reads as a number (either decimal mark), for telling a units row apart."""
+    from berthcli.io.numtext import FLOAT, NON_FINITE, strip_cell
+
+    bare = strip_cell(strip_cell(text).strip('"')).replace(",", ".")
+    return bool(FLOAT.fullmatch(bare) or NON_FINITE.fullmatch(bare))
 
 
 HEAD_LINES = HEADER_SEARCH_LINES + 102  # lines read to find the header, units row, decimal mark
@@ -477,7 +486,7 @@ def _read_text(src: Path, spec: ImportMap) -> Raw:
     comment = spec.comment
 
     def skip(line: str) -> bool:
-        s = line.strip()
+        s = line.strip(" \t\r")  # blank: spaces and tabs only (berthcli.io.numtext)
         return not s or (comment is not None and s.startswith(comment))
 
     if whole and all(skip(line) for line in lines):
@@ -682,11 +691,11 @@ def _read_rows(
 def _parse_cell(cell: str, lay: _Layout, row: int, canonical: str, first: bool) -> float:
     """One text cell -> float, correctly rounded; nan and inf are read (and refused later as
     not finite); anything outside :mod:`berthcli.io.numtext`'s grammar is refused here."""
-    from berthcli.io.numtext import FLOAT, NON_FINITE
+    from berthcli.io.numtext import FLOAT, NON_FINITE, strip_cell, why_not_float
 
-    work = cell.strip()
+    work = strip_cell(cell)
     if lay.quoted:
-        work = work.strip('"').strip()
+        work = strip_cell(work.strip('"'))
     name = lay.names[canonical]
     if lay.decimal == ",":
         if "." in work:
@@ -695,10 +704,12 @@ def _parse_cell(cell: str, lay: _Layout, row: int, canonical: str, first: bool) 
         work = work.replace(",", ".")
     if FLOAT.fullmatch(work) or NON_FINITE.fullmatch(work):
         return float(work)
-    what = "an empty cell" if not cell.strip() else repr(cell)
+    what = "an empty cell" if not strip_cell(cell) else repr(cell)
     hint = ""
     if "_" in work and FLOAT.fullmatch(work.replace("_", "")):
         hint = " (no '_' digit separators)"
+    elif work.strip() != work or " " in work or "\t" in work:  # other space, or one inside
+        hint = (why_not_float(work) or "").removeprefix(f"{work!r} is not a number")
     elif first and units_mod.lookup(cell.strip().strip('"')) is not None:
         hint = " (if this row holds units, set [csv] units_row in the map)"
     raise BerthError(f"{lay.src}: row {row}, {_col(name, canonical)}: {what} is not a "

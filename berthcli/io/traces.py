@@ -197,9 +197,9 @@ def read_trace(path: Path | str) -> Trace:
     The format: UTF-8 text (a BOM allowed), lines ending in LF or CRLF; row 1 names the
     columns, each once, every canonical column present (extra columns are allowed, and ignored
     once read); every later row has as many comma-separated fields as the header, each a finite
-    number in the grammar of :mod:`berthcli.io.numtext` (spaces around it allowed), no blank rows
-    between them; t strictly increasing. The sidecar: see :func:`read_meta` and
-    :func:`check_meta`.
+    number in the grammar of :mod:`berthcli.io.numtext` (spaces and tabs around it allowed, no
+    other whitespace), no blank rows between them; t strictly increasing. The sidecar: see
+    :func:`read_meta` and :func:`check_meta`.
 
     The body is parsed by numpy's typed reader when it holds only number characters (peak
     memory about 0.7x the file: the float table and its transpose); anything else is read row
@@ -330,7 +330,7 @@ def check_room(path: Path, rows: int, columns: int) -> None:
 def _read_rows(path: Path, offset: int, names: list[str], rows: int) -> np.ndarray:
     """The body parsed row by row (streaming); a BerthError names the first row and column
     at fault."""
-    from berthcli.io.numtext import FLOAT, why_not_float
+    from berthcli.io.numtext import FLOAT, strip_cell, why_not_float
 
     table = np.empty((rows, len(names)))
     with path.open("rb") as fh:
@@ -349,7 +349,7 @@ def _read_rows(path: Path, offset: int, names: list[str], rows: int) -> np.ndarr
                 raise BerthError(f"{path}: row {row}: {len(cells)} fields, but the header (row "
                                  f"1) names {len(names)} columns ({hint})")
             for j, cell in enumerate(cells):
-                text = cell.strip(" \t")
+                text = strip_cell(cell)
                 if FLOAT.fullmatch(text):
                     table[i, j] = float(text)
                     continue
@@ -403,6 +403,7 @@ def read_meta(path: Path) -> dict[str, Any]:
         raise BerthError(f"{path}: window: must be [t0, t1] in s or null, got "
                          f"{_json_kind(window)}")
     return meta
+
 
 
 def check_meta(meta: dict[str, Any], mp: Path, csv: Path, names: list[str], rows: int) -> None:

@@ -1690,12 +1690,14 @@ LISTS_HOSTILE = ("-100,0,0,0,0,0", "1,2,3", "nan,0,0,0,0,0", "inf,0,0,0,0,0", ""
 
 
 def _float_ok(text: str) -> bool:
+    """A finite number, ASCII spaces and tabs around it allowed (docs/formats.md, "Numbers")."""
+    text = text.strip(" \t")
     return bool(re.fullmatch(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", text)) \
         and math.isfinite(float(text))
 
 
 def _int_ok(text: str) -> bool:
-    return bool(re.fullmatch(r"[+-]?[0-9]+", text))
+    return bool(re.fullmatch(r"[+-]?[0-9]+", text.strip(" \t")))
 
 
 # (command, base argv, {option: kind}); the base runs quickly and succeeds

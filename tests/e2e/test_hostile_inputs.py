@@ -258,8 +258,9 @@ def test_a_bad_calibration_record_is_refused(run_cli, tmp_path, new, why):
                                      "(99.9999 s)"),
     (("fit-contact", str(MB_1MMS), "--alpha", "1_0"),
      "--alpha: '1_0' is not a number (no '_' digit separators)"),
-    (("fit-contact", str(MB_1MMS), "--alpha", " 1e-8"),
-     "--alpha: ' 1e-8' is not a number (spaces around it)"),
+    (("fit-contact", str(MB_1MMS), "--alpha", "\u00a01e-8"),
+     "--alpha: '\\xa01e-8' is not a number (it holds U+00A0 (no-break space): only spaces and "
+     "tabs may surround a number)"),
     (("calibrate", "--seed", "4294967296"), "--seed: must be <= 4294967295, got 4294967296"),
     (("calibrate", "--particles", "1" + "0" * 30), "--particles: '1000000000000000000000000000000'"
                                                    " is out of range"),

@@ -191,3 +191,77 @@ def test_a_two_body_mission_beyond_the_bound_is_refused(run_cli, tmp_path):
     res = run_cli("mission", "--scenario", m, "--out", tmp_path / "out")
     assert_user_error(res, f"{m}: [approach] leg_times: the legs and holds: t = 9e+09 s is "
                            "1.62e+06 orbits of the target from t0")
+
+
+# --------------------------------------------------------------------------------------------
+# item 6: one whitespace policy for every number read as text (docs/formats.md, "Numbers")
+# --------------------------------------------------------------------------------------------
+def cell_edited(path: Path, row: int, column: str, text: str) -> Path:
+    """mb_1mms.csv with one cell replaced (``row`` as in messages: 1 is the header)."""
+    lines = MB_1MMS.read_text().splitlines()
+    cells = lines[row - 1].split(",")
+    cells[lines[0].split(",").index(column)] = text
+    lines[row - 1] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("cell", ["\t1e-3", "1e-3 ", " \t1e-3\t "])
+def test_spaces_and_tabs_around_a_trace_cell_are_read_as_the_number(tmp_path, cell):
+    # the typed fast path and the row-by-row reader alike
+    from berthcli.io import traces
+
+    t = cell_edited(tmp_path / "t.csv", 8, "chaser_z", cell)
+    assert traces.read_trace(t).data["chaser_z"][6] == 1e-3
+    names, offset = traces._read_header(t)
+    rows = traces._read_rows(t, offset, names, 251)
+    assert rows[6, names.index("chaser_z")] == 1e-3
+
+
+@pytest.mark.parametrize(("cell", "named"), [
+    ("\u00a01e-3", "U+00A0 (no-break space)"),
+    ("1e-3\u2003", "U+2003 (em space)"),
+    ("1e-3\x0b", "U+000B (a control character)"),
+])  # fmt: skip
+def test_other_whitespace_in_a_trace_cell_is_refused_naming_it(run_cli, tmp_path, cell, named):
+    t = cell_edited(tmp_path / "t.csv", 8, "chaser_z", cell)
+    res = run_cli("fit-contact", t, "--json")
+    assert_user_error(res, f"{t}: row 8, column chaser_z: {cell!r} is not a number (it holds "
+                           f"{named}: only spaces and tabs may surround a number)")
+
+
+def test_a_command_line_number_follows_the_same_rule(run_cli, tmp_path):
+    # main refused ' 1e-8' for --alpha ("spaces around it") but read '0,\xa0600' for --times
+    res = run_cli("orbit", "propagate", "--state", "-100, 0, 0, 0, 0, 0", "--times",
+                  "0,\t600 ", "--a", " 7000", "--json")
+    assert res.code == 0, res.err
+    res = run_cli("orbit", "propagate", "--state", "-100,0,0,0,0,0", "--times", "0,\u00a0600",
+                  "--a", "7000")
+    assert_user_error(res, "--times: expected comma-separated numbers; number 2: '\\xa0600' is "
+                           "not a number (it holds U+00A0 (no-break space)")
+    res = run_cli("fit-contact", MB_1MMS, "--alpha", " 6.17e-8\t", "--json")
+    assert res.code == 0, res.err
+
+
+def test_an_imported_cell_follows_the_same_rule(run_cli, tmp_path):
+    # the importer stripped any Unicode whitespace: a no-break space was read as nothing
+    src = cell_edited(tmp_path / "src.csv", 8, "chaser_z", "1e-3\u00a0")
+    res = run_cli("import", src, "--out", tmp_path / "out.csv")
+    assert_user_error(res, f"{src}: row 8, column 'chaser_z': '1e-3\\xa0' is not a number (it "
+                           "holds U+00A0 (no-break space)")
+    spaced = cell_edited(tmp_path / "spaced.csv", 8, "chaser_z", " 1e-3\t")
+    res = run_cli("import", spaced, "--out", tmp_path / "out.csv")
+    assert res.code == 0, res.err
+
+
+def test_a_whitespace_delimited_import_splits_on_spaces_and_tabs_only(run_cli, tmp_path):
+    # str.split() took the no-break space before a number for a separator: read silently
+    lines = MB_1MMS.read_text().splitlines()
+    rows = [" ".join(line.split(",")) for line in lines]
+    rows[7] = rows[7].replace(" ", " \u00a0", 1)
+    src = tmp_path / "src.txt"
+    src.write_text("\n".join(rows) + "\n")
+    m = tmp_path / "map.toml"
+    m.write_text('[csv]\ndelimiter = "whitespace"\n')
+    res = run_cli("import", src, "--map", m, "--out", tmp_path / "out.csv")
+    assert_user_error(res, f"{src}: row 8, ", "is not a number (it holds U+00A0 (no-break space)")
