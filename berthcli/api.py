@@ -312,8 +312,12 @@ class CalibrationResult:
 
 
 def output_files(out: PathLike) -> list[Path]:
-    """What :meth:`CalibrationResult.write` writes for ``out``."""
+    """What :meth:`CalibrationResult.write` writes for ``out``; a name with no file name in it
+    (``''``, ``.``, ``/``: the history's name is made from it) is refused."""
     out = Path(out)
+    if out.name in ("", ".."):
+        raise BerthError(f"--out: {str(out)!r} names a folder, not a parameter file (give e.g. "
+                         "--out params.toml)")
     return [out, *(out.with_name(out.stem + s) for s in (".history.csv", ".convergence.png"))]
 
 

@@ -43,7 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 
 ORDERS = (1, 3, 5, 7)
-MAX_WINDOW = 101  # samples
+MAX_ORDER = max(ORDERS)  # the highest order compared, and the highest a map may give
+MAX_WINDOW = 101  # samples: the widest window compared, and the widest a map may give
 MIN_SAMPLES = 16  # below this the top quarter of the band is too few bins to measure noise
 MEDIAN_CHI2_1 = 0.4549364231195724  # median of chi-squared with one degree of freedom
 NOISE_BAND = 0.75  # share of the Nyquist frequency above which the spectrum is taken as noise

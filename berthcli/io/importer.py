@@ -326,11 +326,15 @@ def load_map(path: Path | str) -> ImportMap:
     spec.relative_floor = DEFAULT_RELATIVE_FLOOR if relative is None else relative
     t.done()
 
+    # the differentiator's own range (berthcli.fit.derivative): windows up to 101 samples and
+    # orders up to 7; order 248 over 249 samples was a scipy ValueError (NaN coefficients)
+    from berthcli.fit.derivative import MAX_ORDER, MAX_WINDOW
+
     t = root.table("derive", required=False)
-    spec.sg_window = _optional_int(t, "window", 3)
+    spec.sg_window = t.int("window", ge=3, le=MAX_WINDOW) if t.has("window") else None
     if spec.sg_window is not None and spec.sg_window % 2 == 0:
         raise t.fail("window", f"must be odd, got {spec.sg_window}")
-    spec.sg_polyorder = _optional_int(t, "polyorder", 1)
+    spec.sg_polyorder = t.int("polyorder", ge=1, le=MAX_ORDER) if t.has("polyorder") else None
     if spec.sg_window is not None and spec.sg_polyorder is not None:
         if spec.sg_polyorder >= spec.sg_window:
             raise t.fail("polyorder", f"must be less than window ({spec.sg_window})")

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from berthcli.errors import BerthError
+from berthcli.errors import BerthError, is_file
 from berthcli.io.config import (
     DEFAULT_SCENARIO,
     ParamFile,
@@ -75,10 +75,13 @@ def named_scenario(trace: Trace) -> Path | None:
     if not isinstance(recorded, str) or not recorded.endswith(".toml"):
         return None
     folder = trace.path.parent if trace.path is not None else Path.cwd()
-    for candidate in (folder / recorded, Path(recorded), folder.parent / "configs" / recorded,
-                      bundled(f"configs/{Path(recorded).name}")):
-        if candidate.is_file():
-            return candidate
+    try:  # a name no file system holds (too long, a NUL) names no scenario either
+        for candidate in (folder / recorded, Path(recorded), folder.parent / "configs" / recorded,
+                          bundled(f"configs/{Path(recorded).name}")):
+            if is_file(candidate):
+                return candidate
+    except (OSError, ValueError):
+        pass
     return None
 
 

@@ -402,8 +402,55 @@ def read_meta(path: Path) -> dict[str, Any]:
     ):
         raise BerthError(f"{path}: window: must be [t0, t1] in s or null, got "
                          f"{_json_kind(window)}")
+    for key, fields in _TYPED_RECORDS.items():
+        if key in meta:
+            _check_record(path, key, meta[key], fields)
     return meta
 
+
+_TEXT, _INT, _NUMBER, _OBJECT = "text", "an integer", "a number", "an object"
+# the records of a sidecar that berth reads, and the type of each field it reads (a field
+# may be absent; null means absent); "*" types every entry of an object by the inner dict
+_TYPED_RECORDS: dict[str, Any] = {
+    "derived": {"*": {"from": _TEXT, "window_samples": _INT, "polyorder": _INT,
+                      "r2_estimate": _NUMBER}},
+    "mapping": {"*": {"unit": _TEXT, "unit_from": _TEXT}},
+    "campaign": {"case": _TEXT, "factors": _OBJECT},
+}
+
+
+def _is(value: Any, kind: str) -> bool:
+    if kind == _TEXT:
+        return isinstance(value, str)
+    if kind == _OBJECT:
+        return isinstance(value, dict)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    return kind == _NUMBER or isinstance(value, int)
+
+
+def _check_record(path: Path, key: str, record: Any, fields: dict[str, Any]) -> None:
+    """Refuse a sidecar record of another shape than berth writes (an array for an object, a
+    number for text), naming the key: what reads it would fail on it."""
+    if record is None:
+        return
+    if not isinstance(record, dict):
+        raise BerthError(f"{path}: {key}: must be an object, got {_json_kind(record)}")
+    if "*" in fields:
+        allowed = DERIVED_KEYS if key == "derived" else COLUMNS
+        for name, entry in record.items():
+            if name not in allowed:
+                raise BerthError(f"{path}: {key}: {name!r} is not one of "
+                                 f"{', '.join(allowed)}")
+            _check_record(path, f"{key}.{name}", entry, fields["*"])
+        return
+    for name, kind in fields.items():
+        value = record.get(name)
+        if value is not None and not _is(value, kind):
+            raise BerthError(f"{path}: {key}.{name}: must be {kind}, got {_json_kind(value)}")
+
+
+DERIVED_KEYS = PEN_RATE_COLUMNS  # the columns an import may derive
 
 
 def check_meta(meta: dict[str, Any], mp: Path, csv: Path, names: list[str], rows: int) -> None:

@@ -265,3 +265,66 @@ def test_a_whitespace_delimited_import_splits_on_spaces_and_tabs_only(run_cli, t
     m.write_text('[csv]\ndelimiter = "whitespace"\n')
     res = run_cli("import", src, "--map", m, "--out", tmp_path / "out.csv")
     assert_user_error(res, f"{src}: row 8, ", "is not a number (it holds U+00A0 (no-break space)")
+
+
+# --------------------------------------------------------------------------------------------
+# item 5: tracebacks in the readers of user files
+# --------------------------------------------------------------------------------------------
+def sidecar_with(tmp_path: Path, key: str, value: object) -> Path:
+    """mb_1mms.csv and its sidecar with ``key`` set to ``value``."""
+    import json
+    import shutil
+
+    t = tmp_path / "t.csv"
+    shutil.copy(MB_1MMS, t)
+    meta = json.loads(MB_1MMS.with_name("mb_1mms.meta.json").read_text())
+    meta[key] = value
+    t.with_name("t.meta.json").write_text(json.dumps(meta))
+    return t
+
+
+@pytest.mark.parametrize(("key", "value", "why"), [
+    ("derived", [1], "derived: must be an object, got an array"),  # AttributeError
+    ("derived", {"pen_rate_sx": 5}, "derived.pen_rate_sx: must be an object, got a number"),
+    ("derived", {"pen_rate_sx": {"r2_estimate": "high"}},
+     "derived.pen_rate_sx.r2_estimate: must be a number, got text"),  # format ValueError
+    ("derived", {"pen_sx": {}}, "derived: 'pen_sx' is not one of pen_rate_sx, pen_rate_dx"),
+    ("mapping", {"fn_sx": {"unit": 3}}, "mapping.fn_sx.unit: must be text, got a number"),
+    ("campaign", {"case": ["c"]}, "campaign.case: must be text, got an array"),
+])  # fmt: skip
+def test_a_sidecar_record_of_the_wrong_shape_is_refused_naming_it(run_cli, tmp_path, key, value,
+                                                                    why):
+    t = sidecar_with(tmp_path, key, value)
+    assert_user_error(run_cli("fit-contact", t, "--json"), f"{t.with_name('t.meta.json')}: {why}")
+
+
+def test_a_sidecar_scenario_no_file_system_holds_is_no_scenario(run_cli, tmp_path):
+    # bundled() asked the file system about a 300-byte name: "File name too long", exit 2,
+    # naming configs/xxx...toml, a path the user never gave
+    t = sidecar_with(tmp_path, "scenario", {"file": "x" * 300 + ".toml"})
+    res = run_cli("fit-contact", t, "--json")
+    assert res.code == 0, res.err
+
+
+@pytest.mark.parametrize(("derive", "why"), [
+    ("window = 249\npolyorder = 248", "[derive] window: must be <= 101, got 249"),  # ValueError
+    ("window = 101\npolyorder = 100", "[derive] polyorder: must be <= 7, got 100"),
+    ("polyorder = 8", "[derive] polyorder: must be <= 7, got 8"),
+])  # fmt: skip
+def test_the_derive_rules_are_the_differentiators(run_cli, tmp_path, derive, why):
+    lines = MB_1MMS.read_text().splitlines()
+    keep = [j for j, h in enumerate(lines[0].split(",")) if not h.startswith("pen_rate")]
+    src = tmp_path / "src.csv"
+    src.write_text("\n".join(",".join(line.split(",")[j] for j in keep) for line in lines) + "\n")
+    m = tmp_path / "map.toml"
+    m.write_text(f"[derive]\n{derive}\n")
+    assert_user_error(run_cli("import", src, "--map", m, "--out", tmp_path / "o.csv"),
+                      f"{m}: {why}")
+
+
+@pytest.mark.parametrize(("out", "shown"), [("", "'.'"), (".", "'.'"), ("/", "'/'")])
+def test_calibrate_out_that_names_no_file_is_refused(run_cli, out, shown):
+    # ValueError: PosixPath('.') has an empty name
+    res = run_cli("calibrate", MB_1MMS, "--iterations", "1", "--particles", "2", "--no-polish",
+                  "--out", out)
+    assert_user_error(res, f"--out: {shown} names a folder, not a parameter file")
