@@ -123,6 +123,27 @@ def parse_factor(name: str, text: str) -> Any:
     return parse_float(text)
 
 
+def factor_problem(name: str, value: Any) -> str | None:
+    """Why ``value`` (read back from campaign.json) is no value of the factor ``name`` that a
+    design draws (None: it is one): a known factor, a finite number within its limits, a
+    direction a unit vector of 3 numbers."""
+    if name not in FACTORS:
+        return f"unknown factor; known: {', '.join(FACTORS)}"
+    if name == "direction":
+        ok = (isinstance(value, list) and len(value) == 3
+              and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value))
+        if not ok or not abs(math.hypot(*value) - 1.0) < 1e-9:
+            return f"must be a unit vector of 3 numbers, got {show(value)}"
+        return None
+    unit, lo, hi = FACTORS[name]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return f"must be a number, got {show(value)}"
+    above = value > lo if name in ("speed", "preload") else value >= lo
+    if not (math.isfinite(value) and above and value <= hi):
+        return f"must lie within [{lo:g}, {hi:g}] {unit}".rstrip() + f", got {show(value)}"
+    return None
+
+
 def _unit(vector: Any, t: Table, key: str) -> tuple[float, float, float]:
     if (not isinstance(vector, list) or len(vector) != 3
             or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in vector)):

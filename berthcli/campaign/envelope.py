@@ -16,16 +16,16 @@ a grasp offset is a condition the model is not told about.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from berthcli.campaign.design import FACTORS, parse_factor
-from berthcli.campaign.generate import CAMPAIGN_FILE, case_scenario, read_manifest
-from berthcli.errors import BerthError
+from berthcli.campaign.design import FACTORS
+from berthcli.campaign.generate import CAMPAIGN_FILE, case_scenario, checked_rows, read_record
+from berthcli.errors import BerthError, is_file, show
 from berthcli.io.config import ParamFile, Scenario, load_params, load_scenario
+from berthcli.io.traces import meta_path, sha256_file
 from berthcli.validate import HORIZONS, Model, Scores, horizon_scores, models_for, score
 
 SOURCE_LABELS = {"trace": "trace-driven", "model": "free-running"}
@@ -87,24 +87,17 @@ class Envelope:
                 "nrmse": max(scored, key=nrmse) if scored else None}
 
 
-def read_record(folder: Path) -> dict[str, Any]:
-    path = Path(folder) / CAMPAIGN_FILE
-    if not Path(folder).is_dir():
-        raise BerthError(f"DIR: {folder} is not a folder")
-    if not path.is_file():
-        raise BerthError(f"{folder}: no {CAMPAIGN_FILE}: not a campaign folder (berth campaign "
-                         "generate writes one)")
-    try:
-        record = json.loads(path.read_text(encoding="utf-8"))
-        cases = record["cases"]
-        assert isinstance(cases, list) and all("case" in c and "factors" in c for c in cases)
-    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AssertionError):
-        raise BerthError(f"{path}: not a campaign record (berth campaign generate)") from None
-    return record
+def _factors(record_factors: dict[str, Any], names: list[str]) -> dict[str, Any]:
+    """A case's factors as the design drew them (a direction as a tuple)."""
+    return {n: tuple(v) if n == "direction" else v for n, v in record_factors.items()
+            if n in names}
 
 
-def _factors(row: dict[str, str], names: list[str]) -> dict[str, Any]:
-    return {n: parse_factor(n, row[n]) for n in names if row.get(n)}
+def read_folder(folder: Path) -> tuple[dict[str, Any], dict[str, dict[str, str]]]:
+    """A campaign folder held to what generate recorded: (record, manifest rows by case);
+    :func:`berthcli.campaign.generate.read_record` and ``checked_rows``."""
+    record = read_record(folder)
+    return record, checked_rows(folder, record)
 
 
 def models_of(sc: Scenario, pf: ParamFile | None) -> list[Model]:
@@ -124,35 +117,45 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
     from berthcli.io.traces import read_trace
 
     folder = Path(folder)
-    record = read_record(folder)
+    record, rows = read_folder(folder)
     sc_path = Path(scenario) if scenario is not None else Path(record["scenario"])
-    if not sc_path.is_file():
+    if not is_file(sc_path):
         if scenario is not None:
             raise BerthError(f"--scenario: no such file: {sc_path}")
         raise BerthError(f"{folder / CAMPAIGN_FILE}: scenario: no such file: {sc_path} (the folder "
                          "was generated elsewhere? give --scenario with the scenario it was "
                          f"generated from, sha256 {str(record.get('scenario_sha256'))[:12]}…)")
+    if scenario is None and sha256_file(sc_path) != record["scenario_sha256"]:
+        raise BerthError(f"{folder / CAMPAIGN_FILE}: scenario: {sc_path} has changed since the "
+                         f"campaign was generated from it (sha256 {sha256_file(sc_path)[:12]}…, "
+                         f"recorded {record['scenario_sha256'][:12]}…); give --scenario to score "
+                         "against a scenario of your choice")
     base = load_scenario(sc_path)
     pf = param_file if param_file is not None else (
         load_params(params) if params is not None else None)
-    rows = {r["case"]: r for r in read_manifest(folder)}
     if not rows:
         raise BerthError(f"{folder}: no manifest.csv rows: generate the campaign first")
     names = [f for f in FACTORS if any(f in c["factors"] for c in record["cases"])]
+    drawn = {c["case"]: _factors(c["factors"], names) for c in record["cases"]}
     wanted = cases if cases is not None else [c["case"] for c in record["cases"]]
     free = base.geometry is not None and base.geometry.jaws is not None
     sources = ("trace", "model") if free else ("trace",)
     results, labels, warned = [], {}, []
     for name in wanted:
         row = rows.get(name)
+        factors = drawn.get(name, {})
         if row is None:
-            results.append(CaseResult(name, {}, "failed", "not generated yet"))
+            results.append(CaseResult(name, factors, "failed", "not generated yet"))
             continue
-        factors = _factors(row, names)
         if row["status"] != "ok":
             results.append(CaseResult(name, factors, "failed", row["error"]))
             continue
         trace = read_trace(folder / row["trace"])
+        own = trace.meta.get("campaign")
+        if isinstance(own, dict) and own.get("case") not in (None, name):
+            raise BerthError(f"{meta_path(folder / row['trace'])}: campaign.case: "
+                             f"{show(own.get('case'))}, but it is the sidecar of {name}'s trace "
+                             "(swapped?)")
         sc = case_scenario(base, factors)
         warned += checked(trace, sc, pf)
         result = CaseResult(name, factors, "ok")
@@ -211,8 +214,8 @@ def training_split(folder: Path | str, train: str, seed: int) -> tuple[list[str]
     import numpy as np
 
     folder = Path(folder)
-    read_record(folder)
-    ok = [r["case"] for r in read_manifest(folder) if r["status"] == "ok"]
+    _, rows = read_folder(folder)
+    ok = [name for name, r in rows.items() if r["status"] == "ok"]
     if not ok:
         raise BerthError(f"--campaign: {folder} has no finished case")
     from berthcli.io.numtext import FLOAT, NON_FINITE, strip_cell

@@ -22,9 +22,11 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import hashlib
 import io
 import json
 import math
+import re
 import secrets
 import time
 from collections.abc import Callable
@@ -34,10 +36,20 @@ from typing import Any
 
 import numpy as np
 
-from berthcli.campaign.design import Campaign, factor_text, load_campaign
-from berthcli.errors import BerthError, ComputationError
+from berthcli.campaign.design import (
+    FACTORS,
+    MAX_CASES,
+    MAX_DURATION,
+    Campaign,
+    factor_problem,
+    factor_text,
+    load_campaign,
+    parse_factor,
+)
+from berthcli.errors import BerthError, ComputationError, is_file, show
 from berthcli.io.config import Scenario, load_scenario
-from berthcli.io.traces import meta_path, sha256_file
+from berthcli.io.numtext import FLOAT
+from berthcli.io.traces import meta_path, read_json_object, sha256_file
 
 CAMPAIGN_FILE = "campaign.json"
 MANIFEST_FILE = "manifest.csv"
@@ -118,20 +130,204 @@ def manifest_header(campaign: Campaign) -> list[str]:
     return ["case", *campaign.factor_names, "status", "trace", "sha256", "wall_s", "error"]
 
 
-def read_manifest(folder: Path) -> list[dict[str, str]]:
-    """The rows of ``manifest.csv`` (empty when there is none)."""
+MANIFEST_MAX_BYTES = 64 << 20  # 10 000 cases take about 2 MiB
+RECORD_MAX_BYTES = 16 << 20
+SHA256 = re.compile(r"[0-9a-f]{64}")
+NEEDED = ("case", "status", "trace", "sha256")
+
+
+def read_manifest(folder: Path, header: list[str] | None = None) -> list[dict[str, str]]:
+    """The rows of ``manifest.csv`` (empty when there is none): every row as wide as the
+    header, naming case, status, trace and sha256, each case once (``header``: exactly these
+    columns, in this order); one BerthError line naming the row otherwise."""
     path = Path(folder) / MANIFEST_FILE
-    if not path.is_file():
+    if not is_file(path):
         return []
     try:
+        if path.stat().st_size > MANIFEST_MAX_BYTES:
+            raise BerthError(f"{path}: larger than {MANIFEST_MAX_BYTES >> 20} MiB: not a "
+                             "campaign manifest")
         with path.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.DictReader(fh))
+            table = list(csv.reader(fh))
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise BerthError(f"{path}: cannot read: {exc}") from None
-    for i, row in enumerate(rows, start=2):
-        if row.get("status") not in STATUS or not row.get("case"):
-            raise BerthError(f"{path}: row {i}: not a campaign manifest row (case, status)")
+    if not table:
+        return []
+    head = table[0]
+    if header is not None and head != header:
+        raise BerthError(f"{path}: row 1: the columns are {', '.join(head)}, not the campaign's "
+                         f"{', '.join(header)} (edited, or the manifest of another campaign?)")
+    missing = [c for c in NEEDED if c not in head]
+    if missing or len(set(head)) != len(head):
+        raise BerthError(f"{path}: row 1: not a campaign manifest header (case, ..., status, "
+                         "trace, sha256, wall_s, error)")
+    rows, seen = [], {}
+    for i, cells in enumerate(table[1:], start=2):
+        if len(cells) != len(head):
+            raise BerthError(f"{path}: row {i}: {len(cells)} fields, but the header (row 1) "
+                             f"names {len(head)} columns")
+        row = dict(zip(head, cells, strict=True))
+        if row["status"] not in STATUS or not row["case"]:
+            raise BerthError(f"{path}: row {i}: not a campaign manifest row (case, status ok "
+                             f"or failed), got status {show(row['status'])}")
+        if row["case"] in seen:
+            raise BerthError(f"{path}: row {i}: case {row['case']} appears twice (rows "
+                             f"{seen[row['case']]} and {i})")
+        seen[row["case"]] = i
+        rows.append(row)
     return rows
+
+
+def read_record(folder: Path) -> dict[str, Any]:
+    """``campaign.json`` as :func:`campaign_record` writes it, checked: the keys validate
+    reads typed, the cases named as the design names them with known factors in range, and
+    the fingerprint that of its scenario_sha256, duration and cases (an edited record is
+    refused). One BerthError line naming the key otherwise."""
+    folder = Path(folder)
+    path = folder / CAMPAIGN_FILE
+    if not folder.is_dir():
+        raise BerthError(f"DIR: {folder} is not a folder")
+    if not is_file(path):
+        raise BerthError(f"{folder}: no {CAMPAIGN_FILE}: not a campaign folder (berth campaign "
+                         "generate writes one)")
+    inside(folder, path)
+    record = read_json_object(path, "a campaign record", RECORD_MAX_BYTES)
+
+    def fail(key: str, why: str) -> BerthError:
+        return BerthError(f"{path}: {key}: {why} (berth campaign generate writes it; edited?)")
+
+    for key in ("scenario", "scenario_sha256", "fingerprint"):
+        if not isinstance(record.get(key), str):
+            raise fail(key, f"must be text, got {show(record.get(key))}")
+    for key in ("scenario_sha256", "fingerprint"):
+        if not SHA256.fullmatch(record[key]):
+            raise fail(key, f"must be a sha256 (64 hex digits), got {show(record[key])}")
+    duration = record.get("duration")
+    if isinstance(duration, bool) or not isinstance(duration, int | float) or not (
+            0 < duration <= MAX_DURATION):
+        raise fail("duration", f"must be a number of seconds in (0, {MAX_DURATION:g}], got "
+                               f"{show(duration)}")
+    cases = record.get("cases")
+    if not isinstance(cases, list) or not 0 < len(cases) <= MAX_CASES:
+        raise fail("cases", f"must be a list of 1 to {MAX_CASES} cases, got {show(cases)}")
+    width = max(3, len(str(len(cases) - 1)))
+    names = None
+    for i, case in enumerate(cases):
+        key = f"cases[{i}]"
+        expected = f"case_{i:0{width}d}"
+        if not isinstance(case, dict) or case.get("case") != expected:
+            got = case.get("case") if isinstance(case, dict) else case
+            raise fail(key, f"must be the case {expected} of the design, got {show(got)}")
+        if case.get("trace") != f"{expected}.csv":
+            raise fail(f"{key}.trace", f"must be {expected}.csv, got {show(case.get('trace'))}")
+        factors = case.get("factors")
+        if not isinstance(factors, dict) or not factors:
+            raise fail(f"{key}.factors", f"must be an object of factors, got {show(factors)}")
+        if names is None:
+            names = list(factors)
+        if sorted(factors) != sorted(names):
+            raise fail(f"{key}.factors", f"names {', '.join(factors)}, the first case "
+                                         f"{', '.join(names)}")
+        for name, value in factors.items():
+            why = factor_problem(name, value)
+            if why is not None:
+                raise fail(f"{key}.factors.{name}", why)
+    fingerprint = hashlib.sha256(json.dumps(
+        {"scenario": record["scenario_sha256"], "duration": duration,
+         "cases": [c["factors"] for c in cases]}, sort_keys=True).encode()).hexdigest()
+    if fingerprint != record["fingerprint"]:
+        raise fail("fingerprint", "does not match the record's scenario_sha256, duration and "
+                                  "cases")
+    return record
+
+
+def inside(folder: Path, path: Path) -> None:
+    """Refuse a file of a campaign folder that lies outside it (a symlink out, ``..``)."""
+    try:
+        real, root = path.resolve(), Path(folder).resolve()
+    except (OSError, RuntimeError) as exc:  # a symlink loop
+        raise BerthError(f"{path}: cannot resolve: {exc}") from None
+    if real.parent != root:
+        raise BerthError(f"{path}: lies outside the campaign folder {folder} (it resolves to "
+                         f"{real}); a campaign's files are its own")
+
+
+def checked_rows(folder: Path, record: dict[str, Any]) -> dict[str, dict[str, str]]:
+    """The manifest rows of a checked record (:func:`read_record`), each held to what
+    :func:`generate` writes: a case of the record with its factors; an ok row with the trace
+    ``<case>.csv`` inside the folder whose sha256 is the one recorded; a failed row with its
+    error and no trace; no trace without its row. One BerthError line naming the row
+    otherwise."""
+    folder = Path(folder)
+    cases = {c["case"]: c["factors"] for c in record["cases"]}
+    factor_names = [f for f in FACTORS if f in record["cases"][0]["factors"]]
+    header = ["case", *factor_names, "status", "trace", "sha256", "wall_s", "error"]
+    path = folder / MANIFEST_FILE
+    if is_file(path):
+        inside(folder, path)
+    rows: dict[str, dict[str, str]] = {}
+    for i, row in enumerate(read_manifest(folder, header), start=2):
+        name = row["case"]
+        at = f"{path}: row {i} ({name})"
+        if name not in cases:
+            raise BerthError(f"{path}: row {i}: case {show(name)} is not a case of "
+                             f"{CAMPAIGN_FILE} (renamed?)")
+        for f in factor_names:
+            try:
+                value = parse_factor(f, row[f])
+            except ValueError as exc:
+                raise BerthError(f"{at}, column {f}: {exc}") from None
+            recorded = cases[name][f]
+            if value != (tuple(recorded) if f == "direction" else recorded):
+                raise BerthError(f"{at}, column {f}: {row[f]} but {CAMPAIGN_FILE} records "
+                                 f"{factor_text(f, recorded)} (edited?)")
+        wall = row["wall_s"].strip(" \t")
+        if not (FLOAT.fullmatch(wall) or wall == "nan"):
+            raise BerthError(f"{at}, column wall_s: {show(row['wall_s'])} is not a number")
+        if row["status"] == "failed":  # generate records why, and removes a stale trace
+            if row["trace"] or row["sha256"] or not row["error"].strip():
+                raise BerthError(f"{at}: a failed case has an error and no trace, but the row "
+                                 f"has trace {show(row['trace'])}, sha256 "
+                                 f"{show(row['sha256'])}, error {show(row['error'])} (edited?)")
+            if is_file(folder / f"{name}.csv"):
+                raise BerthError(f"{at}: the case failed, yet {name}.csv is in the folder "
+                                 "(generate removes the trace of a failed case; edited?)")
+        else:
+            check_trace(folder, at, name, row)
+        rows[name] = row
+    for name in cases:
+        if name not in rows and is_file(folder / f"{name}.csv"):
+            raise BerthError(f"{path}: no row for {name}, yet {name}.csv is in the folder (a "
+                             "row dropped, or a generate interrupted between the two: run berth "
+                             "campaign generate again)")
+    return rows
+
+
+def check_trace(folder: Path, at: str, name: str, row: dict[str, str]) -> None:
+    """An ok row's trace: ``<case>.csv``, inside the folder (its sidecar too), with the sha256
+    the row records."""
+    trace = f"{name}.csv"
+    if row["trace"] != trace:
+        raise BerthError(f"{at}, column trace: {show(row['trace'])}, but the case's trace is "
+                         f"{trace} in the campaign folder (edited?)")
+    if not SHA256.fullmatch(row["sha256"]):
+        raise BerthError(f"{at}, column sha256: {show(row['sha256'])} is not a sha256 (64 hex "
+                         "digits)")
+    path = folder / trace
+    if not is_file(path):
+        raise BerthError(f"{at}: {path} is missing (moved or deleted? run berth campaign "
+                         "generate again)")
+    inside(folder, path)
+    if is_file(meta_path(path)) or meta_path(path).is_symlink():
+        inside(folder, meta_path(path))
+    try:
+        digest = sha256_file(path)
+    except OSError as exc:
+        raise BerthError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if digest != row["sha256"]:
+        raise BerthError(f"{at}: {trace} has sha256 {digest[:12]}..., the manifest records "
+                         f"{row['sha256'][:12]}... (the trace changed after berth campaign "
+                         "generate wrote it; run generate again to remake it)")
 
 
 def manifest_text(campaign: Campaign, rows: dict[str, dict[str, str]]) -> str:
@@ -176,10 +372,7 @@ def check_folder(out: Path, fingerprint: str) -> None:
     if not record.is_file():
         raise BerthError(f"--out: {out} is not empty and holds no {CAMPAIGN_FILE}: not a campaign "
                          "folder; give a new or empty folder")
-    try:
-        old = json.loads(record.read_text(encoding="utf-8")).get("fingerprint")
-    except (OSError, UnicodeDecodeError, ValueError, AttributeError) as exc:
-        raise BerthError(f"{record}: cannot read: {exc}") from None
+    old = read_json_object(record, "a campaign record", RECORD_MAX_BYTES).get("fingerprint")
     if old != fingerprint:
         raise BerthError(f"--out: {out} holds another campaign (its {CAMPAIGN_FILE} has a "
                          "different design, scenario or duration); give another folder")

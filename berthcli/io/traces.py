@@ -360,38 +360,11 @@ def _read_rows(path: Path, offset: int, names: list[str], rows: int) -> np.ndarr
 
 def read_meta(path: Path) -> dict[str, Any]:
     """Read a ``.meta.json`` sidecar: a UTF-8 JSON object of at most 16 MiB, nested at most 64
-    deep, every number finite; the keys berth reads are typed (``generator``, ``engine``,
-    ``engine_version``: text; ``window``: two numbers or null)."""
+    deep, every number finite (:func:`read_json_object`); the keys berth reads are typed
+    (``generator``, ``engine``, ``engine_version``: text; ``window``: two numbers or null; the
+    records ``derived``, ``mapping``, ``campaign``: the shape berth writes)."""
     path = Path(path)
-    try:
-        size = path.stat().st_size
-        if size > META_MAX_BYTES:
-            raise BerthError(f"{path}: {size / 2**20:.0f} MiB; a meta sidecar holds at most "
-                             f"{META_MAX_BYTES >> 20} MiB of provenance")
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise BerthError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    if raw.startswith((b"\xff\xfe", b"\xfe\xff")) or raw[1:2] == b"\x00":
-        raise BerthError(f"{path}: UTF-16 or UTF-32 text; a meta sidecar is UTF-8 JSON")
-    try:
-        text = raw.decode("utf-8").removeprefix("\ufeff")
-    except UnicodeDecodeError as exc:
-        raise BerthError(f"{path}: not UTF-8 text (byte {exc.start + 1}); a meta sidecar is "
-                         "UTF-8 JSON") from None
-    try:
-        meta = json.loads(text, parse_constant=_json_constant, parse_float=_json_float,
-                          parse_int=_json_int)
-    except _MetaValueError as exc:
-        raise BerthError(f"{path}: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise BerthError(f"{path}: not valid JSON: {exc}") from None
-    except RecursionError:
-        raise BerthError(f"{path}: nested more than {META_MAX_DEPTH} levels deep") from None
-    if not isinstance(meta, dict):
-        raise BerthError(f"{path}: a meta sidecar is a JSON object, got {_json_kind(meta)}")
-    depth = _depth(meta)
-    if depth > META_MAX_DEPTH:
-        raise BerthError(f"{path}: nested {depth} levels deep (at most {META_MAX_DEPTH})")
+    meta = read_json_object(path, "a meta sidecar")
     for key in ("generator", "engine", "engine_version"):
         if key in meta and not isinstance(meta[key], str):
             raise BerthError(f"{path}: {key}: must be text, got {_json_kind(meta[key])}")
@@ -451,6 +424,42 @@ def _check_record(path: Path, key: str, record: Any, fields: dict[str, Any]) -> 
 
 
 DERIVED_KEYS = PEN_RATE_COLUMNS  # the columns an import may derive
+
+
+def read_json_object(path: Path, what: str, max_bytes: int = META_MAX_BYTES) -> dict[str, Any]:
+    """A JSON object that berth wrote and a user may have edited (``what``: "a meta sidecar",
+    "a campaign record"): UTF-8, at most ``max_bytes``, nested at most 64 deep, every number
+    finite and every integer within the float range; one BerthError line otherwise."""
+    try:
+        size = path.stat().st_size
+        if size > max_bytes:
+            raise BerthError(f"{path}: {size / 2**20:.0f} MiB; {what} holds at most "
+                             f"{max_bytes >> 20} MiB")
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise BerthError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")) or raw[1:2] == b"\x00":
+        raise BerthError(f"{path}: UTF-16 or UTF-32 text; {what} is UTF-8 JSON")
+    try:
+        text = raw.decode("utf-8").removeprefix("\ufeff")
+    except UnicodeDecodeError as exc:
+        raise BerthError(f"{path}: not UTF-8 text (byte {exc.start + 1}); {what} is UTF-8 "
+                         "JSON") from None
+    try:
+        obj = json.loads(text, parse_constant=_json_constant, parse_float=_json_float,
+                         parse_int=_json_int)
+    except _MetaValueError as exc:
+        raise BerthError(f"{path}: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise BerthError(f"{path}: not valid JSON: {exc}") from None
+    except RecursionError:
+        raise BerthError(f"{path}: nested more than {META_MAX_DEPTH} levels deep") from None
+    if not isinstance(obj, dict):
+        raise BerthError(f"{path}: {what} is a JSON object, got {_json_kind(obj)}")
+    depth = _depth(obj)
+    if depth > META_MAX_DEPTH:
+        raise BerthError(f"{path}: nested {depth} levels deep (at most {META_MAX_DEPTH})")
+    return obj
 
 
 def check_meta(meta: dict[str, Any], mp: Path, csv: Path, names: list[str], rows: int) -> None:

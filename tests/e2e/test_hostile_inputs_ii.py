@@ -328,3 +328,170 @@ def test_calibrate_out_that_names_no_file_is_refused(run_cli, out, shown):
     res = run_cli("calibrate", MB_1MMS, "--iterations", "1", "--particles", "2", "--no-polish",
                   "--out", out)
     assert_user_error(res, f"--out: {shown} names a folder, not a parameter file")
+
+
+# --------------------------------------------------------------------------------------------
+# items 5 and 6: a campaign folder is held to what berth campaign generate recorded
+# --------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def campaign_folder(tmp_path_factory):
+    """A 3-case campaign of 5 ms each, generated once: (campaign TOML, folder)."""
+    pytest.importorskip("mujoco")
+    pytest.importorskip("distributed")
+    from berthcli import api
+
+    root = tmp_path_factory.mktemp("campaign")
+    toml = root / "campaign.toml"
+    toml.write_text(f'scenario = "{bundled("configs/paper_3mms.toml")}"\ndesign = "grid"\n'
+                    "seed = 7\nduration = 0.005\n[factors]\nspeed = [0.001, 0.003, 0.005]\n"
+                    "preload = [150.0]\n")
+    api.campaign_generate(toml, root / "camp", workers=1)
+    return toml, root / "camp"
+
+
+def edited(campaign_folder, tmp_path: Path) -> Path:
+    import shutil
+
+    folder = tmp_path / "camp"
+    shutil.copytree(campaign_folder[1], folder)
+    return folder
+
+
+def manifest_lines(folder: Path) -> list[str]:
+    return (folder / "manifest.csv").read_text().splitlines()
+
+
+def write_manifest(folder: Path, lines: list[str]) -> None:
+    (folder / "manifest.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_an_unedited_campaign_is_scored(run_cli, campaign_folder, tmp_path):
+    import json
+
+    folder = edited(campaign_folder, tmp_path)
+    res = run_cli("campaign", "validate", folder, "--json")
+    assert res.code == 0, res.err
+    cases = json.loads(res.out)["cases"]
+    assert [c["status"] for c in cases] == ["ok"] * 3
+
+
+def test_manifest_edits_are_refused_naming_row_and_column(run_cli, campaign_folder, tmp_path):
+    folder = edited(campaign_folder, tmp_path)
+    m = folder / "manifest.csv"
+    lines = manifest_lines(folder)
+    edits = {
+        # ValueError: could not convert string to float: 'fast'
+        "fast": ([lines[0], lines[1].replace("case_000,0.001", "case_000,fast"), *lines[2:]],
+                 f"{m}: row 2 (case_000), column speed: 'fast' is not a number"),
+        # scored at the edited speed without a word
+        "speed": ([lines[0], lines[1].replace("case_000,0.001", "case_000,0.002"), *lines[2:]],
+                  f"{m}: row 2 (case_000), column speed: 0.002 but campaign.json records 0.001"),
+        # KeyError: 'case_00x'
+        "renamed": ([lines[0], lines[1].replace("case_000,", "case_00x,", 1), *lines[2:]],
+                    f"{m}: row 2: case 'case_00x' is not a case of campaign.json (renamed?)"),
+        "duplicated": ([lines[0], lines[1], lines[1], *lines[3:]],
+                       f"{m}: row 3: case case_000 appears twice (rows 2 and 3)"),
+        "dropped": ([lines[0], *lines[2:]], f"{m}: no row for case_000, yet case_000.csv is in "
+                                            "the folder"),
+        "sha256": ([lines[0], lines[1].replace(lines[1].split(",")[5], "0" * 64), *lines[2:]],
+                   f"{m}: row 2 (case_000): case_000.csv has sha256 "),
+        "outside": ([lines[0], lines[1].replace(",case_000.csv,", ",../x.csv,"), *lines[2:]],
+                    f"{m}: row 2 (case_000), column trace: '../x.csv', but the case's trace is "
+                    "case_000.csv in the campaign folder"),
+        "failed": ([lines[0], lines[1].replace(",ok,", ",failed,"), *lines[2:]],
+                   f"{m}: row 2 (case_000): a failed case has an error and no trace"),
+        "width": ([lines[0], lines[1] + ",extra", *lines[2:]],
+                  f"{m}: row 2: 9 fields, but the header (row 1) names 8 columns"),
+    }
+    for name, (new, why) in edits.items():
+        write_manifest(folder, new)
+        res = run_cli("campaign", "validate", folder, "--json")
+        assert_user_error(res, why)
+        assert res.err.startswith("berth: error: "), name
+    write_manifest(folder, lines)
+    assert run_cli("campaign", "validate", folder, "--json").code == 0
+
+
+def test_a_trace_changed_or_linked_from_outside_is_refused(run_cli, campaign_folder, tmp_path):
+    folder = edited(campaign_folder, tmp_path)
+    trace = folder / "case_001.csv"
+    original = trace.read_bytes()
+    lines = trace.read_text().splitlines()
+    lines[5] = lines[5].replace("0.", "1.", 1)
+    trace.write_text("\n".join(lines) + "\n")  # still a valid trace, another one
+    res = run_cli("campaign", "validate", folder, "--json")
+    assert_user_error(res, f"{folder / 'manifest.csv'}: row 3 (case_001): case_001.csv has "
+                           "sha256 ", "the trace changed after berth campaign generate wrote it")
+    outside = tmp_path / "elsewhere.csv"
+    outside.write_bytes(original)
+    trace.unlink()
+    trace.symlink_to(outside)  # the same bytes, from outside the folder
+    res = run_cli("campaign", "validate", folder, "--json")
+    assert_user_error(res, f"{trace}: lies outside the campaign folder {folder} (it resolves "
+                           f"to {outside})")
+
+
+def test_a_swapped_sidecar_is_refused(run_cli, campaign_folder, tmp_path):
+    import shutil
+
+    folder = edited(campaign_folder, tmp_path)
+    shutil.copy(folder / "case_000.meta.json", folder / "case_001.meta.json")
+    res = run_cli("campaign", "validate", folder, "--json")
+    assert_user_error(res, f"{folder / 'case_001.meta.json'}: campaign.case: 'case_000', but it "
+                           "is the sidecar of case_001's trace")
+
+
+@pytest.mark.parametrize(("edit", "why"), [
+    (lambda r: r.update(notes="edited by hand") or r, None),  # a key validate does not read
+    (lambda r: r["cases"][1]["factors"].update(speed=0.004) or r,
+     "fingerprint: does not match the record's scenario_sha256, duration and cases"),
+    (lambda r: r["cases"][1].update(case="case_009") or r,
+     "cases[1]: must be the case case_001 of the design, got 'case_009'"),
+    (lambda r: r.update(duration=1e300) or r, "duration: must be a number of seconds in (0, 10]"),
+    (lambda r: r.update(cases={}) or r, "cases: must be a list of 1 to 10000 cases"),
+    (lambda r: r["cases"][0]["factors"].update(speed="fast") or r,
+     "cases[0].factors.speed: must be a number, got 'fast'"),
+])  # fmt: skip
+def test_campaign_json_edits_are_refused_naming_the_key(run_cli, campaign_folder, tmp_path, edit,
+                                                       why):
+    import json
+
+    folder = edited(campaign_folder, tmp_path)
+    record = folder / "campaign.json"
+    record.write_text(json.dumps(edit(json.loads(record.read_text()))))
+    res = run_cli("campaign", "validate", folder, "--json")
+    if why is None:
+        assert res.code == 0, res.err
+    else:
+        assert_user_error(res, f"{record}: {why}")
+
+
+def test_a_deeply_nested_campaign_json_is_one_line(run_cli, campaign_folder, tmp_path):
+    # RecursionError, in validate and in a generate re-run alike
+    folder = edited(campaign_folder, tmp_path)
+    record = folder / "campaign.json"
+    record.write_text(record.read_text().rstrip()[:-1] + ', "x": ' + "[" * 100_000
+                      + "]" * 100_000 + "}")
+    assert_user_error(run_cli("campaign", "validate", folder),
+                      f"{record}: nested more than 64 levels deep")
+    assert_user_error(run_cli("campaign", "generate", campaign_folder[0], "--out", folder,
+                              "--workers", "1"), f"{record}: nested more than 64 levels deep")
+
+
+def test_a_scenario_changed_since_generation_is_refused(run_cli, campaign_folder, tmp_path):
+    import json
+    import shutil
+
+    folder = edited(campaign_folder, tmp_path)
+    record = folder / "campaign.json"
+    data = json.loads(record.read_text())
+    shutil.copytree(Path(data["scenario"]).parent, tmp_path / "configs")  # its params beside
+    scenario = tmp_path / "configs" / "paper_3mms.toml"
+    data["scenario"] = str(scenario)  # a key outside the fingerprint: the path may move
+    record.write_text(json.dumps(data))
+    assert run_cli("campaign", "validate", folder, "--json").code == 0
+    scenario.write_text(scenario.read_text() + "\n# edited\n")
+    res = run_cli("campaign", "validate", folder, "--json")
+    assert_user_error(res, f"{record}: scenario: {scenario} has changed since the campaign was "
+                           "generated from it")
+    assert run_cli("campaign", "validate", folder, "--scenario", scenario, "--json").code == 0
