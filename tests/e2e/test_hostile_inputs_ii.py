@@ -51,16 +51,24 @@ def assert_one_line(proc: subprocess.CompletedProcess, code: int, *fragments: st
 # --------------------------------------------------------------------------------------------
 # item 4: resource limits
 # --------------------------------------------------------------------------------------------
-def test_blas_runs_one_thread_unless_the_environment_says_otherwise():
-    # each OpenBLAS thread maps a 32 MiB buffer at load and retries a failed one for ever
+def test_blas_runs_one_thread_under_a_memory_limit_unless_told_otherwise():
+    # each OpenBLAS thread maps a 32 MiB buffer at load and retries a failed one for ever;
+    # without a limit the default stays (the shipped calibrations' last bits depend on it)
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS",
                                                             "MKL_NUM_THREADS")}
-    code = "import os, berthcli; print(os.environ['OPENBLAS_NUM_THREADS'])"
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert out.stdout.strip() == "1", out.stderr
-    env["OPENBLAS_NUM_THREADS"] = "3"
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert out.stdout.strip() == "3"
+    code = "import os, berthcli; print(os.environ.get('OPENBLAS_NUM_THREADS'))"
+
+    def child(limit: bool, **extra: str) -> str:
+        def preexec() -> None:
+            if limit:
+                resource.setrlimit(resource.RLIMIT_AS, (8 << 30, 8 << 30))
+
+        return subprocess.run([sys.executable, "-c", code], env={**env, **extra},
+                              capture_output=True, text=True, preexec_fn=preexec).stdout.strip()
+
+    assert child(limit=True) == "1"
+    assert child(limit=True, OPENBLAS_NUM_THREADS="3") == "3"
+    assert child(limit=False) == "None"
 
 
 @pytest.mark.parametrize("args", [
