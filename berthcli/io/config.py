@@ -113,6 +113,12 @@ class CalibrationSettings:
     polish: bool
 
 
+#: The largest arm parameter a calibration may search: beyond it the explicit kernel's step falls
+#: below its work budget's 1e-8 s ("too stiff", measured from ~1e11 1/s), and from ~1e150 the
+#: products of parameters overflow (scale = 1e300 ran into numpy overflow, 1e308 into pyswarms'
+#: OverflowError); the bundled searches reach 2e5 (paper) and 1e8 (extended).
+MAX_SEARCH_VALUE = 1e12
+_TOO_STIFF = "no arm is that stiff, and the explicit kernel could not integrate it"
 EXTENDED_GROUPS = tuple(TOML_GROUPS["extended"])  # K_t, C_t, K_r, C_r: [extended] keys
 MATRIX_GROUPS = tuple(TOML_GROUPS["matrix"])  # K_scale, C_scale: arm = "matrix"
 GRASP_GROUPS = tuple(TOML_GROUPS["grasp"])  # K_g, C_g
@@ -286,8 +292,14 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
     for i, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
         if not lo < hi:
             raise cal.fail(f"upper[{i}]", f"must be greater than lower[{i}] = {lo:g}, got {hi:g}")
+    scale = cal.float("scale", 1e5, gt=0.0)
+    top = scale * max(upper)
+    if not top <= MAX_SEARCH_VALUE:
+        raise cal.fail("scale" if cal.has("scale") else "upper",
+                       f"the search reaches scale x upper = {top:.3g} (N/m, N s/m); at most "
+                       f"{MAX_SEARCH_VALUE:g}: {_TOO_STIFF}")
     calibration = CalibrationSettings(
-        scale=cal.float("scale", 1e5, gt=0.0),
+        scale=scale,
         lower=lower,
         upper=upper,
         particles=cal.int("particles", 60, ge=2, le=MAX_PARTICLES),
@@ -364,6 +376,8 @@ def _read_extended(t: Table, geometry: Geometry | None) -> ExtendedSettings:
         lo, hi = b.vector(g, 2, gt=0.0)
         if not lo < hi:
             raise b.fail(g, f"lower bound {lo:g} must be below the upper bound {hi:g}")
+        if not hi <= MAX_SEARCH_VALUE:
+            raise b.fail(g, f"upper bound {hi:g} is beyond {MAX_SEARCH_VALUE:g}: {_TOO_STIFF}")
         bounds[g] = (lo, hi)
     for g in EXTENDED_GROUPS:  # a diagonal arm's bounds may stay beside a matrix arm's
         if b.has(g) and g not in bounds:

@@ -503,3 +503,34 @@ def test_a_scenario_changed_since_generation_is_refused(run_cli, campaign_folder
     assert_user_error(res, f"{record}: scenario: {scenario} has changed since the campaign was "
                            "generated from it")
     assert run_cli("campaign", "validate", folder, "--scenario", scenario, "--json").code == 0
+
+
+# --------------------------------------------------------------------------------------------
+# item 6: a calibration search that no kernel could integrate
+# --------------------------------------------------------------------------------------------
+def scenario_with(tmp_path: Path, old: str, new: str) -> Path:
+    """configs/paper_1mms.toml with one line replaced, its relative paths made absolute."""
+    source = bundled("configs/paper_1mms.toml")
+    text = source.read_text()
+    assert old in text, old
+    text = text.replace(old, new)
+    for rel in ("../reference_data/", "calibrated_"):
+        text = text.replace(f'"{rel}', f'"{source.parent / rel}')
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(("scale", "shown"), [("1e300", "2e+300"), ("1e308", "inf")])
+def test_a_calibration_scale_beyond_any_arm_is_refused(run_cli, tmp_path, scale, shown):
+    # 1e308: OverflowError in pyswarms' swarm generator; 1e300: numpy overflow warnings
+    s = scenario_with(tmp_path, "scale = 1.0e5", f"scale = {scale}")
+    res = run_cli("calibrate", MB_1MMS, "--scenario", s, "--iterations", "2", "--particles", "4")
+    assert_user_error(res, f"{s}: [calibration] scale: the search reaches scale x upper = "
+                           f"{shown} (N/m, N s/m); at most 1e+12")
+
+
+def test_extended_bounds_beyond_any_arm_are_refused(run_cli, tmp_path):
+    s = scenario_with(tmp_path, "K_t = [1.0e3, 1.0e7]", "K_t = [1.0e3, 1.0e300]")
+    res = run_cli("calibrate", MB_1MMS, "--scenario", s, "--iterations", "2", "--particles", "4")
+    assert_user_error(res, f"{s}: [extended.bounds] K_t: upper bound 1e+300 is beyond 1e+12")
