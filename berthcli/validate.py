@@ -544,8 +544,6 @@ def convergence_history(
     ``berth calibrate`` beside the file): (history, its path, warnings). (None, None, []) when
     the file records none; a named history that is missing is a warning, not an error, since
     it only feeds one figure."""
-    from berthcli.report.calibration import read_history
-
     record = pf.other.get("calibration") if pf is not None else None
     if not isinstance(record, dict) or not isinstance(record.get("history"), str):
         return None, None, []
@@ -554,13 +552,51 @@ def convergence_history(
     if not is_file(path):
         return None, None, [f"{pf.path}: [calibration] history {path} not found; the report "
                             "has no convergence figure"]
+    return read_history(path), path, []
+
+
+HISTORY_HEADER = ["iteration", "best_cost", "mean_pbest_cost"]
+HISTORY_MAX_BYTES = 64 << 20  # a million iterations take about 45 MiB
+
+
+def read_history(path: Path) -> np.ndarray:
+    """(iterations, 3) array of a PSO history CSV as ``berth calibrate`` writes it
+    (:func:`berthcli.report.calibration.history_csv`): the header iteration, best_cost,
+    mean_pbest_cost, then one row per iteration 1, 2, ... with two finite costs >= 0 in
+    :mod:`berthcli.io.numtext`'s grammar. One BerthError line naming the row otherwise (numpy's
+    reader took nan, inf and negative costs, warned raw on an empty file, and stopped at a
+    UnicodeDecodeError)."""
+    import csv
+
+    from berthcli.io.numtext import parse_float, parse_int
+
+    what = "not a convergence history"
     try:
-        history = read_history(path)
-    except ValueError as exc:
-        raise BerthError(f"{path}: not a convergence history: {exc}") from None
-    if history.ndim != 2 or history.shape[1] != 3 or history.shape[0] == 0:
-        raise BerthError(f"{path}: not a convergence history (iteration,best_cost,mean_pbest_cost)")
-    return history, path, []
+        if path.stat().st_size > HISTORY_MAX_BYTES:
+            raise BerthError(f"{path}: {what}: larger than {HISTORY_MAX_BYTES >> 20} MiB")
+        with path.open(newline="", encoding="utf-8") as fh:
+            table = list(csv.reader(fh))
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise BerthError(f"{path}: {what}: {exc}") from None
+    if not table or [h.strip(" \t") for h in table[0]] != HISTORY_HEADER:
+        raise BerthError(f"{path}: {what}: row 1 must be {','.join(HISTORY_HEADER)}")
+    if len(table) < 2:
+        raise BerthError(f"{path}: {what}: no iterations after the header")
+    out = np.empty((len(table) - 1, 3))
+    for i, cells in enumerate(table[1:], start=2):
+        if len(cells) != 3:
+            raise BerthError(f"{path}: {what}: row {i}: {len(cells)} fields, expected 3")
+        try:
+            n = parse_int(cells[0])
+            costs = [parse_float(c) for c in cells[1:]]
+        except ValueError as exc:
+            raise BerthError(f"{path}: {what}: row {i}: {exc}") from None
+        if n != i - 1:
+            raise BerthError(f"{path}: {what}: row {i}: iteration {n}, expected {i - 1}")
+        if min(costs) < 0:
+            raise BerthError(f"{path}: {what}: row {i}: a cost below 0 ({min(costs):g})")
+        out[i - 2] = (n, *costs)
+    return out
 
 
 def validate(

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from berthcli.campaign.design import (
+    DESIGNS,
     FACTORS,
     MAX_CASES,
     MAX_DURATION,
@@ -232,6 +233,7 @@ def read_record(folder: Path) -> dict[str, Any]:
             why = factor_problem(name, value)
             if why is not None:
                 raise fail(f"{key}.factors.{name}", why)
+    _check_design(record, names or [], fail)
     fingerprint = hashlib.sha256(json.dumps(
         {"scenario": record["scenario_sha256"], "duration": duration,
          "cases": [c["factors"] for c in cases]}, sort_keys=True).encode()).hexdigest()
@@ -239,6 +241,35 @@ def read_record(folder: Path) -> dict[str, Any]:
         raise fail("fingerprint", "does not match the record's scenario_sha256, duration and "
                                   "cases")
     return record
+
+
+def _check_design(record: dict[str, Any], names: list[str], fail: Callable) -> None:
+    """The record's design and factors (which the envelope report reads: the grid's axes, a
+    direction's index), consistent with its cases."""
+    if record.get("design") not in DESIGNS:
+        raise fail("design", f"must be one of {', '.join(DESIGNS)}, got "
+                             f"{show(record.get('design'))}")
+    if not isinstance(record.get("campaign", ""), str):
+        raise fail("campaign", f"must be text, got {show(record.get('campaign'))}")
+    top = record.get("factors")
+    if not isinstance(top, dict) or sorted(top) != sorted(names):
+        raise fail("factors", f"must name the cases' factors {', '.join(names)}, got {show(top)}")
+    for name, values in top.items():
+        if not isinstance(values, list) or not values:
+            raise fail(f"factors.{name}", f"must be a non-empty list, got {show(values)}")
+        for v in values:
+            why = factor_problem(name, v)
+            if why is not None:
+                raise fail(f"factors.{name}", why)
+        ranged = record["design"] != "grid" and name != "direction"
+        if ranged and len(values) != 2:
+            raise fail(f"factors.{name}", f"must be [low, high], got {show(values)}")
+        for i, case in enumerate(record["cases"]):
+            v = case["factors"][name]
+            inside_it = values[0] <= v <= values[1] if ranged else v in values
+            if not inside_it:
+                raise fail(f"cases[{i}].factors.{name}", f"{show(v)} is not of the design's "
+                                                         f"factors.{name} {show(values)}")
 
 
 def inside(folder: Path, path: Path) -> None:

@@ -451,7 +451,7 @@ def test_a_swapped_sidecar_is_refused(run_cli, campaign_folder, tmp_path):
 
 @pytest.mark.parametrize(("edit", "why"), [
     (lambda r: r.update(notes="edited by hand") or r, None),  # a key validate does not read
-    (lambda r: r["cases"][1]["factors"].update(speed=0.004) or r,
+    (lambda r: r["cases"][1]["factors"].update(speed=0.005) or r,
      "fingerprint: does not match the record's scenario_sha256, duration and cases"),
     (lambda r: r["cases"][1].update(case="case_009") or r,
      "cases[1]: must be the case case_001 of the design, got 'case_009'"),
@@ -459,6 +459,11 @@ def test_a_swapped_sidecar_is_refused(run_cli, campaign_folder, tmp_path):
     (lambda r: r.update(cases={}) or r, "cases: must be a list of 1 to 10000 cases"),
     (lambda r: r["cases"][0]["factors"].update(speed="fast") or r,
      "cases[0].factors.speed: must be a number, got 'fast'"),
+    # the envelope report indexes the design's factors: a KeyError / ValueError in the report
+    (lambda r: r["factors"].update(speed=[0.001]) or r,
+     "cases[1].factors.speed: 0.003 is not of the design's factors.speed [0.001]"),
+    (lambda r: r.update(design="lhs") or r,
+     "factors.speed: must be [low, high], got [0.001, 0.003, 0.005]"),
 ])  # fmt: skip
 def test_campaign_json_edits_are_refused_naming_the_key(run_cli, campaign_folder, tmp_path, edit,
                                                        why):
@@ -467,7 +472,7 @@ def test_campaign_json_edits_are_refused_naming_the_key(run_cli, campaign_folder
     folder = edited(campaign_folder, tmp_path)
     record = folder / "campaign.json"
     record.write_text(json.dumps(edit(json.loads(record.read_text()))))
-    res = run_cli("campaign", "validate", folder, "--json")
+    res = run_cli("campaign", "validate", folder, "--out", tmp_path / "report", "--json")
     if why is None:
         assert res.code == 0, res.err
     else:
@@ -534,3 +539,25 @@ def test_extended_bounds_beyond_any_arm_are_refused(run_cli, tmp_path):
     s = scenario_with(tmp_path, "K_t = [1.0e3, 1.0e7]", "K_t = [1.0e3, 1.0e300]")
     res = run_cli("calibrate", MB_1MMS, "--scenario", s, "--iterations", "2", "--particles", "4")
     assert_user_error(res, f"{s}: [extended.bounds] K_t: upper bound 1e+300 is beyond 1e+12")
+
+
+# --------------------------------------------------------------------------------------------
+# item 5: the convergence history beside a parameter file
+# --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("history", "why"), [
+    (b"iteration,best_cost,mean_pbest_cost\n", "no iterations after the header"),  # raw warning
+    (b"iteration,best_cost,mean_pbest_cost\n1,nan,2\n", "row 2: 'nan' is not finite"),  # drawn
+    (b"iteration,best_cost,mean_pbest_cost\n1,-5,2\n", "row 2: a cost below 0 (-5)"),
+    (b"iteration,best_cost,mean_pbest_cost\n2,1,1\n", "row 2: iteration 2, expected 1"),
+    (bytes(range(128, 256)), "'utf-8' codec can't decode byte 0x80"),
+])  # fmt: skip
+def test_a_convergence_history_is_read_strictly(run_cli, tmp_path, history, why):
+    import shutil
+
+    params = tmp_path / "calibrated_1mms.toml"
+    shutil.copy(bundled("configs/calibrated_1mms.toml"), params)
+    h = tmp_path / "calibrated_1mms.history.csv"
+    h.write_bytes(history)
+    res = run_cli("validate", "--params", params, "--solvers", "kernel", "--repeats", "1",
+                  "--out", tmp_path / "report")
+    assert_user_error(res, f"{h}: not a convergence history: {why}")
