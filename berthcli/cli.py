@@ -52,6 +52,7 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
+    ctx: typer.Context,
     version: Annotated[
         bool, typer.Option("--version", callback=_version, is_eager=True,
                            help="Print the version and exit.")
@@ -70,6 +71,11 @@ def _root(
     if quiet and verbose:
         raise BerthError("--quiet and --verbose: give one of them")
     VERBOSITY = 0 if quiet else 2 if verbose else 1
+    # before the command's options are parsed (some of their limits load numpy or numba); the
+    # parsed words are not kept for the callback, so --help is looked for in sys.argv
+    from berthcli.errors import require_command_floor
+
+    require_command_floor(ctx.invoked_subcommand, sys.argv[1:])
 
 
 def number(option: str, ge: float | None = None):
@@ -499,10 +505,10 @@ def calibrate_cmd(
             restarts=restarts, polish=polish, progress=show, stages=parse_stages(stages),
             campaign=campaign, train=train, identifiability=identifiability, starts=starts,
         )  # fmt: skip
+    if out is not None:  # first: a write that fails is the one line on stderr
+        result.write(out)
     say(result.contact_note)
     warn(result.warnings)
-    if out is not None:
-        result.write(out)
     for note in result.notes:
         say(note)
     if json_out:
@@ -1101,12 +1107,12 @@ def validate_cmd(
 
     with step_status(display(), log_lines()) as show:
         run = api.validate(solvers=solvers, repeats=repeats, progress=show, cases=cases)
+    folders = run.write_report(report_dir) if report or report_dir is not None else []
     for note in run.notes:
-        say(note)  # only once the run succeeded, as every note
+        say(note)  # only once the run (and its report) succeeded, as every note
     warn(run.warnings)
-    if report or report_dir is not None:
-        for folder in run.write_report(report_dir):
-            wrote(f"wrote {folder}/")
+    for folder in folders:
+        wrote(f"wrote {folder}/")
     if json_out:
         emit_json(run.summary())
     else:

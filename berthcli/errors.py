@@ -62,6 +62,14 @@ MiB = 1 << 20
 #:   cache; compiling the kernels afresh peaks at 678 MiB);
 #: - reports: the kernels, every solver and matplotlib (validate 564 MiB with the cache).
 FLOORS = {"light": 384 * MiB, "kernels": 1024 * MiB, "reports": 1280 * MiB}
+#: The floor of each command, checked before its options are parsed (some options' limits live
+#: in modules that load numpy or numba); a group's is its lightest subcommand's, each
+#: subcommand's own is checked again by its api function.
+COMMAND_FLOORS = {
+    "import": "light", "fit-contact": "light", "orbit": "light", "calibrate": "kernels",
+    "identify": "kernels", "simulate": "kernels", "realtime": "kernels", "export": "kernels",
+    "reference": "kernels", "campaign": "kernels", "validate": "reports", "mission": "reports",
+}  # fmt: skip
 #: Address space kept free when a trace is read (the kernels, their JIT and the run's arrays
 #: come after it).
 READ_RESERVE = 512 * MiB
@@ -116,6 +124,10 @@ def out_of_memory(exc: BaseException, doing: str) -> ComputationError | None:
         isinstance(exc, OSError) and exc.errno == errno.ENOMEM) or (
         isinstance(exc, ImportError | OSError)
         and any(s in text for s in ("failed to map segment", "annot allocate memory")))
+    if not failed and isinstance(exc, ImportError | OSError) and "shared object" in text:
+        if address_space_limit() is not None:  # dlopen's mmap failed (llvmlite says no more)
+            return ComputationError(f"out of memory while {doing}: a shared library could not "
+                                    f"be loaded under the {limit_text()}")
     if not failed:
         return None
     return ComputationError(f"out of memory while {doing} ({limit_text()})")
@@ -146,8 +158,19 @@ def require_address_space(kind: str, doing: str) -> None:
     if limit is not None and limit < FLOORS[kind]:
         raise ComputationError(
             f"out of memory while {doing}: the address-space limit is {size_text(limit)} "
-            f"(ulimit -v), and berth needs at least {size_text(FLOORS[kind])} for it "
-            f"({kind}: numpy, scipy{', numba' if kind != 'light' else ''})")
+            f"(ulimit -v); this needs at least {size_text(FLOORS[kind])} ({_NEEDS[kind]})")
+
+
+_NEEDS = {"light": "numpy and scipy", "kernels": "numpy, scipy and numba's compiled kernels",
+          "reports": "the compiled kernels, every solver and matplotlib"}
+
+
+def require_command_floor(command: str | None, args: list[str]) -> None:
+    """:func:`require_address_space` for a command of :data:`COMMAND_FLOORS` about to parse its
+    options (``args``; nothing for ``--help``)."""
+    kind = COMMAND_FLOORS.get(command or "")
+    if kind is not None and not {"--help", "-h"} & set(args):
+        require_address_space(kind, f"starting berth {command}")
 
 
 def require_headroom(nbytes: float, doing: str, reserve: int = 0) -> None:

@@ -80,8 +80,35 @@ def test_a_low_address_space_limit_is_one_line_not_a_hang(tmp_path, args):
     # ImportError traceback, LLVM aborting, a segfault
     proc = berth_limited(list(args), tmp_path, address_space=450_000 * 1024)
     assert_one_line(proc, 1, "berth: computation failed: out of memory while ",
-                    "the address-space limit is 439 MiB (ulimit -v)", "needs at least 1 GiB")
+                    "the address-space limit is 439 MiB (ulimit -v); this needs at least 1 GiB")
     assert not (tmp_path / "sim.csv").exists()
+
+
+@pytest.mark.parametrize(("args", "floor"), [
+    # --substeps' limit lives in berthcli.integrate.fixed: parsing it loaded numba (exit 2,
+    # "Could not find/load shared object file 'libllvmlite.so'")
+    (("simulate", "--trace", MB_1MMS, "--substeps", "5", "--out", "sim.csv"), "1 GiB"),
+    (("fit-contact", MB_1MMS), "384 MiB"),  # an ImportError traceback (scipy.special)
+])  # fmt: skip
+def test_a_command_below_its_floor_stops_before_its_options_load_libraries(tmp_path, args,
+                                                                           floor):
+    proc = berth_limited(list(args), tmp_path, address_space=200 << 20)
+    assert_one_line(proc, 1, f"out of memory while starting berth {args[0]}: the address-space "
+                             f"limit is 200 MiB (ulimit -v); this needs at least {floor}")
+    helped = berth_limited([args[0], "--help"], tmp_path, address_space=200 << 20)
+    assert helped.returncode == 0 and helped.stdout.startswith(f"Usage: berth {args[0]}")
+
+
+def test_a_write_that_fails_is_the_only_line(tmp_path):
+    # the contact note was printed before the write failed: two lines
+    def small_files() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1024, 1024))
+
+    proc = subprocess.run([sys.executable, "-m", "berthcli", "calibrate", str(MB_1MMS),
+                           "--iterations", "1", "--particles", "2", "--no-polish", "--out",
+                           "p.toml"], cwd=tmp_path, capture_output=True, text=True,
+                          preexec_fn=small_files, timeout=300)
+    assert_one_line(proc, 2, "cannot write: File too large")
 
 
 def test_a_trace_too_large_for_the_limit_is_refused_before_it_is_read(monkeypatch):
