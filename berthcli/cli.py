@@ -211,7 +211,18 @@ def emit_json(obj: object) -> None:
         text = json.dumps(obj, indent=2, allow_nan=False)
     except ValueError:
         raise ComputationError(f"--json: {_non_finite(obj)} is not finite") from None
-    sys.stdout.write(text + "\n")
+    write_stdout(text + "\n")
+
+
+def write_stdout(text: str) -> None:
+    """``sys.stdout.write``; with stdout closed (``1>&-``: Python sets sys.stdout to None) the
+    OSError a closed descriptor gives (EBADF), not an AttributeError, so that a closed stdout
+    is handled as any stdout fault is."""
+    import errno
+
+    if sys.stdout is None:
+        raise OSError(errno.EBADF, "stdout is closed: the result cannot be written")
+    sys.stdout.write(text)
 
 
 def _non_finite(obj: object, where: str = "result") -> str:
@@ -383,7 +394,7 @@ def fit_contact_cmd(
     if json_out:
         emit_json(fit.summary())
     else:
-        sys.stdout.write(fit.table())
+        write_stdout(fit.table())
 
 
 # --------------------------------------------------------------------------------------------

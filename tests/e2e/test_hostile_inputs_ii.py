@@ -588,3 +588,19 @@ def test_a_convergence_history_is_read_strictly(run_cli, tmp_path, history, why)
     res = run_cli("validate", "--params", params, "--solvers", "kernel", "--repeats", "1",
                   "--out", tmp_path / "report")
     assert_user_error(res, f"{h}: not a convergence history: {why}")
+
+
+# --------------------------------------------------------------------------------------------
+# item 5: stdout closed
+# --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("args", [
+    ("fit-contact", MB_1MMS, "--json"),
+    ("fit-contact", MB_1MMS),
+    ("simulate", "--trace", MB_1MMS, "--out", "sim.csv", "--json"),
+])  # fmt: skip
+def test_a_closed_stdout_is_one_line_not_an_attribute_error(tmp_path, args):
+    # 1>&-: Python sets sys.stdout to None; sys.stdout.write was an AttributeError traceback
+    proc = subprocess.run([sys.executable, "-m", "berthcli", *map(str, args)], cwd=tmp_path,
+                          stderr=subprocess.PIPE, text=True, preexec_fn=lambda: os.close(1),
+                          timeout=300)
+    assert_one_line(proc, 2, "berth: error: stdout is closed: the result cannot be written")
