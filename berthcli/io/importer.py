@@ -149,6 +149,7 @@ from berthcli.io.traces import (
     UNITS,
     VELOCITY_COLUMNS,
     Trace,
+    check_room,
     meta_path,
     read_meta,
     scan_rows,
@@ -587,6 +588,7 @@ def _read_text(src: Path, spec: ImportMap) -> Raw:
     if start >= len(lines) and whole:
         raise BerthError(f"{src}: row {h + 1}: no data rows after the header")
     offset = offsets[start] if start < len(offsets) else len(head)
+    check_room(src, max(scan.lines - start, 0), len(header))  # before numpy allocates it
     fast = None if comment is not None or scan.quoted else _read_plain(layout, offset, start)
     values, line_numbers = fast if fast is not None else _read_rows(
         layout, offset, start, encoding, scan.lines - start)

@@ -127,6 +127,18 @@ def test_a_trace_too_large_for_the_limit_is_refused_before_it_is_read(monkeypatc
         "columns): it needs 98 KiB, and the address-space limit ")
 
 
+def test_an_import_too_large_for_the_limit_is_refused_before_it_is_parsed(monkeypatch):
+    from berthcli import errors
+    from berthcli.errors import ComputationError
+    from berthcli.io.importer import import_trace
+
+    used = errors.address_space_used()
+    assert used is not None
+    monkeypatch.setattr(errors, "address_space_limit", lambda: used + errors.READ_RESERVE + 50_000)
+    with pytest.raises(ComputationError, match=f"^out of memory while reading {MB_1MMS} "):
+        import_trace(MB_1MMS)
+
+
 def test_a_memory_error_is_one_line_naming_the_limit():
     from berthcli.errors import memory_guard, out_of_memory
 
