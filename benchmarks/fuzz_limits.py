@@ -5,7 +5,9 @@
 
 Each run is ``python -m berthcli ...`` in a subprocess of its own (a fresh folder, its own
 session, killed with its process group after ``--timeout`` s: a timeout is a hang), generated
-from ``--seed`` and the run's index, so any run can be replayed alone (``--only I``).
+from ``--seed`` and the run's index, so any run can be replayed alone (``--only I``). The
+longest runs the work budgets allow (1e8 fixed-step substeps, ~100 s; 1e7 timed realtime steps,
+~2 min) finish within the default timeout, or are not drawn (``--steps 10000000`` exactly).
 
 Families:
 
@@ -140,7 +142,9 @@ def limits_run(index: int, rng: random.Random) -> Run:
             argv += ["--step", rng.choice(STEPS)]
         if rng.random() < 0.5:
             argv += ["--substeps", rng.choice(SUBSTEPS)]
-        argv += ["--steps", rng.choice(["1", "100", "1000", "100000", "100000000"])]
+        # 1e7 steps (the most, ~2 min of Python calls) is bounded but longer than a timeout
+        argv += ["--steps", rng.choice(["1", "100", "1000", "100000", "1000000", "10000001",
+                                        "100000000"])]
         check = "realtime"
     limits: dict[str, int] = {}
     if rng.random() < 0.75:
@@ -555,8 +559,9 @@ def main() -> None:
     ap.add_argument("--family", choices=("limits", "campaign", "all"), default="all")
     ap.add_argument("--runs", type=int, default=50, help="runs per family (default 50)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--timeout", type=float, default=90.0,
-                    help="s per run before it counts as a hang")
+    ap.add_argument("--timeout", type=float, default=240.0,
+                    help="s per run before it counts as a hang (default 240: a run at the "
+                    "fixed-step work budget takes ~100 s)")
     ap.add_argument("--jobs", type=int, default=1, help="runs at a time")
     ap.add_argument("--only", type=int, help="run this index alone (replay)")
     ap.add_argument("--python", default=sys.executable,

@@ -661,7 +661,7 @@ def realtime_cmd(
     steps: Annotated[
         int | None,
         typer.Option("--steps", parser=integer("--steps", 1, "berthcli.realtime:MAX_STEPS"),
-                     help="Communication steps to time, 1 to 1e8 (default 1e5)."),
+                     help="Communication steps to time, 1 to 1e7 (default 1e5)."),
     ] = None,
     json_out: JsonOpt = False,
 ) -> None:

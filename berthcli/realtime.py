@@ -34,7 +34,10 @@ REFERENCE_RTOL = 1e-10
 REFERENCE_ATOL = 1e-14
 WARM_STEPS = 1000  # untimed steps before the timed ones (caches, branch predictors)
 DEFAULT_STEPS = 100_000
-MAX_STEPS = 100_000_000
+# each timed step is a call from Python (~13 us, benchmarks/README.md): 1e7 steps take about
+# 2 min (2.8 h of a 1 kHz rig), and with the default 10 substeps fill the fixed-step work
+# budget (berthcli.integrate.fixed.WORK_SUBSTEPS); 1e8 took ~22 min
+MAX_STEPS = 10_000_000
 
 
 @dataclass(frozen=True)

@@ -189,8 +189,9 @@ def test_fixed_substeps_over_the_span_are_bounded_by_the_work_budget(run_cli, tm
 @pytest.mark.parametrize(("extra", "why"), [
     (("--step", "1e-300"), "--step: 1e-300 s is below the floor of 1e-06 s"),  # a ValueError
     (("--step", "1e-5", "--substeps", "10000"), "5e+08 RK4 substeps over the accuracy window"),
-    (("--step", "1e-5", "--steps", "100000000"),
-     "1e+09 RK4 substeps over the 100000000 timed steps (1000 s)"),
+    (("--step", "1e-5", "--substeps", "20", "--steps", "10000000"),
+     "2e+08 RK4 substeps over the 10000000 timed steps (100 s)"),
+    (("--steps", "100000000"), "--steps: must be <= 10000000, got 100000000"),  # ~22 min
 ])  # fmt: skip
 def test_realtime_steps_are_bounded_by_the_work_budget(run_cli, extra, why):
     res = run_cli("realtime", "--params", FREE_PARAMS, "--scenario", FREE_SCENARIO, *extra)
