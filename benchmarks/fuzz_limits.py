@@ -313,8 +313,9 @@ def apply_edit(folder: Path, outside: Path, kind: str, seed: int) -> str:
         return f"{trace.name} replaced by {other.name}"
     if kind == "trace_outside":
         target = outside / trace.name
+        row = [r[0] for r in rows].index(trace.stem)  # first: an edit applies whole or not
         shutil.move(trace, target)
-        rows[[r[0] for r in rows].index(trace.stem)][col["trace"]] = str(target)
+        rows[row][col["trace"]] = str(target)
         _write_manifest(folder, [head, *rows])
         return f"{trace.name} moved outside, the manifest pointing at it"
     if kind == "trace_symlink_out":

@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
+import warnings
 from pathlib import Path
 
 JIT = {"cache": True, "error_model": "numpy"}
@@ -53,3 +54,9 @@ def _key_numba_cache() -> None:
 
 
 _key_numba_cache()
+
+# numba's parallel layer takes a multiprocessing lock (a semaphore in /dev/shm) while it starts
+# its threads, against a fork in the middle of that; when the semaphore cannot be made (a
+# read-only /dev/shm, RLIMIT_FSIZE) it proceeds without and warns on stderr in eight lines.
+# berth starts the layer once per process and forks nothing meanwhile: the warning says nothing.
+warnings.filterwarnings("ignore", message="Could not obtain multiprocessing lock")

@@ -99,16 +99,18 @@ def test_a_command_below_its_floor_stops_before_its_options_load_libraries(tmp_p
     assert helped.returncode == 0 and helped.stdout.startswith(f"Usage: berth {args[0]}")
 
 
-def test_a_write_that_fails_is_the_only_line(tmp_path):
-    # the contact note was printed before the write failed: two lines
+@pytest.mark.parametrize("size", [1024, 0])
+def test_a_write_that_fails_is_the_only_line(tmp_path, size):
+    # the contact note was printed before the write failed: two lines; with no file at all
+    # numba's parallel layer could not make its semaphore and warned in eight more
     def small_files() -> None:
-        resource.setrlimit(resource.RLIMIT_FSIZE, (1024, 1024))
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
 
     proc = subprocess.run([sys.executable, "-m", "berthcli", "calibrate", str(MB_1MMS),
                            "--iterations", "1", "--particles", "2", "--no-polish", "--out",
                            "p.toml"], cwd=tmp_path, capture_output=True, text=True,
                           preexec_fn=small_files, timeout=300)
-    assert_one_line(proc, 2, "cannot write: File too large")
+    assert_one_line(proc, 2, "File too large")
 
 
 def test_a_trace_too_large_for_the_limit_is_refused_before_it_is_read(monkeypatch):
