@@ -57,6 +57,7 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
+    ctx: typer.Context,
     version: Annotated[
         bool, typer.Option("--version", callback=_version, is_eager=True,
                            help="Print the version and exit.")
@@ -75,6 +76,11 @@ def _root(
     if quiet and verbose:
         raise BerthError("--quiet and --verbose: give one of them")
     VERBOSITY = 0 if quiet else 2 if verbose else 1
+    # before the command's options are parsed (some of their limits load numpy or numba); the
+    # parsed words are not kept for the callback, so --help is looked for in sys.argv
+    from berthcli.errors import require_command_floor
+
+    require_command_floor(ctx.invoked_subcommand, sys.argv[1:])
 
 
 def number(option: str, ge: float | None = None):
@@ -522,10 +528,10 @@ def calibrate_cmd(
             restarts=restarts, polish=polish, progress=show, stages=parse_stages(stages),
             campaign=campaign, train=train, identifiability=identifiability, starts=starts,
         )  # fmt: skip
+    if out is not None:  # first: a write that fails is the one line on stderr
+        result.write(out)
     say(result.contact_note)
     warn(result.warnings)
-    if out is not None:
-        result.write(out)
     for note in result.notes:
         say(note)
     if json_out:
@@ -666,7 +672,7 @@ def realtime_cmd(
     steps: Annotated[
         int | None,
         typer.Option("--steps", parser=integer("--steps", 1, "berthcli.realtime:MAX_STEPS"),
-                     help="Communication steps to time, 1 to 1e8 (default 1e5)."),
+                     help="Communication steps to time, 1 to 1e7 (default 1e5)."),
     ] = None,
     json_out: JsonOpt = False,
 ) -> None:
@@ -739,7 +745,7 @@ def _parse_numbers(option: str, text: str, count: int | None = None) -> list[flo
     """``--opt 1,2,3`` -> finite floats; ``count`` numbers exactly when given."""
     from berthcli.errors import show
 
-    parts = [p.strip() for p in text.split(",")]
+    parts = text.split(",")  # spaces and tabs around each number: parse_float allows them
     what = f"{count} comma-separated numbers" if count else "comma-separated numbers"
     if count is not None and len(parts) != count:
         raise BerthError(f"{option}: expected {what}, got {len(parts)} in {show(text)}")
@@ -1127,12 +1133,12 @@ def validate_cmd(
 
     with step_status(display(), log_lines()) as show:
         run = api.validate(solvers=solvers, repeats=repeats, progress=show, cases=cases)
+    folders = run.write_report(report_dir) if report or report_dir is not None else []
     for note in run.notes:
-        say(note)  # only once the run succeeded, as every note
+        say(note)  # only once the run (and its report) succeeded, as every note
     warn(run.warnings)
-    if report or report_dir is not None:
-        for folder in run.write_report(report_dir):
-            wrote(f"wrote {folder}/")
+    for folder in folders:
+        wrote(f"wrote {folder}/")
     if json_out:
         emit_json(run.summary())
     else:

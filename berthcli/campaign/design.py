@@ -110,10 +110,38 @@ def factor_text(name: str, value: Any) -> str:
 
 
 def parse_factor(name: str, text: str) -> Any:
-    """The inverse of :func:`factor_text`."""
+    """The inverse of :func:`factor_text`, in :mod:`berthcli.io.numtext`'s grammar (a
+    direction: 3 numbers separated by spaces); ValueError naming what is wrong."""
+    from berthcli.io.numtext import parse_float, strip_cell
+
     if name == "direction":
-        return tuple(float(v) for v in text.split())
-    return float(text)
+        parts = strip_cell(text).replace("\t", " ").split(" ")
+        values = tuple(parse_float(v) for v in parts if v)
+        if len(values) != 3:
+            raise ValueError(f"{show(text)} is not a direction (3 numbers)")
+        return values
+    return parse_float(text)
+
+
+def factor_problem(name: str, value: Any) -> str | None:
+    """Why ``value`` (read back from campaign.json) is no value of the factor ``name`` that a
+    design draws (None: it is one): a known factor, a finite number within its limits, a
+    direction a unit vector of 3 numbers."""
+    if name not in FACTORS:
+        return f"unknown factor; known: {', '.join(FACTORS)}"
+    if name == "direction":
+        ok = (isinstance(value, list) and len(value) == 3
+              and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value))
+        if not ok or not abs(math.hypot(*value) - 1.0) < 1e-9:
+            return f"must be a unit vector of 3 numbers, got {show(value)}"
+        return None
+    unit, lo, hi = FACTORS[name]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return f"must be a number, got {show(value)}"
+    above = value > lo if name in ("speed", "preload") else value >= lo
+    if not (math.isfinite(value) and above and value <= hi):
+        return f"must lie within [{lo:g}, {hi:g}] {unit}".rstrip() + f", got {show(value)}"
+    return None
 
 
 def _unit(vector: Any, t: Table, key: str) -> tuple[float, float, float]:

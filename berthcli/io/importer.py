@@ -149,6 +149,7 @@ from berthcli.io.traces import (
     UNITS,
     VELOCITY_COLUMNS,
     Trace,
+    check_room,
     meta_path,
     read_meta,
     scan_rows,
@@ -326,11 +327,15 @@ def load_map(path: Path | str) -> ImportMap:
     spec.relative_floor = DEFAULT_RELATIVE_FLOOR if relative is None else relative
     t.done()
 
+    # the differentiator's own range (berthcli.fit.derivative): windows up to 101 samples and
+    # orders up to 7; order 248 over 249 samples was a scipy ValueError (NaN coefficients)
+    from berthcli.fit.derivative import MAX_ORDER, MAX_WINDOW
+
     t = root.table("derive", required=False)
-    spec.sg_window = _optional_int(t, "window", 3)
+    spec.sg_window = t.int("window", ge=3, le=MAX_WINDOW) if t.has("window") else None
     if spec.sg_window is not None and spec.sg_window % 2 == 0:
         raise t.fail("window", f"must be odd, got {spec.sg_window}")
-    spec.sg_polyorder = _optional_int(t, "polyorder", 1)
+    spec.sg_polyorder = t.int("polyorder", ge=1, le=MAX_ORDER) if t.has("polyorder") else None
     if spec.sg_window is not None and spec.sg_polyorder is not None:
         if spec.sg_polyorder >= spec.sg_window:
             raise t.fail("polyorder", f"must be less than window ({spec.sg_window})")
@@ -363,8 +368,17 @@ def _one_line(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
+_SPACE_RUN = re.compile(r"[ \t]+")
+
+
 def _split_plain(line: str, delimiter: str) -> list[str]:
-    return line.split() if delimiter == WHITESPACE else line.split(delimiter)
+    """A data line's fields; ``whitespace`` splits on runs of spaces and tabs only (the space a
+    number may have around it, :mod:`berthcli.io.numtext`), so that another space character
+    stays in its cell and is refused there instead of moving the fields after it."""
+    if delimiter == WHITESPACE:
+        bare = line.strip(" \t")
+        return _SPACE_RUN.split(bare) if bare else []
+    return line.split(delimiter)
 
 
 def _split_header(line: str, delimiter: str) -> list[str]:
@@ -379,11 +393,11 @@ def _split_header(line: str, delimiter: str) -> list[str]:
 
 
 def _is_number(text: str) -> bool:
-    try:
-        float(text.strip().strip('"').replace(",", "."))
-    except ValueError:
-        return False
-    return True
+    """A cell that reads as a number (either decimal mark), for telling a units row apart."""
+    from berthcli.io.numtext import FLOAT, NON_FINITE, strip_cell
+
+    bare = strip_cell(strip_cell(text).strip('"')).replace(",", ".")
+    return bool(FLOAT.fullmatch(bare) or NON_FINITE.fullmatch(bare))
 
 
 HEAD_LINES = HEADER_SEARCH_LINES + 102  # lines read to find the header, units row, decimal mark
@@ -477,7 +491,7 @@ def _read_text(src: Path, spec: ImportMap) -> Raw:
     comment = spec.comment
 
     def skip(line: str) -> bool:
-        s = line.strip()
+        s = line.strip(" \t\r")  # blank: spaces and tabs only (berthcli.io.numtext)
         return not s or (comment is not None and s.startswith(comment))
 
     if whole and all(skip(line) for line in lines):
@@ -574,6 +588,7 @@ def _read_text(src: Path, spec: ImportMap) -> Raw:
     if start >= len(lines) and whole:
         raise BerthError(f"{src}: row {h + 1}: no data rows after the header")
     offset = offsets[start] if start < len(offsets) else len(head)
+    check_room(src, max(scan.lines - start, 0), len(header))  # before numpy allocates it
     fast = None if comment is not None or scan.quoted else _read_plain(layout, offset, start)
     values, line_numbers = fast if fast is not None else _read_rows(
         layout, offset, start, encoding, scan.lines - start)
@@ -682,11 +697,11 @@ def _read_rows(
 def _parse_cell(cell: str, lay: _Layout, row: int, canonical: str, first: bool) -> float:
     """One text cell -> float, correctly rounded; nan and inf are read (and refused later as
     not finite); anything outside :mod:`berthcli.io.numtext`'s grammar is refused here."""
-    from berthcli.io.numtext import FLOAT, NON_FINITE
+    from berthcli.io.numtext import FLOAT, NON_FINITE, strip_cell, why_not_float
 
-    work = cell.strip()
+    work = strip_cell(cell)
     if lay.quoted:
-        work = work.strip('"').strip()
+        work = strip_cell(work.strip('"'))
     name = lay.names[canonical]
     if lay.decimal == ",":
         if "." in work:
@@ -695,10 +710,12 @@ def _parse_cell(cell: str, lay: _Layout, row: int, canonical: str, first: bool) 
         work = work.replace(",", ".")
     if FLOAT.fullmatch(work) or NON_FINITE.fullmatch(work):
         return float(work)
-    what = "an empty cell" if not cell.strip() else repr(cell)
+    what = "an empty cell" if not strip_cell(cell) else repr(cell)
     hint = ""
     if "_" in work and FLOAT.fullmatch(work.replace("_", "")):
         hint = " (no '_' digit separators)"
+    elif work.strip() != work or " " in work or "\t" in work:  # other space, or one inside
+        hint = (why_not_float(work) or "").removeprefix(f"{work!r} is not a number")
     elif first and units_mod.lookup(cell.strip().strip('"')) is not None:
         hint = " (if this row holds units, set [csv] units_row in the map)"
     raise BerthError(f"{lay.src}: row {row}, {_col(name, canonical)}: {what} is not a "

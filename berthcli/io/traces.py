@@ -265,9 +265,9 @@ def read_trace_once(path: Path | str) -> Trace:
     The format: UTF-8 text (a BOM allowed), lines ending in LF or CRLF; row 1 names the
     columns, each once, every canonical column present (extra columns are allowed, and ignored
     once read); every later row has as many comma-separated fields as the header, each a finite
-    number in the grammar of :mod:`berthcli.io.numtext` (spaces around it allowed), no blank rows
-    between them; t strictly increasing. The sidecar: see :func:`read_meta` and
-    :func:`check_meta`.
+    number in the grammar of :mod:`berthcli.io.numtext` (spaces and tabs around it allowed, no
+    other whitespace), no blank rows between them; t strictly increasing. The sidecar: see
+    :func:`read_meta` and :func:`check_meta`.
 
     The body is parsed by numpy's typed reader when it holds only number characters (peak
     memory about 0.7x the file: the float table and its transpose); anything else is read row
@@ -370,6 +370,7 @@ def _read_body(path: Path, offset: int, names: list[str]) -> np.ndarray:
     plain, rows = scan_rows(path, offset, _CELL_BYTES)
     if rows == 0:
         return np.empty((0, len(names)))
+    check_room(path, rows, len(names))
     if plain:  # the fast typed parse; whatever it refuses or doubts is read row by row
         try:
             raw = path.open("rb")
@@ -386,10 +387,19 @@ def _read_body(path: Path, offset: int, names: list[str]) -> np.ndarray:
     return _read_rows(path, offset, names, rows)
 
 
+def check_room(path: Path, rows: int, columns: int) -> None:
+    """Refuse, before parsing, a table the address-space limit cannot hold: the float table and
+    its contiguous columns (2 x rows x columns x 8 bytes), with room kept for the run."""
+    from berthcli.errors import READ_RESERVE, require_headroom
+
+    require_headroom(2.0 * rows * columns * 8, f"reading {path} ({rows:,} rows x {columns} "
+                     "columns: the table and its columns)", reserve=READ_RESERVE)
+
+
 def _read_rows(path: Path, offset: int, names: list[str], rows: int) -> np.ndarray:
     """The body parsed row by row (streaming); a BerthError names the first row and column
     at fault."""
-    from berthcli.io.numtext import FLOAT, why_not_float
+    from berthcli.io.numtext import FLOAT, strip_cell, why_not_float
 
     table = np.empty((rows, len(names)))
     with path.open("rb") as fh:
@@ -408,7 +418,7 @@ def _read_rows(path: Path, offset: int, names: list[str], rows: int) -> np.ndarr
                 raise BerthError(f"{path}: row {row}: {len(cells)} fields, but the header (row "
                                  f"1) names {len(names)} columns ({hint})")
             for j, cell in enumerate(cells):
-                text = cell.strip(" \t")
+                text = strip_cell(cell)
                 if FLOAT.fullmatch(text):
                     table[i, j] = float(text)
                     continue
@@ -419,38 +429,11 @@ def _read_rows(path: Path, offset: int, names: list[str], rows: int) -> np.ndarr
 
 def read_meta(path: Path) -> dict[str, Any]:
     """Read a ``.meta.json`` sidecar: a UTF-8 JSON object of at most 16 MiB, nested at most 64
-    deep, every number finite; the keys berth reads are typed (``generator``, ``engine``,
-    ``engine_version``: text; ``window``: two numbers or null)."""
+    deep, every number finite (:func:`read_json_object`); the keys berth reads are typed
+    (``generator``, ``engine``, ``engine_version``: text; ``window``: two numbers or null; the
+    records ``derived``, ``mapping``, ``campaign``: the shape berth writes)."""
     path = Path(path)
-    try:
-        size = path.stat().st_size
-        if size > META_MAX_BYTES:
-            raise BerthError(f"{path}: {size / 2**20:.0f} MiB; a meta sidecar holds at most "
-                             f"{META_MAX_BYTES >> 20} MiB of provenance")
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise BerthError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    if raw.startswith((b"\xff\xfe", b"\xfe\xff")) or raw[1:2] == b"\x00":
-        raise BerthError(f"{path}: UTF-16 or UTF-32 text; a meta sidecar is UTF-8 JSON")
-    try:
-        text = raw.decode("utf-8").removeprefix("\ufeff")
-    except UnicodeDecodeError as exc:
-        raise BerthError(f"{path}: not UTF-8 text (byte {exc.start + 1}); a meta sidecar is "
-                         "UTF-8 JSON") from None
-    try:
-        meta = json.loads(text, parse_constant=_json_constant, parse_float=_json_float,
-                          parse_int=_json_int)
-    except _MetaValueError as exc:
-        raise BerthError(f"{path}: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise BerthError(f"{path}: not valid JSON: {exc}") from None
-    except RecursionError:
-        raise BerthError(f"{path}: nested more than {META_MAX_DEPTH} levels deep") from None
-    if not isinstance(meta, dict):
-        raise BerthError(f"{path}: a meta sidecar is a JSON object, got {_json_kind(meta)}")
-    depth = _depth(meta)
-    if depth > META_MAX_DEPTH:
-        raise BerthError(f"{path}: nested {depth} levels deep (at most {META_MAX_DEPTH})")
+    meta = read_json_object(path, "a meta sidecar")
     for key in ("generator", "engine", "engine_version"):
         if key in meta and not isinstance(meta[key], str):
             raise BerthError(f"{path}: {key}: must be text, got {_json_kind(meta[key])}")
@@ -461,7 +444,91 @@ def read_meta(path: Path) -> dict[str, Any]:
     ):
         raise BerthError(f"{path}: window: must be [t0, t1] in s or null, got "
                          f"{_json_kind(window)}")
+    for key, fields in _TYPED_RECORDS.items():
+        if key in meta:
+            _check_record(path, key, meta[key], fields)
     return meta
+
+
+_TEXT, _INT, _NUMBER, _OBJECT = "text", "an integer", "a number", "an object"
+# the records of a sidecar that berth reads, and the type of each field it reads (a field
+# may be absent; null means absent); "*" types every entry of an object by the inner dict
+_TYPED_RECORDS: dict[str, Any] = {
+    "derived": {"*": {"from": _TEXT, "window_samples": _INT, "polyorder": _INT,
+                      "r2_estimate": _NUMBER}},
+    "mapping": {"*": {"unit": _TEXT, "unit_from": _TEXT}},
+    "campaign": {"case": _TEXT, "factors": _OBJECT},
+}
+
+
+def _is(value: Any, kind: str) -> bool:
+    if kind == _TEXT:
+        return isinstance(value, str)
+    if kind == _OBJECT:
+        return isinstance(value, dict)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    return kind == _NUMBER or isinstance(value, int)
+
+
+def _check_record(path: Path, key: str, record: Any, fields: dict[str, Any]) -> None:
+    """Refuse a sidecar record of another shape than berth writes (an array for an object, a
+    number for text), naming the key: what reads it would fail on it."""
+    if record is None:
+        return
+    if not isinstance(record, dict):
+        raise BerthError(f"{path}: {key}: must be an object, got {_json_kind(record)}")
+    if "*" in fields:
+        allowed = DERIVED_KEYS if key == "derived" else COLUMNS
+        for name, entry in record.items():
+            if name not in allowed:
+                raise BerthError(f"{path}: {key}: {name!r} is not one of "
+                                 f"{', '.join(allowed)}")
+            _check_record(path, f"{key}.{name}", entry, fields["*"])
+        return
+    for name, kind in fields.items():
+        value = record.get(name)
+        if value is not None and not _is(value, kind):
+            raise BerthError(f"{path}: {key}.{name}: must be {kind}, got {_json_kind(value)}")
+
+
+DERIVED_KEYS = PEN_RATE_COLUMNS  # the columns an import may derive
+
+
+def read_json_object(path: Path, what: str, max_bytes: int = META_MAX_BYTES) -> dict[str, Any]:
+    """A JSON object that berth wrote and a user may have edited (``what``: "a meta sidecar",
+    "a campaign record"): UTF-8, at most ``max_bytes``, nested at most 64 deep, every number
+    finite and every integer within the float range; one BerthError line otherwise."""
+    try:
+        size = path.stat().st_size
+        if size > max_bytes:
+            raise BerthError(f"{path}: {size / 2**20:.0f} MiB; {what} holds at most "
+                             f"{max_bytes >> 20} MiB")
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise BerthError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")) or raw[1:2] == b"\x00":
+        raise BerthError(f"{path}: UTF-16 or UTF-32 text; {what} is UTF-8 JSON")
+    try:
+        text = raw.decode("utf-8").removeprefix("\ufeff")
+    except UnicodeDecodeError as exc:
+        raise BerthError(f"{path}: not UTF-8 text (byte {exc.start + 1}); {what} is UTF-8 "
+                         "JSON") from None
+    try:
+        obj = json.loads(text, parse_constant=_json_constant, parse_float=_json_float,
+                         parse_int=_json_int)
+    except _MetaValueError as exc:
+        raise BerthError(f"{path}: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise BerthError(f"{path}: not valid JSON: {exc}") from None
+    except RecursionError:
+        raise BerthError(f"{path}: nested more than {META_MAX_DEPTH} levels deep") from None
+    if not isinstance(obj, dict):
+        raise BerthError(f"{path}: {what} is a JSON object, got {_json_kind(obj)}")
+    depth = _depth(obj)
+    if depth > META_MAX_DEPTH:
+        raise BerthError(f"{path}: nested {depth} levels deep (at most {META_MAX_DEPTH})")
+    return obj
 
 
 def check_meta(meta: dict[str, Any], mp: Path, csv: Path, names: list[str], rows: int) -> None:

@@ -232,8 +232,8 @@ def test_latex_label_holds_no_scenario_text(run_cli, tmp_path):
 # --------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def hostile_campaign(tmp_path_factory):
-    """A 2-case campaign whose cases are renamed to hostile names, scored with a parameter file
-    of a hostile name whose record lists hostile traces (the model's key)."""
+    """A 2-case campaign of a hostile name, scored with a parameter file of a hostile name whose
+    record lists hostile traces (the model's key)."""
     pytest.importorskip("mujoco", reason='MuJoCo is the optional extra "multibody"')
     pytest.importorskip("distributed")
     from berthcli import api
@@ -244,20 +244,11 @@ def hostile_campaign(tmp_path_factory):
                     'duration = 0.005\n[factors]\nspeed = [0.001, 0.004]\npreload = [130.0]\n')
     folder = root / "run"
     api.campaign_generate(toml, folder, workers=1)
-    names = {"case_000": FORMULA, "case_001": IMG + " **ZQ1** [ZQ2](#x)"}
+    # case names are the design's own (case_000, ...; campaign validate refuses others since
+    # issue 25 item 5): the campaign's file name is what a user names
     record = json.loads((folder / "campaign.json").read_text())
-    record["campaign"] = f"{IMG}.toml"
-    for case in record["cases"]:
-        case["case"] = names[case["case"]]
+    record["campaign"] = f"{IMG} **ZQ1** [ZQ2](#x).toml"
     (folder / "campaign.json").write_text(json.dumps(record))
-    with (folder / "manifest.csv").open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    for row in rows:
-        row["case"] = names[row["case"]]
-    with (folder / "manifest.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
     params = hostile_params(root, source="calibrated_extended_joint.toml",
                             traces=[f"{IMG}.csv", "b`c.csv"])
     return folder, params
@@ -273,8 +264,8 @@ def test_campaign_report_escapes_every_name(run_cli, hostile_campaign, tmp_path)
     assert any(f.startswith("heatmap_extended_x_img_src_x_onerror_alert_1") for f in files), files
     page = (tmp_path / "rep" / "report.html").read_text()
     assert "onerror=alert(1)" in page and "<img src=x" not in page
-    readme = (tmp_path / "rep" / "README.md").read_text()
-    assert escape.CSV_NOTE in readme  # the case named =cmd... was prefixed in envelope_*.csv
+    # the envelope CSVs' only text cells are the design's case names and berth's channel names:
+    # no user text reaches them (a formula cell in a validate report:
+    # test_csv_cells_that_a_spreadsheet_would_run_get_a_quote)
     with next((tmp_path / "rep").glob("envelope_*.csv")).open(newline="") as fh:
-        cases = [row["case"] for row in csv.DictReader(fh)]
-    assert cases[0] == "'" + FORMULA
+        assert [row["case"] for row in csv.DictReader(fh)] == ["case_000", "case_001"]
