@@ -40,6 +40,7 @@ import numpy as np
 from numba import njit, prange
 
 from berthcli.integrate import rk
+from berthcli.integrate.closures import closure_njit
 from berthcli.models import JIT, compiled
 from berthcli.models.contact import bisect_right, clamp_force_table, interp
 from berthcli.models.friction import next_mode
@@ -118,14 +119,14 @@ def _build(model: Compiled):
     probes, stick_safe = model.probes, model.stick_safe
     store, finish = model.store, model.finish
 
-    @njit(**JIT)
+    @closure_njit(**JIT)
     def initial_step(y, f, p, aux, mode, tau, ns, nd, rtol, atol, max_step, work, f1):
         """Hairer's starting step size: an explicit Euler probe of the second derivative."""
         h0 = rk.initial_probe(y, f, rtol, atol, max_step, work)
         rhs(work, p, aux, mode, tau, ns, nd, f1)
         return rk.initial_step(y, f, f1, h0, rtol, atol, max_step)
 
-    @njit(**JIT)
+    @closure_njit(**JIT)
     def switch_at(mode, r, theta, t, h, t_start, p, aux, n_t, n_s, n_d, v0x, v0y, v0z, ya):
         """The smaller switch function of ``mode`` at theta of the current step."""
         rk.dense(r, theta, ya)
@@ -134,7 +135,7 @@ def _build(model: Compiled):
                           interp(tt, n_t, n_d), v0x, v0y, v0z)
         return min(g1, g2)
 
-    @njit(**JIT)
+    @closure_njit(**JIT)
     def stick_map(p, aux, h, k, ytmp, work, m):
         """The Dormand-Prince step of length ``h`` in STICK as the linear map it is there, into
         m (n + 2, 2 n + 2): row c is the step's response to the c-th entry of z = (y, X_n at the
@@ -162,7 +163,7 @@ def _build(model: Compiled):
             for i in range(n):
                 m[col, n + i] = ytmp[i]
 
-    @njit(**JIT)
+    @closure_njit(**JIT)
     def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, stats):
         """Integrate from t_out[0] to t_out[-1]; write the model's output state at every t_out
         into ``out``.
@@ -352,7 +353,7 @@ def _build(model: Compiled):
             i_out += 1
         return OK
 
-    @njit(cache=True, parallel=True, error_model="numpy")
+    @closure_njit(cache=True, parallel=True, error_model="numpy")
     def simulate_batch(P, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, stats,
                        status):
         """Integrate every parameter set (rows of ``P``) in one call, in parallel across cores."""

@@ -30,6 +30,7 @@ from functools import cache
 import numpy as np
 from numba import njit
 
+from berthcli.integrate.closures import closure_njit
 from berthcli.models import JIT, compiled
 from berthcli.models.friction import next_mode
 from berthcli.models.interface import Compiled
@@ -100,13 +101,13 @@ def _compile(model: Compiled):
     rhs, velocity, switches_with = model.rhs, model.velocity, model.switches_with
     initial_mode, enter_band = model.initial_mode, model.enter_band
 
-    @njit(**JIT)
+    @closure_njit(**JIT)
     def reverses(tmp, p, aux, v0x, v0y, v0z):
         """True when the contact velocity at the stage state ``tmp`` points against v0 (y, z)."""
         _, vy, vz = velocity(tmp, p, aux, 0.0)
         return vy * v0y + vz * v0z <= 0.0
 
-    @njit(**JIT)
+    @closure_njit(**JIT)
     def rk4_update(y, p, aux, mode, h, k1, work, v0x, v0y, v0z):
         """The RK4 update of one substep of ``h`` in ``mode`` (``y`` in place; ``k1`` = f(y) on
         entry, f(y_end) in ``mode`` on exit; ``work`` (4, n) scratch; v0 the contact velocity
@@ -135,7 +136,7 @@ def _compile(model: Compiled):
         fry, frz, n_total = rhs(y, p, aux, mode, 0.0, 0.0, 0.0, k1)
         return fry, frz, n_total, crossed
 
-    @njit(**JIT)
+    @closure_njit(**JIT)
     def switch(y, p, aux, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1):
         """The switch test at a substep's end (v0: the contact velocity at its start;
         ``crossed`` from :func:`rk4_update`); on a switch the new mode (``y`` reset in place
@@ -151,14 +152,14 @@ def _compile(model: Compiled):
         rhs(y, p, aux, new, 0.0, 0.0, 0.0, k1)
         return new
 
-    @njit(**JIT)
+    @closure_njit(**JIT)
     def substep(y, p, aux, mode, h, k1, work):
         """One substep: the RK4 update, then the switch test at its end; returns the mode."""
         v0x, v0y, v0z = velocity(y, p, aux, 0.0)
         fry, frz, n_total, crossed = rk4_update(y, p, aux, mode, h, k1, work, v0x, v0y, v0z)
         return switch(y, p, aux, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1)
 
-    @njit(**JIT)
+    @closure_njit(**JIT)
     def advance(y, k1, p, aux, mode, step, substeps, work):
         """One communication step of ``step`` seconds: ``substeps`` RK4 substeps (``y`` and
         ``k1`` = f(y) in place; ``work`` is (4, n) scratch). Returns the mode at its end."""
@@ -167,7 +168,7 @@ def _compile(model: Compiled):
             mode = substep(y, p, aux, mode, h, k1, work)
         return mode
 
-    @njit(**JIT)
+    @closure_njit(**JIT)
     def start(y, p, aux, k1):
         """The mode at t0 (``y`` reset in place if it starts inside the stick band) and
         k1 = f(y)."""
@@ -175,7 +176,7 @@ def _compile(model: Compiled):
         rhs(y, p, aux, mode, 0.0, 0.0, 0.0, k1)
         return mode
 
-    @njit(**JIT)
+    @closure_njit(**JIT)
     def run_fixed(p, aux, y0, t_out, step, substeps, out):
         """States at every t_out (rows of ``out``) from communication steps of ``step`` from
         t_out[0] (:func:`steps_of`: the last one shortened to end on t_out[-1]), ``substeps``

@@ -11,8 +11,8 @@ import math
 from functools import cache
 
 import numpy as np
-from numba import njit
 
+from berthcli.integrate.closures import closure_njit
 from berthcli.models import JIT, compiled
 from berthcli.models.contact import clamp_force_table, interp
 from berthcli.models.friction import next_mode
@@ -28,7 +28,7 @@ def reference(model: Compiled):
     prepare, clamp_law, rhs, velocity = model.prepare, model.clamp_law, model.rhs, model.velocity
     switches, initial_mode, enter_band = model.switches, model.initial_mode, model.enter_band
 
-    @njit(**JIT)
+    @closure_njit(**JIT)
     def rk4_fixed(p_in, y0, t_out, pen_t, pen_d, pen_r, h_max, out):
         """Classical RK4 at a step <= h_max that divides every output interval; returns the
         number of switches.

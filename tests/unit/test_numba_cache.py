@@ -51,3 +51,34 @@ def test_an_edit_to_a_callee_in_another_file_changes_the_compiled_output(tmp_pat
     # (arm damper -1 N + slip friction -mu_d N = -90 N) on the 14 kg ee, then with 2 mu_d N
     assert abs(before - (-1.0 - 90.0) / 14.0) < 1e-12
     assert abs(after - (-1.0 - 180.0) / 14.0) < 1e-12
+
+
+# every kernel a factory compiles per model, one signature each
+FACTORY_PROBE = """
+import numpy as np
+from berthcli.integrate import driver, fixed
+driver.compile_kernel("paper")
+one, batch = driver.kernel("paper")
+kernels = {"simulate_one": one, "simulate_batch": batch}
+from berthcli import api
+prob = api.free_running(trace="reference_data/mb_1mms.csv", model="extended",
+                        params="configs/calibrated_free_joint.toml").setup.problem
+fixed.run(prob.p, prob.y0, prob.t[:3], 1e-3, 1, model=prob.model)
+fs = fixed.scheme(prob.model)
+kernels["run_fixed"] = fs.run_fixed
+for name, k in kernels.items():
+    print(name, sum(k.stats.cache_hits.values()), sum(k.stats.cache_misses.values()))
+"""
+
+
+def test_a_new_process_loads_the_factory_built_kernels_from_the_cache():
+    """numba keyed a closure on its pickled cells, whose compiled functions carry a
+    per-process uuid: every process compiled the drivers again (~18 s per command) and added
+    another copy to the cache."""
+    for _ in range(2):  # the first may compile; the second must find everything
+        done = subprocess.run([sys.executable, "-c", FACTORY_PROBE], cwd=ROOT,
+                              capture_output=True, text=True, check=True)
+    counts = {line.split()[0]: tuple(map(int, line.split()[1:]))
+              for line in done.stdout.splitlines()}
+    assert set(counts) == {"simulate_one", "simulate_batch", "run_fixed"}
+    assert all(hits >= 1 and misses == 0 for hits, misses in counts.values()), counts
