@@ -11,8 +11,11 @@ set is never left half renamed. Nothing here is imported by library code unless 
 
 from __future__ import annotations
 
+import _thread
 import signal
+import sys
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -29,7 +32,7 @@ class Interrupted(BaseException):
         self.signum = signum
 
 
-_state = {"installed": False, "raised": None, "pending": None, "held": 0}
+_state = {"installed": False, "raised": None, "pending": None, "held": 0, "lost": None}
 
 
 def _exception(signum: int) -> BaseException:
@@ -46,10 +49,39 @@ def _handler(signum: int, frame) -> None:
     raise _exception(signum)
 
 
+def _unraisable(unraisable) -> None:
+    """An interrupt raised inside a callback that Python cannot raise from (a weakref's, a
+    ctypes one's such as llvmlite's object-cache notification) was printed as "Exception
+    ignored in ..." with its traceback, and lost: :func:`_redeliver` raises it again."""
+    if isinstance(unraisable.exc_value, Interrupted):
+        _state["raised"] = None
+        _state["lost"] = unraisable.exc_value.signum
+        _lost.set()
+        return
+    _previous_hook(unraisable)
+
+
+def _redeliver() -> None:
+    """The lost interrupt, delivered to the main thread again from this thread a moment after
+    the hook returned (delivered from the hook, it would be raised inside the hook; lost
+    again in another callback, it comes back here)."""
+    while True:
+        _lost.wait()
+        _lost.clear()
+        time.sleep(0.005)
+        _thread.interrupt_main(_state["lost"])
+
+
+_previous_hook = sys.unraisablehook
+_lost = threading.Event()
+
+
 def install() -> None:
     """Handle SIGINT and SIGTERM as described above (main thread only)."""
     for signum in EXIT:
         signal.signal(signum, _handler)
+    sys.unraisablehook = _unraisable
+    threading.Thread(target=_redeliver, name="berth-interrupts", daemon=True).start()
     _state["installed"] = True
 
 
