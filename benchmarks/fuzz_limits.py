@@ -359,8 +359,12 @@ def apply_edit(folder: Path, outside: Path, kind: str, seed: int) -> str:
         cut = rng.randrange(len(text))
         record.write_bytes(text[:cut])
         return f"campaign.json cut at byte {cut}"
+    if kind in ("json_huge", "json_key"):
+        try:  # an earlier edit of this run may have left a record no parser reads
+            data = json.loads(record.read_text())
+        except (ValueError, RecursionError):
+            return f"{kind} not applied: campaign.json is already unreadable"
     if kind == "json_huge":
-        data = json.loads(record.read_text())
         data["notes"] = "x" * rng.choice([1000, 20 * MiB])
         record.write_text(json.dumps(data))
         return f"campaign.json: notes of {len(data['notes'])} characters"
@@ -368,7 +372,6 @@ def apply_edit(folder: Path, outside: Path, kind: str, seed: int) -> str:
         (folder / rng.choice(["notes.txt", "case_009.csv", ".hidden"])).write_text("x\n")
         return "a stray file in the folder"
     # json_key: one key of the record set to another value
-    data = json.loads(record.read_text())
     paths = [("duration",), ("scenario",), ("scenario_sha256",), ("fingerprint",), ("design",),
              ("seed",), ("samples",), ("campaign",), ("generator",), ("factors",),
              ("factors", "speed"), ("cases",), ("cases", 0), ("cases", 0, "case"),
