@@ -15,7 +15,8 @@ command in a forked child (tests/e2e/fuzz_harness.py: timeout, memory limit):
 - ``validate``: ``berth validate [TRACE] --scenario S --solvers kernel --repeats 1 --out R``
   (a hold-out and an extended model now and then);
 - ``campaign``: ``berth campaign validate DIR --params P --out R`` on a 2-case campaign
-  generated once, its record and manifest renamed;
+  generated once, its record renamed (the cases keep the design's names, which
+  campaign validate holds them to);
 - ``fit-contact``: the table on stdout and ``--plot``;
 - ``calibrate``: ``--iterations 2 --particles 4 --no-polish``, the table on stdout.
 
@@ -250,16 +251,9 @@ def campaign_case(names: Names, work: Path) -> tuple[list[str], dict[str, bytes]
     folder = names.file("")
     record = json.loads(base["campaign.json"])
     rows = list(csv.DictReader(io.StringIO(base["manifest.csv"].decode())))
-    renamed = {}
-    for case in record["cases"]:
-        new = names.text(long=False)
-        while not new.strip() or new in renamed.values():
-            new += rng.choice(SAFE_CHARS)
-        renamed[case["case"]] = new
-        case["case"] = new
+    # the cases keep the design's names (case_000, ...): campaign validate refuses any other
+    # (Hostile input II, item 5); the campaign's name is the user's
     record["campaign"] = names.text()
-    for row in rows:
-        row["case"] = renamed[row["case"]]
     if rng.random() < 0.3:  # a failed case with a hostile error (shown cut to 60 characters)
         rows[-1]["status"] = "failed"
         rows[-1]["error"] = names.text(marked=False)

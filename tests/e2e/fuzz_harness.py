@@ -56,6 +56,16 @@ ACCEPTED = frozenset({"ok", "clean error", "computation error"})
 DEFAULT_TIMEOUT = 60.0  # s per case before it counts as a hang (a normal case takes under 3 s)
 MEMORY_HEADROOM = 3 << 30  # bytes of address space a case may add to the parent's
 
+# Cases run in children forked from a process whose kernels already ran; numba's GNU OpenMP
+# threading layer terminates a forked child that runs a parallel kernel ("fork() called from a
+# process already using GNU OpenMP"), so the harness asks for a fork-safe layer. berth itself
+# forks nothing after a parallel kernel ran.
+os.environ.setdefault("NUMBA_THREADING_LAYER", "forksafe")
+if "numba" in sys.modules:
+    from numba.core import config as _numba_config
+
+    _numba_config.THREADING_LAYER = os.environ["NUMBA_THREADING_LAYER"]
+
 # the canonical trace format, written out here independently of berthcli.io.traces
 CANONICAL = (
     "t", "chaser_x", "chaser_y", "chaser_z", "target_x", "target_y", "target_z", "ee_x", "ee_y",
