@@ -11,11 +11,9 @@ set is never left half renamed. Nothing here is imported by library code unless 
 
 from __future__ import annotations
 
-import _thread
 import signal
 import sys
 import threading
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -52,36 +50,31 @@ def _handler(signum: int, frame) -> None:
 def _unraisable(unraisable) -> None:
     """An interrupt raised inside a callback that Python cannot raise from (a weakref's, a
     ctypes one's such as llvmlite's object-cache notification) was printed as "Exception
-    ignored in ..." with its traceback, and lost: :func:`_redeliver` raises it again."""
+    ignored in ..." with its traceback, and lost: raise it again from SIGALRM a moment later
+    (raised now, it would be raised inside this hook; lost again, it comes back here)."""
     if isinstance(unraisable.exc_value, Interrupted):
-        _state["raised"] = None
         _state["lost"] = unraisable.exc_value.signum
-        _lost.set()
+        signal.setitimer(signal.ITIMER_REAL, 0.005)
+        _state["raised"] = None
         return
     _previous_hook(unraisable)
 
 
-def _redeliver() -> None:
-    """The lost interrupt, delivered to the main thread again from this thread a moment after
-    the hook returned (delivered from the hook, it would be raised inside the hook; lost
-    again in another callback, it comes back here)."""
-    while True:
-        _lost.wait()
-        _lost.clear()
-        time.sleep(0.005)
-        _thread.interrupt_main(_state["lost"])
+def _alarm(signum: int, frame) -> None:
+    lost, _state["lost"] = _state["lost"], None
+    if lost is not None:
+        _handler(lost, frame)
 
 
 _previous_hook = sys.unraisablehook
-_lost = threading.Event()
 
 
 def install() -> None:
     """Handle SIGINT and SIGTERM as described above (main thread only)."""
     for signum in EXIT:
         signal.signal(signum, _handler)
+    signal.signal(signal.SIGALRM, _alarm)
     sys.unraisablehook = _unraisable
-    threading.Thread(target=_redeliver, name="berth-interrupts", daemon=True).start()
     _state["installed"] = True
 
 
