@@ -11,6 +11,7 @@ set is never left half renamed. Nothing here is imported by library code unless 
 
 from __future__ import annotations
 
+import atexit
 import signal
 import sys
 import threading
@@ -30,7 +31,8 @@ class Interrupted(BaseException):
         self.signum = signum
 
 
-_state = {"installed": False, "raised": None, "pending": None, "held": 0, "lost": None}
+_state = {"installed": False, "raised": None, "pending": None, "held": 0, "lost": None,
+          "interrupting": None}
 
 
 def _exception(signum: int) -> BaseException:
@@ -43,7 +45,8 @@ def _handler(signum: int, frame) -> None:
     if _state["held"]:
         _state["pending"] = _state["pending"] or signum
         return
-    _state["raised"] = signum
+    _state["raised"] = _state["interrupting"] = signum
+    signal.setitimer(signal.ITIMER_REAL, 0)  # a lost one's return is this one
     raise _exception(signum)
 
 
@@ -57,6 +60,8 @@ def _unraisable(unraisable) -> None:
         signal.setitimer(signal.ITIMER_REAL, 0.005)
         _state["raised"] = None
         return
+    if _state["interrupting"] is not None:
+        return  # a finalizer the interrupt cut short, failing again: a consequence, not news
     _previous_hook(unraisable)
 
 
@@ -64,6 +69,12 @@ def _alarm(signum: int, frame) -> None:
     lost, _state["lost"] = _state["lost"], None
     if lost is not None:
         _handler(lost, frame)
+
+
+def _disarm() -> None:
+    """At exit: no lost interrupt may come back while the interpreter shuts down."""
+    signal.setitimer(signal.ITIMER_REAL, 0)
+    signal.signal(signal.SIGALRM, signal.SIG_IGN)
 
 
 _previous_hook = sys.unraisablehook
@@ -75,6 +86,7 @@ def install() -> None:
         signal.signal(signum, _handler)
     signal.signal(signal.SIGALRM, _alarm)
     sys.unraisablehook = _unraisable
+    atexit.register(_disarm)
     _state["installed"] = True
 
 
@@ -104,7 +116,7 @@ def held() -> Iterator[None]:
             signal.signal(signum, old)
         if pending is not None:
             if _state["installed"]:
-                _state["raised"] = pending
+                _state["raised"] = _state["interrupting"] = pending
             raise _exception(pending)
 
 
@@ -115,4 +127,4 @@ def signalled() -> int | None:
 
 def reset() -> None:
     """Forget a signal already raised (for the next command in the same process: tests)."""
-    _state.update(raised=None, pending=None)
+    _state.update(raised=None, pending=None, lost=None, interrupting=None)
