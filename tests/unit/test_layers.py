@@ -50,12 +50,44 @@ def imports(module: str) -> set[str]:
 GRAPH = {m: imports(m) for m in MODULES}
 
 
+#: the command line: the package berthcli.cli, one module per command group (docs/cli.md)
+CLI = sorted(m for m in MODULES if m == "berthcli.cli" or m.startswith("berthcli.cli."))
+#: what runs the command line: the ``berth`` script and ``python -m berthcli`` (via entry)
+EXECUTABLE = {"berthcli.entry", "berthcli.__main__"}
+
+
+def top_level_imports(module: str) -> set[str]:
+    """The berthcli modules ``module`` imports at its top level (when it is imported)."""
+    found: set[str] = set()
+    for node in ast.parse(MODULES[module].read_text()).body:
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and not node.level:
+            names = [node.module or "", *(f"{node.module}.{a.name}" for a in node.names)]
+        else:
+            continue
+        found |= {o for n in names if n.startswith("berthcli") and (o := owner(n))}
+    return found
+
+
 def test_the_graph_sees_lazy_imports():
-    # berthcli.cli imports the API inside its commands only, so that --help stays instant
-    assert "berthcli.api" in GRAPH["berthcli.cli"]
-    top = [n for n in ast.parse(MODULES["berthcli.cli"].read_text()).body
-           if isinstance(n, ast.ImportFrom)]
-    assert all(n.module != "berthcli" or "api" not in {a.name for a in n.names} for n in top)
+    # the command line imports the API inside its commands only, so that --help stays instant
+    assert len(CLI) > 1 and "berthcli.cli" in CLI
+    assert "berthcli.api" in set().union(*(GRAPH[m] for m in CLI))
+    for m in CLI:
+        top = [n for n in ast.parse(MODULES[m].read_text()).body
+               if isinstance(n, ast.ImportFrom)]
+        assert all(n.module != "berthcli" or "api" not in {a.name for a in n.names}
+                   for n in top), m
+        assert "berthcli.api" not in top_level_imports(m), m
+
+
+def test_the_command_line_is_the_top_layer():
+    # no module below the command line imports any part of it: only the executable does
+    for m, deps in GRAPH.items():
+        if m not in CLI and m not in EXECUTABLE:
+            assert not deps & set(CLI), f"{m} imports {sorted(deps & set(CLI))}"
+    assert "berthcli.cli" in GRAPH["berthcli.entry"]
 
 
 def test_no_import_cycle():
