@@ -182,6 +182,21 @@ StartsOpt = Annotated[
 ]
 
 
+WorkersOpt = Annotated[
+    int | None,
+    typer.Option("--workers", parser=integer("--workers", 1, "berthcli.campaign.engine:"
+                                             "MAX_WORKERS"),
+                 help="Size of the local Dask cluster: single-threaded worker processes "
+                 "(default: one per core)."),
+]
+SchedulerOpt = Annotated[
+    str | None,
+    typer.Option("--scheduler", help="Address of an existing Dask scheduler, e.g. "
+                 "tcp://127.0.0.1:8786 (default: $DASK_SCHEDULER_ADDRESS, else a local "
+                 "cluster)."),
+]
+
+
 def say(message: str | None) -> None:
     """A note for the user on stderr (stdout stays for results and --json), once the command
     succeeded; none with ``--quiet``."""
@@ -202,6 +217,13 @@ def log_lines():
     if VERBOSITY < 2:
         return None
     return lambda message: print(f"berth: {message}", file=sys.stderr, flush=True)
+
+
+def display() -> bool:
+    """A progress display in place: stderr is a terminal, neither --quiet nor -v."""
+    from berthcli.progress import on_terminal
+
+    return VERBOSITY == 1 and on_terminal()
 
 
 def warn(messages) -> None:
@@ -262,6 +284,23 @@ def parse_stages(text: str | None) -> tuple[float, float] | None:
         raise BerthError(f"--stages: expected SWARM_S,POLISH_S, two finite numbers of seconds, "
                          f"got {text!r}") from None
     return swarm, polish  # their order and sign: berthcli.api.calibrate checks them
+
+
+def _parse_numbers(option: str, text: str, count: int | None = None) -> list[float]:
+    """``--opt 1,2,3`` -> finite floats; ``count`` numbers exactly when given."""
+    from berthcli.errors import show
+
+    parts = text.split(",")  # spaces and tabs around each number: parse_float allows them
+    what = f"{count} comma-separated numbers" if count else "comma-separated numbers"
+    if count is not None and len(parts) != count:
+        raise BerthError(f"{option}: expected {what}, got {len(parts)} in {show(text)}")
+    values = []
+    for i, p in enumerate(parts, start=1):
+        try:
+            values.append(parse_float(p))
+        except ValueError as exc:
+            raise BerthError(f"{option}: expected {what}; number {i}: {exc}") from None
+    return values
 
 
 def check_trace_output(out: Path, inputs: list[Path | None]) -> None:
@@ -409,13 +448,6 @@ def fit_contact_cmd(
 # --------------------------------------------------------------------------------------------
 # berth calibrate
 # --------------------------------------------------------------------------------------------
-def display() -> bool:
-    """A progress display in place: stderr is a terminal, neither --quiet nor -v."""
-    from berthcli.progress import on_terminal
-
-    return VERBOSITY == 1 and on_terminal()
-
-
 @app.command(
     "calibrate",
     epilog="Example: berth calibrate reference_data/mb_1mms.csv --out configs/calibrated.toml "
@@ -741,23 +773,6 @@ orbit_app = command_group(
     "orbit", "Relative orbital motion for the approach phase: HCW, Yamanaka-Ankersen, two-body.")
 
 
-def _parse_numbers(option: str, text: str, count: int | None = None) -> list[float]:
-    """``--opt 1,2,3`` -> finite floats; ``count`` numbers exactly when given."""
-    from berthcli.errors import show
-
-    parts = text.split(",")  # spaces and tabs around each number: parse_float allows them
-    what = f"{count} comma-separated numbers" if count else "comma-separated numbers"
-    if count is not None and len(parts) != count:
-        raise BerthError(f"{option}: expected {what}, got {len(parts)} in {show(text)}")
-    values = []
-    for i, p in enumerate(parts, start=1):
-        try:
-            values.append(parse_float(p))
-        except ValueError as exc:
-            raise BerthError(f"{option}: expected {what}; number {i}: {exc}") from None
-    return values
-
-
 @orbit_app.command(
     "propagate",
     epilog="Example: berth orbit propagate --model ya --body earth --a 7500 --e 0.1 "
@@ -874,20 +889,6 @@ def reference_generate_cmd(
 campaign_app = command_group(
     "campaign", "Campaigns over the operating envelope: multibody references of a seeded design on "
     "Dask, and the envelope report of a parameter file.")
-
-WorkersOpt = Annotated[
-    int | None,
-    typer.Option("--workers", parser=integer("--workers", 1, "berthcli.campaign.engine:"
-                                             "MAX_WORKERS"),
-                 help="Size of the local Dask cluster: single-threaded worker processes "
-                 "(default: one per core)."),
-]
-SchedulerOpt = Annotated[
-    str | None,
-    typer.Option("--scheduler", help="Address of an existing Dask scheduler, e.g. "
-                 "tcp://127.0.0.1:8786 (default: $DASK_SCHEDULER_ADDRESS, else a local "
-                 "cluster)."),
-]
 
 
 @campaign_app.command(
