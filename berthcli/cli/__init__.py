@@ -4,10 +4,22 @@ Nothing here computes anything. Heavy modules (numpy, scipy, numba, matplotlib) 
 inside the commands so that ``berth --help`` stays instant.
 
 Exit codes: 0 success; 2 bad input or usage (one line on stderr); 1 a computation that failed.
+
+:mod:`berthcli.cli.core` holds the app, its root options, the shared option types and parsers,
+the output helpers and :func:`main`; each other module registers one command group on the app
+when imported. They are imported here in the order of ``berth --help``: typer lists the
+commands in the order they were registered (the commands first, then the groups).
 """
 
 from __future__ import annotations
 
 from berthcli.cli.core import app, main
+
+# in the order of berth --help, not sorted
+# isort: off
+from berthcli.cli import (  # noqa: F401 - each registers its commands on the app
+    validate,
+)
+# isort: on
 
 __all__ = ["app", "main"]
