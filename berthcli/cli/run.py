@@ -1,0 +1,179 @@
+"""Running the LPM: ``berth simulate`` (offline, one solver, a trace), ``berth realtime`` (stepped
+as a rig steps it) and ``berth export fmu`` (handed to other tools)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from berthcli.cli.core import (
+    JsonOpt,
+    ParamsOpt,
+    PenetrationOpt,
+    ScenarioOpt,
+    StepOpt,
+    SubstepsOpt,
+    app,
+    check_trace_output,
+    command_group,
+    emit_json,
+    input_path,
+    integer,
+    number,
+    say,
+    warn,
+    wrote,
+)
+
+
+@app.command(
+    "simulate",
+    epilog="Example: berth simulate --trace reference_data/mb_1mms.csv --solver ode23t "
+    "--out sim.csv --json",
+)
+def simulate_cmd(
+    out: Annotated[Path, typer.Option("--out", help="Canonical trace CSV to write.")],
+    scenario: ScenarioOpt = None,
+    params: ParamsOpt = None,
+    trace: Annotated[
+        Path | None,
+        typer.Option("--trace", parser=input_path("--trace"),
+                     help="Reference trace: initial state, time grid and penetrations. "
+                     "Without it: the scenario's initial velocities, hold penetration."),
+    ] = None,
+    solver: Annotated[
+        str | None,
+        typer.Option("--solver", help="ode23 ode45 ode78 ode113 ode15s ode23s ode23t ode23tb "
+                     "kernel, rk4 (the accuracy reference: fixed-step RK4 at 0.25 us, not "
+                     "timed by validate), or fixed (free-running: RK4 substeps in fixed "
+                     "communication steps, as a rig runs it) (default: the scenario's)."),
+    ] = None,
+    step: StepOpt = None,
+    substeps: SubstepsOpt = None,
+    t_end: Annotated[
+        float | None,
+        typer.Option("--t-end", parser=number("--t-end"),
+                     help="End time, s (default: trace or window end)."),
+    ] = None,
+    model: Annotated[
+        str | None,
+        typer.Option("--model", help="paper (eq. 7) or extended (12-parameter arm, rotations, "
+                     "net clamp force); default: the parameter file's arm section, else the "
+                     "scenario's model."),
+    ] = None,
+    penetration: PenetrationOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Run the LPM (the paper's equation 7, or the extended model) with one solver and write
+    a trace."""
+    from berthcli import api
+
+    check_trace_output(out, [trace, params, scenario])
+    run = api.simulate(trace=trace, scenario=scenario, params=params, solver=solver,
+                       t_end=t_end, model=model, penetration=penetration, step=step,
+                       substeps=substeps)
+    run.write(out)
+    say(run.note)  # only once the run succeeded: bad input gets its one line and nothing else
+    warn(run.warnings)
+    summary = {**run.summary(), "out": str(out)}
+    if json_out:
+        emit_json(summary)
+    else:
+        wrote(f"wrote {out}: {summary['samples']} samples; {run.model} model, "
+              f"{summary['solver']} took {summary['wall_s'] * 1e3:.3f} ms for "
+              f"{summary['sim_s']:.6g} s simulated")
+
+
+# --------------------------------------------------------------------------------------------
+# berth realtime
+# --------------------------------------------------------------------------------------------
+ModelOpt = Annotated[
+    str | None,
+    typer.Option("--model", help="paper (eq. 7) or extended; default: the parameter file's arm "
+                 "section, else the scenario's model."),
+]
+FreeTraceOpt = Annotated[
+    Path | None,
+    typer.Option("--trace", parser=input_path("--trace"),
+                 help="Trace whose first sample is the initial state (nothing else is read); "
+                 "without it: the scenario's initial velocities and hold preloads."),
+]
+
+
+@app.command(
+    "realtime",
+    epilog="Example: berth realtime --params configs/calibrated_free_joint.toml "
+    "--trace reference_data/mb_1mms_long.csv --json",
+)
+def realtime_cmd(
+    scenario: ScenarioOpt = None,
+    params: ParamsOpt = None,
+    trace: FreeTraceOpt = None,
+    model: ModelOpt = None,
+    step: StepOpt = None,
+    substeps: SubstepsOpt = None,
+    steps: Annotated[
+        int | None,
+        typer.Option("--steps", parser=integer("--steps", 1, "berthcli.realtime:MAX_STEPS"),
+                     help="Communication steps to time, 1 to 1e7 (default 1e5)."),
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Step the free-running LPM one communication step at a time, as a HIL rig does: wall time
+    per step (p50, p99, max), overruns of the step deadline, max error vs the adaptive kernel."""
+    from berthcli import api
+
+    run = api.realtime(trace=trace, scenario=scenario, params=params, model=model, step=step,
+                       substeps=substeps, steps=steps)
+    warn(run.warnings)
+    say(run.note)
+    if json_out:
+        emit_json(run.summary())
+    else:
+        print(run.table(), end="")
+
+
+# --------------------------------------------------------------------------------------------
+# berth export fmu
+# --------------------------------------------------------------------------------------------
+export_app = command_group(
+    "export", "Hand the model to other tools: an FMI 2.0 co-simulation FMU built from C.")
+
+
+@export_app.command(
+    "fmu",
+    epilog="Example: berth export fmu --params configs/calibrated_free_joint.toml "
+    "--trace reference_data/mb_1mms_long.csv --out berth_lpm.fmu",
+)
+def export_fmu_cmd(
+    params: Annotated[
+        Path, typer.Option("--params", parser=input_path("--params"),
+                           help="Parameter TOML (the free-running calibration).")
+    ],
+    out: Annotated[Path, typer.Option("--out", help="FMU to write (.fmu).")],
+    scenario: ScenarioOpt = None,
+    trace: FreeTraceOpt = None,
+    model: ModelOpt = None,
+    step: StepOpt = None,
+    substeps: SubstepsOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Export the free-running LPM as an FMI 2.0 co-simulation FMU: C sources (model, fixed-step
+    RK4, stick-slip logic) built now with the system C compiler for Linux x86-64."""
+    from berthcli import api
+    from berthcli.io.atomic import check_output
+    from berthcli.io.config import sources_line
+
+    check_output("--out", out, [trace, params, scenario])
+    fmu = api.export_fmu(out, params=params, trace=trace, scenario=scenario, model=model,
+                         step=step, substeps=substeps)
+    warn(fmu.warnings)
+    wrote(f"wrote {out}: {fmu.identifier}, {len(fmu.variables)} variables")
+    say(sources_line(fmu.sources))
+    if json_out:
+        emit_json({"out": str(out), "identifier": fmu.identifier, "guid": fmu.guid,
+                   "parameters": fmu.sources,
+                   "variables": [{"name": v.name, "causality": v.causality, "unit": v.unit}
+                                 for v in fmu.variables]})
