@@ -1,0 +1,193 @@
+"""Calibration: ``berth calibrate`` (PSO on the arm's stiffness and damping) and ``berth identify``
+(which of the calibrated parameters the traces pin down)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from berthcli.cli.core import (
+    JsonOpt,
+    ParamsOpt,
+    PenetrationOpt,
+    ScenarioOpt,
+    StartsOpt,
+    TracesArg,
+    app,
+    display,
+    emit_json,
+    input_path,
+    integer,
+    log_lines,
+    number,
+    parse_stages,
+    parse_window,
+    say,
+    warn,
+)
+
+
+@app.command(
+    "calibrate",
+    epilog="Example: berth calibrate reference_data/mb_1mms.csv --out configs/calibrated.toml "
+    "--json. Several traces: one parameter set, the objective summed.",
+)
+def calibrate_cmd(
+    traces: TracesArg = None,
+    scenario: ScenarioOpt = None,
+    params: ParamsOpt = None,
+    model: Annotated[
+        str | None,
+        typer.Option("--model", help="paper (eq. 7, 6 arm parameters) or extended (docs/models.md, "
+                     "12 diagonal arm parameters, or 12 scales of the matrix arm; 6 more with "
+                     "the grasp); default: the scenario's."),
+    ] = None,
+    particles: Annotated[
+        int | None,
+        typer.Option("--particles", parser=integer("--particles", 2,
+                                                   "berthcli.io.config:MAX_PARTICLES"),
+                     help="Swarm size, 2 to 10000 (default: the scenario's)."),
+    ] = None,
+    iterations: Annotated[
+        int | None,
+        typer.Option("--iterations", parser=integer("--iterations", 1,
+                                                    "berthcli.io.config:MAX_ITERATIONS"),
+                     help="At most this many PSO iterations, 1 to 1e6."),
+    ] = None,
+    ftol: Annotated[
+        float | None,
+        typer.Option("--ftol", parser=number("--ftol", ge=0.0),
+                     help="Relative change of the best cost that counts as a stall, >= 0."),
+    ] = None,
+    stall: Annotated[
+        int | None,
+        typer.Option("--stall", parser=integer("--stall", 1, "berthcli.io.config:MAX_ITERATIONS"),
+                     help="Stop after this many stalled iterations, 1 to 1e6."),
+    ] = None,
+    seed: Annotated[
+        int | None,
+        typer.Option("--seed", parser=integer("--seed", 0, "berthcli.io.config:MAX_SEED"),
+                     help="Seed of the swarm, 0 to 2^32 - 1."),
+    ] = None,
+    normalise: Annotated[
+        str | None, typer.Option("--normalise", help="none | variance | group")
+    ] = None,
+    channels: Annotated[str | None, typer.Option("--channels", help="all | positions")] = None,
+    restarts: Annotated[
+        int,
+        typer.Option("--restarts", parser=integer("--restarts", 1,
+                                                  "berthcli.fit.calibrate:MAX_RESTARTS"),
+                     help="Independently seeded swarms, 1 to 100; the spread of each parameter "
+                     "across them is reported."),
+    ] = 1,
+    polish: Annotated[
+        bool | None,
+        typer.Option("--polish/--no-polish", help="Refine the best particle by least squares "
+                     "within the bounds (default: the scenario's, on)."),
+    ] = None,
+    window: Annotated[str | None, typer.Option("--window", help="T0:T1 in seconds.")] = None,
+    stages: Annotated[
+        str | None,
+        typer.Option("--stages", help="SWARM_S,POLISH_S: the swarm over the first SWARM_S "
+                     "seconds of each trace, then the polish over its first POLISH_S on "
+                     "positions and deformation (docs/validation.md), e.g. 0.025,0.5."),
+    ] = None,
+    penetration: PenetrationOpt = None,
+    campaign: Annotated[
+        Path | None,
+        typer.Option("--campaign", parser=input_path("--campaign"),
+                     help="Campaign folder (berth campaign generate): fit jointly on its "
+                     "--train cases, score the rest."),
+    ] = None,
+    train: Annotated[
+        str | None,
+        typer.Option("--train", help="With --campaign: a FRACTION in (0, 1) of the finished "
+                     "cases (seeded draw) or a comma-separated LIST of case names."),
+    ] = None,
+    identifiability: Annotated[
+        bool,
+        typer.Option("--identifiability", help="Then analyse the optimum: Fisher information "
+                     "under a stated noise model, a profile per parameter, the multi-start "
+                     "spread (as berth identify)."),
+    ] = False,
+    starts: StartsOpt = 6,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Parameter TOML to write ([arm], [contact], [calibration]); "
+                     "the convergence history goes beside it (.history.csv, .convergence.png)."),
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """PSO on the arm's stiffness and damping: 6 parameters for the paper's model, 12 for the
+    extended model (18 with the grasp), as in the paper's Section 4 (Tables 4 and 6)."""
+    from berthcli import api
+    from berthcli.io.atomic import check_output
+
+    if out is not None:  # --out may be the --params file (updated), never a trace or scenario
+        from berthcli.io.config import check_params_target
+
+        out_file, *beside = api.output_files(out)
+        check_output("--out", out_file, [*(traces or []), scenario], companions=beside)
+        check_params_target("--out", out_file)
+    from berthcli.progress import iteration_bar
+
+    with iteration_bar("PSO", display(), log_lines()) as show:
+        result = api.calibrate(
+            traces, scenario=scenario, params=params, window=parse_window(window),
+            penetration=penetration, model=model, particles=particles, iterations=iterations,
+            stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
+            restarts=restarts, polish=polish, progress=show, stages=parse_stages(stages),
+            campaign=campaign, train=train, identifiability=identifiability, starts=starts,
+        )  # fmt: skip
+    if out is not None:  # first: a write that fails is the one line on stderr
+        result.write(out)
+    say(result.contact_note)
+    warn(result.warnings)
+    for note in result.notes:
+        say(note)
+    if json_out:
+        emit_json(result.summary())
+    else:
+        print(result.table())
+
+
+# --------------------------------------------------------------------------------------------
+# berth identify
+# --------------------------------------------------------------------------------------------
+@app.command(
+    "identify",
+    epilog="Example: berth identify reference_data/mb_1mms.csv --params "
+    "configs/calibrated_extended_joint.toml --json",
+)
+def identify_cmd(
+    traces: TracesArg = None,
+    scenario: ScenarioOpt = None,
+    params: ParamsOpt = None,
+    model: Annotated[str | None, typer.Option("--model", help="paper or extended (default: "
+                                              "the parameter file's).")] = None,
+    penetration: PenetrationOpt = None,
+    window: Annotated[str | None, typer.Option("--window", help="T0:T1 in seconds.")] = None,
+    starts: StartsOpt = 6,
+    seed: Annotated[
+        int | None,
+        typer.Option("--seed", parser=integer("--seed", 0, "berthcli.io.config:MAX_SEED"),
+                     help="Seed of the Sobol starts (default: the scenario's calibration seed)."),
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Which calibrated arm parameters the traces pin down: Fisher information at the optimum
+    under a stated noise model, a profile per parameter, the multi-start spread."""
+    from berthcli import api
+    from berthcli.fit.identifiability import markdown
+
+    result = api.identify(traces, scenario=scenario, params=params, model=model,
+                          penetration=penetration, window=parse_window(window), starts=starts,
+                          seed=seed)
+    warn(result["warnings"])
+    if json_out:
+        emit_json({"identifiability": result})
+    else:
+        print(markdown(result, f"Identifiability: {result['model']} model on "
+                               + ", ".join(Path(t).name for t in result["traces"])), end="")
