@@ -18,6 +18,7 @@ from berthcli.cli.core import app, main
 # in the order of berth --help, not sorted
 # isort: off
 from berthcli.cli import (  # noqa: F401 - each registers its commands on the app
+    traces,
     calibrate,
     run,
     orbit,
