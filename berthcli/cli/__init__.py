@@ -6,9 +6,12 @@ inside the commands so that ``berth --help`` stays instant.
 Exit codes: 0 success; 2 bad input or usage (one line on stderr); 1 a computation that failed.
 
 :mod:`berthcli.cli.core` holds the app, its root options, the shared option types and parsers,
-the output helpers and :func:`main`; each other module registers one command group on the app
-when imported. They are imported here in the order of ``berth --help``: typer lists the
-commands in the order they were registered (the commands first, then the groups).
+the output helpers and :func:`main`. Each other module holds related commands and registers them
+on the app when imported: ``traces`` (import, fit-contact), ``calibrate`` (calibrate, identify),
+``run`` (simulate, realtime, export fmu), ``orbit``, ``reference``, ``campaign``, ``mission``
+and ``validate``. They are imported here in the order of ``berth --help``: typer lists the
+commands in the order they were registered, the commands (``berth NAME``) first, then the
+groups (``berth NAME SUB``).
 """
 
 from __future__ import annotations

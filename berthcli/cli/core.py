@@ -1,9 +1,10 @@
-"""The ``berth`` command line: options in, :mod:`berthcli.api` calls out, exit codes (docs/cli.md).
+"""What every ``berth`` command shares: the app and its root options (``--quiet``, ``-v``,
+``--version``), the option types and parsers, the output helpers (notes, warnings, ``wrote``
+lines, ``--json``), and :func:`main`, which runs a command and maps its errors to one line on
+stderr and an exit code (docs/cli.md).
 
-Nothing here computes anything. Heavy modules (numpy, scipy, numba, matplotlib) are imported
-inside the commands so that ``berth --help`` stays instant.
-
-Exit codes: 0 success; 2 bad input or usage (one line on stderr); 1 a computation that failed.
+The command modules beside this one register their commands on :data:`app`; the package
+(:mod:`berthcli.cli`) imports them. Nothing here imports them, nor anything heavy at the top.
 """
 
 from __future__ import annotations
@@ -37,11 +38,13 @@ def command_group(name: str, help: str) -> typer.Typer:
 
 
 #: notes, warnings and ``wrote`` lines, printed once the command's outputs are in place
+#: (emptied in place, never rebound: the command modules import it by name)
 _WROTE: list[str] = []
 
 #: How much goes to stderr besides results, errors and warnings: 0 (``--quiet``) nothing else,
 #: 1 notes, ``wrote`` lines and progress on a terminal, 2 (``-v``) also the step-by-step log
 #: (phases, cases, solver runs) as plain lines whether or not stderr is a terminal.
+#: Set by the root callback: read it as ``core.VERBOSITY`` elsewhere, not a copy of the name.
 VERBOSITY = 1
 
 
