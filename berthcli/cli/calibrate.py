@@ -28,6 +28,47 @@ from berthcli.cli.core import (
     warn,
 )
 
+# the swarm of berth calibrate: its size, when it stops, its seed, restarts and polish
+ParticlesOpt = Annotated[
+    int | None,
+    typer.Option("--particles", parser=integer("--particles", 2,
+                                               "berthcli.io.config:MAX_PARTICLES"),
+                 help="Swarm size, 2 to 10000 (default: the scenario's)."),
+]
+IterationsOpt = Annotated[
+    int | None,
+    typer.Option("--iterations", parser=integer("--iterations", 1,
+                                                "berthcli.io.config:MAX_ITERATIONS"),
+                 help="At most this many PSO iterations, 1 to 1e6."),
+]
+FtolOpt = Annotated[
+    float | None,
+    typer.Option("--ftol", parser=number("--ftol", ge=0.0),
+                 help="Relative change of the best cost that counts as a stall, >= 0."),
+]
+StallOpt = Annotated[
+    int | None,
+    typer.Option("--stall", parser=integer("--stall", 1, "berthcli.io.config:MAX_ITERATIONS"),
+                 help="Stop after this many stalled iterations, 1 to 1e6."),
+]
+SwarmSeedOpt = Annotated[
+    int | None,
+    typer.Option("--seed", parser=integer("--seed", 0, "berthcli.io.config:MAX_SEED"),
+                 help="Seed of the swarm, 0 to 2^32 - 1."),
+]
+RestartsOpt = Annotated[
+    int,
+    typer.Option("--restarts", parser=integer("--restarts", 1,
+                                              "berthcli.fit.calibrate:MAX_RESTARTS"),
+                 help="Independently seeded swarms, 1 to 100; the spread of each parameter "
+                 "across them is reported."),
+]
+PolishOpt = Annotated[
+    bool | None,
+    typer.Option("--polish/--no-polish", help="Refine the best particle by least squares "
+                 "within the bounds (default: the scenario's, on)."),
+]
+
 
 @app.command(
     "calibrate",
@@ -44,49 +85,17 @@ def calibrate_cmd(
                      "12 diagonal arm parameters, or 12 scales of the matrix arm; 6 more with "
                      "the grasp); default: the scenario's."),
     ] = None,
-    particles: Annotated[
-        int | None,
-        typer.Option("--particles", parser=integer("--particles", 2,
-                                                   "berthcli.io.config:MAX_PARTICLES"),
-                     help="Swarm size, 2 to 10000 (default: the scenario's)."),
-    ] = None,
-    iterations: Annotated[
-        int | None,
-        typer.Option("--iterations", parser=integer("--iterations", 1,
-                                                    "berthcli.io.config:MAX_ITERATIONS"),
-                     help="At most this many PSO iterations, 1 to 1e6."),
-    ] = None,
-    ftol: Annotated[
-        float | None,
-        typer.Option("--ftol", parser=number("--ftol", ge=0.0),
-                     help="Relative change of the best cost that counts as a stall, >= 0."),
-    ] = None,
-    stall: Annotated[
-        int | None,
-        typer.Option("--stall", parser=integer("--stall", 1, "berthcli.io.config:MAX_ITERATIONS"),
-                     help="Stop after this many stalled iterations, 1 to 1e6."),
-    ] = None,
-    seed: Annotated[
-        int | None,
-        typer.Option("--seed", parser=integer("--seed", 0, "berthcli.io.config:MAX_SEED"),
-                     help="Seed of the swarm, 0 to 2^32 - 1."),
-    ] = None,
+    particles: ParticlesOpt = None,
+    iterations: IterationsOpt = None,
+    ftol: FtolOpt = None,
+    stall: StallOpt = None,
+    seed: SwarmSeedOpt = None,
     normalise: Annotated[
         str | None, typer.Option("--normalise", help="none | variance | group")
     ] = None,
     channels: Annotated[str | None, typer.Option("--channels", help="all | positions")] = None,
-    restarts: Annotated[
-        int,
-        typer.Option("--restarts", parser=integer("--restarts", 1,
-                                                  "berthcli.fit.calibrate:MAX_RESTARTS"),
-                     help="Independently seeded swarms, 1 to 100; the spread of each parameter "
-                     "across them is reported."),
-    ] = 1,
-    polish: Annotated[
-        bool | None,
-        typer.Option("--polish/--no-polish", help="Refine the best particle by least squares "
-                     "within the bounds (default: the scenario's, on)."),
-    ] = None,
+    restarts: RestartsOpt = 1,
+    polish: PolishOpt = None,
     window: Annotated[str | None, typer.Option("--window", help="T0:T1 in seconds.")] = None,
     stages: Annotated[
         str | None,
