@@ -8,6 +8,7 @@ cache folder is ``$BERTH_CACHE_DIR/numba/<sha256 of every .py file of models/ an
 integrate/>`` (default ``~/.cache/berth``), so any edit to the numerics selects a new, empty
 folder. This is done through ``NUMBA_CACHE_DIR`` before numba is imported (or through
 ``numba.config`` if it already is), so it overrides a ``NUMBA_CACHE_DIR`` of the environment.
+The folders of other sources are removed once unused for 30 days (:func:`_remove_stale`).
 """
 
 from __future__ import annotations
@@ -56,8 +57,41 @@ def numba_cache_dir() -> Path:
     return Path(base) / "numba" / numerics_hash()[:16]
 
 
+STALE_DAYS = 30  # a cache folder of other sources untouched this long is removed
+
+
+def _remove_stale(folder: Path) -> None:
+    """Remove the cache folders of other numerical sources (an earlier berth, an edit) that no
+    run has used in :data:`STALE_DAYS` days; done only when ``folder`` is new, i.e. once per
+    new source version. Every run touches its folder, so one another checkout uses is kept."""
+    import re
+    import shutil
+    import time
+
+    cutoff = time.time() - STALE_DAYS * 86400
+    try:
+        siblings = [p for p in folder.parent.iterdir()
+                    if p != folder and p.is_dir() and re.fullmatch(r"[0-9a-f]{16}", p.name)]
+    except OSError:
+        return
+    for old in siblings:
+        try:
+            unused = old.stat().st_mtime < cutoff
+        except OSError:
+            continue
+        if unused:
+            shutil.rmtree(old, ignore_errors=True)
+
+
 def _key_numba_cache() -> None:
-    folder = str(numba_cache_dir())
+    path = numba_cache_dir()
+    try:
+        os.utime(path)  # used now (see _remove_stale)
+    except FileNotFoundError:
+        _remove_stale(path)
+    except OSError:
+        pass
+    folder = str(path)
     if "numba" in sys.modules:  # already configured from the environment: set it directly
         from numba.core import config
 

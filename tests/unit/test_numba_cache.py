@@ -82,3 +82,22 @@ def test_a_new_process_loads_the_factory_built_kernels_from_the_cache():
               for line in done.stdout.splitlines()}
     assert set(counts) == {"simulate_one", "simulate_batch", "run_fixed"}
     assert all(hits >= 1 and misses == 0 for hits, misses in counts.values()), counts
+
+
+def test_cache_folders_of_other_sources_are_removed_once_unused_for_30_days(tmp_path):
+    """Every edit or upgrade selects a new folder; the old ones (up to 617 MB each, filled by
+    the closure bug above) were never removed."""
+    import time
+
+    base = tmp_path / "numba"
+    old, recent, other = base / "0123456789abcdef", base / "fedcba9876543210", base / "mine"
+    for folder in (old, recent, other):
+        (folder / "integrate_x").mkdir(parents=True)
+    now = time.time()
+    for folder, days in ((old, 31), (recent, 29), (other, 400)):
+        os.utime(folder, (now - days * 86400, now - days * 86400))
+    env = dict(os.environ, BERTH_CACHE_DIR=str(tmp_path))
+    subprocess.run([sys.executable, "-c", "import berthcli.models"], env=env, cwd=ROOT,
+                   check=True)
+    assert sorted(p.name for p in base.iterdir()) == ["fedcba9876543210", "mine"]
+    assert recent.stat().st_mtime < now - 28 * 86400  # another version's folder: not touched
