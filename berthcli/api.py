@@ -26,7 +26,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from berthcli.errors import BerthError, ComputationError, memory_guard, require_address_space
+from berthcli.errors import BerthError, ComputationError
+from berthcli.memory import memory_guard, require_address_space
 
 if TYPE_CHECKING:
     import numpy as np
@@ -50,8 +51,8 @@ MODELS = ("paper", "extended")
 
 def _bounded(kind: str, doing: str) -> Callable:
     """Decorate a command's function: refused under an address-space limit below the floor of
-    ``kind`` (:data:`berthcli.errors.FLOORS`), a failed allocation inside it one
-    ComputationError naming ``doing`` and the limit (:func:`berthcli.errors.out_of_memory`)."""
+    ``kind`` (:data:`berthcli.memory.FLOORS`), a failed allocation inside it one
+    ComputationError naming ``doing`` and the limit (:func:`berthcli.memory.out_of_memory`)."""
     import functools
 
     def decorate(fn: Callable) -> Callable:

@@ -80,7 +80,7 @@ def _root(
     VERBOSITY = 0 if quiet else 2 if verbose else 1
     # before the command's options are parsed (some of their limits load numpy or numba); the
     # parsed words are not kept for the callback, so --help is looked for in sys.argv
-    from berthcli.errors import require_command_floor
+    from berthcli.memory import require_command_floor
 
     require_command_floor(ctx.invoked_subcommand, sys.argv[1:])
 

@@ -390,7 +390,7 @@ def _read_body(path: Path, offset: int, names: list[str]) -> np.ndarray:
 def check_room(path: Path, rows: int, columns: int) -> None:
     """Refuse, before parsing, a table the address-space limit cannot hold: the float table and
     its contiguous columns (2 x rows x columns x 8 bytes), with room kept for the run."""
-    from berthcli.errors import READ_RESERVE, require_headroom
+    from berthcli.memory import READ_RESERVE, require_headroom
 
     require_headroom(2.0 * rows * columns * 8, f"reading {path} ({rows:,} rows x {columns} "
                      "columns: the table and its columns)", reserve=READ_RESERVE)

@@ -114,14 +114,14 @@ def test_a_write_that_fails_is_the_only_line(tmp_path, size):
 
 
 def test_a_trace_too_large_for_the_limit_is_refused_before_it_is_read(monkeypatch):
-    from berthcli import errors
+    from berthcli import memory
     from berthcli.errors import ComputationError
     from berthcli.io.traces import read_trace
 
-    used = errors.address_space_used()
+    used = memory.address_space_used()
     assert used is not None
     # room for the interpreter and the reserve, not for the 251 x 25 table and its columns
-    monkeypatch.setattr(errors, "address_space_limit", lambda: used + errors.READ_RESERVE + 50_000)
+    monkeypatch.setattr(memory, "address_space_limit", lambda: used + memory.READ_RESERVE + 50_000)
     with pytest.raises(ComputationError) as exc:
         read_trace(MB_1MMS)
     assert str(exc.value).startswith(
@@ -130,19 +130,19 @@ def test_a_trace_too_large_for_the_limit_is_refused_before_it_is_read(monkeypatc
 
 
 def test_an_import_too_large_for_the_limit_is_refused_before_it_is_parsed(monkeypatch):
-    from berthcli import errors
+    from berthcli import memory
     from berthcli.errors import ComputationError
     from berthcli.io.importer import import_trace
 
-    used = errors.address_space_used()
+    used = memory.address_space_used()
     assert used is not None
-    monkeypatch.setattr(errors, "address_space_limit", lambda: used + errors.READ_RESERVE + 50_000)
+    monkeypatch.setattr(memory, "address_space_limit", lambda: used + memory.READ_RESERVE + 50_000)
     with pytest.raises(ComputationError, match=f"^out of memory while reading {MB_1MMS} "):
         import_trace(MB_1MMS)
 
 
 def test_a_memory_error_is_one_line_naming_the_limit():
-    from berthcli.errors import memory_guard, out_of_memory
+    from berthcli.memory import memory_guard, out_of_memory
 
     assert out_of_memory(ValueError("x"), "x") is None
     assert out_of_memory(OSError(12, "Cannot allocate memory"), "x") is not None
