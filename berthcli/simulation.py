@@ -8,7 +8,7 @@ penetrations of the source, so a simulation is a canonical trace like any refere
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +42,7 @@ class Setup:
     penetration: str  # "trace" | "hold" | "model" (the free-running clamps)
     source: Path | None  # the trace the run follows, if any
     model: str = "paper"  # the LPM: "paper" | "extended" (problem.model is "jaws" free-running)
+    pads_at_t0: str = ""  # free-running: where the pads' normal rates at t0 come from
 
 
 def setup(
@@ -122,10 +123,15 @@ def setup(
         pen_t = t[[0, -1]]
         pen_d = np.array([hold, hold], dtype=np.float64)
         pen_r = np.zeros_like(pen_d)
+    pads_at_t0 = ""
     if mode == "model":
         start_forces = (tuple(float(f) for f in trace.normal_forces()[0]) if trace is not None
                         else (params.k_sx * hold[0], params.k_dx * hold[1]))
-        problem = free_running(scenario, params, model, extended_arm, y0, t, start_forces)
+        start_rates = (tuple(float(r) for r in trace.penetration_rates()[0])
+                       if trace is not None else None)
+        problem = free_running(scenario, params, model, extended_arm, y0, t, start_forces,
+                               start_rates=start_rates)
+        pads_at_t0 = (PADS_FROM_TRACE if start_rates is not None else PADS_AT_REST)
     elif model == "extended":
         if scenario.geometry is None or scenario.extended is None:
             raise BerthError(f"{scenario.path}: the extended model needs [geometry] and [extended]")
@@ -135,26 +141,29 @@ def setup(
         problem = Problem(p, y0, t, pen_t, pen_d, pen_r, model="extended")
     else:
         problem = Problem(params.as_array(), y0, t, pen_t, pen_d, pen_r)
-    return Setup(problem, params, origin, mode, source, model)
+    return Setup(problem, params, origin, mode, source, model, pads_at_t0)
 
 
 PENETRATIONS = ("trace", "hold", "model")
+PADS_FROM_TRACE = "the trace's first-sample pen_rate_sx, pen_rate_dx"
+PADS_AT_REST = "at rest relative to the bar (no trace)"
 
 
 def free_running(scenario: Scenario, params: LPMParams, model: str,
                  extended_arm: ExtendedArm | None, y0: np.ndarray, t: np.ndarray,
-                 start_forces: tuple[float, float], locked: bool = False) -> Problem:
+                 start_forces: tuple[float, float], locked: bool = False,
+                 start_rates: tuple[float, float] | None = None) -> Problem:
     """The free-running problem (:mod:`berthcli.models.jaws`) of either LPM from the bodies'
-    initial velocities ``y0[9:18]`` (the end-effector's: of its whole centre of mass).
+    initial velocities ``y0[9:18]`` (the end-effector's: of the point the trace records,
+    ``[geometry] ee_point``, by default its whole centre of mass).
 
     The paper model runs as the extended one with zero offsets, its arm as K_t, C_t, and point
-    jaws (their centres of mass at the end-effector's, no spin coupling). ``start_forces``: the
-    two pads' normal forces at t0; the jaws' actuators are alike (as in the MJCF) and hold their
-    mean, each jaw starts displaced from that equilibrium so that its pad has its own force, its
-    pad with zero normal velocity relative to the bar.
+    jaws (no rotation: no spin coupling, no friction moments). ``start_forces``: the two pads'
+    normal forces at t0; the jaws' actuators are alike (as in the MJCF) and hold their mean, each
+    jaw starts displaced from that equilibrium so that its pad has its own force.
+    ``start_rates``: the pads' normal rates relative to the bar at t0 (a trace's first-sample
+    ``pen_rate_*``; the jaws' rates relative to the gripper follow); None: at rest.
     """
-    from dataclasses import replace as dc_replace
-
     from berthcli.models import jaws as jm
     from berthcli.models.jaws import jaws_vector
     from berthcli.models.params import Geometry
@@ -163,33 +172,41 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
     if geometry is None or geometry.jaws is None:
         raise BerthError(f"{scenario.path}: penetration = \"model\" (free-running clamps) needs "
                          "[geometry] with the jaws (an MJCF with jaw bodies, or explicit values)")
+    jaws = geometry.jaws
     if model == "extended":
         if scenario.extended is None:
             raise BerthError(f"{scenario.path}: the extended model needs [extended]")
-        arm, jaws = extended_arm or scenario.extended.arm, geometry.jaws
+        arm = extended_arm or scenario.extended.arm
     else:
         arm = ExtendedArm(params.k_arm, params.c_arm, (0.0,) * 3, (0.0,) * 3)
-        jaws = tuple(dc_replace(j, com=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 0.0))
-                     for j in geometry.jaws)
-        geometry = Geometry.zero(geometry.masses)
+        geometry = replace(Geometry.zero(geometry.masses), ee_point=geometry.ee_point)
     preload = (0.5 * (start_forces[0] + start_forces[1]),) * 2  # alike actuators
     p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, preload,
-                    locked)
-    # the state's u3 is the end-effector point that is its centre of mass with the jaws at rest;
-    # pads at rest relative to the bar: s_j' = -e_j (u3 - u2)_x, which moves the whole
-    # centre of mass by -beta (u3 - u2)_x with beta = sum_j (m d / L)_j / m3 (locked jaws are
-    # rigid parts of the end-effector: no correction, no rates)
-    u = np.array(y0[9:18], dtype=np.float64)
+                    locked, point=model != "extended")
     state = np.zeros(jm.N_STATE)
-    if not locked:
-        beta = sum(jm.coupling(p, jj) * p[jm.JAW[jj] + jm.E] for jj in range(2)) / p[jm.ext.M3]
-        u[6] = (u[6] - beta * u[3]) / (1.0 - beta)
-        for jj in range(2):
-            state[jm.SD + jj] = -p[jm.JAW[jj] + jm.E] * (u[6] - u[3])
     for jj, k in enumerate((params.k_sx, params.k_dx)):
         state[jm.S + jj] = (start_forces[jj] - preload[jj]) / k
-    if not locked:  # the whole centre of mass starts where the trace's does
-        state[jm.ext.Q3] = -jm.ee_com_shift(state, p)[0][0]
+    u = np.array(y0[9:18], dtype=np.float64)
+    if not locked:  # locked jaws are rigid parts of the end-effector: no rates, no correction
+        rates = start_rates or (0.0, 0.0)
+        # s_j' = (rate_j - e_j (u3 - u2)_x) / h_j'(s_j): the pad's normal rate relative to the
+        # bar; the trace's ee velocity is u3 + sum_j G_j s_j' (G_j = m_j gamma_j / m3) for the
+        # whole centre of mass, u3 itself for a point rigid with the gripper
+        closing = [p[jm.JAW[jj] + jm.E] for jj in range(2)]
+        ratio = [jm.pad_closing(p, jj, state[jm.S + jj])[1] for jj in range(2)]
+        weight = [np.zeros(3) if p[jm.ext.EE_RIGID] > 0.5 else
+                  p[jm.JAW[jj] + jm.MASS] * p[jm.JAW[jj] + jm.GAMMA:jm.JAW[jj] + jm.GAMMA + 3]
+                  / p[jm.ext.M3] for jj in range(2)]
+        beta = sum(weight[jj][0] * closing[jj] / ratio[jj] for jj in range(2))
+        u[6] = (u[6] - sum(weight[jj][0] * (rates[jj] + closing[jj] * u[3]) / ratio[jj]
+                           for jj in range(2))) / (1.0 - beta)
+        for jj in range(2):
+            state[jm.SD + jj] = (rates[jj] - closing[jj] * (u[6] - u[3])) / ratio[jj]
+            u[7:9] -= weight[jj][1:] * state[jm.SD + jj]
+        # the recorded point starts where the trace's does
+        state[jm.ext.Q3 : jm.ext.Q3 + 3] = -jm.ee_com_shift(state, p)[0]
+        if p[jm.ext.EE_RIGID] > 0.5:
+            state[jm.ext.Q3 : jm.ext.Q3 + 3] = 0.0
     state[18:27] = u
     pen_t = t[[0, -1]]  # nothing is read from a trace after t0
     return Problem(p, state, t, pen_t, np.zeros((2, 2)), np.zeros((2, 2)), model="jaws")
@@ -260,6 +277,7 @@ def simulate(
         "tolerances": {"rtol": settings.rtol, "atol": settings.atol, "max_step": settings.max_step},
         "scenario": display_path(scenario.path),
         "penetration": run.penetration,
+        **({"pad_rates_t0": run.pads_at_t0} if run.pads_at_t0 else {}),
         "params": params_dict(run.params),
         "stats": result.stats,
     }

@@ -70,17 +70,23 @@ UNDECLARED = {
         "net_normal": "1: the net clamp force X_n acts (extended model)",
         "arm6": "1: the arm is the full 6 x 6 spring-damper K0, C0 scaled",
         "K0": "6 x 6 arm stiffness prior (translation then rotation)",
-        "C0": "6 x 6 arm damping prior"}.items()},
+        "C0": "6 x 6 arm damping prior",
+        "ee_rigid": "1: the ee outputs are of the point ee_point rigid with the gripper, 0: of "
+                    "the end-effector's centre of mass"}.items()},
+    "ee_point": ("m", "end-effector centre of mass to the point its outputs record"),
 }
 JAW_TEXT = {
     "closing": ("1", "direction along x its pad closes"),
-    "lever": ("m", "hinge axis to the pad's contact point"), "mass": ("kg", "jaw mass"),
-    "com_distance": ("m", "its centre of mass from the hinge axis"),
+    "lever": ("m", "the contact point's closing along x per radian of turn"),
+    "curl": ("1/m", "second-order closing h(s) = s + curl s^2 / 2 (a rolling sphere pad)"),
+    "mass": ("kg", "jaw mass"),
+    "gamma": ("1", "its centre of mass's velocity per unit pad rate"),
     "inertia": ("kg.m2", "inertia about its centre of mass along the hinge axis"),
+    "hinge_inertia": ("kg.m2", "inertia about the hinge axis"),
     "damping": ("N.m.s/rad", "hinge damping"),
     "preload": ("N", "actuator torque over the lever (preload at the pad)"),
     "com": ("m", "its centre of mass from the end-effector's"), "axis": ("1", "hinge axis"),
-    "pad_radius": ("m", "radius of the sphere pad (rolling on the bar face)"),
+    "friction": ("1", "hinge moment of a unit pad friction force per unit lever (y, z)"),
 }
 STATE_NAMES = tuple(f"{v}{b}_{a}" for v in ("q", "th", "u", "w") for b in (1, 2, 3)
                     for a in "xyz") + ("s_sx", "s_dx", "sd_sx", "sd_dx")
@@ -128,16 +134,17 @@ FIELD_BOUNDS: dict[str, Bound] = {
                                             "its preload / k)")),
     "mu_d": Bound(0.0, text=">= 0 and <= mu_s"),
     "slip_xyz": Bound(0.0, 1.0, SWITCH, "0 or 1"),
+    "ee_rigid": Bound(0.0, 1.0, SWITCH, "0 or 1"), "ee_point": FREE,
 }
 FIXED_FIELDS = {"arm6": "the arm the export chose (its 6 x 6 prior is exported only when 1)",
                 "net_normal": "the free-running model always applies X_n"}
 # A jaw's (the scenario reader's: a jaw's inertia about its centre of mass may be 0, a point
 # mass off the hinge; a singular mass matrix is refused by fmi2ExitInitializationMode)
 JAW_BOUNDS: dict[str, Bound] = {
-    "closing": Bound(-1.0, 1.0, SIGN, "-1 or +1"), "lever": POSITIVE, "mass": POSITIVE,
-    "com_distance": NON_NEGATIVE, "inertia": NON_NEGATIVE, "damping": NON_NEGATIVE,
-    "preload": NON_NEGATIVE, "com": FREE, "axis": Bound(-1.0, 1.0, text="-1 to 1 (unit axis)"),
-    "pad_radius": NON_NEGATIVE,
+    "closing": Bound(-1.0, 1.0, SIGN, "-1 or +1"), "lever": POSITIVE, "curl": FREE,
+    "mass": POSITIVE, "gamma": FREE, "inertia": NON_NEGATIVE, "hinge_inertia": POSITIVE,
+    "damping": NON_NEGATIVE, "preload": NON_NEGATIVE, "com": FREE,
+    "axis": Bound(-1.0, 1.0, text="-1 to 1 (unit axis)"), "friction": FREE,
 }
 # The FMU's communication step (s): 1 us (1 MHz) to 1 s, the --step a rig may give
 STEP_BOUNDS = Bound(1e-6, 1.0, text="1e-06 to 1 s")
@@ -195,6 +202,7 @@ def layout_header() -> str:
             lines.append(f"#define BERTH_J_{name.upper()} {start}")
     lines += [f"#define BERTH_P_JAW_SX {jm.JAW[0]}", f"#define BERTH_P_JAW_DX {jm.JAW[1]}",
               f"#define BERTH_P_LOCK {jm.LOCK}", f"#define BERTH_P_MINV {jm.MINV}",
+              f"#define BERTH_P_WIDTH {jm.WIDTH}",
               f"#define BERTH_P_WJ {jm.WJ}", f"#define BERTH_N_PARAMS {jm.N_PARAMS}"]
     for name in ("Q1", "Q2", "Q3", "TH1", "TH2", "TH3", "U1", "U2", "U3", "W1", "W2", "W3"):
         lines.append(f"#define BERTH_Y_{name} {getattr(ext, name)}")
@@ -242,9 +250,13 @@ def parameter_variables(p: np.ndarray) -> list[Variable]:
         for name, size in jm.JAW_FIELDS:
             unit, text = JAW_TEXT[name]
             for i in range(size):
-                label = f"jaw_{clamp}.{name}" + (f"_{'xyz'[i]}" if size == 3 else "")
+                label = f"jaw_{clamp}.{name}" + (f"_{'xyz'[i]}" if size == 3 else
+                                                  f"_{'yz'[i]}" if size == 2 else "")
                 out.append(Variable(label, base + jaw[name] + i, "parameter",
                                     f"{clamp} jaw: {text}", unit, bound=JAW_BOUNDS[name]))
+    out.append(Variable("jaws.width", jm.WIDTH, "parameter", "the bar's width between the two "
+                        "pads' contact points along x (the grasp couple's lever; 0: none)", "m",
+                        bound=NON_NEGATIVE))
     return [Variable(v.name, v.vr, v.causality, v.description, v.unit, float(p[v.vr]),
                      bound=v.bound) for v in out]
 

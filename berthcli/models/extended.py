@@ -67,13 +67,16 @@ from berthcli.models.params import SLIP, STICK, ExtendedArm, Geometry, LPMParams
 # K_t C_t K_r C_r: a prior K0, C0 (translation then rotation, symmetric, row-major, e.g. the
 # multibody arm's J^-T K_q J^-1 at the action point) scaled per degree of freedom,
 # K = D_K K0 D_K with D_K = diag(sqrt(K_scale)), the same for C; the scaled matrices derived;
-# last the grasp's rotational spring-damper K_g, C_g (x y z).
+# then the grasp's rotational spring-damper K_g, C_g (x y z); last the point the trace's ee
+# channels record: ee_rigid = 1 for a point rigid with the gripper at ee_point from the ee COM,
+# 0 for the ee's centre of mass.
 LAYOUT = (
     ("m1", 1), ("m2", 1), ("m3", 1), ("I1", 3), ("I2", 3), ("I3", 3), ("b1", 3), ("a3", 3),
     ("r3", 3), ("r2", 3), ("K_t", 3), ("C_t", 3), ("K_r", 3), ("C_r", 3), ("k_sx", 1),
     ("c_sx", 1), ("k_dx", 1), ("c_dx", 1), ("mu_s", 1), ("mu_d", 1), ("eps_v", 1),
     ("slip_xyz", 1), ("net_normal", 1), ("winv", 3), ("inv", 12), ("arm6", 1), ("K0", 36),
     ("C0", 36), ("K_scale", 6), ("C_scale", 6), ("KM", 36), ("CM", 36), ("K_g", 3), ("C_g", 3),
+    ("ee_rigid", 1), ("ee_point", 3),
 )  # fmt: skip
 _O = layout_offsets(LAYOUT)
 M1, M2, M3 = _O["m1"], _O["m2"], _O["m3"]
@@ -86,6 +89,7 @@ WINV, INV = _O["winv"], _O["inv"]
 ARM6, K0, C0, KS, CS, KM, CM = (_O[n] for n in ("arm6", "K0", "C0", "K_scale", "C_scale", "KM",
                                                 "CM"))
 KG, CG = _O["K_g"], _O["C_g"]  # the grasp's rotational stiffness and damping (see grasp_torque)
+EE_RIGID, EE_POINT = _O["ee_rigid"], _O["ee_point"]
 N_PARAMS = _O["size"]
 
 N_STATE = 36
@@ -467,6 +471,9 @@ def extended_vector(
         v[K0 : K0 + 36], v[C0 : C0 + 36] = geometry.arm_stiffness, geometry.arm_damping
         v[KS : KS + 6], v[CS : CS + 6] = arm.K_scale, arm.C_scale
     v[KG : KG + 3], v[CG : CG + 3] = arm.K_g, arm.C_g
+    if geometry.ee_point is not None:
+        v[EE_RIGID] = 1.0
+        v[EE_POINT : EE_POINT + 3] = geometry.ee_point
     fill_derived(v)
     return v
 
@@ -516,8 +523,14 @@ def _enter_band(y, p, aux, tau, ns, nd):
 
 
 def channels(p, y):
-    """The 18 trace channels: the bodies' displacements and velocities, not their rotations."""
-    return y[..., CHANNELS]
+    """The 18 trace channels: the bodies' displacements and velocities, not their rotations;
+    the end-effector's at the point the trace records (its centre of mass, or ``ee_point``)."""
+    out = y[..., CHANNELS]
+    if p[EE_RIGID] > 0.5:
+        d = p[EE_POINT : EE_POINT + 3]
+        out[..., 6:9] += np.cross(y[..., TH3 : TH3 + 3], d)
+        out[..., 15:18] += np.cross(y[..., W3 : W3 + 3], d)
+    return out
 
 
 def _clamps(p, y, t, pen_t, pen_d, pen_r):

@@ -6,37 +6,42 @@ constant actuator torque tau_j, and nothing is read from a trace after its first
 the extended model (:mod:`berthcli.models.extended`, 36 states); the paper's eq. (7) runs here
 too, as the extended model with zero offsets.
 
-Jaw j (small rotation phi_j; its pad moves s_j = L phi_j along the closing direction e_j, +x for
-sx and -x for dx, relative to the gripper, from its equilibrium under the preload; both jaws
-have the same actuator, F_pre the same):
+A jaw of any layout (:class:`berthcli.models.gripper.Jaw`: hinge point and axis, pad centre and
+radius, centre of mass) enters through its levers at the grasp pose: l (closing along x per
+radian), curl, the friction levers u (y, z) and gamma. Jaw j's coordinate is its pad's closing
+s_j = l phi_j along e_j (+x for sx, -x for dx) relative to the gripper, from its equilibrium
+under the preload (both jaws have the same actuator, F_pre = tau / l the same):
 
 - penetration, eq. (2): delta_j = delta0_j + h_j(s_j) + e_j (p3 - p2)_x, with p3 = q3 + th3 x r3
   and p2 = q2 + th2 x r2 the contact points of the end-effector and the target; delta0_j =
   F_pre,j / k_j; F_j = max(0, k_j delta_j + c_j delta_dot_j), delta_dot_j = h_j'(s_j) s_j' + ...;
-- the pad's closing h_j(s) = s + rho s^2 / (2 L^2) (to second order in the turn): a sphere pad of
-  radius rho rolls on the bar face, so the normal force's lever about the hinge is
-  L h_j'(s) = L + rho s / L. At constant torque a turn changes the pad's force by -F rho s / L^2:
-  with the end-effector slid by dx along the bar the two pads differ by 2 F rho dx / L^2 (234 N/m
-  in the bundled model), the net clamp force the multibody run shows and a point pad lacks;
-- jaw equation: I_h / L^2 s_j'' + (m d / L) e_j . (a3 + al3 x c_j) + (I_c / L) a_j . al3
-  = F_pre,j - F_j h_j'(s_j) - (c_h / L^2) s_j', with tau_j = L F_pre,j the actuator torque, m
-  the jaw's mass, d the distance of its centre of mass from the hinge axis a_j, I_c its inertia
-  about its centre of mass along a_j, I_h = I_c + m d^2, c_h the hinge damping and c_j its
-  centre of mass from the end-effector's;
+- the pad's closing h_j(s) = s + curl s^2 / 2 (to second order in the turn): a sphere pad whose
+  centre sits rho behind the hinge's plane (the bundled gripper) rolls on the bar face with
+  curl = rho / l^2, so the normal force's lever grows with the turn: at constant torque a turn
+  changes the pad's force by -F curl s, the net clamp force the bundled multibody run shows;
+- friction at the pads: the clamp pair's friction acts at the contact point r3, shared equally
+  by the two pads, and the grasp's couple G (:func:`grasp_torque`) as equal and opposite pad
+  forces across the bar's width w (the x distance of the two contact points). A pad's friction
+  f_j has the moment u_j . f_j about its hinge per unit s (zero only when its contact point lies
+  in the hinge's plane): with a contact point off that plane, friction changes the pad's normal
+  force, X_n follows the pads' friction difference. Conversely a turn of jaw j moves its
+  contact point by u_j s_j along y, z: half of it moves the pair's contact point (the sliding
+  velocity), the difference across w turns the grasp;
+- jaw equation: (I_h / l^2) s_j'' + m gamma_j . (a3 + al3 x c_j) + (I_c / l) a_j . al3
+  = F_pre,j - F_j h_j'(s_j) - (c_h / l^2) s_j' + u_j . f_j, with I_h the jaw's inertia about its
+  hinge, c_j its centre of mass from the end-effector's;
 - the target receives X_n = F_sx - F_dx along +x at its grapple point, the end-effector -X_n at
-  the contact line (the pads' reactions), and the jaws' inertial coupling terms (m d / L) e_j
-  s_j'' along x and their moments.
+  the contact line (the pads' reactions), and the jaws' inertial coupling.
 
-These are Lagrange's equations of the small-motion kinetic energy, so total linear and angular
-momentum are conserved exactly. The end-effector and its jaws share one constant 8 x 8 mass
-matrix (a3, al3, s_sx'', s_dx''), inverted once per run (:func:`fill_derived`); the stick force,
-the contact compliance W and the stick reset use it, so stick keeps the contact points exactly
-together also while the jaws move.
+These are Lagrange's equations of the small-motion kinetic energy with every force applied where
+it acts, so total linear and angular momentum are conserved exactly. The end-effector and its
+jaws share one constant 8 x 8 mass matrix (a3, al3, s_sx'', s_dx''), inverted once per run
+(:func:`fill_derived`); the stick force, the contact compliance W and the stick reset use it, so
+stick keeps the contact point exactly still also while the jaws move and load their hinges.
 
 State (40): the extended model's 36, then s_sx, s_dx, s_sx', s_dx'. Its q3, u3 are the point of
-the end-effector that is its centre of mass with the jaws at rest; the centre of mass of the whole
-14 kg (what a trace records) is q3 + sum_j (m d / L)_j e_j s_j / m3 along x
-(:func:`ee_com_shift`).
+the end-effector that is its centre of mass with the jaws at rest; the centre of mass of the
+whole end-effector is q3 + sum_j m_j gamma_j s_j / m3 (:func:`ee_com_shift`).
 
 ``LOCK`` (a test switch): the pads are held at their t0 penetrations, the forces at F_pre: then
 the model is exactly the extended model with the ``hold`` source, by construction.
@@ -56,6 +61,7 @@ from berthcli.models.contact import (
     table_stage_forcing,
 )
 from berthcli.models.friction import band_mode, friction_force, outside_band, switch_functions
+from berthcli.models.gripper import Jaw
 from berthcli.models.interface import (
     Compiled,
     copy_state,
@@ -64,24 +70,26 @@ from berthcli.models.interface import (
     no_closed_form,
     store_state,
 )
-from berthcli.models.params import SLIP, STICK, Jaw, layout_offsets
+from berthcli.models.params import SLIP, STICK, layout_offsets
 
 CLAMPS = ("sx", "dx")
-# The parameter vector: the extended model's, then per clamp (sx, dx) the jaw's closing
-# direction along x (+1 or -1), lever L from hinge to pad, mass, distance d of its centre of
-# mass from the hinge axis, inertia about its centre of mass along the hinge axis, hinge damping
-# c_h, preload F_pre = tau / L, its centre of mass from the end-effector's (3), the hinge axis
-# (3), the pad's radius; then the lock switch and the derived inverse mass matrix (8 x 8) and
-# compliance (a, b, d)
-JAW_FIELDS = (("closing", 1), ("lever", 1), ("mass", 1), ("com_distance", 1), ("inertia", 1),
-              ("damping", 1), ("preload", 1), ("com", 3), ("axis", 3), ("pad_radius", 1))
+# The parameter vector: the extended model's, then per clamp (sx, dx) the jaw's levers at the
+# grasp pose (berthcli/models/gripper.py): its closing direction along x (+1 or -1), lever l,
+# curl, mass, gamma (3), inertia about its centre of mass along the hinge axis, inertia about
+# the hinge, hinge damping c_h, preload F_pre = tau / l, its centre of mass from the
+# end-effector's (3), the hinge axis (3), the friction levers u (y, z); then the bar's width w
+# between the two contact points along x, the lock switch and the derived inverse mass matrix
+# (8 x 8) and compliance (a, b, d)
+JAW_FIELDS = (("closing", 1), ("lever", 1), ("curl", 1), ("mass", 1), ("gamma", 3),
+              ("inertia", 1), ("hinge_inertia", 1), ("damping", 1), ("preload", 1), ("com", 3),
+              ("axis", 3), ("friction", 2))
 _J = layout_offsets(JAW_FIELDS)
-E, LEVER, MASS, DCOM, IC, CH, FPRE, CJ, AX, RPAD = (_J[n] for n, _ in JAW_FIELDS)
+E, LEVER, CURL, MASS, GAMMA, IC, IH, CH, FPRE, CJ, AX, FRIC = (_J[n] for n, _ in JAW_FIELDS)
 JAW_BLOCK = _J["size"]
 _O = layout_offsets((("extended", ext.N_PARAMS), ("sx", JAW_BLOCK), ("dx", JAW_BLOCK),
-                     ("lock", 1), ("minv", 64), ("wj", 3)))
+                     ("width", 1), ("lock", 1), ("minv", 64), ("wj", 3)))
 JAW = (_O["sx"], _O["dx"])
-LOCK, MINV, WJ, N_PARAMS = _O["lock"], _O["minv"], _O["wj"], _O["size"]
+WIDTH, LOCK, MINV, WJ, N_PARAMS = _O["width"], _O["lock"], _O["minv"], _O["wj"], _O["size"]
 
 N_STATE = ext.N_STATE + 4
 S, SD = ext.N_STATE, ext.N_STATE + 2  # s_sx, s_dx, then their rates
@@ -97,42 +105,34 @@ def fill_derived(p):
         m[3 + i, 3 + i] = p[ext.I3 + i]
     for jj in range(2):
         j = JAW[jj]
-        lever = p[j + LEVER]
-        g = coupling(p, jj)  # (m d / L) e_j, along x
-        cy, cz = p[j + CJ + 1], p[j + CJ + 2]
-        spin = p[j + IC] / lever  # the jaw's own rotation phi' = s' / L about its hinge axis
-        # m (u3 + w3 x c) . (d / L) e s' + w3 . I_c a s' / L: the kinetic energy's cross terms
-        b = (g, 0.0, 0.0, spin * p[j + AX], g * cz + spin * p[j + AX + 1],
-             -g * cy + spin * p[j + AX + 2])
+        mass = p[j + MASS]
+        gx, gy, gz = p[j + GAMMA], p[j + GAMMA + 1], p[j + GAMMA + 2]
+        rx, ry, rz = ext._cross(p[j + CJ], p[j + CJ + 1], p[j + CJ + 2], gx, gy, gz)
+        spin = p[j + IC] / p[j + LEVER]  # the jaw's own rotation phi' = s' / l about its axis
+        # m (u3 + w3 x c) . gamma s' + w3 . I_c a s' / l: the kinetic energy's cross terms
+        b = (mass * gx, mass * gy, mass * gz, mass * rx + spin * p[j + AX],
+             mass * ry + spin * p[j + AX + 1], mass * rz + spin * p[j + AX + 2])
         for i in range(6):
             m[i, 6 + jj] = b[i]
             m[6 + jj, i] = b[i]
-        hinge = p[j + IC] + p[j + MASS] * p[j + DCOM] ** 2  # about the hinge axis
-        m[6 + jj, 6 + jj] = hinge / (lever * lever)
+        m[6 + jj, 6 + jj] = p[j + IH] / (p[j + LEVER] * p[j + LEVER])
     minv = np.linalg.inv(m)
     for r in range(8):
         for c in range(8):
             p[MINV + 8 * r + c] = minv[r, c]
     # tangential compliance: relative contact acceleration per unit friction (0, fy, fz) on the
-    # end-effector at r3 (and its opposite on the target at r2)
+    # end-effector's pads (and its opposite on the target at r2)
     w = np.zeros((2, 2))
     for col in range(2):
         f = np.zeros(3)
         f[1 + col] = 1.0
-        acc = _ee_response(p, f[0], f[1], f[2])
+        acc = _ee_response(p, f[1], f[2])
         a3 = _contact_point_acc(acc, p)
         a2 = _target_contact_acc(p, -f[0], -f[1], -f[2])
         for row in range(2):
             w[row, col] = a3[1 + row] - a2[1 + row]
     det = w[0, 0] * w[1, 1] - w[0, 1] * w[1, 0]
     p[WJ], p[WJ + 1], p[WJ + 2] = w[1, 1] / det, -w[0, 1] / det, w[0, 0] / det
-
-
-@njit(**JIT)
-def coupling(p, jj):
-    """(m d / L) e_j: the x momentum of jaw ``jj``'s centre of mass per unit pad rate s_j'."""
-    j = JAW[jj]
-    return p[j + MASS] * p[j + DCOM] / p[j + LEVER] * p[j + E]
 
 
 @njit(**JIT)
@@ -148,19 +148,78 @@ def _minv_times(p, g):
 
 
 @njit(**JIT)
-def _ee_response(p, fx, fy, fz):
-    """Accelerations of the end-effector and jaws under a force at the contact point r3."""
-    tx, ty, tz = ext._cross(p[ext.R3], p[ext.R3 + 1], p[ext.R3 + 2], fx, fy, fz)
+def _ee_response(p, fy, fz):
+    """Accelerations of the end-effector and jaws under a friction force (0, fy, fz) on its
+    pads, shared equally: at the contact point r3, and u_j . f / 2 on each jaw's hinge."""
+    tx, ty, tz = ext._cross(p[ext.R3], p[ext.R3 + 1], p[ext.R3 + 2], 0.0, fy, fz)
     g = np.zeros(8)
-    g[0], g[1], g[2], g[3], g[4], g[5] = fx, fy, fz, tx, ty, tz
+    g[1], g[2], g[3], g[4], g[5] = fy, fz, tx, ty, tz
+    for jj in range(2):
+        j = JAW[jj]
+        g[6 + jj] = 0.5 * (p[j + FRIC] * fy + p[j + FRIC + 1] * fz)
     return _minv_times(p, g)
 
 
 @njit(**JIT)
 def _contact_point_acc(acc, p):
-    """a3 + al3 x r3 (linearised) from the 8 accelerations."""
+    """The pads' mean contact-point acceleration (linearised) from the 8 accelerations:
+    a3 + al3 x r3 + sum_j u_j s_j'' / 2 along y, z."""
     ex, ey, ez = ext._cross(acc[3], acc[4], acc[5], p[ext.R3], p[ext.R3 + 1], p[ext.R3 + 2])
-    return np.array([acc[0] + ex, acc[1] + ey, acc[2] + ez])
+    out = np.array([acc[0] + ex, acc[1] + ey, acc[2] + ez])
+    for jj in range(2):
+        j = JAW[jj]
+        out[1] += 0.5 * p[j + FRIC] * acc[6 + jj]
+        out[2] += 0.5 * p[j + FRIC + 1] * acc[6 + jj]
+    return out
+
+
+@njit(**JIT)
+def contact_velocity(y, p):
+    """Relative velocity of the contact points: the pads' mean, (u3 + w3 x r3 + sum_j u_j s_j'
+    / 2) - (u2 + w2 x r2)."""
+    vx, vy, vz = ext.contact_velocity(y, p)
+    for jj in range(2):
+        j = JAW[jj]
+        vy += 0.5 * p[j + FRIC] * y[SD + jj]
+        vz += 0.5 * p[j + FRIC + 1] * y[SD + jj]
+    return vx, vy, vz
+
+
+@njit(**JIT)
+def grasp_turn(y, p, base):
+    """The grasp's relative rotation (y, z) from the jaws alone: the pads' contact points moved
+    by u_j s_j differ across the bar's width w, (-(dz_dx - dz_sx), dy_dx - dy_sx) / w; of the
+    states at ``base`` (s, or s' for the rate); zero without a width."""
+    if p[WIDTH] <= 0.0:
+        return 0.0, 0.0
+    sx, dx = JAW[0], JAW[1]
+    dy = p[dx + FRIC] * y[base + 1] - p[sx + FRIC] * y[base]
+    dz = p[dx + FRIC + 1] * y[base + 1] - p[sx + FRIC + 1] * y[base]
+    return -dz / p[WIDTH], dy / p[WIDTH]
+
+
+@njit(**JIT)
+def grasp_torque(y, p):
+    """The grasp's rotational spring-damper (:func:`extended.grasp_torque`) on the relative
+    rotation of end-effector and target, the jaws' share of it (:func:`grasp_turn`) included."""
+    ty, tz = grasp_turn(y, p, S)
+    wy, wz = grasp_turn(y, p, SD)
+    gx, gy, gz = ext.grasp_torque(y, p)
+    gy -= p[ext.KG + 1] * ty + p[ext.CG + 1] * wy
+    gz -= p[ext.KG + 2] * tz + p[ext.CG + 2] * wz
+    return gx, gy, gz
+
+
+@njit(**JIT)
+def grasp_jaw_forces(p, gy, gz):
+    """The generalised forces on (s_sx, s_dx) of the grasp's couple (gy, gz): the couple's
+    virtual work over the jaws' share of the grasp's rotation."""
+    if p[WIDTH] <= 0.0:
+        return 0.0, 0.0
+    sx, dx = JAW[0], JAW[1]
+    q_sx = (gy * p[sx + FRIC + 1] - gz * p[sx + FRIC]) / p[WIDTH]
+    q_dx = (-gy * p[dx + FRIC + 1] + gz * p[dx + FRIC]) / p[WIDTH]
+    return q_sx, q_dx
 
 
 @njit(**JIT)
@@ -175,11 +234,9 @@ def _target_contact_acc(p, fx, fy, fz):
 
 @njit(**JIT)
 def pad_closing(p, jj, s):
-    """The pad's contact point along e_j, s + rho s^2 / (2 L^2), and its rate per unit s', the
-    lever ratio 1 + rho s / L^2: a sphere pad of radius rho rolls on the bar face as the jaw
-    turns by s / L, so the normal force's lever about the hinge is L + rho s / L."""
-    j = JAW[jj]
-    curl = p[j + RPAD] / (p[j + LEVER] * p[j + LEVER])
+    """The pad's contact point along e_j, h(s) = s + curl s^2 / 2, and its rate per unit s',
+    the lever ratio h'(s) = 1 + curl s (:attr:`berthcli.models.gripper.Jaw.curl`)."""
+    curl = p[JAW[jj] + CURL]
     return s + 0.5 * curl * s * s, 1.0 + curl * s
 
 
@@ -234,13 +291,14 @@ def accelerations(y, p, mode, dy):
     cx, cy, cz = ext._cross(r3[0], r3[1], r3[2], -xn, 0.0, 0.0)
     g = np.empty(8)
     g[0], g[1], g[2] = fwx - xn, fwy, fwz
-    gx, gy, gz = ext.grasp_torque(y, p)
+    gx, gy, gz = grasp_torque(y, p)
     g[3], g[4], g[5] = ax + trx + cx + gx, ay + tr_y + cy + gy, az + trz + cz + gz
+    q_grasp = grasp_jaw_forces(p, gy, gz)
     for jj in range(2):
         j = JAW[jj]
         force = fs if jj == 0 else fd
         ratio = pad_closing(p, jj, y[S + jj])[1]
-        g[6 + jj] = (p[j + FPRE] - force * ratio
+        g[6 + jj] = (p[j + FPRE] - force * ratio + q_grasp[jj]
                      - p[j + CH] / (p[j + LEVER] * p[j + LEVER]) * y[SD + jj])
     acc = _minv_times(p, g)
     # chaser: the arm's reaction at b1
@@ -262,10 +320,10 @@ def accelerations(y, p, mode, dy):
     acz = p3[2] - (a2[2] + e2z)
     fry = -(p[WJ] * acy + p[WJ + 1] * acz)
     frz = -(p[WJ + 1] * acy + p[WJ + 2] * acz)
-    vcx, vcy, vcz = ext.contact_velocity(y, p)
+    vcx, vcy, vcz = contact_velocity(y, p)
     ffy, ffz = friction_force(mode, vcx, vcy, vcz, fry, frz, p[ext.MUD], n_total,
                               p[ext.XYZ] > 0.5)
-    fric = _ee_response(p, 0.0, ffy, ffz)
+    fric = _ee_response(p, ffy, ffz)
     for i in range(8):
         acc[i] += fric[i]
     tfx, tfy, tfz = ext._cross(r2[0], r2[1], r2[2], 0.0, -ffy, -ffz)
@@ -296,7 +354,7 @@ def rhs(y, p, mode, dy):
 @njit(**JIT)
 def switch_values_with(mode, y, p, fry, frz, n_total, v0x, v0y, v0z):
     """The two switch functions of ``mode`` with F_req and N already known."""
-    vx, vy, vz = ext.contact_velocity(y, p)
+    vx, vy, vz = contact_velocity(y, p)
     return switch_functions(
         mode, vx, vy, vz, fry, frz, p[ext.MUS], p[ext.EPSV], p[ext.XYZ] > 0.5, n_total, v0x,
         v0y, v0z,
@@ -313,12 +371,12 @@ def switch_values(mode, y, p, v0x, v0y, v0z):
 
 @njit(**JIT)
 def stick_reset(y, p):
-    """Impulse -W^-1 v_c on the end-effector at r3 (its jaws respond through the coupled mass
+    """Impulse -W^-1 v_c on the end-effector's pads (its jaws respond through the coupled mass
     matrix) and its opposite on the target at r2, in place."""
-    _, vy, vz = ext.contact_velocity(y, p)
+    _, vy, vz = contact_velocity(y, p)
     py = -(p[WJ] * vy + p[WJ + 1] * vz)
     pz = -(p[WJ + 1] * vy + p[WJ + 2] * vz)
-    d = _ee_response(p, 0.0, py, pz)
+    d = _ee_response(p, py, pz)
     for i in range(3):
         y[ext.U3 + i] += d[i]
         y[ext.W3 + i] += d[3 + i]
@@ -341,14 +399,14 @@ def enter_band(y, p):
     stick_reset(y, p)
     scratch = np.empty(N_STATE)
     fry, frz, n_total = accelerations(y, p, STICK, scratch)
-    vx, _, _ = ext.contact_velocity(y, p)
+    vx, _, _ = contact_velocity(y, p)
     return band_mode(vx, fry, frz, p[ext.MUS], p[ext.EPSV], p[ext.XYZ] > 0.5, n_total)
 
 
 @njit(**JIT)
 def initial_mode(y, p):
     """Mode at the start of a run; ``y`` is reset in place when it starts inside the band."""
-    vx, vy, vz = ext.contact_velocity(y, p)
+    vx, vy, vz = contact_velocity(y, p)
     if outside_band(vx, vy, vz, p[ext.EPSV], p[ext.XYZ] > 0.5):
         return SLIP
     return enter_band(y, p)
@@ -375,41 +433,39 @@ def absolute_tolerances(p, atol):
 
 
 def stiffest_rate(p: np.ndarray) -> tuple[str, float]:
-    """The fastest rate (1/s) among the arm's modes and each jaw's pad mode, sqrt(k L^2 / I_h)
+    """The fastest rate (1/s) among the arm's modes and each jaw's pad mode, sqrt(k l^2 / I_h)
     (the pad's contact stiffness on the jaw's inertia about its hinge)."""
     rates = [ext.stiffest_rate(p)]
     for jj, clamp in enumerate(CLAMPS):
         j = JAW[jj]
         k = p[ext.KSX] if jj == 0 else p[ext.KDX]
-        hinge = p[j + IC] + p[j + MASS] * p[j + DCOM] ** 2
-        rates.append((f"the {clamp} jaw's pad mode sqrt(k L^2/I_h)",
-                      float(np.sqrt(k * p[j + LEVER] ** 2 / hinge))))
+        rates.append((f"the {clamp} jaw's pad mode sqrt(k l^2/I_h)",
+                      float(np.sqrt(k * p[j + LEVER] ** 2 / p[j + IH]))))
     return max(rates, key=lambda r: r[1])
 
 
 def ee_com_shift(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """x shift of the whole end-effector's centre of mass (and its rate) from the moving jaws,
-    sum_j (m d / L)_j e_j s_j / m3, per row of ``y``."""
-    y = np.atleast_2d(y)
-    shift = np.zeros(y.shape[0])
-    rate = np.zeros(y.shape[0])
+    """Shift of the whole end-effector's centre of mass (and its rate) from the moving jaws,
+    sum_j m_j gamma_j s_j / m3 (x y z), of a state or the rows of states ``y``."""
+    shift = np.zeros(y.shape[:-1] + (3,))
+    rate = np.zeros(y.shape[:-1] + (3,))
     for jj in range(2):
-        g = coupling(p, jj) / p[ext.M3]
-        shift += g * y[:, S + jj]
-        rate += g * y[:, SD + jj]
+        j = JAW[jj]
+        g = p[j + MASS] * p[j + GAMMA : j + GAMMA + 3] / p[ext.M3]
+        shift += y[..., S + jj, None] * g
+        rate += y[..., SD + jj, None] * g
     return shift, rate
 
 
 def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Total linear and angular momentum (as :func:`extended.momentum`) with the jaws' share:
-    each jaw's centre of mass moves (d / L) e_j s_j' relative to the end-effector."""
+    each jaw's centre of mass moves gamma_j s_j' relative to the end-effector."""
     lin, ang = ext.momentum(y[:, : ext.N_STATE], p)
     y = np.atleast_2d(y)
     centre3 = -p[ext.R3 : ext.R3 + 3]
     for jj in range(2):
         j = JAW[jj]
-        v = np.zeros((y.shape[0], 3))
-        v[:, 0] = coupling(p, jj) * y[:, SD + jj]
+        v = np.outer(y[:, SD + jj], p[j + MASS] * p[j + GAMMA : j + GAMMA + 3])
         lin += v
         ang += np.cross(centre3 + p[j + CJ : j + CJ + 3], v)
         ang += np.outer(y[:, SD + jj] * p[j + IC] / p[j + LEVER], p[j + AX : j + AX + 3])
@@ -417,22 +473,29 @@ def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[float, float],
-                locked: bool = False) -> np.ndarray:
+                locked: bool = False, point: bool = False) -> np.ndarray:
     """The free-running model's parameter vector (:mod:`berthcli.models.jaws`): an extended-model
-    vector, then each jaw and its preload F_pre (N, the actuator torque over the lever)."""
+    vector, then each jaw's levers and its preload F_pre (N, the actuator torque over the
+    lever). ``point``: the paper model's point jaws, at the end-effector's centre of mass,
+    without rotation (no spin coupling, no friction moments)."""
     v = np.zeros(N_PARAMS)
     v[: extended.size] = extended
     for start, jaw, force in zip(JAW, jaws, preload, strict=True):
         v[start + E] = jaw.closing
         v[start + LEVER] = jaw.lever
+        v[start + CURL] = jaw.curl
         v[start + MASS] = jaw.mass
-        v[start + DCOM] = jaw.com_distance
+        v[start + GAMMA : start + GAMMA + 3] = jaw.gamma
         v[start + IC] = jaw.inertia
+        v[start + IH] = jaw.hinge_inertia
         v[start + CH] = jaw.damping
         v[start + FPRE] = force
-        v[start + CJ : start + CJ + 3] = jaw.com
-        v[start + AX : start + AX + 3] = jaw.axis
-        v[start + RPAD] = jaw.pad_radius
+        if not point:
+            v[start + CJ : start + CJ + 3] = jaw.com
+            v[start + AX : start + AX + 3] = jaw.unit_axis
+            v[start + FRIC : start + FRIC + 2] = jaw.friction
+    if not point:
+        v[WIDTH] = float(jaws[1].contact[0] - jaws[0].contact[0])
     v[LOCK] = 1.0 if locked else 0.0
     fill_derived(v)
     return v
@@ -449,6 +512,11 @@ def _prepare(p, y0, aux):
 @njit(**JIT)
 def _rhs(y, p, aux, mode, tau, ns, nd, dy):
     return rhs(y, p, mode, dy)
+
+
+@njit(**JIT)
+def _velocity(y, p, aux, tau):
+    return contact_velocity(y, p)
 
 
 @njit(**JIT)
@@ -473,12 +541,13 @@ def _enter_band(y, p, aux, tau, ns, nd):
 
 def channels(p, y):
     """The 18 trace channels; the end-effector's is the centre of mass of the whole of it, its
-    jaws included (:func:`ee_com_shift`)."""
+    jaws included (:func:`ee_com_shift`), or the point rigid with the gripper that the trace
+    records (``ee_point``)."""
     out = ext.channels(p, y)
-    for jj in range(2):
-        g = coupling(p, jj) / p[ext.M3]
-        out[..., 6] += g * y[..., S + jj]
-        out[..., 15] += g * y[..., SD + jj]
+    if p[ext.EE_RIGID] < 0.5:
+        shift, rate = ee_com_shift(y, p)
+        out[..., 6:9] += shift
+        out[..., 15:18] += rate
     return out
 
 
@@ -495,7 +564,7 @@ BUNDLE = Compiled(
     summary="the extended model with the jaws as hinged bodies, 40 states",
     n_state=N_STATE, n_out=N_STATE, n_aux=0, linear_stick=False, free_running=True,
     prepare=_prepare, clamp_law=ext.BUNDLE.clamp_law, start=copy_state,
-    tolerances=absolute_tolerances, rhs=_rhs, velocity=ext.BUNDLE.velocity,
+    tolerances=absolute_tolerances, rhs=_rhs, velocity=_velocity,
     switches=_switches, switches_with=_switches_with,
     initial_mode=_initial_mode, enter_band=_enter_band,
     plan_step=table_plan_step, forcing=table_forcing, stage_forcing=table_stage_forcing,

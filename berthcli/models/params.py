@@ -12,6 +12,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from berthcli.models.gripper import Jaw
+
 # --------------------------------------------------------------------------------------------
 # Declarations: every parameter a user can set or calibrate, once
 # --------------------------------------------------------------------------------------------
@@ -217,29 +219,6 @@ def arm_batch(base: LPMParams, arm: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Jaw:
-    """One jaw of the free-running clamps (:mod:`berthcli.models.jaws`): a body hinged on the
-    end-effector, closing its pad along ``closing`` (+1: +x, -1: -x)."""
-
-    closing: float  # +1 or -1: the direction along x its pad closes
-    lever: float  # m, hinge axis to the pad's contact point
-    mass: float  # kg
-    com_distance: float  # m, its centre of mass from the hinge axis, along the lever
-    inertia: float  # kg m^2, about its centre of mass along the hinge axis
-    damping: float  # N m s/rad, hinge damping
-    com: tuple[float, float, float]  # m, its centre of mass from the end-effector's
-    axis: tuple[float, float, float]  # unit hinge axis
-    # m, radius of the sphere pad: the pad rolls on the bar face as the jaw turns, so the normal
-    # force's lever about the hinge grows by pad_radius times the turn (0: a point pad)
-    pad_radius: float = 0.0
-
-    @property
-    def pad_mass(self) -> float:
-        """The jaw's inertia about its hinge seen at the pad, (I_c + m d^2) / L^2 (kg)."""
-        return (self.inertia + self.mass * self.com_distance**2) / self.lever**2
-
-
-@dataclass(frozen=True)
 class Geometry:
     """Inertias (kg m^2, diagonal) and offsets (m, world axes at t0) of docs/models.md."""
 
@@ -258,6 +237,10 @@ class Geometry:
     # row-major), the prior of the matrix arm; from the MJCF's arm joints
     arm_stiffness: tuple[float, ...] | None = None
     arm_damping: tuple[float, ...] | None = None
+    # the point the trace's ee channels record: None for the whole end-effector's centre of
+    # mass (its jaws' motion included), or a point rigid with the gripper (m, from the
+    # end-effector's centre of mass with the jaws at rest)
+    ee_point: tuple[float, float, float] | None = None
 
     @staticmethod
     def zero(masses: tuple[float, float, float]) -> Geometry:

@@ -17,13 +17,14 @@ term 0.0059).
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from berthcli.errors import BerthError, require_file
-from berthcli.models.params import Geometry, Jaw
+from berthcli.models.gripper import Jaw
+from berthcli.models.params import Geometry
 
 
 def _vec(text: str | None, where: str, n: int = 3) -> np.ndarray:
@@ -88,33 +89,37 @@ def _subtree(body: _Body) -> tuple[float, np.ndarray, np.ndarray]:
 
 
 def _read_jaw(body: _Body, pad: str, closing: float, ee_com: np.ndarray, mjcf: Path) -> Jaw:
-    """A jaw from its body: one hinge joint, a sphere pad whose contact point (its centre plus a
-    radius towards the bar) moves along the clamp normal x as the jaw turns, i.e. lies on the
-    hinge's x with the hinge axis along z, as berthing.xml is built."""
+    """A jaw from its body: one hinge joint (any axis but x; its sign chosen so that a positive
+    turn closes the jaw) and a sphere geom ``pad``; points from the end-effector's centre of
+    mass (docs/models.md, "Jaws of any layout")."""
     where = f"{mjcf}: jaw body {body.name}"
     joints = [j for j in body.element.findall("joint") if j.get("type", "hinge") == "hinge"]
     geoms = [g for g in body.element.findall("geom") if g.get("name") == pad]
     if len(joints) != 1 or len(geoms) != 1 or geoms[0].get("type") != "sphere":
         raise BerthError(f"{where}: needs one hinge joint and a sphere geom named {pad!r}")
     joint, geom = joints[0], geoms[0]
-    hinge = body.origin + _vec(joint.get("pos"), where)
     axis = _vec(joint.get("axis", "0 0 1"), where)
+    if not np.linalg.norm(axis) > 0.0:
+        raise BerthError(f"{where}: its hinge axis is zero")
     axis = axis / np.linalg.norm(axis)
-    radius = float(geom.get("size", "0").split()[0])
-    contact = body.origin + _vec(geom.get("pos"), where) + np.array([closing * radius, 0, 0])
-    lever = contact - hinge
-    com = body.com - hinge
-    if (abs(abs(axis[2]) - 1.0) > 1e-12 or abs(lever[0]) > 1e-12 or abs(lever[2]) > 1e-12
-            or abs(com[0]) > 1e-12 or abs(com[2]) > 1e-12
-            or np.cross(axis, lever)[0] * closing <= 0.0):
-        raise BerthError(f"{where}: the free-running clamps need a hinge along z, the pad's "
-                         "contact point and the jaw's centre of mass on the hinge's x, and a "
-                         "closing rotation towards the bar")
-    return Jaw(closing=closing, lever=float(abs(lever[1])), mass=float(body.mass),
-               com_distance=float(abs(com[1])), inertia=float(body.inertia[2]),
-               damping=float(joint.get("damping", "0")),
-               com=tuple(float(v) for v in body.com - ee_com),
-               axis=tuple(float(v) for v in axis), pad_radius=radius)
+    i_c = float(axis @ (body.inertia * axis))  # diagonal inertia of an unrotated body
+    jaw = Jaw(closing=closing, hinge=_t(body.origin + _vec(joint.get("pos"), where) - ee_com),
+              axis=_t(axis), pad=_t(body.origin + _vec(geom.get("pos"), where) - ee_com),
+              pad_radius=float(geom.get("size", "0").split()[0]),
+              com=_t(body.com - ee_com), mass=float(body.mass), inertia=i_c,
+              damping=float(joint.get("damping", "0")))
+    if jaw.problem() is None or jaw.lever >= 0.0:
+        problem = jaw.problem()
+    else:  # the MJCF's axis turns the other way: a positive turn about its opposite closes
+        jaw = replace(jaw, axis=_t(-axis))
+        problem = jaw.problem()
+    if problem is not None:
+        raise BerthError(f"{where}: the free-running clamps cannot represent it: {problem}")
+    return jaw
+
+
+def _t(v: np.ndarray) -> tuple[float, float, float]:
+    return tuple(float(x) for x in v)  # type: ignore[return-value]
 
 
 def read_geometry(
@@ -127,9 +132,12 @@ def read_geometry(
     contact_site: str = "grapple_point",
     jaws: tuple[str, str] = ("jaw_sx", "jaw_dx"),
     pads: tuple[str, str] = ("pad_sx", "pad_dx"),
+    ee_body: str | None = None,
 ) -> Geometry:
     """The extended model's geometry from the MJCF's grasp pose (the pose its bodies are written
-    in), and the jaws (sx closes along +x, dx along -x) when the model has bodies named ``jaws``."""
+    in), and the jaws (sx closes along +x, dx along -x) when the model has bodies named ``jaws``.
+    ``ee_body``: the body whose centre of mass the trace's ee channels record (None: the whole
+    end-effector's, the subtree of ``ee_root``)."""
     mjcf = Path(mjcf)
     require_file(mjcf)
     try:
@@ -147,6 +155,8 @@ def read_geometry(
                               ("site", contact_site, sites)):
         if name not in table:
             raise BerthError(f"{mjcf}: no {kind} named {name!r}")
+    if ee_body is not None and ee_body not in by_name:
+        raise BerthError(f"{mjcf}: no body named {ee_body!r} (ee_point)")
     c1, t2 = by_name[chaser], by_name[target]
     m3, c3, _ = _subtree(by_name[ee_root])
     mr, cr, tensor_r = _subtree(by_name[rigid_root])
@@ -154,9 +164,7 @@ def read_geometry(
     tensor3 = tensor_r + mr * (d @ d * np.eye(3) - np.outer(d, d))
     arm, contact = sites[arm_site], sites[contact_site]
 
-    def t(v: np.ndarray) -> tuple[float, float, float]:
-        return tuple(float(x) for x in v)
-
+    t = _t
     jaw_geometry = None
     if all(name in by_name for name in jaws):
         jaw_geometry = tuple(_read_jaw(by_name[name], pad, closing, c3, mjcf)
@@ -180,6 +188,7 @@ def read_geometry(
         arm_site=arm_site,
         arm_stiffness=stiffness,
         arm_damping=damping,
+        ee_point=None if ee_body is None else t(by_name[ee_body].com - c3),
     )
 
 

@@ -113,7 +113,7 @@ def test_the_pads_closing_is_mujocos_rolling_sphere_to_second_order(jj, clamp):
         return float(data.geom_xpos[pad, 0] + jaw.closing * radius)
 
     p = np.zeros(jm.N_PARAMS)
-    p[jm.JAW[jj] + jm.LEVER], p[jm.JAW[jj] + jm.RPAD] = jaw.lever, jaw.pad_radius
+    p[jm.JAW[jj] + jm.LEVER], p[jm.JAW[jj] + jm.CURL] = jaw.lever, jaw.curl
     for phi in (-0.02, -0.01, 0.01, 0.02):
         moved = jaw.closing * (contact_x(phi) - contact_x(0.0))
         s = jaw.lever * phi

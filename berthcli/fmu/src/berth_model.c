@@ -39,6 +39,9 @@
 #define CG BERTH_P_C_G
 #define MINV BERTH_P_MINV
 #define WJ BERTH_P_WJ
+#define WIDTH BERTH_P_WIDTH
+#define EE_RIGID BERTH_P_EE_RIGID
+#define EE_POINT BERTH_P_EE_POINT
 
 #define Q1 BERTH_Y_Q1
 #define Q2 BERTH_Y_Q2
@@ -185,12 +188,14 @@ static void arm_forces(const double *y, const double *p, double *f) {
     }
 }
 
-static void grasp_torque(const double *y, const double *p, double *g) {
+/* extended.grasp_torque */
+static void ext_grasp_torque(const double *y, const double *p, double *g) {
     for (int i = 0; i < 3; i++)
         g[i] = -p[KG + i] * (y[TH3 + i] - y[TH2 + i]) - p[CG + i] * (y[W3 + i] - y[W2 + i]);
 }
 
-static void contact_velocity(const double *y, const double *p, double *v) {
+/* extended.contact_velocity */
+static void ext_contact_velocity(const double *y, const double *p, double *v) {
     double e3[3], e2[3];
     cross(y[W3], y[W3 + 1], y[W3 + 2], p[R3], p[R3 + 1], p[R3 + 2], e3);
     cross(y[W2], y[W2 + 1], y[W2 + 2], p[R2], p[R2 + 1], p[R2 + 2], e2);
@@ -200,10 +205,45 @@ static void contact_velocity(const double *y, const double *p, double *v) {
 /* ---------------------------------------------------------------------------------------- */
 /* jaws.py                                                                                   */
 /* ---------------------------------------------------------------------------------------- */
-static double coupling(const double *p, int jj) {
-    int j = JAW[jj];
-    return p[j + BERTH_J_MASS] * p[j + BERTH_J_COM_DISTANCE] / p[j + BERTH_J_LEVER]
-           * p[j + BERTH_J_CLOSING];
+/* jaws.contact_velocity: the pads' mean contact point against the target's */
+static void contact_velocity(const double *y, const double *p, double *v) {
+    ext_contact_velocity(y, p, v);
+    for (int jj = 0; jj < 2; jj++) {
+        int j = JAW[jj];
+        v[1] += 0.5 * p[j + BERTH_J_FRICTION] * y[SD + jj];
+        v[2] += 0.5 * p[j + BERTH_J_FRICTION + 1] * y[SD + jj];
+    }
+}
+
+/* jaws.grasp_turn: the grasp's rotation (y, z) from the jaws, of the states at base */
+static void grasp_turn(const double *y, const double *p, int base, double *t) {
+    t[0] = t[1] = 0.0;
+    if (p[WIDTH] <= 0.0) return;
+    int sx = JAW[0], dx = JAW[1];
+    double dy = p[dx + BERTH_J_FRICTION] * y[base + 1] - p[sx + BERTH_J_FRICTION] * y[base];
+    double dz = p[dx + BERTH_J_FRICTION + 1] * y[base + 1]
+                - p[sx + BERTH_J_FRICTION + 1] * y[base];
+    t[0] = -dz / p[WIDTH];
+    t[1] = dy / p[WIDTH];
+}
+
+/* jaws.grasp_torque */
+static void grasp_torque(const double *y, const double *p, double *g) {
+    double t[2], w[2];
+    grasp_turn(y, p, S, t);
+    grasp_turn(y, p, SD, w);
+    ext_grasp_torque(y, p, g);
+    g[1] -= p[KG + 1] * t[0] + p[CG + 1] * w[0];
+    g[2] -= p[KG + 2] * t[1] + p[CG + 2] * w[1];
+}
+
+/* jaws.grasp_jaw_forces */
+static void grasp_jaw_forces(const double *p, double gy, double gz, double *q) {
+    q[0] = q[1] = 0.0;
+    if (p[WIDTH] <= 0.0) return;
+    int sx = JAW[0], dx = JAW[1];
+    q[0] = (gy * p[sx + BERTH_J_FRICTION + 1] - gz * p[sx + BERTH_J_FRICTION]) / p[WIDTH];
+    q[1] = (-gy * p[dx + BERTH_J_FRICTION + 1] + gz * p[dx + BERTH_J_FRICTION]) / p[WIDTH];
 }
 
 static void minv_times(const double *p, const double *g, double *out) {
@@ -214,10 +254,15 @@ static void minv_times(const double *p, const double *g, double *out) {
     }
 }
 
-static void ee_response(const double *p, double fx, double fy, double fz, double *acc) {
+/* jaws._ee_response: a friction force (0, fy, fz) on the pads, shared equally */
+static void ee_response(const double *p, double fy, double fz, double *acc) {
     double t[3], g[8];
-    cross(p[R3], p[R3 + 1], p[R3 + 2], fx, fy, fz, t);
-    g[0] = fx, g[1] = fy, g[2] = fz, g[3] = t[0], g[4] = t[1], g[5] = t[2], g[6] = g[7] = 0.0;
+    cross(p[R3], p[R3 + 1], p[R3 + 2], 0.0, fy, fz, t);
+    g[0] = 0.0, g[1] = fy, g[2] = fz, g[3] = t[0], g[4] = t[1], g[5] = t[2];
+    for (int jj = 0; jj < 2; jj++) {
+        int j = JAW[jj];
+        g[6 + jj] = 0.5 * (p[j + BERTH_J_FRICTION] * fy + p[j + BERTH_J_FRICTION + 1] * fz);
+    }
     minv_times(p, g, acc);
 }
 
@@ -225,6 +270,11 @@ static void contact_point_acc(const double *acc, const double *p, double *out) {
     double e[3];
     cross(acc[3], acc[4], acc[5], p[R3], p[R3 + 1], p[R3 + 2], e);
     for (int i = 0; i < 3; i++) out[i] = acc[i] + e[i];
+    for (int jj = 0; jj < 2; jj++) {
+        int j = JAW[jj];
+        out[1] += 0.5 * p[j + BERTH_J_FRICTION] * acc[6 + jj];
+        out[2] += 0.5 * p[j + BERTH_J_FRICTION + 1] * acc[6 + jj];
+    }
 }
 
 static void target_contact_acc(const double *p, double fx, double fy, double fz, double *out) {
@@ -289,16 +339,16 @@ int berth_fill_derived(double *p) {
     }
     for (int jj = 0; jj < 2; jj++) {
         int j = JAW[jj];
-        double lever = p[j + BERTH_J_LEVER];
-        double g = coupling(p, jj);
-        double cy = p[j + BERTH_J_COM + 1], cz = p[j + BERTH_J_COM + 2];
+        double lever = p[j + BERTH_J_LEVER], mass = p[j + BERTH_J_MASS];
+        const double *gam = p + j + BERTH_J_GAMMA, *ax = p + j + BERTH_J_AXIS;
+        double r[3];
+        cross(p[j + BERTH_J_COM], p[j + BERTH_J_COM + 1], p[j + BERTH_J_COM + 2], gam[0], gam[1],
+              gam[2], r);
         double spin = p[j + BERTH_J_INERTIA] / lever;
-        double b[6] = {g, 0.0, 0.0, spin * p[j + BERTH_J_AXIS], g * cz + spin * p[j + BERTH_J_AXIS + 1],
-                       -g * cy + spin * p[j + BERTH_J_AXIS + 2]};
+        double b[6] = {mass * gam[0], mass * gam[1], mass * gam[2], mass * r[0] + spin * ax[0],
+                       mass * r[1] + spin * ax[1], mass * r[2] + spin * ax[2]};
         for (int i = 0; i < 6; i++) m[i][6 + jj] = m[6 + jj][i] = b[i];
-        double dcom = p[j + BERTH_J_COM_DISTANCE];
-        double hinge = p[j + BERTH_J_INERTIA] + p[j + BERTH_J_MASS] * (dcom * dcom);
-        m[6 + jj][6 + jj] = hinge / (lever * lever);
+        m[6 + jj][6 + jj] = p[j + BERTH_J_HINGE_INERTIA] / (lever * lever);
     }
     if (invert8(m, minv) != 0) return -1;
     for (int r = 0; r < 8; r++)
@@ -308,7 +358,7 @@ int berth_fill_derived(double *p) {
     for (int col = 0; col < 2; col++) {
         double f[3] = {0.0, 0.0, 0.0}, acc[8], a3[3], a2[3];
         f[1 + col] = 1.0;
-        ee_response(p, f[0], f[1], f[2], acc);
+        ee_response(p, f[1], f[2], acc);
         contact_point_acc(acc, p, a3);
         target_contact_acc(p, -f[0], -f[1], -f[2], a2);
         for (int row = 0; row < 2; row++) w[row][col] = a3[1 + row] - a2[1 + row];
@@ -323,8 +373,7 @@ int berth_fill_derived(double *p) {
 
 /* jaws.pad_closing: the rolling sphere pad's contact point along e_j, and the lever ratio */
 static void pad_closing(const double *p, int jj, double s, double *closing, double *ratio) {
-    int j = JAW[jj];
-    double curl = p[j + BERTH_J_PAD_RADIUS] / (p[j + BERTH_J_LEVER] * p[j + BERTH_J_LEVER]);
+    double curl = p[JAW[jj] + BERTH_J_CURL];
     *closing = s + 0.5 * curl * s * s;
     *ratio = 1.0 + curl * s;
 }
@@ -367,12 +416,14 @@ static void accelerations(const double *y, const double *p, int mode, const doub
     g[0] = fw[0] - xn, g[1] = fw[1], g[2] = fw[2];
     grasp_torque(y, p, gt);
     for (int i = 0; i < 3; i++) g[3 + i] = a[i] + fw[3 + i] + c[i] + gt[i];
+    double q_grasp[2];
+    grasp_jaw_forces(p, gt[1], gt[2], q_grasp);
     for (int jj = 0; jj < 2; jj++) {
         int j = JAW[jj];
         double force = jj == 0 ? fs : fd;
         double lever = p[j + BERTH_J_LEVER], closing, ratio;
         pad_closing(p, jj, y[S + jj], &closing, &ratio);
-        g[6 + jj] = p[j + BERTH_J_PRELOAD] - force * ratio
+        g[6 + jj] = p[j + BERTH_J_PRELOAD] - force * ratio + q_grasp[jj]
                     - p[j + BERTH_J_DAMPING] / (lever * lever) * y[SD + jj];
     }
     minv_times(p, g, acc);
@@ -400,7 +451,7 @@ static void accelerations(const double *y, const double *p, int mode, const doub
     double vc[3], ff[2], fric[8], tf[3];
     contact_velocity(y, p, vc);
     friction_force(mode, vc[0], vc[1], vc[2], fry, frz, p[MUD], n_total, p[XYZ] > 0.5, ff);
-    ee_response(p, 0.0, ff[0], ff[1], fric);
+    ee_response(p, ff[0], ff[1], fric);
     for (int i = 0; i < 8; i++) acc[i] += fric[i];
     cross(p[R2], p[R2 + 1], p[R2 + 2], 0.0, -ff[0], -ff[1], tf);
     dy[21] = a2[0];
@@ -439,7 +490,7 @@ static void stick_reset(double *y, const double *p) {
     contact_velocity(y, p, v);
     double py = -(p[WJ] * v[1] + p[WJ + 1] * v[2]);
     double pz = -(p[WJ + 1] * v[1] + p[WJ + 2] * v[2]);
-    ee_response(p, 0.0, py, pz, d);
+    ee_response(p, py, pz, d);
     for (int i = 0; i < 3; i++) {
         y[U3 + i] += d[i];
         y[W3 + i] += d[3 + i];
@@ -472,10 +523,22 @@ void berth_trace_states(const double *y, const double *p, double *out) {
         out[i] = y[i];
         out[9 + i] = y[18 + i];
     }
-    for (int jj = 0; jj < 2; jj++) {
-        double g = coupling(p, jj) / p[M3];
-        out[6] += g * y[S + jj];
-        out[15] += g * y[SD + jj];
+    if (p[EE_RIGID] > 0.5) { /* extended.channels: a point rigid with the gripper */
+        double d[3], v[3];
+        turned_point(y, TH3, W3, p, EE_POINT, d, v);
+        for (int i = 0; i < 3; i++) {
+            out[6 + i] += d[i];
+            out[15 + i] += v[i];
+        }
+        return;
+    }
+    for (int jj = 0; jj < 2; jj++) { /* jaws.ee_com_shift: the whole centre of mass */
+        int j = JAW[jj];
+        for (int i = 0; i < 3; i++) {
+            double g = p[j + BERTH_J_MASS] * p[j + BERTH_J_GAMMA + i] / p[M3];
+            out[6 + i] += y[S + jj] * g;
+            out[15 + i] += y[SD + jj] * g;
+        }
     }
 }
 
