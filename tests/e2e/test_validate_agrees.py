@@ -98,7 +98,8 @@ def explicit_scenario(folder: Path) -> Path:
         *(f"{k} = {vec(getattr(g, k))}" for k in ("inertia_chaser", "inertia_target",
                                                    "inertia_ee", "b1", "a3", "r3", "r2")),
         "", "[geometry.jaws]",
-        *(f"{key}_{clamp} = {vec(getattr(j, key))}" for j, clamp in zip(g.jaws, ("sx", "dx"))
+        *(f"{key}_{clamp} = {vec(getattr(j, key))}"
+          for j, clamp in zip(g.jaws, ("sx", "dx"), strict=True)
           for key in ("hinge", "axis", "pad", "com")),
         f"mass = {jaw.mass!r}", f"inertia = {jaw.inertia!r}", f"damping = {jaw.damping!r}",
         f"pad_radius = {jaw.pad_radius!r}", "",
