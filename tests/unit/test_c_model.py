@@ -122,3 +122,47 @@ def test_the_fixed_steps_agree_through_the_stick_slip_switch(cmodel, free_params
         modes.add(mp)
         np.testing.assert_allclose(yc, yp, rtol=1e-12, atol=1e-15)
     assert modes == {STICK}  # started in slip (the trace's first sample), entered the band
+
+
+def off_plane(p: np.ndarray) -> np.ndarray:
+    """``p`` with jaws whose contact points lie off their hinges' planes (friction levers, the
+    bar's width for the grasp couple), centres of mass moving along y and z too, and the ee
+    channels of a point rigid with the gripper: every term of a jaw of any layout."""
+    q = p.copy()
+    for jj, sign in enumerate((1.0, -1.0)):
+        j = jm.JAW[jj]
+        q[j + jm.FRIC : j + jm.FRIC + 2] = (-0.125, 0.03 * sign)
+        q[j + jm.GAMMA + 1 : j + jm.GAMMA + 3] = (0.02 * sign, -0.01)
+        q[j + jm.CURL] *= -0.5
+    q[jm.WIDTH] = 0.04
+    q[ext.EE_RIGID], q[ext.EE_POINT : ext.EE_POINT + 3] = 1.0, (0.01, 0.12, -0.03)
+    q[ext.KG : ext.KG + 3], q[ext.CG : ext.CG + 3] = (2e3, 5e3, 2e4), (1.0, 2.0, 5.0)
+    jm.fill_derived(q)
+    return q
+
+
+def test_a_jaw_of_any_layout_agrees(cmodel, free_params):
+    """Friction moments on the hinges, the grasp couple's share on the jaws, the jaws' turn of
+    the grasp and the rigid ee point: the C model's derived data, right-hand side and trace
+    channels are the compiled kernel's."""
+    p, y0 = vector(free_params, "extended")
+    p = off_plane(p)
+    q = p.copy()
+    q[jm.MINV:jm.MINV + 64] = 0.0
+    q[jm.WJ:jm.WJ + 3] = 0.0
+    assert cmodel.berth_fill_derived(q) == 0
+    np.testing.assert_allclose(q[jm.WJ:jm.WJ + 3], p[jm.WJ:jm.WJ + 3], rtol=1e-12)
+    cmodel.berth_trace_states.argtypes = [DOUBLES, DOUBLES, DOUBLES]
+    rng = np.random.default_rng(29)
+    for _ in range(100):
+        y = random_state(rng, y0)
+        for mode in (STICK, SLIP, BREAKAWAY):
+            want = np.empty(jm.N_STATE)
+            fry, frz, n_total = jm.rhs(y, p, mode, want)
+            got, fr = np.empty(jm.N_STATE), np.empty(3)
+            cmodel.berth_rhs(y, p, mode, None, got, fr)
+            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
+            np.testing.assert_allclose(fr, (fry, frz, n_total), rtol=1e-13, atol=1e-9)
+        out = np.empty(18)
+        cmodel.berth_trace_states(y, p, out)
+        np.testing.assert_allclose(out, jm.channels(p, y), rtol=1e-14, atol=1e-20)
