@@ -34,7 +34,7 @@ from berthcli.errors import BerthError, is_file
 from berthcli.fit.metrics import DEFORMATION_NAMES, deformation_scores, mean_defined, r2
 from berthcli.io.config import ParamFile, Scenario, bundled, load_params, load_scenario
 from berthcli.io.traces import Trace, sha256_file
-from berthcli.models.params import Parameter, ParameterSet
+from berthcli.models.params import CENTRE, Parameter, ParameterSet
 
 # Scenarios ``berth validate`` runs when given none (docs/validation.md): the paper's two cases,
 # each with its shipped calibrated parameter file and its bundled MuJoCo reference trace.
@@ -202,6 +202,8 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
 
 def _arm_site(scenario: Scenario) -> str:
     site = scenario.geometry.arm_site if scenario.geometry is not None else ""
+    if site == CENTRE:
+        return "the arm's centre of compliance"
     return f"site {site!r} of the multibody model" if site else "the [geometry] offset a3"
 
 

@@ -239,6 +239,11 @@ class Jaw:
         return (self.inertia + self.mass * self.com_distance**2) / self.lever**2
 
 
+#: ``Geometry.arm_site`` (and ``[geometry] arm_site``) of an arm acting at its centre of
+#: compliance, computed (berthcli/models/arm_matrix.py), not a site of the MJCF
+CENTRE = "centre"
+
+
 @dataclass(frozen=True)
 class Geometry:
     """Inertias (kg m^2, diagonal) and offsets (m, world axes at t0) of docs/models.md."""
@@ -253,7 +258,9 @@ class Geometry:
     r2: tuple[float, float, float]  # target COM -> contact point
     source: str = ""
     jaws: tuple[Jaw, Jaw] | None = None  # sx, dx: for the free-running clamps
-    arm_site: str = ""  # where the arm acts: the MJCF site (or "" for explicit offsets)
+    # where the arm acts: the MJCF site, CENTRE (its centre of compliance, from the MJCF's
+    # chain or the [extended] K0 given), or "" (the explicit offsets as given)
+    arm_site: str = ""
     # the multibody arm's 6 x 6 stiffness and damping at the arm site (translation, rotation;
     # row-major), the prior of the matrix arm; from the MJCF's arm joints
     arm_stiffness: tuple[float, ...] | None = None

@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from berthcli.errors import BerthError, require_file
-from berthcli.models.params import Geometry, Jaw
+from berthcli.models import arm_matrix
+from berthcli.models.params import CENTRE, Geometry, Jaw
 
 
 def _vec(text: str | None, where: str, n: int = 3) -> np.ndarray:
@@ -129,7 +130,9 @@ def read_geometry(
     pads: tuple[str, str] = ("pad_sx", "pad_dx"),
 ) -> Geometry:
     """The extended model's geometry from the MJCF's grasp pose (the pose its bodies are written
-    in), and the jaws (sx closes along +x, dx along -x) when the model has bodies named ``jaws``."""
+    in), and the jaws (sx closes along +x, dx along -x) when the model has bodies named ``jaws``.
+    ``arm_site = "centre"`` (reserved: it wins over a site of that name) puts the arm's action
+    point at the centre of compliance of the hinge chain ``ee_root`` -> ``rigid_root``."""
     mjcf = Path(mjcf)
     require_file(mjcf)
     try:
@@ -143,8 +146,8 @@ def read_geometry(
     sites = {name: pos for b in by_name.values() for name, pos in b.sites.items()}
     for kind, name, table in (("body", chaser, by_name), ("body", target, by_name),
                               ("body", ee_root, by_name), ("body", rigid_root, by_name),
-                              ("site", arm_site, sites),
-                              ("site", contact_site, sites)):
+                              ("site", contact_site, sites),
+                              *((("site", arm_site, sites),) if arm_site != CENTRE else ())):
         if name not in table:
             raise BerthError(f"{mjcf}: no {kind} named {name!r}")
     c1, t2 = by_name[chaser], by_name[target]
@@ -152,7 +155,9 @@ def read_geometry(
     mr, cr, tensor_r = _subtree(by_name[rigid_root])
     d = cr - c3
     tensor3 = tensor_r + mr * (d @ d * np.eye(3) - np.outer(d, d))
-    arm, contact = sites[arm_site], sites[contact_site]
+    contact = sites[contact_site]
+    arm = (centre_of_compliance(mjcf, ee_root, rigid_root) if arm_site == CENTRE
+           else sites[arm_site])
 
     def t(v: np.ndarray) -> tuple[float, float, float]:
         return tuple(float(x) for x in v)
@@ -222,3 +227,18 @@ def arm_matrices(mjcf: Path, point: np.ndarray, root: str = "upper_arm",
                          "joints; a 6 x 6 Cartesian stiffness needs 6")
     j_inv = np.linalg.inv(np.column_stack(columns))
     return j_inv.T @ np.diag(k_q) @ j_inv, j_inv.T @ np.diag(c_q) @ j_inv
+
+
+def centre_of_compliance(mjcf: Path, root: str = "upper_arm", tip: str = "gripper") -> np.ndarray:
+    """World point (rigid with body ``tip``, grasp pose) of least translation-rotation coupling
+    of the arm's stiffness: :func:`arm_matrices` at the tip's frame origin (any point rigid
+    with it gives the same centre) moved by :func:`arm_matrix.compliance_centre`."""
+    mjcf = Path(mjcf)
+    world = ET.parse(mjcf).getroot().find("worldbody")
+    by_name = {b.name: b for top in world.findall("body")
+               for b in _walk(_read_body(top, np.zeros(3), mjcf))}
+    if tip not in by_name:
+        raise BerthError(f"{mjcf}: no body named {tip!r}")
+    origin = by_name[tip].origin
+    stiffness, _ = arm_matrices(mjcf, origin, root, tip)
+    return origin + arm_matrix.compliance_centre(stiffness)

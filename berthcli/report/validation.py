@@ -36,6 +36,7 @@ import numpy as np
 from berthcli.fit.metrics import DEFORMATION_NAMES
 from berthcli.io.config import display_path
 from berthcli.io.traces import AXES, BODIES, CLAMPS, Trace, sha256_file
+from berthcli.models.params import CENTRE
 from berthcli.report.escape import (
     CSV_NOTE,
     html_text,
@@ -256,6 +257,8 @@ def parameters_table(v: Validation, res: ModelResult) -> Table:
     geometry = v.scenario.geometry
     site = (f"at the arm site '{geometry.arm_site}' of the multibody model"
             if geometry is not None and geometry.arm_site else "at its action point")
+    if geometry is not None and geometry.arm_site == CENTRE:
+        site = "at the arm's centre of compliance"
     rows = []
     for p in res.model.parameters.values():
         note = p.note.replace("at its action point", site)  # the site this scenario uses
