@@ -16,7 +16,15 @@ import numpy as np
 from berthcli.errors import BerthError, show
 from berthcli.io.paths import bundled, bundled_name, find_input
 from berthcli.io.tomlcheck import Table, read_toml
-from berthcli.models.params import TOML_GROUPS, ExtendedArm, Geometry, Jaw, LPMParams
+from berthcli.models import arm_matrix
+from berthcli.models.params import (
+    CENTRE,
+    TOML_GROUPS,
+    ExtendedArm,
+    Geometry,
+    Jaw,
+    LPMParams,
+)
 
 SOLVER_NAMES = (
     "ode23", "ode45", "ode78", "ode113", "ode15s", "ode23s", "ode23t", "ode23tb", "kernel",
@@ -115,6 +123,9 @@ EXTENDED_GROUPS = tuple(TOML_GROUPS["extended"])  # K_t, C_t, K_r, C_r: [extende
 MATRIX_GROUPS = tuple(TOML_GROUPS["matrix"])  # K_scale, C_scale: arm = "matrix"
 GRASP_GROUPS = tuple(TOML_GROUPS["grasp"])  # K_g, C_g
 ARM_KINDS = ("diagonal", "matrix")
+ACTION_POINTS = ("given", "centre")  # [extended] action_point, with K0 and C0
+SYMMETRY = 1e-9  # relative: K0, C0 must be symmetric to this
+DEFINITE = 1e-12  # relative to the largest eigenvalue: the smallest of K0 must exceed it
 
 
 @dataclass(frozen=True)
@@ -187,7 +198,7 @@ class Scenario:
                                            or self.geometry.arm_stiffness is None):
                 raise BerthError(f"{params.path}: [extended] arm = \"matrix\" needs the "
                                  f"multibody arm's 6 x 6 stiffness, which {self.path} has not "
-                                 "([geometry] mjcf with a six-hinge arm)")
+                                 "([geometry] mjcf with a six-hinge arm, or [extended] K0, C0)")
             extended = replace(extended, arm=params.extended)
         return replace(self, arm=params.arm or self.arm, contact=contact, extended=extended)
 
@@ -309,8 +320,9 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
     cal.done()
 
     geometry = _read_geometry(root.table("geometry"), masses) if root.has("geometry") else None
-    extended = (_read_extended(root.table("extended"), geometry) if root.has("extended")
-                else None)
+    extended = None
+    if root.has("extended"):
+        extended, geometry = _read_extended(root.table("extended"), geometry)
     if model == "extended" and (geometry is None or extended is None):
         raise BerthError(f"{path}: model = \"extended\" needs [geometry] and [extended] sections")
     root.done()
@@ -351,13 +363,66 @@ def _read_extended_arm(t: Table) -> ExtendedArm:
     return ExtendedArm(*diagonal, *scales, *grasp)
 
 
-def _read_extended(t: Table, geometry: Geometry | None) -> ExtendedSettings:
+def _read_matrix(t: Table, key: str, definite: bool) -> np.ndarray:
+    """A 6 x 6 arm matrix of [extended] (translation then rotation): symmetric to
+    :data:`SYMMETRY` relative, positive definite (``definite``: the smallest eigenvalue above
+    :data:`DEFINITE` of the largest) or semi-definite (none below -DEFINITE of the largest)."""
+    m = np.array(t.matrix(key, 6, 6))
+    scale = np.abs(m).max()
+    i, j = np.unravel_index(np.argmax(np.abs(m - m.T)), m.shape)
+    if abs(m[i, j] - m[j, i]) > SYMMETRY * scale:
+        raise t.fail(key, f"must be symmetric (to {SYMMETRY:g} relative): {key}[{i}][{j}] = "
+                          f"{m[i, j]:.6g} but {key}[{j}][{i}] = {m[j, i]:.6g}")
+    m = 0.5 * (m + m.T)
+    eig = np.linalg.eigvalsh(m)
+    if definite and not eig[0] > DEFINITE * max(eig[-1], 0.0):
+        raise t.fail(key, f"must be positive definite: its smallest eigenvalue is {eig[0]:.6g} "
+                          f"(largest {eig[-1]:.6g})")
+    if not definite and eig[0] < -DEFINITE * max(eig[-1], 0.0):
+        raise t.fail(key, f"must be positive semi-definite: it has the eigenvalue {eig[0]:.6g} "
+                          f"(largest {eig[-1]:.6g})")
+    return m
+
+
+def _read_arm_prior(t: Table, geometry: Geometry | None) -> Geometry | None:
+    """[extended] K0, C0 with explicit [geometry]: the arm's 6 x 6 stiffness and damping at the
+    action point the user gives (a3 from the end-effector's centre of mass, b1 from the
+    chaser's), the prior of ``arm = "matrix"``; ``action_point = "centre"`` (the default) moves
+    that point by r to the stiffness's centre of compliance, a3 and b1 by the same r and both
+    matrices by T(r) (berthcli/models/arm_matrix.py), so either arm acts there."""
+    given = [k for k in ("K0", "C0") if t.has(k)]
+    if not given:
+        if t.has("action_point"):
+            raise t.fail("action_point", "needs K0 and C0 (explicit [geometry]); with [geometry] "
+                         'mjcf, arm_site chooses the point ("centre": the centre of compliance)')
+        return geometry
+    if geometry is None or geometry.arm_site:  # an MJCF's geometry names its arm site
+        raise t.fail(given[0], "needs explicit [geometry] (a3 and b1 at the point the matrices "
+                     "are given at); with [geometry] mjcf the arm's matrices come from the MJCF")
+    k0 = _read_matrix(t, "K0", definite=True)
+    c0 = _read_matrix(t, "C0", definite=False)
+    centre = t.str("action_point", "centre", choices=ACTION_POINTS) == "centre"
+    r = arm_matrix.compliance_centre(k0) if centre else np.zeros(3)
+
+    def moved(v: tuple[float, ...]) -> tuple[float, float, float]:
+        return tuple(float(x) for x in np.add(v, r))
+
+    return replace(geometry, a3=moved(geometry.a3), b1=moved(geometry.b1),
+                   arm_site=CENTRE if centre else "",
+                   arm_stiffness=tuple(float(x) for x in arm_matrix.shift(k0, r).ravel()),
+                   arm_damping=tuple(float(x) for x in arm_matrix.shift(c0, r).ravel()))
+
+
+def _read_extended(t: Table, geometry: Geometry | None) -> tuple[ExtendedSettings,
+                                                                 Geometry | None]:
     """[extended]: the model's arm, X_n switch, whether the grasp is calibrated, and
-    ``[extended.bounds]`` per group the calibration varies."""
+    ``[extended.bounds]`` per group the calibration varies; and the geometry, with the arm's
+    matrices K0, C0 when given (:func:`_read_arm_prior`)."""
     arm = _read_extended_arm(t)
+    geometry = _read_arm_prior(t, geometry)
     if arm.matrix and (geometry is None or geometry.arm_stiffness is None):
         raise t.fail("arm", '"matrix" needs the multibody arm\'s 6 x 6 stiffness: [geometry] '
-                     "mjcf with a six-hinge arm")
+                     "mjcf with a six-hinge arm, or explicit [geometry] with [extended] K0, C0")
     net_normal = t.bool("net_normal", True)
     log = t.bool("log_search", True)
     grasp = t.bool("grasp", False)
@@ -376,7 +441,7 @@ def _read_extended(t: Table, geometry: Geometry | None) -> ExtendedSettings:
             b.vector(g, 2, gt=0.0)
     b.done()
     t.done()
-    return ExtendedSettings(arm, net_normal, bounds, log, grasp)
+    return ExtendedSettings(arm, net_normal, bounds, log, grasp), geometry
 
 
 def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:

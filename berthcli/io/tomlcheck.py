@@ -132,6 +132,16 @@ class Table:
             self._check_number(f"{key}[{i}]", v, gt, ge, le, None) for i, v in enumerate(value)
         )
 
+    def matrix(self, key: str, rows: int, cols: int) -> tuple[tuple[float, ...], ...]:
+        """A ``rows`` x ``cols`` matrix given row by row as nested lists of finite numbers."""
+        value = self._get(key, _MISSING)
+        if (not isinstance(value, list) or len(value) != rows
+                or not all(isinstance(row, list) and len(row) == cols for row in value)):
+            raise self.fail(key, f"must be a {rows} x {cols} matrix ({rows} lists of {cols} "
+                                 f"numbers, row by row), got {show(value)}")
+        return tuple(tuple(self._check_number(f"{key}[{i}][{j}]", v, None, None, None, None)
+                           for j, v in enumerate(row)) for i, row in enumerate(value))
+
     def path(self, key: str, default: Any = _MISSING) -> Path | None:
         """A file path, resolved against the folder of the TOML file when relative."""
         value = self._get(key, default)
