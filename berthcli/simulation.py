@@ -26,6 +26,7 @@ from berthcli.io.traces import (
     sha256_file,
 )
 from berthcli.models import compiled
+from berthcli.models import extended as ext
 from berthcli.models.extended import extended_vector
 from berthcli.models.params import ExtendedArm, LPMParams
 
@@ -93,6 +94,7 @@ def setup(
             trace = trace.window(t0, t_end, where="--t-end")
         t = trace.t.copy()
         y0 = np.concatenate([np.zeros(9), trace.velocities()[0]])
+        spin0 = trace.angular_velocities()[0]
         origin = trace.positions()[0]
         source = trace.path
         mode = penetration
@@ -117,6 +119,7 @@ def setup(
             )
         t = np.linspace(scenario.t0, t1, n)
         y0 = np.concatenate([np.zeros(9), np.ravel(scenario.velocities)])
+        spin0 = np.zeros(9)
         origin = np.ravel(scenario.positions).astype(np.float64)
         mode, source = ("model" if penetration == "model" else "hold"), None
         hold = (scenario.contact.hold_sx, scenario.contact.hold_dx)
@@ -130,14 +133,15 @@ def setup(
         start_rates = (tuple(float(r) for r in trace.penetration_rates()[0])
                        if trace is not None else None)
         problem = free_running(scenario, params, model, extended_arm, y0, t, start_forces,
-                               start_rates=start_rates)
+                               start_rates=start_rates, spin=spin0)
         pads_at_t0 = (PADS_FROM_TRACE if start_rates is not None else PADS_AT_REST)
     elif model == "extended":
         if scenario.geometry is None or scenario.extended is None:
             raise BerthError(f"{scenario.path}: the extended model needs [geometry] and [extended]")
         p = extended_vector(params, scenario.geometry, extended_arm or scenario.extended.arm,
                             scenario.extended.net_normal)
-        y0 = np.concatenate([np.zeros(18), y0[9:], np.zeros(9)])
+        y0 = np.concatenate([np.zeros(18), y0[9:], spin0])
+        y0[24:27] -= np.cross(spin0[6:], p[ext.EE_POINT : ext.EE_POINT + 3]) * p[ext.EE_RIGID]
         problem = Problem(p, y0, t, pen_t, pen_d, pen_r, model="extended")
     else:
         problem = Problem(params.as_array(), y0, t, pen_t, pen_d, pen_r)
@@ -152,7 +156,8 @@ PADS_AT_REST = "at rest relative to the bar (no trace)"
 def free_running(scenario: Scenario, params: LPMParams, model: str,
                  extended_arm: ExtendedArm | None, y0: np.ndarray, t: np.ndarray,
                  start_forces: tuple[float, float], locked: bool = False,
-                 start_rates: tuple[float, float] | None = None) -> Problem:
+                 start_rates: tuple[float, float] | None = None,
+                 spin: np.ndarray | None = None) -> Problem:
     """The free-running problem (:mod:`berthcli.models.jaws`) of either LPM from the bodies'
     initial velocities ``y0[9:18]`` (the end-effector's: of the point the trace records,
     ``[geometry] ee_point``, by default its whole centre of mass).
@@ -162,7 +167,8 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
     normal forces at t0; the jaws' actuators are alike (as in the MJCF) and hold their mean, each
     jaw starts displaced from that equilibrium so that its pad has its own force.
     ``start_rates``: the pads' normal rates relative to the bar at t0 (a trace's first-sample
-    ``pen_rate_*``; the jaws' rates relative to the gripper follow); None: at rest.
+    ``pen_rate_*``; the jaws' rates relative to the gripper follow); None: at rest. ``spin``:
+    the bodies' angular velocities at t0 (9; the extended model's, zero by default).
     """
     from berthcli.models import jaws as jm
     from berthcli.models.jaws import jaws_vector
@@ -186,27 +192,32 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
     state = np.zeros(jm.N_STATE)
     for jj, k in enumerate((params.k_sx, params.k_dx)):
         state[jm.S + jj] = (start_forces[jj] - preload[jj]) / k
+    if model == "extended" and spin is not None:
+        state[27:36] = spin
     u = np.array(y0[9:18], dtype=np.float64)
+    rigid = p[jm.ext.EE_RIGID] > 0.5
+    if rigid:  # the trace records a point d rigid with the gripper: u3 = v - w3 x d
+        u[6:9] -= np.cross(state[33:36], p[jm.ext.EE_POINT : jm.ext.EE_POINT + 3])
     if not locked:  # locked jaws are rigid parts of the end-effector: no rates, no correction
         rates = start_rates or (0.0, 0.0)
-        # s_j' = (rate_j - e_j (u3 - u2)_x) / h_j'(s_j): the pad's normal rate relative to the
-        # bar; the trace's ee velocity is u3 + sum_j G_j s_j' (G_j = m_j gamma_j / m3) for the
-        # whole centre of mass, u3 itself for a point rigid with the gripper
+        # s_j' = (rate_j - e_j v_rel) / h_j'(s_j): the pad's normal rate relative to the bar,
+        # v_rel = (u3 + w3 x r3 - u2 - w2 x r2)_x = u3_x + c; the trace's ee velocity is
+        # u3 + sum_j G_j s_j' (G_j = m_j gamma_j / m3) for the whole centre of mass
+        c = (np.cross(state[33:36], p[jm.ext.R3 : jm.ext.R3 + 3])[0] - u[3]
+             - np.cross(state[30:33], p[jm.ext.R2 : jm.ext.R2 + 3])[0])
         closing = [p[jm.JAW[jj] + jm.E] for jj in range(2)]
         ratio = [jm.pad_closing(p, jj, state[jm.S + jj])[1] for jj in range(2)]
-        weight = [np.zeros(3) if p[jm.ext.EE_RIGID] > 0.5 else
+        weight = [np.zeros(3) if rigid else
                   p[jm.JAW[jj] + jm.MASS] * p[jm.JAW[jj] + jm.GAMMA:jm.JAW[jj] + jm.GAMMA + 3]
                   / p[jm.ext.M3] for jj in range(2)]
         beta = sum(weight[jj][0] * closing[jj] / ratio[jj] for jj in range(2))
-        u[6] = (u[6] - sum(weight[jj][0] * (rates[jj] + closing[jj] * u[3]) / ratio[jj]
+        u[6] = (u[6] - sum(weight[jj][0] * (rates[jj] - closing[jj] * c) / ratio[jj]
                            for jj in range(2))) / (1.0 - beta)
         for jj in range(2):
-            state[jm.SD + jj] = (rates[jj] - closing[jj] * (u[6] - u[3])) / ratio[jj]
+            state[jm.SD + jj] = (rates[jj] - closing[jj] * (u[6] + c)) / ratio[jj]
             u[7:9] -= weight[jj][1:] * state[jm.SD + jj]
-        # the recorded point starts where the trace's does
-        state[jm.ext.Q3 : jm.ext.Q3 + 3] = -jm.ee_com_shift(state, p)[0]
-        if p[jm.ext.EE_RIGID] > 0.5:
-            state[jm.ext.Q3 : jm.ext.Q3 + 3] = 0.0
+        if not rigid:  # the whole centre of mass starts where the trace's does
+            state[jm.ext.Q3 : jm.ext.Q3 + 3] = -jm.ee_com_shift(state, p)[0]
     state[18:27] = u
     pen_t = t[[0, -1]]  # nothing is read from a trace after t0
     return Problem(p, state, t, pen_t, np.zeros((2, 2)), np.zeros((2, 2)), model="jaws")

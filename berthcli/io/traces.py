@@ -29,9 +29,13 @@ PEN_COLUMNS = tuple(f"pen_{c}" for c in CLAMPS)
 PEN_RATE_COLUMNS = tuple(f"pen_rate_{c}" for c in CLAMPS)
 CLAMP_COLUMNS = FORCE_COLUMNS + PEN_COLUMNS + PEN_RATE_COLUMNS
 COLUMNS = ("t",) + POSITION_COLUMNS + VELOCITY_COLUMNS + CLAMP_COLUMNS
+# optional: the bodies' angular velocities (world axes), per body all three or none; a run reads
+# only their first sample, the start state's rotation rates (docs/formats.md)
+RATE_COLUMNS = tuple(f"{b}_w{a}" for b in BODIES for a in AXES)
 UNITS = {"t": "s"} | dict.fromkeys(POSITION_COLUMNS + PEN_COLUMNS, "m")
 UNITS |= dict.fromkeys(VELOCITY_COLUMNS + PEN_RATE_COLUMNS, "m/s")
 UNITS |= dict.fromkeys(FORCE_COLUMNS, "N")
+UNITS |= dict.fromkeys(RATE_COLUMNS, "rad/s")
 
 FLOAT_FORMAT = "%.17g"  # lossless round trip, and byte-identical output for identical input
 
@@ -52,7 +56,8 @@ def sha256_file(path: Path) -> str:
 
 @dataclass
 class Trace:
-    """A canonical trace: ``data`` maps every column of :data:`COLUMNS` to a float array."""
+    """A canonical trace: ``data`` maps every column of :data:`COLUMNS` to a float array, and
+    those of :data:`RATE_COLUMNS` it has."""
 
     data: dict[str, np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
@@ -61,7 +66,7 @@ class Trace:
     first_row: int = 1  # row number of the first sample in error messages
 
     def __post_init__(self) -> None:
-        self.data = {c: np.asarray(self.data[c], dtype=np.float64) for c in COLUMNS}
+        self.data = {c: np.asarray(self.data[c], dtype=np.float64) for c in all_columns(self.data)}
         check_columns(self.data, str(self.path or "trace"), self.first_row)
 
     # -- arrays for the numerical core ---------------------------------------------------------
@@ -92,6 +97,11 @@ class Trace:
 
     def penetration_rates(self) -> np.ndarray:
         return self.columns(PEN_RATE_COLUMNS)
+
+    def angular_velocities(self) -> np.ndarray:
+        """The bodies' angular velocities, shape (n, 9) (rad/s; zero for a body the trace
+        has no rates of)."""
+        return np.column_stack([self.data.get(c, np.zeros(len(self))) for c in RATE_COLUMNS])
 
     def state_matrix(self) -> np.ndarray:
         """Displacements from t0 and velocities, shape (n, 18): the LPM state along the trace."""
@@ -144,19 +154,26 @@ class Trace:
         with atomic_paths(path, meta_path(path), what="--out") as (tmp_csv, tmp_meta):
             write_csv(tmp_csv, self.data)
             meta = dict(self.meta)
-            meta.setdefault("units", UNITS)
-            meta["columns"] = list(COLUMNS)
+            meta["units"] = {**meta.get("units", {}),
+                             **{c: UNITS[c] for c in all_columns(self.data)}}
+            meta["columns"] = list(all_columns(self.data))
             meta["rows"] = len(self)
             meta["csv_sha256"] = sha256_file(tmp_csv)
             tmp_meta.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
         self.path = path
 
 
+def all_columns(data: dict[str, Any]) -> tuple[str, ...]:
+    """The canonical columns, then the optional ones ``data`` has, in their order."""
+    return COLUMNS + tuple(c for c in RATE_COLUMNS if c in data)
+
+
 def write_csv(path: Path, data: dict[str, np.ndarray]) -> None:
     """Canonical CSV: header row, comma separated, ``%.17g`` numbers, ``\\n`` line ends."""
-    table = np.column_stack([np.asarray(data[c], dtype=np.float64) for c in COLUMNS])
+    names = all_columns(data)
+    table = np.column_stack([np.asarray(data[c], dtype=np.float64) for c in names])
     with Path(path).open("w", encoding="utf-8", newline="\n") as fh:
-        fh.write(",".join(COLUMNS) + "\n")
+        fh.write(",".join(names) + "\n")
         np.savetxt(fh, table, delimiter=",", fmt=FLOAT_FORMAT)
 
 
@@ -168,7 +185,14 @@ def check_columns(data: dict[str, np.ndarray], where: str, first_row: int = 1) -
     n = data["t"].size
     if n < 2:
         raise BerthError(f"{where}: needs at least 2 samples, got {n}")
-    for c in COLUMNS:
+    for body in BODIES:
+        rates = [c for c in RATE_COLUMNS if c.startswith(f"{body}_w")]
+        have = [c for c in rates if c in data]
+        if have and len(have) < 3:
+            missing = next(c for c in rates if c not in data)
+            raise BerthError(f"{where}: column {missing} is missing: a body's angular velocity "
+                             f"needs all three of {', '.join(rates)}, or none")
+    for c in all_columns(data):
         v = data[c]
         if v.shape != (n,):
             raise BerthError(f"{where}: column {c} has {v.size} values, expected {n}")
@@ -263,11 +287,12 @@ def read_trace_once(path: Path | str) -> Trace:
     """Read a canonical CSV (and its meta sidecar when present).
 
     The format: UTF-8 text (a BOM allowed), lines ending in LF or CRLF; row 1 names the
-    columns, each once, every canonical column present (extra columns are allowed, and ignored
-    once read); every later row has as many comma-separated fields as the header, each a finite
-    number in the grammar of :mod:`berthcli.io.numtext` (spaces and tabs around it allowed, no
-    other whitespace), no blank rows between them; t strictly increasing. The sidecar: see
-    :func:`read_meta` and :func:`check_meta`.
+    columns, each once, every canonical column present (the optional :data:`RATE_COLUMNS` are
+    kept, other extra columns allowed and ignored once read); every later row has as many
+    comma-separated fields as the header, each a finite number in the grammar of
+    :mod:`berthcli.io.numtext` (spaces and tabs around it allowed, no other whitespace), no
+    blank rows between them; t strictly increasing. The sidecar: see :func:`read_meta` and
+    :func:`check_meta`.
 
     The body is parsed by numpy's typed reader when it holds only number characters (peak
     memory about 0.7x the file: the float table and its transpose); anything else is read row
@@ -287,7 +312,7 @@ def read_trace_once(path: Path | str) -> Trace:
     rows = table.shape[0]
     columns = np.ascontiguousarray(table.T)  # each column contiguous, as the kernels expect
     del table
-    data = {c: columns[names.index(c)] for c in COLUMNS}
+    data = {c: columns[names.index(c)] for c in COLUMNS + RATE_COLUMNS if c in names}
     meta: dict[str, Any] = {}
     mp = meta_path(path)
     if is_file(mp):

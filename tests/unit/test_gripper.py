@@ -346,3 +346,58 @@ def test_the_pads_start_with_the_traces_normal_rates(tmp_path, ee_point):
     assert abs(at_rest[jm.SD]) > 0.5 * abs(rel)
     sim, _ = simulate(scenario, rigid, model="extended", t_end=float(rigid.t[5]))
     assert sim.meta["pad_rates_t0"] == PADS_FROM_TRACE
+
+
+def _with_rates(trace, rates: dict[str, float]):
+    from berthcli.io.traces import Trace
+
+    data = {c: v.copy() for c, v in trace.data.items()}
+    for c, w in rates.items():
+        data[c] = np.full(len(trace), w)
+    return Trace(data, trace.meta, trace.path)
+
+
+def test_a_traces_angular_velocities_are_read_and_written(tmp_path):
+    from berthcli.io.traces import RATE_COLUMNS, read_trace
+
+    trace = _with_rates(read_trace(ROOT / "reference_data/mb_1mms.csv"),
+                        {"target_wx": 1e-3, "target_wy": -2e-3, "target_wz": 3e-3})
+    trace.write(tmp_path / "spin.csv")
+    back = read_trace(tmp_path / "spin.csv")
+    np.testing.assert_array_equal(back.angular_velocities()[:, 3:6],
+                                  [[1e-3, -2e-3, 3e-3]] * len(back))
+    np.testing.assert_array_equal(back.angular_velocities()[:, [0, 1, 2, 6, 7, 8]], 0.0)
+    assert back.meta["units"]["target_wx"] == "rad/s"
+    assert [c for c in back.meta["columns"] if c in RATE_COLUMNS] == ["target_wx", "target_wy",
+                                                                      "target_wz"]
+
+
+def test_a_body_with_part_of_its_angular_velocity_is_refused():
+    from berthcli.io.traces import read_trace
+
+    with pytest.raises(BerthError, match=r"column target_wz is missing: a body's angular "
+                                         r"velocity needs all three of target_wx, target_wy, "
+                                         r"target_wz, or none"):
+        _with_rates(read_trace(ROOT / "reference_data/mb_1mms.csv"),
+                    {"target_wx": 1e-3, "target_wy": -2e-3})
+
+
+@pytest.mark.parametrize("penetration", ["model", "trace"])
+def test_the_bodies_start_with_the_traces_angular_velocities(tmp_path, penetration):
+    """The first sample's angular velocities are the start state's rotation rates (the target
+    turning at t0), and the recorded point rigid with the gripper starts with the trace's
+    velocity also while the end-effector turns."""
+    from berthcli.io.traces import read_trace
+    from berthcli.simulation import setup, trace_states
+
+    spin = {"chaser_wx": 1e-4, "chaser_wy": 0.0, "chaser_wz": -2e-4, "target_wx": 1.5e-3,
+            "target_wy": -2e-3, "target_wz": 3e-3, "ee_wx": -1e-3, "ee_wy": 2e-3, "ee_wz": 5e-4}
+    trace = _with_rates(read_trace(ROOT / "reference_data/mb_3mms.csv"), spin)
+    scenario = load_scenario(_foreign_like(tmp_path, "[0.01, 0.12, -0.02]"))
+    run = setup(scenario, trace, model="extended", penetration=penetration)
+    y0 = run.problem.y0
+    np.testing.assert_array_equal(y0[27:36], list(spin.values()))
+    start = trace_states(run.problem, y0[None, :])[0]
+    np.testing.assert_allclose(start[9:], trace.velocities()[0], rtol=1e-12, atol=1e-18)
+    if penetration == "model":
+        np.testing.assert_allclose(jm.penetrations(y0, run.problem.p)[2:], 0.0, atol=1e-15)
