@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -17,6 +17,9 @@ from berthcli.errors import BerthError, show
 from berthcli.io.paths import bundled, bundled_name, find_input
 from berthcli.io.tomlcheck import Table, read_toml
 from berthcli.models.params import TOML_GROUPS, ExtendedArm, Geometry, Jaw, LPMParams
+
+if TYPE_CHECKING:
+    from berthcli.multibody.spec import ReferenceSettings
 
 SOLVER_NAMES = (
     "ode23", "ode45", "ode78", "ode113", "ode15s", "ode23s", "ode23t", "ode23tb", "kernel",
@@ -151,6 +154,7 @@ class Scenario:
     params_extended: tuple[Path, ...] = ()  # calibrated extended-model files, validated beside
     geometry: Geometry | None = None  # inertias and offsets of the extended model
     extended: ExtendedSettings | None = None
+    reference: ReferenceSettings | None = None  # [reference]: the multibody model to generate with
 
     def lpm_params(self, arm: Arm | None = None, contact: Contact | None = None) -> LPMParams:
         """The physical parameter set of the model, with optional arm/contact overrides."""
@@ -313,6 +317,11 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
                 else None)
     if model == "extended" and (geometry is None or extended is None):
         raise BerthError(f"{path}: model = \"extended\" needs [geometry] and [extended] sections")
+    reference = None
+    if root.has("reference"):
+        from berthcli.multibody.spec import reference_from_table
+
+        reference = reference_from_table(root.table("reference"))
     root.done()
     return Scenario(
         path=path,
@@ -334,6 +343,7 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
         params_extended=params_extended,
         geometry=geometry,
         extended=extended,
+        reference=reference,
     )
 
 

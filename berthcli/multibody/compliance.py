@@ -21,8 +21,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from berthcli.errors import BerthError
 from berthcli.multibody import MODEL_XML
-from berthcli.multibody.model import ARM_JOINTS, GRIPPER
+from berthcli.multibody.spec import BUNDLED, ModelSpec
 
 
 def posed(mjcf: Path = MODEL_XML) -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -33,38 +34,59 @@ def posed(mjcf: Path = MODEL_XML) -> tuple[mujoco.MjModel, mujoco.MjData]:
     return m, d
 
 
+def hinge_chain(m: mujoco.MjModel, root: str, tip: str) -> list[int]:
+    """The hinge joints of the bodies from ``root`` down to ``tip`` (root first), found by
+    walking the tree up from ``tip``; the chain must be six hinges."""
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in (root, tip)]
+    for name, i in zip((root, tip), ids, strict=True):
+        if i < 0:
+            raise BerthError(f"no body named {name!r}")
+    chain = [ids[1]]
+    while chain[-1] != ids[0]:
+        if chain[-1] == 0:
+            raise BerthError(f"body {tip!r} does not hang below {root!r}")
+        chain.append(int(m.body_parentid[chain[-1]]))
+    joints = [int(m.body_jntadr[b]) + i for b in reversed(chain)
+              for i in range(int(m.body_jntnum[b]))]
+    if len(joints) != 6 or any(m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE for j in joints):
+        raise BerthError(f"the arm from {root!r} to {tip!r} has {len(joints)} joints; a 6 x 6 "
+                         "Cartesian stiffness needs six hinges")
+    return joints
+
+
 def arm_stiffness(
-    m: mujoco.MjModel, d: mujoco.MjData, point: np.ndarray, body: str = GRIPPER,
-    joints: tuple[str, ...] = ARM_JOINTS,
+    m: mujoco.MjModel, d: mujoco.MjData, point: np.ndarray, spec: ModelSpec = BUNDLED,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """6 x 6 stiffness and damping of the arm at a world ``point`` rigid with ``body``, chaser
-    held: K = J^-T K_q J^-1 on (translation, rotation), world axes."""
-    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints]
+    """6 x 6 stiffness and damping of the arm at a world ``point`` rigid with the gripper
+    (``spec.rigid_root``), chaser held: K = J^-T K_q J^-1 on (translation, rotation), world
+    axes, over the hinge chain from ``spec.ee_root``."""
+    ids = hinge_chain(m, spec.ee_root, spec.rigid_root)
     dofs = [int(m.jnt_dofadr[i]) for i in ids]
     jp = np.zeros((3, m.nv))
     jr = np.zeros((3, m.nv))
     mujoco.mj_jac(m, d, jp, jr, np.asarray(point, dtype=np.float64),
-                  mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body))
+                  mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, spec.rigid_root))
     j_inv = np.linalg.inv(np.vstack([jp[:, dofs], jr[:, dofs]]))
     k_q = np.diag([m.jnt_stiffness[i] for i in ids])
     c_q = np.diag([m.dof_damping[i] for i in dofs])
     return j_inv.T @ k_q @ j_inv, j_inv.T @ c_q @ j_inv
 
 
-def coupling(m: mujoco.MjModel, d: mujoco.MjData, point: np.ndarray) -> np.ndarray:
+def coupling(m: mujoco.MjModel, d: mujoco.MjData, point: np.ndarray,
+             spec: ModelSpec = BUNDLED) -> np.ndarray:
     """The translation-rotation block K[:3, 3:] of :func:`arm_stiffness` at ``point``."""
-    return arm_stiffness(m, d, point)[0][:3, 3:]
+    return arm_stiffness(m, d, point, spec)[0][:3, 3:]
 
 
-def compliance_centre(mjcf: Path = MODEL_XML) -> np.ndarray:
+def compliance_centre(spec: ModelSpec = BUNDLED) -> np.ndarray:
     """World point (rigid with the gripper, at the grasp pose) of least translation-rotation
     coupling, in the Frobenius norm. The block is affine in the point, so three shifts give it
     exactly and one linear least-squares solve finds the minimiser."""
-    m, d = posed(mjcf)
-    origin = d.xipos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, GRIPPER)].copy()
-    b0 = coupling(m, d, origin).ravel()
+    m, d = posed(spec.mjcf)
+    origin = d.xipos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, spec.rigid_root)].copy()
+    b0 = coupling(m, d, origin, spec).ravel()
     step = 0.1  # m; any size gives the same columns: the block is affine in the point
-    cols = [(coupling(m, d, origin + step * e).ravel() - b0) / step for e in np.eye(3)]
+    cols = [(coupling(m, d, origin + step * e, spec).ravel() - b0) / step for e in np.eye(3)]
     shift, *_ = np.linalg.lstsq(np.column_stack(cols), -b0, rcond=None)
     return origin + shift
 

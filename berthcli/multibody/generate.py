@@ -42,17 +42,15 @@ import berthcli
 from berthcli.errors import BerthError, ComputationError
 from berthcli.io.config import Scenario
 from berthcli.io.traces import COLUMNS, Trace, sha256_file
-from berthcli.multibody import MODEL_XML
 from berthcli.multibody.model import (
-    ARM_ROOT,
     CLAMPS,
+    CONTACT_FIELDS,
     DEFAULT_DT,
-    DEFAULT_PRELOAD,
     DEFAULT_SETTLE,
-    PAIR,
     BerthingModel,
     ModelSettings,
 )
+from berthcli.multibody.spec import SHIPPED, SUBTREE_COM, ReferenceSettings
 
 DEFAULT_SAMPLE = 1e-4  # s between written rows
 MIN_DT = 1e-7  # s: a finer MuJoCo step only multiplies the work (the default is 1e-5 s)
@@ -62,10 +60,8 @@ LONG_DURATION = 0.5  # s, the long trace of the standard set
 MOMENTUM_TOL = 1e-6  # relative drift of total linear momentum
 K_TOL = 0.01  # relative error of the fitted contact stiffness
 STICK_SPEED_DEFAULT = 1e-5  # m/s, the paper's eps_v, if the scenario gives none
+MOMENTUM_ROLES = ("chaser_vel", "target_vel", "arm_vel")  # sensor roles (model.sensor_roles)
 
-SENSORS = ("chaser_pos", "chaser_vel", "target_pos", "target_vel", "ee_pos", "ee_vel")
-CONTACT_FIELDS = {"found": slice(0, 1), "force": slice(1, 4), "dist": slice(4, 5),
-                  "linvel": slice(5, 8), "angvel": slice(8, 11)}  # as data= in berthing.xml
 
 
 @dataclass(frozen=True)
@@ -113,19 +109,21 @@ class Run:
     sensordata: np.ndarray  # (nstep, nsensordata), row i at MuJoCo time i dt
     initial_residuals: dict[str, float]
     wall_s: float
+    reference: ReferenceSettings = ReferenceSettings()
 
-    def sensor(self, name: str) -> np.ndarray:
-        """The rows of one named sensor of berthing.xml, shape (nstep, dim)."""
+    def sensor(self, role: str) -> np.ndarray:
+        """The rows of the sensor of one role (:func:`berthcli.multibody.model.sensor_roles`),
+        shape (nstep, dim)."""
         m = self.bm.model
-        i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)
+        i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, self.bm.sensor_names[role])
         if i < 0:
-            raise ComputationError(f"{MODEL_XML.name}: no sensor named {name!r}")
+            raise ComputationError(f"{self.bm.where}: no sensor for {role!r}")
         adr, dim = int(m.sensor_adr[i]), int(m.sensor_dim[i])
         return self.sensordata[:, adr:adr + dim]
 
     def contact(self, clamp: str, field: str) -> np.ndarray:
         """One field (found, force, dist, linvel, angvel) of a clamp's contact sensor."""
-        return self.sensor(PAIR[clamp])[:, CONTACT_FIELDS[field]]
+        return self.sensor(f"clamp_{clamp}")[:, CONTACT_FIELDS[field]]
 
 
 def model_settings(scenario: Scenario, dt: float, preload: float, settle: float,
@@ -140,15 +138,22 @@ def run(
     scenario: Scenario,
     duration: float,
     samp: Sampling,
-    preload: float = DEFAULT_PRELOAD,
+    preload: float | None = None,
     settle: float = DEFAULT_SETTLE,
     grasp_offset: float = 0.0,
+    reference: ReferenceSettings | None = None,
 ) -> Run:
-    """Settle the grasp, impose the scenario's velocities and integrate ``duration`` seconds."""
-    bm = BerthingModel(model_settings(scenario, samp.dt, preload, settle, grasp_offset))
+    """Settle the grasp, impose the scenario's velocities and integrate ``duration`` seconds.
+
+    ``reference``: the model and its start (default: the scenario's ``[reference]``, else the
+    bundled model); ``preload`` (N per clamp): default the model's."""
+    ref = reference or scenario.reference or ReferenceSettings()
+    preload = ref.model.preload if preload is None else preload
+    bm = BerthingModel(model_settings(scenario, samp.dt, preload, settle, grasp_offset),
+                       ref.model)
     bm.check_masses(scenario.masses, str(scenario.path))
     bm.grasp()
-    residuals = bm.impose_velocities(*scenario.velocities)
+    residuals = bm.impose_velocities(*scenario.velocities, w_target=ref.target_w)
     m, d = bm.model, bm.data
     _check_total_momentum(bm)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -161,7 +166,7 @@ def run(
         initial_warmstart=d.qacc_warmstart.copy()[None],
     )
     wall = time.perf_counter() - start
-    return Run(scenario, bm, samp, sensordata[0], residuals, wall)
+    return Run(scenario, bm, samp, sensordata[0], residuals, wall, ref)
 
 
 def _check_total_momentum(bm: BerthingModel) -> None:
@@ -170,8 +175,9 @@ def _check_total_momentum(bm: BerthingModel) -> None:
     mujoco.mj_subtreeVel(m, d)
     total = m.body_subtreemass[0] * d.subtree_linvel[0]
     m_chaser, m_target, m_ee = bm.masses
-    lumped = (m_chaser * _com_velocity(bm, "chaser") + m_target * _com_velocity(bm, "target")
-              + m_ee * d.subtree_linvel[bm.body[ARM_ROOT]])
+    lumped = (m_chaser * _com_velocity(bm, bm.spec.chaser)
+              + m_target * _com_velocity(bm, bm.spec.target)
+              + m_ee * d.subtree_linvel[bm.body[bm.spec.ee_root]])
     if np.max(np.abs(total - lumped)) > 1e-12 * max(1e-300, float(np.max(np.abs(total)))):
         raise ComputationError(f"lumped momentum {lumped} differs from the model's {total}")
 
@@ -202,9 +208,11 @@ def trace_data(r: Run, rows: int) -> dict[str, np.ndarray]:
 
 
 def momentum(r: Run, steps: slice) -> np.ndarray:
-    """Total linear momentum Σ m u of the three lumped bodies at every step, shape (n, 3)."""
-    return sum(mass * r.sensor(f"{b}_vel")[steps]
-               for mass, b in zip(r.bm.masses, ("chaser", "target", "ee"), strict=True))
+    """Total linear momentum Σ m u of the three lumped bodies at every step, shape (n, 3); the
+    end-effector's u is its whole subtree's centre of mass velocity, whatever point the trace
+    records."""
+    return sum(mass * r.sensor(role)[steps]
+               for mass, role in zip(r.bm.masses, MOMENTUM_ROLES, strict=True))
 
 
 def contact_fit(fn: np.ndarray, pen: np.ndarray, rate: np.ndarray) -> dict[str, float]:
@@ -243,8 +251,8 @@ def check_window(r: Run, rows: int) -> dict[str, Any]:
     p = momentum(r, steps)
     scale = float(np.linalg.norm(p[0]))
     if scale == 0.0:
-        scale = float(sum(m * np.linalg.norm(r.sensor(f"{b}_vel")[0])
-                          for m, b in zip(r.bm.masses, ("chaser", "target", "ee"), strict=True)))
+        scale = float(sum(m * np.linalg.norm(r.sensor(role)[0])
+                          for m, role in zip(r.bm.masses, MOMENTUM_ROLES, strict=True)))
     drift = float(np.max(np.linalg.norm(p - p[0], axis=1))) / scale if scale > 0 else 0.0
     if not drift < MOMENTUM_TOL:
         raise ComputationError(
@@ -336,11 +344,14 @@ def trace_meta(r: Run, rows: int, checks: dict[str, Any],
     ``scenario_sha256``: the scenario file's hash when the caller has it (a Dask worker may not
     see the file)."""
     bm, s, samp = r.bm, r.scenario, r.sampling
+    spec = bm.spec
     velocities = dict(zip(("chaser", "target", "ee"), (list(v) for v in s.velocities), strict=True))
-    return {
+    source = (f"berthcli/multibody/{Path(spec.mjcf).name}" if spec.name in SHIPPED
+              else str(spec.mjcf))
+    meta = {
         "generator": "berth reference generate",
         "generator_version": berthcli.__version__,
-        "source": f"berthcli/multibody/{MODEL_XML.name}",
+        "source": source,
         "source_sha256": bm.xml_sha256,
         "engine": "MuJoCo",
         "engine_version": mujoco.__version__,
@@ -353,8 +364,7 @@ def trace_meta(r: Run, rows: int, checks: dict[str, Any],
         "column_sources": {
             "chaser_*, target_*": "framepos / framelinvel sensors of the body's centre of mass, "
                                   "world frame",
-            "ee_*": f"subtreecom / subtreelinvel of body {ARM_ROOT}: centre of mass of the whole "
-                    "14 kg arm + gripper + jaws",
+            "ee_*": _ee_source(bm),
             "fn_*": "contact sensor force[0] on the pad-bar pair (= mj_contactForce normal "
                     "component, from efc_force)",
             "pen_*": "-dist of that contact (mjContact.dist)",
@@ -368,10 +378,7 @@ def trace_meta(r: Run, rows: int, checks: dict[str, Any],
                      "rows": rows},
         "masses": dict(zip(("chaser", "target", "ee"), bm.masses, strict=True)),
         "initial_velocities": velocities,
-        "initial_velocity_method": "chaser and target: free-joint linear velocity, no angular "
-                                   "velocity; ee: arm and jaw joint rates solved from "
-                                   "mj_jacSubtreeCom (ee COM velocity), mj_jacBody (no gripper "
-                                   "rotation) and zero pad normal velocity relative to the bar",
+        "initial_velocity_method": _start_method(r),
         "initial_velocity_residuals": r.initial_residuals,
         "settings": bm.applied_settings(),
         "friction_model": f"MuJoCo Coulomb friction with ONE coefficient mu = {bm.settings.mu:g}: "
@@ -387,6 +394,41 @@ def trace_meta(r: Run, rows: int, checks: dict[str, Any],
             "the start of the settle); the scenario's [initial] *_p are not used.",
         ],
     }
+    if spec.name != "bundled":  # the bundled traces' meta predates the key: kept byte for byte
+        meta["multibody_model"] = {
+            **spec.describe(), "mjcf_sha256": bm.xml_sha256,
+            "recorded_ee_point": _ee_source(bm), "start": spec.start,
+            "target_angular_velocity": list(r.reference.target_w),
+            "pen_rate_at_t0": {c: float(-r.contact(c, "linvel")[0, 0]) for c in CLAMPS},
+        }
+    return meta
+
+
+def _ee_source(bm: BerthingModel) -> str:
+    """What the ee_* columns record, for the meta."""
+    spec = bm.spec
+    if spec.ee_point == SUBTREE_COM:
+        return (f"subtreecom / subtreelinvel of body {spec.ee_root}: centre of mass of the "
+                f"whole {bm.masses[2]:g} kg arm + gripper + jaws")
+    return (f"framepos / framelinvel of body {spec.ee_point}'s centre of mass (rigid with the "
+            f"gripper), world frame; the lumped end-effector ({spec.ee_root}'s subtree, "
+            f"{bm.masses[2]:g} kg) is not this point")
+
+
+def _start_method(r: Run) -> str:
+    """How the initial state was imposed, for the meta."""
+    spec = r.bm.spec
+    ee = ("mj_jacSubtreeCom (ee COM velocity)" if spec.ee_point == SUBTREE_COM
+          else f"mj_jacBodyCom of {spec.ee_point} (ee point velocity)")
+    target = ("no angular velocity" if not any(r.reference.target_w)
+              else f"the target turning at {list(r.reference.target_w)} rad/s (world axes)")
+    if spec.start == "pads_at_rest":
+        return ("chaser and target: free-joint linear velocity, " + target + "; ee: arm and "
+                f"jaw joint rates solved from {ee}, mj_jacBody (no gripper rotation) and zero "
+                "pad normal velocity relative to the bar")
+    return ("chaser and target: free-joint velocity of the centre of mass, " + target + "; ee: "
+            f"arm joint rates solved from {ee} and mj_jacBody (no gripper rotation); jaw hinge "
+            "rates 0 (start 'jaws_rigid': the pads meet the bar at the relative normal velocity)")
 
 
 def generate(
@@ -407,13 +449,14 @@ def generate(
     before any is written.
     """
     samp = sampling(dt, sample)
-    tag = file_tag(scenario)
+    ref = scenario.reference
+    stem = ref.stem if ref is not None and ref.stem else f"mb_{file_tag(scenario)}"
     if duration is None:
         window = scenario.t1 - scenario.t0
-        outputs = [(f"mb_{tag}.csv", samp.rows(window, "[window] t1 - t0")),
-                   (f"mb_{tag}_long.csv", samp.rows(LONG_DURATION))]
+        outputs = [(f"{stem}.csv", samp.rows(window, "[window] t1 - t0")),
+                   (f"{stem}_long.csv", samp.rows(LONG_DURATION))]
     else:
-        outputs = [(f"mb_{tag}.csv", samp.rows(duration))]
+        outputs = [(f"{stem}.csv", samp.rows(duration))]
     total = max((rows - 1) * samp.sample for _, rows in outputs)
     if total > MAX_DURATION:
         raise BerthError(f"--duration: {total:g} s of MuJoCo simulation; at most "

@@ -22,7 +22,7 @@ from conftest import assert_user_error  # noqa: E402
 from berthcli.io.config import load_scenario  # noqa: E402
 from berthcli.io.traces import COLUMNS, read_trace  # noqa: E402
 from berthcli.multibody import generate as gen  # noqa: E402
-from berthcli.multibody.model import CLAMPS, PAD, BerthingModel  # noqa: E402
+from berthcli.multibody.model import CLAMPS, BerthingModel  # noqa: E402
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 SHORT = 0.004  # s simulated after t0 (plus the 20 ms settle)
@@ -94,7 +94,7 @@ def test_trace_channels_are_mujocos_contact_data():
     for step in range(r.sensordata.shape[0]):
         mujoco.mj_forward(m, d)
         for clamp in CLAMPS:
-            (i,) = [j for j in range(d.ncon) if bm.geom[PAD[clamp]] in d.contact[j].geom]
+            (i,) = [j for j in range(d.ncon) if bm.geom[bm.pad[clamp]] in d.contact[j].geom]
             mujoco.mj_contactForce(m, d, i, f)
             con = d.contact[i]
             # Â of the scaled solref is MuJoCo's own diagonal of the normal row
