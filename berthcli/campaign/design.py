@@ -10,6 +10,9 @@ A campaign file names a scenario (relative to the file, or absolute), a design a
     [factors]                # grid: lists of values; lhs / sobol: [low, high]
     speed = [0.001, 0.003]   # m/s, chaser approach speed
     preload = [120.0, 180.0] # N per clamp
+    [multibody]              # optional: the model to run (default: the scenario's [reference],
+    mjcf = "my_arm.xml"      # else the bundled one); "bundled", "foreign" or a path, and its
+    chaser_body = "bus"      # names as a scenario's [reference] takes them (docs/formats.md)
 
 Factors (SI units), each applied to the scenario's initial state or to the multibody model:
 
@@ -56,6 +59,7 @@ import numpy as np
 
 from berthcli.errors import BerthError, show
 from berthcli.io.tomlcheck import Table, read_toml
+from berthcli.multibody.spec import ModelSpec, spec_from_table
 
 DESIGNS = ("grid", "lhs", "sobol")
 # factor -> (unit, lower limit, upper limit): values outside are typos or outside the model
@@ -84,6 +88,7 @@ class Campaign:
     duration: float
     factors: dict[str, Any]  # as given: lists of values (grid) or [low, high] (lhs, sobol)
     cases: tuple[dict[str, Any], ...]
+    model: ModelSpec | None = None  # [multibody]; None: the scenario's [reference] or the bundled
 
     @property
     def names(self) -> list[str]:
@@ -96,10 +101,26 @@ class Campaign:
         return [f for f in FACTORS if f in self.factors]
 
     def fingerprint(self, scenario_sha256: str) -> str:
-        """sha256 of what decides the traces: scenario contents, duration and every case."""
-        text = json.dumps({"scenario": scenario_sha256, "duration": self.duration,
-                           "cases": list(self.cases)}, sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()
+        """sha256 of what decides the traces: scenario contents, duration, every case and the
+        [multibody] model (its description and MJCF sha256) when the campaign names one."""
+        return fingerprint(scenario_sha256, self.duration, list(self.cases), self.model_record())
+
+    def model_record(self) -> dict[str, Any] | None:
+        """The [multibody] model as the record keeps it, with its MJCF's sha256."""
+        if self.model is None:
+            return None
+        mjcf = Path(self.model.mjcf)
+        return {**self.model.describe(), "mjcf_sha256": hashlib.sha256(mjcf.read_bytes())
+                .hexdigest()}
+
+
+def fingerprint(scenario_sha256: str, duration: float, cases: list[dict[str, Any]],
+                model: dict[str, Any] | None) -> str:
+    """The campaign fingerprint (:meth:`Campaign.fingerprint`), from a record's fields too."""
+    what: dict[str, Any] = {"scenario": scenario_sha256, "duration": duration, "cases": cases}
+    if model is not None:
+        what["model"] = model
+    return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()
 
 
 def factor_text(name: str, value: Any) -> str:
@@ -247,8 +268,14 @@ def load_campaign(path: Path | str) -> Campaign:
     seed = root.int("seed", 0, ge=0, le=2**32 - 1)
     duration = root.float("duration", gt=0.0, le=MAX_DURATION)
     factors = _read_factors(root.table("factors"), design)
+    model = None
+    if root.has("multibody"):
+        t = root.table("multibody")
+        model = spec_from_table(t)
+        t.done()
     root.done()
     cases = draw_cases(design, factors, samples, seed)
     if len(cases) > MAX_CASES:
         raise root.fail("factors", f"the grid has {len(cases):,} cases; at most {MAX_CASES:,}")
-    return Campaign(path, scenario, design, samples, seed, duration, factors, tuple(cases))
+    return Campaign(path, scenario, design, samples, seed, duration, factors, tuple(cases),
+                    model)

@@ -156,7 +156,8 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
             raise BerthError(f"{meta_path(folder / row['trace'])}: campaign.case: "
                              f"{show(own.get('case'))}, but it is the sidecar of {name}'s trace "
                              "(swapped?)")
-        sc = case_scenario(base, factors)
+        model = record.get("multibody_model")  # the campaign's [multibody]: its preload
+        sc = case_scenario(base, factors, model.get("preload") if isinstance(model, dict) else None)
         warned += checked(trace, sc, pf)
         result = CaseResult(name, factors, "ok")
         for model in models_of(sc, pf):

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import hashlib
 import io
 import json
 import math
@@ -44,6 +43,7 @@ from berthcli.campaign.design import (
     Campaign,
     factor_problem,
     factor_text,
+    fingerprint,
     load_campaign,
     parse_factor,
 )
@@ -69,9 +69,11 @@ def _rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.eye(3) + vx + vx @ vx / (1.0 + c)
 
 
-def case_scenario(sc: Scenario, factors: dict[str, Any]) -> Scenario:
+def case_scenario(sc: Scenario, factors: dict[str, Any],
+                  preload: float | None = None) -> Scenario:
     """The scenario of one case (the factors as :mod:`berthcli.campaign.design` defines them):
-    its initial velocities, friction and the hold penetrations of its preload."""
+    its initial velocities, friction and the hold penetrations of its preload (``preload``:
+    the model's, when no factor sets it; default that of the scenario's model)."""
     v = np.array(sc.velocities, dtype=np.float64)  # chaser, target, ee
     speed0 = float(np.linalg.norm(v[0]))
     moved = any(f in factors for f in ("speed", "direction", "ee_rate", "target_rate"))
@@ -89,7 +91,9 @@ def case_scenario(sc: Scenario, factors: dict[str, Any]) -> Scenario:
     if "friction" in factors:
         mu = factors["friction"]
         friction = replace(friction, mu_d=mu, mu_s=max(friction.mu_s, mu))
-    preload = factors.get("preload", DEFAULT_PRELOAD)
+    if preload is None:
+        preload = sc.reference.model.preload if sc.reference is not None else DEFAULT_PRELOAD
+    preload = factors.get("preload", preload)
     contact = replace(sc.contact, hold_sx=preload / sc.contact.k_sx,
                       hold_dx=preload / sc.contact.k_dx)
     velocities = tuple(tuple(float(x) for x in row) for row in v)
@@ -102,13 +106,17 @@ def run_case(spec: dict[str, Any]) -> dict[str, Any]:
     try:
         from berthcli.io.traces import Trace
         from berthcli.multibody import generate as mb
+        from berthcli.multibody.spec import ReferenceSettings
 
         factors = spec["factors"]
         sc = spec["scenario"]
         samp = mb.sampling()
         rows = samp.rows(spec["duration"], "duration")
-        r = mb.run(sc, spec["duration"], samp, preload=factors.get("preload", DEFAULT_PRELOAD),
-                   grasp_offset=factors.get("grasp_offset", 0.0))
+        model = spec.get("model")
+        reference = None if model is None else ReferenceSettings(
+            model=model, target_w=sc.reference.target_w if sc.reference else (0.0, 0.0, 0.0))
+        r = mb.run(sc, spec["duration"], samp, preload=factors.get("preload"),
+                   grasp_offset=factors.get("grasp_offset", 0.0), reference=reference)
         checks = mb.check_window(r, rows)
         meta = mb.trace_meta(r, rows, checks, spec["scenario_sha256"])
         meta["generator"] = "berth campaign generate"
@@ -234,10 +242,11 @@ def read_record(folder: Path) -> dict[str, Any]:
             if why is not None:
                 raise fail(f"{key}.factors.{name}", why)
     _check_design(record, names or [], fail)
-    fingerprint = hashlib.sha256(json.dumps(
-        {"scenario": record["scenario_sha256"], "duration": duration,
-         "cases": [c["factors"] for c in cases]}, sort_keys=True).encode()).hexdigest()
-    if fingerprint != record["fingerprint"]:
+    model = record.get("multibody_model")
+    if model is not None and not isinstance(model, dict):
+        raise fail("multibody_model", f"must be an object, got {show(model)}")
+    if fingerprint(record["scenario_sha256"], duration, [c["factors"] for c in cases],
+                   model) != record["fingerprint"]:
         raise fail("fingerprint", "does not match the record's scenario_sha256, duration and "
                                   "cases")
     return record
@@ -389,6 +398,7 @@ def campaign_record(campaign: Campaign, scenario_sha256: str) -> dict[str, Any]:
         "fingerprint": campaign.fingerprint(scenario_sha256),
         "cases": [{"case": n, "trace": f"{n}.csv", "factors": f}
                   for n, f in zip(campaign.names, campaign.cases, strict=True)],
+        **({"multibody_model": campaign.model_record()} if campaign.model is not None else {}),
     }
 
 
@@ -455,9 +465,10 @@ def generate(campaign_path: Path, out: Path, workers: int | None = None,
     record = campaign_record(campaign, sha)
     out = Path(out)
     check_folder(out, record["fingerprint"])
-    specs = [{"name": n, "factors": f, "scenario": case_scenario(sc, f), "scenario_sha256": sha,
-              "duration": campaign.duration} for n, f in zip(campaign.names, campaign.cases,
-                                                             strict=True)]
+    preload = campaign.model.preload if campaign.model is not None else None
+    specs = [{"name": n, "factors": f, "scenario": case_scenario(sc, f, preload),
+              "scenario_sha256": sha, "duration": campaign.duration, "model": campaign.model}
+             for n, f in zip(campaign.names, campaign.cases, strict=True)]
     rows = {r["case"]: r for r in read_manifest(out) if r["case"] in campaign.names}
     todo, skipped = [], []
     for spec in specs:

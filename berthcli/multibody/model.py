@@ -122,6 +122,13 @@ def compile_model(spec: ModelSpec) -> tuple[mujoco.MjModel, bytes, dict[str, str
     except (ValueError, UnicodeDecodeError) as exc:
         raise BerthError(f"{path}: not a model MuJoCo can read: "
                          f"{' '.join(str(exc).split())}") from None
+    where = path.name if spec.name in SHIPPED else str(path)
+    bodies = [spec.chaser, spec.target, spec.ee_root, spec.rigid_root, *spec.jaws]
+    for kind, name in ([("body", n) for n in bodies]
+                       + [("body", spec.ee_point)] * (spec.ee_point != SUBTREE_COM)
+                       + [("geom", n) for n in (*spec.pads, spec.bar)]):
+        if (mj.body(name) if kind == "body" else mj.geom(name)) is None:
+            raise BerthError(f"{where}: no {kind} named {name!r}")
     names: dict[str, str] = {}
     taken = {sn.name for sn in mj.sensors}
     for role, (kind, objtype, objname, reftype, refname, intprm) in sensor_roles(spec).items():
