@@ -4,6 +4,8 @@
 constant-torque jaws, target with its grapple bar); :mod:`berthcli.multibody.model` loads it and
 applies a scenario's contact law and approach velocities; :mod:`berthcli.multibody.generate` runs
 it with :func:`mujoco.rollout.rollout`, checks the run and writes canonical traces.
+:mod:`berthcli.multibody.spec` describes a model by its names and conventions: the bundled one,
+``foreign.xml`` (a second model built to other conventions) or a user's MJCF.
 
 Importing this package does not import mujoco; the submodules do.
 """

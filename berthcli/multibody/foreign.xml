@@ -14,7 +14,7 @@
   - arm axes y, z, z | x, y, z (shoulder roll, shoulder yaw, elbow yaw | wrist pitch, wrist roll,
     wrist yaw) with links of 0.67 m and 0.53 m off the approach axis, other stiffness, damping
     and masses; springref 0 at the written pose (the grasp pose, non-singular: the 6 x 6
-    Jacobian at the hand has condition number ~ 20);
+    Jacobian at the hand has condition number 13);
   - fingers hinged BEHIND the rail face: each hinge lies 8 mm (one pad radius) outside its rail
     face, the sphere pad's centre on the hinge line (the line from the hinge along the finger),
     so the contact point C = pad centre + radius towards the rail is 8 mm off the hinge's

@@ -443,9 +443,11 @@ def generate(
     """Run the model and write its traces to ``out_dir``; returns the CSV paths written.
     ``log``: the wall time on stderr; ``progress(message)``: told before the (long) rollout.
 
-    ``duration=None`` writes the standard set from one run of 0.5 s: ``mb_<tag>.csv`` over the
-    scenario's window (t1 - t0) and ``mb_<tag>_long.csv`` over 0.5 s (the first rows of both are
-    identical). With a duration, one file ``mb_<tag>.csv`` of that length. Every file is checked
+    ``duration=None`` writes the standard set from one run of 0.5 s: ``<stem>.csv`` over the
+    scenario's window (t1 - t0) and ``<stem>_long.csv`` over 0.5 s (the first rows of both are
+    identical); the stem is ``[reference] stem``, default ``mb_<tag>``. With a duration, one
+    file ``<stem>.csv`` of that length. The model is the scenario's ``[reference]`` one (default
+    the bundled). Every file is checked
     before any is written.
     """
     samp = sampling(dt, sample)
