@@ -966,7 +966,8 @@ def generate_reference(
     dt: float = 1e-5, sample: float = 1e-4, log: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> list[Path]:
-    """Multibody reference traces from the bundled MuJoCo model (the ``multibody`` extra);
+    """Multibody reference traces from a MuJoCo model (the ``multibody`` extra): the scenario's
+    ``[reference]`` one, default the bundled;
     returns the CSV paths written. ``log``: the wall time on stderr; ``progress(message)``:
     told before the MuJoCo run."""
     try:
