@@ -27,8 +27,7 @@ import numpy as np
 from berthcli.errors import BerthError
 from berthcli.models import arm_matrix
 from berthcli.multibody import MODEL_XML
-
-ROOT, TIP = "upper_arm", "gripper"  # the arm chain's ends: [geometry] ee_root, rigid_root
+from berthcli.multibody.spec import BUNDLED, ModelSpec
 
 
 def posed(mjcf: Path = MODEL_XML) -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -39,62 +38,58 @@ def posed(mjcf: Path = MODEL_XML) -> tuple[mujoco.MjModel, mujoco.MjData]:
     return m, d
 
 
-def _body(m: mujoco.MjModel, name: str) -> int:
-    i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
-    if i < 0:
-        raise BerthError(f"the multibody model has no body named {name!r}")
-    return i
-
-
-def chain_joints(m: mujoco.MjModel, root: str = ROOT, tip: str = TIP) -> list[int]:
-    """The hinge joints of the bodies from ``root`` down to ``tip`` (both included), as
-    :func:`berthcli.multibody.geometry.arm_matrices` walks the XML."""
-    body, top = _body(m, tip), _body(m, root)
-    bodies = [body]
-    while body != top:
-        if body == 0:
-            raise BerthError(f"the multibody model has no chain of bodies from {root!r} to {tip!r}")
-        body = int(m.body_parentid[body])
-        bodies.append(body)
-    joints = [j for b in reversed(bodies)
-              for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b])
-              if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
-    if len(joints) != 6:
-        raise BerthError(f"the arm from {root!r} to {tip!r} has {len(joints)} hinge joints; a "
-                         "6 x 6 Cartesian stiffness needs 6")
+def hinge_chain(m: mujoco.MjModel, root: str, tip: str) -> list[int]:
+    """The hinge joints of the bodies from ``root`` down to ``tip`` (root first), found by
+    walking the tree up from ``tip``; the chain must be six hinges."""
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in (root, tip)]
+    for name, i in zip((root, tip), ids, strict=True):
+        if i < 0:
+            raise BerthError(f"no body named {name!r}")
+    chain = [ids[1]]
+    while chain[-1] != ids[0]:
+        if chain[-1] == 0:
+            raise BerthError(f"body {tip!r} does not hang below {root!r}")
+        chain.append(int(m.body_parentid[chain[-1]]))
+    joints = [int(m.body_jntadr[b]) + i for b in reversed(chain)
+              for i in range(int(m.body_jntnum[b]))]
+    if len(joints) != 6 or any(m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE for j in joints):
+        raise BerthError(f"the arm from {root!r} to {tip!r} has {len(joints)} joints; a 6 x 6 "
+                         "Cartesian stiffness needs six hinges")
     return joints
 
 
 def arm_stiffness(
-    m: mujoco.MjModel, d: mujoco.MjData, point: np.ndarray, root: str = ROOT, tip: str = TIP,
+    m: mujoco.MjModel, d: mujoco.MjData, point: np.ndarray, spec: ModelSpec = BUNDLED,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """6 x 6 stiffness and damping of the arm at a world ``point`` rigid with body ``tip``,
-    chaser held: K = J^-T K_q J^-1 on (translation, rotation), world axes, over the hinges of
-    :func:`chain_joints`."""
-    ids = chain_joints(m, root, tip)
+    """6 x 6 stiffness and damping of the arm at a world ``point`` rigid with the gripper
+    (``spec.rigid_root``), chaser held: K = J^-T K_q J^-1 on (translation, rotation), world
+    axes, over the hinge chain from ``spec.ee_root``."""
+    ids = hinge_chain(m, spec.ee_root, spec.rigid_root)
     dofs = [int(m.jnt_dofadr[i]) for i in ids]
     jp = np.zeros((3, m.nv))
     jr = np.zeros((3, m.nv))
-    mujoco.mj_jac(m, d, jp, jr, np.asarray(point, dtype=np.float64), _body(m, tip))
+    mujoco.mj_jac(m, d, jp, jr, np.asarray(point, dtype=np.float64),
+                  mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, spec.rigid_root))
     j_inv = np.linalg.inv(np.vstack([jp[:, dofs], jr[:, dofs]]))
     k_q = np.diag([m.jnt_stiffness[i] for i in ids])
     c_q = np.diag([m.dof_damping[i] for i in dofs])
     return j_inv.T @ k_q @ j_inv, j_inv.T @ c_q @ j_inv
 
 
-def coupling(m: mujoco.MjModel, d: mujoco.MjData, point: np.ndarray) -> np.ndarray:
+def coupling(m: mujoco.MjModel, d: mujoco.MjData, point: np.ndarray,
+             spec: ModelSpec = BUNDLED) -> np.ndarray:
     """The translation-rotation block K[:3, 3:] of :func:`arm_stiffness` at ``point``."""
-    return arm_stiffness(m, d, point)[0][:3, 3:]
+    return arm_stiffness(m, d, point, spec)[0][:3, 3:]
 
 
-def compliance_centre(mjcf: Path = MODEL_XML, root: str = ROOT, tip: str = TIP) -> np.ndarray:
-    """World point (rigid with ``tip``, at the grasp pose) of least translation-rotation
-    coupling, in the Frobenius norm: the stiffness at the tip's centre of mass moved by
+def compliance_centre(spec: ModelSpec = BUNDLED) -> np.ndarray:
+    """World point (rigid with the gripper, at the grasp pose) of least translation-rotation
+    coupling, in the Frobenius norm: the stiffness at the gripper's centre of mass moved by
     :func:`berthcli.models.arm_matrix.compliance_centre` (the block is affine in the point: a
     linear least-squares problem, solved in closed form)."""
-    m, d = posed(mjcf)
-    origin = d.xipos[_body(m, tip)].copy()
-    return origin + arm_matrix.compliance_centre(arm_stiffness(m, d, origin, root, tip)[0])
+    m, d = posed(spec.mjcf)
+    origin = d.xipos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, spec.rigid_root)].copy()
+    return origin + arm_matrix.compliance_centre(arm_stiffness(m, d, origin, spec)[0])
 
 
 def site_position(name: str, mjcf: Path = MODEL_XML) -> np.ndarray:

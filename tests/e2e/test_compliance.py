@@ -17,7 +17,7 @@ from berthcli.multibody.geometry import arm_matrices, centre_of_compliance  # no
 
 def test_mujocos_chain_is_the_xml_readers_chain():
     m, d = compliance.posed(MODEL_XML)
-    names = [m.joint(j).name for j in compliance.chain_joints(m)]
+    names = [m.joint(j).name for j in compliance.hinge_chain(m, "upper_arm", "gripper")]
     assert names == ["shoulder_yaw", "shoulder_pitch", "elbow", "wrist_pitch", "wrist_yaw",
                      "wrist_roll"]
     centre = compliance.compliance_centre()
@@ -29,9 +29,9 @@ def test_mujocos_chain_is_the_xml_readers_chain():
 
 def test_a_chain_that_is_not_six_hinges_is_refused():
     m, _ = compliance.posed(MODEL_XML)
-    with pytest.raises(BerthError, match="has 5 hinge joints"):
-        compliance.chain_joints(m, tip="wrist")
-    with pytest.raises(BerthError, match="no chain of bodies from 'gripper' to 'upper_arm'"):
-        compliance.chain_joints(m, root="gripper", tip="upper_arm")
+    with pytest.raises(BerthError, match="has 5 joints; a 6 x 6 Cartesian stiffness needs six"):
+        compliance.hinge_chain(m, "upper_arm", "wrist")
+    with pytest.raises(BerthError, match="body 'upper_arm' does not hang below 'gripper'"):
+        compliance.hinge_chain(m, "gripper", "upper_arm")
     with pytest.raises(BerthError, match="no body named 'elbow_link'"):
-        compliance.chain_joints(m, tip="elbow_link")
+        compliance.hinge_chain(m, "upper_arm", "elbow_link")
