@@ -41,7 +41,7 @@ from mujoco import rollout
 import berthcli
 from berthcli.errors import BerthError, ComputationError
 from berthcli.io.config import Scenario
-from berthcli.io.traces import COLUMNS, Trace, sha256_file
+from berthcli.io.traces import Trace, all_columns, sha256_file
 from berthcli.multibody.model import (
     CLAMPS,
     CONTACT_FIELDS,
@@ -204,7 +204,12 @@ def trace_data(r: Run, rows: int) -> dict[str, np.ndarray]:
         data[f"fn_{clamp}"] = r.contact(clamp, "force")[idx, 0]
         data[f"pen_{clamp}"] = -r.contact(clamp, "dist")[idx, 0]
         data[f"pen_rate_{clamp}"] = -r.contact(clamp, "linvel")[idx, 0]
-    return {c: np.ascontiguousarray(data[c]) for c in COLUMNS}
+    if r.bm.spec.rates:
+        for body in ("chaser", "target", "ee"):
+            w = r.sensor(f"{body}_w")[idx]
+            for a, axis in enumerate("xyz"):
+                data[f"{body}_w{axis}"] = w[:, a]
+    return {c: np.ascontiguousarray(data[c]) for c in all_columns(data)}
 
 
 def momentum(r: Run, steps: slice) -> np.ndarray:

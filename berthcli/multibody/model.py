@@ -101,6 +101,10 @@ def sensor_roles(spec: ModelSpec) -> dict[str, tuple]:
         roles["ee_pos"] = (s.mjSENS_FRAMEPOS, body, spec.ee_point, none, "", (0, 0, 0))
         roles["ee_vel"] = (s.mjSENS_FRAMELINVEL, body, spec.ee_point, none, "", (0, 0, 0))
     roles["arm_vel"] = (s.mjSENS_SUBTREELINVEL, body, spec.ee_root, none, "", (0, 0, 0))
+    if spec.rates:  # world-frame angular velocities; the end-effector's is its gripper's
+        for role, name in (("chaser", spec.chaser), ("target", spec.target),
+                           ("ee", spec.rigid_root)):
+            roles[f"{role}_w"] = (s.mjSENS_FRAMEANGVEL, body, name, none, "", (0, 0, 0))
     for clamp, pad in zip(CLAMPS, spec.pads, strict=True):
         roles[f"clamp_{clamp}"] = (s.mjSENS_CONTACT, geom, pad, geom, spec.bar,
                                    (CONTACT_DATA, 1, 1))  # reduce = mindist, num = 1

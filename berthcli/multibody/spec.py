@@ -61,6 +61,9 @@ class ModelSpec:
     start: str = "pads_at_rest"
     jaw_torque: str = "moment"
     name: str = ""  # "bundled", "foreign", or the file's stem
+    # the trace also records the bodies' angular velocities (chaser, target and the gripper,
+    # world axes: the columns *_wx *_wy *_wz, the start state's rotation rates)
+    rates: bool = False
 
     def __post_init__(self) -> None:
         if self.start not in STARTS:
@@ -99,7 +102,7 @@ FOREIGN = ModelSpec(
     jaws=("finger_left", "finger_right"), pads=("tip_left", "tip_right"),
     pairs=("grip_left", "grip_right"), motors=("drive_left", "drive_right"), bar="handrail",
     grapple="handrail_mid", preload=100.0, ee_point="hand", start="jaws_rigid",
-    jaw_torque="moment", name="foreign",
+    jaw_torque="moment", name="foreign", rates=True,
 )
 
 SHIPPED = {"bundled": BUNDLED, "foreign": FOREIGN}
