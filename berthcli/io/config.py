@@ -380,6 +380,14 @@ def _read_extended(t: Table, geometry: Geometry | None) -> ExtendedSettings:
     return ExtendedSettings(arm, net_normal, bounds, log, grasp)
 
 
+#: [geometry] keys naming the MJCF's bodies and sites, and their defaults (read_geometry's)
+MJCF_NAMES = (
+    ("chaser_body", "chaser"), ("target_body", "target"), ("ee_root", "upper_arm"),
+    ("rigid_root", "gripper"), ("arm_site", "wrist"), ("contact_site", "grapple_point"),
+    ("jaw_sx", "jaw_sx"), ("jaw_dx", "jaw_dx"), ("pad_sx", "pad_sx"), ("pad_dx", "pad_dx"),
+)  # fmt: skip
+
+
 def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
     """[geometry]: ``mjcf = path`` (read from the multibody model; "bundled" is the package's
     berthing.xml, the model of the bundled reference traces) or explicit values; ``ee_point``
@@ -388,12 +396,7 @@ def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
         from berthcli.multibody import MODEL_XML
         from berthcli.multibody.geometry import read_geometry
 
-        names = {k: t.str(k, d) for k, d in (
-            ("chaser_body", "chaser"), ("target_body", "target"), ("ee_root", "upper_arm"),
-            ("rigid_root", "gripper"), ("arm_site", "wrist"), ("contact_site", "grapple_point"),
-            ("jaw_sx", "jaw_sx"), ("jaw_dx", "jaw_dx"), ("pad_sx", "pad_sx"),
-            ("pad_dx", "pad_dx"),
-        )}  # fmt: skip
+        names = {k: t.str(k, d) for k, d in MJCF_NAMES}
         mjcf = MODEL_XML if t.str("mjcf") == "bundled" else t.path("mjcf")
         point = _ee_point(t, body_names=True)
         t.done()

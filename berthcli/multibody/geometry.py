@@ -192,13 +192,22 @@ def read_geometry(
     )
 
 
-def arm_matrices(mjcf: Path, point: np.ndarray, root: str = "upper_arm",
-                 tip: str = "gripper") -> tuple[np.ndarray, np.ndarray]:
-    """The arm's 6 x 6 stiffness and damping at a world ``point`` rigid with body ``tip``, the
-    chaser held: K = J^-T K_q J^-1 and C = J^-T C_q J^-1 on (translation, rotation), world axes,
-    over the hinge joints from body ``root`` down to ``tip`` (the grasp pose: every joint at its
-    springref 0). The same as :func:`berthcli.multibody.compliance.arm_stiffness`, from the
-    XML alone (no MuJoCo)."""
+@dataclass(frozen=True)
+class ArmJoint:
+    """One hinge of the arm's chain at the grasp pose: its name, body, a world point on its
+    axis, the unit axis, and its stiffness (N m/rad) and damping (N m s/rad)."""
+
+    name: str
+    body: str
+    point: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    stiffness: float
+    damping: float
+
+
+def arm_joints(mjcf: Path, root: str = "upper_arm", tip: str = "gripper") -> list[ArmJoint]:
+    """The hinge joints from body ``root`` down to ``tip`` (the arm's chain, chaser side
+    first), as the MJCF writes them at the grasp pose."""
     mjcf = Path(mjcf)
     world = ET.parse(mjcf).getroot().find("worldbody")
     bodies = [_read_body(b, np.zeros(3), mjcf) for b in world.findall("body")]
@@ -214,20 +223,37 @@ def arm_matrices(mjcf: Path, point: np.ndarray, root: str = "upper_arm",
 
     if root not in by_name or not find(by_name[root], []):
         raise BerthError(f"{mjcf}: no chain of bodies from {root!r} to {tip!r}")
-    columns, k_q, c_q = [], [], []
+    joints = []
     for body in chain:
         for joint in body.element.findall("joint"):
             if joint.get("type", "hinge") != "hinge":
                 continue
             where = f"{mjcf}: joint {joint.get('name', '?')}"
-            origin = body.origin + _vec(joint.get("pos"), where)
             axis = _vec(joint.get("axis", "0 0 1"), where)
-            axis = axis / np.linalg.norm(axis)
-            columns.append(np.concatenate([np.cross(axis, np.asarray(point) - origin), axis]))
-            k_q.append(float(joint.get("stiffness", "0")))
-            c_q.append(float(joint.get("damping", "0")))
-    if len(columns) != 6:
-        raise BerthError(f"{mjcf}: the arm from {root!r} to {tip!r} has {len(columns)} hinge "
+            if not np.linalg.norm(axis) > 0.0:
+                raise BerthError(f"{where}: its hinge axis is zero")
+            joints.append(ArmJoint(joint.get("name", ""), body.name,
+                                   _t(body.origin + _vec(joint.get("pos"), where)),
+                                   _t(axis / np.linalg.norm(axis)),
+                                   float(joint.get("stiffness", "0")),
+                                   float(joint.get("damping", "0"))))
+    return joints
+
+
+def arm_matrices(mjcf: Path, point: np.ndarray, root: str = "upper_arm",
+                 tip: str = "gripper") -> tuple[np.ndarray, np.ndarray]:
+    """The arm's 6 x 6 stiffness and damping at a world ``point`` rigid with body ``tip``, the
+    chaser held: K = J^-T K_q J^-1 and C = J^-T C_q J^-1 on (translation, rotation), world axes,
+    over the hinge joints from body ``root`` down to ``tip`` (the grasp pose: every joint at its
+    springref 0). The same as :func:`berthcli.multibody.compliance.arm_stiffness`, from the
+    XML alone (no MuJoCo)."""
+    joints = arm_joints(mjcf, root, tip)
+    if len(joints) != 6:
+        raise BerthError(f"{mjcf}: the arm from {root!r} to {tip!r} has {len(joints)} hinge "
                          "joints; a 6 x 6 Cartesian stiffness needs 6")
+    columns = [np.concatenate([np.cross(j.axis, np.asarray(point) - np.asarray(j.point)),
+                               j.axis]) for j in joints]
     j_inv = np.linalg.inv(np.column_stack(columns))
-    return j_inv.T @ np.diag(k_q) @ j_inv, j_inv.T @ np.diag(c_q) @ j_inv
+    k_q = np.diag([j.stiffness for j in joints])
+    c_q = np.diag([j.damping for j in joints])
+    return j_inv.T @ k_q @ j_inv, j_inv.T @ c_q @ j_inv
