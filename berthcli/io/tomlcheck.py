@@ -15,6 +15,9 @@ from typing import Any
 from berthcli.errors import BerthError, require_file, show
 
 _MISSING = object()
+#: The value ``berth init`` writes for what it cannot know: refused, naming the key, until the
+#: user puts a number there
+PLACEHOLDER = "FILL IN"
 
 
 def read_toml(path: Path) -> dict[str, Any]:
@@ -50,6 +53,10 @@ class Table:
 
     def fail(self, key: str, message: str) -> BerthError:
         return BerthError(f"{self.where(key)}: {message}")
+
+    def unfilled(self, key: str, what: str) -> BerthError:
+        """A placeholder of ``berth init`` left in the file."""
+        return self.fail(key, f"not filled in yet: replace {PLACEHOLDER!r} by {what}")
 
     # -- access ---------------------------------------------------------------------------
     def has(self, key: str) -> bool:
@@ -126,6 +133,8 @@ class Table:
         le: float | None = None,
     ) -> tuple[float, ...]:
         value = self._get(key, default)
+        if value == PLACEHOLDER:
+            raise self.unfilled(key, f"a list of {n} numbers")
         if not isinstance(value, list) or len(value) != n:
             raise self.fail(key, f"must be a list of {n} numbers, got {show(value)}")
         return tuple(
@@ -153,6 +162,8 @@ class Table:
 
     # -- helpers --------------------------------------------------------------------------
     def _check_number(self, key, value, gt, ge, le, lt) -> float:
+        if value == PLACEHOLDER:
+            raise self.unfilled(key, "a number")
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(key, f"must be a number, got {show(value)}")
         try:
