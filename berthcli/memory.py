@@ -11,7 +11,8 @@ MiB = 1 << 20
 #: then about 1.4x for other machines' libraries and thread counts. Below it the failure would
 #: come from a native library (LLVM aborting, OpenBLAS retrying for ever, a segfault), which
 #: no Python handler sees, so the command is refused up front instead.
-#: - light: numpy and scipy only (import, fit-contact, orbit propagate; succeed from 265 MiB);
+#: - light: numpy and scipy only (import, fit-contact, orbit propagate, inspect, init; succeed
+#:   from 265 MiB);
 #: - kernels: numba's kernels and their JIT (simulate 454 MiB, calibrate 472 MiB with the
 #:   cache; compiling the kernels afresh peaks at 678 MiB);
 #: - reports: the kernels, every solver and matplotlib (validate 564 MiB with the cache).
@@ -20,7 +21,8 @@ FLOORS = {"light": 384 * MiB, "kernels": 1024 * MiB, "reports": 1280 * MiB}
 #: in modules that load numpy or numba); a group's is its lightest subcommand's, each
 #: subcommand's own is checked again by its api function.
 COMMAND_FLOORS = {
-    "import": "light", "fit-contact": "light", "orbit": "light", "calibrate": "kernels",
+    "import": "light", "fit-contact": "light", "inspect": "light", "init": "light",
+    "orbit": "light", "calibrate": "kernels",
     "identify": "kernels", "simulate": "kernels", "realtime": "kernels", "export": "kernels",
     "reference": "kernels", "campaign": "kernels", "validate": "reports", "mission": "reports",
 }  # fmt: skip

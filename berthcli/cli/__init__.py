@@ -7,7 +7,8 @@ Exit codes: 0 success; 2 bad input or usage (one line on stderr); 1 a computatio
 
 :mod:`berthcli.cli.core` holds the app, its root options, the shared option types and parsers,
 the output helpers and :func:`main`. Each other module holds related commands and registers them
-on the app when imported: ``traces`` (import, fit-contact), ``calibrate`` (calibrate, identify),
+on the app when imported: ``traces`` (import, fit-contact), ``model`` (inspect, init),
+``calibrate`` (calibrate, identify),
 ``run`` (simulate, realtime, export fmu), ``orbit``, ``reference``, ``campaign``, ``mission``
 and ``validate``. They are imported here in the order of ``berth --help``: typer lists the
 commands in the order they were registered, the commands (``berth NAME``) first, then the
@@ -22,6 +23,7 @@ from berthcli.cli.core import app, main
 # isort: off
 from berthcli.cli import (  # noqa: F401 - each registers its commands on the app
     traces,
+    model,
     calibrate,
     run,
     orbit,
