@@ -24,7 +24,8 @@ BEHIND = {
     "orbit propagate": api.propagate_orbit, "reference generate": api.generate_reference,
     "realtime": api.realtime, "export fmu": api.export_fmu,
     "identify": api.identify, "campaign generate": api.campaign_generate,
-    "campaign validate": api.campaign_validate,
+    "campaign validate": api.campaign_validate, "inspect": api.inspect,
+    "init": api.init_scenario,
 }  # fmt: skip
 
 
