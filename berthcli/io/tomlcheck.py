@@ -56,7 +56,7 @@ class Table:
 
     def unfilled(self, key: str, what: str) -> BerthError:
         """A placeholder of ``berth init`` left in the file."""
-        return self.fail(key, f"not filled in yet: replace {PLACEHOLDER!r} by {what}")
+        return self.fail(key, f"not filled in yet: replace \"{PLACEHOLDER}\" by {what}")
 
     # -- access ---------------------------------------------------------------------------
     def has(self, key: str) -> bool:
