@@ -106,7 +106,7 @@ def render(preamble: list[str], root: Section, sections: list[Section]) -> str:
             head = f"[{section.name}]"
             lines.append(f"{head:<20}# {section.comment}" if section.comment else head)
         cells = [(f"{k} = {toml_value(v)}", c) for k, v, c in section.rows]
-        width = max((len(a) for a, _ in cells), default=0)
+        width = max((len(a) for a, c in cells if c), default=0)
         lines += [f"{a:<{width}}  # {c}" if c else a for a, c in cells]
         lines.append("")
     return "\n".join(lines)
