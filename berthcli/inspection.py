@@ -4,7 +4,8 @@ checks their model before calibrating.
 
 Points are in m from the end-effector's centre of mass at the grasp pose, world axes (as
 :class:`~berthcli.models.params.Geometry` holds them). The arm's 6 x 6 matrices are shown at
-the action point (``[geometry] arm_site``) and at the centre of compliance.
+the action point (``[geometry] arm_site``) and at the centre of compliance, moved there by
+:mod:`berthcli.models.arm_matrix`.
 """
 
 from __future__ import annotations
@@ -17,47 +18,13 @@ from typing import Any
 import numpy as np
 
 from berthcli.errors import BerthError, require_file
+from berthcli.models import arm_matrix
 from berthcli.models.gripper import Jaw
-from berthcli.models.params import Geometry
+from berthcli.models.params import CENTRE, Geometry
 
 BODIES = ("chaser", "target", "ee")
 CLAMPS = ("sx", "dx")
 DOFS = ("tx", "ty", "tz", "rx", "ry", "rz")
-
-
-# --------------------------------------------------------------------------------------------
-# The arm's matrices at another point. PRIVATE STAND-INS: replace these three by the shared
-# pure-numpy arm-matrix module when it lands (same conventions: (translation, rotation), world
-# axes, r the new point minus the old one).
-# --------------------------------------------------------------------------------------------
-def _skew(r: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-
-
-def shift_matrix(matrix: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """A 6 x 6 stiffness (or damping) moved by ``r`` to another point rigid with the same body:
-    T K T^T with T(r) = [[I, 0], [-[r]x, I]], the wrench map (stand-in, see above)."""
-    t = np.eye(6)
-    t[3:, :3] = -_skew(np.asarray(r, dtype=np.float64))
-    return t @ np.asarray(matrix, dtype=np.float64) @ t.T
-
-
-def compliance_shift(matrix: np.ndarray) -> np.ndarray:
-    """The shift r to the centre of compliance: the least-squares minimiser of the
-    translation-rotation block K_tt [r]x + K_tr of :func:`shift_matrix` (stand-in, see
-    above)."""
-    k = np.asarray(matrix, dtype=np.float64)
-    columns = [(k[:3, :3] @ _skew(e)).ravel() for e in np.eye(3)]
-    r, *_ = np.linalg.lstsq(np.column_stack(columns), -k[:3, 3:].ravel(), rcond=None)
-    return r
-
-
-def coupling(matrix: np.ndarray) -> float:
-    """The coupling left in a 6 x 6 matrix: ||K_tr||_F / sqrt(||K_tt||_F ||K_rr||_F) (0: none;
-    stand-in, see above)."""
-    k = np.asarray(matrix, dtype=np.float64)
-    scale = math.sqrt(np.linalg.norm(k[:3, :3]) * np.linalg.norm(k[3:, 3:]))
-    return float(np.linalg.norm(k[:3, 3:]) / scale) if scale > 0.0 else 0.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -97,7 +64,7 @@ def jaw_summary(jaw: Jaw, k: float | None = None) -> dict[str, Any]:
 
 def _at(point: np.ndarray, k: np.ndarray, c: np.ndarray) -> dict[str, Any]:
     return {"position": _list(point), "K": k.tolist(), "C": c.tolist(),
-            "coupling": coupling(k)}
+            "coupling": arm_matrix.coupling_ratio(k)}
 
 
 def arm_summary(geometry: Geometry, chain: list | None = None) -> dict[str, Any] | None:
@@ -108,14 +75,15 @@ def arm_summary(geometry: Geometry, chain: list | None = None) -> dict[str, Any]
         return None
     k = np.reshape(geometry.arm_stiffness, (6, 6))
     c = np.reshape(geometry.arm_damping, (6, 6))
-    r = compliance_shift(k)
+    r = arm_matrix.compliance_centre(k)
     point = np.asarray(geometry.a3)
     return {
         "chain": None if chain is None else [
             {"joint": j.name, "body": j.body, "axis": _list(j.axis), "stiffness": j.stiffness,
              "damping": j.damping} for j in chain],
         "action_point": {"site": geometry.arm_site or None, **_at(point, k, c)},
-        "centre": {"shift": _list(r), **_at(point + r, shift_matrix(k, r), shift_matrix(c, r))},
+        "centre": {"shift": _list(r), **_at(point + r, arm_matrix.shift(k, r),
+                                             arm_matrix.shift(c, r))},
     }
 
 
@@ -277,9 +245,14 @@ _OFFSETS = {"b1": "chaser COM -> arm action point", "a3": "ee COM -> arm action 
             "r3": "ee COM -> contact point", "r2": "target COM -> contact point"}
 
 
+def _site(site: str | None) -> str:
+    """Where the arm acts, in words: an MJCF site, or the reserved :data:`CENTRE`."""
+    return "its centre of compliance" if site == CENTRE else f"site {site}"
+
+
 def _offsets_text(s: dict[str, Any]) -> list[str]:
     o = s["offsets"]
-    site = f"; the arm acts at site {o['arm_site']}" if o["arm_site"] else ""
+    site = f"; the arm acts at {_site(o['arm_site'])}" if o["arm_site"] else ""
     rows = [(f"{k}  {what}", _v(o[k], "m")) for k, what in _OFFSETS.items()]
     return [f"offsets (world axes at the grasp pose{site})", *_rows(rows)]
 
@@ -338,7 +311,7 @@ def _arm_text(s: dict[str, Any]) -> list[str]:
                          f"{_n(j['stiffness'], 'N m/rad')}, {_n(j['damping'], 'N m s/rad')}")
                         for j in arm["chain"]], indent="    ")
     site = arm["action_point"]["site"]
-    lines += _arm_at(f"at the action point{f' (site {site})' if site else ''}",
+    lines += _arm_at(f"at the action point{f' ({_site(site)})' if site else ''}",
                      arm["action_point"])
     lines += _arm_at("at the centre of compliance", arm["centre"])
     return lines

@@ -4,46 +4,72 @@ and its centre of compliance against the MJCF's own Jacobian, the jaws' levers b
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from berthcli.inspection import compliance_shift, coupling, jaw_summary, shift_matrix
+from berthcli.inspection import arm_summary, describe, jaw_summary, render
 from berthcli.models.gripper import Jaw
+from berthcli.models.params import CENTRE
 from berthcli.multibody import MODEL_XML
 from berthcli.multibody.geometry import arm_joints, arm_matrices, read_geometry
 
 WRIST = np.array([0.0, 1.95, 0.0])  # world, berthing.xml's wrist site
 
 
-def test_a_shifted_matrix_is_the_arms_matrix_at_the_new_point():
-    k, c = arm_matrices(MODEL_XML, WRIST)
-    r = np.array([0.1, -0.2, 0.3])
-    k2, c2 = arm_matrices(MODEL_XML, WRIST + r)
-    np.testing.assert_allclose(shift_matrix(k, r), k2, rtol=0, atol=1e-9 * np.abs(k2).max())
-    np.testing.assert_allclose(shift_matrix(c, r), c2, rtol=0, atol=1e-9 * np.abs(c2).max())
-    np.testing.assert_allclose(shift_matrix(shift_matrix(k, r), -r), k, atol=1e-6)
+def block_ratio(k: np.ndarray) -> float:
+    return np.linalg.norm(k[:3, 3:]) / math.sqrt(np.linalg.norm(k[:3, :3])
+                                                 * np.linalg.norm(k[3:, 3:]))
+
+
+def test_the_arm_at_the_centre_is_the_arms_matrix_at_that_point():
+    """The matrices inspect shows at the centre of compliance (moved there from the wrist by
+    models/arm_matrix) are the chain's own J^-T K_q J^-1 evaluated at that point."""
+    s = arm_summary(read_geometry(MODEL_XML, arm_site="wrist"))
+    shift = np.array(s["centre"]["shift"])
+    k2, c2 = arm_matrices(MODEL_XML, WRIST + shift)
+    for key, direct in (("K", k2), ("C", c2)):
+        np.testing.assert_allclose(s["centre"][key], direct, rtol=0,
+                                   atol=1e-9 * np.abs(direct).max())
+    np.testing.assert_allclose(s["action_point"]["K"], arm_matrices(MODEL_XML, WRIST)[0],
+                               rtol=0, atol=1e-9 * np.abs(k2).max())
+    np.testing.assert_allclose(np.subtract(s["centre"]["position"], s["action_point"]["position"]),
+                               shift, rtol=0, atol=1e-15)
 
 
 def test_the_centre_of_compliance_is_mujocos_and_the_arm_centre_site():
     from berthcli.multibody import compliance
 
-    k, _ = arm_matrices(MODEL_XML, WRIST)
-    centre = WRIST + compliance_shift(k)
+    s = arm_summary(read_geometry(MODEL_XML, arm_site="wrist"))
+    centre = WRIST + np.array(s["centre"]["shift"])
     np.testing.assert_allclose(centre, compliance.compliance_centre(), rtol=0, atol=1e-6)
     # the site is written to 0.1 mm in berthing.xml
     assert np.abs(centre - compliance.site_position("arm_centre")).max() <= 1e-4
-    at_centre = coupling(shift_matrix(k, centre - WRIST))
+    at_centre = s["centre"]["coupling"]
     for step in np.vstack([np.eye(3), -np.eye(3)]) * 0.01:
-        assert coupling(shift_matrix(k, centre - WRIST + step)) > at_centre
+        assert block_ratio(arm_matrices(MODEL_XML, centre + step)[0]) > at_centre
 
 
 def test_coupling_is_the_block_norm_ratio():
-    k, _ = arm_matrices(MODEL_XML, WRIST)
-    by_hand = np.linalg.norm(k[:3, 3:]) / math.sqrt(np.linalg.norm(k[:3, :3])
-                                                    * np.linalg.norm(k[3:, 3:]))
-    assert coupling(k) == pytest.approx(by_hand, rel=1e-12)
-    assert coupling(np.diag([1.0, 2, 3, 4, 5, 6])) == 0.0
+    s = arm_summary(read_geometry(MODEL_XML, arm_site="wrist"))
+    for at in ("action_point", "centre"):
+        assert s[at]["coupling"] == pytest.approx(block_ratio(np.array(s[at]["K"])), rel=1e-12)
+    diagonal = read_geometry(MODEL_XML, arm_site="wrist")
+    diagonal = replace(diagonal, arm_stiffness=tuple(np.diag([1.0, 2, 3, 4, 5, 6]).ravel()))
+    assert arm_summary(diagonal)["action_point"]["coupling"] == 0.0
+
+
+def test_an_arm_at_its_centre_of_compliance_is_said_so():
+    """arm_site = "centre" (the reserved CENTRE, not an MJCF site) reads as the centre of
+    compliance in the text, and the centre is where the arm already acts."""
+    geometry = read_geometry(MODEL_XML, arm_site=CENTRE)
+    s = describe(geometry, geometry.masses, source={"kind": "mjcf", "path": "berthing.xml"})
+    assert np.abs(s["arm"]["centre"]["shift"]).max() < 1e-9
+    text = render(s)
+    assert "the arm acts at its centre of compliance" in text
+    assert "at the action point (its centre of compliance)" in text
+    assert "site centre" not in text
 
 
 def test_the_chain_is_the_six_hinges_from_upper_arm_to_gripper():
