@@ -188,7 +188,7 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
         geometry = replace(Geometry.zero(geometry.masses), ee_point=geometry.ee_point)
     preload = (0.5 * (start_forces[0] + start_forces[1]),) * 2  # alike actuators
     p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, preload,
-                    locked, point=model != "extended")
+                    locked, point=model != "extended", torsion=scenario.friction.torsion)
     state = np.zeros(jm.N_STATE)
     for jj, k in enumerate((params.k_sx, params.k_dx)):
         state[jm.S + jj] = (start_forces[jj] - preload[jj]) / k

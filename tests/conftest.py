@@ -65,9 +65,10 @@ STAND_INS = {"paper": "calibrated_1mms.toml", "extended": "calibrated_extended_j
 
 @pytest.fixture(scope="session")
 def free_params(tmp_path_factory):
-    """One free-running parameter file per model ({model: path}): a shipped calibration whose
-    [calibration] records penetration = "model", else the model's trace-calibrated file with
-    its record dropped (a file without a record runs with any source)."""
+    """One free-running parameter file per model ({model: path}): a shipped calibration of a
+    bundled scenario whose [calibration] records penetration = "model" (the foreign model's is
+    another model's, with other masses), else the model's trace-calibrated file with its record
+    dropped (a file without a record runs with any source)."""
     import tomllib
     from pathlib import Path
 
@@ -75,7 +76,8 @@ def free_params(tmp_path_factory):
     found = {}
     for path in sorted(configs.glob("calibrated*.toml")):
         record = tomllib.loads(path.read_text()).get("calibration", {})
-        if record.get("penetration") == "model" and record.get("model") in STAND_INS:
+        if (record.get("penetration") == "model" and record.get("model") in STAND_INS
+                and "foreign" not in str(record.get("scenario", ""))):
             found.setdefault(record["model"], path)
     folder = tmp_path_factory.mktemp("free_params")
     for model, name in STAND_INS.items():

@@ -202,7 +202,7 @@ def layout_header() -> str:
             lines.append(f"#define BERTH_J_{name.upper()} {start}")
     lines += [f"#define BERTH_P_JAW_SX {jm.JAW[0]}", f"#define BERTH_P_JAW_DX {jm.JAW[1]}",
               f"#define BERTH_P_LOCK {jm.LOCK}", f"#define BERTH_P_MINV {jm.MINV}",
-              f"#define BERTH_P_WIDTH {jm.WIDTH}",
+              f"#define BERTH_P_WIDTH {jm.WIDTH}", f"#define BERTH_P_TORSION {jm.TORSION}",
               f"#define BERTH_P_WJ {jm.WJ}", f"#define BERTH_N_PARAMS {jm.N_PARAMS}"]
     for name in ("Q1", "Q2", "Q3", "TH1", "TH2", "TH3", "U1", "U2", "U3", "W1", "W2", "W3"):
         lines.append(f"#define BERTH_Y_{name} {getattr(ext, name)}")
@@ -257,6 +257,9 @@ def parameter_variables(p: np.ndarray) -> list[Variable]:
     out.append(Variable("jaws.width", jm.WIDTH, "parameter", "the bar's width between the two "
                         "pads' contact points along x (the grasp couple's lever; 0: none)", "m",
                         bound=NON_NEGATIVE))
+    out.append(Variable("jaws.torsion", jm.TORSION, "parameter", "the pads' torsional friction "
+                        "coefficient: the grasp's torque about x is at most this times the "
+                        "normal force (0: no limit)", "m", bound=NON_NEGATIVE))
     return [Variable(v.name, v.vr, v.causality, v.description, v.unit, float(p[v.vr]),
                      bound=v.bound) for v in out]
 

@@ -80,6 +80,10 @@ class Friction:
     mu_d: float
     eps_v: float
     slip_axes: str
+    # m: the pads' torsional friction coefficient, the largest torque about the clamp normal per
+    # unit normal force (MuJoCo's friction[1]); it limits the free-running grasp's torque about
+    # x (docs/models.md); 0: no limit
+    torsion: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -275,6 +279,7 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
         mu_d=mu_d,
         eps_v=f.float("eps_v", 1e-5, gt=0.0),
         slip_axes=f.str("slip_axes", "yz", choices=("yz", "xyz")),
+        torsion=f.float("torsion", 0.0, ge=0.0),
     )
     f.done()
 

@@ -78,8 +78,8 @@ CLAMPS = ("sx", "dx")
 # curl, mass, gamma (3), inertia about its centre of mass along the hinge axis, inertia about
 # the hinge, hinge damping c_h, preload F_pre = tau / l, its centre of mass from the
 # end-effector's (3), the hinge axis (3), the friction levers u (y, z); then the bar's width w
-# between the two contact points along x, the lock switch and the derived inverse mass matrix
-# (8 x 8) and compliance (a, b, d)
+# between the two contact points along x, the pads' torsional friction coefficient mu_t (m; 0:
+# no limit), the lock switch and the derived inverse mass matrix (8 x 8) and compliance (a, b, d)
 JAW_FIELDS = (("closing", 1), ("lever", 1), ("curl", 1), ("mass", 1), ("gamma", 3),
               ("inertia", 1), ("hinge_inertia", 1), ("damping", 1), ("preload", 1), ("com", 3),
               ("axis", 3), ("friction", 2))
@@ -87,9 +87,10 @@ _J = layout_offsets(JAW_FIELDS)
 E, LEVER, CURL, MASS, GAMMA, IC, IH, CH, FPRE, CJ, AX, FRIC = (_J[n] for n, _ in JAW_FIELDS)
 JAW_BLOCK = _J["size"]
 _O = layout_offsets((("extended", ext.N_PARAMS), ("sx", JAW_BLOCK), ("dx", JAW_BLOCK),
-                     ("width", 1), ("lock", 1), ("minv", 64), ("wj", 3)))
+                     ("width", 1), ("torsion", 1), ("lock", 1), ("minv", 64), ("wj", 3)))
 JAW = (_O["sx"], _O["dx"])
-WIDTH, LOCK, MINV, WJ, N_PARAMS = _O["width"], _O["lock"], _O["minv"], _O["wj"], _O["size"]
+WIDTH, TORSION, LOCK, MINV, WJ, N_PARAMS = (_O[n] for n in ("width", "torsion", "lock", "minv",
+                                                            "wj", "size"))
 
 N_STATE = ext.N_STATE + 4
 S, SD = ext.N_STATE, ext.N_STATE + 2  # s_sx, s_dx, then their rates
@@ -199,14 +200,19 @@ def grasp_turn(y, p, base):
 
 
 @njit(**JIT)
-def grasp_torque(y, p):
+def grasp_torque(y, p, n_total):
     """The grasp's rotational spring-damper (:func:`extended.grasp_torque`) on the relative
-    rotation of end-effector and target, the jaws' share of it (:func:`grasp_turn`) included."""
+    rotation of end-effector and target, the jaws' share of it (:func:`grasp_turn`) included;
+    about the clamp normal x limited by the pads' torsional friction, mu_t N tanh(G / mu_t N)
+    (``TORSION`` = mu_t > 0; N the clamps' total normal force)."""
     ty, tz = grasp_turn(y, p, S)
     wy, wz = grasp_turn(y, p, SD)
     gx, gy, gz = ext.grasp_torque(y, p)
     gy -= p[ext.KG + 1] * ty + p[ext.CG + 1] * wy
     gz -= p[ext.KG + 2] * tz + p[ext.CG + 2] * wz
+    cap = p[TORSION] * n_total
+    if cap > 0.0:
+        gx = cap * np.tanh(gx / cap)
     return gx, gy, gz
 
 
@@ -291,7 +297,7 @@ def accelerations(y, p, mode, dy):
     cx, cy, cz = ext._cross(r3[0], r3[1], r3[2], -xn, 0.0, 0.0)
     g = np.empty(8)
     g[0], g[1], g[2] = fwx - xn, fwy, fwz
-    gx, gy, gz = grasp_torque(y, p)
+    gx, gy, gz = grasp_torque(y, p, n_total)
     g[3], g[4], g[5] = ax + trx + cx + gx, ay + tr_y + cy + gy, az + trz + cz + gz
     q_grasp = grasp_jaw_forces(p, gy, gz)
     for jj in range(2):
@@ -473,11 +479,12 @@ def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[float, float],
-                locked: bool = False, point: bool = False) -> np.ndarray:
+                locked: bool = False, point: bool = False, torsion: float = 0.0) -> np.ndarray:
     """The free-running model's parameter vector (:mod:`berthcli.models.jaws`): an extended-model
     vector, then each jaw's levers and its preload F_pre (N, the actuator torque over the
     lever). ``point``: the paper model's point jaws, at the end-effector's centre of mass,
-    without rotation (no spin coupling, no friction moments)."""
+    without rotation (no spin coupling, no friction moments). ``torsion``: the pads' torsional
+    friction coefficient mu_t (m), the limit of the grasp's torque about x (0: none)."""
     v = np.zeros(N_PARAMS)
     v[: extended.size] = extended
     for start, jaw, force in zip(JAW, jaws, preload, strict=True):
@@ -496,6 +503,7 @@ def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[floa
             v[start + FRIC : start + FRIC + 2] = jaw.friction
     if not point:
         v[WIDTH] = float(jaws[1].contact[0] - jaws[0].contact[0])
+    v[TORSION] = torsion
     v[LOCK] = 1.0 if locked else 0.0
     fill_derived(v)
     return v

@@ -135,6 +135,7 @@ def off_plane(p: np.ndarray) -> np.ndarray:
         q[j + jm.GAMMA + 1 : j + jm.GAMMA + 3] = (0.02 * sign, -0.01)
         q[j + jm.CURL] *= -0.5
     q[jm.WIDTH] = 0.04
+    q[jm.TORSION] = 0.004
     q[ext.EE_RIGID], q[ext.EE_POINT : ext.EE_POINT + 3] = 1.0, (0.01, 0.12, -0.03)
     q[ext.KG : ext.KG + 3], q[ext.CG : ext.CG + 3] = (2e3, 5e3, 2e4), (1.0, 2.0, 5.0)
     jm.fill_derived(q)

@@ -292,7 +292,7 @@ def _foreign_like(tmp_path: Path, ee_point: str = "") -> Path:
                         "C_g = [1.0e-3, 1.0e3]\n", 1)
     if ee_point:
         text = text.replace("[geometry]\n", f"[geometry]\nee_point = {ee_point}\n", 1)
-    path.write_text(text)
+    path.write_text(text.replace('slip_axes = "yz"', 'slip_axes = "yz"\ntorsion = 0.004', 1))
     return path
 
 
@@ -401,3 +401,26 @@ def test_the_bodies_start_with_the_traces_angular_velocities(tmp_path, penetrati
     np.testing.assert_allclose(start[9:], trace.velocities()[0], rtol=1e-12, atol=1e-18)
     if penetration == "model":
         np.testing.assert_allclose(jm.penetrations(y0, run.problem.p)[2:], 0.0, atol=1e-15)
+
+
+def test_the_grasps_torsion_is_limited_by_the_pads_torsional_friction(tmp_path):
+    """About the clamp normal the grasp's torque is mu_t N tanh(G / mu_t N): the linear
+    spring-damper for small twists, at most mu_t N (the pads' torsional friction) for large."""
+    from berthcli.io.traces import read_trace
+    from berthcli.simulation import setup
+
+    run = setup(load_scenario(_foreign_like(tmp_path)),
+                read_trace(ROOT / "reference_data/mb_3mms.csv"), model="extended")
+    p, y = run.problem.p, run.problem.y0.copy()
+    assert p[jm.TORSION] == 0.004
+    n_total = 200.0
+    cap = 0.004 * n_total
+    for twist in (1e-8, 1e-6, 1e-3, 1e-1):
+        y[jm.ext.TH3] = twist
+        linear = -p[jm.ext.KG] * twist - p[jm.ext.CG] * (y[jm.ext.W3] - y[jm.ext.W2])
+        gx = jm.grasp_torque(y, p, n_total)[0]
+        assert abs(gx) <= cap
+        if abs(linear) < 1e-3 * cap:
+            assert gx == pytest.approx(linear, rel=1e-6)
+        if abs(linear) > 10 * cap:
+            assert gx == pytest.approx(np.sign(linear) * cap, rel=1e-8)

@@ -40,6 +40,7 @@
 #define MINV BERTH_P_MINV
 #define WJ BERTH_P_WJ
 #define WIDTH BERTH_P_WIDTH
+#define TORSION BERTH_P_TORSION
 #define EE_RIGID BERTH_P_EE_RIGID
 #define EE_POINT BERTH_P_EE_POINT
 
@@ -228,13 +229,15 @@ static void grasp_turn(const double *y, const double *p, int base, double *t) {
 }
 
 /* jaws.grasp_torque */
-static void grasp_torque(const double *y, const double *p, double *g) {
+static void grasp_torque(const double *y, const double *p, double n_total, double *g) {
     double t[2], w[2];
     grasp_turn(y, p, S, t);
     grasp_turn(y, p, SD, w);
     ext_grasp_torque(y, p, g);
     g[1] -= p[KG + 1] * t[0] + p[CG + 1] * w[0];
     g[2] -= p[KG + 2] * t[1] + p[CG + 2] * w[1];
+    double cap = p[TORSION] * n_total;
+    if (cap > 0.0) g[0] = cap * tanh(g[0] / cap);
 }
 
 /* jaws.grasp_jaw_forces */
@@ -414,7 +417,7 @@ static void accelerations(const double *y, const double *p, int mode, const doub
     cross(p[A3], p[A3 + 1], p[A3 + 2], fw[0], fw[1], fw[2], a);
     cross(p[R3], p[R3 + 1], p[R3 + 2], -xn, 0.0, 0.0, c);
     g[0] = fw[0] - xn, g[1] = fw[1], g[2] = fw[2];
-    grasp_torque(y, p, gt);
+    grasp_torque(y, p, n_total, gt);
     for (int i = 0; i < 3; i++) g[3 + i] = a[i] + fw[3 + i] + c[i] + gt[i];
     double q_grasp[2];
     grasp_jaw_forces(p, gt[1], gt[2], q_grasp);
