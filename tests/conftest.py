@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
@@ -65,17 +66,19 @@ STAND_INS = {"paper": "calibrated_1mms.toml", "extended": "calibrated_extended_j
 
 @pytest.fixture(scope="session")
 def free_params(tmp_path_factory):
-    """One free-running parameter file per model ({model: path}): a shipped calibration whose
-    [calibration] records penetration = "model", else the model's trace-calibrated file with
-    its record dropped (a file without a record runs with any source)."""
+    """One free-running parameter file per model ({model: path}): a shipped calibration on the
+    bundled model's traces (reference_data/mb_*, not the foreign model's) whose [calibration]
+    records penetration = "model", else the model's trace-calibrated file with its record
+    dropped (a file without a record runs with any source)."""
     import tomllib
-    from pathlib import Path
 
     configs = Path(__file__).resolve().parents[1] / "configs"
     found = {}
     for path in sorted(configs.glob("calibrated*.toml")):
         record = tomllib.loads(path.read_text()).get("calibration", {})
-        if record.get("penetration") == "model" and record.get("model") in STAND_INS:
+        traces = [Path(t).name for t in record.get("traces", [])]
+        bundled = bool(traces) and all(t.startswith("mb_") for t in traces)
+        if bundled and record.get("penetration") == "model" and record.get("model") in STAND_INS:
             found.setdefault(record["model"], path)
     folder = tmp_path_factory.mktemp("free_params")
     for model, name in STAND_INS.items():
@@ -84,3 +87,4 @@ def free_params(tmp_path_factory):
             stand_in.write_text((configs / name).read_text().split("[calibration]")[0])
             found[model] = stand_in
     return found
+
