@@ -77,16 +77,19 @@ def test_meta_sidecar_written_beside(tmp_path):
     assert meta["source"] == "x.csv" and meta["notes"] == ["a"]
     assert meta["columns"] == list(COLUMNS)
     assert meta["rows"] == 7
-    assert meta["units"] == UNITS
+    # the units of the columns the file has (none of the optional angular velocities here)
+    assert meta["units"] == {c: UNITS[c] for c in COLUMNS}
     assert read_trace(path).meta == meta
     assert sorted(p.name for p in side.parent.iterdir()) == ["run.csv", "run.meta.json"]
 
 
 def test_write_sets_path_and_keeps_given_units(tmp_path):
-    trace = Trace(numbered(), {"units": {"t": "s"}})
+    """Given units are kept; every column written gets its canonical unit beside them."""
+    trace = Trace(numbered(), {"units": {"t": "s", "ambient": "K"}})
     trace.write(tmp_path / "a.csv")
     assert trace.path == tmp_path / "a.csv"
-    assert json.loads(meta_path(tmp_path / "a.csv").read_text())["units"] == {"t": "s"}
+    units = json.loads(meta_path(tmp_path / "a.csv").read_text())["units"]
+    assert units == {"ambient": "K"} | {c: UNITS[c] for c in COLUMNS}
 
 
 def test_meta_path_and_sha256(tmp_path):
