@@ -3,8 +3,10 @@ scenario) and ``berth init`` (a starting scenario from a trace)."""
 
 from __future__ import annotations
 
+import functools
+import inspect
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, get_type_hints
 
 import typer
 
@@ -28,12 +30,15 @@ JawsOpt = _name("--jaws", "The jaw bodies SX,DX (default jaw_sx,jaw_dx).")
 PadsOpt = _name("--pads", "The jaws' sphere pad geoms SX,DX (default pad_sx,pad_dx).")
 
 
-def mjcf_names(chaser: str | None, target: str | None, ee_root: str | None,
-               rigid_root: str | None, arm_site: str | None, contact_site: str | None,
-               jaws: str | None, pads: str | None) -> dict[str, str]:
+_NAMING = (("chaser_body", ChaserOpt), ("target_body", TargetOpt), ("ee_root", EeRootOpt),
+           ("rigid_root", RigidRootOpt), ("arm_site", ArmSiteOpt),
+           ("contact_site", ContactSiteOpt), ("jaws", JawsOpt), ("pads", PadsOpt))
+
+
+def mjcf_names(jaws: str | None = None, pads: str | None = None,
+               **single: str | None) -> dict[str, str]:
     """The naming options given, as ``[geometry]`` keys."""
-    names = {"chaser_body": chaser, "target_body": target, "ee_root": ee_root,
-             "rigid_root": rigid_root, "arm_site": arm_site, "contact_site": contact_site}
+    names = dict(single)
     for option, value, keys in (("--jaws", jaws, ("jaw_sx", "jaw_dx")),
                                 ("--pads", pads, ("pad_sx", "pad_dx"))):
         if value is not None:
@@ -47,22 +52,39 @@ def mjcf_names(chaser: str | None, target: str | None, ee_root: str | None,
     return {k: v for k, v in names.items() if v is not None}
 
 
+def naming_options(command):
+    """The MJCF naming options (``--chaser-body`` ... ``--pads``) in place of ``command``'s
+    ``names`` parameter, which receives the given ones as ``[geometry]`` keys (None: none)."""
+    signature = inspect.signature(command)
+    hints = get_type_hints(command, include_extras=True)
+    params = []
+    for p in signature.parameters.values():
+        if p.name == "names":
+            params += [inspect.Parameter(n, p.kind, default=None, annotation=a)
+                       for n, a in _NAMING]
+        else:
+            params.append(p.replace(annotation=hints[p.name]))
+
+    @functools.wraps(command)
+    def wrapper(**kwargs):
+        given = {n: kwargs.pop(n) for n, _ in _NAMING}
+        return command(**kwargs, names=mjcf_names(**given) or None)
+
+    wrapper.__signature__ = signature.replace(parameters=params, return_annotation=None)
+    wrapper.__annotations__ = {p.name: p.annotation for p in params} | {"return": None}
+    return wrapper
+
+
 @app.command(
     "inspect",
     epilog="Example: berth inspect bundled; berth inspect configs/free_running.toml --json",
 )
+@naming_options
 def inspect_cmd(
     model: Annotated[str, typer.Argument(
         metavar="MODEL", help="MJCF model (.xml; bundled: berthcli/multibody/berthing.xml) or "
         "scenario (.toml).")],
-    chaser_body: ChaserOpt = None,
-    target_body: TargetOpt = None,
-    ee_root: EeRootOpt = None,
-    rigid_root: RigidRootOpt = None,
-    arm_site: ArmSiteOpt = None,
-    contact_site: ContactSiteOpt = None,
-    jaws: JawsOpt = None,
-    pads: PadsOpt = None,
+    names: dict[str, str] | None = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Show what berth reads from a multibody model or a scenario: masses, inertias, offsets,
@@ -71,9 +93,7 @@ def inspect_cmd(
     from berthcli import api
 
     input_path("MODEL")(model)
-    names = mjcf_names(chaser_body, target_body, ee_root, rigid_root, arm_site, contact_site,
-                       jaws, pads)
-    result = api.inspect(model, names=names or None)
+    result = api.inspect(model, names=names)
     warn(result.warnings)
     if json_out:
         emit_json(result.summary())
@@ -85,6 +105,7 @@ def inspect_cmd(
     "init",
     epilog="Example: berth init reference_data/mb_1mms_long.csv --mjcf bundled --out case.toml",
 )
+@naming_options
 def init_cmd(
     trace: Annotated[Path, typer.Argument(parser=input_path("TRACE"),
                                           help="Canonical trace (and its meta, if any).")],
@@ -100,14 +121,7 @@ def init_cmd(
                      ".toml, in the current folder)."),
     ] = None,
     force: Annotated[bool, typer.Option("--force", help="Replace an existing --out.")] = False,
-    chaser_body: ChaserOpt = None,
-    target_body: TargetOpt = None,
-    ee_root: EeRootOpt = None,
-    rigid_root: RigidRootOpt = None,
-    arm_site: ArmSiteOpt = None,
-    contact_site: ContactSiteOpt = None,
-    jaws: JawsOpt = None,
-    pads: PadsOpt = None,
+    names: dict[str, str] | None = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Write a starting scenario for a trace: every value commented with where it came from,
@@ -116,9 +130,7 @@ def init_cmd(
 
     if mjcf is not None:
         input_path("--mjcf")(mjcf)
-    names = mjcf_names(chaser_body, target_body, ee_root, rigid_root, arm_site, contact_site,
-                       jaws, pads)
-    result = api.init_scenario(trace, out=out, mjcf=mjcf, names=names or None)
+    result = api.init_scenario(trace, out=out, mjcf=mjcf, names=names)
     result.write(force=force)
     warn(result.warnings)
     if json_out:
