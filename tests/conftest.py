@@ -88,3 +88,32 @@ def free_params(tmp_path_factory):
             found[model] = stand_in
     return found
 
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def explicit_free_running(path: Path, jaws: str, params_extended: str | None = None) -> Path:
+    """configs/free_running.toml written to ``path`` with its [geometry] written out as a user
+    without an MJCF would (the bundled MJCF's values at arm_centre), ``jaws`` (TOML text) as
+    its [geometry.jaws], a diagonal arm, the files it names by absolute path, and
+    ``params_extended`` (a path) the extended calibration it validates (None: none)."""
+    from berthcli.io.config import load_scenario
+
+    g = load_scenario(ROOT / "configs/free_running.toml").geometry
+    vec = lambda v: "[" + ", ".join(repr(float(x)) for x in v) + "]"  # noqa: E731
+    text = (ROOT / "configs/free_running.toml").read_text()
+    head = text[:text.index("[geometry]")].replace('"../reference_data', f'"{ROOT}/reference_data')
+    head = head.replace('params = "calibrated_1mms.toml"',
+                        f'params = "{ROOT}/configs/calibrated_1mms.toml"')
+    head = head.replace('params_extended = ["calibrated_free_joint.toml"]',
+                        "" if params_extended is None else
+                        f'params_extended = ["{params_extended}"]')
+    geometry = "\n".join([
+        "[geometry]", *(f"{k} = {vec(getattr(g, k))}" for k in (
+            "inertia_chaser", "inertia_target", "inertia_ee", "b1", "a3", "r3", "r2")),
+        jaws, "[extended]", "K_t = [1.0e5, 1.0e5, 1.0e5]", "C_t = [1.0e2, 1.0e2, 1.0e2]",
+        "K_r = [1.0e3, 1.0e3, 1.0e3]", "C_r = [1.0e1, 1.0e1, 1.0e1]", "",
+        "[extended.bounds]", "K_t = [1.0e2, 1.0e7]", "C_t = [1.0e-1, 1.0e5]",
+        "K_r = [1.0e0, 1.0e6]", "C_r = [1.0e-2, 1.0e4]", ""])
+    path.write_text(head + geometry)
+    return path

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import explicit_free_running
 
 from berthcli.io.config import load_scenario
 
@@ -81,35 +82,19 @@ def explicit_scenario(folder: Path) -> Path:
     """configs/free_running.toml with the geometry written out as a user without an MJCF
     would (the values the MJCF gives), a diagonal arm, and the shipped paper and diagonal
     extended calibrations validated."""
-    sc = load_scenario(ROOT / "configs/free_running.toml")
-    g = sc.geometry
+    g = load_scenario(ROOT / "configs/free_running.toml").geometry
     assert g is not None and g.jaws is not None
     jaw = g.jaws[0]
     vec = lambda v: "[" + ", ".join(repr(float(x)) for x in v) + "]"  # noqa: E731
-    text = (ROOT / "configs/free_running.toml").read_text()
-    head = text[:text.index("[geometry]")]
-    head = head.replace('"../reference_data', f'"{REF}')
-    head = head.replace('params = "calibrated_1mms.toml"',
-                        f'params = "{ROOT}/configs/calibrated_1mms.toml"')
-    head = head.replace('params_extended = ["calibrated_free_joint.toml"]',
-                        f'params_extended = ["{ROOT}/configs/calibrated_extended_1mms.toml"]')
-    geometry = "\n".join([
-        "[geometry]",
-        *(f"{k} = {vec(getattr(g, k))}" for k in ("inertia_chaser", "inertia_target",
-                                                   "inertia_ee", "b1", "a3", "r3", "r2")),
+    jaws = "\n".join([
         "", "[geometry.jaws]",
         *(f"{key}_{clamp} = {vec(getattr(j, key))}"
           for j, clamp in zip(g.jaws, ("sx", "dx"), strict=True)
           for key in ("hinge", "axis", "pad", "com")),
         f"mass = {jaw.mass!r}", f"inertia = {jaw.inertia!r}", f"damping = {jaw.damping!r}",
-        f"pad_radius = {jaw.pad_radius!r}", "",
-        "[extended]", "K_t = [1.0e5, 1.0e5, 1.0e5]", "C_t = [1.0e2, 1.0e2, 1.0e2]",
-        "K_r = [1.0e3, 1.0e3, 1.0e3]", "C_r = [1.0e1, 1.0e1, 1.0e1]", "",
-        "[extended.bounds]", "K_t = [1.0e2, 1.0e7]", "C_t = [1.0e-1, 1.0e5]",
-        "K_r = [1.0e0, 1.0e6]", "C_r = [1.0e-2, 1.0e4]", ""])
-    path = folder / "explicit.toml"
-    path.write_text(head + geometry)
-    return path
+        f"pad_radius = {jaw.pad_radius!r}", ""])
+    return explicit_free_running(folder / "explicit.toml", jaws,
+                                 f"{ROOT}/configs/calibrated_extended_1mms.toml")
 
 
 @pytest.mark.parametrize("kind", ["bundled", "explicit geometry", "free-running"])

@@ -53,19 +53,24 @@ def random_state(rng, y0):
     return y + rng.normal(size=y.size) * scale
 
 
+def assert_rhs_agree(cmodel, y: np.ndarray, p: np.ndarray) -> None:
+    """The C right-hand side and friction outputs are the compiled kernel's in every mode."""
+    for mode in (STICK, SLIP, BREAKAWAY):
+        want = np.empty(jm.N_STATE)
+        fry, frz, n_total = jm.rhs(y, p, mode, want)
+        got, fr = np.empty(jm.N_STATE), np.empty(3)
+        cmodel.berth_rhs(y, p, mode, None, got, fr)
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
+        np.testing.assert_allclose(fr, (fry, frz, n_total), rtol=1e-13, atol=1e-9)
+
+
 @pytest.mark.parametrize("model", ["paper", "extended"])
 def test_the_right_hand_sides_agree_on_random_states(cmodel, free_params, model):
     p, y0 = vector(free_params, model)
     rng = np.random.default_rng(17)
     for _ in range(200):
         y = random_state(rng, y0)
-        for mode in (STICK, SLIP, BREAKAWAY):
-            want = np.empty(jm.N_STATE)
-            fry, frz, n_total = jm.rhs(y, p, mode, want)
-            got, fr = np.empty(jm.N_STATE), np.empty(3)
-            cmodel.berth_rhs(y, p, mode, None, got, fr)
-            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
-            np.testing.assert_allclose(fr, (fry, frz, n_total), rtol=1e-13, atol=1e-9)
+        assert_rhs_agree(cmodel, y, p)
 
 
 @pytest.mark.parametrize("model", ["paper", "extended"])
@@ -156,13 +161,7 @@ def test_a_jaw_of_any_layout_agrees(cmodel, free_params):
     rng = np.random.default_rng(29)
     for _ in range(100):
         y = random_state(rng, y0)
-        for mode in (STICK, SLIP, BREAKAWAY):
-            want = np.empty(jm.N_STATE)
-            fry, frz, n_total = jm.rhs(y, p, mode, want)
-            got, fr = np.empty(jm.N_STATE), np.empty(3)
-            cmodel.berth_rhs(y, p, mode, None, got, fr)
-            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
-            np.testing.assert_allclose(fr, (fry, frz, n_total), rtol=1e-13, atol=1e-9)
+        assert_rhs_agree(cmodel, y, p)
         out = np.empty(18)
         cmodel.berth_trace_states(y, p, out)
         np.testing.assert_allclose(out, jm.channels(p, y), rtol=1e-14, atol=1e-20)

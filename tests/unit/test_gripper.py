@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import explicit_free_running
 
 from berthcli.errors import BerthError
 from berthcli.io.config import load_scenario
@@ -191,25 +192,7 @@ damping = 0.05
 def _scenario_with(tmp_path: Path, jaws: str) -> Path:
     """configs/free_running.toml with its geometry written out (the bundled MJCF's values), a
     diagonal arm, and ``jaws`` as its [geometry.jaws]."""
-    from berthcli.multibody import MODEL_XML
-    from berthcli.multibody.geometry import read_geometry
-
-    g = read_geometry(MODEL_XML, arm_site="arm_centre")
-    text = (ROOT / "configs/free_running.toml").read_text()
-    head = text[:text.index("[geometry]")].replace('"../reference_data', f'"{ROOT}/reference_data')
-    head = head.replace('params = "calibrated_1mms.toml"',
-                        f'params = "{ROOT}/configs/calibrated_1mms.toml"')
-    head = head.replace('params_extended = ["calibrated_free_joint.toml"]', "")
-    geometry = "\n".join([
-        "[geometry]", *(f"{k} = {list(getattr(g, k))}" for k in (
-            "inertia_chaser", "inertia_target", "inertia_ee", "b1", "a3", "r3", "r2")),
-        jaws, "[extended]", "K_t = [1.0e5, 1.0e5, 1.0e5]", "C_t = [1.0e2, 1.0e2, 1.0e2]",
-        "K_r = [1.0e3, 1.0e3, 1.0e3]", "C_r = [1.0e1, 1.0e1, 1.0e1]", "",
-        "[extended.bounds]", "K_t = [1.0e2, 1.0e7]", "C_t = [1.0e-1, 1.0e5]",
-        "K_r = [1.0e0, 1.0e6]", "C_r = [1.0e-2, 1.0e4]", ""])
-    path = tmp_path / "scenario.toml"
-    path.write_text(head + geometry)
-    return path
+    return explicit_free_running(tmp_path / "scenario.toml", jaws)
 
 
 def _layout_values() -> dict[str, list[float]]:
