@@ -180,8 +180,10 @@ def inspect_scenario(path: Path) -> dict[str, Any]:
         chain, notes = _chain(Path(geometry.source), names["ee_root"], names["rigid_root"],
                               geometry)
     else:
-        notes.append("explicit [geometry] values: no arm matrices (they come from an MJCF's "
-                     "six-hinge arm)")
+        notes.append("explicit [geometry] values: the arm's matrices are [extended] K0, C0"
+                     if geometry.arm_stiffness is not None else
+                     "explicit [geometry] values: no arm matrices (they come from an MJCF's "
+                     "six-hinge arm, or [extended] K0, C0)")
     return describe(geometry, scenario.masses, source=source, contact_k=k, chain=chain,
                     notes=notes)
 

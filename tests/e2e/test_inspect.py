@@ -75,6 +75,19 @@ def test_a_scenario_gives_the_pad_modes(run_cli):
     assert re.search(r"^  pad mode .* +2245\.06 Hz +2162\.84 Hz$", text, re.MULTILINE)
 
 
+def test_explicit_k0_c0_at_the_centre_of_compliance(run_cli):
+    """configs/foreign.toml gives the arm as [extended] K0, C0, moved to the centre of
+    compliance (action_point "centre"): inspect shows them there and says where the arm acts."""
+    foreign = ROOT / "configs" / "foreign.toml"
+    got = inspected(run_cli, foreign)
+    assert got["offsets"]["arm_site"] == "centre" and got["arm"]["chain"] is None
+    assert np.abs(got["arm"]["centre"]["shift"]).max() < 1e-12
+    assert "explicit [geometry] values: the arm's matrices are [extended] K0, C0" in got["notes"]
+    text = run_cli("inspect", foreign).out
+    assert "(world axes at the grasp pose; the arm acts at its centre of compliance)" in text
+    assert "site centre" not in text
+
+
 def test_a_scenario_without_geometry_says_so(run_cli, tmp_path):
     text = (ROOT / "configs" / "paper_1mms.toml").read_text()
     scenario = tmp_path / "plain.toml"
