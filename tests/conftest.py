@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
@@ -65,19 +66,19 @@ STAND_INS = {"paper": "calibrated_1mms.toml", "extended": "calibrated_extended_j
 
 @pytest.fixture(scope="session")
 def free_params(tmp_path_factory):
-    """One free-running parameter file per model ({model: path}): a shipped calibration of a
-    bundled scenario whose [calibration] records penetration = "model" (the foreign model's is
-    another model's, with other masses), else the model's trace-calibrated file with its record
+    """One free-running parameter file per model ({model: path}): a shipped calibration on the
+    bundled model's traces (reference_data/mb_*, not the foreign model's) whose [calibration]
+    records penetration = "model", else the model's trace-calibrated file with its record
     dropped (a file without a record runs with any source)."""
     import tomllib
-    from pathlib import Path
 
     configs = Path(__file__).resolve().parents[1] / "configs"
     found = {}
     for path in sorted(configs.glob("calibrated*.toml")):
         record = tomllib.loads(path.read_text()).get("calibration", {})
-        if (record.get("penetration") == "model" and record.get("model") in STAND_INS
-                and "foreign" not in str(record.get("scenario", ""))):
+        traces = [Path(t).name for t in record.get("traces", [])]
+        bundled = bool(traces) and all(t.startswith("mb_") for t in traces)
+        if bundled and record.get("penetration") == "model" and record.get("model") in STAND_INS:
             found.setdefault(record["model"], path)
     folder = tmp_path_factory.mktemp("free_params")
     for model, name in STAND_INS.items():
@@ -86,3 +87,33 @@ def free_params(tmp_path_factory):
             stand_in.write_text((configs / name).read_text().split("[calibration]")[0])
             found[model] = stand_in
     return found
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def explicit_free_running(path: Path, jaws: str, params_extended: str | None = None) -> Path:
+    """configs/free_running.toml written to ``path`` with its [geometry] written out as a user
+    without an MJCF would (the bundled MJCF's values at arm_centre), ``jaws`` (TOML text) as
+    its [geometry.jaws], a diagonal arm, the files it names by absolute path, and
+    ``params_extended`` (a path) the extended calibration it validates (None: none)."""
+    from berthcli.io.config import load_scenario
+
+    g = load_scenario(ROOT / "configs/free_running.toml").geometry
+    vec = lambda v: "[" + ", ".join(repr(float(x)) for x in v) + "]"  # noqa: E731
+    text = (ROOT / "configs/free_running.toml").read_text()
+    head = text[:text.index("[geometry]")].replace('"../reference_data', f'"{ROOT}/reference_data')
+    head = head.replace('params = "calibrated_1mms.toml"',
+                        f'params = "{ROOT}/configs/calibrated_1mms.toml"')
+    head = head.replace('params_extended = ["calibrated_free_joint.toml"]',
+                        "" if params_extended is None else
+                        f'params_extended = ["{params_extended}"]')
+    geometry = "\n".join([
+        "[geometry]", *(f"{k} = {vec(getattr(g, k))}" for k in (
+            "inertia_chaser", "inertia_target", "inertia_ee", "b1", "a3", "r3", "r2")),
+        jaws, "[extended]", "K_t = [1.0e5, 1.0e5, 1.0e5]", "C_t = [1.0e2, 1.0e2, 1.0e2]",
+        "K_r = [1.0e3, 1.0e3, 1.0e3]", "C_r = [1.0e1, 1.0e1, 1.0e1]", "",
+        "[extended.bounds]", "K_t = [1.0e2, 1.0e7]", "C_t = [1.0e-1, 1.0e5]",
+        "K_r = [1.0e0, 1.0e6]", "C_r = [1.0e-2, 1.0e4]", ""])
+    path.write_text(head + geometry)
+    return path
