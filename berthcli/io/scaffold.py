@@ -183,14 +183,19 @@ def _defaults(name: str, comment: str, rows: tuple, default: str = _DEFAULT) -> 
 
 
 def _geometry_mjcf(mjcf_value: str, mjcf_name: str, names: Mapping[str, str],
-                   defaults: Mapping[str, str], ee_source: str | None) -> Section:
+                   defaults: Mapping[str, str], ee_source: str | None,
+                   body: str | None) -> Section:
     s = Section("geometry", f"read from the multibody model {mjcf_name}")
     s.add("mjcf", mjcf_value, "the --mjcf given to berth init")
     for key, _ in MJCF_NAMES:
         kind = "site" if key.endswith("_site") else "geom" if key.startswith("pad") else "body"
         given = "given to berth init" if names[key] != defaults[key] else "the reader's default"
         s.add(key, names[key], f"the MJCF {kind} ({given}){_NAME_NOTES.get(key, '')}")
-    s.add("ee_point", "com", _ee_comment(ee_source))
+    if body is not None:
+        s.add("ee_point", body, "the body whose centre of mass the trace's ee channels record "
+              "(its meta)")
+    else:
+        s.add("ee_point", "com", _ee_comment(ee_source))
     return s
 
 
@@ -204,11 +209,16 @@ def _ee_comment(ee_source: str | None) -> str:
         f"{base}; or [x, y, z] m, a point rigid with the gripper"
 
 
-def _geometry_explicit(ee_source: str | None) -> tuple[Section, Section]:
+def _geometry_explicit(ee_source: str | None,
+                       body: str | None) -> tuple[Section, Section]:
     s = Section("geometry", "explicit values, m and kg m^2 at the grasp pose, world axes")
     for key, what in _EXPLICIT:
         s.fill_in(key, f"[x, y, z], {what}")
-    s.add("ee_point", "com", _ee_comment(ee_source))
+    if body is not None:
+        s.fill_in("ee_point", f"[x, y, z] m: the trace's ee channels record the centre of mass of "
+                  f"body {body} (its meta), from the end-effector's centre of mass")
+    else:
+        s.add("ee_point", "com", _ee_comment(ee_source))
     jaws = Section("geometry.jaws", "the free-running clamps' jaws (docs/formats.md)")
     for key, what in _JAWS:
         jaws.fill_in(key, f"[x, y, z], {what}" if "_" in key and key[-2:] in CLAMPS else what)
@@ -233,6 +243,14 @@ def _extended(matrix: bool) -> tuple[Section, Section]:
     bounds = _defaults("extended.bounds", "[lower, upper] per group", _BOUNDS_GRASP)
     bounds.rows[:0] = arm.rows
     return s, bounds
+
+
+def _recorded_body(trace: Trace) -> str | None:
+    """The body whose centre of mass the trace's ee channels record, when its meta names one
+    (a multibody model of berth's that records other than the whole end-effector's)."""
+    model = trace.meta.get("multibody_model")
+    point = model.get("ee_point") if isinstance(model, dict) else None
+    return point if isinstance(point, str) and point != "subtree_com" else None
 
 
 def _ee_source(trace: Trace) -> str | None:
@@ -296,9 +314,10 @@ def draft(trace: Trace, out: Path, mjcf: Path | None = None, bundled: bool = Fal
                  _defaults("calibration", "the PSO, docs/validation.md", _CALIBRATION)]
     if geometry is not None:
         value = "bundled" if bundled else relative_to(mjcf, out)
-        sections.append(_geometry_mjcf(value, mjcf_name, names, defaults, _ee_source(trace)))
+        sections.append(_geometry_mjcf(value, mjcf_name, names, defaults, _ee_source(trace),
+                                       _recorded_body(trace)))
     else:
-        sections += list(_geometry_explicit(_ee_source(trace)))
+        sections += list(_geometry_explicit(_ee_source(trace), _recorded_body(trace)))
     sections += list(_extended(matrix))
     missing = tuple(f"[{s.name}] {k}" if s.name else k for s in [root, *sections]
                     for k, v, _ in s.rows if v == PLACEHOLDER)

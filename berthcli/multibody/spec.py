@@ -80,13 +80,26 @@ class ModelSpec:
         return self.name or Path(self.mjcf).stem
 
     def describe(self) -> dict[str, Any]:
-        """The spec as plain JSON types (the trace meta)."""
+        """The spec as plain JSON types (the trace meta); the MJCF by its package name when it
+        ships with berth, so that a trace does not record the machine's paths."""
         out = {}
         for f in fields(self):
             value = getattr(self, f.name)
-            out[f.name] = (str(value) if isinstance(value, Path)
+            out[f.name] = (_shown(value) if isinstance(value, Path)
                            else list(value) if isinstance(value, tuple) else value)
         return out
+
+
+def _shown(path: Path) -> str:
+    """``berthcli/multibody/foreign.xml`` for a file of the package, else as
+    :func:`berthcli.io.config.display_path` writes paths into metadata."""
+    from berthcli.io.config import display_path
+
+    package = Path(__file__).resolve().parents[1]
+    try:
+        return str(Path(package.name) / Path(path).resolve().relative_to(package))
+    except ValueError:
+        return display_path(path)
 
 
 BUNDLED = ModelSpec(

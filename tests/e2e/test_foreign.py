@@ -97,6 +97,12 @@ def test_first_sample_pen_rates_are_the_relative_normal_velocity(name):
     assert trace.meta["multibody_model"]["ee_point"] == "hand"
     assert trace.meta["source"] == "berthcli/multibody/foreign.xml"
     assert trace.meta["multibody_model"]["mjcf_sha256"] == sha256_file(FOREIGN.mjcf)
+    assert trace.meta["multibody_model"]["mjcf"] == "berthcli/multibody/foreign.xml"
+    # the bodies' angular velocities: the client turns at t0 in case C, the others do not
+    spin = trace.angular_velocities()[0]
+    np.testing.assert_allclose(spin[3:6], [1.5e-3, -2e-3, 3e-3] if name == "foreign_c" else 0.0,
+                               atol=1e-12)
+    np.testing.assert_allclose(spin[[0, 1, 2, 6, 7, 8]], 0.0, atol=1e-12)
 
 
 def test_clamp_forces_settle_at_the_preload_before_t0():

@@ -125,3 +125,32 @@ def test_bad_input_is_one_line_and_writes_nothing(run_cli, tmp_path, monkeypatch
     data = tomllib.loads((tmp_path / "mb_1mms_long.toml").read_text())
     assert data["geometry"]["chaser_body"] == "servicer"
     assert data["geometry"]["mjcf"] == "renamed.xml"
+
+
+def test_init_on_a_foreign_trace_marks_the_recorded_point_and_validates_once_filled(
+        run_cli, tmp_path):
+    """The foreign model's trace records the hand's centre of mass (its meta says so): without
+    the MJCF, init marks ee_point to fill in, naming the body; filled with configs/foreign.toml's
+    numbers (the arm's diagonal as its start) the scenario validates, and it reads the point."""
+    trace = ROOT / "reference_data" / "foreign_a_long.csv"
+    foreign = tomllib.loads((ROOT / "configs" / "foreign.toml").read_text())
+    out = tmp_path / "F.toml"
+    res = run_cli("init", trace, "--out", out, "--json")
+    assert res.code == 0, res.err
+    assert "[geometry] ee_point" in json.loads(res.out)["placeholders"]
+    text = out.read_text()
+    assert "record the centre of mass of body hand (its meta)" in text
+    g, jaws, arm = foreign["geometry"], foreign["geometry"]["jaws"], foreign["extended"]
+    values = {k: g[k] for k in ("inertia_chaser", "inertia_target", "inertia_ee", "b1", "a3",
+                                "r3", "r2", "ee_point")}
+    values |= {k: v for k, v in jaws.items()}
+    values |= {k: foreign["contact"][k] for k in CONTACT}
+    k0, c0 = np.diag(arm["K0"]), np.diag(arm["C0"])
+    values |= {"K_t": k0[:3].tolist(), "K_r": k0[3:].tolist(), "C_t": c0[:3].tolist(),
+               "C_r": c0[3:].tolist()}
+    out.write_text(fill(text, {k: json.dumps(v) for k, v in values.items()}))
+    res = run_cli("validate", trace, "--scenario", out, "--solvers", "kernel", "--repeats", "1")
+    assert res.code == 0, res.err
+    from berthcli.io.config import load_scenario
+
+    assert load_scenario(out).geometry.ee_point == tuple(g["ee_point"])
