@@ -91,15 +91,12 @@ class ModelSpec:
 
 
 def _shown(path: Path) -> str:
-    """``berthcli/multibody/foreign.xml`` for a file of the package, else as
-    :func:`berthcli.io.config.display_path` writes paths into metadata."""
-    from berthcli.io.config import display_path
-
+    """``berthcli/multibody/foreign.xml`` for a file of the package, else the path as given."""
     package = Path(__file__).resolve().parents[1]
     try:
         return str(Path(package.name) / Path(path).resolve().relative_to(package))
     except ValueError:
-        return display_path(path)
+        return str(path)
 
 
 BUNDLED = ModelSpec(
