@@ -404,14 +404,17 @@ def next_mode(mode, y, p, n_total, n_diff, v0x, v0y, v0z):
 
 
 def stiffest_rate(p: np.ndarray) -> tuple[str, float]:
-    """The fastest rate (1/s) of the arm's modes on the end-effector alone: C_t/m3,
-    sqrt(K_t/m3), C_r/I3, sqrt(K_r/I3) per axis (what bounds an explicit method's step)."""
+    """The fastest rate (1/s) of the arm's and the grasp's modes on the end-effector alone:
+    C_t/m3, sqrt(K_t/m3), C_r/I3, sqrt(K_r/I3), C_g/I3, sqrt(K_g/I3) per axis (what bounds an
+    explicit method's step)."""
     rates = []
     for a, axis in enumerate("xyz"):
         rates.append((f"C_t,{axis}/m3", p[CT + a] / p[M3]))
         rates.append((f"sqrt(K_t,{axis}/m3)", np.sqrt(max(p[KT + a], 0.0) / p[M3])))
         rates.append((f"C_r,{axis}/I3", p[CR + a] / p[I3 + a]))
         rates.append((f"sqrt(K_r,{axis}/I3)", np.sqrt(max(p[KR + a], 0.0) / p[I3 + a])))
+        rates.append((f"C_g,{axis}/I3", p[CG + a] / p[I3 + a]))
+        rates.append((f"sqrt(K_g,{axis}/I3)", np.sqrt(max(p[KG + a], 0.0) / p[I3 + a])))
     name, rate = max(rates, key=lambda r: r[1])
     return name, float(rate)
 

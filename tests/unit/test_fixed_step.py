@@ -71,3 +71,24 @@ def test_whole_steps_are_the_one_step_function_and_a_remainder_is_a_short_last_s
         np.testing.assert_array_equal(y[i], state)
     scheme.advance(state, k1, p, aux, mode, (t[3] - t[0]) - 2e-3, 10, work)
     np.testing.assert_array_equal(y[3], state)
+
+
+def test_a_diverged_fixed_run_names_the_rate_its_substep_is_beyond():
+    """The foreign stand-in damps the grasp's rotation hard (C_g ~ 8e4 N m s/rad on an
+    end-effector of 0.04-0.15 kg m^2, fine for the adaptive kernel): at 1 kHz and 10 RK4
+    substeps the step is far beyond that rate's stability limit, and the failure says which
+    rate, and by how much, instead of only that the run diverged."""
+    import re
+
+    from berthcli.errors import ComputationError
+    from berthcli.integrate.solvers import solve
+
+    prob = api.free_running(trace=ROOT / "reference_data/foreign_b_long.csv",
+                            scenario=ROOT / "configs/foreign.toml",
+                            params=ROOT / "configs/calibrated_foreign.toml",
+                            model="extended").setup.problem
+    name, rate = jm.stiffest_rate(prob.p)
+    assert name.startswith("C_g,") and rate * 1e-4 > 2.8
+    with pytest.raises(ComputationError, match=re.escape(name) + r" = \S+ 1/s, is \S+ \(RK4 "
+                       r"is stable below about 2\.8\): more --substeps"):
+        solve(prob, "fixed")
