@@ -27,6 +27,8 @@ under the preload (both jaws have the same actuator, F_pre = tau / l the same):
   force, X_n follows the pads' friction difference. Conversely a turn of jaw j moves its
   contact point by u_j s_j along y, z: half of it moves the pair's contact point (the sliding
   velocity), the difference across w turns the grasp;
+- about the clamp normal the grasp's torque is limited by the pads' torsional friction, mu_t N
+  (``TORSION``, ``[friction] torsion``; :func:`grasp_torque`);
 - jaw equation: (I_h / l^2) s_j'' + m gamma_j . (a3 + al3 x c_j) + (I_c / l) a_j . al3
   = F_pre,j - F_j h_j'(s_j) - (c_h / l^2) s_j' + u_j . f_j, with I_h the jaw's inertia about its
   hinge, c_j its centre of mass from the end-effector's;
