@@ -202,14 +202,12 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
         rates = start_rates or (0.0, 0.0)
         # s_j' = (rate_j - e_j v_rel) / h_j'(s_j): the pad's normal rate relative to the bar,
         # v_rel = (u3 + w3 x r3 - u2 - w2 x r2)_x = u3_x + c; the trace's ee velocity is
-        # u3 + sum_j G_j s_j' (G_j = m_j gamma_j / m3) for the whole centre of mass
+        # u3 + sum_j G_j s_j' (jaws.com_weights) for the whole centre of mass
         c = (np.cross(state[33:36], p[jm.ext.R3 : jm.ext.R3 + 3])[0] - u[3]
              - np.cross(state[30:33], p[jm.ext.R2 : jm.ext.R2 + 3])[0])
         closing = [p[jm.JAW[jj] + jm.E] for jj in range(2)]
         ratio = [jm.pad_closing(p, jj, state[jm.S + jj])[1] for jj in range(2)]
-        weight = [np.zeros(3) if rigid else
-                  p[jm.JAW[jj] + jm.MASS] * p[jm.JAW[jj] + jm.GAMMA:jm.JAW[jj] + jm.GAMMA + 3]
-                  / p[jm.ext.M3] for jj in range(2)]
+        weight = np.zeros((2, 3)) if rigid else jm.com_weights(p)
         beta = sum(weight[jj][0] * closing[jj] / ratio[jj] for jj in range(2))
         u[6] = (u[6] - sum(weight[jj][0] * (rates[jj] - closing[jj] * c) / ratio[jj]
                            for jj in range(2))) / (1.0 - beta)

@@ -136,7 +136,7 @@ class Jaw:
         if not np.linalg.norm(a) > 0.0:
             return "its hinge axis is zero"
         reach = float(np.linalg.norm(self.arm)) + self.pad_radius
-        if not reach > 0.0 or abs(np.cross(a / np.linalg.norm(a), self.arm)[0]) <= 1e-6 * reach:
+        if not reach > 0.0 or abs(self.lever) <= 1e-6 * reach:
             return ("turning it does not move its pad along x, the clamp normal (a hinge axis "
                     "along x, or the pad's centre on the hinge axis)")
         if self.lever < 0.0:

@@ -452,14 +452,18 @@ def stiffest_rate(p: np.ndarray) -> tuple[str, float]:
     return max(rates, key=lambda r: r[1])
 
 
+def com_weights(p: np.ndarray) -> np.ndarray:
+    """G_j = m_j gamma_j / m3 (2 x 3): how far the whole end-effector's centre of mass moves
+    per unit pad closing s_j."""
+    return np.array([p[j + MASS] * p[j + GAMMA : j + GAMMA + 3] / p[ext.M3] for j in JAW])
+
+
 def ee_com_shift(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Shift of the whole end-effector's centre of mass (and its rate) from the moving jaws,
-    sum_j m_j gamma_j s_j / m3 (x y z), of a state or the rows of states ``y``."""
+    sum_j G_j s_j (:func:`com_weights`, x y z), of a state or the rows of states ``y``."""
     shift = np.zeros(y.shape[:-1] + (3,))
     rate = np.zeros(y.shape[:-1] + (3,))
-    for jj in range(2):
-        j = JAW[jj]
-        g = p[j + MASS] * p[j + GAMMA : j + GAMMA + 3] / p[ext.M3]
+    for jj, g in enumerate(com_weights(p)):
         shift += y[..., S + jj, None] * g
         rate += y[..., SD + jj, None] * g
     return shift, rate
