@@ -1008,10 +1008,10 @@ def propagate_orbit(
 
     import numpy as np
 
-    from berthcli import orbital
+    from berthcli.mission import orbits, relative_motion
 
-    choices = {"--model": (model, orbital.MODELS), "--body": (body, tuple(orbital.BODIES)),
-               "--frame": (frame, orbital.FRAMES)}
+    choices = {"--model": (model, relative_motion.MODELS), "--body": (body, tuple(orbits.BODIES)),
+               "--frame": (frame, orbits.FRAMES)}
     for option, (value, allowed) in choices.items():
         _choice(option, value, allowed)
     for option, value in (("--a", a), ("--e", e), ("--theta0", theta0), ("--mu", mu)):
@@ -1021,24 +1021,25 @@ def propagate_orbit(
         raise BerthError(f"--e: must satisfy 0 <= e < 1 (a closed orbit), got {e:g}")
     if mu is not None and not mu > 0:
         raise BerthError(f"--mu: must be > 0 m^3/s^2, got {mu:g}")
-    if not a <= orbital.MAX_SEMI_MAJOR_AXIS:
-        raise BerthError(f"--a: must be <= {orbital.MAX_SEMI_MAJOR_AXIS / 1e3:g} km, got "
+    if not a <= orbits.MAX_SEMI_MAJOR_AXIS:
+        raise BerthError(f"--a: must be <= {orbits.MAX_SEMI_MAJOR_AXIS / 1e3:g} km, got "
                          f"{a / 1e3:g}")
-    central = orbital.get_body(body, mu=mu)
+    central = orbits.get_body(body, mu=mu)
     if not a * (1.0 - e) > central.radius:
         raise BerthError(
             f"--a: periapsis a(1-e) = {a * (1.0 - e) / 1e3:g} km is not above the "
             f"{central.name}'s radius {central.radius / 1e3:g} km"
         )
-    orbit = orbital.Orbit(a, e, theta0, central)
+    orbit = orbits.Orbit(a, e, theta0, central)
     if model == "two-body" and len(times):
         far = max(times, key=abs)
-        why = orbital.two_body_span_problem(orbit, far)
+        why = relative_motion.two_body_span_problem(orbit, far)
         if why is not None:
             raise BerthError(f"--times: {why}")
     with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", orbital.EccentricityWarning)
-        states = orbital.propagate(model, orbit, list(state), list(times), t0=0.0, frame=frame)
+        warnings.simplefilter("always", relative_motion.EccentricityWarning)
+        states = relative_motion.propagate(model, orbit, list(state), list(times), t0=0.0,
+                                           frame=frame)
     if not np.isfinite(states).all():
         i = int(np.argmax(~np.isfinite(states).all(axis=1)))
         raise ComputationError(f"orbit propagate: the state at t = {times[i]:g} s is not finite "

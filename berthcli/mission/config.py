@@ -7,7 +7,7 @@ Relative paths (the LPM ``scenario``) resolve against the mission file's folder.
 Frames and axes
 ---------------
 Orbital quantities (``[approach]`` positions, ``[departure] dv``) are in the target's LVLH frame
-(:mod:`berthcli.orbital`: x = V-bar, y = -H, z = R-bar towards the centre). Contact-side
+(:mod:`berthcli.mission.orbits`: x = V-bar, y = -H, z = R-bar towards the centre). Contact-side
 geometry (``[geometry]``, ``[arm] capture_velocity``, ``[berthing]``, ``[unberthing]``) is in the
 LPM's body axes (docs/models.md: x the clamp normal, y, z tangential), with y the approach axis from
 the chaser towards the target. Both spacecraft are assumed to hold an LVLH-pointing attitude,
@@ -24,10 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from berthcli import orbital
 from berthcli.errors import BerthError, is_file, show
 from berthcli.io.config import Scenario, find_config, load_scenario
 from berthcli.io.tomlcheck import Table, read_toml
+from berthcli.mission.orbits import BODIES, FRAMES, MAX_SEMI_MAJOR_AXIS, Body, Orbit, get_body
+from berthcli.mission.relative_motion import MODELS, two_body_span_problem
 
 BODY_TO_LVLH = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 """Rotation taking LPM body-axis components to LVLH components (a proper rotation, det = +1)."""
@@ -42,7 +43,7 @@ MAX_PHASE_SAMPLES = 1_000_000  # output samples of one phase (a too fine output_
 class OrbitSettings:
     """Target orbit and relative-motion models of the orbital phases."""
 
-    body: orbital.Body
+    body: Body
     a: float  # m
     e: float
     theta0: float  # rad, true anomaly at t = 0
@@ -50,8 +51,8 @@ class OrbitSettings:
     truth: str  # dynamics the spacecraft follow between burns: "hcw" | "ya" | "two-body"
     frame: str  # output frame: "lvlh" | "hill"
 
-    def orbit(self) -> orbital.Orbit:
-        return orbital.Orbit(self.a, self.e, self.theta0, self.body)
+    def orbit(self) -> Orbit:
+        return Orbit(self.a, self.e, self.theta0, self.body)
 
 
 @dataclass(frozen=True)
@@ -204,9 +205,9 @@ def _check_samples(t: Table, span: float, dt: float, over: str, key: str = "outp
 
 def _check_two_body(t: Table, orbit: OrbitSettings, span: float, over: str, key: str) -> None:
     """Refuse a phase the two-body truth could not propagate within its bound (the work grows
-    with the orbits flown, :data:`berthcli.orbital.MAX_TWO_BODY_ORBITS`)."""
+    with the orbits flown, :data:`berthcli.mission.relative_motion.MAX_TWO_BODY_ORBITS`)."""
     if orbit.truth == "two-body":
-        why = orbital.two_body_span_problem(orbit.orbit(), span)
+        why = two_body_span_problem(orbit.orbit(), span)
         if why is not None:
             raise t.fail(key, f"{over}: {why}")
 
@@ -237,14 +238,14 @@ def load_mission(path: Path | str) -> MissionConfig:
 
     # [orbit]
     o = root.table("orbit")
-    body_name = o.str("body", choices=tuple(orbital.BODIES))
+    body_name = o.str("body", choices=tuple(BODIES))
     mu = o.float("mu", None, gt=0.0)
-    body = orbital.get_body(body_name, mu=mu)
+    body = get_body(body_name, mu=mu)
     if o.has("a") == o.has("altitude"):
         raise o.fail("a", "give exactly one of a (semi-major axis, m) and altitude (m above the "
                           f"{body.name}'s radius)")
-    a = (o.float("a", gt=0.0, le=orbital.MAX_SEMI_MAJOR_AXIS) if o.has("a")
-         else body.radius + o.float("altitude", gt=0.0, le=orbital.MAX_SEMI_MAJOR_AXIS))
+    a = (o.float("a", gt=0.0, le=MAX_SEMI_MAJOR_AXIS) if o.has("a")
+         else body.radius + o.float("altitude", gt=0.0, le=MAX_SEMI_MAJOR_AXIS))
     e = o.float("e", 0.0, ge=0.0, lt=1.0)
     if not a * (1.0 - e) > body.radius:
         key = "a" if o.has("a") else "altitude"
@@ -253,8 +254,8 @@ def load_mission(path: Path | str) -> MissionConfig:
     model = o.str("model", choices=("hcw", "ya"))
     orbit = OrbitSettings(
         body=body, a=a, e=e, theta0=o.float("theta0", 0.0), model=model,
-        truth=o.str("truth", model, choices=orbital.MODELS),
-        frame=o.str("frame", "lvlh", choices=orbital.FRAMES),
+        truth=o.str("truth", model, choices=MODELS),
+        frame=o.str("frame", "lvlh", choices=FRAMES),
     )  # fmt: skip
     o.done()
 

@@ -1,4 +1,4 @@
-"""Numerics of the mission phases that :mod:`berthcli.orbital` and the LPM core do not cover.
+"""Numerics of the mission phases that :mod:`berthcli.mission.orbits` and the LPM core do not cover.
 
 Pure functions and small value classes over arrays; no I/O. SI units.
 
@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from berthcli import orbital
 from berthcli.errors import ComputationError
+from berthcli.mission.orbits import HILL_TO_LVLH, Orbit, lvlh_to_hill
 
 Array = NDArray[np.float64]
 
@@ -154,13 +154,13 @@ class Hold:
 
     ``ya``: the scaled position rho(theta) r is frozen (r~' = 0), i.e. r(t) = C / rho(theta(t))
     with C = rho(theta_s) r_s. On V-bar this is the exact natural hold point of the
-    Tschauner-Hempel equations (:func:`berthcli.orbital.hold_velocity`, whose velocity
+    Tschauner-Hempel equations (:func:`berthcli.mission.guidance.hold_velocity`, whose velocity
     k^2 e sin(theta) rho r it reproduces); elsewhere it is forced motion whose small
     station-keeping thrust is taken as ideal. ``hcw`` (or e = 0): a fixed point of the frame.
     """
 
     model: str
-    orbit: orbital.Orbit
+    orbit: Orbit
     t_s: float
     r_s: Array
 
@@ -349,7 +349,7 @@ class _ForcedModes:
 # --------------------------------------------------------------------------------------------
 # Linearised orbital relative acceleration (what the contact-side phases neglect)
 # --------------------------------------------------------------------------------------------
-def relative_acceleration(model: str, orbit: orbital.Orbit, t: ArrayLike,
+def relative_acceleration(model: str, orbit: Orbit, t: ArrayLike,
                           states: ArrayLike) -> Array:
     """Relative acceleration (n, 3), LVLH, of linearised relative motion at states (n, 6) (LVLH).
 
@@ -363,7 +363,7 @@ def relative_acceleration(model: str, orbit: orbital.Orbit, t: ArrayLike,
     ``hcw``: w = n, w' = 0, m = n^2 (x'' = 3 n^2 x + 2 n y', y'' = -2 n x', z'' = -n^2 z).
     """
     ts = np.atleast_1d(np.asarray(t, dtype=float))
-    x = orbital.lvlh_to_hill(np.atleast_2d(np.asarray(states, dtype=float)))
+    x = lvlh_to_hill(np.atleast_2d(np.asarray(states, dtype=float)))
     if model == "hcw":
         w = np.full(ts.shape, orbit.n)
         wd = np.zeros(ts.shape)
@@ -379,4 +379,4 @@ def relative_acceleration(model: str, orbit: orbital.Orbit, t: ArrayLike,
     a[:, 0] = 2 * w * x[:, 4] + wd * x[:, 1] + w**2 * x[:, 0] + 2 * m * x[:, 0]
     a[:, 1] = -2 * w * x[:, 3] - wd * x[:, 0] + w**2 * x[:, 1] - m * x[:, 1]
     a[:, 2] = -m * x[:, 2]
-    return a @ orbital.HILL_TO_LVLH.T
+    return a @ HILL_TO_LVLH.T

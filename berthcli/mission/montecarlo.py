@@ -8,7 +8,7 @@ and outcome do not depend on the number of workers or the order they finish in. 
 - the chaser's initial position and velocity at the first hold point (LVLH, per axis);
 - every approach burn executed with a magnitude error (relative) and a pointing error (a
   rotation about a random axis normal to the burn): ``actuator`` of
-  :func:`berthcli.orbital.plan_approach`, whose re-targeting burns correct what they can;
+  :func:`berthcli.mission.guidance.plan_approach`, whose re-targeting burns correct what they can;
 - the end-effector's velocity relative to the target at first contact (body axes), the arm's
   capture tracking error.
 

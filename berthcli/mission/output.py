@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from berthcli import orbital
+from berthcli.mission.orbits import HILL_TO_LVLH, convert_frame
 from berthcli.mission.timeline import (
     BODIES,
     DISTANCE_DEFINITION,
@@ -38,13 +38,13 @@ def _frame_states(x: np.ndarray, frame: str) -> np.ndarray:
         return x
     out = np.empty_like(x)
     for i in range(3):
-        out[:, 6 * i:6 * i + 6] = orbital.convert_frame(x[:, 6 * i:6 * i + 6], "lvlh", frame)
+        out[:, 6 * i:6 * i + 6] = convert_frame(x[:, 6 * i:6 * i + 6], "lvlh", frame)
     return out
 
 
 def _frame_vector(v: np.ndarray, frame: str) -> np.ndarray:
     """A 3-vector from LVLH into the output frame."""
-    return np.asarray(v) if frame == "lvlh" else orbital.HILL_TO_LVLH.T @ np.asarray(v)
+    return np.asarray(v) if frame == "lvlh" else HILL_TO_LVLH.T @ np.asarray(v)
 
 
 def _state_dict(x: np.ndarray) -> dict[str, list[float]]:

@@ -6,8 +6,8 @@ Sections 2-3) in contact, then berthing and unberthing. Phases, in order:
 
 ``approach``
     The chaser flies from a V-bar hold point (~100 m) through the hold points of
-    :func:`berthcli.orbital.plan_approach` (two-impulse transfers with re-targeting; HCW on a
-    circular orbit, Yamanaka-Ankersen on an elliptical one; the true motion between burns from
+    :func:`berthcli.mission.guidance.plan_approach` (two-impulse transfers with re-targeting; HCW
+    on a circular orbit, Yamanaka-Ankersen on an elliptical one; the true motion between burns from
     ``[orbit] truth``). The target sits at the LVLH origin (the frame is its orbit's). Ends when
     the ee-grapple distance falls below eps; the crossing is located by root finding (Brent) on
     the propagated trajectory between output samples, so the switch is at the crossing itself.
@@ -61,7 +61,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from berthcli import orbital
 from berthcli.errors import BerthError, ComputationError
 from berthcli.mission.config import BODY_TO_LVLH, MAX_PHASE_SAMPLES, MissionConfig
 from berthcli.mission.dynamics import (
@@ -72,6 +71,13 @@ from berthcli.mission.dynamics import (
     integrate_forced,
     move_duration,
     relative_acceleration,
+)
+from berthcli.mission.guidance import hold_velocity, plan_approach
+from berthcli.mission.orbits import Orbit
+from berthcli.mission.relative_motion import (
+    EccentricityWarning,
+    make_propagator,
+    propagate_impulsive,
 )
 
 Array = NDArray[np.float64]
@@ -210,7 +216,7 @@ def _grid(t0: float, t1: float, dt: float, where: str) -> Array:
 class Dispersion:
     """Errors a Monte Carlo run injects (:mod:`berthcli.mission.montecarlo`): the chaser's
     initial velocity error (LVLH, m/s) and the burns' execution (``actuator(dv) -> executed``,
-    :func:`berthcli.orbital.plan_approach`)."""
+    :func:`berthcli.mission.guidance.plan_approach`)."""
 
     start_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     actuator: Callable[[Array], Array] | None = None
@@ -225,11 +231,12 @@ def run_mission(cfg: MissionConfig, log: Callable[[str], None] | None = None,
     """
     say = log or (lambda _msg: None)
     with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", orbital.EccentricityWarning)
+        warnings.simplefilter("always", EccentricityWarning)
         result = _run(cfg, say, dispersion or Dispersion())
     seen: list[str] = []
     for w in caught:
-        if issubclass(w.category, orbital.EccentricityWarning) and str(w.message) not in seen:
+        warned = issubclass(w.category, EccentricityWarning)
+        if warned and str(w.message) not in seen:
             seen.append(str(w.message))
     result.warnings = seen
     return result
@@ -262,17 +269,17 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
     start = time.perf_counter()
     ap = cfg.approach
     model, truth = cfg.orbit.model, cfg.orbit.truth
-    x0 = np.concatenate([ap.start, orbital.hold_velocity(model, orbit, 0.0, ap.start)
+    x0 = np.concatenate([ap.start, hold_velocity(model, orbit, 0.0, ap.start)
                          + np.asarray(dispersion.start_velocity)])
     try:
-        plan = orbital.plan_approach(
+        plan = plan_approach(
             model, orbit, x0, ap.waypoints, t0=0.0, leg_times=ap.leg_times,
             hold_times=ap.hold_times, corrections=ap.corrections, frame="lvlh", truth=truth,
             sample_dt=ap.sample_dt, actuator=dispersion.actuator,
         )  # fmt: skip
     except BerthError as exc:  # e.g. a leg too short for a transfer: name the file's section
         raise BerthError(f"{cfg.path}: [approach]: {exc}") from None
-    prop = orbital.make_propagator(truth, orbit, "lvlh")
+    prop = make_propagator(truth, orbit, "lvlh")
     eps = geo.epsilon
     d_plan = np.linalg.norm(plan.states[:, :3] + s_l - g_l, axis=1)
     inside = np.nonzero(d_plan < eps)[0]
@@ -444,7 +451,7 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
         return _assemble(ch, targets, ee)
 
     # propagate in chunks until the safe distance is passed (or max_time)
-    G = orbital.propagate_impulsive(prop, G0, t_r, [(t_burn, dep.dv)], grid[:1])
+    G = propagate_impulsive(prop, G0, t_r, [(t_burn, dep.dv)], grid[:1])
     tgt = x_r[None, 6:12].copy()
     x_dep = depart_states(grid[:1], G, tgt)
     if t_burn > t_r:
@@ -455,7 +462,7 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
         i0 = G.shape[0]
         ts = grid[i0:i0 + chunk]
         burns_left = [(t_burn, dep.dv)] if t_burn > grid[i0 - 1] else []
-        Gn = orbital.propagate_impulsive(prop, G[-1], float(grid[i0 - 1]), burns_left, ts)
+        Gn = propagate_impulsive(prop, G[-1], float(grid[i0 - 1]), burns_left, ts)
         tn = prop(tgt[-1], float(grid[i0 - 1]), ts)
         G, tgt = np.vstack([G, Gn]), np.vstack([tgt, tn])
         xn = depart_states(ts, Gn, tn)
@@ -566,7 +573,7 @@ def _arm_force(y: Array, p: Array, setpoint: SetPoint, t: Array) -> Array:
     return f
 
 
-def _neglected(cfg: MissionConfig, orbit: orbital.Orbit, seg: Segment,
+def _neglected(cfg: MissionConfig, orbit: Orbit, seg: Segment,
                masses: tuple[float, float, float]) -> dict[str, float]:
     """What the contact-side phase leaves out: the linearised orbital relative accelerations
     (HCW / Tschauner-Hempel) of its bodies along the computed trajectory.

@@ -12,7 +12,6 @@ import pytest
 import tomli_w
 from conftest import assert_user_error
 
-from berthcli import orbital
 from berthcli.errors import ComputationError
 from berthcli.integrate.solvers import Problem, solve
 from berthcli.io.atomic import write_manifest
@@ -21,10 +20,13 @@ from berthcli.mission import (
     BODY_TO_LVLH,
     PHASES,
     distances,
+    guidance,
     load_mission,
     momentum,
+    orbits,
     run_mission,
 )
+from berthcli.mission import relative_motion as motion
 from berthcli.mission.dynamics import (
     Hold,
     Quintic,
@@ -151,12 +153,12 @@ def test_switch_to_arm_phase_within_one_step_of_the_eps_crossing(missions, name)
     assert np.all(d_app[:-1] >= eps) and app.t[-1] == event.t
     # independent: re-fly the recorded burns from the start on a fine grid around the event
     orbit = cfg.orbit.orbit()
-    prop = orbital.make_propagator(cfg.orbit.truth, orbit, "lvlh")
+    prop = motion.make_propagator(cfg.orbit.truth, orbit, "lvlh")
     x0 = r.events[0].state[:6]
     burns = [(b.t, b.dv) for b in r.burns if b.phase == "approach"]
     fine_dt = 0.01
     fine = event.t + np.arange(-cfg.approach.sample_dt, cfg.approach.sample_dt, fine_dt)
-    chaser = orbital.propagate_impulsive(prop, x0, 0.0, burns, fine)
+    chaser = motion.propagate_impulsive(prop, x0, 0.0, burns, fine)
     s = BODY_TO_LVLH @ np.asarray(cfg.geometry.ee_stowed)
     g = BODY_TO_LVLH @ np.asarray(cfg.geometry.grapple_point)
     d = np.linalg.norm(chaser[:, :3] + s - g, axis=1)
@@ -239,13 +241,13 @@ def test_bounded_move_respects_speed_and_acceleration():
 
 
 def test_hold_is_the_ya_natural_hold_on_v_bar():
-    orbit = orbital.Orbit(orbital.R_MOON + 120e3, 0.03, 1.0, orbital.MOON)
+    orbit = orbits.Orbit(orbits.R_MOON + 120e3, 0.03, 1.0, orbits.MOON)
     r_s = np.array([-5.4, 0.0, 0.0])
     hold = Hold("ya", orbit, 300.0, r_s)
     ts = np.array([300.0, 400.0, 800.0])
     r, v, a = hold(ts)
-    np.testing.assert_allclose(v[0], orbital.hold_velocity("ya", orbit, 300.0, r_s), rtol=1e-12)
-    want = orbital.propagate("ya", orbit, np.concatenate([r[0], v[0]]), ts, t0=300.0)
+    np.testing.assert_allclose(v[0], guidance.hold_velocity("ya", orbit, 300.0, r_s), rtol=1e-12)
+    want = motion.propagate("ya", orbit, np.concatenate([r[0], v[0]]), ts, t0=300.0)
     np.testing.assert_allclose(r, want[:, :3], atol=1e-9)
     np.testing.assert_allclose(v, want[:, 3:], atol=1e-12)
     dt = 1e-2
@@ -256,14 +258,14 @@ def test_hold_is_the_ya_natural_hold_on_v_bar():
 
 
 @pytest.mark.parametrize("model,orbit", [
-    ("hcw", orbital.Orbit(orbital.R_EARTH + 400e3)),
-    ("ya", orbital.Orbit(orbital.R_MOON + 120e3, 0.03, 1.0, orbital.MOON)),
-    ("ya", orbital.Orbit(12000e3, 0.3, 0.4)),
+    ("hcw", orbits.Orbit(orbits.R_EARTH + 400e3)),
+    ("ya", orbits.Orbit(orbits.R_MOON + 120e3, 0.03, 1.0, orbits.MOON)),
+    ("ya", orbits.Orbit(12000e3, 0.3, 0.4)),
 ])  # fmt: skip
 def test_relative_acceleration_is_the_linear_models_acceleration(model, orbit):
     x0 = np.array([-5.0, 0.3, 0.4, 0.01, -0.02, 0.005])
     t, dt = 500.0, 0.5
-    xs = orbital.propagate(model, orbit, x0, [t - dt, t, t + dt])
+    xs = motion.propagate(model, orbit, x0, [t - dt, t, t + dt])
     fd = (xs[2, 3:] - xs[0, 3:]) / (2 * dt)
     a = relative_acceleration(model, orbit, t, xs[1])[0]
     np.testing.assert_allclose(a, fd, atol=1e-9 * np.abs(fd).max() + 1e-12, rtol=1e-5)

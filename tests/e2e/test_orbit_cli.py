@@ -1,4 +1,4 @@
-"""``berth orbit propagate``: the command line over berthcli.orbital (paper Section 1)."""
+"""``berth orbit propagate``: the command line over berthcli.mission (paper Section 1)."""
 
 from __future__ import annotations
 
@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 from conftest import assert_user_error
 
-from berthcli import orbital as o
+from berthcli.mission import orbits
+from berthcli.mission import relative_motion as motion
 
-LEO = o.Orbit(6778.137e3, 0.0, 0.3)  # 400 km circular
-E01 = o.Orbit(7500e3, 0.1, 0.5)
-LLO = o.Orbit(o.R_MOON + 100e3, 0.0, 0.0, o.MOON)  # ~100 km low lunar orbit
+LEO = orbits.Orbit(6778.137e3, 0.0, 0.3)  # 400 km circular
+E01 = orbits.Orbit(7500e3, 0.1, 0.5)
+LLO = orbits.Orbit(orbits.R_MOON + 100e3, 0.0, 0.0, orbits.MOON)  # ~100 km low lunar orbit
 
 
 # --------------------------------------------------------------------------------------------
@@ -30,14 +31,14 @@ def test_cli_json_matches_library(run_cli):
     data = json.loads(res.out)
     assert set(data) == {"t", "states"}
     assert data["t"] == [0.0, 600.0, 3600.5]
-    want = o.propagate("ya", o.Orbit(7500e3, 0.1, 0.5), [-100, 20, 30, 0.01, -0.02, 0.03],
-                       data["t"])
+    want = motion.propagate("ya", orbits.Orbit(7500e3, 0.1, 0.5), [-100, 20, 30, 0.01, -0.02, 0.03],
+                            data["t"])
     np.testing.assert_allclose(np.array(data["states"]), want, rtol=1e-12, atol=1e-12)
     assert len(data["states"][0]) == 6
 
 
 def test_cli_hcw_hill_drift_free_and_table(run_cli):
-    n = math.sqrt(o.MU_EARTH / 6778e3**3)
+    n = math.sqrt(orbits.MU_EARTH / 6778e3**3)
     state = f"50,-30,10,0.02,{-2 * n * 50!r},0.01"
     period = 2 * math.pi / n
     res = run_cli("orbit", "propagate", "--model", "hcw", "--a", "6778", "--state", state,
@@ -58,7 +59,7 @@ def test_cli_moon_two_body_and_equals_syntax(run_cli):
                   f"--state={STATE}", "--t", "1000", "--json")
     assert res.code == 0, res.err
     got = json.loads(res.out)["states"][0]
-    want = o.propagate("two-body", LLO, [-100, 0, 0, 0, 0, 0], [1000.0])[0]
+    want = motion.propagate("two-body", LLO, [-100, 0, 0, 0, 0, 0], [1000.0])[0]
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
 
 
@@ -66,9 +67,9 @@ def test_cli_mu_override(run_cli):
     res = run_cli("orbit", "propagate", "--model", "hcw", "--a", "7000", "--mu", "4.0e14",
                   "--state", "0,0,-10,0,0,0", "--t", "500", "--json")
     assert res.code == 0, res.err
-    orbit = o.Orbit(7000e3, body=o.get_body("earth", mu=4.0e14))
+    orbit = orbits.Orbit(7000e3, body=orbits.get_body("earth", mu=4.0e14))
     np.testing.assert_allclose(json.loads(res.out)["states"][0],
-                               o.propagate("hcw", orbit, [0, 0, -10, 0, 0, 0], [500.0])[0])
+                               motion.propagate("hcw", orbit, [0, 0, -10, 0, 0, 0], [500.0])[0])
 
 
 def test_cli_hcw_on_elliptical_orbit_warns_on_stderr(run_cli):

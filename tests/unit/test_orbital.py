@@ -24,19 +24,20 @@ import warnings
 import numpy as np
 import pytest
 
-from berthcli import orbital as o
 from berthcli.errors import BerthError
+from berthcli.mission import guidance, orbits
+from berthcli.mission import relative_motion as motion
 
-LEO = o.Orbit(6778.137e3, 0.0, 0.3)  # 400 km circular
-E01 = o.Orbit(7500e3, 0.1, 0.5)
-E04 = o.Orbit(12000e3, 0.4, 2.0)
-LLO = o.Orbit(o.R_MOON + 100e3, 0.0, 0.0, o.MOON)  # ~100 km low lunar orbit
-MOON_E03 = o.Orbit(2700e3, 0.3, 1.0, o.MOON)
+LEO = orbits.Orbit(6778.137e3, 0.0, 0.3)  # 400 km circular
+E01 = orbits.Orbit(7500e3, 0.1, 0.5)
+E04 = orbits.Orbit(12000e3, 0.4, 2.0)
+LLO = orbits.Orbit(orbits.R_MOON + 100e3, 0.0, 0.0, orbits.MOON)  # ~100 km low lunar orbit
+MOON_E03 = orbits.Orbit(2700e3, 0.3, 1.0, orbits.MOON)
 ORBITS = {"leo": LEO, "e0.1": E01, "e0.4": E04, "llo": LLO, "moon-e0.3": MOON_E03}
 K_POS = 30.0
 
 
-def _state(orbit: o.Orbit, scale: float = 1.0) -> np.ndarray:
+def _state(orbit: orbits.Orbit, scale: float = 1.0) -> np.ndarray:
     """A ~100 m LVLH state with velocities of order n * 100 m (so motion stays ~100 m)."""
     n = orbit.n
     return scale * np.array([-100.0, 20.0, 30.0, 60.0 * n, -20.0 * n, 50.0 * n])
@@ -46,16 +47,16 @@ def _state(orbit: o.Orbit, scale: float = 1.0) -> np.ndarray:
 # bodies, orbits, Kepler
 # --------------------------------------------------------------------------------------------
 def test_body_constants_and_override():
-    assert o.EARTH.mu == pytest.approx(3.986004418e14)
-    assert o.MOON.mu == pytest.approx(4.9028e12, rel=1e-4)
-    assert o.get_body("Moon") == o.MOON
-    custom = o.get_body("earth", mu=3.986e14)
-    assert custom.mu == 3.986e14 and custom.radius == o.R_EARTH
-    assert o.Orbit(7000e3, body=custom).n == pytest.approx(math.sqrt(3.986e14 / 7000e3**3))
+    assert orbits.EARTH.mu == pytest.approx(3.986004418e14)
+    assert orbits.MOON.mu == pytest.approx(4.9028e12, rel=1e-4)
+    assert orbits.get_body("Moon") == orbits.MOON
+    custom = orbits.get_body("earth", mu=3.986e14)
+    assert custom.mu == 3.986e14 and custom.radius == orbits.R_EARTH
+    assert orbits.Orbit(7000e3, body=custom).n == pytest.approx(math.sqrt(3.986e14 / 7000e3**3))
     with pytest.raises(BerthError, match="unknown central body"):
-        o.get_body("mars")
+        orbits.get_body("mars")
     with pytest.raises(BerthError, match="mu"):
-        o.get_body("earth", mu=-1.0)
+        orbits.get_body("earth", mu=-1.0)
 
 
 @pytest.mark.parametrize(
@@ -71,28 +72,28 @@ def test_body_constants_and_override():
 )
 def test_orbit_refuses_bad_elements(kwargs, fragment):
     with pytest.raises(BerthError, match=fragment):
-        o.Orbit(**kwargs)
+        orbits.Orbit(**kwargs)
 
 
 @pytest.mark.parametrize("e", [0.0, 0.1, 0.5, 0.9, 0.99])
 def test_kepler_newton(e):
     m = np.linspace(-20.0, 20.0, 401)
-    ecc = o.solve_kepler(m, e)
+    ecc = orbits.solve_kepler(m, e)
     np.testing.assert_allclose(ecc - e * np.sin(ecc), m, atol=1e-12)
     assert np.all(np.diff(ecc) > 0)  # continuous across revolutions
-    th = o.anomaly_eccentric_to_true(ecc, e)
-    np.testing.assert_allclose(o.anomaly_true_to_mean(th, e), m, atol=1e-10)
+    th = orbits.anomaly_eccentric_to_true(ecc, e)
+    np.testing.assert_allclose(orbits.anomaly_true_to_mean(th, e), m, atol=1e-10)
 
 
 def test_true_anomaly_clock():
-    assert o.true_anomaly(E04, 0.0) == pytest.approx(E04.theta0)
-    assert o.true_anomaly(E04, E04.period) == pytest.approx(E04.theta0 + 2 * math.pi)
-    th = o.true_anomaly(E04, np.linspace(0, E04.period, 200))
+    assert orbits.true_anomaly(E04, 0.0) == pytest.approx(E04.theta0)
+    assert orbits.true_anomaly(E04, E04.period) == pytest.approx(E04.theta0 + 2 * math.pi)
+    th = orbits.true_anomaly(E04, np.linspace(0, E04.period, 200))
     assert np.all(np.diff(th) > 0)
     # d theta/dt = k^2 rho^2 (the relation behind the YA scaling)
     dt = 1e-2
-    rate = (o.true_anomaly(E04, 100 + dt) - o.true_anomaly(E04, 100 - dt)) / (2 * dt)
-    thm = o.true_anomaly(E04, 100.0)
+    rate = (orbits.true_anomaly(E04, 100 + dt) - orbits.true_anomaly(E04, 100 - dt)) / (2 * dt)
+    thm = orbits.true_anomaly(E04, 100.0)
     assert rate == pytest.approx(E04.k2 * E04.rho(thm) ** 2, rel=1e-8)
 
 
@@ -101,29 +102,29 @@ def test_true_anomaly_clock():
 # --------------------------------------------------------------------------------------------
 def test_frame_axes_and_round_trip():
     hill = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])  # R, along-track, H
-    lvlh = o.hill_to_lvlh(hill)
+    lvlh = orbits.hill_to_lvlh(hill)
     # x = V-bar = along-track, y = -H, z = R-bar = towards the centre = -radial
     np.testing.assert_array_equal(lvlh, [2.0, -3.0, -1.0, 5.0, -6.0, -4.0])
-    np.testing.assert_array_equal(o.lvlh_to_hill(lvlh), hill)
+    np.testing.assert_array_equal(orbits.lvlh_to_hill(lvlh), hill)
     rng = np.random.default_rng(0)
     many = rng.normal(size=(50, 6))
-    np.testing.assert_allclose(o.lvlh_to_hill(o.hill_to_lvlh(many)), many, atol=0)
-    np.testing.assert_allclose(o.convert_frame(o.convert_frame(many, "lvlh", "hill"),
-                                               "hill", "lvlh"), many, atol=0)
-    np.testing.assert_array_equal(o.convert_frame(many, "hill", "hill"), many)
-    assert np.linalg.det(o.HILL_TO_LVLH) == pytest.approx(1.0)  # both right-handed
+    np.testing.assert_allclose(orbits.lvlh_to_hill(orbits.hill_to_lvlh(many)), many, atol=0)
+    np.testing.assert_allclose(orbits.convert_frame(orbits.convert_frame(many, "lvlh", "hill"),
+                                                    "hill", "lvlh"), many, atol=0)
+    np.testing.assert_array_equal(orbits.convert_frame(many, "hill", "hill"), many)
+    assert np.linalg.det(orbits.HILL_TO_LVLH) == pytest.approx(1.0)  # both right-handed
     with pytest.raises(BerthError, match="unknown frame"):
-        o.convert_frame(hill, "hill", "eci")
+        orbits.convert_frame(hill, "hill", "eci")
 
 
 @pytest.mark.parametrize("orbit", [LEO, E04], ids=["circular", "e0.4"])
 def test_frames_against_inertial_geometry(orbit):
     """LVLH x along the target's velocity (circular) / its along-track, z towards the centre,
     y opposite to the angular momentum; and the inertial round trip is exact."""
-    r_t, v_t = o.target_inertial(orbit, 123.0)
+    r_t, v_t = motion.target_inertial(orbit, 123.0)
     h = np.cross(r_t, v_t)
     def offset(state):
-        r_c, _ = o.relative_to_inertial(r_t, v_t, state, "lvlh")
+        r_c, _ = motion.relative_to_inertial(r_t, v_t, state, "lvlh")
         return (r_c - r_t) / np.linalg.norm(r_c - r_t)
     along = np.cross(h, r_t) / np.linalg.norm(np.cross(h, r_t))
     np.testing.assert_allclose(offset([1, 0, 0, 0, 0, 0]), along, atol=1e-12)
@@ -132,10 +133,11 @@ def test_frames_against_inertial_geometry(orbit):
     if orbit.e == 0:
         np.testing.assert_allclose(along, v_t / np.linalg.norm(v_t), atol=1e-12)
     x = np.array([-80.0, 5.0, 12.0, 0.03, -0.01, 0.02])
-    r_c, v_c = o.relative_to_inertial(r_t, v_t, x, "lvlh")
-    np.testing.assert_allclose(o.inertial_to_relative(r_t, v_t, r_c, v_c, "lvlh"), x, atol=1e-8)
+    r_c, v_c = motion.relative_to_inertial(r_t, v_t, x, "lvlh")
+    np.testing.assert_allclose(motion.inertial_to_relative(r_t, v_t, r_c, v_c, "lvlh"), x,
+                               atol=1e-8)
     # a point fixed in the rotating frame co-rotates: its inertial velocity is omega x offset
-    r_c, v_c = o.relative_to_inertial(r_t, v_t, [0, 0, -10, 0, 0, 0], "lvlh")
+    r_c, v_c = motion.relative_to_inertial(r_t, v_t, [0, 0, -10, 0, 0, 0], "lvlh")
     omega = h / np.dot(r_t, r_t)
     np.testing.assert_allclose(v_c - v_t, np.cross(omega, r_c - r_t), atol=1e-15)
 
@@ -144,11 +146,11 @@ def test_sign_higher_orbit_drifts_behind():
     """A chaser 10 m above the target (Hill x > 0, LVLH z < 0) at rest drifts backwards."""
     t = [LEO.period / 2]
     for model in ("hcw", "ya", "two-body"):
-        lvlh = o.propagate(model, LEO, [0, 0, -10, 0, 0, 0], t, frame="lvlh")[0]
-        hill = o.propagate(model, LEO, [10, 0, 0, 0, 0, 0], t, frame="hill")[0]
+        lvlh = motion.propagate(model, LEO, [0, 0, -10, 0, 0, 0], t, frame="lvlh")[0]
+        hill = motion.propagate(model, LEO, [10, 0, 0, 0, 0, 0], t, frame="hill")[0]
         assert lvlh[0] < -100  # behind: LVLH x (V-bar) negative, ~ -3 pi * 10 m
         assert hill[1] < -100  # the same in Hill: along-track negative
-        np.testing.assert_allclose(o.hill_to_lvlh(hill), lvlh, atol=1e-6)
+        np.testing.assert_allclose(orbits.hill_to_lvlh(hill), lvlh, atol=1e-6)
 
 
 # --------------------------------------------------------------------------------------------
@@ -162,12 +164,12 @@ def _models_and_orbits():
 @pytest.mark.parametrize("frame", ["hill", "lvlh"])
 def test_stm_identity_composition_determinant(model, orbit, frame):
     T = orbit.period
-    np.testing.assert_allclose(o.stm(model, orbit, 77.0, 77.0, frame), np.eye(6), atol=1e-12)
+    np.testing.assert_allclose(motion.stm(model, orbit, 77.0, 77.0, frame), np.eye(6), atol=1e-12)
     for t0, t1, t2 in [(0.0, 0.3 * T, 0.9 * T), (-0.2 * T, 1.3 * T, 2.7 * T), (0.5 * T, 0.1 * T,
                                                                                 -0.4 * T)]:
-        p10 = o.stm(model, orbit, t1, t0, frame)
-        p21 = o.stm(model, orbit, t2, t1, frame)
-        p20 = o.stm(model, orbit, t2, t0, frame)
+        p10 = motion.stm(model, orbit, t1, t0, frame)
+        p21 = motion.stm(model, orbit, t2, t1, frame)
+        p20 = motion.stm(model, orbit, t2, t0, frame)
         scale = np.abs(p20).max()
         np.testing.assert_allclose(p21 @ p10, p20, atol=1e-10 * scale)
         assert np.linalg.det(p20) == pytest.approx(1.0, abs=1e-8)
@@ -177,7 +179,7 @@ def test_ya_fundamental_inverse_is_exact():
     for e in (0.0, 0.1, 0.5, 0.9):
         for th in (-2.0, 0.0, 0.7, 3.0):
             np.testing.assert_allclose(
-                o.ya_fundamental_inverse(e, th) @ o.ya_fundamental(e, th, 0.0), np.eye(4),
+                motion.ya_fundamental_inverse(e, th) @ motion.ya_fundamental(e, th, 0.0), np.eye(4),
                 atol=1e-13)
 
 
@@ -189,7 +191,7 @@ def test_ya_satisfies_linearised_elliptic_equations(orbit):
     the LVLH <-> Hill signs."""
     mu, t0, dt = orbit.mu, 0.0, 1e-2
     for t in (0.1 * orbit.period, 0.55 * orbit.period, 1.7 * orbit.period):
-        th = float(o.true_anomaly(orbit, t))
+        th = float(orbits.true_anomaly(orbit, t))
         r = float(orbit.radius_at(th))
         w = orbit.h / r**2
         rdot = math.sqrt(mu / orbit.p) * orbit.e * math.sin(th)
@@ -200,44 +202,46 @@ def test_ya_satisfies_linearised_elliptic_equations(orbit):
         A[3, :] = [w**2 + 2 * g, wdot, 0, 0, 2 * w, 0]
         A[4, :] = [-wdot, w**2 - g, 0, -2 * w, 0, 0]
         A[5, :] = [0, 0, -g, 0, 0, 0]
-        dphi = (o.stm("ya", orbit, t + dt, t0, "hill") - o.stm("ya", orbit, t - dt, t0, "hill"))
+        dphi = (motion.stm("ya", orbit, t + dt, t0, "hill")
+                - motion.stm("ya", orbit, t - dt, t0, "hill"))
         dphi /= 2 * dt
-        rhs = A @ o.stm("ya", orbit, t, t0, "hill")
+        rhs = A @ motion.stm("ya", orbit, t, t0, "hill")
         np.testing.assert_allclose(dphi, rhs, atol=1e-7 * np.abs(rhs).max())
 
 
 def test_ya_at_zero_eccentricity_equals_hcw():
-    for orbit in (o.Orbit(6778e3, 0.0, 1.1), o.Orbit(o.R_MOON + 100e3, 0.0, -0.4, o.MOON)):
+    moon = orbits.Orbit(orbits.R_MOON + 100e3, 0.0, -0.4, orbits.MOON)
+    for orbit in (orbits.Orbit(6778e3, 0.0, 1.1), moon):
         for t0, t in [(0.0, 1000.0), (500.0, 2.3 * orbit.period), (100.0, -800.0)]:
-            ya = o.stm("ya", orbit, t, t0, "hill")
-            np.testing.assert_allclose(ya, o.hcw_stm(orbit.n, t - t0),
+            ya = motion.stm("ya", orbit, t, t0, "hill")
+            np.testing.assert_allclose(ya, motion.hcw_stm(orbit.n, t - t0),
                                        atol=1e-9 * np.abs(ya).max())
 
 
 def test_hcw_drift_free_condition_is_periodic():
     n = LEO.n
     x0 = np.array([50.0, -30.0, 10.0, 0.02, -2 * n * 50.0, 0.01])  # Hill, vy0 = -2 n x0
-    after = o.propagate("hcw", LEO, x0, [LEO.period], frame="hill")[0]
+    after = motion.propagate("hcw", LEO, x0, [LEO.period], frame="hill")[0]
     np.testing.assert_allclose(after, x0, atol=1e-9)
     # without the condition the along-track position drifts by -(6 n x0 + 3 vy0) per second
     x1 = x0.copy()
     x1[4] = 0.0
-    drifted = o.propagate("hcw", LEO, x1, [LEO.period], frame="hill")[0]
+    drifted = motion.propagate("hcw", LEO, x1, [LEO.period], frame="hill")[0]
     assert drifted[1] - x1[1] == pytest.approx(-6 * n * 50.0 * LEO.period, rel=1e-9)
     # the nonlinear motion agrees to second order (linearisation error mm on 60 m)
-    true = o.propagate("two-body", LEO, x0, [LEO.period], frame="hill")[0]
+    true = motion.propagate("two-body", LEO, x0, [LEO.period], frame="hill")[0]
     assert np.linalg.norm(true[:3] - x0[:3]) < K_POS * 60.0**2 / LEO.a
 
 
 def test_propagate_frames_consistent():
     x = _state(E01)
     ts = [0.0, 600.0, 4000.0]
-    lvlh = o.propagate("ya", E01, x, ts, frame="lvlh")
-    hill = o.propagate("ya", E01, o.lvlh_to_hill(x), ts, frame="hill")
-    np.testing.assert_allclose(o.lvlh_to_hill(lvlh), hill, atol=1e-9)
-    tb_l = o.propagate("two-body", E01, x, ts, frame="lvlh")
-    tb_h = o.propagate("two-body", E01, o.lvlh_to_hill(x), ts, frame="hill")
-    np.testing.assert_allclose(o.lvlh_to_hill(tb_l), tb_h, atol=1e-8)
+    lvlh = motion.propagate("ya", E01, x, ts, frame="lvlh")
+    hill = motion.propagate("ya", E01, orbits.lvlh_to_hill(x), ts, frame="hill")
+    np.testing.assert_allclose(orbits.lvlh_to_hill(lvlh), hill, atol=1e-9)
+    tb_l = motion.propagate("two-body", E01, x, ts, frame="lvlh")
+    tb_h = motion.propagate("two-body", E01, orbits.lvlh_to_hill(x), ts, frame="hill")
+    np.testing.assert_allclose(orbits.lvlh_to_hill(tb_l), tb_h, atol=1e-8)
     np.testing.assert_allclose(tb_l[0], x, atol=0)
 
 
@@ -246,9 +250,9 @@ def test_propagate_frames_consistent():
 # --------------------------------------------------------------------------------------------
 def _errors(model, orbit, x0, ts):
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", o.EccentricityWarning)
-        lin = o.propagate(model, orbit, x0, ts)
-    true = o.propagate("two-body", orbit, x0, ts)
+        warnings.simplefilter("ignore", motion.EccentricityWarning)
+        lin = motion.propagate(model, orbit, x0, ts)
+    true = motion.propagate("two-body", orbit, x0, ts)
     return (np.linalg.norm(lin[:, :3] - true[:, :3], axis=1),
             np.linalg.norm(lin[:, 3:] - true[:, 3:], axis=1), true)
 
@@ -289,25 +293,25 @@ def test_hcw_drifts_on_an_elliptical_orbit(name):
 
 
 def test_hcw_warns_above_e_001():
-    with pytest.warns(o.EccentricityWarning, match=r"e = 0\.02 > 0\.01"):
-        o.propagate("hcw", o.Orbit(7000e3, 0.02), _state(LEO), [100.0])
-    with pytest.warns(o.EccentricityWarning):
-        o.stm("hcw", E01, 100.0)
-    with pytest.warns(o.EccentricityWarning):
-        o.plan_approach("hcw", E01, [-100, 0, 0, 0, 0, 0], truth="ya")
+    with pytest.warns(motion.EccentricityWarning, match=r"e = 0\.02 > 0\.01"):
+        motion.propagate("hcw", orbits.Orbit(7000e3, 0.02), _state(LEO), [100.0])
+    with pytest.warns(motion.EccentricityWarning):
+        motion.stm("hcw", E01, 100.0)
+    with pytest.warns(motion.EccentricityWarning):
+        guidance.plan_approach("hcw", E01, [-100, 0, 0, 0, 0, 0], truth="ya")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        o.propagate("hcw", o.Orbit(7000e3, 0.005), _state(LEO), [100.0])
-        o.propagate("ya", E04, _state(E04), [100.0])
+        motion.propagate("hcw", orbits.Orbit(7000e3, 0.005), _state(LEO), [100.0])
+        motion.propagate("ya", E04, _state(E04), [100.0])
 
 
 def test_two_body_integration_is_far_below_linearisation_error():
     """Tightening the reference's tolerances changes it by far less than the errors it bounds."""
     ts = np.linspace(0, E04.period, 9)
-    a = o.propagate_two_body(E04, _state(E04), ts)
-    b = o.propagate_two_body(E04, _state(E04), ts, rtol=1e-13, atol_m=1e-11)
+    a = motion.propagate_two_body(E04, _state(E04), ts)
+    b = motion.propagate_two_body(E04, _state(E04), ts, rtol=1e-13, atol_m=1e-11)
     assert np.abs(a[:, :3] - b[:, :3]).max() < 1e-6  # vs. linearisation errors of ~1e-3 m
-    back = o.propagate_two_body(E04, a[-1], [0.0], t0=E04.period)[0]  # backwards in time
+    back = motion.propagate_two_body(E04, a[-1], [0.0], t0=E04.period)[0]  # backwards in time
     np.testing.assert_allclose(back, _state(E04), atol=1e-6)
 
 
@@ -317,25 +321,25 @@ def test_two_body_integration_is_far_below_linearisation_error():
 def test_step_applies_the_impulse_then_propagates():
     x = np.array([-100.0, 0, 0, 0, 0, 0])
     dv = np.array([0.01, 0.0, -0.005])
-    got = o.step("ya", E01, x, 50.0, 300.0, dv)
-    want = o.propagate("ya", E01, x + np.r_[0, 0, 0, dv], [350.0], t0=50.0)[0]
+    got = motion.step("ya", E01, x, 50.0, 300.0, dv)
+    want = motion.propagate("ya", E01, x + np.r_[0, 0, 0, dv], [350.0], t0=50.0)[0]
     np.testing.assert_allclose(got, want, atol=1e-12)
-    np.testing.assert_allclose(o.step("ya", E01, x, 0.0, 0.0), x, atol=1e-12)
+    np.testing.assert_allclose(motion.step("ya", E01, x, 0.0, 0.0), x, atol=1e-12)
 
 
 def test_propagate_impulsive_matches_piecewise_propagation():
-    prop = o.make_propagator("ya", E01)
+    prop = motion.make_propagator("ya", E01)
     x0 = np.array([-100.0, 0, 0, 0, 0, 0])
     burns = [(100.0, [0.02, 0, 0]), (400.0, [0, 0, 0.01])]
-    out = o.propagate_impulsive(prop, x0, 0.0, burns, [50.0, 100.0, 250.0, 400.0, 700.0])
-    a = o.step("ya", E01, x0, 0.0, 100.0)
-    b = o.step("ya", E01, a, 100.0, 300.0, [0.02, 0, 0])
+    out = motion.propagate_impulsive(prop, x0, 0.0, burns, [50.0, 100.0, 250.0, 400.0, 700.0])
+    a = motion.step("ya", E01, x0, 0.0, 100.0)
+    b = motion.step("ya", E01, a, 100.0, 300.0, [0.02, 0, 0])
     np.testing.assert_allclose(out[1], a + np.r_[0, 0, 0, 0.02, 0, 0], atol=1e-12)  # post-burn
     np.testing.assert_allclose(out[3], b + np.r_[0, 0, 0, 0, 0, 0.01], atol=1e-12)
-    np.testing.assert_allclose(out[4], o.step("ya", E01, b, 400.0, 300.0, [0, 0, 0.01]),
+    np.testing.assert_allclose(out[4], motion.step("ya", E01, b, 400.0, 300.0, [0, 0, 0.01]),
                                atol=1e-12)
     with pytest.raises(BerthError, match="sorted"):
-        o.propagate_impulsive(prop, x0, 0.0, burns, [5.0, 1.0])
+        motion.propagate_impulsive(prop, x0, 0.0, burns, [5.0, 1.0])
 
 
 # --------------------------------------------------------------------------------------------
@@ -348,26 +352,26 @@ def _rotation(axis, angle):
 
 
 def _hold_state(orbit):
-    x0 = np.array([*o.DEFAULT_HOLD_LVLH, 0.0, 0.0, 0.0])
-    x0[3:] = o.hold_velocity("ya", orbit, 0.0, x0[:3])
+    x0 = np.array([*guidance.DEFAULT_HOLD_LVLH, 0.0, 0.0, 0.0])
+    x0[3:] = guidance.hold_velocity("ya", orbit, 0.0, x0[:3])
     return x0
 
 
 @pytest.mark.parametrize("name", ["leo", "e0.1", "e0.4", "llo"])
 def test_guidance_reaches_capture_zone_against_nonlinear_truth(name):
     orbit = ORBITS[name]
-    ap = o.plan_approach("ya", orbit, _hold_state(orbit))  # truth: two-body
+    ap = guidance.plan_approach("ya", orbit, _hold_state(orbit))  # truth: two-body
     assert ap.captured and ap.miss < 1e-3 and ap.speed < 1e-3
     assert np.all(np.diff(ap.t) > 0)
     assert len(ap.burns) == 4 * (3 + 2)
     assert ap.states[:, 0].max() < 0  # stays behind the target, never overshoots it
-    np.testing.assert_allclose(ap.final_state[:3], o.DEFAULT_WAYPOINTS_LVLH[-1], atol=1e-3)
-    for (_t, x_arr), wp in zip(ap.arrivals, o.DEFAULT_WAYPOINTS_LVLH, strict=True):
+    np.testing.assert_allclose(ap.final_state[:3], guidance.DEFAULT_WAYPOINTS_LVLH[-1], atol=1e-3)
+    for (_t, x_arr), wp in zip(ap.arrivals, guidance.DEFAULT_WAYPOINTS_LVLH, strict=True):
         assert np.linalg.norm(x_arr[:3] - wp) < 1e-3
     assert 0.05 < ap.total_dv < 0.5  # m/s for 100 m in ~half an orbit
     # the same burns replayed through the step machinery give the same trajectory
-    replay = o.propagate_impulsive(o.make_propagator("two-body", orbit), ap.states[0],
-                                   ap.t[0], ap.burns[1:], ap.t[1:])
+    replay = motion.propagate_impulsive(motion.make_propagator("two-body", orbit), ap.states[0],
+                                        ap.t[0], ap.burns[1:], ap.t[1:])
     np.testing.assert_allclose(replay, ap.states[1:], atol=1e-6)
 
 
@@ -380,7 +384,7 @@ def test_guidance_is_closed_loop_under_burn_and_navigation_errors(name):
 
     def run(corrections):
         rng = np.random.default_rng(1)
-        return o.plan_approach(
+        return guidance.plan_approach(
             "ya", orbit, _hold_state(orbit), corrections=corrections,
             actuator=lambda dv: actuator_matrix @ dv,
             navigation=lambda x, _t: x + np.r_[rng.normal(0, 0.02, 3), rng.normal(0, 2e-5, 3)],
@@ -396,28 +400,29 @@ def test_guidance_is_closed_loop_under_burn_and_navigation_errors(name):
 
 def test_guidance_with_hcw_on_elliptical_orbit_is_rescued_by_corrections():
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", o.EccentricityWarning)
-        open_ = o.plan_approach("hcw", E04, _hold_state(E04), corrections=0)
-        closed = o.plan_approach("hcw", E04, _hold_state(E04), corrections=3)
-    ya = o.plan_approach("ya", E04, _hold_state(E04), corrections=0)
+        warnings.simplefilter("ignore", motion.EccentricityWarning)
+        open_ = guidance.plan_approach("hcw", E04, _hold_state(E04), corrections=0)
+        closed = guidance.plan_approach("hcw", E04, _hold_state(E04), corrections=3)
+    ya = guidance.plan_approach("ya", E04, _hold_state(E04), corrections=0)
     assert ya.miss < 1e-3 < closed.miss < open_.miss
 
 
 def test_guidance_options():
-    ap = o.plan_approach("hcw", LEO, [-100, 0, 0, 0, 0, 0], [(-10, 0, 0)], leg_times=1200.0,
-                         hold_times=300.0, corrections=0, truth="hcw", frame="lvlh",
+    ap = guidance.plan_approach("hcw", LEO, [-100, 0, 0, 0, 0, 0], [(-10, 0, 0)], leg_times=1200.0,
+                                hold_times=300.0, corrections=0, truth="hcw", frame="lvlh",
                          sample_dt=60.0)
     assert ap.t_end == pytest.approx(1500.0)
     assert ap.captured and ap.miss < 1e-9
     assert [b.kind for b in ap.burns] == ["transfer", "arrival"]
-    hill = o.plan_approach("hcw", LEO, o.lvlh_to_hill([-100, 0, 0, 0, 0, 0]), [(0, -10, 0)],
-                           leg_times=1200.0, corrections=0, truth="hcw", frame="hill")
-    np.testing.assert_allclose(o.hill_to_lvlh(hill.states[-1]), ap.states[-1 - 5], atol=1e-9)
+    start = orbits.lvlh_to_hill([-100, 0, 0, 0, 0, 0])
+    hill = guidance.plan_approach("hcw", LEO, start, [(0, -10, 0)],
+                                  leg_times=1200.0, corrections=0, truth="hcw", frame="hill")
+    np.testing.assert_allclose(orbits.hill_to_lvlh(hill.states[-1]), ap.states[-1 - 5], atol=1e-9)
     with pytest.raises(BerthError, match="leg_times"):
-        o.plan_approach("ya", LEO, [-100, 0, 0, 0, 0, 0], leg_times=[100.0])
+        guidance.plan_approach("ya", LEO, [-100, 0, 0, 0, 0, 0], leg_times=[100.0])
     with pytest.raises(BerthError, match="waypoints"):
-        o.plan_approach("ya", LEO, [-100, 0, 0, 0, 0, 0], [(1, 2)])
+        guidance.plan_approach("ya", LEO, [-100, 0, 0, 0, 0, 0], [(1, 2)])
     with pytest.raises(BerthError, match="guidance model"):
-        o.plan_approach("two-body", LEO, [-100, 0, 0, 0, 0, 0])
+        guidance.plan_approach("two-body", LEO, [-100, 0, 0, 0, 0, 0])
     with pytest.raises(BerthError, match="6 finite numbers"):
-        o.plan_approach("ya", LEO, [-100, 0, 0, 0, 0])
+        guidance.plan_approach("ya", LEO, [-100, 0, 0, 0, 0])
