@@ -151,77 +151,95 @@ def plan_approach(
 
     Returns an :class:`Approach`. Raises :class:`BerthError` on bad arguments.
     """
-    check_frame(frame)
-    if model not in ("hcw", "ya"):
-        raise BerthError(f"guidance model must be 'hcw' or 'ya', got {model!r}")
-    warn_hcw(model, orbit)
-    wps = np.asarray(waypoints, dtype=float)
-    if wps.ndim != 2 or wps.shape[1] != 3 or wps.shape[0] == 0 or not np.all(np.isfinite(wps)):
-        raise BerthError("waypoints: expected a non-empty list of finite (x, y, z) positions")
+    wps = _check_plan(model, orbit, waypoints, frame, corrections, sample_dt)
     n_legs = wps.shape[0]
     legs = _per_leg(leg_times, n_legs, orbit.period / 8.0, "leg_times", positive=True)
     holds = _per_leg(hold_times, n_legs, 0.0, "hold_times", positive=False)
+    prop = make_propagator(truth, orbit, frame) if isinstance(truth, str) else truth
+    nav = navigation or (lambda x, _t: x)
+    fl = _Flight(prop, actuator or (lambda dv: dv), sample_dt, state6(state0).copy(), float(t0))
+    arrivals: list[tuple[float, Array]] = []
+    speed = miss = math.nan
+    for i in range(n_legs):
+        t_dep = fl.t
+        t_arr = t_dep + legs[i]
+        for j in range(corrections + 1):
+            fl.coast(t_dep + j * legs[i] / (corrections + 1))
+            measured = nav(fl.x.copy(), fl.t)
+            fl.burn(transfer_dv(model, orbit, measured, fl.t, wps[i], t_arr, frame), i,
+                    "transfer" if j == 0 else "correction")
+        fl.coast(t_arr)
+        arrivals.append((fl.t, fl.x.copy()))
+        measured = nav(fl.x.copy(), fl.t)
+        fl.burn(hold_velocity(model, orbit, fl.t, measured[:3], frame) - measured[3:], i,
+                "arrival")
+        if i == n_legs - 1:
+            miss = float(np.linalg.norm(fl.x[:3] - wps[i]))
+            speed = float(np.linalg.norm(fl.x[3:]))
+        else:
+            fl.coast(fl.t + holds[i])
+    if holds[-1] > 0:
+        fl.coast(fl.t + holds[-1])
+    total = float(sum(np.linalg.norm(b.dv_executed) for b in fl.burns))
+    return Approach(
+        t=np.asarray(fl.ts), states=np.asarray(fl.xs), burns=tuple(fl.burns),
+        arrivals=tuple(arrivals), frame=frame, miss=miss, speed=speed,
+        captured=bool(miss <= capture_radius and speed < capture_speed), total_dv=total,
+        capture_radius=capture_radius, capture_speed=capture_speed, waypoints=wps,
+    )
+
+
+def _check_plan(model: str, orbit: Orbit, waypoints: ArrayLike, frame: str, corrections: int,
+                sample_dt: float) -> Array:
+    """The waypoints as an (n, 3) array, after refusing what :func:`plan_approach` cannot fly."""
+    check_frame(frame)
+    if model not in ("hcw", "ya"):
+        raise BerthError(f"guidance model must be 'hcw' or 'ya', got {model!r}")
+    warn_hcw(model, orbit, stacklevel=4)
+    wps = np.asarray(waypoints, dtype=float)
+    if wps.ndim != 2 or wps.shape[1] != 3 or wps.shape[0] == 0 or not np.all(np.isfinite(wps)):
+        raise BerthError("waypoints: expected a non-empty list of finite (x, y, z) positions")
     if corrections < 0:
         raise BerthError(f"corrections must be >= 0, got {corrections}")
     if not sample_dt > 0:
         raise BerthError(f"sample_dt must be > 0, got {sample_dt}")
-    prop = make_propagator(truth, orbit, frame) if isinstance(truth, str) else truth
-    act = actuator or (lambda dv: dv)
-    nav = navigation or (lambda x, _t: x)
+    return wps
 
-    x = state6(state0).copy()
-    t = float(t0)
-    ts: list[float] = [t]
-    xs: list[Array] = [x.copy()]
-    burns: list[Burn] = []
-    arrivals: list[tuple[float, Array]] = []
 
-    def coast(to: float) -> None:
-        nonlocal x, t
-        if to <= t:
+@dataclass
+class _Flight:
+    """The chaser's true trajectory as the guidance flies it: coasts on the truth, sampled every
+    ``sample_dt`` and at every burn, and executed burns (the sample at a burn is post-burn)."""
+
+    prop: Propagator
+    act: Callable[[Array], Array]
+    sample_dt: float
+    x: Array
+    t: float
+    ts: list[float] = field(default_factory=list)
+    xs: list[Array] = field(default_factory=list)
+    burns: list[Burn] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.ts.append(self.t)
+        self.xs.append(self.x.copy())
+
+    def coast(self, to: float) -> None:
+        if to <= self.t:
             return
-        grid = np.arange(t + sample_dt, to, sample_dt)
-        grid = np.append(grid[grid < to - 1e-9 * sample_dt], to)
-        states = prop(x, t, grid)
-        ts.extend(grid.tolist())
-        xs.extend(states)
-        x, t = states[-1].copy(), float(to)
+        grid = np.arange(self.t + self.sample_dt, to, self.sample_dt)
+        grid = np.append(grid[grid < to - 1e-9 * self.sample_dt], to)
+        states = self.prop(self.x, self.t, grid)
+        self.ts.extend(grid.tolist())
+        self.xs.extend(states)
+        self.x, self.t = states[-1].copy(), float(to)
 
-    def burn(dv: Array, waypoint: int, kind: str) -> None:
-        nonlocal x
-        executed = np.asarray(act(np.asarray(dv, dtype=float)), dtype=float).reshape(3)
-        x = x.copy()
-        x[3:] += executed
-        burns.append(Burn(t, np.asarray(dv, dtype=float), executed, waypoint, kind))
-        xs[-1] = x.copy()  # the sample at this time is the post-burn state
-
-    speed = miss = math.nan
-    for i in range(n_legs):
-        t_dep = t
-        t_arr = t_dep + legs[i]
-        for j in range(corrections + 1):
-            coast(t_dep + j * legs[i] / (corrections + 1))
-            measured = nav(x.copy(), t)
-            burn(transfer_dv(model, orbit, measured, t, wps[i], t_arr, frame), i,
-                 "transfer" if j == 0 else "correction")
-        coast(t_arr)
-        arrivals.append((t, x.copy()))
-        measured = nav(x.copy(), t)
-        burn(hold_velocity(model, orbit, t, measured[:3], frame) - measured[3:], i, "arrival")
-        if i == n_legs - 1:
-            miss = float(np.linalg.norm(x[:3] - wps[i]))
-            speed = float(np.linalg.norm(x[3:]))
-        else:
-            coast(t + holds[i])
-    if holds[-1] > 0:
-        coast(t + holds[-1])
-    total = float(sum(np.linalg.norm(b.dv_executed) for b in burns))
-    return Approach(
-        t=np.asarray(ts), states=np.asarray(xs), burns=tuple(burns), arrivals=tuple(arrivals),
-        frame=frame, miss=miss, speed=speed,
-        captured=bool(miss <= capture_radius and speed < capture_speed), total_dv=total,
-        capture_radius=capture_radius, capture_speed=capture_speed, waypoints=wps,
-    )
+    def burn(self, dv: Array, waypoint: int, kind: str) -> None:
+        executed = np.asarray(self.act(np.asarray(dv, dtype=float)), dtype=float).reshape(3)
+        self.x = self.x.copy()
+        self.x[3:] += executed
+        self.burns.append(Burn(self.t, np.asarray(dv, dtype=float), executed, waypoint, kind))
+        self.xs[-1] = self.x.copy()
 
 
 def _per_leg(value, n: int, default: float, name: str, positive: bool) -> list[float]:
