@@ -32,7 +32,8 @@ sys.path.insert(0, str(ROOT))
 
 from berthcli.integrate import driver  # noqa: E402
 from berthcli.integrate.solvers import SOLVERS, solve, warm_up  # noqa: E402
-from berthcli.io.config import load_params, load_scenario  # noqa: E402
+from berthcli.io.config import load_scenario  # noqa: E402
+from berthcli.io.param_files import load_params  # noqa: E402
 from berthcli.io.traces import read_trace  # noqa: E402
 from berthcli.models.params import arm_batch  # noqa: E402
 from berthcli.simulation import setup  # noqa: E402

@@ -102,7 +102,7 @@ def load_scenario(path: PathLike | None = None) -> Scenario:
 @_bounded("light", "reading a parameter file")
 def load_params(path: PathLike) -> ParamFile:
     """A validated parameter file ([arm], [extended], [contact], [calibration])."""
-    from berthcli.io.config import load_params as load
+    from berthcli.io.param_files import load_params as load
 
     return load(Path(path))
 
@@ -213,9 +213,10 @@ def import_trace(
     ``meta["warnings"]`` says what the import noticed, ``meta["import_checks"]`` what it
     checked. ``scenario``: also hold the trace to its masses (total momentum, the target's
     force balance); ``params``: to its [contact] law. ``trace.write(path)`` writes it."""
-    from berthcli.io.config import load_params, load_scenario
+    from berthcli.io.config import load_scenario
     from berthcli.io.importer import import_trace as run
     from berthcli.io.inputs import expected
+    from berthcli.io.param_files import load_params
 
     if window is not None and auto_window:
         raise BerthError("--window and --auto-window: give one or the other")
@@ -260,7 +261,7 @@ class ContactFitResult:
     @_guarded("writing the results")
     def write(self, out: PathLike) -> None:
         """Merge the [contact] section into the parameter file ``out`` (other sections kept)."""
-        from berthcli.io.config import write_params
+        from berthcli.io.param_files import write_params
 
         if self.problems:
             raise BerthError(f"{self.where}: {self.problems[0]}: not a fit; {out} not written")
@@ -618,8 +619,9 @@ def identify(
 ) -> dict[str, Any]:
     """Which arm parameters of a parameter file (default: the scenario's own) the traces pin
     down: Fisher information under a stated noise model, profiles, multi-start spread."""
-    from berthcli.io.config import display_path, model_for, penetration_for
+    from berthcli.io.config import display_path
     from berthcli.io.inputs import command_inputs, with_penetration
+    from berthcli.io.param_files import model_for, penetration_for
 
     _choice("--model", model, MODELS)
     inputs = command_inputs(_path(scenario), _path(params),
@@ -676,8 +678,8 @@ class _RunInputs:
 
 def _run_inputs(trace: PathLike | None, scenario: PathLike | None, params: PathLike | None,
                 model: str | None, penetration: str | None) -> _RunInputs:
-    from berthcli.io.config import model_for, penetration_for
     from berthcli.io.inputs import command_inputs, scenario_and_params, with_penetration
+    from berthcli.io.param_files import model_for, penetration_for
 
     _choice("--model", model, MODELS)
     reference, note, warned = None, None, []
@@ -745,7 +747,7 @@ def free_running(
     """The free-running problem of ``berth realtime`` and ``berth export fmu`` (``command``): as
     :func:`simulate` chooses scenario, parameters and model, with the clamp forces always the
     model's own; a parameter file calibrated with another source is refused."""
-    from berthcli.io.config import calibrated_penetration, parameter_sources
+    from berthcli.io.param_files import calibrated_penetration, parameter_sources
     from berthcli.simulation import setup
 
     if params is not None:
@@ -790,7 +792,7 @@ class RealtimeResult:
 
     def table(self) -> str:
         s = self.summary()
-        from berthcli.io.config import sources_line
+        from berthcli.io.param_files import sources_line
 
         return (f"{s['model']} model, free-running, {s['steps']} steps of {s['step_s']:g} s "
                 f"({s['substeps']} RK4 substeps each)\n{sources_line(self.sources)}\n"
@@ -840,7 +842,7 @@ def export_fmu(
     and substeps as ``--solver fixed``. Returns :class:`berthcli.fmu.export.ExportedFMU`."""
     from berthcli.fmu import export as fmu
     from berthcli.integrate import fixed
-    from berthcli.io.config import sources_line
+    from berthcli.io.param_files import sources_line
 
     step = fixed.DEFAULT_STEP if step is None else step
     substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps

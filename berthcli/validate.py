@@ -32,7 +32,8 @@ import numpy as np
 
 from berthcli.errors import BerthError, is_file
 from berthcli.fit.metrics import DEFORMATION_NAMES, deformation_scores, mean_defined, r2
-from berthcli.io.config import ParamFile, Scenario, bundled, load_params, load_scenario
+from berthcli.io.config import ParamFile, Scenario, bundled, load_scenario
+from berthcli.io.param_files import load_params
 from berthcli.io.traces import Trace, sha256_file
 from berthcli.models.params import CENTRE, Parameter, ParameterSet
 
@@ -144,7 +145,7 @@ def paper_model(scenario: Scenario, pf: ParamFile | None = None) -> Model:
     """The paper's 3-mass LPM, eq. (7), with the parameters of ``pf`` (default: the scenario's
     own [arm] and [contact]) applied to ``scenario``."""
     from berthcli.integrate.solvers import SOLVERS
-    from berthcli.io.config import penetration_for
+    from berthcli.io.param_files import penetration_for
 
     sc = scenario.with_params(pf) if pf is not None else scenario
     penetration, _ = penetration_for(pf, None, sc)
@@ -167,7 +168,7 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
     """The extended LPM of docs/models.md with the [extended] arm (and the other sections) of a
     parameter file applied to ``scenario``."""
     from berthcli.integrate.solvers import COMPILED_SOLVERS
-    from berthcli.io.config import penetration_for
+    from berthcli.io.param_files import penetration_for
 
     assert pf.extended is not None
     arm = pf.extended
@@ -214,7 +215,7 @@ def models_for(scenario: Scenario, params: ParamFile | None = None) -> list[Mode
 
     ``scenario`` as loaded, no parameter file applied: each model applies its own file, so that
     each runs what ``berth simulate --scenario S --params FILE`` runs."""
-    from berthcli.io.config import load_params
+    from berthcli.io.param_files import load_params
 
     extended = []
     if params is not None and params.extended is not None:

@@ -135,7 +135,7 @@ def calibrate_cmd(
     from berthcli.io.atomic import check_output
 
     if out is not None:  # --out may be the --params file (updated), never a trace or scenario
-        from berthcli.io.config import check_params_target
+        from berthcli.io.param_files import check_params_target
 
         out_file, *beside = api.output_files(out)
         check_output("--out", out_file, [*(traces or []), scenario], companions=beside)

@@ -164,7 +164,7 @@ def export_fmu_cmd(
     RK4, stick-slip logic) built now with the system C compiler for Linux x86-64."""
     from berthcli import api
     from berthcli.io.atomic import check_output
-    from berthcli.io.config import sources_line
+    from berthcli.io.param_files import sources_line
 
     check_output("--out", out, [trace, params, scenario])
     fmu = api.export_fmu(out, params=params, trace=trace, scenario=scenario, model=model,

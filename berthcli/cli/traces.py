@@ -124,7 +124,7 @@ def fit_contact_cmd(
     (equations 10 to 12)."""
     from berthcli import api
     from berthcli.io.atomic import check_output
-    from berthcli.io.config import check_params_target
+    from berthcli.io.param_files import check_params_target
     from berthcli.report.contact_fit import plot_format
 
     if out is not None:  # a parameter file to merge into, never the trace or the scenario

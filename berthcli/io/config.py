@@ -1,4 +1,5 @@
-"""Scenario and parameter TOML files: load, validate, resolve paths (docs/formats.md).
+"""Scenario TOML files: load, validate, resolve paths (docs/formats.md); the parameter files
+they take are read by :mod:`berthcli.io.param_files`.
 
 One scenario file feeds every command. Relative paths inside a file resolve against that file's
 folder. Every error names the file and the key.
@@ -6,14 +7,13 @@ folder. Every error names the file and the key.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from berthcli.errors import BerthError, show
+from berthcli.errors import BerthError
 from berthcli.io.paths import bundled, bundled_name, find_input
 from berthcli.io.tomlcheck import Table, read_toml
 from berthcli.models import arm_matrix
@@ -208,11 +208,11 @@ class Scenario:
 # --------------------------------------------------------------------------------------------
 # reading
 # --------------------------------------------------------------------------------------------
-def _read_arm(t: Table) -> Arm:
+def read_arm(t: Table) -> Arm:
     return Arm(k=t.vector("k", 3, ge=0.0), c=t.vector("c", 3, ge=0.0))
 
 
-def _read_contact_law(t: Table) -> dict[str, float]:
+def read_contact_law(t: Table) -> dict[str, float]:
     law = {key: t.float(key, ge=0.0) for key in ("k_sx", "c_sx", "k_dx", "c_dx")}
     law["alpha"] = t.float("alpha", ge=0.0)
     return law
@@ -256,71 +256,16 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
     ini.done()
 
     a = root.table("arm")
-    arm = _read_arm(a)
+    arm = read_arm(a)
     a.done()
 
-    c = root.table("contact")
-    law = _read_contact_law(c)
-    contact = Contact(
-        **law,
-        penetration=c.str("penetration", "trace", choices=("trace", "hold", "model")),
-        hold_sx=c.float("hold_sx", 0.0, ge=0.0),
-        hold_dx=c.float("hold_dx", 0.0, ge=0.0),
-    )
-    c.done()
+    contact = _read_contact(root.table("contact"))
 
-    f = root.table("friction")
-    mu_s = f.float("mu_s", 0.5, ge=0.0)
-    mu_d = f.float("mu_d", 0.3, ge=0.0)
-    if mu_d > mu_s:
-        raise f.fail("mu_d", f"must be <= mu_s = {mu_s:g}, got {mu_d:g}")
-    friction = Friction(
-        mu_s=mu_s,
-        mu_d=mu_d,
-        eps_v=f.float("eps_v", 1e-5, gt=0.0),
-        slip_axes=f.str("slip_axes", "yz", choices=("yz", "xyz")),
-        torsion=f.float("torsion", 0.0, ge=0.0),
-    )
-    f.done()
+    friction = _read_friction(root.table("friction"))
 
-    s = root.table("solver", required=False)
-    solver = SolverSettings(
-        name=s.str("name", "kernel", choices=SOLVER_NAMES),
-        rtol=s.float("rtol", 1e-6, gt=0.0, lt=1.0),
-        atol=s.float("atol", 1e-10, gt=0.0),
-        max_step=s.float("max_step", 1e-3, gt=0.0),
-    )
-    s.done()
+    solver = _read_solver(root.table("solver", required=False))
 
-    cal = root.table("calibration", required=False)
-    lower = cal.vector("lower", 6, [0.0] * 6, ge=0.0)
-    upper = cal.vector("upper", 6, [2.0] * 6)
-    for i, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
-        if not lo < hi:
-            raise cal.fail(f"upper[{i}]", f"must be greater than lower[{i}] = {lo:g}, got {hi:g}")
-    scale = cal.float("scale", 1e5, gt=0.0)
-    top = scale * max(upper)
-    if not top <= MAX_SEARCH_VALUE:
-        raise cal.fail("scale" if cal.has("scale") else "upper",
-                       f"the search reaches scale x upper = {top:.3g} (N/m, N s/m); at most "
-                       f"{MAX_SEARCH_VALUE:g}: {_TOO_STIFF}")
-    calibration = CalibrationSettings(
-        scale=scale,
-        lower=lower,
-        upper=upper,
-        particles=cal.int("particles", 60, ge=2, le=MAX_PARTICLES),
-        iterations=cal.int("iterations", 1200, ge=1, le=MAX_ITERATIONS),
-        c1=cal.float("c1", 1.49, ge=0.0),
-        c2=cal.float("c2", 1.49, ge=0.0),
-        inertia=cal.float("inertia", 0.7298, ge=0.0, le=1.1),
-        ftol=cal.float("ftol", 1e-6, ge=0.0),
-        stall=cal.int("stall", 20, ge=1, le=MAX_ITERATIONS),
-        seed=cal.int("seed", 2025, ge=0, le=MAX_SEED),
-        normalise=cal.str("normalise", "variance", choices=NORMALISE),
-        channels=cal.str("channels", "all", choices=CHANNELS),
-        polish=cal.bool("polish", True),
-    )
-    cal.done()
+    calibration = _read_calibration(root.table("calibration", required=False))
 
     geometry = _read_geometry(root.table("geometry"), masses) if root.has("geometry") else None
     extended = None
@@ -358,7 +303,82 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
     )
 
 
-def _read_extended_arm(t: Table) -> ExtendedArm:
+def _read_contact(c: Table) -> Contact:
+    """``[contact]``: the clamp contact law (eq. 2) and where its penetrations come from."""
+    law = read_contact_law(c)
+    contact = Contact(
+        **law,
+        penetration=c.str("penetration", "trace", choices=("trace", "hold", "model")),
+        hold_sx=c.float("hold_sx", 0.0, ge=0.0),
+        hold_dx=c.float("hold_dx", 0.0, ge=0.0),
+    )
+    c.done()
+    return contact
+
+
+def _read_friction(f: Table) -> Friction:
+    """``[friction]``: the stick-slip law, eqs. (3)-(6), and the pads' torsional limit."""
+    mu_s = f.float("mu_s", 0.5, ge=0.0)
+    mu_d = f.float("mu_d", 0.3, ge=0.0)
+    if mu_d > mu_s:
+        raise f.fail("mu_d", f"must be <= mu_s = {mu_s:g}, got {mu_d:g}")
+    friction = Friction(
+        mu_s=mu_s,
+        mu_d=mu_d,
+        eps_v=f.float("eps_v", 1e-5, gt=0.0),
+        slip_axes=f.str("slip_axes", "yz", choices=("yz", "xyz")),
+        torsion=f.float("torsion", 0.0, ge=0.0),
+    )
+    f.done()
+    return friction
+
+
+def _read_solver(s: Table) -> SolverSettings:
+    """``[solver]``: the integrator and its tolerances (docs/models.md)."""
+    solver = SolverSettings(
+        name=s.str("name", "kernel", choices=SOLVER_NAMES),
+        rtol=s.float("rtol", 1e-6, gt=0.0, lt=1.0),
+        atol=s.float("atol", 1e-10, gt=0.0),
+        max_step=s.float("max_step", 1e-3, gt=0.0),
+    )
+    s.done()
+    return solver
+
+
+def _read_calibration(cal: Table) -> CalibrationSettings:
+    """``[calibration]``: the swarm's search space and settings (paper Section 4)."""
+    lower = cal.vector("lower", 6, [0.0] * 6, ge=0.0)
+    upper = cal.vector("upper", 6, [2.0] * 6)
+    for i, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
+        if not lo < hi:
+            raise cal.fail(f"upper[{i}]", f"must be greater than lower[{i}] = {lo:g}, got {hi:g}")
+    scale = cal.float("scale", 1e5, gt=0.0)
+    top = scale * max(upper)
+    if not top <= MAX_SEARCH_VALUE:
+        raise cal.fail("scale" if cal.has("scale") else "upper",
+                       f"the search reaches scale x upper = {top:.3g} (N/m, N s/m); at most "
+                       f"{MAX_SEARCH_VALUE:g}: {_TOO_STIFF}")
+    calibration = CalibrationSettings(
+        scale=scale,
+        lower=lower,
+        upper=upper,
+        particles=cal.int("particles", 60, ge=2, le=MAX_PARTICLES),
+        iterations=cal.int("iterations", 1200, ge=1, le=MAX_ITERATIONS),
+        c1=cal.float("c1", 1.49, ge=0.0),
+        c2=cal.float("c2", 1.49, ge=0.0),
+        inertia=cal.float("inertia", 0.7298, ge=0.0, le=1.1),
+        ftol=cal.float("ftol", 1e-6, ge=0.0),
+        stall=cal.int("stall", 20, ge=1, le=MAX_ITERATIONS),
+        seed=cal.int("seed", 2025, ge=0, le=MAX_SEED),
+        normalise=cal.str("normalise", "variance", choices=NORMALISE),
+        channels=cal.str("channels", "all", choices=CHANNELS),
+        polish=cal.bool("polish", True),
+    )
+    cal.done()
+    return calibration
+
+
+def read_extended_arm(t: Table) -> ExtendedArm:
     """The arm of an [extended] section: ``arm = "diagonal"`` (default: K_t, C_t, K_r, C_r, x y
     z) or ``"matrix"`` (K_scale, C_scale on tx ty tz rx ry rz, default 1: the multibody arm's
     own 6 x 6 matrices; K_t ... may stay as the diagonal's start), and the grasp K_g, C_g
@@ -427,7 +447,7 @@ def _read_extended(t: Table, geometry: Geometry | None) -> tuple[ExtendedSetting
     """[extended]: the model's arm, X_n switch, whether the grasp is calibrated, and
     ``[extended.bounds]`` per group the calibration varies; and the geometry, with the arm's
     matrices K0, C0 when given (:func:`_read_arm_prior`)."""
-    arm = _read_extended_arm(t)
+    arm = read_extended_arm(t)
     geometry = _read_arm_prior(t, geometry)
     if arm.matrix and (geometry is None or geometry.arm_stiffness is None):
         raise t.fail("arm", '"matrix" needs the multibody arm\'s 6 x 6 stiffness: [geometry] '
@@ -571,223 +591,3 @@ class ParamFile:
     contact: ContactLaw | None
     extended: ExtendedArm | None = None
     other: dict[str, Any] = field(default_factory=dict)
-
-
-MODELS = ("paper", "extended")
-ARM_SECTION = {"paper": "[arm]", "extended": "[extended]"}
-
-
-def model_for(pf: ParamFile | None, requested: str | None, scenario: Scenario) -> str:
-    """The model a command runs with a parameter file, never ignoring an arm section silently.
-
-    ``--model`` wins, but a file whose only arm section belongs to the other model is refused;
-    without ``--model`` the file's own arm section decides (its ``[calibration] model`` when it
-    holds both); without a file, the scenario's ``model``.
-    """
-    if requested is not None and requested not in MODELS:
-        raise BerthError(f"--model: must be one of {', '.join(MODELS)}; got {requested!r}")
-    if pf is None:
-        return requested or scenario.model
-    present = [m for m, arm in (("paper", pf.arm), ("extended", pf.extended)) if arm is not None]
-    record = pf.other.get("calibration")
-    recorded = record.get("model") if isinstance(record, dict) else None
-    if requested is not None:
-        if present and requested not in present:
-            raise BerthError(
-                f"{pf.path}: holds {ARM_SECTION[present[0]]}, the {present[0]} model's arm, but "
-                f"--model {requested} needs {ARM_SECTION[requested]}"
-            )
-        return requested
-    if len(present) == 1:
-        return present[0]
-    if len(present) == 2:
-        if recorded in MODELS:
-            return recorded
-        raise BerthError(f"{pf.path}: holds both [arm] and [extended]; choose the model with "
-                         "--model paper|extended")
-    return scenario.model
-
-
-def parameter_sources(scenario: Scenario, pf: ParamFile | None, model: str) -> dict[str, str]:
-    """Where each parameter group of a run of ``model`` comes from: the parameter file's
-    section, else the scenario's own (said, so that a file without an arm never passes the
-    scenario's for a calibrated one)."""
-    own = display_path(scenario.path)
-    arm = ARM_SECTION[model]
-    has = {"[arm]": pf is not None and pf.arm is not None,
-           "[extended]": pf is not None and pf.extended is not None,
-           "[contact]": pf is not None and pf.contact is not None}
-    name = display_path(pf.path) if pf is not None and pf.path is not None else ""
-    where = {section: (f"{name} {section}" if present
-                       else f"{own} {section}" + (f" (not in {name})" if name else ""))
-             for section, present in has.items()}
-    out = {"arm": where[arm], "contact": where["[contact]"], "friction": f"{own} [friction]"}
-    if model == "extended" or scenario.geometry is not None:
-        out["geometry"] = f"{own} [geometry]"
-    return out
-
-
-def sources_line(sources: dict[str, str]) -> str:
-    """``parameters: arm from cal.toml [arm], contact from ...``: :func:`parameter_sources` in
-    one line, for the output and the FMU's description."""
-    return "parameters: " + ", ".join(f"{group} from {where}" for group, where in sources.items())
-
-
-def penetration_for(pf: ParamFile | None, requested: str | None,
-                    scenario: Scenario) -> tuple[str, str | None]:
-    """The clamp force source a command runs a parameter file with, and a warning: the one
-    it was calibrated with (its ``[calibration] penetration``), else ``--penetration``, else
-    the scenario's. ``--penetration`` wins over the record (``berth validate`` scores both
-    sources, and ``berth simulate`` must be able to remake either), with a warning that the
-    file was calibrated with the other."""
-    recorded = calibrated_penetration(pf)
-    if recorded is not None and requested is not None and requested != recorded:
-        return requested, (f"{pf.path}: calibrated with penetration = {recorded!r}; running "
-                           f"{requested!r} as --penetration asks")
-    return requested or recorded or scenario.contact.penetration, None
-
-
-def calibrated_penetration(pf: ParamFile | None) -> str | None:
-    """The clamp force source a parameter file was calibrated with (its record), if it says."""
-    record = pf.other.get("calibration") if pf is not None else None
-    recorded = record.get("penetration") if isinstance(record, dict) else None
-    return recorded if isinstance(recorded, str) else None
-
-
-def load_params(path: Path | str) -> ParamFile:
-    """Read a parameter file; each section present is validated like the scenario's (a
-    relative path is looked for as :func:`find_config` says)."""
-    path = find_config(path)
-    root = Table(read_toml(path), path)
-    arm = contact = None
-    if root.has("arm"):
-        t = root.table("arm")
-        arm = _read_arm(t)
-        t.done()
-    if root.has("contact"):
-        t = root.table("contact")
-        contact = ContactLaw(**_read_contact_law(t))
-        t.done()
-    extended = None
-    if root.has("extended"):
-        t = root.table("extended")
-        extended = _read_extended_arm(t)
-        t.done()
-    if arm is None and contact is None and extended is None:
-        raise BerthError(f"{path}: none of the sections [arm], [contact], [extended]")
-    other = {k: v for k, v in root.data.items() if k not in ("arm", "contact", "extended")}
-    _check_plain(other, path, "")
-    if root.has("calibration"):
-        other["calibration"] = _read_calibration_record(root.table("calibration"))
-    return ParamFile(path=path, arm=arm, contact=contact, extended=extended, other=other)
-
-
-# the [calibration] record berth calibrate writes (report/calibration.py), as validate reads it
-CALIBRATION_RECORD = {
-    "scenario": str, "traces": list, "trace_sha256": list, "contact_source": str,
-    "normalise": str, "channels": str, "seed": int, "cost": float, "iterations": int,
-    "evaluations": int, "stopped_by": str, "at_bounds": list, "history": str,
-    "polish_cost_before": float, "polish_cost_after": float, "model": str, "penetration": str,
-    "polish_failed": str, "versions": dict,
-}  # fmt: skip
-
-
-def _read_calibration_record(t: Table) -> dict[str, Any]:
-    """A parameter file's ``[calibration]`` record: the keys validate reports typed (lists are
-    of text), any other key kept as it is."""
-    record = dict(t.data)
-    for key, kind in CALIBRATION_RECORD.items():
-        if not t.has(key):
-            continue
-        if kind is str:
-            record[key] = t.str(key)
-        elif kind is int:
-            record[key] = t.int(key, ge=0)
-        elif kind is float:
-            record[key] = t.float(key)
-        elif kind is dict:
-            value = t.data[key]
-            if not isinstance(value, dict) or not all(isinstance(v, str) for v in value.values()):
-                raise t.fail(key, f"must be a table of version strings, got {show(value)}")
-        elif not isinstance(t.data[key], list) or not all(isinstance(x, str) for x in t.data[key]):
-            raise t.fail(key, f"must be a list of strings, got {show(t.data[key])}")
-    return record
-
-
-def _check_plain(value: Any, path: Path, where: str) -> None:
-    """Refuse what the report and ``--json`` cannot carry: TOML dates and times, non-finite
-    numbers, integers beyond 64 bits (in the sections berth keeps but does not read)."""
-    import datetime
-
-    stack = [(value, where)]
-    while stack:
-        node, at = stack.pop()
-        if isinstance(node, dict):
-            stack.extend((v, f"{at}.{k}" if at else str(k)) for k, v in node.items())
-        elif isinstance(node, list):
-            stack.extend((v, f"{at}[{i}]") for i, v in enumerate(node))
-        elif isinstance(node, datetime.date | datetime.time):
-            raise BerthError(f"{path}: {at}: a TOML date or time; give it as a string")
-        elif isinstance(node, float) and not math.isfinite(node):
-            raise BerthError(f"{path}: {at}: must be finite, got {node}")
-        elif isinstance(node, int) and not isinstance(node, bool) and abs(node) > 2**63:
-            raise BerthError(f"{path}: {at}: {show(node)} is beyond 64 bits")
-
-
-def params_text(path: Path, sections: dict[str, dict[str, Any]], merge: bool = True) -> str:
-    """The TOML of parameter sections; ``merge`` keeps the other sections of an existing file."""
-    import tomli_w
-
-    path = Path(path)
-    data: dict[str, Any] = {}
-    if merge and path.exists():
-        data = read_toml(path)
-    data.update(sections)
-    return tomli_w.dumps(data)
-
-
-def write_params(path: Path, sections: dict[str, dict[str, Any]], merge: bool = True) -> None:
-    """Write parameter sections as TOML, atomically; ``merge`` keeps the file's other sections."""
-    from berthcli.io.atomic import write_text
-
-    write_text(path, params_text(path, sections, merge), what="--out", updates=Path(path))
-
-
-#: the sections of a parameter file (berth calibrate, fit-contact --out; load_params)
-PARAM_SECTIONS = ("arm", "contact", "extended", "calibration")
-#: sections only a scenario, mission, campaign or import map has
-NOT_PARAM_SECTIONS = ("masses", "window", "initial", "friction", "solver", "geometry", "orbit",
-                      "approach", "berthing", "unberthing", "departure", "monte_carlo",
-                      "factors", "design", "columns", "csv", "mat", "derive", "auto_window")
-
-
-def check_params_target(what: str, path: Path) -> None:
-    """Refuse, before any work, a parameter file to write into that exists and is not one.
-
-    A berth parameter file parses as TOML, holds only tables at its top level (scenarios,
-    missions, campaigns and import maps all have top-level keys: name, scenario, format), at
-    least one of :data:`PARAM_SECTIONS`, none of :data:`NOT_PARAM_SECTIONS`; other tables (a
-    user's ``[notes]``) are kept by the merge. An empty file is one. Merging replaces whole
-    sections and drops comments, so nothing else may be taken for one; nor a device or FIFO
-    (the file is merged into, its history written beside it)."""
-    from berthcli.io.atomic import resolve
-
-    target = resolve(what, Path(path))
-    if target.stream:
-        raise BerthError(f"{what}: {path} is not a regular file (a device or FIFO); a parameter "
-                         "file is merged into a file, with its history beside it")
-    if not target.real.exists():
-        return
-    try:
-        data = read_toml(target.real)
-    except BerthError as exc:
-        raise BerthError(f"{what}: {path} exists and is not a berth parameter file ({exc}); "
-                         "give another path") from None
-    scalar = next((k for k, v in data.items() if not isinstance(v, dict)), None)
-    foreign = next((k for k in data if k in NOT_PARAM_SECTIONS), None)
-    if data and (scalar or foreign or not any(k in data for k in PARAM_SECTIONS)):
-        why = (f"a top-level key {scalar!r}" if scalar else f"a [{foreign}] section" if foreign
-               else "none of " + ", ".join(f"[{s}]" for s in PARAM_SECTIONS))
-        raise BerthError(f"{what}: {path} exists and is not a berth parameter file (it has "
-                         f"{why}: a scenario, mission or map?); writing would replace its "
-                         "sections and comments: give another path")

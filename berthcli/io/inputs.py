@@ -20,9 +20,9 @@ from berthcli.io.config import (
     Scenario,
     bundled,
     display_path,
-    load_params,
     load_scenario,
 )
+from berthcli.io.param_files import load_params
 from berthcli.io.physics import Expected, check_balances, trace_units
 from berthcli.io.traces import Trace, read_trace
 

@@ -233,7 +233,7 @@ def write_outputs(out: Path, cal: Calibration, scenario: Scenario, traces: list[
     unit: all three are written to temporaries first, then renamed under a journal, the
     parameter file last (it names its history), so a failure leaves none of them changed."""
     from berthcli.io.atomic import atomic_paths
-    from berthcli.io.config import params_text
+    from berthcli.io.param_files import params_text
 
     out = Path(out)
     history = out.with_name(out.stem + ".history.csv")

@@ -1293,7 +1293,7 @@ def output_oracle(out_json: bool = False, written: str | None = None,
 def check_params_file(path: Path) -> str | None:
     """A parameter file a command wrote must be one that berth reads back, all finite."""
     from berthcli.errors import BerthError
-    from berthcli.io.config import load_params
+    from berthcli.io.param_files import load_params
 
     if not path.is_file():
         return None  # not asked to write (e.g. --out was refused by a later check)

@@ -13,7 +13,8 @@ from conftest import assert_user_error
 
 from berthcli.fit.calibrate import calibrate, fit_quality, paper_space, run_pso, with_contact
 from berthcli.integrate.solvers import solve
-from berthcli.io.config import load_params, load_scenario
+from berthcli.io.config import load_scenario
+from berthcli.io.param_files import load_params
 from berthcli.io.traces import read_trace
 from berthcli.simulation import setup, to_trace, trace_states
 

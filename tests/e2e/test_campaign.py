@@ -242,7 +242,7 @@ def test_validate_scores_every_case_as_berth_validate_does(two_runs, run_cli, tm
     got = case["models"][key]
     assert set(got) == {"trace", "model"}
     # recompute one: the free-running extended model on case_001's trace
-    from berthcli.io.config import load_params
+    from berthcli.io.param_files import load_params
 
     pf = load_params(JOINT)
     sc = case_scenario(load_scenario(CONFIGS / "paper_3mms.toml"), {"speed": 0.004,

@@ -10,7 +10,8 @@ import pytest
 from conftest import assert_user_error
 
 from berthcli.integrate.solvers import SOLVERS
-from berthcli.io.config import load_params, load_scenario
+from berthcli.io.config import load_scenario
+from berthcli.io.param_files import load_params
 from berthcli.io.traces import read_trace
 
 ROOT = Path(__file__).resolve().parents[2]

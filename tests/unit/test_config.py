@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from berthcli.errors import BerthError
-from berthcli.io.config import bundled, load_params, load_scenario, write_params
+from berthcli.io.config import bundled, load_scenario
+from berthcli.io.param_files import load_params, write_params
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from berthcli.integrate.solvers import solve
-from berthcli.io.config import load_params, load_scenario
+from berthcli.io.config import load_scenario
+from berthcli.io.param_files import load_params
 from berthcli.io.traces import CLAMP_COLUMNS, Trace, read_trace
 from berthcli.models import jaws as jm
 from berthcli.simulation import free_running, setup, to_trace, trace_states

@@ -14,7 +14,8 @@ from berthcli.integrate import driver, implicit
 from berthcli.integrate.reference import rk4_reference
 from berthcli.integrate.scipy_adapter import Modes, integrate_modes
 from berthcli.integrate.solvers import SOLVERS, Problem, solve
-from berthcli.io.config import load_params, load_scenario
+from berthcli.io.config import load_scenario
+from berthcli.io.param_files import load_params
 from berthcli.io.traces import read_trace
 from berthcli.models import paper
 from berthcli.models.contact import hold_penetration

@@ -13,7 +13,8 @@ import pytest
 from berthcli.errors import BerthError
 from berthcli.fit.calibrate import calibrate
 from berthcli.integrate.solvers import solve
-from berthcli.io.config import load_params, load_scenario
+from berthcli.io.config import load_scenario
+from berthcli.io.param_files import load_params
 from berthcli.io.traces import read_trace
 from berthcli.models import jaws as jm
 from berthcli.models.params import ExtendedArm
