@@ -189,23 +189,8 @@ def analyse(cases: list[Case], base: np.ndarray, space: Space, values: np.ndarra
 
     # 2. profiles (about the polished optimum)
     names = space.names
-    profiles = []
     found: list[tuple[float, np.ndarray]] = [(chi2_min, theta)]
-    for i in range(theta.size):
-        sides = {}
-        for f in PROFILE_FACTORS:
-            t = theta.copy()
-            t[i] = np.clip(theta[i] + math.log(f), lower[i], upper[i])
-            clipped = not math.isclose(t[i], theta[i] + math.log(f), abs_tol=1e-12)
-            if t[i] == theta[i]:
-                sides[f"x{f:g}"] = {"chi2": chi2_min, "at_bound": True}
-                continue
-            free = np.ones(theta.size, dtype=bool)
-            free[i] = False
-            refit = obj.fit(t, lower, upper, free, max_nfev=15)
-            sides[f"x{f:g}"] = {"chi2": float(obj.chi2(refit[None])[0]), "at_bound": clipped}
-            found.append((sides[f"x{f:g}"]["chi2"], refit))
-        profiles.append(sides)
+    profiles = [_profile(obj, theta, i, lower, upper, chi2_min, found) for i in range(theta.size)]
 
     # 3. multi-start (the polished optimum and Sobol points of the log-bounds box)
     points = [theta] + [lower + u * (upper - lower)
@@ -234,34 +219,11 @@ def analyse(cases: list[Case], base: np.ndarray, space: Space, values: np.ndarra
         corr = cov / np.outer(se, se)
     corr = np.where(np.isfinite(corr), corr, 0.0)
 
-    parameters = []
-    value = np.exp(theta)
-    for i, name in enumerate(names):
-        reasons = []
-        on_bound = min(theta[i] - lower[i], upper[i] - theta[i]) <= BOUND_TOL * (upper[i]
-                                                                                 - lower[i])
-        if on_bound:
-            reasons.append("on a bound")
-        if not se[i] < SE_LIMIT:
-            reasons.append(f"standard error of ln p {se[i]:.3g} >= {SE_LIMIT:g}")
-        flat = [k for k, s in profiles[i].items() if s["delta_chi2"] < CHI2_95]
-        if flat:
-            reasons.append(f"flat profile ({', '.join(flat)}: delta chi2 < {CHI2_95:.2f})")
-        col = equivalent[:, i]
-        spread = float(math.exp(col.max() - col.min()))
-        if not spread < SPREAD_LIMIT:
-            reasons.append(f"equivalent optima spread x{spread:.3g}")
-        parameters.append({
-            "name": name, "unit": space.units[i], "value": float(value[i]),
-            "identified": not reasons, "reasons": reasons, "on_bound": bool(on_bound),
-            "se_log": float(se[i]),
-            "ci95": ([float(value[i] * math.exp(-1.96 * se[i])),
-                      float(value[i] * math.exp(1.96 * se[i]))] if se[i] < UNBOUNDED_SE
-                     else None),
-            "profile": profiles[i],
-            "multistart": {"min": float(math.exp(col.min())), "max": float(math.exp(col.max())),
-                           "spread": spread},
-        })
+    parameters = [
+        _verdict(name, space.units[i], theta[i], (lower[i], upper[i]), se[i], profiles[i],
+                 equivalent[:, i])
+        for i, name in enumerate(names)
+    ]
     weakest = vec[:, 0]
     return {
         "noise_model": NOISE_MODEL,
@@ -278,6 +240,56 @@ def analyse(cases: list[Case], base: np.ndarray, space: Space, values: np.ndarra
         "parameters": parameters,
         "correlation": [[float(x) for x in row] for row in corr],
         "names": list(names),
+    }
+
+
+def _profile(obj: Objective, theta: np.ndarray, i: int, lower: np.ndarray, upper: np.ndarray,
+             chi2_min: float, found: list[tuple[float, np.ndarray]]) -> dict[str, Any]:
+    """Parameter i's profile: chi2 with it moved by each of PROFILE_FACTORS and the others
+    refitted; each refit is appended to ``found`` (it may be a better optimum)."""
+    sides: dict[str, Any] = {}
+    for f in PROFILE_FACTORS:
+        t = theta.copy()
+        t[i] = np.clip(theta[i] + math.log(f), lower[i], upper[i])
+        clipped = not math.isclose(t[i], theta[i] + math.log(f), abs_tol=1e-12)
+        if t[i] == theta[i]:
+            sides[f"x{f:g}"] = {"chi2": chi2_min, "at_bound": True}
+            continue
+        free = np.ones(theta.size, dtype=bool)
+        free[i] = False
+        refit = obj.fit(t, lower, upper, free, max_nfev=15)
+        sides[f"x{f:g}"] = {"chi2": float(obj.chi2(refit[None])[0]), "at_bound": clipped}
+        found.append((sides[f"x{f:g}"]["chi2"], refit))
+    return sides
+
+
+def _verdict(name: str, unit: str, theta: float, bounds: tuple[float, float], se: float,
+             profile: dict[str, Any], equivalent: np.ndarray) -> dict[str, Any]:
+    """One parameter's evidence (ln p at the optimum, its bounds, standard error, profile and
+    the equivalent optima's values) and whether it is identified, with the reasons if not."""
+    lo, hi = bounds
+    reasons = []
+    on_bound = min(theta - lo, hi - theta) <= BOUND_TOL * (hi - lo)
+    if on_bound:
+        reasons.append("on a bound")
+    if not se < SE_LIMIT:
+        reasons.append(f"standard error of ln p {se:.3g} >= {SE_LIMIT:g}")
+    flat = [k for k, s in profile.items() if s["delta_chi2"] < CHI2_95]
+    if flat:
+        reasons.append(f"flat profile ({', '.join(flat)}: delta chi2 < {CHI2_95:.2f})")
+    spread = float(math.exp(equivalent.max() - equivalent.min()))
+    if not spread < SPREAD_LIMIT:
+        reasons.append(f"equivalent optima spread x{spread:.3g}")
+    value = float(np.exp(theta))
+    return {
+        "name": name, "unit": unit, "value": float(value),
+        "identified": not reasons, "reasons": reasons, "on_bound": bool(on_bound),
+        "se_log": float(se),
+        "ci95": ([float(value * math.exp(-1.96 * se)), float(value * math.exp(1.96 * se))]
+                 if se < UNBOUNDED_SE else None),
+        "profile": profile,
+        "multistart": {"min": float(math.exp(equivalent.min())),
+                       "max": float(math.exp(equivalent.max())), "spread": spread},
     }
 
 

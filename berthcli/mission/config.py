@@ -225,6 +225,29 @@ def load_mission(path: Path | str) -> MissionConfig:
     root = Table(data, path)
     name = root.str("name", path.stem)
     description = root.str("description", "")
+    scenario = _read_scenario(root)
+    orbit = _read_orbit(root.table("orbit"))
+    geometry = _read_geometry(root.table("geometry"))
+    ap = root.table("approach")
+    approach = _read_approach(ap, orbit)
+    arm = _read_arm(root.table("arm"))
+    contact = _read_contact(root.table("contact"))
+    berthing = _read_move(root.table("berthing"), 0.5 * arm.max_speed, 0.5 * arm.max_accel)
+    unberthing = _read_move(root.table("unberthing"), berthing.max_speed, berthing.max_accel)
+    departure = _read_departure(root.table("departure"), orbit, geometry)
+    mc = _read_monte_carlo(root)
+    root.done()
+    cfg = MissionConfig(
+        path=path, name=name, description=description, scenario=scenario, orbit=orbit,
+        geometry=geometry, approach=approach, arm=arm, contact=contact, berthing=berthing,
+        unberthing=unberthing, departure=departure, monte_carlo=mc,
+    )  # fmt: skip
+    _check_approach(cfg, ap)
+    return cfg
+
+
+def _read_scenario(root: Table) -> Scenario:
+    """The LPM scenario the mission's contact phase runs: the paper's model, a held grasp."""
     scenario_path = root.path("scenario")
     if not is_file(scenario_path):
         raise root.fail("scenario", f"file not found: {scenario_path}")
@@ -235,9 +258,11 @@ def load_mission(path: Path | str) -> MissionConfig:
     if not (scenario.contact.hold_sx > 0 and scenario.contact.hold_dx > 0):
         raise root.fail("scenario", f"{scenario_path}: [contact] hold_sx and hold_dx must be > 0 "
                                     "(the grasp preload of the held penetration)")
+    return scenario
 
-    # [orbit]
-    o = root.table("orbit")
+
+def _read_orbit(o: Table) -> OrbitSettings:
+    """``[orbit]``: the central body, the target's orbit and the relative-motion models."""
     body_name = o.str("body", choices=tuple(BODIES))
     mu = o.float("mu", None, gt=0.0)
     body = get_body(body_name, mu=mu)
@@ -258,18 +283,22 @@ def load_mission(path: Path | str) -> MissionConfig:
         frame=o.str("frame", "lvlh", choices=FRAMES),
     )  # fmt: skip
     o.done()
+    return orbit
 
-    # [geometry]
-    g = root.table("geometry")
+
+def _read_geometry(g: Table) -> Geometry:
+    """``[geometry]``: the grapple point, the stowed end-effector and the switch distance eps."""
     geometry = Geometry(
         grapple_point=g.vector("grapple_point", 3),
         ee_stowed=g.vector("ee_stowed", 3),
         epsilon=g.float("epsilon", EPSILON_PAPER, gt=0.0),
     )
     g.done()
+    return geometry
 
-    # [approach]
-    ap = root.table("approach")
+
+def _read_approach(ap: Table, orbit: OrbitSettings) -> ApproachSettings:
+    """``[approach]``: the start, the hold points and the legs between them."""
     start = ap.vector("start", 3)
     waypoints = _vectors(ap, "waypoints")
     approach = ApproachSettings(
@@ -286,9 +315,11 @@ def load_mission(path: Path | str) -> MissionConfig:
     _check_two_body(ap, orbit, sum(legs) + sum(approach.hold_times), "the legs and holds",
                     "leg_times" if ap.has("leg_times") else "hold_times")
     ap.done()
+    return approach
 
-    # [arm]
-    arm_t = root.table("arm")
+
+def _read_arm(arm_t: Table) -> ArmSettings:
+    """``[arm]``: the arm phase's speed and acceleration limits and the capture velocity."""
     arm = ArmSettings(
         max_speed=arm_t.float("max_speed", gt=0.0),
         max_accel=arm_t.float("max_accel", gt=0.0),
@@ -299,26 +330,29 @@ def load_mission(path: Path | str) -> MissionConfig:
         raise arm_t.fail("capture_velocity", f"its magnitude must not exceed max_speed = "
                                              f"{arm.max_speed:g} m/s")
     arm_t.done()
+    return arm
 
-    # [contact]
-    c = root.table("contact")
+
+def _read_contact(c: Table) -> ContactSettings:
+    """``[contact]``: how long the LPM's contact phase runs and its output step."""
     contact = ContactSettings(duration=c.float("duration", 0.025, gt=0.0),
                               output_dt=c.float("output_dt", 1e-4, gt=0.0))
     if contact.output_dt > contact.duration:
         raise c.fail("output_dt", f"must not exceed duration = {contact.duration:g} s")
     _check_samples(c, contact.duration, contact.output_dt, "duration")
     c.done()
+    return contact
 
-    # [berthing], [unberthing]
-    b = root.table("berthing")
-    berthing = _move(b, 0.5 * arm.max_speed, 0.5 * arm.max_accel)
-    b.done()
-    u = root.table("unberthing")
-    unberthing = _move(u, berthing.max_speed, berthing.max_accel)
-    u.done()
 
-    # [departure]
-    d = root.table("departure")
+def _read_move(t: Table, max_speed: float, max_accel: float) -> MoveSettings:
+    """``[berthing]`` or ``[unberthing]`` (:func:`_move`), the table checked for unknown keys."""
+    move = _move(t, max_speed, max_accel)
+    t.done()
+    return move
+
+
+def _read_departure(d: Table, orbit: OrbitSettings, geometry: Geometry) -> DepartureSettings:
+    """``[departure]``: the separation burn and how far and long the chaser is followed."""
     departure = DepartureSettings(
         dv=d.vector("dv", 3),
         burn_delay=d.float("burn_delay", 0.0, ge=0.0),
@@ -335,29 +369,32 @@ def load_mission(path: Path | str) -> MissionConfig:
         raise d.fail("safe_distance", f"must be greater than epsilon = {geometry.epsilon:g} m, "
                                       f"got {departure.safe_distance:g}")
     d.done()
+    return departure
 
-    # [monte_carlo] (optional): the dispersions of berth mission --monte-carlo
+
+def _read_monte_carlo(root: Table) -> MonteCarloSettings:
+    """``[monte_carlo]`` (optional): the dispersions of ``berth mission --monte-carlo``."""
     mc = MonteCarloSettings()
-    if root.has("monte_carlo"):
-        m = root.table("monte_carlo")
-        mc = MonteCarloSettings(**{
-            key: m.float(key, getattr(mc, key), ge=0.0)
-            for key in ("position_sigma", "velocity_sigma", "burn_magnitude_sigma",
-                        "capture_velocity_sigma")},
-            burn_pointing_sigma=math.radians(m.float(
-                "burn_pointing_sigma_deg", math.degrees(mc.burn_pointing_sigma), ge=0.0,
-                le=90.0)))
-        m.done()
-    root.done()
+    if not root.has("monte_carlo"):
+        return mc
+    m = root.table("monte_carlo")
+    mc = MonteCarloSettings(**{
+        key: m.float(key, getattr(mc, key), ge=0.0)
+        for key in ("position_sigma", "velocity_sigma", "burn_magnitude_sigma",
+                    "capture_velocity_sigma")},
+        burn_pointing_sigma=math.radians(m.float(
+            "burn_pointing_sigma_deg", math.degrees(mc.burn_pointing_sigma), ge=0.0,
+            le=90.0)))
+    m.done()
+    return mc
 
-    cfg = MissionConfig(
-        path=path, name=name, description=description, scenario=scenario, orbit=orbit,
-        geometry=geometry, approach=approach, arm=arm, contact=contact, berthing=berthing,
-        unberthing=unberthing, departure=departure, monte_carlo=mc,
-    )  # fmt: skip
-    # cross-checks: the approach stays where the relative-motion models hold, starts outside
-    # eps and aims inside it
-    reach = MAX_RANGE_FRACTION * a * (1.0 - e)
+
+def _check_approach(cfg: MissionConfig, ap: Table) -> None:
+    """The approach stays where the relative-motion models hold, starts outside eps and aims
+    inside it."""
+    o, eps = cfg.orbit, cfg.geometry.epsilon
+    reach = MAX_RANGE_FRACTION * o.a * (1.0 - o.e)
+    start, waypoints = cfg.approach.start, cfg.approach.waypoints
     for key, point in (("start", start), *((f"waypoints[{i}]", w) for i, w in
                                             enumerate(waypoints))):
         if not math.hypot(*point) <= reach:
@@ -367,12 +404,11 @@ def load_mission(path: Path | str) -> MissionConfig:
                                "linearised relative motion holds for distances much smaller than "
                                "the orbit's)")
     d0 = cfg.stowed_distance(start)
-    if not d0 > geometry.epsilon:
+    if not d0 > eps:
         raise ap.fail("start", f"the stowed ee is {d0:.4g} m from the grapple point, not beyond "
-                               f"epsilon = {geometry.epsilon:g} m")
+                               f"epsilon = {eps:g} m")
     d_last = cfg.stowed_distance(waypoints[-1])
-    if not d_last < geometry.epsilon:
+    if not d_last < eps:
         raise ap.fail("waypoints", f"the last waypoint must bring the stowed ee within epsilon = "
-                                   f"{geometry.epsilon:g} m of the grapple point (it leaves "
+                                   f"{eps:g} m of the grapple point (it leaves "
                                    f"{d_last:.4g} m), or the arm phase never starts")
-    return cfg
