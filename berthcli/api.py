@@ -40,7 +40,7 @@ if TYPE_CHECKING:
     from berthcli.io.config import ParamFile, Scenario
     from berthcli.io.traces import Trace
     from berthcli.mission.montecarlo import MonteCarloResult
-    from berthcli.mission.timeline import MissionResult
+    from berthcli.mission.records import MissionResult
     from berthcli.validate import Case, Validation
 
 PathLike = str | Path

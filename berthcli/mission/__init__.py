@@ -14,14 +14,8 @@ from pathlib import Path
 from berthcli.io.atomic import check_owned
 from berthcli.mission.config import BODY_TO_LVLH, MissionConfig, load_mission
 from berthcli.mission.output import FILES, realtime_table, write_outputs
-from berthcli.mission.timeline import (
-    DISTANCE_DEFINITION,
-    PHASES,
-    MissionResult,
-    distances,
-    momentum,
-    run_mission,
-)
+from berthcli.mission.records import DISTANCE_DEFINITION, PHASES, MissionResult, distances, momentum
+from berthcli.mission.timeline import run_mission
 
 __all__ = [
     "BODY_TO_LVLH", "DISTANCE_DEFINITION", "FILES", "PHASES", "MissionConfig", "MissionResult",

@@ -14,13 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from berthcli.mission.orbits import HILL_TO_LVLH, convert_frame
-from berthcli.mission.timeline import (
-    BODIES,
-    DISTANCE_DEFINITION,
-    PHASES,
-    MissionResult,
-    distances,
-)
+from berthcli.mission.records import BODIES, DISTANCE_DEFINITION, PHASES, MissionResult, distances
 from berthcli.report.escape import mpl_text
 
 FILES = ("timeline.csv", "events.json", "summary.json", "approach.png", "distance.png")

@@ -74,117 +74,25 @@ from berthcli.mission.dynamics import (
 )
 from berthcli.mission.guidance import hold_velocity, plan_approach
 from berthcli.mission.orbits import Orbit
+from berthcli.mission.records import (
+    BurnRecord,
+    Event,
+    MissionResult,
+    Segment,
+    distances,
+    momentum,
+)
 from berthcli.mission.relative_motion import (
     EccentricityWarning,
+    Propagator,
     make_propagator,
     propagate_impulsive,
 )
+from berthcli.models.params import LPMParams
 
 Array = NDArray[np.float64]
 
-PHASES = ("approach", "arm", "contact", "berthing", "unberthing", "departure")
-BODIES = ("chaser", "target", "ee")
-DISTANCE_DEFINITION = (
-    "distance between the end-effector tip and the target's grapple point, |r_ee - (r_target + "
-    "R g)|; until the arm phase the tip is the stowed tip carried rigidly by the chaser, "
-    "r_chaser + R s (s = [geometry] ee_stowed, g = [geometry] grapple_point, R body to LVLH)"
-)
 R = BODY_TO_LVLH
-
-
-# --------------------------------------------------------------------------------------------
-# Results
-# --------------------------------------------------------------------------------------------
-@dataclass
-class Segment:
-    """One phase: times, states (n, 18) = chaser r v, target r v, ee r v (LVLH), wall time.
-
-    The first row is the state carried from the previous phase after any impulse of this phase
-    at that instant; the last row is the state handed to the next phase.
-    """
-
-    phase: str
-    t: Array
-    x: Array
-    wall_s: float
-    info: dict = field(default_factory=dict)
-
-    @property
-    def sim_s(self) -> float:
-        return float(self.t[-1] - self.t[0])
-
-    @property
-    def realtime_factor(self) -> float:
-        return self.sim_s / self.wall_s if self.wall_s > 0 else math.inf
-
-
-@dataclass(frozen=True)
-class Event:
-    """A phase switch: time, phases, reason, and the state carried across (LVLH)."""
-
-    t: float
-    phase_from: str | None
-    phase_to: str | None
-    reason: str
-    state: Array  # (18,)
-    distance: float
-    momentum: Array  # (3,) N s, m1 v1 + m2 v2 + m3 v3
-
-
-@dataclass(frozen=True)
-class BurnRecord:
-    t: float
-    phase: str
-    kind: str
-    dv: Array  # m/s, LVLH
-
-
-@dataclass
-class MissionResult:
-    config: MissionConfig
-    segments: list[Segment]
-    events: list[Event]
-    burns: list[BurnRecord]
-    masses: tuple[float, float, float]
-    jit_s: float
-    warnings: list[str]
-    neglected: dict[str, dict[str, float]]
-
-    def segment(self, phase: str) -> Segment:
-        for s in self.segments:
-            if s.phase == phase:
-                return s
-        raise KeyError(phase)
-
-    def timeline(self) -> tuple[Array, list[str], Array, Array]:
-        """(t, phase per row, states (n, 18), distance (n,)): the phases joined, each switch
-        row once (owned by the phase it starts)."""
-        ts, phases, xs = [], [], []
-        for i, s in enumerate(self.segments):
-            stop = s.t.size - 1 if i + 1 < len(self.segments) else s.t.size
-            ts.append(s.t[:stop])
-            xs.append(s.x[:stop])
-            phases.extend([s.phase] * stop)
-        x = np.concatenate(xs)
-        return np.concatenate(ts), phases, x, distances(x, self.config)
-
-    def realtime(self) -> list[dict]:
-        return [{"phase": s.phase, "t_start": float(s.t[0]), "t_end": float(s.t[-1]),
-                 "sim_s": s.sim_s, "wall_s": s.wall_s, "realtime_factor": s.realtime_factor}
-                for s in self.segments]
-
-
-def distances(x: Array, cfg: MissionConfig) -> Array:
-    """ee tip - grapple point distance (n,) of states (n, 18)."""
-    g = R @ np.asarray(cfg.geometry.grapple_point)
-    x = np.atleast_2d(x)
-    return np.linalg.norm(x[:, 12:15] - x[:, 6:9] - g, axis=1)
-
-
-def momentum(x: Array, masses: tuple[float, float, float]) -> Array:
-    """Total linear momentum (n, 3) of chaser, target and ee, N s (LVLH)."""
-    x = np.atleast_2d(x)
-    return masses[0] * x[:, 3:6] + masses[1] * x[:, 9:12] + masses[2] * x[:, 15:18]
 
 
 MAX_MOVE_S = 1e7  # s: an arm move slower than ~4 months is a typo in max_speed or max_accel
@@ -242,31 +150,53 @@ def run_mission(cfg: MissionConfig, log: Callable[[str], None] | None = None,
     return result
 
 
+@dataclass
+class _Timeline:
+    """What the phases share: the mission, its LPM parameters, the orbit's propagator, the stowed
+    tip and the grapple point (LVLH), and the records every phase appends to."""
+
+    cfg: MissionConfig
+    say: Callable[[str], None]
+    params: LPMParams
+    prop: Propagator
+    s_l: Array
+    g_l: Array
+    events: list[Event] = field(default_factory=list)
+    burns: list[BurnRecord] = field(default_factory=list)
+    segments: list[Segment] = field(default_factory=list)
+
+    @property
+    def masses(self) -> tuple[float, float, float]:
+        return self.params.m_chaser, self.params.m_target, self.params.m_ee
+
+    def switch(self, t: float, a: str | None, b: str | None, reason: str, x: Array) -> None:
+        self.events.append(Event(float(t), a, b, reason, np.array(x, dtype=float),
+                                 float(distances(x, self.cfg)[0]), momentum(x, self.masses)[0]))
+        self.say(f"t = {t:12.4f} s  {a or 'start'} -> {b or 'end'}: {reason}")
+
+
 def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion) -> MissionResult:
-    sc = cfg.scenario
-    params = sc.lpm_params()
-    p = params.as_array()
-    masses = (params.m_chaser, params.m_target, params.m_ee)
-    orbit = cfg.orbit.orbit()
+    params = cfg.scenario.lpm_params()
     geo = cfg.geometry
-    s_l = R @ np.asarray(geo.ee_stowed)
-    g_l = R @ np.asarray(geo.grapple_point)
-    events: list[Event] = []
-    burns: list[BurnRecord] = []
-    segments: list[Segment] = []
+    orbit = cfg.orbit.orbit()
+    tl = _Timeline(cfg, say, params, make_propagator(cfg.orbit.truth, orbit, "lvlh"),
+                   R @ np.asarray(geo.ee_stowed), R @ np.asarray(geo.grapple_point))
+    jit_s = _warm_up(params.as_array())
+    t_s, chaser_s, x_app = _approach(tl, orbit, dispersion)
+    t_cap, x_cap = _arm(tl, orbit, t_s, chaser_s, x_app)
+    y_c, x_con, t_con, n_total, origin = _contact(tl, t_cap, x_cap)
+    t_r, x_r = _berthing(tl, y_c, x_con, t_con, n_total, origin)
+    _departure(tl, t_r, x_r)
+    neglected = {s.phase: _neglected(cfg, orbit, s, tl.masses) for s in tl.segments
+                 if s.phase in ("contact", "berthing", "unberthing")}
+    return MissionResult(cfg, tl.segments, tl.events, tl.burns, tl.masses, jit_s, [], neglected)
 
-    def switch(t: float, a: str | None, b: str | None, reason: str, x: Array) -> None:
-        events.append(Event(float(t), a, b, reason, np.array(x, dtype=float),
-                            float(distances(x, cfg)[0]), momentum(x, masses)[0]))
-        say(f"t = {t:12.4f} s  {a or 'start'} -> {b or 'end'}: {reason}")
 
-    from berthcli.integrate.solvers import solve
-    from berthcli.simulation import clamp_channels, free_running, trace_states
-
-    jit_s = _warm_up(p)
-
-    # ---------------- approach ----------------
+def _approach(tl: _Timeline, orbit: Orbit, dispersion: Dispersion) -> tuple[float, Array, Array]:
+    """The guided approach up to the instant the stowed tip comes within eps of the grapple
+    point: that instant, the chaser's state then and the phase's states."""
     start = time.perf_counter()
+    cfg, prop, s_l, g_l = tl.cfg, tl.prop, tl.s_l, tl.g_l
     ap = cfg.approach
     model, truth = cfg.orbit.model, cfg.orbit.truth
     x0 = np.concatenate([ap.start, hold_velocity(model, orbit, 0.0, ap.start)
@@ -279,8 +209,7 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
         )  # fmt: skip
     except BerthError as exc:  # e.g. a leg too short for a transfer: name the file's section
         raise BerthError(f"{cfg.path}: [approach]: {exc}") from None
-    prop = make_propagator(truth, orbit, "lvlh")
-    eps = geo.epsilon
+    eps = cfg.geometry.epsilon
     d_plan = np.linalg.norm(plan.states[:, :3] + s_l - g_l, axis=1)
     inside = np.nonzero(d_plan < eps)[0]
     if inside.size == 0:
@@ -305,25 +234,31 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
     x_app = _assemble(c_app, np.zeros_like(c_app), _rigid_ee(c_app, s_l))
     for b in plan.burns:
         if b.t <= t_s:
-            burns.append(BurnRecord(b.t, "approach", b.kind, np.asarray(b.dv_executed)))
-    segments.append(Segment("approach", t_app, x_app, time.perf_counter() - start,
-                            {"total_dv": float(sum(np.linalg.norm(b.dv) for b in burns)),
-                             "waypoints_planned": len(ap.waypoints)}))
+            tl.burns.append(BurnRecord(b.t, "approach", b.kind, np.asarray(b.dv_executed)))
+    tl.segments.append(Segment("approach", t_app, x_app, time.perf_counter() - start,
+                               {"total_dv": float(sum(np.linalg.norm(b.dv) for b in tl.burns)),
+                                "waypoints_planned": len(ap.waypoints)}))
     x_start = _assemble(x0, np.zeros(6), _rigid_ee(x0[None, :], s_l))[0]  # before any burn
-    switch(0.0, None, "approach", f"mission start: chaser holding at {list(ap.start)} m (LVLH), "
-           f"ee-grapple distance {float(distances(x_start, cfg)[0]):.4g} m", x_start)
+    tl.switch(0.0, None, "approach", f"mission start: chaser holding at {list(ap.start)} m "
+              f"(LVLH), ee-grapple distance {float(distances(x_start, cfg)[0]):.4g} m", x_start)
+    return t_s, chaser_s, x_app
 
-    # ---------------- arm ----------------
+
+def _arm(tl: _Timeline, orbit: Orbit, t_s: float, chaser_s: Array,
+         x_app: Array) -> tuple[float, Array]:
+    """The chaser holds station while the arm brings the tip to the grapple point: the instant
+    of first contact and the state then."""
     start = time.perf_counter()
-    arm = cfg.arm
-    hold = Hold(model, orbit, t_s, chaser_s[:3])
+    cfg, s_l, g_l = tl.cfg, tl.s_l, tl.g_l
+    arm, eps = cfg.arm, cfg.geometry.epsilon
+    hold = Hold(cfg.orbit.model, orbit, t_s, chaser_s[:3])
     dv_hold = hold(t_s)[1][0] - chaser_s[3:]
-    burns.append(BurnRecord(t_s, "arm", "hold", dv_hold))
-    switch(t_s, "approach", "arm",
-           f"ee-grapple distance fell below eps = {eps:g} m (crossing located by root finding: "
-           f"d - eps = {float(distances(x_app[-1], cfg)[0]) - eps:.1e} m); the chaser brakes to "
-           f"hold station (|dv| = {np.linalg.norm(dv_hold) * 1e3:.3g} mm/s) and the arm "
-           "deploys", x_app[-1])
+    tl.burns.append(BurnRecord(t_s, "arm", "hold", dv_hold))
+    tl.switch(t_s, "approach", "arm",
+              f"ee-grapple distance fell below eps = {eps:g} m (crossing located by root "
+              f"finding: d - eps = {float(distances(x_app[-1], cfg)[0]) - eps:.1e} m); the "
+              f"chaser brakes to hold station (|dv| = {np.linalg.norm(dv_hold) * 1e3:.3g} mm/s) "
+              "and the arm deploys", x_app[-1])
     v_cap = R @ np.asarray(arm.capture_velocity)
 
     def arm_goal(t1: float):
@@ -339,20 +274,27 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
     chaser = np.hstack([r1, v1])
     x_arm = _assemble(chaser, np.zeros_like(chaser), np.hstack([r1 + rho, v1 + rho_d]))
     peak_v, peak_a = move.peaks()
-    segments.append(Segment("arm", t_arm, x_arm, time.perf_counter() - start, {
+    tl.segments.append(Segment("arm", t_arm, x_arm, time.perf_counter() - start, {
         "hold_dv": float(np.linalg.norm(dv_hold)), "move_s": move.duration,
         "path_m": float(np.linalg.norm(move(move.t1)[0][0] - s_l)),
         "peak_speed": peak_v, "peak_accel": peak_a,
     }))  # fmt: skip
     x_cap = x_arm[-1]
     v_rel = x_cap[15:18] - x_cap[9:12]
-    switch(move.t1, "arm", "contact",
-           f"end-effector reached the grapple point (first contact), ee velocity relative to "
-           f"the target {np.linalg.norm(v_rel) * 1e3:.3g} mm/s", x_cap)
+    tl.switch(move.t1, "arm", "contact",
+              f"end-effector reached the grapple point (first contact), ee velocity relative "
+              f"to the target {np.linalg.norm(v_rel) * 1e3:.3g} mm/s", x_cap)
+    return move.t1, x_cap
 
-    # ---------------- contact ----------------
+
+def _contact(tl: _Timeline, t0: float, x_cap: Array) -> tuple[Array, Array, Array, float, Array]:
+    """The LPM's contact window (free-running clamps): its LPM states, LVLH states and times,
+    the clamps' total normal force at its end and the LVLH origin of the LPM's positions."""
+    from berthcli.integrate.solvers import solve
+    from berthcli.simulation import clamp_channels, free_running, trace_states
+
     start = time.perf_counter()
-    t0 = move.t1
+    cfg, params, sc = tl.cfg, tl.params, tl.cfg.scenario
     origin = np.concatenate([x_cap[0:3], x_cap[6:9], x_cap[12:15]])
     y0 = np.zeros(18)
     for i in range(3):
@@ -360,17 +302,16 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
     ct = cfg.contact
     local = _grid(0.0, ct.duration, ct.output_dt, f"{cfg.path}: [contact] output_dt")
     preload = (sc.contact.k_sx * sc.contact.hold_sx, sc.contact.k_dx * sc.contact.hold_dx)
-    contact_problem = free_running(sc, params, "paper", None, y0, local, preload)
-    settings = sc.solver
-    res = solve(contact_problem, "kernel", settings.rtol, settings.atol, settings.max_step)
-    y_c = trace_states(contact_problem, res.y)
+    problem = free_running(sc, params, "paper", None, y0, local, preload)
+    res = solve(problem, "kernel", sc.solver.rtol, sc.solver.atol, sc.solver.max_step)
+    y_c = trace_states(problem, res.y)
     x_con = _lpm_to_lvlh(y_c, origin)
     t_con = t0 + local
     t_con[-1] = t0 + ct.duration
-    force = clamp_channels(contact_problem, res.y)[0]
+    force = clamp_channels(problem, res.y)[0]
     n_total = float(force[-1].sum())  # at the phase's end
     slip = math.hypot(y_c[-1, 16] - y_c[-1, 13], y_c[-1, 17] - y_c[-1, 14])
-    segments.append(Segment("contact", t_con, x_con, time.perf_counter() - start, {
+    tl.segments.append(Segment("contact", t_con, x_con, time.perf_counter() - start, {
         "solver": "kernel", "penetration": "model", "kernel_wall_s": res.wall_s,
         "kernel_realtime_factor": ct.duration / res.wall_s if res.wall_s > 0 else math.inf,
         "stats": res.stats,
@@ -382,16 +323,21 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
             f"contact: the clamps still slip at the end of the {ct.duration:g} s window "
             f"(|v_t| = {slip:.3g} m/s > eps_v); lengthen [contact] duration in {cfg.path}"
         )
-    switch(t_con[-1], "contact", "berthing",
-           f"contact window {ct.duration:g} s elapsed; clamps in stick (|v_t| = {slip:.1e} "
-           f"m/s), grasp established", x_con[-1])
+    tl.switch(t_con[-1], "contact", "berthing",
+              f"contact window {ct.duration:g} s elapsed; clamps in stick (|v_t| = {slip:.1e} "
+              f"m/s), grasp established", x_con[-1])
+    return y_c, x_con, t_con, n_total, origin
 
-    # ---------------- berthing, unberthing ----------------
+
+def _berthing(tl: _Timeline, y_c: Array, x_con: Array, t_con: Array, n_total: float,
+              origin: Array) -> tuple[float, Array]:
+    """Berthing and unberthing: the arm's set point moved to each phase's grapple position and
+    held for its dwell, the clamps' stick-slip integrated; the release instant and state."""
+    cfg, params, g_l = tl.cfg, tl.params, tl.g_l
+    p = params.as_array()
+    settings = cfg.scenario.solver
     setpoint = SetPoint()
-    y_prev = y_c[-1]
-    x_prev = x_con[-1]
-    t_prev = float(t_con[-1])
-    forced_settings = (settings.rtol, settings.atol)
+    y_prev, x_prev, t_prev = y_c[-1], x_con[-1], float(t_con[-1])
     for phase, mv, nxt in (("berthing", cfg.berthing, "unberthing"),
                            ("unberthing", cfg.unberthing, "departure")):
         start = time.perf_counter()
@@ -405,12 +351,12 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
         setpoint = setpoint.extended(q)
         t_end = t_prev + T + mv.dwell
         grid = _grid(t_prev, t_end, mv.output_dt, f"{cfg.path}: [{phase}] output_dt")
-        run = integrate_forced(p, y_prev, grid, n_total, setpoint, *forced_settings)
+        run = integrate_forced(p, y_prev, grid, n_total, setpoint, settings.rtol, settings.atol)
         x_f = _lpm_to_lvlh(run.y, origin)
         f_arm = _arm_force(run.y, p, setpoint, grid)
         share = params.m_target / (params.m_target + params.m_ee)
         demand = share * float(np.max(np.hypot(f_arm[:, 1], f_arm[:, 2])))
-        segments.append(Segment(phase, grid, x_f, time.perf_counter() - start, {
+        tl.segments.append(Segment(phase, grid, x_f, time.perf_counter() - start, {
             "move_s": T, "dwell_s": mv.dwell, "setpoint_change": delta.tolist(),
             "mode_switches": [list(sw) for sw in run.switches], "stats": run.stats,
             "peak_arm_force_N": float(np.max(np.linalg.norm(f_arm, axis=1))),
@@ -426,14 +372,17 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
                       "clamps open (release)")
         if run.switches:
             reason += f"; {len(run.switches)} stick-slip switches during the phase"
-        switch(t_prev, phase, nxt, reason, x_prev)
+        tl.switch(t_prev, phase, nxt, reason, x_prev)
+    return t_prev, x_prev
 
-    # ---------------- departure ----------------
+
+def _departure(tl: _Timeline, t_r: float, x_r: Array) -> None:
+    """The arm retracts and the chaser burns away, followed until the tip passes the safe
+    distance (its crossing located by root finding)."""
     start = time.perf_counter()
-    dep = cfg.departure
-    m1, m2, m3 = masses
-    t_r = t_prev
-    x_r = x_prev
+    cfg, prop, s_l = tl.cfg, tl.prop, tl.s_l
+    dep, arm = cfg.departure, cfg.arm
+    m1, _, m3 = tl.masses
     mc = m1 + m3
     G0 = (m1 * x_r[0:6] + m3 * x_r[12:18]) / mc  # chaser + arm centre of mass
     rho0, rhod0 = x_r[12:15] - x_r[0:3], x_r[15:18] - x_r[3:6]
@@ -488,17 +437,13 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
                       tb, float(grid[j]), "departure", f"the safe distance {dep.safe_distance:g} m")
     t_dep = np.append(grid[:j], t_end)
     x_dep = np.vstack([x_dep[:j], dep_at(t_end)])
-    burns.append(BurnRecord(t_burn, "departure", "separation", np.asarray(dep.dv, dtype=float)))
-    segments.append(Segment("departure", t_dep, x_dep, time.perf_counter() - start, {
+    tl.burns.append(BurnRecord(t_burn, "departure", "separation", np.asarray(dep.dv, dtype=float)))
+    tl.segments.append(Segment("departure", t_dep, x_dep, time.perf_counter() - start, {
         "retract_s": retract.duration, "burn_t": t_burn,
     }))  # fmt: skip
-    switch(t_end, "departure", None,
-           f"ee-grapple distance reached the safe distance {dep.safe_distance:g} m; mission "
-           "complete", x_dep[-1])
-
-    neglected = {s.phase: _neglected(cfg, orbit, s, masses) for s in segments
-                 if s.phase in ("contact", "berthing", "unberthing")}
-    return MissionResult(cfg, segments, events, burns, masses, jit_s, [], neglected)
+    tl.switch(t_end, "departure", None,
+              f"ee-grapple distance reached the safe distance {dep.safe_distance:g} m; mission "
+              "complete", x_dep[-1])
 
 
 # --------------------------------------------------------------------------------------------
