@@ -85,6 +85,58 @@ def _optional_int(table: Table, key: str, ge: int) -> int | None:
     return table.int(key, ge=ge) if table.has(key) else None
 
 
+def _read_units(t: Table) -> dict[str, tuple[Unit, str]]:
+    """``[units]``: the default unit of each dimension given, with the key that gave it."""
+    defaults: dict[str, tuple[Unit, str]] = {}
+    for dimension in units_mod.SI:
+        text = t.str(dimension, None)
+        if text is None:
+            continue
+        unit = units_mod.lookup(text)
+        if unit is None:
+            raise t.fail(dimension, f"unknown unit {text!r} (known {dimension} units: "
+                                    f"{', '.join(units_mod.known(dimension))})")
+        if unit.dimension != dimension:
+            raise t.fail(dimension, f"{text!r} is a {unit.dimension} unit, not a {dimension} unit")
+        defaults[dimension] = (unit, f"[units] {dimension}")
+    t.done()
+    return defaults
+
+
+def _read_columns(cols: Table, defaults: dict[str, tuple[Unit, str]]) -> dict[str, ColumnSpec]:
+    """``[columns]``: each canonical column's source name and unit (its own, else the
+    dimension's default); an unlisted column is looked for under its canonical name."""
+    columns: dict[str, ColumnSpec] = {}
+    for c in COLUMNS:
+        dimension = units_mod.dimension_of(c)
+        unit, unit_key = defaults.get(dimension, (None, None))
+        if not cols.has(c):
+            columns[c] = ColumnSpec(c, c, unit, unit_key, optional=c in PEN_RATE_COLUMNS)
+            continue
+        value = cols.raw(c)
+        if isinstance(value, str):
+            source = value
+        elif isinstance(value, dict):
+            sub = cols.table(c)
+            source = sub.str("column")
+            text = sub.str("unit", None)
+            sub.done()
+            if text is not None:
+                try:
+                    unit = units_mod.check_dimension(text, c)
+                except ValueError as exc:
+                    raise sub.fail("unit", str(exc)) from None
+                unit_key = f"[columns.{c}] unit"
+        else:
+            raise cols.fail(c, f'must be a source column name or {{ column = "...", unit = "..." }}'
+                               f", got {show(value)}")
+        if not source.strip():
+            raise cols.fail(c, "the source column name is empty")
+        columns[c] = ColumnSpec(c, source.strip(), unit, unit_key, listed=True)
+    cols.done()
+    return columns
+
+
 def load_map(path: Path | str) -> ImportMap:
     """Read and check a mapping TOML; every error names the file and the key at fault."""
     path = Path(path)
@@ -125,49 +177,8 @@ def load_map(path: Path | str) -> ImportMap:
                      "matrix and names go together: give both or neither")
     t.done()
 
-    defaults: dict[str, tuple[Unit, str]] = {}
-    t = root.table("units", required=False)
-    for dimension in units_mod.SI:
-        text = t.str(dimension, None)
-        if text is None:
-            continue
-        unit = units_mod.lookup(text)
-        if unit is None:
-            raise t.fail(dimension, f"unknown unit {text!r} (known {dimension} units: "
-                                    f"{', '.join(units_mod.known(dimension))})")
-        if unit.dimension != dimension:
-            raise t.fail(dimension, f"{text!r} is a {unit.dimension} unit, not a {dimension} unit")
-        defaults[dimension] = (unit, f"[units] {dimension}")
-    t.done()
-
-    cols = root.table("columns", required=False)
-    for c in COLUMNS:
-        dimension = units_mod.dimension_of(c)
-        unit, unit_key = defaults.get(dimension, (None, None))
-        if not cols.has(c):
-            spec.columns[c] = ColumnSpec(c, c, unit, unit_key, optional=c in PEN_RATE_COLUMNS)
-            continue
-        value = cols.raw(c)
-        if isinstance(value, str):
-            source = value
-        elif isinstance(value, dict):
-            sub = cols.table(c)
-            source = sub.str("column")
-            text = sub.str("unit", None)
-            sub.done()
-            if text is not None:
-                try:
-                    unit = units_mod.check_dimension(text, c)
-                except ValueError as exc:
-                    raise sub.fail("unit", str(exc)) from None
-                unit_key = f"[columns.{c}] unit"
-        else:
-            raise cols.fail(c, f'must be a source column name or {{ column = "...", unit = "..." }}'
-                               f", got {show(value)}")
-        if not source.strip():
-            raise cols.fail(c, "the source column name is empty")
-        spec.columns[c] = ColumnSpec(c, source.strip(), unit, unit_key, listed=True)
-    cols.done()
+    defaults = _read_units(root.table("units", required=False))
+    spec.columns = _read_columns(root.table("columns", required=False), defaults)
 
     t = root.table("auto_window", required=False)
     spec.force_floor = t.float("force_floor", None, ge=0.0)

@@ -183,14 +183,55 @@ def read_text(src: Path, spec: ImportMap) -> Raw:
     if whole and all(skip(line) for line in lines):
         raise BerthError(f"{src}: file is empty")
 
+    h, delimiter, header, index, names = _find_header(src, spec, lines, skip, scan.lines)
+    units_row, file_units = _find_units_row(src, spec, lines, skip, scan.lines, h, delimiter,
+                                            index, names)
+
+    # -- data rows ---------------------------------------------------------------------------
+    start = max(h, units_row if units_row is not None else h) + 1
+    decimal = spec.decimal
+    if decimal is None:
+        decimal = "."
+        if delimiter != ",":
+            sample = [_split_plain(x, delimiter) for x in lines[start:] if not skip(x)][:100]
+            if any(index[s] < len(r) and "," in r[index[s]] for r in sample
+                   for s in names.values()):
+                decimal = ","
+    layout = _Layout(src, delimiter, decimal, scan.quoted, header, h, names, index,
+                     trailing_ok=not header or header[-1] != "", skip=skip)
+    if start >= len(lines) and whole:
+        raise BerthError(f"{src}: row {h + 1}: no data rows after the header")
+    offset = offsets[start] if start < len(offsets) else len(head)
+    check_room(src, max(scan.lines - start, 0), len(header))  # before numpy allocates it
+    fast = None if comment is not None or scan.quoted else _read_plain(layout, offset, start)
+    values, line_numbers = fast if fast is not None else _read_rows(
+        layout, offset, start, encoding, scan.lines - start)
+
+    info = {
+        "format": "csv",
+        "encoding": encoding,
+        "delimiter": delimiter,
+        "decimal": decimal,
+        "header_row": h + 1,
+        "units_row": None if units_row is None else units_row + 1,
+        "first_data_row": int(line_numbers[0]),
+        "last_data_row": int(line_numbers[-1]),
+    }
+    return Raw(values, names, line_numbers, file_units, info)
+
+
+def _find_header(src: Path, spec: ImportMap, lines: list[str], skip: Callable[[str], bool],
+                 n_lines: int) -> tuple[int, str, list[str], dict[str, int], dict[str, str]]:
+    """The header row (0-based) and the delimiter: the map's, else the first line and delimiter
+    that name every mapped column; with the header's fields, each name's first field and the
+    source name of each canonical column found."""
     wanted = [c for c, s in spec.columns.items() if not s.optional]
     sources = [spec.columns[c].source for c in wanted]
 
-    # -- header row and delimiter ----------------------------------------------------------
     if spec.header_row is not None:
-        if spec.header_row > scan.lines:
+        if spec.header_row > n_lines:
             raise BerthError(f"{src}: row {spec.header_row}: past the end of the file "
-                             f"({scan.lines} lines; header_row in {spec.path})")
+                             f"({n_lines} lines; header_row in {spec.path})")
         candidates = [spec.header_row - 1]
     else:
         candidates = [i for i in range(min(len(lines), HEADER_SEARCH_LINES)) if not skip(lines[i])]
@@ -227,14 +268,20 @@ def read_text(src: Path, spec: ImportMap) -> Raw:
                              f"{header.count(s)} times in the header, so the mapping is "
                              "ambiguous")
     names = {c: s.source for c, s in spec.columns.items() if s.source in index}
+    return h, delimiter, header, index, names
 
-    # -- units row ---------------------------------------------------------------------------
+
+def _find_units_row(src: Path, spec: ImportMap, lines: list[str], skip: Callable[[str], bool],
+                    n_lines: int, h: int, delimiter: str, index: dict[str, int],
+                    names: dict[str, str]) -> tuple[int | None, dict[str, tuple[str, int]]]:
+    """The units row (0-based; the map's, else the next line when every mapped cell there is a
+    known unit) and each column's unit text with its 1-based row."""
     units_row: int | None = None
     units_fields: list[str] = []
     if spec.units_row is not None:
-        if spec.units_row > scan.lines:
+        if spec.units_row > n_lines:
             raise BerthError(f"{src}: row {spec.units_row}: past the end of the file "
-                             f"({scan.lines} lines; units_row in {spec.path})")
+                             f"({n_lines} lines; units_row in {spec.path})")
         units_row = spec.units_row - 1
         between = [j for j in range(h + 1, units_row) if not skip(lines[j])]
         if between:
@@ -259,38 +306,7 @@ def read_text(src: Path, spec: ImportMap) -> Raw:
             cell = units_fields[j].strip().strip('"') if j < len(units_fields) else ""
             if cell:
                 file_units[c] = (cell, units_row + 1)
-
-    # -- data rows ---------------------------------------------------------------------------
-    start = max(h, units_row if units_row is not None else h) + 1
-    decimal = spec.decimal
-    if decimal is None:
-        decimal = "."
-        if delimiter != ",":
-            sample = [_split_plain(x, delimiter) for x in lines[start:] if not skip(x)][:100]
-            if any(index[s] < len(r) and "," in r[index[s]] for r in sample
-                   for s in names.values()):
-                decimal = ","
-    layout = _Layout(src, delimiter, decimal, scan.quoted, header, h, names, index,
-                     trailing_ok=not header or header[-1] != "", skip=skip)
-    if start >= len(lines) and whole:
-        raise BerthError(f"{src}: row {h + 1}: no data rows after the header")
-    offset = offsets[start] if start < len(offsets) else len(head)
-    check_room(src, max(scan.lines - start, 0), len(header))  # before numpy allocates it
-    fast = None if comment is not None or scan.quoted else _read_plain(layout, offset, start)
-    values, line_numbers = fast if fast is not None else _read_rows(
-        layout, offset, start, encoding, scan.lines - start)
-
-    info = {
-        "format": "csv",
-        "encoding": encoding,
-        "delimiter": delimiter,
-        "decimal": decimal,
-        "header_row": h + 1,
-        "units_row": None if units_row is None else units_row + 1,
-        "first_data_row": int(line_numbers[0]),
-        "last_data_row": int(line_numbers[-1]),
-    }
-    return Raw(values, names, line_numbers, file_units, info)
+    return units_row, file_units
 
 
 @dataclass(frozen=True)

@@ -370,6 +370,62 @@ def _auto_window(src: Path, spec: ImportMap, data: dict[str, np.ndarray]) -> tup
     return t0, info
 
 
+def _read_source(src: Path, spec: ImportMap) -> tuple[Raw, str]:
+    """The source's raw columns and its format (``csv`` | ``mat``; ``auto`` decided by the
+    extension or the MAT header); an empty file or one that cannot be read is refused."""
+    try:
+        with src.open("rb") as fh:
+            first = fh.read(64)
+            blank = not first.strip()
+            while blank and (chunk := fh.read(1 << 20)):
+                blank = not chunk.strip()
+        fmt = spec.format
+        if fmt == "auto":
+            is_mat = src.suffix.lower() == ".mat" or first.startswith(b"MATLAB 5.0 MAT-file")
+            fmt = "mat" if is_mat else "csv"
+        if blank:
+            raise BerthError(f"{src}: file is empty")
+        raw = read_mat(src, spec) if fmt == "mat" else read_text(src, spec)
+    except OSError as exc:
+        raise BerthError(f"{src}: cannot read: {exc.strerror or one_line(exc)}") from None
+    return raw, fmt
+
+
+def _to_si(src: Path, spec: ImportMap, raw: Raw) -> tuple[dict[str, np.ndarray],
+                                                         dict[str, Any], dict[str, str]]:
+    """Each column in SI (time offset added), with where its unit came from; a value that is not
+    finite or overflows, and a time that does not increase, are refused naming row and column."""
+    data: dict[str, np.ndarray] = {}
+    mapping: dict[str, Any] = {}
+    source_units: dict[str, str] = {}
+    for c in COLUMNS:
+        if c not in raw.names:
+            continue
+        unit, origin = _resolve_unit(src, spec, raw, c)
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported just below
+            values = unit.to_si(raw.values[c])
+            if c == "t" and spec.time_offset:
+                values = values + spec.time_offset
+        bad = ~np.isfinite(values)
+        if bad.any():
+            i = int(np.argmax(bad))
+            v = raw.values[c][i]
+            why = "is not finite" if not np.isfinite(v) else f"{unit.symbol} overflows in SI"
+            raise BerthError(f"{src}: row {raw.rows[i]}, {col_label(raw.names[c], c)}: {v} {why}")
+        data[c] = values
+        mapping[c] = {"column": raw.names[c], "unit": unit.symbol, "unit_from": origin}
+        source_units[c] = unit.symbol
+    steps = np.diff(data["t"])
+    if (steps <= 0).any():
+        i = int(np.argmax(steps <= 0)) + 1
+        traw, u = raw.values["t"], source_units["t"]
+        kind = "is duplicated" if steps[i - 1] == 0 else "is not increasing"
+        raise BerthError(f"{src}: row {raw.rows[i]}, {col_label(raw.names['t'], 't')}: time "
+                         f"{traw[i]:.17g} {u} {kind} (row {raw.rows[i - 1]}: {traw[i - 1]:.17g} "
+                         f"{u})")
+    return data, mapping, source_units
+
+
 def import_trace(
     source: Path | str,
     map_file: Path | str | None = None,
@@ -395,55 +451,13 @@ def import_trace(
         raise BerthError("--window and --auto-window: give one or the other")
     spec = load_map(find_input(map_file)) if map_file is not None else canonical_map()
     require_file(src)
-    try:
-        with src.open("rb") as fh:
-            first = fh.read(64)
-            blank = not first.strip()
-            while blank and (chunk := fh.read(1 << 20)):
-                blank = not chunk.strip()
-        fmt = spec.format
-        if fmt == "auto":
-            is_mat = src.suffix.lower() == ".mat" or first.startswith(b"MATLAB 5.0 MAT-file")
-            fmt = "mat" if is_mat else "csv"
-        if blank:
-            raise BerthError(f"{src}: file is empty")
-        raw = read_mat(src, spec) if fmt == "mat" else read_text(src, spec)
-    except OSError as exc:
-        raise BerthError(f"{src}: cannot read: {exc.strerror or one_line(exc)}") from None
+    raw, fmt = _read_source(src, spec)
     n = raw.rows.size
     if n < 2:
         raise BerthError(f"{src}: needs at least 2 samples, got {n}")
 
-    # -- units, offset, checks ---------------------------------------------------------------
-    data: dict[str, np.ndarray] = {}
-    mapping: dict[str, Any] = {}
-    source_units: dict[str, str] = {}
-    for c in COLUMNS:
-        if c not in raw.names:
-            continue
-        unit, origin = _resolve_unit(src, spec, raw, c)
-        with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported just below
-            values = unit.to_si(raw.values[c])
-            if c == "t" and spec.time_offset:
-                values = values + spec.time_offset
-        bad = ~np.isfinite(values)
-        if bad.any():
-            i = int(np.argmax(bad))
-            v = raw.values[c][i]
-            why = "is not finite" if not np.isfinite(v) else f"{unit.symbol} overflows in SI"
-            raise BerthError(f"{src}: row {raw.rows[i]}, {col_label(raw.names[c], c)}: {v} {why}")
-        data[c] = values
-        mapping[c] = {"column": raw.names[c], "unit": unit.symbol, "unit_from": origin}
-        source_units[c] = unit.symbol
+    data, mapping, source_units = _to_si(src, spec, raw)
     t = data["t"]
-    steps = np.diff(t)
-    if (steps <= 0).any():
-        i = int(np.argmax(steps <= 0)) + 1
-        traw, u = raw.values["t"], source_units["t"]
-        kind = "is duplicated" if steps[i - 1] == 0 else "is not increasing"
-        raise BerthError(f"{src}: row {raw.rows[i]}, {col_label(raw.names['t'], 't')}: time "
-                         f"{traw[i]:.17g} {u} {kind} (row {raw.rows[i - 1]}: {traw[i - 1]:.17g} "
-                         f"{u})")
 
     notes = [spec.notes] if spec.notes else []
     warnings, judged = _check_rates(src, data, mapping)
