@@ -15,16 +15,15 @@ import numpy as np
 
 from berthcli.errors import BerthError
 from berthcli.integrate.solvers import Problem, Result, solve
-from berthcli.io.config import Scenario, display_path
-from berthcli.io.traces import (
+from berthcli.io.columns import (
     COLUMNS,
     PEN_COLUMNS,
     PEN_RATE_COLUMNS,
     POSITION_COLUMNS,
     VELOCITY_COLUMNS,
-    Trace,
-    sha256_file,
 )
+from berthcli.io.config import Scenario, display_path
+from berthcli.io.traces import Trace, sha256_file
 from berthcli.models import compiled
 from berthcli.models import extended as ext
 from berthcli.models.extended import extended_vector

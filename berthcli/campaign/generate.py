@@ -50,7 +50,8 @@ from berthcli.campaign.design import (
 from berthcli.errors import BerthError, ComputationError, is_file, show
 from berthcli.io.config import Scenario, load_scenario
 from berthcli.io.numtext import FLOAT
-from berthcli.io.traces import meta_path, read_json_object, sha256_file
+from berthcli.io.sidecar import read_json_object
+from berthcli.io.traces import meta_path, sha256_file
 
 CAMPAIGN_FILE = "campaign.json"
 MANIFEST_FILE = "manifest.csv"

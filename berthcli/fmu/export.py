@@ -267,7 +267,7 @@ def parameter_variables(p: np.ndarray) -> list[Variable]:
 def variables(p: np.ndarray, x0: np.ndarray, origin: np.ndarray, step: float,
               substeps: int) -> list[Variable]:
     """Every variable of the FMU, in modelDescription order."""
-    from berthcli.io.traces import FORCE_COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS
+    from berthcli.io.columns import FORCE_COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS
 
     out = parameter_variables(p)
     out += [Variable(f"start.{n}", VR_X0 + i, "parameter", "initial state (berth's layout: "
@@ -420,7 +420,7 @@ def config_header(identifier: str, guid: str, p: np.ndarray, x0: np.ndarray,
                   origin: np.ndarray, step: float, substeps: int, vars_: list[Variable]) -> str:
     """berth_config.h: this FMU's identifier, GUID, value references, start values, variable
     names and what fmi2SetReal, fmi2SetInteger and fmi2DoStep accept."""
-    from berthcli.io.traces import FORCE_COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS
+    from berthcli.io.columns import FORCE_COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS
 
     sub = substeps_bound()
     return "\n".join([

@@ -10,12 +10,8 @@ from typing import TYPE_CHECKING
 
 from berthcli.errors import show
 from berthcli.io import units as units_mod
+from berthcli.io.columns import COLUMNS, PEN_RATE_COLUMNS, UNITS
 from berthcli.io.tomlcheck import Table, read_toml
-from berthcli.io.traces import (
-    COLUMNS,
-    PEN_RATE_COLUMNS,
-    UNITS,
-)
 from berthcli.io.units import Unit
 
 if TYPE_CHECKING:

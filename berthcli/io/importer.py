@@ -15,8 +15,7 @@ import numpy as np
 from berthcli import __version__
 from berthcli.errors import BerthError, is_file, require_file
 from berthcli.io import units as units_mod
-from berthcli.io.physics import Expected, check_balances
-from berthcli.io.traces import (
+from berthcli.io.columns import (
     COLUMNS,
     FORCE_COLUMNS,
     PEN_COLUMNS,
@@ -24,11 +23,10 @@ from berthcli.io.traces import (
     POSITION_COLUMNS,
     UNITS,
     VELOCITY_COLUMNS,
-    Trace,
-    meta_path,
-    read_meta,
-    sha256_file,
 )
+from berthcli.io.physics import Expected, check_balances
+from berthcli.io.sidecar import read_meta
+from berthcli.io.traces import Trace, meta_path, sha256_file
 from berthcli.io.units import Unit
 
 if TYPE_CHECKING:

@@ -24,7 +24,7 @@ import numpy as np
 
 from berthcli.errors import BerthError
 from berthcli.io import units as units_mod
-from berthcli.io.traces import CLAMPS, UNITS, VELOCITY_COLUMNS
+from berthcli.io.columns import CLAMPS, UNITS, VELOCITY_COLUMNS
 
 REFUSE_FACTOR = 3.0  # the force balance this many times off 1 (either way): a unit slip
 WARN_FACTOR = 1.5  # ... this many times: warned

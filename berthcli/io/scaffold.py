@@ -13,9 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from berthcli.io.columns import BODIES, CLAMPS
 from berthcli.io.config import MJCF_NAMES, display_path
 from berthcli.io.tomlcheck import PLACEHOLDER
-from berthcli.io.traces import BODIES, CLAMPS, Trace
+from berthcli.io.traces import Trace
 from berthcli.models.params import Geometry
 
 WINDOW = 0.025  # s: the paper's contact window

@@ -114,7 +114,7 @@ def si_unit(dimension: str) -> Unit:
 
 def dimension_of(column: str) -> str:
     """Dimension of a canonical trace column (docs/formats.md table)."""
-    from berthcli.io.traces import UNITS
+    from berthcli.io.columns import UNITS
 
     for dimension, symbol in SI.items():
         if UNITS[column] == symbol:

@@ -24,7 +24,8 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from berthcli.io.traces import AXES, BODIES, Trace
+from berthcli.io.columns import AXES, BODIES
+from berthcli.io.traces import Trace
 
 DPI = 100
 REFERENCE_STYLE = {"color": "tab:blue", "ls": "-", "lw": 1.8}
@@ -238,7 +239,7 @@ def positions_grid(reference: Trace, curves: Sequence[Curve], title: str) -> Fig
 def normal_forces(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
     """Normal force of the left (sx) and right (dx) clamps (paper Figs. 7-8, 12-13) and the net
     clamp force X_n = F_sx - F_dx."""
-    from berthcli.io.traces import CLAMPS
+    from berthcli.io.columns import CLAMPS
 
     fig = _figure(7.5, 7.8)
     axes = fig.subplots(3, 1, sharex=True)

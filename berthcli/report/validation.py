@@ -34,8 +34,9 @@ from typing import Any
 import numpy as np
 
 from berthcli.fit.metrics import DEFORMATION_NAMES
+from berthcli.io.columns import AXES, BODIES, CLAMPS
 from berthcli.io.config import display_path
-from berthcli.io.traces import AXES, BODIES, CLAMPS, Trace, sha256_file
+from berthcli.io.traces import Trace, sha256_file
 from berthcli.models.params import CENTRE
 from berthcli.report.escape import (
     CSV_NOTE,

@@ -17,9 +17,10 @@ from conftest import assert_user_error
 
 from berthcli.errors import BerthError
 from berthcli.fit.contact import fit_contact, least_squares_fit, ratio_fit
+from berthcli.io.columns import AXES, BODIES, COLUMNS
 from berthcli.io.config import bundled
 from berthcli.io.param_files import load_params
-from berthcli.io.traces import AXES, BODIES, COLUMNS, Trace, meta_path, read_trace
+from berthcli.io.traces import Trace, meta_path, read_trace
 
 K_SX, C_SX, K_DX, C_DX = 3.3682e7, 2.0790, 3.126e7, 1.9297  # Table 5
 ALPHA_PAPER = 6.17e-8  # s

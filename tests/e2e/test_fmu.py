@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from berthcli import api
-from berthcli.io.traces import FORCE_COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS
+from berthcli.io.columns import FORCE_COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS
 from tests.conftest import assert_user_error
 
 fmpy = pytest.importorskip("fmpy")

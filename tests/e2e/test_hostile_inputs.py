@@ -17,9 +17,10 @@ import pytest
 from conftest import assert_user_error
 
 from berthcli.errors import BerthError
+from berthcli.io.columns import COLUMNS
 from berthcli.io.config import bundled
 from berthcli.io.importer import import_trace
-from berthcli.io.traces import COLUMNS, Trace, read_trace
+from berthcli.io.traces import Trace, read_trace
 
 MB_1MMS = bundled("reference_data/mb_1mms.csv")
 SCENARIO = bundled("configs/paper_1mms.toml")

@@ -21,19 +21,9 @@ from hypothesis import strategies as st
 from berthcli import __version__
 from berthcli.errors import BerthError
 from berthcli.io import units
+from berthcli.io.columns import AXES, BODIES, COLUMNS, PEN_RATE_COLUMNS, POSITION_COLUMNS, UNITS
 from berthcli.io.importer import ImportMap, import_trace, load_map
-from berthcli.io.traces import (
-    AXES,
-    BODIES,
-    COLUMNS,
-    PEN_RATE_COLUMNS,
-    POSITION_COLUMNS,
-    UNITS,
-    Trace,
-    meta_path,
-    read_trace,
-    sha256_file,
-)
+from berthcli.io.traces import Trace, meta_path, read_trace, sha256_file
 
 REPO = Path(__file__).resolve().parents[2]
 MAPS = REPO / "configs" / "maps"

@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 from conftest import assert_user_error
 
-from berthcli.io.traces import COLUMNS, Trace, read_trace
+from berthcli.io.columns import COLUMNS
+from berthcli.io.traces import Trace, read_trace
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIGS = REPO / "configs"

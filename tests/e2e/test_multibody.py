@@ -19,8 +19,9 @@ mujoco = pytest.importorskip(
 
 from conftest import assert_user_error  # noqa: E402
 
+from berthcli.io.columns import COLUMNS  # noqa: E402
 from berthcli.io.config import load_scenario  # noqa: E402
-from berthcli.io.traces import COLUMNS, read_trace  # noqa: E402
+from berthcli.io.traces import read_trace  # noqa: E402
 from berthcli.multibody import generate as gen  # noqa: E402
 from berthcli.multibody.model import CLAMPS, BerthingModel  # noqa: E402
 

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from conftest import assert_user_error
 
-from berthcli.io.traces import COLUMNS, PEN_RATE_COLUMNS, Trace, read_trace
+from berthcli.io.columns import COLUMNS, PEN_RATE_COLUMNS
+from berthcli.io.traces import Trace, read_trace
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIGS = REPO / "configs"

@@ -18,15 +18,9 @@ from conftest import assert_user_error
 from berthcli.cli import main
 from berthcli.integrate.solvers import SOLVERS
 from berthcli.io.atomic import write_manifest
+from berthcli.io.columns import COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS
 from berthcli.io.config import load_scenario
-from berthcli.io.traces import (
-    COLUMNS,
-    POSITION_COLUMNS,
-    VELOCITY_COLUMNS,
-    Trace,
-    read_trace,
-    sha256_file,
-)
+from berthcli.io.traces import Trace, read_trace, sha256_file
 from berthcli.models.params import ParameterSet
 from berthcli.report import tables as tab
 from berthcli.report import validation as rep

@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 
 from berthcli.errors import BerthError
+from berthcli.io.columns import COLUMNS
 from berthcli.io.config import bundled
 from berthcli.io.importer import import_trace
-from berthcli.io.traces import COLUMNS, Trace, read_trace
+from berthcli.io.traces import Trace, read_trace
 
 ROWS = 50_000
 

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from berthcli.integrate.solvers import solve
+from berthcli.io.columns import CLAMP_COLUMNS
 from berthcli.io.config import load_scenario
 from berthcli.io.param_files import load_params
-from berthcli.io.traces import CLAMP_COLUMNS, Trace, read_trace
+from berthcli.io.traces import Trace, read_trace
 from berthcli.models import jaws as jm
 from berthcli.simulation import free_running, setup, to_trace, trace_states
 

@@ -341,7 +341,8 @@ def _with_rates(trace, rates: dict[str, float]):
 
 
 def test_a_traces_angular_velocities_are_read_and_written(tmp_path):
-    from berthcli.io.traces import RATE_COLUMNS, read_trace
+    from berthcli.io.columns import RATE_COLUMNS
+    from berthcli.io.traces import read_trace
 
     trace = _with_rates(read_trace(ROOT / "reference_data/mb_1mms.csv"),
                         {"target_wx": 1e-3, "target_wy": -2e-3, "target_wz": 3e-3})

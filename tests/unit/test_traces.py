@@ -11,7 +11,7 @@ import pytest
 
 from berthcli.errors import BerthError
 from berthcli.io import traces
-from berthcli.io.traces import (
+from berthcli.io.columns import (
     COLUMNS,
     FORCE_COLUMNS,
     PEN_COLUMNS,
@@ -19,11 +19,8 @@ from berthcli.io.traces import (
     POSITION_COLUMNS,
     UNITS,
     VELOCITY_COLUMNS,
-    Trace,
-    meta_path,
-    read_trace,
-    sha256_file,
 )
+from berthcli.io.traces import Trace, meta_path, read_trace, sha256_file
 
 
 def random_data(n: int = 50, seed: int = 0) -> dict[str, np.ndarray]:
