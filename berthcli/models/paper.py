@@ -17,8 +17,9 @@ The tangential form (the end of this module) is what the compiled driver integra
 eq. (7) has no friction (the clamps' normal forces cancel), so the chaser-ee pair is a linear
 damped two-mass oscillator and the target drifts; x is solved in closed form, exactly, whatever
 the arm's x damping (:mod:`berthcli.models.paper_x_axis`), and only the 12 tangential states
-(y, z), which carry the stick-slip switches, are integrated numerically. This removes the stiffest mode of the paper's
-Table 4 parameters (c_RX/m3 = 7e3 1/s, which bounds an explicit method's step at ~0.3 ms).
+(y, z), which carry the stick-slip switches, are integrated numerically. This removes the
+stiffest mode of the paper's Table 4 parameters (c_RX/m3 = 7e3 1/s, which bounds an explicit
+method's step at ~0.3 ms).
 
 Friction is piecewise smooth: each *mode* has a smooth right-hand side and the switches between
 modes are events (docs/models.md):
