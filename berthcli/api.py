@@ -593,8 +593,9 @@ def identifiability_of(scenario: Scenario, traces: Sequence[Trace], model: str,
                        starts: int = 6, seed: int | None = None) -> dict[str, Any]:
     """Identifiability of the arm parameters the scenario carries (its parameter file applied)
     at their optimum on ``traces`` (:mod:`berthcli.fit.identifiability`)."""
-    from berthcli.fit.calibrate import make_case, space_for
+    from berthcli.fit.calibrate import make_case
     from berthcli.fit.identifiability import analyse
+    from berthcli.fit.space import space_for
     from berthcli.integrate.solvers import warm_up
     from berthcli.io.config import display_path
 

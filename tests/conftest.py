@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from berthcli.cli import main
-from berthcli.fit.calibrate import LOGGING_CONFIG
+from berthcli.fit.pso import LOGGING_CONFIG
 
 # A test that imports pyswarms itself (outside berth's optimizer set-up) would otherwise let
 # pyswarms attach a ./report.log file handler to the root logger: every later log line (Dask's)

@@ -35,42 +35,28 @@ parameters. A :class:`Space` holds what differs between the two.
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
-from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 import numpy as np
 
 from berthcli.errors import BerthError, ComputationError
 from berthcli.fit.metrics import objective_weights, r2, weighted_cost
+from berthcli.fit.pso import run_pso
+from berthcli.fit.space import Space, space_for
 from berthcli.integrate import driver
 from berthcli.integrate.solvers import Problem, warm_up
 from berthcli.io.config import (
     Arm,
     CalibrationSettings,
     ContactLaw,
-    ExtendedSettings,
     Scenario,
 )
 from berthcli.io.traces import Trace
 from berthcli.models.params import (
-    CX,
-    CY,
-    CZ,
-    EXTENDED_ARM,
-    GRASP,
-    KX,
-    KY,
-    KZ,
-    MATRIX_ARM,
-    PAPER_ARM,
     ExtendedArm,
-    Parameter,
     ParameterSet,
-    member_index,
 )
 from berthcli.simulation import setup, trace_states
 
@@ -78,92 +64,6 @@ FAILED_COST = 1e30  # a particle whose run was abandoned (never happens inside s
 BOUND_TOL = 1e-6  # distance to a bound, in search units relative to the range, "on the bound"
 MAX_RESTARTS = 100  # independently seeded swarms (--restarts): more is a typo
 SWARM_WINDOW_S = 0.025  # s: the swarm's window on long traces, the paper's (Section 4.1)
-
-
-@dataclass(frozen=True)
-class Space:
-    """A PSO search space: the varying :class:`~berthcli.models.params.Parameter` objects, in
-    search order, and the entries of the model's compiled vector they fill."""
-
-    model: str  # "paper" | "extended"
-    parameters: tuple[Parameter, ...]
-    columns: np.ndarray  # indices into the model's parameter vector
-    arm: ExtendedArm | None = None  # the extended arm the varying parameters replace parts of
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(p.name for p in self.parameters)
-
-    @property
-    def units(self) -> tuple[str, ...]:
-        return tuple(p.unit for p in self.parameters)
-
-    @property
-    def lower(self) -> np.ndarray:
-        """The bounds in search coordinates."""
-        return np.array([p.to_search(p.lower) for p in self.parameters])
-
-    @property
-    def upper(self) -> np.ndarray:
-        return np.array([p.to_search(p.upper) for p in self.parameters])
-
-    def values(self, x: np.ndarray) -> np.ndarray:
-        """Physical values of search coordinates ``x`` (one row per particle, or one vector)."""
-        x = np.asarray(x, dtype=np.float64)
-        return np.stack([p.from_search(x[..., i]) for i, p in enumerate(self.parameters)],
-                        axis=-1)
-
-    def coordinates(self, values: np.ndarray) -> np.ndarray:
-        values = np.asarray(values, dtype=np.float64)
-        return np.stack([p.to_search(values[..., i]) for i, p in enumerate(self.parameters)],
-                        axis=-1)
-
-    def value_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        return (np.array([p.lower for p in self.parameters]),
-                np.array([p.upper for p in self.parameters]))
-
-
-def paper_space(settings: CalibrationSettings, free_running: bool = False) -> Space:
-    """(k_RX, c_RX, k_RY, c_RY, k_RZ, c_RZ), the paper's order and scaling (Section 4); free
-    running, the paper model runs as the extended one with zero offsets, its arm as K_t, C_t."""
-    if free_running:
-        from berthcli.models import extended as xm
-
-        columns = [xm.KT, xm.CT, xm.KT + 1, xm.CT + 1, xm.KT + 2, xm.CT + 2]
-    else:
-        columns = [KX, CX, KY, CY, KZ, CZ]
-    parameters = tuple(
-        Parameter(name, settings.scale * lo, settings.scale * lo, settings.scale * hi, vary=True,
-                  scale=settings.scale)
-        for name, lo, hi in zip(PAPER_ARM, settings.lower, settings.upper, strict=True))
-    return Space("paper", parameters, np.array(columns))
-
-
-def extended_space(ext: ExtendedSettings) -> Space:
-    """(K_t, C_t, K_r, C_r) x (x, y, z) at the arm's action point, or for the matrix arm the
-    scales (K_scale, C_scale) x (tx ... rz) of the multibody arm's 6 x 6 matrices; then the
-    grasp's (K_g, C_g) x (x, y, z) when the settings calibrate it. log10 search when the
-    settings ask (the ranges span decades)."""
-    from berthcli.models import extended as xm
-
-    starts = {"K_t": xm.KT, "C_t": xm.CT, "K_r": xm.KR, "C_r": xm.CR, "K_scale": xm.KS,
-              "C_scale": xm.CS, "K_g": xm.KG, "C_g": xm.CG}
-    names = (MATRIX_ARM if ext.arm.matrix else EXTENDED_ARM) + (GRASP if ext.grasp else ())
-    parameters, columns = [], []
-    for name in names:
-        group = name.split(",")[0]
-        lo, hi = ext.bounds[group]
-        parameters.append(Parameter(name, lo, lo, hi, vary=True, log=ext.log))
-        columns.append(starts[group] + member_index(name))
-    return Space("extended", tuple(parameters), np.array(columns), ext.arm)
-
-
-def space_for(scenario: Scenario, model: str) -> Space:
-    if model == "extended":
-        if scenario.extended is None:
-            raise BerthError(f"{scenario.path}: --model extended needs an [extended] section")
-        return extended_space(scenario.extended)
-    return paper_space(scenario.calibration, scenario.contact.penetration == "model")
 
 
 @dataclass(frozen=True)
@@ -264,147 +164,6 @@ def batch_costs(cases: list[Case], base: np.ndarray, space: Space, x: np.ndarray
         cost = weighted_cost(states, case.reference, case.weights)
         total += np.where((status == 0) & np.isfinite(cost), cost, FAILED_COST)
     return total
-
-
-@contextmanager
-def _seeded(seed: int):
-    """pyswarms draws from numpy's global RNG: seed it, and give the caller's state back."""
-    state = np.random.get_state()  # noqa: NPY002 (pyswarms only knows the legacy RNG)
-    np.random.seed(seed)  # noqa: NPY002
-    try:
-        yield
-    finally:
-        np.random.set_state(state)  # noqa: NPY002
-
-
-LOGGING_CONFIG = Path(__file__).parent.parent / "pyswarms_logging.yaml"
-
-
-def _matlab_bounds():
-    """pyswarms' star topology with MATLAB particleswarm's bound handling: a component pushed
-    out of bounds is set on the bound and, if its velocity points outwards, that velocity
-    component is set to zero (MATLAB's algorithm description, step "Enforce the bounds")."""
-    from pyswarms.backend.topology import Star
-
-    class MatlabBounds(Star):
-        def compute_position(self, swarm, bounds, bh):
-            raw = swarm.position + swarm.velocity
-            position = super().compute_position(swarm, bounds, bh)
-            lower, upper = bounds
-            outward = (((raw < lower) & (swarm.velocity < 0.0))
-                       | ((raw > upper) & (swarm.velocity > 0.0)))
-            swarm.velocity[outward] = 0.0
-            return position
-
-    return MatlabBounds()
-
-
-def _optimizer(settings: CalibrationSettings, space: Space, particles: int):
-    """GlobalBestPSO with the project's settings, built without pyswarms' logging set-up; its
-    own tolerance test is off (:func:`stalled` is MATLAB's, applied in the objective).
-
-    Every pyswarms Reporter (created on import and in each optimizer) reads the logging
-    configuration named by LOG_CFG; ours is an incremental no-op, so the root logger keeps its
-    handlers and no ./report.log appears.
-    """
-    previous = os.environ.get("LOG_CFG")
-    os.environ["LOG_CFG"] = str(LOGGING_CONFIG)
-    try:
-        import pyswarms.single.global_best as gb
-
-        opt = gb.GlobalBestPSO(
-            n_particles=particles,
-            dimensions=len(space.names),
-            options={"c1": settings.c1, "c2": settings.c2, "w": settings.inertia},
-            bounds=(space.lower, space.upper),
-            bh_strategy="nearest",
-        )
-        opt.top = _matlab_bounds()
-        return opt
-    finally:
-        if previous is None:
-            del os.environ["LOG_CFG"]
-        else:
-            os.environ["LOG_CFG"] = previous
-
-
-def run_pso(
-    objective: Callable[[np.ndarray], np.ndarray],
-    settings: CalibrationSettings,
-    space: Space,
-    seed: int,
-    particles: int | None = None,
-    iterations: int | None = None,
-    stall: int | None = None,
-    ftol: float | None = None,
-    progress: Callable[[int, int, float], None] | None = None,
-) -> dict:
-    """One seeded swarm; returns best x, cost, history and why it stopped."""
-    particles = particles or settings.particles
-    iterations = iterations or settings.iterations
-    stall = stall or settings.stall
-    ftol = settings.ftol if ftol is None else ftol
-    track = _Track(particles, len(space.names))
-
-    def counted(x: np.ndarray) -> np.ndarray:
-        cost = objective(x)
-        track.add(x, cost)
-        if progress is not None:
-            progress(len(track.history), iterations, track.best)
-        if stalled(track.history, stall, ftol):
-            raise _Stalled
-        return cost
-
-    with _seeded(seed):
-        opt = _optimizer(settings, space, particles)
-        try:
-            opt.optimize(counted, iters=iterations, verbose=False)
-        except _Stalled:
-            pass
-    return {
-        "x": track.best_x,
-        "cost": track.best,
-        "iterations": len(track.history),
-        "evaluations": len(track.history) * particles,
-        "stopped_by": "stall" if len(track.history) < iterations else "iterations",
-        "history": np.array(track.history, dtype=np.float64),
-        "mean_history": np.array(track.mean_pbest, dtype=np.float64),
-    }
-
-
-def stalled(history: list[float], stall: int, ftol: float) -> bool:
-    """MATLAB particleswarm's stopping test: the relative change of the best cost over the last
-    ``stall`` iterations (MaxStallIterations), (best then − best now) / max(1, |best now|), is
-    at most ``ftol`` (FunctionTolerance; MATLAB's default 1e-6)."""
-    if len(history) <= stall:
-        return False
-    best = history[-1]
-    return (history[-1 - stall] - best) / max(1.0, abs(best)) <= ftol
-
-
-class _Stalled(Exception):
-    """Raised inside the objective to end pyswarms' loop at the iteration that stalled."""
-
-
-class _Track:
-    """The swarm's global best, personal bests and history, kept as pyswarms keeps them (a
-    strictly lower cost replaces a best), so that the loop can end inside an iteration."""
-
-    def __init__(self, particles: int, dimensions: int) -> None:
-        self.best = np.inf
-        self.best_x = np.full(dimensions, np.nan)
-        self.pbest = np.full(particles, np.inf)
-        self.history: list[float] = []
-        self.mean_pbest: list[float] = []
-
-    def add(self, x: np.ndarray, cost: np.ndarray) -> None:
-        self.pbest = np.where(cost < self.pbest, cost, self.pbest)
-        i = int(np.argmin(self.pbest))
-        if self.pbest[i] < self.best:  # a new best can only be one of this iteration's
-            self.best = float(self.pbest[i])
-            self.best_x = np.array(x[i], dtype=np.float64)
-        self.history.append(self.best)
-        self.mean_pbest.append(float(np.mean(self.pbest)))
 
 
 def calibrate(

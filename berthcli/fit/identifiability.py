@@ -34,7 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from berthcli.fit.calibrate import BOUND_TOL, Case, Space, case_states
+from berthcli.fit.calibrate import BOUND_TOL, Case, case_states
+from berthcli.fit.space import Space
 
 CHI2_95 = 3.841458820694124  # 95 % point of chi-squared with one degree of freedom
 SE_LIMIT = 0.1  # standard error of ln p: +-10 % at one sigma

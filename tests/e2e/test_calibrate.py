@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 from conftest import assert_user_error
 
-from berthcli.fit.calibrate import calibrate, fit_quality, paper_space, run_pso, with_contact
+from berthcli.fit.calibrate import calibrate, fit_quality, with_contact
+from berthcli.fit.pso import run_pso
+from berthcli.fit.space import paper_space
 from berthcli.integrate.solvers import solve
 from berthcli.io.config import load_scenario
 from berthcli.io.param_files import load_params
@@ -175,7 +177,7 @@ def test_a_clipped_component_loses_its_outward_velocity_as_in_matlab():
     from pyswarms.backend.generators import create_swarm
     from pyswarms.backend.handlers import BoundaryHandler
 
-    from berthcli.fit.calibrate import _matlab_bounds
+    from berthcli.fit.pso import _matlab_bounds
 
     lower, upper = np.zeros(3), np.ones(3)
     swarm = create_swarm(n_particles=2, dimensions=3, bounds=(lower, upper))
@@ -281,7 +283,7 @@ def test_the_swarm_stops_as_matlab_does():
     """MATLAB's particleswarm stops when the best cost changed by at most FunctionTolerance
     (default 1e-6) relative to max(1, |cost|) over the last MaxStallIterations iterations; the
     default was 1e-20, said to be MATLAB's, and a 0.5 s calibration ran 1115 iterations."""
-    from berthcli.fit.calibrate import stalled
+    from berthcli.fit.pso import stalled
 
     assert SCENARIO.calibration.ftol == 1e-6
     flat = [1.0, 0.8] + [0.8 - 4e-8 * i for i in range(1, 21)]  # 8e-7 over the last 20
