@@ -31,8 +31,9 @@ from typing import Any
 import numpy as np
 
 from berthcli.errors import BerthError, is_file
-from berthcli.fit.metrics import DEFORMATION_NAMES, deformation_scores, mean_defined, r2
+from berthcli.fit.scores import SHORT, Scores, horizon_scores, long_trace, score
 from berthcli.io.config import ParamFile, Scenario, bundled, load_scenario
+from berthcli.io.history import read_history
 from berthcli.io.param_files import load_params
 from berthcli.io.traces import Trace, sha256_file
 from berthcli.models.params import CENTRE, Parameter, ParameterSet
@@ -225,108 +226,6 @@ def models_for(scenario: Scenario, params: ParamFile | None = None) -> list[Mode
     models = [] if params is not None and params.arm is None and extended else [
         paper_model(scenario, params)]
     return models + [extended_model(scenario, pf) for pf in extended]
-
-
-# --------------------------------------------------------------------------------------------
-# scores
-# --------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Scores:
-    """R² of one model run against one reference trace (paper Section 4).
-
-    ``positions`` and ``velocities`` hold 9 values each (chaser, target, ee; x y z), ``forces``
-    2 (sx, dx); NaN where the reference channel has no variance (R² undefined).
-    """
-
-    trace: Path | None
-    t0: float
-    t1: float
-    samples: int
-    positions: np.ndarray
-    velocities: np.ndarray
-    forces: np.ndarray
-    x_n: float  # R² of the net clamp force X_n = F_sx - F_dx (meaningful free-running)
-    deformation: dict[str, np.ndarray]  # r2, nrmse, range (m), scored: 6 each (fit.metrics)
-
-    @property
-    def mean_displacement(self) -> float | None:
-        """The paper's mean r of displacements (Table 7): mean over the defined positions."""
-        return mean_defined(self.positions)
-
-    @property
-    def mean_velocity(self) -> float | None:
-        return mean_defined(self.velocities)
-
-    @property
-    def worst_deformation(self) -> tuple[float | None, str]:
-        """The largest NRMSE of a scored deformation channel, and its name."""
-        nrmse = np.where(self.deformation["scored"], self.deformation["nrmse"], np.nan)
-        if np.all(np.isnan(nrmse)):
-            return None, ""
-        i = int(np.nanargmax(nrmse))
-        return float(nrmse[i]), DEFORMATION_NAMES[i]
-
-
-def score(reference: Trace, model: Trace) -> Scores:
-    """R² per body x axis (positions, velocities) and per clamp (normal force), on the
-    reference's time grid.
-
-    Positions are compared as displacements from t0. Both traces start from the reference's
-    absolute positions at t0, so this is the R² of the absolute positions the paper plots, without
-    the rounding of a 2.9 m offset on a micrometre signal.
-    """
-    if model.t.shape != reference.t.shape or not np.allclose(model.t, reference.t, rtol=0,
-                                                             atol=1e-12):
-        raise BerthError(f"{reference.path}: the model run is not on the reference's time grid")
-    ref, lpm = reference.state_matrix(), model.state_matrix()
-    states = r2(ref, lpm)
-    t0, t1 = reference.span
-    f_ref, f_lpm = reference.normal_forces(), model.normal_forces()
-    return Scores(
-        trace=reference.path,
-        t0=t0,
-        t1=t1,
-        samples=len(reference),
-        positions=states[:9],
-        velocities=states[9:],
-        forces=r2(f_ref, f_lpm),
-        x_n=float(r2(f_ref[:, 0] - f_ref[:, 1], f_lpm[:, 0] - f_lpm[:, 1])),
-        deformation=deformation_scores(ref, lpm),
-    )
-
-
-SHORT = 0.025  # s: the paper's window (Section 4.1)
-HORIZONS = (SHORT, 0.1, 0.5)  # s: the paper's window, an intermediate, the long traces
-
-
-def horizon_scores(reference: Trace, model: Trace,
-                   horizons: tuple[float, ...] = HORIZONS) -> dict[float, Scores]:
-    """:func:`score` over each horizon from t0 the reference covers (to half a sample)."""
-    t = reference.t
-    step = float(np.min(np.diff(t)))
-    out = {}
-    for h in horizons:
-        end = t[0] + h
-        if end > t[-1] + 0.5 * step:
-            continue
-        n = int(np.searchsorted(t, end + 0.5 * step))
-        out[h] = score(reference.window(t[0], t[n - 1]), model.window(t[0], t[n - 1]))
-    return out
-
-
-def long_trace(trace: Trace, horizons: tuple[float, ...] = HORIZONS) -> Trace | None:
-    """The trace itself when it covers the longest horizon, else its ``<stem>_long.csv``
-    sibling (the bundled traces' naming), else None."""
-    if trace.t[-1] - trace.t[0] >= max(horizons) - 1e-9:
-        return trace
-    if trace.path is None:
-        return None
-    sibling = Path(trace.path).with_name(Path(trace.path).stem + "_long.csv")
-    if not sibling.is_file():
-        return None
-    from berthcli.io.traces import read_trace
-
-    return read_trace(sibling)
 
 
 # --------------------------------------------------------------------------------------------
@@ -556,50 +455,6 @@ def convergence_history(
         return None, None, [f"{pf.path}: [calibration] history {path} not found; the report "
                             "has no convergence figure"]
     return read_history(path), path, []
-
-
-HISTORY_HEADER = ["iteration", "best_cost", "mean_pbest_cost"]
-HISTORY_MAX_BYTES = 64 << 20  # a million iterations take about 45 MiB
-
-
-def read_history(path: Path) -> np.ndarray:
-    """(iterations, 3) array of a PSO history CSV as ``berth calibrate`` writes it
-    (:func:`berthcli.report.calibration.history_csv`): the header iteration, best_cost,
-    mean_pbest_cost, then one row per iteration 1, 2, ... with two finite costs >= 0 in
-    :mod:`berthcli.io.numtext`'s grammar. One BerthError line naming the row otherwise (numpy's
-    reader took nan, inf and negative costs, warned raw on an empty file, and stopped at a
-    UnicodeDecodeError)."""
-    import csv
-
-    from berthcli.io.numtext import parse_float, parse_int
-
-    what = "not a convergence history"
-    try:
-        if path.stat().st_size > HISTORY_MAX_BYTES:
-            raise BerthError(f"{path}: {what}: larger than {HISTORY_MAX_BYTES >> 20} MiB")
-        with path.open(newline="", encoding="utf-8") as fh:
-            table = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise BerthError(f"{path}: {what}: {exc}") from None
-    if not table or [h.strip(" \t") for h in table[0]] != HISTORY_HEADER:
-        raise BerthError(f"{path}: {what}: row 1 must be {','.join(HISTORY_HEADER)}")
-    if len(table) < 2:
-        raise BerthError(f"{path}: {what}: no iterations after the header")
-    out = np.empty((len(table) - 1, 3))
-    for i, cells in enumerate(table[1:], start=2):
-        if len(cells) != 3:
-            raise BerthError(f"{path}: {what}: row {i}: {len(cells)} fields, expected 3")
-        try:
-            n = parse_int(cells[0])
-            costs = [parse_float(c) for c in cells[1:]]
-        except ValueError as exc:
-            raise BerthError(f"{path}: {what}: row {i}: {exc}") from None
-        if n != i - 1:
-            raise BerthError(f"{path}: {what}: row {i}: iteration {n}, expected {i - 1}")
-        if min(costs) < 0:
-            raise BerthError(f"{path}: {what}: row {i}: a cost below 0 ({min(costs):g})")
-        out[i - 2] = (n, *costs)
-    return out
 
 
 def validate(

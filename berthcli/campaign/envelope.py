@@ -24,10 +24,11 @@ from typing import Any
 from berthcli.campaign.design import FACTORS
 from berthcli.campaign.generate import CAMPAIGN_FILE, case_scenario, checked_rows, read_record
 from berthcli.errors import BerthError, is_file, show
+from berthcli.fit.scores import HORIZONS, Scores, horizon_scores, score
 from berthcli.io.config import ParamFile, Scenario, load_scenario
 from berthcli.io.param_files import load_params
 from berthcli.io.traces import meta_path, sha256_file
-from berthcli.validate import HORIZONS, Model, Scores, horizon_scores, models_for, score
+from berthcli.validate import Model, models_for
 
 SOURCE_LABELS = {"trace": "trace-driven", "model": "free-running"}
 

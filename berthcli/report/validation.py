@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from berthcli.fit.metrics import DEFORMATION_NAMES
+from berthcli.fit.scores import SHORT, Scores
 from berthcli.io.columns import AXES, BODIES, CLAMPS
 from berthcli.io.config import display_path
 from berthcli.io.traces import Trace, sha256_file
@@ -54,11 +55,9 @@ from berthcli.validate import (
     PAPER_TABLE7,
     PAPER_TABLE7_LABEL,
     PAPER_TABLE7_SIM_S,
-    SHORT,
     SOURCES,
     Evaluation,
     ModelResult,
-    Scores,
     SolverTiming,
     Validation,
     is_own_trace,

@@ -238,7 +238,7 @@ PARAM_RTOL = 1e-4  # each arm parameter of the paper model (relative to max(|p|,
 
 def mean_r2(file: Path, record: dict) -> list[float]:
     from berthcli import api
-    from berthcli.validate import score
+    from berthcli.fit.scores import score
 
     out = []
     for trace in record["traces"]:

@@ -16,6 +16,7 @@ import pytest
 from conftest import assert_user_error
 
 from berthcli.cli import main
+from berthcli.fit.scores import score
 from berthcli.integrate.solvers import SOLVERS
 from berthcli.io.atomic import write_manifest
 from berthcli.io.columns import COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS
@@ -31,7 +32,6 @@ from berthcli.validate import (
     ModelResult,
     ModelRun,
     Validation,
-    score,
 )
 
 ROOT = Path(__file__).resolve().parents[2]
