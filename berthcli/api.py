@@ -183,9 +183,9 @@ def init_scenario(trace: PathLike, *, out: PathLike | None = None, mjcf: PathLik
     with ``.toml``, in the current folder): masses and geometry from ``mjcf`` (``"bundled"``:
     the package's berthing.xml) when given, else placeholders; ``names``: the MJCF's bodies and
     sites."""
-    from berthcli.io.atomic import check_output
     from berthcli.io.paths import find_input
     from berthcli.io.scaffold import draft
+    from berthcli.io.targets import check_output
     from berthcli.io.traces import read_trace as read
     from berthcli.multibody import MODEL_XML
 
@@ -986,8 +986,9 @@ def mission_monte_carlo(
 ) -> tuple[MonteCarloResult, Path]:
     """``runs`` dispersed missions on Dask (:mod:`berthcli.mission.montecarlo`), written to
     ``out`` (default ``results/mission_<name>_mc/``); returns the result and the folder."""
-    from berthcli.io.atomic import check_owned, safe_name
+    from berthcli.io.atomic import check_owned
     from berthcli.io.config import bundled
+    from berthcli.io.targets import safe_name
     from berthcli.mission import load_mission
     from berthcli.mission.montecarlo import run_monte_carlo, write_outputs
 

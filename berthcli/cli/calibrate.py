@@ -132,7 +132,7 @@ def calibrate_cmd(
     """PSO on the arm's stiffness and damping: 6 parameters for the paper's model, 12 for the
     extended model (18 with the grasp), as in the paper's Section 4 (Tables 4 and 6)."""
     from berthcli import api
-    from berthcli.io.atomic import check_output
+    from berthcli.io.targets import check_output
 
     if out is not None:  # --out may be the --params file (updated), never a trace or scenario
         from berthcli.io.param_files import check_params_target

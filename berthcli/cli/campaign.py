@@ -44,9 +44,10 @@ def campaign_generate_cmd(
     """Run the MuJoCo reference of every case of a campaign; re-runs skip finished cases."""
     from berthcli import api
     from berthcli.io import atomic
+    from berthcli.io.targets import own_folder
     from berthcli.progress import step_status
 
-    atomic.own_folder(out)  # a re-run reads its own traces and manifest, then rewrites them
+    own_folder(out)  # a re-run reads its own traces and manifest, then rewrites them
     with step_status(display(), log_lines()) as show, atomic.immediate():  # each case kept
         run = api.campaign_generate(campaign, out, workers=workers, scheduler=scheduler,
                                     log=show)

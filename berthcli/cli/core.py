@@ -308,7 +308,7 @@ def _parse_numbers(option: str, text: str, count: int | None = None) -> list[flo
 def check_trace_output(out: Path, inputs: list[Path | None]) -> None:
     """Refuse, before any work, a trace output (CSV and sidecar) that would overwrite an input
     or its sidecar; a device or FIFO target gets the CSV only (docs/formats.md)."""
-    from berthcli.io.atomic import check_output, is_stream
+    from berthcli.io.targets import check_output, is_stream
     from berthcli.io.traces import meta_path
 
     stream = is_stream(out)

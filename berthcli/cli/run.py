@@ -163,8 +163,8 @@ def export_fmu_cmd(
     """Export the free-running LPM as an FMI 2.0 co-simulation FMU: C sources (model, fixed-step
     RK4, stick-slip logic) built now with the system C compiler for Linux x86-64."""
     from berthcli import api
-    from berthcli.io.atomic import check_output
     from berthcli.io.param_files import sources_line
+    from berthcli.io.targets import check_output
 
     check_output("--out", out, [trace, params, scenario])
     fmu = api.export_fmu(out, params=params, trace=trace, scenario=scenario, model=model,

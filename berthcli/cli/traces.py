@@ -123,8 +123,8 @@ def fit_contact_cmd(
     """Contact stiffness and damping per clamp from a trace, as in the paper's Section 5
     (equations 10 to 12)."""
     from berthcli import api
-    from berthcli.io.atomic import check_output
     from berthcli.io.param_files import check_params_target
+    from berthcli.io.targets import check_output
     from berthcli.report.contact_fit import plot_format
 
     if out is not None:  # a parameter file to merge into, never the trace or the scenario

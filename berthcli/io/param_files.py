@@ -217,7 +217,7 @@ def check_params_target(what: str, path: Path) -> None:
     user's ``[notes]``) are kept by the merge. An empty file is one. Merging replaces whole
     sections and drops comments, so nothing else may be taken for one; nor a device or FIFO
     (the file is merged into, its history written beside it)."""
-    from berthcli.io.atomic import resolve
+    from berthcli.io.targets import resolve
 
     target = resolve(what, Path(path))
     if target.stream:

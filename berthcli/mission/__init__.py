@@ -26,7 +26,7 @@ __all__ = [
 
 def default_out(cfg: MissionConfig) -> Path:
     """``results/mission_<name>/`` under the current folder (the name made a safe file name)."""
-    from berthcli.io.atomic import safe_name
+    from berthcli.io.targets import safe_name
 
     return Path("results") / f"mission_{safe_name(cfg.name)}"
 

@@ -80,7 +80,7 @@ def envelope_table(env: Envelope, model: str, label: str) -> Table:
 def file_key(model: str) -> str:
     """A model's key in a file name (an extended model's key holds the stems of the traces its
     parameter file records)."""
-    from berthcli.io.atomic import safe_name
+    from berthcli.io.targets import safe_name
 
     return safe_name(model, "model")
 

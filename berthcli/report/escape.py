@@ -28,7 +28,7 @@ Every format first makes control characters (line breaks, tabs, escape sequences
 embedding, override and isolate controls visible as Python escapes (``\\n``, ``\\u202e``), so that
 user text stays on one line and cannot reorder the text around it (:func:`visible`).
 
-File names made from user text: :func:`berthcli.io.atomic.safe_name`.
+File names made from user text: :func:`berthcli.io.targets.safe_name`.
 """
 
 from __future__ import annotations

@@ -341,7 +341,7 @@ def _code_path(path: Path | str | None) -> str:
 
 def _file_key(key: str) -> str:
     """A model's key in a file name (the key holds trace stems from a parameter file)."""
-    from berthcli.io.atomic import safe_name
+    from berthcli.io.targets import safe_name
 
     return safe_name(key, "model")
 
@@ -944,7 +944,8 @@ def write_reports(validations: Sequence[Validation], target: Path, every: bool) 
     ``every``: one subfolder per scenario, named after it, and a README.md linking them;
     otherwise the one report fills ``target``. Returns the report folders written.
     """
-    from berthcli.io.atomic import owned_dir, safe_name, write_manifest
+    from berthcli.io.atomic import owned_dir, write_manifest
+    from berthcli.io.targets import safe_name
 
     target = Path(target)
     with owned_dir(target, "--out") as tmp:
@@ -970,7 +971,7 @@ def report_target(cases: Sequence[Any], report_dir: Path | None, every: bool) ->
     scenario's own (so a report on another trace never overwrites the scenario's). Names are
     made safe file names (a name is never a path). ``cases``: each with ``scenario`` and
     ``reference`` (a :class:`Validation`, or the case about to be validated)."""
-    from berthcli.io.atomic import safe_name
+    from berthcli.io.targets import safe_name
 
     if report_dir is not None:
         return report_dir
