@@ -175,7 +175,7 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
 
 def summary(env: Envelope) -> dict[str, Any]:
     """The ``--json`` object (no wall times: the committed report is deterministic)."""
-    from berthcli.report.validation import scores_json
+    from berthcli.report.validation_json import scores_json
 
     def case_json(c: CaseResult) -> dict[str, Any]:
         out: dict[str, Any] = {"case": c.name, "factors": c.factors, "status": c.status}

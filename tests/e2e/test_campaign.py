@@ -228,7 +228,7 @@ JOINT = CONFIGS / "calibrated_extended_joint.toml"
 def test_validate_scores_every_case_as_berth_validate_does(two_runs, run_cli, tmp_path):
     """Per case and source, the figures are those of ``berth validate`` on that trace."""
     from berthcli.fit.scores import score
-    from berthcli.report.validation import scores_json
+    from berthcli.report.validation_json import scores_json
     from berthcli.validate import extended_model
 
     _, root, _ = two_runs

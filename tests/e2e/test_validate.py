@@ -25,6 +25,7 @@ from berthcli.io.traces import Trace, read_trace, sha256_file
 from berthcli.models.params import ParameterSet
 from berthcli.report import tables as tab
 from berthcli.report import validation as rep
+from berthcli.report.validation_json import scores_json
 from berthcli.validate import (
     PAPER_TABLE7_LABEL,
     Evaluation,
@@ -104,7 +105,7 @@ def test_zero_variance_channels_are_null_in_json_and_a_dash_in_tables():
     # chaser_vx, fn_dx and every all-zero channel have no variance in the reference
     assert math.isnan(s.velocities[0]) and math.isnan(s.forces[1])
     assert np.isnan(s.positions[2:]).all()
-    j = rep.scores_json(s)
+    j = scores_json(s)
     assert j["r2"]["chaser"] == {"x": pytest.approx(0.8), "y": 1.0, "z": None}
     assert j["r2_velocity"]["chaser"]["x"] is None
     assert j["r2_force"]["sx"] == pytest.approx(0.8) and j["r2_force"]["dx"] is None
