@@ -1,0 +1,94 @@
+"""What every function of the API shares: path and choice checks, the loaders of scenarios,
+parameter files and traces, and the guards that turn a memory or recursion limit into one
+clear error."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from berthcli.errors import BerthError
+from berthcli.memory import memory_guard, require_address_space
+
+PathLike = str | Path
+
+if TYPE_CHECKING:
+
+    from berthcli.io.config import ParamFile, Scenario
+    from berthcli.io.traces import Trace
+
+
+Window = tuple[float, float]
+
+
+PENETRATIONS = ("trace", "hold", "model")
+
+
+MODELS = ("paper", "extended")
+
+
+def bounded(kind: str, doing: str) -> Callable:
+    """Decorate a command's function: refused under an address-space limit below the floor of
+    ``kind`` (:data:`berthcli.memory.FLOORS`), a failed allocation inside it one
+    ComputationError naming ``doing`` and the limit (:func:`berthcli.memory.out_of_memory`)."""
+    import functools
+
+    def decorate(fn: Callable) -> Callable:
+        @functools.wraps(fn)
+        def bounded(*args: Any, **kwargs: Any) -> Any:
+            require_address_space(kind, doing)
+            with memory_guard(doing):
+                return fn(*args, **kwargs)
+
+        return bounded
+
+    return decorate
+
+
+def guarded(doing: str) -> Callable:
+    """Decorate a result's method (a write, a plot): a failed allocation is one line."""
+    import functools
+
+    def decorate(fn: Callable) -> Callable:
+        @functools.wraps(fn)
+        def guarded(*args: Any, **kwargs: Any) -> Any:
+            with memory_guard(doing):
+                return fn(*args, **kwargs)
+
+        return guarded
+
+    return decorate
+
+
+def as_path(p: PathLike | None) -> Path | None:
+    return None if p is None else Path(p)
+
+
+def check_choice(option: str, value: str | None, allowed: Sequence[str]) -> None:
+    if value is not None and value not in allowed:
+        raise BerthError(f"{option}: must be one of {', '.join(allowed)}; got {value!r}")
+
+
+@bounded("light", "reading a scenario")
+def load_scenario(path: PathLike | None = None) -> Scenario:
+    """A validated scenario (default: the bundled ``configs/paper_1mms.toml``)."""
+    from berthcli.io.config import load_scenario as load
+
+    return load(as_path(path))
+
+
+@bounded("light", "reading a parameter file")
+def load_params(path: PathLike) -> ParamFile:
+    """A validated parameter file ([arm], [extended], [contact], [calibration])."""
+    from berthcli.io.param_files import load_params as load
+
+    return load(Path(path))
+
+
+@bounded("light", "reading a trace")
+def read_trace(path: PathLike) -> Trace:
+    """A canonical trace and its meta (docs/formats.md)."""
+    from berthcli.io.traces import read_trace as read
+
+    return read(Path(path))

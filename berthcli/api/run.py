@@ -1,0 +1,249 @@
+"""``berth simulate``, ``berth realtime`` and ``berth export fmu``: the LPM along a trace, and the
+free-running model in fixed steps for a rig."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from berthcli.api.common import (
+    MODELS,
+    PathLike,
+    as_path,
+    bounded,
+    check_choice,
+    guarded,
+    load_params,
+)
+from berthcli.errors import BerthError
+
+if TYPE_CHECKING:
+
+    from berthcli.integrate.solvers import Result
+    from berthcli.io.config import ParamFile, Scenario
+    from berthcli.io.traces import Trace
+
+
+@dataclass
+class SimulationResult:
+    """One run of the LPM: the simulated trace, the solver's result and the choices made."""
+
+    trace: Trace
+    result: Result
+    model: str
+    penetration: str
+    note: str | None
+    warnings: list[str] = field(default_factory=list)  # the trace's checks, the source's record
+
+    @guarded("writing the results")
+    def write(self, out: PathLike) -> None:
+        """The simulated trace as a canonical CSV with its meta."""
+        self.trace.write(Path(out))
+
+    def summary(self) -> dict[str, Any]:
+        t = self.trace.t
+        return {"model": self.model, "penetration": self.penetration,
+                "solver": self.result.solver, "samples": len(self.trace),
+                "sim_s": float(t[-1] - t[0]), "wall_s": self.result.wall_s, **self.result.stats}
+
+
+@dataclass
+class _RunInputs:
+    """What one run of :func:`simulate` (or a rig's) reads: the scenario with the parameter file
+    and the clamp force source applied, the file, the reference trace, the model, and what to
+    say about the choices (docs/cli.md, "berth simulate")."""
+
+    scenario: Scenario
+    params: ParamFile | None
+    reference: Trace | None
+    model: str
+    note: str | None
+    warnings: list[str]
+
+
+def _run_inputs(trace: PathLike | None, scenario: PathLike | None, params: PathLike | None,
+                model: str | None, penetration: str | None) -> _RunInputs:
+    from berthcli.io.inputs import command_inputs, scenario_and_params, with_penetration
+    from berthcli.io.param_files import model_for, penetration_for
+
+    check_choice("--model", model, MODELS)
+    reference, note, warned = None, None, []
+    if trace is not None:
+        inputs = command_inputs(as_path(scenario), as_path(params), [Path(trace)], None)
+        sc, pf, (reference,), note = inputs.scenario, inputs.params, inputs.traces, inputs.note
+        warned = inputs.warnings
+    else:
+        sc, pf = scenario_and_params(as_path(scenario), as_path(params))
+    source, warning = penetration_for(pf, penetration, sc)
+    sc = with_penetration(sc, source)
+    return _RunInputs(sc, pf, reference, model_for(pf, model, sc), note,
+                      [*warned, *([warning] if warning else [])])
+
+
+@bounded("kernels", "simulating")
+def simulate(
+    *, trace: PathLike | None = None, scenario: PathLike | None = None,
+    params: PathLike | None = None, solver: str | None = None, t_end: float | None = None,
+    model: str | None = None, penetration: str | None = None, step: float | None = None,
+    substeps: int | None = None,
+) -> SimulationResult:
+    """Run the LPM (eq. 7, or the extended model) with one solver.
+
+    ``step`` (s) and ``substeps``: the communication step and RK4 substeps of the ``fixed``
+    solver (free-running only; default 1 ms and 10, :mod:`berthcli.integrate.fixed`).
+
+    With ``trace``: its initial state, time grid and (for ``penetration="trace"``) clamp
+    penetrations; without: the scenario's initial velocities with the penetration held. The
+    model is ``model``, else the parameter file's only model section, else the scenario's.
+    """
+    from berthcli.simulation import simulate as run
+
+    inp = _run_inputs(trace, scenario, params, model, penetration)
+    sim, result = run(inp.scenario, inp.reference, solver=solver, t_end=t_end, model=inp.model,
+                      step=step, substeps=substeps)
+    return SimulationResult(sim, result, inp.model, inp.scenario.contact.penetration, inp.note,
+                            inp.warnings)
+
+
+# ---------------------------------------------------------------------------------------------
+# berth realtime, berth export fmu: the free-running model in fixed steps
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class FreeRunning:
+    """The free-running model (penetration = "model") a rig runs: its run setup (initial state
+    from the trace's first sample, or the scenario), scenario, model, parameter file, and
+    where each parameter group came from."""
+
+    setup: Any  # berthcli.simulation.Setup
+    scenario: Scenario
+    model: str
+    params: Path | None
+    trace: Path | None
+    note: str | None
+    sources: dict[str, str] = field(default_factory=dict)  # parameter group -> where from
+    warnings: list[str] = field(default_factory=list)  # the trace's physics checks
+
+
+@bounded("kernels", "setting up the free-running model")
+def free_running(
+    *, trace: PathLike | None = None, scenario: PathLike | None = None,
+    params: PathLike | None = None, model: str | None = None, command: str = "berth realtime",
+) -> FreeRunning:
+    """The free-running problem of ``berth realtime`` and ``berth export fmu`` (``command``): as
+    :func:`simulate` chooses scenario, parameters and model, with the clamp forces always the
+    model's own; a parameter file calibrated with another source is refused."""
+    from berthcli.io.param_files import calibrated_penetration, parameter_sources
+    from berthcli.simulation import setup
+
+    if params is not None:
+        recorded = calibrated_penetration(load_params(params))
+        if recorded is not None and recorded != "model":
+            raise BerthError(
+                f"{params}: calibrated with the clamp forces {SOURCE_WORDS.get(recorded, recorded)}"
+                f" (penetration = {recorded!r}); {command} runs the free-running model, which "
+                "needs a free-running calibration: make one with berth calibrate TRACE "
+                "--scenario S.toml --penetration model --out FILE, S with the jaws in "
+                "[geometry] (shipped: configs/calibrated_free_joint.toml)")
+    inp = _run_inputs(trace, scenario, params, model, "model")
+    run = setup(inp.scenario, inp.reference, model=inp.model, penetration="model")
+    return FreeRunning(run, inp.scenario, inp.model, as_path(params), as_path(trace), inp.note,
+                       parameter_sources(inp.scenario, inp.params, inp.model), inp.warnings)
+
+
+SOURCE_WORDS = {"trace": "trace-driven", "hold": "held", "model": "free-running"}
+
+
+@dataclass
+class RealtimeResult:
+    """``berth realtime``: wall time per communication step and the scheme's accuracy."""
+
+    model: str
+    times: Any  # berthcli.realtime.StepTimes
+    accuracy: Any  # berthcli.realtime.Accuracy
+    note: str | None
+    sources: dict[str, str] = field(default_factory=dict)  # parameter group -> where from
+    warnings: list[str] = field(default_factory=list)  # the trace's physics checks
+
+    def summary(self) -> dict[str, Any]:
+        t = self.times
+        return {"model": self.model, "step_s": t.step_s, "substeps": t.substeps,
+                "steps": int(t.ns.size), "simulated_s": t.step_s * t.ns.size,
+                "p50_us": t.percentile_us(50), "p99_us": t.percentile_us(99),
+                "max_us": t.max_us, "deadline_us": t.step_s * 1e6, "overruns": t.overruns,
+                "max_error_m": self.accuracy.max_m,
+                "max_position_error_m": self.accuracy.position_m,
+                "max_deformation_error_m": self.accuracy.deformation_m,
+                "error_window_s": self.accuracy.window_s, "parameters": self.sources}
+
+    def table(self) -> str:
+        s = self.summary()
+        from berthcli.io.param_files import sources_line
+
+        return (f"{s['model']} model, free-running, {s['steps']} steps of {s['step_s']:g} s "
+                f"({s['substeps']} RK4 substeps each)\n{sources_line(self.sources)}\n"
+                f"wall per step: p50 {s['p50_us']:.2f} us, p99 {s['p99_us']:.2f} us, max "
+                f"{s['max_us']:.1f} us; deadline {s['deadline_us']:g} us, overruns "
+                f"{s['overruns']}\n"
+                f"max error vs the adaptive kernel over the first {s['error_window_s']:g} s: "
+                f"{s['max_error_m']:.3g} m (positions {s['max_position_error_m']:.3g}, "
+                f"deformation {s['max_deformation_error_m']:.3g})\n")
+
+
+@bounded("kernels", "running the real-time loop")
+def realtime(
+    *, trace: PathLike | None = None, scenario: PathLike | None = None,
+    params: PathLike | None = None, model: str | None = None, step: float | None = None,
+    substeps: int | None = None, steps: int | None = None,
+) -> RealtimeResult:
+    """Advance the free-running model ``steps`` communication steps (default 1e5) of ``step``
+    (default 1 ms) with ``substeps`` RK4 substeps (default 10), as a rig would; the wall time of
+    each step and the max error against the adaptive kernel (:mod:`berthcli.realtime`)."""
+    from berthcli import realtime as rt
+    from berthcli.integrate import fixed
+
+    step = fixed.DEFAULT_STEP if step is None else step
+    substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
+    steps = rt.DEFAULT_STEPS if steps is None else steps
+    if not 1 <= steps <= rt.MAX_STEPS:
+        raise BerthError(f"--steps: must be 1 to {rt.MAX_STEPS}, got {steps}")
+    fixed.check_settings(step, substeps, rt.ACCURACY_WINDOW, "the accuracy window")
+    fixed.check_settings(step, substeps, steps * step, f"the {steps} timed steps")
+    free = free_running(trace=trace, scenario=scenario, params=params, model=model)
+    problem = free.setup.problem
+    acc = rt.accuracy(problem, step, substeps)
+    times = rt.time_steps(problem, step, substeps, steps)
+    return RealtimeResult(free.model, times, acc, free.note, free.sources, free.warnings)
+
+
+@bounded("kernels", "exporting the FMU")
+def export_fmu(
+    out: PathLike, *, params: PathLike, trace: PathLike | None = None,
+    scenario: PathLike | None = None, model: str | None = None, step: float | None = None,
+    substeps: int | None = None,
+) -> Any:
+    """Write the free-running model as an FMI 2.0 co-simulation FMU built from the project's C
+    sources (:mod:`berthcli.fmu.export`): the calibrated parameters and geometry of ``params``,
+    the initial state from the trace's first sample (or the scenario), the same default step
+    and substeps as ``--solver fixed``. Returns :class:`berthcli.fmu.export.ExportedFMU`."""
+    from berthcli.fmu import export as fmu
+    from berthcli.integrate import fixed
+    from berthcli.io.param_files import sources_line
+
+    step = fixed.DEFAULT_STEP if step is None else step
+    substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
+    fixed.check_settings(step, substeps)
+    if Path(out).suffix != ".fmu":
+        raise BerthError(f"--out: {out}: an FMU's name ends in .fmu")
+    fmu.compiler()  # no compiler: one line now, before any work
+    free = free_running(trace=trace, scenario=scenario, params=params, model=model,
+                        command="berth export fmu")
+    run = free.setup
+    t = run.problem.t
+    t_end = t[0] + 0.5 if free.trace is None or t[-1] - t[0] < 0.5 else t[-1]
+    source = f"the first sample of {free.trace.name}" if free.trace else "the scenario"
+    what = (f"berth free-running {free.model} LPM ({free.scenario.name}), "
+            f"{sources_line(free.sources)}; initial state from {source}")
+    exported = fmu.export(run.problem.p, run.problem.y0, run.origin, free.model, float(t[0]),
+                          float(t_end), step, substeps, Path(out), what)
+    return replace(exported, sources=free.sources, warnings=free.warnings)
