@@ -178,7 +178,7 @@ SubstepsOpt = Annotated[
 
 StartsOpt = Annotated[
     int,
-    typer.Option("--starts", parser=integer("--starts", 1, "berthcli.api:MAX_STARTS"),
+    typer.Option("--starts", parser=integer("--starts", 1, "berthcli.api.calibration:MAX_STARTS"),
                  help="Least-squares starts of the multi-start spread (the optimum and Sobol "
                  "points of the bounds), 1 to 100."),
 ]
