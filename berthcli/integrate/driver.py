@@ -107,17 +107,26 @@ _KERNELS: dict[str, tuple] = {}
 
 
 def _build(model: Compiled):
-    n = model.n_state
-    n_aux = model.n_aux
-    linear_stick = model.linear_stick
-    prepare, clamp_law, start = model.prepare, model.clamp_law, model.start
-    tolerances, rhs, velocity = model.tolerances, model.rhs, model.velocity
-    switches, switches_with = model.switches, model.switches_with
-    initial_mode, enter_band = model.initial_mode, model.enter_band
-    plan_step, forcing = model.plan_step, model.forcing
-    stage_forcing, end_forcing = model.stage_forcing, model.end_forcing
-    probes, stick_safe = model.probes, model.stick_safe
-    store, finish = model.store, model.finish
+    """The model's (simulate_one, simulate_batch), compiled as closures over its functions."""
+    initial_step, switch_at, first_crossing, after_switch = _step_tools(model)
+    simulate_one = _integrator(model, initial_step, switch_at, first_crossing, after_switch)
+
+    @closure_njit(cache=True, parallel=True, error_model="numpy")
+    def simulate_batch(P, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, stats,
+                       status):
+        """Integrate every parameter set (rows of ``P``) in one call, in parallel across cores."""
+        for b in prange(P.shape[0]):
+            status[b] = simulate_one(P[b], y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step,
+                                     out[b], stats[b])
+
+    return simulate_one, simulate_batch
+
+
+def _step_tools(model: Compiled):
+    """The driver's pieces outside its inner loop: the starting step size, the switch function
+    on a step's dense output, the first crossing of a switch in a step, and the restart after
+    a switch."""
+    rhs, switches, enter_band = model.rhs, model.switches, model.enter_band
 
     @closure_njit(**JIT)
     def initial_step(y, f, p, aux, mode, tau, ns, nd, rtol, atol, max_step, work, f1):
@@ -134,6 +143,50 @@ def _build(model: Compiled):
         g1, g2 = switches(mode, ya, p, aux, tt - t_start, interp(tt, n_t, n_s),
                           interp(tt, n_t, n_d), v0x, v0y, v0z)
         return min(g1, g2)
+
+    @closure_njit(**JIT)
+    def first_crossing(mode, r, lo, hi, t, h, t_start, p, aux, n_t, n_s, n_d, v0x, v0y, v0z,
+                       ya, bracket):
+        """Illinois regula falsi on the dense output: the step fraction of the first crossing
+        in [lo, hi]."""
+        bracket[0] = lo
+        bracket[1] = hi
+        bracket[2] = switch_at(mode, r, lo, t, h, t_start, p, aux, n_t, n_s, n_d, v0x, v0y, v0z,
+                               ya)
+        bracket[3] = switch_at(mode, r, hi, t, h, t_start, p, aux, n_t, n_s, n_d, v0x, v0y, v0z,
+                               ya)
+        bracket[4] = 0.0
+        for _ in range(200):
+            if rk.bracket_done(bracket, h):
+                break
+            theta = rk.bracket_propose(bracket)
+            g = switch_at(mode, r, theta, t, h, t_start, p, aux, n_t, n_s, n_d, v0x, v0y, v0z,
+                          ya)
+            rk.bracket_update(bracket, theta, g)
+        return bracket[1]
+
+    @closure_njit(**JIT)
+    def after_switch(mode, y, t, tau, p, aux, n_t, n_s, n_d, v0x, v0y, v0z, k, rtol, atol_v,
+                     max_step, ytmp, stats):
+        """At a located switch: the next mode (``y`` reset where the stick band is entered),
+        k[0] = f(y) in it and a fresh starting step; returns (mode, h)."""
+        ns = interp(t, n_t, n_s)
+        nd = interp(t, n_t, n_d)
+        g1, g2 = switches(mode, y, p, aux, tau, ns, nd, v0x, v0y, v0z)
+        new, reset = next_mode(mode, g1, g2)
+        mode = enter_band(y, p, aux, tau, ns, nd) if reset else new
+        rhs(y, p, aux, mode, tau, ns, nd, k[0])
+        h = initial_step(y, k[0], p, aux, mode, tau, ns, nd, rtol, atol_v, max_step, ytmp, k[1])
+        stats[STAT_RHS] += 2
+        return mode, h
+
+    return initial_step, switch_at, first_crossing, after_switch
+
+
+def _stick_map(model: Compiled):
+    """The stick map (module docstring): a STICK step of a linear model as a linear map."""
+    n = model.n_state
+    rhs = model.rhs
 
     @closure_njit(**JIT)
     def stick_map(p, aux, h, k, ytmp, work, m):
@@ -162,6 +215,23 @@ def _build(model: Compiled):
             rk.error_estimate(k, h, ytmp)
             for i in range(n):
                 m[col, n + i] = ytmp[i]
+
+    return stick_map
+
+
+def _integrator(model: Compiled, initial_step, switch_at, first_crossing, after_switch):
+    """simulate_one: the adaptive loop over the model's modes (docs/models.md). Its inner
+    loop is one function on purpose: each call there with the loop's arrays costs ~0.1 µs
+    per step (+7 % on the paper kernel for the Dormand-Prince step alone, benchmarks/README.md)."""
+    n, n_aux, linear_stick = model.n_state, model.n_aux, model.linear_stick
+    prepare, clamp_law, start = model.prepare, model.clamp_law, model.start
+    tolerances, initial_mode, finish = model.tolerances, model.initial_mode, model.finish
+    rhs, velocity, switches_with = model.rhs, model.velocity, model.switches_with
+    plan_step, forcing = model.plan_step, model.forcing
+    stage_forcing, end_forcing = model.stage_forcing, model.end_forcing
+    probes, stick_safe = model.probes, model.stick_safe
+    store = model.store
+    stick_map = _stick_map(model)
 
     @closure_njit(**JIT)
     def simulate_one(p_in, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, stats):
@@ -296,22 +366,8 @@ def _build(model: Compiled):
             if hit_hi > 0.0:
                 if not dense_ready:
                     rk.dense_coefficients(y, ynew, k, h, r)
-                # Illinois regula falsi on the dense output for the first crossing in the bracket
-                bracket[0] = hit_lo
-                bracket[1] = hit_hi
-                bracket[2] = switch_at(mode, r, hit_lo, t, h, t_start, p, aux, n_t, n_s, n_d,
-                                       v0x, v0y, v0z, ya)
-                bracket[3] = switch_at(mode, r, hit_hi, t, h, t_start, p, aux, n_t, n_s, n_d,
-                                       v0x, v0y, v0z, ya)
-                bracket[4] = 0.0
-                for _ in range(200):
-                    if rk.bracket_done(bracket, h):
-                        break
-                    theta = rk.bracket_propose(bracket)
-                    g = switch_at(mode, r, theta, t, h, t_start, p, aux, n_t, n_s, n_d, v0x, v0y,
-                                  v0z, ya)
-                    rk.bracket_update(bracket, theta, g)
-                hit_hi = bracket[1]
+                hit_hi = first_crossing(mode, r, hit_lo, hit_hi, t, h, t_start, p, aux, n_t, n_s,
+                                        n_d, v0x, v0y, v0z, ya, bracket)
                 t_new = t + hit_hi * h
                 rk.dense(r, hit_hi, ynew)
             # --- output on the grid inside (t, t_new] -----------------------------------------
@@ -331,15 +387,8 @@ def _build(model: Compiled):
                 stats[STAT_EVENTS] += 1
                 if stats[STAT_EVENTS] > MAX_EVENTS:
                     return FAILED
-                ns = interp(t, n_t, n_s)
-                nd = interp(t, n_t, n_d)
-                g1, g2 = switches(mode, y, p, aux, tau, ns, nd, v0x, v0y, v0z)
-                new, reset = next_mode(mode, g1, g2)
-                mode = enter_band(y, p, aux, tau, ns, nd) if reset else new
-                rhs(y, p, aux, mode, tau, ns, nd, k[0])
-                h = initial_step(y, k[0], p, aux, mode, tau, ns, nd, rtol, atol_v, max_step, ytmp,
-                                 k[1])
-                stats[STAT_RHS] += 2
+                mode, h = after_switch(mode, y, t, tau, p, aux, n_t, n_s, n_d, v0x, v0y, v0z, k,
+                                       rtol, atol_v, max_step, ytmp, stats)
             else:
                 if not mapped:
                     for i in range(n):
@@ -353,15 +402,7 @@ def _build(model: Compiled):
             i_out += 1
         return OK
 
-    @closure_njit(cache=True, parallel=True, error_model="numpy")
-    def simulate_batch(P, y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step, out, stats,
-                       status):
-        """Integrate every parameter set (rows of ``P``) in one call, in parallel across cores."""
-        for b in prange(P.shape[0]):
-            status[b] = simulate_one(P[b], y0, t_out, pen_t, pen_d, pen_r, rtol, atol, max_step,
-                                     out[b], stats[b])
-
-    return simulate_one, simulate_batch
+    return simulate_one
 
 
 def compile_kernel(model: str | Compiled) -> None:

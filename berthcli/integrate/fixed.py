@@ -97,6 +97,14 @@ def scheme(model: str | Compiled = "jaws") -> Scheme:
 
 
 def _compile(model: Compiled):
+    """The model's (start, advance, run_fixed), compiled as closures over its functions."""
+    rk4_update, switch, start, advance = _substeps(model)
+    return start, advance, _grid_run(model, rk4_update, switch, start)
+
+
+def _substeps(model: Compiled):
+    """One RK4 substep with the switch test at its end, a communication step of substeps,
+    and the mode at t0."""
     n = model.n_state
     rhs, velocity, switches_with = model.rhs, model.velocity, model.switches_with
     initial_mode, enter_band = model.initial_mode, model.enter_band
@@ -176,6 +184,14 @@ def _compile(model: Compiled):
         rhs(y, p, aux, mode, 0.0, 0.0, 0.0, k1)
         return mode
 
+    return rk4_update, switch, start, advance
+
+
+def _grid_run(model: Compiled, rk4_update, switch, start):
+    """run_fixed: communication steps over an output grid, as a rig steps the model."""
+    n = model.n_state
+    velocity = model.velocity
+
     @closure_njit(**JIT)
     def run_fixed(p, aux, y0, t_out, step, substeps, out):
         """States at every t_out (rows of ``out``) from communication steps of ``step`` from
@@ -232,7 +248,7 @@ def _compile(model: Compiled):
             i_out += 1
         return switches
 
-    return start, advance, run_fixed
+    return run_fixed
 
 
 def check_settings(step: float, substeps: int, span: float | None = None,
