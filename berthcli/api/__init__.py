@@ -9,9 +9,12 @@
     run = api.validate()                      # every bundled scenario, cross and blind hold-outs
     run.write_report("results")
 
-Arguments are what the command line takes (paths, names, numbers); the defaults are the
-scenario's (docs/formats.md), and a scenario not given is the one the trace names, else
-``configs/paper_1mms.toml`` (:func:`berthcli.io.inputs.command_inputs`). Bad input raises
+Arguments are what the command line takes (paths, names, numbers); where a function reads a
+scenario, a parameter file or a trace with them (fit_contact, calibrate, identify, simulate,
+free_running, realtime), each may also be the object already read (:func:`load_scenario`,
+:func:`load_params`, :func:`read_trace`). The defaults are the scenario's (docs/formats.md),
+and a scenario not given is the one the trace names, else ``configs/paper_1mms.toml``
+(:func:`berthcli.io.inputs.command_inputs`). Bad input raises
 :class:`~berthcli.errors.BerthError`, a computation that fails
 :class:`~berthcli.errors.ComputationError`; the CLI turns them into exit codes 2 and 1. Nothing
 is printed: warnings and notes come back on the result (``warnings``, ``note``), and nothing is

@@ -13,6 +13,7 @@ from berthcli.api.common import (
     MODELS,
     PathLike,
     Window,
+    as_input,
     as_path,
     bounded,
     check_choice,
@@ -23,6 +24,7 @@ from berthcli.errors import BerthError
 if TYPE_CHECKING:
     import numpy as np
 
+    from berthcli.api.common import ParamsIn, ScenarioIn, TraceIn
     from berthcli.fit.calibrate import Calibration
     from berthcli.io.config import Scenario
     from berthcli.io.traces import Trace
@@ -104,8 +106,8 @@ def output_files(out: PathLike) -> list[Path]:
 
 @bounded("kernels", "calibrating")
 def calibrate(
-    traces: Sequence[PathLike] | None = None, *, scenario: PathLike | None = None,
-    params: PathLike | None = None, window: Window | None = None, penetration: str | None = None,
+    traces: Sequence[TraceIn] | None = None, *, scenario: ScenarioIn | None = None,
+    params: ParamsIn | None = None, window: Window | None = None, penetration: str | None = None,
     model: str | None = None, particles: int | None = None, iterations: int | None = None,
     stall: int | None = None, ftol: float | None = None, seed: int | None = None,
     normalise: str | None = None, channels: str | None = None, restarts: int = 1,
@@ -154,8 +156,8 @@ def calibrate(
 
 
 def _calibrate(
-    traces: Sequence[PathLike] | None, *, scenario: PathLike | None,
-    params: PathLike | None, window: Window | None, penetration: str | None,
+    traces: Sequence[TraceIn] | None, *, scenario: ScenarioIn | None,
+    params: ParamsIn | None, window: Window | None, penetration: str | None,
     model: str | None, particles: int | None, iterations: int | None, stall: int | None,
     ftol: float | None, seed: int | None, normalise: str | None, channels: str | None,
     restarts: int, polish: bool | None, progress: Callable[[int, int, float], None] | None,
@@ -171,8 +173,8 @@ def _calibrate(
     for option, value, allowed in (("--normalise", normalise, NORMALISE),
                                    ("--channels", channels, CHANNELS), ("--model", model, MODELS)):
         check_choice(option, value, allowed)
-    paths = [Path(t) for t in traces] if traces else None
-    inputs = command_inputs(as_path(scenario), as_path(params), paths, window)
+    paths = [as_input(t) for t in traces] if traces else None
+    inputs = command_inputs(as_input(scenario), as_input(params), paths, window)
     sc, pf, refs = with_penetration(inputs.scenario, penetration), inputs.params, inputs.traces
     long_traces = None
     stages, staged, warned = _default_stages(refs, stages, window, polish)
@@ -304,8 +306,8 @@ def identifiability_of(scenario: Scenario, traces: Sequence[Trace], model: str,
 
 @bounded("kernels", "analysing identifiability")
 def identify(
-    traces: Sequence[PathLike] | None = None, *, scenario: PathLike | None = None,
-    params: PathLike | None = None, model: str | None = None, penetration: str | None = None,
+    traces: Sequence[TraceIn] | None = None, *, scenario: ScenarioIn | None = None,
+    params: ParamsIn | None = None, model: str | None = None, penetration: str | None = None,
     window: Window | None = None, starts: int = 6, seed: int | None = None,
 ) -> dict[str, Any]:
     """Which arm parameters of a parameter file (default: the scenario's own) the traces pin
@@ -315,8 +317,8 @@ def identify(
     from berthcli.io.param_files import model_for, penetration_for
 
     check_choice("--model", model, MODELS)
-    inputs = command_inputs(as_path(scenario), as_path(params),
-                            [Path(t) for t in traces] if traces else None, window)
+    inputs = command_inputs(as_input(scenario), as_input(params),
+                            [as_input(t) for t in traces] if traces else None, window)
     sc, pf = inputs.scenario, inputs.params
     source, warning = penetration_for(pf, penetration, sc)
     sc = with_penetration(sc, source)

@@ -12,20 +12,20 @@ from berthcli.errors import BerthError
 from berthcli.memory import memory_guard, require_address_space
 
 PathLike = str | Path
+Window = tuple[float, float]
+PENETRATIONS = ("trace", "hold", "model")
+MODELS = ("paper", "extended")
 
 if TYPE_CHECKING:
+    from typing import TypeAlias
 
     from berthcli.io.config import ParamFile, Scenario
     from berthcli.io.traces import Trace
 
-
-Window = tuple[float, float]
-
-
-PENETRATIONS = ("trace", "hold", "model")
-
-
-MODELS = ("paper", "extended")
+    # a file argument, or the object already read from it (:func:`as_input`)
+    ScenarioIn: TypeAlias = PathLike | Scenario
+    ParamsIn: TypeAlias = PathLike | ParamFile
+    TraceIn: TypeAlias = PathLike | Trace
 
 
 def bounded(kind: str, doing: str) -> Callable:
@@ -61,8 +61,18 @@ def guarded(doing: str) -> Callable:
     return decorate
 
 
-def as_path(p: PathLike | None) -> Path | None:
-    return None if p is None else Path(p)
+def as_path(p: Any) -> Path | None:
+    """A path argument as a Path; an object read from a file (a Scenario, ParamFile or Trace)
+    as the path it was read from."""
+    if p is None or isinstance(p, Path):
+        return p
+    return p.path if hasattr(p, "path") else Path(p)
+
+
+def as_input(p: Any) -> Any:
+    """A scenario, parameter-file or trace argument as the inputs layer takes it: an object
+    already read (Scenario, ParamFile, Trace) as it is, a path as a Path."""
+    return p if p is None or hasattr(p, "path") else Path(p)
 
 
 def check_choice(option: str, value: str | None, allowed: Sequence[str]) -> None:

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 from berthcli.api.common import (
     MODELS,
     PathLike,
+    as_input,
     as_path,
     bounded,
     check_choice,
@@ -19,7 +20,7 @@ from berthcli.api.common import (
 from berthcli.errors import BerthError
 
 if TYPE_CHECKING:
-
+    from berthcli.api.common import ParamsIn, ScenarioIn, TraceIn
     from berthcli.integrate.solvers import Result
     from berthcli.io.config import ParamFile, Scenario
     from berthcli.io.traces import Trace
@@ -62,7 +63,7 @@ class _RunInputs:
     warnings: list[str]
 
 
-def _run_inputs(trace: PathLike | None, scenario: PathLike | None, params: PathLike | None,
+def _run_inputs(trace: TraceIn | None, scenario: ScenarioIn | None, params: ParamsIn | None,
                 model: str | None, penetration: str | None) -> _RunInputs:
     from berthcli.io.inputs import command_inputs, scenario_and_params, with_penetration
     from berthcli.io.param_files import model_for, penetration_for
@@ -70,11 +71,11 @@ def _run_inputs(trace: PathLike | None, scenario: PathLike | None, params: PathL
     check_choice("--model", model, MODELS)
     reference, note, warned = None, None, []
     if trace is not None:
-        inputs = command_inputs(as_path(scenario), as_path(params), [Path(trace)], None)
+        inputs = command_inputs(as_input(scenario), as_input(params), [as_input(trace)], None)
         sc, pf, (reference,), note = inputs.scenario, inputs.params, inputs.traces, inputs.note
         warned = inputs.warnings
     else:
-        sc, pf = scenario_and_params(as_path(scenario), as_path(params))
+        sc, pf = scenario_and_params(as_input(scenario), as_input(params))
     source, warning = penetration_for(pf, penetration, sc)
     sc = with_penetration(sc, source)
     return _RunInputs(sc, pf, reference, model_for(pf, model, sc), note,
@@ -83,8 +84,8 @@ def _run_inputs(trace: PathLike | None, scenario: PathLike | None, params: PathL
 
 @bounded("kernels", "simulating")
 def simulate(
-    *, trace: PathLike | None = None, scenario: PathLike | None = None,
-    params: PathLike | None = None, solver: str | None = None, t_end: float | None = None,
+    *, trace: TraceIn | None = None, scenario: ScenarioIn | None = None,
+    params: ParamsIn | None = None, solver: str | None = None, t_end: float | None = None,
     model: str | None = None, penetration: str | None = None, step: float | None = None,
     substeps: int | None = None,
 ) -> SimulationResult:
@@ -127,8 +128,8 @@ class FreeRunning:
 
 @bounded("kernels", "setting up the free-running model")
 def free_running(
-    *, trace: PathLike | None = None, scenario: PathLike | None = None,
-    params: PathLike | None = None, model: str | None = None, command: str = "berth realtime",
+    *, trace: TraceIn | None = None, scenario: ScenarioIn | None = None,
+    params: ParamsIn | None = None, model: str | None = None, command: str = "berth realtime",
 ) -> FreeRunning:
     """The free-running problem of ``berth realtime`` and ``berth export fmu`` (``command``): as
     :func:`simulate` chooses scenario, parameters and model, with the clamp forces always the
@@ -137,7 +138,8 @@ def free_running(
     from berthcli.simulation import setup
 
     if params is not None:
-        recorded = calibrated_penetration(load_params(params))
+        pf = params if hasattr(params, "path") else load_params(params)
+        recorded = calibrated_penetration(pf)
         if recorded is not None and recorded != "model":
             raise BerthError(
                 f"{params}: calibrated with the clamp forces {SOURCE_WORDS.get(recorded, recorded)}"
@@ -192,8 +194,8 @@ class RealtimeResult:
 
 @bounded("kernels", "running the real-time loop")
 def realtime(
-    *, trace: PathLike | None = None, scenario: PathLike | None = None,
-    params: PathLike | None = None, model: str | None = None, step: float | None = None,
+    *, trace: TraceIn | None = None, scenario: ScenarioIn | None = None,
+    params: ParamsIn | None = None, model: str | None = None, step: float | None = None,
     substeps: int | None = None, steps: int | None = None,
 ) -> RealtimeResult:
     """Advance the free-running model ``steps`` communication steps (default 1e5) of ``step``

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 from berthcli.api.common import (
     PathLike,
     Window,
+    as_input,
     as_path,
     bounded,
     guarded,
@@ -18,7 +19,7 @@ from berthcli.api.common import (
 from berthcli.errors import BerthError, ComputationError
 
 if TYPE_CHECKING:
-
+    from berthcli.api.common import ScenarioIn, TraceIn
     from berthcli.fit.contact import ContactFit
     from berthcli.io.config import Scenario
     from berthcli.io.traces import Trace
@@ -119,7 +120,7 @@ class ContactFitResult:
 
 @bounded("light", "fitting the contact law")
 def fit_contact(
-    trace: PathLike, *, scenario: PathLike | None = None, alpha: float | None = None,
+    trace: TraceIn, *, scenario: ScenarioIn | None = None, alpha: float | None = None,
     fit_alpha: bool = False,
 ) -> ContactFitResult:
     """Contact stiffness and damping per clamp (paper Section 5, eqs. 10–12).
@@ -138,7 +139,7 @@ def fit_contact(
         raise BerthError("--alpha and --fit-alpha: give one or the other")
     if alpha is not None and not (math.isfinite(alpha) and alpha >= 0.0):
         raise BerthError(f"--alpha: must be a finite number >= 0 s, got {alpha:g}")
-    inputs = command_inputs(as_path(scenario), None, [Path(trace)], None)
+    inputs = command_inputs(as_input(scenario), None, [as_input(trace)], None)
     sc, (tr,) = inputs.scenario, inputs.traces
     if alpha is None:
         alpha, source = sc.contact.alpha, f"contact.alpha of {sc.path.name}"

@@ -42,14 +42,23 @@ class Inputs:
 
 
 def scenario_and_params(
-    scenario: Path | None, params: Path | None
+    scenario: Scenario | Path | None, params: ParamFile | Path | None
 ) -> tuple[Scenario, ParamFile | None]:
-    """The scenario, with the parameter file's sections applied when one is given."""
-    sc = load_scenario(scenario)
+    """The scenario, with the parameter file's sections applied when one is given (each a
+    path, or an object already read: a library caller's own)."""
+    sc = _scenario(scenario)
     if params is None:
         return sc, None
-    pf = load_params(params)
+    pf = _params(params)
     return sc.with_params(pf), pf
+
+
+def _scenario(scenario: Scenario | Path | None) -> Scenario:
+    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+
+
+def _params(params: ParamFile | Path) -> ParamFile:
+    return params if isinstance(params, ParamFile) else load_params(params)
 
 
 def with_penetration(scenario: Scenario, penetration: str | None) -> Scenario:
@@ -86,13 +95,14 @@ def named_scenario(trace: Trace) -> Path | None:
 
 
 def command_inputs(
-    scenario: Path | None,
-    params: Path | None,
-    traces: list[Path] | None,
+    scenario: Scenario | Path | None,
+    params: ParamFile | Path | None,
+    traces: list[Trace | Path] | None,
     window: tuple[float, float] | None,
 ) -> Inputs:
-    """Traces, scenario and parameter file of a command (see the module docstring)."""
-    read = [read_trace(p) for p in traces or []]
+    """Traces, scenario and parameter file of a command (see the module docstring); each a
+    path, or an object already read."""
+    read = [t if isinstance(t, Trace) else read_trace(t) for t in traces or []]
     note = None
     if scenario is None and read:
         named = {named_scenario(t) for t in read} - {None}
@@ -107,8 +117,8 @@ def command_inputs(
                    "the traces name none")
             note = (f"scenario: the default {DEFAULT_SCENARIO}, the bundled 1 mm/s case (masses, "
                     f"friction, settings), since {why}; give --scenario S.toml for your model")
-    base = load_scenario(scenario)
-    pf = load_params(params) if params is not None else None
+    base = _scenario(scenario)
+    pf = _params(params) if params is not None else None
     sc = base.with_params(pf) if pf is not None else base
     if not read:
         read, window = [scenario_trace(sc, window)], None

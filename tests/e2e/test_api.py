@@ -80,3 +80,19 @@ def test_orbit_states_in_metres_match_the_closed_form():
     assert warnings == []
     assert np.allclose(states[:, 0], -100.0, atol=1e-9) and np.allclose(states[:, 1:], 0.0,
                                                                        atol=1e-9)
+
+
+def test_objects_read_by_the_caller_stand_for_their_files():
+    # a library caller passes what it already holds: the run is the one the paths give, and
+    # the scenario a trace names is still found from the Trace object's meta
+    sc = api.load_scenario(ROOT / "configs/paper_1mms.toml")
+    pf = api.load_params(ROOT / "configs/calibrated_1mms.toml")
+    tr = read_trace(MB_1MMS)
+    by_path = api.simulate(trace=MB_1MMS, scenario=sc.path, params=pf.path)
+    by_object = api.simulate(trace=tr, scenario=sc, params=pf)
+    np.testing.assert_array_equal(by_object.trace.state_matrix(), by_path.trace.state_matrix())
+    assert by_object.trace.meta["scenario"] == by_path.trace.meta["scenario"]
+    named = api.simulate(trace=tr, params=pf)
+    np.testing.assert_array_equal(named.trace.state_matrix(), by_path.trace.state_matrix())
+    fit = api.fit_contact(tr, scenario=sc)
+    assert fit.parameters == api.fit_contact(MB_1MMS, scenario=sc.path).parameters
