@@ -70,7 +70,7 @@ def _at(point: np.ndarray, k: np.ndarray, c: np.ndarray) -> dict[str, Any]:
 def arm_summary(geometry: Geometry, chain: list | None = None) -> dict[str, Any] | None:
     """The arm's 6 x 6 stiffness and damping at the action point and at the centre of
     compliance (positions from the end-effector's centre of mass), and the hinge chain they
-    came from when known (:class:`~berthcli.multibody.geometry.ArmJoint`)."""
+    came from when known (:class:`~berthcli.io.mjcf.ArmJoint`)."""
     if geometry.arm_stiffness is None or geometry.arm_damping is None:
         return None
     k = np.reshape(geometry.arm_stiffness, (6, 6))
@@ -115,11 +115,11 @@ def describe(geometry: Geometry | None, masses: tuple[float, float, float], *,
 # the inputs: an MJCF or a scenario
 # --------------------------------------------------------------------------------------------
 def inspect_mjcf(mjcf: Path, names: Mapping[str, str] | None = None) -> dict[str, Any]:
-    """What :func:`~berthcli.multibody.geometry.read_geometry` reads from an MJCF, the bodies
+    """What :func:`~berthcli.io.mjcf.read_geometry` reads from an MJCF, the bodies
     and sites named by ``names`` (the ``[geometry]`` keys of
     :data:`berthcli.io.config.MJCF_NAMES`; the reader's defaults otherwise)."""
     from berthcli.io.config import MJCF_NAMES
-    from berthcli.multibody.geometry import read_geometry
+    from berthcli.io.mjcf import read_geometry
 
     n = {key: default for key, default in MJCF_NAMES} | dict(names or {})
     geometry = read_geometry(mjcf, n["chaser_body"], n["target_body"], n["ee_root"],
@@ -138,7 +138,7 @@ def inspect_mjcf(mjcf: Path, names: Mapping[str, str] | None = None) -> dict[str
 def _chain(mjcf: Path, root: str, tip: str, geometry: Geometry) -> tuple[list | None, list[str]]:
     """The arm's hinge chain, and a note on why there are no 6 x 6 matrices when there are
     none."""
-    from berthcli.multibody.geometry import arm_joints, arm_matrices
+    from berthcli.io.mjcf import arm_joints, arm_matrices
 
     try:
         chain = arm_joints(mjcf, root, tip)

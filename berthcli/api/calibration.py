@@ -88,7 +88,7 @@ class CalibrationResult:
         if self.campaign is not None:
             text += "\n" + self.campaign["table"]
         if self.identifiability is not None:
-            from berthcli.fit.identifiability import markdown
+            from berthcli.report.identifiability import markdown
 
             text += "\n" + markdown(self.identifiability, "Identifiability at the optimum")
         return text
@@ -239,7 +239,7 @@ def _calibrate_campaign(traces, campaign: PathLike, train: str | None, *, scenar
 
     from berthcli.campaign import envelope as env
     from berthcli.io.config import ContactLaw, ParamFile, load_scenario
-    from berthcli.report.envelope import envelope_table, worst_lines
+    from berthcli.report.envelope import envelope_table, summary, worst_lines
 
     if traces:
         raise BerthError("TRACE and --campaign: give one or the other")
@@ -272,7 +272,7 @@ def _calibrate_campaign(traces, campaign: PathLike, train: str | None, *, scenar
              + "\n".join(worst_lines(scored, key)) + "\n") if holdout else ""
     return dc_replace(result, campaign={
         "folder": str(folder), "train": training, "holdout": holdout,
-        "holdout_scores": env.summary(scored)["cases"], "table": table})
+        "holdout_scores": summary(scored)["cases"], "table": table})
 
 
 # ---------------------------------------------------------------------------------------------

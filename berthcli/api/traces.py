@@ -101,11 +101,11 @@ class ContactFitResult:
         return report.summary(self.fit, trace=self.where)
 
     def table(self) -> str:
-        from berthcli.fit.consistency import times
         from berthcli.fit.contact import against_reference
         from berthcli.io.config import display_path
         from berthcli.report import contact_fit as report
         from berthcli.report.escape import md_text
+        from berthcli.signals.consistency import times
 
         c = self.scenario.contact
         ratio = against_reference(self.fit, {"k_sx": c.k_sx, "k_dx": c.k_dx})

@@ -58,8 +58,8 @@ from typing import Any
 import numpy as np
 
 from berthcli.errors import BerthError, show
+from berthcli.io.model_spec import ModelSpec, spec_from_table
 from berthcli.io.tomlcheck import Table, read_toml
-from berthcli.multibody.spec import ModelSpec, spec_from_table
 
 DESIGNS = ("grid", "lhs", "sobol")
 # factor -> (unit, lower limit, upper limit): values outside are typos or outside the model

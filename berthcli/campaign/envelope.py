@@ -173,43 +173,6 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
                     warned)
 
 
-def summary(env: Envelope) -> dict[str, Any]:
-    """The ``--json`` object (no wall times: the committed report is deterministic)."""
-    from berthcli.report.validation_json import scores_json
-
-    def case_json(c: CaseResult) -> dict[str, Any]:
-        out: dict[str, Any] = {"case": c.name, "factors": c.factors, "status": c.status}
-        if c.error:
-            out["error"] = c.error
-        models: dict[str, Any] = {}
-        for (model, source), s in c.scores.items():
-            entry = {"horizons": {f"{h:g}": scores_json(x) for h, x in s.horizons.items()}}
-            if not s.horizons or s.window.t1 - s.window.t0 > max(s.horizons) + 1e-9:
-                entry["window"] = scores_json(s.window)  # the whole trace, when longer
-            models.setdefault(model, {})[source] = entry
-        if models:
-            out["models"] = models
-        return out
-
-    worst = {}
-    for key, _ in env.models:
-        for source in env.sources:
-            w = env.worst(key, source)
-            worst.setdefault(key, {})[source] = {
-                "lowest_r2": w["r2"].name if w["r2"] else None,
-                "largest_nrmse": w["nrmse"].name if w["nrmse"] else None}
-    return {
-        "campaign": str(env.folder),
-        "scenario": env.scenario.name,
-        "params": str(env.params.path) if env.params is not None and env.params.path else None,
-        "models": {k: label for k, label in env.models},
-        "sources": list(env.sources),
-        "factors": env.factor_names,
-        "cases": [case_json(c) for c in env.cases],
-        "worst": worst,
-    }
-
-
 def training_split(folder: Path | str, train: str, seed: int) -> tuple[list[str], list[str]]:
     """``--train``: a FRACTION in (0, 1) of the finished cases, drawn by a permutation seeded
     with the calibration seed (at least one case each side), or a comma-separated LIST of case

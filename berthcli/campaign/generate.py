@@ -105,9 +105,9 @@ def run_case(spec: dict[str, Any]) -> dict[str, Any]:
     """One case on a worker: the checked trace, or the error that stopped it (never raises)."""
     start = time.perf_counter()
     try:
+        from berthcli.io.model_spec import ReferenceSettings
         from berthcli.io.traces import Trace
         from berthcli.multibody import generate as mb
-        from berthcli.multibody.spec import ReferenceSettings
 
         factors = spec["factors"]
         sc = spec["scenario"]

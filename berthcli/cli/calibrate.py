@@ -189,7 +189,7 @@ def identify_cmd(
     """Which calibrated arm parameters the traces pin down: Fisher information at the optimum
     under a stated noise model, a profile per parameter, the multi-start spread."""
     from berthcli import api
-    from berthcli.fit.identifiability import markdown
+    from berthcli.report.identifiability import markdown
 
     result = api.identify(traces, scenario=scenario, params=params, model=model,
                           penetration=penetration, window=parse_window(window), starts=starts,

@@ -100,8 +100,8 @@ def campaign_validate_cmd(
         check_owned("--out", out)
     env = api.campaign_validate(dir, params=params, scenario=scenario)
     warn(env.warnings)
-    from berthcli.campaign.envelope import summary
     from berthcli.report import envelope as report
+    from berthcli.report.envelope import summary
 
     if out is not None:
         report.write_report(env, out)

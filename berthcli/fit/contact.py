@@ -469,7 +469,7 @@ def refusal(fit: ContactFit, derived: Mapping[str, Any], where: str = "trace") -
 def warnings(fit: ContactFit, derived: Mapping[str, Any]) -> list[str]:
     """Warnings on a fit that passed :func:`refusal`: a least-squares c resting on a derived
     rate whose estimated R² is below 0.9 (or unknown)."""
-    from berthcli.fit.derivative import TRUSTED_R2
+    from berthcli.signals.derivative import TRUSTED_R2
 
     out = []
     for clamp in CLAMPS:

@@ -21,7 +21,7 @@ from berthcli.models.gripper import Jaw
 from berthcli.models.params import CENTRE, TOML_GROUPS, ExtendedArm, Geometry, LPMParams
 
 if TYPE_CHECKING:
-    from berthcli.multibody.spec import ReferenceSettings
+    from berthcli.io.model_spec import ReferenceSettings
 
 SOLVER_NAMES = (
     "ode23", "ode45", "ode78", "ode113", "ode15s", "ode23s", "ode23t", "ode23tb", "kernel",
@@ -275,7 +275,7 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
         raise BerthError(f"{path}: model = \"extended\" needs [geometry] and [extended] sections")
     reference = None
     if root.has("reference"):
-        from berthcli.multibody.spec import reference_from_table
+        from berthcli.io.model_spec import reference_from_table
 
         reference = reference_from_table(root.table("reference"))
     root.done()
@@ -486,8 +486,8 @@ def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
     berthing.xml, the model of the bundled reference traces) or explicit values; ``ee_point``
     (both): the point the trace's ee channels record (docs/formats.md)."""
     if t.has("mjcf"):
-        from berthcli.multibody import MODEL_XML
-        from berthcli.multibody.geometry import read_geometry
+        from berthcli.io.mjcf import read_geometry
+        from berthcli.io.model_spec import MODEL_XML
 
         names = {k: t.str(k, d) for k, d in MJCF_NAMES}
         mjcf = MODEL_XML if t.str("mjcf") == "bundled" else t.path("mjcf")

@@ -184,9 +184,9 @@ def load_map(path: Path | str) -> ImportMap:
     spec.relative_floor = DEFAULT_RELATIVE_FLOOR if relative is None else relative
     t.done()
 
-    # the differentiator's own range (berthcli.fit.derivative): windows up to 101 samples and
+    # the differentiator's own range (berthcli.signals.derivative): windows up to 101 samples and
     # orders up to 7; order 248 over 249 samples was a scipy ValueError (NaN coefficients)
-    from berthcli.fit.derivative import MAX_ORDER, MAX_WINDOW
+    from berthcli.signals.derivative import MAX_ORDER, MAX_WINDOW
 
     t = root.table("derive", required=False)
     spec.sg_window = t.int("window", ge=3, le=MAX_WINDOW) if t.has("window") else None

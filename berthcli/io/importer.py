@@ -30,8 +30,8 @@ from berthcli.io.traces import Trace, meta_path, sha256_file
 from berthcli.io.units import Unit
 
 if TYPE_CHECKING:
-    from berthcli.fit.consistency import RateCheck
-    from berthcli.fit.derivative import Smoothness
+    from berthcli.signals.consistency import RateCheck
+    from berthcli.signals.derivative import Smoothness
 
 from berthcli.io.import_map import ImportMap, canonical_map, load_map
 from berthcli.io.import_read import Raw, col_label, one_line, read_mat, read_text
@@ -79,9 +79,9 @@ def _derive_rates(
     src: Path, spec: ImportMap, raw: Raw, data: dict[str, np.ndarray], missing: list[str]
 ) -> tuple[dict[str, Any], list[str]]:
     """Savitzky-Golay derivative of pen_* for each missing pen_rate_* (needs a uniform step):
-    the window and order of least estimated error (berthcli/fit/derivative.py) unless the map's
+    the window and order of least estimated error (berthcli/signals/derivative.py) unless the map's
     [derive] fixes them. Returns the meta record per column and the warnings."""
-    from berthcli.fit import derivative
+    from berthcli.signals import derivative
 
     t = data["t"]
     n = t.size
@@ -140,7 +140,7 @@ def _derive_rates(
 
 def _rate_warning(c: str, pen: str, fit: Smoothness, n: int) -> str | None:
     """The warning for a derived rate too rough to trust, with the measured figures."""
-    from berthcli.fit.derivative import TRUSTED_R2
+    from berthcli.signals.derivative import TRUSTED_R2
 
     how = f"Savitzky-Golay, window {fit.window}, order {fit.polyorder}"
     advice = "map a measured penetration-rate column if the source has one"
@@ -222,7 +222,7 @@ def _common_slip(src: Path, judged: list[RateCheck], bad: list[RateCheck],
     declared length units of positions, penetrations and rates closest together (both, when
     the two changes do equally well). Body pairs off while the penetration pairs fit (or the
     reverse) point at the group that is off. None when no single group explains the pairs."""
-    from berthcli.fit.consistency import pooled_factor, times
+    from berthcli.signals.consistency import pooled_factor, times
 
     fine = [c for c in judged if c not in bad]
     pooled = pooled_factor(bad)
@@ -281,11 +281,11 @@ def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any]
     """Refuse a rate that is a unit slip off the slope of its position; warn at a smaller factor.
     Returns the warnings and how many pairs were judged.
 
-    Every pair (position, rate) the source holds is fitted (berthcli/fit/consistency.py). When
+    Every pair (position, rate) the source holds is fitted (berthcli/signals/consistency.py). When
     the pairs off share one factor, the group whose declared unit is out of line is named
     (:func:`_common_slip`); otherwise the first pair off names its two columns.
     """
-    from berthcli.fit.consistency import rate_check, times
+    from berthcli.signals.consistency import rate_check, times
 
     t = data["t"]
     checks = [rate_check(t, data[p], data[v], (p, v)) for p, v in RATE_PAIRS if v in data]
@@ -327,7 +327,7 @@ def _check_contact(spec: ImportMap, data: dict[str, np.ndarray], mapping: dict[s
                    ) -> list[str]:
     """Warn when the contact (a normal force above the --auto-window floor) lasts less than
     MIN_CONTACT_S: a time unit read 1000× too small shows so even where no rate can be judged."""
-    from berthcli.fit.consistency import contact_span
+    from berthcli.signals.consistency import contact_span
 
     forces = np.column_stack([data[c] for c in FORCE_COLUMNS])
     peak = float(forces.max())

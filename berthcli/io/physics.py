@@ -6,7 +6,7 @@ only by the clamps along their normal x, so its x momentum changes by the impuls
 fn_sx − fn_dx (least-squares factor 1.0000 ± 1e-4 on the bundled traces, R² 0.99999); and a
 parameter file's contact law k·δ + c·δ̇ gives the trace's normal force on its own penetrations
 (scale 1.0001 ± 1e-8). A wrong mass or a unit slip at import breaks one of them while every
-number stays finite. The numerics are in :mod:`berthcli.fit.consistency`; here they become
+number stays finite. The numerics are in :mod:`berthcli.signals.consistency`; here they become
 one-line refusals (:class:`~berthcli.errors.BerthError`) and warnings naming the trace, the
 file the masses or the law came from, the factor and the unit that would fit. Used by every
 command that reads a trace with a scenario (:func:`berthcli.io.inputs.checked`) and by
@@ -81,7 +81,7 @@ def check_balances(where: str, data: Mapping[str, np.ndarray], expected: Expecte
                    units: Units) -> tuple[list[str], list[str]]:
     """Refuse a trace whose momentum, force balance or contact law contradicts ``expected``;
     returns (warnings, what was checked, one phrase each, for the output)."""
-    from berthcli.fit.consistency import (
+    from berthcli.signals.consistency import (
         MOMENTUM_REFUSE,
         MOMENTUM_WARN,
         force_balance,

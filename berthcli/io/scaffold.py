@@ -285,13 +285,13 @@ def relative_to(path: Path, out: Path) -> str:
 def draft(trace: Trace, out: Path, mjcf: Path | None = None, bundled: bool = False,
           names: Mapping[str, str] | None = None) -> Draft:
     """The starting scenario for ``trace``, to be written at ``out``; the masses and geometry
-    from ``mjcf`` (read by :func:`~berthcli.multibody.geometry.read_geometry`; ``bundled``: the
+    from ``mjcf`` (read by :func:`~berthcli.io.mjcf.read_geometry`; ``bundled``: the
     package's berthing.xml, written ``mjcf = "bundled"``) when given."""
     defaults = dict(MJCF_NAMES)
     names = defaults | dict(names or {})
     geometry, warnings = None, []
     if mjcf is not None:
-        from berthcli.multibody.geometry import read_geometry
+        from berthcli.io.mjcf import read_geometry
 
         geometry = read_geometry(mjcf, names["chaser_body"], names["target_body"],
                                  names["ee_root"], names["rigid_root"], names["arm_site"],

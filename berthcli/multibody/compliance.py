@@ -25,9 +25,9 @@ import mujoco
 import numpy as np
 
 from berthcli.errors import BerthError
+from berthcli.io.model_spec import BUNDLED, ModelSpec
 from berthcli.models import arm_matrix
 from berthcli.multibody import MODEL_XML
-from berthcli.multibody.spec import BUNDLED, ModelSpec
 
 
 def posed(mjcf: Path = MODEL_XML) -> tuple[mujoco.MjModel, mujoco.MjData]:

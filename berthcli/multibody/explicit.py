@@ -19,9 +19,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from berthcli.io.model_spec import FOREIGN, ModelSpec
 from berthcli.multibody.compliance import arm_stiffness, posed
 from berthcli.multibody.model import CLAMPS, TOWARDS_BAR
-from berthcli.multibody.spec import FOREIGN, ModelSpec
 
 
 def _id(m: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:

@@ -41,6 +41,7 @@ from mujoco import rollout
 import berthcli
 from berthcli.errors import BerthError, ComputationError
 from berthcli.io.config import Scenario
+from berthcli.io.model_spec import SHIPPED, SUBTREE_COM, ReferenceSettings
 from berthcli.io.traces import Trace, all_columns, sha256_file
 from berthcli.multibody.model import (
     CLAMPS,
@@ -50,7 +51,6 @@ from berthcli.multibody.model import (
     BerthingModel,
     ModelSettings,
 )
-from berthcli.multibody.spec import SHIPPED, SUBTREE_COM, ReferenceSettings
 
 DEFAULT_SAMPLE = 1e-4  # s between written rows
 MIN_DT = 1e-7  # s: a finer MuJoCo step only multiplies the work (the default is 1e-5 s)

@@ -25,12 +25,12 @@ scenario is set here on the compiled model, following the measured recipe of not
   velocities are set (the target may also turn) and the arm's joint rates are solved from the
   Jacobians so that the recorded end-effector point (the arm subtree's centre of mass, or a
   body's) has the wanted velocity and the gripper has no angular velocity; the jaws follow the
-  model's start convention (:mod:`berthcli.multibody.spec`): ``pads_at_rest`` also solves the
+  model's start convention (:mod:`berthcli.io.model_spec`): ``pads_at_rest`` also solves the
   jaw rates so that each pad keeps zero normal velocity relative to the bar (the preload is not
   disturbed at t0), ``jaws_rigid`` keeps them at 0. That instant is the trace's t0, the first
   instant of contact of the paper.
 
-Every name comes from the model description (:class:`~berthcli.multibody.spec.ModelSpec`); the
+Every name comes from the model description (:class:`~berthcli.io.model_spec.ModelSpec`); the
 sensors the generator reads are the MJCF's own when it has them, else added before compiling.
 """
 
@@ -46,7 +46,7 @@ import mujoco
 import numpy as np
 
 from berthcli.errors import BerthError, ComputationError
-from berthcli.multibody.spec import BUNDLED, SHIPPED, SUBTREE_COM, ModelSpec
+from berthcli.io.model_spec import BUNDLED, SHIPPED, SUBTREE_COM, ModelSpec
 
 CLAMPS = ("sx", "dx")
 TOWARDS_BAR = {"sx": 1.0, "dx": -1.0}  # sx sits on the -x side of the bar (e_j of docs/models.md)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from berthcli.campaign.envelope import SOURCE_LABELS, CaseResult, Envelope, summary
+from berthcli.campaign.envelope import SOURCE_LABELS, CaseResult, Envelope
 from berthcli.report.escape import (
     CSV_NOTE,
     html_text,
@@ -26,10 +26,46 @@ from berthcli.report.escape import (
     mpl_text,
 )
 from berthcli.report.tables import Column, Table, fixed, significant
+from berthcli.report.validation_json import scores_json
 
 FACTOR_LABELS = {"speed": "speed [mm/s]", "direction": "direction", "ee_rate": "ee rate [mm/s]",
                  "target_rate": "target rate [mm/s]", "preload": "preload [N]",
                  "grasp_offset": "grasp offset [mm]", "friction": "μ"}
+
+
+def summary(env: Envelope) -> dict[str, Any]:
+    """The ``--json`` object (no wall times: the committed report is deterministic)."""
+    def case_json(c: CaseResult) -> dict[str, Any]:
+        out: dict[str, Any] = {"case": c.name, "factors": c.factors, "status": c.status}
+        if c.error:
+            out["error"] = c.error
+        models: dict[str, Any] = {}
+        for (model, source), s in c.scores.items():
+            entry = {"horizons": {f"{h:g}": scores_json(x) for h, x in s.horizons.items()}}
+            if not s.horizons or s.window.t1 - s.window.t0 > max(s.horizons) + 1e-9:
+                entry["window"] = scores_json(s.window)  # the whole trace, when longer
+            models.setdefault(model, {})[source] = entry
+        if models:
+            out["models"] = models
+        return out
+
+    worst = {}
+    for key, _ in env.models:
+        for source in env.sources:
+            w = env.worst(key, source)
+            worst.setdefault(key, {})[source] = {
+                "lowest_r2": w["r2"].name if w["r2"] else None,
+                "largest_nrmse": w["nrmse"].name if w["nrmse"] else None}
+    return {
+        "campaign": str(env.folder),
+        "scenario": env.scenario.name,
+        "params": str(env.params.path) if env.params is not None and env.params.path else None,
+        "models": {k: label for k, label in env.models},
+        "sources": list(env.sources),
+        "factors": env.factor_names,
+        "cases": [case_json(c) for c in env.cases],
+        "worst": worst,
+    }
 
 
 def factor_cell(name: str, value: Any) -> str:

@@ -1,5 +1,5 @@
 """multibody/compliance.py walks the arm chain in MuJoCo's body tree, not the bundled joint
-names, and agrees with the XML-only reader (multibody/geometry.py) and models/arm_matrix.py."""
+names, and agrees with the XML-only reader (io/mjcf.py) and models/arm_matrix.py."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ pytest.importorskip(
 )
 
 from berthcli.errors import BerthError  # noqa: E402
+from berthcli.io.mjcf import arm_matrices, centre_of_compliance  # noqa: E402
 from berthcli.multibody import MODEL_XML, compliance  # noqa: E402
-from berthcli.multibody.geometry import arm_matrices, centre_of_compliance  # noqa: E402
 
 
 def test_mujocos_chain_is_the_xml_readers_chain():

@@ -22,10 +22,10 @@ mujoco = pytest.importorskip(
 from conftest import assert_user_error  # noqa: E402
 
 from berthcli.io.config import load_scenario  # noqa: E402
+from berthcli.io.model_spec import FOREIGN  # noqa: E402
 from berthcli.io.traces import read_trace, sha256_file  # noqa: E402
 from berthcli.multibody import generate as gen  # noqa: E402
 from berthcli.multibody.model import CLAMPS, BerthingModel  # noqa: E402
-from berthcli.multibody.spec import FOREIGN  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "configs"
@@ -189,8 +189,8 @@ def test_explicit_numbers_of_foreign_toml_are_the_mjcfs():
 def test_foreign_centre_of_compliance_mujoco_equals_the_xml_reader():
     """compliance.py (MuJoCo, hinge chain found by walking the tree) and geometry.arm_matrices
     (the XML alone) give the same 6 x 6 stiffness and centre of compliance for foreign.xml."""
+    from berthcli.io.mjcf import arm_matrices
     from berthcli.multibody import compliance
-    from berthcli.multibody.geometry import arm_matrices
 
     m, d = compliance.posed(FOREIGN.mjcf)
     centre = compliance.compliance_centre(FOREIGN)

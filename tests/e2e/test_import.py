@@ -1113,7 +1113,7 @@ def test_derivative_filters_are_savgol_interp():
     applies with mode="interp", also where scipy's savgol_coeffs(pos=...) loses precision."""
     from scipy.signal import savgol_filter
 
-    from berthcli.fit.derivative import _filters
+    from berthcli.signals.derivative import _filters
 
     y = np.random.default_rng(5).standard_normal(300)
     for w, o in [(3, 1), (5, 3), (9, 7), (31, 5), (101, 7)]:
@@ -1219,7 +1219,7 @@ def test_derivative_estimate_of_a_line_and_of_pure_noise():
     """A constant or straight penetration (to rounding) has an exact slope: R² 1, no warning;
     pure white noise has no rate signal above its noise: R² None (warned at import), and the
     measured noise is the injected one."""
-    from berthcli.fit.derivative import estimate
+    from berthcli.signals.derivative import estimate
 
     t = 1e-4 * np.arange(251)
     for y in (np.zeros(251), np.full(251, 4.4534e-6), 4.4534e-6 + 2e-4 * t):

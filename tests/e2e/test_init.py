@@ -62,8 +62,8 @@ def test_init_with_the_mjcf_runs_free_after_the_contact_is_filled_in(run_cli, tm
 
 def test_init_without_the_mjcf_loads_only_once_the_geometry_is_filled_in(run_cli, tmp_path):
     from berthcli.io.config import load_scenario
+    from berthcli.io.mjcf import read_geometry
     from berthcli.multibody import MODEL_XML
-    from berthcli.multibody.geometry import read_geometry
 
     out = tmp_path / "Y.toml"
     res = run_cli("init", LONG, "--out", out, "--json")

@@ -55,7 +55,7 @@ def in_tmp(tmp_path, monkeypatch):
 # the total momentum under the scenario's masses
 # --------------------------------------------------------------------------------------------
 def test_momentum_drift_of_the_bundled_long_trace_right_and_wrong_masses():
-    from berthcli.fit.consistency import momentum_drift
+    from berthcli.signals.consistency import momentum_drift
 
     v = read_trace(DATA / "mb_1mms_long.csv").velocities()
     assert momentum_drift(v, (1500.0, 500.0, 14.0)) < 3e-9
@@ -121,7 +121,7 @@ def test_a_drift_of_a_few_percent_is_a_warning(run_cli, in_tmp):
 def test_a_zero_total_momentum_is_not_judged_by_its_rounding():
     """Bodies moving against each other with no net momentum (a centre-of-mass frame): the
     drift of a trace that keeps it is rounding, not 100 %."""
-    from berthcli.fit.consistency import momentum_drift
+    from berthcli.signals.consistency import momentum_drift
 
     v1 = 1e-3 * np.sin(np.linspace(0.0, 3.0, 50))[:, None] * np.ones(3)
     v = np.hstack([v1, -3.0 * v1, np.zeros((50, 3))])  # 1500 v1 + 500 (-3 v1) = 0
@@ -133,7 +133,7 @@ def test_a_zero_total_momentum_is_not_judged_by_its_rounding():
 # the target's force balance
 # --------------------------------------------------------------------------------------------
 def test_the_force_balance_holds_on_every_bundled_mujoco_trace():
-    from berthcli.fit.consistency import force_balance
+    from berthcli.signals.consistency import force_balance
 
     for path in sorted(DATA.glob("mb_*.csv")):
         tr = read_trace(path)
@@ -238,7 +238,7 @@ def test_penetrations_off_the_parameter_files_law_are_refused(run_cli, in_tmp):
 
 
 def test_law_check_is_one_on_the_bundled_traces_and_judges_only_contact():
-    from berthcli.fit.consistency import law_check
+    from berthcli.signals.consistency import law_check
 
     tr = read_trace(DATA / "mb_3mms_long.csv")
     lc = law_check("sx", tr.data["fn_sx"], tr.data["pen_sx"], tr.data["pen_rate_sx"], 3.3682e7,

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from berthcli.io.mjcf import arm_matrices, read_geometry
 from berthcli.models import arm_matrix as am
 from berthcli.multibody import MODEL_XML
-from berthcli.multibody.geometry import arm_matrices, read_geometry
 
 RNG = np.random.default_rng(20250611)
 DRAWS = 20

@@ -13,10 +13,10 @@ import pytest
 from berthcli.errors import BerthError
 from berthcli.integrate.solvers import solve
 from berthcli.io.config import load_scenario
+from berthcli.io.mjcf import read_geometry
 from berthcli.models import arm_matrix as am
 from berthcli.models.params import CENTRE
 from berthcli.multibody import MODEL_XML
-from berthcli.multibody.geometry import read_geometry
 from berthcli.simulation import setup
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -13,13 +13,13 @@ from berthcli.fit.calibrate import calibrate, fit_quality
 from berthcli.fit.metrics import objective_weights, weighted_cost
 from berthcli.integrate.solvers import solve
 from berthcli.io.config import load_scenario
+from berthcli.io.mjcf import read_geometry
 from berthcli.io.traces import read_trace
 from berthcli.models import extended as ext
 from berthcli.models import paper as lpm
 from berthcli.models.extended import extended_vector
 from berthcli.models.params import BREAKAWAY, SLIP, STICK, ExtendedArm, Geometry
 from berthcli.multibody import MODEL_XML
-from berthcli.multibody.geometry import read_geometry
 from berthcli.simulation import setup, to_trace, trace_states
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -128,8 +128,8 @@ def test_the_bundled_layout_keeps_its_levers():
 
 
 def test_the_bundled_mjcf_reads_as_the_old_keys_do():
+    from berthcli.io.mjcf import read_geometry
     from berthcli.multibody import MODEL_XML
-    from berthcli.multibody.geometry import read_geometry
 
     geometry = read_geometry(MODEL_XML)
     for jaw in geometry.jaws:
@@ -155,7 +155,7 @@ def _tilted_mjcf(tmp_path: Path, axis: str) -> Path:
 
 
 def test_the_mjcf_reader_takes_a_tilted_jaw_behind_the_bar_face(tmp_path):
-    from berthcli.multibody.geometry import read_geometry
+    from berthcli.io.mjcf import read_geometry
 
     sx = read_geometry(_tilted_mjcf(tmp_path, "0.1 0.2 1")).jaws[0]  # opens: read reversed
     assert sx.problem() is None and sx.lever > 0.0
@@ -165,7 +165,7 @@ def test_the_mjcf_reader_takes_a_tilted_jaw_behind_the_bar_face(tmp_path):
 
 
 def test_the_mjcf_reader_refuses_a_hinge_along_the_clamp_normal(tmp_path):
-    from berthcli.multibody.geometry import read_geometry
+    from berthcli.io.mjcf import read_geometry
 
     with pytest.raises(BerthError, match=r"jaw body jaw_sx: the free-running clamps cannot "
                                          r"represent it: turning it does not move its pad"):
@@ -196,8 +196,8 @@ def _scenario_with(tmp_path: Path, jaws: str) -> Path:
 
 
 def _layout_values() -> dict[str, list[float]]:
+    from berthcli.io.mjcf import read_geometry
     from berthcli.multibody import MODEL_XML
-    from berthcli.multibody.geometry import read_geometry
 
     jaws = read_geometry(MODEL_XML).jaws
     return {f"{k}_{c}": list(getattr(j, k)) for j, c in zip(jaws, ("sx", "dx"), strict=True)
@@ -207,8 +207,8 @@ def _layout_values() -> dict[str, list[float]]:
 def test_the_layout_keys_read_as_the_jaws_they_describe(tmp_path):
     """The bundled MJCF's jaws written out in the layout keys read back as the same jaws, and
     in the bundled layout's old keys as jaws with the same levers."""
+    from berthcli.io.mjcf import read_geometry
     from berthcli.multibody import MODEL_XML
-    from berthcli.multibody.geometry import read_geometry
 
     jaws = read_geometry(MODEL_XML).jaws
     read = load_scenario(_scenario_with(tmp_path, LAYOUT_KEYS.format(**_layout_values())))

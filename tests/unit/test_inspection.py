@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from berthcli.inspection import arm_summary, describe, jaw_summary, render
+from berthcli.io.mjcf import arm_joints, arm_matrices, read_geometry
 from berthcli.models.gripper import Jaw
 from berthcli.models.params import CENTRE
 from berthcli.multibody import MODEL_XML
-from berthcli.multibody.geometry import arm_joints, arm_matrices, read_geometry
 
 WRIST = np.array([0.0, 1.95, 0.0])  # world, berthing.xml's wrist site
 

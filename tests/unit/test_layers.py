@@ -116,3 +116,25 @@ def test_physics_and_numerics_import_nothing_above_them():
         if layer(m) in allowed:
             above = {d for d in deps if layer(d) not in allowed[layer(m)]}
             assert not above, f"{m} imports {sorted(above)}"
+
+
+def package(module: str) -> str:
+    """The package of berthcli a module belongs to (a top-level module is its own)."""
+    return ".".join(module.split(".")[:2])
+
+
+def test_no_two_packages_import_each_other():
+    # a cycle between packages (io -> fit -> io, ...) is a layer that has no place: none, of any
+    # length, lazy imports included
+    edges: dict[str, set[str]] = {}
+    for m, deps in GRAPH.items():
+        edges.setdefault(package(m), set()).update(
+            package(d) for d in deps if package(d) != package(m))
+    for start in edges:
+        seen, stack = set(), [start]
+        while stack:
+            for nxt in edges.get(stack.pop(), ()):
+                assert nxt != start, f"packages in a cycle: {start} reaches itself via {nxt}"
+                if nxt not in seen:
+                    seen.add(nxt)
+                    stack.append(nxt)

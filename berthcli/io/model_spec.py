@@ -1,4 +1,5 @@
-"""Which multibody model a reference run uses: its MJCF, the names in it and its conventions.
+"""Which multibody model a reference run uses: its MJCF, the names in it and its conventions
+(the ``[reference]`` of a scenario).
 
 The generator (:mod:`berthcli.multibody.model`, :mod:`.generate`) reads every body, joint, geom,
 pair and actuator it needs through a :class:`ModelSpec`, so that a user's MJCF runs as the
@@ -20,9 +21,10 @@ from typing import Any
 
 from berthcli.errors import BerthError, require_file
 from berthcli.io.tomlcheck import Table
-from berthcli.multibody import MODEL_XML
 
-FOREIGN_XML = Path(__file__).resolve().with_name("foreign.xml")
+# the shipped MJCFs, in berthcli/multibody/ beside the generator that runs them
+MODEL_XML = Path(__file__).resolve().parent.parent / "multibody" / "berthing.xml"
+FOREIGN_XML = MODEL_XML.with_name("foreign.xml")
 
 #: the recorded end-effector point: the arm subtree's centre of mass, or a named body's
 SUBTREE_COM = "subtree_com"
