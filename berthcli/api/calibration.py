@@ -4,7 +4,7 @@ Section 4), and how well the traces determine each parameter."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -115,6 +115,8 @@ def calibrate(
     stages: tuple[float, float] | None = None,
     campaign: PathLike | None = None, train: str | None = None,
     identifiability: bool = False, starts: int = 6,
+    fix: Mapping[str, float | None] | None = None,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
 ) -> CalibrationResult:
     """PSO on the arm's stiffness and damping (Tables 4 and 6), one parameter set for all
     ``traces`` (default: the scenario's own, over its window), the objective summed.
@@ -131,6 +133,10 @@ def calibrate(
     :func:`berthcli.campaign.envelope.training_split`): a joint fit on the training cases'
     traces (the scenario defaulting to the campaign's), scored on the held-out cases with both
     clamp force sources as ``berth campaign validate`` scores them.
+
+    ``fix`` (name: value, None for the scenario's or parameter file's) holds parameters out of
+    the search; ``bounds`` (name: (lower, upper)) replaces the bounds of others; names as the
+    tables print them (``k_RX``, ``K_t,x``, ``K_g,y``). Both are recorded in the output.
     """
     if not 1 <= starts <= MAX_STARTS:
         raise BerthError(f"--starts: must be 1 to {MAX_STARTS}, got {starts}")
@@ -139,7 +145,8 @@ def calibrate(
             traces, campaign, train, scenario=scenario, params=params, window=window,
             penetration=penetration, model=model, particles=particles, iterations=iterations,
             stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
-            restarts=restarts, polish=polish, progress=progress, stages=stages)
+            restarts=restarts, polish=polish, progress=progress, stages=stages, fix=fix,
+            bounds=bounds)
     elif train is not None:
         raise BerthError("--train: only with --campaign DIR")
     else:
@@ -147,7 +154,8 @@ def calibrate(
                             penetration=penetration, model=model, particles=particles,
                             iterations=iterations, stall=stall, ftol=ftol, seed=seed,
                             normalise=normalise, channels=channels, restarts=restarts,
-                            polish=polish, progress=progress, stages=stages)
+                            polish=polish, progress=progress, stages=stages, fix=fix,
+                            bounds=bounds)
     if identifiability:
         result.identifiability = identifiability_of(
             result.calibrated_scenario(), result.traces, result.calibration.space.model,
@@ -162,6 +170,8 @@ def _calibrate(
     ftol: float | None, seed: int | None, normalise: str | None, channels: str | None,
     restarts: int, polish: bool | None, progress: Callable[[int, int, float], None] | None,
     stages: tuple[float, float] | None = None,
+    fix: Mapping[str, float | None] | None = None,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
 ) -> CalibrationResult:
     """:func:`calibrate` on traces (no campaign, no identifiability)."""
     from berthcli.fit.calibrate import calibrate as run
@@ -196,7 +206,7 @@ def _calibrate(
     warned = [*inputs.warnings, *warned]
     cal = run(sc, refs, model=model, particles=particles, iterations=iterations, stall=stall,
               ftol=ftol, seed=seed, normalise=normalise, channels=channels, restarts=restarts,
-              polish=polish, progress=progress, long_traces=long_traces)
+              polish=polish, progress=progress, long_traces=long_traces, fix=fix, bounds=bounds)
     cal.contact_source = source
     if cal.polish is not None and "failed" in cal.polish:
         warned.append(f"the least-squares polish failed ({cal.polish['failed']}); the "

@@ -27,6 +27,7 @@ from berthcli.cli.core import (
     say,
     warn,
 )
+from berthcli.errors import BerthError
 
 # the swarm of berth calibrate: its size, when it stops, its seed, restarts and polish
 ParticlesOpt = Annotated[
@@ -68,6 +69,58 @@ PolishOpt = Annotated[
     typer.Option("--polish/--no-polish", help="Refine the best particle by least squares "
                  "within the bounds (default: the scenario's, on)."),
 ]
+FixOpt = Annotated[
+    list[str] | None,
+    typer.Option("--fix", help="NAME[=VALUE]: hold a parameter out of the search at VALUE "
+                 "(default: the scenario's or --params' value); repeatable; names as the "
+                 "tables print them (k_RX, K_t,x, K_g,y)."),
+]
+BoundsOpt = Annotated[
+    list[str] | None,
+    typer.Option("--bounds", help="NAME=LO:HI: search a parameter between LO and HI (its unit) "
+                 "instead of the scenario's [calibration] bounds; repeatable."),
+]
+
+
+def parse_fix(items: list[str] | None) -> dict[str, float | None]:
+    """``--fix NAME[=VALUE]`` (repeatable) -> {NAME: VALUE or None}."""
+    from berthcli.io.numtext import parse_float
+
+    out: dict[str, float | None] = {}
+    for item in items or []:
+        name, eq, value = item.partition("=")
+        name = name.strip()
+        if not name:
+            raise BerthError(f"--fix: expected NAME or NAME=VALUE, got {item!r}")
+        if name in out:
+            raise BerthError(f"--fix {name}: given twice")
+        try:
+            out[name] = parse_float(value.strip()) if eq else None
+        except ValueError:
+            raise BerthError(f"--fix {name}: VALUE must be a finite number, got "
+                             f"{value!r}") from None
+    return out
+
+
+def parse_bounds(items: list[str] | None) -> dict[str, tuple[float, float]]:
+    """``--bounds NAME=LO:HI`` (repeatable) -> {NAME: (LO, HI)}."""
+    from berthcli.io.numtext import parse_float
+
+    out: dict[str, tuple[float, float]] = {}
+    for item in items or []:
+        name, _, span = item.partition("=")
+        name = name.strip()
+        try:
+            lo, hi = (parse_float(x.strip()) for x in span.split(":"))
+        except ValueError:
+            raise BerthError(f"--bounds: expected NAME=LO:HI, two finite numbers, got "
+                             f"{item!r}") from None
+        if not name:
+            raise BerthError(f"--bounds: expected NAME=LO:HI, got {item!r}")
+        if name in out:
+            raise BerthError(f"--bounds {name}: given twice")
+        out[name] = (lo, hi)
+    return out
 
 
 @app.command(
@@ -122,6 +175,8 @@ def calibrate_cmd(
                      "spread (as berth identify)."),
     ] = False,
     starts: StartsOpt = 6,
+    fix: FixOpt = None,
+    bounds: BoundsOpt = None,
     out: Annotated[
         Path | None,
         typer.Option("--out", help="Parameter TOML to write ([arm], [contact], [calibration]); "
@@ -134,6 +189,7 @@ def calibrate_cmd(
     from berthcli import api
     from berthcli.io.targets import check_output
 
+    fixed, searched = parse_fix(fix), parse_bounds(bounds)
     if out is not None:  # --out may be the --params file (updated), never a trace or scenario
         from berthcli.io.param_files import check_params_target
 
@@ -149,6 +205,7 @@ def calibrate_cmd(
             stall=stall, ftol=ftol, seed=seed, normalise=normalise, channels=channels,
             restarts=restarts, polish=polish, progress=show, stages=parse_stages(stages),
             campaign=campaign, train=train, identifiability=identifiability, starts=starts,
+            fix=fixed, bounds=searched,
         )  # fmt: skip
     if out is not None:  # first: a write that fails is the one line on stderr
         result.write(out)

@@ -36,7 +36,7 @@ parameters. A :class:`Space` holds what differs between the two.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -105,8 +105,9 @@ class Calibration:
     @property
     def parameters(self) -> ParameterSet:
         """The calibrated parameters, with their bounds and search."""
-        return ParameterSet(replace(p, value=float(v))
-                            for p, v in zip(self.space.parameters, self.values, strict=True))
+        return ParameterSet([*(replace(p, value=float(v)) for p, v in
+                               zip(self.space.parameters, self.values, strict=True)),
+                             *self.space.fixed])
 
     @property
     def arm(self) -> Arm:
@@ -118,7 +119,7 @@ class Calibration:
     def extended(self) -> ExtendedArm:
         """The extended model's arm (docs/models.md), for an extended-model calibration."""
         assert self.space.arm is not None
-        return self.space.arm.with_named(dict(zip(self.space.names, self.values, strict=True)))
+        return self.space.arm.with_named(self.parameters.numbers())
 
 
 def make_case(
@@ -182,23 +183,29 @@ def calibrate(
     polish: bool | None = None,
     progress: Callable[[int, int, float], None] | None = None,
     long_traces: list[Trace] | None = None,
+    fix: Mapping[str, float | None] | None = None,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
 ) -> Calibration:
     """Fit the arm parameters of ``model`` (default: the scenario's) to one or several traces,
     the objective summed over them. The scenario's contact law (already set from --params or
     a contact fit) is held fixed.
 
     With ``long_traces`` (the same runs over a longer window) the polish refines the swarm's
-    best on the long objective (:func:`polish_long`) instead of the swarm's own.
+    best on the long objective (:func:`polish_long`) instead of the swarm's own. ``fix`` holds
+    parameters at a value (None: the scenario's), ``bounds`` replaces the settings' bounds of
+    others (:meth:`Space.restricted`).
     """
     settings = scenario.calibration
     model = model or scenario.model
     space = space_for(scenario, model)
+    if fix or bounds:
+        space = space.restricted(current_values(scenario, space), fix or {}, bounds or {})
     seed = settings.seed if seed is None else seed
     polish = settings.polish if polish is None else polish
     normalise = normalise or settings.normalise
     channels = channels or settings.channels
     cases = [make_case(scenario, tr, normalise, channels, model) for tr in traces]
-    base = cases[0].problem.p
+    base = space.with_fixed(cases[0].problem.p)
     tol = (scenario.solver.rtol, scenario.solver.atol, scenario.solver.max_step)
     warm_up("kernel", cases[0].problem)
 
@@ -274,10 +281,14 @@ FD_STEP = 1e-3  # forward-difference step of the long polish's Jacobian, search 
 LONG_EVALUATIONS = 25  # least-squares iterations of the long polish (each one Jacobian batch)
 
 
+def current_values(scenario: Scenario, space: Space) -> dict[str, float]:
+    """The scenario's own values (its parameter file's, when applied) of the space's model."""
+    return space.arm.named() if space.arm is not None else scenario.lpm_params().named()
+
+
 def scenario_start(scenario: Scenario, space: Space) -> np.ndarray:
     """The scenario's own values of the varying parameters, search coordinates, in bounds."""
-    named = (space.arm.named() if space.arm is not None
-             else scenario.lpm_params().named())
+    named = current_values(scenario, space)
     with np.errstate(divide="ignore"):  # log10(0) = -inf: clipped to the lower bound
         x = space.coordinates(np.array([named[n] for n in space.names]))
     return np.clip(x, space.lower, space.upper)

@@ -3,7 +3,9 @@ of the model's compiled vector they fill (paper Section 4; docs/models.md)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -39,6 +41,9 @@ class Space:
     parameters: tuple[Parameter, ...]
     columns: np.ndarray  # indices into the model's parameter vector
     arm: ExtendedArm | None = None  # the extended arm the varying parameters replace parts of
+    fixed: tuple[Parameter, ...] = ()  # held at their values (--fix): written, not searched
+    fixed_columns: tuple[int, ...] = ()
+    rebounded: tuple[str, ...] = ()  # names whose bounds --bounds set
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -71,6 +76,55 @@ class Space:
     def value_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return (np.array([p.lower for p in self.parameters]),
                 np.array([p.upper for p in self.parameters]))
+
+    def with_fixed(self, base: np.ndarray) -> np.ndarray:
+        """The model's parameter vector with the fixed parameters' values in place."""
+        out = np.array(base, dtype=np.float64)
+        for column, p in zip(self.fixed_columns, self.fixed, strict=True):
+            out[column] = p.value
+        return out
+
+    def restricted(self, current: Mapping[str, float], fix: Mapping[str, float | None],
+                   bounds: Mapping[str, tuple[float, float]]) -> Space:
+        """This space with ``fix`` held (a name to its value, None: its ``current`` value, the
+        scenario's or parameter file's) and ``bounds`` (name to (lower, upper), physical units)
+        in place of the settings' (as the Parameter Estimator's free/fixed and bounds)."""
+        for option, names in (("--fix", fix), ("--bounds", bounds)):
+            unknown = [n for n in names if n not in self.names]
+            if unknown:
+                raise BerthError(f"{option}: {unknown[0]!r} is not a parameter of the "
+                                 f"{self.model} model's search; its parameters are "
+                                 f"{', '.join(self.names)}")
+        both = [n for n in bounds if n in fix]
+        if both:
+            raise BerthError(f"--bounds {both[0]}: the parameter is fixed by --fix")
+        kept, columns, held, held_columns = [], [], [], []
+        for p, column in zip(self.parameters, self.columns, strict=True):
+            if p.name in fix:
+                value = current[p.name] if fix[p.name] is None else fix[p.name]
+                if not (math.isfinite(value) and value >= 0.0):
+                    raise BerthError(f"--fix {p.name}: must be a finite value >= 0 "
+                                     f"({p.unit}), got {value:g}")
+                held.append(replace(p, value=float(value), vary=False))
+                held_columns.append(int(column))
+                continue
+            if p.name in bounds:
+                lo, hi = bounds[p.name]
+                if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
+                    raise BerthError(f"--bounds {p.name}: must be LO:HI with 0 <= LO < HI, "
+                                     f"finite ({p.unit}), got {lo:g}:{hi:g}")
+                if p.log and lo <= 0.0:
+                    raise BerthError(f"--bounds {p.name}: the search is logarithmic "
+                                     "([extended] log_search), so LO must be > 0")
+                p = replace(p, lower=float(lo), upper=float(hi))
+            kept.append(p)
+            columns.append(int(column))
+        if not kept:
+            raise BerthError("--fix: every parameter of the search is fixed; leave one free")
+        return replace(self, parameters=tuple(kept), columns=np.array(columns),
+                       fixed=self.fixed + tuple(held),
+                       fixed_columns=self.fixed_columns + tuple(held_columns),
+                       rebounded=self.rebounded + tuple(n for n in bounds))
 
 
 def paper_space(settings: CalibrationSettings, free_running: bool = False) -> Space:

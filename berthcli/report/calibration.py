@@ -49,8 +49,13 @@ def markdown_table(cal: Calibration, r2_positions: np.ndarray, title: str) -> st
     for name, unit, v, lo, hi in zip(space.names, space.units, cal.values, lower, upper,
                                      strict=True):
         note = "on a bound: not identified by the data" if name in cal.at_bounds else ""
+        if name in space.rebounded:
+            note = "bounds from --bounds" + (f"; {note}" if note else "")
         lines.append(f"| {md_cell(md_text(name))} | {v:.5g} | {md_cell(md_text(unit))} | "
                      f"[{lo:.3g}, {hi:.3g}] | {note} |")
+    for p in space.fixed:
+        lines.append(f"| {md_cell(md_text(p.name))} | {p.value:.5g} | {md_cell(md_text(p.unit))} "
+                     "| — | fixed (--fix) |")
     lines += ["", "| R² of positions | x | y | z |", "| --- | ---: | ---: | ---: |"]
     for body, row in r2_by_body(r2_positions).items():
         lines.append(f"| {body} | " + " | ".join(fmt_r2(row[a]) for a in "xyz") + " |")
@@ -109,6 +114,7 @@ def summary(
         "wall_s": cal.wall_s,
         "stopped_by": cal.stopped_by,
         "at_bounds": list(cal.at_bounds),
+        **choices(cal),
         "r2": r2_by_body(r2_all[0][:9]),
         "r2_velocity": r2_by_body(r2_all[0][9:]),
         "mean_r2_position": _mean(r2_all[0][:9]),
@@ -150,6 +156,7 @@ def param_sections(
         "evaluations": cal.evaluations,
         "stopped_by": cal.stopped_by,
         "at_bounds": list(cal.at_bounds),
+        **choices(cal),
         "history": history_name,
     }
     if cal.polish is not None and "failed" in cal.polish:
@@ -168,6 +175,18 @@ def param_sections(
                     "alpha": c.alpha},
         "calibration": record,
     }
+
+
+def choices(cal: Calibration) -> dict[str, Any]:
+    """What the user chose of the search (``--fix``, ``--bounds``), when anything: ``fixed``
+    (name: value) and ``bounds`` (name: [lower, upper]), physical units."""
+    out: dict[str, Any] = {}
+    if cal.space.fixed:
+        out["fixed"] = {p.name: p.value for p in cal.space.fixed}
+    if cal.space.rebounded:
+        out["bounds"] = {p.name: [p.lower, p.upper] for p in cal.space.parameters
+                         if p.name in cal.space.rebounded}
+    return out
 
 
 def arm_sections(cal: Calibration) -> dict[str, dict]:

@@ -163,6 +163,16 @@ def test_cli_writes_parameters_history_and_json(run_cli, tmp_path, lpm_trace):
         (["--stages", "0.025,0.5", "--no-polish"], ["--stages", "drop --no-polish"]),
         (["--stages", "0.01,0.5", str(ROOT / "reference_data/mb_1mms.csv")],
          ["mb_1mms.csv", "--stages", "outside the data"]),
+        (["--fix", "K_t,x"], ["--fix: 'K_t,x' is not a parameter of the paper model's search",
+                              "k_RX, c_RX, k_RY, c_RY, k_RZ, c_RZ"]),
+        (["--fix", "k_RX=-1"], ["--fix k_RX: must be a finite value >= 0 (N/m), got -1"]),
+        (["--fix", "k_RX=nan"], ["--fix k_RX: VALUE must be a finite number"]),
+        (["--fix", "k_RX", "--fix", "k_RX=2"], ["--fix k_RX: given twice"]),
+        (["--bounds", "k_RX=5:1"], ["--bounds k_RX: must be LO:HI with 0 <= LO < HI"]),
+        (["--bounds", "k_RX"], ["--bounds: expected NAME=LO:HI"]),
+        (["--fix", "k_RX", "--bounds", "k_RX=1:2"], ["--bounds k_RX: the parameter is fixed"]),
+        ([a for n in ("k_RX", "c_RX", "k_RY", "c_RY", "k_RZ", "c_RZ") for a in ("--fix", n)],
+         ["--fix: every parameter of the search is fixed"]),
     ],
 )
 def test_cli_bad_input(run_cli, tmp_path, args, fragments):
@@ -310,3 +320,21 @@ def test_a_long_trace_is_calibrated_in_two_stages_unless_told(run_cli, tmp_path,
     assert r.code == 0, r.err
     assert ("berth: warning: the traces are 0.5 s long: the swarm runs over all of them, which "
             "is slow; --stages 0.025,0.5 runs it over 25 ms") in r.err
+
+
+def test_fixed_parameters_keep_their_values_and_bounds_hold(run_cli, tmp_path):
+    # --fix takes a parameter out of the search at the value given (or the scenario's), --bounds
+    # replaces the settings' range of another; the parameter file says both
+    out = tmp_path / "cal.toml"
+    r = run_cli("calibrate", ROOT / "reference_data/mb_1mms.csv", "--particles", "6",
+                "--iterations", "3", "--fix", "k_RX=123456", "--fix", "c_RY",
+                "--bounds", "k_RZ=1e4:2e5", "--out", out)
+    assert r.code == 0, r.err
+    pf = load_params(out)
+    assert pf.arm.k[0] == 123456.0 and pf.arm.c[1] == SCENARIO.arm.c[1]
+    assert 1e4 <= pf.arm.k[2] <= 2e5
+    record = pf.other["calibration"]
+    assert record["fixed"] == {"k_RX": 123456.0, "c_RY": SCENARIO.arm.c[1]}
+    assert record["bounds"] == {"k_RZ": [1e4, 2e5]}
+    assert "| k_RX | 1.2346e+05 | N/m | — | fixed (--fix) |" in r.out
+
