@@ -26,6 +26,7 @@ from berthcli.cli.core import (
     parse_window,
     say,
     warn,
+    wrote,
 )
 from berthcli.errors import BerthError
 
@@ -125,6 +126,7 @@ def parse_bounds(items: list[str] | None) -> dict[str, tuple[float, float]]:
 
 @app.command(
     "calibrate",
+    short_help="Calibrate the arm's stiffness and damping by PSO (Section 4).",
     epilog="Example: berth calibrate reference_data/mb_1mms.csv --out configs/calibrated.toml "
     "--json. Several traces: one parameter set, the objective summed.",
 )
@@ -209,6 +211,11 @@ def calibrate_cmd(
         )  # fmt: skip
     if out is not None:  # first: a write that fails is the one line on stderr
         result.write(out)
+        mean = result.summary()["mean_r2_position"]
+        files = ", ".join(p.name for p in api.output_files(out)[1:])
+        wrote(f"wrote {out} ({files} beside it): {result.calibration.space.model} model, "
+              f"cost {result.calibration.cost:.6g}, mean R² of positions "
+              + ("undefined" if mean is None else f"{mean:.4f}"))
     say(result.contact_note)
     warn(result.warnings)
     for note in result.notes:
@@ -224,6 +231,7 @@ def calibrate_cmd(
 # --------------------------------------------------------------------------------------------
 @app.command(
     "identify",
+    short_help="Say which calibrated parameters the traces pin down.",
     epilog="Example: berth identify reference_data/mb_1mms.csv --params "
     "configs/calibrated_extended_joint.toml --json",
 )

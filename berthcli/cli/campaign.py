@@ -24,11 +24,14 @@ from berthcli.errors import ComputationError
 
 campaign_app = command_group(
     "campaign", "Campaigns over the operating envelope: multibody references of a seeded design on "
-    "Dask, and the envelope report of a parameter file.")
+    "Dask, and the envelope report of a parameter file.",
+    short_help="Campaigns over the operating envelope.",
+)
 
 
 @campaign_app.command(
     "generate",
+    short_help="Multibody references of a seeded design, on Dask.",
     epilog="Example: berth campaign generate configs/campaign_envelope.toml --out "
     "results/envelope --workers 2 --json",
 )
@@ -66,6 +69,7 @@ def campaign_generate_cmd(
 
 @campaign_app.command(
     "validate",
+    short_help="Score the LPM on every case of a campaign.",
     epilog="Example: berth campaign validate results/envelope --params "
     "configs/calibrated_extended_joint.toml --out reports/envelope --json",
 )

@@ -30,10 +30,11 @@ app = typer.Typer(
 )
 
 
-def command_group(name: str, help: str) -> typer.Typer:
-    """A group of subcommands (``berth NAME ...``) registered on the app."""
+def command_group(name: str, help: str, short_help: str) -> typer.Typer:
+    """A group of subcommands (``berth NAME ...``) registered on the app; ``short_help`` is its
+    line in ``berth --help``, a whole sentence that fits it."""
     group = typer.Typer(help=help, no_args_is_help=True, rich_markup_mode=None)
-    app.add_typer(group, name=name)
+    app.add_typer(group, name=name, short_help=short_help)
     return group
 
 

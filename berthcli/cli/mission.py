@@ -25,6 +25,7 @@ from berthcli.errors import BerthError
 
 @app.command(
     "mission",
+    short_help="Run the hybrid mission timeline, or its Monte Carlo.",
     epilog="Example: berth mission --scenario configs/mission_leo.toml --out results/mission_leo",
 )
 def mission_cmd(

@@ -77,6 +77,7 @@ def naming_options(command):
 
 @app.command(
     "inspect",
+    short_help="Show what berth reads from a model or a scenario.",
     epilog="Example: berth inspect bundled; berth inspect configs/free_running.toml --json",
 )
 @naming_options
@@ -103,6 +104,7 @@ def inspect_cmd(
 
 @app.command(
     "init",
+    short_help="Write a starting scenario for a trace.",
     epilog="Example: berth init reference_data/mb_1mms_long.csv --mjcf bundled --out case.toml",
 )
 @naming_options

@@ -17,11 +17,14 @@ from berthcli.cli.core import (
 from berthcli.errors import BerthError
 
 orbit_app = command_group(
-    "orbit", "Relative orbital motion for the approach phase: HCW, Yamanaka-Ankersen, two-body.")
+    "orbit", "Relative orbital motion for the approach phase: HCW, Yamanaka-Ankersen, two-body.",
+    short_help="Relative orbital motion for the approach phase.",
+)
 
 
 @orbit_app.command(
     "propagate",
+    short_help="Propagate a relative state (HCW, YA, two-body).",
     epilog="Example: berth orbit propagate --model ya --body earth --a 7500 --e 0.1 "
     "--theta0 0.5 --state -100,0,0,0,0,0 --frame lvlh --times 0,600,1200 --json",
 )

@@ -20,11 +20,14 @@ from berthcli.cli.core import (
 
 reference_app = command_group(
     "reference", "Multibody reference traces from the MuJoCo model in berthcli/multibody "
-    '(optional extra: pip install -e ".[multibody]").')
+    '(optional extra: pip install -e ".[multibody]").',
+    short_help="Multibody reference traces from MuJoCo.",
+)
 
 
 @reference_app.command(
     "generate",
+    short_help="Run the MuJoCo model and write reference traces.",
     epilog="Example: berth reference generate --scenario configs/paper_1mms.toml "
     "--out reference_data",
 )

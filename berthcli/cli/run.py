@@ -30,6 +30,7 @@ from berthcli.cli.core import (
 
 @app.command(
     "simulate",
+    short_help="Run the LPM with one solver and write a trace.",
     epilog="Example: berth simulate --trace reference_data/mb_1mms.csv --solver ode23t "
     "--out sim.csv --json",
 )
@@ -104,6 +105,7 @@ FreeTraceOpt = Annotated[
 
 @app.command(
     "realtime",
+    short_help="Step the free-running LPM as a rig would, timed.",
     epilog="Example: berth realtime --params configs/calibrated_free_joint.toml "
     "--trace reference_data/mb_1mms_long.csv --json",
 )
@@ -139,11 +141,14 @@ def realtime_cmd(
 # berth export fmu
 # --------------------------------------------------------------------------------------------
 export_app = command_group(
-    "export", "Hand the model to other tools: an FMI 2.0 co-simulation FMU built from C.")
+    "export", "Hand the model to other tools: an FMI 2.0 co-simulation FMU built from C.",
+    short_help="Hand the model to other tools (an FMU).",
+)
 
 
 @export_app.command(
     "fmu",
+    short_help="Build an FMI 2.0 co-simulation FMU of the model.",
     epilog="Example: berth export fmu --params configs/calibrated_free_joint.toml "
     "--trace reference_data/mb_1mms_long.csv --out berth_lpm.fmu",
 )

@@ -28,6 +28,7 @@ from berthcli.errors import BerthError
 
 @app.command(
     "import",
+    short_help="Bring a multibody export into the canonical trace.",
     epilog="Example: berth import run.csv --map configs/maps/simscape_mm_kN_ms.toml "
     "--out reference_data/run.csv --auto-window",
 )
@@ -86,6 +87,7 @@ def import_cmd(
 # --------------------------------------------------------------------------------------------
 @app.command(
     "fit-contact",
+    short_help="Fit each clamp's contact stiffness and damping (eq. 2).",
     epilog="Example: berth fit-contact reference_data/mb_1mms.csv --fit-alpha "
     "--out params.toml --plot contact.png",
 )

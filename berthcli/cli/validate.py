@@ -27,6 +27,7 @@ from berthcli.errors import BerthError
 
 @app.command(
     "validate",
+    short_help="Score the LPM against its references (Tables 4-7).",
     epilog="Examples: berth validate --report (every bundled scenario, with the cross hold-out); "
     "berth validate --scenario configs/paper_1mms.toml --holdout reference_data/mb_3mms.csv "
     "--solvers ode23t,kernel --repeats 5 --out results/try --json",

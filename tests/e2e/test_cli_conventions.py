@@ -119,13 +119,18 @@ def test_calibrate_shows_the_bar_on_a_terminal(run_cli, monkeypatch):
     assert "PSO" not in res.out and res.out.startswith("### Calibrated arm parameters")
 
 
-def test_no_command_summary_is_cut_inside_its_first_sentence():
-    """click ends a command's one-line summary at the first word ending in '.': "Run the LPM
-    (paper eq." was all `berth --help` said of simulate. Each summary is the whole first
-    paragraph of its help."""
-    for path, cmd in leaf_commands().items():
-        first = " ".join(cmd.help.split("\n\n")[0].split())
-        assert cmd.get_short_help_str(limit=1000) == first, path
+def test_every_summary_is_a_whole_sentence_in_the_listing(run_cli):
+    """click cuts a summary at the listing's width with "..." ("Run the LPM (the paper's
+    equation 7, or the extended..."), or at the first word ending in '.' ("Run the LPM (paper
+    eq."). Each line of `berth --help` and of a group's help is one whole sentence."""
+    for args in ([], ["export"], ["orbit"], ["reference"], ["campaign"]):
+        res = run_cli(*args, "--help")
+        assert res.code == 0, res.err
+        listing = res.out.split("Commands:\n", 1)[1].strip().splitlines()
+        assert listing, args
+        for line in listing:
+            name, summary = line.split(None, 1)
+            assert summary.endswith(".") and not summary.endswith("..."), (args, line)
 
 
 def test_shipped_traces_record_the_checksum_of_the_shipped_scenario():
