@@ -38,7 +38,8 @@ def orbit_propagate_cmd(
         float, typer.Option("--a", parser=number("--a"), help="Target orbit semi-major axis, km.")
     ],
     times: Annotated[
-        str | None, typer.Option("--times", help="Output times T1[,T2,...] in s from t = 0.")
+        str | None,
+        typer.Option("--times", help="Required: output times T1[,T2,...] in s from t = 0."),
     ] = None,
     times_old: Annotated[
         str | None, typer.Option("--t", hidden=True, help="Old spelling of --times.")

@@ -37,6 +37,10 @@ def fmt_r2(value: float | None) -> str:
     return "—" if value is None or not np.isfinite(value) else f"{value:.4f}"
 
 
+CONTACT_SOURCES = {"params": "from --params", "fitted": "fitted to the traces",
+                   "scenario": "the scenario's"}
+
+
 def markdown_table(cal: Calibration, r2_positions: np.ndarray, title: str) -> str:
     """Table 4/6 of the paper: the six arm parameters, with bound flags, then R² per body.
     ``title`` is Markdown (user text in it escaped by the caller)."""
@@ -59,11 +63,13 @@ def markdown_table(cal: Calibration, r2_positions: np.ndarray, title: str) -> st
     lines += ["", "| R² of positions | x | y | z |", "| --- | ---: | ---: | ---: |"]
     for body, row in r2_by_body(r2_positions).items():
         lines.append(f"| {body} | " + " | ".join(fmt_r2(row[a]) for a in "xyz") + " |")
+    contact = CONTACT_SOURCES.get(cal.contact_source, cal.contact_source)
     lines += [
         "",
         f"cost {cal.cost:.6g} (normalise {cal.normalise}, channels {cal.channels}), "
         f"{cal.iterations} iterations, {cal.evaluations} evaluations, {cal.wall_s:.2f} s, "
-        f"stopped by {cal.stopped_by}; contact {cal.contact_source}",
+        f"stopped by {cal.stopped_by}; contact law {contact}; mean R² of positions "
+        f"{fmt_r2(_mean(r2_positions))}",
     ]
     if cal.polish is not None and "failed" in cal.polish:
         lines.append(f"least-squares polish FAILED ({cal.polish['failed']}); the PSO result "
