@@ -173,6 +173,8 @@ def test_cli_writes_parameters_history_and_json(run_cli, tmp_path, lpm_trace):
         (["--fix", "k_RX", "--bounds", "k_RX=1:2"], ["--bounds k_RX: the parameter is fixed"]),
         ([a for n in ("k_RX", "c_RX", "k_RY", "c_RY", "k_RZ", "c_RZ") for a in ("--fix", n)],
          ["--fix: every parameter of the search is fixed"]),
+        (["--scenario", str(ROOT / "configs/free_running.toml"), "--bounds", "K_g,x=0:1"],
+         ["--bounds K_g,x: the search is logarithmic ([extended] log_search), so LO must be > 0"]),
     ],
 )
 def test_cli_bad_input(run_cli, tmp_path, args, fragments):
