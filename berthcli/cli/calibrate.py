@@ -209,9 +209,10 @@ def calibrate_cmd(
             campaign=campaign, train=train, identifiability=identifiability, starts=starts,
             fix=fixed, bounds=searched,
         )  # fmt: skip
+    summary = result.summary()
     if out is not None:  # first: a write that fails is the one line on stderr
         result.write(out)
-        mean = result.summary()["mean_r2_position"]
+        mean = summary["mean_r2_position"]
         files = ", ".join(p.name for p in api.output_files(out)[1:])
         wrote(f"wrote {out} ({files} beside it): {result.calibration.space.model} model, "
               f"cost {result.calibration.cost:.6g}, mean R² of positions "
@@ -221,7 +222,7 @@ def calibrate_cmd(
     for note in result.notes:
         say(note)
     if json_out:
-        emit_json(result.summary())
+        emit_json(summary)
     else:
         print(result.table())
 

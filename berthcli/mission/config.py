@@ -186,16 +186,6 @@ def _per_leg(t: Table, key: str, n: int, default: Any, positive: bool) -> tuple[
     return tuple(out)
 
 
-def _move(t: Table, default_speed: float, default_accel: float) -> MoveSettings:
-    return MoveSettings(
-        grapple=t.vector("grapple", 3),
-        max_speed=t.float("max_speed", default_speed, gt=0.0),
-        max_accel=t.float("max_accel", default_accel, gt=0.0),
-        dwell=t.float("dwell", 0.0, ge=0.0),
-        output_dt=t.float("output_dt", 0.25, gt=0.0),
-    )
-
-
 def _check_samples(t: Table, span: float, dt: float, over: str, key: str = "output_dt") -> None:
     """Refuse a sample step giving more than :data:`MAX_PHASE_SAMPLES` samples over ``over``."""
     if not span / dt <= MAX_PHASE_SAMPLES:
@@ -344,9 +334,16 @@ def _read_contact(c: Table) -> ContactSettings:
     return contact
 
 
-def _read_move(t: Table, max_speed: float, max_accel: float) -> MoveSettings:
-    """``[berthing]`` or ``[unberthing]`` (:func:`_move`), the table checked for unknown keys."""
-    move = _move(t, max_speed, max_accel)
+def _read_move(t: Table, default_speed: float, default_accel: float) -> MoveSettings:
+    """``[berthing]`` or ``[unberthing]``: the grapple position the arm's set point moves to,
+    the move's limits (default: the ones given) and the dwell after it."""
+    move = MoveSettings(
+        grapple=t.vector("grapple", 3),
+        max_speed=t.float("max_speed", default_speed, gt=0.0),
+        max_accel=t.float("max_accel", default_accel, gt=0.0),
+        dwell=t.float("dwell", 0.0, ge=0.0),
+        output_dt=t.float("output_dt", 0.25, gt=0.0),
+    )
     t.done()
     return move
 
