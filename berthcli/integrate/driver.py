@@ -25,8 +25,8 @@ Stick map: where a model's right-hand side is linear in the state and X_n in sti
 (``linear_stick``) and its steps end on the table's breakpoints, one step over a whole table
 interval is a fixed linear map of (y, X_n at both ends), its error estimate and end-of-step F_req
 included; the closure that :func:`_stick_map` compiles builds it once per run by stepping the
-n + 2 unit vectors, and a later stick step over an interval of that length is one small matrix product instead of six
-right-hand sides: the same step, accepted by the same error norm.
+n + 2 unit vectors, and a later stick step over an interval of that length is one small matrix
+product instead of six right-hand sides: the same step, accepted by the same error norm.
 
 Work budget: after :data:`WORK_STEPS` steps the mean step since t0 must stay above
 :data:`MIN_MEAN_STEP`, or the run is abandoned as too stiff, naming the stiffest mode.
