@@ -292,9 +292,11 @@ MAX_STARTS = 100
 
 
 def identifiability_of(scenario: Scenario, traces: Sequence[Trace], model: str,
-                       starts: int = 6, seed: int | None = None) -> dict[str, Any]:
+                       starts: int = 6, seed: int | None = None,
+                       progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Identifiability of the arm parameters the scenario carries (its parameter file applied)
-    at their optimum on ``traces`` (:mod:`berthcli.fit.identifiability`)."""
+    at their optimum on ``traces`` (:mod:`berthcli.fit.identifiability`); ``progress`` is
+    told each step."""
     from berthcli.fit.calibrate import make_case
     from berthcli.fit.identifiability import analyse
     from berthcli.fit.space import space_for
@@ -309,7 +311,7 @@ def identifiability_of(scenario: Scenario, traces: Sequence[Trace], model: str,
     warm_up("kernel", cases[0].problem)
     tol = (scenario.solver.rtol, scenario.solver.atol, scenario.solver.max_step)
     out = analyse(cases, base, space, base[space.columns], tol, starts=starts,
-                  seed=scenario.calibration.seed if seed is None else seed)
+                  seed=scenario.calibration.seed if seed is None else seed, progress=progress)
     return {"model": model, "penetration": scenario.contact.penetration,
             "traces": [display_path(t.path) for t in traces], **out}
 
@@ -319,9 +321,11 @@ def identify(
     traces: Sequence[TraceIn] | None = None, *, scenario: ScenarioIn | None = None,
     params: ParamsIn | None = None, model: str | None = None, penetration: str | None = None,
     window: Window | None = None, starts: int = 6, seed: int | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Which arm parameters of a parameter file (default: the scenario's own) the traces pin
-    down: Fisher information under a stated noise model, profiles, multi-start spread."""
+    down: Fisher information under a stated noise model, profiles, multi-start spread;
+    ``progress(message)`` is told each step."""
     from berthcli.io.config import display_path
     from berthcli.io.inputs import command_inputs, with_penetration
     from berthcli.io.param_files import model_for, penetration_for
@@ -333,7 +337,7 @@ def identify(
     source, warning = penetration_for(pf, penetration, sc)
     sc = with_penetration(sc, source)
     chosen = model_for(pf, model, sc)
-    result = identifiability_of(sc, inputs.traces, chosen, starts, seed)
+    result = identifiability_of(sc, inputs.traces, chosen, starts, seed, progress)
     result["params"] = display_path(pf.path) if pf is not None else None
     result["warnings"] = [*inputs.warnings, *([warning] if warning else [])]
     return result

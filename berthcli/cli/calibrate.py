@@ -136,7 +136,8 @@ def calibrate_cmd(
     params: ParamsOpt = None,
     model: Annotated[
         str | None,
-        typer.Option("--model", help="paper (eq. 7, 6 arm parameters) or extended (docs/models.md, "
+        typer.Option("--model", metavar="[paper|extended]",
+                     help="paper (eq. 7, 6 arm parameters) or extended (docs/models.md, "
                      "12 diagonal arm parameters, or 12 scales of the matrix arm; 6 more with "
                      "the grasp); default: the scenario's."),
     ] = None,
@@ -146,9 +147,11 @@ def calibrate_cmd(
     stall: StallOpt = None,
     seed: SwarmSeedOpt = None,
     normalise: Annotated[
-        str | None, typer.Option("--normalise", help="none | variance | group")
+        str | None, typer.Option("--normalise", metavar="[none|variance|group]",
+                                    help="The objective's channel weights.")
     ] = None,
-    channels: Annotated[str | None, typer.Option("--channels", help="all | positions")] = None,
+    channels: Annotated[str | None, typer.Option("--channels", metavar="[all|positions]",
+                                                          help="The channels fitted.")] = None,
     restarts: RestartsOpt = 1,
     polish: PolishOpt = None,
     window: Annotated[str | None, typer.Option("--window", help="T0:T1 in seconds.")] = None,
@@ -240,8 +243,8 @@ def identify_cmd(
     traces: TracesArg = None,
     scenario: ScenarioOpt = None,
     params: ParamsOpt = None,
-    model: Annotated[str | None, typer.Option("--model", help="paper or extended (default: "
-                                              "the parameter file's).")] = None,
+    model: Annotated[str | None, typer.Option("--model", metavar="[paper|extended]",
+                                              help="Default: the parameter file's.")] = None,
     penetration: PenetrationOpt = None,
     window: Annotated[str | None, typer.Option("--window", help="T0:T1 in seconds.")] = None,
     starts: StartsOpt = 6,
@@ -255,11 +258,13 @@ def identify_cmd(
     """Which calibrated arm parameters the traces pin down: Fisher information at the optimum
     under a stated noise model, a profile per parameter, the multi-start spread."""
     from berthcli import api
+    from berthcli.progress import step_status
     from berthcli.report.identifiability import markdown
 
-    result = api.identify(traces, scenario=scenario, params=params, model=model,
-                          penetration=penetration, window=parse_window(window), starts=starts,
-                          seed=seed)
+    with step_status(display(), log_lines()) as show:
+        result = api.identify(traces, scenario=scenario, params=params, model=model,
+                              penetration=penetration, window=parse_window(window),
+                              starts=starts, seed=seed, progress=show)
     warn(result["warnings"])
     if json_out:
         emit_json({"identifiability": result})

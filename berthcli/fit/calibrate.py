@@ -45,6 +45,7 @@ from berthcli.errors import BerthError, ComputationError
 from berthcli.fit.metrics import objective_weights, r2, weighted_cost
 from berthcli.fit.pso import run_pso
 from berthcli.fit.space import Space, space_for
+from berthcli.fit.statistics import FD_STEP, FitStatistics, fit_statistics
 from berthcli.integrate import driver
 from berthcli.integrate.solvers import Problem, warm_up
 from berthcli.io.config import (
@@ -96,6 +97,7 @@ class Calibration:
     contact_source: str = "scenario"
     restarts: list[dict] = field(default_factory=list)
     polish: dict | None = None
+    statistics: FitStatistics | None = None  # at x, on the objective minimised last
 
     @property
     def values(self) -> np.ndarray:
@@ -212,6 +214,8 @@ def calibrate(
     def objective(x: np.ndarray) -> np.ndarray:
         return batch_costs(cases, base, space, x, tol)
 
+    long_cases = [make_long_case(scenario, tr, model) for tr in long_traces or []] or None
+
     start = time.perf_counter()
     runs = []
     for r in range(max(1, restarts)):
@@ -225,8 +229,7 @@ def calibrate(
         if progress is not None:  # n = 0: the polish, no iteration count (berthcli.progress)
             progress(0, 0, best["cost"])
         try:
-            if long_traces:
-                long_cases = [make_long_case(scenario, tr, model) for tr in long_traces]
+            if long_cases:
                 # the swarm's best over its short window may extrapolate worse than the
                 # scenario's own values (for the matrix arm: the multibody arm itself)
                 starts = np.vstack([x, scenario_start(scenario, space)])
@@ -242,6 +245,13 @@ def calibrate(
         except (ComputationError, ValueError) as exc:  # a finished swarm is not thrown away
             polished = {"failed": str(exc), "nfev": 0}
         evaluations += polished["nfev"]
+    try:
+        init = current_values(scenario, space)
+        statistics = fit_statistics(
+            lambda rows: objective_blocks(cases, long_cases, base, space, rows, tol), space, x,
+            np.array([init[name] for name in space.names]))  # P + 1 runs, a report: not counted
+    except ComputationError:  # a run abandoned next to the optimum: no report, the fit stands
+        statistics = None
     wall = time.perf_counter() - start
     at_bounds = [
         name for name, v, lo, hi in zip(space.names, x, space.lower, space.upper, strict=True)
@@ -269,6 +279,7 @@ def calibrate(
         channels=channels,
         restarts=spread if restarts > 1 else [],
         polish=polished,
+        statistics=statistics,
     )
 
 
@@ -277,7 +288,6 @@ def calibrate(
 # long window; weights on the squared residuals, a position channel over the long window = 1
 SHORT_WEIGHT = 4.0  # the swarm's own objective over its window: the short horizon kept
 DEFORMATION_WEIGHT = 9.0  # a deformation channel, RMS error over its range (NRMSE)
-FD_STEP = 1e-3  # forward-difference step of the long polish's Jacobian, search coordinates
 LONG_EVALUATIONS = 25  # least-squares iterations of the long polish (each one Jacobian batch)
 
 
@@ -320,27 +330,36 @@ def make_long_case(scenario: Scenario, trace: Trace, model: str) -> LongCase:
     )  # fmt: skip
 
 
-def long_residuals(cases: list[Case], long_cases: list[LongCase], base: np.ndarray,
-                   space: Space, x: np.ndarray, tol) -> np.ndarray:
-    """Residuals (rows of ``x``, one compiled batch per case) whose squared norm is the long
-    objective: the swarm's objective (x :data:`SHORT_WEIGHT`), the absolute positions over the
-    long window (variance-normalised) and the deformation channels over it (NRMSE)."""
+def objective_blocks(cases: list[Case], long_cases: list[LongCase] | None, base: np.ndarray,
+                     space: Space, x: np.ndarray, tol) -> list[np.ndarray]:
+    """Residual blocks (b, samples, channels), one compiled batch per case, for the rows of
+    ``x``, whose squared sum is the objective: without ``long_cases`` the swarm's; with them
+    the long objective, i.e. the swarm's (x :data:`SHORT_WEIGHT`), the absolute positions over
+    the long window (variance-normalised) and the deformation channels over it (NRMSE)."""
     from berthcli.fit.metrics import deformation
 
     x = np.atleast_2d(x)
     params = batch_parameters(base, space, x)
-    parts = []
+    weight = 1.0 if long_cases is None else SHORT_WEIGHT
+    blocks = []
     for case in cases:
         states, status = case_states(case, params, space, tol)
         _check(status)
-        parts.append(misfit(case, states, SHORT_WEIGHT).reshape(x.shape[0], -1))
-    for case in long_cases:
+        blocks.append(misfit(case, states, weight))
+    for case in long_cases or []:
         states, status = case_states(case, params, space, tol)
         _check(status)
-        pos = (states[..., :9] - case.reference[:, :9]) / case.position_scale
-        dfm = ((deformation(states) - deformation(case.reference)) / case.deformation_scale)
-        parts += [pos.reshape(x.shape[0], -1), dfm.reshape(x.shape[0], -1)]
-    return np.concatenate(parts, axis=1)
+        blocks.append((states[..., :9] - case.reference[:, :9]) / case.position_scale)
+        blocks.append((deformation(states) - deformation(case.reference))
+                      / case.deformation_scale)
+    return blocks
+
+
+def long_residuals(cases: list[Case], long_cases: list[LongCase], base: np.ndarray,
+                   space: Space, x: np.ndarray, tol) -> np.ndarray:
+    """The long objective's residuals (:func:`objective_blocks`), one row per row of ``x``."""
+    blocks = objective_blocks(cases, long_cases, base, space, x, tol)
+    return np.concatenate([b.reshape(b.shape[0], -1) for b in blocks], axis=1)
 
 
 def _check(status: np.ndarray) -> None:
@@ -392,13 +411,8 @@ def polish_best(cases: list[Case], base: np.ndarray, space: Space, x0: np.ndarra
 
     def residuals(x: np.ndarray) -> np.ndarray:
         count[0] += 1
-        params = batch_parameters(base, space, x[None, :])
-        parts = []
-        for case in cases:
-            states, status = case_states(case, params, space, tol)
-            _check(status)
-            parts.append(misfit(case, states[0]).ravel())
-        return np.concatenate(parts)
+        return np.concatenate([b[0].ravel() for b in
+                               objective_blocks(cases, None, base, space, x, tol)])
 
     before = float(np.sum(residuals(x0) ** 2))
     start = np.clip(x0, space.lower, space.upper)

@@ -29,6 +29,7 @@ factor 1.25. Each verdict carries its evidence.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,12 +37,12 @@ import numpy as np
 
 from berthcli.fit.calibrate import BOUND_TOL, Case, case_states
 from berthcli.fit.space import Space
+from berthcli.fit.statistics import covariance, effective_counts
 
 CHI2_95 = 3.841458820694124  # 95 % point of chi-squared with one degree of freedom
 SE_LIMIT = 0.1  # standard error of ln p: +-10 % at one sigma
 SPREAD_LIMIT = 1.25  # max / min of a parameter over equivalent optima
 STEP = 1e-3  # finite-difference step in ln p
-EIGEN_FLOOR = 1e-15  # of the largest eigenvalue of F: below it a direction is unseen
 UNBOUNDED_SE = 5.0  # a standard error of ln p beyond this is reported as no interval at all
 ZERO_FLOOR = 1e-6  # of the upper bound: where a parameter at 0 is analysed in log coordinates
 PROFILE_FACTORS = (0.5, 2.0)
@@ -86,12 +87,7 @@ class Objective:
             e = e[0]
             n = e.shape[0]
             sigma = np.sqrt((e**2).mean(axis=0))
-            c = e - e.mean(axis=0)
-            denom = (c**2).sum(axis=0)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                rho = np.where(denom > 0, (c[1:] * c[:-1]).sum(axis=0) / denom, 0.0)
-            rho = np.clip(rho, 0.0, 0.999)
-            n_eff = np.maximum(1.0, n * (1.0 - rho) / (1.0 + rho))
+            n_eff = effective_counts(e)
             with np.errstate(divide="ignore"):
                 s = np.where(sigma > 0, 1.0 / (sigma * np.sqrt(n / n_eff)), 0.0)
             self.scale.append(s)
@@ -155,17 +151,6 @@ def _fisher(obj: Objective, theta: np.ndarray) -> np.ndarray:
     return jac.T @ jac
 
 
-def covariance(fim: np.ndarray) -> np.ndarray:
-    """F⁻¹ through its eigen-decomposition, eigenvalues floored at 1e-15 of the largest: a
-    direction the data do not see gets a huge variance, never the zero a pseudo-inverse gives
-    it; symmetric by construction."""
-    eig, vec = np.linalg.eigh(0.5 * (fim + fim.T))
-    top = float(eig[-1]) if eig[-1] > 0 else 1.0
-    lam = np.maximum(eig, EIGEN_FLOOR * top)
-    cov = (vec / lam) @ vec.T
-    return 0.5 * (cov + cov.T)
-
-
 def _bounds(space: Space) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = space.value_bounds()
     floor = ZERO_FLOOR * hi
@@ -173,10 +158,13 @@ def _bounds(space: Space) -> tuple[np.ndarray, np.ndarray]:
 
 
 def analyse(cases: list[Case], base: np.ndarray, space: Space, values: np.ndarray,
-            tol: tuple[float, float, float], starts: int = 6, seed: int = 0) -> dict[str, Any]:
+            tol: tuple[float, float, float], starts: int = 6, seed: int = 0,
+            progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """The three kinds of evidence and a verdict per parameter (see the module docstring).
 
-    ``values``: the parameters (physical units, the space's order) to start from."""
+    ``values``: the parameters (physical units, the space's order) to start from;
+    ``progress(message)`` is told each step."""
+    say = progress or (lambda message: None)
     lower, upper = _bounds(space)
     obj = Objective(cases, base, space, tol)
     floor = ZERO_FLOOR * space.value_bounds()[1]
@@ -184,6 +172,7 @@ def analyse(cases: list[Case], base: np.ndarray, space: Space, values: np.ndarra
                      lower, upper)
     # noise model at the start, the optimum of these traces, then the noise model there
     obj.calibrate_noise(theta0[None])
+    say("re-fitting the optimum on these traces")
     theta = obj.fit(theta0, lower, upper, max_nfev=300)
     noise = obj.calibrate_noise(theta[None])
     chi2_min = float(obj.chi2(theta[None])[0])
@@ -191,12 +180,18 @@ def analyse(cases: list[Case], base: np.ndarray, space: Space, values: np.ndarra
     # 2. profiles (about the polished optimum)
     names = space.names
     found: list[tuple[float, np.ndarray]] = [(chi2_min, theta)]
-    profiles = [_profile(obj, theta, i, lower, upper, chi2_min, found) for i in range(theta.size)]
+    profiles = []
+    for i in range(theta.size):
+        say(f"profile of {names[i]} ({i + 1}/{theta.size})")
+        profiles.append(_profile(obj, theta, i, lower, upper, chi2_min, found))
 
     # 3. multi-start (the polished optimum and Sobol points of the log-bounds box)
     points = [theta] + [lower + u * (upper - lower)
                         for u in _sobol(theta.size, max(0, starts - 1), seed)]
-    optima = [obj.fit(p, lower, upper, max_nfev=40) for p in points]
+    optima = []
+    for k, p in enumerate(points):
+        say(f"least squares from start {k + 1}/{len(points)}")
+        optima.append(obj.fit(p, lower, upper, max_nfev=40))
     chi = obj.chi2(np.array(optima))
     found += list(zip(chi.tolist(), optima, strict=True))
     # a profile or a start that found a lower chi2 than the polish: that is the optimum
@@ -210,6 +205,7 @@ def analyse(cases: list[Case], base: np.ndarray, space: Space, values: np.ndarra
                            if c - chi2_min < CHI2_95] or [theta])
 
     # 1. Fisher information, at the optimum finally found
+    say("Fisher information at the optimum")
     fim = _fisher(obj, theta)
     eig, vec = np.linalg.eigh(fim)
     # None: F is singular (a direction the traces do not see at all)
@@ -230,6 +226,8 @@ def analyse(cases: list[Case], base: np.ndarray, space: Space, values: np.ndarra
         "noise_model": NOISE_MODEL,
         "coordinates": "ln p; a parameter at 0 is analysed at 1e-6 x its upper bound",
         "chi2_min": chi2_min,
+        "chi2_start": float(obj.chi2(theta0[None])[0]),
+        "start": {n: float(v) for n, v in zip(names, np.exp(theta0), strict=True)},
         "optimum_moved_by_profile_or_start": bool(moved),
         "residuals": int(sum(np.prod(c.reference.shape) for c in cases)),
         **noise,

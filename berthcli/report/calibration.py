@@ -48,18 +48,22 @@ def markdown_table(cal: Calibration, r2_positions: np.ndarray, title: str) -> st
 
     space = cal.space
     lower, upper = space.value_bounds()
-    lines = [f"### {title}", "", "| parameter | value | unit | bounds | note |",
-             "| --- | ---: | --- | --- | --- |"]
-    for name, unit, v, lo, hi in zip(space.names, space.units, cal.values, lower, upper,
-                                     strict=True):
+    stats = cal.statistics
+    stderr = stats.stderr if stats is not None else np.full(len(space.names), np.nan)
+    init = stats.init if stats is not None else np.full(len(space.names), np.nan)
+    lines = [f"### {title}", "", "| parameter | value | ± standard error | init | unit | bounds "
+             "| note |", "| --- | ---: | ---: | ---: | --- | --- | --- |"]
+    for name, unit, v, se, v0, lo, hi in zip(space.names, space.units, cal.values, stderr, init,
+                                             lower, upper, strict=True):
         note = "on a bound: not identified by the data" if name in cal.at_bounds else ""
         if name in space.rebounded:
             note = "bounds from --bounds" + (f"; {note}" if note else "")
-        lines.append(f"| {md_cell(md_text(name))} | {v:.5g} | {md_cell(md_text(unit))} | "
+        lines.append(f"| {md_cell(md_text(name))} | {v:.5g} | {_stderr(se, v)} | "
+                     f"{'—' if np.isnan(v0) else f'{v0:.5g}'} | {md_cell(md_text(unit))} | "
                      f"[{lo:.3g}, {hi:.3g}] | {note} |")
     for p in space.fixed:
-        lines.append(f"| {md_cell(md_text(p.name))} | {p.value:.5g} | {md_cell(md_text(p.unit))} "
-                     "| — | fixed (--fix) |")
+        lines.append(f"| {md_cell(md_text(p.name))} | {p.value:.5g} | — | — | "
+                     f"{md_cell(md_text(p.unit))} | — | fixed (--fix) |")
     lines += ["", "| R² of positions | x | y | z |", "| --- | ---: | ---: | ---: |"]
     for body, row in r2_by_body(r2_positions).items():
         lines.append(f"| {body} | " + " | ".join(fmt_r2(row[a]) for a in "xyz") + " |")
@@ -80,10 +84,36 @@ def markdown_table(cal: Calibration, r2_positions: np.ndarray, title: str) -> st
             f"{cal.polish['cost_after']:.6g} ({cal.polish['nfev']} evaluations, counted in "
             "the total)"
         )
+    if stats is not None:
+        lines.append(statistics_line(stats))
     if cal.restarts:
         lines.append("")
         lines.append(spread_table(cal))
     return "\n".join(lines) + "\n"
+
+
+def _stderr(se: float, value: float) -> str:
+    """± the standard error, and relative to the value unless it exceeds it tenfold."""
+    if not np.isfinite(se):
+        return "—"
+    rel = f" ({100 * se / abs(value):.3g} %)" if se < 10 * abs(value) else ""
+    return f"{se:.3g}{rel}"
+
+
+def statistics_line(stats) -> str:
+    """The fit report's numbers (berthcli/fit/statistics.py) in one paragraph."""
+    from berthcli.report.escape import md_text
+
+    red = "undefined (fewer effective data than parameters)" if stats.redchi is None else \
+        f"{stats.redchi:.4g}"
+    text = (f"fit statistics (effective residuals, AR(1) per channel): χ² {stats.chi2:.4g} over "
+            f"{stats.n_eff:.1f} effective data points ({stats.ndata} residuals), "
+            f"{len(stats.names)} free parameters, ν = {stats.nfree:.1f}, reduced χ² {red}, "
+            f"AIC {stats.aic:.2f}, BIC {stats.bic:.2f}")
+    if stats.correlations:
+        text += "; correlations above 0.9: " + ", ".join(
+            f"{md_text(a)}–{md_text(b)} {r:+.3f}" for a, b, r in stats.correlations)
+    return text
 
 
 def spread_table(cal: Calibration) -> str:
@@ -134,6 +164,8 @@ def summary(
     }  # fmt: skip
     if cal.polish is not None:
         out["polish"] = cal.polish
+    if cal.statistics is not None:
+        out["statistics"] = cal.statistics.as_dict()
     if cal.restarts:
         out["restarts"] = cal.restarts
     return out
@@ -172,6 +204,8 @@ def param_sections(
         record["polish_cost_after"] = cal.polish["cost_after"]
         if "stages_s" in cal.polish:
             record["stages"] = cal.polish["stages_s"]
+    if cal.statistics is not None:
+        record["statistics"] = cal.statistics.record()
     record["model"] = cal.space.model
     record["penetration"] = scenario.contact.penetration
     record["versions"] = versions()  # byte-for-byte reproducible with these only

@@ -27,4 +27,22 @@ def markdown(result: dict[str, Any], title: str) -> str:
                  else "infinite (singular)") + "; flattest direction "
               + ", ".join(f"{md_text(k)} {v:+.2f}"
                           for k, v in result["flattest_direction"].items())]
+    moved = moved_parameters(result)
+    if moved:
+        lines.append(f"- **the optimum moved**: the values above are the parameter file's "
+                     f"re-fitted on these traces (χ² {result['chi2_start']:.4g} at the file's "
+                     f"values, {result['chi2_min']:.4g} here); changed by more than "
+                     f"{MOVED:.0%}: " + ", ".join(
+                         f"{md_text(name)} {a:.4g} → {b:.4g}" for name, a, b in moved))
     return "\n".join(lines) + "\n"
+
+
+MOVED = 0.01  # relative change of a parameter from the file's value that is reported
+
+
+def moved_parameters(result: dict[str, Any]) -> list[tuple[str, float, float]]:
+    """(name, the file's value, the optimum's) of each parameter that moved by > MOVED."""
+    start = result.get("start", {})
+    return [(p["name"], start[p["name"]], p["value"]) for p in result["parameters"]
+            if p["name"] in start and abs(p["value"] - start[p["name"]])
+            > MOVED * abs(start[p["name"]])]

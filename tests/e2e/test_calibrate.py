@@ -144,6 +144,14 @@ def test_cli_writes_parameters_history_and_json(run_cli, tmp_path, lpm_trace):
     pf = load_params(out)
     assert pf.arm.k == tuple(report["arm"]["k"])
     assert pf.other["calibration"]["seed"] == 5
+    # the fit report (issue 29): lmfit's numbers, in --json and in the file's record alike
+    stats = report["statistics"]
+    assert stats["nfree"] == pytest.approx(stats["n_eff"] - 6)
+    assert stats["aic"] == pytest.approx(stats["n_eff"] * np.log(stats["chi2"] / stats["n_eff"])
+                                         + 12)
+    assert list(stats["parameters"]) == ["k_RX", "c_RX", "k_RY", "c_RY", "k_RZ", "c_RZ"]
+    assert all(p["stderr"] > 0 for p in stats["parameters"].values())
+    assert pf.other["calibration"]["statistics"]["bic"] == stats["bic"]
     history = (tmp_path / "cal.history.csv").read_text().splitlines()
     assert history[0] == "iteration,best_cost,mean_pbest_cost"
     assert len(history) == report["iterations"] + 1

@@ -25,6 +25,23 @@ def test_the_lpm_own_trace_identifies_every_parameter_at_its_truth():
         assert p["value"] == pytest.approx(truth[p["name"]], rel=1e-4), p["name"]
         assert p["identified"], (p["name"], p["reasons"])
         assert p["ci95"][1] / p["ci95"][0] < 1.001  # exact data: the round-off pins them
+    from berthcli.report.identifiability import markdown
+
+    assert "the optimum moved" not in markdown(out, "at the truth")  # it started there
+
+
+def test_the_text_says_when_the_optimum_moved_and_the_steps_are_shown(run_cli):
+    """The shipped calibration's optimum is on its own objective, not identify's: the re-fit
+    moves it, and the text says so with the file's and the new values (it once showed k_RY
+    29.69 against 95 513 in the file without a word); -v logs each step."""
+    res = run_cli("-v", "identify", DATA / "mb_1mms.csv", "--params",
+                  CONFIGS / "calibrated_1mms.toml", "--starts", "1")
+    assert res.code == 0, res.err
+    moved = [line for line in res.out.splitlines() if "the optimum moved" in line]
+    assert len(moved) == 1 and "k_RY 2e+05 → " in moved[0], res.out
+    for step in ("re-fitting the optimum", "profile of k_RX (1/6)", "profile of c_RZ (6/6)",
+                 "least squares from start 1/1", "Fisher information"):
+        assert f"berth: {step}" in res.err, step
 
 
 @pytest.fixture(scope="module")

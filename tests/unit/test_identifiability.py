@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from berthcli.fit.identifiability import covariance
+from berthcli.fit.statistics import covariance
 
 
 def test_a_direction_the_data_do_not_see_has_a_huge_variance():
