@@ -21,31 +21,43 @@ if TYPE_CHECKING:
 @bounded("reports", "running the mission")
 def mission(
     scenario: PathLike | None = None, out: PathLike | None = None,
-    log: Callable[[str], None] | None = None,
+    log: Callable[[str], None] | None = None, params: PathLike | None = None,
 ) -> tuple[MissionResult, Path]:
     """Run the hybrid mission (approach, arm, contact, berthing, unberthing, departure) and
-    write its folder (default ``results/mission_<name>/``); returns the result and folder."""
-    from berthcli.io.config import bundled
+    write its folder (default ``results/mission_<name>/``); returns the result and folder.
+    ``params``: the parameter file whose model runs the contact phase (default: the mission
+    file's ``params``, else the scenario's paper LPM)."""
     from berthcli.mission import run_and_write
 
-    return run_and_write(as_path(scenario) or bundled("configs/mission_leo.toml"), as_path(out),
-                         log=log)
+    return run_and_write(_mission_config(scenario, params), as_path(out), log=log)
+
+
+def _mission_config(scenario: PathLike | None, params: PathLike | None):
+    """The mission file (default the bundled LEO one) with ``params`` applied when given."""
+    from berthcli.io.config import bundled
+    from berthcli.mission import load_mission
+
+    cfg = load_mission(as_path(scenario) or bundled("configs/mission_leo.toml"))
+    return cfg if params is None else cfg.with_params(as_path(params))
 
 
 @bounded("reports", "running the Monte Carlo missions")
 def mission_monte_carlo(
     runs: int, *, scenario: PathLike | None = None, out: PathLike | None = None,
-    seed: int = 0, workers: int | None = None, scheduler: str | None = None,
+    seed: int | None = None, workers: int | None = None, scheduler: str | None = None,
+    params: PathLike | None = None,
 ) -> tuple[MonteCarloResult, Path]:
     """``runs`` dispersed missions on Dask (:mod:`berthcli.mission.montecarlo`), written to
-    ``out`` (default ``results/mission_<name>_mc/``); returns the result and the folder."""
+    ``out`` (default ``results/mission_<name>_mc/``); returns the result and the folder.
+    ``params`` as :func:`mission`; ``seed`` default :data:`~berthcli.io.config.DEFAULT_SEED`."""
     from berthcli.io.atomic import check_owned
-    from berthcli.io.config import bundled
     from berthcli.io.targets import safe_name
-    from berthcli.mission import load_mission
     from berthcli.mission.montecarlo import run_monte_carlo, write_outputs
 
-    cfg = load_mission(as_path(scenario) or bundled("configs/mission_leo.toml"))
+    from berthcli.io.config import DEFAULT_SEED
+
+    cfg = _mission_config(scenario, params)
+    seed = DEFAULT_SEED if seed is None else seed
     target = Path(out) if out is not None else Path("results") / f"mission_{safe_name(cfg.name)}_mc"
     check_owned("--out", target)
     result = run_monte_carlo(cfg, runs, seed, workers=workers, scheduler=scheduler)
@@ -70,7 +82,7 @@ def propagate_orbit(
                "--frame": (frame, orbits.FRAMES)}
     for option, (value, allowed) in choices.items():
         check_choice(option, value, allowed)
-    for option, value in (("--a", a), ("--e", e), ("--theta0", theta0), ("--mu", mu)):
+    for option, value in (("--a-km", a), ("--e", e), ("--theta0", theta0), ("--mu", mu)):
         if value is not None and not math.isfinite(value):
             raise BerthError(f"{option}: must be finite, got {value}")
     if not 0.0 <= e < 1.0:
@@ -78,12 +90,12 @@ def propagate_orbit(
     if mu is not None and not mu > 0:
         raise BerthError(f"--mu: must be > 0 m^3/s^2, got {mu:g}")
     if not a <= orbits.MAX_SEMI_MAJOR_AXIS:
-        raise BerthError(f"--a: must be <= {orbits.MAX_SEMI_MAJOR_AXIS / 1e3:g} km, got "
+        raise BerthError(f"--a-km: must be <= {orbits.MAX_SEMI_MAJOR_AXIS / 1e3:g} km, got "
                          f"{a / 1e3:g}")
     central = orbits.get_body(body, mu=mu)
     if not a * (1.0 - e) > central.radius:
         raise BerthError(
-            f"--a: periapsis a(1-e) = {a * (1.0 - e) / 1e3:g} km is not above the "
+            f"--a-km: periapsis a(1-e) = {a * (1.0 - e) / 1e3:g} km is not above the "
             f"{central.name}'s radius {central.radius / 1e3:g} km"
         )
     orbit = orbits.Orbit(a, e, theta0, central)
@@ -99,7 +111,7 @@ def propagate_orbit(
     if not np.isfinite(states).all():
         i = int(np.argmax(~np.isfinite(states).all(axis=1)))
         raise ComputationError(f"orbit propagate: the state at t = {times[i]:g} s is not finite "
-                               f"(overflow: --mu {central.mu:g} m^3/s^2, --a {a / 1e3:g} km?)")
+                               f"(overflow: --mu {central.mu:g} m^3/s^2, --a-km {a / 1e3:g}?)")
     return states, [str(w.message) for w in caught]
 
 

@@ -46,10 +46,19 @@ def mission_cmd(
                      help="Run N missions under approach dispersions ([monte_carlo] of the "
                      "mission TOML) on Dask; write runs.csv, summary.json, montecarlo.png."),
     ] = None,
+    params: Annotated[
+        Path | None,
+        typer.Option("--params", parser=input_path("--params"),
+                     help="Parameter file whose LPM runs the contact phase, free-running "
+                     "(default: the mission file's params, in the bundled missions the "
+                     "free-running stand-in configs/calibrated_free_joint.toml)."),
+    ] = None,
     seed: Annotated[
-        int, typer.Option("--seed", parser=integer("--seed", 0, "berthcli.io.config:MAX_SEED"),
-                          help="Seed of the Monte Carlo draws (run i draws from [seed, i]).")
-    ] = 0,
+        int | None,
+        typer.Option("--seed", parser=integer("--seed", 0, "berthcli.io.config:MAX_SEED"),
+                     help="Seed of the Monte Carlo draws (run i draws from [seed, i]); default "
+                     "2025, berth's one default seed (calibrate's too)."),
+    ] = None,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     json_out: JsonOpt = False,
@@ -60,7 +69,7 @@ def mission_cmd(
     from berthcli.mission import realtime_table
 
     if monte_carlo is None:
-        for option, given in (("--seed", seed != 0), ("--workers", workers is not None),
+        for option, given in (("--seed", seed is not None), ("--workers", workers is not None),
                               ("--scheduler", scheduler is not None)):
             if given:
                 raise BerthError(f"{option}: only with --monte-carlo N")
@@ -69,7 +78,7 @@ def mission_cmd(
 
         check_workers(workers, scheduler)
         mc, folder = api.mission_monte_carlo(monte_carlo, scenario=scenario, out=out, seed=seed,
-                                             workers=workers, scheduler=scheduler)
+                                             workers=workers, scheduler=scheduler, params=params)
         stats = mc.statistics()
         if json_out:
             emit_json(mc.summary())
@@ -84,7 +93,7 @@ def mission_cmd(
     from berthcli.progress import step_status
 
     with step_status(display(), log_lines()) as show:
-        result, folder = api.mission(scenario, out, log=show)
+        result, folder = api.mission(scenario, out, log=show, params=params)
     warn(result.warnings)
     if json_out:
         from berthcli.mission.output import summary

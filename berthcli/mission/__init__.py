@@ -32,13 +32,15 @@ def default_out(cfg: MissionConfig) -> Path:
 
 
 def run_and_write(
-    path: Path | str, out: Path | str | None = None, log: Callable[[str], None] | None = None
+    mission: MissionConfig | Path | str, out: Path | str | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> tuple[MissionResult, Path]:
-    """Load, run and write a mission (``berth mission``); returns the result and the folder.
+    """Run and write a mission (``berth mission``; loaded first when a path); returns the
+    result and the folder.
 
     Nothing is written unless the whole run succeeds (the folder is swapped in atomically).
     """
-    cfg = load_mission(path)
+    cfg = mission if isinstance(mission, MissionConfig) else load_mission(mission)
     target = Path(out) if out is not None else default_out(cfg)
     check_owned("--out", target)
     result = run_mission(cfg, log=log)

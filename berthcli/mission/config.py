@@ -140,6 +140,25 @@ class MissionConfig:
     unberthing: MoveSettings
     departure: DepartureSettings
     monte_carlo: MonteCarloSettings = MonteCarloSettings()
+    contact_model: str = "paper"  # the LPM of the contact phase: "paper" | "extended"
+    params: Path | None = None  # the parameter file applied to the scenario, when one is
+
+    def with_params(self, path: Path | str) -> MissionConfig:
+        """This mission with a parameter file applied to its LPM scenario: the contact phase
+        runs the file's model (its arm section decides: [arm] paper, [extended] extended) with
+        free-running clamps; berthing and unberthing keep the paper LPM (the model with the
+        arm's commanded set-point), its arm the file's [arm] when it has one."""
+        from dataclasses import replace
+
+        from berthcli.io.param_files import load_params, model_for
+
+        pf = load_params(path)
+        scenario = self.scenario.with_params(pf)
+        model = model_for(pf, None, scenario)
+        if model == "extended" and scenario.extended is None:
+            raise BerthError(f"{pf.path}: an extended-model file, and the mission's scenario "
+                             f"{self.scenario.path} has no [extended] section to apply it to")
+        return replace(self, scenario=scenario, contact_model=model, params=pf.path)
 
     def stowed_distance(self, chaser_lvlh: Any) -> float:
         """ee-grapple distance with the chaser centre at ``chaser_lvlh`` and the target at the
@@ -226,6 +245,9 @@ def load_mission(path: Path | str) -> MissionConfig:
     unberthing = _read_move(root.table("unberthing"), berthing.max_speed, berthing.max_accel)
     departure = _read_departure(root.table("departure"), orbit, geometry)
     mc = _read_monte_carlo(root)
+    params = root.path("params") if root.has("params") else None
+    if params is not None and not is_file(params):
+        raise root.fail("params", f"file not found: {params}")
     root.done()
     cfg = MissionConfig(
         path=path, name=name, description=description, scenario=scenario, orbit=orbit,
@@ -233,7 +255,7 @@ def load_mission(path: Path | str) -> MissionConfig:
         unberthing=unberthing, departure=departure, monte_carlo=mc,
     )  # fmt: skip
     _check_approach(cfg, ap)
-    return cfg
+    return cfg if params is None else cfg.with_params(params)
 
 
 def _read_scenario(root: Table) -> Scenario:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from berthcli.io.config import display_path
 from berthcli.mission.orbits import HILL_TO_LVLH, convert_frame
 from berthcli.mission.records import BODIES, DISTANCE_DEFINITION, PHASES, MissionResult, distances
 from berthcli.report.escape import mpl_text
@@ -232,4 +233,14 @@ def realtime_table(result: MissionResult) -> str:
     contact = next(s for s in result.segments if s.phase == "contact")
     rows.append(f"(contact: the LPM kernel alone ran {contact.info['kernel_realtime_factor']:.4g}x "
                 f"real time; JIT compile / cache load {result.jit_s:.3g} s, excluded)")
+    rows.append(contact_model_line(result))
     return "\n".join(rows)
+
+
+def contact_model_line(result: MissionResult) -> str:
+    """Which LPM ran the contact phase and from which file, and what berthing ran."""
+    info = next(s for s in result.segments if s.phase == "contact").info
+    source = (f"the parameter file {info['params']}" if info.get("params") else
+              f"the scenario {display_path(result.config.scenario.path)}")
+    return (f"contact phase: the {info['model']} LPM of {source}, free-running clamps; "
+            "berthing and unberthing: the paper LPM with the arm's set-point")

@@ -18,7 +18,9 @@ Sections 2-3) in contact, then berthing and unberthing. Phases, in order:
     the grapple point's velocity relative to the chaser plus ``capture_velocity`` (the residual
     approach velocity of the ee relative to the target, paper Tables 1-3 order of magnitude).
 ``contact``
-    First contact: the paper's LPM (eq. 7) with the free-running clamps (the jaws as hinged
+    First contact: the paper's LPM (eq. 7), or the extended one of the mission's parameter
+    file (``params``, ``berth mission --params``: the free-running stand-in in the bundled
+    missions), with the free-running clamps (the jaws as hinged
     bodies closed on the bar under the scenario's grasp preload, k hold: nothing is read from a
     trace; docs/models.md), run by the compiled kernel
     (:func:`berthcli.integrate.solvers.solve`) over
@@ -26,9 +28,11 @@ Sections 2-3) in contact, then berthing and unberthing. Phases, in order:
     velocities at the end of the arm phase; displacements start at zero (docs/models.md). The phase
     must end with the clamps in stick (the grasp established).
 ``berthing``
-    The arm draws the target to its berthed position: the LPM with a commanded arm set-point
-    (:func:`.dynamics.integrate_forced`), the clamps held by the LPM's own stick-slip friction
-    (any slip is recorded). Both spacecraft are free-floating (thrusters off near contact).
+    The arm draws the target to its berthed position: the paper LPM with a commanded arm
+    set-point (:func:`.dynamics.integrate_forced`), the clamps held by the LPM's own stick-slip
+    friction (any slip is recorded). After an extended contact phase the grasp is handed over
+    in stick (:func:`_stuck`; the velocity change recorded). Both spacecraft are free-floating
+    (thrusters off near contact).
 ``unberthing``
     The arm moves the target back out to the release position (the same model).
 ``departure``
@@ -62,6 +66,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from berthcli.errors import BerthError, ComputationError
+from berthcli.io.config import display_path
 from berthcli.mission.config import BODY_TO_LVLH, MAX_PHASE_SAMPLES, MissionConfig
 from berthcli.mission.dynamics import (
     Hold,
@@ -164,6 +169,7 @@ class _Timeline:
     events: list[Event] = field(default_factory=list)
     burns: list[BurnRecord] = field(default_factory=list)
     segments: list[Segment] = field(default_factory=list)
+    jit_s: float = 0.0  # compiling or loading the kernels, excluded from the phases
 
     @property
     def masses(self) -> tuple[float, float, float]:
@@ -181,7 +187,7 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
     orbit = cfg.orbit.orbit()
     tl = _Timeline(cfg, say, params, make_propagator(cfg.orbit.truth, orbit, "lvlh"),
                    R @ np.asarray(geo.ee_stowed), R @ np.asarray(geo.grapple_point))
-    jit_s = _warm_up(params.as_array())
+    tl.jit_s = _warm_up(params.as_array())
     t_s, chaser_s, x_app = _approach(tl, orbit, dispersion)
     t_cap, x_cap = _arm(tl, orbit, t_s, chaser_s, x_app)
     y_c, x_con, t_con, n_total, origin = _contact(tl, t_cap, x_cap)
@@ -189,7 +195,8 @@ def _run(cfg: MissionConfig, say: Callable[[str], None], dispersion: Dispersion)
     _departure(tl, t_r, x_r)
     neglected = {s.phase: _neglected(cfg, orbit, s, tl.masses) for s in tl.segments
                  if s.phase in ("contact", "berthing", "unberthing")}
-    return MissionResult(cfg, tl.segments, tl.events, tl.burns, tl.masses, jit_s, [], neglected)
+    return MissionResult(cfg, tl.segments, tl.events, tl.burns, tl.masses, tl.jit_s, [],
+                         neglected)
 
 
 def _approach(tl: _Timeline, orbit: Orbit, dispersion: Dispersion) -> tuple[float, Array, Array]:
@@ -291,6 +298,7 @@ def _contact(tl: _Timeline, t0: float, x_cap: Array) -> tuple[Array, Array, Arra
     """The LPM's contact window (free-running clamps): its LPM states, LVLH states and times,
     the clamps' total normal force at its end and the LVLH origin of the LPM's positions."""
     from berthcli.integrate.solvers import solve
+    from berthcli.models.jaws import contact_velocity
     from berthcli.simulation import clamp_channels, free_running, trace_states
 
     start = time.perf_counter()
@@ -302,7 +310,9 @@ def _contact(tl: _Timeline, t0: float, x_cap: Array) -> tuple[Array, Array, Arra
     ct = cfg.contact
     local = _grid(0.0, ct.duration, ct.output_dt, f"{cfg.path}: [contact] output_dt")
     preload = (sc.contact.k_sx * sc.contact.hold_sx, sc.contact.k_dx * sc.contact.hold_dx)
-    problem = free_running(sc, params, "paper", None, y0, local, preload)
+    arm = sc.extended.arm if cfg.contact_model == "extended" else None
+    problem = free_running(sc, params, cfg.contact_model, arm, y0, local, preload)
+    start += _warm_up_contact(tl, problem)
     res = solve(problem, "kernel", sc.solver.rtol, sc.solver.atol, sc.solver.max_step)
     y_c = trace_states(problem, res.y)
     x_con = _lpm_to_lvlh(y_c, origin)
@@ -310,9 +320,12 @@ def _contact(tl: _Timeline, t0: float, x_cap: Array) -> tuple[Array, Array, Arra
     t_con[-1] = t0 + ct.duration
     force = clamp_channels(problem, res.y)[0]
     n_total = float(force[-1].sum())  # at the phase's end
-    slip = math.hypot(y_c[-1, 16] - y_c[-1, 13], y_c[-1, 17] - y_c[-1, 14])
+    _, vy, vz = contact_velocity(res.y[-1], problem.p)  # the pads' own, on the bar
+    slip = math.hypot(vy, vz)
     tl.segments.append(Segment("contact", t_con, x_con, time.perf_counter() - start, {
-        "solver": "kernel", "penetration": "model", "kernel_wall_s": res.wall_s,
+        "solver": "kernel", "penetration": "model", "model": cfg.contact_model,
+        "params": None if cfg.params is None else display_path(cfg.params),
+        "kernel_wall_s": res.wall_s,
         "kernel_realtime_factor": ct.duration / res.wall_s if res.wall_s > 0 else math.inf,
         "stats": res.stats,
         "normal_force_N": n_total, "peak_clamp_force_N": float(force.max()),
@@ -338,6 +351,10 @@ def _berthing(tl: _Timeline, y_c: Array, x_con: Array, t_con: Array, n_total: fl
     settings = cfg.scenario.solver
     setpoint = SetPoint()
     y_prev, x_prev, t_prev = y_c[-1], x_con[-1], float(t_con[-1])
+    handover = {}
+    if cfg.contact_model == "extended":
+        y_prev, change = _stuck(y_prev, params)
+        handover = {"handover_velocity_change": change}
     for phase, mv, nxt in (("berthing", cfg.berthing, "unberthing"),
                            ("unberthing", cfg.unberthing, "departure")):
         start = time.perf_counter()
@@ -361,6 +378,7 @@ def _berthing(tl: _Timeline, y_c: Array, x_con: Array, t_con: Array, n_total: fl
             "mode_switches": [list(sw) for sw in run.switches], "stats": run.stats,
             "peak_arm_force_N": float(np.max(np.linalg.norm(f_arm, axis=1))),
             "peak_friction_demand_N": demand, "static_friction_capacity_N": params.mu_s * n_total,
+            **(handover if phase == "berthing" else {}),
         }))  # fmt: skip
         y_prev, x_prev, t_prev = run.y[-1], x_f[-1], float(grid[-1])
         g_now = R.T @ (x_prev[6:9] + g_l - x_prev[0:3])
@@ -374,6 +392,21 @@ def _berthing(tl: _Timeline, y_c: Array, x_con: Array, t_con: Array, n_total: fl
             reason += f"; {len(run.switches)} stick-slip switches during the phase"
         tl.switch(t_prev, phase, nxt, reason, x_prev)
     return t_prev, x_prev
+
+
+def _stuck(y: Array, params: LPMParams) -> tuple[Array, float]:
+    """The extended contact phase's last state handed to the paper LPM: its grasp is in stick,
+    but the bodies' centres of mass move apart as the ee turns, which the paper model (no
+    rotations) would read as slip. The target's and ee's tangential (y, z) velocities become
+    their momentum-weighted mean (momentum kept); returns the state and the largest change,
+    m/s."""
+    out = np.array(y, dtype=float)
+    m2, m3 = params.m_target, params.m_ee
+    mean = (m2 * out[13:15] + m3 * out[16:18]) / (m2 + m3)
+    change = float(max(np.abs(out[13:15] - mean).max(), np.abs(out[16:18] - mean).max()))
+    out[13:15] = mean
+    out[16:18] = mean
+    return out, change
 
 
 def _departure(tl: _Timeline, t_r: float, x_r: Array) -> None:
@@ -483,6 +516,22 @@ def _warm_up(p: Array) -> float:
     mode = initial_mode(y.copy(), p, 100.0)
     next_mode(mode, y.copy(), p, 100.0, 0.0, 1e-3, 0.0)
     return time.perf_counter() - start
+
+
+def _warm_up_contact(tl: _Timeline, problem) -> float:
+    """Compile (or load) the contact phase's free-running kernel and clamp functions, added to
+    the timeline's JIT time and excluded from the phase's; seconds taken."""
+    from berthcli.integrate.solvers import warm_up
+    from berthcli.models.jaws import contact_velocity
+    from berthcli.simulation import clamp_channels
+
+    start = time.perf_counter()
+    warm_up("kernel", problem)
+    clamp_channels(problem, problem.y0[None, :])
+    contact_velocity(problem.y0, problem.p)
+    taken = time.perf_counter() - start
+    tl.jit_s += taken
+    return taken
 
 
 def _assemble(chaser: Array, target: Array, ee: Array) -> Array:

@@ -209,12 +209,14 @@ def test_the_budget_leaves_the_default_run_alone():
 
 
 def mission_with(tmp_path: Path, old: str, new: str) -> Path:
-    """configs/mission_leo.toml with one line replaced, its scenario path made absolute."""
+    """configs/mission_leo.toml with one line replaced, its scenario and params paths made
+    absolute."""
     source = bundled("configs/mission_leo.toml")
     text = source.read_text()
     assert old in text, old
-    text = text.replace(old, new).replace('"paper_1mms.toml"',
-                                          f'"{source.parent / "paper_1mms.toml"}"')
+    text = text.replace(old, new)
+    for name in ("paper_1mms.toml", "calibrated_free_joint.toml"):
+        text = text.replace(f'"{name}"', f'"{source.parent / name}"')
     path = tmp_path / "mission.toml"
     path.write_text(text)
     return path

@@ -52,6 +52,7 @@ def _config(tmp_path: Path, base: str = "leo", filename: str = "mission.toml", *
     (value None deletes the key); the scenario path is made absolute."""
     data = tomllib.loads(CONFIGS[base].read_text())
     data["scenario"] = str(SCENARIO)
+    data["params"] = str(REPO / "configs" / data["params"])
     for dotted, value in changes.items():
         keys = dotted.split("__")
         table = data
@@ -182,7 +183,16 @@ def test_momentum_is_continuous_across_the_contact_side_switches(missions, name)
         pa = momentum(a.x[-1], r.masses)[0]
         pb = momentum(b.x[0], r.masses)[0]
         np.testing.assert_allclose(pb, pa, atol=1e-12 * scale)
-        np.testing.assert_array_equal(b.x[0], a.x[-1])  # the whole state is carried
+        if b.phase != "berthing":
+            np.testing.assert_array_equal(b.x[0], a.x[-1])  # the whole state is carried
+            continue
+        # the extended contact phase hands its grasp (in stick) to the paper LPM: the target's
+        # and ee's tangential velocities become their momentum-weighted mean, the rest carried
+        jump = b.info["handover_velocity_change"]
+        assert 0.0 < jump < 1e-4
+        np.testing.assert_array_equal(b.x[0][:9], a.x[-1][:9])  # chaser, target positions
+        np.testing.assert_array_equal(b.x[0][12:15], a.x[-1][12:15])  # the ee's
+        np.testing.assert_allclose(b.x[0], a.x[-1], rtol=0, atol=jump * (1 + 1e-9))
     # no external force from first contact to release: total momentum is constant throughout
     for seg in chain[1:4]:
         p = momentum(seg.x, r.masses)
@@ -401,6 +411,41 @@ def test_cli_writes_the_outputs(tmp_path, run_cli):
     assert [p["phase"] for p in summary["phases"]] == list(PHASES)
     assert all(p["realtime_factor"] > 0 for p in summary["phases"])
     assert "grapple" in summary["distance_definition"]
+
+
+def test_the_contact_phase_runs_the_model_of_params(tmp_path, run_cli, missions):
+    """Issue 29: the bundled missions run the free-running stand-in in contact (said in the
+    output); --params runs another calibrated model, and the Monte Carlo takes it too."""
+    stand_in = missions["leo"].segment("contact").info
+    assert (stand_in["model"], stand_in["params"]) == ("extended",
+                                                        "configs/calibrated_free_joint.toml")
+    path = _config(tmp_path, **SHORT)
+    res = run_cli("mission", "--scenario", path, "--out", tmp_path / "o",
+                  "--params", REPO / "configs/calibrated_1mms.toml")
+    assert res.code == 0, res.err
+    assert ("contact phase: the paper LPM of the parameter file configs/calibrated_1mms.toml, "
+            "free-running clamps") in res.out
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["phase_info"]["contact"]["model"] == "paper"
+    assert "handover_velocity_change" not in summary["phase_info"]["berthing"]
+    mc = run_cli("mission", "--scenario", path, "--monte-carlo", "1", "--workers", "1",
+                 "--out", tmp_path / "mc", "--params", REPO / "configs/calibrated_1mms.toml",
+                 "--json")
+    assert mc.code == 0, mc.err
+    assert json.loads(mc.out)["seed"] == 2025  # berth's one default seed, as calibrate's
+
+
+def test_an_extended_file_needs_the_scenarios_extended_section(tmp_path, run_cli):
+    bare = tmp_path / "bare.toml"
+    text = SCENARIO.read_text()
+    bare.write_text(text[:text.index("[extended]")].replace(
+        '"../reference_data/mb_1mms.csv"', f'"{REPO / "reference_data" / "mb_1mms.csv"}"'))
+    path = _config(tmp_path, scenario=str(bare), params=None)
+    res = run_cli("mission", "--scenario", path, "--out", tmp_path / "o", "--params",
+                  REPO / "configs/calibrated_free_joint.toml")
+    assert_user_error(res, "calibrated_free_joint.toml: an extended-model file, and the "
+                      f"mission's scenario {bare} has no [extended] section")
+    assert not (tmp_path / "o").exists()
 
 
 def test_cli_default_output_folder(tmp_path, run_cli, monkeypatch):

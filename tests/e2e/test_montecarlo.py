@@ -23,6 +23,8 @@ LEO = REPO / "configs" / "mission_leo.toml"
 def mission_file(folder: Path, monte_carlo: str = "", contact: float = 0.025) -> Path:
     text = LEO.read_text().replace('scenario = "paper_1mms.toml"',
                                    f'scenario = "{REPO / "configs" / "paper_1mms.toml"}"')
+    text = text.replace('params = "calibrated_free_joint.toml"',
+                        f'params = "{REPO / "configs" / "calibrated_free_joint.toml"}"')
     text = text.replace("duration = 0.025 ", f"duration = {contact} ")
     path = folder / "mission.toml"
     path.write_text(text + (f"\n[monte_carlo]\n{monte_carlo}\n" if monte_carlo else ""))
