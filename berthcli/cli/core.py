@@ -154,7 +154,8 @@ ParamsOpt = Annotated[
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 PenetrationOpt = Annotated[
     str | None,
-    typer.Option("--penetration", help="Clamp forces from: trace (the reference's penetrations, "
+    typer.Option("--penetration", metavar="[trace|hold|model]",
+                 help="Clamp forces from: trace (the reference's penetrations, "
                  "as the paper), hold (held at t0) or model (free-running jaws: nothing read "
                  "after the first sample); default: the scenario's [contact] penetration."),
 ]

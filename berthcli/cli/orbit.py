@@ -25,7 +25,7 @@ orbit_app = command_group(
 @orbit_app.command(
     "propagate",
     short_help="Propagate a relative state (HCW, YA, two-body).",
-    epilog="Example: berth orbit propagate --model ya --body earth --a 7500 --e 0.1 "
+    epilog="Example: berth orbit propagate --model ya --body earth --a-km 7500 --e 0.1 "
     "--theta0 0.5 --state -100,0,0,0,0,0 --frame lvlh --times 0,600,1200 --json",
 )
 def orbit_propagate_cmd(
@@ -35,8 +35,15 @@ def orbit_propagate_cmd(
                      "--frame."),
     ],
     a_km: Annotated[
-        float, typer.Option("--a", parser=number("--a"), help="Target orbit semi-major axis, km.")
-    ],
+        float | None,
+        typer.Option("--a-km", parser=number("--a-km"),
+                     help="Required: the target orbit's semi-major axis, km (a mission TOML's "
+                     "[orbit] a is in m)."),
+    ] = None,
+    a_old: Annotated[
+        float | None,
+        typer.Option("--a", parser=number("--a"), hidden=True, help="Old spelling of --a-km."),
+    ] = None,
     times: Annotated[
         str | None,
         typer.Option("--times", help="Required: output times T1[,T2,...] in s from t = 0."),
@@ -53,22 +60,29 @@ def orbit_propagate_cmd(
                             help="Target true anomaly at t = 0, rad.")
     ] = 0.0,
     model: Annotated[
-        str, typer.Option("--model", help="hcw (circular), ya (Yamanaka-Ankersen, any e) or "
+        str, typer.Option("--model", metavar="[hcw|ya|two-body]",
+                          help="hcw (circular), ya (Yamanaka-Ankersen, any e) or "
                           "two-body (nonlinear reference).")
     ] = "ya",
-    body: Annotated[str, typer.Option("--body", help="Central body: earth or moon.")] = "earth",
+    body: Annotated[str, typer.Option("--body", metavar="[earth|moon]",
+                                                      help="Central body.")] = "earth",
     mu: Annotated[
         float | None,
         typer.Option("--mu", parser=number("--mu"), help="Override the body's mu, m^3/s^2."),
     ] = None,
     frame: Annotated[
-        str, typer.Option("--frame", help="hill (R, along-track, H) or lvlh (V-bar, -H, R-bar).")
+        str, typer.Option("--frame", metavar="[hill|lvlh]",
+                          help="hill (R, along-track, H) or lvlh (V-bar, -H, R-bar).")
     ] = "lvlh",
     json_out: JsonOpt = False,
 ) -> None:
     """Propagate a chaser's state relative to the target; print the states at the given times."""
     from berthcli import api
 
+    if a_km is None and a_old is None:
+        raise BerthError("--a-km: required, the semi-major axis in km, e.g. --a-km 6778")
+    if a_km is not None and a_old is not None:
+        raise BerthError("--a: the old spelling of --a-km; give one of them")
     if times is None and times_old is None:
         raise BerthError("--times: required, e.g. --times 0,600")
     if times is not None and times_old is not None:
@@ -76,7 +90,7 @@ def orbit_propagate_cmd(
     option = "--times" if times is not None else "--t"
     ts = _parse_numbers(option, times if times is not None else times_old)
     states, warnings = api.propagate_orbit(
-        _parse_numbers("--state", state, 6), ts, a=a_km * 1e3, e=e, theta0=theta0, model=model,
+        _parse_numbers("--state", state, 6), ts, a=(a_km if a_km is not None else a_old) * 1e3, e=e, theta0=theta0, model=model,
         body=body, mu=mu, frame=frame)
     warn(warnings)
     if json_out:

@@ -14,9 +14,11 @@ from berthcli.cli.core import (
     command_group,
     display,
     emit_json,
+    integer,
     log_lines,
     number,
 )
+from berthcli.errors import BerthError
 
 reference_app = command_group(
     "reference", "Multibody reference traces from the MuJoCo model in berthcli/multibody "
@@ -41,13 +43,28 @@ def reference_generate_cmd(
                      "Default: the standard set, mb_<case>.csv over the "
                      "scenario's window and mb_<case>_long.csv over 0.5 s."),
     ] = None,
-    dt: Annotated[
-        float, typer.Option("--dt", parser=number("--dt"), help="Integration step, s.")
-    ] = 1e-5,
+    step: Annotated[
+        float | None,
+        typer.Option("--step", parser=number("--step"),
+                     help="Output sample step, s (default 1e-4), as simulate's --step."),
+    ] = None,
+    substeps: Annotated[
+        int | None,
+        typer.Option("--substeps", parser=integer("--substeps", 1, "berthcli.integrate.fixed:"
+                                                  "MAX_SUBSTEPS"),
+                     help="MuJoCo integration steps per output step (default: step / 1e-5 s, "
+                     "10 at the default step)."),
+    ] = None,
     sample: Annotated[
-        float, typer.Option("--sample", parser=number("--sample"),
-                            help="Output sample step, s (a multiple of --dt).")
-    ] = 1e-4,
+        float | None,
+        typer.Option("--sample", parser=number("--sample"), hidden=True,
+                     help="Old spelling of --step."),
+    ] = None,
+    dt: Annotated[
+        float | None,
+        typer.Option("--dt", parser=number("--dt"), hidden=True,
+                     help="Old: the integration step, s (--step / --substeps)."),
+    ] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Run the MuJoCo berthing model for a scenario; write checked canonical traces."""
@@ -56,9 +73,29 @@ def reference_generate_cmd(
     from berthcli.io.traces import sha256_file
     from berthcli.progress import step_status
 
+    sample, dt = _steps(step, substeps, sample, dt)
+
     with step_status(display(), log_lines()) as show:
         paths = api.generate_reference(out, scenario=scenario, duration=duration, dt=dt,
                                        sample=sample, log=core.VERBOSITY > 0, progress=show)
     if json_out:
         emit_json({"traces": [{"path": str(p), "sha256": sha256_file(current(p))}
                               for p in paths]})  # the files are renamed into place after stdout
+
+
+def _steps(step: float | None, substeps: int | None, sample: float | None,
+           dt: float | None) -> tuple[float, float]:
+    """(output step, integration step) from --step/--substeps, or the old --sample/--dt; the
+    integration step's range is checked with the rest (berthcli.multibody.generate)."""
+    for new, old, a, b in (("--step", "--sample", step, sample), ("--substeps", "--dt",
+                                                                   substeps, dt)):
+        if a is not None and b is not None:
+            raise BerthError(f"{old}: the old spelling of {new}; give one of them")
+    out = step if step is not None else sample if sample is not None else DEFAULT_STEP
+    if dt is None:
+        dt = out / substeps if substeps is not None else DEFAULT_INTEGRATION_STEP
+    return out, dt
+
+
+DEFAULT_STEP = 1e-4  # s between written rows
+DEFAULT_INTEGRATION_STEP = 1e-5  # s, MuJoCo's: without --substeps, step / 1e-5 substeps

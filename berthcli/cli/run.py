@@ -46,7 +46,8 @@ def simulate_cmd(
     ] = None,
     solver: Annotated[
         str | None,
-        typer.Option("--solver", help="ode23 ode45 ode78 ode113 ode15s ode23s ode23t ode23tb "
+        typer.Option("--solver", metavar="SOLVER",
+                     help="ode23 ode45 ode78 ode113 ode15s ode23s ode23t ode23tb "
                      "kernel, rk4 (the accuracy reference: fixed-step RK4 at 0.25 us, not "
                      "timed by validate), or fixed (free-running: RK4 substeps in fixed "
                      "communication steps, as a rig runs it) (default: the scenario's)."),
@@ -60,7 +61,8 @@ def simulate_cmd(
     ] = None,
     model: Annotated[
         str | None,
-        typer.Option("--model", help="paper (eq. 7) or extended (12-parameter arm, rotations, "
+        typer.Option("--model", metavar="[paper|extended]",
+                     help="paper (eq. 7) or extended (12-parameter arm, rotations, "
                      "net clamp force); default: the parameter file's arm section, else the "
                      "scenario's model."),
     ] = None,
@@ -92,7 +94,8 @@ def simulate_cmd(
 # --------------------------------------------------------------------------------------------
 ModelOpt = Annotated[
     str | None,
-    typer.Option("--model", help="paper (eq. 7) or extended; default: the parameter file's arm "
+    typer.Option("--model", metavar="[paper|extended]",
+                 help="paper (eq. 7) or extended; default: the parameter file's arm "
                  "section, else the scenario's model."),
 ]
 FreeTraceOpt = Annotated[

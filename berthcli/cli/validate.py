@@ -50,7 +50,8 @@ def validate_cmd(
     ] = None,
     solvers: Annotated[
         str | None,
-        typer.Option("--solvers", help="Comma-separated solvers to time (default: all, "
+        typer.Option("--solvers", metavar="SOLVER,...",
+                     help="Comma-separated solvers to time (default: all, "
                      "ode23 ode45 ode78 ode113 ode15s ode23s ode23t ode23tb kernel)."),
     ] = None,
     repeats: Annotated[

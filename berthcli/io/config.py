@@ -32,6 +32,7 @@ CHANNELS = ("all", "positions")
 MAX_PARTICLES = 10_000
 MAX_ITERATIONS = 1_000_000
 MAX_SEED = 2**32 - 1
+DEFAULT_SEED = 2025  # every seeded command's default: the swarm, the Monte Carlo draws
 
 
 DEFAULT_SCENARIO = "configs/paper_1mms.toml"
@@ -369,7 +370,7 @@ def _read_calibration(cal: Table) -> CalibrationSettings:
         inertia=cal.float("inertia", 0.7298, ge=0.0, le=1.1),
         ftol=cal.float("ftol", 1e-6, ge=0.0),
         stall=cal.int("stall", 20, ge=1, le=MAX_ITERATIONS),
-        seed=cal.int("seed", 2025, ge=0, le=MAX_SEED),
+        seed=cal.int("seed", DEFAULT_SEED, ge=0, le=MAX_SEED),
         normalise=cal.str("normalise", "variance", choices=NORMALISE),
         channels=cal.str("channels", "all", choices=CHANNELS),
         polish=cal.bool("polish", True),

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from berthcli.io.columns import BODIES, CLAMPS
-from berthcli.io.config import MJCF_NAMES, display_path
+from berthcli.io.config import DEFAULT_SEED, MJCF_NAMES, display_path
 from berthcli.io.tomlcheck import PLACEHOLDER
 from berthcli.io.traces import Trace
 from berthcli.models.params import Geometry
@@ -33,7 +33,7 @@ _CALIBRATION = (
     ("scale", 1.0e5, "paper model: parameter = scale * x"), ("lower", [0.0] * 6, ""),
     ("upper", [2.0] * 6, ""), ("particles", 60, ""), ("iterations", 60, ""), ("c1", 1.49, ""),
     ("c2", 1.49, ""), ("inertia", 0.7298, ""), ("ftol", 1.0e-6, ""), ("stall", 20, ""),
-    ("seed", 2025, ""), ("normalise", "variance", ""), ("channels", "positions", ""),
+    ("seed", DEFAULT_SEED, ""), ("normalise", "variance", ""), ("channels", "positions", ""),
     ("polish", True, ""),
 )  # fmt: skip
 _ARM = (("k", [1.0e5, 2.0e5, 0.0], "N/m, a start (Table 4): berth calibrate fits it"),

@@ -75,27 +75,29 @@ class Sampling:
     def rows(self, duration: float, option: str = "--duration") -> int:
         n = duration / self.sample
         if not n <= MAX_ROWS:
-            raise BerthError(f"{option}: {duration:g} s at --sample {self.sample:g} s is {n:.3g} "
+            raise BerthError(f"{option}: {duration:g} s at --step {self.sample:g} s is {n:.3g} "
                              f"rows; at most {MAX_ROWS:,} are written")
         rows = round(n)
         if duration <= 0 or rows < 1 or abs(n - rows) > 1e-6 * max(1.0, n):
             raise BerthError(
-                f"{option}: {duration:g} s must be a positive multiple of --sample "
+                f"{option}: {duration:g} s must be a positive multiple of --step "
                 f"{self.sample:g} s"
             )
         return rows + 1
 
 
 def sampling(dt: float = DEFAULT_DT, sample: float = DEFAULT_SAMPLE) -> Sampling:
-    """Check ``--dt`` and ``--sample`` (one-line errors naming the option)."""
+    """Check the integration and output steps (``--step`` / ``--substeps``, or the old ``--dt``
+    and ``--sample``; one-line errors naming the option)."""
     if not (np.isfinite(dt) and MIN_DT <= dt <= 1e-4):
-        raise BerthError(f"--dt: must be >= {MIN_DT:g} and <= 1e-4 s (the jaw contact mode), got "
-                         f"{dt:g}")
+        raise BerthError(f"--dt (the integration step, --step / --substeps): must be >= "
+                         f"{MIN_DT:g} and <= 1e-4 s (the jaw contact mode), got {dt:g}")
     if not np.isfinite(sample) or sample < dt:
-        raise BerthError(f"--sample: must be >= --dt = {dt:g} s, got {sample:g}")
+        raise BerthError(f"--step: must be >= the integration step {dt:g} s, got {sample:g}")
     stride = round(sample / dt)
     if abs(stride * dt - sample) > 1e-9 * sample:
-        raise BerthError(f"--sample: {sample:g} s must be a whole multiple of --dt = {dt:g} s")
+        raise BerthError(f"--step: {sample:g} s must be a whole multiple of the integration step "
+                         f"{dt:g} s (--step / --substeps, or --dt)")
     return Sampling(dt=dt, sample=sample, stride=stride)
 
 

@@ -266,7 +266,7 @@ def test_a_bad_calibration_record_is_refused(run_cli, tmp_path, new, why):
     (("calibrate", "--particles", "1" + "0" * 30), "--particles: '1000000000000000000000000000000'"
                                                    " is out of range"),
     (("orbit", "propagate", "--state", "1,2,3,4,5,6", "--t", "0", "--a", "1e300"),
-     "--a: must be <= 1e+06 km, got 1e+300"),
+     "--a-km: must be <= 1e+06 km, got 1e+300"),
     (("orbit", "propagate", "--state", "1,2,3,4,5,1_0", "--t", "0", "--a", "7000"),
      "--state: expected 6 comma-separated numbers; number 6: '1_0' is not a number (no '_' "
      "digit separators)"),
@@ -281,7 +281,7 @@ def test_a_bad_calibration_record_is_refused(run_cli, tmp_path, new, why):
     (("reference", "generate", "--out", "ref", "--duration", "nan"),
      "--duration: 'nan' is not finite"),
     (("reference", "generate", "--out", "ref", "--duration", "0.001", "--sample", "1e9"),
-     "--duration: 0.001 s must be a positive multiple of --sample 1e+09 s"),
+     "--duration: 0.001 s must be a positive multiple of --step 1e+09 s"),
     (("reference", "generate", "--out", "ref", "--duration", "1e9", "--sample", "1e3"),
      "--duration: 1e+09 s of MuJoCo simulation; at most 100 s (about 1.6 s of wall time per "
      "simulated second)"),
@@ -429,4 +429,4 @@ def test_a_non_finite_result_is_a_failed_computation_not_invalid_json(run_cli):
                   "7000", "--mu", "1e308", "--json")
     assert res.code == 1 and res.out == ""
     assert res.err.strip() == ("berth: computation failed: orbit propagate: the state at t = 0 s "
-                               "is not finite (overflow: --mu 1e+308 m^3/s^2, --a 7000 km?)")
+                               "is not finite (overflow: --mu 1e+308 m^3/s^2, --a-km 7000?)")

@@ -148,15 +148,32 @@ def test_cli_output_is_deterministic(run_cli, tmp_path):
 @pytest.mark.parametrize(
     ("args", "fragments"),
     [
-        (("--sample", "1.5e-5"), ("--sample", "multiple of --dt")),
+        (("--step", "1.5e-5"), ("--step: 1.5e-05 s must be a whole multiple of the "
+                                "integration step 1e-05 s",)),
+        (("--sample", "1.5e-5"), ("--step", "whole multiple")),  # the old spelling
         (("--dt", "0"), ("--dt",)),
         (("--dt", "abc"), ("--dt",)),
+        (("--step", "1e-4", "--substeps", "10001"), ("--substeps",)),
+        (("--step", "1e-4", "--substeps", "5000"), ("--dt (the integration step, --step / "
+                                                    "--substeps): must be >= 1e-07",)),
+        (("--step", "1e-4", "--substeps", "10", "--dt", "1e-5"),
+         ("--dt: the old spelling of --substeps; give one of them",)),
+        (("--step", "1e-4", "--sample", "1e-4"),
+         ("--sample: the old spelling of --step; give one of them",)),
     ],
 )
 def test_cli_bad_option_is_one_line(run_cli, tmp_path, args, fragments):
     res = _generate(run_cli, tmp_path, *args)
     assert_user_error(res, *fragments)
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_step_and_substeps_are_the_old_sample_and_dt(run_cli, tmp_path):
+    """One vocabulary with simulate's --step/--substeps; the old names still work alike."""
+    assert _generate(run_cli, tmp_path / "new", "--step", "2e-4", "--substeps", "20").code == 0
+    assert _generate(run_cli, tmp_path / "old", "--sample", "2e-4", "--dt", "1e-5").code == 0
+    for name in ("mb_1mms.csv", "mb_1mms.meta.json"):
+        assert (tmp_path / "new" / name).read_bytes() == (tmp_path / "old" / name).read_bytes()
 
 
 def test_cli_bad_duration(run_cli, tmp_path):

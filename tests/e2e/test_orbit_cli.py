@@ -117,6 +117,18 @@ def test_cli_bad_options(run_cli, args, fragments):
     assert res.out == ""
 
 
+def test_the_semi_major_axis_is_given_in_km_by_name(run_cli):
+    """--a was in km while a mission TOML's a is in m: the option now says its unit; the old
+    spelling gives the same states, both at once and neither are refused."""
+    args = ("orbit", "propagate", "--state", STATE, "--times", "0,600", "--json")
+    new, old = run_cli(*args, "--a-km", "7000"), run_cli(*args, "--a", "7000")
+    assert new.code == 0 and new.out == old.out
+    assert_user_error(run_cli(*args), "--a-km: required, the semi-major axis in km")
+    assert_user_error(run_cli(*args, "--a", "7000", "--a-km", "7000"),
+                      "--a: the old spelling of --a-km; give one of them")
+    assert "--a-km" in run_cli("orbit", "propagate", "--help").out
+
+
 def test_cli_missing_required_option(run_cli):
     res = run_cli("orbit", "propagate", "--a", "7000", "--t", "1")
     assert res.code == 2 and "--state" in res.err
