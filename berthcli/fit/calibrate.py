@@ -31,6 +31,9 @@ The extended model (docs/models.md) is calibrated the same way over its 12 arm p
 (K_t, C_t, K_r, C_r at the scenario's arm site, x y z each), with bounds per group from its
 ``[extended.bounds]`` and, since those ranges span decades, the swarm searching log10 of the
 parameters. A :class:`Space` holds what differs between the two.
+
+At the optimum found, :func:`berthcli.fit.statistics.fit_statistics` gives the fit report
+(standard errors, correlations, AIC, BIC) on the objective minimised last.
 """
 
 from __future__ import annotations

@@ -197,9 +197,9 @@ def runs_csv(result: MonteCarloResult) -> str:
 def figure(result: MonteCarloResult):
     """Histograms of peak clamp force, slip events and the two relative speeds, and the
     capture success count."""
-    from berthcli.report.figures import _figure
+    from berthcli.report.figures import WIDTH, new_figure
 
-    fig = _figure(12.0, 7.0)
+    fig = new_figure(WIDTH, 7.0)
     axes = fig.subplots(2, 3).ravel()
     ok = result.successes
     panels = (("peak_clamp_force_N", "peak clamp force [N]", 1.0),

@@ -253,16 +253,17 @@ def read_history(path: Path | io.StringIO) -> np.ndarray:
 
 
 def plot_convergence(history: np.ndarray, path: Path, title: str,
-                     polished: float | None = None) -> None:
-    """:func:`convergence_figure` written to ``path`` (atomic)."""
+                     polished: float | None = None, width: float = 6.4) -> None:
+    """:func:`convergence_figure` written to ``path`` (atomic), ``width`` inches at 120 dpi."""
     from berthcli.io.atomic import replace_with
 
-    fig = convergence_figure(history, title, polished)
+    fig = convergence_figure(history, title, polished, width)
     replace_with(Path(path), lambda tmp: fig.savefig(tmp, format=Path(path).suffix[1:] or "png",
                                                      dpi=120))
 
 
-def convergence_figure(history: np.ndarray, title: str, polished: float | None = None):
+def convergence_figure(history: np.ndarray, title: str, polished: float | None = None,
+                       width: float = 6.4):
     """Best and mean personal-best cost against iteration, log scale (Agg), and the cost after
     the least-squares polish, which often does most of the work, one step after the swarm."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -270,7 +271,7 @@ def convergence_figure(history: np.ndarray, title: str, polished: float | None =
 
     from berthcli.report.escape import mpl_text
 
-    fig = Figure(figsize=(6.4, 3.6), layout="constrained")
+    fig = Figure(figsize=(width, 3.6), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     ax.semilogy(history[:, 0], history[:, 1], color="tab:blue", label="best")

@@ -213,6 +213,14 @@ def plot_format(path: Path) -> str:
     return fmt
 
 
+def _stiffness_unit(spread: float) -> tuple[float, str]:
+    """(N/m per unit, unit) that puts a stiffness spread between ~0.5 and 500."""
+    for scale, unit in ((1e9, "GN/m"), (1e6, "MN/m"), (1e3, "kN/m")):
+        if spread >= 0.5 * scale:
+            return scale, unit
+    return 1.0, "N/m"
+
+
 def plot(fit: ContactFit, t: np.ndarray, path: Path, title: str = "") -> None:
     """Per clamp: measured vs fitted normal force over time (top) and the histogram of k_t
     (bottom). Written atomically; format from the extension. Reference solid blue, ratio fit
@@ -243,26 +251,31 @@ def plot(fit: ContactFit, t: np.ndarray, path: Path, title: str = "") -> None:
         ax.set_title(f"clamp {clamp}: normal force")
         ax.set_xlabel("t [s]")
         ax.set_ylabel(rf"$F_{{n,{clamp}}}$ [N]")
+        ax.ticklabel_format(axis="y", useOffset=False)
         ax.legend(loc="best", fontsize="small")
 
         ax = axes[1, j]
         k_t = r.k_samples
         lo, hi = r.k_q25 - 3.0 * r.k_iqr, r.k_q75 + 3.0 * r.k_iqr
         inside = (k_t >= lo) & (k_t <= hi) if r.k_iqr > 0 else np.ones(k_t.size, bool)
-        ax.hist(k_t[inside], bins=40, color="tab:blue", alpha=0.7)
+        # k_t - median, in a unit that reads (the spread is 1e-5 of k: absolute values need
+        # an axis offset like "+3.36853e7"), the median in the label
+        scale, unit = _stiffness_unit(np.abs(k_t[inside] - r.k).max() if inside.any() else 0.0)
+        ax.hist((k_t[inside] - r.k) / scale, bins=40, color="tab:blue", alpha=0.7)
         d = _spread_digits(r.k, r.k_iqr)
-        ax.axvline(r.k, color="tab:red", ls="--", label=f"median {_g(r.k, d)} N/m")
-        ax.axvline(r.k_mean, color="tab:orange", ls="-.", label=f"mean {_g(r.k_mean, d)} N/m")
+        ax.axvline(0.0, color="tab:red", ls="--", label=f"median {_g(r.k, d)} N/m")
+        ax.axvline((r.k_mean - r.k) / scale, color="tab:orange", ls="-.",
+                   label=f"mean {_g(r.k_mean, d)} N/m")
         if cf.lsq is not None:
-            ax.axvline(
-                cf.lsq.k, color="tab:green", ls=":", label=f"least squares {_g(cf.lsq.k, d)} N/m"
-            )
+            ax.axvline((cf.lsq.k - r.k) / scale, color="tab:green", ls=":",
+                       label=f"least squares {_g(cf.lsq.k, d)} N/m")
+        ax.ticklabel_format(axis="both", useOffset=False, style="plain")
         outside = int(k_t.size - np.count_nonzero(inside))
         note = f"\n({outside} beyond 3 IQR of the quartiles not shown)" if outside else ""
         ax.set_title(
             rf"clamp {clamp}: $k_t = F_n / (\Delta + \alpha\dot\Delta)$, {r.n_used} samples{note}"
         )
-        ax.set_xlabel(rf"$k_{{t,{clamp}}}$ [N/m]")
+        ax.set_xlabel(rf"$k_{{t,{clamp}}}$ − median [{unit}]   (median {_g(r.k, d)} N/m)")
         ax.set_ylabel("samples")
         ax.legend(loc="best", fontsize="small")
     if title:

@@ -87,7 +87,7 @@ def _files_line(table: Table) -> str:
 
 CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; line-height: 1.5;
-       color: #1b1b1b; max-width: 1180px; margin: 2em auto; padding: 0 1em; }
+       color: #1b1b1b; max-width: 1250px; margin: 2em auto; padding: 0 1em; }
 h1 { border-bottom: 2px solid #1f4e79; padding-bottom: .2em; }
 h2 { border-bottom: 1px solid #ccc; padding-bottom: .15em; margin-top: 2em; }
 code { background: #f3f3f3; padding: 0 .25em; border-radius: 3px; font-size: 90%; }

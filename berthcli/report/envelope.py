@@ -162,15 +162,20 @@ def _grid_axes(env: Envelope) -> tuple[str, list[Any], list[tuple], list[str]]:
     return x, sorted(levels[x]) if x != "direction" else levels[x], combos, labels
 
 
+R2_LIMITS = (0.0, 1.0)  # the heat map's colour scale of R²
+NRMSE_LIMITS = (0.01, 3.0)  # and of the deformation NRMSE (log)
+
+
 def heatmap(env: Envelope, model: str, source: str, label: str):
     """Two panels over the factors: absolute R² and worst deformation NRMSE (longest horizon).
     A grid design is drawn as cells (x: the factor of most levels, y: the other factors'
     combinations); lhs / sobol as points over their first two factors."""
-    from matplotlib.colors import LogNorm
+    from matplotlib import colormaps
+    from matplotlib.colors import LogNorm, Normalize
 
-    from berthcli.report.figures import _figure
+    from berthcli.report.figures import WIDTH, new_figure
 
-    fig = _figure(11.0, 4.2)
+    fig = new_figure(WIDTH, 4.6)
     axes = fig.subplots(1, 2)
 
     def values(c: CaseResult) -> tuple[float, float]:
@@ -182,9 +187,14 @@ def heatmap(env: Envelope, model: str, source: str, label: str):
         return (np.nan if r2 is None else r2), (np.nan if worst is None else worst)
 
     grid = env.record.get("design") == "grid"
-    for k, (ax, title, cmap) in enumerate(zip(
-            axes, ("mean R² of absolute positions", "worst deformation NRMSE"),
-            ("viridis", "magma_r"), strict=True)):
+    # absolute colour scales, the same for every envelope: a case at R² 0.35 never looks like
+    # one at 0.95; beyond the limits the colour of the end, the bar's arrow says so
+    norms = (Normalize(R2_LIMITS[0], R2_LIMITS[1]), LogNorm(*NRMSE_LIMITS))
+    colours = (colormaps["viridis"].with_extremes(under="0.25"), colormaps["magma_r"])
+    for k, (ax, title) in enumerate(zip(
+            axes, (f"mean R² of absolute positions (colour {R2_LIMITS[0]:g} to "
+                   f"{R2_LIMITS[1]:g}, below: grey)", f"worst deformation NRMSE (colour "
+                   f"{NRMSE_LIMITS[0]:g} to {NRMSE_LIMITS[1]:g}, log)"), strict=True)):
         if grid:
             x, xs, combos, ylabels = _grid_axes(env)
             others = [f for f in env.factor_names if f != x]
@@ -192,15 +202,7 @@ def heatmap(env: Envelope, model: str, source: str, label: str):
             for c in env.cases:
                 key = tuple(c.factors.get(f) for f in others)
                 z[combos.index(key), xs.index(c.factors[x])] = values(c)[k]
-            finite = z[np.isfinite(z)]
-            if k == 0:
-                low = min(0.0, float(finite.min())) if finite.size else 0.0
-                im = ax.imshow(z, cmap=cmap, aspect="auto", vmin=low, vmax=1.0)
-            else:
-                top = float(finite.max()) if finite.size else 1.0
-                bottom = min(float(finite.min()) if finite.size else 0.1, top / 1.01)
-                im = ax.imshow(z, cmap=cmap, aspect="auto",
-                               norm=LogNorm(vmin=max(bottom, 1e-6), vmax=max(top, 2e-6)))
+            im = ax.imshow(z, cmap=colours[k], aspect="auto", norm=norms[k])
             for (i, j), v in np.ndenumerate(z):
                 r, g, b, _ = im.cmap(im.norm(v)) if np.isfinite(v) else (1, 1, 1, 1)
                 dark = 0.299 * r + 0.587 * g + 0.114 * b < 0.5  # white text on dark cells
@@ -218,10 +220,11 @@ def heatmap(env: Envelope, model: str, source: str, label: str):
                    for f in (fx, fy)}
             xs = [enc[fx](p[0]) for p in pts]
             ys = [enc[fy](p[1]) for p in pts]
-            im = ax.scatter(xs, ys, c=[p[2] for p in pts], cmap=cmap, s=80)
+            im = ax.scatter(xs, ys, c=[p[2] for p in pts], cmap=colours[k], norm=norms[k],
+                            s=80)
             ax.set_xlabel(FACTOR_LABELS[fx])
             ax.set_ylabel(FACTOR_LABELS[fy])
-        fig.colorbar(im, ax=ax)
+        fig.colorbar(im, ax=ax, extend=("min", "both")[k])
         ax.set_title(title, loc="left", fontsize="medium")
     fig.suptitle(f"{mpl_text(label)}, {SOURCE_LABELS[source]}, at {_horizon(env)}")
     return fig

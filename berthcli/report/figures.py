@@ -28,6 +28,7 @@ from berthcli.io.columns import AXES, BODIES
 from berthcli.io.traces import Trace
 
 DPI = 100
+WIDTH = 12.5  # in: 1250 px, the report page's width (report/document.py's CSS)
 REFERENCE_STYLE = {"color": "tab:blue", "ls": "-", "lw": 1.8}
 MODEL_STYLES = (
     {"color": "tab:red", "ls": "--", "lw": 1.6},
@@ -53,7 +54,9 @@ class Curve:
     r2_deformation: np.ndarray | None = None  # (6,)
 
 
-def _figure(width: float, height: float) -> Figure:
+def new_figure(width: float, height: float) -> Figure:
+    """A constrained-layout figure on an Agg canvas (no pyplot state), ``width`` x ``height``
+    inches at :data:`DPI`."""
     fig = Figure(figsize=(width, height), layout="constrained", dpi=DPI)
     FigureCanvasAgg(fig)
     return fig
@@ -127,7 +130,7 @@ def _finish_panel(ax: Axes, curves: Sequence[Curve], index: int | None = None,
 
 def _finish(fig: Figure, axes: np.ndarray, t0: float, title: str) -> Figure:
     """Time label under the bottom row, the title, one legend below the panels."""
-    bottom = axes[-1] if axes.ndim == 2 else axes[-1:]
+    bottom = np.atleast_2d(axes)[-1]  # the panels of the bottom row (or of the one row)
     for ax in bottom:
         ax.set_xlabel(_time_label(t0))
     from berthcli.report.escape import mpl_text
@@ -168,21 +171,39 @@ def _metres(value: float) -> str:
 
 
 def positions(reference: Trace, curves: Sequence[Curve], body: str, title: str) -> Figure:
-    """Absolute position of one body, x/y/z panels (paper Figs. 4-6, 9-11)."""
-    fig = _figure(7.5, 7.8)
-    axes = fig.subplots(3, 1, sharex=True)
+    """Absolute position of one body, x/y/z columns (paper Figs. 4-6, 9-11), each with the
+    residual model − reference below it: curves that lie on each other above are told apart
+    there."""
+    fig = new_figure(WIDTH, 6.6)
+    axes = fig.subplots(2, 3, sharex=True, height_ratios=(2, 1))
     t0 = float(reference.t[0])
     b = BODIES.index(body)
-    for a, ax in enumerate(axes):
-        _position_panel(ax, reference, curves, 3 * b + a, t0, short=False)
+    for a in range(3):
+        _position_panel(axes[0, a], reference, curves, 3 * b + a, t0, short=False)
+        _residual_panel(axes[1, a], reference, curves, 3 * b + a, t0)
     return _finish(fig, axes, t0, title)
+
+
+def _residual_panel(ax: Axes, reference: Trace, curves: Sequence[Curve], channel: int,
+                    t0: float) -> None:
+    """Model − reference of one position channel, each model in its own style."""
+    errors = [c.trace.positions()[:, channel] - reference.positions()[:, channel]
+              for c in curves]
+    factor, unit = length_unit(np.concatenate(errors) if errors else np.zeros(1))
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    for i, (curve, err) in enumerate(zip(curves, errors, strict=True)):
+        ax.plot(_time_ms(curve.trace, t0), err * factor, **model_style(i))
+    axis = AXES[channel % 3]
+    ax.set_ylabel(f"Δ{axis} [{unit}]")
+    ax.set_title(f"{axis}: LPM − multibody", loc="left", fontsize="small")
+    _finish_panel(ax, curves)
 
 
 def velocities(reference: Trace, curves: Sequence[Curve], body: str, title: str) -> Figure:
     """Velocity of one body, x/y/z panels, in mm/s (the paper plots positions only; velocity
     R² is where an LPM often falls short)."""
-    fig = _figure(7.5, 7.8)
-    axes = fig.subplots(3, 1, sharex=True)
+    fig = new_figure(WIDTH, 4.6)
+    axes = fig.subplots(1, 3, sharex=True)
     t0 = float(reference.t[0])
     b = BODIES.index(body)
     for a, ax in enumerate(axes):
@@ -204,7 +225,7 @@ def deformation(reference: Trace, curves: Sequence[Curve], title: str) -> Figure
     in µm (nm or mm where that reads better)."""
     from berthcli.fit.metrics import deformation as coordinates
 
-    fig = _figure(12.0, 6.4)
+    fig = new_figure(WIDTH, 6.4)
     axes = fig.subplots(2, 3, sharex=True)
     t0 = float(reference.t[0])
     ref = coordinates(reference.state_matrix())
@@ -227,7 +248,7 @@ def deformation(reference: Trace, curves: Sequence[Curve], title: str) -> Figure
 def positions_grid(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
     """All three bodies, 3 x 3 panels (rows: chaser, target, end-effector; columns: x y z); used
     for the hold-out trace."""
-    fig = _figure(12.0, 8.4)
+    fig = new_figure(WIDTH, 8.4)
     axes = fig.subplots(3, 3, sharex=True)
     t0 = float(reference.t[0])
     for b in range(3):
@@ -241,8 +262,8 @@ def normal_forces(reference: Trace, curves: Sequence[Curve], title: str) -> Figu
     clamp force X_n = F_sx - F_dx."""
     from berthcli.io.columns import CLAMPS
 
-    fig = _figure(7.5, 7.8)
-    axes = fig.subplots(3, 1, sharex=True)
+    fig = new_figure(WIDTH, 4.6)
+    axes = fig.subplots(1, 3, sharex=True)
     t0 = float(reference.t[0])
 
     def series(trace: Trace, j: int) -> np.ndarray:
@@ -269,7 +290,7 @@ def normal_forces(reference: Trace, curves: Sequence[Curve], title: str) -> Figu
 def residuals(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
     """LPM - reference position per body and axis, 3 x 3 panels: where and when each model
     departs from the multibody run."""
-    fig = _figure(12.0, 8.4)
+    fig = new_figure(WIDTH, 8.4)
     axes = fig.subplots(3, 3, sharex=True)
     t0 = float(reference.t[0])
     ref = reference.positions()
@@ -301,4 +322,5 @@ def save(fig: Figure, path: Path) -> None:
     fig.savefig(buf, format="png", dpi=DPI)
     buf.seek(0)
     with Image.open(buf) as image:
-        image.convert("RGB").quantize(colors=256).save(path, format="PNG", optimize=True)
+        # zlib's default level: optimize=True took 0.1 s a figure for 4 % of its size
+        image.convert("RGB").quantize(colors=256).save(path, format="PNG")

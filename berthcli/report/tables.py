@@ -80,11 +80,13 @@ def times(value: Cell) -> str:
 
 @dataclass(frozen=True)
 class Column:
-    """A column: header text, cell formatter, alignment ("l" text, "r" numbers)."""
+    """A column: header text, cell formatter, alignment ("l" text, "r" numbers), and a short
+    header for the HTML page (the full one in its tooltip) where the full one would wrap."""
 
     header: str
     fmt: Callable[[Cell], str] = plain
     align: str = "l"
+    short: str | None = None
 
 
 @dataclass(frozen=True)
@@ -163,7 +165,8 @@ class Table:
         """A ``<table>`` with a caption; numeric columns right-aligned by class."""
         cls = ["num" if c.align == "r" else "txt" for c in self.columns]
         out = [f"<table>\n<caption>{html_text(self.caption)}</caption>", "<thead><tr>"]
-        out += [f'<th class="{k}">{html_text(c.header)}</th>'
+        out += [f'<th class="{k}" title="{html_text(c.header)}">{html_text(c.short)}</th>'
+                if c.short else f'<th class="{k}">{html_text(c.header)}</th>'
                 for k, c in zip(cls, self.columns, strict=True)]
         out.append("</tr></thead>\n<tbody>")
         for row in self.cells():

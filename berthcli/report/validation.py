@@ -108,6 +108,38 @@ def headline_table(v: Validation) -> Table:
          "error / range of the reference, over the channels whose range is at least 1 µm."])
 
 
+def glance_table(v: Validation) -> Table | None:
+    """The report's first screen: the recommended model, the free-running stand-in (the last
+    model calibrated free-running: what a rig runs), against the paper's eq. (7), each with its
+    own clamp forces on every trace, 25 ms and the long horizon (:func:`headline_table` has
+    every model and source)."""
+    paper = next((r for r in v.results if r.model.key == "paper"), None)
+    stand_in = next((r for r in reversed(v.results) if r.model.penetration == "model"), None)
+    chosen = [(r, tag) for r, tag in ((stand_in, "recommended: "), (paper, "")) if r is not None]
+    if not chosen:
+        return None
+    horizon = max((max(e.horizons) for r, _ in chosen for e in r.own() if e.horizons),
+                  default=None)
+    rows = []
+    for res, tag in chosen:
+        for e in res.own():
+            longest = e.horizons.get(horizon) if horizon is not None else None
+            rows.append([tag + res.model.label, SOURCE_LABEL[e.penetration], trace_label(v, e),
+                         e.short.mean_displacement if e.short else None,
+                         longest.mean_displacement if longest else None,
+                         longest.worst_deformation[0] if longest else None])
+    h = f" {horizon:g} s" if horizon else " (long)"
+    return Table(
+        "glance", "At a glance: the recommended model against the paper's eq. (7), mean R² of "
+        "the absolute positions",
+        [Column("model"), Column("clamp forces"), Column("trace"),
+         Column("mean R² 25 ms", R2, "r"), Column(f"mean R²{h}", R2, "r"),
+         Column(f"worst deformation NRMSE{h}", fixed(3), "r")], rows,
+        ["Recommended: the free-running stand-in, the model a rig runs (nothing read from the "
+         "reference after its first sample); every model and clamp force source is in the "
+         "headline table below. A blind hold-out is a case no choice has seen."])
+
+
 def r2_table(v: Validation, quantity: str) -> Table:
     """R² per body and axis of ``quantity`` ("positions": the paper's r, or "velocities") at
     the reference's window, one row per model and trace (each model with its own source)."""
@@ -227,15 +259,15 @@ def solver_table(v: Validation) -> Table:
     several = len(v.results) > 1
     columns = ([Column("model")] if several else []) + [
         Column("solver"), Column("method"),
-        Column("wall mean [ms]", significant(4), "r"),
-        Column("wall min [ms]", significant(4), "r"),
-        Column("wall max [ms]", significant(4), "r"),
-        Column("simulated [s]", significant(4), "r"),
-        Column("real-time ratio (wall/sim)", significant(3), "r"),
-        Column("× faster than real time", times, "r"),
-        Column("mean R² displacements", R2, "r"),
-        Column("paper (MATLAB, i7): wall [ms]", significant(4), "r"),
-        Column("paper (MATLAB, i7): mean r", R2, "r"),
+        Column("wall mean [ms]", significant(4), "r", "mean [ms]"),
+        Column("wall min [ms]", significant(4), "r", "min [ms]"),
+        Column("wall max [ms]", significant(4), "r", "max [ms]"),
+        Column("simulated [s]", significant(4), "r", "sim [s]"),
+        Column("real-time ratio (wall/sim)", significant(3), "r", "wall/sim"),
+        Column("× faster than real time", times, "r", "× real time"),
+        Column("mean R² displacements", R2, "r", "mean R²"),
+        Column("paper (MATLAB, i7): wall [ms]", significant(4), "r", "paper [ms]"),
+        Column("paper (MATLAB, i7): mean r", R2, "r", "paper r"),
     ]  # fmt: skip
     rows = []
     for res in v.results:
@@ -257,6 +289,8 @@ def solver_table(v: Validation) -> Table:
         f"Columns \"paper (MATLAB, i7)\": {PAPER_TABLE7_LABEL}, the 1 mm/s case, "
         f"{PAPER_TABLE7_SIM_S:g} s simulated, mean of 5 runs; MATLAB's solvers, not these (the "
         "paper has no kernel).",
+        "The page's headers are short (mean, min, max, sim, wall/sim, × real time, mean R², "
+        "paper): the CSV and LaTeX files carry these names in full.",
         "Methods: MATLAB names mapped to their nearest scipy or project equivalents "
         "(docs/models.md); "
         "ode23s runs scipy's Radau (scipy has no Rosenbrock method).",
@@ -267,7 +301,9 @@ def solver_table(v: Validation) -> Table:
 
 def tables(v: Validation) -> list[Table]:
     """Every table of the report, in report order."""
-    out = [headline_table(v)] + [parameters_table(v, r) for r in v.results]
+    glance = glance_table(v)
+    out = ([glance] if glance else []) + [headline_table(v)]
+    out += [parameters_table(v, r) for r in v.results]
     out += [r2_table(v, "positions"), r2_table(v, "velocities"), force_table(v)]
     if any(e.horizons for _, e in eval_rows(v)):
         out += [horizons_table(v), deformation_table(v)]
@@ -351,6 +387,8 @@ def document(v: Validation, figures: Sequence[FigureFile]) -> list[Block]:
     blocks: list[Block] = [Heading(1, f"Validation of the LPM: {title}")]
     if description:
         blocks.append(Para(description + "."))
+    if "glance" in all_tables:
+        blocks.append(TableBlock(all_tables["glance"]))
     blocks.append(Items(tuple(f"[{title}](#{slug(title)})" for title, _ in sections)))
     for title, content in sections:
         blocks += [Heading(2, title)] + content

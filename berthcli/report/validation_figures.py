@@ -153,7 +153,8 @@ def write_figures(v: Validation, folder: Path) -> list[FigureFile]:
         plot_convergence(v.history, folder / "convergence.png",
                          f"PSO convergence of {Path(v.params.path).name}" if v.params and
                          v.params.path else "PSO convergence",
-                         float(polished) if isinstance(polished, int | float) else None)
+                         float(polished) if isinstance(polished, int | float) else None,
+                         width=figures.WIDTH * figures.DPI / 120)  # saved at 120 dpi
         made.append(FigureFile(
             "convergence.png", "PSO convergence of the calibration",
             f"Best and mean personal-best cost per iteration, from {code_path(v.history_path)}, "

@@ -40,7 +40,7 @@ ALLOWED = {
     "html": {"lang"}, "head": set(), "meta": {"charset", "name", "content"}, "title": set(),
     "style": set(), "body": set(), "h1": {"id"}, "h2": {"id"}, "h3": {"id"}, "p": {"class"},
     "ul": {"class"}, "li": set(), "div": {"class"}, "table": set(), "caption": set(),
-    "thead": set(), "tbody": set(), "tr": set(), "th": {"class", "align", "style"},
+    "thead": set(), "tbody": set(), "tr": set(), "th": {"class", "align", "style", "title"},
     "td": {"class", "align", "style"}, "code": set(), "strong": set(), "em": set(), "a": {"href"},
     "figure": set(), "img": {"src", "alt"}, "figcaption": set(),
 }  # fmt: skip

@@ -346,7 +346,7 @@ def test_fixed_parameters_keep_their_values_and_bounds_hold(run_cli, tmp_path):
     record = pf.other["calibration"]
     assert record["fixed"] == {"k_RX": 123456.0, "c_RY": SCENARIO.arm.c[1]}
     assert record["bounds"] == {"k_RZ": [1e4, 2e5]}
-    assert "| k_RX | 1.2346e+05 | N/m | — | fixed (--fix) |" in r.out
+    assert "| k_RX | 1.2346e+05 | — | — | N/m | — | fixed (--fix) |" in r.out
     assert "; contact law fitted to the traces; mean R² of positions 0." in r.out
     # and says what it wrote, as import, simulate and fit-contact do
     line = next(x for x in r.err.splitlines() if x.startswith("wrote "))

@@ -273,7 +273,8 @@ def test_a_bad_calibration_record_is_refused(run_cli, tmp_path, new, why):
     (("validate", "--params", ""), "--params: an empty file name"),
     (("import", "x" * 300, "--out", "o.csv"), "SOURCE: a file name longer than 255 bytes"),
     (("reference", "generate", "--out", "ref", "--dt", "5e-324"),
-     "--dt: must be >= 1e-07 and <= 1e-4 s (the jaw contact mode), got 4.94066e-324"),
+     "--dt (the integration step, --step / --substeps): must be >= 1e-07 and <= 1e-4 s (the "
+     "jaw contact mode), got 4.94066e-324"),
     (("calibrate", "--particles", "2", "--iterations", "1", "--no-polish", "--restarts", "101"),
      "--restarts: must be <= 100, got 101"),
     (("validate", "--solvers", "kernel", "--repeats", "1001"),

@@ -130,9 +130,12 @@ KILLS = int(os.environ.get("BERTH_KILLS", "4"))  # more with BERTH_KILLS=N
 
 
 def test_kill_9_during_validate_report_leaves_the_old_or_a_new_complete_report(tmp_path):
+    """One model (--params: the paper's), so that the nine runs (killed, then re-run) are as
+    short as a whole report folder allows; what is tested is the swap, not the models."""
     report = tmp_path / "rep"
-    command = berth("validate", "--scenario", ROOT / "configs/paper_1mms.toml", "--solvers",
-                    "kernel", "--repeats", "1", "--report-dir", report)
+    command = berth("validate", "--scenario", ROOT / "configs/paper_1mms.toml", "--params",
+                    ROOT / "configs/calibrated_1mms.toml", "--solvers", "kernel", "--repeats",
+                    "1", "--report-dir", report)
     _, moments = kill_moments(command, tmp_path, KILLS, seed=14)
     complete = set(snapshot(report))
     for delay in moments:
@@ -210,7 +213,8 @@ def test_user_text_cannot_run_script_in_report_html(run_cli, tmp_path):
     parser.feed(page)
     assert "script" not in {tag for tag, _ in parser.found}
     names = {name for _, attrs in parser.found for name, _ in attrs}
-    allowed = {"lang", "charset", "name", "content", "class", "href", "src", "alt", "id"}
+    allowed = {"lang", "charset", "name", "content", "class", "href", "src", "alt", "id",
+               "title"}  # title: a short header's full name (berth's text, not the user's)
     assert names <= allowed, names
     for _, attrs in parser.found:
         for name, value in attrs:

@@ -189,6 +189,7 @@ def test_a_symlink_to_a_report_folder_is_written_where_it_points(run_cli, work):
 # --------------------------------------------------------------------------------------------
 def huge_departure(folder: Path) -> Path:
     text = MISSION.read_text().replace('scenario = "', f'scenario = "{ROOT}/configs/', 1)
+    text = text.replace('params = "', f'params = "{ROOT}/configs/', 1)
     lines = [("dv = [1e300, 0, 0]" if line.startswith("dv =") else line)
              for line in text.splitlines()]
     path = folder / "huge.toml"

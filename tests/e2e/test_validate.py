@@ -49,8 +49,8 @@ REPORT_FILES = {
       for body in ("chaser", "target", "ee")),
     "normal_forces.png", "deformation.png", "deformation_free.png",
     "residuals.png", "holdout_positions.png", "convergence.png",
-    *(f"{name}.{ext}" for name in ("headline", "r2_positions", "r2_velocities", "r2_forces",
-                                   "horizons", "deformation", "solvers")
+    *(f"{name}.{ext}" for name in ("glance", "headline", "r2_positions", "r2_velocities",
+                                   "r2_forces", "horizons", "deformation", "solvers")
       for ext in ("csv", "tex")),
     *(f"parameters_{key}.{ext}" for key in MODEL_KEYS for ext in ("csv", "tex")),
     ".berth-manifest.json",
@@ -217,6 +217,28 @@ def test_report_folder_has_every_file(full_report):
     for tex in folder.glob("*.tex"):
         text = tex.read_text()
         assert "\\toprule" in text and "\\midrule" in text and "\\bottomrule" in text
+
+
+def test_the_report_leads_with_a_short_table_and_its_figures_fill_the_page(full_report):
+    """Issue 29: the first table is the recommended free-running stand-in against the paper's
+    eq. (7) on every trace (2 rows per trace, not the headline's 8); every figure is >= 1200 px
+    wide, as the page, and each position figure has a residual row under its panels."""
+    from PIL import Image
+
+    folder, _ = full_report
+    md = (folder / "report.md").read_text()
+    first = md.index("**At a glance")
+    assert first < md.index("[Headline](#headline)") < md.index("**Headline")
+    rows = [line for line in md[first:].split("\n\n")[1].splitlines()[2:]]
+    traces = len(rows) // 2  # this report's: the reference and its hold-out
+    assert traces == 2 and len(rows) == 2 * traces, rows
+    assert all(r.startswith("| recommended: extended, 6×6 arm + grasp") for r in rows[:traces])
+    assert all(r.startswith("| paper (eq. 7) | trace-driven |") for r in rows[traces:])
+    for png in folder.glob("*.png"):
+        with Image.open(png) as image:
+            assert image.width >= 1200, (png.name, image.width)
+    html = (folder / "report.html").read_text()
+    assert '<th class="num" title="paper (MATLAB, i7): wall [ms]">paper [ms]</th>' in html
 
 
 def test_extended_parameters_name_the_arm_site_the_scenario_uses(full_report):
