@@ -51,10 +51,9 @@ def mission_monte_carlo(
     ``out`` (default ``results/mission_<name>_mc/``); returns the result and the folder.
     ``params`` as :func:`mission`; ``seed`` default :data:`~berthcli.io.config.DEFAULT_SEED`."""
     from berthcli.io.atomic import check_owned
+    from berthcli.io.config import DEFAULT_SEED
     from berthcli.io.targets import safe_name
     from berthcli.mission.montecarlo import run_monte_carlo, write_outputs
-
-    from berthcli.io.config import DEFAULT_SEED
 
     cfg = _mission_config(scenario, params)
     seed = DEFAULT_SEED if seed is None else seed

@@ -89,8 +89,9 @@ def orbit_propagate_cmd(
         raise BerthError("--t: the old spelling of --times; give one of them")
     option = "--times" if times is not None else "--t"
     ts = _parse_numbers(option, times if times is not None else times_old)
+    a_m = (a_km if a_km is not None else a_old) * 1e3
     states, warnings = api.propagate_orbit(
-        _parse_numbers("--state", state, 6), ts, a=(a_km if a_km is not None else a_old) * 1e3, e=e, theta0=theta0, model=model,
+        _parse_numbers("--state", state, 6), ts, a=a_m, e=e, theta0=theta0, model=model,
         body=body, mu=mu, frame=frame)
     warn(warnings)
     if json_out:
