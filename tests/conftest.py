@@ -17,14 +17,22 @@ from berthcli.fit.pso import LOGGING_CONFIG
 os.environ.setdefault("LOG_CFG", str(LOGGING_CONFIG))
 
 
+OPT_IN = {  # markers whose tests run only when selected (-m NAME); .ci/run selects them
+    "fuzz_long": "long fuzz: select it with -m fuzz_long",
+    "remake": "a long-window calibration remade (minutes): select it with -m remake",
+}
+
+
 def pytest_collection_modifyitems(config, items):
-    """The long fuzz (marker ``fuzz_long``) runs only when selected, e.g. ``-m fuzz_long``."""
-    if "fuzz_long" in (config.getoption("markexpr") or ""):
-        return
-    skip = pytest.mark.skip(reason="long fuzz: select it with -m fuzz_long")
-    for item in items:
-        if "fuzz_long" in item.keywords:
-            item.add_marker(skip)
+    """The tests of an :data:`OPT_IN` marker run only when it is selected, e.g. ``-m remake``."""
+    chosen = config.getoption("markexpr") or ""
+    for marker, why in OPT_IN.items():
+        if marker in chosen:
+            continue
+        skip = pytest.mark.skip(reason=why)
+        for item in items:
+            if marker in item.keywords:
+                item.add_marker(skip)
 
 
 @dataclass

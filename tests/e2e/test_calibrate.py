@@ -267,7 +267,15 @@ def mean_r2(file: Path, record: dict) -> list[float]:
     return out
 
 
-@pytest.mark.parametrize(("name", "args"), sorted(remake_commands().items()))
+def remakes() -> list:
+    """The commands of configs/README.md, those with --stages (a long-window free-running
+    calibration: 1-2.5 min each) marked ``remake``, run by .ci/run and by ``-m remake``."""
+    return [pytest.param(name, args, marks=[pytest.mark.remake] if "--stages" in args else [],
+                         id=name)
+            for name, args in sorted(remake_commands().items())]
+
+
+@pytest.mark.parametrize(("name", "args"), remakes())
 def test_the_shipped_calibrations_are_remade_by_their_commands(run_cli, tmp_path, monkeypatch,
                                                               name, args):
     """Each command of configs/README.md remakes its shipped file: byte for byte with the
