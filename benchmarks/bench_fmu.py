@@ -9,7 +9,11 @@ The extended model free-running from the first sample of reference_data/mb_1mms_
   each call (ctypes' call overhead included);
 - numba: berth realtime's figure (perf_counter_ns around the compiled one-step function).
 
-    python benchmarks/bench_fmu.py [--steps N] [--json]
+    python benchmarks/bench_fmu.py [--steps N] [--rt] [--load N] [--json]
+
+``--rt``: the C host and berth realtime run their loops as a rig's task (SCHED_FIFO 80, one
+CPU, locked memory: berthcli/scheduling.py; refusals on stderr); ``--load N``: N busy
+processes compete for the CPUs during every measurement (berth's own, stopped after).
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from free_cases import free_params  # noqa: E402
 
 from berthcli import api  # noqa: E402
 from berthcli.fmu.export import compiler  # noqa: E402
+from berthcli.scheduling import cpu_load  # noqa: E402
 
 TRACE = ROOT / "reference_data/mb_1mms_long.csv"
 
@@ -46,8 +51,25 @@ def stats(ns: np.ndarray, step: float = 1e-3) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=100_000)
+    ap.add_argument("--rt", action="store_true")
+    ap.add_argument("--load", type=int, default=0)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    with cpu_load(args.load):
+        rows = measure(args)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return
+    how = (", --rt" if args.rt else "") + (f", {args.load} busy processes" if args.load else "")
+    print(f"| path{how} | steps | p50 (us) | p99 (us) | max (us) | overruns of 1 ms |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for name, r in rows.items():
+        print(f"| {name} | {r['steps']} | {r['p50_us']:.2f} | {r['p99_us']:.2f} | "
+              f"{r['max_us']:.1f} | {r['overruns']} |")
+
+
+def measure(args: argparse.Namespace) -> dict:
+    """The three paths' step times (the load, when asked, already running)."""
     params = free_params()["extended"]
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -60,8 +82,11 @@ def main() -> None:
         subprocess.run([compiler(), "-O2", "-ffp-contract=off", f"-I{tmp / 'x/sources'}",
                         str(ROOT / "benchmarks/fmu_host.c"), str(tmp / "x/sources/berth_model.c"),
                         "-o", str(host), "-lm"], check=True)
-        out = subprocess.run([str(host), str(args.steps)], capture_output=True, text=True,
-                             check=True)
+        out = subprocess.run([str(host), str(args.steps), *(["rt"] if args.rt else [])],
+                             capture_output=True, text=True, check=True)
+        for line in out.stderr.splitlines():
+            if line.startswith("refused:"):
+                print(f"C host {line}", file=sys.stderr)
         rows["FMU C model, C host"] = stats(np.array(out.stdout.split(), dtype=np.int64))
         from fmpy import instantiate_fmu, read_model_description
 
@@ -80,18 +105,14 @@ def main() -> None:
         inst.terminate()
         inst.freeInstance()
         rows["FMU through fmpy (doStep)"] = stats(ns)
-    rt = api.realtime(trace=TRACE, params=params, model="extended", steps=args.steps)
+    rt = api.realtime(trace=TRACE, params=params, model="extended", steps=args.steps,
+                      rt=args.rt)
+    for line in rt.warnings:
+        print(line, file=sys.stderr)
     s = rt.summary()
     rows["berth realtime (numba)"] = {k: s[k] for k in ("p50_us", "p99_us", "max_us",
                                                         "overruns", "steps")}
-    if args.json:
-        print(json.dumps(rows, indent=2))
-        return
-    print("| path | steps | p50 (us) | p99 (us) | max (us) | overruns of 1 ms |")
-    print("| --- | --- | --- | --- | --- | --- |")
-    for name, r in rows.items():
-        print(f"| {name} | {r['steps']} | {r['p50_us']:.2f} | {r['p99_us']:.2f} | "
-              f"{r['max_us']:.1f} | {r['overruns']} |")
+    return rows
 
 
 if __name__ == "__main__":

@@ -1,10 +1,10 @@
 """The free-running cases the fixed-step and FMU benchmarks run (benchmarks/README.md).
 
-Both LPMs, each with its free-running calibration (a parameter file whose ``[calibration]``
-records ``penetration = "model"``); while a model has none shipped, its trace-calibrated file
-stands in with the record dropped (a file without a record may run with any source), so the
-benchmarks run before and after the free-running calibrations land. Every bundled 0.5 s trace
-gives the initial state.
+Both LPMs, each with its free-running calibration on the bundled model's traces (a parameter
+file whose ``[calibration]`` records ``penetration = "model"`` and ``mb_*`` traces); while a
+model has none shipped, its trace-calibrated file stands in with the record dropped (a file
+without a record may run with any source), so the benchmarks run before and after the
+free-running calibrations land. Every bundled 0.5 s trace gives the initial state.
 """
 
 from __future__ import annotations
@@ -24,7 +24,9 @@ def free_params(folder: Path | None = None) -> dict[str, Path]:
     found: dict[str, Path] = {}
     for path in sorted((ROOT / "configs").glob("calibrated*.toml")):
         record = tomllib.loads(path.read_text()).get("calibration", {})
-        if record.get("penetration") == "model" and record.get("model") in STAND_INS:
+        bundled = all(Path(t).name.startswith("mb_") for t in record.get("traces", ["?"]))
+        if (record.get("penetration") == "model" and record.get("model") in STAND_INS
+                and bundled):  # not calibrated_foreign.toml: another multibody model's
             found.setdefault(record["model"], path)
     folder = Path(folder or tempfile.mkdtemp(prefix="berth-free-"))
     for model, name in STAND_INS.items():

@@ -7,7 +7,8 @@ dispatch (argument checks, unboxing the arrays), the ``substeps`` RK4 substeps a
 stick-slip logic; the state stays in place in preallocated arrays, nothing is copied or written
 per step, and Python's garbage collector is paused for the loop (a rig's task does not collect
 garbage either). The deadline is the communication step itself: a step whose wall time exceeds
-it is an overrun.
+it is an overrun. With ``--rt`` the loop runs as a rig's task (:mod:`berthcli.scheduling`) and
+rests between bursts of steps (:data:`BURST_NS`).
 
 Accuracy: the maximum error, over the first :data:`ACCURACY_WINDOW` (0.5 s, the validated
 horizon; the whole run if shorter) at the communication points, of the bodies' positions and of
@@ -104,8 +105,16 @@ class StepTimes:
         return int(np.count_nonzero(self.ns > self.step_s * 1e9))
 
 
-def time_steps(problem: Problem, step: float, substeps: int, steps: int) -> StepTimes:
-    """Advance ``problem``'s initial state ``steps`` communication steps, timing each call."""
+BURST_NS = 400_000_000  # under SCHED_FIFO: steps back to back for at most this long, then
+REST_S = 0.05  # this long off the CPU (untimed): Linux throttles a real-time task that runs
+# 0.95 s of every second (kernel.sched_rt_runtime_us), a 50 ms stall a rig paced at its step
+# never meets; 0.4 s on, 0.05 s off stays below that budget
+
+
+def time_steps(problem: Problem, step: float, substeps: int, steps: int,
+               rest: bool = False) -> StepTimes:
+    """Advance ``problem``'s initial state ``steps`` communication steps, timing each call;
+    ``rest``: off the CPU for :data:`REST_S` after each :data:`BURST_NS` of steps (untimed)."""
     from berthcli.integrate import fixed
 
     scheme = fixed.scheme(problem.model)
@@ -125,11 +134,16 @@ def time_steps(problem: Problem, step: float, substeps: int, steps: int) -> Step
     clock = time.perf_counter_ns
     collecting = gc.isenabled()
     gc.disable()
+    burst = clock()
     try:
         for i in range(steps):
             t0 = clock()
             mode = advance(y, k1, p, aux, mode, step, substeps, work)
-            ns[i] = clock() - t0
+            t1 = clock()
+            ns[i] = t1 - t0
+            if rest and t1 - burst > BURST_NS:
+                time.sleep(REST_S)
+                burst = clock()
     finally:
         if collecting:
             gc.enable()

@@ -3,6 +3,7 @@ free-running model in fixed steps for a rig."""
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -166,10 +167,14 @@ class RealtimeResult:
     note: str | None
     sources: dict[str, str] = field(default_factory=dict)  # parameter group -> where from
     warnings: list[str] = field(default_factory=list)  # the trace's physics checks
+    granted: Any = None  # berthcli.scheduling.Granted with --rt, else None
+    load: int = 0  # busy processes competing during the timed loop
 
     def summary(self) -> dict[str, Any]:
         t = self.times
         return {"model": self.model, "step_s": t.step_s, "substeps": t.substeps,
+                "rt": self.granted.as_dict() if self.granted is not None else None,
+                "load_processes": self.load,
                 "steps": int(t.ns.size), "simulated_s": t.step_s * t.ns.size,
                 "p50_us": t.percentile_us(50), "p99_us": t.percentile_us(99),
                 "max_us": t.max_us, "deadline_us": t.step_s * 1e6, "overruns": t.overruns,
@@ -184,6 +189,7 @@ class RealtimeResult:
 
         return (f"{s['model']} model, free-running, {s['steps']} steps of {s['step_s']:g} s "
                 f"({s['substeps']} RK4 substeps each)\n{sources_line(self.sources)}\n"
+                f"{self._os_line()}\n"
                 f"wall per step: p50 {s['p50_us']:.2f} us, p99 {s['p99_us']:.2f} us, max "
                 f"{s['max_us']:.1f} us; deadline {s['deadline_us']:g} us, overruns "
                 f"{s['overruns']}\n"
@@ -191,31 +197,64 @@ class RealtimeResult:
                 f"{s['max_error_m']:.3g} m (positions {s['max_position_error_m']:.3g}, "
                 f"deformation {s['max_deformation_error_m']:.3g})\n")
 
+    def _os_line(self) -> str:
+        g = self.granted
+        how = ("an ordinary process (no --rt)" if g is None else
+               f"{g.scheduler}, " + (f"pinned to CPU {g.cpu}" if g.cpu is not None else
+                                     "not pinned") + ", memory "
+               + ("locked" if g.memory_locked else "not locked"))
+        return f"loop: {how}; competing load: {self.load} busy process(es)"
+
 
 @bounded("kernels", "running the real-time loop")
 def realtime(
     *, trace: TraceIn | None = None, scenario: ScenarioIn | None = None,
     params: ParamsIn | None = None, model: str | None = None, step: float | None = None,
-    substeps: int | None = None, steps: int | None = None,
+    substeps: int | None = None, steps: int | None = None, rt: bool = False,
+    priority: int | None = None, cpu: int | None = None, load: int = 0,
 ) -> RealtimeResult:
     """Advance the free-running model ``steps`` communication steps (default 1e5) of ``step``
     (default 1 ms) with ``substeps`` RK4 substeps (default 10), as a rig would; the wall time of
-    each step and the max error against the adaptive kernel (:mod:`berthcli.realtime`)."""
-    from berthcli import realtime as rt
+    each step and the max error against the adaptive kernel (:mod:`berthcli.realtime`).
+
+    ``rt``: the loop under SCHED_FIFO ``priority`` (default 80), pinned to ``cpu``, memory
+    locked, as far as the OS grants (:mod:`berthcli.scheduling`; what it refused is a warning);
+    ``load``: that many busy processes compete for the CPUs while the steps are timed."""
+    from contextlib import nullcontext
+
+    from berthcli import realtime as rt_loop
+    from berthcli import scheduling
     from berthcli.integrate import fixed
+
+    if not rt and (priority is not None or cpu is not None):
+        raise BerthError(f"{'--priority' if priority is not None else '--cpu'}: only with --rt")
+    priority = scheduling.RT_PRIORITY if priority is None else priority
+    if not 1 <= priority <= 99:
+        raise BerthError(f"--priority: SCHED_FIFO priorities are 1 to 99, got {priority}")
+    if cpu is not None and hasattr(os, "sched_getaffinity") and cpu not in os.sched_getaffinity(0):
+        raise BerthError(f"--cpu: {cpu} is not a CPU this process may run on "
+                         f"({', '.join(map(str, sorted(os.sched_getaffinity(0))))})")
+    if not 0 <= load <= scheduling.MAX_LOAD:
+        raise BerthError(f"--load: must be 0 to {scheduling.MAX_LOAD} processes, got {load}")
 
     step = fixed.DEFAULT_STEP if step is None else step
     substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
-    steps = rt.DEFAULT_STEPS if steps is None else steps
-    if not 1 <= steps <= rt.MAX_STEPS:
-        raise BerthError(f"--steps: must be 1 to {rt.MAX_STEPS}, got {steps}")
-    fixed.check_settings(step, substeps, rt.ACCURACY_WINDOW, "the accuracy window")
+    steps = rt_loop.DEFAULT_STEPS if steps is None else steps
+    if not 1 <= steps <= rt_loop.MAX_STEPS:
+        raise BerthError(f"--steps: must be 1 to {rt_loop.MAX_STEPS}, got {steps}")
+    fixed.check_settings(step, substeps, rt_loop.ACCURACY_WINDOW, "the accuracy window")
     fixed.check_settings(step, substeps, steps * step, f"the {steps} timed steps")
     free = free_running(trace=trace, scenario=scenario, params=params, model=model)
     problem = free.setup.problem
-    acc = rt.accuracy(problem, step, substeps)
-    times = rt.time_steps(problem, step, substeps, steps)
-    return RealtimeResult(free.model, times, acc, free.note, free.sources, free.warnings)
+    acc = rt_loop.accuracy(problem, step, substeps)
+    # the load first: its processes must not inherit the loop's CPU and policy
+    with scheduling.cpu_load(load), (scheduling.realtime_process(priority, cpu) if rt else
+                                     nullcontext()) as granted:
+        fifo = granted is not None and granted.scheduler != "SCHED_OTHER"
+        times = rt_loop.time_steps(problem, step, substeps, steps, rest=fifo)
+    warnings = [*free.warnings, *([granted.line()] if granted and granted.line() else [])]
+    return RealtimeResult(free.model, times, acc, free.note, free.sources, warnings, granted,
+                          load)
 
 
 @bounded("kernels", "exporting the FMU")

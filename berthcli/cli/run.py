@@ -124,6 +124,28 @@ def realtime_cmd(
         typer.Option("--steps", parser=integer("--steps", 1, "berthcli.realtime:MAX_STEPS"),
                      help="Communication steps to time, 1 to 1e7 (default 1e5)."),
     ] = None,
+    rt: Annotated[
+        bool, typer.Option("--rt", help="Run the timed loop as a rig's task: SCHED_FIFO, pinned "
+                           "to one CPU, memory locked, as far as the OS grants (what it refuses "
+                           "is said on stderr).")
+    ] = False,
+    priority: Annotated[
+        int | None,
+        typer.Option("--priority", parser=integer("--priority", 1, 99),
+                     help="SCHED_FIFO priority with --rt, 1 to 99 (default 80)."),
+    ] = None,
+    cpu: Annotated[
+        int | None,
+        typer.Option("--cpu", parser=integer("--cpu", 0, 4095),
+                     help="The CPU to pin the loop to with --rt (default: the last one "
+                     "this process may use)."),
+    ] = None,
+    load: Annotated[
+        int,
+        typer.Option("--load", parser=integer("--load", 0, "berthcli.scheduling:MAX_LOAD"),
+                     help="Busy processes competing for the CPUs while the steps are timed, "
+                     "started and stopped by berth, 0 to 64."),
+    ] = 0,
     json_out: JsonOpt = False,
 ) -> None:
     """Step the free-running LPM one communication step at a time, as a HIL rig does: wall time
@@ -131,7 +153,8 @@ def realtime_cmd(
     from berthcli import api
 
     run = api.realtime(trace=trace, scenario=scenario, params=params, model=model, step=step,
-                       substeps=substeps, steps=steps)
+                       substeps=substeps, steps=steps, rt=rt, priority=priority, cpu=cpu,
+                       load=load)
     warn(run.warnings)
     say(run.note)
     if json_out:
