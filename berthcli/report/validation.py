@@ -76,6 +76,7 @@ from berthcli.validate import (
     PAPER_TABLE7,
     PAPER_TABLE7_LABEL,
     PAPER_TABLE7_SIM_S,
+    Evaluation,
     ModelResult,
     Validation,
     is_own_trace,
@@ -85,24 +86,31 @@ from berthcli.validate import (
 # --------------------------------------------------------------------------------------------
 # tables
 # --------------------------------------------------------------------------------------------
-def headline_table(v: Validation) -> Table:
-    """The headline: every model, source and trace, the paper's mean r at 25 ms and over the
-    long trace, and the worst deformation channel over the long trace."""
-    horizon = max((max(e.horizons) for _, e in eval_rows(v) if e.horizons), default=None)
+def scores_table(v: Validation, name: str, caption: str, pairs: list[tuple[str, Evaluation]],
+                 notes: list[str]) -> Table:
+    """One row per (label, evaluation): its clamp forces and trace, the paper's mean r at 25 ms
+    and over the long horizon, and the worst deformation channel there."""
+    horizon = max((max(e.horizons) for _, e in pairs if e.horizons), default=None)
     rows = []
-    for res, e in eval_rows(v):
+    for label, e in pairs:
         longest = e.horizons.get(horizon) if horizon is not None else None
         worst, channel = longest.worst_deformation if longest else (None, "")
         short = e.short.mean_displacement if e.short else None
-        rows.append([res.model.label, SOURCE_LABEL[e.penetration], trace_label(v, e), short,
+        rows.append([label, SOURCE_LABEL[e.penetration], trace_label(v, e), short,
                      longest.mean_displacement if longest else None, worst, channel])
     h = f" {horizon:g} s" if horizon else " (long)"
     return Table(
-        "headline", "Headline: mean R² of the absolute positions (the paper's r) and the worst "
-        "deformation channel",
+        name, caption,
         [Column("model"), Column("clamp forces"), Column("trace"),
          Column("mean R² 25 ms", R2, "r"), Column(f"mean R²{h}", R2, "r"),
-         Column(f"worst deformation NRMSE{h}", fixed(3), "r"), Column("channel")], rows,
+         Column(f"worst deformation NRMSE{h}", fixed(3), "r"), Column("channel")], rows, notes)
+
+
+def headline_table(v: Validation) -> Table:
+    """The headline: every model, source and trace (:func:`scores_table`)."""
+    return scores_table(
+        v, "headline", "Headline: mean R² of the absolute positions (the paper's r) and the "
+        "worst deformation channel", [(res.model.label, e) for res, e in eval_rows(v)],
         [trace_note(v), SOURCE_NOTE,
          "Deformation: arm deflection q3 − q1 and grasp motion q2 − q3 per axis; NRMSE = RMS "
          "error / range of the reference, over the channels whose range is at least 1 µm."])
@@ -111,30 +119,16 @@ def headline_table(v: Validation) -> Table:
 def glance_table(v: Validation) -> Table | None:
     """The report's first screen: the recommended model, the free-running stand-in (the last
     model calibrated free-running: what a rig runs), against the paper's eq. (7), each with its
-    own clamp forces on every trace, 25 ms and the long horizon (:func:`headline_table` has
-    every model and source)."""
+    own clamp forces on every trace (:func:`headline_table` has every model and source)."""
     paper = next((r for r in v.results if r.model.key == "paper"), None)
     stand_in = next((r for r in reversed(v.results) if r.model.penetration == "model"), None)
     chosen = [(r, tag) for r, tag in ((stand_in, "recommended: "), (paper, "")) if r is not None]
     if not chosen:
         return None
-    horizon = max((max(e.horizons) for r, _ in chosen for e in r.own() if e.horizons),
-                  default=None)
-    rows = []
-    for res, tag in chosen:
-        for e in res.own():
-            longest = e.horizons.get(horizon) if horizon is not None else None
-            rows.append([tag + res.model.label, SOURCE_LABEL[e.penetration], trace_label(v, e),
-                         e.short.mean_displacement if e.short else None,
-                         longest.mean_displacement if longest else None,
-                         longest.worst_deformation[0] if longest else None])
-    h = f" {horizon:g} s" if horizon else " (long)"
-    return Table(
-        "glance", "At a glance: the recommended model against the paper's eq. (7), mean R² of "
-        "the absolute positions",
-        [Column("model"), Column("clamp forces"), Column("trace"),
-         Column("mean R² 25 ms", R2, "r"), Column(f"mean R²{h}", R2, "r"),
-         Column(f"worst deformation NRMSE{h}", fixed(3), "r")], rows,
+    return scores_table(
+        v, "glance", "At a glance: the recommended model against the paper's eq. (7), mean R² "
+        "of the absolute positions", [(tag + r.model.label, e) for r, tag in chosen
+                                      for e in r.own()],
         ["Recommended: the free-running stand-in, the model a rig runs (nothing read from the "
          "reference after its first sample); every model and clamp force source is in the "
          "headline table below. A blind hold-out is a case no choice has seen."])
