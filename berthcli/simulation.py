@@ -22,7 +22,7 @@ from berthcli.io.columns import (
     POSITION_COLUMNS,
     VELOCITY_COLUMNS,
 )
-from berthcli.io.config import Scenario, display_path
+from berthcli.io.config import PENETRATIONS, Scenario, display_path
 from berthcli.io.traces import Trace, sha256_file
 from berthcli.models import compiled
 from berthcli.models import extended as ext
@@ -147,7 +147,6 @@ def setup(
     return Setup(problem, params, origin, mode, source, model, pads_at_t0)
 
 
-PENETRATIONS = ("trace", "hold", "model")
 PADS_FROM_TRACE = "the trace's first-sample pen_rate_sx, pen_rate_dx"
 PADS_AT_REST = "at rest relative to the bar (no trace)"
 

@@ -33,7 +33,6 @@ from berthcli.api.calibration import (
 from berthcli.api.campaign import campaign_generate, campaign_validate
 from berthcli.api.common import (
     MODELS,
-    PENETRATIONS,
     PathLike,
     Window,
     load_params,
@@ -53,6 +52,7 @@ from berthcli.api.run import (
 )
 from berthcli.api.traces import ContactFitResult, fit_contact, import_trace
 from berthcli.api.validation import ValidationRun, validate, validation_cases
+from berthcli.io.config import PENETRATIONS
 
 __all__ = [
     "CalibrationResult",

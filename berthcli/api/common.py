@@ -13,7 +13,6 @@ from berthcli.memory import memory_guard, require_address_space
 
 PathLike = str | Path
 Window = tuple[float, float]
-PENETRATIONS = ("trace", "hold", "model")
 MODELS = ("paper", "extended")
 
 if TYPE_CHECKING:

@@ -148,6 +148,7 @@ def free_running(
                 "needs a free-running calibration: make one with berth calibrate TRACE "
                 "--scenario S.toml --penetration model --out FILE, S with the jaws in "
                 "[geometry] (shipped: configs/calibrated_free_joint.toml)")
+        params = pf  # read once
     inp = _run_inputs(trace, scenario, params, model, "model")
     run = setup(inp.scenario, inp.reference, model=inp.model, penetration="model")
     return FreeRunning(run, inp.scenario, inp.model, as_path(params), as_path(trace), inp.note,

@@ -32,6 +32,7 @@ CHANNELS = ("all", "positions")
 MAX_PARTICLES = 10_000
 MAX_ITERATIONS = 1_000_000
 MAX_SEED = 2**32 - 1
+PENETRATIONS = ("trace", "hold", "model")  # clamp force sources (docs/models.md)
 DEFAULT_SEED = 2025  # every seeded command's default: the swarm, the Monte Carlo draws
 
 
@@ -309,7 +310,7 @@ def _read_contact(c: Table) -> Contact:
     law = read_contact_law(c)
     contact = Contact(
         **law,
-        penetration=c.str("penetration", "trace", choices=("trace", "hold", "model")),
+        penetration=c.str("penetration", "trace", choices=PENETRATIONS),
         hold_sx=c.float("hold_sx", 0.0, ge=0.0),
         hold_dx=c.float("hold_dx", 0.0, ge=0.0),
     )

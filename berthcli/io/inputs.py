@@ -16,6 +16,7 @@ from pathlib import Path
 from berthcli.errors import BerthError, is_file
 from berthcli.io.config import (
     DEFAULT_SCENARIO,
+    PENETRATIONS,
     ParamFile,
     Scenario,
     bundled,
@@ -67,9 +68,8 @@ def with_penetration(scenario: Scenario, penetration: str | None) -> Scenario:
 
     if penetration is None:
         return scenario
-    choices = ("trace", "hold", "model")
-    if penetration not in choices:
-        raise BerthError(f"--penetration: must be one of {', '.join(choices)}; got "
+    if penetration not in PENETRATIONS:
+        raise BerthError(f"--penetration: must be one of {', '.join(PENETRATIONS)}; got "
                          f"{penetration!r}")
     return replace(scenario, contact=replace(scenario.contact, penetration=penetration))
 
