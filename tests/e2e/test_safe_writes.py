@@ -24,6 +24,7 @@ from berthcli.io.traces import meta_path, read_trace
 ROOT = Path(__file__).resolve().parents[2]
 MB = ROOT / "reference_data/mb_1mms.csv"
 SCENARIO = ROOT / "configs/paper_1mms.toml"
+ONE_MODEL = ("--params", ROOT / "configs/calibrated_1mms.toml")  # a whole report, one model
 MISSION = ROOT / "configs/mission_leo.toml"
 
 
@@ -175,8 +176,8 @@ def test_a_symlink_to_a_report_folder_is_written_where_it_points(run_cli, work):
     (work / "real").mkdir()
     link = work / "rep"
     link.symlink_to("real")
-    args = ("validate", "--scenario", SCENARIO, "--solvers", "kernel", "--repeats", "1",
-            "--out", link)
+    args = ("validate", "--scenario", SCENARIO, *ONE_MODEL, "--solvers", "kernel", "--repeats",
+            "1", "--out", link)
     for _ in range(2):  # the second run replaces what the first wrote
         r = run_cli(*args)
         assert r.code == 0, r.err
@@ -361,8 +362,8 @@ def test_kill_9_between_the_renames_of_a_calibration_is_completed(work, k):
 def test_kill_9_between_the_renames_of_a_report_swap_is_completed(work, k):
     """rep/ gone, only .rep.berth-old left."""
     rep = work / "rep"
-    args = ["validate", "--scenario", SCENARIO, "--solvers", "kernel", "--repeats", "1",
-            "--out", rep]
+    args = ["validate", "--scenario", SCENARIO, *ONE_MODEL, "--solvers", "kernel", "--repeats",
+            "1", "--out", rep]
     assert berth(*args).returncode == 0
     (rep / "mine.txt").write_text("a user's file")
     assert killed_at_rename(work, k, *args) == -signal.SIGKILL
