@@ -65,8 +65,10 @@ def client(workers: int | None = None, scheduler: str | None = None) -> Iterator
         finally:
             c.close()
         return
+    # ":0": the scheduler's HTTP server on a free port (None still takes 8787, and a second
+    # berth campaign at once printed distributed's "Port 8787 is already in use" warning)
     cluster = LocalCluster(n_workers=where["workers"], threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR, env=WORKER_ENV)
+                           dashboard_address=":0", silence_logs=logging.ERROR, env=WORKER_ENV)
     c = Client(cluster)
     try:
         yield c

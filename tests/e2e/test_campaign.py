@@ -407,3 +407,17 @@ def test_validate_holds_every_case_to_the_scenarios_masses(two_runs, run_cli, tm
                       f"target's rate of change of momentum (5000 kg of {wrong} × d target_vx/dt; "
                       "fit R² 1.0000): is the target 500 kg, or are the forces in another unit?")
     assert not (tmp_path / "report").exists()
+
+
+def test_two_local_clusters_at_once_say_nothing():
+    """Two berth campaigns on one machine: the second local cluster's HTTP server found port
+    8787 taken and distributed warned on stderr ("Port 8787 is already in use")."""
+    import warnings
+
+    from berthcli.campaign.engine import client
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with client(workers=1), client(workers=1):
+            pass
+    assert [str(w.message) for w in caught if "Port" in str(w.message)] == []
