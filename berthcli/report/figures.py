@@ -180,22 +180,24 @@ def positions(reference: Trace, curves: Sequence[Curve], body: str, title: str) 
     b = BODIES.index(body)
     for a in range(3):
         _position_panel(axes[0, a], reference, curves, 3 * b + a, t0, short=False)
-        _residual_panel(axes[1, a], reference, curves, 3 * b + a, t0)
+        _residual_panel(axes[1, a], reference, curves, 3 * b + a, t0,
+                        f"{AXES[a]}: LPM − multibody", labelled=False)
     return _finish(fig, axes, t0, title)
 
 
 def _residual_panel(ax: Axes, reference: Trace, curves: Sequence[Curve], channel: int,
-                    t0: float) -> None:
-    """Model − reference of one position channel, each model in its own style."""
+                    t0: float, title: str, labelled: bool = True) -> None:
+    """Model − reference of one position channel, each model in its own style (``labelled``:
+    its lines named for the legend)."""
     errors = [c.trace.positions()[:, channel] - reference.positions()[:, channel]
               for c in curves]
     factor, unit = length_unit(np.concatenate(errors) if errors else np.zeros(1))
     ax.axhline(0.0, color="0.5", lw=0.8)
     for i, (curve, err) in enumerate(zip(curves, errors, strict=True)):
-        ax.plot(_time_ms(curve.trace, t0), err * factor, **model_style(i))
-    axis = AXES[channel % 3]
-    ax.set_ylabel(f"Δ{axis} [{unit}]")
-    ax.set_title(f"{axis}: LPM − multibody", loc="left", fontsize="small")
+        ax.plot(_time_ms(curve.trace, t0), err * factor, **model_style(i),
+                **({"label": f"LPM, {curve.label} − multibody"} if labelled else {}))
+    ax.set_ylabel(f"Δ{AXES[channel % 3]} [{unit}]")
+    ax.set_title(title, loc="left", fontsize="medium" if labelled else "small")
     _finish_panel(ax, curves)
 
 
@@ -293,20 +295,10 @@ def residuals(reference: Trace, curves: Sequence[Curve], title: str) -> Figure:
     fig = new_figure(WIDTH, 8.4)
     axes = fig.subplots(3, 3, sharex=True)
     t0 = float(reference.t[0])
-    ref = reference.positions()
     for b in range(3):
         for a in range(3):
-            ax = axes[b, a]
-            k = 3 * b + a
-            errors = [c.trace.positions()[:, k] - ref[:, k] for c in curves]
-            factor, unit = length_unit(np.concatenate(errors))
-            ax.axhline(0.0, color="0.5", lw=0.8)
-            for i, (curve, err) in enumerate(zip(curves, errors, strict=True)):
-                ax.plot(_time_ms(curve.trace, t0), err * factor,
-                        label=f"LPM, {curve.label} − multibody", **model_style(i))
-            ax.set_title(f"{BODY_TITLES[BODIES[b]]}, {AXES[a]}", loc="left", fontsize="medium")
-            ax.set_ylabel(f"Δ{AXES[a]} [{unit}]")
-            _finish_panel(ax, curves)
+            _residual_panel(axes[b, a], reference, curves, 3 * b + a, t0,
+                            f"{BODY_TITLES[BODIES[b]]}, {AXES[a]}")
     return _finish(fig, axes, t0, title)
 
 
