@@ -29,10 +29,15 @@ MCL_CURRENT, MCL_FUTURE = 1, 2  # <sys/mman.h>
 class Granted:
     """What the OS granted the loop: scheduler, CPU, locked memory; and what it refused."""
 
-    scheduler: str = "SCHED_OTHER"  # "SCHED_FIFO 80" when granted
+    priority: int | None = None  # the SCHED_FIFO priority granted; None: SCHED_OTHER
     cpu: int | None = None  # the CPU the loop is pinned to
     memory_locked: bool = False
     refused: list[str] = field(default_factory=list)
+
+    @property
+    def scheduler(self) -> str:
+        """The policy by name: "SCHED_FIFO 80", or "SCHED_OTHER" when FIFO was not granted."""
+        return "SCHED_OTHER" if self.priority is None else f"SCHED_FIFO {self.priority}"
 
     def line(self) -> str | None:
         """The one line that says what was refused, or None."""
@@ -77,13 +82,13 @@ def realtime_process(priority: int = RT_PRIORITY, cpu: int | None = None) -> Ite
         else:
             try:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-                granted.scheduler = f"SCHED_FIFO {priority}"
+                granted.priority = priority
             except OSError as exc:
                 granted.refused.append(f"SCHED_FIFO priority {priority} ({exc.strerror}; needs "
                                        f"CAP_SYS_NICE or `ulimit -r {priority}`)")
         yield granted
     finally:
-        if policy is not None and granted.scheduler != "SCHED_OTHER":
+        if granted.priority is not None:
             os.sched_setscheduler(0, policy, param)
         if granted.memory_locked:
             libc.munlockall()

@@ -251,7 +251,7 @@ def realtime(
     # the load first: its processes must not inherit the loop's CPU and policy
     with scheduling.cpu_load(load), (scheduling.realtime_process(priority, cpu) if rt else
                                      nullcontext()) as granted:
-        fifo = granted is not None and granted.scheduler != "SCHED_OTHER"
+        fifo = granted is not None and granted.priority is not None
         times = rt_loop.time_steps(problem, step, substeps, steps, rest=fifo)
     warnings = [*free.warnings, *([granted.line()] if granted and granted.line() else [])]
     return RealtimeResult(free.model, times, acc, free.note, free.sources, warnings, granted,

@@ -48,7 +48,7 @@ from berthcli.errors import BerthError, ComputationError
 from berthcli.fit.metrics import objective_weights, r2, weighted_cost
 from berthcli.fit.pso import run_pso
 from berthcli.fit.space import Space, space_for
-from berthcli.fit.statistics import FD_STEP, FitStatistics, fit_statistics
+from berthcli.fit.statistics import FitStatistics, fit_statistics, forward_rows
 from berthcli.integrate import driver
 from berthcli.integrate.solvers import Problem, warm_up
 from berthcli.io.config import (
@@ -385,8 +385,7 @@ def polish_long(cases: list[Case], long_cases: list[LongCase], base: np.ndarray,
         return long_residuals(cases, long_cases, base, space, x, tol)[0]
 
     def jac(x: np.ndarray) -> np.ndarray:
-        step = np.where(x + FD_STEP <= upper, FD_STEP, -FD_STEP)  # stay inside the bounds
-        rows = np.vstack([x, x + np.diag(step)])
+        rows, step = forward_rows(x, upper)
         count[0] += rows.shape[0]
         r = long_residuals(cases, long_cases, base, space, rows, tol)
         return ((r[1:] - r[0]) / step[:, None]).T

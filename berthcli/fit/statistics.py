@@ -29,7 +29,7 @@ import numpy as np
 
 from berthcli.fit.space import Space
 
-FD_STEP = 1e-3  # forward-difference step in search coordinates (as the long polish's)
+FD_STEP = 1e-3  # forward-difference step in search coordinates (the long polish's too)
 STRONG = 0.9  # |correlation| reported
 EIGEN_FLOOR = 1e-15  # of the largest eigenvalue of JᵀJ: below it a direction is unseen
 NOISE_MODEL = ("weighted residuals Gaussian with one unknown variance, AR(1)-correlated in time "
@@ -94,13 +94,19 @@ def effective_counts(block: np.ndarray) -> np.ndarray:
     return np.clip(n * (1.0 - rho) / (1.0 + rho), 1.0, n)
 
 
+def forward_rows(x: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows ``x`` and ``x`` + each step (one batch of P + 1) of a forward-difference
+    Jacobian, and the steps: :data:`FD_STEP`, backwards where forwards leaves the bounds."""
+    step = np.where(x + FD_STEP <= upper, FD_STEP, -FD_STEP)
+    return np.vstack([x, x + np.diag(step)]), step
+
+
 def fit_statistics(blocks: Blocks, space: Space, x: np.ndarray,
                    init: np.ndarray) -> FitStatistics:
     """The fit report at search coordinates ``x`` (see the module docstring); ``init``:
     the starting values, physical units."""
     p = x.size
-    step = np.where(x + FD_STEP <= space.upper, FD_STEP, -FD_STEP)  # stay inside the bounds
-    rows = np.vstack([x, x + np.diag(step)])
+    rows, step = forward_rows(x, space.upper)
     z_rows, ndata, n_eff = [], 0, 0.0
     for block in blocks(rows):
         r0 = block[0]
