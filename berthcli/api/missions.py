@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 from berthcli.api.common import PathLike, as_path, bounded, check_choice, load_scenario
 from berthcli.errors import BerthError, ComputationError
+from berthcli.io.model_spec import DEFAULT_DT, DEFAULT_SAMPLE
 
 if TYPE_CHECKING:
     import numpy as np
@@ -117,7 +118,7 @@ def propagate_orbit(
 @bounded("kernels", "generating the multibody reference")
 def generate_reference(
     out: PathLike, *, scenario: PathLike | None = None, duration: float | None = None,
-    dt: float = 1e-5, sample: float = 1e-4, log: bool = True,
+    dt: float = DEFAULT_DT, sample: float = DEFAULT_SAMPLE, log: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Multibody reference traces from a MuJoCo model (the ``multibody`` extra): the scenario's

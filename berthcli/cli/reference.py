@@ -87,15 +87,13 @@ def _steps(step: float | None, substeps: int | None, sample: float | None,
            dt: float | None) -> tuple[float, float]:
     """(output step, integration step) from --step/--substeps, or the old --sample/--dt; the
     integration step's range is checked with the rest (berthcli.multibody.generate)."""
+    from berthcli.io.model_spec import DEFAULT_DT, DEFAULT_SAMPLE
+
     for new, old, a, b in (("--step", "--sample", step, sample), ("--substeps", "--dt",
                                                                    substeps, dt)):
         if a is not None and b is not None:
             raise BerthError(f"{old}: the old spelling of {new}; give one of them")
-    out = step if step is not None else sample if sample is not None else DEFAULT_STEP
-    if dt is None:
-        dt = out / substeps if substeps is not None else DEFAULT_INTEGRATION_STEP
+    out = step if step is not None else sample if sample is not None else DEFAULT_SAMPLE
+    if dt is None:  # without --substeps, MuJoCo's own step (step / 1e-5 substeps)
+        dt = out / substeps if substeps is not None else DEFAULT_DT
     return out, dt
-
-
-DEFAULT_STEP = 1e-4  # s between written rows
-DEFAULT_INTEGRATION_STEP = 1e-5  # s, MuJoCo's: without --substeps, step / 1e-5 substeps

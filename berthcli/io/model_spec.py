@@ -32,6 +32,10 @@ SUBTREE_COM = "subtree_com"
 STARTS = ("pads_at_rest", "jaws_rigid")
 #: how the constant jaw torque for the preload is found
 JAW_TORQUES = ("moment", "lever")
+#: the reference run's steps, s: MuJoCo's (omega_max dt ~ 0.14 for the jaw on its contact;
+#: notes: keep <~ 0.3) and between written rows (``berth reference generate --step``)
+DEFAULT_DT = 1e-5
+DEFAULT_SAMPLE = 1e-4
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,7 @@ from mujoco import rollout
 import berthcli
 from berthcli.errors import BerthError, ComputationError
 from berthcli.io.config import Scenario
-from berthcli.io.model_spec import SHIPPED, SUBTREE_COM, ReferenceSettings
+from berthcli.io.model_spec import DEFAULT_SAMPLE, SHIPPED, SUBTREE_COM, ReferenceSettings
 from berthcli.io.traces import Trace, all_columns, sha256_file
 from berthcli.multibody.model import (
     CLAMPS,
@@ -52,7 +52,6 @@ from berthcli.multibody.model import (
     ModelSettings,
 )
 
-DEFAULT_SAMPLE = 1e-4  # s between written rows
 MIN_DT = 1e-7  # s: a finer MuJoCo step only multiplies the work (the default is 1e-5 s)
 MAX_ROWS = 1_000_000  # rows of one written trace (~550 MB of CSV)
 MAX_DURATION = 100.0  # s simulated (the standard set needs 0.5 s)

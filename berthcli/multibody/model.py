@@ -46,7 +46,7 @@ import mujoco
 import numpy as np
 
 from berthcli.errors import BerthError, ComputationError
-from berthcli.io.model_spec import BUNDLED, SHIPPED, SUBTREE_COM, ModelSpec
+from berthcli.io.model_spec import BUNDLED, DEFAULT_DT, SHIPPED, SUBTREE_COM, ModelSpec
 
 CLAMPS = ("sx", "dx")
 TOWARDS_BAR = {"sx": 1.0, "dx": -1.0}  # sx sits on the -x side of the bar (e_j of docs/models.md)
@@ -54,7 +54,6 @@ TOWARDS_BAR = {"sx": 1.0, "dx": -1.0}  # sx sits on the -x side of the bar (e_j 
 SOLIMP = (1e-4, 1e-4, 0.001, 0.5, 2.0)  # smallest impedance: the force is the spring-damper
 NOSLIP_ITERATIONS = 20  # notes: 5, which leaves a stick creep of ~1e-6 m/s; 20 leave ~8e-8
 NOSLIP_TOLERANCE = 1e-10  # MuJoCo's default 1e-6 ends the sweeps early
-DEFAULT_DT = 1e-5  # s; omega_max dt ~ 0.14 for the jaw on its contact (notes: keep <~ 0.3)
 DEFAULT_PRELOAD = BUNDLED.preload  # N per clamp; the bundled scenarios' hold_sx/hold_dx assume it
 DEFAULT_SETTLE = 0.02  # s at rest before the velocities are imposed
 
