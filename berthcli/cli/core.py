@@ -13,7 +13,7 @@ import json
 import sys
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -261,6 +261,14 @@ def _non_finite(obj: object, where: str = "result") -> str:
         elif isinstance(node, list | tuple):
             stack += [(v, f"{at}[{i}]") for i, v in enumerate(node)]
     return where
+
+
+def spelled(new: str, value: Any, old: str, old_value: Any) -> tuple[Any, str]:
+    """(the value, the option that gave it) of an option or its hidden old spelling (None:
+    neither given, named by ``new``); both at once is refused."""
+    if value is not None and old_value is not None:
+        raise BerthError(f"{old}: the old spelling of {new}; give one of them")
+    return (value, new) if old_value is None else (old_value, old)
 
 
 def parse_window(text: str | None) -> tuple[float, float] | None:

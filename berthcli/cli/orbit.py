@@ -12,6 +12,7 @@ from berthcli.cli.core import (
     command_group,
     emit_json,
     number,
+    spelled,
     warn,
 )
 from berthcli.errors import BerthError
@@ -79,19 +80,15 @@ def orbit_propagate_cmd(
     """Propagate a chaser's state relative to the target; print the states at the given times."""
     from berthcli import api
 
-    if a_km is None and a_old is None:
+    a_km, _ = spelled("--a-km", a_km, "--a", a_old)
+    if a_km is None:
         raise BerthError("--a-km: required, the semi-major axis in km, e.g. --a-km 6778")
-    if a_km is not None and a_old is not None:
-        raise BerthError("--a: the old spelling of --a-km; give one of them")
-    if times is None and times_old is None:
+    times, option = spelled("--times", times, "--t", times_old)
+    if times is None:
         raise BerthError("--times: required, e.g. --times 0,600")
-    if times is not None and times_old is not None:
-        raise BerthError("--t: the old spelling of --times; give one of them")
-    option = "--times" if times is not None else "--t"
-    ts = _parse_numbers(option, times if times is not None else times_old)
-    a_m = (a_km if a_km is not None else a_old) * 1e3
+    ts = _parse_numbers(option, times)
     states, warnings = api.propagate_orbit(
-        _parse_numbers("--state", state, 6), ts, a=a_m, e=e, theta0=theta0, model=model,
+        _parse_numbers("--state", state, 6), ts, a=a_km * 1e3, e=e, theta0=theta0, model=model,
         body=body, mu=mu, frame=frame)
     warn(warnings)
     if json_out:

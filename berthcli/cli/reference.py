@@ -17,8 +17,8 @@ from berthcli.cli.core import (
     integer,
     log_lines,
     number,
+    spelled,
 )
-from berthcli.errors import BerthError
 
 reference_app = command_group(
     "reference", "Multibody reference traces from the MuJoCo model in berthcli/multibody "
@@ -89,11 +89,9 @@ def _steps(step: float | None, substeps: int | None, sample: float | None,
     integration step's range is checked with the rest (berthcli.multibody.generate)."""
     from berthcli.io.model_spec import DEFAULT_DT, DEFAULT_SAMPLE
 
-    for new, old, a, b in (("--step", "--sample", step, sample), ("--substeps", "--dt",
-                                                                   substeps, dt)):
-        if a is not None and b is not None:
-            raise BerthError(f"{old}: the old spelling of {new}; give one of them")
-    out = step if step is not None else sample if sample is not None else DEFAULT_SAMPLE
+    out, _ = spelled("--step", step, "--sample", sample)
+    spelled("--substeps", substeps, "--dt", dt)  # --dt is the integration step itself
+    out = DEFAULT_SAMPLE if out is None else out
     if dt is None:  # without --substeps, MuJoCo's own step (step / 1e-5 substeps)
         dt = out / substeps if substeps is not None else DEFAULT_DT
     return out, dt

@@ -19,10 +19,10 @@ from berthcli.cli.core import (
     log_lines,
     parse_window,
     say,
+    spelled,
     warn,
     wrote,
 )
-from berthcli.errors import BerthError
 
 
 @app.command(
@@ -93,10 +93,7 @@ def validate_cmd(
     from berthcli.validate import parse_solvers
 
     parse_solvers(solvers)  # a bad name is refused before any trace is read
-    option = "--report-dir" if report_dir is not None else "--out"
-    if out is not None and report_dir is not None:
-        raise BerthError("--report-dir: the old spelling of --out; give one of them")
-    report_dir = out if out is not None else report_dir
+    report_dir, option = spelled("--out", out, "--report-dir", report_dir)
     cases = api.validation_cases(trace, scenario=scenario, params=params,
                                  window=parse_window(window), holdout=holdout,
                                  penetration=penetration)
