@@ -231,23 +231,9 @@ def calibrate(
     if polish:
         if progress is not None:  # n = 0: the polish, no iteration count (berthcli.progress)
             progress(0, 0, best["cost"])
-        try:
-            if long_cases:
-                # the swarm's best over its short window may extrapolate worse than the
-                # scenario's own values (for the matrix arm: the multibody arm itself)
-                starts = np.vstack([x, scenario_start(scenario, space)])
-                costs = (long_residuals(cases, long_cases, base, space, starts, tol) ** 2).sum(1)
-                x, polished = polish_long(cases, long_cases, base, space,
-                                          starts[int(np.argmin(costs))], tol)
-                polished["start"] = ("swarm", "scenario")[int(np.argmin(costs))]
-                polished["stages_s"] = [round(float(min(tr.t[-1] - tr.t[0] for tr in group)), 9)
-                                        for group in (traces, long_traces)]
-                evaluations += 2
-            else:
-                x, polished = polish_best(cases, base, space, x, tol)
-        except (ComputationError, ValueError) as exc:  # a finished swarm is not thrown away
-            polished = {"failed": str(exc), "nfev": 0}
-        evaluations += polished["nfev"]
+        x, polished = _polish(scenario, space, base, cases, long_cases, x, tol,
+                              [traces, long_traces or []])
+        evaluations += polished["nfev"] + (2 if "start" in polished else 0)
     try:
         init = current_values(scenario, space)
         statistics = fit_statistics(
@@ -285,6 +271,28 @@ def calibrate(
         statistics=statistics,
     )
 
+
+
+def _polish(scenario: Scenario, space: Space, base: np.ndarray, cases: list, long_cases,
+            x: np.ndarray, tol: tuple[float, float, float], groups: list[list[Trace]]):
+    """The least-squares polish of the swarm's best ``x``: on the long objective with
+    ``long_cases`` (from the better of the swarm's best and the scenario's own values), else
+    on the swarm's; returns (x, its record). A failed polish keeps the swarm's best."""
+    try:
+        if not long_cases:
+            return polish_best(cases, base, space, x, tol)
+        # the swarm's best over its short window may extrapolate worse than the scenario's
+        # own values (for the matrix arm: the multibody arm itself)
+        starts = np.vstack([x, scenario_start(scenario, space)])
+        costs = (long_residuals(cases, long_cases, base, space, starts, tol) ** 2).sum(1)
+        best = int(np.argmin(costs))
+        x_new, polished = polish_long(cases, long_cases, base, space, starts[best], tol)
+        polished["start"] = ("swarm", "scenario")[best]
+        polished["stages_s"] = [round(float(min(tr.t[-1] - tr.t[0] for tr in group)), 9)
+                                for group in groups]
+        return x_new, polished
+    except (ComputationError, ValueError) as exc:  # a finished swarm is not thrown away
+        return x, {"failed": str(exc), "nfev": 0}
 
 # The long-window objective (docs/validation.md): a free-running stand-in is judged on absolute
 # positions at the swarm's window and over the long window, and on the deformation over the

@@ -1,5 +1,6 @@
 """The package's layers: no import cycle (lazy imports inside functions included), physics and
-numerics import nothing above them (docs/models.md, the layout in the README)."""
+numerics import nothing above them (docs/models.md, the layout in the README); no function
+over 100 lines, no module over 600."""
 
 from __future__ import annotations
 
@@ -138,3 +139,25 @@ def test_no_two_packages_import_each_other():
                 if nxt not in seen:
                     seen.add(nxt)
                     stack.append(nxt)
+
+
+#: a newcomer reads a function, or a module, whole (the model axis, docs/models.md)
+MAX_FUNCTION_LINES, MAX_MODULE_LINES = 100, 600
+#: longer on purpose: the compiled driver's adaptive loop is one function (split into numba
+#: functions, even ``inline="always"``, the kernel ran 15 % slower on the paper model and
+#: 45-58 % on the extended: benchmarks/README.md, "Splitting the driver's loop")
+LONGER = {"berthcli.integrate.driver._integrator", "berthcli.integrate.driver.simulate_one"}
+
+
+def test_no_function_or_module_longer_than_a_reader_holds():
+    long = []
+    for module, path in MODULES.items():
+        source = path.read_text()
+        if len(source.splitlines()) > MAX_MODULE_LINES:
+            long.append(f"{module}: {len(source.splitlines())} lines")
+        for node in ast.walk(ast.parse(source)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                size = node.end_lineno - node.lineno + 1
+                if size > MAX_FUNCTION_LINES and f"{module}.{node.name}" not in LONGER:
+                    long.append(f"{module}.{node.name}: {size} lines")
+    assert long == []
