@@ -4,7 +4,10 @@ For each bundled case (1 and 3 mm/s, 25 ms windows): the default calibration (60
 stall window 20, least-squares polish) and, for the benchmarks/README.md bar, a fixed budget of 60
 particles x 200 iterations (a stall window longer than the run, so it cannot stop early).
 Wall times exclude the JIT compile, which is measured separately in a fresh interpreter with an
-empty numba cache.
+empty numba cache. The free-running stand-in's calibration (the README's command) is also broken
+down by compiled batch: (rows, samples) of each call, the calls, their wall time and the
+integration steps they took (where its time goes: the swarm over 25 ms, the polish's Jacobians
+and steps over 0.5 s).
 
     python benchmarks/bench_calibrate.py [--json]
 """
@@ -14,6 +17,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +30,7 @@ from bench_lpm import jit_compile_seconds  # noqa: E402
 
 from berthcli import api  # noqa: E402
 from berthcli.fit.calibrate import calibrate, fit_quality, with_contact  # noqa: E402
+from berthcli.integrate import driver  # noqa: E402
 from berthcli.integrate.driver import compile_kernel  # noqa: E402
 from berthcli.io.inputs import scenario_and_params, scenario_trace  # noqa: E402
 
@@ -56,12 +62,13 @@ def main(argv: list[str] | None = None) -> dict:
             "fixed_200_iterations_evaluations": fixed.evaluations,
         }
     # the free-running stand-in: the README's command (swarm over 25 ms, polish over 0.5 s)
-    free = api.calibrate([ROOT / f"reference_data/mb_{c}_long.csv" for c in ("1mms", "3mms")],
-                         scenario=ROOT / "configs/free_running.toml", stages=(0.025, 0.5))
+    with batches_counted() as batches:
+        free = api.calibrate([ROOT / f"reference_data/mb_{c}_long.csv" for c in ("1mms", "3mms")],
+                             scenario=ROOT / "configs/free_running.toml", stages=(0.025, 0.5))
     summary = {"cases": cases, "free_joint": {
         "wall_s": free.calibration.wall_s, "iterations": free.calibration.iterations,
-        "evaluations": free.calibration.evaluations, "cost": free.calibration.cost},
-        "jit_compile_s": jit_compile_seconds()}
+        "evaluations": free.calibration.evaluations, "cost": free.calibration.cost,
+        "batches": batches}, "jit_compile_s": jit_compile_seconds()}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -75,8 +82,39 @@ def main(argv: list[str] | None = None) -> dict:
         f = summary["free_joint"]
         print(f"free-running stand-in (--stages 0.025,0.5, both long traces): {f['wall_s']:.1f} s, "
               f"{f['iterations']} iterations, {f['evaluations']} evaluations")
+        print("| rows | samples | calls | wall (s) | steps | µs per step |\n| ---: | ---: | ---: "
+              "| ---: | ---: | ---: |")
+        for b in f["batches"]:
+            print(f"| {b['rows']} | {b['samples']} | {b['calls']} | {b['wall_s']:.2f} | "
+                  f"{b['steps']} | {1e6 * b['wall_s'] / max(b['steps'], 1):.2f} |")
         print(f"JIT compile (excluded above): {summary['jit_compile_s']:.1f} s")
     return summary
+
+
+class batches_counted:
+    """Count every compiled batch (``driver.run_batch``) inside the block by (rows, samples)."""
+
+    def __enter__(self) -> list[dict]:
+        self.rows: list[dict] = []
+        self.tally: dict = defaultdict(lambda: [0, 0.0, 0])
+        self.original = driver.run_batch
+
+        def counted(P, *args, **kwargs):
+            start = time.perf_counter()
+            out, stats, status = self.original(P, *args, **kwargs)
+            entry = self.tally[(np.atleast_2d(P).shape[0], len(args[1]))]
+            entry[0] += 1
+            entry[1] += time.perf_counter() - start
+            entry[2] += int(stats[:, 0].sum() + stats[:, 1].sum())  # accepted and rejected
+            return out, stats, status
+
+        driver.run_batch = counted
+        return self.rows
+
+    def __exit__(self, *exc) -> None:
+        driver.run_batch = self.original
+        self.rows.extend({"rows": r, "samples": n, "calls": c, "wall_s": w, "steps": s}
+                         for (r, n), (c, w, s) in sorted(self.tally.items()))
 
 
 if __name__ == "__main__":

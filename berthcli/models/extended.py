@@ -182,6 +182,15 @@ def _compliance_inverse(p):
 
 
 @njit(**JIT)
+def _arm_row(p, r, d, v):
+    """Row r of -(K d + C v), the 6 x 6 arm's wrench (no array allocated: a hot path)."""
+    acc = 0.0
+    for c in range(6):
+        acc -= p[KM + 6 * r + c] * d[c] + p[CM + 6 * r + c] * v[c]
+    return acc
+
+
+@njit(**JIT)
 def arm_forces(y, p):
     """The arm's force (x y z) and torque on the end-effector at its action point: translational
     spring-damper K_t, C_t on the displacement of the ee point q3 + th3 x a3 relative to the
@@ -199,13 +208,8 @@ def arm_forces(y, p):
         v = (y[U3] + v3x - y[U1] - v1x, y[U3 + 1] + v3y - y[U1 + 1] - v1y,
              y[U3 + 2] + v3z - y[U1 + 2] - v1z, y[W3] - y[W1], y[W3 + 1] - y[W1 + 1],
              y[W3 + 2] - y[W1 + 2])
-        f = np.zeros(6)
-        for r in range(6):
-            acc = 0.0
-            for c in range(6):
-                acc -= p[KM + 6 * r + c] * d[c] + p[CM + 6 * r + c] * v[c]
-            f[r] = acc
-        return f[0], f[1], f[2], f[3], f[4], f[5]
+        return (_arm_row(p, 0, d, v), _arm_row(p, 1, d, v), _arm_row(p, 2, d, v),
+                _arm_row(p, 3, d, v), _arm_row(p, 4, d, v), _arm_row(p, 5, d, v))
     fwx = -p[KT] * (y[Q3] + t3x - y[Q1] - t1x) - p[CT] * (y[U3] + v3x - y[U1] - v1x)
     fwy = (-p[KT + 1] * (y[Q3 + 1] + t3y - y[Q1 + 1] - t1y)
            - p[CT + 1] * (y[U3 + 1] + v3y - y[U1 + 1] - v1y))

@@ -139,15 +139,20 @@ def fill_derived(p):
 
 
 @njit(**JIT)
+def _minv_row(p, r, g):
+    """Row r of M^-1 g (``g`` an 8-tuple)."""
+    acc = 0.0
+    for c in range(8):
+        acc += p[MINV + 8 * r + c] * g[c]
+    return acc
+
+
+@njit(**JIT)
 def _minv_times(p, g):
-    """The 8 accelerations (a3, al3, s_sx'', s_dx'') of generalised forces ``g``."""
-    out = np.zeros(8)
-    for r in range(8):
-        acc = 0.0
-        for c in range(8):
-            acc += p[MINV + 8 * r + c] * g[c]
-        out[r] = acc
-    return out
+    """The 8 accelerations (a3, al3, s_sx'', s_dx'') of generalised forces ``g``, a tuple (no
+    array is allocated on this path: it runs several times per right-hand side)."""
+    return (_minv_row(p, 0, g), _minv_row(p, 1, g), _minv_row(p, 2, g), _minv_row(p, 3, g),
+            _minv_row(p, 4, g), _minv_row(p, 5, g), _minv_row(p, 6, g), _minv_row(p, 7, g))
 
 
 @njit(**JIT)
@@ -155,12 +160,10 @@ def _ee_response(p, fy, fz):
     """Accelerations of the end-effector and jaws under a friction force (0, fy, fz) on its
     pads, shared equally: at the contact point r3, and u_j . f / 2 on each jaw's hinge."""
     tx, ty, tz = ext._cross(p[ext.R3], p[ext.R3 + 1], p[ext.R3 + 2], 0.0, fy, fz)
-    g = np.zeros(8)
-    g[1], g[2], g[3], g[4], g[5] = fy, fz, tx, ty, tz
-    for jj in range(2):
-        j = JAW[jj]
-        g[6 + jj] = 0.5 * (p[j + FRIC] * fy + p[j + FRIC + 1] * fz)
-    return _minv_times(p, g)
+    sx, dx = JAW[0], JAW[1]
+    return _minv_times(p, (0.0, fy, fz, tx, ty, tz,
+                           0.5 * (p[sx + FRIC] * fy + p[sx + FRIC + 1] * fz),
+                           0.5 * (p[dx + FRIC] * fy + p[dx + FRIC + 1] * fz)))
 
 
 @njit(**JIT)
@@ -168,12 +171,12 @@ def _contact_point_acc(acc, p):
     """The pads' mean contact-point acceleration (linearised) from the 8 accelerations:
     a3 + al3 x r3 + sum_j u_j s_j'' / 2 along y, z."""
     ex, ey, ez = ext._cross(acc[3], acc[4], acc[5], p[ext.R3], p[ext.R3 + 1], p[ext.R3 + 2])
-    out = np.array([acc[0] + ex, acc[1] + ey, acc[2] + ez])
+    oy, oz = acc[1] + ey, acc[2] + ez
     for jj in range(2):
         j = JAW[jj]
-        out[1] += 0.5 * p[j + FRIC] * acc[6 + jj]
-        out[2] += 0.5 * p[j + FRIC + 1] * acc[6 + jj]
-    return out
+        oy += 0.5 * p[j + FRIC] * acc[6 + jj]
+        oz += 0.5 * p[j + FRIC + 1] * acc[6 + jj]
+    return acc[0] + ex, oy, oz
 
 
 @njit(**JIT)
@@ -237,7 +240,7 @@ def _target_contact_acc(p, fx, fy, fz):
     tx, ty, tz = ext._cross(r2[0], r2[1], r2[2], fx, fy, fz)
     ax, ay, az = tx / p[ext.I2], ty / p[ext.I2 + 1], tz / p[ext.I2 + 2]
     ex, ey, ez = ext._cross(ax, ay, az, r2[0], r2[1], r2[2])
-    return np.array([fx / p[ext.M2] + ex, fy / p[ext.M2] + ey, fz / p[ext.M2] + ez])
+    return fx / p[ext.M2] + ex, fy / p[ext.M2] + ey, fz / p[ext.M2] + ez
 
 
 @njit(**JIT)
@@ -257,14 +260,12 @@ def penetrations(y, p):
     w2x, _, _ = ext._cross_at(y, ext.W2, p, ext.R2)
     rel = y[ext.Q3] + e3x - y[ext.Q2] - e2x
     rel_v = y[ext.U3] + w3x - y[ext.U2] - w2x
-    out = np.empty(4)
-    for jj in range(2):
-        j = JAW[jj]
-        k = p[ext.KSX] if jj == 0 else p[ext.KDX]
-        closing, ratio = pad_closing(p, jj, y[S + jj])
-        out[jj] = p[j + FPRE] / k + closing + p[j + E] * rel
-        out[2 + jj] = ratio * y[SD + jj] + p[j + E] * rel_v
-    return out
+    sx, dx = JAW[0], JAW[1]
+    closing_sx, ratio_sx = pad_closing(p, 0, y[S])
+    closing_dx, ratio_dx = pad_closing(p, 1, y[S + 1])
+    return (p[sx + FPRE] / p[ext.KSX] + closing_sx + p[sx + E] * rel,
+            p[dx + FPRE] / p[ext.KDX] + closing_dx + p[dx + E] * rel,
+            ratio_sx * y[SD] + p[sx + E] * rel_v, ratio_dx * y[SD + 1] + p[dx + E] * rel_v)
 
 
 @njit(**JIT)
@@ -297,18 +298,15 @@ def accelerations(y, p, mode, dy):
     r2 = (p[ext.R2], p[ext.R2 + 1], p[ext.R2 + 2])
     ax, ay, az = ext._cross(a3[0], a3[1], a3[2], fwx, fwy, fwz)
     cx, cy, cz = ext._cross(r3[0], r3[1], r3[2], -xn, 0.0, 0.0)
-    g = np.empty(8)
-    g[0], g[1], g[2] = fwx - xn, fwy, fwz
     gx, gy, gz = grasp_torque(y, p, n_total)
-    g[3], g[4], g[5] = ax + trx + cx + gx, ay + tr_y + cy + gy, az + trz + cz + gz
-    q_grasp = grasp_jaw_forces(p, gy, gz)
-    for jj in range(2):
-        j = JAW[jj]
-        force = fs if jj == 0 else fd
-        ratio = pad_closing(p, jj, y[S + jj])[1]
-        g[6 + jj] = (p[j + FPRE] - force * ratio + q_grasp[jj]
-                     - p[j + CH] / (p[j + LEVER] * p[j + LEVER]) * y[SD + jj])
-    acc = _minv_times(p, g)
+    q_sx, q_dx = grasp_jaw_forces(p, gy, gz)
+    sx, dx = JAW[0], JAW[1]
+    acc = _minv_times(p, (
+        fwx - xn, fwy, fwz, ax + trx + cx + gx, ay + tr_y + cy + gy, az + trz + cz + gz,
+        p[sx + FPRE] - fs * pad_closing(p, 0, y[S])[1] + q_sx
+        - p[sx + CH] / (p[sx + LEVER] * p[sx + LEVER]) * y[SD],
+        p[dx + FPRE] - fd * pad_closing(p, 1, y[S + 1])[1] + q_dx
+        - p[dx + CH] / (p[dx + LEVER] * p[dx + LEVER]) * y[SD + 1]))
     # chaser: the arm's reaction at b1
     bx, by, bz = ext._cross(b1[0], b1[1], b1[2], fwx, fwy, fwz)
     dy[18] = -fwx / p[ext.M1]
@@ -332,8 +330,6 @@ def accelerations(y, p, mode, dy):
     ffy, ffz = friction_force(mode, vcx, vcy, vcz, fry, frz, p[ext.MUD], n_total,
                               p[ext.XYZ] > 0.5)
     fric = _ee_response(p, ffy, ffz)
-    for i in range(8):
-        acc[i] += fric[i]
     tfx, tfy, tfz = ext._cross(r2[0], r2[1], r2[2], 0.0, -ffy, -ffz)
     dy[21] = a2[0]
     dy[22] = -ffy / p[ext.M2]
@@ -342,10 +338,10 @@ def accelerations(y, p, mode, dy):
     dy[31] = al2[1] + tfy / p[ext.I2 + 1]
     dy[32] = al2[2] + tfz / p[ext.I2 + 2]
     for i in range(3):
-        dy[24 + i] = acc[i]
-        dy[33 + i] = acc[3 + i]
-    dy[SD] = acc[6]
-    dy[SD + 1] = acc[7]
+        dy[24 + i] = acc[i] + fric[i]
+        dy[33 + i] = acc[3 + i] + fric[3 + i]
+    dy[SD] = acc[6] + fric[6]
+    dy[SD + 1] = acc[7] + fric[7]
     return fry, frz, n_total
 
 
