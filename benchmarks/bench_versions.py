@@ -7,7 +7,9 @@ interpreter with its own numba cache, in alternating rounds so that a competing 
 machine falls on every tree alike. Timed: the kernel's own wall time (``Result.wall_s`` of
 ``solve(problem, "kernel")``, which excludes the JIT and the set-up) for the paper model (eq. 7)
 and the extended model, each on its tree's bundled 1 mm/s scenario with its own [arm] /
-[extended] values and the trace it ships (25 ms); reported: the median over rounds of each
+[extended] values and the trace it ships (25 ms), and the free-running stand-in
+(configs/calibrated_free_joint.toml, the first 25 ms of mb_1mms_long.csv; "failed" in a tree
+without it); reported: the median over rounds of each
 round's median, and the steps and right-hand-side evaluations (the same work in every tree).
 
 Each interpreter runs with its tree as the current folder, so that ``python -c`` imports that
@@ -40,6 +42,17 @@ traces = first("berthcli.io.traces", "berthcli.traces")
 solvers = first("berthcli.integrate.solvers", "berthcli.solvers")
 simulation = first("berthcli.simulation")
 root, repeats, model = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+if model == "free":  # the shipped free-running stand-in over the first 25 ms of its trace
+    from berthcli import api
+    trace = traces.read_trace(root + "/reference_data/mb_1mms_long.csv")
+    kw = dict(trace=trace.path, scenario=root + "/configs/free_running.toml",
+              params=root + "/configs/calibrated_free_joint.toml", penetration="model",
+              t_end=float(trace.t[0]) + 0.025)
+    r = api.simulate(**kw).result
+    walls = sorted(api.simulate(**kw).result.wall_s for _ in range(repeats))
+    print(json.dumps({"us": walls[len(walls) // 2] * 1e6, "steps": r.stats.get("steps"),
+                      "rhs": r.stats.get("rhs_evaluations")}))
+    sys.exit(0)
 sc = config.load_scenario(root + "/configs/paper_1mms.toml")
 tr = traces.read_trace(root + "/reference_data/mb_1mms.csv")
 prob = simulation.setup(sc, tr, model=model).problem  # the trace's penetrations
@@ -50,7 +63,7 @@ walls = sorted(solvers.solve(prob, "kernel", tol.rtol, tol.atol, tol.max_step).w
 print(json.dumps({"us": walls[len(walls) // 2] * 1e6, "steps": r.stats.get("steps"),
                   "rhs": r.stats.get("rhs_evaluations")}))
 """
-MODELS = ("paper", "extended")
+MODELS = ("paper", "extended", "free")
 
 
 def measure(tree: Path, cache: Path, repeats: int, model: str) -> dict | None:
@@ -96,15 +109,15 @@ def main(argv: list[str] | None = None) -> dict:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        print("| tree | paper [µs / 25 ms] | steps, rhs | extended [µs / 25 ms] | steps, rhs |")
-        print("| --- | ---: | --- | ---: | --- |")
+        print("| tree | paper [µs / 25 ms] | steps, rhs | extended [µs / 25 ms] | steps, rhs | "
+              "free-running [µs / 25 ms] | steps, rhs |")
+        print("| --- | ---: | --- | ---: | --- | ---: | --- |")
         def cell(r: dict) -> str:
             return "failed" if r["us"] is None else f"{r['us']:.1f}"
 
         for label, s in summary.items():
-            p, e = s["paper"], s["extended"]
-            print(f"| {label} | {cell(p)} | {p['steps']}, {p['rhs']} | {cell(e)} | "
-                  f"{e['steps']}, {e['rhs']} |")
+            print(f"| {label} | " + " | ".join(f"{cell(r)} | {r['steps']}, {r['rhs']}"
+                                             for r in (s[m] for m in MODELS)) + " |")
     return summary
 
 
