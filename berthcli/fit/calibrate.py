@@ -272,7 +272,6 @@ def calibrate(
     )
 
 
-
 def _polish(scenario: Scenario, space: Space, base: np.ndarray, cases: list, long_cases,
             x: np.ndarray, tol: tuple[float, float, float], groups: list[list[Trace]]):
     """The least-squares polish of the swarm's best ``x``: on the long objective with
@@ -293,6 +292,7 @@ def _polish(scenario: Scenario, space: Space, base: np.ndarray, cases: list, lon
         return x_new, polished
     except (ComputationError, ValueError) as exc:  # a finished swarm is not thrown away
         return x, {"failed": str(exc), "nfev": 0}
+
 
 # The long-window objective (docs/validation.md): a free-running stand-in is judged on absolute
 # positions at the swarm's window and over the long window, and on the deformation over the
