@@ -271,9 +271,9 @@ def test_validate_report_is_deterministic(two_runs, tmp_path):
     env = api.campaign_validate(root / "w1", params=JOINT)
     write_report(env, tmp_path / "a")
     write_report(api.campaign_validate(root / "w2", params=JOINT), tmp_path / "b")
-    for name in ("README.md", "summary.json"):
-        a = (tmp_path / "a" / name).read_text().replace("w1", "w?")
-        assert a == (tmp_path / "b" / name).read_text().replace("w2", "w?")
+    for name in ("README.md", "summary.json"):  # the campaign folders' names aside
+        a = (tmp_path / "a" / name).read_text().replace(str(root / "w1"), "CAMPAIGN")
+        assert a == (tmp_path / "b" / name).read_text().replace(str(root / "w2"), "CAMPAIGN")
     for png in (tmp_path / "a").glob("*.png"):
         assert png.read_bytes() == (tmp_path / "b" / png.name).read_bytes()
 
