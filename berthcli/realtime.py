@@ -149,5 +149,6 @@ def time_steps(problem: Problem, step: float, substeps: int, steps: int,
             gc.enable()
     if not np.isfinite(y).all():
         raise ComputationError(f"realtime: the state is not finite after {steps} steps of "
-                               f"{step:g} s with {substeps} substeps (unstable: more --substeps)")
+                               f"{step:g} s; "
+                               + fixed.unstable_substep(problem.model, p, step, substeps))
     return StepTimes(ns, step, substeps, y)

@@ -251,6 +251,15 @@ def _grid_run(model: Compiled, rk4_update, switch, start):
     return run_fixed
 
 
+def unstable_substep(model: str | Compiled, p: np.ndarray, step: float, substeps: int) -> str:
+    """Why a fixed-step run diverged: the substep times the model's fastest rate against RK4's
+    stability limit (~2.8), naming the rate (``stiffest_rate`` of the model)."""
+    name, rate = compiled(model).stiffest_rate(np.asarray(p, dtype=np.float64))
+    h = step / substeps
+    return (f"the substep {h:g} s times the fastest rate, {name} = {rate:.3g} 1/s, is "
+            f"{h * rate:.3g} (RK4 is stable below about 2.8): more --substeps")
+
+
 def check_settings(step: float, substeps: int, span: float | None = None,
                    what: str = "the run") -> None:
     """Refuse a communication step or substep count that is no fixed-step scheme, or (with the

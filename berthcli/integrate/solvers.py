@@ -139,10 +139,10 @@ def solve(
         i = int(np.argmax(bad))
         hint = ""
         if solver == FIXED:  # an explicit substep beyond the stiffest rate's stability limit
-            name, rate = compiled(problem.model).stiffest_rate(problem.p)
-            h = (step or 1e-3) / (substeps or 10)
-            hint = (f"; the substep {h:g} s times the fastest rate, {name} = {rate:.3g} 1/s, "
-                    f"is {h * rate:.3g} (RK4 is stable below about 2.8): more --substeps")
+            from berthcli.integrate.fixed import unstable_substep
+
+            hint = "; " + unstable_substep(problem.model, problem.p, step or 1e-3,
+                                           substeps or 10)
         raise ComputationError(f"{solver}: the solution diverged: not finite from t = "
                                f"{problem.t[i]:.9g} s (sample {i + 1} of {problem.t.size})"
                                + hint)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from tests.conftest import assert_user_error
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -103,3 +105,24 @@ def test_the_fmu_and_realtime_say_where_each_parameter_group_came_from(run_cli, 
 
     description = zipfile.ZipFile(fmu).read("modelDescription.xml").decode()
     assert said.replace(str(ROOT) + "/", "") in description.replace(str(ROOT) + "/", "")
+
+
+
+def test_realtime_beyond_the_substeps_stability_names_the_rate(run_cli):
+    """The foreign stand-in's grasp damping is far beyond RK4's limit at 1 kHz and 10 substeps
+    (tests/unit/test_fixed_step.py): berth realtime says which rate and by how much, as
+    simulate --solver fixed does, not only that the state is not finite."""
+    import re
+
+    result = run_cli("realtime", "--params", ROOT / "configs/calibrated_foreign.toml",
+                     "--scenario", ROOT / "configs/foreign.toml", "--trace",
+                     ROOT / "reference_data/foreign_a_long.csv", "--steps", "500")
+    assert result.code == 1 and result.out == ""
+    (line,) = result.err.strip().splitlines()
+    found = re.fullmatch(r"berth: computation failed: realtime: the state is not finite after "
+                         r"500 steps of 0\.001 s; the substep 0\.0001 s times the fastest rate, "
+                         r"C_g,\w/I3 = (\S+) 1/s, is (\S+) \(RK4 is stable below about 2\.8\): "
+                         r"more --substeps", line)
+    assert found, line
+    rate, times = map(float, found.groups())
+    assert times > 2.8 and times == pytest.approx(1e-4 * rate, rel=1e-2)
