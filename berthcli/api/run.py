@@ -253,7 +253,8 @@ def realtime(
                                      nullcontext()) as granted:
         fifo = granted is not None and granted.priority is not None
         times = rt_loop.time_steps(problem, step, substeps, steps, rest=fifo)
-    warnings = [*free.warnings, *([granted.line()] if granted and granted.line() else [])]
+    refused = granted.line() if granted is not None else None
+    warnings = [*free.warnings, *([refused] if refused else [])]
     return RealtimeResult(free.model, times, acc, free.note, free.sources, warnings, granted,
                           load)
 

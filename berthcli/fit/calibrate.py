@@ -231,9 +231,9 @@ def calibrate(
     if polish:
         if progress is not None:  # n = 0: the polish, no iteration count (berthcli.progress)
             progress(0, 0, best["cost"])
-        x, polished = _polish(scenario, space, base, cases, long_cases, x, tol,
-                              [traces, long_traces or []])
-        evaluations += polished["nfev"] + (2 if "start" in polished else 0)
+        x, polished, chosen = _polish(scenario, space, base, cases, long_cases, x, tol,
+                                      [traces, long_traces or []])
+        evaluations += polished["nfev"] + chosen
     try:
         init = current_values(scenario, space)
         statistics = fit_statistics(
@@ -276,10 +276,12 @@ def _polish(scenario: Scenario, space: Space, base: np.ndarray, cases: list, lon
             x: np.ndarray, tol: tuple[float, float, float], groups: list[list[Trace]]):
     """The least-squares polish of the swarm's best ``x``: on the long objective with
     ``long_cases`` (from the better of the swarm's best and the scenario's own values), else
-    on the swarm's; returns (x, its record). A failed polish keeps the swarm's best."""
+    on the swarm's; returns (x, its record, the runs spent choosing the start). A failed
+    polish keeps the swarm's best."""
     try:
         if not long_cases:
-            return polish_best(cases, base, space, x, tol)
+            x_new, polished = polish_best(cases, base, space, x, tol)
+            return x_new, polished, 0
         # the swarm's best over its short window may extrapolate worse than the scenario's
         # own values (for the matrix arm: the multibody arm itself)
         starts = np.vstack([x, scenario_start(scenario, space)])
@@ -289,9 +291,9 @@ def _polish(scenario: Scenario, space: Space, base: np.ndarray, cases: list, lon
         polished["start"] = ("swarm", "scenario")[best]
         polished["stages_s"] = [round(float(min(tr.t[-1] - tr.t[0] for tr in group)), 9)
                                 for group in groups]
-        return x_new, polished
+        return x_new, polished, len(starts)
     except (ComputationError, ValueError) as exc:  # a finished swarm is not thrown away
-        return x, {"failed": str(exc), "nfev": 0}
+        return x, {"failed": str(exc), "nfev": 0}, 0
 
 
 # The long-window objective (docs/validation.md): a free-running stand-in is judged on absolute
