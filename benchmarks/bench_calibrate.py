@@ -19,6 +19,8 @@ import json
 import sys
 import time
 from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -91,30 +93,30 @@ def main(argv: list[str] | None = None) -> dict:
     return summary
 
 
-class batches_counted:
-    """Count every compiled batch (``driver.run_batch``) inside the block by (rows, samples)."""
+@contextmanager
+def batches_counted() -> Iterator[list[dict]]:
+    """Count every compiled batch (``driver.run_batch``) inside the block by (rows, samples):
+    the list yielded is filled with one row per shape when the block ends."""
+    rows: list[dict] = []
+    tally: dict = defaultdict(lambda: [0, 0.0, 0])
+    original = driver.run_batch
 
-    def __enter__(self) -> list[dict]:
-        self.rows: list[dict] = []
-        self.tally: dict = defaultdict(lambda: [0, 0.0, 0])
-        self.original = driver.run_batch
+    def counted(P, *args, **kwargs):
+        start = time.perf_counter()
+        out, stats, status = original(P, *args, **kwargs)
+        entry = tally[(np.atleast_2d(P).shape[0], len(args[1]))]
+        entry[0] += 1
+        entry[1] += time.perf_counter() - start
+        entry[2] += int(stats[:, 0].sum() + stats[:, 1].sum())  # accepted and rejected
+        return out, stats, status
 
-        def counted(P, *args, **kwargs):
-            start = time.perf_counter()
-            out, stats, status = self.original(P, *args, **kwargs)
-            entry = self.tally[(np.atleast_2d(P).shape[0], len(args[1]))]
-            entry[0] += 1
-            entry[1] += time.perf_counter() - start
-            entry[2] += int(stats[:, 0].sum() + stats[:, 1].sum())  # accepted and rejected
-            return out, stats, status
-
-        driver.run_batch = counted
-        return self.rows
-
-    def __exit__(self, *exc) -> None:
-        driver.run_batch = self.original
-        self.rows.extend({"rows": r, "samples": n, "calls": c, "wall_s": w, "steps": s}
-                         for (r, n), (c, w, s) in sorted(self.tally.items()))
+    driver.run_batch = counted
+    try:
+        yield rows
+    finally:
+        driver.run_batch = original
+        rows.extend({"rows": r, "samples": n, "calls": c, "wall_s": w, "steps": st}
+                    for (r, n), (c, w, st) in sorted(tally.items()))
 
 
 if __name__ == "__main__":
