@@ -61,11 +61,11 @@ def _ignore_signals() -> None:
 
 def run() -> None:
     """Entry point of the ``berth`` script and ``python -m berthcli``."""
-    interrupts.install()
-    _reopen_closed_streams()
     code: int = 1
     try:
         try:
+            interrupts.install()  # a signal may arrive from here on: inside the try
+            _reopen_closed_streams()
             from berthcli.cli import main
 
             main()

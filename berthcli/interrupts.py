@@ -81,13 +81,15 @@ _previous_hook = sys.unraisablehook
 
 
 def install() -> None:
-    """Handle SIGINT and SIGTERM as described above (main thread only)."""
-    for signum in EXIT:
-        signal.signal(signum, _handler)
+    """Handle SIGINT and SIGTERM as described above (main thread only). Their handlers go in
+    last, so that a signal arriving meanwhile finds the rest in place; the caller must be ready
+    for :class:`Interrupted` from the moment it calls this."""
     signal.signal(signal.SIGALRM, _alarm)
     sys.unraisablehook = _unraisable
     atexit.register(_disarm)
     _state["installed"] = True
+    for signum in EXIT:
+        signal.signal(signum, _handler)
 
 
 def status(exc: BaseException) -> tuple[int, str]:
