@@ -43,10 +43,8 @@ stick keeps the contact point exactly still also while the jaws move and load th
 
 State (40): the extended model's 36, then s_sx, s_dx, s_sx', s_dx'. Its q3, u3 are the point of
 the end-effector that is its centre of mass with the jaws at rest; the centre of mass of the
-whole end-effector is q3 + sum_j m_j gamma_j s_j / m3 (:func:`ee_com_shift`).
-
-``LOCK`` (a test switch): the pads are held at their t0 penetrations, the forces at F_pre: then
-the model is exactly the extended model with the ``hold`` source, by construction.
+whole end-effector is q3 + sum_j m_j gamma_j s_j / m3 (:func:`ee_com_shift`). ``LOCK`` (a
+test switch) holds the pads at their t0 penetrations: the extended model with ``hold``.
 """
 
 from __future__ import annotations
@@ -102,24 +100,7 @@ S, SD = ext.N_STATE, ext.N_STATE + 2  # s_sx, s_dx, then their rates
 def fill_derived(p):
     """The extended model's derived entries, the jaws' inverse mass matrix and compliance."""
     ext.fill_derived(p)
-    m = np.zeros((8, 8))
-    for i in range(3):
-        m[i, i] = p[ext.M3]
-        m[3 + i, 3 + i] = p[ext.I3 + i]
-    for jj in range(2):
-        j = JAW[jj]
-        mass = p[j + MASS]
-        gx, gy, gz = p[j + GAMMA], p[j + GAMMA + 1], p[j + GAMMA + 2]
-        rx, ry, rz = ext._cross(p[j + CJ], p[j + CJ + 1], p[j + CJ + 2], gx, gy, gz)
-        spin = p[j + IC] / p[j + LEVER]  # the jaw's own rotation phi' = s' / l about its axis
-        # m (u3 + w3 x c) . gamma s' + w3 . I_c a s' / l: the kinetic energy's cross terms
-        b = (mass * gx, mass * gy, mass * gz, mass * rx + spin * p[j + AX],
-             mass * ry + spin * p[j + AX + 1], mass * rz + spin * p[j + AX + 2])
-        for i in range(6):
-            m[i, 6 + jj] = b[i]
-            m[6 + jj, i] = b[i]
-        m[6 + jj, 6 + jj] = p[j + IH] / (p[j + LEVER] * p[j + LEVER])
-    minv = np.linalg.inv(m)
+    minv = np.linalg.inv(ee_mass_matrix(p, p[ext.M3]))
     for r in range(8):
         for c in range(8):
             p[MINV + 8 * r + c] = minv[r, c]
@@ -136,6 +117,30 @@ def fill_derived(p):
             w[row, col] = a3[1 + row] - a2[1 + row]
     det = w[0, 0] * w[1, 1] - w[0, 1] * w[1, 0]
     p[WJ], p[WJ + 1], p[WJ + 2] = w[1, 1] / det, -w[0, 1] / det, w[0, 0] / det
+
+
+@njit(**JIT)
+def ee_mass_matrix(p, mass3):
+    """The end-effector's and its jaws' 8 x 8 mass matrix on (u3, w3, s_sx', s_dx'), with
+    ``mass3`` the mass that translates with u3."""
+    m = np.zeros((8, 8))
+    for i in range(3):
+        m[i, i] = mass3
+        m[3 + i, 3 + i] = p[ext.I3 + i]
+    for jj in range(2):
+        j = JAW[jj]
+        mass = p[j + MASS]
+        gx, gy, gz = p[j + GAMMA], p[j + GAMMA + 1], p[j + GAMMA + 2]
+        rx, ry, rz = ext._cross(p[j + CJ], p[j + CJ + 1], p[j + CJ + 2], gx, gy, gz)
+        spin = p[j + IC] / p[j + LEVER]  # the jaw's own rotation phi' = s' / l about its axis
+        # m (u3 + w3 x c) . gamma s' + w3 . I_c a s' / l: the kinetic energy's cross terms
+        b = (mass * gx, mass * gy, mass * gz, mass * rx + spin * p[j + AX],
+             mass * ry + spin * p[j + AX + 1], mass * rz + spin * p[j + AX + 2])
+        for i in range(6):
+            m[i, 6 + jj] = b[i]
+            m[6 + jj, i] = b[i]
+        m[6 + jj, 6 + jj] = p[j + IH] / (p[j + LEVER] * p[j + LEVER])
+    return m
 
 
 @njit(**JIT)
@@ -281,15 +286,12 @@ def clamp_forces(y, p):
 
 
 @njit(**JIT)
-def accelerations(y, p, mode, dy):
-    """dy[18:36] and dy[38:40] in ``mode``; returns (F_req y, F_req z, N)."""
-    fs, fd = clamp_forces(y, p)
+def generalised_forces(y, p, fs, fd):
+    """Every force but friction's on the generalised velocities, in the state's order (u1 u2
+    u3 w1 w2 w3, then s_sx' s_dx': 20 numbers) at the clamp forces ``fs``, ``fd``: the arm
+    at its action points, X_n = fs - fd on the target at r2 and on the end-effector at r3, the
+    grasp's couple, each jaw's actuator, pad force, hinge damping and share of the couple."""
     n_total = fs + fd
-    if p[LOCK] > 0.5:  # the jaws are rigid parts of the end-effector: the extended model
-        fry, frz = ext.accelerations(y, p, mode, n_total, fs - fd, dy, 18)
-        dy[SD] = 0.0
-        dy[SD + 1] = 0.0
-        return fry, frz, n_total
     xn = fs - fd  # on the target +x at r2, on the end-effector -x at r3 (through the pads)
     fwx, fwy, fwz, trx, tr_y, trz = ext.arm_forces(y, p)
     a3 = (p[ext.A3], p[ext.A3 + 1], p[ext.A3 + 2])
@@ -300,25 +302,37 @@ def accelerations(y, p, mode, dy):
     cx, cy, cz = ext._cross(r3[0], r3[1], r3[2], -xn, 0.0, 0.0)
     gx, gy, gz = grasp_torque(y, p, n_total)
     q_sx, q_dx = grasp_jaw_forces(p, gy, gz)
-    sx, dx = JAW[0], JAW[1]
-    acc = _minv_times(p, (
-        fwx - xn, fwy, fwz, ax + trx + cx + gx, ay + tr_y + cy + gy, az + trz + cz + gz,
-        p[sx + FPRE] - fs * pad_closing(p, 0, y[S])[1] + q_sx
-        - p[sx + CH] / (p[sx + LEVER] * p[sx + LEVER]) * y[SD],
-        p[dx + FPRE] - fd * pad_closing(p, 1, y[S + 1])[1] + q_dx
-        - p[dx + CH] / (p[dx + LEVER] * p[dx + LEVER]) * y[SD + 1]))
-    # chaser: the arm's reaction at b1
     bx, by, bz = ext._cross(b1[0], b1[1], b1[2], fwx, fwy, fwz)
-    dy[18] = -fwx / p[ext.M1]
-    dy[19] = -fwy / p[ext.M1]
-    dy[20] = -fwz / p[ext.M1]
-    dy[27] = (-bx - trx) / p[ext.I1]
-    dy[28] = (-by - tr_y) / p[ext.I1 + 1]
-    dy[29] = (-bz - trz) / p[ext.I1 + 2]
-    # target: X_n at r2, before friction
     t2x, t2y, t2z = ext._cross(r2[0], r2[1], r2[2], xn, 0.0, 0.0)
-    al2 = ((t2x - gx) / p[ext.I2], (t2y - gy) / p[ext.I2 + 1], (t2z - gz) / p[ext.I2 + 2])
-    a2 = (xn / p[ext.M2], 0.0, 0.0)
+    sx, dx = JAW[0], JAW[1]
+    return (-fwx, -fwy, -fwz, xn, 0.0, 0.0, fwx - xn, fwy, fwz,
+            -bx - trx, -by - tr_y, -bz - trz, t2x - gx, t2y - gy, t2z - gz,
+            ax + trx + cx + gx, ay + tr_y + cy + gy, az + trz + cz + gz,
+            p[sx + FPRE] - fs * pad_closing(p, 0, y[S])[1] + q_sx
+            - p[sx + CH] / (p[sx + LEVER] * p[sx + LEVER]) * y[SD],
+            p[dx + FPRE] - fd * pad_closing(p, 1, y[S + 1])[1] + q_dx
+            - p[dx + CH] / (p[dx + LEVER] * p[dx + LEVER]) * y[SD + 1])
+
+
+@njit(**JIT)
+def accelerations(y, p, mode, dy):
+    """dy[18:36] and dy[38:40] in ``mode``; returns (F_req y, F_req z, N)."""
+    fs, fd = clamp_forces(y, p)
+    n_total = fs + fd
+    if p[LOCK] > 0.5:  # the jaws are rigid parts of the end-effector: the extended model
+        fry, frz = ext.accelerations(y, p, mode, n_total, fs - fd, dy, 18)
+        dy[SD] = 0.0
+        dy[SD + 1] = 0.0
+        return fry, frz, n_total
+    q = generalised_forces(y, p, fs, fd)
+    r2 = (p[ext.R2], p[ext.R2 + 1], p[ext.R2 + 2])
+    acc = _minv_times(p, (q[6], q[7], q[8], q[15], q[16], q[17], q[18], q[19]))
+    for i in range(3):  # chaser: the arm's reaction at b1
+        dy[18 + i] = q[i] / p[ext.M1]
+        dy[27 + i] = q[9 + i] / p[ext.I1 + i]
+    # target: X_n at r2, before friction
+    al2 = (q[12] / p[ext.I2], q[13] / p[ext.I2 + 1], q[14] / p[ext.I2 + 2])
+    a2 = (q[3] / p[ext.M2], 0.0, 0.0)
     # friction at the contact point: the stick force from the free relative acceleration
     p3 = _contact_point_acc(acc, p)
     _, e2y, e2z = ext._cross(al2[0], al2[1], al2[2], r2[0], r2[1], r2[2])
