@@ -8,8 +8,8 @@ machine falls on every tree alike. Timed: the kernel's own wall time (``Result.w
 ``solve(problem, "kernel")``, which excludes the JIT and the set-up) for the paper model (eq. 7)
 and the extended model, each on its tree's bundled 1 mm/s scenario with its own [arm] /
 [extended] values and the trace it ships (25 ms), and the free-running stand-in
-(configs/calibrated_free_joint.toml, the first 25 ms of mb_1mms_long.csv; "failed" in a tree
-without it); reported: the median over rounds of each
+(configs/calibrated_free_joint.toml, the first 25 ms of mb_1mms_long.csv) and the links model
+(configs/calibrated_free_links.toml, the same; "failed" in a tree without them); reported: the median over rounds of each
 round's median, and the steps and right-hand-side evaluations (the same work in every tree).
 
 Each interpreter runs with its tree as the current folder, so that ``python -c`` imports that
@@ -42,11 +42,14 @@ traces = first("berthcli.io.traces", "berthcli.traces")
 solvers = first("berthcli.integrate.solvers", "berthcli.solvers")
 simulation = first("berthcli.simulation")
 root, repeats, model = sys.argv[1], int(sys.argv[2]), sys.argv[3]
-if model == "free":  # the shipped free-running stand-in over the first 25 ms of its trace
+FREE = {"free": ("free_running", "calibrated_free_joint"),
+        "links": ("free_running_links", "calibrated_free_links")}
+if model in FREE:  # a shipped free-running model over the first 25 ms of its trace
     from berthcli import api
     trace = traces.read_trace(root + "/reference_data/mb_1mms_long.csv")
-    kw = dict(trace=trace.path, scenario=root + "/configs/free_running.toml",
-              params=root + "/configs/calibrated_free_joint.toml", penetration="model",
+    scenario, params = FREE[model]
+    kw = dict(trace=trace.path, scenario=f"{root}/configs/{scenario}.toml",
+              params=f"{root}/configs/{params}.toml", penetration="model",
               t_end=float(trace.t[0]) + 0.025)
     r = api.simulate(**kw).result
     walls = sorted(api.simulate(**kw).result.wall_s for _ in range(repeats))
@@ -63,7 +66,7 @@ walls = sorted(solvers.solve(prob, "kernel", tol.rtol, tol.atol, tol.max_step).w
 print(json.dumps({"us": walls[len(walls) // 2] * 1e6, "steps": r.stats.get("steps"),
                   "rhs": r.stats.get("rhs_evaluations")}))
 """
-MODELS = ("paper", "extended", "free")
+MODELS = ("paper", "extended", "free", "links")
 
 
 def measure(tree: Path, cache: Path, repeats: int, model: str) -> dict | None:
@@ -110,8 +113,8 @@ def main(argv: list[str] | None = None) -> dict:
         print(json.dumps(summary, indent=2))
     else:
         print("| tree | paper [µs / 25 ms] | steps, rhs | extended [µs / 25 ms] | steps, rhs | "
-              "free-running [µs / 25 ms] | steps, rhs |")
-        print("| --- | ---: | --- | ---: | --- | ---: | --- |")
+              "free-running [µs / 25 ms] | steps, rhs | links [µs / 25 ms] | steps, rhs |")
+        print("| --- | ---: | --- | ---: | --- | ---: | --- | ---: | --- |")
         def cell(r: dict) -> str:
             return "failed" if r["us"] is None else f"{r['us']:.1f}"
 

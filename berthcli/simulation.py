@@ -187,9 +187,18 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
     preload = (0.5 * (start_forces[0] + start_forces[1]),) * 2  # alike actuators
     p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, preload,
                     locked, point=model != "extended", torsion=scenario.friction.torsion)
+    offsets = np.array([(start_forces[jj] - preload[jj]) / k
+                        for jj, k in enumerate((params.k_sx, params.k_dx))])
+    if geometry.links and not locked:  # the arm's links as bodies of their own
+        from berthcli.models import links
+
+        p = links.links_vector(p, geometry.links)
+        state = links.start_state(p, np.asarray(y0[9:18], dtype=np.float64), spin, offsets,
+                                  start_rates)
+        return Problem(p, state, t, t[[0, -1]], np.zeros((2, 2)), np.zeros((2, 2)),
+                       model="links")
     state = np.zeros(jm.N_STATE)
-    for jj, k in enumerate((params.k_sx, params.k_dx)):
-        state[jm.S + jj] = (start_forces[jj] - preload[jj]) / k
+    state[jm.S : jm.S + 2] = offsets
     if model == "extended" and spin is not None:
         state[27:36] = spin
     u = np.array(y0[9:18], dtype=np.float64)

@@ -494,13 +494,14 @@ def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
         names = {k: t.str(k, d) for k, d in MJCF_NAMES}
         mjcf = MODEL_XML if t.str("mjcf") == "bundled" else t.path("mjcf")
         point = _ee_point(t, body_names=True)
+        links = t.bool("links", False)
         t.done()
         try:
             geometry = read_geometry(
                 mjcf, names["chaser_body"], names["target_body"], names["ee_root"],
                 names["rigid_root"], names["arm_site"], names["contact_site"],
                 (names["jaw_sx"], names["jaw_dx"]), (names["pad_sx"], names["pad_dx"]),
-                ee_body=point if isinstance(point, str) else None,
+                ee_body=point if isinstance(point, str) else None, links=links,
             )  # fmt: skip
         except BerthError as exc:  # name the scenario too: the MJCF may be fine, a name wrong
             raise t.fail("mjcf", str(exc)) from None
@@ -511,6 +512,9 @@ def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
         return geometry
     values = {k: t.vector(k, 3, gt=0.0) for k in ("inertia_chaser", "inertia_target", "inertia_ee")}
     values |= {k: t.vector(k, 3) for k in ("b1", "a3", "r3", "r2")}
+    if t.has("links"):
+        raise t.fail("links", "needs [geometry] mjcf (the links' masses and the arm's six "
+                     "hinges come from the multibody model)")
     point = _ee_point(t, body_names=False)
     jaws = _read_jaws(t.table("jaws")) if t.has("jaws") else None
     t.done()

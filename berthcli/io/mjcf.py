@@ -25,7 +25,7 @@ import numpy as np
 from berthcli.errors import BerthError, require_file
 from berthcli.models import arm_matrix
 from berthcli.models.gripper import Jaw
-from berthcli.models.params import CENTRE, Geometry
+from berthcli.models.params import CENTRE, ArmLink, Geometry
 
 
 def _vec(text: str | None, where: str, n: int = 3) -> np.ndarray:
@@ -134,13 +134,15 @@ def read_geometry(
     jaws: tuple[str, str] = ("jaw_sx", "jaw_dx"),
     pads: tuple[str, str] = ("pad_sx", "pad_dx"),
     ee_body: str | None = None,
+    links: bool = False,
 ) -> Geometry:
     """The extended model's geometry from the MJCF's grasp pose (the pose its bodies are written
     in), and the jaws (sx closes along +x, dx along -x) when the model has bodies named ``jaws``.
     ``arm_site = "centre"`` (reserved: it wins over a site of that name) puts the arm's action
     point at the centre of compliance of the hinge chain ``ee_root`` -> ``rigid_root``.
     ``ee_body``: the body whose centre of mass the trace's ee channels record (None: the whole
-    end-effector's, the subtree of ``ee_root``)."""
+    end-effector's, the subtree of ``ee_root``). ``links``: the arm's links as bodies of their
+    own (:func:`arm_links`; the arm must be six hinges)."""
     mjcf = Path(mjcf)
     require_file(mjcf)
     try:
@@ -194,6 +196,7 @@ def read_geometry(
         arm_stiffness=stiffness,
         arm_damping=damping,
         ee_point=None if ee_body is None else t(by_name[ee_body].com - c3),
+        links=arm_links(mjcf, arm, c3, ee_root, rigid_root) if links else (),
     )
 
 
@@ -214,9 +217,7 @@ def arm_joints(mjcf: Path, root: str = "upper_arm", tip: str = "gripper") -> lis
     """The hinge joints from body ``root`` down to ``tip`` (the arm's chain, chaser side
     first), as the MJCF writes them at the grasp pose."""
     mjcf = Path(mjcf)
-    world = ET.parse(mjcf).getroot().find("worldbody")
-    bodies = [_read_body(b, np.zeros(3), mjcf) for b in world.findall("body")]
-    by_name = {b.name: b for top in bodies for b in _walk(top)}
+    by_name = _bodies(mjcf)
     chain: list[_Body] = []
 
     def find(body: _Body, path: list[_Body]) -> bool:
@@ -245,6 +246,56 @@ def arm_joints(mjcf: Path, root: str = "upper_arm", tip: str = "gripper") -> lis
     return joints
 
 
+def _bodies(mjcf: Path) -> dict[str, _Body]:
+    world = ET.parse(mjcf).getroot().find("worldbody")
+    return {b.name: b for top in world.findall("body")
+            for b in _walk(_read_body(top, np.zeros(3), mjcf))}
+
+
+def _twists(joints: list[ArmJoint], point: np.ndarray, moved: set[str]) -> np.ndarray:
+    """6 x 6: column k the displacement (translation at ``point``, rotation) per radian of joint
+    k, zero for a joint whose body is not in ``moved`` (it does not move the point)."""
+    return np.column_stack([np.concatenate([np.cross(j.axis, point - np.asarray(j.point)),
+                                            j.axis]) if j.body in moved else np.zeros(6)
+                            for j in joints])
+
+
+def arm_links(mjcf: Path, point: np.ndarray, ee_com: np.ndarray, root: str = "upper_arm",
+              tip: str = "gripper") -> tuple[ArmLink, ...]:
+    """The arm's links: the bodies with mass of ``root``'s subtree outside ``tip``'s, each with
+    its shape [J_b; R_b] J^-1: its centre of mass's displacement and rotation per unit
+    displacement d of the gripper at ``point`` relative to the chaser, J the six hinges' twists
+    at ``point`` (theta = J^-1 d at the grasp pose); centres of mass from ``ee_com``."""
+    joints = arm_joints(mjcf, root, tip)
+    if len(joints) != 6:
+        raise BerthError(f"{mjcf}: the arm from {root!r} to {tip!r} has {len(joints)} hinge "
+                         "joints; links = true needs 6 (the links' motion from the gripper's)")
+    j_inv = np.linalg.inv(_twists(joints, np.asarray(point), {j.body for j in joints}))
+    by_name = _bodies(mjcf)
+    rigid = {b.name for b in _walk(by_name[tip])}
+    chain = {j.name for j in joints}
+    links: list[ArmLink] = []
+
+    def visit(body: _Body, above: set[str]) -> None:
+        if body.name in rigid:
+            return
+        own = [j for j in body.element.findall("joint") if j.get("name", "") not in chain]
+        if own:
+            raise BerthError(f"{mjcf}: body {body.name!r} of the arm has a joint outside its "
+                             f"six-hinge chain ({own[0].get('name', '?')}); links = true "
+                             "cannot place it")
+        moved = above | {body.name}
+        if body.mass > 0.0:
+            shape = _twists(joints, body.com, moved) @ j_inv
+            links.append(ArmLink(float(body.mass), _t(body.com - ee_com), _t(body.inertia),
+                                 tuple(float(v) for v in shape.ravel())))
+        for child in body.children:
+            visit(child, moved)
+
+    visit(by_name[root], set())
+    return tuple(links)
+
+
 def arm_matrices(mjcf: Path, point: np.ndarray, root: str = "upper_arm",
                  tip: str = "gripper") -> tuple[np.ndarray, np.ndarray]:
     """The arm's 6 x 6 stiffness and damping at a world ``point`` rigid with body ``tip``, the
@@ -256,9 +307,7 @@ def arm_matrices(mjcf: Path, point: np.ndarray, root: str = "upper_arm",
     if len(joints) != 6:
         raise BerthError(f"{mjcf}: the arm from {root!r} to {tip!r} has {len(joints)} hinge "
                          "joints; a 6 x 6 Cartesian stiffness needs 6")
-    columns = [np.concatenate([np.cross(j.axis, np.asarray(point) - np.asarray(j.point)),
-                               j.axis]) for j in joints]
-    j_inv = np.linalg.inv(np.column_stack(columns))
+    j_inv = np.linalg.inv(_twists(joints, np.asarray(point), {j.body for j in joints}))
     k_q = np.diag([j.stiffness for j in joints])
     c_q = np.diag([j.damping for j in joints])
     return j_inv.T @ k_q @ j_inv, j_inv.T @ c_q @ j_inv
@@ -269,9 +318,7 @@ def centre_of_compliance(mjcf: Path, root: str = "upper_arm", tip: str = "grippe
     of the arm's stiffness: :func:`arm_matrices` at the tip's frame origin (any point rigid
     with it gives the same centre) moved by :func:`arm_matrix.compliance_centre`."""
     mjcf = Path(mjcf)
-    world = ET.parse(mjcf).getroot().find("worldbody")
-    by_name = {b.name: b for top in world.findall("body")
-               for b in _walk(_read_body(top, np.zeros(3), mjcf))}
+    by_name = _bodies(mjcf)
     if tip not in by_name:
         raise BerthError(f"{mjcf}: no body named {tip!r}")
     origin = by_name[tip].origin

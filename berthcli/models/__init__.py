@@ -27,6 +27,7 @@ MODELS = {
     "paper": "berthcli.models.paper",
     "extended": "berthcli.models.extended",
     "jaws": "berthcli.models.jaws",
+    "links": "berthcli.models.links",
 }
 NUMERICS = ("models", "integrate")  # the packages whose sources the cache is keyed on
 

@@ -224,6 +224,21 @@ CENTRE = "centre"
 
 
 @dataclass(frozen=True)
+class ArmLink:
+    """One of the arm's links as the links model carries it (:mod:`berthcli.models.links`):
+    its mass (kg), centre of mass (m, from the end-effector's), diagonal inertia about it
+    (kg m^2), and ``shape``, 6 x 6 row-major: its centre of mass's displacement and its rotation
+    per unit displacement (translation, rotation) of the gripper at the arm's action point
+    relative to the chaser. A six-hinge arm's joint angles follow from the gripper's pose
+    (theta = J^-1 d), so the links' motion is kinematics, not an assumption."""
+
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[float, float, float]
+    shape: tuple[float, ...]
+
+
+@dataclass(frozen=True)
 class Geometry:
     """Inertias (kg m^2, diagonal) and offsets (m, world axes at t0) of docs/models.md."""
 
@@ -248,6 +263,9 @@ class Geometry:
     # mass (its jaws' motion included), or a point rigid with the gripper (m, from the
     # end-effector's centre of mass with the jaws at rest)
     ee_point: tuple[float, float, float] | None = None
+    # the arm's links, carried as bodies of their own by the links model ([geometry] links =
+    # true); empty: lumped into the end-effector (m3 is the whole end-effector's mass either way)
+    links: tuple[ArmLink, ...] = ()
 
     @staticmethod
     def zero(masses: tuple[float, float, float]) -> Geometry:

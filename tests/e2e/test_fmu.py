@@ -137,6 +137,10 @@ def test_bad_options_are_one_line_and_write_nothing(run_cli, free_params, tmp_pa
         ((*base, "--out", out, "--model", "nonsense"), ("--model",)),
         (("export", "fmu", "--params", ROOT / "configs/calibrated_extended_joint.toml",
           "--out", out), ("penetration = 'trace'",)),
+        (("export", "fmu", "--params", ROOT / "configs/calibrated_free_links.toml",
+          "--scenario", ROOT / "configs/free_running_links.toml", "--out", out),
+         ("free_running_links.toml: [geometry] links = true: the FMU's C model is the stand-in "
+          "with the links lumped",)),
     ]
     for args, fragments in cases:
         assert_user_error(run_cli(*args), *fragments)

@@ -63,6 +63,10 @@ def _scenario_text(**replace: str) -> str:
         ("[masses]", "[mass]", "[masses]: required table is missing"),
         ("stall = 20", "stall = 2.5", "[calibration] stall: must be an integer"),
         ('arm_site = "arm_centre"', 'arm_site = "elbow"', "no site named 'elbow'"),
+        ('arm_site = "arm_centre"', 'arm_site = "arm_centre"\nlinks = "yes"',
+         "[geometry] links: must be true or false, got 'yes'"),
+        ('arm_site = "arm_centre"', 'arm_site = "arm_centre"\nlinks = true\nee_root = "forearm"',
+         "the arm from 'forearm' to 'gripper' has 4 hinge joints; links = true needs 6"),
     ],
 )
 def test_bad_scenario_values_name_file_and_key(tmp_path, old, new, fragment):
@@ -98,3 +102,14 @@ def test_param_file_round_trip_keeps_other_sections(tmp_path):
     assert s.arm.c == (4.0, 5.0, 6.0)
     assert s.contact.alpha == 6.5e-8
     assert s.contact.penetration == "trace"  # untouched by the parameter file
+
+
+def test_links_need_the_multibody_model(tmp_path):
+    """The links' masses and shapes come from the MJCF's chain: explicit geometry is refused."""
+    text = (CONFIGS / "foreign.toml").read_text().replace(
+        "[geometry]          # explicit: no mjcf", "[geometry]\nlinks = true")
+    path = _write(tmp_path, text.replace('"../', f'"{CONFIGS.parent}/'))
+    with pytest.raises(BerthError) as exc:
+        load_scenario(path)
+    assert str(exc.value) == (f"{path}: [geometry] links: needs [geometry] mjcf (the links' "
+                              "masses and the arm's six hinges come from the multibody model)")
