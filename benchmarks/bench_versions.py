@@ -9,8 +9,9 @@ machine falls on every tree alike. Timed: the kernel's own wall time (``Result.w
 and the extended model, each on its tree's bundled 1 mm/s scenario with its own [arm] /
 [extended] values and the trace it ships (25 ms), and the free-running stand-in
 (configs/calibrated_free_joint.toml, the first 25 ms of mb_1mms_long.csv) and the links model
-(configs/calibrated_free_links.toml, the same; "failed" in a tree without them); reported: the median over rounds of each
-round's median, and the steps and right-hand-side evaluations (the same work in every tree).
+(configs/calibrated_free_links.toml, the same; "failed" in a tree without them); reported: the
+median over rounds of each round's median, and the steps and right-hand-side evaluations (the
+same work in every tree).
 
 Each interpreter runs with its tree as the current folder, so that ``python -c`` imports that
 tree's berthcli (the current folder comes before PYTHONPATH and any installed copy).

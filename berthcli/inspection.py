@@ -95,7 +95,8 @@ def describe(geometry: Geometry | None, masses: tuple[float, float, float], *,
     problems)."""
     out: dict[str, Any] = {"source": dict(source), "bodies": _bodies(geometry, masses),
                            "geometry": geometry is not None, "offsets": None, "jaws": None,
-                           "arm": None, "ee_point": None, "notes": list(notes), "warnings": []}
+                           "arm": None, "ee_point": None, "links": [], "notes": list(notes),
+                           "warnings": []}
     if geometry is None:
         return out
     out["offsets"] = {n: _list(getattr(geometry, n)) for n in ("b1", "a3", "r3", "r2")}
@@ -108,6 +109,8 @@ def describe(geometry: Geometry | None, masses: tuple[float, float, float], *,
                            if j["problem"]]
     out["arm"] = arm_summary(geometry, chain)
     out["ee_point"] = None if geometry.ee_point is None else _list(geometry.ee_point)
+    out["links"] = [{"mass": link.mass, "com": _list(link.com), "inertia": _list(link.inertia),
+                     "moved_by": link.moved_by} for link in geometry.links]
     return out
 
 
@@ -117,8 +120,8 @@ def describe(geometry: Geometry | None, masses: tuple[float, float, float], *,
 def inspect_mjcf(mjcf: Path, names: Mapping[str, str] | None = None) -> dict[str, Any]:
     """What :func:`~berthcli.io.mjcf.read_geometry` reads from an MJCF, the bodies
     and sites named by ``names`` (the ``[geometry]`` keys of
-    :data:`berthcli.io.config.MJCF_NAMES`; the reader's defaults otherwise)."""
-    from berthcli.io.config import MJCF_NAMES
+    :data:`berthcli.io.geometry_config.MJCF_NAMES`; the reader's defaults otherwise)."""
+    from berthcli.io.geometry_config import MJCF_NAMES
     from berthcli.io.mjcf import read_geometry
 
     n = {key: default for key, default in MJCF_NAMES} | dict(names or {})
@@ -157,7 +160,8 @@ def inspect_scenario(path: Path) -> dict[str, Any]:
     """What berth reads from a scenario: its masses, and its ``[geometry]`` (an MJCF's or
     explicit values) with the contact stiffness of each clamp for the jaws' mode frequency.
     A scenario without ``[geometry]`` is said so, not refused."""
-    from berthcli.io.config import MJCF_NAMES, display_path, load_scenario
+    from berthcli.io.config import display_path, load_scenario
+    from berthcli.io.geometry_config import MJCF_NAMES
     from berthcli.io.tomlcheck import read_toml
 
     data = read_toml(path)
@@ -326,6 +330,17 @@ def _ee_point_text(s: dict[str, Any]) -> list[str]:
     return [f"recorded ee point: {what}"]
 
 
+def _links_text(s: dict[str, Any]) -> list[str]:
+    links = s.get("links") or []
+    if not links:
+        return []
+    total = sum(link["mass"] for link in links)
+    rows = [(f"link {i + 1}", f"{_n(link['mass'], 'kg')}, COM {_v(link['com'], 'm')}, "
+             f"moved by {link['moved_by']} hinges") for i, link in enumerate(links)]
+    return [f"arm links as bodies (the links model): {len(links)}, {_n(total, 'kg')}",
+            *_rows(rows)]
+
+
 def render(s: dict[str, Any]) -> str:
     """The summary of :func:`describe` as aligned text, units on every number."""
     src = s["source"]
@@ -333,6 +348,7 @@ def render(s: dict[str, Any]) -> str:
     head += f", geometry from the MJCF {src['mjcf']}" if "mjcf" in src else ""
     sections = [[head], _bodies_text(s)]
     if s["geometry"]:
-        sections += [_offsets_text(s), _jaws_text(s), _arm_text(s), _ee_point_text(s)]
+        sections += [_offsets_text(s), _jaws_text(s), _arm_text(s), _links_text(s),
+                     _ee_point_text(s)]
     sections.append([f"note: {n}" for n in s["notes"]])
     return "\n\n".join("\n".join(lines) for lines in sections if lines) + "\n"

@@ -192,7 +192,7 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
     if geometry.links and not locked:  # the arm's links as bodies of their own
         from berthcli.models import links
 
-        p = links.links_vector(p, geometry.links)
+        p = links.links_vector(p, geometry.hinges, geometry.links)
         state = links.start_state(p, np.asarray(y0[9:18], dtype=np.float64), spin, offsets,
                                   start_rates)
         return Problem(p, state, t, t[[0, -1]], np.zeros((2, 2)), np.zeros((2, 2)),

@@ -150,15 +150,13 @@ def extended_space(ext: ExtendedSettings) -> Space:
     settings ask (the ranges span decades)."""
     from berthcli.models import extended as xm
 
-    starts = {"K_t": xm.KT, "C_t": xm.CT, "K_r": xm.KR, "C_r": xm.CR, "K_scale": xm.KS,
-              "C_scale": xm.CS, "K_g": xm.KG, "C_g": xm.CG}
     names = (MATRIX_ARM if ext.arm.matrix else EXTENDED_ARM) + (GRASP if ext.grasp else ())
     parameters, columns = [], []
     for name in names:
         group = name.split(",")[0]
         lo, hi = ext.bounds[group]
         parameters.append(Parameter(name, lo, lo, hi, vary=True, log=ext.log))
-        columns.append(starts[group] + member_index(name))
+        columns.append(xm.OFFSETS[group] + member_index(name))  # the layout names the group
     return Space("extended", tuple(parameters), np.array(columns), ext.arm)
 
 

@@ -14,10 +14,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from berthcli.errors import BerthError
+from berthcli.io.geometry_config import read_geometry_table
 from berthcli.io.paths import bundled, bundled_name, find_input
 from berthcli.io.tomlcheck import Table, read_toml
 from berthcli.models import arm_matrix
-from berthcli.models.gripper import Jaw
 from berthcli.models.params import CENTRE, TOML_GROUPS, ExtendedArm, Geometry, LPMParams
 
 if TYPE_CHECKING:
@@ -269,7 +269,7 @@ def load_scenario(path: Path | str | None = None) -> Scenario:
 
     calibration = _read_calibration(root.table("calibration", required=False))
 
-    geometry = _read_geometry(root.table("geometry"), masses) if root.has("geometry") else None
+    geometry = read_geometry_table(root.table("geometry"), masses) if root.has("geometry") else None
     extended = None
     if root.has("extended"):
         extended, geometry = _read_extended(root.table("extended"), geometry)
@@ -473,107 +473,6 @@ def _read_extended(t: Table, geometry: Geometry | None) -> tuple[ExtendedSetting
     b.done()
     t.done()
     return ExtendedSettings(arm, net_normal, bounds, log, grasp), geometry
-
-
-#: [geometry] keys naming the MJCF's bodies and sites, and their defaults (read_geometry's)
-MJCF_NAMES = (
-    ("chaser_body", "chaser"), ("target_body", "target"), ("ee_root", "upper_arm"),
-    ("rigid_root", "gripper"), ("arm_site", "wrist"), ("contact_site", "grapple_point"),
-    ("jaw_sx", "jaw_sx"), ("jaw_dx", "jaw_dx"), ("pad_sx", "pad_sx"), ("pad_dx", "pad_dx"),
-)  # fmt: skip
-
-
-def _read_geometry(t: Table, masses: tuple[float, float, float]) -> Geometry:
-    """[geometry]: ``mjcf = path`` (read from the multibody model; "bundled" is the package's
-    berthing.xml, the model of the bundled reference traces) or explicit values; ``ee_point``
-    (both): the point the trace's ee channels record (docs/formats.md)."""
-    if t.has("mjcf"):
-        from berthcli.io.mjcf import read_geometry
-        from berthcli.io.model_spec import MODEL_XML
-
-        names = {k: t.str(k, d) for k, d in MJCF_NAMES}
-        mjcf = MODEL_XML if t.str("mjcf") == "bundled" else t.path("mjcf")
-        point = _ee_point(t, body_names=True)
-        links = t.bool("links", False)
-        t.done()
-        try:
-            geometry = read_geometry(
-                mjcf, names["chaser_body"], names["target_body"], names["ee_root"],
-                names["rigid_root"], names["arm_site"], names["contact_site"],
-                (names["jaw_sx"], names["jaw_dx"]), (names["pad_sx"], names["pad_dx"]),
-                ee_body=point if isinstance(point, str) else None, links=links,
-            )  # fmt: skip
-        except BerthError as exc:  # name the scenario too: the MJCF may be fine, a name wrong
-            raise t.fail("mjcf", str(exc)) from None
-        if not np.allclose(geometry.masses, masses, rtol=1e-9):
-            raise t.fail("mjcf", f"the model's masses {geometry.masses} differ from [masses]")
-        if isinstance(point, tuple):
-            geometry = replace(geometry, ee_point=point)
-        return geometry
-    values = {k: t.vector(k, 3, gt=0.0) for k in ("inertia_chaser", "inertia_target", "inertia_ee")}
-    values |= {k: t.vector(k, 3) for k in ("b1", "a3", "r3", "r2")}
-    if t.has("links"):
-        raise t.fail("links", "needs [geometry] mjcf (the links' masses and the arm's six "
-                     "hinges come from the multibody model)")
-    point = _ee_point(t, body_names=False)
-    jaws = _read_jaws(t.table("jaws")) if t.has("jaws") else None
-    t.done()
-    return Geometry(masses=masses, source=str(t.file), jaws=jaws, ee_point=point, **values)
-
-
-def _ee_point(t: Table, body_names: bool) -> tuple[float, float, float] | str | None:
-    """``ee_point``: "com" (default: the whole end-effector's centre of mass), a point rigid
-    with the gripper [x, y, z] (m, from the end-effector's centre of mass, jaws at rest), or in
-    an MJCF scenario the name of the body whose centre of mass the trace records."""
-    if not t.has("ee_point"):
-        return None
-    value = t.raw("ee_point")
-    if isinstance(value, str):
-        if value == "com":
-            return None
-        if body_names:
-            return value
-        raise t.fail("ee_point", f"{value!r}: give \"com\" or a point [x, y, z] in m (a body "
-                     "name needs [geometry] mjcf)")
-    return t.vector("ee_point", 3)
-
-
-# the bundled layout's keys (berthing.xml): hinged about -e z, the lever along +y
-_BUNDLED_JAW_KEYS = ("lever", "com_distance")
-_JAW_POINTS = ("hinge", "axis", "pad", "com")
-
-
-def _read_jaws(t: Table) -> tuple[Jaw, Jaw]:
-    """[geometry.jaws] (docs/formats.md): for each jaw a point on its hinge axis, the axis (a
-    positive turn closes it), the pad's centre and its centre of mass (``hinge_sx``, ``axis_sx``,
-    ``pad_sx``, ``com_sx``, the same for dx; m, from the end-effector's centre of mass at the
-    grasp pose) and, shared, ``pad_radius``, ``mass``, ``inertia`` (about its centre of mass
-    along the hinge axis), ``damping`` (hinge). Or the bundled layout's ``lever`` and
-    ``com_distance`` (hinges along z, the contact points in the hinges' plane), with
-    ``com_sx``/``com_dx``."""
-    shared = {"mass": t.float("mass", gt=0.0), "inertia": t.float("inertia", ge=0.0),
-              "damping": t.float("damping", 0.0, ge=0.0),
-              "pad_radius": t.float("pad_radius", 0.0, ge=0.0)}
-    given = [k for k in _BUNDLED_JAW_KEYS if t.has(k)]
-    layout = [f"{k}_{c}" for k in _JAW_POINTS[:3] for c in ("sx", "dx") if t.has(f"{k}_{c}")]
-    if given and layout:
-        raise t.fail(layout[0], f"give either the jaws' layout (hinge_, axis_, pad_) or the "
-                     f"bundled layout's {', '.join(_BUNDLED_JAW_KEYS)}, not both")
-    jaws = []
-    for clamp, closing in (("sx", 1.0), ("dx", -1.0)):
-        if not layout:
-            com = t.vector(f"com_{clamp}", 3, [0.0, 0.0, 0.0])
-            jaw = Jaw.bundled(closing, lever=t.float("lever", gt=0.0),
-                              com_distance=t.float("com_distance", ge=0.0), com=com, **shared)
-        else:
-            points = {k: t.vector(f"{k}_{clamp}", 3) for k in _JAW_POINTS}
-            jaw = Jaw(closing, **points, **shared)
-            problem = jaw.problem()
-            if problem is not None:
-                raise t.fail(f"axis_{clamp}", f"the {clamp} jaw: {problem}")
-        jaws.append(jaw)
-    t.done()
-    return tuple(jaws)  # type: ignore[return-value]
 
 
 # --------------------------------------------------------------------------------------------

@@ -142,7 +142,7 @@ def read_geometry(
     point at the centre of compliance of the hinge chain ``ee_root`` -> ``rigid_root``.
     ``ee_body``: the body whose centre of mass the trace's ee channels record (None: the whole
     end-effector's, the subtree of ``ee_root``). ``links``: the arm's links as bodies of their
-    own (:func:`arm_links`; the arm must be six hinges)."""
+    own, with the hinges (:func:`arm_links`; the arm must be six hinges)."""
     mjcf = Path(mjcf)
     require_file(mjcf)
     try:
@@ -196,7 +196,8 @@ def read_geometry(
         arm_stiffness=stiffness,
         arm_damping=damping,
         ee_point=None if ee_body is None else t(by_name[ee_body].com - c3),
-        links=arm_links(mjcf, arm, c3, ee_root, rigid_root) if links else (),
+        **(dict(zip(("hinges", "links"), arm_links(mjcf, c3, ee_root, rigid_root), strict=True))
+           if links else {}),
     )
 
 
@@ -252,25 +253,15 @@ def _bodies(mjcf: Path) -> dict[str, _Body]:
             for b in _walk(_read_body(top, np.zeros(3), mjcf))}
 
 
-def _twists(joints: list[ArmJoint], point: np.ndarray, moved: set[str]) -> np.ndarray:
-    """6 x 6: column k the displacement (translation at ``point``, rotation) per radian of joint
-    k, zero for a joint whose body is not in ``moved`` (it does not move the point)."""
-    return np.column_stack([np.concatenate([np.cross(j.axis, point - np.asarray(j.point)),
-                                            j.axis]) if j.body in moved else np.zeros(6)
-                            for j in joints])
-
-
-def arm_links(mjcf: Path, point: np.ndarray, ee_com: np.ndarray, root: str = "upper_arm",
-              tip: str = "gripper") -> tuple[ArmLink, ...]:
-    """The arm's links: the bodies with mass of ``root``'s subtree outside ``tip``'s, each with
-    its shape [J_b; R_b] J^-1: its centre of mass's displacement and rotation per unit
-    displacement d of the gripper at ``point`` relative to the chaser, J the six hinges' twists
-    at ``point`` (theta = J^-1 d at the grasp pose); centres of mass from ``ee_com``."""
+def arm_links(mjcf: Path, ee_com: np.ndarray, root: str = "upper_arm", tip: str = "gripper"
+              ) -> tuple[tuple, tuple[ArmLink, ...]]:
+    """The arm's six hinges (point from ``ee_com``, unit axis; chaser side first) and its links:
+    the bodies with mass of ``root``'s subtree outside ``tip``'s, each with the number of
+    hinges that move it (those on its path from ``root``)."""
     joints = arm_joints(mjcf, root, tip)
     if len(joints) != 6:
         raise BerthError(f"{mjcf}: the arm from {root!r} to {tip!r} has {len(joints)} hinge "
                          "joints; links = true needs 6 (the links' motion from the gripper's)")
-    j_inv = np.linalg.inv(_twists(joints, np.asarray(point), {j.body for j in joints}))
     by_name = _bodies(mjcf)
     rigid = {b.name for b in _walk(by_name[tip])}
     chain = {j.name for j in joints}
@@ -286,14 +277,14 @@ def arm_links(mjcf: Path, point: np.ndarray, ee_com: np.ndarray, root: str = "up
                              "cannot place it")
         moved = above | {body.name}
         if body.mass > 0.0:
-            shape = _twists(joints, body.com, moved) @ j_inv
             links.append(ArmLink(float(body.mass), _t(body.com - ee_com), _t(body.inertia),
-                                 tuple(float(v) for v in shape.ravel())))
+                                 sum(j.body in moved for j in joints)))
         for child in body.children:
             visit(child, moved)
 
     visit(by_name[root], set())
-    return tuple(links)
+    hinges = tuple((_t(np.asarray(j.point) - ee_com), j.axis) for j in joints)
+    return hinges, tuple(links)
 
 
 def arm_matrices(mjcf: Path, point: np.ndarray, root: str = "upper_arm",
@@ -307,7 +298,8 @@ def arm_matrices(mjcf: Path, point: np.ndarray, root: str = "upper_arm",
     if len(joints) != 6:
         raise BerthError(f"{mjcf}: the arm from {root!r} to {tip!r} has {len(joints)} hinge "
                          "joints; a 6 x 6 Cartesian stiffness needs 6")
-    j_inv = np.linalg.inv(_twists(joints, np.asarray(point), {j.body for j in joints}))
+    j_inv = np.linalg.inv(arm_matrix.twists([j.point for j in joints], [j.axis for j in joints],
+                                            point))
     k_q = np.diag([j.stiffness for j in joints])
     c_q = np.diag([j.damping for j in joints])
     return j_inv.T @ k_q @ j_inv, j_inv.T @ c_q @ j_inv

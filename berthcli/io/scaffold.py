@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from berthcli.io.columns import BODIES, CLAMPS
-from berthcli.io.config import DEFAULT_SEED, MJCF_NAMES, display_path
+from berthcli.io.config import DEFAULT_SEED, display_path
+from berthcli.io.geometry_config import MJCF_NAMES
 from berthcli.io.tomlcheck import PLACEHOLDER
 from berthcli.io.traces import Trace
 from berthcli.models.params import Geometry

@@ -35,6 +35,18 @@ def transform(r: np.ndarray) -> np.ndarray:
     return t
 
 
+def twists(points: np.ndarray, axes: np.ndarray, at: np.ndarray,
+           moving: int | None = None) -> np.ndarray:
+    """6 x n: column k the displacement (translation at ``at``, rotation) per radian of hinge k
+    (a point on its axis, the unit axis), zero from hinge ``moving`` on (hinges that do not move
+    the point). With six hinges and every one moving, J: theta = J^-1 d."""
+    points, axes, at = (np.asarray(v, dtype=np.float64) for v in (points, axes, at))
+    columns = np.vstack([np.cross(axes, at - points).T, axes.T])
+    if moving is not None:
+        columns[:, moving:] = 0.0
+    return columns
+
+
 def _square6(k: np.ndarray) -> np.ndarray:
     k = np.asarray(k, dtype=np.float64)
     if k.shape != (6, 6):

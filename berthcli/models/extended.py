@@ -78,7 +78,7 @@ LAYOUT = (
     ("C0", 36), ("K_scale", 6), ("C_scale", 6), ("KM", 36), ("CM", 36), ("K_g", 3), ("C_g", 3),
     ("ee_rigid", 1), ("ee_point", 3),
 )  # fmt: skip
-_O = layout_offsets(LAYOUT)
+_O = OFFSETS = layout_offsets(LAYOUT)  # each field's start by name (and "size")
 M1, M2, M3 = _O["m1"], _O["m2"], _O["m3"]
 I1, I2, I3 = _O["I1"], _O["I2"], _O["I3"]
 B1, A3, R3, R2 = _O["b1"], _O["a3"], _O["r3"], _O["r2"]

@@ -3,8 +3,8 @@
 The free-running stand-in (:mod:`berthcli.models.jaws`) lumps the arm's links into the
 end-effector: they translate with it. In the multibody model they do not: with a six-hinge arm
 the joint angles follow from the gripper's pose relative to the chaser, theta = J^-1 d, so each
-link's centre of mass moves by S_b d (its shape, :class:`berthcli.models.params.ArmLink`, from
-the MJCF's chain) on top of the chaser's rigid motion. The reported end-effector (the centre of
+link's centre of mass moves by S_b d (its shape, :func:`link_shapes`, from the hinges that
+move it) on top of the chaser's rigid motion. The reported end-effector (the centre of
 mass of the whole subtree, as the traces record it) then moves relative to the gripper, which
 is what the lumped stand-in cannot show (docs/validation.md, the 1 mm/s grasp motion).
 
@@ -33,7 +33,7 @@ from numba import njit
 
 from berthcli.models import JIT, friction, jaws
 from berthcli.models import extended as ext
-from berthcli.models.arm_matrix import cross_matrix
+from berthcli.models.arm_matrix import cross_matrix, twists
 from berthcli.models.friction import band_mode, friction_force, outside_band
 from berthcli.models.params import SLIP, STICK, ArmLink, layout_offsets
 
@@ -203,7 +203,18 @@ def _deflection_map(a3: np.ndarray, b1: np.ndarray) -> np.ndarray:
                      [zero, -eye, zero, eye]])
 
 
-def link_blocks(links: tuple[ArmLink, ...], m3: float, a3, b1
+def link_shapes(hinges, links: tuple[ArmLink, ...], a3) -> list[np.ndarray]:
+    """Each link's shape S_b = [J_b; R_b] J^-1 (6 x 6): its centre of mass's displacement and
+    its rotation per unit displacement d of the gripper at the arm point ``a3`` (from the
+    end-effector's centre of mass) relative to the chaser; J the six hinges' twists at a3, J_b
+    those of the hinges that move the link at its centre of mass."""
+    points = np.array([point for point, _ in hinges], dtype=np.float64)
+    axes = np.array([axis for _, axis in hinges], dtype=np.float64)
+    j_inv = np.linalg.inv(twists(points, axes, a3))
+    return [twists(points, axes, link.com, link.moved_by) @ j_inv for link in links]
+
+
+def link_blocks(hinges, links: tuple[ArmLink, ...], m3: float, a3, b1
                 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """m_R, m_R c_R (the gripper's first moment about the end-effector's centre of mass), the
     links' 12 x 12 mass matrix over (u1, w1, u3, w3) and the 3 x 12 map of the whole
@@ -217,8 +228,7 @@ def link_blocks(links: tuple[ArmLink, ...], m3: float, a3, b1
     com = np.zeros((3, 12))
     com[:, 6:9] = rigid * np.eye(3)
     com[:, 9:12] = -cross_matrix(first)
-    for link in links:
-        shape = np.asarray(link.shape).reshape(6, 6)
+    for link, shape in zip(links, link_shapes(hinges, links, a3), strict=True):
         carried = np.zeros((3, 12))  # the chaser's rigid motion of the link's centre of mass
         carried[:, :3] = np.eye(3)
         carried[:, 3:6] = -cross_matrix(np.asarray(link.com) + chaser_to_ee)
@@ -230,14 +240,15 @@ def link_blocks(links: tuple[ArmLink, ...], m3: float, a3, b1
     return rigid, first, mass, com / m3
 
 
-def links_vector(stand_in: np.ndarray, links: tuple[ArmLink, ...]) -> np.ndarray:
+def links_vector(stand_in: np.ndarray, hinges, links: tuple[ArmLink, ...]) -> np.ndarray:
     """The links model's parameter vector: a stand-in vector (:func:`jaws.jaws_vector`), then
-    the links' blocks (:func:`link_blocks`)."""
+    the links' blocks (:func:`link_blocks`) of the arm's six ``hinges`` at its action point."""
     if stand_in[jaws.LOCK] > 0.5:
         raise ValueError("the links model has no locked-jaws variant")
     v = np.zeros(N_PARAMS)
     v[: stand_in.size] = stand_in
-    rigid, first, mass, com = link_blocks(links, stand_in[ext.M3], stand_in[ext.A3 : ext.A3 + 3],
+    rigid, first, mass, com = link_blocks(hinges, links, stand_in[ext.M3],
+                                          stand_in[ext.A3 : ext.A3 + 3],
                                           stand_in[ext.B1 : ext.B1 + 3])
     v[RIGID] = rigid
     v[FIRST : FIRST + 3] = first

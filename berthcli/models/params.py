@@ -227,15 +227,13 @@ CENTRE = "centre"
 class ArmLink:
     """One of the arm's links as the links model carries it (:mod:`berthcli.models.links`):
     its mass (kg), centre of mass (m, from the end-effector's), diagonal inertia about it
-    (kg m^2), and ``shape``, 6 x 6 row-major: its centre of mass's displacement and its rotation
-    per unit displacement (translation, rotation) of the gripper at the arm's action point
-    relative to the chaser. A six-hinge arm's joint angles follow from the gripper's pose
-    (theta = J^-1 d), so the links' motion is kinematics, not an assumption."""
+    (kg m^2), and ``moved_by``: how many of the arm's hinges, counted from the chaser, lie
+    between the chaser and this link (the hinges that move it)."""
 
     mass: float
     com: tuple[float, float, float]
     inertia: tuple[float, float, float]
-    shape: tuple[float, ...]
+    moved_by: int
 
 
 @dataclass(frozen=True)
@@ -264,8 +262,11 @@ class Geometry:
     # end-effector's centre of mass with the jaws at rest)
     ee_point: tuple[float, float, float] | None = None
     # the arm's links, carried as bodies of their own by the links model ([geometry] links =
-    # true); empty: lumped into the end-effector (m3 is the whole end-effector's mass either way)
+    # true); empty: lumped into the end-effector (m3 is the whole end-effector's mass either way);
+    # with them the arm's six hinges, chaser side first: (a point on the axis from the
+    # end-effector's centre of mass, the unit axis), at the grasp pose
     links: tuple[ArmLink, ...] = ()
+    hinges: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = ()
 
     @staticmethod
     def zero(masses: tuple[float, float, float]) -> Geometry:

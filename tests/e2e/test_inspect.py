@@ -128,3 +128,14 @@ def test_the_naming_options_read_another_model(run_cli, tmp_path):
     got = inspected(run_cli, renamed, "--rigid-root", "hand", "--jaws", "left,jaw_dx")
     assert got["source"]["rigid_root"] == "hand" and got["jaws"]["sx"]["lever"] == \
         pytest.approx(0.08)
+
+
+def test_the_links_are_listed(run_cli):
+    """A links scenario: inspect lists the arm's links (mass, centre of mass, hinges moving
+    each), the links model's bodies; a scenario without them lists none."""
+    got = inspected(run_cli, ROOT / "configs" / "foreign_links.toml")
+    assert [link["mass"] for link in got["links"]] == [0.9, 0.7, 0.45]
+    assert [link["moved_by"] for link in got["links"]] == [2, 3, 5]
+    text = run_cli("inspect", ROOT / "configs" / "foreign_links.toml").out
+    assert "arm links as bodies (the links model): 3, 2.05 kg" in text
+    assert inspected(run_cli, FREE)["links"] == []

@@ -104,12 +104,26 @@ def test_param_file_round_trip_keeps_other_sections(tmp_path):
     assert s.contact.penetration == "trace"  # untouched by the parameter file
 
 
-def test_links_need_the_multibody_model(tmp_path):
-    """The links' masses and shapes come from the MJCF's chain: explicit geometry is refused."""
-    text = (CONFIGS / "foreign.toml").read_text().replace(
-        "[geometry]          # explicit: no mjcf", "[geometry]\nlinks = true")
-    path = _write(tmp_path, text.replace('"../', f'"{CONFIGS.parent}/'))
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ("[geometry]          # explicit: no mjcf", "[geometry]\nlinks = true",  # foreign.toml
+     "[geometry] links: with explicit geometry the links are a table of their own: "
+     "[geometry.links] (docs/formats.md)"),
+    ("moved_by = [2, 3, 5]", "moved_by = [2, 3, 7]",
+     "[geometry.links] moved_by: must be a list of 3 integers from 1 to 6 (the hinges, counted "
+     "from the chaser, that move each link), got [2, 3, 7]"),
+    ("mass = [0.9, 0.7, 0.45]", "mass = [9.0, 7.0, 0.45]",
+     "[geometry.links] mass: the links weigh 16.45 kg, not less than the whole end-effector's "
+     "12.29 kg ([masses] ee)"),
+    ("  [0.0, 1.0, 0.0],\n  [0.0, 0.0, 1.0],\n  [0.0, 0.0, 1.0],",
+     "  [0.0, 0.0, 0.0],\n  [0.0, 0.0, 1.0],\n  [0.0, 0.0, 1.0],",
+     "[geometry.links] hinge_axes[0]: must not be zero"),
+])
+def test_explicit_links_are_checked(tmp_path, old, new, message):
+    """configs/foreign_links.toml's [geometry.links] with one thing wrong: one line naming it."""
+    name = "foreign.toml" if new.endswith("links = true") else "foreign_links.toml"
+    text = (CONFIGS / name).read_text()
+    assert old in text
+    path = _write(tmp_path, text.replace(old, new, 1).replace('"../', f'"{CONFIGS.parent}/'))
     with pytest.raises(BerthError) as exc:
         load_scenario(path)
-    assert str(exc.value) == (f"{path}: [geometry] links: needs [geometry] mjcf (the links' "
-                              "masses and the arm's six hinges come from the multibody model)")
+    assert str(exc.value) == f"{path}: {message}"

@@ -3,6 +3,7 @@ bodies that follow the gripper's pose through the six-hinge chain."""
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,9 +13,12 @@ import pytest
 from berthcli.integrate.solvers import solve
 from berthcli.io.config import load_scenario
 from berthcli.io.mjcf import read_geometry
-from berthcli.io.model_spec import MODEL_XML
+from berthcli.io.model_spec import FOREIGN_XML, MODEL_XML
 from berthcli.io.traces import read_trace
+from berthcli.models import jaws as jm
 from berthcli.models import links as lm
+from berthcli.models.extended import extended_vector
+from berthcli.models.params import ExtendedArm, LPMParams
 from berthcli.simulation import setup, trace_states
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -56,8 +60,8 @@ def test_the_links_shape_is_mujocos_kinematics():
         for j, th in zip(arm_joints, theta, strict=True):
             moved.qpos[model.jnt_qposadr[j]] += th
         mujoco.mj_forward(model, moved)
-        for n, link in zip(names, geometry.links, strict=True):
-            shape = np.asarray(link.shape).reshape(6, 6)
+        shapes = lm.link_shapes(geometry.hinges, geometry.links, geometry.a3)
+        for n, shape in zip(names, shapes, strict=True):
             shift = moved.xipos[model.body(n).id] - com0[n]
             turn = moved.xmat[model.body(n).id].reshape(3, 3) @ rot0[n].T
             spin = np.array([turn[2, 1] - turn[1, 2], turn[0, 2] - turn[2, 0],
@@ -99,3 +103,130 @@ def test_the_recorded_centre_of_mass_starts_as_the_trace():
     np.testing.assert_allclose(first[6:9], 0.0, atol=1e-15)
     want = np.array([MB3.data[f"ee_{v}"][0] for v in ("vx", "vy", "vz")])
     np.testing.assert_allclose(first[15:18], want, rtol=1e-12, atol=1e-15)
+
+
+# the two shipped MJCFs with the names [geometry] gives them (configs/foreign_links.toml)
+MJCFS = {
+    "bundled": (MODEL_XML, dict(arm_site="arm_centre")),
+    "foreign": (FOREIGN_XML, dict(
+        chaser="servicer", target="client", ee_root="link_1", rigid_root="hand",
+        arm_site="wrist_point", contact_site="handrail_mid", jaws=("finger_left", "finger_right"),
+        pads=("tip_left", "tip_right"))),
+}
+
+
+def _against_mujoco(which: str):
+    """The links model's vector for an MJCF, and MuJoCo's view of the same bodies: its mass
+    matrix, the map of the LPM's generalised velocities (u1 u2 u3 w1 w2 w3, jaws at rest) to
+    MuJoCo's qvel, and the DOFs of the chaser's free joint and of the arm's hinges."""
+    mujoco = pytest.importorskip("mujoco")
+    xml, names = MJCFS[which]
+    g = read_geometry(xml, **names, links=True)
+    lpm = LPMParams(*g.masses, (1e5,) * 3, (1e2,) * 3, 3e7, 2.0, 3e7, 2.0)
+    arm = ExtendedArm((1e5,) * 3, (1e2,) * 3, (1e4,) * 3, (10.0,) * 3)
+    p = lm.links_vector(jm.jaws_vector(extended_vector(lpm, g, arm), g.jaws, (100.0, 100.0)),
+                        g.hinges, g.links)
+    model = mujoco.MjModel.from_xml_path(str(xml))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    mass = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass)
+    body = {n: model.body(n).id for n in (names.get("chaser", "chaser"),
+                                         names.get("target", "target"))}
+    chain, b = [], model.body(names.get("rigid_root", "gripper")).id
+    while not chain or chain[-1] != model.body(names.get("ee_root", "upper_arm")).id:
+        chain.append(b)
+        b = model.body_parentid[b]
+    hinges = [j for j in range(model.njnt)
+              if model.jnt_bodyid[j] in chain and model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    point = data.subtree_com[chain[-1]] + np.asarray(g.a3)
+    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jac(model, data, jacp, jacr, point, chain[0])
+    arm_dofs = [model.jnt_dofadr[j] for j in hinges]
+    jac = np.vstack([jacp[:, arm_dofs], jacr[:, arm_dofs]])
+    free = {n: model.jnt_dofadr[[j for j in range(model.njnt) if model.jnt_bodyid[j] == i][0]]
+            for n, i in body.items()}
+
+    def qvel(v: np.ndarray) -> np.ndarray:
+        u1, u2, u3, w1, w2, w3 = (v[3 * i : 3 * i + 3] for i in range(6))
+        q = np.zeros(model.nv)
+        for (n, i), u, w in zip(body.items(), (u1, u2), (w1, w2), strict=True):
+            origin_velocity = u + np.cross(w, data.xpos[i] - data.xipos[i])
+            q[free[n] : free[n] + 3], q[free[n] + 3 : free[n] + 6] = origin_velocity, w
+        deflection = np.concatenate([u3 + np.cross(w3, g.a3) - u1 - np.cross(w1, g.b1), w3 - w1])
+        q[arm_dofs] = np.linalg.solve(jac, deflection)
+        return q
+
+    stiffness = np.zeros(model.nv)
+    stiffness[arm_dofs] = model.jnt_stiffness[hinges]
+    chaser_dofs = list(range(free[next(iter(body))], free[next(iter(body))] + 6))
+    return p, g, mass, qvel, chaser_dofs + arm_dofs, stiffness
+
+
+@pytest.mark.parametrize("which", list(MJCFS))
+def test_the_mass_matrix_is_mujocos(which):
+    """The kinetic energy of the chaser, arm, gripper and target: 1/2 v M v of the links model
+    equals MuJoCo's 1/2 qdot M_q qdot for the same motion (polarised: translation-translation
+    and translation-rotation exactly; rotation-rotation within the diagonal inertias berth
+    keeps, the gripper's off-diagonal terms dropped)."""
+    p, _, mass, qvel, _, _ = _against_mujoco(which)
+    m = p[lm.MASS : lm.MASS + 400].reshape(20, 20)
+    rng = np.random.default_rng(3)
+
+    def motion(part: str) -> np.ndarray:
+        v = np.zeros(20)
+        for start in ((0, 3, 6) if part == "translation" else (9, 12, 15)):
+            v[start : start + 3] = rng.normal(size=3)
+        return v
+
+    for a, b, rtol in (("translation", "translation", 1e-12), ("translation", "rotation", 1e-9),
+                       ("rotation", "rotation", 1e-4)):
+        for _ in range(3):
+            va, vb = motion(a), motion(b)
+            assert va @ m @ vb == pytest.approx(qvel(va) @ mass @ qvel(vb), rel=rtol)
+
+
+@pytest.mark.parametrize("which", list(MJCFS))
+def test_the_arms_free_modes_are_mujocos(which):
+    """Chaser, arm and gripper without contact, jaws locked: the six elastic modes of the links
+    model are MuJoCo's (its hinge springs on its mass matrix) within 3 %; the lumped stand-in's
+    (links translating with the gripper) are not on the foreign arm (30 % low)."""
+    from scipy.linalg import eigh
+
+    p, g, mass, _, dofs, stiffness = _against_mujoco(which)
+    reference = np.sqrt(np.abs(eigh(np.diag(stiffness[dofs]), mass[np.ix_(dofs, dofs)],
+                                    eigvals_only=True)))[6:]
+    rigid = list(lm._Z)
+    deflection = lm._deflection_map(np.asarray(g.a3), np.asarray(g.b1))
+    k = deflection.T @ np.reshape(g.arm_stiffness, (6, 6)) @ deflection
+    m = p[lm.MASS : lm.MASS + 400].reshape(20, 20)[np.ix_(rigid, rigid)]
+    lumped = np.diag([g.masses[0]] * 3 + list(g.inertia_chaser) + [g.masses[2]] * 3
+                     + list(g.inertia_ee))
+    modes = {name: np.sqrt(np.abs(eigh(k, mm, eigvals_only=True)))[6:]
+             for name, mm in (("links", m), ("lumped", lumped))}
+    np.testing.assert_allclose(modes["links"], reference, rtol=0.03)
+    if which == "foreign":
+        assert np.max(np.abs(modes["lumped"] / reference - 1.0)) > 0.25
+
+
+def test_explicit_links_are_the_mjcfs(tmp_path):
+    """configs/foreign_links.toml gives the hinges and links as numbers, as a user without the
+    MJCF would; read from foreign.xml by name (``mjcf = "foreign"``) the model is the same."""
+    explicit = load_scenario(ROOT / "configs/foreign_links.toml")
+    text = (ROOT / "configs/foreign_links.toml").read_text()
+    head, rest = text.split("\n[geometry]", 1)
+    tail = rest[rest.index("\n[extended]"):]
+    names = ('mjcf = "foreign"\nchaser_body = "servicer"\ntarget_body = "client"\n'
+             'ee_root = "link_1"\nrigid_root = "hand"\narm_site = "centre"\n'
+             'contact_site = "handrail_mid"\njaw_sx = "finger_left"\njaw_dx = "finger_right"\n'
+             'pad_sx = "tip_left"\npad_dx = "tip_right"\nee_point = "hand"\nlinks = true\n')
+    tail = re.sub(r"\n(K0|C0) = \[\n.*?\n\]", "", tail, flags=re.S)
+    from_mjcf = tmp_path / "from_mjcf.toml"
+    from_mjcf.write_text((head + "\n[geometry]\n" + names + tail).replace('"../', f'"{ROOT}/'))
+    read = load_scenario(from_mjcf)
+    trace = read_trace(ROOT / "reference_data/foreign_b.csv")
+    a, b = (setup(s, trace, model="extended", penetration="model").problem
+            for s in (explicit, read))
+    assert a.model == b.model == "links"
+    np.testing.assert_allclose(a.p, b.p, rtol=1e-9, atol=1e-12 * np.abs(a.p).max())
+    np.testing.assert_allclose(a.y0, b.y0, rtol=1e-9, atol=1e-15)
