@@ -230,3 +230,13 @@ def test_explicit_links_are_the_mjcfs(tmp_path):
     assert a.model == b.model == "links"
     np.testing.assert_allclose(a.p, b.p, rtol=1e-9, atol=1e-12 * np.abs(a.p).max())
     np.testing.assert_allclose(a.y0, b.y0, rtol=1e-9, atol=1e-15)
+
+
+def test_the_rig_scheme_runs_the_links_model_as_the_kernel():
+    """The fixed-step scheme (RK4 substeps at the rig's 1 kHz, compiled from the same bundle)
+    follows the adaptive kernel on the links model: positions within 2e-8 m over 75 ms (6e-9)."""
+    prob = setup(LINKS, MB1, model="extended", penetration="model").problem
+    kernel = trace_states(prob, solve(prob, "kernel", **TOL).y)
+    fixed = trace_states(prob, solve(prob, "fixed", step=1e-3, substeps=10).y)
+    assert np.abs(fixed[:, :9] - kernel[:, :9]).max() < 2e-8
+    assert np.abs(kernel[-1, 6:9] - kernel[0, 6:9]).max() > 1e-5  # it moved
