@@ -111,6 +111,10 @@ def describe(geometry: Geometry | None, masses: tuple[float, float, float], *,
     out["ee_point"] = None if geometry.ee_point is None else _list(geometry.ee_point)
     out["links"] = [{"mass": link.mass, "com": _list(link.com), "inertia": _list(link.inertia),
                      "moved_by": link.moved_by} for link in geometry.links]
+    if geometry.links and geometry.arm_stiffness is not None:
+        from berthcli.models.links import arm_modes
+
+        out["arm_modes"] = arm_modes(geometry)
     return out
 
 
@@ -125,9 +129,13 @@ def inspect_mjcf(mjcf: Path, names: Mapping[str, str] | None = None) -> dict[str
     from berthcli.io.mjcf import read_geometry
 
     n = {key: default for key, default in MJCF_NAMES} | dict(names or {})
-    geometry = read_geometry(mjcf, n["chaser_body"], n["target_body"], n["ee_root"],
-                             n["rigid_root"], n["arm_site"], n["contact_site"],
-                             (n["jaw_sx"], n["jaw_dx"]), (n["pad_sx"], n["pad_dx"]))
+    args = (mjcf, n["chaser_body"], n["target_body"], n["ee_root"], n["rigid_root"],
+            n["arm_site"], n["contact_site"], (n["jaw_sx"], n["jaw_dx"]),
+            (n["pad_sx"], n["pad_dx"]))
+    try:  # the links too, when the arm is six hinges (what links = true would carry)
+        geometry = read_geometry(*args, links=True)
+    except BerthError:
+        geometry = read_geometry(*args)
     chain, notes = _chain(mjcf, n["ee_root"], n["rigid_root"], geometry)
     if geometry.jaws is None:
         notes.append(f"no jaw bodies named {n['jaw_sx']!r} and {n['jaw_dx']!r}: no jaws (the "
@@ -337,8 +345,15 @@ def _links_text(s: dict[str, Any]) -> list[str]:
     total = sum(link["mass"] for link in links)
     rows = [(f"link {i + 1}", f"{_n(link['mass'], 'kg')}, COM {_v(link['com'], 'm')}, "
              f"moved by {link['moved_by']} hinges") for i, link in enumerate(links)]
-    return [f"arm links as bodies (the links model): {len(links)}, {_n(total, 'kg')}",
-            *_rows(rows)]
+    lines = [f"arm links ([geometry] links = true carries them as bodies): {len(links)}, "
+             f"{_n(total, 'kg')}", *_rows(rows)]
+    modes = s.get("arm_modes")
+    if modes:
+        lines += ["  free arm modes (rad/s; chaser, arm and gripper, no contact):",
+                  *_rows([(name, " ".join(f"{w:.4g}" for w in modes[key])) for name, key in
+                          (("links lumped", "lumped"), ("links as bodies", "links"))],
+                         indent="    ")]
+    return lines
 
 
 def render(s: dict[str, Any]) -> str:

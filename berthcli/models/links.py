@@ -35,7 +35,7 @@ from berthcli.models import JIT, friction, jaws
 from berthcli.models import extended as ext
 from berthcli.models.arm_matrix import cross_matrix, twists
 from berthcli.models.friction import band_mode, friction_force, outside_band
-from berthcli.models.params import SLIP, STICK, ArmLink, layout_offsets
+from berthcli.models.params import SLIP, STICK, ArmLink, Geometry, layout_offsets
 
 N_STATE = jaws.N_STATE
 N_GEN = 20  # generalised velocities: y[18:36] and y[38:40]
@@ -238,6 +238,30 @@ def link_blocks(hinges, links: tuple[ArmLink, ...], m3: float, a3, b1
         mass += link.mass * g.T @ g + h.T @ np.diag(link.inertia) @ h
         com += link.mass * g
     return rigid, first, mass, com / m3
+
+
+def arm_modes(geometry: Geometry) -> dict[str, list[float]]:
+    """The six elastic modes (rad/s) of chaser, arm and gripper alone (no contact, jaws at
+    rest): the arm's 6 x 6 stiffness at its action point on the bodies' mass matrix, with the
+    links lumped into the end-effector (the stand-in) and as bodies (this model). Where they
+    differ the links matter (docs/validation.md: the foreign arm's upper modes 25-32 %)."""
+    from scipy.linalg import eigh
+
+    a3, b1 = np.asarray(geometry.a3), np.asarray(geometry.b1)
+    m1, _, m3 = geometry.masses
+    d = _deflection_map(a3, b1)
+    stiffness = d.T @ np.reshape(geometry.arm_stiffness, (6, 6)) @ d
+    chaser = np.diag([m1] * 3 + list(geometry.inertia_chaser))
+    lumped = np.zeros((12, 12))
+    lumped[:6, :6] = chaser
+    lumped[6:, 6:] = np.diag([m3] * 3 + list(geometry.inertia_ee))
+    rigid, first, mass, _ = link_blocks(geometry.hinges, geometry.links, m3, a3, b1)
+    bodies = mass + lumped
+    bodies[6:9, 6:9] -= (m3 - rigid) * np.eye(3)
+    bodies[6:9, 9:12] -= cross_matrix(first)
+    bodies[9:12, 6:9] += cross_matrix(first)
+    return {name: [float(w) for w in np.sqrt(np.abs(eigh(stiffness, m, eigvals_only=True)))[6:]]
+            for name, m in (("lumped", lumped), ("links", bodies))}
 
 
 def links_vector(stand_in: np.ndarray, hinges, links: tuple[ArmLink, ...]) -> np.ndarray:

@@ -137,5 +137,9 @@ def test_the_links_are_listed(run_cli):
     assert [link["mass"] for link in got["links"]] == [0.9, 0.7, 0.45]
     assert [link["moved_by"] for link in got["links"]] == [2, 3, 5]
     text = run_cli("inspect", ROOT / "configs" / "foreign_links.toml").out
-    assert "arm links as bodies (the links model): 3, 2.05 kg" in text
+    assert "arm links ([geometry] links = true carries them as bodies): 3, 2.05 kg" in text
+    assert "free arm modes (rad/s; chaser, arm and gripper, no contact):" in text
+    assert got["arm_modes"]["lumped"][3] < 0.75 * got["arm_modes"]["links"][3]
     assert inspected(run_cli, FREE)["links"] == []
+    bundled = inspected(run_cli, "bundled")  # an MJCF: its links, whether a scenario uses them
+    assert [link["mass"] for link in bundled["links"]] == [0.4, 0.4, 0.4]

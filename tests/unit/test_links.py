@@ -196,17 +196,17 @@ def test_the_arms_free_modes_are_mujocos(which):
     p, g, mass, _, dofs, stiffness = _against_mujoco(which)
     reference = np.sqrt(np.abs(eigh(np.diag(stiffness[dofs]), mass[np.ix_(dofs, dofs)],
                                     eigvals_only=True)))[6:]
+    modes = lm.arm_modes(g)  # what berth inspect prints
+    np.testing.assert_allclose(modes["links"], reference, rtol=0.03)
+    if which == "foreign":
+        assert np.max(np.abs(np.divide(modes["lumped"], reference) - 1.0)) > 0.25
+    # the same modes from the links model's own 20 x 20 mass matrix (the jaws' rows aside)
     rigid = list(lm._Z)
     deflection = lm._deflection_map(np.asarray(g.a3), np.asarray(g.b1))
     k = deflection.T @ np.reshape(g.arm_stiffness, (6, 6)) @ deflection
     m = p[lm.MASS : lm.MASS + 400].reshape(20, 20)[np.ix_(rigid, rigid)]
-    lumped = np.diag([g.masses[0]] * 3 + list(g.inertia_chaser) + [g.masses[2]] * 3
-                     + list(g.inertia_ee))
-    modes = {name: np.sqrt(np.abs(eigh(k, mm, eigvals_only=True)))[6:]
-             for name, mm in (("links", m), ("lumped", lumped))}
-    np.testing.assert_allclose(modes["links"], reference, rtol=0.03)
-    if which == "foreign":
-        assert np.max(np.abs(modes["lumped"] / reference - 1.0)) > 0.25
+    np.testing.assert_allclose(np.sqrt(np.abs(eigh(k, m, eigvals_only=True)))[6:],
+                               modes["links"], rtol=1e-9)
 
 
 def test_explicit_links_are_the_mjcfs(tmp_path):
