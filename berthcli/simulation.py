@@ -156,9 +156,10 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
                  start_forces: tuple[float, float], locked: bool = False,
                  start_rates: tuple[float, float] | None = None,
                  spin: np.ndarray | None = None) -> Problem:
-    """The free-running problem (:mod:`berthcli.models.jaws`) of either LPM from the bodies'
-    initial velocities ``y0[9:18]`` (the end-effector's: of the point the trace records,
-    ``[geometry] ee_point``, by default its whole centre of mass).
+    """The free-running problem (:mod:`berthcli.models.jaws`; with the geometry's links,
+    :mod:`berthcli.models.links`) of either LPM from the bodies' initial velocities
+    ``y0[9:18]`` (the end-effector's: of the point the trace records, ``[geometry] ee_point``,
+    by default its whole centre of mass).
 
     The paper model runs as the extended one with zero offsets, its arm as K_t, C_t, and point
     jaws (no rotation: no spin coupling, no friction moments). ``start_forces``: the two pads'

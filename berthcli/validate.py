@@ -180,9 +180,11 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
     table = ParameterSet(Parameter(name, value) for name, value in arm.named().items()
                          if arm.grasp or not name.startswith(("K_g", "C_g")))
     key = "extended_" + "_".join(Path(t).stem for t in traces) if traces else "extended"
+    links = sc.geometry is not None and bool(sc.geometry.links)
     return Model(
         key=key,
         label=("extended" + (", 6×6 arm + grasp" if arm.matrix else "")
+               + (", links as bodies" if links else "")
                + (", fit free-running on " if record.get("penetration") == "model"
                   else ", fit on ") + on),
         description="extended LPM: end-effector and target rotation, the arm at "
@@ -190,6 +192,8 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
         + ("the multibody arm's 6 x 6 stiffness and damping scaled per degree of freedom"
            if arm.matrix else "translational and rotational spring-dampers")
         + ("; a rotational spring-damper at the grasp" if arm.grasp else "")
+        + ("; free-running, the arm's links as bodies (docs/models.md, links model)"
+           if links else "")
         + "), the net clamp force X_n, friction at "
         f"the contact point; arm parameters from {pf.path.name} (calibrated on {on})",
         parameters=table,
