@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from berthcli.errors import BerthError
 from berthcli.io.columns import BODIES, CLAMPS
 from berthcli.io.config import DEFAULT_SEED, display_path
 from berthcli.io.geometry_config import MJCF_NAMES
@@ -186,7 +187,7 @@ def _defaults(name: str, comment: str, rows: tuple, default: str = _DEFAULT) -> 
 
 def _geometry_mjcf(mjcf_value: str, mjcf_name: str, names: Mapping[str, str],
                    defaults: Mapping[str, str], ee_source: str | None,
-                   body: str | None) -> Section:
+                   body: str | None, geometry: Geometry) -> Section:
     s = Section("geometry", f"read from the multibody model {mjcf_name}")
     s.add("mjcf", mjcf_value, "the --mjcf given to berth init")
     for key, _ in MJCF_NAMES:
@@ -198,7 +199,22 @@ def _geometry_mjcf(mjcf_value: str, mjcf_name: str, names: Mapping[str, str],
               "(its meta)")
     else:
         s.add("ee_point", "com", _ee_comment(ee_source))
+    if geometry.links and geometry.arm_stiffness is not None:
+        from berthcli.models.links import arm_modes
+
+        modes = arm_modes(geometry)
+        shift = max(abs(a / b - 1.0) for a, b in zip(modes["lumped"], modes["links"],
+                                                     strict=True))
+        mass = sum(link.mass for link in geometry.links)
+        s.add("links", bool(shift > LINKS_MATTER),
+              f"the arm's links ({mass:g} kg) as bodies: lumped, its free modes move by up to "
+              f"{100 * shift:.0f} % (berth inspect; true above {100 * LINKS_MATTER:.0f} %)")
     return s
+
+
+#: the largest relative shift of the arm's free modes when its links are lumped above which
+#: berth init writes links = true (docs/tutorial.md: then hold the arm's scales, fit the grasp)
+LINKS_MATTER = 0.10
 
 
 _NAME_NOTES = {"arm_site": "; where the arm acts: berth inspect shows the centre of compliance",
@@ -294,10 +310,13 @@ def draft(trace: Trace, out: Path, mjcf: Path | None = None, bundled: bool = Fal
     if mjcf is not None:
         from berthcli.io.mjcf import read_geometry
 
-        geometry = read_geometry(mjcf, names["chaser_body"], names["target_body"],
-                                 names["ee_root"], names["rigid_root"], names["arm_site"],
-                                 names["contact_site"], (names["jaw_sx"], names["jaw_dx"]),
-                                 (names["pad_sx"], names["pad_dx"]))
+        args = (mjcf, names["chaser_body"], names["target_body"], names["ee_root"],
+                names["rigid_root"], names["arm_site"], names["contact_site"],
+                (names["jaw_sx"], names["jaw_dx"]), (names["pad_sx"], names["pad_dx"]))
+        try:  # with the links, to say whether they matter (a six-hinge arm)
+            geometry = read_geometry(*args, links=True)
+        except BerthError:
+            geometry = read_geometry(*args)
         warnings += _mass_check(trace, geometry)
     mjcf_name = "berthcli/multibody/berthing.xml" if bundled else (
         display_path(mjcf) if mjcf else "")
@@ -317,7 +336,7 @@ def draft(trace: Trace, out: Path, mjcf: Path | None = None, bundled: bool = Fal
     if geometry is not None:
         value = "bundled" if bundled else relative_to(mjcf, out)
         sections.append(_geometry_mjcf(value, mjcf_name, names, defaults, _ee_source(trace),
-                                       _recorded_body(trace)))
+                                       _recorded_body(trace), geometry))
     else:
         sections += list(_geometry_explicit(_ee_source(trace), _recorded_body(trace)))
     sections += list(_extended(matrix))

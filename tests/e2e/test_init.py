@@ -41,6 +41,8 @@ def test_init_with_the_mjcf_runs_free_after_the_contact_is_filled_in(run_cli, tm
                                rtol=1e-14)
     assert data["contact"]["hold_sx"] == float(f"{first.data['pen_sx'][0]:.15g}")
     assert data["geometry"]["mjcf"] == "bundled" and data["masses"]["ee"] == 14.0
+    # the bundled arm's links (1.2 kg) move its free modes by 9 % when lumped: kept lumped
+    assert data["geometry"]["links"] is False and "move by up to 9 %" in text
     assert "t0 = 6.975  # the trace's first sample" in text
     assert "# the subtree of MJCF body upper_arm: arm, gripper and jaws" in text
     assert 'k_sx = "FILL IN"  ' in text and "# FILL IN: N/m, clamp sx's stiffness" in text
@@ -154,3 +156,19 @@ def test_init_on_a_foreign_trace_marks_the_recorded_point_and_validates_once_fil
     from berthcli.io.config import load_scenario
 
     assert load_scenario(out).geometry.ee_point == tuple(g["ee_point"])
+
+
+def test_init_carries_the_links_where_they_move_the_arms_modes(run_cli, tmp_path):
+    """The foreign arm's links (2.05 of 12.29 kg) move its free modes by 30 % when lumped: init
+    writes links = true (berth init's threshold: 10 %)."""
+    out = tmp_path / "f.toml"
+    xml = ROOT / "berthcli" / "multibody" / "foreign.xml"
+    res = run_cli("init", ROOT / "reference_data" / "foreign_a.csv", "--mjcf", xml,
+                  "--chaser-body", "servicer", "--target-body", "client", "--ee-root", "link_1",
+                  "--rigid-root", "hand", "--arm-site", "wrist_point", "--contact-site",
+                  "handrail_mid", "--jaws", "finger_left,finger_right", "--pads",
+                  "tip_left,tip_right", "--out", out)
+    assert res.code == 0, res.err
+    text = out.read_text()
+    assert tomllib.loads(text)["geometry"]["links"] is True
+    assert "the arm's links (2.05 kg) as bodies: lumped, its free modes move by up to 30 %" in text
