@@ -9,6 +9,7 @@ import numpy as np
 
 from berthcli.errors import BerthError
 from berthcli.io.tomlcheck import Table
+from berthcli.models import arm_matrix
 from berthcli.models.gripper import Jaw
 from berthcli.models.params import ArmLink, Geometry
 
@@ -94,6 +95,9 @@ def _read_links(t: Table, m3: float) -> tuple[tuple, tuple[ArmLink, ...]]:
     for i, row in enumerate(inertia):
         if min(row) < 0.0:
             raise t.fail(f"inertia[{i}]", f"must be >= 0, got {list(row)}")
+    problem = arm_matrix.singular_hinges(np.array(points), np.array(unit))
+    if problem is not None:
+        raise t.fail("hinge_axes", f"the six hinges: {problem}")
     t.done()
     hinges = tuple(zip(points, unit, strict=True))
     return hinges, tuple(ArmLink(m, c, i, k) for m, c, i, k in

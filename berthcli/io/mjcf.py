@@ -262,6 +262,10 @@ def arm_links(mjcf: Path, ee_com: np.ndarray, root: str = "upper_arm", tip: str 
     if len(joints) != 6:
         raise BerthError(f"{mjcf}: the arm from {root!r} to {tip!r} has {len(joints)} hinge "
                          "joints; links = true needs 6 (the links' motion from the gripper's)")
+    problem = arm_matrix.singular_hinges(np.array([j.point for j in joints]),
+                                         np.array([j.axis for j in joints]))
+    if problem is not None:
+        raise BerthError(f"{mjcf}: the arm from {root!r} to {tip!r}: {problem}")
     by_name = _bodies(mjcf)
     rigid = {b.name for b in _walk(by_name[tip])}
     chain = {j.name for j in joints}

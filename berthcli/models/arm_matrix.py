@@ -47,6 +47,19 @@ def twists(points: np.ndarray, axes: np.ndarray, at: np.ndarray,
     return columns
 
 
+def singular_hinges(points: np.ndarray, axes: np.ndarray) -> str | None:
+    """Why six hinges cannot place the gripper (their twists dependent: theta = J^-1 d has no
+    answer), or None. Any point serves: J at another point is T(r) J, T invertible."""
+    j = twists(points, axes, np.zeros(3))
+    if j.shape != (6, 6):
+        return f"{j.shape[1]} hinges, not 6"
+    condition = np.linalg.cond(j)
+    if not np.isfinite(condition) or condition > 1e12:
+        return (f"their twists are dependent (condition number {condition:.3g}): no joint "
+                "angles give every displacement of the gripper")
+    return None
+
+
 def _square6(k: np.ndarray) -> np.ndarray:
     k = np.asarray(k, dtype=np.float64)
     if k.shape != (6, 6):

@@ -117,6 +117,10 @@ def test_param_file_round_trip_keeps_other_sections(tmp_path):
     ("  [0.0, 1.0, 0.0],\n  [0.0, 0.0, 1.0],\n  [0.0, 0.0, 1.0],",
      "  [0.0, 0.0, 0.0],\n  [0.0, 0.0, 1.0],\n  [0.0, 0.0, 1.0],",
      "[geometry.links] hinge_axes[0]: must not be zero"),
+    ("  [1.0, 0.0, 0.0],\n  [0.0, 1.0, 0.0],\n  [0.0, 0.0, 1.0],\n]\nmass",
+     "  [0.0, 1.0, 0.0],\n  [0.0, 1.0, 0.0],\n  [0.0, 0.0, 1.0],\n]\nmass",
+     "[geometry.links] hinge_axes: the six hinges: their twists are dependent (condition "
+     "number"),
 ])
 def test_explicit_links_are_checked(tmp_path, old, new, message):
     """configs/foreign_links.toml's [geometry.links] with one thing wrong: one line naming it."""
@@ -126,4 +130,4 @@ def test_explicit_links_are_checked(tmp_path, old, new, message):
     path = _write(tmp_path, text.replace(old, new, 1).replace('"../', f'"{CONFIGS.parent}/'))
     with pytest.raises(BerthError) as exc:
         load_scenario(path)
-    assert str(exc.value) == f"{path}: {message}"
+    assert str(exc.value).startswith(f"{path}: {message}") and "\n" not in str(exc.value)
