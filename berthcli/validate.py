@@ -15,10 +15,8 @@ list: the paper's eq. (7) and the extended LPM (docs/models.md), see :func:`mode
 
 Beyond the paper, the same parameters are scored on a *hold-out* trace they were not calibrated
 on (e.g. the 1 mm/s parameters on the 3 mm/s trace), since the paper re-fits per velocity and
-never shows how the fit carries over.
-
-Everything here is numbers; :mod:`berthcli.report.validation` turns them into tables, figures and
-files.
+never shows how the fit carries over. Everything here is numbers;
+:mod:`berthcli.report.validation` turns them into tables, figures and files.
 """
 
 from __future__ import annotations
@@ -180,11 +178,10 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
     table = ParameterSet(Parameter(name, value) for name, value in arm.named().items()
                          if arm.grasp or not name.startswith(("K_g", "C_g")))
     key = "extended_" + "_".join(Path(t).stem for t in traces) if traces else "extended"
-    links = sc.geometry is not None and bool(sc.geometry.links)
+    links = ", links as bodies" if sc.geometry is not None and sc.geometry.links else ""
     return Model(
         key=key,
-        label=("extended" + (", 6×6 arm + grasp" if arm.matrix else "")
-               + (", links as bodies" if links else "")
+        label=("extended" + (", 6×6 arm + grasp" if arm.matrix else "") + links
                + (", fit free-running on " if record.get("penetration") == "model"
                   else ", fit on ") + on),
         description="extended LPM: end-effector and target rotation, the arm at "
@@ -192,8 +189,7 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
         + ("the multibody arm's 6 x 6 stiffness and damping scaled per degree of freedom"
            if arm.matrix else "translational and rotational spring-dampers")
         + ("; a rotational spring-damper at the grasp" if arm.grasp else "")
-        + ("; free-running, the arm's links as bodies (docs/models.md, links model)"
-           if links else "")
+        + ("; free-running, the arm's links as bodies (the links model)" if links else "")
         + "), the net clamp force X_n, friction at "
         f"the contact point; arm parameters from {pf.path.name} (calibrated on {on})",
         parameters=table,
