@@ -190,43 +190,17 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
                     locked, point=model != "extended", torsion=scenario.friction.torsion)
     offsets = np.array([(start_forces[jj] - preload[jj]) / k
                         for jj, k in enumerate((params.k_sx, params.k_dx))])
+    module = jm
     if geometry.links and not locked:  # the arm's links as bodies of their own
-        from berthcli.models import links
+        from berthcli.models import links as module
 
-        p = links.links_vector(p, geometry.hinges, geometry.links)
-        state = links.start_state(p, np.asarray(y0[9:18], dtype=np.float64), spin, offsets,
-                                  start_rates)
-        return Problem(p, state, t, t[[0, -1]], np.zeros((2, 2)), np.zeros((2, 2)),
-                       model="links")
-    state = np.zeros(jm.N_STATE)
-    state[jm.S : jm.S + 2] = offsets
-    if model == "extended" and spin is not None:
-        state[27:36] = spin
-    u = np.array(y0[9:18], dtype=np.float64)
-    rigid = p[jm.ext.EE_RIGID] > 0.5
-    if rigid:  # the trace records a point d rigid with the gripper: u3 = v - w3 x d
-        u[6:9] -= np.cross(state[33:36], p[jm.ext.EE_POINT : jm.ext.EE_POINT + 3])
-    if not locked:  # locked jaws are rigid parts of the end-effector: no rates, no correction
-        rates = start_rates or (0.0, 0.0)
-        # s_j' = (rate_j - e_j v_rel) / h_j'(s_j): the pad's normal rate relative to the bar,
-        # v_rel = (u3 + w3 x r3 - u2 - w2 x r2)_x = u3_x + c; the trace's ee velocity is
-        # u3 + sum_j G_j s_j' (jaws.com_weights) for the whole centre of mass
-        c = (np.cross(state[33:36], p[jm.ext.R3 : jm.ext.R3 + 3])[0] - u[3]
-             - np.cross(state[30:33], p[jm.ext.R2 : jm.ext.R2 + 3])[0])
-        closing = [p[jm.JAW[jj] + jm.E] for jj in range(2)]
-        ratio = [jm.pad_closing(p, jj, state[jm.S + jj])[1] for jj in range(2)]
-        weight = np.zeros((2, 3)) if rigid else jm.com_weights(p)
-        beta = sum(weight[jj][0] * closing[jj] / ratio[jj] for jj in range(2))
-        u[6] = (u[6] - sum(weight[jj][0] * (rates[jj] - closing[jj] * c) / ratio[jj]
-                           for jj in range(2))) / (1.0 - beta)
-        for jj in range(2):
-            state[jm.SD + jj] = (rates[jj] - closing[jj] * (u[6] + c)) / ratio[jj]
-            u[7:9] -= weight[jj][1:] * state[jm.SD + jj]
-        if not rigid:  # the whole centre of mass starts where the trace's does
-            state[jm.ext.Q3 : jm.ext.Q3 + 3] = -jm.ee_com_shift(state, p)[0]
-    state[18:27] = u
+        p = module.links_vector(p, geometry.hinges, geometry.links)
+    state = module.start_state(p, np.asarray(y0[9:18], dtype=np.float64),
+                               spin if model == "extended" else None, offsets, start_rates,
+                               locked)
     pen_t = t[[0, -1]]  # nothing is read from a trace after t0
-    return Problem(p, state, t, pen_t, np.zeros((2, 2)), np.zeros((2, 2)), model="jaws")
+    return Problem(p, state, t, pen_t, np.zeros((2, 2)), np.zeros((2, 2)),
+                   model=module.BUNDLE.name)
 
 
 def trace_states(problem: Problem, y: np.ndarray) -> np.ndarray:

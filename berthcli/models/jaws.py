@@ -1,50 +1,24 @@
 """Free-running clamps: the jaws as hinged bodies, the normal forces from the model's own state.
 
-With ``penetration = "trace"`` the LPM replays the multibody run's penetrations; here (the
-``"model"`` source) each jaw j in {sx, dx} is a body hinged on the end-effector, closed by a
-constant actuator torque tau_j, and nothing is read from a trace after its first sample. Built on
-the extended model (:mod:`berthcli.models.extended`, 36 states); the paper's eq. (7) runs here
-too, as the extended model with zero offsets.
+Each jaw j in {sx, dx} is a body hinged on the end-effector, closed by a constant actuator
+torque; nothing is read from a trace after its first sample (the ``"model"`` penetration
+source). Built on the extended model (:mod:`berthcli.models.extended`; eq. (7) runs here as it
+with zero offsets). A jaw of any layout (:class:`berthcli.models.gripper.Jaw`) enters through
+its levers at the grasp pose; its coordinate is its pad's closing s_j along e_j (+x for sx, -x
+for dx) from its equilibrium under the common preload F_pre. The pieces, each derived in
+docs/models.md "Free-running clamps": the penetration and eq. (2)'s force
+(:func:`penetrations`, :func:`clamp_forces`), the rolling pad's closing h(s) = s + curl s^2 / 2
+(:func:`pad_closing`), the pads' friction at the contact point with its moment u_j . f_j about
+each hinge, the grasp's couple with the torsion limited to mu_t N (:func:`grasp_torque`), the
+jaw equations (:func:`generalised_forces`). Lagrange's equations of the small-motion kinetic
+energy with every force applied where it acts: momentum is conserved exactly. End-effector and
+jaws share one constant 8 x 8 mass matrix, inverted once per run (:func:`fill_derived`), which
+the stick force and the stick reset use, so stick holds the contact point still while the jaws
+move.
 
-A jaw of any layout (:class:`berthcli.models.gripper.Jaw`: hinge point and axis, pad centre and
-radius, centre of mass) enters through its levers at the grasp pose: l (closing along x per
-radian), curl, the friction levers u (y, z) and gamma. Jaw j's coordinate is its pad's closing
-s_j = l phi_j along e_j (+x for sx, -x for dx) relative to the gripper, from its equilibrium
-under the preload (both jaws have the same actuator, F_pre = tau / l the same):
-
-- penetration, eq. (2): delta_j = delta0_j + h_j(s_j) + e_j (p3 - p2)_x, with p3 = q3 + th3 x r3
-  and p2 = q2 + th2 x r2 the contact points of the end-effector and the target; delta0_j =
-  F_pre,j / k_j; F_j = max(0, k_j delta_j + c_j delta_dot_j), delta_dot_j = h_j'(s_j) s_j' + ...;
-- the pad's closing h_j(s) = s + curl s^2 / 2 (to second order in the turn): a sphere pad whose
-  centre sits rho behind the hinge's plane (the bundled gripper) rolls on the bar face with
-  curl = rho / l^2, so the normal force's lever grows with the turn: at constant torque a turn
-  changes the pad's force by -F curl s, the net clamp force the bundled multibody run shows;
-- friction at the pads: the clamp pair's friction acts at the contact point r3, shared equally
-  by the two pads, and the grasp's couple G (:func:`grasp_torque`) as equal and opposite pad
-  forces across the bar's width w (the x distance of the two contact points). A pad's friction
-  f_j has the moment u_j . f_j about its hinge per unit s (zero only when its contact point lies
-  in the hinge's plane): with a contact point off that plane, friction changes the pad's normal
-  force, X_n follows the pads' friction difference. Conversely a turn of jaw j moves its
-  contact point by u_j s_j along y, z: half of it moves the pair's contact point (the sliding
-  velocity), the difference across w turns the grasp;
-- about the clamp normal the grasp's torque is limited by the pads' torsional friction, mu_t N
-  (``TORSION``, ``[friction] torsion``; :func:`grasp_torque`);
-- jaw equation: (I_h / l^2) s_j'' + m gamma_j . (a3 + al3 x c_j) + (I_c / l) a_j . al3
-  = F_pre,j - F_j h_j'(s_j) - (c_h / l^2) s_j' + u_j . f_j, with I_h the jaw's inertia about its
-  hinge, c_j its centre of mass from the end-effector's;
-- the target receives X_n = F_sx - F_dx along +x at its grapple point, the end-effector -X_n at
-  the contact line (the pads' reactions), and the jaws' inertial coupling.
-
-These are Lagrange's equations of the small-motion kinetic energy with every force applied where
-it acts, so total linear and angular momentum are conserved exactly. The end-effector and its
-jaws share one constant 8 x 8 mass matrix (a3, al3, s_sx'', s_dx''), inverted once per run
-(:func:`fill_derived`); the stick force, the contact compliance W and the stick reset use it, so
-stick keeps the contact point exactly still also while the jaws move and load their hinges.
-
-State (40): the extended model's 36, then s_sx, s_dx, s_sx', s_dx'. Its q3, u3 are the point of
-the end-effector that is its centre of mass with the jaws at rest; the centre of mass of the
-whole end-effector is q3 + sum_j m_j gamma_j s_j / m3 (:func:`ee_com_shift`). ``LOCK`` (a
-test switch) holds the pads at their t0 penetrations: the extended model with ``hold``.
+State (40): the extended model's 36, then s_sx, s_dx, s_sx', s_dx'; q3, u3 are the point that is
+the end-effector's centre of mass with the jaws at rest (:func:`ee_com_shift`). ``LOCK`` (a test
+switch) holds the pads at their t0 penetrations: the extended model with ``hold``.
 """
 
 from __future__ import annotations
@@ -73,13 +47,10 @@ from berthcli.models.interface import (
 from berthcli.models.params import SLIP, STICK, layout_offsets
 
 CLAMPS = ("sx", "dx")
-# The parameter vector: the extended model's, then per clamp (sx, dx) the jaw's levers at the
-# grasp pose (berthcli/models/gripper.py): its closing direction along x (+1 or -1), lever l,
-# curl, mass, gamma (3), inertia about its centre of mass along the hinge axis, inertia about
-# the hinge, hinge damping c_h, preload F_pre = tau / l, its centre of mass from the
-# end-effector's (3), the hinge axis (3), the friction levers u (y, z); then the bar's width w
-# between the two contact points along x, the pads' torsional friction coefficient mu_t (m; 0:
-# no limit), the lock switch and the derived inverse mass matrix (8 x 8) and compliance (a, b, d)
+# The parameter vector: the extended model's, then per clamp the jaw's levers at the grasp pose
+# (gripper.py: closing direction, lever l, curl, mass, gamma, inertias about its centre of mass
+# and hinge, hinge damping, preload F_pre, centre of mass, hinge axis, friction levers u); the
+# bar's width w, the torsional friction mu_t (m; 0: no limit), the lock switch; derived M^-1, W^-1
 JAW_FIELDS = (("closing", 1), ("lever", 1), ("curl", 1), ("mass", 1), ("gamma", 3),
               ("inertia", 1), ("hinge_inertia", 1), ("damping", 1), ("preload", 1), ("com", 3),
               ("axis", 3), ("friction", 2))
@@ -453,12 +424,10 @@ def absolute_tolerances(p, atol):
 def stiffest_rate(p: np.ndarray) -> tuple[str, float]:
     """The fastest rate (1/s) among the arm's modes and each jaw's pad mode, sqrt(k l^2 / I_h)
     (the pad's contact stiffness on the jaw's inertia about its hinge)."""
-    rates = [ext.stiffest_rate(p)]
-    for jj, clamp in enumerate(CLAMPS):
-        j = JAW[jj]
-        k = p[ext.KSX] if jj == 0 else p[ext.KDX]
-        rates.append((f"the {clamp} jaw's pad mode sqrt(k l^2/I_h)",
-                      float(np.sqrt(k * p[j + LEVER] ** 2 / p[j + IH]))))
+    rates = [ext.stiffest_rate(p)] + [
+        (f"the {clamp} jaw's pad mode sqrt(k l^2/I_h)", float(np.sqrt(k * p[j + LEVER] ** 2
+                                                                     / p[j + IH])))
+        for clamp, j, k in zip(CLAMPS, JAW, (p[ext.KSX], p[ext.KDX]), strict=True)]
     return max(rates, key=lambda r: r[1])
 
 
@@ -479,6 +448,40 @@ def ee_com_shift(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return shift, rate
 
 
+def start_state(p: np.ndarray, velocities: np.ndarray, spin: np.ndarray | None,
+                offsets: np.ndarray, start_rates: tuple[float, float] | None,
+                locked: bool = False) -> np.ndarray:
+    """The state at t0 from the bodies' velocities (chaser, target, the recorded ee point), spins,
+    the jaws' offsets s_j and the pads' normal rates (None: at rest on the bar); docs/models.md,
+    "Initial state". Locked jaws are rigid parts of the end-effector: no rates, no correction."""
+    state = np.zeros(N_STATE)
+    state[S : S + 2] = offsets
+    if spin is not None:
+        state[27:36] = spin
+    u = np.array(velocities, dtype=np.float64)
+    rigid = p[ext.EE_RIGID] > 0.5
+    if rigid:  # the trace records a point d rigid with the gripper: u3 = v - w3 x d
+        u[6:9] -= np.cross(state[33:36], p[ext.EE_POINT : ext.EE_POINT + 3])
+    if not locked:
+        rates = start_rates or (0.0, 0.0)
+        # s_j' = (rate_j - e_j (u3_x + c)) / h_j'(s_j); the ee's is u3 + sum_j G_j s_j'
+        c = (np.cross(state[33:36], p[ext.R3 : ext.R3 + 3])[0] - u[3]
+             - np.cross(state[30:33], p[ext.R2 : ext.R2 + 3])[0])
+        closing = [p[JAW[jj] + E] for jj in range(2)]
+        ratio = [pad_closing(p, jj, state[S + jj])[1] for jj in range(2)]
+        weight = np.zeros((2, 3)) if rigid else com_weights(p)
+        beta = sum(weight[jj][0] * closing[jj] / ratio[jj] for jj in range(2))
+        u[6] = (u[6] - sum(weight[jj][0] * (rates[jj] - closing[jj] * c) / ratio[jj]
+                           for jj in range(2))) / (1.0 - beta)
+        for jj in range(2):
+            state[SD + jj] = (rates[jj] - closing[jj] * (u[6] + c)) / ratio[jj]
+            u[7:9] -= weight[jj][1:] * state[SD + jj]
+        if not rigid:  # the whole centre of mass starts where the trace's does
+            state[ext.Q3 : ext.Q3 + 3] = -ee_com_shift(state, p)[0]
+    state[18:27] = u
+    return state
+
+
 def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Total linear and angular momentum (as :func:`extended.momentum`) with the jaws' share:
     each jaw's centre of mass moves gamma_j s_j' relative to the end-effector."""
@@ -496,11 +499,9 @@ def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[float, float],
                 locked: bool = False, point: bool = False, torsion: float = 0.0) -> np.ndarray:
-    """The free-running model's parameter vector (:mod:`berthcli.models.jaws`): an extended-model
-    vector, then each jaw's levers and its preload F_pre (N, the actuator torque over the
-    lever). ``point``: the paper model's point jaws, at the end-effector's centre of mass,
-    without rotation (no spin coupling, no friction moments). ``torsion``: the pads' torsional
-    friction coefficient mu_t (m), the limit of the grasp's torque about x (0: none)."""
+    """This model's parameter vector: an extended-model vector, then each jaw's levers and
+    preload F_pre (N). ``point``: the paper model's point jaws (no rotation, no friction
+    moments). ``torsion``: the pads' torsional friction coefficient mu_t (m; 0: no limit)."""
     v = np.zeros(N_PARAMS)
     v[: extended.size] = extended
     for start, jaw, force in zip(JAW, jaws, preload, strict=True):

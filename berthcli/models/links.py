@@ -328,11 +328,15 @@ def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def start_state(p: np.ndarray, velocities: np.ndarray, spin: np.ndarray | None,
-                offsets: np.ndarray, start_rates: tuple[float, float] | None) -> np.ndarray:
+                offsets: np.ndarray, start_rates: tuple[float, float] | None,
+                locked: bool = False) -> np.ndarray:
     """The initial state from the bodies' velocities at t0 (9: chaser, target, and the point
     the trace's ee channels record), their spins and the jaws' offsets s_j from equilibrium:
     the gripper's u3 solved so that the recorded point moves as given with the pads' normal
-    rates ``start_rates`` (None: at rest relative to the bar), and q3 so that it starts at 0."""
+    rates ``start_rates`` (None: at rest relative to the bar), and q3 so that it starts at 0
+    (:func:`jaws.start_state`'s signature; no locked variant)."""
+    if locked:
+        raise ValueError("the links model has no locked-jaws variant")
     state = np.zeros(N_STATE)
     state[jaws.S : jaws.S + 2] = offsets
     if spin is not None:
