@@ -125,17 +125,10 @@ def inspect_mjcf(mjcf: Path, names: Mapping[str, str] | None = None) -> dict[str
     """What :func:`~berthcli.io.mjcf.read_geometry` reads from an MJCF, the bodies
     and sites named by ``names`` (the ``[geometry]`` keys of
     :data:`berthcli.io.geometry_config.MJCF_NAMES`; the reader's defaults otherwise)."""
-    from berthcli.io.geometry_config import MJCF_NAMES
-    from berthcli.io.mjcf import read_geometry
+    from berthcli.io.geometry_config import MJCF_NAMES, read_named
 
     n = {key: default for key, default in MJCF_NAMES} | dict(names or {})
-    args = (mjcf, n["chaser_body"], n["target_body"], n["ee_root"], n["rigid_root"],
-            n["arm_site"], n["contact_site"], (n["jaw_sx"], n["jaw_dx"]),
-            (n["pad_sx"], n["pad_dx"]))
-    try:  # the links too, when the arm is six hinges (what links = true would carry)
-        geometry = read_geometry(*args, links=True)
-    except BerthError:
-        geometry = read_geometry(*args)
+    geometry = read_named(mjcf, n, links=None)  # the links too: what links = true would carry
     chain, notes = _chain(mjcf, n["ee_root"], n["rigid_root"], geometry)
     if geometry.jaws is None:
         notes.append(f"no jaw bodies named {n['jaw_sx']!r} and {n['jaw_dx']!r}: no jaws (the "

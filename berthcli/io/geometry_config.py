@@ -3,7 +3,9 @@ explicitly with the jaws (``[geometry.jaws]``) and the arm's links (``[geometry.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -21,13 +23,30 @@ MJCF_NAMES = (
 )  # fmt: skip
 
 
+def read_named(mjcf: Path, names: Mapping[str, str], *, ee_body: str | None = None,
+               links: bool | None = False) -> Geometry:
+    """:func:`berthcli.io.mjcf.read_geometry` with the bodies and sites named by ``names``
+    (the keys of :data:`MJCF_NAMES`); ``links = None``: the arm's links too when its chain
+    allows them (six hinges), as berth init and berth inspect report them."""
+    from berthcli.io.mjcf import read_geometry
+
+    args = (mjcf, names["chaser_body"], names["target_body"], names["ee_root"],
+            names["rigid_root"], names["arm_site"], names["contact_site"],
+            (names["jaw_sx"], names["jaw_dx"]), (names["pad_sx"], names["pad_dx"]))
+    if links is None:
+        try:
+            return read_geometry(*args, ee_body=ee_body, links=True)
+        except BerthError:  # no links to carry: read the rest (or raise what is wrong with it)
+            links = False
+    return read_geometry(*args, ee_body=ee_body, links=links)
+
+
 def read_geometry_table(t: Table, masses: tuple[float, float, float]) -> Geometry:
     """[geometry]: ``mjcf = path`` (read from the multibody model; "bundled" is the package's
     berthing.xml, the model of the bundled reference traces, "foreign" its foreign.xml; the
     names default to the bundled model's either way) or explicit values; ``ee_point``
     (both): the point the trace's ee channels record (docs/formats.md)."""
     if t.has("mjcf"):
-        from berthcli.io.mjcf import read_geometry
         from berthcli.io.model_spec import SHIPPED
 
         names = {k: t.str(k, d) for k, d in MJCF_NAMES}
@@ -39,12 +58,8 @@ def read_geometry_table(t: Table, masses: tuple[float, float, float]) -> Geometr
         links = t.bool("links", False)
         t.done()
         try:
-            geometry = read_geometry(
-                mjcf, names["chaser_body"], names["target_body"], names["ee_root"],
-                names["rigid_root"], names["arm_site"], names["contact_site"],
-                (names["jaw_sx"], names["jaw_dx"]), (names["pad_sx"], names["pad_dx"]),
-                ee_body=point if isinstance(point, str) else None, links=links,
-            )  # fmt: skip
+            geometry = read_named(mjcf, names, ee_body=point if isinstance(point, str) else None,
+                                  links=links)
         except BerthError as exc:  # name the scenario too: the MJCF may be fine, a name wrong
             raise t.fail("mjcf", str(exc)) from None
         if not np.allclose(geometry.masses, masses, rtol=1e-9):

@@ -13,10 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from berthcli.errors import BerthError
 from berthcli.io.columns import BODIES, CLAMPS
 from berthcli.io.config import DEFAULT_SEED, display_path
-from berthcli.io.geometry_config import MJCF_NAMES
+from berthcli.io.geometry_config import MJCF_NAMES, read_named
 from berthcli.io.tomlcheck import PLACEHOLDER
 from berthcli.io.traces import Trace
 from berthcli.models.params import Geometry
@@ -308,15 +307,7 @@ def draft(trace: Trace, out: Path, mjcf: Path | None = None, bundled: bool = Fal
     names = defaults | dict(names or {})
     geometry, warnings = None, []
     if mjcf is not None:
-        from berthcli.io.mjcf import read_geometry
-
-        args = (mjcf, names["chaser_body"], names["target_body"], names["ee_root"],
-                names["rigid_root"], names["arm_site"], names["contact_site"],
-                (names["jaw_sx"], names["jaw_dx"]), (names["pad_sx"], names["pad_dx"]))
-        try:  # with the links, to say whether they matter (a six-hinge arm)
-            geometry = read_geometry(*args, links=True)
-        except BerthError:
-            geometry = read_geometry(*args)
+        geometry = read_named(mjcf, names, links=None)  # the links: to say whether they matter
         warnings += _mass_check(trace, geometry)
     mjcf_name = "berthcli/multibody/berthing.xml" if bundled else (
         display_path(mjcf) if mjcf else "")
