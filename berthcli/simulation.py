@@ -187,7 +187,8 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
         geometry = replace(Geometry.zero(geometry.masses), ee_point=geometry.ee_point)
     preload = (0.5 * (start_forces[0] + start_forces[1]),) * 2  # alike actuators
     p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, preload,
-                    locked, point=model != "extended", torsion=scenario.friction.torsion)
+                    locked, point=model != "extended", torsion=scenario.friction.torsion,
+                    cone=scenario.friction.grasp_limit == "cone")
     offsets = np.array([(start_forces[jj] - preload[jj]) / k
                         for jj, k in enumerate((params.k_sx, params.k_dx))])
     module = jm

@@ -80,15 +80,17 @@ def error_estimate(k, h, out):
 @njit(**JIT)
 def error_norm(y, ynew, k, h, rtol, atol):
     """RMS of the embedded error estimate over atol + rtol max(|y|, |ynew|) (uses k[6], FSAL);
-    ``atol`` holds one absolute tolerance per state."""
-    n = y.shape[0]
+    ``atol`` holds one absolute tolerance per state, inf for a state the step control does not
+    watch (one a model carries only for some parameters: it counts in no mean)."""
     err = 0.0
-    for i in range(n):
+    watched = 0
+    for i in range(y.shape[0]):
         e = h * (E[0] * k[0, i] + E[2] * k[2, i] + E[3] * k[3, i] + E[4] * k[4, i]
                  + E[5] * k[5, i] + E[6] * k[6, i])
         sc = atol[i] + rtol * max(abs(y[i]), abs(ynew[i]))
         err += (e / sc) ** 2
-    return math.sqrt(err / n)
+        watched += atol[i] < math.inf
+    return math.sqrt(err / watched)
 
 
 @njit(**JIT)
@@ -124,12 +126,14 @@ def dense_row(r, theta, out, row):
 
 @njit(**JIT)
 def _rms(v, y, rtol, atol):
-    """RMS of v in units of the error scale atol + rtol |y| (Hairer's norm)."""
-    n = y.shape[0]
+    """RMS of v in units of the error scale atol + rtol |y| (Hairer's norm) over the watched
+    states (:func:`error_norm`)."""
     total = 0.0
-    for i in range(n):
+    watched = 0
+    for i in range(y.shape[0]):
         total += (v[i] / (atol[i] + rtol * abs(y[i]))) ** 2
-    return math.sqrt(total / n)
+        watched += atol[i] < math.inf
+    return math.sqrt(total / watched)
 
 
 @njit(**JIT)

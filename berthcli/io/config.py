@@ -86,6 +86,9 @@ class Friction:
     # unit normal force (MuJoCo's friction[1]); it limits the free-running grasp's torque about
     # x (docs/models.md); 0: no limit
     torsion: float = 0.0
+    # with a torsion: "cone", the grasp's couple within the pads' friction cone, its slip kept;
+    # "torsion", the torque about x alone limited, without memory (docs/models.md)
+    grasp_limit: str = "cone"
 
 
 @dataclass(frozen=True)
@@ -330,6 +333,7 @@ def _read_friction(f: Table) -> Friction:
         eps_v=f.float("eps_v", 1e-5, gt=0.0),
         slip_axes=f.str("slip_axes", "yz", choices=("yz", "xyz")),
         torsion=f.float("torsion", 0.0, ge=0.0),
+        grasp_limit=f.str("grasp_limit", "cone", choices=("cone", "torsion")),
     )
     f.done()
     return friction

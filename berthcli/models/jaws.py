@@ -9,16 +9,18 @@ for dx) from its equilibrium under the common preload F_pre. The pieces, each de
 docs/models.md "Free-running clamps": the penetration and eq. (2)'s force
 (:func:`penetrations`, :func:`clamp_forces`), the rolling pad's closing h(s) = s + curl s^2 / 2
 (:func:`pad_closing`), the pads' friction at the contact point with its moment u_j . f_j about
-each hinge, the grasp's couple with the torsion limited to mu_t N (:func:`grasp_torque`), the
-jaw equations (:func:`generalised_forces`). Lagrange's equations of the small-motion kinetic
-energy with every force applied where it acts: momentum is conserved exactly. End-effector and
-jaws share one constant 8 x 8 mass matrix, inverted once per run (:func:`fill_derived`), which
-the stick force and the stick reset use, so stick holds the contact point still while the jaws
-move.
+each hinge, the grasp's couple within the pads' friction cone (:mod:`berthcli.models.grasp`),
+the jaw equations (:func:`generalised_forces`). Lagrange's equations of the small-motion
+kinetic energy with every force applied where it acts: momentum is conserved exactly.
+End-effector and jaws share one constant 8 x 8 mass matrix, inverted once per run
+(:func:`fill_derived`), which the stick force and the stick reset use, so stick holds the
+contact point still while the jaws move.
 
-State (40): the extended model's 36, then s_sx, s_dx, s_sx', s_dx'; q3, u3 are the point that is
-the end-effector's centre of mass with the jaws at rest (:func:`ee_com_shift`). ``LOCK`` (a test
-switch) holds the pads at their t0 penetrations: the extended model with ``hold``.
+State (43): the extended model's 36, then s_sx, s_dx, s_sx', s_dx', and the grasp's slip sigma
+(x y z; constant 0 without the cone, :func:`grasp.has_cone`, and then outside the step
+control); q3, u3 are the point that is the end-effector's centre of mass with the jaws at rest
+(:func:`ee_com_shift`). ``LOCK`` (a test switch) holds the pads at their t0 penetrations: the
+extended model with ``hold``. The layouts live in :mod:`berthcli.models.jaws_layout`.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from berthcli.models import JIT, friction
+from berthcli.models import JIT, friction, grasp
 from berthcli.models import extended as ext
 from berthcli.models.contact import (
     table_end_forcing,
@@ -44,27 +46,34 @@ from berthcli.models.interface import (
     no_closed_form,
     store_state,
 )
-from berthcli.models.params import SLIP, STICK, layout_offsets
-
-CLAMPS = ("sx", "dx")
-# The parameter vector: the extended model's, then per clamp the jaw's levers at the grasp pose
-# (gripper.py: closing direction, lever l, curl, mass, gamma, inertias about its centre of mass
-# and hinge, hinge damping, preload F_pre, centre of mass, hinge axis, friction levers u); the
-# bar's width w, the torsional friction mu_t (m; 0: no limit), the lock switch; derived M^-1, W^-1
-JAW_FIELDS = (("closing", 1), ("lever", 1), ("curl", 1), ("mass", 1), ("gamma", 3),
-              ("inertia", 1), ("hinge_inertia", 1), ("damping", 1), ("preload", 1), ("com", 3),
-              ("axis", 3), ("friction", 2))
-_J = layout_offsets(JAW_FIELDS)
-E, LEVER, CURL, MASS, GAMMA, IC, IH, CH, FPRE, CJ, AX, FRIC = (_J[n] for n, _ in JAW_FIELDS)
-JAW_BLOCK = _J["size"]
-_O = layout_offsets((("extended", ext.N_PARAMS), ("sx", JAW_BLOCK), ("dx", JAW_BLOCK),
-                     ("width", 1), ("torsion", 1), ("lock", 1), ("minv", 64), ("wj", 3)))
-JAW = (_O["sx"], _O["dx"])
-WIDTH, TORSION, LOCK, MINV, WJ, N_PARAMS = (_O[n] for n in ("width", "torsion", "lock", "minv",
-                                                            "wj", "size"))
-
-N_STATE = ext.N_STATE + 4
-S, SD = ext.N_STATE, ext.N_STATE + 2  # s_sx, s_dx, then their rates
+from berthcli.models.jaws_layout import (
+    AX,
+    CH,
+    CJ,
+    CLAMPS,
+    CONE,
+    CURL,
+    FPRE,
+    FRIC,
+    GAMMA,
+    IC,
+    IH,
+    JAW,
+    LEVER,
+    LOCK,
+    MASS,
+    MINV,
+    N_PARAMS,
+    N_STATE,
+    SD,
+    SIGMA,
+    TORSION,
+    WIDTH,
+    WJ,
+    E,
+    S,
+)
+from berthcli.models.params import SLIP, STICK
 
 
 @njit(**JIT)
@@ -168,48 +177,6 @@ def contact_velocity(y, p):
 
 
 @njit(**JIT)
-def grasp_turn(y, p, base):
-    """The grasp's relative rotation (y, z) from the jaws alone: the pads' contact points moved
-    by u_j s_j differ across the bar's width w, (-(dz_dx - dz_sx), dy_dx - dy_sx) / w; of the
-    states at ``base`` (s, or s' for the rate); zero without a width."""
-    if p[WIDTH] <= 0.0:
-        return 0.0, 0.0
-    sx, dx = JAW[0], JAW[1]
-    dy = p[dx + FRIC] * y[base + 1] - p[sx + FRIC] * y[base]
-    dz = p[dx + FRIC + 1] * y[base + 1] - p[sx + FRIC + 1] * y[base]
-    return -dz / p[WIDTH], dy / p[WIDTH]
-
-
-@njit(**JIT)
-def grasp_torque(y, p, n_total):
-    """The grasp's rotational spring-damper (:func:`extended.grasp_torque`) on the relative
-    rotation of end-effector and target, the jaws' share of it (:func:`grasp_turn`) included;
-    about the clamp normal x limited by the pads' torsional friction, mu_t N tanh(G / mu_t N)
-    (``TORSION`` = mu_t > 0; N the clamps' total normal force)."""
-    ty, tz = grasp_turn(y, p, S)
-    wy, wz = grasp_turn(y, p, SD)
-    gx, gy, gz = ext.grasp_torque(y, p)
-    gy -= p[ext.KG + 1] * ty + p[ext.CG + 1] * wy
-    gz -= p[ext.KG + 2] * tz + p[ext.CG + 2] * wz
-    cap = p[TORSION] * n_total
-    if cap > 0.0:
-        gx = cap * np.tanh(gx / cap)
-    return gx, gy, gz
-
-
-@njit(**JIT)
-def grasp_jaw_forces(p, gy, gz):
-    """The generalised forces on (s_sx, s_dx) of the grasp's couple (gy, gz): the couple's
-    virtual work over the jaws' share of the grasp's rotation."""
-    if p[WIDTH] <= 0.0:
-        return 0.0, 0.0
-    sx, dx = JAW[0], JAW[1]
-    q_sx = (gy * p[sx + FRIC + 1] - gz * p[sx + FRIC]) / p[WIDTH]
-    q_dx = (-gy * p[dx + FRIC + 1] + gz * p[dx + FRIC]) / p[WIDTH]
-    return q_sx, q_dx
-
-
-@njit(**JIT)
 def _target_contact_acc(p, fx, fy, fz):
     """The target's contact-point acceleration under a force at r2 (diagonal inertia)."""
     r2 = (p[ext.R2], p[ext.R2 + 1], p[ext.R2 + 2])
@@ -271,8 +238,8 @@ def generalised_forces(y, p, fs, fd):
     r2 = (p[ext.R2], p[ext.R2 + 1], p[ext.R2 + 2])
     ax, ay, az = ext._cross(a3[0], a3[1], a3[2], fwx, fwy, fwz)
     cx, cy, cz = ext._cross(r3[0], r3[1], r3[2], -xn, 0.0, 0.0)
-    gx, gy, gz = grasp_torque(y, p, n_total)
-    q_sx, q_dx = grasp_jaw_forces(p, gy, gz)
+    gx, gy, gz = grasp.grasp_torque(y, p, n_total)
+    q_sx, q_dx = grasp.grasp_jaw_forces(p, gy, gz)
     bx, by, bz = ext._cross(b1[0], b1[1], b1[2], fwx, fwy, fwz)
     t2x, t2y, t2z = ext._cross(r2[0], r2[1], r2[2], xn, 0.0, 0.0)
     sx, dx = JAW[0], JAW[1]
@@ -337,7 +304,9 @@ def rhs(y, p, mode, dy):
         dy[i] = y[18 + i]
     dy[S] = y[SD]
     dy[S + 1] = y[SD + 1]
-    return accelerations(y, p, mode, dy)
+    fry, frz, n_total = accelerations(y, p, mode, dy)
+    grasp.slip_rates(y, p, n_total, dy)
+    return fry, frz, n_total
 
 
 @njit(**JIT)
@@ -413,11 +382,14 @@ def next_mode(mode, y, p, v0x, v0y, v0z):
 
 @njit(**JIT)
 def absolute_tolerances(p, atol):
-    """The extended model's per-state tolerances, then atol (m, m/s) on the jaws' pads."""
+    """The extended model's per-state tolerances, atol (m, m/s) on the jaws' pads, the grasp
+    twist's on its slip (inf: not watched, without a cone)."""
     tol = np.full(N_STATE, atol)
     inner = ext.absolute_tolerances(p, atol)
     for i in range(ext.N_STATE):
         tol[i] = inner[i]
+    for a in range(3):
+        tol[SIGMA + a] = inner[ext.TH3 + a] if grasp.has_cone(p) else np.inf
     return tol
 
 
@@ -498,10 +470,12 @@ def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[float, float],
-                locked: bool = False, point: bool = False, torsion: float = 0.0) -> np.ndarray:
+                locked: bool = False, point: bool = False, torsion: float = 0.0,
+                cone: bool = True) -> np.ndarray:
     """This model's parameter vector: an extended-model vector, then each jaw's levers and
     preload F_pre (N). ``point``: the paper model's point jaws (no rotation, no friction
-    moments). ``torsion``: the pads' torsional friction coefficient mu_t (m; 0: no limit)."""
+    moments). ``torsion``: the pads' torsional friction coefficient mu_t (m; 0: no limit);
+    ``cone``: the grasp's couple in the pads' cone (else the torsion alone limited)."""
     v = np.zeros(N_PARAMS)
     v[: extended.size] = extended
     for start, jaw, force in zip(JAW, jaws, preload, strict=True):
@@ -521,6 +495,7 @@ def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[floa
     if not point:
         v[WIDTH] = float(jaws[1].contact[0] - jaws[0].contact[0])
     v[TORSION] = torsion
+    v[CONE] = 1.0 if cone else 0.0
     v[LOCK] = 1.0 if locked else 0.0
     fill_derived(v)
     return v
@@ -586,7 +561,7 @@ def clamp_channels(p, y, t, pen_t, pen_d, pen_r):
 
 BUNDLE = Compiled(
     name="jaws", title="the free-running clamps (penetration = \"model\")",
-    summary="the extended model with the jaws as hinged bodies, 40 states",
+    summary="the extended model with the jaws as hinged bodies, 43 states",
     n_state=N_STATE, n_out=N_STATE, n_aux=0, linear_stick=False, free_running=True,
     prepare=_prepare, clamp_law=ext.BUNDLE.clamp_law, start=copy_state,
     tolerances=absolute_tolerances, rhs=_rhs, velocity=_velocity,

@@ -20,7 +20,7 @@ W = J_c M^-1 J_c^T, the stick reset the impulse -W^-1 v_c. The kinetic energy is
 common translation or rotation of all bodies, so total linear and angular momentum are exactly
 conserved (:func:`momentum`). With massless links it is the stand-in.
 
-State: the stand-in's 40. Parameter vector: the stand-in's, then m_R, m_R c_R (3), the links'
+State: the stand-in's 43. Parameter vector: the stand-in's, then m_R, m_R c_R (3), the links'
 mass matrix over (u1, w1, u3, w3) (12 x 12), the whole end-effector's centre of mass over
 (q1, th1, q3, th3) (3 x 12), and derived: the mass matrix and its inverse (20 x 20), K_f =
 M^-1 J_c^T (20 x 2) and W^-1 (a, b, d).
@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from berthcli.models import JIT, friction, jaws
+from berthcli.models import JIT, friction, grasp, jaws
 from berthcli.models import extended as ext
 from berthcli.models.arm_matrix import cross_matrix, twists
 from berthcli.models.friction import band_mode, friction_force, outside_band
@@ -142,7 +142,9 @@ def rhs(y, p, mode, dy):
         dy[i] = y[18 + i]
     dy[jaws.S] = y[jaws.SD]
     dy[jaws.S + 1] = y[jaws.SD + 1]
-    return accelerations(y, p, mode, dy)
+    fry, frz, n_total = accelerations(y, p, mode, dy)
+    grasp.slip_rates(y, p, n_total, dy)
+    return fry, frz, n_total
 
 
 @njit(**JIT)
@@ -397,7 +399,7 @@ def _enter_band(y, p, aux, tau, ns, nd):
 
 BUNDLE = jaws.BUNDLE._replace(
     name="links", title="the links model (free-running, [geometry] links = true)",
-    summary="the free-running stand-in with the arm's links as bodies, 40 states",
+    summary="the free-running stand-in with the arm's links as bodies, 43 states",
     prepare=_prepare, rhs=_rhs, switches=_switches, initial_mode=_initial_mode,
     enter_band=_enter_band, channels=channels,
 )

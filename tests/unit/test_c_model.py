@@ -46,10 +46,11 @@ def vector(free_params, model):
 
 
 def random_state(rng, y0):
-    """A state near the grasp: displacements ~10 um, rotations ~1e-4 rad, rates ~1 mm/s."""
+    """A state near the grasp: displacements ~10 um, rotations and the grasp's slip ~1e-4 rad,
+    rates ~1 mm/s."""
     y = y0.copy()
     scale = np.r_[np.full(9, 1e-5), np.full(9, 1e-4), np.full(9, 1e-3), np.full(9, 1e-3),
-                  np.full(2, 1e-6), np.full(2, 1e-4)]
+                  np.full(2, 1e-6), np.full(2, 1e-4), np.full(3, 1e-4)]
     return y + rng.normal(size=y.size) * scale
 
 

@@ -12,6 +12,7 @@ from conftest import explicit_free_running
 
 from berthcli.errors import BerthError
 from berthcli.io.config import load_scenario
+from berthcli.models import grasp
 from berthcli.models import jaws as jm
 from berthcli.models.gripper import Jaw
 
@@ -252,7 +253,7 @@ def test_the_grasp_couples_share_is_the_hinge_moment_of_its_pad_forces():
     assert p[jm.WIDTH] == pytest.approx(width)
     gy, gz = 3.0, -8.0
     f_sx = np.array([0.0, -gz, gy]) / width
-    q = jm.grasp_jaw_forces(p, gy, gz)
+    q = grasp.grasp_jaw_forces(p, gy, gz)
     for jaw, f, share in zip(jaws, (f_sx, -f_sx), q, strict=True):
         assert share == pytest.approx(jaw.hinge_moment(0.0, f) / jaw.lever, rel=1e-12)
 
@@ -387,24 +388,79 @@ def test_the_bodies_start_with_the_traces_angular_velocities(tmp_path, penetrati
         np.testing.assert_allclose(jm.penetrations(y0, run.problem.p)[2:], 0.0, atol=1e-15)
 
 
-def test_the_grasps_torsion_is_limited_by_the_pads_torsional_friction(tmp_path):
-    """About the clamp normal the grasp's torque is mu_t N tanh(G / mu_t N): the linear
-    spring-damper for small twists, at most mu_t N (the pads' torsional friction) for large."""
+def _foreign_like_problem(tmp_path, trace="mb_3mms"):
     from berthcli.io.traces import read_trace
     from berthcli.simulation import setup
 
-    run = setup(load_scenario(_foreign_like(tmp_path)),
-                read_trace(ROOT / "reference_data/mb_3mms.csv"), model="extended")
-    p, y = run.problem.p, run.problem.y0.copy()
-    assert p[jm.TORSION] == 0.004
+    return setup(load_scenario(_foreign_like(tmp_path)),
+                 read_trace(ROOT / f"reference_data/{trace}.csv"), model="extended").problem
+
+
+@pytest.mark.parametrize("axes", [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.3, -0.5, 0.8)])
+def test_the_grasps_couple_stays_inside_the_pads_friction_cone(tmp_path, axes):
+    """The couple the pads carry is the spring-damper's for small twists and on the edge of the
+    pads' joint cone, |G / cap| = 1 with cap = (mu_t N, mu_d N w/2, mu_d N w/2), along the
+    spring-damper's direction for large ones (docs/models.md, "Friction at the pads")."""
+    p = _foreign_like_problem(tmp_path).p
+    assert p[jm.TORSION] == 0.004 and p[jm.WIDTH] > 0.0
     n_total = 200.0
+    cap = np.array([0.004, p[jm.ext.MUD] * p[jm.WIDTH] / 2, p[jm.ext.MUD] * p[jm.WIDTH] / 2])
+    cap *= n_total
+    for twist in (1e-9, 1e-7, 1e-3, 1e-1):
+        y = np.zeros(jm.N_STATE)
+        y[jm.ext.TH3 : jm.ext.TH3 + 3] = twist * np.array(axes)
+        out = np.array(grasp.grasp_couple(y, p, n_total))
+        carried, linear = out[:3], out[3:]
+        np.testing.assert_allclose(linear, -p[jm.ext.KG : jm.ext.KG + 3] * y[jm.ext.TH3 :
+                                                                               jm.ext.TH3 + 3])
+        g = np.linalg.norm(linear / cap)
+        assert np.linalg.norm(carried / cap) <= 1.0 + 1e-15
+        if g < 1e-3:
+            np.testing.assert_allclose(carried, linear, rtol=1e-6)
+        if g > 10:
+            assert np.linalg.norm(carried / cap) == pytest.approx(1.0, rel=1e-8)
+            np.testing.assert_allclose(carried / np.linalg.norm(carried),
+                                       linear / np.linalg.norm(linear), rtol=1e-12, atol=1e-15)
+
+
+def test_grasp_limit_torsion_limits_the_torsion_alone_without_memory(tmp_path):
+    """``grasp_limit = "torsion"``: mu_t N tanh(G_x / mu_t N) about x, the spring-damper about y
+    and z, no slip states (they stay 0 and outside the step control)."""
+    p = _foreign_like_problem(tmp_path).p.copy()
+    p[jm.CONE] = 0.0
+    n_total, cap = 200.0, 0.004 * 200.0
+    y = np.zeros(jm.N_STATE)
+    y[jm.ext.TH3 : jm.ext.TH3 + 3] = (1e-3, 1e-2, 1e-2)
+    y[jm.SIGMA : jm.SIGMA + 3] = 1e-3  # ignored
+    out = grasp.grasp_couple(y, p, n_total)
+    linear = -p[jm.ext.KG : jm.ext.KG + 3] * y[jm.ext.TH3 : jm.ext.TH3 + 3]
+    assert out[0] == pytest.approx(cap * np.tanh(linear[0] / cap), rel=1e-15)
+    np.testing.assert_allclose(out[1:3], linear[1:], rtol=1e-15)
+    dy = np.full(jm.N_STATE, np.nan)
+    grasp.slip_rates(y, p, n_total, dy)
+    assert np.all(dy[jm.SIGMA : jm.SIGMA + 3] == 0.0)
+    assert np.all(np.isinf(jm.absolute_tolerances(p, 1e-10)[jm.SIGMA : jm.SIGMA + 3]))
+
+
+def test_a_slip_of_the_grasp_stays_where_it_went(tmp_path):
+    """A target spun against the hand about the clamp normal: the pads carry at most their
+    torsion, the twist grows far beyond what the spring could hold inside the cone, and what the
+    spring holds at the end is within it: the rest is slip sigma (memory), not spring."""
+    from dataclasses import replace
+
+    from berthcli.integrate.solvers import solve
+
+    problem = _foreign_like_problem(tmp_path, "mb_1mms_long")
+    p, y0 = problem.p, problem.y0.copy()
+    y0[jm.ext.W2] += 0.05  # rad/s about x
+    problem = replace(problem, y0=y0, t=problem.t[problem.t <= problem.t[0] + 0.1])
+    y = solve(problem, "kernel", rtol=1e-6, atol=1e-10).y
+    n_total = np.array([sum(jm.clamp_forces(row, p)) for row in y])
+    carried = np.array([grasp.grasp_couple(row, p, n)[0]
+                        for row, n in zip(y, n_total, strict=True)])
     cap = 0.004 * n_total
-    for twist in (1e-8, 1e-6, 1e-3, 1e-1):
-        y[jm.ext.TH3] = twist
-        linear = -p[jm.ext.KG] * twist - p[jm.ext.CG] * (y[jm.ext.W3] - y[jm.ext.W2])
-        gx = jm.grasp_torque(y, p, n_total)[0]
-        assert abs(gx) <= cap
-        if abs(linear) < 1e-3 * cap:
-            assert gx == pytest.approx(linear, rel=1e-6)
-        if abs(linear) > 10 * cap:
-            assert gx == pytest.approx(np.sign(linear) * cap, rel=1e-8)
+    twist = y[:, jm.ext.TH3] - y[:, jm.ext.TH2]
+    elastic = twist - y[:, jm.SIGMA]
+    assert np.all(np.abs(carried) <= cap * (1 + 1e-15))
+    assert abs(twist[-1]) > 10 * cap[-1] / p[jm.ext.KG]
+    assert abs(p[jm.ext.KG] * elastic[-1]) < 1.01 * cap[-1] + p[jm.ext.CG] * 0.05

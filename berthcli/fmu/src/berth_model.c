@@ -41,6 +41,7 @@
 #define WJ BERTH_P_WJ
 #define WIDTH BERTH_P_WIDTH
 #define TORSION BERTH_P_TORSION
+#define CONE BERTH_P_CONE
 #define EE_RIGID BERTH_P_EE_RIGID
 #define EE_POINT BERTH_P_EE_POINT
 
@@ -58,6 +59,7 @@
 #define W3 BERTH_Y_W3
 #define S BERTH_Y_S
 #define SD BERTH_Y_SD
+#define SIGMA BERTH_Y_SIGMA
 #define N BERTH_N_STATE
 
 static const int JAW[2] = {BERTH_P_JAW_SX, BERTH_P_JAW_DX};
@@ -216,7 +218,7 @@ static void contact_velocity(const double *y, const double *p, double *v) {
     }
 }
 
-/* jaws.grasp_turn: the grasp's rotation (y, z) from the jaws, of the states at base */
+/* grasp.grasp_turn: the grasp's rotation (y, z) from the jaws, of the states at base */
 static void grasp_turn(const double *y, const double *p, int base, double *t) {
     t[0] = t[1] = 0.0;
     if (p[WIDTH] <= 0.0) return;
@@ -228,19 +230,46 @@ static void grasp_turn(const double *y, const double *p, int base, double *t) {
     t[1] = dy / p[WIDTH];
 }
 
-/* jaws.grasp_torque */
-static void grasp_torque(const double *y, const double *p, double n_total, double *g) {
+/* grasp.within_cone: the couple g inside the pads' cone of caps (cap_x, cap_yz, cap_yz) */
+static void within_cone(double *g, double cap_x, double cap_yz) {
+    double g2 = (g[0] / cap_x) * (g[0] / cap_x);
+    if (cap_yz > 0.0) g2 += (g[1] / cap_yz) * (g[1] / cap_yz) + (g[2] / cap_yz) * (g[2] / cap_yz);
+    double r = sqrt(g2);
+    double f = r > 1e-8 ? tanh(r) / r : 1.0;
+    g[0] *= f;
+    if (cap_yz > 0.0) g[1] *= f, g[2] *= f;
+}
+
+/* grasp.grasp_couple: the couple the pads carry into g[0:3], the spring-damper's into g[3:6] */
+static void grasp_couple(const double *y, const double *p, double n_total, double *g) {
     double t[2], w[2];
     grasp_turn(y, p, S, t);
     grasp_turn(y, p, SD, w);
     ext_grasp_torque(y, p, g);
     g[1] -= p[KG + 1] * t[0] + p[CG + 1] * w[0];
     g[2] -= p[KG + 2] * t[1] + p[CG + 2] * w[1];
+    if (p[TORSION] > 0.0 && p[CONE] > 0.5)
+        for (int i = 0; i < 3; i++) g[i] += p[KG + i] * y[SIGMA + i];
+    for (int i = 0; i < 3; i++) g[3 + i] = g[i];
+    if (p[TORSION] <= 0.0) return;
     double cap = p[TORSION] * n_total;
-    if (cap > 0.0) g[0] = cap * tanh(g[0] / cap);
+    if (p[CONE] > 0.5)
+        within_cone(g, cap, p[MUD] * n_total * p[WIDTH] / 2.0);
+    else
+        g[0] = cap * tanh(g[0] / cap);
 }
 
-/* jaws.grasp_jaw_forces */
+/* grasp.slip_rates: dy[SIGMA:SIGMA + 3] (grasp.slip_rate) */
+static void slip_rates(const double *y, const double *p, double n_total, double *dy) {
+    double g[6];
+    for (int i = 0; i < 3; i++) dy[SIGMA + i] = 0.0;
+    if (p[TORSION] <= 0.0 || p[CONE] < 0.5) return;
+    grasp_couple(y, p, n_total, g);
+    for (int i = 0; i < 3; i++)
+        if (p[CG + i] > 0.0) dy[SIGMA + i] = (g[i] - g[3 + i]) / p[CG + i];
+}
+
+/* grasp.grasp_jaw_forces */
 static void grasp_jaw_forces(const double *p, double gy, double gz, double *q) {
     q[0] = q[1] = 0.0;
     if (p[WIDTH] <= 0.0) return;
@@ -417,7 +446,9 @@ static void accelerations(const double *y, const double *p, int mode, const doub
     cross(p[A3], p[A3 + 1], p[A3 + 2], fw[0], fw[1], fw[2], a);
     cross(p[R3], p[R3 + 1], p[R3 + 2], -xn, 0.0, 0.0, c);
     g[0] = fw[0] - xn, g[1] = fw[1], g[2] = fw[2];
-    grasp_torque(y, p, n_total, gt);
+    double couple[6];
+    grasp_couple(y, p, n_total, couple);
+    for (int i = 0; i < 3; i++) gt[i] = couple[i];
     for (int i = 0; i < 3; i++) g[3 + i] = a[i] + fw[3 + i] + c[i] + gt[i];
     double q_grasp[2];
     grasp_jaw_forces(p, gt[1], gt[2], q_grasp);
@@ -478,6 +509,7 @@ void berth_rhs(const double *y, const double *p, int mode, const double *fext, d
     dy[S] = y[SD];
     dy[S + 1] = y[SD + 1];
     accelerations(y, p, mode, fext, dy, fr);
+    slip_rates(y, p, fr[2], dy);
 }
 
 static void switch_values_with(int mode, const double *y, const double *p, const double *fr,

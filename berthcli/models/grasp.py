@@ -1,0 +1,122 @@
+"""The grasp of the free-running clamps: the pads' couple on the bar within their friction cone,
+the slip the cone lets through, and the jaws' share of the grasp's rotation.
+
+Two pads a width w apart, each pressed by about N/2, carry a couple G on the bar: about the
+clamp normal x by their torsional friction (mu_t N/2 each at most), about y and z by equal and
+opposite tangential forces G/w (mu N/2 each at most). One elliptic cone per pad, as MuJoCo's
+``condim = 4`` with ``cone = "elliptic"``, (f_t / mu)^2 + (tau / mu_t)^2 <= N_j^2, bounds the three
+components jointly: |G / cap| <= 1 with cap = (mu_t N, mu N w / 2, mu N w / 2). The grasp is a
+Jenkins element per axis: its spring-damper (K_g, C_g) in series with a slider. The spring
+acts on the elastic twist theta - sigma (sigma: what has slipped, a state); the couple is the
+spring-damper's G_lin kept inside the cone, G = G_lin tanh(g) / g with g = |G_lin / cap| (the
+spring-damper while g is small, the cone's edge beyond); the slider moves so that the damper
+makes up the difference, sigma' = (G - G_lin) / C_g. A slip therefore leaves the twist where it
+went. docs/models.md, "Grasp".
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from berthcli.models import JIT
+from berthcli.models import extended as ext
+from berthcli.models.jaws_layout import CONE, FRIC, JAW, LOCK, SD, SIGMA, TORSION, WIDTH, S
+
+
+@njit(**JIT)
+def within_cone(gx, gy, gz, cap_x, cap_yz):
+    """The couple (gx, gy, gz) inside the pads' cone of caps (cap_x, cap_yz, cap_yz):
+    G tanh(g) / g, g = |G / cap|; about y and z unlimited when ``cap_yz`` is 0 (point jaws,
+    no width to carry a couple on)."""
+    g2 = (gx / cap_x) ** 2
+    if cap_yz > 0.0:
+        g2 += (gy / cap_yz) ** 2 + (gz / cap_yz) ** 2
+    g = math.sqrt(g2)
+    f = math.tanh(g) / g if g > 1e-8 else 1.0
+    if cap_yz > 0.0:
+        return gx * f, gy * f, gz * f
+    return gx * f, gy, gz
+
+
+@njit(**JIT)
+def slip_rate(carried, linear, damping):
+    """The slider's rate sigma' = (G - G_lin) / C_g on one axis: what the cone does not carry
+    moves the slider; an axis without damping keeps no memory (0)."""
+    return (carried - linear) / damping if damping > 0.0 else 0.0
+
+
+@njit(**JIT)
+def has_cone(p):
+    """Whether the grasp's couple is in the pads' cone, with its slip sigma as states."""
+    return p[TORSION] > 0.0 and p[CONE] > 0.5
+
+
+@njit(**JIT)
+def grasp_turn(y, p, base):
+    """The grasp's relative rotation (y, z) from the jaws alone: the pads' contact points moved
+    by u_j s_j differ across the bar's width w, (-(dz_dx - dz_sx), dy_dx - dy_sx) / w; of the
+    states at ``base`` (s, or s' for the rate); zero without a width."""
+    if p[WIDTH] <= 0.0:
+        return 0.0, 0.0
+    sx, dx = JAW[0], JAW[1]
+    dy = p[dx + FRIC] * y[base + 1] - p[sx + FRIC] * y[base]
+    dz = p[dx + FRIC + 1] * y[base + 1] - p[sx + FRIC + 1] * y[base]
+    return -dz / p[WIDTH], dy / p[WIDTH]
+
+
+@njit(**JIT)
+def grasp_couple(y, p, n_total):
+    """The grasp's rotational spring-damper (:func:`extended.grasp_torque`) on the relative
+    rotation of end-effector and target, the jaws' share of it (:func:`grasp_turn`) included,
+    and with ``TORSION`` = mu_t > 0 less the slip sigma, then the couple the pads carry of it:
+    within their friction cone (:func:`within_cone`, caps mu_t N and mu_d N w / 2; N the
+    clamps' total normal force), or with ``CONE`` = 0 the torsion alone limited, mu_t N
+    tanh(G_x / mu_t N), without memory. Returns (G_x, G_y, G_z, G_lin,x, G_lin,y, G_lin,z)."""
+    ty, tz = grasp_turn(y, p, S)
+    wy, wz = grasp_turn(y, p, SD)
+    gx, gy, gz = ext.grasp_torque(y, p)
+    gy -= p[ext.KG + 1] * ty + p[ext.CG + 1] * wy
+    gz -= p[ext.KG + 2] * tz + p[ext.CG + 2] * wz
+    if p[TORSION] <= 0.0:
+        return gx, gy, gz, gx, gy, gz
+    if p[CONE] < 0.5:
+        cap = p[TORSION] * n_total
+        return cap * np.tanh(gx / cap), gy, gz, gx, gy, gz
+    gx += p[ext.KG] * y[SIGMA]
+    gy += p[ext.KG + 1] * y[SIGMA + 1]
+    gz += p[ext.KG + 2] * y[SIGMA + 2]
+    cx, cy, cz = within_cone(gx, gy, gz, p[TORSION] * n_total,
+                             p[ext.MUD] * n_total * p[WIDTH] / 2.0)
+    return cx, cy, cz, gx, gy, gz
+
+
+@njit(**JIT)
+def grasp_torque(y, p, n_total):
+    """The couple the pads carry on the end-effector (:func:`grasp_couple`)."""
+    return grasp_couple(y, p, n_total)[:3]
+
+
+@njit(**JIT)
+def slip_rates(y, p, n_total, dy):
+    """dy[SIGMA:SIGMA + 3], the grasp's slip (:func:`slip_rate`; 0 without a cone)."""
+    if not has_cone(p) or p[LOCK] > 0.5:
+        dy[SIGMA] = dy[SIGMA + 1] = dy[SIGMA + 2] = 0.0
+        return
+    g = grasp_couple(y, p, n_total)
+    for a in range(3):
+        dy[SIGMA + a] = slip_rate(g[a], g[3 + a], p[ext.CG + a])
+
+
+@njit(**JIT)
+def grasp_jaw_forces(p, gy, gz):
+    """The generalised forces on (s_sx, s_dx) of the grasp's couple (gy, gz): the couple's
+    virtual work over the jaws' share of the grasp's rotation."""
+    if p[WIDTH] <= 0.0:
+        return 0.0, 0.0
+    sx, dx = JAW[0], JAW[1]
+    q_sx = (gy * p[sx + FRIC + 1] - gz * p[sx + FRIC]) / p[WIDTH]
+    q_dx = (-gy * p[dx + FRIC + 1] + gz * p[dx + FRIC]) / p[WIDTH]
+    return q_sx, q_dx
