@@ -25,8 +25,12 @@ from berthcli.models import JIT
 from berthcli.models import extended as ext
 from berthcli.models.jaws_layout import CONE, FRIC, JAW, LOCK, SD, SIGMA, TORSION, WIDTH, S
 
+# Small functions of the right-hand side's inner loop, inlined into their callers (numba's IR):
+# called across modules they cost the stand-in's right-hand side 35 % (benchmarks/README.md)
+INLINE = {"inline": "always", **JIT}
 
-@njit(**JIT)
+
+@njit(**INLINE)
 def within_cone(gx, gy, gz, cap_x, cap_yz):
     """The couple (gx, gy, gz) inside the pads' cone of caps (cap_x, cap_yz, cap_yz):
     G tanh(g) / g, g = |G / cap|; about y and z unlimited when ``cap_yz`` is 0 (point jaws,
@@ -41,20 +45,20 @@ def within_cone(gx, gy, gz, cap_x, cap_yz):
     return gx * f, gy, gz
 
 
-@njit(**JIT)
+@njit(**INLINE)
 def slip_rate(carried, linear, damping):
     """The slider's rate sigma' = (G - G_lin) / C_g on one axis: what the cone does not carry
     moves the slider; an axis without damping keeps no memory (0)."""
     return (carried - linear) / damping if damping > 0.0 else 0.0
 
 
-@njit(**JIT)
+@njit(**INLINE)
 def has_cone(p):
     """Whether the grasp's couple is in the pads' cone, with its slip sigma as states."""
     return p[TORSION] > 0.0 and p[CONE] > 0.5
 
 
-@njit(**JIT)
+@njit(**INLINE)
 def grasp_turn(y, p, base):
     """The grasp's relative rotation (y, z) from the jaws alone: the pads' contact points moved
     by u_j s_j differ across the bar's width w, (-(dz_dx - dz_sx), dy_dx - dy_sx) / w; of the
@@ -67,7 +71,7 @@ def grasp_turn(y, p, base):
     return -dz / p[WIDTH], dy / p[WIDTH]
 
 
-@njit(**JIT)
+@njit(**INLINE)
 def grasp_couple(y, p, n_total):
     """The grasp's rotational spring-damper (:func:`extended.grasp_torque`) on the relative
     rotation of end-effector and target, the jaws' share of it (:func:`grasp_turn`) included,
@@ -93,13 +97,13 @@ def grasp_couple(y, p, n_total):
     return cx, cy, cz, gx, gy, gz
 
 
-@njit(**JIT)
+@njit(**INLINE)
 def grasp_torque(y, p, n_total):
     """The couple the pads carry on the end-effector (:func:`grasp_couple`)."""
     return grasp_couple(y, p, n_total)[:3]
 
 
-@njit(**JIT)
+@njit(**INLINE)
 def slip_rates(y, p, n_total, dy):
     """dy[SIGMA:SIGMA + 3], the grasp's slip (:func:`slip_rate`; 0 without a cone)."""
     if not has_cone(p) or p[LOCK] > 0.5:
@@ -110,7 +114,7 @@ def slip_rates(y, p, n_total, dy):
         dy[SIGMA + a] = slip_rate(g[a], g[3 + a], p[ext.CG + a])
 
 
-@njit(**JIT)
+@njit(**INLINE)
 def grasp_jaw_forces(p, gy, gz):
     """The generalised forces on (s_sx, s_dx) of the grasp's couple (gy, gz): the couple's
     virtual work over the jaws' share of the grasp's rotation."""
