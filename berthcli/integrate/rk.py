@@ -78,19 +78,27 @@ def error_estimate(k, h, out):
 
 
 @njit(**JIT)
+def _watched(atol):
+    """How many states the step control watches: those with a finite tolerance."""
+    n = 0
+    for i in range(atol.shape[0]):
+        if atol[i] < math.inf:
+            n += 1
+    return n
+
+
+@njit(**JIT)
 def error_norm(y, ynew, k, h, rtol, atol):
     """RMS of the embedded error estimate over atol + rtol max(|y|, |ynew|) (uses k[6], FSAL);
     ``atol`` holds one absolute tolerance per state, inf for a state the step control does not
     watch (one a model carries only for some parameters: it counts in no mean)."""
     err = 0.0
-    watched = 0
     for i in range(y.shape[0]):
         e = h * (E[0] * k[0, i] + E[2] * k[2, i] + E[3] * k[3, i] + E[4] * k[4, i]
                  + E[5] * k[5, i] + E[6] * k[6, i])
         sc = atol[i] + rtol * max(abs(y[i]), abs(ynew[i]))
         err += (e / sc) ** 2
-        watched += atol[i] < math.inf
-    return math.sqrt(err / watched)
+    return math.sqrt(err / _watched(atol))
 
 
 @njit(**JIT)
@@ -129,11 +137,9 @@ def _rms(v, y, rtol, atol):
     """RMS of v in units of the error scale atol + rtol |y| (Hairer's norm) over the watched
     states (:func:`error_norm`)."""
     total = 0.0
-    watched = 0
     for i in range(y.shape[0]):
         total += (v[i] / (atol[i] + rtol * abs(y[i]))) ** 2
-        watched += atol[i] < math.inf
-    return math.sqrt(total / watched)
+    return math.sqrt(total / _watched(atol))
 
 
 @njit(**JIT)
