@@ -189,8 +189,20 @@ def inspect_scenario(path: Path) -> dict[str, Any]:
                      if geometry.arm_stiffness is not None else
                      "explicit [geometry] values: no arm matrices (they come from an MJCF's "
                      "six-hinge arm, or [extended] K0, C0)")
-    return describe(geometry, scenario.masses, source=source, contact_k=k, chain=chain,
-                    notes=notes)
+    out = describe(geometry, scenario.masses, source=source, contact_k=k, chain=chain,
+                   notes=notes)
+    out["grasp"] = grasp_summary(scenario.friction, geometry)
+    return out
+
+
+def grasp_summary(friction: Any, geometry: Geometry) -> dict[str, Any]:
+    """How the free-running grasp's couple is limited (docs/models.md, "Friction at the pads"):
+    the caps per newton of the clamps' total normal force, about x and about y and z."""
+    width = (float(geometry.jaws[1].contact[0] - geometry.jaws[0].contact[0])
+             if geometry.jaws is not None else 0.0)
+    limit = friction.grasp_limit if friction.torsion > 0.0 else "none"
+    return {"limit": limit, "torsion_m": friction.torsion, "width_m": width,
+            "couple_m": friction.mu_d * width / 2.0 if limit == "cone" else None}
 
 
 def _shown(path: Path) -> str:
@@ -331,6 +343,22 @@ def _ee_point_text(s: dict[str, Any]) -> list[str]:
     return [f"recorded ee point: {what}"]
 
 
+def _grasp_text(s: dict[str, Any]) -> list[str]:
+    g = s.get("grasp")
+    if g is None:
+        return []
+    head = "grasp (the couple the pads carry free-running, per N of the clamps' normal force)"
+    if g["limit"] == "none":
+        return [head, "  an unlimited spring-damper ([friction] torsion = 0)"]
+    if g["limit"] == "torsion":
+        return [head, f"  about x at most mu_t = {_n(g['torsion_m'], 'm')}; about y and z "
+                      "unlimited (grasp_limit = \"torsion\", no memory)"]
+    return [head, f"  inside the pads' friction cone: about x mu_t = {_n(g['torsion_m'], 'm')}, "
+                  f"about y and z mu_d w/2 = {_n(g['couple_m'], 'm')} (w = "
+                  f"{_n(g['width_m'], 'm')}), jointly",
+            "  what exceeds the cone slips, and the twist stays where it slipped to"]
+
+
 def _links_text(s: dict[str, Any]) -> list[str]:
     links = s.get("links") or []
     if not links:
@@ -356,7 +384,7 @@ def render(s: dict[str, Any]) -> str:
     head += f", geometry from the MJCF {src['mjcf']}" if "mjcf" in src else ""
     sections = [[head], _bodies_text(s)]
     if s["geometry"]:
-        sections += [_offsets_text(s), _jaws_text(s), _arm_text(s), _links_text(s),
-                     _ee_point_text(s)]
+        sections += [_offsets_text(s), _jaws_text(s), _grasp_text(s), _arm_text(s),
+                     _links_text(s), _ee_point_text(s)]
     sections.append([f"note: {n}" for n in s["notes"]])
     return "\n\n".join("\n".join(lines) for lines in sections if lines) + "\n"

@@ -88,6 +88,21 @@ def test_explicit_k0_c0_at_the_centre_of_compliance(run_cli):
     assert "site centre" not in text
 
 
+@pytest.mark.parametrize(("name", "limit", "couple"), [
+    ("foreign_links", "cone", 0.3 * 0.044 / 2), ("foreign", "torsion", None),
+    ("free_running", "none", None)])
+def test_a_scenario_shows_how_its_grasp_is_limited(run_cli, name, limit, couple):
+    """The grasp's caps per newton of normal force: the pads' torsion mu_t, and in the cone
+    mu_d w / 2 with w the pads' contact points' distance along x (foreign: 0.044 m)."""
+    got = inspected(run_cli, ROOT / "configs" / f"{name}.toml")["grasp"]
+    assert got["limit"] == limit
+    assert got["torsion_m"] == (0.0 if limit == "none" else 0.004)
+    assert got["couple_m"] == (None if couple is None else pytest.approx(couple, rel=1e-9))
+    text = run_cli("inspect", ROOT / "configs" / f"{name}.toml").out
+    assert {"cone": "inside the pads' friction cone", "torsion": 'grasp_limit = "torsion"',
+            "none": "an unlimited spring-damper"}[limit] in text
+
+
 def test_a_scenario_without_geometry_says_so(run_cli, tmp_path):
     text = (ROOT / "configs" / "paper_1mms.toml").read_text()
     scenario = tmp_path / "plain.toml"
