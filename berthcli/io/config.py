@@ -83,8 +83,7 @@ class Friction:
     eps_v: float
     slip_axes: str
     # m: the pads' torsional friction coefficient, the largest torque about the clamp normal per
-    # unit normal force (MuJoCo's friction[1]); it limits the free-running grasp's torque about
-    # x (docs/models.md); 0: no limit
+    # unit normal force (MuJoCo's torsional friction); 0: the free-running grasp unlimited
     torsion: float = 0.0
     # with a torsion: "cone", the grasp's couple within the pads' friction cone, its slip kept;
     # "torsion", the torque about x alone limited, without memory (docs/models.md)

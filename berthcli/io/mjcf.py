@@ -320,3 +320,31 @@ def centre_of_compliance(mjcf: Path, root: str = "upper_arm", tip: str = "grippe
     origin = by_name[tip].origin
     stiffness, _ = arm_matrices(mjcf, origin, root, tip)
     return origin + arm_matrix.compliance_centre(stiffness)
+
+
+@dataclass(frozen=True)
+class PadFriction:
+    """The pads' contact friction as an MJCF ``<contact><pair>`` states it: MuJoCo's one
+    tangential coefficient (``friction[0]``) and, with ``condim`` >= 4, the torsional one
+    (``friction[2]``, m; else 0)."""
+
+    mu: float
+    torsion: float
+    pairs: str  # the pairs' names, for the scenario's comment
+
+
+def pad_friction(mjcf: Path, pads: tuple[str, str]) -> PadFriction | None:
+    """The friction of the explicit contact pairs of the pads (both alike), or None when the
+    model gives none for them, or different ones (the geoms' own friction then applies, which
+    berth does not combine)."""
+    found = []
+    for pair in ET.parse(mjcf).getroot().iter("pair"):
+        geoms = {pair.get("geom1"), pair.get("geom2")}
+        for pad in pads:
+            if pad in geoms:
+                f = [float(v) for v in (pair.get("friction") or "1 1 0.005 0.0001 0.0001").split()]
+                torsion = f[2] if int(pair.get("condim", "3")) >= 4 and len(f) > 2 else 0.0
+                found.append((f[0], torsion, pair.get("name") or "+".join(sorted(geoms))))
+    if len(found) != 2 or found[0][:2] != found[1][:2]:
+        return None
+    return PadFriction(found[0][0], found[0][1], ", ".join(f[2] for f in found))

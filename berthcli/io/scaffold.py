@@ -16,6 +16,7 @@ from typing import Any
 from berthcli.io.columns import BODIES, CLAMPS
 from berthcli.io.config import DEFAULT_SEED, display_path
 from berthcli.io.geometry_config import MJCF_NAMES, read_named
+from berthcli.io.mjcf import pad_friction
 from berthcli.io.tomlcheck import PLACEHOLDER
 from berthcli.io.traces import Trace
 from berthcli.models.params import Geometry
@@ -184,6 +185,28 @@ def _defaults(name: str, comment: str, rows: tuple, default: str = _DEFAULT) -> 
     return s
 
 
+def _friction(mjcf: Path | None, names: Mapping[str, str], geometry: Geometry | None
+              ) -> Section:
+    """``[friction]``: the defaults, with the MJCF pads' pair friction where it states one (its
+    coefficient as mu_d, its torsional one as torsion: the grasp's couple in the pads' cone)."""
+    s = _defaults("friction", "Section 3.4", _FRICTION)
+    stated = None
+    if mjcf is not None and geometry is not None and geometry.jaws is not None:
+        stated = pad_friction(mjcf, (names["pad_sx"], names["pad_dx"]))
+    if stated is None:
+        return s
+    where = f"the MJCF's pad contact pairs {stated.pairs}"
+    rows = {k: (v, n) for k, v, n in s.rows}
+    if stated.mu > rows["mu_s"][0]:
+        rows["mu_s"] = (stated.mu, "static coefficient, Section 3.4: mu_d, the least it may be")
+    rows["mu_d"] = (stated.mu, f"{where}: friction[0], MuJoCo's one coefficient")
+    s.rows = [(k, v, n) for k, (v, n) in rows.items()]
+    if stated.torsion > 0.0:
+        s.add("torsion", stated.torsion, f"m: {where}: torsional friction[2] (condim 4), the "
+              "grasp's couple in the pads' friction cone (docs/models.md)")
+    return s
+
+
 def _geometry_mjcf(mjcf_value: str, mjcf_name: str, names: Mapping[str, str],
                    defaults: Mapping[str, str], ee_source: str | None,
                    body: str | None, geometry: Geometry) -> Section:
@@ -321,7 +344,7 @@ def draft(trace: Trace, out: Path, mjcf: Path | None = None, bundled: bool = Fal
     root.add("trace", relative_to(trace.path, out), "the trace berth init read")
     sections = [_masses(trace, geometry, mjcf_name, names), _window(trace), _initial(trace)]
     sections.append(_defaults("arm", "the paper model's arm, eq. (1), x y z", _ARM))
-    sections += [_contact(trace, jaws), _defaults("friction", "Section 3.4", _FRICTION),
+    sections += [_contact(trace, jaws), _friction(mjcf, names, geometry),
                  _defaults("solver", "docs/models.md", _SOLVER),
                  _defaults("calibration", "the PSO, docs/validation.md", _CALIBRATION)]
     if geometry is not None:

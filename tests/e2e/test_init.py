@@ -172,3 +172,7 @@ def test_init_carries_the_links_where_they_move_the_arms_modes(run_cli, tmp_path
     text = out.read_text()
     assert tomllib.loads(text)["geometry"]["links"] is True
     assert "the arm's links (2.05 kg) as bodies: lumped, its free modes move by up to 30 %" in text
+    # the pads' contact pairs (condim 4, friction 0.3 0.3 0.004): their coefficients
+    friction = tomllib.loads(text)["friction"]
+    assert (friction["mu_s"], friction["mu_d"], friction["torsion"]) == (0.5, 0.3, 0.004)
+    assert "pad contact pairs grip_left, grip_right: torsional friction[2] (condim 4)" in text

@@ -464,3 +464,26 @@ def test_a_slip_of_the_grasp_stays_where_it_went(tmp_path):
     assert np.all(np.abs(carried) <= cap * (1 + 1e-15))
     assert abs(twist[-1]) > 10 * cap[-1] / p[jm.ext.KG]
     assert abs(p[jm.ext.KG] * elastic[-1]) < 1.01 * cap[-1] + p[jm.ext.CG] * 0.05
+
+
+@pytest.mark.parametrize(("pairs", "want"), [
+    ('condim="4" friction="0.4 0.4 0.006 0 0"', (0.4, 0.006)),
+    ('condim="3" friction="0.4 0.4 0.006 0 0"', (0.4, 0.0)),
+    ('condim="4"', (1.0, 0.005)),  # MuJoCo's pair default 1 1 0.005 0.0001 0.0001
+    (None, None),  # different pairs: the geoms' own friction would apply, not read
+])
+def test_the_pads_pair_friction_is_read_from_the_mjcf(tmp_path, pairs, want):
+    """berth init's [friction] from the pads' <contact><pair>: MuJoCo's coefficient and, with
+    condim >= 4, the torsional one (friction[2])."""
+    from berthcli.io.mjcf import pad_friction
+
+    second = pairs if pairs is not None else 'condim="4" friction="0.5 0.5 0.006 0 0"'
+    first = pairs if pairs is not None else 'condim="4" friction="0.4 0.4 0.006 0 0"'
+    xml = tmp_path / "m.xml"
+    xml.write_text(f"""<mujoco><worldbody/><contact>
+      <pair name="a" geom1="pad_sx" geom2="bar" {first}/>
+      <pair name="b" geom1="bar" geom2="pad_dx" {second}/>
+    </contact></mujoco>""")
+    got = pad_friction(xml, ("pad_sx", "pad_dx"))
+    assert (None if got is None else (got.mu, got.torsion)) == want
+
