@@ -340,11 +340,18 @@ def pad_friction(mjcf: Path, pads: tuple[str, str]) -> PadFriction | None:
     found = []
     for pair in ET.parse(mjcf).getroot().iter("pair"):
         geoms = {pair.get("geom1"), pair.get("geom2")}
+        name = pair.get("name") or "+".join(sorted(g for g in geoms if g))
         for pad in pads:
             if pad in geoms:
-                f = [float(v) for v in (pair.get("friction") or "1 1 0.005 0.0001 0.0001").split()]
-                torsion = f[2] if int(pair.get("condim", "3")) >= 4 and len(f) > 2 else 0.0
-                found.append((f[0], torsion, pair.get("name") or "+".join(sorted(geoms))))
+                try:
+                    f = [float(v) for v in
+                         (pair.get("friction") or "1 1 0.005 0.0001 0.0001").split()]
+                    condim = int(pair.get("condim", "3"))
+                except ValueError:
+                    raise BerthError(f"{mjcf}: contact pair {name}: friction must be numbers "
+                                     "and condim an integer") from None
+                torsion = f[2] if condim >= 4 and len(f) > 2 else 0.0
+                found.append((f[0] if f else 1.0, torsion, name))
     if len(found) != 2 or found[0][:2] != found[1][:2]:
         return None
     return PadFriction(found[0][0], found[0][1], ", ".join(f[2] for f in found))

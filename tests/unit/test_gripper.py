@@ -487,3 +487,13 @@ def test_the_pads_pair_friction_is_read_from_the_mjcf(tmp_path, pairs, want):
     got = pad_friction(xml, ("pad_sx", "pad_dx"))
     assert (None if got is None else (got.mu, got.torsion)) == want
 
+
+def test_a_pads_pair_friction_that_is_not_a_number_is_one_line(tmp_path):
+    from berthcli.io.mjcf import pad_friction
+
+    xml = tmp_path / "m.xml"
+    xml.write_text('<mujoco><contact><pair name="a" geom1="pad_sx" geom2="bar" '
+                   'friction="0.3 x"/></contact></mujoco>')
+    with pytest.raises(BerthError, match=r"m\.xml: contact pair a: friction must be numbers"):
+        pad_friction(xml, ("pad_sx", "pad_dx"))
+
