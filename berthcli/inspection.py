@@ -19,7 +19,7 @@ import numpy as np
 
 from berthcli.errors import BerthError, require_file
 from berthcli.models import arm_matrix
-from berthcli.models.gripper import Jaw
+from berthcli.models.gripper import Jaw, bar_width
 from berthcli.models.params import CENTRE, Geometry
 
 BODIES = ("chaser", "target", "ee")
@@ -198,8 +198,7 @@ def inspect_scenario(path: Path) -> dict[str, Any]:
 def grasp_summary(friction: Any, geometry: Geometry) -> dict[str, Any]:
     """How the free-running grasp's couple is limited (docs/models.md, "Friction at the pads"):
     the caps per newton of the clamps' total normal force, about x and about y and z."""
-    width = (float(geometry.jaws[1].contact[0] - geometry.jaws[0].contact[0])
-             if geometry.jaws is not None else 0.0)
+    width = bar_width(geometry.jaws) if geometry.jaws is not None else 0.0
     limit = friction.grasp_limit if friction.torsion > 0.0 else "none"
     return {"limit": limit, "torsion_m": friction.torsion, "width_m": width,
             "couple_m": friction.mu_d * width / 2.0 if limit == "cone" else None}

@@ -154,3 +154,9 @@ class Jaw:
         contact point, the jaw turned by ``phi``."""
         contact = rotation(self.unit_axis, phi) @ self.arm + self.closing * self.pad_radius * E_X
         return float(self.unit_axis @ np.cross(contact, np.asarray(force, dtype=np.float64)))
+
+
+def bar_width(pair: tuple[Jaw, Jaw]) -> float:
+    """The bar's width w between the two pads' contact points along x (sx, dx): the lever of
+    the grasp's couple about y and z (docs/models.md, "Friction at the pads")."""
+    return float(pair[1].contact[0] - pair[0].contact[0])

@@ -37,7 +37,7 @@ from berthcli.models.contact import (
     table_stage_forcing,
 )
 from berthcli.models.friction import band_mode, friction_force, outside_band, switch_functions
-from berthcli.models.gripper import Jaw
+from berthcli.models.gripper import Jaw, bar_width
 from berthcli.models.interface import (
     Compiled,
     copy_state,
@@ -493,7 +493,7 @@ def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[floa
             v[start + AX : start + AX + 3] = jaw.unit_axis
             v[start + FRIC : start + FRIC + 2] = jaw.friction
     if not point:
-        v[WIDTH] = float(jaws[1].contact[0] - jaws[0].contact[0])
+        v[WIDTH] = bar_width(jaws)
     v[TORSION] = torsion
     v[CONE] = 1.0 if cone else 0.0
     v[LOCK] = 1.0 if locked else 0.0
