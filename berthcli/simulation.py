@@ -183,7 +183,7 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
             raise BerthError(f"{scenario.path}: the extended model needs [extended]")
         arm = extended_arm or scenario.extended.arm
     else:
-        arm = ExtendedArm(params.k_arm, params.c_arm, (0.0,) * 3, (0.0,) * 3)
+        arm = ExtendedArm.of(K_t=params.k_arm, C_t=params.c_arm, K_r=(0.0,) * 3, C_r=(0.0,) * 3)
         geometry = replace(Geometry.zero(geometry.masses), ee_point=geometry.ee_point)
     preload = (0.5 * (start_forces[0] + start_forces[1]),) * 2  # alike actuators
     p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, preload,

@@ -175,8 +175,7 @@ def extended_model(scenario: Scenario, pf: ParamFile) -> Model:
     record = _calibration_record(pf)
     traces = record.get("traces", [])
     on = " + ".join(Path(t).stem for t in traces) if traces else pf.path.stem
-    table = ParameterSet(Parameter(name, value) for name, value in arm.named().items()
-                         if arm.grasp or not name.startswith(("K_g", "C_g")))
+    table = ParameterSet(Parameter(name, value) for name, value in arm.named(arm.grasp).items())
     key = "extended_" + "_".join(Path(t).stem for t in traces) if traces else "extended"
     links = ", links as bodies" if sc.geometry is not None and sc.geometry.links else ""
     return Model(

@@ -124,7 +124,7 @@ class Calibration:
     def extended(self) -> ExtendedArm:
         """The extended model's arm (docs/models.md), for an extended-model calibration."""
         assert self.space.arm is not None
-        return self.space.arm.with_named(self.parameters.numbers())
+        return self.space.arm.with_values(self.parameters.numbers())
 
 
 def make_case(

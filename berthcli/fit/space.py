@@ -19,16 +19,13 @@ from berthcli.models.params import (
     CX,
     CY,
     CZ,
-    EXTENDED_ARM,
-    GRASP,
+    EXTENDED,
     KX,
     KY,
     KZ,
-    MATRIX_ARM,
     PAPER_ARM,
     ExtendedArm,
     Parameter,
-    member_index,
 )
 
 
@@ -150,13 +147,12 @@ def extended_space(ext: ExtendedSettings) -> Space:
     settings ask (the ranges span decades)."""
     from berthcli.models import extended as xm
 
-    names = (MATRIX_ARM if ext.arm.matrix else EXTENDED_ARM) + (GRASP if ext.grasp else ())
     parameters, columns = [], []
-    for name in names:
-        group = name.split(",")[0]
+    for group in ext.arm.groups(ext.grasp):
         lo, hi = ext.bounds[group]
-        parameters.append(Parameter(name, lo, lo, hi, vary=True, log=ext.log))
-        columns.append(xm.OFFSETS[group] + member_index(name))  # the layout names the group
+        for i, name in enumerate(EXTENDED[group].members):
+            parameters.append(Parameter(name, lo, lo, hi, vary=True, log=ext.log))
+            columns.append(xm.OFFSETS[group] + i)  # the layout's field of the group's name
     return Space("extended", tuple(parameters), np.array(columns), ext.arm)
 
 

@@ -39,6 +39,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from berthcli.errors import BerthError, ComputationError
+from berthcli.models.params import DECLARED, EXTENDED
 
 HERE = Path(__file__).resolve().parent
 C_SOURCES = ("berth_model.c", "berth_fmu.c")
@@ -129,8 +130,7 @@ NON_NEGATIVE = Bound(0.0, text=">= 0")
 FIELD_BOUNDS: dict[str, Bound] = {
     **dict.fromkeys(("m1", "m2", "m3", "I1", "I2", "I3", "eps_v"), POSITIVE),
     **dict.fromkeys(("b1", "a3", "r3", "r2"), FREE),
-    **dict.fromkeys(("K_t", "C_t", "K_r", "C_r", "c_sx", "c_dx", "mu_s", "K_scale", "C_scale",
-                     "K_g", "C_g"), NON_NEGATIVE),
+    **dict.fromkeys((*EXTENDED, "c_sx", "c_dx", "mu_s"), NON_NEGATIVE),
     **dict.fromkeys(("k_sx", "k_dx"), Bound(FLOAT_MIN, text="> 0 (the pad's t0 penetration is "
                                             "its preload / k)")),
     "mu_d": Bound(0.0, text=">= 0 and <= mu_s"),
@@ -216,13 +216,11 @@ def layout_header() -> str:
 
 def field_texts(name: str, size: int) -> list[tuple[str, str]]:
     """(unit, description) of each of the ``size`` entries of the extended layout's field
-    ``name``: a declared parameter's, or its group members' in layout order ("K_t" from
+    ``name``: a declared parameter's, or its group's members' (:data:`EXTENDED`: "K_t" holds
     "K_t,x" ...), from :data:`berthcli.models.params.DECLARED`; else :data:`UNDECLARED`'s.
     Units in the FMU's notation: "N s/m" is written "N.s/m", dimensionless "1"."""
-    from berthcli.models.params import DECLARED, member_index
-
-    members = [name] if name in DECLARED else sorted(
-        (m for m in DECLARED if m.split(",")[0] == name), key=member_index)
+    members = [name] if name in DECLARED else list(EXTENDED[name].members) if name in EXTENDED \
+        else []
     if not members:
         return [UNDECLARED[name]] * size
     if len(members) != size:

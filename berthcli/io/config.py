@@ -18,7 +18,7 @@ from berthcli.io.geometry_config import read_geometry_table
 from berthcli.io.paths import bundled, bundled_name, find_input
 from berthcli.io.tomlcheck import Table, read_toml
 from berthcli.models import arm_matrix
-from berthcli.models.params import CENTRE, TOML_GROUPS, ExtendedArm, Geometry, LPMParams
+from berthcli.models.params import CENTRE, EXTENDED, ExtendedArm, Geometry, LPMParams
 
 if TYPE_CHECKING:
     from berthcli.io.model_spec import ReferenceSettings
@@ -124,9 +124,6 @@ class CalibrationSettings:
 #: OverflowError); the bundled searches reach 2e5 (paper) and 1e8 (extended).
 MAX_SEARCH_VALUE = 1e12
 _TOO_STIFF = "no arm is that stiff, and the explicit kernel could not integrate it"
-EXTENDED_GROUPS = tuple(TOML_GROUPS["extended"])  # K_t, C_t, K_r, C_r: [extended] keys
-MATRIX_GROUPS = tuple(TOML_GROUPS["matrix"])  # K_scale, C_scale: arm = "matrix"
-GRASP_GROUPS = tuple(TOML_GROUPS["grasp"])  # K_g, C_g
 ARM_KINDS = ("diagonal", "matrix")
 ACTION_POINTS = ("given", "centre")  # [extended] action_point, with K0 and C0
 SYMMETRY = 1e-9  # relative: K0, C0 must be symmetric to this
@@ -384,17 +381,21 @@ def _read_calibration(cal: Table) -> CalibrationSettings:
 
 
 def read_extended_arm(t: Table) -> ExtendedArm:
-    """The arm of an [extended] section: ``arm = "diagonal"`` (default: K_t, C_t, K_r, C_r, x y
-    z) or ``"matrix"`` (K_scale, C_scale on tx ty tz rx ry rz, default 1: the multibody arm's
-    own 6 x 6 matrices; K_t ... may stay as the diagonal's start), and the grasp K_g, C_g
-    (default 0: none)."""
-    matrix = t.str("arm", "diagonal", choices=ARM_KINDS) == "matrix"
-    diagonal = (t.vector(g, 3, [1.0] * 3, gt=0.0) if matrix else t.vector(g, 3, gt=0.0)
-                for g in EXTENDED_GROUPS)
-    scales = ((t.vector(g, 6, [1.0] * 6, gt=0.0) for g in MATRIX_GROUPS) if matrix
-              else (None, None))
-    grasp = (t.vector(g, 3, [0.0] * 3, ge=0.0) for g in GRASP_GROUPS)
-    return ExtendedArm(*diagonal, *scales, *grasp)
+    """The arm of an [extended] section (:data:`berthcli.models.params.EXTENDED`): ``arm =
+    "diagonal"`` (default: K_t, C_t, K_r, C_r, x y z, > 0) or ``"matrix"`` (K_scale, C_scale on
+    tx ty tz rx ry rz, default 1: the multibody arm's own 6 x 6 matrices; K_t ... may stay as
+    the diagonal's start, default 1), and the grasp K_g, C_g (>= 0, default 0: none)."""
+    kind = t.str("arm", "diagonal", choices=ARM_KINDS)
+    groups = {}
+    for key, g in EXTENDED.items():
+        n = len(g.members)
+        if g.arm == "grasp":
+            groups[key] = t.vector(key, n, [0.0] * n, ge=0.0)
+        elif g.arm == kind == "diagonal":
+            groups[key] = t.vector(key, n, gt=0.0)
+        elif g.arm in (kind, "diagonal"):  # the matrix arm's scales, and its diagonal start
+            groups[key] = t.vector(key, n, [1.0] * n, gt=0.0)
+    return ExtendedArm.of(**groups)
 
 
 def _read_matrix(t: Table, key: str, definite: bool) -> np.ndarray:
@@ -462,16 +463,15 @@ def _read_extended(t: Table, geometry: Geometry | None) -> tuple[ExtendedSetting
     grasp = t.bool("grasp", False)
     b = t.table("bounds")
     bounds = {}
-    for g in ((MATRIX_GROUPS if arm.matrix else EXTENDED_GROUPS)
-              + (GRASP_GROUPS if grasp else ())):
+    for g in arm.groups(grasp):
         lo, hi = b.vector(g, 2, gt=0.0)
         if not lo < hi:
             raise b.fail(g, f"lower bound {lo:g} must be below the upper bound {hi:g}")
         if not hi <= MAX_SEARCH_VALUE:
             raise b.fail(g, f"upper bound {hi:g} is beyond {MAX_SEARCH_VALUE:g}: {_TOO_STIFF}")
         bounds[g] = (lo, hi)
-    for g in EXTENDED_GROUPS:  # a diagonal arm's bounds may stay beside a matrix arm's
-        if b.has(g) and g not in bounds:
+    for g in EXTENDED:  # a diagonal arm's bounds may stay beside a matrix arm's
+        if b.has(g) and g not in bounds and EXTENDED[g].arm == "diagonal":
             b.vector(g, 2, gt=0.0)
     b.done()
     t.done()

@@ -19,7 +19,7 @@ from berthcli.io.geometry_config import MJCF_NAMES, read_named
 from berthcli.io.mjcf import pad_friction
 from berthcli.io.tomlcheck import PLACEHOLDER
 from berthcli.io.traces import Trace
-from berthcli.models.params import Geometry
+from berthcli.models.params import EXTENDED, Geometry
 
 WINDOW = 0.025  # s: the paper's contact window
 FREE_RUNNING = "configs/free_running.toml"
@@ -44,10 +44,13 @@ _GRASP = (("grasp", True, "calibrate the grasp's rotational spring-damper"),
           ("K_g", [1.0e3] * 3, "N m/rad, a start"), ("C_g", [1.0e1] * 3, "N m s/rad, a start"),
           ("net_normal", True, "X_n = F_sx - F_dx on target and end-effector"),
           ("log_search", True, "search log10 of the parameters"))
-_BOUNDS_MATRIX = (("K_scale", [1.0e-3, 1.0e3], ""), ("C_scale", [1.0e-3, 1.0e3], ""))
-_BOUNDS_DIAGONAL = (("K_t", [1.0e3, 1.0e7], "N/m"), ("C_t", [1.0e0, 2.0e4], "N s/m"),
-                    ("K_r", [1.0e0, 1.0e5], "N m/rad"), ("C_r", [1.0e-3, 1.0e3], "N m s/rad"))
-_BOUNDS_GRASP = (("K_g", [1.0e-3, 1.0e8], ""), ("C_g", [1.0e-3, 1.0e5], ""))
+
+
+def _bounds(arm: str) -> tuple:
+    """``[extended.bounds]`` rows of one arm's groups: the search ranges they declare."""
+    return tuple((key, list(g.search), g.unit) for key, g in EXTENDED.items() if g.arm == arm)
+
+
 _EXPLICIT = (
     ("inertia_chaser", "kg m^2, diagonal about the chaser's centre of mass"),
     ("inertia_target", "kg m^2, the target's"), ("inertia_ee", "kg m^2, the end-effector's"),
@@ -272,15 +275,14 @@ def _extended(matrix: bool) -> tuple[Section, Section]:
         s.add("K_scale", [1.0] * 6, f"tx ty tz rx ry rz, 1 = the MJCF's arm; {_DEFAULT}")
         s.add("C_scale", [1.0] * 6, _DEFAULT)
     else:
-        for key, unit in (("K_t", "N/m"), ("C_t", "N s/m"), ("K_r", "N m/rad"),
-                          ("C_r", "N m s/rad")):
-            s.fill_in(key, f"[x, y, z] {unit}, a start: the diagonal of your arm's Cartesian "
-                      "matrix at the action point (berth calibrate fits it)")
+        for key in (k for k, g in EXTENDED.items() if g.arm == "diagonal"):
+            s.fill_in(key, f"[x, y, z] {EXTENDED[key].unit}, a start: the diagonal of your "
+                      "arm's Cartesian matrix at the action point (berth calibrate fits it)")
     for key, value, note in _GRASP:
         s.add(key, value, f"{note}; {_DEFAULT}")
-    arm = _defaults("", "", _BOUNDS_MATRIX if matrix else _BOUNDS_DIAGONAL,
+    arm = _defaults("", "", _bounds("matrix" if matrix else "diagonal"),
                     _DEFAULT if matrix else "a default of configs/paper_1mms.toml")
-    bounds = _defaults("extended.bounds", "[lower, upper] per group", _BOUNDS_GRASP)
+    bounds = _defaults("extended.bounds", "[lower, upper] per group", _bounds("grasp"))
     bounds.rows[:0] = arm.rows
     return s, bounds
 

@@ -57,7 +57,15 @@ from berthcli.models.interface import (
     no_closed_form,
     store_state,
 )
-from berthcli.models.params import SLIP, STICK, ExtendedArm, Geometry, LPMParams, layout_offsets
+from berthcli.models.params import (
+    EXTENDED,
+    SLIP,
+    STICK,
+    ExtendedArm,
+    Geometry,
+    LPMParams,
+    layout_offsets,
+)
 
 # Parameter vector layout, generated from its declaration: masses, diagonal inertias, offsets
 # (b1 chaser COM -> arm point, a3 ee COM -> arm point, r3 ee COM -> contact, r2 target COM ->
@@ -456,18 +464,22 @@ def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def extended_vector(
     p: LPMParams, geometry: Geometry, arm: ExtendedArm, net_normal: bool = True
 ) -> np.ndarray:
-    """The extended model's parameter vector (layout of :mod:`berthcli.models.extended`)."""
+    """The extended model's parameter vector (:data:`LAYOUT`): the masses, contact and friction
+    of ``p`` and the arm's groups by their declared names, the geometry's inertias and
+    offsets."""
     v = np.zeros(N_PARAMS)
-    v[[M1, M2, M3]] = (p.m_chaser, p.m_target, p.m_ee)
+    named = p.named()
+    for name, size in LAYOUT:  # declared parameters and the arm's groups, by name
+        if name in named:
+            v[OFFSETS[name]] = named[name]
+        elif name in EXTENDED and EXTENDED[name].members[0] in arm:
+            v[OFFSETS[name] : OFFSETS[name] + size] = arm.vector(name)
     for start, values in (
         (I1, geometry.inertia_chaser), (I2, geometry.inertia_target),
         (I3, geometry.inertia_ee), (B1, geometry.b1), (A3, geometry.a3),
-        (R3, geometry.r3), (R2, geometry.r2), (KT, arm.K_t), (CT, arm.C_t),
-        (KR, arm.K_r), (CR, arm.C_r),
+        (R3, geometry.r3), (R2, geometry.r2),
     ):  # fmt: skip
         v[start : start + 3] = values
-    v[[KSX, CSX, KDX, CDX]] = (p.k_sx, p.c_sx, p.k_dx, p.c_dx)
-    v[[MUS, MUD, EPSV]] = (p.mu_s, p.mu_d, p.eps_v)
     v[XYZ] = 1.0 if p.slip_axes == "xyz" else 0.0
     v[NETX] = 1.0 if net_normal else 0.0
     if arm.matrix:
@@ -476,8 +488,6 @@ def extended_vector(
                              "damping ([geometry] mjcf with a six-hinge arm)")
         v[ARM6] = 1.0
         v[K0 : K0 + 36], v[C0 : C0 + 36] = geometry.arm_stiffness, geometry.arm_damping
-        v[KS : KS + 6], v[CS : CS + 6] = arm.K_scale, arm.C_scale
-    v[KG : KG + 3], v[CG : CG + 3] = arm.K_g, arm.C_g
     if geometry.ee_point is not None:
         v[EE_RIGID] = 1.0
         v[EE_POINT : EE_POINT + 3] = geometry.ee_point

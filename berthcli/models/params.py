@@ -18,6 +18,49 @@ from berthcli.models.gripper import Jaw
 # Declarations: every parameter a user can set or calibrate, once
 # --------------------------------------------------------------------------------------------
 _AXES = ("X", "Y", "Z")
+# the extended arm's degrees of freedom at its action point, translation then rotation
+ARM_DOFS = ("tx", "ty", "tz", "rx", "ry", "rz")
+_NOTES = {"diagonal": "extended arm {what} {m} at its action point",
+          "matrix": "scale of the multibody arm's 6 x 6 {what} on {m}",
+          "grasp": "grasp {what} {m} (end-effector relative to target)"}
+
+
+@dataclass(frozen=True)
+class Group:
+    """One vector key of ``[extended]`` (``K_t = [x, y, z]``), a group of declared parameters,
+    and the field of the extended model's compiled vector of the same name. ``arm``: the arm
+    that uses it (docs/models.md): "diagonal" (spring-dampers at the action point; read with
+    every arm, required by the diagonal one, the matrix arm's start otherwise), "matrix" (the
+    multibody arm's 6 x 6 scaled per degree of freedom) or "grasp" (either arm's; 0: none).
+    ``search``: the range ``berth init`` proposes for ``[extended.bounds]``."""
+
+    key: str
+    arm: str
+    unit: str
+    what: str
+    search: tuple[float, float]
+
+    @property
+    def members(self) -> tuple[str, ...]:
+        return tuple(f"{self.key},{m}" for m in (ARM_DOFS if self.arm == "matrix" else "xyz"))
+
+    def note(self, member: str) -> str:
+        return _NOTES[self.arm].format(what=self.what, m=member.split(",")[1])
+
+
+#: The extended model's parameters, by group: a new one is declared here, added to the model's
+#: layout and right-hand side (berthcli/models/extended.py) and to its reference model; the
+#: parameter files, the calibration's search, ``berth init`` and the FMU follow from this.
+EXTENDED: dict[str, Group] = {g.key: g for g in (
+    Group("K_t", "diagonal", "N/m", "translational stiffness", (1.0e3, 1.0e7)),
+    Group("C_t", "diagonal", "N s/m", "translational damping", (1.0e0, 2.0e4)),
+    Group("K_r", "diagonal", "N m/rad", "rotational stiffness", (1.0e0, 1.0e5)),
+    Group("C_r", "diagonal", "N m s/rad", "rotational damping", (1.0e-3, 1.0e3)),
+    Group("K_scale", "matrix", "", "stiffness", (1.0e-3, 1.0e3)),
+    Group("C_scale", "matrix", "", "damping", (1.0e-3, 1.0e3)),
+    Group("K_g", "grasp", "N m/rad", "rotational stiffness", (1.0e-3, 1.0e8)),
+    Group("C_g", "grasp", "N m s/rad", "rotational damping", (1.0e-3, 1.0e5)),
+)}
 DECLARED: dict[str, tuple[str, str]] = {
     "m1": ("kg", "chaser mass"),
     "m2": ("kg", "target mass"),
@@ -31,35 +74,18 @@ DECLARED: dict[str, tuple[str, str]] = {
     "mu_s": ("", "static friction coefficient, eq. (3)"),
     "mu_d": ("", "dynamic friction coefficient, eq. (4)"),
     "eps_v": ("m/s", "stick band of the relative velocity"),
-    **{f"{g},{a}": (unit, f"extended arm {what} {a} at its action point")
-       for g, unit, what in (("K_t", "N/m", "translational stiffness"),
-                             ("C_t", "N s/m", "translational damping"),
-                             ("K_r", "N m/rad", "rotational stiffness"),
-                             ("C_r", "N m s/rad", "rotational damping"))
-       for a in "xyz"},
-    **{f"{g},{d}": ("", f"scale of the multibody arm's 6 x 6 {what} on {d}")
-       for g, what in (("K_scale", "stiffness"), ("C_scale", "damping"))
-       for d in ("tx", "ty", "tz", "rx", "ry", "rz")},
-    **{f"{g},{a}": (unit, f"grasp {what} {a} (end-effector relative to target)")
-       for g, unit, what in (("K_g", "N m/rad", "rotational stiffness"),
-                             ("C_g", "N m s/rad", "rotational damping"))
-       for a in "xyz"},
+    **{m: (g.unit, g.note(m)) for g in EXTENDED.values() for m in g.members},
 }
 # The paper model's arm in the paper's order (Section 4: Tables 4 and 6)
 PAPER_ARM = ("k_RX", "c_RX", "k_RY", "c_RY", "k_RZ", "c_RZ")
-EXTENDED_ARM = tuple(f"{g},{a}" for g in ("K_t", "C_t", "K_r", "C_r") for a in "xyz")
-# The extended arm as the multibody arm's 6 x 6 matrices scaled per degree of freedom
-# (translation then rotation), and the grasp's rotational spring-damper
-ARM_DOFS = ("tx", "ty", "tz", "rx", "ry", "rz")
-MATRIX_ARM = tuple(f"{g},{d}" for g in ("K_scale", "C_scale") for d in ARM_DOFS)
-GRASP = tuple(f"{g},{a}" for g in ("K_g", "C_g") for a in "xyz")
+EXTENDED_ARM, MATRIX_ARM, GRASP = (
+    tuple(m for g in EXTENDED.values() if g.arm == arm for m in g.members)
+    for arm in ("diagonal", "matrix", "grasp"))
 # How the parameter files group them ([section] key = [members]): the file format; the
 # [extended] section holds the diagonal arm or the matrix arm, and optionally the grasp
 TOML_GROUPS: dict[str, dict[str, tuple[str, ...]]] = {
     "arm": {"k": ("k_RX", "k_RY", "k_RZ"), "c": ("c_RX", "c_RY", "c_RZ")},
-    "extended": {g: tuple(f"{g},{a}" for a in "xyz") for g in ("K_t", "C_t", "K_r", "C_r")},
-    "matrix": {g: tuple(f"{g},{d}" for d in ARM_DOFS) for g in ("K_scale", "C_scale")},
-    "grasp": {g: tuple(f"{g},{a}" for a in "xyz") for g in ("K_g", "C_g")},
+    "extended": {key: g.members for key, g in EXTENDED.items()},
 }
 
 
@@ -122,8 +148,8 @@ class ParameterSet(Mapping[str, Parameter]):
 
     def with_values(self, values: Mapping[str, float]) -> ParameterSet:
         """A copy with new values for some parameters (their bounds and search kept)."""
-        return ParameterSet(replace(p, value=float(values[n])) if n in values else p
-                            for n, p in self._by_name.items())
+        return type(self)(replace(p, value=float(values[n])) if n in values else p
+                          for n, p in self._by_name.items())
 
     def group(self, section: str) -> dict[str, list[float]]:
         """A parameter-file section of :data:`TOML_GROUPS` with this set's values."""
@@ -276,58 +302,50 @@ class Geometry:
         return Geometry(masses, one, one, one, zero, zero, zero, zero, "zero offsets")
 
 
-@dataclass(frozen=True)
-class ExtendedArm:
-    """The extended model's arm at its action point (docs/models.md): the diagonal
-    spring-dampers K_t, C_t, K_r, C_r (x y z each), or, with ``K_scale``/``C_scale`` (6 each),
-    the multibody arm's 6 x 6 matrices scaled per degree of freedom; and the grasp's rotational
-    spring-damper K_g, C_g (zero: none)."""
+class ExtendedArm(ParameterSet):
+    """The extended model's arm and grasp (docs/models.md): a :class:`ParameterSet` of the
+    :data:`EXTENDED` groups, the diagonal arm's always (the matrix arm's start), the matrix
+    arm's scales when it is one, and the grasp's (zero: none)."""
 
-    K_t: tuple[float, float, float]  # N/m, translational stiffness
-    C_t: tuple[float, float, float]  # N s/m
-    K_r: tuple[float, float, float]  # N m/rad, rotational stiffness
-    C_r: tuple[float, float, float]  # N m s/rad
-    K_scale: tuple[float, ...] | None = None  # the matrix arm (arm = "matrix"), tx ty tz rx ry rz
-    C_scale: tuple[float, ...] | None = None
-    K_g: tuple[float, float, float] = (0.0, 0.0, 0.0)  # N m/rad, grasp
-    C_g: tuple[float, float, float] = (0.0, 0.0, 0.0)  # N m s/rad
+    @classmethod
+    def of(cls, **groups: Iterable[float]) -> ExtendedArm:
+        """From vectors by group key (``K_t=(kx, ky, kz)``, ...); a grasp left out is none."""
+        unknown = set(groups) - set(EXTENDED)
+        if unknown:
+            raise KeyError(f"undeclared group {sorted(unknown)[0]!r}")
+        groups = {k: (0.0,) * len(g.members) for k, g in EXTENDED.items() if g.arm == "grasp"
+                  } | groups  # a grasp left out: none
+        return cls(Parameter(m, float(v)) for key in EXTENDED if key in groups
+                   for m, v in zip(EXTENDED[key].members, groups[key], strict=True))
+
+    def with_groups(self, **groups: Iterable[float]) -> ExtendedArm:
+        """A copy with some groups' vectors replaced or added (``K_scale=...``: the matrix arm)."""
+        present = {k: self.vector(k) for k, g in EXTENDED.items() if g.members[0] in self}
+        return ExtendedArm.of(**(present | groups))
+
+    def vector(self, key: str) -> tuple[float, ...]:
+        """A group's values (``"K_t"`` -> (x, y, z))."""
+        return tuple(self[m].value for m in EXTENDED[key].members)
 
     @property
     def matrix(self) -> bool:
-        return self.K_scale is not None
+        return all(m in self for m in MATRIX_ARM)
 
     @property
     def grasp(self) -> bool:
-        return any(self.K_g) or any(self.C_g)
+        return any(self[m].value for m in GRASP)
+
+    def groups(self, grasp: bool = True) -> tuple[str, ...]:
+        """The keys of the groups it runs with: its arm's, and the grasp's (``grasp``)."""
+        arm = "matrix" if self.matrix else "diagonal"
+        return tuple(k for k, g in EXTENDED.items()
+                     if g.arm == arm or (grasp and g.arm == "grasp"))
 
     def sections(self) -> dict[str, list[float] | str]:
         """The [extended] keys of a parameter file: the arm it uses, the grasp if any."""
-        groups = dict(TOML_GROUPS["matrix" if self.matrix else "extended"])
-        if self.grasp:
-            groups |= TOML_GROUPS["grasp"]
-        values = self.named()
         return ({"arm": "matrix"} if self.matrix else {}) | {
-            key: [values[m] for m in members] for key, members in groups.items()}
+            key: list(self.vector(key)) for key in self.groups(self.grasp)}
 
-    def named(self) -> dict[str, float]:
-        """The values by declared name, of the arm in use (and the grasp)."""
-        groups = MATRIX_ARM if self.matrix else EXTENDED_ARM
-        return {name: float(getattr(self, name.split(",")[0])[member_index(name)])
-                for name in groups + GRASP}
-
-    def with_named(self, values: Mapping[str, float]) -> ExtendedArm:
-        """A copy with some parameters replaced by declared name (e.g. a calibration's)."""
-        fields: dict[str, list[float]] = {}
-        for name, value in values.items():
-            group = name.split(",")[0]
-            current = getattr(self, group)
-            if current is None:  # a matrix parameter on a diagonal arm: start the matrix arm
-                current = (1.0,) * len(ARM_DOFS)
-            fields.setdefault(group, list(current))[member_index(name)] = float(value)
-        return replace(self, **{g: tuple(v) for g, v in fields.items()})
-
-
-def member_index(name: str) -> int:
-    """Position of a parameter in its group ("K_t,y" -> 1, "K_scale,rx" -> 3)."""
-    _, member = name.split(",")
-    return ARM_DOFS.index(member) if member in ARM_DOFS else "xyz".index(member)
+    def named(self, grasp: bool = True) -> dict[str, float]:
+        """The values by declared name, of the arm in use and the grasp (``grasp``)."""
+        return {m: self[m].value for key in self.groups(grasp) for m in EXTENDED[key].members}

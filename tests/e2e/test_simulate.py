@@ -82,7 +82,7 @@ def test_simulate_runs_the_model_whose_arm_the_parameter_file_holds(run_cli, tmp
     assert json.loads(r.out)["model"] == "extended"
     sim, ref = read_trace(out), read_trace(MB)
     assert sim.meta["model"] == "extended" and "arm" not in sim.meta["params"]
-    assert sim.meta["extended"]["K_t"] == list(load_params(EXTENDED_1MMS).extended.K_t)
+    assert sim.meta["extended"]["K_t"] == list(load_params(EXTENDED_1MMS).extended.vector("K_t"))
     # its calibration's figure (README): mean position R^2 0.997 on this trace
     scores = r2(ref.state_matrix()[:, :9], sim.state_matrix()[:, :9])
     assert np.nanmean(scores) > 0.99

@@ -25,8 +25,8 @@ from berthcli.simulation import setup, to_trace, trace_states
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = load_scenario(ROOT / "configs/paper_1mms.toml")
 MB = read_trace(ROOT / "reference_data/mb_1mms.csv")
-ARM = ExtendedArm((8e4, 2.5e5, 6e4), (300.0, 2.0e3, 900.0), (1.2e4, 3.0e3, 6.0e3),
-                  (40.0, 5.0, 60.0))
+ARM = ExtendedArm.of(K_t=(8e4, 2.5e5, 6e4), C_t=(300.0, 2.0e3, 900.0),
+                     K_r=(1.2e4, 3.0e3, 6.0e3), C_r=(40.0, 5.0, 60.0))
 
 
 def to_extended(y18: np.ndarray) -> np.ndarray:
@@ -40,7 +40,7 @@ def to_extended(y18: np.ndarray) -> np.ndarray:
 def reduced_params():
     """Extended parameters with zero offsets and X_n off, and the matching paper parameters."""
     lp = SCENARIO.lpm_params().with_arm((1e5, 2e5, 3e4), (1e5, 20.0, 1.33e3))
-    arm = ExtendedArm(lp.k_arm, lp.c_arm, (1e3, 1e3, 1e3), (1.0, 1.0, 1.0))
+    arm = ExtendedArm.of(K_t=lp.k_arm, C_t=lp.c_arm, K_r=(1e3, 1e3, 1e3), C_r=(1.0, 1.0, 1.0))
     return extended_vector(lp, Geometry.zero((1500.0, 500.0, 14.0)), arm, net_normal=False), lp
 
 
@@ -204,3 +204,35 @@ def test_stick_map_steps_equal_the_general_steps(extended_reference):
     span = np.ptp(y_gen[::2], axis=0)
     err = np.abs(y_map - y_gen[::2]).max(axis=0)
     assert np.all(err <= 1e-10 * np.where(span > 0, span, 1.0))
+
+
+@pytest.mark.parametrize("kind", ["diagonal", "matrix"])
+def test_every_declared_group_travels_by_name_from_the_file_to_the_vector(tmp_path, kind):
+    """A parameter is declared once (params.EXTENDED): a parameter file's [extended] section
+    is read into the arm, written back, and packed into the model's vector by group name,
+    and the calibration searches the field of that name; nothing lists the groups again."""
+    from berthcli.fit.space import extended_space
+    from berthcli.io.config import ExtendedSettings
+    from berthcli.io.param_files import load_params, write_params
+    from berthcli.models.params import EXTENDED
+
+    groups = {k: [float(100 * j + i + 1) for i in range(len(g.members))]
+              for j, (k, g) in enumerate(EXTENDED.items())
+              if g.arm in (kind, "grasp") or g.arm == "diagonal"}
+    arm = ExtendedArm.of(**groups)
+    assert arm.matrix == (kind == "matrix") and arm.grasp
+    path = tmp_path / "arm.toml"
+    write_params(path, {"extended": arm.sections()})
+    read = load_params(path).extended
+    assert read.sections() == arm.sections()
+    geometry = replace(read_geometry(MODEL_XML), arm_stiffness=(1.0,) * 36,
+                       arm_damping=(1.0,) * 36)
+    p = extended_vector(SCENARIO.lpm_params(), geometry, read)
+    in_use = read.groups()
+    for key in in_use:
+        start = ext.OFFSETS[key]
+        assert p[start : start + len(EXTENDED[key].members)].tolist() == groups[key]
+    bounds = dict.fromkeys(in_use, (1.0, 2.0))
+    space = extended_space(ExtendedSettings(read, True, bounds, True, grasp=True))
+    assert [p[c] for c in space.columns] == [read[n].value for n in space.names]
+    assert {n.split(",")[0] for n in space.names} == set(in_use)

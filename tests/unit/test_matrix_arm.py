@@ -24,8 +24,8 @@ ROOT = Path(__file__).resolve().parents[2]
 FREE = load_scenario(ROOT / "configs/free_running.toml")
 MB3 = read_trace(ROOT / "reference_data/mb_3mms.csv")
 TOL = {"rtol": 1e-10, "atol": 1e-14}
-DIAGONAL = ExtendedArm((8e4, 2.5e5, 6e4), (300.0, 2.0e3, 900.0), (1.2e4, 3.0e3, 6.0e3),
-                       (40.0, 5.0, 60.0))
+DIAGONAL = ExtendedArm.of(K_t=(8e4, 2.5e5, 6e4), C_t=(300.0, 2.0e3, 900.0),
+                          K_r=(1.2e4, 3.0e3, 6.0e3), C_r=(40.0, 5.0, 60.0))
 
 
 def test_the_multibody_prior_is_read_from_the_mjcf():
@@ -40,12 +40,12 @@ def test_a_diagonal_prior_scaled_is_the_diagonal_arm():
     """With K0 = diag(K_t, K_r) / s and C0 likewise, scales s give back the diagonal arm: the
     two arm formulations agree to rounding along a run through stick-slip switches."""
     s = np.array([0.5, 2.0, 4.0, 0.25, 3.0, 1.5])
-    k = np.concatenate([DIAGONAL.K_t, DIAGONAL.K_r])
-    c = np.concatenate([DIAGONAL.C_t, DIAGONAL.C_r])
+    k = np.concatenate([DIAGONAL.vector("K_t"), DIAGONAL.vector("K_r")])
+    c = np.concatenate([DIAGONAL.vector("C_t"), DIAGONAL.vector("C_r")])
     geometry = replace(FREE.geometry, arm_stiffness=tuple(np.diag(k / s).ravel()),
                        arm_damping=tuple(np.diag(c / s[::-1]).ravel()))
     scenario = replace(FREE, geometry=geometry)
-    matrix = replace(DIAGONAL, K_scale=tuple(s), C_scale=tuple(s[::-1]))
+    matrix = DIAGONAL.with_groups(K_scale=s, C_scale=s[::-1])
     runs = [setup(scenario, MB3, model="extended", extended_arm=arm) for arm in (DIAGONAL, matrix)]
     ys = [solve(r.problem, "kernel", **TOL).y for r in runs]
     assert ys[0].shape == ys[1].shape and np.ptp(ys[0][:, jm.S]) > 1e-9  # the jaws move
@@ -64,7 +64,7 @@ def test_the_grasp_conserves_momentum_and_resists_relative_rotation():
     assert np.abs(ang - ang[0]).max() <= 1e-12 * np.abs(lin[0]).max()
     # without the grasp the end-effector turns further relative to the target
     loose = setup(scenario, MB3, model="extended",
-                  extended_arm=replace(arm, K_g=(0.0,) * 3, C_g=(0.0,) * 3)).problem
+                  extended_arm=arm.with_groups(K_g=(0.0,) * 3, C_g=(0.0,) * 3)).problem
     y_loose = solve(loose, "kernel", rtol=1e-8, atol=1e-12).y
     th = slice(15, 18)  # th3 - th2: the ee's rotation relative to the target
     def turn(y):

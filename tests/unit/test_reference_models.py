@@ -92,8 +92,8 @@ GEOMETRIES = {
 
 
 def random_arm(rng: np.random.Generator) -> ExtendedArm:
-    return ExtendedArm(tuple(10.0 ** rng.uniform(3, 7, 3)), tuple(10.0 ** rng.uniform(0, 4, 3)),
-                       tuple(10.0 ** rng.uniform(0, 5, 3)), tuple(10.0 ** rng.uniform(-3, 3, 3)))
+    return ExtendedArm.of(K_t=10.0 ** rng.uniform(3, 7, 3), C_t=10.0 ** rng.uniform(0, 4, 3),
+                          K_r=10.0 ** rng.uniform(0, 5, 3), C_r=10.0 ** rng.uniform(-3, 3, 3))
 
 
 def random_extended_state(rng: np.random.Generator, p: np.ndarray) -> np.ndarray:
@@ -301,8 +301,8 @@ def test_extended_reference_reduces_to_the_paper_reference(slip_axes):
     rng = np.random.default_rng(700 + (slip_axes == "xyz"))
     for _ in range(CASES):
         lp = random_lpm(rng, slip_axes)
-        arm = ExtendedArm(lp.k_arm, lp.c_arm, tuple(rng.uniform(1.0, 1e4, 3)),
-                          tuple(rng.uniform(0.0, 1e2, 3)))
+        arm = ExtendedArm.of(K_t=lp.k_arm, C_t=lp.c_arm, K_r=rng.uniform(1.0, 1e4, 3),
+                             C_r=rng.uniform(0.0, 1e2, 3))
         pe = xref.ExtendedParams.from_vector(
             extended_vector(lp, Geometry.zero((0.0, 0.0, 0.0)), arm, net_normal=False))
         pp = pref.PaperParams.from_vector(lp.as_array())
