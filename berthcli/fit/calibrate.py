@@ -52,13 +52,14 @@ from berthcli.fit.statistics import FitStatistics, fit_statistics, forward_rows
 from berthcli.integrate import driver
 from berthcli.integrate.solvers import Problem, warm_up
 from berthcli.io.config import (
-    Arm,
     CalibrationSettings,
     ContactLaw,
     Scenario,
 )
 from berthcli.io.traces import Trace
 from berthcli.models.params import (
+    PAPER_ARM,
+    Arm,
     ExtendedArm,
     ParameterSet,
 )
@@ -117,8 +118,7 @@ class Calibration:
     @property
     def arm(self) -> Arm:
         """The paper model's arm (eq. 1), for a paper-model calibration."""
-        group = self.parameters.group("arm")
-        return Arm(k=tuple(group["k"]), c=tuple(group["c"]))
+        return Arm(self.parameters[n] for n in PAPER_ARM)
 
     @property
     def extended(self) -> ExtendedArm:

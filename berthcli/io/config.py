@@ -18,7 +18,7 @@ from berthcli.io.geometry_config import read_geometry_table
 from berthcli.io.paths import bundled, bundled_name, find_input
 from berthcli.io.tomlcheck import Table, read_toml
 from berthcli.models import arm_matrix
-from berthcli.models.params import CENTRE, EXTENDED, ExtendedArm, Geometry, LPMParams
+from berthcli.models.params import CENTRE, EXTENDED, Arm, ExtendedArm, Geometry, LPMParams
 
 if TYPE_CHECKING:
     from berthcli.io.model_spec import ReferenceSettings
@@ -55,22 +55,20 @@ def display_path(path: Path | str) -> str:
 
 
 @dataclass(frozen=True)
-class Arm:
-    """Arm spring-dampers between chaser and end-effector, eq. (1); Table 4 / Table 6."""
-
-    k: tuple[float, float, float]
-    c: tuple[float, float, float]
-
-
-@dataclass(frozen=True)
-class Contact:
-    """Clamp contact law, eqs. (2), (10)–(12), Table 5; and the penetration source."""
+class ContactLaw:
+    """Clamp contact law, eqs. (2), (10)–(12), Table 5 (a parameter file's ``[contact]``)."""
 
     k_sx: float
     c_sx: float
     k_dx: float
     c_dx: float
     alpha: float
+
+
+@dataclass(frozen=True)
+class Contact(ContactLaw):
+    """A scenario's ``[contact]``: the clamp contact law and the penetration source."""
+
     penetration: str = "trace"  # "trace" | "hold" | "model" (the free-running clamps)
     hold_sx: float = 0.0  # m, delta_sx(t0) for the hold source
     hold_dx: float = 0.0
@@ -210,7 +208,7 @@ class Scenario:
 # reading
 # --------------------------------------------------------------------------------------------
 def read_arm(t: Table) -> Arm:
-    return Arm(k=t.vector("k", 3, ge=0.0), c=t.vector("c", 3, ge=0.0))
+    return Arm.of(k=t.vector("k", 3, ge=0.0), c=t.vector("c", 3, ge=0.0))
 
 
 def read_contact_law(t: Table) -> dict[str, float]:
@@ -481,15 +479,6 @@ def _read_extended(t: Table, geometry: Geometry | None) -> tuple[ExtendedSetting
 # --------------------------------------------------------------------------------------------
 # parameter files (docs/cli.md)
 # --------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ContactLaw:
-    k_sx: float
-    c_sx: float
-    k_dx: float
-    c_dx: float
-    alpha: float
-
-
 @dataclass(frozen=True)
 class ParamFile:
     """A parameter TOML: ``[arm]`` and/or ``[contact]``; other sections are kept untouched."""

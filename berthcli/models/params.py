@@ -302,6 +302,26 @@ class Geometry:
         return Geometry(masses, one, one, one, zero, zero, zero, zero, "zero offsets")
 
 
+class Arm(ParameterSet):
+    """The paper model's arm, eq. (1) (Table 4 / Table 6): a :class:`ParameterSet` of
+    :data:`PAPER_ARM`, in the paper's order."""
+
+    @classmethod
+    def of(cls, k: Iterable[float], c: Iterable[float]) -> Arm:
+        """From the stiffnesses and dampings x y z (``[arm] k``, ``c``)."""
+        k, c = tuple(k), tuple(c)
+        values = {f"{g}_R{a}": v[i] for g, v in (("k", k), ("c", c)) for i, a in enumerate(_AXES)}
+        return cls(Parameter(n, float(values[n])) for n in PAPER_ARM)
+
+    @property
+    def k(self) -> tuple[float, float, float]:
+        return tuple(self[f"k_R{a}"].value for a in _AXES)
+
+    @property
+    def c(self) -> tuple[float, float, float]:
+        return tuple(self[f"c_R{a}"].value for a in _AXES)
+
+
 class ExtendedArm(ParameterSet):
     """The extended model's arm and grasp (docs/models.md): a :class:`ParameterSet` of the
     :data:`EXTENDED` groups, the diagonal arm's always (the matrix arm's start), the matrix
