@@ -219,8 +219,8 @@ def field_texts(name: str, size: int) -> list[tuple[str, str]]:
     ``name``: a declared parameter's, or its group's members' (:data:`EXTENDED`: "K_t" holds
     "K_t,x" ...), from :data:`berthcli.models.params.DECLARED`; else :data:`UNDECLARED`'s.
     Units in the FMU's notation: "N s/m" is written "N.s/m", dimensionless "1"."""
-    members = [name] if name in DECLARED else list(EXTENDED[name].members) if name in EXTENDED \
-        else []
+    members = ([name] if name in DECLARED
+               else list(EXTENDED[name].members) if name in EXTENDED else [])
     if not members:
         return [UNDECLARED[name]] * size
     if len(members) != size:

@@ -78,14 +78,10 @@ DECLARED: dict[str, tuple[str, str]] = {
 }
 # The paper model's arm in the paper's order (Section 4: Tables 4 and 6)
 PAPER_ARM = ("k_RX", "c_RX", "k_RY", "c_RY", "k_RZ", "c_RZ")
-EXTENDED_ARM, MATRIX_ARM, GRASP = (
-    tuple(m for g in EXTENDED.values() if g.arm == arm for m in g.members)
-    for arm in ("diagonal", "matrix", "grasp"))
 # How the parameter files group them ([section] key = [members]): the file format; the
-# [extended] section holds the diagonal arm or the matrix arm, and optionally the grasp
+# [extended] section's groups are EXTENDED's
 TOML_GROUPS: dict[str, dict[str, tuple[str, ...]]] = {
     "arm": {"k": ("k_RX", "k_RY", "k_RZ"), "c": ("c_RX", "c_RY", "c_RZ")},
-    "extended": {key: g.members for key, g in EXTENDED.items()},
 }
 
 
@@ -349,11 +345,11 @@ class ExtendedArm(ParameterSet):
 
     @property
     def matrix(self) -> bool:
-        return all(m in self for m in MATRIX_ARM)
+        return all(m in self for m in _members("matrix"))
 
     @property
     def grasp(self) -> bool:
-        return any(self[m].value for m in GRASP)
+        return any(self[m].value for m in _members("grasp"))
 
     def groups(self, grasp: bool = True) -> tuple[str, ...]:
         """The keys of the groups it runs with: its arm's, and the grasp's (``grasp``)."""
@@ -369,3 +365,8 @@ class ExtendedArm(ParameterSet):
     def named(self, grasp: bool = True) -> dict[str, float]:
         """The values by declared name, of the arm in use and the grasp (``grasp``)."""
         return {m: self[m].value for key in self.groups(grasp) for m in EXTENDED[key].members}
+
+
+def _members(arm: str) -> tuple[str, ...]:
+    """The declared names of one arm's :data:`EXTENDED` groups."""
+    return tuple(m for g in EXTENDED.values() if g.arm == arm for m in g.members)
