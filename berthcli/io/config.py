@@ -168,7 +168,7 @@ class Scenario:
         """The physical parameter set of the model, with optional arm/contact overrides."""
         arm = arm or self.arm
         contact = contact or self.contact
-        return LPMParams(
+        return LPMParams.of(
             m_chaser=self.masses[0],
             m_target=self.masses[1],
             m_ee=self.masses[2],

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -144,8 +145,12 @@ class ParameterSet(Mapping[str, Parameter]):
 
     def with_values(self, values: Mapping[str, float]) -> ParameterSet:
         """A copy with new values for some parameters (their bounds and search kept)."""
-        return type(self)(replace(p, value=float(values[n])) if n in values else p
+        return self._like(replace(p, value=float(values[n])) if n in values else p
                           for n, p in self._by_name.items())
+
+    def _like(self, parameters: Iterable[Parameter]) -> ParameterSet:
+        """A set of this kind with other parameters (what :meth:`with_values` returns)."""
+        return type(self)(parameters)
 
     def group(self, section: str) -> dict[str, list[float]]:
         """A parameter-file section of :data:`TOML_GROUPS` with this set's values."""
@@ -193,43 +198,81 @@ BODIES = ("chaser", "target", "ee")
 AXES = ("x", "y", "z")
 
 
-@dataclass(frozen=True)
-class LPMParams:
-    """All physical parameters of eq. (7): masses, arm, contact and friction (docs/models.md)."""
+#: eq. (7)'s parameters by declared name, as :class:`LPMParams` carries them
+LPM_NAMES = ("m1", "m2", "m3", "k_RX", "k_RY", "k_RZ", "c_RX", "c_RY", "c_RZ", "k_sx", "c_sx",
+             "k_dx", "c_dx", "mu_s", "mu_d", "eps_v")
 
-    m_chaser: float
-    m_target: float
-    m_ee: float
-    k_arm: tuple[float, float, float]  # N/m, x y z, eq. (1)
-    c_arm: tuple[float, float, float]  # N s/m
-    k_sx: float  # N/m, eq. (2), left clamp
-    c_sx: float  # N s/m
-    k_dx: float  # right clamp
-    c_dx: float
-    mu_s: float = 0.5  # static friction, eq. (3)
-    mu_d: float = 0.3  # dynamic friction, eq. (4)
-    eps_v: float = 1e-5  # m/s, stick band
-    slip_axes: str = "yz"  # "yz", or "xyz" as eq. (6) is printed
+
+def _value(name: str) -> property:
+    return property(lambda self: self[name].value, doc=f"The value of {name!r}.")
+
+
+class LPMParams(ParameterSet):
+    """All physical parameters of eq. (7) (docs/models.md), a :class:`ParameterSet` of
+    :data:`LPM_NAMES`: masses, arm, contact and friction; and ``slip_axes``, the friction's
+    mode ("yz", or "xyz" as eq. (6) is printed), which is not a number."""
+
+    def __init__(self, parameters: Iterable[Parameter], slip_axes: str = "yz"):
+        super().__init__(parameters)
+        missing = [n for n in LPM_NAMES if n not in self]
+        if missing:
+            raise KeyError(f"eq. (7) needs {missing[0]!r}")
+        self.slip_axes = slip_axes
+
+    @classmethod
+    def of(cls, m_chaser: float, m_target: float, m_ee: float, k_arm: Iterable[float],
+           c_arm: Iterable[float], k_sx: float, c_sx: float, k_dx: float, c_dx: float,
+           mu_s: float = 0.5, mu_d: float = 0.3, eps_v: float = 1e-5,
+           slip_axes: str = "yz") -> LPMParams:
+        """From the values in the paper's terms (the arm x y z, eq. (1); the clamps, eq. (2))."""
+        values = (m_chaser, m_target, m_ee, *k_arm, *c_arm, k_sx, c_sx, k_dx, c_dx, mu_s, mu_d,
+                  eps_v)
+        return cls((Parameter(n, float(v)) for n, v in zip(LPM_NAMES, values, strict=True)),
+                   slip_axes)
+
+    m_chaser, m_target, m_ee = _value("m1"), _value("m2"), _value("m3")
+    k_sx, c_sx, k_dx, c_dx = _value("k_sx"), _value("c_sx"), _value("k_dx"), _value("c_dx")
+    mu_s, mu_d, eps_v = _value("mu_s"), _value("mu_d"), _value("eps_v")
+
+    @property
+    def k_arm(self) -> tuple[float, float, float]:
+        return tuple(self[f"k_R{a}"].value for a in _AXES)
+
+    @property
+    def c_arm(self) -> tuple[float, float, float]:
+        return tuple(self[f"c_R{a}"].value for a in _AXES)
+
+    def _like(self, parameters: Iterable[Parameter]) -> LPMParams:
+        return LPMParams(parameters, self.slip_axes)
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, LPMParams) and other.slip_axes == self.slip_axes
+                and super().__eq__(other))
 
     def parameters(self) -> ParameterSet:
-        """These values as a :class:`ParameterSet` (nothing varies)."""
-        return ParameterSet(Parameter(n, v) for n, v in self.named().items())
+        """These values as a plain :class:`ParameterSet` (nothing varies)."""
+        return ParameterSet(self.values())
 
     def named(self) -> dict[str, float]:
         """The values by declared name (the paper's symbols)."""
-        return {"m1": self.m_chaser, "m2": self.m_target, "m3": self.m_ee,
-                **{f"k_R{a}": k for a, k in zip(_AXES, self.k_arm, strict=True)},
-                **{f"c_R{a}": c for a, c in zip(_AXES, self.c_arm, strict=True)},
-                "k_sx": self.k_sx, "c_sx": self.c_sx, "k_dx": self.k_dx, "c_dx": self.c_dx,
-                "mu_s": self.mu_s, "mu_d": self.mu_d, "eps_v": self.eps_v}
+        return self.numbers()
 
     def as_array(self) -> np.ndarray:
         """The parameter vector read by the compiled functions (:data:`PAPER_LAYOUT`)."""
         values = self.named() | {"slip_xyz": 1.0 if self.slip_axes == "xyz" else 0.0}
         return np.array([values[n] for n in PAPER_LAYOUT], dtype=np.float64)
 
-    def with_arm(self, k: tuple[float, ...], c: tuple[float, ...]) -> LPMParams:
-        return replace(self, k_arm=tuple(map(float, k)), c_arm=tuple(map(float, c)))
+    def changed(self, **values: Any) -> LPMParams:
+        """A copy with some values replaced, in the terms of :meth:`of` (``mu_s=0.0``,
+        ``k_arm=(kx, ky, kz)``, ``slip_axes="xyz"``)."""
+        now = {"m_chaser": self.m_chaser, "m_target": self.m_target, "m_ee": self.m_ee,
+               "k_arm": self.k_arm, "c_arm": self.c_arm, "k_sx": self.k_sx, "c_sx": self.c_sx,
+               "k_dx": self.k_dx, "c_dx": self.c_dx, "mu_s": self.mu_s, "mu_d": self.mu_d,
+               "eps_v": self.eps_v, "slip_axes": self.slip_axes}
+        return LPMParams.of(**(now | values))
+
+    def with_arm(self, k: Iterable[float], c: Iterable[float]) -> LPMParams:
+        return self.changed(k_arm=tuple(k), c_arm=tuple(c))
 
 
 def arm_batch(base: LPMParams, arm: np.ndarray) -> np.ndarray:

@@ -160,7 +160,7 @@ def test_a_diverged_run_is_a_failed_computation_naming_the_solver():
     from berthcli.models.contact import hold_penetration
     from berthcli.models.params import LPMParams
 
-    p = LPMParams(1500.0, 500.0, 14.0, (1e5,) * 3, (-1e6,) * 3, 3e7, 2.0, 3e7, 2.0)  # c < 0
+    p = LPMParams.of(1500.0, 500.0, 14.0, (1e5,) * 3, (-1e6,) * 3, 3e7, 2.0, 3e7, 2.0)  # c < 0
     y0 = np.zeros(18)
     y0[15:] = 1e-3
     t = np.linspace(0.0, 0.025, 26)

@@ -122,7 +122,7 @@ def _against_mujoco(which: str):
     mujoco = pytest.importorskip("mujoco")
     xml, names = MJCFS[which]
     g = read_geometry(xml, **names, links=True)
-    lpm = LPMParams(*g.masses, (1e5,) * 3, (1e2,) * 3, 3e7, 2.0, 3e7, 2.0)
+    lpm = LPMParams.of(*g.masses, (1e5,) * 3, (1e2,) * 3, 3e7, 2.0, 3e7, 2.0)
     arm = ExtendedArm.of(K_t=(1e5,) * 3, C_t=(1e2,) * 3, K_r=(1e4,) * 3, C_r=(10.0,) * 3)
     p = lm.links_vector(jm.jaws_vector(extended_vector(lpm, g, arm), g.jaws, (100.0, 100.0)),
                         g.hinges, g.links)

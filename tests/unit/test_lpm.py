@@ -81,10 +81,9 @@ def two_mass_oscillator(p: LPMParams, y0: np.ndarray, t: np.ndarray, axis: int) 
 
 @pytest.mark.parametrize("solver", list(SOLVERS))
 def test_without_friction_each_axis_is_the_damped_two_mass_oscillator(solver):
-    params = replace(
-        SCENARIO.lpm_params(), k_arm=(1e5, 2e5, 3e4), c_arm=(1e5, 20.0, 1.33e3), mu_s=0.0,
-        mu_d=0.0, k_sx=0.0, c_sx=0.0, k_dx=0.0, c_dx=0.0,
-    )  # fmt: skip
+    params = SCENARIO.lpm_params().changed(
+        k_arm=(1e5, 2e5, 3e4), c_arm=(1e5, 20.0, 1.33e3), mu_s=0.0, mu_d=0.0, k_sx=0.0,
+        c_sx=0.0, k_dx=0.0, c_dx=0.0)
     prob = setup(SCENARIO, None, params).problem
     res = solve(prob, solver, rtol=1e-9, atol=1e-13)
     for axis in range(3):
@@ -94,7 +93,7 @@ def test_without_friction_each_axis_is_the_damped_two_mass_oscillator(solver):
 
 
 def test_stick_ee_and_target_move_together_once_inside_the_band():
-    params = replace(SCENARIO.lpm_params(), mu_s=50.0)
+    params = SCENARIO.lpm_params().changed(mu_s=50.0)
     prob = setup(SCENARIO, None, params).problem
     y = solve(prob, "kernel", **TOL).y
     vrel = y[:, 15:18] - y[:, 12:15]
@@ -106,7 +105,7 @@ def test_stick_ee_and_target_move_together_once_inside_the_band():
 
 def test_slip_relative_speed_falls_at_mu_d_times_normal_force():
     """Arm forces zero: d|v_t|/dt = -mu_d (F_sx + F_dx) (1/m2 + 1/m3) until the band."""
-    p = replace(SCENARIO.lpm_params(), k_arm=(0.0, 0.0, 0.0), c_arm=(0.0, 0.0, 0.0))
+    p = SCENARIO.lpm_params().changed(k_arm=(0.0, 0.0, 0.0), c_arm=(0.0, 0.0, 0.0))
     prob = setup(SCENARIO, None, p).problem
     y = solve(prob, "kernel", **TOL).y
     s = np.hypot(y[:, 16] - y[:, 13], y[:, 17] - y[:, 14])
@@ -127,9 +126,9 @@ def test_xyz_slip_axes_differ_from_yz_exactly_where_the_normal_velocity_is_nonze
     v_same = v.copy()
     v_same[2, 0] = v_same[1, 0]
     sc = replace(SCENARIO, velocities=tuple(map(tuple, v_same)))
-    free_x = replace(base, k_arm=(0.0, *base.k_arm[1:]), c_arm=(0.0, *base.c_arm[1:]))
+    free_x = base.with_arm((0.0, *base.k_arm[1:]), (0.0, *base.c_arm[1:]))
     ya = solve(setup(sc, None, free_x).problem, "kernel", **TOL).y
-    yb = solve(setup(sc, None, replace(free_x, slip_axes="xyz")).problem, "kernel", **TOL).y
+    yb = solve(setup(sc, None, free_x.changed(slip_axes="xyz")).problem, "kernel", **TOL).y
     assert np.abs(ya[:, 15] - ya[:, 12]).max() < 1e-17  # zero up to rounding
     np.testing.assert_allclose(ya, yb, rtol=1e-12, atol=1e-18)
     # (b) a normal relative velocity: in slip, friction stays tangential, -mu_d N v_t / s, with
@@ -144,7 +143,7 @@ def test_xyz_slip_axes_differ_from_yz_exactly_where_the_normal_velocity_is_nonze
     acc = {}
     for axes in ("yz", "xyz"):
         dy = np.empty(18)
-        paper.rhs(y, replace(free, slip_axes=axes).as_array(), SLIP, n_total, dy)
+        paper.rhs(y, free.changed(slip_axes=axes).as_array(), SLIP, n_total, dy)
         acc[axes] = dy[12:15] * free.m_target  # the friction force on the target
     friction = free.mu_d * n_total
     np.testing.assert_allclose(acc["yz"], [0.0, *(friction * v[1:] / np.hypot(*v[1:]))],
@@ -159,10 +158,8 @@ def test_xyz_slip_axes_differ_from_yz_exactly_where_the_normal_velocity_is_nonze
 @pytest.mark.parametrize("method", ["ode23t", "ode23tb"])
 def test_project_implicit_methods_are_second_order(method):
     """Fixed steps h, h/2, h/4 on the linear (frictionless) LPM: the error falls by 4 each."""
-    params = replace(
-        SCENARIO.lpm_params(), k_arm=(2e5, 1e5, 5e4), c_arm=(50.0, 20.0, 10.0), mu_s=0.0,
-        mu_d=0.0,
-    )  # fmt: skip
+    params = SCENARIO.lpm_params().changed(
+        k_arm=(2e5, 1e5, 5e4), c_arm=(50.0, 20.0, 10.0), mu_s=0.0, mu_d=0.0)
     t = np.linspace(0.0, 0.02, 11)
     y0 = np.zeros(18)
     y0[9:] = np.ravel(SCENARIO.velocities)
@@ -229,9 +226,7 @@ def test_recovery_trace_is_reproduced_by_another_integrator_from_its_recorded_pa
     # kernel at tight tolerances, a different method, reproduces it to its truncation error
     assert RECOVERY.meta["solver"] == "rk4"
     meta = RECOVERY.meta["params"]
-    params = replace(
-        SCENARIO.lpm_params(), k_arm=tuple(meta["arm"]["k"]), c_arm=tuple(meta["arm"]["c"])
-    )
+    params = SCENARIO.lpm_params().with_arm(meta["arm"]["k"], meta["arm"]["c"])
     prob = setup(SCENARIO, RECOVERY, params).problem
     y = solve(prob, "kernel", rtol=1e-9, atol=1e-13).y
     error = np.abs(y - RECOVERY.state_matrix())
@@ -245,8 +240,8 @@ def test_recovery_trace_is_reproduced_by_another_integrator_from_its_recorded_pa
 def cycles_problem() -> Problem:
     """A case with several stick -> breakaway -> slip cycles: a stiff y arm (2e6 N/m) swings the
     ee against weak clamps (5e-6 m held at k = 1.5e6 N/m: 7.5 N each)."""
-    p = replace(SCENARIO.lpm_params(), k_arm=(1e5, 2e6, 3e4), c_arm=(1e3, 5e2, 1e3),
-                k_sx=1.5e6, c_sx=0.0, k_dx=1.5e6, c_dx=0.0)
+    p = SCENARIO.lpm_params().changed(k_arm=(1e5, 2e6, 3e4), c_arm=(1e3, 5e2, 1e3),
+                                      k_sx=1.5e6, c_sx=0.0, k_dx=1.5e6, c_dx=0.0)
     y0 = np.zeros(18)
     y0[9:12] = (9.2e-4, 1.25e-3, 2e-4)
     y0[12:15] = SCENARIO.velocities[1]

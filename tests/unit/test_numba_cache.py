@@ -16,7 +16,7 @@ PROBE = """
 import numpy as np
 from berthcli.models.paper import rhs
 from berthcli.models.params import LPMParams, SLIP
-p = LPMParams(1500.0, 500.0, 14.0, (1e5,) * 3, (1e3,) * 3, 3e7, 2.0, 3e7, 2.0).as_array()
+p = LPMParams.of(1500.0, 500.0, 14.0, (1e5,) * 3, (1e3,) * 3, 3e7, 2.0, 3e7, 2.0).as_array()
 y = np.zeros(18)
 y[16] = 1e-3
 dy = np.empty(18)

@@ -57,7 +57,7 @@ def random_lpm(rng: np.random.Generator, slip_axes: str) -> LPMParams:
     k = rng.uniform(0.0, 2e5, 3) * (rng.random(3) > 0.2)
     c = rng.uniform(0.0, 2e5, 3) * (rng.random(3) > 0.2)
     mu_s = rng.uniform(0.2, 1.0)
-    return LPMParams(
+    return LPMParams.of(
         m_chaser=rng.uniform(500.0, 3000.0), m_target=rng.uniform(50.0, 1000.0),
         m_ee=rng.uniform(2.0, 50.0), k_arm=tuple(k), c_arm=tuple(c),
         k_sx=rng.uniform(1e6, 1e8), c_sx=rng.uniform(0.0, 10.0), k_dx=rng.uniform(1e6, 1e8),
