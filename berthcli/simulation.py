@@ -192,10 +192,18 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
     offsets = np.array([(start_forces[jj] - preload[jj]) / k
                         for jj, k in enumerate((params.k_sx, params.k_dx))])
     module = jm
+    rigid = scenario.contact.pads == "rigid" and not locked
     if geometry.links and not locked:  # the arm's links as bodies of their own
+        if rigid:
+            raise BerthError(f"{scenario.path}: [contact] pads = \"rigid\" runs without the "
+                             "arm's links: set [geometry] links = false, or pads = \"compliant\"")
         from berthcli.models import links as module
 
         p = module.links_vector(p, geometry.hinges, geometry.links)
+    elif rigid:  # the pads' rigid limit, without their stiff mode
+        from berthcli.models import rigid_pads as module
+
+        p = module.rigid_vector(p)
     state = module.start_state(p, np.asarray(y0[9:18], dtype=np.float64),
                                spin if model == "extended" else None, offsets, start_rates,
                                locked)

@@ -282,9 +282,13 @@ def export_fmu(
     free = free_running(trace=trace, scenario=scenario, params=params, model=model,
                         command="berth export fmu")
     run = free.setup
-    if run.problem.model != "jaws":
+    if run.problem.model == "links":
         raise BerthError(f"{free.scenario.path}: [geometry] links = true: the FMU's C model is "
                          "the stand-in with the links lumped (set links = false to export it)")
+    if run.problem.model == "rigid_pads":
+        raise BerthError(f"{free.scenario.path}: [contact] pads = \"rigid\": the FMU's C model "
+                         "is the stand-in with compliant pads (set pads = \"compliant\" to "
+                         "export it)")
     t = run.problem.t
     t_end = t[0] + 0.5 if free.trace is None or t[-1] - t[0] < 0.5 else t[-1]
     source = f"the first sample of {free.trace.name}" if free.trace else "the scenario"

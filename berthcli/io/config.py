@@ -72,6 +72,9 @@ class Contact(ContactLaw):
     penetration: str = "trace"  # "trace" | "hold" | "model" (the free-running clamps)
     hold_sx: float = 0.0  # m, delta_sx(t0) for the hold source
     hold_dx: float = 0.0
+    # free-running: "compliant", the pads pressed through eq. (2)'s stiffness (the jaws model);
+    # "rigid", its rigid limit without the stiff pad mode (berthcli.models.rigid_pads)
+    pads: str = "compliant"
 
 
 @dataclass(frozen=True)
@@ -310,6 +313,7 @@ def _read_contact(c: Table) -> Contact:
         penetration=c.str("penetration", "trace", choices=PENETRATIONS),
         hold_sx=c.float("hold_sx", 0.0, ge=0.0),
         hold_dx=c.float("hold_dx", 0.0, ge=0.0),
+        pads=c.str("pads", "compliant", choices=("compliant", "rigid")),
     )
     c.done()
     return contact

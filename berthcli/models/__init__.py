@@ -28,6 +28,7 @@ MODELS = {
     "extended": "berthcli.models.extended",
     "jaws": "berthcli.models.jaws",
     "links": "berthcli.models.links",
+    "rigid_pads": "berthcli.models.rigid_pads",
 }
 NUMERICS = ("models", "integrate")  # the packages whose sources the cache is keyed on
 

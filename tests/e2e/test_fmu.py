@@ -129,6 +129,10 @@ def test_an_external_force_on_the_chaser_changes_the_total_momentum_by_its_impul
 def test_bad_options_are_one_line_and_write_nothing(run_cli, free_params, tmp_path):
     out = tmp_path / "x.fmu"
     base = ("export", "fmu", "--params", free_params["extended"], "--trace", LONG[0])
+    rigid = tmp_path / "rigid.toml"
+    rigid.write_text((ROOT / "configs/free_running.toml").read_text()
+                     .replace('penetration = "model"', 'penetration = "model"\npads = "rigid"')
+                     .replace('"../', f'"{ROOT}/'))
     cases = [
         ((*base, "--out", tmp_path / "x.zip"), ("--out", ".fmu")),
         ((*base, "--out", out, "--step", "0"), ("--step", "> 0")),
@@ -141,6 +145,9 @@ def test_bad_options_are_one_line_and_write_nothing(run_cli, free_params, tmp_pa
           "--scenario", ROOT / "configs/free_running_links.toml", "--out", out),
          ("free_running_links.toml: [geometry] links = true: the FMU's C model is the stand-in "
           "with the links lumped",)),
+        ((*base, "--scenario", rigid, "--out", out),
+         (f"{rigid}: [contact] pads = \"rigid\": the FMU's C model is the stand-in with "
+          "compliant pads",)),
     ]
     for args, fragments in cases:
         assert_user_error(run_cli(*args), *fragments)
