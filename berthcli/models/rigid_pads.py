@@ -6,14 +6,15 @@ of sqrt(k l^2 / I_h) = 1.4e4 1/s, which holds an explicit step near 70 us, two o
 anything the stand-in is judged on. Here the pads are rigid, the singular limit k -> inf of that
 model: each pad's penetration is held where it starts, one linear constraint per jaw,
 
-    g_j = h'_j s_j + e_j (q3x + (theta3 x r3)_x - q2x - (theta2 x r2)_x) = const,
+    g_j = h'_j(t0) y_j + e_j (q3x + (theta3 x r3)_x - q2x - (theta2 x r2)_x) = const,
 
-with the pad's rolling closing linearised at t0 (h'_j = 1 + curl s_j(t0), :func:`jaws.pad_closing`).
-The jaws keep their inertia (the same 8 x 8 mass matrix, :func:`jaws.ee_mass_matrix`): they follow
-the bar, and their mass moves with it. Each pad's normal force is the constraint's multiplier, a
-function of the state. The same 43 states as the jaws model: s_j' is integrated and stays on
-the constraint (a linear invariant, which every Runge-Kutta method keeps), and the
-accelerations of the coupled generalised velocities z = (u3, w3, s', u2, w2) are
+with the jaw's state y_j = h(s_j) / h'_j(t0) in place of s_j, so that the pad's rolling closing h
+(:func:`jaws.pad_closing`) enters exactly. The jaws keep their inertia (the same 8 x 8 mass
+matrix, :func:`jaws.ee_mass_matrix`, with y_j' for s_j'): they follow the bar, and their mass
+moves with it. Each pad's normal force is the constraint's multiplier, a function of the state.
+The same 43 states as the jaws model: y_j is integrated and stays on the constraint (a linear
+invariant, which every Runge-Kutta method keeps), and the accelerations of the coupled
+generalised velocities z = (u3, w3, y', u2, w2) are
 
     a = P (Q + Gc^T f),   P = M^-1 - M^-1 G^T (G M^-1 G^T)^-1 G M^-1,
 
@@ -137,7 +138,7 @@ def applied_forces(y, p, n_grasp):
 
 @njit(**JIT)
 def _row(p, start, r, q):
-    """Row r of the 14-column matrix at ``start`` times the z part of ``q`` (from q[6])."""
+    """Row r of the 14-column matrix at ``start`` times the z forces ``q[6:20]``."""
     acc = 0.0
     for c in range(NZ):
         acc += p[start + NZ * r + c] * q[6 + c]
@@ -147,54 +148,51 @@ def _row(p, start, r, q):
 @njit(**JIT)
 def solve(y, p, mode, dy):
     """dy[18:36] and dy[38:40] in ``mode``; returns (F_req y, F_req z, N, F_sx, F_dx): the stick
-    force, the pads' total normal force (which bounds friction, eqs. 3-4) and each pad's."""
+    force, the pads' total normal force (which bounds friction, eqs. 3-4) and each pad's.
+    dy[0:20] holds the applied forces Q meanwhile (no array allocated: :func:`rhs` writes the
+    positions' rates there after)."""
     q = applied_forces(y, p, p[N_PRE])
-    for i in range(3):  # chaser: the arm's reaction at b1
-        dy[18 + i] = q[i] / p[ext.M1]
-        dy[27 + i] = q[3 + i] / p[ext.I1 + i]
+    for i in range(20):
+        dy[i] = q[i]
     # the stick force from the free relative acceleration of the contact points: (P Gc^T)^T Q
-    acy, acz = _pg_dot(p, 0, q), _pg_dot(p, 1, q)
+    acy, acz = 0.0, 0.0
+    for k in range(NZ):
+        acy += p[PG + 2 * k] * dy[6 + k]
+        acz += p[PG + 2 * k + 1] * dy[6 + k]
     fry = -(p[W] * acy + p[W + 1] * acz)
     frz = -(p[W + 1] * acy + p[W + 2] * acz)
-    n_sx, n_dx = _row(p, R, 0, q), _row(p, R, 1, q)
+    n_sx, n_dx = _row(p, R, 0, dy), _row(p, R, 1, dy)
     # the normal force with friction's share, N = N_0 + (R Gc^T f) summed over the pads: f is
     # F_req in stick, else N times its value at N = 1 (eq. 4's kinetic friction)
     gy_n, gz_n = p[RG] + p[RG + 2], p[RG + 1] + p[RG + 3]
-    vcx, vcy, vcz = jm.contact_velocity(y, p)
     if mode == STICK:
         ffy, ffz = fry, frz
         n_total = n_sx + n_dx + gy_n * ffy + gz_n * ffz
     else:
+        vcx, vcy, vcz = jm.contact_velocity(y, p)
         uy, uz = friction_force(mode, vcx, vcy, vcz, fry, frz, p[ext.MUD], 1.0,
                                 p[ext.XYZ] > 0.5)
         n_total = (n_sx + n_dx) / (1.0 - gy_n * uy - gz_n * uz)
         ffy, ffz = n_total * uy, n_total * uz
-    for k in range(NZ):
-        dy[Z_STATE[k]] = (_row(p, PROJ, k, q) + p[PG + 2 * k] * ffy
+    for k in range(NZ):  # Z_STATE lies outside dy[0:20]
+        dy[Z_STATE[k]] = (_row(p, PROJ, k, dy) + p[PG + 2 * k] * ffy
                           + p[PG + 2 * k + 1] * ffz)
+    for i in range(3):  # chaser: the arm's reaction at b1 (dy[18:21] held Q until here)
+        dy[18 + i] = q[i] / p[ext.M1]
+        dy[27 + i] = q[3 + i] / p[ext.I1 + i]
     f_sx = n_sx + p[RG] * ffy + p[RG + 1] * ffz
     f_dx = n_dx + p[RG + 2] * ffy + p[RG + 3] * ffz
     return fry, frz, n_total, f_sx, f_dx
 
 
 @njit(**JIT)
-def _pg_dot(p, col, q):
-    """Column ``col`` of P Gc^T dotted with the z part of ``q``: the contact's relative
-    acceleration (y or z) under the forces ``q``."""
-    acc = 0.0
-    for k in range(NZ):
-        acc += p[PG + 2 * k + col] * q[6 + k]
-    return acc
-
-
-@njit(**JIT)
 def rhs(y, p, mode, dy):
     """dy/dt of the rigid-pad model in ``mode``; returns (F_req y, F_req z, N)."""
-    for i in range(18):
+    fry, frz, n_total, _, _ = solve(y, p, mode, dy)
+    for i in range(18):  # after solve, which used dy[0:20]
         dy[i] = y[18 + i]
     dy[S] = y[SD]
     dy[S + 1] = y[SD + 1]
-    fry, frz, n_total, _, _ = solve(y, p, mode, dy)
     grasp.slip_rates(y, p, p[N_PRE], dy)
     return fry, frz, n_total
 
