@@ -46,7 +46,7 @@ int main(int argc, char **argv) {
     long *ns = malloc(sizeof(long) * (size_t)n);
     memcpy(p, BERTH_P_START, sizeof p);
     memcpy(y, BERTH_X0_START, sizeof y);
-    if (ns == NULL || berth_fill_derived(p) != 0) return 1;
+    if (ns == NULL || berth_fill_derived(p, y) != 0) return 1;
     memset(ns, 0, sizeof(long) * (size_t)n); /* touched before the loop: no page fault in it */
     int rt = argc > 2 && strcmp(argv[2], "rt") == 0;
     if (rt) realtime_task();

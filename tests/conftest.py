@@ -100,6 +100,15 @@ def free_params(tmp_path_factory):
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def rigid_pads_scenario(path: Path) -> Path:
+    """configs/free_running.toml with ``[contact] pads = "rigid"``, written to ``path`` with the
+    files it names by absolute path."""
+    path.write_text((ROOT / "configs/free_running.toml").read_text()
+                    .replace('penetration = "model"', 'penetration = "model"\npads = "rigid"')
+                    .replace('"../', f'"{ROOT}/'))
+    return path
+
+
 def explicit_free_running(path: Path, jaws: str, params_extended: str | None = None) -> Path:
     """configs/free_running.toml written to ``path`` with its [geometry] written out as a user
     without an MJCF would (the bundled MJCF's values at arm_centre), ``jaws`` (TOML text) as

@@ -285,15 +285,13 @@ def export_fmu(
     if run.problem.model == "links":
         raise BerthError(f"{free.scenario.path}: [geometry] links = true: the FMU's C model is "
                          "the stand-in with the links lumped (set links = false to export it)")
-    if run.problem.model == "rigid_pads":
-        raise BerthError(f"{free.scenario.path}: [contact] pads = \"rigid\": the FMU's C model "
-                         "is the stand-in with compliant pads (set pads = \"compliant\" to "
-                         "export it)")
     t = run.problem.t
     t_end = t[0] + 0.5 if free.trace is None or t[-1] - t[0] < 0.5 else t[-1]
     source = f"the first sample of {free.trace.name}" if free.trace else "the scenario"
-    what = (f"berth free-running {free.model} LPM ({free.scenario.name}), "
+    pads = "rigid" if run.problem.model == "rigid_pads" else "compliant"
+    kind = " with rigid pads" if pads == "rigid" else ""
+    what = (f"berth free-running {free.model} LPM{kind} ({free.scenario.name}), "
             f"{sources_line(free.sources)}; initial state from {source}")
     exported = fmu.export(run.problem.p, run.problem.y0, run.origin, free.model, float(t[0]),
-                          float(t_end), step, substeps, Path(out), what)
+                          float(t_end), step, substeps, Path(out), what, pads=pads)
     return replace(exported, sources=free.sources, warnings=free.warnings)

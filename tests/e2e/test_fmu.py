@@ -17,7 +17,7 @@ import pytest
 
 from berthcli import api
 from berthcli.io.columns import FORCE_COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS
-from tests.conftest import assert_user_error
+from tests.conftest import assert_user_error, rigid_pads_scenario
 
 fmpy = pytest.importorskip("fmpy")
 from fmpy.fmi1 import FMICallException  # noqa: E402
@@ -55,6 +55,15 @@ def run(fmu: Path):
     return fmpy.simulate_fmu(str(fmu), output_interval=1e-3, output=OUTPUTS)
 
 
+def total_momentum(fmu: Path, result) -> np.ndarray:
+    """Total linear momentum along an FMU's run, with the masses from its own parameters (the
+    ee velocity output is its whole centre of mass's, jaws included)."""
+    starts = fmpy.util.get_start_values(str(fmu))
+    m = [float(starts[k]) for k in ("m1", "m2", "m3")]
+    return sum(mi * np.column_stack([result[f"{b}_v{a}"] for a in "xyz"])
+               for mi, b in zip(m, ("chaser", "target", "ee"), strict=True))
+
+
 def at_communication_points(trace, times):
     idx = np.rint((np.asarray(times) - trace.t[0]) / (trace.t[1] - trace.t[0])).astype(int)
     assert np.abs(trace.t[idx] - times).max() < 1e-12
@@ -79,6 +88,63 @@ def test_the_fmu_reproduces_simulate_fixed(fmus, model, trace):
     for c in FORCE_COLUMNS:
         assert np.abs(result[c] - sim.data[c][idx]).max() <= 1e-6 * sim.data[c].max(), c
     assert set(np.unique(result["friction_mode"])) <= {0, 1, 2}
+
+
+RIGID_TRACE = ROOT / "reference_data/mb_1mms_long.csv"
+
+
+@pytest.fixture(scope="session")
+def rigid_fmu(tmp_path_factory):
+    """The stand-in with rigid pads ([contact] pads = "rigid", the shipped free-running
+    calibration) on one trace: its FMU and `simulate --solver fixed`."""
+    folder = tmp_path_factory.mktemp("rigid_fmu")
+    scenario = rigid_pads_scenario(folder / "rigid.toml")
+    params = ROOT / "configs/calibrated_free_joint.toml"
+    out = folder / "rigid.fmu"
+    exported = api.export_fmu(out, params=params, trace=RIGID_TRACE, scenario=scenario)
+    sim = api.simulate(trace=RIGID_TRACE, scenario=scenario, params=params,
+                       penetration="model", solver="fixed")
+    return out, exported, sim.trace
+
+
+def test_the_rigid_pads_fmu_reproduces_simulate_fixed(rigid_fmu):
+    """The C model's rigid pads (the constraints' matrices computed by the FMU from its
+    parameters and start values): fmpy finds no problems, and every output at the
+    communication points is `simulate --solver fixed`'s, the pads' normal forces (the
+    constraints' multipliers) among them."""
+    fmu, exported, sim = rigid_fmu
+    assert exported.identifier == "berth_extended_rigid_pads"
+    assert validate_fmu(str(fmu)) == []
+    result = run(fmu)
+    assert result["time"][0] == pytest.approx(sim.t[0]) and len(result) == 501
+    idx = at_communication_points(sim, result["time"])
+    # measured 1.1e-15 m, 6.2e-15 m/s and 2.3e-12 N (of 150 N)
+    for c in POSITION_COLUMNS + VELOCITY_COLUMNS:
+        assert np.abs(result[c] - sim.data[c][idx]).max() <= 1e-12, c
+    for c in FORCE_COLUMNS:
+        assert np.abs(result[c] - sim.data[c][idx]).max() <= 1e-9 * sim.data[c].max(), c
+    assert set(np.unique(result["friction_mode"])) <= {0, 1, 2}
+
+
+def test_an_external_force_on_the_target_acts_through_the_rigid_pads(rigid_fmu):
+    """Inputs F_target_*: the force enters the constrained dynamics (the pads carry it to the
+    end-effector), and total linear momentum grows by its impulse F t."""
+    fmu, _, _ = rigid_fmu
+    force = np.array([-4.0, 2.5, 1.0])
+    names = [("time", np.float64)] + [(f"F_target_{a}", np.float64) for a in "xyz"]
+    signals = np.array([(6.0, *force)], dtype=names)
+    t0 = float(fmpy.read_model_description(str(fmu)).defaultExperiment.startTime)
+    result = fmpy.simulate_fmu(str(fmu), output_interval=1e-3, input=signals,
+                               stop_time=t0 + 0.1, output=OUTPUTS)
+    free = fmpy.simulate_fmu(str(fmu), output_interval=1e-3, stop_time=t0 + 0.1,
+                             output=OUTPUTS)
+    momentum = total_momentum(fmu, result)
+    elapsed = (result["time"] - result["time"][0])[:, None]
+    np.testing.assert_allclose(momentum - momentum[0], elapsed * force, atol=1e-9)
+    # the pads carry the end-effector's share of the push along x: their multipliers change
+    # from the first communication point on (measured 1.3e-3 N there, 1.2e-2 N at 0.1 s)
+    change = np.abs(result["fn_sx"] - free["fn_sx"])
+    assert change[0] > 1e-3 and change.max() > 1e-2
 
 
 def test_the_fmu_rebuilt_from_its_sources_gives_the_same_numbers(fmus, tmp_path):
@@ -117,10 +183,7 @@ def test_an_external_force_on_the_chaser_changes_the_total_momentum_by_its_impul
     result = fmpy.simulate_fmu(str(fmu), output_interval=1e-3, input=signals,
                                stop_time=float(fmpy.read_model_description(str(fmu))
                                .defaultExperiment.startTime) + 0.1, output=OUTPUTS)
-    starts = fmpy.util.get_start_values(str(fmu))
-    m = [float(starts[k]) for k in ("m1", "m2", "m3")]
-    momentum = sum(mi * np.column_stack([result[f"{b}_v{a}"] for a in "xyz"])
-                   for mi, b in zip(m, ("chaser", "target", "ee"), strict=True))
+    momentum = total_momentum(fmu, result)
     elapsed = (result["time"] - result["time"][0])[:, None]
     np.testing.assert_allclose(momentum - momentum[0], elapsed * force, atol=1e-9)
     assert np.abs(momentum[-1] - momentum[0]).max() > 0.1  # the input did act
@@ -129,10 +192,6 @@ def test_an_external_force_on_the_chaser_changes_the_total_momentum_by_its_impul
 def test_bad_options_are_one_line_and_write_nothing(run_cli, free_params, tmp_path):
     out = tmp_path / "x.fmu"
     base = ("export", "fmu", "--params", free_params["extended"], "--trace", LONG[0])
-    rigid = tmp_path / "rigid.toml"
-    rigid.write_text((ROOT / "configs/free_running.toml").read_text()
-                     .replace('penetration = "model"', 'penetration = "model"\npads = "rigid"')
-                     .replace('"../', f'"{ROOT}/'))
     cases = [
         ((*base, "--out", tmp_path / "x.zip"), ("--out", ".fmu")),
         ((*base, "--out", out, "--step", "0"), ("--step", "> 0")),
@@ -145,9 +204,6 @@ def test_bad_options_are_one_line_and_write_nothing(run_cli, free_params, tmp_pa
           "--scenario", ROOT / "configs/free_running_links.toml", "--out", out),
          ("free_running_links.toml: [geometry] links = true: the FMU's C model is the stand-in "
           "with the links lumped",)),
-        ((*base, "--scenario", rigid, "--out", out),
-         (f"{rigid}: [contact] pads = \"rigid\": the FMU's C model is the stand-in with "
-          "compliant pads",)),
     ]
     for args, fragments in cases:
         assert_user_error(run_cli(*args), *fragments)

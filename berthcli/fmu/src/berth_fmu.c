@@ -3,9 +3,10 @@
  * One instance holds the parameter vector (berth's layout; its exported entries are FMI
  * parameters, value reference = index), the initial state and the absolute positions at t0
  * (parameters too), the step settings, the inputs (external forces), and the state. The
- * derived entries of the parameter vector are computed here at the end of initialisation, so
- * a master that changes a parameter gets a consistent model. Nothing is static or global but
- * the constant tables of berth_config.h: two instances never share a value.
+ * derived entries of the parameter vector are computed here at the end of initialisation (with
+ * rigid pads from the start state too), so a master that changes a parameter gets a consistent
+ * model. Nothing is static or global but the constant tables of berth_config.h: two instances
+ * never share a value.
  *
  * fmi2DoStep(t, H): n = ceil(H / step) equal communication steps of H / n (at least one) of
  * `substeps` RK4 substeps each; with H equal to the `step` parameter that is exactly berth's
@@ -171,7 +172,7 @@ static double output(const Instance *c, int i) {
         return i < 9 ? c->origin[i] + s[i] : s[i];
     }
     double fs, fd;
-    berth_clamp_forces(c->y, c->p, &fs, &fd);
+    berth_clamp_forces(c->y, c->p, c->fext, &fs, &fd);
     return i == 18 ? fs : fd;
 }
 
@@ -179,7 +180,7 @@ static double output(const Instance *c, int i) {
 static int outputs_finite(const Instance *c) {
     double s[18], fs, fd;
     berth_trace_states(c->y, c->p, s);
-    berth_clamp_forces(c->y, c->p, &fs, &fd);
+    berth_clamp_forces(c->y, c->p, c->fext, &fs, &fd);
     for (int i = 0; i < 9; i++)
         if (!isfinite(c->origin[i] + s[i]) || !isfinite(s[9 + i])) return 0;
     return isfinite(fs) && isfinite(fd);
@@ -448,10 +449,10 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Instance *inst = entered(c, "fmi2ExitInitializationMode", IN(INITIALISING));
     if (inst == NULL) return fmi2Error;
-    if (berth_fill_derived(inst->p) != 0 || !all_finite(inst->p, BERTH_N_PARAMS)) {
-        say(inst, fmi2Error, "fmi2ExitInitializationMode: the jaws' mass matrix is singular or "
-            "its inverse not finite: check the jaw and end-effector parameters (lever, mass, "
-            "inertia, com_distance, I3)");
+    if (berth_fill_derived(inst->p, inst->x0) != 0 || !all_finite(inst->p, BERTH_N_PARAMS)) {
+        say(inst, fmi2Error, "fmi2ExitInitializationMode: the jaws' mass matrix (or the rigid "
+            "pads' constraints) is singular or its inverse not finite: check the jaw and "
+            "end-effector parameters (lever, mass, inertia, com_distance, I3)");
         inst->phase = FAILED;
         return fmi2Error;
     }

@@ -1,6 +1,7 @@
-/* The free-running LPM and its fixed-step integrator (berth_model.h). Each function names the
- * Python function it mirrors; keep the order of the floating-point operations the same, so
- * that the two implementations agree to rounding. */
+/* The free-running LPM, with compliant or (BERTH_RIGID_PADS) rigid pads, and its fixed-step
+ * integrator (berth_model.h). Each function names the Python function it mirrors; keep the
+ * order of the floating-point operations the same, so that the two implementations agree to
+ * rounding. */
 #include "berth_model.h"
 
 #include <math.h>
@@ -354,7 +355,9 @@ static int invert8(double m[8][8], double inv[8][8]) {
     return 0;
 }
 
-int berth_fill_derived(double *p) {
+/* jaws.fill_derived (with extended.fill_derived): the scaled 6 x 6 arm, the jaws' inverse
+ * mass matrix and the contact compliance; 0, or -1 for a singular matrix */
+static int jaws_fill_derived(double *p) {
     /* extended.fill_derived: the scaled 6 x 6 arm */
     if (p[ARM6] > 0.5) {
         for (int r = 0; r < 6; r++)
@@ -426,7 +429,8 @@ static void penetrations(const double *y, const double *p, double *out) {
     }
 }
 
-void berth_clamp_forces(const double *y, const double *p, double *fs, double *fd) {
+/* jaws.clamp_forces: eq. (2) on the model's own penetrations */
+static void jaws_clamp_forces(const double *y, const double *p, double *fs, double *fd) {
     double d[4];
     penetrations(y, p, d);
     *fs = clip0(p[KSX] * d[0] + p[CSX] * d[2]);
@@ -435,10 +439,10 @@ void berth_clamp_forces(const double *y, const double *p, double *fs, double *fd
 
 /* jaws.accelerations (not locked), with optional external forces at the chaser's and the
  * target's centres of mass: dy[18:36] and dy[38:40]; F_req y, z and N into fr. */
-static void accelerations(const double *y, const double *p, int mode, const double *fext,
-                          double *dy, double *fr) {
+static void jaws_accelerations(const double *y, const double *p, int mode, const double *fext,
+                               double *dy, double *fr) {
     double fs, fd;
-    berth_clamp_forces(y, p, &fs, &fd);
+    jaws_clamp_forces(y, p, &fs, &fd);
     double n_total = fs + fd;
     double xn = fs - fd;
     double fw[6], a[3], c[3], gt[3], g[8], acc[8], b[3], t2[3], al2[3], a2[3], p3[3], e2[3];
@@ -503,13 +507,251 @@ static void accelerations(const double *y, const double *p, int mode, const doub
     fr[2] = n_total;
 }
 
+/* ---------------------------------------------------------------------------------------- */
+/* rigid_pads.py: the pads rigid, one linear constraint per jaw (BERTH_RIGID_PADS)           */
+/* ---------------------------------------------------------------------------------------- */
+#define NZ BERTH_NZ
+static const int Z_STATE[NZ] = BERTH_Z_STATE;
+
+/* rigid_pads._constraints: G (2 x 14), each pad's penetration rate per z, and Gc (2 x 14), the
+ * contact points' relative velocity (y, z) per z, at the start state y0 */
+static void rigid_constraints(const double *p, const double *y0, double g[2][NZ],
+                              double gc[2][NZ]) {
+    double r3x = p[R3], r3y = p[R3 + 1], r3z = p[R3 + 2];
+    double r2x = p[R2], r2y = p[R2 + 1], r2z = p[R2 + 2];
+    for (int r = 0; r < 2; r++)
+        for (int c = 0; c < NZ; c++) g[r][c] = gc[r][c] = 0.0;
+    for (int jj = 0; jj < 2; jj++) {
+        double e = p[JAW[jj] + BERTH_J_CLOSING], closing, ratio;
+        g[jj][0] = e, g[jj][4] = e * r3z, g[jj][5] = -e * r3y;
+        pad_closing(p, jj, y0[S + jj], &closing, &ratio);
+        g[jj][6 + jj] = ratio;
+        g[jj][8] = -e, g[jj][12] = -e * r2z, g[jj][13] = e * r2y;
+        gc[0][6 + jj] = 0.5 * p[JAW[jj] + BERTH_J_FRICTION];
+        gc[1][6 + jj] = 0.5 * p[JAW[jj] + BERTH_J_FRICTION + 1];
+    }
+    gc[0][1] = 1.0, gc[0][3] = -r3z, gc[0][5] = r3x;
+    gc[1][2] = 1.0, gc[1][3] = r3y, gc[1][4] = -r3x;
+    gc[0][9] = -1.0, gc[0][11] = r2z, gc[0][13] = -r2x;
+    gc[1][10] = -1.0, gc[1][11] = -r2y, gc[1][12] = r2x;
+}
+
+/* x = a^-1 b of a 2 x 2 matrix a for n right-hand sides b (2 x n, row-major), by LU with
+ * partial pivoting (LAPACK's gesv); 0, or -1 for a singular a */
+static int solve2(const double a[2][2], const double *b, int n, double *x) {
+    int top = fabs(a[1][0]) > fabs(a[0][0]);
+    double a00 = a[top][0], a01 = a[top][1], a10 = a[1 - top][0], a11 = a[1 - top][1];
+    if (a00 == 0.0) return -1;
+    double l = a10 * (1.0 / a00), u11 = a11 - l * a01;
+    if (u11 == 0.0) return -1;
+    for (int c = 0; c < n; c++) {
+        double b0 = b[top * n + c], b1 = b[(1 - top) * n + c] - l * b[top * n + c];
+        x[n + c] = b1 / u11;
+        x[c] = (b0 - x[n + c] * a01) / a00;
+    }
+    return 0;
+}
+
+/* rigid_pads.fill_derived after jaws.fill_derived: the constrained dynamics' constant matrices
+ * P, P Gc^T, W, R, R Gc^T, N_pre and h'_j(t0) at the pads' start closings y0[S]; 0 or -1 */
+static int rigid_fill_derived(double *p, const double *y0) {
+    double minv[NZ][NZ] = {{0.0}}, g[2][NZ], gc[2][NZ], mg[NZ][2], a[2][2], r[2][NZ];
+    double proj[NZ][NZ], pg[NZ][2], w[2][2], rg[2][2];
+    for (int i = 0; i < 8; i++)
+        for (int j = 0; j < 8; j++) minv[i][j] = p[MINV + 8 * i + j];
+    for (int i = 0; i < 3; i++) {
+        minv[8 + i][8 + i] = 1.0 / p[M2];
+        minv[11 + i][11 + i] = 1.0 / p[I2 + i];
+    }
+    rigid_constraints(p, y0, g, gc);
+    for (int i = 0; i < NZ; i++) /* M^-1 G^T */
+        for (int j = 0; j < 2; j++) {
+            double acc = 0.0;
+            for (int k = 0; k < NZ; k++) acc += minv[i][k] * g[j][k];
+            mg[i][j] = acc;
+        }
+    for (int i = 0; i < 2; i++) /* G M^-1 G^T */
+        for (int j = 0; j < 2; j++) {
+            double acc = 0.0;
+            for (int k = 0; k < NZ; k++) acc += g[i][k] * mg[k][j];
+            a[i][j] = acc;
+        }
+    double mgt[2][NZ];
+    for (int i = 0; i < 2; i++)
+        for (int k = 0; k < NZ; k++) mgt[i][k] = mg[k][i];
+    if (solve2(a, &mgt[0][0], NZ, &r[0][0]) != 0) return -1;
+    for (int i = 0; i < NZ; i++)
+        for (int j = 0; j < NZ; j++) proj[i][j] = minv[i][j] - (mg[i][0] * r[0][j]
+                                                                + mg[i][1] * r[1][j]);
+    for (int i = 0; i < NZ; i++)
+        for (int j = 0; j < 2; j++) {
+            double acc = 0.0;
+            for (int k = 0; k < NZ; k++) acc += proj[i][k] * gc[j][k];
+            pg[i][j] = acc;
+        }
+    for (int i = 0; i < 2; i++)
+        for (int j = 0; j < 2; j++) {
+            double acc = 0.0, racc = 0.0;
+            for (int k = 0; k < NZ; k++) {
+                acc += gc[i][k] * pg[k][j];
+                racc += r[i][k] * gc[j][k];
+            }
+            a[i][j] = acc;
+            rg[i][j] = racc;
+        }
+    const double eye[4] = {1.0, 0.0, 0.0, 1.0};
+    if (solve2(a, eye, 2, &w[0][0]) != 0) return -1;
+    for (int i = 0; i < NZ; i++) {
+        for (int j = 0; j < NZ; j++) p[BERTH_P_PROJ + NZ * i + j] = proj[i][j];
+        p[BERTH_P_PG + 2 * i] = pg[i][0];
+        p[BERTH_P_PG + 2 * i + 1] = pg[i][1];
+    }
+    p[BERTH_P_W] = w[0][0], p[BERTH_P_W + 1] = w[0][1], p[BERTH_P_W + 2] = w[1][1];
+    for (int i = 0; i < 2; i++)
+        for (int k = 0; k < NZ; k++) p[BERTH_P_R + NZ * i + k] = r[i][k];
+    for (int i = 0; i < 4; i++) p[BERTH_P_RG + i] = rg[i / 2][i % 2];
+    p[BERTH_P_N_PRE] = p[JAW[0] + BERTH_J_PRELOAD] / g[0][6] + p[JAW[1] + BERTH_J_PRELOAD] / g[1][7];
+    p[BERTH_P_H0] = g[0][6], p[BERTH_P_H0 + 1] = g[1][7];
+    return 0;
+}
+
+/* rigid_pads.lever_ratio: h'_j(t0) / h'(s_j), a force on the closing s_j on its state y[S + j] */
+static double lever_ratio(const double *p, int jj, const double *y) {
+    double h0 = p[BERTH_P_H0 + jj];
+    return h0 / sqrt(1.0 + 2.0 * p[JAW[jj] + BERTH_J_CURL] * h0 * y[S + jj]);
+}
+
+/* rigid_pads.applied_forces: every force but the pads' normal forces and friction (chaser u1,
+ * w1, then z), the grasp's couple bounded by n_grasp; the target's external force (at its
+ * centre of mass) on its u2 rows, so that the constraint carries it */
+static void rigid_applied_forces(const double *y, const double *p, double n_grasp,
+                                 const double *fext, double *q) {
+    double fw[6], a[3], b[3], couple[6], qg[2];
+    arm_forces(y, p, fw);
+    cross(p[A3], p[A3 + 1], p[A3 + 2], fw[0], fw[1], fw[2], a);
+    cross(p[B1], p[B1 + 1], p[B1 + 2], fw[0], fw[1], fw[2], b);
+    grasp_couple(y, p, n_grasp, couple);
+    grasp_jaw_forces(p, couple[1], couple[2], qg);
+    for (int i = 0; i < 3; i++) {
+        q[i] = -fw[i];
+        q[3 + i] = -b[i] - fw[3 + i];
+        q[6 + i] = fw[i];
+        q[9 + i] = a[i] + fw[3 + i] + couple[i];
+        q[14 + i] = fext != NULL ? fext[3 + i] : 0.0;
+        q[17 + i] = -couple[i];
+    }
+    for (int jj = 0; jj < 2; jj++) {
+        int j = JAW[jj];
+        double k = lever_ratio(p, jj, y), lever = p[j + BERTH_J_LEVER];
+        q[12 + jj] = k * (p[j + BERTH_J_PRELOAD] + qg[jj]
+                          - k * p[j + BERTH_J_DAMPING] / (lever * lever) * y[SD + jj]);
+    }
+}
+
+/* rigid_pads._row: row r of the 14-column matrix at p[start] times the z part of q */
+static double zrow(const double *p, int start, int r, const double *q) {
+    double acc = 0.0;
+    for (int c = 0; c < NZ; c++) acc += p[start + NZ * r + c] * q[6 + c];
+    return acc;
+}
+
+/* rigid_pads._pg_dot: column col of P Gc^T dotted with the z part of q */
+static double pg_dot(const double *p, int col, const double *q) {
+    double acc = 0.0;
+    for (int k = 0; k < NZ; k++) acc += p[BERTH_P_PG + 2 * k + col] * q[6 + k];
+    return acc;
+}
+
+/* rigid_pads.solve: dy[18:36] and dy[38:40] in mode; F_req y, z and N into fr, each pad's
+ * normal force (the constraints' multipliers) into pads */
+static void rigid_solve(const double *y, const double *p, int mode, const double *fext,
+                        double *dy, double *fr, double *pads) {
+    double q[20], vc[3], u[2];
+    rigid_applied_forces(y, p, p[BERTH_P_N_PRE], fext, q);
+    for (int i = 0; i < 3; i++) { /* chaser: the arm's reaction at b1 */
+        dy[18 + i] = q[i] / p[M1];
+        dy[27 + i] = q[3 + i] / p[I1 + i];
+    }
+    if (fext != NULL)
+        for (int i = 0; i < 3; i++) dy[18 + i] += fext[i] / p[M1];
+    double acy = pg_dot(p, 0, q), acz = pg_dot(p, 1, q);
+    const double *w = p + BERTH_P_W, *rg = p + BERTH_P_RG;
+    double fry = -(w[0] * acy + w[1] * acz);
+    double frz = -(w[1] * acy + w[2] * acz);
+    double n_sx = zrow(p, BERTH_P_R, 0, q), n_dx = zrow(p, BERTH_P_R, 1, q);
+    double gy_n = rg[0] + rg[2], gz_n = rg[1] + rg[3], ffy, ffz, n_total;
+    contact_velocity(y, p, vc);
+    if (mode == BERTH_STICK) {
+        ffy = fry, ffz = frz;
+        n_total = n_sx + n_dx + gy_n * ffy + gz_n * ffz;
+    } else {
+        friction_force(mode, vc[0], vc[1], vc[2], fry, frz, p[MUD], 1.0, p[XYZ] > 0.5, u);
+        n_total = (n_sx + n_dx) / (1.0 - gy_n * u[0] - gz_n * u[1]);
+        ffy = n_total * u[0], ffz = n_total * u[1];
+    }
+    for (int k = 0; k < NZ; k++)
+        dy[Z_STATE[k]] = (zrow(p, BERTH_P_PROJ, k, q) + p[BERTH_P_PG + 2 * k] * ffy
+                          + p[BERTH_P_PG + 2 * k + 1] * ffz);
+    pads[0] = n_sx + rg[0] * ffy + rg[1] * ffz;
+    pads[1] = n_dx + rg[2] * ffy + rg[3] * ffz;
+    fr[0] = fry;
+    fr[1] = frz;
+    fr[2] = n_total;
+}
+
+/* rigid_pads.stick_reset: the impulse -W v_c at the contact, on the constraint: z += P Gc^T p */
+static void rigid_stick_reset(double *y, const double *p) {
+    double v[3];
+    const double *w = p + BERTH_P_W;
+    contact_velocity(y, p, v);
+    double py = -(w[0] * v[1] + w[1] * v[2]);
+    double pz = -(w[1] * v[1] + w[2] * v[2]);
+    for (int k = 0; k < NZ; k++)
+        y[Z_STATE[k]] += p[BERTH_P_PG + 2 * k] * py + p[BERTH_P_PG + 2 * k + 1] * pz;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* The model of this build: the jaws' compliant pads, or rigid pads (BERTH_RIGID_PADS)        */
+/* ---------------------------------------------------------------------------------------- */
+int berth_fill_derived(double *p, const double *y0) {
+    if (jaws_fill_derived(p) != 0) return -1;
+    return BERTH_RIGID_PADS ? rigid_fill_derived(p, y0) : 0;
+}
+
+static void accelerations(const double *y, const double *p, int mode, const double *fext,
+                          double *dy, double *fr) {
+    double pads[2];
+    if (BERTH_RIGID_PADS)
+        rigid_solve(y, p, mode, fext, dy, fr, pads);
+    else
+        jaws_accelerations(y, p, mode, fext, dy, fr);
+}
+
+/* Compliant: eq. (2) (jaws.clamp_forces). Rigid: the constraints' multipliers with the
+ * friction of the mode the contact velocity gives, stick inside the band and slip outside
+ * (rigid_pads.pad_forces, what berth simulate writes). */
+void berth_clamp_forces(const double *y, const double *p, const double *fext, double *fs,
+                        double *fd) {
+    if (!BERTH_RIGID_PADS) {
+        jaws_clamp_forces(y, p, fs, fd);
+        return;
+    }
+    double v[3], scratch[N], fr[3], pads[2];
+    contact_velocity(y, p, v);
+    int mode = outside_band(v[0], v[1], v[2], p[EPSV], p[XYZ] > 0.5) ? BERTH_SLIP : BERTH_STICK;
+    rigid_solve(y, p, mode, fext, scratch, fr, pads);
+    *fs = pads[0];
+    *fd = pads[1];
+}
+
+/* jaws.rhs, rigid_pads.rhs (the grasp's cone bounded by N_pre there) */
 void berth_rhs(const double *y, const double *p, int mode, const double *fext, double *dy,
                double *fr) {
     for (int i = 0; i < 18; i++) dy[i] = y[18 + i];
     dy[S] = y[SD];
     dy[S + 1] = y[SD + 1];
     accelerations(y, p, mode, fext, dy, fr);
-    slip_rates(y, p, fr[2], dy);
+    slip_rates(y, p, BERTH_RIGID_PADS ? p[BERTH_P_N_PRE] : fr[2], dy);
 }
 
 static void switch_values_with(int mode, const double *y, const double *p, const double *fr,
@@ -522,6 +764,10 @@ static void switch_values_with(int mode, const double *y, const double *p, const
 
 static void stick_reset(double *y, const double *p) {
     double v[3], d[8], t[3];
+    if (BERTH_RIGID_PADS) {
+        rigid_stick_reset(y, p);
+        return;
+    }
     contact_velocity(y, p, v);
     double py = -(p[WJ] * v[1] + p[WJ + 1] * v[2]);
     double pz = -(p[WJ + 1] * v[1] + p[WJ + 2] * v[2]);

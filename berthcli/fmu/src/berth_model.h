@@ -1,10 +1,13 @@
 /* The free-running lumped parameter model of berth (docs/models.md) and its fixed-step
  * integrator, in C: the same model, statement for statement, as berthcli/models/jaws.py (with
- * extended.py and friction.py) and berthcli/integrate/fixed.py; a test holds the two equal.
+ * extended.py and friction.py), berthcli/models/rigid_pads.py and berthcli/integrate/fixed.py;
+ * a test holds the two equal.
  *
- * Parameter vector p and state y use berth's compiled layouts, generated into berth_layout.h
- * when the FMU is exported (never declared twice). Both LPMs run here: the paper's eq. (7) is
- * the extended model with zero offsets and point jaws.
+ * Both free-running models run here, one per build: the jaws' compliant pads (eq. 2), or with
+ * BERTH_RIGID_PADS = 1 (berth_layout.h; `[contact] pads = "rigid"`) the pads rigid, one linear
+ * constraint per jaw. Parameter vector p and state y use berth's compiled layouts, generated
+ * into berth_layout.h when the FMU is exported (never declared twice). Both LPMs run in either:
+ * the paper's eq. (7) is the extended model with zero offsets and point jaws.
  *
  * Modes: BERTH_STICK, BERTH_SLIP, BERTH_BREAKAWAY (Karnopp stick-slip, eq. 3-6).
  */
@@ -23,15 +26,18 @@
 #define BERTH_N_FORCES 6
 
 /* Store the derived entries of p: the scaled 6 x 6 arm (when arm6), the jaws' inverse
- * mass matrix and the contact compliance. Returns 0, or -1 for a singular mass matrix. */
-int berth_fill_derived(double *p);
+ * mass matrix and the contact compliance; with rigid pads the constrained dynamics' matrices
+ * at the start state y0 (its pads' closings). Returns 0, or -1 for a singular matrix. */
+int berth_fill_derived(double *p, const double *y0);
 
 /* dy/dt in mode (fext: BERTH_N_FORCES forces or NULL); F_req (y, z) and N into fr[3]. */
 void berth_rhs(const double *y, const double *p, int mode, const double *fext, double *dy,
                double *fr);
 
-/* The clamps' normal forces F_sx, F_dx of eq. (2) on the model's own penetrations. */
-void berth_clamp_forces(const double *y, const double *p, double *fs, double *fd);
+/* The clamps' normal forces F_sx, F_dx: eq. (2) on the model's own penetrations, or the rigid
+ * pads' constraint multipliers (under fext, BERTH_N_FORCES or NULL; stick inside the band). */
+void berth_clamp_forces(const double *y, const double *p, const double *fext, double *fs,
+                        double *fd);
 
 /* The mode at t0 (y reset in place when it starts inside the stick band) and k1 = f(y). */
 int berth_start(double *y, const double *p, const double *fext, double *k1);
