@@ -9,11 +9,14 @@ The extended model free-running from the first sample of reference_data/mb_1mms_
   each call (ctypes' call overhead included);
 - numba: berth realtime's figure (perf_counter_ns around the compiled one-step function).
 
-    python benchmarks/bench_fmu.py [--steps N] [--rt] [--load N] [--json]
+    python benchmarks/bench_fmu.py [--steps N] [--rt] [--load N] [--pads rigid]
+                                   [--substeps N] [--json]
 
 ``--rt``: the C host and berth realtime run their loops as a rig's task (SCHED_FIFO 80, one
 CPU, locked memory: berthcli/scheduling.py; refusals on stderr); ``--load N``: N busy
-processes compete for the CPUs during every measurement (berth's own, stopped after).
+processes compete for the CPUs during every measurement (berth's own, stopped after);
+``--pads rigid``: the stand-in with rigid pads (configs/free_running.toml with [contact] pads =
+"rigid"), ``--substeps``: RK4 substeps per 1 ms step (default 10).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import sys
 import tempfile
 import time
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +41,7 @@ from free_cases import free_params  # noqa: E402
 
 from berthcli import api  # noqa: E402
 from berthcli.fmu.export import compiler  # noqa: E402
+from berthcli.io.config import load_scenario  # noqa: E402
 from berthcli.scheduling import cpu_load  # noqa: E402
 
 TRACE = ROOT / "reference_data/mb_1mms_long.csv"
@@ -53,6 +58,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=100_000)
     ap.add_argument("--rt", action="store_true")
     ap.add_argument("--load", type=int, default=0)
+    ap.add_argument("--pads", choices=("compliant", "rigid"), default="compliant")
+    ap.add_argument("--substeps", type=int, default=10)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     with cpu_load(args.load):
@@ -60,7 +67,8 @@ def main() -> None:
     if args.json:
         print(json.dumps(rows, indent=2))
         return
-    how = (", --rt" if args.rt else "") + (f", {args.load} busy processes" if args.load else "")
+    how = (f", {args.pads} pads, {args.substeps} substeps" + (", --rt" if args.rt else "")
+           + (f", {args.load} busy processes" if args.load else ""))
     print(f"| path{how} | steps | p50 (us) | p99 (us) | max (us) | overruns of 1 ms |")
     print("| --- | --- | --- | --- | --- | --- |")
     for name, r in rows.items():
@@ -71,11 +79,15 @@ def main() -> None:
 def measure(args: argparse.Namespace) -> dict:
     """The three paths' step times (the load, when asked, already running)."""
     params = free_params()["extended"]
+    scenario = load_scenario(ROOT / "configs/free_running.toml")
+    scenario = replace(scenario, contact=replace(scenario.contact, pads=args.pads))
+    run = dict(trace=TRACE, scenario=scenario, params=params, model="extended",
+               substeps=args.substeps)
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         fmu = tmp / "berth.fmu"
-        api.export_fmu(fmu, params=params, trace=TRACE, model="extended")
+        api.export_fmu(fmu, **run)
         with zipfile.ZipFile(fmu) as zf:
             zf.extractall(tmp / "x")
         host = tmp / "host"
@@ -105,8 +117,7 @@ def measure(args: argparse.Namespace) -> dict:
         inst.terminate()
         inst.freeInstance()
         rows["FMU through fmpy (doStep)"] = stats(ns)
-    rt = api.realtime(trace=TRACE, params=params, model="extended", steps=args.steps,
-                      rt=args.rt)
+    rt = api.realtime(**run, steps=args.steps, rt=args.rt)
     for line in rt.warnings:
         print(line, file=sys.stderr)
     s = rt.summary()

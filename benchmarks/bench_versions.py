@@ -8,8 +8,9 @@ machine falls on every tree alike. Timed: the kernel's own wall time (``Result.w
 ``solve(problem, "kernel")``, which excludes the JIT and the set-up) for the paper model (eq. 7)
 and the extended model, each on its tree's bundled 1 mm/s scenario with its own [arm] /
 [extended] values and the trace it ships (25 ms), and the free-running stand-in
-(configs/calibrated_free_joint.toml, the first 25 ms of mb_1mms_long.csv) and the links model
-(configs/calibrated_free_links.toml, the same; "failed" in a tree without them); reported: the
+(configs/calibrated_free_joint.toml, the first 25 ms of mb_1mms_long.csv), the same with rigid
+pads ([contact] pads = "rigid") and the links model (configs/calibrated_free_links.toml, the
+same; "failed" in a tree without them); reported: the
 median over rounds of each round's median, and the steps and right-hand-side evaluations (the
 same work in every tree).
 
@@ -44,12 +45,20 @@ solvers = first("berthcli.integrate.solvers", "berthcli.solvers")
 simulation = first("berthcli.simulation")
 root, repeats, model = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 FREE = {"free": ("free_running", "calibrated_free_joint"),
+        "rigid": ("free_running", "calibrated_free_joint"),
         "links": ("free_running_links", "calibrated_free_links")}
 if model in FREE:  # a shipped free-running model over the first 25 ms of its trace
+    import pathlib, tempfile
     from berthcli import api
     trace = traces.read_trace(root + "/reference_data/mb_1mms_long.csv")
-    scenario, params = FREE[model]
-    kw = dict(trace=trace.path, scenario=f"{root}/configs/{scenario}.toml",
+    name, params = FREE[model]
+    scenario = f"{root}/configs/{name}.toml"
+    if model == "rigid":  # the stand-in with [contact] pads = "rigid"
+        text = pathlib.Path(scenario).read_text().replace('"../', f'"{root}/')
+        scenario = pathlib.Path(tempfile.mkdtemp()) / "rigid.toml"
+        scenario.write_text(text.replace('penetration = "model"',
+                                         'penetration = "model"\npads = "rigid"'))
+    kw = dict(trace=trace.path, scenario=scenario,
               params=f"{root}/configs/{params}.toml", penetration="model",
               t_end=float(trace.t[0]) + 0.025)
     r = api.simulate(**kw).result
@@ -67,7 +76,7 @@ walls = sorted(solvers.solve(prob, "kernel", tol.rtol, tol.atol, tol.max_step).w
 print(json.dumps({"us": walls[len(walls) // 2] * 1e6, "steps": r.stats.get("steps"),
                   "rhs": r.stats.get("rhs_evaluations")}))
 """
-MODELS = ("paper", "extended", "free", "links")
+MODELS = ("paper", "extended", "free", "rigid", "links")
 
 
 def measure(tree: Path, cache: Path, repeats: int, model: str) -> dict | None:
@@ -114,8 +123,9 @@ def main(argv: list[str] | None = None) -> dict:
         print(json.dumps(summary, indent=2))
     else:
         print("| tree | paper [µs / 25 ms] | steps, rhs | extended [µs / 25 ms] | steps, rhs | "
-              "free-running [µs / 25 ms] | steps, rhs | links [µs / 25 ms] | steps, rhs |")
-        print("| --- | ---: | --- | ---: | --- | ---: | --- | ---: | --- |")
+              "free-running [µs / 25 ms] | steps, rhs | rigid pads [µs / 25 ms] | steps, rhs | "
+              "links [µs / 25 ms] | steps, rhs |")
+        print("| --- | ---: | --- | ---: | --- | ---: | --- | ---: | --- | ---: | --- |")
         def cell(r: dict) -> str:
             return "failed" if r["us"] is None else f"{r['us']:.1f}"
 
