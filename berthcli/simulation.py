@@ -43,6 +43,7 @@ class Setup:
     source: Path | None  # the trace the run follows, if any
     model: str = "paper"  # the LPM: "paper" | "extended" (problem.model is "jaws" free-running)
     pads_at_t0: str = ""  # free-running: where the pads' normal rates at t0 come from
+    warnings: tuple[str, ...] = ()  # what the model says of this run (rigid pads: doubtful)
 
 
 def setup(
@@ -144,7 +145,18 @@ def setup(
         problem = Problem(p, y0, t, pen_t, pen_d, pen_r, model="extended")
     else:
         problem = Problem(params.as_array(), y0, t, pen_t, pen_d, pen_r)
-    return Setup(problem, params, origin, mode, source, model, pads_at_t0)
+    return Setup(problem, params, origin, mode, source, model, pads_at_t0, _doubts(problem))
+
+
+def _doubts(problem: Problem) -> tuple[str, ...]:
+    """What the model says of a run's own validity: with rigid pads, a grasp as fast as the
+    pads (:func:`berthcli.models.rigid_pads.doubtful`)."""
+    if problem.model != "rigid_pads":
+        return ()
+    from berthcli.models.rigid_pads import doubtful
+
+    said = doubtful(problem.p)
+    return (said,) if said else ()
 
 
 PADS_FROM_TRACE = "the trace's first-sample pen_rate_sx, pen_rate_dx"
@@ -278,6 +290,7 @@ def simulate(
         "scenario": display_path(scenario.path),
         "penetration": run.penetration,
         **({"pad_rates_t0": run.pads_at_t0} if run.pads_at_t0 else {}),
+        **({"warnings": list(run.warnings)} if run.warnings else {}),
         "params": params_dict(run.params),
         "stats": result.stats,
     }

@@ -105,7 +105,7 @@ def simulate(
     sim, result = run(inp.scenario, inp.reference, solver=solver, t_end=t_end, model=inp.model,
                       step=step, substeps=substeps)
     return SimulationResult(sim, result, inp.model, inp.scenario.contact.penetration, inp.note,
-                            inp.warnings)
+                            [*inp.warnings, *sim.meta.get("warnings", [])])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -152,7 +152,8 @@ def free_running(
     inp = _run_inputs(trace, scenario, params, model, "model")
     run = setup(inp.scenario, inp.reference, model=inp.model, penetration="model")
     return FreeRunning(run, inp.scenario, inp.model, as_path(params), as_path(trace), inp.note,
-                       parameter_sources(inp.scenario, inp.params, inp.model), inp.warnings)
+                       parameter_sources(inp.scenario, inp.params, inp.model),
+                       [*inp.warnings, *run.warnings])
 
 
 SOURCE_WORDS = {"trace": "trace-driven", "hold": "held", "model": "free-running"}

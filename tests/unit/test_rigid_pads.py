@@ -141,3 +141,22 @@ def test_a_pads_value_is_one_of_two(tmp_path):
     with pytest.raises(BerthError, match=r'\[contact\] pads: must be one of compliant, rigid; '
                                          r"got 'stiff'"):
         load_scenario(path)
+
+
+def test_a_grasp_stiffer_than_the_pads_is_said():
+    """The foreign stand-in's grasp damps about y at 2.25e6 1/s, above its pad mode: the run
+    says the rigid limit is doubtful there (stderr and the output's meta); the bundled one's
+    rates are seven times under its pad mode and it says nothing."""
+    from berthcli import api
+
+    foreign = load_scenario(ROOT / "configs/foreign.toml")
+    rigid = replace(foreign, contact=replace(foreign.contact, pads="rigid"))
+    run = api.simulate(trace=ROOT / "reference_data/foreign_c.csv", scenario=rigid,
+                       params=ROOT / "configs/calibrated_foreign.toml")
+    message = ("[contact] pads = \"rigid\": the grasp's C_g,y/I3 = 2.25e+06 1/s is not well below "
+               "the pad mode 1.57e+04 1/s (a factor 0.007 < 3): the pads' compliance matters "
+               "here and the rigid limit may be off (docs/models.md, \"Rigid pads\"); pads = "
+               "\"compliant\" is the reference")
+    assert run.warnings == [message] and run.trace.meta["warnings"] == [message]
+    bundled = api.simulate(trace=SHORT["1mms"], scenario=RIGID)
+    assert bundled.warnings == [] and "warnings" not in bundled.trace.meta
