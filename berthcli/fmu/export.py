@@ -187,13 +187,11 @@ class Variable:
             else self.description
 
 
-PADS = ("compliant", "rigid")  # the C model's two free-running models ([contact] pads)
-
-
 def layout_header(pads: str = "compliant") -> str:
     """berth_layout.h: the indices of the parameter vector and the state, from the Python
     layouts (:data:`berthcli.models.extended.LAYOUT`, :mod:`berthcli.models.jaws_layout`,
     :mod:`berthcli.models.rigid_pads`), and which model the C builds (``pads``)."""
+    from berthcli.io.config import PADS
     from berthcli.models import extended as ext
     from berthcli.models import jaws_layout as jm
     from berthcli.models import rigid_pads as rp

@@ -33,6 +33,7 @@ MAX_PARTICLES = 10_000
 MAX_ITERATIONS = 1_000_000
 MAX_SEED = 2**32 - 1
 PENETRATIONS = ("trace", "hold", "model")  # clamp force sources (docs/models.md)
+PADS = ("compliant", "rigid")  # the free-running pads: eq. (2)'s, or their rigid limit
 DEFAULT_SEED = 2025  # every seeded command's default: the swarm, the Monte Carlo draws
 
 
@@ -313,7 +314,7 @@ def _read_contact(c: Table) -> Contact:
         penetration=c.str("penetration", "trace", choices=PENETRATIONS),
         hold_sx=c.float("hold_sx", 0.0, ge=0.0),
         hold_dx=c.float("hold_dx", 0.0, ge=0.0),
-        pads=c.str("pads", "compliant", choices=("compliant", "rigid")),
+        pads=c.str("pads", "compliant", choices=PADS),
     )
     c.done()
     return contact
