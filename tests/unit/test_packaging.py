@@ -112,7 +112,10 @@ def test_pyproject_lists_every_package():
     mapped = SETUPTOOLS["package-dir"]
     assert mapped == {package: folder for folder, package in BUNDLED_PACKAGES.items()}
     assert all((ROOT / folder / "__init__.py").is_file() for folder in mapped.values())
-    assert sorted(SETUPTOOLS["packages"]) == sorted(found | set(mapped))
+    # folders of data without Python, listed so that setuptools ships them without a warning
+    data = {"berthcli.fmu.src", "berthcli._bundled.configs.maps"}
+    assert (ROOT / "berthcli/fmu/src").is_dir() and (ROOT / "configs/maps").is_dir()
+    assert sorted(SETUPTOOLS["packages"]) == sorted(found | set(mapped) | data)
 
 
 def test_package_data_ships_every_bundled_file_but_the_figures():
@@ -120,7 +123,10 @@ def test_package_data_ships_every_bundled_file_but_the_figures():
     figures beside the calibrations (validate re-plots the histories; nothing reads them)."""
     for package, folder in SETUPTOOLS["package-dir"].items():
         base = ROOT / folder
-        shipped = {p for glob in SETUPTOOLS["package-data"][package] for p in base.glob(glob)}
+        shipped = {p for name, globs in SETUPTOOLS["package-data"].items()
+                   if name == package or name.startswith(package + ".")
+                   for glob in globs
+                   for p in base.joinpath(*name[len(package):].split(".")[1:]).glob(glob)}
         present = {p for p in base.rglob("*") if p.is_file() and "__pycache__" not in p.parts
                    and p.name != "__init__.py"}
         assert {p.name for p in present - shipped} == {
