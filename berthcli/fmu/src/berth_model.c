@@ -655,7 +655,7 @@ static double zrow(const double *p, int start, int r, const double *q) {
     return acc;
 }
 
-/* rigid_pads._pg_dot: column col of P Gc^T dotted with the z part of q */
+/* rigid_pads.solve's contact acceleration: column col of P Gc^T dotted with the z part of q */
 static double pg_dot(const double *p, int col, const double *q) {
     double acc = 0.0;
     for (int k = 0; k < NZ; k++) acc += p[BERTH_P_PG + 2 * k + col] * q[6 + k];
