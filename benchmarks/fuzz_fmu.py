@@ -4,16 +4,16 @@ process, and a table of how they ended (benchmarks/README.md).
     python benchmarks/fuzz_fmu.py                       # 200 runs, seed 0
     python benchmarks/fuzz_fmu.py --runs 2000 --seed 7 --json
 
-Exports one FMU per model (paper, extended; the free-running cases of free_cases.py) once,
-then runs ``--runs`` sequences, alternating the models. A sequence (a fresh Python process
-calling the FMU's shared library through ctypes, with fmpy's native logger proxy for the
-messages) has one or two instances, interleaved, and 5 to 40 calls drawn at random: step sizes
-across magnitudes (1e-12 s to 1e3 s, whole and odd multiples of ``step``, 0, negative, NaN,
-infinite, 1e300), fmi2SetReal on any variable (one to three at once) with values at and beyond
-the declared min and max, NaN, infinite, negative, huge or tiny, fmi2SetInteger of substeps
-and other value references, gets, and fmi2SetupExperiment, fmi2Enter/ExitInitializationMode,
-fmi2Terminate, fmi2Reset, fmi2FreeInstance (the master's freeMemory keeps the block, so calls
-after it are defined) and fresh instances in random order.
+Exports one FMU per model (paper, extended, extended with rigid pads; the free-running cases of
+free_cases.py) once, then runs ``--runs`` sequences, alternating the models. A sequence (a fresh
+Python process calling the FMU's shared library through ctypes, with fmpy's native logger proxy
+for the messages) has one or two instances, interleaved, and 5 to 40 calls drawn at random: step
+sizes across magnitudes (1e-12 s to 1e3 s, whole and odd multiples of ``step``, 0, negative,
+NaN, infinite, 1e300), fmi2SetReal on any variable (one to three at once) with values at and
+beyond the declared min and max, NaN, infinite, negative, huge or tiny, fmi2SetInteger of
+substeps and other value references, gets, and fmi2SetupExperiment,
+fmi2Enter/ExitInitializationMode, fmi2Terminate, fmi2Reset, fmi2FreeInstance (the master's
+freeMemory keeps the block, so calls after it are defined) and fresh instances in random order.
 
 Each run ends as one of (the worst that happened in it):
 
@@ -72,16 +72,24 @@ def export_fmus(folder: Path) -> dict[str, dict]:
         raise SystemExit("fuzz_fmu: needs fmpy (pip install -e .[fmu]) for its logger proxy")
     proxy = Path(next(iter(spec.submodule_search_locations))) / "logging/linux64/logging.so"
     (folder / "params").mkdir()
+    from dataclasses import replace
+
+    from berthcli.io.config import load_scenario
+
     params = free_params(folder / "params")
+    free = load_scenario(ROOT / "configs/free_running.toml")
+    rigid = replace(free, contact=replace(free.contact, pads="rigid"))
     found = {}
-    for model in ("paper", "extended"):
-        fmu = folder / f"{model}.fmu"
-        exported = api.export_fmu(fmu, params=params[model], trace=TRACE, model=model)
-        unzipped = folder / model
+    for name, model, scenario in (("paper", "paper", free), ("extended", "extended", free),
+                                  ("extended_rigid_pads", "extended", rigid)):
+        fmu = folder / f"{name}.fmu"
+        exported = api.export_fmu(fmu, params=params[model], trace=TRACE, model=model,
+                                  scenario=scenario)
+        unzipped = folder / name
         with zipfile.ZipFile(fmu) as zf:
             zf.extractall(unzipped)
         experiment = ET.parse(unzipped / "modelDescription.xml").find("DefaultExperiment")
-        found[model] = {"library": str(unzipped / f"binaries/linux64/{exported.identifier}.so"),
+        found[name] = {"library": str(unzipped / f"binaries/linux64/{exported.identifier}.so"),
                         "guid": exported.guid, "proxy": str(proxy),
                         "t0": float(experiment.get("startTime")),
                         "variables": described_variables(unzipped / "modelDescription.xml",
