@@ -37,7 +37,7 @@ from berthcli.models.friction import band_mode, friction_force, outside_band
 from berthcli.models.jaws_layout import CH, CURL, FPRE, FRIC, IH, JAW, LEVER, N_STATE, SD, E, S
 from berthcli.models.params import SLIP, STICK, layout_offsets
 
-NZ = 14  # the coupled generalised velocities z: u3 (3), w3 (3), s' (2), u2 (3), w2 (3)
+NZ = 14  # the coupled generalised velocities z: u3 (3), w3 (3), y' (2), u2 (3), w2 (3)
 Z_STATE = (ext.U3, ext.U3 + 1, ext.U3 + 2, ext.W3, ext.W3 + 1, ext.W3 + 2, SD, SD + 1,
            ext.U2, ext.U2 + 1, ext.U2 + 2, ext.W2, ext.W2 + 1, ext.W2 + 2)
 # The parameter vector: the jaws model's, then the derived P (14 x 14), P Gc^T (14 x 2), the
