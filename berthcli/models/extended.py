@@ -425,10 +425,19 @@ def stiffest_rate(p: np.ndarray) -> tuple[str, float]:
         rates.append((f"sqrt(K_t,{axis}/m3)", np.sqrt(max(p[KT + a], 0.0) / p[M3])))
         rates.append((f"C_r,{axis}/I3", p[CR + a] / p[I3 + a]))
         rates.append((f"sqrt(K_r,{axis}/I3)", np.sqrt(max(p[KR + a], 0.0) / p[I3 + a])))
-        rates.append((f"C_g,{axis}/I3", p[CG + a] / p[I3 + a]))
-        rates.append((f"sqrt(K_g,{axis}/I3)", np.sqrt(max(p[KG + a], 0.0) / p[I3 + a])))
+        rates += grasp_rates(p, axis)
     name, rate = max(rates, key=lambda r: r[1])
     return name, float(rate)
+
+
+def grasp_rates(p: np.ndarray, axes: str) -> list[tuple[str, float]]:
+    """The grasp's rates on the end-effector about each of ``axes``: C_g/I3, sqrt(K_g/I3)."""
+    rates = []
+    for axis in axes:
+        a = "xyz".index(axis)
+        rates.append((f"C_g,{axis}/I3", p[CG + a] / p[I3 + a]))
+        rates.append((f"sqrt(K_g,{axis}/I3)", np.sqrt(max(p[KG + a], 0.0) / p[I3 + a])))
+    return rates
 
 
 def friction_step_rate(p: np.ndarray, n_max: float) -> tuple[float, float]:

@@ -396,11 +396,15 @@ def absolute_tolerances(p, atol):
 def stiffest_rate(p: np.ndarray) -> tuple[str, float]:
     """The fastest rate (1/s) among the arm's modes and each jaw's pad mode, sqrt(k l^2 / I_h)
     (the pad's contact stiffness on the jaw's inertia about its hinge)."""
-    rates = [ext.stiffest_rate(p)] + [
-        (f"the {clamp} jaw's pad mode sqrt(k l^2/I_h)", float(np.sqrt(k * p[j + LEVER] ** 2
-                                                                     / p[j + IH])))
-        for clamp, j, k in zip(CLAMPS, JAW, (p[ext.KSX], p[ext.KDX]), strict=True)]
-    return max(rates, key=lambda r: r[1])
+    return max([ext.stiffest_rate(p), *pad_modes(p)], key=lambda r: r[1])
+
+
+def pad_modes(p: np.ndarray) -> list[tuple[str, float]]:
+    """Each jaw's pad mode sqrt(k l^2 / I_h) (1/s), named: the pad's contact stiffness on the
+    jaw's inertia about its hinge."""
+    return [(f"the {clamp} jaw's pad mode sqrt(k l^2/I_h)",
+             float(np.sqrt(k * p[j + LEVER] ** 2 / p[j + IH])))
+            for clamp, j, k in zip(CLAMPS, JAW, (p[ext.KSX], p[ext.KDX]), strict=True)]
 
 
 def com_weights(p: np.ndarray) -> np.ndarray:

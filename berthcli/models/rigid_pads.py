@@ -34,7 +34,7 @@ from berthcli.models import JIT, grasp
 from berthcli.models import extended as ext
 from berthcli.models import jaws as jm
 from berthcli.models.friction import band_mode, friction_force, outside_band
-from berthcli.models.jaws_layout import CH, CURL, FPRE, FRIC, IH, JAW, LEVER, N_STATE, SD, E, S
+from berthcli.models.jaws_layout import CH, CURL, FPRE, FRIC, JAW, LEVER, N_STATE, SD, E, S
 from berthcli.models.params import SLIP, STICK, layout_offsets
 
 NZ = 14  # the coupled generalised velocities z: u3 (3), w3 (3), y' (2), u2 (3), w2 (3)
@@ -248,13 +248,8 @@ def doubtful(p: np.ndarray) -> str | None:
     and z loads the jaws (:func:`grasp.grasp_jaw_forces`), and where its stiffness or damping
     on I3 comes within :data:`SEPARATION` of the pad mode the pads' compliance in series with it
     is part of the dynamics (docs/models.md, "Rigid pads": the foreign stand-in, 0.007)."""
-    pad = min(math.sqrt(k * p[j + LEVER] ** 2 / p[j + IH])
-              for j, k in zip(JAW, (p[ext.KSX], p[ext.KDX]), strict=True))
-    rates = []
-    for a, axis in ((1, "y"), (2, "z")):
-        rates.append((f"C_g,{axis}/I3", p[ext.CG + a] / p[ext.I3 + a]))
-        rates.append((f"sqrt(K_g,{axis}/I3)", math.sqrt(p[ext.KG + a] / p[ext.I3 + a])))
-    name, rate = max(rates, key=lambda r: r[1])
+    pad = min(rate for _, rate in jm.pad_modes(p))
+    name, rate = max(ext.grasp_rates(p, "yz"), key=lambda r: r[1])
     if pad >= SEPARATION * rate:
         return None
     return (f"[contact] pads = \"rigid\": the grasp's {name} = {rate:.3g} 1/s is not well below "
