@@ -130,21 +130,30 @@ def test_the_fixed_steps_agree_through_the_stick_slip_switch(cmodel, free_params
     """50 communication steps from the trace's first sample: slip, the band entry and its
     stick reset in the first 0.5 ms, then stick; C and numba step for step."""
     p, y0 = vector(free_params, model)
+    steps = list(side_by_side(cmodel, p, "jaws", p, y0))
+    # started in slip (the trace's first sample), entered the band
+    assert {mode for mode, _, _ in steps[1:]} == {STICK}
+
+
+def side_by_side(cmodel, p_c: np.ndarray, model: str, p: np.ndarray, y0: np.ndarray,
+                 steps: int = 50):
+    """The C model (vector ``p_c``) and numba's fixed-step scheme of ``model`` (vector ``p``)
+    from ``y0``, 1 ms steps of 10 substeps: yields (mode, C state, numba state) at the start
+    and after each step, the modes equal and the states within 1e-12."""
     yc, yp = y0.copy(), y0.copy()
     kc, kp = np.empty(y0.size), np.empty(y0.size)
     wc, wp = np.empty((4, y0.size)), np.empty((4, y0.size))
-    mc = cmodel.berth_start(yc, p, None, kc)
-    scheme = fixed.scheme("jaws")
+    mc = cmodel.berth_start(yc, p_c, None, kc)
+    scheme = fixed.scheme(model)
     pp, aux = scheme.prepared(p, y0)
     mp = scheme.start(yp, pp, aux, kp)
-    modes = set()
-    for _ in range(50):
-        mc = cmodel.berth_advance(yc, kc, p, mc, 1e-3, 10, None, wc)
+    yield mp, yc, yp
+    for _ in range(steps):
+        mc = cmodel.berth_advance(yc, kc, p_c, mc, 1e-3, 10, None, wc)
         mp = scheme.advance(yp, kp, pp, aux, mp, 1e-3, 10, wp)
         assert mc == mp
-        modes.add(mp)
         np.testing.assert_allclose(yc, yp, rtol=1e-12, atol=1e-15)
-    assert modes == {STICK}  # started in slip (the trace's first sample), entered the band
+        yield mp, yc, yp
 
 
 def off_plane(p: np.ndarray) -> np.ndarray:
@@ -278,20 +287,10 @@ def test_the_rigid_pads_fixed_steps_agree_through_the_stick_slip_switch(
     communication point (stick, inside the band) as berth simulate writes them."""
     p0, y0 = rigid_vector(free_params, rigid_scenario, model)
     p = derived(p0, y0)
-    yc, yp = y0.copy(), y0.copy()
-    kc, kp = np.empty(y0.size), np.empty(y0.size)
-    wc, wp = np.empty((4, y0.size)), np.empty((4, y0.size))
-    mc = rigid_cmodel.berth_start(yc, p, None, kc)
-    scheme = fixed.scheme("rigid_pads")
-    pp, aux = scheme.prepared(p0, y0)
-    mp = scheme.start(yp, pp, aux, kp)
-    modes = [mp]
-    for _ in range(50):
-        mc = rigid_cmodel.berth_advance(yc, kc, p, mc, 1e-3, 10, None, wc)
-        mp = scheme.advance(yp, kp, pp, aux, mp, 1e-3, 10, wp)
-        assert mc == mp
-        modes.append(mp)
-        np.testing.assert_allclose(yc, yp, rtol=1e-12, atol=1e-15)
-        want = rp.pad_forces(p0, np.vstack([y0, yp]))[1]
-        np.testing.assert_allclose(c_pad_forces(rigid_cmodel, yc, p), want, rtol=1e-12)
+    modes = []
+    for i, (mode, yc, yp) in enumerate(side_by_side(rigid_cmodel, p, "rigid_pads", p0, y0)):
+        modes.append(mode)
+        if i > 0:
+            want = rp.pad_forces(p0, np.vstack([y0, yp]))[1]
+            np.testing.assert_allclose(c_pad_forces(rigid_cmodel, yc, p), want, rtol=1e-12)
     assert modes[0] == SLIP and set(modes[1:]) == {STICK}
