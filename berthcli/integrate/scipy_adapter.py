@@ -61,6 +61,9 @@ class ModalSystem(Protocol):
 
     def stiffest(self) -> str: ...  # "name = rate 1/s" of the fastest mode, for messages
 
+    # optional: probes(mode) -> bool, whether a switch can fall between two step ends at the
+    # breaks (default: mode == STICK; an assembly's mode is stuck when any grasp is)
+
 
 @dataclass
 class ModalRun:
@@ -171,7 +174,8 @@ def _first_switch(system, solver, mode, v0, breaks, t_old, t_new) -> float | Non
     dense = None
     lo = t_old
     hi = None
-    if mode == STICK:
+    probes = system.probes(mode) if hasattr(system, "probes") else mode == STICK
+    if probes:
         inside = breaks[(breaks > t_old) & (breaks < t_new)]
         if inside.size:
             dense = solver.dense_output()

@@ -1,0 +1,329 @@
+"""An LPM composed of bodies and couplings (docs/models.md, "Assembly"), in plain numpy.
+
+Rigid bodies (6 degrees of freedom, small rotations, diagonal inertia) are joined by couplings:
+an **arm** (a 6 x 6 spring-damper between a point of its root body and a point of its tip body)
+and a **grasp** (at a contact point between an end-effector and a target: the clamps' net normal
+force X_n, the grasp's rotational spring-damper K_g, C_g and Karnopp stick-slip friction,
+eq. (3)-(6)). The state, the inverse mass matrix, the contact Jacobians and the stick solve are
+assembled from the couplings, and every grasp has its own friction mode, so two servicers on
+one target are one composition as the bundled chaser, arm, grasp and target are another.
+
+This is the reference form, written to be read and checked against (momentum, the extended
+model), not to be fast: with one chaser, one arm, one grasp and one target it is the extended
+LPM of :mod:`berthcli.models.extended` (:func:`from_extended`), whose compiled kernel tests hold
+to it.
+
+State: q (3 per body, the centres of mass' displacements), th (small rotations), u (velocities),
+w (angular velocities), each block in body order: y = [q_1..q_B, th_1..th_B, u_1..u_B,
+w_1..w_B]; with bodies (chaser, target, ee) the extended model's layout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from berthcli.models import friction
+from berthcli.models.params import BREAKAWAY, SLIP, STICK
+
+
+def _skew(r: np.ndarray) -> np.ndarray:
+    """[r]x, the matrix of r x ."""
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid body: mass (kg), principal inertia (kg m^2, world axes at t0) and the position
+    of its centre of mass at t0 (m; only the angular momentum needs it)."""
+
+    name: str
+    mass: float
+    inertia: np.ndarray
+    centre: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+@dataclass(frozen=True)
+class ArmCoupling:
+    """A 6 x 6 spring-damper from ``root_point`` of body ``root`` to ``tip_point`` of body
+    ``tip`` (offsets from the centres of mass, m): wrench on the tip -(K [d; dth] + C [d'; dth'])
+    with d the tip point's displacement relative to the root point and dth the relative
+    rotation (translation first, then rotation); a diagonal arm has diagonal K and C."""
+
+    name: str
+    root: int
+    root_point: np.ndarray
+    tip: int
+    tip_point: np.ndarray
+    K: np.ndarray
+    C: np.ndarray
+
+
+@dataclass(frozen=True)
+class GraspCoupling:
+    """A grasp of end-effector ``ee`` on ``target`` at one contact point (``ee_point`` and
+    ``target_point`` from their centres of mass). ``axes``: rows the clamp normal (x of
+    docs/models.md, from the sx clamp towards the dx clamp's side) and the two tangents, in
+    world axes; the friction law and the grasp's rotational spring-damper (K_g, C_g about those
+    axes) act in that frame."""
+
+    name: str
+    ee: int
+    ee_point: np.ndarray
+    target: int
+    target_point: np.ndarray
+    mu_s: float
+    mu_d: float
+    eps_v: float
+    xyz: bool = False  # the slip speed over the normal too (eq. 6 as printed)
+    net_normal: bool = True  # X_n = F_sx - F_dx acts (the extended model's term 1)
+    K_g: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    C_g: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    axes: np.ndarray = field(default_factory=lambda: np.eye(3))
+
+
+class Assembly:
+    """Bodies joined by arms and grasps: the assembled equations of motion."""
+
+    def __init__(self, bodies: list[Body], arms: list[ArmCoupling],
+                 grasps: list[GraspCoupling]) -> None:
+        self.bodies, self.arms, self.grasps = list(bodies), list(arms), list(grasps)
+        n = len(self.bodies)
+        self.n_bodies, self.n_state = n, 12 * n
+        self.minv = np.concatenate([np.repeat([1.0 / b.mass for b in self.bodies], 3),
+                                    np.concatenate([1.0 / np.asarray(b.inertia, float)
+                                                    for b in self.bodies])])
+        self._jac = [self._contact_jacobian(g) for g in self.grasps]
+
+    # -- the state's blocks ----------------------------------------------------------------
+    def q(self, y: np.ndarray, b: int) -> np.ndarray:
+        return y[3 * b : 3 * b + 3]
+
+    def th(self, y: np.ndarray, b: int) -> np.ndarray:
+        k = 3 * (self.n_bodies + b)
+        return y[k : k + 3]
+
+    def u(self, y: np.ndarray, b: int) -> np.ndarray:
+        k = 3 * (2 * self.n_bodies + b)
+        return y[k : k + 3]
+
+    def w(self, y: np.ndarray, b: int) -> np.ndarray:
+        k = 3 * (3 * self.n_bodies + b)
+        return y[k : k + 3]
+
+    def _point_rows(self, b: int, r: np.ndarray) -> np.ndarray:
+        """(3, 6B): the velocity u_b + w_b x r of a point r of body b as rows over (u, w)."""
+        rows = np.zeros((3, 6 * self.n_bodies))
+        rows[:, 3 * b : 3 * b + 3] = np.eye(3)
+        k = 3 * (self.n_bodies + b)
+        rows[:, k : k + 3] = -_skew(r)  # w x r = -[r]x w
+        return rows
+
+    def _contact_jacobian(self, g: GraspCoupling) -> np.ndarray:
+        """(3, 6B): the contact points' relative velocity (ee minus target) in the grasp's
+        frame (normal, tangent, tangent)."""
+        rel = self._point_rows(g.ee, g.ee_point) - self._point_rows(g.target, g.target_point)
+        return g.axes @ rel
+
+    def contact_velocity(self, y: np.ndarray, i: int) -> np.ndarray:
+        """Grasp i's relative contact velocity (normal, tangents)."""
+        return self._jac[i] @ y[6 * self.n_bodies :]
+
+    # -- forces ----------------------------------------------------------------------------
+    def arm_wrench(self, y: np.ndarray, a: ArmCoupling) -> tuple[np.ndarray, np.ndarray]:
+        """Force and torque of the arm on its tip at the tip point."""
+        d = (self.q(y, a.tip) + np.cross(self.th(y, a.tip), a.tip_point)
+             - self.q(y, a.root) - np.cross(self.th(y, a.root), a.root_point))
+        v = (self.u(y, a.tip) + np.cross(self.w(y, a.tip), a.tip_point)
+             - self.u(y, a.root) - np.cross(self.w(y, a.root), a.root_point))
+        dth = self.th(y, a.tip) - self.th(y, a.root)
+        dw = self.w(y, a.tip) - self.w(y, a.root)
+        wrench = -(a.K @ np.concatenate([d, dth]) + a.C @ np.concatenate([v, dw]))
+        return wrench[:3], wrench[3:]
+
+    def grasp_couple(self, y: np.ndarray, g: GraspCoupling) -> np.ndarray:
+        """The grasp's rotational spring-damper on the ee (world axes; its opposite on the
+        target): -K_g (th_ee - th_target) - C_g (w_ee - w_target) in the grasp's frame."""
+        rel = g.axes @ (self.th(y, g.ee) - self.th(y, g.target))
+        rate = g.axes @ (self.w(y, g.ee) - self.w(y, g.target))
+        return g.axes.T @ (-g.K_g * rel - g.C_g * rate)
+
+    def applied(self, y: np.ndarray, n_diff: np.ndarray) -> np.ndarray:
+        """The generalised forces (6B: forces, then torques about each centre of mass) of
+        every coupling but friction: the arms, each grasp's X_n = n_diff (on the target along
+        its normal, the opposite on the ee) and its rotational spring-damper."""
+        nb = self.n_bodies
+        f = np.zeros(6 * nb)
+
+        def push(b: int, force: np.ndarray, torque: np.ndarray) -> None:
+            f[3 * b : 3 * b + 3] += force
+            f[3 * (nb + b) : 3 * (nb + b) + 3] += torque
+
+        for a in self.arms:
+            force, torque = self.arm_wrench(y, a)
+            push(a.tip, force, np.cross(a.tip_point, force) + torque)
+            push(a.root, -force, np.cross(a.root_point, -force) - torque)
+        for i, g in enumerate(self.grasps):
+            couple = self.grasp_couple(y, g)
+            push(g.ee, np.zeros(3), couple)
+            push(g.target, np.zeros(3), -couple)
+            if g.net_normal:
+                f -= n_diff[i] * self._jac[i][0]
+        return f
+
+    def _required(self, stuck: list[int], forces: np.ndarray) -> np.ndarray:
+        """The tangential forces (len(stuck), 2) on the ee of the grasps ``stuck`` that keep
+        their contact points together under ``forces``: -W^-1 J_t M^-1 Q with the joint
+        compliance W = J_t M^-1 J_t^T over them."""
+        rows = np.vstack([self._jac[i][1:] for i in stuck])
+        w = rows @ (self.minv[:, None] * rows.T)
+        return -np.linalg.solve(w, rows @ (self.minv * forces)).reshape(-1, 2)
+
+    def friction(self, y: np.ndarray, modes: np.ndarray, n_total: np.ndarray,
+                 n_diff: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(generalised forces with friction, friction (G, 2) and F_req (G, 2)) in ``modes``.
+
+        Stuck grasps carry the joint constraint force. F_req of a grasp that is not stuck is the
+        force that would keep it stuck together with the stuck ones, under the others' slip
+        friction (a breakaway grasp's friction, which is along its own F_req, is left out of
+        the others': with one grasp, F_req = -W^-1 a_free as in the extended model)."""
+        q = self.applied(y, n_diff)
+        g_all = range(len(self.grasps))
+        fric = np.zeros((len(self.grasps), 2))
+        req = np.zeros((len(self.grasps), 2))
+        stuck = [i for i in g_all if modes[i] == STICK]
+        v = [self.contact_velocity(y, i) for i in g_all]
+
+        def law(i: int) -> np.ndarray:
+            g = self.grasps[i]
+            return np.array(friction.friction_force(modes[i], *v[i], *req[i], g.mu_d,
+                                                    n_total[i], g.xyz))
+
+        for i in g_all:
+            if modes[i] == SLIP:
+                fric[i] = law(i)
+        for i in g_all:
+            if modes[i] != STICK:
+                others = q + sum((self._jac[k][1:].T @ fric[k] for k in g_all
+                                  if k != i and modes[k] == SLIP), np.zeros_like(q))
+                req[i] = self._required(stuck + [i], others)[-1]
+        for i in g_all:
+            if modes[i] == BREAKAWAY:
+                fric[i] = law(i)
+        q = q + sum((self._jac[i][1:].T @ fric[i] for i in g_all if modes[i] != STICK),
+                    np.zeros_like(q))
+        if stuck:
+            req[stuck] = fric[stuck] = self._required(stuck, q)
+            q = q + sum(self._jac[i][1:].T @ fric[i] for i in stuck)
+        return q, fric, req
+
+    def rhs(self, y: np.ndarray, modes: np.ndarray, n_total: np.ndarray,
+            n_diff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """dy/dt in ``modes`` (one friction mode per grasp) with each grasp's clamp force sum N
+        and difference X_n; and F_req (G, 2), what the switch test reuses."""
+        q, _, req = self.friction(y, modes, n_total, n_diff)
+        half = 6 * self.n_bodies
+        return np.concatenate([y[half:], self.minv * q]), req
+
+    # -- switches and resets ---------------------------------------------------------------
+    def switch_values(self, modes: np.ndarray, y: np.ndarray, n_total: np.ndarray,
+                      n_diff: np.ndarray, v0: np.ndarray) -> np.ndarray:
+        """(G, 2): each grasp's two switch functions in its mode (friction.switch_functions);
+        ``v0`` (G, 3) its contact velocity at the start of the step."""
+        _, req = self.rhs(y, modes, n_total, n_diff)
+        out = np.zeros((len(self.grasps), 2))
+        for i, g in enumerate(self.grasps):
+            out[i] = friction.switch_functions(modes[i], *self.contact_velocity(y, i), *req[i],
+                                               g.mu_s, g.eps_v, g.xyz, n_total[i], *v0[i])
+        return out
+
+    def stick_reset(self, y: np.ndarray, grasps: list[int]) -> np.ndarray:
+        """y after the impulse that brings the tangential contact velocity of ``grasps`` (the
+        ones entering the band and those already stuck) to zero jointly, momentum conserved."""
+        rows = np.vstack([self._jac[i][1:] for i in grasps])
+        w = rows @ (self.minv[:, None] * rows.T)
+        half = 6 * self.n_bodies
+        impulse = -np.linalg.solve(w, rows @ y[half:])
+        out = y.copy()
+        out[half:] += self.minv * (rows.T @ impulse)
+        return out
+
+    def enter_band(self, y: np.ndarray, modes: np.ndarray, entering: list[int],
+                   n_total: np.ndarray, n_diff: np.ndarray) -> np.ndarray:
+        """The modes after the grasps ``entering`` reach the stick band (``y`` reset in place,
+        jointly with the grasps already stuck, so they stay stuck): each entering grasp
+        sticks, breaks away or (xyz) slips by its F_req with them all stuck
+        (friction.band_mode)."""
+        stuck = sorted(set(entering) | {i for i, m in enumerate(modes) if m == STICK})
+        y[:] = self.stick_reset(y, stuck)
+        new = np.array(modes)
+        new[stuck] = STICK
+        _, _, req = self.friction(y, new, n_total, n_diff)
+        for i in entering:
+            g = self.grasps[i]
+            new[i] = friction.band_mode(self.contact_velocity(y, i)[0], *req[i], g.mu_s,
+                                        g.eps_v, g.xyz, n_total[i])
+        return new
+
+    def initial_modes(self, y: np.ndarray, n_total: np.ndarray,
+                      n_diff: np.ndarray) -> np.ndarray:
+        """The modes at t0: slip outside the band, else the band's mode after the reset (``y``
+        reset in place)."""
+        modes = np.full(len(self.grasps), SLIP)
+        inside = [i for i, g in enumerate(self.grasps)
+                  if not friction.outside_band(*self.contact_velocity(y, i), g.eps_v, g.xyz)]
+        return self.enter_band(y, modes, inside, n_total, n_diff) if inside else modes
+
+    def next_modes(self, modes: np.ndarray, y: np.ndarray, n_total: np.ndarray,
+                   n_diff: np.ndarray, v0: np.ndarray) -> np.ndarray:
+        """The modes after a located switch: every grasp whose switch function has fallen to
+        <= 0 changes as friction.next_mode says; those that enter the band are reset together
+        (:meth:`enter_band`). ``y`` is reset in place."""
+        g = self.switch_values(modes, y, n_total, n_diff, v0)
+        new = np.array(modes)
+        entering = []
+        for i in range(len(self.grasps)):
+            if min(g[i]) <= 0.0:
+                mode, reset = friction.next_mode(modes[i], *g[i])
+                if reset:
+                    entering.append(i)
+                else:
+                    new[i] = mode
+        return self.enter_band(y, new, entering, n_total, n_diff) if entering else new
+
+    def momentum(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Total linear and (linearised, bodies at their t0 centres) angular momentum."""
+        lin, ang = np.zeros(3), np.zeros(3)
+        for b, body in enumerate(self.bodies):
+            p = body.mass * self.u(y, b)
+            lin += p
+            ang += np.cross(body.centre, p) + np.asarray(body.inertia) * self.w(y, b)
+        return lin, ang
+
+
+def from_extended(p: np.ndarray) -> Assembly:
+    """The extended LPM's parameter vector (:mod:`berthcli.models.extended`) as a composition:
+    chaser, target and end-effector, the arm from b1 on the chaser to a3 on the end-effector,
+    the grasp at r3 on the end-effector and r2 on the target (centres of mass placed so the
+    couplings' points coincide at t0, the contact point at the origin)."""
+    from berthcli.models import extended as ext
+
+    def vec(i: int) -> np.ndarray:
+        return np.array(p[i : i + 3], dtype=float)
+
+    r3, r2, a3, b1 = vec(ext.R3), vec(ext.R2), vec(ext.A3), vec(ext.B1)
+    bodies = [Body("chaser", float(p[ext.M1]), vec(ext.I1), -r3 + a3 - b1),
+              Body("target", float(p[ext.M2]), vec(ext.I2), -r2),
+              Body("ee", float(p[ext.M3]), vec(ext.I3), -r3)]
+    if p[ext.ARM6] > 0.5:
+        k = np.array(p[ext.KM : ext.KM + 36]).reshape(6, 6)
+        c = np.array(p[ext.CM : ext.CM + 36]).reshape(6, 6)
+    else:
+        k = np.diag(np.concatenate([vec(ext.KT), vec(ext.KR)]))
+        c = np.diag(np.concatenate([vec(ext.CT), vec(ext.CR)]))
+    arm = ArmCoupling("", 0, b1, 2, a3, k, c)
+    grasp = GraspCoupling("", 2, r3, 1, r2, float(p[ext.MUS]), float(p[ext.MUD]),
+                          float(p[ext.EPSV]), bool(p[ext.XYZ] > 0.5), bool(p[ext.NETX] > 0.5),
+                          vec(ext.KG), vec(ext.CG))
+    return Assembly(bodies, [arm], [grasp])
