@@ -27,6 +27,10 @@ import numpy as np
 from berthcli.models import friction
 from berthcli.models.params import BREAKAWAY, SLIP, STICK
 
+# A grasp whose switch function (dimensionless) is within this of zero where another grasp's
+# switch is located switches with it, reset jointly (docs/models.md, "Assembly").
+SIMULTANEOUS = 1e-6
+
 
 def _skew(r: np.ndarray) -> np.ndarray:
     """[r]x, the matrix of r x ."""
@@ -278,13 +282,14 @@ class Assembly:
     def next_modes(self, modes: np.ndarray, y: np.ndarray, n_total: np.ndarray,
                    n_diff: np.ndarray, v0: np.ndarray) -> np.ndarray:
         """The modes after a located switch: every grasp whose switch function has fallen to
-        <= 0 changes as friction.next_mode says; those that enter the band are reset together
-        (:meth:`enter_band`). ``y`` is reset in place."""
+        <= 0 (to within :data:`SIMULTANEOUS`: grasps that reach it together switch together,
+        as a mirror-symmetric case has them) changes as friction.next_mode says; those that
+        enter the band are reset together (:meth:`enter_band`). ``y`` is reset in place."""
         g = self.switch_values(modes, y, n_total, n_diff, v0)
         new = np.array(modes)
         entering = []
         for i in range(len(self.grasps)):
-            if min(g[i]) <= 0.0:
+            if min(g[i]) <= SIMULTANEOUS:
                 mode, reset = friction.next_mode(modes[i], *g[i])
                 if reset:
                     entering.append(i)
@@ -302,28 +307,65 @@ class Assembly:
         return lin, ang
 
 
-def from_extended(p: np.ndarray) -> Assembly:
-    """The extended LPM's parameter vector (:mod:`berthcli.models.extended`) as a composition:
-    chaser, target and end-effector, the arm from b1 on the chaser to a3 on the end-effector,
-    the grasp at r3 on the end-effector and r2 on the target (centres of mass placed so the
-    couplings' points coincide at t0, the contact point at the origin)."""
+def _servicer(p: np.ndarray, name: str, axes: np.ndarray
+              ) -> tuple[Body, Body, ArmCoupling, GraspCoupling, np.ndarray]:
+    """One servicer of an extended parameter vector (chaser, target, ee), placed with the
+    target's centre of mass at the origin: (its chaser, its ee, arm, grasp with body indices
+    0, 2 and target 1, target's inertia)."""
     from berthcli.models import extended as ext
 
     def vec(i: int) -> np.ndarray:
         return np.array(p[i : i + 3], dtype=float)
 
     r3, r2, a3, b1 = vec(ext.R3), vec(ext.R2), vec(ext.A3), vec(ext.B1)
-    bodies = [Body("chaser", float(p[ext.M1]), vec(ext.I1), -r3 + a3 - b1),
-              Body("target", float(p[ext.M2]), vec(ext.I2), -r2),
-              Body("ee", float(p[ext.M3]), vec(ext.I3), -r3)]
+    c_ee = r2 - r3  # the contact points coincide at t0, and so do the arm's
+    chaser = Body(f"servicer_{name}" if name else "chaser", float(p[ext.M1]), vec(ext.I1),
+                  c_ee + a3 - b1)
+    ee = Body(f"ee_{name}" if name else "ee", float(p[ext.M3]), vec(ext.I3), c_ee)
     if p[ext.ARM6] > 0.5:
         k = np.array(p[ext.KM : ext.KM + 36]).reshape(6, 6)
         c = np.array(p[ext.CM : ext.CM + 36]).reshape(6, 6)
     else:
         k = np.diag(np.concatenate([vec(ext.KT), vec(ext.KR)]))
         c = np.diag(np.concatenate([vec(ext.CT), vec(ext.CR)]))
-    arm = ArmCoupling("", 0, b1, 2, a3, k, c)
-    grasp = GraspCoupling("", 2, r3, 1, r2, float(p[ext.MUS]), float(p[ext.MUD]),
+    arm = ArmCoupling(name, 0, b1, 2, a3, k, c)
+    grasp = GraspCoupling(name, 2, r3, 1, r2, float(p[ext.MUS]), float(p[ext.MUD]),
                           float(p[ext.EPSV]), bool(p[ext.XYZ] > 0.5), bool(p[ext.NETX] > 0.5),
-                          vec(ext.KG), vec(ext.CG))
+                          vec(ext.KG), vec(ext.CG), np.asarray(axes, dtype=float))
+    return chaser, ee, arm, grasp, np.array([p[ext.M2], *vec(ext.I2)])
+
+
+def compose(servicers: list[tuple[str, np.ndarray, np.ndarray]]) -> Assembly:
+    """Servicers on one target, each given as (name, its extended parameter vector, its grasp
+    frame): bodies [servicer_<name>..., target, ee_<name>...], one arm and one grasp each, with
+    the target's centre of mass at the origin. Every vector must have the same target (mass and
+    inertia), as one multibody scene gives them."""
+    parts = [_servicer(p, name, axes) for name, p, axes in servicers]
+    target = parts[0][4]
+    for (name, _, _), part in zip(servicers, parts, strict=True):
+        if not np.allclose(part[4], target, rtol=1e-12, atol=0.0):
+            raise ValueError(f"servicer {name!r}: its target's mass and inertia "
+                             f"{part[4].tolist()} are not servicer {servicers[0][0]!r}'s "
+                             f"{target.tolist()}")
+    n = len(parts)
+    bodies = [part[0] for part in parts] + [Body("target", float(target[0]), target[1:])]
+    bodies += [part[1] for part in parts]
+    arms, grasps = [], []
+    for s, (_, _, arm, grasp, _) in enumerate(parts):  # chaser s, target n, ee n + 1 + s
+        arms.append(ArmCoupling(arm.name, s, arm.root_point, n + 1 + s, arm.tip_point, arm.K,
+                                arm.C))
+        grasps.append(GraspCoupling(grasp.name, n + 1 + s, grasp.ee_point, n,
+                                    grasp.target_point, grasp.mu_s, grasp.mu_d, grasp.eps_v,
+                                    grasp.xyz, grasp.net_normal, grasp.K_g, grasp.C_g,
+                                    grasp.axes))
+    return Assembly(bodies, arms, grasps)
+
+
+def from_extended(p: np.ndarray) -> Assembly:
+    """The extended LPM's parameter vector (:mod:`berthcli.models.extended`) as a composition:
+    chaser, target and end-effector (in that order, the extended model's state), the arm from b1
+    on the chaser to a3 on the end-effector, the grasp at r3 on the end-effector and r2 on the
+    target."""
+    chaser, ee, arm, grasp, target = _servicer(p, "", np.eye(3))
+    bodies = [chaser, Body("target", float(target[0]), target[1:]), ee]
     return Assembly(bodies, [arm], [grasp])

@@ -14,7 +14,14 @@ from berthcli.integrate.scipy_adapter import Modes, integrate_modes
 from berthcli.io.config import load_scenario
 from berthcli.io.traces import read_trace
 from berthcli.models import extended as ext
-from berthcli.models.assembly import ArmCoupling, Assembly, Body, GraspCoupling, from_extended
+from berthcli.models.assembly import (
+    ArmCoupling,
+    Assembly,
+    Body,
+    GraspCoupling,
+    compose,
+    from_extended,
+)
 from berthcli.models.params import BREAKAWAY, SLIP, STICK, ExtendedArm
 from berthcli.simulation import setup
 
@@ -183,3 +190,32 @@ def test_mode_codes_round_trip():
     for modes in ([STICK, STICK], [SLIP, BREAKAWAY], [BREAKAWAY, SLIP, STICK]):
         assert list(assembled.decode(assembled.encode(modes), len(modes))) == modes
     assert assembled.encode([STICK, STICK]) == STICK  # all stuck is the stick mode
+
+
+def test_two_servicers_turned_half_a_turn_apart_move_as_mirror_images():
+    """The bundled servicer and its copy turned 180 degrees about z on the target's far side
+    (its offsets turned, its grasp frame FLIP): started as mirror images, they stay mirror
+    images, and the target, pulled equally from both sides, does not move in x or y."""
+    p = extended_problem().p
+    turned = p.copy()
+    for start in (ext.B1, ext.A3, ext.R3, ext.R2):
+        turned[start : start + 3] = FLIP @ p[start : start + 3]
+    a = compose([("a", p, np.eye(3)), ("b", turned, FLIP)])
+    assert [b.name for b in a.bodies] == ["servicer_a", "servicer_b", "target", "ee_a", "ee_b"]
+    y0 = np.zeros(a.n_state)
+    for body, vel, spin in ((0, (1e-3, 2e-3, 1e-3), (0.0, 0.0, 1e-4)),
+                            (3, (-2e-3, 1e-3, -1e-3), (2e-4, -1e-4, 3e-4))):
+        a.u(y0, body)[:], a.w(y0, body)[:] = vel, spin
+        a.u(y0, body + 1)[:], a.w(y0, body + 1)[:] = FLIP @ vel, FLIP @ spin
+    a.u(y0, 2)[:] = (0.0, 0.0, 3e-4)
+    t = np.linspace(0.0, 0.005, 51)
+    table = clamp_tables(t, 0.0)
+    run = assembled.simulate(a, [table, table], y0, t, rtol=1e-10, atol=1e-14)
+    assert len(run.switches) >= 1
+    scale = np.abs(run.y).max()
+    for y in run.y:
+        for block in (a.q, a.th, a.u, a.w):
+            for first in (0, 3):  # servicer a and b, ee_a and ee_b
+                np.testing.assert_allclose(block(y, first + 1), FLIP @ block(y, first),
+                                           atol=1e-12 * scale)
+            assert np.abs(block(y, 2)[:2]).max() < 1e-12 * scale  # the target's x and y
