@@ -122,7 +122,8 @@ def generate_reference(
     progress: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Multibody reference traces from a MuJoCo model (the ``multibody`` extra): the scenario's
-    ``[reference]`` one, default the bundled;
+    ``[reference]`` one, default the bundled; a cooperative scenario (``[servicers]``) runs
+    ``coop.xml`` (:mod:`berthcli.multibody.coop_trace`);
     returns the CSV paths written. ``log``: the wall time on stderr; ``progress(message)``:
     told before the MuJoCo run."""
     try:
@@ -136,5 +137,12 @@ def generate_reference(
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise BerthError(f"--out: {out} exists and is not a folder")
+    from berthcli.io.coop_config import is_cooperative, load_coop_scenario
+
+    if scenario is not None and is_cooperative(scenario):  # [servicers]: two arms, one target
+        from berthcli.multibody.coop_trace import generate as generate_coop
+
+        return generate_coop(load_coop_scenario(scenario), out, duration=duration, dt=dt,
+                             sample=sample, log=log, progress=progress)
     return generate(load_scenario(scenario), out, duration=duration, dt=dt, sample=sample,
                     log=log, progress=progress)
