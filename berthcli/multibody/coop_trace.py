@@ -46,7 +46,7 @@ BODIES = ("servicer_a", "servicer_b", "target", "ee_a", "ee_b")
 GRASPS = SERVICERS
 #: the body of each arm's root and tip, and each grasp's two bodies (the N-body layout)
 ARMS = tuple({"name": s, "root": f"servicer_{s}", "tip": f"ee_{s}"} for s in SERVICERS)
-PRE_CAPTURE_FORCE = 1e-4  # of the preload: the most a free (unpowered) jaw may carry
+PRE_CAPTURE_FORCE = 1e-3  # of the preload: the most a free (unpowered) jaw the bar pushes may carry
 MAX_GAP = 5e-4  # m: an open pad may leave its bar face by at most half a millimetre
 
 
