@@ -252,13 +252,15 @@ def test_law_check_is_one_on_the_bundled_traces_and_judges_only_contact():
 def test_bundled_traces_pass_every_scenario_and_parameter_file_silently():
     """The four bundled scenarios and the shipped parameter files against every bundled trace
     (MuJoCo and the LPM recovery trace): no refusal, no warning. The foreign model's traces
-    (foreign_*.csv) are another model's, with other masses: not these scenarios' traces."""
+    (foreign_*.csv) are another model's, with other masses, and the cooperative ones
+    (coop_*.csv) another scene's: not these scenarios' traces."""
     from berthcli.io.inputs import command_inputs
 
     scenarios = ["paper_1mms", "paper_3mms", "blind_2mms", "free_running"]
     params = [None, "calibrated_1mms", "calibrated_3mms", "calibrated_extended_joint",
               "calibrated_free_joint", "lpm_recovery_params"]
-    for trace in sorted(t for t in DATA.glob("*.csv") if not t.name.startswith("foreign_")):
+    others = ("foreign_", "coop_")
+    for trace in sorted(t for t in DATA.glob("*.csv") if not t.name.startswith(others)):
         for s in scenarios:
             for p in params:
                 inputs = command_inputs(CONFIGS / f"{s}.toml",
