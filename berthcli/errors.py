@@ -7,6 +7,7 @@ bug or a failed computation (exit code 1).
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,15 @@ def show(value: Any, limit: int = 60) -> str:
         return f"an integer of {len(str(abs(value)))} digits"
     text = repr(value)
     return text if len(text) <= limit else text[:limit] + f"... ({len(text)} characters)"
+
+
+def json_kind(value: Any) -> str:
+    """The JSON kind of a value, as a message names it."""
+    if isinstance(value, bool) or value is None:
+        return json.dumps(value)
+    kinds = {dict: "an object", list: "an array", str: "text", int: "a number",
+             float: "a number"}  # fmt: skip
+    return kinds.get(type(value), type(value).__name__)
 
 
 def require_file(path: Path) -> None:

@@ -8,8 +8,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from berthcli.errors import BerthError
-from berthcli.io.columns import COLUMNS, PEN_RATE_COLUMNS, UNITS
+from berthcli.errors import BerthError, json_kind
+from berthcli.io.layout import THREE_BODY, Layout
 
 META_MAX_BYTES = 16 << 20  # a sidecar holds provenance, not data
 META_MAX_DEPTH = 64  # nesting levels of a sidecar
@@ -17,10 +17,12 @@ META_MAX_DEPTH = 64  # nesting levels of a sidecar
 def read_meta(path: Path) -> dict[str, Any]:
     """Read a ``.meta.json`` sidecar: a UTF-8 JSON object of at most 16 MiB, nested at most 64
     deep, every number finite (:func:`read_json_object`); the keys berth reads are typed
-    (``generator``, ``engine``, ``engine_version``: text; ``window``: two numbers or null; the
-    records ``derived``, ``mapping``, ``campaign``: the shape berth writes)."""
+    (``generator``, ``engine``, ``engine_version``: text; ``window``: two numbers or null;
+    ``layout``: berthcli/io/layout.py's rules; the records ``derived``, ``mapping``,
+    ``campaign``: the shape berth writes, for the layout's columns)."""
     path = Path(path)
     meta = read_json_object(path, "a meta sidecar")
+    layout = Layout.from_meta(meta, str(path))
     for key in ("generator", "engine", "engine_version"):
         if key in meta and not isinstance(meta[key], str):
             raise BerthError(f"{path}: {key}: must be text, got {json_kind(meta[key])}")
@@ -33,7 +35,7 @@ def read_meta(path: Path) -> dict[str, Any]:
                          f"{json_kind(window)}")
     for key, fields in _TYPED_RECORDS.items():
         if key in meta:
-            _check_record(path, key, meta[key], fields)
+            _check_record(path, key, meta[key], fields, layout)
     return meta
 
 
@@ -58,7 +60,8 @@ def _is(value: Any, kind: str) -> bool:
     return kind == _NUMBER or isinstance(value, int)
 
 
-def _check_record(path: Path, key: str, record: Any, fields: dict[str, Any]) -> None:
+def _check_record(path: Path, key: str, record: Any, fields: dict[str, Any],
+                  layout: Layout) -> None:
     """Refuse a sidecar record of another shape than berth writes (an array for an object, a
     number for text), naming the key: what reads it would fail on it."""
     if record is None:
@@ -66,20 +69,17 @@ def _check_record(path: Path, key: str, record: Any, fields: dict[str, Any]) -> 
     if not isinstance(record, dict):
         raise BerthError(f"{path}: {key}: must be an object, got {json_kind(record)}")
     if "*" in fields:
-        allowed = DERIVED_KEYS if key == "derived" else COLUMNS
+        allowed = layout.pen_rate_columns if key == "derived" else layout.columns
         for name, entry in record.items():
             if name not in allowed:
                 raise BerthError(f"{path}: {key}: {name!r} is not one of "
                                  f"{', '.join(allowed)}")
-            _check_record(path, f"{key}.{name}", entry, fields["*"])
+            _check_record(path, f"{key}.{name}", entry, fields["*"], layout)
         return
     for name, kind in fields.items():
         value = record.get(name)
         if value is not None and not _is(value, kind):
             raise BerthError(f"{path}: {key}.{name}: must be {kind}, got {json_kind(value)}")
-
-
-DERIVED_KEYS = PEN_RATE_COLUMNS  # the columns an import may derive
 
 
 def read_json_object(path: Path, what: str, max_bytes: int = META_MAX_BYTES) -> dict[str, Any]:
@@ -118,10 +118,12 @@ def read_json_object(path: Path, what: str, max_bytes: int = META_MAX_BYTES) -> 
     return obj
 
 
-def check_meta(meta: dict[str, Any], mp: Path, csv: Path, names: list[str], rows: int) -> None:
+def check_meta(meta: dict[str, Any], mp: Path, csv: Path, names: list[str], rows: int,
+               layout: Layout = THREE_BODY) -> None:
     """Refuse a sidecar that contradicts its CSV: ``rows``, ``columns`` and ``units`` (SI for
-    the canonical columns) must say what the CSV holds (a sidecar left from another version of
-    the file, or a trace cut short)."""
+    the columns of ``layout``) must say what the CSV holds (a sidecar left from another
+    version of the file, or a trace cut short)."""
+    si = layout.units
     if "rows" in meta:
         r = meta["rows"]
         if isinstance(r, bool) or not isinstance(r, int):
@@ -142,9 +144,9 @@ def check_meta(meta: dict[str, Any], mp: Path, csv: Path, names: list[str], rows
         if not isinstance(u, dict) or not all(isinstance(v, str) for v in u.values()):
             raise BerthError(f"{mp}: units: must map column names to unit names")
         for c, unit in u.items():
-            if c in UNITS and unit != UNITS[c]:
+            if c in si and unit != si[c]:
                 raise BerthError(f"{mp}: units: {c} is in {unit!r}, but a canonical trace is SI "
-                                 f"({UNITS[c]!r}); bring other units in with berth import")
+                                 f"({si[c]!r}); bring other units in with berth import")
 
 
 class _MetaValueError(ValueError):
@@ -166,15 +168,6 @@ def _json_int(text: str) -> int:
     if len(text) > 310:  # beyond any float: no sidecar value needs it
         raise _MetaValueError(f"an integer of {len(text.lstrip('-'))} digits")
     return int(text)
-
-
-def json_kind(value: Any) -> str:
-    """The JSON kind of a value, as a message names it."""
-    if isinstance(value, bool) or value is None:
-        return json.dumps(value)
-    kinds = {dict: "an object", list: "an array", str: "text", int: "a number",
-             float: "a number"}  # fmt: skip
-    return kinds.get(type(value), type(value).__name__)
 
 
 def _depth(obj: Any) -> int:

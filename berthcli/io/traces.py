@@ -1,8 +1,8 @@
 """Canonical traces (docs/formats.md): one CSV per run in SI units, a ``<name>.meta.json`` sidecar.
 
 A :class:`Trace` holds the table and its metadata and hands the numerical core plain numpy
-arrays: positions and velocities in the LPM's body order (chaser, target, ee; x y z each), and
-the clamp channels (sx, dx).
+arrays: positions and velocities in the layout's body order (chaser, target, ee; x y z each, for
+the three-body layout), and the clamp channels (sx, dx) of each grasp (berthcli/io/layout.py).
 """
 
 from __future__ import annotations
@@ -16,19 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from berthcli.errors import BerthError, is_file, require_file
-from berthcli.io.columns import (
-    BODIES,
-    COLUMNS,
-    FORCE_COLUMNS,
-    PEN_COLUMNS,
-    PEN_RATE_COLUMNS,
-    POSITION_COLUMNS,
-    RATE_COLUMNS,
-    UNITS,
-    VELOCITY_COLUMNS,
-)
-from berthcli.io.sidecar import check_meta, json_kind, read_meta
+from berthcli.errors import BerthError, is_file, json_kind, require_file
+from berthcli.io.layout import THREE_BODY, Grasp, Layout
+from berthcli.io.sidecar import check_meta, read_meta
 
 FLOAT_FORMAT = "%.17g"  # lossless round trip, and byte-identical output for identical input
 
@@ -49,18 +39,28 @@ def sha256_file(path: Path) -> str:
 
 @dataclass
 class Trace:
-    """A canonical trace: ``data`` maps every column of :data:`COLUMNS` to a float array, and
-    those of :data:`RATE_COLUMNS` it has."""
+    """A canonical trace: ``data`` maps every column of its layout (``layout.columns``) to a
+    float array, and those of ``layout.rate_columns`` it has. ``layout`` None: the meta's
+    ``layout`` key (absent: three-body); given, it is written into the meta."""
 
     data: dict[str, np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
 
     first_row: int = 1  # row number of the first sample in error messages
+    layout: Layout = None  # type: ignore[assignment]  # None: from the meta
 
     def __post_init__(self) -> None:
-        self.data = {c: np.asarray(self.data[c], dtype=np.float64) for c in all_columns(self.data)}
-        check_columns(self.data, str(self.path or "trace"), self.first_row)
+        if self.layout is None:
+            self.layout = Layout.from_meta(self.meta, str(meta_path(self.path)) if self.path
+                                           else "meta")
+        else:
+            self.meta = with_layout(self.meta, self.layout)
+        where = str(self.path or "trace")
+        require_columns(self.data, self.layout, where, self.path)
+        self.data = {c: np.asarray(self.data[c], dtype=np.float64)
+                     for c in all_columns(self.data, self.layout)}
+        check_columns(self.data, where, self.first_row, self.layout)
 
     # -- arrays for the numerical core ---------------------------------------------------------
     @property
@@ -74,27 +74,55 @@ class Trace:
         return np.column_stack([self.data[c] for c in names])
 
     def positions(self) -> np.ndarray:
-        """Absolute positions, shape (n, 9): chaser, target, ee; x y z each."""
-        return self.columns(POSITION_COLUMNS)
+        """Absolute positions, shape (n, 3 x bodies): chaser, target, ee (the layout's bodies
+        in order); x y z each."""
+        return self.columns(self.layout.position_columns)
 
     def velocities(self) -> np.ndarray:
-        """Velocities, shape (n, 9), same order as :meth:`positions`."""
-        return self.columns(VELOCITY_COLUMNS)
+        """Velocities, shape (n, 3 x bodies), same order as :meth:`positions`."""
+        return self.columns(self.layout.velocity_columns)
+
+    def body_positions(self, body: str) -> np.ndarray:
+        """One body's absolute position, shape (n, 3): x y z."""
+        return self.columns(tuple(f"{self._body(body)}_{a}" for a in "xyz"))
+
+    def body_velocities(self, body: str) -> np.ndarray:
+        """One body's velocity, shape (n, 3): vx vy vz."""
+        return self.columns(tuple(f"{self._body(body)}_v{a}" for a in "xyz"))
+
+    def _body(self, body: str) -> str:
+        if body not in self.layout.bodies:
+            raise BerthError(f"{self.path or 'trace'}: no body {body!r} in its layout (bodies "
+                             f"{', '.join(self.layout.bodies)})")
+        return body
+
+    def grasp_channels(self, grasp: Grasp | str) -> dict[str, np.ndarray]:
+        """One grasp's channels: ``{"fn", "pen", "pen_rate"}``, each shape (n, 2): sx, dx."""
+        return {k: self.columns(c) for k, c in self.layout.grasp_columns(grasp).items()}
+
+    def _clamps(self, kind: str) -> np.ndarray:
+        """A channel of the layout's one grasp; a trace of several grasps names the grasp."""
+        grasps = self.layout.grasps
+        if len(grasps) != 1:
+            raise BerthError(f"{self.path or 'trace'}: {self.layout.describe()}: the clamp "
+                             "channels are per grasp (grasp_channels)")
+        return self.columns(self.layout.grasp_columns(grasps[0])[kind])
 
     def normal_forces(self) -> np.ndarray:
         """Normal force per clamp, shape (n, 2): sx, dx."""
-        return self.columns(FORCE_COLUMNS)
+        return self._clamps("fn")
 
     def penetrations(self) -> np.ndarray:
-        return self.columns(PEN_COLUMNS)
+        return self._clamps("pen")
 
     def penetration_rates(self) -> np.ndarray:
-        return self.columns(PEN_RATE_COLUMNS)
+        return self._clamps("pen_rate")
 
     def angular_velocities(self) -> np.ndarray:
-        """The bodies' angular velocities, shape (n, 9) (rad/s; zero for a body the trace
-        has no rates of)."""
-        return np.column_stack([self.data.get(c, np.zeros(len(self))) for c in RATE_COLUMNS])
+        """The bodies' angular velocities, shape (n, 3 x bodies) (rad/s; zero for a body the
+        trace has no rates of)."""
+        return np.column_stack([self.data.get(c, np.zeros(len(self)))
+                                for c in self.layout.rate_columns])
 
     def state_matrix(self) -> np.ndarray:
         """Displacements from t0 and velocities, shape (n, 18): the LPM state along the trace."""
@@ -124,7 +152,8 @@ class Trace:
             )
         meta = dict(self.meta)
         meta["window"] = [float(t[keep][0]), float(t[keep][-1])]
-        return Trace({c: v[keep] for c, v in self.data.items()}, meta, self.path)
+        return Trace({c: v[keep] for c, v in self.data.items()}, meta, self.path,
+                     layout=self.layout)
 
     def first(self, span: float, where: str) -> Trace:
         """The samples of the first ``span`` seconds from t0. A span that ends within one
@@ -140,52 +169,77 @@ class Trace:
     def write(self, path: Path) -> None:
         """Write the CSV and its meta sidecar together, atomically: the sidecar records the
         CSV's sha256, so a reader never takes the CSV of one write with the sidecar of another
-        (docs/formats.md). A device or FIFO gets the CSV only."""
+        (docs/formats.md). A device or FIFO gets the CSV only. The sidecar of an N-body trace
+        holds its ``layout``; a three-body trace's has none (its bytes are as before)."""
         from berthcli.io.atomic import atomic_paths
 
         path = Path(path)
+        names = all_columns(self.data, self.layout)
+        units = self.layout.units
         with atomic_paths(path, meta_path(path), what="--out") as (tmp_csv, tmp_meta):
-            write_csv(tmp_csv, self.data)
-            meta = dict(self.meta)
-            meta["units"] = {**meta.get("units", {}),
-                             **{c: UNITS[c] for c in all_columns(self.data)}}
-            meta["columns"] = list(all_columns(self.data))
+            write_csv(tmp_csv, self.data, self.layout)
+            meta = with_layout(self.meta, self.layout)
+            meta["units"] = {**meta.get("units", {}), **{c: units[c] for c in names}}
+            meta["columns"] = list(names)
             meta["rows"] = len(self)
             meta["csv_sha256"] = sha256_file(tmp_csv)
             tmp_meta.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
         self.path = path
 
 
-def all_columns(data: dict[str, Any]) -> tuple[str, ...]:
-    """The canonical columns, then the optional ones ``data`` has, in their order."""
-    return COLUMNS + tuple(c for c in RATE_COLUMNS if c in data)
+def with_layout(meta: dict[str, Any], layout: Layout) -> dict[str, Any]:
+    """A copy of ``meta`` whose ``layout`` key says ``layout`` (none for the three-body one)."""
+    meta = {k: v for k, v in meta.items() if k != "layout"}
+    if not layout.is_three_body:
+        meta["layout"] = layout.to_meta()
+    return meta
 
 
-def write_csv(path: Path, data: dict[str, np.ndarray]) -> None:
+def all_columns(data: dict[str, Any], layout: Layout = THREE_BODY) -> tuple[str, ...]:
+    """The layout's columns, then the optional ones ``data`` has, in their order."""
+    return layout.columns + tuple(c for c in layout.rate_columns if c in data)
+
+
+def write_csv(path: Path, data: dict[str, np.ndarray], layout: Layout = THREE_BODY) -> None:
     """Canonical CSV: header row, comma separated, ``%.17g`` numbers, ``\\n`` line ends."""
-    names = all_columns(data)
+    names = all_columns(data, layout)
     table = np.column_stack([np.asarray(data[c], dtype=np.float64) for c in names])
     with Path(path).open("w", encoding="utf-8", newline="\n") as fh:
         fh.write(",".join(names) + "\n")
         np.savetxt(fh, table, delimiter=",", fmt=FLOAT_FORMAT)
 
 
-def check_columns(data: dict[str, np.ndarray], where: str, first_row: int = 1) -> None:
-    """Refuse a table that is not a valid canonical trace, naming the column and row at fault.
+def require_columns(names: Any, layout: Layout, where: str, csv: Path | None) -> None:
+    """Refuse a table without every column of its layout, naming the first missing one."""
+    missing = [c for c in layout.columns if c not in names]
+    if not missing:
+        return
+    if layout.is_three_body:
+        raise BerthError(f"{where}: column {missing[0]} is missing (not a canonical trace)")
+    of = f"in {meta_path(csv)}" if csv is not None else "of the trace"
+    raise BerthError(f"{where}: column {missing[0]} is missing (not a canonical trace of the "
+                     f"layout {of}: {layout.describe()})")
+
+
+def check_columns(data: dict[str, np.ndarray], where: str, first_row: int = 1,
+                  layout: Layout = THREE_BODY) -> None:
+    """Refuse a table that is not a valid canonical trace of ``layout``, naming the column and
+    row at fault.
 
     ``first_row`` is the row number reported for the first sample (2 for a file with a header).
     """
+    require_columns(data, layout, where, None)
     n = data["t"].size
     if n < 2:
         raise BerthError(f"{where}: needs at least 2 samples, got {n}")
-    for body in BODIES:
-        rates = [c for c in RATE_COLUMNS if c.startswith(f"{body}_w")]
+    for body in layout.bodies:
+        rates = list(layout.body_rate_columns(body))
         have = [c for c in rates if c in data]
         if have and len(have) < 3:
             missing = next(c for c in rates if c not in data)
             raise BerthError(f"{where}: column {missing} is missing: a body's angular velocity "
                              f"needs all three of {', '.join(rates)}, or none")
-    for c in all_columns(data):
+    for c in all_columns(data, layout):
         v = data[c]
         if v.shape != (n,):
             raise BerthError(f"{where}: column {c} has {v.size} values, expected {n}")
@@ -278,9 +332,9 @@ def read_trace_once(path: Path | str) -> Trace:
     """Read a canonical CSV (and its meta sidecar when present).
 
     The format: UTF-8 text (a BOM allowed), lines ending in LF or CRLF; row 1 names the
-    columns, each once, every canonical column present (the optional :data:`RATE_COLUMNS` are
-    kept, other extra columns allowed and ignored once read); every later row has as many
-    comma-separated fields as the header, each a finite number in the grammar of
+    columns, each once, every column of the sidecar's layout present (the optional rate
+    columns are kept, other extra columns allowed and ignored once read); every later row has
+    as many comma-separated fields as the header, each a finite number in the grammar of
     :mod:`berthcli.io.numtext` (spaces and tabs around it allowed, no other whitespace), no
     blank rows between them; t strictly increasing. The sidecar: see :func:`read_meta` and
     :func:`check_meta`.
@@ -295,22 +349,26 @@ def read_trace_once(path: Path | str) -> Trace:
 
     path = find_input(path)
     require_file(path)
+    meta: dict[str, Any] = {}
+    mp = meta_path(path)
     try:
         names, offset = _read_header(path)
+        if is_file(mp):  # before the columns are checked: its layout says which are needed
+            meta = read_meta(mp)
+        layout = Layout.from_meta(meta, str(mp))
+        _check_header(path, names, layout)
         table = _read_body(path, offset, names)
     except OSError as exc:
         raise BerthError(f"{path}: cannot read: {exc.strerror or exc}") from None
     rows = table.shape[0]
     columns = np.ascontiguousarray(table.T)  # each column contiguous, as the kernels expect
     del table
-    data = {c: columns[names.index(c)] for c in COLUMNS + RATE_COLUMNS if c in names}
-    meta: dict[str, Any] = {}
-    mp = meta_path(path)
-    if is_file(mp):
-        meta = read_meta(mp)
+    data = {c: columns[names.index(c)] for c in layout.columns + layout.rate_columns
+            if c in names}
+    if meta:
         check_pair(meta, mp, path)
-        check_meta(meta, mp, path, names, rows)
-    return Trace(data, meta, path, first_row=2)
+        check_meta(meta, mp, path, names, rows, layout)
+    return Trace(data, meta, path, first_row=2, layout=layout)
 
 
 def _decode_line(path: Path, row: int, raw: bytes) -> str:
@@ -337,10 +395,12 @@ def _read_header(path: Path) -> tuple[list[str], int]:
                          "trace header")
     offset = len(raw)
     text = _decode_line(path, 1, raw).removeprefix("\ufeff").rstrip("\n").removesuffix("\r")
-    names = [n.strip(" \t") for n in text.split(",")]
-    missing = [c for c in COLUMNS if c not in names]
-    if missing:
-        raise BerthError(f"{path}: column {missing[0]} is missing (not a canonical trace)")
+    return [n.strip(" \t") for n in text.split(",")], offset
+
+
+def _check_header(path: Path, names: list[str], layout: Layout) -> None:
+    """Every column of the layout named, each name once and not empty."""
+    require_columns(names, layout, str(path), path)
     seen: dict[str, int] = {}
     for j, name in enumerate(names, start=1):
         if not name:
@@ -349,7 +409,6 @@ def _read_header(path: Path) -> tuple[list[str], int]:
             raise BerthError(f"{path}: row 1: column {name} appears twice in the header (fields "
                              f"{seen[name]} and {j}), so it is ambiguous")
         seen[name] = j
-    return names, offset
 
 
 def scan_rows(path: Path, offset: int, allowed: bytes) -> tuple[bool, int]:

@@ -71,7 +71,7 @@ def test_bad_destinations_are_one_line(run_cli, trace_copy, tmp_path, case):
 
 
 def test_a_full_disk_is_one_line_and_leaves_nothing(run_cli, trace_copy, tmp_path, monkeypatch):
-    def full(path, data):
+    def full(path, data, layout=None):
         Path(path).write_text("t,chaser_x\n1,")
         raise OSError(errno.ENOSPC, "No space left on device", str(path))
 

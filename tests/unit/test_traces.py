@@ -109,7 +109,7 @@ def test_failed_write_keeps_the_previous_file(tmp_path, monkeypatch):
     Trace(numbered(4)).write(out)
     before = out.read_bytes(), meta_path(out).read_bytes()
 
-    def broken(path, data):
+    def broken(path, data, layout=None):
         Path(path).write_text("t,chaser_x\n1,")  # half a file, then a failure
         raise OSError("disk full")
 
