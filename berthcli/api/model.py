@@ -79,6 +79,7 @@ def init_scenario(trace: PathLike, *, out: PathLike | None = None, mjcf: PathLik
     with ``.toml``, in the current folder): masses and geometry from ``mjcf`` (``"bundled"``:
     the package's berthing.xml) when given, else placeholders; ``names``: the MJCF's bodies and
     sites."""
+    from berthcli.io.inputs import require_three_body
     from berthcli.io.paths import find_input
     from berthcli.io.scaffold import draft
     from berthcli.io.targets import check_output
@@ -92,6 +93,8 @@ def init_scenario(trace: PathLike, *, out: PathLike | None = None, mjcf: PathLik
     if names and model is None:
         raise BerthError("the MJCF naming options need --mjcf")
     check_output("--out", target, [path, model])
-    made = draft(read(path), target, model, bundled=bundled, names=names)
+    read_in = read(path)
+    require_three_body(read_in, None)  # a scenario drafts the three bodies' masses and state
+    made = draft(read_in, target, model, bundled=bundled, names=names)
     return InitResult(made.text, target, path, None if mjcf is None else str(mjcf),
                       made.placeholders, made.warnings)

@@ -25,7 +25,7 @@ from berthcli.io.config import (
 )
 from berthcli.io.param_files import load_params
 from berthcli.io.physics import Expected, check_balances, trace_units
-from berthcli.io.traces import Trace, read_trace
+from berthcli.io.traces import Trace, meta_path, read_trace
 
 
 @dataclass(frozen=True)
@@ -141,7 +141,10 @@ def expected(scenario: Scenario | None, params: ParamFile | None = None) -> Expe
 def checked(trace: Trace, scenario: Scenario | None, params: ParamFile | None = None
             ) -> list[str]:
     """The warnings of a trace held to the scenario's masses and the parameter file's contact
-    law (momentum, the target's force balance, k·δ + c·δ̇); a contradiction raises."""
+    law (momentum, the target's force balance, k·δ + c·δ̇); a contradiction raises. Every
+    trace a command runs the LPM on passes here, so a trace of another layout is refused here
+    (:func:`require_three_body`)."""
+    require_three_body(trace, scenario.model if scenario is not None else None)
     where = str(trace.path) if trace.path is not None else "trace"
     warnings, _ = check_balances(where, trace.data, expected(scenario, params),
                                  trace_units(trace.meta))
@@ -154,3 +157,16 @@ def scenario_trace(scenario: Scenario, window: tuple[float, float] | None = None
     t0, t1 = window or (scenario.t0, scenario.t1)
     where = f"{scenario.path}: [window]" if window is None else "--window"
     return read_trace(scenario.trace).window(t0, t1, where=where)
+
+
+def require_three_body(trace: Trace, model: str | None) -> None:
+    """Refuse, in one line, a trace whose layout is not the three-body one (chaser, target, ee;
+    one arm, one grasp): every model runs that layout alone (docs/formats.md)."""
+    layout = trace.layout
+    if layout.is_three_body:
+        return
+    where = str(trace.path) if trace.path is not None else "trace"
+    source = f"layout in {meta_path(trace.path)}" if trace.path is not None else "its layout"
+    who = f"the model {model!r}" if model is not None else "the LPM"
+    raise BerthError(f"{where}: {layout.describe()} ({source}); {who} runs the three-body layout "
+                     "(chaser, target, ee); a cooperative model is not there yet")
