@@ -4,13 +4,13 @@ auto-window floor and the differentiator's window."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from berthcli.errors import show
+from berthcli.errors import BerthError, show
 from berthcli.io import units as units_mod
-from berthcli.io.columns import COLUMNS, PEN_RATE_COLUMNS, UNITS
+from berthcli.io.layout import THREE_BODY, Layout, parse
 from berthcli.io.tomlcheck import Table, read_toml
 from berthcli.io.units import Unit
 
@@ -58,6 +58,7 @@ class ImportMap:
     sg_polyorder: int | None = None  # [derive] polyorder; None: chosen from the data
     exporter: str | None = None
     notes: str | None = None
+    layout: Layout = field(default=THREE_BODY)  # [layout]; absent: the three-body one
 
     def mapped_by(self, canonical: str) -> str:
         """A phrase saying why ``canonical`` was looked for under its source name."""
@@ -68,13 +69,14 @@ class ImportMap:
         return f"{canonical} is not in [columns] of {self.path}, so its own name is looked for"
 
 
-def canonical_map() -> ImportMap:
-    """The implicit map without ``--map``: canonical names, SI units (a canonical re-import)."""
+def canonical_map(layout: Layout = THREE_BODY) -> ImportMap:
+    """The implicit map without ``--map``: canonical names of ``layout``, SI units (a canonical
+    re-import)."""
     cols = {}
-    for c in COLUMNS:
-        unit = units_mod.lookup(UNITS[c])
-        cols[c] = ColumnSpec(c, c, unit, None, optional=c in PEN_RATE_COLUMNS)
-    return ImportMap(None, cols)
+    for c in layout.columns:
+        unit = units_mod.lookup(layout.units[c])
+        cols[c] = ColumnSpec(c, c, unit, None, optional=c in layout.pen_rate_columns)
+    return ImportMap(None, cols, layout=layout)
 
 
 def _optional_int(table: Table, key: str, ge: int) -> int | None:
@@ -99,15 +101,33 @@ def _read_units(t: Table) -> dict[str, tuple[Unit, str]]:
     return defaults
 
 
-def _read_columns(cols: Table, defaults: dict[str, tuple[Unit, str]]) -> dict[str, ColumnSpec]:
+def _read_layout(root: Table) -> Layout:
+    """``[layout]``: the bodies, arms and grasps the map's columns are of (docs/formats.md,
+    "Traces of N bodies and G grasps"); absent, the three-body layout."""
+    if not root.has("layout"):
+        return THREE_BODY
+    value = root.raw("layout")
+    if not isinstance(value, dict):
+        raise root.fail("layout", f"must be a table, got {show(value)}")
+
+    def fail(key: str, message: str) -> BerthError:
+        return BerthError(f"{root.file}: [layout]{' ' + key if key else ''}: {message}")
+
+    return parse(value, fail)
+
+
+def _read_columns(cols: Table, defaults: dict[str, tuple[Unit, str]],
+                  layout: Layout = THREE_BODY) -> dict[str, ColumnSpec]:
     """``[columns]``: each canonical column's source name and unit (its own, else the
     dimension's default); an unlisted column is looked for under its canonical name."""
     columns: dict[str, ColumnSpec] = {}
-    for c in COLUMNS:
-        dimension = units_mod.dimension_of(c)
+    si = layout.units
+    for c in layout.columns:
+        dimension = units_mod.dimension_of(c, si)
         unit, unit_key = defaults.get(dimension, (None, None))
         if not cols.has(c):
-            columns[c] = ColumnSpec(c, c, unit, unit_key, optional=c in PEN_RATE_COLUMNS)
+            columns[c] = ColumnSpec(c, c, unit, unit_key,
+                                    optional=c in layout.pen_rate_columns)
             continue
         value = cols.raw(c)
         if isinstance(value, str):
@@ -119,7 +139,7 @@ def _read_columns(cols: Table, defaults: dict[str, tuple[Unit, str]]) -> dict[st
             sub.done()
             if text is not None:
                 try:
-                    unit = units_mod.check_dimension(text, c)
+                    unit = units_mod.check_dimension(text, c, si)
                 except ValueError as exc:
                     raise sub.fail("unit", str(exc)) from None
                 unit_key = f"[columns.{c}] unit"
@@ -174,7 +194,8 @@ def load_map(path: Path | str) -> ImportMap:
     t.done()
 
     defaults = _read_units(root.table("units", required=False))
-    spec.columns = _read_columns(root.table("columns", required=False), defaults)
+    spec.layout = _read_layout(root)
+    spec.columns = _read_columns(root.table("columns", required=False), defaults, spec.layout)
 
     t = root.table("auto_window", required=False)
     spec.force_floor = t.float("force_floor", None, ge=0.0)

@@ -15,18 +15,10 @@ import numpy as np
 from berthcli import __version__
 from berthcli.errors import BerthError, is_file, require_file
 from berthcli.io import units as units_mod
-from berthcli.io.columns import (
-    COLUMNS,
-    FORCE_COLUMNS,
-    PEN_COLUMNS,
-    PEN_RATE_COLUMNS,
-    POSITION_COLUMNS,
-    UNITS,
-    VELOCITY_COLUMNS,
-)
+from berthcli.io.layout import THREE_BODY, Layout
 from berthcli.io.physics import Expected, check_balances
 from berthcli.io.sidecar import read_meta
-from berthcli.io.traces import Trace, meta_path, sha256_file
+from berthcli.io.traces import Trace, meta_path, sha256_file, with_layout
 from berthcli.io.units import Unit
 
 if TYPE_CHECKING:
@@ -41,8 +33,13 @@ UNIFORM_STEP_TOL = 1e-3  # relative deviation from the median step still called 
 REFUSE_FACTOR = 3.0  # a rate this many times off the slope of its position: a unit slip, refused
 WARN_FACTOR = 1.5  # off by this much (but less than REFUSE_FACTOR): warned
 MIN_CONTACT_S = 1e-3  # a contact window shorter than this is warned about
-RATE_PAIRS = tuple(zip(POSITION_COLUMNS + PEN_COLUMNS, VELOCITY_COLUMNS + PEN_RATE_COLUMNS,
-                       strict=True))
+
+
+def rate_pairs(layout: Layout) -> tuple[tuple[str, str], ...]:
+    """Each (position, its rate) of the layout: the bodies' positions and velocities, then each
+    grasp's penetrations and their rates."""
+    return tuple(zip(layout.position_columns + layout.pen_columns,
+                     layout.velocity_columns + layout.pen_rate_columns, strict=True))
 
 # --------------------------------------------------------------------------------------------
 # the import
@@ -50,6 +47,7 @@ RATE_PAIRS = tuple(zip(POSITION_COLUMNS + PEN_COLUMNS, VELOCITY_COLUMNS + PEN_RA
 def _resolve_unit(src: Path, spec: ImportMap, raw: Raw, c: str) -> tuple[Unit, str]:
     """The unit of canonical column ``c`` and where it came from (map, units row, SI)."""
     colspec = spec.columns[c]
+    si = spec.layout.units
     unit, origin = colspec.unit, (
         f"map {colspec.unit_key}" if colspec.unit_key else "canonical SI (no --map)"
     )
@@ -59,11 +57,12 @@ def _resolve_unit(src: Path, spec: ImportMap, raw: Raw, c: str) -> tuple[Unit, s
         found = units_mod.lookup(text)
         if found is None:
             if unit is None:
+                known = units_mod.known(units_mod.dimension_of(c, si))
                 raise BerthError(f"{where}: unknown unit {text!r} in the units row (known "
-                                 f"units: {', '.join(units_mod.known(units_mod.dimension_of(c)))})")
-        elif found.dimension != units_mod.dimension_of(c):
+                                 f"units: {', '.join(known)})")
+        elif found.dimension != units_mod.dimension_of(c, si):
             raise BerthError(f"{where}: the units row says {text!r}, a {found.dimension} unit, "
-                             f"but {c} is a {units_mod.dimension_of(c)}")
+                             f"but {c} is a {units_mod.dimension_of(c, si)}")
         elif unit is None:
             unit, origin = found, f"units row {row}"
         elif unit.factor != found.factor:
@@ -71,7 +70,7 @@ def _resolve_unit(src: Path, spec: ImportMap, raw: Raw, c: str) -> tuple[Unit, s
                     else f"without --map the source must be in SI ({unit.symbol!r})")
             raise BerthError(f"{where}: the units row says {text!r}, but {said}")
     if unit is None:
-        unit, origin = units_mod.si_unit(units_mod.dimension_of(c)), "SI (not stated)"
+        unit, origin = units_mod.si_unit(units_mod.dimension_of(c, si)), "SI (not stated)"
     return unit, origin
 
 
@@ -183,24 +182,24 @@ def _spread(units: dict[str, str]) -> float:
     return max(sizes) / min(sizes) if sizes else 1.0
 
 
-def column_span(columns: list[str]) -> str:
-    """Columns in canonical order, a run of three or more as 'first to last' (chaser_x to
-    ee_z)."""
-    index = sorted(COLUMNS.index(c) for c in columns)
+def column_span(columns: list[str], order: tuple[str, ...] = THREE_BODY.columns) -> str:
+    """Columns in canonical order (``order``: the layout's), a run of three or more as 'first
+    to last' (chaser_x to ee_z)."""
+    index = sorted(order.index(c) for c in columns)
     runs: list[list[int]] = []
     for i in index:
         if runs and i == runs[-1][-1] + 1:
             runs[-1].append(i)
         else:
             runs.append([i])
-    return ", ".join(f"{COLUMNS[r[0]]} to {COLUMNS[r[-1]]}" if len(r) >= 3
-                     else ", ".join(COLUMNS[i] for i in r) for r in runs)
+    return ", ".join(f"{order[r[0]]} to {order[r[-1]]}" if len(r) >= 3
+                     else ", ".join(order[i] for i in r) for r in runs)
 
 
-def _group_name(columns: list[str]) -> str:
-    body = any(c in POSITION_COLUMNS + VELOCITY_COLUMNS for c in columns)
-    pen = any(c in PEN_COLUMNS + PEN_RATE_COLUMNS for c in columns)
-    rates = columns[0] in VELOCITY_COLUMNS + PEN_RATE_COLUMNS
+def _group_name(columns: list[str], lay: Layout) -> str:
+    body = any(c in lay.position_columns + lay.velocity_columns for c in columns)
+    pen = any(c in lay.pen_columns + lay.pen_rate_columns for c in columns)
+    rates = columns[0] in lay.velocity_columns + lay.pen_rate_columns
     if rates:
         return "rates and penetration rates" if body and pen else "rates" if body else \
             "penetration rates"
@@ -215,7 +214,7 @@ def _read_group(mapping: dict[str, Any], columns: list[str]) -> str:
 
 
 def _common_slip(src: Path, judged: list[RateCheck], bad: list[RateCheck],
-                 mapping: dict[str, Any]) -> str | None:
+                 mapping: dict[str, Any], lay: Layout) -> str | None:
     """The message for pairs that share one factor F, naming the group whose declared unit is
     out of line with the others: the time when positions and rates already share their length
     unit (m and m/s), else the positions' or the rates' unit whose change by F brings the
@@ -231,8 +230,8 @@ def _common_slip(src: Path, judged: list[RateCheck], bad: list[RateCheck],
     if any(max(c.factor / pooled, pooled / c.factor) > 1.0 + units_mod.FIT_TOLERANCE
            for c in bad):
         return None
-    bad_pen = [c for c in bad if c.position in PEN_COLUMNS]
-    fine_pen = [c for c in fine if c.position in PEN_COLUMNS]
+    bad_pen = [c for c in bad if c.position in lay.pen_columns]
+    fine_pen = [c for c in fine if c.position in lay.pen_columns]
     first = bad[0]
     head = f"{src}: {first.rate} is {times(first.factor)} the slope of {first.position}"
     counted = f"{len(bad)} pairs, pooled {times(pooled)}"
@@ -250,8 +249,9 @@ def _common_slip(src: Path, judged: list[RateCheck], bad: list[RateCheck],
     time_fits = _unit_scaled(mapping, "t", 1.0 / pooled) if not fine else None
     if time_fits and agree:
         return f"{head}{scope}: is t in {time_fits}? ({_read_as(mapping, 't')})"
-    declared = {c: mapping[c]["unit"] for c in POSITION_COLUMNS + PEN_COLUMNS + VELOCITY_COLUMNS
-                + PEN_RATE_COLUMNS if c in mapping and "unit" in mapping[c]}
+    declared = {c: mapping[c]["unit"] for c in lay.position_columns + lay.pen_columns
+                + lay.velocity_columns + lay.pen_rate_columns
+                if c in mapping and "unit" in mapping[c]}
     options = []
     for group, other, by in ((positions, rates, pooled), (rates, positions, 1.0 / pooled)):
         fits = {c: _unit_scaled(mapping, c, by) for c in group}
@@ -267,17 +267,18 @@ def _common_slip(src: Path, judged: list[RateCheck], bad: list[RateCheck],
     if len(chosen) == 1:
         _, group, other, unit = chosen[0]
         others = "/".join(dict.fromkeys(mapping[c]["unit"] for c in other))
-        return (f"{head}{scope}: are the {_group_name(group)} ({column_span(group)}) in {unit}? "
-                f"(read as {_read_group(mapping, group)}; the {_group_name(other)} as "
-                f"{others})")
-    asks = " or ".join(f"the {_group_name(g)} ({column_span(g)}) in {u}" for _, g, _, u in chosen)
-    reads = "; ".join(f"{_group_name(g)} read as {_read_group(mapping, g)}"
+        return (f"{head}{scope}: are the {_group_name(group, lay)} "
+                f"({column_span(group, lay.columns)}) in {unit}? (read as "
+                f"{_read_group(mapping, group)}; the {_group_name(other, lay)} as {others})")
+    asks = " or ".join(f"the {_group_name(g, lay)} ({column_span(g, lay.columns)}) in {u}"
+                       for _, g, _, u in chosen)
+    reads = "; ".join(f"{_group_name(g, lay)} read as {_read_group(mapping, g)}"
                       for _, g, _, _ in chosen)
     return f"{head}{scope}: are {asks}? ({reads})"
 
 
-def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any]
-                 ) -> tuple[list[str], int]:
+def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any],
+                 lay: Layout = THREE_BODY) -> tuple[list[str], int]:
     """Refuse a rate that is a unit slip off the slope of its position; warn at a smaller factor.
     Returns the warnings and how many pairs were judged.
 
@@ -288,7 +289,8 @@ def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any]
     from berthcli.signals.consistency import rate_check, times
 
     t = data["t"]
-    checks = [rate_check(t, data[p], data[v], (p, v)) for p, v in RATE_PAIRS if v in data]
+    checks = [rate_check(t, data[p], data[v], (p, v)) for p, v in rate_pairs(lay)
+              if v in data]
     judged = [c for c in checks if c.judged]
 
     def off(c: RateCheck, by: float) -> bool:
@@ -296,7 +298,7 @@ def _check_rates(src: Path, data: dict[str, np.ndarray], mapping: dict[str, Any]
 
     bad = [c for c in judged if off(c, REFUSE_FACTOR)]
     if bad:
-        common = _common_slip(src, judged, bad, mapping)
+        common = _common_slip(src, judged, bad, mapping, lay)
         if common is not None:
             raise BerthError(common)
         first = bad[0]
@@ -329,7 +331,7 @@ def _check_contact(spec: ImportMap, data: dict[str, np.ndarray], mapping: dict[s
     MIN_CONTACT_S: a time unit read 1000× too small shows so even where no rate can be judged."""
     from berthcli.signals.consistency import contact_span
 
-    forces = np.column_stack([data[c] for c in FORCE_COLUMNS])
+    forces = np.column_stack([data[c] for c in spec.layout.force_columns])
     peak = float(forces.max())
     floor = spec.force_floor if spec.force_floor is not None else spec.relative_floor * peak
     span = contact_span(data["t"], forces, floor) if peak > 0.0 else None
@@ -350,7 +352,8 @@ def _check_contact(spec: ImportMap, data: dict[str, np.ndarray], mapping: dict[s
 
 def _auto_window(src: Path, spec: ImportMap, data: dict[str, np.ndarray]) -> tuple[float, dict]:
     """Start time of --auto-window: the first sample where either normal force exceeds the floor."""
-    forces = np.column_stack([data[c] for c in FORCE_COLUMNS])
+    names = spec.layout.force_columns
+    forces = np.column_stack([data[c] for c in names])
     peak = float(forces.max())
     if spec.force_floor is not None:
         floor, rule = spec.force_floor, f"force_floor = {spec.force_floor:g} N from {spec.path}"
@@ -359,10 +362,11 @@ def _auto_window(src: Path, spec: ImportMap, data: dict[str, np.ndarray]) -> tup
         rule = f"{100 * spec.relative_floor:g} % of the larger peak normal force, {peak:.6g} N"
     above = (forces > floor).any(axis=1)
     if not above.any():
-        raise BerthError(f"{src}: --auto-window: no sample where fn_sx or fn_dx exceeds the floor "
+        either = f"{', '.join(names[:-1])} or {names[-1]}"
+        raise BerthError(f"{src}: --auto-window: no sample where {either} exceeds the floor "
                          f"{floor:.6g} N ({rule})")
     i = int(np.argmax(above))
-    which = [c for c, a in zip(FORCE_COLUMNS, forces[i] > floor, strict=True) if a]
+    which = [c for c, a in zip(names, forces[i] > floor, strict=True) if a]
     t0 = float(data["t"][i])
     info = {"floor_N": floor, "rule": rule, "start_s": t0, "first_column": which[0]}
     return t0, info
@@ -396,7 +400,7 @@ def _to_si(src: Path, spec: ImportMap, raw: Raw) -> tuple[dict[str, np.ndarray],
     data: dict[str, np.ndarray] = {}
     mapping: dict[str, Any] = {}
     source_units: dict[str, str] = {}
-    for c in COLUMNS:
+    for c in spec.layout.columns:
         if c not in raw.names:
             continue
         unit, origin = _resolve_unit(src, spec, raw, c)
@@ -424,6 +428,29 @@ def _to_si(src: Path, spec: ImportMap, raw: Raw) -> tuple[dict[str, np.ndarray],
     return data, mapping, source_units
 
 
+def _own_layout(src: Path) -> Layout:
+    """The layout a canonical source's own sidecar names (a re-import without ``--map``); the
+    three-body one without a readable sidecar (whose fault is a note of the import)."""
+    upstream = meta_path(src)
+    if upstream == src or not is_file(upstream):
+        return THREE_BODY
+    try:
+        return Layout.from_meta(read_meta(upstream), str(upstream))
+    except BerthError:
+        return THREE_BODY
+
+
+def _three_body_checks(src: Path, spec: ImportMap, expected: Expected | None) -> None:
+    """Refuse --scenario and --params on an N-body import: their checks (berthcli/io/physics.py)
+    hold the three bodies' masses and one grasp's contact law."""
+    if expected is None or spec.layout.is_three_body:
+        return
+    where = f"{spec.path}: [layout]" if spec.path is not None else f"{meta_path(src)}: layout"
+    raise BerthError(f"{where}: {spec.layout.describe()}; the checks of --scenario and "
+                     "--params hold the three-body layout (chaser, target, ee); import without "
+                     "them")
+
+
 def import_trace(
     source: Path | str,
     map_file: Path | str | None = None,
@@ -447,7 +474,9 @@ def import_trace(
     src = find_input(source)
     if window is not None and auto_window:
         raise BerthError("--window and --auto-window: give one or the other")
-    spec = load_map(find_input(map_file)) if map_file is not None else canonical_map()
+    spec = (load_map(find_input(map_file)) if map_file is not None
+            else canonical_map(_own_layout(src)))
+    _three_body_checks(src, spec, expected)
     require_file(src)
     raw, fmt = _read_source(src, spec)
     n = raw.rows.size
@@ -458,8 +487,8 @@ def import_trace(
     t = data["t"]
 
     notes = [spec.notes] if spec.notes else []
-    warnings, judged = _check_rates(src, data, mapping)
-    missing = [c for c in PEN_RATE_COLUMNS if c not in data]
+    warnings, judged = _check_rates(src, data, mapping, spec.layout)
+    missing = [c for c in spec.layout.pen_rate_columns if c not in data]
     derived, derive_warnings = _derive_rates(src, spec, raw, data, missing) if missing else ({}, [])
     warnings += derive_warnings + _check_contact(spec, data, mapping)
     checks = [f"rates against positions ({judged} pairs judged)", "contact duration"]
@@ -490,7 +519,7 @@ def import_trace(
         "map_sha256": None if spec.path is None else sha256_file(spec.path),
         "exporter": spec.exporter,
         "mapping": mapping,
-        "units": dict(UNITS),
+        "units": dict(spec.layout.units),
         "source_units": source_units,
         "time_offset_s": spec.time_offset,
         "derived": derived,
@@ -508,7 +537,8 @@ def import_trace(
             except BerthError as exc:
                 notes.append(f"not carried over: {exc}")
 
-    trace = Trace(data, meta, src)
+    meta.update(with_layout({}, spec.layout))  # the layout key of an N-body trace
+    trace = Trace(data, meta, src)  # meta is the trace's own: the window keys are added below
     if window is not None:
         meta["window_from"] = "--window"
         trace = trace.window(window[0], window[1], where="--window")

@@ -112,20 +112,21 @@ def si_unit(dimension: str) -> Unit:
     return unit
 
 
-def dimension_of(column: str) -> str:
-    """Dimension of a canonical trace column (docs/formats.md table)."""
+def dimension_of(column: str, units: dict[str, str] | None = None) -> str:
+    """Dimension of a canonical trace column (docs/formats.md table); ``units``: the columns'
+    SI units (a layout's ``units``; default the three-body trace's)."""
     from berthcli.io.columns import UNITS
 
     for dimension, symbol in SI.items():
-        if UNITS[column] == symbol:
+        if (UNITS if units is None else units)[column] == symbol:
             return dimension
     raise KeyError(column)
 
 
-def check_dimension(unit_text: str, column: str) -> Unit:
+def check_dimension(unit_text: str, column: str, units: dict[str, str] | None = None) -> Unit:
     """Parse ``unit_text`` for canonical ``column``; ValueError with a readable reason if unfit."""
     unit = lookup(unit_text)
-    dimension = dimension_of(column)
+    dimension = dimension_of(column, units)
     if unit is None:
         raise ValueError(
             f"unknown unit {unit_text!r} (known {dimension} units: {', '.join(known(dimension))})"
