@@ -94,7 +94,7 @@ def init_scenario(trace: PathLike, *, out: PathLike | None = None, mjcf: PathLik
         raise BerthError("the MJCF naming options need --mjcf")
     check_output("--out", target, [path, model])
     read_in = read(path)
-    require_three_body(read_in, None)  # a scenario drafts the three bodies' masses and state
+    require_three_body(read_in)  # a scenario drafts the three bodies' masses and state
     made = draft(read_in, target, model, bundled=bundled, names=names)
     return InitResult(made.text, target, path, None if mjcf is None else str(mjcf),
                       made.placeholders, made.warnings)

@@ -144,7 +144,7 @@ def checked(trace: Trace, scenario: Scenario | None, params: ParamFile | None = 
     law (momentum, the target's force balance, k·δ + c·δ̇); a contradiction raises. Every
     trace a command runs the LPM on passes here, so a trace of another layout is refused here
     (:func:`require_three_body`)."""
-    require_three_body(trace, scenario.model if scenario is not None else None)
+    require_three_body(trace)
     where = str(trace.path) if trace.path is not None else "trace"
     warnings, _ = check_balances(where, trace.data, expected(scenario, params),
                                  trace_units(trace.meta))
@@ -159,14 +159,15 @@ def scenario_trace(scenario: Scenario, window: tuple[float, float] | None = None
     return read_trace(scenario.trace).window(t0, t1, where=where)
 
 
-def require_three_body(trace: Trace, model: str | None) -> None:
+def require_three_body(trace: Trace) -> None:
     """Refuse, in one line, a trace whose layout is not the three-body one (chaser, target, ee;
-    one arm, one grasp): every model runs that layout alone (docs/formats.md)."""
+    one arm, one grasp, no capture time): every model runs that layout alone (docs/formats.md;
+    which model runs depends on the command, --model and the parameter file, so none is named)."""
     layout = trace.layout
     if layout.is_three_body:
         return
     where = str(trace.path) if trace.path is not None else "trace"
     source = f"layout in {meta_path(trace.path)}" if trace.path is not None else "its layout"
-    who = f"the model {model!r}" if model is not None else "the LPM"
-    raise BerthError(f"{where}: {layout.describe()} ({source}); {who} runs the three-body layout "
-                     "(chaser, target, ee); a cooperative model is not there yet")
+    raise BerthError(f"{where}: {layout.describe()} ({source}); the LPM (models paper and "
+                     "extended) runs the three-body layout (chaser, target, ee); a cooperative "
+                     "model is not there yet")
