@@ -123,13 +123,15 @@ BODIES = "(servicer_a, servicer_b, target, ee_a, ee_b)"
     ("capture = 0.5", 'capture = "soon"',
      "[layout] grasps[1].capture: must be a time in s (a finite number) or null, got text"),
     ('t = "Time"', 't = "Time"\nchaser_x = "Chaser.X"', "[columns] chaser_x: unknown key"),
-    ("[layout]\n", "layout = 3\n[nothing]\n", "layout: must be a table, got 3"),
+    ('format = "csv"\n', 'layout = 3\nformat = "csv"\n', "layout: must be a table, got 3"),
 ])
 def test_a_bad_layout_table_is_one_line_naming_map_and_key(run_cli, tmp_path, old, new, message):
     src, out, bad = tmp_path / "coop.tab", tmp_path / "coop.csv", tmp_path / "bad.toml"
     write_source(src)
     text = MAP.read_text()
     assert old in text
+    if old.startswith("format"):  # a top-level key layout, the [layout] table renamed away
+        text = text.replace("[layout]\n", "[spare]\n")
     bad.write_text(text.replace(old, new, 1))
     result = run_cli("import", src, "--map", bad, "--out", out)
     assert_user_error(result, f"{bad}: {message}")
