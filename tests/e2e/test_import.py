@@ -216,7 +216,9 @@ def test_check_dimension():
 @pytest.mark.parametrize("path", sorted(MAPS.glob("*.toml")), ids=lambda p: p.name)
 def test_shipped_maps_load(path):
     spec = load_map(path)
-    assert set(spec.columns) == set(COLUMNS)
+    assert set(spec.columns) == set(spec.layout.columns)
+    # every shipped map is of the three-body layout but the cooperative example
+    assert (set(spec.columns) == set(COLUMNS)) == (path.name != "coop_example.toml")
 
 
 def test_help_example_names_a_shipped_map(run_cli):
