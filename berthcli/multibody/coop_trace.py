@@ -15,7 +15,6 @@ every step and the fit F = k Δ + c Δ̇ returning the requested k and c within 
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -26,11 +25,10 @@ import numpy as np
 
 import berthcli
 from berthcli.errors import BerthError, ComputationError
-from berthcli.io.atomic import atomic_paths
 from berthcli.io.config import display_path
 from berthcli.io.coop_config import SERVICERS, CoopScenario
 from berthcli.io.model_spec import DEFAULT_DT, DEFAULT_SAMPLE
-from berthcli.io.traces import FLOAT_FORMAT, meta_path, sha256_file
+from berthcli.io.traces import Trace, sha256_file
 from berthcli.multibody.coop import CoopRun, run
 from berthcli.multibody.generate import (
     K_TOL,
@@ -50,27 +48,6 @@ PRE_CAPTURE_FORCE = 1e-3  # of the preload: the most a free (unpowered) jaw the 
 MAX_GAP = 5e-4  # m: an open pad may leave its bar face by at most half a millimetre
 
 
-def columns() -> list[str]:
-    """The N-body columns in the format's order: positions, velocities, per grasp fn, pen,
-    pen_rate."""
-    out = ["t"] + [f"{b}_{a}" for b in BODIES for a in "xyz"]
-    out += [f"{b}_v{a}" for b in BODIES for a in "xyz"]
-    for g in GRASPS:
-        out += [f"{q}_{g}_{c}" for q in ("fn", "pen", "pen_rate") for c in CLAMPS]
-    return out
-
-
-def units(name: str) -> str:
-    """The SI unit of an N-body column."""
-    if name == "t":
-        return "s"
-    if name.startswith("fn_"):
-        return "N"
-    if name.startswith("pen_rate_") or "_v" in name:
-        return "m/s"
-    return "m"
-
-
 def clamp_channels(r: CoopRun, g: str, c: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(fn, pen, pen_rate) of one clamp at every integration step: the contact sensor's while
     the pad touches, else zero force, the gap from the distance sensor and its rate."""
@@ -84,7 +61,8 @@ def clamp_channels(r: CoopRun, g: str, c: str) -> tuple[np.ndarray, np.ndarray, 
 
 
 def trace_data(r: CoopRun, rows: int, t0: float) -> dict[str, np.ndarray]:
-    """The N-body columns of the first ``rows`` samples (every ``stride``-th step)."""
+    """The N-body columns of the first ``rows`` samples (every ``stride``-th step); the
+    trace writes them in its layout's order."""
     idx = np.arange(rows) * r.sampling.stride
     data = {"t": t0 + np.arange(rows) * r.sampling.sample}
     for b in BODIES:
@@ -96,7 +74,7 @@ def trace_data(r: CoopRun, rows: int, t0: float) -> dict[str, np.ndarray]:
             fn, pen, rate = clamp_channels(r, g, c)
             data[f"fn_{g}_{c}"], data[f"pen_{g}_{c}"] = fn[idx], pen[idx]
             data[f"pen_rate_{g}_{c}"] = rate[idx]
-    return {k: np.ascontiguousarray(data[k]) for k in columns()}
+    return {k: np.ascontiguousarray(v) for k, v in data.items()}
 
 
 def momentum(r: CoopRun, steps: slice) -> np.ndarray:
@@ -295,19 +273,8 @@ def settings(r: CoopRun) -> dict[str, Any]:
 
 
 def write_trace(path: Path, data: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
-    """Write an N-body CSV (header in the format's order, ``%.17g``) and its meta sidecar,
-    atomically and together, as :meth:`berthcli.io.traces.Trace.write` does; the one function
-    to swap for the Trace class once it reads N-body traces."""
-    path = Path(path)
-    names = list(data)
-    with atomic_paths(path, meta_path(path), what="--out") as (tmp_csv, tmp_meta):
-        table = np.column_stack([np.asarray(data[c], dtype=np.float64) for c in names])
-        with Path(tmp_csv).open("w", encoding="utf-8", newline="\n") as fh:
-            fh.write(",".join(names) + "\n")
-            np.savetxt(fh, table, delimiter=",", fmt=FLOAT_FORMAT)
-        full = {**meta, "units": {c: units(c) for c in names}, "columns": names,
-                "rows": int(table.shape[0]), "csv_sha256": sha256_file(tmp_csv)}
-        Path(tmp_meta).write_text(json.dumps(full, indent=2, sort_keys=True) + "\n")
+    """Write an N-body trace and its sidecar atomically (the layout is the meta's)."""
+    Trace(data, meta).write(Path(path))
 
 
 def generate(

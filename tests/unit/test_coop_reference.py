@@ -157,10 +157,12 @@ def test_written_trace_is_the_nbody_format(tmp_path):
     path = short_scenario(tmp_path)
     out = api.generate_reference(tmp_path / "out", scenario=path, duration=0.012, log=False)
     assert [p.name for p in out] == ["coop_b.csv"]
+    from berthcli.io.layout import Layout
+
     header = out[0].read_text().splitlines()[0].split(",")
-    assert header == coop_trace.columns() and header[1:4] == ["servicer_a_x", "servicer_a_y",
-                                                            "servicer_a_z"]
     meta = json.loads(out[0].with_name("coop_b.meta.json").read_text())
+    assert header == list(Layout.from_meta(meta, "meta").columns)
+    assert header[1:4] == ["servicer_a_x", "servicer_a_y", "servicer_a_z"]
     assert meta["layout"]["bodies"] == list(coop_trace.BODIES)
     assert [g["capture"] for g in meta["layout"]["grasps"]] == [0.0, CAPTURE]
     assert meta["rows"] == 121 and meta["checks"]["momentum_drift_relative"] < 1e-6
