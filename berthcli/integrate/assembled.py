@@ -7,8 +7,8 @@ on the step's dense output as it does for one. Each grasp's clamp forces come fr
 penetration table through eq. (2) (trace-driven, as the extended model's).
 
 This is the reference path of the composition: the right-hand side is numpy, so it runs at
-Python speed; its use is to be checked against (the bundled composition against the extended
-model's compiled bundle) and to run cases no compiled bundle covers yet.
+Python speed; it is what the compiled bundle (:mod:`berthcli.models.assembly_kernel`, run by the
+one driver through :func:`compiled_inputs`) is checked against.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from berthcli.integrate.scipy_adapter import integrate_modes
-from berthcli.models import contact
+from berthcli.models import assembly_kernel, contact
 from berthcli.models.assembly import Assembly
 from berthcli.models.params import STICK
 
@@ -91,3 +91,17 @@ def simulate(assembly: Assembly, clamps: Sequence[tuple], y0: np.ndarray, t_out:
     solver = getattr(scipy.integrate, method)
     return integrate_modes(solver, AssembledSystem(assembly, clamps), y0, t_out, rtol=rtol,
                            atol=atol, max_step=max_step, name=f"assembly/{method}")
+
+
+def compiled_inputs(assembly: Assembly, clamps: Sequence[tuple], t0: float):
+    """(bundle, parameter vector, pen_t, pen_d, pen_r) for the compiled driver
+    (:func:`berthcli.integrate.driver.run`): each grasp's clamp-force table in the vector on
+    the clock of t0, and as the driver's table the union of their breakpoints at zero force,
+    so that its steps end on every grasp's kinks."""
+    tables = [contact.clamp_force_table(*c[:4], *(np.ascontiguousarray(a, np.float64)
+                                                  for a in c[4:])) for c in clamps]
+    p = assembly_kernel.pack(assembly, [(n_t - t0, n_s, n_d) for n_t, n_s, n_d in tables])
+    pen_t = np.unique(np.concatenate([t[0] for t in tables]))
+    zeros = np.zeros((pen_t.size, 2))
+    bundle = assembly_kernel.bundle(assembly.n_bodies, len(assembly.grasps))
+    return bundle, p, pen_t, zeros, zeros

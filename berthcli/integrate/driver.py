@@ -127,6 +127,13 @@ def _step_tools(model: Compiled):
     on a step's dense output, the first crossing of a switch in a step, and the restart after
     a switch."""
     rhs, switches, enter_band = model.rhs, model.switches, model.enter_band
+    mode_after = model.next_mode
+    if mode_after is None:  # one contact: its two switch functions decide
+
+        @closure_njit(**JIT)
+        def mode_after(mode, y, p, aux, tau, ns, nd, g1, g2):
+            new, reset = next_mode(mode, g1, g2)
+            return enter_band(y, p, aux, tau, ns, nd) if reset else new
 
     @closure_njit(**JIT)
     def initial_step(y, f, p, aux, mode, tau, ns, nd, rtol, atol, max_step, work, f1):
@@ -173,8 +180,7 @@ def _step_tools(model: Compiled):
         ns = interp(t, n_t, n_s)
         nd = interp(t, n_t, n_d)
         g1, g2 = switches(mode, y, p, aux, tau, ns, nd, v0x, v0y, v0z)
-        new, reset = next_mode(mode, g1, g2)
-        mode = enter_band(y, p, aux, tau, ns, nd) if reset else new
+        mode = mode_after(mode, y, p, aux, tau, ns, nd, g1, g2)
         rhs(y, p, aux, mode, tau, ns, nd, k[0])
         h = initial_step(y, k[0], p, aux, mode, tau, ns, nd, rtol, atol_v, max_step, ytmp, k[1])
         stats[STAT_RHS] += 2

@@ -101,6 +101,10 @@ class Compiled(NamedTuple):
     clamps: Callable  # (p, y, t, pen_t, pen_d, pen_r) -> normal force, penetration, rate (n, 2)
     full: Compiled | None = None  # None: the bundle itself
     jacobian: Any = None
+    # (mode, y, p, aux, tau, ns, nd, g1, g2) -> the mode after a located switch, y reset in
+    # place; None: friction.next_mode on the one contact's (g1, g2), then enter_band on a reset.
+    # A model of several grasps (assembly_kernel) decides grasp by grasp.
+    next_mode: Any = None
 
     @property
     def integrated(self) -> Compiled:

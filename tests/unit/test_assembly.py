@@ -219,3 +219,76 @@ def test_two_servicers_turned_half_a_turn_apart_move_as_mirror_images():
                 np.testing.assert_allclose(block(y, first + 1), FLIP @ block(y, first),
                                            atol=1e-12 * scale)
             assert np.abs(block(y, 2)[:2]).max() < 1e-12 * scale  # the target's x and y
+
+
+# -- the compiled bundle (models/assembly_kernel.py) ---------------------------------------
+def compiled_run(a: Assembly, clamps: list[tuple], y0: np.ndarray, t: np.ndarray, **tol):
+    from berthcli.integrate import driver
+
+    bundle, p, pen_t, pen_d, pen_r = assembled.compiled_inputs(a, clamps, t[0])
+    return driver.run(p, y0, t, pen_t, pen_d, pen_r, model=bundle, **tol)
+
+
+def test_the_compiled_right_hand_side_and_switches_are_the_reference_forms():
+    from berthcli.models import assembly_kernel as ak
+
+    a = cooperative()
+    t = np.linspace(0.0, 0.02, 201)
+    clamps = [clamp_tables(t, 0.0), clamp_tables(t, 1.0)]
+    bundle, p, *_ = assembled.compiled_inputs(a, clamps, 0.0)
+    system = assembled.AssembledSystem(a, clamps)
+    aux = np.zeros(bundle.n_aux)
+    for y in random_states(np.random.default_rng(5), 4, a.n_state):
+        bundle.velocity(y, p, aux, 0.0)  # the step's start: v0 of every grasp
+        v0 = system.anchor(0.0, y)
+        for code in range(9):  # every pair of modes
+            dy = np.empty(a.n_state)
+            bundle.rhs(y, p, aux, code, 0.0123, 0.0, 0.0, dy)
+            ref = system.rhs(0.0123, y, code)
+            np.testing.assert_allclose(dy, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
+            g = bundle.switches(code, y, p, aux, 0.0123, 0.0, 0.0, 0.0, 0.0, 0.0)[0]
+            assert g == pytest.approx(system.switch(0.0123, y, code, v0)[0], rel=1e-12)
+    assert ak.bundle(5, 2) is bundle  # one bundle per size
+
+
+def test_the_compiled_two_servicer_run_is_the_reference_run():
+    a = cooperative(mu_s=0.35)
+    t = np.linspace(0.0, 0.02, 201)
+    clamps = [clamp_tables(t, 0.0), clamp_tables(t, 1.0)]
+    y0 = initial_state(a)
+    y, stats = compiled_run(a, clamps, y0, t, rtol=1e-9, atol=1e-13)
+    ref = assembled.simulate(a, clamps, y0, t, rtol=1e-9, atol=1e-13)
+    assert stats["switches"] == len(ref.switches) >= 2
+    err = np.abs(y - ref.y).max(axis=0)
+    half = a.n_state // 2
+    assert err[:half].max() < 5e-11 and err[half:].max() < 5e-7  # measured 5.8e-12, 4.8e-8
+    lin0, ang0 = a.momentum(y[0])
+    for row in y:
+        lin, ang = a.momentum(row)
+        np.testing.assert_allclose(lin, lin0, atol=1e-12 * np.abs(lin0).max())
+        np.testing.assert_allclose(ang, ang0, atol=1e-12 * np.abs(ang0).max())
+
+
+@pytest.mark.parametrize("arm", [ARM, MATRIX], ids=["diagonal", "matrix"])
+def test_the_compiled_bundled_composition_is_the_extended_kernels_run(arm):
+    """Through the one driver: the same steps, rejections and switches as the extended
+    model's own bundle, and the same states to 1e-14 of each block's size (positions,
+    rotations, velocities, rates) against its steps without the stick map (the composition has
+    none); its stick map is the same step as a precomputed linear map, 5e-12 from those."""
+    from berthcli.integrate import driver
+
+    pr = extended_problem(arm)
+    law = ext.BUNDLE.clamp_law(pr.p)
+    unmapped = ext.BUNDLE._replace(linear_stick=False, name="extended_unmapped")
+    for tol in ({"rtol": 1e-6, "atol": 1e-10}, {"rtol": 1e-9, "atol": 1e-13}):
+        y, stats = compiled_run(from_extended(pr.p), [(*law, pr.pen_t, pr.pen_d, pr.pen_r)],
+                                pr.y0, pr.t, **tol)
+        for model, bar in ((unmapped, 1e-14), ("extended", 1e-11)):
+            ref, ref_stats = driver.run(pr.p, pr.y0, pr.t, pr.pen_t, pr.pen_d, pr.pen_r,
+                                        model=model, **tol)
+            for key in ("steps", "rejected", "switches"):
+                assert stats[key] == ref_stats[key]
+            for block in range(4):
+                cols = slice(9 * block, 9 * block + 9)
+                size = np.abs(ref[:, cols]).max()
+                assert np.abs(y[:, cols] - ref[:, cols]).max() <= bar * size

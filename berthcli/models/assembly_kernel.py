@@ -1,0 +1,553 @@
+"""The composed LPM (:mod:`berthcli.models.assembly`) as a compiled bundle for the driver.
+
+The same equations as the reference form, compiled: the composition is packed into the
+parameter vector (:func:`pack`: sizes, bodies' inverse masses, arms, grasps with their contact
+Jacobians, and each grasp's clamp-force table, eq. (2), on the trace's clock), so one bundle
+per (bodies, grasps) size runs any composition of that size, and the PSO swarm's particles
+differ only in their arms' entries.
+
+How it fits the one-contact interface of :mod:`berthcli.models.interface`:
+
+- ``mode`` is the grasps' modes coded as one, sum m_g 3^g (0: all stuck);
+- each grasp's clamp forces N_g, X_g are read from its own table at ``tau`` (the driver's table
+  is the union of the grasps' breakpoints with zero forces, so its steps end on every grasp's
+  kinks and each grasp's forcing is linear within a step); ``ns``, ``nd`` are not used;
+- ``velocity`` keeps every grasp's contact velocity at the step's start in ``aux`` (the reversal
+  test) and returns the first grasp's;
+- ``switches`` returns the smallest of every grasp's two switch functions twice, and the bundle's
+  own ``next_mode`` decides, grasp by grasp, what the located switch was (reference form:
+  :meth:`Assembly.next_modes`).
+
+``aux`` is the run's scratch: v0, the generalised forces, friction, F_req, the joint stick solve.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import numpy as np
+from numba import njit
+
+from berthcli.models import JIT, friction
+from berthcli.models.assembly import SIMULTANEOUS, Assembly
+from berthcli.models.contact import (
+    table_end_forcing,
+    table_forcing,
+    table_plan_step,
+    table_stage_forcing,
+)
+from berthcli.models.interface import (
+    Compiled,
+    copy_state,
+    never_safe,
+    no_closed_form,
+    store_state,
+)
+from berthcli.models.params import BREAKAWAY, SLIP, STICK
+
+# Header of the parameter vector: sizes, then the start of each block.
+NB, NA, NG, O_MINV, O_ARM, O_GRASP, O_TAB, HEADER = range(8)
+ARM_SIZE = 8 + 72  # root, tip, root point, tip point, K (6 x 6), C (6 x 6)
+# A grasp: ee, target, ee point, target point, K_g, C_g in its frame, axes (3 x 3), mu_s,
+# mu_d, eps_v, xyz, net_normal, then its Jacobian (3 x 6B) and its table's (start, length).
+G_EE, G_TG, G_RE, G_RT, G_KG, G_CG, G_AX, G_MUS, G_MUD, G_EPS, G_XYZ, G_NET, G_TAB, G_JAC = (
+    0, 1, 2, 5, 8, 11, 14, 23, 24, 25, 26, 27, 28, 30)
+
+
+def grasp_size(n_bodies: int) -> int:
+    return G_JAC + 18 * n_bodies
+
+
+def aux_size(n_bodies: int, n_grasps: int) -> int:
+    """v0 (3G), Q (6B), friction (2G), F_req (2G), W and its right-hand side (4G^2 + 2G), the
+    rows' grasps (G), the acceleration (6B)."""
+    return 3 * n_grasps + 12 * n_bodies + 4 * n_grasps + 4 * n_grasps**2 + 3 * n_grasps
+
+
+def pack(assembly: Assembly, tables: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+         ) -> np.ndarray:
+    """The parameter vector of ``assembly`` with each grasp's clamp-force table (times since t0,
+    N, X_n; piecewise linear, contact.clamp_force_table)."""
+    nb, na, ng = assembly.n_bodies, len(assembly.arms), len(assembly.grasps)
+    gs = grasp_size(nb)
+    o_minv = HEADER
+    o_arm = o_minv + 6 * nb
+    o_grasp = o_arm + ARM_SIZE * na
+    o_tab = o_grasp + gs * ng
+    size = o_tab + sum(3 * len(t[0]) for t in tables)
+    p = np.zeros(size)
+    p[:HEADER] = nb, na, ng, o_minv, o_arm, o_grasp, o_tab
+    p[o_minv : o_minv + 6 * nb] = assembly.minv
+    for i, a in enumerate(assembly.arms):
+        o = o_arm + ARM_SIZE * i
+        p[o : o + 8] = a.root, a.tip, *a.root_point, *a.tip_point
+        p[o + 8 : o + 44] = np.asarray(a.K, float).ravel()
+        p[o + 44 : o + 80] = np.asarray(a.C, float).ravel()
+    start = o_tab
+    for i, (g, (tt, n_s, n_d)) in enumerate(zip(assembly.grasps, tables, strict=True)):
+        o = o_grasp + gs * i
+        p[o + G_EE], p[o + G_TG] = g.ee, g.target
+        p[o + G_RE : o + G_RE + 3], p[o + G_RT : o + G_RT + 3] = g.ee_point, g.target_point
+        p[o + G_KG : o + G_KG + 3], p[o + G_CG : o + G_CG + 3] = g.K_g, g.C_g
+        p[o + G_AX : o + G_AX + 9] = np.asarray(g.axes, float).ravel()
+        p[o + G_MUS : o + G_NET + 1] = g.mu_s, g.mu_d, g.eps_v, g.xyz, g.net_normal
+        p[o + G_TAB], p[o + G_TAB + 1] = start, len(tt)
+        p[o + G_JAC : o + G_JAC + 18 * nb] = assembly._jac[i].ravel()
+        for arr in (tt, n_s, n_d):
+            p[start : start + len(tt)] = arr
+            start += len(tt)
+    return p
+
+
+def set_arm(p: np.ndarray, arm: int, k: np.ndarray, c: np.ndarray) -> None:
+    """Replace one arm's 6 x 6 stiffness and damping in a packed vector (in place)."""
+    o = int(p[O_ARM]) + ARM_SIZE * arm
+    p[o + 8 : o + 44] = np.asarray(k, float).ravel()
+    p[o + 44 : o + 80] = np.asarray(c, float).ravel()
+
+
+# --------------------------------------------------------------------------------------------
+# compiled pieces
+# --------------------------------------------------------------------------------------------
+@njit(**JIT)
+def _grasp(p, g):
+    return int(p[O_GRASP]) + (G_JAC + 18 * int(p[NB])) * g
+
+
+@njit(**JIT)
+def _mode_of(mode, g):
+    return (mode // 3**g) % 3
+
+
+@njit(**JIT)
+def _forcing(p, g, tau):
+    """(N, X_n) of grasp g at tau from its table, held beyond its ends."""
+    o = _grasp(p, g)
+    s, m = int(p[o + G_TAB]), int(p[o + G_TAB + 1])
+    if tau <= p[s]:
+        return p[s + m], p[s + 2 * m]
+    if tau >= p[s + m - 1]:
+        return p[s + 2 * m - 1], p[s + 3 * m - 1]
+    lo, hi = 0, m - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if p[s + mid] <= tau:
+            lo = mid
+        else:
+            hi = mid
+    w = (tau - p[s + lo]) / (p[s + hi] - p[s + lo])
+    n = p[s + m + lo] + w * (p[s + m + hi] - p[s + m + lo])
+    x = p[s + 2 * m + lo] + w * (p[s + 2 * m + hi] - p[s + 2 * m + lo])
+    return n, x
+
+
+@njit(**JIT)
+def contact_velocity(y, p, g):
+    """Grasp g's relative contact velocity (normal, tangents): J_g v."""
+    half = 6 * int(p[NB])
+    o = _grasp(p, g) + G_JAC
+    vn = vt = vb = 0.0
+    for c in range(half):
+        v = y[half + c]
+        vn += p[o + c] * v
+        vt += p[o + half + c] * v
+        vb += p[o + 2 * half + c] * v
+    return vn, vt, vb
+
+
+@njit(**JIT)
+def _cross(a0, a1, a2, b0, b1, b2):
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(**JIT)
+def _applied(y, p, tau, q):
+    """q (6B): the arms, each grasp's rotational spring-damper and X_n (Assembly.applied)."""
+    nb, na, ng = int(p[NB]), int(p[NA]), int(p[NG])
+    for i in range(6 * nb):
+        q[i] = 0.0
+    th, u, w = 3 * nb, 6 * nb, 9 * nb
+    d = np.empty(6)
+    v = np.empty(6)
+    for a in range(na):
+        o = int(p[O_ARM]) + ARM_SIZE * a
+        rt, tp = int(p[o]), int(p[o + 1])
+        b0, b1, b2 = p[o + 2], p[o + 3], p[o + 4]
+        a0, a1, a2 = p[o + 5], p[o + 6], p[o + 7]
+        ta = _cross(y[th + 3 * tp], y[th + 3 * tp + 1], y[th + 3 * tp + 2], a0, a1, a2)
+        tb = _cross(y[th + 3 * rt], y[th + 3 * rt + 1], y[th + 3 * rt + 2], b0, b1, b2)
+        va = _cross(y[w + 3 * tp], y[w + 3 * tp + 1], y[w + 3 * tp + 2], a0, a1, a2)
+        vb = _cross(y[w + 3 * rt], y[w + 3 * rt + 1], y[w + 3 * rt + 2], b0, b1, b2)
+        for k in range(3):
+            d[k] = y[3 * tp + k] + ta[k] - y[3 * rt + k] - tb[k]
+            d[3 + k] = y[th + 3 * tp + k] - y[th + 3 * rt + k]
+            v[k] = y[u + 3 * tp + k] + va[k] - y[u + 3 * rt + k] - vb[k]
+            v[3 + k] = y[w + 3 * tp + k] - y[w + 3 * rt + k]
+        wr = np.empty(6)
+        for r in range(6):
+            acc = 0.0
+            for c in range(6):
+                acc -= p[o + 8 + 6 * r + c] * d[c] + p[o + 44 + 6 * r + c] * v[c]
+            wr[r] = acc
+        mt = _cross(a0, a1, a2, wr[0], wr[1], wr[2])
+        mr = _cross(b0, b1, b2, wr[0], wr[1], wr[2])
+        for k in range(3):
+            q[3 * tp + k] += wr[k]
+            q[3 * rt + k] -= wr[k]
+            q[th + 3 * tp + k] += mt[k] + wr[3 + k]
+            q[th + 3 * rt + k] -= mr[k] + wr[3 + k]
+    for g in range(ng):
+        o = _grasp(p, g)
+        e, tg = int(p[o + G_EE]), int(p[o + G_TG])
+        ax = o + G_AX
+        for r in range(3):  # the couple about each of the grasp's axes
+            rel = 0.0
+            rate = 0.0
+            for k in range(3):
+                rel += p[ax + 3 * r + k] * (y[th + 3 * e + k] - y[th + 3 * tg + k])
+                rate += p[ax + 3 * r + k] * (y[w + 3 * e + k] - y[w + 3 * tg + k])
+            c = -p[o + G_KG + r] * rel - p[o + G_CG + r] * rate
+            for k in range(3):
+                q[th + 3 * e + k] += p[ax + 3 * r + k] * c
+                q[th + 3 * tg + k] -= p[ax + 3 * r + k] * c
+        if p[o + G_NET] > 0.5:
+            xn = _forcing(p, g, tau)[1]
+            for c in range(6 * nb):
+                q[c] -= xn * p[o + G_JAC + c]
+
+
+@njit(**JIT)
+def _add_friction(p, g, fy, fz, q):
+    """q += J_t,g^T (fy, fz)."""
+    nb = int(p[NB])
+    o = _grasp(p, g) + G_JAC
+    half = 6 * nb
+    for c in range(half):
+        q[c] += p[o + half + c] * fy + p[o + 2 * half + c] * fz
+
+
+@njit(**JIT)
+def _solve_rows(p, aux, rows, n_rows, vec, weighted, out):
+    """-W^-1 J_t x over the tangential rows of the grasps ``rows[:n_rows]`` (two each), with
+    W = J_t M^-1 J_t^T and x = M^-1 vec (``weighted``: the forces that keep them stuck under
+    the generalised forces vec) or x = vec (the impulse that stops them, vec the velocities);
+    Gaussian elimination with partial pivoting into out[:2 n_rows]."""
+    nb, ng = int(p[NB]), int(p[NG])
+    half = 6 * nb
+    om = int(p[O_MINV])
+    m = 2 * n_rows
+    w = aux[3 * ng + 12 * nb + 4 * ng:]
+    b = w[4 * ng * ng:]
+    for i in range(m):
+        oi = _grasp(p, int(rows[i // 2])) + G_JAC + half * (1 + i % 2)
+        acc = 0.0
+        for c in range(half):
+            acc += p[oi + c] * (p[om + c] * vec[c] if weighted else vec[c])
+        b[i] = -acc
+        for j in range(m):
+            oj = _grasp(p, int(rows[j // 2])) + G_JAC + half * (1 + j % 2)
+            acc = 0.0
+            for c in range(half):
+                acc += p[oi + c] * p[om + c] * p[oj + c]
+            w[i * m + j] = acc
+    for k in range(m):  # elimination with partial pivoting
+        piv = k
+        for i in range(k + 1, m):
+            if abs(w[i * m + k]) > abs(w[piv * m + k]):
+                piv = i
+        if piv != k:
+            for j in range(m):
+                w[k * m + j], w[piv * m + j] = w[piv * m + j], w[k * m + j]
+            b[k], b[piv] = b[piv], b[k]
+        for i in range(k + 1, m):
+            f = w[i * m + k] / w[k * m + k]
+            for j in range(k, m):
+                w[i * m + j] -= f * w[k * m + j]
+            b[i] -= f * b[k]
+    for i in range(m - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, m):
+            acc -= w[i * m + j] * out[j]
+        out[i] = acc / w[i * m + i]
+
+
+# aux: v0 (3G) | Q (6B) | acceleration scratch (6B) | friction (2G) | F_req (2G) | W (4G^2) |
+# its right-hand side (2G) | the rows' grasps (G)
+@njit(**JIT)
+def _aux(p):
+    nb, ng = int(p[NB]), int(p[NG])
+    a_q = 3 * ng
+    a_fr = a_q + 12 * nb
+    return a_q, a_q + 6 * nb, a_fr, a_fr + 2 * ng, a_fr + 4 * ng + 4 * ng * ng + 2 * ng
+
+
+@njit(**JIT)
+def _friction(y, p, aux, mode, tau, q):
+    """Friction into q (which holds the applied forces), each grasp's friction and F_req into
+    aux (Assembly.friction: the stuck grasps' joint constraint force; F_req of the others
+    with the stuck ones, under the other grasps' slip friction)."""
+    ng, half = int(p[NG]), 6 * int(p[NB])
+    _, a_tmp, a_fr, a_req, a_rows = _aux(p)
+    fr, req, rows, tmp = aux[a_fr:a_req], aux[a_req:a_req + 2 * ng], aux[a_rows:], aux[a_tmp:]
+    out = np.empty(2 * ng)
+    n_stuck = 0
+    for g in range(ng):
+        fr[2 * g] = fr[2 * g + 1] = req[2 * g] = req[2 * g + 1] = 0.0
+        if _mode_of(mode, g) == STICK:
+            rows[n_stuck] = g
+            n_stuck += 1
+    for g in range(ng):
+        if _mode_of(mode, g) == SLIP:
+            o = _grasp(p, g)
+            vx, vy, vz = contact_velocity(y, p, g)
+            fr[2 * g], fr[2 * g + 1] = friction.friction_force(
+                SLIP, vx, vy, vz, 0.0, 0.0, p[o + G_MUD], _forcing(p, g, tau)[0],
+                p[o + G_XYZ] > 0.5)
+    for g in range(ng):
+        if _mode_of(mode, g) != STICK:
+            for c in range(half):
+                tmp[c] = q[c]
+            for k in range(ng):
+                if k != g and _mode_of(mode, k) == SLIP:
+                    _add_friction(p, k, fr[2 * k], fr[2 * k + 1], tmp)
+            rows[n_stuck] = g
+            _solve_rows(p, aux, rows, n_stuck + 1, tmp, True, out)
+            req[2 * g], req[2 * g + 1] = out[2 * n_stuck], out[2 * n_stuck + 1]
+    for g in range(ng):
+        if _mode_of(mode, g) == BREAKAWAY:
+            o = _grasp(p, g)
+            vx, vy, vz = contact_velocity(y, p, g)
+            fr[2 * g], fr[2 * g + 1] = friction.friction_force(
+                BREAKAWAY, vx, vy, vz, req[2 * g], req[2 * g + 1], p[o + G_MUD],
+                _forcing(p, g, tau)[0], p[o + G_XYZ] > 0.5)
+    for g in range(ng):
+        if _mode_of(mode, g) != STICK:
+            _add_friction(p, g, fr[2 * g], fr[2 * g + 1], q)
+    n_stuck = 0
+    for g in range(ng):  # rows[] was overwritten by the F_req solves
+        if _mode_of(mode, g) == STICK:
+            rows[n_stuck] = g
+            n_stuck += 1
+    if n_stuck > 0:
+        _solve_rows(p, aux, rows, n_stuck, q, True, out)
+        for i in range(n_stuck):
+            g = int(rows[i])
+            fr[2 * g] = req[2 * g] = out[2 * i]
+            fr[2 * g + 1] = req[2 * g + 1] = out[2 * i + 1]
+            _add_friction(p, g, out[2 * i], out[2 * i + 1], q)
+
+
+@njit(**JIT)
+def rhs(y, p, aux, mode, tau, ns, nd, dy):
+    """dy/dt in the coded ``mode``; returns the first grasp's F_req and N (the interface's)."""
+    half = 6 * int(p[NB])
+    a_q, _, _, a_req, _ = _aux(p)
+    q = aux[a_q:a_q + half]
+    _applied(y, p, tau, q)
+    _friction(y, p, aux, mode, tau, q)
+    om = int(p[O_MINV])
+    for i in range(half):
+        dy[i] = y[half + i]
+        dy[half + i] = p[om + i] * q[i]
+    return aux[a_req], aux[a_req + 1], _forcing(p, 0, tau)[0]
+
+
+@njit(**JIT)
+def velocity(y, p, aux, tau):
+    """Every grasp's contact velocity at the step's start into aux (the reversal test of each);
+    the first grasp's returned."""
+    for g in range(int(p[NG])):
+        aux[3 * g], aux[3 * g + 1], aux[3 * g + 2] = contact_velocity(y, p, g)
+    return aux[0], aux[1], aux[2]
+
+
+@njit(**JIT)
+def _grasp_switches(mode, y, p, aux, tau, g):
+    """Grasp g's two switch functions (F_req in aux from the last friction solve at y)."""
+    o = _grasp(p, g)
+    a_req = _aux(p)[3]
+    vx, vy, vz = contact_velocity(y, p, g)
+    return friction.switch_functions(
+        _mode_of(mode, g), vx, vy, vz, aux[a_req + 2 * g], aux[a_req + 2 * g + 1],
+        p[o + G_MUS], p[o + G_EPS], p[o + G_XYZ] > 0.5, _forcing(p, g, tau)[0],
+        aux[3 * g], aux[3 * g + 1], aux[3 * g + 2])
+
+
+@njit(**JIT)
+def switches(mode, y, p, aux, tau, ns, nd, v0x, v0y, v0z):
+    """The smallest of every grasp's switch functions (twice: the interface's pair)."""
+    a_q, a_tmp, _, _, _ = _aux(p)
+    q = aux[a_q:a_tmp]
+    _applied(y, p, tau, q)
+    _friction(y, p, aux, mode, tau, q)
+    low = math.inf
+    for g in range(int(p[NG])):
+        g1, g2 = _grasp_switches(mode, y, p, aux, tau, g)
+        low = min(low, g1, g2)
+    return low, low
+
+
+@njit(**JIT)
+def switches_with(mode, y, p, aux, tau, ns, nd, fry, frz, n, v0x, v0y, v0z):
+    return switches(mode, y, p, aux, tau, ns, nd, v0x, v0y, v0z)
+
+
+@njit(**JIT)
+def _stop(y, p, aux, entering, mode):
+    """The joint impulse that stops the tangential contact velocity of the grasps ``entering``
+    (a bit mask) and of those stuck in ``mode`` (Assembly.stick_reset); returns the mode with
+    all of them stuck."""
+    ng, half = int(p[NG]), 6 * int(p[NB])
+    rows = aux[_aux(p)[4]:]
+    n_rows = 0
+    new = 0
+    for g in range(ng):
+        m = _mode_of(mode, g)
+        if (entering >> g) & 1 or m == STICK:
+            rows[n_rows] = g
+            n_rows += 1
+        else:
+            new += m * 3**g
+    out = np.empty(2 * ng)
+    _solve_rows(p, aux, rows, n_rows, y[half:], False, out)
+    dv = np.zeros(half)
+    for i in range(n_rows):
+        _add_friction(p, int(rows[i]), out[2 * i], out[2 * i + 1], dv)
+    om = int(p[O_MINV])
+    for c in range(half):
+        y[half + c] += p[om + c] * dv[c]
+    return new
+
+
+@njit(**JIT)
+def _enter(y, p, aux, tau, entering, mode):
+    """The mode after the grasps ``entering`` (bit mask) reach the band: reset jointly with the
+    stuck ones, then each entering grasp's band mode by its F_req with them all stuck."""
+    stuck = _stop(y, p, aux, entering, mode)  # every grasp not entering nor stuck keeps its mode
+    a_q, a_tmp, _, a_req, _ = _aux(p)
+    q = aux[a_q:a_tmp]
+    _applied(y, p, tau, q)
+    _friction(y, p, aux, stuck, tau, q)
+    new = stuck
+    for g in range(int(p[NG])):
+        if (entering >> g) & 1:
+            o = _grasp(p, g)
+            vx = contact_velocity(y, p, g)[0]
+            m = friction.band_mode(vx, aux[a_req + 2 * g], aux[a_req + 2 * g + 1],
+                                   p[o + G_MUS], p[o + G_EPS], p[o + G_XYZ] > 0.5,
+                                   _forcing(p, g, tau)[0])
+            new += m * 3**g
+    return new
+
+
+@njit(**JIT)
+def initial_mode(y, p, aux, tau, ns, nd):
+    """Slip outside the band, else the band's mode after the joint reset (y reset in place)."""
+    entering = 0
+    mode = 0
+    for g in range(int(p[NG])):
+        o = _grasp(p, g)
+        vx, vy, vz = contact_velocity(y, p, g)
+        if friction.outside_band(vx, vy, vz, p[o + G_EPS], p[o + G_XYZ] > 0.5):
+            mode += SLIP * 3**g
+        else:
+            entering |= 1 << g
+    return _enter(y, p, aux, tau, entering, mode) if entering else mode
+
+
+@njit(**JIT)
+def enter_band(y, p, aux, tau, ns, nd):
+    """Every grasp inside the band enters it (the interface's member; the kernel uses
+    :func:`next_mode`)."""
+    return initial_mode(y, p, aux, tau, ns, nd)
+
+
+@njit(**JIT)
+def next_mode(mode, y, p, aux, tau, ns, nd, g1, g2):
+    """The mode after a located switch (Assembly.next_modes): each grasp whose switch function
+    is within SIMULTANEOUS of zero changes as friction.next_mode says, those entering the band
+    together (y reset in place)."""
+    a_q, a_tmp, _, _, _ = _aux(p)
+    q = aux[a_q:a_tmp]
+    _applied(y, p, tau, q)
+    _friction(y, p, aux, mode, tau, q)
+    new = 0
+    entering = 0
+    for g in range(int(p[NG])):
+        m = _mode_of(mode, g)
+        s1, s2 = _grasp_switches(mode, y, p, aux, tau, g)
+        if min(s1, s2) <= SIMULTANEOUS:
+            m, reset = friction.next_mode(m, s1, s2)
+            if reset:
+                entering |= 1 << g
+                m = STICK  # _enter decides
+        new += m * 3**g
+    return _enter(y, p, aux, tau, entering, new) if entering else new
+
+
+@njit(**JIT)
+def tolerances(p, atol):
+    """atol (m, m/s) on translations, atol / L on a body's rotations, L its largest offset to
+    a coupling's point (1 m without any), as the extended model's absolute_tolerances."""
+    nb, na, ng = int(p[NB]), int(p[NA]), int(p[NG])
+    length = np.zeros(nb)
+    for a in range(na):
+        o = int(p[O_ARM]) + ARM_SIZE * a
+        for body, r in ((int(p[o]), o + 2), (int(p[o + 1]), o + 5)):
+            length[body] = max(length[body], math.sqrt(p[r] ** 2 + p[r + 1] ** 2 + p[r + 2] ** 2))
+    for g in range(ng):
+        o = _grasp(p, g)
+        for body, r in ((int(p[o + G_EE]), o + G_RE), (int(p[o + G_TG]), o + G_RT)):
+            length[body] = max(length[body], math.sqrt(p[r] ** 2 + p[r + 1] ** 2 + p[r + 2] ** 2))
+    out = np.full(12 * nb, atol)
+    for b in range(nb):
+        scale = length[b] if length[b] > 0.0 else 1.0
+        for i in range(3):
+            out[3 * nb + 3 * b + i] = atol / scale
+            out[9 * nb + 3 * b + i] = atol / scale
+    return out
+
+
+@njit(**JIT)
+def no_clamps(p):
+    return 0.0, 0.0, 0.0, 0.0
+
+
+@njit(**JIT)
+def prepare(p, y0, aux):
+    for i in range(aux.shape[0]):
+        aux[i] = 0.0
+
+
+@njit(**JIT)
+def probes(mode):
+    return False  # the steps end on every grasp's breakpoints
+
+
+@cache
+def bundle(n_bodies: int, n_grasps: int) -> Compiled:
+    """The compiled interface of every composition of ``n_bodies`` bodies and ``n_grasps``
+    grasps (trace-driven; one driver is compiled per size)."""
+    n = 12 * n_bodies
+    return Compiled(
+        name=f"assembly_{n_bodies}b{n_grasps}g", title="the assembled model",
+        summary=f"{n_bodies} bodies, {n_grasps} grasps, modes per grasp",
+        n_state=n, n_out=n, n_aux=aux_size(n_bodies, n_grasps), linear_stick=False,
+        free_running=False, prepare=prepare, clamp_law=no_clamps, start=copy_state,
+        tolerances=tolerances, rhs=rhs, velocity=velocity, switches=switches,
+        switches_with=switches_with, initial_mode=initial_mode, enter_band=enter_band,
+        plan_step=table_plan_step, forcing=table_forcing, stage_forcing=table_stage_forcing,
+        end_forcing=table_end_forcing, probes=probes, stick_safe=never_safe,
+        store=store_state, finish=no_closed_form,
+        stiffest_rate=_no_rate, friction_step_rate=_no_rate, channels=_no_channels,
+        clamps=_no_channels, next_mode=next_mode,
+    )
+
+
+def _no_rate(*args):
+    raise NotImplementedError("the assembled model has no rate estimate yet")
+
+
+def _no_channels(*args):
+    raise NotImplementedError("the assembled model's channels are its layout's (api)")
