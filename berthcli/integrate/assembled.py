@@ -47,6 +47,7 @@ class AssembledSystem:
                                                            for a in c[4:])) for c in clamps]
         self.breaks = np.unique(np.concatenate([t[0] for t in self.tables]))
         self.n = len(assembly.grasps)
+        self.t0 = 0.0
 
     def forcing(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Each grasp's clamp force sum N and difference X_n at t."""
@@ -55,10 +56,13 @@ class AssembledSystem:
         return n_total, n_diff
 
     def initial_mode(self, t: float, y: np.ndarray) -> int:
-        return encode(self.assembly.initial_modes(y, *self.forcing(t)))
+        self.t0 = t
+        self.breaks = np.unique(np.concatenate(
+            [self.breaks, [t + g.capture for g in self.assembly.grasps]]))
+        return encode(self.assembly.initial_modes(y, *self.forcing(t), 0.0))
 
     def rhs(self, t: float, y: np.ndarray, mode: int) -> np.ndarray:
-        return self.assembly.rhs(y, decode(mode, self.n), *self.forcing(t))[0]
+        return self.assembly.rhs(y, decode(mode, self.n), *self.forcing(t), t - self.t0)[0]
 
     def jac(self, t: float, y: np.ndarray, mode: int) -> np.ndarray:
         raise NotImplementedError("the assembled reference has no analytic Jacobian")
@@ -67,7 +71,8 @@ class AssembledSystem:
         return np.array([self.assembly.contact_velocity(y, i) for i in range(self.n)])
 
     def switch(self, t: float, y: np.ndarray, mode: int, v0) -> tuple[float, float]:
-        g = self.assembly.switch_values(decode(mode, self.n), y, *self.forcing(t), v0)
+        g = self.assembly.switch_values(decode(mode, self.n), y, *self.forcing(t), v0,
+                                        t - self.t0)
         return float(g.min()), float(g.min())
 
     def probes(self, mode: int) -> bool:
@@ -75,7 +80,8 @@ class AssembledSystem:
         return bool(np.any(decode(mode, self.n) == STICK))
 
     def next_mode(self, t: float, y: np.ndarray, mode: int, v0) -> int:
-        return encode(self.assembly.next_modes(decode(mode, self.n), y, *self.forcing(t), v0))
+        return encode(self.assembly.next_modes(decode(mode, self.n), y, *self.forcing(t), v0,
+                                               t - self.t0))
 
     def stiffest(self) -> str:
         return "the assembly (no rate estimate in the reference form)"
@@ -96,12 +102,13 @@ def simulate(assembly: Assembly, clamps: Sequence[tuple], y0: np.ndarray, t_out:
 def compiled_inputs(assembly: Assembly, clamps: Sequence[tuple], t0: float):
     """(bundle, parameter vector, pen_t, pen_d, pen_r) for the compiled driver
     (:func:`berthcli.integrate.driver.run`): each grasp's clamp-force table in the vector on
-    the clock of t0, and as the driver's table the union of their breakpoints at zero force,
-    so that its steps end on every grasp's kinks."""
+    the clock of t0, and as the driver's table the union of their breakpoints and the grasps'
+    captures at zero force, so that its steps end on every grasp's kinks."""
     tables = [contact.clamp_force_table(*c[:4], *(np.ascontiguousarray(a, np.float64)
                                                   for a in c[4:])) for c in clamps]
     p = assembly_kernel.pack(assembly, [(n_t - t0, n_s, n_d) for n_t, n_s, n_d in tables])
-    pen_t = np.unique(np.concatenate([t[0] for t in tables]))
+    captures = [t0 + g.capture for g in assembly.grasps if g.capture > 0.0]
+    pen_t = np.unique(np.concatenate([t[0] for t in tables] + [captures]))
     zeros = np.zeros((pen_t.size, 2))
     bundle = assembly_kernel.bundle(assembly.n_bodies, len(assembly.grasps))
     return bundle, p, pen_t, zeros, zeros

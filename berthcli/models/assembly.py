@@ -85,6 +85,7 @@ class GraspCoupling:
     K_g: np.ndarray = field(default_factory=lambda: np.zeros(3))
     C_g: np.ndarray = field(default_factory=lambda: np.zeros(3))
     axes: np.ndarray = field(default_factory=lambda: np.eye(3))
+    capture: float = 0.0  # s after t0: the couple acts from the grasp's capture on
 
 
 class Assembly:
@@ -153,10 +154,11 @@ class Assembly:
         rate = g.axes @ (self.w(y, g.ee) - self.w(y, g.target))
         return g.axes.T @ (-g.K_g * rel - g.C_g * rate)
 
-    def applied(self, y: np.ndarray, n_diff: np.ndarray) -> np.ndarray:
+    def applied(self, y: np.ndarray, n_diff: np.ndarray, tau: float = 0.0) -> np.ndarray:
         """The generalised forces (6B: forces, then torques about each centre of mass) of
-        every coupling but friction: the arms, each grasp's X_n = n_diff (on the target along
-        its normal, the opposite on the ee) and its rotational spring-damper."""
+        every coupling but friction at tau after t0: the arms, each grasp's X_n = n_diff (on
+        the target along its normal, the opposite on the ee) and, from its capture on, its
+        rotational spring-damper (a grasp whose jaws have not closed holds no couple)."""
         nb = self.n_bodies
         f = np.zeros(6 * nb)
 
@@ -169,9 +171,10 @@ class Assembly:
             push(a.tip, force, np.cross(a.tip_point, force) + torque)
             push(a.root, -force, np.cross(a.root_point, -force) - torque)
         for i, g in enumerate(self.grasps):
-            couple = self.grasp_couple(y, g)
-            push(g.ee, np.zeros(3), couple)
-            push(g.target, np.zeros(3), -couple)
+            if tau >= g.capture:
+                couple = self.grasp_couple(y, g)
+                push(g.ee, np.zeros(3), couple)
+                push(g.target, np.zeros(3), -couple)
             if g.net_normal:
                 f -= n_diff[i] * self._jac[i][0]
         return f
@@ -185,14 +188,15 @@ class Assembly:
         return -np.linalg.solve(w, rows @ (self.minv * forces)).reshape(-1, 2)
 
     def friction(self, y: np.ndarray, modes: np.ndarray, n_total: np.ndarray,
-                 n_diff: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 n_diff: np.ndarray, tau: float = 0.0
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(generalised forces with friction, friction (G, 2) and F_req (G, 2)) in ``modes``.
 
         Stuck grasps carry the joint constraint force. F_req of a grasp that is not stuck is the
         force that would keep it stuck together with the stuck ones, under the others' slip
         friction (a breakaway grasp's friction, which is along its own F_req, is left out of
         the others': with one grasp, F_req = -W^-1 a_free as in the extended model)."""
-        q = self.applied(y, n_diff)
+        q = self.applied(y, n_diff, tau)
         g_all = range(len(self.grasps))
         fric = np.zeros((len(self.grasps), 2))
         req = np.zeros((len(self.grasps), 2))
@@ -223,19 +227,19 @@ class Assembly:
         return q, fric, req
 
     def rhs(self, y: np.ndarray, modes: np.ndarray, n_total: np.ndarray,
-            n_diff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            n_diff: np.ndarray, tau: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """dy/dt in ``modes`` (one friction mode per grasp) with each grasp's clamp force sum N
         and difference X_n; and F_req (G, 2), what the switch test reuses."""
-        q, _, req = self.friction(y, modes, n_total, n_diff)
+        q, _, req = self.friction(y, modes, n_total, n_diff, tau)
         half = 6 * self.n_bodies
         return np.concatenate([y[half:], self.minv * q]), req
 
     # -- switches and resets ---------------------------------------------------------------
     def switch_values(self, modes: np.ndarray, y: np.ndarray, n_total: np.ndarray,
-                      n_diff: np.ndarray, v0: np.ndarray) -> np.ndarray:
+                      n_diff: np.ndarray, v0: np.ndarray, tau: float = 0.0) -> np.ndarray:
         """(G, 2): each grasp's two switch functions in its mode (friction.switch_functions);
         ``v0`` (G, 3) its contact velocity at the start of the step."""
-        _, req = self.rhs(y, modes, n_total, n_diff)
+        _, req = self.rhs(y, modes, n_total, n_diff, tau)
         out = np.zeros((len(self.grasps), 2))
         for i, g in enumerate(self.grasps):
             out[i] = friction.switch_functions(modes[i], *self.contact_velocity(y, i), *req[i],
@@ -254,7 +258,7 @@ class Assembly:
         return out
 
     def enter_band(self, y: np.ndarray, modes: np.ndarray, entering: list[int],
-                   n_total: np.ndarray, n_diff: np.ndarray) -> np.ndarray:
+                   n_total: np.ndarray, n_diff: np.ndarray, tau: float = 0.0) -> np.ndarray:
         """The modes after the grasps ``entering`` reach the stick band (``y`` reset in place,
         jointly with the grasps already stuck, so they stay stuck): each entering grasp
         sticks, breaks away or (xyz) slips by its F_req with them all stuck
@@ -263,29 +267,29 @@ class Assembly:
         y[:] = self.stick_reset(y, stuck)
         new = np.array(modes)
         new[stuck] = STICK
-        _, _, req = self.friction(y, new, n_total, n_diff)
+        _, _, req = self.friction(y, new, n_total, n_diff, tau)
         for i in entering:
             g = self.grasps[i]
             new[i] = friction.band_mode(self.contact_velocity(y, i)[0], *req[i], g.mu_s,
                                         g.eps_v, g.xyz, n_total[i])
         return new
 
-    def initial_modes(self, y: np.ndarray, n_total: np.ndarray,
-                      n_diff: np.ndarray) -> np.ndarray:
+    def initial_modes(self, y: np.ndarray, n_total: np.ndarray, n_diff: np.ndarray,
+                      tau: float = 0.0) -> np.ndarray:
         """The modes at t0: slip outside the band, else the band's mode after the reset (``y``
         reset in place)."""
         modes = np.full(len(self.grasps), SLIP)
         inside = [i for i, g in enumerate(self.grasps)
                   if not friction.outside_band(*self.contact_velocity(y, i), g.eps_v, g.xyz)]
-        return self.enter_band(y, modes, inside, n_total, n_diff) if inside else modes
+        return self.enter_band(y, modes, inside, n_total, n_diff, tau) if inside else modes
 
     def next_modes(self, modes: np.ndarray, y: np.ndarray, n_total: np.ndarray,
-                   n_diff: np.ndarray, v0: np.ndarray) -> np.ndarray:
+                   n_diff: np.ndarray, v0: np.ndarray, tau: float = 0.0) -> np.ndarray:
         """The modes after a located switch: every grasp whose switch function has fallen to
         <= 0 (to within :data:`SIMULTANEOUS`: grasps that reach it together switch together,
         as a mirror-symmetric case has them) changes as friction.next_mode says; those that
         enter the band are reset together (:meth:`enter_band`). ``y`` is reset in place."""
-        g = self.switch_values(modes, y, n_total, n_diff, v0)
+        g = self.switch_values(modes, y, n_total, n_diff, v0, tau)
         new = np.array(modes)
         entering = []
         for i in range(len(self.grasps)):
@@ -295,7 +299,7 @@ class Assembly:
                     entering.append(i)
                 else:
                     new[i] = mode
-        return self.enter_band(y, new, entering, n_total, n_diff) if entering else new
+        return self.enter_band(y, new, entering, n_total, n_diff, tau) if entering else new
 
     def momentum(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Total linear and (linearised, bodies at their t0 centres) angular momentum."""
@@ -357,7 +361,7 @@ def compose(servicers: list[tuple[str, np.ndarray, np.ndarray]]) -> Assembly:
         grasps.append(GraspCoupling(grasp.name, n + 1 + s, grasp.ee_point, n,
                                     grasp.target_point, grasp.mu_s, grasp.mu_d, grasp.eps_v,
                                     grasp.xyz, grasp.net_normal, grasp.K_g, grasp.C_g,
-                                    grasp.axes))
+                                    grasp.axes, grasp.capture))
     return Assembly(bodies, arms, grasps)
 
 

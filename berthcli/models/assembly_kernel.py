@@ -50,9 +50,10 @@ from berthcli.models.params import BREAKAWAY, SLIP, STICK
 NB, NA, NG, O_MINV, O_ARM, O_GRASP, O_TAB, HEADER = range(8)
 ARM_SIZE = 8 + 72  # root, tip, root point, tip point, K (6 x 6), C (6 x 6)
 # A grasp: ee, target, ee point, target point, K_g, C_g in its frame, axes (3 x 3), mu_s,
-# mu_d, eps_v, xyz, net_normal, then its Jacobian (3 x 6B) and its table's (start, length).
-G_EE, G_TG, G_RE, G_RT, G_KG, G_CG, G_AX, G_MUS, G_MUD, G_EPS, G_XYZ, G_NET, G_TAB, G_JAC = (
-    0, 1, 2, 5, 8, 11, 14, 23, 24, 25, 26, 27, 28, 30)
+# mu_d, eps_v, xyz, net_normal, its table's (start, length), its capture (s after t0), then its
+# Jacobian (3 x 6B).
+(G_EE, G_TG, G_RE, G_RT, G_KG, G_CG, G_AX, G_MUS, G_MUD, G_EPS, G_XYZ, G_NET, G_TAB, G_CAP,
+ G_JAC) = (0, 1, 2, 5, 8, 11, 14, 23, 24, 25, 26, 27, 28, 30, 31)
 
 
 def grasp_size(n_bodies: int) -> int:
@@ -92,7 +93,7 @@ def pack(assembly: Assembly, tables: list[tuple[np.ndarray, np.ndarray, np.ndarr
         p[o + G_KG : o + G_KG + 3], p[o + G_CG : o + G_CG + 3] = g.K_g, g.C_g
         p[o + G_AX : o + G_AX + 9] = np.asarray(g.axes, float).ravel()
         p[o + G_MUS : o + G_NET + 1] = g.mu_s, g.mu_d, g.eps_v, g.xyz, g.net_normal
-        p[o + G_TAB], p[o + G_TAB + 1] = start, len(tt)
+        p[o + G_TAB], p[o + G_TAB + 1], p[o + G_CAP] = start, len(tt), g.capture
         p[o + G_JAC : o + G_JAC + 18 * nb] = assembly._jac[i].ravel()
         for arr in (tt, n_s, n_d):
             p[start : start + len(tt)] = arr
@@ -105,6 +106,12 @@ def set_arm(p: np.ndarray, arm: int, k: np.ndarray, c: np.ndarray) -> None:
     o = int(p[O_ARM]) + ARM_SIZE * arm
     p[o + 8 : o + 44] = np.asarray(k, float).ravel()
     p[o + 44 : o + 80] = np.asarray(c, float).ravel()
+
+
+def set_grasp(p: np.ndarray, grasp: int, k_g: np.ndarray, c_g: np.ndarray) -> None:
+    """Replace one grasp's rotational stiffness and damping in a packed vector (in place)."""
+    o = int(p[O_GRASP]) + grasp_size(int(p[NB])) * grasp
+    p[o + G_KG : o + G_KG + 3], p[o + G_CG : o + G_CG + 3] = k_g, c_g
 
 
 # --------------------------------------------------------------------------------------------
@@ -163,7 +170,8 @@ def _cross(a0, a1, a2, b0, b1, b2):
 
 @njit(**JIT)
 def _applied(y, p, tau, q):
-    """q (6B): the arms, each grasp's rotational spring-damper and X_n (Assembly.applied)."""
+    """q (6B): the arms, each grasp's rotational spring-damper (from its capture on) and X_n
+    (Assembly.applied)."""
     nb, na, ng = int(p[NB]), int(p[NA]), int(p[NG])
     for i in range(6 * nb):
         q[i] = 0.0
@@ -201,7 +209,8 @@ def _applied(y, p, tau, q):
         o = _grasp(p, g)
         e, tg = int(p[o + G_EE]), int(p[o + G_TG])
         ax = o + G_AX
-        for r in range(3):  # the couple about each of the grasp's axes
+        xn = _forcing(p, g, tau)[1]
+        for r in range(3 if tau >= p[o + G_CAP] else 0):  # the couple from the capture on
             rel = 0.0
             rate = 0.0
             for k in range(3):
@@ -212,7 +221,6 @@ def _applied(y, p, tau, q):
                 q[th + 3 * e + k] += p[ax + 3 * r + k] * c
                 q[th + 3 * tg + k] -= p[ax + 3 * r + k] * c
         if p[o + G_NET] > 0.5:
-            xn = _forcing(p, g, tau)[1]
             for c in range(6 * nb):
                 q[c] -= xn * p[o + G_JAC + c]
 

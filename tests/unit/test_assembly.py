@@ -38,8 +38,10 @@ MATRIX = ExtendedArm.of(K_scale=(0.8, 1.2, 0.5, 1.5, 0.9, 1.1),
 
 
 def extended_problem(arm: ExtendedArm = ARM):
-    scenario = FREE if arm.matrix else SCENARIO
-    return setup(scenario, MB, model="extended", extended_arm=arm).problem
+    """The extended model on the bundled 1 mm/s trace, its clamps from the trace."""
+    scenario = FREE if arm.matrix else SCENARIO  # the matrix arm's prior is the MJCF's
+    return setup(scenario, MB, model="extended", extended_arm=arm,
+                 penetration="trace").problem
 
 
 def random_states(rng: np.random.Generator, n: int, size: int) -> np.ndarray:
