@@ -39,6 +39,7 @@ from berthcli.api.common import (
     load_scenario,
     read_trace,
 )
+from berthcli.api.coop import calibrate_coop, simulate_coop, validate_coop
 from berthcli.api.missions import generate_reference, mission, mission_monte_carlo, propagate_orbit
 from berthcli.api.model import InitResult, InspectResult, init_scenario, inspect
 from berthcli.api.run import (
@@ -55,6 +56,9 @@ from berthcli.api.validation import ValidationRun, validate, validation_cases
 from berthcli.io.config import PENETRATIONS
 
 __all__ = [
+    "calibrate_coop",
+    "simulate_coop",
+    "validate_coop",
     "CalibrationResult",
     "ContactFitResult",
     "FreeRunning",

@@ -191,9 +191,12 @@ def calibrate_cmd(
 ) -> None:
     """PSO on the arm's stiffness and damping: 6 parameters for the paper's model, 12 for the
     extended model (18 with the grasp), as in the paper's Section 4 (Tables 4 and 6)."""
+    import berthcli.cli.coop as coop
+
+    if coop.is_coop(scenario):  # every option by name: the ones it does not take are refused
+        return coop.calibrate(**{k: v for k, v in locals().items() if k != "coop"})
     from berthcli import api
     from berthcli.io.targets import check_output
-
     fixed, searched = parse_fix(fix), parse_bounds(bounds)
     if out is not None:  # --out may be the --params file (updated), never a trace or scenario
         from berthcli.io.param_files import check_params_target
@@ -202,7 +205,6 @@ def calibrate_cmd(
         check_output("--out", out_file, [*(traces or []), scenario], companions=beside)
         check_params_target("--out", out_file)
     from berthcli.progress import iteration_bar
-
     with iteration_bar("PSO", display(), log_lines()) as show:
         result = api.calibrate(
             traces, scenario=scenario, params=params, window=parse_window(window),

@@ -71,9 +71,14 @@ def simulate_cmd(
 ) -> None:
     """Run the LPM (the paper's equation 7, or the extended model) with one solver and write
     a trace."""
+    import berthcli.cli.coop as coop
     from berthcli import api
 
     check_trace_output(out, [trace, params, scenario])
+    if coop.is_coop(scenario):
+        coop.refuse({"--params": params, "--solver": solver, "--step": step,
+                     "--substeps": substeps, "--model": model, "--penetration": penetration})
+        return coop.simulate(out, scenario, trace, t_end, json_out)
     run = api.simulate(trace=trace, scenario=scenario, params=params, solver=solver,
                        t_end=t_end, model=model, penetration=penetration, step=step,
                        substeps=substeps)

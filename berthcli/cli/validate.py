@@ -89,9 +89,17 @@ def validate_cmd(
     With no TRACE, --scenario, --params, --holdout or --window: every bundled scenario with its
     shipped calibrated parameters, each also scored on the other's trace (cross hold-out).
     """
+    import berthcli.cli.coop as coop
     from berthcli import api
     from berthcli.validate import parse_solvers
 
+    if coop.is_coop(scenario):
+        coop.refuse({"--params": params, "--window": window, "--solvers": solvers,
+                     "--repeats": repeats if repeats != 5 else None,
+                     "--penetration": penetration, "--report-dir": report_dir})
+        folder = out if out is not None else (Path("results") / "coop" if report else None)
+        return coop.validate(scenario, [*([trace] if trace else []), *(holdout or [])], folder,
+                             json_out)
     parse_solvers(solvers)  # a bad name is refused before any trace is read
     report_dir, option = spelled("--out", out, "--report-dir", report_dir)
     cases = api.validation_cases(trace, scenario=scenario, params=params,

@@ -49,7 +49,8 @@ def _matlab_bounds():
     return MatlabBounds()
 
 
-def _optimizer(settings: CalibrationSettings, space: Space, particles: int):
+def _optimizer(settings: CalibrationSettings, space: Space, particles: int,
+               start: np.ndarray | None = None):
     """GlobalBestPSO with the project's settings, built without pyswarms' logging set-up; its
     own tolerance test is off (:func:`stalled` is MATLAB's, applied in the objective).
 
@@ -62,12 +63,18 @@ def _optimizer(settings: CalibrationSettings, space: Space, particles: int):
     try:
         import pyswarms.single.global_best as gb
 
+        init = None
+        if start is not None:  # the start as the first particle, the rest as pyswarms draws
+            init = np.random.uniform(space.lower, space.upper,  # noqa: NPY002 (seeded above)
+                                     size=(particles, len(space.names)))
+            init[0] = np.clip(start, space.lower, space.upper)
         opt = gb.GlobalBestPSO(
             n_particles=particles,
             dimensions=len(space.names),
             options={"c1": settings.c1, "c2": settings.c2, "w": settings.inertia},
             bounds=(space.lower, space.upper),
             bh_strategy="nearest",
+            init_pos=init,
         )
         opt.top = _matlab_bounds()
         return opt
@@ -88,8 +95,10 @@ def run_pso(
     stall: int | None = None,
     ftol: float | None = None,
     progress: Callable[[int, int, float], None] | None = None,
+    start: np.ndarray | None = None,
 ) -> dict:
-    """One seeded swarm; returns best x, cost, history and why it stopped."""
+    """One seeded swarm; returns best x, cost, history and why it stopped. ``start``: a point
+    the swarm starts one particle at (the others drawn uniformly within the bounds)."""
     particles = particles or settings.particles
     iterations = iterations or settings.iterations
     stall = stall or settings.stall
@@ -106,7 +115,7 @@ def run_pso(
         return cost
 
     with _seeded(seed):
-        opt = _optimizer(settings, space, particles)
+        opt = _optimizer(settings, space, particles, start)
         try:
             opt.optimize(counted, iters=iterations, verbose=False)
         except _Stalled:

@@ -1,0 +1,193 @@
+"""``berth simulate``, ``berth validate`` and ``berth calibrate`` on a cooperative LPM scenario
+(``model = "cooperative"``, configs/coop.toml): the composed LPM of several servicers on one
+target against N-body traces (docs/formats.md; docs/validation.md, "Cooperative berthing")."""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from berthcli.api.common import PathLike, guarded
+from berthcli.errors import BerthError
+
+WINDOWS = (("25 ms", 0.025), ("0.5 s", 0.5))  # the windows validate scores
+CAL_EVERY = 10  # the long window's samples the calibration fits (every 1 ms)
+
+
+def _model(scenario: PathLike):
+    from berthcli.io.coop_model import load_coop_model
+
+    return load_coop_model(scenario)
+
+
+def _trace(model, trace: PathLike | None):
+    from berthcli.io.traces import read_trace
+
+    path = trace if trace is not None else model.trace
+    if path is None:
+        raise BerthError(f"{model.path}: names no trace; give --trace")
+    return read_trace(path)
+
+
+@dataclass
+class CoopSimulation:
+    """One run of the composed LPM along a trace: its N-body trace and the run's figures."""
+
+    trace: Any  # berthcli.io.traces.Trace
+    wall_s: float
+    stats: dict[str, int]
+    model: str = "cooperative"
+    note: str | None = None
+    warnings: list[str] = field(default_factory=list)
+
+    @guarded("writing the results")
+    def write(self, out: PathLike) -> None:
+        self.trace.write(Path(out))
+
+    def summary(self) -> dict[str, Any]:
+        t = self.trace.t
+        return {"model": self.model, "penetration": "trace", "solver": "kernel",
+                "samples": len(self.trace), "sim_s": float(t[-1] - t[0]),
+                "wall_s": self.wall_s, **self.stats}
+
+
+def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
+                  t_end: float | None = None) -> CoopSimulation:
+    """The composed LPM along ``trace`` (default: the scenario's) to ``t_end`` (default: the
+    trace's end): each body's position (the trace's at t0 plus the LPM's displacement) and
+    velocity, each grasp's clamp forces (eq. (2) on the penetrations it ran on)."""
+    from berthcli.fit import coop
+    from berthcli.integrate import assembled, driver
+    from berthcli.io.traces import Trace
+
+    model = _model(scenario)
+    ref = _trace(model, trace)
+    duration = None if t_end is None else t_end - ref.t[0]
+    if duration is not None and not duration > 0:
+        raise BerthError(f"--t-end: must be after the trace's first sample {ref.t[0]:g} s, "
+                         f"got {t_end:g}")
+    case = coop.case_of(model, ref, duration)
+    a = coop.assembly_of(model, case.captures)
+    bundle, p, pen_t, pen_d, pen_r = assembled.compiled_inputs(a, case.clamps, case.t[0])
+    driver.run(p, case.y0, case.t[:2], pen_t, pen_d, pen_r, model=bundle)  # compile first
+    start = time.perf_counter()
+    y, stats = driver.run(p, case.y0, case.t, pen_t, pen_d, pen_r, rtol=model.rtol,
+                          atol=model.atol, max_step=model.max_step, model=bundle)
+    wall = time.perf_counter() - start
+    half = 6 * a.n_bodies
+    data = {"t": case.t}
+    for i, b in enumerate(case.bodies):
+        x0 = ref.body_positions(b)[0]
+        for k, axis in enumerate("xyz"):
+            data[f"{b}_{axis}"] = x0[k] + y[:, 3 * i + k]
+            data[f"{b}_v{axis}"] = y[:, half + 3 * i + k]
+    for s, c in zip(model.servicers, case.clamps, strict=True):
+        law, (pt, pen, rate) = c[:4], c[4:]
+        for j, clamp in enumerate(("sx", "dx")):
+            d = np.interp(case.t, pt, pen[:, j])
+            r = np.interp(case.t, pt, rate[:, j])
+            data[f"fn_{s.grasp}_{clamp}"] = np.maximum(0.0, law[2 * j] * d + law[2 * j + 1] * r)
+            data[f"pen_{s.grasp}_{clamp}"], data[f"pen_rate_{s.grasp}_{clamp}"] = d, r
+    meta = {"generator": "berth simulate", "model": "cooperative",
+            "scenario": str(model.path), "source": str(ref.path), "layout": ref.layout.to_meta(),
+            "note": "the composed LPM of docs/models.md (Assembly), trace-driven clamps"}
+    return CoopSimulation(Trace(data, meta), wall, stats)
+
+
+@dataclass
+class CoopValidation:
+    """Scores of the composed LPM on each trace over each window (fit.coop.scores)."""
+
+    scenario: str
+    results: list[dict[str, Any]]
+
+    def table(self) -> str:
+        """One line per trace and window: the smallest R² of any body and axis, and the worst
+        deformation NRMSE of any coupling."""
+        lines = [f"{'trace':<20} {'window':>7} {'min R²':>9} {'worst NRMSE':>12}"]
+        for r in self.results:
+            lines.append(f"{r['trace']:<20} {r['window']:>7} {r['min_r2']:>9.4f} "
+                         f"{r['worst_nrmse']:>12.4f}")
+        return "\n".join(lines)
+
+    @guarded("writing the report")
+    def write(self, folder: PathLike) -> None:
+        from berthcli.io.atomic import write_text
+
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_text(folder / "coop_validation.json",
+                   json.dumps({"scenario": self.scenario, "results": self.results}, indent=1,
+                              sort_keys=True) + "\n", what="--report")
+        write_text(folder / "coop_validation.md", self.table() + "\n", what="--report")
+
+
+def validate_coop(scenario: PathLike, traces: list[PathLike] | None = None) -> CoopValidation:
+    """Every trace (default: the scenario's and the other bundled cooperative cases) over 25 ms
+    and 0.5 s."""
+    from berthcli.fit import coop
+    from berthcli.io.paths import bundled
+
+    model = _model(scenario)
+    if not traces:
+        traces = [bundled(f"reference_data/coop_{c}_long.csv") for c in "abc"]
+    results = []
+    for path in traces:
+        ref = _trace(model, path)
+        for label, duration in WINDOWS:
+            case = coop.case_of(model, ref, duration)
+            sc = coop.scores(model, case, coop.run(model, case))
+            results.append({"trace": Path(path).name, "window": label, **sc})
+    return CoopValidation(str(model.path), results)
+
+
+@dataclass
+class CoopCalibration:
+    """The calibrated values of every servicer's arm and grasp, and the record."""
+
+    values: dict[str, dict[str, tuple]]
+    record: dict[str, Any]
+
+    def toml(self) -> str:
+        lines = ["# berth calibrate on a cooperative scenario (docs/validation.md)"]
+        for s, groups in self.values.items():
+            lines += ["", f"[servicers.{s}]"]
+            lines += [f"{g} = [{', '.join(repr(float(v)) for v in vals)}]"
+                      for g, vals in groups.items()]
+        rec = self.record
+        lines += ["", "[calibration]", f"cost = {rec['cost']!r}",
+                  f"particles = {rec['particles']}", f"iterations = {rec['iterations']}",
+                  f"seed = {rec['seed']}",
+                  f"cases = [{', '.join(json.dumps(c) for c in rec['cases'])}]"]
+        return "\n".join(lines) + "\n"
+
+    @guarded("writing the results")
+    def write(self, out: PathLike) -> None:
+        from berthcli.io.atomic import write_text
+
+        write_text(Path(out), self.toml(), what="--out")
+
+
+def calibrate_coop(scenario: PathLike, traces: list[PathLike] | None = None,
+                   particles: int | None = None, iterations: int | None = None,
+                   progress=None) -> CoopCalibration:
+    """Every arm and grasp jointly on the scenario's trace (or ``traces``): its 25 ms window at
+    every sample and the whole trace every :data:`CAL_EVERY`-th."""
+    from dataclasses import replace
+
+    from berthcli.fit import coop
+
+    model = _model(scenario)
+    model = replace(model, particles=particles or model.particles,
+                    iterations=iterations or model.iterations)
+    cases = []
+    for path in traces or [None]:
+        ref = _trace(model, path)
+        cases += [coop.case_of(model, ref, 0.025), coop.case_of(model, ref, None, CAL_EVERY)]
+    values, record = coop.calibrate(model, cases, progress=progress)
+    return CoopCalibration(values, record)

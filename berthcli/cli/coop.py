@@ -1,0 +1,78 @@
+"""``berth simulate``, ``validate`` and ``calibrate`` when ``--scenario`` is a cooperative LPM
+scenario (``model = "cooperative"``): options -> :mod:`berthcli.api.coop` -> output."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from berthcli.cli.core import emit_json, wrote
+from berthcli.errors import BerthError
+
+
+def is_coop(scenario: Path | None) -> bool:
+    """Whether ``--scenario`` names a cooperative LPM scenario."""
+    from berthcli.io.coop_model import is_cooperative_model
+
+    return scenario is not None and is_cooperative_model(scenario)
+
+
+def refuse(given: dict[str, Any]) -> None:
+    """One line for the first option that a cooperative scenario does not take."""
+    for option, value in given.items():
+        if value not in (None, False, [], ()):
+            raise BerthError(f"{option}: not for a cooperative scenario (the composed LPM runs "
+                             "trace-driven with the compiled kernel; docs/cli.md)")
+
+
+def simulate(out: Path, scenario: Path, trace: Path | None, t_end: float | None,
+             json_out: bool) -> None:
+    from berthcli import api
+
+    run = api.simulate_coop(scenario, trace, t_end)
+    run.write(out)
+    summary = {**run.summary(), "out": str(out)}
+    if json_out:
+        emit_json(summary)
+    else:
+        wrote(f"wrote {out}: {summary['samples']} samples; cooperative model, kernel took "
+              f"{summary['wall_s'] * 1e3:.3f} ms for {summary['sim_s']:.6g} s simulated")
+
+
+def validate(scenario: Path, traces: list[Path], out: Path | None, json_out: bool) -> None:
+    from berthcli import api
+
+    run = api.validate_coop(scenario, traces)
+    if out is not None:
+        run.write(out)
+        wrote(f"wrote {out}/")
+    if json_out:
+        emit_json({"scenario": run.scenario, "results": run.results})
+    else:
+        print(run.table())
+
+
+COMMAND_DEFAULTS = {"restarts": 1, "starts": 6}  # berth calibrate's defaults that are not None
+
+
+def calibrate(scenario: Path, traces: list[Path] | None, particles: int | None,
+              iterations: int | None, out: Path | None, json_out: bool, **others: Any) -> None:
+    """``berth calibrate``'s options (the command's locals): every one but these refused."""
+    from berthcli import api
+    from berthcli.cli.core import display, log_lines
+    from berthcli.io.targets import check_output
+    from berthcli.progress import iteration_bar
+
+    refuse({f"--{k.replace('_', '-')}": v for k, v in others.items()
+            if v != COMMAND_DEFAULTS.get(k)})
+    if out is not None:
+        check_output("--out", Path(out), [*(traces or []), scenario])
+    with iteration_bar("PSO", display(), log_lines()) as show:
+        result = api.calibrate_coop(scenario, traces, particles, iterations, progress=show)
+    if out is not None:
+        result.write(out)
+        wrote(f"wrote {out}: cost {result.record['cost']:.6g}")
+    if json_out:
+        emit_json({"values": result.values, "cost": result.record["cost"]})
+    elif out is None:
+        print(result.toml(), end="")

@@ -1,0 +1,249 @@
+"""The cooperative LPM against its traces: runs, scores and the joint calibration of every arm
+and grasp (docs/validation.md, "Cooperative berthing").
+
+A case is one trace's window: the start state from its first sample, each grasp's clamp forces
+from its own penetration channels (eq. (2), trace-driven), the reference channels of every body
+(displacement from t0 and velocity, x y z). Scores are R² per body and axis, and per coupling
+the deformation it exists to capture: an arm's tip relative to its root, a grasp's target
+relative to its end-effector. The calibration varies, per servicer, its arm's 12 scales and its
+grasp's K_g, C_g (log-uniform within the scenario's bounds), all servicers in one objective, the
+mean over channels and cases of MSE / variance (the mean of 1 - R²), the swarm evaluated as one
+compiled batch (:func:`berthcli.integrate.driver.run_batch`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from berthcli.errors import BerthError, ComputationError
+from berthcli.fit.metrics import MIN_RANGE, nrmse, r2
+from berthcli.integrate import assembled, driver
+from berthcli.io.coop_model import GROUPS, SCALES, CoopModel
+from berthcli.io.traces import Trace
+from berthcli.models import assembly_kernel
+from berthcli.models.assembly import ArmCoupling, Assembly, Body, GraspCoupling
+
+
+def _matrix(prior, scale) -> np.ndarray:
+    """D prior D with D = diag(sqrt(scale)) (the matrix arm's scaling, docs/models.md)."""
+    d = np.sqrt(np.asarray(scale, dtype=float))
+    return d[:, None] * np.asarray(prior, dtype=float) * d[None, :]
+
+
+def assembly_of(model: CoopModel, captures: dict[str, float] | None = None) -> Assembly:
+    """Bodies servicer_<s>..., target, ee_<s>... (the target's centre of mass at the origin),
+    one arm and one grasp per servicer, with the scenario's parameter values; ``captures``:
+    each grasp's capture, s after t0 (default: captured at t0)."""
+    captures = captures or {}
+    n = len(model.servicers)
+    chasers, ees, arms, grasps = [], [], [], []
+    for i, s in enumerate(model.servicers):
+        r2_, r3, a3, b1 = (np.array(v, dtype=float) for v in (s.r2, s.r3, s.a3, s.b1))
+        c_ee = r2_ - r3  # the couplings' points coincide at t0
+        chasers.append(Body(f"servicer_{s.name}", s.mass, np.array(s.inertia), c_ee + a3 - b1))
+        ees.append(Body(f"ee_{s.name}", s.ee_mass, np.array(s.ee_inertia), c_ee))
+        arms.append(ArmCoupling(s.name, i, b1, n + 1 + i, a3,
+                                _matrix(s.K0, s.values["K_scale"]),
+                                _matrix(s.C0, s.values["C_scale"])))
+        grasps.append(GraspCoupling(s.grasp, n + 1 + i, r3, n, r2_, model.mu_s, model.mu_d,
+                                    model.eps_v, model.xyz, True, np.array(s.values["K_g"]),
+                                    np.array(s.values["C_g"]), np.array(s.axes),
+                                    captures.get(s.grasp, 0.0)))
+    target = Body("target", model.target_mass, np.array(model.target_inertia))
+    return Assembly(chasers + [target] + ees, arms, grasps)
+
+
+@dataclass(frozen=True)
+class CoopCase:
+    """One trace's window for the cooperative LPM (module docstring)."""
+
+    name: str
+    t: np.ndarray
+    y0: np.ndarray
+    clamps: list[tuple]
+    reference: np.ndarray  # (n, 6B): displacements, then velocities, in the assembly's bodies
+    bodies: tuple[str, ...]
+    captures: dict[str, float]  # each grasp's capture, s after t0 (the trace's layout)
+
+
+def case_of(model: CoopModel, trace: Trace, duration: float | None = None,
+            every: int = 1) -> CoopCase:
+    """The case of ``trace`` over ``duration`` s from its first sample (default: the whole
+    trace), the reference and output every ``every``-th sample."""
+    bodies = tuple(b.name for b in assembly_of(model).bodies)
+    where = str(trace.path or "trace")
+    missing = [b for b in bodies if b not in trace.layout.bodies]
+    missing += [s.grasp for s in model.servicers
+                if s.grasp not in [g.name for g in trace.layout.grasps]]
+    if missing:
+        raise BerthError(f"{where}: the trace's layout ({trace.layout.describe()}) has no "
+                         f"{missing[0]!r}, which {model.path.name} names")
+    t = trace.t
+    end = t.size if duration is None else int(np.searchsorted(t, t[0] + duration * (1 + 1e-12),
+                                                              side="right"))
+    if end < 2:
+        raise BerthError(f"{where}: fewer than 2 samples in the first {duration:g} s")
+    rows = np.arange(0, end, every)
+    if rows[-1] != end - 1:
+        rows = np.append(rows, end - 1)
+    y0 = np.zeros(12 * len(bodies))
+    disp, vel = [], []
+    for i, b in enumerate(bodies):
+        pos, v = trace.body_positions(b)[:end], trace.body_velocities(b)[:end]
+        y0[6 * len(bodies) + 3 * i : 6 * len(bodies) + 3 * i + 3] = v[0]  # u of body i
+        disp.append(pos[rows] - pos[0])
+        vel.append(v[rows])
+    clamps = []
+    for s in model.servicers:
+        ch = trace.grasp_channels(s.grasp)
+        clamps.append((*model.law, t[:end], ch["pen"][:end], ch["pen_rate"][:end]))
+    name = trace.path.stem if trace.path is not None else "trace"
+    captures = {g.name: max(0.0, g.capture - t[0]) for g in trace.layout.grasps
+                if g.capture is not None}
+    return CoopCase(name, t[rows], y0, clamps, np.hstack(disp + vel), bodies, captures)
+
+
+def channels(n_bodies: int, states: np.ndarray) -> np.ndarray:
+    """(..., n, 6B): each body's displacement, then velocity, from the assembly's states."""
+    half = 6 * n_bodies
+    return np.concatenate([states[..., : 3 * n_bodies], states[..., half : half + 3 * n_bodies]],
+                          axis=-1)
+
+
+def run(model: CoopModel, case: CoopCase) -> np.ndarray:
+    """The composed LPM's channels over the case (compiled kernel)."""
+    a = assembly_of(model, case.captures)
+    bundle, p, pen_t, pen_d, pen_r = assembled.compiled_inputs(a, case.clamps, case.t[0])
+    y, _ = driver.run(p, case.y0, case.t, pen_t, pen_d, pen_r, rtol=model.rtol,
+                      atol=model.atol, max_step=model.max_step, model=bundle)
+    return channels(a.n_bodies, y)
+
+
+def couplings(model: CoopModel) -> list[tuple[str, str, str]]:
+    """(name, body, relative to): each arm's tip to its root, each grasp's target to its ee."""
+    out = []
+    for s in model.servicers:
+        out.append((f"arm {s.name}", f"ee_{s.name}", f"servicer_{s.name}"))
+        out.append((f"grasp {s.grasp}", "target", f"ee_{s.name}"))
+    return out
+
+
+def scores(model: CoopModel, case: CoopCase, lpm: np.ndarray) -> dict:
+    """R² per body and axis (displacement, velocity) and per coupling its deformation's R²,
+    NRMSE and range (scored from :data:`MIN_RANGE` m)."""
+    nb = len(case.bodies)
+    ref = case.reference
+    r = r2(ref, lpm)
+    out = {"bodies": {}, "couplings": {}}
+    for i, b in enumerate(case.bodies):
+        out["bodies"][b] = {"displacement": r[3 * i : 3 * i + 3].tolist(),
+                            "velocity": r[3 * (nb + i) : 3 * (nb + i) + 3].tolist()}
+    for name, body, base in couplings(model):
+        i, j = case.bodies.index(body), case.bodies.index(base)
+        d_ref = ref[:, 3 * i : 3 * i + 3] - ref[:, 3 * j : 3 * j + 3]
+        d_lpm = lpm[:, 3 * i : 3 * i + 3] - lpm[:, 3 * j : 3 * j + 3]
+        span = np.ptp(d_ref, axis=0)
+        out["couplings"][name] = {"r2": r2(d_ref, d_lpm).tolist(),
+                                  "nrmse": nrmse(d_ref, d_lpm).tolist(),
+                                  "range": span.tolist(), "scored": (span >= MIN_RANGE).tolist()}
+    finite = r[np.isfinite(r)]
+    out["min_r2"] = float(finite.min()) if finite.size else float("nan")
+    nr = [v for c in out["couplings"].values() for v, ok in zip(c["nrmse"], c["scored"],
+                                                               strict=True) if ok]
+    out["worst_nrmse"] = float(max(nr)) if nr else float("nan")
+    return out
+
+
+# -- the joint calibration -----------------------------------------------------------------
+def search_space(model: CoopModel) -> list[tuple[str, str, int, float, float]]:
+    """(servicer, group, index, lower, upper) of every searched entry, in search order."""
+    out = []
+    for s in model.servicers:
+        for g in GROUPS:
+            lo, hi = model.bounds[g]
+            out += [(s.name, g, k, lo, hi) for k in range(6 if g in SCALES else 3)]
+    return out
+
+
+def values_of(model: CoopModel, x: np.ndarray) -> dict[str, dict[str, tuple]]:
+    """The parameter groups of one point of the search (log10 of each entry)."""
+    out: dict[str, dict[str, list]] = {}
+    for (s, g, k, _, _), v in zip(search_space(model), x, strict=True):
+        out.setdefault(s, {}).setdefault(g, [0.0] * (6 if g in SCALES else 3))[k] = 10.0 ** v
+    return {s: {g: tuple(v) for g, v in groups.items()} for s, groups in out.items()}
+
+
+def start_point(model: CoopModel) -> np.ndarray:
+    """The scenario's values as a search point (clipped into the bounds)."""
+    space = search_space(model)
+    by = {s.name: s.values for s in model.servicers}
+    return np.array([np.log10(np.clip(by[s][g][k], lo, hi)) for s, g, k, lo, hi in space])
+
+
+def costs(model: CoopModel, cases: list[CoopCase], xs: np.ndarray) -> np.ndarray:
+    """The objective at each row of ``xs``: mean over cases and channels of MSE / variance
+    (channels without variance left out); a failed run costs infinity."""
+    total = np.zeros(xs.shape[0])
+    for case in cases:
+        a = assembly_of(model, case.captures)
+        bundle, p0, pen_t, pen_d, pen_r = assembled.compiled_inputs(a, case.clamps, case.t[0])
+        P = np.empty((xs.shape[0], p0.size))
+        for row, x in enumerate(xs):
+            P[row] = p0
+            m = model.with_values(values_of(model, x))
+            for i, s in enumerate(m.servicers):
+                assembly_kernel.set_arm(P[row], i, _matrix(s.K0, s.values["K_scale"]),
+                                        _matrix(s.C0, s.values["C_scale"]))
+                assembly_kernel.set_grasp(P[row], i, s.values["K_g"], s.values["C_g"])
+        y, _, status = driver.run_batch(P, case.y0, case.t, pen_t, pen_d, pen_r,
+                                        rtol=model.rtol, atol=model.atol,
+                                        max_step=model.max_step, model=bundle)
+        lpm = channels(a.n_bodies, y)
+        var = case.reference.var(axis=0)
+        keep = var > 0
+        mse = ((lpm - case.reference) ** 2).mean(axis=1)
+        cost = (mse[:, keep] / var[keep]).mean(axis=1)
+        total += np.where((status == 0) & np.isfinite(cost), cost, np.inf)
+    return total / len(cases)
+
+
+@dataclass(frozen=True)
+class CoopSpace:
+    """The search space as :func:`berthcli.fit.pso.run_pso` reads it: names and log10 bounds."""
+
+    names: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def space_of(model: CoopModel) -> CoopSpace:
+    entries = search_space(model)
+    axes = {6: ("tx", "ty", "tz", "rx", "ry", "rz"), 3: ("x", "y", "z")}
+    names = tuple(f"{s}.{g},{axes[6 if g in SCALES else 3][k]}" for s, g, k, _, _ in entries)
+    return CoopSpace(names, np.log10([e[3] for e in entries]), np.log10([e[4] for e in entries]))
+
+
+def calibrate(model: CoopModel, cases: list[CoopCase], progress=None) -> tuple[dict, dict]:
+    """One seeded swarm (:func:`berthcli.fit.pso.run_pso`: MATLAB particleswarm's settings and
+    stall test, the scenario's particles, iterations and seed, one particle at the scenario's
+    values: the multibody arm's prior at scale 1) over every servicer's arm scales and grasp
+    K_g, C_g jointly; returns (values, record)."""
+    from berthcli.fit.pso import run_pso
+    from berthcli.io.config import CalibrationSettings
+
+    space = space_of(model)
+    settings = CalibrationSettings(
+        scale=1.0, lower=(), upper=(), particles=model.particles, iterations=model.iterations,
+        c1=1.49, c2=1.49, inertia=0.7298, ftol=1e-6, stall=20, seed=model.seed,
+        normalise="variance", channels="all", polish=False)
+    run = run_pso(lambda xs: costs(model, cases, xs), settings, space, model.seed,
+                  progress=progress, start=start_point(model))
+    if not np.isfinite(run["cost"]):
+        raise ComputationError("calibrate: every particle's run failed")
+    record = {"cost": float(run["cost"]), "particles": model.particles,
+              "iterations": run["iterations"], "stopped_by": run["stopped_by"],
+              "seed": model.seed, "cases": [c.name for c in cases],
+              "history": run["history"].tolist()}
+    return values_of(model, run["x"]), record

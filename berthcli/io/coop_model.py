@@ -1,0 +1,188 @@
+"""The cooperative LPM scenario (``model = "cooperative"``; docs/formats.md, "Cooperative LPM
+scenario"): servicers on one target, each with its arm and grasp, as the composed LPM of
+docs/models.md ("Assembly") runs them.
+
+The numbers are the lumped model's, stated per servicer as a user without the multibody model
+would type them (``configs/coop.toml`` holds the cooperative scene's, computed from ``coop.xml``
+by :mod:`berthcli.multibody.coop_lumped`): masses and inertias, the arm's action point and the
+grasp point from the centres of mass, the grasp's frame, the multibody arm's 6 x 6 stiffness and
+damping K0, C0 at the action point; and what the calibration varies, per arm the scales of
+K = D_K K0 D_K and C = D_C C0 D_C (D = diag(sqrt(scale))) and per grasp its rotational
+spring-damper K_g, C_g. A parameter file (``params``) gives calibrated values of those.
+
+Every bad value is one :class:`~berthcli.errors.BerthError` line naming file, table and key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from berthcli.io.config import find_config, read_contact_law
+from berthcli.io.tomlcheck import Table, read_toml
+
+KIND = "cooperative"  # the scenario's top-level model
+SCALES = ("K_scale", "C_scale")
+GRASP_GROUPS = ("K_g", "C_g")
+GROUPS = SCALES + GRASP_GROUPS  # what a parameter file gives per servicer, 6 numbers each
+DEFAULT_BOUNDS = {"K_scale": (0.05, 20.0), "C_scale": (0.01, 100.0), "K_g": (1.0, 1e6),
+                  "C_g": (0.01, 1e4)}  # searched in log space
+
+
+@dataclass(frozen=True)
+class CoopServicer:
+    """One servicer: its body, its lumped end-effector, the arm and the grasp (SI, world axes at
+    t0, offsets from the centres of mass)."""
+
+    name: str  # the servicer's and its arm's name in the trace's layout: servicer_<name>
+    grasp: str  # its grasp's name in the layout (ee_<name> holds target)
+    mass: float
+    inertia: tuple[float, ...]
+    ee_mass: float
+    ee_inertia: tuple[float, ...]
+    b1: tuple[float, ...]  # the arm's action point from the servicer's COM
+    a3: tuple[float, ...]  # the same point from the ee's COM
+    r3: tuple[float, ...]  # the grasp point from the ee's COM
+    r2: tuple[float, ...]  # the grasp point from the target's COM
+    axes: tuple[tuple[float, ...], ...]  # rows: clamp normal (sx side to dx side), tangents
+    K0: tuple[tuple[float, ...], ...]
+    C0: tuple[tuple[float, ...], ...]
+    values: dict[str, tuple[float, ...]]  # K_scale, C_scale, K_g, C_g (6, 6, 3, 3)
+
+
+@dataclass(frozen=True)
+class CoopModel:
+    """A validated cooperative LPM scenario."""
+
+    path: Path
+    name: str
+    description: str
+    trace: Path | None
+    params: Path | None
+    t0: float
+    t1: float
+    target_mass: float
+    target_inertia: tuple[float, ...]
+    servicers: tuple[CoopServicer, ...]
+    law: tuple[float, float, float, float]  # k_sx, c_sx, k_dx, c_dx of every clamp
+    mu_s: float
+    mu_d: float
+    eps_v: float
+    xyz: bool
+    rtol: float
+    atol: float
+    max_step: float
+    particles: int
+    iterations: int
+    seed: int
+    bounds: dict[str, tuple[float, float]]
+
+    def with_values(self, values: dict[str, dict[str, tuple[float, ...]]]) -> CoopModel:
+        """The scenario with some servicers' parameter groups replaced."""
+        servicers = tuple(replace(s, values={**s.values, **values.get(s.name, {})})
+                          for s in self.servicers)
+        return replace(self, servicers=servicers)
+
+
+def is_cooperative_model(path: Path | str) -> bool:
+    """Whether a scenario TOML is a cooperative LPM scenario (``model = "cooperative"``)."""
+    return read_toml(find_config(path)).get("model") == KIND
+
+
+def load_coop_model(path: Path | str) -> CoopModel:
+    """Read and validate a cooperative LPM scenario, and its parameter file if it names one."""
+    path = find_config(path)
+    root = Table(read_toml(path), path)
+    name = root.str("name", path.stem)
+    description = root.str("description", "")
+    root.str("model", choices=(KIND,))
+    trace, params = root.path("trace", None), root.path("params", None)
+    w = root.table("window")
+    t0, t1 = w.float("t0"), w.float("t1")
+    if not t0 < t1:
+        raise w.fail("t1", f"must be greater than t0 = {t0:g}, got {t1:g}")
+    w.done()
+    t = root.table("target")
+    target_mass, target_inertia = t.float("mass", gt=0.0), t.vector("inertia", 3, gt=0.0)
+    t.done()
+    s = root.table("servicers")
+    if not s.data:
+        raise s.fail("", "needs at least one servicer")
+    servicers = tuple(_servicer(s.table(n), n) for n in s.data)
+    s.done()
+    grasps = [sv.grasp for sv in servicers]
+    if len(set(grasps)) != len(grasps):
+        raise s.fail(f"{servicers[-1].name}.grasp", f"grasp {grasps[-1]!r} is held by two "
+                                                    "servicers")
+    c = root.table("contact")
+    law = read_contact_law(c)
+    c.done()
+    f = root.table("friction")
+    mu_s, mu_d = f.float("mu_s", gt=0.0, le=2.0), f.float("mu_d", gt=0.0, le=2.0)
+    eps_v = f.float("eps_v", gt=0.0)
+    xyz = f.str("slip_axes", "yz", choices=("yz", "xyz")) == "xyz"
+    f.done()
+    sv = root.table("solver", required=False)
+    rtol, atol = sv.float("rtol", 1e-6, gt=0.0, lt=1.0), sv.float("atol", 1e-10, gt=0.0)
+    max_step = sv.float("max_step", 2.5e-3, gt=0.0)
+    sv.done()
+    cal = root.table("calibration", required=False)
+    particles = cal.int("particles", 60, ge=2)
+    iterations = cal.int("iterations", 150, ge=1)
+    seed = cal.int("seed", 2025, ge=0)
+    bounds = {}
+    for group, (lo, hi) in DEFAULT_BOUNDS.items():
+        pair = cal.vector(group, 2, [lo, hi], gt=0.0)
+        if not pair[0] < pair[1]:
+            raise cal.fail(group, f"the lower bound must be below the upper, got {list(pair)}")
+        bounds[group] = pair
+    cal.done()
+    root.done()
+    model = CoopModel(path, name, description, trace, params, t0, t1, target_mass,
+                      target_inertia, servicers,
+                      (law["k_sx"], law["c_sx"], law["k_dx"], law["c_dx"]), mu_s, mu_d, eps_v,
+                      xyz, rtol, atol, max_step, particles, iterations, seed, bounds)
+    return model.with_values(load_coop_params(params, model)) if params else model
+
+
+def _servicer(t: Table, name: str) -> CoopServicer:
+    """``[servicers.<name>]``."""
+    axes = t.matrix("axes", 3, 3)
+    a = np.array(axes)
+    if not np.allclose(a @ a.T, np.eye(3), atol=1e-9) or np.linalg.det(a) < 0:
+        raise t.fail("axes", "must be a rotation: orthonormal rows, right-handed")
+    k0, c0 = t.matrix("K0", 6, 6), t.matrix("C0", 6, 6)
+    values = {g: t.vector(g, 6 if g in SCALES else 3, [1.0] * 6 if g in SCALES else [0.0] * 3,
+                          ge=0.0) for g in GROUPS}
+    out = CoopServicer(
+        name=name, grasp=t.str("grasp", name), mass=t.float("mass", gt=0.0),
+        inertia=t.vector("inertia", 3, gt=0.0), ee_mass=t.float("ee_mass", gt=0.0),
+        ee_inertia=t.vector("ee_inertia", 3, gt=0.0), b1=t.vector("b1", 3),
+        a3=t.vector("a3", 3), r3=t.vector("r3", 3), r2=t.vector("r2", 3), axes=axes, K0=k0,
+        C0=c0, values=values)
+    t.done()
+    return out
+
+
+def load_coop_params(path: Path | str, model: CoopModel) -> dict[str, dict[str, tuple]]:
+    """A cooperative parameter file: ``[servicers.<name>]`` with any of K_scale, C_scale (6
+    each), K_g, C_g (3 each), and a ``[calibration]`` record (read by the report, not here)."""
+    path = find_config(path)
+    root = Table(read_toml(path), path)
+    s = root.table("servicers")
+    known = {sv.name for sv in model.servicers}
+    out = {}
+    for name in s.data:
+        if name not in known:
+            raise s.fail(name, f"no such servicer in {model.path.name} "
+                               f"({', '.join(sorted(known))})")
+        t = s.table(name)
+        out[name] = {g: t.vector(g, 6 if g in SCALES else 3, ge=0.0) for g in GROUPS
+                     if t.has(g)}
+        t.done()
+    s.done()
+    root.raw("calibration", None)
+    root.done()
+    return out

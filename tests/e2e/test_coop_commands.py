@@ -1,0 +1,62 @@
+"""berth simulate, validate and calibrate on the cooperative LPM scenario (configs/coop.toml):
+N-body outputs, one-line refusals of the options it does not take."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from berthcli.io.traces import read_trace
+
+ROOT = Path(__file__).resolve().parents[2]
+COOP = ROOT / "configs/coop.toml"
+LONG = ROOT / "reference_data/coop_b_long.csv"
+
+
+def test_simulate_writes_the_n_body_trace(run_cli, tmp_path):
+    out = tmp_path / "lpm.csv"
+    res = run_cli("simulate", "--scenario", COOP, "--trace", LONG, "--t-end", "0.02",
+                  "--out", out)
+    assert res.code == 0, res.err
+    assert res.err.startswith(f"wrote {out}: 201 samples; cooperative model, kernel took ")
+    lpm, ref = read_trace(out), read_trace(LONG)
+    assert lpm.layout == ref.layout  # bodies, arms, grasps with their capture instants
+    np.testing.assert_array_equal(lpm.t, ref.t[:201])
+    for body in ref.layout.bodies:  # the start state is the trace's first sample
+        np.testing.assert_array_equal(lpm.body_positions(body)[0], ref.body_positions(body)[0])
+        np.testing.assert_array_equal(lpm.body_velocities(body)[0],
+                                      ref.body_velocities(body)[0])
+    # b captures at 0.1 s: in the first 20 ms its free jaws carry at most the reference's bar
+    # (1e-3 of the 150 N preload), a grasp's couple acting only from its capture on
+    assert lpm.grasp_channels("b")["fn"].max() < 0.15
+    assert [g.capture for g in lpm.layout.grasps] == [0.0, 0.1]
+
+
+@pytest.mark.parametrize(("command", "option", "value"), [
+    ("simulate", "--solver", "ode45"), ("validate", "--window", "0:0.01"),
+    ("calibrate", "--model", "extended"),
+])
+def test_an_option_a_cooperative_scenario_does_not_take_is_one_line(run_cli, tmp_path,
+                                                                    command, option, value):
+    extra = ["--out", tmp_path / "x.csv"] if command == "simulate" else []
+    res = run_cli(command, "--scenario", COOP, option, value, *extra)
+    assert res.code == 2
+    assert res.err == (f"berth: error: {option}: not for a cooperative scenario (the composed "
+                       "LPM runs trace-driven with the compiled kernel; docs/cli.md)\n")
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_validate_scores_every_body_and_coupling(run_cli, tmp_path):
+    res = run_cli("validate", "--scenario", COOP, LONG, "--out", tmp_path / "rep", "--json")
+    assert res.code == 0, res.err
+    summary = json.loads(res.out)
+    assert [(r["trace"], r["window"]) for r in summary["results"]] == [
+        ("coop_b_long.csv", "25 ms"), ("coop_b_long.csv", "0.5 s")]
+    for r in summary["results"]:
+        assert set(r["bodies"]) == {"servicer_a", "servicer_b", "target", "ee_a", "ee_b"}
+        assert set(r["couplings"]) == {"arm a", "grasp a", "arm b", "grasp b"}
+    written = json.loads((tmp_path / "rep" / "coop_validation.json").read_text())
+    assert written["results"] == summary["results"]
