@@ -1,4 +1,4 @@
-"""Cooperative scenario TOML (DESIGN.md section 21; docs/formats.md, "berth reference generate"):
+"""Cooperative scenario TOML (docs/formats.md, "berth reference generate"; the paper's future work):
 two servicers, each with its arm and grasp, on one target.
 
 A cooperative scenario is what ``berth reference generate`` runs on

@@ -1,5 +1,5 @@
 """The cooperative MuJoCo scene: two servicers, each with its arm and grasp, on one target
-(``coop.xml``; DESIGN.md section 21; reference_data/README.md).
+(``coop.xml``; the paper's future work, cooperative missions; reference_data/README.md).
 
 The recipe is the bundled generator's (:mod:`berthcli.multibody.model`, notes/mujoco.md), per
 grasp: each clamp is the spring-damper F = k Δ + c Δ̇ through the direct ``solref`` scaled by

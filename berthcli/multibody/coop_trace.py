@@ -227,8 +227,8 @@ def trace_meta(r: CoopRun, rows: int, checks: dict[str, Any]) -> dict[str, Any]:
                           "scenario's mu_d); elliptic cone, condim 4, noslip post-solve",
         "checks": checks,
         "notes": [
-            "DESIGN.md section 21: a cooperative case, two servicers with their own arms and "
-            "grasps on one target; the model is berthcli/multibody/coop.xml (its header lists "
+            "A cooperative case (the paper's future work): two servicers with their own arms "
+            "and grasps on one target; the model is berthcli/multibody/coop.xml (its header lists "
             "both arms).",
             "Positions are absolute in the model's world frame (servicer A's centre of mass at "
             "the origin at the start of the settle).",

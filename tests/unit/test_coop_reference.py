@@ -1,4 +1,4 @@
-"""The cooperative multibody reference (berthcli/multibody/coop*.py, coop.xml; DESIGN.md §21):
+"""The cooperative multibody reference (berthcli/multibody/coop*.py, coop.xml; docs/formats.md):
 short runs of 30 ms with servicer B capturing at 10 ms.
 
 Momentum, the contact law per grasp after its capture, B's unpowered jaws before it, the two
