@@ -67,11 +67,7 @@ def load_coop_scenario(path: Path | str) -> CoopScenario:
     root = Table(read_toml(path), path)
     name = root.str("name", path.stem)
     description = root.str("description", "")
-    w = root.table("window")
-    t0, t1 = w.float("t0"), w.float("t1")
-    if not t0 < t1:
-        raise w.fail("t1", f"must be greater than t0 = {t0:g}, got {t1:g}")
-    w.done()
+    t0, t1 = read_window(root)
     t = root.table("target")
     target_mass = t.float("mass", gt=0.0)
     target_velocity = t.vector("velocity", 3, ge=-MAX_SPEED, le=MAX_SPEED)
@@ -108,6 +104,16 @@ def load_coop_scenario(path: Path | str) -> CoopScenario:
         k=(law["k_sx"], law["k_dx"]), c=(law["c_sx"], law["c_dx"]), mu=mu, eps_v=eps_v,
         stem=stem,
     )
+
+
+def read_window(root: Table) -> tuple[float, float]:
+    """``[window] t0, t1`` (s, t1 > t0), as every cooperative scenario has it."""
+    w = root.table("window")
+    t0, t1 = w.float("t0"), w.float("t1")
+    if not t0 < t1:
+        raise w.fail("t1", f"must be greater than t0 = {t0:g}, got {t1:g}")
+    w.done()
+    return t0, t1
 
 
 def _servicer(t: Table, name: str) -> Servicer:

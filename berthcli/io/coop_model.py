@@ -21,14 +21,17 @@ from pathlib import Path
 import numpy as np
 
 from berthcli.io.config import find_config, read_contact_law
+from berthcli.io.coop_config import read_window
 from berthcli.io.tomlcheck import Table, read_toml
 
 KIND = "cooperative"  # the scenario's top-level model
 SCALES = ("K_scale", "C_scale")
 GRASP_GROUPS = ("K_g", "C_g")
 GROUPS = SCALES + GRASP_GROUPS  # what a parameter file gives per servicer, 6 numbers each
-DEFAULT_BOUNDS = {"K_scale": (0.05, 20.0), "C_scale": (0.01, 100.0), "K_g": (1.0, 1e6),
-                  "C_g": (0.01, 1e4)}  # searched in log space
+# searched in log space; the upper ends keep every mode's rate within ~1e5 1/s (the rotational
+# damping on the 0.03 kg m^2 gripper: C0's 60 N m s x 10 and C_g = 1e3 N m s give 2e4, 3e4 1/s)
+DEFAULT_BOUNDS = {"K_scale": (0.05, 20.0), "C_scale": (0.01, 10.0), "K_g": (1.0, 1e6),
+                  "C_g": (0.01, 1e3)}
 
 
 @dataclass(frozen=True)
@@ -99,11 +102,7 @@ def load_coop_model(path: Path | str) -> CoopModel:
     description = root.str("description", "")
     root.str("model", choices=(KIND,))
     trace, params = root.path("trace", None), root.path("params", None)
-    w = root.table("window")
-    t0, t1 = w.float("t0"), w.float("t1")
-    if not t0 < t1:
-        raise w.fail("t1", f"must be greater than t0 = {t0:g}, got {t1:g}")
-    w.done()
+    t0, t1 = read_window(root)
     t = root.table("target")
     target_mass, target_inertia = t.float("mass", gt=0.0), t.vector("inertia", 3, gt=0.0)
     t.done()

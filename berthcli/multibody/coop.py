@@ -40,7 +40,7 @@ from berthcli.multibody.model import (
     DEFAULT_SETTLE,
     NOSLIP_ITERATIONS,
     NOSLIP_TOLERANCE,
-    SOLIMP,
+    set_clamp,
     sha256_bytes,
 )
 
@@ -163,11 +163,7 @@ class CoopModel:
         m.opt.noslip_tolerance = NOSLIP_TOLERANCE
         for s, g in self.grasps.items():
             for i, c in enumerate(CLAMPS):
-                p, a = g.pairs[c], self.a_hat[(s, c)]
-                m.pair_solref[p] = (-sc.k[i] * a, -sc.c[i] * a)
-                m.pair_solimp[p] = SOLIMP
-                m.pair_solreffriction[p] = (-1.0, -SOLIMP[0] / self.dt)
-                m.pair_friction[p, 0:2] = sc.mu
+                set_clamp(m, g.pairs[c], sc.k[i], sc.c[i], self.a_hat[(s, c)], self.dt, sc.mu)
 
     def compiled_sha256(self) -> str:
         """sha256 of the binary model (MJB) with every setting applied: the model as run."""

@@ -157,6 +157,16 @@ def compile_model(spec: ModelSpec) -> tuple[mujoco.MjModel, bytes, dict[str, str
     return model, xml, names
 
 
+def set_clamp(m: mujoco.MjModel, pair: int, k: float, c: float, a_hat: float, dt: float,
+              mu: float) -> None:
+    """One pad-bar pair as the spring-damper F = k Δ + c Δ̇ (module docstring: the direct
+    solref scaled by Â, the smallest impedance, friction cancelling the slip within a step)."""
+    m.pair_solref[pair] = (-k * a_hat, -c * a_hat)
+    m.pair_solimp[pair] = SOLIMP
+    m.pair_solreffriction[pair] = (-1.0, -SOLIMP[0] / dt)
+    m.pair_friction[pair, 0:2] = mu
+
+
 class BerthingModel:
     """The compiled scene, its ids and the applied settings; ``data`` holds the current state."""
 
@@ -287,12 +297,7 @@ class BerthingModel:
         m.opt.noslip_iterations = s.noslip_iterations
         m.opt.noslip_tolerance = s.noslip_tolerance
         for i, clamp in enumerate(CLAMPS):
-            p = self.pair[clamp]
-            a = self.a_hat[clamp]
-            m.pair_solref[p] = (-s.k[i] * a, -s.c[i] * a)
-            m.pair_solimp[p] = SOLIMP
-            m.pair_solreffriction[p] = (-1.0, -SOLIMP[0] / s.dt)
-            m.pair_friction[p, 0:2] = s.mu
+            set_clamp(m, self.pair[clamp], s.k[i], s.c[i], self.a_hat[clamp], s.dt, s.mu)
 
     def compiled_sha256(self) -> str:
         """sha256 of the binary model (MJB) with every setting applied: the model as run."""
