@@ -107,12 +107,13 @@ class CoopValidation:
     results: list[dict[str, Any]]
 
     def table(self) -> str:
-        """One line per trace and window: the smallest R² of any body and axis, and the worst
-        deformation NRMSE of any coupling."""
-        lines = [f"{'trace':<20} {'window':>7} {'min R²':>9} {'worst NRMSE':>12}"]
+        """One line per trace and window: the mean R² of the positions (every body and axis),
+        the smallest R² of any channel, and the worst deformation NRMSE of any coupling."""
+        lines = [f"{'trace':<20} {'window':>7} {'mean R² pos':>12} {'min R²':>9} "
+                 f"{'worst NRMSE':>12}"]
         for r in self.results:
-            lines.append(f"{r['trace']:<20} {r['window']:>7} {r['min_r2']:>9.4f} "
-                         f"{r['worst_nrmse']:>12.4f}")
+            lines.append(f"{r['trace']:<20} {r['window']:>7} {r['mean_r2_position']:>12.4f} "
+                         f"{r['min_r2']:>9.4f} {r['worst_nrmse']:>12.4f}")
         return "\n".join(lines)
 
     @guarded("writing the report")
@@ -188,6 +189,8 @@ def calibrate_coop(scenario: PathLike, traces: list[PathLike] | None = None,
     cases = []
     for path in traces or [None]:
         ref = _trace(model, path)
-        cases += [coop.case_of(model, ref, 0.025), coop.case_of(model, ref, None, CAL_EVERY)]
+        short, whole = coop.case_of(model, ref, 0.025), coop.case_of(model, ref, None, CAL_EVERY)
+        cases += [replace(short, name=f"{short.name} first 25 ms"),
+                  replace(whole, name=f"{whole.name} whole, every {CAL_EVERY} samples")]
     values, record = coop.calibrate(model, cases, progress=progress)
     return CoopCalibration(values, record)

@@ -131,8 +131,9 @@ def couplings(model: CoopModel) -> list[tuple[str, str, str]]:
 
 
 def scores(model: CoopModel, case: CoopCase, lpm: np.ndarray) -> dict:
-    """R² per body and axis (displacement, velocity) and per coupling its deformation's R²,
-    NRMSE and range (scored from :data:`MIN_RANGE` m)."""
+    """R² per body and axis (displacement, velocity), their smallest and the mean over the
+    displacements, and per coupling its deformation's R², NRMSE and range (scored from
+    :data:`MIN_RANGE` m) and the worst scored NRMSE."""
     nb = len(case.bodies)
     ref = case.reference
     r = r2(ref, lpm)
@@ -150,6 +151,9 @@ def scores(model: CoopModel, case: CoopCase, lpm: np.ndarray) -> dict:
                                   "range": span.tolist(), "scored": (span >= MIN_RANGE).tolist()}
     finite = r[np.isfinite(r)]
     out["min_r2"] = float(finite.min()) if finite.size else float("nan")
+    disp = r[: 3 * nb][np.isfinite(r[: 3 * nb])]
+    # the mean R² of the absolute positions (docs/validation.md, "Mean r"), every body and axis
+    out["mean_r2_position"] = float(disp.mean()) if disp.size else float("nan")
     nr = [v for c in out["couplings"].values() for v, ok in zip(c["nrmse"], c["scored"],
                                                                strict=True) if ok]
     out["worst_nrmse"] = float(max(nr)) if nr else float("nan")
@@ -182,10 +186,12 @@ def start_point(model: CoopModel) -> np.ndarray:
     return np.array([np.log10(np.clip(by[s][g][k], lo, hi)) for s, g, k, lo, hi in space])
 
 
-def costs(model: CoopModel, cases: list[CoopCase], xs: np.ndarray) -> np.ndarray:
-    """The objective at each row of ``xs``: mean over cases and channels of MSE / variance
-    (channels without variance left out); a failed run costs infinity."""
-    total = np.zeros(xs.shape[0])
+def residuals(model: CoopModel, cases: list[CoopCase], xs: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """(residuals (len(xs), m), ok (len(xs),)) at each row of ``xs``: (LPM - reference) over
+    sqrt(var_c n_t n_c n_cases) for every case, sample and channel with variance, so that
+    each row's sum of squares is the objective (the mean of MSE / variance)."""
+    blocks, ok = [], np.ones(xs.shape[0], dtype=bool)
     for case in cases:
         a = assembly_of(model, case.captures)
         bundle, p0, pen_t, pen_d, pen_r = assembled.compiled_inputs(a, case.clamps, case.t[0])
@@ -200,13 +206,46 @@ def costs(model: CoopModel, cases: list[CoopCase], xs: np.ndarray) -> np.ndarray
         y, _, status = driver.run_batch(P, case.y0, case.t, pen_t, pen_d, pen_r,
                                         rtol=model.rtol, atol=model.atol,
                                         max_step=model.max_step, model=bundle)
-        lpm = channels(a.n_bodies, y)
         var = case.reference.var(axis=0)
         keep = var > 0
-        mse = ((lpm - case.reference) ** 2).mean(axis=1)
-        cost = (mse[:, keep] / var[keep]).mean(axis=1)
-        total += np.where((status == 0) & np.isfinite(cost), cost, np.inf)
-    return total / len(cases)
+        scale = np.sqrt(var[keep] * case.t.size * keep.sum() * len(cases))
+        r = (channels(a.n_bodies, y)[..., keep] - case.reference[:, keep]) / scale
+        blocks.append(r.reshape(xs.shape[0], -1))
+        ok &= (status == 0) & np.isfinite(blocks[-1]).all(axis=1)
+    return np.hstack(blocks), ok
+
+
+def costs(model: CoopModel, cases: list[CoopCase], xs: np.ndarray) -> np.ndarray:
+    """The objective at each row of ``xs``: mean over cases and channels of MSE / variance
+    (channels without variance left out); a failed run costs infinity."""
+    r, ok = residuals(model, cases, xs)
+    return np.where(ok, (r**2).sum(axis=1), np.inf)
+
+
+def polish(model: CoopModel, cases: list[CoopCase], x0: np.ndarray, space: CoopSpace,
+           step: float = 1e-4) -> tuple[np.ndarray, dict]:
+    """scipy's least_squares (trf) from the swarm's best inside the bounds; the forward
+    difference Jacobian is one compiled batch of len(x) + 1 runs."""
+    from scipy.optimize import least_squares
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        r, ok = residuals(model, cases, x[None])
+        return r[0] if ok[0] else np.full(r.shape[1], 1e3)
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        h = np.where(x + step <= space.upper, step, -step)
+        xs = np.vstack([x, x + np.diag(h)])
+        r, _ = residuals(model, cases, xs)
+        return ((r[1:] - r[0]) / h[:, None]).T
+
+    before = float(np.sum(fun(x0) ** 2))
+    fit = least_squares(fun, np.clip(x0, space.lower, space.upper), jac=jac,
+                        bounds=(space.lower, space.upper), x_scale="jac", method="trf",
+                        max_nfev=60)
+    after = float(np.sum(fit.fun**2))
+    x = fit.x if after < before else x0
+    return x, {"cost_before": before, "cost_after": min(before, after),
+               "evaluations": int(fit.nfev), "status": int(fit.status)}
 
 
 @dataclass(frozen=True)
@@ -229,7 +268,7 @@ def calibrate(model: CoopModel, cases: list[CoopCase], progress=None) -> tuple[d
     """One seeded swarm (:func:`berthcli.fit.pso.run_pso`: MATLAB particleswarm's settings and
     stall test, the scenario's particles, iterations and seed, one particle at the scenario's
     values: the multibody arm's prior at scale 1) over every servicer's arm scales and grasp
-    K_g, C_g jointly; returns (values, record)."""
+    K_g, C_g jointly, then :func:`polish` from its best; returns (values, record)."""
     from berthcli.fit.pso import run_pso
     from berthcli.io.config import CalibrationSettings
 
@@ -242,8 +281,10 @@ def calibrate(model: CoopModel, cases: list[CoopCase], progress=None) -> tuple[d
                   progress=progress, start=start_point(model))
     if not np.isfinite(run["cost"]):
         raise ComputationError("calibrate: every particle's run failed")
-    record = {"cost": float(run["cost"]), "particles": model.particles,
-              "iterations": run["iterations"], "stopped_by": run["stopped_by"],
-              "seed": model.seed, "cases": [c.name for c in cases],
+    x, polished = polish(model, cases, run["x"], space)
+    record = {"cost": polished["cost_after"], "swarm_cost": float(run["cost"]),
+              "particles": model.particles, "iterations": run["iterations"],
+              "stopped_by": run["stopped_by"], "seed": model.seed,
+              "cases": [c.name for c in cases], "polish": polished,
               "history": run["history"].tolist()}
-    return values_of(model, run["x"]), record
+    return values_of(model, x), record

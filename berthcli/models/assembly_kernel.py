@@ -4,7 +4,7 @@ The same equations as the reference form, compiled: the composition is packed in
 parameter vector (:func:`pack`: sizes, bodies' inverse masses, arms, grasps with their contact
 Jacobians, and each grasp's clamp-force table, eq. (2), on the trace's clock), so one bundle
 per (bodies, grasps) size runs any composition of that size, and the PSO swarm's particles
-differ only in their arms' entries.
+differ only in their arms' and grasps' entries (:func:`set_arm`, :func:`set_grasp`).
 
 How it fits the one-contact interface of :mod:`berthcli.models.interface`:
 
