@@ -85,13 +85,14 @@ def test_the_bundled_composition_runs_as_the_extended_model():
     import scipy.integrate
 
     pr = extended_problem()
+    t = pr.t[:51]  # 5 ms: the slip ends 0.13 ms after t0
     tol = {"rtol": 1e-9, "atol": 1e-13}
     ref = integrate_modes(scipy.integrate.DOP853,
                           Modes(ext.BUNDLE, pr.p, pr.y0, pr.pen_t, pr.pen_d, pr.pen_r),
-                          pr.y0, pr.t, **tol)
+                          pr.y0, t, **tol)
     law = ext.BUNDLE.clamp_law(pr.p)
     run = assembled.simulate(from_extended(pr.p), [(*law, pr.pen_t, pr.pen_d, pr.pen_r)],
-                             pr.y0, pr.t, **tol)
+                             pr.y0, t, **tol)
     assert len(run.switches) == len(ref.switches) >= 1
     for (t_a, *modes_a), (t_e, *modes_e) in zip(run.switches, ref.switches, strict=True):
         assert modes_a == modes_e
@@ -170,19 +171,30 @@ def test_two_grasps_stuck_together_keep_both_contacts_still():
         assert np.abs(req).min() > 0.0
 
 
-def test_two_servicers_conserve_momentum_through_their_switches():
+@pytest.fixture(scope="module")
+def two_servicers():
+    """Two servicers over 5 ms (both grasps slip, then stick, within it): the composition, its
+    clamps, start state, times, and the reference form's run (scipy DOP853, rtol 1e-9)."""
     a = cooperative(mu_s=0.35)
-    t = np.linspace(0.0, 0.02, 201)
+    t = np.linspace(0.0, 0.005, 51)
     clamps = [clamp_tables(t, 0.0), clamp_tables(t, 1.0)]
     y0 = initial_state(a)
-    run = assembled.simulate(a, clamps, y0, t, rtol=1e-9, atol=1e-13)
-    modes = {tuple(assembled.decode(m, 2)) for _, m, _ in run.switches}
-    assert len(run.switches) >= 2 and len(modes) >= 2  # both grasps switch
-    lin0, ang0 = a.momentum(run.y[0])
-    for y in run.y[1:]:
+    return a, clamps, y0, t, assembled.simulate(a, clamps, y0, t, rtol=1e-9, atol=1e-13)
+
+
+def assert_momentum_kept(a: Assembly, rows: np.ndarray) -> None:
+    lin0, ang0 = a.momentum(rows[0])
+    for y in rows[1:]:
         lin, ang = a.momentum(y)
         np.testing.assert_allclose(lin, lin0, atol=1e-12 * np.abs(lin0).max())
         np.testing.assert_allclose(ang, ang0, atol=1e-12 * np.abs(ang0).max())
+
+
+def test_two_servicers_conserve_momentum_through_their_switches(two_servicers):
+    a, _, _, _, run = two_servicers
+    modes = {tuple(assembled.decode(m, 2)) for _, m, _ in run.switches}
+    assert len(run.switches) >= 2 and len(modes) >= 2  # both grasps switch
+    assert_momentum_kept(a, run.y)
     final = assembled.decode(run.switches[-1][2], 2)
     for i in np.flatnonzero(final == STICK):  # a grasp that ends stuck is still
         assert np.abs(a.contact_velocity(run.y[-1], i)[1:]).max() < 1e-5
@@ -253,22 +265,14 @@ def test_the_compiled_right_hand_side_and_switches_are_the_reference_forms():
     assert ak.bundle(5, 2) is bundle  # one bundle per size
 
 
-def test_the_compiled_two_servicer_run_is_the_reference_run():
-    a = cooperative(mu_s=0.35)
-    t = np.linspace(0.0, 0.02, 201)
-    clamps = [clamp_tables(t, 0.0), clamp_tables(t, 1.0)]
-    y0 = initial_state(a)
+def test_the_compiled_two_servicer_run_is_the_reference_run(two_servicers):
+    a, clamps, y0, t, ref = two_servicers
     y, stats = compiled_run(a, clamps, y0, t, rtol=1e-9, atol=1e-13)
-    ref = assembled.simulate(a, clamps, y0, t, rtol=1e-9, atol=1e-13)
     assert stats["switches"] == len(ref.switches) >= 2
     err = np.abs(y - ref.y).max(axis=0)
     half = a.n_state // 2
     assert err[:half].max() < 5e-11 and err[half:].max() < 5e-7  # measured 5.8e-12, 4.8e-8
-    lin0, ang0 = a.momentum(y[0])
-    for row in y:
-        lin, ang = a.momentum(row)
-        np.testing.assert_allclose(lin, lin0, atol=1e-12 * np.abs(lin0).max())
-        np.testing.assert_allclose(ang, ang0, atol=1e-12 * np.abs(ang0).max())
+    assert_momentum_kept(a, y)
 
 
 @pytest.mark.parametrize("arm", [ARM, MATRIX], ids=["diagonal", "matrix"])
