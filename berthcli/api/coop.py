@@ -194,3 +194,72 @@ def calibrate_coop(scenario: PathLike, traces: list[PathLike] | None = None,
                   replace(whole, name=f"{whole.name} whole, every {CAL_EVERY} samples")]
     values, record = coop.calibrate(model, cases, progress=progress)
     return CoopCalibration(values, record)
+
+
+@dataclass
+class GraspContactFits:
+    """The contact fit of every grasp of an N-body trace (eqs. 10–12, per clamp)."""
+
+    fits: dict[str, Any]  # grasp -> berthcli.fit.contact.ContactFit
+    where: str
+    alpha_source: str
+    law: tuple[float, float] | None  # the scenario's k_sx, k_dx (information only)
+    problems: list[str] = field(default_factory=list)
+
+    def summary(self) -> dict[str, Any]:
+        from berthcli.report import contact_fit as report
+
+        return {"trace": self.where,
+                "grasps": {g: report.summary(fit) for g, fit in self.fits.items()}}
+
+    def table(self) -> str:
+        from berthcli.fit.contact import against_reference
+        from berthcli.report import contact_fit as report
+        from berthcli.signals.consistency import times
+
+        out = []
+        for g, fit in self.fits.items():
+            reference = None
+            if self.law is not None:
+                ratio = against_reference(fit, {"k_sx": self.law[0], "k_dx": self.law[1]})
+                reference = ("Against the scenario's [contact]: "
+                             + ", ".join(f"k_{c} {times(r)}" for c, r in ratio.items()))
+            out.append(f"### grasp {g}\n\n" + report.markdown_table(
+                fit, trace=self.where, alpha_source=self.alpha_source, reference=reference))
+        return "\n".join(out)
+
+
+def fit_contact_grasps(trace: PathLike, scenario: PathLike | None = None,
+                       alpha: float | None = None, fit_alpha: bool = False
+                       ) -> GraspContactFits:
+    """Every grasp's clamps fitted on an N-body trace (each grasp's loaded samples: the fit's
+    force floor leaves out a grasp's free jaws before its capture). ``alpha``: the --alpha, else
+    the cooperative scenario's ``[contact] alpha``."""
+    from berthcli.errors import ComputationError
+    from berthcli.fit.contact import fit_contact as fit_law
+    from berthcli.fit.contact import not_a_fit, refusal
+    from berthcli.io.traces import read_trace
+
+    tr = read_trace(trace)
+    model = _model(scenario) if scenario is not None else None
+    if alpha is None:
+        if model is None:
+            raise BerthError(f"{trace}: an N-body trace: give --alpha, or --scenario a "
+                             "cooperative scenario (its [contact] alpha)")
+        alpha, source = model.alpha, f"contact.alpha of {model.path.name}"
+    else:
+        source = "--alpha"
+    fits, problems = {}, []
+    derived = tr.meta.get("derived") or {}
+    for g in tr.layout.grasps:
+        ch = tr.grasp_channels(g.name)
+        where = f"{trace} grasp {g.name}"
+        fit = fit_law(ch["fn"], ch["pen"], ch["pen_rate"], alpha, fit_alpha=fit_alpha,
+                      where=where)
+        why = refusal(fit, derived, where=where)
+        if why is not None:
+            raise ComputationError(why)
+        problems += [f"grasp {g.name}: {p}" for p in not_a_fit(fit)]
+        fits[g.name] = fit
+    law = (model.law[0], model.law[2]) if model is not None else None
+    return GraspContactFits(fits, str(trace), source, law, problems)

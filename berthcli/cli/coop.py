@@ -25,6 +25,30 @@ def refuse(given: dict[str, Any]) -> None:
                              "trace-driven with the compiled kernel; docs/cli.md)")
 
 
+def is_nbody_trace(trace: Path) -> bool:
+    """Whether a trace's sidecar names a layout other than the three-body one."""
+    from berthcli.io.sidecar import read_meta
+    from berthcli.io.traces import meta_path
+
+    meta = meta_path(trace)
+    return meta.is_file() and "layout" in read_meta(meta)
+
+
+def fit_contact(trace: Path, scenario: Path | None, alpha: float | None, fit_alpha: bool,
+                json_out: bool) -> None:
+    import sys
+
+    from berthcli import api
+    from berthcli.cli.core import warn
+
+    fits = api.fit_contact_grasps(trace, scenario, alpha, fit_alpha)
+    warn(f"{trace}: {problem}: not a fit" for problem in fits.problems)
+    if json_out:
+        emit_json(fits.summary())
+    else:
+        sys.stdout.write(fits.table())
+
+
 def simulate(out: Path, scenario: Path, trace: Path | None, t_end: float | None,
              json_out: bool) -> None:
     from berthcli import api

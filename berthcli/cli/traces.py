@@ -124,6 +124,11 @@ def fit_contact_cmd(
 ) -> None:
     """Contact stiffness and damping per clamp from a trace, as in the paper's Section 5
     (equations 10 to 12)."""
+    import berthcli.cli.coop as coop
+
+    if coop.is_coop(scenario) or coop.is_nbody_trace(trace):  # every grasp of an N-body trace
+        coop.refuse({"--out": out, "--plot": plot})
+        return coop.fit_contact(trace, scenario, alpha, fit_alpha, json_out)
     from berthcli import api
     from berthcli.io.param_files import check_params_target
     from berthcli.io.targets import check_output

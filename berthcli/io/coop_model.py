@@ -70,6 +70,7 @@ class CoopModel:
     target_inertia: tuple[float, ...]
     servicers: tuple[CoopServicer, ...]
     law: tuple[float, float, float, float]  # k_sx, c_sx, k_dx, c_dx of every clamp
+    alpha: float  # s, c/k of eq. (11), the contact fit's
     mu_s: float
     mu_d: float
     eps_v: float
@@ -141,7 +142,8 @@ def load_coop_model(path: Path | str) -> CoopModel:
     root.done()
     model = CoopModel(path, name, description, trace, params, t0, t1, target_mass,
                       target_inertia, servicers,
-                      (law["k_sx"], law["c_sx"], law["k_dx"], law["c_dx"]), mu_s, mu_d, eps_v,
+                      (law["k_sx"], law["c_sx"], law["k_dx"], law["c_dx"]), law["alpha"],
+                      mu_s, mu_d, eps_v,
                       xyz, rtol, atol, max_step, particles, iterations, seed, bounds)
     return model.with_values(load_coop_params(params, model)) if params else model
 

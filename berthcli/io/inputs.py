@@ -170,4 +170,5 @@ def require_three_body(trace: Trace) -> None:
     source = f"layout in {meta_path(trace.path)}" if trace.path is not None else "its layout"
     raise BerthError(f"{where}: {layout.describe()} ({source}); the LPM (models paper and "
                      "extended) runs the three-body layout (chaser, target, ee); a cooperative "
-                     "model is not there yet")
+                     "trace runs with a cooperative scenario (--scenario configs/coop.toml, "
+                     "docs/cli.md)")

@@ -60,3 +60,27 @@ def test_validate_scores_every_body_and_coupling(run_cli, tmp_path):
         assert set(r["couplings"]) == {"arm a", "grasp a", "arm b", "grasp b"}
     written = json.loads((tmp_path / "rep" / "coop_validation.json").read_text())
     assert written["results"] == summary["results"]
+
+
+def test_fit_contact_fits_every_grasp_of_an_n_body_trace(run_cli):
+    res = run_cli("fit-contact", LONG, "--scenario", COOP, "--json")
+    assert res.code == 0, res.err
+    grasps = json.loads(res.out)["grasps"]
+    assert set(grasps) == {"a", "b"}
+    for g in grasps.values():  # the scene's law, k = 3.3e7 and 3.1e7 N/m
+        assert g["sx"]["k"] == pytest.approx(3.3e7, rel=1e-3)
+        assert g["dx"]["k"] == pytest.approx(3.1e7, rel=1e-3)
+        assert g["sx"]["r2_force"] > 0.999
+    # b captures at 0.1 s: its free jaws' first 1000 samples fall below the force floor
+    assert 1000 <= grasps["b"]["sx"]["n_rejected"] <= 1010
+    assert grasps["a"]["sx"]["n_rejected"] == 0
+
+
+def test_fit_contact_on_an_n_body_trace_needs_an_alpha_and_writes_no_file(run_cli, tmp_path):
+    res = run_cli("fit-contact", LONG)
+    assert res.code == 2
+    assert res.err == (f"berth: error: {LONG}: an N-body trace: give --alpha, or --scenario a "
+                       "cooperative scenario (its [contact] alpha)\n")
+    res = run_cli("fit-contact", LONG, "--alpha", "3e-5", "--out", tmp_path / "p.toml")
+    assert res.code == 2 and res.err.startswith("berth: error: --out: not for a cooperative")
+    assert not (tmp_path / "p.toml").exists()

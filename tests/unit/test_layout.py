@@ -338,18 +338,18 @@ def test_a_sidecar_record_is_checked_against_its_layout(tmp_path):
     ("simulate", "--trace", "{csv}", "--out", "{out}"),
     ("simulate", "--trace", "{csv}", "--params",
      str(ROOT / "configs" / "calibrated_extended_joint.toml"), "--out", "{out}"),
-    ("fit-contact", "{csv}", "--out", "{out}"),
     ("validate", "{csv}"),
     ("calibrate", "{csv}", "--out", "{out}"),
     ("init", "{csv}", "--out", "{out}"),
-], ids=["simulate", "simulate-extended", "fit-contact", "validate", "calibrate", "init"])
+], ids=["simulate", "simulate-extended", "validate", "calibrate", "init"])
 def test_a_command_that_runs_the_lpm_refuses_an_n_body_trace(run_cli, tmp_path, args):
     csv = write_coop(tmp_path)
-    out = tmp_path / "out.toml" if args[0] in ("fit-contact", "calibrate", "init") \
+    out = tmp_path / "out.toml" if args[0] in ("calibrate", "init") \
         else tmp_path / "out.csv"
     result = run_cli(*(a.format(csv=csv, out=out) for a in args))
     assert_user_error(result, f"{csv}: 5 bodies and 2 grasps with a capture time (layout in "
                               f"{meta_path(csv)}); the LPM (models paper and extended) runs the "
-                              "three-body layout (chaser, target, ee); a cooperative model is "
-                              "not there yet")
+                              "three-body layout (chaser, target, ee); a cooperative trace runs "
+                              "with a cooperative scenario (--scenario configs/coop.toml, "
+                              "docs/cli.md)")
     assert not out.exists()
