@@ -61,9 +61,11 @@ def grasp_size(n_bodies: int) -> int:
 
 
 def aux_size(n_bodies: int, n_grasps: int) -> int:
-    """v0 (3G), Q (6B), friction (2G), F_req (2G), W and its right-hand side (4G^2 + 2G), the
-    rows' grasps (G), the acceleration (6B)."""
-    return 3 * n_grasps + 12 * n_bodies + 4 * n_grasps + 4 * n_grasps**2 + 3 * n_grasps
+    """v0 (3G), Q (6B), the acceleration (6B), friction (2G), F_req (2G), W and its right-hand
+    side (4G^2 + 2G), the rows' grasps (G), the solve's result (2G), an arm's deflection, rate
+    and wrench (18)."""
+    return (3 * n_grasps + 12 * n_bodies + 4 * n_grasps + 4 * n_grasps**2 + 3 * n_grasps
+            + 2 * n_grasps + 18)
 
 
 def pack(assembly: Assembly, tables: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -169,15 +171,14 @@ def _cross(a0, a1, a2, b0, b1, b2):
 
 
 @njit(**JIT)
-def _applied(y, p, tau, q):
+def _applied(y, p, tau, q, scratch):
     """q (6B): the arms, each grasp's rotational spring-damper (from its capture on) and X_n
-    (Assembly.applied)."""
+    (Assembly.applied); ``scratch``: 18 numbers (aux)."""
     nb, na, ng = int(p[NB]), int(p[NA]), int(p[NG])
     for i in range(6 * nb):
         q[i] = 0.0
     th, u, w = 3 * nb, 6 * nb, 9 * nb
-    d = np.empty(6)
-    v = np.empty(6)
+    d, v, wr = scratch[0:6], scratch[6:12], scratch[12:18]
     for a in range(na):
         o = int(p[O_ARM]) + ARM_SIZE * a
         rt, tp = int(p[o]), int(p[o + 1])
@@ -192,7 +193,6 @@ def _applied(y, p, tau, q):
             d[3 + k] = y[th + 3 * tp + k] - y[th + 3 * rt + k]
             v[k] = y[u + 3 * tp + k] + va[k] - y[u + 3 * rt + k] - vb[k]
             v[3 + k] = y[w + 3 * tp + k] - y[w + 3 * rt + k]
-        wr = np.empty(6)
         for r in range(6):
             acc = 0.0
             for c in range(6):
@@ -291,6 +291,14 @@ def _aux(p):
 
 
 @njit(**JIT)
+def _scratch(p, aux):
+    """The solve's result (2G) and the arms' scratch (18) at the end of aux."""
+    ng = int(p[NG])
+    a_out = _aux(p)[4] + ng
+    return aux[a_out:a_out + 2 * ng], aux[a_out + 2 * ng:a_out + 2 * ng + 18]
+
+
+@njit(**JIT)
 def _friction(y, p, aux, mode, tau, q):
     """Friction into q (which holds the applied forces), each grasp's friction and F_req into
     aux (Assembly.friction: the stuck grasps' joint constraint force; F_req of the others
@@ -298,7 +306,7 @@ def _friction(y, p, aux, mode, tau, q):
     ng, half = int(p[NG]), 6 * int(p[NB])
     _, a_tmp, a_fr, a_req, a_rows = _aux(p)
     fr, req, rows, tmp = aux[a_fr:a_req], aux[a_req:a_req + 2 * ng], aux[a_rows:], aux[a_tmp:]
-    out = np.empty(2 * ng)
+    out = _scratch(p, aux)[0]
     n_stuck = 0
     for g in range(ng):
         fr[2 * g] = fr[2 * g + 1] = req[2 * g] = req[2 * g + 1] = 0.0
@@ -352,7 +360,7 @@ def rhs(y, p, aux, mode, tau, ns, nd, dy):
     half = 6 * int(p[NB])
     a_q, _, _, a_req, _ = _aux(p)
     q = aux[a_q:a_q + half]
-    _applied(y, p, tau, q)
+    _applied(y, p, tau, q, _scratch(p, aux)[1])
     _friction(y, p, aux, mode, tau, q)
     om = int(p[O_MINV])
     for i in range(half):
@@ -387,7 +395,7 @@ def switches(mode, y, p, aux, tau, ns, nd, v0x, v0y, v0z):
     """The smallest of every grasp's switch functions (twice: the interface's pair)."""
     a_q, a_tmp, _, _, _ = _aux(p)
     q = aux[a_q:a_tmp]
-    _applied(y, p, tau, q)
+    _applied(y, p, tau, q, _scratch(p, aux)[1])
     _friction(y, p, aux, mode, tau, q)
     low = math.inf
     for g in range(int(p[NG])):
@@ -435,7 +443,7 @@ def _enter(y, p, aux, tau, entering, mode):
     stuck = _stop(y, p, aux, entering, mode)  # every grasp not entering nor stuck keeps its mode
     a_q, a_tmp, _, a_req, _ = _aux(p)
     q = aux[a_q:a_tmp]
-    _applied(y, p, tau, q)
+    _applied(y, p, tau, q, _scratch(p, aux)[1])
     _friction(y, p, aux, stuck, tau, q)
     new = stuck
     for g in range(int(p[NG])):
@@ -478,7 +486,7 @@ def next_mode(mode, y, p, aux, tau, ns, nd, g1, g2):
     together (y reset in place)."""
     a_q, a_tmp, _, _, _ = _aux(p)
     q = aux[a_q:a_tmp]
-    _applied(y, p, tau, q)
+    _applied(y, p, tau, q, _scratch(p, aux)[1])
     _friction(y, p, aux, mode, tau, q)
     new = 0
     entering = 0
