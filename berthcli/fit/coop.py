@@ -23,7 +23,7 @@ from berthcli.integrate import assembled, driver
 from berthcli.io.coop_model import GROUPS, SCALES, CoopModel
 from berthcli.io.traces import Trace
 from berthcli.models import assembly_kernel
-from berthcli.models.assembly import ArmCoupling, Assembly, Body, GraspCoupling
+from berthcli.models.assembly import Assembly, GraspCoupling, Servicer, compose
 
 
 def _matrix(prior, scale) -> np.ndarray:
@@ -33,26 +33,19 @@ def _matrix(prior, scale) -> np.ndarray:
 
 
 def assembly_of(model: CoopModel, captures: dict[str, float] | None = None) -> Assembly:
-    """Bodies servicer_<s>..., target, ee_<s>... (the target's centre of mass at the origin),
-    one arm and one grasp per servicer, with the scenario's parameter values; ``captures``:
-    each grasp's capture, s after t0 (default: captured at t0)."""
+    """The scenario's servicers on its target (:func:`berthcli.models.assembly.compose`) with
+    its parameter values; ``captures``: each grasp's capture, s after t0 (default: at t0)."""
     captures = captures or {}
-    n = len(model.servicers)
-    chasers, ees, arms, grasps = [], [], [], []
-    for i, s in enumerate(model.servicers):
-        r2_, r3, a3, b1 = (np.array(v, dtype=float) for v in (s.r2, s.r3, s.a3, s.b1))
-        c_ee = r2_ - r3  # the couplings' points coincide at t0
-        chasers.append(Body(f"servicer_{s.name}", s.mass, np.array(s.inertia), c_ee + a3 - b1))
-        ees.append(Body(f"ee_{s.name}", s.ee_mass, np.array(s.ee_inertia), c_ee))
-        arms.append(ArmCoupling(s.name, i, b1, n + 1 + i, a3,
-                                _matrix(s.K0, s.values["K_scale"]),
-                                _matrix(s.C0, s.values["C_scale"])))
-        grasps.append(GraspCoupling(s.grasp, n + 1 + i, r3, n, r2_, model.mu_s, model.mu_d,
-                                    model.eps_v, model.xyz, True, np.array(s.values["K_g"]),
-                                    np.array(s.values["C_g"]), np.array(s.axes),
-                                    captures.get(s.grasp, 0.0)))
-    target = Body("target", model.target_mass, np.array(model.target_inertia))
-    return Assembly(chasers + [target] + ees, arms, grasps)
+    servicers = [Servicer(
+        s.name, s.mass, np.array(s.inertia), s.ee_mass, np.array(s.ee_inertia), np.array(s.b1),
+        np.array(s.a3), np.array(s.r3), np.array(s.r2), _matrix(s.K0, s.values["K_scale"]),
+        _matrix(s.C0, s.values["C_scale"]),
+        GraspCoupling(s.grasp, -1, np.zeros(3), -1, np.zeros(3), model.mu_s, model.mu_d,
+                      model.eps_v, model.xyz, True, np.array(s.values["K_g"]),
+                      np.array(s.values["C_g"]), np.array(s.axes),
+                      captures.get(s.grasp, 0.0)))
+        for s in model.servicers]
+    return compose(servicers, model.target_mass, np.array(model.target_inertia))
 
 
 @dataclass(frozen=True)
@@ -72,7 +65,8 @@ def case_of(model: CoopModel, trace: Trace, duration: float | None = None,
             every: int = 1) -> CoopCase:
     """The case of ``trace`` over ``duration`` s from its first sample (default: the whole
     trace), the reference and output every ``every``-th sample."""
-    bodies = tuple(b.name for b in assembly_of(model).bodies)
+    a = assembly_of(model)
+    bodies = tuple(b.name for b in a.bodies)
     where = str(trace.path or "trace")
     missing = [b for b in bodies if b not in trace.layout.bodies]
     missing += [s.grasp for s in model.servicers
@@ -88,11 +82,11 @@ def case_of(model: CoopModel, trace: Trace, duration: float | None = None,
     rows = np.arange(0, end, every)
     if rows[-1] != end - 1:
         rows = np.append(rows, end - 1)
-    y0 = np.zeros(12 * len(bodies))
+    y0 = np.zeros(a.n_state)
     disp, vel = [], []
     for i, b in enumerate(bodies):
         pos, v = trace.body_positions(b)[:end], trace.body_velocities(b)[:end]
-        y0[6 * len(bodies) + 3 * i : 6 * len(bodies) + 3 * i + 3] = v[0]  # u of body i
+        a.u(y0, i)[:] = v[0]
         disp.append(pos[rows] - pos[0])
         vel.append(v[rows])
     clamps = []

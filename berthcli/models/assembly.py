@@ -20,7 +20,7 @@ w_1..w_B]; with bodies (chaser, target, ee) the extended model's layout.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -311,65 +311,79 @@ class Assembly:
         return lin, ang
 
 
-def _servicer(p: np.ndarray, name: str, axes: np.ndarray
-              ) -> tuple[Body, Body, ArmCoupling, GraspCoupling, np.ndarray]:
-    """One servicer of an extended parameter vector (chaser, target, ee), placed with the
-    target's centre of mass at the origin: (its chaser, its ee, arm, grasp with body indices
-    0, 2 and target 1, target's inertia)."""
+@dataclass(frozen=True)
+class Servicer:
+    """One servicer holding the shared target: its body, its lumped end-effector, the arm
+    between them and the grasp on the target (offsets from the centres of mass, world axes at
+    t0: the arm's action point b1 from the servicer's, a3 from the ee's; the grasp point r3 from
+    the ee's, r2 from the target's). ``name`` "" is the one servicer of the extended model, its
+    bodies named chaser and ee."""
+
+    name: str
+    mass: float
+    inertia: np.ndarray
+    ee_mass: float
+    ee_inertia: np.ndarray
+    b1: np.ndarray
+    a3: np.ndarray
+    r3: np.ndarray
+    r2: np.ndarray
+    K: np.ndarray
+    C: np.ndarray
+    grasp: GraspCoupling  # its friction, K_g, C_g, axes, capture (bodies and points: compose)
+
+
+def compose(servicers: list[Servicer], target_mass: float,
+            target_inertia: np.ndarray) -> Assembly:
+    """Servicers on one target: bodies [servicer_<name>..., target, ee_<name>...] (with one
+    servicer: the extended model's chaser, target, ee), one arm and one grasp each, the target's
+    centre of mass at the origin and each servicer placed so that its couplings' points
+    coincide at t0."""
+    n = len(servicers)
+    chasers, ees, arms, grasps = [], [], [], []
+    for i, s in enumerate(servicers):  # servicer i, target n, its ee n + 1 + i
+        c_ee = np.asarray(s.r2, float) - np.asarray(s.r3, float)
+        chasers.append(Body(f"servicer_{s.name}" if s.name else "chaser", s.mass,
+                            np.asarray(s.inertia, float), c_ee + s.a3 - s.b1))
+        ees.append(Body(f"ee_{s.name}" if s.name else "ee", s.ee_mass,
+                        np.asarray(s.ee_inertia, float), c_ee))
+        arms.append(ArmCoupling(s.name, i, np.asarray(s.b1, float), n + 1 + i,
+                                np.asarray(s.a3, float), s.K, s.C))
+        grasps.append(replace(s.grasp, ee=n + 1 + i, ee_point=np.asarray(s.r3, float),
+                              target=n, target_point=np.asarray(s.r2, float)))
+    target = Body("target", target_mass, np.asarray(target_inertia, float))
+    return Assembly(chasers + [target] + ees, arms, grasps)
+
+
+def servicer_of_extended(p: np.ndarray, name: str = "",
+                         axes: np.ndarray | None = None) -> Servicer:
+    """The servicer of an extended parameter vector (:mod:`berthcli.models.extended`): its
+    masses, inertias, offsets, arm (diagonal or matrix) and grasp, in the frame ``axes``
+    (default: world axes)."""
     from berthcli.models import extended as ext
 
     def vec(i: int) -> np.ndarray:
         return np.array(p[i : i + 3], dtype=float)
 
-    r3, r2, a3, b1 = vec(ext.R3), vec(ext.R2), vec(ext.A3), vec(ext.B1)
-    c_ee = r2 - r3  # the contact points coincide at t0, and so do the arm's
-    chaser = Body(f"servicer_{name}" if name else "chaser", float(p[ext.M1]), vec(ext.I1),
-                  c_ee + a3 - b1)
-    ee = Body(f"ee_{name}" if name else "ee", float(p[ext.M3]), vec(ext.I3), c_ee)
     if p[ext.ARM6] > 0.5:
         k = np.array(p[ext.KM : ext.KM + 36]).reshape(6, 6)
         c = np.array(p[ext.CM : ext.CM + 36]).reshape(6, 6)
     else:
         k = np.diag(np.concatenate([vec(ext.KT), vec(ext.KR)]))
         c = np.diag(np.concatenate([vec(ext.CT), vec(ext.CR)]))
-    arm = ArmCoupling(name, 0, b1, 2, a3, k, c)
-    grasp = GraspCoupling(name, 2, r3, 1, r2, float(p[ext.MUS]), float(p[ext.MUD]),
-                          float(p[ext.EPSV]), bool(p[ext.XYZ] > 0.5), bool(p[ext.NETX] > 0.5),
-                          vec(ext.KG), vec(ext.CG), np.asarray(axes, dtype=float))
-    return chaser, ee, arm, grasp, np.array([p[ext.M2], *vec(ext.I2)])
-
-
-def compose(servicers: list[tuple[str, np.ndarray, np.ndarray]]) -> Assembly:
-    """Servicers on one target, each given as (name, its extended parameter vector, its grasp
-    frame): bodies [servicer_<name>..., target, ee_<name>...], one arm and one grasp each, with
-    the target's centre of mass at the origin. Every vector must have the same target (mass and
-    inertia), as one multibody scene gives them."""
-    parts = [_servicer(p, name, axes) for name, p, axes in servicers]
-    target = parts[0][4]
-    for (name, _, _), part in zip(servicers, parts, strict=True):
-        if not np.allclose(part[4], target, rtol=1e-12, atol=0.0):
-            raise ValueError(f"servicer {name!r}: its target's mass and inertia "
-                             f"{part[4].tolist()} are not servicer {servicers[0][0]!r}'s "
-                             f"{target.tolist()}")
-    n = len(parts)
-    bodies = [part[0] for part in parts] + [Body("target", float(target[0]), target[1:])]
-    bodies += [part[1] for part in parts]
-    arms, grasps = [], []
-    for s, (_, _, arm, grasp, _) in enumerate(parts):  # chaser s, target n, ee n + 1 + s
-        arms.append(ArmCoupling(arm.name, s, arm.root_point, n + 1 + s, arm.tip_point, arm.K,
-                                arm.C))
-        grasps.append(GraspCoupling(grasp.name, n + 1 + s, grasp.ee_point, n,
-                                    grasp.target_point, grasp.mu_s, grasp.mu_d, grasp.eps_v,
-                                    grasp.xyz, grasp.net_normal, grasp.K_g, grasp.C_g,
-                                    grasp.axes, grasp.capture))
-    return Assembly(bodies, arms, grasps)
+    grasp = GraspCoupling(name, -1, np.zeros(3), -1, np.zeros(3), float(p[ext.MUS]),
+                          float(p[ext.MUD]), float(p[ext.EPSV]), bool(p[ext.XYZ] > 0.5),
+                          bool(p[ext.NETX] > 0.5), vec(ext.KG), vec(ext.CG),
+                          np.eye(3) if axes is None else np.asarray(axes, dtype=float))
+    return Servicer(name, float(p[ext.M1]), vec(ext.I1), float(p[ext.M3]), vec(ext.I3),
+                    vec(ext.B1), vec(ext.A3), vec(ext.R3), vec(ext.R2), k, c, grasp)
 
 
 def from_extended(p: np.ndarray) -> Assembly:
-    """The extended LPM's parameter vector (:mod:`berthcli.models.extended`) as a composition:
-    chaser, target and end-effector (in that order, the extended model's state), the arm from b1
-    on the chaser to a3 on the end-effector, the grasp at r3 on the end-effector and r2 on the
-    target."""
-    chaser, ee, arm, grasp, target = _servicer(p, "", np.eye(3))
-    bodies = [chaser, Body("target", float(target[0]), target[1:]), ee]
-    return Assembly(bodies, [arm], [grasp])
+    """The extended LPM's parameter vector as a composition: chaser, target and end-effector
+    (in that order, the extended model's state), the arm from b1 on the chaser to a3 on the
+    end-effector, the grasp at r3 on the end-effector and r2 on the target."""
+    from berthcli.models import extended as ext
+
+    return compose([servicer_of_extended(p)], float(p[ext.M2]),
+                   np.array(p[ext.I2 : ext.I2 + 3], dtype=float))

@@ -21,6 +21,7 @@ from berthcli.models.assembly import (
     GraspCoupling,
     compose,
     from_extended,
+    servicer_of_extended,
 )
 from berthcli.models.params import BREAKAWAY, SLIP, STICK, ExtendedArm
 from berthcli.simulation import setup
@@ -214,7 +215,8 @@ def test_two_servicers_turned_half_a_turn_apart_move_as_mirror_images():
     turned = p.copy()
     for start in (ext.B1, ext.A3, ext.R3, ext.R2):
         turned[start : start + 3] = FLIP @ p[start : start + 3]
-    a = compose([("a", p, np.eye(3)), ("b", turned, FLIP)])
+    a = compose([servicer_of_extended(p, "a"), servicer_of_extended(turned, "b", FLIP)],
+                float(p[ext.M2]), p[ext.I2 : ext.I2 + 3])
     assert [b.name for b in a.bodies] == ["servicer_a", "servicer_b", "target", "ee_a", "ee_b"]
     y0 = np.zeros(a.n_state)
     for body, vel, spin in ((0, (1e-3, 2e-3, 1e-3), (0.0, 0.0, 1e-4)),
