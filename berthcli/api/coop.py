@@ -10,8 +10,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from berthcli.api.common import PathLike, guarded
 from berthcli.errors import BerthError
 
@@ -64,6 +62,7 @@ def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
     from berthcli.fit import coop
     from berthcli.integrate import assembled, driver
     from berthcli.io.traces import Trace
+    from berthcli.models.contact import table_clamps
 
     model = _model(scenario)
     ref = _trace(model, trace)
@@ -87,12 +86,11 @@ def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
             data[f"{b}_{axis}"] = x0[k] + y[:, 3 * i + k]
             data[f"{b}_v{axis}"] = y[:, half + 3 * i + k]
     for s, c in zip(model.servicers, case.clamps, strict=True):
-        law, (pt, pen, rate) = c[:4], c[4:]
+        force, pen, rate = table_clamps(c[:4], case.t, *c[4:])
         for j, clamp in enumerate(("sx", "dx")):
-            d = np.interp(case.t, pt, pen[:, j])
-            r = np.interp(case.t, pt, rate[:, j])
-            data[f"fn_{s.grasp}_{clamp}"] = np.maximum(0.0, law[2 * j] * d + law[2 * j + 1] * r)
-            data[f"pen_{s.grasp}_{clamp}"], data[f"pen_rate_{s.grasp}_{clamp}"] = d, r
+            data[f"fn_{s.grasp}_{clamp}"] = force[:, j]
+            data[f"pen_{s.grasp}_{clamp}"] = pen[:, j]
+            data[f"pen_rate_{s.grasp}_{clamp}"] = rate[:, j]
     meta = {"generator": "berth simulate", "model": "cooperative",
             "scenario": str(model.path), "source": str(ref.path), "layout": ref.layout.to_meta(),
             "note": "the composed LPM of docs/models.md (Assembly), trace-driven clamps"}

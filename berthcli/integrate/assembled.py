@@ -35,6 +35,12 @@ def decode(code: int, n_grasps: int) -> np.ndarray:
     return np.array([(code // N_MODES**g) % N_MODES for g in range(n_grasps)], dtype=int)
 
 
+def force_tables(clamps: Sequence[tuple]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Each grasp's (times, N, X_n) breakpoints of eq. (2) from its clamp law and penetrations."""
+    return [contact.clamp_force_table(*c[:4], *(np.ascontiguousarray(a, np.float64)
+                                                for a in c[4:])) for c in clamps]
+
+
 class AssembledSystem:
     """:class:`~berthcli.integrate.scipy_adapter.ModalSystem` of an assembly, trace-driven:
     ``clamps[g]`` = (k_sx, c_sx, k_dx, c_dx, pen_t, pen (n, 2), pen_rate (n, 2)) of grasp g."""
@@ -43,8 +49,7 @@ class AssembledSystem:
         if len(clamps) != len(assembly.grasps):
             raise ValueError(f"{len(clamps)} clamp tables for {len(assembly.grasps)} grasps")
         self.assembly = assembly
-        self.tables = [contact.clamp_force_table(*c[:4], *(np.ascontiguousarray(a, np.float64)
-                                                           for a in c[4:])) for c in clamps]
+        self.tables = force_tables(clamps)
         self.breaks = np.unique(np.concatenate([t[0] for t in self.tables]))
         self.n = len(assembly.grasps)
         self.t0 = 0.0
@@ -104,8 +109,7 @@ def compiled_inputs(assembly: Assembly, clamps: Sequence[tuple], t0: float):
     (:func:`berthcli.integrate.driver.run`): each grasp's clamp-force table in the vector on
     the clock of t0, and as the driver's table the union of their breakpoints and the grasps'
     captures at zero force, so that its steps end on every grasp's kinks."""
-    tables = [contact.clamp_force_table(*c[:4], *(np.ascontiguousarray(a, np.float64)
-                                                  for a in c[4:])) for c in clamps]
+    tables = force_tables(clamps)
     p = assembly_kernel.pack(assembly, [(n_t - t0, n_s, n_d) for n_t, n_s, n_d in tables])
     captures = [t0 + g.capture for g in assembly.grasps if g.capture > 0.0]
     pen_t = np.unique(np.concatenate([t[0] for t in tables] + [captures]))

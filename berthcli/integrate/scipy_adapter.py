@@ -61,8 +61,9 @@ class ModalSystem(Protocol):
 
     def stiffest(self) -> str: ...  # "name = rate 1/s" of the fastest mode, for messages
 
-    # optional: probes(mode) -> bool, whether a switch can fall between two step ends at the
-    # breaks (default: mode == STICK; an assembly's mode is stuck when any grasp is)
+    # whether a switch can fall between two step ends at the breaks: static friction running
+    # out at a kink of N (a one-contact model: in stick; an assembly: any grasp stuck)
+    def probes(self, mode: int) -> bool: ...
 
 
 @dataclass
@@ -174,8 +175,7 @@ def _first_switch(system, solver, mode, v0, breaks, t_old, t_new) -> float | Non
     dense = None
     lo = t_old
     hi = None
-    probes = system.probes(mode) if hasattr(system, "probes") else mode == STICK
-    if probes:
+    if system.probes(mode):
         inside = breaks[(breaks > t_old) & (breaks < t_new)]
         if inside.size:
             dense = solver.dense_output()
@@ -251,6 +251,9 @@ class Modes:
         if reset:
             new = self.model.enter_band(y, self.p, self.aux, t - self.t0, *self.forcing(t))
         return int(new)
+
+    def probes(self, mode: int) -> bool:
+        return mode == STICK
 
     def stiffest(self) -> str:
         name, rate = self.model.stiffest_rate(self.p)

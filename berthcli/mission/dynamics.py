@@ -339,6 +339,11 @@ class _ForcedModes:
 
         return int(next_mode(mode, y, self.p, self.n_total, *v0))
 
+    def probes(self, mode: int) -> bool:
+        from berthcli.models.params import STICK
+
+        return mode == STICK
+
     def stiffest(self) -> str:
         from berthcli.models.paper import stiffest_rate
 
