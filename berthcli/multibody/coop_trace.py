@@ -37,6 +37,7 @@ from berthcli.multibody.generate import (
     contact_fit,
     sampling,
     slip_summary,
+    standard_outputs,
 )
 from berthcli.multibody.model import CLAMPS
 
@@ -272,11 +273,6 @@ def settings(r: CoopRun) -> dict[str, Any]:
     }
 
 
-def write_trace(path: Path, data: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
-    """Write an N-body trace and its sidecar atomically (the layout is the meta's)."""
-    Trace(data, meta).write(Path(path))
-
-
 def generate(
     scenario: CoopScenario, out_dir: Path, duration: float | None = None,
     dt: float = DEFAULT_DT, sample: float = DEFAULT_SAMPLE, log: bool = True,
@@ -286,12 +282,7 @@ def generate(
     (0.5 s) from one run, or with ``duration`` one ``<stem>.csv``; every file is checked
     before any is written. Returns the CSV paths."""
     samp = sampling(dt, sample)
-    if duration is None:
-        outputs = [(f"{scenario.stem}.csv", samp.rows(scenario.t1 - scenario.t0,
-                                                       "[window] t1 - t0")),
-                   (f"{scenario.stem}_long.csv", samp.rows(LONG_DURATION))]
-    else:
-        outputs = [(f"{scenario.stem}.csv", samp.rows(duration))]
+    outputs = standard_outputs(scenario.stem, scenario.t1 - scenario.t0, duration, samp)
     total = max((rows - 1) * samp.sample for _, rows in outputs)
     if total > LONG_DURATION * 20:
         raise BerthError(f"--duration: {total:g} s of MuJoCo simulation; at most "
@@ -303,7 +294,7 @@ def generate(
     files = [(Path(out_dir) / name, trace_data(r, rows, scenario.t0),
               trace_meta(r, rows, check_window(r, rows))) for name, rows in outputs]
     for path, data, meta in files:
-        write_trace(path, data, meta)
+        Trace(data, meta).write(path)  # the layout is the meta's
     if log:
         print(f"berth reference: {scenario.name}: simulated {total:g} s at dt = {samp.dt:g} s "
               f"in {r.wall_s:.3f} s wall (rollout); wrote "

@@ -437,6 +437,16 @@ def _start_method(r: Run) -> str:
             "rates 0 (start 'jaws_rigid': the pads meet the bar at the relative normal velocity)")
 
 
+def standard_outputs(stem: str, window: float, duration: float | None,
+                     samp: Sampling) -> list[tuple[str, int]]:
+    """(file name, rows) of a reference run: ``<stem>.csv`` over the window and
+    ``<stem>_long.csv`` over 0.5 s, or with a duration one ``<stem>.csv`` of that length."""
+    if duration is None:
+        return [(f"{stem}.csv", samp.rows(window, "[window] t1 - t0")),
+                (f"{stem}_long.csv", samp.rows(LONG_DURATION))]
+    return [(f"{stem}.csv", samp.rows(duration))]
+
+
 def generate(
     scenario: Scenario,
     out_dir: Path,
@@ -459,12 +469,7 @@ def generate(
     samp = sampling(dt, sample)
     ref = scenario.reference
     stem = ref.stem if ref is not None and ref.stem else f"mb_{file_tag(scenario)}"
-    if duration is None:
-        window = scenario.t1 - scenario.t0
-        outputs = [(f"{stem}.csv", samp.rows(window, "[window] t1 - t0")),
-                   (f"{stem}_long.csv", samp.rows(LONG_DURATION))]
-    else:
-        outputs = [(f"{stem}.csv", samp.rows(duration))]
+    outputs = standard_outputs(stem, scenario.t1 - scenario.t0, duration, samp)
     total = max((rows - 1) * samp.sample for _, rows in outputs)
     if total > MAX_DURATION:
         raise BerthError(f"--duration: {total:g} s of MuJoCo simulation; at most "
