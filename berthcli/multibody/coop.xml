@@ -1,5 +1,6 @@
 <!--
-  berth cooperative multibody reference (DESIGN.md section 21; reference_data/README.md).
+  berth cooperative multibody reference: two servicers on one target, the paper's future work
+  (cooperative missions; docs/models.md "Assembly", reference_data/README.md).
 
   Two free-floating servicers hold one free-floating target (500 kg, 1 m cube) in zero gravity,
   each through its own compliant 6-hinge arm and two-jaw gripper on its own grapple bar:
