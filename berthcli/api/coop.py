@@ -78,13 +78,13 @@ def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
     y, stats = driver.run(p, case.y0, case.t, pen_t, pen_d, pen_r, rtol=model.rtol,
                           atol=model.atol, max_step=model.max_step, model=bundle)
     wall = time.perf_counter() - start
-    half = 6 * a.n_bodies
+    out, nb = a.channels(y), a.n_bodies  # the recorded points' displacements and velocities
     data = {"t": case.t}
     for i, b in enumerate(case.bodies):
         x0 = ref.body_positions(b)[0]
         for k, axis in enumerate("xyz"):
-            data[f"{b}_{axis}"] = x0[k] + y[:, 3 * i + k]
-            data[f"{b}_v{axis}"] = y[:, half + 3 * i + k]
+            data[f"{b}_{axis}"] = x0[k] + out[:, 3 * i + k]
+            data[f"{b}_v{axis}"] = out[:, 3 * (nb + i) + k]
     for s, c in zip(model.servicers, case.clamps, strict=True):
         force, pen, rate = table_clamps(c[:4], case.t, *c[4:])
         for j, clamp in enumerate(("sx", "dx")):
@@ -176,12 +176,14 @@ def calibrate_coop(scenario: PathLike, traces: list[PathLike] | None = None,
                    particles: int | None = None, iterations: int | None = None,
                    progress=None) -> CoopCalibration:
     """Every arm and grasp jointly on the scenario's trace (or ``traces``): its 25 ms window at
-    every sample and the whole trace every :data:`CAL_EVERY`-th."""
+    every sample and the whole trace every :data:`CAL_EVERY`-th, from the scenario's own values
+    (its ``params`` file is not read: the result does not depend on an earlier calibration)."""
     from dataclasses import replace
 
     from berthcli.fit import coop
+    from berthcli.io.coop_model import load_coop_model
 
-    model = _model(scenario)
+    model = load_coop_model(scenario, with_params=False)
     model = replace(model, particles=particles or model.particles,
                     iterations=iterations or model.iterations)
     cases = []

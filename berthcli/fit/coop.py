@@ -43,7 +43,7 @@ def assembly_of(model: CoopModel, captures: dict[str, float] | None = None) -> A
         GraspCoupling(s.grasp, -1, np.zeros(3), -1, np.zeros(3), model.mu_s, model.mu_d,
                       model.eps_v, model.xyz, True, np.array(s.values["K_g"]),
                       np.array(s.values["C_g"]), np.array(s.axes),
-                      captures.get(s.grasp, 0.0)))
+                      captures.get(s.grasp, 0.0)), s.links)
         for s in model.servicers]
     return compose(servicers, model.target_mass, np.array(model.target_inertia))
 
@@ -82,13 +82,15 @@ def case_of(model: CoopModel, trace: Trace, duration: float | None = None,
     rows = np.arange(0, end, every)
     if rows[-1] != end - 1:
         rows = np.append(rows, end - 1)
-    y0 = np.zeros(a.n_state)
     disp, vel = [], []
-    for i, b in enumerate(bodies):
+    for b in bodies:
         pos, v = trace.body_positions(b)[:end], trace.body_velocities(b)[:end]
-        a.u(y0, i)[:] = v[0]
         disp.append(pos[rows] - pos[0])
         vel.append(v[rows])
+    y0 = np.zeros(a.n_state)  # the bodies' velocities that move the recorded points as the trace
+    nb = a.n_bodies
+    y0[6 * nb : 9 * nb] = np.linalg.solve(a.recorded[:, : 3 * nb], np.concatenate(
+        [v[0] for v in vel]))
     clamps = []
     for s in model.servicers:
         ch = trace.grasp_channels(s.grasp)
@@ -99,20 +101,13 @@ def case_of(model: CoopModel, trace: Trace, duration: float | None = None,
     return CoopCase(name, t[rows], y0, clamps, np.hstack(disp + vel), bodies, captures)
 
 
-def channels(n_bodies: int, states: np.ndarray) -> np.ndarray:
-    """(..., n, 6B): each body's displacement, then velocity, from the assembly's states."""
-    half = 6 * n_bodies
-    return np.concatenate([states[..., : 3 * n_bodies], states[..., half : half + 3 * n_bodies]],
-                          axis=-1)
-
-
 def run(model: CoopModel, case: CoopCase) -> np.ndarray:
     """The composed LPM's channels over the case (compiled kernel)."""
     a = assembly_of(model, case.captures)
     bundle, p, pen_t, pen_d, pen_r = assembled.compiled_inputs(a, case.clamps, case.t[0])
     y, _ = driver.run(p, case.y0, case.t, pen_t, pen_d, pen_r, rtol=model.rtol,
                       atol=model.atol, max_step=model.max_step, model=bundle)
-    return channels(a.n_bodies, y)
+    return a.channels(y)
 
 
 def couplings(model: CoopModel) -> list[tuple[str, str, str]]:
@@ -126,15 +121,18 @@ def couplings(model: CoopModel) -> list[tuple[str, str, str]]:
 
 def scores(model: CoopModel, case: CoopCase, lpm: np.ndarray) -> dict:
     """R² per body and axis (displacement, velocity), their smallest and the mean over the
-    displacements, and per coupling its deformation's R², NRMSE and range (scored from
-    :data:`MIN_RANGE` m) and the worst scored NRMSE."""
+    displacements, and per coupling its deformation's R², NRMSE and range, and the worst NRMSE.
+    A channel that moves less than :data:`MIN_RANGE` m over the window (a body axis, or a
+    coupling's deformation) is shown, not scored: its R² measures the reference's noise."""
     nb = len(case.bodies)
     ref = case.reference
     r = r2(ref, lpm)
+    moving = np.ptp(ref[:, : 3 * nb], axis=0) >= MIN_RANGE
     out = {"bodies": {}, "couplings": {}}
     for i, b in enumerate(case.bodies):
         out["bodies"][b] = {"displacement": r[3 * i : 3 * i + 3].tolist(),
-                            "velocity": r[3 * (nb + i) : 3 * (nb + i) + 3].tolist()}
+                            "velocity": r[3 * (nb + i) : 3 * (nb + i) + 3].tolist(),
+                            "scored": moving[3 * i : 3 * i + 3].tolist()}
     for name, body, base in couplings(model):
         i, j = case.bodies.index(body), case.bodies.index(base)
         d_ref = ref[:, 3 * i : 3 * i + 3] - ref[:, 3 * j : 3 * j + 3]
@@ -143,10 +141,11 @@ def scores(model: CoopModel, case: CoopCase, lpm: np.ndarray) -> dict:
         out["couplings"][name] = {"r2": r2(d_ref, d_lpm).tolist(),
                                   "nrmse": nrmse(d_ref, d_lpm).tolist(),
                                   "range": span.tolist(), "scored": (span >= MIN_RANGE).tolist()}
-    finite = r[np.isfinite(r)]
+    scored = r[np.concatenate([moving, moving])]
+    finite = scored[np.isfinite(scored)]
     out["min_r2"] = float(finite.min()) if finite.size else float("nan")
-    disp = r[: 3 * nb][np.isfinite(r[: 3 * nb])]
-    # the mean R² of the absolute positions (docs/validation.md, "Mean r"), every body and axis
+    disp = r[: 3 * nb][moving & np.isfinite(r[: 3 * nb])]
+    # the mean R² of the absolute positions (docs/validation.md, "Mean r"), every scored channel
     out["mean_r2_position"] = float(disp.mean()) if disp.size else float("nan")
     nr = [v for c in out["couplings"].values() for v, ok in zip(c["nrmse"], c["scored"],
                                                                strict=True) if ok]
@@ -203,7 +202,7 @@ def residuals(model: CoopModel, cases: list[CoopCase], xs: np.ndarray
         var = case.reference.var(axis=0)
         keep = var > 0
         scale = np.sqrt(var[keep] * case.t.size * keep.sum() * len(cases))
-        r = (channels(a.n_bodies, y)[..., keep] - case.reference[:, keep]) / scale
+        r = (a.channels(y)[..., keep] - case.reference[:, keep]) / scale
         blocks.append(r.reshape(xs.shape[0], -1))
         ok &= (status == 0) & np.isfinite(blocks[-1]).all(axis=1)
     return np.hstack(blocks), ok

@@ -8,7 +8,9 @@ by :mod:`berthcli.multibody.coop_lumped`): masses and inertias, the arm's action
 grasp point from the centres of mass, the grasp's frame, the multibody arm's 6 x 6 stiffness and
 damping K0, C0 at the action point; and what the calibration varies, per arm the scales of
 K = D_K K0 D_K and C = D_C C0 D_C (D = diag(sqrt(scale))) and per grasp its rotational
-spring-damper K_g, C_g. A parameter file (``params``) gives calibrated values of those.
+spring-damper K_g, C_g. A parameter file (``params``) gives calibrated values of those. A
+servicer that states its arm's ``hinges`` and ``links`` has the links as bodies of their own
+(docs/models.md, "Links model"); without them they are lumped into its end-effector.
 
 Every bad value is one :class:`~berthcli.errors.BerthError` line naming file, table and key.
 """
@@ -53,6 +55,7 @@ class CoopServicer:
     K0: tuple[tuple[float, ...], ...]
     C0: tuple[tuple[float, ...], ...]
     values: dict[str, tuple[float, ...]]  # K_scale, C_scale, K_g, C_g (6, 6, 3, 3)
+    links: tuple | None = None  # (hinges, ArmLinks) from the ee's COM, or None: lumped
 
 
 @dataclass(frozen=True)
@@ -95,8 +98,9 @@ def is_cooperative_model(path: Path | str) -> bool:
     return read_toml(find_config(path)).get("model") == KIND
 
 
-def load_coop_model(path: Path | str) -> CoopModel:
-    """Read and validate a cooperative LPM scenario, and its parameter file if it names one."""
+def load_coop_model(path: Path | str, with_params: bool = True) -> CoopModel:
+    """Read and validate a cooperative LPM scenario, and its parameter file if it names one
+    (``with_params`` False: the scenario's own values, where a calibration starts)."""
     path = find_config(path)
     root = Table(read_toml(path), path)
     name = root.str("name", path.stem)
@@ -145,7 +149,7 @@ def load_coop_model(path: Path | str) -> CoopModel:
                       (law["k_sx"], law["c_sx"], law["k_dx"], law["c_dx"]), law["alpha"],
                       mu_s, mu_d, eps_v,
                       xyz, rtol, atol, max_step, particles, iterations, seed, bounds)
-    return model.with_values(load_coop_params(params, model)) if params else model
+    return model.with_values(load_coop_params(params, model)) if params and with_params else model
 
 
 def _servicer(t: Table, name: str) -> CoopServicer:
@@ -162,9 +166,38 @@ def _servicer(t: Table, name: str) -> CoopServicer:
         inertia=t.vector("inertia", 3, gt=0.0), ee_mass=t.float("ee_mass", gt=0.0),
         ee_inertia=t.vector("ee_inertia", 3, gt=0.0), b1=t.vector("b1", 3),
         a3=t.vector("a3", 3), r3=t.vector("r3", 3), r2=t.vector("r2", 3), axes=axes, K0=k0,
-        C0=c0, values=values)
+        C0=c0, values=values, links=_links(t) if t.has("hinges") or t.has("links") else None)
     t.done()
+    if out.links is not None and sum(k.mass for k in out.links[1]) >= out.ee_mass:
+        raise t.fail("links", f"their mass must be below ee_mass {out.ee_mass:g} kg (the "
+                              "gripper's is the rest)")
     return out
+
+
+def _links(t: Table) -> tuple:
+    """``hinges`` (6 rows: point, unit axis) and ``links`` (rows: mass, centre of mass, inertia
+    diagonal, the number of hinges from the servicer's side that move it)."""
+    from berthcli.models.arm_matrix import singular_hinges
+    from berthcli.models.params import ArmLink
+
+    hinges = np.array(t.matrix("hinges", 6, 6))
+    norms = np.linalg.norm(hinges[:, 3:], axis=1)
+    if not np.allclose(norms, 1.0, atol=1e-9):
+        raise t.fail("hinges", f"each row's axis (its last 3 numbers) must be a unit vector, "
+                               f"got lengths {np.round(norms, 6).tolist()}")
+    problem = singular_hinges(hinges[:, :3], hinges[:, 3:])
+    if problem is not None:
+        raise t.fail("hinges", problem)
+    raw = t.raw("links")
+    rows = t.matrix("links", len(raw) if isinstance(raw, list) and raw else 1, 8)
+    links = []
+    for i, (mass, cx, cy, cz, ix, iy, iz, moved) in enumerate(rows):
+        if not (mass > 0.0 and min(ix, iy, iz) >= 0.0 and moved == int(moved)
+                and 0 <= moved <= 6):
+            raise t.fail(f"links[{i}]", "needs mass > 0, inertias >= 0 and a whole number of "
+                                        f"hinges 0..6, got {list(rows[i])}")
+        links.append(ArmLink(mass, (cx, cy, cz), (ix, iy, iz), int(moved)))
+    return tuple((tuple(h[:3]), tuple(h[3:])) for h in hinges), tuple(links)
 
 
 def load_coop_params(path: Path | str, model: CoopModel) -> dict[str, dict[str, tuple]]:

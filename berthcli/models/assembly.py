@@ -89,16 +89,27 @@ class GraspCoupling:
 
 
 class Assembly:
-    """Bodies joined by arms and grasps: the assembled equations of motion."""
+    """Bodies joined by arms and grasps: the assembled equations of motion.
+
+    ``extra_mass`` (6B x 6B over (u, w)) is added to the bodies' block-diagonal mass matrix:
+    the kinetic energy of what the couplings carry (an arm's links, :func:`link_mass`).
+    ``recorded`` (3B x 6B over (q, th), the same map over (u, w)) gives the points a trace
+    records, one per body (default: the bodies' reference points, q itself)."""
 
     def __init__(self, bodies: list[Body], arms: list[ArmCoupling],
-                 grasps: list[GraspCoupling]) -> None:
+                 grasps: list[GraspCoupling], extra_mass: np.ndarray | None = None,
+                 recorded: np.ndarray | None = None) -> None:
         self.bodies, self.arms, self.grasps = list(bodies), list(arms), list(grasps)
         n = len(self.bodies)
         self.n_bodies, self.n_state = n, 12 * n
-        self.minv = np.concatenate([np.repeat([1.0 / b.mass for b in self.bodies], 3),
-                                    np.concatenate([1.0 / np.asarray(b.inertia, float)
-                                                    for b in self.bodies])])
+        self.mass = np.diag(np.concatenate([np.repeat([b.mass for b in self.bodies], 3),
+                                            np.concatenate([np.asarray(b.inertia, float)
+                                                            for b in self.bodies])]))
+        if extra_mass is not None:
+            self.mass = self.mass + extra_mass
+        self.minv = np.linalg.inv(self.mass)
+        self.recorded = (np.hstack([np.eye(3 * n), np.zeros((3 * n, 3 * n))])
+                         if recorded is None else np.asarray(recorded, dtype=float))
         self._jac = [self._contact_jacobian(g) for g in self.grasps]
 
     # -- the state's blocks ----------------------------------------------------------------
@@ -184,8 +195,8 @@ class Assembly:
         their contact points together under ``forces``: -W^-1 J_t M^-1 Q with the joint
         compliance W = J_t M^-1 J_t^T over them."""
         rows = np.vstack([self._jac[i][1:] for i in stuck])
-        w = rows @ (self.minv[:, None] * rows.T)
-        return -np.linalg.solve(w, rows @ (self.minv * forces)).reshape(-1, 2)
+        return -np.linalg.solve(rows @ self.minv @ rows.T,
+                                rows @ self.minv @ forces).reshape(-1, 2)
 
     def friction(self, y: np.ndarray, modes: np.ndarray, n_total: np.ndarray,
                  n_diff: np.ndarray, tau: float = 0.0
@@ -232,7 +243,7 @@ class Assembly:
         and difference X_n; and F_req (G, 2), what the switch test reuses."""
         q, _, req = self.friction(y, modes, n_total, n_diff, tau)
         half = 6 * self.n_bodies
-        return np.concatenate([y[half:], self.minv * q]), req
+        return np.concatenate([y[half:], self.minv @ q]), req
 
     # -- switches and resets ---------------------------------------------------------------
     def switch_values(self, modes: np.ndarray, y: np.ndarray, n_total: np.ndarray,
@@ -250,11 +261,10 @@ class Assembly:
         """y after the impulse that brings the tangential contact velocity of ``grasps`` (the
         ones entering the band and those already stuck) to zero jointly, momentum conserved."""
         rows = np.vstack([self._jac[i][1:] for i in grasps])
-        w = rows @ (self.minv[:, None] * rows.T)
         half = 6 * self.n_bodies
-        impulse = -np.linalg.solve(w, rows @ y[half:])
+        impulse = -np.linalg.solve(rows @ self.minv @ rows.T, rows @ y[half:])
         out = y.copy()
-        out[half:] += self.minv * (rows.T @ impulse)
+        out[half:] += self.minv @ (rows.T @ impulse)
         return out
 
     def enter_band(self, y: np.ndarray, modes: np.ndarray, entering: list[int],
@@ -302,13 +312,26 @@ class Assembly:
         return self.enter_band(y, new, entering, n_total, n_diff, tau) if entering else new
 
     def momentum(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Total linear and (linearised, bodies at their t0 centres) angular momentum."""
+        """Total linear and (linearised, bodies at their t0 centres) angular momentum: the
+        generalised momentum M v projected on a common translation and a common rotation."""
+        nb = self.n_bodies
+        generalised = self.mass @ y[6 * nb :]
         lin, ang = np.zeros(3), np.zeros(3)
-        for b, body in enumerate(self.bodies):
-            p = body.mass * self.u(y, b)
-            lin += p
-            ang += np.cross(body.centre, p) + np.asarray(body.inertia) * self.w(y, b)
+        for a in range(3):
+            e = np.eye(3)[a]
+            move, turn = np.zeros(6 * nb), np.zeros(6 * nb)
+            for b, body in enumerate(self.bodies):
+                move[3 * b : 3 * b + 3] = e
+                turn[3 * b : 3 * b + 3] = np.cross(e, body.centre)
+                turn[3 * (nb + b) : 3 * (nb + b) + 3] = e
+            lin[a], ang[a] = generalised @ move, generalised @ turn
         return lin, ang
+
+    def channels(self, states: np.ndarray) -> np.ndarray:
+        """(..., 6B): the recorded points' displacements, then their velocities."""
+        half = 6 * self.n_bodies
+        return np.concatenate([states[..., :half] @ self.recorded.T,
+                               states[..., half:] @ self.recorded.T], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -331,6 +354,7 @@ class Servicer:
     K: np.ndarray
     C: np.ndarray
     grasp: GraspCoupling  # its friction, K_g, C_g, axes, capture (bodies and points: compose)
+    links: tuple | None = None  # (hinges, ArmLinks) from the ee's centre of mass: links as bodies
 
 
 def compose(servicers: list[Servicer], target_mass: float,
@@ -338,21 +362,57 @@ def compose(servicers: list[Servicer], target_mass: float,
     """Servicers on one target: bodies [servicer_<name>..., target, ee_<name>...] (with one
     servicer: the extended model's chaser, target, ee), one arm and one grasp each, the target's
     centre of mass at the origin and each servicer placed so that its couplings' points
-    coincide at t0."""
+    coincide at t0. A servicer with ``links`` has its arm's links as bodies
+    (:func:`link_mass`): its ee is then the gripper, recorded at the whole end-effector's
+    centre of mass."""
     n = len(servicers)
+    nb = 2 * n + 1
     chasers, ees, arms, grasps = [], [], [], []
+    extra, recorded = np.zeros((6 * nb, 6 * nb)), np.hstack([np.eye(3 * nb),
+                                                              np.zeros((3 * nb, 3 * nb))])
     for i, s in enumerate(servicers):  # servicer i, target n, its ee n + 1 + i
         c_ee = np.asarray(s.r2, float) - np.asarray(s.r3, float)
+        ee_mass = s.ee_mass
+        if s.links is not None:
+            ee_mass, blocks, com = link_mass(s)
+            cols = _columns(nb, i, n + 1 + i)
+            extra[np.ix_(cols, cols)] += blocks
+            e = n + 1 + i
+            recorded[3 * e : 3 * e + 3] = 0.0
+            recorded[3 * e : 3 * e + 3, cols] = com
         chasers.append(Body(f"servicer_{s.name}" if s.name else "chaser", s.mass,
                             np.asarray(s.inertia, float), c_ee + s.a3 - s.b1))
-        ees.append(Body(f"ee_{s.name}" if s.name else "ee", s.ee_mass,
+        ees.append(Body(f"ee_{s.name}" if s.name else "ee", ee_mass,
                         np.asarray(s.ee_inertia, float), c_ee))
         arms.append(ArmCoupling(s.name, i, np.asarray(s.b1, float), n + 1 + i,
                                 np.asarray(s.a3, float), s.K, s.C))
         grasps.append(replace(s.grasp, ee=n + 1 + i, ee_point=np.asarray(s.r3, float),
                               target=n, target_point=np.asarray(s.r2, float)))
     target = Body("target", target_mass, np.asarray(target_inertia, float))
-    return Assembly(chasers + [target] + ees, arms, grasps)
+    links = any(s.links is not None for s in servicers)
+    return Assembly(chasers + [target] + ees, arms, grasps, extra if links else None,
+                    recorded if links else None)
+
+
+def _columns(nb: int, root: int, tip: int) -> list[int]:
+    """The (u, w) indices of (u_root, w_root, u_tip, w_tip), or of (q, th) likewise."""
+    return [k for b in (root, nb + root, tip, nb + tip) for k in range(3 * b, 3 * b + 3)]
+
+
+def link_mass(s: Servicer) -> tuple[float, np.ndarray, np.ndarray]:
+    """(the gripper's mass m_R, the 12 x 12 mass matrix over (u1, w1, u3, w3) beyond the
+    bodies' own: the links' and the gripper's first moment about the whole end-effector's
+    centre of mass, the 3 x 12 map of that centre of mass over (q1, th1, q3, th3)), from the
+    arm's hinges and links (docs/models.md, "Links model", :func:`links.link_blocks`)."""
+    from berthcli.models.arm_matrix import cross_matrix
+    from berthcli.models.links import link_blocks
+
+    hinges, links = s.links
+    rigid, first, blocks, com = link_blocks(hinges, links, s.ee_mass, s.a3, s.b1)
+    blocks = blocks.copy()
+    blocks[6:9, 9:12] -= cross_matrix(first)  # the kinetic energy's u3 . (w3 x m_R c_R)
+    blocks[9:12, 6:9] += cross_matrix(first)
+    return rigid, blocks, com
 
 
 def servicer_of_extended(p: np.ndarray, name: str = "",

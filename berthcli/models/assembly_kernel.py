@@ -51,13 +51,13 @@ NB, NA, NG, O_MINV, O_ARM, O_GRASP, O_TAB, HEADER = range(8)
 ARM_SIZE = 8 + 72  # root, tip, root point, tip point, K (6 x 6), C (6 x 6)
 # A grasp: ee, target, ee point, target point, K_g, C_g in its frame, axes (3 x 3), mu_s,
 # mu_d, eps_v, xyz, net_normal, its table's (start, length), its capture (s after t0), then its
-# Jacobian (3 x 6B).
+# Jacobian (3 x 6B) and M^-1 J_t^T (2 x 6B: the tangents' rows).
 (G_EE, G_TG, G_RE, G_RT, G_KG, G_CG, G_AX, G_MUS, G_MUD, G_EPS, G_XYZ, G_NET, G_TAB, G_CAP,
  G_JAC) = (0, 1, 2, 5, 8, 11, 14, 23, 24, 25, 26, 27, 28, 30, 31)
 
 
 def grasp_size(n_bodies: int) -> int:
-    return G_JAC + 18 * n_bodies
+    return G_JAC + 30 * n_bodies
 
 
 def aux_size(n_bodies: int, n_grasps: int) -> int:
@@ -75,13 +75,13 @@ def pack(assembly: Assembly, tables: list[tuple[np.ndarray, np.ndarray, np.ndarr
     nb, na, ng = assembly.n_bodies, len(assembly.arms), len(assembly.grasps)
     gs = grasp_size(nb)
     o_minv = HEADER
-    o_arm = o_minv + 6 * nb
+    o_arm = o_minv + 36 * nb * nb
     o_grasp = o_arm + ARM_SIZE * na
     o_tab = o_grasp + gs * ng
     size = o_tab + sum(3 * len(t[0]) for t in tables)
     p = np.zeros(size)
     p[:HEADER] = nb, na, ng, o_minv, o_arm, o_grasp, o_tab
-    p[o_minv : o_minv + 6 * nb] = assembly.minv
+    p[o_minv : o_arm] = assembly.minv.ravel()
     for i, a in enumerate(assembly.arms):
         o = o_arm + ARM_SIZE * i
         p[o : o + 8] = a.root, a.tip, *a.root_point, *a.tip_point
@@ -97,6 +97,7 @@ def pack(assembly: Assembly, tables: list[tuple[np.ndarray, np.ndarray, np.ndarr
         p[o + G_MUS : o + G_NET + 1] = g.mu_s, g.mu_d, g.eps_v, g.xyz, g.net_normal
         p[o + G_TAB], p[o + G_TAB + 1], p[o + G_CAP] = start, len(tt), g.capture
         p[o + G_JAC : o + G_JAC + 18 * nb] = assembly._jac[i].ravel()
+        p[o + G_JAC + 18 * nb : o + gs] = (assembly.minv @ assembly._jac[i][1:].T).T.ravel()
         for arr in (tt, n_s, n_d):
             p[start : start + len(tt)] = arr
             start += len(tt)
@@ -121,7 +122,7 @@ def set_grasp(p: np.ndarray, grasp: int, k_g: np.ndarray, c_g: np.ndarray) -> No
 # --------------------------------------------------------------------------------------------
 @njit(**JIT)
 def _grasp(p, g):
-    return int(p[O_GRASP]) + (G_JAC + 18 * int(p[NB])) * g
+    return int(p[O_GRASP]) + (G_JAC + 30 * int(p[NB])) * g
 
 
 @njit(**JIT)
@@ -243,21 +244,22 @@ def _solve_rows(p, aux, rows, n_rows, vec, weighted, out):
     Gaussian elimination with partial pivoting into out[:2 n_rows]."""
     nb, ng = int(p[NB]), int(p[NG])
     half = 6 * nb
-    om = int(p[O_MINV])
     m = 2 * n_rows
     w = aux[3 * ng + 12 * nb + 4 * ng:]
     b = w[4 * ng * ng:]
     for i in range(m):
         oi = _grasp(p, int(rows[i // 2])) + G_JAC + half * (1 + i % 2)
+        ki = _grasp(p, int(rows[i // 2])) + G_JAC + 3 * half + half * (i % 2)
+        src = ki if weighted else oi  # J_t M^-1 vec = (M^-1 J_t^T)^T vec, M symmetric
         acc = 0.0
         for c in range(half):
-            acc += p[oi + c] * (p[om + c] * vec[c] if weighted else vec[c])
+            acc += p[src + c] * vec[c]
         b[i] = -acc
         for j in range(m):
-            oj = _grasp(p, int(rows[j // 2])) + G_JAC + half * (1 + j % 2)
+            kj = _grasp(p, int(rows[j // 2])) + G_JAC + 3 * half + half * (j % 2)
             acc = 0.0
             for c in range(half):
-                acc += p[oi + c] * p[om + c] * p[oj + c]
+                acc += p[oi + c] * p[kj + c]
             w[i * m + j] = acc
     for k in range(m):  # elimination with partial pivoting
         piv = k
@@ -365,7 +367,10 @@ def rhs(y, p, aux, mode, tau, ns, nd, dy):
     om = int(p[O_MINV])
     for i in range(half):
         dy[i] = y[half + i]
-        dy[half + i] = p[om + i] * q[i]
+        acc = 0.0
+        for c in range(half):
+            acc += p[om + half * i + c] * q[c]
+        dy[half + i] = acc
     return aux[a_req], aux[a_req + 1], _forcing(p, 0, tau)[0]
 
 
@@ -425,14 +430,12 @@ def _stop(y, p, aux, entering, mode):
             n_rows += 1
         else:
             new += m * 3**g
-    out = np.empty(2 * ng)
+    out = _scratch(p, aux)[0]
     _solve_rows(p, aux, rows, n_rows, y[half:], False, out)
-    dv = np.zeros(half)
-    for i in range(n_rows):
-        _add_friction(p, int(rows[i]), out[2 * i], out[2 * i + 1], dv)
-    om = int(p[O_MINV])
-    for c in range(half):
-        y[half + c] += p[om + c] * dv[c]
+    for i in range(n_rows):  # v += M^-1 J_t^T impulse
+        k = _grasp(p, int(rows[i])) + G_JAC + 3 * half
+        for c in range(half):
+            y[half + c] += p[k + c] * out[2 * i] + p[k + half + c] * out[2 * i + 1]
     return new
 
 

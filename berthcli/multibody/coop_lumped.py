@@ -12,7 +12,11 @@ arm's action point (the wrist-roll hinge's anchor) from both centres of mass (b1
 grasp point (site ``s_grapple_point``) from the ee's and the target's centres of mass (r3, r2),
 the grasp's frame (the clamp normal from the sx pad's side to the dx pad's, then y and z turned
 with it), and the multibody arm's 6 x 6 stiffness and damping at the action point,
-K0 = J^-T K_q J^-1 (:func:`berthcli.multibody.compliance.arm_stiffness`).
+K0 = J^-T K_q J^-1 (:func:`berthcli.multibody.compliance.arm_stiffness`); and the arm's six
+hinges (point from the ee's centre of mass, unit axis, chaser side first) and its links (the
+bodies with mass between the two: mass, centre of mass from the ee's, the diagonal of the
+inertia in world axes, the hinges that move it), for the links as bodies (docs/models.md,
+"Links model").
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import numpy as np
 
 from berthcli.io.coop_config import SERVICERS
 from berthcli.io.model_spec import ModelSpec
-from berthcli.multibody.compliance import arm_stiffness, posed
+from berthcli.multibody.compliance import arm_stiffness, hinge_chain, posed
 from berthcli.multibody.coop import COOP_XML, TARGET
 from berthcli.multibody.explicit import _below, _id, _vec
 
@@ -79,8 +83,26 @@ def lumped_numbers() -> dict[str, Any]:
             "axes": turn.tolist(),
             "K0": k0.tolist(),
             "C0": c0.tolist(),
+            **_links(m, d, spec, c3, tensor),
         }
     return out
+
+
+def _links(m: mujoco.MjModel, d: mujoco.MjData, spec: ModelSpec, c3: np.ndarray,
+           tensor) -> dict[str, list]:
+    """The arm's hinges (rows: point from c3, axis) and links (rows: mass, centre of mass from
+    c3, inertia diagonal, how many hinges move it) between ``ee_root`` and ``rigid_root``."""
+    body = lambda name: _id(m, mujoco.mjtObj.mjOBJ_BODY, name)  # noqa: E731
+    ids = hinge_chain(m, spec.ee_root, spec.rigid_root)
+    hinges = [[*(d.xanchor[j] - c3), *d.xaxis[j]] for j in ids]
+    links = []
+    for b in range(m.nbody):
+        if (_below(m, b, body(spec.ee_root)) and not _below(m, b, body(spec.rigid_root))
+                and m.body_mass[b] > 0.0):
+            moved = sum(_below(m, b, int(m.jnt_bodyid[j])) for j in ids)
+            links.append([float(m.body_mass[b]), *(d.xipos[b] - c3), *np.diag(tensor(b)),
+                          float(moved)])
+    return {"hinges": np.array(hinges).tolist(), "links": np.array(links).tolist()}
 
 
 def toml_sections(numbers: dict[str, Any]) -> str:
@@ -90,7 +112,7 @@ def toml_sections(numbers: dict[str, Any]) -> str:
     for s in SERVICERS:
         lines += ["", f"[servicers.{s}]", f'grasp = "{s}"']
         for key, value in numbers[s].items():
-            if key in ("axes", "K0", "C0"):
+            if key in ("axes", "K0", "C0", "hinges", "links"):
                 lines += [f"{key} = ["] + [f"  {_vec(row)}," for row in value] + ["]"]
             else:
                 lines.append(f"{key} = {_vec(value) if isinstance(value, list) else repr(value)}")

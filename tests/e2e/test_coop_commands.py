@@ -25,10 +25,11 @@ def test_simulate_writes_the_n_body_trace(run_cli, tmp_path):
     lpm, ref = read_trace(out), read_trace(LONG)
     assert lpm.layout == ref.layout  # bodies, arms, grasps with their capture instants
     np.testing.assert_array_equal(lpm.t, ref.t[:201])
-    for body in ref.layout.bodies:  # the start state is the trace's first sample
+    for body in ref.layout.bodies:  # the start state is the trace's first sample (the ee's
+        # centre of mass solved from the links' and gripper's velocities: to rounding)
         np.testing.assert_array_equal(lpm.body_positions(body)[0], ref.body_positions(body)[0])
-        np.testing.assert_array_equal(lpm.body_velocities(body)[0],
-                                      ref.body_velocities(body)[0])
+        np.testing.assert_allclose(lpm.body_velocities(body)[0], ref.body_velocities(body)[0],
+                                   rtol=1e-12, atol=1e-18)
     # b captures at 0.1 s: in the first 20 ms its free jaws carry at most the reference's bar
     # (1e-3 of the 150 N preload), a grasp's couple acting only from its capture on
     assert lpm.grasp_channels("b")["fn"].max() < 0.15

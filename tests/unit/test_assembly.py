@@ -87,7 +87,7 @@ def test_the_bundled_composition_runs_as_the_extended_model():
 
     pr = extended_problem()
     t = pr.t[:51]  # 5 ms: the slip ends 0.13 ms after t0
-    tol = {"rtol": 1e-9, "atol": 1e-13}
+    tol = {"rtol": 1e-10, "atol": 1e-13}
     ref = integrate_modes(scipy.integrate.DOP853,
                           Modes(ext.BUNDLE, pr.p, pr.y0, pr.pen_t, pr.pen_d, pr.pen_r),
                           pr.y0, t, **tol)
@@ -99,8 +99,8 @@ def test_the_bundled_composition_runs_as_the_extended_model():
         assert modes_a == modes_e
         assert abs(t_a - t_e) < 1e-12
     err = np.abs(run.y - ref.y).max(axis=0)
-    assert err[:18].max() < 2e-11  # m, rad (measured 3.6e-12; the kernel is 3.6e-12 apart)
-    assert err[18:].max() < 1e-8  # m/s, rad/s (measured 2.5e-9)
+    assert err[:18].max() < 5e-13  # m, rad (measured 4.9e-14)
+    assert err[18:].max() < 1e-9  # m/s, rad/s (measured 1.1e-10; 1.8e-8 at rtol 1e-9)
 
 
 # -- two servicers on one target -----------------------------------------------------------
