@@ -178,9 +178,12 @@ def layout(scenario: CoopScenario) -> dict[str, Any]:
                        for g in GRASPS]}
 
 
-def trace_meta(r: CoopRun, rows: int, checks: dict[str, Any]) -> dict[str, Any]:
+def trace_meta(r: CoopRun, rows: int, checks: dict[str, Any],
+               scenario_sha256: str | None = None) -> dict[str, Any]:
     """Provenance of one cooperative trace: engine, model hashes, scenario, clock, sampling,
-    masses, initial velocities, settings per grasp, checks, layout. No times or dates."""
+    masses, initial velocities, settings per grasp, checks, layout. No times or dates.
+    ``scenario_sha256``: the scenario file's, when the caller has it (a campaign's worker may
+    not see the file)."""
     cm, sc, samp = r.cm, r.cm.scenario, r.sampling
     velocities = {"target": list(sc.target_velocity)}
     for sv in sc.servicers:
@@ -197,7 +200,7 @@ def trace_meta(r: CoopRun, rows: int, checks: dict[str, Any]) -> dict[str, Any]:
         "model_sha256_note": "compiled = sha256 of the binary model (mj_saveModel) after every "
                              "setting below was applied, i.e. the model as run",
         "scenario": {"name": sc.name, "file": sc.path.name, "path": display_path(sc.path),
-                     "sha256": sha256_file(sc.path)},
+                     "sha256": scenario_sha256 or sha256_file(sc.path)},
         "layout": layout(sc),
         "column_sources": {
             "servicer_*, target": "framepos / framelinvel of the body's centre of mass, world",
