@@ -4,7 +4,9 @@ Each case is the campaign's scenario with its factors applied (:func:`case_scena
 :func:`berthcli.multibody.generate.run` on a worker, checked as ``berth reference generate``
 checks its traces (both clamps in contact throughout, momentum, the contact law), and returned
 to the client, which writes ``<case>.csv`` and its meta into the campaign folder and rewrites
-``manifest.csv`` after every case (so a crash loses only the cases still running):
+``manifest.csv`` after every case (so a crash loses only the cases still running). A
+cooperative campaign's case (``reference = "cooperative"``) is built and run by
+:mod:`berthcli.campaign.coop` instead; the folder is the same.
 
 - ``campaign.json``: the design as drawn (factors per case, seed, duration, the scenario and its
   sha256) and a fingerprint of what decides the traces; a folder holding another design is
@@ -37,15 +39,18 @@ import numpy as np
 
 from berthcli.campaign.design import (
     DESIGNS,
-    FACTORS,
     MAX_CASES,
     MAX_DURATION,
+    REFERENCES,
     Campaign,
     factor_problem,
+    factor_table,
     factor_text,
     fingerprint,
+    is_direction,
     load_campaign,
     parse_factor,
+    rotation,
 )
 from berthcli.errors import BerthError, ComputationError, is_file, show
 from berthcli.io.config import Scenario, load_scenario
@@ -57,17 +62,6 @@ CAMPAIGN_FILE = "campaign.json"
 MANIFEST_FILE = "manifest.csv"
 STATUS = ("ok", "failed")
 DEFAULT_PRELOAD = 150.0  # N, the multibody model's default (berthcli.multibody.model)
-
-
-def _rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking unit vector ``a`` onto unit vector ``b`` (Rodrigues)."""
-    v, c = np.cross(a, b), float(a @ b)
-    if c < -1.0 + 1e-12:  # opposite: half a turn about any axis normal to a
-        axis = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
-        axis /= np.linalg.norm(axis)
-        return 2.0 * np.outer(axis, axis) - np.eye(3)
-    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-    return np.eye(3) + vx + vx @ vx / (1.0 + c)
 
 
 def case_scenario(sc: Scenario, factors: dict[str, Any],
@@ -85,7 +79,7 @@ def case_scenario(sc: Scenario, factors: dict[str, Any],
         d0 = v[0] / speed0
         v *= factors.get("speed", speed0) / speed0
         d = np.asarray(factors.get("direction", d0), dtype=np.float64)
-        v = v @ _rotation(d0, d).T
+        v = v @ rotation(d0, d).T
         v[2] += factors.get("ee_rate", 0.0) * d
         v[1] += factors.get("target_rate", 0.0) * d
     friction = sc.friction
@@ -217,6 +211,9 @@ def read_record(folder: Path) -> dict[str, Any]:
             0 < duration <= MAX_DURATION):
         raise fail("duration", f"must be a number of seconds in (0, {MAX_DURATION:g}], got "
                                f"{show(duration)}")
+    reference = record.get("reference", "single")
+    if reference not in REFERENCES:
+        raise fail("reference", f"must be one of {', '.join(REFERENCES)}, got {show(reference)}")
     cases = record.get("cases")
     if not isinstance(cases, list) or not 0 < len(cases) <= MAX_CASES:
         raise fail("cases", f"must be a list of 1 to {MAX_CASES} cases, got {show(cases)}")
@@ -239,21 +236,22 @@ def read_record(folder: Path) -> dict[str, Any]:
             raise fail(f"{key}.factors", f"names {', '.join(factors)}, the first case "
                                          f"{', '.join(names)}")
         for name, value in factors.items():
-            why = factor_problem(name, value)
+            why = factor_problem(name, value, reference)
             if why is not None:
                 raise fail(f"{key}.factors.{name}", why)
-    _check_design(record, names or [], fail)
+    _check_design(record, names or [], fail, reference)
     model = record.get("multibody_model")
     if model is not None and not isinstance(model, dict):
         raise fail("multibody_model", f"must be an object, got {show(model)}")
     if fingerprint(record["scenario_sha256"], duration, [c["factors"] for c in cases],
-                   model) != record["fingerprint"]:
+                   model, reference) != record["fingerprint"]:
         raise fail("fingerprint", "does not match the record's scenario_sha256, duration and "
                                   "cases")
     return record
 
 
-def _check_design(record: dict[str, Any], names: list[str], fail: Callable) -> None:
+def _check_design(record: dict[str, Any], names: list[str], fail: Callable,
+                  reference: str) -> None:
     """The record's design and factors (which the envelope report reads: the grid's axes, a
     direction's index), consistent with its cases."""
     if record.get("design") not in DESIGNS:
@@ -268,10 +266,10 @@ def _check_design(record: dict[str, Any], names: list[str], fail: Callable) -> N
         if not isinstance(values, list) or not values:
             raise fail(f"factors.{name}", f"must be a non-empty list, got {show(values)}")
         for v in values:
-            why = factor_problem(name, v)
+            why = factor_problem(name, v, reference)
             if why is not None:
                 raise fail(f"factors.{name}", why)
-        ranged = record["design"] != "grid" and name != "direction"
+        ranged = record["design"] != "grid" and not is_direction(name)
         if ranged and len(values) != 2:
             raise fail(f"factors.{name}", f"must be [low, high], got {show(values)}")
         for i, case in enumerate(record["cases"]):
@@ -301,7 +299,8 @@ def checked_rows(folder: Path, record: dict[str, Any]) -> dict[str, dict[str, st
     otherwise."""
     folder = Path(folder)
     cases = {c["case"]: c["factors"] for c in record["cases"]}
-    factor_names = [f for f in FACTORS if f in record["cases"][0]["factors"]]
+    table = factor_table(record.get("reference", "single"))
+    factor_names = [f for f in table if f in record["cases"][0]["factors"]]
     header = ["case", *factor_names, "status", "trace", "sha256", "wall_s", "error"]
     path = folder / MANIFEST_FILE
     if is_file(path):
@@ -319,7 +318,7 @@ def checked_rows(folder: Path, record: dict[str, Any]) -> dict[str, dict[str, st
             except ValueError as exc:
                 raise BerthError(f"{at}, column {f}: {exc}") from None
             recorded = cases[name][f]
-            if value != (tuple(recorded) if f == "direction" else recorded):
+            if value != (tuple(recorded) if is_direction(f) else recorded):
                 raise BerthError(f"{at}, column {f}: {row[f]} but {CAMPAIGN_FILE} records "
                                  f"{factor_text(f, recorded)} (edited?)")
         wall = row["wall_s"].strip(" \t")
@@ -400,6 +399,7 @@ def campaign_record(campaign: Campaign, scenario_sha256: str) -> dict[str, Any]:
         "cases": [{"case": n, "trace": f"{n}.csv", "factors": f}
                   for n, f in zip(campaign.names, campaign.cases, strict=True)],
         **({"multibody_model": campaign.model_record()} if campaign.model is not None else {}),
+        **({"reference": campaign.reference} if campaign.reference != "single" else {}),
     }
 
 
@@ -447,6 +447,22 @@ class GenerateRun:
         }
 
 
+def case_specs(campaign: Campaign, scenario_sha256: str
+               ) -> tuple[list[dict[str, Any]], Callable[[dict[str, Any]], dict[str, Any]]]:
+    """The worker's input of every case, and the function a worker runs on it (the single
+    reference's :func:`run_case`, or :func:`berthcli.campaign.coop.run_case`)."""
+    if campaign.reference == "cooperative":
+        from berthcli.campaign import coop
+
+        return coop.specs(campaign, scenario_sha256), coop.run_case
+    sc = load_scenario(campaign.scenario)
+    preload = campaign.model.preload if campaign.model is not None else None
+    return [{"name": n, "factors": f, "scenario": case_scenario(sc, f, preload),
+             "scenario_sha256": scenario_sha256, "duration": campaign.duration,
+             "model": campaign.model}
+            for n, f in zip(campaign.names, campaign.cases, strict=True)], run_case
+
+
 def generate(campaign_path: Path, out: Path, workers: int | None = None,
              scheduler: str | None = None,
              log: Callable[[str], None] | None = None) -> GenerateRun:
@@ -461,15 +477,11 @@ def generate(campaign_path: Path, out: Path, workers: int | None = None,
         raise BerthError('berth campaign needs MuJoCo, the optional extra: '
                          'pip install -e ".[multibody]"') from None
     campaign = load_campaign(campaign_path)
-    sc = load_scenario(campaign.scenario)
     sha = sha256_file(campaign.scenario)
     record = campaign_record(campaign, sha)
     out = Path(out)
     check_folder(out, record["fingerprint"])
-    preload = campaign.model.preload if campaign.model is not None else None
-    specs = [{"name": n, "factors": f, "scenario": case_scenario(sc, f, preload),
-              "scenario_sha256": sha, "duration": campaign.duration, "model": campaign.model}
-             for n, f in zip(campaign.names, campaign.cases, strict=True)]
+    specs, run_one = case_specs(campaign, sha)
     rows = {r["case"]: r for r in read_manifest(out) if r["case"] in campaign.names}
     todo, skipped = [], []
     for spec in specs:
@@ -491,7 +503,7 @@ def generate(campaign_path: Path, out: Path, workers: int | None = None,
         write_text(out / CAMPAIGN_FILE, json.dumps(record, indent=2) + "\n", "--out")
         token = secrets.token_hex(4)
         keys = [f"berth-{s['name']}-{token}" for s in todo]
-        for i, res, exc in engine.run_all(c, run_case, todo, keys) if todo else ():
+        for i, res, exc in engine.run_all(c, run_one, todo, keys) if todo else ():
             name = todo[i]["name"]
             if exc is not None:
                 res = {"status": "failed", "trace": None, "wall_s": math.nan,
