@@ -257,6 +257,10 @@ def _calibrate_campaign(traces, campaign: PathLike, train: str | None, *, scenar
         raise BerthError("--campaign: needs --train FRACTION|LIST (the cases to fit on)")
     folder = Path(campaign)
     record = env.read_record(folder)
+    if record.get("reference") == "cooperative":
+        raise BerthError(f"--campaign: {folder} is a cooperative campaign; berth calibrate "
+                         "--campaign fits single-reference ones (the cooperative LPM calibrates "
+                         "with --scenario configs/coop.toml and its traces)")
     if any("friction" in c["factors"] for c in record["cases"]):
         raise BerthError(f"--campaign: {folder} varies friction; a joint fit runs one scenario, "
                          "so its cases must share the friction coefficient")

@@ -1,4 +1,5 @@
-"""``berth campaign``: generate multibody cases over a grid and score the LPM across them."""
+"""``berth campaign``: generate multibody cases over a design (the single or the cooperative
+reference) and score the LPM across them."""
 
 from __future__ import annotations
 
@@ -32,8 +33,9 @@ def campaign_validate(
     folder: PathLike, *, params: PathLike | None = None, scenario: PathLike | None = None,
 ) -> Envelope:
     """Score a parameter file (default: the scenario's shipped ones) on every finished case of
-    a campaign folder, both clamp force sources; returns a
+    a campaign folder, both clamp force sources; a cooperative campaign with the composed LPM
+    of ``scenario`` (a cooperative LPM scenario, required). Returns a
     :class:`berthcli.campaign.envelope.Envelope` (``berthcli.report.envelope`` writes it)."""
-    from berthcli.campaign.envelope import evaluate
+    from berthcli.campaign.coop_envelope import evaluate_campaign
 
-    return evaluate(Path(folder), params=as_path(params), scenario=as_path(scenario))
+    return evaluate_campaign(Path(folder), params=as_path(params), scenario=as_path(scenario))

@@ -1,4 +1,5 @@
-"""``berth campaign validate``: one parameter set scored on every case of a campaign.
+"""``berth campaign validate``: one parameter set scored on every case of a campaign (a
+cooperative campaign's by :mod:`berthcli.campaign.coop_envelope`, into the same Envelope).
 
 Each finished case's trace is run by every model of the parameter file (the paper's eq. (7)
 and/or the extended LPM, docs/models.md) with both clamp force sources: ``trace`` (the
@@ -21,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from berthcli.campaign.design import FACTORS
+from berthcli.campaign.design import FACTORS, is_direction
 from berthcli.campaign.generate import CAMPAIGN_FILE, case_scenario, checked_rows, read_record
 from berthcli.errors import BerthError, is_file, show
 from berthcli.fit.scores import HORIZONS, Scores, horizon_scores, score
@@ -70,6 +71,16 @@ class Envelope:
     warnings: list[str] = field(default_factory=list)  # the traces' physics checks
 
     @property
+    def params_path(self) -> Path | None:
+        """The parameter file scored (None: the scenario's shipped ones)."""
+        return self.params.path if self.params is not None else None
+
+    @property
+    def position_channels(self) -> int | None:
+        """The absolute positions the mean R² averages: chaser, target, ee, x y z."""
+        return 9
+
+    @property
     def scored(self) -> list[CaseResult]:
         return [c for c in self.cases if c.status == "ok"]
 
@@ -89,9 +100,9 @@ class Envelope:
                 "nrmse": max(scored, key=nrmse) if scored else None}
 
 
-def _factors(record_factors: dict[str, Any], names: list[str]) -> dict[str, Any]:
+def factors_of(record_factors: dict[str, Any], names: list[str]) -> dict[str, Any]:
     """A case's factors as the design drew them (a direction as a tuple)."""
-    return {n: tuple(v) if n == "direction" else v for n, v in record_factors.items()
+    return {n: tuple(v) if is_direction(n) else v for n, v in record_factors.items()
             if n in names}
 
 
@@ -112,14 +123,20 @@ def models_of(sc: Scenario, pf: ParamFile | None) -> list[Model]:
 
 def evaluate(folder: Path | str, params: Path | str | None = None,
              scenario: Path | str | None = None, cases: list[str] | None = None,
-             param_file: ParamFile | None = None) -> Envelope:
-    """Score a parameter file on the finished cases of a campaign folder (``cases``: only
-    these); a failed case is listed, not scored."""
+             param_file: ParamFile | None = None,
+             read: tuple[dict[str, Any], dict[str, dict[str, str]]] | None = None) -> Envelope:
+    """Score a parameter file on the finished cases of a single-reference campaign folder
+    (``cases``: only these; ``read``: the folder's :func:`read_folder`, when the caller has
+    it); a failed case is listed, not scored."""
     from berthcli.io.inputs import checked
     from berthcli.io.traces import read_trace
 
     folder = Path(folder)
-    record, rows = read_folder(folder)
+    record, rows = read if read is not None else read_folder(folder)
+    if record.get("reference") == "cooperative":
+        raise BerthError(f"{folder}: a cooperative campaign (reference = \"cooperative\"): "
+                         "berth campaign validate scores it with the composed LPM (--scenario "
+                         "configs/coop.toml); a single-reference parameter file does not apply")
     sc_path = Path(scenario) if scenario is not None else Path(record["scenario"])
     if not is_file(sc_path):
         if scenario is not None:
@@ -138,7 +155,7 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
     if not rows:
         raise BerthError(f"{folder}: no manifest.csv rows: generate the campaign first")
     names = [f for f in FACTORS if any(f in c["factors"] for c in record["cases"])]
-    drawn = {c["case"]: _factors(c["factors"], names) for c in record["cases"]}
+    drawn = {c["case"]: factors_of(c["factors"], names) for c in record["cases"]}
     wanted = cases if cases is not None else [c["case"] for c in record["cases"]]
     free = base.geometry is not None and base.geometry.jaws is not None
     sources = ("trace", "model") if free else ("trace",)

@@ -79,13 +79,15 @@ def campaign_validate_cmd(
     params: Annotated[
         Path | None,
         typer.Option("--params", parser=input_path("--params"),
-                     help="Parameter TOML to score (default: the scenario's shipped files)."),
+                     help="Parameter TOML to score (default: the scenario's shipped files; "
+                     "a cooperative scenario's params)."),
     ] = None,
     scenario: Annotated[
         Path | None,
         typer.Option("--scenario", parser=input_path("--scenario"),
                      help="LPM scenario (geometry, solver, contact law); default: the "
-                     "campaign's. Each case's factors are applied to it."),
+                     "campaign's. Each case's factors are applied to it. A cooperative "
+                     "campaign needs a cooperative LPM scenario (configs/coop.toml)."),
     ] = None,
     out: Annotated[
         Path | None,

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from berthcli.campaign.coop_envelope import CoopScores
+from berthcli.campaign.design import is_direction
 from berthcli.campaign.envelope import SOURCE_LABELS, CaseResult, Envelope
 from berthcli.report.escape import (
     CSV_NOTE,
@@ -30,7 +32,11 @@ from berthcli.report.validation_json import scores_json
 
 FACTOR_LABELS = {"speed": "speed [mm/s]", "direction": "direction", "ee_rate": "ee rate [mm/s]",
                  "target_rate": "target rate [mm/s]", "preload": "preload [N]",
-                 "grasp_offset": "grasp offset [mm]", "friction": "μ"}
+                 "grasp_offset": "grasp offset [mm]", "friction": "μ",
+                 "speed_a": "A speed [mm/s]", "direction_a": "A direction",
+                 "speed_b": "B speed [mm/s]", "direction_b": "B direction",
+                 "capture_b": "B capture [ms]"}
+MILLI = ("speed", "ee_rate", "target_rate", "grasp_offset", "speed_a", "speed_b", "capture_b")
 
 
 def summary(env: Envelope) -> dict[str, Any]:
@@ -41,9 +47,9 @@ def summary(env: Envelope) -> dict[str, Any]:
             out["error"] = c.error
         models: dict[str, Any] = {}
         for (model, source), s in c.scores.items():
-            entry = {"horizons": {f"{h:g}": scores_json(x) for h, x in s.horizons.items()}}
+            entry = {"horizons": {f"{h:g}": _scores(x) for h, x in s.horizons.items()}}
             if not s.horizons or s.window.t1 - s.window.t0 > max(s.horizons) + 1e-9:
-                entry["window"] = scores_json(s.window)  # the whole trace, when longer
+                entry["window"] = _scores(s.window)  # the whole trace, when longer
             models.setdefault(model, {})[source] = entry
         if models:
             out["models"] = models
@@ -59,7 +65,7 @@ def summary(env: Envelope) -> dict[str, Any]:
     return {
         "campaign": str(env.folder),
         "scenario": env.scenario.name,
-        "params": str(env.params.path) if env.params is not None and env.params.path else None,
+        "params": str(env.params_path) if env.params_path else None,
         "models": {k: label for k, label in env.models},
         "sources": list(env.sources),
         "factors": env.factor_names,
@@ -68,11 +74,17 @@ def summary(env: Envelope) -> dict[str, Any]:
     }
 
 
+def _scores(x: Any) -> dict[str, Any]:
+    """One window's scores as JSON: a cooperative case's figures (CoopScores.json), else
+    :func:`berthcli.report.validation_json.scores_json`."""
+    return x.json() if isinstance(x, CoopScores) else scores_json(x)
+
+
 def factor_cell(name: str, value: Any) -> str:
-    """A factor as a table cell or a tick label (mm, mm/s; a direction to 2 decimals)."""
-    if name == "direction":
+    """A factor as a table cell or a tick label (mm, mm/s, ms; a direction to 2 decimals)."""
+    if is_direction(name):
         return "(" + ", ".join(f"{v:.2f}" for v in value) + ")"
-    if name in ("speed", "ee_rate", "target_rate", "grasp_offset"):
+    if name in MILLI:
         return f"{value * 1e3:.4g}"
     return f"{value:.4g}"
 
@@ -106,10 +118,14 @@ def envelope_table(env: Envelope, model: str, label: str) -> Table:
             row += [short.mean_displacement, *([s.longest.mean_displacement] if two else []),
                     worst, channel or "—"]
         rows.append(row)
-    notes = [f"R²: the paper's mean R² of absolute positions (9 channels); NRMSE: RMS error / "
+    channels = env.position_channels
+    notes = ["R²: the paper's mean R² of absolute positions"
+             + (f" ({channels} channels)" if channels else "") + "; NRMSE: RMS error / "
              f"range of the scored deformation channels (range >= 1 µm), at {_horizon(env)}.",
-             "trace-driven: clamp penetrations from the multibody trace (as the paper); "
-             "free-running: the jaws' own state, nothing read after the first sample."]
+             "; ".join({"trace": "trace-driven: clamp penetrations from the multibody trace "
+                                 "(as the paper)",
+                        "model": "free-running: the jaws' own state, nothing read after the "
+                                 "first sample"}[s] for s in env.sources) + "."]
     return Table(f"envelope_{file_key(model)}", f"Envelope: {label}", columns, rows, notes)
 
 
@@ -159,7 +175,7 @@ def _grid_axes(env: Envelope) -> tuple[str, list[Any], list[tuple], list[str]]:
             combos.append(key)
     labels = [", ".join(f"{FACTOR_LABELS[f]} {factor_cell(f, v)}" for f, v in
                         zip(others, k, strict=True)) or "all" for k in combos]
-    return x, sorted(levels[x]) if x != "direction" else levels[x], combos, labels
+    return x, sorted(levels[x]) if not is_direction(x) else levels[x], combos, labels
 
 
 R2_LIMITS = (0.0, 1.0)  # the heat map's colour scale of R²
@@ -215,7 +231,7 @@ def heatmap(env: Envelope, model: str, source: str, label: str):
             fx = env.factor_names[0]
             fy = env.factor_names[1] if len(env.factor_names) > 1 else fx
             pts = [(c.factors[fx], c.factors[fy], values(c)[k]) for c in env.scored]
-            enc = {f: (lambda v, f=f: v if f != "direction" else
+            enc = {f: (lambda v, f=f: v if not is_direction(f) else
                        [list(o) for o in env.record["factors"][f]].index(list(v)))
                    for f in (fx, fy)}
             xs = [enc[fx](p[0]) for p in pts]
@@ -232,8 +248,7 @@ def heatmap(env: Envelope, model: str, source: str, label: str):
 
 def document(env: Envelope, figures: list[tuple[str, str]]) -> str:
     """README.md of the report (``figures``: file name and plain-text caption)."""
-    params = (md_code(env.params.path) if env.params is not None and env.params.path is not None
-              else "the scenario shipped")
+    params = md_code(env.params_path) if env.params_path is not None else "the scenario shipped"
     out = [f"# Envelope report: {md_text(env.record.get('campaign', env.folder))}", "",
            f"Scenario {md_text(env.scenario.name)}; design {md_text(env.record.get('design'))} "
            f"of {len(env.cases)} cases, {env.record.get('duration'):g} s of contact each; "
@@ -290,5 +305,7 @@ def write_report(env: Envelope, target: Path) -> Path:
 
 
 def console(env: Envelope) -> str:
-    """The envelope tables as Markdown, for the terminal."""
-    return "\n".join(envelope_table(env, k, label).markdown() for k, label in env.models)
+    """The envelope tables as Markdown, each followed by its worst cases, for the terminal."""
+    return "\n".join(envelope_table(env, k, label).markdown() + "\nWorst cases:\n\n"
+                     + "".join(line + "\n" for line in worst_lines(env, k))
+                     for k, label in env.models)
