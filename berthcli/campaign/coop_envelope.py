@@ -88,11 +88,13 @@ class CoopEnvelope(Envelope):
         return self.params_file
 
     @property
-    def position_channels(self) -> int | None:
-        """3 x the bodies the composed LPM scores (None before any case is scored)."""
+    def positions_note(self) -> str:
+        """Which positions the mean R² averages: every recorded body's x y z that moves at
+        least 1 µm over the window (:func:`berthcli.fit.coop.scores`)."""
         for c in self.scored:
-            return 3 * len(c.scores[(MODEL, "trace")].window.figures["bodies"])
-        return None
+            bodies = len(c.scores[(MODEL, "trace")].window.figures["bodies"])
+            return f"{3 * bodies} channels, each scored where it moves >= 1 µm"
+        return "no case scored"
 
 
 def _window(model: Any, trace: Any, duration: float | None) -> CoopScores:

@@ -76,9 +76,9 @@ class Envelope:
         return self.params.path if self.params is not None else None
 
     @property
-    def position_channels(self) -> int | None:
-        """The absolute positions the mean R² averages: chaser, target, ee, x y z."""
-        return 9
+    def positions_note(self) -> str:
+        """Which absolute positions the mean R² averages: chaser, target, ee, x y z."""
+        return "9 channels"
 
     @property
     def scored(self) -> list[CaseResult]:

@@ -118,10 +118,9 @@ def envelope_table(env: Envelope, model: str, label: str) -> Table:
             row += [short.mean_displacement, *([s.longest.mean_displacement] if two else []),
                     worst, channel or "—"]
         rows.append(row)
-    channels = env.position_channels
-    notes = ["R²: the paper's mean R² of absolute positions"
-             + (f" ({channels} channels)" if channels else "") + "; NRMSE: RMS error / "
-             f"range of the scored deformation channels (range >= 1 µm), at {_horizon(env)}.",
+    notes = [f"R²: the paper's mean R² of absolute positions ({env.positions_note}); NRMSE: "
+             f"RMS error / range of the scored deformation channels (range >= 1 µm), at "
+             f"{_horizon(env)}.",
              "; ".join({"trace": "trace-driven: clamp penetrations from the multibody trace "
                                  "(as the paper)",
                         "model": "free-running: the jaws' own state, nothing read after the "

@@ -233,7 +233,7 @@ def test_validate_table_rows_are_the_cases_and_names_the_worst(campaign, run_cli
     assert [line.split("|")[1].strip() for line in table] == ["case_000", "case_001"]
     head = next(line for line in res.out.splitlines() if line.startswith("| case |"))
     assert "R² 25 ms" in head and "R² 50 ms" in head and "worst NRMSE" in head
-    assert "(15 channels)" in res.out
+    assert "(15 channels, each scored where it moves >= 1 µm)" in res.out
     assert "lowest absolute R²: **case_00" in res.out
     assert "largest deformation NRMSE: **case_00" in res.out
     with (tmp_path / "report" / "envelope_cooperative.csv").open(newline="") as fh:
