@@ -149,6 +149,12 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
                          f"campaign was generated from it (sha256 {sha256_file(sc_path)[:12]}…, "
                          f"recorded {record['scenario_sha256'][:12]}…); give --scenario to score "
                          "against a scenario of your choice")
+    from berthcli.io.coop_model import is_cooperative_model
+
+    if is_cooperative_model(sc_path):
+        raise BerthError(f"--scenario: {sc_path} is a cooperative LPM scenario, but {folder} is a "
+                         "single-reference campaign (one chaser, arm and grasp); give the "
+                         "scenario it was generated from, or none")
     base = load_scenario(sc_path)
     pf = param_file if param_file is not None else (
         load_params(params) if params is not None else None)

@@ -128,6 +128,31 @@ def test_each_trace_conserves_total_momentum(campaign):
         assert tr.t[-1] - tr.t[0] == pytest.approx(DURATION)
 
 
+def test_traces_are_byte_identical_on_two_workers(campaign, tmp_path):
+    from berthcli import api
+
+    toml, out, _ = campaign
+    two = api.campaign_generate(toml, tmp_path / "w2", workers=2)
+    assert two.summary()["cluster"] == {"cluster": "local", "workers": 2}
+    assert [r["sha256"] for r in manifest(tmp_path / "w2")] == [r["sha256"] for r in
+                                                                manifest(out)]
+
+
+def test_an_edited_reference_in_the_record_is_refused(campaign, run_cli, tmp_path):
+    """campaign.json without its reference reads as a single-reference campaign, whose
+    factors are not the cooperative ones: refused in one line before anything is scored."""
+    import shutil
+
+    _, out, _ = campaign
+    edited = tmp_path / "edited"
+    shutil.copytree(out, edited)
+    record = json.loads((edited / "campaign.json").read_text())
+    del record["reference"]
+    (edited / "campaign.json").write_text(json.dumps(record))
+    assert_user_error(run_cli("campaign", "validate", edited, "--scenario", LPM),
+                      "campaign.json: cases[0].factors.speed_a: unknown factor; known: speed")
+
+
 def test_a_rerun_skips_finished_cases_and_redoes_a_damaged_one(campaign, run_cli):
     toml, out, _ = campaign
     res = run_cli("campaign", "generate", toml, "--out", out, "--workers", "1", "--json")
@@ -253,3 +278,13 @@ def test_validate_of_a_cooperative_campaign_needs_a_cooperative_lpm(campaign, ru
                       "calibrated_1mms.toml: [servicers]: required table is missing")
     assert_user_error(run_cli("calibrate", "--campaign", out, "--train", "case_000"),
                       "--campaign:", "is a cooperative campaign")
+
+
+def test_a_single_reference_campaign_refuses_a_cooperative_lpm(tmp_path, run_cli):
+    toml = write_campaign(tmp_path, "preload = [130.0]", head="",
+                          scenario=CONFIGS / "paper_3mms.toml", duration=0.005)
+    assert run_cli("campaign", "generate", toml, "--out", tmp_path / "out", "--workers",
+                   "1").code == 0
+    assert_user_error(run_cli("campaign", "validate", tmp_path / "out", "--scenario", LPM),
+                      "--scenario:", "coop.toml is a cooperative LPM scenario, but",
+                      "is a single-reference campaign")
