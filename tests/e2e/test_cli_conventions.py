@@ -32,7 +32,10 @@ def test_version(run_cli):
     assert (res.code, res.out, res.err) == (0, f"berth {__version__}\n", "")
 
 
-def test_show_completion_bash_prints_the_script(run_cli):
+def test_show_completion_bash_prints_the_script(run_cli, monkeypatch):
+    # typer reads the shell from the process tree unless told not to; with no shell above the
+    # test (a CI runner, a re-parented job) "bash" would be ignored and no shell found
+    monkeypatch.setenv("_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION", "1")
     res = run_cli("--show-completion", "bash")
     assert res.code == 0, res.err
     assert "_berth_completion()" in res.out
