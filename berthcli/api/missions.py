@@ -15,6 +15,7 @@ from berthcli.io.model_spec import DEFAULT_DT, DEFAULT_SAMPLE
 if TYPE_CHECKING:
     import numpy as np
 
+    from berthcli.mission.coop import CoopResult
     from berthcli.mission.montecarlo import MonteCarloResult
     from berthcli.mission.records import MissionResult
 
@@ -23,14 +24,27 @@ if TYPE_CHECKING:
 def mission(
     scenario: PathLike | None = None, out: PathLike | None = None,
     log: Callable[[str], None] | None = None, params: PathLike | None = None,
-) -> tuple[MissionResult, Path]:
+) -> tuple[MissionResult | CoopResult, Path]:
     """Run the hybrid mission (approach, arm, contact, berthing, unberthing, departure) and
     write its folder (default ``results/mission_<name>/``); returns the result and folder.
+    A cooperative mission file (``model = "cooperative"``) runs the two-servicer mission
+    (:mod:`berthcli.mission.coop`) and returns its result.
     ``params``: the parameter file whose model runs the contact phase (default: the mission
     file's ``params``, else the scenario's paper LPM)."""
+    from berthcli.io.config import bundled
     from berthcli.mission import run_and_write
+    from berthcli.mission.coop_config import is_cooperative_mission
 
-    return run_and_write(_mission_config(scenario, params), as_path(out), log=log)
+    path = as_path(scenario) or bundled("configs/mission_leo.toml")
+    if is_cooperative_mission(path):  # two servicers (docs/formats.md, "Cooperative mission")
+        from berthcli.mission.coop_mission import run_and_write_coop
+
+        if params is not None:
+            raise BerthError(f"--params: {path} is a cooperative mission, whose contact runs "
+                             "its scenario's composed LPM (and its params); --params is for "
+                             "the single mission")
+        return run_and_write_coop(path, as_path(out), log=log)
+    return run_and_write(_mission_config(path, params), as_path(out), log=log)
 
 
 def _mission_config(scenario: PathLike | None, params: PathLike | None):

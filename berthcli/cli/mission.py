@@ -95,10 +95,19 @@ def mission_cmd(
     with step_status(display(), log_lines()) as show:
         result, folder = api.mission(scenario, out, log=show, params=params)
     warn(result.warnings)
-    if json_out:
-        from berthcli.mission.output import summary
+    from berthcli.mission.coop import CoopResult
 
-        emit_json({**summary(result), "out": str(folder)})
+    if isinstance(result, CoopResult):
+        from berthcli.mission.coop_mission import event_table
+        from berthcli.mission.coop_mission import summary as coop_summary
+
+        text, summary_of = event_table, coop_summary
     else:
-        print(realtime_table(result))
+        from berthcli.mission.output import summary as summary_of
+
+        text = realtime_table
+    if json_out:
+        emit_json({**summary_of(result), "out": str(folder)})
+    else:
+        print(text(result))
     wrote(f"wrote {folder}")

@@ -231,6 +231,9 @@ def load_mission(path: Path | str) -> MissionConfig:
         raise BerthError(f"{path}: this is a scenario file (the LPM case: [masses], [window]); "
                          "mission wants a mission file, e.g. configs/mission_leo.toml, whose "
                          "scenario key names the scenario")
+    if data.get("model") == "cooperative":
+        raise BerthError(f"{path}: a cooperative mission (model = \"cooperative\"): berth "
+                         "mission runs it as one mission, without --monte-carlo or --params")
     root = Table(data, path)
     name = root.str("name", path.stem)
     description = root.str("description", "")
