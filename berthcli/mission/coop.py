@@ -125,6 +125,7 @@ class Track:
     hold: Hold
     move: Quintic
     s_l: Array  # stowed ee (grasp point) from the servicer, LVLH
+    early: Quintic | None = None  # the arm's move before it was re-aimed (:func:`retarget`)
 
     @property
     def t_cap(self) -> float:
@@ -137,7 +138,8 @@ class Track:
                 self.x_plan[k], float(self.t_plan[k]), np.array([t]))[0]
             return x, np.concatenate([x[:3] + self.s_l, x[3:]])
         r1, v1, _ = (q[0] for q in self.hold(t))
-        rho, rho_d, _ = (q[0] for q in self.move(t))
+        move = self.early if self.early is not None and t < self.move.t0 else self.move
+        rho, rho_d, _ = (q[0] for q in move(t))
         return np.concatenate([r1, v1]), np.concatenate([r1 + rho, v1 + rho_d])
 
     def times(self, t_end: float, arm_dt: float) -> Array:
@@ -198,9 +200,42 @@ def fly(cfg: CoopMissionConfig, f: CoopFlight, orbit: Orbit, prop: Propagator,
     note(t_s, f.name, "approach", "arm", f"{f.name}: ee-grapple distance fell below eps = "
          f"{eps:g} m (root finding); brakes to hold station (|dv| = "
          f"{np.linalg.norm(dv_hold) * 1e3:.3g} mm/s), the arm deploys")
-    note(move.t1, f.name, "arm", "contact", f"{f.name}: end-effector at the grapple point (first "
-         f"contact, capture) after a {move.duration:.4g} s arm move")
     return track
+
+
+def _goal(tr: Track, target: Callable[[float], tuple[Array, Array, Array]]):
+    """The arm's moving goal: the grapple point on a target moving as ``target(t)`` (r, v, a,
+    LVLH), relative to the holding servicer, reached with the capture velocity."""
+    f = tr.flight
+    g_l, v_cap = R @ np.asarray(f.grapple_point), R @ np.asarray(f.arm.capture_velocity)
+
+    def goal(t1: float):
+        r1, v1, a1 = (q[0] for q in tr.hold(t1))
+        rt, vt, at = target(t1)
+        return rt + g_l - r1, vt - v1 + v_cap, at - a1
+
+    return goal
+
+
+def retarget(tr: Track, t1: float, target: Callable[[float], tuple[Array, Array, Array]]
+             ) -> Track:
+    """The second servicer's arm re-aimed at the first capture t1 onto the grapple point of the
+    target as it moves once grasped (``target``): a new quintic from the arm's state at t1 (or
+    from stowed at its eps switch, if later), within the same bounds."""
+    f = tr.flight
+    goal = _goal(tr, target)
+    if tr.t_s >= t1:
+        return replace(tr, move=bounded_move(tr.t_s, tr.s_l, np.zeros(3), goal,
+                                             f.arm.max_speed, f.arm.max_accel))
+    p0, v0, a0 = (q[0] for q in tr.move(t1))
+    return replace(tr, early=tr.move, move=bounded_move(t1, p0, v0, goal, f.arm.max_speed,
+                                                        f.arm.max_accel, a0=a0))
+
+
+def note_capture(tr: Track, note: Callable[..., None], aimed: str = "") -> None:
+    f = tr.flight
+    note(tr.t_cap, f.name, "arm", "contact", f"{f.name}: end-effector at the grapple point "
+         f"(first contact, capture) after {tr.t_cap - tr.t_s:.4g} s of arm phase{aimed}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -337,11 +372,7 @@ def contact_phases(cfg: CoopMissionConfig, tracks: list[Track], segments: list[S
     JIT time; what the grasps did (peak friction, slip speeds, when each stuck) in the phases'
     info."""
     first, second = sorted(tracks, key=lambda tr: tr.t_cap)
-    t1, t2, ct = first.t_cap, second.t_cap, cfg.contact
-    if not t2 > t1:
-        raise ComputationError(f"both servicers capture at t = {t1:.6g} s; the mission needs the "
-                               "first grasp established before the second capture")
-    captures = {tr.flight.name: tr.t_cap for tr in tracks}
+    t1, ct = first.t_cap, cfg.contact
     one = (first.flight.name,)
     bodies1 = _indices(cfg, one)
     x1 = kinematic_state(tracks, t1)
@@ -349,10 +380,22 @@ def contact_phases(cfg: CoopMissionConfig, tracks: list[Track], segments: list[S
     for k, b in enumerate(bodies1):
         y0[18 + 3 * k:21 + 3 * k] = R.T @ x1[6 * b + 3:6 * b + 6]
     start = time.perf_counter()
+    captures = {first.flight.name: t1, second.flight.name: np.inf}
+    second, jit0 = _reaim(cfg, first, second, y0, x1, captures)
+    tracks[tracks.index(next(tr for tr in tracks if tr.flight is second.flight))] = second
+    t2 = second.t_cap
+    if not t2 > t1:
+        raise ComputationError(f"both servicers capture at t = {t1:.6g} s; the mission needs the "
+                               "first grasp established before the second capture")
+    captures[second.flight.name] = t2
+    note_capture(first, note)
+    note_capture(second, note, " (re-aimed at the first capture onto the grapple point of the "
+                 "target as the first grasp moves it)")
     grid = _window(t1, t1 + ct.duration, t2, ct.output_dt, cfg.hold_dt, f"{cfg.path}: [contact]")
     if t1 < second.t_s < t2:  # the second servicer's eps switch, a row of the phase
         grid = np.unique(np.append(grid, second.t_s))
     y1, stats1, wall1, jit1 = run_lpm(cfg, one, y0, grid, captures)
+    jit1 += jit0
     anchor1 = np.array([x1[6 * b:6 * b + 3] for b in bodies1])
     lv1 = to_lvlh(y1, 3, anchor1, np.zeros((3, 3)))
     watch1 = grasp_watch(cfg, one, y1, grid)[first.flight.name]
@@ -376,6 +419,36 @@ def contact_phases(cfg: CoopMissionConfig, tracks: list[Track], segments: list[S
              f"{k} {w['slip_end']:.1e}" for k, w in segments[-1].info["grasps"].items())
          + " m/s)")
     return grasped, jit1 + segments[-1].info.pop("jit_s")
+
+
+def _reaim(cfg: CoopMissionConfig, first: Track, second: Track, y0: Array, x1: Array,
+           captures: dict[str, float]) -> tuple[Track, float]:
+    """The second servicer's track re-aimed (:func:`retarget`) at the target as the first
+    grasp moves it: the composed LPM of the first servicer run past the second's planned
+    capture, the target's motion interpolated (cubic Hermite on its positions and velocities).
+    Returns the track and the JIT time."""
+    from scipy.interpolate import CubicHermiteSpline
+
+    t1, ct = first.t_cap, cfg.contact
+    horizon = second.t_cap + max(5.0, 0.1 * (second.t_cap - t1))
+    grid = _window(t1, t1 + ct.duration, horizon, ct.output_dt, cfg.hold_dt,
+                   f"{cfg.path}: [contact]")
+    y, _, _, jit = run_lpm(cfg, (first.flight.name,), y0, grid, captures)
+    anchor = np.array([x1[6 * b:6 * b + 3] for b in _indices(cfg, (first.flight.name,))])
+    tgt = to_lvlh(y, 3, anchor, np.zeros((3, 3)))[:, 6:12]
+    spline = CubicHermiteSpline(grid, tgt[:, :3], tgt[:, 3:])
+    vel, acc = spline.derivative(), spline.derivative(2)
+
+    def target(t: float) -> tuple[Array, Array, Array]:
+        if t <= t1:
+            return x1[12:15], x1[15:18], np.zeros(3)
+        return spline(t), vel(t), acc(t)
+
+    out = retarget(second, t1, target)
+    if not out.t_cap <= horizon:  # pragma: no cover - the re-aimed move is a few % longer
+        raise ComputationError(f"arm of {second.flight.name}: the re-aimed move ends at "
+                               f"{out.t_cap:.6g} s, beyond {horizon:.6g} s")
+    return out, jit
 
 
 def _both(cfg: CoopMissionConfig, tracks: list[Track], first: Track, second: Track,

@@ -99,6 +99,13 @@ class Stack:
             out[i] = -self.K[i] @ (d - s[i]) - self.C[i] @ (dv - v[i])
         return out
 
+    def rhs(self, t: float, y: Array) -> Array:
+        """dy/dt from the forces (the equations :meth:`advance` solves in closed form)."""
+        f = self.arm_forces(t, y)
+        acc = np.concatenate([-f[0] / self.masses[0], (f[0] + f[1]) / self.masses[1],
+                              -f[1] / self.masses[2]])
+        return np.concatenate([y[9:], acc])
+
     def deflection(self, t: float, y: Array) -> Array:
         """(2, 3) D_i - S_i: how far each arm is from its set-point."""
         s = self.setpoint(t)[0]

@@ -56,10 +56,14 @@ def run_coop_mission(cfg: CoopMissionConfig,
         say(f"t = {t:12.4f} s  {servicer or 'mission'}: {a or 'start'} -> {b or 'end'}")
 
     tracks = [fly(cfg, f, orbit, prop, result.burns, note) for f in cfg.flights]
-    result.captures = {tr.flight.name: tr.t_cap for tr in tracks}
-    result.order = tuple(sorted(result.captures, key=result.captures.get))
     _approach(cfg, tracks, result)
     grasped, result.jit_s = contact_phases(cfg, tracks, result.segments, note)
+    result.captures = {tr.flight.name: tr.t_cap for tr in tracks}
+    result.order = tuple(sorted(result.captures, key=result.captures.get))
+    result.segment("approach").info["legs"] = {
+        tr.flight.name: {"eps_t": tr.t_s, "capture_t": tr.t_cap, "arm_s": tr.t_cap - tr.t_s,
+                         "re_aimed": tr.early is not None or tr.t_s > tracks[0].t_cap}
+        for tr in tracks}
     stack, y, change = handover(cfg, grasped)
     t, x = grasped.t, grasped.x
     for phase, lim, goal_of, nxt in (("berthing", cfg.berthing, "berthed", "unberthing"),
@@ -87,9 +91,7 @@ def _approach(cfg: CoopMissionConfig, tracks: list[Track], result: CoopResult) -
     ts = np.unique(np.concatenate([tr.times(t1, tr.flight.arm.output_dt) for tr in tracks]
                                   + [[t1]]))
     xs = np.array([kinematic_state(tracks, float(t)) for t in ts])
-    result.segments.append(Segment("approach", ts, xs, 0.0, {
-        "legs": {tr.flight.name: {"eps_t": tr.t_s, "capture_t": tr.t_cap,
-                                  "arm_move_s": tr.move.duration} for tr in tracks}}))
+    result.segments.append(Segment("approach", ts, xs, 0.0, {}))
 
 
 def _event(cfg: CoopMissionConfig, result: CoopResult, t: float, servicer, a, b, reason,
