@@ -221,15 +221,23 @@ def retarget(tr: Track, t1: float, target: Callable[[float], tuple[Array, Array,
              ) -> Track:
     """The second servicer's arm re-aimed at the first capture t1 onto the grapple point of the
     target as it moves once grasped (``target``): a new quintic from the arm's state at t1 (or
-    from stowed at its eps switch, if later), within the same bounds."""
+    from stowed at its eps switch, if later) arriving when the planned move did, lengthened by
+    2 % steps only if the correction would break the arm's bounds."""
     f = tr.flight
     goal = _goal(tr, target)
     if tr.t_s >= t1:
-        return replace(tr, move=bounded_move(tr.t_s, tr.s_l, np.zeros(3), goal,
-                                             f.arm.max_speed, f.arm.max_accel))
-    p0, v0, a0 = (q[0] for q in tr.move(t1))
-    return replace(tr, early=tr.move, move=bounded_move(t1, p0, v0, goal, f.arm.max_speed,
-                                                        f.arm.max_accel, a0=a0))
+        t0, start, early = tr.t_s, (tr.s_l, np.zeros(3), np.zeros(3)), None
+    else:
+        t0, start, early = t1, tuple(q[0] for q in tr.move(t1)), tr.move
+    T = tr.move.t1 - t0
+    for _ in range(200):
+        q = Quintic.fit(t0, T, *start, *goal(t0 + T))
+        v_peak, a_peak = q.peaks()
+        if v_peak <= f.arm.max_speed * (1 + 1e-9) and a_peak <= f.arm.max_accel * (1 + 1e-9):
+            return replace(tr, move=q, early=early)
+        T *= 1.02
+    raise ComputationError(  # pragma: no cover - a correction of millimetres
+        f"arm of {f.name}: no re-aimed move within its bounds")
 
 
 def note_capture(tr: Track, note: Callable[..., None], aimed: str = "") -> None:

@@ -9,6 +9,7 @@ Everything is built in a temporary folder and swapped in only when complete
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -55,14 +56,16 @@ def run_coop_mission(cfg: CoopMissionConfig,
         notes.append((float(t), servicer, a, b, reason, x))
         say(f"t = {t:12.4f} s  {servicer or 'mission'}: {a or 'start'} -> {b or 'end'}")
 
+    start = time.perf_counter()
     tracks = [fly(cfg, f, orbit, prop, result.burns, note) for f in cfg.flights]
     _approach(cfg, tracks, result)
+    result.segments[0].wall_s = time.perf_counter() - start
     grasped, result.jit_s = contact_phases(cfg, tracks, result.segments, note)
     result.captures = {tr.flight.name: tr.t_cap for tr in tracks}
     result.order = tuple(sorted(result.captures, key=result.captures.get))
     result.segment("approach").info["legs"] = {
         tr.flight.name: {"eps_t": tr.t_s, "capture_t": tr.t_cap, "arm_s": tr.t_cap - tr.t_s,
-                         "re_aimed": tr.early is not None or tr.t_s > tracks[0].t_cap}
+                         "re_aimed": tr.flight.name == result.order[1]}
         for tr in tracks}
     stack, y, change = handover(cfg, grasped)
     t, x = grasped.t, grasped.x
