@@ -30,7 +30,9 @@ a trace whose penetrations are constant.
 
 Frames: the scenario's world axes are the mission's body axes; LVLH = R body
 (:data:`.config.BODY_TO_LVLH`). States are (n, 30): r, v (LVLH) of servicer_<a>, servicer_<b>,
-target, ee_<a>, ee_<b> (the composed LPM's body order); an ee's position is its grasp point.
+target, ee_<a>, ee_<b> (the composed LPM's body order). An ee's state is its grasp point's up
+to its capture, then moved with the composed LPM's recorded point (the whole end-effector's
+centre of mass, the arm's links included: :meth:`berthcli.models.assembly.Assembly.channels`).
 """
 
 from __future__ import annotations
@@ -322,14 +324,27 @@ def grasp_watch(cfg: CoopMissionConfig, names: tuple[str, ...], y: Array,
     return out
 
 
-def to_lvlh(y: Array, n_bodies: int, anchor: Array, q0: Array) -> Array:
-    """LPM states (n, 12 B) -> LVLH (n, 6 B): anchor positions (B, 3) + R (q - q0), R u."""
-    x = np.empty((y.shape[0], 6 * n_bodies))
-    for b in range(n_bodies):
-        x[:, 6 * b:6 * b + 3] = anchor[b] + (y[:, 3 * b:3 * b + 3] - q0[b]) @ R.T
-        half = 6 * n_bodies
-        x[:, 6 * b + 3:6 * b + 6] = y[:, half + 3 * b:half + 3 * b + 3] @ R.T
+def to_lvlh(a, y: Array, anchor: Array, rec0: Array) -> Array:
+    """LPM states (n, 12 B) -> LVLH (n, 6 B) of the bodies' recorded points (an end-effector's:
+    the whole end-effector's centre of mass, :meth:`~berthcli.models.assembly.Assembly.channels`):
+    anchor positions (B, 3) + R (d - rec0), R v."""
+    nb = a.n_bodies
+    rec = a.channels(y)
+    x = np.empty((y.shape[0], 6 * nb))
+    for b in range(nb):
+        x[:, 6 * b:6 * b + 3] = anchor[b] + (rec[:, 3 * b:3 * b + 3] - rec0[b]) @ R.T
+        x[:, 6 * b + 3:6 * b + 6] = rec[:, 3 * nb + 3 * b:3 * nb + 3 * b + 3] @ R.T
     return x
+
+
+def velocities_for(a, y: Array, v_rec: Array, bodies: list[int]) -> None:
+    """Set the velocities u of ``bodies`` (in place) so that their recorded points move at
+    ``v_rec`` (B, 3; body axes) with the angular velocities of ``y``; the others' kept."""
+    nb = a.n_bodies
+    rec_u, rec_w = a.recorded[:, :3 * nb], a.recorded[:, 3 * nb:]
+    u = np.linalg.solve(rec_u, v_rec.reshape(-1) - rec_w @ y[9 * nb:])
+    for b in bodies:
+        y[6 * nb + 3 * b:6 * nb + 3 * b + 3] = u[3 * b:3 * b + 3]
 
 
 # --------------------------------------------------------------------------------------------
@@ -385,8 +400,8 @@ def contact_phases(cfg: CoopMissionConfig, tracks: list[Track], segments: list[S
     bodies1 = _indices(cfg, one)
     x1 = kinematic_state(tracks, t1)
     y0 = np.zeros(36)
-    for k, b in enumerate(bodies1):
-        y0[18 + 3 * k:21 + 3 * k] = R.T @ x1[6 * b + 3:6 * b + 6]
+    velocities_for(lpm_model(cfg, one), y0, np.array([R.T @ x1[6 * b + 3:6 * b + 6]
+                                                       for b in bodies1]), [0, 1, 2])
     start = time.perf_counter()
     captures = {first.flight.name: t1, second.flight.name: np.inf}
     second, jit0 = _reaim(cfg, first, second, y0, x1, captures)
@@ -405,7 +420,7 @@ def contact_phases(cfg: CoopMissionConfig, tracks: list[Track], segments: list[S
     y1, stats1, wall1, jit1 = run_lpm(cfg, one, y0, grid, captures)
     jit1 += jit0
     anchor1 = np.array([x1[6 * b:6 * b + 3] for b in bodies1])
-    lv1 = to_lvlh(y1, 3, anchor1, np.zeros((3, 3)))
+    lv1 = to_lvlh(lpm_model(cfg, one), y1, anchor1, np.zeros((3, 3)))
     watch1 = grasp_watch(cfg, one, y1, grid)[first.flight.name]
     xs = np.array([kinematic_state(tracks, float(t), lv1[k], bodies1) for k, t in enumerate(grid)])
     segments.append(Segment("contact_first", grid, xs, time.perf_counter() - start - jit1, {
@@ -443,7 +458,7 @@ def _reaim(cfg: CoopMissionConfig, first: Track, second: Track, y0: Array, x1: A
                    f"{cfg.path}: [contact]")
     y, _, _, jit = run_lpm(cfg, (first.flight.name,), y0, grid, captures)
     anchor = np.array([x1[6 * b:6 * b + 3] for b in _indices(cfg, (first.flight.name,))])
-    tgt = to_lvlh(y, 3, anchor, np.zeros((3, 3)))[:, 6:12]
+    tgt = to_lvlh(lpm_model(cfg, (first.flight.name,)), y, anchor, np.zeros((3, 3)))[:, 6:12]
     spline = CubicHermiteSpline(grid, tgt[:, :3], tgt[:, 3:])
     vel, acc = spline.derivative(), spline.derivative(2)
 
@@ -476,16 +491,18 @@ def _both(cfg: CoopMissionConfig, tracks: list[Track], first: Track, second: Tra
     sv = second.flight.lpm
     for b in (j, 3 + j):
         y0[15 + 3 * b:18 + 3 * b] = th
-        y0[30 + 3 * b:33 + 3 * b] = R.T @ x2[6 * b + 3:6 * b + 6]
     y0[3 * (3 + j):3 * (3 + j) + 3] = np.cross(th, np.subtract(sv.b1, sv.a3))  # arm at rest
+    a = lpm_model(cfg, names)
+    velocities_for(a, y0, np.array([R.T @ x2[6 * b + 3:6 * b + 6] for b in range(N_BODIES)]),
+                   [j, 3 + j])
     anchor = np.array([x2[6 * b:6 * b + 3] for b in range(N_BODIES)])
-    q0 = y0[:15].reshape(5, 3).copy()
+    q0 = a.channels(y0)[:15].reshape(5, 3).copy()
     for k, b in enumerate(bodies1):
         anchor[b], q0[b] = anchor1[k], 0.0
     start = time.perf_counter()
     grid = _grid(t2, t2 + ct.duration, ct.output_dt, f"{cfg.path}: [contact] output_dt")
     y2, stats, wall, jit = run_lpm(cfg, names, y0, grid, captures)
-    xs = to_lvlh(y2, N_BODIES, anchor, q0)
+    xs = to_lvlh(a, y2, anchor, q0)
     xs[0] = x2  # the carried state itself (the same up to rounding)
     watch = grasp_watch(cfg, names, y2, grid)
     segments.append(Segment("contact_both", grid, xs, time.perf_counter() - start - jit, {

@@ -3,7 +3,8 @@
 Model choice: a reduced model with both grasps stuck. Once both grasps are in stick
 (``contact_both`` ends so), the target and the two end-effectors move as one rigid stack, and
 the mission's spacecraft hold their LVLH-pointing attitudes (:mod:`berthcli.mission.config`), so
-the phase is translational: three bodies (servicer a, the stack, servicer b), each arm the
+the phase is translational: three bodies (servicer a, the stack, servicer b) with the composed
+LPM's translational mass matrix restricted to them (the arms' links included), each arm the
 translational block K_tt, C_tt of its 6 x 6 spring-damper (the composed LPM's, configs/coop.toml
 with its calibrated values) pulling the stack towards its commanded set-point S_i(t):
 
@@ -17,14 +18,16 @@ sample), which keeps this linear invariant to rounding. Both set-points follow q
 one duration (both arms draw the target together), ending where the grapple points are at the
 commanded ``berthed`` (then ``release``) positions with the arms at rest.
 
-Stick-slip is watched, not integrated: each grasp must carry F_g = m_ee a_stack - F_i onto its
-end-effector; its tangential part against the static capacity mu_s N (N = 2 F_pre, the held
-clamps) at every output sample, and any sample beyond it is recorded as a slip (the reduced
-model cannot follow one: a recorded slip means the phase's result is not to be trusted).
+Stick-slip is watched, not integrated: each grasp must carry F_g = (M u'')_ee - F_i onto its
+end-effector (its row of the mass matrix times the accelerations); its tangential part is
+checked against the static capacity mu_s N (N = 2 F_pre, the held clamps) at every output
+sample, and any sample beyond it is recorded as a slip (the reduced model cannot follow one: a
+recorded slip means the phase's result is not to be trusted).
 
-The hand-over from the composed LPM: the stack takes the momentum-weighted mean velocity of the
-target and the two end-effectors (momentum kept; the largest velocity change recorded, as the
-single mission's extended hand-over does), positions unchanged.
+The hand-over from the composed LPM: its velocities projected onto the stack's, weighted by the
+mass matrix (:func:`handover`; total momentum kept, angular velocities set to zero; the largest
+change of a recorded point's velocity recorded, as the single mission's extended hand-over
+does), positions unchanged.
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ from berthcli.mission.timeline import MAX_MOVE_S, _crossing, _grid
 
 Array = NDArray[np.float64]
 R = BODY_TO_LVLH
+STACK_OF = (0, 2, 1, 1, 1)  # each body's reduced body: servicer a, servicer b, the stack
 
 
 class Stack:
@@ -61,21 +65,25 @@ class Stack:
         a = lpm_model(cfg, tuple(f.name for f in cfg.flights))
         self.K = [arm.K[:3, :3] for arm in a.arms]
         self.C = [arm.C[:3, :3] for arm in a.arms]
-        self.m_ee = np.array([s.ee_mass for s in m.servicers])
-        self.masses = np.array([m.servicers[0].mass, m.target_mass + self.m_ee.sum(),
-                                m.servicers[1].mass])
         self.axes = [np.array(s.axes) for s in m.servicers]
         self.capacity = np.array([2 * m.mu_s * f.preload for f in cfg.flights])
         self.d0 = np.asarray(d0, dtype=float)  # (2, 3) arm deflections at the hand-over
         self.moves: list[tuple[Quintic, Quintic]] = []
+        # the bodies' translations u = T U: servicer a, servicer b, then target, ee a, ee b on
+        # the stack; the composed LPM's translational mass matrix (the arms' links included)
+        self.T = np.zeros((15, 9))
+        for b, k in enumerate(STACK_OF):
+            self.T[3 * b:3 * b + 3, 3 * k:3 * k + 3] = np.eye(3)
+        self.M_uu = a.mass[:15, :15]
+        self.mass = self.T.T @ self.M_uu @ self.T
+        e = np.vstack([np.eye(3)] * 3)
+        self.common = np.linalg.solve(e.T @ self.mass @ e, e.T @ self.mass)  # centre of mass
         eye, zero = np.eye(3), np.zeros((3, 3))
-        # each arm's force on the stack, F_i = L_i y + ..., and the accelerations P [F_a; F_b]
         signs = ((1.0, -1.0, 0.0), (0.0, -1.0, 1.0))  # on (servicer a, stack, servicer b)
         self.L = [np.hstack([*(c * self.K[i] for c in signs[i]),
                              *(c * self.C[i] for c in signs[i])]) for i in range(2)]
-        self.P = np.block([[-eye / self.masses[0], zero], [eye / self.masses[1],
-                                                            eye / self.masses[1]],
-                           [zero, -eye / self.masses[2]]])
+        # F_i on the stack, -F_i on servicer i; accelerations M^-1 of those
+        self.P = np.linalg.solve(self.mass, np.block([[-eye, zero], [eye, eye], [zero, -eye]]))
         self.A = np.vstack([np.hstack([np.zeros((9, 9)), np.eye(9)]),
                             self.P @ np.vstack(self.L)])
         self._expm: dict[tuple, Array] = {}
@@ -101,10 +109,7 @@ class Stack:
 
     def rhs(self, t: float, y: Array) -> Array:
         """dy/dt from the forces (the equations :meth:`advance` solves in closed form)."""
-        f = self.arm_forces(t, y)
-        acc = np.concatenate([-f[0] / self.masses[0], (f[0] + f[1]) / self.masses[1],
-                              -f[1] / self.masses[2]])
-        return np.concatenate([y[9:], acc])
+        return np.concatenate([y[9:], self.P @ self.arm_forces(t, y).reshape(-1)])
 
     def deflection(self, t: float, y: Array) -> Array:
         """(2, 3) D_i - S_i: how far each arm is from its set-point."""
@@ -115,8 +120,8 @@ class Stack:
     def grasp_demand(self, t: float, y: Array) -> Array:
         """(2, 2): each grasp's tangential force demand (its own tangents) and normal one."""
         f = self.arm_forces(t, y)
-        a_s = (f[0] + f[1]) / self.masses[1]
-        g = [self.axes[i] @ (self.m_ee[i] * a_s - f[i]) for i in range(2)]
+        inertial = self.M_uu @ (self.T @ (self.P @ f.reshape(-1)))  # M u'' of every body
+        g = [self.axes[i] @ (inertial[9 + 3 * i:12 + 3 * i] - f[i]) for i in range(2)]
         return np.array([[np.hypot(gi[1], gi[2]), abs(gi[0])] for gi in g])
 
     def _beta(self, pair: tuple[Quintic, Quintic], moving: bool) -> Array:
@@ -155,40 +160,41 @@ class Stack:
         out = (self._expm[key] @ z)[:18]
         # the forces are internal: the centre of mass moves on at its velocity, exactly (a
         # uniform shift removes the exponential's rounding from both, relative motion untouched)
-        m = np.repeat(self.masses, 3).reshape(3, 3)
-        com = lambda v: (m * v.reshape(3, 3)).sum(axis=0) / self.masses.sum()  # noqa: E731
-        v_err = com(out[9:]) - com(y[9:])
-        x_err = com(out[:9]) - com(y[:9]) - h * com(y[9:])
+        v_err = self.common @ (out[9:] - y[9:])
+        x_err = self.common @ (out[:9] - y[:9]) - h * (self.common @ y[9:])
         out[9:] -= np.tile(v_err, 3)
         out[:9] -= np.tile(x_err, 3)
         return out
 
 
-def handover(cfg: CoopMissionConfig, g: Grasped) -> tuple[Stack, Array, float]:
+def handover(cfg: CoopMissionConfig, g: Grasped) -> tuple[Stack, Array, dict]:
     """The composed LPM's grasped state as the reduced model's: the stack, its first state
-    (zero displacements) and the largest velocity change of the momentum-weighted mean."""
+    (zero displacements) and what the hand-over changed. The velocities are the mass-weighted
+    projection of the composed LPM's onto the stack's (U = (T' M T)^-1 T' M v, angular
+    velocities to zero): every generalised momentum the reduced model keeps is kept, the total
+    linear momentum among them."""
     a = lpm_model(cfg, tuple(f.name for f in cfg.flights))
-    d0 = []
-    for arm in a.arms:
-        d = (a.q(g.y, arm.tip) + np.cross(a.th(g.y, arm.tip), arm.tip_point)
-             - a.q(g.y, arm.root) - np.cross(a.th(g.y, arm.root), arm.root_point))
-        d0.append(d)
+    d0 = [a.q(g.y, arm.tip) + np.cross(a.th(g.y, arm.tip), arm.tip_point)
+          - a.q(g.y, arm.root) - np.cross(a.th(g.y, arm.root), arm.root_point) for arm in a.arms]
     stack = Stack(cfg, np.array(d0))
-    m = np.array([cfg.model.target_mass, *stack.m_ee])
-    v = np.array([R.T @ g.x[6 * b + 3:6 * b + 6] for b in (2, 3, 4)])
-    mean = (m[:, None] * v).sum(axis=0) / m.sum()
-    y = np.zeros(18)
-    y[9:12], y[12:15], y[15:18] = (R.T @ g.x[3:6], mean, R.T @ g.x[9:12])
-    return stack, y, float(np.abs(v - mean).max())
+    v = g.y[30:]
+    U = np.linalg.solve(stack.mass, stack.T.T @ (a.mass @ v)[:15])
+    y = np.concatenate([np.zeros(9), U])
+    before = a.channels(g.y)[15:]  # the recorded points' velocities, as the outputs show them
+    after = a.recorded[:, :15] @ (stack.T @ U)
+    return stack, y, {"handover_velocity_change": float(np.abs(after - before).max()),
+                      "handover_angular_velocity": float(np.abs(v[15:]).max())}
 
 
-def to_lvlh(stack: Stack, y: Array, x0: Array) -> Array:
-    """Reduced states (n, 18) -> the 30-state: servicers and the stack's three bodies moved by
-    their displacements from the hand-over state ``x0``."""
+def to_lvlh(cfg: CoopMissionConfig, stack: Stack, y: Array, x0: Array) -> Array:
+    """Reduced states (n, 18) -> the 30-state: the recorded points (an end-effector's: its
+    centre of mass, links included) moved from the hand-over state ``x0``, rotations held."""
+    rec = lpm_model(cfg, tuple(f.name for f in cfg.flights)).recorded[:, :15] @ stack.T
     x = np.repeat(x0[None, :], y.shape[0], axis=0)
-    for b, k in ((0, 0), (1, 2), (2, 1), (3, 1), (4, 1)):  # body -> reduced body
-        x[:, 6 * b:6 * b + 3] = x0[6 * b:6 * b + 3] + y[:, 3 * k:3 * k + 3] @ R.T
-        x[:, 6 * b + 3:6 * b + 6] = y[:, 9 + 3 * k:12 + 3 * k] @ R.T
+    d, v = y[:, :9] @ rec.T, y[:, 9:] @ rec.T
+    for b in range(N_BODIES):
+        x[:, 6 * b:6 * b + 3] = x0[6 * b:6 * b + 3] + d[:, 3 * b:3 * b + 3] @ R.T
+        x[:, 6 * b + 3:6 * b + 6] = v[:, 3 * b:3 * b + 3] @ R.T
     return x
 
 
@@ -204,7 +210,7 @@ def move_phase(cfg: CoopMissionConfig, stack: Stack, phase: str, lim: MoveLimits
     """Both arms' set-points moved together so that the grapple points end at ``goals`` (2, 3)
     with the arms at rest, then ``dwell``: the phase's end time, reduced and 30-state."""
     start = time.perf_counter()
-    x_now = to_lvlh(stack, y0[None, :], x_ref)[0]
+    x_now = to_lvlh(cfg, stack, y0[None, :], x_ref)[0]
     s_now = stack.setpoint(t0)[0]
     ends = stack.deflection(t0, y0) + s_now + goals - grapple_from_servicers(cfg, x_now)
     T = max(move_duration(float(np.linalg.norm(e - s)), lim.max_speed, lim.max_accel)
@@ -221,7 +227,7 @@ def move_phase(cfg: CoopMissionConfig, stack: Stack, phase: str, lim: MoveLimits
     for k in range(1, grid.size):
         y[k] = stack.advance(y[k - 1], float(grid[k - 1]), float(grid[k]))
     stats = {"steps": grid.size - 1, "matrix_exponentials": len(stack._expm)}
-    xs = to_lvlh(stack, y, x_ref)
+    xs = to_lvlh(cfg, stack, y, x_ref)
     demand = np.array([stack.grasp_demand(float(t), yk) for t, yk in zip(grid, y, strict=True)])
     for i, f in enumerate(cfg.flights):
         over = np.nonzero(demand[:, i, 0] > stack.capacity[i])[0]

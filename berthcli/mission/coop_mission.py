@@ -67,7 +67,7 @@ def run_coop_mission(cfg: CoopMissionConfig,
         tr.flight.name: {"eps_t": tr.t_s, "capture_t": tr.t_cap, "arm_s": tr.t_cap - tr.t_s,
                          "re_aimed": tr.flight.name == result.order[1]}
         for tr in tracks}
-    stack, y, change = handover(cfg, grasped)
+    stack, y, changes = handover(cfg, grasped)
     t, x = grasped.t, grasped.x
     for phase, lim, goal_of, nxt in (("berthing", cfg.berthing, "berthed", "unberthing"),
                                      ("unberthing", cfg.unberthing, "release", "departure")):
@@ -76,7 +76,7 @@ def run_coop_mission(cfg: CoopMissionConfig,
         end = np.round(grapple_from_servicers(cfg, x), 4).tolist()
         note(t, None, phase, nxt, f"grapple points at {end} m from the servicers (body axes)"
              + ("; clamps open (release)" if phase == "unberthing" else ""))
-    result.segment("berthing").info["handover_velocity_change"] = change
+    result.segment("berthing").info.update(changes)
     departure(cfg, prop, t, x, result, note)
     result.events = [_event(cfg, result, *n) for n in sorted(notes, key=lambda n: n[0])]
     result.warnings = [f"grasp {s['grasp']}: the {s['phase']} demanded {s['peak_demand_N']:.4g} N "

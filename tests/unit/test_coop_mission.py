@@ -56,9 +56,9 @@ def test_the_reduced_model_is_solved_exactly(cfg):
                      t_eval=t[t > 8.0]).y.T
     ref = np.vstack([move, rest])
     assert np.abs(y - ref).max() <= 1e-9 * np.abs(ref).max()
-    m = np.repeat(stack.masses, 3)
-    p = (m * y[:, 9:]).reshape(-1, 3, 3).sum(axis=1)
-    assert np.abs(p - p[0]).max() <= 1e-14 * (m * np.abs(y[:, 9:])).sum(axis=1).max()
+    common = stack.mass @ np.vstack([np.eye(3)] * 3)  # total momentum: common translation
+    p = y[:, 9:] @ common
+    assert np.abs(p - p[0]).max() <= 1e-14 * np.abs(y[:, 9:] @ stack.mass).sum(axis=1).max()
 
 
 def test_a_re_aimed_arm_reaches_its_moving_grapple_point(cfg):
