@@ -232,14 +232,14 @@ def retarget(tr: Track, t1: float, target: Callable[[float], tuple[Array, Array,
     else:
         t0, start, early = t1, tuple(q[0] for q in tr.move(t1)), tr.move
     T = tr.move.t1 - t0
-    for _ in range(200):
+    while T <= MAX_MOVE_S:
         q = Quintic.fit(t0, T, *start, *goal(t0 + T))
         v_peak, a_peak = q.peaks()
         if v_peak <= f.arm.max_speed * (1 + 1e-9) and a_peak <= f.arm.max_accel * (1 + 1e-9):
             return replace(tr, move=q, early=early)
         T *= 1.02
     raise ComputationError(  # pragma: no cover - a correction of millimetres
-        f"arm of {f.name}: no re-aimed move within its bounds")
+        f"arm of {f.name}: no re-aimed move within its bounds in {MAX_MOVE_S:g} s")
 
 
 def note_capture(tr: Track, note: Callable[..., None], aimed: str = "") -> None:
@@ -445,15 +445,16 @@ def contact_phases(cfg: CoopMissionConfig, tracks: list[Track], segments: list[S
 
 
 def _reaim(cfg: CoopMissionConfig, first: Track, second: Track, y0: Array, x1: Array,
-           captures: dict[str, float]) -> tuple[Track, float]:
+           captures: dict[str, float], horizon: float | None = None) -> tuple[Track, float]:
     """The second servicer's track re-aimed (:func:`retarget`) at the target as the first
     grasp moves it: the composed LPM of the first servicer run past the second's planned
-    capture, the target's motion interpolated (cubic Hermite on its positions and velocities).
-    Returns the track and the JIT time."""
+    capture (to ``horizon``, default 5 s or 10 % of the wait past it), the target's motion
+    interpolated (cubic Hermite on its positions and velocities). Returns the track and the
+    JIT time."""
     from scipy.interpolate import CubicHermiteSpline
 
     t1, ct = first.t_cap, cfg.contact
-    horizon = second.t_cap + max(5.0, 0.1 * (second.t_cap - t1))
+    horizon = horizon or second.t_cap + max(5.0, 0.1 * (second.t_cap - t1))
     grid = _window(t1, t1 + ct.duration, horizon, ct.output_dt, cfg.hold_dt,
                    f"{cfg.path}: [contact]")
     y, _, _, jit = run_lpm(cfg, (first.flight.name,), y0, grid, captures)
@@ -468,9 +469,9 @@ def _reaim(cfg: CoopMissionConfig, first: Track, second: Track, y0: Array, x1: A
         return spline(t), vel(t), acc(t)
 
     out = retarget(second, t1, target)
-    if not out.t_cap <= horizon:  # pragma: no cover - the re-aimed move is a few % longer
-        raise ComputationError(f"arm of {second.flight.name}: the re-aimed move ends at "
-                               f"{out.t_cap:.6g} s, beyond {horizon:.6g} s")
+    if not out.t_cap <= horizon:  # the target's motion is known up to the horizon only
+        out, more = _reaim(cfg, first, second, y0, x1, captures, out.t_cap + 5.0)
+        jit += more
     return out, jit
 
 

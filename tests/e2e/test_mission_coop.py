@@ -204,3 +204,29 @@ def test_the_single_missions_options_are_refused(tmp_path, run_cli):
                               REPO / "configs" / "calibrated_coop.toml"), "--params")
     assert_user_error(run_cli("mission", "--scenario", path, "--monte-carlo", "2"),
                       "cooperative")
+
+
+def test_a_second_arm_about_to_capture_waits_for_the_first_grasp(tmp_path):
+    """b's approach 0.1 ms behind a's: at a's capture the target jumps, and b's re-aimed arm,
+    within its bounds, takes longer to match the grapple point's new velocity; grasp a is
+    in stick by then."""
+    cfg = load_coop_mission(_config(tmp_path, **{
+        "servicers__b__approach__waypoints": [[4.5, 0.0, 0.0]],
+        "servicers__b__approach__leg_times": [300.0001]}))
+    result = run_coop_mission(cfg)
+    t_a, t_b = result.captures["a"], result.captures["b"]
+    assert t_b - t_a > 0.1
+    first = result.segment("contact_first").info["grasps"]["a"]
+    assert first["stuck_from_t"] < t_b
+    b_capture = _events(result, "b")[("arm", "contact")]
+    assert b_capture.distance[1] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_simultaneous_captures_are_refused(tmp_path, run_cli):
+    """Mirror-image approaches capture at the same instant: no first grasp to establish."""
+    path = _config(tmp_path, **{"servicers__b__approach__waypoints": [[4.5, 0.0, 0.0]],
+                                "servicers__b__approach__leg_times": [300.0]})
+    res = run_cli("mission", "--scenario", path, "--out", tmp_path / "out")
+    assert res.code == 1 and len(res.err.strip().splitlines()) == 1, res.err
+    assert "both servicers capture at t = " in res.err and "Traceback" not in res.err
+    assert not (tmp_path / "out").exists()
