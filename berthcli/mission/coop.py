@@ -85,6 +85,7 @@ class CoopResult:
     jit_s: float = 0.0
     warnings: list[str] = field(default_factory=list)
     slips: list[dict] = field(default_factory=list)
+    neglected: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def segment(self, phase: str) -> Segment:
         return next(s for s in self.segments if s.phase == phase)
@@ -359,7 +360,7 @@ class Grasped:
     y: Array
 
 
-def _indices(cfg: CoopMissionConfig, names: tuple[str, ...]) -> list[int]:
+def body_indices(cfg: CoopMissionConfig, names: tuple[str, ...]) -> list[int]:
     """The global body index (module docstring) of each body of the composed LPM of ``names``:
     its servicers, the target, their end-effectors."""
     idx = [i for i, f in enumerate(cfg.flights) if f.name in names]
@@ -397,7 +398,7 @@ def contact_phases(cfg: CoopMissionConfig, tracks: list[Track], segments: list[S
     first, second = sorted(tracks, key=lambda tr: tr.t_cap)
     t1, ct = first.t_cap, cfg.contact
     one = (first.flight.name,)
-    bodies1 = _indices(cfg, one)
+    bodies1 = body_indices(cfg, one)
     x1 = kinematic_state(tracks, t1)
     y0 = np.zeros(36)
     velocities_for(lpm_model(cfg, one), y0, np.array([R.T @ x1[6 * b + 3:6 * b + 6]
@@ -458,7 +459,7 @@ def _reaim(cfg: CoopMissionConfig, first: Track, second: Track, y0: Array, x1: A
     grid = _window(t1, t1 + ct.duration, horizon, ct.output_dt, cfg.hold_dt,
                    f"{cfg.path}: [contact]")
     y, _, _, jit = run_lpm(cfg, (first.flight.name,), y0, grid, captures)
-    anchor = np.array([x1[6 * b:6 * b + 3] for b in _indices(cfg, (first.flight.name,))])
+    anchor = np.array([x1[6 * b:6 * b + 3] for b in body_indices(cfg, (first.flight.name,))])
     tgt = to_lvlh(lpm_model(cfg, (first.flight.name,)), y, anchor, np.zeros((3, 3)))[:, 6:12]
     spline = CubicHermiteSpline(grid, tgt[:, :3], tgt[:, 3:])
     vel, acc = spline.derivative(), spline.derivative(2)
@@ -483,7 +484,7 @@ def _both(cfg: CoopMissionConfig, tracks: list[Track], first: Track, second: Tra
     the target's rotation, its arm and grasp at rest."""
     names = tuple(f.name for f in cfg.flights)
     t2, ct = second.t_cap, cfg.contact
-    bodies1, j = _indices(cfg, (first.flight.name,)), 0 if second is tracks[0] else 1
+    bodies1, j = body_indices(cfg, (first.flight.name,)), 0 if second is tracks[0] else 1
     y0 = np.zeros(12 * N_BODIES)
     for k, b in enumerate(bodies1):  # q, th, u, w of the carried bodies
         for blk in range(4):

@@ -19,6 +19,7 @@ from berthcli.mission.coop import (
     CoopEvent,
     CoopResult,
     Track,
+    body_indices,
     contact_phases,
     distances,
     fly,
@@ -45,7 +46,21 @@ def body_names(cfg: CoopMissionConfig) -> list[str]:
 
 def run_coop_mission(cfg: CoopMissionConfig,
                      log: Callable[[str], None] | None = None) -> CoopResult:
-    """Simulate the cooperative mission (:mod:`.coop`'s phases)."""
+    """Simulate the cooperative mission (:mod:`.coop`'s phases); the relative-motion models'
+    eccentricity warnings collected in ``warnings``, once each."""
+    import warnings
+
+    from berthcli.mission.relative_motion import EccentricityWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", EccentricityWarning)
+        result = _run(cfg, log)
+    seen = [str(w.message) for w in caught if issubclass(w.category, EccentricityWarning)]
+    result.warnings = list(dict.fromkeys(seen)) + result.warnings
+    return result
+
+
+def _run(cfg: CoopMissionConfig, log: Callable[[str], None] | None) -> CoopResult:
     say = log or (lambda _msg: None)
     orbit = cfg.orbit.orbit()
     prop = make_propagator(cfg.orbit.truth, orbit, "lvlh")
@@ -83,7 +98,34 @@ def run_coop_mission(cfg: CoopMissionConfig,
                        f"tangentially, above its static capacity {s['capacity_N']:.4g} N, from "
                        f"t = {s['t']:.6g} s (the reduced model holds it stuck)"
                        for s in result.slips]
+    result.neglected = {s.phase: _neglected(cfg, s, result.masses) for s in result.segments
+                        if s.phase not in ("approach", "departure")}
     return result
+
+
+def _neglected(cfg: CoopMissionConfig, seg, masses) -> dict[str, float]:
+    """What a contact-side phase leaves out, as the single mission reports it
+    (:func:`berthcli.mission.timeline._neglected`): the linearised orbital relative
+    accelerations of its bodies (those of the composed LPM in ``contact_first``) along it,
+    their centre of mass's (common) and the largest body's relative to it (differential), peak
+    (m/s^2) and time integral (m/s)."""
+    from berthcli.mission.dynamics import relative_acceleration
+
+    orbit, model = cfg.orbit.orbit(), "hcw" if cfg.orbit.model == "hcw" else "ya"
+    names = seg.info.get("servicers", [f.name for f in cfg.flights])
+    bodies = body_indices(cfg, tuple(names))  # contact_first: the composed LPM's bodies only
+    acc = [relative_acceleration(model, orbit, seg.t, seg.x[:, 6 * b:6 * b + 6])
+           for b in bodies]
+    m = [masses[b] for b in bodies]
+    com = sum(mb * a for mb, a in zip(m, acc, strict=True)) / sum(m)
+    common = np.linalg.norm(com, axis=1)
+    diff = np.max([np.linalg.norm(a - com, axis=1) for a in acc], axis=0)
+
+    def integral(v: np.ndarray) -> float:
+        return float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(seg.t)))
+
+    return {"common_max_accel": float(common.max()), "common_dv": integral(common),
+            "differential_max_accel": float(diff.max()), "differential_dv": integral(diff)}
 
 
 def _approach(cfg: CoopMissionConfig, tracks: list[Track], result: CoopResult) -> None:
@@ -195,6 +237,7 @@ def summary(result: CoopResult) -> dict:
         "phase_info": {s.phase: s.info for s in result.segments},
         "burns": [{"t": b.t, "phase": b.phase, "kind": b.kind, "dv": b.dv.tolist()}
                   for b in result.burns],
+        "neglected_orbital_acceleration": result.neglected,
         "slips": result.slips, "jit_s": result.jit_s, "warnings": result.warnings,
         "t_end": float(result.segments[-1].t[-1]),
     })

@@ -174,6 +174,9 @@ def test_cli_writes_the_outputs(tmp_path, run_cli):
     captures = {e["servicer"]: e["t"] for e in events if e["phase_to"] == "contact"}
     assert captures == summary["captures"] and summary["capture_order"] == ["a", "b"]
     assert "held" in summary["clamps"]
+    neglected = summary["neglected_orbital_acceleration"]
+    assert sorted(neglected) == ["berthing", "contact_both", "contact_first", "unberthing"]
+    assert all(0 < v < 0.1 for phase in neglected.values() for v in phase.values())
     head = (out / "timeline.csv").read_text().splitlines()[0].split(",")
     assert head[:4] == ["t", "phase", "phase_a", "phase_b"] and head[-2:] == [
         "distance_a", "distance_b"] and len(head) == 4 + 30 + 2
