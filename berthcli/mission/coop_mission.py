@@ -88,7 +88,7 @@ def _run(cfg: CoopMissionConfig, log: Callable[[str], None] | None) -> CoopResul
                                      ("unberthing", cfg.unberthing, "release", "departure")):
         goals = np.array([getattr(f, goal_of) for f in cfg.flights])
         t, y, x = move_phase(cfg, stack, phase, lim, goals, t, y, grasped.x, result)
-        end = np.round(grapple_from_servicers(cfg, x), 4).tolist()
+        end = (np.round(grapple_from_servicers(cfg, x), 4) + 0.0).tolist()  # no -0.0
         note(t, None, phase, nxt, f"grapple points at {end} m from the servicers (body axes)"
              + ("; clamps open (release)" if phase == "unberthing" else ""))
     result.segment("berthing").info.update(changes)
