@@ -4,7 +4,8 @@ Every grasp has its own friction mode; the system's mode is their code, sum m_g 
 every grasp stuck), and its switch function the smallest of every grasp's two, so that
 :func:`berthcli.integrate.scipy_adapter.integrate_modes` locates the first switch of any grasp
 on the step's dense output as it does for one. Each grasp's clamp forces come from its own
-penetration table through eq. (2) (trace-driven, as the extended model's).
+penetration table through eq. (2) (trace-driven, as the extended model's), or, for a grasp with
+jaws, from the model's own state (free-running: its table is None).
 
 This is the reference path of the composition: the right-hand side is numpy, so it runs at
 Python speed; it is what the compiled bundle (:mod:`berthcli.models.assembly_kernel`, run by the
@@ -35,22 +36,33 @@ def decode(code: int, n_grasps: int) -> np.ndarray:
     return np.array([(code // N_MODES**g) % N_MODES for g in range(n_grasps)], dtype=int)
 
 
-def force_tables(clamps: Sequence[tuple]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Each grasp's (times, N, X_n) breakpoints of eq. (2) from its clamp law and penetrations."""
-    return [contact.clamp_force_table(*c[:4], *(np.ascontiguousarray(a, np.float64)
+NO_TABLE = (np.zeros(1), np.zeros(1), np.zeros(1))  # a free-running grasp's: the model's own
+
+
+def force_tables(clamps: Sequence[tuple | None]
+                 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Each grasp's (times, N, X_n) breakpoints of eq. (2) from its clamp law and penetrations
+    (None, a grasp with jaws: :data:`NO_TABLE`, never read)."""
+    return [NO_TABLE if c is None else
+            contact.clamp_force_table(*c[:4], *(np.ascontiguousarray(a, np.float64)
                                                 for a in c[4:])) for c in clamps]
 
 
 class AssembledSystem:
     """:class:`~berthcli.integrate.scipy_adapter.ModalSystem` of an assembly, trace-driven:
-    ``clamps[g]`` = (k_sx, c_sx, k_dx, c_dx, pen_t, pen (n, 2), pen_rate (n, 2)) of grasp g."""
+    ``clamps[g]`` = (k_sx, c_sx, k_dx, c_dx, pen_t, pen (n, 2), pen_rate (n, 2)) of grasp g,
+    None for a grasp with jaws (its clamp forces the model's own)."""
 
-    def __init__(self, assembly: Assembly, clamps: Sequence[tuple]) -> None:
+    def __init__(self, assembly: Assembly, clamps: Sequence[tuple | None]) -> None:
         if len(clamps) != len(assembly.grasps):
             raise ValueError(f"{len(clamps)} clamp tables for {len(assembly.grasps)} grasps")
+        for g, c in zip(assembly.grasps, clamps, strict=True):
+            if (c is None) != (g.jaws is not None):
+                raise ValueError(f"grasp {g.name!r}: a table with jaws, or none without")
         self.assembly = assembly
         self.tables = force_tables(clamps)
-        self.breaks = np.unique(np.concatenate([t[0] for t in self.tables]))
+        self.breaks = np.unique(np.concatenate(
+            [t[0] for c, t in zip(clamps, self.tables, strict=True) if c is not None] + [[]]))
         self.n = len(assembly.grasps)
         self.t0 = 0.0
 
@@ -92,7 +104,7 @@ class AssembledSystem:
         return "the assembly (no rate estimate in the reference form)"
 
 
-def simulate(assembly: Assembly, clamps: Sequence[tuple], y0: np.ndarray, t_out: np.ndarray,
+def simulate(assembly: Assembly, clamps: Sequence[tuple | None], y0: np.ndarray, t_out: np.ndarray,
              *, method: str = "DOP853", rtol: float = 1e-8, atol: float = 1e-12,
              max_step: float = np.inf):
     """Integrate an assembly over ``t_out`` with one of scipy's explicit solvers, switches

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from berthcli.models import assembly_jaws as aj
 from berthcli.models import friction
 from berthcli.models.params import BREAKAWAY, SLIP, STICK
 
@@ -85,7 +86,10 @@ class GraspCoupling:
     K_g: np.ndarray = field(default_factory=lambda: np.zeros(3))
     C_g: np.ndarray = field(default_factory=lambda: np.zeros(3))
     axes: np.ndarray = field(default_factory=lambda: np.eye(3))
-    capture: float = 0.0  # s after t0: the couple acts from the grasp's capture on
+    capture: float = 0.0  # s after t0: the couple (and a jaw's actuator) acts from then on
+    # free-running: a jaws-model vector in this frame (jaws.jaws_vector; assembly_jaws.py), its
+    # clamp forces from the jaws' own state; None: trace-driven (N, X_n from a table)
+    jaws: np.ndarray | None = None
 
 
 class Assembly:
@@ -94,23 +98,37 @@ class Assembly:
     ``extra_mass`` (6B x 6B over (u, w)) is added to the bodies' block-diagonal mass matrix:
     the kinetic energy of what the couplings carry (an arm's links, :func:`link_mass`).
     ``recorded`` (3B x 6B over (q, th), the same map over (u, w)) gives the points a trace
-    records, one per body (default: the bodies' reference points, q itself)."""
+    records, one per body (default: the bodies' reference points, q itself). A grasp with
+    ``jaws`` adds its jaws' 7 states after the bodies' blocks (:mod:`assembly_jaws`): y = [q, th,
+    u, w, s (2 per such grasp), s', sigma (3 each)], the generalised velocities v = [u, w, s'];
+    without any, the layout is the bodies' alone."""
 
     def __init__(self, bodies: list[Body], arms: list[ArmCoupling],
                  grasps: list[GraspCoupling], extra_mass: np.ndarray | None = None,
                  recorded: np.ndarray | None = None) -> None:
         self.bodies, self.arms, self.grasps = list(bodies), list(arms), list(grasps)
         n = len(self.bodies)
-        self.n_bodies, self.n_state = n, 12 * n
-        self.mass = np.diag(np.concatenate([np.repeat([b.mass for b in self.bodies], 3),
-                                            np.concatenate([np.asarray(b.inertia, float)
-                                                            for b in self.bodies])]))
+        self.jawed = [i for i, g in enumerate(self.grasps) if g.jaws is not None]
+        self._jaw_of = {i: k for k, i in enumerate(self.jawed)}
+        nj = self.n_jawed = len(self.jawed)
+        self.n_bodies, self.n_dof, self.n_state = n, 6 * n + 2 * nj, 12 * n + 7 * nj
+        self._local = {i: aj.local_vector(self.grasps[i]) for i in self.jawed}
+        self.mass = np.zeros((self.n_dof, self.n_dof))
+        self.mass[: 6 * n, : 6 * n] = np.diag(np.concatenate(
+            [np.repeat([b.mass for b in self.bodies], 3),
+             np.concatenate([np.asarray(b.inertia, float) for b in self.bodies])]))
         if extra_mass is not None:
-            self.mass = self.mass + extra_mass
+            self.mass[: 6 * n, : 6 * n] += extra_mass
+        for k, i in enumerate(self.jawed):  # the jaws' coupling with their end-effector
+            e = self.grasps[i].ee
+            cols = [*range(3 * e, 3 * e + 3), *range(3 * (n + e), 3 * (n + e) + 3)]
+            cross, own = aj.coupling_mass(self.grasps[i], self._local[i])
+            jc = slice(6 * n + 2 * k, 6 * n + 2 * k + 2)
+            self.mass[cols, jc], self.mass[jc, cols], self.mass[jc, jc] = cross, cross.T, own
         self.minv = np.linalg.inv(self.mass)
         self.recorded = (np.hstack([np.eye(3 * n), np.zeros((3 * n, 3 * n))])
                          if recorded is None else np.asarray(recorded, dtype=float))
-        self._jac = [self._contact_jacobian(g) for g in self.grasps]
+        self._jac = [self._contact_jacobian(i) for i in range(len(self.grasps))]
 
     # -- the state's blocks ----------------------------------------------------------------
     def q(self, y: np.ndarray, b: int) -> np.ndarray:
@@ -128,23 +146,65 @@ class Assembly:
         k = 3 * (3 * self.n_bodies + b)
         return y[k : k + 3]
 
+    def velocities(self, y: np.ndarray) -> np.ndarray:
+        """The generalised velocities v = [u, w, s'] (6B + 2J)."""
+        n, nj = 12 * self.n_bodies, self.n_jawed
+        return np.concatenate([y[n // 2 : n], y[n + 2 * nj : n + 4 * nj]])
+
+    def _set_velocities(self, y: np.ndarray, v: np.ndarray) -> None:
+        n, nj = 12 * self.n_bodies, self.n_jawed
+        y[n // 2 : n], y[n + 2 * nj : n + 4 * nj] = v[: n // 2], v[n // 2 :]
+
+    def jaw_state(self, y: np.ndarray, i: int) -> np.ndarray:
+        """Grasp i's jaw states (s_sx, s_dx, s_sx', s_dx', sigma x y z), a copy."""
+        n, nj, k = 12 * self.n_bodies, self.n_jawed, self._jaw_of[i]
+        return np.concatenate([y[n + 2 * k : n + 2 * k + 2],
+                               y[n + 2 * nj + 2 * k : n + 2 * nj + 2 * k + 2],
+                               y[n + 4 * nj + 3 * k : n + 4 * nj + 3 * k + 3]])
+
+    def local_state(self, y: np.ndarray, i: int) -> np.ndarray:
+        """Grasp i's state as the jaws model's (:func:`assembly_jaws.local_state`)."""
+        g = self.grasps[i]
+        return aj.local_state(g, *(blk(y, b) for b in (g.ee, g.target)
+                                   for blk in (self.q, self.th, self.u, self.w)),
+                              self.jaw_state(y, i))
+
+    def jaw_clamps(self, y: np.ndarray, i: int) -> tuple[float, float]:
+        """(F_sx, F_dx) of grasp i with jaws: eq. (2) on its own penetrations."""
+        return aj.clamp_forces(self.local_state(y, i), self._local[i])
+
+    def normal_forces(self, y: np.ndarray, n_total: np.ndarray, n_diff: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """Each grasp's N and X_n: a table's (the arguments) or, with jaws, the model's own."""
+        n_total, n_diff = np.array(n_total, dtype=float), np.array(n_diff, dtype=float)
+        for i in self.jawed:
+            fs, fd = self.jaw_clamps(y, i)
+            n_total[i], n_diff[i] = fs + fd, fs - fd
+        return n_total, n_diff
+
     def _point_rows(self, b: int, r: np.ndarray) -> np.ndarray:
-        """(3, 6B): the velocity u_b + w_b x r of a point r of body b as rows over (u, w)."""
-        rows = np.zeros((3, 6 * self.n_bodies))
+        """(3, 6B + 2J): the velocity u_b + w_b x r of a point r of body b as rows over v."""
+        rows = np.zeros((3, self.n_dof))
         rows[:, 3 * b : 3 * b + 3] = np.eye(3)
         k = 3 * (self.n_bodies + b)
         rows[:, k : k + 3] = -_skew(r)  # w x r = -[r]x w
         return rows
 
-    def _contact_jacobian(self, g: GraspCoupling) -> np.ndarray:
-        """(3, 6B): the contact points' relative velocity (ee minus target) in the grasp's
-        frame (normal, tangent, tangent)."""
+    def _contact_jacobian(self, i: int) -> np.ndarray:
+        """(3, 6B + 2J): the contact points' relative velocity (ee minus target) in the grasp's
+        frame (normal, tangent, tangent); with jaws, the pads' mean moves u_j s_j' / 2 more
+        along the tangents."""
+        g = self.grasps[i]
         rel = self._point_rows(g.ee, g.ee_point) - self._point_rows(g.target, g.target_point)
-        return g.axes @ rel
+        jac = np.asarray(g.axes, dtype=float) @ rel
+        if g.jaws is not None:
+            jc = 6 * self.n_bodies + 2 * self._jaw_of[i]
+            jac[1:, jc : jc + 2] = aj.friction_columns(self._local[i])
+        return jac
 
     def contact_velocity(self, y: np.ndarray, i: int) -> np.ndarray:
         """Grasp i's relative contact velocity (normal, tangents)."""
-        return self._jac[i] @ y[6 * self.n_bodies :]
+        return self._jac[i] @ self.velocities(y)
 
     # -- forces ----------------------------------------------------------------------------
     def arm_wrench(self, y: np.ndarray, a: ArmCoupling) -> tuple[np.ndarray, np.ndarray]:
@@ -169,9 +229,11 @@ class Assembly:
         """The generalised forces (6B: forces, then torques about each centre of mass) of
         every coupling but friction at tau after t0: the arms, each grasp's X_n = n_diff (on
         the target along its normal, the opposite on the ee) and, from its capture on, its
-        rotational spring-damper (a grasp whose jaws have not closed holds no couple)."""
+        rotational spring-damper (a grasp whose jaws have not closed holds no couple). A grasp
+        with jaws: X_n from its own clamp forces, the pads' couple, and its jaws' equations
+        (:func:`assembly_jaws.jaw_forces`) on their coordinates."""
         nb = self.n_bodies
-        f = np.zeros(6 * nb)
+        f = np.zeros(self.n_dof)
 
         def push(b: int, force: np.ndarray, torque: np.ndarray) -> None:
             f[3 * b : 3 * b + 3] += force
@@ -182,6 +244,17 @@ class Assembly:
             push(a.tip, force, np.cross(a.tip_point, force) + torque)
             push(a.root, -force, np.cross(a.root_point, -force) - torque)
         for i, g in enumerate(self.grasps):
+            if g.jaws is not None:
+                yl = self.local_state(y, i)
+                fs, fd = aj.clamp_forces(yl, self._local[i])
+                couple, q_jaws, _ = aj.jaw_forces(yl, self._local[i], fs, fd, tau >= g.capture)
+                couple = np.asarray(g.axes, dtype=float).T @ couple
+                push(g.ee, np.zeros(3), couple)
+                push(g.target, np.zeros(3), -couple)
+                f -= (fs - fd) * self._jac[i][0]
+                jc = 6 * nb + 2 * self._jaw_of[i]
+                f[jc : jc + 2] += q_jaws
+                continue
             if tau >= g.capture:
                 couple = self.grasp_couple(y, g)
                 push(g.ee, np.zeros(3), couple)
@@ -189,6 +262,16 @@ class Assembly:
             if g.net_normal:
                 f -= n_diff[i] * self._jac[i][0]
         return f
+
+    def slip_rates(self, y: np.ndarray, tau: float = 0.0) -> np.ndarray:
+        """sigma' (3 per grasp with jaws): the slip the pads' cone lets through (grasp.py)."""
+        out = np.zeros(3 * self.n_jawed)
+        for k, i in enumerate(self.jawed):
+            yl = self.local_state(y, i)
+            fs, fd = aj.clamp_forces(yl, self._local[i])
+            out[3 * k : 3 * k + 3] = aj.jaw_forces(yl, self._local[i], fs, fd,
+                                                   tau >= self.grasps[i].capture)[2]
+        return out
 
     def _required(self, stuck: list[int], forces: np.ndarray) -> np.ndarray:
         """The tangential forces (len(stuck), 2) on the ee of the grasps ``stuck`` that keep
@@ -207,6 +290,7 @@ class Assembly:
         force that would keep it stuck together with the stuck ones, under the others' slip
         friction (a breakaway grasp's friction, which is along its own F_req, is left out of
         the others': with one grasp, F_req = -W^-1 a_free as in the extended model)."""
+        n_total, n_diff = self.normal_forces(y, n_total, n_diff)
         q = self.applied(y, n_diff, tau)
         g_all = range(len(self.grasps))
         fric = np.zeros((len(self.grasps), 2))
@@ -242,8 +326,13 @@ class Assembly:
         """dy/dt in ``modes`` (one friction mode per grasp) with each grasp's clamp force sum N
         and difference X_n; and F_req (G, 2), what the switch test reuses."""
         q, _, req = self.friction(y, modes, n_total, n_diff, tau)
-        half = 6 * self.n_bodies
-        return np.concatenate([y[half:], self.minv @ q]), req
+        n, nj = 12 * self.n_bodies, self.n_jawed
+        acc = self.minv @ q
+        dy = np.empty(self.n_state)
+        dy[: n // 2], dy[n // 2 : n] = y[n // 2 : n], acc[: n // 2]
+        dy[n : n + 2 * nj], dy[n + 2 * nj : n + 4 * nj] = y[n + 2 * nj : n + 4 * nj], acc[n // 2 :]
+        dy[n + 4 * nj :] = self.slip_rates(y, tau)
+        return dy, req
 
     # -- switches and resets ---------------------------------------------------------------
     def switch_values(self, modes: np.ndarray, y: np.ndarray, n_total: np.ndarray,
@@ -251,6 +340,7 @@ class Assembly:
         """(G, 2): each grasp's two switch functions in its mode (friction.switch_functions);
         ``v0`` (G, 3) its contact velocity at the start of the step."""
         _, req = self.rhs(y, modes, n_total, n_diff, tau)
+        n_total, n_diff = self.normal_forces(y, n_total, n_diff)
         out = np.zeros((len(self.grasps), 2))
         for i, g in enumerate(self.grasps):
             out[i] = friction.switch_functions(modes[i], *self.contact_velocity(y, i), *req[i],
@@ -261,10 +351,10 @@ class Assembly:
         """y after the impulse that brings the tangential contact velocity of ``grasps`` (the
         ones entering the band and those already stuck) to zero jointly, momentum conserved."""
         rows = np.vstack([self._jac[i][1:] for i in grasps])
-        half = 6 * self.n_bodies
-        impulse = -np.linalg.solve(rows @ self.minv @ rows.T, rows @ y[half:])
+        v = self.velocities(y)
+        impulse = -np.linalg.solve(rows @ self.minv @ rows.T, rows @ v)
         out = y.copy()
-        out[half:] += self.minv @ (rows.T @ impulse)
+        self._set_velocities(out, v + self.minv @ (rows.T @ impulse))
         return out
 
     def enter_band(self, y: np.ndarray, modes: np.ndarray, entering: list[int],
@@ -278,6 +368,7 @@ class Assembly:
         new = np.array(modes)
         new[stuck] = STICK
         _, _, req = self.friction(y, new, n_total, n_diff, tau)
+        n_total, n_diff = self.normal_forces(y, n_total, n_diff)  # after the reset
         for i in entering:
             g = self.grasps[i]
             new[i] = friction.band_mode(self.contact_velocity(y, i)[0], *req[i], g.mu_s,
@@ -315,11 +406,11 @@ class Assembly:
         """Total linear and (linearised, bodies at their t0 centres) angular momentum: the
         generalised momentum M v projected on a common translation and a common rotation."""
         nb = self.n_bodies
-        generalised = self.mass @ y[6 * nb :]
+        generalised = self.mass @ self.velocities(y)
         lin, ang = np.zeros(3), np.zeros(3)
         for a in range(3):
             e = np.eye(3)[a]
-            move, turn = np.zeros(6 * nb), np.zeros(6 * nb)
+            move, turn = np.zeros(self.n_dof), np.zeros(self.n_dof)  # the jaws' s' held
             for b, body in enumerate(self.bodies):
                 move[3 * b : 3 * b + 3] = e
                 turn[3 * b : 3 * b + 3] = np.cross(e, body.centre)
@@ -331,7 +422,7 @@ class Assembly:
         """(..., 6B): the recorded points' displacements, then their velocities."""
         half = 6 * self.n_bodies
         return np.concatenate([states[..., :half] @ self.recorded.T,
-                               states[..., half:] @ self.recorded.T], axis=-1)
+                               states[..., half : 2 * half] @ self.recorded.T], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -437,6 +528,17 @@ def servicer_of_extended(p: np.ndarray, name: str = "",
                           np.eye(3) if axes is None else np.asarray(axes, dtype=float))
     return Servicer(name, float(p[ext.M1]), vec(ext.I1), float(p[ext.M3]), vec(ext.I3),
                     vec(ext.B1), vec(ext.A3), vec(ext.R3), vec(ext.R2), k, c, grasp)
+
+
+def from_jaws(p: np.ndarray) -> Assembly:
+    """The free-running model's parameter vector (:mod:`berthcli.models.jaws`) as a
+    composition: :func:`from_extended`'s, its one grasp carrying the jaws (its X_n always acts,
+    as the pads' forces do); the state is the jaws model's 43."""
+    from berthcli.models import extended as ext
+
+    s = servicer_of_extended(p)
+    s = replace(s, grasp=replace(s.grasp, net_normal=True, jaws=np.array(p, dtype=float)))
+    return compose([s], float(p[ext.M2]), np.array(p[ext.I2 : ext.I2 + 3], dtype=float))
 
 
 def from_extended(p: np.ndarray) -> Assembly:

@@ -1,0 +1,107 @@
+"""Free-running grasps of the composed LPM (docs/models.md, "Assembly", "Free-running clamps").
+
+A grasp that carries jaws (``GraspCoupling.jaws``: a jaws-model parameter vector,
+:func:`berthcli.models.jaws.jaws_vector`, in the grasp's own frame, x along the clamp normal)
+has its two jaw coordinates s_sx, s_dx as states of the assembly, and its clamp forces from the
+model's own penetrations instead of a table. Every piece of the jaws' physics is the jaws
+model's (:mod:`berthcli.models.jaws`, :mod:`berthcli.models.grasp`), called on a per-grasp
+local state (:func:`local_state`: the grasp's ee and target turned to the grasp's frame, in the
+jaws model's slots 3 and 2) and a per-grasp local vector (:func:`local_vector`). Here live only
+the assembly's side of it: the coupling mass turned to world axes, the Jacobian's jaw columns
+and the generalised forces on the jaws.
+
+The capture: a jaw's actuator torque is zero before its grasp's ``capture`` instant and the
+preload F_pre after (a step, as the cooperative MuJoCo reference closes its jaws,
+:mod:`berthcli.multibody.coop`); the grasp's couple acts from the capture on, as a
+trace-driven grasp's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from berthcli.models import extended as ext
+from berthcli.models import grasp as gm
+from berthcli.models import jaws as jm
+from berthcli.models.jaws_layout import CH, FPRE, FRIC, JAW, LEVER, LOCK, SD, SIGMA, S
+
+N_JAW_STATE = 7  # per grasp with jaws: s_sx s_dx, their rates, the slip sigma (x y z)
+
+
+def local_vector(g) -> np.ndarray:
+    """Grasp ``g``'s jaws-model vector with the grasp's own entries in its frame: the contact
+    points r3 (ee) and r2 (target), K_g, C_g and mu_d (the cone's cap)."""
+    axes = np.asarray(g.axes, dtype=float)
+    if not np.allclose(axes @ axes.T, np.eye(3), atol=1e-12) or np.linalg.det(axes) < 0.0:
+        raise ValueError(f"grasp {g.name!r}: its axes are not a right-handed orthonormal frame")
+    pl = np.array(g.jaws, dtype=np.float64)
+    if pl.size != jm.N_PARAMS:
+        raise ValueError(f"grasp {g.name!r}: jaws has {pl.size} entries, not {jm.N_PARAMS}")
+    if pl[LOCK] > 0.5:
+        raise ValueError(f"grasp {g.name!r}: locked jaws are a trace-driven grasp (hold)")
+    pl[ext.R3 : ext.R3 + 3] = axes @ np.asarray(g.ee_point, dtype=float)
+    pl[ext.R2 : ext.R2 + 3] = axes @ np.asarray(g.target_point, dtype=float)
+    pl[ext.KG : ext.KG + 3] = g.K_g
+    pl[ext.CG : ext.CG + 3] = g.C_g
+    pl[ext.MUD] = g.mu_d
+    return pl
+
+
+def local_state(g, q_ee, th_ee, u_ee, w_ee, q_tg, th_tg, u_tg, w_tg,
+                jaw: np.ndarray) -> np.ndarray:
+    """The jaws model's state (43) of grasp ``g``: its ee in the end-effector's slots, its
+    target in the target's, both turned to the grasp's frame; ``jaw`` its 7 jaw states (s, s',
+    sigma); the chaser's slots zero (no piece used here reads them)."""
+    axes = np.asarray(g.axes, dtype=float)
+    yl = np.zeros(jm.N_STATE)
+    for slot, vec in ((ext.Q3, q_ee), (ext.TH3, th_ee), (ext.U3, u_ee), (ext.W3, w_ee),
+                      (ext.Q2, q_tg), (ext.TH2, th_tg), (ext.U2, u_tg), (ext.W2, w_tg)):
+        yl[slot : slot + 3] = axes @ vec
+    yl[S : S + 2], yl[SD : SD + 2], yl[SIGMA : SIGMA + 3] = jaw[0:2], jaw[2:4], jaw[4:7]
+    return yl
+
+
+def coupling_mass(g, pl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(6, 2) the kinetic energy's cross terms of the ee's (u, w) (world axes) with the jaws'
+    rates s', and (2, 2) the jaws' own (I_h / l^2 each): :func:`jaws.ee_mass_matrix`'s entries
+    beyond the end-effector's, turned from the grasp's frame."""
+    axes = np.asarray(g.axes, dtype=float)
+    m = jm.ee_mass_matrix(pl, pl[ext.M3])
+    cross = np.vstack([axes.T @ m[0:3, 6:8], axes.T @ m[3:6, 6:8]])
+    return cross, m[6:8, 6:8].copy()
+
+
+def friction_columns(pl: np.ndarray) -> np.ndarray:
+    """(2, 2): the tangential contact velocity per unit s_j' (rows the grasp's tangents,
+    columns sx, dx): the pads' mean, u_j / 2 (:func:`jaws.contact_velocity`)."""
+    return np.array([[0.5 * pl[j + FRIC + r] for j in JAW] for r in range(2)])
+
+
+def clamp_forces(yl: np.ndarray, pl: np.ndarray) -> tuple[float, float]:
+    """(F_sx, F_dx): eq. (2) on the model's own penetrations (:func:`jaws.clamp_forces`)."""
+    fs, fd = jm.clamp_forces(yl, pl)
+    return float(fs), float(fd)
+
+
+def jaw_forces(yl: np.ndarray, pl: np.ndarray, fs: float, fd: float, captured: bool
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(the couple on the ee in the grasp's frame (3), the generalised forces on s_sx, s_dx (2),
+    the slip rates sigma' (3)) at clamp forces ``fs``, ``fd``: each jaw's actuator (F_pre once
+    ``captured``, else 0), pad force F_j h'(s_j), hinge damping c_h s_j' / l^2 and its share of
+    the couple (:func:`jaws.generalised_forces`' jaw rows, :func:`grasp.grasp_couple`)."""
+    n_total = fs + fd
+    couple, rates = np.zeros(3), np.zeros(3)
+    share = (0.0, 0.0)
+    if captured:
+        full = gm.grasp_couple(yl, pl, n_total)
+        couple[:] = full[:3]
+        share = gm.grasp_jaw_forces(pl, full[1], full[2])
+        if gm.has_cone(pl):
+            rates[:] = [gm.slip_rate(full[a], full[3 + a], pl[ext.CG + a]) for a in range(3)]
+    q = np.zeros(2)
+    for jj, force in enumerate((fs, fd)):
+        j = JAW[jj]
+        actuator = pl[j + FPRE] if captured else 0.0
+        q[jj] = (actuator - force * jm.pad_closing(pl, jj, yl[S + jj])[1] + share[jj]
+                 - pl[j + CH] / (pl[j + LEVER] * pl[j + LEVER]) * yl[SD + jj])
+    return couple, q, rates

@@ -1,0 +1,171 @@
+"""Free-running grasps of the composed LPM (berthcli/models/assembly_jaws.py, docs/models.md
+"Assembly"): the bundled composition with jaws is the free-running model (berthcli/models/
+jaws.py), and two servicers with jaws conserve momentum through their switches."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from berthcli.integrate import assembled
+from berthcli.integrate.scipy_adapter import Modes, integrate_modes
+from berthcli.io.config import load_scenario
+from berthcli.io.param_files import load_params
+from berthcli.io.traces import read_trace
+from berthcli.models import extended as ext
+from berthcli.models import jaws as jm
+from berthcli.models.assembly import compose, from_jaws, servicer_of_extended
+from berthcli.models.params import BREAKAWAY, SLIP, STICK
+from berthcli.simulation import setup
+
+ROOT = Path(__file__).resolve().parents[2]
+BASE = load_scenario(ROOT / "configs/paper_1mms.toml")
+FREE = replace(BASE, contact=replace(BASE.contact, penetration="model"))
+JOINT = FREE.with_params(load_params(ROOT / "configs/calibrated_extended_joint.toml"))
+MB1 = read_trace(ROOT / "reference_data/mb_1mms.csv")
+FLIP = np.diag([-1.0, -1.0, 1.0])  # servicer b faces servicer a: its clamp normal is -x
+
+
+@pytest.fixture(scope="module")
+def problem():
+    """The free-running model on the bundled 1 mm/s case (as tests/unit/test_free_running.py)."""
+    return setup(JOINT, MB1, model="extended").problem
+
+
+def grasp_limits(p: np.ndarray, limit: str) -> np.ndarray:
+    """The bundled vector (no torsional limit), or with mu_t = 4 mm in the pads' cone (the
+    slip sigma as states) or about x alone."""
+    if limit == "none":
+        return p
+    q = p.copy()
+    q[jm.TORSION], q[jm.CONE] = 0.004, 1.0 if limit == "cone" else 0.0
+    return q
+
+
+def random_states(rng: np.random.Generator, y0: np.ndarray, n: int) -> np.ndarray:
+    """States about the start: displacements ~1 um, velocities and the jaws' rates ~0.1 mm/s,
+    a slip sigma ~1e-5 rad."""
+    y = y0 + rng.normal(scale=1e-6, size=(n, y0.size))
+    y[:, 18:36] += rng.normal(scale=1e-4, size=(n, 18))
+    y[:, jm.SD : jm.SD + 2] += rng.normal(scale=1e-4, size=(n, 2))
+    y[:, jm.SIGMA :] = rng.normal(scale=1e-5, size=(n, 3))
+    return y
+
+
+@pytest.mark.parametrize("limit", ["none", "cone", "torsion"])
+@pytest.mark.parametrize("mode", [STICK, SLIP, BREAKAWAY])
+def test_the_bundled_composition_with_jaws_is_the_free_running_model(problem, limit, mode):
+    """Right-hand side (43 states) and the two switch functions, to 1e-12."""
+    p = grasp_limits(problem.p, limit)
+    a = from_jaws(p)
+    assert a.n_state == jm.N_STATE
+    v0 = np.array([1e-5, 2e-5, -1e-5])
+    for y in random_states(np.random.default_rng(mode), problem.y0, 20):
+        dy = np.empty(jm.N_STATE)
+        jm.rhs(y, p, mode, dy)
+        dy_a, _ = a.rhs(y, np.array([mode]), np.zeros(1), np.zeros(1))
+        np.testing.assert_allclose(dy_a, dy, rtol=1e-12, atol=1e-13 * np.abs(dy).max())
+        g = np.array(jm.switch_values(mode, y, p, *v0))
+        g_a = a.switch_values(np.array([mode]), y, np.zeros(1), np.zeros(1), v0[None])[0]
+        np.testing.assert_allclose(g_a, g, rtol=1e-12, atol=1e-13 * np.abs(g).max())
+
+
+def test_the_bundled_composition_with_jaws_resets_and_picks_modes_as_the_model(problem):
+    """The stick reset (the jaws respond through the coupled mass matrix) and the band's mode;
+    the momentum is the jaws model's, and the reset keeps it."""
+    p = problem.p
+    a = from_jaws(p)
+    for y in random_states(np.random.default_rng(7), problem.y0, 20):
+        y_jaws, y_asm = y.copy(), y.copy()
+        mode = jm.enter_band(y_jaws, p)
+        modes = a.enter_band(y_asm, np.array([SLIP]), [0], np.zeros(1), np.zeros(1))
+        assert modes[0] == mode
+        np.testing.assert_allclose(y_asm, y_jaws, rtol=1e-12, atol=1e-14)
+        for state in (y, y_asm):
+            lin, ang = jm.momentum(state[None], p)
+            lin_a, ang_a = a.momentum(state)
+            np.testing.assert_allclose(lin_a, lin[0], rtol=1e-12, atol=1e-15)
+            moved = ang[0] + np.cross(p[ext.R2 : ext.R2 + 3], lin[0])
+            np.testing.assert_allclose(ang_a, moved, rtol=1e-12, atol=1e-15)
+        for before, after in zip(a.momentum(y), a.momentum(y_asm), strict=True):
+            np.testing.assert_allclose(after, before, rtol=1e-12, atol=1e-15)
+
+
+def test_the_bundled_composition_with_jaws_runs_as_the_free_running_model(problem):
+    """One scipy solver (DOP853) on both over 5 ms, through the slip-to-stick switch: the same
+    steps and switch, and the states apart by what the solver's arithmetic leaves (measured:
+    2e-19 m, 3e-16 m/s, the jaws' rates 1.8e-15 m/s of 4e-3)."""
+    import scipy.integrate
+
+    pr = problem
+    t = pr.t[:51]
+    tol = {"rtol": 1e-10, "atol": 1e-13}
+    ref = integrate_modes(scipy.integrate.DOP853,
+                          Modes(jm.BUNDLE, pr.p, pr.y0, pr.pen_t, pr.pen_d, pr.pen_r),
+                          pr.y0, t, **tol)
+    run = assembled.simulate(from_jaws(pr.p), [None], pr.y0, t, **tol)
+    assert run.stats["steps"] == ref.stats["steps"]
+    assert len(run.switches) == len(ref.switches) >= 1
+    for (t_a, *modes_a), (t_j, *modes_j) in zip(run.switches, ref.switches, strict=True):
+        assert modes_a == modes_j
+        assert abs(t_a - t_j) < 1e-12
+    for cols in (slice(0, 18), slice(18, 36), slice(36, 38), slice(38, 40)):
+        size = np.abs(ref.y[:, cols]).max()
+        assert np.abs(run.y[:, cols] - ref.y[:, cols]).max() <= 1e-12 * size
+
+
+# -- two servicers with free-running grasps ------------------------------------------------
+def two_servicers(p: np.ndarray, capture_b: float):
+    """The bundled servicer (a) and its copy turned half a turn about z on the target's far
+    side (b, grasp frame FLIP), both grasps with the bundled jaws; b's jaws close at
+    ``capture_b`` (s after t0)."""
+    turned = p.copy()
+    for start in (ext.B1, ext.A3, ext.R3, ext.R2):
+        turned[start : start + 3] = FLIP @ p[start : start + 3]
+
+    def jawed(s, capture):
+        return replace(s, grasp=replace(s.grasp, net_normal=True, jaws=p.copy(),
+                                        capture=capture))
+
+    return compose([jawed(servicer_of_extended(p, "a"), 0.0),
+                    jawed(servicer_of_extended(turned, "b", FLIP), capture_b)],
+                   float(p[ext.M2]), p[ext.I2 : ext.I2 + 3])
+
+
+def test_two_servicers_with_jaws_conserve_momentum_through_their_switches(problem):
+    """Every body moving; b's jaws open under the pads' push until their actuators close them
+    at 1 ms: both grasps stick and slip, the jaws move, and the momentum stays."""
+    a = two_servicers(problem.p, 1e-3)
+    assert a.n_state == 12 * 5 + 2 * 7
+    y0 = np.zeros(a.n_state)
+    v = {0: (1e-3, 2e-3, 1e-3), 1: (-1e-3, -2.5e-3, 5e-4), 2: (2e-4, 1e-4, -3e-4),
+         3: (-2e-3, 1e-3, -1e-3), 4: (1e-3, -1e-3, 2e-3)}
+    for b, vel in v.items():
+        a.u(y0, b)[:] = vel
+    a.w(y0, 2)[:], a.w(y0, 3)[:] = (1e-4, -2e-4, 5e-5), (3e-4, -1e-4, 2e-4)
+    t = np.linspace(0.0, 0.005, 51)
+    run = assembled.simulate(a, [None, None], y0, t, rtol=1e-9, atol=1e-13)
+    codes = [(m0, m1) for _, m0, m1 in run.switches]
+    for g in range(2):  # each grasp changes its mode
+        assert any(assembled.decode(m0, 2)[g] != assembled.decode(m1, 2)[g] for m0, m1 in codes)
+    assert np.ptp(run.y[:, 60:64], axis=0).min() > 1e-6  # every jaw moves (m)
+    assert a.jaw_clamps(run.y[10], 1) == (0.0, 0.0)  # b's pads open before its capture
+    lin0, ang0 = a.momentum(run.y[0])
+    for y in run.y[1:]:  # measured 3.8e-15 and 1.9e-15 of the largest component
+        lin, ang = a.momentum(y)
+        np.testing.assert_allclose(lin, lin0, atol=1e-12 * np.abs(lin0).max())
+        np.testing.assert_allclose(ang, ang0, atol=1e-12 * np.abs(ang0).max())
+
+
+def test_a_grasp_with_jaws_needs_no_table_and_a_proper_frame(problem):
+    a = from_jaws(problem.p)
+    with pytest.raises(ValueError, match="a table with jaws, or none without"):
+        assembled.AssembledSystem(a, [(1.0, 0.0, 1.0, 0.0, np.zeros(2), np.zeros((2, 2)),
+                                       np.zeros((2, 2)))])
+    s = servicer_of_extended(problem.p)
+    mirrored = replace(s, grasp=replace(s.grasp, jaws=problem.p, axes=np.diag([-1.0, 1, 1])))
+    with pytest.raises(ValueError, match="not a right-handed orthonormal frame"):
+        compose([mirrored], 500.0, np.ones(3))
