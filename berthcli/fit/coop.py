@@ -22,7 +22,7 @@ from berthcli.fit.metrics import MIN_RANGE, nrmse, r2
 from berthcli.integrate import assembled, driver
 from berthcli.io.coop_model import GROUPS, SCALES, CoopModel
 from berthcli.io.traces import Trace
-from berthcli.models import assembly_kernel
+from berthcli.models import assembly_pack
 from berthcli.models.assembly import Assembly, GraspCoupling, Servicer, compose
 
 
@@ -193,9 +193,9 @@ def residuals(model: CoopModel, cases: list[CoopCase], xs: np.ndarray
             P[row] = p0
             m = model.with_values(values_of(model, x))
             for i, s in enumerate(m.servicers):
-                assembly_kernel.set_arm(P[row], i, _matrix(s.K0, s.values["K_scale"]),
+                assembly_pack.set_arm(P[row], i, _matrix(s.K0, s.values["K_scale"]),
                                         _matrix(s.C0, s.values["C_scale"]))
-                assembly_kernel.set_grasp(P[row], i, s.values["K_g"], s.values["C_g"])
+                assembly_pack.set_grasp(P[row], i, s.values["K_g"], s.values["C_g"])
         y, _, status = driver.run_batch(P, case.y0, case.t, pen_t, pen_d, pen_r,
                                         rtol=model.rtol, atol=model.atol,
                                         max_step=model.max_step, model=bundle)

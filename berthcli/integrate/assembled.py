@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from berthcli.integrate.scipy_adapter import integrate_modes
-from berthcli.models import assembly_kernel, contact
+from berthcli.models import assembly_kernel, assembly_pack, contact
 from berthcli.models.assembly import Assembly
 from berthcli.models.params import STICK
 
@@ -116,15 +116,21 @@ def simulate(assembly: Assembly, clamps: Sequence[tuple | None], y0: np.ndarray,
                            atol=atol, max_step=max_step, name=f"assembly/{method}")
 
 
-def compiled_inputs(assembly: Assembly, clamps: Sequence[tuple], t0: float):
+def compiled_inputs(assembly: Assembly, clamps: Sequence[tuple | None], t0: float,
+                    breaks: Sequence[float] = ()):
     """(bundle, parameter vector, pen_t, pen_d, pen_r) for the compiled driver
     (:func:`berthcli.integrate.driver.run`): each grasp's clamp-force table in the vector on
-    the clock of t0, and as the driver's table the union of their breakpoints and the grasps'
-    captures at zero force, so that its steps end on every grasp's kinks."""
+    the clock of t0 (None: a grasp with jaws), and as the driver's table the union of their
+    breakpoints, the grasps' captures (a jaw's actuator steps there) and ``breaks`` at zero
+    force, so that its steps end on every grasp's kinks. ``breaks``: more times where steps
+    end (a free-running run's [t0, t1], as the jaws model's own table has them)."""
     tables = force_tables(clamps)
-    p = assembly_kernel.pack(assembly, [(n_t - t0, n_s, n_d) for n_t, n_s, n_d in tables])
+    p = assembly_pack.pack(assembly, [(n_t - t0, n_s, n_d) for n_t, n_s, n_d in tables])
     captures = [t0 + g.capture for g in assembly.grasps if g.capture > 0.0]
-    pen_t = np.unique(np.concatenate([t[0] for t in tables] + [captures]))
+    traced = [t[0] for c, t in zip(clamps, tables, strict=True) if c is not None]
+    pen_t = np.unique(np.concatenate(traced + [captures, np.asarray(breaks, float)]))
+    if pen_t.size == 0:
+        pen_t = np.array([t0])
     zeros = np.zeros((pen_t.size, 2))
-    bundle = assembly_kernel.bundle(assembly.n_bodies, len(assembly.grasps))
+    bundle = assembly_kernel.bundle(assembly.n_bodies, len(assembly.grasps), assembly.n_jawed)
     return bundle, p, pen_t, zeros, zeros

@@ -19,7 +19,9 @@ trace-driven grasp's.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
+from berthcli.models import JIT
 from berthcli.models import extended as ext
 from berthcli.models import grasp as gm
 from berthcli.models import jaws as jm
@@ -105,3 +107,26 @@ def jaw_forces(yl: np.ndarray, pl: np.ndarray, fs: float, fd: float, captured: b
         q[jj] = (actuator - force * jm.pad_closing(pl, jj, yl[S + jj])[1] + share[jj]
                  - pl[j + CH] / (pl[j + LEVER] * pl[j + LEVER]) * yl[SD + jj])
     return couple, q, rates
+
+
+@njit(**JIT)
+def jaw_terms(yl, pl, fs, fd, captured):
+    """:func:`jaw_forces` compiled, as a tuple: (G_x, G_y, G_z, Q_sx, Q_dx, sigma'_x, sigma'_y,
+    sigma'_z) (:mod:`berthcli.models.assembly_kernel`)."""
+    gx = gy = gz = share_sx = share_dx = rx = ry = rz = 0.0
+    if captured:
+        full = gm.grasp_couple(yl, pl, fs + fd)
+        gx, gy, gz = full[0], full[1], full[2]
+        share_sx, share_dx = gm.grasp_jaw_forces(pl, gy, gz)
+        if gm.has_cone(pl):
+            rx = gm.slip_rate(full[0], full[3], pl[ext.CG])
+            ry = gm.slip_rate(full[1], full[4], pl[ext.CG + 1])
+            rz = gm.slip_rate(full[2], full[5], pl[ext.CG + 2])
+    sx, dx = JAW[0], JAW[1]
+    a_sx = pl[sx + FPRE] if captured else 0.0
+    a_dx = pl[dx + FPRE] if captured else 0.0
+    q_sx = (a_sx - fs * jm.pad_closing(pl, 0, yl[S])[1] + share_sx
+            - pl[sx + CH] / (pl[sx + LEVER] * pl[sx + LEVER]) * yl[SD])
+    q_dx = (a_dx - fd * jm.pad_closing(pl, 1, yl[S + 1])[1] + share_dx
+            - pl[dx + CH] / (pl[dx + LEVER] * pl[dx + LEVER]) * yl[SD + 1])
+    return gx, gy, gz, q_sx, q_dx, rx, ry, rz

@@ -1,24 +1,30 @@
 """The composed LPM (:mod:`berthcli.models.assembly`) as a compiled bundle for the driver.
 
 The same equations as the reference form, compiled: the composition is packed into the
-parameter vector (:func:`pack`: sizes, bodies' inverse masses, arms, grasps with their contact
-Jacobians, and each grasp's clamp-force table, eq. (2), on the trace's clock), so one bundle
-per (bodies, grasps) size runs any composition of that size, and the PSO swarm's particles
-differ only in their arms' and grasps' entries (:func:`set_arm`, :func:`set_grasp`).
+parameter vector (:func:`assembly_pack.pack`: sizes, the inverse mass matrix, arms, grasps with
+their contact Jacobians, each grasp's clamp-force table, eq. (2), on the trace's clock, and each
+free-running grasp's jaws-model vector), so one bundle per (bodies, grasps, grasps with jaws)
+size runs any composition of that size, and the PSO swarm's particles differ only in their
+arms' and grasps' entries (:func:`assembly_pack.set_arm`, :func:`assembly_pack.set_grasp`).
 
 How it fits the one-contact interface of :mod:`berthcli.models.interface`:
 
 - ``mode`` is the grasps' modes coded as one, sum m_g 3^g (0: all stuck);
 - each grasp's clamp forces N_g, X_g are read from its own table at ``tau`` (the driver's table
   is the union of the grasps' breakpoints with zero forces, so its steps end on every grasp's
-  kinks and each grasp's forcing is linear within a step); ``ns``, ``nd`` are not used;
+  kinks and each grasp's forcing is linear within a step), or, free-running, are the jaws
+  model's on the grasp's local state (:mod:`berthcli.models.assembly_jaws`); both are kept in
+  ``aux`` by :func:`_applied`, which every path calls first at its state; ``ns``, ``nd`` are
+  not used;
 - ``velocity`` keeps every grasp's contact velocity at the step's start in ``aux`` (the reversal
   test) and returns the first grasp's;
 - ``switches`` returns the smallest of every grasp's two switch functions twice, and the bundle's
   own ``next_mode`` decides, grasp by grasp, what the located switch was (reference form:
   :meth:`Assembly.next_modes`).
 
-``aux`` is the run's scratch: v0, the generalised forces, friction, F_req, the joint stick solve.
+``aux`` is the run's scratch: v0, the generalised forces, friction, F_req, the joint stick solve,
+each grasp's N and X_n, the slip rates and a grasp's local state. The state is the reference
+form's: [q, th, u, w] of the bodies, then the jaws' s, s', sigma; v = [u, w, s'].
 """
 
 from __future__ import annotations
@@ -26,11 +32,44 @@ from __future__ import annotations
 import math
 from functools import cache
 
-import numpy as np
 from numba import njit
 
 from berthcli.models import JIT, friction
-from berthcli.models.assembly import SIMULTANEOUS, Assembly
+from berthcli.models import assembly_pack as ap
+from berthcli.models import jaws as jm
+from berthcli.models.assembly import SIMULTANEOUS
+from berthcli.models.assembly_jaws import jaw_terms
+from berthcli.models.assembly_pack import (
+    ARM_SIZE,
+    G_AX,
+    G_CAP,
+    G_CG,
+    G_EE,
+    G_EPS,
+    G_JAC,
+    G_JAW,
+    G_KG,
+    G_MUD,
+    G_MUS,
+    G_NET,
+    G_TAB,
+    G_TG,
+    G_XYZ,
+    LOCAL,
+    NA,
+    NB,
+    ND,
+    NG,
+    NJ,
+    O_ARM,
+    O_MINV,
+    contact_velocity,
+    grasp_at,
+    jaws_at,
+    local_state,
+    tolerances,
+    velocity_index,
+)
 from berthcli.models.contact import (
     table_end_forcing,
     table_forcing,
@@ -46,85 +85,10 @@ from berthcli.models.interface import (
 )
 from berthcli.models.params import BREAKAWAY, SLIP, STICK
 
-# Header of the parameter vector: sizes, then the start of each block.
-NB, NA, NG, O_MINV, O_ARM, O_GRASP, O_TAB, HEADER = range(8)
-ARM_SIZE = 8 + 72  # root, tip, root point, tip point, K (6 x 6), C (6 x 6)
-# A grasp: ee, target, ee point, target point, K_g, C_g in its frame, axes (3 x 3), mu_s,
-# mu_d, eps_v, xyz, net_normal, its table's (start, length), its capture (s after t0), then its
-# Jacobian (3 x 6B) and M^-1 J_t^T (2 x 6B: the tangents' rows).
-(G_EE, G_TG, G_RE, G_RT, G_KG, G_CG, G_AX, G_MUS, G_MUD, G_EPS, G_XYZ, G_NET, G_TAB, G_CAP,
- G_JAC) = (0, 1, 2, 5, 8, 11, 14, 23, 24, 25, 26, 27, 28, 30, 31)
-
-
-def grasp_size(n_bodies: int) -> int:
-    return G_JAC + 30 * n_bodies
-
-
-def aux_size(n_bodies: int, n_grasps: int) -> int:
-    """v0 (3G), Q (6B), the acceleration (6B), friction (2G), F_req (2G), W and its right-hand
-    side (4G^2 + 2G), the rows' grasps (G), the solve's result (2G), an arm's deflection, rate
-    and wrench (18)."""
-    return (3 * n_grasps + 12 * n_bodies + 4 * n_grasps + 4 * n_grasps**2 + 3 * n_grasps
-            + 2 * n_grasps + 18)
-
-
-def pack(assembly: Assembly, tables: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
-         ) -> np.ndarray:
-    """The parameter vector of ``assembly`` with each grasp's clamp-force table (times since t0,
-    N, X_n; piecewise linear, contact.clamp_force_table)."""
-    nb, na, ng = assembly.n_bodies, len(assembly.arms), len(assembly.grasps)
-    gs = grasp_size(nb)
-    o_minv = HEADER
-    o_arm = o_minv + 36 * nb * nb
-    o_grasp = o_arm + ARM_SIZE * na
-    o_tab = o_grasp + gs * ng
-    size = o_tab + sum(3 * len(t[0]) for t in tables)
-    p = np.zeros(size)
-    p[:HEADER] = nb, na, ng, o_minv, o_arm, o_grasp, o_tab
-    p[o_minv : o_arm] = assembly.minv.ravel()
-    for i, a in enumerate(assembly.arms):
-        o = o_arm + ARM_SIZE * i
-        p[o : o + 8] = a.root, a.tip, *a.root_point, *a.tip_point
-        p[o + 8 : o + 44] = np.asarray(a.K, float).ravel()
-        p[o + 44 : o + 80] = np.asarray(a.C, float).ravel()
-    start = o_tab
-    for i, (g, (tt, n_s, n_d)) in enumerate(zip(assembly.grasps, tables, strict=True)):
-        o = o_grasp + gs * i
-        p[o + G_EE], p[o + G_TG] = g.ee, g.target
-        p[o + G_RE : o + G_RE + 3], p[o + G_RT : o + G_RT + 3] = g.ee_point, g.target_point
-        p[o + G_KG : o + G_KG + 3], p[o + G_CG : o + G_CG + 3] = g.K_g, g.C_g
-        p[o + G_AX : o + G_AX + 9] = np.asarray(g.axes, float).ravel()
-        p[o + G_MUS : o + G_NET + 1] = g.mu_s, g.mu_d, g.eps_v, g.xyz, g.net_normal
-        p[o + G_TAB], p[o + G_TAB + 1], p[o + G_CAP] = start, len(tt), g.capture
-        p[o + G_JAC : o + G_JAC + 18 * nb] = assembly._jac[i].ravel()
-        p[o + G_JAC + 18 * nb : o + gs] = (assembly.minv @ assembly._jac[i][1:].T).T.ravel()
-        for arr in (tt, n_s, n_d):
-            p[start : start + len(tt)] = arr
-            start += len(tt)
-    return p
-
-
-def set_arm(p: np.ndarray, arm: int, k: np.ndarray, c: np.ndarray) -> None:
-    """Replace one arm's 6 x 6 stiffness and damping in a packed vector (in place)."""
-    o = int(p[O_ARM]) + ARM_SIZE * arm
-    p[o + 8 : o + 44] = np.asarray(k, float).ravel()
-    p[o + 44 : o + 80] = np.asarray(c, float).ravel()
-
-
-def set_grasp(p: np.ndarray, grasp: int, k_g: np.ndarray, c_g: np.ndarray) -> None:
-    """Replace one grasp's rotational stiffness and damping in a packed vector (in place)."""
-    o = int(p[O_GRASP]) + grasp_size(int(p[NB])) * grasp
-    p[o + G_KG : o + G_KG + 3], p[o + G_CG : o + G_CG + 3] = k_g, c_g
-
 
 # --------------------------------------------------------------------------------------------
 # compiled pieces
 # --------------------------------------------------------------------------------------------
-@njit(**JIT)
-def _grasp(p, g):
-    return int(p[O_GRASP]) + (G_JAC + 30 * int(p[NB])) * g
-
-
 @njit(**JIT)
 def _mode_of(mode, g):
     return (mode // 3**g) % 3
@@ -133,7 +97,7 @@ def _mode_of(mode, g):
 @njit(**JIT)
 def _forcing(p, g, tau):
     """(N, X_n) of grasp g at tau from its table, held beyond its ends."""
-    o = _grasp(p, g)
+    o = grasp_at(p, g)
     s, m = int(p[o + G_TAB]), int(p[o + G_TAB + 1])
     if tau <= p[s]:
         return p[s + m], p[s + 2 * m]
@@ -153,30 +117,15 @@ def _forcing(p, g, tau):
 
 
 @njit(**JIT)
-def contact_velocity(y, p, g):
-    """Grasp g's relative contact velocity (normal, tangents): J_g v."""
-    half = 6 * int(p[NB])
-    o = _grasp(p, g) + G_JAC
-    vn = vt = vb = 0.0
-    for c in range(half):
-        v = y[half + c]
-        vn += p[o + c] * v
-        vt += p[o + half + c] * v
-        vb += p[o + 2 * half + c] * v
-    return vn, vt, vb
-
-
-@njit(**JIT)
 def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
 @njit(**JIT)
-def _applied(y, p, tau, q, scratch):
-    """q (6B): the arms, each grasp's rotational spring-damper (from its capture on) and X_n
-    (Assembly.applied); ``scratch``: 18 numbers (aux)."""
-    nb, na, ng = int(p[NB]), int(p[NA]), int(p[NG])
-    for i in range(6 * nb):
+def _arms(y, p, q, scratch):
+    """q (ND) = the arms' wrenches at their points (Assembly.applied); ``scratch``: 18."""
+    nb, na = int(p[NB]), int(p[NA])
+    for i in range(int(p[ND])):
         q[i] = 0.0
     th, u, w = 3 * nb, 6 * nb, 9 * nb
     d, v, wr = scratch[0:6], scratch[6:12], scratch[12:18]
@@ -206,11 +155,42 @@ def _applied(y, p, tau, q, scratch):
             q[3 * rt + k] -= wr[k]
             q[th + 3 * tp + k] += mt[k] + wr[3 + k]
             q[th + 3 * rt + k] -= mr[k] + wr[3 + k]
+
+
+@njit(**JIT)
+def _applied(y, p, aux, tau, q):
+    """q (ND): the arms, each grasp's rotational spring-damper (from its capture on) and X_n
+    (Assembly.applied); a free-running grasp's X_n from its own clamp forces, the pads' couple
+    and its jaws' equations. Each grasp's (N, X_n) and the slip rates go to aux."""
+    nb, ng = int(p[NB]), int(p[NG])
+    half = 6 * nb
+    _arms(y, p, q, _scratch(p, aux)[1])
+    clamps, slip, yl = _extra(p, aux)
+    th, w = 3 * nb, 9 * nb
     for g in range(ng):
-        o = _grasp(p, g)
+        o = grasp_at(p, g)
         e, tg = int(p[o + G_EE]), int(p[o + G_TG])
         ax = o + G_AX
-        xn = _forcing(p, g, tau)[1]
+        k = int(p[o + G_JAW])
+        if k >= 0:
+            pl = jaws_at(p, k)
+            local_state(y, p, o, k, yl)
+            fs, fd = jm.clamp_forces(yl, pl)
+            clamps[2 * g], clamps[2 * g + 1] = fs + fd, fs - fd
+            terms = jaw_terms(yl, pl, fs, fd, tau >= p[o + G_CAP])
+            for i in range(3):
+                c = (p[ax + i] * terms[0] + p[ax + 3 + i] * terms[1]
+                     + p[ax + 6 + i] * terms[2])  # axes^T G: world axes
+                q[th + 3 * e + i] += c
+                q[th + 3 * tg + i] -= c
+                slip[3 * k + i] = terms[5 + i]
+            for c in range(half):
+                q[c] -= (fs - fd) * p[o + G_JAC + c]
+            q[half + 2 * k] += terms[3]
+            q[half + 2 * k + 1] += terms[4]
+            continue
+        clamps[2 * g], xn = _forcing(p, g, tau)
+        clamps[2 * g + 1] = xn
         for r in range(3 if tau >= p[o + G_CAP] else 0):  # the couple from the capture on
             rel = 0.0
             rate = 0.0
@@ -222,18 +202,17 @@ def _applied(y, p, tau, q, scratch):
                 q[th + 3 * e + k] += p[ax + 3 * r + k] * c
                 q[th + 3 * tg + k] -= p[ax + 3 * r + k] * c
         if p[o + G_NET] > 0.5:
-            for c in range(6 * nb):
+            for c in range(half):
                 q[c] -= xn * p[o + G_JAC + c]
 
 
 @njit(**JIT)
 def _add_friction(p, g, fy, fz, q):
     """q += J_t,g^T (fy, fz)."""
-    nb = int(p[NB])
-    o = _grasp(p, g) + G_JAC
-    half = 6 * nb
-    for c in range(half):
-        q[c] += p[o + half + c] * fy + p[o + 2 * half + c] * fz
+    nd = int(p[ND])
+    o = grasp_at(p, g) + G_JAC
+    for c in range(nd):
+        q[c] += p[o + nd + c] * fy + p[o + 2 * nd + c] * fz
 
 
 @njit(**JIT)
@@ -242,23 +221,22 @@ def _solve_rows(p, aux, rows, n_rows, vec, weighted, out):
     W = J_t M^-1 J_t^T and x = M^-1 vec (``weighted``: the forces that keep them stuck under
     the generalised forces vec) or x = vec (the impulse that stops them, vec the velocities);
     Gaussian elimination with partial pivoting into out[:2 n_rows]."""
-    nb, ng = int(p[NB]), int(p[NG])
-    half = 6 * nb
+    ng, nd = int(p[NG]), int(p[ND])
     m = 2 * n_rows
-    w = aux[3 * ng + 12 * nb + 4 * ng:]
+    w = aux[3 * ng + 2 * nd + 4 * ng:]
     b = w[4 * ng * ng:]
     for i in range(m):
-        oi = _grasp(p, int(rows[i // 2])) + G_JAC + half * (1 + i % 2)
-        ki = _grasp(p, int(rows[i // 2])) + G_JAC + 3 * half + half * (i % 2)
+        oi = grasp_at(p, int(rows[i // 2])) + G_JAC + nd * (1 + i % 2)
+        ki = grasp_at(p, int(rows[i // 2])) + G_JAC + 3 * nd + nd * (i % 2)
         src = ki if weighted else oi  # J_t M^-1 vec = (M^-1 J_t^T)^T vec, M symmetric
         acc = 0.0
-        for c in range(half):
+        for c in range(nd):
             acc += p[src + c] * vec[c]
         b[i] = -acc
         for j in range(m):
-            kj = _grasp(p, int(rows[j // 2])) + G_JAC + 3 * half + half * (j % 2)
+            kj = grasp_at(p, int(rows[j // 2])) + G_JAC + 3 * nd + nd * (j % 2)
             acc = 0.0
-            for c in range(half):
+            for c in range(nd):
                 acc += p[oi + c] * p[kj + c]
             w[i * m + j] = acc
     for k in range(m):  # elimination with partial pivoting
@@ -282,22 +260,32 @@ def _solve_rows(p, aux, rows, n_rows, vec, weighted, out):
         out[i] = acc / w[i * m + i]
 
 
-# aux: v0 (3G) | Q (6B) | acceleration scratch (6B) | friction (2G) | F_req (2G) | W (4G^2) |
-# its right-hand side (2G) | the rows' grasps (G)
+# aux: v0 (3G) | Q (ND) | acceleration scratch (ND) | friction (2G) | F_req (2G) | W (4G^2) |
+# its right-hand side (2G) | the rows' grasps (G) | the solve's result (2G) | the arms' (18) |
+# each grasp's N, X_n (2G) | the slip rates (3J) | a local state
 @njit(**JIT)
 def _aux(p):
-    nb, ng = int(p[NB]), int(p[NG])
+    nd, ng = int(p[ND]), int(p[NG])
     a_q = 3 * ng
-    a_fr = a_q + 12 * nb
-    return a_q, a_q + 6 * nb, a_fr, a_fr + 2 * ng, a_fr + 4 * ng + 4 * ng * ng + 2 * ng
+    a_fr = a_q + 2 * nd
+    return a_q, a_q + nd, a_fr, a_fr + 2 * ng, a_fr + 4 * ng + 4 * ng * ng + 2 * ng
 
 
 @njit(**JIT)
 def _scratch(p, aux):
-    """The solve's result (2G) and the arms' scratch (18) at the end of aux."""
+    """The solve's result (2G) and the arms' scratch (18) after the rows' grasps."""
     ng = int(p[NG])
     a_out = _aux(p)[4] + ng
     return aux[a_out:a_out + 2 * ng], aux[a_out + 2 * ng:a_out + 2 * ng + 18]
+
+
+@njit(**JIT)
+def _extra(p, aux):
+    """Each grasp's (N, X_n) (2G), the slip rates (3J) and the local state's scratch."""
+    ng, nj = int(p[NG]), int(p[NJ])
+    a = _aux(p)[4] + 3 * ng + 18
+    return (aux[a:a + 2 * ng], aux[a + 2 * ng:a + 2 * ng + 3 * nj],
+            aux[a + 2 * ng + 3 * nj:a + 2 * ng + 3 * nj + LOCAL])
 
 
 @njit(**JIT)
@@ -305,10 +293,11 @@ def _friction(y, p, aux, mode, tau, q):
     """Friction into q (which holds the applied forces), each grasp's friction and F_req into
     aux (Assembly.friction: the stuck grasps' joint constraint force; F_req of the others
     with the stuck ones, under the other grasps' slip friction)."""
-    ng, half = int(p[NG]), 6 * int(p[NB])
+    ng, nd = int(p[NG]), int(p[ND])
     _, a_tmp, a_fr, a_req, a_rows = _aux(p)
     fr, req, rows, tmp = aux[a_fr:a_req], aux[a_req:a_req + 2 * ng], aux[a_rows:], aux[a_tmp:]
     out = _scratch(p, aux)[0]
+    normal = _extra(p, aux)[0]
     n_stuck = 0
     for g in range(ng):
         fr[2 * g] = fr[2 * g + 1] = req[2 * g] = req[2 * g + 1] = 0.0
@@ -317,14 +306,13 @@ def _friction(y, p, aux, mode, tau, q):
             n_stuck += 1
     for g in range(ng):
         if _mode_of(mode, g) == SLIP:
-            o = _grasp(p, g)
+            o = grasp_at(p, g)
             vx, vy, vz = contact_velocity(y, p, g)
             fr[2 * g], fr[2 * g + 1] = friction.friction_force(
-                SLIP, vx, vy, vz, 0.0, 0.0, p[o + G_MUD], _forcing(p, g, tau)[0],
-                p[o + G_XYZ] > 0.5)
+                SLIP, vx, vy, vz, 0.0, 0.0, p[o + G_MUD], normal[2 * g], p[o + G_XYZ] > 0.5)
     for g in range(ng):
         if _mode_of(mode, g) != STICK:
-            for c in range(half):
+            for c in range(nd):
                 tmp[c] = q[c]
             for k in range(ng):
                 if k != g and _mode_of(mode, k) == SLIP:
@@ -334,11 +322,11 @@ def _friction(y, p, aux, mode, tau, q):
             req[2 * g], req[2 * g + 1] = out[2 * n_stuck], out[2 * n_stuck + 1]
     for g in range(ng):
         if _mode_of(mode, g) == BREAKAWAY:
-            o = _grasp(p, g)
+            o = grasp_at(p, g)
             vx, vy, vz = contact_velocity(y, p, g)
             fr[2 * g], fr[2 * g + 1] = friction.friction_force(
                 BREAKAWAY, vx, vy, vz, req[2 * g], req[2 * g + 1], p[o + G_MUD],
-                _forcing(p, g, tau)[0], p[o + G_XYZ] > 0.5)
+                normal[2 * g], p[o + G_XYZ] > 0.5)
     for g in range(ng):
         if _mode_of(mode, g) != STICK:
             _add_friction(p, g, fr[2 * g], fr[2 * g + 1], q)
@@ -359,19 +347,25 @@ def _friction(y, p, aux, mode, tau, q):
 @njit(**JIT)
 def rhs(y, p, aux, mode, tau, ns, nd, dy):
     """dy/dt in the coded ``mode``; returns the first grasp's F_req and N (the interface's)."""
-    half = 6 * int(p[NB])
+    half, n_dof, nj = 6 * int(p[NB]), int(p[ND]), int(p[NJ])
     a_q, _, _, a_req, _ = _aux(p)
-    q = aux[a_q:a_q + half]
-    _applied(y, p, tau, q, _scratch(p, aux)[1])
+    q = aux[a_q:a_q + n_dof]
+    _applied(y, p, aux, tau, q)
     _friction(y, p, aux, mode, tau, q)
     om = int(p[O_MINV])
     for i in range(half):
         dy[i] = y[half + i]
+    for i in range(2 * nj):  # the jaws' s' = their rates
+        dy[2 * half + i] = y[2 * half + 2 * nj + i]
+    for i in range(n_dof):
         acc = 0.0
-        for c in range(half):
-            acc += p[om + half * i + c] * q[c]
-        dy[half + i] = acc
-    return aux[a_req], aux[a_req + 1], _forcing(p, 0, tau)[0]
+        for c in range(n_dof):
+            acc += p[om + n_dof * i + c] * q[c]
+        dy[velocity_index(i, half, nj)] = acc
+    normal, slip, _ = _extra(p, aux)
+    for i in range(3 * nj):
+        dy[2 * half + 4 * nj + i] = slip[i]
+    return aux[a_req], aux[a_req + 1], normal[0]
 
 
 @njit(**JIT)
@@ -385,13 +379,13 @@ def velocity(y, p, aux, tau):
 
 @njit(**JIT)
 def _grasp_switches(mode, y, p, aux, tau, g):
-    """Grasp g's two switch functions (F_req in aux from the last friction solve at y)."""
-    o = _grasp(p, g)
+    """Grasp g's two switch functions (F_req and N in aux from the last solve at y)."""
+    o = grasp_at(p, g)
     a_req = _aux(p)[3]
     vx, vy, vz = contact_velocity(y, p, g)
     return friction.switch_functions(
         _mode_of(mode, g), vx, vy, vz, aux[a_req + 2 * g], aux[a_req + 2 * g + 1],
-        p[o + G_MUS], p[o + G_EPS], p[o + G_XYZ] > 0.5, _forcing(p, g, tau)[0],
+        p[o + G_MUS], p[o + G_EPS], p[o + G_XYZ] > 0.5, _extra(p, aux)[0][2 * g],
         aux[3 * g], aux[3 * g + 1], aux[3 * g + 2])
 
 
@@ -400,7 +394,7 @@ def switches(mode, y, p, aux, tau, ns, nd, v0x, v0y, v0z):
     """The smallest of every grasp's switch functions (twice: the interface's pair)."""
     a_q, a_tmp, _, _, _ = _aux(p)
     q = aux[a_q:a_tmp]
-    _applied(y, p, tau, q, _scratch(p, aux)[1])
+    _applied(y, p, aux, tau, q)
     _friction(y, p, aux, mode, tau, q)
     low = math.inf
     for g in range(int(p[NG])):
@@ -419,8 +413,9 @@ def _stop(y, p, aux, entering, mode):
     """The joint impulse that stops the tangential contact velocity of the grasps ``entering``
     (a bit mask) and of those stuck in ``mode`` (Assembly.stick_reset); returns the mode with
     all of them stuck."""
-    ng, half = int(p[NG]), 6 * int(p[NB])
+    ng, half, n_dof, nj = int(p[NG]), 6 * int(p[NB]), int(p[ND]), int(p[NJ])
     rows = aux[_aux(p)[4]:]
+    vel = aux[_aux(p)[1]:]  # the acceleration scratch holds v here
     n_rows = 0
     new = 0
     for g in range(ng):
@@ -430,12 +425,15 @@ def _stop(y, p, aux, entering, mode):
             n_rows += 1
         else:
             new += m * 3**g
+    for c in range(n_dof):
+        vel[c] = y[velocity_index(c, half, nj)]
     out = _scratch(p, aux)[0]
-    _solve_rows(p, aux, rows, n_rows, y[half:], False, out)
+    _solve_rows(p, aux, rows, n_rows, vel, False, out)
     for i in range(n_rows):  # v += M^-1 J_t^T impulse
-        k = _grasp(p, int(rows[i])) + G_JAC + 3 * half
-        for c in range(half):
-            y[half + c] += p[k + c] * out[2 * i] + p[k + half + c] * out[2 * i + 1]
+        k = grasp_at(p, int(rows[i])) + G_JAC + 3 * n_dof
+        for c in range(n_dof):
+            y[velocity_index(c, half, nj)] += (p[k + c] * out[2 * i]
+                                               + p[k + n_dof + c] * out[2 * i + 1])
     return new
 
 
@@ -446,16 +444,17 @@ def _enter(y, p, aux, tau, entering, mode):
     stuck = _stop(y, p, aux, entering, mode)  # every grasp not entering nor stuck keeps its mode
     a_q, a_tmp, _, a_req, _ = _aux(p)
     q = aux[a_q:a_tmp]
-    _applied(y, p, tau, q, _scratch(p, aux)[1])
+    _applied(y, p, aux, tau, q)
     _friction(y, p, aux, stuck, tau, q)
     new = stuck
+    normal = _extra(p, aux)[0]
     for g in range(int(p[NG])):
         if (entering >> g) & 1:
-            o = _grasp(p, g)
+            o = grasp_at(p, g)
             vx = contact_velocity(y, p, g)[0]
             m = friction.band_mode(vx, aux[a_req + 2 * g], aux[a_req + 2 * g + 1],
                                    p[o + G_MUS], p[o + G_EPS], p[o + G_XYZ] > 0.5,
-                                   _forcing(p, g, tau)[0])
+                                   normal[2 * g])
             new += m * 3**g
     return new
 
@@ -466,7 +465,7 @@ def initial_mode(y, p, aux, tau, ns, nd):
     entering = 0
     mode = 0
     for g in range(int(p[NG])):
-        o = _grasp(p, g)
+        o = grasp_at(p, g)
         vx, vy, vz = contact_velocity(y, p, g)
         if friction.outside_band(vx, vy, vz, p[o + G_EPS], p[o + G_XYZ] > 0.5):
             mode += SLIP * 3**g
@@ -489,7 +488,7 @@ def next_mode(mode, y, p, aux, tau, ns, nd, g1, g2):
     together (y reset in place)."""
     a_q, a_tmp, _, _, _ = _aux(p)
     q = aux[a_q:a_tmp]
-    _applied(y, p, tau, q, _scratch(p, aux)[1])
+    _applied(y, p, aux, tau, q)
     _friction(y, p, aux, mode, tau, q)
     new = 0
     entering = 0
@@ -503,29 +502,6 @@ def next_mode(mode, y, p, aux, tau, ns, nd, g1, g2):
                 m = STICK  # _enter decides
         new += m * 3**g
     return _enter(y, p, aux, tau, entering, new) if entering else new
-
-
-@njit(**JIT)
-def tolerances(p, atol):
-    """atol (m, m/s) on translations, atol / L on a body's rotations, L its largest offset to
-    a coupling's point (1 m without any), as the extended model's absolute_tolerances."""
-    nb, na, ng = int(p[NB]), int(p[NA]), int(p[NG])
-    length = np.zeros(nb)
-    for a in range(na):
-        o = int(p[O_ARM]) + ARM_SIZE * a
-        for body, r in ((int(p[o]), o + 2), (int(p[o + 1]), o + 5)):
-            length[body] = max(length[body], math.sqrt(p[r] ** 2 + p[r + 1] ** 2 + p[r + 2] ** 2))
-    for g in range(ng):
-        o = _grasp(p, g)
-        for body, r in ((int(p[o + G_EE]), o + G_RE), (int(p[o + G_TG]), o + G_RT)):
-            length[body] = max(length[body], math.sqrt(p[r] ** 2 + p[r + 1] ** 2 + p[r + 2] ** 2))
-    out = np.full(12 * nb, atol)
-    for b in range(nb):
-        scale = length[b] if length[b] > 0.0 else 1.0
-        for i in range(3):
-            out[3 * nb + 3 * b + i] = atol / scale
-            out[9 * nb + 3 * b + i] = atol / scale
-    return out
 
 
 @njit(**JIT)
@@ -544,28 +520,31 @@ def probes(mode):
     return False  # the steps end on every grasp's breakpoints
 
 
-@cache
-def bundle(n_bodies: int, n_grasps: int) -> Compiled:
+def bundle(n_bodies: int, n_grasps: int, n_jawed: int = 0) -> Compiled:
     """The compiled interface of every composition of ``n_bodies`` bodies and ``n_grasps``
-    grasps (trace-driven; one driver is compiled per size)."""
-    n = 12 * n_bodies
+    grasps, ``n_jawed`` of them free-running (one driver is compiled per size)."""
+    return _bundle(n_bodies, n_grasps, n_jawed)
+
+
+@cache
+def _bundle(n_bodies: int, n_grasps: int, n_jawed: int) -> Compiled:
+    n = 12 * n_bodies + 7 * n_jawed
+    jawed = f", {n_jawed} free-running" if n_jawed else ""
     return Compiled(
-        name=f"assembly_{n_bodies}b{n_grasps}g", title="the assembled model",
-        summary=f"{n_bodies} bodies, {n_grasps} grasps, modes per grasp",
-        n_state=n, n_out=n, n_aux=aux_size(n_bodies, n_grasps), linear_stick=False,
-        free_running=False, prepare=prepare, clamp_law=no_clamps, start=copy_state,
-        tolerances=tolerances, rhs=rhs, velocity=velocity, switches=switches,
-        switches_with=switches_with, initial_mode=initial_mode, enter_band=enter_band,
+        name=f"assembly_{n_bodies}b{n_grasps}g{n_jawed}j" if n_jawed else
+        f"assembly_{n_bodies}b{n_grasps}g", title="the assembled model",
+        summary=f"{n_bodies} bodies, {n_grasps} grasps{jawed}, modes per grasp",
+        n_state=n, n_out=n, n_aux=ap.aux_size(n_bodies, n_grasps, n_jawed),
+        linear_stick=False, free_running=n_jawed == n_grasps > 0, prepare=prepare,
+        clamp_law=no_clamps, start=copy_state, tolerances=tolerances, rhs=rhs,
+        velocity=velocity, switches=switches, switches_with=switches_with,
+        initial_mode=initial_mode, enter_band=enter_band,
         plan_step=table_plan_step, forcing=table_forcing, stage_forcing=table_stage_forcing,
         end_forcing=table_end_forcing, probes=probes, stick_safe=never_safe,
         store=store_state, finish=no_closed_form,
-        stiffest_rate=_no_rate, friction_step_rate=_no_rate, channels=_no_channels,
-        clamps=_no_channels, next_mode=next_mode,
+        stiffest_rate=ap.stiffest_rate, friction_step_rate=ap.friction_step_rate,
+        channels=_no_channels, clamps=_no_channels, next_mode=next_mode,
     )
-
-
-def _no_rate(*args):
-    raise NotImplementedError("the assembled model has no rate estimate yet")
 
 
 def _no_channels(*args):

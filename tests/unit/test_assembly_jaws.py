@@ -135,29 +135,122 @@ def two_servicers(p: np.ndarray, capture_b: float):
                    float(p[ext.M2]), p[ext.I2 : ext.I2 + 3])
 
 
-def test_two_servicers_with_jaws_conserve_momentum_through_their_switches(problem):
-    """Every body moving; b's jaws open under the pads' push until their actuators close them
-    at 1 ms: both grasps stick and slip, the jaws move, and the momentum stays."""
-    a = two_servicers(problem.p, 1e-3)
-    assert a.n_state == 12 * 5 + 2 * 7
+def moving_start(a) -> np.ndarray:
+    """Every body moving (servicers approach the target at a few mm/s, the end-effectors slip
+    on the bars), the jaws at rest at their preload's equilibrium."""
     y0 = np.zeros(a.n_state)
     v = {0: (1e-3, 2e-3, 1e-3), 1: (-1e-3, -2.5e-3, 5e-4), 2: (2e-4, 1e-4, -3e-4),
          3: (-2e-3, 1e-3, -1e-3), 4: (1e-3, -1e-3, 2e-3)}
     for b, vel in v.items():
         a.u(y0, b)[:] = vel
     a.w(y0, 2)[:], a.w(y0, 3)[:] = (1e-4, -2e-4, 5e-5), (3e-4, -1e-4, 2e-4)
+    return y0
+
+
+@pytest.fixture(scope="module")
+def two_jawed(problem):
+    """Two servicers with jaws over 5 ms (b's close at 1 ms): the composition, its start, times
+    and the reference form's run (scipy DOP853, rtol 1e-9)."""
+    a = two_servicers(problem.p, 1e-3)
+    y0 = moving_start(a)
     t = np.linspace(0.0, 0.005, 51)
-    run = assembled.simulate(a, [None, None], y0, t, rtol=1e-9, atol=1e-13)
+    return a, y0, t, assembled.simulate(a, [None, None], y0, t, rtol=1e-9, atol=1e-13)
+
+
+def assert_momentum_kept(a, rows: np.ndarray) -> None:
+    lin0, ang0 = a.momentum(rows[0])
+    for y in rows[1:]:
+        lin, ang = a.momentum(y)
+        np.testing.assert_allclose(lin, lin0, atol=1e-12 * np.abs(lin0).max())
+        np.testing.assert_allclose(ang, ang0, atol=1e-12 * np.abs(ang0).max())
+
+
+def test_two_servicers_with_jaws_conserve_momentum_through_their_switches(two_jawed):
+    """Every body moving; b's jaws open under the pads' push until their actuators close them
+    at 1 ms: both grasps stick and slip, the jaws move, and the momentum stays (measured
+    3.8e-15 and 1.9e-15 of the largest component)."""
+    a, _, _, run = two_jawed
+    assert a.n_state == 12 * 5 + 2 * 7
     codes = [(m0, m1) for _, m0, m1 in run.switches]
     for g in range(2):  # each grasp changes its mode
         assert any(assembled.decode(m0, 2)[g] != assembled.decode(m1, 2)[g] for m0, m1 in codes)
     assert np.ptp(run.y[:, 60:64], axis=0).min() > 1e-6  # every jaw moves (m)
     assert a.jaw_clamps(run.y[10], 1) == (0.0, 0.0)  # b's pads open before its capture
-    lin0, ang0 = a.momentum(run.y[0])
-    for y in run.y[1:]:  # measured 3.8e-15 and 1.9e-15 of the largest component
-        lin, ang = a.momentum(y)
-        np.testing.assert_allclose(lin, lin0, atol=1e-12 * np.abs(lin0).max())
-        np.testing.assert_allclose(ang, ang0, atol=1e-12 * np.abs(ang0).max())
+    assert_momentum_kept(a, run.y)
+
+
+# -- the compiled bundle (models/assembly_kernel.py) ---------------------------------------
+@pytest.mark.parametrize("limit", ["none", "cone"])
+def test_the_compiled_right_hand_side_with_jaws_is_the_reference_forms(problem, limit):
+    """Two servicers with jaws, every pair of modes, before and after b's capture."""
+    from berthcli.models import assembly_kernel as ak
+
+    a = two_servicers(grasp_limits(problem.p, limit), 1e-3)
+    bundle, p, *_ = assembled.compiled_inputs(a, [None, None], 0.0)
+    assert ak.bundle(5, 2, 2) is bundle and bundle.n_state == a.n_state
+    system = assembled.AssembledSystem(a, [None, None])
+    aux = np.zeros(bundle.n_aux)
+    rng = np.random.default_rng(5)
+    for _ in range(4):
+        y = rng.normal(scale=1e-6, size=a.n_state)
+        y[30:60] *= 100.0
+        y[64:68] *= 100.0
+        y[68:] = rng.normal(scale=1e-5, size=6)
+        bundle.velocity(y, p, aux, 0.0)  # the step's start: v0 of every grasp
+        v0 = system.anchor(0.0, y)
+        for tau in (5e-4, 0.0123):
+            for code in range(9):
+                dy = np.empty(a.n_state)
+                bundle.rhs(y, p, aux, code, tau, 0.0, 0.0, dy)
+                ref = system.rhs(tau, y, code)
+                np.testing.assert_allclose(dy, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
+                g = bundle.switches(code, y, p, aux, tau, 0.0, 0.0, 0.0, 0.0, 0.0)[0]
+                assert g == pytest.approx(system.switch(tau, y, code, v0)[0], rel=1e-12)
+    watched = np.isfinite(bundle.tolerances(p, 1e-10)[68:])
+    assert watched.all() == (limit == "cone") and watched.any() == (limit == "cone")
+
+
+def test_the_compiled_bundled_composition_with_jaws_is_the_jaws_kernels_run(problem):
+    """Through the one driver, the bundled composition with jaws (the driver's table [t0, t1]
+    as the free-running model's) and jaws.BUNDLE take the same steps, rejections and switch,
+    with the same tolerances and rate estimate; the states agree to 1e-12 of each block's size
+    (positions, rotations, velocities, rates, the jaws' s and s'; measured at most 7.9e-13,
+    the jaws' rates, 2e-15 the positions)."""
+    from berthcli.integrate import driver
+
+    pr = problem
+    a = from_jaws(pr.p)
+    bundle, p, pen_t, pen_d, pen_r = assembled.compiled_inputs(a, [None], pr.t[0], pr.pen_t)
+    np.testing.assert_array_equal(bundle.tolerances(p, 1e-10),
+                                  jm.absolute_tolerances(pr.p, 1e-10))
+    assert bundle.stiffest_rate(p)[1] == jm.stiffest_rate(pr.p)[1]  # the pad mode
+    for tol in ({"rtol": 1e-6, "atol": 1e-10}, {"rtol": 1e-9, "atol": 1e-13}):
+        y, stats = driver.run(p, pr.y0, pr.t, pen_t, pen_d, pen_r, model=bundle, **tol)
+        ref, ref_stats = driver.run(pr.p, pr.y0, pr.t, pr.pen_t, pr.pen_d, pr.pen_r,
+                                    model="jaws", **tol)
+        for key in ("steps", "rejected", "switches"):
+            assert stats[key] == ref_stats[key]
+        for cols in (*(slice(9 * b, 9 * b + 9) for b in range(4)), slice(36, 38),
+                     slice(38, 40)):
+            size = np.abs(ref[:, cols]).max()
+            assert np.abs(y[:, cols] - ref[:, cols]).max() <= 1e-12 * size
+        np.testing.assert_array_equal(y[:, 40:], 0.0)  # no cone: sigma stays
+
+
+def test_the_compiled_two_servicers_with_jaws_run_is_the_reference_run(problem, two_jawed):
+    """The driver (Dormand-Prince 5(4)) against scipy's DOP853 on the reference form, both at
+    rtol 1e-9: the same switches; measured 6.5e-12 m, 5.9e-8 m/s (of 0.06), the jaws' rates
+    5e-7 m/s (of 0.3: b's jaws close hard at their capture); momentum kept."""
+    from berthcli.integrate import driver
+
+    a, y0, t, ref = two_jawed
+    bundle, p, pen_t, pen_d, pen_r = assembled.compiled_inputs(a, [None, None], 0.0, t[[0, -1]])
+    y, stats = driver.run(p, y0, t, pen_t, pen_d, pen_r, model=bundle, rtol=1e-9, atol=1e-13)
+    assert stats["switches"] == len(ref.switches) >= 2
+    err = np.abs(y - ref.y).max(axis=0)
+    assert err[:30].max() < 5e-11 and err[60:64].max() < 5e-10  # m, rad
+    assert err[30:60].max() < 5e-7 and err[64:68].max() < 5e-6  # m/s, rad/s
+    assert_momentum_kept(a, y)
 
 
 def test_a_grasp_with_jaws_needs_no_table_and_a_proper_frame(problem):
