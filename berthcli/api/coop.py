@@ -17,10 +17,20 @@ WINDOWS = (("25 ms", 0.025), ("0.5 s", 0.5))  # the windows validate scores
 CAL_EVERY = 10  # the long window's samples the calibration fits (every 1 ms)
 
 
-def _model(scenario: PathLike):
-    from berthcli.io.coop_model import load_coop_model
+def _model(scenario: PathLike, penetration: str | None = None):
+    """The scenario, run with ``penetration`` ("trace", "model"; None: its own)."""
+    from dataclasses import replace
 
-    return load_coop_model(scenario)
+    from berthcli.io.coop_model import PENETRATIONS, load_coop_model
+
+    model = load_coop_model(scenario)
+    if penetration is None:
+        return model
+    if penetration not in PENETRATIONS:
+        raise BerthError(f"--penetration: a cooperative scenario runs {' or '.join(PENETRATIONS)}"
+                         f", got {penetration!r}")
+    return model.free_running() if penetration == "model" else replace(model,
+                                                                        penetration="trace")
 
 
 def _trace(model, trace: PathLike | None):
@@ -40,6 +50,7 @@ class CoopSimulation:
     wall_s: float
     stats: dict[str, int]
     model: str = "cooperative"
+    penetration: str = "trace"
     note: str | None = None
     warnings: list[str] = field(default_factory=list)
 
@@ -49,7 +60,7 @@ class CoopSimulation:
 
     def summary(self) -> dict[str, Any]:
         t = self.trace.t
-        return {"model": self.model, "penetration": "trace", "solver": "kernel",
+        return {"model": self.model, "penetration": self.penetration, "solver": "kernel",
                 "samples": len(self.trace), "sim_s": float(t[-1] - t[0]),
                 "wall_s": self.wall_s, **self.stats}
 
@@ -60,7 +71,7 @@ def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
     trace's end): each body's position (the trace's at t0 plus the LPM's displacement) and
     velocity, each grasp's clamp forces (eq. (2) on the penetrations it ran on)."""
     from berthcli.fit import coop
-    from berthcli.integrate import assembled, driver
+    from berthcli.integrate import driver
     from berthcli.io.traces import Trace
     from berthcli.models.contact import table_clamps
 
@@ -72,7 +83,7 @@ def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
                          f"got {t_end:g}")
     case = coop.case_of(model, ref, duration)
     a = coop.assembly_of(model, case.captures)
-    bundle, p, pen_t, pen_d, pen_r = assembled.compiled_inputs(a, case.clamps, case.t[0])
+    bundle, p, pen_t, pen_d, pen_r = coop.compiled_inputs(a, case)
     driver.run(p, case.y0, case.t[:2], pen_t, pen_d, pen_r, model=bundle)  # compile first
     start = time.perf_counter()
     y, stats = driver.run(p, case.y0, case.t, pen_t, pen_d, pen_r, rtol=model.rtol,
@@ -85,16 +96,19 @@ def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
         for k, axis in enumerate("xyz"):
             data[f"{b}_{axis}"] = x0[k] + out[:, 3 * i + k]
             data[f"{b}_v{axis}"] = out[:, 3 * (nb + i) + k]
-    for s, c in zip(model.servicers, case.clamps, strict=True):
-        force, pen, rate = table_clamps(c[:4], case.t, *c[4:])
+    for i, (s, c) in enumerate(zip(model.servicers, case.clamps, strict=True)):
+        force, pen, rate = (a.jaw_channels(y, i) if c is None else
+                            table_clamps(c[:4], case.t, *c[4:]))
         for j, clamp in enumerate(("sx", "dx")):
             data[f"fn_{s.grasp}_{clamp}"] = force[:, j]
             data[f"pen_{s.grasp}_{clamp}"] = pen[:, j]
             data[f"pen_rate_{s.grasp}_{clamp}"] = rate[:, j]
     meta = {"generator": "berth simulate", "model": "cooperative",
             "scenario": str(model.path), "source": str(ref.path), "layout": ref.layout.to_meta(),
-            "note": "the composed LPM of docs/models.md (Assembly), trace-driven clamps"}
-    return CoopSimulation(Trace(data, meta), wall, stats)
+            "note": "the composed LPM of docs/models.md (Assembly), "
+                    + ("free-running jaws" if model.penetration == "model" else
+                       "trace-driven clamps")}
+    return CoopSimulation(Trace(data, meta), wall, stats, penetration=model.penetration)
 
 
 @dataclass
@@ -103,6 +117,7 @@ class CoopValidation:
 
     scenario: str
     results: list[dict[str, Any]]
+    penetration: str = "trace"
 
     def table(self) -> str:
         """One line per trace and window: the mean R² of the positions (every body and axis),
@@ -121,18 +136,21 @@ class CoopValidation:
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         write_text(folder / "coop_validation.json",
-                   json.dumps({"scenario": self.scenario, "results": self.results}, indent=1,
-                              sort_keys=True) + "\n", what="--report")
+                   json.dumps({"scenario": self.scenario, "penetration": self.penetration,
+                               "results": self.results}, indent=1, sort_keys=True) + "\n",
+                   what="--report")
         write_text(folder / "coop_validation.md", self.table() + "\n", what="--report")
 
 
-def validate_coop(scenario: PathLike, traces: list[PathLike] | None = None) -> CoopValidation:
+def validate_coop(scenario: PathLike, traces: list[PathLike] | None = None,
+                  penetration: str | None = None) -> CoopValidation:
     """Every trace (default: the scenario's and the other bundled cooperative cases) over 25 ms
-    and 0.5 s."""
+    and 0.5 s; ``penetration``: "model" runs the grasps free-running (default: the
+    scenario's ``[contact] penetration``)."""
     from berthcli.fit import coop
     from berthcli.io.paths import bundled
 
-    model = _model(scenario)
+    model = _model(scenario, penetration)
     if not traces:
         traces = [bundled(f"reference_data/coop_{c}_long.csv") for c in "abc"]
     results = []
@@ -142,7 +160,7 @@ def validate_coop(scenario: PathLike, traces: list[PathLike] | None = None) -> C
             case = coop.case_of(model, ref, duration)
             sc = coop.scores(model, case, coop.run(model, case))
             results.append({"trace": Path(path).name, "window": label, **sc})
-    return CoopValidation(str(model.path), results)
+    return CoopValidation(str(model.path), results, model.penetration)
 
 
 @dataclass

@@ -63,15 +63,18 @@ def simulate(out: Path, scenario: Path, trace: Path | None, t_end: float | None,
               f"{summary['wall_s'] * 1e3:.3f} ms for {summary['sim_s']:.6g} s simulated")
 
 
-def validate(scenario: Path, traces: list[Path], out: Path | None, json_out: bool) -> None:
+def validate(scenario: Path, traces: list[Path], out: Path | None, json_out: bool,
+             penetration: str | None = None) -> None:
+    """``--penetration`` trace or model (free-running grasps); default: the scenario's."""
     from berthcli import api
 
-    run = api.validate_coop(scenario, traces)
+    run = api.validate_coop(scenario, traces, penetration)
     if out is not None:
         run.write(out)
         wrote(f"wrote {out}/")
     if json_out:
-        emit_json({"scenario": run.scenario, "results": run.results})
+        emit_json({"scenario": run.scenario, "penetration": run.penetration,
+                   "results": run.results})
     else:
         print(run.table())
 

@@ -96,10 +96,10 @@ def validate_cmd(
     if coop.is_coop(scenario):
         coop.refuse({"--params": params, "--window": window, "--solvers": solvers,
                      "--repeats": repeats if repeats != 5 else None,
-                     "--penetration": penetration, "--report-dir": report_dir})
+                     "--report-dir": report_dir})
         folder = out if out is not None else (Path("results") / "coop" if report else None)
         return coop.validate(scenario, [*([trace] if trace else []), *(holdout or [])], folder,
-                             json_out)
+                             json_out, penetration)
     parse_solvers(solvers)  # a bad name is refused before any trace is read
     report_dir, option = spelled("--out", out, "--report-dir", report_dir)
     cases = api.validation_cases(trace, scenario=scenario, params=params,

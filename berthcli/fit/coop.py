@@ -2,7 +2,9 @@
 and grasp (docs/validation.md, "Cooperative berthing").
 
 A case is one trace's window: the start state from its first sample, each grasp's clamp forces
-from its own penetration channels (eq. (2), trace-driven), the reference channels of every body
+from its own penetration channels (eq. (2), trace-driven) or, with ``penetration = "model"``,
+from its jaws' own state (free-running: the jaws start at the first sample's penetrations and
+rates, and nothing else is read from the trace's clamps), the reference channels of every body
 (displacement from t0 and velocity, x y z). Scores are R² per body and axis, and per coupling
 the deformation it exists to capture: an arm's tip relative to its root, a grasp's target
 relative to its end-effector. The calibration varies, per servicer, its arm's 12 scales and its
@@ -34,8 +36,12 @@ def _matrix(prior, scale) -> np.ndarray:
 
 def assembly_of(model: CoopModel, captures: dict[str, float] | None = None) -> Assembly:
     """The scenario's servicers on its target (:func:`berthcli.models.assembly.compose`) with
-    its parameter values; ``captures``: each grasp's capture, s after t0 (default: at t0)."""
+    its parameter values; ``captures``: each grasp's capture, s after t0 (default: at t0).
+    Free-running (``penetration = "model"``): each grasp carries its jaws."""
+    from berthcli.models.assembly_jaws import jaws_parameters
+
     captures = captures or {}
+    free = model.penetration == "model"
     servicers = [Servicer(
         s.name, s.mass, np.array(s.inertia), s.ee_mass, np.array(s.ee_inertia), np.array(s.b1),
         np.array(s.a3), np.array(s.r3), np.array(s.r2), _matrix(s.K0, s.values["K_scale"]),
@@ -43,7 +49,9 @@ def assembly_of(model: CoopModel, captures: dict[str, float] | None = None) -> A
         GraspCoupling(s.grasp, -1, np.zeros(3), -1, np.zeros(3), model.mu_s, model.mu_d,
                       model.eps_v, model.xyz, True, np.array(s.values["K_g"]),
                       np.array(s.values["C_g"]), np.array(s.axes),
-                      captures.get(s.grasp, 0.0)), s.links)
+                      captures.get(s.grasp, 0.0),
+                      jaws_parameters(s.jaws, s.preload, model.law, s.ee_mass, s.ee_inertia)
+                      if free else None), s.links)
         for s in model.servicers]
     return compose(servicers, model.target_mass, np.array(model.target_inertia))
 
@@ -55,7 +63,7 @@ class CoopCase:
     name: str
     t: np.ndarray
     y0: np.ndarray
-    clamps: list[tuple]
+    clamps: list[tuple | None]  # None: a free-running grasp
     reference: np.ndarray  # (n, 6B): displacements, then velocities, in the assembly's bodies
     bodies: tuple[str, ...]
     captures: dict[str, float]  # each grasp's capture, s after t0 (the trace's layout)
@@ -65,6 +73,8 @@ def case_of(model: CoopModel, trace: Trace, duration: float | None = None,
             every: int = 1) -> CoopCase:
     """The case of ``trace`` over ``duration`` s from its first sample (default: the whole
     trace), the reference and output every ``every``-th sample."""
+    from berthcli.models.assembly_jaws import start_jaws
+
     a = assembly_of(model)
     bodies = tuple(b.name for b in a.bodies)
     where = str(trace.path or "trace")
@@ -92,19 +102,30 @@ def case_of(model: CoopModel, trace: Trace, duration: float | None = None,
     y0[6 * nb : 9 * nb] = np.linalg.solve(a.recorded[:, : 3 * nb], np.concatenate(
         [v[0] for v in vel]))
     clamps = []
-    for s in model.servicers:
+    for i, s in enumerate(model.servicers):
         ch = trace.grasp_channels(s.grasp)
-        clamps.append((*model.law, t[:end], ch["pen"][:end], ch["pen_rate"][:end]))
+        if model.penetration == "model":  # the jaws from the first sample, nothing read after
+            clamps.append(None)
+            a.set_jaws(y0, i, *start_jaws(a._local[i], ch["pen"][0], ch["pen_rate"][0],
+                                          a.contact_velocity(y0, i)[0]))
+        else:
+            clamps.append((*model.law, t[:end], ch["pen"][:end], ch["pen_rate"][:end]))
     name = trace.path.stem if trace.path is not None else "trace"
     captures = {g.name: max(0.0, g.capture - t[0]) for g in trace.layout.grasps
                 if g.capture is not None}
     return CoopCase(name, t[rows], y0, clamps, np.hstack(disp + vel), bodies, captures)
 
 
+def compiled_inputs(a: Assembly, case: CoopCase):
+    """The driver's inputs (:func:`assembled.compiled_inputs`), its steps ending on the window's
+    ends (a free-running grasp has no table, as the jaws model's runs)."""
+    return assembled.compiled_inputs(a, case.clamps, case.t[0], case.t[[0, -1]])
+
+
 def run(model: CoopModel, case: CoopCase) -> np.ndarray:
     """The composed LPM's channels over the case (compiled kernel)."""
     a = assembly_of(model, case.captures)
-    bundle, p, pen_t, pen_d, pen_r = assembled.compiled_inputs(a, case.clamps, case.t[0])
+    bundle, p, pen_t, pen_d, pen_r = compiled_inputs(a, case)
     y, _ = driver.run(p, case.y0, case.t, pen_t, pen_d, pen_r, rtol=model.rtol,
                       atol=model.atol, max_step=model.max_step, model=bundle)
     return a.channels(y)
@@ -187,7 +208,7 @@ def residuals(model: CoopModel, cases: list[CoopCase], xs: np.ndarray
     blocks, ok = [], np.ones(xs.shape[0], dtype=bool)
     for case in cases:
         a = assembly_of(model, case.captures)
-        bundle, p0, pen_t, pen_d, pen_r = assembled.compiled_inputs(a, case.clamps, case.t[0])
+        bundle, p0, pen_t, pen_d, pen_r = compiled_inputs(a, case)
         P = np.empty((xs.shape[0], p0.size))
         for row, x in enumerate(xs):
             P[row] = p0

@@ -10,7 +10,10 @@ damping K0, C0 at the action point; and what the calibration varies, per arm the
 K = D_K K0 D_K and C = D_C C0 D_C (D = diag(sqrt(scale))) and per grasp its rotational
 spring-damper K_g, C_g. A parameter file (``params``) gives calibrated values of those. A
 servicer that states its arm's ``hinges`` and ``links`` has the links as bodies of their own
-(docs/models.md, "Links model"); without them they are lumped into its end-effector.
+(docs/models.md, "Links model"); without them they are lumped into its end-effector. A servicer
+that states its ``jaws`` (two rows, sx and dx, in its grasp's frame) and ``preload`` can run
+free-running (``[contact] penetration = "model"``: the jaws as hinged bodies, docs/models.md
+"Assembly"); the default ``"trace"`` takes each grasp's clamp forces from its penetrations.
 
 Every bad value is one :class:`~berthcli.errors.BerthError` line naming file, table and key.
 """
@@ -22,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from berthcli.errors import BerthError
 from berthcli.io.config import find_config, read_contact_law
 from berthcli.io.coop_config import read_window
 from berthcli.io.tomlcheck import Table, read_toml
@@ -30,6 +34,8 @@ KIND = "cooperative"  # the scenario's top-level model
 SCALES = ("K_scale", "C_scale")
 GRASP_GROUPS = ("K_g", "C_g")
 GROUPS = SCALES + GRASP_GROUPS  # what a parameter file gives per servicer, 6 numbers each
+PENETRATIONS = ("trace", "model")  # each grasp's clamp forces: its trace's, or its jaws' own
+JAW_KEYS = 17  # closing, hinge (3), axis (3), pad (3), pad radius, com (3), mass, inertia, damping
 # searched in log space; the upper ends keep every mode's rate within ~1e5 1/s (the rotational
 # damping on the 0.03 kg m^2 gripper: C0's 60 N m s x 10 and C_g = 1e3 N m s give 2e4, 3e4 1/s)
 DEFAULT_BOUNDS = {"K_scale": (0.05, 20.0), "C_scale": (0.01, 10.0), "K_g": (1.0, 1e6),
@@ -56,6 +62,8 @@ class CoopServicer:
     C0: tuple[tuple[float, ...], ...]
     values: dict[str, tuple[float, ...]]  # K_scale, C_scale, K_g, C_g (6, 6, 3, 3)
     links: tuple | None = None  # (hinges, ArmLinks) from the ee's COM, or None: lumped
+    jaws: tuple | None = None  # (sx, dx) gripper.Jaw in the grasp's frame from the ee's COM
+    preload: float | None = None  # N per clamp: the jaws' actuator from the grasp's capture on
 
 
 @dataclass(frozen=True)
@@ -85,6 +93,18 @@ class CoopModel:
     iterations: int
     seed: int
     bounds: dict[str, tuple[float, float]]
+    penetration: str = "trace"  # PENETRATIONS
+
+    def free_running(self) -> CoopModel:
+        """The scenario with ``penetration = "model"``, refused (one line) when a servicer
+        states no ``jaws`` or ``preload``."""
+        for s in self.servicers:
+            for key in ("jaws", "preload"):
+                if getattr(s, key) is None:
+                    raise BerthError(f"{self.path}: [servicers.{s.name}] {key}: missing; "
+                                     "penetration = \"model\" (free-running grasps) needs "
+                                     "every servicer's jaws and preload")
+        return replace(self, penetration="model")
 
     def with_values(self, values: dict[str, dict[str, tuple[float, ...]]]) -> CoopModel:
         """The scenario with some servicers' parameter groups replaced."""
@@ -122,6 +142,7 @@ def load_coop_model(path: Path | str, with_params: bool = True) -> CoopModel:
                                                     "servicers")
     c = root.table("contact")
     law = read_contact_law(c)
+    penetration = c.str("penetration", "trace", choices=PENETRATIONS)
     c.done()
     f = root.table("friction")
     mu_s, mu_d = f.float("mu_s", gt=0.0, le=2.0), f.float("mu_d", gt=0.0, le=2.0)
@@ -148,7 +169,9 @@ def load_coop_model(path: Path | str, with_params: bool = True) -> CoopModel:
                       target_inertia, servicers,
                       (law["k_sx"], law["c_sx"], law["k_dx"], law["c_dx"]), law["alpha"],
                       mu_s, mu_d, eps_v,
-                      xyz, rtol, atol, max_step, particles, iterations, seed, bounds)
+                      xyz, rtol, atol, max_step, particles, iterations, seed, bounds, penetration)
+    if penetration == "model":
+        model.free_running()  # every servicer has its jaws
     return model.with_values(load_coop_params(params, model)) if params and with_params else model
 
 
@@ -166,7 +189,9 @@ def _servicer(t: Table, name: str) -> CoopServicer:
         inertia=t.vector("inertia", 3, gt=0.0), ee_mass=t.float("ee_mass", gt=0.0),
         ee_inertia=t.vector("ee_inertia", 3, gt=0.0), b1=t.vector("b1", 3),
         a3=t.vector("a3", 3), r3=t.vector("r3", 3), r2=t.vector("r2", 3), axes=axes, K0=k0,
-        C0=c0, values=values, links=_links(t) if t.has("hinges") or t.has("links") else None)
+        C0=c0, values=values, links=_links(t) if t.has("hinges") or t.has("links") else None,
+        jaws=_jaws(t) if t.has("jaws") else None,
+        preload=t.float("preload", gt=0.0) if t.has("preload") else None)
     t.done()
     if out.links is not None and sum(k.mass for k in out.links[1]) >= out.ee_mass:
         raise t.fail("links", f"their mass must be below ee_mass {out.ee_mass:g} kg (the "
@@ -198,6 +223,25 @@ def _links(t: Table) -> tuple:
                                         f"hinges 0..6, got {list(rows[i])}")
         links.append(ArmLink(mass, (cx, cy, cz), (ix, iy, iz), int(moved)))
     return tuple((tuple(h[:3]), tuple(h[3:])) for h in hinges), tuple(links)
+
+
+def _jaws(t: Table) -> tuple:
+    """``jaws``: two rows (sx, dx) of :data:`JAW_KEYS` numbers, each a jaw the free-running
+    clamps can represent (gripper.Jaw.problem)."""
+    from berthcli.models.gripper import Jaw
+
+    out = []
+    for i, r in enumerate(t.matrix("jaws", 2, JAW_KEYS)):
+        jaw = Jaw(r[0], tuple(r[1:4]), tuple(r[4:7]), tuple(r[7:10]), r[10], tuple(r[11:14]),
+                  r[14], r[15], r[16])
+        want = 1.0 if i == 0 else -1.0
+        problem = (f"its closing must be {want:+g} (row {i}: sx, then dx)" if r[0] != want
+                   else "its mass, inertia, pad radius and damping must be >= 0, the mass > 0"
+                   if not (r[14] > 0.0 and min(r[10], r[15], r[16]) >= 0.0) else jaw.problem())
+        if problem is not None:
+            raise t.fail(f"jaws[{i}]", problem)
+        out.append(jaw)
+    return tuple(out)
 
 
 def load_coop_params(path: Path | str, model: CoopModel) -> dict[str, dict[str, tuple]]:

@@ -162,6 +162,23 @@ class Assembly:
                                y[n + 2 * nj + 2 * k : n + 2 * nj + 2 * k + 2],
                                y[n + 4 * nj + 3 * k : n + 4 * nj + 3 * k + 3]])
 
+    def set_jaws(self, y: np.ndarray, i: int, s: np.ndarray, rates: np.ndarray) -> None:
+        """Put grasp i's jaws at s (s_sx, s_dx) with rates s' into ``y`` (in place)."""
+        n, nj, k = 12 * self.n_bodies, self.n_jawed, self._jaw_of[i]
+        y[n + 2 * k : n + 2 * k + 2] = s
+        y[n + 2 * nj + 2 * k : n + 2 * nj + 2 * k + 2] = rates
+
+    def jaw_channels(self, states: np.ndarray, i: int
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Grasp i's clamp forces, penetrations and their rates (n, 2 each) along ``states``
+        (rows), from its jaws' own state (:func:`jaws.clamp_forces`, :func:`jaws.penetrations`)."""
+        from berthcli.models import jaws as jm
+
+        local = [self.local_state(y, i) for y in states]
+        force = np.array([aj.clamp_forces(yl, self._local[i]) for yl in local])
+        pen = np.array([jm.penetrations(yl, self._local[i]) for yl in local])
+        return force, pen[:, :2], pen[:, 2:]
+
     def local_state(self, y: np.ndarray, i: int) -> np.ndarray:
         """Grasp i's state as the jaws model's (:func:`assembly_jaws.local_state`)."""
         g = self.grasps[i]

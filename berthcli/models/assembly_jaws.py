@@ -130,3 +130,35 @@ def jaw_terms(yl, pl, fs, fd, captured):
     q_dx = (a_dx - fd * jm.pad_closing(pl, 1, yl[S + 1])[1] + share_dx
             - pl[dx + CH] / (pl[dx + LEVER] * pl[dx + LEVER]) * yl[SD + 1])
     return gx, gy, gz, q_sx, q_dx, rx, ry, rz
+
+
+def jaws_parameters(jaws: tuple, preload: float, law: tuple[float, float, float, float],
+                    ee_mass: float, ee_inertia) -> np.ndarray:
+    """A grasp's jaws-model vector (:func:`jaws.jaws_vector`) from its two jaws (gripper.Jaw
+    in the grasp's frame, points from the end-effector's centre of mass), the actuators'
+    preload F_pre (N per clamp) and the clamp law (k_sx, c_sx, k_dx, c_dx); the end-effector's
+    mass and inertia only make the vector's own derived entries finite (the assembly takes
+    the jaws' coupling terms alone, :func:`coupling_mass`), the grasp's points and couple are
+    set by :func:`local_vector`."""
+    inner = np.zeros(ext.N_PARAMS)
+    inner[[ext.M1, ext.M2]] = 1.0
+    inner[ext.M3] = ee_mass
+    inner[ext.I1 : ext.I1 + 3] = inner[ext.I2 : ext.I2 + 3] = 1.0
+    inner[ext.I3 : ext.I3 + 3] = ee_inertia
+    inner[[ext.KSX, ext.CSX, ext.KDX, ext.CDX]] = law
+    return jm.jaws_vector(inner, tuple(jaws), (preload, preload))
+
+
+def start_jaws(pl: np.ndarray, pen: np.ndarray, rate: np.ndarray, normal_rate: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(s, s') of a grasp's jaws at t0 from its pads' penetrations ``pen`` and their rates
+    (a trace's first sample) with the bodies at their t0 places and the contact's normal
+    relative velocity ``normal_rate``: eq. (2)'s delta_j = F_pre / k_j + h(s_j) solved for
+    s_j, and delta_j' = h'(s_j) s_j' + e_j v_n for s_j' (:func:`jaws.penetrations`)."""
+    s, sd = np.zeros(2), np.zeros(2)
+    for jj, (j, k) in enumerate(zip(JAW, (pl[ext.KSX], pl[ext.KDX]), strict=True)):
+        h = pen[jj] - pl[j + FPRE] / k
+        curl = pl[j + jm.CURL]
+        s[jj] = h if curl == 0.0 else (np.sqrt(1.0 + 2.0 * curl * h) - 1.0) / curl
+        sd[jj] = (rate[jj] - pl[j + jm.E] * normal_rate) / jm.pad_closing(pl, jj, s[jj])[1]
+    return s, sd

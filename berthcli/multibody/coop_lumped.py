@@ -16,7 +16,10 @@ K0 = J^-T K_q J^-1 (:func:`berthcli.multibody.compliance.arm_stiffness`); and th
 hinges (point from the ee's centre of mass, unit axis, chaser side first) and its links (the
 bodies with mass between the two: mass, centre of mass from the ee's, the diagonal of the
 inertia in world axes, the hinges that move it), for the links as bodies (docs/models.md,
-"Links model").
+"Links model"); and its two jaws (sx, dx) in the grasp's frame, points from the ee's centre of
+mass, for the free-running grasp (docs/models.md, "Jaws of any layout": closing, hinge point,
+unit axis that closes it, pad centre and radius, centre of mass, mass, inertia about the axis,
+hinge damping).
 """
 
 from __future__ import annotations
@@ -84,8 +87,35 @@ def lumped_numbers() -> dict[str, Any]:
             "K0": k0.tolist(),
             "C0": c0.tolist(),
             **_links(m, d, spec, c3, tensor),
+            "jaws": _jaws(m, d, spec, c3, turn, tensor),
         }
     return out
+
+
+def _jaws(m: mujoco.MjModel, d: mujoco.MjData, spec: ModelSpec, c3: np.ndarray,
+          turn: np.ndarray, tensor) -> list[list[float]]:
+    """Rows (sx, dx): closing, hinge (3), axis (3), pad (3), pad radius, centre of mass (3),
+    mass, inertia about the axis, damping; turned to the grasp's frame, points from c3; the
+    axis's sign the one whose positive turn closes the jaw (gripper.Jaw.lever > 0)."""
+    from berthcli.models.gripper import Jaw
+
+    rows = []
+    for closing, jaw, pad in zip((1.0, -1.0), spec.jaws, spec.pads, strict=True):
+        b = _id(m, mujoco.mjtObj.mjOBJ_BODY, jaw)
+        j, g = int(m.body_jntadr[b]), _id(m, mujoco.mjtObj.mjOBJ_GEOM, pad)
+        axis = turn @ d.xaxis[j]
+        fields = {"hinge": turn @ (d.xanchor[j] - c3), "pad": turn @ (d.geom_xpos[g] - c3),
+                  "com": turn @ (d.xipos[b] - c3)}
+        inertia = float(d.xaxis[j] @ tensor(b) @ d.xaxis[j])
+        made = Jaw(closing, axis=tuple(axis), pad_radius=float(m.geom_size[g, 0]),
+                   mass=float(m.body_mass[b]), inertia=inertia,
+                   damping=float(m.dof_damping[m.jnt_dofadr[j]]),
+                   **{k: tuple(v) for k, v in fields.items()})
+        if made.lever < 0.0:
+            axis = -axis
+        rows.append([closing, *fields["hinge"], *axis, *fields["pad"], made.pad_radius,
+                     *fields["com"], made.mass, made.inertia, made.damping])
+    return np.array(rows).tolist()
 
 
 def _links(m: mujoco.MjModel, d: mujoco.MjData, spec: ModelSpec, c3: np.ndarray,
@@ -112,7 +142,7 @@ def toml_sections(numbers: dict[str, Any]) -> str:
     for s in SERVICERS:
         lines += ["", f"[servicers.{s}]", f'grasp = "{s}"']
         for key, value in numbers[s].items():
-            if key in ("axes", "K0", "C0", "hinges", "links"):
+            if key in ("axes", "K0", "C0", "hinges", "links", "jaws"):
                 lines += [f"{key} = ["] + [f"  {_vec(row)}," for row in value] + ["]"]
             else:
                 lines.append(f"{key} = {_vec(value) if isinstance(value, list) else repr(value)}")

@@ -85,3 +85,28 @@ def test_fit_contact_on_an_n_body_trace_needs_an_alpha_and_writes_no_file(run_cl
     res = run_cli("fit-contact", LONG, "--alpha", "3e-5", "--out", tmp_path / "p.toml")
     assert res.code == 2 and res.err.startswith("berth: error: --out: not for a cooperative")
     assert not (tmp_path / "p.toml").exists()
+
+
+def test_validate_runs_the_grasps_free_running_when_asked(run_cli, tmp_path):
+    """--penetration model: each grasp's clamp forces from its jaws' own state (the scenario's
+    default is trace-driven); the scores are the free-running run's, not the trace-driven's."""
+    free = run_cli("validate", "--scenario", COOP, LONG, "--penetration", "model", "--json",
+                   "--out", tmp_path / "rep")
+    assert free.code == 0, free.err
+    driven = run_cli("validate", "--scenario", COOP, LONG, "--json")
+    assert driven.code == 0, driven.err
+    free, driven = json.loads(free.out), json.loads(driven.out)
+    assert (free["penetration"], driven["penetration"]) == ("model", "trace")
+    assert [r["window"] for r in free["results"]] == ["25 ms", "0.5 s"]
+    assert free["results"][1]["mean_r2_position"] != driven["results"][1]["mean_r2_position"]
+    written = json.loads((tmp_path / "rep" / "coop_validation.json").read_text())
+    assert written["penetration"] == "model"
+
+
+def test_a_penetration_the_composed_lpm_does_not_run_is_one_line(run_cli, tmp_path):
+    res = run_cli("validate", "--scenario", COOP, LONG, "--penetration", "hold", "--out",
+                  tmp_path / "rep")
+    assert res.code == 2
+    assert res.err == ("berth: error: --penetration: a cooperative scenario runs trace or "
+                       "model, got 'hold'\n")
+    assert not (tmp_path / "rep").exists()

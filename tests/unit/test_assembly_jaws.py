@@ -262,3 +262,54 @@ def test_a_grasp_with_jaws_needs_no_table_and_a_proper_frame(problem):
     mirrored = replace(s, grasp=replace(s.grasp, jaws=problem.p, axes=np.diag([-1.0, 1, 1])))
     with pytest.raises(ValueError, match="not a right-handed orthonormal frame"):
         compose([mirrored], 500.0, np.ones(3))
+
+
+# -- the cooperative scenario free-running (configs/coop.toml, penetration = "model") -------
+def coop_free(case: str, duration: float, scramble: bool = False):
+    """configs/coop.toml free-running on the bundled case's trace: (model, case, assembly,
+    states); ``scramble``: every clamp channel after the first sample replaced by noise."""
+    from berthcli.fit import coop
+    from berthcli.integrate import driver
+    from berthcli.io.coop_model import load_coop_model
+    from berthcli.io.traces import Trace
+
+    model = load_coop_model(ROOT / "configs/coop.toml").free_running()
+    tr = read_trace(ROOT / f"reference_data/coop_{case}_long.csv")
+    if scramble:
+        data = {c: v.copy() for c, v in tr.data.items()}
+        rng = np.random.default_rng(16)
+        for c in data:
+            if c.startswith(("fn_", "pen_")):
+                data[c][1:] = rng.normal(1.0, 0.5, data[c].size - 1) * (abs(data[c][0]) + 1e-6)
+        tr = Trace(data, tr.meta, tr.path)
+    run = coop.case_of(model, tr, duration)
+    a = coop.assembly_of(model, run.captures)
+    bundle, p, pen_t, pen_d, pen_r = coop.compiled_inputs(a, run)
+    y, _ = driver.run(p, run.y0, run.t, pen_t, pen_d, pen_r, rtol=model.rtol, atol=model.atol,
+                      max_step=model.max_step, model=bundle)
+    return model, run, a, y
+
+
+def test_free_running_reads_no_clamp_channel_after_the_first_sample():
+    _, _, a, y = coop_free("a", 0.025)
+    _, _, _, y_scrambled = coop_free("a", 0.025, scramble=True)
+    np.testing.assert_array_equal(y, y_scrambled)
+    assert np.ptp(y[:, 60:64], axis=0).min() > 1e-8  # the jaws move (m)
+    assert_momentum_kept(a, y)
+
+
+def test_a_grasp_captured_later_closes_as_the_multibody_one():
+    """coop_c: B's jaws are free (no actuator torque) until its capture at 0.25 s, then close
+    on the bar with the 150 N preload; the model's own clamp forces follow MuJoCo's: below
+    0.1 N before (measured 0.027 N), within 3 N 1 ms after the capture (a 150 N step; measured
+    2.2 N) and within 1 N from 2 ms after to 0.5 s (measured 0.18 N)."""
+    _, run, a, y = coop_free("c", 0.5)
+    assert run.captures["b"] == pytest.approx(0.25)
+    force = a.jaw_channels(y, 1)[0]
+    ref = read_trace(ROOT / "reference_data/coop_c_long.csv").grasp_channels("b")["fn"]
+    ref = ref[: run.t.size]
+    t = run.t - run.t[0]
+    before, soon, after = t < 0.25, np.isclose(t, 0.251), t >= 0.252
+    assert np.abs(force[before]).max() < 0.1 and np.abs(ref[before]).max() < 0.1
+    assert np.abs(force[soon] - ref[soon]).max() < 3.0
+    assert np.abs(force[after] - ref[after]).max() < 1.0

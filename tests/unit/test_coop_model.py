@@ -31,6 +31,19 @@ def test_the_shipped_numbers_are_the_cooperative_scenes():
         for key in ("b1", "a3", "r3", "r2", "inertia", "ee_inertia", "axes", "K0", "C0"):
             np.testing.assert_array_equal(np.array(getattr(s, key)), numbers[s.name][key])
         assert (s.mass, s.ee_mass) == (numbers[s.name]["mass"], numbers[s.name]["ee_mass"])
+        np.testing.assert_array_equal(  # the free-running grasp's jaws, in its frame
+            [[j.closing, *j.hinge, *j.axis, *j.pad, j.pad_radius, *j.com, j.mass, j.inertia,
+              j.damping] for j in s.jaws], numbers[s.name]["jaws"])
+
+
+def test_the_jaws_preload_is_the_reference_cases():
+    """Each servicer's preload is the one every bundled cooperative case closes its jaws with."""
+    from berthcli.io.coop_config import load_coop_scenario
+
+    for case in "abc":
+        scene = load_coop_scenario(ROOT / f"configs/coop_{case}.toml")
+        for s in MODEL.servicers:
+            assert s.preload == next(sv.preload for sv in scene.servicers if sv.name == s.name)
 
 
 def edited(tmp_path: Path, old: str, new: str) -> Path:
@@ -47,12 +60,30 @@ def edited(tmp_path: Path, old: str, new: str) -> Path:
      "[servicers.a] axes: must be a rotation: orthonormal rows, right-handed"),
     ('grasp = "b"', 'grasp = "a"', "[servicers] b.grasp: grasp 'a' is held by two servicers"),
     ("mu_s = 0.5", "mu_s = -0.5", "[friction] mu_s: must be > 0"),
+    ("  [1.0, -0.02, 0.0787", "  [-1.0, -0.02, 0.0787",
+     "[servicers.a] jaws[0]: its closing must be +1 (row 0: sx, then dx)"),
+    ("0.0, 0.0, -1.0, -0.025, 0.1587", "0.0, 0.0, 1.0, -0.025, 0.1587",
+     "[servicers.a] jaws[0]: a positive turn about its axis opens it: give the opposite axis"),
+    ('penetration = "trace"', 'penetration = "hold"',
+     "[contact] penetration: must be one of"),
 ])
 def test_a_bad_cooperative_scenario_is_one_line(tmp_path, old, new, message):
     with pytest.raises(BerthError) as err:
         load_coop_model(edited(tmp_path, old, new))
     assert str(err.value).startswith(f"{tmp_path / 'coop.toml'}: {message}")
     assert "\n" not in str(err.value)
+
+
+def test_free_running_needs_every_servicers_jaws(tmp_path):
+    path = edited(tmp_path, 'penetration = "trace"', 'penetration = "model"')
+    assert load_coop_model(path, with_params=False).penetration == "model"
+    text = path.read_text()
+    at = text.index("[servicers.b]")
+    path.write_text(text[:at] + text[at:].replace("preload = 150.0", "", 1))
+    with pytest.raises(BerthError) as err:
+        load_coop_model(path, with_params=False)
+    assert str(err.value) == (f"{path}: [servicers.b] preload: missing; penetration = \"model\" "
+                              "(free-running grasps) needs every servicer's jaws and preload")
 
 
 def test_a_trace_without_the_scenarios_bodies_is_refused():
