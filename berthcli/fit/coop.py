@@ -73,7 +73,7 @@ def case_of(model: CoopModel, trace: Trace, duration: float | None = None,
             every: int = 1) -> CoopCase:
     """The case of ``trace`` over ``duration`` s from its first sample (default: the whole
     trace), the reference and output every ``every``-th sample."""
-    from berthcli.models.assembly_jaws import start_jaws
+    from berthcli.models.assembly_jaws import start_state
 
     a = assembly_of(model)
     bodies = tuple(b.name for b in a.bodies)
@@ -101,15 +101,16 @@ def case_of(model: CoopModel, trace: Trace, duration: float | None = None,
     nb = a.n_bodies
     y0[6 * nb : 9 * nb] = np.linalg.solve(a.recorded[:, : 3 * nb], np.concatenate(
         [v[0] for v in vel]))
-    clamps = []
+    clamps, first = [], {}
     for i, s in enumerate(model.servicers):
         ch = trace.grasp_channels(s.grasp)
         if model.penetration == "model":  # the jaws from the first sample, nothing read after
             clamps.append(None)
-            a.set_jaws(y0, i, *start_jaws(a._local[i], ch["pen"][0], ch["pen_rate"][0],
-                                          a.contact_velocity(y0, i)[0]))
+            first[i] = (ch["pen"][0], ch["pen_rate"][0])
         else:
             clamps.append((*model.law, t[:end], ch["pen"][:end], ch["pen_rate"][:end]))
+    if first:
+        y0 = start_state(a, np.concatenate([v[0] for v in vel]), first)
     name = trace.path.stem if trace.path is not None else "trace"
     captures = {g.name: max(0.0, g.capture - t[0]) for g in trace.layout.grasps
                 if g.capture is not None}

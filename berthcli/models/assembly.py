@@ -129,6 +129,11 @@ class Assembly:
         self.recorded = (np.hstack([np.eye(3 * n), np.zeros((3 * n, 3 * n))])
                          if recorded is None else np.asarray(recorded, dtype=float))
         self._jac = [self._contact_jacobian(i) for i in range(len(self.grasps))]
+        self.recorded_jaws = np.zeros((3 * n, 2 * nj))  # the recorded points' share of s
+        for k, i in enumerate(self.jawed):
+            e = self.grasps[i].ee
+            self.recorded_jaws[3 * e : 3 * e + 3, 2 * k : 2 * k + 2] = aj.com_shift(
+                self.grasps[i], self._local[i])
 
     # -- the state's blocks ----------------------------------------------------------------
     def q(self, y: np.ndarray, b: int) -> np.ndarray:
@@ -436,10 +441,15 @@ class Assembly:
         return lin, ang
 
     def channels(self, states: np.ndarray) -> np.ndarray:
-        """(..., 6B): the recorded points' displacements, then their velocities."""
-        half = 6 * self.n_bodies
-        return np.concatenate([states[..., :half] @ self.recorded.T,
-                               states[..., half : 2 * half] @ self.recorded.T], axis=-1)
+        """(..., 6B): the recorded points' displacements, then their velocities; an ee with
+        jaws is recorded at the whole end-effector's centre of mass, which they move
+        (:func:`assembly_jaws.com_shift`)."""
+        half, nj = 6 * self.n_bodies, self.n_jawed
+        jaws, rates = states[..., 2 * half : 2 * half + 2 * nj], states[..., 2 * half + 2 * nj :
+                                                                       2 * half + 4 * nj]
+        return np.concatenate([states[..., :half] @ self.recorded.T + jaws @ self.recorded_jaws.T,
+                               states[..., half : 2 * half] @ self.recorded.T
+                               + rates @ self.recorded_jaws.T], axis=-1)
 
 
 @dataclass(frozen=True)

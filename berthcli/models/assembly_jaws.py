@@ -73,6 +73,13 @@ def coupling_mass(g, pl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cross, m[6:8, 6:8].copy()
 
 
+def com_shift(g, pl: np.ndarray) -> np.ndarray:
+    """(3, 2): how far the whole end-effector's centre of mass moves per unit s_sx, s_dx (world
+    axes), m_j gamma_j / m with m its whole mass (the jaws vector's m3; :func:`jaws.com_weights`
+    turned from the grasp's frame)."""
+    return np.asarray(g.axes, dtype=float).T @ jm.com_weights(pl).T
+
+
 def friction_columns(pl: np.ndarray) -> np.ndarray:
     """(2, 2): the tangential contact velocity per unit s_j' (rows the grasp's tangents,
     columns sx, dx): the pads' mean, u_j / 2 (:func:`jaws.contact_velocity`)."""
@@ -149,16 +156,41 @@ def jaws_parameters(jaws: tuple, preload: float, law: tuple[float, float, float,
     return jm.jaws_vector(inner, tuple(jaws), (preload, preload))
 
 
-def start_jaws(pl: np.ndarray, pen: np.ndarray, rate: np.ndarray, normal_rate: float
-               ) -> tuple[np.ndarray, np.ndarray]:
-    """(s, s') of a grasp's jaws at t0 from its pads' penetrations ``pen`` and their rates
-    (a trace's first sample) with the bodies at their t0 places and the contact's normal
-    relative velocity ``normal_rate``: eq. (2)'s delta_j = F_pre / k_j + h(s_j) solved for
-    s_j, and delta_j' = h'(s_j) s_j' + e_j v_n for s_j' (:func:`jaws.penetrations`)."""
-    s, sd = np.zeros(2), np.zeros(2)
-    for jj, (j, k) in enumerate(zip(JAW, (pl[ext.KSX], pl[ext.KDX]), strict=True)):
-        h = pen[jj] - pl[j + FPRE] / k
-        curl = pl[j + jm.CURL]
-        s[jj] = h if curl == 0.0 else (np.sqrt(1.0 + 2.0 * curl * h) - 1.0) / curl
-        sd[jj] = (rate[jj] - pl[j + jm.E] * normal_rate) / jm.pad_closing(pl, jj, s[jj])[1]
-    return s, sd
+def start_state(a, velocities: np.ndarray, first: dict[int, tuple]) -> np.ndarray:
+    """The state at t0 of an assembly ``a`` with free-running grasps: every recorded point at
+    its t0 place (displacement 0) moving at ``velocities`` (3B), the bodies not turning, and
+    each such grasp i's jaws at ``first[i]`` = (its pads' penetrations, their rates), a
+    trace's first sample: delta_j = F_pre / k_j + h(s_j) + e_j d_n, delta_j' = h'(s_j) s_j' +
+    e_j v_n (:func:`jaws.penetrations`; d_n, v_n the contact points' relative normal
+    displacement and velocity). The jaws move the recorded ee point (:func:`com_shift`), so
+    the bodies' places and velocities are solved with them: the velocities exactly (linear),
+    the places by fixed point (their coupling is ~1e-3 per pass)."""
+    nb, nj = a.n_bodies, a.n_jawed
+    y = np.zeros(a.n_state)
+    rec_q, rec_j = a.recorded[:, : 3 * nb], a.recorded_jaws
+    s, ratio = np.zeros(2 * nj), np.ones(2 * nj)
+    for _ in range(20):
+        before = s.copy()
+        for k, i in enumerate(a.jawed):
+            pl, (pen, _) = a._local[i], first[i]
+            d_n = a._jac[i][0, : 6 * nb] @ y[: 6 * nb]
+            for jj, (j, stiff) in enumerate(zip(JAW, (pl[ext.KSX], pl[ext.KDX]), strict=True)):
+                h = pen[jj] - pl[j + FPRE] / stiff - pl[j + jm.E] * d_n
+                curl = pl[j + jm.CURL]
+                s[2 * k + jj] = h if curl == 0.0 else (np.sqrt(1.0 + 2.0 * curl * h) - 1.0) / curl
+                ratio[2 * k + jj] = jm.pad_closing(pl, jj, s[2 * k + jj])[1]
+        y[: 3 * nb] = np.linalg.solve(rec_q, -rec_j @ s)
+        if np.abs(s - before).max() <= 1e-15 * max(np.abs(s).max(), 1e-12):
+            break
+    # s' = c - D u (w = 0 at t0), and rec_q u + rec_j s' = velocities
+    c, d = np.zeros(2 * nj), np.zeros((2 * nj, 3 * nb))
+    for k, i in enumerate(a.jawed):
+        pl, (_, rate) = a._local[i], first[i]
+        for jj, j in enumerate(JAW):
+            c[2 * k + jj] = rate[jj] / ratio[2 * k + jj]
+            d[2 * k + jj] = pl[j + jm.E] * a._jac[i][0, : 3 * nb] / ratio[2 * k + jj]
+    u = np.linalg.solve(rec_q - rec_j @ d, np.asarray(velocities, float) - rec_j @ c)
+    y[6 * nb : 9 * nb] = u
+    for k, i in enumerate(a.jawed):
+        a.set_jaws(y, i, s[2 * k : 2 * k + 2], (c - d @ u)[2 * k : 2 * k + 2])
+    return y

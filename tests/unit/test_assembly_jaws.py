@@ -290,6 +290,38 @@ def coop_free(case: str, duration: float, scramble: bool = False):
     return model, run, a, y
 
 
+def test_the_bundled_composition_with_jaws_records_the_whole_end_effector(problem):
+    """Its channels are the jaws model's 18 (the ee's the whole end-effector's centre of mass,
+    which the jaws move), exactly."""
+    a = from_jaws(problem.p)
+    ys = random_states(np.random.default_rng(3), problem.y0, 5)
+    np.testing.assert_array_equal(a.channels(ys), jm.channels(problem.p, ys))
+
+
+@pytest.mark.parametrize("case", ["a", "b"])
+def test_free_running_starts_where_the_trace_does(case):
+    """At t0 every recorded point is at its place moving as the trace's first sample, and each
+    grasp's pads have the first sample's penetrations and rates (B's in case b: touching,
+    open, before its capture)."""
+    from berthcli.fit import coop
+    from berthcli.io.coop_model import load_coop_model
+
+    model = load_coop_model(ROOT / "configs/coop.toml").free_running()
+    tr = read_trace(ROOT / f"reference_data/coop_{case}_long.csv")
+    run = coop.case_of(model, tr, 0.025)
+    a = coop.assembly_of(model, run.captures)
+    nb = a.n_bodies
+    channels = a.channels(run.y0[None])[0]
+    assert np.abs(channels[: 3 * nb]).max() < 1e-18  # m
+    np.testing.assert_allclose(channels[3 * nb :], run.reference[0, 3 * nb :], rtol=0,
+                               atol=1e-15)  # m/s, of 2.5e-3
+    for i, s in enumerate(model.servicers):
+        _, pen, rate = a.jaw_channels(run.y0[None], i)
+        first = tr.grasp_channels(s.grasp)
+        np.testing.assert_allclose(pen[0], first["pen"][0], rtol=0, atol=1e-15)  # of 4.8e-6
+        np.testing.assert_allclose(rate[0], first["pen_rate"][0], rtol=0, atol=1e-15)
+
+
 def test_free_running_reads_no_clamp_channel_after_the_first_sample():
     _, _, a, y = coop_free("a", 0.025)
     _, _, _, y_scrambled = coop_free("a", 0.025, scramble=True)
@@ -301,8 +333,9 @@ def test_free_running_reads_no_clamp_channel_after_the_first_sample():
 def test_a_grasp_captured_later_closes_as_the_multibody_one():
     """coop_c: B's jaws are free (no actuator torque) until its capture at 0.25 s, then close
     on the bar with the 150 N preload; the model's own clamp forces follow MuJoCo's: below
-    0.1 N before (measured 0.027 N), within 3 N 1 ms after the capture (a 150 N step; measured
-    2.2 N) and within 1 N from 2 ms after to 0.5 s (measured 0.18 N)."""
+    0.1 N before (measured 0.024 N, MuJoCo's 0.031 N: the bar pushes a free jaw), within 3 N
+    1 ms after the capture (a 150 N step; measured 2.4 N) and within 1 N from 2 ms after to
+    0.5 s (measured 0.32 N)."""
     _, run, a, y = coop_free("c", 0.5)
     assert run.captures["b"] == pytest.approx(0.25)
     force = a.jaw_channels(y, 1)[0]
