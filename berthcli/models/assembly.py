@@ -111,7 +111,8 @@ class Assembly:
         self.jawed = [i for i, g in enumerate(self.grasps) if g.jaws is not None]
         self._jaw_of = {i: k for k, i in enumerate(self.jawed)}
         nj = self.n_jawed = len(self.jawed)
-        self.n_bodies, self.n_dof, self.n_state = n, 6 * n + 2 * nj, 12 * n + 7 * nj
+        self.n_bodies, self.n_dof = n, 6 * n + 2 * nj
+        self.n_state = 12 * n + aj.N_JAW_STATE * nj
         self._local = {i: aj.local_vector(self.grasps[i]) for i in self.jawed}
         self.mass = np.zeros((self.n_dof, self.n_dof))
         self.mass[: 6 * n, : 6 * n] = np.diag(np.concatenate(

@@ -110,3 +110,26 @@ def test_a_penetration_the_composed_lpm_does_not_run_is_one_line(run_cli, tmp_pa
     assert res.err == ("berth: error: --penetration: a cooperative scenario runs trace or "
                        "model, got 'hold'\n")
     assert not (tmp_path / "rep").exists()
+
+
+def test_simulate_free_running_writes_the_jaws_own_clamp_forces(run_cli, tmp_path):
+    """A scenario with [contact] penetration = "model": the trace's clamp channels give the
+    jaws' start; the written clamp forces are the model's own (A's preloaded pads within 0.5 N
+    of MuJoCo's over 20 ms, not the trace's numbers)."""
+    text = (COOP.read_text().replace('penetration = "trace"', 'penetration = "model"')
+            .replace('"../reference_data/', f'"{ROOT}/reference_data/')
+            .replace('params = "calibrated_coop.toml"',
+                     f'params = "{ROOT}/configs/calibrated_coop.toml"'))
+    scenario, out = tmp_path / "coop_free.toml", tmp_path / "lpm.csv"
+    scenario.write_text(text)
+    res = run_cli("simulate", "--scenario", scenario, "--trace", LONG, "--t-end", "0.02",
+                  "--out", out, "--json")
+    assert res.code == 0, res.err
+    assert json.loads(res.out)["penetration"] == "model"
+    lpm, ref = read_trace(out), read_trace(LONG)
+    assert "free-running" in lpm.meta["note"]
+    for g in ("a", "b"):
+        mine, theirs = lpm.grasp_channels(g), ref.grasp_channels(g)
+        np.testing.assert_allclose(mine["pen"][0], theirs["pen"][0], rtol=0, atol=1e-15)
+        assert not np.array_equal(mine["fn"][1:], theirs["fn"][1:201])
+    assert np.abs(lpm.grasp_channels("a")["fn"] - ref.grasp_channels("a")["fn"][:201]).max() < 0.5
