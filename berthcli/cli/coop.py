@@ -22,7 +22,8 @@ def refuse(given: dict[str, Any]) -> None:
     for option, value in given.items():
         if value not in (None, False, [], ()):
             raise BerthError(f"{option}: not for a cooperative scenario (the composed LPM runs "
-                             "trace-driven with the compiled kernel; docs/cli.md)")
+                             "with the compiled kernel, its clamps as the scenario says; "
+                             "docs/cli.md)")
 
 
 def is_nbody_trace(trace: Path) -> bool:

@@ -46,7 +46,8 @@ def test_an_option_a_cooperative_scenario_does_not_take_is_one_line(run_cli, tmp
     res = run_cli(command, "--scenario", COOP, option, value, *extra)
     assert res.code == 2
     assert res.err == (f"berth: error: {option}: not for a cooperative scenario (the composed "
-                       "LPM runs trace-driven with the compiled kernel; docs/cli.md)\n")
+                       "LPM runs with the compiled kernel, its clamps as the scenario says; "
+                       "docs/cli.md)\n")
     assert not (tmp_path / "x.csv").exists()
 
 
