@@ -312,7 +312,7 @@ def identifiability_of(scenario: Scenario, traces: Sequence[Trace], model: str,
     space = space_for(scenario, model)
     cases = [make_case(scenario, tr, "variance", "all", model) for tr in traces]
     base = cases[0].problem.p
-    warm_up("kernel", cases[0].problem)
+    warm_up("kernel", cases[0].problem, batch=True)
     tol = (scenario.solver.rtol, scenario.solver.atol, scenario.solver.max_step)
     out = analyse(cases, base, space, base[space.columns], tol, starts=starts,
                   seed=scenario.calibration.seed if seed is None else seed, progress=progress)

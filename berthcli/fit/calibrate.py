@@ -212,7 +212,7 @@ def calibrate(
     cases = [make_case(scenario, tr, normalise, channels, model) for tr in traces]
     base = space.with_fixed(cases[0].problem.p)
     tol = (scenario.solver.rtol, scenario.solver.atol, scenario.solver.max_step)
-    warm_up("kernel", cases[0].problem)
+    warm_up("kernel", cases[0].problem, batch=True)
 
     def objective(x: np.ndarray) -> np.ndarray:
         return batch_costs(cases, base, space, x, tol)

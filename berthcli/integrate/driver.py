@@ -411,16 +411,19 @@ def _integrator(model: Compiled, initial_step, switch_at, first_crossing, after_
     return simulate_one
 
 
-def compile_kernel(model: str | Compiled) -> None:
+def compile_kernel(model: str | Compiled, batch: bool = True) -> None:
     """Compile (or load from numba's cache) the model's driver for the argument types every
-    caller passes, so that a timed run measures the integration, not the JIT."""
+    caller passes, so that a timed run measures the integration, not the JIT. ``batch=False``:
+    the one run only (:func:`run`), for a caller that never runs a batch: the batch costs a
+    third as much again to compile cold (it re-optimises the one run inside it)."""
     from numba import types
 
-    one, batch = kernel(model)
+    one, many = kernel(model)
     v, m, f = types.float64[::1], types.float64[:, ::1], types.float64
     one.compile((v, v, v, v, m, m, f, f, f, m, types.int64[::1]))
-    batch.compile((m, v, v, v, m, m, f, f, f, types.float64[:, :, ::1], types.int64[:, ::1],
-                   types.int64[::1]))
+    if batch:
+        many.compile((m, v, v, v, m, m, f, f, f, types.float64[:, :, ::1], types.int64[:, ::1],
+                      types.int64[::1]))
 
 
 def run(p, y0, t_out, pen_t, pen_d, pen_r, rtol=1e-6, atol=1e-10, max_step=np.inf,

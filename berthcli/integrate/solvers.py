@@ -84,17 +84,18 @@ class Result:
 _WARM: set[tuple[str, str]] = set()
 
 
-def warm_up(solver: str, problem: Problem) -> None:
+def warm_up(solver: str, problem: Problem, batch: bool = False) -> None:
     """Compile (or load from numba's cache) what ``solver`` needs for ``problem``'s model, so
-    that timings measure the integration and not the JIT."""
-    key = (solver, compiled(problem.model).name)
+    that timings measure the integration and not the JIT; ``batch``: the kernel's batch too
+    (a calibration's swarm), which a single run does not compile."""
+    key = (solver, compiled(problem.model).name, batch)
     if key in _WARM:
         return
     _WARM.add(key)
     if solver == "kernel":
         from berthcli.integrate import driver
 
-        driver.compile_kernel(problem.model)
+        driver.compile_kernel(problem.model, batch=batch)
     else:  # the first two samples compile every function of the run
         _solve(_first_samples(problem), solver, 1e-6, 1e-10, np.inf, None, None)
 
