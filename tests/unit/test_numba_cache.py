@@ -84,6 +84,28 @@ def test_a_new_process_loads_the_factory_built_kernels_from_the_cache():
     assert all(hits >= 1 and misses == 0 for hits, misses in counts.values()), counts
 
 
+# a single run (berth simulate's default: the paper model on its bundled trace), then a
+# calibration's warm-up: which of the paper driver's two entries each compiled or loaded
+ONE_RUN_PROBE = """
+import numpy as np
+from berthcli import api
+from berthcli.integrate import driver, solvers
+api.simulate(solver="kernel")
+one, batch = driver.kernel("paper")
+print(len(one.signatures), len(batch.signatures))
+solvers.warm_up("kernel", solvers.Problem(*[np.zeros(1)] * 6), batch=True)
+print(len(one.signatures), len(batch.signatures))
+"""
+
+
+def test_a_single_run_does_not_compile_the_batch_until_a_calibration_asks():
+    """Every timed run warmed up the batch driver too (a third of the one run's compile time
+    again, cold) though only a calibration's swarm runs it."""
+    done = subprocess.run([sys.executable, "-c", ONE_RUN_PROBE], cwd=ROOT, capture_output=True,
+                          text=True, check=True)
+    assert done.stdout.splitlines() == ["1 0", "1 1"]
+
+
 def test_cache_folders_of_other_sources_are_removed_once_unused_for_30_days(tmp_path):
     """Every edit or upgrade selects a new folder; the old ones (up to 617 MB each, filled by
     the closure bug above) were never removed."""
