@@ -20,6 +20,7 @@ os.environ.setdefault("LOG_CFG", str(LOGGING_CONFIG))
 OPT_IN = {  # markers whose tests run only when selected (-m NAME); .ci/run selects them
     "fuzz_long": "long fuzz: select it with -m fuzz_long",
     "remake": "a long-window calibration remade (minutes): select it with -m remake",
+    "kill9": "a report swap killed and re-run many times (a minute): select it with -m kill9",
 }
 
 

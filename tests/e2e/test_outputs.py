@@ -129,6 +129,7 @@ def kill_moments(command: list[str], cwd: Path, kills: int, seed: int) -> tuple[
 KILLS = int(os.environ.get("BERTH_KILLS", "4"))  # more with BERTH_KILLS=N
 
 
+@pytest.mark.kill9
 def test_kill_9_during_validate_report_leaves_the_old_or_a_new_complete_report(tmp_path):
     """One model (--params: the paper's), so that the nine runs (killed, then re-run) are as
     short as a whole report folder allows; what is tested is the swap, not the models."""

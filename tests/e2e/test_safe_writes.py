@@ -358,6 +358,7 @@ def test_kill_9_between_the_renames_of_a_calibration_is_completed(work, k):
     assert hidden(work) == []
 
 
+@pytest.mark.kill9
 @pytest.mark.parametrize("k", [1, 2])
 def test_kill_9_between_the_renames_of_a_report_swap_is_completed(work, k):
     """rep/ gone, only .rep.berth-old left."""
