@@ -1,5 +1,5 @@
 """The cooperative mission: two servicers, two approaches, two captures, cooperative berthing and
-release (DESIGN §21's mission; docs/formats.md "Cooperative mission", docs/models.md "Assembly").
+release (the paper's future work; docs/formats.md "Cooperative mission", docs/models.md "Assembly").
 
 Each servicer flies its own approach and arm phase as the single mission's chaser does
 (:mod:`berthcli.mission.timeline`): guided V-bar approach (HCW / Yamanaka-Ankersen per the
