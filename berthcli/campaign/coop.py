@@ -31,14 +31,13 @@ Factors (:data:`berthcli.campaign.design.COOP_FACTORS`, SI units):
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from berthcli.campaign.design import rotation
-from berthcli.errors import BerthError, ComputationError
+from berthcli.errors import BerthError
 from berthcli.io.coop_config import CoopScenario, Servicer
 
 GENERATOR = "berth campaign generate (cooperative)"
@@ -90,27 +89,24 @@ def specs(campaign: Any, scenario_sha256: str) -> list[dict[str, Any]]:
 
 
 def run_case(spec: dict[str, Any]) -> dict[str, Any]:
-    """One cooperative case on a worker: the checked N-body trace, or the error that stopped it
-    (never raises)."""
-    start = time.perf_counter()
-    try:
-        from berthcli.io.traces import Trace
-        from berthcli.multibody import coop_trace as ct
-        from berthcli.multibody.coop import run
-        from berthcli.multibody.generate import sampling
+    """One cooperative case on a worker: its checked N-body trace, or the error that stopped it
+    (:func:`berthcli.campaign.engine.recorded`: never raises)."""
+    from berthcli.campaign.engine import recorded
 
-        sc, samp = spec["scenario"], sampling()
-        rows = samp.rows(spec["duration"], "duration")
-        r = run(sc, spec["duration"], samp)
-        meta = ct.trace_meta(r, rows, ct.check_window(r, rows), spec["scenario_sha256"])
-        meta["generator"] = GENERATOR
-        meta["campaign"] = {"case": spec["name"], "factors": spec["factors"]}
-        trace = Trace(ct.trace_data(r, rows, sc.t0), meta)
-        return {"status": "ok", "trace": trace, "error": "",
-                "wall_s": time.perf_counter() - start}
-    except (BerthError, ComputationError) as exc:
-        error = str(exc)
-    except Exception as exc:  # noqa: BLE001 - a case's failure is recorded, the others go on
-        error = f"{type(exc).__name__}: {exc}"
-    return {"status": "failed", "trace": None, "error": error,
-            "wall_s": time.perf_counter() - start}
+    return recorded(_case_trace, spec)
+
+
+def _case_trace(spec: dict[str, Any]):
+    """The case's checked N-body trace from the cooperative multibody reference."""
+    from berthcli.io.traces import Trace
+    from berthcli.multibody import coop_trace as ct
+    from berthcli.multibody.coop import run
+    from berthcli.multibody.generate import sampling
+
+    sc, samp = spec["scenario"], sampling()
+    rows = samp.rows(spec["duration"], "duration")
+    r = run(sc, spec["duration"], samp)
+    meta = ct.trace_meta(r, rows, ct.check_window(r, rows), spec["scenario_sha256"])
+    meta["generator"] = GENERATOR
+    meta["campaign"] = {"case": spec["name"], "factors": spec["factors"]}
+    return Trace(ct.trace_data(r, rows, sc.t0), meta)

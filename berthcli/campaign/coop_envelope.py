@@ -24,11 +24,12 @@ from berthcli.campaign.envelope import (
     CaseResult,
     CaseScores,
     Envelope,
+    case_trace,
     evaluate,
     factors_of,
     read_folder,
 )
-from berthcli.errors import BerthError, is_file, show
+from berthcli.errors import BerthError, is_file
 
 #: s: the windows berth validate scores a cooperative trace over (berthcli.api.coop.WINDOWS);
 #: the long one is the case's whole trace when shorter
@@ -140,7 +141,6 @@ def evaluate_coop(folder: Path, record: dict[str, Any], rows: dict[str, dict[str
                   scenario: Path | str | None, params: Path | str | None) -> CoopEnvelope:
     """Score the cooperative LPM on every finished case of a checked cooperative campaign
     folder; a failed case is listed, not scored."""
-    from berthcli.io.traces import meta_path, read_trace
 
     model, used = lpm_of(scenario, params)
     if not rows:
@@ -156,12 +156,7 @@ def evaluate_coop(folder: Path, record: dict[str, Any], rows: dict[str, dict[str
             results.append(CaseResult(name, factors, "failed",
                                       row["error"] if row else "not generated yet"))
             continue
-        trace = read_trace(folder / row["trace"])
-        own = trace.meta.get("campaign")
-        if isinstance(own, dict) and own.get("case") not in (None, name):
-            raise BerthError(f"{meta_path(folder / row['trace'])}: campaign.case: "
-                             f"{show(own.get('case'))}, but it is the sidecar of {name}'s trace "
-                             "(swapped?)")
+        trace = case_trace(folder, row, name)
         lpm = model
         if "friction" in factors:
             mu = factors["friction"]

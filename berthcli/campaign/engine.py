@@ -16,16 +16,33 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
-from berthcli.errors import BerthError
+from berthcli.errors import BerthError, ComputationError
 
 MAX_WORKERS = 256
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
               "MKL_NUM_THREADS": "1"}
 CONNECT_TIMEOUT = "10s"
+
+
+def recorded(trace_of: Callable[[dict[str, Any]], Any], spec: dict[str, Any]
+             ) -> dict[str, Any]:
+    """One case on a worker: the checked trace ``trace_of(spec)`` makes, or the error that
+    stopped it (never raises: a case's failure is recorded, the others go on)."""
+    start = time.perf_counter()
+    try:
+        return {"status": "ok", "trace": trace_of(spec), "error": "",
+                "wall_s": time.perf_counter() - start}
+    except (BerthError, ComputationError) as exc:
+        error = str(exc)
+    except Exception as exc:  # noqa: BLE001 - a case's failure is recorded, the others go on
+        error = f"{type(exc).__name__}: {exc}"
+    return {"status": "failed", "trace": None, "error": error,
+            "wall_s": time.perf_counter() - start}
 
 
 def check_workers(workers: int | None, scheduler: str | None) -> None:

@@ -129,7 +129,6 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
     (``cases``: only these; ``read``: the folder's :func:`read_folder`, when the caller has
     it); a failed case is listed, not scored."""
     from berthcli.io.inputs import checked
-    from berthcli.io.traces import read_trace
 
     folder = Path(folder)
     record, rows = read if read is not None else read_folder(folder)
@@ -175,12 +174,7 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
         if row["status"] != "ok":
             results.append(CaseResult(name, factors, "failed", row["error"]))
             continue
-        trace = read_trace(folder / row["trace"])
-        own = trace.meta.get("campaign")
-        if isinstance(own, dict) and own.get("case") not in (None, name):
-            raise BerthError(f"{meta_path(folder / row['trace'])}: campaign.case: "
-                             f"{show(own.get('case'))}, but it is the sidecar of {name}'s trace "
-                             "(swapped?)")
+        trace = case_trace(folder, row, name)
         model = record.get("multibody_model")  # the campaign's [multibody]: its preload
         sc = case_scenario(base, factors, model.get("preload") if isinstance(model, dict) else None)
         warned += checked(trace, sc, pf)
@@ -194,6 +188,20 @@ def evaluate(folder: Path | str, params: Path | str | None = None,
         results.append(result)
     return Envelope(folder, record, base, pf, list(labels.items()), sources, names, results,
                     warned)
+
+
+def case_trace(folder: Path, row: dict[str, str], name: str):
+    """Case ``name``'s trace of its manifest ``row``, refused in one line when its sidecar says
+    it is another case's (a swapped pair of files)."""
+    from berthcli.io.traces import read_trace
+
+    trace = read_trace(folder / row["trace"])
+    own = trace.meta.get("campaign")
+    if isinstance(own, dict) and own.get("case") not in (None, name):
+        raise BerthError(f"{meta_path(folder / row['trace'])}: campaign.case: "
+                         f"{show(own.get('case'))}, but it is the sidecar of {name}'s trace "
+                         "(swapped?)")
+    return trace
 
 
 def training_split(folder: Path | str, train: str, seed: int) -> tuple[list[str], list[str]]:

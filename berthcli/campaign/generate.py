@@ -52,7 +52,7 @@ from berthcli.campaign.design import (
     parse_factor,
     rotation,
 )
-from berthcli.errors import BerthError, ComputationError, is_file, show
+from berthcli.errors import BerthError, is_file, show
 from berthcli.io.config import Scenario, load_scenario
 from berthcli.io.numtext import FLOAT
 from berthcli.io.sidecar import read_json_object
@@ -96,35 +96,32 @@ def case_scenario(sc: Scenario, factors: dict[str, Any],
 
 
 def run_case(spec: dict[str, Any]) -> dict[str, Any]:
-    """One case on a worker: the checked trace, or the error that stopped it (never raises)."""
-    start = time.perf_counter()
-    try:
-        from berthcli.io.model_spec import ReferenceSettings
-        from berthcli.io.traces import Trace
-        from berthcli.multibody import generate as mb
+    """One case of the bundled reference on a worker (:func:`recorded`)."""
+    from berthcli.campaign.engine import recorded
 
-        factors = spec["factors"]
-        sc = spec["scenario"]
-        samp = mb.sampling()
-        rows = samp.rows(spec["duration"], "duration")
-        model = spec.get("model")
-        reference = None if model is None else ReferenceSettings(
-            model=model, target_w=sc.reference.target_w if sc.reference else (0.0, 0.0, 0.0))
-        r = mb.run(sc, spec["duration"], samp, preload=factors.get("preload"),
-                   grasp_offset=factors.get("grasp_offset", 0.0), reference=reference)
-        checks = mb.check_window(r, rows)
-        meta = mb.trace_meta(r, rows, checks, spec["scenario_sha256"])
-        meta["generator"] = "berth campaign generate"
-        meta["campaign"] = {"case": spec["name"], "factors": factors}
-        trace = Trace(mb.trace_data(r, rows), meta)
-        return {"status": "ok", "trace": trace, "error": "",
-                "wall_s": time.perf_counter() - start}
-    except (BerthError, ComputationError) as exc:
-        error = str(exc)
-    except Exception as exc:  # noqa: BLE001 - a case's failure is recorded, the others go on
-        error = f"{type(exc).__name__}: {exc}"
-    return {"status": "failed", "trace": None, "error": error,
-            "wall_s": time.perf_counter() - start}
+    return recorded(_case_trace, spec)
+
+
+def _case_trace(spec: dict[str, Any]):
+    """The case's checked trace from the bundled multibody reference."""
+    from berthcli.io.model_spec import ReferenceSettings
+    from berthcli.io.traces import Trace
+    from berthcli.multibody import generate as mb
+
+    factors = spec["factors"]
+    sc = spec["scenario"]
+    samp = mb.sampling()
+    rows = samp.rows(spec["duration"], "duration")
+    model = spec.get("model")
+    reference = None if model is None else ReferenceSettings(
+        model=model, target_w=sc.reference.target_w if sc.reference else (0.0, 0.0, 0.0))
+    r = mb.run(sc, spec["duration"], samp, preload=factors.get("preload"),
+               grasp_offset=factors.get("grasp_offset", 0.0), reference=reference)
+    checks = mb.check_window(r, rows)
+    meta = mb.trace_meta(r, rows, checks, spec["scenario_sha256"])
+    meta["generator"] = "berth campaign generate"
+    meta["campaign"] = {"case": spec["name"], "factors": factors}
+    return Trace(mb.trace_data(r, rows), meta)
 
 
 # --------------------------------------------------------------------------------------------
