@@ -17,13 +17,14 @@ WINDOWS = (("25 ms", 0.025), ("0.5 s", 0.5))  # the windows validate scores
 CAL_EVERY = 10  # the long window's samples the calibration fits (every 1 ms)
 
 
-def _model(scenario: PathLike, penetration: str | None = None):
-    """The scenario, run with ``penetration`` ("trace", "model"; None: its own)."""
+def _model(scenario: PathLike, penetration: str | None = None, with_params: bool = True):
+    """The scenario, run with ``penetration`` ("trace", "model"; None: its own), with its
+    ``params`` file's values or (``with_params=False``) its own."""
     from dataclasses import replace
 
     from berthcli.io.coop_model import PENETRATIONS, load_coop_model
 
-    model = load_coop_model(scenario)
+    model = load_coop_model(scenario, with_params=with_params)
     if penetration is None:
         return model
     if penetration not in PENETRATIONS:
@@ -179,7 +180,7 @@ class CoopCalibration:
         rec = self.record
         lines += ["", "[calibration]", f"cost = {rec['cost']!r}",
                   f"particles = {rec['particles']}", f"iterations = {rec['iterations']}",
-                  f"seed = {rec['seed']}",
+                  f"seed = {rec['seed']}", f"penetration = {json.dumps(rec['penetration'])}",
                   f"cases = [{', '.join(json.dumps(c) for c in rec['cases'])}]"]
         return "\n".join(lines) + "\n"
 
@@ -192,16 +193,16 @@ class CoopCalibration:
 
 def calibrate_coop(scenario: PathLike, traces: list[PathLike] | None = None,
                    particles: int | None = None, iterations: int | None = None,
-                   progress=None) -> CoopCalibration:
+                   progress=None, penetration: str | None = None) -> CoopCalibration:
     """Every arm and grasp jointly on the scenario's trace (or ``traces``): its 25 ms window at
     every sample and the whole trace every :data:`CAL_EVERY`-th, from the scenario's own values
-    (its ``params`` file is not read: the result does not depend on an earlier calibration)."""
+    (its ``params`` file is not read: the result does not depend on an earlier calibration),
+    run with ``penetration`` (None: the scenario's; "model": free-running grasps)."""
     from dataclasses import replace
 
     from berthcli.fit import coop
-    from berthcli.io.coop_model import load_coop_model
 
-    model = load_coop_model(scenario, with_params=False)
+    model = _model(scenario, penetration, with_params=False)
     model = replace(model, particles=particles or model.particles,
                     iterations=iterations or model.iterations)
     cases = []
@@ -211,7 +212,7 @@ def calibrate_coop(scenario: PathLike, traces: list[PathLike] | None = None,
         cases += [replace(short, name=f"{short.name} first 25 ms"),
                   replace(whole, name=f"{whole.name} whole, every {CAL_EVERY} samples")]
     values, record = coop.calibrate(model, cases, progress=progress)
-    return CoopCalibration(values, record)
+    return CoopCalibration(values, {**record, "penetration": model.penetration})
 
 
 @dataclass

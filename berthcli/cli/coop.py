@@ -84,7 +84,8 @@ COMMAND_DEFAULTS = {"restarts": 1, "starts": 6}  # berth calibrate's defaults th
 
 
 def calibrate(scenario: Path, traces: list[Path] | None, particles: int | None,
-              iterations: int | None, out: Path | None, json_out: bool, **others: Any) -> None:
+              iterations: int | None, out: Path | None, json_out: bool,
+              penetration: str | None = None, **others: Any) -> None:
     """``berth calibrate``'s options (the command's locals): every one but these refused."""
     from berthcli import api
     from berthcli.cli.core import display, log_lines
@@ -96,7 +97,8 @@ def calibrate(scenario: Path, traces: list[Path] | None, particles: int | None,
     if out is not None:
         check_output("--out", Path(out), [*(traces or []), scenario])
     with iteration_bar("PSO", display(), log_lines()) as show:
-        result = api.calibrate_coop(scenario, traces, particles, iterations, progress=show)
+        result = api.calibrate_coop(scenario, traces, particles, iterations, progress=show,
+                                    penetration=penetration)
     if out is not None:
         result.write(out)
         wrote(f"wrote {out}: cost {result.record['cost']:.6g}")

@@ -134,3 +134,33 @@ def test_simulate_free_running_writes_the_jaws_own_clamp_forces(run_cli, tmp_pat
         np.testing.assert_allclose(mine["pen"][0], theirs["pen"][0], rtol=0, atol=1e-15)
         assert not np.array_equal(mine["fn"][1:], theirs["fn"][1:201])
     assert np.abs(lpm.grasp_channels("a")["fn"] - ref.grasp_channels("a")["fn"][:201]).max() < 0.5
+
+
+def test_calibrate_refuses_a_penetration_the_composed_lpm_does_not_run(run_cli, tmp_path):
+    res = run_cli("calibrate", "--scenario", COOP, "--penetration", "hold", "--out",
+                  tmp_path / "cal.toml")
+    assert res.code == 2
+    assert res.err == ("berth: error: --penetration: a cooperative scenario runs trace or "
+                       "model, got 'hold'\n")
+    assert not (tmp_path / "cal.toml").exists()
+
+
+def test_calibrate_free_running_fits_the_jaws_model_and_says_so(monkeypatch):
+    """--penetration model: the swarm runs every grasp with its jaws (free-running), and the
+    written record names it, so a calibration file says which LPM it was fitted on."""
+    from berthcli import api
+    from berthcli.fit import coop
+
+    seen = []
+
+    def swarm(model, cases, progress=None):
+        seen.append((model.penetration, [c.clamps for c in cases]))
+        return {}, {"cost": 0.5, "particles": 2, "iterations": 1, "seed": 1, "cases": []}
+
+    monkeypatch.setattr(coop, "calibrate", swarm)
+    result = api.calibrate_coop(COOP, [LONG], penetration="model")
+    assert seen[0][0] == "model"
+    assert all(c is None for clamps in seen[0][1] for c in clamps)  # no table: the jaws' own
+    assert 'penetration = "model"' in result.toml()
+    api.calibrate_coop(COOP, [LONG])
+    assert seen[1][0] == "trace" and all(c is not None for c in seen[1][1][0])
