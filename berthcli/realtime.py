@@ -127,8 +127,8 @@ def time_steps(problem: Problem, step: float, substeps: int, steps: int,
     warm_k1 = np.empty(n)
     mode = scheme.start(warm, p, aux, warm_k1)
     advance = scheme.advance
-    for _ in range(WARM_STEPS):  # compile (or load) and warm up, on a copy
-        mode = advance(warm, warm_k1, p, aux, mode, step, substeps, work)
+    for i in range(WARM_STEPS):  # compile (or load) and warm up, on a copy
+        mode = advance(warm, warm_k1, p, aux, mode, i * step, step, substeps, work)
     mode = scheme.start(y, p, aux, k1)
     ns = np.empty(steps, dtype=np.int64)
     clock = time.perf_counter_ns
@@ -138,7 +138,7 @@ def time_steps(problem: Problem, step: float, substeps: int, steps: int,
     try:
         for i in range(steps):
             t0 = clock()
-            mode = advance(y, k1, p, aux, mode, step, substeps, work)
+            mode = advance(y, k1, p, aux, mode, i * step, step, substeps, work)
             t1 = clock()
             ns[i] = t1 - t0
             if rest and t1 - burst > BURST_NS:

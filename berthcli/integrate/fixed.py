@@ -102,78 +102,103 @@ def _compile(model: Compiled):
     return start, advance, _grid_run(model, rk4_update, switch, start)
 
 
-def _substeps(model: Compiled):
-    """One RK4 substep with the switch test at its end, a communication step of substeps,
-    and the mode at t0."""
-    n = model.n_state
-    rhs, velocity, switches_with = model.rhs, model.velocity, model.switches_with
-    initial_mode, enter_band = model.initial_mode, model.enter_band
+def one_contact(model: Compiled):
+    """The fixed-step switch of a model of one contact (:attr:`Compiled.fixed_switch`'s
+    default): its reversal test on the one contact velocity, and friction.next_mode on its
+    (g1, g2) with the stick reset of ``enter_band``."""
+    velocity, switches_with, enter_band = model.velocity, model.switches_with, model.enter_band
 
     @closure_njit(**JIT)
-    def reverses(tmp, p, aux, v0x, v0y, v0z):
-        """True when the contact velocity at the stage state ``tmp`` points against v0 (y, z)."""
-        _, vy, vz = velocity(tmp, p, aux, 0.0)
-        return vy * v0y + vz * v0z <= 0.0
+    def crossed(tmp, p, aux, mode, tau, v0x, v0y, v0z, mask):
+        """``mask`` with bit 0 set when the slip velocity (y, z) at ``tmp`` points against v0."""
+        if mode == SLIP:
+            _, vy, vz = velocity(tmp, p, aux, tau)
+            if vy * v0y + vz * v0z <= 0.0:
+                return mask | 1
+        return mask
 
     @closure_njit(**JIT)
-    def rk4_update(y, p, aux, mode, h, k1, work, v0x, v0y, v0z):
-        """The RK4 update of one substep of ``h`` in ``mode`` (``y`` in place; ``k1`` = f(y) on
-        entry, f(y_end) in ``mode`` on exit; ``work`` (4, n) scratch; v0 the contact velocity
-        at the start). Returns F_req (y, z) and N at the end, from that last evaluation, for
-        the switch test, and whether a stage state of a slip substep already had the slip
-        velocity reversed: then the substep crossed the band, and its end is a band entry even
-        if the stages' flipped friction left the end velocity on the starting side (without
-        this test the substep steps over the band and chatters in slip instead of sticking)."""
-        k2, k3, k4, tmp = work[0], work[1], work[2], work[3]
-        slip = mode == SLIP
-        crossed = False
-        for i in range(n):
-            tmp[i] = y[i] + 0.5 * h * k1[i]
-        crossed |= slip and reverses(tmp, p, aux, v0x, v0y, v0z)
-        rhs(tmp, p, aux, mode, 0.0, 0.0, 0.0, k2)
-        for i in range(n):
-            tmp[i] = y[i] + 0.5 * h * k2[i]
-        crossed |= slip and reverses(tmp, p, aux, v0x, v0y, v0z)
-        rhs(tmp, p, aux, mode, 0.0, 0.0, 0.0, k3)
-        for i in range(n):
-            tmp[i] = y[i] + h * k3[i]
-        crossed |= slip and reverses(tmp, p, aux, v0x, v0y, v0z)
-        rhs(tmp, p, aux, mode, 0.0, 0.0, 0.0, k4)
-        for i in range(n):
-            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        fry, frz, n_total = rhs(y, p, aux, mode, 0.0, 0.0, 0.0, k1)
-        return fry, frz, n_total, crossed
-
-    @closure_njit(**JIT)
-    def switch(y, p, aux, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1):
-        """The switch test at a substep's end (v0: the contact velocity at its start;
-        ``crossed`` from :func:`rk4_update`); on a switch the new mode (``y`` reset in place
-        where the band is entered, ``k1`` recomputed)."""
-        g1, g2 = switches_with(mode, y, p, aux, 0.0, 0.0, 0.0, fry, frz, n_total, v0x, v0y, v0z)
-        if crossed:
+    def decide(mode, y, p, aux, tau, fry, frz, n_total, v0x, v0y, v0z, mask):
+        """(the mode after the substep's end, whether its switch test fired); y reset in place
+        where the band is entered."""
+        g1, g2 = switches_with(mode, y, p, aux, tau, 0.0, 0.0, fry, frz, n_total, v0x, v0y, v0z)
+        if mask:
             g2 = -1.0  # a reversal within the substep: the slip's band entry
         if min(g1, g2) > 0.0:
-            return mode
+            return mode, False
         new, reset = next_mode(mode, g1, g2)
         if reset:
-            new = enter_band(y, p, aux, 0.0, 0.0, 0.0)
-        rhs(y, p, aux, new, 0.0, 0.0, 0.0, k1)
+            new = enter_band(y, p, aux, tau, 0.0, 0.0)
+        return new, True
+
+    return crossed, decide
+
+
+def _substeps(model: Compiled):
+    """One RK4 substep with the switch test at its end, a communication step of substeps,
+    and the mode at t0. ``tau`` is each stage's time since t0 (the actuators' steps at the
+    grasps' captures read it: such a step lands inside a substep, resolved to one substep as
+    a switch is)."""
+    n = model.n_state
+    rhs, velocity, initial_mode = model.rhs, model.velocity, model.initial_mode
+    crossed, decide = model.fixed_switch or one_contact(model)
+
+    @closure_njit(**JIT)
+    def rk4_update(y, p, aux, mode, tau, h, k1, work, v0x, v0y, v0z):
+        """The RK4 update of one substep of ``h`` from ``tau`` in ``mode`` (``y`` in place;
+        ``k1`` = f(y) on entry, f(y_end) in ``mode`` on exit; ``work`` (4, n) scratch; v0 the
+        contact velocity at the start). Returns F_req (y, z) and N at the end, from that last
+        evaluation, for the switch test, and the mask of the contacts in slip whose velocity
+        at a stage state was already reversed: such a substep crossed the band, and its end is
+        a band entry even if the stages' flipped friction left the end velocity on the
+        starting side (without this test the substep steps over the band and chatters in slip
+        instead of sticking)."""
+        k2, k3, k4, tmp = work[0], work[1], work[2], work[3]
+        mask = 0
+        half = tau + 0.5 * h
+        for i in range(n):
+            tmp[i] = y[i] + 0.5 * h * k1[i]
+        mask = crossed(tmp, p, aux, mode, half, v0x, v0y, v0z, mask)
+        rhs(tmp, p, aux, mode, half, 0.0, 0.0, k2)
+        for i in range(n):
+            tmp[i] = y[i] + 0.5 * h * k2[i]
+        mask = crossed(tmp, p, aux, mode, half, v0x, v0y, v0z, mask)
+        rhs(tmp, p, aux, mode, half, 0.0, 0.0, k3)
+        for i in range(n):
+            tmp[i] = y[i] + h * k3[i]
+        mask = crossed(tmp, p, aux, mode, tau + h, v0x, v0y, v0z, mask)
+        rhs(tmp, p, aux, mode, tau + h, 0.0, 0.0, k4)
+        for i in range(n):
+            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        fry, frz, n_total = rhs(y, p, aux, mode, tau + h, 0.0, 0.0, k1)
+        return fry, frz, n_total, mask
+
+    @closure_njit(**JIT)
+    def switch(y, p, aux, mode, tau, fry, frz, n_total, v0x, v0y, v0z, mask, k1):
+        """The switch test at a substep's end, ``tau`` (v0: the contact velocity at its
+        start; ``mask`` from :func:`rk4_update`); on a switch the new mode (``y`` reset in
+        place where the band is entered, ``k1`` recomputed)."""
+        new, switched = decide(mode, y, p, aux, tau, fry, frz, n_total, v0x, v0y, v0z, mask)
+        if switched:
+            rhs(y, p, aux, new, tau, 0.0, 0.0, k1)
         return new
 
     @closure_njit(**JIT)
-    def substep(y, p, aux, mode, h, k1, work):
-        """One substep: the RK4 update, then the switch test at its end; returns the mode."""
-        v0x, v0y, v0z = velocity(y, p, aux, 0.0)
-        fry, frz, n_total, crossed = rk4_update(y, p, aux, mode, h, k1, work, v0x, v0y, v0z)
-        return switch(y, p, aux, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1)
+    def substep(y, p, aux, mode, tau, h, k1, work):
+        """One substep from ``tau``: the RK4 update, then the switch test at its end; returns
+        the mode."""
+        v0x, v0y, v0z = velocity(y, p, aux, tau)
+        fry, frz, n_total, mask = rk4_update(y, p, aux, mode, tau, h, k1, work, v0x, v0y, v0z)
+        return switch(y, p, aux, mode, tau + h, fry, frz, n_total, v0x, v0y, v0z, mask, k1)
 
     @closure_njit(**JIT)
-    def advance(y, k1, p, aux, mode, step, substeps, work):
-        """One communication step of ``step`` seconds: ``substeps`` RK4 substeps (``y`` and
-        ``k1`` = f(y) in place; ``work`` is (4, n) scratch). Returns the mode at its end."""
+    def advance(y, k1, p, aux, mode, tau, step, substeps, work):
+        """One communication step of ``step`` seconds from ``tau`` (its start's time since
+        t0): ``substeps`` RK4 substeps, the j-th from tau + j h (``y`` and ``k1`` = f(y) in
+        place; ``work`` is (4, n) scratch). Returns the mode at its end."""
         h = step / substeps
-        for _ in range(substeps):
-            mode = substep(y, p, aux, mode, h, k1, work)
+        for j in range(substeps):
+            mode = substep(y, p, aux, mode, tau + j * h, h, k1, work)
         return mode
 
     @closure_njit(**JIT)
@@ -196,7 +221,8 @@ def _grid_run(model: Compiled, rk4_update, switch, start):
     def run_fixed(p, aux, y0, t_out, step, substeps, out):
         """States at every t_out (rows of ``out``) from communication steps of ``step`` from
         t_out[0] (:func:`steps_of`: the last one shortened to end on t_out[-1]), ``substeps``
-        each, every whole step exactly :func:`advance`'s; returns the number of mode changes.
+        each, every whole step exactly :func:`advance`'s (the same tau: k step + j h since
+        t0); returns the number of mode changes.
 
         An output time on a substep's end (to ALIGN of a substep) gets that state, after any
         switch applied there (what a rig reads at a communication point); one inside a substep
@@ -220,19 +246,22 @@ def _grid_run(model: Compiled, rk4_update, switch, start):
             ta = t0 + kk * step
             tb = t_end if kk == n_steps - 1 else t0 + (kk + 1) * step
             h = (last if kk == n_steps - 1 else step) / substeps  # advance()'s substep, exactly
+            tau_a = kk * step  # advance()'s tau
             for j in range(substeps):
                 t_lo = ta + j * h
                 t_hi = tb if j == substeps - 1 else ta + (j + 1) * h
+                tau = tau_a + j * h
                 for i in range(n):
                     ya[i] = y[i]
                     fa[i] = k1[i]
-                v0x, v0y, v0z = velocity(y, p, aux, 0.0)
-                fry, frz, n_total, crossed = rk4_update(y, p, aux, mode, h, k1, work, v0x, v0y,
-                                                        v0z)
+                v0x, v0y, v0z = velocity(y, p, aux, tau)
+                fry, frz, n_total, mask = rk4_update(y, p, aux, mode, tau, h, k1, work, v0x,
+                                                     v0y, v0z)
                 for i in range(n):
                     yb[i] = y[i]
                     fb[i] = k1[i]
-                new = switch(y, p, aux, mode, fry, frz, n_total, v0x, v0y, v0z, crossed, k1)
+                new = switch(y, p, aux, mode, tau + h, fry, frz, n_total, v0x, v0y, v0z, mask,
+                             k1)
                 while i_out < t_out.shape[0] and t_out[i_out] <= t_hi + ALIGN * h:
                     theta = (t_out[i_out] - t_lo) / h
                     if theta >= 1.0 - ALIGN:

@@ -20,7 +20,9 @@ How it fits the one-contact interface of :mod:`berthcli.models.interface`:
   test) and returns the first grasp's;
 - ``switches`` returns the smallest of every grasp's two switch functions twice, and the bundle's
   own ``next_mode`` decides, grasp by grasp, what the located switch was (reference form:
-  :meth:`Assembly.next_modes`).
+  :meth:`Assembly.next_modes`);
+- the fixed-step scheme (:mod:`berthcli.integrate.fixed`) takes ``fixed_switch``: the reversal
+  test of each grasp in slip against its own v0, and the switch at a substep's end per grasp.
 
 ``aux`` is the run's scratch: v0, the generalised forces, friction, F_req, the joint stick solve,
 each grasp's N and X_n, the slip rates and a grasp's local state. The state is the reference
@@ -482,6 +484,30 @@ def enter_band(y, p, aux, tau, ns, nd):
 
 
 @njit(**JIT)
+def _decide(mode, y, p, aux, tau, mask, within):
+    """(the mode, whether a grasp switched): each grasp whose switch function is within
+    ``within`` of zero (its g2 taken as -1 where ``mask`` has its bit) changes as
+    friction.next_mode says, those entering the band together with the stuck ones (y reset
+    in place); the others keep their mode. F_req and N in aux from the last solve at y."""
+    new = 0
+    entering = 0
+    switched = False
+    for g in range(int(p[NG])):
+        m = _mode_of(mode, g)
+        s1, s2 = _grasp_switches(mode, y, p, aux, tau, g)
+        if (mask >> g) & 1:
+            s2 = -1.0
+        if min(s1, s2) <= within:
+            switched = True
+            m, reset = friction.next_mode(m, s1, s2)
+            if reset:
+                entering |= 1 << g
+                m = STICK  # _enter decides
+        new += m * 3**g
+    return (_enter(y, p, aux, tau, entering, new) if entering else new), switched
+
+
+@njit(**JIT)
 def next_mode(mode, y, p, aux, tau, ns, nd, g1, g2):
     """The mode after a located switch (Assembly.next_modes): each grasp whose switch function
     is within SIMULTANEOUS of zero changes as friction.next_mode says, those entering the band
@@ -490,18 +516,29 @@ def next_mode(mode, y, p, aux, tau, ns, nd, g1, g2):
     q = aux[a_q:a_tmp]
     _applied(y, p, aux, tau, q)
     _friction(y, p, aux, mode, tau, q)
-    new = 0
-    entering = 0
+    return _decide(mode, y, p, aux, tau, 0, SIMULTANEOUS)[0]
+
+
+@njit(**JIT)
+def fixed_crossed(tmp, p, aux, mode, tau, v0x, v0y, v0z, mask):
+    """The fixed-step scheme's reversal test, grasp by grasp: ``mask`` with bit g set for each
+    grasp g in SLIP whose contact velocity (y, z) at the stage state ``tmp`` points against
+    its own v0 (in aux from :func:`velocity` at the substep's start)."""
     for g in range(int(p[NG])):
-        m = _mode_of(mode, g)
-        s1, s2 = _grasp_switches(mode, y, p, aux, tau, g)
-        if min(s1, s2) <= SIMULTANEOUS:
-            m, reset = friction.next_mode(m, s1, s2)
-            if reset:
-                entering |= 1 << g
-                m = STICK  # _enter decides
-        new += m * 3**g
-    return _enter(y, p, aux, tau, entering, new) if entering else new
+        if _mode_of(mode, g) == SLIP:
+            _, vy, vz = contact_velocity(tmp, p, g)
+            if vy * aux[3 * g + 1] + vz * aux[3 * g + 2] <= 0.0:
+                mask |= 1 << g
+    return mask
+
+
+@njit(**JIT)
+def fixed_decide(mode, y, p, aux, tau, fry, frz, n, v0x, v0y, v0z, mask):
+    """The fixed-step scheme's switch at a substep's end (berthcli.integrate.fixed): every
+    grasp's (g1, g2) at y, g2 = -1 for the grasps in ``mask``; each with min(g1, g2) <= 0
+    changes (:func:`_decide`). F_req and N are those rhs left in aux at y (the substep's last
+    evaluation), as ``switches_with`` takes them."""
+    return _decide(mode, y, p, aux, tau, mask, 0.0)
 
 
 @njit(**JIT)
@@ -544,6 +581,7 @@ def _bundle(n_bodies: int, n_grasps: int, n_jawed: int) -> Compiled:
         store=store_state, finish=no_closed_form,
         stiffest_rate=ap.stiffest_rate, friction_step_rate=ap.friction_step_rate,
         channels=_no_channels, clamps=_no_channels, next_mode=next_mode,
+        fixed_switch=(fixed_crossed, fixed_decide),
     )
 
 

@@ -105,6 +105,13 @@ class Compiled(NamedTuple):
     # place; None: friction.next_mode on the one contact's (g1, g2), then enter_band on a reset.
     # A model of several grasps (assembly_kernel) decides grasp by grasp.
     next_mode: Any = None
+    # The fixed-step scheme's switch (berthcli.integrate.fixed), a pair of compiled functions;
+    # None: the one contact's (fixed.one_contact). ``crossed(tmp, p, aux, mode, tau, v0x, v0y,
+    # v0z, mask) -> mask``: the bit of each contact in SLIP whose velocity (y, z) at the stage
+    # state ``tmp`` points against its v0 set; ``decide(mode, y, p, aux, tau, fry, frz, n,
+    # v0x, v0y, v0z, mask) -> (mode, switched)``: the mode at a substep's end, the crossed
+    # contacts' g2 taken as -1, y reset in place. A model of several grasps decides per grasp.
+    fixed_switch: Any = None
 
     @property
     def integrated(self) -> Compiled:

@@ -148,9 +148,9 @@ def side_by_side(cmodel, p_c: np.ndarray, model: str, p: np.ndarray, y0: np.ndar
     pp, aux = scheme.prepared(p, y0)
     mp = scheme.start(yp, pp, aux, kp)
     yield mp, yc, yp
-    for _ in range(steps):
+    for k in range(steps):
         mc = cmodel.berth_advance(yc, kc, p_c, mc, 1e-3, 10, None, wc)
-        mp = scheme.advance(yp, kp, pp, aux, mp, 1e-3, 10, wp)
+        mp = scheme.advance(yp, kp, pp, aux, mp, k * 1e-3, 1e-3, 10, wp)
         assert mc == mp
         np.testing.assert_allclose(yc, yp, rtol=1e-12, atol=1e-15)
         yield mp, yc, yp

@@ -67,9 +67,9 @@ def test_whole_steps_are_the_one_step_function_and_a_remainder_is_a_short_last_s
     p, aux = scheme.prepared(prob.p, prob.y0)
     mode = scheme.start(state, p, aux, k1)
     for i in (1, 2):
-        mode = scheme.advance(state, k1, p, aux, mode, 1e-3, 10, work)
+        mode = scheme.advance(state, k1, p, aux, mode, (i - 1) * 1e-3, 1e-3, 10, work)
         np.testing.assert_array_equal(y[i], state)
-    scheme.advance(state, k1, p, aux, mode, (t[3] - t[0]) - 2e-3, 10, work)
+    scheme.advance(state, k1, p, aux, mode, 2 * 1e-3, (t[3] - t[0]) - 2e-3, 10, work)
     np.testing.assert_array_equal(y[3], state)
 
 
