@@ -54,6 +54,7 @@ class CoopSimulation:
     penetration: str = "trace"
     note: str | None = None
     warnings: list[str] = field(default_factory=list)
+    solver: str = "kernel"  # or "fixed" (api.coop_fixed)
 
     @guarded("writing the results")
     def write(self, out: PathLike) -> None:
@@ -61,22 +62,31 @@ class CoopSimulation:
 
     def summary(self) -> dict[str, Any]:
         t = self.trace.t
-        return {"model": self.model, "penetration": self.penetration, "solver": "kernel",
+        return {"model": self.model, "penetration": self.penetration, "solver": self.solver,
                 "samples": len(self.trace), "sim_s": float(t[-1] - t[0]),
                 "wall_s": self.wall_s, **self.stats}
 
 
 def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
-                  t_end: float | None = None) -> CoopSimulation:
+                  t_end: float | None = None, solver: str | None = None,
+                  step: float | None = None, substeps: int | None = None) -> CoopSimulation:
     """The composed LPM along ``trace`` (default: the scenario's) to ``t_end`` (default: the
     trace's end): each body's position (the trace's at t0 plus the LPM's displacement) and
-    velocity, each grasp's clamp forces (eq. (2) on the penetrations it ran on)."""
+    velocity, each grasp's clamp forces (eq. (2) on the penetrations it ran on). ``solver``
+    "fixed": the grasps free-running in the rig's scheme, ``step`` and ``substeps``
+    (:mod:`berthcli.api.coop_fixed`); None: the compiled kernel, clamps as the scenario says."""
     from berthcli.fit import coop
     from berthcli.integrate import driver
     from berthcli.io.traces import Trace
     from berthcli.models.contact import table_clamps
 
-    model = _model(scenario)
+    if solver not in (None, "fixed"):
+        raise BerthError(f"--solver: a cooperative scenario runs the compiled kernel or fixed, "
+                         f"not {solver}")
+    if solver is None and (step is not None or substeps is not None):
+        raise BerthError(f"--{'step' if step is not None else 'substeps'}: only for --solver "
+                         "fixed, not kernel")
+    model = _model(scenario, None if solver is None else "model")
     ref = _trace(model, trace)
     duration = None if t_end is None else t_end - ref.t[0]
     if duration is not None and not duration > 0:
@@ -85,11 +95,17 @@ def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
     case = coop.case_of(model, ref, duration)
     a = coop.assembly_of(model, case.captures)
     bundle, p, pen_t, pen_d, pen_r = coop.compiled_inputs(a, case)
-    driver.run(p, case.y0, case.t[:2], pen_t, pen_d, pen_r, model=bundle)  # compile first
-    start = time.perf_counter()
-    y, stats = driver.run(p, case.y0, case.t, pen_t, pen_d, pen_r, rtol=model.rtol,
-                          atol=model.atol, max_step=model.max_step, model=bundle)
-    wall = time.perf_counter() - start
+    if solver is not None:
+        from berthcli.api.coop_fixed import fixed_run, settings
+
+        step, substeps = settings(step, substeps, float(case.t[-1] - case.t[0]))
+        y, stats, wall = fixed_run(bundle, p, case.y0, case.t, step, substeps)
+    else:
+        driver.run(p, case.y0, case.t[:2], pen_t, pen_d, pen_r, model=bundle)  # compile first
+        start = time.perf_counter()
+        y, stats = driver.run(p, case.y0, case.t, pen_t, pen_d, pen_r, rtol=model.rtol,
+                              atol=model.atol, max_step=model.max_step, model=bundle)
+        wall = time.perf_counter() - start
     out, nb = a.channels(y), a.n_bodies  # the recorded points' displacements and velocities
     data = {"t": case.t}
     for i, b in enumerate(case.bodies):
@@ -108,8 +124,11 @@ def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
             "scenario": str(model.path), "source": str(ref.path), "layout": ref.layout.to_meta(),
             "note": "the composed LPM of docs/models.md (Assembly), "
                     + ("free-running jaws" if model.penetration == "model" else
-                       "trace-driven clamps")}
-    return CoopSimulation(Trace(data, meta), wall, stats, penetration=model.penetration)
+                       "trace-driven clamps")
+                    + (f", fixed steps of {step:g} s, {substeps} RK4 substeps each" if solver
+                       else "")}
+    return CoopSimulation(Trace(data, meta), wall, stats, penetration=model.penetration,
+                          solver=solver or "kernel")
 
 
 @dataclass
