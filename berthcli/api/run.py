@@ -159,6 +159,13 @@ def free_running(
 SOURCE_WORDS = {"trace": "trace-driven", "hold": "held", "model": "free-running"}
 
 
+def _cooperative(scenario: Any) -> bool:
+    """Whether ``scenario`` (a path) is a cooperative LPM scenario (:mod:`api.coop_fixed`)."""
+    from berthcli.io.coop_model import is_cooperative_model
+
+    return isinstance(scenario, str | Path) and is_cooperative_model(scenario)
+
+
 @dataclass
 class RealtimeResult:
     """``berth realtime``: wall time per communication step and the scheme's accuracy."""
@@ -246,9 +253,20 @@ def realtime(
         raise BerthError(f"--steps: must be 1 to {rt_loop.MAX_STEPS}, got {steps}")
     fixed.check_settings(step, substeps, rt_loop.ACCURACY_WINDOW, "the accuracy window")
     fixed.check_settings(step, substeps, steps * step, f"the {steps} timed steps")
-    free = free_running(trace=trace, scenario=scenario, params=params, model=model)
-    problem = free.setup.problem
-    acc = rt_loop.accuracy(problem, step, substeps)
+    if scenario is not None and _cooperative(scenario):
+        from berthcli.api.coop_fixed import accuracy, rig
+
+        if params is not None or model is not None:
+            raise BerthError(f"--{'params' if params is not None else 'model'}: a cooperative "
+                             "scenario names its own parameters and model")
+        composed = rig(scenario, trace)
+        problem, acc = composed.problem, accuracy(composed, step, substeps)
+        free = FreeRunning(None, None, "cooperative", None, as_path(trace), None,
+                           composed.sources)
+    else:
+        free = free_running(trace=trace, scenario=scenario, params=params, model=model)
+        problem = free.setup.problem
+        acc = rt_loop.accuracy(problem, step, substeps)
     # the load first: its processes must not inherit the loop's CPU and policy
     with scheduling.cpu_load(load), (scheduling.realtime_process(priority, cpu) if rt else
                                      nullcontext()) as granted:

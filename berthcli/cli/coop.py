@@ -51,16 +51,20 @@ def fit_contact(trace: Path, scenario: Path | None, alpha: float | None, fit_alp
 
 
 def simulate(out: Path, scenario: Path, trace: Path | None, t_end: float | None,
-             json_out: bool) -> None:
+             json_out: bool, solver: str | None = None, step: float | None = None,
+             substeps: int | None = None) -> None:
+    """``--solver fixed`` (``--step``, ``--substeps``): the grasps free-running in the rig's
+    scheme; without it the compiled kernel."""
     from berthcli import api
 
-    run = api.simulate_coop(scenario, trace, t_end)
+    run = api.simulate_coop(scenario, trace, t_end, solver, step, substeps)
     run.write(out)
     summary = {**run.summary(), "out": str(out)}
     if json_out:
         emit_json(summary)
     else:
-        wrote(f"wrote {out}: {summary['samples']} samples; cooperative model, kernel took "
+        wrote(f"wrote {out}: {summary['samples']} samples; cooperative model, "
+              f"{summary['solver']} took "
               f"{summary['wall_s'] * 1e3:.3f} ms for {summary['sim_s']:.6g} s simulated")
 
 

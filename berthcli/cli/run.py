@@ -76,9 +76,9 @@ def simulate_cmd(
 
     check_trace_output(out, [trace, params, scenario])
     if coop.is_coop(scenario):
-        coop.refuse({"--params": params, "--solver": solver, "--step": step,
-                     "--substeps": substeps, "--model": model, "--penetration": penetration})
-        return coop.simulate(out, scenario, trace, t_end, json_out)
+        coop.refuse({"--params": params, "--solver": None if solver == "fixed" else solver,
+                     "--model": model, "--penetration": penetration})
+        return coop.simulate(out, scenario, trace, t_end, json_out, solver, step, substeps)
     run = api.simulate(trace=trace, scenario=scenario, params=params, solver=solver,
                        t_end=t_end, model=model, penetration=penetration, step=step,
                        substeps=substeps)
@@ -155,8 +155,11 @@ def realtime_cmd(
 ) -> None:
     """Step the free-running LPM one communication step at a time, as a HIL rig does: wall time
     per step (p50, p99, max), overruns of the step deadline, max error vs the adaptive kernel."""
+    import berthcli.cli.coop as coop
     from berthcli import api
 
+    if coop.is_coop(scenario):  # the composition free-running (api.coop_fixed)
+        coop.refuse({"--params": params, "--model": model})
     run = api.realtime(trace=trace, scenario=scenario, params=params, model=model, step=step,
                        substeps=substeps, steps=steps, rt=rt, priority=priority, cpu=cpu,
                        load=load)
