@@ -19,6 +19,14 @@ sides per substep (the last stage's is the next substep's first, FSAL-like, and 
 and N for the switch test), plus at most 2 at a substep that switches (the stick reset and the
 new mode's first stage).
 
+Time and several contacts: every function gets tau, its stage's time since t0 (stages at
+tau, tau + h/2, tau + h/2, tau + h; the switch test at tau + h), and :func:`Scheme.advance` the
+time since t0 of its step's start; the bundled one-contact models ignore it. The switch goes
+through the model's ``fixed_switch`` (:func:`one_contact` by default): a composition of grasps
+(:mod:`berthcli.models.assembly_kernel`) tests each grasp's reversal against its own v0 and
+switches grasp by grasp, those entering the band jointly. A grasp's capture (its actuators'
+step) needs nothing of its own: it lands inside a substep, resolved to it as a switch is.
+
 The same scheme, statement for statement, is the C model of the FMU (berthcli/fmu/src).
 """
 
