@@ -53,7 +53,9 @@ end-effector, from output rows) and ``clamps(p, y, t, pen_t, pen_d, pen_r)`` (ea
 force, penetration and its rate along a run) and ``full``: the
 bundle an integrator that needs every state integrated uses (the paper model's 18 states with x
 integrated, for the RK4 reference and scipy's solvers; the bundle itself for the others), and
-``jacobian`` (``(y, p, mode, ns, jac)``, or None) for the implicit solvers.
+``jacobian`` (``(y, p, mode, ns, jac)``, or None) for the implicit solvers. Optional:
+``next_mode`` (the mode after a located switch) and ``fixed_switch`` (the fixed-step scheme's
+reversal test and switch), for a model of several contacts.
 """
 
 from __future__ import annotations

@@ -114,3 +114,22 @@ def test_realtime_refuses_what_a_cooperative_scenario_names_itself(run_cli, opti
     assert res.err == (f"berth: error: {option[0]}: not for a cooperative scenario (the composed "
                        "LPM runs with the compiled kernel, its clamps as the scenario says; "
                        "docs/cli.md)\n")
+
+
+@pytest.mark.parametrize("command", ["simulate", "realtime"])
+def test_a_servicer_without_its_preload_cannot_run_free_running(run_cli, tmp_path, command):
+    """--solver fixed and realtime run the grasps with their jaws: a servicer that states no
+    preload is one line, naming the file and the servicer, and nothing is written."""
+    text = COOP.read_text().replace('"../', f'"{ROOT}/').replace(
+        'params = "calibrated_coop.toml"', f'params = "{ROOT}/configs/calibrated_coop.toml"')
+    cut = text.rindex("preload = 150.0")
+    scenario = tmp_path / "no_preload.toml"
+    scenario.write_text(text[:cut] + text[text.index("\n", cut) + 1 :])
+    out = tmp_path / "lpm.csv"
+    extra = ("--solver", "fixed", "--out", out) if command == "simulate" else ()
+    res = run_cli(command, "--scenario", scenario, *extra)
+    assert res.code == 2
+    assert res.err == (f"berth: error: {scenario}: [servicers.b] preload: missing; penetration "
+                       "= \"model\" (free-running grasps) needs every servicer's jaws and "
+                       "preload\n")
+    assert not out.exists()
