@@ -142,3 +142,33 @@ def test_clamp_channels_equal_the_assembly(setup):
             want = a.jaw_channels(y[None, :], g)
             for got_, want_ in zip((force, pen, rate), want, strict=True):
                 np.testing.assert_allclose(got_, want_[0], rtol=1e-13, atol=1e-18)
+
+
+def test_the_fixed_step_scheme_equals_the_python_scheme(setup):
+    """berth_asm_start and berth_asm_advance against berthcli.integrate.fixed's scheme of the
+    bundle, 1 ms steps of 10 substeps over 0.3 s from the case's start (captures at t0): the
+    same mode after every step, the states to rounding, and the grasps do switch."""
+    from berthcli.integrate import fixed
+
+    lib, bundle, p, y0, a = setup
+    lib.berth_asm_start.argtypes = [DOUBLES, DOUBLES, DOUBLES, ctypes.c_double, ctypes.c_void_p,
+                                    DOUBLES]
+    lib.berth_asm_advance.argtypes = [DOUBLES, DOUBLES, DOUBLES, DOUBLES, ctypes.c_int,
+                                      ctypes.c_double, ctypes.c_double, ctypes.c_int64,
+                                      ctypes.c_void_p, DOUBLES]
+    scheme = fixed.scheme(bundle)
+    pp, aux = scheme.prepared(p, y0)
+    yp, kp, wp = y0.copy(), np.empty(y0.size), np.empty((4, y0.size))
+    yc, kc, wc, auxc = y0.copy(), np.empty(y0.size), np.empty((4, y0.size)), aux_of(a)
+    mp = scheme.start(yp, pp, aux, kp)
+    mc = lib.berth_asm_start(yc, p, auxc, 0.0, None, kc)
+    assert mc == mp
+    modes, worst = {mp}, 0.0
+    for k in range(300):
+        mp = scheme.advance(yp, kp, pp, aux, mp, k * 1e-3, 1e-3, 10, wp)
+        mc = lib.berth_asm_advance(yc, kc, p, auxc, mc, k * 1e-3, 1e-3, 10, None, wc)
+        assert mc == mp, f"step {k}"
+        worst = max(worst, relative(yc, yp))
+        modes.add(mp)
+    assert worst <= 1e-12
+    assert len(modes) >= 2
