@@ -40,6 +40,7 @@ from berthcli.api.common import (
     read_trace,
 )
 from berthcli.api.coop import calibrate_coop, fit_contact_grasps, simulate_coop, validate_coop
+from berthcli.api.coop_fmu import export_fmu_coop
 from berthcli.api.missions import generate_reference, mission, mission_monte_carlo, propagate_orbit
 from berthcli.api.model import InitResult, InspectResult, init_scenario, inspect
 from berthcli.api.run import (
@@ -57,6 +58,7 @@ from berthcli.io.config import PENETRATIONS
 
 __all__ = [
     "calibrate_coop",
+    "export_fmu_coop",
     "fit_contact_grasps",
     "simulate_coop",
     "validate_coop",

@@ -184,14 +184,16 @@ export_app = command_group(
     "fmu",
     short_help="Build an FMI 2.0 co-simulation FMU of the model.",
     epilog="Example: berth export fmu --params configs/calibrated_free_joint.toml "
-    "--trace reference_data/mb_1mms_long.csv --out berth_lpm.fmu",
+    "--trace reference_data/mb_1mms_long.csv --out berth_lpm.fmu; cooperative: berth export "
+    "fmu --scenario configs/coop.toml --out coop.fmu",
 )
 def export_fmu_cmd(
-    params: Annotated[
-        Path, typer.Option("--params", parser=input_path("--params"),
-                           help="Parameter TOML (the free-running calibration).")
-    ],
     out: Annotated[Path, typer.Option("--out", help="FMU to write (.fmu).")],
+    params: Annotated[
+        Path | None, typer.Option("--params", parser=input_path("--params"),
+                                  help="Parameter TOML (the free-running calibration; a "
+                                  "cooperative scenario names its own).")
+    ] = None,
     scenario: ScenarioOpt = None,
     trace: FreeTraceOpt = None,
     model: ModelOpt = None,
@@ -200,14 +202,27 @@ def export_fmu_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """Export the free-running LPM as an FMI 2.0 co-simulation FMU: C sources (model, fixed-step
-    RK4, stick-slip logic) built now with the system C compiler for Linux x86-64."""
+    RK4, stick-slip logic) built now with the system C compiler for Linux x86-64. With a
+    cooperative --scenario, its composed LPM with every grasp free-running."""
+    import berthcli.cli.coop as coop
     from berthcli import api
+    from berthcli.errors import BerthError
     from berthcli.io.param_files import sources_line
     from berthcli.io.targets import check_output
 
     check_output("--out", out, [trace, params, scenario])
-    fmu = api.export_fmu(out, params=params, trace=trace, scenario=scenario, model=model,
-                         step=step, substeps=substeps)
+    if coop.is_coop(scenario):
+        for option, value in (("--params", params), ("--model", model)):
+            if value is not None:
+                raise BerthError(f"{option}: not for a cooperative scenario (the FMU is its "
+                                 "composed LPM with the parameters it names; docs/cli.md)")
+        fmu = api.export_fmu_coop(out, scenario, trace=trace, step=step, substeps=substeps)
+    elif params is None:
+        raise BerthError("--params: required (the free-running calibration), unless --scenario "
+                         "is a cooperative scenario")
+    else:
+        fmu = api.export_fmu(out, params=params, trace=trace, scenario=scenario, model=model,
+                             step=step, substeps=substeps)
     warn(fmu.warnings)
     wrote(f"wrote {out}: {fmu.identifier}, {len(fmu.variables)} variables")
     say(sources_line(fmu.sources))

@@ -11,14 +11,42 @@ grasp's jaws run on.
 
 from __future__ import annotations
 
+import hashlib
 import shutil
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
+from berthcli.errors import BerthError
 from berthcli.fmu import export
+from berthcli.fmu.export import (
+    FREE,
+    NON_NEGATIVE,
+    POSITIVE,
+    STEP_BOUNDS,
+    VR_IN,
+    VR_ORIGIN,
+    VR_OUT,
+    VR_STEP,
+    VR_X0,
+    Bound,
+    ExportedFMU,
+    Variable,
+)
 
 # berth_assembly.c compiles berth_model.c into itself (the jaws' pieces): one unit
 ASM_SOURCES = ("berth_assembly.c",)
 ASM_HEADERS = ("berth_assembly.h", "berth_model.c", "berth_model.h")
+FMU_SOURCES = ASM_SOURCES + ("berth_coop_fmu.c",)
+FMU_HEADERS = ASM_HEADERS + ("berth_fmi2.h",)
+VR_SUBSTEPS, VR_MODE = 0, 1  # Integer: substeps, then each grasp's friction mode
+BAKED = ("the masses, inertias, geometry, the arms' links and 6 x 6 priors K0, C0, the jaws "
+         "and every derived entry of the packed vector (M^-1, the contact Jacobians) are baked "
+         "in at export: change them by re-exporting")
 
 
 def assembly_layout_header(n_bodies: int, n_grasps: int, n_jawed: int) -> str:
@@ -61,3 +89,271 @@ def write_model_sources(folder: Path, n_bodies: int, n_grasps: int, n_jawed: int
     (folder / "berth_assembly_layout.h").write_text(
         assembly_layout_header(n_bodies, n_grasps, n_jawed))
     return [folder / name for name in ASM_SOURCES]
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """An FMU parameter of the composition: its variable (value reference = its index) and
+    the packed vector's entries it is copied to (none: an arm's scale, :func:`arm_table`)."""
+
+    variable: Variable
+    targets: tuple[int, ...] = ()
+
+
+def tunables(model, p: np.ndarray) -> list[Tunable]:
+    """Each servicer's arm stiffness and damping scales (K = D K0 D, D = diag(sqrt(scale)),
+    docs/models.md), then each grasp's couple K_g, C_g, clamp law, friction and preload, with
+    the packed vector's entries each one sets (:func:`berthcli.models.assembly_pack.pack`)."""
+    from berthcli.models import assembly_pack as ap
+    from berthcli.models import extended as ext
+    from berthcli.models import jaws_layout as jl
+
+    out: list[Tunable] = []
+
+    def add(name, unit, text, start, bound, targets=()):
+        out.append(Tunable(Variable(name, len(out), "parameter", text, unit, float(start),
+                                    bound=bound), tuple(int(t) for t in targets)))
+
+    for s in model.servicers:
+        for key, what in (("K_scale", "stiffness"), ("C_scale", "damping")):
+            for r, dof in enumerate(("x", "y", "z", "rx", "ry", "rz")):
+                add(f"arm_{s.name}.{key}_{dof}", "1", f"arm {s.name}'s {what} scale on its "
+                    f"baked 6 x 6 prior ({dof}), K = D K0 D, D = diag(sqrt(scale))",
+                    s.values[key][r], NON_NEGATIVE)
+    for g, s in enumerate(model.servicers):
+        o, k = ap.grasp_offset(p, g), int(p[ap.grasp_offset(p, g) + ap.G_JAW])
+        pl = int(p[ap.O_JAW]) + ap.JAW_SIZE * k
+        name = f"grasp_{s.grasp}"
+        for key, field, local, unit in (("K_g", ap.G_KG, ext.KG, "N.m/rad"),
+                                        ("C_g", ap.G_CG, ext.CG, "N.m.s/rad")):
+            for r, axis in enumerate("xyz"):
+                add(f"{name}.{key}_{axis}", unit, f"grasp {s.grasp}'s rotational "
+                    f"{'stiffness' if key == 'K_g' else 'damping'} about its {axis} axis",
+                    p[o + field + r], NON_NEGATIVE, (o + field + r, pl + local + r))
+        for key, local, unit in (("k_sx", ext.KSX, "N/m"), ("c_sx", ext.CSX, "N.s/m"),
+                                 ("k_dx", ext.KDX, "N/m"), ("c_dx", ext.CDX, "N.s/m")):
+            add(f"{name}.{key}", unit, f"grasp {s.grasp}'s clamp law, eq. (2)", p[pl + local],
+                POSITIVE if key[0] == "k" else NON_NEGATIVE, (pl + local,))
+        add(f"{name}.mu_s", "1", f"grasp {s.grasp}'s static friction coefficient",
+            p[o + ap.G_MUS], NON_NEGATIVE, (o + ap.G_MUS,))
+        add(f"{name}.mu_d", "1", f"grasp {s.grasp}'s dynamic friction coefficient",
+            p[o + ap.G_MUD], Bound(0.0, text=">= 0 and <= its mu_s"),
+            (o + ap.G_MUD, pl + ext.MUD))
+        add(f"{name}.eps_v", "m/s", f"grasp {s.grasp}'s stick band (Karnopp)",
+            p[o + ap.G_EPS], POSITIVE, (o + ap.G_EPS,))
+        add(f"{name}.preload", "N", f"grasp {s.grasp}'s jaws' actuator preload F_pre per clamp "
+            "(from its capture on)", p[pl + jl.JAW[0] + jl.FPRE], NON_NEGATIVE,
+            (pl + jl.JAW[0] + jl.FPRE, pl + jl.JAW[1] + jl.FPRE))
+    for t in out:
+        for i in t.targets:
+            if p[i] != t.variable.start:
+                raise ValueError(f"{t.variable.name}: entry {i} of the packed vector is "
+                                 f"{p[i]!r}, not its start {t.variable.start!r}")
+    return out
+
+
+def arm_table(model, p: np.ndarray) -> tuple[list[int], list[int], np.ndarray, np.ndarray]:
+    """Each arm's K and C offsets in the packed vector and its baked priors K0, C0 (36 each),
+    checked: the packed K, C are D K0 D at the scenario's scales, as the C computes them."""
+    from berthcli.models import assembly_pack as ap
+
+    k_at, c_at, k0, c0 = [], [], [], []
+    for a, s in enumerate(model.servicers):
+        o = int(p[ap.O_ARM]) + ap.ARM_SIZE * a
+        for at, prior, key, keep in ((o + 8, s.K0, "K_scale", k0), (o + 44, s.C0, "C_scale", c0)):
+            prior = np.asarray(prior, dtype=float)
+            d = np.sqrt(np.asarray(s.values[key], dtype=float))
+            if not np.array_equal(p[at : at + 36].reshape(6, 6), d[:, None] * prior * d[None, :]):
+                raise ValueError(f"arm {s.name}: the packed {key[0]} is not D {key[0]}0 D")
+            keep.append(prior.ravel())
+        k_at.append(o + 8)
+        c_at.append(o + 44)
+    return k_at, c_at, np.concatenate(k0), np.concatenate(c0)
+
+
+@dataclass(frozen=True)
+class CoopLayout:
+    """The names the FMU gives the composition: its bodies, grasps (in the packed order), the
+    rigid bodies that take an external force (the target and the servicers, not the
+    end-effectors) and the state's entries."""
+
+    bodies: tuple[str, ...]
+    grasps: tuple[str, ...]
+    forced: tuple[int, ...]
+
+    def state_names(self) -> list[str]:
+        names = [f"{blk}_{b}_{a}" for blk in ("q", "th", "u", "w") for b in self.bodies
+                 for a in "xyz"]
+        names += [f"{v}_{g}_{c}" for v in ("s", "sd") for g in self.grasps for c in ("sx", "dx")]
+        return names + [f"slip_{g}_{a}" for g in self.grasps for a in "xyz"]
+
+    def output_names(self) -> list[tuple[str, str]]:
+        """(name, unit) of each output, as the N-body trace's columns (docs/formats.md)."""
+        out = [(f"{b}_{a}", "m") for b in self.bodies for a in "xyz"]
+        out += [(f"{b}_v{a}", "m/s") for b in self.bodies for a in "xyz"]
+        for g in self.grasps:
+            out += [(f"fn_{g}_{c}", "N") for c in ("sx", "dx")]
+            out += [(f"pen_{g}_{c}", "m") for c in ("sx", "dx")]
+            out += [(f"pen_rate_{g}_{c}", "m/s") for c in ("sx", "dx")]
+        return out
+
+    def input_names(self) -> list[str]:
+        return [f"F_{self.bodies[b]}_{a}" for b in self.forced for a in "xyz"]
+
+
+def variables(layout: CoopLayout, tun: list[Tunable], x0: np.ndarray, origin: np.ndarray,
+              step: float, substeps: int) -> list[Variable]:
+    """Every variable of the cooperative FMU, in modelDescription order."""
+    out = [t.variable for t in tun]
+    out += [Variable(f"start.{n}", VR_X0 + i, "parameter", "initial state (the composition's "
+                     "layout: displacements from t0, small rotations, rates; the jaws' s, s', "
+                     "slip)", start=float(x0[i]), bound=FREE)
+            for i, n in enumerate(layout.state_names())]
+    out += [Variable(f"origin.{b}_{a}", VR_ORIGIN + 3 * i + k, "parameter",
+                     "absolute position at t0 of the point the trace records", "m",
+                     float(origin[3 * i + k]), bound=FREE)
+            for i, b in enumerate(layout.bodies) for k, a in enumerate("xyz")]
+    out.append(Variable("step", VR_STEP, "parameter", "communication step of the fixed-step "
+                        "scheme (a fmi2DoStep of H runs ceil(H / step) steps' substeps over H)",
+                        "s", float(step), bound=STEP_BOUNDS))
+    out.append(Variable("substeps", VR_SUBSTEPS, "parameter", "RK4 substeps per step (a "
+                        f"fmi2DoStep runs at most {export.MAX_WORK} substeps in all)",
+                        start=int(substeps), kind="Integer", bound=export.substeps_bound()))
+    out += [Variable(n, VR_IN + i, "input", "external force at the body's centre of mass, world "
+                     "axes", "N", 0.0, bound=FREE) for i, n in enumerate(layout.input_names())]
+    out += [Variable(n, VR_OUT + i, "output", "as the N-body trace column (docs/formats.md)", u)
+            for i, (n, u) in enumerate(layout.output_names())]
+    out += [Variable(f"friction_mode_{g}", VR_MODE + i, "output", f"grasp {g}'s friction: 0 "
+                     "stick, 1 slip, 2 breakaway", kind="Integer")
+            for i, g in enumerate(layout.grasps)]
+    return out
+
+
+def config_header(identifier: str, guid: str, p: np.ndarray, layout: CoopLayout,
+                  tun: list[Tunable], arms: tuple, x0: np.ndarray, origin: np.ndarray,
+                  recorded: tuple[np.ndarray, np.ndarray], step: float, substeps: int,
+                  vars_: list[Variable]) -> str:
+    """berth_config.h of the cooperative FMU: identifier, GUID, value references, the packed
+    vector and start values, the tunables' table and targets, the arms' priors, the recorded
+    points' maps, the inputs' bodies, the names, and what fmi2SetReal and fmi2DoStep accept."""
+    c_array, c_names = export._c_array, export._c_names
+    k_at, c_at, k0, c0 = arms
+    copies = [(i, j) for i, t in enumerate(tun) for j in t.targets]
+    index = {t.variable.name: i for i, t in enumerate(tun)}
+    sub = export.substeps_bound()
+    table = export.parameters_table([t.variable for t in tun], len(tun)).replace(
+        "[BERTH_N_PARAMS]", "[BERTH_C_N_TUNABLE]")
+    ints = lambda name, values: c_array(name, "int", [int(v) for v in values])  # noqa: E731
+    return "\n".join([
+        "/* Generated by berth export fmu: this cooperative FMU's start values and bounds. */",
+        "#ifndef BERTH_CONFIG_H", "#define BERTH_CONFIG_H", "#include <float.h>", "",
+        '#include "berth_assembly_layout.h"',
+        f'#define BERTH_MODEL_IDENTIFIER "{identifier}"', f'#define BERTH_GUID "{guid}"',
+        f"#define BERTH_VR_X0 {VR_X0}", f"#define BERTH_VR_ORIGIN {VR_ORIGIN}",
+        f"#define BERTH_VR_STEP {VR_STEP}", f"#define BERTH_VR_OUT {VR_OUT}",
+        f"#define BERTH_VR_IN {VR_IN}", f"#define BERTH_VR_SUBSTEPS {VR_SUBSTEPS}",
+        f"#define BERTH_VR_MODE {VR_MODE}", f"#define BERTH_STEP_START {export._number(step)}",
+        f"#define BERTH_SUBSTEPS_START {int(substeps)}",
+        f"#define BERTH_STEP_MIN {export._number(STEP_BOUNDS.min)}",
+        f"#define BERTH_STEP_MAX {export._number(STEP_BOUNDS.max)}",
+        f"#define BERTH_SUBSTEPS_MIN {sub.min}", f"#define BERTH_SUBSTEPS_MAX {sub.max}",
+        "/* the work bound: RK4 substeps per fmi2DoStep call */",
+        f"#define BERTH_MAX_WORK {export.MAX_WORK}",
+        f"#define BERTH_A_N_PARAMS {p.size}", f"#define BERTH_C_N_TUNABLE {len(tun)}",
+        f"#define BERTH_C_N_COPIES {len(copies)}", f"#define BERTH_C_N_ARMS {len(k_at)}",
+        f"#define BERTH_C_N_INPUTS {3 * len(layout.forced)}",
+        f"#define BERTH_C_N_OUTPUTS {len(layout.output_names())}",
+        c_array("BERTH_P_START", "double", [float(v) for v in p]),
+        c_array("BERTH_TUNABLE_START", "double", [t.variable.start for t in tun]),
+        "/* (tunable, entry of the packed vector) */",
+        "static const int BERTH_COPIES[][2] = {"
+        + ", ".join(f"{{{i}, {j}}}" for i, j in copies) + "};",
+        ints("BERTH_ARM_K_SCALE", [index[f"arm_{s}.K_scale_x"] for s in _arm_names(tun)]),
+        ints("BERTH_ARM_C_SCALE", [index[f"arm_{s}.C_scale_x"] for s in _arm_names(tun)]),
+        ints("BERTH_ARM_K_AT", k_at), ints("BERTH_ARM_C_AT", c_at),
+        c_array("BERTH_ARM_K0", "double", [float(v) for v in k0]),
+        c_array("BERTH_ARM_C0", "double", [float(v) for v in c0]),
+        ints("BERTH_MU_S_OF", [index[f"grasp_{g}.mu_s"] for g in layout.grasps]),
+        ints("BERTH_MU_D_OF", [index[f"grasp_{g}.mu_d"] for g in layout.grasps]),
+        ints("BERTH_INPUT_BODY", layout.forced),
+        c_array("BERTH_RECORDED", "double", [float(v) for v in recorded[0].ravel()]),
+        c_array("BERTH_RECORDED_JAWS", "double", [float(v) for v in recorded[1].ravel()]),
+        c_array("BERTH_X0_START", "double", [float(v) for v in x0]),
+        c_array("BERTH_ORIGIN_START", "double", [float(v) for v in origin]),
+        table,
+        c_names("BERTH_START_NAMES", [f"start.{n}" for n in layout.state_names()]),
+        c_names("BERTH_ORIGIN_NAMES", [f"origin.{b}_{a}" for b in layout.bodies for a in "xyz"]),
+        c_names("BERTH_INPUT_NAMES", layout.input_names()),
+        c_names("BERTH_OUTPUT_NAMES", [n for n, _ in layout.output_names()]),
+        "#endif", ""])
+
+
+def _arm_names(tun: list[Tunable]) -> list[str]:
+    return [t.variable.name[4:-10] for t in tun if t.variable.name.endswith(".K_scale_x")]
+
+
+def check_start_values(vars_: list[Variable], grasps: tuple[str, ...]) -> None:
+    """Every start value within what the FMU accepts, each grasp's mu_d <= mu_s, else a
+    one-line BerthError naming the variable."""
+    for v in vars_:
+        if v.bound is not None and v.start is not None and not v.bound.admits(v.start):
+            raise BerthError(f"export fmu: {v.name} = {v.start:g} is outside what the FMU "
+                             f"accepts ({v.bound.text})")
+    starts = {v.name: v.start for v in vars_}
+    for g in grasps:
+        if starts[f"grasp_{g}.mu_d"] > starts[f"grasp_{g}.mu_s"]:
+            raise BerthError(f"export fmu: grasp_{g}.mu_d must be <= grasp_{g}.mu_s")
+
+
+def export_coop(model, case, assembly, origin: np.ndarray, t0: float, t_end: float,
+                step: float, substeps: int, out: Path, description: str) -> ExportedFMU:
+    """Build the cooperative FMU of ``model`` (free-running) from its case at t0 (``case``:
+    :func:`berthcli.fit.coop.case_of`, its ``y0`` the start state) and ``assembly`` into ``out``
+    (written atomically)."""
+    from berthcli.fit import coop as fit_coop
+    from berthcli.io.atomic import atomic_paths
+
+    a = assembly
+    _, p, *_ = fit_coop.compiled_inputs(a, case)
+    if not STEP_BOUNDS.admits(step):
+        raise BerthError(f"--step: the FMU takes a step of {STEP_BOUNDS.text}, got {step:g}")
+    for what, values in (("parameter", p), ("initial state", case.y0), ("origin", origin)):
+        if not np.isfinite(values).all():
+            raise BerthError(f"export fmu: a {what} value is not finite")
+    layout = CoopLayout(tuple(b.name for b in a.bodies), tuple(g.name for g in a.grasps),
+                        tuple(i for i, b in enumerate(a.bodies) if not b.name.startswith("ee_")))
+    tun = tunables(model, p)
+    arms = arm_table(model, p)
+    identifier = f"berth_{model.name}"
+    vars_ = variables(layout, tun, case.y0, origin, step, substeps)
+    check_start_values(vars_, layout.grasps)
+    description = f"{description}; {BAKED}. {export.work_text()}"
+    digest = hashlib.sha256(export.model_description(identifier, "", description, vars_, t0,
+                                                     t_end, step, FMU_SOURCES).encode())
+    for name in FMU_SOURCES + FMU_HEADERS:
+        digest.update((export.HERE / "src" / name).read_bytes())
+    digest.update(p.tobytes())
+    guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
+    xml = export.model_description(identifier, guid, description, vars_, t0, t_end, step,
+                                   FMU_SOURCES)
+    config = config_header(identifier, guid, p, layout, tun, arms, case.y0, origin,
+                           (a.recorded, a.recorded_jaws), step, substeps, vars_)
+    with tempfile.TemporaryDirectory(prefix="berth-fmu-") as tmp:
+        root = Path(tmp)
+        src = root / "sources"
+        write_model_sources(src, a.n_bodies, len(a.grasps), a.n_jawed)
+        for name in FMU_SOURCES[1:] + FMU_HEADERS[len(ASM_HEADERS):]:
+            shutil.copyfile(export.HERE / "src" / name, src / name)
+        (src / "berth_config.h").write_text(config)
+        (src / "buildDescription.xml").write_text(export.build_description(identifier,
+                                                                           FMU_SOURCES))
+        (root / "modelDescription.xml").write_text(xml)
+        binary = root / "binaries" / export.PLATFORM / f"{identifier}.so"
+        binary.parent.mkdir(parents=True)
+        export.compile_shared([src / n for n in FMU_SOURCES], [src], binary)
+        with atomic_paths(Path(out), what="--out") as (target,):
+            with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zf:
+                for path in sorted(root.rglob("*")):
+                    if path.is_file():
+                        zf.write(path, path.relative_to(root).as_posix())
+    return ExportedFMU(Path(out), identifier, guid, vars_)

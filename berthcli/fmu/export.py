@@ -336,8 +336,9 @@ def _bound_attributes(v: Variable) -> str:
 
 
 def model_description(identifier: str, guid: str, description: str, vars_: list[Variable],
-                      t0: float, t_end: float, step: float) -> str:
-    """modelDescription.xml (FMI 2.0, co-simulation)."""
+                      t0: float, t_end: float, step: float,
+                      sources: tuple[str, ...] = C_SOURCES) -> str:
+    """modelDescription.xml (FMI 2.0, co-simulation); ``sources``: the .c files it builds from."""
     units = sorted({v.unit for v in vars_ if v.unit})
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(identifier)} '
@@ -350,7 +351,7 @@ def model_description(identifier: str, guid: str, description: str, vars_: list[
              '"false" canGetAndSetFMUstate="false" canSerializeFMUstate="false" '
              'providesDirectionalDerivative="false">',
              '    <SourceFiles>',
-             *(f'      <File name="{s}"/>' for s in C_SOURCES),
+             *(f'      <File name="{s}"/>' for s in sources),
              '    </SourceFiles>',
              '  </CoSimulation>',
              '  <UnitDefinitions>',
@@ -382,9 +383,9 @@ def model_description(identifier: str, guid: str, description: str, vars_: list[
     return "\n".join(lines)
 
 
-def build_description(identifier: str) -> str:
+def build_description(identifier: str, sources: tuple[str, ...] = C_SOURCES) -> str:
     """sources/buildDescription.xml: how a rig's toolchain rebuilds the binary."""
-    files = "\n".join(f'      <SourceFile name="{s}"/>' for s in C_SOURCES)
+    files = "\n".join(f'      <SourceFile name="{s}"/>' for s in sources)
     return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
             f'  <BuildConfiguration modelIdentifier={quoteattr(identifier)}>\n'
             '    <SourceFileSet language="C99">\n'

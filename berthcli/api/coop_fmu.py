@@ -1,0 +1,57 @@
+"""``berth export fmu --scenario`` of a cooperative LPM scenario (``model = "cooperative"``):
+the composed LPM with every grasp free-running as an FMI 2.0 co-simulation FMU
+(:mod:`berthcli.fmu.coop`; README, "Hand the FMU to a rig")."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from berthcli.api.common import PathLike
+from berthcli.errors import BerthError
+
+EXPERIMENT = 0.5  # s: the modelDescription's default experiment (or the trace's end, earlier)
+
+
+def export_fmu_coop(out: PathLike, scenario: PathLike, trace: PathLike | None = None,
+                    step: float | None = None, substeps: int | None = None) -> Any:
+    """Write the cooperative scenario's composed LPM, free-running (each grasp's jaws as
+    hinged bodies, docs/models.md "Assembly"), as an FMU: the scenario's parameters (its
+    ``params`` file's calibrated values), the initial state from the first sample of ``trace``
+    (default: the scenario's), the step and substeps of ``--solver fixed``. Returns
+    :class:`berthcli.fmu.export.ExportedFMU`."""
+    import numpy as np
+
+    from berthcli.fit import coop
+    from berthcli.fmu import coop as fmu_coop
+    from berthcli.fmu import export as fmu
+    from berthcli.integrate import fixed
+    from berthcli.io.coop_model import load_coop_model
+    from berthcli.io.traces import read_trace
+
+    step = fixed.DEFAULT_STEP if step is None else step
+    substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
+    fixed.check_settings(step, substeps)
+    if Path(out).suffix != ".fmu":
+        raise BerthError(f"--out: {out}: an FMU's name ends in .fmu")
+    fmu.compiler()  # no compiler: one line now, before any work
+    model = load_coop_model(scenario).free_running()
+    path = trace if trace is not None else model.trace
+    if path is None:
+        raise BerthError(f"{model.path}: names no trace; give --trace")
+    ref = read_trace(path)
+    case = coop.case_of(model, ref, EXPERIMENT)
+    a = coop.assembly_of(model, case.captures)
+    origin = [x for b in case.bodies for x in ref.body_positions(b)[0]]
+    calibrated = model.params if model.params is not None else model.path
+    sources = {"arms and grasps": f"{calibrated} [servicers.*]",
+               "masses, geometry and jaws": f"{model.path} [target], [servicers.*]",
+               "contact and friction": f"{model.path} [contact], [friction]"}
+    what = (f"berth free-running cooperative LPM ({model.path.name}: {len(model.servicers)} "
+            f"servicers on one target, each grasp's jaws its own), arms and grasps from "
+            f"{calibrated.name}; initial state from the first sample of {Path(path).name}")
+    exported = fmu_coop.export_coop(model, case, a, np.asarray(origin, dtype=float),
+                                    float(case.t[0]), float(case.t[-1]), step, substeps,
+                                    Path(out), what)
+    return replace(exported, sources=sources)

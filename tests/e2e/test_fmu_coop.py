@@ -1,0 +1,199 @@
+"""berth export fmu --scenario configs/coop.toml: the cooperative FMU (the composed LPM, every
+grasp free-running, in C) passes fmpy's validation, names its variables per body and grasp,
+reproduces the composition's fixed-step run (its tunables too), takes external forces on the
+rigid bodies, refuses what the model cannot take; bad options are one line. The FMU is built
+once for the module."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from berthcli import api
+from berthcli.fit import coop
+from berthcli.integrate import fixed
+from berthcli.io.coop_model import load_coop_model
+from berthcli.io.traces import read_trace
+from tests.conftest import assert_user_error
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy.fmi1 import FMICallException  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIO = ROOT / "configs/coop.toml"
+SPAN = 0.5  # s: the window the FMU and the fixed-step run are compared on
+
+
+@pytest.fixture(scope="module")
+def coop_fmu(tmp_path_factory):
+    """(the exported FMU, the free-running model, its case over SPAN, its assembly)."""
+    out = tmp_path_factory.mktemp("coop_fmu") / "coop.fmu"
+    api.export_fmu_coop(out, SCENARIO)
+    model = load_coop_model(SCENARIO).free_running()
+    case = coop.case_of(model, read_trace(model.trace), SPAN)
+    return out, model, case, coop.assembly_of(model, case.captures)
+
+
+def simulate(fmu: Path, **kwargs):
+    return fmpy.simulate_fmu(str(fmu), output_interval=1e-3, stop_time=SPAN, **kwargs)
+
+
+def python_run(model, case, a=None):
+    """The composition's fixed-step scheme (integrate.fixed over the bundle) in 1 ms steps of
+    10 substeps, as a rig (and fmpy) steps it: (channels (n, 6B), states, mode codes)."""
+    a = a or coop.assembly_of(model, case.captures)
+    bundle, p, *_ = coop.compiled_inputs(a, case)
+    scheme = fixed.scheme(bundle)
+    p, aux = scheme.prepared(p, case.y0)
+    y, k1, work = case.y0.copy(), np.empty(case.y0.size), np.empty((4, case.y0.size))
+    modes = [scheme.start(y, p, aux, k1)]
+    states = [y.copy()]
+    for k in range(int(round(SPAN / 1e-3))):
+        modes.append(scheme.advance(y, k1, p, aux, modes[-1], k * 1e-3, 1e-3, 10, work))
+        states.append(y.copy())
+    states = np.array(states)
+    return a.channels(states), states, np.array(modes)
+
+
+def test_fmpy_finds_no_problems(coop_fmu):
+    assert validate_fmu(str(coop_fmu[0])) == []
+
+
+def test_inputs_outputs_and_parameters_per_body_and_grasp(coop_fmu):
+    fmu, model, case, a = coop_fmu
+    md = fmpy.read_model_description(str(fmu))
+    by = {c: [v.name for v in md.modelVariables if v.causality == c]
+          for c in ("input", "output", "parameter")}
+    rigid = ("servicer_a", "servicer_b", "target")  # not the end-effectors
+    assert by["input"] == [f"F_{b}_{x}" for b in rigid for x in "xyz"]
+    bodies = [b.name for b in a.bodies]
+    columns = ([f"{b}_{x}" for b in bodies for x in "xyz"]
+               + [f"{b}_v{x}" for b in bodies for x in "xyz"]
+               + [f"{k}_{g}_{c}" for g in "ab" for k in ("fn", "pen", "pen_rate")
+                  for c in ("sx", "dx")])
+    assert by["output"] == columns + ["friction_mode_a", "friction_mode_b"]
+    for name in ("arm_a.K_scale_x", "arm_b.C_scale_rz", "grasp_a.K_g_z", "grasp_b.c_dx",
+                 "grasp_a.mu_d", "grasp_b.preload", "start.u_target_x", "origin.ee_b_z"):
+        assert name in by["parameter"], name
+    assert "re-exporting" in md.description
+    starts = fmpy.util.get_start_values(str(fmu))
+    assert float(starts["arm_a.K_scale_x"]) == model.servicers[0].values["K_scale"][0]
+    assert float(starts["grasp_b.preload"]) == model.servicers[1].preload
+
+
+def test_the_fmu_reproduces_the_fixed_step_run(coop_fmu):
+    """Every body's position and velocity and every clamp channel equal the composition's
+    fixed-step run to rounding (measured: positions 4.4e-16 m, forces 4e-12 N)."""
+    fmu, model, case, a = coop_fmu
+    result = simulate(fmu)
+    want, y, modes = python_run(model, case)
+    nb = a.n_bodies
+    for i, b in enumerate(case.bodies):
+        x0 = read_trace(model.trace).body_positions(b)[0]
+        for k, x in enumerate("xyz"):
+            assert np.abs(result[f"{b}_{x}"] - (x0[k] + want[:, 3 * i + k])).max() <= 1e-12
+            assert np.abs(result[f"{b}_v{x}"] - want[:, 3 * (nb + i) + k]).max() <= 1e-12
+    for g, grasp in enumerate(a.grasps):
+        force, pen, rate = a.jaw_channels(y, g)
+        for j, c in enumerate(("sx", "dx")):
+            assert np.abs(result[f"fn_{grasp.name}_{c}"] - force[:, j]).max() <= 1e-9
+            assert np.abs(result[f"pen_{grasp.name}_{c}"] - pen[:, j]).max() <= 1e-15
+            assert np.abs(result[f"pen_rate_{grasp.name}_{c}"] - rate[:, j]).max() <= 1e-12
+    np.testing.assert_array_equal(result["friction_mode_a"] + 3 * result["friction_mode_b"],
+                                  modes)
+    assert len(set(modes)) > 1  # the grasps do switch (slip, then stick)
+
+
+def test_tunables_reach_the_model(coop_fmu):
+    """An arm's stiffness scale and a grasp's preload set as FMU parameters give the run of the
+    scenario with those values (from the same start state)."""
+    fmu, model, case, a = coop_fmu
+    s_a, s_b = model.servicers
+    scales = (2.0, *s_a.values["K_scale"][1:])
+    changed = replace(model, servicers=(
+        replace(s_a, values={**s_a.values, "K_scale": scales}), replace(s_b, preload=120.0)))
+    result = simulate(fmu, start_values={"arm_a.K_scale_x": 2.0, "grasp_b.preload": 120.0})
+    want = python_run(changed, case)[0]
+    before = simulate(fmu)
+    i = list(case.bodies).index("ee_a")
+    x0 = read_trace(model.trace).body_positions("ee_a")[0]
+    assert np.abs(result["ee_a_x"] - (x0[0] + want[:, 3 * i])).max() <= 1e-12
+    assert np.abs(result["ee_a_x"] - before["ee_a_x"]).max() > 1e-7  # the change does act
+    assert np.abs(result["fn_b_sx"] - before["fn_b_sx"]).max() > 1.0
+
+
+def momentum(model, result) -> np.ndarray:
+    """Total linear momentum from the outputs: the servicers', the target's and each whole
+    end-effector's (links and jaws included) mass times its recorded velocity."""
+    masses = {"target": model.target_mass}
+    for s in model.servicers:
+        masses[f"servicer_{s.name}"], masses[f"ee_{s.name}"] = s.mass, s.ee_mass
+    return sum(m * np.column_stack([result[f"{b}_v{x}"] for x in "xyz"])
+               for b, m in masses.items())
+
+
+def test_an_external_force_on_the_target_changes_the_total_momentum_by_its_impulse(coop_fmu):
+    fmu, model, case, a = coop_fmu
+    force = np.array([20.0, -10.0, 5.0])
+    signals = np.array([(1.0, *force)], dtype=[("time", np.float64)]
+                       + [(f"F_target_{x}", np.float64) for x in "xyz"])
+    pushed, free = simulate(fmu, input=signals), simulate(fmu)
+    elapsed = (pushed["time"] - pushed["time"][0])[:, None]
+    p_pushed, p_free = momentum(model, pushed), momentum(model, free)
+    np.testing.assert_allclose(p_free - p_free[0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(p_pushed - p_pushed[0], elapsed * force, atol=1e-9)
+    assert np.abs(pushed["target_x"] - free["target_x"]).max() > 1e-4  # 20 N over 0.5 s
+
+
+def test_set_real_refuses_what_the_model_cannot_take(coop_fmu, tmp_path, capsys):
+    """A negative scale, a grasp's mu_d above its mu_s, a NaN input, a zero clamp stiffness:
+    fmi2Error with a message naming the variable, nothing set."""
+    import zipfile
+
+    fmu = coop_fmu[0]
+    folder = tmp_path / "unzipped"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(folder)
+    md = fmpy.read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="hostile")
+    slave.instantiate(loggingOn=True)
+    try:
+        for name, value in (("arm_a.K_scale_y", -1.0), ("grasp_b.mu_d", 0.9),
+                            ("F_target_x", float("nan")), ("grasp_a.k_sx", 0.0)):
+            before = slave.getReal([vr[name]])[0]
+            capsys.readouterr()
+            with pytest.raises(FMICallException):
+                slave.setReal([vr[name]], [value])
+            said = capsys.readouterr().out
+            assert name in said and "nothing set" in said, said
+            assert slave.getReal([vr[name]])[0] == before
+        slave.setReal([vr["grasp_b.mu_s"], vr["grasp_b.mu_d"]], [0.2, 0.1])  # together: fine
+        assert slave.getReal([vr["grasp_b.mu_d"]]) == [0.1]
+    finally:
+        slave.freeInstance()
+
+
+def test_bad_options_are_one_line_and_write_nothing(run_cli, tmp_path):
+    out = tmp_path / "x.fmu"
+    base = ("export", "fmu", "--scenario", SCENARIO)
+    cases = [
+        ((*base, "--out", out, "--params", ROOT / "configs/calibrated_coop.toml"),
+         ("--params: not for a cooperative scenario",)),
+        ((*base, "--out", out, "--model", "extended"), ("--model: not for a cooperative",)),
+        ((*base, "--out", tmp_path / "x.zip"), ("--out", ".fmu")),
+        ((*base, "--out", out, "--step", "10"), ("--step", "1e-06 to 1 s")),
+        ((*base, "--out", out, "--substeps", "0"), ("--substeps",)),
+        ((*base, "--out", out, "--trace", ROOT / "reference_data/mb_1mms_long.csv"),
+         ("mb_1mms_long.csv", "has no 'servicer_a'")),
+        (("export", "fmu", "--out", out), ("--params: required",)),
+    ]
+    for args, fragments in cases:
+        assert_user_error(run_cli(*args), *fragments)
+        assert not out.exists() and not (tmp_path / "x.zip").exists()
