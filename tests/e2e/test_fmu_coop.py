@@ -86,27 +86,42 @@ def test_inputs_outputs_and_parameters_per_body_and_grasp(coop_fmu):
     assert float(starts["grasp_b.preload"]) == model.servicers[1].preload
 
 
-def test_the_fmu_reproduces_the_fixed_step_run(coop_fmu):
-    """Every body's position and velocity and every clamp channel equal the composition's
-    fixed-step run to rounding (measured: positions 4.4e-16 m, forces 4e-12 N)."""
+def test_the_fmu_reproduces_simulate_fixed_column_by_column(coop_fmu, run_cli, tmp_path):
+    """`berth simulate --scenario configs/coop.toml --solver fixed` over 0.5 s, at the FMU's
+    1 ms communication points: every column to rounding (measured: positions 4.4e-16 m,
+    velocities 2.3e-17 m/s, clamp forces 4.2e-12 N, penetrations 1.4e-19 m, their rates
+    1.2e-15 m/s)."""
+    fmu = coop_fmu[0]
+    out = tmp_path / "fixed.csv"
+    res = run_cli("simulate", "--scenario", SCENARIO, "--solver", "fixed", "--t-end", SPAN,
+                  "--out", out)
+    assert res.code == 0, res.err
+    sim = read_trace(out)
+    result = simulate(fmu)
+    idx = np.rint((result["time"] - sim.t[0]) / (sim.t[1] - sim.t[0])).astype(int)
+    assert np.abs(sim.t[idx] - result["time"]).max() < 1e-12
+    columns = [c for c in sim.data if c != "t"]
+    assert sorted(columns) == sorted(n for n in result.dtype.names
+                                     if n != "time" and not n.startswith("friction_mode"))
+    tolerance = {"fn": 1e-9, "pen": 1e-15, "pen_rate": 1e-12}
+    for c in columns:
+        kind = "pen_rate" if c.startswith("pen_rate") else c.split("_")[0]
+        limit = tolerance.get(kind, 1e-12)  # positions (m) and velocities (m/s)
+        assert np.abs(result[c] - sim.data[c][idx]).max() <= limit, c
+
+
+def test_the_fmu_switches_as_the_fixed_step_scheme(coop_fmu):
+    """Each grasp's friction mode at every communication point is the scheme's (both slip at
+    first, then stick), and the states behind the outputs are the scheme's."""
     fmu, model, case, a = coop_fmu
     result = simulate(fmu)
     want, y, modes = python_run(model, case)
-    nb = a.n_bodies
-    for i, b in enumerate(case.bodies):
-        x0 = read_trace(model.trace).body_positions(b)[0]
-        for k, x in enumerate("xyz"):
-            assert np.abs(result[f"{b}_{x}"] - (x0[k] + want[:, 3 * i + k])).max() <= 1e-12
-            assert np.abs(result[f"{b}_v{x}"] - want[:, 3 * (nb + i) + k]).max() <= 1e-12
-    for g, grasp in enumerate(a.grasps):
-        force, pen, rate = a.jaw_channels(y, g)
-        for j, c in enumerate(("sx", "dx")):
-            assert np.abs(result[f"fn_{grasp.name}_{c}"] - force[:, j]).max() <= 1e-9
-            assert np.abs(result[f"pen_{grasp.name}_{c}"] - pen[:, j]).max() <= 1e-15
-            assert np.abs(result[f"pen_rate_{grasp.name}_{c}"] - rate[:, j]).max() <= 1e-12
     np.testing.assert_array_equal(result["friction_mode_a"] + 3 * result["friction_mode_b"],
                                   modes)
-    assert len(set(modes)) > 1  # the grasps do switch (slip, then stick)
+    assert len(set(modes)) > 1  # the grasps do switch
+    i = list(case.bodies).index("target")
+    x0 = read_trace(model.trace).body_positions("target")[0]
+    assert np.abs(result["target_y"] - (x0[1] + want[:, 3 * i + 1])).max() <= 1e-12
 
 
 def test_tunables_reach_the_model(coop_fmu):
@@ -197,3 +212,29 @@ def test_bad_options_are_one_line_and_write_nothing(run_cli, tmp_path):
     for args, fragments in cases:
         assert_user_error(run_cli(*args), *fragments)
         assert not out.exists() and not (tmp_path / "x.zip").exists()
+
+
+def test_the_fmu_rebuilt_from_its_sources_gives_the_same_numbers(coop_fmu, tmp_path):
+    """Binaries removed, rebuilt by fmpy from sources/ (its SourceFiles: berth_assembly.c,
+    which compiles berth_model.c into itself, and berth_coop_fmu.c) with cmake."""
+    import shutil
+    import zipfile
+
+    build = pytest.importorskip("fmpy.build")
+    if shutil.which("cmake") is None:
+        pytest.skip("fmpy rebuilds with cmake")
+    fmu = coop_fmu[0]
+    unzipped = tmp_path / "unzipped"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(unzipped)
+    shutil.rmtree(unzipped / "binaries")
+    (tmp_path / "build").mkdir()
+    build.build_platform_binary(unzipdir=unzipped, build_dir=tmp_path / "build")
+    rebuilt = tmp_path / "rebuilt.fmu"
+    with zipfile.ZipFile(rebuilt, "w") as zf:
+        for path in sorted(unzipped.rglob("*")):
+            if path.is_file():
+                zf.write(path, path.relative_to(unzipped).as_posix())
+    a, b = simulate(fmu), simulate(rebuilt)
+    for name in ("target_x", "ee_a_vy", "fn_b_dx", "friction_mode_a"):
+        assert np.abs(a[name] - b[name]).max() <= 1e-12, name
