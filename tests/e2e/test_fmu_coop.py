@@ -238,3 +238,28 @@ def test_the_fmu_rebuilt_from_its_sources_gives_the_same_numbers(coop_fmu, tmp_p
     a, b = simulate(fmu), simulate(rebuilt)
     for name in ("target_x", "ee_a_vy", "fn_b_dx", "friction_mode_a"):
         assert np.abs(a[name] - b[name]).max() <= 1e-12, name
+
+
+def test_without_a_c_compiler_the_export_is_refused_in_one_line(run_cli, tmp_path,
+                                                               monkeypatch):
+    from berthcli.fmu import export
+
+    monkeypatch.setattr(export.shutil, "which", lambda name: None)
+    out = tmp_path / "x.fmu"
+    assert_user_error(run_cli("export", "fmu", "--scenario", SCENARIO, "--out", out),
+                      "no C compiler")
+    assert not out.exists()
+
+
+def test_a_scenario_without_jaws_is_refused_in_one_line(run_cli, tmp_path):
+    """The FMU runs every grasp free-running: a servicer without its jaws cannot be exported."""
+    text = (SCENARIO.read_text().replace('"../reference_data/', f'"{ROOT}/reference_data/')
+            .replace('"calibrated_coop.toml"', f'"{ROOT}/configs/calibrated_coop.toml"'))
+    start = text.index("jaws = [", text.index("[servicers.b]"))
+    end = text.index("\npreload", start) + 1
+    scenario = tmp_path / "coop.toml"
+    scenario.write_text(text[:start] + text[end:])
+    out = tmp_path / "x.fmu"
+    assert_user_error(run_cli("export", "fmu", "--scenario", scenario, "--out", out),
+                      "[servicers.b] jaws: missing")
+    assert not out.exists()
