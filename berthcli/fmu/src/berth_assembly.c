@@ -38,7 +38,9 @@ static int grasp_at(const double *p, int g) {
 }
 
 /* assembly_pack.velocity_index */
-static int velocity_index(int c, int half, int nj) { return c < half ? half + c : half + c + 2 * nj; }
+static int velocity_index(int c, int half, int nj) {
+    return c < half ? half + c : half + c + 2 * nj;
+}
 
 /* assembly_pack.jaws_at */
 static const double *jaws_at(const double *p, int k) {
@@ -389,7 +391,8 @@ int berth_asm_stop(double *y, const double *p, double *aux, int entering, int mo
     for (int i = 0; i < n_rows; i++) { /* v += M^-1 J_t^T impulse */
         int k = grasp_at(p, (int)rows[i]) + BERTH_A_G_JAC + 3 * n_dof;
         for (int c = 0; c < n_dof; c++)
-            y[velocity_index(c, half, nj)] += p[k + c] * out[2 * i] + p[k + n_dof + c] * out[2 * i + 1];
+            y[velocity_index(c, half, nj)] += (p[k + c] * out[2 * i]
+                                               + p[k + n_dof + c] * out[2 * i + 1]);
     }
     return new_mode;
 }

@@ -105,13 +105,15 @@ static void load_start_values(Instance *c) {
  * K = D K0 D and C from its scales, D = diag(sqrt(scale)) (fit.coop._matrix) */
 static void apply_tunables(Instance *c) {
     memcpy(c->p, BERTH_P_START, sizeof c->p);
-    for (int i = 0; i < BERTH_C_N_COPIES; i++) c->p[BERTH_COPIES[i][1]] = c->tun[BERTH_COPIES[i][0]];
+    for (int i = 0; i < BERTH_C_N_COPIES; i++)
+        c->p[BERTH_COPIES[i][1]] = c->tun[BERTH_COPIES[i][0]];
     for (int a = 0; a < BERTH_C_N_ARMS; a++) {
         const double *ks = c->tun + BERTH_ARM_K_SCALE[a], *cs = c->tun + BERTH_ARM_C_SCALE[a];
+        const double *k0 = BERTH_ARM_K0 + 36 * a, *c0 = BERTH_ARM_C0 + 36 * a;
         for (int r = 0; r < 6; r++)
             for (int k = 0; k < 6; k++) {
-                c->p[BERTH_ARM_K_AT[a] + 6 * r + k] = sqrt(ks[r]) * BERTH_ARM_K0[36 * a + 6 * r + k] * sqrt(ks[k]);
-                c->p[BERTH_ARM_C_AT[a] + 6 * r + k] = sqrt(cs[r]) * BERTH_ARM_C0[36 * a + 6 * r + k] * sqrt(cs[k]);
+                c->p[BERTH_ARM_K_AT[a] + 6 * r + k] = sqrt(ks[r]) * k0[6 * r + k] * sqrt(ks[k]);
+                c->p[BERTH_ARM_C_AT[a] + 6 * r + k] = sqrt(cs[r]) * c0[6 * r + k] * sqrt(cs[k]);
             }
     }
 }
@@ -119,7 +121,8 @@ static void apply_tunables(Instance *c) {
 /* The inputs (forces on the rigid bodies) as 3 forces per body of the composition */
 static void external_forces(Instance *c) {
     memset(c->fext, 0, sizeof c->fext);
-    for (int i = 0; i < BERTH_C_N_INPUTS; i++) c->fext[3 * BERTH_INPUT_BODY[i / 3] + i % 3] = c->fin[i];
+    for (int i = 0; i < BERTH_C_N_INPUTS; i++)
+        c->fext[3 * BERTH_INPUT_BODY[i / 3] + i % 3] = c->fin[i];
 }
 
 /* The instance behind `c` if `function` may be called on it now (FMI 2.0, section 4.2.4: the
