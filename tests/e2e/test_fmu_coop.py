@@ -263,3 +263,42 @@ def test_a_scenario_without_jaws_is_refused_in_one_line(run_cli, tmp_path):
     assert_user_error(run_cli("export", "fmu", "--scenario", scenario, "--out", out),
                       "[servicers.b] jaws: missing")
     assert not out.exists()
+
+
+def test_a_step_beyond_the_work_bound_or_out_of_order_is_refused_and_changes_nothing(
+        coop_fmu, tmp_path, capsys):
+    """The bundled FMU's FMI layer holds for the composition: a step before initialisation,
+    one of more than 1e6 substeps, one of zero length are fmi2Error with a message, and the
+    outputs stay what they were; a valid step then moves them."""
+    import zipfile
+
+    fmu = coop_fmu[0]
+    folder = tmp_path / "unzipped"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(folder)
+    md = fmpy.read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="order")
+    slave.instantiate(loggingOn=True)
+    outputs = [vr[n] for n in ("target_x", "ee_a_vy", "fn_b_sx")]
+    try:
+        capsys.readouterr()
+        with pytest.raises(FMICallException):
+            slave.doStep(0.0, 1e-3)
+        assert "not allowed while the instance is instantiated" in capsys.readouterr().out
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        before = slave.getReal(outputs)
+        for h, said in ((100.001, "at most 1000000"), (0.0, "is zero")):
+            with pytest.raises(FMICallException):
+                slave.doStep(0.0, h)
+            assert said in capsys.readouterr().out
+            assert slave.getReal(outputs) == before
+        assert slave.getInteger([vr["friction_mode_a"], vr["friction_mode_b"]]) == [1, 1]
+        slave.doStep(0.0, 1e-3)
+        assert slave.getReal(outputs) != before
+    finally:
+        slave.terminate()
+        slave.freeInstance()
