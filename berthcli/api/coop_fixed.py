@@ -16,6 +16,12 @@ import numpy as np
 from berthcli.api.common import PathLike
 from berthcli.errors import BerthError, ComputationError
 
+# m, m/s: the accuracy reference's absolute tolerance, 10x the one-grasp models' (realtime's
+# REFERENCE_ATOL): with the grasps' couple in the pads' cone ([friction] torsion) the kernel's
+# step underflows at 1e-14 on configs/coop.toml (the slip sigma's tolerance is the ee's
+# rotations', 4e-14 rad); at 1e-13 it takes 6449 steps over coop_c's 0.5 s
+REFERENCE_ATOL = 1e-13
+
 
 def fixed_run(bundle: Any, p: np.ndarray, y0: np.ndarray, t: np.ndarray, step: float,
               substeps: int) -> tuple[np.ndarray, dict[str, Any], float]:
@@ -86,9 +92,10 @@ def rig(scenario: PathLike, trace: PathLike | None = None,
 
 
 def accuracy(r: CoopRig, step: float, substeps: int) -> Any:
-    """Max error of the fixed-step scheme against the adaptive driver (rtol 1e-10, atol 1e-14,
-    as :func:`berthcli.realtime.accuracy`) at the communication points over the rig's window:
-    the recorded points' positions, and each arm's and grasp's deformation."""
+    """Max error of the fixed-step scheme against the adaptive driver (rtol 1e-10 as
+    :func:`berthcli.realtime.accuracy`, atol :data:`REFERENCE_ATOL`) at the communication points
+    over the rig's window: the recorded points' positions, and each arm's and grasp's
+    deformation."""
     from berthcli import realtime as rt_loop
     from berthcli.fit import coop
     from berthcli.integrate import driver, fixed
@@ -97,7 +104,7 @@ def accuracy(r: CoopRig, step: float, substeps: int) -> Any:
     n = max(1, int(math.floor((pr.t[-1] - pr.t[0]) / step + 1e-9)))
     t = pr.t[0] + step * np.arange(n + 1)
     ref, _ = driver.run(pr.p, pr.y0, t, pr.pen_t, pr.pen_d, pr.pen_r,
-                        rtol=rt_loop.REFERENCE_RTOL, atol=rt_loop.REFERENCE_ATOL,
+                        rtol=rt_loop.REFERENCE_RTOL, atol=REFERENCE_ATOL,
                         max_step=r.model.max_step, model=pr.model)
     y, _ = fixed.run(pr.p, pr.y0, t, step, substeps, model=pr.model)
     window = float(t[-1] - t[0])

@@ -50,7 +50,8 @@ def assembly_of(model: CoopModel, captures: dict[str, float] | None = None) -> A
                       model.eps_v, model.xyz, True, np.array(s.values["K_g"]),
                       np.array(s.values["C_g"]), np.array(s.axes),
                       captures.get(s.grasp, 0.0),
-                      jaws_parameters(s.jaws, s.preload, model.law, s.ee_mass, s.ee_inertia)
+                      jaws_parameters(s.jaws, s.preload, model.law, s.ee_mass, s.ee_inertia,
+                                      model.torsion)
                       if free else None), s.links)
         for s in model.servicers]
     return compose(servicers, model.target_mass, np.array(model.target_inertia))

@@ -94,6 +94,9 @@ class CoopModel:
     seed: int
     bounds: dict[str, tuple[float, float]]
     penetration: str = "trace"  # PENETRATIONS
+    # m: the pads' torsional friction coefficient (MuJoCo's friction[2]); > 0: a free-running
+    # grasp's couple within the pads' cone, its slip kept (docs/models.md, "Grasp")
+    torsion: float = 0.0
 
     def free_running(self) -> CoopModel:
         """The scenario with ``penetration = "model"``, refused (one line) when a servicer
@@ -148,6 +151,7 @@ def load_coop_model(path: Path | str, with_params: bool = True) -> CoopModel:
     mu_s, mu_d = f.float("mu_s", gt=0.0, le=2.0), f.float("mu_d", gt=0.0, le=2.0)
     eps_v = f.float("eps_v", gt=0.0)
     xyz = f.str("slip_axes", "yz", choices=("yz", "xyz")) == "xyz"
+    torsion = f.float("torsion", 0.0, ge=0.0)
     f.done()
     sv = root.table("solver", required=False)
     rtol, atol = sv.float("rtol", 1e-6, gt=0.0, lt=1.0), sv.float("atol", 1e-10, gt=0.0)
@@ -169,7 +173,8 @@ def load_coop_model(path: Path | str, with_params: bool = True) -> CoopModel:
                       target_inertia, servicers,
                       (law["k_sx"], law["c_sx"], law["k_dx"], law["c_dx"]), law["alpha"],
                       mu_s, mu_d, eps_v,
-                      xyz, rtol, atol, max_step, particles, iterations, seed, bounds, penetration)
+                      xyz, rtol, atol, max_step, particles, iterations, seed, bounds, penetration,
+                      torsion)
     if penetration == "model":
         model.free_running()  # every servicer has its jaws
     return model.with_values(load_coop_params(params, model)) if params and with_params else model

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from berthcli.api.coop_fixed import REFERENCE_ATOL
 from berthcli.io.traces import read_trace
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,7 +29,7 @@ def adaptive_positions(duration: float) -> dict[str, np.ndarray]:
     case = coop.case_of(model, ref, duration)
     a = coop.assembly_of(model, case.captures)
     bundle, p, pen_t, pen_d, pen_r = coop.compiled_inputs(a, case)
-    y, _ = driver.run(p, case.y0, case.t, pen_t, pen_d, pen_r, rtol=1e-10, atol=1e-14,
+    y, _ = driver.run(p, case.y0, case.t, pen_t, pen_d, pen_r, rtol=1e-10, atol=REFERENCE_ATOL,
                       max_step=model.max_step, model=bundle)
     out = a.channels(y)
     return {b: ref.body_positions(b)[0] + out[:, 3 * i : 3 * i + 3]
@@ -38,7 +39,7 @@ def adaptive_positions(duration: float) -> dict[str, np.ndarray]:
 def test_simulate_fixed_runs_the_trace_driven_scenario_free_running(run_cli, tmp_path):
     """coop.toml is trace-driven: --solver fixed runs its grasps with their jaws (what a rig
     can run), on the trace's grid, through b's capture at 0.25 s; every body within 1e-6 m of
-    the adaptive driver's free-running run (measured 1.0e-7 m over 0.3 s)."""
+    the adaptive driver's free-running run (measured 1.4e-7 m over 0.5 s)."""
     out = tmp_path / "lpm.csv"
     res = run_cli("simulate", "--scenario", COOP, "--trace", CASE_C, "--t-end", "0.3",
                   "--solver", "fixed", "--out", out, "--json")
@@ -81,20 +82,20 @@ def test_bad_fixed_step_options_on_a_cooperative_scenario_are_one_line(run_cli, 
 
 
 def test_a_substep_beyond_the_compositions_stability_names_the_rate(run_cli, tmp_path):
-    """5 substeps of 1 ms diverge (7 are stable); the failure names stiffest_rate's estimate."""
+    """4 substeps of 1 ms diverge (5 are stable); the failure names stiffest_rate's estimate."""
     out = tmp_path / "lpm.csv"
     res = run_cli("simulate", "--scenario", COOP, "--trace", CASE_C, "--solver", "fixed",
-                  "--substeps", "5", "--out", out)
+                  "--substeps", "4", "--out", out)
     assert res.code == 1
-    assert ("the substep 0.0002 s times the fastest rate, grasp 1's C_g,x/I = 3.02e+04 1/s, is "
-            "6.03 (RK4 is stable below about 2.8): more --substeps") in res.err
+    assert ("the substep 0.00025 s times the fastest rate, grasp 0's C_g,x/I = 3.06e+04 1/s, is "
+            "7.65 (RK4 is stable below about 2.8): more --substeps") in res.err
     assert not out.exists()
 
 
 def test_realtime_steps_the_composition_as_a_rig(run_cli):
     """The rig loop on the composition from coop_c's first sample (b's capture at 0.25 s lands
     in the timed steps): every key, and the accuracy against the adaptive driver over 0.5 s
-    within 1e-6 m (measured 1.0e-7 m)."""
+    within 1e-6 m (measured 1.4e-7 m)."""
     res = run_cli("realtime", "--scenario", COOP, "--trace", CASE_C, "--steps", "600", "--json")
     assert res.code == 0, res.err
     s = json.loads(res.out)

@@ -66,6 +66,7 @@ def edited(tmp_path: Path, old: str, new: str) -> Path:
      "[servicers.a] jaws[0]: a positive turn about its axis opens it: give the opposite axis"),
     ('penetration = "trace"', 'penetration = "hold"',
      "[contact] penetration: must be one of"),
+    ("torsion = 0.004", "torsion = -0.004", "[friction] torsion: must be >= 0"),
 ])
 def test_a_bad_cooperative_scenario_is_one_line(tmp_path, old, new, message):
     with pytest.raises(BerthError) as err:
@@ -84,6 +85,20 @@ def test_free_running_needs_every_servicers_jaws(tmp_path):
         load_coop_model(path, with_params=False)
     assert str(err.value) == (f"{path}: [servicers.b] preload: missing; penetration = \"model\" "
                               "(free-running grasps) needs every servicer's jaws and preload")
+
+
+def test_the_torsion_puts_each_free_grasps_couple_in_the_pads_cone():
+    """[friction] torsion = mu_t (coop.xml's pairs: 4 mm): each free-running grasp's jaws
+    vector carries it and the cone, so its couple slips beyond mu_t N about the pad line."""
+    from berthcli.models import grasp
+    from berthcli.models.jaws_layout import TORSION
+
+    assert MODEL.torsion == 0.004
+    for model, cone in ((MODEL.free_running(), True),
+                        (replace(MODEL.free_running(), torsion=0.0), False)):
+        for g in coop.assembly_of(model).grasps:
+            assert g.jaws[TORSION] == model.torsion
+            assert grasp.has_cone(g.jaws) is cone
 
 
 def test_a_trace_without_the_scenarios_bodies_is_refused():

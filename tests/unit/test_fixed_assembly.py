@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from berthcli.api.coop_fixed import REFERENCE_ATOL
 from berthcli.fit import coop
 from berthcli.integrate import assembled, driver, fixed
 from berthcli.io.config import load_scenario
@@ -53,7 +54,7 @@ def coop_c():
     run = coop.case_of(COOP, read_trace(ROOT / "reference_data/coop_c_long.csv"), 0.5)
     a = coop.assembly_of(COOP, run.captures)
     bundle, p, pen_t, pen_d, pen_r = coop.compiled_inputs(a, run)
-    ref, stats = driver.run(p, run.y0, run.t, pen_t, pen_d, pen_r, rtol=1e-10, atol=1e-14,
+    ref, stats = driver.run(p, run.y0, run.t, pen_t, pen_d, pen_r, rtol=1e-10, atol=REFERENCE_ATOL,
                             max_step=COOP.max_step, model=bundle)
     return run, a, bundle, p, ref, stats
 
@@ -70,9 +71,9 @@ def deformations(model, bodies, channels):
 def test_two_servicers_free_running_stay_near_the_adaptive_run(coop_c):
     """1 ms / 10 substeps over 0.5 s, b's capture (its actuators' 150 N step) at 0.25 s inside
     it: the same two switches as the adaptive driver, the recorded points and the couplings'
-    deformations within 1e-6 m at the communication points (measured 1.0e-7 m). From 7
-    substeps the run is stable, at 6 it diverges: stiffest_rate's estimate (C_g,x / I of b's
-    grasp, 3.0e4 1/s, h rate = 3.0 at 10) is above the composition's true fastest rate."""
+    deformations within 1e-6 m at the communication points (measured 1.4e-7 m). From 5
+    substeps the run is stable, at 4 it diverges: stiffest_rate's estimate (C_g,x / I of a's
+    grasp, 3.1e4 1/s, h rate = 3.1 at 10) is above the composition's true fastest rate."""
     run, a, bundle, p, ref, stats = coop_c
     y, st = fixed.run(p, run.y0, run.t, 1e-3, 10, model=bundle)
     assert st["switches"] == stats["switches"] == 2
@@ -82,29 +83,30 @@ def test_two_servicers_free_running_stay_near_the_adaptive_run(coop_c):
     assert np.abs(got[:, : 3 * nb] - want[:, : 3 * nb]).max() <= 1e-6
     bodies = [b.name for b in a.bodies]
     assert np.abs(deformations(COOP, bodies, got) - deformations(COOP, bodies, want)).max() <= 1e-6
-    assert np.isfinite(fixed.run(p, run.y0, run.t, 1e-3, 7, model=bundle)[0]).all()
-    assert not np.isfinite(fixed.run(p, run.y0, run.t, 1e-3, 6, model=bundle)[0]).all()
+    assert np.isfinite(fixed.run(p, run.y0, run.t, 1e-3, 5, model=bundle)[0]).all()
+    assert not np.isfinite(fixed.run(p, run.y0, run.t, 1e-3, 4, model=bundle)[0]).all()
 
 
 def test_between_switches_the_composition_converges_at_rk4s_order(coop_c):
     """From the adaptive run's state at 0.3 s (both grasps captured and stuck, no switch in the
-    next 0.1 s), 10, 20 and 40 substeps of 1 ms against 640: the largest error of any state
-    relative to its size falls 16x per halving (measured 15.97 and 15.5: order 4.0 and
-    3.95). Over the whole 0.5 s the switches, resolved to one substep, set the error
-    instead (1.0e-7, 2.8e-8, 1.4e-8 m at 10, 20, 40 substeps on coop_c)."""
+    next 0.1 s), 20, 40 and 80 substeps of 1 ms against 1280: the largest error of any state
+    relative to its size falls about 16x per halving (measured 19.6 and 17.8, order 4.3 and
+    4.2, approaching 4 from above: at 10 substeps the grasps' cone slip is not yet
+    asymptotic, 25x). Over the whole 0.5 s the switches, resolved to one substep, set the
+    error instead."""
     run, _, _, _, ref, _ = coop_c
     a = coop.assembly_of(COOP)  # b captured before the window
     k = 3000  # t = 0.3 s
     t = run.t[k] + 1e-3 * np.arange(101)
     bundle, p, *_ = assembled.compiled_inputs(a, [None, None], t[0], t[[0, -1]])
     runs = {}
-    for sub in (10, 20, 40, 640):
+    for sub in (20, 40, 80, 1280):
         runs[sub], st = fixed.run(p, ref[k], t, 1e-3, sub, model=bundle)
         assert st["switches"] == 0
-    size = np.abs(runs[640]).max(axis=0)
+    size = np.abs(runs[1280]).max(axis=0)
     size[size == 0.0] = 1.0
-    err = [(np.abs(runs[sub] - runs[640]).max(axis=0) / size).max() for sub in (10, 20, 40)]
-    assert 14.0 < err[0] / err[1] < 18.0 and 14.0 < err[1] / err[2] < 18.0
+    err = [(np.abs(runs[sub] - runs[1280]).max(axis=0) / size).max() for sub in (20, 40, 80)]
+    assert 15.0 < err[0] / err[1] < 21.0 and 15.0 < err[1] / err[2] < 21.0
 
 
 def test_the_free_composition_keeps_its_momentum_through_the_fixed_run(coop_c):
