@@ -1,7 +1,8 @@
 """``berth campaign validate`` on a cooperative campaign (``reference = "cooperative"``): the
 composed LPM of a cooperative LPM scenario (``--scenario``, ``model = "cooperative"``,
 configs/coop.toml; its ``params`` or ``--params``) scored on every case as ``berth validate``
-scores a cooperative trace (docs/validation.md, "Cooperative berthing"): trace-driven, by
+scores a cooperative trace (docs/validation.md, "Cooperative berthing"): as the scenario's
+``[contact] penetration`` says (trace-driven, or free-running: its grasps' jaws), by
 :func:`berthcli.fit.coop.case_of`, :func:`~berthcli.fit.coop.run` and
 :func:`~berthcli.fit.coop.scores` over the first 25 ms and over the long window (the case's
 trace, at most 0.5 s). The case's friction coefficient is the LPM's ``mu_d`` (``mu_s`` raised
@@ -93,7 +94,7 @@ class CoopEnvelope(Envelope):
         """Which positions the mean R² averages: every recorded body's x y z that moves at
         least 1 µm over the window (:func:`berthcli.fit.coop.scores`)."""
         for c in self.scored:
-            bodies = len(c.scores[(MODEL, "trace")].window.figures["bodies"])
+            bodies = len(next(iter(c.scores.values())).window.figures["bodies"])
             return f"{3 * bodies} channels, each scored where it moves >= 1 µm"
         return "no case scored"
 
@@ -162,10 +163,10 @@ def evaluate_coop(folder: Path, record: dict[str, Any], rows: dict[str, dict[str
             mu = factors["friction"]
             lpm = replace(model, mu_d=mu, mu_s=max(model.mu_s, mu))
         result = CaseResult(name, factors, "ok")
-        result.scores[(MODEL, "trace")] = score_case(lpm, trace)
+        result.scores[(MODEL, model.penetration)] = score_case(lpm, trace)
         results.append(result)
-    return CoopEnvelope(folder, record, model, None, [(MODEL, label)], ("trace",), names,
-                        results, params_file=used)
+    return CoopEnvelope(folder, record, model, None, [(MODEL, label)], (model.penetration,),
+                        names, results, params_file=used)
 
 
 def evaluate_campaign(folder: Path | str, params: Path | str | None = None,

@@ -288,3 +288,29 @@ def test_a_single_reference_campaign_refuses_a_cooperative_lpm(tmp_path, run_cli
     assert_user_error(run_cli("campaign", "validate", tmp_path / "out", "--scenario", LPM),
                       "--scenario:", "coop.toml is a cooperative LPM scenario, but",
                       "is a single-reference campaign")
+
+
+def test_a_free_running_scenario_scores_and_labels_the_cases_free_running(campaign, run_cli,
+                                                                          tmp_path):
+    """[contact] penetration = "model": every case runs with the grasps' jaws, and the report
+    says so (its figures validate's on the same trace with the case's mu_d)."""
+    from berthcli import api
+
+    _, out, _ = campaign
+    text = LPM.read_text()
+    for key in ("trace", "params"):
+        rel = tomllib.loads(text)[key]
+        text = text.replace(f'"{rel}"', f'"{(LPM.parent / rel).resolve()}"')
+    scenario = tmp_path / "coop_free.toml"
+    scenario.write_text(text.replace('penetration = "trace"', 'penetration = "model"'))
+    res = run_cli("campaign", "validate", out, "--scenario", scenario, "--json")
+    assert res.code == 0, res.err
+    case = json.loads(res.out)["cases"][0]
+    assert list(case["models"]["cooperative"]) == ["model"]
+    mu = tmp_path / "coop_free_mu.toml"  # the case's friction coefficient, as the campaign's
+    mu.write_text(scenario.read_text().replace("mu_d = 0.3\n", "mu_d = 0.45\n"))
+    direct = api.validate_coop(mu, [out / f"{case['case']}.csv"]).results
+    got = case["models"]["cooperative"]["model"]["horizons"]["0.025"]
+    assert got["mean_r2_position"] == direct[0]["mean_r2_position"]
+    res = run_cli("campaign", "validate", out, "--scenario", scenario)
+    assert "- free-running: the jaws' own state" in res.out and "trace-driven" not in res.out
