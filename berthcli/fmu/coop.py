@@ -38,9 +38,9 @@ from berthcli.fmu.export import (
     Variable,
 )
 
-# berth_assembly.c compiles berth_model.c into itself (the jaws' pieces): one unit
-ASM_SOURCES = ("berth_assembly.c",)
-ASM_HEADERS = ("berth_assembly.h", "berth_model.c", "berth_model.h")
+# berth_assembly.c calls berth_model.c's jaws pieces through berth_jaws.h: two units
+ASM_SOURCES = ("berth_model.c", "berth_assembly.c")
+ASM_HEADERS = ("berth_assembly.h", "berth_jaws.h", "berth_model.h")
 FMU_SOURCES = ASM_SOURCES + ("berth_coop_fmu.c",)
 FMU_HEADERS = ASM_HEADERS + ("berth_fmi2.h",)
 VR_SUBSTEPS, VR_MODE = 0, 1  # Integer: substeps, then each grasp's friction mode

@@ -45,7 +45,7 @@ from berthcli.models.params import DECLARED, EXTENDED
 HERE = Path(__file__).resolve().parent
 C_SOURCES = ("berth_model.c", "berth_fmu.c")
 # berth_fmi2.h: the project's own declaration of the FMI 2.0 interface berth_fmu.c implements
-C_HEADERS = ("berth_model.h", "berth_fmi2.h")
+C_HEADERS = ("berth_model.h", "berth_jaws.h", "berth_fmi2.h")
 GENERATED = ("berth_layout.h", "berth_config.h")
 # -ffp-contract=off: no fused multiply-adds, so the C model rounds as the compiled kernel does
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off")

@@ -3,13 +3,26 @@
  * operations is the same, so that the two implementations agree to rounding.
  *
  * The jaws' physics of each grasp is berth_model.c's (the bundled FMU's jaws model, itself
- * berthcli/models/jaws.py and grasp.py), called on the grasp's local state and its jaws-model
- * vector, as assembly_kernel calls jaws.py: berth_model.c is compiled into this unit (it is
- * not a source of its own in the cooperative FMU's build), so its functions stay static and
- * the bundled FMU's sources unchanged. */
-#include "berth_model.c"
-
+ * berthcli/models/jaws.py and grasp.py), called through berth_jaws.h on the grasp's local state
+ * and its jaws-model vector, as assembly_kernel calls jaws.py; berth_model.c is a unit of its
+ * own in the cooperative FMU's build. */
 #include "berth_assembly.h"
+#include "berth_jaws.h"
+
+#include <math.h>
+#include <stddef.h>
+
+/* the jaws model's layout (berth_layout.h), as berth_model.c names it */
+#define Q2 BERTH_Y_Q2
+#define Q3 BERTH_Y_Q3
+#define S BERTH_Y_S
+#define SD BERTH_Y_SD
+#define SIGMA BERTH_Y_SIGMA
+#define CG BERTH_P_C_G
+#define TORSION BERTH_P_TORSION
+#define CONE BERTH_P_CONE
+
+static const int JAW[2] = {BERTH_P_JAW_SX, BERTH_P_JAW_DX};
 
 #define A_NB BERTH_A_NB
 #define A_NA BERTH_A_NA
@@ -92,9 +105,9 @@ static void jaw_terms(const double *yl, const double *pl, double fs, double fd, 
     double gx = 0.0, gy = 0.0, gz = 0.0, share[2] = {0.0, 0.0}, rx = 0.0, ry = 0.0, rz = 0.0;
     if (captured) {
         double full[6];
-        grasp_couple(yl, pl, fs + fd, full);
+        berth_jaws_grasp_couple(yl, pl, fs + fd, full);
         gx = full[0], gy = full[1], gz = full[2];
-        grasp_jaw_forces(pl, gy, gz, share);
+        berth_jaws_grasp_jaw_forces(pl, gy, gz, share);
         if (pl[TORSION] > 0.0 && pl[CONE] > 0.5) { /* grasp.has_cone, grasp.slip_rate */
             rx = pl[CG] > 0.0 ? (full[0] - full[3]) / pl[CG] : 0.0;
             ry = pl[CG + 1] > 0.0 ? (full[1] - full[4]) / pl[CG + 1] : 0.0;
@@ -105,8 +118,8 @@ static void jaw_terms(const double *yl, const double *pl, double fs, double fd, 
     double a_sx = captured ? pl[sx + BERTH_J_PRELOAD] : 0.0;
     double a_dx = captured ? pl[dx + BERTH_J_PRELOAD] : 0.0;
     double closing, ratio_sx, ratio_dx;
-    pad_closing(pl, 0, yl[S], &closing, &ratio_sx);
-    pad_closing(pl, 1, yl[S + 1], &closing, &ratio_dx);
+    berth_jaws_pad_closing(pl, 0, yl[S], &closing, &ratio_sx);
+    berth_jaws_pad_closing(pl, 1, yl[S + 1], &closing, &ratio_dx);
     double lsx = pl[sx + BERTH_J_LEVER], ldx = pl[dx + BERTH_J_LEVER];
     t[0] = gx, t[1] = gy, t[2] = gz;
     t[3] = a_sx - fs * ratio_sx + share[0] - pl[sx + BERTH_J_DAMPING] / (lsx * lsx) * yl[SD];
@@ -151,10 +164,10 @@ static void arms(const double *y, const double *p, double *q, double *scratch) {
         double b0 = p[o + 2], b1 = p[o + 3], b2 = p[o + 4];
         double a0 = p[o + 5], a1 = p[o + 6], a2 = p[o + 7];
         double ta[3], tb[3], va[3], vb[3], mt[3], mr[3];
-        cross(y[th + 3 * tp], y[th + 3 * tp + 1], y[th + 3 * tp + 2], a0, a1, a2, ta);
-        cross(y[th + 3 * rt], y[th + 3 * rt + 1], y[th + 3 * rt + 2], b0, b1, b2, tb);
-        cross(y[w + 3 * tp], y[w + 3 * tp + 1], y[w + 3 * tp + 2], a0, a1, a2, va);
-        cross(y[w + 3 * rt], y[w + 3 * rt + 1], y[w + 3 * rt + 2], b0, b1, b2, vb);
+        berth_jaws_cross(y[th + 3 * tp], y[th + 3 * tp + 1], y[th + 3 * tp + 2], a0, a1, a2, ta);
+        berth_jaws_cross(y[th + 3 * rt], y[th + 3 * rt + 1], y[th + 3 * rt + 2], b0, b1, b2, tb);
+        berth_jaws_cross(y[w + 3 * tp], y[w + 3 * tp + 1], y[w + 3 * tp + 2], a0, a1, a2, va);
+        berth_jaws_cross(y[w + 3 * rt], y[w + 3 * rt + 1], y[w + 3 * rt + 2], b0, b1, b2, vb);
         for (int k = 0; k < 3; k++) {
             d[k] = y[3 * tp + k] + ta[k] - y[3 * rt + k] - tb[k];
             d[3 + k] = y[th + 3 * tp + k] - y[th + 3 * rt + k];
@@ -167,8 +180,8 @@ static void arms(const double *y, const double *p, double *q, double *scratch) {
                 acc -= p[o + 8 + 6 * r + c] * d[c] + p[o + 44 + 6 * r + c] * v[c];
             wr[r] = acc;
         }
-        cross(a0, a1, a2, wr[0], wr[1], wr[2], mt);
-        cross(b0, b1, b2, wr[0], wr[1], wr[2], mr);
+        berth_jaws_cross(a0, a1, a2, wr[0], wr[1], wr[2], mt);
+        berth_jaws_cross(b0, b1, b2, wr[0], wr[1], wr[2], mr);
         for (int k = 0; k < 3; k++) {
             q[3 * tp + k] += wr[k];
             q[3 * rt + k] -= wr[k];
@@ -195,7 +208,7 @@ static void applied(const double *y, const double *p, double *aux, double tau,
         const double *pl = jaws_at(p, k);
         double fs, fd, t[8];
         local_state(y, p, o, k, yl);
-        jaws_clamp_forces(yl, pl, &fs, &fd);
+        berth_jaws_clamp_forces(yl, pl, &fs, &fd);
         clamps[2 * g] = fs + fd, clamps[2 * g + 1] = fs - fd;
         jaw_terms(yl, pl, fs, fd, tau >= p[o + BERTH_A_G_CAP], t);
         for (int i = 0; i < 3; i++) {
@@ -285,7 +298,7 @@ static void asm_friction(const double *y, const double *p, double *aux, int mode
             int o = grasp_at(p, g);
             double v[3], ff[2];
             berth_asm_contact_velocity(y, p, g, v);
-            friction_force(BERTH_SLIP, v[0], v[1], v[2], 0.0, 0.0, p[o + BERTH_A_G_MUD],
+            berth_jaws_friction_force(BERTH_SLIP, v[0], v[1], v[2], 0.0, 0.0, p[o + BERTH_A_G_MUD],
                            normal[2 * g], p[o + BERTH_A_G_XYZ] > 0.5, ff);
             fr[2 * g] = ff[0], fr[2 * g + 1] = ff[1];
         }
@@ -306,7 +319,7 @@ static void asm_friction(const double *y, const double *p, double *aux, int mode
             int o = grasp_at(p, g);
             double v[3], ff[2];
             berth_asm_contact_velocity(y, p, g, v);
-            friction_force(BERTH_BREAKAWAY, v[0], v[1], v[2], req[2 * g], req[2 * g + 1],
+            berth_jaws_friction_force(BERTH_BREAKAWAY, v[0], v[1], v[2], req[2 * g], req[2 * g + 1],
                            p[o + BERTH_A_G_MUD], normal[2 * g], p[o + BERTH_A_G_XYZ] > 0.5, ff);
             fr[2 * g] = ff[0], fr[2 * g + 1] = ff[1];
         }
@@ -358,7 +371,7 @@ static void grasp_switches(int mode, const double *y, const double *p, const dou
     AuxLayout al = aux_layout(p);
     double v[3];
     berth_asm_contact_velocity(y, p, g, v);
-    switch_functions(mode_of(mode, g), v[0], v[1], v[2], aux[al.req + 2 * g],
+    berth_jaws_switch_functions(mode_of(mode, g), v[0], v[1], v[2], aux[al.req + 2 * g],
                      aux[al.req + 2 * g + 1], p[o + BERTH_A_G_MUS], p[o + BERTH_A_G_EPS],
                      p[o + BERTH_A_G_XYZ] > 0.5, aux[al.clamps + 2 * g], aux[3 * g],
                      aux[3 * g + 1], aux[3 * g + 2], sw);
@@ -410,7 +423,7 @@ int berth_asm_enter(double *y, const double *p, double *aux, double tau, const d
             int o = grasp_at(p, g);
             double v[3];
             berth_asm_contact_velocity(y, p, g, v);
-            int m = band_mode(v[0], aux[al.req + 2 * g], aux[al.req + 2 * g + 1],
+            int m = berth_jaws_band_mode(v[0], aux[al.req + 2 * g], aux[al.req + 2 * g + 1],
                               p[o + BERTH_A_G_MUS], p[o + BERTH_A_G_EPS],
                               p[o + BERTH_A_G_XYZ] > 0.5, aux[al.clamps + 2 * g]);
             new_mode += m * pow3(g);
@@ -427,7 +440,8 @@ int berth_asm_initial_mode(double *y, const double *p, double *aux, double tau,
         int o = grasp_at(p, g);
         double v[3];
         berth_asm_contact_velocity(y, p, g, v);
-        if (outside_band(v[0], v[1], v[2], p[o + BERTH_A_G_EPS], p[o + BERTH_A_G_XYZ] > 0.5))
+        if (berth_jaws_outside_band(v[0], v[1], v[2], p[o + BERTH_A_G_EPS],
+                                    p[o + BERTH_A_G_XYZ] > 0.5))
             mode += BERTH_SLIP * pow3(g);
         else
             entering |= 1 << g;
@@ -447,7 +461,7 @@ int berth_asm_next_mode(int mode, double *y, const double *p, double *aux, doubl
         double sw[2];
         grasp_switches(mode, y, p, aux, g, sw);
         if ((sw[0] < sw[1] ? sw[0] : sw[1]) <= BERTH_A_SIMULTANEOUS) {
-            m = next_mode(m, sw[0], sw[1]);
+            m = berth_jaws_next_mode(m, sw[0], sw[1]);
             if (m < 0) {
                 entering |= 1 << g;
                 m = BERTH_STICK; /* berth_asm_enter decides */
@@ -465,8 +479,8 @@ void berth_asm_clamps(const double *y, const double *p, int g, double *force, do
     int o = grasp_at(p, g), k = (int)p[o + BERTH_A_G_JAW];
     const double *pl = jaws_at(p, k);
     local_state(y, p, o, k, yl);
-    jaws_clamp_forces(yl, pl, &force[0], &force[1]);
-    penetrations(yl, pl, d);
+    berth_jaws_clamp_forces(yl, pl, &force[0], &force[1]);
+    berth_jaws_penetrations(yl, pl, d);
     pen[0] = d[0], pen[1] = d[1], rate[0] = d[2], rate[1] = d[3];
 }
 
@@ -509,7 +523,7 @@ static int switched(double *y, const double *p, double *aux, int mode, double ta
     for (int g = 0; g < ng; g++) {
         int m = mode_of(mode, g);
         if ((sw[2 * g] < sw[2 * g + 1] ? sw[2 * g] : sw[2 * g + 1]) <= 0.0) {
-            m = next_mode(m, sw[2 * g], sw[2 * g + 1]);
+            m = berth_jaws_next_mode(m, sw[2 * g], sw[2 * g + 1]);
             if (m < 0) {
                 entering |= 1 << g;
                 m = BERTH_STICK; /* berth_asm_enter decides */

@@ -3,6 +3,7 @@
  * order of the floating-point operations the same, so that the two implementations agree to
  * rounding. */
 #include "berth_model.h"
+#include "berth_jaws.h"
 
 #include <math.h>
 #include <stddef.h>
@@ -66,7 +67,7 @@
 static const int JAW[2] = {BERTH_P_JAW_SX, BERTH_P_JAW_DX};
 
 /* extended._cross: c = a x b */
-static void cross(double ax, double ay, double az, double bx, double by, double bz, double *c) {
+void berth_jaws_cross(double ax, double ay, double az, double bx, double by, double bz, double *c) {
     c[0] = ay * bz - az * by;
     c[1] = az * bx - ax * bz;
     c[2] = ax * by - ay * bx;
@@ -76,8 +77,8 @@ static void cross(double ax, double ay, double az, double bx, double by, double 
  * y[w..w + 2]: its displacement th x r and its velocity w x r from the body's rotation */
 static void turned_point(const double *y, int th, int w, const double *p, int r, double *d,
                          double *v) {
-    cross(y[th], y[th + 1], y[th + 2], p[r], p[r + 1], p[r + 2], d);
-    cross(y[w], y[w + 1], y[w + 2], p[r], p[r + 1], p[r + 2], v);
+    berth_jaws_cross(y[th], y[th + 1], y[th + 2], p[r], p[r + 1], p[r + 2], d);
+    berth_jaws_cross(y[w], y[w + 1], y[w + 2], p[r], p[r + 1], p[r + 2], v);
 }
 
 static double clip0(double x) { return x > 0.0 ? x : 0.0; }
@@ -85,8 +86,8 @@ static double clip0(double x) { return x > 0.0 ? x : 0.0; }
 /* ---------------------------------------------------------------------------------------- */
 /* friction.py                                                                               */
 /* ---------------------------------------------------------------------------------------- */
-static void friction_force(int mode, double vx, double vy, double vz, double fry, double frz,
-                           double mu_d, double n_total, int xyz, double *ff) {
+void berth_jaws_friction_force(int mode, double vx, double vy, double vz, double fry, double frz,
+                               double mu_d, double n_total, int xyz, double *ff) {
     if (mode == BERTH_STICK) {
         ff[0] = fry;
         ff[1] = frz;
@@ -114,15 +115,15 @@ static void friction_force(int mode, double vx, double vy, double vz, double fry
     ff[1] = scale * vz;
 }
 
-static int outside_band(double vx, double vy, double vz, double eps_v, int xyz) {
+int berth_jaws_outside_band(double vx, double vy, double vz, double eps_v, int xyz) {
     double s2 = vy * vy + vz * vz;
     if (xyz) s2 += vx * vx;
     return s2 > eps_v * eps_v;
 }
 
-static void switch_functions(int mode, double vx, double vy, double vz, double fry, double frz,
-                             double mu_s, double eps_v, int xyz, double n_total, double v0x,
-                             double v0y, double v0z, double *g) {
+void berth_jaws_switch_functions(int mode, double vx, double vy, double vz, double fry, double frz,
+                                 double mu_s, double eps_v, int xyz, double n_total, double v0x,
+                                 double v0y, double v0z, double *g) {
     double eps2 = eps_v * eps_v;
     double cap = mu_s * n_total;
     double margin = cap * cap - (fry * fry + frz * frz);
@@ -149,14 +150,14 @@ static void switch_functions(int mode, double vx, double vy, double vz, double f
 }
 
 /* friction.next_mode: the new mode, or -1 for the stick reset then band_mode */
-static int next_mode(int mode, double g1, double g2) {
+int berth_jaws_next_mode(int mode, double g1, double g2) {
     if (mode == BERTH_STICK) return g1 <= g2 ? BERTH_BREAKAWAY : BERTH_SLIP;
     if (mode == BERTH_BREAKAWAY && g1 <= g2) return BERTH_SLIP;
     return -1;
 }
 
-static int band_mode(double vx, double fry, double frz, double mu_s, double eps_v, int xyz,
-                     double n_total) {
+int berth_jaws_band_mode(double vx, double fry, double frz, double mu_s, double eps_v, int xyz,
+                         double n_total) {
     if (xyz && vx * vx > eps_v * eps_v) return BERTH_SLIP;
     double cap = mu_s * n_total;
     if (cap * cap - (fry * fry + frz * frz) > 0.0) return BERTH_STICK;
@@ -201,8 +202,8 @@ static void ext_grasp_torque(const double *y, const double *p, double *g) {
 /* extended.contact_velocity */
 static void ext_contact_velocity(const double *y, const double *p, double *v) {
     double e3[3], e2[3];
-    cross(y[W3], y[W3 + 1], y[W3 + 2], p[R3], p[R3 + 1], p[R3 + 2], e3);
-    cross(y[W2], y[W2 + 1], y[W2 + 2], p[R2], p[R2 + 1], p[R2 + 2], e2);
+    berth_jaws_cross(y[W3], y[W3 + 1], y[W3 + 2], p[R3], p[R3 + 1], p[R3 + 2], e3);
+    berth_jaws_cross(y[W2], y[W2 + 1], y[W2 + 2], p[R2], p[R2 + 1], p[R2 + 2], e2);
     for (int i = 0; i < 3; i++) v[i] = y[U3 + i] + e3[i] - y[U2 + i] - e2[i];
 }
 
@@ -242,7 +243,7 @@ static void within_cone(double *g, double cap_x, double cap_yz) {
 }
 
 /* grasp.grasp_couple: the couple the pads carry into g[0:3], the spring-damper's into g[3:6] */
-static void grasp_couple(const double *y, const double *p, double n_total, double *g) {
+void berth_jaws_grasp_couple(const double *y, const double *p, double n_total, double *g) {
     double t[2], w[2];
     grasp_turn(y, p, S, t);
     grasp_turn(y, p, SD, w);
@@ -265,13 +266,13 @@ static void slip_rates(const double *y, const double *p, double n_total, double 
     double g[6];
     for (int i = 0; i < 3; i++) dy[SIGMA + i] = 0.0;
     if (p[TORSION] <= 0.0 || p[CONE] < 0.5) return;
-    grasp_couple(y, p, n_total, g);
+    berth_jaws_grasp_couple(y, p, n_total, g);
     for (int i = 0; i < 3; i++)
         if (p[CG + i] > 0.0) dy[SIGMA + i] = (g[i] - g[3 + i]) / p[CG + i];
 }
 
 /* grasp.grasp_jaw_forces */
-static void grasp_jaw_forces(const double *p, double gy, double gz, double *q) {
+void berth_jaws_grasp_jaw_forces(const double *p, double gy, double gz, double *q) {
     q[0] = q[1] = 0.0;
     if (p[WIDTH] <= 0.0) return;
     int sx = JAW[0], dx = JAW[1];
@@ -290,7 +291,7 @@ static void minv_times(const double *p, const double *g, double *out) {
 /* jaws._ee_response: a friction force (0, fy, fz) on the pads, shared equally */
 static void ee_response(const double *p, double fy, double fz, double *acc) {
     double t[3], g[8];
-    cross(p[R3], p[R3 + 1], p[R3 + 2], 0.0, fy, fz, t);
+    berth_jaws_cross(p[R3], p[R3 + 1], p[R3 + 2], 0.0, fy, fz, t);
     g[0] = 0.0, g[1] = fy, g[2] = fz, g[3] = t[0], g[4] = t[1], g[5] = t[2];
     for (int jj = 0; jj < 2; jj++) {
         int j = JAW[jj];
@@ -301,7 +302,7 @@ static void ee_response(const double *p, double fy, double fz, double *acc) {
 
 static void contact_point_acc(const double *acc, const double *p, double *out) {
     double e[3];
-    cross(acc[3], acc[4], acc[5], p[R3], p[R3 + 1], p[R3 + 2], e);
+    berth_jaws_cross(acc[3], acc[4], acc[5], p[R3], p[R3 + 1], p[R3 + 2], e);
     for (int i = 0; i < 3; i++) out[i] = acc[i] + e[i];
     for (int jj = 0; jj < 2; jj++) {
         int j = JAW[jj];
@@ -312,9 +313,9 @@ static void contact_point_acc(const double *acc, const double *p, double *out) {
 
 static void target_contact_acc(const double *p, double fx, double fy, double fz, double *out) {
     double t[3], e[3];
-    cross(p[R2], p[R2 + 1], p[R2 + 2], fx, fy, fz, t);
+    berth_jaws_cross(p[R2], p[R2 + 1], p[R2 + 2], fx, fy, fz, t);
     double ax = t[0] / p[I2], ay = t[1] / p[I2 + 1], az = t[2] / p[I2 + 2];
-    cross(ax, ay, az, p[R2], p[R2 + 1], p[R2 + 2], e);
+    berth_jaws_cross(ax, ay, az, p[R2], p[R2 + 1], p[R2 + 2], e);
     out[0] = fx / p[M2] + e[0];
     out[1] = fy / p[M2] + e[1];
     out[2] = fz / p[M2] + e[2];
@@ -377,8 +378,8 @@ static int jaws_fill_derived(double *p) {
         double lever = p[j + BERTH_J_LEVER], mass = p[j + BERTH_J_MASS];
         const double *gam = p + j + BERTH_J_GAMMA, *ax = p + j + BERTH_J_AXIS;
         double r[3];
-        cross(p[j + BERTH_J_COM], p[j + BERTH_J_COM + 1], p[j + BERTH_J_COM + 2], gam[0], gam[1],
-              gam[2], r);
+        berth_jaws_cross(p[j + BERTH_J_COM], p[j + BERTH_J_COM + 1], p[j + BERTH_J_COM + 2],
+                         gam[0], gam[1], gam[2], r);
         double spin = p[j + BERTH_J_INERTIA] / lever;
         double b[6] = {mass * gam[0], mass * gam[1], mass * gam[2], mass * r[0] + spin * ax[0],
                        mass * r[1] + spin * ax[1], mass * r[2] + spin * ax[2]};
@@ -407,13 +408,13 @@ static int jaws_fill_derived(double *p) {
 }
 
 /* jaws.pad_closing: the rolling sphere pad's contact point along e_j, and the lever ratio */
-static void pad_closing(const double *p, int jj, double s, double *closing, double *ratio) {
+void berth_jaws_pad_closing(const double *p, int jj, double s, double *closing, double *ratio) {
     double curl = p[JAW[jj] + BERTH_J_CURL];
     *closing = s + 0.5 * curl * s * s;
     *ratio = 1.0 + curl * s;
 }
 
-static void penetrations(const double *y, const double *p, double *out) {
+void berth_jaws_penetrations(const double *y, const double *p, double *out) {
     double e3[3], e2[3], w3[3], w2[3];
     turned_point(y, TH3, W3, p, R3, e3, w3);
     turned_point(y, TH2, W2, p, R2, e2, w2);
@@ -423,16 +424,16 @@ static void penetrations(const double *y, const double *p, double *out) {
         int j = JAW[jj];
         double k = jj == 0 ? p[KSX] : p[KDX];
         double closing, ratio;
-        pad_closing(p, jj, y[S + jj], &closing, &ratio);
+        berth_jaws_pad_closing(p, jj, y[S + jj], &closing, &ratio);
         out[jj] = p[j + BERTH_J_PRELOAD] / k + closing + p[j + BERTH_J_CLOSING] * rel;
         out[2 + jj] = ratio * y[SD + jj] + p[j + BERTH_J_CLOSING] * rel_v;
     }
 }
 
 /* jaws.clamp_forces: eq. (2) on the model's own penetrations */
-static void jaws_clamp_forces(const double *y, const double *p, double *fs, double *fd) {
+void berth_jaws_clamp_forces(const double *y, const double *p, double *fs, double *fd) {
     double d[4];
-    penetrations(y, p, d);
+    berth_jaws_penetrations(y, p, d);
     *fs = clip0(p[KSX] * d[0] + p[CSX] * d[2]);
     *fd = clip0(p[KDX] * d[1] + p[CDX] * d[3]);
 }
@@ -442,31 +443,31 @@ static void jaws_clamp_forces(const double *y, const double *p, double *fs, doub
 static void jaws_accelerations(const double *y, const double *p, int mode, const double *fext,
                                double *dy, double *fr) {
     double fs, fd;
-    jaws_clamp_forces(y, p, &fs, &fd);
+    berth_jaws_clamp_forces(y, p, &fs, &fd);
     double n_total = fs + fd;
     double xn = fs - fd;
     double fw[6], a[3], c[3], gt[3], g[8], acc[8], b[3], t2[3], al2[3], a2[3], p3[3], e2[3];
     arm_forces(y, p, fw);
-    cross(p[A3], p[A3 + 1], p[A3 + 2], fw[0], fw[1], fw[2], a);
-    cross(p[R3], p[R3 + 1], p[R3 + 2], -xn, 0.0, 0.0, c);
+    berth_jaws_cross(p[A3], p[A3 + 1], p[A3 + 2], fw[0], fw[1], fw[2], a);
+    berth_jaws_cross(p[R3], p[R3 + 1], p[R3 + 2], -xn, 0.0, 0.0, c);
     g[0] = fw[0] - xn, g[1] = fw[1], g[2] = fw[2];
     double couple[6];
-    grasp_couple(y, p, n_total, couple);
+    berth_jaws_grasp_couple(y, p, n_total, couple);
     for (int i = 0; i < 3; i++) gt[i] = couple[i];
     for (int i = 0; i < 3; i++) g[3 + i] = a[i] + fw[3 + i] + c[i] + gt[i];
     double q_grasp[2];
-    grasp_jaw_forces(p, gt[1], gt[2], q_grasp);
+    berth_jaws_grasp_jaw_forces(p, gt[1], gt[2], q_grasp);
     for (int jj = 0; jj < 2; jj++) {
         int j = JAW[jj];
         double force = jj == 0 ? fs : fd;
         double lever = p[j + BERTH_J_LEVER], closing, ratio;
-        pad_closing(p, jj, y[S + jj], &closing, &ratio);
+        berth_jaws_pad_closing(p, jj, y[S + jj], &closing, &ratio);
         g[6 + jj] = p[j + BERTH_J_PRELOAD] - force * ratio + q_grasp[jj]
                     - p[j + BERTH_J_DAMPING] / (lever * lever) * y[SD + jj];
     }
     minv_times(p, g, acc);
     /* chaser: the arm's reaction at b1 */
-    cross(p[B1], p[B1 + 1], p[B1 + 2], fw[0], fw[1], fw[2], b);
+    berth_jaws_cross(p[B1], p[B1 + 1], p[B1 + 2], fw[0], fw[1], fw[2], b);
     for (int i = 0; i < 3; i++) {
         dy[18 + i] = -fw[i] / p[M1];
         dy[27 + i] = (-b[i] - fw[3 + i]) / p[I1 + i];
@@ -474,24 +475,25 @@ static void jaws_accelerations(const double *y, const double *p, int mode, const
     if (fext != NULL)
         for (int i = 0; i < 3; i++) dy[18 + i] += fext[i] / p[M1];
     /* target: X_n at r2 (and its external force), before friction */
-    cross(p[R2], p[R2 + 1], p[R2 + 2], xn, 0.0, 0.0, t2);
+    berth_jaws_cross(p[R2], p[R2 + 1], p[R2 + 2], xn, 0.0, 0.0, t2);
     for (int i = 0; i < 3; i++) al2[i] = (t2[i] - gt[i]) / p[I2 + i];
     a2[0] = xn / p[M2], a2[1] = 0.0, a2[2] = 0.0;
     if (fext != NULL)
         for (int i = 0; i < 3; i++) a2[i] += fext[3 + i] / p[M2];
     /* friction at the contact point: the stick force from the free relative acceleration */
     contact_point_acc(acc, p, p3);
-    cross(al2[0], al2[1], al2[2], p[R2], p[R2 + 1], p[R2 + 2], e2);
+    berth_jaws_cross(al2[0], al2[1], al2[2], p[R2], p[R2 + 1], p[R2 + 2], e2);
     double acy = p3[1] - (a2[1] + e2[1]);
     double acz = p3[2] - (a2[2] + e2[2]);
     double fry = -(p[WJ] * acy + p[WJ + 1] * acz);
     double frz = -(p[WJ + 1] * acy + p[WJ + 2] * acz);
     double vc[3], ff[2], fric[8], tf[3];
     contact_velocity(y, p, vc);
-    friction_force(mode, vc[0], vc[1], vc[2], fry, frz, p[MUD], n_total, p[XYZ] > 0.5, ff);
+    berth_jaws_friction_force(mode, vc[0], vc[1], vc[2], fry, frz, p[MUD], n_total, p[XYZ] > 0.5,
+                              ff);
     ee_response(p, ff[0], ff[1], fric);
     for (int i = 0; i < 8; i++) acc[i] += fric[i];
-    cross(p[R2], p[R2 + 1], p[R2 + 2], 0.0, -ff[0], -ff[1], tf);
+    berth_jaws_cross(p[R2], p[R2 + 1], p[R2 + 2], 0.0, -ff[0], -ff[1], tf);
     dy[21] = a2[0];
     dy[22] = a2[1] + -ff[0] / p[M2];
     dy[23] = a2[2] + -ff[1] / p[M2];
@@ -524,7 +526,7 @@ static void rigid_constraints(const double *p, const double *y0, double g[2][NZ]
     for (int jj = 0; jj < 2; jj++) {
         double e = p[JAW[jj] + BERTH_J_CLOSING], closing, ratio;
         g[jj][0] = e, g[jj][4] = e * r3z, g[jj][5] = -e * r3y;
-        pad_closing(p, jj, y0[S + jj], &closing, &ratio);
+        berth_jaws_pad_closing(p, jj, y0[S + jj], &closing, &ratio);
         g[jj][6 + jj] = ratio;
         g[jj][8] = -e, g[jj][12] = -e * r2z, g[jj][13] = e * r2y;
         gc[0][6 + jj] = 0.5 * p[JAW[jj] + BERTH_J_FRICTION];
@@ -628,10 +630,10 @@ static void rigid_applied_forces(const double *y, const double *p, double n_gras
                                  const double *fext, double *q) {
     double fw[6], a[3], b[3], couple[6], qg[2];
     arm_forces(y, p, fw);
-    cross(p[A3], p[A3 + 1], p[A3 + 2], fw[0], fw[1], fw[2], a);
-    cross(p[B1], p[B1 + 1], p[B1 + 2], fw[0], fw[1], fw[2], b);
-    grasp_couple(y, p, n_grasp, couple);
-    grasp_jaw_forces(p, couple[1], couple[2], qg);
+    berth_jaws_cross(p[A3], p[A3 + 1], p[A3 + 2], fw[0], fw[1], fw[2], a);
+    berth_jaws_cross(p[B1], p[B1 + 1], p[B1 + 2], fw[0], fw[1], fw[2], b);
+    berth_jaws_grasp_couple(y, p, n_grasp, couple);
+    berth_jaws_grasp_jaw_forces(p, couple[1], couple[2], qg);
     for (int i = 0; i < 3; i++) {
         q[i] = -fw[i];
         q[3 + i] = -b[i] - fw[3 + i];
@@ -685,7 +687,8 @@ static void rigid_solve(const double *y, const double *p, int mode, const double
         ffy = fry, ffz = frz;
         n_total = n_sx + n_dx + gy_n * ffy + gz_n * ffz;
     } else {
-        friction_force(mode, vc[0], vc[1], vc[2], fry, frz, p[MUD], 1.0, p[XYZ] > 0.5, u);
+        berth_jaws_friction_force(mode, vc[0], vc[1], vc[2], fry, frz, p[MUD], 1.0, p[XYZ] > 0.5,
+                                  u);
         n_total = (n_sx + n_dx) / (1.0 - gy_n * u[0] - gz_n * u[1]);
         ffy = n_total * u[0], ffz = n_total * u[1];
     }
@@ -733,12 +736,13 @@ static void accelerations(const double *y, const double *p, int mode, const doub
 void berth_clamp_forces(const double *y, const double *p, const double *fext, double *fs,
                         double *fd) {
     if (!BERTH_RIGID_PADS) {
-        jaws_clamp_forces(y, p, fs, fd);
+        berth_jaws_clamp_forces(y, p, fs, fd);
         return;
     }
     double v[3], scratch[N], fr[3], pads[2];
     contact_velocity(y, p, v);
-    int mode = outside_band(v[0], v[1], v[2], p[EPSV], p[XYZ] > 0.5) ? BERTH_SLIP : BERTH_STICK;
+    int slips = berth_jaws_outside_band(v[0], v[1], v[2], p[EPSV], p[XYZ] > 0.5);
+    int mode = slips ? BERTH_SLIP : BERTH_STICK;
     rigid_solve(y, p, mode, fext, scratch, fr, pads);
     *fs = pads[0];
     *fd = pads[1];
@@ -758,7 +762,7 @@ static void switch_values_with(int mode, const double *y, const double *p, const
                                const double *v0, double *g) {
     double v[3];
     contact_velocity(y, p, v);
-    switch_functions(mode, v[0], v[1], v[2], fr[0], fr[1], p[MUS], p[EPSV], p[XYZ] > 0.5,
+    berth_jaws_switch_functions(mode, v[0], v[1], v[2], fr[0], fr[1], p[MUS], p[EPSV], p[XYZ] > 0.5,
                      fr[2], v0[0], v0[1], v0[2], g);
 }
 
@@ -780,7 +784,7 @@ static void stick_reset(double *y, const double *p) {
     y[SD + 1] += d[7];
     y[U2 + 1] -= py / p[M2];
     y[U2 + 2] -= pz / p[M2];
-    cross(p[R2], p[R2 + 1], p[R2 + 2], 0.0, -py, -pz, t);
+    berth_jaws_cross(p[R2], p[R2 + 1], p[R2 + 2], 0.0, -py, -pz, t);
     for (int i = 0; i < 3; i++) y[W2 + i] += t[i] / p[I2 + i];
 }
 
@@ -789,13 +793,13 @@ static int enter_band(double *y, const double *p, const double *fext) {
     stick_reset(y, p);
     accelerations(y, p, BERTH_STICK, fext, scratch, fr);
     contact_velocity(y, p, v);
-    return band_mode(v[0], fr[0], fr[1], p[MUS], p[EPSV], p[XYZ] > 0.5, fr[2]);
+    return berth_jaws_band_mode(v[0], fr[0], fr[1], p[MUS], p[EPSV], p[XYZ] > 0.5, fr[2]);
 }
 
 static int initial_mode(double *y, const double *p, const double *fext) {
     double v[3];
     contact_velocity(y, p, v);
-    if (outside_band(v[0], v[1], v[2], p[EPSV], p[XYZ] > 0.5)) return BERTH_SLIP;
+    if (berth_jaws_outside_band(v[0], v[1], v[2], p[EPSV], p[XYZ] > 0.5)) return BERTH_SLIP;
     return enter_band(y, p, fext);
 }
 
@@ -861,7 +865,7 @@ int berth_substep(double *y, const double *p, int mode, double h, const double *
     switch_values_with(mode, y, p, fr, v0, g);
     if (crossed) g[1] = -1.0;
     if ((g[0] < g[1] ? g[0] : g[1]) > 0.0) return mode;
-    int next = next_mode(mode, g[0], g[1]);
+    int next = berth_jaws_next_mode(mode, g[0], g[1]);
     if (next < 0) next = enter_band(y, p, fext);
     berth_rhs(y, p, next, fext, k1, fr);
     return next;
