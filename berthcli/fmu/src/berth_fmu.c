@@ -1,18 +1,21 @@
-/* FMI 2.0 co-simulation interface of berth's free-running LPM (berth_model.h).
+/* FMI 2.0 co-simulation interface of every FMU berth exports: the bundled free-running LPM
+ * (berth_fmu_jaws.c over berth_model.h) and the cooperative composition (berth_fmu_coop.c over
+ * berth_assembly.h), each behind the model interface of berth_fmu_model.h; the FMI logic is
+ * written once, here.
  *
- * One instance holds the parameter vector (berth's layout; its exported entries are FMI
- * parameters, value reference = index), the initial state and the absolute positions at t0
- * (parameters too), the step settings, the inputs (external forces), and the state. The
- * derived entries of the parameter vector are computed here at the end of initialisation (with
- * rigid pads from the start state too), so a master that changes a parameter gets a consistent
- * model. Nothing is static or global but the constant tables of berth_config.h: two instances
- * never share a value.
+ * One instance holds the model's Real parameters (value reference = index; the bundled FMU's
+ * are entries of berth's parameter vector, the cooperative FMU's its tunables), the initial
+ * state and the absolute positions at t0 (parameters too), the step settings, the inputs
+ * (external forces), the state and what the model keeps of its own. The model's derived
+ * entries are computed at the end of initialisation (berth_fmu_prepare), so a master that
+ * changes a parameter gets a consistent model. Nothing is static or global but the constant
+ * tables of berth_config.h: two instances never share a value.
  *
- * fmi2DoStep(t, H): n = ceil(H / step) equal communication steps of H / n (at least one) of
- * `substeps` RK4 substeps each; with H equal to the `step` parameter that is exactly berth's
- * `--solver fixed` step. At most BERTH_MAX_WORK substeps per call: a longer step is refused,
- * never truncated. Outputs: the canonical trace channels (docs/formats.md) at the current
- * communication point.
+ * fmi2DoStep(t, H): ceil(H / step) steps' worth of `substeps` RK4 substeps over H (at least
+ * one step), each at its time since the experiment's start time; with H equal to the `step`
+ * parameter that is exactly berth's `--solver fixed` step. At most BERTH_MAX_WORK substeps per
+ * call: a longer step is refused, never truncated. Outputs: the trace channels of the model
+ * (docs/formats.md) at the current communication point and its friction modes.
  *
  * What a call may not do is refused with fmi2Error and a logged message, and changes nothing:
  * a variable outside its declared bounds (modelDescription.xml's min and max, written from the
@@ -33,7 +36,7 @@
 #include <string.h>
 
 #include "berth_config.h"
-#include "berth_model.h"
+#include "berth_fmu_model.h"
 #include "berth_fmi2.h"
 
 /* The co-simulation states of FMI 2.0, section 4.2.4 (FAILED: stepFailed; FREED: after
@@ -52,7 +55,8 @@ static const char *const PHASE_NAMES[] = {"instantiated", "in initialization mod
 #define BERTH_LIVE 0x6265727468u
 #define BERTH_FREED 0x6672656564u
 
-#define N_OUTPUTS 20 /* the 18 trace channels, fn_sx, fn_dx */
+#define N_OUTPUTS BERTH_FMU_N_OUTPUTS
+#define N_STATE BERTH_FMU_N_STATE
 
 typedef struct {
     uint64_t tag;
@@ -60,17 +64,11 @@ typedef struct {
     char name[256];
     int logging;
     Phase phase;
-    double p[BERTH_N_PARAMS];
-    double x0[BERTH_N_STATE];
-    double origin[9];
     double step;
     int substeps;
-    double fext[BERTH_N_FORCES];
+    double t0; /* the experiment's start time */
     double time;
-    double y[BERTH_N_STATE];
-    double k1[BERTH_N_STATE];
-    double work[4][BERTH_N_STATE];
-    int mode;
+    BerthFmuModel m;
 } Instance;
 
 static void say(Instance *c, fmi2Status status, const char *fmt, ...) {
@@ -86,15 +84,17 @@ static void say(Instance *c, fmi2Status status, const char *fmt, ...) {
 }
 
 static void load_start_values(Instance *c) {
-    memcpy(c->p, BERTH_P_START, sizeof c->p);
-    memcpy(c->x0, BERTH_X0_START, sizeof c->x0);
-    memcpy(c->origin, BERTH_ORIGIN_START, sizeof c->origin);
+    BerthFmuModel *m = &c->m;
+    memcpy(m->par, BERTH_PAR_START, sizeof m->par);
+    memcpy(m->x0, BERTH_X0_START, sizeof m->x0);
+    memcpy(m->origin, BERTH_ORIGIN_START, sizeof m->origin);
     c->step = BERTH_STEP_START;
     c->substeps = BERTH_SUBSTEPS_START;
-    memset(c->fext, 0, sizeof c->fext);
-    memcpy(c->y, c->x0, sizeof c->y);
-    c->mode = BERTH_SLIP;
-    c->time = 0.0;
+    memset(m->in, 0, sizeof m->in);
+    memcpy(m->y, m->x0, sizeof m->y);
+    memset(m->own, 0, sizeof m->own);
+    m->mode = BERTH_FMU_MODE_START;
+    c->t0 = c->time = 0.0;
 }
 
 /* The instance behind `c` if `function` may be called on it now (FMI 2.0, section 4.2.4: the
@@ -116,23 +116,23 @@ static Instance *entered(fmi2Component c, const char *function, unsigned phases)
 }
 
 /* ---------------------------------------------------------------------------------------- */
-/* value references (modelDescription.xml): Real parameters 0..N_PARAMS-1 (the layout index),  */
-/* x0 VR_X0 + i, origin VR_ORIGIN + i, step VR_STEP, outputs VR_OUT + i (18 trace channels,    */
-/* fn_sx, fn_dx), inputs VR_IN + i; Integer substeps VR_SUBSTEPS, friction_mode VR_MODE       */
+/* value references (modelDescription.xml): Real parameters 0..N_PAR-1 (the model's index),   */
+/* x0 VR_X0 + i, origin VR_ORIGIN + i, step VR_STEP, outputs VR_OUT + i, inputs VR_IN + i;     */
+/* Integer substeps VR_SUBSTEPS, the friction modes VR_MODE + g                                */
 /* ---------------------------------------------------------------------------------------- */
 typedef enum { NOT_REAL, PARAMETER, START, ORIGIN, STEP, OUTPUT, INPUT } RealKind;
 
 /* What the Real value reference vr is, and its index within its kind */
 static RealKind real_kind(fmi2ValueReference vr, int *index) {
-    if (vr < BERTH_N_PARAMS && BERTH_PARAMETERS[vr].name != NULL) {
+    if (vr < BERTH_FMU_N_PAR && BERTH_PARAMETERS[vr].name != NULL) {
         *index = (int)vr;
         return PARAMETER;
     }
-    if (vr >= BERTH_VR_X0 && vr < BERTH_VR_X0 + BERTH_N_STATE) {
+    if (vr >= BERTH_VR_X0 && vr < BERTH_VR_X0 + N_STATE) {
         *index = (int)(vr - BERTH_VR_X0);
         return START;
     }
-    if (vr >= BERTH_VR_ORIGIN && vr < BERTH_VR_ORIGIN + 9) {
+    if (vr >= BERTH_VR_ORIGIN && vr < BERTH_VR_ORIGIN + BERTH_FMU_N_ORIGIN) {
         *index = (int)(vr - BERTH_VR_ORIGIN);
         return ORIGIN;
     }
@@ -144,7 +144,7 @@ static RealKind real_kind(fmi2ValueReference vr, int *index) {
         *index = (int)(vr - BERTH_VR_OUT);
         return OUTPUT;
     }
-    if (vr >= BERTH_VR_IN && vr < BERTH_VR_IN + BERTH_N_FORCES) {
+    if (vr >= BERTH_VR_IN && vr < BERTH_VR_IN + BERTH_FMU_N_INPUTS) {
         *index = (int)(vr - BERTH_VR_IN);
         return INPUT;
     }
@@ -164,26 +164,20 @@ static const char *real_name(fmi2ValueReference vr) {
     }
 }
 
-/* Output i (0..19) at the current state */
+/* Output i at the current state */
 static double output(const Instance *c, int i) {
-    if (i < 18) {
-        double s[18];
-        berth_trace_states(c->y, c->p, s);
-        return i < 9 ? c->origin[i] + s[i] : s[i];
-    }
-    double fs, fd;
-    berth_clamp_forces(c->y, c->p, c->fext, &fs, &fd);
-    return i == 18 ? fs : fd;
+    double out[N_OUTPUTS];
+    berth_fmu_outputs(&c->m, out);
+    return out[i];
 }
 
 /* 1 when every output is finite at the current state */
 static int outputs_finite(const Instance *c) {
-    double s[18], fs, fd;
-    berth_trace_states(c->y, c->p, s);
-    berth_clamp_forces(c->y, c->p, c->fext, &fs, &fd);
-    for (int i = 0; i < 9; i++)
-        if (!isfinite(c->origin[i] + s[i]) || !isfinite(s[9 + i])) return 0;
-    return isfinite(fs) && isfinite(fd);
+    double out[N_OUTPUTS];
+    berth_fmu_outputs(&c->m, out);
+    for (int i = 0; i < N_OUTPUTS; i++)
+        if (!isfinite(out[i])) return 0;
+    return 1;
 }
 
 static int all_finite(const double *v, int n) {
@@ -196,11 +190,11 @@ static int all_finite(const double *v, int n) {
 static const char *get_real(const Instance *c, fmi2ValueReference vr, fmi2Real *value) {
     int i;
     switch (real_kind(vr, &i)) {
-    case PARAMETER: *value = c->p[i]; return NULL;
-    case START: *value = c->x0[i]; return NULL;
-    case ORIGIN: *value = c->origin[i]; return NULL;
+    case PARAMETER: *value = c->m.par[i]; return NULL;
+    case START: *value = c->m.x0[i]; return NULL;
+    case ORIGIN: *value = c->m.origin[i]; return NULL;
     case STEP: *value = c->step; return NULL;
-    case INPUT: *value = c->fext[i]; return NULL;
+    case INPUT: *value = c->m.in[i]; return NULL;
     case OUTPUT:
         *value = output(c, i);
         /* never an fmi2OK with a non-finite output: the parameters overflow the model here */
@@ -281,7 +275,7 @@ static const char *real_refusal(const Instance *c, fmi2ValueReference vr, double
 /* The value vr will have after a call that sets vrs[0..n) to values (the last one wins) */
 static double value_after(const Instance *c, fmi2ValueReference vr,
                           const fmi2ValueReference vrs[], size_t n, const fmi2Real values[]) {
-    double v = c->p[vr];
+    double v = c->m.par[vr];
     for (size_t i = 0; i < n; i++)
         if (vrs[i] == vr) v = values[i];
     return v;
@@ -291,22 +285,26 @@ static double value_after(const Instance *c, fmi2ValueReference vr,
  * scenario reader's rule), checked on the values the whole call leaves */
 static const char *friction_order(const Instance *c, const fmi2ValueReference vrs[], size_t n,
                                   const fmi2Real values[], char *why, size_t size) {
-    double mu_s = value_after(c, BERTH_P_MU_S, vrs, n, values);
-    double mu_d = value_after(c, BERTH_P_MU_D, vrs, n, values);
-    if (mu_d <= mu_s) return NULL;
-    return refusal(why, size, "variable %u (mu_d) = %.17g must be <= variable %u (mu_s) = %.17g "
-                   "(to lower mu_s below mu_d, set both in one call)", BERTH_P_MU_D, mu_d,
-                   BERTH_P_MU_S, mu_s);
+    for (int g = 0; g < BERTH_FMU_N_FRICTION; g++) {
+        int is = BERTH_MU_S_OF[g], id = BERTH_MU_D_OF[g];
+        double mu_s = value_after(c, (fmi2ValueReference)is, vrs, n, values);
+        double mu_d = value_after(c, (fmi2ValueReference)id, vrs, n, values);
+        if (mu_d <= mu_s) continue;
+        return refusal(why, size, "variable %d (%s) = %.17g must be <= variable %d (%s) = %.17g "
+                       "(to lower mu_s below mu_d, set both in one call)", id,
+                       BERTH_PARAMETERS[id].name, mu_d, is, BERTH_PARAMETERS[is].name, mu_s);
+    }
+    return NULL;
 }
 
 static void store_real(Instance *c, fmi2ValueReference vr, double value) {
     int i;
     switch (real_kind(vr, &i)) {
-    case PARAMETER: c->p[i] = value; break;
-    case START: c->x0[i] = c->y[i] = value; break;
-    case ORIGIN: c->origin[i] = value; break;
+    case PARAMETER: c->m.par[i] = value; break;
+    case START: c->m.x0[i] = c->m.y[i] = value; break;
+    case ORIGIN: c->m.origin[i] = value; break;
     case STEP: c->step = value; break;
-    case INPUT: c->fext[i] = value; break;
+    case INPUT: c->m.in[i] = value; break;
     default: break;
     }
 }
@@ -433,7 +431,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
         say(inst, fmi2Error, "fmi2SetupExperiment: startTime %g is not finite", startTime);
         return fmi2Error;
     }
-    inst->time = startTime;
+    inst->t0 = inst->time = startTime;
     return fmi2OK;
 }
 
@@ -444,21 +442,21 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     return fmi2OK;
 }
 
-/* The derived parameters, the mode at t0 and its derivative: a parameter set that gives no
- * finite model fails here, with the instance FAILED (fmi2Reset to start again). */
+/* The model's derived entries, the mode at t0 and its derivative: a parameter set that gives
+ * no finite model fails here, with the instance FAILED (fmi2Reset to start again). */
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Instance *inst = entered(c, "fmi2ExitInitializationMode", IN(INITIALISING));
     if (inst == NULL) return fmi2Error;
-    if (berth_fill_derived(inst->p, inst->x0) != 0 || !all_finite(inst->p, BERTH_N_PARAMS)) {
-        say(inst, fmi2Error, "fmi2ExitInitializationMode: the jaws' mass matrix (or the rigid "
-            "pads' constraints) is singular or its inverse not finite: check the jaw and "
-            "end-effector parameters (lever, mass, inertia, com_distance, I3)");
+    BerthFmuModel *m = &inst->m;
+    const char *why = berth_fmu_prepare(m);
+    if (why != NULL) {
+        say(inst, fmi2Error, "fmi2ExitInitializationMode: %s", why);
         inst->phase = FAILED;
         return fmi2Error;
     }
-    memcpy(inst->y, inst->x0, sizeof inst->y);
-    inst->mode = berth_start(inst->y, inst->p, inst->fext, inst->k1);
-    if (!all_finite(inst->y, BERTH_N_STATE) || !all_finite(inst->k1, BERTH_N_STATE) ||
+    memcpy(m->y, m->x0, sizeof m->y);
+    m->mode = berth_fmu_start(m);
+    if (!all_finite(m->y, N_STATE) || !all_finite(m->k1, N_STATE) ||
         !outputs_finite(inst)) {
         say(inst, fmi2Error, "fmi2ExitInitializationMode: the initial state gives a non-finite "
             "derivative or output: the parameters, start values or inputs overflow the model");
@@ -523,7 +521,11 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 
 static const char *get_integer(const Instance *c, fmi2ValueReference vr, fmi2Integer *value) {
     if (vr == BERTH_VR_SUBSTEPS) *value = c->substeps;
-    else if (vr == BERTH_VR_MODE) *value = c->mode;
+    else if (vr >= BERTH_VR_MODE && vr < BERTH_VR_MODE + BERTH_FMU_N_MODES) {
+        int m = c->m.mode;
+        for (fmi2ValueReference g = BERTH_VR_MODE; g < vr; g++) m /= 3;
+        *value = m % 3;
+    }
     else return "is not an Integer variable";
     return NULL;
 }
@@ -531,7 +533,9 @@ static const char *get_integer(const Instance *c, fmi2ValueReference vr, fmi2Int
 /* substeps: modelDescription.xml's min and max, before initialisation ends */
 static const char *integer_refusal(const Instance *c, fmi2ValueReference vr, fmi2Integer value,
                                    char *why, size_t size) {
-    if (vr == BERTH_VR_MODE) return "(friction_mode) is an output: not settable";
+    if (vr >= BERTH_VR_MODE && vr < BERTH_VR_MODE + BERTH_FMU_N_MODES)
+        return refusal(why, size, "(%s) is an output: not settable",
+                       BERTH_MODE_NAMES[vr - BERTH_VR_MODE]);
     if (vr != BERTH_VR_SUBSTEPS) return "is not an Integer variable of this FMU";
     if (!(IN(c->phase) & BEFORE_STEPPING))
         return "(substeps) is a parameter (variability fixed): settable only before "
@@ -635,16 +639,17 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
             bad);
         return fmi2Error;
     }
-    double y[BERTH_N_STATE], k1[BERTH_N_STATE];
-    int mode = inst->mode;
-    memcpy(y, inst->y, sizeof y);
-    memcpy(k1, inst->k1, sizeof k1);
-    inst->mode = berth_advance(inst->y, inst->k1, inst->p, inst->mode, communicationStepSize,
-                               substeps, inst->fext, inst->work);
-    if (!all_finite(inst->y, BERTH_N_STATE) || !outputs_finite(inst)) {
-        memcpy(inst->y, y, sizeof y);
-        memcpy(inst->k1, k1, sizeof k1);
-        inst->mode = mode;
+    BerthFmuModel *m = &inst->m;
+    double y[N_STATE], k1[N_STATE];
+    int mode = m->mode;
+    memcpy(y, m->y, sizeof y);
+    memcpy(k1, m->k1, sizeof k1);
+    m->mode = berth_fmu_advance(m, currentCommunicationPoint - inst->t0, communicationStepSize,
+                                substeps);
+    if (!all_finite(m->y, N_STATE) || !outputs_finite(inst)) {
+        memcpy(m->y, y, sizeof y);
+        memcpy(m->k1, k1, sizeof k1);
+        m->mode = mode;
         say(inst, fmi2Error, "fmi2DoStep: the state is not finite after t = %.9g s: unstable at "
             "%d substeps per step of %g s (more substeps), or the inputs overflow the model; "
             "the outputs stay those at t = %.9g s", currentCommunicationPoint + communicationStepSize,
