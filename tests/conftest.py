@@ -110,6 +110,36 @@ def rigid_pads_scenario(path: Path) -> Path:
     return path
 
 
+def rebuilt_from_every_source(fmu: Path, folder: Path) -> tuple[Path, list[str], list[str]]:
+    """``fmu`` with its binary rebuilt as a rig's toolchain that compiles every .c file in
+    sources/ would: the system cc, berth's flags, all of sources/*.c into one shared object
+    that must resolve every symbol (-Wl,-z,defs). Returns (the rebuilt FMU, the .c files
+    compiled, the SourceFiles modelDescription.xml names)."""
+    import subprocess
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    from berthcli.fmu import export
+
+    unzipped = folder / "unzipped"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(unzipped)
+    description = ET.parse(unzipped / "modelDescription.xml").getroot()
+    identifier = description.find("CoSimulation").get("modelIdentifier")
+    declared = sorted(f.get("name") for f in description.iter("File"))
+    compiled = sorted((unzipped / "sources").glob("*.c"))
+    binary = unzipped / "binaries" / export.PLATFORM / f"{identifier}.so"
+    binary.unlink()
+    subprocess.run([export.compiler(), *export.CFLAGS, "-Wl,-z,defs", f"-I{unzipped / 'sources'}",
+                    *map(str, compiled), "-o", str(binary), "-lm"], check=True)
+    rebuilt = folder / "rebuilt.fmu"
+    with zipfile.ZipFile(rebuilt, "w") as zf:
+        for path in sorted(unzipped.rglob("*")):
+            if path.is_file():
+                zf.write(path, path.relative_to(unzipped).as_posix())
+    return rebuilt, [p.name for p in compiled], declared
+
+
 def explicit_free_running(path: Path, jaws: str, params_extended: str | None = None) -> Path:
     """configs/free_running.toml written to ``path`` with its [geometry] written out as a user
     without an MJCF would (the bundled MJCF's values at arm_centre), ``jaws`` (TOML text) as

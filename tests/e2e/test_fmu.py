@@ -17,7 +17,7 @@ import pytest
 
 from berthcli import api
 from berthcli.io.columns import FORCE_COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS
-from tests.conftest import assert_user_error, rigid_pads_scenario
+from tests.conftest import assert_user_error, rebuilt_from_every_source, rigid_pads_scenario
 
 fmpy = pytest.importorskip("fmpy")
 from fmpy.fmi1 import FMICallException  # noqa: E402
@@ -170,6 +170,17 @@ def test_the_fmu_rebuilt_from_its_sources_gives_the_same_numbers(fmus, tmp_path)
     for c in POSITION_COLUMNS:
         assert np.abs(a[c] - b[c]).max() <= 1e-12, c
         assert np.abs(b[c] - sim.data[c][idx]).max() <= 1e-9, c
+
+
+def test_every_c_file_of_its_sources_builds_together_into_the_same_fmu(fmus, tmp_path):
+    """cc over all of sources/*.c (a rig's toolchain; no symbol twice, none missing) gives the
+    shipped binary's numbers bit for bit, and those .c files are modelDescription's SourceFiles."""
+    fmu, _ = fmus[("extended", LONG[0].stem)]
+    rebuilt, compiled, declared = rebuilt_from_every_source(fmu, tmp_path)
+    assert compiled == declared == ["berth_fmu.c", "berth_fmu_jaws.c", "berth_model.c"]
+    a, b = run(fmu), run(rebuilt)
+    for c in OUTPUTS:
+        np.testing.assert_array_equal(a[c], b[c], err_msg=c)
 
 
 def test_an_external_force_on_the_chaser_changes_the_total_momentum_by_its_impulse(fmus):

@@ -17,7 +17,7 @@ from berthcli.fit import coop
 from berthcli.integrate import fixed
 from berthcli.io.coop_model import load_coop_model
 from berthcli.io.traces import read_trace
-from tests.conftest import assert_user_error
+from tests.conftest import assert_user_error, rebuilt_from_every_source
 
 fmpy = pytest.importorskip("fmpy")
 from fmpy.fmi1 import FMICallException  # noqa: E402
@@ -214,9 +214,22 @@ def test_bad_options_are_one_line_and_write_nothing(run_cli, tmp_path):
         assert not out.exists() and not (tmp_path / "x.zip").exists()
 
 
+def test_every_c_file_of_its_sources_builds_together_into_the_same_fmu(coop_fmu, tmp_path):
+    """cc over all of sources/*.c (a rig's toolchain; berth_model.c and berth_fmu.c, the bundled
+    FMU's, beside the composition's, no symbol twice, none missing) gives the shipped binary's
+    numbers bit for bit, and those .c files are modelDescription's SourceFiles."""
+    fmu = coop_fmu[0]
+    rebuilt, compiled, declared = rebuilt_from_every_source(fmu, tmp_path)
+    assert compiled == declared == ["berth_assembly.c", "berth_fmu.c", "berth_fmu_coop.c",
+                                    "berth_model.c"]
+    a, b = simulate(fmu), simulate(rebuilt)
+    for name in a.dtype.names:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
 def test_the_fmu_rebuilt_from_its_sources_gives_the_same_numbers(coop_fmu, tmp_path):
-    """Binaries removed, rebuilt by fmpy from sources/ (its SourceFiles: berth_assembly.c,
-    which compiles berth_model.c into itself, and berth_coop_fmu.c) with cmake."""
+    """Binaries removed, rebuilt by fmpy from sources/ (its SourceFiles: berth_model.c,
+    berth_assembly.c, berth_fmu_coop.c and berth_fmu.c) with cmake."""
     import shutil
     import zipfile
 
