@@ -107,6 +107,8 @@ def jaw_forces(yl: np.ndarray, pl: np.ndarray, fs: float, fd: float, captured: b
         share = gm.grasp_jaw_forces(pl, full[1], full[2])
         if gm.has_cone(pl):
             rates[:] = [gm.slip_rate(full[a], full[3 + a], pl[ext.CG + a]) for a in range(3)]
+    else:
+        rates[:] = gm.open_slip_rates(yl, pl)
     q = np.zeros(2)
     for jj, force in enumerate((fs, fd)):
         j = JAW[jj]
@@ -129,6 +131,8 @@ def jaw_terms(yl, pl, fs, fd, captured):
             rx = gm.slip_rate(full[0], full[3], pl[ext.CG])
             ry = gm.slip_rate(full[1], full[4], pl[ext.CG + 1])
             rz = gm.slip_rate(full[2], full[5], pl[ext.CG + 2])
+    else:
+        rx, ry, rz = gm.open_slip_rates(yl, pl)
     sx, dx = JAW[0], JAW[1]
     a_sx = pl[sx + FPRE] if captured else 0.0
     a_dx = pl[dx + FPRE] if captured else 0.0

@@ -53,6 +53,19 @@ def slip_rate(carried, linear, damping):
 
 
 @njit(**INLINE)
+def open_slip_rates(y, p):
+    """The slider's rates of a grasp whose jaws are still open (before its capture): it slips
+    freely, sigma' the twist's own rate (w3 - w2 and the jaws' turn, :func:`grasp_turn`), so
+    that the couple from the capture on acts on the twist since the capture, as the pads close
+    on the bar where it is then. Zero without a cone (no slider)."""
+    if not has_cone(p):
+        return 0.0, 0.0, 0.0
+    wy, wz = grasp_turn(y, p, SD)
+    return (y[ext.W3] - y[ext.W2], y[ext.W3 + 1] - y[ext.W2 + 1] + wy,
+            y[ext.W3 + 2] - y[ext.W2 + 2] + wz)
+
+
+@njit(**INLINE)
 def has_cone(p):
     """Whether the grasp's couple is in the pads' cone, with its slip sigma as states."""
     return p[TORSION] > 0.0 and p[CONE] > 0.5

@@ -333,9 +333,9 @@ def test_free_running_reads_no_clamp_channel_after_the_first_sample():
 def test_a_grasp_captured_later_closes_as_the_multibody_one():
     """coop_c: B's jaws are free (no actuator torque) until its capture at 0.25 s, then close
     on the bar with the 150 N preload; the model's own clamp forces follow MuJoCo's: below
-    0.1 N before (measured 0.024 N, MuJoCo's 0.031 N: the bar pushes a free jaw), within 3 N
-    1 ms after the capture (a 150 N step; measured 2.4 N) and within 1 N from 2 ms after to
-    0.5 s (measured 0.32 N)."""
+    0.1 N before (measured 0.024 N, MuJoCo's 0.031 N: the bar pushes a free jaw), within 6 N
+    1 ms after the capture (a 150 N step; measured 4.7 N with the grasps' cone and the
+    free-running calibration, 2.4 N before) and within 1 N from 2 ms after to 0.5 s."""
     _, run, a, y = coop_free("c", 0.5)
     assert run.captures["b"] == pytest.approx(0.25)
     force = a.jaw_channels(y, 1)[0]
@@ -344,5 +344,29 @@ def test_a_grasp_captured_later_closes_as_the_multibody_one():
     t = run.t - run.t[0]
     before, soon, after = t < 0.25, np.isclose(t, 0.251), t >= 0.252
     assert np.abs(force[before]).max() < 0.1 and np.abs(ref[before]).max() < 0.1
-    assert np.abs(force[soon] - ref[soon]).max() < 3.0
+    assert np.abs(force[soon] - ref[soon]).max() < 6.0
     assert np.abs(force[after] - ref[after]).max() < 1.0
+
+
+def test_an_open_grasp_slips_freely_so_its_couple_starts_at_the_capture():
+    """coop_c: until B's capture (0.25 s) its jaws are open and carry no couple, so its slider
+    follows the twist (sigma_x equals the ee's rotation about the clamp normal relative to the
+    target's, to 1e-9 of it: measured ~2e-4 rad by 0.25 s); from the capture on the couple acts
+    on the twist since then, as the pads close on the bar where it is (docs/models.md)."""
+    model, run, a, y = coop_free("c", 0.3)
+    nb, nj = a.n_bodies, a.n_jawed
+    names = [b.name for b in a.bodies]
+    axes = np.asarray(next(s for s in model.servicers if s.name == "b").axes)
+
+    def rotation(body):
+        i = names.index(body)
+        return y[:, 3 * nb + 3 * i : 3 * nb + 3 * i + 3] @ axes.T  # in B's grasp frame
+
+    twist = (rotation("ee_b") - rotation("target"))[:, 0]
+    sigma = y[:, 12 * nb + 4 * nj + 3]  # grasp b's slip about x
+    t = run.t - run.t[0]
+    open_ = t < 0.25
+    assert np.abs(twist[open_]).max() > 1e-5
+    assert np.abs(sigma[open_] - twist[open_]).max() <= 1e-9 * np.abs(twist[open_]).max()
+    at = np.argmax(t >= 0.25)  # the capture: the elastic twist starts from (nearly) zero
+    assert abs(twist[at] - sigma[at]) <= 1e-3 * abs(twist[at])

@@ -18,6 +18,8 @@
 #define S BERTH_Y_S
 #define SD BERTH_Y_SD
 #define SIGMA BERTH_Y_SIGMA
+#define W2 BERTH_Y_W2
+#define W3 BERTH_Y_W3
 #define CG BERTH_P_C_G
 #define TORSION BERTH_P_TORSION
 #define CONE BERTH_P_CONE
@@ -113,6 +115,12 @@ static void jaw_terms(const double *yl, const double *pl, double fs, double fd, 
             ry = pl[CG + 1] > 0.0 ? (full[1] - full[4]) / pl[CG + 1] : 0.0;
             rz = pl[CG + 2] > 0.0 ? (full[2] - full[5]) / pl[CG + 2] : 0.0;
         }
+    } else if (pl[TORSION] > 0.0 && pl[CONE] > 0.5) { /* grasp.open_slip_rates */
+        double w[2];
+        berth_jaws_grasp_turn(yl, pl, SD, w);
+        rx = yl[W3] - yl[W2];
+        ry = yl[W3 + 1] - yl[W2 + 1] + w[0];
+        rz = yl[W3 + 2] - yl[W2 + 2] + w[1];
     }
     int sx = JAW[0], dx = JAW[1];
     double a_sx = captured ? pl[sx + BERTH_J_PRELOAD] : 0.0;

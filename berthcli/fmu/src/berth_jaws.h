@@ -31,6 +31,9 @@ int berth_jaws_next_mode(int mode, double g1, double g2);
 int berth_jaws_band_mode(double vx, double fry, double frz, double mu_s, double eps_v, int xyz,
                          double n_total);
 
+/* grasp.grasp_turn: the grasp's rotation (y, z) from the jaws, of the states at base (s, s') */
+void berth_jaws_grasp_turn(const double *y, const double *p, int base, double *t);
+
 /* grasp.grasp_couple: the couple the pads carry into g[0:3], the spring-damper's into g[3:6] */
 void berth_jaws_grasp_couple(const double *y, const double *p, double n_total, double *g);
 

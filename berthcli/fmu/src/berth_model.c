@@ -221,7 +221,7 @@ static void contact_velocity(const double *y, const double *p, double *v) {
 }
 
 /* grasp.grasp_turn: the grasp's rotation (y, z) from the jaws, of the states at base */
-static void grasp_turn(const double *y, const double *p, int base, double *t) {
+void berth_jaws_grasp_turn(const double *y, const double *p, int base, double *t) {
     t[0] = t[1] = 0.0;
     if (p[WIDTH] <= 0.0) return;
     int sx = JAW[0], dx = JAW[1];
@@ -245,8 +245,8 @@ static void within_cone(double *g, double cap_x, double cap_yz) {
 /* grasp.grasp_couple: the couple the pads carry into g[0:3], the spring-damper's into g[3:6] */
 void berth_jaws_grasp_couple(const double *y, const double *p, double n_total, double *g) {
     double t[2], w[2];
-    grasp_turn(y, p, S, t);
-    grasp_turn(y, p, SD, w);
+    berth_jaws_grasp_turn(y, p, S, t);
+    berth_jaws_grasp_turn(y, p, SD, w);
     ext_grasp_torque(y, p, g);
     g[1] -= p[KG + 1] * t[0] + p[CG + 1] * w[0];
     g[2] -= p[KG + 2] * t[1] + p[CG + 2] * w[1];
