@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 import shutil
 import zipfile
-from ctypes import byref
 from pathlib import Path
 
 import numpy as np
@@ -20,16 +19,8 @@ from berthcli.io.columns import FORCE_COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMN
 from tests.conftest import assert_user_error, rebuilt_from_every_source, rigid_pads_scenario
 
 fmpy = pytest.importorskip("fmpy")
-from fmpy.fmi1 import FMICallException  # noqa: E402
-from fmpy.fmi2 import (  # noqa: E402
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
-from fmpy.logging import addLoggerProxy  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
+from fmu_master import Slave  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 LONG = sorted((ROOT / "reference_data").glob("mb_*_long.csv"))
@@ -230,83 +221,6 @@ def test_without_a_c_compiler_the_export_is_refused_in_one_line(run_cli, free_pa
     result = run_cli("export", "fmu", "--params", free_params["paper"], "--out", out)
     assert_user_error(result, "no C compiler")
     assert not out.exists()
-
-
-# --------------------------------------------------------------------------------------------
-# A hostile master: fmpy's low-level FMU2Slave, every log message kept
-# --------------------------------------------------------------------------------------------
-LOG: dict[str, list[str]] = {}  # fmpy's logger proxy is one per process: messages by instance
-
-
-@fmi2CallbackLoggerTYPE
-def _log(env, instance, status, category, message):
-    LOG.setdefault(instance.decode(), []).append(message.decode())
-
-
-class Slave:
-    """One instance of an exported FMU (instantiated; ``keep_memory``: the master's freeMemory
-    keeps the block, so the instance pointer stays valid after fmi2FreeInstance)."""
-
-    count = 0
-
-    def __init__(self, unzipped: Path, md, keep_memory: bool = False):
-        Slave.count += 1
-        self.name = f"slave{Slave.count}"
-        self.kept: list[int] = []
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = _log
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-        self.callbacks.freeMemory = (fmi2CallbackFreeMemoryTYPE(self.kept.append) if keep_memory
-                                     else fmi2CallbackFreeMemoryTYPE(fmpy.free))
-        addLoggerProxy(byref(self.callbacks))
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.outputs = [v.valueReference for v in md.modelVariables
-                        if v.causality == "output" and v.type == "Real"]
-        self.t0 = float(md.defaultExperiment.startTime)
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipped),
-                             modelIdentifier=md.coSimulation.modelIdentifier,
-                             instanceName=self.name)
-        self.fmu.instantiate(callbacks=self.callbacks)
-        LOG[self.name] = []
-
-    @property
-    def messages(self) -> list[str]:
-        return LOG[self.name]
-
-    def call(self, function: str, *args) -> int:
-        """The status of ``self.fmu.<function>(*args)`` (0: fmi2OK)."""
-        try:
-            getattr(self.fmu, function)(*args)
-        except FMICallException as exc:
-            return exc.status
-        return 0
-
-    def refused(self, function: str, *args, naming: tuple[str, ...] = ()) -> str:
-        """Assert the call returns fmi2Error and logs one new message naming every fragment."""
-        before = len(self.messages)
-        assert self.call(function, *args) == 3, (function, args)
-        new = self.messages[before:]
-        assert len(new) == 1, (function, args, new)
-        for fragment in naming:
-            assert fragment in new[0], (fragment, new[0])
-        return new[0]
-
-    def start(self, reals: dict[str, float] | None = None) -> Slave:
-        self.fmu.setupExperiment(startTime=self.t0)
-        self.fmu.enterInitializationMode()
-        if reals:
-            self.fmu.setReal([self.vr[n] for n in reals], list(reals.values()))
-        self.fmu.exitInitializationMode()
-        return self
-
-    def real(self, name: str) -> float:
-        return self.fmu.getReal([self.vr[name]])[0]
-
-    def values(self) -> list[float]:
-        return self.fmu.getReal(self.outputs)
-
-    def close(self) -> None:
-        self.fmu.freeInstance()
 
 
 @pytest.fixture(scope="session")

@@ -20,9 +20,8 @@ from berthcli.io.traces import read_trace
 from tests.conftest import assert_user_error, rebuilt_from_every_source
 
 fmpy = pytest.importorskip("fmpy")
-from fmpy.fmi1 import FMICallException  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
+from fmu_master import Slave  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "configs/coop.toml"
@@ -165,34 +164,29 @@ def test_an_external_force_on_the_target_changes_the_total_momentum_by_its_impul
     assert np.abs(pushed["target_x"] - free["target_x"]).max() > 1e-4  # 20 N over 0.5 s
 
 
-def test_set_real_refuses_what_the_model_cannot_take(coop_fmu, tmp_path, capsys):
-    """A negative scale, a grasp's mu_d above its mu_s, a NaN input, a zero clamp stiffness:
-    fmi2Error with a message naming the variable, nothing set."""
+def unzipped_coop(fmu, folder):
     import zipfile
 
-    fmu = coop_fmu[0]
-    folder = tmp_path / "unzipped"
     with zipfile.ZipFile(fmu) as zf:
         zf.extractall(folder)
-    md = fmpy.read_model_description(str(fmu))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="hostile")
-    slave.instantiate(loggingOn=True)
+    return folder, fmpy.read_model_description(str(fmu))
+
+
+def test_set_real_refuses_what_the_model_cannot_take(coop_fmu, tmp_path):
+    """A negative scale, a grasp's mu_d above its mu_s, a NaN input, a zero clamp stiffness:
+    fmi2Error with one message naming the variable, nothing set."""
+    slave = Slave(*unzipped_coop(coop_fmu[0], tmp_path / "unzipped"))
     try:
         for name, value in (("arm_a.K_scale_y", -1.0), ("grasp_b.mu_d", 0.9),
                             ("F_target_x", float("nan")), ("grasp_a.k_sx", 0.0)):
-            before = slave.getReal([vr[name]])[0]
-            capsys.readouterr()
-            with pytest.raises(FMICallException):
-                slave.setReal([vr[name]], [value])
-            said = capsys.readouterr().out
-            assert name in said and "nothing set" in said, said
-            assert slave.getReal([vr[name]])[0] == before
-        slave.setReal([vr["grasp_b.mu_s"], vr["grasp_b.mu_d"]], [0.2, 0.1])  # together: fine
-        assert slave.getReal([vr["grasp_b.mu_d"]]) == [0.1]
+            before = slave.real(name)
+            slave.refused("setReal", [slave.vr[name]], [value], naming=(name, "nothing set"))
+            assert slave.real(name) == before
+        assert slave.call("setReal", [slave.vr["grasp_b.mu_s"], slave.vr["grasp_b.mu_d"]],
+                          [0.2, 0.1]) == 0  # together: fine
+        assert slave.real("grasp_b.mu_d") == 0.1
     finally:
-        slave.freeInstance()
+        slave.close()
 
 
 def test_bad_options_are_one_line_and_write_nothing(run_cli, tmp_path):
@@ -279,39 +273,23 @@ def test_a_scenario_without_jaws_is_refused_in_one_line(run_cli, tmp_path):
 
 
 def test_a_step_beyond_the_work_bound_or_out_of_order_is_refused_and_changes_nothing(
-        coop_fmu, tmp_path, capsys):
+        coop_fmu, tmp_path):
     """The bundled FMU's FMI layer holds for the composition: a step before initialisation,
     one of more than 1e6 substeps, one of zero length are fmi2Error with a message, and the
     outputs stay what they were; a valid step then moves them."""
-    import zipfile
-
-    fmu = coop_fmu[0]
-    folder = tmp_path / "unzipped"
-    with zipfile.ZipFile(fmu) as zf:
-        zf.extractall(folder)
-    md = fmpy.read_model_description(str(fmu))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="order")
-    slave.instantiate(loggingOn=True)
-    outputs = [vr[n] for n in ("target_x", "ee_a_vy", "fn_b_sx")]
+    slave = Slave(*unzipped_coop(coop_fmu[0], tmp_path / "unzipped"))
+    outputs = [slave.vr[n] for n in ("target_x", "ee_a_vy", "fn_b_sx")]
     try:
-        capsys.readouterr()
-        with pytest.raises(FMICallException):
-            slave.doStep(0.0, 1e-3)
-        assert "not allowed while the instance is instantiated" in capsys.readouterr().out
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        slave.exitInitializationMode()
-        before = slave.getReal(outputs)
+        slave.refused("doStep", 0.0, 1e-3,
+                      naming=("not allowed while the instance is instantiated",))
+        slave.start()
+        before = slave.fmu.getReal(outputs)
         for h, said in ((100.001, "at most 1000000"), (0.0, "is zero")):
-            with pytest.raises(FMICallException):
-                slave.doStep(0.0, h)
-            assert said in capsys.readouterr().out
-            assert slave.getReal(outputs) == before
-        assert slave.getInteger([vr["friction_mode_a"], vr["friction_mode_b"]]) == [1, 1]
-        slave.doStep(0.0, 1e-3)
-        assert slave.getReal(outputs) != before
+            slave.refused("doStep", slave.t0, h, naming=(said,))
+            assert slave.fmu.getReal(outputs) == before
+        modes = [slave.vr["friction_mode_a"], slave.vr["friction_mode_b"]]
+        assert slave.fmu.getInteger(modes) == [1, 1]
+        assert slave.call("doStep", slave.t0, 1e-3) == 0
+        assert slave.fmu.getReal(outputs) != before
     finally:
-        slave.terminate()
-        slave.freeInstance()
+        slave.close()
