@@ -92,3 +92,25 @@ class Slave:
 
     def close(self) -> None:
         self.fmu.freeInstance()
+
+
+def rebuilt_by_fmpy(fmu: Path, tmp_path: Path) -> Path:
+    """The FMU with its binaries removed and rebuilt by fmpy from sources/ (its
+    buildDescription.xml) with cmake, zipped again (the caller skips without cmake)."""
+    import shutil
+    import zipfile
+
+    from fmpy import build
+
+    unzipped = tmp_path / "unzipped"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(unzipped)
+    shutil.rmtree(unzipped / "binaries")
+    (tmp_path / "build").mkdir()
+    build.build_platform_binary(unzipdir=unzipped, build_dir=tmp_path / "build")
+    rebuilt = tmp_path / "rebuilt.fmu"
+    with zipfile.ZipFile(rebuilt, "w") as zf:
+        for path in sorted(unzipped.rglob("*")):
+            if path.is_file():
+                zf.write(path, path.relative_to(unzipped).as_posix())
+    return rebuilt

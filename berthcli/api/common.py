@@ -101,3 +101,19 @@ def read_trace(path: PathLike) -> Trace:
     from berthcli.io.traces import read_trace as read
 
     return read(Path(path))
+
+
+def fmu_options(out: PathLike, step: float | None, substeps: int | None) -> tuple[float, int]:
+    """``berth export fmu``'s step and substeps (default: ``--solver fixed``'s), checked, and
+    ``out`` an .fmu with a C compiler at hand: what both exports refuse first, in one line."""
+    from berthcli.fmu import export as fmu
+    from berthcli.integrate import fixed
+
+    step = fixed.DEFAULT_STEP if step is None else step
+    substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
+    fixed.check_settings(step, substeps)
+    if Path(out).suffix != ".fmu":
+        raise BerthError(f"--out: {out}: an FMU's name ends in .fmu")
+    fmu.compiler()  # no compiler: one line now, before any work
+    return step, substeps
+

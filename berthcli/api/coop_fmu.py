@@ -8,7 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from berthcli.api.common import PathLike
+from berthcli.api.common import PathLike, fmu_options
 from berthcli.errors import BerthError
 
 EXPERIMENT = 0.5  # s: the modelDescription's default experiment (or the trace's end, earlier)
@@ -25,17 +25,10 @@ def export_fmu_coop(out: PathLike, scenario: PathLike, trace: PathLike | None = 
 
     from berthcli.fit import coop
     from berthcli.fmu import coop as fmu_coop
-    from berthcli.fmu import export as fmu
-    from berthcli.integrate import fixed
     from berthcli.io.coop_model import load_coop_model
     from berthcli.io.traces import read_trace
 
-    step = fixed.DEFAULT_STEP if step is None else step
-    substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
-    fixed.check_settings(step, substeps)
-    if Path(out).suffix != ".fmu":
-        raise BerthError(f"--out: {out}: an FMU's name ends in .fmu")
-    fmu.compiler()  # no compiler: one line now, before any work
+    step, substeps = fmu_options(out, step, substeps)
     model = load_coop_model(scenario).free_running()
     path = trace if trace is not None else model.trace
     if path is None:

@@ -15,6 +15,7 @@ from berthcli.api.common import (
     as_path,
     bounded,
     check_choice,
+    fmu_options,
     guarded,
     load_params,
 )
@@ -289,15 +290,9 @@ def export_fmu(
     the initial state from the trace's first sample (or the scenario), the same default step
     and substeps as ``--solver fixed``. Returns :class:`berthcli.fmu.export.ExportedFMU`."""
     from berthcli.fmu import export as fmu
-    from berthcli.integrate import fixed
     from berthcli.io.param_files import sources_line
 
-    step = fixed.DEFAULT_STEP if step is None else step
-    substeps = fixed.DEFAULT_SUBSTEPS if substeps is None else substeps
-    fixed.check_settings(step, substeps)
-    if Path(out).suffix != ".fmu":
-        raise BerthError(f"--out: {out}: an FMU's name ends in .fmu")
-    fmu.compiler()  # no compiler: one line now, before any work
+    step, substeps = fmu_options(out, step, substeps)
     free = free_running(trace=trace, scenario=scenario, params=params, model=model,
                         command="berth export fmu")
     run = free.setup

@@ -20,7 +20,7 @@ from tests.conftest import assert_user_error, rebuilt_from_every_source, rigid_p
 
 fmpy = pytest.importorskip("fmpy")
 from fmpy.validation import validate_fmu  # noqa: E402
-from fmu_master import Slave  # noqa: E402
+from fmu_master import Slave, rebuilt_by_fmpy  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 LONG = sorted((ROOT / "reference_data").glob("mb_*_long.csv"))
@@ -140,22 +140,12 @@ def test_an_external_force_on_the_target_acts_through_the_rigid_pads(rigid_fmu):
 
 def test_the_fmu_rebuilt_from_its_sources_gives_the_same_numbers(fmus, tmp_path):
     """Binaries removed, rebuilt by fmpy from sources/ (buildDescription.xml) with cmake."""
-    build = pytest.importorskip("fmpy.build")
+    pytest.importorskip("fmpy.build")
     if shutil.which("cmake") is None:
         pytest.skip("fmpy rebuilds with cmake")
     fmu, sim = fmus[("extended", LONG[0].stem)]
-    unzipped = tmp_path / "unzipped"
-    with zipfile.ZipFile(fmu) as zf:
-        zf.extractall(unzipped)
-    shutil.rmtree(unzipped / "binaries")
-    (tmp_path / "build").mkdir()
-    build.build_platform_binary(unzipdir=unzipped, build_dir=tmp_path / "build")
-    assert (unzipped / "binaries/linux64/berth_extended.so").is_file()
-    rebuilt = tmp_path / "rebuilt.fmu"
-    with zipfile.ZipFile(rebuilt, "w") as zf:
-        for path in sorted(unzipped.rglob("*")):
-            if path.is_file():
-                zf.write(path, path.relative_to(unzipped).as_posix())
+    rebuilt = rebuilt_by_fmpy(fmu, tmp_path)
+    assert (tmp_path / "unzipped/binaries/linux64/berth_extended.so").is_file()
     a, b = run(fmu), run(rebuilt)
     idx = at_communication_points(sim, b["time"])
     for c in POSITION_COLUMNS:

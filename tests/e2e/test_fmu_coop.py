@@ -21,7 +21,7 @@ from tests.conftest import assert_user_error, rebuilt_from_every_source
 
 fmpy = pytest.importorskip("fmpy")
 from fmpy.validation import validate_fmu  # noqa: E402
-from fmu_master import Slave  # noqa: E402
+from fmu_master import Slave, rebuilt_by_fmpy  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "configs/coop.toml"
@@ -225,24 +225,12 @@ def test_the_fmu_rebuilt_from_its_sources_gives_the_same_numbers(coop_fmu, tmp_p
     """Binaries removed, rebuilt by fmpy from sources/ (its SourceFiles: berth_model.c,
     berth_assembly.c, berth_fmu_coop.c and berth_fmu.c) with cmake."""
     import shutil
-    import zipfile
 
-    build = pytest.importorskip("fmpy.build")
+    pytest.importorskip("fmpy.build")
     if shutil.which("cmake") is None:
         pytest.skip("fmpy rebuilds with cmake")
     fmu = coop_fmu[0]
-    unzipped = tmp_path / "unzipped"
-    with zipfile.ZipFile(fmu) as zf:
-        zf.extractall(unzipped)
-    shutil.rmtree(unzipped / "binaries")
-    (tmp_path / "build").mkdir()
-    build.build_platform_binary(unzipdir=unzipped, build_dir=tmp_path / "build")
-    rebuilt = tmp_path / "rebuilt.fmu"
-    with zipfile.ZipFile(rebuilt, "w") as zf:
-        for path in sorted(unzipped.rglob("*")):
-            if path.is_file():
-                zf.write(path, path.relative_to(unzipped).as_posix())
-    a, b = simulate(fmu), simulate(rebuilt)
+    a, b = simulate(fmu), simulate(rebuilt_by_fmpy(fmu, tmp_path))
     for name in ("target_x", "ee_a_vy", "fn_b_dx", "friction_mode_a"):
         assert np.abs(a[name] - b[name]).max() <= 1e-12, name
 
