@@ -43,6 +43,23 @@ def _trace(model, trace: PathLike | None):
     return read_trace(path)
 
 
+def fitted_elsewhere(model) -> list[str]:
+    """A warning when the scenario's parameter file was calibrated on the other clamp source
+    (its ``[calibration] penetration``) than this run's: a free-running calibration leans on
+    the grasps' cone, which a trace-driven grasp has not (docs/validation.md)."""
+    import tomllib
+
+    if model.params is None:
+        return []
+    with open(model.params, "rb") as fh:
+        fitted = tomllib.load(fh).get("calibration", {}).get("penetration")
+    if fitted in (None, model.penetration):
+        return []
+    said = {"model": "free-running", "trace": "trace-driven"}
+    return [f"{model.params}: calibrated {said[fitted]} (penetration = {fitted!r}); this run is "
+            f"{said[model.penetration]}: give --penetration {fitted} for the LPM it fitted"]
+
+
 @dataclass
 class CoopSimulation:
     """One run of the composed LPM along a trace: its N-body trace and the run's figures."""
@@ -128,7 +145,7 @@ def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
                     + (f", fixed steps of {step:g} s, {substeps} RK4 substeps each" if solver
                        else "")}
     return CoopSimulation(Trace(data, meta), wall, stats, penetration=model.penetration,
-                          solver=solver or "kernel")
+                          solver=solver or "kernel", warnings=fitted_elsewhere(model))
 
 
 @dataclass
@@ -138,6 +155,7 @@ class CoopValidation:
     scenario: str
     results: list[dict[str, Any]]
     penetration: str = "trace"
+    warnings: list[str] = field(default_factory=list)
 
     def table(self) -> str:
         """One line per trace and window: the mean R² of the positions (every body and axis),
@@ -180,7 +198,7 @@ def validate_coop(scenario: PathLike, traces: list[PathLike] | None = None,
             case = coop.case_of(model, ref, duration)
             sc = coop.scores(model, case, coop.run(model, case))
             results.append({"trace": Path(path).name, "window": label, **sc})
-    return CoopValidation(str(model.path), results, model.penetration)
+    return CoopValidation(str(model.path), results, model.penetration, fitted_elsewhere(model))
 
 
 @dataclass

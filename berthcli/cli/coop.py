@@ -56,6 +56,7 @@ def simulate(out: Path, scenario: Path, trace: Path | None, t_end: float | None,
     """``--solver fixed`` (``--step``, ``--substeps``): the grasps free-running in the rig's
     scheme; without it the compiled kernel."""
     from berthcli import api
+    from berthcli.cli.core import warn
 
     run = api.simulate_coop(scenario, trace, t_end, solver, step, substeps)
     run.write(out)
@@ -66,14 +67,17 @@ def simulate(out: Path, scenario: Path, trace: Path | None, t_end: float | None,
         wrote(f"wrote {out}: {summary['samples']} samples; cooperative model, "
               f"{summary['solver']} took "
               f"{summary['wall_s'] * 1e3:.3f} ms for {summary['sim_s']:.6g} s simulated")
+    warn(run.warnings)
 
 
 def validate(scenario: Path, traces: list[Path], out: Path | None, json_out: bool,
              penetration: str | None = None) -> None:
     """``--penetration`` trace or model (free-running grasps); default: the scenario's."""
     from berthcli import api
+    from berthcli.cli.core import warn
 
     run = api.validate_coop(scenario, traces, penetration)
+    warn(run.warnings)
     if out is not None:
         run.write(out)
         wrote(f"wrote {out}/")

@@ -164,3 +164,19 @@ def test_calibrate_free_running_fits_the_jaws_model_and_says_so(monkeypatch):
     assert 'penetration = "model"' in result.toml()
     api.calibrate_coop(COOP, [LONG])
     assert seen[1][0] == "trace" and all(c is not None for c in seen[1][1][0])
+
+
+def test_a_run_on_the_other_clamp_source_than_the_calibrations_is_warned(run_cli, tmp_path):
+    """configs/calibrated_coop.toml was fitted free-running ([calibration] penetration =
+    "model"): a trace-driven validate or simulate says so on stderr; a free-running one does
+    not."""
+    cal = ROOT / "configs/calibrated_coop.toml"
+    warning = (f"berth: warning: {cal}: calibrated free-running (penetration = 'model'); this "
+               "run is trace-driven: give --penetration model for the LPM it fitted\n")
+    res = run_cli("validate", "--scenario", COOP, LONG, "--json")
+    assert res.code == 0 and res.err == warning, res.err
+    res = run_cli("simulate", "--scenario", COOP, "--trace", LONG, "--t-end", "0.01", "--out",
+                  tmp_path / "lpm.csv")
+    assert res.code == 0 and warning in res.err, res.err
+    res = run_cli("validate", "--scenario", COOP, LONG, "--penetration", "model", "--json")
+    assert res.code == 0 and res.err == "", res.err
