@@ -53,9 +53,9 @@ def fitted_elsewhere(model) -> list[str]:
         return []
     with open(model.params, "rb") as fh:
         fitted = tomllib.load(fh).get("calibration", {}).get("penetration")
-    if fitted in (None, model.penetration):
-        return []
     said = {"model": "free-running", "trace": "trace-driven"}
+    if fitted not in said or fitted == model.penetration:  # no record, or not one berth wrote
+        return []
     return [f"{model.params}: calibrated {said[fitted]} (penetration = {fitted!r}); this run is "
             f"{said[model.penetration]}: give --penetration {fitted} for the LPM it fitted"]
 

@@ -180,3 +180,20 @@ def test_a_run_on_the_other_clamp_source_than_the_calibrations_is_warned(run_cli
     assert res.code == 0 and warning in res.err, res.err
     res = run_cli("validate", "--scenario", COOP, LONG, "--penetration", "model", "--json")
     assert res.code == 0 and res.err == "", res.err
+
+
+def test_a_calibration_record_berth_did_not_write_is_no_warning(tmp_path):
+    """A parameter file whose [calibration] has no penetration, or one berth does not know, is
+    not taken as a clamp source (no warning, no error)."""
+    from dataclasses import replace
+
+    from berthcli.api.coop import fitted_elsewhere
+    from berthcli.io.coop_model import load_coop_model
+
+    model = load_coop_model(COOP)
+    text = (ROOT / "configs/calibrated_coop.toml").read_text()
+    for line in ('', 'penetration = "hold"\n'):
+        params = tmp_path / "p.toml"
+        params.write_text(text.replace('penetration = "model"\n', line))
+        assert fitted_elsewhere(replace(model, params=params)) == []
+    assert len(fitted_elsewhere(model)) == 1  # the shipped one: free-running, run trace-driven
