@@ -17,7 +17,8 @@ WINDOWS = (("25 ms", 0.025), ("0.5 s", 0.5))  # the windows validate scores
 CAL_EVERY = 10  # the long window's samples the calibration fits (every 1 ms)
 
 
-def _model(scenario: PathLike, penetration: str | None = None, with_params: bool = True):
+def scenario_model(scenario: PathLike, penetration: str | None = None,
+                   with_params: bool = True):
     """The scenario, run with ``penetration`` ("trace", "model"; None: its own), with its
     ``params`` file's values or (``with_params=False``) its own."""
     from dataclasses import replace
@@ -34,7 +35,8 @@ def _model(scenario: PathLike, penetration: str | None = None, with_params: bool
                                                                         penetration="trace")
 
 
-def _trace(model, trace: PathLike | None):
+def reference_trace(model, trace: PathLike | None):
+    """``trace`` (default: the scenario's own), read; a scenario naming none asks for it."""
     from berthcli.io.traces import read_trace
 
     path = trace if trace is not None else model.trace
@@ -71,7 +73,7 @@ class CoopSimulation:
     penetration: str = "trace"
     note: str | None = None
     warnings: list[str] = field(default_factory=list)
-    solver: str = "kernel"  # or "fixed" (api.coop_fixed)
+    solver: str = "kernel"  # or "fixed" (integrate.solvers.solve)
 
     @guarded("writing the results")
     def write(self, out: PathLike) -> None:
@@ -91,7 +93,8 @@ def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
     trace's end): each body's position (the trace's at t0 plus the LPM's displacement) and
     velocity, each grasp's clamp forces (eq. (2) on the penetrations it ran on). ``solver``
     "fixed": the grasps free-running in the rig's scheme, ``step`` and ``substeps``
-    (:mod:`berthcli.api.coop_fixed`); None: the compiled kernel, clamps as the scenario says."""
+    (:func:`berthcli.integrate.solvers.solve`, as the bundled models'); None: the compiled
+    kernel, clamps as the scenario says."""
     from berthcli.fit import coop
     from berthcli.integrate import driver
     from berthcli.io.traces import Trace
@@ -103,8 +106,8 @@ def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
     if solver is None and (step is not None or substeps is not None):
         raise BerthError(f"--{'step' if step is not None else 'substeps'}: only for --solver "
                          "fixed, not kernel")
-    model = _model(scenario, None if solver is None else "model")
-    ref = _trace(model, trace)
+    model = scenario_model(scenario, None if solver is None else "model")
+    ref = reference_trace(model, trace)
     duration = None if t_end is None else t_end - ref.t[0]
     if duration is not None and not duration > 0:
         raise BerthError(f"--t-end: must be after the trace's first sample {ref.t[0]:g} s, "
@@ -112,11 +115,13 @@ def simulate_coop(scenario: PathLike, trace: PathLike | None = None,
     case = coop.case_of(model, ref, duration)
     a = coop.assembly_of(model, case.captures)
     bundle, p, pen_t, pen_d, pen_r = coop.compiled_inputs(a, case)
-    if solver is not None:
-        from berthcli.api.coop_fixed import fixed_run, settings
+    if solver is not None:  # the bundled models' --solver fixed on the composition's bundle
+        from berthcli.integrate.solvers import Problem, solve
 
-        step, substeps = settings(step, substeps, float(case.t[-1] - case.t[0]))
-        y, stats, wall = fixed_run(bundle, p, case.y0, case.t, step, substeps)
+        res = solve(Problem(p, case.y0, case.t, pen_t, pen_d, pen_r, model=bundle), solver,
+                    step=step, substeps=substeps)
+        y, stats, wall = res.y, res.stats, res.wall_s
+        step, substeps = stats["step_s"], stats["substeps"]
     else:
         driver.run(p, case.y0, case.t[:2], pen_t, pen_d, pen_r, model=bundle)  # compile first
         start = time.perf_counter()
@@ -188,12 +193,12 @@ def validate_coop(scenario: PathLike, traces: list[PathLike] | None = None,
     from berthcli.fit import coop
     from berthcli.io.paths import bundled
 
-    model = _model(scenario, penetration)
+    model = scenario_model(scenario, penetration)
     if not traces:
         traces = [bundled(f"reference_data/coop_{c}_long.csv") for c in "abc"]
     results = []
     for path in traces:
-        ref = _trace(model, path)
+        ref = reference_trace(model, path)
         for label, duration in WINDOWS:
             case = coop.case_of(model, ref, duration)
             sc = coop.scores(model, case, coop.run(model, case))
@@ -239,12 +244,12 @@ def calibrate_coop(scenario: PathLike, traces: list[PathLike] | None = None,
 
     from berthcli.fit import coop
 
-    model = _model(scenario, penetration, with_params=False)
+    model = scenario_model(scenario, penetration, with_params=False)
     model = replace(model, particles=particles or model.particles,
                     iterations=iterations or model.iterations)
     cases = []
     for path in traces or [None]:
-        ref = _trace(model, path)
+        ref = reference_trace(model, path)
         short, whole = coop.case_of(model, ref, 0.025), coop.case_of(model, ref, None, CAL_EVERY)
         cases += [replace(short, name=f"{short.name} first 25 ms"),
                   replace(whole, name=f"{whole.name} whole, every {CAL_EVERY} samples")]
@@ -297,7 +302,7 @@ def fit_contact_grasps(trace: PathLike, scenario: PathLike | None = None,
     from berthcli.io.traces import read_trace
 
     tr = read_trace(trace)
-    model = _model(scenario) if scenario is not None else None
+    model = scenario_model(scenario) if scenario is not None else None
     if alpha is None:
         if model is None:
             raise BerthError(f"{trace}: an N-body trace: give --alpha, or --scenario a "

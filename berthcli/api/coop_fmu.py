@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any
 
 from berthcli.api.common import PathLike, fmu_options
-from berthcli.errors import BerthError
 
 EXPERIMENT = 0.5  # s: the modelDescription's default experiment (or the trace's end, earlier)
 
@@ -23,17 +22,13 @@ def export_fmu_coop(out: PathLike, scenario: PathLike, trace: PathLike | None = 
     :class:`berthcli.fmu.export.ExportedFMU`."""
     import numpy as np
 
+    from berthcli.api.coop import reference_trace, scenario_model
     from berthcli.fit import coop
     from berthcli.fmu import coop as fmu_coop
-    from berthcli.io.coop_model import load_coop_model
-    from berthcli.io.traces import read_trace
 
     step, substeps = fmu_options(out, step, substeps)
-    model = load_coop_model(scenario).free_running()
-    path = trace if trace is not None else model.trace
-    if path is None:
-        raise BerthError(f"{model.path}: names no trace; give --trace")
-    ref = read_trace(path)
+    model = scenario_model(scenario, "model")
+    ref = reference_trace(model, trace)
     case = coop.case_of(model, ref, EXPERIMENT)
     a = coop.assembly_of(model, case.captures)
     origin = [x for b in case.bodies for x in ref.body_positions(b)[0]]
@@ -43,7 +38,7 @@ def export_fmu_coop(out: PathLike, scenario: PathLike, trace: PathLike | None = 
                "contact and friction": f"{model.path} [contact], [friction]"}
     what = (f"berth free-running cooperative LPM ({model.path.name}: {len(model.servicers)} "
             f"servicers on one target, each grasp's jaws its own), arms and grasps from "
-            f"{calibrated.name}; initial state from the first sample of {Path(path).name}")
+            f"{calibrated.name}; initial state from the first sample of {Path(ref.path).name}")
     exported = fmu_coop.export_coop(model, case, a, np.asarray(origin, dtype=float),
                                     float(case.t[0]), float(case.t[-1]), step, substeps,
                                     Path(out), what)
