@@ -104,7 +104,7 @@ def jaw_forces(yl: np.ndarray, pl: np.ndarray, fs: float, fd: float, captured: b
     if captured:
         full = gm.grasp_couple(yl, pl, n_total)
         couple[:] = full[:3]
-        share = gm.grasp_jaw_forces(pl, full[1], full[2])
+        share = gm.grasp_jaw_forces(yl, pl, full[1], full[2])
         if gm.has_cone(pl):
             rates[:] = [gm.slip_rate(full[a], full[3 + a], pl[ext.CG + a]) for a in range(3)]
     else:
@@ -126,7 +126,7 @@ def jaw_terms(yl, pl, fs, fd, captured):
     if captured:
         full = gm.grasp_couple(yl, pl, fs + fd)
         gx, gy, gz = full[0], full[1], full[2]
-        share_sx, share_dx = gm.grasp_jaw_forces(pl, gy, gz)
+        share_sx, share_dx = gm.grasp_jaw_forces(yl, pl, gy, gz)
         if gm.has_cone(pl):
             rx = gm.slip_rate(full[0], full[3], pl[ext.CG])
             ry = gm.slip_rate(full[1], full[4], pl[ext.CG + 1])

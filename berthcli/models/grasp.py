@@ -23,7 +23,18 @@ from numba import njit
 
 from berthcli.models import JIT
 from berthcli.models import extended as ext
-from berthcli.models.jaws_layout import CONE, FRIC, JAW, LOCK, SD, SIGMA, TORSION, WIDTH, S
+from berthcli.models.jaws_layout import (
+    CONE,
+    FRIC,
+    JAW,
+    LOCK,
+    SD,
+    SIGMA,
+    TORSION,
+    TURN,
+    WIDTH,
+    S,
+)
 
 # Small functions of the right-hand side's inner loop, inlined into their callers (numba's IR):
 # called across modules they cost the stand-in's right-hand side 35 % (benchmarks/README.md)
@@ -66,6 +77,24 @@ def open_slip_rates(y, p):
 
 
 @njit(**INLINE)
+def pad_lever(p, jj, s):
+    """Jaw jj's friction levers (y, z) turned by its closing s, u(s) = u + u' s: the hinge
+    moment of unit pad friction forces per unit s, and the contact point's tangential motion
+    relative to the gripper per unit s' (:attr:`berthcli.models.gripper.Jaw.turn`)."""
+    j = JAW[jj]
+    return p[j + FRIC] + p[j + TURN] * s, p[j + FRIC + 1] + p[j + TURN + 1] * s
+
+
+@njit(**INLINE)
+def pad_shift(p, jj, s):
+    """How far jaw jj's contact point has moved along y, z relative to the gripper at the
+    closing s: the integral of :func:`pad_lever`, u s + u' s^2 / 2."""
+    j = JAW[jj]
+    return (s * (p[j + FRIC] + 0.5 * p[j + TURN] * s),
+            s * (p[j + FRIC + 1] + 0.5 * p[j + TURN + 1] * s))
+
+
+@njit(**INLINE)
 def has_cone(p):
     """Whether the grasp's couple is in the pads' cone, with its slip sigma as states."""
     return p[TORSION] > 0.0 and p[CONE] > 0.5
@@ -74,14 +103,18 @@ def has_cone(p):
 @njit(**INLINE)
 def grasp_turn(y, p, base):
     """The grasp's relative rotation (y, z) from the jaws alone: the pads' contact points moved
-    by u_j s_j differ across the bar's width w, (-(dz_dx - dz_sx), dy_dx - dy_sx) / w; of the
-    states at ``base`` (s, or s' for the rate); zero without a width."""
+    (:func:`pad_shift`) differ across the bar's width w, (-(dz_dx - dz_sx), dy_dx - dy_sx) / w;
+    ``base`` S for the rotation, SD for its rate (u(s) s'); zero without a width."""
     if p[WIDTH] <= 0.0:
         return 0.0, 0.0
-    sx, dx = JAW[0], JAW[1]
-    dy = p[dx + FRIC] * y[base + 1] - p[sx + FRIC] * y[base]
-    dz = p[dx + FRIC + 1] * y[base + 1] - p[sx + FRIC + 1] * y[base]
-    return -dz / p[WIDTH], dy / p[WIDTH]
+    if base == S:
+        ys, zs = pad_shift(p, 0, y[S])
+        yd, zd = pad_shift(p, 1, y[S + 1])
+    else:
+        us, vs = pad_lever(p, 0, y[S])
+        ud, vd = pad_lever(p, 1, y[S + 1])
+        ys, zs, yd, zd = us * y[SD], vs * y[SD], ud * y[SD + 1], vd * y[SD + 1]
+    return -(zd - zs) / p[WIDTH], (yd - ys) / p[WIDTH]
 
 
 @njit(**INLINE)
@@ -128,12 +161,11 @@ def slip_rates(y, p, n_total, dy):
 
 
 @njit(**INLINE)
-def grasp_jaw_forces(p, gy, gz):
+def grasp_jaw_forces(y, p, gy, gz):
     """The generalised forces on (s_sx, s_dx) of the grasp's couple (gy, gz): the couple's
-    virtual work over the jaws' share of the grasp's rotation."""
+    virtual work over the jaws' share of the grasp's rotation (levers at the jaws' turn)."""
     if p[WIDTH] <= 0.0:
         return 0.0, 0.0
-    sx, dx = JAW[0], JAW[1]
-    q_sx = (gy * p[sx + FRIC + 1] - gz * p[sx + FRIC]) / p[WIDTH]
-    q_dx = (-gy * p[dx + FRIC + 1] + gz * p[dx + FRIC]) / p[WIDTH]
-    return q_sx, q_dx
+    us, vs = pad_lever(p, 0, y[S])
+    ud, vd = pad_lever(p, 1, y[S + 1])
+    return (gy * vs - gz * us) / p[WIDTH], (-gy * vd + gz * ud) / p[WIDTH]

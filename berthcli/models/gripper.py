@@ -18,6 +18,9 @@ force f at C has the moment a . ((C - H) x f) about the hinge (:func:`exact_clos
 - ``friction`` u = (a x (C - H))_{y,z} / l: the moment about the hinge of unit friction forces
   along y and z at the contact point, per unit s (for a hinge along z, -e r_x / l with r_x the
   contact point's offset from the hinge's plane: zero only when C lies in that plane);
+- ``turn`` u' = (a x (a x r))_{y,z} / l^2: how u changes as the jaw turns, u(s) = u + u' s
+  (the lever of a friction force grows as the pad swings across the bar's face; a hinge along z
+  with the pad a lever l ahead: u' = -1 / l along y);
 - ``gamma`` = a x (G - H) / l: the jaw's centre of mass's velocity relative to the gripper per
   unit pad rate s'.
 """
@@ -104,6 +107,13 @@ class Jaw:
         the contact point, per unit pad closing s (and the contact point's tangential motion
         per unit s)."""
         return np.cross(self.unit_axis, self.contact - np.asarray(self.hinge))[1:] / self.lever
+
+    @property
+    def turn(self) -> np.ndarray:
+        """u' = (a x (a x r))_{y,z} / l^2: the friction levers' change per unit s, u(s) = u + u' s
+        (the derivative of :attr:`friction` at the turn phi = s / l)."""
+        a = self.unit_axis
+        return np.cross(a, np.cross(a, self.arm))[1:] / self.lever**2
 
     @property
     def gamma(self) -> np.ndarray:

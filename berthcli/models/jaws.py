@@ -68,8 +68,8 @@ from berthcli.models.jaws_layout import (
     SD,
     SIGMA,
     TORSION,
+    TURN,
     WIDTH,
-    WJ,
     E,
     S,
 )
@@ -78,25 +78,32 @@ from berthcli.models.params import SLIP, STICK
 
 @njit(**JIT)
 def fill_derived(p):
-    """The extended model's derived entries, the jaws' inverse mass matrix and compliance."""
+    """The extended model's derived entries and the jaws' inverse mass matrix."""
     ext.fill_derived(p)
     minv = np.linalg.inv(ee_mass_matrix(p, p[ext.M3]))
     for r in range(8):
         for c in range(8):
             p[MINV + 8 * r + c] = minv[r, c]
-    # tangential compliance: relative contact acceleration per unit friction (0, fy, fz) on the
-    # end-effector's pads (and its opposite on the target at r2)
-    w = np.zeros((2, 2))
-    for col in range(2):
-        f = np.zeros(3)
-        f[1 + col] = 1.0
-        acc = _ee_response(p, f[1], f[2])
-        a3 = _contact_point_acc(acc, p)
-        a2 = _target_contact_acc(p, -f[0], -f[1], -f[2])
-        for row in range(2):
-            w[row, col] = a3[1 + row] - a2[1 + row]
-    det = w[0, 0] * w[1, 1] - w[0, 1] * w[1, 0]
-    p[WJ], p[WJ + 1], p[WJ + 2] = w[1, 1] / det, -w[0, 1] / det, w[0, 0] / det
+
+
+@njit(**JIT)
+def stick_compliance(y, p):
+    """W^-1 (its entries 00, 01, 11) with W the relative contact acceleration per unit friction
+    (0, fy, fz) on the end-effector's pads (and its opposite on the target at r2), at the jaws'
+    turn in ``y`` (their levers move with it, :func:`grasp.pad_lever`)."""
+    w00, w10 = _unit_response(y, p, 1.0, 0.0)
+    w01, w11 = _unit_response(y, p, 0.0, 1.0)
+    det = w00 * w11 - w01 * w10
+    return w11 / det, -w01 / det, w00 / det
+
+
+@njit(**JIT)
+def _unit_response(y, p, fy, fz):
+    """The relative contact acceleration (y, z) of a friction force (0, fy, fz)."""
+    acc = _ee_response(y, p, fy, fz)
+    a3 = _contact_point_acc(acc, y, p)
+    a2 = _target_contact_acc(p, 0.0, -fy, -fz)
+    return a3[1] - a2[1], a3[2] - a2[2]
 
 
 @njit(**JIT)
@@ -141,38 +148,52 @@ def _minv_times(p, g):
 
 
 @njit(**JIT)
-def _ee_response(p, fy, fz):
+def _ee_response(y, p, fy, fz):
     """Accelerations of the end-effector and jaws under a friction force (0, fy, fz) on its
-    pads, shared equally: at the contact point r3, and u_j . f / 2 on each jaw's hinge."""
+    pads, shared equally: at the contact point r3, and u_j(s_j) . f / 2 on each jaw's hinge."""
     tx, ty, tz = ext._cross(p[ext.R3], p[ext.R3 + 1], p[ext.R3 + 2], 0.0, fy, fz)
-    sx, dx = JAW[0], JAW[1]
-    return _minv_times(p, (0.0, fy, fz, tx, ty, tz,
-                           0.5 * (p[sx + FRIC] * fy + p[sx + FRIC + 1] * fz),
-                           0.5 * (p[dx + FRIC] * fy + p[dx + FRIC + 1] * fz)))
+    us, vs = grasp.pad_lever(p, 0, y[S])
+    ud, vd = grasp.pad_lever(p, 1, y[S + 1])
+    return _minv_times(p, (0.0, fy, fz, tx, ty, tz, 0.5 * (us * fy + vs * fz),
+                           0.5 * (ud * fy + vd * fz)))
 
 
 @njit(**JIT)
-def _contact_point_acc(acc, p):
+def _contact_point_acc(acc, y, p):
     """The pads' mean contact-point acceleration (linearised) from the 8 accelerations:
-    a3 + al3 x r3 + sum_j u_j s_j'' / 2 along y, z."""
+    a3 + al3 x r3 + sum_j u_j(s_j) s_j'' / 2 along y, z (the part linear in them; the levers'
+    own rate is :func:`_lever_bias`)."""
     ex, ey, ez = ext._cross(acc[3], acc[4], acc[5], p[ext.R3], p[ext.R3 + 1], p[ext.R3 + 2])
     oy, oz = acc[1] + ey, acc[2] + ez
     for jj in range(2):
-        j = JAW[jj]
-        oy += 0.5 * p[j + FRIC] * acc[6 + jj]
-        oz += 0.5 * p[j + FRIC + 1] * acc[6 + jj]
+        uy, uz = grasp.pad_lever(p, jj, y[S + jj])
+        oy += 0.5 * uy * acc[6 + jj]
+        oz += 0.5 * uz * acc[6 + jj]
     return acc[0] + ex, oy, oz
 
 
 @njit(**JIT)
-def contact_velocity(y, p):
-    """Relative velocity of the contact points: the pads' mean, (u3 + w3 x r3 + sum_j u_j s_j'
-    / 2) - (u2 + w2 x r2)."""
-    vx, vy, vz = ext.contact_velocity(y, p)
+def _lever_bias(y, p):
+    """The contact point's acceleration from the levers' turn, sum_j u'_j s_j'^2 / 2 (y, z):
+    what holds a stuck contact point still while the jaws swing."""
+    by = bz = 0.0
     for jj in range(2):
         j = JAW[jj]
-        vy += 0.5 * p[j + FRIC] * y[SD + jj]
-        vz += 0.5 * p[j + FRIC + 1] * y[SD + jj]
+        sd2 = y[SD + jj] * y[SD + jj]
+        by += 0.5 * p[j + TURN] * sd2
+        bz += 0.5 * p[j + TURN + 1] * sd2
+    return by, bz
+
+
+@njit(**JIT)
+def contact_velocity(y, p):
+    """Relative velocity of the contact points: the pads' mean, (u3 + w3 x r3 + sum_j u_j(s_j)
+    s_j' / 2) - (u2 + w2 x r2)."""
+    vx, vy, vz = ext.contact_velocity(y, p)
+    for jj in range(2):
+        uy, uz = grasp.pad_lever(p, jj, y[S + jj])
+        vy += 0.5 * uy * y[SD + jj]
+        vz += 0.5 * uz * y[SD + jj]
     return vx, vy, vz
 
 
@@ -239,7 +260,7 @@ def generalised_forces(y, p, fs, fd):
     ax, ay, az = ext._cross(a3[0], a3[1], a3[2], fwx, fwy, fwz)
     cx, cy, cz = ext._cross(r3[0], r3[1], r3[2], -xn, 0.0, 0.0)
     gx, gy, gz = grasp.grasp_torque(y, p, n_total)
-    q_sx, q_dx = grasp.grasp_jaw_forces(p, gy, gz)
+    q_sx, q_dx = grasp.grasp_jaw_forces(y, p, gy, gz)
     bx, by, bz = ext._cross(b1[0], b1[1], b1[2], fwx, fwy, fwz)
     t2x, t2y, t2z = ext._cross(r2[0], r2[1], r2[2], xn, 0.0, 0.0)
     sx, dx = JAW[0], JAW[1]
@@ -272,16 +293,18 @@ def accelerations(y, p, mode, dy):
     al2 = (q[12] / p[ext.I2], q[13] / p[ext.I2 + 1], q[14] / p[ext.I2 + 2])
     a2 = (q[3] / p[ext.M2], 0.0, 0.0)
     # friction at the contact point: the stick force from the free relative acceleration
-    p3 = _contact_point_acc(acc, p)
+    p3 = _contact_point_acc(acc, y, p)
+    by, bz = _lever_bias(y, p)
     _, e2y, e2z = ext._cross(al2[0], al2[1], al2[2], r2[0], r2[1], r2[2])
-    acy = p3[1] - (a2[1] + e2y)
-    acz = p3[2] - (a2[2] + e2z)
-    fry = -(p[WJ] * acy + p[WJ + 1] * acz)
-    frz = -(p[WJ + 1] * acy + p[WJ + 2] * acz)
+    acy = p3[1] + by - (a2[1] + e2y)
+    acz = p3[2] + bz - (a2[2] + e2z)
+    w00, w01, w11 = stick_compliance(y, p)
+    fry = -(w00 * acy + w01 * acz)
+    frz = -(w01 * acy + w11 * acz)
     vcx, vcy, vcz = contact_velocity(y, p)
     ffy, ffz = friction_force(mode, vcx, vcy, vcz, fry, frz, p[ext.MUD], n_total,
                               p[ext.XYZ] > 0.5)
-    fric = _ee_response(p, ffy, ffz)
+    fric = _ee_response(y, p, ffy, ffz)
     tfx, tfy, tfz = ext._cross(r2[0], r2[1], r2[2], 0.0, -ffy, -ffz)
     dy[21] = a2[0]
     dy[22] = -ffy / p[ext.M2]
@@ -332,9 +355,10 @@ def stick_reset(y, p):
     """Impulse -W^-1 v_c on the end-effector's pads (its jaws respond through the coupled mass
     matrix) and its opposite on the target at r2, in place."""
     _, vy, vz = contact_velocity(y, p)
-    py = -(p[WJ] * vy + p[WJ + 1] * vz)
-    pz = -(p[WJ + 1] * vy + p[WJ + 2] * vz)
-    d = _ee_response(p, py, pz)
+    w00, w01, w11 = stick_compliance(y, p)
+    py = -(w00 * vy + w01 * vz)
+    pz = -(w01 * vy + w11 * vz)
+    d = _ee_response(y, p, py, pz)
     for i in range(3):
         y[ext.U3 + i] += d[i]
         y[ext.W3 + i] += d[3 + i]
@@ -496,6 +520,7 @@ def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[floa
             v[start + CJ : start + CJ + 3] = jaw.com
             v[start + AX : start + AX + 3] = jaw.unit_axis
             v[start + FRIC : start + FRIC + 2] = jaw.friction
+            v[start + TURN : start + TURN + 2] = jaw.turn
     if not point:
         v[WIDTH] = bar_width(jaws)
     v[TORSION] = torsion

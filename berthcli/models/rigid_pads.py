@@ -124,7 +124,7 @@ def applied_forces(y, p, n_grasp):
     ax, ay, az = ext._cross(p[ext.A3], p[ext.A3 + 1], p[ext.A3 + 2], fwx, fwy, fwz)
     bx, by, bz = ext._cross(p[ext.B1], p[ext.B1 + 1], p[ext.B1 + 2], fwx, fwy, fwz)
     gx, gy, gz = grasp.grasp_torque(y, p, n_grasp)
-    q_sx, q_dx = grasp.grasp_jaw_forces(p, gy, gz)
+    q_sx, q_dx = grasp.grasp_jaw_forces(y, p, gy, gz)
     sx, dx = JAW[0], JAW[1]
     k_sx, k_dx = lever_ratio(p, 0, y), lever_ratio(p, 1, y)
     return (-fwx, -fwy, -fwz, -bx - trx, -by - tr_y, -bz - trz,
