@@ -200,7 +200,8 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
     preload = (0.5 * (start_forces[0] + start_forces[1]),) * 2  # alike actuators
     p = jaws_vector(extended_vector(params, geometry, arm, net_normal=True), jaws, preload,
                     locked, point=model != "extended", torsion=scenario.friction.torsion,
-                    cone=scenario.friction.grasp_limit == "cone")
+                    cone=scenario.friction.grasp_limit == "cone",
+                    turn=scenario.friction.levers == "turned")
     offsets = np.array([(start_forces[jj] - preload[jj]) / k
                         for jj, k in enumerate((params.k_sx, params.k_dx))])
     module = jm
@@ -214,6 +215,11 @@ def free_running(scenario: Scenario, params: LPMParams, model: str,
         p = module.links_vector(p, geometry.hinges, geometry.links)
     elif rigid:  # the pads' rigid limit, without their stiff mode
         from berthcli.models import rigid_pads as module
+
+        if scenario.friction.levers == "turned":
+            raise BerthError(f"{scenario.path}: [contact] pads = \"rigid\" keeps the grasp "
+                             "pose's friction levers: set [friction] levers = \"pose\", or pads "
+                             "= \"compliant\"")
 
         p = module.rigid_vector(p)
     state = module.start_state(p, np.asarray(y0[9:18], dtype=np.float64),

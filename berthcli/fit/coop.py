@@ -51,7 +51,7 @@ def assembly_of(model: CoopModel, captures: dict[str, float] | None = None) -> A
                       np.array(s.values["C_g"]), np.array(s.axes),
                       captures.get(s.grasp, 0.0),
                       jaws_parameters(s.jaws, s.preload, model.law, s.ee_mass, s.ee_inertia,
-                                      model.torsion)
+                                      model.torsion, model.levers == "turned")
                       if free else None), s.links)
         for s in model.servicers]
     return compose(servicers, model.target_mass, np.array(model.target_inertia))

@@ -33,6 +33,7 @@ MAX_PARTICLES = 10_000
 MAX_ITERATIONS = 1_000_000
 MAX_SEED = 2**32 - 1
 PENETRATIONS = ("trace", "hold", "model")  # clamp force sources (docs/models.md)
+LEVERS = ("pose", "turned")  # the pads' friction levers ([friction] levers, docs/models.md)
 PADS = ("compliant", "rigid")  # the free-running pads: eq. (2)'s, or their rigid limit
 DEFAULT_SEED = 2025  # every seeded command's default: the swarm, the Monte Carlo draws
 
@@ -90,6 +91,9 @@ class Friction:
     # with a torsion: "cone", the grasp's couple within the pads' friction cone, its slip kept;
     # "torsion", the torque about x alone limited, without memory (docs/models.md)
     grasp_limit: str = "cone"
+    # the pads' friction levers: "pose", those of the grasp pose; "turned", they follow the
+    # jaws' turn, u(s) = u + u' s (docs/models.md, "Friction at the pads")
+    levers: str = "pose"
 
 
 @dataclass(frozen=True)
@@ -333,6 +337,7 @@ def _read_friction(f: Table) -> Friction:
         slip_axes=f.str("slip_axes", "yz", choices=("yz", "xyz")),
         torsion=f.float("torsion", 0.0, ge=0.0),
         grasp_limit=f.str("grasp_limit", "cone", choices=("cone", "torsion")),
+        levers=f.str("levers", "pose", choices=LEVERS),
     )
     f.done()
     return friction

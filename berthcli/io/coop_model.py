@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from berthcli.errors import BerthError
-from berthcli.io.config import find_config, read_contact_law
+from berthcli.io.config import LEVERS, find_config, read_contact_law
 from berthcli.io.coop_config import read_window
 from berthcli.io.tomlcheck import Table, read_toml
 
@@ -97,6 +97,7 @@ class CoopModel:
     # m: the pads' torsional friction coefficient (MuJoCo's friction[2]); > 0: a free-running
     # grasp's couple within the pads' cone, its slip kept (docs/models.md, "Grasp")
     torsion: float = 0.0
+    levers: str = "pose"  # LEVERS: the pads' friction levers of the grasp pose, or "turned"
 
     def free_running(self) -> CoopModel:
         """The scenario with ``penetration = "model"``, refused (one line) when a servicer
@@ -152,6 +153,7 @@ def load_coop_model(path: Path | str, with_params: bool = True) -> CoopModel:
     eps_v = f.float("eps_v", gt=0.0)
     xyz = f.str("slip_axes", "yz", choices=("yz", "xyz")) == "xyz"
     torsion = f.float("torsion", 0.0, ge=0.0)
+    levers = f.str("levers", "pose", choices=LEVERS)
     f.done()
     sv = root.table("solver", required=False)
     rtol, atol = sv.float("rtol", 1e-6, gt=0.0, lt=1.0), sv.float("atol", 1e-10, gt=0.0)
@@ -174,7 +176,7 @@ def load_coop_model(path: Path | str, with_params: bool = True) -> CoopModel:
                       (law["k_sx"], law["c_sx"], law["k_dx"], law["c_dx"]), law["alpha"],
                       mu_s, mu_d, eps_v,
                       xyz, rtol, atol, max_step, particles, iterations, seed, bounds, penetration,
-                      torsion)
+                      torsion, levers)
     if penetration == "model":
         model.free_running()  # every servicer has its jaws
     return model.with_values(load_coop_params(params, model)) if params and with_params else model

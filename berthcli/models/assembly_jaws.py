@@ -144,21 +144,23 @@ def jaw_terms(yl, pl, fs, fd, captured):
 
 
 def jaws_parameters(jaws: tuple, preload: float, law: tuple[float, float, float, float],
-                    ee_mass: float, ee_inertia, torsion: float = 0.0) -> np.ndarray:
+                    ee_mass: float, ee_inertia, torsion: float = 0.0,
+                    turn: bool = False) -> np.ndarray:
     """A grasp's jaws-model vector (:func:`jaws.jaws_vector`) from its two jaws (gripper.Jaw
     in the grasp's frame, points from the end-effector's centre of mass), the actuators'
     preload F_pre (N per clamp) and the clamp law (k_sx, c_sx, k_dx, c_dx); the end-effector's
     mass and inertia only make the vector's own derived entries finite (the assembly takes
     the jaws' coupling terms alone, :func:`coupling_mass`), the grasp's points and couple are
     set by :func:`local_vector`; ``torsion`` > 0 (m, the pads' mu_t) puts the couple in the
-    pads' friction cone, its slip sigma kept (docs/models.md, "Grasp")."""
+    pads' friction cone, its slip sigma kept (docs/models.md, "Grasp"); ``turn``: the
+    friction levers follow the jaws' turn (``[friction] levers``)."""
     inner = np.zeros(ext.N_PARAMS)
     inner[[ext.M1, ext.M2]] = 1.0
     inner[ext.M3] = ee_mass
     inner[ext.I1 : ext.I1 + 3] = inner[ext.I2 : ext.I2 + 3] = 1.0
     inner[ext.I3 : ext.I3 + 3] = ee_inertia
     inner[[ext.KSX, ext.CSX, ext.KDX, ext.CDX]] = law
-    return jm.jaws_vector(inner, tuple(jaws), (preload, preload), torsion=torsion)
+    return jm.jaws_vector(inner, tuple(jaws), (preload, preload), torsion=torsion, turn=turn)
 
 
 def start_state(a, velocities: np.ndarray, first: dict[int, tuple]) -> np.ndarray:

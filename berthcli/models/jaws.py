@@ -162,7 +162,7 @@ def _ee_response(y, p, fy, fz):
 def _contact_point_acc(acc, y, p):
     """The pads' mean contact-point acceleration (linearised) from the 8 accelerations:
     a3 + al3 x r3 + sum_j u_j(s_j) s_j'' / 2 along y, z (the part linear in them; the levers'
-    own rate is :func:`_lever_bias`)."""
+    own rate is :func:`lever_bias`)."""
     ex, ey, ez = ext._cross(acc[3], acc[4], acc[5], p[ext.R3], p[ext.R3 + 1], p[ext.R3 + 2])
     oy, oz = acc[1] + ey, acc[2] + ez
     for jj in range(2):
@@ -173,7 +173,7 @@ def _contact_point_acc(acc, y, p):
 
 
 @njit(**JIT)
-def _lever_bias(y, p):
+def lever_bias(y, p):
     """The contact point's acceleration from the levers' turn, sum_j u'_j s_j'^2 / 2 (y, z):
     what holds a stuck contact point still while the jaws swing."""
     by = bz = 0.0
@@ -294,7 +294,7 @@ def accelerations(y, p, mode, dy):
     a2 = (q[3] / p[ext.M2], 0.0, 0.0)
     # friction at the contact point: the stick force from the free relative acceleration
     p3 = _contact_point_acc(acc, y, p)
-    by, bz = _lever_bias(y, p)
+    by, bz = lever_bias(y, p)
     _, e2y, e2z = ext._cross(al2[0], al2[1], al2[2], r2[0], r2[1], r2[2])
     acy = p3[1] + by - (a2[1] + e2y)
     acz = p3[2] + bz - (a2[2] + e2z)
@@ -499,11 +499,13 @@ def momentum(y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[float, float],
                 locked: bool = False, point: bool = False, torsion: float = 0.0,
-                cone: bool = True) -> np.ndarray:
+                cone: bool = True, turn: bool = False) -> np.ndarray:
     """This model's parameter vector: an extended-model vector, then each jaw's levers and
     preload F_pre (N). ``point``: the paper model's point jaws (no rotation, no friction
     moments). ``torsion``: the pads' torsional friction coefficient mu_t (m; 0: no limit);
-    ``cone``: the grasp's couple in the pads' cone (else the torsion alone limited)."""
+    ``cone``: the grasp's couple in the pads' cone (else the torsion alone limited); ``turn``:
+    the friction levers follow the jaws' turn (``[friction] levers = "turned"``), else they
+    stay the grasp pose's."""
     v = np.zeros(N_PARAMS)
     v[: extended.size] = extended
     for start, jaw, force in zip(JAW, jaws, preload, strict=True):
@@ -520,7 +522,8 @@ def jaws_vector(extended: np.ndarray, jaws: tuple[Jaw, Jaw], preload: tuple[floa
             v[start + CJ : start + CJ + 3] = jaw.com
             v[start + AX : start + AX + 3] = jaw.unit_axis
             v[start + FRIC : start + FRIC + 2] = jaw.friction
-            v[start + TURN : start + TURN + 2] = jaw.turn
+            if turn:
+                v[start + TURN : start + TURN + 2] = jaw.turn
     if not point:
         v[WIDTH] = bar_width(jaws)
     v[TORSION] = torsion

@@ -23,7 +23,9 @@ conserved (:func:`momentum`). With massless links it is the stand-in.
 State: the stand-in's 43. Parameter vector: the stand-in's, then m_R, m_R c_R (3), the links'
 mass matrix over (u1, w1, u3, w3) (12 x 12), the whole end-effector's centre of mass over
 (q1, th1, q3, th3) (3 x 12), and derived: the mass matrix and its inverse (20 x 20), K_f =
-M^-1 J_c^T (20 x 2) and W^-1 (a, b, d).
+M^-1 J_c^T (20 x 2) and W = J_c K_f (2 x 2) at the grasp pose's friction levers; with their
+turn (``[friction] levers = "turned"``) J_c's jaw columns follow the jaws, and
+:func:`contact_map` brings both to the state.
 """
 
 from __future__ import annotations
@@ -40,9 +42,9 @@ from berthcli.models.params import SLIP, STICK, ArmLink, Geometry, layout_offset
 N_STATE = jaws.N_STATE
 N_GEN = 20  # generalised velocities: y[18:36] and y[38:40]
 _O = layout_offsets((("jaws", jaws.N_PARAMS), ("rigid_mass", 1), ("first", 3), ("links", 144),
-                     ("com", 36), ("mass", 400), ("minv", 400), ("kf", 40), ("wl", 3)))
-RIGID, FIRST, LINKS, COM, MASS, MINV, KF, WL, N_PARAMS = (
-    _O[n] for n in ("rigid_mass", "first", "links", "com", "mass", "minv", "kf", "wl", "size"))
+                     ("com", 36), ("mass", 400), ("minv", 400), ("kf", 40), ("w0", 4)))
+RIGID, FIRST, LINKS, COM, MASS, MINV, KF, W0, N_PARAMS = (
+    _O[n] for n in ("rigid_mass", "first", "links", "com", "mass", "minv", "kf", "w0", "size"))
 # (u1, w1, u3, w3) of the links' blocks as generalised-velocity indices; the velocities the
 # links couple (with the jaws'), and the target's, which nothing couples
 _Z = (0, 1, 2, 9, 10, 11, 6, 7, 8, 15, 16, 17)
@@ -104,8 +106,35 @@ def fill_derived(p):
             p[MINV + N_GEN * r + c] = minv[r, c]
         p[KF + 2 * r] = kf[r, 0]
         p[KF + 2 * r + 1] = kf[r, 1]
+    p[W0], p[W0 + 1], p[W0 + 2], p[W0 + 3] = w[0, 0], w[0, 1], w[1, 0], w[1, 1]
+
+
+@njit(**JIT)
+def contact_map(y, p, kf):
+    """K_f = M^-1 J_c^T at the jaws' turn into ``kf`` (20 x 2), and W^-1 (a, b, d) with
+    W = J_c K_f: J_c's jaw columns u_j(s_j) / 2 (:func:`grasp.pad_lever`) differ from the
+    pose's by D (2 x 2), so K_f = K_f0 + M^-1 D^T and W = W0 + K_f0,jaw^T D^T + D K_f0,jaw
+    + D M^-1_jaw D^T (M symmetric); the pose's levers (D = 0) give the stored maps exactly."""
+    d = np.zeros((2, 2))  # the jaw columns' change from the pose's (rows y, z)
+    for jj in range(2):
+        j = jaws.JAW[jj]
+        d[0, jj] = 0.5 * p[j + jaws.TURN] * y[jaws.S + jj]
+        d[1, jj] = 0.5 * p[j + jaws.TURN + 1] * y[jaws.S + jj]
+    for i in range(N_GEN):
+        for r in range(2):
+            kf[i, r] = p[KF + 2 * i + r] + (p[MINV + N_GEN * i + 18] * d[r, 0]
+                                            + p[MINV + N_GEN * i + 19] * d[r, 1])
+    w = np.zeros((2, 2))
+    for r in range(2):
+        for c in range(2):
+            acc = 0.0
+            for a in range(2):
+                acc += p[KF + 2 * (18 + a) + r] * d[c, a] + d[r, a] * p[KF + 2 * (18 + a) + c]
+                for b in range(2):
+                    acc += d[r, a] * p[MINV + N_GEN * (18 + a) + 18 + b] * d[c, b]
+            w[r, c] = p[W0 + 2 * r + c] + acc
     det = w[0, 0] * w[1, 1] - w[0, 1] * w[1, 0]
-    p[WL], p[WL + 1], p[WL + 2] = w[1, 1] / det, -w[0, 1] / det, w[0, 0] / det
+    return w[1, 1] / det, -w[0, 1] / det, w[0, 0] / det
 
 
 @njit(**JIT)
@@ -114,10 +143,13 @@ def accelerations(y, p, mode, dy):
     fs, fd = jaws.clamp_forces(y, p)
     n_total = fs + fd
     q = jaws.generalised_forces(y, p, fs, fd)
-    acy, acz = 0.0, 0.0  # the free relative acceleration of the contact, J_c M^-1 Q = K_f^T Q
+    kf = np.empty((N_GEN, 2))
+    wa, wb, wd = contact_map(y, p, kf)
+    # the free relative acceleration of the contact, J_c M^-1 Q = K_f^T Q, and the levers' turn
+    acy, acz = jaws.lever_bias(y, p)
     for i in range(N_GEN):
-        acy += p[KF + 2 * i] * q[i]
-        acz += p[KF + 2 * i + 1] * q[i]
+        acy += kf[i, 0] * q[i]
+        acz += kf[i, 1] * q[i]
     for i in _TARGET:  # the target's block of M is diagonal
         dy[_slot(i)] = p[MINV + (N_GEN + 1) * i] * q[i]
     for i in _COUPLED:
@@ -125,13 +157,13 @@ def accelerations(y, p, mode, dy):
         for k in _COUPLED:
             acc += p[MINV + N_GEN * i + k] * q[k]
         dy[_slot(i)] = acc
-    fry = -(p[WL] * acy + p[WL + 1] * acz)
-    frz = -(p[WL + 1] * acy + p[WL + 2] * acz)
+    fry = -(wa * acy + wb * acz)
+    frz = -(wb * acy + wd * acz)
     vcx, vcy, vcz = jaws.contact_velocity(y, p)
     ffy, ffz = friction_force(mode, vcx, vcy, vcz, fry, frz, p[ext.MUD], n_total,
                               p[ext.XYZ] > 0.5)
     for i in range(N_GEN):
-        dy[_slot(i)] += p[KF + 2 * i] * ffy + p[KF + 2 * i + 1] * ffz
+        dy[_slot(i)] += kf[i, 0] * ffy + kf[i, 1] * ffz
     return fry, frz, n_total
 
 
@@ -159,10 +191,12 @@ def switch_values(mode, y, p, v0x, v0y, v0z):
 def stick_reset(y, p):
     """The impulse -W^-1 v_c at the contact, through the coupled mass matrix, in place."""
     _, vy, vz = jaws.contact_velocity(y, p)
-    py = -(p[WL] * vy + p[WL + 1] * vz)
-    pz = -(p[WL + 1] * vy + p[WL + 2] * vz)
+    kf = np.empty((N_GEN, 2))
+    wa, wb, wd = contact_map(y, p, kf)
+    py = -(wa * vy + wb * vz)
+    pz = -(wb * vy + wd * vz)
     for i in range(N_GEN):
-        y[_slot(i)] += p[KF + 2 * i] * py + p[KF + 2 * i + 1] * pz
+        y[_slot(i)] += kf[i, 0] * py + kf[i, 1] * pz
 
 
 @njit(**JIT)

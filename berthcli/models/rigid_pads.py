@@ -34,7 +34,19 @@ from berthcli.models import JIT, grasp
 from berthcli.models import extended as ext
 from berthcli.models import jaws as jm
 from berthcli.models.friction import band_mode, friction_force, outside_band
-from berthcli.models.jaws_layout import CH, CURL, FPRE, FRIC, JAW, LEVER, N_STATE, SD, E, S
+from berthcli.models.jaws_layout import (
+    CH,
+    CURL,
+    FPRE,
+    FRIC,
+    JAW,
+    LEVER,
+    N_STATE,
+    SD,
+    TURN,
+    E,
+    S,
+)
 from berthcli.models.params import SLIP, STICK, layout_offsets
 
 NZ = 14  # the coupled generalised velocities z: u3 (3), w3 (3), y' (2), u2 (3), w2 (3)
@@ -52,7 +64,11 @@ PROJ, PG, W, R, RG, N_PRE, H0, N_PARAMS = (_O[n] for n in ("proj", "pg", "w", "r
 
 def rigid_vector(jaws: np.ndarray) -> np.ndarray:
     """This model's parameter vector from a jaws model's (:func:`jaws.jaws_vector`); the derived
-    entries are filled at the start of a run (:func:`fill_derived`, they need s_j(t0))."""
+    entries are filled at the start of a run (:func:`fill_derived`, they need s_j(t0)). The
+    friction levers are the grasp pose's (``[friction] levers = "pose"``: the constraints here
+    are constant matrices; docs/models.md, "Rigid pads")."""
+    if np.any(jaws[[j + TURN + k for j in JAW for k in range(2)]] != 0.0):
+        raise ValueError("the rigid pads keep the grasp pose's friction levers (no turn)")
     v = np.zeros(N_PARAMS)
     v[: jm.N_PARAMS] = jaws
     return v

@@ -22,6 +22,8 @@ BASE = load_scenario(ROOT / "configs/paper_1mms.toml")
 FREE = replace(BASE, contact=replace(BASE.contact, penetration="model"))
 JOINT = FREE.with_params(load_params(ROOT / "configs/calibrated_extended_joint.toml"))
 PAPER = FREE.with_params(load_params(ROOT / "configs/calibrated_1mms.toml"))
+# the friction levers following the jaws' turn ([friction] levers, docs/models.md)
+TURNED = replace(JOINT, friction=replace(JOINT.friction, levers="turned"))
 MB1 = read_trace(ROOT / "reference_data/mb_1mms.csv")
 MB3 = read_trace(ROOT / "reference_data/mb_3mms.csv")
 TOL = {"rtol": 1e-6, "atol": 1e-10}
@@ -48,9 +50,10 @@ def test_nothing_is_read_from_the_trace_after_its_first_sample(scenario, model):
         np.testing.assert_array_equal(a.data[c], b.data[c])
 
 
+@pytest.mark.parametrize("scenario", [JOINT, TURNED], ids=["pose", "turned"])
 @pytest.mark.parametrize("trace", [MB1, MB3], ids=["1mms", "3mms"])
-def test_linear_and_angular_momentum_are_conserved(trace):
-    prob = setup(JOINT, trace, model="extended").problem
+def test_linear_and_angular_momentum_are_conserved(trace, scenario):
+    prob = setup(scenario, trace, model="extended").problem
     res = solve(prob, "kernel", **TOL)
     assert res.stats["switches"] >= 1  # it goes through stick-slip switches (stick resets)
     lin, ang = jm.momentum(res.y, prob.p)
@@ -76,7 +79,8 @@ def test_with_the_jaws_locked_it_is_the_hold_source():
     assert np.all(np.abs(a - b).max(axis=0)[ok] <= 1e-5 * span[ok])
 
 
-@pytest.mark.parametrize(("scenario", "model"), [(JOINT, "extended"), (PAPER, "paper")])
+@pytest.mark.parametrize(("scenario", "model"), [(JOINT, "extended"), (PAPER, "paper"),
+                                                 (TURNED, "extended")])
 def test_the_kernel_agrees_with_fine_rk4(scenario, model):
     """The stiff pad mode (sqrt(k L^2 / I_h) = 1.4e4 1/s) under the kernel's error control,
     against RK4 at 25 ns: the variance-normalised cost of the 18 trace channels."""

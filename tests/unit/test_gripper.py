@@ -253,9 +253,29 @@ def test_the_grasp_couples_share_is_the_hinge_moment_of_its_pad_forces():
     assert p[jm.WIDTH] == pytest.approx(width)
     gy, gz = 3.0, -8.0
     f_sx = np.array([0.0, -gz, gy]) / width
-    q = grasp.grasp_jaw_forces(p, gy, gz)
+    q = grasp.grasp_jaw_forces(np.zeros(jm.N_STATE), p, gy, gz)
     for jaw, f, share in zip(jaws, (f_sx, -f_sx), q, strict=True):
         assert share == pytest.approx(jaw.hinge_moment(0.0, f) / jaw.lever, rel=1e-12)
+
+
+@pytest.mark.parametrize("jaw", [TILTED, Jaw.bundled(1.0, 0.08, 0.5, 0.04, 2.8e-4)],
+                         ids=["tilted", "bundled"])
+def test_the_friction_levers_turn_as_the_exact_hinge_moment(jaw):
+    """u(s) = u + u' s is the exact hinge moment of a unit pad friction force (y and z) at the
+    turn phi = s / l, per unit l, to second order: the error falls at least 4 x per halving of s
+    (8 x for the bundled layout, whose s^2 term vanishes), far below what the pose's levers miss
+    (the turn itself)."""
+    errors, missed = [], []
+    for s in (4e-3, 2e-3, 1e-3):
+        for axis in (1, 2):
+            f = np.zeros(3)
+            f[axis] = 1.0
+            exact = jaw.hinge_moment(s / jaw.lever, f) / jaw.lever
+            errors.append(abs(jaw.friction[axis - 1] + jaw.turn[axis - 1] * s - exact))
+            missed.append(abs(jaw.friction[axis - 1] - exact))
+    errors = np.array(errors).reshape(3, 2).max(axis=1)
+    assert errors[0] / errors[1] > 3.9 and errors[1] / errors[2] > 3.9
+    assert errors.max() < 0.02 * max(missed)
 
 
 def _foreign_like(tmp_path: Path, ee_point: str = "") -> Path:

@@ -81,12 +81,15 @@ def test_linear_and_angular_momentum_are_conserved(trace):
     assert np.abs(ang - ang[0]).max() <= 1e-12 * np.abs(lin[0]).max()
 
 
-def test_massless_links_are_the_stand_in():
-    """Links of zero mass change nothing: the run is the lumped stand-in's."""
+@pytest.mark.parametrize("levers", ["pose", "turned"])
+def test_massless_links_are_the_stand_in(levers):
+    """Links of zero mass change nothing: the run is the lumped stand-in's (with the friction
+    levers of the grasp pose, and following the jaws' turn)."""
     massless = tuple(replace(link, mass=0.0, inertia=(0.0, 0.0, 0.0))
                      for link in LINKS.geometry.links)
     scenario = replace(LINKS, geometry=replace(LINKS.geometry, links=massless))
-    runs = [setup(s, MB3, model="extended", penetration="model") for s in (scenario, FREE)]
+    pair = [replace(s, friction=replace(s.friction, levers=levers)) for s in (scenario, FREE)]
+    runs = [setup(s, MB3, model="extended", penetration="model") for s in pair]
     assert [r.problem.model for r in runs] == ["links", "jaws"]
     np.testing.assert_allclose(runs[0].problem.y0, runs[1].problem.y0, rtol=0, atol=1e-15)
     results = [solve(r.problem, "kernel", **TOL) for r in runs]
