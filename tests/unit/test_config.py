@@ -60,6 +60,8 @@ def _scenario_text(**replace: str) -> str:
         ('slip_axes = "yz"', 'slip_axes = "xy"', "[friction] slip_axes: must be one of"),
         ('slip_axes = "yz"', 'slip_axes = "yz"\ngrasp_limit = "pads"',
          "[friction] grasp_limit: must be one of"),
+        ('slip_axes = "yz"', 'slip_axes = "yz"\nlevers = "bent"',
+         "[friction] levers: must be one of"),
         ('name = "kernel"', 'name = "ode99"', "[solver] name: must be one of"),
         ("eps_v = 1.0e-5", "eps_v = 1.0e-5\nepsv = 2", "[friction] epsv: unknown key"),
         ("[masses]", "[mass]", "[masses]: required table is missing"),

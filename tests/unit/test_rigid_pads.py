@@ -132,6 +132,16 @@ def test_rigid_pads_and_the_links_are_refused_together():
         "[geometry] links = false, or pads = \"compliant\"")
 
 
+def test_rigid_pads_refuse_the_turned_levers():
+    """The rigid pads' constraint matrices are constant: the friction levers stay the pose's."""
+    scenario = replace(RIGID, friction=replace(RIGID.friction, levers="turned"))
+    with pytest.raises(BerthError) as err:
+        setup(scenario, SHORT["1mms"], model="extended", penetration="model")
+    assert str(err.value) == (
+        f"{RIGID.path}: [contact] pads = \"rigid\" keeps the grasp pose's friction levers: set "
+        "[friction] levers = \"pose\", or pads = \"compliant\"")
+
+
 def test_a_pads_value_is_one_of_two(tmp_path):
     text = (ROOT / "configs/free_running.toml").read_text()
     old = 'penetration = "model"'
