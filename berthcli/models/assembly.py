@@ -216,7 +216,7 @@ class Assembly:
     def _contact_jacobian(self, i: int) -> np.ndarray:
         """(3, 6B + 2J): the contact points' relative velocity (ee minus target) in the grasp's
         frame (normal, tangent, tangent); with jaws, the pads' mean moves u_j s_j' / 2 more
-        along the tangents."""
+        along the tangents (the levers at the grasp pose, s = 0: :meth:`jacobian` turns them)."""
         g = self.grasps[i]
         rel = self._point_rows(g.ee, g.ee_point) - self._point_rows(g.target, g.target_point)
         jac = np.asarray(g.axes, dtype=float) @ rel
@@ -225,9 +225,25 @@ class Assembly:
             jac[1:, jc : jc + 2] = aj.friction_columns(self._local[i])
         return jac
 
+    def jacobian(self, y: np.ndarray, i: int) -> np.ndarray:
+        """Grasp i's contact Jacobian at the state ``y``: with jaws, its jaw columns at their
+        turn, u_j(s_j) / 2 (:func:`assembly_jaws.friction_columns`); else the constant one."""
+        if self.grasps[i].jaws is None:
+            return self._jac[i]
+        jac, jc = self._jac[i].copy(), 6 * self.n_bodies + 2 * self._jaw_of[i]
+        jac[1:, jc : jc + 2] = aj.friction_columns(self._local[i], self.jaw_state(y, i)[:2])
+        return jac
+
+    def _bias(self, y: np.ndarray, i: int) -> np.ndarray:
+        """(2,): grasp i's tangential contact acceleration beyond J v', its Jacobian's rate
+        times v (:func:`assembly_jaws.lever_bias`; zero without jaws)."""
+        if self.grasps[i].jaws is None:
+            return np.zeros(2)
+        return aj.lever_bias(self._local[i], self.jaw_state(y, i)[2:4])
+
     def contact_velocity(self, y: np.ndarray, i: int) -> np.ndarray:
         """Grasp i's relative contact velocity (normal, tangents)."""
-        return self._jac[i] @ self.velocities(y)
+        return self.jacobian(y, i) @ self.velocities(y)
 
     # -- forces ----------------------------------------------------------------------------
     def arm_wrench(self, y: np.ndarray, a: ArmCoupling) -> tuple[np.ndarray, np.ndarray]:
@@ -296,13 +312,14 @@ class Assembly:
                                                    tau >= self.grasps[i].capture)[2]
         return out
 
-    def _required(self, stuck: list[int], forces: np.ndarray) -> np.ndarray:
+    def _required(self, y: np.ndarray, stuck: list[int], forces: np.ndarray) -> np.ndarray:
         """The tangential forces (len(stuck), 2) on the ee of the grasps ``stuck`` that keep
-        their contact points together under ``forces``: -W^-1 J_t M^-1 Q with the joint
-        compliance W = J_t M^-1 J_t^T over them."""
-        rows = np.vstack([self._jac[i][1:] for i in stuck])
+        their contact points together under ``forces`` at ``y``: -W^-1 (J_t M^-1 Q + b) with
+        the joint compliance W = J_t M^-1 J_t^T over them and b the Jacobians' rate times v."""
+        rows = np.vstack([self.jacobian(y, i)[1:] for i in stuck])
+        bias = np.concatenate([self._bias(y, i) for i in stuck])
         return -np.linalg.solve(rows @ self.minv @ rows.T,
-                                rows @ self.minv @ forces).reshape(-1, 2)
+                                rows @ self.minv @ forces + bias).reshape(-1, 2)
 
     def friction(self, y: np.ndarray, modes: np.ndarray, n_total: np.ndarray,
                  n_diff: np.ndarray, tau: float = 0.0
@@ -319,7 +336,8 @@ class Assembly:
         fric = np.zeros((len(self.grasps), 2))
         req = np.zeros((len(self.grasps), 2))
         stuck = [i for i in g_all if modes[i] == STICK]
-        v = [self.contact_velocity(y, i) for i in g_all]
+        jac = [self.jacobian(y, i) for i in g_all]
+        v = [jac[i] @ self.velocities(y) for i in g_all]
 
         def law(i: int) -> np.ndarray:
             g = self.grasps[i]
@@ -331,17 +349,17 @@ class Assembly:
                 fric[i] = law(i)
         for i in g_all:
             if modes[i] != STICK:
-                others = q + sum((self._jac[k][1:].T @ fric[k] for k in g_all
+                others = q + sum((jac[k][1:].T @ fric[k] for k in g_all
                                   if k != i and modes[k] == SLIP), np.zeros_like(q))
-                req[i] = self._required(stuck + [i], others)[-1]
+                req[i] = self._required(y, stuck + [i], others)[-1]
         for i in g_all:
             if modes[i] == BREAKAWAY:
                 fric[i] = law(i)
-        q = q + sum((self._jac[i][1:].T @ fric[i] for i in g_all if modes[i] != STICK),
+        q = q + sum((jac[i][1:].T @ fric[i] for i in g_all if modes[i] != STICK),
                     np.zeros_like(q))
         if stuck:
-            req[stuck] = fric[stuck] = self._required(stuck, q)
-            q = q + sum(self._jac[i][1:].T @ fric[i] for i in stuck)
+            req[stuck] = fric[stuck] = self._required(y, stuck, q)
+            q = q + sum(jac[i][1:].T @ fric[i] for i in stuck)
         return q, fric, req
 
     def rhs(self, y: np.ndarray, modes: np.ndarray, n_total: np.ndarray,
@@ -373,7 +391,7 @@ class Assembly:
     def stick_reset(self, y: np.ndarray, grasps: list[int]) -> np.ndarray:
         """y after the impulse that brings the tangential contact velocity of ``grasps`` (the
         ones entering the band and those already stuck) to zero jointly, momentum conserved."""
-        rows = np.vstack([self._jac[i][1:] for i in grasps])
+        rows = np.vstack([self.jacobian(y, i)[1:] for i in grasps])
         v = self.velocities(y)
         impulse = -np.linalg.solve(rows @ self.minv @ rows.T, rows @ v)
         out = y.copy()

@@ -25,7 +25,7 @@ from berthcli.models import JIT
 from berthcli.models import extended as ext
 from berthcli.models import grasp as gm
 from berthcli.models import jaws as jm
-from berthcli.models.jaws_layout import CH, FPRE, FRIC, JAW, LEVER, LOCK, SD, SIGMA, S
+from berthcli.models.jaws_layout import CH, FPRE, FRIC, JAW, LEVER, LOCK, SD, SIGMA, TURN, S
 
 N_JAW_STATE = 7  # per grasp with jaws: s_sx s_dx, their rates, the slip sigma (x y z)
 
@@ -80,10 +80,20 @@ def com_shift(g, pl: np.ndarray) -> np.ndarray:
     return np.asarray(g.axes, dtype=float).T @ jm.com_weights(pl).T
 
 
-def friction_columns(pl: np.ndarray) -> np.ndarray:
+def friction_columns(pl: np.ndarray, s=(0.0, 0.0)) -> np.ndarray:
     """(2, 2): the tangential contact velocity per unit s_j' (rows the grasp's tangents,
-    columns sx, dx): the pads' mean, u_j / 2 (:func:`jaws.contact_velocity`)."""
-    return np.array([[0.5 * pl[j + FRIC + r] for j in JAW] for r in range(2)])
+    columns sx, dx) at the jaws' closing ``s``: the pads' mean, u_j(s_j) / 2 with the levers
+    turned by the jaw, u + u' s (:func:`grasp.pad_lever`, :func:`jaws.contact_velocity`; at
+    s = 0 the grasp pose's u_j / 2)."""
+    return np.array([[0.5 * (pl[j + FRIC + r] + pl[j + TURN + r] * s[jj])
+                      for jj, j in enumerate(JAW)] for r in range(2)])
+
+
+def lever_bias(pl: np.ndarray, rates) -> np.ndarray:
+    """(2,): the contact point's tangential acceleration from the levers' turn at the jaws'
+    rates s', sum_j u'_j s_j'^2 / 2 (the Jacobian's rate times v, :func:`jaws._lever_bias`)."""
+    return np.array([sum(0.5 * pl[j + TURN + r] * (rates[jj] * rates[jj])
+                         for jj, j in enumerate(JAW)) for r in range(2)])
 
 
 def clamp_forces(yl: np.ndarray, pl: np.ndarray) -> tuple[float, float]:

@@ -25,8 +25,12 @@ How it fits the one-contact interface of :mod:`berthcli.models.interface`:
   test of each grasp in slip against its own v0, and the switch at a substep's end per grasp.
 
 ``aux`` is the run's scratch: v0, the generalised forces, friction, F_req, the joint stick solve,
-each grasp's N and X_n, the slip rates and a grasp's local state. The state is the reference
-form's: [q, th, u, w] of the bodies, then the jaws' s, s', sigma; v = [u, w, s'].
+each grasp's N and X_n, the slip rates, a grasp's local state and each free-running grasp's
+tangential Jacobian rows (and M^-1 J_t^T) at the state: its jaw columns turn with the jaws,
+u_j(s_j) / 2 (:func:`assembly_pack.turn_rows`, refreshed by every path at its state), and its
+stick solve adds the levers' bias u'_j s_j'^2 / 2; a trace-driven grasp's are the packed ones.
+The state is the reference form's: [q, th, u, w] of the bodies, then the jaws' s, s', sigma;
+v = [u, w, s'].
 """
 
 from __future__ import annotations
@@ -54,7 +58,6 @@ from berthcli.models.assembly_pack import (
     G_MUD,
     G_MUS,
     G_NET,
-    G_TAB,
     G_TG,
     G_XYZ,
     LOCAL,
@@ -65,11 +68,14 @@ from berthcli.models.assembly_pack import (
     NJ,
     O_ARM,
     O_MINV,
-    contact_velocity,
     grasp_at,
     jaws_at,
+    lever_bias,
     local_state,
+    table_forces,
+    tangent_rows,
     tolerances,
+    turn_rows,
     velocity_index,
 )
 from berthcli.models.contact import (
@@ -94,28 +100,6 @@ from berthcli.models.params import BREAKAWAY, SLIP, STICK
 @njit(**JIT)
 def _mode_of(mode, g):
     return (mode // 3**g) % 3
-
-
-@njit(**JIT)
-def _forcing(p, g, tau):
-    """(N, X_n) of grasp g at tau from its table, held beyond its ends."""
-    o = grasp_at(p, g)
-    s, m = int(p[o + G_TAB]), int(p[o + G_TAB + 1])
-    if tau <= p[s]:
-        return p[s + m], p[s + 2 * m]
-    if tau >= p[s + m - 1]:
-        return p[s + 2 * m - 1], p[s + 3 * m - 1]
-    lo, hi = 0, m - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if p[s + mid] <= tau:
-            lo = mid
-        else:
-            hi = mid
-    w = (tau - p[s + lo]) / (p[s + hi] - p[s + lo])
-    n = p[s + m + lo] + w * (p[s + m + hi] - p[s + m + lo])
-    x = p[s + 2 * m + lo] + w * (p[s + 2 * m + hi] - p[s + 2 * m + lo])
-    return n, x
 
 
 @njit(**JIT)
@@ -163,9 +147,11 @@ def _arms(y, p, q, scratch):
 def _applied(y, p, aux, tau, q):
     """q (ND): the arms, each grasp's rotational spring-damper (from its capture on) and X_n
     (Assembly.applied); a free-running grasp's X_n from its own clamp forces, the pads' couple
-    and its jaws' equations. Each grasp's (N, X_n) and the slip rates go to aux."""
+    and its jaws' equations. Each grasp's (N, X_n), the slip rates and the free-running
+    grasps' tangential rows at y go to aux."""
     nb, ng = int(p[NB]), int(p[NG])
     half = 6 * nb
+    turn_rows(y, p, _turned(p, aux))
     _arms(y, p, q, _scratch(p, aux)[1])
     clamps, slip, yl = _extra(p, aux)
     th, w = 3 * nb, 9 * nb
@@ -191,7 +177,7 @@ def _applied(y, p, aux, tau, q):
             q[half + 2 * k] += terms[3]
             q[half + 2 * k + 1] += terms[4]
             continue
-        clamps[2 * g], xn = _forcing(p, g, tau)
+        clamps[2 * g], xn = table_forces(p, g, tau)
         clamps[2 * g + 1] = xn
         for r in range(3 if tau >= p[o + G_CAP] else 0):  # the couple from the capture on
             rel = 0.0
@@ -209,37 +195,47 @@ def _applied(y, p, aux, tau, q):
 
 
 @njit(**JIT)
-def _add_friction(p, g, fy, fz, q):
+def _add_friction(p, aux, g, fy, fz, q):
     """q += J_t,g^T (fy, fz)."""
-    nd = int(p[ND])
-    o = grasp_at(p, g) + G_JAC
-    for c in range(nd):
-        q[c] += p[o + nd + c] * fy + p[o + 2 * nd + c] * fz
+    t = tangent_rows(p, _turned(p, aux), g)
+    for c in range(int(p[ND])):
+        q[c] += t[c] * fy + t[int(p[ND]) + c] * fz
 
 
 @njit(**JIT)
-def _solve_rows(p, aux, rows, n_rows, vec, weighted, out):
-    """-W^-1 J_t x over the tangential rows of the grasps ``rows[:n_rows]`` (two each), with
-    W = J_t M^-1 J_t^T and x = M^-1 vec (``weighted``: the forces that keep them stuck under
-    the generalised forces vec) or x = vec (the impulse that stops them, vec the velocities);
-    Gaussian elimination with partial pivoting into out[:2 n_rows]."""
+def _velocity(y, p, aux, g):
+    """Grasp g's contact velocity at y (its tangential rows as :func:`turn_rows` left them)."""
+    return ap.contact_velocity(y, p, _turned(p, aux), g)
+
+
+@njit(**JIT)
+def _solve_rows(y, p, aux, rows, n_rows, vec, weighted, out):
+    """-W^-1 (J_t x + b) over the tangential rows of the grasps ``rows[:n_rows]`` (two each) at
+    y, with W = J_t M^-1 J_t^T and x = M^-1 vec, b the jaws' lever bias (``weighted``: the
+    forces that keep them stuck under the generalised forces vec) or x = vec, b = 0 (the
+    impulse that stops them, vec the velocities); Gaussian elimination with partial pivoting
+    into out[:2 n_rows]."""
     ng, nd = int(p[NG]), int(p[ND])
     m = 2 * n_rows
     w = aux[3 * ng + 2 * nd + 4 * ng:]
     b = w[4 * ng * ng:]
+    block = _turned(p, aux)
     for i in range(m):
-        oi = grasp_at(p, int(rows[i // 2])) + G_JAC + nd * (1 + i % 2)
-        ki = grasp_at(p, int(rows[i // 2])) + G_JAC + 3 * nd + nd * (i % 2)
+        ti = tangent_rows(p, block, int(rows[i // 2]))
+        oi, ki = nd * (i % 2), 2 * nd + nd * (i % 2)
         src = ki if weighted else oi  # J_t M^-1 vec = (M^-1 J_t^T)^T vec, M symmetric
         acc = 0.0
         for c in range(nd):
-            acc += p[src + c] * vec[c]
+            acc += ti[src + c] * vec[c]
+        if weighted and int(p[grasp_at(p, int(rows[i // 2])) + G_JAW]) >= 0:
+            acc += lever_bias(y, p, int(rows[i // 2]))[i % 2]
         b[i] = -acc
         for j in range(m):
-            kj = grasp_at(p, int(rows[j // 2])) + G_JAC + 3 * nd + nd * (j % 2)
+            tj = tangent_rows(p, block, int(rows[j // 2]))
+            kj = 2 * nd + nd * (j % 2)
             acc = 0.0
             for c in range(nd):
-                acc += p[oi + c] * p[kj + c]
+                acc += ti[oi + c] * tj[kj + c]
             w[i * m + j] = acc
     for k in range(m):  # elimination with partial pivoting
         piv = k
@@ -264,7 +260,8 @@ def _solve_rows(p, aux, rows, n_rows, vec, weighted, out):
 
 # aux: v0 (3G) | Q (ND) | acceleration scratch (ND) | friction (2G) | F_req (2G) | W (4G^2) |
 # its right-hand side (2G) | the rows' grasps (G) | the solve's result (2G) | the arms' (18) |
-# each grasp's N, X_n (2G) | the slip rates (3J) | a local state
+# each grasp's N, X_n (2G) | the slip rates (3J) | a local state | the free-running grasps'
+# tangential rows at the state (4 ND each)
 @njit(**JIT)
 def _aux(p):
     nd, ng = int(p[ND]), int(p[NG])
@@ -291,6 +288,13 @@ def _extra(p, aux):
 
 
 @njit(**JIT)
+def _turned(p, aux):
+    """The free-running grasps' tangential rows at the state (:func:`turn_rows`)."""
+    a = _aux(p)[4] + 5 * int(p[NG]) + 18 + 3 * int(p[NJ]) + LOCAL
+    return aux[a:a + 4 * int(p[ND]) * int(p[NJ])]
+
+
+@njit(**JIT)
 def _friction(y, p, aux, mode, tau, q):
     """Friction into q (which holds the applied forces), each grasp's friction and F_req into
     aux (Assembly.friction: the stuck grasps' joint constraint force; F_req of the others
@@ -309,7 +313,7 @@ def _friction(y, p, aux, mode, tau, q):
     for g in range(ng):
         if _mode_of(mode, g) == SLIP:
             o = grasp_at(p, g)
-            vx, vy, vz = contact_velocity(y, p, g)
+            vx, vy, vz = _velocity(y, p, aux, g)
             fr[2 * g], fr[2 * g + 1] = friction.friction_force(
                 SLIP, vx, vy, vz, 0.0, 0.0, p[o + G_MUD], normal[2 * g], p[o + G_XYZ] > 0.5)
     for g in range(ng):
@@ -318,32 +322,32 @@ def _friction(y, p, aux, mode, tau, q):
                 tmp[c] = q[c]
             for k in range(ng):
                 if k != g and _mode_of(mode, k) == SLIP:
-                    _add_friction(p, k, fr[2 * k], fr[2 * k + 1], tmp)
+                    _add_friction(p, aux, k, fr[2 * k], fr[2 * k + 1], tmp)
             rows[n_stuck] = g
-            _solve_rows(p, aux, rows, n_stuck + 1, tmp, True, out)
+            _solve_rows(y, p, aux, rows, n_stuck + 1, tmp, True, out)
             req[2 * g], req[2 * g + 1] = out[2 * n_stuck], out[2 * n_stuck + 1]
     for g in range(ng):
         if _mode_of(mode, g) == BREAKAWAY:
             o = grasp_at(p, g)
-            vx, vy, vz = contact_velocity(y, p, g)
+            vx, vy, vz = _velocity(y, p, aux, g)
             fr[2 * g], fr[2 * g + 1] = friction.friction_force(
                 BREAKAWAY, vx, vy, vz, req[2 * g], req[2 * g + 1], p[o + G_MUD],
                 normal[2 * g], p[o + G_XYZ] > 0.5)
     for g in range(ng):
         if _mode_of(mode, g) != STICK:
-            _add_friction(p, g, fr[2 * g], fr[2 * g + 1], q)
+            _add_friction(p, aux, g, fr[2 * g], fr[2 * g + 1], q)
     n_stuck = 0
     for g in range(ng):  # rows[] was overwritten by the F_req solves
         if _mode_of(mode, g) == STICK:
             rows[n_stuck] = g
             n_stuck += 1
     if n_stuck > 0:
-        _solve_rows(p, aux, rows, n_stuck, q, True, out)
+        _solve_rows(y, p, aux, rows, n_stuck, q, True, out)
         for i in range(n_stuck):
             g = int(rows[i])
             fr[2 * g] = req[2 * g] = out[2 * i]
             fr[2 * g + 1] = req[2 * g + 1] = out[2 * i + 1]
-            _add_friction(p, g, out[2 * i], out[2 * i + 1], q)
+            _add_friction(p, aux, g, out[2 * i], out[2 * i + 1], q)
 
 
 @njit(**JIT)
@@ -374,8 +378,9 @@ def rhs(y, p, aux, mode, tau, ns, nd, dy):
 def velocity(y, p, aux, tau):
     """Every grasp's contact velocity at the step's start into aux (the reversal test of each);
     the first grasp's returned."""
+    turn_rows(y, p, _turned(p, aux))
     for g in range(int(p[NG])):
-        aux[3 * g], aux[3 * g + 1], aux[3 * g + 2] = contact_velocity(y, p, g)
+        aux[3 * g], aux[3 * g + 1], aux[3 * g + 2] = _velocity(y, p, aux, g)
     return aux[0], aux[1], aux[2]
 
 
@@ -384,7 +389,7 @@ def _grasp_switches(mode, y, p, aux, tau, g):
     """Grasp g's two switch functions (F_req and N in aux from the last solve at y)."""
     o = grasp_at(p, g)
     a_req = _aux(p)[3]
-    vx, vy, vz = contact_velocity(y, p, g)
+    vx, vy, vz = _velocity(y, p, aux, g)
     return friction.switch_functions(
         _mode_of(mode, g), vx, vy, vz, aux[a_req + 2 * g], aux[a_req + 2 * g + 1],
         p[o + G_MUS], p[o + G_EPS], p[o + G_XYZ] > 0.5, _extra(p, aux)[0][2 * g],
@@ -430,12 +435,13 @@ def _stop(y, p, aux, entering, mode):
     for c in range(n_dof):
         vel[c] = y[velocity_index(c, half, nj)]
     out = _scratch(p, aux)[0]
-    _solve_rows(p, aux, rows, n_rows, vel, False, out)
+    turn_rows(y, p, _turned(p, aux))
+    _solve_rows(y, p, aux, rows, n_rows, vel, False, out)
     for i in range(n_rows):  # v += M^-1 J_t^T impulse
-        k = grasp_at(p, int(rows[i])) + G_JAC + 3 * n_dof
+        t = tangent_rows(p, _turned(p, aux), int(rows[i]))
         for c in range(n_dof):
-            y[velocity_index(c, half, nj)] += (p[k + c] * out[2 * i]
-                                               + p[k + n_dof + c] * out[2 * i + 1])
+            y[velocity_index(c, half, nj)] += (t[2 * n_dof + c] * out[2 * i]
+                                               + t[3 * n_dof + c] * out[2 * i + 1])
     return new
 
 
@@ -453,7 +459,7 @@ def _enter(y, p, aux, tau, entering, mode):
     for g in range(int(p[NG])):
         if (entering >> g) & 1:
             o = grasp_at(p, g)
-            vx = contact_velocity(y, p, g)[0]
+            vx = _velocity(y, p, aux, g)[0]
             m = friction.band_mode(vx, aux[a_req + 2 * g], aux[a_req + 2 * g + 1],
                                    p[o + G_MUS], p[o + G_EPS], p[o + G_XYZ] > 0.5,
                                    normal[2 * g])
@@ -466,9 +472,10 @@ def initial_mode(y, p, aux, tau, ns, nd):
     """Slip outside the band, else the band's mode after the joint reset (y reset in place)."""
     entering = 0
     mode = 0
+    turn_rows(y, p, _turned(p, aux))
     for g in range(int(p[NG])):
         o = grasp_at(p, g)
-        vx, vy, vz = contact_velocity(y, p, g)
+        vx, vy, vz = _velocity(y, p, aux, g)
         if friction.outside_band(vx, vy, vz, p[o + G_EPS], p[o + G_XYZ] > 0.5):
             mode += SLIP * 3**g
         else:
@@ -524,9 +531,10 @@ def fixed_crossed(tmp, p, aux, mode, tau, v0x, v0y, v0z, mask):
     """The fixed-step scheme's reversal test, grasp by grasp: ``mask`` with bit g set for each
     grasp g in SLIP whose contact velocity (y, z) at the stage state ``tmp`` points against
     its own v0 (in aux from :func:`velocity` at the substep's start)."""
+    turn_rows(tmp, p, _turned(p, aux))
     for g in range(int(p[NG])):
         if _mode_of(mode, g) == SLIP:
-            _, vy, vz = contact_velocity(tmp, p, g)
+            _, vy, vz = _velocity(tmp, p, aux, g)
             if vy * aux[3 * g + 1] + vz * aux[3 * g + 2] <= 0.0:
                 mask |= 1 << g
     return mask
@@ -538,6 +546,7 @@ def fixed_decide(mode, y, p, aux, tau, fry, frz, n, v0x, v0y, v0z, mask):
     grasp's (g1, g2) at y, g2 = -1 for the grasps in ``mask``; each with min(g1, g2) <= 0
     changes (:func:`_decide`). F_req and N are those rhs left in aux at y (the substep's last
     evaluation), as ``switches_with`` takes them."""
+    turn_rows(y, p, _turned(p, aux))
     return _decide(mode, y, p, aux, tau, mask, 0.0)
 
 

@@ -2,10 +2,11 @@
 
 Header (sizes and the start of each block), the inverse mass matrix over the generalised
 velocities v = [u, w, s'] (6B + 2J, J the grasps with jaws), the arms, the grasps (with their
-contact Jacobians and M^-1 J_t^T over v), each grasp's clamp-force table (eq. (2), on the
-trace's clock; a free-running grasp's a single unused row), and each free-running grasp's
-jaws-model vector in its own frame (:func:`assembly_jaws.local_vector`). Also the step policy's
-rate estimates (numpy), read from a packed vector.
+contact Jacobians and M^-1 J_t^T over v; a free-running grasp's with its levers at the
+grasp pose, turned per state by :func:`turn_rows`), each grasp's clamp-force table (eq. (2),
+on the trace's clock; a free-running grasp's a single unused row), and each free-running
+grasp's jaws-model vector in its own frame (:func:`assembly_jaws.local_vector`). Also the step
+policy's rate estimates (numpy), read from a packed vector.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from berthcli.models import extended as ext
 from berthcli.models import grasp as gm
 from berthcli.models import jaws as jm
 from berthcli.models.assembly import Assembly
+from berthcli.models.jaws_layout import JAW, TURN
 
 # Header: sizes (bodies, arms, grasps, grasps with jaws, generalised velocities), then the start
 # of each block.
@@ -41,10 +43,11 @@ def grasp_size(n_dof: int) -> int:
 def aux_size(n_bodies: int, n_grasps: int, n_jawed: int = 0) -> int:
     """v0 (3G), Q (ND), the acceleration (ND), friction (2G), F_req (2G), W and its right-hand
     side (4G^2 + 2G), the rows' grasps (G), the solve's result (2G), an arm's deflection, rate
-    and wrench (18), each grasp's N and X_n (2G), the slip rates (3J), a local state."""
+    and wrench (18), each grasp's N and X_n (2G), the slip rates (3J), a local state, each
+    free-running grasp's tangential rows at the state (4 ND each, :func:`turn_rows`)."""
     nd = 6 * n_bodies + 2 * n_jawed
     return (3 * n_grasps + 2 * nd + 4 * n_grasps + 4 * n_grasps**2 + 3 * n_grasps
-            + 2 * n_grasps + 18 + 2 * n_grasps + 3 * n_jawed + LOCAL)
+            + 2 * n_grasps + 18 + 2 * n_grasps + 3 * n_jawed + LOCAL + 4 * nd * n_jawed)
 
 
 def pack(assembly: Assembly, tables: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -182,16 +185,95 @@ def velocity_index(c, half, nj):
 
 
 @njit(**JIT)
-def contact_velocity(y, p, g):
-    """Grasp g's relative contact velocity (normal, tangents): J_g v."""
+def table_forces(p, g, tau):
+    """(N, X_n) of grasp g at tau from its clamp-force table, held beyond its ends."""
+    o = grasp_at(p, g)
+    s, m = int(p[o + G_TAB]), int(p[o + G_TAB + 1])
+    if tau <= p[s]:
+        return p[s + m], p[s + 2 * m]
+    if tau >= p[s + m - 1]:
+        return p[s + 2 * m - 1], p[s + 3 * m - 1]
+    lo, hi = 0, m - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if p[s + mid] <= tau:
+            lo = mid
+        else:
+            hi = mid
+    w = (tau - p[s + lo]) / (p[s + hi] - p[s + lo])
+    n = p[s + m + lo] + w * (p[s + m + hi] - p[s + m + lo])
+    x = p[s + 2 * m + lo] + w * (p[s + 2 * m + hi] - p[s + 2 * m + lo])
+    return n, x
+
+
+@njit(**JIT)
+def turn_rows(y, p, block):
+    """Each free-running grasp's tangential Jacobian rows and M^-1 J_t^T at the state ``y``
+    into ``block`` (4 ND each, as packed): the packed ones (levers at the grasp pose) with
+    the jaw columns at the jaws' turn, u_j(s_j) / 2, and M^-1 J_t^T moved by M^-1's jaw
+    columns times that change (:meth:`Assembly.jacobian`, :func:`grasp.pad_lever`)."""
+    nb, nd, om = int(p[NB]), int(p[ND]), int(p[O_MINV])
+    for g in range(int(p[NG])):
+        o = grasp_at(p, g)
+        k = int(p[o + G_JAW])
+        if k < 0:
+            continue
+        b = 4 * nd * k
+        for c in range(4 * nd):
+            block[b + c] = p[o + G_JAC + nd + c]
+        pl = jaws_at(p, k)
+        for jj in range(2):
+            col = 6 * nb + 2 * k + jj
+            uy, uz = gm.pad_lever(pl, jj, y[12 * nb + 2 * k + jj])
+            for r in range(2):
+                new = 0.5 * (uy if r == 0 else uz)
+                d = new - block[b + nd * r + col]
+                block[b + nd * r + col] = new
+                for c in range(nd):
+                    block[b + nd * (2 + r) + c] += p[om + nd * c + col] * d
+
+
+@njit(**JIT)
+def tangent_rows(p, block, g):
+    """Grasp g's [J_t (2 ND), M^-1 J_t^T (2 ND)]: packed, or a free-running grasp's at the
+    state (``block`` filled by :func:`turn_rows`)."""
+    nd = int(p[ND])
+    o = grasp_at(p, g)
+    k = int(p[o + G_JAW])
+    if k < 0:
+        return p[o + G_JAC + nd : o + G_JAC + 5 * nd]
+    return block[4 * nd * k : 4 * nd * (k + 1)]
+
+
+@njit(**JIT)
+def lever_bias(y, p, g):
+    """Grasp g's tangential contact acceleration beyond J v', sum_j u'_j s_j'^2 / 2 (zero
+    without jaws; :func:`assembly_jaws.lever_bias`)."""
+    nb, nj = int(p[NB]), int(p[NJ])
+    k = int(p[grasp_at(p, g) + G_JAW])
+    by = bz = 0.0
+    if k >= 0:
+        pl = jaws_at(p, k)
+        for jj in range(2):
+            sd = y[12 * nb + 2 * nj + 2 * k + jj]
+            by += 0.5 * pl[JAW[jj] + TURN] * (sd * sd)
+            bz += 0.5 * pl[JAW[jj] + TURN + 1] * (sd * sd)
+    return by, bz
+
+
+@njit(**JIT)
+def contact_velocity(y, p, block, g):
+    """Grasp g's relative contact velocity (normal, tangents): J_g v at the state (``block``
+    filled by :func:`turn_rows` at ``y``)."""
     half, nd, nj = 6 * int(p[NB]), int(p[ND]), int(p[NJ])
     o = grasp_at(p, g) + G_JAC
+    t = tangent_rows(p, block, g)
     vn = vt = vb = 0.0
     for c in range(nd):
         v = y[velocity_index(c, half, nj)]
         vn += p[o + c] * v
-        vt += p[o + nd + c] * v
-        vb += p[o + 2 * nd + c] * v
+        vt += t[c] * v
+        vb += t[nd + c] * v
     return vn, vt, vb
 
 

@@ -370,3 +370,122 @@ def test_an_open_grasp_slips_freely_so_its_couple_starts_at_the_capture():
     assert np.abs(sigma[open_] - twist[open_]).max() <= 1e-9 * np.abs(twist[open_]).max()
     at = np.argmax(t >= 0.25)  # the capture: the elastic twist starts from (nearly) zero
     assert abs(twist[at] - sigma[at]) <= 1e-3 * abs(twist[at])
+
+
+# -- the jaws swung: the friction levers turned, u(s) = u + u' s (models/grasp.py) ----------
+SWING = 4e-4  # m of closing, as MuJoCo's coop_c swings servicer A's jaws (~5 mrad)
+
+
+def pad_gap(x: float, a, y: np.ndarray, i: int, jj: int, pen: float) -> float:
+    """Grasp i's jaw jj's penetration with its closing at x, less ``pen``."""
+    trial = y.copy()
+    s = a.jaw_state(y, i)
+    s[jj] = x
+    a.set_jaws(trial, i, s[:2], s[2:4])
+    return a.jaw_channels(trial[None], i)[1][0, jj] - pen
+
+
+def swung(a, y: np.ndarray) -> np.ndarray:
+    """``y`` with every grasp's ee moved SWING along its clamp normal relative to the target
+    (towards sx) and its jaws closed on the bar there: s_sx ~ +SWING, s_dx ~ -SWING, each pad's
+    penetration (so its force) as in ``y``, solved jaw by jaw."""
+    from scipy.optimize import brentq
+
+    out = y.copy()
+    for i, g in enumerate(a.grasps):
+        pen = a.jaw_channels(y[None], i)[1][0]
+        a.q(out, g.ee)[:] += np.asarray(g.axes, float).T @ np.array([-SWING, 0.0, 0.0])
+        for jj in range(2):
+            s = a.jaw_state(out, i)
+            s[jj] = brentq(pad_gap, s[jj] - 4 * SWING, s[jj] + 4 * SWING,
+                           args=(a, out, i, jj, pen[jj]), xtol=1e-16)
+            a.set_jaws(out, i, s[:2], s[2:4])
+    return out
+
+
+def swinging_start(a) -> np.ndarray:
+    """The two servicers moving (:func:`moving_start`), their jaws swung and swinging (s' ~3
+    mm/s, opposite, as the bundled start's), then stopped on the bars (both grasps' joint
+    stick reset)."""
+    y = swung(a, moving_start(a))
+    for i in range(2):
+        a.set_jaws(y, i, a.jaw_state(y, i)[:2], np.array([3e-3, -2e-3]) * (1 - 2 * i))
+    return a.stick_reset(y, [0, 1])
+
+
+def test_swung_jaws_turn_the_levers_of_the_one_grasp_model(problem):
+    """At s ~ 4e-4 (the bundled jaws' levers u are 0, their turn u' = -1/l: the turned lever
+    is the whole term) the bundled composition's right-hand side and switch functions are
+    the free-running model's, to 1e-12, in every mode."""
+    p = problem.p
+    a = from_jaws(p)
+    base = swung(a, problem.y0)
+    assert np.abs(np.abs(base[jm.S : jm.S + 2]) - SWING).max() < 0.1 * SWING
+    v0 = np.array([1e-5, 2e-5, -1e-5])
+    for mode in (STICK, SLIP, BREAKAWAY):
+        for y in random_states(np.random.default_rng(11 + mode), base, 5):
+            y[jm.S : jm.S + 2] = base[jm.S : jm.S + 2]
+            dy = np.empty(jm.N_STATE)
+            jm.rhs(y, p, mode, dy)
+            dy_a, _ = a.rhs(y, np.array([mode]), np.zeros(1), np.zeros(1))
+            np.testing.assert_allclose(dy_a, dy, rtol=1e-12, atol=1e-13 * np.abs(dy).max())
+            g = np.array(jm.switch_values(mode, y, p, *v0))
+            g_a = a.switch_values(np.array([mode]), y, np.zeros(1), np.zeros(1), v0[None])[0]
+            np.testing.assert_allclose(g_a, g, rtol=1e-12, atol=1e-13 * np.abs(g).max())
+
+
+def test_a_stuck_grasp_stays_still_while_its_jaws_swing(problem):
+    """Both grasps stuck, their jaws swung and swinging (s' up to 0.1 m/s): each contact
+    point's tangential velocity J(s) v stays at what the solver leaves (< 1e-12 m/s; measured
+    3.5e-16) over 2 ms, where the levers at the grasp pose (the constant Jacobian) would
+    read up to 5.6e-4 m/s (the turned levers' u(s) s' / 2, and the bias u' s'^2 / 2 that
+    holds it still); the momentum is kept."""
+    import scipy.integrate
+
+    a = two_servicers(problem.p, 0.0)
+    y0 = swinging_start(a)
+    t = np.linspace(0.0, 0.002, 21)
+    modes = np.array([STICK, STICK])
+    run = scipy.integrate.solve_ivp(
+        lambda _, y: a.rhs(y, modes, np.zeros(2), np.zeros(2), 0.001)[0], (0.0, t[-1]), y0,
+        method="DOP853", t_eval=t, rtol=1e-11, atol=1e-14)
+    assert run.success
+    ys = run.y.T
+    for i in range(2):
+        still = np.array([a.contact_velocity(y, i)[1:] for y in ys])
+        fixed_levers = np.array([a._jac[i][1:] @ a.velocities(y) for y in ys])
+        assert np.abs(fixed_levers).max() > 5e-6  # m/s: what the turned levers carry
+        assert np.abs(still).max() < 1e-12
+        assert np.ptp(ys[:, 60 + 2 * i : 62 + 2 * i], axis=0).min() > 1e-7  # m: they swing
+    assert_momentum_kept(a, ys)
+
+
+def test_the_compiled_bundle_turns_the_levers_as_the_reference_form(problem):
+    """At swung jaws (two servicers, both captured): the compiled right-hand side and switch
+    function in every pair of modes, and the joint stick reset, are the reference form's."""
+    from berthcli.models import assembly_kernel as ak
+
+    a = two_servicers(problem.p, 0.0)
+    bundle, p, *_ = assembled.compiled_inputs(a, [None, None], 0.0)
+    system = assembled.AssembledSystem(a, [None, None])
+    aux = np.zeros(bundle.n_aux)
+    base = swinging_start(a)
+    rng = np.random.default_rng(17)
+    for _ in range(3):
+        y = base.copy()
+        y[30:60] += rng.normal(scale=1e-4, size=30)
+        y[64:68] += rng.normal(scale=2e-3, size=4)
+        bundle.velocity(y, p, aux, 0.0)
+        v0 = system.anchor(0.0, y)
+        for code in range(9):
+            dy = np.empty(a.n_state)
+            bundle.rhs(y, p, aux, code, 0.001, 0.0, 0.0, dy)
+            ref = system.rhs(0.001, y, code)
+            np.testing.assert_allclose(dy, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
+            g = bundle.switches(code, y, p, aux, 0.001, 0.0, 0.0, 0.0, 0.0, 0.0)[0]
+            assert g == pytest.approx(system.switch(0.001, y, code, v0)[0], rel=1e-12)
+        stopped = y.copy()
+        ak._stop(stopped, p, aux, 3, 0)
+        np.testing.assert_allclose(stopped, a.stick_reset(y, [0, 1]), rtol=1e-12, atol=1e-16)
+        for i in range(2):
+            assert np.abs(a.contact_velocity(stopped, i)[1:]).max() < 1e-16
