@@ -228,7 +228,9 @@ def _solve_rows(y, p, aux, rows, n_rows, vec, weighted, out):
         for c in range(nd):
             acc += ti[src + c] * vec[c]
         if weighted and int(p[grasp_at(p, int(rows[i // 2])) + G_JAW]) >= 0:
-            acc += lever_bias(y, p, int(rows[i // 2]))[i % 2]
+            bias = lever_bias(y, p, int(rows[i // 2]))[i % 2]
+            if bias != 0.0:  # the levers turn ([friction] levers = "turned")
+                acc += bias
         b[i] = -acc
         for j in range(m):
             tj = tangent_rows(p, block, int(rows[j // 2]))

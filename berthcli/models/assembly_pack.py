@@ -228,9 +228,10 @@ def turn_rows(y, p, block):
             for r in range(2):
                 new = 0.5 * (uy if r == 0 else uz)
                 d = new - block[b + nd * r + col]
-                block[b + nd * r + col] = new
-                for c in range(nd):
-                    block[b + nd * (2 + r) + c] += p[om + nd * c + col] * d
+                if d != 0.0:  # the grasp pose's levers ([friction] levers = "pose"): as packed
+                    block[b + nd * r + col] = new
+                    for c in range(nd):
+                        block[b + nd * (2 + r) + c] += p[om + nd * c + col] * d
 
 
 @njit(**JIT)
@@ -248,7 +249,7 @@ def tangent_rows(p, block, g):
 @njit(**JIT)
 def lever_bias(y, p, g):
     """Grasp g's tangential contact acceleration beyond J v', sum_j u'_j s_j'^2 / 2 (zero
-    without jaws; :func:`assembly_jaws.lever_bias`)."""
+    without jaws or turn; :func:`assembly_jaws.lever_bias`)."""
     nb, nj = int(p[NB]), int(p[NJ])
     k = int(p[grasp_at(p, g) + G_JAW])
     by = bz = 0.0

@@ -25,6 +25,8 @@ ROOT = Path(__file__).resolve().parents[2]
 BASE = load_scenario(ROOT / "configs/paper_1mms.toml")
 FREE = replace(BASE, contact=replace(BASE.contact, penetration="model"))
 JOINT = FREE.with_params(load_params(ROOT / "configs/calibrated_extended_joint.toml"))
+# the friction levers following the jaws' turn ([friction] levers, docs/models.md)
+TURNED = replace(JOINT, friction=replace(JOINT.friction, levers="turned"))
 MB1 = read_trace(ROOT / "reference_data/mb_1mms.csv")
 FLIP = np.diag([-1.0, -1.0, 1.0])  # servicer b faces servicer a: its clamp normal is -x
 
@@ -33,6 +35,17 @@ FLIP = np.diag([-1.0, -1.0, 1.0])  # servicer b faces servicer a: its clamp norm
 def problem():
     """The free-running model on the bundled 1 mm/s case (as tests/unit/test_free_running.py)."""
     return setup(JOINT, MB1, model="extended").problem
+
+
+@pytest.fixture(scope="module")
+def turned():
+    """The same with the friction levers turned by the jaws (u' = -1/l along y, u = 0)."""
+    return setup(TURNED, MB1, model="extended").problem
+
+
+def either(request, levers: str):
+    """The bundled problem with the grasp pose's friction levers or the turned ones."""
+    return request.getfixturevalue("problem" if levers == "pose" else "turned")
 
 
 def grasp_limits(p: np.ndarray, limit: str) -> np.ndarray:
@@ -94,13 +107,14 @@ def test_the_bundled_composition_with_jaws_resets_and_picks_modes_as_the_model(p
             np.testing.assert_allclose(after, before, rtol=1e-12, atol=1e-15)
 
 
-def test_the_bundled_composition_with_jaws_runs_as_the_free_running_model(problem):
+@pytest.mark.parametrize("levers", ["pose", "turned"])
+def test_the_bundled_composition_with_jaws_runs_as_the_free_running_model(request, levers):
     """One scipy solver (DOP853) on both over 5 ms, through the slip-to-stick switch: the same
     steps and switch, and the states apart by what the solver's arithmetic leaves (measured:
     2e-19 m, 3e-16 m/s, the jaws' rates 1.8e-15 m/s of 4e-3)."""
     import scipy.integrate
 
-    pr = problem
+    pr = either(request, levers)
     t = pr.t[:51]
     tol = {"rtol": 1e-10, "atol": 1e-13}
     ref = integrate_modes(scipy.integrate.DOP853,
@@ -210,7 +224,8 @@ def test_the_compiled_right_hand_side_with_jaws_is_the_reference_forms(problem, 
     assert watched.all() == (limit == "cone") and watched.any() == (limit == "cone")
 
 
-def test_the_compiled_bundled_composition_with_jaws_is_the_jaws_kernels_run(problem):
+@pytest.mark.parametrize("levers", ["pose", "turned"])
+def test_the_compiled_bundled_composition_with_jaws_is_the_jaws_kernels_run(request, levers):
     """Through the one driver, the bundled composition with jaws (the driver's table [t0, t1]
     as the free-running model's) and jaws.BUNDLE take the same steps, rejections and switch,
     with the same tolerances and rate estimate; the states agree to 1e-12 of each block's size
@@ -218,7 +233,7 @@ def test_the_compiled_bundled_composition_with_jaws_is_the_jaws_kernels_run(prob
     the jaws' rates, 2e-15 the positions)."""
     from berthcli.integrate import driver
 
-    pr = problem
+    pr = either(request, levers)
     a = from_jaws(pr.p)
     bundle, p, pen_t, pen_d, pen_r = assembled.compiled_inputs(a, [None], pr.t[0], pr.pen_t)
     np.testing.assert_array_equal(bundle.tolerances(p, 1e-10),
@@ -413,13 +428,13 @@ def swinging_start(a) -> np.ndarray:
     return a.stick_reset(y, [0, 1])
 
 
-def test_swung_jaws_turn_the_levers_of_the_one_grasp_model(problem):
+def test_swung_jaws_turn_the_levers_of_the_one_grasp_model(turned):
     """At s ~ 4e-4 (the bundled jaws' levers u are 0, their turn u' = -1/l: the turned lever
     is the whole term) the bundled composition's right-hand side and switch functions are
     the free-running model's, to 1e-12, in every mode."""
-    p = problem.p
+    p = turned.p
     a = from_jaws(p)
-    base = swung(a, problem.y0)
+    base = swung(a, turned.y0)
     assert np.abs(np.abs(base[jm.S : jm.S + 2]) - SWING).max() < 0.1 * SWING
     v0 = np.array([1e-5, 2e-5, -1e-5])
     for mode in (STICK, SLIP, BREAKAWAY):
@@ -434,7 +449,7 @@ def test_swung_jaws_turn_the_levers_of_the_one_grasp_model(problem):
             np.testing.assert_allclose(g_a, g, rtol=1e-12, atol=1e-13 * np.abs(g).max())
 
 
-def test_a_stuck_grasp_stays_still_while_its_jaws_swing(problem):
+def test_a_stuck_grasp_stays_still_while_its_jaws_swing(turned):
     """Both grasps stuck, their jaws swung and swinging (s' up to 0.1 m/s): each contact
     point's tangential velocity J(s) v stays at what the solver leaves (< 1e-12 m/s; measured
     3.5e-16) over 2 ms, where the levers at the grasp pose (the constant Jacobian) would
@@ -442,7 +457,7 @@ def test_a_stuck_grasp_stays_still_while_its_jaws_swing(problem):
     holds it still); the momentum is kept."""
     import scipy.integrate
 
-    a = two_servicers(problem.p, 0.0)
+    a = two_servicers(turned.p, 0.0)
     y0 = swinging_start(a)
     t = np.linspace(0.0, 0.002, 21)
     modes = np.array([STICK, STICK])
@@ -460,12 +475,12 @@ def test_a_stuck_grasp_stays_still_while_its_jaws_swing(problem):
     assert_momentum_kept(a, ys)
 
 
-def test_the_compiled_bundle_turns_the_levers_as_the_reference_form(problem):
+def test_the_compiled_bundle_turns_the_levers_as_the_reference_form(turned):
     """At swung jaws (two servicers, both captured): the compiled right-hand side and switch
     function in every pair of modes, and the joint stick reset, are the reference form's."""
     from berthcli.models import assembly_kernel as ak
 
-    a = two_servicers(problem.p, 0.0)
+    a = two_servicers(turned.p, 0.0)
     bundle, p, *_ = assembled.compiled_inputs(a, [None, None], 0.0)
     system = assembled.AssembledSystem(a, [None, None])
     aux = np.zeros(bundle.n_aux)

@@ -25,16 +25,20 @@ ROOT = Path(__file__).resolve().parents[2]
 BASE = load_scenario(ROOT / "configs/paper_1mms.toml")
 JOINT = replace(BASE, contact=replace(BASE.contact, penetration="model")).with_params(
     load_params(ROOT / "configs/calibrated_extended_joint.toml"))
+TURNED = replace(JOINT, friction=replace(JOINT.friction, levers="turned"))  # docs/models.md
 COOP = load_coop_model(ROOT / "configs/coop.toml").free_running()
 
 
-@pytest.mark.parametrize(("case", "jaw_rates"), [("1mms", 1e-12), ("3mms", 1e-11)])
-def test_one_free_running_grasp_is_the_jaws_models_fixed_run(case, jaw_rates):
+@pytest.mark.parametrize(("case", "jaw_rates", "scenario"),
+                         [("1mms", 1e-12, JOINT), ("3mms", 1e-11, JOINT),
+                          ("1mms", 2e-12, TURNED)], ids=["1mms", "3mms", "1mms-turned"])
+def test_one_free_running_grasp_is_the_jaws_models_fixed_run(case, jaw_rates, scenario):
     """The bundled composition with jaws (from_jaws) and jaws.BUNDLE at 1 ms / 10 substeps
     over 0.5 s: the same switch at the same substep, each block within 1e-12 of its size
-    (measured 1.6e-14 u, 6.9e-14 w on 1 mm/s), the jaws' rates within ``jaw_rates`` (7.6e-13
-    and 6.0e-12 on 3 mm/s: the pad mode's 1.4e4 1/s amplifies the rounding)."""
-    pr = setup(JOINT, read_trace(ROOT / f"reference_data/mb_{case}_long.csv"),
+    (measured 1.6e-14 u, 6.9e-14 w on 1 mm/s), the jaws' rates within ``jaw_rates`` (7.6e-13,
+    6.0e-12 on 3 mm/s and 1.04e-12 with the levers turned: the pad mode's 1.4e4 1/s amplifies
+    the rounding)."""
+    pr = setup(scenario, read_trace(ROOT / f"reference_data/mb_{case}_long.csv"),
                model="extended").problem
     bundle, p, *_ = assembled.compiled_inputs(from_jaws(pr.p), [None], pr.t[0], pr.pen_t)
     y, stats = fixed.run(p, pr.y0, pr.t, 1e-3, 10, model=bundle)
