@@ -91,9 +91,8 @@ def friction_columns(pl: np.ndarray, s=(0.0, 0.0)) -> np.ndarray:
 
 def lever_bias(pl: np.ndarray, rates) -> np.ndarray:
     """(2,): the contact point's tangential acceleration from the levers' turn at the jaws'
-    rates s', sum_j u'_j s_j'^2 / 2 (the Jacobian's rate times v, :func:`jaws.lever_bias`)."""
-    return np.array([sum(0.5 * pl[j + TURN + r] * (rates[jj] * rates[jj])
-                         for jj, j in enumerate(JAW)) for r in range(2)])
+    rates s' (the Jacobian's rate times v, :func:`grasp.lever_bias`)."""
+    return np.array(gm.lever_bias(pl, rates[0], rates[1]))
 
 
 def clamp_forces(yl: np.ndarray, pl: np.ndarray) -> tuple[float, float]:

@@ -21,7 +21,6 @@ from berthcli.models import extended as ext
 from berthcli.models import grasp as gm
 from berthcli.models import jaws as jm
 from berthcli.models.assembly import Assembly
-from berthcli.models.jaws_layout import JAW, TURN
 
 # Header: sizes (bodies, arms, grasps, grasps with jaws, generalised velocities), then the start
 # of each block.
@@ -249,17 +248,12 @@ def tangent_rows(p, block, g):
 @njit(**JIT)
 def lever_bias(y, p, g):
     """Grasp g's tangential contact acceleration beyond J v', sum_j u'_j s_j'^2 / 2 (zero
-    without jaws or turn; :func:`assembly_jaws.lever_bias`)."""
-    nb, nj = int(p[NB]), int(p[NJ])
+    without jaws or turn; :func:`grasp.lever_bias`)."""
     k = int(p[grasp_at(p, g) + G_JAW])
-    by = bz = 0.0
-    if k >= 0:
-        pl = jaws_at(p, k)
-        for jj in range(2):
-            sd = y[12 * nb + 2 * nj + 2 * k + jj]
-            by += 0.5 * pl[JAW[jj] + TURN] * (sd * sd)
-            bz += 0.5 * pl[JAW[jj] + TURN + 1] * (sd * sd)
-    return by, bz
+    if k < 0:
+        return 0.0, 0.0
+    rates = 12 * int(p[NB]) + 2 * int(p[NJ]) + 2 * k
+    return gm.lever_bias(jaws_at(p, k), y[rates], y[rates + 1])
 
 
 @njit(**JIT)

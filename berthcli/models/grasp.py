@@ -95,6 +95,16 @@ def pad_shift(p, jj, s):
 
 
 @njit(**INLINE)
+def lever_bias(p, rate_sx, rate_dx):
+    """The contact point's acceleration (y, z) from the levers' turn at the jaws' rates s',
+    sum_j u'_j s_j'^2 / 2: what holds a stuck contact point still while the jaws swing."""
+    sx, dx = JAW[0], JAW[1]
+    a, b = rate_sx * rate_sx, rate_dx * rate_dx
+    return (0.5 * p[sx + TURN] * a + 0.5 * p[dx + TURN] * b,
+            0.5 * p[sx + TURN + 1] * a + 0.5 * p[dx + TURN + 1] * b)
+
+
+@njit(**INLINE)
 def has_cone(p):
     """Whether the grasp's couple is in the pads' cone, with its slip sigma as states."""
     return p[TORSION] > 0.0 and p[CONE] > 0.5

@@ -162,7 +162,7 @@ def _ee_response(y, p, fy, fz):
 def _contact_point_acc(acc, y, p):
     """The pads' mean contact-point acceleration (linearised) from the 8 accelerations:
     a3 + al3 x r3 + sum_j u_j(s_j) s_j'' / 2 along y, z (the part linear in them; the levers'
-    own rate is :func:`lever_bias`)."""
+    own rate is :func:`grasp.lever_bias`)."""
     ex, ey, ez = ext._cross(acc[3], acc[4], acc[5], p[ext.R3], p[ext.R3 + 1], p[ext.R3 + 2])
     oy, oz = acc[1] + ey, acc[2] + ez
     for jj in range(2):
@@ -170,19 +170,6 @@ def _contact_point_acc(acc, y, p):
         oy += 0.5 * uy * acc[6 + jj]
         oz += 0.5 * uz * acc[6 + jj]
     return acc[0] + ex, oy, oz
-
-
-@njit(**JIT)
-def lever_bias(y, p):
-    """The contact point's acceleration from the levers' turn, sum_j u'_j s_j'^2 / 2 (y, z):
-    what holds a stuck contact point still while the jaws swing."""
-    by = bz = 0.0
-    for jj in range(2):
-        j = JAW[jj]
-        sd2 = y[SD + jj] * y[SD + jj]
-        by += 0.5 * p[j + TURN] * sd2
-        bz += 0.5 * p[j + TURN + 1] * sd2
-    return by, bz
 
 
 @njit(**JIT)
@@ -294,7 +281,7 @@ def accelerations(y, p, mode, dy):
     a2 = (q[3] / p[ext.M2], 0.0, 0.0)
     # friction at the contact point: the stick force from the free relative acceleration
     p3 = _contact_point_acc(acc, y, p)
-    by, bz = lever_bias(y, p)
+    by, bz = grasp.lever_bias(p, y[SD], y[SD + 1])
     _, e2y, e2z = ext._cross(al2[0], al2[1], al2[2], r2[0], r2[1], r2[2])
     acy = p3[1] + by - (a2[1] + e2y)
     acz = p3[2] + bz - (a2[2] + e2z)

@@ -146,7 +146,7 @@ def accelerations(y, p, mode, dy):
     kf = np.empty((N_GEN, 2))
     wa, wb, wd = contact_map(y, p, kf)
     # the free relative acceleration of the contact, J_c M^-1 Q = K_f^T Q, and the levers' turn
-    acy, acz = jaws.lever_bias(y, p)
+    acy, acz = grasp.lever_bias(p, y[jaws.SD], y[jaws.SD + 1])
     for i in range(N_GEN):
         acy += kf[i, 0] * q[i]
         acz += kf[i, 1] * q[i]
