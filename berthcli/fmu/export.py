@@ -95,6 +95,7 @@ JAW_TEXT = {
     "preload": ("N", "actuator torque over the lever (preload at the pad)"),
     "com": ("m", "its centre of mass from the end-effector's"), "axis": ("1", "hinge axis"),
     "friction": ("1", "hinge moment of a unit pad friction force per unit lever (y, z)"),
+    "turn": ("1/m", "the friction levers' change per unit closing, friction + turn s (y, z)"),
 }
 STATE_NAMES = tuple(f"{v}{b}_{a}" for v in ("q", "th", "u", "w") for b in (1, 2, 3)
                     for a in "xyz") + ("s_sx", "s_dx", "sd_sx", "sd_dx", "slip_x", "slip_y",
@@ -152,7 +153,7 @@ JAW_BOUNDS: dict[str, Bound] = {
     "closing": Bound(-1.0, 1.0, SIGN, "-1 or +1"), "lever": POSITIVE, "curl": FREE,
     "mass": POSITIVE, "gamma": FREE, "inertia": NON_NEGATIVE, "hinge_inertia": POSITIVE,
     "damping": NON_NEGATIVE, "preload": NON_NEGATIVE, "com": FREE,
-    "axis": Bound(-1.0, 1.0, text="-1 to 1 (unit axis)"), "friction": FREE,
+    "axis": Bound(-1.0, 1.0, text="-1 to 1 (unit axis)"), "friction": FREE, "turn": FREE,
 }
 # The FMU's communication step (s): 1 us (1 MHz) to 1 s, the --step a rig may give
 STEP_BOUNDS = Bound(1e-6, 1.0, text="1e-06 to 1 s")
@@ -218,8 +219,7 @@ def layout_header(pads: str = "compliant") -> str:
     lines += [f"#define BERTH_P_JAW_SX {jm.JAW[0]}", f"#define BERTH_P_JAW_DX {jm.JAW[1]}",
               f"#define BERTH_P_LOCK {jm.LOCK}", f"#define BERTH_P_MINV {jm.MINV}",
               f"#define BERTH_P_WIDTH {jm.WIDTH}", f"#define BERTH_P_TORSION {jm.TORSION}",
-              f"#define BERTH_P_CONE {jm.CONE}",
-              f"#define BERTH_P_WJ {jm.WJ}"]
+              f"#define BERTH_P_CONE {jm.CONE}"]
     # the rigid pads' derived entries after the jaws' vector (their model only, else unused)
     lines += [f"#define BERTH_RIGID_PADS {int(rigid)}", f"#define BERTH_NZ {rp.NZ}",
               f"#define BERTH_Z_STATE {{{', '.join(map(str, rp.Z_STATE))}}}",

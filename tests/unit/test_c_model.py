@@ -93,15 +93,16 @@ def test_the_right_hand_sides_agree_on_random_states(cmodel, free_params, model)
 
 @pytest.mark.parametrize("model", ["paper", "extended"])
 def test_the_derived_parameters_agree(cmodel, free_params, model):
-    """The FMU recomputes the jaws' inverse mass matrix and the contact compliance itself."""
+    """The FMU recomputes the jaws' inverse mass matrix itself (the stick compliance is the
+    state's, computed in each right-hand side as jaws.stick_compliance does), and nothing else
+    of the vector."""
     p, y0 = vector(free_params, model)
     q = p.copy()
     q[jm.MINV:jm.MINV + 64] = 0.0
-    q[jm.WJ:jm.WJ + 3] = 0.0
     assert cmodel.berth_fill_derived(q, y0) == 0
     np.testing.assert_allclose(q[jm.MINV:jm.MINV + 64], p[jm.MINV:jm.MINV + 64], rtol=1e-12,
                                atol=1e-12 * np.abs(p[jm.MINV:jm.MINV + 64]).max())
-    np.testing.assert_allclose(q[jm.WJ:jm.WJ + 3], p[jm.WJ:jm.WJ + 3], rtol=1e-12)
+    np.testing.assert_array_equal(q[:jm.MINV], p[:jm.MINV])
 
 
 def test_the_full_six_by_six_arm_agrees(cmodel, free_params):
@@ -157,13 +158,15 @@ def side_by_side(cmodel, p_c: np.ndarray, model: str, p: np.ndarray, y0: np.ndar
 
 
 def off_plane(p: np.ndarray) -> np.ndarray:
-    """``p`` with jaws whose contact points lie off their hinges' planes (friction levers, the
-    bar's width for the grasp couple), centres of mass moving along y and z too, and the ee
-    channels of a point rigid with the gripper: every term of a jaw of any layout."""
+    """``p`` with jaws whose contact points lie off their hinges' planes (friction levers and
+    their turn along y and z, the bar's width for the grasp couple), centres of mass moving
+    along y and z too, and the ee channels of a point rigid with the gripper: every term of a
+    jaw of any layout."""
     q = p.copy()
     for jj, sign in enumerate((1.0, -1.0)):
         j = jm.JAW[jj]
         q[j + jm.FRIC : j + jm.FRIC + 2] = (-0.125, 0.03 * sign)
+        q[j + jm.TURN : j + jm.TURN + 2] = (-12.5, 3.0 * sign)
         q[j + jm.GAMMA + 1 : j + jm.GAMMA + 3] = (0.02 * sign, -0.01)
         q[j + jm.CURL] *= -0.5
     q[jm.WIDTH] = 0.04
@@ -175,16 +178,17 @@ def off_plane(p: np.ndarray) -> np.ndarray:
 
 
 def test_a_jaw_of_any_layout_agrees(cmodel, free_params):
-    """Friction moments on the hinges, the grasp couple's share on the jaws, the jaws' turn of
-    the grasp and the rigid ee point: the C model's derived data, right-hand side and trace
-    channels are the compiled kernel's."""
+    """Friction moments on the hinges and their levers' turn (the contact velocity, the stick
+    force's bias and compliance at the state), the grasp couple's share on the jaws, the jaws'
+    turn of the grasp and the rigid ee point: the C model's derived data, right-hand side and
+    trace channels are the compiled kernel's."""
     p, y0 = vector(free_params, "extended")
     p = off_plane(p)
     q = p.copy()
     q[jm.MINV:jm.MINV + 64] = 0.0
-    q[jm.WJ:jm.WJ + 3] = 0.0
     assert cmodel.berth_fill_derived(q, y0) == 0
-    np.testing.assert_allclose(q[jm.WJ:jm.WJ + 3], p[jm.WJ:jm.WJ + 3], rtol=1e-12)
+    np.testing.assert_allclose(q[jm.MINV:jm.MINV + 64], p[jm.MINV:jm.MINV + 64], rtol=1e-12,
+                               atol=1e-12 * np.abs(p[jm.MINV:jm.MINV + 64]).max())
     cmodel.berth_trace_states.argtypes = [DOUBLES, DOUBLES, DOUBLES]
     rng = np.random.default_rng(29)
     for _ in range(100):
@@ -239,7 +243,6 @@ def assert_derived_agree(cmodel, p: np.ndarray, y0: np.ndarray) -> None:
     want = derived(p, y0)
     q = p.copy()
     q[jm.MINV:jm.MINV + 64] = 0.0
-    q[jm.WJ:jm.WJ + 3] = 0.0
     q[jm.N_PARAMS:] = 0.0
     assert cmodel.berth_fill_derived(q, y0) == 0
     bounds = (rp.PROJ, rp.PG, rp.W, rp.R, rp.RG, rp.N_PRE, rp.H0, rp.N_PARAMS)

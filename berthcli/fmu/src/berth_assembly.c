@@ -109,7 +109,7 @@ static void jaw_terms(const double *yl, const double *pl, double fs, double fd, 
         double full[6];
         berth_jaws_grasp_couple(yl, pl, fs + fd, full);
         gx = full[0], gy = full[1], gz = full[2];
-        berth_jaws_grasp_jaw_forces(pl, gy, gz, share);
+        berth_jaws_grasp_jaw_forces(yl, pl, gy, gz, share);
         if (pl[TORSION] > 0.0 && pl[CONE] > 0.5) { /* grasp.has_cone, grasp.slip_rate */
             rx = pl[CG] > 0.0 ? (full[0] - full[3]) / pl[CG] : 0.0;
             ry = pl[CG + 1] > 0.0 ? (full[1] - full[4]) / pl[CG + 1] : 0.0;

@@ -31,14 +31,22 @@ int berth_jaws_next_mode(int mode, double g1, double g2);
 int berth_jaws_band_mode(double vx, double fry, double frz, double mu_s, double eps_v, int xyz,
                          double n_total);
 
+/* grasp.pad_lever: jaw jj's friction levers (y, z) at its closing s, u(s) = u + u' s, into u */
+void berth_jaws_pad_lever(const double *p, int jj, double s, double *u);
+
+/* jaws._lever_bias: the contact point's acceleration (y, z) from the levers' turn,
+ * sum_j u'_j s_j'^2 / 2, into b */
+void berth_jaws_lever_bias(const double *y, const double *p, double *b);
+
 /* grasp.grasp_turn: the grasp's rotation (y, z) from the jaws, of the states at base (s, s') */
 void berth_jaws_grasp_turn(const double *y, const double *p, int base, double *t);
 
 /* grasp.grasp_couple: the couple the pads carry into g[0:3], the spring-damper's into g[3:6] */
 void berth_jaws_grasp_couple(const double *y, const double *p, double n_total, double *g);
 
-/* grasp.grasp_jaw_forces: the couple's share on each jaw (q[0], q[1]) */
-void berth_jaws_grasp_jaw_forces(const double *p, double gy, double gz, double *q);
+/* grasp.grasp_jaw_forces: the couple's share on each jaw (q[0], q[1]), levers at the state y */
+void berth_jaws_grasp_jaw_forces(const double *y, const double *p, double gy, double gz,
+                                 double *q);
 
 /* jaws.pad_closing: the rolling sphere pad's contact point along e_j, and the lever ratio */
 void berth_jaws_pad_closing(const double *p, int jj, double s, double *closing, double *ratio);

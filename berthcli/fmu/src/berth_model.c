@@ -40,7 +40,6 @@
 #define KG BERTH_P_K_G
 #define CG BERTH_P_C_G
 #define MINV BERTH_P_MINV
-#define WJ BERTH_P_WJ
 #define WIDTH BERTH_P_WIDTH
 #define TORSION BERTH_P_TORSION
 #define CONE BERTH_P_CONE
@@ -210,26 +209,49 @@ static void ext_contact_velocity(const double *y, const double *p, double *v) {
 /* ---------------------------------------------------------------------------------------- */
 /* jaws.py                                                                                   */
 /* ---------------------------------------------------------------------------------------- */
+/* grasp.pad_lever: jaw jj's friction levers (y, z) turned by its closing s, u + u' s */
+void berth_jaws_pad_lever(const double *p, int jj, double s, double *u) {
+    int j = JAW[jj];
+    u[0] = p[j + BERTH_J_FRICTION] + p[j + BERTH_J_TURN] * s;
+    u[1] = p[j + BERTH_J_FRICTION + 1] + p[j + BERTH_J_TURN + 1] * s;
+}
+
+/* grasp.pad_shift: jaw jj's contact point moved along y, z at the closing s, u s + u' s^2 / 2 */
+static void pad_shift(const double *p, int jj, double s, double *d) {
+    int j = JAW[jj];
+    d[0] = s * (p[j + BERTH_J_FRICTION] + 0.5 * p[j + BERTH_J_TURN] * s);
+    d[1] = s * (p[j + BERTH_J_FRICTION + 1] + 0.5 * p[j + BERTH_J_TURN + 1] * s);
+}
+
 /* jaws.contact_velocity: the pads' mean contact point against the target's */
 static void contact_velocity(const double *y, const double *p, double *v) {
     ext_contact_velocity(y, p, v);
     for (int jj = 0; jj < 2; jj++) {
-        int j = JAW[jj];
-        v[1] += 0.5 * p[j + BERTH_J_FRICTION] * y[SD + jj];
-        v[2] += 0.5 * p[j + BERTH_J_FRICTION + 1] * y[SD + jj];
+        double u[2];
+        berth_jaws_pad_lever(p, jj, y[S + jj], u);
+        v[1] += 0.5 * u[0] * y[SD + jj];
+        v[2] += 0.5 * u[1] * y[SD + jj];
     }
 }
 
-/* grasp.grasp_turn: the grasp's rotation (y, z) from the jaws, of the states at base */
+/* grasp.grasp_turn: the grasp's rotation (y, z) from the jaws, base S for the rotation (the
+ * pads' shifts), SD for its rate (u(s) s') */
 void berth_jaws_grasp_turn(const double *y, const double *p, int base, double *t) {
     t[0] = t[1] = 0.0;
     if (p[WIDTH] <= 0.0) return;
-    int sx = JAW[0], dx = JAW[1];
-    double dy = p[dx + BERTH_J_FRICTION] * y[base + 1] - p[sx + BERTH_J_FRICTION] * y[base];
-    double dz = p[dx + BERTH_J_FRICTION + 1] * y[base + 1]
-                - p[sx + BERTH_J_FRICTION + 1] * y[base];
-    t[0] = -dz / p[WIDTH];
-    t[1] = dy / p[WIDTH];
+    double ds[2], dd[2];
+    if (base == S) {
+        pad_shift(p, 0, y[S], ds);
+        pad_shift(p, 1, y[S + 1], dd);
+    } else {
+        double us[2], ud[2];
+        berth_jaws_pad_lever(p, 0, y[S], us);
+        berth_jaws_pad_lever(p, 1, y[S + 1], ud);
+        ds[0] = us[0] * y[SD], ds[1] = us[1] * y[SD];
+        dd[0] = ud[0] * y[SD + 1], dd[1] = ud[1] * y[SD + 1];
+    }
+    t[0] = -(dd[1] - ds[1]) / p[WIDTH];
+    t[1] = (dd[0] - ds[0]) / p[WIDTH];
 }
 
 /* grasp.within_cone: the couple g inside the pads' cone of caps (cap_x, cap_yz, cap_yz) */
@@ -271,13 +293,16 @@ static void slip_rates(const double *y, const double *p, double n_total, double 
         if (p[CG + i] > 0.0) dy[SIGMA + i] = (g[i] - g[3 + i]) / p[CG + i];
 }
 
-/* grasp.grasp_jaw_forces */
-void berth_jaws_grasp_jaw_forces(const double *p, double gy, double gz, double *q) {
+/* grasp.grasp_jaw_forces (the levers at the jaws' turn) */
+void berth_jaws_grasp_jaw_forces(const double *y, const double *p, double gy, double gz,
+                                 double *q) {
     q[0] = q[1] = 0.0;
     if (p[WIDTH] <= 0.0) return;
-    int sx = JAW[0], dx = JAW[1];
-    q[0] = (gy * p[sx + BERTH_J_FRICTION + 1] - gz * p[sx + BERTH_J_FRICTION]) / p[WIDTH];
-    q[1] = (-gy * p[dx + BERTH_J_FRICTION + 1] + gz * p[dx + BERTH_J_FRICTION]) / p[WIDTH];
+    double us[2], ud[2];
+    berth_jaws_pad_lever(p, 0, y[S], us);
+    berth_jaws_pad_lever(p, 1, y[S + 1], ud);
+    q[0] = (gy * us[1] - gz * us[0]) / p[WIDTH];
+    q[1] = (-gy * ud[1] + gz * ud[0]) / p[WIDTH];
 }
 
 static void minv_times(const double *p, const double *g, double *out) {
@@ -288,26 +313,42 @@ static void minv_times(const double *p, const double *g, double *out) {
     }
 }
 
-/* jaws._ee_response: a friction force (0, fy, fz) on the pads, shared equally */
-static void ee_response(const double *p, double fy, double fz, double *acc) {
+/* jaws._ee_response: a friction force (0, fy, fz) on the pads, shared equally (u_j(s_j) . f / 2
+ * on each jaw's hinge) */
+static void ee_response(const double *y, const double *p, double fy, double fz, double *acc) {
     double t[3], g[8];
     berth_jaws_cross(p[R3], p[R3 + 1], p[R3 + 2], 0.0, fy, fz, t);
     g[0] = 0.0, g[1] = fy, g[2] = fz, g[3] = t[0], g[4] = t[1], g[5] = t[2];
     for (int jj = 0; jj < 2; jj++) {
-        int j = JAW[jj];
-        g[6 + jj] = 0.5 * (p[j + BERTH_J_FRICTION] * fy + p[j + BERTH_J_FRICTION + 1] * fz);
+        double u[2];
+        berth_jaws_pad_lever(p, jj, y[S + jj], u);
+        g[6 + jj] = 0.5 * (u[0] * fy + u[1] * fz);
     }
     minv_times(p, g, acc);
 }
 
-static void contact_point_acc(const double *acc, const double *p, double *out) {
+/* jaws._contact_point_acc: the part linear in the 8 accelerations, levers at the jaws' turn */
+static void contact_point_acc(const double *acc, const double *y, const double *p, double *out) {
     double e[3];
     berth_jaws_cross(acc[3], acc[4], acc[5], p[R3], p[R3 + 1], p[R3 + 2], e);
     for (int i = 0; i < 3; i++) out[i] = acc[i] + e[i];
     for (int jj = 0; jj < 2; jj++) {
+        double u[2];
+        berth_jaws_pad_lever(p, jj, y[S + jj], u);
+        out[1] += 0.5 * u[0] * acc[6 + jj];
+        out[2] += 0.5 * u[1] * acc[6 + jj];
+    }
+}
+
+/* jaws._lever_bias: the contact point's acceleration from the levers' turn, sum_j u'_j s_j'^2 / 2
+ * (y, z) into b */
+void berth_jaws_lever_bias(const double *y, const double *p, double *b) {
+    b[0] = b[1] = 0.0;
+    for (int jj = 0; jj < 2; jj++) {
         int j = JAW[jj];
-        out[1] += 0.5 * p[j + BERTH_J_FRICTION] * acc[6 + jj];
-        out[2] += 0.5 * p[j + BERTH_J_FRICTION + 1] * acc[6 + jj];
+        double sd2 = y[SD + jj] * y[SD + jj];
+        b[0] += 0.5 * p[j + BERTH_J_TURN] * sd2;
+        b[1] += 0.5 * p[j + BERTH_J_TURN + 1] * sd2;
     }
 }
 
@@ -357,7 +398,8 @@ static int invert8(double m[8][8], double inv[8][8]) {
 }
 
 /* jaws.fill_derived (with extended.fill_derived): the scaled 6 x 6 arm, the jaws' inverse
- * mass matrix and the contact compliance; 0, or -1 for a singular matrix */
+ * mass matrix (the stick compliance is per state, stick_compliance); 0, or -1 for a singular
+ * matrix */
 static int jaws_fill_derived(double *p) {
     /* extended.fill_derived: the scaled 6 x 6 arm */
     if (p[ARM6] > 0.5) {
@@ -389,22 +431,29 @@ static int jaws_fill_derived(double *p) {
     if (invert8(m, minv) != 0) return -1;
     for (int r = 0; r < 8; r++)
         for (int c = 0; c < 8; c++) p[MINV + 8 * r + c] = minv[r][c];
-    /* the tangential compliance of the contact, and its inverse */
-    double w[2][2];
-    for (int col = 0; col < 2; col++) {
-        double f[3] = {0.0, 0.0, 0.0}, acc[8], a3[3], a2[3];
-        f[1 + col] = 1.0;
-        ee_response(p, f[1], f[2], acc);
-        contact_point_acc(acc, p, a3);
-        target_contact_acc(p, -f[0], -f[1], -f[2], a2);
-        for (int row = 0; row < 2; row++) w[row][col] = a3[1 + row] - a2[1 + row];
-    }
-    double det = w[0][0] * w[1][1] - w[0][1] * w[1][0];
-    if (det == 0.0) return -1;
-    p[WJ] = w[1][1] / det;
-    p[WJ + 1] = -w[0][1] / det;
-    p[WJ + 2] = w[0][0] / det;
     return 0;
+}
+
+/* jaws._unit_response: the relative contact acceleration (y, z) of a friction force (0, fy, fz) */
+static void unit_response(const double *y, const double *p, double fy, double fz, double *w) {
+    double acc[8], a3[3], a2[3];
+    ee_response(y, p, fy, fz, acc);
+    contact_point_acc(acc, y, p, a3);
+    target_contact_acc(p, 0.0, -fy, -fz, a2);
+    w[0] = a3[1] - a2[1];
+    w[1] = a3[2] - a2[2];
+}
+
+/* jaws.stick_compliance: W^-1 (its entries 00, 01, 11) at the jaws' turn in y, W the relative
+ * contact acceleration per unit friction (0, fy, fz) on the pads (its opposite on the target) */
+static void stick_compliance(const double *y, const double *p, double *wi) {
+    double c0[2], c1[2];
+    unit_response(y, p, 1.0, 0.0, c0);
+    unit_response(y, p, 0.0, 1.0, c1);
+    double det = c0[0] * c1[1] - c1[0] * c0[1];
+    wi[0] = c1[1] / det;
+    wi[1] = -c1[0] / det;
+    wi[2] = c0[0] / det;
 }
 
 /* jaws.pad_closing: the rolling sphere pad's contact point along e_j, and the lever ratio */
@@ -456,7 +505,7 @@ static void jaws_accelerations(const double *y, const double *p, int mode, const
     for (int i = 0; i < 3; i++) gt[i] = couple[i];
     for (int i = 0; i < 3; i++) g[3 + i] = a[i] + fw[3 + i] + c[i] + gt[i];
     double q_grasp[2];
-    berth_jaws_grasp_jaw_forces(p, gt[1], gt[2], q_grasp);
+    berth_jaws_grasp_jaw_forces(y, p, gt[1], gt[2], q_grasp);
     for (int jj = 0; jj < 2; jj++) {
         int j = JAW[jj];
         double force = jj == 0 ? fs : fd;
@@ -480,18 +529,22 @@ static void jaws_accelerations(const double *y, const double *p, int mode, const
     a2[0] = xn / p[M2], a2[1] = 0.0, a2[2] = 0.0;
     if (fext != NULL)
         for (int i = 0; i < 3; i++) a2[i] += fext[3 + i] / p[M2];
-    /* friction at the contact point: the stick force from the free relative acceleration */
-    contact_point_acc(acc, p, p3);
+    /* friction at the contact point: the stick force from the free relative acceleration and
+     * the levers' turn */
+    double bias[2], wi[3];
+    contact_point_acc(acc, y, p, p3);
+    berth_jaws_lever_bias(y, p, bias);
     berth_jaws_cross(al2[0], al2[1], al2[2], p[R2], p[R2 + 1], p[R2 + 2], e2);
-    double acy = p3[1] - (a2[1] + e2[1]);
-    double acz = p3[2] - (a2[2] + e2[2]);
-    double fry = -(p[WJ] * acy + p[WJ + 1] * acz);
-    double frz = -(p[WJ + 1] * acy + p[WJ + 2] * acz);
+    double acy = p3[1] + bias[0] - (a2[1] + e2[1]);
+    double acz = p3[2] + bias[1] - (a2[2] + e2[2]);
+    stick_compliance(y, p, wi);
+    double fry = -(wi[0] * acy + wi[1] * acz);
+    double frz = -(wi[1] * acy + wi[2] * acz);
     double vc[3], ff[2], fric[8], tf[3];
     contact_velocity(y, p, vc);
     berth_jaws_friction_force(mode, vc[0], vc[1], vc[2], fry, frz, p[MUD], n_total, p[XYZ] > 0.5,
                               ff);
-    ee_response(p, ff[0], ff[1], fric);
+    ee_response(y, p, ff[0], ff[1], fric);
     for (int i = 0; i < 8; i++) acc[i] += fric[i];
     berth_jaws_cross(p[R2], p[R2 + 1], p[R2 + 2], 0.0, -ff[0], -ff[1], tf);
     dy[21] = a2[0];
@@ -633,7 +686,7 @@ static void rigid_applied_forces(const double *y, const double *p, double n_gras
     berth_jaws_cross(p[A3], p[A3 + 1], p[A3 + 2], fw[0], fw[1], fw[2], a);
     berth_jaws_cross(p[B1], p[B1 + 1], p[B1 + 2], fw[0], fw[1], fw[2], b);
     berth_jaws_grasp_couple(y, p, n_grasp, couple);
-    berth_jaws_grasp_jaw_forces(p, couple[1], couple[2], qg);
+    berth_jaws_grasp_jaw_forces(y, p, couple[1], couple[2], qg);
     for (int i = 0; i < 3; i++) {
         q[i] = -fw[i];
         q[3 + i] = -b[i] - fw[3 + i];
@@ -767,15 +820,16 @@ static void switch_values_with(int mode, const double *y, const double *p, const
 }
 
 static void stick_reset(double *y, const double *p) {
-    double v[3], d[8], t[3];
+    double v[3], d[8], t[3], wi[3];
     if (BERTH_RIGID_PADS) {
         rigid_stick_reset(y, p);
         return;
     }
     contact_velocity(y, p, v);
-    double py = -(p[WJ] * v[1] + p[WJ + 1] * v[2]);
-    double pz = -(p[WJ + 1] * v[1] + p[WJ + 2] * v[2]);
-    ee_response(p, py, pz, d);
+    stick_compliance(y, p, wi);
+    double py = -(wi[0] * v[1] + wi[1] * v[2]);
+    double pz = -(wi[1] * v[1] + wi[2] * v[2]);
+    ee_response(y, p, py, pz, d);
     for (int i = 0; i < 3; i++) {
         y[U3 + i] += d[i];
         y[W3 + i] += d[3 + i];
