@@ -62,16 +62,95 @@ static const double *jaws_at(const double *p, int k) {
     return p + (int)p[A_O_JAW] + BERTH_A_JAW_SIZE * k;
 }
 
-/* assembly_pack.contact_velocity */
-void berth_asm_contact_velocity(const double *y, const double *p, int g, double *v) {
+/* ---------------------------------------------------------------------------------------- */
+/* aux: v0 (3G) | Q (ND) | acceleration scratch (ND) | friction (2G) | F_req (2G) | W (4G^2) |  */
+/* its right-hand side (2G) | the rows' grasps (G) | the solve's result (2G) | the arms' (18) |  */
+/* each grasp's N, X_n (2G) | the slip rates (3J) | a local state | the free-running grasps'   */
+/* tangential rows at the state (4 ND each) (assembly_kernel._aux, _turned)                   */
+/* ---------------------------------------------------------------------------------------- */
+typedef struct {
+    int q, tmp, fr, req, rows, out, arms, clamps, slip, local, turned;
+} AuxLayout;
+
+static AuxLayout aux_layout(const double *p) {
+    int nd = (int)p[A_ND], ng = (int)p[A_NG], nj = (int)p[A_NJ];
+    AuxLayout a;
+    a.q = 3 * ng;
+    a.tmp = a.q + nd;
+    a.fr = a.q + 2 * nd;
+    a.req = a.fr + 2 * ng;
+    a.rows = a.fr + 4 * ng + 4 * ng * ng + 2 * ng;
+    a.out = a.rows + ng;
+    a.arms = a.out + 2 * ng;
+    a.clamps = a.rows + 3 * ng + 18;
+    a.slip = a.clamps + 2 * ng;
+    a.local = a.slip + 3 * nj;
+    a.turned = a.local + BERTH_N_STATE;
+    return a;
+}
+
+/* assembly_pack.turn_rows: each free-running grasp's tangential rows and M^-1 J_t^T at the
+ * state y into block (4 ND each, as packed): the packed ones with the jaw columns at the jaws'
+ * turn, u_j(s_j) / 2, and M^-1 J_t^T moved by M^-1's jaw columns times that change (where it
+ * is one: the grasp pose's levers stay as packed, to the bit) */
+static void turn_rows(const double *y, const double *p, double *block) {
+    int nb = (int)p[A_NB], nd = (int)p[A_ND], om = (int)p[A_O_MINV];
+    for (int g = 0; g < (int)p[A_NG]; g++) {
+        int o = grasp_at(p, g), k = (int)p[o + BERTH_A_G_JAW];
+        if (k < 0) continue;
+        double *t = block + 4 * nd * k;
+        for (int c = 0; c < 4 * nd; c++) t[c] = p[o + BERTH_A_G_JAC + nd + c];
+        const double *pl = jaws_at(p, k);
+        for (int jj = 0; jj < 2; jj++) {
+            int col = 6 * nb + 2 * k + jj;
+            double u[2];
+            berth_jaws_pad_lever(pl, jj, y[12 * nb + 2 * k + jj], u);
+            for (int r = 0; r < 2; r++) {
+                double turned = 0.5 * u[r];
+                double d = turned - t[nd * r + col];
+                if (d == 0.0) continue; /* the grasp pose's levers ([friction] levers = "pose") */
+                t[nd * r + col] = turned;
+                for (int c = 0; c < nd; c++) t[nd * (2 + r) + c] += p[om + nd * c + col] * d;
+            }
+        }
+    }
+}
+
+/* assembly_pack.tangent_rows: grasp g's [J_t (2 ND), M^-1 J_t^T (2 ND)], packed or (with jaws)
+ * at the state (aux's block, filled by turn_rows) */
+static const double *tangent_rows(const double *p, const double *aux, int g) {
+    int nd = (int)p[A_ND], o = grasp_at(p, g), k = (int)p[o + BERTH_A_G_JAW];
+    if (k < 0) return p + o + BERTH_A_G_JAC + nd;
+    return aux + aux_layout(p).turned + 4 * nd * k;
+}
+
+/* assembly_pack.lever_bias: grasp g's tangential contact acceleration beyond J v',
+ * sum_j u'_j s_j'^2 / 2 (zero without jaws or turn), into b */
+static void lever_bias(const double *y, const double *p, int g, double *b) {
+    int nb = (int)p[A_NB], nj = (int)p[A_NJ], k = (int)p[grasp_at(p, g) + BERTH_A_G_JAW];
+    b[0] = b[1] = 0.0;
+    if (k < 0) return;
+    const double *pl = jaws_at(p, k);
+    for (int jj = 0; jj < 2; jj++) {
+        double sd = y[12 * nb + 2 * nj + 2 * k + jj];
+        b[0] += 0.5 * pl[JAW[jj] + BERTH_J_TURN] * (sd * sd);
+        b[1] += 0.5 * pl[JAW[jj] + BERTH_J_TURN + 1] * (sd * sd);
+    }
+}
+
+/* assembly_pack.contact_velocity: J_g v at the state (the tangential rows as turn_rows left
+ * them in aux) */
+void berth_asm_contact_velocity(const double *y, const double *p, const double *aux, int g,
+                                double *v) {
     int half = 6 * (int)p[A_NB], nd = (int)p[A_ND], nj = (int)p[A_NJ];
     int o = grasp_at(p, g) + BERTH_A_G_JAC;
+    const double *t = tangent_rows(p, aux, g);
     double vn = 0.0, vt = 0.0, vb = 0.0;
     for (int c = 0; c < nd; c++) {
         double vc = y[velocity_index(c, half, nj)];
         vn += p[o + c] * vc;
-        vt += p[o + nd + c] * vc;
-        vb += p[o + 2 * nd + c] * vc;
+        vt += t[c] * vc;
+        vb += t[nd + c] * vc;
     }
     v[0] = vn, v[1] = vt, v[2] = vb;
 }
@@ -135,31 +214,6 @@ static void jaw_terms(const double *yl, const double *pl, double fs, double fd, 
     t[5] = rx, t[6] = ry, t[7] = rz;
 }
 
-/* ---------------------------------------------------------------------------------------- */
-/* aux: v0 (3G) | Q (ND) | acceleration scratch (ND) | friction (2G) | F_req (2G) | W (4G^2) |  */
-/* its right-hand side (2G) | the rows' grasps (G) | the solve's result (2G) | the arms' (18) |  */
-/* each grasp's N, X_n (2G) | the slip rates (3J) | a local state (assembly_kernel._aux)        */
-/* ---------------------------------------------------------------------------------------- */
-typedef struct {
-    int q, tmp, fr, req, rows, out, arms, clamps, slip, local;
-} AuxLayout;
-
-static AuxLayout aux_layout(const double *p) {
-    int nd = (int)p[A_ND], ng = (int)p[A_NG], nj = (int)p[A_NJ];
-    AuxLayout a;
-    a.q = 3 * ng;
-    a.tmp = a.q + nd;
-    a.fr = a.q + 2 * nd;
-    a.req = a.fr + 2 * ng;
-    a.rows = a.fr + 4 * ng + 4 * ng * ng + 2 * ng;
-    a.out = a.rows + ng;
-    a.arms = a.out + 2 * ng;
-    a.clamps = a.rows + 3 * ng + 18;
-    a.slip = a.clamps + 2 * ng;
-    a.local = a.slip + 3 * nj;
-    return a;
-}
-
 /* assembly_kernel._arms: q (ND) = the arms' wrenches at their points */
 static void arms(const double *y, const double *p, double *q, double *scratch) {
     int nb = (int)p[A_NB], na = (int)p[A_NA];
@@ -206,6 +260,7 @@ static void applied(const double *y, const double *p, double *aux, double tau,
     int nb = (int)p[A_NB], ng = (int)p[A_NG];
     int half = 6 * nb, th = 3 * nb;
     AuxLayout al = aux_layout(p);
+    turn_rows(y, p, aux + al.turned);
     arms(y, p, q, aux + al.arms);
     double *clamps = aux + al.clamps, *slip = aux + al.slip, *yl = aux + al.local;
     for (int g = 0; g < ng; g++) {
@@ -234,31 +289,38 @@ static void applied(const double *y, const double *p, double *aux, double tau,
 }
 
 /* assembly_kernel._add_friction: q += J_t,g^T (fy, fz) */
-static void add_friction(const double *p, int g, double fy, double fz, double *q) {
-    int nd = (int)p[A_ND];
-    int o = grasp_at(p, g) + BERTH_A_G_JAC;
-    for (int c = 0; c < nd; c++) q[c] += p[o + nd + c] * fy + p[o + 2 * nd + c] * fz;
+static void add_friction(const double *p, const double *aux, int g, double fy, double fz,
+                         double *q) {
+    const double *t = tangent_rows(p, aux, g);
+    for (int c = 0; c < (int)p[A_ND]; c++) q[c] += t[c] * fy + t[(int)p[A_ND] + c] * fz;
 }
 
-/* assembly_kernel._solve_rows: -W^-1 J_t x over the tangential rows of rows[:n_rows] */
-static void solve_rows(const double *p, double *aux, const double *rows, int n_rows,
-                       const double *vec, int weighted, double *out) {
+/* assembly_kernel._solve_rows: -W^-1 (J_t x + b) over the tangential rows of rows[:n_rows] at
+ * y (weighted: x = M^-1 vec, b the jaws' lever bias; else x = vec, b = 0) */
+static void solve_rows(const double *y, const double *p, double *aux, const double *rows,
+                       int n_rows, const double *vec, int weighted, double *out) {
     int ng = (int)p[A_NG], nd = (int)p[A_ND];
     int m = 2 * n_rows;
     double *w = aux + 3 * ng + 2 * nd + 4 * ng;
     double *b = w + 4 * ng * ng;
     for (int i = 0; i < m; i++) {
         int gi = (int)rows[i / 2];
-        int oi = grasp_at(p, gi) + BERTH_A_G_JAC + nd * (1 + i % 2);
-        int ki = grasp_at(p, gi) + BERTH_A_G_JAC + 3 * nd + nd * (i % 2);
-        int src = weighted ? ki : oi;
+        const double *ti = tangent_rows(p, aux, gi);
+        int oi = nd * (i % 2), ki = 2 * nd + nd * (i % 2);
+        int src = weighted ? ki : oi; /* J_t M^-1 vec = (M^-1 J_t^T)^T vec, M symmetric */
         double acc = 0.0;
-        for (int c = 0; c < nd; c++) acc += p[src + c] * vec[c];
+        for (int c = 0; c < nd; c++) acc += ti[src + c] * vec[c];
+        if (weighted && (int)p[grasp_at(p, gi) + BERTH_A_G_JAW] >= 0) {
+            double bias[2];
+            lever_bias(y, p, gi, bias);
+            if (bias[i % 2] != 0.0) acc += bias[i % 2]; /* the levers turn */
+        }
         b[i] = -acc;
         for (int j = 0; j < m; j++) {
-            int kj = grasp_at(p, (int)rows[j / 2]) + BERTH_A_G_JAC + 3 * nd + nd * (j % 2);
+            const double *tj = tangent_rows(p, aux, (int)rows[j / 2]);
+            int kj = 2 * nd + nd * (j % 2);
             double acc2 = 0.0;
-            for (int c = 0; c < nd; c++) acc2 += p[oi + c] * p[kj + c];
+            for (int c = 0; c < nd; c++) acc2 += ti[oi + c] * tj[kj + c];
             w[i * m + j] = acc2;
         }
     }
@@ -305,7 +367,7 @@ static void asm_friction(const double *y, const double *p, double *aux, int mode
         if (mode_of(mode, g) == BERTH_SLIP) {
             int o = grasp_at(p, g);
             double v[3], ff[2];
-            berth_asm_contact_velocity(y, p, g, v);
+            berth_asm_contact_velocity(y, p, aux, g, v);
             berth_jaws_friction_force(BERTH_SLIP, v[0], v[1], v[2], 0.0, 0.0, p[o + BERTH_A_G_MUD],
                            normal[2 * g], p[o + BERTH_A_G_XYZ] > 0.5, ff);
             fr[2 * g] = ff[0], fr[2 * g + 1] = ff[1];
@@ -316,9 +378,9 @@ static void asm_friction(const double *y, const double *p, double *aux, int mode
             for (int c = 0; c < nd; c++) tmp[c] = q[c];
             for (int k = 0; k < ng; k++)
                 if (k != g && mode_of(mode, k) == BERTH_SLIP)
-                    add_friction(p, k, fr[2 * k], fr[2 * k + 1], tmp);
+                    add_friction(p, aux, k, fr[2 * k], fr[2 * k + 1], tmp);
             rows[n_stuck] = g;
-            solve_rows(p, aux, rows, n_stuck + 1, tmp, 1, out);
+            solve_rows(y, p, aux, rows, n_stuck + 1, tmp, 1, out);
             req[2 * g] = out[2 * n_stuck], req[2 * g + 1] = out[2 * n_stuck + 1];
         }
     }
@@ -326,24 +388,24 @@ static void asm_friction(const double *y, const double *p, double *aux, int mode
         if (mode_of(mode, g) == BERTH_BREAKAWAY) {
             int o = grasp_at(p, g);
             double v[3], ff[2];
-            berth_asm_contact_velocity(y, p, g, v);
+            berth_asm_contact_velocity(y, p, aux, g, v);
             berth_jaws_friction_force(BERTH_BREAKAWAY, v[0], v[1], v[2], req[2 * g], req[2 * g + 1],
                            p[o + BERTH_A_G_MUD], normal[2 * g], p[o + BERTH_A_G_XYZ] > 0.5, ff);
             fr[2 * g] = ff[0], fr[2 * g + 1] = ff[1];
         }
     }
     for (int g = 0; g < ng; g++)
-        if (mode_of(mode, g) != BERTH_STICK) add_friction(p, g, fr[2 * g], fr[2 * g + 1], q);
+        if (mode_of(mode, g) != BERTH_STICK) add_friction(p, aux, g, fr[2 * g], fr[2 * g + 1], q);
     n_stuck = 0;
     for (int g = 0; g < ng; g++) /* rows[] was overwritten by the F_req solves */
         if (mode_of(mode, g) == BERTH_STICK) rows[n_stuck++] = g;
     if (n_stuck > 0) {
-        solve_rows(p, aux, rows, n_stuck, q, 1, out);
+        solve_rows(y, p, aux, rows, n_stuck, q, 1, out);
         for (int i = 0; i < n_stuck; i++) {
             int g = (int)rows[i];
             fr[2 * g] = req[2 * g] = out[2 * i];
             fr[2 * g + 1] = req[2 * g + 1] = out[2 * i + 1];
-            add_friction(p, g, out[2 * i], out[2 * i + 1], q);
+            add_friction(p, aux, g, out[2 * i], out[2 * i + 1], q);
         }
     }
 }
@@ -369,7 +431,8 @@ void berth_asm_rhs(const double *y, const double *p, double *aux, int mode, doub
 
 /* assembly_kernel.velocity */
 void berth_asm_velocity(const double *y, const double *p, double *aux) {
-    for (int g = 0; g < (int)p[A_NG]; g++) berth_asm_contact_velocity(y, p, g, aux + 3 * g);
+    turn_rows(y, p, aux + aux_layout(p).turned);
+    for (int g = 0; g < (int)p[A_NG]; g++) berth_asm_contact_velocity(y, p, aux, g, aux + 3 * g);
 }
 
 /* assembly_kernel._grasp_switches (F_req and N in aux from the last solve at y) */
@@ -378,7 +441,7 @@ static void grasp_switches(int mode, const double *y, const double *p, const dou
     int o = grasp_at(p, g);
     AuxLayout al = aux_layout(p);
     double v[3];
-    berth_asm_contact_velocity(y, p, g, v);
+    berth_asm_contact_velocity(y, p, aux, g, v);
     berth_jaws_switch_functions(mode_of(mode, g), v[0], v[1], v[2], aux[al.req + 2 * g],
                      aux[al.req + 2 * g + 1], p[o + BERTH_A_G_MUS], p[o + BERTH_A_G_EPS],
                      p[o + BERTH_A_G_XYZ] > 0.5, aux[al.clamps + 2 * g], aux[3 * g],
@@ -408,12 +471,13 @@ int berth_asm_stop(double *y, const double *p, double *aux, int entering, int mo
             new_mode += m * pow3(g);
     }
     for (int c = 0; c < n_dof; c++) vel[c] = y[velocity_index(c, half, nj)];
-    solve_rows(p, aux, rows, n_rows, vel, 0, out);
+    turn_rows(y, p, aux + al.turned);
+    solve_rows(y, p, aux, rows, n_rows, vel, 0, out);
     for (int i = 0; i < n_rows; i++) { /* v += M^-1 J_t^T impulse */
-        int k = grasp_at(p, (int)rows[i]) + BERTH_A_G_JAC + 3 * n_dof;
+        const double *t = tangent_rows(p, aux, (int)rows[i]);
         for (int c = 0; c < n_dof; c++)
-            y[velocity_index(c, half, nj)] += (p[k + c] * out[2 * i]
-                                               + p[k + n_dof + c] * out[2 * i + 1]);
+            y[velocity_index(c, half, nj)] += (t[2 * n_dof + c] * out[2 * i]
+                                               + t[3 * n_dof + c] * out[2 * i + 1]);
     }
     return new_mode;
 }
@@ -430,7 +494,7 @@ int berth_asm_enter(double *y, const double *p, double *aux, double tau, const d
         if ((entering >> g) & 1) {
             int o = grasp_at(p, g);
             double v[3];
-            berth_asm_contact_velocity(y, p, g, v);
+            berth_asm_contact_velocity(y, p, aux, g, v);
             int m = berth_jaws_band_mode(v[0], aux[al.req + 2 * g], aux[al.req + 2 * g + 1],
                               p[o + BERTH_A_G_MUS], p[o + BERTH_A_G_EPS],
                               p[o + BERTH_A_G_XYZ] > 0.5, aux[al.clamps + 2 * g]);
@@ -444,10 +508,11 @@ int berth_asm_enter(double *y, const double *p, double *aux, double tau, const d
 int berth_asm_initial_mode(double *y, const double *p, double *aux, double tau,
                            const double *fext) {
     int entering = 0, mode = 0;
+    turn_rows(y, p, aux + aux_layout(p).turned);
     for (int g = 0; g < (int)p[A_NG]; g++) {
         int o = grasp_at(p, g);
         double v[3];
-        berth_asm_contact_velocity(y, p, g, v);
+        berth_asm_contact_velocity(y, p, aux, g, v);
         if (berth_jaws_outside_band(v[0], v[1], v[2], p[o + BERTH_A_G_EPS],
                                     p[o + BERTH_A_G_XYZ] > 0.5))
             mode += BERTH_SLIP * pow3(g);
@@ -505,12 +570,13 @@ int berth_asm_start(double *y, const double *p, double *aux, double tau, const d
 
 /* the slip grasps whose contact velocity (y, z) at the stage state tmp points against their
  * v0 (aux[3 g ..], the substep's start), as a bit mask */
-static int reversed(const double *tmp, const double *p, const double *aux, int mode) {
+static int reversed(const double *tmp, const double *p, double *aux, int mode) {
     int mask = 0;
+    turn_rows(tmp, p, aux + aux_layout(p).turned);
     for (int g = 0; g < (int)p[A_NG]; g++) {
         if (mode_of(mode, g) != BERTH_SLIP) continue;
         double v[3];
-        berth_asm_contact_velocity(tmp, p, g, v);
+        berth_asm_contact_velocity(tmp, p, aux, g, v);
         if (v[1] * aux[3 * g + 1] + v[2] * aux[3 * g + 2] <= 0.0) mask |= 1 << g;
     }
     return mask;
@@ -522,6 +588,7 @@ static int switched(double *y, const double *p, double *aux, int mode, double ta
                     const double *fext, int crossed, int *any) {
     int ng = (int)p[A_NG], new_mode = 0, entering = 0;
     double sw[2 * BERTH_A_N_GRASPS];
+    turn_rows(y, p, aux + aux_layout(p).turned);
     for (int g = 0; g < ng; g++) {
         grasp_switches(mode, y, p, aux, g, sw + 2 * g);
         if ((crossed >> g) & 1) sw[2 * g + 1] = -1.0; /* a reversal within the substep */

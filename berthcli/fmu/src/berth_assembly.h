@@ -24,8 +24,10 @@
 void berth_asm_rhs(const double *y, const double *p, double *aux, int mode, double tau,
                    const double *fext, double *dy);
 
-/* Grasp g's contact velocity J_g v (normal, tangents). */
-void berth_asm_contact_velocity(const double *y, const double *p, int g, double *v);
+/* Grasp g's contact velocity J_g v (normal, tangents) at the state: its jaws' columns as the
+ * last evaluation at y left them in aux (assembly_pack.turn_rows). */
+void berth_asm_contact_velocity(const double *y, const double *p, const double *aux, int g,
+                                double *v);
 
 /* Every grasp's contact velocity into aux[3 g .. 3 g + 2] (the reversal tests' v0). */
 void berth_asm_velocity(const double *y, const double *p, double *aux);

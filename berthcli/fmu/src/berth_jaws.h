@@ -34,7 +34,7 @@ int berth_jaws_band_mode(double vx, double fry, double frz, double mu_s, double 
 /* grasp.pad_lever: jaw jj's friction levers (y, z) at its closing s, u(s) = u + u' s, into u */
 void berth_jaws_pad_lever(const double *p, int jj, double s, double *u);
 
-/* jaws._lever_bias: the contact point's acceleration (y, z) from the levers' turn,
+/* jaws.lever_bias: the contact point's acceleration (y, z) from the levers' turn,
  * sum_j u'_j s_j'^2 / 2, into b */
 void berth_jaws_lever_bias(const double *y, const double *p, double *b);
 

@@ -340,7 +340,7 @@ static void contact_point_acc(const double *acc, const double *y, const double *
     }
 }
 
-/* jaws._lever_bias: the contact point's acceleration from the levers' turn, sum_j u'_j s_j'^2 / 2
+/* jaws.lever_bias: the contact point's acceleration from the levers' turn, sum_j u'_j s_j'^2 / 2
  * (y, z) into b */
 void berth_jaws_lever_bias(const double *y, const double *p, double *b) {
     b[0] = b[1] = 0.0;
