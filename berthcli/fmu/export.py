@@ -155,6 +155,7 @@ JAW_BOUNDS: dict[str, Bound] = {
     "damping": NON_NEGATIVE, "preload": NON_NEGATIVE, "com": FREE,
     "axis": Bound(-1.0, 1.0, text="-1 to 1 (unit axis)"), "friction": FREE, "turn": FREE,
 }
+POSE_LEVERS = Bound(0.0, 0.0, text="0: the rigid pads keep the grasp pose's friction levers")
 # The FMU's communication step (s): 1 us (1 MHz) to 1 s, the --step a rig may give
 STEP_BOUNDS = Bound(1e-6, 1.0, text="1e-06 to 1 s")
 
@@ -266,15 +267,16 @@ def parameter_variables(p: np.ndarray) -> list[Variable]:
             vr = offsets[name] + i
             out.append(Variable(label, vr, "parameter", text, unit,
                                 bound=parameter_bound(name, i, float(p[vr]))))
-    jaw = layout_offsets(jm.JAW_FIELDS)
+    jaw, rigid = layout_offsets(jm.JAW_FIELDS), p.size != jm.N_PARAMS  # rigid: no turn
     for clamp, base in zip(jm.CLAMPS, jm.JAW, strict=True):
         for name, size in jm.JAW_FIELDS:
             unit, text = JAW_TEXT[name]
+            bound = POSE_LEVERS if rigid and name == "turn" else JAW_BOUNDS[name]
             for i in range(size):
                 label = f"jaw_{clamp}.{name}" + (f"_{'xyz'[i]}" if size == 3 else
                                                   f"_{'yz'[i]}" if size == 2 else "")
                 out.append(Variable(label, base + jaw[name] + i, "parameter",
-                                    f"{clamp} jaw: {text}", unit, bound=JAW_BOUNDS[name]))
+                                    f"{clamp} jaw: {text}", unit, bound=bound))
     out.append(Variable("jaws.width", jm.WIDTH, "parameter", "the bar's width between the two "
                         "pads' contact points along x (the grasp couple's lever; 0: none)", "m",
                         bound=NON_NEGATIVE))

@@ -138,6 +138,21 @@ def test_an_external_force_on_the_target_acts_through_the_rigid_pads(rigid_fmu):
     assert change[0] > 1e-3 and change.max() > 1e-2
 
 
+def test_only_the_compliant_pads_fmu_takes_turned_friction_levers(rigid_fmu, slave, tmp_path):
+    """The rigid pads' constraints are constant matrices at the grasp pose's levers (their
+    model refuses a turn, rigid_pads.rigid_vector): their FMU refuses jaw_*.turn_* but 0; the
+    compliant pads' FMU takes one."""
+    with zipfile.ZipFile(rigid_fmu[0]) as zf:
+        zf.extractall(tmp_path)
+    rigid = Slave(tmp_path, fmpy.read_model_description(str(rigid_fmu[0])))
+    for name in ("jaw_sx.turn_y", "jaw_dx.turn_z"):
+        rigid.refused("setReal", [rigid.vr[name]], [-12.5], naming=(name, "pose"))
+        assert rigid.call("setReal", [rigid.vr[name]], [0.0]) == 0
+    rigid.close()
+    assert slave.call("setReal", [slave.vr["jaw_sx.turn_y"]], [-12.5]) == 0
+    assert slave.real("jaw_sx.turn_y") == -12.5
+
+
 def test_the_fmu_rebuilt_from_its_sources_gives_the_same_numbers(fmus, tmp_path):
     """Binaries removed, rebuilt by fmpy from sources/ (buildDescription.xml) with cmake."""
     pytest.importorskip("fmpy.build")
