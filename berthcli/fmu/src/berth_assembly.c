@@ -125,17 +125,13 @@ static const double *tangent_rows(const double *p, const double *aux, int g) {
 }
 
 /* assembly_pack.lever_bias: grasp g's tangential contact acceleration beyond J v',
- * sum_j u'_j s_j'^2 / 2 (zero without jaws or turn), into b */
+ * sum_j u'_j s_j'^2 / 2 (zero without jaws or turn; grasp.lever_bias), into b */
 static void lever_bias(const double *y, const double *p, int g, double *b) {
-    int nb = (int)p[A_NB], nj = (int)p[A_NJ], k = (int)p[grasp_at(p, g) + BERTH_A_G_JAW];
+    int k = (int)p[grasp_at(p, g) + BERTH_A_G_JAW];
     b[0] = b[1] = 0.0;
     if (k < 0) return;
-    const double *pl = jaws_at(p, k);
-    for (int jj = 0; jj < 2; jj++) {
-        double sd = y[12 * nb + 2 * nj + 2 * k + jj];
-        b[0] += 0.5 * pl[JAW[jj] + BERTH_J_TURN] * (sd * sd);
-        b[1] += 0.5 * pl[JAW[jj] + BERTH_J_TURN + 1] * (sd * sd);
-    }
+    int rates = 12 * (int)p[A_NB] + 2 * (int)p[A_NJ] + 2 * k;
+    berth_jaws_lever_bias(jaws_at(p, k), y[rates], y[rates + 1], b);
 }
 
 /* assembly_pack.contact_velocity: J_g v at the state (the tangential rows as turn_rows left

@@ -34,9 +34,9 @@ int berth_jaws_band_mode(double vx, double fry, double frz, double mu_s, double 
 /* grasp.pad_lever: jaw jj's friction levers (y, z) at its closing s, u(s) = u + u' s, into u */
 void berth_jaws_pad_lever(const double *p, int jj, double s, double *u);
 
-/* jaws.lever_bias: the contact point's acceleration (y, z) from the levers' turn,
- * sum_j u'_j s_j'^2 / 2, into b */
-void berth_jaws_lever_bias(const double *y, const double *p, double *b);
+/* grasp.lever_bias: the contact point's acceleration (y, z) from the levers' turn at the jaws'
+ * rates s', sum_j u'_j s_j'^2 / 2, into b */
+void berth_jaws_lever_bias(const double *p, double rate_sx, double rate_dx, double *b);
 
 /* grasp.grasp_turn: the grasp's rotation (y, z) from the jaws, of the states at base (s, s') */
 void berth_jaws_grasp_turn(const double *y, const double *p, int base, double *t);

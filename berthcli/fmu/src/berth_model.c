@@ -340,16 +340,13 @@ static void contact_point_acc(const double *acc, const double *y, const double *
     }
 }
 
-/* jaws.lever_bias: the contact point's acceleration from the levers' turn, sum_j u'_j s_j'^2 / 2
- * (y, z) into b */
-void berth_jaws_lever_bias(const double *y, const double *p, double *b) {
-    b[0] = b[1] = 0.0;
-    for (int jj = 0; jj < 2; jj++) {
-        int j = JAW[jj];
-        double sd2 = y[SD + jj] * y[SD + jj];
-        b[0] += 0.5 * p[j + BERTH_J_TURN] * sd2;
-        b[1] += 0.5 * p[j + BERTH_J_TURN + 1] * sd2;
-    }
+/* grasp.lever_bias: the contact point's acceleration (y, z) from the levers' turn at the jaws'
+ * rates s', sum_j u'_j s_j'^2 / 2, into b */
+void berth_jaws_lever_bias(const double *p, double rate_sx, double rate_dx, double *b) {
+    int sx = JAW[0], dx = JAW[1];
+    double a = rate_sx * rate_sx, c = rate_dx * rate_dx;
+    b[0] = 0.5 * p[sx + BERTH_J_TURN] * a + 0.5 * p[dx + BERTH_J_TURN] * c;
+    b[1] = 0.5 * p[sx + BERTH_J_TURN + 1] * a + 0.5 * p[dx + BERTH_J_TURN + 1] * c;
 }
 
 static void target_contact_acc(const double *p, double fx, double fy, double fz, double *out) {
@@ -533,7 +530,7 @@ static void jaws_accelerations(const double *y, const double *p, int mode, const
      * the levers' turn */
     double bias[2], wi[3];
     contact_point_acc(acc, y, p, p3);
-    berth_jaws_lever_bias(y, p, bias);
+    berth_jaws_lever_bias(p, y[SD], y[SD + 1], bias);
     berth_jaws_cross(al2[0], al2[1], al2[2], p[R2], p[R2 + 1], p[R2 + 2], e2);
     double acy = p3[1] + bias[0] - (a2[1] + e2[1]);
     double acz = p3[2] + bias[1] - (a2[2] + e2[2]);
