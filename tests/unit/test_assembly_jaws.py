@@ -75,15 +75,21 @@ def test_the_bundled_composition_with_jaws_is_the_free_running_model(problem, li
     p = grasp_limits(problem.p, limit)
     a = from_jaws(p)
     assert a.n_state == jm.N_STATE
-    v0 = np.array([1e-5, 2e-5, -1e-5])
     for y in random_states(np.random.default_rng(mode), problem.y0, 20):
-        dy = np.empty(jm.N_STATE)
-        jm.rhs(y, p, mode, dy)
-        dy_a, _ = a.rhs(y, np.array([mode]), np.zeros(1), np.zeros(1))
-        np.testing.assert_allclose(dy_a, dy, rtol=1e-12, atol=1e-13 * np.abs(dy).max())
-        g = np.array(jm.switch_values(mode, y, p, *v0))
-        g_a = a.switch_values(np.array([mode]), y, np.zeros(1), np.zeros(1), v0[None])[0]
-        np.testing.assert_allclose(g_a, g, rtol=1e-12, atol=1e-13 * np.abs(g).max())
+        assert_as_the_model(a, p, y, mode)
+
+
+def assert_as_the_model(a, p, y, mode):
+    """The composition's right-hand side and switch functions at ``y`` are the one-grasp
+    free-running model's, to 1e-12."""
+    v0 = np.array([1e-5, 2e-5, -1e-5])
+    dy = np.empty(jm.N_STATE)
+    jm.rhs(y, p, mode, dy)
+    dy_a, _ = a.rhs(y, np.array([mode]), np.zeros(1), np.zeros(1))
+    np.testing.assert_allclose(dy_a, dy, rtol=1e-12, atol=1e-13 * np.abs(dy).max())
+    g = np.array(jm.switch_values(mode, y, p, *v0))
+    g_a = a.switch_values(np.array([mode]), y, np.zeros(1), np.zeros(1), v0[None])[0]
+    np.testing.assert_allclose(g_a, g, rtol=1e-12, atol=1e-13 * np.abs(g).max())
 
 
 def test_the_bundled_composition_with_jaws_resets_and_picks_modes_as_the_model(problem):
@@ -436,17 +442,10 @@ def test_swung_jaws_turn_the_levers_of_the_one_grasp_model(turned):
     a = from_jaws(p)
     base = swung(a, turned.y0)
     assert np.abs(np.abs(base[jm.S : jm.S + 2]) - SWING).max() < 0.1 * SWING
-    v0 = np.array([1e-5, 2e-5, -1e-5])
     for mode in (STICK, SLIP, BREAKAWAY):
         for y in random_states(np.random.default_rng(11 + mode), base, 5):
             y[jm.S : jm.S + 2] = base[jm.S : jm.S + 2]
-            dy = np.empty(jm.N_STATE)
-            jm.rhs(y, p, mode, dy)
-            dy_a, _ = a.rhs(y, np.array([mode]), np.zeros(1), np.zeros(1))
-            np.testing.assert_allclose(dy_a, dy, rtol=1e-12, atol=1e-13 * np.abs(dy).max())
-            g = np.array(jm.switch_values(mode, y, p, *v0))
-            g_a = a.switch_values(np.array([mode]), y, np.zeros(1), np.zeros(1), v0[None])[0]
-            np.testing.assert_allclose(g_a, g, rtol=1e-12, atol=1e-13 * np.abs(g).max())
+            assert_as_the_model(a, p, y, mode)
 
 
 def test_a_stuck_grasp_stays_still_while_its_jaws_swing(turned):
