@@ -312,11 +312,13 @@ class Assembly:
                                                    tau >= self.grasps[i].capture)[2]
         return out
 
-    def _required(self, y: np.ndarray, stuck: list[int], forces: np.ndarray) -> np.ndarray:
+    def _required(self, y: np.ndarray, jac: list[np.ndarray], stuck: list[int],
+                  forces: np.ndarray) -> np.ndarray:
         """The tangential forces (len(stuck), 2) on the ee of the grasps ``stuck`` that keep
         their contact points together under ``forces`` at ``y``: -W^-1 (J_t M^-1 Q + b) with
-        the joint compliance W = J_t M^-1 J_t^T over them and b the Jacobians' rate times v."""
-        rows = np.vstack([self.jacobian(y, i)[1:] for i in stuck])
+        the joint compliance W = J_t M^-1 J_t^T over them (``jac``: every grasp's Jacobian at
+        y) and b the Jacobians' rate times v."""
+        rows = np.vstack([jac[i][1:] for i in stuck])
         bias = np.concatenate([self._bias(y, i) for i in stuck])
         return -np.linalg.solve(rows @ self.minv @ rows.T,
                                 rows @ self.minv @ forces + bias).reshape(-1, 2)
@@ -351,14 +353,14 @@ class Assembly:
             if modes[i] != STICK:
                 others = q + sum((jac[k][1:].T @ fric[k] for k in g_all
                                   if k != i and modes[k] == SLIP), np.zeros_like(q))
-                req[i] = self._required(y, stuck + [i], others)[-1]
+                req[i] = self._required(y, jac, stuck + [i], others)[-1]
         for i in g_all:
             if modes[i] == BREAKAWAY:
                 fric[i] = law(i)
         q = q + sum((jac[i][1:].T @ fric[i] for i in g_all if modes[i] != STICK),
                     np.zeros_like(q))
         if stuck:
-            req[stuck] = fric[stuck] = self._required(y, stuck, q)
+            req[stuck] = fric[stuck] = self._required(y, jac, stuck, q)
             q = q + sum(jac[i][1:].T @ fric[i] for i in stuck)
         return q, fric, req
 

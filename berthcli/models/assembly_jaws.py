@@ -25,7 +25,7 @@ from berthcli.models import JIT
 from berthcli.models import extended as ext
 from berthcli.models import grasp as gm
 from berthcli.models import jaws as jm
-from berthcli.models.jaws_layout import CH, FPRE, FRIC, JAW, LEVER, LOCK, SD, SIGMA, TURN, S
+from berthcli.models.jaws_layout import CH, FPRE, JAW, LEVER, LOCK, SD, SIGMA, S
 
 N_JAW_STATE = 7  # per grasp with jaws: s_sx s_dx, their rates, the slip sigma (x y z)
 
@@ -85,8 +85,8 @@ def friction_columns(pl: np.ndarray, s=(0.0, 0.0)) -> np.ndarray:
     columns sx, dx) at the jaws' closing ``s``: the pads' mean, u_j(s_j) / 2 with the levers
     turned by the jaw, u + u' s (:func:`grasp.pad_lever`, :func:`jaws.contact_velocity`; at
     s = 0 the grasp pose's u_j / 2)."""
-    return np.array([[0.5 * (pl[j + FRIC + r] + pl[j + TURN + r] * s[jj])
-                      for jj, j in enumerate(JAW)] for r in range(2)])
+    levers = [gm.pad_lever(pl, jj, s[jj]) for jj in range(2)]
+    return 0.5 * np.array(levers).T
 
 
 def lever_bias(pl: np.ndarray, rates) -> np.ndarray:

@@ -227,7 +227,7 @@ def _solve_rows(y, p, aux, rows, n_rows, vec, weighted, out):
         acc = 0.0
         for c in range(nd):
             acc += ti[src + c] * vec[c]
-        if weighted and int(p[grasp_at(p, int(rows[i // 2])) + G_JAW]) >= 0:
+        if weighted:
             bias = lever_bias(y, p, int(rows[i // 2]))[i % 2]
             if bias != 0.0:  # the levers turn ([friction] levers = "turned")
                 acc += bias
