@@ -165,3 +165,20 @@ def explicit_free_running(path: Path, jaws: str, params_extended: str | None = N
         "K_r = [1.0e0, 1.0e6]", "C_r = [1.0e-2, 1.0e4]", ""])
     path.write_text(head + geometry)
     return path
+
+
+def assert_bundle_is_reference(bundle, p, aux, system, y, tau: float) -> None:
+    """The compiled composition's right-hand side and first switch function at ``y`` are the
+    reference form's (``system``: an AssembledSystem) in every pair of modes (codes 0-8), to
+    1e-12; v0 of every grasp from the step's start at y."""
+    import numpy as np
+
+    bundle.velocity(y, p, aux, 0.0)  # the step's start: v0 of every grasp
+    v0 = system.anchor(0.0, y)
+    for code in range(9):
+        dy = np.empty(y.size)
+        bundle.rhs(y, p, aux, code, tau, 0.0, 0.0, dy)
+        ref = system.rhs(tau, y, code)
+        np.testing.assert_allclose(dy, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
+        g = bundle.switches(code, y, p, aux, tau, 0.0, 0.0, 0.0, 0.0, 0.0)[0]
+        assert g == pytest.approx(system.switch(tau, y, code, v0)[0], rel=1e-12)

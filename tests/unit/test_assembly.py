@@ -25,6 +25,7 @@ from berthcli.models.assembly import (
 )
 from berthcli.models.params import BREAKAWAY, SLIP, STICK, ExtendedArm
 from berthcli.simulation import setup
+from tests.conftest import assert_bundle_is_reference
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = load_scenario(ROOT / "configs/paper_1mms.toml")
@@ -255,15 +256,7 @@ def test_the_compiled_right_hand_side_and_switches_are_the_reference_forms():
     system = assembled.AssembledSystem(a, clamps)
     aux = np.zeros(bundle.n_aux)
     for y in random_states(np.random.default_rng(5), 4, a.n_state):
-        bundle.velocity(y, p, aux, 0.0)  # the step's start: v0 of every grasp
-        v0 = system.anchor(0.0, y)
-        for code in range(9):  # every pair of modes
-            dy = np.empty(a.n_state)
-            bundle.rhs(y, p, aux, code, 0.0123, 0.0, 0.0, dy)
-            ref = system.rhs(0.0123, y, code)
-            np.testing.assert_allclose(dy, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
-            g = bundle.switches(code, y, p, aux, 0.0123, 0.0, 0.0, 0.0, 0.0, 0.0)[0]
-            assert g == pytest.approx(system.switch(0.0123, y, code, v0)[0], rel=1e-12)
+        assert_bundle_is_reference(bundle, p, aux, system, y, 0.0123)
     assert ak.bundle(5, 2) is bundle  # one bundle per size
 
 

@@ -20,6 +20,7 @@ from berthcli.models import jaws as jm
 from berthcli.models.assembly import compose, from_jaws, servicer_of_extended
 from berthcli.models.params import BREAKAWAY, SLIP, STICK
 from berthcli.simulation import setup
+from tests.conftest import assert_bundle_is_reference
 
 ROOT = Path(__file__).resolve().parents[2]
 BASE = load_scenario(ROOT / "configs/paper_1mms.toml")
@@ -216,16 +217,8 @@ def test_the_compiled_right_hand_side_with_jaws_is_the_reference_forms(problem, 
         y[30:60] *= 100.0
         y[64:68] *= 100.0
         y[68:] = rng.normal(scale=1e-5, size=6)
-        bundle.velocity(y, p, aux, 0.0)  # the step's start: v0 of every grasp
-        v0 = system.anchor(0.0, y)
-        for tau in (5e-4, 0.0123):
-            for code in range(9):
-                dy = np.empty(a.n_state)
-                bundle.rhs(y, p, aux, code, tau, 0.0, 0.0, dy)
-                ref = system.rhs(tau, y, code)
-                np.testing.assert_allclose(dy, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
-                g = bundle.switches(code, y, p, aux, tau, 0.0, 0.0, 0.0, 0.0, 0.0)[0]
-                assert g == pytest.approx(system.switch(tau, y, code, v0)[0], rel=1e-12)
+        for tau in (5e-4, 0.0123):  # before and after b's capture
+            assert_bundle_is_reference(bundle, p, aux, system, y, tau)
     watched = np.isfinite(bundle.tolerances(p, 1e-10)[68:])
     assert watched.all() == (limit == "cone") and watched.any() == (limit == "cone")
 
@@ -489,15 +482,7 @@ def test_the_compiled_bundle_turns_the_levers_as_the_reference_form(turned):
         y = base.copy()
         y[30:60] += rng.normal(scale=1e-4, size=30)
         y[64:68] += rng.normal(scale=2e-3, size=4)
-        bundle.velocity(y, p, aux, 0.0)
-        v0 = system.anchor(0.0, y)
-        for code in range(9):
-            dy = np.empty(a.n_state)
-            bundle.rhs(y, p, aux, code, 0.001, 0.0, 0.0, dy)
-            ref = system.rhs(0.001, y, code)
-            np.testing.assert_allclose(dy, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
-            g = bundle.switches(code, y, p, aux, 0.001, 0.0, 0.0, 0.0, 0.0, 0.0)[0]
-            assert g == pytest.approx(system.switch(0.001, y, code, v0)[0], rel=1e-12)
+        assert_bundle_is_reference(bundle, p, aux, system, y, 0.001)
         stopped = y.copy()
         ak._stop(stopped, p, aux, 3, 0)
         np.testing.assert_allclose(stopped, a.stick_reset(y, [0, 1]), rtol=1e-12, atol=1e-16)
